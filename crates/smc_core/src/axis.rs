@@ -1,0 +1,202 @@
+//! One decoupled axis `x1' = x2`, `x2' = -b x2 + u + d` under `u = -alpha sign(beta sgn(x1) + x2)`
+//! (SPEC §1), its validated parameters and the analytic functions of SPEC §4.
+
+use crate::error::{CoreError, finite_param};
+use nalgebra::Vector2;
+
+/// Parameters of one axis in axis units (per unit inertia).
+///
+/// * `b` — viscous friction coefficient, 1/s (`b > 0`);
+/// * `alpha` — control authority, position/s² (`alpha > b*beta + |d|`);
+/// * `beta` — cruise speed magnitude, position/s (`beta > 0`);
+/// * `d` — constant matched disturbance, position/s².
+///
+/// Only constructible through [`Axis::new`], so every `Axis` satisfies Theorem 5
+/// (`alpha > b*beta + |d|`, hence both sliding lines exist and attract, SPEC §1).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Axis {
+    b: f64,
+    alpha: f64,
+    beta: f64,
+    d: f64,
+}
+
+impl Axis {
+    /// Validates and builds an axis.
+    ///
+    /// # Errors
+    /// [`CoreError::InvalidParameter`] naming the first parameter that is not finite, `b <= 0`,
+    /// `beta <= 0` (beta is a speed magnitude), or `alpha <= b*beta + |d|`.
+    ///
+    /// ```
+    /// let axis = smc_core::Axis::new(2.0, 5.0, 1.0, 0.5).unwrap();
+    /// assert_eq!(axis.alpha(), 5.0);
+    /// assert!(smc_core::Axis::new(2.0, 2.0, 1.0, 0.0).is_err());
+    /// ```
+    pub fn new(b: f64, alpha: f64, beta: f64, d: f64) -> Result<Self, CoreError> {
+        let b = finite_param("b", b)?;
+        let alpha = finite_param("alpha", alpha)?;
+        let beta = finite_param("beta", beta)?;
+        let d = finite_param("d", d)?;
+        if b <= 0.0 {
+            return Err(CoreError::param(
+                "b",
+                format!("the viscous friction coefficient must be > 0, got b = {b}"),
+            ));
+        }
+        if beta <= 0.0 {
+            return Err(CoreError::param(
+                "beta",
+                format!(
+                    "beta is the cruise speed magnitude and must be > 0, got beta = {beta} \
+                     (the paper's Example 8 prints negative betas; the direction of travel comes \
+                     from sgn(x1 - xd), so use |beta|)"
+                ),
+            ));
+        }
+        if alpha <= b * beta + d.abs() {
+            return Err(CoreError::param(
+                "alpha",
+                format!(
+                    "Theorem 5 requires alpha > b*beta + |d| for the sliding lines to exist, got \
+                     alpha = {alpha} <= b*beta + |d| = {}",
+                    b * beta + d.abs()
+                ),
+            ));
+        }
+        Ok(Self { b, alpha, beta, d })
+    }
+
+    /// Builds an axis from physical quantities of a rotor or mass: `J x'' = -b^ x' + tau + tau_d`
+    /// with `tau = -torque * sign(sigma)` becomes the axis `b = damping/inertia`,
+    /// `alpha = torque/inertia`, `beta = cruise_speed`, `d = disturbance/inertia`.
+    ///
+    /// Units: inertia kg m² (or kg), damping N m s/rad (or N s/m), torque and disturbance N m
+    /// (or N), cruise speed rad/s (or m/s).
+    ///
+    /// # Errors
+    /// `inertia` or `damping` not finite and positive, or the resulting axis invalid ([`Axis::new`]).
+    pub fn from_physical(
+        inertia: f64,
+        damping: f64,
+        torque: f64,
+        cruise_speed: f64,
+        disturbance: f64,
+    ) -> Result<Self, CoreError> {
+        let inertia = finite_param("inertia", inertia)?;
+        let damping = finite_param("damping", damping)?;
+        let torque = finite_param("torque", torque)?;
+        let cruise_speed = finite_param("cruise_speed", cruise_speed)?;
+        let disturbance = finite_param("disturbance", disturbance)?;
+        if inertia <= 0.0 {
+            return Err(CoreError::param(
+                "inertia",
+                format!("must be > 0, got {inertia}"),
+            ));
+        }
+        if damping <= 0.0 {
+            return Err(CoreError::param(
+                "damping",
+                format!("the viscous friction must be > 0, got {damping}"),
+            ));
+        }
+        Self::new(
+            damping / inertia,
+            torque / inertia,
+            cruise_speed,
+            disturbance / inertia,
+        )
+    }
+
+    /// Viscous friction coefficient `b`, 1/s.
+    pub fn b(&self) -> f64 {
+        self.b
+    }
+    /// Control authority `alpha`, position/s².
+    pub fn alpha(&self) -> f64 {
+        self.alpha
+    }
+    /// Cruise speed `beta`, position/s.
+    pub fn beta(&self) -> f64 {
+        self.beta
+    }
+    /// Constant matched disturbance `d`, position/s².
+    pub fn d(&self) -> f64 {
+        self.d
+    }
+
+    /// Terminal velocity `c = (d - alpha*s)/b` of a free segment with `u = -alpha*s` (SPEC §3).
+    pub fn terminal_velocity(&self, s: f64) -> f64 {
+        (self.d - self.alpha * s) / self.b
+    }
+
+    /// `sigma = beta*sgn(x1) + x2` with `sgn(0) = 0` (SPEC §1, error coordinates).
+    pub fn sigma(&self, x: Vector2<f64>) -> f64 {
+        let sgn = if x[0] > 0.0 {
+            1.0
+        } else if x[0] < 0.0 {
+            -1.0
+        } else {
+            0.0
+        };
+        self.beta * sgn + x[1]
+    }
+
+    /// Disturbed Lyapunov function `V_d = x2²/2 + alpha|x1| - d x1` (SPEC §4; `V` for `d = 0`).
+    /// Non-increasing along every solution; `V_d >= (alpha - |d|)|x1|`.
+    pub fn lyapunov(&self, x: Vector2<f64>) -> f64 {
+        0.5 * x[1] * x[1] + self.alpha * x[0].abs() - self.d * x[0]
+    }
+
+    /// `gamma+` of SPEC §4 with `A = alpha - d`: constant along free segments with `s = +1`.
+    /// `gamma+(x) = b(b x1 + x2 - beta) - A ln((b x2 + A)/(b beta + A))`.
+    pub fn gamma_plus(&self, x: Vector2<f64>) -> f64 {
+        let a = self.alpha - self.d;
+        let b = self.b;
+        b * (b * x[0] + x[1] - self.beta) - a * ((b * x[1] + a) / (b * self.beta + a)).ln()
+    }
+
+    /// `gamma-` of SPEC §4 with `B = alpha + d`: constant along free segments with `s = -1`.
+    /// `gamma-(x) = b(b x1 + x2 + beta) + B ln((-b x2 + B)/(b beta + B))`.
+    pub fn gamma_minus(&self, x: Vector2<f64>) -> f64 {
+        let bb = self.alpha + self.d;
+        let b = self.b;
+        b * (b * x[0] + x[1] + self.beta) + bb * ((-b * x[1] + bb) / (b * self.beta + bb)).ln()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rejects_each_rule_with_its_name() {
+        let msg = |r: Result<Axis, CoreError>| r.unwrap_err().to_string();
+        assert!(msg(Axis::new(0.0, 1.0, 0.1, 0.0)).contains("parameter b"));
+        assert!(msg(Axis::new(1.0, 1.0, -0.3, 0.0)).contains("cruise speed magnitude"));
+        assert!(msg(Axis::new(1.0, 1.0, 0.5, 0.5)).contains("alpha > b*beta + |d|"));
+        assert!(msg(Axis::new(1.0, f64::NAN, 0.5, 0.0)).contains("alpha: must be finite"));
+        assert!(msg(Axis::new(1.0, 2.0, 0.5, f64::INFINITY)).contains("d: must be finite"));
+        assert!(msg(Axis::from_physical(-1.0, 1.0, 1.0, 1.0, 0.0)).contains("inertia"));
+        assert!(msg(Axis::from_physical(1.0, 0.0, 1.0, 1.0, 0.0)).contains("damping"));
+    }
+
+    #[test]
+    fn from_physical_is_per_unit_inertia() {
+        let a = Axis::from_physical(0.0206, 0.05, 0.1, 1.0, 0.0).unwrap();
+        assert_eq!(a.b(), 0.05 / 0.0206);
+        assert_eq!(a.alpha(), 0.1 / 0.0206);
+        assert_eq!(a.beta(), 1.0);
+    }
+
+    #[test]
+    fn gammas_vanish_where_spec_says() {
+        // gamma+(0, beta)... the thresholds: gamma+(0,-beta) = g2 for d = 0.
+        let a = Axis::new(2.0, 5.0, 1.0, 0.0).unwrap();
+        let g2 = -2.0 * 2.0 * 1.0 - 5.0 * ((5.0 - 2.0) / (5.0 + 2.0_f64)).ln();
+        assert!((a.gamma_plus(Vector2::new(0.0, -1.0)) - g2).abs() < 1e-14);
+        assert!((a.gamma_minus(Vector2::new(0.0, 1.0)) + g2).abs() < 1e-14);
+        assert_eq!(a.gamma_plus(Vector2::new(0.0, 1.0)), 0.0);
+        assert_eq!(a.gamma_minus(Vector2::new(0.0, -1.0)), 0.0);
+    }
+}

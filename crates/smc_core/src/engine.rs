@@ -1,0 +1,391 @@
+//! The event-driven mode machine (SPEC §2-§4): from one event, compute the next one exactly.
+//!
+//! Invariants kept by every transition (tested in `tests/invariants.rs`):
+//! * after `switch`, `axis` and `slide_end`, `x1 == 0.0`; after `slide_start`, `x2 == -+beta`;
+//! * after `switch`, `|x2| <= beta` (the state is in `Sigma00`); after `axis`, `|x2| > beta`
+//!   up to rounding, with `u` unchanged;
+//! * on `slide+-` the state is exactly on its sliding line and the slide lasts `|x1|/beta`;
+//! * time only increases; every call of [`Stepper::next_event`] records at most one event,
+//!   and at most `max_events + 2` are ever produced.
+
+use crate::axis::Axis;
+use crate::error::{CoreError, finite_input};
+use crate::mode::{Event, EventKind, Mode};
+use crate::roots::{axis_crossing, level_crossing};
+use crate::segment::Free;
+use nalgebra::Vector2;
+
+/// Default bound on the events after the start (SPEC §2).
+pub const DEFAULT_MAX_EVENTS: u64 = 1_000_000;
+
+/// When a run stops.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Options {
+    /// Horizon `t_end >= 0`, s. `None` requires `settle_tol`.
+    pub t_end: Option<f64>,
+    /// Certified settling tolerance `tol > 0` on `|x1|` (SPEC §4): stop at the first instant
+    /// with `V_d <= (alpha - |d|) tol`.
+    pub settle_tol: Option<f64>,
+    /// Bound on the events after the start, the terminal one excluded (SPEC §2).
+    pub max_events: u64,
+}
+
+impl Options {
+    /// Validated options.
+    ///
+    /// # Errors
+    /// `t_end` negative or not finite, `settle_tol` not finite and positive, or both `None`.
+    pub fn new(
+        t_end: Option<f64>,
+        settle_tol: Option<f64>,
+        max_events: u64,
+    ) -> Result<Self, CoreError> {
+        if let Some(t) = t_end {
+            finite_input("t_end", t)?;
+            if t < 0.0 {
+                return Err(CoreError::input(
+                    "t_end",
+                    format!("the horizon must be >= 0 s, got {t}"),
+                ));
+            }
+        }
+        if let Some(tol) = settle_tol {
+            finite_input("settle_tol", tol)?;
+            if tol <= 0.0 {
+                return Err(CoreError::input(
+                    "settle_tol",
+                    format!("the settling tolerance must be > 0, got {tol}"),
+                ));
+            }
+        }
+        if t_end.is_none() && settle_tol.is_none() {
+            return Err(CoreError::input(
+                "t_end",
+                "t_end=None needs a settle_tol: without a horizon only settling can stop the run \
+                 (the oscillation never ends in finite time)",
+            ));
+        }
+        Ok(Self {
+            t_end,
+            settle_tol,
+            max_events,
+        })
+    }
+}
+
+/// Error-free transformation `a + b = s + e` (Knuth's TwoSum): event times are accumulated
+/// in double-double so that a million events do not drift.
+#[inline]
+fn two_sum(a: f64, b: f64) -> (f64, f64) {
+    let s = a + b;
+    let bb = s - a;
+    (s, (a - (s - bb)) + (b - bb))
+}
+
+/// A segment's next event before stopping conditions are applied.
+struct Candidate {
+    /// Duration `tau` of the segment, s (infinite at rest).
+    tau: f64,
+    /// State at the end of the segment.
+    x: Vector2<f64>,
+    kind: EventKind,
+    mode: Mode,
+}
+
+/// Sign of the side of the x2-axis the state moves in: `sgn(x1)`, or `sgn(x2)` on the axis.
+#[inline]
+fn side_of(x: Vector2<f64>) -> f64 {
+    if x[0] != 0.0 {
+        x[0].signum()
+    } else {
+        x[1].signum()
+    }
+}
+
+/// `s` of `u = -alpha*s` in a free mode.
+#[inline]
+fn control_sign(mode: Mode) -> f64 {
+    if mode == Mode::SigmaPlus { 1.0 } else { -1.0 }
+}
+
+/// The segment that starts at `x` in `mode`.
+///
+/// Free modes (`sigma+-`): the velocity moves monotonically toward `c`; the sliding line in
+/// its way is `x2 = v* = -side*beta` (SPEC §2). If `x1` keeps its sign until `v*` is reached,
+/// the next event is `slide_start`; otherwise it is the unique crossing of `x1 = 0` before it,
+/// a `switch` when the crossing is toward `Sigma00` (`side == s`), an `axis` crossing otherwise.
+fn next_candidate(axis: &Axis, x: Vector2<f64>, mode: Mode) -> Candidate {
+    let beta = axis.beta();
+    match mode {
+        Mode::SlidePlus | Mode::SlideMinus => Candidate {
+            tau: x[0].abs() / beta,
+            x: Vector2::new(0.0, x[1]),
+            kind: EventKind::SlideEnd,
+            mode: if mode == Mode::SlidePlus {
+                Mode::SigmaMinus
+            } else {
+                Mode::SigmaPlus
+            },
+        },
+        Mode::SigmaPlus | Mode::SigmaMinus => {
+            let s = control_sign(mode);
+            let side = side_of(x);
+            let seg = Free {
+                x0: x,
+                c: axis.terminal_velocity(s),
+                b: axis.b(),
+            };
+            let v_star = -side * beta;
+            let wv = seg.time_to_velocity(v_star);
+            let x1v = seg.x1(wv);
+            if x1v * side > 0.0 {
+                return Candidate {
+                    tau: wv / seg.b,
+                    x: Vector2::new(x1v, v_star),
+                    kind: EventKind::SlideStart,
+                    mode: if side > 0.0 {
+                        Mode::SlidePlus
+                    } else {
+                        Mode::SlideMinus
+                    },
+                };
+            }
+            // x1 moves away from the axis until x2 = 0 when x2 has the sign of `side`.
+            let w0 = if x[1] * side > 0.0 {
+                seg.time_to_velocity(0.0)
+            } else {
+                0.0
+            };
+            let wc = if x1v == 0.0 {
+                wv
+            } else {
+                axis_crossing(&seg, w0, wv, side)
+            };
+            let x2c = seg.x2(wc);
+            if side == s {
+                // Into Sigma00: clamp the rounding of x2 to the closed band |x2| <= beta.
+                let x2c = x2c.clamp(-beta, beta);
+                let mode = if x2c == 0.0 {
+                    Mode::Rest
+                } else {
+                    Mode::at_start(Vector2::new(0.0, x2c), beta)
+                };
+                Candidate {
+                    tau: wc / seg.b,
+                    x: Vector2::new(0.0, x2c),
+                    kind: EventKind::Switch,
+                    mode,
+                }
+            } else {
+                Candidate {
+                    tau: wc / seg.b,
+                    x: Vector2::new(0.0, x2c),
+                    kind: EventKind::Axis,
+                    mode,
+                }
+            }
+        }
+        _ => Candidate {
+            tau: f64::INFINITY,
+            x,
+            kind: EventKind::End,
+            mode: Mode::Rest,
+        },
+    }
+}
+
+/// State after `tau` seconds of the segment that starts at `x` in `mode` (no event inside).
+pub fn advance(axis: &Axis, x: Vector2<f64>, mode: Mode, tau: f64) -> Vector2<f64> {
+    match mode {
+        Mode::SigmaPlus | Mode::SigmaMinus => Free {
+            x0: x,
+            c: axis.terminal_velocity(control_sign(mode)),
+            b: axis.b(),
+        }
+        .state(axis.b() * tau),
+        Mode::SlidePlus | Mode::SlideMinus => {
+            Vector2::new(x[0] - side_of(x) * axis.beta() * tau, x[1])
+        }
+        _ => x,
+    }
+}
+
+/// Control in error coordinates on the segment in `mode` at state `x`: `-alpha*s` off the
+/// sliding lines, the equivalent control `u_eq = b*x2 - d` on them and at rest (SPEC §2).
+pub fn control(axis: &Axis, x: Vector2<f64>, mode: Mode) -> f64 {
+    match mode {
+        Mode::SigmaPlus => -axis.alpha(),
+        Mode::SigmaMinus => axis.alpha(),
+        _ => axis.b() * x[1] - axis.d(),
+    }
+}
+
+/// Seconds into the segment (of duration `tau_e`, ending at `xe`) at which `V_d` first
+/// drops to `thr`, given `V_d(x) > thr >= V_d(xe)`.
+fn settle_time(
+    axis: &Axis,
+    x: Vector2<f64>,
+    mode: Mode,
+    tau_e: f64,
+    xe: Vector2<f64>,
+    thr: f64,
+) -> f64 {
+    let v0 = axis.lyapunov(x) - thr;
+    let ve = axis.lyapunov(xe) - thr;
+    match mode {
+        Mode::SigmaPlus | Mode::SigmaMinus => {
+            // On the open segment sgn(x1) = side, so V_d = x2²/2 + (alpha side - d) x1 and
+            // dV_d/dtau = x2 (-b x2 + alpha (side - s)).
+            let s = control_sign(mode);
+            let side = side_of(x);
+            let b = axis.b();
+            let seg = Free {
+                x0: x,
+                c: axis.terminal_velocity(s),
+                b,
+            };
+            let k = axis.alpha() * side - axis.d();
+            let w = level_crossing(
+                |w| {
+                    let x2 = seg.x2(w);
+                    (
+                        0.5 * x2 * x2 + k * seg.x1(w) - thr,
+                        x2 * (-b * x2 + axis.alpha() * (side - s)) / b,
+                    )
+                },
+                v0,
+                ve,
+                b * tau_e,
+            );
+            w / b
+        }
+        // V_d is affine along a slide, with rate -(alpha - d side) beta.
+        _ => (tau_e * v0 / (v0 - ve)).clamp(0.0, tau_e),
+    }
+}
+
+/// Produces the events of one run, one at a time, without allocating (SPEC §2 conventions).
+#[derive(Debug, Clone)]
+pub struct Stepper {
+    axis: Axis,
+    options: Options,
+    /// Settling threshold `(alpha - |d|) tol` on `V_d`.
+    threshold: Option<f64>,
+    t_hi: f64,
+    t_lo: f64,
+    x: Vector2<f64>,
+    mode: Mode,
+    /// Events recorded after the start (the terminal one excluded).
+    count: u64,
+    started: bool,
+    finished: bool,
+}
+
+impl Stepper {
+    /// A run from `x0` (error coordinates) at `t = 0`.
+    ///
+    /// # Errors
+    /// `x0` not finite.
+    pub fn new(axis: Axis, x0: Vector2<f64>, options: Options) -> Result<Self, CoreError> {
+        finite_input("x0", x0[0])?;
+        finite_input("x0", x0[1])?;
+        // -0.0 is 0.0 for the mode machine; normalise so that sign tests agree.
+        let x0 = x0.map(|v| if v == 0.0 { 0.0 } else { v });
+        Ok(Self {
+            axis,
+            options,
+            threshold: options
+                .settle_tol
+                .map(|tol| (axis.alpha() - axis.d().abs()) * tol),
+            t_hi: 0.0,
+            t_lo: 0.0,
+            x: x0,
+            mode: Mode::at_start(x0, axis.beta()),
+            count: 0,
+            started: false,
+            finished: false,
+        })
+    }
+
+    /// Number of events recorded after the start so far (terminal excluded).
+    pub fn count(&self) -> u64 {
+        self.count
+    }
+
+    fn event(&self, kind: EventKind, mode: Mode) -> Event {
+        Event {
+            t: self.t_hi + self.t_lo,
+            x: self.x,
+            kind,
+            mode,
+        }
+    }
+
+    /// Finishes at `tau` seconds into the current segment.
+    fn finish_at(&mut self, tau: f64, x: Vector2<f64>, kind: EventKind, mode: Mode) -> Event {
+        let (hi, lo) = two_sum(self.t_hi, tau);
+        self.t_hi = hi;
+        self.t_lo += lo;
+        self.x = x;
+        self.finished = true;
+        self.event(kind, mode)
+    }
+
+    /// The next event, or `None` once the terminal event has been returned.
+    pub fn next_event(&mut self) -> Option<Event> {
+        if self.finished {
+            return None;
+        }
+        if !self.started {
+            self.started = true;
+            return Some(self.event(EventKind::Start, self.mode));
+        }
+        let axis = self.axis;
+        let cand = next_candidate(&axis, self.x, self.mode);
+        // Settling inside this segment: V_d is non-increasing, so test its end value.
+        let mut settle = f64::INFINITY;
+        if let Some(thr) = self.threshold {
+            if axis.lyapunov(self.x) <= thr {
+                settle = 0.0;
+            } else if axis.lyapunov(cand.x) <= thr {
+                settle = settle_time(&axis, self.x, self.mode, cand.tau, cand.x, thr);
+            }
+        }
+        let t_now = self.t_hi + self.t_lo;
+        let horizon = self
+            .options
+            .t_end
+            .map_or(f64::INFINITY, |t_end| (t_end - self.t_hi) - self.t_lo);
+        if settle.is_finite() && t_now + settle <= self.options.t_end.unwrap_or(f64::INFINITY) {
+            let x = advance(&axis, self.x, self.mode, settle);
+            return Some(self.finish_at(settle, x, EventKind::Settled, Mode::Settled));
+        }
+        if cand.tau >= horizon {
+            let t_end = self.options.t_end.unwrap_or(f64::INFINITY);
+            let x = advance(&axis, self.x, self.mode, horizon.max(0.0));
+            self.x = x;
+            self.t_hi = t_end;
+            self.t_lo = 0.0;
+            self.finished = true;
+            return Some(self.event(EventKind::End, Mode::End));
+        }
+        if self.count >= self.options.max_events {
+            self.finished = true;
+            return Some(self.event(EventKind::MaxEvents, Mode::MaxEvents));
+        }
+        let (hi, lo) = two_sum(self.t_hi, cand.tau);
+        self.t_hi = hi;
+        self.t_lo += lo;
+        self.x = cand.x;
+        self.mode = cand.mode;
+        self.count += 1;
+        Some(self.event(cand.kind, cand.mode))
+    }
+}
+
+impl Iterator for Stepper {
+    type Item = Event;
+    fn next(&mut self) -> Option<Event> {
+        self.next_event()
+    }
+}

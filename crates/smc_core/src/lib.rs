@@ -1,0 +1,30 @@
+//! # smc_core
+//!
+//! Exact, event-driven simulation of one axis `x1' = x2`, `x2' = -b x2 + u + d` under the
+//! cruise-speed sliding-mode controller `u = -alpha sign(beta sgn(x1 - xd) + x2)`.
+//!
+//! Between switches the closed loop is linear with constant input, so each segment has a
+//! closed form ([`segment`]) and each event time is the root of a known transcendental
+//! equation ([`roots`]); the mode machine ([`engine`]) chains them with the Filippov
+//! conventions of the project's SPEC §2. There is no step size and no tolerance.
+//!
+//! Modules, one concept each: [`axis`] (parameters, validation, gamma and V), [`mode`]
+//! (modes, event kinds, events), [`segment`] (closed forms), [`roots`] (event times),
+//! [`engine`] (the mode machine and stopping rules), [`trajectory`] (a run and its dense
+//! evaluation), [`tracking`] (references for Corollary 7), [`error`].
+
+pub mod axis;
+pub mod engine;
+pub mod error;
+pub mod mode;
+pub mod roots;
+pub mod segment;
+pub mod tracking;
+pub mod trajectory;
+
+pub use axis::Axis;
+pub use engine::{DEFAULT_MAX_EVENTS, Options, Stepper};
+pub use error::CoreError;
+pub use mode::{Event, EventKind, Mode};
+pub use tracking::{Cosine, Reference};
+pub use trajectory::Trajectory;

@@ -1,0 +1,178 @@
+//! Event times on a free segment (SPEC §3): the crossing of `x1 = 0` and the settling instant.
+//!
+//! The crossing time solves `x1(w) = 0`, whose closed form is Lambert-W (`A e^{-w} = B + C w`,
+//! SPEC §3). Evaluating `W` costs an iteration of its own and loses every digit near the
+//! branch point `-1/e` (tiny oscillations), so the engine instead solves `x1(w) = 0` directly
+//! on a bracket where the root is unique: between the extremum of `x1` (where `x2 = 0`, or the
+//! segment start if `x1` already moves toward the axis) and the time the velocity reaches the
+//! sliding line. On that bracket `x1` is monotone and convex or concave (`x2` is monotone), so a
+//! Newton iteration safeguarded by bisection converges from any start; it starts from the
+//! quadratic Taylor model at the bracket's left end, which is exact to `O(w^3)` and makes the
+//! iteration converge in 2 to 4 steps. For a segment starting on the axis (`x1k = 0`) the
+//! function is divided by `w` (`x2k q1(w) + c q2(w) = 0`), which removes the root `w = 0` and
+//! keeps full relative accuracy for arbitrarily small oscillations (the near-branch-point case).
+
+use crate::segment::Free;
+
+/// Iteration cap of every root refinement (each step at least halves the bracket when Newton
+/// misbehaves, so 200 steps exhaust the f64 range).
+const MAX_ITER: usize = 200;
+
+/// Root of a monotone `f` on `[lo, hi]` with `sign(f(lo)) = sign_lo != sign(f(hi))` (or
+/// `f(hi) = 0`). `f` returns `(value, derivative)`. Newton from `guess`, falling back to
+/// bisection (geometric across binades) whenever a step leaves the current bracket. Terminates after [`MAX_ITER`] steps.
+pub fn newton_bracketed(
+    mut f: impl FnMut(f64) -> (f64, f64),
+    mut lo: f64,
+    mut hi: f64,
+    sign_lo: f64,
+    guess: f64,
+) -> f64 {
+    let mut w = if guess > lo && guess < hi {
+        guess
+    } else {
+        0.5 * (lo + hi)
+    };
+    for _ in 0..MAX_ITER {
+        let (fw, dfw) = f(w);
+        if fw == 0.0 {
+            return w;
+        }
+        if fw * sign_lo > 0.0 {
+            lo = w;
+        } else {
+            hi = w;
+        }
+        let newton = w - fw / dfw;
+        let next = if newton > lo && newton < hi {
+            newton
+        } else if lo > 0.0 && hi > 4.0 * lo {
+            // Bisect in log scale across many binades (roots may be as small as 1e-300).
+            lo.sqrt() * hi.sqrt()
+        } else {
+            0.5 * (lo + hi)
+        };
+        let tol = 2.0 * f64::EPSILON * next.abs().max(f64::MIN_POSITIVE);
+        if (next - w).abs() <= tol || hi - lo <= tol {
+            return next;
+        }
+        w = next;
+    }
+    w
+}
+
+/// Smallest root `d > 0` of the quadratic model `g0 + g1 d + g2 d²/2 = 0` (NaN if none),
+/// in the cancellation-free form `d = -2 g0 / (g1 + sgn(g1) sqrt(g1² - 2 g0 g2))`.
+fn quadratic_step(g0: f64, g1: f64, g2: f64) -> f64 {
+    let disc = g1 * g1 - 2.0 * g0 * g2;
+    if disc < 0.0 {
+        return f64::NAN;
+    }
+    let q = g1 + g1.signum() * disc.sqrt();
+    let r1 = -2.0 * g0 / q;
+    let r2 = -q / g2;
+    match (r1 > 0.0, r2 > 0.0) {
+        (true, true) => r1.min(r2),
+        (true, false) => r1,
+        (false, true) => r2,
+        (false, false) => f64::NAN,
+    }
+}
+
+/// Dimensionless time `w` in `(w0, wv]` at which `x1` of `seg` returns to 0, where `w0` is the
+/// extremum of `x1` (or 0) and `side` the sign of `x1` on `(0, w0]`. The caller has checked
+/// that `x1(wv)` has the opposite sign of `side` or is 0.
+pub fn axis_crossing(seg: &Free, w0: f64, wv: f64, side: f64) -> f64 {
+    let b = seg.b;
+    let c = seg.c;
+    // Quadratic Taylor model of b*x1 at w0: value, slope x2(w0), curvature c - x2(w0).
+    let v0 = seg.x2(w0);
+    let f0 = seg.mean_velocity(w0);
+    if seg.x0[0] == 0.0 {
+        // At the extremum the slope vanishes, so the model's root is w0 + sqrt(-2 w0 F0/(c - v0)),
+        // written to stay representable for oscillations down to the subnormal range.
+        let guess = w0 + w0.sqrt() * (-2.0 * f0 / (c - v0)).sqrt();
+        // F(w) = x2k q1 + c q2 = b x1 / w, F' = (x2(w) - F)/w; F(w0) has the sign of `side`.
+        newton_bracketed(
+            |w| {
+                let fw = seg.mean_velocity(w);
+                (fw, (seg.x2(w) - fw) / w)
+            },
+            w0,
+            wv,
+            side,
+            guess,
+        )
+    } else {
+        let g0 = b * seg.x0[0] + w0 * f0;
+        let guess = w0 + quadratic_step(g0, v0, c - v0);
+        newton_bracketed(|w| (b * seg.x1(w), seg.x2(w)), w0, wv, side, guess)
+    }
+}
+
+/// First `w` in `[0, we]` where the decreasing function `V(w) - thr` vanishes, for
+/// `V(0) > thr >= V(we)`. `value` returns `(V(w) - thr, dV/dw)`.
+pub fn level_crossing(value: impl FnMut(f64) -> (f64, f64), v0: f64, ve: f64, we: f64) -> f64 {
+    // Secant guess from the end values (v0 > 0 >= ve after subtracting thr).
+    let guess = we * v0 / (v0 - ve);
+    newton_bracketed(value, 0.0, we, 1.0, guess)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::Vector2;
+
+    #[test]
+    fn return_map_check_value_of_spec() {
+        // SPEC §3: torsional parameters, from (0, v) with v = 0.748434931597434.
+        let b = 0.05 / 0.0206;
+        let alpha = 0.1 / 0.0206;
+        let v = 0.748_434_931_597_434;
+        let seg = Free {
+            x0: Vector2::new(0.0, v),
+            c: -alpha / b,
+            b,
+        };
+        let w0 = seg.time_to_velocity(0.0);
+        let wv = seg.time_to_velocity(-1.0);
+        let w = axis_crossing(&seg, w0, wv, 1.0);
+        assert!((w / b - 0.277_448_259_462_086).abs() < 1e-14);
+        assert!((seg.x2(w) + 0.598_401_279_383_568).abs() < 1e-14);
+    }
+
+    #[test]
+    fn tiny_oscillations_keep_relative_accuracy() {
+        // Half-period ~ 2v/alpha, return speed ~ v (1 - 2 b v/(3 alpha)) for small v.
+        let (b, alpha) = (2.0, 5.0);
+        for &v in &[1e-3, 1e-6, 1e-9, 1e-12, 1e-100, 1e-300] {
+            let seg = Free {
+                x0: Vector2::new(0.0, v),
+                c: -alpha / b,
+                b,
+            };
+            let w0 = seg.time_to_velocity(0.0);
+            let wv = seg.time_to_velocity(-1.0);
+            let w = axis_crossing(&seg, w0, wv, 1.0);
+            let tau = w / b;
+            let eps = b * v / alpha;
+            // w = 2 eps - 2 eps^2/3 + O(eps^3)
+            let expect = (2.0 * eps - 2.0 * eps * eps / 3.0) / b;
+            assert!(
+                (tau / expect - 1.0).abs() < 1e-14 + 10.0 * eps * eps,
+                "v = {v}: {tau} vs {expect}"
+            );
+            let back = seg.x2(w);
+            assert!(back < 0.0 && -back <= v, "v = {v}: back = {back}");
+            assert!((-back / v - (1.0 - 2.0 * eps / 3.0)).abs() < 1e-12 + 10.0 * eps * eps);
+        }
+    }
+
+    #[test]
+    fn quadratic_step_picks_smallest_positive_root() {
+        // 1 - 3d + d^2 = 0 -> d = (3 -+ sqrt 5)/2.
+        let d = quadratic_step(1.0, -3.0, 2.0);
+        assert!((d - (3.0 - 5.0_f64.sqrt()) / 2.0).abs() < 1e-15);
+        assert!(quadratic_step(1.0, 0.0, 2.0).is_nan());
+    }
+}

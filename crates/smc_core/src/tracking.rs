@@ -1,0 +1,88 @@
+//! Tracking a reference (the paper's Corollary 7, SPEC §1).
+//!
+//! With `e = x - (xd, xd')` and `u = u_e + b xd' + xd''`, the error obeys exactly the axis
+//! dynamics `e1' = e2`, `e2' = -b e2 + u_e + d`, with `u_e = -alpha sign(beta sgn(e1) + e2)`.
+//! So a tracking run is a regulator run of the error: simulate `e`, add the reference back.
+
+use crate::axis::Axis;
+use nalgebra::Vector2;
+
+/// A reference `xd(t)` with its first two derivatives (position, velocity, acceleration).
+pub trait Reference {
+    /// `xd(t)`.
+    fn position(&self, t: f64) -> f64;
+    /// `xd'(t)`.
+    fn velocity(&self, t: f64) -> f64;
+    /// `xd''(t)`.
+    fn acceleration(&self, t: f64) -> f64;
+
+    /// Error state `e = x - (xd(t), xd'(t))` of an absolute state `x`.
+    fn error(&self, t: f64, x: Vector2<f64>) -> Vector2<f64> {
+        x - Vector2::new(self.position(t), self.velocity(t))
+    }
+
+    /// Absolute state `x = e + (xd(t), xd'(t))` of an error state `e`.
+    fn absolute(&self, t: f64, e: Vector2<f64>) -> Vector2<f64> {
+        e + Vector2::new(self.position(t), self.velocity(t))
+    }
+
+    /// Applied control `u = u_e + b xd'(t) + xd''(t)` for the error-coordinate control `u_e`.
+    fn control(&self, axis: &Axis, t: f64, u_e: f64) -> f64 {
+        u_e + axis.b() * self.velocity(t) + self.acceleration(t)
+    }
+}
+
+/// A constant target `xd` (the regulator of Corollary 6).
+impl Reference for f64 {
+    fn position(&self, _t: f64) -> f64 {
+        *self
+    }
+    fn velocity(&self, _t: f64) -> f64 {
+        0.0
+    }
+    fn acceleration(&self, _t: f64) -> f64 {
+        0.0
+    }
+}
+
+/// `xd(t) = amplitude cos(omega t)` (Example 11 uses amplitude 1, omega 1 rad/s).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Cosine {
+    /// Amplitude, position units.
+    pub amplitude: f64,
+    /// Angular frequency, rad/s.
+    pub omega: f64,
+}
+
+impl Reference for Cosine {
+    fn position(&self, t: f64) -> f64 {
+        self.amplitude * (self.omega * t).cos()
+    }
+    fn velocity(&self, t: f64) -> f64 {
+        -self.amplitude * self.omega * (self.omega * t).sin()
+    }
+    fn acceleration(&self, t: f64) -> f64 {
+        -self.amplitude * self.omega * self.omega * (self.omega * t).cos()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn cosine_derivatives_are_consistent() {
+        let r = Cosine {
+            amplitude: 1.5,
+            omega: 2.0,
+        };
+        let h = 1e-6;
+        let t = 0.7;
+        assert!(((r.position(t + h) - r.position(t - h)) / (2.0 * h) - r.velocity(t)).abs() < 1e-8);
+        assert!(
+            ((r.velocity(t + h) - r.velocity(t - h)) / (2.0 * h) - r.acceleration(t)).abs() < 1e-8
+        );
+        let x = Vector2::new(0.3, -0.2);
+        assert!((r.absolute(t, r.error(t, x)) - x).norm() < 1e-15);
+    }
+}
