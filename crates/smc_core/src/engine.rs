@@ -95,10 +95,10 @@ struct Candidate {
 /// Sign of the side of the x2-axis the state moves in: `sgn(x1)`, or `sgn(x2)` on the axis.
 #[inline]
 fn side_of(x: Vector2<f64>) -> f64 {
-    if x[0] != 0.0 {
-        x[0].signum()
-    } else {
+    if x[0] == 0.0 {
         x[1].signum()
+    } else {
+        x[0].signum()
     }
 }
 

@@ -1,4 +1,4 @@
-//! # smc_core
+//! # `smc_core`
 //!
 //! Exact, event-driven simulation of one axis `x1' = x2`, `x2' = -b x2 + u + d` under the
 //! cruise-speed sliding-mode controller `u = -alpha sign(beta sgn(x1 - xd) + x2)`.

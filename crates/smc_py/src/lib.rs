@@ -1,1 +1,185 @@
-pub fn x() {}
+//! `cruise_smc._core`: converts between numpy/Python values and `smc_core`, releases the GIL
+//! around the engine, and maps `CoreError` to `ValueError`. It decides nothing.
+
+use nalgebra::Vector2;
+use numpy::ndarray::Array2;
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2};
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use smc_core::{Axis, CoreError, Event, EventKind, Mode, Options, Trajectory};
+
+#[allow(clippy::needless_pass_by_value)] // used as `map_err(to_py)`
+fn to_py(err: CoreError) -> PyErr {
+    PyValueError::new_err(err.to_string())
+}
+
+fn axis(b: f64, alpha: f64, beta: f64, d: f64) -> PyResult<Axis> {
+    Axis::new(b, alpha, beta, d).map_err(to_py)
+}
+
+/// Arrays of one run: times (n,), error states (n, 2), kind codes (n,), mode codes (n,).
+type RunArrays<'py> = (
+    Bound<'py, PyArray1<f64>>,
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray1<u8>>,
+    Bound<'py, PyArray1<u8>>,
+);
+
+/// Rebuilds the core trajectory from the arrays a Python `Trajectory` holds.
+fn trajectory(
+    params: (f64, f64, f64, f64),
+    t: &PyReadonlyArray1<'_, f64>,
+    e: &PyReadonlyArray2<'_, f64>,
+    kind: &PyReadonlyArray1<'_, u8>,
+    mode: &PyReadonlyArray1<'_, u8>,
+) -> PyResult<Trajectory> {
+    let (t, e, kind, mode) = (t.as_array(), e.as_array(), kind.as_array(), mode.as_array());
+    let n = t.len();
+    if e.shape() != [n, 2] || kind.len() != n || mode.len() != n {
+        return Err(PyValueError::new_err(
+            "invalid input events: t (n,), e (n, 2), kind (n,) and mode (n,) must agree",
+        ));
+    }
+    let mut events = Vec::with_capacity(n);
+    for i in 0..n {
+        let (Some(kind), Some(mode)) = (EventKind::from_code(kind[i]), Mode::from_code(mode[i]))
+        else {
+            return Err(PyValueError::new_err(format!(
+                "invalid input events: unknown kind or mode code at index {i}"
+            )));
+        };
+        events.push(Event {
+            t: t[i],
+            x: Vector2::new(e[[i, 0]], e[[i, 1]]),
+            kind,
+            mode,
+        });
+    }
+    let (b, alpha, beta, d) = params;
+    Trajectory::from_events(axis(b, alpha, beta, d)?, events).map_err(to_py)
+}
+
+/// Validates axis parameters (SPEC §1); raises `ValueError` naming the violated rule.
+#[pyfunction]
+fn check_axis(b: f64, alpha: f64, beta: f64, d: f64) -> PyResult<()> {
+    axis(b, alpha, beta, d).map(|_| ())
+}
+
+/// `(b, alpha, beta, d)` of `Axis::from_physical`.
+#[pyfunction]
+fn axis_from_physical(
+    inertia: f64,
+    damping: f64,
+    torque: f64,
+    cruise_speed: f64,
+    disturbance: f64,
+) -> PyResult<(f64, f64, f64, f64)> {
+    let a =
+        Axis::from_physical(inertia, damping, torque, cruise_speed, disturbance).map_err(to_py)?;
+    Ok((a.b(), a.alpha(), a.beta(), a.d()))
+}
+
+/// Names of event kinds and modes, indexed by their codes.
+#[pyfunction]
+fn names() -> (Vec<&'static str>, Vec<&'static str>) {
+    (
+        EventKind::ALL.iter().map(|k| k.name()).collect(),
+        Mode::ALL.iter().map(|m| m.name()).collect(),
+    )
+}
+
+/// Runs the exact engine from the error state `(e1, e2)`; the GIL is released meanwhile.
+#[pyfunction]
+#[pyo3(signature = (b, alpha, beta, d, e1, e2, t_end, settle_tol, max_events))]
+#[allow(clippy::too_many_arguments)]
+fn simulate(
+    py: Python<'_>,
+    b: f64,
+    alpha: f64,
+    beta: f64,
+    d: f64,
+    e1: f64,
+    e2: f64,
+    t_end: Option<f64>,
+    settle_tol: Option<f64>,
+    max_events: u64,
+) -> PyResult<RunArrays<'_>> {
+    let axis = axis(b, alpha, beta, d)?;
+    let options = Options::new(t_end, settle_tol, max_events).map_err(to_py)?;
+    let tr = py
+        .detach(|| Trajectory::simulate(axis, Vector2::new(e1, e2), options))
+        .map_err(to_py)?;
+    let ev = tr.events();
+    let n = ev.len();
+    let t: Vec<f64> = ev.iter().map(|e| e.t).collect();
+    let x: Vec<f64> = ev.iter().flat_map(|e| [e.x[0], e.x[1]]).collect();
+    let kind: Vec<u8> = ev.iter().map(|e| e.kind as u8).collect();
+    let mode: Vec<u8> = ev.iter().map(|e| e.mode as u8).collect();
+    let x = Array2::from_shape_vec((n, 2), x).expect("n x 2 buffer");
+    Ok((
+        t.into_pyarray(py),
+        x.into_pyarray(py),
+        kind.into_pyarray(py),
+        mode.into_pyarray(py),
+    ))
+}
+
+/// Evaluates `quantity` (`"state"` (m, 2), `"control"` or `"lyapunov"` (m,)) at `times`
+/// along the run given by its arrays; exact, from the closed forms of each segment.
+#[pyfunction]
+#[allow(clippy::too_many_arguments, clippy::needless_pass_by_value)]
+fn evaluate<'py>(
+    py: Python<'py>,
+    params: (f64, f64, f64, f64),
+    t: PyReadonlyArray1<'py, f64>,
+    e: PyReadonlyArray2<'py, f64>,
+    kind: PyReadonlyArray1<'py, u8>,
+    mode: PyReadonlyArray1<'py, u8>,
+    times: PyReadonlyArray1<'py, f64>,
+    quantity: &str,
+) -> PyResult<Bound<'py, PyAny>> {
+    let tr = trajectory(params, &t, &e, &kind, &mode)?;
+    let times = times.as_array();
+    let m = times.len();
+    let state = match quantity {
+        "state" => true,
+        "control" | "lyapunov" => false,
+        other => {
+            return Err(PyValueError::new_err(format!(
+                "invalid input quantity: expected 'state', 'control' or 'lyapunov', got {other:?}"
+            )));
+        }
+    };
+    let control = quantity == "control";
+    let times: Vec<f64> = times.iter().copied().collect();
+    let out = py.detach(|| -> Result<Vec<f64>, CoreError> {
+        let mut out = Vec::with_capacity(if state { 2 * m } else { m });
+        for &ti in &times {
+            if state {
+                let x = tr.state_at(ti)?;
+                out.extend([x[0], x[1]]);
+            } else if control {
+                out.push(tr.control_at(ti)?);
+            } else {
+                out.push(tr.lyapunov_at(ti)?);
+            }
+        }
+        Ok(out)
+    });
+    let out = out.map_err(to_py)?;
+    Ok(if state {
+        Array2::from_shape_vec((m, 2), out)
+            .expect("m x 2 buffer")
+            .into_pyarray(py)
+            .into_any()
+    } else {
+        out.into_pyarray(py).into_any()
+    })
+}
+
+/// The private native module of `cruise_smc`.
+#[pymodule]
+mod _core {
+    #[pymodule_export]
+    use super::{axis_from_physical, check_axis, evaluate, names, simulate};
+}

@@ -1,0 +1,20 @@
+"""cruise_smc: exact simulation of the cruise-speed sliding-mode controller.
+
+The controller ``u = -alpha*sign(beta*sgn(x1 - xd) + x2)`` drives an axis with viscous
+friction to its target while holding the cruise speed ``beta`` on a sliding line for most of
+the trip. Between switches the closed loop is linear with constant input, so this package
+simulates it exactly, event by event, in a Rust core.
+
+>>> import cruise_smc as cs
+>>> axis = cs.Axis.from_physical(inertia=0.0206, damping=0.05, torque=0.1, cruise_speed=1.0)
+>>> tr = cs.simulate(axis, (0.5, 1.5), t_end=5.0)
+>>> tr.status
+'end'
+"""
+
+from .axis import Axis
+from .reference import Reference
+from .trajectory import DEFAULT_MAX_EVENTS, Trajectory, simulate
+
+__version__ = "0.1.0"
+__all__ = ["DEFAULT_MAX_EVENTS", "Axis", "Reference", "Trajectory", "__version__", "simulate"]

@@ -1,0 +1,56 @@
+"""Type and shape checks at the Python boundary.
+
+Numeric rules (b > 0, t_end >= 0, ...) are decided by the Rust core, which names the argument
+and the rule; this module only makes sure values *are* real numbers and arrays of the right
+shape, raising ``TypeError`` / ``ValueError`` that name the argument.
+"""
+
+from __future__ import annotations
+
+import numbers
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+
+def real(name: str, value: Any) -> float:
+    """``value`` as a finite float; ``TypeError`` if it is not a real number."""
+    if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Real):
+        raise TypeError(f"{name} must be a real number, got {type(value).__name__}")
+    out = float(value)
+    if not np.isfinite(out):
+        raise ValueError(f"{name} must be finite, got {out}")
+    return out
+
+
+def optional_real(name: str, value: Any) -> float | None:
+    """``None`` or :func:`real`."""
+    return None if value is None else real(name, value)
+
+
+def count(name: str, value: Any) -> int:
+    """A non-negative integer (bool rejected)."""
+    if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Integral):
+        raise TypeError(f"{name} must be an integer, got {type(value).__name__}")
+    out = int(value)
+    if out < 0:
+        raise ValueError(f"{name} must be >= 0, got {out}")
+    return out
+
+
+def real_array(name: str, value: Any, shape: tuple[int | None, ...]) -> npt.NDArray[np.float64]:
+    """A finite float64 array of ``shape`` (``None`` = any length); ``TypeError`` on dtype."""
+    arr = np.asarray(value)
+    if arr.dtype == object or arr.dtype.kind not in "iuf":
+        raise TypeError(f"{name} must be an array of real numbers, got dtype {arr.dtype}")
+    if arr.ndim != len(shape) or any(
+        want is not None and got != want for got, want in zip(arr.shape, shape, strict=True)
+    ):
+        want_s = "(" + ", ".join("n" if w is None else str(w) for w in shape)
+        want_s += ",)" if len(shape) == 1 else ")"
+        raise ValueError(f"{name} must have shape {want_s}, got {arr.shape}")
+    out = np.ascontiguousarray(arr, dtype=np.float64)
+    if not np.all(np.isfinite(out)):
+        raise ValueError(f"{name} must be finite, got non-finite values")
+    return out

@@ -1,0 +1,103 @@
+"""The axis parameters of one decoupled degree of freedom (SPEC §1)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+from . import _core
+from ._validate import real
+
+
+@dataclass(frozen=True)
+class Axis:
+    """One axis ``x1' = x2``, ``x2' = -b x2 + u + d`` under the cruise-speed controller
+    ``u = -alpha * sign(beta * sgn(x1 - xd) + x2)``.
+
+    All values are per unit inertia (axis units): divide physical torques by the inertia,
+    or use :meth:`Axis.from_physical`.
+
+    Parameters
+    ----------
+    b : float
+        Viscous friction coefficient, 1/s. Must be > 0.
+    alpha : float
+        Control authority (acceleration), rad/s² (or m/s²). Must satisfy
+        ``alpha > b*beta + |d|`` (Theorem 5: both sliding lines exist).
+    beta : float
+        Cruise speed magnitude, rad/s (or m/s). Must be > 0.
+    d : float, default 0.0
+        Constant matched disturbance (acceleration), rad/s² (or m/s²).
+
+    Raises
+    ------
+    TypeError
+        A parameter is not a real number.
+    ValueError
+        A parameter is not finite, or breaks one of the rules above; the message names it.
+
+    Examples
+    --------
+    >>> Axis(2.0, 5.0, 1.0)
+    Axis(b=2.0, alpha=5.0, beta=1.0, d=0.0)
+    """
+
+    b: float
+    alpha: float
+    beta: float
+    d: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("b", "alpha", "beta", "d"):
+            object.__setattr__(self, name, real(name, getattr(self, name)))
+        _core.check_axis(self.b, self.alpha, self.beta, self.d)
+
+    @classmethod
+    def from_physical(
+        cls,
+        inertia: Any,
+        damping: Any,
+        torque: Any,
+        cruise_speed: Any,
+        disturbance: Any = 0.0,
+    ) -> Axis:
+        """Axis of ``J x'' = -b^ x' + tau + tau_d`` with ``|tau| = torque``.
+
+        Parameters
+        ----------
+        inertia : float
+            Moment of inertia ``J``, kg m² (or mass, kg). Must be > 0.
+        damping : float
+            Viscous friction ``b^``, N m s/rad (or N s/m). Must be > 0.
+        torque : float
+            Control torque magnitude ``alpha``, N m (or N).
+        cruise_speed : float
+            ``beta``, rad/s (or m/s).
+        disturbance : float, default 0.0
+            Constant disturbance torque, N m (or N).
+
+        Returns
+        -------
+        Axis
+            ``Axis(damping/J, torque/J, cruise_speed, disturbance/J)``.
+
+        Raises
+        ------
+        TypeError, ValueError
+            As for :class:`Axis`, naming ``inertia`` or ``damping`` when those are wrong.
+        """
+        args = {
+            "inertia": inertia,
+            "damping": damping,
+            "torque": torque,
+            "cruise_speed": cruise_speed,
+            "disturbance": disturbance,
+        }
+        vals = [real(k, v) for k, v in args.items()]
+        b, alpha, beta, d = _core.axis_from_physical(*vals)
+        return cls(b, alpha, beta, d)
+
+    @property
+    def params(self) -> tuple[float, float, float, float]:
+        """``(b, alpha, beta, d)``."""
+        return (self.b, self.alpha, self.beta, self.d)
