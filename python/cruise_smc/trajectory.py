@@ -274,13 +274,11 @@ def simulate(
         xd, vd, _ = target.evaluate(np.zeros(1))
         e0 = x0a - np.array([xd[0], vd[0]])
     else:
-        ref = real("target", target) if not isinstance(target, Reference) else target
+        ref = real("target", target)
         e0 = x0a - np.array([ref, 0.0])
     if not np.all(np.isfinite(e0)):
         raise ValueError("x0 - target must be finite")
-    t, e, kind, mode = _core.simulate(
-        *axis.params, float(e0[0]), float(e0[1]), t_end_f, tol, n_max
-    )
+    t, e, kind, mode = _core.simulate(*axis.params, float(e0[0]), float(e0[1]), t_end_f, tol, n_max)
     if isinstance(ref, Reference):
         xd, vd, _ = ref.evaluate(t)
         x = e + np.column_stack([xd, vd])

@@ -11,7 +11,7 @@
 use crate::axis::Axis;
 use crate::error::{CoreError, finite_input};
 use crate::mode::{Event, EventKind, Mode};
-use crate::roots::{axis_crossing, level_crossing};
+use crate::roots::{Crossing, axis_crossing, level_crossing, return_crossing};
 use crate::segment::Free;
 use nalgebra::Vector2;
 
@@ -114,6 +114,7 @@ fn control_sign(mode: Mode) -> f64 {
 /// its way is `x2 = v* = -side*beta` (SPEC §2). If `x1` keeps its sign until `v*` is reached,
 /// the next event is `slide_start`; otherwise it is the unique crossing of `x1 = 0` before it,
 /// a `switch` when the crossing is toward `Sigma00` (`side == s`), an `axis` crossing otherwise.
+/// From the axis inside `G` the crossing is the oscillation's return (`roots::return_crossing`).
 fn next_candidate(axis: &Axis, x: Vector2<f64>, mode: Mode) -> Candidate {
     let beta = axis.beta();
     match mode {
@@ -135,51 +136,56 @@ fn next_candidate(axis: &Axis, x: Vector2<f64>, mode: Mode) -> Candidate {
                 c: axis.terminal_velocity(s),
                 b: axis.b(),
             };
-            let v_star = -side * beta;
-            let wv = seg.time_to_velocity(v_star);
-            let x1v = seg.x1(wv);
-            if x1v * side > 0.0 {
-                return Candidate {
-                    tau: wv / seg.b,
-                    x: Vector2::new(x1v, v_star),
-                    kind: EventKind::SlideStart,
-                    mode: if side > 0.0 {
-                        Mode::SlidePlus
+            let crossing = if x[0] == 0.0 && x[1].abs() <= beta {
+                // On the axis inside G: the oscillation's return, always a switch.
+                return_crossing(&seg)
+            } else {
+                let v_star = -side * beta;
+                let wv = seg.time_to_velocity(v_star);
+                let x1v = seg.x1(wv);
+                if x1v * side > 0.0 {
+                    return Candidate {
+                        tau: wv / seg.b,
+                        x: Vector2::new(x1v, v_star),
+                        kind: EventKind::SlideStart,
+                        mode: if side > 0.0 {
+                            Mode::SlidePlus
+                        } else {
+                            Mode::SlideMinus
+                        },
+                    };
+                }
+                if x1v == 0.0 {
+                    Crossing { w: wv, x2: v_star }
+                } else {
+                    // x1 moves away from the axis until x2 = 0 when x2 has the sign of `side`.
+                    let w0 = if x[1] * side > 0.0 {
+                        seg.time_to_velocity(0.0)
                     } else {
-                        Mode::SlideMinus
-                    },
-                };
-            }
-            // x1 moves away from the axis until x2 = 0 when x2 has the sign of `side`.
-            let w0 = if x[1] * side > 0.0 {
-                seg.time_to_velocity(0.0)
-            } else {
-                0.0
+                        0.0
+                    };
+                    axis_crossing(&seg, w0, wv, side)
+                }
             };
-            let wc = if x1v == 0.0 {
-                wv
-            } else {
-                axis_crossing(&seg, w0, wv, side)
-            };
-            let x2c = seg.x2(wc);
+            let tau = crossing.w / seg.b;
             if side == s {
                 // Into Sigma00: clamp the rounding of x2 to the closed band |x2| <= beta.
-                let x2c = x2c.clamp(-beta, beta);
+                let x2c = crossing.x2.clamp(-beta, beta);
                 let mode = if x2c == 0.0 {
                     Mode::Rest
                 } else {
                     Mode::at_start(Vector2::new(0.0, x2c), beta)
                 };
                 Candidate {
-                    tau: wc / seg.b,
+                    tau,
                     x: Vector2::new(0.0, x2c),
                     kind: EventKind::Switch,
                     mode,
                 }
             } else {
                 Candidate {
-                    tau: wc / seg.b,
-                    x: Vector2::new(0.0, x2c),
+                    tau,
+                    x: Vector2::new(0.0, crossing.x2),
                     kind: EventKind::Axis,
                     mode,
                 }

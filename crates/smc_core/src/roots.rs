@@ -12,15 +12,171 @@
 //! function is divided by `w` (`x2k q1(w) + c q2(w) = 0`), which removes the root `w = 0` and
 //! keeps full relative accuracy for arbitrarily small oscillations (the near-branch-point case).
 
-use crate::segment::Free;
+use crate::segment::{Free, h1};
 
 /// Iteration cap of every root refinement (each step at least halves the bracket when Newton
 /// misbehaves, so 200 steps exhaust the f64 range).
 const MAX_ITER: usize = 200;
 
+/// A Halley step `|d| <= HALLEY_DONE |w|` leaves an error `O(d^3)`, below rounding: accept
+/// `w + d` without evaluating again.
+const HALLEY_DONE: f64 = 1e-6;
+
+/// One evaluation for the root refinement: `f`, `f'`, `f''` and the velocity `x2` at `w`.
+pub type Eval = [f64; 4];
+
+/// A crossing of `x1 = 0`: dimensionless time `w = b tau` and the velocity there.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Crossing {
+    /// Dimensionless time `w = b*tau` of the crossing.
+    pub w: f64,
+    /// Velocity `x2` at the crossing.
+    pub x2: f64,
+}
+
+/// `1 - e^{-d}`, by its Taylor polynomial for tiny `d` (relative error `< d^4/120`).
+#[inline]
+fn h1_small(d: f64) -> f64 {
+    if d.abs() < 1e-3 {
+        d * (1.0 - 0.5 * d * (1.0 - d / 3.0 * (1.0 - 0.25 * d)))
+    } else {
+        h1(d)
+    }
+}
+
 /// Root of a monotone `f` on `[lo, hi]` with `sign(f(lo)) = sign_lo != sign(f(hi))` (or
-/// `f(hi) = 0`). `f` returns `(value, derivative)`. Newton from `guess`, falling back to
-/// bisection (geometric across binades) whenever a step leaves the current bracket. Terminates after [`MAX_ITER`] steps.
+/// `f(hi) = 0`), where `f` is the position (or a positive multiple of it) of a free segment
+/// with terminal velocity `c`. Halley's iteration from `guess`, falling back to Newton and then
+/// to bisection (geometric across binades) whenever a step leaves the current bracket; it
+/// terminates after [`MAX_ITER`] steps. The velocity at the root is carried from the last
+/// evaluation exactly, `x2(w + d) = c + (x2(w) - c) e^{-d}`.
+pub fn halley_bracketed(
+    mut f: impl FnMut(f64) -> Eval,
+    mut lo: f64,
+    mut hi: f64,
+    sign_lo: f64,
+    guess: f64,
+    c: f64,
+) -> Crossing {
+    let mut w = if guess > lo && guess < hi {
+        guess
+    } else {
+        0.5 * (lo + hi)
+    };
+    let mut x2 = f64::NAN;
+    for _ in 0..MAX_ITER {
+        let [fw, d1, d2, x2w] = f(w);
+        x2 = x2w;
+        if fw == 0.0 {
+            break;
+        }
+        if fw * sign_lo > 0.0 {
+            lo = w;
+        } else {
+            hi = w;
+        }
+        let halley = -2.0 * fw * d1 / (2.0 * d1 * d1 - fw * d2);
+        let newton = -fw / d1;
+        let inside = |d: f64| w + d > lo && w + d < hi;
+        let (step, done) = if inside(halley) {
+            (halley, halley.abs() <= HALLEY_DONE * w.abs())
+        } else if inside(newton) {
+            (newton, false)
+        } else if lo > 0.0 && hi > 4.0 * lo {
+            // Bisect in log scale across many binades (roots may be as small as 1e-300).
+            (lo.sqrt() * hi.sqrt() - w, false)
+        } else {
+            (0.5 * (lo + hi) - w, false)
+        };
+        let next = w + step;
+        let tol = 2.0 * f64::EPSILON * next.abs().max(f64::MIN_POSITIVE);
+        if done || step.abs() <= tol || hi - lo <= tol {
+            return Crossing {
+                w: next,
+                x2: x2w + (c - x2w) * h1_small(step),
+            };
+        }
+        w = next;
+    }
+    Crossing { w, x2 }
+}
+
+/// Smallest root `d > 0` of the quadratic model `g0 + g1 d + g2 d²/2 = 0` (NaN if none),
+/// in the cancellation-free form `d = -2 g0 / (g1 + sgn(g1) sqrt(g1² - 2 g0 g2))`.
+fn quadratic_step(g0: f64, g1: f64, g2: f64) -> f64 {
+    let disc = g1 * g1 - 2.0 * g0 * g2;
+    if disc < 0.0 {
+        return f64::NAN;
+    }
+    let q = g1 + g1.signum() * disc.sqrt();
+    let r1 = -2.0 * g0 / q;
+    let r2 = -q / g2;
+    match (r1 > 0.0, r2 > 0.0) {
+        (true, true) => r1.min(r2),
+        (true, false) => r1,
+        (false, true) => r2,
+        (false, false) => f64::NAN,
+    }
+}
+
+/// `F(w) = x2k q1(w) + c q2(w) = b x1(w)/w` of a segment starting on the axis, with
+/// `F' = (x2 - F)/w` and `F'' = (c - x2 - 2F')/w` (from `(wF)' = x2`, `(wF)'' = c - x2`).
+#[inline]
+fn eval_on_axis(seg: &Free, w: f64) -> Eval {
+    let (x2, f) = seg.velocities(w);
+    let d1 = (x2 - f) / w;
+    [f, d1, (seg.c - x2 - 2.0 * d1) / w, x2]
+}
+
+/// The return to the axis of an oscillation half-cycle: from `(0, v)` with `|v| <= beta`
+/// (inside `G`), the first `w > 0` with `x1(w) = 0` (the return map of SPEC §3; always a
+/// `switch`, since `|x2|` at the return is below `|v|`).
+///
+/// With `eps = -v/c`, the root solves `eps = q2(w)/q1(w) = w/(1 - e^{-w}) - 1
+/// = w/2 + w²/12 - w⁴/720 + ...` (Bernoulli numbers), whose inversion
+/// `w = 2 eps - 2eps²/3 + 4eps³/9 - 44eps⁴/135 + O(eps⁵)` is the start of Halley's iteration on
+/// `F(w)`, bracketed by `[0, 2 eps]` (`w/(1 - e^{-w}) >= 1 + w/2`, so the root is below `2 eps`).
+/// Near the branch point (tiny `v`) the series alone is exact to rounding.
+pub fn return_crossing(seg: &Free) -> Crossing {
+    let v = seg.x0[1];
+    let eps = -v / seg.c;
+    let guess = eps * (2.0 + eps * (-2.0 / 3.0 + eps * (4.0 / 9.0 - eps * 44.0 / 135.0)));
+    let hi = 2.0 * eps * (1.0 + 4.0 * f64::EPSILON);
+    halley_bracketed(|w| eval_on_axis(seg, w), 0.0, hi, v.signum(), guess, seg.c)
+}
+
+/// Dimensionless time `w` in `(w0, wv]` at which `x1` of `seg` returns to 0, where `w0` is the
+/// extremum of `x1` (or 0) and `side` the sign of `x1` on `(0, w0]`. The caller has checked
+/// that `x1(wv)` has the opposite sign of `side` or is 0.
+pub fn axis_crossing(seg: &Free, w0: f64, wv: f64, side: f64) -> Crossing {
+    let b = seg.b;
+    let c = seg.c;
+    // Quadratic Taylor model of b*x1 at w0: value, slope x2(w0), curvature c - x2(w0).
+    let (v0, f0) = seg.velocities(w0);
+    if seg.x0[0] == 0.0 {
+        // At the extremum the slope vanishes, so the model's root is w0 + sqrt(-2 w0 F0/(c - v0)),
+        // written to stay representable for oscillations down to the subnormal range.
+        let guess = w0 + w0.sqrt() * (-2.0 * f0 / (c - v0)).sqrt();
+        halley_bracketed(|w| eval_on_axis(seg, w), w0, wv, side, guess, c)
+    } else {
+        let g0 = b * seg.x0[0] + w0 * f0;
+        let guess = w0 + quadratic_step(g0, v0, c - v0);
+        halley_bracketed(
+            |w| {
+                let (x2, f) = seg.velocities(w);
+                [b * seg.x0[0] + w * f, x2, c - x2, x2]
+            },
+            w0,
+            wv,
+            side,
+            guess,
+            c,
+        )
+    }
+}
+
+/// Root of a monotone `f` on `[lo, hi]` (`sign(f(lo)) = sign_lo`), `f` giving
+/// `(value, derivative)`: Newton from `guess` with bisection whenever a step leaves the bracket.
 pub fn newton_bracketed(
     mut f: impl FnMut(f64) -> (f64, f64),
     mut lo: f64,
@@ -46,9 +202,6 @@ pub fn newton_bracketed(
         let newton = w - fw / dfw;
         let next = if newton > lo && newton < hi {
             newton
-        } else if lo > 0.0 && hi > 4.0 * lo {
-            // Bisect in log scale across many binades (roots may be as small as 1e-300).
-            lo.sqrt() * hi.sqrt()
         } else {
             0.5 * (lo + hi)
         };
@@ -59,55 +212,6 @@ pub fn newton_bracketed(
         w = next;
     }
     w
-}
-
-/// Smallest root `d > 0` of the quadratic model `g0 + g1 d + g2 d²/2 = 0` (NaN if none),
-/// in the cancellation-free form `d = -2 g0 / (g1 + sgn(g1) sqrt(g1² - 2 g0 g2))`.
-fn quadratic_step(g0: f64, g1: f64, g2: f64) -> f64 {
-    let disc = g1 * g1 - 2.0 * g0 * g2;
-    if disc < 0.0 {
-        return f64::NAN;
-    }
-    let q = g1 + g1.signum() * disc.sqrt();
-    let r1 = -2.0 * g0 / q;
-    let r2 = -q / g2;
-    match (r1 > 0.0, r2 > 0.0) {
-        (true, true) => r1.min(r2),
-        (true, false) => r1,
-        (false, true) => r2,
-        (false, false) => f64::NAN,
-    }
-}
-
-/// Dimensionless time `w` in `(w0, wv]` at which `x1` of `seg` returns to 0, where `w0` is the
-/// extremum of `x1` (or 0) and `side` the sign of `x1` on `(0, w0]`. The caller has checked
-/// that `x1(wv)` has the opposite sign of `side` or is 0.
-pub fn axis_crossing(seg: &Free, w0: f64, wv: f64, side: f64) -> f64 {
-    let b = seg.b;
-    let c = seg.c;
-    // Quadratic Taylor model of b*x1 at w0: value, slope x2(w0), curvature c - x2(w0).
-    let v0 = seg.x2(w0);
-    let f0 = seg.mean_velocity(w0);
-    if seg.x0[0] == 0.0 {
-        // At the extremum the slope vanishes, so the model's root is w0 + sqrt(-2 w0 F0/(c - v0)),
-        // written to stay representable for oscillations down to the subnormal range.
-        let guess = w0 + w0.sqrt() * (-2.0 * f0 / (c - v0)).sqrt();
-        // F(w) = x2k q1 + c q2 = b x1 / w, F' = (x2(w) - F)/w; F(w0) has the sign of `side`.
-        newton_bracketed(
-            |w| {
-                let fw = seg.mean_velocity(w);
-                (fw, (seg.x2(w) - fw) / w)
-            },
-            w0,
-            wv,
-            side,
-            guess,
-        )
-    } else {
-        let g0 = b * seg.x0[0] + w0 * f0;
-        let guess = w0 + quadratic_step(g0, v0, c - v0);
-        newton_bracketed(|w| (b * seg.x1(w), seg.x2(w)), w0, wv, side, guess)
-    }
 }
 
 /// First `w` in `[0, we]` where the decreasing function `V(w) - thr` vanishes, for
@@ -136,9 +240,11 @@ mod tests {
         };
         let w0 = seg.time_to_velocity(0.0);
         let wv = seg.time_to_velocity(-1.0);
-        let w = axis_crossing(&seg, w0, wv, 1.0);
-        assert!((w / b - 0.277_448_259_462_086).abs() < 1e-14);
-        assert!((seg.x2(w) + 0.598_401_279_383_568).abs() < 1e-14);
+        for cr in [axis_crossing(&seg, w0, wv, 1.0), return_crossing(&seg)] {
+            assert!((cr.w / b - 0.277_448_259_462_086).abs() < 1e-14);
+            assert!((cr.x2 + 0.598_401_279_383_568).abs() < 1e-14);
+            assert!((seg.x2(cr.w) - cr.x2).abs() < 1e-15);
+        }
     }
 
     #[test]
@@ -153,8 +259,11 @@ mod tests {
             };
             let w0 = seg.time_to_velocity(0.0);
             let wv = seg.time_to_velocity(-1.0);
-            let w = axis_crossing(&seg, w0, wv, 1.0);
-            let tau = w / b;
+            let cr = axis_crossing(&seg, w0, wv, 1.0);
+            let fast = return_crossing(&seg);
+            assert!((fast.w / cr.w - 1.0).abs() < 1e-15, "v = {v}");
+            assert!((fast.x2 / cr.x2 - 1.0).abs() < 1e-15, "v = {v}");
+            let tau = cr.w / b;
             let eps = b * v / alpha;
             // w = 2 eps - 2 eps^2/3 + O(eps^3)
             let expect = (2.0 * eps - 2.0 * eps * eps / 3.0) / b;
@@ -162,7 +271,7 @@ mod tests {
                 (tau / expect - 1.0).abs() < 1e-14 + 10.0 * eps * eps,
                 "v = {v}: {tau} vs {expect}"
             );
-            let back = seg.x2(w);
+            let back = cr.x2;
             assert!(back < 0.0 && -back <= v, "v = {v}: back = {back}");
             assert!((-back / v - (1.0 - 2.0 * eps / 3.0)).abs() < 1e-12 + 10.0 * eps * eps);
         }

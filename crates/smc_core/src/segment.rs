@@ -39,14 +39,33 @@ pub fn q2(w: f64) -> f64 {
     }
 }
 
-/// Horner form of `sum_{n>=2} (-1)^n w^{n-1}/n!` = `w/2 (1 - w/3 (1 - w/4 (1 - ...)))`.
+/// `1/n` for `n = 3..=18`, the Horner factors of [`series_q2`].
+const INV_N: [f64; 16] = [
+    1.0 / 3.0,
+    1.0 / 4.0,
+    1.0 / 5.0,
+    1.0 / 6.0,
+    1.0 / 7.0,
+    1.0 / 8.0,
+    1.0 / 9.0,
+    1.0 / 10.0,
+    1.0 / 11.0,
+    1.0 / 12.0,
+    1.0 / 13.0,
+    1.0 / 14.0,
+    1.0 / 15.0,
+    1.0 / 16.0,
+    1.0 / 17.0,
+    1.0 / 18.0,
+];
+
+/// Horner form of `sum_{n>=2} (-1)^n w^{n-1}/n!` = `w/2 (1 - w/3 (1 - w/4 (1 - ...)))`,
+/// truncated after `n = 18` (first omitted term below `3e-21` relative for `w < 0.5`).
 #[inline]
 fn series_q2(w: f64) -> f64 {
     let mut acc = 1.0;
-    let mut n = 18.0_f64;
-    while n > 2.0 {
-        acc = 1.0 - w / n * acc;
-        n -= 1.0;
+    for inv in INV_N.iter().rev() {
+        acc = 1.0 - w * inv * acc;
     }
     0.5 * w * acc
 }
@@ -72,7 +91,21 @@ impl Free {
     /// `(b x1(w) - b x1k)/w = x2k q1(w) + c q2(w)`: the mean velocity over `[0, w]`.
     #[inline]
     pub fn mean_velocity(&self, w: f64) -> f64 {
-        self.x0[1] * q1(w) + self.c * q2(w)
+        self.velocities(w).1
+    }
+
+    /// `(x2(w), mean_velocity(w))` from a single exponential.
+    #[inline]
+    pub fn velocities(&self, w: f64) -> (f64, f64) {
+        let h = h1(w);
+        let x2 = self.x0[1] + (self.c - self.x0[1]) * h;
+        let q1 = if w == 0.0 { 1.0 } else { h / w };
+        let q2 = if w < Q2_SERIES_BELOW {
+            series_q2(w)
+        } else {
+            1.0 - q1
+        };
+        (x2, self.x0[1] * q1 + self.c * q2)
     }
 
     /// Position at dimensionless time `w`.

@@ -1,0 +1,37 @@
+"""Private native module of cruise_smc (built from crates/smc_py). Not a public API."""
+
+import numpy as np
+import numpy.typing as npt
+
+__all__ = ["axis_from_physical", "check_axis", "evaluate", "names", "simulate"]
+
+def check_axis(b: float, alpha: float, beta: float, d: float) -> None: ...
+def axis_from_physical(
+    inertia: float, damping: float, torque: float, cruise_speed: float, disturbance: float
+) -> tuple[float, float, float, float]: ...
+def names() -> tuple[list[str], list[str]]: ...
+def simulate(
+    b: float,
+    alpha: float,
+    beta: float,
+    d: float,
+    e1: float,
+    e2: float,
+    t_end: float | None,
+    settle_tol: float | None,
+    max_events: int,
+) -> tuple[
+    npt.NDArray[np.float64],
+    npt.NDArray[np.float64],
+    npt.NDArray[np.uint8],
+    npt.NDArray[np.uint8],
+]: ...
+def evaluate(
+    params: tuple[float, float, float, float],
+    t: npt.NDArray[np.float64],
+    e: npt.NDArray[np.float64],
+    kind: npt.NDArray[np.uint8],
+    mode: npt.NDArray[np.uint8],
+    times: npt.NDArray[np.float64],
+    quantity: str,
+) -> npt.NDArray[np.float64]: ...
