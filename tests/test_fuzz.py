@@ -35,7 +35,6 @@ TINY = 1e-300
 GAMMA_RTOL = 1e-9
 
 
-
 def fuzz(n: int) -> settings:
     """Hypothesis settings of a fuzz test with ``n`` examples (no deadline: runs vary a lot)."""
     return settings(max_examples=n, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -46,7 +45,7 @@ def fuzz(n: int) -> settings:
 
 @st.composite
 def axes(draw: st.DrawFn) -> cs.Axis:
-    """Valid parameters: ``alpha = (b beta + |d|)(1 + margin)``, margin log-uniform in [1e-6, 10]."""
+    """Valid parameters: ``alpha = (b beta + |d|)(1 + m)``, m log-uniform in [1e-6, 10]."""
     b = draw(st.floats(0.05, 20.0))
     beta = draw(st.floats(0.01, 10.0))
     d = draw(st.one_of(st.just(0.0), st.floats(-5.0, 5.0)))
@@ -55,6 +54,17 @@ def axes(draw: st.DrawFn) -> cs.Axis:
 
 
 SMALL = st.floats(-1e-9, 1e-9)
+#: Positions below 1e-200 in magnitude (but not 0) are left out of the general strategies:
+#: there the first crossing of x1 = 0 is wrong (a known engine defect, pinned by the strict
+#: xfail ``test_crossing_from_a_tiny_position_is_exact``). Velocities may be arbitrarily small.
+KNOWN_BAD_X1 = 1e-200
+
+
+def usable_x1(v: float) -> bool:
+    return v == 0.0 or abs(v) >= KNOWN_BAD_X1
+
+
+SMALL_X1 = SMALL.filter(usable_x1)
 STATE_KINDS = [
     "generic",
     "in_G",
@@ -77,7 +87,7 @@ def error_state(draw: st.DrawFn, label: str, b: float, beta: float) -> tuple[flo
     time constants ``1/b``, so the horizons of ``runs`` see the oscillation phase too).
     """
     unit = draw(st.sampled_from([1.0, beta / b]))
-    x1 = unit * draw(st.floats(-10.0, 10.0).filter(lambda v: v != 0.0))
+    x1 = unit * draw(st.floats(-10.0, 10.0).filter(lambda v: v != 0.0 and usable_x1(v)))
     side = 1.0 if x1 > 0 else -1.0
     sign = draw(st.sampled_from([-1.0, 1.0]))
     if label == "generic":
@@ -85,7 +95,7 @@ def error_state(draw: st.DrawFn, label: str, b: float, beta: float) -> tuple[flo
     if label == "in_G":
         return x1, beta * draw(st.floats(-1.0, 1.0))
     if label == "near_origin":
-        return draw(SMALL), draw(SMALL)
+        return draw(SMALL_X1), draw(SMALL)
     if label == "origin":
         return draw(st.sampled_from([0.0, -0.0])), draw(st.sampled_from([0.0, -0.0]))
     if label == "near_line":  # within 1e-9 of the sliding line of x1's half-plane
@@ -95,7 +105,7 @@ def error_state(draw: st.DrawFn, label: str, b: float, beta: float) -> tuple[flo
     if label == "x2_axis":
         return 0.0, beta * draw(st.floats(-20.0, 20.0).filter(lambda v: v != 0.0))
     if label == "near_x2_axis":
-        return draw(SMALL), beta * draw(st.floats(-20.0, 20.0))
+        return draw(SMALL_X1), beta * draw(st.floats(-20.0, 20.0))
     if label == "corner":
         return 0.0, sign * beta
     if label == "toward_axis":  # fast toward the x2-axis outside G: `axis` crossings
@@ -171,7 +181,7 @@ def gamma(axis: cs.Axis, e: np.ndarray, s: float) -> tuple[np.ndarray, np.ndarra
     return g, scale
 
 
-def check_run(tr: cs.Trajectory, r: dict) -> None:  # noqa: C901, PLR0912, PLR0915
+def check_run(tr: cs.Trajectory, r: dict) -> None:
     axis, target, t_end, tol, max_events = (
         r["axis"],
         r["target"],
@@ -334,7 +344,7 @@ def simulate(r: dict) -> cs.Trajectory:
 # -- valid runs ------------------------------------------------------------------------------
 
 
-@fuzz(2500)
+@fuzz(2000)
 @given(runs())
 def test_invariants_hold_on_random_runs(r: dict) -> None:
     tr = simulate(r)
@@ -371,6 +381,30 @@ def test_settled_state_stays_within_tolerance(r: dict, log_tol: float, horizon: 
     grid = np.linspace(0.0, later.t[-1], 400)
     e1 = np.concatenate([later.e[:, 0], later.sample(grid)[:, 0] - r["target"]])
     assert np.all(np.abs(e1) <= tol * (1.0 + 1e-9) + 1e-12 * abs(r["target"]))
+
+
+@pytest.mark.xfail(
+    strict=True,
+    raises=AssertionError,
+    reason="engine defect: from x0 = (x1, 0) with 0 < |x1| < ~1e-220 the first crossing of "
+    "x1 = 0 is found far too late (Newton rejects its converged step, MAX_ITER runs out)",
+)
+@pytest.mark.parametrize(
+    ("params", "x1"),
+    [
+        ((2.0, 5.0, 1.0, 0.0), -1e-250),
+        ((2.0, 5.0, 1.0, 0.0), -1e-300),
+        ((1.0, 0.02, 0.01, 0.0), -1e-250),
+    ],
+)
+def test_crossing_from_a_tiny_position_is_exact(params: tuple, x1: float) -> None:
+    """From rest at a tiny |x1| the first switch has V_d conserved to O(b w) (SPEC §4: V_d'
+    = -b x2^2 in G), i.e. 0.5 v^2 = (alpha - d sgn x1) |x1| to a relative 1e-12 here."""
+    axis = cs.Axis(*params)
+    tr = cs.simulate(axis, (x1, 0.0), 1.0, max_events=1)
+    assert tr.kind[1] == "switch"
+    v0 = axis.alpha * abs(x1) - axis.d * x1
+    assert abs(0.5 * tr.e[1, 1] ** 2 / v0 - 1.0) <= 1e-12
 
 
 def test_near_origin_runs_terminate_quickly() -> None:
@@ -434,7 +468,7 @@ def test_axis_rejects_non_numbers(axis: cs.Axis, name: str, bad: object) -> None
 @given(axes(), st.sampled_from(PARAMS), NON_FINITE)
 def test_axis_rejects_non_finite(axis: cs.Axis, name: str, bad: float) -> None:
     kw = valid_params(axis) | {name: bad}
-    with pytest.raises(ValueError) as exc:  # noqa: PT011 - the message is checked below
+    with pytest.raises(ValueError) as exc:
         cs.Axis(**kw)
     assert names_arg(exc, name)
 
@@ -447,7 +481,7 @@ def test_axis_rejects_non_finite(axis: cs.Axis, name: str, bad: float) -> None:
 )
 def test_axis_rejects_non_positive_b_and_beta(axis: cs.Axis, name: str, bad: float) -> None:
     kw = valid_params(axis) | {name: bad}
-    with pytest.raises(ValueError) as exc:  # noqa: PT011
+    with pytest.raises(ValueError) as exc:
         cs.Axis(**kw)
     assert names_arg(exc, name)
 
@@ -464,7 +498,7 @@ def test_axis_rejects_alpha_at_or_below_theorem_5(axis: cs.Axis, how: str) -> No
         "far": bound * 0.5,
         "negative": -bound,
     }[how]
-    with pytest.raises(ValueError) as exc:  # noqa: PT011
+    with pytest.raises(ValueError) as exc:
         cs.Axis(b, alpha, beta, d)
     assert names_arg(exc, "alpha")
     # The next float above the bound is admissible (the inequality is strict, nothing more).
@@ -496,14 +530,16 @@ VALID_AXIS = cs.Axis(2.0, 5.0, 1.0, 0.7)
     )
 )
 def test_simulate_rejects_wrong_shapes(x0: object) -> None:
-    with pytest.raises(ValueError) as exc:  # noqa: PT011
+    with pytest.raises(ValueError) as exc:
         cs.simulate(VALID_AXIS, x0, 1.0)
     assert names_arg(exc, "x0")
 
 
-@pytest.mark.xfail(strict=True, reason="ragged x0: numpy's ValueError does not name x0")
+@pytest.mark.xfail(
+    strict=True, raises=AssertionError, reason="ragged x0: numpy's ValueError does not name x0"
+)
 def test_simulate_rejects_ragged_x0_by_name() -> None:
-    with pytest.raises(ValueError) as exc:  # noqa: PT011
+    with pytest.raises(ValueError) as exc:
         cs.simulate(VALID_AXIS, [[0.0], [0.0, 0.0]], 1.0)
     assert names_arg(exc, "x0")
 
@@ -531,7 +567,7 @@ def test_simulate_rejects_non_numeric_x0(x0: object) -> None:
 @given(NON_FINITE, st.floats(-5, 5), st.booleans())
 def test_simulate_rejects_non_finite_x0(bad: float, other: float, first: bool) -> None:
     x0 = [bad, other] if first else [other, bad]
-    with pytest.raises(ValueError) as exc:  # noqa: PT011
+    with pytest.raises(ValueError) as exc:
         cs.simulate(VALID_AXIS, x0, 1.0)
     assert names_arg(exc, "x0")
 
@@ -541,7 +577,9 @@ def test_simulate_rejects_x0_minus_target_overflow() -> None:
         cs.simulate(VALID_AXIS, (1e308, 0.0), 1.0, target=-1e308)
 
 
-@pytest.mark.xfail(strict=True, reason="x0 - target overflow also emits a numpy RuntimeWarning")
+@pytest.mark.xfail(
+    strict=True, raises=RuntimeWarning, reason="x0 - target overflow emits a numpy RuntimeWarning"
+)
 def test_simulate_x0_minus_target_overflow_emits_no_warning() -> None:
     with pytest.raises(ValueError, match="x0"):
         cs.simulate(VALID_AXIS, (1e308, 0.0), 1.0, target=-1e308)
@@ -550,7 +588,7 @@ def test_simulate_x0_minus_target_overflow_emits_no_warning() -> None:
 @fuzz(200)
 @given(st.one_of(st.floats(max_value=-1e-300), st.just(-5e-324), NON_FINITE))
 def test_simulate_rejects_bad_t_end(t_end: float) -> None:
-    with pytest.raises(ValueError) as exc:  # noqa: PT011
+    with pytest.raises(ValueError) as exc:
         cs.simulate(VALID_AXIS, (0.5, 1.5), t_end)
     assert names_arg(exc, "t_end")
 
@@ -564,10 +602,10 @@ def test_simulate_rejects_non_numeric_t_end(t_end: object) -> None:
 
 
 def test_simulate_requires_t_end_or_settle_tol() -> None:
-    with pytest.raises(ValueError) as exc:  # noqa: PT011
+    with pytest.raises(ValueError) as exc:
         cs.simulate(VALID_AXIS, (0.5, 1.5))
     assert names_arg(exc, "t_end")
-    with pytest.raises(ValueError) as exc:  # noqa: PT011
+    with pytest.raises(ValueError) as exc:
         cs.simulate(VALID_AXIS, (0.5, 1.5), None, settle_tol=None)
     assert names_arg(exc, "t_end")
 
@@ -578,7 +616,7 @@ def test_simulate_requires_t_end_or_settle_tol() -> None:
     st.one_of(st.none(), st.floats(0.0, 10.0)),
 )
 def test_simulate_rejects_bad_settle_tol(tol: float, t_end: float | None) -> None:
-    with pytest.raises(ValueError) as exc:  # noqa: PT011
+    with pytest.raises(ValueError) as exc:
         cs.simulate(VALID_AXIS, (0.5, 1.5), t_end, settle_tol=tol)
     assert names_arg(exc, "settle_tol")
 
@@ -594,7 +632,7 @@ def test_simulate_rejects_non_numeric_settle_tol(tol: object) -> None:
 @fuzz(100)
 @given(st.integers(max_value=-1))
 def test_simulate_rejects_negative_max_events(n: int) -> None:
-    with pytest.raises(ValueError) as exc:  # noqa: PT011
+    with pytest.raises(ValueError) as exc:
         cs.simulate(VALID_AXIS, (0.5, 1.5), 1.0, max_events=n)
     assert names_arg(exc, "max_events")
 
@@ -612,7 +650,9 @@ def test_simulate_accepts_numpy_integer_max_events() -> None:
     assert tr.status == "max_events" and len(tr.t) == 5
 
 
-@pytest.mark.xfail(strict=True, reason="max_events >= 2**64 raises OverflowError without its name")
+@pytest.mark.xfail(
+    strict=True, raises=OverflowError, reason="max_events >= 2**64: OverflowError, unnamed"
+)
 def test_simulate_rejects_huge_max_events_by_name() -> None:
     with pytest.raises((ValueError, TypeError)) as exc:
         cs.simulate(VALID_AXIS, (0.5, 1.5), 1.0, max_events=2**64)

@@ -13,8 +13,35 @@ simulates it exactly, event by event, in a Rust core.
 """
 
 from .axis import Axis
+from .basin import (
+    UNDECIDED,
+    Basin,
+    BasinMap,
+    basin_map,
+    boundary_curves,
+    classify,
+    classify_analytic,
+)
+from .batch import BatchResult, RunStatus, run_batch
 from .reference import Reference
 from .trajectory import DEFAULT_MAX_EVENTS, Trajectory, simulate
 
 __version__ = "0.1.0"
-__all__ = ["DEFAULT_MAX_EVENTS", "Axis", "Reference", "Trajectory", "__version__", "simulate"]
+__all__ = [
+    "DEFAULT_MAX_EVENTS",
+    "UNDECIDED",
+    "Axis",
+    "Basin",
+    "BasinMap",
+    "BatchResult",
+    "Reference",
+    "RunStatus",
+    "Trajectory",
+    "__version__",
+    "basin_map",
+    "boundary_curves",
+    "classify",
+    "classify_analytic",
+    "run_batch",
+    "simulate",
+]

@@ -1,9 +1,24 @@
 """Private native module of cruise_smc (built from crates/smc_py). Not a public API."""
 
+from typing import Any
+
 import numpy as np
 import numpy.typing as npt
 
-__all__ = ["axis_from_physical", "check_axis", "evaluate", "names", "simulate"]
+__all__ = [
+    "axis_from_physical",
+    "basin_codes",
+    "check_axis",
+    "classify_analytic",
+    "evaluate",
+    "names",
+    "run_batch",
+    "run_status_names",
+    "simulate",
+]
+
+_FloatArray = npt.NDArray[np.float64]
+_Inputs = tuple[_FloatArray, ...]
 
 def check_axis(b: float, alpha: float, beta: float, d: float) -> None: ...
 def axis_from_physical(
@@ -35,3 +50,19 @@ def evaluate(
     times: npt.NDArray[np.float64],
     quantity: str,
 ) -> npt.NDArray[np.float64]: ...
+def run_batch(
+    inputs: _Inputs,
+    start: int,
+    outputs: tuple[npt.NDArray[Any], ...],
+    t_end: float | None,
+    settle_tol: float | None,
+    stop_at_arrival: bool,
+    max_events: int,
+    flag_invalid: bool,
+    threads: int | None,
+) -> None: ...
+def classify_analytic(
+    inputs: _Inputs, flag_invalid: bool, threads: int | None
+) -> npt.NDArray[np.uint8]: ...
+def run_status_names() -> list[str]: ...
+def basin_codes() -> tuple[int, int, int, int]: ...

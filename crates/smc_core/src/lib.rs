@@ -11,9 +11,12 @@
 //! Modules, one concept each: [`axis`] (parameters, validation, gamma and V), [`mode`]
 //! (modes, event kinds, events), [`segment`] (closed forms), [`roots`] (event times),
 //! [`engine`] (the mode machine and stopping rules), [`trajectory`] (a run and its dense
-//! evaluation), [`tracking`] (references for Corollary 7), [`error`].
+//! evaluation), [`tracking`] (references for Corollary 7), [`basin`] (the basins of
+//! attraction, analytically), [`batch`] (many runs in parallel, outcomes only), [`error`].
 
 pub mod axis;
+pub mod basin;
+pub mod batch;
 pub mod engine;
 pub mod error;
 pub mod mode;
@@ -23,6 +26,8 @@ pub mod tracking;
 pub mod trajectory;
 
 pub use axis::Axis;
+pub use basin::Basin;
+pub use batch::{BatchInputs, Column, OnInvalid, OutputSlices, RunOptions, RunStatus};
 pub use engine::{DEFAULT_MAX_EVENTS, Options, Stepper};
 pub use error::CoreError;
 pub use mode::{Event, EventKind, Mode};

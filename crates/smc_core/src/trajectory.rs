@@ -97,12 +97,16 @@ impl Trajectory {
         Ok(k.saturating_sub(1).min(self.events.len() - 2))
     }
 
-    /// Exact state (error coordinates) at time `t`.
+    /// Exact state (error coordinates) at time `t` (at the final time, the terminal event's).
     ///
     /// # Errors
     /// `t` outside `[0, t_final]` or NaN.
     pub fn state_at(&self, t: f64) -> Result<Vector2<f64>, CoreError> {
         let k = self.segment_index(t)?;
+        if t == self.t_final() {
+            // The terminal state as recorded (its time was accumulated in double-double).
+            return Ok(self.events[self.events.len() - 1].x);
+        }
         let e = self.events[k];
         Ok(advance(&self.axis, e.x, e.mode, t - e.t))
     }

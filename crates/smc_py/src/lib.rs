@@ -2,11 +2,13 @@
 //! around the engine, and maps `CoreError` to `ValueError`. It decides nothing.
 
 use nalgebra::Vector2;
+use numpy::PyReadwriteArray1;
 use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
-use smc_core::{Axis, CoreError, Event, EventKind, Mode, Options, Trajectory};
+use smc_core::batch::{self, BatchInputs, Column, OnInvalid, OutputSlices, RunOptions, RunStatus};
+use smc_core::{Axis, Basin, CoreError, Event, EventKind, Mode, Options, Trajectory};
 
 #[allow(clippy::needless_pass_by_value)] // used as `map_err(to_py)`
 fn to_py(err: CoreError) -> PyErr {
@@ -177,9 +179,167 @@ fn evaluate<'py>(
     })
 }
 
+/// A column from a 1-D float64 array: length 1 is a scalar shared by every sample.
+fn column<'a>(name: &str, a: &'a PyReadonlyArray1<'_, f64>) -> PyResult<Column<'a>> {
+    let v = a
+        .as_slice()
+        .map_err(|_| PyValueError::new_err(format!("invalid input {name}: must be contiguous")))?;
+    Ok(if v.len() == 1 {
+        Column::Scalar(v[0])
+    } else {
+        Column::Values(v)
+    })
+}
+
+/// The seven input columns of a batch.
+type InputArrays<'py> = (
+    PyReadonlyArray1<'py, f64>,
+    PyReadonlyArray1<'py, f64>,
+    PyReadonlyArray1<'py, f64>,
+    PyReadonlyArray1<'py, f64>,
+    PyReadonlyArray1<'py, f64>,
+    PyReadonlyArray1<'py, f64>,
+    PyReadonlyArray1<'py, f64>,
+);
+
+fn batch_inputs<'a>(arrays: &'a InputArrays<'_>) -> PyResult<BatchInputs<'a>> {
+    let (x1, x2, b, alpha, beta, d, target) = arrays;
+    Ok(BatchInputs {
+        x1: column("x1", x1)?,
+        x2: column("x2", x2)?,
+        b: column("b", b)?,
+        alpha: column("alpha", alpha)?,
+        beta: column("beta", beta)?,
+        d: column("d", d)?,
+        target: column("target", target)?,
+    })
+}
+
+fn slice_mut<'a, T: numpy::Element>(
+    name: &str,
+    a: &'a mut PyReadwriteArray1<'_, T>,
+) -> PyResult<&'a mut [T]> {
+    a.as_slice_mut()
+        .map_err(|_| PyValueError::new_err(format!("invalid output {name}: must be contiguous")))
+}
+
+/// Runs samples `start .. start + len(basin)` of the inputs `(x1, x2, b, alpha, beta, d,
+/// target)` (each of length 1 or the batch size) into the preallocated outputs `(basin,
+/// time_to_cruise, slide_duration, arrival_time, settle_time, n_switches, t_final, x1_final,
+/// x2_final, status)`, in parallel with the GIL released.
+#[pyfunction]
+#[pyo3(signature = (inputs, start, outputs, t_end, settle_tol, stop_at_arrival, max_events, flag_invalid, threads))]
+#[allow(
+    clippy::too_many_arguments,
+    clippy::type_complexity,
+    clippy::needless_pass_by_value
+)]
+fn run_batch(
+    py: Python<'_>,
+    inputs: InputArrays<'_>,
+    start: usize,
+    outputs: (
+        PyReadwriteArray1<'_, u8>,
+        PyReadwriteArray1<'_, f64>,
+        PyReadwriteArray1<'_, f64>,
+        PyReadwriteArray1<'_, f64>,
+        PyReadwriteArray1<'_, f64>,
+        PyReadwriteArray1<'_, u64>,
+        PyReadwriteArray1<'_, f64>,
+        PyReadwriteArray1<'_, f64>,
+        PyReadwriteArray1<'_, f64>,
+        PyReadwriteArray1<'_, u8>,
+    ),
+    t_end: Option<f64>,
+    settle_tol: Option<f64>,
+    stop_at_arrival: bool,
+    max_events: u64,
+    flag_invalid: bool,
+    threads: Option<usize>,
+) -> PyResult<()> {
+    let inp = batch_inputs(&inputs)?;
+    let total = inp.len().map_err(to_py)?;
+    let opts = RunOptions::new(t_end, settle_tol, stop_at_arrival, max_events).map_err(to_py)?;
+    let (mut bs, mut tc, mut sd, mut at, mut st, mut ns, mut tf, mut x1, mut x2, mut ss) = outputs;
+    let out = OutputSlices {
+        basin: slice_mut("basin", &mut bs)?,
+        time_to_cruise: slice_mut("time_to_cruise", &mut tc)?,
+        slide_duration: slice_mut("slide_duration", &mut sd)?,
+        arrival_time: slice_mut("arrival_time", &mut at)?,
+        settle_time: slice_mut("settle_time", &mut st)?,
+        n_switches: slice_mut("n_switches", &mut ns)?,
+        t_final: slice_mut("t_final", &mut tf)?,
+        x1_final: slice_mut("x1_final", &mut x1)?,
+        x2_final: slice_mut("x2_final", &mut x2)?,
+        status: slice_mut("status", &mut ss)?,
+    };
+    if start + out.basin.len() > total && total != 1 {
+        return Err(PyValueError::new_err(format!(
+            "invalid input start: samples {start}..{} exceed the batch size {total}",
+            start + out.basin.len()
+        )));
+    }
+    let on_invalid = if flag_invalid {
+        OnInvalid::Flag
+    } else {
+        OnInvalid::Raise
+    };
+    py.detach(|| {
+        batch::with_threads(threads, || {
+            batch::run_into(&inp, start, out, &opts, on_invalid)
+        })
+    })
+    .and_then(|r| r)
+    .map_err(to_py)
+}
+
+/// Analytic basin codes (SPEC §4) of the inputs `(x1, x2, b, alpha, beta, d, target)`;
+/// raises on the first invalid row, or writes 255 there with `flag_invalid`.
+#[pyfunction]
+#[allow(clippy::needless_pass_by_value)]
+fn classify_analytic<'py>(
+    py: Python<'py>,
+    inputs: InputArrays<'py>,
+    flag_invalid: bool,
+    threads: Option<usize>,
+) -> PyResult<Bound<'py, PyArray1<u8>>> {
+    let inp = batch_inputs(&inputs)?;
+    let n = inp.len().map_err(to_py)?;
+    let on_invalid = if flag_invalid {
+        OnInvalid::Flag
+    } else {
+        OnInvalid::Raise
+    };
+    let labels = py
+        .detach(|| batch::with_threads(threads, || batch::classify_analytic(&inp, n, on_invalid)))
+        .and_then(|r| r)
+        .map_err(to_py)?;
+    Ok(labels.into_pyarray(py))
+}
+
+/// Names of the per-sample statuses of a batch, indexed by code.
+#[pyfunction]
+fn run_status_names() -> Vec<&'static str> {
+    RunStatus::ALL.iter().map(|s| s.name()).collect()
+}
+
+/// `(GAMMA_R, GAMMA_L, T, UNDECIDED)` codes.
+#[pyfunction]
+fn basin_codes() -> (u8, u8, u8, u8) {
+    (
+        Basin::GammaR as u8,
+        Basin::GammaL as u8,
+        Basin::T as u8,
+        smc_core::basin::UNDECIDED,
+    )
+}
+
 /// The private native module of `cruise_smc`.
 #[pymodule]
 mod _core {
     #[pymodule_export]
-    use super::{axis_from_physical, check_axis, evaluate, names, simulate};
+    use super::{
+        axis_from_physical, basin_codes, check_axis, classify_analytic, evaluate, names, run_batch,
+        run_status_names, simulate,
+    };
 }

@@ -1,0 +1,574 @@
+//! Many independent runs at once: per-sample outcomes without storing events (SPEC §4, §8).
+//!
+//! Each sample is one [`Stepper`] consumed on the fly, so memory is that of the output slices
+//! only. Samples are independent, so results do not depend on the number of threads.
+
+use crate::axis::Axis;
+use crate::basin::{Basin, UNDECIDED};
+use crate::engine::{Options, Stepper};
+use crate::error::{CoreError, finite_input};
+use crate::mode::{EventKind, Mode};
+use nalgebra::Vector2;
+use rayon::prelude::*;
+
+/// Samples per rayon task: large enough to amortise scheduling, small enough to balance.
+const CHUNK: usize = 1024;
+
+/// Stopping rules of a batch run.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RunOptions {
+    /// Horizon, s (`None`: no horizon).
+    pub t_end: Option<f64>,
+    /// Certified settling tolerance on `|x1 - xd|` (SPEC §4).
+    pub settle_tol: Option<f64>,
+    /// Stop at the first arrival in `Sigma00` (the basin label is then decided).
+    pub stop_at_arrival: bool,
+    /// Bound on the events after the start (SPEC §2).
+    pub max_events: u64,
+}
+
+impl RunOptions {
+    /// Validated options: at least one of `t_end`, `settle_tol`, `stop_at_arrival`.
+    ///
+    /// # Errors
+    /// As [`Options::new`], or no stopping rule at all.
+    pub fn new(
+        t_end: Option<f64>,
+        settle_tol: Option<f64>,
+        stop_at_arrival: bool,
+        max_events: u64,
+    ) -> Result<Self, CoreError> {
+        if stop_at_arrival && t_end.is_none() && settle_tol.is_none() {
+            // Arrival in Sigma00 always comes within 3 events (SPEC §4): nothing more to check.
+        } else {
+            Options::new(t_end, settle_tol, max_events)?;
+        }
+        Ok(Self {
+            t_end,
+            settle_tol,
+            stop_at_arrival,
+            max_events,
+        })
+    }
+}
+
+/// Per-sample status codes (`RunStatus as u8`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u8)]
+pub enum RunStatus {
+    /// The horizon was reached.
+    End = 0,
+    /// The certified settling test holds.
+    Settled = 1,
+    /// The `max_events` guard stopped the run.
+    MaxEvents = 2,
+    /// Stopped at the first arrival in `Sigma00` (`stop_at_arrival`).
+    Arrived = 3,
+    /// The sample's parameters or state are invalid (only with [`OnInvalid::Flag`]).
+    Invalid = 4,
+}
+
+impl RunStatus {
+    /// All statuses, by code.
+    pub const ALL: [RunStatus; 5] = [
+        RunStatus::End,
+        RunStatus::Settled,
+        RunStatus::MaxEvents,
+        RunStatus::Arrived,
+        RunStatus::Invalid,
+    ];
+
+    /// Stable name (`"end"`, `"settled"`, `"max_events"`, `"arrived"`, `"invalid"`).
+    pub const fn name(self) -> &'static str {
+        match self {
+            RunStatus::End => "end",
+            RunStatus::Settled => "settled",
+            RunStatus::MaxEvents => "max_events",
+            RunStatus::Arrived => "arrived",
+            RunStatus::Invalid => "invalid",
+        }
+    }
+}
+
+/// Outcomes of one run (times in s; NaN where the event did not happen).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Outcome {
+    /// First landing: a [`Basin`] code, or [`UNDECIDED`].
+    pub basin: u8,
+    /// Time of the `slide_start` (0 for a start on a sliding line).
+    pub time_to_cruise: f64,
+    /// Exact slide duration `|x1|/beta` at the slide start.
+    pub slide_duration: f64,
+    /// First time in `Sigma00`.
+    pub arrival_time: f64,
+    /// Certified settling instant.
+    pub settle_time: f64,
+    /// Number of `switch` events.
+    pub n_switches: u64,
+    /// Time of the last event.
+    pub t_final: f64,
+    /// Error state at `t_final`.
+    pub e_final: Vector2<f64>,
+    /// How the run stopped.
+    pub status: RunStatus,
+}
+
+impl Outcome {
+    fn invalid() -> Self {
+        Self {
+            basin: UNDECIDED,
+            time_to_cruise: f64::NAN,
+            slide_duration: f64::NAN,
+            arrival_time: f64::NAN,
+            settle_time: f64::NAN,
+            n_switches: 0,
+            t_final: f64::NAN,
+            e_final: Vector2::new(f64::NAN, f64::NAN),
+            status: RunStatus::Invalid,
+        }
+    }
+}
+
+/// Runs one sample from the error state `e0` and folds its events into an [`Outcome`],
+/// without storing them.
+///
+/// # Errors
+/// `e0` not finite.
+pub fn run(axis: Axis, e0: Vector2<f64>, opts: &RunOptions) -> Result<Outcome, CoreError> {
+    let beta = axis.beta();
+    // A horizon-free, tolerance-free run is bounded by arrival (<= 3 events) and max_events.
+    let options = Options {
+        t_end: opts.t_end,
+        settle_tol: opts.settle_tol,
+        max_events: opts.max_events,
+    };
+    let mut stepper = Stepper::new(axis, e0, options)?;
+    let mut out = Outcome {
+        basin: UNDECIDED,
+        time_to_cruise: f64::NAN,
+        slide_duration: f64::NAN,
+        arrival_time: f64::NAN,
+        settle_time: f64::NAN,
+        n_switches: 0,
+        t_final: 0.0,
+        e_final: e0,
+        status: RunStatus::End,
+    };
+    while let Some(ev) = stepper.next_event() {
+        out.t_final = ev.t;
+        out.e_final = ev.x;
+        match ev.kind {
+            EventKind::Switch => out.n_switches += 1,
+            EventKind::End => out.status = RunStatus::End,
+            EventKind::Settled => {
+                out.status = RunStatus::Settled;
+                out.settle_time = ev.t;
+            }
+            EventKind::MaxEvents => out.status = RunStatus::MaxEvents,
+            _ => {}
+        }
+        if matches!(ev.mode, Mode::SlidePlus | Mode::SlideMinus) && out.time_to_cruise.is_nan() {
+            out.time_to_cruise = ev.t;
+            out.slide_duration = ev.x[0].abs() / beta;
+            out.basin = if ev.mode == Mode::SlidePlus {
+                Basin::GammaR as u8
+            } else {
+                Basin::GammaL as u8
+            };
+        }
+        if ev.x[0] == 0.0 && ev.x[1].abs() <= beta && out.arrival_time.is_nan() {
+            out.arrival_time = ev.t;
+            if out.basin == UNDECIDED {
+                out.basin = Basin::T as u8;
+            }
+            if opts.stop_at_arrival && !ev.kind.is_terminal() {
+                out.status = RunStatus::Arrived;
+                break;
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// One input column: a scalar shared by all samples or one value per sample.
+#[derive(Debug, Clone, Copy)]
+pub enum Column<'a> {
+    /// The same value for every sample.
+    Scalar(f64),
+    /// One value per sample (indexed by the global sample index).
+    Values(&'a [f64]),
+}
+
+impl Column<'_> {
+    #[inline]
+    fn get(&self, i: usize) -> f64 {
+        match self {
+            Column::Scalar(v) => *v,
+            Column::Values(v) => v[i],
+        }
+    }
+
+    fn len(&self) -> Option<usize> {
+        match self {
+            Column::Scalar(_) => None,
+            Column::Values(v) => Some(v.len()),
+        }
+    }
+}
+
+/// The inputs of a batch: absolute initial states, parameters and targets per sample.
+#[derive(Debug, Clone, Copy)]
+pub struct BatchInputs<'a> {
+    /// Initial position.
+    pub x1: Column<'a>,
+    /// Initial velocity.
+    pub x2: Column<'a>,
+    /// `b`, 1/s.
+    pub b: Column<'a>,
+    /// `alpha`.
+    pub alpha: Column<'a>,
+    /// `beta`.
+    pub beta: Column<'a>,
+    /// `d`.
+    pub d: Column<'a>,
+    /// Regulator target `xd`.
+    pub target: Column<'a>,
+}
+
+impl BatchInputs<'_> {
+    /// Number of samples: the common length of the per-sample columns (1 if all are scalars).
+    ///
+    /// # Errors
+    /// Per-sample columns of different lengths.
+    #[allow(clippy::len_without_is_empty)] // a batch always has at least one sample
+    pub fn len(&self) -> Result<usize, CoreError> {
+        let cols = [
+            ("x1", self.x1),
+            ("x2", self.x2),
+            ("b", self.b),
+            ("alpha", self.alpha),
+            ("beta", self.beta),
+            ("d", self.d),
+            ("target", self.target),
+        ];
+        let mut n: Option<(&str, usize)> = None;
+        for (name, c) in cols {
+            if let Some(len) = c.len() {
+                match n {
+                    Some((first, m)) if m != len => {
+                        return Err(CoreError::input(
+                            "inputs",
+                            format!("{first} has {m} samples but {name} has {len}"),
+                        ));
+                    }
+                    None => n = Some((name, len)),
+                    _ => {}
+                }
+            }
+        }
+        Ok(n.map_or(1, |(_, m)| m))
+    }
+
+    /// Sample `i`: its axis and initial error state.
+    ///
+    /// # Errors
+    /// Invalid parameters or a non-finite state, with the message of [`Axis::new`].
+    pub fn sample(&self, i: usize) -> Result<(Axis, Vector2<f64>, f64), CoreError> {
+        let axis = Axis::new(
+            self.b.get(i),
+            self.alpha.get(i),
+            self.beta.get(i),
+            self.d.get(i),
+        )?;
+        let target = finite_input("target", self.target.get(i))?;
+        let x1 = finite_input("x1", self.x1.get(i))?;
+        let x2 = finite_input("x2", self.x2.get(i))?;
+        Ok((axis, Vector2::new(x1 - target, x2), target))
+    }
+}
+
+/// Mutable output slices of one contiguous range of samples (absolute final states).
+#[derive(Debug)]
+pub struct OutputSlices<'a> {
+    /// Basin codes ([`Basin`] or [`UNDECIDED`]).
+    pub basin: &'a mut [u8],
+    /// Time to cruise speed, s.
+    pub time_to_cruise: &'a mut [f64],
+    /// Slide duration, s.
+    pub slide_duration: &'a mut [f64],
+    /// Arrival time in `Sigma00`, s.
+    pub arrival_time: &'a mut [f64],
+    /// Settle time, s.
+    pub settle_time: &'a mut [f64],
+    /// Number of switchings.
+    pub n_switches: &'a mut [u64],
+    /// Final time, s.
+    pub t_final: &'a mut [f64],
+    /// Final absolute position.
+    pub x1_final: &'a mut [f64],
+    /// Final velocity.
+    pub x2_final: &'a mut [f64],
+    /// [`RunStatus`] codes.
+    pub status: &'a mut [u8],
+}
+
+/// What to do with a sample whose parameters or state are invalid.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum OnInvalid {
+    /// Fail the batch with the error of the first invalid sample, naming its index.
+    Raise,
+    /// Record [`RunStatus::Invalid`] (and NaN outcomes) for that sample.
+    Flag,
+}
+
+/// Runs samples `start .. start + out.basin.len()` of `inputs` in parallel on the current
+/// rayon pool, writing into `out`.
+///
+/// # Errors
+/// With [`OnInvalid::Raise`], the first invalid sample (lowest index), as
+/// `invalid input row i: ...`; output slices of different lengths.
+#[allow(clippy::needless_pass_by_value)] // the slices are consumed by the parallel split
+pub fn run_into(
+    inputs: &BatchInputs<'_>,
+    start: usize,
+    out: OutputSlices<'_>,
+    opts: &RunOptions,
+    on_invalid: OnInvalid,
+) -> Result<(), CoreError> {
+    let n = out.basin.len();
+    let lens = [
+        out.time_to_cruise.len(),
+        out.slide_duration.len(),
+        out.arrival_time.len(),
+        out.settle_time.len(),
+        out.n_switches.len(),
+        out.t_final.len(),
+        out.x1_final.len(),
+        out.x2_final.len(),
+        out.status.len(),
+    ];
+    if lens.iter().any(|&l| l != n) {
+        return Err(CoreError::input(
+            "outputs",
+            "every output slice must have the same length",
+        ));
+    }
+    let first_bad = (
+        out.basin.par_chunks_mut(CHUNK),
+        out.time_to_cruise.par_chunks_mut(CHUNK),
+        out.slide_duration.par_chunks_mut(CHUNK),
+        out.arrival_time.par_chunks_mut(CHUNK),
+        out.settle_time.par_chunks_mut(CHUNK),
+        out.n_switches.par_chunks_mut(CHUNK),
+        out.t_final.par_chunks_mut(CHUNK),
+        out.x1_final.par_chunks_mut(CHUNK),
+        out.x2_final.par_chunks_mut(CHUNK),
+        out.status.par_chunks_mut(CHUNK),
+    )
+        .into_par_iter()
+        .enumerate()
+        .filter_map(|(k, (bs, tc, sd, at, st, ns, tf, x1, x2, ss))| {
+            let mut bad = None;
+            for j in 0..bs.len() {
+                let i = start + k * CHUNK + j;
+                let o = if let Ok((mut o, target)) = inputs
+                    .sample(i)
+                    .and_then(|(axis, e0, target)| Ok((run(axis, e0, opts)?, target)))
+                {
+                    o.e_final[0] += target;
+                    o
+                } else {
+                    bad.get_or_insert(i);
+                    Outcome::invalid()
+                };
+                bs[j] = o.basin;
+                tc[j] = o.time_to_cruise;
+                sd[j] = o.slide_duration;
+                at[j] = o.arrival_time;
+                st[j] = o.settle_time;
+                ns[j] = o.n_switches;
+                tf[j] = o.t_final;
+                x1[j] = o.e_final[0];
+                x2[j] = o.e_final[1];
+                ss[j] = o.status as u8;
+            }
+            bad
+        })
+        .min();
+    match (first_bad, on_invalid) {
+        (Some(i), OnInvalid::Raise) => Err(row_error(inputs, i)),
+        _ => Ok(()),
+    }
+}
+
+/// Runs `f` on a rayon pool of `threads` threads (`None`: the global pool).
+///
+/// # Errors
+/// `threads == Some(0)`, or the pool cannot be built.
+pub fn with_threads<T: Send>(
+    threads: Option<usize>,
+    f: impl FnOnce() -> T + Send,
+) -> Result<T, CoreError> {
+    match threads {
+        None => Ok(f()),
+        Some(0) => Err(CoreError::input(
+            "threads",
+            "must be >= 1 (or None for all cores)",
+        )),
+        Some(n) => rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build()
+            .map_err(|e| CoreError::input("threads", format!("cannot start {n} threads: {e}")))
+            .map(|pool| pool.install(f)),
+    }
+}
+
+/// Analytic basin codes (SPEC §4) of samples `0..n` of `inputs`, in parallel.
+///
+/// # Errors
+/// With [`OnInvalid::Raise`], the first invalid sample; with `Flag` it gets [`UNDECIDED`].
+pub fn classify_analytic(
+    inputs: &BatchInputs<'_>,
+    n: usize,
+    on_invalid: OnInvalid,
+) -> Result<Vec<u8>, CoreError> {
+    let mut labels = vec![UNDECIDED; n];
+    let first_bad = labels
+        .par_chunks_mut(CHUNK)
+        .enumerate()
+        .filter_map(|(k, chunk)| {
+            let mut bad = None;
+            for (j, l) in chunk.iter_mut().enumerate() {
+                let i = k * CHUNK + j;
+                match inputs.sample(i) {
+                    Ok((axis, e0, _)) => *l = Basin::analytic(&axis, e0) as u8,
+                    Err(_) => {
+                        bad.get_or_insert(i);
+                    }
+                }
+            }
+            bad
+        })
+        .min();
+    match (first_bad, on_invalid) {
+        (Some(i), OnInvalid::Raise) => Err(row_error(inputs, i)),
+        _ => Ok(labels),
+    }
+}
+
+fn row_error(inputs: &BatchInputs<'_>, i: usize) -> CoreError {
+    let err = inputs.sample(i).expect_err("sample failed before");
+    CoreError::input("inputs", format!("row {i} is invalid: {err}"))
+}
+
+/// Label of `x0` (error coordinates) by exact simulation until the first arrival in
+/// `Sigma00` (at most 3 events after the start, SPEC §4).
+pub fn classify(axis: Axis, e0: Vector2<f64>) -> u8 {
+    let opts = RunOptions {
+        t_end: None,
+        settle_tol: None,
+        stop_at_arrival: true,
+        max_events: 16,
+    };
+    run(axis, e0, &opts).map_or(UNDECIDED, |o| o.basin)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn outcome_of_the_torsional_example() {
+        let axis = Axis::from_physical(0.0206, 0.05, 0.1, 1.0, 0.0).unwrap();
+        let opts = RunOptions::new(Some(5.0), None, false, 1_000_000).unwrap();
+        let o = run(axis, Vector2::new(0.5, 1.5), &opts).unwrap();
+        assert_eq!(o.basin, Basin::GammaR as u8);
+        assert!((o.time_to_cruise - 0.516_138_343_020_091_6).abs() < 1e-14);
+        assert!((o.arrival_time - 1.013_861_656_979_908_3).abs() < 1e-14);
+        assert_eq!(o.n_switches, 72);
+        assert_eq!(o.status, RunStatus::End);
+        assert_eq!(o.t_final, 5.0);
+        assert_eq!(classify(axis, Vector2::new(0.5, 1.5)), Basin::GammaR as u8);
+    }
+
+    #[test]
+    fn batch_matches_single_runs_and_names_bad_rows() {
+        let x1: Vec<f64> = (0..3000).map(|i| f64::from(i) * 1e-3 - 1.5).collect();
+        let alpha = vec![5.0; 3000];
+        let mut bad_alpha = alpha.clone();
+        bad_alpha[2100] = 1.0;
+        let inp = BatchInputs {
+            x1: Column::Values(&x1),
+            x2: Column::Scalar(0.3),
+            b: Column::Scalar(2.0),
+            alpha: Column::Values(&alpha),
+            beta: Column::Scalar(1.0),
+            d: Column::Scalar(0.1),
+            target: Column::Scalar(0.2),
+        };
+        assert_eq!(inp.len().unwrap(), 3000);
+        let opts = RunOptions::new(Some(3.0), Some(1e-4), false, 10_000).unwrap();
+        let mut bufs = Buffers::new(3000);
+        run_into(&inp, 0, bufs.slices(), &opts, OnInvalid::Raise).unwrap();
+        for i in [0, 1234, 2999] {
+            let (axis, e0, target) = inp.sample(i).unwrap();
+            let o = run(axis, e0, &opts).unwrap();
+            assert_eq!(bufs.basin[i], o.basin);
+            assert_eq!(bufs.x1[i], o.e_final[0] + target);
+            assert_eq!(bufs.status[i], o.status as u8);
+        }
+        let mut bad = inp;
+        bad.alpha = Column::Values(&bad_alpha);
+        let err = run_into(&bad, 0, bufs.slices(), &opts, OnInvalid::Raise).unwrap_err();
+        assert!(err.to_string().contains("row 2100 is invalid"), "{err}");
+        run_into(&bad, 0, bufs.slices(), &opts, OnInvalid::Flag).unwrap();
+        assert_eq!(bufs.status[2100], RunStatus::Invalid as u8);
+        assert_eq!(bufs.status[2099], RunStatus::End as u8);
+        assert!(bufs.time_to_cruise_is_set(2099));
+        let mut short = inp;
+        short.x2 = Column::Values(&x1[..10]);
+        assert!(short.len().is_err());
+    }
+
+    struct Buffers {
+        basin: Vec<u8>,
+        f: [Vec<f64>; 5],
+        ns: Vec<u64>,
+        tf: Vec<f64>,
+        x1: Vec<f64>,
+        x2: Vec<f64>,
+        status: Vec<u8>,
+    }
+
+    impl Buffers {
+        fn new(n: usize) -> Self {
+            Self {
+                basin: vec![0; n],
+                f: std::array::from_fn(|_| vec![0.0; n]),
+                ns: vec![0; n],
+                tf: vec![0.0; n],
+                x1: vec![0.0; n],
+                x2: vec![0.0; n],
+                status: vec![0; n],
+            }
+        }
+        fn time_to_cruise_is_set(&self, i: usize) -> bool {
+            !self.f[0][i].is_nan() || self.basin[i] == Basin::T as u8
+        }
+        fn slices(&mut self) -> OutputSlices<'_> {
+            let [a, b, c, d, _] = &mut self.f;
+            OutputSlices {
+                basin: &mut self.basin,
+                time_to_cruise: a,
+                slide_duration: b,
+                arrival_time: c,
+                settle_time: d,
+                n_switches: &mut self.ns,
+                t_final: &mut self.tf,
+                x1_final: &mut self.x1,
+                x2_final: &mut self.x2,
+                status: &mut self.status,
+            }
+        }
+    }
+}

@@ -1,0 +1,285 @@
+"""Basins of attraction Gamma_r, Gamma_l and T (the paper's eqs. 20-23, SPEC §4)."""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import numpy.typing as npt
+
+from . import _core
+from .axis import Axis
+from .batch import _param_values, prepare_inputs, run_batch
+
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+
+FloatArray = npt.NDArray[np.float64]
+
+
+class Basin(enum.IntEnum):
+    """Where a trajectory lands first (codes of :func:`classify`)."""
+
+    GAMMA_R = 0  #: slides on Sigma0+ = {x1 > xd, x2 = -beta}: approaches from the right
+    GAMMA_L = 1  #: slides on Sigma0- = {x1 < xd, x2 = +beta}: approaches from the left
+    T = 2  #: reaches Sigma00 = {x1 = xd, |x2| <= beta} without sliding
+
+
+#: Label of a sample whose basin is undecided (invalid row with ``on_invalid="flag"``).
+UNDECIDED = 255
+assert _core.basin_codes() == (Basin.GAMMA_R, Basin.GAMMA_L, Basin.T, UNDECIDED)
+
+
+def _params(axis_or_params: Any) -> tuple[Axis | None, dict[str, Any]]:
+    if isinstance(axis_or_params, Axis):
+        return axis_or_params, {"b": None, "alpha": None, "beta": None, "d": None}
+    if isinstance(axis_or_params, dict):
+        unknown = set(axis_or_params) - {"b", "alpha", "beta", "d"}
+        if unknown:
+            raise ValueError(f"unknown parameter names {sorted(unknown)}")
+        p = {k: axis_or_params.get(k) for k in ("b", "alpha", "beta", "d")}
+        return None, p
+    if isinstance(axis_or_params, tuple | list) and len(axis_or_params) in (3, 4):
+        names = ("b", "alpha", "beta", "d")
+        p = dict(zip(names, axis_or_params, strict=False))
+        p.setdefault("d", None)
+        return None, p
+    raise TypeError(
+        "axis_or_params must be an Axis, a dict of b, alpha, beta[, d] arrays, or a tuple "
+        f"(b, alpha, beta[, d]); got {type(axis_or_params).__name__}"
+    )
+
+
+def classify(
+    axis_or_params: Any,
+    x1: Any,
+    x2: Any,
+    *,
+    target: Any = 0.0,
+    on_invalid: str = "raise",
+    threads: int | None = None,
+) -> npt.NDArray[np.uint8]:
+    """Basin of each initial state by exact simulation up to its first arrival in Sigma00.
+
+    Parameters
+    ----------
+    axis_or_params : Axis, dict or tuple
+        An :class:`Axis`, or arrays ``b, alpha, beta[, d]`` broadcast with ``x1, x2``.
+    x1, x2 : array_like
+        Initial absolute positions and velocities.
+    target : array_like, default 0.0
+        Target position.
+    on_invalid, threads
+        As in :func:`run_batch`.
+
+    Returns
+    -------
+    ndarray of uint8, broadcast shape
+        :class:`Basin` codes (255 for invalid rows with ``on_invalid="flag"``).
+
+    Raises
+    ------
+    TypeError, ValueError
+        As :func:`run_batch`.
+    """
+    axis, p = _params(axis_or_params)
+    res = run_batch(
+        x1,
+        x2,
+        axis,
+        **p,
+        target=target,
+        stop_at_arrival=True,
+        on_invalid=on_invalid,
+        threads=threads,
+    )
+    return res.basin
+
+
+def classify_analytic(
+    axis_or_params: Any,
+    x1: Any,
+    x2: Any,
+    *,
+    target: Any = 0.0,
+    on_invalid: str = "raise",
+    threads: int | None = None,
+) -> npt.NDArray[np.uint8]:
+    """Basin of each initial state by the analytic gamma formulas of SPEC §4.
+
+    ``Gamma_r = {sigma > 0, gamma+ >= gamma+(0, -beta)} U {x1 >= 0, x2 <= -beta, gamma- >= 0}``,
+    ``Gamma_l`` symmetric, ``T`` the rest (Sigma00 included), with the disturbed gammas when
+    ``d != 0``. Same arguments, result and errors as :func:`classify`.
+    """
+    if on_invalid not in ("raise", "flag"):
+        raise ValueError(f"on_invalid must be 'raise' or 'flag', got {on_invalid!r}")
+    axis, p = _params(axis_or_params)
+    params = _param_values(axis, p)
+    shape, flat = prepare_inputs({"x1": x1, "x2": x2, **params, "target": target})
+    labels = _core.classify_analytic(tuple(flat), on_invalid == "flag", threads)
+    out: npt.NDArray[np.uint8] = labels.reshape(shape)
+    return out
+
+
+@dataclass(frozen=True, eq=False)
+class BasinMap:
+    """Basin labels on a grid: ``labels[i, j]`` is the basin of ``(x1[j], x2[i])``.
+
+    Attributes
+    ----------
+    axis : Axis
+    x1 : ndarray, shape (nx,)
+        Positions (absolute), position units.
+    x2 : ndarray, shape (ny,)
+        Velocities, position/s.
+    labels : ndarray of uint8, shape (ny, nx)
+        :class:`Basin` codes.
+    target : float
+        Target position.
+    method : str
+        ``"simulate"`` or ``"analytic"``.
+    """
+
+    axis: Axis
+    x1: FloatArray
+    x2: FloatArray
+    labels: npt.NDArray[np.uint8]
+    target: float
+    method: str
+
+    def fractions(self) -> dict[Basin, float]:
+        """Fraction of grid points in each basin."""
+        counts = np.bincount(self.labels.reshape(-1), minlength=3)
+        return {b: float(counts[b]) / self.labels.size for b in Basin}
+
+    def to_xarray(self) -> Any:
+        """The labels as an ``xarray.DataArray`` with coordinates ``x2``, ``x1``; needs xarray."""
+        try:
+            import xarray as xr
+        except ImportError as exc:  # pragma: no cover - depends on the environment
+            raise ImportError("BasinMap.to_xarray needs xarray: pip install xarray") from exc
+        return xr.DataArray(
+            self.labels,
+            coords={"x2": self.x2, "x1": self.x1},
+            dims=("x2", "x1"),
+            name="basin",
+            attrs={"codes": {b.name: int(b) for b in Basin}, "method": self.method},
+        )
+
+    def boundaries(self, n: int = 400) -> dict[str, tuple[FloatArray, FloatArray]]:
+        """The analytic boundary curves, each as ``(x1, x2)`` arrays (NaN outside its piece).
+
+        ``gamma2+``: ``gamma+ = gamma+(0, -beta)`` in sigma > 0 (bounds Gamma_r);
+        ``gamma1-``: ``gamma- = 0`` in x1 >= 0, x2 <= -beta (bounds Gamma_r);
+        ``gamma2-``: ``gamma- = gamma-(0, beta)`` in sigma < 0 (bounds Gamma_l);
+        ``gamma1+``: ``gamma+ = 0`` in x1 <= 0, x2 >= beta (bounds Gamma_l).
+        """
+        return boundary_curves(self.axis, (float(self.x2[0]), float(self.x2[-1])), n, self.target)
+
+    def plot(self, ax: Axes | None = None) -> Axes:
+        """Draw the map with the boundary curves and the sliding lines (like Fig. 2(b)).
+
+        Returns the matplotlib axes; never calls ``show()``. Needs matplotlib.
+        """
+        import matplotlib.pyplot as plt
+        from matplotlib.colors import ListedColormap
+
+        if ax is None:
+            _, ax = plt.subplots(figsize=(7, 5))
+        cmap = ListedColormap(["#9ecae1", "#fdae6b", "#d9d9d9"])
+        ax.pcolormesh(
+            self.x1, self.x2, self.labels, cmap=cmap, vmin=-0.5, vmax=2.5, shading="nearest"
+        )
+        for name, (cx, cy) in self.boundaries().items():
+            ax.plot(cx, cy, lw=1.5, label=name)
+        beta, xd = self.axis.beta, self.target
+        ax.plot([xd, self.x1[-1]], [-beta, -beta], "k", lw=2.5)
+        ax.plot([self.x1[0], xd], [beta, beta], "k", lw=2.5, label="sliding lines")
+        ax.plot([xd, xd], [-beta, beta], "k:", lw=2, label="Sigma00")
+        ax.set_xlim(self.x1[0], self.x1[-1])
+        ax.set_ylim(self.x2[0], self.x2[-1])
+        ax.set_xlabel("x1 (position)")
+        ax.set_ylabel("x2 (velocity)")
+        fr = self.fractions()
+        ax.set_title(
+            f"basins ({self.method}): Gamma_r {fr[Basin.GAMMA_R]:.1%} (blue), "
+            f"Gamma_l {fr[Basin.GAMMA_L]:.1%} (orange), T {fr[Basin.T]:.1%} (grey)",
+            fontsize=9,
+        )
+        ax.legend(loc="upper right", fontsize=7)
+        return ax
+
+
+def boundary_curves(
+    axis: Axis, x2_range: tuple[float, float], n: int = 400, target: float = 0.0
+) -> dict[str, tuple[FloatArray, FloatArray]]:
+    """Boundary curves of the basins (see :meth:`BasinMap.boundaries`) over ``x2_range``.
+
+    Each level set ``gamma+-(x) = level`` is solved for ``x1`` as a function of ``x2``:
+    ``x1 = (level + A ln((b x2 + A)/(b beta + A)))/b² - (x2 - beta)/b`` for gamma+ (A = alpha - d),
+    ``x1 = (level - B ln((B - b x2)/(b beta + B)))/b² - (x2 + beta)/b`` for gamma- (B = alpha + d).
+    """
+    b, alpha, beta, d = axis.params
+    a_, b_ = alpha - d, alpha + d
+    x2 = np.linspace(x2_range[0], x2_range[1], n)
+    with np.errstate(invalid="ignore", divide="ignore"):
+
+        def x1_plus(level: float) -> FloatArray:
+            out: FloatArray = (level + a_ * np.log((b * x2 + a_) / (b * beta + a_))) / b**2 - (
+                x2 - beta
+            ) / b
+            return out
+
+        def x1_minus(level: float) -> FloatArray:
+            out: FloatArray = (level - b_ * np.log((b_ - b * x2) / (b * beta + b_))) / b**2 - (
+                x2 + beta
+            ) / b
+            return out
+
+        g2p = b * (-2 * beta) - a_ * np.log((a_ - b * beta) / (a_ + b * beta))
+        g2m = b * (2 * beta) + b_ * np.log((b_ - b * beta) / (b_ + b * beta))
+        c2p, c1m, c2m, c1p = x1_plus(g2p), x1_minus(0.0), x1_minus(g2m), x1_plus(0.0)
+        pieces = {
+            "gamma2+": (c2p, (c2p > 0) & (x2 > -beta) | (c2p < 0) & (x2 > beta)),
+            "gamma1-": (c1m, (c1m >= 0) & (x2 <= -beta)),
+            "gamma2-": (c2m, (c2m < 0) & (x2 < beta) | (c2m > 0) & (x2 < -beta)),
+            "gamma1+": (c1p, (c1p <= 0) & (x2 >= beta)),
+        }
+    return {name: (np.where(keep, c1, np.nan) + target, x2) for name, (c1, keep) in pieces.items()}
+
+
+def basin_map(
+    axis: Axis,
+    x1: Any,
+    x2: Any,
+    *,
+    method: str = "simulate",
+    target: float = 0.0,
+    threads: int | None = None,
+) -> BasinMap:
+    """Basin labels on the grid ``x1`` by ``x2`` (1-D arrays of positions and velocities).
+
+    Parameters
+    ----------
+    axis : Axis
+    x1, x2 : array_like, 1-D
+        Grid coordinates (absolute position, velocity).
+    method : {"simulate", "analytic"}
+        Exact simulation (:func:`classify`) or the gamma formulas (:func:`classify_analytic`).
+
+    Raises
+    ------
+    ValueError
+        Non-1-D grids or an unknown method.
+    """
+    gx = np.asarray(x1, dtype=np.float64)
+    gy = np.asarray(x2, dtype=np.float64)
+    if gx.ndim != 1 or gy.ndim != 1 or gx.size < 2 or gy.size < 2:
+        raise ValueError("x1 and x2 must be 1-D grids of at least 2 points")
+    fn = {"simulate": classify, "analytic": classify_analytic}.get(method)
+    if fn is None:
+        raise ValueError(f"method must be 'simulate' or 'analytic', got {method!r}")
+    labels = fn(axis, gx[None, :], gy[:, None], target=target, threads=threads)
+    return BasinMap(axis, gx, gy, labels, float(target), method)

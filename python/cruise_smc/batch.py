@@ -1,0 +1,276 @@
+"""Many exact runs at once: per-sample outcomes from broadcast numpy arrays (SPEC §4, §6).
+
+The Rust core runs the samples in parallel (rayon, GIL released) and writes straight into
+preallocated numpy arrays, chunk by chunk; no events are stored, so memory is that of the
+outputs. Each sample is independent, so results do not depend on ``threads`` or chunking.
+"""
+
+from __future__ import annotations
+
+import enum
+from collections.abc import Iterator
+from dataclasses import dataclass, fields
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import numpy.typing as npt
+
+from . import _core
+from ._validate import count, optional_real
+from .axis import Axis
+from .trajectory import DEFAULT_MAX_EVENTS
+
+if TYPE_CHECKING:
+    import pandas as pd
+
+FloatArray = npt.NDArray[np.float64]
+#: Input names of a batch, in the order the core takes them.
+INPUT_NAMES = ("x1", "x2", "b", "alpha", "beta", "d", "target")
+#: Samples per call into the core (between calls, Ctrl-C and the progress bar are served).
+DEFAULT_CHUNK = 1 << 16
+
+
+class RunStatus(enum.IntEnum):
+    """How one sample of a batch stopped (codes of ``BatchResult.status``)."""
+
+    END = 0  #: the horizon t_end was reached
+    SETTLED = 1  #: the certified settling test holds
+    MAX_EVENTS = 2  #: the max_events guard stopped it
+    ARRIVED = 3  #: stopped at the first arrival in Sigma00 (stop_at_arrival)
+    INVALID = 4  #: invalid parameters or state (on_invalid="flag")
+    NOT_RUN = 255  #: not computed (the batch was interrupted)
+
+
+assert [s.name.lower() for s in RunStatus][:5] == _core.run_status_names()
+
+
+@dataclass(frozen=True, eq=False)
+class BatchResult:
+    """Per-sample outcomes of a batch; every array has the broadcast ``shape`` of the inputs.
+
+    Attributes
+    ----------
+    basin : ndarray of uint8
+        :class:`~cruise_smc.Basin` code of the first landing, 255 if undecided.
+    time_to_cruise, slide_duration, arrival_time, settle_time : ndarray of float64
+        Seconds; NaN where it did not happen (no slide, not arrived, not settled).
+    n_switches : ndarray of uint64
+        Number of ``switch`` events.
+    t_final : ndarray of float64
+        Time of the last event, s.
+    x1_final, x2_final : ndarray of float64
+        Final absolute position and velocity.
+    status : ndarray of uint8
+        :class:`RunStatus` codes.
+    interrupted : bool
+        True if Ctrl-C stopped the batch; unfinished samples have status ``NOT_RUN``.
+    """
+
+    basin: npt.NDArray[np.uint8]
+    time_to_cruise: FloatArray
+    slide_duration: FloatArray
+    arrival_time: FloatArray
+    settle_time: FloatArray
+    n_switches: npt.NDArray[np.uint64]
+    t_final: FloatArray
+    x1_final: FloatArray
+    x2_final: FloatArray
+    status: npt.NDArray[np.uint8]
+    interrupted: bool = False
+
+    @property
+    def shape(self) -> tuple[int, ...]:
+        """Broadcast shape of the inputs."""
+        return self.basin.shape
+
+    @property
+    def x_final(self) -> FloatArray:
+        """Final states, shape ``shape + (2,)`` (a new array)."""
+        return np.stack([self.x1_final, self.x2_final], axis=-1)
+
+    def arrays(self) -> Iterator[tuple[str, npt.NDArray[Any]]]:
+        """``(name, array)`` for every outcome array."""
+        for f in fields(self):
+            if f.name != "interrupted":
+                yield f.name, getattr(self, f.name)
+
+    def to_pandas(self) -> pd.DataFrame:
+        """One row per sample (flattened), one column per outcome; needs pandas."""
+        try:
+            import pandas as pd
+        except ImportError as exc:  # pragma: no cover - depends on the environment
+            raise ImportError("BatchResult.to_pandas needs pandas: pip install pandas") from exc
+        return pd.DataFrame({name: a.reshape(-1) for name, a in self.arrays()})
+
+    def __repr__(self) -> str:
+        counts = np.bincount(self.status.reshape(-1), minlength=256)
+        st = ", ".join(f"{s.name.lower()}={counts[s]}" for s in RunStatus if counts[s])
+        return f"BatchResult(shape={self.shape}, {st}, interrupted={self.interrupted})"
+
+
+def _empty(n: int) -> list[npt.NDArray[Any]]:
+    f64 = [np.full(n, np.nan) for _ in range(4)]
+    return [
+        np.full(n, 255, dtype=np.uint8),
+        *f64,
+        np.zeros(n, dtype=np.uint64),
+        np.full(n, np.nan),
+        np.full(n, np.nan),
+        np.full(n, np.nan),
+        np.full(n, RunStatus.NOT_RUN, dtype=np.uint8),
+    ]
+
+
+def prepare_inputs(
+    values: dict[str, Any],
+) -> tuple[tuple[int, ...], list[FloatArray]]:
+    """Broadcast the inputs; return the shape and one 1-D float64 array per input.
+
+    A size-1 input stays a 1-element array (a scalar for the core); a full-size C-contiguous
+    float64 input is passed as a view (no copy); anything else is materialised.
+    """
+    arrays = {}
+    for name in INPUT_NAMES:
+        a = np.asarray(values[name])
+        if a.dtype == object or a.dtype.kind not in "iuf":
+            raise TypeError(f"{name} must be an array of real numbers, got dtype {a.dtype}")
+        arrays[name] = a
+    try:
+        shape = np.broadcast_shapes(*(a.shape for a in arrays.values()))
+    except ValueError as exc:
+        desc = ", ".join(f"{k} {v.shape}" for k, v in arrays.items() if v.size != 1)
+        raise ValueError(f"inputs do not broadcast together: {desc}") from exc
+    flat = []
+    for name, a in arrays.items():
+        if a.size == 1:
+            flat.append(np.asarray(a, dtype=np.float64).reshape(1))
+        elif a.shape == shape and a.dtype == np.float64 and a.flags.c_contiguous:
+            flat.append(a.reshape(-1))
+        else:
+            flat.append(np.ascontiguousarray(np.broadcast_to(a, shape), dtype=np.float64).ravel())
+        if not np.all(np.isfinite(flat[-1])):
+            bad = int(np.flatnonzero(~np.isfinite(flat[-1]))[0])
+            raise ValueError(f"{name} must be finite: non-finite value at flat index {bad}")
+    return shape, flat
+
+
+def _param_values(axis: Axis | None, params: dict[str, Any]) -> dict[str, Any]:
+    out = {}
+    for name in ("b", "alpha", "beta", "d"):
+        value = params[name]
+        if value is None:
+            if axis is None:
+                if name == "d":
+                    value = 0.0
+                else:
+                    raise ValueError(f"{name} is required when no axis is given")
+            else:
+                value = getattr(axis, name)
+        out[name] = value
+    return out
+
+
+def run_batch(
+    x1: Any,
+    x2: Any,
+    axis: Axis | None = None,
+    *,
+    b: Any = None,
+    alpha: Any = None,
+    beta: Any = None,
+    d: Any = None,
+    target: Any = 0.0,
+    t_end: float | None = None,
+    settle_tol: float | None = None,
+    stop_at_arrival: bool = False,
+    max_events: int = DEFAULT_MAX_EVENTS,
+    on_invalid: str = "raise",
+    threads: int | None = None,
+    chunk_size: int = DEFAULT_CHUNK,
+    progress: bool = False,
+) -> BatchResult:
+    """Run many samples exactly and return their outcomes.
+
+    Parameters
+    ----------
+    x1, x2 : array_like
+        Initial absolute positions and velocities; broadcast together with the parameters.
+    axis : Axis, optional
+        Default parameters; any of ``b``, ``alpha``, ``beta``, ``d`` given as arrays
+        override it (same units as :class:`Axis`).
+    target : array_like, default 0.0
+        Regulator target per sample (position units).
+    t_end, settle_tol, max_events
+        Stopping rules, as in :func:`cruise_smc.simulate`; at least one of ``t_end``,
+        ``settle_tol`` or ``stop_at_arrival``.
+    stop_at_arrival : bool
+        Stop each sample at its first arrival in ``Sigma00`` (then the basin is decided).
+    on_invalid : {"raise", "flag"}
+        ``"raise"``: a ``ValueError`` naming the first invalid row (parameters breaking
+        Theorem 5); ``"flag"``: such rows get status ``INVALID`` and NaN outcomes.
+    threads : int, optional
+        Worker threads (default: all cores). Results do not depend on it.
+    chunk_size : int
+        Samples per call into the core; Ctrl-C is served between chunks.
+    progress : bool
+        Show a tqdm progress bar.
+
+    Returns
+    -------
+    BatchResult
+
+    Raises
+    ------
+    TypeError
+        Non-numeric inputs.
+    ValueError
+        Inputs that do not broadcast, non-finite inputs, an invalid row (with
+        ``on_invalid="raise"``), bad stopping rules, ``threads < 1``, ``chunk_size < 1``.
+    """
+    if axis is not None and not isinstance(axis, Axis):
+        raise TypeError(f"axis must be a cruise_smc.Axis or None, got {type(axis).__name__}")
+    if on_invalid not in ("raise", "flag"):
+        raise ValueError(f"on_invalid must be 'raise' or 'flag', got {on_invalid!r}")
+    if threads is not None and count("threads", threads) < 1:
+        raise ValueError("threads must be >= 1 (or None for all cores)")
+    if count("chunk_size", chunk_size) < 1:
+        raise ValueError("chunk_size must be >= 1")
+    params = _param_values(axis, {"b": b, "alpha": alpha, "beta": beta, "d": d})
+    shape, flat = prepare_inputs({"x1": x1, "x2": x2, **params, "target": target})
+    t_end_f = optional_real("t_end", t_end)
+    tol = optional_real("settle_tol", settle_tol)
+    n_max = count("max_events", max_events)
+    n = int(np.prod(shape, dtype=np.int64))
+    outs = _empty(n)
+    interrupted = False
+    bar = _progress(n) if progress else None
+    try:
+        for start in range(0, n, chunk_size):
+            stop = min(n, start + chunk_size)
+            _core.run_batch(
+                tuple(flat),
+                start,
+                tuple(o[start:stop] for o in outs),
+                t_end_f,
+                tol,
+                bool(stop_at_arrival),
+                n_max,
+                on_invalid == "flag",
+                threads,
+            )
+            if bar is not None:
+                bar.update(stop - start)
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        if bar is not None:
+            bar.close()
+    names = [f.name for f in fields(BatchResult) if f.name != "interrupted"]
+    shaped = {name: o.reshape(shape) for name, o in zip(names, outs, strict=True)}
+    return BatchResult(**shaped, interrupted=interrupted)
+
+
+def _progress(total: int) -> Any:
+    from tqdm.auto import tqdm
+
+    return tqdm(total=total, unit="sample", unit_scale=True, desc="cruise_smc")
