@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import enum
 from collections.abc import Iterator
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -90,9 +90,8 @@ class BatchResult:
 
     def arrays(self) -> Iterator[tuple[str, npt.NDArray[Any]]]:
         """``(name, array)`` for every outcome array."""
-        for f in fields(self):
-            if f.name != "interrupted":
-                yield f.name, getattr(self, f.name)
+        for name in OUTPUT_NAMES:
+            yield name, getattr(self, name)
 
     def to_pandas(self) -> pd.DataFrame:
         """One row per sample (flattened), one column per outcome; needs pandas."""
@@ -108,17 +107,27 @@ class BatchResult:
         return f"BatchResult(shape={self.shape}, {st}, interrupted={self.interrupted})"
 
 
-def _empty(n: int) -> list[npt.NDArray[Any]]:
-    f64 = [np.full(n, np.nan) for _ in range(4)]
-    return [
-        np.full(n, 255, dtype=np.uint8),
-        *f64,
-        np.zeros(n, dtype=np.uint64),
-        np.full(n, np.nan),
-        np.full(n, np.nan),
-        np.full(n, np.nan),
-        np.full(n, RunStatus.NOT_RUN, dtype=np.uint8),
-    ]
+OUTPUT_NAMES = (
+    "basin",
+    "time_to_cruise",
+    "slide_duration",
+    "arrival_time",
+    "settle_time",
+    "n_switches",
+    "t_final",
+    "x1_final",
+    "x2_final",
+    "status",
+)
+
+
+def empty_outputs(n: int) -> dict[str, npt.NDArray[Any]]:
+    """Output arrays of ``n`` samples, in the core's order, holding "not run" values."""
+    out: dict[str, npt.NDArray[Any]] = {name: np.full(n, np.nan) for name in OUTPUT_NAMES}
+    out["basin"] = np.full(n, 255, dtype=np.uint8)
+    out["n_switches"] = np.zeros(n, dtype=np.uint64)
+    out["status"] = np.full(n, RunStatus.NOT_RUN, dtype=np.uint8)
+    return out
 
 
 def prepare_inputs(
@@ -241,7 +250,7 @@ def run_batch(
     tol = optional_real("settle_tol", settle_tol)
     n_max = count("max_events", max_events)
     n = int(np.prod(shape, dtype=np.int64))
-    outs = _empty(n)
+    outs = list(empty_outputs(n).values())
     interrupted = False
     bar = _progress(n) if progress else None
     try:
@@ -265,8 +274,7 @@ def run_batch(
     finally:
         if bar is not None:
             bar.close()
-    names = [f.name for f in fields(BatchResult) if f.name != "interrupted"]
-    shaped = {name: o.reshape(shape) for name, o in zip(names, outs, strict=True)}
+    shaped = {name: o.reshape(shape) for name, o in zip(OUTPUT_NAMES, outs, strict=True)}
     return BatchResult(**shaped, interrupted=interrupted)
 
 

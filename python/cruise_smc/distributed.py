@@ -1,0 +1,50 @@
+"""Scale-out of sweeps on Dask (``pip install 'cruise_smc[dask]'``).
+
+Each chunk is one task, a pure function of ``(sampler, options, start, stop)``, so the result
+is bit-identical to the local run whatever the cluster does. A worker that dies mid-chunk
+loses only that task: the scheduler reruns it elsewhere (up to
+``distributed.scheduler.allowed-failures`` times), and results are placed by chunk index, so a
+rerun can neither lose nor double-count samples.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from typing import Any
+
+from .montecarlo import Sampler, SweepOptions, run_chunk
+
+
+def _client(client: Any) -> Any:
+    try:
+        from distributed import Client
+    except ImportError as exc:
+        raise ImportError(
+            "running a sweep on Dask needs the dask extra: pip install 'cruise_smc[dask]'"
+        ) from exc
+    if isinstance(client, str):
+        return Client(client)
+    if not isinstance(client, Client):
+        raise TypeError(
+            f"client must be a dask.distributed.Client or an address, got {type(client).__name__}"
+        )
+    return client
+
+
+def map_chunks(
+    client: Any, sampler: Sampler, options: SweepOptions, chunks: list[tuple[int, int]]
+) -> Iterator[tuple[int, dict[str, Any]]]:
+    """Run every chunk as a Dask task; yield ``(chunk_index, result)`` as they complete."""
+    from distributed import as_completed
+
+    cl = _client(client)
+    futures = {
+        cl.submit(run_chunk, sampler, options, s, e, pure=False, retries=2): i
+        for i, (s, e) in enumerate(chunks)
+    }
+    try:
+        for fut in as_completed(futures):
+            yield futures[fut], fut.result()
+    finally:
+        for fut in futures:
+            fut.cancel()

@@ -1,0 +1,575 @@
+"""Monte Carlo sweeps over uncertain initial states and parameters (SPEC §4, §6).
+
+A sweep draws every uncertain input from a distribution, runs the batch engine and reports
+basin fractions with confidence intervals, distributions of the outcome times and robustness
+maps. Sample ``i`` is a function of ``(seed, i)`` only, never of the chunking or of the number
+of workers: pseudo-random draws come in fixed blocks of :data:`BLOCK` samples, block ``k``
+from ``SeedSequence(seed, spawn_key=(k,))``; Sobol points are the ``i``-th of one scrambled
+sequence (``fast_forward``); a Latin hypercube is one design of the whole size ``n``.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, Protocol
+
+import numpy as np
+import numpy.typing as npt
+
+from ._validate import count, real
+from .basin import UNDECIDED, Basin
+from .batch import INPUT_NAMES, BatchResult, RunStatus, empty_outputs, run_batch
+from .trajectory import DEFAULT_MAX_EVENTS
+
+if TYPE_CHECKING:
+    import pandas as pd
+    from matplotlib.axes import Axes
+
+FloatArray = npt.NDArray[np.float64]
+#: Pseudo-random samples per block of the random stream.
+BLOCK = 4096
+#: Samples per chunk of a sweep (a multiple of BLOCK).
+DEFAULT_CHUNK = 16 * BLOCK
+METHODS = ("random", "sobol", "lhs")
+
+
+class Distribution(Protocol):
+    """Anything with a vectorized inverse CDF ``ppf(u)`` (e.g. a scipy.stats frozen dist)."""
+
+    def ppf(self, q: Any) -> Any: ...
+
+
+@dataclass(frozen=True)
+class Uniform:
+    """Uniform on ``[low, high]``."""
+
+    low: float
+    high: float
+
+    def __post_init__(self) -> None:
+        lo, hi = real("low", self.low), real("high", self.high)
+        if not hi > lo:
+            raise ValueError(f"Uniform needs high > low, got low={lo}, high={hi}")
+        object.__setattr__(self, "low", lo)
+        object.__setattr__(self, "high", hi)
+
+    def ppf(self, q: FloatArray) -> FloatArray:
+        """Inverse CDF."""
+        return np.asarray(self.low + (self.high - self.low) * q, dtype=np.float64)
+
+
+@dataclass(frozen=True)
+class Normal:
+    """Normal with ``mean`` and standard deviation ``std`` (> 0)."""
+
+    mean: float
+    std: float
+
+    def __post_init__(self) -> None:
+        m, s = real("mean", self.mean), real("std", self.std)
+        if not s > 0:
+            raise ValueError(f"Normal needs std > 0, got {s}")
+        object.__setattr__(self, "mean", m)
+        object.__setattr__(self, "std", s)
+
+    def ppf(self, q: FloatArray) -> FloatArray:
+        """Inverse CDF (``scipy.special.ndtri``)."""
+        from scipy.special import ndtri
+
+        return np.asarray(self.mean + self.std * ndtri(q), dtype=np.float64)
+
+
+def relative(nominal: float, spread: float, kind: str = "uniform") -> Uniform | Normal:
+    """Parameter uncertainty around ``nominal``: ``uniform`` on ``nominal*(1 -+ spread)``
+    or ``normal`` with standard deviation ``spread*|nominal|``."""
+    nom, sp = real("nominal", nominal), real("spread", spread)
+    if kind == "uniform":
+        return Uniform(nom - sp * abs(nom), nom + sp * abs(nom))
+    if kind == "normal":
+        return Normal(nom, sp * abs(nom))
+    raise ValueError(f"kind must be 'uniform' or 'normal', got {kind!r}")
+
+
+@dataclass(frozen=True)
+class Sampler:
+    """Draws the inputs of a sweep: each name of :data:`INPUT_NAMES` is a constant or a
+    distribution (an object with ``ppf``).
+
+    Parameters
+    ----------
+    spec : mapping
+        ``{"x1": Uniform(-3, 3), "x2": 0.0, "b": Normal(2.4, 0.1), "alpha": 4.85, ...}``;
+        ``d`` and ``target`` default to 0, the others are required.
+    seed : int
+        Seed of the whole sweep (>= 0).
+    method : {"random", "sobol", "lhs"}
+        Pseudo-random blocks, scrambled Sobol points, or one Latin hypercube of size ``n``.
+    n : int
+        Total number of samples (used by ``lhs`` and to check ranges).
+    """
+
+    spec: Mapping[str, Any]
+    seed: int
+    n: int
+    method: str = "random"
+
+    def __post_init__(self) -> None:
+        unknown = set(self.spec) - set(INPUT_NAMES)
+        if unknown:
+            raise ValueError(f"spec has unknown inputs {sorted(unknown)}; known: {INPUT_NAMES}")
+        for name in ("x1", "x2", "b", "alpha", "beta"):
+            if name not in self.spec:
+                raise ValueError(f"spec must give {name} (a constant or a distribution)")
+        for name, v in self.spec.items():
+            if not hasattr(v, "ppf"):
+                real(f"spec[{name!r}]", v)
+        count("seed", self.seed)
+        if count("n", self.n) < 1:
+            raise ValueError("n must be >= 1")
+        if self.method not in METHODS:
+            raise ValueError(f"method must be one of {METHODS}, got {self.method!r}")
+
+    @property
+    def uncertain(self) -> tuple[str, ...]:
+        """Names drawn from distributions, in :data:`INPUT_NAMES` order."""
+        return tuple(k for k in INPUT_NAMES if hasattr(self.spec.get(k), "ppf"))
+
+    def uniforms(self, start: int, stop: int) -> FloatArray:
+        """The points in ``[0, 1)^k`` of samples ``start..stop`` (shape ``(stop-start, k)``)."""
+        k = len(self.uncertain)
+        if not 0 <= start <= stop <= self.n:
+            raise ValueError(f"samples {start}..{stop} outside 0..{self.n}")
+        if k == 0 or stop == start:
+            return np.zeros((stop - start, k))
+        if self.method == "random":
+            first, last = start // BLOCK, (stop - 1) // BLOCK
+            blocks = [
+                np.random.default_rng(np.random.SeedSequence(self.seed, spawn_key=(blk,))).random(
+                    (BLOCK, k)
+                )
+                for blk in range(first, last + 1)
+            ]
+            u = np.concatenate(blocks)
+            return u[start - first * BLOCK : stop - first * BLOCK]
+        from scipy.stats import qmc
+
+        with warnings.catch_warnings():
+            # Balance warnings for sizes that are not powers of 2: documented, not an error.
+            warnings.simplefilter("ignore", UserWarning)
+            if self.method == "sobol":
+                sob = qmc.Sobol(d=k, scramble=True, rng=np.random.default_rng(self.seed))
+                if start:
+                    sob.fast_forward(start)
+                return np.asarray(sob.random(stop - start), dtype=np.float64)
+            lhs = qmc.LatinHypercube(d=k, rng=np.random.default_rng(self.seed))
+            return np.asarray(lhs.random(self.n), dtype=np.float64)[start:stop]
+
+    def draw(self, start: int, stop: int) -> dict[str, FloatArray]:
+        """Input arrays of samples ``start..stop`` (constants as length-1 arrays)."""
+        u = self.uniforms(start, stop)
+        out: dict[str, FloatArray] = {}
+        for name in INPUT_NAMES:
+            v = self.spec.get(name, 0.0)
+            if name in self.uncertain:
+                col = u[:, self.uncertain.index(name)]
+                out[name] = np.ascontiguousarray(v.ppf(col), dtype=np.float64)
+            else:
+                out[name] = np.array([float(v)])
+        return out
+
+
+@dataclass(frozen=True)
+class SweepOptions:
+    """Stopping rules and engine options of every run of a sweep (see :func:`run_batch`)."""
+
+    t_end: float | None = None
+    settle_tol: float | None = None
+    stop_at_arrival: bool = False
+    max_events: int = DEFAULT_MAX_EVENTS
+    threads: int | None = None
+
+
+def run_chunk(sampler: Sampler, options: SweepOptions, start: int, stop: int) -> dict[str, Any]:
+    """Samples ``start..stop`` of a sweep: their uncertain inputs and outcomes (a plain dict of
+    arrays, so that it pickles cheaply to and from Dask workers). Invalid parameter rows are
+    flagged (status ``INVALID``), never raised."""
+    inputs = sampler.draw(start, stop)
+    res = run_batch(
+        inputs["x1"],
+        inputs["x2"],
+        b=inputs["b"],
+        alpha=inputs["alpha"],
+        beta=inputs["beta"],
+        d=inputs["d"],
+        target=inputs["target"],
+        t_end=options.t_end,
+        settle_tol=options.settle_tol,
+        stop_at_arrival=options.stop_at_arrival,
+        max_events=options.max_events,
+        on_invalid="flag",
+        threads=options.threads,
+        chunk_size=max(1, stop - start),
+    )
+    out: dict[str, Any] = {f"in_{k}": inputs[k] for k in sampler.uncertain}
+    # With every input constant the batch has shape (1,): broadcast it to the chunk.
+    out.update({k: np.broadcast_to(a, (stop - start,)) for k, a in res.arrays()})
+    return out
+
+
+def wilson_interval(k: Any, n: Any, confidence: float = 0.95) -> tuple[FloatArray, FloatArray]:
+    """Wilson score interval for ``k`` successes in ``n`` trials (vectorized; NaN if n = 0).
+
+    ``(p + z²/2n -+ z sqrt(p(1-p)/n + z²/4n²)) / (1 + z²/n)`` with ``z`` the two-sided normal
+    quantile; good coverage even for p near 0 or 1, unlike the Wald interval.
+    """
+    from scipy.special import ndtri
+
+    k = np.asarray(k, dtype=np.float64)
+    n = np.asarray(n, dtype=np.float64)
+    z = float(ndtri(1.0 - (1.0 - confidence) / 2.0))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        p = k / n
+        den = 1.0 + z * z / n
+        center = (p + z * z / (2 * n)) / den
+        half = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
+    return np.asarray(center - half), np.asarray(center + half)
+
+
+def clopper_pearson_interval(
+    k: Any, n: Any, confidence: float = 0.95
+) -> tuple[FloatArray, FloatArray]:
+    """Exact (conservative) Clopper-Pearson interval from beta quantiles (vectorized)."""
+    from scipy.stats import beta
+
+    k = np.asarray(k, dtype=np.float64)
+    n = np.asarray(n, dtype=np.float64)
+    a = (1.0 - confidence) / 2.0
+    with np.errstate(invalid="ignore", divide="ignore"):
+        lo = np.where(k > 0, beta.ppf(a, k, n - k + 1), 0.0)
+        hi = np.where(k < n, beta.ppf(1 - a, k + 1, n - k), 1.0)
+    return np.asarray(lo, dtype=np.float64), np.asarray(hi, dtype=np.float64)
+
+
+INTERVALS: dict[str, Callable[..., tuple[FloatArray, FloatArray]]] = {
+    "wilson": wilson_interval,
+    "clopper-pearson": clopper_pearson_interval,
+}
+
+
+@dataclass(frozen=True)
+class Proportion:
+    """An estimated fraction ``k/n`` with its confidence interval ``[low, high]``."""
+
+    k: int
+    n: int
+    low: float
+    high: float
+    confidence: float
+    method: str
+
+    @property
+    def estimate(self) -> float:
+        """``k/n`` (NaN if ``n = 0``)."""
+        return self.k / self.n if self.n else math.nan
+
+    def __str__(self) -> str:
+        return (
+            f"{self.estimate:.4f} [{self.low:.4f}, {self.high:.4f}] "
+            f"({self.confidence:.0%} {self.method}, {self.k}/{self.n})"
+        )
+
+
+@dataclass(frozen=True)
+class RobustnessMap:
+    """Fraction of successful runs per bin of one or two uncertain inputs.
+
+    ``fraction``, ``low``, ``high``, ``n`` have shape ``(len(x_edges) - 1,)`` or
+    ``(len(y_edges) - 1, len(x_edges) - 1)``; bins without samples hold NaN.
+    """
+
+    x: str
+    x_edges: FloatArray
+    y: str | None
+    y_edges: FloatArray | None
+    n: npt.NDArray[np.int64]
+    k: npt.NDArray[np.int64]
+    fraction: FloatArray
+    low: FloatArray
+    high: FloatArray
+    metric: str
+
+    def plot(self, ax: Axes | None = None) -> Axes:
+        """Draw the map (a line with its interval band in 1-D, an image in 2-D)."""
+        import matplotlib.pyplot as plt
+
+        if ax is None:
+            _, ax = plt.subplots(figsize=(6, 4))
+        if self.y is None or self.y_edges is None:
+            mid = 0.5 * (self.x_edges[1:] + self.x_edges[:-1])
+            ax.plot(mid, self.fraction, "o-")
+            ax.fill_between(mid, self.low, self.high, alpha=0.3, label="confidence interval")
+            ax.set_xlabel(self.x)
+            ax.set_ylabel(f"fraction {self.metric}")
+            ax.set_ylim(-0.02, 1.02)
+            ax.legend()
+        else:
+            im = ax.pcolormesh(self.x_edges, self.y_edges, self.fraction, vmin=0, vmax=1)
+            ax.figure.colorbar(im, ax=ax, label=f"fraction {self.metric}")
+            ax.set_xlabel(self.x)
+            ax.set_ylabel(self.y)
+        return ax
+
+
+@dataclass(frozen=True, eq=False)
+class SweepResult:
+    """Inputs and outcomes of a Monte Carlo sweep (flat arrays of length ``n``).
+
+    ``inputs`` holds the drawn values of the uncertain inputs; ``outcomes`` is a
+    :class:`BatchResult`; ``completed`` marks the samples whose chunk finished (all True
+    unless the sweep was interrupted).
+    """
+
+    sampler: Sampler
+    options: SweepOptions
+    inputs: dict[str, FloatArray]
+    outcomes: BatchResult
+    completed: npt.NDArray[np.bool_]
+
+    @property
+    def n_completed(self) -> int:
+        """Number of samples computed."""
+        return int(np.count_nonzero(self.completed))
+
+    @property
+    def valid(self) -> npt.NDArray[np.bool_]:
+        """Completed samples with valid parameters."""
+        st = self.outcomes.status
+        ok: npt.NDArray[np.bool_] = (
+            self.completed & (st != RunStatus.INVALID) & (st != RunStatus.NOT_RUN)
+        )
+        return ok
+
+    def _proportion(
+        self,
+        success: npt.NDArray[np.bool_],
+        among: npt.NDArray[np.bool_],
+        confidence: float,
+        method: str,
+    ) -> Proportion:
+        if method not in INTERVALS:
+            raise ValueError(f"method must be one of {sorted(INTERVALS)}, got {method!r}")
+        n = int(np.count_nonzero(among))
+        k = int(np.count_nonzero(success & among))
+        lo, hi = INTERVALS[method](k, n, confidence)
+        return Proportion(k, n, float(lo), float(hi), confidence, method)
+
+    def basin_fractions(
+        self, confidence: float = 0.95, method: str = "wilson"
+    ) -> dict[Basin, Proportion]:
+        """Fraction of valid samples in each basin, among those whose basin is decided."""
+        decided = self.valid & (self.outcomes.basin != UNDECIDED)
+        return {
+            b: self._proportion(self.outcomes.basin == b, decided, confidence, method)
+            for b in Basin
+        }
+
+    def success(self, metric: str, within: float | None = None) -> npt.NDArray[np.bool_]:
+        """Per-sample success: ``"cruise"`` (reached the cruise speed, optionally within
+        ``within`` s), ``"settle"`` (settled, optionally by ``within`` s), ``"arrive"``."""
+        col = {
+            "cruise": self.outcomes.time_to_cruise,
+            "settle": self.outcomes.settle_time,
+            "arrive": self.outcomes.arrival_time,
+        }.get(metric)
+        if col is None:
+            raise ValueError(f"metric must be 'cruise', 'settle' or 'arrive', got {metric!r}")
+        ok = np.isfinite(col)
+        if within is not None:
+            ok &= col <= real("within", within)
+        out: npt.NDArray[np.bool_] = np.asarray(ok, dtype=bool)
+        return out
+
+    def fraction(
+        self,
+        metric: str,
+        within: float | None = None,
+        confidence: float = 0.95,
+        method: str = "wilson",
+    ) -> Proportion:
+        """Fraction of valid samples that succeed by ``metric`` (see :meth:`success`)."""
+        return self._proportion(self.success(metric, within), self.valid, confidence, method)
+
+    def times(self, metric: str) -> FloatArray:
+        """The finite outcome times of ``metric`` (``cruise``, ``settle``, ``arrive``,
+        ``slide``) over valid samples, for histograms and quantiles."""
+        col = {
+            "cruise": self.outcomes.time_to_cruise,
+            "settle": self.outcomes.settle_time,
+            "arrive": self.outcomes.arrival_time,
+            "slide": self.outcomes.slide_duration,
+        }.get(metric)
+        if col is None:
+            raise ValueError(
+                f"metric must be 'cruise', 'settle', 'arrive' or 'slide', got {metric!r}"
+            )
+        v = col[self.valid]
+        return np.asarray(v[np.isfinite(v)])
+
+    def robustness_map(
+        self,
+        x: str,
+        y: str | None = None,
+        *,
+        metric: str = "settle",
+        within: float | None = None,
+        bins: int = 20,
+        confidence: float = 0.95,
+    ) -> RobustnessMap:
+        """Fraction of successful runs (see :meth:`success`) per bin of the uncertain input
+        ``x`` (and ``y``), with Wilson intervals per bin."""
+        for name in (x, y):
+            if name is not None and name not in self.inputs:
+                raise ValueError(
+                    f"{name!r} is not an uncertain input of this sweep: {sorted(self.inputs)}"
+                )
+        if count("bins", bins) < 1:
+            raise ValueError("bins must be >= 1")
+        ok = self.success(metric, within)
+        m = self.valid
+        xv = self.inputs[x][m]
+        xe = np.linspace(xv.min(), xv.max(), bins + 1) if xv.size else np.linspace(0, 1, bins + 1)
+        if y is None:
+            n, _ = np.histogram(xv, xe)
+            k, _ = np.histogram(xv[ok[m]], xe)
+            ye = None
+        else:
+            yv = self.inputs[y][m]
+            ye = np.linspace(yv.min(), yv.max(), bins + 1)
+            n = np.histogram2d(yv, xv, (ye, xe))[0].astype(np.int64)
+            k = np.histogram2d(yv[ok[m]], xv[ok[m]], (ye, xe))[0].astype(np.int64)
+        lo, hi = wilson_interval(k, n, confidence)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            frac = k / n
+        return RobustnessMap(
+            x,
+            xe,
+            y,
+            ye,
+            n.astype(np.int64),
+            k.astype(np.int64),
+            np.asarray(frac),
+            lo,
+            hi,
+            metric,
+        )
+
+    def to_pandas(self) -> pd.DataFrame:
+        """One row per completed sample: uncertain inputs and outcomes; needs pandas."""
+        df = self.outcomes.to_pandas()
+        for k, v in self.inputs.items():
+            df.insert(0, k, v)
+        return df[self.completed]
+
+
+def _chunks(n: int, chunk_size: int) -> list[tuple[int, int]]:
+    return [(s, min(n, s + chunk_size)) for s in range(0, n, chunk_size)]
+
+
+def monte_carlo(
+    spec: Mapping[str, Any],
+    n: int,
+    *,
+    seed: int,
+    method: str = "random",
+    t_end: float | None = None,
+    settle_tol: float | None = None,
+    stop_at_arrival: bool = False,
+    max_events: int = DEFAULT_MAX_EVENTS,
+    chunk_size: int = DEFAULT_CHUNK,
+    threads: int | None = None,
+    progress: bool = True,
+    client: Any = None,
+) -> SweepResult:
+    """Run a Monte Carlo sweep of ``n`` samples drawn from ``spec``.
+
+    Parameters
+    ----------
+    spec : mapping
+        Each input of ``x1, x2, b, alpha, beta, d, target`` as a constant or a distribution
+        (:class:`Uniform`, :class:`Normal`, :func:`relative`, or any scipy.stats frozen
+        distribution); ``d`` and ``target`` default to 0.
+    n : int
+        Number of samples.
+    seed : int
+        The results are a function of ``(spec, n, seed, method)`` only: identical for any
+        ``chunk_size``, ``threads``, and on a Dask cluster.
+    method : {"random", "sobol", "lhs"}
+        Pseudo-random, scrambled Sobol (best with ``n`` a power of 2), Latin hypercube.
+    t_end, settle_tol, stop_at_arrival, max_events
+        Stopping rules of each run (see :func:`cruise_smc.run_batch`).
+    chunk_size : int
+        Samples per task (a local call or a Dask task).
+    threads : int, optional
+        Threads per chunk (default: all cores of the machine running it).
+    progress : bool
+        tqdm progress bar over samples.
+    client : dask.distributed.Client or str, optional
+        Run the chunks on this Dask cluster (or the scheduler at this address); needs
+        ``pip install 'cruise_smc[dask]'``.
+
+    Returns
+    -------
+    SweepResult
+        Ctrl-C stops the sweep and returns what completed (``completed`` marks it).
+
+    Raises
+    ------
+    TypeError, ValueError
+        Bad spec, sizes or stopping rules (checked before anything runs).
+    """
+    sampler = Sampler(dict(spec), seed=seed, n=n, method=method)
+    options = SweepOptions(t_end, settle_tol, stop_at_arrival, max_events, threads)
+    if count("chunk_size", chunk_size) < 1:
+        raise ValueError("chunk_size must be >= 1")
+    # Validate the stopping rules once, on a tiny batch, before any work.
+    run_chunk(Sampler(dict(spec), seed=seed, n=1, method="random"), options, 0, 1)
+    chunks = _chunks(n, chunk_size)
+    inputs = {f"in_{k}": np.full(n, np.nan) for k in sampler.uncertain}
+    outs = empty_outputs(n)
+    completed = np.zeros(n, dtype=bool)
+
+    def store(i: int, part: dict[str, Any]) -> None:
+        s, e = chunks[i]
+        for key, arr in part.items():
+            (inputs if key in inputs else outs)[key][s:e] = arr
+        completed[s:e] = True
+
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=n, unit="sample", unit_scale=True, desc="monte carlo")
+    try:
+        if client is None:
+            for i, (s, e) in enumerate(chunks):
+                store(i, run_chunk(sampler, options, s, e))
+                if bar is not None:
+                    bar.update(e - s)
+        else:
+            from .distributed import map_chunks
+
+            for i, part in map_chunks(client, sampler, options, chunks):
+                store(i, part)
+                if bar is not None:
+                    bar.update(chunks[i][1] - chunks[i][0])
+    except KeyboardInterrupt:
+        pass
+    finally:
+        if bar is not None:
+            bar.close()
+    interrupted = not bool(completed.all())
+    outcomes = BatchResult(**outs, interrupted=interrupted)
+    return SweepResult(sampler, options, {k[3:]: v for k, v in inputs.items()}, outcomes, completed)
