@@ -19,7 +19,7 @@ import textwrap
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
@@ -65,6 +65,17 @@ def usable_x1(v: float) -> bool:
 
 
 SMALL_X1 = SMALL.filter(usable_x1)
+#: Nonzero velocities below 1e-300 are left out too: on the axis, a subnormal |x2| for which
+#: |x2|/|c| underflows makes the engine stall (known defect, strict xfail
+#: ``test_oscillation_from_a_subnormal_velocity_advances``).
+KNOWN_BAD_X2 = 1e-300
+
+
+def usable_x2(v: float) -> bool:
+    return v == 0.0 or abs(v) >= KNOWN_BAD_X2
+
+
+SMALL_X2 = SMALL.filter(usable_x2)
 STATE_KINDS = [
     "generic",
     "in_G",
@@ -87,7 +98,8 @@ def error_state(draw: st.DrawFn, label: str, b: float, beta: float) -> tuple[flo
     time constants ``1/b``, so the horizons of ``runs`` see the oscillation phase too).
     """
     unit = draw(st.sampled_from([1.0, beta / b]))
-    x1 = unit * draw(st.floats(-10.0, 10.0).filter(lambda v: v != 0.0 and usable_x1(v)))
+    x1 = unit * draw(st.floats(-10.0, 10.0).filter(lambda v: v != 0.0))
+    assume(usable_x1(x1))
     side = 1.0 if x1 > 0 else -1.0
     sign = draw(st.sampled_from([-1.0, 1.0]))
     if label == "generic":
@@ -95,7 +107,7 @@ def error_state(draw: st.DrawFn, label: str, b: float, beta: float) -> tuple[flo
     if label == "in_G":
         return x1, beta * draw(st.floats(-1.0, 1.0))
     if label == "near_origin":
-        return draw(SMALL_X1), draw(SMALL)
+        return draw(SMALL_X1), draw(SMALL_X2)
     if label == "origin":
         return draw(st.sampled_from([0.0, -0.0])), draw(st.sampled_from([0.0, -0.0]))
     if label == "near_line":  # within 1e-9 of the sliding line of x1's half-plane
@@ -103,7 +115,7 @@ def error_state(draw: st.DrawFn, label: str, b: float, beta: float) -> tuple[flo
     if label == "on_line":
         return x1, -side * beta
     if label == "x2_axis":
-        return 0.0, beta * draw(st.floats(-20.0, 20.0).filter(lambda v: v != 0.0))
+        return 0.0, beta * draw(st.floats(-20.0, 20.0).filter(lambda v: abs(v) >= KNOWN_BAD_X2))
     if label == "near_x2_axis":
         return draw(SMALL_X1), beta * draw(st.floats(-20.0, 20.0))
     if label == "corner":
@@ -232,6 +244,8 @@ def check_run(tr: cs.Trajectory, r: dict) -> None:
     assert np.all(np.abs(e[sw, 1]) <= beta)
     want = np.where(e[sw, 1] > 0, "sigma+", np.where(e[sw, 1] < 0, "sigma-", "rest"))
     assert np.all(mode[sw] == want)
+    # ... and u changes sign there (that is what a switch is, SPEC §2).
+    assert np.all((mode[sw] != prev[sw - 1]) | (mode[sw] == "rest")), "switch without sign change"
     assert np.all(np.isin(prev[sw - 1], FREE))
     # axis: |x2| > beta (up to rounding) and u unchanged.
     ax = np.flatnonzero(kind == "axis")
@@ -386,25 +400,39 @@ def test_settled_state_stays_within_tolerance(r: dict, log_tol: float, horizon: 
 @pytest.mark.xfail(
     strict=True,
     raises=AssertionError,
-    reason="engine defect: from x0 = (x1, 0) with 0 < |x1| < ~1e-220 the first crossing of "
-    "x1 = 0 is found far too late (Newton rejects its converged step, MAX_ITER runs out)",
+    reason="engine defect: from (x1, 0) with |x1| ~ 1e-290..1e-307 the first crossing of x1 = 0 "
+    "comes far too late (a converged root step is rejected as outside the bracket, replaced by "
+    "a bisection step, and MAX_ITER runs out on the way back)",
 )
 @pytest.mark.parametrize(
     ("params", "x1"),
     [
-        ((2.0, 5.0, 1.0, 0.0), -1e-250),
         ((2.0, 5.0, 1.0, 0.0), -1e-300),
-        ((1.0, 0.02, 0.01, 0.0), -1e-250),
+        ((2.0, 5.0, 1.0, 0.0), 1e-297),
+        ((0.05 / 0.0206, 0.1 / 0.0206, 1.0, 0.0), 1e-300),
     ],
 )
 def test_crossing_from_a_tiny_position_is_exact(params: tuple, x1: float) -> None:
-    """From rest at a tiny |x1| the first switch has V_d conserved to O(b w) (SPEC §4: V_d'
-    = -b x2^2 in G), i.e. 0.5 v^2 = (alpha - d sgn x1) |x1| to a relative 1e-12 here."""
+    """From rest at a tiny |x1| the first switch conserves V_d to O(b w) (SPEC §4: V_d' =
+    -b x2^2 in G), i.e. 0.5 v^2 = (alpha - d sgn x1) |x1| to a relative 1e-12 here."""
     axis = cs.Axis(*params)
     tr = cs.simulate(axis, (x1, 0.0), 1.0, max_events=1)
     assert tr.kind[1] == "switch"
     v0 = axis.alpha * abs(x1) - axis.d * x1
     assert abs(0.5 * tr.e[1, 1] ** 2 / v0 - 1.0) <= 1e-12
+
+
+@pytest.mark.xfail(
+    strict=True,
+    raises=AssertionError,
+    reason="engine defect: from (0, v) with subnormal v and v/|c| == 0.0 the return crossing is "
+    "at w = 0: zero-length 'switch' events that keep the sign of u, time never advances",
+)
+def test_oscillation_from_a_subnormal_velocity_advances() -> None:
+    tr = cs.simulate(cs.Axis(1.0, 2.0, 1.0), (0.0, 5e-324), 10.0, max_events=5)
+    assert tr.kind[1] == "switch"
+    assert tr.mode[1] == "sigma-" and tr.e[1, 1] <= 0.0  # u changes sign at a switch
+    assert tr.t[1] > 0.0
 
 
 def test_near_origin_runs_terminate_quickly() -> None:
