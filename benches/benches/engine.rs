@@ -2,12 +2,11 @@
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use nalgebra::Vector2;
-use smc_core::{Axis, Options, Stepper};
+use smc_core::{Options, Stepper};
 use std::hint::black_box;
 
-fn torsional() -> Axis {
-    Axis::from_physical(0.0206, 0.05, 0.1, 1.0, 0.0).unwrap()
-}
+use smc_benches::{grid, torsional};
+use smc_core::batch::{self, BatchInputs, Column, OnInvalid, OutputSlices, RunOptions};
 
 /// One full trajectory of Example 9, x(0) = (0.5, 1.5), t in [0, 5]: 76 events.
 fn full_trajectory(c: &mut Criterion) {
@@ -52,5 +51,79 @@ fn oscillation(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, full_trajectory, oscillation);
+/// Basin classification by exact simulation, one initial condition at a time (one core).
+fn classification(c: &mut Criterion) {
+    let axis = torsional();
+    let (x1, x2) = grid(100);
+    let mut g = c.benchmark_group("classify");
+    g.throughput(Throughput::Elements(x1.len() as u64));
+    g.bench_function("10k_grid_one_core", |b| {
+        b.iter(|| {
+            let mut counts = [0u32; 256];
+            for (a, v) in x1.iter().zip(&x2) {
+                counts[usize::from(batch::classify(axis, Vector2::new(*a, *v)))] += 1;
+            }
+            black_box(counts)
+        });
+    });
+    g.finish();
+}
+
+/// A 1e6-sample batch (1000 x 1000 grid, stop at arrival) on one thread and on all cores.
+fn big_batch(c: &mut Criterion) {
+    let axis = torsional();
+    let (x1, x2) = grid(1000);
+    let n = x1.len();
+    let inputs = BatchInputs {
+        x1: Column::Values(&x1),
+        x2: Column::Values(&x2),
+        b: Column::Scalar(axis.b()),
+        alpha: Column::Scalar(axis.alpha()),
+        beta: Column::Scalar(axis.beta()),
+        d: Column::Scalar(0.0),
+        target: Column::Scalar(0.0),
+    };
+    let opts = RunOptions::new(None, None, true, 1_000_000).unwrap();
+    let mut bufs: Vec<Vec<f64>> = (0..7).map(|_| vec![0.0; n]).collect();
+    let (mut basin, mut ns, mut st) = (vec![0u8; n], vec![0u64; n], vec![0u8; n]);
+    let mut g = c.benchmark_group("batch_1e6");
+    g.sample_size(10);
+    g.throughput(Throughput::Elements(n as u64));
+    let cores = std::thread::available_parallelism().map_or(1, std::num::NonZero::get);
+    for threads in [1, cores] {
+        g.bench_function(format!("classify_{threads}_threads"), |b| {
+            b.iter(|| {
+                let [a, b2, c2, d, e, f, h] = &mut bufs[..] else {
+                    unreachable!()
+                };
+                let out = OutputSlices {
+                    basin: &mut basin,
+                    time_to_cruise: a,
+                    slide_duration: b2,
+                    arrival_time: c2,
+                    settle_time: d,
+                    n_switches: &mut ns,
+                    t_final: e,
+                    x1_final: f,
+                    x2_final: h,
+                    status: &mut st,
+                };
+                batch::with_threads(Some(threads), || {
+                    batch::run_into(&inputs, 0, out, &opts, OnInvalid::Raise)
+                })
+                .unwrap()
+                .unwrap();
+            });
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(
+    benches,
+    full_trajectory,
+    oscillation,
+    classification,
+    big_batch
+);
 criterion_main!(benches);

@@ -1,1 +1,27 @@
-//! Benchmarks live in `benches/engine.rs`; run them with `cargo bench -p smc_benches`.
+//! Shared inputs of the benchmarks (`cargo bench -p smc_benches`) and of the side-by-side
+//! scripts in `benches/`: the torsional plant of SPEC §5 and a deterministic grid of starts.
+
+use smc_core::Axis;
+
+/// The ECP 220 torsional plant of the paper's Example 9 (SPEC §5).
+///
+/// # Panics
+/// Never: the parameters satisfy Theorem 5.
+pub fn torsional() -> Axis {
+    Axis::from_physical(0.0206, 0.05, 0.1, 1.0, 0.0).expect("valid torsional parameters")
+}
+
+/// `n x n` grid of cell centres of `[-3, 3]^2`, flattened row-major with `x1` fastest:
+/// the same points as `benches/bench_batch.py` builds with numpy.
+pub fn grid(n: usize) -> (Vec<f64>, Vec<f64>) {
+    let coord = |i: usize| (i as f64 + 0.5) / n as f64 * 6.0 - 3.0;
+    let mut x1 = Vec::with_capacity(n * n);
+    let mut x2 = Vec::with_capacity(n * n);
+    for j in 0..n {
+        for i in 0..n {
+            x1.push(coord(i));
+            x2.push(coord(j));
+        }
+    }
+    (x1, x2)
+}
