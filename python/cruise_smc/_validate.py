@@ -29,19 +29,28 @@ def optional_real(name: str, value: Any) -> float | None:
     return None if value is None else real(name, value)
 
 
+#: Largest count the core accepts (u64).
+MAX_COUNT = 2**64 - 1
+
+
 def count(name: str, value: Any) -> int:
-    """A non-negative integer (bool rejected)."""
+    """A non-negative integer that fits the core's u64 (bool rejected)."""
     if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Integral):
         raise TypeError(f"{name} must be an integer, got {type(value).__name__}")
     out = int(value)
     if out < 0:
         raise ValueError(f"{name} must be >= 0, got {out}")
+    if out > MAX_COUNT:
+        raise ValueError(f"{name} must be <= 2**64 - 1, got {out}")
     return out
 
 
 def real_array(name: str, value: Any, shape: tuple[int | None, ...]) -> npt.NDArray[np.float64]:
     """A finite float64 array of ``shape`` (``None`` = any length); ``TypeError`` on dtype."""
-    arr = np.asarray(value)
+    try:
+        arr = np.asarray(value)
+    except ValueError as exc:  # ragged nested sequences
+        raise ValueError(f"{name} must be a rectangular array of real numbers: {exc}") from exc
     if arr.dtype == object or arr.dtype.kind not in "iuf":
         raise TypeError(f"{name} must be an array of real numbers, got dtype {arr.dtype}")
     if arr.ndim != len(shape) or any(

@@ -140,7 +140,10 @@ def prepare_inputs(
     """
     arrays = {}
     for name in INPUT_NAMES:
-        a = np.asarray(values[name])
+        try:
+            a = np.asarray(values[name])
+        except ValueError as exc:  # ragged nested sequences
+            raise ValueError(f"{name} must be a rectangular array of real numbers: {exc}") from exc
         if a.dtype == object or a.dtype.kind not in "iuf":
             raise TypeError(f"{name} must be an array of real numbers, got dtype {a.dtype}")
         arrays[name] = a

@@ -4,18 +4,30 @@ Each chunk is one task, a pure function of ``(sampler, options, start, stop)``, 
 is bit-identical to the local run whatever the cluster does. A worker that dies mid-chunk
 loses only that task: the scheduler reruns it elsewhere (up to
 ``distributed.scheduler.allowed-failures`` times), and results are placed by chunk index, so a
-rerun can neither lose nor double-count samples.
+rerun can neither lose nor double-count samples. Each task runs on one thread unless the
+sweep asks for more (Dask already runs one task per worker thread).
 """
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Iterator
 from typing import Any
 
 from .montecarlo import Sampler, SweepOptions, run_chunk
 
 
-def _client(client: Any) -> Any:
+def connect(client: Any) -> tuple[Any, bool]:
+    """``(client, owned)``: the given ``distributed.Client``, or a new one (owned, to be
+    closed by the caller, not made the default) for a scheduler address.
+
+    Raises
+    ------
+    ImportError
+        The dask extra is not installed.
+    TypeError
+        ``client`` is neither a Client nor an address string.
+    """
     try:
         from distributed import Client
     except ImportError as exc:
@@ -23,28 +35,36 @@ def _client(client: Any) -> Any:
             "running a sweep on Dask needs the dask extra: pip install 'cruise_smc[dask]'"
         ) from exc
     if isinstance(client, str):
-        return Client(client)
+        return Client(client, set_as_default=False), True
     if not isinstance(client, Client):
         raise TypeError(
             f"client must be a dask.distributed.Client or an address, got {type(client).__name__}"
         )
-    return client
+    return client, False
 
 
 def map_chunks(
     client: Any, sampler: Sampler, options: SweepOptions, chunks: list[tuple[int, int]]
 ) -> Iterator[tuple[int, dict[str, Any]]]:
-    """Run every chunk as a Dask task; yield ``(chunk_index, result)`` as they complete."""
+    """Run every chunk as a Dask task on ``client`` (a Client or an address); yield
+    ``(chunk_index, result)`` as they complete. A client made from an address is closed at
+    the end."""
     from distributed import as_completed
 
-    cl = _client(client)
-    futures = {
-        cl.submit(run_chunk, sampler, options, s, e, pure=False, retries=2): i
-        for i, (s, e) in enumerate(chunks)
-    }
+    cl, owned = connect(client)
+    if options.threads is None:
+        options = dataclasses.replace(options, threads=1)
     try:
-        for fut in as_completed(futures):
-            yield futures[fut], fut.result()
+        futures = {
+            cl.submit(run_chunk, sampler, options, s, e, pure=False, retries=2): i
+            for i, (s, e) in enumerate(chunks)
+        }
+        try:
+            for fut in as_completed(futures):
+                yield futures[fut], fut.result()
+        finally:
+            for fut in futures:
+                fut.cancel()
     finally:
-        for fut in futures:
-            fut.cancel()
+        if owned:
+            cl.close()

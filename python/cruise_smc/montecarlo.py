@@ -259,7 +259,7 @@ INTERVALS: dict[str, Callable[..., tuple[FloatArray, FloatArray]]] = {
 }
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, repr=False)
 class Proportion:
     """An estimated fraction ``k/n`` with its confidence interval ``[low, high]``."""
 
@@ -280,6 +280,9 @@ class Proportion:
             f"{self.estimate:.4f} [{self.low:.4f}, {self.high:.4f}] "
             f"({self.confidence:.0%} {self.method}, {self.k}/{self.n})"
         )
+
+    def __repr__(self) -> str:
+        return f"Proportion({self})"
 
 
 @dataclass(frozen=True)
@@ -513,7 +516,7 @@ def monte_carlo(
     chunk_size : int
         Samples per task (a local call or a Dask task).
     threads : int, optional
-        Threads per chunk (default: all cores of the machine running it).
+        Threads per chunk (default: all cores locally, 1 per Dask task).
     progress : bool
         tqdm progress bar over samples.
     client : dask.distributed.Client or str, optional
@@ -534,8 +537,12 @@ def monte_carlo(
     options = SweepOptions(t_end, settle_tol, stop_at_arrival, max_events, threads)
     if count("chunk_size", chunk_size) < 1:
         raise ValueError("chunk_size must be >= 1")
-    # Validate the stopping rules once, on a tiny batch, before any work.
+    # Validate the stopping rules once, on a tiny batch, and the client, before any work.
     run_chunk(Sampler(dict(spec), seed=seed, n=1, method="random"), options, 0, 1)
+    if client is not None and not isinstance(client, str):
+        from .distributed import connect
+
+        connect(client)
     chunks = _chunks(n, chunk_size)
     inputs = {f"in_{k}": np.full(n, np.nan) for k in sampler.uncertain}
     outs = empty_outputs(n)

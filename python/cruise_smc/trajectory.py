@@ -272,12 +272,14 @@ def simulate(
     if isinstance(target, Reference):
         ref: float | Reference = target
         xd, vd, _ = target.evaluate(np.zeros(1))
-        e0 = x0a - np.array([xd[0], vd[0]])
+        start = np.array([xd[0], vd[0]])
     else:
         ref = real("target", target)
-        e0 = x0a - np.array([ref, 0.0])
+        start = np.array([ref, 0.0])
+    with np.errstate(over="ignore", invalid="ignore"):
+        e0 = x0a - start
     if not np.all(np.isfinite(e0)):
-        raise ValueError("x0 - target must be finite")
+        raise ValueError(f"x0 - target must be finite, got {e0.tolist()}")
     t, e, kind, mode = _core.simulate(*axis.params, float(e0[0]), float(e0[1]), t_end_f, tol, n_max)
     if isinstance(ref, Reference):
         xd, vd, _ = ref.evaluate(t)

@@ -76,21 +76,28 @@ pub fn halley_bracketed(
             hi = w;
         }
         let halley = -2.0 * fw * d1 / (2.0 * d1 * d1 - fw * d2);
+        let tol = 2.0 * f64::EPSILON * w.abs().max(f64::MIN_POSITIVE);
+        // Converged: a step below rounding may land on a bracket end, so test it first.
+        if halley.abs() <= tol.max(HALLEY_DONE * w.abs()) {
+            return Crossing {
+                w: w + halley,
+                x2: x2w + (c - x2w) * h1_small(halley),
+            };
+        }
         let newton = -fw / d1;
         let inside = |d: f64| w + d > lo && w + d < hi;
-        let (step, done) = if inside(halley) {
-            (halley, halley.abs() <= HALLEY_DONE * w.abs())
+        let step = if inside(halley) {
+            halley
         } else if inside(newton) {
-            (newton, false)
+            newton
         } else if lo > 0.0 && hi > 4.0 * lo {
             // Bisect in log scale across many binades (roots may be as small as 1e-300).
-            (lo.sqrt() * hi.sqrt() - w, false)
+            lo.sqrt() * hi.sqrt() - w
         } else {
-            (0.5 * (lo + hi) - w, false)
+            0.5 * (lo + hi) - w
         };
         let next = w + step;
-        let tol = 2.0 * f64::EPSILON * next.abs().max(f64::MIN_POSITIVE);
-        if done || step.abs() <= tol || hi - lo <= tol {
+        if hi - lo <= 2.0 * f64::EPSILON * next.abs().max(f64::MIN_POSITIVE) {
             return Crossing {
                 w: next,
                 x2: x2w + (c - x2w) * h1_small(step),
@@ -140,6 +147,14 @@ fn eval_on_axis(seg: &Free, w: f64) -> Eval {
 pub fn return_crossing(seg: &Free) -> Crossing {
     let v = seg.x0[1];
     let eps = -v / seg.c;
+    if eps.abs() < f64::MIN_POSITIVE {
+        // Subnormal amplitude: the series' first terms are exact to rounding, w = 2 eps and
+        // x2 = -v (1 - 2 eps/3) = -v (w may underflow to 0: the half-period is not representable).
+        return Crossing {
+            w: 2.0 * eps,
+            x2: -v,
+        };
+    }
     let guess = eps * (2.0 + eps * (-2.0 / 3.0 + eps * (4.0 / 9.0 - eps * 44.0 / 135.0)));
     let hi = 2.0 * eps * (1.0 + 4.0 * f64::EPSILON);
     halley_bracketed(|w| eval_on_axis(seg, w), 0.0, hi, v.signum(), guess, seg.c)

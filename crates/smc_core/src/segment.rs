@@ -60,11 +60,19 @@ const INV_N: [f64; 16] = [
 ];
 
 /// Horner form of `sum_{n>=2} (-1)^n w^{n-1}/n!` = `w/2 (1 - w/3 (1 - w/4 (1 - ...)))`,
-/// truncated after `n = 18` (first omitted term below `3e-21` relative for `w < 0.5`).
+/// truncated after `n = N` with the first omitted term `w^N/(N+1)!` below `1e-17` relative:
+/// `N = 17` for `w < 0.5`, 12 for `w < 0.1`, 8 for `w < 0.01`.
 #[inline]
 fn series_q2(w: f64) -> f64 {
+    let terms = if w < 0.01 {
+        7
+    } else if w < 0.1 {
+        11
+    } else {
+        16
+    };
     let mut acc = 1.0;
-    for inv in INV_N.iter().rev() {
+    for inv in INV_N[..terms].iter().rev() {
         acc = 1.0 - w * inv * acc;
     }
     0.5 * w * acc
@@ -138,6 +146,13 @@ mod tests {
         for &w in &[0.3_f64, 0.45, 0.4999] {
             let direct = (w - 1.0 + (-w).exp()) / w;
             assert!((q2(w) - direct).abs() < 1e-15, "w = {w}");
+        }
+        // At the switch points of the truncation the series agrees with the longer one.
+        for &w in &[0.009_999_f64, 0.099_99] {
+            let direct = (w - 1.0 + (-w).exp()) / w;
+            let long = 0.5 * w * INV_N.iter().rev().fold(1.0, |acc, inv| 1.0 - w * inv * acc);
+            assert!((q2(w) / long - 1.0).abs() < 2e-16, "w = {w}");
+            assert!((q2(w) / direct - 1.0).abs() < 1e-12, "w = {w}");
         }
         // Far below, the series keeps relative accuracy: q2 ~ w/2 - w^2/6.
         let w = 1e-9;

@@ -1,0 +1,219 @@
+"""Monte Carlo sweeps on a Dask cluster (``cruise_smc.distributed``).
+
+A sweep on a two-process local cluster must be bit-identical to the local run, whether it is
+given the ``Client`` or the scheduler's address, and even when a worker process is killed
+hard in the middle of the sweep (the nanny restarts it, the scheduler reruns the lost chunks,
+and results are placed by chunk index, so nothing is lost or counted twice).
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import threading
+import time
+from collections.abc import Iterator
+from typing import Any
+
+import numpy as np
+import pytest
+
+distributed = pytest.importorskip("distributed")
+
+import cruise_smc.distributed as csd  # noqa: E402
+from cruise_smc.batch import RunStatus  # noqa: E402
+from cruise_smc.montecarlo import (  # noqa: E402
+    METHODS,
+    SweepResult,
+    Uniform,
+    _chunks,
+    monte_carlo,
+    relative,
+)
+
+SPEC = {
+    "x1": Uniform(-2, 2),
+    "x2": Uniform(-2, 2),
+    "b": 2.427,
+    "alpha": relative(4.854, 0.2),
+    "beta": 1.0,
+}
+FAST = {"t_end": 5.0, "settle_tol": 1e-2}
+# Slow chunks for the worker-loss test: every run goes to max_events, ~0.2-0.3 s per chunk of
+# 512 samples on one thread (measured: ~0.2 us per event).
+SLOW = {"t_end": 200.0, "settle_tol": None, "max_events": 2000, "threads": 1, "chunk_size": 512}
+TIMEOUT = 60.0
+
+
+@pytest.fixture(scope="module")
+def client() -> Iterator[Any]:
+    """Two single-threaded worker processes (each under a nanny), no dashboard."""
+    with (
+        distributed.LocalCluster(
+            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+        ) as cluster,
+        distributed.Client(cluster) as cl,
+    ):
+        cl.wait_for_workers(2, timeout=TIMEOUT)
+        yield cl
+
+
+def assert_identical(got: SweepResult, want: SweepResult, n: int) -> None:
+    """Every input and outcome array equal bit for bit (NaN where NaN), every sample done."""
+    assert got.completed.shape == (n,) and got.completed.all()
+    assert got.n_completed == n and not got.outcomes.interrupted
+    assert sorted(got.inputs) == sorted(want.inputs) == sorted(want.sampler.uncertain)
+    for name, a in want.inputs.items():
+        b = got.inputs[name]
+        assert a.shape == b.shape == (n,) and a.dtype == b.dtype, name
+        assert np.array_equal(a, b, equal_nan=True), name
+    want_out = dict(want.outcomes.arrays())
+    got_out = dict(got.outcomes.arrays())
+    assert sorted(got_out) == sorted(want_out)
+    for name, a in want_out.items():
+        b = got_out[name]
+        assert a.shape == b.shape == (n,) and a.dtype == b.dtype, name
+        assert np.array_equal(a, b, equal_nan=True), name
+    assert not np.any(got.outcomes.status == RunStatus.NOT_RUN)
+    assert got.basin_fractions() == want.basin_fractions()
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_cluster_sweep_is_bit_identical_to_local(client: Any, method: str) -> None:
+    n = 50_000  # 13 chunks, the last one partial
+    kw: dict[str, Any] = {"seed": 7, "method": method, "chunk_size": 4096, "progress": False}
+    local = monte_carlo(SPEC, n, client=None, **kw, **FAST)
+    remote = monte_carlo(SPEC, n, client=client, **kw, **FAST)
+    assert_identical(remote, local, n)
+    # Not a degenerate sweep: several basins are reached and the inputs really vary.
+    assert sum(p.k > 0 for p in local.basin_fractions().values()) >= 2
+    assert np.unique(local.inputs["alpha"]).size == n
+
+
+def test_scheduler_address_works_like_the_client(
+    client: Any, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # map_chunks makes its own Client from an address: it must not become the default client
+    # and must be closed when the sweep ends.
+    made: list[Any] = []
+    real_connect = csd.connect
+
+    def capture(c: Any) -> tuple[Any, bool]:
+        cl, owned = real_connect(c)
+        made.append((cl, owned))
+        return cl, owned
+
+    monkeypatch.setattr(csd, "connect", capture)
+    address = client.scheduler.address
+    assert isinstance(address, str)
+    n = 20_000
+    kw: dict[str, Any] = {"seed": 3, "chunk_size": 4096, "progress": False}
+    local = monte_carlo(SPEC, n, **kw, **FAST)
+    remote = monte_carlo(SPEC, n, client=address, **kw, **FAST)
+    assert_identical(remote, local, n)
+    assert len(made) == 1
+    own, owned = made[0]
+    assert owned
+    assert isinstance(own, distributed.Client)
+    assert own is not client
+    assert own.status == "closed"
+    assert distributed.default_client() is client
+
+
+def test_invalid_client_type_raises() -> None:
+    for bad in (42, object(), [b"tcp://127.0.0.1:8786"]):
+        with pytest.raises(TypeError, match=r"^client must be a dask\.distributed\.Client"):
+            monte_carlo(SPEC, 10, seed=0, progress=False, client=bad, **FAST)
+
+
+def _pids(client: Any) -> dict[str, int]:
+    pids: dict[str, int] = client.run(os.getpid)
+    return pids
+
+
+def test_worker_killed_mid_sweep_loses_and_double_counts_nothing(
+    client: Any, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    n = 24 * SLOW["chunk_size"]
+    n_chunks = len(_chunks(n, SLOW["chunk_size"]))
+    local = monte_carlo(SPEC, n, seed=11, progress=False, **SLOW)
+
+    # Record every chunk the sweep receives, to check each one is stored exactly once.
+    yielded: list[int] = []
+    real_map = csd.map_chunks
+
+    def counting(*args: Any, **kwargs: Any) -> Iterator[tuple[int, dict[str, Any]]]:
+        for i, part in real_map(*args, **kwargs):
+            yielded.append(i)
+            yield i, part
+
+    monkeypatch.setattr(csd, "map_chunks", counting)
+
+    client.wait_for_workers(2, timeout=TIMEOUT)
+    before = _pids(client)
+    assert len(before) == 2
+    out: dict[str, Any] = {}
+
+    def sweep() -> None:
+        try:
+            out["result"] = monte_carlo(SPEC, n, seed=11, progress=False, client=client, **SLOW)
+        except BaseException as exc:  # reported in the main thread
+            out["error"] = exc
+
+    thread = threading.Thread(target=sweep, name="sweep", daemon=True)
+    thread.start()
+    try:
+        # Wait until a worker is running a chunk (scheduler side, then worker side).
+        deadline = time.monotonic() + TIMEOUT
+        victim, lost = None, []
+        while victim is None:
+            assert time.monotonic() < deadline, "no chunk ever started on the cluster"
+            assert thread.is_alive(), out
+            for addr, keys in client.processing().items():
+                if keys and addr in before:
+                    executing = client.run(
+                        lambda dask_worker: len(dask_worker.state.executing), workers=[addr]
+                    )
+                    if executing.get(addr):
+                        victim, lost = addr, list(keys)
+                        break
+            else:
+                time.sleep(0.01)
+        done_at_kill = len(yielded)
+        os.kill(before[victim], signal.SIGKILL)
+        assert done_at_kill < n_chunks  # the kill really happened mid-sweep
+    finally:
+        thread.join(TIMEOUT)
+    assert not thread.is_alive(), "the sweep did not finish after the worker was killed"
+    assert "error" not in out, out.get("error")
+
+    result: SweepResult = out["result"]
+    assert_identical(result, local, n)
+    # Each chunk stored exactly once, and the chunks add up to exactly n samples.
+    assert sorted(yielded) == list(range(n_chunks))
+    assert sum(e - s for s, e in _chunks(n, SLOW["chunk_size"])) == n
+
+    # The killed worker was really replaced: the nanny restarted its process.
+    client.wait_for_workers(2, timeout=TIMEOUT)
+    deadline = time.monotonic() + TIMEOUT
+    while len(after := _pids(client)) != 2:
+        assert time.monotonic() < deadline, after
+        time.sleep(0.1)
+    assert before[victim] not in after.values()
+    survivor = next(a for a in before if a != victim)
+    assert after.get(survivor) == before[survivor]
+    assert victim not in after
+
+    # And the scheduler really lost and reran a chunk that was on the killed worker: one of
+    # its keys left "processing" other than to "memory", then later finished in "memory".
+    story = client.run_on_scheduler(
+        lambda dask_scheduler, keys: [tuple(t[:3]) for t in dask_scheduler.story(*keys)],
+        keys=lost,
+    )
+
+    def rerun(key: Any) -> bool:
+        steps = [(s, f) for k, s, f in story if k == key]
+        lost_at = [i for i, (s, f) in enumerate(steps) if s == "processing" and f != "memory"]
+        return bool(lost_at) and ("processing", "memory") in steps[lost_at[0] + 1 :]
+
+    assert any(rerun(k) for k in lost), story
