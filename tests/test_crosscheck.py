@@ -24,7 +24,6 @@ import cruise_smc as cs
 RTOL = ATOL = 1e-12
 #: Agreement demanded between the engine and the integrator (event times and states).
 TOL = 1e-8
-TERMINAL = ("end", "settled", "max_events")
 
 ScalarFn = Callable[[float], float]
 

@@ -19,7 +19,7 @@ import textwrap
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
@@ -54,28 +54,6 @@ def axes(draw: st.DrawFn) -> cs.Axis:
 
 
 SMALL = st.floats(-1e-9, 1e-9)
-#: Positions below 1e-200 in magnitude (but not 0) are left out of the general strategies:
-#: there the first crossing of x1 = 0 is wrong (a known engine defect, pinned by the strict
-#: xfail ``test_crossing_from_a_tiny_position_is_exact``). Velocities may be arbitrarily small.
-KNOWN_BAD_X1 = 1e-200
-
-
-def usable_x1(v: float) -> bool:
-    return v == 0.0 or abs(v) >= KNOWN_BAD_X1
-
-
-SMALL_X1 = SMALL.filter(usable_x1)
-#: Nonzero velocities below 1e-300 are left out too: on the axis, a subnormal |x2| for which
-#: |x2|/|c| underflows makes the engine stall (known defect, strict xfail
-#: ``test_oscillation_from_a_subnormal_velocity_advances``).
-KNOWN_BAD_X2 = 1e-300
-
-
-def usable_x2(v: float) -> bool:
-    return v == 0.0 or abs(v) >= KNOWN_BAD_X2
-
-
-SMALL_X2 = SMALL.filter(usable_x2)
 STATE_KINDS = [
     "generic",
     "in_G",
@@ -99,7 +77,6 @@ def error_state(draw: st.DrawFn, label: str, b: float, beta: float) -> tuple[flo
     """
     unit = draw(st.sampled_from([1.0, beta / b]))
     x1 = unit * draw(st.floats(-10.0, 10.0).filter(lambda v: v != 0.0))
-    assume(usable_x1(x1))
     side = 1.0 if x1 > 0 else -1.0
     sign = draw(st.sampled_from([-1.0, 1.0]))
     if label == "generic":
@@ -107,7 +84,7 @@ def error_state(draw: st.DrawFn, label: str, b: float, beta: float) -> tuple[flo
     if label == "in_G":
         return x1, beta * draw(st.floats(-1.0, 1.0))
     if label == "near_origin":
-        return draw(SMALL_X1), draw(SMALL_X2)
+        return draw(SMALL), draw(SMALL)
     if label == "origin":
         return draw(st.sampled_from([0.0, -0.0])), draw(st.sampled_from([0.0, -0.0]))
     if label == "near_line":  # within 1e-9 of the sliding line of x1's half-plane
@@ -115,9 +92,9 @@ def error_state(draw: st.DrawFn, label: str, b: float, beta: float) -> tuple[flo
     if label == "on_line":
         return x1, -side * beta
     if label == "x2_axis":
-        return 0.0, beta * draw(st.floats(-20.0, 20.0).filter(lambda v: abs(v) >= KNOWN_BAD_X2))
+        return 0.0, beta * draw(st.floats(-20.0, 20.0).filter(lambda v: v != 0.0))
     if label == "near_x2_axis":
-        return draw(SMALL_X1), beta * draw(st.floats(-20.0, 20.0))
+        return draw(SMALL), beta * draw(st.floats(-20.0, 20.0))
     if label == "corner":
         return 0.0, sign * beta
     if label == "toward_axis":  # fast toward the x2-axis outside G: `axis` crossings
@@ -168,9 +145,32 @@ def lyapunov_formula(axis: cs.Axis, e: np.ndarray) -> np.ndarray:
     return 0.5 * e[:, 1] ** 2 + axis.alpha * np.abs(e[:, 0]) - axis.d * e[:, 0]
 
 
-def assert_non_increasing(v: np.ndarray, what: str) -> None:
+def lyapunov_terms(axis: cs.Axis, e: np.ndarray) -> np.ndarray:
+    """Size of the terms of V_d, the scale of its rounding error: ``alpha|e1| - d e1`` cancels
+    down to ``(alpha - |d|)|e1|`` when ``|d|`` is close to ``alpha``."""
+    return 0.5 * e[:, 1] ** 2 + (axis.alpha + abs(axis.d)) * np.abs(e[:, 0]) + TINY
+
+
+def lyapunov_slack(
+    axis: cs.Axis, t: np.ndarray, e: np.ndarray, times: np.ndarray, e_at: np.ndarray
+) -> np.ndarray:
+    """Rounding bound of V_d at states ``e_at`` (at ``times``) of the run ``(t, e)``.
+
+    Relative 1e-12 of V_d's own terms, plus a few ulps of the state the segment started from:
+    a state is computed from its segment's start (``x1 = x1k - beta tau`` on a slide cancels
+    down from ``|x1k|``; ``x2`` carries an error ~ eps |c|, ``|c| <= (alpha + |d|)/b``).
+    """
+    b, alpha, _, d = axis.params
+    k = (alpha + abs(d)) / b
+    seg = np.clip(np.searchsorted(t, times, side="right") - 1, 0, len(t) - 2)
+    start = lyapunov_terms(axis, e[seg]) + np.abs(e[seg, 1]) * k
+    return 1e-12 * lyapunov_terms(axis, e_at) + 8.0 * EPS * (start + np.abs(e_at[:, 1]) * k)
+
+
+def assert_non_increasing(v: np.ndarray, slack: np.ndarray, what: str) -> None:
+    """``v`` never rises by more than its rounding bound ``slack``."""
     rise = v[1:] - v[:-1]
-    slack = 1e-12 * np.maximum(np.abs(v[1:]), np.abs(v[:-1])) + TINY
+    slack = np.maximum(slack[1:], slack[:-1])
     bad = np.flatnonzero(rise > slack)
     assert bad.size == 0, f"{what} increases at {bad[:5]}: {v[bad[:5]]} -> {v[bad[:5] + 1]}"
 
@@ -270,16 +270,21 @@ def check_run(tr: cs.Trajectory, r: dict) -> None:
     assert np.all((dt <= dur + slack)[~ended])
 
     # Lyapunov function (SPEC §4): non-increasing along events and on a dense grid.
+    # An event's state comes from the previous event's: its rounding bound is the one of the
+    # end of the previous segment.
     v_ev = lyapunov_formula(axis, e)
-    assert_non_increasing(v_ev, "V_d at events")
+    slack_ev = lyapunov_slack(axis, t, e, np.concatenate([[0.0], t[:-1]]), e)
+    assert_non_increasing(v_ev, slack_ev, "V_d at events")
     v_api = tr.lyapunov(t)
     x_slack, v_slack = _time_slack(axis, e, t)
-    assert np.all(np.abs(v_api - v_ev) <= 1e-12 * np.abs(v_ev) + v_slack)
+    assert np.all(np.abs(v_api - v_ev) <= 1e-12 * lyapunov_terms(axis, e) + v_slack)
     rng = np.random.default_rng(n)
     grid = np.sort(np.concatenate([t, rng.uniform(0.0, t[-1], 300), np.linspace(0, t[-1], 65)]))
     v_grid = tr.lyapunov(grid)
     assert np.all(np.isfinite(v_grid))
-    assert_non_increasing(v_grid, "V_d on a dense grid")
+    e_grid = tr.sample(grid) - np.array([target, 0.0])
+    slack_grid = lyapunov_slack(axis, t, e, grid, e_grid)
+    assert_non_increasing(v_grid, slack_grid, "V_d on a dense grid")
     # sample() reproduces the events (the last one up to the rounding of the time sums).
     x_ev = tr.sample(t)
     err = np.abs(x_ev - tr.x)
@@ -301,16 +306,17 @@ def check_run(tr: cs.Trajectory, r: dict) -> None:
     # Stopping rules (SPEC §2).
     thr = None if tol is None else (alpha - abs(d)) * tol
     v_last = float(v_api[-1])
+    slack_last = float(slack_ev[-1])
     if tr.status == "end":
         assert t_end is not None and t[-1] == t_end
         if thr is not None:
-            assert v_last >= thr * (1.0 - 1e-12)  # otherwise it would have settled first
+            assert v_last >= thr - slack_last  # otherwise it would have settled first
     elif tr.status == "settled":
         assert thr is not None
-        assert v_last <= thr * (1.0 + 1e-12) + TINY
+        assert v_last <= thr * (1.0 + 1e-12) + slack_last
         # The *first* such instant: V_d above the threshold before it.
         before = grid < t[-1]
-        assert np.all(v_grid[before] >= thr * (1.0 - 1e-12))
+        assert np.all(v_grid[before] >= thr - slack_grid[before])
         if t[-1] == 0.0:
             assert n == 2
     else:
@@ -318,7 +324,7 @@ def check_run(tr: cs.Trajectory, r: dict) -> None:
         assert count == max_events
         assert t[-1] == t[-2] and np.array_equal(e[-1], e[-2])
         if thr is not None:
-            assert v_last >= thr * (1.0 - 1e-12)
+            assert v_last >= thr - slack_last
 
     # gamma+- are constant along free segments (SPEC §4).
     for s, name in ((1.0, "sigma+"), (-1.0, "sigma-")):
@@ -397,24 +403,24 @@ def test_settled_state_stays_within_tolerance(r: dict, log_tol: float, horizon: 
     assert np.all(np.abs(e1) <= tol * (1.0 + 1e-9) + 1e-12 * abs(r["target"]))
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=AssertionError,
-    reason="engine defect: from (x1, 0) with |x1| ~ 1e-290..1e-307 the first crossing of x1 = 0 "
-    "comes far too late (a converged root step is rejected as outside the bracket, replaced by "
-    "a bisection step, and MAX_ITER runs out on the way back)",
-)
 @pytest.mark.parametrize(
     ("params", "x1"),
     [
+        ((2.0, 5.0, 1.0, 0.0), -1e-250),
         ((2.0, 5.0, 1.0, 0.0), -1e-300),
         ((2.0, 5.0, 1.0, 0.0), 1e-297),
         ((0.05 / 0.0206, 0.1 / 0.0206, 1.0, 0.0), 1e-300),
+        ((1.0, 0.02, 0.01, 0.0), -2.60617164e-248),
+        (
+            (0.2358213166842703, 0.6307300504554656, 0.0784804626639659, -0.6118030823550209),
+            -1e-306,
+        ),
     ],
 )
 def test_crossing_from_a_tiny_position_is_exact(params: tuple, x1: float) -> None:
-    """From rest at a tiny |x1| the first switch conserves V_d to O(b w) (SPEC §4: V_d' =
-    -b x2^2 in G), i.e. 0.5 v^2 = (alpha - d sgn x1) |x1| to a relative 1e-12 here."""
+    """Regression (found by this fuzz on an earlier build): from rest at a tiny |x1| the first
+    crossing came far too late (V_d grew by up to 1e30). The switch conserves V_d to O(b w)
+    (SPEC §4: V_d' = -b x2^2 in G): 0.5 v^2 = (alpha - d sgn x1) |x1| to a relative 1e-12."""
     axis = cs.Axis(*params)
     tr = cs.simulate(axis, (x1, 0.0), 1.0, max_events=1)
     assert tr.kind[1] == "switch"
@@ -422,17 +428,18 @@ def test_crossing_from_a_tiny_position_is_exact(params: tuple, x1: float) -> Non
     assert abs(0.5 * tr.e[1, 1] ** 2 / v0 - 1.0) <= 1e-12
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=AssertionError,
-    reason="engine defect: from (0, v) with subnormal v and v/|c| == 0.0 the return crossing is "
-    "at w = 0: zero-length 'switch' events that keep the sign of u, time never advances",
-)
-def test_oscillation_from_a_subnormal_velocity_advances() -> None:
-    tr = cs.simulate(cs.Axis(1.0, 2.0, 1.0), (0.0, 5e-324), 10.0, max_events=5)
-    assert tr.kind[1] == "switch"
-    assert tr.mode[1] == "sigma-" and tr.e[1, 1] <= 0.0  # u changes sign at a switch
-    assert tr.t[1] > 0.0
+@pytest.mark.parametrize("v", [5e-324, -5e-324, 1e-323, 1e-322])
+def test_oscillation_from_a_subnormal_velocity_switches_sign(v: float) -> None:
+    """Regression (earlier build): from (0, v) with subnormal v, where v/|c| underflows, the
+    engine emitted zero-length 'switch' events that kept the sign of u. Half-periods are
+    ~2|v|/alpha here, so the run ends on the guard after ~1e-317 s."""
+    tr = cs.simulate(cs.Axis(1.0, 2.0, 1.0), (0.0, v), 10.0, max_events=6)
+    assert tr.status == "max_events" and tr.t[-1] <= 1e-300
+    sw = tr.kind == "switch"
+    assert sw.sum() == 6
+    modes = tr.mode[: 1 + 6]
+    assert np.all(modes[1:] != modes[:-1])  # u changes sign at every switch
+    assert np.all(np.abs(tr.e[sw, 1]) <= abs(v))
 
 
 def test_near_origin_runs_terminate_quickly() -> None:
@@ -563,10 +570,8 @@ def test_simulate_rejects_wrong_shapes(x0: object) -> None:
     assert names_arg(exc, "x0")
 
 
-@pytest.mark.xfail(
-    strict=True, raises=AssertionError, reason="ragged x0: numpy's ValueError does not name x0"
-)
 def test_simulate_rejects_ragged_x0_by_name() -> None:
+    """Regression: an earlier build let numpy's 'inhomogeneous shape' error through unnamed."""
     with pytest.raises(ValueError) as exc:
         cs.simulate(VALID_AXIS, [[0.0], [0.0, 0.0]], 1.0)
     assert names_arg(exc, "x0")
@@ -601,14 +606,7 @@ def test_simulate_rejects_non_finite_x0(bad: float, other: float, first: bool) -
 
 
 def test_simulate_rejects_x0_minus_target_overflow() -> None:
-    with np.errstate(over="ignore"), pytest.raises(ValueError, match="x0"):
-        cs.simulate(VALID_AXIS, (1e308, 0.0), 1.0, target=-1e308)
-
-
-@pytest.mark.xfail(
-    strict=True, raises=RuntimeWarning, reason="x0 - target overflow emits a numpy RuntimeWarning"
-)
-def test_simulate_x0_minus_target_overflow_emits_no_warning() -> None:
+    """Also a regression: an earlier build let numpy's overflow RuntimeWarning escape."""
     with pytest.raises(ValueError, match="x0"):
         cs.simulate(VALID_AXIS, (1e308, 0.0), 1.0, target=-1e308)
 
@@ -678,12 +676,11 @@ def test_simulate_accepts_numpy_integer_max_events() -> None:
     assert tr.status == "max_events" and len(tr.t) == 5
 
 
-@pytest.mark.xfail(
-    strict=True, raises=OverflowError, reason="max_events >= 2**64: OverflowError, unnamed"
-)
-def test_simulate_rejects_huge_max_events_by_name() -> None:
+@pytest.mark.parametrize("n", [2**64, 2**100])
+def test_simulate_rejects_huge_max_events_by_name(n: int) -> None:
+    """Regression: an earlier build raised an unnamed OverflowError beyond u64."""
     with pytest.raises((ValueError, TypeError)) as exc:
-        cs.simulate(VALID_AXIS, (0.5, 1.5), 1.0, max_events=2**64)
+        cs.simulate(VALID_AXIS, (0.5, 1.5), 1.0, max_events=n)
     assert names_arg(exc, "max_events")
 
 
