@@ -19,6 +19,10 @@ pub struct Axis {
     alpha: f64,
     beta: f64,
     d: f64,
+    /// `(d - alpha)/b`, the terminal velocity under `u = -alpha` (cached: used every event).
+    c_plus: f64,
+    /// `(d + alpha)/b`, the terminal velocity under `u = +alpha`.
+    c_minus: f64,
 }
 
 impl Axis {
@@ -64,7 +68,14 @@ impl Axis {
                 ),
             ));
         }
-        Ok(Self { b, alpha, beta, d })
+        Ok(Self {
+            b,
+            alpha,
+            beta,
+            d,
+            c_plus: (d - alpha) / b,
+            c_minus: (d + alpha) / b,
+        })
     }
 
     /// Builds an axis from physical quantities of a rotor or mass: `J x'' = -b^ x' + tau + tau_d`
@@ -125,9 +136,11 @@ impl Axis {
         self.d
     }
 
-    /// Terminal velocity `c = (d - alpha*s)/b` of a free segment with `u = -alpha*s` (SPEC §3).
+    /// Terminal velocity `c = (d - alpha*s)/b` of a free segment with `u = -alpha*s`,
+    /// `s = +-1` (SPEC §3).
+    #[inline]
     pub fn terminal_velocity(&self, s: f64) -> f64 {
-        (self.d - self.alpha * s) / self.b
+        if s > 0.0 { self.c_plus } else { self.c_minus }
     }
 
     /// `sigma = beta*sgn(x1) + x2` with `sgn(0) = 0` (SPEC §1, error coordinates).

@@ -171,10 +171,13 @@ fn next_candidate(axis: &Axis, x: Vector2<f64>, mode: Mode) -> Candidate {
             if side == s {
                 // Into Sigma00: clamp the rounding of x2 to the closed band |x2| <= beta.
                 let x2c = crossing.x2.clamp(-beta, beta);
-                let mode = if x2c == 0.0 {
-                    Mode::Rest
+                // On the axis: u follows the sign of x2 (SPEC §2), the origin is rest.
+                let mode = if x2c > 0.0 {
+                    Mode::SigmaPlus
+                } else if x2c < 0.0 {
+                    Mode::SigmaMinus
                 } else {
-                    Mode::at_start(Vector2::new(0.0, x2c), beta)
+                    Mode::Rest
                 };
                 Candidate {
                     tau,

@@ -130,19 +130,26 @@ fn quadratic_step(g0: f64, g1: f64, g2: f64) -> f64 {
 /// `F' = (x2 - F)/w` and `F'' = (c - x2 - 2F')/w` (from `(wF)' = x2`, `(wF)'' = c - x2`).
 #[inline]
 fn eval_on_axis(seg: &Free, w: f64) -> Eval {
-    let (x2, f) = seg.velocities(w);
-    let d1 = (x2 - f) / w;
-    [f, d1, (seg.c - x2 - 2.0 * d1) / w, x2]
+    let (x2, f, inv_w) = seg.velocities(w);
+    let d1 = (x2 - f) * inv_w;
+    [f, d1, (seg.c - x2 - 2.0 * d1) * inv_w, x2]
 }
 
 /// The return to the axis of an oscillation half-cycle: from `(0, v)` with `|v| <= beta`
 /// (inside `G`), the first `w > 0` with `x1(w) = 0` (the return map of SPEC §3; always a
 /// `switch`, since `|x2|` at the return is below `|v|`).
 ///
-/// With `eps = -v/c`, the root solves `eps = q2(w)/q1(w) = w/(1 - e^{-w}) - 1
-/// = w/2 + w²/12 - w⁴/720 + ...` (Bernoulli numbers), whose inversion
-/// `w = 2 eps - 2eps²/3 + 4eps³/9 - 44eps⁴/135 + O(eps⁵)` is the start of Halley's iteration on
-/// `F(w)`, bracketed by `[0, 2 eps]` (`w/(1 - e^{-w}) >= 1 + w/2`, so the root is below `2 eps`).
+/// With `eps = -v/c`, the root solves
+///
+/// ```text
+/// eps = q2(w)/q1(w) = w/(1 - e^{-w}) - 1 = w/2 + w²/12 - w⁴/720 + ...   (Bernoulli numbers)
+/// w = 2 eps - 2eps²/3 + 4eps³/9 - 44eps⁴/135 + 104eps⁵/405 - 40eps⁶/189
+///       + 7648eps⁷/42525 - 2848eps⁸/18225 + O(eps⁹)                    (series reversion)
+/// ```
+///
+/// The reversed series (radius of convergence about 1.1; for the typical `eps < 0.2` it is
+/// exact to `1e-8`, so one Halley step finishes) is the start of Halley's iteration on `F(w)`,
+/// bracketed by `[0, 2 eps]` (since `w/(1 - e^{-w}) >= 1 + w/2`, the root is below `2 eps`).
 /// Near the branch point (tiny `v`) the series alone is exact to rounding.
 pub fn return_crossing(seg: &Free) -> Crossing {
     let v = seg.x0[1];
@@ -155,7 +162,21 @@ pub fn return_crossing(seg: &Free) -> Crossing {
             x2: -v,
         };
     }
-    let guess = eps * (2.0 + eps * (-2.0 / 3.0 + eps * (4.0 / 9.0 - eps * 44.0 / 135.0)));
+    let guess = eps
+        * (2.0
+            + eps
+                * (-2.0 / 3.0
+                    + eps
+                        * (4.0 / 9.0
+                            + eps
+                                * (-44.0 / 135.0
+                                    + eps
+                                        * (104.0 / 405.0
+                                            + eps
+                                                * (-40.0 / 189.0
+                                                    + eps
+                                                        * (7648.0 / 42525.0
+                                                            - eps * 2848.0 / 18225.0)))))));
     let hi = 2.0 * eps * (1.0 + 4.0 * f64::EPSILON);
     halley_bracketed(|w| eval_on_axis(seg, w), 0.0, hi, v.signum(), guess, seg.c)
 }
@@ -167,7 +188,7 @@ pub fn axis_crossing(seg: &Free, w0: f64, wv: f64, side: f64) -> Crossing {
     let b = seg.b;
     let c = seg.c;
     // Quadratic Taylor model of b*x1 at w0: value, slope x2(w0), curvature c - x2(w0).
-    let (v0, f0) = seg.velocities(w0);
+    let (v0, f0, _) = seg.velocities(w0);
     if seg.x0[0] == 0.0 {
         // At the extremum the slope vanishes, so the model's root is w0 + sqrt(-2 w0 F0/(c - v0)),
         // written to stay representable for oscillations down to the subnormal range.
@@ -178,7 +199,7 @@ pub fn axis_crossing(seg: &Free, w0: f64, wv: f64, side: f64) -> Crossing {
         let guess = w0 + quadratic_step(g0, v0, c - v0);
         halley_bracketed(
             |w| {
-                let (x2, f) = seg.velocities(w);
+                let (x2, f, _) = seg.velocities(w);
                 [b * seg.x0[0] + w * f, x2, c - x2, x2]
             },
             w0,

@@ -39,43 +39,45 @@ pub fn q2(w: f64) -> f64 {
     }
 }
 
-/// `1/n` for `n = 3..=18`, the Horner factors of [`series_q2`].
-const INV_N: [f64; 16] = [
-    1.0 / 3.0,
-    1.0 / 4.0,
-    1.0 / 5.0,
-    1.0 / 6.0,
-    1.0 / 7.0,
-    1.0 / 8.0,
-    1.0 / 9.0,
-    1.0 / 10.0,
-    1.0 / 11.0,
-    1.0 / 12.0,
-    1.0 / 13.0,
-    1.0 / 14.0,
-    1.0 / 15.0,
-    1.0 / 16.0,
-    1.0 / 17.0,
-    1.0 / 18.0,
+/// `(-1)^k/(k+2)!` for `k = 0..16`: `q2(w) = w sum_k Q2[k] w^k`.
+const Q2: [f64; 16] = [
+    0.5,
+    -0.166_666_666_666_666_66,
+    0.041_666_666_666_666_664,
+    -0.008_333_333_333_333_333,
+    0.001_388_888_888_888_889,
+    -0.000_198_412_698_412_698_4,
+    2.480_158_730_158_73e-5,
+    -2.755_731_922_398_589_3e-6,
+    2.755_731_922_398_589e-7,
+    -2.505_210_838_544_172e-8,
+    2.087_675_698_786_81e-9,
+    -1.605_904_383_682_161_3e-10,
+    1.147_074_559_772_972_5e-11,
+    -7.647_163_731_819_816e-13,
+    4.779_477_332_387_385e-14,
+    -2.811_457_254_345_520_6e-15,
 ];
 
-/// Horner form of `sum_{n>=2} (-1)^n w^{n-1}/n!` = `w/2 (1 - w/3 (1 - w/4 (1 - ...)))`,
-/// truncated after `n = N` with the first omitted term `w^N/(N+1)!` below `1e-17` relative:
-/// `N = 17` for `w < 0.5`, 12 for `w < 0.1`, 8 for `w < 0.01`.
+/// `sum_{n>=2} (-1)^n w^{n-1}/n!` truncated after 16 terms (the first omitted one is below
+/// `3e-21` relative for `w < 0.5`), by Estrin's scheme: four levels of multiply-adds instead
+/// of a chain of sixteen, since this sits on the critical path of every event. (Plain `a*b + c`:
+/// `mul_add` is a library call on targets without FMA.) Below `w = 0.01` eight terms suffice.
 #[inline]
+#[allow(clippy::suboptimal_flops)]
 fn series_q2(w: f64) -> f64 {
-    let terms = if w < 0.01 {
-        7
-    } else if w < 0.1 {
-        11
-    } else {
-        16
-    };
-    let mut acc = 1.0;
-    for inv in INV_N[..terms].iter().rev() {
-        acc = 1.0 - w * inv * acc;
+    let w2 = w * w;
+    let w4 = w2 * w2;
+    let p = |k: usize| Q2[k] + Q2[k + 1] * w;
+    let p0 = p(0) + p(2) * w2;
+    let p1 = p(4) + p(6) * w2;
+    let low = p0 + p1 * w4;
+    if w < 0.01 {
+        return w * low;
     }
-    0.5 * w * acc
+    let p2 = p(8) + p(10) * w2;
+    let p3 = p(12) + p(14) * w2;
+    w * (low + (w4 * w4) * (p2 + p3 * w4))
 }
 
 /// A free segment: `u = -alpha*s` held from the state `x0 = (x1k, x2k)`.
@@ -102,18 +104,24 @@ impl Free {
         self.velocities(w).1
     }
 
-    /// `(x2(w), mean_velocity(w))` from a single exponential.
+    /// `(x2(w), mean_velocity(w), 1/w)` from a single exponential and a single division.
     #[inline]
-    pub fn velocities(&self, w: f64) -> (f64, f64) {
+    pub fn velocities(&self, w: f64) -> (f64, f64, f64) {
         let h = h1(w);
         let x2 = self.x0[1] + (self.c - self.x0[1]) * h;
-        let q1 = if w == 0.0 { 1.0 } else { h / w };
+        let inv_w = 1.0 / w;
+        // For subnormal w, 1/w overflows but q1 = 1 - w/2 + ... rounds to 1.
+        let q1 = if w < f64::MIN_POSITIVE {
+            1.0
+        } else {
+            h * inv_w
+        };
         let q2 = if w < Q2_SERIES_BELOW {
             series_q2(w)
         } else {
             1.0 - q1
         };
-        (x2, self.x0[1] * q1 + self.c * q2)
+        (x2, self.x0[1] * q1 + self.c * q2, inv_w)
     }
 
     /// Position at dimensionless time `w`.
@@ -147,18 +155,30 @@ mod tests {
             let direct = (w - 1.0 + (-w).exp()) / w;
             assert!((q2(w) - direct).abs() < 1e-15, "w = {w}");
         }
-        // At the switch points of the truncation the series agrees with the longer one.
-        for &w in &[0.009_999_f64, 0.099_99] {
-            let direct = (w - 1.0 + (-w).exp()) / w;
-            let long = 0.5 * w * INV_N.iter().rev().fold(1.0, |acc, inv| 1.0 - w * inv * acc);
-            assert!((q2(w) / long - 1.0).abs() < 2e-16, "w = {w}");
-            assert!((q2(w) / direct - 1.0).abs() < 1e-12, "w = {w}");
+        // Estrin's evaluation agrees with Horner's on the same terms.
+        for &w in &[1e-6_f64, 0.009_999, 0.099_99, 0.25, 0.49] {
+            let horner = w * Q2.iter().rev().fold(0.0, |acc, c| acc * w + c);
+            assert!((q2(w) / horner - 1.0).abs() < 3e-16, "w = {w}");
         }
         // Far below, the series keeps relative accuracy: q2 ~ w/2 - w^2/6.
         let w = 1e-9;
         assert!((q2(w) / (w / 2.0 - w * w / 6.0) - 1.0).abs() < 1e-15);
         assert_eq!(q1(0.0), 1.0);
         assert_eq!(q2(0.0), 0.0);
+    }
+
+    #[test]
+    fn subnormal_times_stay_finite() {
+        let seg = Free {
+            x0: Vector2::new(0.0, 2.2e-309),
+            c: -2.0,
+            b: 1.0,
+        };
+        for w in [5e-324, 1e-310, 2.2e-308] {
+            let (x2, f, _) = seg.velocities(w);
+            assert!(x2.is_finite() && f.is_finite(), "w = {w}");
+            assert!(seg.state(w).iter().all(|v| v.is_finite()));
+        }
     }
 
     #[test]
