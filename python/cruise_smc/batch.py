@@ -27,7 +27,7 @@ FloatArray = npt.NDArray[np.float64]
 #: Input names of a batch, in the order the core takes them.
 INPUT_NAMES = ("x1", "x2", "b", "alpha", "beta", "d", "target")
 #: Samples per call into the core (between calls, Ctrl-C and the progress bar are served).
-DEFAULT_CHUNK = 1 << 16
+DEFAULT_CHUNK = 1 << 18
 
 
 class RunStatus(enum.IntEnum):
@@ -122,12 +122,23 @@ OUTPUT_NAMES = (
 
 
 def empty_outputs(n: int) -> dict[str, npt.NDArray[Any]]:
-    """Output arrays of ``n`` samples, in the core's order, holding "not run" values."""
-    out: dict[str, npt.NDArray[Any]] = {name: np.full(n, np.nan) for name in OUTPUT_NAMES}
+    """Output arrays of ``n`` samples, in the core's order: ``basin`` and ``status`` hold
+    "not run" codes, the others are uninitialised until :func:`mark_not_run` or the core
+    writes them (so that a large batch does not pay for filling them twice)."""
+    out: dict[str, npt.NDArray[Any]] = {name: np.empty(n) for name in OUTPUT_NAMES}
     out["basin"] = np.full(n, 255, dtype=np.uint8)
-    out["n_switches"] = np.zeros(n, dtype=np.uint64)
+    out["n_switches"] = np.empty(n, dtype=np.uint64)
     out["status"] = np.full(n, RunStatus.NOT_RUN, dtype=np.uint8)
     return out
+
+
+def mark_not_run(outs: dict[str, npt.NDArray[Any]], done: npt.NDArray[np.bool_]) -> None:
+    """Give the samples not in ``done`` the "not run" values (NaN, 0, 255 codes)."""
+    todo = ~done
+    if not todo.any():
+        return
+    for name, arr in outs.items():
+        arr[todo] = 255 if name in ("basin", "status") else (0 if arr.dtype.kind == "u" else np.nan)
 
 
 def prepare_inputs(
@@ -253,7 +264,9 @@ def run_batch(
     tol = optional_real("settle_tol", settle_tol)
     n_max = count("max_events", max_events)
     n = int(np.prod(shape, dtype=np.int64))
-    outs = list(empty_outputs(n).values())
+    named = empty_outputs(n)
+    outs = list(named.values())
+    done = 0
     interrupted = False
     bar = _progress(n) if progress else None
     try:
@@ -270,6 +283,7 @@ def run_batch(
                 on_invalid == "flag",
                 threads,
             )
+            done = stop
             if bar is not None:
                 bar.update(stop - start)
     except KeyboardInterrupt:
@@ -277,6 +291,8 @@ def run_batch(
     finally:
         if bar is not None:
             bar.close()
+    if done < n:
+        mark_not_run(named, np.arange(n) < done)
     shaped = {name: o.reshape(shape) for name, o in zip(OUTPUT_NAMES, outs, strict=True)}
     return BatchResult(**shaped, interrupted=interrupted)
 

@@ -21,7 +21,14 @@ import numpy.typing as npt
 
 from ._validate import count, real
 from .basin import UNDECIDED, Basin
-from .batch import INPUT_NAMES, BatchResult, RunStatus, empty_outputs, run_batch
+from .batch import (
+    INPUT_NAMES,
+    BatchResult,
+    RunStatus,
+    empty_outputs,
+    mark_not_run,
+    run_batch,
+)
 from .trajectory import DEFAULT_MAX_EVENTS
 
 if TYPE_CHECKING:
@@ -577,6 +584,7 @@ def monte_carlo(
     finally:
         if bar is not None:
             bar.close()
+    mark_not_run(outs, completed)
     interrupted = not bool(completed.all())
     outcomes = BatchResult(**outs, interrupted=interrupted)
     return SweepResult(sampler, options, {k[3:]: v for k, v in inputs.items()}, outcomes, completed)

@@ -10,6 +10,8 @@ use crate::error::{CoreError, finite_input};
 use crate::mode::{EventKind, Mode};
 use nalgebra::Vector2;
 use rayon::prelude::*;
+use std::collections::HashMap;
+use std::sync::{Arc, Mutex, OnceLock};
 
 /// Samples per rayon task: large enough to amortise scheduling, small enough to balance.
 const CHUNK: usize = 1024;
@@ -401,6 +403,10 @@ pub fn run_into(
     }
 }
 
+/// Rayon pools by thread count, built once per process: a pool costs far more to start than a
+/// chunk of samples costs to run.
+static POOLS: OnceLock<Mutex<HashMap<usize, Arc<rayon::ThreadPool>>>> = OnceLock::new();
+
 /// Runs `f` on a rayon pool of `threads` threads (`None`: the global pool).
 ///
 /// # Errors
@@ -409,18 +415,34 @@ pub fn with_threads<T: Send>(
     threads: Option<usize>,
     f: impl FnOnce() -> T + Send,
 ) -> Result<T, CoreError> {
-    match threads {
-        None => Ok(f()),
-        Some(0) => Err(CoreError::input(
-            "threads",
-            "must be >= 1 (or None for all cores)",
-        )),
-        Some(n) => rayon::ThreadPoolBuilder::new()
-            .num_threads(n)
-            .build()
-            .map_err(|e| CoreError::input("threads", format!("cannot start {n} threads: {e}")))
-            .map(|pool| pool.install(f)),
-    }
+    let n = match threads {
+        None => return Ok(f()),
+        Some(0) => {
+            return Err(CoreError::input(
+                "threads",
+                "must be >= 1 (or None for all cores)",
+            ));
+        }
+        Some(n) => n,
+    };
+    let pool = {
+        let mut pools = POOLS
+            .get_or_init(|| Mutex::new(HashMap::new()))
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
+        if let Some(p) = pools.get(&n) {
+            Arc::clone(p)
+        } else {
+            let p = rayon::ThreadPoolBuilder::new()
+                .num_threads(n)
+                .build()
+                .map_err(|e| {
+                    CoreError::input("threads", format!("cannot start {n} threads: {e}"))
+                })?;
+            Arc::clone(pools.entry(n).or_insert_with(|| Arc::new(p)))
+        }
+    };
+    Ok(pool.install(f))
 }
 
 /// Analytic basin codes (SPEC §4) of samples `0..n` of `inputs`, in parallel.
