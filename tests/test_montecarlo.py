@@ -92,6 +92,9 @@ def test_parameter_uncertainty_and_robustness_map(torsional: cs.Axis) -> None:
     assert settle.n == np.count_nonzero(~invalid)
     assert 0.5 < settle.estimate <= 1.0
     assert res.times("settle").size == np.count_nonzero(res.success("settle"))
+    qs = res.quantiles("settle", (0.1, 0.5, 0.9))
+    assert qs[0.1] <= qs[0.5] <= qs[0.9] <= 5.0
+    assert qs[0.5] == pytest.approx(np.median(res.times("settle")))
     m1 = res.robustness_map("b", metric="settle", within=4.0, bins=8)
     assert m1.fraction.shape == (8,)
     assert m1.n.sum() == settle.n

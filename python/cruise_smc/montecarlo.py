@@ -428,6 +428,16 @@ class SweepResult:
         v = col[self.valid]
         return np.asarray(v[np.isfinite(v)])
 
+    def quantiles(
+        self, metric: str, q: tuple[float, ...] = (0.05, 0.25, 0.5, 0.75, 0.95)
+    ) -> dict[float, float]:
+        """Quantiles (s) of the finite outcome times of ``metric`` (see :meth:`times`);
+        NaN when no sample has that outcome."""
+        v = self.times(metric)
+        if not v.size:
+            return dict.fromkeys(q, math.nan)
+        return dict(zip(q, (float(x) for x in np.quantile(v, q)), strict=True))
+
     def robustness_map(
         self,
         x: str,

@@ -237,8 +237,10 @@ def simulate(
         with ``V_d <= (alpha - |d|) * settle_tol``, after which ``|x1 - xd| <= settle_tol``
         forever (status ``"settled"``).
     max_events : int, default 1_000_000
-        Bound on the events after the start; a run that needs more stops with status
-        ``"max_events"`` and keeps what it computed.
+        Bound on the events after the start (the terminal one excluded). A run that needs
+        more events before its horizon or settling instant stops with status
+        ``"max_events"`` at its last event and keeps what it computed; a run that ends within
+        the bound ends normally.
 
     Returns
     -------
