@@ -6,7 +6,7 @@ use smc_core::{Options, Stepper};
 use std::hint::black_box;
 
 use smc_benches::{grid, torsional};
-use smc_core::batch::{self, BatchInputs, Column, OnInvalid, OutputSlices, RunOptions};
+use smc_core::batch::{self, BatchInputs, BatchOutputs, Column, OnInvalid, RunOptions};
 
 /// One full trajectory of Example 9, x(0) = (0.5, 1.5), t in [0, 5]: 76 events.
 fn full_trajectory(c: &mut Criterion) {
@@ -74,18 +74,9 @@ fn big_batch(c: &mut Criterion) {
     let axis = torsional();
     let (x1, x2) = grid(1000);
     let n = x1.len();
-    let inputs = BatchInputs {
-        x1: Column::Values(&x1),
-        x2: Column::Values(&x2),
-        b: Column::Scalar(axis.b()),
-        alpha: Column::Scalar(axis.alpha()),
-        beta: Column::Scalar(axis.beta()),
-        d: Column::Scalar(0.0),
-        target: Column::Scalar(0.0),
-    };
+    let inputs = smc_benches::inputs(&axis, &x1, &x2);
     let opts = RunOptions::new(None, None, true, 1_000_000).unwrap();
-    let mut bufs: Vec<Vec<f64>> = (0..7).map(|_| vec![0.0; n]).collect();
-    let (mut basin, mut ns, mut st) = (vec![0u8; n], vec![0u64; n], vec![0u8; n]);
+    let mut out = BatchOutputs::new(n);
     let mut g = c.benchmark_group("batch_1e6");
     g.sample_size(10);
     g.throughput(Throughput::Elements(n as u64));
@@ -93,23 +84,8 @@ fn big_batch(c: &mut Criterion) {
     for threads in [1, cores] {
         g.bench_function(format!("classify_{threads}_threads"), |b| {
             b.iter(|| {
-                let [a, b2, c2, d, e, f, h] = &mut bufs[..] else {
-                    unreachable!()
-                };
-                let out = OutputSlices {
-                    basin: &mut basin,
-                    time_to_cruise: a,
-                    slide_duration: b2,
-                    arrival_time: c2,
-                    settle_time: d,
-                    n_switches: &mut ns,
-                    t_final: e,
-                    x1_final: f,
-                    x2_final: h,
-                    status: &mut st,
-                };
                 batch::with_threads(Some(threads), || {
-                    batch::run_into(&inputs, 0, out, &opts, OnInvalid::Raise)
+                    batch::run_into(&inputs, 0, out.slices(), &opts, OnInvalid::Raise)
                 })
                 .unwrap()
                 .unwrap();
@@ -119,11 +95,46 @@ fn big_batch(c: &mut Criterion) {
     g.finish();
 }
 
+/// A 1e6-sample Monte Carlo batch: uniform starts in [-2, 2]^2 and +-20% uniform uncertainty
+/// on b and alpha (a fixed xorshift stream), run to the certified settling test (tol 1e-2)
+/// or t = 10 s, on all cores.
+fn monte_carlo(c: &mut Criterion) {
+    let axis = torsional();
+    let n = 1_000_000;
+    let mut state = 0x9E37_79B9_7F4A_7C15_u64;
+    let mut uniform = |lo: f64, hi: f64| {
+        state ^= state >> 12;
+        state ^= state << 25;
+        state ^= state >> 27;
+        let u = (state.wrapping_mul(0x2545_F491_4F6C_DD1D) >> 11) as f64 / (1u64 << 53) as f64;
+        lo + (hi - lo) * u
+    };
+    let x1: Vec<f64> = (0..n).map(|_| uniform(-2.0, 2.0)).collect();
+    let x2: Vec<f64> = (0..n).map(|_| uniform(-2.0, 2.0)).collect();
+    let b: Vec<f64> = (0..n).map(|_| axis.b() * uniform(0.8, 1.2)).collect();
+    let alpha: Vec<f64> = (0..n).map(|_| axis.alpha() * uniform(0.8, 1.2)).collect();
+    let inputs = BatchInputs {
+        b: Column::Values(&b),
+        alpha: Column::Values(&alpha),
+        ..smc_benches::inputs(&axis, &x1, &x2)
+    };
+    let opts = RunOptions::new(Some(10.0), Some(1e-2), false, 1_000_000).unwrap();
+    let mut out = BatchOutputs::new(n);
+    let mut g = c.benchmark_group("monte_carlo_1e6");
+    g.sample_size(10);
+    g.throughput(Throughput::Elements(n as u64));
+    g.bench_function("settle_1e-2_all_cores", |bch| {
+        bch.iter(|| batch::run_into(&inputs, 0, out.slices(), &opts, OnInvalid::Raise).unwrap());
+    });
+    g.finish();
+}
+
 criterion_group!(
     benches,
     full_trajectory,
     oscillation,
     classification,
-    big_batch
+    big_batch,
+    monte_carlo
 );
 criterion_main!(benches);

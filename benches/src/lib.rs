@@ -2,6 +2,7 @@
 //! scripts in `benches/`: the torsional plant of SPEC §5 and a deterministic grid of starts.
 
 use smc_core::Axis;
+use smc_core::batch::{BatchInputs, Column};
 
 /// The ECP 220 torsional plant of the paper's Example 9 (SPEC §5).
 ///
@@ -24,4 +25,17 @@ pub fn grid(n: usize) -> (Vec<f64>, Vec<f64>) {
         }
     }
     (x1, x2)
+}
+
+/// Batch inputs of the starts `(x1, x2)` on `axis`, target 0.
+pub fn inputs<'a>(axis: &Axis, x1: &'a [f64], x2: &'a [f64]) -> BatchInputs<'a> {
+    BatchInputs {
+        x1: Column::Values(x1),
+        x2: Column::Values(x2),
+        b: Column::Scalar(axis.b()),
+        alpha: Column::Scalar(axis.alpha()),
+        beta: Column::Scalar(axis.beta()),
+        d: Column::Scalar(axis.d()),
+        target: Column::Scalar(0.0),
+    }
 }

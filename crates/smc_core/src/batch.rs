@@ -116,7 +116,8 @@ pub struct Outcome {
 }
 
 impl Outcome {
-    fn invalid() -> Self {
+    /// Nothing has happened yet: at `t_final` in `e_final` with `status`.
+    fn nothing(t_final: f64, e_final: Vector2<f64>, status: RunStatus) -> Self {
         Self {
             basin: UNDECIDED,
             time_to_cruise: f64::NAN,
@@ -124,10 +125,18 @@ impl Outcome {
             arrival_time: f64::NAN,
             settle_time: f64::NAN,
             n_switches: 0,
-            t_final: f64::NAN,
-            e_final: Vector2::new(f64::NAN, f64::NAN),
-            status: RunStatus::Invalid,
+            t_final,
+            e_final,
+            status,
         }
+    }
+
+    fn invalid() -> Self {
+        Self::nothing(
+            f64::NAN,
+            Vector2::new(f64::NAN, f64::NAN),
+            RunStatus::Invalid,
+        )
     }
 }
 
@@ -145,17 +154,7 @@ pub fn run(axis: Axis, e0: Vector2<f64>, opts: &RunOptions) -> Result<Outcome, C
         max_events: opts.max_events,
     };
     let mut stepper = Stepper::new(axis, e0, options)?;
-    let mut out = Outcome {
-        basin: UNDECIDED,
-        time_to_cruise: f64::NAN,
-        slide_duration: f64::NAN,
-        arrival_time: f64::NAN,
-        settle_time: f64::NAN,
-        n_switches: 0,
-        t_final: 0.0,
-        e_final: e0,
-        status: RunStatus::End,
-    };
+    let mut out = Outcome::nothing(0.0, e0, RunStatus::End);
     while let Some(ev) = stepper.next_event() {
         out.t_final = ev.t;
         out.e_final = ev.x;
@@ -312,6 +311,79 @@ pub struct OutputSlices<'a> {
     pub x2_final: &'a mut [f64],
     /// [`RunStatus`] codes.
     pub status: &'a mut [u8],
+}
+
+/// Owned output arrays of a batch (one entry per sample), for Rust callers.
+#[derive(Debug, Clone)]
+pub struct BatchOutputs {
+    /// Basin codes.
+    pub basin: Vec<u8>,
+    /// Time to cruise speed, s.
+    pub time_to_cruise: Vec<f64>,
+    /// Slide duration, s.
+    pub slide_duration: Vec<f64>,
+    /// Arrival time in `Sigma00`, s.
+    pub arrival_time: Vec<f64>,
+    /// Settle time, s.
+    pub settle_time: Vec<f64>,
+    /// Number of switchings.
+    pub n_switches: Vec<u64>,
+    /// Final time, s.
+    pub t_final: Vec<f64>,
+    /// Final absolute position.
+    pub x1_final: Vec<f64>,
+    /// Final velocity.
+    pub x2_final: Vec<f64>,
+    /// [`RunStatus`] codes.
+    pub status: Vec<u8>,
+}
+
+impl BatchOutputs {
+    /// Outputs for `n` samples (NaN, undecided and invalid codes until a run writes them).
+    pub fn new(n: usize) -> Self {
+        Self {
+            basin: vec![UNDECIDED; n],
+            time_to_cruise: vec![f64::NAN; n],
+            slide_duration: vec![f64::NAN; n],
+            arrival_time: vec![f64::NAN; n],
+            settle_time: vec![f64::NAN; n],
+            n_switches: vec![0; n],
+            t_final: vec![f64::NAN; n],
+            x1_final: vec![f64::NAN; n],
+            x2_final: vec![f64::NAN; n],
+            status: vec![RunStatus::Invalid as u8; n],
+        }
+    }
+
+    /// Mutable views of all samples, for [`run_into`].
+    pub fn slices(&mut self) -> OutputSlices<'_> {
+        OutputSlices {
+            basin: &mut self.basin,
+            time_to_cruise: &mut self.time_to_cruise,
+            slide_duration: &mut self.slide_duration,
+            arrival_time: &mut self.arrival_time,
+            settle_time: &mut self.settle_time,
+            n_switches: &mut self.n_switches,
+            t_final: &mut self.t_final,
+            x1_final: &mut self.x1_final,
+            x2_final: &mut self.x2_final,
+            status: &mut self.status,
+        }
+    }
+}
+
+/// Runs every sample of `inputs` on the current rayon pool into new [`BatchOutputs`].
+///
+/// # Errors
+/// Per-sample columns of different lengths, or as [`run_into`].
+pub fn run_batch(
+    inputs: &BatchInputs<'_>,
+    opts: &RunOptions,
+    on_invalid: OnInvalid,
+) -> Result<BatchOutputs, CoreError> {
+    let mut out = BatchOutputs::new(inputs.len()?);
+    run_into(inputs, 0, out.slices(), opts, on_invalid)?;
+    Ok(out)
 }
 
 /// What to do with a sample whose parameters or state are invalid.
@@ -530,13 +602,13 @@ mod tests {
         };
         assert_eq!(inp.len().unwrap(), 3000);
         let opts = RunOptions::new(Some(3.0), Some(1e-4), false, 10_000).unwrap();
-        let mut bufs = Buffers::new(3000);
+        let mut bufs = BatchOutputs::new(3000);
         run_into(&inp, 0, bufs.slices(), &opts, OnInvalid::Raise).unwrap();
         for i in [0, 1234, 2999] {
             let (axis, e0, target) = inp.sample(i).unwrap();
             let o = run(axis, e0, &opts).unwrap();
             assert_eq!(bufs.basin[i], o.basin);
-            assert_eq!(bufs.x1[i], o.e_final[0] + target);
+            assert_eq!(bufs.x1_final[i], o.e_final[0] + target);
             assert_eq!(bufs.status[i], o.status as u8);
         }
         let mut bad = inp;
@@ -546,51 +618,17 @@ mod tests {
         run_into(&bad, 0, bufs.slices(), &opts, OnInvalid::Flag).unwrap();
         assert_eq!(bufs.status[2100], RunStatus::Invalid as u8);
         assert_eq!(bufs.status[2099], RunStatus::End as u8);
-        assert!(bufs.time_to_cruise_is_set(2099));
+        assert!(!bufs.time_to_cruise[2099].is_nan() || bufs.basin[2099] == Basin::T as u8);
+        let whole = run_batch(&inp, &opts, OnInvalid::Raise).unwrap();
+        let mut again = BatchOutputs::new(3000);
+        run_into(&inp, 0, again.slices(), &opts, OnInvalid::Raise).unwrap();
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(whole.basin, again.basin);
+        assert_eq!(whole.status, again.status);
+        assert_eq!(bits(&whole.settle_time), bits(&again.settle_time));
+        assert_eq!(bits(&whole.x2_final), bits(&again.x2_final));
         let mut short = inp;
         short.x2 = Column::Values(&x1[..10]);
         assert!(short.len().is_err());
-    }
-
-    struct Buffers {
-        basin: Vec<u8>,
-        f: [Vec<f64>; 5],
-        ns: Vec<u64>,
-        tf: Vec<f64>,
-        x1: Vec<f64>,
-        x2: Vec<f64>,
-        status: Vec<u8>,
-    }
-
-    impl Buffers {
-        fn new(n: usize) -> Self {
-            Self {
-                basin: vec![0; n],
-                f: std::array::from_fn(|_| vec![0.0; n]),
-                ns: vec![0; n],
-                tf: vec![0.0; n],
-                x1: vec![0.0; n],
-                x2: vec![0.0; n],
-                status: vec![0; n],
-            }
-        }
-        fn time_to_cruise_is_set(&self, i: usize) -> bool {
-            !self.f[0][i].is_nan() || self.basin[i] == Basin::T as u8
-        }
-        fn slices(&mut self) -> OutputSlices<'_> {
-            let [a, b, c, d, _] = &mut self.f;
-            OutputSlices {
-                basin: &mut self.basin,
-                time_to_cruise: a,
-                slide_duration: b,
-                arrival_time: c,
-                settle_time: d,
-                n_switches: &mut self.ns,
-                t_final: &mut self.tf,
-                x1_final: &mut self.x1,
-                x2_final: &mut self.x2,
-                status: &mut self.status,
-            }
-        }
     }
 }

@@ -191,6 +191,14 @@ fn column<'a>(name: &str, a: &'a PyReadonlyArray1<'_, f64>) -> PyResult<Column<'
     })
 }
 
+fn on_invalid(flag: bool) -> OnInvalid {
+    if flag {
+        OnInvalid::Flag
+    } else {
+        OnInvalid::Raise
+    }
+}
+
 /// The seven input columns of a batch.
 type InputArrays<'py> = (
     PyReadonlyArray1<'py, f64>,
@@ -279,11 +287,7 @@ fn run_batch(
             start + out.basin.len()
         )));
     }
-    let on_invalid = if flag_invalid {
-        OnInvalid::Flag
-    } else {
-        OnInvalid::Raise
-    };
+    let on_invalid = on_invalid(flag_invalid);
     py.detach(|| {
         batch::with_threads(threads, || {
             batch::run_into(&inp, start, out, &opts, on_invalid)
@@ -305,11 +309,7 @@ fn classify_analytic<'py>(
 ) -> PyResult<Bound<'py, PyArray1<u8>>> {
     let inp = batch_inputs(&inputs)?;
     let n = inp.len().map_err(to_py)?;
-    let on_invalid = if flag_invalid {
-        OnInvalid::Flag
-    } else {
-        OnInvalid::Raise
-    };
+    let on_invalid = on_invalid(flag_invalid);
     let labels = py
         .detach(|| batch::with_threads(threads, || batch::classify_analytic(&inp, n, on_invalid)))
         .and_then(|r| r)
