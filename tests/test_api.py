@@ -34,7 +34,7 @@ def test_axis_is_frozen_validated_picklable(torsional: cs.Axis) -> None:
 @pytest.mark.parametrize(
     ("args", "exc", "words"),
     [
-        ((0.0, 1.0, 0.5), ValueError, "b"),
+        ((0.0, 1.0, 0.5), ValueError, "invalid parameter b:"),
         ((-1.0, 1.0, 0.5), ValueError, "viscous friction"),
         ((1.0, 1.0, -0.3), ValueError, "cruise speed magnitude"),
         ((1.0, 1.0, 0.0), ValueError, "beta"),
@@ -65,7 +65,8 @@ def test_example_8_negative_beta_is_explained() -> None:
     [
         ((0.0, 0.05, 0.1, 1.0), "inertia"),
         ((0.0206, -0.05, 0.1, 1.0), "damping"),
-        ((0.0206, 0.05, 0.001, 1.0), "alpha"),
+        ((0.0206, 0.05, 0.001, 1.0), "torque > damping*cruise_speed"),
+        ((0.0206, 0.05, 0.1, -1.0), "cruise_speed"),
         ((0.0206, 0.05, 0.1, math.nan), "cruise_speed must be finite"),
     ],
 )

@@ -79,6 +79,8 @@ def test_broadcasting_a_grid(torsional: cs.Axis) -> None:
     assert len(df) == 31 * 41
     assert "basin" in df.columns
     assert "BatchResult(shape=(31, 41), arrived=1271" in repr(res)
+    with pytest.raises(ValueError, match="read-only"):
+        res.basin[0, 0] = 1
 
 
 def test_scalar_batch_and_classification_of_special_points(torsional: cs.Axis) -> None:
@@ -105,6 +107,13 @@ def test_invalid_rows_raise_or_are_flagged(torsional: cs.Axis) -> None:
     beta[6] = -0.3
     with pytest.raises(ValueError, match=r"row 6 is invalid.*cruise speed magnitude"):
         cs.classify((torsional.b, torsional.alpha, beta), 0.0, 1.0)
+    # x1 - target overflowing is an invalid row, not a crash, in both paths.
+    with pytest.raises(ValueError, match=r"row 0 is invalid: invalid input x1 - target"):
+        cs.run_batch(1e308, 0.0, torsional, target=-1e308, t_end=1.0)
+    with pytest.raises(ValueError, match=r"row 0 is invalid: invalid input x1 - target"):
+        cs.classify_analytic(torsional, 1e308, 0.0, target=-1e308)
+    with pytest.raises(ValueError, match="threads must be between 1 and 256"):
+        cs.classify_analytic(torsional, 0.0, 0.0, threads=-1)
 
 
 @pytest.mark.parametrize(
@@ -118,11 +127,16 @@ def test_invalid_rows_raise_or_are_flagged(torsional: cs.Axis) -> None:
         ),
         ({"b": [1.0, math.inf]}, ValueError, "b must be finite"),
         ({"x2": ["a"]}, TypeError, "x2 must be an array of real numbers"),
-        ({"t_end": None}, ValueError, "t_end=None needs a settle_tol"),
+        (
+            {"t_end": None},
+            ValueError,
+            "needs a stopping rule: t_end, settle_tol or stop_at_arrival",
+        ),
         ({"t_end": -1.0}, ValueError, "t_end"),
         ({"settle_tol": 0.0}, ValueError, "settle_tol"),
         ({"max_events": -3}, ValueError, "max_events must be >= 0"),
-        ({"threads": 0}, ValueError, "threads must be >= 1"),
+        ({"threads": 0}, ValueError, "threads must be between 1 and 256"),
+        ({"threads": 100_000}, ValueError, "threads must be between 1 and 256"),
         ({"threads": 1.5}, TypeError, "threads must be an integer"),
         ({"chunk_size": 0}, ValueError, "chunk_size must be >= 1"),
         ({"on_invalid": "ignore"}, ValueError, "on_invalid must be 'raise' or 'flag'"),

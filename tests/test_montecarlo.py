@@ -142,7 +142,7 @@ def test_interrupted_sweep_keeps_completed_chunks(
         ({}, {"seed": -1}, ValueError, "seed must be >= 0"),
         ({}, {"n": 0}, ValueError, "n must be >= 1"),
         ({}, {"chunk_size": 0}, ValueError, "chunk_size must be >= 1"),
-        ({}, {"t_end": None}, ValueError, "t_end=None needs a settle_tol"),
+        ({}, {"t_end": None}, ValueError, "needs a stopping rule"),
     ],
 )
 def test_sweep_errors(

@@ -63,3 +63,15 @@ def real_array(name: str, value: Any, shape: tuple[int | None, ...]) -> npt.NDAr
     if not np.all(np.isfinite(out)):
         raise ValueError(f"{name} must be finite, got non-finite values")
     return out
+
+
+def threads(value: Any) -> int | None:
+    """``None`` (all cores) or a thread count in ``1..=256``."""
+    if value is None:
+        return None
+    if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Integral):
+        raise TypeError(f"threads must be an integer, got {type(value).__name__}")
+    n = int(value)
+    if not 1 <= n <= 256:
+        raise ValueError(f"threads must be between 1 and 256 (or None for all cores), got {n}")
+    return n

@@ -10,6 +10,7 @@ import numpy as np
 import numpy.typing as npt
 
 from . import _core
+from ._validate import threads as threads_arg
 from .axis import Axis
 from .batch import _param_values, prepare_inputs, run_batch
 
@@ -95,7 +96,7 @@ def classify(
         on_invalid=on_invalid,
         threads=threads,
     )
-    return res.basin
+    return res.basin.copy()
 
 
 def classify_analytic(
@@ -118,7 +119,7 @@ def classify_analytic(
     axis, p = _params(axis_or_params)
     params = _param_values(axis, p)
     shape, flat = prepare_inputs({"x1": x1, "x2": x2, **params, "target": target})
-    labels = _core.classify_analytic(tuple(flat), on_invalid == "flag", threads)
+    labels = _core.classify_analytic(tuple(flat), on_invalid == "flag", threads_arg(threads))
     out: npt.NDArray[np.uint8] = labels.reshape(shape)
     return out
 
@@ -274,12 +275,14 @@ def basin_map(
     ValueError
         Non-1-D grids or an unknown method.
     """
-    gx = np.asarray(x1, dtype=np.float64)
-    gy = np.asarray(x2, dtype=np.float64)
+    gx = np.array(x1, dtype=np.float64)
+    gy = np.array(x2, dtype=np.float64)
     if gx.ndim != 1 or gy.ndim != 1 or gx.size < 2 or gy.size < 2:
         raise ValueError("x1 and x2 must be 1-D grids of at least 2 points")
     fn = {"simulate": classify, "analytic": classify_analytic}.get(method)
     if fn is None:
         raise ValueError(f"method must be 'simulate' or 'analytic', got {method!r}")
     labels = fn(axis, gx[None, :], gy[:, None], target=target, threads=threads)
+    for arr in (gx, gy, labels):
+        arr.setflags(write=False)
     return BasinMap(axis, gx, gy, labels, float(target), method)

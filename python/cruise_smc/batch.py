@@ -17,6 +17,7 @@ import numpy.typing as npt
 
 from . import _core
 from ._validate import count, optional_real
+from ._validate import threads as threads_arg
 from .axis import Axis
 from .trajectory import DEFAULT_MAX_EVENTS
 
@@ -254,8 +255,7 @@ def run_batch(
         raise TypeError(f"axis must be a cruise_smc.Axis or None, got {type(axis).__name__}")
     if on_invalid not in ("raise", "flag"):
         raise ValueError(f"on_invalid must be 'raise' or 'flag', got {on_invalid!r}")
-    if threads is not None and count("threads", threads) < 1:
-        raise ValueError("threads must be >= 1 (or None for all cores)")
+    n_threads = threads_arg(threads)
     if count("chunk_size", chunk_size) < 1:
         raise ValueError("chunk_size must be >= 1")
     params = _param_values(axis, {"b": b, "alpha": alpha, "beta": beta, "d": d})
@@ -281,7 +281,7 @@ def run_batch(
                 bool(stop_at_arrival),
                 n_max,
                 on_invalid == "flag",
-                threads,
+                n_threads,
             )
             done = stop
             if bar is not None:
@@ -294,6 +294,8 @@ def run_batch(
     if done < n:
         mark_not_run(named, np.arange(n) < done)
     shaped = {name: o.reshape(shape) for name, o in zip(OUTPUT_NAMES, outs, strict=True)}
+    for arr in shaped.values():
+        arr.setflags(write=False)
     return BatchResult(**shaped, interrupted=interrupted)
 
 

@@ -10,6 +10,7 @@ sequence (``fast_forward``); a Latin hypercube is one design of the whole size `
 
 from __future__ import annotations
 
+import functools
 import math
 import warnings
 from collections.abc import Callable, Mapping
@@ -171,8 +172,7 @@ class Sampler:
                 if start:
                     sob.fast_forward(start)
                 return np.asarray(sob.random(stop - start), dtype=np.float64)
-            lhs = qmc.LatinHypercube(d=k, rng=np.random.default_rng(self.seed))
-            return np.asarray(lhs.random(self.n), dtype=np.float64)[start:stop]
+            return _lhs_design(self.seed, self.n, k)[start:stop]
 
     def draw(self, start: int, stop: int) -> dict[str, FloatArray]:
         """Input arrays of samples ``start..stop`` (constants as length-1 arrays)."""
@@ -186,6 +186,19 @@ class Sampler:
             else:
                 out[name] = np.array([float(v)])
         return out
+
+
+@functools.lru_cache(maxsize=4)
+def _lhs_design(seed: int, n: int, k: int) -> FloatArray:
+    """The whole Latin hypercube of a sweep (one design of size ``n``; cached, read-only)."""
+    from scipy.stats import qmc
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        design = qmc.LatinHypercube(d=k, rng=np.random.default_rng(seed)).random(n)
+    out = np.asarray(design, dtype=np.float64)
+    out.setflags(write=False)
+    return out
 
 
 @dataclass(frozen=True)

@@ -112,7 +112,8 @@ class Trajectory:
         """Applied control ``u`` at ``times`` (acceleration units, rad/s² or m/s²).
 
         ``-alpha*s`` off the sliding lines, the equivalent control ``b*e2 - d`` while sliding
-        (and ``-d`` at rest), plus ``b*xd' + xd''`` when tracking. Right-continuous at events.
+        (and ``-d`` at rest), plus ``b*xd' + xd''`` when tracking. Right-continuous at events,
+        except at the final time ``t[-1]``, where it is the left limit.
         Same arguments and errors as :meth:`sample`; returns shape (m,) (or a scalar).
         """
         ts, scalar = self._times(times)

@@ -23,6 +23,8 @@ pub struct Axis {
     c_plus: f64,
     /// `(d + alpha)/b`, the terminal velocity under `u = +alpha`.
     c_minus: f64,
+    /// Basin thresholds `gamma+(0, -beta)` and `gamma-(0, beta)` (SPEC §4), cached.
+    thresholds: (f64, f64),
 }
 
 impl Axis {
@@ -68,14 +70,20 @@ impl Axis {
                 ),
             ));
         }
-        Ok(Self {
+        let mut axis = Self {
             b,
             alpha,
             beta,
             d,
             c_plus: (d - alpha) / b,
             c_minus: (d + alpha) / b,
-        })
+            thresholds: (0.0, 0.0),
+        };
+        axis.thresholds = (
+            axis.gamma_plus(Vector2::new(0.0, -beta)),
+            axis.gamma_minus(Vector2::new(0.0, beta)),
+        );
+        Ok(axis)
     }
 
     /// Builds an axis from physical quantities of a rotor or mass: `J x'' = -b^ x' + tau + tau_d`
@@ -111,12 +119,39 @@ impl Axis {
                 format!("the viscous friction must be > 0, got {damping}"),
             ));
         }
+        if cruise_speed <= 0.0 {
+            return Err(CoreError::param(
+                "cruise_speed",
+                format!("the cruise speed magnitude must be > 0, got {cruise_speed}"),
+            ));
+        }
+        let need = damping * cruise_speed + disturbance.abs();
+        if torque <= need {
+            return Err(CoreError::param(
+                "torque",
+                format!(
+                    "Theorem 5 requires torque > damping*cruise_speed + |disturbance| = {need} \
+                     (same units as torque), got {torque}"
+                ),
+            ));
+        }
+        if !(damping / inertia).is_finite() || !(torque / inertia).is_finite() {
+            return Err(CoreError::param(
+                "inertia",
+                format!("{inertia} is too small: damping/inertia or torque/inertia overflows"),
+            ));
+        }
         Self::new(
             damping / inertia,
             torque / inertia,
             cruise_speed,
             disturbance / inertia,
         )
+    }
+
+    /// Basin thresholds `(gamma+(0, -beta), gamma-(0, beta))` of SPEC §4 (for `d = 0`: `(g2, -g2)`).
+    pub fn basin_thresholds(&self) -> (f64, f64) {
+        self.thresholds
     }
 
     /// Viscous friction coefficient `b`, 1/s.
@@ -192,6 +227,9 @@ mod tests {
         assert!(msg(Axis::new(1.0, 2.0, 0.5, f64::INFINITY)).contains("d: must be finite"));
         assert!(msg(Axis::from_physical(-1.0, 1.0, 1.0, 1.0, 0.0)).contains("inertia"));
         assert!(msg(Axis::from_physical(1.0, 0.0, 1.0, 1.0, 0.0)).contains("damping"));
+        assert!(msg(Axis::from_physical(1.0, 1.0, 5.0, -1.0, 0.0)).contains("cruise_speed"));
+        assert!(msg(Axis::from_physical(1.0, 1.0, 1.5, 1.0, 0.6)).contains("parameter torque"));
+        assert!(msg(Axis::from_physical(1e-310, 1.0, 5.0, 1.0, 0.0)).contains("inertia"));
     }
 
     #[test]
@@ -204,9 +242,12 @@ mod tests {
 
     #[test]
     fn gammas_vanish_where_spec_says() {
-        // gamma+(0, beta)... the thresholds: gamma+(0,-beta) = g2 for d = 0.
+        // The basin thresholds are g2 and -g2 for d = 0 (SPEC §4); the orbits through the
+        // corners (0, +-beta) of the other control have gamma = 0.
         let a = Axis::new(2.0, 5.0, 1.0, 0.0).unwrap();
         let g2 = -2.0 * 2.0 * 1.0 - 5.0 * ((5.0 - 2.0) / (5.0 + 2.0_f64)).ln();
+        assert!((a.basin_thresholds().0 - g2).abs() < 1e-14);
+        assert!((a.basin_thresholds().1 + g2).abs() < 1e-14);
         assert!((a.gamma_plus(Vector2::new(0.0, -1.0)) - g2).abs() < 1e-14);
         assert!((a.gamma_minus(Vector2::new(0.0, 1.0)) + g2).abs() < 1e-14);
         assert_eq!(a.gamma_plus(Vector2::new(0.0, 1.0)), 0.0);

@@ -34,13 +34,14 @@ impl Basin {
             return Basin::T;
         }
         let sigma = axis.sigma(x);
-        if sigma > 0.0 && axis.gamma_plus(x) >= axis.gamma_plus(Vector2::new(0.0, -beta)) {
+        let (g_plus, g_minus) = axis.basin_thresholds();
+        if sigma > 0.0 && axis.gamma_plus(x) >= g_plus {
             return Basin::GammaR;
         }
         if x1 >= 0.0 && x2 <= -beta && axis.gamma_minus(x) >= 0.0 {
             return Basin::GammaR;
         }
-        if sigma < 0.0 && axis.gamma_minus(x) <= axis.gamma_minus(Vector2::new(0.0, beta)) {
+        if sigma < 0.0 && axis.gamma_minus(x) <= g_minus {
             return Basin::GammaL;
         }
         if x1 <= 0.0 && x2 >= beta && axis.gamma_plus(x) <= 0.0 {

@@ -20,28 +20,35 @@ const CHUNK: usize = 1024;
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RunOptions {
     /// Horizon, s (`None`: no horizon).
-    pub t_end: Option<f64>,
+    t_end: Option<f64>,
     /// Certified settling tolerance on `|x1 - xd|` (SPEC §4).
-    pub settle_tol: Option<f64>,
+    settle_tol: Option<f64>,
     /// Stop at the first arrival in `Sigma00` (the basin label is then decided).
-    pub stop_at_arrival: bool,
+    stop_at_arrival: bool,
     /// Bound on the events after the start (SPEC §2).
-    pub max_events: u64,
+    max_events: u64,
 }
 
 impl RunOptions {
     /// Validated options: at least one of `t_end`, `settle_tol`, `stop_at_arrival`.
     ///
     /// # Errors
-    /// As [`Options::new`], or no stopping rule at all.
+    /// As [`Options::new`] for the values given, or no stopping rule at all.
     pub fn new(
         t_end: Option<f64>,
         settle_tol: Option<f64>,
         stop_at_arrival: bool,
         max_events: u64,
     ) -> Result<Self, CoreError> {
-        if stop_at_arrival && t_end.is_none() && settle_tol.is_none() {
-            // Arrival in Sigma00 always comes within 3 events (SPEC §4): nothing more to check.
+        if t_end.is_none() && settle_tol.is_none() {
+            if !stop_at_arrival {
+                return Err(CoreError::input(
+                    "t_end",
+                    "a batch needs a stopping rule: t_end, settle_tol or stop_at_arrival \
+                     (the oscillation never ends in finite time)",
+                ));
+            }
+            // Arrival in Sigma00 always comes within 3 events (SPEC §4).
         } else {
             Options::new(t_end, settle_tol, max_events)?;
         }
@@ -284,7 +291,8 @@ impl BatchInputs<'_> {
         let target = finite_input("target", self.target.get(i))?;
         let x1 = finite_input("x1", self.x1.get(i))?;
         let x2 = finite_input("x2", self.x2.get(i))?;
-        Ok((axis, Vector2::new(x1 - target, x2), target))
+        let e1 = finite_input("x1 - target", x1 - target)?;
+        Ok((axis, Vector2::new(e1, x2), target))
     }
 }
 
@@ -427,6 +435,16 @@ pub fn run_into(
             "every output slice must have the same length",
         ));
     }
+    let total = inputs.len()?;
+    if total != 1 && start + n > total {
+        return Err(CoreError::input(
+            "start",
+            format!(
+                "samples {start}..{} exceed the batch size {total}",
+                start + n
+            ),
+        ));
+    }
     let first_bad = (
         out.basin.par_chunks_mut(CHUNK),
         out.time_to_cruise.par_chunks_mut(CHUNK),
@@ -442,18 +460,21 @@ pub fn run_into(
         .into_par_iter()
         .enumerate()
         .filter_map(|(k, (bs, tc, sd, at, st, ns, tf, x1, x2, ss))| {
-            let mut bad = None;
+            let mut bad: Option<(usize, CoreError)> = None;
             for j in 0..bs.len() {
                 let i = start + k * CHUNK + j;
-                let o = if let Ok((mut o, target)) = inputs
+                let o = match inputs
                     .sample(i)
                     .and_then(|(axis, e0, target)| Ok((run(axis, e0, opts)?, target)))
                 {
-                    o.e_final[0] += target;
-                    o
-                } else {
-                    bad.get_or_insert(i);
-                    Outcome::invalid()
+                    Ok((mut o, target)) => {
+                        o.e_final[0] += target;
+                        o
+                    }
+                    Err(err) => {
+                        bad.get_or_insert((i, err));
+                        Outcome::invalid()
+                    }
                 };
                 bs[j] = o.basin;
                 tc[j] = o.time_to_cruise;
@@ -468,12 +489,15 @@ pub fn run_into(
             }
             bad
         })
-        .min();
+        .min_by_key(|(i, _)| *i);
     match (first_bad, on_invalid) {
-        (Some(i), OnInvalid::Raise) => Err(row_error(inputs, i)),
+        (Some((i, err)), OnInvalid::Raise) => Err(row_error(i, &err)),
         _ => Ok(()),
     }
 }
+
+/// Largest thread count accepted (pools are kept for the life of the process).
+pub const MAX_THREADS: usize = 256;
 
 /// Rayon pools by thread count, built once per process: a pool costs far more to start than a
 /// chunk of samples costs to run.
@@ -493,6 +517,12 @@ pub fn with_threads<T: Send>(
             return Err(CoreError::input(
                 "threads",
                 "must be >= 1 (or None for all cores)",
+            ));
+        }
+        Some(n) if n > MAX_THREADS => {
+            return Err(CoreError::input(
+                "threads",
+                format!("must be <= {MAX_THREADS}, got {n}"),
             ));
         }
         Some(n) => n,
@@ -531,27 +561,26 @@ pub fn classify_analytic(
         .par_chunks_mut(CHUNK)
         .enumerate()
         .filter_map(|(k, chunk)| {
-            let mut bad = None;
+            let mut bad: Option<(usize, CoreError)> = None;
             for (j, l) in chunk.iter_mut().enumerate() {
                 let i = k * CHUNK + j;
                 match inputs.sample(i) {
                     Ok((axis, e0, _)) => *l = Basin::analytic(&axis, e0) as u8,
-                    Err(_) => {
-                        bad.get_or_insert(i);
+                    Err(err) => {
+                        bad.get_or_insert((i, err));
                     }
                 }
             }
             bad
         })
-        .min();
+        .min_by_key(|(i, _)| *i);
     match (first_bad, on_invalid) {
-        (Some(i), OnInvalid::Raise) => Err(row_error(inputs, i)),
+        (Some((i, err)), OnInvalid::Raise) => Err(row_error(i, &err)),
         _ => Ok(labels),
     }
 }
 
-fn row_error(inputs: &BatchInputs<'_>, i: usize) -> CoreError {
-    let err = inputs.sample(i).expect_err("sample failed before");
+fn row_error(i: usize, err: &CoreError) -> CoreError {
     CoreError::input("inputs", format!("row {i} is invalid: {err}"))
 }
 

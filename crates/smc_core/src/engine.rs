@@ -22,15 +22,28 @@ pub const DEFAULT_MAX_EVENTS: u64 = 1_000_000;
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Options {
     /// Horizon `t_end >= 0`, s. `None` requires `settle_tol`.
-    pub t_end: Option<f64>,
+    pub(crate) t_end: Option<f64>,
     /// Certified settling tolerance `tol > 0` on `|x1|` (SPEC §4): stop at the first instant
     /// with `V_d <= (alpha - |d|) tol`.
-    pub settle_tol: Option<f64>,
+    pub(crate) settle_tol: Option<f64>,
     /// Bound on the events after the start, the terminal one excluded (SPEC §2).
-    pub max_events: u64,
+    pub(crate) max_events: u64,
 }
 
 impl Options {
+    /// The horizon, s.
+    pub fn t_end(&self) -> Option<f64> {
+        self.t_end
+    }
+    /// The settling tolerance.
+    pub fn settle_tol(&self) -> Option<f64> {
+        self.settle_tol
+    }
+    /// The bound on events after the start.
+    pub fn max_events(&self) -> u64 {
+        self.max_events
+    }
+
     /// Validated options.
     ///
     /// # Errors

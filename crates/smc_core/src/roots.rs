@@ -2,15 +2,17 @@
 //!
 //! The crossing time solves `x1(w) = 0`, whose closed form is Lambert-W (`A e^{-w} = B + C w`,
 //! SPEC §3). Evaluating `W` costs an iteration of its own and loses every digit near the
-//! branch point `-1/e` (tiny oscillations), so the engine instead solves `x1(w) = 0` directly
-//! on a bracket where the root is unique: between the extremum of `x1` (where `x2 = 0`, or the
+//! branch point `-1/e` (tiny oscillations), so the engine solves `x1(w) = 0` directly on a
+//! bracket where the root is unique: between the extremum of `x1` (where `x2 = 0`, or the
 //! segment start if `x1` already moves toward the axis) and the time the velocity reaches the
-//! sliding line. On that bracket `x1` is monotone and convex or concave (`x2` is monotone), so a
-//! Newton iteration safeguarded by bisection converges from any start; it starts from the
-//! quadratic Taylor model at the bracket's left end, which is exact to `O(w^3)` and makes the
-//! iteration converge in 2 to 4 steps. For a segment starting on the axis (`x1k = 0`) the
-//! function is divided by `w` (`x2k q1(w) + c q2(w) = 0`), which removes the root `w = 0` and
-//! keeps full relative accuracy for arbitrarily small oscillations (the near-branch-point case).
+//! sliding line. On that bracket `x1` is monotone and convex or concave (`x2` is monotone), so
+//! Halley's iteration safeguarded by Newton and bisection converges from any start
+//! ([`halley_bracketed`]). It starts from the quadratic Taylor model at the bracket's left end
+//! ([`axis_crossing`]), or, for the oscillation's return from the axis inside `G`, from a
+//! reversed series of the return map that is exact near the branch point
+//! ([`return_crossing`]). For a segment starting on the axis (`x1k = 0`) the function is
+//! divided by `w` (`x2k q1(w) + c q2(w) = 0`), which removes the root `w = 0` and keeps full
+//! relative accuracy for arbitrarily small oscillations.
 
 use crate::segment::{Free, h1};
 
@@ -18,8 +20,9 @@ use crate::segment::{Free, h1};
 /// misbehaves, so 200 steps exhaust the f64 range).
 const MAX_ITER: usize = 200;
 
-/// A Halley step `|d| <= HALLEY_DONE |w|` leaves an error `O(d^3)`, below rounding: accept
-/// `w + d` without evaluating again.
+/// A Halley step `|d| <= HALLEY_DONE |w|` leaves an error `K d^3` with `K = O(1/w^2)` for
+/// these functions (their scale is `w` itself for `w < 1`), so below rounding for `w` up to
+/// about 10: accept `w + d` without evaluating again.
 const HALLEY_DONE: f64 = 1e-6;
 
 /// One evaluation for the root refinement: `f`, `f'`, `f''` and the velocity `x2` at `w`.

@@ -65,6 +65,16 @@ proptest! {
             let (a, e) = (w[0], w[1]);
             prop_assert!(e.t >= a.t, "time decreased: {a:?} -> {e:?}");
             prop_assert!(e.x[0].is_finite() && e.x[1].is_finite());
+            // The closed form of the segment carried to the next event's time lands on the
+            // recorded event state (checks the roots and the transitions together).
+            if !e.kind.is_terminal() || e.kind == EventKind::End {
+                let lim = smc_core::engine::advance(&axis, a.x, a.mode, e.t - a.t);
+                let scale = a.x.norm().max(beta) + axis.alpha() * (e.t - a.t);
+                prop_assert!(
+                    (lim - e.x).norm() <= 1e-11 * scale.max(1.0),
+                    "left limit {lim:?} vs event {e:?} from {a:?}"
+                );
+            }
             // V_d never increases (SPEC §4), up to rounding of its terms.
             let (va, ve) = (axis.lyapunov(a.x), axis.lyapunov(e.x));
             let scale = 0.5 * a.x[1] * a.x[1] + axis.alpha() * a.x[0].abs();

@@ -266,7 +266,6 @@ fn run_batch(
     threads: Option<usize>,
 ) -> PyResult<()> {
     let inp = batch_inputs(&inputs)?;
-    let total = inp.len().map_err(to_py)?;
     let opts = RunOptions::new(t_end, settle_tol, stop_at_arrival, max_events).map_err(to_py)?;
     let (mut bs, mut tc, mut sd, mut at, mut st, mut ns, mut tf, mut x1, mut x2, mut ss) = outputs;
     let out = OutputSlices {
@@ -281,12 +280,6 @@ fn run_batch(
         x2_final: slice_mut("x2_final", &mut x2)?,
         status: slice_mut("status", &mut ss)?,
     };
-    if start + out.basin.len() > total && total != 1 {
-        return Err(PyValueError::new_err(format!(
-            "invalid input start: samples {start}..{} exceed the batch size {total}",
-            start + out.basin.len()
-        )));
-    }
     let on_invalid = on_invalid(flag_invalid);
     py.detach(|| {
         batch::with_threads(threads, || {
