@@ -7,6 +7,7 @@ shape, raising ``TypeError`` / ``ValueError`` that name the argument.
 
 from __future__ import annotations
 
+import math
 import numbers
 from typing import Any
 
@@ -16,6 +17,8 @@ import numpy.typing as npt
 
 def real(name: str, value: Any) -> float:
     """``value`` as a finite float; ``TypeError`` if it is not a real number."""
+    if type(value) is float and math.isfinite(value):  # the common case, without ABC checks
+        return value
     if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Real):
         raise TypeError(f"{name} must be a real number, got {type(value).__name__}")
     out = float(value)
@@ -35,6 +38,8 @@ MAX_COUNT = 2**64 - 1
 
 def count(name: str, value: Any) -> int:
     """A non-negative integer that fits the core's u64 (bool rejected)."""
+    if type(value) is int and 0 <= value <= MAX_COUNT:  # the common case, without ABC checks
+        return value
     if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Integral):
         raise TypeError(f"{name} must be an integer, got {type(value).__name__}")
     out = int(value)

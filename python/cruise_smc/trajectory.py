@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import functools
+import math
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
@@ -57,11 +59,27 @@ class Trajectory:
     target: float | Reference
     t: FloatArray
     e: FloatArray
-    x: FloatArray
-    kind: npt.NDArray[np.str_]
-    mode: npt.NDArray[np.str_]
     status: str
     _codes: tuple[npt.NDArray[np.uint8], npt.NDArray[np.uint8]] = field(repr=False)
+
+    # Derived arrays, built on first use (a simulate call stays close to the engine's cost).
+    @functools.cached_property
+    def x(self) -> FloatArray:
+        """Absolute states after each event, shape (n, 2): ``e + (xd(t), xd'(t))``."""
+        if isinstance(self.target, Reference):
+            xd, vd, _ = self.target.evaluate(self.t)
+            return _readonly(self.e + np.column_stack([xd, vd]))
+        return _readonly(self.e + np.array([self.target, 0.0]))
+
+    @functools.cached_property
+    def kind(self) -> npt.NDArray[np.str_]:
+        """Event kinds, shape (n,), strings of SPEC §2."""
+        return _readonly(KIND_NAMES[self._codes[0]])
+
+    @functools.cached_property
+    def mode(self) -> npt.NDArray[np.str_]:
+        """Mode after each event, shape (n,), strings of SPEC §2."""
+        return _readonly(MODE_NAMES[self._codes[1]])
 
     # -- dense exact evaluation ------------------------------------------------------------
     def _times(self, times: Any) -> tuple[FloatArray, bool]:
@@ -268,36 +286,41 @@ def simulate(
     """
     if not isinstance(axis, Axis):
         raise TypeError(f"axis must be a cruise_smc.Axis, got {type(axis).__name__}")
-    x0a = real_array("x0", x0, (2,))
+    x0a = _state("x0", x0)
     t_end_f = optional_real("t_end", t_end)
     tol = optional_real("settle_tol", settle_tol)
     n_max = count("max_events", max_events)
     if isinstance(target, Reference):
         ref: float | Reference = target
         xd, vd, _ = target.evaluate(np.zeros(1))
-        start = np.array([xd[0], vd[0]])
+        start = (float(xd[0]), float(vd[0]))
     else:
         ref = real("target", target)
-        start = np.array([ref, 0.0])
-    with np.errstate(over="ignore", invalid="ignore"):
-        e0 = x0a - start
-    if not np.all(np.isfinite(e0)):
-        raise ValueError(f"x0 - target must be finite, got {e0.tolist()}")
-    t, e, kind, mode = _core.simulate(*axis.params, float(e0[0]), float(e0[1]), t_end_f, tol, n_max)
-    if isinstance(ref, Reference):
-        xd, vd, _ = ref.evaluate(t)
-        x = e + np.column_stack([xd, vd])
-    else:
-        x = e + np.array([ref, 0.0])
-    kinds = KIND_NAMES[kind]
+        start = (ref, 0.0)
+    e0 = (x0a[0] - start[0], x0a[1] - start[1])  # Python floats: overflow gives inf, no warning
+    if not (math.isfinite(e0[0]) and math.isfinite(e0[1])):
+        raise ValueError(f"x0 - target must be finite, got {list(e0)}")
+    t, e, kind, mode = _core.simulate(*axis.params, e0[0], e0[1], t_end_f, tol, n_max)
     return Trajectory(
         axis=axis,
         target=ref,
         t=_readonly(t),
         e=_readonly(e),
-        x=_readonly(x),
-        kind=_readonly(kinds),
-        mode=_readonly(MODE_NAMES[mode]),
-        status=str(kinds[-1]),
+        status=str(KIND_NAMES[kind[-1]]),
         _codes=(_readonly(kind), _readonly(mode)),
     )
+
+
+def _state(name: str, value: Any) -> tuple[float, float]:
+    """A finite (position, velocity) pair; a fast path for tuples and lists of two reals."""
+    if (
+        type(value) in (tuple, list)
+        and len(value) == 2
+        and all(type(v) in (float, int) for v in value)
+    ):
+        a, b = float(value[0]), float(value[1])
+        if not (math.isfinite(a) and math.isfinite(b)):
+            raise ValueError(f"{name} must be finite, got non-finite values")
+        return a, b
+    arr = real_array(name, value, (2,))
+    return float(arr[0]), float(arr[1])
