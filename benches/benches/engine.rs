@@ -123,8 +123,14 @@ fn monte_carlo(c: &mut Criterion) {
     let mut g = c.benchmark_group("monte_carlo_1e6");
     g.sample_size(10);
     g.throughput(Throughput::Elements(n as u64));
-    g.bench_function("settle_1e-2_all_cores", |bch| {
+    g.bench_function("uncertain_b_alpha_settle_1e-2_all_cores", |bch| {
         bch.iter(|| batch::run_into(&inputs, 0, out.slices(), &opts, OnInvalid::Raise).unwrap());
+    });
+    // Uncertain starts only: the parameters are shared, so the futures from the corners
+    // (0, -+beta) are computed once per batch and every sliding sample finishes from them.
+    let shared = smc_benches::inputs(&axis, &x1, &x2);
+    g.bench_function("uncertain_starts_settle_1e-2_all_cores", |bch| {
+        bch.iter(|| batch::run_into(&shared, 0, out.slices(), &opts, OnInvalid::Raise).unwrap());
     });
     g.finish();
 }

@@ -5,9 +5,9 @@
 
 use crate::axis::Axis;
 use crate::basin::{Basin, UNDECIDED};
-use crate::engine::{Options, Stepper};
+use crate::engine::{Options, Stepper, advance};
 use crate::error::{CoreError, finite_input};
-use crate::mode::{EventKind, Mode};
+use crate::mode::{Event, EventKind, Mode};
 use nalgebra::Vector2;
 use rayon::prelude::*;
 use std::collections::HashMap;
@@ -153,6 +153,100 @@ impl Outcome {
 /// # Errors
 /// `e0` not finite.
 pub fn run(axis: Axis, e0: Vector2<f64>, opts: &RunOptions) -> Result<Outcome, CoreError> {
+    run_with_tails(axis, e0, opts, None)
+}
+
+/// Longest tail worth caching (events): beyond it, runs step on their own.
+const TAIL_CAP: u64 = 100_000;
+
+/// The common future of every run that leaves a corner `(0, -+beta)` after a slide: all
+/// trajectories leaving `(0, +-beta)` have identical futures (SPEC §4), so a batch whose
+/// samples share their parameters computes those events once, at relative times from the
+/// corner, and every sample that reaches a corner finishes from them (its times then differ
+/// from a run stepped on its own by the rounding of one addition, below 1e-15 relative).
+#[derive(Debug, Clone)]
+pub struct Tails {
+    axis: Axis,
+    /// From `(0, -beta)` (after `slide+`) and from `(0, beta)` (after `slide-`), each from its
+    /// `start` at relative time 0 to its terminal event.
+    from: [Vec<Event>; 2],
+}
+
+impl Tails {
+    /// The tails of `axis` under `opts`, or `None` when they are not needed (stop at arrival,
+    /// no horizon nor tolerance) or too long to cache.
+    pub fn new(axis: Axis, opts: &RunOptions) -> Option<Self> {
+        if opts.stop_at_arrival || (opts.t_end.is_none() && opts.settle_tol.is_none()) {
+            return None;
+        }
+        let cap = opts.max_events.min(TAIL_CAP);
+        let options = Options {
+            t_end: opts.t_end,
+            settle_tol: opts.settle_tol,
+            max_events: cap,
+        };
+        let tail = |v: f64| -> Option<Vec<Event>> {
+            let events: Vec<Event> = Stepper::new(axis, Vector2::new(0.0, v), options)
+                .ok()?
+                .collect();
+            // Cut by the cap rather than by the run's own rules: do not cache.
+            let cut = events.last()?.kind == EventKind::MaxEvents && cap < opts.max_events;
+            (!cut).then_some(events)
+        };
+        Some(Self {
+            axis,
+            from: [tail(-axis.beta())?, tail(axis.beta())?],
+        })
+    }
+
+    /// Completes `out` from the corner reached by the `slide_end` event `corner`, after
+    /// `count` events (after the start) of the run, applying the stopping rules in the order
+    /// of [`Stepper::next_event`]: settling first, then the horizon, then `max_events`.
+    fn finish(&self, out: &mut Outcome, corner: &Event, mut count: u64, opts: &RunOptions) {
+        let tail = &self.from[usize::from(corner.x[1] > 0.0)];
+        let t_end = opts.t_end.unwrap_or(f64::INFINITY);
+        let mut prev = *corner;
+        for te in &tail[1..] {
+            let t = corner.t + te.t;
+            if te.kind == EventKind::Settled && t <= t_end {
+                out.status = RunStatus::Settled;
+                out.settle_time = t;
+                out.t_final = t;
+                out.e_final = te.x;
+                return;
+            }
+            if te.kind == EventKind::Settled || te.kind == EventKind::End || t >= t_end {
+                out.status = RunStatus::End;
+                out.t_final = t_end;
+                out.e_final = advance(&self.axis, prev.x, prev.mode, t_end - prev.t);
+                return;
+            }
+            if te.kind == EventKind::MaxEvents || count >= opts.max_events {
+                break;
+            }
+            count += 1;
+            if te.kind == EventKind::Switch {
+                out.n_switches += 1;
+            }
+            prev = Event { t, ..*te };
+        }
+        out.status = RunStatus::MaxEvents;
+        out.t_final = prev.t;
+        out.e_final = prev.x;
+    }
+}
+
+/// [`run`], finishing from the cached `tails` (which must be those of `axis` and `opts`) once
+/// the run reaches a corner.
+///
+/// # Errors
+/// `e0` not finite.
+pub fn run_with_tails(
+    axis: Axis,
+    e0: Vector2<f64>,
+    opts: &RunOptions,
+    tails: Option<&Tails>,
+) -> Result<Outcome, CoreError> {
     let beta = axis.beta();
     // A horizon-free, tolerance-free run is bounded by arrival (<= 3 events) and max_events.
     let options = Options {
@@ -193,6 +287,10 @@ pub fn run(axis: Axis, e0: Vector2<f64>, opts: &RunOptions) -> Result<Outcome, C
                 out.status = RunStatus::Arrived;
                 break;
             }
+        }
+        if let (EventKind::SlideEnd, Some(tails)) = (ev.kind, tails) {
+            tails.finish(&mut out, &ev, stepper.recorded(), opts);
+            break;
         }
     }
     Ok(out)
@@ -445,6 +543,15 @@ pub fn run_into(
             ),
         ));
     }
+    // Shared parameters: the futures from the corners are computed once (SPEC §4).
+    let tails = match (inputs.b, inputs.alpha, inputs.beta, inputs.d) {
+        (Column::Scalar(b), Column::Scalar(a), Column::Scalar(beta), Column::Scalar(d)) => {
+            Axis::new(b, a, beta, d)
+                .ok()
+                .and_then(|axis| Tails::new(axis, opts))
+        }
+        _ => None,
+    };
     let first_bad = (
         out.basin.par_chunks_mut(CHUNK),
         out.time_to_cruise.par_chunks_mut(CHUNK),
@@ -463,10 +570,9 @@ pub fn run_into(
             let mut bad: Option<(usize, CoreError)> = None;
             for j in 0..bs.len() {
                 let i = start + k * CHUNK + j;
-                let o = match inputs
-                    .sample(i)
-                    .and_then(|(axis, e0, target)| Ok((run(axis, e0, opts)?, target)))
-                {
+                let o = match inputs.sample(i).and_then(|(axis, e0, target)| {
+                    Ok((run_with_tails(axis, e0, opts, tails.as_ref())?, target))
+                }) {
                     Ok((mut o, target)) => {
                         o.e_final[0] += target;
                         o
@@ -659,5 +765,40 @@ mod tests {
         let mut short = inp;
         short.x2 = Column::Values(&x1[..10]);
         assert!(short.len().is_err());
+    }
+
+    #[test]
+    fn cached_tails_agree_with_stepping() {
+        let axis = Axis::new(2.0, 5.0, 1.0, 0.3).unwrap();
+        let grid: Vec<f64> = (0..4000).map(|i| f64::from(i) * 2e-3 - 4.0).collect();
+        let cases = [
+            RunOptions::new(Some(6.0), None, false, 1_000_000).unwrap(),
+            RunOptions::new(Some(6.0), Some(1e-3), false, 1_000_000).unwrap(),
+            RunOptions::new(None, Some(1e-4), false, 1_000_000).unwrap(),
+            RunOptions::new(Some(6.0), None, false, 40).unwrap(),
+        ];
+        for opts in &cases {
+            let tails = Tails::new(axis, opts).expect("short tails are cached");
+            let mut with_corner = 0;
+            for &x1 in &grid {
+                let e0 = Vector2::new(x1, 0.4);
+                let plain = run(axis, e0, opts).unwrap();
+                let cached = run_with_tails(axis, e0, opts, Some(&tails)).unwrap();
+                assert_eq!(plain.status, cached.status, "x1 = {x1}");
+                assert_eq!(plain.n_switches, cached.n_switches, "x1 = {x1}");
+                assert_eq!(plain.basin, cached.basin);
+                let close = |a: f64, b: f64| (a - b).abs() <= 1e-13 * a.abs().max(1.0) || a == b;
+                assert!(close(plain.t_final, cached.t_final), "x1 = {x1}");
+                assert!(close(plain.settle_time, cached.settle_time) || plain.settle_time.is_nan());
+                assert!(
+                    (plain.e_final - cached.e_final).norm() <= 1e-12,
+                    "x1 = {x1}"
+                );
+                with_corner += usize::from(!plain.slide_duration.is_nan());
+            }
+            assert!(with_corner > 1000);
+        }
+        let arrival = RunOptions::new(None, None, true, 10).unwrap();
+        assert!(Tails::new(axis, &arrival).is_none());
     }
 }

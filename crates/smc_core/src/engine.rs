@@ -330,7 +330,7 @@ impl Stepper {
     }
 
     /// Number of events recorded after the start so far (terminal excluded).
-    pub fn count(&self) -> u64 {
+    pub fn recorded(&self) -> u64 {
         self.count
     }
 
