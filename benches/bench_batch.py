@@ -5,8 +5,10 @@ Run from the repository root after ``pip install .``:
     python benches/bench_batch.py
 
 It builds and runs ``cargo run --release -p smc_benches --bin batch_throughput`` for the Rust
-timing, times ``cruise_smc.classify`` on the same 1000 x 1000 grid in this process, checks
-that both give the same basin counts, and prints the ratio (target: Python within 10%).
+timing, times ``cruise_smc.classify`` on the same 1e6 starts (the 1000 x 1000 grid as flat
+per-sample arrays, as the Rust side gets them) in this process, checks that both give the same
+basin counts, and prints the ratio (target: Python within 10%). Broadcasting a grid from
+``(1, n)`` and ``(n, 1)`` arrays adds the cost of materialising the per-sample inputs.
 """
 
 from __future__ import annotations
@@ -47,11 +49,14 @@ def python(threads: int) -> tuple[float, list[int]]:
     """Best-of-5 seconds and basin counts of ``cs.classify`` on the same grid."""
     axis = cs.Axis.from_physical(0.0206, 0.05, 0.1, 1.0)
     g = (np.arange(1000) + 0.5) / 1000 * 6.0 - 3.0
+    # The same flat per-sample arrays as the Rust side (x1 fastest), built outside the timing.
+    x1 = np.ascontiguousarray(np.broadcast_to(g[None, :], (1000, 1000))).ravel()
+    x2 = np.repeat(g, 1000)
     best = np.inf
     labels = np.empty(0, dtype=np.uint8)
     for _ in range(5):
         t0 = time.perf_counter()
-        labels = cs.classify(axis, g[None, :], g[:, None], threads=threads)
+        labels = cs.classify(axis, x1, x2, threads=threads)
         best = min(best, time.perf_counter() - t0)
     return best, np.bincount(labels.ravel(), minlength=3).tolist()
 

@@ -1,8 +1,9 @@
 //! Classification of the 1000 x 1000 grid of `smc_benches::grid` through the Rust batch path,
-//! best of 5, printed as `rust_batch_seconds <s>` (read by `benches/bench_batch.py`).
+//! outputs allocated per call as the Python path does, best of 5, printed as
+//! `rust_batch_seconds <s>` (read by `benches/bench_batch.py`).
 //! Usage: `cargo run --release -p smc_benches --bin batch_throughput [threads]`.
 
-use smc_core::batch::{self, BatchOutputs, OnInvalid, RunOptions};
+use smc_core::batch::{self, OnInvalid, RunOptions};
 use std::time::Instant;
 
 fn main() {
@@ -15,16 +16,19 @@ fn main() {
     let inputs = smc_benches::inputs(&axis, &x1, &x2);
     let opts = RunOptions::new(None, None, true, 1_000_000).expect("options");
     let mut best = f64::INFINITY;
-    let mut out = BatchOutputs::new(n);
+    // Like the Python path, each call allocates its outputs (`batch::run_batch`).
+    let mut out = None;
     for _ in 0..5 {
         let t0 = Instant::now();
-        batch::with_threads(threads, || {
-            batch::run_into(&inputs, 0, out.slices(), &opts, OnInvalid::Raise)
+        let o = batch::with_threads(threads, || {
+            batch::run_batch(&inputs, &opts, OnInvalid::Raise)
         })
         .expect("pool")
         .expect("batch");
         best = best.min(t0.elapsed().as_secs_f64());
+        out = Some(o);
     }
+    let out = out.expect("five runs");
     let counts = out.basin.iter().fold([0usize; 3], |mut c, &b| {
         c[usize::from(b)] += 1;
         c

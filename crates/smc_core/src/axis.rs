@@ -23,8 +23,6 @@ pub struct Axis {
     c_plus: f64,
     /// `(d + alpha)/b`, the terminal velocity under `u = +alpha`.
     c_minus: f64,
-    /// Basin thresholds `gamma+(0, -beta)` and `gamma-(0, beta)` (SPEC §4), cached.
-    thresholds: (f64, f64),
 }
 
 impl Axis {
@@ -70,20 +68,14 @@ impl Axis {
                 ),
             ));
         }
-        let mut axis = Self {
+        Ok(Self {
             b,
             alpha,
             beta,
             d,
             c_plus: (d - alpha) / b,
             c_minus: (d + alpha) / b,
-            thresholds: (0.0, 0.0),
-        };
-        axis.thresholds = (
-            axis.gamma_plus(Vector2::new(0.0, -beta)),
-            axis.gamma_minus(Vector2::new(0.0, beta)),
-        );
-        Ok(axis)
+        })
     }
 
     /// Builds an axis from physical quantities of a rotor or mass: `J x'' = -b^ x' + tau + tau_d`
@@ -151,7 +143,10 @@ impl Axis {
 
     /// Basin thresholds `(gamma+(0, -beta), gamma-(0, beta))` of SPEC §4 (for `d = 0`: `(g2, -g2)`).
     pub fn basin_thresholds(&self) -> (f64, f64) {
-        self.thresholds
+        (
+            self.gamma_plus(Vector2::new(0.0, -self.beta)),
+            self.gamma_minus(Vector2::new(0.0, self.beta)),
+        )
     }
 
     /// Viscous friction coefficient `b`, 1/s.

@@ -28,13 +28,19 @@ impl Basin {
     ///
     /// Uses the disturbed `gamma+-` (alpha replaced by `alpha -+ d`), so it holds for `d != 0`.
     pub fn analytic(axis: &Axis, x: Vector2<f64>) -> Basin {
+        Self::analytic_with(axis, axis.basin_thresholds(), x)
+    }
+
+    /// [`Basin::analytic`] with the thresholds `axis.basin_thresholds()` computed by the caller
+    /// (once for many points of the same axis).
+    pub fn analytic_with(axis: &Axis, thresholds: (f64, f64), x: Vector2<f64>) -> Basin {
         let beta = axis.beta();
         let (x1, x2) = (x[0], x[1]);
         if x1 == 0.0 && x2.abs() <= beta {
             return Basin::T;
         }
         let sigma = axis.sigma(x);
-        let (g_plus, g_minus) = axis.basin_thresholds();
+        let (g_plus, g_minus) = thresholds;
         if sigma > 0.0 && axis.gamma_plus(x) >= g_plus {
             return Basin::GammaR;
         }

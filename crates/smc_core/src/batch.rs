@@ -380,12 +380,37 @@ impl BatchInputs<'_> {
     /// # Errors
     /// Invalid parameters or a non-finite state, with the message of [`Axis::new`].
     pub fn sample(&self, i: usize) -> Result<(Axis, Vector2<f64>, f64), CoreError> {
-        let axis = Axis::new(
-            self.b.get(i),
-            self.alpha.get(i),
-            self.beta.get(i),
-            self.d.get(i),
-        )?;
+        self.sample_with(i, None)
+    }
+
+    /// The axis shared by every sample, when all four parameter columns are scalars.
+    ///
+    /// # Errors
+    /// The shared parameters are invalid.
+    pub fn shared_axis(&self) -> Result<Option<Axis>, CoreError> {
+        match (self.b, self.alpha, self.beta, self.d) {
+            (Column::Scalar(b), Column::Scalar(a), Column::Scalar(beta), Column::Scalar(d)) => {
+                Axis::new(b, a, beta, d).map(Some)
+            }
+            _ => Ok(None),
+        }
+    }
+
+    /// [`BatchInputs::sample`] reusing a `shared` axis (from [`BatchInputs::shared_axis`]).
+    fn sample_with(
+        &self,
+        i: usize,
+        shared: Option<Axis>,
+    ) -> Result<(Axis, Vector2<f64>, f64), CoreError> {
+        let axis = match shared {
+            Some(axis) => axis,
+            None => Axis::new(
+                self.b.get(i),
+                self.alpha.get(i),
+                self.beta.get(i),
+                self.d.get(i),
+            )?,
+        };
         let target = finite_input("target", self.target.get(i))?;
         let x1 = finite_input("x1", self.x1.get(i))?;
         let x2 = finite_input("x2", self.x2.get(i))?;
@@ -543,15 +568,9 @@ pub fn run_into(
             ),
         ));
     }
-    // Shared parameters: the futures from the corners are computed once (SPEC §4).
-    let tails = match (inputs.b, inputs.alpha, inputs.beta, inputs.d) {
-        (Column::Scalar(b), Column::Scalar(a), Column::Scalar(beta), Column::Scalar(d)) => {
-            Axis::new(b, a, beta, d)
-                .ok()
-                .and_then(|axis| Tails::new(axis, opts))
-        }
-        _ => None,
-    };
+    // Shared parameters: validated once, and the futures from the corners computed once.
+    let shared = inputs.shared_axis().ok().flatten();
+    let tails = shared.and_then(|axis| Tails::new(axis, opts));
     let first_bad = (
         out.basin.par_chunks_mut(CHUNK),
         out.time_to_cruise.par_chunks_mut(CHUNK),
@@ -663,6 +682,8 @@ pub fn classify_analytic(
     on_invalid: OnInvalid,
 ) -> Result<Vec<u8>, CoreError> {
     let mut labels = vec![UNDECIDED; n];
+    let shared = inputs.shared_axis().ok().flatten();
+    let thresholds = shared.map(|axis| axis.basin_thresholds());
     let first_bad = labels
         .par_chunks_mut(CHUNK)
         .enumerate()
@@ -670,8 +691,11 @@ pub fn classify_analytic(
             let mut bad: Option<(usize, CoreError)> = None;
             for (j, l) in chunk.iter_mut().enumerate() {
                 let i = k * CHUNK + j;
-                match inputs.sample(i) {
-                    Ok((axis, e0, _)) => *l = Basin::analytic(&axis, e0) as u8,
+                match inputs.sample_with(i, shared) {
+                    Ok((axis, e0, _)) => {
+                        let thr = thresholds.unwrap_or_else(|| axis.basin_thresholds());
+                        *l = Basin::analytic_with(&axis, thr, e0) as u8;
+                    }
                     Err(err) => {
                         bad.get_or_insert((i, err));
                     }
