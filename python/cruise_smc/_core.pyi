@@ -6,6 +6,7 @@ import numpy as np
 import numpy.typing as npt
 
 __all__ = [
+    "DEFAULT_MAX_EVENTS",
     "axis_from_physical",
     "basin_codes",
     "check_axis",
@@ -16,6 +17,8 @@ __all__ = [
     "run_status_names",
     "simulate",
 ]
+
+DEFAULT_MAX_EVENTS: int
 
 _FloatArray = npt.NDArray[np.float64]
 _Inputs = tuple[_FloatArray, ...]

@@ -21,7 +21,7 @@ if TYPE_CHECKING:
 FloatArray = npt.NDArray[np.float64]
 KIND_NAMES, MODE_NAMES = (np.array(n) for n in _core.names())
 #: Default bound on the events after the start (SPEC §2).
-DEFAULT_MAX_EVENTS = 1_000_000
+DEFAULT_MAX_EVENTS: int = _core.DEFAULT_MAX_EVENTS
 
 
 def _readonly(a: npt.NDArray[Any]) -> npt.NDArray[Any]:

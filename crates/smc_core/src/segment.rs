@@ -32,10 +32,16 @@ const Q2_SERIES_BELOW: f64 = 0.5;
 /// `q2(w) = (w - 1 + e^{-w})/w = w/2 - w²/6 + w³/24 - ... = sum_{n>=2} (-1)^n w^{n-1}/n!`.
 #[inline]
 pub fn q2(w: f64) -> f64 {
+    q2_given(w, q1(w))
+}
+
+/// `q2(w)` when `q1(w)` is already known: the series below [`Q2_SERIES_BELOW`], `1 - q1` above.
+#[inline]
+fn q2_given(w: f64, q1: f64) -> f64 {
     if w < Q2_SERIES_BELOW {
         series_q2(w)
     } else {
-        1.0 - q1(w)
+        1.0 - q1
     }
 }
 
@@ -116,12 +122,7 @@ impl Free {
         } else {
             h * inv_w
         };
-        let q2 = if w < Q2_SERIES_BELOW {
-            series_q2(w)
-        } else {
-            1.0 - q1
-        };
-        (x2, self.x0[1] * q1 + self.c * q2, inv_w)
+        (x2, self.x0[1] * q1 + self.c * q2_given(w, q1), inv_w)
     }
 
     /// Position at dimensionless time `w`.

@@ -330,6 +330,10 @@ fn basin_codes() -> (u8, u8, u8, u8) {
 /// The private native module of `cruise_smc`.
 #[pymodule]
 mod _core {
+    /// Default bound on the events after the start (SPEC §2), shared with the Python API.
+    #[pymodule_export]
+    const DEFAULT_MAX_EVENTS: u64 = smc_core::DEFAULT_MAX_EVENTS;
+
     #[pymodule_export]
     use super::{
         axis_from_physical, basin_codes, check_axis, classify_analytic, evaluate, names, run_batch,
