@@ -83,3 +83,39 @@ def test_basin_map_and_plot(torsional: cs.Axis, tmp_path: object) -> None:
         cs.basin_map(torsional, m.x1, m.x2, method="guess")
     with pytest.raises(ValueError, match="1-D grids"):
         cs.basin_map(torsional, [[0.0]], m.x2)
+
+
+@pytest.mark.parametrize(
+    ("params", "target", "box"),
+    [
+        ((0.05 / 0.0206, 0.1 / 0.0206, 1.0, 0.0), 0.0, ((-3.0, 3.0), (-3.0, 3.0))),
+        ((2.0, 5.0, 1.0, 1.2), 0.5, ((-2.0, 4.0), (-2.5, 1.5))),
+        ((1.0, 2.0, 0.8, -0.7), -1.0, ((-3.5, 0.5), (-0.5, 2.5))),
+    ],
+)
+def test_area_fractions_match_a_fine_analytic_grid(
+    params: tuple[float, float, float, float],
+    target: float,
+    box: tuple[tuple[float, float], tuple[float, float]],
+) -> None:
+    axis = cs.Axis(*params)
+    exact = cs.area_fractions(axis, box[0], box[1], target=target)
+    # Cell-centred grid of the analytic labels: its fractions converge to the areas (the
+    # error is of the order of the boundary length times the cell size).
+    n = 1500
+    (x_lo, x_hi), (y_lo, y_hi) = box
+    gx = x_lo + (x_hi - x_lo) * (np.arange(n) + 0.5) / n
+    gy = y_lo + (y_hi - y_lo) * (np.arange(n) + 0.5) / n
+    labels = cs.classify_analytic(axis, gx[None, :], gy[:, None], target=target)
+    for basin in cs.Basin:
+        frac = np.count_nonzero(labels == basin) / labels.size
+        assert exact[basin] == pytest.approx(frac, abs=1e-4), basin
+    assert sum(exact.values()) == pytest.approx(1.0, abs=1e-12)
+    assert min(exact.values()) > 0.0
+
+
+def test_area_fractions_reject_an_empty_box(torsional: cs.Axis) -> None:
+    with pytest.raises(ValueError, match="box"):
+        cs.area_fractions(torsional, (1.0, -1.0), (-1.0, 1.0))
+    with pytest.raises(ValueError, match="box"):
+        cs.area_fractions(torsional, (0.0, 1.0), (0.0, float("inf")))

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import enum
+import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -286,3 +287,81 @@ def basin_map(
     for arr in (gx, gy, labels):
         arr.setflags(write=False)
     return BasinMap(axis, gx, gy, labels, float(target), method)
+
+
+def area_fractions(
+    axis: Axis,
+    x1_range: tuple[float, float],
+    x2_range: tuple[float, float],
+    *,
+    target: float = 0.0,
+    epsabs: float = 1e-11,
+) -> dict[Basin, float]:
+    """Exact area fraction of each basin in the box ``x1_range`` by ``x2_range`` (SPEC §4).
+
+    For a fixed velocity ``x2`` each basin is an interval of positions, because ``gamma+`` and
+    ``gamma-`` increase with ``x1`` (their ``b² x1`` term). With ``e1 = x1 - target``:
+
+    - Gamma_r: ``e1 >= c2+(x2)`` for ``x2 > beta``; ``e1 >= max(0, c2+(x2))`` for
+      ``-beta < x2 <= beta``; ``e1 >= max(0, c1-(x2))`` for ``x2 <= -beta``,
+    - Gamma_l: ``e1 <= c2-(x2)`` for ``x2 < -beta``; ``e1 <= min(0, c2-(x2))`` for
+      ``-beta <= x2 < beta``; ``e1 <= min(0, c1+(x2))`` for ``x2 >= beta``,
+
+    where ``c2+``, ``c1-``, ``c2-``, ``c1+`` are the boundary curves of :func:`boundary_curves`
+    solved for ``x1``. The area is the integral over ``x2`` of the interval lengths clipped to
+    the box (``scipy.integrate.quad`` with breakpoints at ``-+beta``, absolute error
+    ``epsabs``); T is the rest.
+
+    Raises
+    ------
+    ValueError
+        An empty or non-finite box.
+    """
+    from scipy.integrate import quad
+
+    lo, hi = (float(v) - float(target) for v in x1_range)
+    y_lo, y_hi = (float(v) for v in x2_range)
+    if not (np.isfinite([lo, hi, y_lo, y_hi]).all() and hi > lo and y_hi > y_lo):
+        raise ValueError(
+            f"the box must be finite with x1_range and x2_range increasing, got "
+            f"{tuple(x1_range)} by {tuple(x2_range)}"
+        )
+    b, alpha, beta, d = axis.params
+    a_, b_ = alpha - d, alpha + d
+    level_plus = b * (-2 * beta) - a_ * math.log((a_ - b * beta) / (a_ + b * beta))
+    level_minus = b * (2 * beta) + b_ * math.log((b_ - b * beta) / (b_ + b * beta))
+
+    def on_plus(x2: float, level: float) -> float:
+        # gamma+ = level solved for x1 (needs b x2 + A > 0, true where it is used).
+        return (level + a_ * math.log((b * x2 + a_) / (b * beta + a_))) / b**2 - (x2 - beta) / b
+
+    def on_minus(x2: float, level: float) -> float:
+        # gamma- = level solved for x1 (needs B - b x2 > 0, true where it is used).
+        return (level - b_ * math.log((b_ - b * x2) / (b * beta + b_))) / b**2 - (x2 + beta) / b
+
+    def right(x2: float) -> float:
+        if x2 > beta:
+            start = on_plus(x2, level_plus)
+        elif x2 > -beta:
+            start = max(0.0, on_plus(x2, level_plus))
+        else:
+            start = max(0.0, on_minus(x2, 0.0))
+        return max(0.0, hi - max(lo, start))
+
+    def left(x2: float) -> float:
+        if x2 < -beta:
+            stop = on_minus(x2, level_minus)
+        elif x2 < beta:
+            stop = min(0.0, on_minus(x2, level_minus))
+        else:
+            stop = min(0.0, on_plus(x2, 0.0))
+        return max(0.0, min(hi, stop) - lo)
+
+    breaks = [v for v in (-beta, beta) if y_lo < v < y_hi]
+    total = (hi - lo) * (y_hi - y_lo)
+    area = {}
+    for basin, fn in ((Basin.GAMMA_R, right), (Basin.GAMMA_L, left)):
+        value, _ = quad(fn, y_lo, y_hi, points=breaks or None, limit=400, epsabs=epsabs)
+        area[basin] = value / total
+    area[Basin.T] = 1.0 - area[Basin.GAMMA_R] - area[Basin.GAMMA_L]
+    return area

@@ -60,7 +60,8 @@ def map_chunks(
             for i, (s, e) in enumerate(chunks)
         }
         try:
-            for fut in as_completed(futures):
+            # The loop of our own client: with only an address there is no default client.
+            for fut in as_completed(futures, loop=cl.loop):
                 yield futures[fut], fut.result()
         finally:
             for fut in futures:

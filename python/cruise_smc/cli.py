@@ -1,0 +1,464 @@
+"""The ``cruise-smc`` command line: reproduce, simulate, basin, sweep.
+
+Every subcommand is a thin layer over the library (no hidden state). Usage errors exit with
+status 2, invalid values with status 1; both print one line ``cruise-smc: error: ...`` to
+stderr, never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import math
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import NoReturn
+
+import numpy as np
+
+from .axis import Axis
+from .basin import Basin, basin_map
+from .reference import Reference
+from .trajectory import DEFAULT_MAX_EVENTS, Trajectory, simulate
+
+PROG = "cruise-smc"
+
+
+class UsageError(Exception):
+    """A command line that cannot be run as written (exit status 2)."""
+
+
+class _Parser(argparse.ArgumentParser):
+    """An ArgumentParser whose errors are one line on stderr (exit status 2)."""
+
+    def error(self, message: str) -> NoReturn:
+        raise UsageError(f"{message} (see '{self.prog} --help')")
+
+
+# -- shared arguments ---------------------------------------------------------------------
+AXIS_NAMES = ("b", "alpha", "beta")
+PHYSICAL_NAMES = ("inertia", "damping", "torque", "cruise_speed")
+
+
+def _add_axis_args(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group(
+        "axis parameters",
+        "Either per-unit-inertia values (--b --alpha --beta [--d]) or physical units (--inertia "
+        "--damping --torque --cruise-speed [--disturbance]); default: the torsional plant of "
+        "the paper's Example 9 (J = 0.0206 kg m², b^ = 0.05 N m s/rad, 0.1 N m, 1 rad/s).",
+    )
+    g.add_argument("--b", type=float, help="viscous friction b, 1/s (> 0)")
+    g.add_argument("--alpha", type=float, help="control authority, rad/s² (> b*beta + |d|)")
+    g.add_argument("--beta", type=float, help="cruise speed, rad/s (> 0)")
+    g.add_argument("--d", type=float, help="constant disturbance, rad/s² (default 0)")
+    g.add_argument("--inertia", type=float, help="J, kg m² (or mass, kg)")
+    g.add_argument("--damping", type=float, help="b^, N m s/rad (or N s/m)")
+    g.add_argument("--torque", type=float, help="control torque magnitude, N m (or N)")
+    g.add_argument("--cruise-speed", type=float, help="cruise speed, rad/s (or m/s)")
+    g.add_argument("--disturbance", type=float, help="disturbance torque, N m (default 0)")
+
+
+def _axis(ns: argparse.Namespace) -> Axis:
+    axis_given = [n for n in (*AXIS_NAMES, "d") if getattr(ns, n) is not None]
+    phys_given = [n for n in (*PHYSICAL_NAMES, "disturbance") if getattr(ns, n) is not None]
+    if axis_given and phys_given:
+        raise UsageError(
+            "give either axis parameters (--b --alpha --beta --d) or physical ones (--inertia "
+            "--damping --torque --cruise-speed --disturbance), not both"
+        )
+    if axis_given:
+        missing = [f"--{n}" for n in AXIS_NAMES if getattr(ns, n) is None]
+        if missing:
+            raise UsageError(f"axis parameters need {' '.join(missing)} as well")
+        return Axis(ns.b, ns.alpha, ns.beta, 0.0 if ns.d is None else ns.d)
+    if phys_given:
+        missing = [f"--{n.replace('_', '-')}" for n in PHYSICAL_NAMES if getattr(ns, n) is None]
+        if missing:
+            raise UsageError(f"physical parameters need {' '.join(missing)} as well")
+        return Axis.from_physical(
+            ns.inertia,
+            ns.damping,
+            ns.torque,
+            ns.cruise_speed,
+            0.0 if ns.disturbance is None else ns.disturbance,
+        )
+    from .reproduce import torsional_axis
+
+    return torsional_axis()
+
+
+# -- reproduce ----------------------------------------------------------------------------
+def cmd_reproduce(ns: argparse.Namespace) -> int:
+    from .reproduce import reproduce
+
+    start = time.perf_counter()
+    report = reproduce(
+        ns.out, quick=ns.quick, seed=ns.seed, steps=ns.steps, progress=not ns.no_progress
+    )
+    elapsed = time.perf_counter() - start
+    print(f"cruise-smc reproduce: {len(report.results)} steps in {elapsed:.1f} s -> {report.out}")
+    for res in report.results:
+        print(f"  {res.title}")
+        for line in res.summary:
+            print(f"    {line}")
+        print(f"    figures: {', '.join(res.figures)}")
+    print(f"  report: {report.markdown} and {report.html.name}; numbers: {report.numbers.name}")
+    return 0
+
+
+# -- simulate -----------------------------------------------------------------------------
+def cmd_simulate(ns: argparse.Namespace) -> int:
+    axis = _axis(ns)
+    if ns.print_events < 0:
+        raise ValueError(f"--print-events must be >= 0, got {ns.print_events}")
+    if ns.t_end is None and ns.settle_tol is None:
+        raise UsageError("simulate needs --t-end or --settle-tol (or both)")
+    if ns.track_cosine is not None and ns.target != 0.0:
+        raise UsageError("give either --target or --track-cosine, not both")
+    target: float | Reference = ns.target
+    if ns.track_cosine is not None:
+        target = Reference.cosine(*ns.track_cosine)
+    tr = simulate(
+        axis,
+        tuple(ns.x0),
+        ns.t_end,
+        target=target,
+        settle_tol=ns.settle_tol,
+        max_events=ns.max_events,
+    )
+    _print_events(tr, ns.print_events)
+    s = tr.summary()
+    print(
+        f"status {s['status']}: {s['events']} events, {s['switches']} switches, "
+        f"time to cruise {s['time_to_cruise']:.9g} s, cruise {s['cruise_duration']:.9g} s, "
+        f"arrival {s['arrival_time']:.9g} s, t_final {s['t_final']:.9g} s, "
+        f"x_final ({s['x_final'][0]:.6g}, {s['x_final'][1]:.6g})"
+    )
+    if ns.csv is not None:
+        _write_events_csv(tr, ns.csv)
+        print(f"events written to {ns.csv}")
+    if ns.plot is not None:
+        _plot_trajectory(tr, ns.plot)
+        print(f"plot written to {ns.plot}")
+    return 0
+
+
+def _print_events(tr: Trajectory, limit: int) -> None:
+    n = len(tr)
+    print(f"{axis_repr(tr.axis)}; {n} events")
+    print(f"{'t [s]':>22} {'x1':>22} {'x2':>22}  kind -> mode")
+    shown = range(n) if n <= limit else [*range(limit // 2), *range(n - (limit - limit // 2), n)]
+    last = -1
+    for i in shown:
+        if i != last + 1:
+            print(f"{'...':>22} ({i - last - 1} events not shown; --print-events N)")
+        print(
+            f"{tr.t[i]:22.15g} {tr.x[i, 0]:22.15g} {tr.x[i, 1]:22.15g}  {tr.kind[i]} -> "
+            f"{tr.mode[i]}"
+        )
+        last = i
+
+
+def axis_repr(axis: Axis) -> str:
+    """``b=..., alpha=..., beta=..., d=...`` with 10 significant digits."""
+    return ", ".join(
+        f"{k}={v:.10g}" for k, v in zip(("b", "alpha", "beta", "d"), axis.params, strict=True)
+    )
+
+
+def _write_events_csv(tr: Trajectory, path: Path) -> None:
+    with path.open("w", newline="", encoding="utf-8") as fh:
+        w = csv.writer(fh)
+        w.writerow(["t", "x1", "x2", "e1", "e2", "kind", "mode"])
+        for i in range(len(tr)):
+            w.writerow(
+                [
+                    repr(float(tr.t[i])),
+                    repr(float(tr.x[i, 0])),
+                    repr(float(tr.x[i, 1])),
+                    repr(float(tr.e[i, 0])),
+                    repr(float(tr.e[i, 1])),
+                    tr.kind[i],
+                    tr.mode[i],
+                ]
+            )
+
+
+def _plot_trajectory(tr: Trajectory, path: Path) -> None:
+    from .reproduce import _pyplot
+
+    plt = _pyplot()
+    t = np.linspace(0.0, float(tr.t[-1]), 4000)
+    x = tr.sample(t)
+    fig, axs = plt.subplots(2, 2, figsize=(10, 6))
+    axs[0, 0].plot(t, x[:, 0], label="x1")
+    axs[0, 0].plot(t, x[:, 1], label="x2")
+    axs[0, 0].set_xlabel("t (s)")
+    axs[0, 0].legend()
+    axs[0, 0].set_title("state")
+    axs[1, 0].plot(t, tr.control(t), lw=0.7)
+    axs[1, 0].set_xlabel("t (s)")
+    axs[1, 0].set_title("control u (axis units)")
+    axs[0, 1].plot(x[:, 0], x[:, 1])
+    axs[0, 1].plot(tr.x[:, 0], tr.x[:, 1], "k.", ms=2, label="events")
+    axs[0, 1].set_xlabel("x1")
+    axs[0, 1].set_ylabel("x2")
+    axs[0, 1].set_title("phase plane")
+    axs[0, 1].legend()
+    axs[1, 1].plot(t, tr.lyapunov(t))
+    axs[1, 1].set_xlabel("t (s)")
+    axs[1, 1].set_title("V_d (error coordinates)")
+    fig.suptitle(f"status {tr.status}, {len(tr)} events", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+# -- basin --------------------------------------------------------------------------------
+def cmd_basin(ns: argparse.Namespace) -> int:
+    axis = _axis(ns)
+    nx, ny = (ns.n[0], ns.n[0]) if len(ns.n) == 1 else (ns.n[0], ns.n[1])
+    if min(nx, ny) < 2:
+        raise ValueError(f"--n must be >= 2 points per side, got {ns.n}")
+    for name, (lo, hi) in (("--x1", ns.x1), ("--x2", ns.x2)):
+        if not (math.isfinite(lo) and math.isfinite(hi) and hi > lo):
+            raise ValueError(f"{name} needs finite LOW < HIGH, got {lo} {hi}")
+    m = basin_map(
+        axis,
+        np.linspace(ns.x1[0], ns.x1[1], nx),
+        np.linspace(ns.x2[0], ns.x2[1], ny),
+        method=ns.method,
+        target=ns.target,
+        threads=ns.threads,
+    )
+    fr = m.fractions()
+    print(f"{axis_repr(axis)}; {nx} x {ny} grid ({ns.method}), target {ns.target:g}")
+    for basin in Basin:
+        print(f"  {basin.name:8s} {fr[basin]:.6f}")
+    if ns.npz is not None:
+        np.savez_compressed(
+            ns.npz,
+            x1=m.x1,
+            x2=m.x2,
+            labels=m.labels,
+            params=np.array(axis.params),
+            target=np.float64(ns.target),
+            method=np.str_(ns.method),
+            codes=np.array([b.name for b in Basin]),
+        )
+        print(f"labels written to {ns.npz}")
+    if ns.png is not None:
+        from .reproduce import _pyplot
+
+        plt = _pyplot()
+        fig, ax = plt.subplots(figsize=(7, 5))
+        m.plot(ax)
+        fig.tight_layout()
+        fig.savefig(ns.png, dpi=110)
+        plt.close(fig)
+        print(f"map written to {ns.png}")
+    return 0
+
+
+# -- sweep --------------------------------------------------------------------------------
+def cmd_sweep(ns: argparse.Namespace) -> int:
+    from .montecarlo import monte_carlo
+    from .sweepconfig import check_output, load_config, write_outcomes
+
+    cfg = load_config(ns.config)
+    out = ns.out if ns.out is not None else cfg.output
+    if out is None:
+        raise UsageError("sweep needs an output file: --out FILE or output = '...' in the config")
+    check_output(Path(out))  # before any work
+
+    n = cfg.n if ns.n is None else ns.n
+    sweep = monte_carlo(
+        cfg.spec,
+        n,
+        seed=cfg.seed,
+        method=cfg.method,
+        progress=not ns.no_progress,
+        client=ns.dask,
+        **cfg.options,
+    )
+    path = write_outcomes(sweep, Path(out))
+    print(f"cruise-smc sweep: {sweep.n_completed}/{n} samples (seed {cfg.seed}, {cfg.method})")
+    for basin, p in sweep.basin_fractions().items():
+        print(f"  {basin.name:8s} {p}")
+    if cfg.options.get("settle_tol") is not None:
+        print(f"  settled  {sweep.fraction('settle')}")
+        q = sweep.quantiles("settle")
+        print("  settle time quantiles (s): " + ", ".join(f"{k:.0%} {v:.4g}" for k, v in q.items()))
+    print(f"outcomes written to {path}")
+    return 0 if not sweep.outcomes.interrupted else 130
+
+
+# -- the parser ---------------------------------------------------------------------------
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``cruise-smc`` (all subcommands)."""
+    from . import __version__
+
+    parser = _Parser(
+        prog=PROG,
+        description="Exact event-driven simulation of the cruise-speed sliding-mode controller.",
+    )
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+
+    p = sub.add_parser(
+        "reproduce",
+        help="regenerate the paper's figures and a report",
+        description="Run the paper's examples and the basin analysis; write PNG figures, "
+        "report.md, report.html and numbers.json into --out.",
+    )
+    p.add_argument(
+        "--out",
+        type=Path,
+        default=Path("cruise_smc_results"),
+        help="output folder (default ./cruise_smc_results)",
+    )
+    p.add_argument(
+        "--quick",
+        action="store_true",
+        help="smaller grids and sample counts (a few seconds; for tests)",
+    )
+    p.add_argument("--seed", type=int, default=2026, help="Monte Carlo seed (default 2026)")
+    p.add_argument("--steps", nargs="+", metavar="STEP", help="run only these steps (default: all)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_reproduce)
+
+    p = sub.add_parser(
+        "simulate",
+        help="one exact trajectory: events, summary, plot, CSV",
+        description="Simulate one axis exactly and print its events (absolute coordinates).",
+    )
+    _add_axis_args(p)
+    p.add_argument(
+        "--x0",
+        type=float,
+        nargs=2,
+        metavar=("X1", "X2"),
+        default=(0.5, 1.5),
+        help="initial position and velocity (default 0.5 1.5)",
+    )
+    p.add_argument("--t-end", type=float, help="horizon, s")
+    p.add_argument("--settle-tol", type=float, help="stop when |x1 - xd| <= TOL for ever")
+    p.add_argument("--target", type=float, default=0.0, help="target position (default 0)")
+    p.add_argument(
+        "--track-cosine",
+        type=float,
+        nargs=2,
+        metavar=("AMPLITUDE", "OMEGA"),
+        help="track xd = AMPLITUDE*cos(OMEGA t) instead of a fixed target",
+    )
+    p.add_argument(
+        "--max-events",
+        type=int,
+        default=DEFAULT_MAX_EVENTS,
+        help=f"event guard (default {DEFAULT_MAX_EVENTS})",
+    )
+    p.add_argument(
+        "--print-events",
+        type=int,
+        default=40,
+        metavar="N",
+        help="print at most N events (first and last; default 40)",
+    )
+    p.add_argument("--plot", type=Path, metavar="FILE.png", help="write a figure")
+    p.add_argument("--csv", type=Path, metavar="FILE", help="write the events as CSV")
+    p.set_defaults(func=cmd_simulate)
+
+    p = sub.add_parser(
+        "basin",
+        help="basin map on a grid to PNG and .npz",
+        description="Classify a grid of initial states into Gamma_r, Gamma_l and T.",
+    )
+    _add_axis_args(p)
+    p.add_argument(
+        "--x1",
+        type=float,
+        nargs=2,
+        metavar=("LOW", "HIGH"),
+        default=(-3.0, 3.0),
+        help="position range (default -3 3)",
+    )
+    p.add_argument(
+        "--x2",
+        type=float,
+        nargs=2,
+        metavar=("LOW", "HIGH"),
+        default=(-3.0, 3.0),
+        help="velocity range (default -3 3)",
+    )
+    p.add_argument(
+        "--n",
+        type=int,
+        nargs="+",
+        default=[401],
+        metavar="N",
+        help="grid points per side (N, or NX NY; default 401)",
+    )
+    p.add_argument(
+        "--method",
+        choices=("simulate", "analytic"),
+        default="simulate",
+        help="exact simulation or the gamma formulas (default simulate)",
+    )
+    p.add_argument("--target", type=float, default=0.0, help="target position (default 0)")
+    p.add_argument("--threads", type=int, help="threads (default: all cores)")
+    p.add_argument("--png", type=Path, metavar="FILE.png", help="write the map")
+    p.add_argument("--npz", type=Path, metavar="FILE.npz", help="write grid and labels")
+    p.set_defaults(func=cmd_basin)
+
+    p = sub.add_parser(
+        "sweep",
+        help="Monte Carlo sweep from a TOML or YAML config",
+        description="Run a Monte Carlo sweep described by CONFIG (TOML, or YAML with PyYAML) "
+        "and write one row per sample to a .parquet, .csv or .nc file (by its suffix).",
+        epilog="CONFIG example:\n"
+        '  n = 100000\n  seed = 1\n  method = "random"   # or sobol, lhs\n'
+        '  output = "sweep.parquet"\n\n  [inputs]\n  x1 = {uniform = [-2, 2]}\n  x2 = 0.0\n'
+        "  b = {relative = 0.3, nominal = 2.427}\n  alpha = {normal = [4.854, 0.2]}\n"
+        "  beta = 1.0\n\n  [run]\n  t_end = 10.0\n  settle_tol = 0.01\n",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("config", type=Path, help="sweep description (.toml, .yaml or .yml)")
+    p.add_argument(
+        "--out",
+        type=Path,
+        help="output file (.parquet, .csv or .nc); overrides the config's output",
+    )
+    p.add_argument("--n", type=int, help="number of samples (overrides the config's n)")
+    p.add_argument(
+        "--dask", metavar="ADDRESS", help="run the chunks on the Dask scheduler at ADDRESS"
+    )
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_sweep)
+    return parser
+
+
+def _fail(message: str, status: int) -> int:
+    line = " ".join(str(message).split())  # one line, whatever the message
+    print(f"{PROG}: error: {line}", file=sys.stderr)
+    return status
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run ``cruise-smc`` with ``argv`` (default ``sys.argv[1:]``); return the exit status."""
+    parser = build_parser()
+    try:
+        ns = parser.parse_args(argv)
+        status: int = ns.func(ns)
+    except UsageError as exc:
+        return _fail(str(exc), 2)
+    except (ValueError, TypeError, OSError, ImportError) as exc:
+        return _fail(str(exc), 1)
+    except KeyboardInterrupt:
+        return _fail("interrupted", 130)
+    return status
+
+
+if __name__ == "__main__":
+    sys.exit(main())

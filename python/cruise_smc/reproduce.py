@@ -1,0 +1,694 @@
+"""The paper's results, regenerated: a registry of steps, figures and a report (SPEC §5).
+
+Each step is a function of :class:`Settings` that runs the library, writes its figures into
+``settings.out`` and returns a :class:`StepResult`: the numbers as a plain dict, and the
+blocks of its report section (paragraphs, tables and figures), which are formatted from those
+numbers only. :func:`reproduce` runs the steps of :data:`STEPS` in order and writes
+``report.md``, ``report.html`` and ``numbers.json``.
+
+Adding an example is one step: write ``def step_x(settings) -> StepResult`` and append
+``Step("key", "title", step_x)`` to :data:`STEPS`.
+"""
+
+from __future__ import annotations
+
+import html
+import json
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import numpy.typing as npt
+
+from .axis import Axis
+from .basin import Basin, area_fractions, basin_map, classify
+from .montecarlo import Uniform, monte_carlo
+from .reference import Reference
+from .trajectory import Trajectory, simulate
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure as MplFigure
+
+FloatArray = npt.NDArray[np.float64]
+
+# ECP Model 220 emulator of the paper's Examples 9-11 (SPEC §5).
+INERTIA = 0.0206  # kg m²
+DAMPING = 0.05  # N m s/rad
+TORQUE = 0.1  # N m
+CRUISE_SPEED = 1.0  # rad/s
+
+
+def torsional_axis() -> Axis:
+    """The torsional plant of Example 9 in axis units."""
+    return Axis.from_physical(INERTIA, DAMPING, TORQUE, CRUISE_SPEED)
+
+
+# -- results and report blocks ------------------------------------------------------------
+@dataclass(frozen=True)
+class FigureRef:
+    """A figure written by a step: its file name (relative to the output folder)."""
+
+    file: str
+    caption: str
+
+
+@dataclass(frozen=True)
+class Table:
+    """A table of already formatted cells."""
+
+    header: tuple[str, ...]
+    rows: tuple[tuple[str, ...], ...]
+
+
+Block = str | FigureRef | Table
+
+
+@dataclass(frozen=True)
+class StepResult:
+    """What one step produced: plain numbers, report blocks, console summary lines."""
+
+    key: str
+    title: str
+    numbers: dict[str, Any]
+    blocks: tuple[Block, ...]
+    summary: tuple[str, ...]
+
+    @property
+    def figures(self) -> tuple[str, ...]:
+        """File names of the figures, in report order."""
+        return tuple(b.file for b in self.blocks if isinstance(b, FigureRef))
+
+
+@dataclass(frozen=True)
+class Settings:
+    """Where to write and how large to make the computations.
+
+    ``quick`` shrinks grids and sample counts (for tests); the default sizes are those of the
+    report. ``seed`` seeds every Monte Carlo estimate.
+    """
+
+    out: Path
+    quick: bool = False
+    seed: int = 2026
+    dpi: int = 110
+
+    @property
+    def basin_grid(self) -> int:
+        """Points per side of the basin map."""
+        return 151 if self.quick else 601
+
+    @property
+    def mc_samples(self) -> int:
+        """Samples of the basin Monte Carlo."""
+        return 20_000 if self.quick else 400_000
+
+    @property
+    def dense(self) -> int:
+        """Samples of the dense curves of a figure."""
+        return 1500 if self.quick else 6000
+
+
+@dataclass(frozen=True)
+class Step:
+    """One entry of the registry: a key, a title and the function that runs it."""
+
+    key: str
+    title: str
+    run: Callable[[Settings], StepResult]
+
+
+def fmt(value: Any) -> str:
+    """The report's number format: 6 significant digits, integers and booleans as they are."""
+    if isinstance(value, bool | np.bool_):
+        return "yes" if value else "no"
+    if isinstance(value, int | np.integer):
+        return str(int(value))
+    v = float(value)
+    if math.isnan(v):
+        return "-"
+    return f"{v:.6g}"
+
+
+def fmt_ci(est: float, low: float, high: float) -> str:
+    """``estimate [low, high]`` with 4 decimals."""
+    return f"{est:.4f} [{low:.4f}, {high:.4f}]"
+
+
+def _pyplot() -> Any:
+    try:
+        import matplotlib
+    except ImportError as exc:
+        raise ImportError("the figures need matplotlib: pip install 'cruise_smc[plot]'") from exc
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _save(fig: MplFigure, settings: Settings, name: str) -> str:
+    fig.savefig(settings.out / name, dpi=settings.dpi)
+    _pyplot().close(fig)
+    return name
+
+
+# -- Example 9: the torsional plant (Fig. 7) ------------------------------------------------
+def time_to_speed(axis: Axis, x2: float, v_star: float) -> float:
+    """Closed-form time for the velocity to go from ``x2`` to ``v_star`` under constant u
+    (SPEC §3, d = 0): ``ln((x2 - c)/(v* - c))/b`` with ``c = -alpha/b`` when ``x2 > v*``
+    (u = -alpha) and ``c = +alpha/b`` otherwise. With ``v* = +-beta`` from outside G it is
+    Remark 2 of the paper (whose printed formula for ``x2 < -beta`` has a wrong denominator)."""
+    b, alpha, _, _ = axis.params
+    c = -alpha / b if x2 > v_star else alpha / b
+    return math.log((x2 - c) / (v_star - c)) / b
+
+
+def step_example9(settings: Settings) -> StepResult:
+    """Example 9: x(0) = (0.5, 1.5), t in [0, 5]; Fig. 7 (angle, control torque, V)."""
+    plt = _pyplot()
+    axis = torsional_axis()
+    x0, t_end, tol = (0.5, 1.5), 5.0, 1e-3
+    tr = simulate(axis, x0, t_end)
+    settled = simulate(axis, x0, settle_tol=tol)
+    t = np.linspace(0.0, t_end, settings.dense)
+    x = tr.sample(t)
+    u = tr.control(t) * INERTIA  # applied torque, N m
+    v = tr.lyapunov(t)
+    crossing = tr.kind == "switch"
+    tc, vc = tr.t[crossing], tr.lyapunov(tr.t[crossing])
+    # V never increases: the largest step up on the dense grid is rounding only.
+    v_rise = float(np.max(np.diff(v))) if v.size > 1 else 0.0
+
+    fig, axs = plt.subplots(3, 1, figsize=(7, 8), sharex=True)
+    axs[0].plot(t, x[:, 0])
+    axs[0].axhline(0.0, color="k", lw=0.5)
+    axs[0].set_ylabel("x1 (rad)")
+    axs[0].set_title("(a) angular position")
+    axs[1].plot(t, u, lw=0.8)
+    axs[1].set_ylabel("u (N m)")
+    axs[1].set_title("(b) control torque")
+    axs[2].plot(t, v, label="V(t)")
+    axs[2].plot(tc, vc, "o", ms=3, label="at the crossings of the x2-axis")
+    axs[2].set_ylabel("V (rad²/s²)")
+    axs[2].set_xlabel("t (s)")
+    axs[2].set_title("(c) Lyapunov function V = x2²/2 + alpha |x1| (axis units)")
+    axs[2].legend(fontsize=8)
+    fig.tight_layout()
+    fig7 = _save(fig, settings, "fig7_torsional.png")
+
+    s = tr.summary()
+    t_g = time_to_speed(axis, x0[1], axis.beta)
+    numbers: dict[str, Any] = {
+        "b": axis.b,
+        "alpha": axis.alpha,
+        "beta": axis.beta,
+        "x0": list(x0),
+        "t_end": t_end,
+        "events": s["events"],
+        "switches": s["switches"],
+        "time_to_cruise": s["time_to_cruise"],
+        # From (0.5, 1.5) (x1 > 0, sigma > 0) the state crosses G and slides on x2 = -beta.
+        "time_to_cruise_closed_form": time_to_speed(axis, x0[1], -axis.beta),
+        "time_to_g_remark2": t_g,
+        "x2_at_time_to_g": float(tr.sample(t_g)[1]),
+        "cruise_duration": s["cruise_duration"],
+        "arrival_time": s["arrival_time"],
+        "x_final": list(s["x_final"]),
+        "settle_tol": tol,
+        "settle_time": float(settled.t[-1]),
+        "settle_events": len(settled),
+        "settle_switches": settled.n_switches,
+        "v_at_crossings": [float(a) for a in vc[:6]],
+        "v_crossings_decreasing": bool(np.all(np.diff(vc) < 0)),
+        "v_max_rise": v_rise,
+    }
+    n = numbers
+    blocks: list[Block] = [
+        f"Torsional plant in axis units: b = {fmt(n['b'])} 1/s, alpha = {fmt(n['alpha'])} "
+        f"rad/s², beta = {fmt(n['beta'])} rad/s (J = {INERTIA} kg m², b^ = {DAMPING} N m s/rad, "
+        f"alpha = {TORQUE} N m). Start x(0) = (0.5, 1.5), t in [0, 5] s, exact events.",
+        Table(
+            ("quantity", "value"),
+            (
+                ("events (start and end included)", fmt(n["events"])),
+                ("switches in [0, 5] s", fmt(n["switches"])),
+                ("time to reach the cruise speed (s)", fmt(n["time_to_cruise"])),
+                (
+                    "same, closed form ln((x2 - c)/(v* - c))/b (s)",
+                    fmt(n["time_to_cruise_closed_form"]),
+                ),
+                ("time to enter G = {|x2| <= beta}, Remark 2 (s)", fmt(n["time_to_g_remark2"])),
+                ("x2 at that time, exact engine (rad/s)", fmt(n["x2_at_time_to_g"])),
+                ("cruise duration (s)", fmt(n["cruise_duration"])),
+                ("arrival in Sigma00 (s)", fmt(n["arrival_time"])),
+                (f"certified settle time, tol {fmt(tol)} rad (s)", fmt(n["settle_time"])),
+                ("switches until settled", fmt(n["settle_switches"])),
+                ("V at the first crossings", ", ".join(fmt(a) for a in n["v_at_crossings"])),
+                ("V decreasing from crossing to crossing", fmt(n["v_crossings_decreasing"])),
+                (
+                    "largest change of V between plotted points (<= 0: never rises)",
+                    fmt(n["v_max_rise"]),
+                ),
+            ),
+        ),
+        "The closed forms are those of SPEC §3 (c = -+alpha/b is the terminal speed of the "
+        "segment). The paper's Remark 2 prints a wrong denominator for starts below -beta; the "
+        "corrected form is ln((alpha - b x2)/(alpha + b beta))/b, the same formula with "
+        "v* = -beta.",
+        FigureRef(
+            fig7,
+            "Fig. 7: (a) angle, (b) control torque, (c) V(t) with its values at the "
+            "crossings of the x2-axis.",
+        ),
+    ]
+    summary = (
+        f"cruise from t = {fmt(n['time_to_cruise'])} s for {fmt(n['cruise_duration'])} s, "
+        f"arrival {fmt(n['arrival_time'])} s, {n['switches']} switches in [0, 5] s, "
+        f"settled (tol {fmt(tol)}) at {fmt(n['settle_time'])} s",
+    )
+    return StepResult(
+        "example9", "Example 9: torsional plant (Fig. 7)", numbers, tuple(blocks), summary
+    )
+
+
+# -- Fig. 8: phase plane from ten starts --------------------------------------------------
+FIG8_STARTS = tuple((x1, x2) for x2 in (-1.5, 1.5) for x1 in (-2.0, -1.0, 0.0, 1.0, 2.0))
+
+
+def step_phase_plane(settings: Settings) -> StepResult:
+    """Fig. 8: trajectories from x(0) in {-2..2} x {-1.5, 1.5} over [0, 5] s."""
+    plt = _pyplot()
+    axis = torsional_axis()
+    t_end = 5.0
+    rows: list[dict[str, Any]] = []
+    fig, ax = plt.subplots(figsize=(7, 5))
+    t = np.linspace(0.0, t_end, settings.dense)
+    labels = classify(axis, [s[0] for s in FIG8_STARTS], [s[1] for s in FIG8_STARTS])
+    for x0, label in zip(FIG8_STARTS, labels, strict=True):
+        tr = simulate(axis, x0, t_end)
+        x = tr.sample(t)
+        ax.plot(x[:, 0], x[:, 1], lw=1)
+        ax.plot(*x0, "ko", ms=3)
+        rows.append(
+            {
+                "x0": list(x0),
+                "basin": Basin(int(label)).name,
+                "time_to_cruise": tr.time_to_cruise,
+                "cruise_duration": tr.cruise_duration,
+                "arrival_time": tr.arrival_time,
+                "switches": tr.n_switches,
+            }
+        )
+    beta = axis.beta
+    line = {"color": "0.6", "lw": 4, "zorder": 0}
+    ax.plot([0, 3], [-beta, -beta], **line, label="sliding lines x2 = -+beta")
+    ax.plot([-3, 0], [beta, beta], **line)
+    ax.plot([0, 0], [-beta, beta], "k:", lw=1, zorder=0, label="Sigma00")
+    ax.set_xlabel("x1 (rad)")
+    ax.set_ylabel("x2 (rad/s)")
+    ax.set_title("Fig. 8: phase plane, ten initial conditions, t in [0, 5] s")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig8 = _save(fig, settings, "fig8_phase_plane.png")
+    table = Table(
+        ("x(0)", "basin", "time to cruise (s)", "cruise (s)", "arrival (s)", "switches"),
+        tuple(
+            (
+                f"({fmt(r['x0'][0])}, {fmt(r['x0'][1])})",
+                r["basin"],
+                fmt(r["time_to_cruise"]),
+                fmt(r["cruise_duration"]),
+                fmt(r["arrival_time"]),
+                fmt(r["switches"]),
+            )
+            for r in rows
+        ),
+    )
+    slid = sum(1 for r in rows if math.isfinite(r["time_to_cruise"]))
+    numbers = {"t_end": t_end, "runs": rows, "runs_with_cruise": slid}
+    blocks: tuple[Block, ...] = (
+        f"{slid} of the {len(rows)} starts reach a sliding line and cruise at |x2| = beta "
+        "(the horizontal segments); every trajectory ends in the oscillation around the "
+        "origin. '-' marks outcomes that do not happen (starts in T never cruise).",
+        table,
+        FigureRef(fig8, "Fig. 8: phase-plane trajectories with the sliding lines."),
+    )
+    summary = (f"{slid}/{len(rows)} starts cruise; all arrive at the x2-axis",)
+    return StepResult("phase_plane", "Fig. 8: phase plane (Example 9)", numbers, blocks, summary)
+
+
+# -- Fig. 2(b): basins -------------------------------------------------------------------
+BASIN_BOX = ((-3.0, 3.0), (-3.0, 3.0))
+
+
+def step_basins(settings: Settings) -> StepResult:
+    """Fig. 2(b) basin map, exact area fractions and Monte Carlo fractions with CIs."""
+    plt = _pyplot()
+    axis = torsional_axis()
+    (x_lo, x_hi), (y_lo, y_hi) = BASIN_BOX
+    n = settings.basin_grid
+    gx, gy = np.linspace(x_lo, x_hi, n), np.linspace(y_lo, y_hi, n)
+    sim = basin_map(axis, gx, gy)
+    ana = basin_map(axis, gx, gy, method="analytic")
+    mismatches = int(np.count_nonzero(sim.labels != ana.labels))
+    fig, ax = plt.subplots(figsize=(7, 5))
+    sim.plot(ax)
+    fig.tight_layout()
+    fig2 = _save(fig, settings, "fig2b_basins.png")
+
+    exact = area_fractions(axis, BASIN_BOX[0], BASIN_BOX[1])
+    spec = {
+        "x1": Uniform(x_lo, x_hi),
+        "x2": Uniform(y_lo, y_hi),
+        "b": axis.b,
+        "alpha": axis.alpha,
+        "beta": axis.beta,
+    }
+    mc = monte_carlo(
+        spec, settings.mc_samples, seed=settings.seed, stop_at_arrival=True, progress=False
+    )
+    fr = mc.basin_fractions()
+    grid = sim.fractions()
+    numbers: dict[str, Any] = {
+        "box": [list(BASIN_BOX[0]), list(BASIN_BOX[1])],
+        "grid": n,
+        "grid_mismatches": mismatches,
+        "mc_samples": settings.mc_samples,
+        "seed": settings.seed,
+        "confidence": 0.95,
+    }
+    rows = []
+    for basin in Basin:
+        p = fr[basin]
+        key = basin.name.lower()
+        numbers[f"exact_{key}"] = exact[basin]
+        numbers[f"grid_{key}"] = grid[basin]
+        numbers[f"mc_{key}"] = p.estimate
+        numbers[f"mc_{key}_low"] = p.low
+        numbers[f"mc_{key}_high"] = p.high
+        numbers[f"mc_{key}_covers_exact"] = bool(p.low <= exact[basin] <= p.high)
+        rows.append(
+            (
+                basin.name,
+                fmt(exact[basin]),
+                fmt(grid[basin]),
+                fmt_ci(p.estimate, p.low, p.high),
+                fmt(numbers[f"mc_{key}_covers_exact"]),
+            )
+        )
+    covered = sum(bool(numbers[f"mc_{b.name.lower()}_covers_exact"]) for b in Basin)
+    blocks: tuple[Block, ...] = (
+        f"Box x1 in [{fmt(x_lo)}, {fmt(x_hi)}] rad, x2 in [{fmt(y_lo)}, {fmt(y_hi)}] rad/s, "
+        f"torsional parameters. The map classifies a {n} x {n} grid by exact simulation; the "
+        f"analytic gamma formulas (paper eqs. 20-23) give the same label at "
+        f"{n * n - mismatches} of the {n * n} points ({mismatches} differ). The exact area "
+        "fraction integrates the interval each basin occupies at every velocity (the boundary "
+        "curves solved for x1); the Monte Carlo estimate draws "
+        f"{settings.mc_samples} uniform starts (seed {settings.seed}) with 95% Wilson "
+        f"intervals, which cover the exact value for {covered} of the 3 basins.",
+        Table(
+            (
+                "basin",
+                "exact area fraction",
+                "grid fraction",
+                "Monte Carlo [95% CI]",
+                "CI covers exact",
+            ),
+            tuple(rows),
+        ),
+        FigureRef(
+            fig2,
+            "Fig. 2(b): basins Gamma_r (blue), Gamma_l (orange), T (grey) with the "
+            "boundary curves gamma1+-, gamma2+- and the sliding lines.",
+        ),
+    )
+    summary = (
+        "basins in [-3,3]²: Gamma_r "
+        + fmt_ci(fr[Basin.GAMMA_R].estimate, fr[Basin.GAMMA_R].low, fr[Basin.GAMMA_R].high)
+        + f" (exact {exact[Basin.GAMMA_R]:.4f}), T "
+        + fmt_ci(fr[Basin.T].estimate, fr[Basin.T].low, fr[Basin.T].high)
+        + f" (exact {exact[Basin.T]:.4f})",
+    )
+    return StepResult("basins", "Fig. 2(b): basins of attraction", numbers, blocks, summary)
+
+
+# -- Example 11 (continuous): tracking cos(t) ---------------------------------------------
+def switch_growth_rate(switch_times: FloatArray) -> float:
+    """Least-squares slope of ``ln k`` against the time of the k-th switch over the second half
+    of the switches: the oscillation has ~exp(b t / 3) switches up to time t (SPEC §4)."""
+    k = np.arange(1, switch_times.size + 1, dtype=np.float64)
+    half = switch_times.size // 2
+    if switch_times.size - half < 2:
+        return math.nan
+    slope = np.polyfit(switch_times[half:], np.log(k[half:]), 1)[0]
+    return float(slope)
+
+
+def step_tracking(settings: Settings) -> StepResult:
+    """Example 11 with the exact continuous engine: xd = cos t from x(0) = (0, 0)."""
+    plt = _pyplot()
+    axis = torsional_axis()
+    t_end, tol = 20.0, 1e-9
+    ref = Reference.cosine()
+    tr: Trajectory = simulate(axis, (0.0, 0.0), t_end, target=ref, settle_tol=tol)
+    t_stop = float(tr.t[-1])
+    switches = tr.t[tr.kind == "switch"]
+    rate = switch_growth_rate(switches)
+    # Events the oscillation would need to reach t_end, from the exp(b t/3) law.
+    extrapolated = (
+        tr.n_switches * math.exp(axis.b * (t_end - t_stop) / 3.0)
+        if tr.status == "settled"
+        else float(tr.n_switches)
+    )
+    t = np.linspace(0.0, t_stop, settings.dense)
+    x = tr.sample(t)
+    xd = np.cos(t)
+    u = tr.control(t) * INERTIA
+    tt = np.linspace(0.0, t_end, settings.dense)
+    fig, axs = plt.subplots(3, 1, figsize=(7, 8), sharex=True)
+    axs[0].plot(tt, np.cos(tt), "k--", lw=1, label="reference xd = cos t")
+    axs[0].plot(t, x[:, 0], label="x1")
+    axs[0].set_ylabel("angle (rad)")
+    axs[0].set_title("(a) angle and reference")
+    axs[0].legend(fontsize=8)
+    axs[1].plot(t, u, lw=0.5)
+    axs[1].set_ylabel("u (N m)")
+    axs[1].set_title("(b) control torque")
+    axs[2].plot(t, xd - x[:, 0])
+    axs[2].set_ylabel("xd - x1 (rad)")
+    axs[2].set_xlabel("t (s)")
+    axs[2].set_title("(c) tracking error")
+    for a in axs:
+        a.axvline(t_stop, color="r", lw=0.8, ls=":")
+    axs[2].text(
+        t_stop,
+        0.5,
+        f"  settled: |e1| <= {tol:g} from here on",
+        color="r",
+        fontsize=8,
+        transform=axs[2].get_xaxis_transform(),
+    )
+    fig.tight_layout()
+    fig11 = _save(fig, settings, "fig11_tracking.png")
+    s = tr.summary()
+    numbers: dict[str, Any] = {
+        "t_end": t_end,
+        "settle_tol": tol,
+        "status": tr.status,
+        "t_stop": t_stop,
+        "events": s["events"],
+        "switches": s["switches"],
+        "time_to_cruise": s["time_to_cruise"],
+        "cruise_duration": s["cruise_duration"],
+        "arrival_time": s["arrival_time"],
+        "switch_growth_rate": rate,
+        "b_over_3": axis.b / 3.0,
+        "events_to_t_end_estimate": extrapolated,
+    }
+    n = numbers
+    blocks: tuple[Block, ...] = (
+        "Tracking xd(t) = cos(t) (Corollary 7) from rest at x = (0, 0) with the exact engine "
+        "on the error system. The oscillation around the reference has ~exp(b t/3) switches up "
+        f"to time t (SPEC §4): reaching t = {fmt(t_end)} s would need about "
+        f"{n['events_to_t_end_estimate']:.3g} switches, so the run stops at the certified "
+        f"settling instant for |xd - x1| <= {fmt(tol)} rad (settle_tol; status "
+        f"'{n['status']}' at t = {fmt(t_stop)} s after {n['events']} events). From then on the "
+        "error stays below the tolerance for ever (V_d decreases), so the plot shows the "
+        "reference alone after the dotted line.",
+        Table(
+            ("quantity", "value"),
+            (
+                ("time to reach the cruise speed (s)", fmt(n["time_to_cruise"])),
+                ("cruise duration (s)", fmt(n["cruise_duration"])),
+                ("arrival at the reference (Sigma00 of the error) (s)", fmt(n["arrival_time"])),
+                (f"certified settle time, tol {fmt(tol)} rad (s)", fmt(t_stop)),
+                ("switches until settled", fmt(n["switches"])),
+                ("fitted growth rate of the switch count (1/s)", fmt(rate)),
+                ("b/3 (1/s)", fmt(n["b_over_3"])),
+            ),
+        ),
+        FigureRef(
+            fig11,
+            "Fig. 11 (continuous engine): (a) angle and reference, (b) control "
+            "torque, (c) error xd - x1.",
+        ),
+    )
+    summary = (
+        f"tracking cos t: arrival {fmt(n['arrival_time'])} s, settled (tol {fmt(tol)}) at "
+        f"{fmt(t_stop)} s after {n['switches']} switches; switch growth {fmt(rate)}/s vs "
+        f"b/3 = {fmt(n['b_over_3'])}/s",
+    )
+    return StepResult(
+        "tracking", "Example 11: tracking cos(t), exact continuous engine", numbers, blocks, summary
+    )
+
+
+#: The registry of steps, run in this order. Extension points: Example 8 (the Cartesian robot,
+#: Figs. 4 and 5, from ``cruise_smc.robot``) and Examples 10/11 with the sampled-data
+#: implementation and observer (Figs. 9 and 11, from ``cruise_smc.digital``) each append one
+#: ``Step`` here when their module exists.
+STEPS: tuple[Step, ...] = (
+    Step("example9", "Example 9: torsional plant (Fig. 7)", step_example9),
+    Step("phase_plane", "Fig. 8: phase plane", step_phase_plane),
+    Step("basins", "Fig. 2(b): basins", step_basins),
+    Step("tracking", "Example 11: tracking cos(t)", step_tracking),
+)
+
+
+# -- the report ---------------------------------------------------------------------------
+def _markdown(results: Sequence[StepResult], header: str) -> str:
+    out = ["# cruise_smc: the paper's results, regenerated", "", header, ""]
+    for res in results:
+        out += [f"## {res.title}", ""]
+        for block in res.blocks:
+            if isinstance(block, FigureRef):
+                out += [f"![{block.caption}]({block.file})", "", f"*{block.caption}*", ""]
+            elif isinstance(block, Table):
+                out.append("| " + " | ".join(block.header) + " |")
+                out.append("|" + "---|" * len(block.header))
+                out += ["| " + " | ".join(row) + " |" for row in block.rows]
+                out.append("")
+            else:
+                out += [block, ""]
+    return "\n".join(out)
+
+
+def _html(results: Sequence[StepResult], header: str) -> str:
+    e = html.escape
+    out = [
+        "<!DOCTYPE html>",
+        '<html><head><meta charset="utf-8"><title>cruise_smc report</title>',
+        "<style>body{font-family:sans-serif;max-width:60em;margin:auto}"
+        "table{border-collapse:collapse}td,th{border:1px solid #999;padding:2px 6px}"
+        "img{max-width:100%}</style></head><body>",
+        "<h1>cruise_smc: the paper's results, regenerated</h1>",
+        f"<p>{e(header)}</p>",
+    ]
+    for res in results:
+        out.append(f"<h2>{e(res.title)}</h2>")
+        for block in res.blocks:
+            if isinstance(block, FigureRef):
+                out.append(
+                    f'<figure><img src="{e(block.file)}" alt="{e(block.caption)}">'
+                    f"<figcaption>{e(block.caption)}</figcaption></figure>"
+                )
+            elif isinstance(block, Table):
+                out.append("<table><tr>" + "".join(f"<th>{e(h)}</th>" for h in block.header))
+                out += [
+                    "<tr>" + "".join(f"<td>{e(c)}</td>" for c in row) + "</tr>"
+                    for row in block.rows
+                ]
+                out.append("</table>")
+            else:
+                out.append(f"<p>{e(block)}</p>")
+    out.append("</body></html>")
+    return "\n".join(out)
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+@dataclass(frozen=True)
+class Report:
+    """The results of :func:`reproduce` and the files it wrote."""
+
+    out: Path
+    results: tuple[StepResult, ...]
+    markdown: Path
+    html: Path
+    numbers: Path
+
+    def numbers_dict(self) -> dict[str, dict[str, Any]]:
+        """``{step key: numbers}``."""
+        return {r.key: r.numbers for r in self.results}
+
+
+def reproduce(
+    out: str | Path = "cruise_smc_results",
+    *,
+    quick: bool = False,
+    seed: int = 2026,
+    steps: Sequence[str] | None = None,
+    progress: bool = True,
+) -> Report:
+    """Run the steps of :data:`STEPS` (or those named in ``steps``) into ``out``.
+
+    Writes each step's PNG figures, ``report.md`` and ``report.html`` (which embed the figures
+    by relative links) and ``numbers.json`` (every step's numbers; NaN written as null).
+
+    Raises
+    ------
+    ValueError
+        An unknown step name.
+    ImportError
+        matplotlib is missing.
+    """
+    known = {s.key: s for s in STEPS}
+    if steps is None:
+        chosen = list(STEPS)
+    else:
+        unknown = [k for k in steps if k not in known]
+        if unknown:
+            raise ValueError(f"unknown steps {unknown}; known: {list(known)}")
+        chosen = [known[k] for k in steps]
+    _pyplot()  # fail early, before any work, if matplotlib is missing
+    settings = Settings(Path(out), quick=quick, seed=seed)
+    settings.out.mkdir(parents=True, exist_ok=True)
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=len(chosen), unit="step", desc="reproduce")
+    results = []
+    try:
+        for step in chosen:
+            if bar is not None:
+                bar.set_postfix_str(step.key)
+            results.append(step.run(settings))
+            if bar is not None:
+                bar.update(1)
+    finally:
+        if bar is not None:
+            bar.close()
+    header = (
+        "Every number below was computed by this run of `cruise-smc reproduce`"
+        + (" (--quick sizes)" if quick else "")
+        + " with the exact event-driven engine; the figures sit beside this file."
+    )
+    md = settings.out / "report.md"
+    md.write_text(_markdown(results, header), encoding="utf-8")
+    page = settings.out / "report.html"
+    page.write_text(_html(results, header), encoding="utf-8")
+    nums = settings.out / "numbers.json"
+    data = {r.key: r.numbers for r in results}
+    nums.write_text(json.dumps(_jsonable(data), indent=2), encoding="utf-8")
+    return Report(settings.out, tuple(results), md, page, nums)

@@ -1,0 +1,618 @@
+"""The ``cruise-smc`` command line end to end, into temporary folders.
+
+The report's numbers are recomputed here through the library (and, where a closed form exists,
+independently of it); every figure must be a real PNG image; every error path must print one
+line ``cruise-smc: error: ...`` and exit non-zero.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import shutil
+import struct
+import subprocess
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+import cruise_smc as cs
+from cruise_smc.cli import main
+from cruise_smc.montecarlo import Normal, Uniform, monte_carlo, relative
+from cruise_smc.reproduce import FIG8_STARTS, STEPS, fmt
+
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+FIGURES = ("fig7_torsional.png", "fig8_phase_plane.png", "fig2b_basins.png", "fig11_tracking.png")
+
+
+def script() -> str:
+    """The installed ``cruise-smc`` console script of this environment."""
+    found = shutil.which("cruise-smc", path=str(Path(sys.executable).parent))
+    assert found is not None, "the cruise-smc script is not installed (pip install -e .)"
+    return found
+
+
+def run(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "cruise_smc.cli", *args],
+        capture_output=True,
+        text=True,
+        cwd=cwd,
+        timeout=300,
+        check=False,
+    )
+
+
+def assert_png(path: Path, min_side: int = 200) -> None:
+    """A non-empty PNG: signature, an IHDR chunk with a real size, and some content."""
+    data = path.read_bytes()
+    assert data[:8] == PNG_SIGNATURE, path
+    assert data[12:16] == b"IHDR"
+    width, height = struct.unpack(">II", data[16:24])
+    assert width >= min_side and height >= min_side, (width, height)
+    assert len(data) > 10_000, (path, len(data))
+
+
+def one_error_line(stderr: str) -> str:
+    lines = stderr.strip().splitlines()
+    assert len(lines) == 1, stderr
+    assert lines[0].startswith("cruise-smc: error: "), stderr
+    assert "Traceback" not in stderr
+    return lines[0]
+
+
+# -- reproduce: the real default, once ------------------------------------------------------
+@pytest.fixture(scope="module")
+def default_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, str]:
+    """``cruise-smc reproduce`` with its default sizes, through the installed script, run in
+    a temporary folder so that the default output folder is used."""
+    cwd = tmp_path_factory.mktemp("reproduce")
+    proc = subprocess.run(
+        [script(), "reproduce", "--no-progress"],
+        capture_output=True,
+        text=True,
+        cwd=cwd,
+        timeout=300,
+        check=False,
+    )
+    assert proc.returncode == 0, proc.stderr
+    return cwd / "cruise_smc_results", proc.stdout
+
+
+def test_reproduce_writes_every_figure_and_the_report(default_run: tuple[Path, str]) -> None:
+    out, stdout = default_run
+    for name in FIGURES:
+        assert_png(out / name)
+    md = (out / "report.md").read_text(encoding="utf-8")
+    page = (out / "report.html").read_text(encoding="utf-8")
+    for name in FIGURES:
+        assert f"]({name})" in md  # embedded by a relative link
+        assert f'src="{name}"' in page
+    assert sorted(p.name for p in out.glob("*.png")) == sorted(FIGURES)
+    assert json.loads((out / "numbers.json").read_text()).keys() == {s.key for s in STEPS}
+    # Console summary: one section per step, the output folder, the report.
+    assert "4 steps" in stdout and "report.md" in stdout
+    for step in STEPS:
+        assert step.key in json.loads((out / "numbers.json").read_text())
+
+
+def test_report_numbers_example9(default_run: tuple[Path, str], torsional: cs.Axis) -> None:
+    out, _ = default_run
+    md = (out / "report.md").read_text(encoding="utf-8")
+    nums = json.loads((out / "numbers.json").read_text())["example9"]
+    tr = cs.simulate(torsional, (0.5, 1.5), 5.0)
+    s = tr.summary()
+    for key in ("time_to_cruise", "cruise_duration", "arrival_time", "switches", "events"):
+        assert nums[key] == pytest.approx(s[key], rel=1e-12, abs=0)
+        assert f"| {fmt(s[key])} |" in md, key
+    # Independent closed forms (SPEC §3, §2): from x2 = 1.5 with u = -alpha, c = -alpha/b,
+    # the velocity reaches -beta at ln((1.5 - c)/(-1 - c))/b; the slide lasts |x1|/beta.
+    b, alpha = 0.05 / 0.0206, 0.1 / 0.0206
+    c = -alpha / b
+    t_cruise = math.log((1.5 - c) / (-1.0 - c)) / b
+    assert nums["time_to_cruise"] == pytest.approx(t_cruise, rel=1e-12)
+    assert nums["time_to_cruise_closed_form"] == pytest.approx(t_cruise, rel=1e-14)
+    x1_slide = float(tr.sample(t_cruise)[0])
+    assert nums["cruise_duration"] == pytest.approx(x1_slide / 1.0, rel=1e-10)
+    t_g = math.log((1.5 - c) / (1.0 - c)) / b
+    assert nums["time_to_g_remark2"] == pytest.approx(t_g, rel=1e-14)
+    assert nums["x2_at_time_to_g"] == pytest.approx(1.0, abs=1e-12)
+    settled = cs.simulate(torsional, (0.5, 1.5), settle_tol=1e-3)
+    assert nums["settle_time"] == pytest.approx(float(settled.t[-1]), rel=1e-12)
+    assert f"| {fmt(float(settled.t[-1]))} |" in md
+    # V at the crossings: V = x2²/2 at x1 = 0, decreasing.
+    x2_cross = tr.x[tr.kind == "switch", 1]
+    np.testing.assert_allclose(nums["v_at_crossings"], x2_cross[:6] ** 2 / 2, rtol=1e-12)
+    assert nums["v_crossings_decreasing"] is True
+    assert nums["v_max_rise"] <= 1e-12
+
+
+def test_report_numbers_phase_plane(default_run: tuple[Path, str], torsional: cs.Axis) -> None:
+    out, _ = default_run
+    md = (out / "report.md").read_text(encoding="utf-8")
+    runs = json.loads((out / "numbers.json").read_text())["phase_plane"]["runs"]
+    assert [tuple(r["x0"]) for r in runs] == list(FIG8_STARTS)
+    x1, x2 = zip(*FIG8_STARTS, strict=True)
+    labels = cs.classify_analytic(torsional, x1, x2)
+    for r, label in zip(runs, labels, strict=True):
+        tr = cs.simulate(torsional, r["x0"], 5.0)
+        assert r["basin"] == cs.Basin(int(label)).name
+        assert r["switches"] == tr.n_switches
+        for key in ("time_to_cruise", "cruise_duration", "arrival_time"):
+            want = getattr(tr, key)
+            got = math.nan if r[key] is None else r[key]
+            assert got == pytest.approx(want, rel=1e-12, nan_ok=True)
+        assert f"| {fmt(tr.arrival_time)} | {fmt(tr.n_switches)} |" in md
+
+
+def test_report_numbers_basins(default_run: tuple[Path, str], torsional: cs.Axis) -> None:
+    out, _ = default_run
+    md = (out / "report.md").read_text(encoding="utf-8")
+    nums = json.loads((out / "numbers.json").read_text())["basins"]
+    assert nums["grid_mismatches"] == 0
+    # Exact area against the analytic labels of a fine grid (cell-centred, independent).
+    n = 2000
+    h = 6.0 / n
+    g = -3.0 + h * (np.arange(n) + 0.5)
+    labels = cs.classify_analytic(torsional, g[None, :], g[:, None])
+    for basin in cs.Basin:
+        frac = np.count_nonzero(labels == basin) / labels.size
+        assert nums[f"exact_{basin.name.lower()}"] == pytest.approx(frac, abs=1e-4)
+    # Symmetry x -> -x of the d = 0 system.
+    assert nums["exact_gamma_r"] == pytest.approx(nums["exact_gamma_l"], rel=1e-9)
+    # The Monte Carlo estimate is a function of the seed only: recompute it.
+    spec = {
+        "x1": Uniform(-3, 3),
+        "x2": Uniform(-3, 3),
+        "b": torsional.b,
+        "alpha": torsional.alpha,
+        "beta": torsional.beta,
+    }
+    mc = monte_carlo(
+        spec, nums["mc_samples"], seed=nums["seed"], stop_at_arrival=True, progress=False
+    )
+    for basin, p in mc.basin_fractions().items():
+        key = f"mc_{basin.name.lower()}"
+        assert nums[key] == p.estimate
+        assert nums[f"{key}_low"] == p.low and nums[f"{key}_high"] == p.high
+        assert f"{p.estimate:.4f} [{p.low:.4f}, {p.high:.4f}]" in md
+        # At 400 000 samples the interval half-width is ~1.5e-3: it must contain the exact area
+        # (a 95% interval can miss, but this seed's do not; a wrong estimator misses by far).
+        assert p.low <= nums[f"exact_{basin.name.lower()}"] <= p.high
+
+
+def test_report_numbers_tracking(default_run: tuple[Path, str], torsional: cs.Axis) -> None:
+    out, _ = default_run
+    md = (out / "report.md").read_text(encoding="utf-8")
+    nums = json.loads((out / "numbers.json").read_text())["tracking"]
+    tr = cs.simulate(
+        torsional, (0.0, 0.0), 20.0, target=cs.Reference.cosine(), settle_tol=nums["settle_tol"]
+    )
+    assert nums["status"] == tr.status == "settled"
+    assert nums["t_stop"] == pytest.approx(float(tr.t[-1]), rel=1e-12)
+    assert nums["switches"] == tr.n_switches
+    assert f"| {fmt(tr.n_switches)} |" in md and f"| {fmt(float(tr.t[-1]))} |" in md
+    # The error is within the tolerance at the end (certified), and the switch count grows
+    # like exp(b t / 3) (SPEC §4): the fitted rate is within 1% of b/3.
+    assert abs(tr.e[-1, 0]) <= nums["settle_tol"]
+    assert nums["switch_growth_rate"] == pytest.approx(torsional.b / 3, rel=0.01)
+
+
+def test_reproduce_quick_subset_through_the_module(tmp_path: Path) -> None:
+    proc = run(
+        "reproduce",
+        "--quick",
+        "--no-progress",
+        "--out",
+        str(tmp_path / "r"),
+        "--steps",
+        "example9",
+        "basins",
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert sorted(p.name for p in (tmp_path / "r").glob("*.png")) == [
+        "fig2b_basins.png",
+        "fig7_torsional.png",
+    ]
+    for name in ("fig2b_basins.png", "fig7_torsional.png"):
+        assert_png(tmp_path / "r" / name)
+    nums = json.loads((tmp_path / "r" / "numbers.json").read_text())
+    assert set(nums) == {"example9", "basins"}
+    assert "(--quick sizes)" in (tmp_path / "r" / "report.md").read_text()
+
+
+# -- simulate -------------------------------------------------------------------------------
+def read_events(path: Path) -> list[dict[str, str]]:
+    with path.open(newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+def test_simulate_prints_events_and_writes_csv_and_plot(tmp_path: Path, torsional: cs.Axis) -> None:
+    csv_path, png = tmp_path / "ev.csv", tmp_path / "tr.png"
+    proc = subprocess.run(
+        [
+            script(),
+            "simulate",
+            "--x0",
+            "0.5",
+            "1.5",
+            "--t-end",
+            "5",
+            "--csv",
+            str(csv_path),
+            "--plot",
+            str(png),
+            "--print-events",
+            "1000",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
+    )
+    assert proc.returncode == 0, proc.stderr
+    tr = cs.simulate(torsional, (0.5, 1.5), 5.0)
+    rows = read_events(csv_path)
+    assert len(rows) == len(tr) == 76
+    for i, row in enumerate(rows):
+        assert float(row["t"]) == tr.t[i] and float(row["x1"]) == tr.x[i, 0]
+        assert float(row["x2"]) == tr.x[i, 1] and float(row["e1"]) == tr.e[i, 0]
+        assert (row["kind"], row["mode"]) == (tr.kind[i], tr.mode[i])
+    assert_png(png)
+    lines = proc.stdout.splitlines()
+    assert lines[1].split() == ["t", "[s]", "x1", "x2", "kind", "->", "mode"]
+    events = lines[2 : 2 + 76]
+    assert [line.split()[-3:] for line in events] == [
+        [k, "->", m] for k, m in zip(tr.kind, tr.mode, strict=True)
+    ]
+    assert [float(line.split()[0]) for line in events] == pytest.approx(tr.t, rel=1e-14)
+    assert "status end: 76 events, 72 switches" in proc.stdout
+
+
+def test_simulate_units_and_tracking(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    phys = tmp_path / "phys.csv"
+    code = main(
+        [
+            "simulate",
+            "--inertia",
+            "0.0206",
+            "--damping",
+            "0.05",
+            "--torque",
+            "0.1",
+            "--cruise-speed",
+            "1",
+            "--x0",
+            "0.5",
+            "1.5",
+            "--t-end",
+            "5",
+            "--csv",
+            str(phys),
+        ]
+    )
+    assert code == 0
+    default = tmp_path / "default.csv"
+    assert main(["simulate", "--t-end", "5", "--csv", str(default)]) == 0
+    assert phys.read_text() == default.read_text()
+
+    axis_csv = tmp_path / "axis.csv"
+    assert (
+        main(
+            [
+                "simulate",
+                "--b",
+                "2",
+                "--alpha",
+                "5",
+                "--beta",
+                "1",
+                "--d",
+                "0.5",
+                "--x0",
+                "-1",
+                "0",
+                "--target",
+                "0.5",
+                "--settle-tol",
+                "1e-3",
+                "--csv",
+                str(axis_csv),
+            ]
+        )
+        == 0
+    )
+    tr = cs.simulate(cs.Axis(2.0, 5.0, 1.0, 0.5), (-1.0, 0.0), target=0.5, settle_tol=1e-3)
+    rows = read_events(axis_csv)
+    assert [float(r["t"]) for r in rows] == tr.t.tolist()
+    assert rows[-1]["kind"] == "settled"
+
+    track = tmp_path / "track.csv"
+    assert (
+        main(
+            [
+                "simulate",
+                "--x0",
+                "0",
+                "0",
+                "--track-cosine",
+                "1",
+                "1",
+                "--t-end",
+                "3",
+                "--csv",
+                str(track),
+                "--print-events",
+                "4",
+            ]
+        )
+        == 0
+    )
+    out = capsys.readouterr().out
+    assert "events not shown" in out
+    trc = cs.simulate(
+        cs.Axis.from_physical(0.0206, 0.05, 0.1, 1.0), (0.0, 0.0), 3.0, target=cs.Reference.cosine()
+    )
+    rows = read_events(track)
+    assert [float(r["x1"]) for r in rows] == trc.x[:, 0].tolist()
+
+
+# -- basin ----------------------------------------------------------------------------------
+def test_basin_writes_png_and_npz(tmp_path: Path, torsional: cs.Axis) -> None:
+    png, npz = tmp_path / "m.png", tmp_path / "m.npz"
+    proc = run(
+        "basin",
+        "--n",
+        "121",
+        "81",
+        "--x1",
+        "-2",
+        "2",
+        "--x2",
+        "-3",
+        "3",
+        "--png",
+        str(png),
+        "--npz",
+        str(npz),
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert_png(png)
+    with np.load(npz) as z:
+        gx, gy = np.linspace(-2, 2, 121), np.linspace(-3, 3, 81)
+        np.testing.assert_array_equal(z["x1"], gx)
+        np.testing.assert_array_equal(z["x2"], gy)
+        want = cs.classify_analytic(torsional, gx[None, :], gy[:, None])
+        np.testing.assert_array_equal(z["labels"], want)
+        np.testing.assert_array_equal(z["params"], torsional.params)
+        assert str(z["method"]) == "simulate"
+    frac = np.count_nonzero(want == cs.Basin.T) / want.size
+    assert f"T        {frac:.6f}" in proc.stdout
+
+
+# -- sweep ----------------------------------------------------------------------------------
+CONFIG = """
+n = 5000
+seed = 11
+method = "random"
+
+[inputs]
+x1 = {uniform = [-2, 2]}
+x2 = 0.0
+b = {relative = 0.3, nominal = 2.427}
+alpha = {normal = [4.854, 0.2]}
+beta = 1.0
+
+[run]
+t_end = 10.0
+settle_tol = 0.01
+"""
+SPEC = {
+    "x1": Uniform(-2, 2),
+    "x2": 0.0,
+    "b": relative(2.427, 0.3),
+    "alpha": Normal(4.854, 0.2),
+    "beta": 1.0,
+}
+
+
+@pytest.fixture(scope="module")
+def expected_sweep() -> Any:
+    sweep = monte_carlo(SPEC, 5000, seed=11, t_end=10.0, settle_tol=0.01, progress=False)
+    return sweep.to_pandas().reset_index(drop=True)
+
+
+def check_table(df: Any, want: Any) -> None:
+    assert list(df.columns) == list(want.columns)
+    for col in want.columns:
+        np.testing.assert_array_equal(
+            np.asarray(df[col], dtype=np.float64),
+            np.asarray(want[col], dtype=np.float64),
+            err_msg=col,
+        )
+
+
+@pytest.mark.parametrize("suffix", [".parquet", ".csv", ".nc"])
+def test_sweep_outputs(tmp_path: Path, suffix: str, expected_sweep: Any) -> None:
+    pd = pytest.importorskip("pandas")
+    cfg = tmp_path / "sweep.toml"
+    cfg.write_text(CONFIG)
+    out = tmp_path / f"out{suffix}"
+    code = main(["sweep", str(cfg), "--out", str(out), "--no-progress"])
+    assert code == 0
+    if suffix == ".parquet":
+        df = pd.read_parquet(out)
+    elif suffix == ".csv":
+        df = pd.read_csv(out)
+    else:
+        xr = pytest.importorskip("xarray")
+        with xr.open_dataset(out) as ds:
+            df = ds.to_dataframe().reset_index(drop=True)
+    check_table(df, expected_sweep)
+
+
+def test_sweep_yaml_and_output_from_config(
+    tmp_path: Path, expected_sweep: Any, capsys: pytest.CaptureFixture[str]
+) -> None:
+    pd = pytest.importorskip("pandas")
+    pytest.importorskip("yaml")
+    cfg = tmp_path / "sweep.yaml"
+    cfg.write_text(
+        "n: 5000\nseed: 11\noutput: res.csv\ninputs:\n  x1: {uniform: [-2, 2]}\n  x2: 0.0\n"
+        "  b: {relative: 0.3, nominal: 2.427}\n  alpha: {normal: [4.854, 0.2]}\n  beta: 1.0\n"
+        "run:\n  t_end: 10.0\n  settle_tol: 0.01\n"
+    )
+    proc = run("sweep", str(cfg), "--no-progress", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    check_table(pd.read_csv(tmp_path / "res.csv"), expected_sweep)
+    sweep = monte_carlo(SPEC, 5000, seed=11, t_end=10.0, settle_tol=0.01, progress=False)
+    assert str(sweep.basin_fractions()[cs.Basin.GAMMA_R]) in proc.stdout
+    capsys.readouterr()
+
+
+def test_sweep_on_dask(tmp_path: Path, expected_sweep: Any) -> None:
+    distributed = pytest.importorskip("distributed")
+    pd = pytest.importorskip("pandas")
+    cfg = tmp_path / "sweep.toml"
+    cfg.write_text(CONFIG.replace("[run]", "[run]\nchunk_size = 1024"))
+    with distributed.LocalCluster(
+        n_workers=1, threads_per_worker=2, processes=False, protocol="tcp", dashboard_address=None
+    ) as cluster:
+        code = main(
+            [
+                "sweep",
+                str(cfg),
+                "--out",
+                str(tmp_path / "d.parquet"),
+                "--no-progress",
+                "--dask",
+                cluster.scheduler_address,
+            ]
+        )
+    assert code == 0
+    check_table(pd.read_parquet(tmp_path / "d.parquet"), expected_sweep)
+
+
+# -- errors: one line, non-zero -----------------------------------------------------------
+BAD_CONFIG = "n = 10\n[inputs]\nx1 = 0.5\nx2 = 0.0\nb = 1.0\nalpha = 5.0\nbeta = 1.0\n"
+
+
+@pytest.mark.parametrize(
+    ("args", "status", "needle"),
+    [
+        (["simulate", "--b", "1", "--alpha", "0.5", "--beta", "1", "--t-end", "1"], 1, "alpha"),
+        (["simulate", "--t-end", "-1"], 1, "t_end"),
+        (["simulate", "--settle-tol", "0"], 1, "settle_tol"),
+        (
+            [
+                "simulate",
+                "--inertia",
+                "-1",
+                "--damping",
+                "0.05",
+                "--torque",
+                "0.1",
+                "--cruise-speed",
+                "1",
+                "--t-end",
+                "1",
+            ],
+            1,
+            "inertia",
+        ),
+        (["simulate", "--b", "1", "--inertia", "1", "--t-end", "1"], 2, "not both"),
+        (["simulate", "--b", "1", "--t-end", "1"], 2, "--alpha --beta"),
+        (["simulate"], 2, "--t-end or --settle-tol"),
+        (["simulate", "--x0", "1", "--t-end", "1"], 2, "--x0"),
+        (["simulate", "--t-end", "abc"], 2, "--t-end"),
+        (["simulate", "--t-end", "1", "--max-events", "-3"], 1, "max_events"),
+        (["simulate", "--t-end", "1", "--target", "1", "--track-cosine", "1", "1"], 2, "both"),
+        (["fly"], 2, "invalid choice"),
+        ([], 2, "required"),
+        (["basin", "--n", "1"], 1, "--n"),
+        (["basin", "--x1", "2", "1"], 1, "--x1"),
+        (["basin", "--threads", "0"], 1, "threads"),
+        (["simulate", "--t-end", "1", "--print-events", "-1"], 1, "--print-events"),
+        (["reproduce", "--steps", "nope", "--out", "{tmp}/r"], 1, "unknown steps"),
+        (["reproduce", "--quick", "--out", "{tmp}/bad.toml"], 1, "bad.toml"),
+        (["sweep", "{tmp}/missing.toml", "--out", "{tmp}/o.csv"], 1, "missing.toml"),
+        (["sweep", "{tmp}/bad.toml", "--out", "{tmp}/o.xlsx"], 1, ".parquet"),
+        (["sweep", "{tmp}/bad.toml"], 2, "--out"),
+        (["sweep", "{tmp}/typo.toml", "--out", "{tmp}/o.csv"], 1, "inputs.b"),
+        (["sweep", "{tmp}/broken.toml", "--out", "{tmp}/o.csv"], 1, "invalid TOML"),
+        (["sweep", "{tmp}/bad.json", "--out", "{tmp}/o.csv"], 1, ".toml"),
+    ],
+)
+def test_errors_are_one_line(
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+    args: list[str],
+    status: int,
+    needle: str,
+) -> None:
+    (tmp_path / "bad.toml").write_text(BAD_CONFIG)
+    (tmp_path / "bad.json").write_text("{}")
+    (tmp_path / "typo.toml").write_text(BAD_CONFIG.replace("b = 1.0", "b = {unifrom = [1, 2]}"))
+    (tmp_path / "broken.toml").write_text("n = = 3")
+    argv = [a.replace("{tmp}", str(tmp_path)) for a in args]
+    assert main(argv) == status
+    err = capsys.readouterr().err
+    line = one_error_line(err)
+    assert needle in line, line
+
+
+def test_error_through_the_script_has_no_traceback() -> None:
+    proc = subprocess.run(
+        [script(), "simulate", "--b", "1", "--alpha", "0.5", "--beta", "1", "--t-end", "1"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=False,
+    )
+    assert proc.returncode == 1
+    line = one_error_line(proc.stderr)
+    assert "alpha > b*beta + |d|" in line
+    assert proc.stdout == ""
+    usage = run("basin", "--method", "guess")
+    assert usage.returncode == 2
+    assert "invalid choice" in one_error_line(usage.stderr)
+
+
+@pytest.mark.parametrize("command", ["reproduce", "simulate", "basin", "sweep"])
+def test_help_everywhere(command: str, capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as exc:
+        main([command, "--help"])
+    assert exc.value.code == 0
+    out = capsys.readouterr().out
+    assert out.startswith(f"usage: cruise-smc {command}")
+    with pytest.raises(SystemExit):
+        main(["--help"])
+    assert "reproduce" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(
+    ("module", "args", "needle"),
+    [
+        ("matplotlib", ["simulate", "--t-end", "1", "--plot", "{tmp}/p.png"], "cruise_smc[plot]"),
+        ("matplotlib", ["reproduce", "--out", "{tmp}/r"], "cruise_smc[plot]"),
+        ("pyarrow", ["sweep", "{tmp}/c.toml", "--out", "{tmp}/o.parquet"], "pip install pyarrow"),
+        ("xarray", ["sweep", "{tmp}/c.toml", "--out", "{tmp}/o.nc"], "pip install xarray"),
+    ],
+)
+def test_missing_optional_dependency_is_one_line(
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+    monkeypatch: pytest.MonkeyPatch,
+    module: str,
+    args: list[str],
+    needle: str,
+) -> None:
+    (tmp_path / "c.toml").write_text(BAD_CONFIG.replace("n = 10", "n = 10\n[run]\nt_end = 1.0"))
+    monkeypatch.setitem(sys.modules, module, None)  # makes `import module` fail
+    assert main([a.replace("{tmp}", str(tmp_path)) for a in args]) == 1
+    assert needle in one_error_line(capsys.readouterr().err)
+    assert not (tmp_path / "r").exists()
