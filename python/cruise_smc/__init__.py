@@ -26,6 +26,7 @@ from .batch import BatchResult, RunStatus, run_batch
 from .reference import Reference
 from .trajectory import DEFAULT_MAX_EVENTS, Trajectory, simulate
 
+#: The package version, a PEP 440 string (``"0.1.0"``).
 __version__ = "0.1.0"
 __all__ = [
     "DEFAULT_MAX_EVENTS",

@@ -23,9 +23,9 @@ FloatArray = npt.NDArray[np.float64]
 class Basin(enum.IntEnum):
     """Where a trajectory lands first (codes of :func:`classify`)."""
 
-    GAMMA_R = 0  #: slides on Sigma0+ = {x1 > xd, x2 = -beta}: approaches from the right
-    GAMMA_L = 1  #: slides on Sigma0- = {x1 < xd, x2 = +beta}: approaches from the left
-    T = 2  #: reaches Sigma00 = {x1 = xd, |x2| <= beta} without sliding
+    GAMMA_R = 0  #: slides on ``Sigma0+ = {x1 > xd, x2 = -beta}``, approaching from the right
+    GAMMA_L = 1  #: slides on ``Sigma0- = {x1 < xd, x2 = +beta}``, approaching from the left
+    T = 2  #: reaches ``Sigma00 = {x1 = xd, |x2| <= beta}`` without sliding
 
 
 #: Label of a sample whose basin is undecided (invalid row with ``on_invalid="flag"``).
@@ -64,26 +64,36 @@ def classify(
 ) -> npt.NDArray[np.uint8]:
     """Basin of each initial state by exact simulation up to its first arrival in Sigma00.
 
+    Each sample needs at most 3 events after its start (SPEC §4); samples run in parallel in
+    the Rust core with the GIL released.
+
     Parameters
     ----------
     axis_or_params : Axis, dict or tuple
-        An :class:`Axis`, or arrays ``b, alpha, beta[, d]`` broadcast with ``x1, x2``.
-    x1, x2 : array_like
-        Initial absolute positions and velocities.
+        An :class:`Axis`, or arrays ``b`` (1/s), ``alpha`` (rad/s²), ``beta`` (rad/s)
+        ``[, d]`` (rad/s²) broadcast with ``x1, x2``, as a dict or a tuple.
+    x1, x2 : array_like of float
+        Initial absolute positions (rad or m) and velocities (rad/s or m/s); any shapes that
+        broadcast together with the parameters and ``target``.
     target : array_like, default 0.0
-        Target position.
+        Target position (rad or m), broadcast like ``x1``.
     on_invalid, threads
         As in :func:`run_batch`.
 
     Returns
     -------
     ndarray of uint8, broadcast shape
-        :class:`Basin` codes (255 for invalid rows with ``on_invalid="flag"``).
+        :class:`Basin` codes (:data:`UNDECIDED` = 255 for invalid rows with
+        ``on_invalid="flag"``).
 
     Raises
     ------
-    TypeError, ValueError
-        As :func:`run_batch`.
+    TypeError
+        ``axis_or_params`` is not an Axis, dict or tuple; an input is not numeric.
+    ValueError
+        Unknown parameter names, inputs that do not broadcast or are not finite, a row that
+        breaks Theorem 5 (with ``on_invalid="raise"``), a bad ``threads``; as
+        :func:`run_batch`.
     """
     axis, p = _params(axis_or_params)
     res = run_batch(
@@ -128,9 +138,12 @@ def classify_analytic(
 class BasinMap:
     """Basin labels on a grid: ``labels[i, j]`` is the basin of ``(x1[j], x2[i])``.
 
+    Returned by :func:`basin_map`; the arrays are read-only.
+
     Attributes
     ----------
     axis : Axis
+        The axis whose basins these are.
     x1 : ndarray, shape (nx,)
         Positions (absolute), position units.
     x2 : ndarray, shape (ny,)
@@ -182,7 +195,20 @@ class BasinMap:
     def plot(self, ax: Axes | None = None) -> Axes:
         """Draw the map with the boundary curves and the sliding lines (like Fig. 2(b)).
 
-        Returns the matplotlib axes; never calls ``show()``. Needs matplotlib.
+        Parameters
+        ----------
+        ax : matplotlib.axes.Axes, optional
+            Where to draw; a new figure of 7 x 5 inches when omitted.
+
+        Returns
+        -------
+        matplotlib.axes.Axes
+            The axes drawn on; ``show()`` is never called.
+
+        Raises
+        ------
+        ImportError
+            matplotlib is not installed (``pip install 'cruise_smc[plot]'``).
         """
         import matplotlib.pyplot as plt
         from matplotlib.colors import ListedColormap
@@ -221,6 +247,29 @@ def boundary_curves(
     Each level set ``gamma+-(x) = level`` is solved for ``x1`` as a function of ``x2``:
     ``x1 = (level + A ln((b x2 + A)/(b beta + A)))/b² - (x2 - beta)/b`` for gamma+ (A = alpha - d),
     ``x1 = (level - B ln((B - b x2)/(b beta + B)))/b² - (x2 + beta)/b`` for gamma- (B = alpha + d).
+
+    Parameters
+    ----------
+    axis : Axis
+        Plant and controller parameters.
+    x2_range : (float, float)
+        Lowest and highest velocity of the curves, rad/s (or m/s).
+    n : int, default 400
+        Number of velocities (points per curve).
+    target : float, default 0.0
+        Target position (rad or m): the curves are shifted by it.
+
+    Returns
+    -------
+    dict of str to (ndarray, ndarray)
+        ``{"gamma2+", "gamma1-", "gamma2-", "gamma1+"}`` to ``(x1, x2)``, both float64 of
+        shape ``(n,)``; ``x1`` is NaN where the piece does not bound a basin.
+
+    Raises
+    ------
+    TypeError, ValueError
+        ``n`` is not a non-negative integer, or ``x2_range`` not a pair of numbers (raised
+        by numpy).
     """
     b, alpha, beta, d = axis.params
     a_, b_ = alpha - d, alpha + d
@@ -265,15 +314,25 @@ def basin_map(
     Parameters
     ----------
     axis : Axis
-    x1, x2 : array_like, 1-D
-        Grid coordinates (absolute position, velocity).
+        Plant and controller parameters.
+    x1, x2 : array_like, 1-D, at least 2 points each
+        Grid coordinates: absolute positions (rad or m) and velocities (rad/s or m/s).
     method : {"simulate", "analytic"}
         Exact simulation (:func:`classify`) or the gamma formulas (:func:`classify_analytic`).
+    target : float, default 0.0
+        Target position (rad or m).
+    threads : int, optional
+        Worker threads (default: all cores).
+
+    Returns
+    -------
+    BasinMap
+        ``labels`` of shape ``(len(x2), len(x1))``, uint8 :class:`Basin` codes.
 
     Raises
     ------
     ValueError
-        Non-1-D grids or an unknown method.
+        Non-1-D grids or an unknown method; otherwise as :func:`classify`.
     """
     gx = np.array(x1, dtype=np.float64)
     gy = np.array(x2, dtype=np.float64)

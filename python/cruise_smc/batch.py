@@ -217,15 +217,17 @@ def run_batch(
 
     Parameters
     ----------
-    x1, x2 : array_like
-        Initial absolute positions and velocities; broadcast together with the parameters.
+    x1, x2 : array_like of float
+        Initial absolute positions (rad or m) and velocities (rad/s or m/s); any shapes that
+        broadcast together with the parameters and ``target``.
     axis : Axis, optional
-        Default parameters; any of ``b``, ``alpha``, ``beta``, ``d`` given as arrays
-        override it (same units as :class:`Axis`).
+        Default parameters; any of ``b`` (1/s), ``alpha`` (rad/s²), ``beta`` (rad/s), ``d``
+        (rad/s²) given as arrays override it (same units as :class:`Axis`).
     target : array_like, default 0.0
-        Regulator target per sample (position units).
+        Regulator target per sample (rad or m).
     t_end, settle_tol, max_events
-        Stopping rules, as in :func:`cruise_smc.simulate`; at least one of ``t_end``,
+        Stopping rules, as in :func:`cruise_smc.simulate`: horizon in s, settling tolerance
+        on ``|x1 - target|`` in rad (or m), event bound; at least one of ``t_end``,
         ``settle_tol`` or ``stop_at_arrival``.
     stop_at_arrival : bool
         Stop each sample at its first arrival in ``Sigma00`` (then the basin is decided).
@@ -242,6 +244,7 @@ def run_batch(
     Returns
     -------
     BatchResult
+        One array per outcome, each of the broadcast shape of the inputs.
 
     Raises
     ------

@@ -52,7 +52,15 @@ class Distribution(Protocol):
 
 @dataclass(frozen=True)
 class Uniform:
-    """Uniform on ``[low, high]``."""
+    """Uniform on ``[low, high]`` (in the units of the input it is drawn for).
+
+    Raises
+    ------
+    TypeError
+        ``low`` or ``high`` is not a real number.
+    ValueError
+        They are not finite, or ``high <= low``.
+    """
 
     low: float
     high: float
@@ -71,7 +79,15 @@ class Uniform:
 
 @dataclass(frozen=True)
 class Normal:
-    """Normal with ``mean`` and standard deviation ``std`` (> 0)."""
+    """Normal with ``mean`` and standard deviation ``std`` (> 0), in the input's units.
+
+    Raises
+    ------
+    TypeError
+        ``mean`` or ``std`` is not a real number.
+    ValueError
+        They are not finite, or ``std <= 0``.
+    """
 
     mean: float
     std: float
@@ -92,7 +108,28 @@ class Normal:
 
 def relative(nominal: float, spread: float, kind: str = "uniform") -> Uniform | Normal:
     """Parameter uncertainty around ``nominal``: ``uniform`` on ``nominal*(1 -+ spread)``
-    or ``normal`` with standard deviation ``spread*|nominal|``."""
+    or ``normal`` with standard deviation ``spread*|nominal|``.
+
+    Parameters
+    ----------
+    nominal : float
+        Nominal value, in the parameter's units (e.g. ``b`` in 1/s).
+    spread : float
+        Relative half-width (uniform) or relative standard deviation (normal), e.g. 0.2.
+    kind : {"uniform", "normal"}
+        The distribution.
+
+    Returns
+    -------
+    Uniform or Normal
+
+    Raises
+    ------
+    TypeError
+        ``nominal`` or ``spread`` is not a real number.
+    ValueError
+        An unknown ``kind``, or a distribution of zero width (``spread*nominal == 0``).
+    """
     nom, sp = real("nominal", nominal), real("spread", spread)
     if kind == "uniform":
         return Uniform(nom - sp * abs(nom), nom + sp * abs(nom))
@@ -117,6 +154,14 @@ class Sampler:
         Pseudo-random blocks, scrambled Sobol points, or one Latin hypercube of size ``n``.
     n : int
         Total number of samples (used by ``lhs`` and to check ranges).
+
+    Raises
+    ------
+    TypeError
+        A constant of ``spec`` is not a real number, or ``seed``/``n`` not integers.
+    ValueError
+        Unknown input names, a required input missing, ``n < 1``, a negative seed, an
+        unknown ``method``.
     """
 
     spec: Mapping[str, Any]
@@ -422,7 +467,29 @@ class SweepResult:
         confidence: float = 0.95,
         method: str = "wilson",
     ) -> Proportion:
-        """Fraction of valid samples that succeed by ``metric`` (see :meth:`success`)."""
+        """Fraction of valid samples that succeed by ``metric`` (see :meth:`success`).
+
+        Parameters
+        ----------
+        metric : {"cruise", "settle", "arrive"}
+            Reached the cruise speed, settled (certified), or arrived in Sigma00.
+        within : float, optional
+            Count a success only if it happened by this time, s.
+        confidence : float, default 0.95
+            Confidence level of the interval.
+        method : {"wilson", "clopper-pearson"}
+            The interval.
+
+        Returns
+        -------
+        Proportion
+            ``k/n`` with its interval ``[low, high]``.
+
+        Raises
+        ------
+        ValueError
+            An unknown ``metric`` or ``method``.
+        """
         return self._proportion(self.success(metric, within), self.valid, confidence, method)
 
     def times(self, metric: str) -> FloatArray:
@@ -462,7 +529,29 @@ class SweepResult:
         confidence: float = 0.95,
     ) -> RobustnessMap:
         """Fraction of successful runs (see :meth:`success`) per bin of the uncertain input
-        ``x`` (and ``y``), with Wilson intervals per bin."""
+        ``x`` (and ``y``), with Wilson intervals per bin.
+
+        Parameters
+        ----------
+        x, y : str
+            Names of uncertain inputs of the sweep (``y`` optional, for a 2-D map).
+        metric, within
+            As in :meth:`fraction`.
+        bins : int, default 20
+            Equal-width bins per input, between its smallest and largest drawn value.
+        confidence : float, default 0.95
+            Confidence level of the per-bin Wilson intervals.
+
+        Returns
+        -------
+        RobustnessMap
+            Arrays of shape ``(bins,)`` or ``(bins, bins)`` (y by x).
+
+        Raises
+        ------
+        ValueError
+            ``x`` or ``y`` is not an uncertain input, ``bins < 1``, an unknown ``metric``.
+        """
         for name in (x, y):
             if name is not None and name not in self.inputs:
                 raise ValueError(

@@ -65,7 +65,10 @@ class Trajectory:
     # Derived arrays, built on first use (a simulate call stays close to the engine's cost).
     @functools.cached_property
     def x(self) -> FloatArray:
-        """Absolute states after each event, shape (n, 2): ``e + (xd(t), xd'(t))``."""
+        """Absolute states after each event, ``e + (xd(t), xd'(t))``, shape (n, 2), float64.
+
+        Position (rad or m) and velocity (rad/s or m/s); read-only.
+        """
         if isinstance(self.target, Reference):
             xd, vd, _ = self.target.evaluate(self.t)
             return _readonly(self.e + np.column_stack([xd, vd]))
@@ -73,12 +76,12 @@ class Trajectory:
 
     @functools.cached_property
     def kind(self) -> npt.NDArray[np.str_]:
-        """Event kinds, shape (n,), strings of SPEC §2."""
+        """Event kinds, shape (n,), numpy str array with the names of SPEC §2; read-only."""
         return _readonly(KIND_NAMES[self._codes[0]])
 
     @functools.cached_property
     def mode(self) -> npt.NDArray[np.str_]:
-        """Mode after each event, shape (n,), strings of SPEC §2."""
+        """Mode after each event, shape (n,), numpy str array with the names of SPEC §2."""
         return _readonly(MODE_NAMES[self._codes[1]])
 
     # -- dense exact evaluation ------------------------------------------------------------
@@ -143,7 +146,8 @@ class Trajectory:
     def lyapunov(self, times: Any) -> FloatArray:
         """``V_d = e2²/2 + alpha*|e1| - d*e1`` at ``times`` (SPEC §4; energy per unit inertia).
 
-        Non-increasing in time. Same arguments and errors as :meth:`sample`.
+        In rad²/s² (or m²/s²); shape (m,) float64 (or a scalar). Non-increasing in time, and
+        ``V_d >= (alpha - |d|) |e1|``. Same arguments and errors as :meth:`sample`.
         """
         ts, scalar = self._times(times)
         v = self._evaluate(ts, "lyapunov")

@@ -1,0 +1,149 @@
+"""The documentation covers the public API: every name of ``cruise_smc.__all__`` appears in the
+API reference sources (``docs/api/cruise_smc.md``) and has a docstring, and the functions and
+constructors that validate input say which errors they raise. Also checks that every
+``testref`` of the docs names an existing test (the docs build checks it too)."""
+
+from __future__ import annotations
+
+import inspect
+import re
+import types
+from pathlib import Path
+
+import pytest
+
+import cruise_smc as cs
+from cruise_smc import distributed, montecarlo
+
+ROOT = Path(__file__).resolve().parents[1]
+DOCS = ROOT / "docs"
+API = DOCS / "api"
+
+
+def _api_text() -> str:
+    return "\n".join(p.read_text(encoding="utf-8") for p in sorted(API.glob("*.md")))
+
+
+def _comment_doc(name: str) -> str:
+    """The ``#:`` comment documenting the module-level constant ``name`` in the package."""
+    for path in sorted((ROOT / "python" / "cruise_smc").glob("*.py")):
+        lines = path.read_text(encoding="utf-8").splitlines()
+        for i, line in enumerate(lines):
+            if re.match(rf"{re.escape(name)}\s*(:[^=]*)?=", line):
+                doc = []
+                j = i - 1
+                while j >= 0 and lines[j].lstrip().startswith("#:"):
+                    doc.insert(0, lines[j].lstrip()[2:].strip())
+                    j -= 1
+                if doc:
+                    return " ".join(doc)
+    return ""
+
+
+def _doc(obj: object, name: str) -> str:
+    if isinstance(obj, int | str) and not isinstance(obj, bool):
+        return _comment_doc(name)
+    return inspect.getdoc(obj) or ""
+
+
+@pytest.mark.parametrize("name", cs.__all__)
+def test_public_name_is_in_the_api_reference_with_a_docstring(name: str) -> None:
+    text = _api_text()
+    assert re.search(rf"::\s+cruise_smc\.{re.escape(name)}\b", text), (
+        f"cruise_smc.{name} is not documented by an auto* directive in docs/api/"
+    )
+    doc = _doc(getattr(cs, name), name)
+    assert len(doc) >= 10, f"cruise_smc.{name} has no docstring (or #: comment)"
+
+
+def _raises_documented(doc: str) -> bool:
+    """A numpydoc ``Raises`` section, or an explicit "errors as :func:`other`"."""
+    return re.search(r"^Raises\n------", doc, re.MULTILINE) is not None or "errors as" in doc
+
+
+@pytest.mark.parametrize(
+    "obj",
+    [
+        cs.Axis,
+        cs.Axis.from_physical,
+        cs.Reference,
+        cs.simulate,
+        cs.classify,
+        cs.classify_analytic,
+        cs.basin_map,
+        cs.boundary_curves,
+        cs.run_batch,
+        cs.Trajectory.sample,
+        cs.Trajectory.control,
+        cs.Trajectory.lyapunov,
+        montecarlo.monte_carlo,
+        montecarlo.Uniform,
+        montecarlo.Normal,
+        montecarlo.relative,
+        montecarlo.Sampler,
+        montecarlo.SweepResult.fraction,
+        montecarlo.SweepResult.robustness_map,
+        distributed.connect,
+    ],
+    ids=lambda o: o.__qualname__,
+)
+def test_validating_callables_document_their_errors(obj: object) -> None:
+    doc = inspect.getdoc(obj) or ""
+    assert _raises_documented(doc), f"{obj!r} does not say which errors it raises"
+
+
+def test_public_modules_are_documented() -> None:
+    text = _api_text()
+    for mod in (montecarlo, distributed):
+        assert f"automodule:: {mod.__name__}" in text
+        assert mod.__doc__
+        for name, obj in vars(mod).items():
+            if name.startswith("_") or isinstance(obj, types.ModuleType):
+                continue
+            if getattr(obj, "__module__", mod.__name__) != mod.__name__:
+                continue  # imported from elsewhere
+            if callable(obj):
+                assert inspect.getdoc(obj), f"{mod.__name__}.{name} has no docstring"
+
+
+def test_every_testref_names_an_existing_test() -> None:
+    refs = []
+    for page in DOCS.rglob("*.md"):
+        if "_build" in page.parts:
+            continue
+        refs += re.findall(r"\{testref\}`([^`]+)`", page.read_text(encoding="utf-8"))
+    assert len(refs) > 30
+    for ref in refs:
+        path, _, func = ref.partition("::")
+        source = (ROOT / path).read_text(encoding="utf-8")
+        assert re.search(rf"^\s*(def|fn)\s+{re.escape(func)}\b", source, re.MULTILINE), ref
+
+
+#: A physical unit as the docstrings write them (rad, m, s, 1/s, rad/s², N m, kg m², ...).
+UNIT = re.compile(r"\b(rad|1/s|m/s|N m|kg)(\b|²)|\bs\b|\(s\)")
+
+
+@pytest.mark.parametrize(
+    "obj",
+    [
+        cs.Axis,
+        cs.Axis.from_physical,
+        cs.simulate,
+        cs.Trajectory,
+        cs.Trajectory.sample,
+        cs.Trajectory.control,
+        cs.Trajectory.lyapunov,
+        cs.Reference,
+        cs.classify,
+        cs.basin_map,
+        cs.BasinMap,
+        cs.boundary_curves,
+        cs.run_batch,
+        cs.BatchResult,
+        montecarlo.SweepResult.fraction,
+    ],
+    ids=lambda o: o.__qualname__,
+)
+def test_physical_inputs_and_outputs_state_their_units(obj: object) -> None:
+    doc = inspect.getdoc(obj) or ""
+    assert UNIT.search(doc), f"{obj!r} does not state the units of its quantities"
