@@ -13,6 +13,8 @@ __all__ = [
     "classify_analytic",
     "evaluate",
     "names",
+    "robot_names",
+    "robot_simulate",
     "run_batch",
     "run_status_names",
     "simulate",
@@ -69,3 +71,44 @@ def classify_analytic(
 ) -> npt.NDArray[np.uint8]: ...
 def run_status_names() -> list[str]: ...
 def basin_codes() -> tuple[int, int, int, int]: ...
+
+# --- robot ---
+
+_ModelSpec = tuple[str, list[float], Any]
+
+def robot_simulate(
+    plant: _ModelSpec,
+    nominal: _ModelSpec,
+    axes: list[tuple[float, float, float]],
+    references: list[Any],
+    disturbance: Any,
+    q0: npt.NDArray[np.float64],
+    dq0: npt.NDArray[np.float64],
+    t_end: float,
+    rtol: float,
+    atol: float,
+    max_events: int,
+    max_steps: int,
+    samples: npt.NDArray[np.float64],
+    rest_fraction: float,
+) -> tuple[
+    tuple[
+        npt.NDArray[np.float64],
+        npt.NDArray[np.float64],
+        npt.NDArray[np.float64],
+        npt.NDArray[np.float64],
+        npt.NDArray[np.float64],
+        npt.NDArray[np.float64],
+        npt.NDArray[np.uint8],
+    ],
+    tuple[
+        npt.NDArray[np.float64],
+        npt.NDArray[np.int64],
+        npt.NDArray[np.uint8],
+        npt.NDArray[np.float64],
+        npt.NDArray[np.float64],
+        npt.NDArray[np.uint8],
+    ],
+    int,
+]: ...
+def robot_names() -> tuple[list[str], list[str]]: ...

@@ -12,7 +12,8 @@
 //! (modes, event kinds, events), [`segment`] (closed forms), [`roots`] (event times),
 //! [`engine`] (the mode machine and stopping rules), [`trajectory`] (a run and its dense
 //! evaluation), [`tracking`] (references for Corollary 7), [`basin`] (the basins of
-//! attraction, analytically), [`batch`] (many runs in parallel, outcomes only), [`error`].
+//! attraction, analytically), [`batch`] (many runs in parallel, outcomes only), [`error`],
+//! [`robot`] (n-DOF mechanisms, decoupling control, the general event-driven integrator).
 
 pub mod axis;
 pub mod basin;
@@ -20,6 +21,7 @@ pub mod batch;
 pub mod engine;
 pub mod error;
 pub mod mode;
+pub mod robot;
 pub mod roots;
 pub mod segment;
 pub mod tracking;

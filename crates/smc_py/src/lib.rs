@@ -10,6 +10,8 @@ use pyo3::prelude::*;
 use smc_core::batch::{self, BatchInputs, Column, OnInvalid, OutputSlices, RunOptions, RunStatus};
 use smc_core::{Axis, Basin, CoreError, Event, EventKind, Mode, Options, Trajectory};
 
+mod robot;
+
 #[allow(clippy::needless_pass_by_value)] // used as `map_err(to_py)`
 fn to_py(err: CoreError) -> PyErr {
     PyValueError::new_err(err.to_string())
@@ -333,6 +335,11 @@ mod _core {
     /// Default bound on the events after the start (SPEC §2), shared with the Python API.
     #[pymodule_export]
     const DEFAULT_MAX_EVENTS: u64 = smc_core::DEFAULT_MAX_EVENTS;
+
+    #[pymodule_init]
+    fn init(m: &pyo3::Bound<'_, pyo3::types::PyModule>) -> pyo3::PyResult<()> {
+        super::robot::register(m)
+    }
 
     #[pymodule_export]
     use super::{

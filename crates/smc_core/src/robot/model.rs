@@ -1,0 +1,347 @@
+//! Mechanical models `M(q) q'' + C(q, q') q' + g(q) + f(q') = tau` (SPEC §1), the trait and the
+//! built-in plants: the Cartesian robot of the paper's eq. (31), a planar two-link arm with a
+//! dialable coupling, and the torsional plant of Example 9.
+
+use crate::error::CoreError;
+use nalgebra::{DMatrix, DVector};
+
+/// A fully actuated n-DOF mechanism `M(q) q'' + C(q, q') q' + g(q) + f(q') = tau`.
+///
+/// `M` must be symmetric positive definite at every evaluated state (checked by
+/// [`check_inertia`]); the methods are fallible so that user-defined models (e.g. Python
+/// callables) can report their own errors.
+pub trait Model: Send + Sync {
+    /// Number of degrees of freedom `n`.
+    fn dof(&self) -> usize;
+    /// Inertia matrix `M(q)`, (n, n).
+    ///
+    /// # Errors
+    /// Model-specific (a user callable that fails or returns the wrong shape).
+    fn inertia(&self, q: &DVector<f64>) -> Result<DMatrix<f64>, CoreError>;
+    /// Coriolis and centrifugal matrix `C(q, q')`, (n, n).
+    ///
+    /// # Errors
+    /// Model-specific.
+    fn coriolis(&self, q: &DVector<f64>, dq: &DVector<f64>) -> Result<DMatrix<f64>, CoreError>;
+    /// Gravity vector `g(q)`, (n,).
+    ///
+    /// # Errors
+    /// Model-specific.
+    fn gravity(&self, q: &DVector<f64>) -> Result<DVector<f64>, CoreError>;
+    /// Physical viscous friction force `f(q')`, (n,); zero unless the model has one.
+    ///
+    /// # Errors
+    /// Model-specific.
+    fn friction(&self, dq: &DVector<f64>) -> Result<DVector<f64>, CoreError> {
+        Ok(DVector::zeros(dq.len()))
+    }
+}
+
+fn positive(name: &'static str, value: f64) -> Result<f64, CoreError> {
+    if value.is_finite() && value > 0.0 {
+        Ok(value)
+    } else {
+        Err(CoreError::param(
+            name,
+            format!("must be finite and > 0, got {value}"),
+        ))
+    }
+}
+
+fn non_negative(name: &'static str, value: f64) -> Result<f64, CoreError> {
+    if value.is_finite() && value >= 0.0 {
+        Ok(value)
+    } else {
+        Err(CoreError::param(
+            name,
+            format!("must be finite and >= 0, got {value}"),
+        ))
+    }
+}
+
+/// Checks an evaluated inertia matrix: shape (n, n), finite, symmetric (to a relative 1e-12) and
+/// positive definite (its Cholesky factorization exists). Returns the factorization.
+///
+/// # Errors
+/// [`CoreError::InvalidInput`] named `inertia`, stating the rule broken and the state `q`.
+pub fn check_inertia(
+    m: DMatrix<f64>,
+    n: usize,
+    q: &DVector<f64>,
+) -> Result<nalgebra::Cholesky<f64, nalgebra::Dyn>, CoreError> {
+    let at = || format!("at q = {:?}", q.as_slice());
+    if m.shape() != (n, n) {
+        return Err(CoreError::input(
+            "inertia",
+            format!("M(q) must be {n}x{n}, got {:?} {}", m.shape(), at()),
+        ));
+    }
+    if m.iter().any(|v| !v.is_finite()) {
+        return Err(CoreError::input(
+            "inertia",
+            format!("M(q) must be finite {}", at()),
+        ));
+    }
+    let scale = m.amax();
+    if (&m - m.transpose()).amax() > 1e-12 * scale {
+        return Err(CoreError::input(
+            "inertia",
+            format!("M(q) must be symmetric {}", at()),
+        ));
+    }
+    m.cholesky().ok_or_else(|| {
+        CoreError::input(
+            "inertia",
+            format!(
+                "M(q) must be positive definite (its Cholesky factorization fails) {}",
+                at()
+            ),
+        )
+    })
+}
+
+/// The 3-DOF Cartesian robot of the paper's eq. (31), z vertical:
+/// `M = diag(m1 + m2 + m3, m2 + m3, m3)`, `C = 0`, `g(q) = (0, 0, m3 g)`.
+///
+/// Masses in kg, `g` in m/s². SPEC §5 defaults: 16.18, 14.562, 12.944, 9.81.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CartesianRobot {
+    m1: f64,
+    m2: f64,
+    m3: f64,
+    g: f64,
+}
+
+impl CartesianRobot {
+    /// The masses of SPEC §5 Example 8 and `g = 9.81`.
+    pub const PAPER: (f64, f64, f64, f64) = (16.18, 14.562, 12.944, 9.81);
+
+    /// Validated robot.
+    ///
+    /// # Errors
+    /// A mass not finite and > 0, or `g` not finite and >= 0.
+    pub fn new(m1: f64, m2: f64, m3: f64, g: f64) -> Result<Self, CoreError> {
+        Ok(Self {
+            m1: positive("m1", m1)?,
+            m2: positive("m2", m2)?,
+            m3: positive("m3", m3)?,
+            g: non_negative("g", g)?,
+        })
+    }
+
+    /// Effective masses of the three axes `(m1 + m2 + m3, m2 + m3, m3)`, kg.
+    pub fn effective_masses(&self) -> [f64; 3] {
+        [self.m1 + self.m2 + self.m3, self.m2 + self.m3, self.m3]
+    }
+
+    /// The gravity force on axis 3, `m3 g`, N.
+    pub fn weight(&self) -> f64 {
+        self.m3 * self.g
+    }
+}
+
+impl Model for CartesianRobot {
+    fn dof(&self) -> usize {
+        3
+    }
+    fn inertia(&self, _q: &DVector<f64>) -> Result<DMatrix<f64>, CoreError> {
+        Ok(DMatrix::from_diagonal(&DVector::from_row_slice(
+            &self.effective_masses(),
+        )))
+    }
+    fn coriolis(&self, _q: &DVector<f64>, _dq: &DVector<f64>) -> Result<DMatrix<f64>, CoreError> {
+        Ok(DMatrix::zeros(3, 3))
+    }
+    fn gravity(&self, _q: &DVector<f64>) -> Result<DVector<f64>, CoreError> {
+        Ok(DVector::from_row_slice(&[0.0, 0.0, self.weight()]))
+    }
+}
+
+/// A planar two-link arm (revolute joints, link masses at their centres) with a coupling scale
+/// `epsilon`:
+///
+/// `M = [[a + 2 eps h cos q2, eps (d + h cos q2)], [eps (d + h cos q2), d]]`,
+/// `C = eps h sin q2 [[-q2', -(q1' + q2')], [q1', 0]]`,
+/// `g = g0 [(m1 lc1 + m2 l1) cos q1 + eps m2 lc2 cos(q1 + q2), eps m2 lc2 cos(q1 + q2)]`,
+///
+/// with `a = I1 + I2 + m1 lc1² + m2 (l1² + lc2²)`, `d = I2 + m2 lc2²`, `h = m2 l1 lc2`
+/// (`eps = 1`: the textbook arm; `eps = 0`: two decoupled joints with inertias `a`, `d`).
+/// `C` is the Christoffel form of the scaled `M`, so `M' - 2C` stays skew-symmetric for any
+/// `eps`. `g0 = 0` is the horizontal plane. `M` is positive definite iff
+/// `(a + 2 eps h cos q2) d > eps² (d + h cos q2)²`; this is checked at every evaluation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TwoLinkArm {
+    a: f64,
+    d: f64,
+    h: f64,
+    gq1: f64,
+    gq12: f64,
+    epsilon: f64,
+}
+
+impl TwoLinkArm {
+    /// Validated arm: masses kg, lengths m (`lc_i` the distance of link i's centre from its
+    /// joint), inertias about the centres kg m², `g0` m/s² (0 in the horizontal plane).
+    ///
+    /// # Errors
+    /// A mass or length not finite and > 0, an inertia, `g0` or `epsilon` not finite and >= 0.
+    #[allow(clippy::too_many_arguments)]
+    pub fn new(
+        m: [f64; 2],
+        l1: f64,
+        lc: [f64; 2],
+        inertia: [f64; 2],
+        g0: f64,
+        epsilon: f64,
+    ) -> Result<Self, CoreError> {
+        let m1 = positive("m1", m[0])?;
+        let m2 = positive("m2", m[1])?;
+        let l1 = positive("l1", l1)?;
+        let lc1 = positive("lc1", lc[0])?;
+        let lc2 = positive("lc2", lc[1])?;
+        let i1 = non_negative("i1", inertia[0])?;
+        let i2 = non_negative("i2", inertia[1])?;
+        let g0 = non_negative("g0", g0)?;
+        let epsilon = non_negative("epsilon", epsilon)?;
+        Ok(Self {
+            a: i1 + i2 + m1 * lc1 * lc1 + m2 * (l1 * l1 + lc2 * lc2),
+            d: i2 + m2 * lc2 * lc2,
+            h: m2 * l1 * lc2,
+            gq1: g0 * (m1 * lc1 + m2 * l1),
+            gq12: g0 * m2 * lc2,
+            epsilon,
+        })
+    }
+
+    /// The same arm with another coupling scale (`0`: the decoupled nominal `diag(a, d)`).
+    #[must_use]
+    pub fn with_epsilon(mut self, epsilon: f64) -> Self {
+        self.epsilon = epsilon;
+        self
+    }
+
+    /// The coupling scale `eps`.
+    pub fn epsilon(&self) -> f64 {
+        self.epsilon
+    }
+}
+
+impl Model for TwoLinkArm {
+    fn dof(&self) -> usize {
+        2
+    }
+    fn inertia(&self, q: &DVector<f64>) -> Result<DMatrix<f64>, CoreError> {
+        let c2 = q[1].cos();
+        let e = self.epsilon;
+        let off = e * (self.d + self.h * c2);
+        Ok(DMatrix::from_row_slice(
+            2,
+            2,
+            &[self.a + 2.0 * e * self.h * c2, off, off, self.d],
+        ))
+    }
+    fn coriolis(&self, q: &DVector<f64>, dq: &DVector<f64>) -> Result<DMatrix<f64>, CoreError> {
+        let k = self.epsilon * self.h * q[1].sin();
+        Ok(DMatrix::from_row_slice(
+            2,
+            2,
+            &[-k * dq[1], -k * (dq[0] + dq[1]), k * dq[0], 0.0],
+        ))
+    }
+    fn gravity(&self, q: &DVector<f64>) -> Result<DVector<f64>, CoreError> {
+        let g12 = self.epsilon * self.gq12 * (q[0] + q[1]).cos();
+        Ok(DVector::from_row_slice(&[self.gq1 * q[0].cos() + g12, g12]))
+    }
+}
+
+/// The torsional plant of SPEC §5 Example 9 (1 DOF): `J q'' + b^ q' = tau`, i.e. `M = [J]`,
+/// `C = 0`, `g = 0`, physical viscous friction `f(q') = b^ q'`. Units kg m², N m s/rad.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Torsional {
+    inertia: f64,
+    damping: f64,
+}
+
+impl Torsional {
+    /// Example 9's ECP 220 values `J = 0.0206`, `b^ = 0.05`.
+    pub const PAPER: (f64, f64) = (0.0206, 0.05);
+
+    /// Validated plant.
+    ///
+    /// # Errors
+    /// `inertia` not finite and > 0, or `damping` not finite and >= 0.
+    pub fn new(inertia: f64, damping: f64) -> Result<Self, CoreError> {
+        Ok(Self {
+            inertia: positive("inertia", inertia)?,
+            damping: non_negative("damping", damping)?,
+        })
+    }
+
+    /// `J`, kg m².
+    pub fn inertia_value(&self) -> f64 {
+        self.inertia
+    }
+
+    /// `b^`, N m s/rad.
+    pub fn damping(&self) -> f64 {
+        self.damping
+    }
+}
+
+impl Model for Torsional {
+    fn dof(&self) -> usize {
+        1
+    }
+    fn inertia(&self, _q: &DVector<f64>) -> Result<DMatrix<f64>, CoreError> {
+        Ok(DMatrix::from_element(1, 1, self.inertia))
+    }
+    fn coriolis(&self, _q: &DVector<f64>, _dq: &DVector<f64>) -> Result<DMatrix<f64>, CoreError> {
+        Ok(DMatrix::zeros(1, 1))
+    }
+    fn gravity(&self, _q: &DVector<f64>) -> Result<DVector<f64>, CoreError> {
+        Ok(DVector::zeros(1))
+    }
+    fn friction(&self, dq: &DVector<f64>) -> Result<DVector<f64>, CoreError> {
+        Ok(dq * self.damping)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn arm_inertia_is_spd_and_coriolis_is_christoffel() {
+        let arm = TwoLinkArm::new([1.0, 0.8], 0.5, [0.25, 0.2], [0.02, 0.01], 9.81, 1.0).unwrap();
+        let q = DVector::from_row_slice(&[0.3, 0.7]);
+        let dq = DVector::from_row_slice(&[0.4, -1.1]);
+        let m = arm.inertia(&q).unwrap();
+        assert!(check_inertia(m.clone(), 2, &q).is_ok());
+        // M' - 2C is skew-symmetric, with M' = dM/dq2 * q2' (finite difference).
+        let h = 1e-6;
+        let qp = DVector::from_row_slice(&[0.3, 0.7 + h]);
+        let qm = DVector::from_row_slice(&[0.3, 0.7 - h]);
+        let mdot = (arm.inertia(&qp).unwrap() - arm.inertia(&qm).unwrap()) / (2.0 * h) * dq[1];
+        let n = mdot - arm.coriolis(&q, &dq).unwrap() * 2.0;
+        assert!((&n + n.transpose()).amax() < 1e-8);
+        let flat = arm.with_epsilon(0.0);
+        let m0 = flat.inertia(&q).unwrap();
+        assert_eq!(m0[(0, 1)], 0.0);
+        assert_eq!(flat.coriolis(&q, &dq).unwrap().amax(), 0.0);
+    }
+
+    #[test]
+    fn inertia_checks_name_the_rule_and_state() {
+        let q = DVector::from_row_slice(&[1.0, 2.0]);
+        let msg = |m: DMatrix<f64>| check_inertia(m, 2, &q).unwrap_err().to_string();
+        assert!(msg(DMatrix::identity(3, 3)).contains("must be 2x2"));
+        assert!(
+            msg(DMatrix::from_row_slice(2, 2, &[1.0, 2.0, 2.0, 1.0])).contains("positive definite")
+        );
+        assert!(msg(DMatrix::from_row_slice(2, 2, &[1.0, 0.1, 0.0, 1.0])).contains("symmetric"));
+        assert!(msg(DMatrix::from_element(2, 2, f64::NAN)).contains("finite"));
+        assert!(msg(DMatrix::from_row_slice(2, 2, &[1.0, 2.0, 2.0, 1.0])).contains("[1.0, 2.0]"));
+        assert!(CartesianRobot::new(1.0, -1.0, 1.0, 9.81).is_err());
+        assert!(Torsional::new(0.0, 0.1).is_err());
+    }
+}

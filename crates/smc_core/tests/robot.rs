@@ -1,0 +1,476 @@
+//! The general n-DOF integrator against the exact one-axis engine, the paper's Example 8, the
+//! mismatch mapping, weak coupling on a two-link arm, bad input and exploding plants.
+
+use nalgebra::{DMatrix, DVector, Vector2};
+use smc_core::robot::{
+    AxisReference, CartesianRobot, ClosedLoop, Kind, Model, PerAxis, Profile, RobotOptions, Run,
+    Torsional, TwoLinkArm, simulate,
+};
+use smc_core::{Axis, CoreError, EventKind, Options, Trajectory};
+
+fn targets(v: &[f64]) -> Vec<AxisReference> {
+    v.iter().map(|&x| Box::new(x) as AxisReference).collect()
+}
+
+fn opts(t_end: f64, rtol: f64) -> RobotOptions {
+    RobotOptions::new(t_end, rtol, 1e-20, 100_000, 2_000_000, vec![]).unwrap()
+}
+
+fn kind_name(k: EventKind) -> &'static str {
+    k.name()
+}
+
+/// Compares the events of axis `i` of a robot run with the exact engine run of `axis` from
+/// the error state `e0`; returns the largest event-time deviation.
+fn compare_axis(run: &Run, i: usize, axis: Axis, e0: Vector2<f64>, t_end: f64) -> f64 {
+    let exact =
+        Trajectory::simulate(axis, e0, Options::new(Some(t_end), None, 100_000).unwrap()).unwrap();
+    let ex: Vec<_> = exact.events()[1..exact.events().len() - 1].to_vec();
+    let mine: Vec<_> = run.events.iter().filter(|e| e.axis == Some(i)).collect();
+    assert_eq!(
+        mine.len(),
+        ex.len(),
+        "axis {i}: {} events vs {} exact",
+        mine.len(),
+        ex.len()
+    );
+    let mut worst = 0.0_f64;
+    for (a, b) in mine.iter().zip(&ex) {
+        assert_eq!(a.kind.name(), kind_name(b.kind), "axis {i} at t = {}", b.t);
+        assert_eq!(a.modes[i], b.mode, "axis {i} at t = {}", b.t);
+        worst = worst.max((a.t - b.t).abs());
+    }
+    worst
+}
+
+#[test]
+fn torsional_example9_reproduces_the_exact_engine() {
+    let (j, bh) = Torsional::PAPER;
+    let plant = Torsional::new(j, bh).unwrap();
+    let axis = Axis::from_physical(j, bh, 0.1, 1.0, 0.0).unwrap();
+    let lp = ClosedLoop::new(&plant, &plant, vec![axis], targets(&[0.0]), None).unwrap();
+    let run = simulate(
+        &lp,
+        &DVector::from_row_slice(&[0.5]),
+        &DVector::from_row_slice(&[1.5]),
+        &opts(5.0, 1e-12),
+    )
+    .unwrap();
+    assert_eq!(run.status(), Kind::End);
+    let worst = compare_axis(&run, 0, axis, Vector2::new(0.5, 1.5), 5.0);
+    assert!(worst < 1e-8, "worst event-time deviation {worst}");
+}
+
+fn example8_axes() -> Vec<Axis> {
+    let b = [1.3, 2.3, 1.0];
+    let alpha = [1.0, 0.8, 0.6];
+    let beta = [0.5, 0.3, 0.1];
+    (0..3)
+        .map(|i| Axis::new(b[i], alpha[i], beta[i], 0.0).unwrap())
+        .collect()
+}
+
+#[test]
+fn cartesian_example8_decoupled_matches_exact_engine_and_reaches_targets() {
+    let (m1, m2, m3, g) = CartesianRobot::PAPER;
+    let robot = CartesianRobot::new(m1, m2, m3, g).unwrap();
+    let axes = example8_axes();
+    let xd = [1.2, -0.5, -0.1];
+    let lp = ClosedLoop::new(&robot, &robot, axes.clone(), targets(&xd), None).unwrap();
+    let samples: Vec<f64> = (0..=100).map(|k| 0.1 * f64::from(k)).collect();
+    // The oscillation phase has ~800 switches on axis y by t = 10; each event's relative
+    // integration error shifts all later event times (measured worst deviation: 1.3e-7 at
+    // rtol 1e-11, 8.5e-9 at 1e-12, 1.3e-10 at 1e-13), hence rtol 1e-13 here.
+    let o = RobotOptions::new(10.0, 1e-13, 1e-20, 100_000, 2_000_000, samples).unwrap();
+    let run = simulate(&lp, &DVector::zeros(3), &DVector::zeros(3), &o).unwrap();
+    assert_eq!(run.status(), Kind::End);
+    for i in 0..3 {
+        let worst = compare_axis(&run, i, axes[i], Vector2::new(-xd[i], 0.0), 10.0);
+        assert!(worst < 1e-8, "axis {i}: {worst}");
+        // Each coordinate reaches its target (the exact engine's final error bounds it).
+        let last = run.samples.last().unwrap();
+        assert!(
+            (last.q[i] - xd[i]).abs() < 0.02,
+            "axis {i}: q = {}",
+            last.q[i]
+        );
+        // Cruise: some sample is on the sliding line at speed |beta| toward the target.
+        let toward = -xd[i].signum() * -axes[i].beta();
+        assert!(
+            run.samples.iter().any(|s| (s.dq[i] - toward).abs() < 1e-9),
+            "axis {i} never cruises"
+        );
+    }
+    // The applied torques of Figure 4(b): tau_i = mu_i (u_i - b_i q_i') (+ m3 g on z).
+    let mu = robot.effective_masses();
+    for s in &run.samples {
+        for i in 0..3 {
+            let grav = if i == 2 { m3 * g } else { 0.0 };
+            let want = mu[i] * (s.u[i] - axes[i].b() * s.dq[i]) + grav;
+            assert!((s.tau[i] - want).abs() < 1e-9 * (1.0 + want.abs()));
+        }
+    }
+}
+
+#[test]
+fn cartesian_mismatch_maps_onto_scaled_axes() {
+    let (m1, m2, m3, g) = CartesianRobot::PAPER;
+    let truth = CartesianRobot::new(m1, m2, m3, g).unwrap();
+    let axes = example8_axes();
+    let xd = [1.2, -0.5, -0.1];
+    for (scale, g_hat) in [([0.9, 1.1, 1.05], 9.7), ([1.2, 0.85, 0.97], 9.85)] {
+        let nominal =
+            CartesianRobot::new(m1 * scale[0], m2 * scale[1], m3 * scale[2], g_hat).unwrap();
+        let lp = ClosedLoop::new(&truth, &nominal, axes.clone(), targets(&xd), None).unwrap();
+        let run = simulate(
+            &lp,
+            &DVector::zeros(3),
+            &DVector::zeros(3),
+            &opts(8.0, 1e-12),
+        )
+        .unwrap();
+        assert_eq!(run.status(), Kind::End);
+        let mu = truth.effective_masses();
+        let muh = nominal.effective_masses();
+        for i in 0..3 {
+            let rho = mu[i] / muh[i];
+            let d = if i == 2 {
+                (nominal.weight() - truth.weight()) / m3
+            } else {
+                0.0
+            };
+            let mapped =
+                Axis::new(axes[i].b() / rho, axes[i].alpha() / rho, axes[i].beta(), d).unwrap();
+            let worst = compare_axis(&run, i, mapped, Vector2::new(-xd[i], 0.0), 8.0);
+            assert!(worst < 1e-8, "scale {scale:?} axis {i}: {worst}");
+        }
+    }
+}
+
+#[test]
+fn constant_disturbance_force_is_an_axis_disturbance() {
+    let (j, bh) = Torsional::PAPER;
+    let plant = Torsional::new(j, bh).unwrap();
+    let axis = Axis::from_physical(j, bh, 0.1, 1.0, 0.0).unwrap();
+    let force = 0.01; // N m, d = force / J in axis units
+    let dist = PerAxis::new(vec![Profile::Constant(force)]).unwrap();
+    let lp = ClosedLoop::new(&plant, &plant, vec![axis], targets(&[0.0]), Some(&dist)).unwrap();
+    let run = simulate(
+        &lp,
+        &DVector::from_row_slice(&[-1.0]),
+        &DVector::from_row_slice(&[0.0]),
+        &opts(4.0, 1e-12),
+    )
+    .unwrap();
+    let mapped = Axis::new(axis.b(), axis.alpha(), axis.beta(), force / j).unwrap();
+    let worst = compare_axis(&run, 0, mapped, Vector2::new(-1.0, 0.0), 4.0);
+    assert!(worst < 1e-8, "{worst}");
+}
+
+fn arm(eps: f64) -> TwoLinkArm {
+    TwoLinkArm::new([1.0, 1.0], 1.0, [0.5, 0.5], [0.083, 0.083], 0.0, eps).unwrap()
+}
+
+/// Runs the arm (true coupling `eps`, decoupled nominal) from rest at 0 to targets (1, -0.8).
+fn arm_run(eps: f64) -> Run {
+    arm_run_with(eps, smc_core::robot::DEFAULT_REST_FRACTION)
+}
+
+fn arm_run_with(eps: f64, rest_fraction: f64) -> Run {
+    let truth = arm(eps);
+    let nominal = arm(0.0);
+    let axes = vec![
+        Axis::new(2.0, 3.0, 0.5, 0.0).unwrap(),
+        Axis::new(2.0, 3.0, 0.5, 0.0).unwrap(),
+    ];
+    let lp = ClosedLoop::new(&truth, &nominal, axes, targets(&[1.0, -0.8]), None).unwrap();
+    let samples: Vec<f64> = (0..=600).map(|k| 0.01 * f64::from(k)).collect();
+    let o = RobotOptions::new(6.0, 1e-10, 1e-12, 2_000, 1_000_000, samples)
+        .unwrap()
+        .with_rest_fraction(rest_fraction)
+        .unwrap();
+    simulate(&lp, &DVector::zeros(2), &DVector::zeros(2), &o).unwrap()
+}
+
+/// One uninterrupted cruise per axis: exactly one `slide_start` and one `slide_end` on each
+/// axis, no `slide_exit`, and the slide ends at the axis crossing.
+fn clean_cruise(run: &Run) -> bool {
+    (0..2).all(|i| {
+        let k: Vec<Kind> = run
+            .events
+            .iter()
+            .filter(|e| e.axis == Some(i))
+            .map(|e| e.kind)
+            .filter(|k| matches!(k, Kind::SlideStart | Kind::SlideEnd | Kind::SlideExit))
+            .collect();
+        k == [Kind::SlideStart, Kind::SlideEnd]
+    })
+}
+
+fn converges_and_cruises(run: &Run) -> bool {
+    let last = run.samples.last().unwrap();
+    let close = (last.q[0] - 1.0).abs() < 0.05 && (last.q[1] + 0.8).abs() < 0.05;
+    let cruised = run
+        .events
+        .iter()
+        .filter(|e| e.kind == Kind::SlideStart)
+        .count()
+        >= 2;
+    run.status() == Kind::End && close && cruised
+}
+
+/// Coupling sweep (true arm with scale `eps`, decoupled nominal `eps = 0`, targets (1, -0.8),
+/// b = 2, alpha = 3, beta = 0.5 on both joints, t in [0, 6]), in steps of 0.025: one clean
+/// cruise per joint and convergence for `eps <= 0.225`; a second slide on one joint from 0.25
+/// (an overshoot, still converging); the equivalent control leaving [-1, 1] mid-cruise
+/// (`slide_exit`) from 0.55, still converging; at the full textbook coupling `eps = 1`, at
+/// t = 2.735 s joint 1's oscillation around its target collapses in finite time while joint 2
+/// reaches its sliding line (switches of both joints alternate ~1e-15 s apart, a Zeno
+/// accumulation): without the `rest_start` rule (`rest_fraction = 0`) the run hits the event
+/// guard (over 20 000 events before t = 6); with it joint 1 rests at its target and the run
+/// converges in ~200 events. `diag_arm_sweep` prints the table.
+#[test]
+fn two_link_arm_weak_coupling_survives() {
+    for eps in [0.0, 0.1, 0.2] {
+        let run = arm_run(eps);
+        assert!(converges_and_cruises(&run), "eps {eps}: {:?}", run.status());
+        assert!(clean_cruise(&run), "eps {eps}");
+    }
+}
+
+#[test]
+fn two_link_arm_strong_coupling_breaks_the_cruise() {
+    for eps in [0.6, 0.7] {
+        let run = arm_run(eps);
+        assert!(
+            run.events.iter().any(|e| e.kind == Kind::SlideExit),
+            "eps {eps}"
+        );
+        assert!(!clean_cruise(&run));
+    }
+    let zeno = arm_run_with(1.0, 0.0);
+    assert_eq!(zeno.status(), Kind::MaxEvents);
+    assert!(zeno.events.last().unwrap().t < 3.0);
+    let run = arm_run(1.0);
+    assert!(run.events.iter().any(|e| e.kind == Kind::RestStart));
+    assert!(converges_and_cruises(&run) && !clean_cruise(&run));
+}
+
+#[test]
+fn bad_input_is_rejected_with_names() {
+    let (m1, m2, m3, g) = CartesianRobot::PAPER;
+    let robot = CartesianRobot::new(m1, m2, m3, g).unwrap();
+    let torsion = Torsional::new(0.02, 0.05).unwrap();
+    let axes = example8_axes();
+    let msg = |r: Result<ClosedLoop<'_>, CoreError>| r.err().unwrap().to_string();
+    assert!(
+        msg(ClosedLoop::new(
+            &robot,
+            &torsion,
+            axes.clone(),
+            targets(&[0.0; 3]),
+            None
+        ))
+        .contains("nominal")
+    );
+    assert!(
+        msg(ClosedLoop::new(
+            &robot,
+            &robot,
+            axes[..2].to_vec(),
+            targets(&[0.0; 3]),
+            None
+        ))
+        .contains("axes")
+    );
+    assert!(
+        msg(ClosedLoop::new(
+            &robot,
+            &robot,
+            axes.clone(),
+            targets(&[0.0; 2]),
+            None
+        ))
+        .contains("references")
+    );
+    let lp = ClosedLoop::new(&robot, &robot, axes, targets(&[0.0; 3]), None).unwrap();
+    let e = simulate(
+        &lp,
+        &DVector::zeros(2),
+        &DVector::zeros(3),
+        &opts(1.0, 1e-10),
+    )
+    .unwrap_err();
+    assert!(e.to_string().contains("q0"));
+    let e = simulate(
+        &lp,
+        &DVector::from_row_slice(&[0.0, f64::NAN, 0.0]),
+        &DVector::zeros(3),
+        &opts(1.0, 1e-10),
+    )
+    .unwrap_err();
+    assert!(e.to_string().contains("q0: must be finite"));
+    assert!(RobotOptions::new(1.0, 0.0, 1e-12, 10, 10, vec![]).is_err());
+    assert!(RobotOptions::new(1.0, 1e-10, 1e-12, 10, 10, vec![2.0]).is_err());
+    // An arm whose coupling makes M indefinite somewhere: eps = 3 at q2 = 0.
+    let bad = arm(3.0);
+    let nominal = arm(0.0);
+    let ax = vec![Axis::new(2.0, 3.0, 0.5, 0.0).unwrap(); 2];
+    let lp = ClosedLoop::new(&bad, &nominal, ax, targets(&[1.0, 0.0]), None).unwrap();
+    let e = simulate(
+        &lp,
+        &DVector::zeros(2),
+        &DVector::zeros(2),
+        &opts(1.0, 1e-10),
+    )
+    .unwrap_err();
+    assert!(e.to_string().contains("positive definite"), "{e}");
+}
+
+/// `q'' = k q³ + ...`: a plant whose gravity term destabilizes it in finite time.
+struct Exploding;
+
+impl Model for Exploding {
+    fn dof(&self) -> usize {
+        1
+    }
+    fn inertia(&self, _q: &DVector<f64>) -> Result<DMatrix<f64>, CoreError> {
+        Ok(DMatrix::identity(1, 1))
+    }
+    fn coriolis(&self, _q: &DVector<f64>, _dq: &DVector<f64>) -> Result<DMatrix<f64>, CoreError> {
+        Ok(DMatrix::zeros(1, 1))
+    }
+    fn gravity(&self, q: &DVector<f64>) -> Result<DVector<f64>, CoreError> {
+        Ok(q.map(|v| -100.0 * v * v * v))
+    }
+}
+
+#[test]
+fn exploding_plant_stops_with_a_status() {
+    let plant = Exploding;
+    let nominal = Torsional::new(1.0, 0.0).unwrap();
+    let axis = Axis::new(1.0, 2.0, 0.5, 0.0).unwrap();
+    let lp = ClosedLoop::new(&plant, &nominal, vec![axis], targets(&[0.0]), None).unwrap();
+    let run = simulate(
+        &lp,
+        &DVector::from_row_slice(&[2.0]),
+        &DVector::from_row_slice(&[0.0]),
+        &opts(10.0, 1e-10),
+    )
+    .unwrap();
+    assert!(
+        matches!(run.status(), Kind::NonFinite | Kind::StepSizeUnderflow),
+        "{:?}",
+        run.status()
+    );
+    assert!(run.events.last().unwrap().t < 1.0);
+}
+
+#[test]
+fn max_events_guards_the_oscillation() {
+    let (j, bh) = Torsional::PAPER;
+    let plant = Torsional::new(j, bh).unwrap();
+    let axis = Axis::from_physical(j, bh, 0.1, 1.0, 0.0).unwrap();
+    let lp = ClosedLoop::new(&plant, &plant, vec![axis], targets(&[0.0]), None).unwrap();
+    let o = RobotOptions::new(50.0, 1e-10, 1e-12, 30, 1_000_000, vec![]).unwrap();
+    let run = simulate(
+        &lp,
+        &DVector::from_row_slice(&[0.5]),
+        &DVector::from_row_slice(&[1.5]),
+        &o,
+    )
+    .unwrap();
+    assert_eq!(run.status(), Kind::MaxEvents);
+    assert_eq!(run.events.len(), 32);
+    let steps = RobotOptions::new(5.0, 1e-10, 1e-12, 1000, 5, vec![]).unwrap();
+    let run = simulate(
+        &lp,
+        &DVector::from_row_slice(&[0.5]),
+        &DVector::from_row_slice(&[1.5]),
+        &steps,
+    )
+    .unwrap();
+    assert_eq!(run.status(), Kind::MaxSteps);
+}
+
+#[test]
+#[ignore = "diagnostic: prints the coupling sweep quoted in the docs"]
+fn diag_arm_sweep() {
+    for k in 0..=40 {
+        let eps = 0.025 * f64::from(k);
+        let run = arm_run(eps);
+        let last = run.samples.last().unwrap();
+        let slides = run
+            .events
+            .iter()
+            .filter(|e| e.kind == Kind::SlideStart)
+            .count();
+        let exits = run
+            .events
+            .iter()
+            .filter(|e| e.kind == Kind::SlideExit)
+            .count();
+        let clean = clean_cruise(&run);
+        println!(
+            "clean {clean} eps {eps:.3} status {:?} events {} slides {slides} exits {exits} q_end ({:.4}, {:.4}) ok {}",
+            run.status(),
+            run.events.len(),
+            last.q[0],
+            last.q[1],
+            converges_and_cruises(&run)
+        );
+    }
+}
+
+/// A step disturbance at `t_s` inside a free segment: before it the run is the undisturbed
+/// exact one; after it, the exact run with `d = force/J` from the state reached at `t_s`
+/// (the integrator ends a step exactly at the jump).
+#[test]
+fn step_disturbance_restarts_the_exact_dynamics_at_the_jump() {
+    let (j, bh) = Torsional::PAPER;
+    let plant = Torsional::new(j, bh).unwrap();
+    let axis = Axis::from_physical(j, bh, 0.1, 1.0, 0.0).unwrap();
+    let x0 = Vector2::new(0.5, 1.5);
+    let before =
+        Trajectory::simulate(axis, x0, Options::new(Some(3.0), None, 1000).unwrap()).unwrap();
+    let ev = before.events();
+    let t_s = 0.5 * (ev[4].t + ev[5].t);
+    let force = -0.02;
+    let dist = PerAxis::new(vec![Profile::Step {
+        time: t_s,
+        before: 0.0,
+        after: force,
+    }])
+    .unwrap();
+    let lp = ClosedLoop::new(&plant, &plant, vec![axis], targets(&[0.0]), Some(&dist)).unwrap();
+    let o = RobotOptions::new(3.0, 1e-12, 1e-20, 10_000, 1_000_000, vec![t_s]).unwrap();
+    let run = simulate(
+        &lp,
+        &DVector::from_row_slice(&[x0[0]]),
+        &DVector::from_row_slice(&[x0[1]]),
+        &o,
+    )
+    .unwrap();
+    let at = &run.samples[0];
+    let exact_at = before.state_at(t_s).unwrap();
+    assert!((at.q[0] - exact_at[0]).abs() < 1e-10 && (at.dq[0] - exact_at[1]).abs() < 1e-10);
+    let mine: Vec<_> = run.events.iter().filter(|e| e.axis == Some(0)).collect();
+    for (a, b) in mine.iter().zip(&ev[1..5]) {
+        assert_eq!(a.kind.name(), b.kind.name());
+        assert!((a.t - b.t).abs() < 1e-10);
+    }
+    let disturbed = Axis::new(axis.b(), axis.alpha(), axis.beta(), force / j).unwrap();
+    let after = Trajectory::simulate(
+        disturbed,
+        Vector2::new(at.q[0], at.dq[0]),
+        Options::new(Some(3.0 - t_s), None, 1000).unwrap(),
+    )
+    .unwrap();
+    let ex_after = &after.events()[1..after.events().len() - 1];
+    let mine_after = &mine[4..];
+    assert_eq!(mine_after.len(), ex_after.len());
+    for (a, b) in mine_after.iter().zip(ex_after) {
+        assert_eq!(a.kind.name(), b.kind.name());
+        assert!((a.t - (t_s + b.t)).abs() < 1e-8, "{} vs {}", a.t, t_s + b.t);
+    }
+}

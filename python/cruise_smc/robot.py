@@ -1,0 +1,641 @@
+"""n-DOF mechanisms under the decoupling control with the cruise-speed law on every axis.
+
+A fully actuated mechanism ``M(q) q'' + C(q, q') q' + g(q) + f(q') = tau + d(t)`` is driven by
+the decoupling control of SPEC §1 computed from a *nominal* model (which may differ from the
+true plant)::
+
+    tau = M^(q) u + [C^(q, q') - M^(q) B] q' + g^(q) + f^(q'),   B = diag(b_i),
+    u_i = -alpha_i sign(beta_i sgn(e1_i) + e2_i) + b_i xd_i' + xd_i''     (Corollary 7)
+
+with ``e = (q - xd, q' - xd')``. With a perfect nominal model every coordinate is an
+independent axis ``q_i'' = -b_i q_i' + u_i`` (the exact engine :func:`cruise_smc.simulate`
+applies); otherwise the closed loop is integrated by an event-driven DOP853 integrator in Rust
+(events located on the dense output, Filippov sliding on any subset of axes with the
+equivalent control solved jointly). The disturbance ``d(t)`` is a generalized force (N or N m)
+on the true plant.
+
+>>> import cruise_smc.robot as rb
+>>> tr = rb.example8(t_end=10.0)
+>>> [round(float(v), 2) for v in tr.q[-1]]
+[1.2, -0.5, -0.1]
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import numpy.typing as npt
+
+from . import _core
+from ._validate import count, real, real_array
+from .axis import Axis
+from .reference import Reference
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
+FloatArray = npt.NDArray[np.float64]
+KIND_NAMES, MODE_NAMES = (np.array(n) for n in _core.robot_names())
+
+__all__ = [
+    "CartesianRobot",
+    "Disturbance",
+    "PythonModel",
+    "RobotTrajectory",
+    "TorsionalPlant",
+    "TwoLinkArm",
+    "example8",
+    "plot_phase_planes",
+    "plot_positions",
+    "plot_torques",
+    "simulate",
+]
+
+_ModelSpec = tuple[str, list[float], Any]
+
+
+@dataclass(frozen=True)
+class CartesianRobot:
+    """The 3-DOF Cartesian robot of the paper's eq. (31), z vertical.
+
+    ``M = diag(m1 + m2 + m3, m2 + m3, m3)``, ``C = 0``, ``g(q) = (0, 0, m3 g)``.
+
+    Parameters
+    ----------
+    m1, m2, m3 : float
+        Point masses, kg (> 0). Defaults: Example 8 (SPEC §5).
+    g : float
+        Gravitational acceleration, m/s² (>= 0).
+
+    Raises
+    ------
+    TypeError
+        A value is not a real number.
+    ValueError
+        A value breaks its rule (raised by :func:`simulate`, from the core).
+    """
+
+    m1: float = 16.18
+    m2: float = 14.562
+    m3: float = 12.944
+    g: float = 9.81
+
+    def __post_init__(self) -> None:
+        for name in ("m1", "m2", "m3", "g"):
+            object.__setattr__(self, name, real(name, getattr(self, name)))
+
+    @property
+    def dof(self) -> int:
+        """Number of degrees of freedom (3)."""
+        return 3
+
+    @property
+    def effective_masses(self) -> FloatArray:
+        """``(m1 + m2 + m3, m2 + m3, m3)``, kg, shape (3,)."""
+        return np.array([self.m1 + self.m2 + self.m3, self.m2 + self.m3, self.m3])
+
+    def _spec(self) -> _ModelSpec:
+        return ("cartesian", [self.m1, self.m2, self.m3, self.g], None)
+
+
+@dataclass(frozen=True)
+class TwoLinkArm:
+    """A planar two-link arm with a coupling scale ``epsilon`` (``0``: two decoupled joints).
+
+    ``M = [[a + 2 eps h cos q2, eps (d + h cos q2)], [eps (d + h cos q2), d]]`` with
+    ``a = i1 + i2 + m1 lc1² + m2 (l1² + lc2²)``, ``d = i2 + m2 lc2²``, ``h = m2 l1 lc2``;
+    ``C`` is the Christoffel form of this ``M``; gravity ``g0`` acts in the arm's plane
+    (``g0 = 0``: horizontal plane).
+
+    Parameters
+    ----------
+    m1, m2 : float
+        Link masses, kg (> 0).
+    l1 : float
+        Length of link 1, m (> 0).
+    lc1, lc2 : float
+        Distance of each link's centre of mass from its joint, m (> 0).
+    i1, i2 : float
+        Link inertias about their centres, kg m² (>= 0).
+    g0 : float
+        Gravity in the plane, m/s² (>= 0).
+    epsilon : float
+        Coupling scale (>= 0); 1 is the textbook arm.
+    """
+
+    m1: float = 1.0
+    m2: float = 1.0
+    l1: float = 1.0
+    lc1: float = 0.5
+    lc2: float = 0.5
+    i1: float = 0.083
+    i2: float = 0.083
+    g0: float = 0.0
+    epsilon: float = 1.0
+
+    def __post_init__(self) -> None:
+        for name in ("m1", "m2", "l1", "lc1", "lc2", "i1", "i2", "g0", "epsilon"):
+            object.__setattr__(self, name, real(name, getattr(self, name)))
+
+    @property
+    def dof(self) -> int:
+        """Number of degrees of freedom (2)."""
+        return 2
+
+    def decoupled(self) -> TwoLinkArm:
+        """The same arm with ``epsilon = 0``, a natural nominal model."""
+        return TwoLinkArm(
+            self.m1, self.m2, self.l1, self.lc1, self.lc2, self.i1, self.i2, self.g0, 0.0
+        )
+
+    def _spec(self) -> _ModelSpec:
+        p = [self.m1, self.m2, self.l1, self.lc1, self.lc2, self.i1, self.i2, self.g0]
+        return ("two_link", [*p, self.epsilon], None)
+
+
+@dataclass(frozen=True)
+class TorsionalPlant:
+    """The torsional plant of Example 9: ``J q'' + b^ q' = tau`` (1 DOF).
+
+    Parameters
+    ----------
+    inertia : float
+        ``J``, kg m² (> 0). Default 0.0206.
+    damping : float
+        Physical viscous friction ``b^``, N m s/rad (>= 0). Default 0.05. The decoupling law
+        cancels the *nominal* friction, so with a perfect nominal model ``tau = J u`` and the
+        axis friction is ``b`` of the axis law (Example 9: ``b = b^/J``).
+    """
+
+    inertia: float = 0.0206
+    damping: float = 0.05
+
+    def __post_init__(self) -> None:
+        for name in ("inertia", "damping"):
+            object.__setattr__(self, name, real(name, getattr(self, name)))
+
+    @property
+    def dof(self) -> int:
+        """Number of degrees of freedom (1)."""
+        return 1
+
+    def _spec(self) -> _ModelSpec:
+        return ("torsional", [self.inertia, self.damping], None)
+
+
+ArrayFunction = Callable[..., npt.ArrayLike]
+
+
+@dataclass(frozen=True)
+class PythonModel:
+    """A model from Python callables (the slower path: each call crosses into Python).
+
+    Parameters
+    ----------
+    inertia : callable
+        ``inertia(q) -> (n, n)`` array, ``M(q)``; must be symmetric positive definite.
+    coriolis : callable
+        ``coriolis(q, dq) -> (n, n)`` array, ``C(q, q')``.
+    gravity : callable
+        ``gravity(q) -> (n,)`` array, ``g(q)``.
+    dof : int
+        ``n`` (>= 1). ``q`` and ``dq`` are passed as float64 arrays of shape (n,).
+
+    Raises
+    ------
+    TypeError
+        A callable is not callable or ``dof`` is not an integer.
+    ValueError
+        ``dof < 1``; at run time, a callable that raises or returns the wrong shape, or a
+        non-SPD inertia (from :func:`simulate`).
+    """
+
+    inertia: ArrayFunction
+    coriolis: ArrayFunction
+    gravity: ArrayFunction
+    dof: int
+
+    def __post_init__(self) -> None:
+        for name in ("inertia", "coriolis", "gravity"):
+            if not callable(getattr(self, name)):
+                raise TypeError(f"PythonModel.{name} must be callable")
+        n = count("dof", self.dof)
+        if n < 1:
+            raise ValueError(f"dof must be >= 1, got {n}")
+
+    def _spec(self) -> _ModelSpec:
+        def mat(fn: ArrayFunction) -> Callable[..., FloatArray]:
+            return lambda *a: np.ascontiguousarray(fn(*a), dtype=np.float64)
+
+        def vec(fn: ArrayFunction) -> Callable[..., FloatArray]:
+            return lambda *a: np.ascontiguousarray(np.asarray(fn(*a), dtype=np.float64).reshape(-1))
+
+        return ("python", [], (mat(self.inertia), mat(self.coriolis), vec(self.gravity), self.dof))
+
+
+Model = CartesianRobot | TwoLinkArm | TorsionalPlant | PythonModel
+
+
+@dataclass(frozen=True)
+class Disturbance:
+    """An external generalized force ``d(t)`` on the true plant (N or N m per coordinate).
+
+    Build it with :meth:`constant`, :meth:`step`, :meth:`sinusoid` or :meth:`callable`.
+    """
+
+    _profiles: tuple[tuple[str, tuple[float, ...]], ...] | None = None
+    _fn: Callable[[float], npt.ArrayLike] | None = None
+    _jumps: tuple[float, ...] = ()
+
+    @classmethod
+    def constant(cls, values: Sequence[float]) -> Disturbance:
+        """``d(t) = values``, one per coordinate."""
+        v = real_array("values", values, (None,))
+        return cls(tuple(("constant", (float(x),)) for x in v))
+
+    @classmethod
+    def step(cls, time: float, before: Sequence[float], after: Sequence[float]) -> Disturbance:
+        """``d(t) = before`` for ``t < time``, ``after`` from ``time`` on (s)."""
+        tt = real("time", time)
+        b = real_array("before", before, (None,))
+        a = real_array("after", after, (len(b),))
+        return cls(tuple(("step", (tt, float(x), float(y))) for x, y in zip(b, a, strict=True)))
+
+    @classmethod
+    def sinusoid(
+        cls,
+        amplitude: Sequence[float],
+        omega: float,
+        phase: float = 0.0,
+        offset: Sequence[float] | None = None,
+    ) -> Disturbance:
+        """``d(t) = offset + amplitude sin(omega t + phase)`` (omega rad/s, phase rad)."""
+        amp = real_array("amplitude", amplitude, (None,))
+        w = real("omega", omega)
+        ph = real("phase", phase)
+        off = np.zeros_like(amp) if offset is None else real_array("offset", offset, amp.shape)
+        return cls(
+            tuple(("sinusoid", (float(a), w, ph, float(o))) for a, o in zip(amp, off, strict=True))
+        )
+
+    @classmethod
+    def callable(
+        cls, fn: Callable[[float], npt.ArrayLike], jumps: Sequence[float] = ()
+    ) -> Disturbance:
+        """``d(t) = fn(t)`` (a (n,) array; slower path), with its jump times ``jumps`` (s)."""
+        if not callable(fn):
+            raise TypeError("fn must be callable")
+        j = real_array("jumps", jumps, (None,))
+        return cls(None, fn, tuple(float(x) for x in j))
+
+    def _spec(self) -> Any:
+        if self._profiles is not None:
+            return [(k, list(p)) for k, p in self._profiles]
+        fn = self._fn
+        if fn is None:
+            raise ValueError("use Disturbance.constant/step/sinusoid/callable")
+        return (
+            lambda t: np.ascontiguousarray(np.asarray(fn(t), dtype=np.float64).reshape(-1)),
+            list(self._jumps),
+        )
+
+
+def _reference_callable(ref: Reference) -> Callable[[float], tuple[float, float, float]]:
+    def f(t: float) -> tuple[float, float, float]:
+        xd, vd, ad = ref.evaluate(np.array([t]))
+        return float(xd[0]), float(vd[0]), float(ad[0])
+
+    return f
+
+
+def _readonly(a: npt.NDArray[Any]) -> npt.NDArray[Any]:
+    a.setflags(write=False)
+    return a
+
+
+@dataclass(frozen=True, repr=False, eq=False)
+class RobotTrajectory:
+    """A simulated n-DOF run: time series at the sample times and the events.
+
+    Attributes
+    ----------
+    t : ndarray, shape (m,), float64
+        Sample times, s (those up to the final time).
+    q, dq : ndarray, shape (m, n), float64
+        Positions and velocities (absolute coordinates).
+    tau : ndarray, shape (m, n), float64
+        Applied generalized forces (N or N m).
+    u : ndarray, shape (m, n), float64
+        Axis commands ``-alpha s + b xd' + xd''`` (equivalent control while sliding).
+    sigma : ndarray, shape (m, n), float64
+        ``beta sgn(e1) + e2`` per axis.
+    mode : ndarray, shape (m, n), str
+        Mode of every axis: ``sigma+``, ``sigma-``, ``slide+``, ``slide-``, ``rest``.
+    event_t : ndarray, shape (k,), float64
+        Event times, s: ``start`` first, one terminal event last.
+    event_axis : ndarray, shape (k,), int64
+        Axis of each event (-1 for ``start`` and the terminal event).
+    event_kind : ndarray, shape (k,), str
+        ``start``, ``switch``, ``axis``, ``slide_start``, ``slide_end``, ``slide_exit``,
+        ``rest_start`` and one
+        terminal ``end``, ``max_events``, ``max_steps``, ``step_size_underflow`` or
+        ``non_finite``.
+    event_q, event_dq : ndarray, shape (k, n), float64
+        State after each event.
+    event_mode : ndarray, shape (k, n), str
+        Every axis's mode after each event.
+    status : str
+        The terminal event's kind.
+    steps : int
+        Step attempts of the integrator.
+    axes : tuple of Axis
+        The per-axis laws; ``targets`` the targets or references.
+    """
+
+    t: FloatArray
+    q: FloatArray
+    dq: FloatArray
+    tau: FloatArray
+    u: FloatArray
+    sigma: FloatArray
+    mode: npt.NDArray[np.str_]
+    event_t: FloatArray
+    event_axis: npt.NDArray[np.int64]
+    event_kind: npt.NDArray[np.str_]
+    event_q: FloatArray
+    event_dq: FloatArray
+    event_mode: npt.NDArray[np.str_]
+    status: str
+    steps: int
+    axes: tuple[Axis, ...] = field(default=())
+    targets: tuple[float | Reference, ...] = field(default=())
+
+    def __repr__(self) -> str:
+        return (
+            f"RobotTrajectory(dof={self.q.shape[1]}, samples={len(self.t)}, "
+            f"events={len(self.event_t)}, status={self.status!r})"
+        )
+
+    def axis_events(self, i: int) -> tuple[FloatArray, npt.NDArray[np.str_]]:
+        """Times and kinds of the events of axis ``i``."""
+        sel = self.event_axis == i
+        return self.event_t[sel], self.event_kind[sel]
+
+
+def simulate(
+    plant: Model,
+    axes: Sequence[Axis],
+    q0: npt.ArrayLike,
+    dq0: npt.ArrayLike,
+    t_end: float,
+    *,
+    nominal: Model | None = None,
+    targets: Sequence[float | Reference] | None = None,
+    references: Sequence[Reference] | None = None,
+    disturbance: Disturbance | None = None,
+    rtol: float = 1e-10,
+    atol: float = 1e-12,
+    max_events: int = 100_000,
+    max_steps: int = 10_000_000,
+    samples: int | npt.ArrayLike = 501,
+    rest_fraction: float = 1e-9,
+) -> RobotTrajectory:
+    """Simulates the decoupled closed loop of an n-DOF mechanism.
+
+    Parameters
+    ----------
+    plant : CartesianRobot, TwoLinkArm, TorsionalPlant or PythonModel
+        The true plant.
+    axes : sequence of Axis, length n
+        Per-axis laws ``(b, alpha, beta)`` (Theorem 5 holds per axis). ``Axis.d`` must be 0:
+        disturbances come from ``disturbance``.
+    q0, dq0 : array_like, shape (n,)
+        Initial positions and velocities (absolute).
+    t_end : float
+        Horizon, s (>= 0).
+    nominal : model, optional
+        The model the decoupling law uses; default the plant itself (perfect decoupling).
+    targets : sequence of float or Reference, length n, optional
+        Constant targets or tracking references per axis; default all 0.
+    references : sequence of Reference, length n, optional
+        Tracking references (Corollary 7) for every axis; an alternative to ``targets``
+        (give one of the two).
+    disturbance : Disturbance, optional
+        External generalized force on the true plant.
+    rtol, atol : float
+        DOP853 tolerances on the error state ``(q - xd, q' - xd')``.
+    max_events : int
+        Bound on the events after the start (the oscillation phase has ~``exp(b t/3)``
+        switches up to ``t``); the run then stops with status ``max_events``.
+    max_steps : int
+        Bound on the step attempts (status ``max_steps``).
+    samples : int or array_like
+        Number of uniform sample times in ``[0, t_end]``, or the times themselves
+        (non-decreasing, s).
+    rest_fraction : float
+        An axis crossing at ``|e2| <= rest_fraction * beta`` where the equivalent control at
+        the origin lies in [-1, 1] puts the axis at rest (event ``rest_start``): coupling can
+        compress the oscillation into a Zeno accumulation in finite time. In ``[0, 1)``;
+        0 disables it.
+
+    Returns
+    -------
+    RobotTrajectory
+
+    Raises
+    ------
+    TypeError
+        A value has the wrong type.
+    ValueError
+        Wrong dimensions (axes, targets, q0, nominal of another size), invalid parameters, a
+        non-symmetric-positive-definite inertia at an evaluated state, a failing callable.
+        An exploding plant is not an error: the run stops with status ``non_finite`` or
+        ``step_size_underflow``.
+    """
+    n = plant.dof
+    nominal = plant if nominal is None else nominal
+    axes = tuple(axes)
+    for i, ax in enumerate(axes):
+        if not isinstance(ax, Axis):
+            raise TypeError(f"axes[{i}] must be a cruise_smc.Axis, got {type(ax).__name__}")
+        if ax.d != 0.0:
+            raise ValueError(
+                f"axes[{i}].d must be 0: the n-DOF law has no matched d; pass the external "
+                "force as disturbance="
+            )
+    if references is not None:
+        if targets is not None:
+            raise ValueError("give targets or references, not both")
+        for i, ref in enumerate(references):
+            if not isinstance(ref, Reference):
+                raise TypeError(f"references[{i}] must be a cruise_smc.Reference")
+        targets = tuple(references)
+    tg: tuple[float | Reference, ...] = (0.0,) * n if targets is None else tuple(targets)
+    refs: list[Any] = []
+    for i, r in enumerate(tg):
+        refs.append(
+            _reference_callable(r) if isinstance(r, Reference) else real(f"targets[{i}]", r)
+        )
+    t_end_f = real("t_end", t_end)
+    if isinstance(samples, int | np.integer) and not isinstance(samples, bool):
+        k = count("samples", samples)
+        times = np.linspace(0.0, max(t_end_f, 0.0), max(k, 1)) if k else np.zeros(0)
+    else:
+        times = real_array("samples", samples, (None,))
+    run = _core.robot_simulate(
+        plant._spec(),
+        nominal._spec(),
+        [(a.b, a.alpha, a.beta) for a in axes],
+        refs,
+        None if disturbance is None else disturbance._spec(),
+        real_array("q0", q0, (None,)),
+        real_array("dq0", dq0, (None,)),
+        t_end_f,
+        real("rtol", rtol),
+        real("atol", atol),
+        count("max_events", max_events),
+        count("max_steps", max_steps),
+        np.ascontiguousarray(times, dtype=np.float64),
+        real("rest_fraction", rest_fraction),
+    )
+    (st, sq, sdq, stau, su, ssig, smode), (et, eax, ekind, eq, edq, emode), steps = run
+    kinds = KIND_NAMES[ekind]
+    return RobotTrajectory(
+        t=_readonly(st),
+        q=_readonly(sq),
+        dq=_readonly(sdq),
+        tau=_readonly(stau),
+        u=_readonly(su),
+        sigma=_readonly(ssig),
+        mode=_readonly(MODE_NAMES[smode]),
+        event_t=_readonly(et),
+        event_axis=_readonly(eax),
+        event_kind=_readonly(kinds),
+        event_q=_readonly(eq),
+        event_dq=_readonly(edq),
+        event_mode=_readonly(MODE_NAMES[emode]),
+        status=str(kinds[-1]),
+        steps=int(steps),
+        axes=axes,
+        targets=tg,
+    )
+
+
+#: Example 8 of the paper (SPEC §5): b, alpha, |beta| and targets of the three axes.
+EXAMPLE8_B = (1.3, 2.3, 1.0)
+EXAMPLE8_ALPHA = (1.0, 0.8, 0.6)
+EXAMPLE8_BETA = (0.5, 0.3, 0.1)
+EXAMPLE8_TARGETS = (1.2, -0.5, -0.1)
+
+
+def example8(
+    t_end: float = 10.0,
+    *,
+    robot: CartesianRobot | None = None,
+    nominal: CartesianRobot | None = None,
+    samples: int | npt.ArrayLike = 1001,
+    rtol: float = 1e-10,
+    atol: float = 1e-12,
+) -> RobotTrajectory:
+    """The paper's Example 8: the Cartesian robot from rest at 0 to (1.2, -0.5, -0.1).
+
+    ``b = (1.3, 2.3, 1.0)``, ``alpha = (1, 0.8, 0.6)``, cruise speeds ``|beta| = (0.5, 0.3,
+    0.1)``. The paper prints ``beta = (0.5, -0.3, -0.1)``: with sigma as written a negative
+    beta violates Theorem 5 and makes the axis slide *away* from its target, while the
+    paper's figures show convergence, so the cruise speeds are the magnitudes (the direction
+    of travel comes from ``sgn(x1 - xd)``; SPEC §5). The applied torques are what the
+    decoupling gives: ``tau1 = (m1+m2+m3) tau1^``, ``tau2 = (m2+m3) tau2^``,
+    ``tau3 = m3 (v3 + g)`` with ``tau_i^ = u_i - b_i q_i'`` (``RobotTrajectory.tau``).
+
+    Parameters
+    ----------
+    t_end : float
+        Horizon, s.
+    robot : CartesianRobot, optional
+        The true robot (default: the paper's masses).
+    nominal : CartesianRobot, optional
+        The model used by the controller (default: the robot).
+    samples, rtol, atol
+        As in :func:`simulate`.
+    """
+    robot = CartesianRobot() if robot is None else robot
+    axes = [
+        Axis(b, a, s) for b, a, s in zip(EXAMPLE8_B, EXAMPLE8_ALPHA, EXAMPLE8_BETA, strict=True)
+    ]
+    return simulate(
+        robot,
+        axes,
+        np.zeros(3),
+        np.zeros(3),
+        t_end,
+        nominal=nominal,
+        targets=list(EXAMPLE8_TARGETS),
+        samples=samples,
+        rtol=rtol,
+        atol=atol,
+    )
+
+
+def _pyplot() -> Any:
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _labels(n: int) -> list[str]:
+    return ["x1", "y1", "z1"] if n == 3 else [f"q{i + 1}" for i in range(n)]
+
+
+def plot_positions(tr: RobotTrajectory, ax: Any = None) -> Figure:
+    """Figure 4(a): positions versus time with their targets (dashed). Needs matplotlib."""
+    plt = _pyplot()
+    fig = plt.figure() if ax is None else ax.figure
+    ax = fig.add_subplot() if ax is None else ax
+    for i, name in enumerate(_labels(tr.q.shape[1])):
+        (line,) = ax.plot(tr.t, tr.q[:, i], label=name)
+        target = tr.targets[i] if i < len(tr.targets) else None
+        if isinstance(target, float):
+            ax.axhline(target, ls="--", lw=0.8, color=line.get_color())
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("position")
+    ax.legend()
+    return fig  # type: ignore[no-any-return]
+
+
+def plot_torques(tr: RobotTrajectory, ax: Any = None) -> Figure:
+    """Figure 4(b): the applied generalized forces ``tau_i`` versus time. Needs matplotlib."""
+    plt = _pyplot()
+    fig = plt.figure() if ax is None else ax.figure
+    ax = fig.add_subplot() if ax is None else ax
+    for i in range(tr.tau.shape[1]):
+        ax.plot(tr.t, tr.tau[:, i], label=f"tau{i + 1}")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("tau [N or N m]")
+    ax.legend()
+    return fig  # type: ignore[no-any-return]
+
+
+def plot_phase_planes(tr: RobotTrajectory) -> Figure:
+    """Figure 5: each axis's phase plane ``(e1, e2)`` with the cruise-speed lines
+    ``e2 = -+beta`` (the horizontal segments of the slides). Needs matplotlib."""
+    plt = _pyplot()
+    n = tr.q.shape[1]
+    fig, axs = plt.subplots(1, n, figsize=(4 * n, 3.5), squeeze=False)
+    for i in range(n):
+        ax = axs[0, i]
+        target = tr.targets[i] if i < len(tr.targets) else 0.0
+        if isinstance(target, Reference):
+            xd, vd, _ = target.evaluate(tr.t)
+        else:
+            xd, vd = np.full_like(tr.t, float(target)), np.zeros_like(tr.t)
+        ax.plot(tr.q[:, i] - xd, tr.dq[:, i] - vd)
+        if i < len(tr.axes):
+            for v in (tr.axes[i].beta, -tr.axes[i].beta):
+                ax.axhline(v, ls=":", lw=0.8, color="gray")
+        ax.set_xlabel(f"e1 ({_labels(n)[i]})")
+        ax.set_ylabel("e2")
+    fig.tight_layout()
+    return fig  # type: ignore[no-any-return]
