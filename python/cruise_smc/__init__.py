@@ -12,6 +12,7 @@ simulates it exactly, event by event, in a Rust core.
 'end'
 """
 
+from . import robot
 from .axis import Axis
 from .basin import (
     UNDECIDED,
