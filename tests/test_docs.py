@@ -147,3 +147,23 @@ UNIT = re.compile(r"\b(rad|1/s|m/s|N m|kg)(\b|²)|\bs\b|\(s\)")
 def test_physical_inputs_and_outputs_state_their_units(obj: object) -> None:
     doc = inspect.getdoc(obj) or ""
     assert UNIT.search(doc), f"{obj!r} does not state the units of its quantities"
+
+
+def test_every_cli_subcommand_has_its_help_on_the_cli_page() -> None:
+    import argparse
+
+    from cruise_smc.cli import build_parser
+
+    sub = next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction))
+    assert {"reproduce", "simulate", "basin", "sweep"} <= set(sub.choices)
+    page = (DOCS / "cli.md").read_text(encoding="utf-8")
+    for name in sub.choices:
+        assert f'cruise_smc("{name}", "--help")' in page, name
+        assert f"### `cruise-smc {name}`" in page, name
+
+
+def test_the_notebook_tutorial_is_the_example_notebook() -> None:
+    # The tutorial page is a link to examples/robustness_sweep.ipynb, not a copy that could drift.
+    page = DOCS / "tutorials" / "robustness_sweep.ipynb"
+    assert page.resolve() == (ROOT / "examples" / "robustness_sweep.ipynb").resolve()
+    assert "robustness_sweep" in (DOCS / "tutorials" / "index.md").read_text(encoding="utf-8")
