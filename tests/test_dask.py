@@ -217,3 +217,24 @@ def test_worker_killed_mid_sweep_loses_and_double_counts_nothing(
         return bool(lost_at) and ("processing", "memory") in steps[lost_at[0] + 1 :]
 
     assert any(rerun(k) for k in lost), story
+
+
+def test_digital_sweep_on_dask_is_identical_to_the_local_run(client: Any) -> None:
+    import cruise_smc.digital as dg
+
+    spec = {
+        "x1": 0.5,
+        "x2": 1.5,
+        "b": 2.427,
+        "alpha": 4.854,
+        "beta": 1.0,
+        "period": Uniform(1e-3, 8e-3),
+        "coulomb": Uniform(0.0, 0.5),
+        "noise_std": 1e-4,
+    }
+    local = dg.monte_carlo(spec, 48, seed=9, t_end=2.0, chunk_size=48)
+    remote = dg.monte_carlo(spec, 48, seed=9, t_end=2.0, chunk_size=16, client=client)
+    for name in dg.METRIC_NAMES:
+        assert np.array_equal(local.metrics[name], remote.metrics[name], equal_nan=True), name
+    np.testing.assert_array_equal(local.status, remote.status)
+    np.testing.assert_array_equal(local.inputs["period"], remote.inputs["period"])

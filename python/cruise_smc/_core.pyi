@@ -11,6 +11,15 @@ __all__ = [
     "basin_codes",
     "check_axis",
     "classify_analytic",
+    "digital_check_gain",
+    "digital_input_names",
+    "digital_metrics",
+    "digital_names",
+    "digital_observer_poles",
+    "digital_run_batch",
+    "digital_sample",
+    "digital_sample_count",
+    "digital_simulate",
     "evaluate",
     "names",
     "run_batch",
@@ -69,3 +78,64 @@ def classify_analytic(
 ) -> npt.NDArray[np.uint8]: ...
 def run_status_names() -> list[str]: ...
 def basin_codes() -> tuple[int, int, int, int]: ...
+
+# --- digital ---
+
+def digital_sample_count(t_end: float, period: float, max_samples: int) -> int: ...
+def digital_simulate(
+    params: tuple[float, float, float, float],
+    x0: tuple[float, float],
+    t_end: float,
+    settings: Any,
+    target: float,
+    reference: npt.NDArray[np.float64] | None,
+) -> tuple[
+    npt.NDArray[np.float64],
+    npt.NDArray[np.float64],
+    npt.NDArray[np.float64],
+    npt.NDArray[np.float64],
+    npt.NDArray[np.float64],
+    npt.NDArray[np.int8],
+    npt.NDArray[np.float64],
+    npt.NDArray[np.float64],
+    tuple[float, float],
+    tuple[npt.NDArray[np.float64], tuple[float, float]] | None,
+]: ...
+def digital_metrics(
+    params: tuple[float, float, float, float],
+    settings: Any,
+    t_end: float,
+    run: tuple[Any, ...],
+    target: float | None,
+    window: float,
+    band: float,
+) -> list[tuple[str, float]]: ...
+def digital_sample(
+    plant: tuple[float, float, float],
+    period: float,
+    t: npt.NDArray[np.float64],
+    x: npt.NDArray[np.float64],
+    u: npt.NDArray[np.float64],
+    t_end: float,
+    times: npt.NDArray[np.float64],
+) -> npt.NDArray[np.float64]: ...
+def digital_observer_poles(
+    b: float, gain: tuple[float, float], period: float | None = None
+) -> tuple[list[tuple[float, float]], list[tuple[float, float]] | None]: ...
+def digital_check_gain(
+    b: float, gain: tuple[float, float], period: float | None = None
+) -> None: ...
+def digital_names() -> tuple[list[str], list[str]]: ...
+def digital_run_batch(
+    inputs: list[npt.NDArray[np.float64]],
+    start: int,
+    metrics: npt.NDArray[np.float64],
+    status: npt.NDArray[np.uint8],
+    t_end: float,
+    settings: Any,
+    window: float,
+    band: float,
+    flag_invalid: bool,
+    threads: int | None,
+) -> None: ...
+def digital_input_names() -> list[str]: ...

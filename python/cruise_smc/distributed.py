@@ -11,10 +11,10 @@ sweep asks for more (Dask already runs one task per worker thread).
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from typing import Any
 
-from .montecarlo import Sampler, SweepOptions, run_chunk
+from .montecarlo import Sampler, run_chunk
 
 
 def connect(client: Any) -> tuple[Any, bool]:
@@ -44,9 +44,15 @@ def connect(client: Any) -> tuple[Any, bool]:
 
 
 def map_chunks(
-    client: Any, sampler: Sampler, options: SweepOptions, chunks: list[tuple[int, int]]
+    client: Any,
+    sampler: Sampler,
+    options: Any,
+    chunks: list[tuple[int, int]],
+    task: Callable[[Sampler, Any, int, int], dict[str, Any]] = run_chunk,
 ) -> Iterator[tuple[int, dict[str, Any]]]:
-    """Run every chunk as a Dask task on ``client`` (a Client or an address); yield
+    """Run every chunk as a Dask task ``task(sampler, options, start, stop)`` (default the
+    batch sweep's :func:`run_chunk`; ``options`` is its :class:`SweepOptions` or any dataclass
+    with a ``threads`` field) on ``client`` (a Client or an address); yield
     ``(chunk_index, result)`` as they complete. A client made from an address is closed at
     the end."""
     from distributed import as_completed
@@ -56,7 +62,7 @@ def map_chunks(
         options = dataclasses.replace(options, threads=1)
     try:
         futures = {
-            cl.submit(run_chunk, sampler, options, s, e, pure=False, retries=2): i
+            cl.submit(task, sampler, options, s, e, pure=False, retries=2): i
             for i, (s, e) in enumerate(chunks)
         }
         try:

@@ -117,18 +117,25 @@ class Sampler:
         Pseudo-random blocks, scrambled Sobol points, or one Latin hypercube of size ``n``.
     n : int
         Total number of samples (used by ``lhs`` and to check ranges).
+    names : tuple of str
+        The known inputs, in draw order (default: the batch inputs; the digital sweeps of
+        :mod:`cruise_smc.digital` add the period and the defects).
+    required : tuple of str
+        Inputs that ``spec`` must give; the others default to 0.
     """
 
     spec: Mapping[str, Any]
     seed: int
     n: int
     method: str = "random"
+    names: tuple[str, ...] = INPUT_NAMES
+    required: tuple[str, ...] = ("x1", "x2", "b", "alpha", "beta")
 
     def __post_init__(self) -> None:
-        unknown = set(self.spec) - set(INPUT_NAMES)
+        unknown = set(self.spec) - set(self.names)
         if unknown:
-            raise ValueError(f"spec has unknown inputs {sorted(unknown)}; known: {INPUT_NAMES}")
-        for name in ("x1", "x2", "b", "alpha", "beta"):
+            raise ValueError(f"spec has unknown inputs {sorted(unknown)}; known: {self.names}")
+        for name in self.required:
             if name not in self.spec:
                 raise ValueError(f"spec must give {name} (a constant or a distribution)")
         for name, v in self.spec.items():
@@ -142,8 +149,8 @@ class Sampler:
 
     @property
     def uncertain(self) -> tuple[str, ...]:
-        """Names drawn from distributions, in :data:`INPUT_NAMES` order."""
-        return tuple(k for k in INPUT_NAMES if hasattr(self.spec.get(k), "ppf"))
+        """Names drawn from distributions, in ``names`` order."""
+        return tuple(k for k in self.names if hasattr(self.spec.get(k), "ppf"))
 
     def uniforms(self, start: int, stop: int) -> FloatArray:
         """The points in ``[0, 1)^k`` of samples ``start..stop`` (shape ``(stop-start, k)``)."""
@@ -178,7 +185,7 @@ class Sampler:
         """Input arrays of samples ``start..stop`` (constants as length-1 arrays)."""
         u = self.uniforms(start, stop)
         out: dict[str, FloatArray] = {}
-        for name in INPUT_NAMES:
+        for name in self.names:
             v = self.spec.get(name, 0.0)
             if name in self.uncertain:
                 col = u[:, self.uncertain.index(name)]

@@ -13,10 +13,13 @@
 //! [`engine`] (the mode machine and stopping rules), [`trajectory`] (a run and its dense
 //! evaluation), [`tracking`] (references for Corollary 7), [`basin`] (the basins of
 //! attraction, analytically), [`batch`] (many runs in parallel, outcomes only), [`error`].
+//! [`digital`]: the sampled-data implementation (ZOH, quantization, observer,
+//! Coulomb friction, backlash).
 
 pub mod axis;
 pub mod basin;
 pub mod batch;
+pub mod digital;
 pub mod engine;
 pub mod error;
 pub mod mode;

@@ -1,6 +1,8 @@
 //! `cruise_smc._core`: converts between numpy/Python values and `smc_core`, releases the GIL
 //! around the engine, and maps `CoreError` to `ValueError`. It decides nothing.
 
+mod digital;
+
 use nalgebra::Vector2;
 use numpy::PyReadwriteArray1;
 use numpy::ndarray::Array2;
@@ -339,4 +341,9 @@ mod _core {
         axis_from_physical, basin_codes, check_axis, classify_analytic, evaluate, names, run_batch,
         run_status_names, simulate,
     };
+
+    #[pymodule_init]
+    fn init(m: &pyo3::Bound<'_, pyo3::types::PyModule>) -> pyo3::PyResult<()> {
+        super::digital::register(m)
+    }
 }

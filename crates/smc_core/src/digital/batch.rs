@@ -1,0 +1,263 @@
+//! Many sampled runs in parallel (rayon), metrics written in place: parameters and defects
+//! are per-sample columns, as in [`crate::batch`]. Samples are independent (the noise seed is
+//! a column), so results do not depend on the number of threads.
+
+use crate::axis::Axis;
+use crate::batch::{Column, OnInvalid};
+use crate::digital::backlash::{Backlash, Measured};
+use crate::digital::metrics::{MetricOptions, Metrics};
+use crate::digital::observer::ObserverKind;
+use crate::digital::sampled::{self, Config};
+use crate::error::{CoreError, finite_input};
+use nalgebra::Vector2;
+use rayon::prelude::*;
+
+/// Samples per rayon task (a sampled run is long: small chunks balance well).
+const CHUNK: usize = 16;
+
+/// Status code of a valid run (the horizon was reached), as [`crate::RunStatus::End`].
+pub const STATUS_END: u8 = 0;
+/// Status code of an invalid row, as [`crate::RunStatus::Invalid`].
+pub const STATUS_INVALID: u8 = 4;
+
+/// The per-sample inputs of a digital batch (absolute initial states).
+#[derive(Debug, Clone, Copy)]
+pub struct DigitalInputs<'a> {
+    /// Initial position.
+    pub x1: Column<'a>,
+    /// Initial velocity.
+    pub x2: Column<'a>,
+    /// `b`, 1/s.
+    pub b: Column<'a>,
+    /// `alpha`.
+    pub alpha: Column<'a>,
+    /// `beta`.
+    pub beta: Column<'a>,
+    /// `d`.
+    pub d: Column<'a>,
+    /// Constant target `xd`.
+    pub target: Column<'a>,
+    /// Sample period `h`, s.
+    pub period: Column<'a>,
+    /// Encoder counts per revolution (0: unquantized; otherwise an integer >= 1).
+    pub counts: Column<'a>,
+    /// Coulomb friction level.
+    pub coulomb: Column<'a>,
+    /// Backlash half-width (0: rigid; the load fraction and measured body come from the base).
+    pub backlash: Column<'a>,
+    /// Measurement noise standard deviation.
+    pub noise_std: Column<'a>,
+    /// One-sample delay flag (0 or 1).
+    pub delay: Column<'a>,
+    /// Observer code ([`ObserverKind`] as `u8`).
+    pub observer: Column<'a>,
+    /// Noise seed (an integer in `[0, 2^53]`).
+    pub seed: Column<'a>,
+}
+
+fn get(c: Column<'_>, i: usize) -> f64 {
+    match c {
+        Column::Scalar(v) => v,
+        Column::Values(v) => v[i],
+    }
+}
+
+/// An integer in `[lo, 2^53]` stored in a float column.
+fn integer(name: &'static str, v: f64, lo: f64) -> Result<u64, CoreError> {
+    if v.is_finite() && v.fract() == 0.0 && v >= lo && v <= 9_007_199_254_740_992.0 {
+        Ok(v as u64)
+    } else {
+        Err(CoreError::input(
+            name,
+            format!("must be an integer >= {lo}, got {v}"),
+        ))
+    }
+}
+
+impl DigitalInputs<'_> {
+    fn columns(&self) -> [(&'static str, Column<'_>); 15] {
+        [
+            ("x1", self.x1),
+            ("x2", self.x2),
+            ("b", self.b),
+            ("alpha", self.alpha),
+            ("beta", self.beta),
+            ("d", self.d),
+            ("target", self.target),
+            ("period", self.period),
+            ("counts_per_rev", self.counts),
+            ("coulomb", self.coulomb),
+            ("backlash", self.backlash),
+            ("noise_std", self.noise_std),
+            ("delay", self.delay),
+            ("observer", self.observer),
+            ("seed", self.seed),
+        ]
+    }
+
+    /// Number of samples (1 if every column is a scalar).
+    ///
+    /// # Errors
+    /// Per-sample columns of different lengths.
+    #[allow(clippy::len_without_is_empty)]
+    pub fn len(&self) -> Result<usize, CoreError> {
+        let mut n: Option<(&str, usize)> = None;
+        for (name, c) in self.columns() {
+            if let Column::Values(v) = c {
+                match n {
+                    Some((first, m)) if m != v.len() => {
+                        return Err(CoreError::input(
+                            "inputs",
+                            format!("{first} has {m} samples but {name} has {}", v.len()),
+                        ));
+                    }
+                    None => n = Some((name, v.len())),
+                    _ => {}
+                }
+            }
+        }
+        Ok(n.map_or(1, |(_, m)| m))
+    }
+
+    /// Sample `i`: its configuration (from `base` for the shared options), start and target.
+    ///
+    /// # Errors
+    /// Any invalid value, named.
+    pub fn sample(
+        &self,
+        i: usize,
+        base: &Config,
+    ) -> Result<(Config, Vector2<f64>, f64), CoreError> {
+        let axis = Axis::new(
+            get(self.b, i),
+            get(self.alpha, i),
+            get(self.beta, i),
+            get(self.d, i),
+        )?;
+        let counts = integer("counts_per_rev", get(self.counts, i), 0.0)?;
+        let delay = get(self.delay, i);
+        if delay != 0.0 && delay != 1.0 {
+            return Err(CoreError::input(
+                "delay",
+                format!("must be 0 or 1, got {delay}"),
+            ));
+        }
+        let code = integer("observer", get(self.observer, i), 0.0)?;
+        let observer = u8::try_from(code)
+            .ok()
+            .and_then(ObserverKind::from_code)
+            .ok_or_else(|| CoreError::input("observer", format!("unknown observer code {code}")))?;
+        let delta = get(self.backlash, i);
+        let backlash = if delta == 0.0 {
+            None
+        } else {
+            let (r, m) = base
+                .backlash
+                .map_or((0.5, Measured::Motor), |b| (b.load_fraction, b.measured));
+            Some(Backlash::new(delta, r, m)?)
+        };
+        let cfg = Config {
+            axis,
+            backlash,
+            period: get(self.period, i),
+            observer,
+            counts_per_rev: (counts > 0).then_some(counts),
+            noise_std: get(self.noise_std, i),
+            seed: integer("seed", get(self.seed, i), 0.0)?,
+            delay: delay == 1.0,
+            coulomb: get(self.coulomb, i),
+            ..*base
+        };
+        let target = finite_input("target", get(self.target, i))?;
+        let x0 = Vector2::new(
+            finite_input("x1", get(self.x1, i))?,
+            finite_input("x2", get(self.x2, i))?,
+        );
+        Ok((cfg, x0, target))
+    }
+}
+
+/// What every sample of a digital batch shares.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DigitalOptions {
+    /// Shared settings (gain, `u_max`, `max_samples`); the per-sample columns override the rest.
+    pub base: Config,
+    /// Horizon, s.
+    pub t_end: f64,
+    /// Window and cruise band of the metrics.
+    pub metrics: MetricOptions,
+}
+
+/// Runs samples `start .. start + status.len()` into `metrics` (row-major, [`Metrics::LEN`]
+/// values per sample, order of [`Metrics::NAMES`]) and `status`, in parallel.
+///
+/// # Errors
+/// Output slices of inconsistent lengths, a range outside the inputs, and with
+/// [`OnInvalid::Raise`] the error of the first invalid sample (naming its index).
+pub fn run_into(
+    inputs: &DigitalInputs<'_>,
+    start: usize,
+    opts: &DigitalOptions,
+    metrics: &mut [f64],
+    status: &mut [u8],
+    on_invalid: OnInvalid,
+) -> Result<(), CoreError> {
+    let n = status.len();
+    if metrics.len() != n * Metrics::LEN {
+        return Err(CoreError::input(
+            "outputs",
+            format!(
+                "metrics must hold {} values per sample status ({} for {n}), got {}",
+                Metrics::LEN,
+                n * Metrics::LEN,
+                metrics.len()
+            ),
+        ));
+    }
+    let total = inputs.len()?;
+    if total != 1 && start + n > total {
+        return Err(CoreError::input(
+            "start",
+            format!(
+                "samples {start}..{} exceed the batch size {total}",
+                start + n
+            ),
+        ));
+    }
+    let first_bad = metrics
+        .par_chunks_mut(CHUNK * Metrics::LEN)
+        .zip(status.par_chunks_mut(CHUNK))
+        .enumerate()
+        .filter_map(|(c, (m, s))| {
+            let mut bad = None;
+            for j in 0..s.len() {
+                let i = start + c * CHUNK + j;
+                let row = &mut m[j * Metrics::LEN..(j + 1) * Metrics::LEN];
+                let res = inputs
+                    .sample(i, &opts.base)
+                    .and_then(|(cfg, x0, target)| sampled::simulate(&cfg, x0, opts.t_end, &target));
+                match res {
+                    Ok(run) => {
+                        row.copy_from_slice(&Metrics::compute(&run, &opts.metrics).to_array());
+                        s[j] = STATUS_END;
+                    }
+                    Err(e) => {
+                        row.fill(f64::NAN);
+                        s[j] = STATUS_INVALID;
+                        if bad.is_none() {
+                            bad = Some((i, e));
+                        }
+                    }
+                }
+            }
+            bad
+        })
+        .min_by_key(|(i, _)| *i);
+    match (first_bad, on_invalid) {
+        (Some((i, e)), OnInvalid::Raise) => Err(CoreError::input(
+            "inputs",
+            format!("row {i} is invalid: {e}"),
+        )),
+        _ => Ok(()),
+    }
+}

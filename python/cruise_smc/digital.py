@@ -1,0 +1,680 @@
+"""The digital implementation: sampled-data control with zero-order hold (issue 5).
+
+The controller runs at the sampling instants ``t_k = k h`` on the measured angle
+``y_k = q round(x1(t_k)/q) + n_k`` (encoder with ``q = 2 pi / counts_per_rev``, optional
+seeded Gaussian noise) and a speed estimate, computes the tracking law of Corollary 7
+``u_k = -alpha sign(beta sgn(y_k - xd) + v_k - xd') + b xd' + xd''`` (``sign(0) = 0``),
+saturates it, and holds it until the next sample (or, with ``delay=True``, applies it one
+period later). Between samples the plant ``x1' = x2``, ``x2' = -b x2 + u + d - Fc sgn(x2)``
+(Coulomb friction with sticking while ``|u + d| <= Fc``) is propagated exactly by closed
+forms: there is no integration error.
+
+Speed estimates (``observer=``): ``"discrete"`` (the Example 10 observer
+``xh' = A xh + B u + K (y - xh1)`` discretized exactly with ``u`` and ``y`` held),
+``"continuous"`` (the same observer on the true unquantized angle ``x1(t)``, integrated
+exactly with the plant), ``"difference"`` (``(y_k - y_{k-1})/h``) and ``"ideal"`` (the true
+speed). Every observer starts at ``(y_0, 0)``.
+
+In the final phase the loop is a sampled relay on position; its ultimate bounds scale as
+``|x1 - xd| ~ 3 alpha h / (4 b)`` and ``|x2| ~ alpha sqrt(3 h / (2 b))`` (see
+``docs/theory/sampled_scaling.md``).
+
+Backlash (``backlash=delta``): a two-inertia axis, motor (inertia share ``1 - r``) driven by
+``u`` and load (share ``r = load_fraction``) behind a dead zone of half-width ``delta``, both
+with the viscous coefficient ``b``; the contact is rigid and perfectly inelastic (velocities
+become the momentum average when the gap closes; the limit of a stiff, critically damped
+contact, which keeps every mode a closed form). The encoder measures ``measure="motor"``
+(default, collocated) or ``"load"``; ``x`` holds that body, ``other`` the other one. Coulomb
+friction and backlash are not combined.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import numpy.typing as npt
+
+from . import _core
+from ._validate import count, optional_real, real, real_array
+from .axis import Axis
+from .montecarlo import DEFAULT_CHUNK, Sampler, _chunks
+from .reference import Reference
+
+if TYPE_CHECKING:
+    import pandas as pd
+    from matplotlib.figure import Figure
+
+FloatArray = npt.NDArray[np.float64]
+#: The ECP Model 220 controller period, s (SPEC §5).
+ECP_PERIOD = 4.42e-3
+#: The ECP Model 220 encoder resolution (SPEC §5).
+ECP_COUNTS = 16000
+#: Example 10's observer gain ``K``.
+DEFAULT_GAIN = (122.57, 3450.0)
+#: Default bound on the samples of one run.
+DEFAULT_MAX_SAMPLES = 50_000_000
+METRIC_NAMES, OBSERVERS = (tuple(n) for n in _core.digital_names())
+#: Input columns of a digital sweep (:func:`monte_carlo`).
+INPUT_NAMES: tuple[str, ...] = tuple(_core.digital_input_names())
+#: Defaults of the digital sweep inputs that are not required.
+INPUT_DEFAULTS: dict[str, float] = {
+    "d": 0.0,
+    "target": 0.0,
+    "period": ECP_PERIOD,
+    "counts_per_rev": 0.0,
+    "coulomb": 0.0,
+    "backlash": 0.0,
+    "noise_std": 0.0,
+    "delay": 0.0,
+    "observer": float(OBSERVERS.index("discrete")),
+}
+
+
+def _readonly(a: npt.NDArray[Any]) -> npt.NDArray[Any]:
+    a.setflags(write=False)
+    return a
+
+
+@dataclass(frozen=True)
+class Settings:
+    """The digital implementation of a run (validated by the core when it runs)."""
+
+    period: float = ECP_PERIOD
+    observer: str = "discrete"
+    gain: tuple[float, float] = DEFAULT_GAIN
+    counts_per_rev: int | None = None
+    noise_std: float = 0.0
+    seed: int = 0
+    delay: bool = False
+    u_max: float | None = None
+    coulomb: float = 0.0
+    backlash: float | None = None
+    load_fraction: float = 0.5
+    measure: str = "motor"
+    max_samples: int = DEFAULT_MAX_SAMPLES
+
+
+@dataclass(frozen=True)
+class DigitalMetrics:
+    """Chattering and accuracy metrics of a sampled run (window ``W`` = the last ``window``
+    fraction of the horizon; ``e = x - (xd, xd')``).
+
+    Attributes
+    ----------
+    switching_frequency : float
+        Relay sign changes per second in ``W``, Hz.
+    n_switches : int
+        Relay sign changes over the whole run.
+    total_variation : float
+        Total variation of ``u`` over the run.
+    position_bound, velocity_bound : float
+        ``sup |e1|`` and ``sup |e2|`` over ``W`` (exact for a constant target, from the
+        closed-form extremes inside each period; over the samples when tracking).
+    position_ratio, velocity_ratio : float
+        The bound over the second half of ``W`` divided by that over its first half: close
+        to 1 when the bound stopped shrinking (the bounds are then ultimate).
+    time_to_cruise : float
+        First sample with ``e1 != 0`` and ``|e2 + beta sgn(e1)| <= band beta``; NaN if never.
+    cruise_rms, cruise_max : float
+        RMS and maximum of ``|e2 + beta sgn(e1)|`` from then while ``sgn(e1)`` is unchanged.
+    final_e1, final_e2 : float
+        The exact error at ``t_end``.
+    """
+
+    switching_frequency: float
+    n_switches: int
+    total_variation: float
+    position_bound: float
+    velocity_bound: float
+    position_ratio: float
+    velocity_ratio: float
+    time_to_cruise: float
+    cruise_rms: float
+    cruise_max: float
+    final_e1: float
+    final_e2: float
+
+
+@dataclass(frozen=True, repr=False, eq=False)
+class DigitalTrajectory:
+    """One sampled run (absolute coordinates; arrays are read-only).
+
+    Attributes
+    ----------
+    axis, target, t_end, settings
+        What ran (``settings.seed`` is the noise seed actually used).
+    t : ndarray (n,)
+        Sampling instants ``k h < t_end``.
+    x : ndarray (n, 2)
+        True state at ``t_k``.
+    y : ndarray (n,)
+        Measured position.
+    estimate : ndarray (n, 2)
+        ``(position, speed)`` used by the controller.
+    u : ndarray (n,)
+        Control held on ``[t_k, t_{k+1})``.
+    relay : ndarray (n,), int8
+        Relay sign ``s_k``.
+    reference : ndarray (n + 1, 3)
+        ``(xd, xd', xd'')`` at ``t_k`` and at ``t_end``.
+    envelope : ndarray (n, 4)
+        Exact ``(min x1, max x1, min x2, max x2)`` over each period.
+    x_end : ndarray (2,)
+        State at ``t_end``.
+    other, other_end : ndarray (n, 2) and (2,), or None
+        With backlash, the body that is not measured (at the samples and at ``t_end``).
+    """
+
+    axis: Axis
+    target: float | Reference
+    t_end: float
+    settings: Settings
+    t: FloatArray
+    x: FloatArray
+    y: FloatArray
+    estimate: FloatArray
+    u: FloatArray
+    relay: npt.NDArray[np.int8]
+    reference: FloatArray
+    envelope: FloatArray
+    x_end: FloatArray
+    other: FloatArray | None = None
+    other_end: FloatArray | None = None
+
+    @property
+    def e(self) -> FloatArray:
+        """Error ``x - (xd, xd')`` at the samples, shape (n, 2)."""
+        return _readonly(self.x - self.reference[:-1, :2])
+
+    def metrics(self, window: float = 0.5, band: float = 0.1) -> DigitalMetrics:
+        """The metrics of :class:`DigitalMetrics` over the last ``window`` fraction of the
+        horizon, with the cruise band ``band * beta``."""
+        w, bd = real("window", window), real("band", band)
+        run = (self.t, self.x, self.u, self.relay, self.reference, self.envelope)
+        target = None if isinstance(self.target, Reference) else self.target
+        vals: dict[str, Any] = dict(
+            _core.digital_metrics(
+                self.axis.params,
+                self.settings,
+                self.t_end,
+                (*run, (float(self.x_end[0]), float(self.x_end[1]))),
+                target,
+                w,
+                bd,
+            )
+        )
+        vals["n_switches"] = int(vals["n_switches"])
+        return DigitalMetrics(**vals)
+
+    def sample(self, times: Any) -> FloatArray:
+        """Exact true states at ``times`` in ``[0, t_end]`` (shape (m, 2)): the plant
+        propagated from the last sample under its held control (not offered with
+        backlash)."""
+        if self.settings.backlash is not None:
+            raise ValueError("sample: dense evaluation is not offered for runs with backlash")
+        ts = np.atleast_1d(np.asarray(times, dtype=np.float64))
+        if ts.ndim != 1:
+            raise ValueError(f"times must be a scalar or 1-D, got shape {ts.shape}")
+        plant = (self.axis.b, self.axis.d, self.settings.coulomb)
+        out: FloatArray = _core.digital_sample(
+            plant, self.settings.period, self.t, self.x, self.u, self.t_end, ts
+        )
+        return out
+
+    def to_pandas(self) -> pd.DataFrame:
+        """One row per sample."""
+        import pandas as pd
+
+        return pd.DataFrame(
+            {
+                "t": self.t,
+                "x1": self.x[:, 0],
+                "x2": self.x[:, 1],
+                "y": self.y,
+                "speed_estimate": self.estimate[:, 1],
+                "u": self.u,
+                "relay": self.relay,
+                "xd": self.reference[:-1, 0],
+            }
+        )
+
+    def __len__(self) -> int:
+        return len(self.t)
+
+    def __repr__(self) -> str:
+        return (
+            f"DigitalTrajectory(samples={len(self)}, period={self.settings.period}, "
+            f"observer={self.settings.observer!r}, t_end={self.t_end})"
+        )
+
+
+def _settings(
+    period: Any,
+    observer: Any,
+    gain: Any,
+    counts_per_rev: Any,
+    noise_std: Any,
+    seed: Any,
+    delay: Any,
+    u_max: Any,
+    coulomb: Any,
+    backlash: Any,
+    load_fraction: Any,
+    measure: Any,
+    max_samples: Any,
+) -> Settings:
+    if measure not in ("motor", "load"):
+        raise ValueError(f"measure must be 'motor' or 'load', got {measure!r}")
+    if not isinstance(observer, str):
+        raise TypeError(f"observer must be a string, got {type(observer).__name__}")
+    if observer not in OBSERVERS:
+        raise ValueError(f"observer must be one of {OBSERVERS}, got {observer!r}")
+    g = real_array("gain", gain, (2,))
+    counts = None if counts_per_rev is None else count("counts_per_rev", counts_per_rev)
+    if seed is None:
+        seed_i = int(np.random.SeedSequence().generate_state(1, np.uint64)[0])
+    else:
+        seed_i = count("seed", seed)
+    if not isinstance(delay, bool | np.bool_):
+        raise TypeError(f"delay must be a bool, got {type(delay).__name__}")
+    return Settings(
+        period=real("period", period),
+        observer=observer,
+        gain=(float(g[0]), float(g[1])),
+        counts_per_rev=counts,
+        noise_std=real("noise_std", noise_std),
+        seed=seed_i,
+        delay=bool(delay),
+        u_max=optional_real("u_max", u_max),
+        coulomb=real("coulomb", coulomb),
+        backlash=optional_real("backlash", backlash),
+        load_fraction=real("load_fraction", load_fraction),
+        measure=measure,
+        max_samples=count("max_samples", max_samples),
+    )
+
+
+def simulate(
+    axis: Axis,
+    x0: Any,
+    t_end: float,
+    *,
+    period: float = ECP_PERIOD,
+    target: float | Reference = 0.0,
+    observer: str = "discrete",
+    gain: Any = DEFAULT_GAIN,
+    counts_per_rev: int | None = None,
+    noise_std: float = 0.0,
+    seed: int | None = None,
+    delay: bool = False,
+    u_max: float | None = None,
+    coulomb: float = 0.0,
+    backlash: float | None = None,
+    load_fraction: float = 0.5,
+    measure: str = "motor",
+    max_samples: int = DEFAULT_MAX_SAMPLES,
+) -> DigitalTrajectory:
+    """Simulate the digital controller on one axis, exactly between samples.
+
+    Parameters
+    ----------
+    axis : Axis
+        Plant and controller (the plant has the axis' ``b`` and ``d``).
+    x0 : array_like (2,)
+        Initial absolute state.
+    t_end : float
+        Horizon, s (> 0, at least one period).
+    period : float, default 4.42e-3
+        Sample period ``h``, s.
+    target : float or Reference
+        Constant target or a reference to track (evaluated at the samples).
+    observer : {"discrete", "continuous", "difference", "ideal"}
+        Speed estimate (module docs).
+    gain : (k1, k2), default (122.57, 3450)
+        Observer gain; unstable gains raise ``ValueError`` naming the poles.
+    counts_per_rev : int, optional
+        Encoder resolution (``None``: unquantized), e.g. 16000 for the ECP 220.
+    noise_std : float
+        Standard deviation of additive Gaussian position noise.
+    seed : int, optional
+        Noise seed (``None``: fresh entropy, recorded in ``settings.seed``).
+    delay : bool
+        One-sample computation delay.
+    u_max : float, optional
+        Actuator saturation ``|u| <= u_max``.
+    coulomb : float
+        Coulomb friction level ``Fc >= 0`` (axis units, like ``u``), with sticking.
+    backlash : float, optional
+        Dead-zone half-width ``delta >= 0`` between motor and load (position units; module
+        docs). ``0`` is the rigid axis.
+    load_fraction : float
+        The load's share of the total inertia, in (0, 1).
+    measure : {"motor", "load"}
+        The body the encoder measures (and the controller regulates).
+    max_samples : int
+        Bound on the number of samples (an error beyond it, never a hang).
+
+    Raises
+    ------
+    TypeError, ValueError
+        Bad arguments, named (non-positive period, period longer than the horizon,
+        non-finite values, negative friction, counts < 1, unstable observer).
+    """
+    if not isinstance(axis, Axis):
+        raise TypeError(f"axis must be a cruise_smc.Axis, got {type(axis).__name__}")
+    x0a = real_array("x0", x0, (2,))
+    t_end_f = real("t_end", t_end)
+    s = _settings(
+        period,
+        observer,
+        gain,
+        counts_per_rev,
+        noise_std,
+        seed,
+        delay,
+        u_max,
+        coulomb,
+        backlash,
+        load_fraction,
+        measure,
+        max_samples,
+    )
+    table = None
+    if isinstance(target, Reference):
+        n = _core.digital_sample_count(t_end_f, s.period, s.max_samples)
+        times = np.append(np.arange(n, dtype=np.float64) * s.period, t_end_f)
+        table = np.ascontiguousarray(np.column_stack(target.evaluate(times)))
+        ref: float | Reference = target
+        xd = 0.0
+    else:
+        ref = xd = real("target", target)
+    t, x, y, est, u, relay, rtab, env, x_end, other = _core.digital_simulate(
+        axis.params, (float(x0a[0]), float(x0a[1])), t_end_f, s, xd, table
+    )
+    return DigitalTrajectory(
+        axis=axis,
+        target=ref,
+        t_end=t_end_f,
+        settings=s,
+        t=_readonly(t),
+        x=_readonly(x),
+        y=_readonly(y),
+        estimate=_readonly(est),
+        u=_readonly(u),
+        relay=_readonly(relay),
+        reference=_readonly(rtab),
+        envelope=_readonly(env),
+        x_end=_readonly(np.array(x_end)),
+        other=None if other is None else _readonly(other[0]),
+        other_end=None if other is None else _readonly(np.array(other[1])),
+    )
+
+
+def observer_poles(
+    b: float | Axis, gain: Any = DEFAULT_GAIN, period: float | None = None
+) -> tuple[npt.NDArray[np.complex128], npt.NDArray[np.complex128] | None]:
+    """Poles of ``A - K C`` (roots of ``l² + (k1 + b) l + k1 b + k2``) and, with a period,
+    those of the discretized observer ``exp(l h)``."""
+    bb = b.b if isinstance(b, Axis) else real("b", b)
+    g = real_array("gain", gain, (2,))
+    h = optional_real("period", period)
+    cont, disc = _core.digital_observer_poles(bb, (float(g[0]), float(g[1])), h)
+
+    def arr(p: list[tuple[float, float]]) -> npt.NDArray[np.complex128]:
+        return np.array([complex(re, im) for re, im in p], dtype=np.complex128)
+
+    return arr(cont), None if disc is None else arr(disc)
+
+
+def torsional_axis() -> Axis:
+    """The ECP 220 torsional axis of Examples 9-11 (J = 0.0206, b^ = 0.05, alpha = 0.1 N m,
+    beta = 1 rad/s)."""
+    return Axis.from_physical(inertia=0.0206, damping=0.05, torque=0.1, cruise_speed=1.0)
+
+
+def example10(**kwargs: Any) -> DigitalTrajectory:
+    """Example 10 in simulation: the torsional axis from (0.5, 1.5) over [0, 5] s with the
+    discrete observer, 4.42 ms period and a 16000-count encoder (``kwargs`` override)."""
+    opts: dict[str, Any] = {
+        "period": ECP_PERIOD,
+        "observer": "discrete",
+        "counts_per_rev": ECP_COUNTS,
+        "seed": 0,
+    }
+    opts.update(kwargs)
+    return simulate(torsional_axis(), (0.5, 1.5), 5.0, **opts)
+
+
+def example11(**kwargs: Any) -> DigitalTrajectory:
+    """Example 11 in simulation: tracking ``cos(t)`` from rest at 0 over [0, 20] s, same
+    digital setup as :func:`example10`."""
+    opts: dict[str, Any] = {
+        "period": ECP_PERIOD,
+        "observer": "discrete",
+        "counts_per_rev": ECP_COUNTS,
+        "seed": 0,
+        "target": Reference.cosine(1.0, 1.0),
+    }
+    opts.update(kwargs)
+    return simulate(torsional_axis(), (0.0, 0.0), 20.0, **opts)
+
+
+def plot_regulation(tr: DigitalTrajectory) -> Figure:
+    """Figures 9-10 analogue: angle, control (held) and phase plane with the estimate."""
+    import matplotlib.pyplot as plt
+
+    fig, (a1, a2, a3) = plt.subplots(1, 3, figsize=(13, 3.8))
+    a1.plot(tr.t, tr.x[:, 0], label="x1 (true)")
+    a1.plot(tr.t, tr.y, lw=0.8, ls="--", label="y (measured)")
+    a1.set(xlabel="t [s]", ylabel="angle [rad]", title="angle")
+    a1.legend()
+    a2.step(tr.t, tr.u, where="post", lw=0.6)
+    a2.set(xlabel="t [s]", ylabel="u [rad/s²]", title="control")
+    a3.plot(tr.x[:, 0], tr.x[:, 1], lw=0.8, label="true")
+    a3.plot(tr.estimate[:, 0], tr.estimate[:, 1], lw=0.6, alpha=0.7, label="estimate")
+    a3.set(xlabel="x1 [rad]", ylabel="x2 [rad/s]", title="phase plane")
+    a3.legend()
+    fig.tight_layout()
+    return fig
+
+
+def plot_tracking(tr: DigitalTrajectory) -> Figure:
+    """Figure 11 analogue: angle and reference, control, error ``xd - x1``."""
+    import matplotlib.pyplot as plt
+
+    fig, (a1, a2, a3) = plt.subplots(1, 3, figsize=(13, 3.8))
+    xd = tr.reference[:-1, 0]
+    a1.plot(tr.t, tr.x[:, 0], label="x1")
+    a1.plot(tr.t, xd, ls="--", label="xd")
+    a1.set(xlabel="t [s]", ylabel="angle [rad]", title="angle and reference")
+    a1.legend()
+    a2.step(tr.t, tr.u, where="post", lw=0.6)
+    a2.set(xlabel="t [s]", ylabel="u [rad/s²]", title="control")
+    a3.plot(tr.t, xd - tr.x[:, 0], lw=0.8)
+    a3.set(xlabel="t [s]", ylabel="xd - x1 [rad]", title="error")
+    fig.tight_layout()
+    return fig
+
+
+# --- sweeps -------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class DigitalSweepOptions:
+    """What every run of a digital sweep shares."""
+
+    t_end: float
+    gain: tuple[float, float] = DEFAULT_GAIN
+    u_max: float | None = None
+    max_samples: int = DEFAULT_MAX_SAMPLES
+    load_fraction: float = 0.5
+    measure: str = "motor"
+    window: float = 0.5
+    band: float = 0.1
+    threads: int | None = None
+
+
+def _noise_seeds(seed: int, start: int, stop: int) -> FloatArray:
+    """Noise seed of sample ``i``: a function of ``(seed, i)`` only, below 2**53."""
+    mask = 2**53 - 1
+    base = (seed * 0x9E3779B97F4A7C15) & mask
+    i = np.arange(start, stop, dtype=np.uint64)
+    mixed = (np.uint64(base) + i) & np.uint64(mask)
+    return np.asarray(mixed, dtype=np.float64)
+
+
+def run_chunk(
+    sampler: Sampler, options: DigitalSweepOptions, start: int, stop: int
+) -> dict[str, Any]:
+    """Samples ``start..stop`` of a digital sweep: drawn inputs, metrics and status (a plain
+    dict of arrays, picklable for Dask). Invalid rows are flagged, never raised."""
+    inputs = sampler.draw(start, stop)
+    inputs["seed"] = _noise_seeds(sampler.seed, start, stop)
+    m = stop - start
+    metrics = np.full(m * len(METRIC_NAMES), np.nan)
+    status = np.zeros(m, dtype=np.uint8)
+    settings = Settings(
+        gain=options.gain,
+        u_max=options.u_max,
+        max_samples=options.max_samples,
+        backlash=0.0,
+        load_fraction=options.load_fraction,
+        measure=options.measure,
+    )
+    cols = [np.ascontiguousarray(inputs[k], dtype=np.float64) for k in INPUT_NAMES]
+    _core.digital_run_batch(
+        cols,
+        0,
+        metrics,
+        status,
+        options.t_end,
+        settings,
+        options.window,
+        options.band,
+        True,
+        options.threads,
+    )
+    out: dict[str, Any] = {f"in_{k}": inputs[k] for k in sampler.uncertain}
+    table = metrics.reshape(m, len(METRIC_NAMES))
+    out.update({k: table[:, j].copy() for j, k in enumerate(METRIC_NAMES)})
+    out["status"] = status
+    return out
+
+
+@dataclass(frozen=True, eq=False)
+class DigitalSweep:
+    """Inputs and metrics of a digital sweep (flat arrays of length ``n``); ``status`` is
+    0 for a run that reached its horizon and 4 for an invalid row."""
+
+    sampler: Sampler
+    options: DigitalSweepOptions
+    inputs: dict[str, FloatArray]
+    metrics: dict[str, FloatArray]
+    status: npt.NDArray[np.uint8]
+
+    @property
+    def valid(self) -> npt.NDArray[np.bool_]:
+        """Rows that ran."""
+        ok: npt.NDArray[np.bool_] = self.status == 0
+        return ok
+
+    def quantiles(self, metric: str, q: Any = (0.05, 0.5, 0.95)) -> FloatArray:
+        """Quantiles of ``metric`` over the valid rows."""
+        if metric not in self.metrics:
+            raise ValueError(f"metric must be one of {METRIC_NAMES}, got {metric!r}")
+        vals = self.metrics[metric][self.valid]
+        return np.asarray(np.nanquantile(vals, np.asarray(q, dtype=np.float64)), dtype=np.float64)
+
+    def to_pandas(self) -> pd.DataFrame:
+        """One row per sample: uncertain inputs, metrics, status."""
+        import pandas as pd
+
+        cols: dict[str, Any] = dict(self.inputs)
+        cols.update(self.metrics)
+        cols["status"] = self.status
+        return pd.DataFrame(cols)
+
+
+def monte_carlo(
+    spec: Mapping[str, Any],
+    n: int,
+    *,
+    seed: int,
+    t_end: float,
+    method: str = "random",
+    gain: Any = DEFAULT_GAIN,
+    u_max: float | None = None,
+    max_samples: int = DEFAULT_MAX_SAMPLES,
+    load_fraction: float = 0.5,
+    measure: str = "motor",
+    window: float = 0.5,
+    band: float = 0.1,
+    chunk_size: int = DEFAULT_CHUNK,
+    threads: int | None = None,
+    client: Any = None,
+) -> DigitalSweep:
+    """A Monte Carlo sweep of the digital loop with parameters and defects as uncertain
+    inputs, through the same :class:`~cruise_smc.montecarlo.Sampler` (seeded blocks, Sobol,
+    LHS), chunking and Dask scale-out (``client=``) as :func:`cruise_smc.montecarlo.monte_carlo`.
+
+    ``spec`` maps each of ``x1, x2, b, alpha, beta`` (required) and ``d, target, period,
+    counts_per_rev`` (0: unquantized), ``coulomb, backlash`` (0: rigid; with the shared
+    ``load_fraction`` and ``measure``), ``noise_std, delay`` (0/1) and ``observer``
+    (a name or its code) to a constant or a distribution. Sample ``i``'s noise seed is a
+    function of ``(seed, i)``, so the results depend on ``(spec, n, seed, method)`` only.
+    """
+    full: dict[str, Any] = dict(INPUT_DEFAULTS)
+    for k, v in spec.items():
+        if k == "observer" and isinstance(v, str):
+            if v not in OBSERVERS:
+                raise ValueError(f"observer must be one of {OBSERVERS}, got {v!r}")
+            v = float(OBSERVERS.index(v))
+        full[k] = v
+    names = tuple(k for k in INPUT_NAMES if k != "seed")
+    sampler = Sampler(
+        full,
+        seed=seed,
+        n=n,
+        method=method,
+        names=names,
+        required=("x1", "x2", "b", "alpha", "beta"),
+    )
+    g = real_array("gain", gain, (2,))
+    options = DigitalSweepOptions(
+        t_end=real("t_end", t_end),
+        gain=(float(g[0]), float(g[1])),
+        u_max=optional_real("u_max", u_max),
+        max_samples=count("max_samples", max_samples),
+        load_fraction=real("load_fraction", load_fraction),
+        measure=measure,
+        window=real("window", window),
+        band=real("band", band),
+        threads=threads,
+    )
+    if count("chunk_size", chunk_size) < 1:
+        raise ValueError("chunk_size must be >= 1")
+    chunks = _chunks(n, chunk_size)
+    inputs = {k: np.full(n, np.nan) for k in sampler.uncertain}
+    metrics = {k: np.full(n, np.nan) for k in METRIC_NAMES}
+    status = np.full(n, 4, dtype=np.uint8)
+
+    def store(i: int, part: dict[str, Any]) -> None:
+        s, e = chunks[i]
+        for k in sampler.uncertain:
+            inputs[k][s:e] = part[f"in_{k}"]
+        for k in METRIC_NAMES:
+            metrics[k][s:e] = part[k]
+        status[s:e] = part["status"]
+
+    if client is None:
+        for i, (s, e) in enumerate(chunks):
+            store(i, run_chunk(sampler, options, s, e))
+    else:
+        from .distributed import map_chunks
+
+        for i, part in map_chunks(client, sampler, options, chunks, task=run_chunk):
+            store(i, part)
+    return DigitalSweep(sampler, options, inputs, metrics, status)

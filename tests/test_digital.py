@@ -1,0 +1,429 @@
+"""The digital implementation (``cruise_smc.digital``): the sampled loop against an
+independent SciPy integration, the h-scaling of the ultimate bounds against the energy-balance
+prediction, observers, quantization, Coulomb sticking, sweeps, errors and plots."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+from scipy.linalg import expm
+
+import cruise_smc as cs
+import cruise_smc.digital as dg
+from cruise_smc.montecarlo import Uniform
+
+matplotlib.use("Agg")
+
+K = dg.DEFAULT_GAIN
+
+
+def _sign(v: float) -> float:
+    return 0.0 if v == 0.0 else math.copysign(1.0, v)
+
+
+def scipy_loop(
+    axis: cs.Axis,
+    x0: tuple[float, float],
+    t_end: float,
+    h: float,
+    *,
+    observer: str,
+    counts: int | None = None,
+    coulomb: float = 0.0,
+    target: float = 0.0,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The same sampled loop written independently: solve_ivp per period (DOP853, rtol 1e-12)
+    with a terminal event at x2 = 0 under Coulomb friction, the observer by scipy's expm."""
+    b, alpha, beta = axis.b, axis.alpha, axis.beta
+    q = 2 * math.pi / counts if counts else 0.0
+    n = math.ceil(t_end / h * (1 - 1e-15))
+    f = np.array([[-K[0], 1.0], [-K[1], -b]])
+    aug = np.zeros((4, 4))
+    aug[:2, :2] = f
+    aug[:2, 2] = [0.0, 1.0]
+    aug[:2, 3] = K
+    ed = expm(aug * h)
+    ad, bu, by = ed[:2, :2], ed[:2, 2], ed[:2, 3]
+    x = np.array(x0, dtype=float)
+    xh = np.zeros(2)
+    xs, us, ests = [], [], []
+    for k in range(n):
+        y = q * round(x[0] / q) if q else x[0]
+        if k == 0:
+            xh = np.array([y, 0.0])
+        v = x[1] if observer == "ideal" else xh[1]
+        s = _sign(beta * _sign(y - target) + v)
+        u = -alpha * s
+        xs.append(x.copy())
+        us.append(u)
+        ests.append(v)
+        dt = min(h, t_end - k * h)
+        x = _advance(x, u, dt, b, coulomb)
+        xh = ad @ xh + bu * u + by * y
+    return np.array(xs), np.array(us), np.array(ests)
+
+
+def _advance(x: np.ndarray, u: float, dt: float, b: float, fc: float) -> np.ndarray:
+    t = 0.0
+    x = x.copy()
+    while dt - t > 1e-15:
+        if fc > 0 and x[1] == 0.0:
+            if abs(u) <= fc:
+                return x  # stuck for the rest of the period
+            s = _sign(u)
+        else:
+            s = _sign(x[1]) if fc > 0 else 0.0
+
+        def rhs(_t: float, z: np.ndarray, s: float = s) -> list[float]:
+            return [z[1], -b * z[1] + u - fc * s]
+
+        def stop(_t: float, z: np.ndarray) -> float:
+            return float(z[1])
+
+        stop.terminal = True  # type: ignore[attr-defined]
+        stop.direction = -s  # type: ignore[attr-defined]
+        sol = solve_ivp(
+            rhs,
+            (t, dt),
+            x,
+            method="DOP853",
+            rtol=1e-12,
+            atol=1e-14,
+            events=stop if fc > 0 else None,
+        )
+        x = sol.y[:, -1]
+        if fc > 0 and sol.status == 1:
+            x = np.array([sol.y_events[0][0][0], 0.0])
+            t = float(sol.t_events[0][0])
+        else:
+            t = dt
+    return x
+
+
+@pytest.mark.parametrize(
+    ("observer", "counts", "coulomb"),
+    [("discrete", 16000, 0.0), ("ideal", None, 0.0), ("ideal", None, 0.6)],
+)
+def test_sampled_loop_matches_an_independent_scipy_integration(
+    torsional: cs.Axis, observer: str, counts: int | None, coulomb: float
+) -> None:
+    tr = dg.simulate(
+        torsional,
+        (0.5, 1.5),
+        1.5,
+        period=dg.ECP_PERIOD,
+        observer=observer,
+        counts_per_rev=counts,
+        coulomb=coulomb,
+    )
+    xs, us, est = scipy_loop(
+        torsional, (0.5, 1.5), 1.5, dg.ECP_PERIOD, observer=observer, counts=counts, coulomb=coulomb
+    )
+    assert tr.x.shape == xs.shape == (340, 2)
+    np.testing.assert_array_equal(tr.u, us)
+    np.testing.assert_allclose(tr.x, xs, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(tr.estimate[:, 1], est, rtol=0, atol=1e-8)
+    if coulomb:
+        # The velocity reverses inside periods (a Coulomb mode change located exactly).
+        assert np.any(np.diff(np.sign(tr.x[:, 1])) != 0)
+
+
+def test_sample_is_the_closed_form_between_samples(torsional: cs.Axis) -> None:
+    tr = dg.example10()
+    b = torsional.b
+    k, tau = 200, 1.7e-3
+    c = tr.u[k] / b
+    e = math.exp(-b * tau)
+    x1 = tr.x[k, 0] + c * tau + (tr.x[k, 1] - c) * (1 - e) / b
+    x2 = c + (tr.x[k, 1] - c) * e
+    got = tr.sample([tr.t[k] + tau, tr.t[k], 5.0])
+    assert abs(got[0, 0] - x1) < 1e-14 and abs(got[0, 1] - x2) < 1e-14
+    np.testing.assert_array_equal(got[1], tr.x[k])
+    np.testing.assert_allclose(got[2], tr.x_end, atol=1e-15)
+    with pytest.raises(ValueError, match="times"):
+        tr.sample([5.5])
+
+
+def test_bounds_scale_with_the_period_as_the_energy_balance_predicts(torsional: cs.Axis) -> None:
+    """Prediction (docs/theory/sampled_scaling.md): |x1| ~ 3 alpha h/(4b) ∝ h,
+    |x2| ~ alpha sqrt(3h/(2b)) ∝ h^(1/2). Six periods spanning a factor 8, ideal measurement."""
+    b, alpha = torsional.b, torsional.alpha
+    hs = 5e-4 * 2.0 ** (np.arange(6) * 0.6)
+    pos, vel = [], []
+    for h in hs:
+        m = dg.simulate(torsional, (0.5, 1.5), 20.0, period=float(h), observer="ideal").metrics()
+        assert m.position_ratio > 0.95 and m.velocity_ratio > 0.95  # stationary bounds
+        pos.append(m.position_bound)
+        vel.append(m.velocity_bound)
+    pos_a, vel_a = np.array(pos), np.array(vel)
+    p = np.polyfit(np.log(hs), np.log(pos_a), 1)[0]
+    v = np.polyfit(np.log(hs), np.log(vel_a), 1)[0]
+    # Prefactor ratios measured between 1.03 and 1.56 (sup over the window vs the mean-delay
+    # balance); ln-residuals within +-0.25 over a ln-range of 2.08 bound the slope error by
+    # about 0.2 (position) and 0.12 (velocity, ratios within 1.03-1.25).
+    ratio_p = pos_a / (0.75 * alpha * hs / b)
+    ratio_v = vel_a / (alpha * np.sqrt(1.5 * hs / b))
+    assert np.all((ratio_p > 0.9) & (ratio_p < 1.8)), ratio_p
+    assert np.all((ratio_v > 0.9) & (ratio_v < 1.4)), ratio_v
+    assert abs(p - 1.0) < 0.2, p
+    assert abs(v - 0.5) < 0.12, v
+
+
+def test_continuous_and_discrete_observers_agree_as_h_shrinks(torsional: cs.Axis) -> None:
+    def gap(h: float) -> float:
+        a = dg.simulate(torsional, (0.5, 1.5), 0.4, period=h, observer="discrete")
+        c = dg.simulate(torsional, (0.5, 1.5), 0.4, period=h, observer="continuous")
+        return float(np.max(np.abs(a.estimate[:, 1] - c.estimate[:, 1])))
+
+    g1, g2 = gap(1e-3), gap(1e-4)
+    assert g2 < g1 / 5 and g2 < 0.05, (g1, g2)
+
+
+def test_observer_poles_of_example_10(torsional: cs.Axis) -> None:
+    cont, disc = dg.observer_poles(torsional, period=dg.ECP_PERIOD)
+    assert np.allclose(sorted(cont.real), [-75.1, -49.9], atol=0.05)
+    assert disc is not None
+    np.testing.assert_allclose(disc, np.exp(cont * dg.ECP_PERIOD), rtol=1e-14)
+    assert dg.observer_poles(1.0, (1.0, 1.0))[1] is None
+
+
+def test_quantization_and_noise(torsional: cs.Axis) -> None:
+    q = 2 * math.pi / 16000
+    tr = dg.example10()
+    assert np.all(np.abs(tr.y - tr.x[:, 0]) <= q / 2 + 1e-15)
+    np.testing.assert_allclose(tr.y / q, np.round(tr.y / q), atol=1e-9)
+    a = dg.example10(noise_std=1e-3, seed=5)
+    b = dg.example10(noise_std=1e-3, seed=5)
+    c = dg.example10(noise_std=1e-3, seed=6)
+    np.testing.assert_array_equal(a.y, b.y)
+    assert not np.array_equal(a.y, c.y)
+    noise = a.y - np.round(a.x[:, 0] / q) * q
+    assert 0.8e-3 < noise.std() < 1.2e-3
+    fresh = dg.example10(noise_std=1e-3, seed=None)
+    again = dg.example10(noise_std=1e-3, seed=fresh.settings.seed)
+    np.testing.assert_array_equal(fresh.y, again.y)
+
+
+def test_coulomb_friction_above_the_authority_sticks_at_the_analytic_time(
+    torsional: cs.Axis,
+) -> None:
+    b, alpha = torsional.b, torsional.alpha
+    fc = 1.2 * alpha
+    tr = dg.simulate(
+        torsional, (0.0, 0.3), 2.0, period=1e-3, target=1.0, observer="ideal", coulomb=fc
+    )
+    t_stop = math.log(1 + b * 0.3 / (fc - alpha)) / b
+    k = int(np.searchsorted(tr.t, t_stop))
+    assert tr.x[k - 1, 1] > 0 and tr.x[k, 1] == 0.0
+    assert np.all(tr.x[k:] == tr.x[k])
+    x1_stop = (0.3 - (fc - alpha) * t_stop) / b
+    assert abs(tr.x[k, 0] - x1_stop) < 1e-14
+
+
+def test_delay_saturation_and_tracking(torsional: cs.Axis) -> None:
+    d = dg.example10(delay=True)
+    assert d.u[0] == 0.0
+    np.testing.assert_array_equal(d.u[1:], -torsional.alpha * d.relay[:-1])
+    s = dg.example10(u_max=1.0)
+    assert np.all(np.abs(s.u) == 1.0)
+    tr = dg.example11()
+    m = tr.metrics()
+    assert m.position_bound < 0.02 and abs(m.final_e1) < 0.02
+    np.testing.assert_allclose(tr.reference[:-1, 0], np.cos(tr.t), atol=1e-15)
+    assert tr.reference[-1, 0] == pytest.approx(math.cos(20.0))
+    assert tr.e.shape == (len(tr), 2) and not tr.x.flags.writeable
+
+
+def test_metrics_are_consistent_with_the_arrays(torsional: cs.Axis) -> None:
+    tr = dg.simulate(torsional, (0.5, 1.5), 10.0, period=2e-3, observer="ideal")
+    m = tr.metrics(window=0.5)
+    late = tr.t >= 5.0
+    # Exact bounds include the extremes between samples: at least the sampled ones.
+    assert m.position_bound >= np.max(np.abs(tr.x[late, 0]))
+    assert m.position_bound <= np.max(np.abs(tr.x[late, 0])) + 1e-2
+    assert m.total_variation == pytest.approx(np.sum(np.abs(np.diff(tr.u))))
+    nz = tr.relay[tr.relay != 0]
+    assert m.n_switches == int(np.count_nonzero(np.diff(nz)))
+    assert m.final_e1 == tr.x_end[0] and m.final_e2 == tr.x_end[1]
+    df = tr.to_pandas()
+    assert list(df["t"]) == list(tr.t)
+    with pytest.raises(ValueError, match="window"):
+        tr.metrics(window=0.0)
+    with pytest.raises(ValueError, match="band"):
+        tr.metrics(band=1.5)
+
+
+SWEEP = {
+    "x1": 0.5,
+    "x2": 1.5,
+    "b": 2.427,
+    "alpha": 4.854,
+    "beta": 1.0,
+    "period": Uniform(1e-3, 8e-3),
+    "coulomb": Uniform(0.0, 0.5),
+    "counts_per_rev": 16000,
+    "noise_std": 1e-4,
+}
+
+
+def test_sweep_is_deterministic_and_matches_single_runs() -> None:
+    a = dg.monte_carlo(SWEEP, 40, seed=3, t_end=3.0, chunk_size=7)
+    b = dg.monte_carlo(SWEEP, 40, seed=3, t_end=3.0, chunk_size=40, threads=1)
+    for k in dg.METRIC_NAMES:
+        np.testing.assert_array_equal(a.metrics[k], b.metrics[k])
+    assert sorted(a.inputs) == ["coulomb", "period"]
+    assert np.all(a.status == 0)
+    # Row 11 again as a single run (its noise seed is a function of (seed, i) only).
+    i = 11
+    seed = int(dg._noise_seeds(3, i, i + 1)[0])
+    axis = cs.Axis(2.427, 4.854, 1.0)
+    tr = dg.simulate(
+        axis,
+        (0.5, 1.5),
+        3.0,
+        period=float(a.inputs["period"][i]),
+        coulomb=float(a.inputs["coulomb"][i]),
+        counts_per_rev=16000,
+        noise_std=1e-4,
+        seed=seed,
+    )
+    assert tr.metrics().position_bound == a.metrics["position_bound"][i]
+    c = dg.monte_carlo(SWEEP, 40, seed=4, t_end=3.0)
+    assert not np.array_equal(c.metrics["position_bound"], a.metrics["position_bound"])
+    q = a.quantiles("position_bound")
+    assert q.shape == (3,) and q[0] <= q[1] <= q[2]
+    assert len(a.to_pandas()) == 40
+
+
+def test_sweep_flags_invalid_rows_and_checks_its_spec() -> None:
+    spec: dict[str, Any] = dict(SWEEP, period=Uniform(-1e-3, 8e-3), observer="difference")
+    sw = dg.monte_carlo(spec, 32, seed=0, t_end=1.0)
+    bad = sw.inputs["period"] <= 0
+    assert bad.any() and np.all(sw.status[bad] == 4) and np.all(sw.status[~bad] == 0)
+    assert np.all(np.isnan(sw.metrics["position_bound"][bad]))
+    with pytest.raises(ValueError, match="unknown inputs"):
+        dg.monte_carlo(dict(SWEEP, stiffness=0.1), 4, seed=0, t_end=1.0)
+    with pytest.raises(ValueError, match="observer"):
+        dg.monte_carlo(dict(SWEEP, observer="kalman"), 4, seed=0, t_end=1.0)
+    with pytest.raises(ValueError, match="must give b"):
+        dg.monte_carlo({k: v for k, v in SWEEP.items() if k != "b"}, 4, seed=0, t_end=1.0)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"period": 0.0}, "period: the sample period must be > 0"),
+        ({"period": -1e-3}, "period: the sample period must be > 0"),
+        ({"period": 6.0}, "longer than the horizon"),
+        ({"period": math.nan}, "period must be finite"),
+        ({"coulomb": -0.1}, "coulomb"),
+        ({"counts_per_rev": 0}, "counts_per_rev"),
+        ({"noise_std": -1.0}, "noise_std"),
+        ({"u_max": 0.0}, "u_max"),
+        ({"gain": (-200.0, 10.0)}, "gain: the observer is unstable: the poles of A - K C are"),
+        ({"gain": (1.0, -100.0)}, "poles"),
+        ({"observer": "kalman"}, "observer must be one of"),
+        ({"max_samples": 10}, "max_samples"),
+        ({"target": math.inf}, "target must be finite"),
+    ],
+)
+def test_bad_input_is_named(torsional: cs.Axis, kwargs: dict[str, Any], match: str) -> None:
+    with pytest.raises(ValueError, match=match):
+        dg.simulate(torsional, (0.5, 1.5), 5.0, **kwargs)
+
+
+def test_bad_types_and_states(torsional: cs.Axis) -> None:
+    with pytest.raises(TypeError, match="axis"):
+        dg.simulate((1.0, 2.0, 1.0), (0.0, 0.0), 1.0)  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="x0"):
+        dg.simulate(torsional, (math.nan, 0.0), 1.0)
+    with pytest.raises(ValueError, match="x0"):
+        dg.simulate(torsional, (0.0, 0.0, 0.0), 1.0)
+    with pytest.raises(ValueError, match="t_end"):
+        dg.simulate(torsional, (0.0, 0.0), -1.0)
+    with pytest.raises(TypeError, match="delay"):
+        dg.simulate(torsional, (0.0, 0.0), 1.0, delay=1)
+    with pytest.raises(TypeError, match="observer"):
+        dg.simulate(torsional, (0.0, 0.0), 1.0, observer=3)  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="gain"):
+        dg.simulate(torsional, (0.0, 0.0), 1.0, gain=(math.nan, 1.0))
+
+
+def test_plots_of_figures_9_and_11(tmp_path: Path) -> None:
+    fig = dg.plot_regulation(dg.example10())
+    fig.savefig(tmp_path / "fig9.png")
+    fig2 = dg.plot_tracking(dg.example11())
+    fig2.savefig(tmp_path / "fig11.png")
+    assert (tmp_path / "fig9.png").stat().st_size > 10_000
+    assert (tmp_path / "fig11.png").stat().st_size > 10_000
+    assert len(fig.axes) == 3 and len(fig2.axes) == 3
+    import matplotlib.pyplot as plt
+
+    plt.close("all")
+
+
+def test_backlash_zero_is_rigid_and_the_gap_is_respected(torsional: cs.Axis) -> None:
+    rigid = dg.example10()
+    zero = dg.example10(backlash=0.0, measure="load")
+    np.testing.assert_array_equal(zero.x, rigid.x)
+    assert zero.other is not None
+    np.testing.assert_array_equal(zero.other, rigid.x)
+    delta = 0.02
+    tr = dg.example10(backlash=delta, load_fraction=0.3)
+    assert tr.other is not None and tr.other_end is not None
+    gap = tr.x[:, 0] - tr.other[:, 0]
+    assert np.all(np.abs(gap) <= delta * (1 + 1e-12))
+    assert np.any(np.abs(gap) >= delta * (1 - 1e-12))  # contact happens
+    assert np.any(np.abs(gap) < delta * 0.99)  # and free flight
+    # Total momentum (1 - r) w_m + r w_l obeys P' = -b P + u in every mode and at impacts.
+    b = torsional.b
+    p = 0.7 * tr.x[:, 1] + 0.3 * tr.other[:, 1]
+    h = np.diff(tr.t)
+    e = np.exp(-b * h)
+    pred = tr.u[:-1] / b + (p[:-1] - tr.u[:-1] / b) * e
+    np.testing.assert_allclose(p[1:], pred, rtol=0, atol=1e-12)
+    m = tr.metrics()
+    assert math.isfinite(m.position_bound)
+    with pytest.raises(ValueError, match="backlash"):
+        tr.sample([1.0])
+    load = dg.example10(backlash=delta, measure="load")
+    assert not np.array_equal(load.x, tr.x)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"backlash": -0.1}, "backlash"),
+        ({"backlash": 0.1, "load_fraction": 1.0}, "load_fraction"),
+        ({"backlash": 0.1, "coulomb": 0.2}, "cannot be combined"),
+        ({"backlash": 0.1, "measure": "shaft"}, "measure"),
+    ],
+)
+def test_backlash_errors(torsional: cs.Axis, kwargs: dict[str, Any], match: str) -> None:
+    with pytest.raises(ValueError, match=match):
+        dg.simulate(torsional, (0.5, 1.5), 1.0, **kwargs)
+
+
+def test_sweep_over_backlash() -> None:
+    spec = dict(SWEEP, coulomb=0.0, backlash=Uniform(0.0, 0.05))
+    sw = dg.monte_carlo(spec, 16, seed=2, t_end=2.0, load_fraction=0.3)
+    assert np.all(sw.status == 0)
+    i = 5
+    tr = dg.simulate(
+        cs.Axis(2.427, 4.854, 1.0),
+        (0.5, 1.5),
+        2.0,
+        period=float(sw.inputs["period"][i]),
+        backlash=float(sw.inputs["backlash"][i]),
+        load_fraction=0.3,
+        counts_per_rev=16000,
+        noise_std=1e-4,
+        seed=int(dg._noise_seeds(2, i, i + 1)[0]),
+    )
+    assert tr.metrics().velocity_bound == sw.metrics["velocity_bound"][i]
