@@ -21,12 +21,20 @@ import numpy as np
 import pytest
 
 import cruise_smc as cs
+import cruise_smc.robot as rb
 from cruise_smc.cli import main
 from cruise_smc.montecarlo import Normal, Uniform, monte_carlo, relative
 from cruise_smc.reproduce import FIG8_STARTS, STEPS, fmt
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
-FIGURES = ("fig7_torsional.png", "fig8_phase_plane.png", "fig2b_basins.png", "fig11_tracking.png")
+FIGURES = (
+    "fig7_torsional.png",
+    "fig8_phase_plane.png",
+    "fig2b_basins.png",
+    "fig11_tracking.png",
+    "fig4_robot.png",
+    "fig5_robot_phase.png",
+)
 
 
 def script() -> str:
@@ -95,7 +103,7 @@ def test_reproduce_writes_every_figure_and_the_report(default_run: tuple[Path, s
     assert sorted(p.name for p in out.glob("*.png")) == sorted(FIGURES)
     assert json.loads((out / "numbers.json").read_text()).keys() == {s.key for s in STEPS}
     # Console summary: one section per step, the output folder, the report.
-    assert "4 steps" in stdout and "report.md" in stdout
+    assert f"{len(STEPS)} steps" in stdout and len(STEPS) == 5 and "report.md" in stdout
     for step in STEPS:
         assert step.key in json.loads((out / "numbers.json").read_text())
 
@@ -200,6 +208,107 @@ def test_report_numbers_tracking(default_run: tuple[Path, str], torsional: cs.Ax
     # like exp(b t / 3) (SPEC §4): the fitted rate is within 1% of b/3.
     assert abs(tr.e[-1, 0]) <= nums["settle_tol"]
     assert nums["switch_growth_rate"] == pytest.approx(torsional.b / 3, rel=0.01)
+
+
+def test_report_numbers_example8(default_run: tuple[Path, str]) -> None:
+    out, _ = default_run
+    md = (out / "report.md").read_text(encoding="utf-8")
+    nums = json.loads((out / "numbers.json").read_text())["example8"]
+    assert nums["status"] == "end"
+    tr = rb.example8(10.0, samples=nums["samples"])
+    assert nums["events"] == len(tr.event_t)
+    robot = rb.CartesianRobot()
+    mu = robot.effective_masses
+    for i, row in enumerate(nums["axes"]):
+        b, alpha, beta = rb.EXAMPLE8_B[i], rb.EXAMPLE8_ALPHA[i], rb.EXAMPLE8_BETA[i]
+        target = rb.EXAMPLE8_TARGETS[i]
+        assert (row["b"], row["alpha"], row["beta"], row["target"]) == (b, alpha, beta, target)
+        # Recomputed through cruise_smc.robot: the axis's events of the same run.
+        t, kind = tr.axis_events(i)
+        t_cruise = float(t[kind == "slide_start"][0])
+        t_arrival = float(t[kind == "slide_end"][0])
+        assert row["time_to_cruise"] == t_cruise
+        assert row["arrival_time"] == t_arrival
+        assert row["cruise_duration"] == pytest.approx(t_arrival - t_cruise, rel=1e-14)
+        assert row["switches"] == int(np.count_nonzero(kind == "switch"))
+        assert row["final_error"] == float(tr.q[-1, i]) - target
+        # Figs. 4(a)/5: the targets are reached, the cruise is at |beta| toward the target.
+        assert abs(row["final_error"]) < 1e-3
+        cruise = np.sign(target) * beta
+        assert np.count_nonzero(np.abs(tr.dq[:, i] - cruise) < 1e-9) > 10
+        # Independently, the exact engine on the decoupled axis e'' = -b e' + u from (-xd, 0).
+        exact = cs.simulate(cs.Axis(b, alpha, beta), (-target, 0.0), 10.0)
+        assert row["time_to_cruise"] == pytest.approx(exact.time_to_cruise, abs=1e-8)
+        assert row["arrival_time"] == pytest.approx(exact.arrival_time, abs=1e-8)
+        assert row["cruise_duration_exact"] == pytest.approx(exact.cruise_duration, abs=1e-8)
+        assert row["switches"] == exact.n_switches
+        assert row["final_error"] == pytest.approx(float(exact.x[-1, 0]), abs=1e-7)
+        # Peak force, closed form: the switch at the end of the slide (speed |beta|) flips the
+        # relay against the motion, |tau| = mu (alpha + b beta) (+ m3 g on the vertical axis);
+        # before, |tau| <= mu alpha (+ m3 g), after, |q'| < beta, and while sliding tau = g_i.
+        gravity = robot.m3 * robot.g if i == 2 else 0.0
+        assert row["peak_torque"] == pytest.approx(mu[i] * (alpha + b * beta) + gravity, rel=1e-12)
+        assert row["peak_torque_sampled"] <= row["peak_torque"] * (1 + 1e-12)
+        assert row["peak_torque_sampled"] > 0.99 * row["peak_torque"]
+        for key in ("time_to_cruise", "arrival_time", "switches", "final_error", "peak_torque"):
+            assert f"| {fmt(row[key])} |" in md, (i, key)
+    # The printed negative betas: the API refuses them, and the printed sign makes y and z
+    # slide away. Independent check: the acceleration phase from rest is the mirror image of
+    # the correct run's (same time t* to reach |beta|, same distance covered), after which the
+    # axis moves away at |beta| until t = 10.
+    with pytest.raises(ValueError, match="must be > 0") as exc:
+        cs.Axis(2.3, 0.8, -0.3)
+    assert nums["rejection"] == str(exc.value)
+    assert str(exc.value) in md
+    assert [p["name"] for p in nums["printed_sign"]] == ["y", "z"]
+    for p in nums["printed_sign"]:
+        i = "xyz".index(p["name"])
+        b, alpha, beta = rb.EXAMPLE8_B[i], rb.EXAMPLE8_ALPHA[i], rb.EXAMPLE8_BETA[i]
+        target = rb.EXAMPLE8_TARGETS[i]
+        assert p["beta_printed"] == -beta
+        exact = cs.simulate(cs.Axis(b, alpha, beta), (-target, 0.0), 10.0)
+        t_star = exact.time_to_cruise
+        covered = abs(target) - abs(float(exact.sample(t_star)[0]))
+        away = abs(target) + covered + beta * (10.0 - t_star)
+        assert p["time_to_cruise_away"] == pytest.approx(t_star, rel=1e-9)
+        assert p["error_at_t_end"] == pytest.approx(np.sign(-target) * away, rel=1e-9)
+        assert p["euler_error_at_t_end"] == pytest.approx(p["error_at_t_end"], abs=2e-3)
+        assert abs(p["error_at_t_end"]) > 2 * abs(target)  # farther away than at the start
+        assert f"error {fmt(p['error_at_t_end'])} m" in md
+    # Mismatched nominal models: the mapping onto exact axes, recomputed here.
+    window = nums["m3_window"]
+    assert len(nums["mismatch"]) == 2
+    for m in nums["mismatch"]:
+        k1, k2, k3 = m["mass_scale"]
+        nominal = rb.CartesianRobot(16.18 * k1, 14.562 * k2, 12.944 * k3, m["g_hat"])
+        run = rb.example8(10.0, nominal=nominal, samples=2)
+        errors = [float(run.q[-1, i]) - rb.EXAMPLE8_TARGETS[i] for i in range(3)]
+        assert m["final_error"] == errors
+        assert m["status"] == run.status == "end"
+        rho = mu / np.array(
+            [nominal.m1 + nominal.m2 + nominal.m3, nominal.m2 + nominal.m3, nominal.m3]
+        )
+        d3 = k3 * m["g_hat"] - robot.g  # (m3^ g^ - m3 g)/m3
+        for i in range(3):
+            b, alpha, beta = rb.EXAMPLE8_B[i], rb.EXAMPLE8_ALPHA[i], rb.EXAMPLE8_BETA[i]
+            d = d3 if i == 2 else 0.0
+            want = (b / rho[i], alpha / rho[i], beta, d)
+            np.testing.assert_allclose(m["mapped"][i], want, rtol=1e-12, atol=1e-12)
+            margin = (alpha - b * beta) / rho[i] - abs(d)
+            assert m["margin"][i] == pytest.approx(margin, rel=1e-9, abs=1e-12)
+            if margin > 0:
+                exact = cs.simulate(cs.Axis(*want), (-rb.EXAMPLE8_TARGETS[i], 0.0), 10.0)
+                assert errors[i] == pytest.approx(float(exact.x[-1, 0]), abs=1e-7)
+                assert abs(errors[i]) < 1e-3  # the final error survives
+            else:
+                with pytest.raises(ValueError, match="alpha"):
+                    cs.Axis(*want)
+                assert abs(errors[i]) > 1.0  # Theorem 5 broken: z drifts away
+        assert (window[0] < k3 < window[1]) == (m["margin"][2] > 0)
+    # The window's ends are where the mapped axis 3's margin vanishes.
+    for k in window:
+        assert (0.6 - 1.0 * 0.1) * k == pytest.approx(abs(k * nums["m3_window_g_hat"] - 9.81))
+    assert [m["margin"][2] > 0 for m in nums["mismatch"]] == [True, False]
 
 
 def test_reproduce_quick_subset_through_the_module(tmp_path: Path) -> None:

@@ -12,7 +12,7 @@ simulates it exactly, event by event, in a Rust core.
 'end'
 """
 
-from . import robot
+from . import robot as robot  # explicit re-export: cs.robot
 from .axis import Axis
 from .basin import (
     UNDECIDED,
