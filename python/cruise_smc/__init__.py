@@ -12,7 +12,8 @@ simulates it exactly, event by event, in a Rust core.
 'end'
 """
 
-from . import digital, robot
+from . import digital as digital
+from . import robot as robot
 from .axis import Axis
 from .basin import (
     UNDECIDED,
