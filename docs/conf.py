@@ -15,8 +15,10 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE / "_ext"))
 
+import numpy.typing as npt  # noqa: E402
 from sphinx.application import Sphinx  # noqa: E402
 from sphinx.pycode import ModuleAnalyzer  # noqa: E402
+from sphinx.util.typing import stringify_annotation  # noqa: E402
 
 import cruise_smc  # noqa: E402  (the installed package documents itself)
 
@@ -116,7 +118,42 @@ def _public_signature(
     return "(" + ", ".join(public) + ")", return_annotation
 
 
+# -- numpy's ArrayLike by its name ---------------------------------------------------------
+# ``npt.ArrayLike`` is a long union; autodoc would print all of it in every signature that
+# takes an array (cruise_smc.robot.simulate, ...).
+_ARRAY_LIKE = sorted(
+    {
+        stringify_annotation(npt.ArrayLike, mode)
+        for mode in ("smart", "fully-qualified-except-typing", "fully-qualified")
+    },
+    key=len,
+    reverse=True,
+)
+
+
+def _short_array_like(text: str | None) -> str | None:
+    if text:
+        for long in _ARRAY_LIKE:
+            text = text.replace(long, "ArrayLike")
+    return text
+
+
+def _signature(
+    app: Sphinx,
+    what: str,
+    name: str,
+    obj: object,
+    options: object,
+    signature: str | None,
+    return_annotation: str | None,
+) -> tuple[str | None, str | None]:
+    public = _public_signature(app, what, name, obj, options, signature, return_annotation)
+    if public is not None:
+        signature, return_annotation = public
+    return _short_array_like(signature), _short_array_like(return_annotation)
+
+
 def setup(app: Sphinx) -> None:
     """Connect the hooks above."""
     app.connect("autodoc-process-docstring", _reexported_data_doc)
-    app.connect("autodoc-process-signature", _public_signature)
+    app.connect("autodoc-process-signature", _signature)

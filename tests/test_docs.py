@@ -1,5 +1,6 @@
 """The documentation covers the public API: every name of ``cruise_smc.__all__`` appears in the
-API reference sources (``docs/api/cruise_smc.md``) and has a docstring, and the functions and
+API reference sources (``docs/api/cruise_smc.md``) and has a docstring, so does every name of
+``cruise_smc.robot.__all__`` (``docs/api/robot.md``), and the functions and
 constructors that validate input say which errors they raise. Also checks that every
 ``testref`` of the docs names an existing test (the docs build checks it too)."""
 
@@ -14,6 +15,7 @@ import pytest
 
 import cruise_smc as cs
 from cruise_smc import distributed, montecarlo
+from cruise_smc import robot as rb
 
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = ROOT / "docs"
@@ -56,6 +58,34 @@ def test_public_name_is_in_the_api_reference_with_a_docstring(name: str) -> None
     assert len(doc) >= 10, f"cruise_smc.{name} has no docstring (or #: comment)"
 
 
+def _defined_public_names(mod: types.ModuleType) -> set[str]:
+    """Public classes and functions defined in ``mod`` (not imported into it)."""
+    return {
+        name
+        for name, obj in vars(mod).items()
+        if not name.startswith("_")
+        and (inspect.isclass(obj) or inspect.isfunction(obj))
+        and obj.__module__ == mod.__name__
+    }
+
+
+def test_robot_all_lists_every_public_class_and_function() -> None:
+    assert _defined_public_names(rb) <= set(rb.__all__)
+    assert all(hasattr(rb, name) for name in rb.__all__)
+
+
+@pytest.mark.parametrize("name", rb.__all__)
+def test_robot_public_name_is_in_the_api_reference_with_a_docstring(name: str) -> None:
+    text = (API / "robot.md").read_text(encoding="utf-8")
+    assert "automodule:: cruise_smc.robot" in text
+    assert re.search(rf"::\s+cruise_smc\.robot\.{re.escape(name)}\b", text), (
+        f"cruise_smc.robot.{name} is not documented by an auto* directive in docs/api/robot.md"
+    )
+    obj = getattr(rb, name)
+    doc = _comment_doc(name) if isinstance(obj, tuple) else inspect.getdoc(obj) or ""
+    assert len(doc) >= 10, f"cruise_smc.robot.{name} has no docstring (or #: comment)"
+
+
 def _raises_documented(doc: str) -> bool:
     """A numpydoc ``Raises`` section, or an explicit "errors as :func:`other`"."""
     return re.search(r"^Raises\n------", doc, re.MULTILINE) is not None or "errors as" in doc
@@ -84,8 +114,18 @@ def _raises_documented(doc: str) -> bool:
         montecarlo.SweepResult.fraction,
         montecarlo.SweepResult.robustness_map,
         distributed.connect,
+        rb.CartesianRobot,
+        rb.TwoLinkArm,
+        rb.TorsionalPlant,
+        rb.PythonModel,
+        rb.Disturbance.constant,
+        rb.Disturbance.step,
+        rb.Disturbance.sinusoid,
+        rb.Disturbance.callable,
+        rb.simulate,
+        rb.example8,
     ],
-    ids=lambda o: o.__qualname__,
+    ids=lambda o: f"{o.__module__}.{o.__qualname__}",
 )
 def test_validating_callables_document_their_errors(obj: object) -> None:
     doc = inspect.getdoc(obj) or ""
@@ -94,7 +134,7 @@ def test_validating_callables_document_their_errors(obj: object) -> None:
 
 def test_public_modules_are_documented() -> None:
     text = _api_text()
-    for mod in (montecarlo, distributed):
+    for mod in (montecarlo, distributed, rb):
         assert f"automodule:: {mod.__name__}" in text
         assert mod.__doc__
         for name, obj in vars(mod).items():
@@ -141,8 +181,24 @@ UNIT = re.compile(r"\b(rad|1/s|m/s|N m|kg)(\b|²)|\bs\b|\(s\)")
         cs.run_batch,
         cs.BatchResult,
         montecarlo.SweepResult.fraction,
+        rb.CartesianRobot,
+        rb.TwoLinkArm,
+        rb.TorsionalPlant,
+        rb.PythonModel,
+        rb.Disturbance,
+        rb.Disturbance.constant,
+        rb.Disturbance.step,
+        rb.Disturbance.sinusoid,
+        rb.Disturbance.callable,
+        rb.simulate,
+        rb.RobotTrajectory,
+        rb.RobotTrajectory.axis_events,
+        rb.example8,
+        rb.plot_positions,
+        rb.plot_torques,
+        rb.plot_phase_planes,
     ],
-    ids=lambda o: o.__qualname__,
+    ids=lambda o: f"{o.__module__}.{o.__qualname__}",
 )
 def test_physical_inputs_and_outputs_state_their_units(obj: object) -> None:
     doc = inspect.getdoc(obj) or ""

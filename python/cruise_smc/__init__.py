@@ -12,7 +12,7 @@ simulates it exactly, event by event, in a Rust core.
 'end'
 """
 
-from . import robot
+from . import robot as robot  # cruise_smc.robot, imported with the package
 from .axis import Axis
 from .basin import (
     UNDECIDED,

@@ -14,6 +14,12 @@ applies); otherwise the closed loop is integrated by an event-driven DOP853 inte
 equivalent control solved jointly). The disturbance ``d(t)`` is a generalized force (N or N m)
 on the true plant.
 
+Units: each coordinate is a position in m (prismatic joint) or rad (revolute joint), with
+velocities in m/s or rad/s; the axis parameters are per unit of effective inertia (``b`` in 1/s,
+``alpha`` in m/s² or rad/s², ``beta`` in m/s or rad/s); forces in N, torques in N m, times in s.
+Arrays are float64 numpy arrays. Bad input raises ``TypeError`` (wrong type) or ``ValueError``
+(wrong value, shape or size) naming the argument and the rule.
+
 >>> import cruise_smc.robot as rb
 >>> tr = rb.example8(t_end=10.0)
 >>> [round(float(v), 2) for v in tr.q[-1]]
@@ -41,6 +47,10 @@ FloatArray = npt.NDArray[np.float64]
 KIND_NAMES, MODE_NAMES = (np.array(n) for n in _core.robot_names())
 
 __all__ = [
+    "EXAMPLE8_ALPHA",
+    "EXAMPLE8_B",
+    "EXAMPLE8_BETA",
+    "EXAMPLE8_TARGETS",
     "CartesianRobot",
     "Disturbance",
     "PythonModel",
@@ -75,7 +85,7 @@ class CartesianRobot:
     TypeError
         A value is not a real number.
     ValueError
-        A value breaks its rule (raised by :func:`simulate`, from the core).
+        A value is not finite, or breaks its rule (raised by :func:`simulate`, from the core).
     """
 
     m1: float = 16.18
@@ -124,6 +134,14 @@ class TwoLinkArm:
         Gravity in the plane, m/s² (>= 0).
     epsilon : float
         Coupling scale (>= 0); 1 is the textbook arm.
+
+    Raises
+    ------
+    TypeError
+        A value is not a real number.
+    ValueError
+        A value is not finite, or breaks its rule (the rules are checked by :func:`simulate`,
+        from the core, with the parameter's name).
     """
 
     m1: float = 1.0
@@ -168,6 +186,13 @@ class TorsionalPlant:
         Physical viscous friction ``b^``, N m s/rad (>= 0). Default 0.05. The decoupling law
         cancels the *nominal* friction, so with a perfect nominal model ``tau = J u`` and the
         axis friction is ``b`` of the axis law (Example 9: ``b = b^/J``).
+
+    Raises
+    ------
+    TypeError
+        A value is not a real number.
+    ValueError
+        A value is not finite, or breaks its rule (checked by :func:`simulate`, from the core).
     """
 
     inertia: float = 0.0206
@@ -196,11 +221,12 @@ class PythonModel:
     Parameters
     ----------
     inertia : callable
-        ``inertia(q) -> (n, n)`` array, ``M(q)``; must be symmetric positive definite.
+        ``inertia(q) -> (n, n)`` array, ``M(q)`` in kg or kg m² (consistent with the coordinates);
+        must be symmetric positive definite.
     coriolis : callable
-        ``coriolis(q, dq) -> (n, n)`` array, ``C(q, q')``.
+        ``coriolis(q, dq) -> (n, n)`` array, ``C(q, q')`` (``C q'`` in N or N m).
     gravity : callable
-        ``gravity(q) -> (n,)`` array, ``g(q)``.
+        ``gravity(q) -> (n,)`` array, ``g(q)``, generalized forces in N or N m.
     dof : int
         ``n`` (>= 1). ``q`` and ``dq`` are passed as float64 arrays of shape (n,).
 
@@ -243,7 +269,9 @@ Model = CartesianRobot | TwoLinkArm | TorsionalPlant | PythonModel
 class Disturbance:
     """An external generalized force ``d(t)`` on the true plant (N or N m per coordinate).
 
-    Build it with :meth:`constant`, :meth:`step`, :meth:`sinusoid` or :meth:`callable`.
+    Build it with :meth:`constant`, :meth:`step`, :meth:`sinusoid` or :meth:`callable`; its
+    length must be the plant's number of degrees of freedom (checked by :func:`simulate`, a
+    ``ValueError`` naming ``disturbance``).
     """
 
     _profiles: tuple[tuple[str, tuple[float, ...]], ...] | None = None
@@ -252,13 +280,32 @@ class Disturbance:
 
     @classmethod
     def constant(cls, values: Sequence[float]) -> Disturbance:
-        """``d(t) = values``, one per coordinate."""
+        """``d(t) = values``, one per coordinate (N or N m), shape (n,).
+
+        Raises
+        ------
+        TypeError
+            ``values`` is not an array of real numbers.
+        ValueError
+            ``values`` is not one-dimensional or not finite.
+        """
         v = real_array("values", values, (None,))
         return cls(tuple(("constant", (float(x),)) for x in v))
 
     @classmethod
     def step(cls, time: float, before: Sequence[float], after: Sequence[float]) -> Disturbance:
-        """``d(t) = before`` for ``t < time``, ``after`` from ``time`` on (s)."""
+        """``d(t) = before`` for ``t < time``, ``after`` from ``time`` on.
+
+        ``time`` in s; ``before`` and ``after`` in N or N m, shape (n,) each. The integrator ends
+        a step exactly at ``time``.
+
+        Raises
+        ------
+        TypeError
+            A value is not a real number (or array of real numbers).
+        ValueError
+            Not finite, or ``after`` does not have the shape of ``before``.
+        """
         tt = real("time", time)
         b = real_array("before", before, (None,))
         a = real_array("after", after, (len(b),))
@@ -272,7 +319,18 @@ class Disturbance:
         phase: float = 0.0,
         offset: Sequence[float] | None = None,
     ) -> Disturbance:
-        """``d(t) = offset + amplitude sin(omega t + phase)`` (omega rad/s, phase rad)."""
+        """``d(t) = offset + amplitude sin(omega t + phase)``.
+
+        ``amplitude`` and ``offset`` (default 0) in N or N m, shape (n,); ``omega`` in rad/s;
+        ``phase`` in rad.
+
+        Raises
+        ------
+        TypeError
+            A value is not a real number (or array of real numbers).
+        ValueError
+            Not finite, or ``offset`` does not have the shape of ``amplitude``.
+        """
         amp = real_array("amplitude", amplitude, (None,))
         w = real("omega", omega)
         ph = real("phase", phase)
@@ -285,7 +343,19 @@ class Disturbance:
     def callable(
         cls, fn: Callable[[float], npt.ArrayLike], jumps: Sequence[float] = ()
     ) -> Disturbance:
-        """``d(t) = fn(t)`` (a (n,) array; slower path), with its jump times ``jumps`` (s)."""
+        """``d(t) = fn(t)``, ``t`` in s, returning an array of shape (n,) in N or N m.
+
+        The slower path (each evaluation calls Python). ``jumps`` lists the times (s) where
+        ``fn`` is discontinuous: the integrator ends a step exactly at each.
+
+        Raises
+        ------
+        TypeError
+            ``fn`` is not callable, or ``jumps`` is not an array of real numbers.
+        ValueError
+            ``jumps`` is not one-dimensional or not finite; at run time (from :func:`simulate`),
+            ``fn`` raising or returning the wrong shape or non-finite values.
+        """
         if not callable(fn):
             raise TypeError("fn must be callable")
         j = real_array("jumps", jumps, (None,))
@@ -324,14 +394,17 @@ class RobotTrajectory:
     ----------
     t : ndarray, shape (m,), float64
         Sample times, s (those up to the final time).
-    q, dq : ndarray, shape (m, n), float64
-        Positions and velocities (absolute coordinates).
+    q : ndarray, shape (m, n), float64
+        Positions, m or rad (absolute coordinates).
+    dq : ndarray, shape (m, n), float64
+        Velocities, m/s or rad/s (absolute coordinates).
     tau : ndarray, shape (m, n), float64
         Applied generalized forces (N or N m).
     u : ndarray, shape (m, n), float64
-        Axis commands ``-alpha s + b xd' + xd''`` (equivalent control while sliding).
+        Axis commands ``-alpha s + b xd' + xd''`` (equivalent control while sliding), m/s² or
+        rad/s².
     sigma : ndarray, shape (m, n), float64
-        ``beta sgn(e1) + e2`` per axis.
+        ``beta sgn(e1) + e2`` per axis, m/s or rad/s.
     mode : ndarray, shape (m, n), str
         Mode of every axis: ``sigma+``, ``sigma-``, ``slide+``, ``slide-``, ``rest``.
     event_t : ndarray, shape (k,), float64
@@ -340,11 +413,12 @@ class RobotTrajectory:
         Axis of each event (-1 for ``start`` and the terminal event).
     event_kind : ndarray, shape (k,), str
         ``start``, ``switch``, ``axis``, ``slide_start``, ``slide_end``, ``slide_exit``,
-        ``rest_start`` and one
-        terminal ``end``, ``max_events``, ``max_steps``, ``step_size_underflow`` or
-        ``non_finite``.
-    event_q, event_dq : ndarray, shape (k, n), float64
-        State after each event.
+        ``rest_start`` and one terminal ``end``, ``max_events``, ``max_steps``,
+        ``step_size_underflow`` or ``non_finite``.
+    event_q : ndarray, shape (k, n), float64
+        Positions after each event, m or rad.
+    event_dq : ndarray, shape (k, n), float64
+        Velocities after each event, m/s or rad/s.
     event_mode : ndarray, shape (k, n), str
         Every axis's mode after each event.
     status : str
@@ -352,7 +426,9 @@ class RobotTrajectory:
     steps : int
         Step attempts of the integrator.
     axes : tuple of Axis
-        The per-axis laws; ``targets`` the targets or references.
+        The per-axis laws.
+    targets : tuple of float or Reference
+        The constant targets (m or rad) or tracking references of the axes.
     """
 
     t: FloatArray
@@ -380,7 +456,10 @@ class RobotTrajectory:
         )
 
     def axis_events(self, i: int) -> tuple[FloatArray, npt.NDArray[np.str_]]:
-        """Times and kinds of the events of axis ``i``."""
+        """Times (s, float64, shape (j,)) and kinds (str, shape (j,)) of the events of axis ``i``.
+
+        ``start`` and the terminal event belong to no axis and are not included.
+        """
         sel = self.event_axis == i
         return self.event_t[sel], self.event_kind[sel]
 
@@ -413,20 +492,21 @@ def simulate(
         Per-axis laws ``(b, alpha, beta)`` (Theorem 5 holds per axis). ``Axis.d`` must be 0:
         disturbances come from ``disturbance``.
     q0, dq0 : array_like, shape (n,)
-        Initial positions and velocities (absolute).
+        Initial positions (m or rad) and velocities (m/s or rad/s), absolute.
     t_end : float
         Horizon, s (>= 0).
     nominal : model, optional
         The model the decoupling law uses; default the plant itself (perfect decoupling).
     targets : sequence of float or Reference, length n, optional
-        Constant targets or tracking references per axis; default all 0.
+        Constant targets (m or rad) or tracking references per axis; default all 0.
     references : sequence of Reference, length n, optional
         Tracking references (Corollary 7) for every axis; an alternative to ``targets``
         (give one of the two).
     disturbance : Disturbance, optional
-        External generalized force on the true plant.
+        External generalized force on the true plant (N or N m), length n.
     rtol, atol : float
-        DOP853 tolerances on the error state ``(q - xd, q' - xd')``.
+        DOP853 tolerances on the error state ``(q - xd, q' - xd')`` (``rtol >= 1e-15``,
+        ``atol > 0``, in the units of the error).
     max_events : int
         Bound on the events after the start (the oscillation phase has ~``exp(b t/3)``
         switches up to ``t``); the run then stops with status ``max_events``.
@@ -444,6 +524,7 @@ def simulate(
     Returns
     -------
     RobotTrajectory
+        Samples at the requested times up to the final time, and every event.
 
     Raises
     ------
@@ -524,10 +605,14 @@ def simulate(
     )
 
 
-#: Example 8 of the paper (SPEC §5): b, alpha, |beta| and targets of the three axes.
+#: Example 8 of the paper (SPEC §5): the injected frictions ``b`` of the axes x, y, z, 1/s.
 EXAMPLE8_B = (1.3, 2.3, 1.0)
+#: Example 8: the authorities ``alpha`` of the axes x, y, z, m/s².
 EXAMPLE8_ALPHA = (1.0, 0.8, 0.6)
+#: Example 8: the cruise speeds ``|beta|`` of the axes x, y, z, m/s (the paper prints
+#: ``(0.5, -0.3, -0.1)``, the signed cruise velocities; see :func:`example8`).
 EXAMPLE8_BETA = (0.5, 0.3, 0.1)
+#: Example 8: the targets of the axes x, y, z, m (from rest at 0).
 EXAMPLE8_TARGETS = (1.2, -0.5, -0.1)
 
 
@@ -560,6 +645,16 @@ def example8(
         The model used by the controller (default: the robot).
     samples, rtol, atol
         As in :func:`simulate`.
+
+    Returns
+    -------
+    RobotTrajectory
+        Positions in m, forces in N, times in s.
+
+    Raises
+    ------
+    TypeError, ValueError
+        With the errors as :func:`simulate` (e.g. ``t_end < 0``).
     """
     robot = CartesianRobot() if robot is None else robot
     axes = [
@@ -590,7 +685,15 @@ def _labels(n: int) -> list[str]:
 
 
 def plot_positions(tr: RobotTrajectory, ax: Any = None) -> Figure:
-    """Figure 4(a): positions versus time with their targets (dashed). Needs matplotlib."""
+    """Figure 4(a): positions (m or rad) versus time (s) with their targets (dashed).
+
+    Draws on ``ax`` (a matplotlib Axes) if given, else on a new figure; returns the figure.
+
+    Raises
+    ------
+    ImportError
+        matplotlib is not installed.
+    """
     plt = _pyplot()
     fig = plt.figure() if ax is None else ax.figure
     ax = fig.add_subplot() if ax is None else ax
@@ -606,7 +709,15 @@ def plot_positions(tr: RobotTrajectory, ax: Any = None) -> Figure:
 
 
 def plot_torques(tr: RobotTrajectory, ax: Any = None) -> Figure:
-    """Figure 4(b): the applied generalized forces ``tau_i`` versus time. Needs matplotlib."""
+    """Figure 4(b): the applied generalized forces ``tau_i`` (N or N m) versus time (s).
+
+    Draws on ``ax`` (a matplotlib Axes) if given, else on a new figure; returns the figure.
+
+    Raises
+    ------
+    ImportError
+        matplotlib is not installed.
+    """
     plt = _pyplot()
     fig = plt.figure() if ax is None else ax.figure
     ax = fig.add_subplot() if ax is None else ax
@@ -619,8 +730,16 @@ def plot_torques(tr: RobotTrajectory, ax: Any = None) -> Figure:
 
 
 def plot_phase_planes(tr: RobotTrajectory) -> Figure:
-    """Figure 5: each axis's phase plane ``(e1, e2)`` with the cruise-speed lines
-    ``e2 = -+beta`` (the horizontal segments of the slides). Needs matplotlib."""
+    """Figure 5: each axis's phase plane ``(e1, e2)`` with the cruise-speed lines.
+
+    One panel per axis, the error ``e1`` (m or rad) against ``e2`` (m/s or rad/s), with the
+    lines ``e2 = -+beta`` dotted (the horizontal segments of the slides); returns the figure.
+
+    Raises
+    ------
+    ImportError
+        matplotlib is not installed.
+    """
     plt = _pyplot()
     n = tr.q.shape[1]
     fig, axs = plt.subplots(1, n, figsize=(4 * n, 3.5), squeeze=False)
