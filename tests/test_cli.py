@@ -21,6 +21,7 @@ import numpy as np
 import pytest
 
 import cruise_smc as cs
+import cruise_smc.digital as dg
 import cruise_smc.robot as rb
 from cruise_smc.cli import main
 from cruise_smc.montecarlo import Normal, Uniform, monte_carlo, relative
@@ -34,6 +35,10 @@ FIGURES = (
     "fig11_tracking.png",
     "fig4_robot.png",
     "fig5_robot_phase.png",
+    "fig9_digital.png",
+    "fig10_digital_phase.png",
+    "fig11_digital_tracking.png",
+    "digital_sweep.png",
 )
 
 
@@ -103,7 +108,7 @@ def test_reproduce_writes_every_figure_and_the_report(default_run: tuple[Path, s
     assert sorted(p.name for p in out.glob("*.png")) == sorted(FIGURES)
     assert json.loads((out / "numbers.json").read_text()).keys() == {s.key for s in STEPS}
     # Console summary: one section per step, the output folder, the report.
-    assert f"{len(STEPS)} steps" in stdout and len(STEPS) == 5 and "report.md" in stdout
+    assert f"{len(STEPS)} steps" in stdout and len(STEPS) == 8 and "report.md" in stdout
     for step in STEPS:
         assert step.key in json.loads((out / "numbers.json").read_text())
 
@@ -311,6 +316,184 @@ def test_report_numbers_example8(default_run: tuple[Path, str]) -> None:
     assert [m["margin"][2] > 0 for m in nums["mismatch"]] == [True, False]
 
 
+# -- the digital steps: recomputed through cruise_smc.digital and independently ------------
+TORSIONAL_B, TORSIONAL_ALPHA = 0.05 / 0.0206, 0.1 / 0.0206
+
+
+def metrics_dict(m: dg.DigitalMetrics) -> dict[str, Any]:
+    return {k: getattr(m, k) for k in dg.DigitalMetrics.__dataclass_fields__}
+
+
+def assert_same_metrics(got: dict[str, Any], m: dg.DigitalMetrics) -> None:
+    want = metrics_dict(m)
+    assert got.keys() == want.keys()
+    for k, v in want.items():
+        g = math.nan if got[k] is None else got[k]
+        assert g == pytest.approx(v, rel=1e-15, abs=0, nan_ok=True), k
+
+
+def test_report_numbers_example10(default_run: tuple[Path, str], torsional: cs.Axis) -> None:
+    out, _ = default_run
+    md = (out / "report.md").read_text(encoding="utf-8")
+    nums = json.loads((out / "numbers.json").read_text())["example10"]
+    h = 4.42e-3
+    assert (nums["period"], nums["counts_per_rev"]) == (h, 16000)
+    tr = dg.example10()
+    m = tr.metrics()
+    assert nums["samples"] == len(tr) == math.ceil(5.0 / h)
+    assert_same_metrics(nums["digital"], m)
+    # Until the estimate reaches -beta the relay holds u = -alpha, so the true speed follows
+    # the closed form x2(t) = c + (1.5 - c) exp(-b t), c = -alpha/b: the first sample inside
+    # the band |x2 + 1| <= 0.1 is ceil(t_band/h) h.
+    b, alpha = TORSIONAL_B, TORSIONAL_ALPHA
+    c = -alpha / b
+    t_band = math.log((1.5 - c) / (-0.9 - c)) / b
+    assert nums["continuous_time_to_band"] == pytest.approx(t_band, rel=1e-14)
+    assert m.time_to_cruise == pytest.approx(math.ceil(t_band / h) * h, rel=1e-12)
+    assert f"| {fmt(m.time_to_cruise)} | {fmt(t_band)} |" in md
+    # The cruise-speed error from the arrays: |x2 + beta sgn(x1)| from the cruise sample while
+    # sgn(x1) holds.
+    k0 = int(np.argmin(np.abs(tr.t - m.time_to_cruise)))
+    s0 = np.sign(tr.x[k0, 0])
+    k1 = k0 + int(np.argmax(np.sign(tr.x[k0:, 0]) != s0))
+    err = np.abs(tr.x[k0:k1, 1] + s0)
+    assert nums["digital"]["cruise_rms"] == pytest.approx(np.sqrt(np.mean(err**2)), rel=1e-9)
+    assert nums["digital"]["cruise_max"] == pytest.approx(np.max(err), rel=1e-12)
+    assert f"| {fmt(m.cruise_rms)} | 0 |" in md
+    # Switching frequency: relay sign changes over [2.5, 5] s, from the relay array.
+    late = tr.relay[tr.t >= 2.5]
+    nz = late[late != 0]
+    assert m.switching_frequency == pytest.approx(np.count_nonzero(np.diff(nz)) / 2.5, rel=1e-12)
+    cont = cs.simulate(torsional, (0.5, 1.5), 5.0)
+    sw = cont.t[cont.kind == "switch"]
+    assert nums["continuous_switching_frequency"] == np.count_nonzero(sw >= 2.5) / 2.5
+    assert nums["continuous_time_to_cruise"] == cont.time_to_cruise
+    # The observer poles: roots of l² + (k1 + b) l + k1 b + k2, and exp(l h).
+    k1g, k2g = 122.57, 3450.0
+    poles = np.sort(np.roots([1.0, k1g + b, k1g * b + k2g]).real)
+    np.testing.assert_allclose(nums["observer_poles"], poles, rtol=1e-12)
+    np.testing.assert_allclose(nums["observer_poles_discrete"], np.sort(np.exp(poles * h)))
+    # The h-scaling law, evaluated independently, and the measured ultimate bounds over 20 s.
+    law_p, law_v = 3 * alpha * h / (4 * b), alpha * math.sqrt(3 * h / (2 * b))
+    assert nums["law_position"] == pytest.approx(law_p, rel=1e-14)
+    assert nums["law_velocity"] == pytest.approx(law_v, rel=1e-14)
+    setup = dg.simulate(
+        torsional, (0.5, 1.5), 20.0, period=h, observer="discrete", counts_per_rev=16000, seed=0
+    ).metrics()
+    ideal = dg.simulate(torsional, (0.5, 1.5), 20.0, period=h, observer="ideal").metrics()
+    assert_same_metrics(nums["ultimate"], setup)
+    assert_same_metrics(nums["ultimate_ideal"], ideal)
+    for mm in (setup, ideal):  # the window rule: the bounds stopped shrinking
+        assert abs(mm.position_ratio - 1) < 0.02 and abs(mm.velocity_ratio - 1) < 0.02
+    assert 0.9 < ideal.position_bound / law_p < 1.8  # the ranges of docs/theory
+    assert 0.9 < ideal.velocity_bound / law_v < 1.4
+    assert nums["ideal_velocity_over_law"] == pytest.approx(ideal.velocity_bound / law_v)
+    for v in (law_p, law_v, setup.position_bound, ideal.velocity_bound):
+        assert f"| {fmt(v)} |" in md
+    # Over [0, 5] s the cycle still shrinks (the report says so from the ratio).
+    assert m.position_ratio < 0.9 and f"{fmt(m.position_ratio)} and" in md
+    assert [tuple(r["x0"]) for r in nums["starts"]] == list(FIG8_STARTS)
+
+
+def test_report_numbers_example11_digital(
+    default_run: tuple[Path, str], torsional: cs.Axis
+) -> None:
+    out, _ = default_run
+    md = (out / "report.md").read_text(encoding="utf-8")
+    nums = json.loads((out / "numbers.json").read_text())["example11_digital"]
+    tr = dg.example11()
+    m = tr.metrics()
+    assert_same_metrics(nums["digital"], m)
+    # The whole horizon at one sample per period, no blow-up: at most one switch per sample.
+    assert nums["samples"] == len(tr) == math.ceil(20.0 / 4.42e-3)
+    nz = tr.relay[tr.relay != 0]
+    assert m.n_switches == int(np.count_nonzero(np.diff(nz))) <= len(tr)
+    e1 = np.cos(tr.t) - tr.x[:, 0]
+    late = tr.t >= 10.0
+    assert m.position_bound == pytest.approx(np.max(np.abs(e1[late])), rel=1e-12)
+    assert m.position_bound < 0.02 and abs(m.final_e1) < 0.02
+    outside = np.flatnonzero(np.abs(e1) > m.position_bound * (1 + 1e-12))
+    assert nums["time_within_ultimate"] == pytest.approx(float(tr.t[outside[-1] + 1]))
+    assert f"| {fmt(m.position_bound)}; {fmt(m.position_ratio)} |" in md
+    # The continuous run of the same example stops early at its settling certificate.
+    cont = cs.simulate(torsional, (0.0, 0.0), 20.0, target=cs.Reference.cosine(), settle_tol=1e-9)
+    assert nums["continuous_status"] == cont.status == "settled"
+    assert nums["continuous_t_stop"] == float(cont.t[-1]) < 20.0
+    assert nums["continuous_switches"] == cont.n_switches > 10 * m.n_switches
+
+
+def test_report_numbers_digital_sweep(default_run: tuple[Path, str], torsional: cs.Axis) -> None:
+    out, _ = default_run
+    md = (out / "report.md").read_text(encoding="utf-8")
+    nums = json.loads((out / "numbers.json").read_text())["digital_sweep"]
+    n, seed = nums["runs"], nums["seed"]
+    assert n == 200 and nums["law_valid"] == nums["defects_valid"] == n
+    base = {"x1": 0.5, "x2": 1.5, "b": torsional.b, "alpha": torsional.alpha, "beta": 1.0}
+    law = dg.monte_carlo(
+        dict(base, period=Uniform(5e-4, 8e-3), observer="ideal"),
+        n,
+        seed=seed,
+        t_end=10.0,
+        method="lhs",
+    )
+    h = law.inputs["period"]
+    p = np.polyfit(np.log(h), np.log(law.metrics["position_bound"]), 1)[0]
+    q = np.polyfit(np.log(h), np.log(law.metrics["velocity_bound"]), 1)[0]
+    assert nums["position_exponent"] == pytest.approx(p, rel=1e-12)
+    assert nums["velocity_exponent"] == pytest.approx(q, rel=1e-12)
+    assert abs(p - 1.0) < 0.15 and abs(q - 0.5) < 0.1  # the energy-balance law
+    assert f"position {fmt(p)} (law 1)" in md
+    ratio = law.metrics["velocity_bound"] / (TORSIONAL_ALPHA * np.sqrt(1.5 * h / TORSIONAL_B))
+    np.testing.assert_allclose(nums["velocity_over_law"], np.quantile(ratio, (0.05, 0.5, 0.95)))
+    defects = dg.monte_carlo(
+        dict(
+            base,
+            period=Uniform(5e-4, 8e-3),
+            coulomb=Uniform(0.0, 0.2),
+            observer="discrete",
+            counts_per_rev=16000,
+        ),
+        n,
+        seed=seed,
+        t_end=10.0,
+        method="lhs",
+    )
+    fc, hd = defects.inputs["coulomb"], defects.inputs["period"]
+    fast = defects.metrics["switching_frequency"] > 0.5 / hd
+    assert nums["sample_rate_runs"] == int(np.count_nonzero(fast))
+    # Captured in the zero count: a speed relay switching at every sample, |x2| ~ alpha h/2,
+    # |x1| ~ q/2.
+    v_fast = defects.metrics["velocity_bound"][fast] / (0.5 * TORSIONAL_ALPHA * hd[fast])
+    assert nums["sample_rate_velocity_over_half_alpha_h"] == pytest.approx(np.median(v_fast))
+    assert abs(np.median(v_fast) - 1.0) < 0.1
+    assert 0.5 < nums["sample_rate_position_over_half_quantum"] < 1.5
+    rows = nums["coulomb_bins"]
+    assert sum(r["runs"] for r in rows) == n
+    for r in rows:
+        lo, hi = r["coulomb"]
+        sel = (fc >= lo) & ((fc < hi) if hi < 0.2 else (fc <= hi))
+        assert r["runs"] == int(np.count_nonzero(sel))
+        assert r["sample_rate_fraction"] == pytest.approx(np.mean(fast[sel]))
+        law_v = TORSIONAL_ALPHA * np.sqrt(1.5 * hd[sel] / TORSIONAL_B)
+        med = np.median(defects.metrics["velocity_bound"][sel] / law_v)
+        assert r["median_velocity_over_law"] == pytest.approx(med, rel=1e-12)
+        assert f"| {fmt(r['median_velocity_over_law'])} |" in md
+
+
+def test_markdown_cells_escape_bars(default_run: tuple[Path, str]) -> None:
+    out, _ = default_run
+    md = (out / "report.md").read_text(encoding="utf-8")
+    assert "| \\|x1\\| bound (rad) |" in md  # a literal |x1| does not split the cell
+    # Every row of a table has as many cells as its header.
+    counts: list[int] = []
+    for line in [*md.splitlines(), ""]:
+        if line.startswith("|"):
+            counts.append(line.replace("\\|", "").count("|"))
+        elif counts:
+            assert len(set(counts)) == 1, counts
+            counts = []
+
+
 def test_reproduce_quick_subset_through_the_module(tmp_path: Path) -> None:
     proc = run(
         "reproduce",
@@ -332,6 +515,36 @@ def test_reproduce_quick_subset_through_the_module(tmp_path: Path) -> None:
     nums = json.loads((tmp_path / "r" / "numbers.json").read_text())
     assert set(nums) == {"example9", "basins"}
     assert "(--quick sizes)" in (tmp_path / "r" / "report.md").read_text()
+
+
+def test_reproduce_quick_digital_steps(tmp_path: Path) -> None:
+    out = tmp_path / "q"
+    assert (
+        main(
+            [
+                "reproduce",
+                "--quick",
+                "--no-progress",
+                "--out",
+                str(out),
+                "--steps",
+                "digital_sweep",
+                "example10",
+            ]
+        )
+        == 0
+    )
+    assert sorted(p.name for p in out.glob("*.png")) == [
+        "digital_sweep.png",
+        "fig10_digital_phase.png",
+        "fig9_digital.png",
+    ]
+    for p in out.glob("*.png"):
+        assert_png(p)
+    nums = json.loads((out / "numbers.json").read_text())
+    assert list(nums) == ["digital_sweep", "example10"]  # the order asked for
+    assert nums["digital_sweep"]["runs"] == 48
+    assert nums["example10"]["samples"] == 1132  # the run itself does not shrink
 
 
 # -- simulate -------------------------------------------------------------------------------
@@ -606,6 +819,86 @@ def test_sweep_on_dask(tmp_path: Path, expected_sweep: Any) -> None:
     check_table(pd.read_parquet(tmp_path / "d.parquet"), expected_sweep)
 
 
+DIGITAL_CONFIG = """
+engine = "digital"
+n = 48
+seed = 7
+method = "lhs"
+
+[inputs]
+x1 = 0.5
+x2 = 1.5
+b = 2.427
+alpha = 4.854
+beta = 1.0
+period = {uniform = [1e-3, 8e-3]}
+coulomb = {uniform = [0.0, 0.2]}
+counts_per_rev = 16000
+noise_std = 1e-4
+observer = "discrete"
+
+[run]
+t_end = 4.0
+gain = [122.57, 3450.0]
+window = 0.4
+chunk_size = 10
+"""
+
+
+@pytest.mark.parametrize("suffix", [".parquet", ".csv", ".nc"])
+def test_sweep_digital(tmp_path: Path, suffix: str, capsys: pytest.CaptureFixture[str]) -> None:
+    pd = pytest.importorskip("pandas")
+    cfg = tmp_path / "digital.toml"
+    cfg.write_text(DIGITAL_CONFIG)
+    out = tmp_path / f"d{suffix}"
+    assert main(["sweep", str(cfg), "--out", str(out), "--no-progress"]) == 0
+    spec = {
+        "x1": 0.5,
+        "x2": 1.5,
+        "b": 2.427,
+        "alpha": 4.854,
+        "beta": 1.0,
+        "period": Uniform(1e-3, 8e-3),
+        "coulomb": Uniform(0.0, 0.2),
+        "counts_per_rev": 16000,
+        "noise_std": 1e-4,
+        "observer": "discrete",
+    }
+    want = dg.monte_carlo(spec, 48, seed=7, t_end=4.0, method="lhs", window=0.4)
+    assert np.all(want.status == 0)
+    if suffix == ".parquet":
+        df = pd.read_parquet(out)
+    elif suffix == ".csv":
+        df = pd.read_csv(out)
+    else:
+        xr = pytest.importorskip("xarray")
+        with xr.open_dataset(out) as ds:
+            assert ds.attrs["method"] == "lhs"
+            df = ds.to_dataframe().reset_index(drop=True)
+    check_table(df, want.to_pandas())
+    assert list(df.columns[:2]) == ["period", "coulomb"]
+    stdout = capsys.readouterr().out
+    assert "48/48 valid runs (seed 7, lhs)" in stdout
+    q = want.quantiles("position_bound")
+    assert f"50% {q[1]:.4g}" in stdout
+    # --n overrides the config's n; a row's metrics are those of its single run.
+    assert main(["sweep", str(cfg), "--out", str(tmp_path / "n.csv"), "--n", "5"]) == 0
+    small = pd.read_csv(tmp_path / "n.csv")
+    assert len(small) == 5
+    i = 3
+    tr = dg.simulate(
+        cs.Axis(2.427, 4.854, 1.0),
+        (0.5, 1.5),
+        4.0,
+        period=float(small["period"][i]),
+        coulomb=float(small["coulomb"][i]),
+        counts_per_rev=16000,
+        noise_std=1e-4,
+        seed=int(dg._noise_seeds(7, i, i + 1)[0]),
+    )
+    assert tr.metrics(window=0.4).velocity_bound == small["velocity_bound"][i]
+
+
 # -- errors: one line, non-zero -----------------------------------------------------------
 BAD_CONFIG = "n = 10\n[inputs]\nx1 = 0.5\nx2 = 0.0\nb = 1.0\nalpha = 5.0\nbeta = 1.0\n"
 
@@ -654,6 +947,14 @@ BAD_CONFIG = "n = 10\n[inputs]\nx1 = 0.5\nx2 = 0.0\nb = 1.0\nalpha = 5.0\nbeta =
         (["sweep", "{tmp}/typo.toml", "--out", "{tmp}/o.csv"], 1, "inputs.b"),
         (["sweep", "{tmp}/broken.toml", "--out", "{tmp}/o.csv"], 1, "invalid TOML"),
         (["sweep", "{tmp}/bad.json", "--out", "{tmp}/o.csv"], 1, ".toml"),
+        (["sweep", "{tmp}/engine.toml", "--out", "{tmp}/o.csv"], 1, "config engine"),
+        (["sweep", "{tmp}/d_settle.toml", "--out", "{tmp}/o.csv"], 1, "settle_tol"),
+        (["sweep", "{tmp}/d_no_t_end.toml", "--out", "{tmp}/o.csv"], 1, "t_end is required"),
+        (["sweep", "{tmp}/d_observer.toml", "--out", "{tmp}/o.csv"], 1, "inputs.observer"),
+        (["sweep", "{tmp}/d_measure.toml", "--out", "{tmp}/o.csv"], 1, "run.measure"),
+        (["sweep", "{tmp}/d_gain.toml", "--out", "{tmp}/o.csv"], 1, "run.gain"),
+        (["sweep", "{tmp}/exact_period.toml", "--out", "{tmp}/o.csv"], 1, "exact engine"),
+        (["sweep", "{tmp}/d_period.toml", "--out", "{tmp}/o.csv"], 1, "none of the 10"),
     ],
 )
 def test_errors_are_one_line(
@@ -667,6 +968,19 @@ def test_errors_are_one_line(
     (tmp_path / "bad.json").write_text("{}")
     (tmp_path / "typo.toml").write_text(BAD_CONFIG.replace("b = 1.0", "b = {unifrom = [1, 2]}"))
     (tmp_path / "broken.toml").write_text("n = = 3")
+    digital = "engine = 'digital'\n" + BAD_CONFIG + "[run]\nt_end = 1.0\n"
+    files = {
+        "engine.toml": "engine = 'analog'\n" + BAD_CONFIG,
+        "d_settle.toml": digital + "settle_tol = 0.1\n",
+        "d_no_t_end.toml": digital.replace("t_end = 1.0", "window = 0.5"),
+        "d_observer.toml": digital.replace("[run]", "observer = 'kalman'\n[run]"),
+        "d_measure.toml": digital + "measure = 'shaft'\n",
+        "d_gain.toml": digital + "gain = [1.0]\n",
+        "exact_period.toml": BAD_CONFIG + "period = 0.001\n",
+        "d_period.toml": digital.replace("[run]", "period = -0.001\n[run]"),
+    }
+    for name, text in files.items():
+        (tmp_path / name).write_text(text)
     argv = [a.replace("{tmp}", str(tmp_path)) for a in args]
     assert main(argv) == status
     err = capsys.readouterr().err

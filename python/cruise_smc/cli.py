@@ -14,7 +14,7 @@ import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
-from typing import NoReturn
+from typing import TYPE_CHECKING, NoReturn
 
 import numpy as np
 
@@ -22,6 +22,9 @@ from .axis import Axis
 from .basin import Basin, basin_map
 from .reference import Reference
 from .trajectory import DEFAULT_MAX_EVENTS, Trajectory, simulate
+
+if TYPE_CHECKING:
+    from .sweepconfig import SweepConfig
 
 PROG = "cruise-smc"
 
@@ -274,6 +277,8 @@ def cmd_sweep(ns: argparse.Namespace) -> int:
     check_output(Path(out))  # before any work
 
     n = cfg.n if ns.n is None else ns.n
+    if cfg.engine == "digital":
+        return _digital_sweep(cfg, n, Path(out), ns.dask)
     sweep = monte_carlo(
         cfg.spec,
         n,
@@ -293,6 +298,29 @@ def cmd_sweep(ns: argparse.Namespace) -> int:
         print("  settle time quantiles (s): " + ", ".join(f"{k:.0%} {v:.4g}" for k, v in q.items()))
     print(f"outcomes written to {path}")
     return 0 if not sweep.outcomes.interrupted else 130
+
+
+def _digital_sweep(cfg: SweepConfig, n: int, out: Path, dask: str | None) -> int:
+    from . import digital as dg
+    from .sweepconfig import write_outcomes
+
+    sweep = dg.monte_carlo(
+        cfg.spec, n, seed=cfg.seed, method=cfg.method, client=dask, **cfg.options
+    )
+    valid = int(np.count_nonzero(sweep.valid))
+    if valid == 0:
+        raise ValueError(
+            f"none of the {n} digital runs is valid (status 4): an input is outside its domain "
+            "(e.g. period <= 0 or longer than run.t_end, alpha <= b*beta + |d|, "
+            "counts_per_rev < 0)"
+        )
+    path = write_outcomes(sweep, out)
+    print(f"cruise-smc sweep (digital): {valid}/{n} valid runs (seed {cfg.seed}, {cfg.method})")
+    for metric in ("position_bound", "velocity_bound", "switching_frequency"):
+        q = sweep.quantiles(metric)
+        print(f"  {metric:20s} 5% {q[0]:.4g}, 50% {q[1]:.4g}, 95% {q[2]:.4g}")
+    print(f"outcomes written to {path}")
+    return 0
 
 
 # -- the parser ---------------------------------------------------------------------------
@@ -421,7 +449,10 @@ def build_parser() -> argparse.ArgumentParser:
         '  n = 100000\n  seed = 1\n  method = "random"   # or sobol, lhs\n'
         '  output = "sweep.parquet"\n\n  [inputs]\n  x1 = {uniform = [-2, 2]}\n  x2 = 0.0\n'
         "  b = {relative = 0.3, nominal = 2.427}\n  alpha = {normal = [4.854, 0.2]}\n"
-        "  beta = 1.0\n\n  [run]\n  t_end = 10.0\n  settle_tol = 0.01\n",
+        "  beta = 1.0\n\n  [run]\n  t_end = 10.0\n  settle_tol = 0.01\n\n"
+        'A digital sweep (cruise_smc.digital.monte_carlo) adds engine = "digital", the '
+        "inputs period, counts_per_rev, coulomb, backlash, noise_std, delay, observer, and "
+        "[run] t_end, gain, u_max, window, band (see cruise_smc.sweepconfig).\n",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("config", type=Path, help="sweep description (.toml, .yaml or .yml)")

@@ -13,6 +13,7 @@ Adding an example is one step: write ``def step_x(settings) -> StepResult`` and 
 from __future__ import annotations
 
 import html
+import itertools
 import json
 import math
 from collections.abc import Callable, Sequence
@@ -23,6 +24,7 @@ from typing import TYPE_CHECKING, Any, cast
 import numpy as np
 import numpy.typing as npt
 
+from . import digital as dg
 from . import robot
 from .axis import Axis
 from .basin import Basin, area_fractions, basin_map, classify
@@ -110,6 +112,11 @@ class Settings:
     def dense(self) -> int:
         """Samples of the dense curves of a figure."""
         return 1500 if self.quick else 6000
+
+    @property
+    def digital_sweep_samples(self) -> int:
+        """Runs of each digital sweep (the h-law and the defects)."""
+        return 48 if self.quick else 200
 
 
 @dataclass(frozen=True)
@@ -867,19 +874,589 @@ def step_example8(settings: Settings) -> StepResult:
     )
 
 
-#: The registry of steps, run in this order. Extension point: Examples 10/11 with the
-#: sampled-data implementation and observer (Figs. 9 and 11, from ``cruise_smc.digital``)
-#: append one ``Step`` here when their module exists.
+# -- Examples 10 and 11: the digital implementation (Figs. 9-11) ----------------------------
+def sampled_law(axis: Axis, period: float) -> dict[str, float]:
+    """The energy-balance law of the sampled relay (docs/theory/sampled_scaling.md):
+    ``|x1| ~ 3 alpha h/(4 b)``, ``|x2| ~ alpha sqrt(3 h/(2 b))`` and the switching frequency
+    ``alpha/(2 v)`` at that speed."""
+    b, alpha = axis.b, axis.alpha
+    v = alpha * math.sqrt(1.5 * period / b)
+    return {
+        "position": 0.75 * alpha * period / b,
+        "velocity": v,
+        "switching_frequency": alpha / (2.0 * v),
+    }
+
+
+def _metric_numbers(m: dg.DigitalMetrics) -> dict[str, Any]:
+    return {
+        "switching_frequency": m.switching_frequency,
+        "n_switches": m.n_switches,
+        "total_variation": m.total_variation,
+        "position_bound": m.position_bound,
+        "velocity_bound": m.velocity_bound,
+        "position_ratio": m.position_ratio,
+        "velocity_ratio": m.velocity_ratio,
+        "time_to_cruise": m.time_to_cruise,
+        "cruise_rms": m.cruise_rms,
+        "cruise_max": m.cruise_max,
+        "final_e1": m.final_e1,
+        "final_e2": m.final_e2,
+    }
+
+
+#: Horizon of the runs that measure the ultimate bounds (the window is its second half).
+ULTIMATE_HORIZON = 20.0
+
+
+def step_example10(settings: Settings) -> StepResult:
+    """Example 10 in simulation: the digital controller (4.42 ms, 16000 counts, the observer
+    of gain K) from (0.5, 1.5) over [0, 5] s against the exact continuous run of Example 9."""
+    plt = _pyplot()
+    axis = torsional_axis()
+    x0, t_end = (0.5, 1.5), 5.0
+    h, counts = dg.ECP_PERIOD, dg.ECP_COUNTS
+    dig = dg.example10()
+    m = dig.metrics()
+    cont = simulate(axis, x0, t_end)
+    band = 0.1  # the metrics' default cruise band, a fraction of beta
+    # The continuous run: exact sliding (zero cruise-speed error); its time to enter the band.
+    t_band = time_to_speed(axis, x0[1], -(1.0 - band) * axis.beta)
+    sw = cont.t[cont.kind == "switch"]
+    window_start = 0.5 * t_end
+    cont_freq = float(np.count_nonzero(sw >= window_start)) / (t_end - window_start)
+    # Ultimate bounds: the Example 10 setup and ideal measurement over 20 s.
+    setup: dict[str, Any] = {
+        "period": h,
+        "observer": "discrete",
+        "counts_per_rev": counts,
+        "seed": 0,
+    }
+    long = dg.simulate(axis, x0, ULTIMATE_HORIZON, **setup).metrics()
+    ideal = dg.simulate(axis, x0, ULTIMATE_HORIZON, period=h, observer="ideal").metrics()
+    law = sampled_law(axis, h)
+    cont_poles, disc_poles = dg.observer_poles(axis, period=h)
+    assert disc_poles is not None
+
+    # Figs. 9-10 analogue, with the continuous exact run on the same axes.
+    fig = dg.plot_regulation(dig)
+    a1, a2, a3 = fig.axes
+    t = np.linspace(0.0, t_end, settings.dense)
+    xc = cont.sample(t)
+    a1.plot(t, xc[:, 0], "k:", lw=1, label="x1 (continuous, exact)")
+    a1.legend(fontsize=7)
+    a2.lines[0].set_label("digital (held)")
+    a2.plot(t, cont.control(t), color="0.3", lw=0.5, alpha=0.6, label="continuous")
+    a2.legend(fontsize=7)
+    a3.plot(xc[:, 0], xc[:, 1], "k:", lw=1, label="continuous")
+    a3.legend(fontsize=7)
+    a1.set_title(f"(a) angle: digital, h = {h * 1e3:g} ms, {counts} counts")
+    a2.set_title("(b) control u (held), axis units")
+    a3.set_title("(c) phase plane")
+    fig.tight_layout()
+    fig9 = _save(fig, settings, "fig9_digital.png")
+
+    # Fig. 10 analogue: the ten starts of Fig. 8, digital (solid) and continuous (dotted).
+    fig, ax = plt.subplots(figsize=(7, 5))
+    starts: list[dict[str, Any]] = []
+    for k, start in enumerate(FIG8_STARTS):
+        run = dg.simulate(axis, start, t_end, **setup)
+        ref = simulate(axis, start, t_end).sample(t)
+        color = f"C{k % 10}"
+        ax.plot(run.x[:, 0], run.x[:, 1], color=color, lw=0.9)
+        ax.plot(ref[:, 0], ref[:, 1], color=color, lw=0.8, ls=":")
+        ax.plot(*start, "ko", ms=3)
+        rm = run.metrics()
+        starts.append(
+            {
+                "x0": list(start),
+                "time_to_cruise": rm.time_to_cruise,
+                "final_e1": rm.final_e1,
+                "position_bound": rm.position_bound,
+            }
+        )
+    ax.set_xlabel("x1 (rad)")
+    ax.set_ylabel("x2 (rad/s)")
+    ax.set_title("Fig. 10 analogue: digital (solid) and continuous (dotted), t in [0, 5] s")
+    fig.tight_layout()
+    fig10 = _save(fig, settings, "fig10_digital_phase.png")
+
+    numbers: dict[str, Any] = {
+        "x0": list(x0),
+        "t_end": t_end,
+        "period": h,
+        "counts_per_rev": counts,
+        "quantum": 2.0 * math.pi / counts,
+        "observer": "discrete",
+        "gain": list(dg.DEFAULT_GAIN),
+        "observer_poles": sorted(float(p.real) for p in cont_poles),
+        "observer_poles_discrete": sorted(float(p.real) for p in disc_poles),
+        "samples": len(dig),
+        "band": band,
+        "digital": _metric_numbers(m),
+        "continuous_time_to_cruise": cont.time_to_cruise,
+        "continuous_time_to_band": t_band,
+        "continuous_switches": cont.n_switches,
+        "continuous_switching_frequency": cont_freq,
+        "continuous_final_e1": float(cont.x[-1, 0]),
+        "ultimate_horizon": ULTIMATE_HORIZON,
+        "ultimate": _metric_numbers(long),
+        "ultimate_ideal": _metric_numbers(ideal),
+        "law_position": law["position"],
+        "law_velocity": law["velocity"],
+        "law_switching_frequency": law["switching_frequency"],
+        "ideal_position_over_law": ideal.position_bound / law["position"],
+        "ideal_velocity_over_law": ideal.velocity_bound / law["velocity"],
+        "setup_position_over_law": long.position_bound / law["position"],
+        "setup_velocity_over_law": long.velocity_bound / law["velocity"],
+        "starts": starts,
+    }
+    n = numbers
+    d, u, ui = n["digital"], n["ultimate"], n["ultimate_ideal"]
+    blocks: tuple[Block, ...] = (
+        f"The digital implementation of Example 10 in simulation: the controller samples the "
+        f"encoder angle (q = 2 pi/{counts} = {fmt(n['quantum'])} rad) every h = "
+        f"{fmt(h * 1e3)} ms, estimates the speed with the observer of gain K = "
+        f"({fmt(dg.DEFAULT_GAIN[0])}, {fmt(dg.DEFAULT_GAIN[1])}) discretized exactly with u and "
+        f"y held (continuous poles {', '.join(fmt(p) for p in n['observer_poles'])} 1/s, "
+        f"discrete {', '.join(fmt(p) for p in n['observer_poles_discrete'])}), and holds u "
+        f"between samples; the plant is propagated exactly in between (cruise_smc.digital). "
+        f"Same start and horizon as Example 9, x(0) = (0.5, 1.5), t in [0, 5] s "
+        f"({n['samples']} samples). The digital time to cruise is the first sample within "
+        f"{fmt(band)} beta of the cruise speed; the continuous run enters that band at the "
+        "closed-form instant ln((x2 - c)/(v* - c))/b with v* = -(1 - band) beta, and slides "
+        "exactly on x2 = -beta (zero cruise-speed error). Switching frequencies count relay "
+        f"sign changes per second over [{fmt(window_start)}, {fmt(t_end)}] s.",
+        Table(
+            ("quantity", "digital (Example 10)", "continuous exact (Example 9)"),
+            (
+                (
+                    f"time to the cruise band {fmt(band)} beta (s)",
+                    fmt(d["time_to_cruise"]),
+                    fmt(t_band),
+                ),
+                ("time to exact cruise x2 = -beta (s)", "-", fmt(cont.time_to_cruise)),
+                ("cruise-speed error, RMS (rad/s)", fmt(d["cruise_rms"]), "0"),
+                ("cruise-speed error, max (rad/s)", fmt(d["cruise_max"]), "0"),
+                (
+                    f"switching frequency over [{fmt(window_start)}, {fmt(t_end)}] s (Hz)",
+                    fmt(d["switching_frequency"]),
+                    fmt(cont_freq),
+                ),
+                ("switches in [0, 5] s", fmt(d["n_switches"]), fmt(cont.n_switches)),
+                (
+                    "|x1| bound over [2.5, 5] s (rad); window ratio",
+                    f"{fmt(d['position_bound'])}; {fmt(d['position_ratio'])}",
+                    "-",
+                ),
+                (
+                    "|x2| bound over [2.5, 5] s (rad/s); window ratio",
+                    f"{fmt(d['velocity_bound'])}; {fmt(d['velocity_ratio'])}",
+                    "-",
+                ),
+                ("x1(5) (rad)", fmt(d["final_e1"]), fmt(n["continuous_final_e1"])),
+            ),
+        ),
+        f"Over [0, 5] s the window ratios (bound over the last quarter / bound over the third "
+        f"quarter) are {fmt(d['position_ratio'])} and {fmt(d['velocity_ratio'])}: the limit "
+        f"cycle is still shrinking, so those are not yet ultimate bounds. Over "
+        f"[0, {fmt(ULTIMATE_HORIZON)}] s (window [{fmt(ULTIMATE_HORIZON / 2)}, "
+        f"{fmt(ULTIMATE_HORIZON)}] s) the ratios are within "
+        f"{fmt(max(abs(1 - u['position_ratio']), abs(1 - u['velocity_ratio'])))} of 1 "
+        "(ultimate). The law is the energy balance of the sampled relay "
+        "(docs/theory/sampled_scaling.md), derived for ideal measurement with the switching "
+        "delay uniform over a period: |x1| ~ 3 alpha h/(4b), |x2| ~ alpha sqrt(3h/(2b)), "
+        "f ~ alpha/(2 |x2|). The measured bounds are suprema over the window, so they sit "
+        "above the mean-delay prediction. With the observer and the quantizer the bounds are "
+        f"{'smaller' if n['setup_velocity_over_law'] < n['ideal_velocity_over_law'] else 'larger'}"
+        " than with ideal measurement at this period (they change the effective switching "
+        "delay).",
+        Table(
+            (
+                f"h = {fmt(h * 1e3)} ms, window [{fmt(ULTIMATE_HORIZON / 2)}, "
+                f"{fmt(ULTIMATE_HORIZON)}] s",
+                "|x1| bound (rad)",
+                "ratio to law",
+                "|x2| bound (rad/s)",
+                "ratio to law",
+                "window ratios",
+                "switching (Hz)",
+            ),
+            (
+                (
+                    "law 3 alpha h/(4b), alpha sqrt(3h/(2b)), alpha/(2v)",
+                    fmt(law["position"]),
+                    "1",
+                    fmt(law["velocity"]),
+                    "1",
+                    "-",
+                    fmt(law["switching_frequency"]),
+                ),
+                (
+                    "ideal measurement",
+                    fmt(ui["position_bound"]),
+                    fmt(n["ideal_position_over_law"]),
+                    fmt(ui["velocity_bound"]),
+                    fmt(n["ideal_velocity_over_law"]),
+                    f"{fmt(ui['position_ratio'])}, {fmt(ui['velocity_ratio'])}",
+                    fmt(ui["switching_frequency"]),
+                ),
+                (
+                    f"Example 10 setup (observer, {counts} counts)",
+                    fmt(u["position_bound"]),
+                    fmt(n["setup_position_over_law"]),
+                    fmt(u["velocity_bound"]),
+                    fmt(n["setup_velocity_over_law"]),
+                    f"{fmt(u['position_ratio'])}, {fmt(u['velocity_ratio'])}",
+                    fmt(u["switching_frequency"]),
+                ),
+            ),
+        ),
+        FigureRef(
+            fig9,
+            "Figs. 9-10 analogue: (a) angle (true, measured, continuous exact), (b) held "
+            "control against the continuous relay, (c) phase plane with the observer's "
+            "estimate and the continuous trajectory.",
+        ),
+        FigureRef(
+            fig10,
+            "Fig. 10 analogue: the digital implementation from the ten starts of Fig. 8 "
+            "(solid) and the continuous exact trajectories (dotted).",
+        ),
+    )
+    summary = (
+        f"digital (h {fmt(h * 1e3)} ms, {counts} counts, observer): cruise band at "
+        f"{fmt(d['time_to_cruise'])} s (continuous {fmt(t_band)} s), cruise error RMS "
+        f"{fmt(d['cruise_rms'])} rad/s, {fmt(d['switching_frequency'])} Hz; ultimate |x1| "
+        f"{fmt(u['position_bound'])} rad, |x2| {fmt(u['velocity_bound'])} rad/s (law "
+        f"{fmt(law['position'])}, {fmt(law['velocity'])})",
+    )
+    return StepResult(
+        "example10",
+        "Example 10: digital implementation with the observer (Figs. 9-10)",
+        numbers,
+        blocks,
+        summary,
+    )
+
+
+def step_example11_digital(settings: Settings) -> StepResult:
+    """Example 11 with the digital implementation: tracking cos(t) over the whole [0, 20] s."""
+    axis = torsional_axis()
+    t_end, tol = 20.0, 1e-9
+    tr = dg.example11()
+    m = tr.metrics()
+    e1 = tr.x[:, 0] - tr.reference[:-1, 0]
+    # From this sample on, |xd - x1| stays within the ultimate bound (at the samples).
+    outside = np.flatnonzero(np.abs(e1) > m.position_bound)
+    t_within = float(tr.t[outside[-1] + 1]) if outside.size else 0.0
+    # The continuous run of the same example needs the certified settling stop (step
+    # "tracking"): its oscillation has ~exp(b t/3) switches up to t.
+    cont = simulate(axis, (0.0, 0.0), t_end, target=Reference.cosine(), settle_tol=tol)
+    t_stop = float(cont.t[-1])
+    extrapolated = cont.n_switches * math.exp(axis.b * (t_end - t_stop) / 3.0)
+
+    fig = dg.plot_tracking(tr)
+    a1, a2, a3 = fig.axes
+    a1.set_title("(a) angle x1 and reference xd = cos t")
+    a2.set_title("(b) control u (held), axis units")
+    a3.set_title("(c) error xd - x1")
+    for a in (a1, a2, a3):
+        a.axvline(t_stop, color="r", lw=0.8, ls=":")
+    a3.text(
+        t_stop,
+        0.9,
+        " continuous run stops here (settle_tol)",
+        color="r",
+        fontsize=7,
+        transform=a3.get_xaxis_transform(),
+    )
+    fig.tight_layout()
+    fig11 = _save(fig, settings, "fig11_digital_tracking.png")
+    numbers: dict[str, Any] = {
+        "t_end": t_end,
+        "period": tr.settings.period,
+        "counts_per_rev": tr.settings.counts_per_rev,
+        "observer": tr.settings.observer,
+        "samples": len(tr),
+        "digital": _metric_numbers(m),
+        "time_within_ultimate": t_within,
+        "continuous_status": cont.status,
+        "continuous_settle_tol": tol,
+        "continuous_t_stop": t_stop,
+        "continuous_switches": cont.n_switches,
+        "continuous_switches_to_t_end_estimate": extrapolated,
+    }
+    n, d = numbers, numbers["digital"]
+    blocks: tuple[Block, ...] = (
+        f"Example 11 with the digital implementation (h = {fmt(n['period'] * 1e3)} ms, "
+        f"{n['counts_per_rev']} counts, the observer of Example 10; xd, xd', xd'' evaluated at "
+        f"the samples): the run covers the whole [0, {fmt(t_end)}] s in {n['samples']} samples "
+        f"and {d['n_switches']} relay sign changes. There is no event blow-up: the relay can "
+        "switch at most once per period, so the chattering is a limit cycle of bounded "
+        "frequency instead of the continuous oscillation's accumulating switches. The exact "
+        f"continuous run (step 'tracking') must stop at its certified settling instant "
+        f"t = {fmt(t_stop)} s for |xd - x1| <= {fmt(tol)} rad after {cont.n_switches} switches; "
+        f"reaching {fmt(t_end)} s would need about {extrapolated:.3g} (the ~exp(b t/3) law).",
+        Table(
+            ("quantity", "value"),
+            (
+                ("samples in [0, 20] s", fmt(n["samples"])),
+                (
+                    f"time to the cruise band {fmt(0.1)} beta (s)",
+                    fmt(d["time_to_cruise"]),
+                ),
+                (
+                    "cruise-speed error RMS, max (rad/s)",
+                    f"{fmt(d['cruise_rms'])}, {fmt(d['cruise_max'])}",
+                ),
+                (
+                    "error within the ultimate bound for good, from (s)",
+                    fmt(n["time_within_ultimate"]),
+                ),
+                (
+                    "ultimate |xd - x1| over [10, 20] s, at the samples (rad); window ratio",
+                    f"{fmt(d['position_bound'])}; {fmt(d['position_ratio'])}",
+                ),
+                (
+                    "ultimate |xd' - x2| over [10, 20] s (rad/s); window ratio",
+                    f"{fmt(d['velocity_bound'])}; {fmt(d['velocity_ratio'])}",
+                ),
+                ("switching frequency over [10, 20] s (Hz)", fmt(d["switching_frequency"])),
+                ("error xd(20) - x1(20) (rad)", fmt(-d["final_e1"])),
+                (
+                    f"continuous exact run: settle time for tol {fmt(tol)} rad (s)",
+                    fmt(t_stop),
+                ),
+            ),
+        ),
+        FigureRef(
+            fig11,
+            "Fig. 11 (digital implementation): (a) angle and reference cos t, (b) held "
+            "control, (c) error xd - x1 over [0, 20] s; the dotted line marks where the "
+            "continuous run stops.",
+        ),
+    )
+    summary = (
+        f"digital tracking cos t over [0, {fmt(t_end)}] s: {n['samples']} samples, "
+        f"{d['n_switches']} switches, ultimate |e1| {fmt(d['position_bound'])} rad at "
+        f"{fmt(d['switching_frequency'])} Hz (continuous stops at {fmt(t_stop)} s)",
+    )
+    return StepResult(
+        "example11_digital",
+        "Example 11: tracking cos(t), digital implementation (Fig. 11)",
+        numbers,
+        blocks,
+        summary,
+    )
+
+
+#: Period range of the digital sweeps (s).
+SWEEP_PERIODS = (5e-4, 8e-3)
+#: Coulomb friction range of the defects sweep (axis units, like alpha).
+SWEEP_COULOMB = (0.0, 0.2)
+#: Horizon of every sweep run (s); the bounds are taken over its second half.
+SWEEP_HORIZON = 10.0
+
+
+def digital_sweep_specs(axis: Axis) -> tuple[dict[str, Any], dict[str, Any]]:
+    """The two sweeps: the h-law (ideal measurement, no friction, period uniform) and the
+    defects (Example 10 setup, period and Coulomb friction uniform)."""
+    base: dict[str, Any] = {
+        "x1": 0.5,
+        "x2": 1.5,
+        "b": axis.b,
+        "alpha": axis.alpha,
+        "beta": axis.beta,
+    }
+    law = dict(base, period=Uniform(*SWEEP_PERIODS), observer="ideal")
+    defects = dict(
+        base,
+        period=Uniform(*SWEEP_PERIODS),
+        coulomb=Uniform(*SWEEP_COULOMB),
+        observer="discrete",
+        counts_per_rev=float(dg.ECP_COUNTS),
+    )
+    return law, defects
+
+
+def loglog_slope(x: FloatArray, y: FloatArray) -> float:
+    """Least-squares slope of ``ln y`` against ``ln x``."""
+    return float(np.polyfit(np.log(x), np.log(y), 1)[0])
+
+
+def step_digital_sweep(settings: Settings) -> StepResult:
+    """Ultimate errors against the period and Coulomb friction (dg.monte_carlo, LHS)."""
+    plt = _pyplot()
+    axis = torsional_axis()
+    n = settings.digital_sweep_samples
+    spec_law, spec_def = digital_sweep_specs(axis)
+    opts: dict[str, Any] = {"seed": settings.seed, "t_end": SWEEP_HORIZON, "method": "lhs"}
+    law = dg.monte_carlo(spec_law, n, **opts)
+    dfc = dg.monte_carlo(spec_def, n, **opts)
+    h = law.inputs["period"]
+    pos, vel = law.metrics["position_bound"], law.metrics["velocity_bound"]
+    pred = [sampled_law(axis, float(p)) for p in h]
+    r_pos = pos / np.array([p["position"] for p in pred])
+    r_vel = vel / np.array([p["velocity"] for p in pred])
+    hd, fc = dfc.inputs["period"], dfc.inputs["coulomb"]
+    pred_d = [sampled_law(axis, float(p)) for p in hd]
+    rd_vel = dfc.metrics["velocity_bound"] / np.array([p["velocity"] for p in pred_d])
+    rd_pos = dfc.metrics["position_bound"] / np.array([p["position"] for p in pred_d])
+    # Sample-rate chattering: the relay changes sign at (nearly) every sample.
+    fast = dfc.metrics["switching_frequency"] > 0.5 / hd
+    edges = np.linspace(*SWEEP_COULOMB, 5)
+    bins: list[dict[str, Any]] = []
+    for lo, hi in itertools.pairwise(edges):
+        sel = (fc >= lo) & (fc < hi) if hi < edges[-1] else (fc >= lo) & (fc <= hi)
+        bins.append(
+            {
+                "coulomb": [float(lo), float(hi)],
+                "runs": int(np.count_nonzero(sel)),
+                "median_position_over_law": float(np.median(rd_pos[sel])),
+                "median_velocity_over_law": float(np.median(rd_vel[sel])),
+                "median_abs_final_e1": float(np.median(np.abs(dfc.metrics["final_e1"][sel]))),
+                "sample_rate_fraction": float(np.mean(fast[sel])),
+            }
+        )
+
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4))
+    hh = np.linspace(*SWEEP_PERIODS, 100)
+    for a, key, y_law, ylabel in (
+        (a1, "position_bound", 0.75 * axis.alpha * hh / axis.b, "ultimate |x1| (rad)"),
+        (a2, "velocity_bound", axis.alpha * np.sqrt(1.5 * hh / axis.b), "ultimate |x2| (rad/s)"),
+    ):
+        a.loglog(h * 1e3, law.metrics[key], "k.", ms=3, label="ideal measurement, Fc = 0")
+        sc = a.scatter(
+            hd * 1e3, dfc.metrics[key], c=fc, s=6, cmap="viridis", label="observer, 16000 counts"
+        )
+        a.loglog(hh * 1e3, y_law, "r-", lw=1, label="law")
+        a.set_xticks([0.5, 1, 2, 4, 8], ["0.5", "1", "2", "4", "8"])
+        a.xaxis.set_minor_formatter(plt.NullFormatter())
+        a.set_xlabel("period h (ms)")
+        a.set_ylabel(ylabel)
+        a.legend(fontsize=7)
+    fig.colorbar(sc, ax=a2, label="Coulomb friction Fc (axis units)")
+    a1.set_title("(a) position bound, window [5, 10] s")
+    a2.set_title("(b) velocity bound, window [5, 10] s")
+    fig.tight_layout()
+    figs = _save(fig, settings, "digital_sweep.png")
+
+    numbers: dict[str, Any] = {
+        "runs": n,
+        "seed": settings.seed,
+        "method": "lhs",
+        "t_end": SWEEP_HORIZON,
+        "period_range": list(SWEEP_PERIODS),
+        "coulomb_range": list(SWEEP_COULOMB),
+        "law_valid": int(np.count_nonzero(law.valid)),
+        "defects_valid": int(np.count_nonzero(dfc.valid)),
+        "position_exponent": loglog_slope(h, pos),
+        "velocity_exponent": loglog_slope(h, vel),
+        "position_over_law": [float(v) for v in np.quantile(r_pos, (0.05, 0.5, 0.95))],
+        "velocity_over_law": [float(v) for v in np.quantile(r_vel, (0.05, 0.5, 0.95))],
+        "min_window_ratio": float(
+            min(np.min(law.metrics["position_ratio"]), np.min(law.metrics["velocity_ratio"]))
+        ),
+        "coulomb_bins": bins,
+        "sample_rate_runs": int(np.count_nonzero(fast)),
+        "sample_rate_velocity_over_half_alpha_h": float(
+            np.median(dfc.metrics["velocity_bound"][fast] / (0.5 * axis.alpha * hd[fast]))
+        )
+        if fast.any()
+        else math.nan,
+        "sample_rate_position_over_half_quantum": float(
+            np.median(dfc.metrics["position_bound"][fast] / (math.pi / dg.ECP_COUNTS))
+        )
+        if fast.any()
+        else math.nan,
+    }
+    nb = numbers
+    q = nb["position_over_law"], nb["velocity_over_law"]
+    blocks: tuple[Block, ...] = (
+        f"Two Latin-hypercube sweeps of {n} runs each through cruise_smc.digital.monte_carlo "
+        f"(seed {settings.seed}), torsional axis from (0.5, 1.5) over [0, {fmt(SWEEP_HORIZON)}] "
+        f"s, bounds over [{fmt(SWEEP_HORIZON / 2)}, {fmt(SWEEP_HORIZON)}] s. (1) The h-law: "
+        f"ideal measurement, no friction, h uniform in [{fmt(SWEEP_PERIODS[0] * 1e3)}, "
+        f"{fmt(SWEEP_PERIODS[1] * 1e3)}] ms. Fitted log-log exponents: position "
+        f"{fmt(nb['position_exponent'])} (law 1), velocity {fmt(nb['velocity_exponent'])} "
+        f"(law 1/2); measured/law 5%, 50%, 95% quantiles: position "
+        f"{', '.join(fmt(v) for v in q[0])}, velocity {', '.join(fmt(v) for v in q[1])}; "
+        f"smallest window ratio {fmt(nb['min_window_ratio'])}. (2) The defects: the Example 10 "
+        f"setup (observer, {dg.ECP_COUNTS} counts) with h as above and Coulomb friction Fc "
+        f"uniform in [{fmt(SWEEP_COULOMB[0])}, {fmt(SWEEP_COULOMB[1])}] (axis units; alpha = "
+        f"{fmt(axis.alpha)}). Two regimes appear. Either the position relay's limit cycle "
+        "(bounds of the order of the law; friction removes energy in every half cycle), or "
+        "sample-rate chattering: once the angle is caught in the zero count |x1| < q/2 the "
+        "measurement is y = 0, sgn(y) = 0, and the law becomes u = -alpha sign(speed "
+        "estimate), a relay on the speed that switches at (nearly) every sample with |x2| "
+        "about alpha h/2 (measured median |x2|/(alpha h/2) = "
+        f"{fmt(nb['sample_rate_velocity_over_half_alpha_h'])} "
+        f"over the {nb['sample_rate_runs']} runs with switching frequency > 1/(2h), and median "
+        f"|x1|/(q/2) = {fmt(nb['sample_rate_position_over_half_quantum'])}). By friction "
+        "ranges, with the fraction of runs captured:",
+        Table(
+            (
+                "Fc range",
+                "runs",
+                "median |x1| bound / law",
+                "median |x2| bound / law",
+                "median |x1(10)| (rad)",
+                "fraction at sample-rate chattering",
+            ),
+            tuple(
+                (
+                    f"[{fmt(b['coulomb'][0])}, {fmt(b['coulomb'][1])}]",
+                    fmt(b["runs"]),
+                    fmt(b["median_position_over_law"]),
+                    fmt(b["median_velocity_over_law"]),
+                    fmt(b["median_abs_final_e1"]),
+                    fmt(b["sample_rate_fraction"]),
+                )
+                for b in bins
+            ),
+        ),
+        FigureRef(
+            figs,
+            "Ultimate bounds against the period: ideal measurement without friction (black), "
+            "the Example 10 setup coloured by Coulomb friction, and the law (red).",
+        ),
+    )
+    summary = (
+        f"digital sweeps ({n} + {n} runs): exponents position {fmt(nb['position_exponent'])}, "
+        f"velocity {fmt(nb['velocity_exponent'])} (law 1, 1/2); median |x2|/law "
+        + ", ".join(fmt(b["median_velocity_over_law"]) for b in bins)
+        + " over the Fc bins; sample-rate chattering in "
+        + ", ".join(fmt(b["sample_rate_fraction"]) for b in bins),
+    )
+    return StepResult(
+        "digital_sweep",
+        "Digital sweeps: ultimate bounds vs period and Coulomb friction",
+        numbers,
+        blocks,
+        summary,
+    )
+
+
+#: The registry of steps, run in this order.
 STEPS: tuple[Step, ...] = (
     Step("example9", "Example 9: torsional plant (Fig. 7)", step_example9),
     Step("phase_plane", "Fig. 8: phase plane", step_phase_plane),
     Step("basins", "Fig. 2(b): basins", step_basins),
     Step("tracking", "Example 11: tracking cos(t)", step_tracking),
     Step("example8", "Example 8: Cartesian robot (Figs. 4, 5)", step_example8),
+    Step("example10", "Example 10: digital implementation (Figs. 9, 10)", step_example10),
+    Step("example11_digital", "Example 11: digital tracking (Fig. 11)", step_example11_digital),
+    Step("digital_sweep", "Digital sweeps: period and Coulomb friction", step_digital_sweep),
 )
 
 
 # -- the report ---------------------------------------------------------------------------
+def _cell(text: str) -> str:
+    """A Markdown table cell: a literal ``|`` (as in ``|x1|``) escaped."""
+    return text.replace("|", "\\|")
+
+
 def _markdown(results: Sequence[StepResult], header: str) -> str:
     out = ["# cruise_smc: the paper's results, regenerated", "", header, ""]
     for res in results:
@@ -888,9 +1465,9 @@ def _markdown(results: Sequence[StepResult], header: str) -> str:
             if isinstance(block, FigureRef):
                 out += [f"![{block.caption}]({block.file})", "", f"*{block.caption}*", ""]
             elif isinstance(block, Table):
-                out.append("| " + " | ".join(block.header) + " |")
+                out.append("| " + " | ".join(_cell(c) for c in block.header) + " |")
                 out.append("|" + "---|" * len(block.header))
-                out += ["| " + " | ".join(row) + " |" for row in block.rows]
+                out += ["| " + " | ".join(_cell(c) for c in row) + " |" for row in block.rows]
                 out.append("")
             else:
                 out += [block, ""]

@@ -22,6 +22,28 @@ A config names the samples, the uncertain inputs and the stopping rules::
     chunk_size = 65536
     threads = 2
 
+A digital sweep (:func:`cruise_smc.digital.monte_carlo`: the sampled-data loop with its
+defects, one row of chattering metrics per run) sets ``engine = "digital"``::
+
+    engine = "digital"      # default "exact" (the event-driven engine above)
+    n = 400
+    method = "lhs"
+
+    [inputs]                # also: d, target, period, counts_per_rev (0: unquantized),
+    x1 = 0.5                # coulomb, backlash, noise_std, delay (0/1), observer
+    x2 = 1.5
+    b = 2.427
+    alpha = 4.854
+    beta = 1.0
+    period = {uniform = [1e-3, 8e-3]}
+    coulomb = {uniform = [0.0, 0.2]}
+    counts_per_rev = 16000
+    observer = "discrete"   # discrete, continuous, difference or ideal
+
+    [run]                   # t_end required; gain = [k1, k2], u_max, max_samples,
+    t_end = 10.0            # load_fraction, measure ("motor"/"load"), window, band,
+    window = 0.5            # chunk_size, threads
+
 Every key is checked; an unknown or malformed one raises ``ValueError`` naming it.
 """
 
@@ -32,16 +54,35 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from . import digital as dg
 from .batch import INPUT_NAMES
 from .montecarlo import Normal, SweepResult, Uniform, relative
 
-TOP_KEYS = ("n", "seed", "method", "output", "inputs", "run")
+TOP_KEYS = ("engine", "n", "seed", "method", "output", "inputs", "run")
 RUN_KEYS = ("t_end", "settle_tol", "stop_at_arrival", "max_events", "chunk_size", "threads")
+#: The engines of ``engine = ...``: the exact event-driven one and the digital loop.
+ENGINES = ("exact", "digital")
+#: Inputs of a digital sweep (the noise seed is drawn per run, not an input).
+DIGITAL_INPUT_NAMES = tuple(k for k in dg.INPUT_NAMES if k != "seed")
+#: ``[run]`` keys of a digital sweep (the keyword arguments of dg.monte_carlo).
+DIGITAL_RUN_KEYS = (
+    "t_end",
+    "gain",
+    "u_max",
+    "max_samples",
+    "load_fraction",
+    "measure",
+    "window",
+    "band",
+    "chunk_size",
+    "threads",
+)
 
 
 @dataclass(frozen=True)
 class SweepConfig:
-    """A parsed sweep description: the arguments of :func:`cruise_smc.montecarlo.monte_carlo`."""
+    """A parsed sweep description: the arguments of :func:`cruise_smc.montecarlo.monte_carlo`
+    (``engine = "exact"``) or :func:`cruise_smc.digital.monte_carlo` (``"digital"``)."""
 
     n: int
     seed: int
@@ -49,6 +90,7 @@ class SweepConfig:
     spec: dict[str, Any]
     options: dict[str, Any]
     output: Path | None
+    engine: str = "exact"
 
 
 def _read(path: Path) -> dict[str, Any]:
@@ -156,30 +198,33 @@ def load_config(path: Path) -> SweepConfig:
     for key in ("n", "inputs"):
         if key not in data:
             raise ValueError(f"config: missing key {key!r}")
+    engine = data.get("engine", "exact")
+    if engine not in ENGINES:
+        raise ValueError(f"config engine must be one of {list(ENGINES)}, got {engine!r}")
+    digital = engine == "digital"
     inputs = data["inputs"]
     if not isinstance(inputs, dict):
         raise ValueError("config inputs must be a table")
-    bad = sorted(set(inputs) - set(INPUT_NAMES))
+    names = DIGITAL_INPUT_NAMES if digital else INPUT_NAMES
+    bad = sorted(set(inputs) - set(names))
     if bad:
-        raise ValueError(f"config inputs: unknown names {bad}; known: {list(INPUT_NAMES)}")
-    spec = {name: _input(name, v) for name, v in inputs.items()}
+        raise ValueError(
+            f"config inputs: unknown names {bad} for the {engine} engine; known: {list(names)}"
+        )
+    spec = {
+        name: _observer(v) if digital and name == "observer" else _input(name, v)
+        for name, v in inputs.items()
+    }
     run = data.get("run", {})
     if not isinstance(run, dict):
         raise ValueError("config run must be a table")
-    bad = sorted(set(run) - set(RUN_KEYS))
+    keys = DIGITAL_RUN_KEYS if digital else RUN_KEYS
+    bad = sorted(set(run) - set(keys))
     if bad:
-        raise ValueError(f"config run: unknown keys {bad}; known: {list(RUN_KEYS)}")
-    options: dict[str, Any] = {}
-    for key, v in run.items():
-        where = f"run.{key}"
-        if key in ("t_end", "settle_tol"):
-            options[key] = _number(where, v)
-        elif key == "stop_at_arrival":
-            if not isinstance(v, bool):
-                raise ValueError(f"config {where} must be true or false, got {v!r}")
-            options[key] = v
-        else:
-            options[key] = _int(where, v)
+        raise ValueError(
+            f"config run: unknown keys {bad} for the {engine} engine; known: {list(keys)}"
+        )
+    options = _digital_options(run) if digital else _exact_options(run)
     output = data.get("output")
     if output is not None and not isinstance(output, str):
         raise ValueError(f"config output must be a file name, got {output!r}")
@@ -193,7 +238,54 @@ def load_config(path: Path) -> SweepConfig:
         spec=spec,
         options=options,
         output=None if output is None else Path(output),
+        engine=engine,
     )
+
+
+def _observer(value: Any) -> Any:
+    """``inputs.observer``: a name of :data:`cruise_smc.digital.OBSERVERS` or a distribution
+    or constant over their codes."""
+    if isinstance(value, str):
+        if value not in dg.OBSERVERS:
+            raise ValueError(
+                f"config inputs.observer must be one of {list(dg.OBSERVERS)}, got {value!r}"
+            )
+        return value
+    return _input("observer", value)
+
+
+def _exact_options(run: dict[str, Any]) -> dict[str, Any]:
+    options: dict[str, Any] = {}
+    for key, v in run.items():
+        where = f"run.{key}"
+        if key in ("t_end", "settle_tol"):
+            options[key] = _number(where, v)
+        elif key == "stop_at_arrival":
+            if not isinstance(v, bool):
+                raise ValueError(f"config {where} must be true or false, got {v!r}")
+            options[key] = v
+        else:
+            options[key] = _int(where, v)
+    return options
+
+
+def _digital_options(run: dict[str, Any]) -> dict[str, Any]:
+    if "t_end" not in run:
+        raise ValueError("config run.t_end is required by the digital engine")
+    options: dict[str, Any] = {}
+    for key, v in run.items():
+        where = f"run.{key}"
+        if key in ("t_end", "u_max", "load_fraction", "window", "band"):
+            options[key] = _number(where, v)
+        elif key == "gain":
+            options[key] = _pair(where, v)
+        elif key == "measure":
+            if v not in ("motor", "load"):
+                raise ValueError(f"config {where} must be 'motor' or 'load', got {v!r}")
+            options[key] = v
+        else:
+            options[key] = _int(where, v)
+    return options
 
 
 #: The libraries each output format needs, with the hint printed when one is missing.
@@ -229,9 +321,11 @@ def check_output(path: Path) -> str:
     return suffix
 
 
-def write_outcomes(sweep: SweepResult, path: Path) -> Path:
+def write_outcomes(sweep: SweepResult | dg.DigitalSweep, path: Path) -> Path:
     """Write one row per completed sample (uncertain inputs, then outcomes) to ``path``:
-    Parquet (pandas + pyarrow), CSV (pandas) or NetCDF (xarray; dimension ``sample``).
+    Parquet (pandas + pyarrow), CSV (pandas) or NetCDF (xarray; dimension ``sample``). A
+    digital sweep writes every row (uncertain inputs, metrics, ``status``: 4 flags an
+    invalid row, whose metrics are NaN).
 
     Raises
     ------
@@ -253,8 +347,11 @@ def write_outcomes(sweep: SweepResult, path: Path) -> Path:
         # NetCDF3 (scipy engine) has no unsigned or 64-bit integers: store counts as int32
         # when they fit and codes as int16.
         for name in ("basin", "status"):
-            ds[name] = ds[name].astype("int16")
-        if ds["n_switches"].size == 0 or int(ds["n_switches"].max()) < 2**31:
+            if name in ds:
+                ds[name] = ds[name].astype("int16")
+        if ds["n_switches"].dtype.kind not in "iu":
+            pass  # the digital metrics: float64, NaN on invalid rows
+        elif ds["n_switches"].size == 0 or int(ds["n_switches"].max()) < 2**31:
             ds["n_switches"] = ds["n_switches"].astype("int32")
         else:
             ds["n_switches"] = ds["n_switches"].astype("float64")
