@@ -51,7 +51,7 @@ fn h1_small(d: f64) -> f64 {
 /// `f(hi) = 0`), where `f` is the position (or a positive multiple of it) of a free segment
 /// with terminal velocity `c`. Halley's iteration from `guess`, falling back to Newton and then
 /// to bisection (geometric across binades) whenever a step leaves the current bracket; it
-/// terminates after [`MAX_ITER`] steps. The velocity at the root is carried from the last
+/// terminates after `MAX_ITER` steps. The velocity at the root is carried from the last
 /// evaluation exactly, `x2(w + d) = c + (x2(w) - c) e^{-d}`.
 pub fn halley_bracketed(
     mut f: impl FnMut(f64) -> Eval,
