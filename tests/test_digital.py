@@ -427,3 +427,49 @@ def test_sweep_over_backlash() -> None:
         seed=int(dg._noise_seeds(2, i, i + 1)[0]),
     )
     assert tr.metrics().velocity_bound == sw.metrics["velocity_bound"][i]
+
+
+def test_the_final_phase_is_a_relay_on_position_that_gains_energy_only_at_crossings(
+    torsional: cs.Axis,
+) -> None:
+    """docs/theory/sampled_scaling.md: once |x2| < beta, s_k = sgn(x1(t_k)); V = x2²/2 +
+    alpha |x1| cannot grow over a period in which x1 keeps its sign (V' = -b x2²), and grows
+    only over periods that contain a crossing of x1 = 0 (the late switches)."""
+    alpha, beta = torsional.alpha, torsional.beta
+    tr = dg.simulate(torsional, (0.5, 1.5), 10.0, period=2e-3, observer="ideal")
+    final = np.flatnonzero(np.abs(tr.x[:, 1]) < beta)
+    final = final[final > np.flatnonzero(np.abs(tr.x[:, 1]) >= beta).max()]
+    assert len(final) > 1000
+    np.testing.assert_array_equal(tr.relay[final], np.sign(tr.x[final, 0]))
+    v = 0.5 * tr.x[:, 1] ** 2 + alpha * np.abs(tr.x[:, 0])
+    k = final[:-1]
+    dv = v[k + 1] - v[k]
+    one_sign = (tr.envelope[k, 0] > 0) | (tr.envelope[k, 1] < 0)
+    assert np.all(dv[one_sign] <= 1e-15), dv[one_sign].max()
+    assert np.any(dv[~one_sign] > 0)
+
+
+def test_delay_and_coulomb_friction_move_the_bounds_as_the_energy_balance_predicts(
+    torsional: cs.Axis,
+) -> None:
+    """docs/theory/sampled_scaling.md: a one-sample delay multiplies the velocity bound by
+    about sqrt(3) and the position bound by about 3; Coulomb friction Fc turns the balance into
+    2 b v²/(3 alpha) + Fc v / alpha = alpha h."""
+    b, alpha, fc = torsional.b, torsional.alpha, 0.5
+    for h in (5e-4, 1e-3, 2e-3, 4e-3):
+        runs = [
+            dg.simulate(torsional, (0.5, 1.5), 20.0, period=h, observer="ideal", **kw).metrics()
+            for kw in ({}, {"delay": True}, {"coulomb": fc})
+        ]
+        plain, late, fric = runs
+        assert all(m.velocity_ratio > 0.95 for m in runs)  # stationary
+        # Measured 1.48-1.70 (sqrt 3 = 1.73) and 2.2-2.9 (3).
+        assert 1.3 < late.velocity_bound / plain.velocity_bound < 1.9
+        assert 1.9 < late.position_bound / plain.position_bound < 3.3
+        # Positive root of (2b/(3 alpha)) v² + (Fc/alpha) v - alpha h = 0, over the frictionless
+        # root; measured/predicted 0.84-1.09.
+        qa, qb, qc = 2 * b / (3 * alpha), fc / alpha, -alpha * h
+        v_fric = (-qb + math.sqrt(qb * qb - 4 * qa * qc)) / (2 * qa)
+        v_plain = alpha * math.sqrt(1.5 * h / b)
+        measured = fric.velocity_bound / plain.velocity_bound
+        assert 0.75 < measured / (v_fric / v_plain) < 1.25, (h, measured, v_fric / v_plain)

@@ -119,6 +119,84 @@ def test_every_testref_names_an_existing_test() -> None:
         assert re.search(rf"^\s*(def|fn)\s+{re.escape(func)}\b", source, re.MULTILINE), ref
 
 
+def _digital_data_doc(name: str) -> str:
+    """The ``#:`` comment above the assignment of ``name`` in cruise_smc/digital.py (also a
+    tuple assignment ``A, B = ...``), as autodoc reads it."""
+    lines = (ROOT / "python" / "cruise_smc" / "digital.py").read_text(encoding="utf-8")
+    rows = lines.splitlines()
+    for i, line in enumerate(rows):
+        if re.match(rf"(\w+\s*,\s*)*{re.escape(name)}\b\s*(,[^=]*)?(:[^=]*)?=", line):
+            doc = []
+            j = i - 1
+            while j >= 0 and rows[j].lstrip().startswith("#:"):
+                doc.insert(0, rows[j].lstrip()[2:].strip())
+                j -= 1
+            return " ".join(doc)
+    return ""
+
+
+@pytest.mark.parametrize("name", cs.digital.__all__)
+def test_digital_name_is_in_the_api_reference_with_a_docstring(name: str) -> None:
+    dg = cs.digital
+    text = (API / "digital.md").read_text(encoding="utf-8")
+    assert "automodule:: cruise_smc.digital" in text
+    obj = getattr(dg, name)
+    # automodule documents exactly __all__: each name must be defined in the module...
+    if callable(obj):
+        assert obj.__module__ == dg.__name__, f"{name} is not defined in cruise_smc.digital"
+        doc = inspect.getdoc(obj) or ""
+    else:
+        doc = _digital_data_doc(name)  # ...and data need a #: comment (not the type's doc)
+    assert len(doc) >= 10, f"cruise_smc.digital.{name} has no docstring (or #: comment)"
+
+
+def test_digital_all_is_the_public_namespace() -> None:
+    dg = cs.digital
+    public = {
+        n
+        for n, o in vars(dg).items()
+        if not n.startswith("_") and callable(o) and getattr(o, "__module__", None) == dg.__name__
+    }
+    assert public <= set(dg.__all__), public - set(dg.__all__)
+    assert len(set(dg.__all__)) == len(dg.__all__)
+
+
+@pytest.mark.parametrize(
+    "obj",
+    [
+        cs.digital.simulate,
+        cs.digital.observer_poles,
+        cs.digital.example10,
+        cs.digital.example11,
+        cs.digital.monte_carlo,
+        cs.digital.DigitalTrajectory.metrics,
+        cs.digital.DigitalTrajectory.sample,
+        cs.digital.DigitalSweep.quantiles,
+    ],
+    ids=lambda o: o.__qualname__,
+)
+def test_digital_validating_callables_document_their_errors(obj: object) -> None:
+    assert _raises_documented(inspect.getdoc(obj) or ""), f"{obj!r} does not say its errors"
+
+
+@pytest.mark.parametrize(
+    "obj",
+    [
+        cs.digital.simulate,
+        cs.digital.Settings,
+        cs.digital.DigitalMetrics,
+        cs.digital.DigitalTrajectory,
+        cs.digital.DigitalTrajectory.sample,
+        cs.digital.observer_poles,
+        cs.digital.monte_carlo,
+        cs.digital.DigitalSweepOptions,
+    ],
+    ids=lambda o: o.__qualname__,
+)
+def test_digital_docstrings_state_their_units(obj: object) -> None:
+    assert UNIT.search(inspect.getdoc(obj) or ""), f"{obj!r} does not state its units"
+
+
 #: A physical unit as the docstrings write them (rad, m, s, 1/s, rad/s², N m, kg m², ...).
 UNIT = re.compile(r"\b(rad|1/s|m/s|N m|kg)(\b|²)|\bs\b|\(s\)")
 

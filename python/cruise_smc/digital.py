@@ -47,19 +47,53 @@ if TYPE_CHECKING:
     import pandas as pd
     from matplotlib.figure import Figure
 
+__all__ = [
+    "DEFAULT_GAIN",
+    "DEFAULT_MAX_SAMPLES",
+    "ECP_COUNTS",
+    "ECP_PERIOD",
+    "INPUT_DEFAULTS",
+    "INPUT_NAMES",
+    "METRIC_NAMES",
+    "OBSERVERS",
+    "DigitalMetrics",
+    "DigitalSweep",
+    "DigitalSweepOptions",
+    "DigitalTrajectory",
+    "Settings",
+    "example10",
+    "example11",
+    "monte_carlo",
+    "observer_poles",
+    "plot_regulation",
+    "plot_tracking",
+    "run_chunk",
+    "simulate",
+    "torsional_axis",
+]
+
 FloatArray = npt.NDArray[np.float64]
 #: The ECP Model 220 controller period, s (SPEC §5).
 ECP_PERIOD = 4.42e-3
-#: The ECP Model 220 encoder resolution (SPEC §5).
+#: The ECP Model 220 encoder resolution in counts per revolution (SPEC §5), a quantization
+#: step ``q = 2 pi / 16000 = 3.93e-4`` rad.
 ECP_COUNTS = 16000
-#: Example 10's observer gain ``K``.
+#: Example 10's observer gain ``K = (k1, k2)``, in 1/s and 1/s² (poles of ``A - K C`` at
+#: about -49.9 and -75.1 1/s for the torsional ``b = 2.427`` 1/s).
 DEFAULT_GAIN = (122.57, 3450.0)
-#: Default bound on the samples of one run.
+#: Default bound on the samples of one run (beyond it, :func:`simulate` raises ``ValueError``).
 DEFAULT_MAX_SAMPLES = 50_000_000
+#: ``METRIC_NAMES`` are the fields of :class:`DigitalMetrics` in the order of the sweep
+#: columns (:attr:`DigitalSweep.metrics`); ``OBSERVERS`` are the speed estimates accepted by
+#: ``observer=``, ``("discrete", "continuous", "difference", "ideal")``, and a sweep encodes
+#: an observer as its index in that tuple.
 METRIC_NAMES, OBSERVERS = (tuple(n) for n in _core.digital_names())
-#: Input columns of a digital sweep (:func:`monte_carlo`).
+#: Input columns of a digital sweep (:func:`monte_carlo`), in the order the core reads them;
+#: ``seed`` (the per-sample noise seed) is derived, never given in the spec.
 INPUT_NAMES: tuple[str, ...] = tuple(_core.digital_input_names())
-#: Defaults of the digital sweep inputs that are not required.
+#: Defaults of the digital sweep inputs that are not required (``period`` in s,
+#: ``counts_per_rev = 0``: unquantized, ``backlash = 0``: rigid, ``delay`` 0 or 1,
+#: ``observer`` the index in :data:`OBSERVERS` of ``"discrete"``).
 INPUT_DEFAULTS: dict[str, float] = {
     "d": 0.0,
     "target": 0.0,
@@ -80,7 +114,38 @@ def _readonly(a: npt.NDArray[Any]) -> npt.NDArray[Any]:
 
 @dataclass(frozen=True)
 class Settings:
-    """The digital implementation of a run (validated by the core when it runs)."""
+    """The digital implementation of a run (validated by the core when it runs; built by
+    :func:`simulate` from its keyword arguments, which document each field).
+
+    Attributes
+    ----------
+    period : float
+        Sample period ``h``, s.
+    observer : str
+        One of :data:`OBSERVERS`.
+    gain : (float, float)
+        Observer gain ``(k1, k2)``, 1/s and 1/s².
+    counts_per_rev : int or None
+        Encoder resolution (``None``: unquantized).
+    noise_std : float
+        Standard deviation of the position noise, rad (or m).
+    seed : int
+        Noise seed actually used.
+    delay : bool
+        One-sample computation delay.
+    u_max : float or None
+        Saturation of ``|u|``, rad/s² (axis units).
+    coulomb : float
+        Coulomb friction level ``Fc``, rad/s² (axis units).
+    backlash : float or None
+        Dead-zone half-width, rad (``None``: the rigid axis).
+    load_fraction : float
+        The load's share of the inertia, in (0, 1) (with backlash).
+    measure : str
+        ``"motor"`` or ``"load"``: the body the encoder measures (with backlash).
+    max_samples : int
+        Bound on the number of samples.
+    """
 
     period: float = ECP_PERIOD
     observer: str = "discrete"
@@ -105,23 +170,25 @@ class DigitalMetrics:
     Attributes
     ----------
     switching_frequency : float
-        Relay sign changes per second in ``W``, Hz.
+        Relay sign changes per second in ``W``, Hz (1/s).
     n_switches : int
         Relay sign changes over the whole run.
     total_variation : float
-        Total variation of ``u`` over the run.
+        Total variation ``sum |u_{k+1} - u_k|`` of ``u`` over the run, rad/s² (axis units).
     position_bound, velocity_bound : float
-        ``sup |e1|`` and ``sup |e2|`` over ``W`` (exact for a constant target, from the
-        closed-form extremes inside each period; over the samples when tracking).
+        ``sup |e1|`` (rad) and ``sup |e2|`` (rad/s) over ``W`` (exact for a constant target,
+        from the closed-form extremes inside each period; over the samples when tracking).
     position_ratio, velocity_ratio : float
         The bound over the second half of ``W`` divided by that over its first half: close
         to 1 when the bound stopped shrinking (the bounds are then ultimate).
     time_to_cruise : float
-        First sample with ``e1 != 0`` and ``|e2 + beta sgn(e1)| <= band beta``; NaN if never.
+        First sample with ``e1 != 0`` and ``|e2 + beta sgn(e1)| <= band beta``, s; NaN if
+        never.
     cruise_rms, cruise_max : float
-        RMS and maximum of ``|e2 + beta sgn(e1)|`` from then while ``sgn(e1)`` is unchanged.
+        RMS and maximum of ``|e2 + beta sgn(e1)|`` from then while ``sgn(e1)`` is unchanged,
+        rad/s.
     final_e1, final_e2 : float
-        The exact error at ``t_end``.
+        The exact error at ``t_end``, rad and rad/s.
     """
 
     switching_frequency: float
@@ -140,24 +207,26 @@ class DigitalMetrics:
 
 @dataclass(frozen=True, repr=False, eq=False)
 class DigitalTrajectory:
-    """One sampled run (absolute coordinates; arrays are read-only).
+    """One sampled run, returned by :func:`simulate` (absolute coordinates; every array is
+    float64 unless stated, and read-only). Positions in rad (or m), velocities in rad/s,
+    the control in rad/s² (axis units: multiply by the inertia for a torque), times in s.
 
     Attributes
     ----------
     axis, target, t_end, settings
         What ran (``settings.seed`` is the noise seed actually used).
     t : ndarray (n,)
-        Sampling instants ``k h < t_end``.
+        Sampling instants ``k h < t_end``, s.
     x : ndarray (n, 2)
-        True state at ``t_k``.
+        True state ``(x1, x2)`` at ``t_k``.
     y : ndarray (n,)
-        Measured position.
+        Measured position (quantized, with noise).
     estimate : ndarray (n, 2)
         ``(position, speed)`` used by the controller.
     u : ndarray (n,)
-        Control held on ``[t_k, t_{k+1})``.
+        Control held on ``[t_k, t_{k+1})`` (after saturation; 0 at ``t_0`` with ``delay``).
     relay : ndarray (n,), int8
-        Relay sign ``s_k``.
+        Relay sign ``s_k`` in {-1, 0, 1}.
     reference : ndarray (n + 1, 3)
         ``(xd, xd', xd'')`` at ``t_k`` and at ``t_end``.
     envelope : ndarray (n, 4)
@@ -191,7 +260,20 @@ class DigitalTrajectory:
 
     def metrics(self, window: float = 0.5, band: float = 0.1) -> DigitalMetrics:
         """The metrics of :class:`DigitalMetrics` over the last ``window`` fraction of the
-        horizon, with the cruise band ``band * beta``."""
+        horizon, with the cruise band ``band * beta`` (rad/s).
+
+        Parameters
+        ----------
+        window : float
+            Fraction of the horizon ending at ``t_end``, in (0, 1].
+        band : float
+            Relative width of the cruise band, in (0, 1).
+
+        Raises
+        ------
+        ValueError
+            ``window`` or ``band`` outside its range, or not finite (named).
+        """
         w, bd = real("window", window), real("band", band)
         run = (self.t, self.x, self.u, self.relay, self.reference, self.envelope)
         target = None if isinstance(self.target, Reference) else self.target
@@ -210,9 +292,16 @@ class DigitalTrajectory:
         return DigitalMetrics(**vals)
 
     def sample(self, times: Any) -> FloatArray:
-        """Exact true states at ``times`` in ``[0, t_end]`` (shape (m, 2)): the plant
-        propagated from the last sample under its held control (not offered with
-        backlash)."""
+        """Exact true states at ``times`` in ``[0, t_end]``, s: float64 array (m, 2) of
+        ``(x1, x2)`` in rad and rad/s, the plant propagated from the last sample under its held
+        control (not offered with backlash).
+
+        Raises
+        ------
+        ValueError
+            ``times`` not scalar or 1-D, outside ``[0, t_end]`` or not finite, or a run with
+            backlash.
+        """
         if self.settings.backlash is not None:
             raise ValueError("sample: dense evaluation is not offered for runs with backlash")
         ts = np.atleast_1d(np.asarray(times, dtype=np.float64))
@@ -225,7 +314,8 @@ class DigitalTrajectory:
         return out
 
     def to_pandas(self) -> pd.DataFrame:
-        """One row per sample."""
+        """One row per sample: columns ``t, x1, x2, y, speed_estimate, u, relay, xd`` (s, rad,
+        rad/s, rad, rad/s, rad/s², int8, rad)."""
         import pandas as pd
 
         return pd.DataFrame(
@@ -417,7 +507,28 @@ def observer_poles(
     b: float | Axis, gain: Any = DEFAULT_GAIN, period: float | None = None
 ) -> tuple[npt.NDArray[np.complex128], npt.NDArray[np.complex128] | None]:
     """Poles of ``A - K C`` (roots of ``l² + (k1 + b) l + k1 b + k2``) and, with a period,
-    those of the discretized observer ``exp(l h)``."""
+    those of the discretized observer ``exp(l h)``.
+
+    Parameters
+    ----------
+    b : float or Axis
+        Viscous coefficient, 1/s (or the axis whose ``b`` to use).
+    gain : (k1, k2)
+        Observer gain, 1/s and 1/s².
+    period : float, optional
+        Sample period ``h``, s.
+
+    Returns
+    -------
+    (ndarray (2,), ndarray (2,) or None)
+        complex128 poles of the continuous observer (1/s) and, with ``period``, of the
+        discrete one (dimensionless; inside the unit disc when stable).
+
+    Raises
+    ------
+    ValueError
+        Non-finite ``b`` or ``period``, ``gain`` not two finite numbers (named).
+    """
     bb = b.b if isinstance(b, Axis) else real("b", b)
     g = real_array("gain", gain, (2,))
     h = optional_real("period", period)
@@ -430,14 +541,16 @@ def observer_poles(
 
 
 def torsional_axis() -> Axis:
-    """The ECP 220 torsional axis of Examples 9-11 (J = 0.0206, b^ = 0.05, alpha = 0.1 N m,
-    beta = 1 rad/s)."""
+    """The ECP 220 torsional axis of Examples 9-11 (J = 0.0206 kg m², b^ = 0.05 N m s/rad,
+    alpha = 0.1 N m, beta = 1 rad/s), in axis units ``b = 2.427`` 1/s and
+    ``alpha = 4.854`` rad/s²."""
     return Axis.from_physical(inertia=0.0206, damping=0.05, torque=0.1, cruise_speed=1.0)
 
 
 def example10(**kwargs: Any) -> DigitalTrajectory:
     """Example 10 in simulation: the torsional axis from (0.5, 1.5) over [0, 5] s with the
-    discrete observer, 4.42 ms period and a 16000-count encoder (``kwargs`` override)."""
+    discrete observer, 4.42 ms period and a 16000-count encoder (``kwargs``: any keyword of
+    :func:`simulate`, overriding these; errors as :func:`simulate`)."""
     opts: dict[str, Any] = {
         "period": ECP_PERIOD,
         "observer": "discrete",
@@ -450,7 +563,7 @@ def example10(**kwargs: Any) -> DigitalTrajectory:
 
 def example11(**kwargs: Any) -> DigitalTrajectory:
     """Example 11 in simulation: tracking ``cos(t)`` from rest at 0 over [0, 20] s, same
-    digital setup as :func:`example10`."""
+    digital setup as :func:`example10` (``kwargs`` override it; errors as :func:`simulate`)."""
     opts: dict[str, Any] = {
         "period": ECP_PERIOD,
         "observer": "discrete",
@@ -463,7 +576,8 @@ def example11(**kwargs: Any) -> DigitalTrajectory:
 
 
 def plot_regulation(tr: DigitalTrajectory) -> Figure:
-    """Figures 9-10 analogue: angle, control (held) and phase plane with the estimate."""
+    """Figures 9-10 analogue: angle (rad), held control (rad/s²) and phase plane with the
+    estimate, against t (s); a new matplotlib figure with three axes."""
     import matplotlib.pyplot as plt
 
     fig, (a1, a2, a3) = plt.subplots(1, 3, figsize=(13, 3.8))
@@ -482,7 +596,8 @@ def plot_regulation(tr: DigitalTrajectory) -> Figure:
 
 
 def plot_tracking(tr: DigitalTrajectory) -> Figure:
-    """Figure 11 analogue: angle and reference, control, error ``xd - x1``."""
+    """Figure 11 analogue: angle and reference (rad), control (rad/s²), error ``xd - x1``
+    (rad), against t (s); a new matplotlib figure with three axes."""
     import matplotlib.pyplot as plt
 
     fig, (a1, a2, a3) = plt.subplots(1, 3, figsize=(13, 3.8))
@@ -504,7 +619,19 @@ def plot_tracking(tr: DigitalTrajectory) -> Figure:
 
 @dataclass(frozen=True)
 class DigitalSweepOptions:
-    """What every run of a digital sweep shares."""
+    """What every run of a digital sweep shares (validated by :func:`monte_carlo`).
+
+    Attributes
+    ----------
+    t_end : float
+        Horizon, s.
+    gain, u_max, max_samples, load_fraction, measure
+        As in :func:`simulate`.
+    window, band : float
+        As in :meth:`DigitalTrajectory.metrics`.
+    threads : int or None
+        Worker threads of the core (``None``: all cores).
+    """
 
     t_end: float
     gain: tuple[float, float] = DEFAULT_GAIN
@@ -530,7 +657,14 @@ def run_chunk(
     sampler: Sampler, options: DigitalSweepOptions, start: int, stop: int
 ) -> dict[str, Any]:
     """Samples ``start..stop`` of a digital sweep: drawn inputs, metrics and status (a plain
-    dict of arrays, picklable for Dask). Invalid rows are flagged, never raised."""
+    dict of arrays, picklable for Dask). Invalid rows are flagged, never raised.
+
+    Returns
+    -------
+    dict
+        ``in_<name>`` for each uncertain input and one float64 array (``stop - start``,) per
+        name of :data:`METRIC_NAMES`, and ``status`` (uint8: 0 ran, 4 invalid row).
+    """
     inputs = sampler.draw(start, stop)
     inputs["seed"] = _noise_seeds(sampler.seed, start, stop)
     m = stop - start
@@ -566,8 +700,22 @@ def run_chunk(
 
 @dataclass(frozen=True, eq=False)
 class DigitalSweep:
-    """Inputs and metrics of a digital sweep (flat arrays of length ``n``); ``status`` is
-    0 for a run that reached its horizon and 4 for an invalid row."""
+    """Inputs and metrics of a digital sweep, returned by :func:`monte_carlo`.
+
+    Attributes
+    ----------
+    sampler : Sampler
+        The inputs' sampler (spec, seed, method).
+    options : DigitalSweepOptions
+        What the runs shared.
+    inputs : dict of str to ndarray (n,)
+        The drawn value of each uncertain input (float64, units of the spec).
+    metrics : dict of str to ndarray (n,)
+        One float64 array per name of :data:`METRIC_NAMES` (units of
+        :class:`DigitalMetrics`; NaN for an invalid row).
+    status : ndarray (n,), uint8
+        0 for a run that reached its horizon, 4 for an invalid row (bad drawn parameters).
+    """
 
     sampler: Sampler
     options: DigitalSweepOptions
@@ -582,14 +730,21 @@ class DigitalSweep:
         return ok
 
     def quantiles(self, metric: str, q: Any = (0.05, 0.5, 0.95)) -> FloatArray:
-        """Quantiles of ``metric`` over the valid rows."""
+        """Quantiles ``q`` (in [0, 1]) of ``metric`` over the valid rows (NaN ignored): float64
+        array of the shape of ``q``.
+
+        Raises
+        ------
+        ValueError
+            ``metric`` not in :data:`METRIC_NAMES`.
+        """
         if metric not in self.metrics:
             raise ValueError(f"metric must be one of {METRIC_NAMES}, got {metric!r}")
         vals = self.metrics[metric][self.valid]
         return np.asarray(np.nanquantile(vals, np.asarray(q, dtype=np.float64)), dtype=np.float64)
 
     def to_pandas(self) -> pd.DataFrame:
-        """One row per sample: uncertain inputs, metrics, status."""
+        """One row per sample: the uncertain inputs, the metrics and ``status``."""
         import pandas as pd
 
         cols: dict[str, Any] = dict(self.inputs)
@@ -625,6 +780,43 @@ def monte_carlo(
     ``load_fraction`` and ``measure``), ``noise_std, delay`` (0/1) and ``observer``
     (a name or its code) to a constant or a distribution. Sample ``i``'s noise seed is a
     function of ``(seed, i)``, so the results depend on ``(spec, n, seed, method)`` only.
+    Units: those of :func:`simulate` (``period`` in s, ``coulomb`` in rad/s², ``backlash`` in
+    rad).
+
+    Parameters
+    ----------
+    spec : mapping
+        Input name to a float or a :class:`~cruise_smc.montecarlo.Distribution`.
+    n : int
+        Number of runs.
+    seed : int
+        Seed of the draws and of the noise.
+    t_end : float
+        Horizon of every run, s.
+    method : {"random", "sobol", "lhs"}
+        Sampling method (as :func:`cruise_smc.montecarlo.monte_carlo`).
+    gain, u_max, max_samples, load_fraction, measure
+        Shared by every run, as in :func:`simulate`.
+    window, band : float
+        Of the metrics (:meth:`DigitalTrajectory.metrics`).
+    chunk_size : int
+        Runs per chunk (per Dask task with ``client``).
+    threads : int, optional
+        Core threads per chunk.
+    client : dask.distributed.Client, optional
+        Run the chunks on a Dask cluster.
+
+    Returns
+    -------
+    DigitalSweep
+
+    Raises
+    ------
+    ValueError
+        Unknown inputs, a required input missing, an unknown observer, bad shared options
+        (named). Invalid drawn rows are flagged in ``status``, never raised.
+    TypeError
+        A spec value that is neither a number nor a distribution.
     """
     full: dict[str, Any] = dict(INPUT_DEFAULTS)
     for k, v in spec.items():
