@@ -1,8 +1,13 @@
 //! Shared inputs of the benchmarks (`cargo bench -p smc_benches`) and of the side-by-side
-//! scripts in `benches/`: the torsional plant of SPEC §5 and a deterministic grid of starts.
+//! scripts in `benches/`: the torsional plant of SPEC §5, a deterministic grid of starts,
+//! the Cartesian robot of Example 8 (with its exact per-axis counterpart) and the digital
+//! setup of Example 10.
 
-use smc_core::Axis;
+use nalgebra::{DVector, Vector2};
 use smc_core::batch::{BatchInputs, Column};
+use smc_core::digital::{Config, ObserverKind, sampled::ECP_PERIOD};
+use smc_core::robot::{AxisReference, CartesianRobot, RobotOptions, Run};
+use smc_core::{Axis, Options, Trajectory};
 
 /// The ECP 220 torsional plant of the paper's Example 9 (SPEC §5).
 ///
@@ -37,5 +42,132 @@ pub fn inputs<'a>(axis: &Axis, x1: &'a [f64], x2: &'a [f64]) -> BatchInputs<'a> 
         beta: Column::Scalar(axis.beta()),
         d: Column::Scalar(axis.d()),
         target: Column::Scalar(0.0),
+    }
+}
+
+/// Example 8's per-axis controllers: `b = (1.3, 2.3, 1.0)`, `alpha = (1.0, 0.8, 0.6)`,
+/// `|beta| = (0.5, 0.3, 0.1)`, `d = 0`.
+///
+/// # Panics
+/// Never: the parameters satisfy Theorem 5.
+pub fn example8_axes() -> Vec<Axis> {
+    let b = [1.3, 2.3, 1.0];
+    let alpha = [1.0, 0.8, 0.6];
+    let beta = [0.5, 0.3, 0.1];
+    (0..3)
+        .map(|i| Axis::new(b[i], alpha[i], beta[i], 0.0).expect("valid Example 8 axis"))
+        .collect()
+}
+
+/// Example 8's targets `xd = (1.2, -0.5, -0.1)` (from rest at the origin).
+pub const EXAMPLE8_TARGETS: [f64; 3] = [1.2, -0.5, -0.1];
+
+/// Example 8's horizon, s.
+pub const EXAMPLE8_T_END: f64 = 10.0;
+
+/// The constant targets of Example 8 as robot references.
+pub fn example8_references() -> Vec<AxisReference> {
+    EXAMPLE8_TARGETS
+        .iter()
+        .map(|&x| Box::new(x) as AxisReference)
+        .collect()
+}
+
+/// The paper's Cartesian robot (masses and gravity of Example 8).
+///
+/// # Panics
+/// Never: the paper's parameters are valid.
+pub fn cartesian() -> CartesianRobot {
+    let (m1, m2, m3, g) = CartesianRobot::PAPER;
+    CartesianRobot::new(m1, m2, m3, g).expect("valid paper robot")
+}
+
+/// A mismatched nominal model: masses scaled by `(0.9, 1.1, 1.05)`, gravity 9.7 (the first
+/// case of `cartesian_mismatch_maps_onto_scaled_axes` in `crates/smc_core/tests/robot.rs`).
+///
+/// # Panics
+/// Never: the scaled parameters are valid.
+pub fn cartesian_mismatched() -> CartesianRobot {
+    let (m1, m2, m3, _) = CartesianRobot::PAPER;
+    CartesianRobot::new(m1 * 0.9, m2 * 1.1, m3 * 1.05, 9.7).expect("valid nominal robot")
+}
+
+/// The axes the true robot follows under the controller built on `nominal`: with
+/// `rho_i = mu_i / mu_hat_i`, `b_i / rho_i`, `alpha_i / rho_i`, same `beta_i`, and on `z`
+/// the gravity mismatch `d = (m_hat g_hat - m g)/m3` (the exact mismatch mapping).
+///
+/// # Panics
+/// If the mapped parameters violate Theorem 5 (they do not for the nominal models here).
+pub fn mapped_axes(truth: &CartesianRobot, nominal: &CartesianRobot) -> Vec<Axis> {
+    let (_, _, m3, _) = CartesianRobot::PAPER;
+    let mu = truth.effective_masses();
+    let muh = nominal.effective_masses();
+    example8_axes()
+        .iter()
+        .enumerate()
+        .map(|(i, a)| {
+            let rho = mu[i] / muh[i];
+            let d = if i == 2 {
+                (nominal.weight() - truth.weight()) / m3
+            } else {
+                0.0
+            };
+            Axis::new(a.b() / rho, a.alpha() / rho, a.beta(), d).expect("valid mapped axis")
+        })
+        .collect()
+}
+
+/// Options of the general integrator for Example 8: `[0, 10]` s, `rtol`, `atol = 1e-20`,
+/// generous guards, no samples.
+///
+/// # Panics
+/// If `rtol < 1e-15`.
+pub fn robot_options(rtol: f64) -> RobotOptions {
+    RobotOptions::new(EXAMPLE8_T_END, rtol, 1e-20, 100_000, 2_000_000, vec![])
+        .expect("valid robot options")
+}
+
+/// Example 8's rest start `q = dq = 0` for `n` joints.
+pub fn rest(n: usize) -> DVector<f64> {
+    DVector::zeros(n)
+}
+
+/// The per-axis events of a robot run (start and terminal excluded).
+pub fn axis_events(run: &Run) -> usize {
+    run.events.iter().filter(|e| e.axis.is_some()).count()
+}
+
+/// Example 8 axis by axis through the exact engine: axis `i` from the error state
+/// `(-xd_i, 0)` over `[0, 10]` s; returns the events, start and end excluded.
+///
+/// # Panics
+/// If an axis run fails (it does not for valid axes).
+pub fn exact_example8(axes: &[Axis]) -> usize {
+    let opts = Options::new(Some(EXAMPLE8_T_END), None, 100_000).expect("valid options");
+    axes.iter()
+        .zip(EXAMPLE8_TARGETS)
+        .map(|(a, xd)| {
+            let tr = Trajectory::simulate(*a, Vector2::new(-xd, 0.0), opts).expect("exact run");
+            tr.events().len() - 2
+        })
+        .sum()
+}
+
+/// The ECP 220 encoder resolution, counts per revolution.
+pub const ECP_COUNTS: u64 = 16_000;
+
+/// Example 10's start `(0.5, 1.5)` and horizon, s.
+pub const EXAMPLE10_X0: [f64; 2] = [0.5, 1.5];
+/// Example 10's horizon, s.
+pub const EXAMPLE10_T_END: f64 = 5.0;
+
+/// Example 10: the torsional axis sampled every 4.42 ms, a 16000-count encoder, the discrete
+/// observer with the default gain, seed 0, no noise, no delay.
+pub fn example10() -> Config {
+    Config {
+        observer: ObserverKind::Discrete,
+        counts_per_rev: Some(ECP_COUNTS),
+        seed: 0,
+        ..Config::new(torsional(), ECP_PERIOD)
     }
 }
