@@ -242,3 +242,17 @@ def test_plots_write_png(tmp_path: Path) -> None:
         fig.savefig(path)
         assert path.stat().st_size > 1000
         matplotlib.pyplot.close(fig)
+
+
+def test_a_stiff_plant_stops_on_the_step_guard_and_models_are_type_checked() -> None:
+    axes = [cs.Axis(1.3, 1.0, 0.5), cs.Axis(2.3, 0.8, 0.3), cs.Axis(1.0, 0.6, 0.1)]
+    tiny = rb.CartesianRobot(m1=1e-6, m2=1e-6, m3=1e-6)
+    tr = rb.simulate(
+        tiny, axes, np.zeros(3), np.zeros(3), 10.0, nominal=rb.CartesianRobot(), max_steps=2000
+    )
+    assert tr.status == "max_steps" and tr.t[-1] < 10.0
+    for bad, what in (("x", "got str"), (rb.CartesianRobot, "the class CartesianRobot")):
+        with pytest.raises(TypeError, match=f"nominal must be a model instance.*{what}"):
+            rb.simulate(rb.CartesianRobot(), axes, np.zeros(3), np.zeros(3), 1.0, nominal=bad)
+    with pytest.raises(TypeError, match="plant must be a model instance"):
+        rb.simulate(None, axes, np.zeros(3), np.zeros(3), 1.0)  # type: ignore[arg-type]

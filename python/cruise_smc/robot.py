@@ -464,6 +464,17 @@ class RobotTrajectory:
         return self.event_t[sel], self.event_kind[sel]
 
 
+def _check_model(name: str, model: Any) -> None:
+    if isinstance(model, type) or not isinstance(
+        model, CartesianRobot | TwoLinkArm | TorsionalPlant | PythonModel
+    ):
+        what = f"the class {model.__name__}" if isinstance(model, type) else type(model).__name__
+        raise TypeError(
+            f"{name} must be a model instance (CartesianRobot, TwoLinkArm, TorsionalPlant or "
+            f"PythonModel), got {what}"
+        )
+
+
 def simulate(
     plant: Model,
     axes: Sequence[Axis],
@@ -478,7 +489,7 @@ def simulate(
     rtol: float = 1e-10,
     atol: float = 1e-12,
     max_events: int = 100_000,
-    max_steps: int = 10_000_000,
+    max_steps: int = 100_000,
     samples: int | npt.ArrayLike = 501,
     rest_fraction: float = 1e-9,
 ) -> RobotTrajectory:
@@ -511,7 +522,9 @@ def simulate(
         Bound on the events after the start (the oscillation phase has ~``exp(b t/3)``
         switches up to ``t``); the run then stops with status ``max_events``.
     max_steps : int
-        Bound on the step attempts (status ``max_steps``).
+        Bound on the step attempts (status ``max_steps``). The default keeps a stiff plant
+        (e.g. masses of 1e-6 kg under Example 8's law) to about 10 s before it stops with
+        status ``max_steps``; Example 8 over [0, 10] s takes about 1100 steps.
     samples : int or array_like
         Number of uniform sample times in ``[0, t_end]``, or the times themselves
         (non-decreasing, s).
@@ -536,6 +549,9 @@ def simulate(
         An exploding plant is not an error: the run stops with status ``non_finite`` or
         ``step_size_underflow``.
     """
+    _check_model("plant", plant)
+    if nominal is not None:
+        _check_model("nominal", nominal)
     n = plant.dof
     nominal = plant if nominal is None else nominal
     axes = tuple(axes)
