@@ -473,3 +473,123 @@ def test_delay_and_coulomb_friction_move_the_bounds_as_the_energy_balance_predic
         v_plain = alpha * math.sqrt(1.5 * h / b)
         measured = fric.velocity_bound / plain.velocity_bound
         assert 0.75 < measured / (v_fric / v_plain) < 1.25, (h, measured, v_fric / v_plain)
+
+
+def test_a_run_too_long_for_memory_is_a_value_error_naming_what_it_needs(
+    torsional: cs.Axis,
+) -> None:
+    # 49 s at 1 us: 49e6 samples, 113 B each (5.5 GB stored), beyond the default bound.
+    assert dg.DEFAULT_MAX_SAMPLES * 113 < 500e6
+    with pytest.raises(ValueError, match=r"needs 49000000 samples .* 5\.537e9 bytes") as e:
+        dg.simulate(torsional, (0.5, 1.5), 49.0, period=1e-6)
+    assert "`max_samples`" in str(e.value) and "`period`" in str(e.value)
+    # The same row in a batch is flagged (or raised), never an abort.
+    cols = [np.array([SWEEP_DEFAULTS[k]], dtype=np.float64) for k in dg.INPUT_NAMES]
+    cols[dg.INPUT_NAMES.index("period")] = np.array([4.42e-3, 1e-6])
+    metrics = np.zeros(2 * len(dg.METRIC_NAMES))
+    status = np.full(2, 9, dtype=np.uint8)
+    settings = dg.Settings(backlash=0.0)
+    args = (49.0, settings, 0.5, 0.1)
+    cs._core.digital_run_batch(cols, 0, metrics, status, *args, True, 1)
+    assert list(status) == [0, 4]
+    with pytest.raises(ValueError, match=r"row 1 is invalid.*max_samples"):
+        cs._core.digital_run_batch(cols, 0, metrics, status, *args, False, 1)
+
+
+SWEEP_DEFAULTS = {
+    "x1": 0.5,
+    "x2": 1.5,
+    "b": 2.427,
+    "alpha": 4.854,
+    "beta": 1.0,
+    "d": 0.0,
+    "target": 0.0,
+    "period": 4.42e-3,
+    "counts_per_rev": 0.0,
+    "coulomb": 0.0,
+    "backlash": 0.0,
+    "noise_std": 0.0,
+    "delay": 0.0,
+    "observer": 0.0,
+    "seed": 0.0,
+}
+
+
+def test_a_batch_start_past_the_rows_raises_naming_start() -> None:
+    cols = [np.array([SWEEP_DEFAULTS[k]], dtype=np.float64) for k in dg.INPUT_NAMES]
+    cols[0] = np.linspace(0.0, 1.0, 100)
+    metrics = np.zeros(16 * len(dg.METRIC_NAMES))
+    status = np.zeros(16, dtype=np.uint8)
+    settings = dg.Settings(backlash=0.0)
+    for start in (2**64 - 8, 90):
+        with pytest.raises(ValueError, match="start"):
+            cs._core.digital_run_batch(
+                cols, start, metrics, status, 1.0, settings, 0.5, 0.1, True, 1
+            )
+    cs._core.digital_run_batch(cols, 84, metrics, status, 1.0, settings, 0.5, 0.1, True, 1)
+    assert np.all(status == 0)
+
+
+def test_the_core_refuses_dense_evaluation_of_bad_samples_or_backlash(torsional: cs.Axis) -> None:
+    tr = dg.simulate(torsional, (0.5, 1.5), 1.0, counts_per_rev=16000)
+    params, s = tr.axis.params, tr.settings
+    times = np.array([0.0, 0.5, 1.0])
+
+    def sample(settings: dg.Settings, t: Any, x: Any, u: Any, t_end: float = 1.0) -> Any:
+        return cs._core.digital_sample(params, settings, t, x, u, t_end, times)
+
+    np.testing.assert_array_equal(sample(s, tr.t, tr.x, tr.u), tr.sample(times))
+    # The binding used to take a caller-supplied plant: the backlash refusal is the core's.
+    geared = dg.Settings(**{**s.__dict__, "backlash": 0.01})
+    with pytest.raises(ValueError, match="backlash: dense evaluation is not offered"):
+        sample(geared, tr.t, tr.x, tr.u)
+    unsorted = tr.t.copy()
+    unsorted[[3, 4]] = unsorted[[4, 3]]
+    with pytest.raises(ValueError, match=r"invalid input t: must be the sorted .* t\[3\]"):
+        sample(s, unsorted, tr.x, tr.u)
+    other = dg.Settings(**{**s.__dict__, "period": 1e-4})
+    with pytest.raises(ValueError, match="invalid input t: must hold the 10000 sampling"):
+        sample(other, tr.t, tr.x, tr.u)
+    with pytest.raises(ValueError, match="period"):
+        sample(dg.Settings(**{**s.__dict__, "period": -1.0}), tr.t, tr.x, tr.u)
+    x = tr.x.copy()
+    x[7, 0] = np.nan
+    with pytest.raises(ValueError, match="invalid input x: must be finite"):
+        sample(s, tr.t, x, tr.u)
+    u = tr.u.copy()
+    u[7] = np.inf
+    with pytest.raises(ValueError, match="invalid input u: must be finite"):
+        sample(s, tr.t, tr.x, u)
+
+
+def test_the_core_checks_a_run_handed_back_for_metrics(torsional: cs.Axis) -> None:
+    tr = dg.simulate(torsional, (0.5, 1.5), 1.0, counts_per_rev=16000)
+    run = (tr.t, tr.x, tr.u, tr.relay, tr.reference, tr.envelope, tuple(tr.x_end))
+
+    def metrics(t_end: float, target: float | None) -> dict[str, float]:
+        return dict(
+            cs._core.digital_metrics(tr.axis.params, tr.settings, t_end, run, target, 0.5, 0.1)
+        )
+
+    assert metrics(1.0, 0.0)["position_bound"] == tr.metrics().position_bound
+    for t_end in (0.0, -1.0, math.nan):
+        with pytest.raises(ValueError, match="t_end"):
+            metrics(t_end, 0.0)
+    with pytest.raises(ValueError, match="invalid input t: must hold"):
+        metrics(2.0, 0.0)
+    with pytest.raises(ValueError, match=r"invalid input target: a constant target 0\.5"):
+        metrics(1.0, 0.5)
+    # A tracking run with a constant target would switch on the envelope bounds: refused.
+    ref = cs.Reference.cosine(1.0, 1.0)
+    tracking = dg.simulate(torsional, (0.0, 0.0), 1.0, target=ref)
+    trun = (
+        tracking.t,
+        tracking.x,
+        tracking.u,
+        tracking.relay,
+        tracking.reference,
+        tracking.envelope,
+        tuple(tracking.x_end),
+    )
+    with pytest.raises(ValueError, match="invalid input target"):
+        cs._core.digital_metrics(tracking.axis.params, tracking.settings, 1.0, trun, 1.0, 0.5, 0.1)

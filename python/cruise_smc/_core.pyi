@@ -154,8 +154,8 @@ def digital_metrics(
     band: float,
 ) -> list[tuple[str, float]]: ...
 def digital_sample(
-    plant: tuple[float, float, float],
-    period: float,
+    params: tuple[float, float, float, float],
+    settings: Any,
     t: npt.NDArray[np.float64],
     x: npt.NDArray[np.float64],
     u: npt.NDArray[np.float64],

@@ -81,8 +81,11 @@ ECP_COUNTS = 16000
 #: Example 10's observer gain ``K = (k1, k2)``, in 1/s and 1/s² (poles of ``A - K C`` at
 #: about -49.9 and -75.1 1/s for the torsional ``b = 2.427`` 1/s).
 DEFAULT_GAIN = (122.57, 3450.0)
-#: Default bound on the samples of one run (beyond it, :func:`simulate` raises ``ValueError``).
-DEFAULT_MAX_SAMPLES = 50_000_000
+#: Default bound on the samples of one run (beyond it, :func:`simulate` raises ``ValueError``
+#: naming the samples and bytes needed). A stored run holds about 113 bytes per sample (129
+#: with backlash), so the default caps one trajectory near 230 MB; a sweep computes its
+#: metrics period by period without storing the run, so there the bound limits time only.
+DEFAULT_MAX_SAMPLES = 2_000_000
 #: ``METRIC_NAMES`` are the fields of :class:`DigitalMetrics` in the order of the sweep
 #: columns (:attr:`DigitalSweep.metrics`); ``OBSERVERS`` are the speed estimates accepted by
 #: ``observer=``, ``("discrete", "continuous", "difference", "ideal")``, and a sweep encodes
@@ -302,14 +305,11 @@ class DigitalTrajectory:
             ``times`` not scalar or 1-D, outside ``[0, t_end]`` or not finite, or a run with
             backlash.
         """
-        if self.settings.backlash is not None:
-            raise ValueError("sample: dense evaluation is not offered for runs with backlash")
         ts = np.atleast_1d(np.asarray(times, dtype=np.float64))
         if ts.ndim != 1:
             raise ValueError(f"times must be a scalar or 1-D, got shape {ts.shape}")
-        plant = (self.axis.b, self.axis.d, self.settings.coulomb)
         out: FloatArray = _core.digital_sample(
-            plant, self.settings.period, self.t, self.x, self.u, self.t_end, ts
+            self.axis.params, self.settings, self.t, self.x, self.u, self.t_end, ts
         )
         return out
 
@@ -445,7 +445,8 @@ def simulate(
     measure : {"motor", "load"}
         The body the encoder measures (and the controller regulates).
     max_samples : int
-        Bound on the number of samples (an error beyond it, never a hang).
+        Bound on the number of samples (an error beyond it, never a hang). The stored run
+        takes about 113 bytes per sample (129 with backlash): raise it knowingly.
 
     Raises
     ------
@@ -796,7 +797,9 @@ def monte_carlo(
     method : {"random", "sobol", "lhs"}
         Sampling method (as :func:`cruise_smc.montecarlo.monte_carlo`).
     gain, u_max, max_samples, load_fraction, measure
-        Shared by every run, as in :func:`simulate`.
+        Shared by every run, as in :func:`simulate`. A sweep row's metrics are computed
+        period by period without storing its run (constant memory per thread), so
+        ``max_samples`` bounds each row's time only; a row beyond it is flagged invalid.
     window, band : float
         Of the metrics (:meth:`DigitalTrajectory.metrics`).
     chunk_size : int

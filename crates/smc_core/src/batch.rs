@@ -348,6 +348,14 @@ impl BatchInputs<'_> {
     /// Per-sample columns of different lengths.
     #[allow(clippy::len_without_is_empty)] // a batch always has at least one sample
     pub fn len(&self) -> Result<usize, CoreError> {
+        Ok(self.rows()?.unwrap_or(1))
+    }
+
+    /// The common length of the per-sample columns, `None` if every column is a scalar.
+    ///
+    /// # Errors
+    /// Per-sample columns of different lengths.
+    pub fn rows(&self) -> Result<Option<usize>, CoreError> {
         let cols = [
             ("x1", self.x1),
             ("x2", self.x2),
@@ -372,7 +380,7 @@ impl BatchInputs<'_> {
                 }
             }
         }
-        Ok(n.map_or(1, |(_, m)| m))
+        Ok(n.map(|(_, m)| m))
     }
 
     /// Sample `i`: its axis and initial error state.
@@ -526,6 +534,27 @@ pub enum OnInvalid {
     Flag,
 }
 
+/// Checks that rows `start .. start + n` lie in a batch of `total` rows (`None`: every column
+/// is a scalar, any range is valid), without overflow.
+///
+/// # Errors
+/// `start + n` overflows or exceeds `total`, naming `start`.
+pub fn check_range(start: usize, n: usize, total: Option<usize>) -> Result<(), CoreError> {
+    match start.checked_add(n) {
+        None => Err(CoreError::input(
+            "start",
+            format!("start = {start} plus {n} samples overflows the row index"),
+        )),
+        Some(end) => match total {
+            Some(total) if end > total => Err(CoreError::input(
+                "start",
+                format!("samples {start}..{end} exceed the batch size {total}"),
+            )),
+            _ => Ok(()),
+        },
+    }
+}
+
 /// Runs samples `start .. start + out.basin.len()` of `inputs` in parallel on the current
 /// rayon pool, writing into `out`.
 ///
@@ -558,16 +587,7 @@ pub fn run_into(
             "every output slice must have the same length",
         ));
     }
-    let total = inputs.len()?;
-    if total != 1 && start + n > total {
-        return Err(CoreError::input(
-            "start",
-            format!(
-                "samples {start}..{} exceed the batch size {total}",
-                start + n
-            ),
-        ));
-    }
+    check_range(start, n, inputs.rows()?)?;
     // Shared parameters: validated once, and the futures from the corners computed once.
     let shared = inputs.shared_axis().ok().flatten();
     let tails = shared.and_then(|axis| Tails::new(axis, opts));
@@ -789,6 +809,47 @@ mod tests {
         let mut short = inp;
         short.x2 = Column::Values(&x1[..10]);
         assert!(short.len().is_err());
+    }
+
+    #[test]
+    fn a_start_past_the_rows_is_a_named_error_not_a_panic() {
+        let x1: Vec<f64> = (0..100).map(|i| f64::from(i) * 1e-2).collect();
+        let one = [0.5];
+        let mut inp = BatchInputs {
+            x1: Column::Values(&x1),
+            x2: Column::Scalar(0.3),
+            b: Column::Scalar(2.0),
+            alpha: Column::Scalar(5.0),
+            beta: Column::Scalar(1.0),
+            d: Column::Scalar(0.1),
+            target: Column::Scalar(0.2),
+        };
+        let opts = RunOptions::new(Some(1.0), None, false, 10_000).unwrap();
+        let mut bufs = BatchOutputs::new(16);
+        // 2^64 - 8 + 16 wraps to 8 <= 100 without the checked sum.
+        for start in [usize::MAX - 7, 90] {
+            let err = run_into(&inp, start, bufs.slices(), &opts, OnInvalid::Flag).unwrap_err();
+            assert!(err.to_string().contains("start"), "{err}");
+        }
+        // A per-sample column of length 1 is one row, not a scalar: rows 1.. do not exist.
+        inp.x1 = Column::Values(&one);
+        let err = run_into(&inp, 5, bufs.slices(), &opts, OnInvalid::Flag).unwrap_err();
+        assert!(err.to_string().contains("batch size 1"), "{err}");
+        // All scalars: every row is the same sample, any start is valid.
+        inp.x1 = Column::Scalar(0.5);
+        run_into(
+            &inp,
+            usize::MAX - 16,
+            bufs.slices(),
+            &opts,
+            OnInvalid::Raise,
+        )
+        .unwrap();
+        assert!(bufs.status.iter().all(|&s| s == bufs.status[0]));
+        assert_eq!(
+            check_range(0, 16, Some(16)).map_err(|e| e.to_string()),
+            Ok(())
+        );
     }
 
     #[test]

@@ -553,3 +553,278 @@ fn backlash_zero_is_the_rigid_axis_and_small_gaps_converge_to_it() {
     };
     assert!(simulate(&both, x0, 1.0, &0.0).is_err());
 }
+
+#[test]
+fn the_default_sample_bound_is_sized_by_memory_and_the_error_says_what_is_needed() {
+    use smc_core::digital::sampled::{BYTES_PER_SAMPLE, DEFAULT_MAX_SAMPLES};
+    // One stored run at the default bound fits in well under a gigabyte.
+    const { assert!(DEFAULT_MAX_SAMPLES * BYTES_PER_SAMPLE < 500_000_000) };
+    let cfg = Config::new(torsional(), 1e-6);
+    let e = simulate(&cfg, Vector2::new(0.5, 1.5), 49.0, &0.0)
+        .unwrap_err()
+        .to_string();
+    // 49 / 1e-6 = 49e6 samples, at 113 B each 5.537e9 bytes.
+    for part in [
+        "49000000 samples",
+        "5.537e9 bytes",
+        "`max_samples`",
+        "`period`",
+    ] {
+        assert!(e.contains(part), "{part}: {e}");
+    }
+}
+
+fn batch_inputs<'a>(x1: Column<'a>, period: Column<'a>) -> DigitalInputs<'a> {
+    let axis = torsional();
+    DigitalInputs {
+        x1,
+        x2: Column::Scalar(1.5),
+        b: Column::Scalar(axis.b()),
+        alpha: Column::Scalar(axis.alpha()),
+        beta: Column::Scalar(1.0),
+        d: Column::Scalar(0.0),
+        target: Column::Scalar(0.0),
+        period,
+        counts: Column::Scalar(0.0),
+        coulomb: Column::Scalar(0.0),
+        backlash: Column::Scalar(0.0),
+        noise_std: Column::Scalar(0.0),
+        delay: Column::Scalar(0.0),
+        observer: Column::Scalar(f64::from(ObserverKind::Discrete as u8)),
+        seed: Column::Scalar(0.0),
+    }
+}
+
+#[test]
+fn a_batch_row_past_the_sample_bound_is_flagged_not_an_abort() {
+    let periods = [4.42e-3, 1e-6];
+    let inputs = batch_inputs(Column::Scalar(0.5), Column::Values(&periods));
+    let dopts = DigitalOptions {
+        base: Config::new(torsional(), 1.0),
+        t_end: 49.0,
+        metrics: MetricOptions::default(),
+    };
+    let mut metrics = vec![0.0; 2 * Metrics::LEN];
+    let mut status = vec![9_u8; 2];
+    let e = run_into(
+        &inputs,
+        0,
+        &dopts,
+        &mut metrics,
+        &mut status,
+        OnInvalid::Raise,
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("row 1") && e.contains("max_samples"), "{e}");
+    run_into(
+        &inputs,
+        0,
+        &dopts,
+        &mut metrics,
+        &mut status,
+        OnInvalid::Flag,
+    )
+    .unwrap();
+    assert_eq!(status, [STATUS_END, STATUS_INVALID]);
+}
+
+#[test]
+fn streamed_metrics_equal_those_of_the_stored_run() {
+    use smc_core::digital::sampled::simulate_metrics;
+    use smc_core::digital::{Backlash, Measured};
+    let axis = torsional();
+    let mut cfg = Config::new(axis, 4.42e-3);
+    cfg.observer = ObserverKind::Discrete;
+    cfg.counts_per_rev = Some(16_000);
+    cfg.noise_std = 1e-4;
+    cfg.seed = 7;
+    let opts = MetricOptions::new(0.4, 0.2).unwrap();
+    let x0 = Vector2::new(0.5, 1.5);
+    let bits = |m: Metrics| m.to_array().map(f64::to_bits);
+    let cosine = Cosine {
+        amplitude: 1.0,
+        omega: 1.0,
+    };
+    let delayed = Config { delay: true, ..cfg };
+    let geared = Config {
+        backlash: Some(Backlash::new(0.01, 0.4, Measured::Load).unwrap()),
+        ..cfg
+    };
+    let friction = Config {
+        coulomb: 0.3,
+        ..cfg
+    };
+    for c in [cfg, delayed, geared, friction] {
+        let stored = Metrics::compute(&simulate(&c, x0, 6.0, &0.3).unwrap(), &opts);
+        assert_eq!(
+            bits(simulate_metrics(&c, x0, 6.0, &0.3, &opts).unwrap()),
+            bits(stored)
+        );
+        assert!(
+            stored.n_switches > 10 && stored.cruise_rms.is_finite(),
+            "{stored:?}"
+        );
+    }
+    let stored = Metrics::compute(&simulate(&cfg, x0, 12.0, &cosine).unwrap(), &opts);
+    let streamed = simulate_metrics(&cfg, x0, 12.0, &cosine, &opts).unwrap();
+    assert_eq!(bits(streamed), bits(stored));
+    // The same errors as the stored run.
+    let bad = Config {
+        max_samples: 10,
+        ..cfg
+    };
+    let e = simulate_metrics(&bad, x0, 6.0, &0.0, &opts).unwrap_err();
+    assert!(e.to_string().contains("max_samples"), "{e}");
+}
+
+#[test]
+fn a_batch_start_past_the_rows_is_a_named_error_not_a_panic() {
+    let x1: Vec<f64> = (0..100).map(|i| f64::from(i) * 1e-2).collect();
+    let inputs = batch_inputs(Column::Values(&x1), Column::Scalar(0.1));
+    let dopts = DigitalOptions {
+        base: Config::new(torsional(), 1.0),
+        t_end: 1.0,
+        metrics: MetricOptions::default(),
+    };
+    let mut metrics = vec![0.0; 16 * Metrics::LEN];
+    let mut status = vec![9_u8; 16];
+    // 2^64 - 8 + 16 wraps to 8 <= 100 without a checked sum; 90 + 16 > 100.
+    for start in [usize::MAX - 7, 90] {
+        let e = run_into(
+            &inputs,
+            start,
+            &dopts,
+            &mut metrics,
+            &mut status,
+            OnInvalid::Flag,
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("start"), "{e}");
+    }
+    // A per-sample column of length 1 holds one row, not a scalar.
+    let one = [0.5];
+    let single = batch_inputs(Column::Values(&one), Column::Scalar(0.1));
+    let e = run_into(
+        &single,
+        3,
+        &dopts,
+        &mut metrics,
+        &mut status,
+        OnInvalid::Flag,
+    )
+    .unwrap_err();
+    assert!(e.to_string().contains("batch size 1"), "{e}");
+    run_into(
+        &inputs,
+        84,
+        &dopts,
+        &mut metrics,
+        &mut status,
+        OnInvalid::Raise,
+    )
+    .unwrap();
+    assert!(status.iter().all(|&s| s == STATUS_END));
+}
+
+#[test]
+fn dense_evaluation_checks_the_samples_and_refuses_backlash_in_the_core() {
+    use smc_core::digital::sampled::dense_states;
+    use smc_core::digital::{Backlash, Measured};
+    let cfg = Config::new(torsional(), 0.01);
+    let run = simulate(&cfg, Vector2::new(0.5, 1.5), 1.0, &0.0).unwrap();
+    let times = [0.0, 0.123, 0.5, 0.9999, 1.0];
+    let dense = dense_states(&cfg, (&run.t, &run.x, &run.u), 1.0, &times).unwrap();
+    for (ti, d) in times.iter().zip(&dense) {
+        assert_eq!(*d, run.state_at(*ti).unwrap());
+    }
+    let err = |c: &Config, t: &[f64], x: &[Vector2<f64>], u: &[f64], t_end: f64| {
+        dense_states(c, (t, x, u), t_end, &times)
+            .unwrap_err()
+            .to_string()
+    };
+    let geared = Config {
+        backlash: Some(Backlash::new(0.01, 0.4, Measured::Motor).unwrap()),
+        ..cfg
+    };
+    assert!(err(&geared, &run.t, &run.x, &run.u, 1.0).contains("backlash"));
+    // Unsorted instants.
+    let mut t = run.t.clone();
+    t.swap(3, 4);
+    let e = err(&cfg, &t, &run.x, &run.u, 1.0);
+    assert!(e.contains("invalid input t") && e.contains("t[3]"), "{e}");
+    // The samples of another period.
+    let other = Config {
+        period: 0.001,
+        ..cfg
+    };
+    let e = err(&other, &run.t, &run.x, &run.u, 1.0);
+    assert!(e.contains("invalid input t") && e.contains("1000"), "{e}");
+    let bad_period = Config {
+        period: -0.01,
+        ..cfg
+    };
+    assert!(err(&bad_period, &run.t, &run.x, &run.u, 1.0).contains("period"));
+    let mut x = run.x.clone();
+    x[5][1] = f64::NAN;
+    assert!(err(&cfg, &run.t, &x, &run.u, 1.0).contains("invalid input x"));
+    let mut u = run.u.clone();
+    u[5] = f64::INFINITY;
+    assert!(err(&cfg, &run.t, &run.x, &u, 1.0).contains("invalid input u"));
+    assert!(err(&cfg, &run.t, &run.x, &run.u, f64::NAN).contains("t_end"));
+}
+
+#[test]
+fn a_run_rebuilt_from_its_parts_is_checked_against_its_settings() {
+    use smc_core::digital::sampled::Parts;
+    let mut cfg = Config::new(torsional(), 0.01);
+    cfg.observer = ObserverKind::Discrete;
+    let x0 = Vector2::new(0.5, 1.5);
+    let parts = |run: &DigitalRun| Parts {
+        t: run.t.clone(),
+        x: run.x.clone(),
+        u: run.u.clone(),
+        relay: run.relay.clone(),
+        reference: run.reference.clone(),
+        envelope: run.envelope.clone(),
+        x_end: run.x_end,
+    };
+    let opts = MetricOptions::default();
+    let run = simulate(&cfg, x0, 3.0, &0.2).unwrap();
+    let again = DigitalRun::from_parts(&cfg, 3.0, parts(&run), Some(0.2)).unwrap();
+    assert_eq!(
+        Metrics::compute(&again, &opts),
+        Metrics::compute(&run, &opts)
+    );
+    // A constant target that is not the run's reference.
+    let e = DigitalRun::from_parts(&cfg, 3.0, parts(&run), Some(0.0)).unwrap_err();
+    assert!(e.to_string().contains("invalid input target"), "{e}");
+    let cosine = Cosine {
+        amplitude: 1.0,
+        omega: 1.0,
+    };
+    let tracking = simulate(&cfg, x0, 3.0, &cosine).unwrap();
+    let e = DigitalRun::from_parts(&cfg, 3.0, parts(&tracking), Some(1.0)).unwrap_err();
+    assert!(e.to_string().contains("invalid input target"), "{e}");
+    let ok = DigitalRun::from_parts(&cfg, 3.0, parts(&tracking), None).unwrap();
+    assert_eq!(
+        Metrics::compute(&ok, &opts),
+        Metrics::compute(&tracking, &opts)
+    );
+    for t_end in [0.0, -1.0, f64::NAN] {
+        let e = DigitalRun::from_parts(&cfg, t_end, parts(&run), Some(0.2)).unwrap_err();
+        assert!(e.to_string().contains("t_end"), "{t_end}: {e}");
+    }
+    // A horizon the samples do not cover.
+    let e = DigitalRun::from_parts(&cfg, 5.0, parts(&run), Some(0.2)).unwrap_err();
+    assert!(e.to_string().contains("invalid input t"), "{e}");
+    let mut p = parts(&run);
+    p.relay[4] = 2;
+    let e = DigitalRun::from_parts(&cfg, 3.0, p, Some(0.2)).unwrap_err();
+    assert!(e.to_string().contains("relay"), "{e}");
+    let mut p = parts(&run);
+    p.envelope.pop();
+    let e = DigitalRun::from_parts(&cfg, 3.0, p, Some(0.2)).unwrap_err();
+    assert!(e.to_string().contains("envelope"), "{e}");
+}

@@ -11,8 +11,8 @@ use pyo3::prelude::*;
 use smc_core::batch::{Column, OnInvalid};
 use smc_core::digital::batch::{DigitalInputs, DigitalOptions, run_into};
 use smc_core::digital::observer::{self, ObserverKind, Pole};
-use smc_core::digital::sampled::{self, Config, DigitalRun, Table, sample_count};
-use smc_core::digital::{Backlash, Measured, MetricOptions, Metrics, Plant};
+use smc_core::digital::sampled::{self, Config, DigitalRun, Parts, Table, sample_count};
+use smc_core::digital::{Backlash, Measured, MetricOptions, Metrics};
 use smc_core::{Axis, CoreError};
 
 #[allow(clippy::needless_pass_by_value)] // used as `map_err(to_py)`
@@ -134,20 +134,50 @@ fn digital_simulate<'py>(
         }
     }
     .map_err(to_py)?;
-    let n = run.t.len();
+    // The vectors are moved into numpy (t, y, u, relay) or converted one at a time, each
+    // source freed as soon as its array exists: the peak is the run plus one array.
+    let DigitalRun {
+        t,
+        x,
+        other,
+        y,
+        estimate,
+        u,
+        relay,
+        reference,
+        envelope,
+        x_end,
+        other_end,
+        ..
+    } = run;
+    let n = t.len();
+    let t = t.into_pyarray(py);
+    let x = pairs(x).into_pyarray(py);
+    let y = y.into_pyarray(py);
+    let estimate = pairs(estimate).into_pyarray(py);
+    let u = u.into_pyarray(py);
+    let relay = relay.into_pyarray(py);
+    let reference = rows(reference.into_iter(), n + 1).into_pyarray(py);
+    let envelope = rows(envelope.into_iter(), n).into_pyarray(py);
+    let other = other_end.map(|e| (pairs(other).into_pyarray(py), (e[0], e[1])));
     Ok((
-        run.t.clone().into_pyarray(py),
-        vec2(&run.x).into_pyarray(py),
-        run.y.clone().into_pyarray(py),
-        vec2(&run.estimate).into_pyarray(py),
-        run.u.clone().into_pyarray(py),
-        run.relay.clone().into_pyarray(py),
-        rows(run.reference.iter().copied(), n + 1).into_pyarray(py),
-        rows(run.envelope.iter().copied(), n).into_pyarray(py),
-        (run.x_end[0], run.x_end[1]),
-        run.other_end
-            .map(|e| (vec2(&run.other).into_pyarray(py), (e[0], e[1]))),
+        t,
+        x,
+        y,
+        estimate,
+        u,
+        relay,
+        reference,
+        envelope,
+        (x_end[0], x_end[1]),
+        other,
     ))
+}
+
+/// `(n, 2)` array of the states, consuming them.
+#[allow(clippy::needless_pass_by_value)] // consumed so that it is freed here
+fn pairs(v: Vec<Vector2<f64>>) -> Array2<f64> {
+    vec2(&v)
 }
 
 fn vectors(name: &str, a: &PyReadonlyArray2<'_, f64>) -> PyResult<Vec<Vector2<f64>>> {
@@ -187,28 +217,21 @@ fn digital_metrics(
     let config = config(params, &settings)?;
     let opts = MetricOptions::new(window, band).map_err(to_py)?;
     let (t, x, u, relay, reference, envelope, x_end) = run;
-    let t = t.as_array().to_vec();
-    let n = t.len();
-    let x = vectors("x", &x)?;
     let reference = reference.as_array();
     let envelope = envelope.as_array();
-    if n == 0
-        || x.len() != n
-        || u.as_array().len() != n
-        || relay.as_array().len() != n
-        || reference.shape() != [n + 1, 3]
-        || envelope.shape() != [n, 4]
-    {
+    if reference.ncols() != 3 {
         return Err(PyValueError::new_err(
-            "invalid input run: t (n,), x (n, 2), u (n,), relay (n,), reference (n + 1, 3) and \
-             envelope (n, 4) must agree, n >= 1",
+            "invalid input reference: must have shape (n + 1, 3)",
         ));
     }
-    let run = DigitalRun {
-        config,
-        t_end,
-        estimate: Vec::new(),
-        y: Vec::new(),
+    if envelope.ncols() != 4 {
+        return Err(PyValueError::new_err(
+            "invalid input envelope: must have shape (n, 4)",
+        ));
+    }
+    let parts = Parts {
+        t: t.as_array().to_vec(),
+        x: vectors("x", &x)?,
         u: u.as_array().to_vec(),
         relay: relay.as_array().to_vec(),
         reference: reference
@@ -216,52 +239,41 @@ fn digital_metrics(
             .into_iter()
             .map(|r| [r[0], r[1], r[2]])
             .collect(),
-        other: Vec::new(),
-        other_end: None,
         envelope: envelope
             .rows()
             .into_iter()
             .map(|r| [r[0], r[1], r[2], r[3]])
             .collect(),
         x_end: Vector2::new(x_end.0, x_end.1),
-        target,
-        t,
-        x,
     };
+    let run = DigitalRun::from_parts(&config, t_end, parts, target).map_err(to_py)?;
     let m = Metrics::compute(&run, &opts).to_array();
     Ok(Metrics::NAMES.into_iter().zip(m).collect())
 }
 
-/// Exact states `(m, 2)` at `times` of a run given by its samples `(t_k, x_k, u_k)`.
+/// Exact states `(m, 2)` at `times` of a run given by its samples `(t_k, x_k, u_k)` and its
+/// settings (the core checks the samples and refuses runs with backlash).
 #[pyfunction]
 #[allow(clippy::needless_pass_by_value, clippy::too_many_arguments)]
 fn digital_sample<'py>(
     py: Python<'py>,
-    plant: (f64, f64, f64),
-    period: f64,
+    params: Params,
+    settings: Settings,
     t: PyReadonlyArray1<'py, f64>,
     x: PyReadonlyArray2<'py, f64>,
     u: PyReadonlyArray1<'py, f64>,
     t_end: f64,
     times: PyReadonlyArray1<'py, f64>,
 ) -> PyResult<Bound<'py, PyArray2<f64>>> {
-    let plant = Plant::new(plant.0, plant.1, plant.2).map_err(to_py)?;
+    let cfg = config(params, &settings)?;
     let t = t.as_array().to_vec();
     let x = vectors("x", &x)?;
     let u = u.as_array().to_vec();
     let times: Vec<f64> = times.as_array().to_vec();
     let out = py
-        .detach(|| -> Result<Vec<[f64; 2]>, CoreError> {
-            times
-                .iter()
-                .map(|&ti| {
-                    sampled::dense_state(&plant, period, (&t, &x, &u), t_end, ti)
-                        .map(|s| [s[0], s[1]])
-                })
-                .collect()
-        })
+        .detach(|| sampled::dense_states(&cfg, (&t, &x, &u), t_end, &times))
         .map_err(to_py)?;
-    Ok(rows(out.into_iter(), times.len()).into_pyarray(py))
+    Ok(vec2(&out).into_pyarray(py))
 }
 
 /// `(continuous poles, discrete poles or None)` of the observer, each `[(re, im), (re, im)]`.

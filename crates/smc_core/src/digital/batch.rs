@@ -3,7 +3,7 @@
 //! a column), so results do not depend on the number of threads.
 
 use crate::axis::Axis;
-use crate::batch::{Column, OnInvalid};
+use crate::batch::{Column, OnInvalid, check_range};
 use crate::digital::backlash::{Backlash, Measured};
 use crate::digital::metrics::{MetricOptions, Metrics};
 use crate::digital::observer::ObserverKind;
@@ -101,6 +101,14 @@ impl DigitalInputs<'_> {
     /// Per-sample columns of different lengths.
     #[allow(clippy::len_without_is_empty)]
     pub fn len(&self) -> Result<usize, CoreError> {
+        Ok(self.rows()?.unwrap_or(1))
+    }
+
+    /// The common length of the per-sample columns, `None` if every column is a scalar.
+    ///
+    /// # Errors
+    /// Per-sample columns of different lengths.
+    pub fn rows(&self) -> Result<Option<usize>, CoreError> {
         let mut n: Option<(&str, usize)> = None;
         for (name, c) in self.columns() {
             if let Column::Values(v) = c {
@@ -116,7 +124,7 @@ impl DigitalInputs<'_> {
                 }
             }
         }
-        Ok(n.map_or(1, |(_, m)| m))
+        Ok(n.map(|(_, m)| m))
     }
 
     /// Sample `i`: its configuration (from `base` for the shared options), start and target.
@@ -188,7 +196,9 @@ pub struct DigitalOptions {
     pub metrics: MetricOptions,
 }
 
-/// Runs samples `start .. start + status.len()` into `metrics` (row-major, [`Metrics::LEN`]
+/// Runs samples `start .. start + status.len()` into `metrics` (streamed: each run's metrics
+/// are computed period by period, nothing of the run is stored, so memory does not grow with
+/// the number of samples; `max_samples` still bounds each row's time) (row-major, [`Metrics::LEN`]
 /// values per sample, order of [`Metrics::NAMES`]) and `status`, in parallel.
 ///
 /// # Errors
@@ -214,16 +224,7 @@ pub fn run_into(
             ),
         ));
     }
-    let total = inputs.len()?;
-    if total != 1 && start + n > total {
-        return Err(CoreError::input(
-            "start",
-            format!(
-                "samples {start}..{} exceed the batch size {total}",
-                start + n
-            ),
-        ));
-    }
+    check_range(start, n, inputs.rows()?)?;
     let first_bad = metrics
         .par_chunks_mut(CHUNK * Metrics::LEN)
         .zip(status.par_chunks_mut(CHUNK))
@@ -233,12 +234,12 @@ pub fn run_into(
             for j in 0..s.len() {
                 let i = start + c * CHUNK + j;
                 let row = &mut m[j * Metrics::LEN..(j + 1) * Metrics::LEN];
-                let res = inputs
-                    .sample(i, &opts.base)
-                    .and_then(|(cfg, x0, target)| sampled::simulate(&cfg, x0, opts.t_end, &target));
+                let res = inputs.sample(i, &opts.base).and_then(|(cfg, x0, target)| {
+                    sampled::simulate_metrics(&cfg, x0, opts.t_end, &target, &opts.metrics)
+                });
                 match res {
-                    Ok(run) => {
-                        row.copy_from_slice(&Metrics::compute(&run, &opts.metrics).to_array());
+                    Ok(m) => {
+                        row.copy_from_slice(&m.to_array());
                         s[j] = STATUS_END;
                     }
                     Err(e) => {

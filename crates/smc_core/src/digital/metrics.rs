@@ -135,87 +135,182 @@ impl Metrics {
 
     /// Metrics of `run`.
     pub fn compute(run: &DigitalRun, opts: &MetricOptions) -> Self {
-        let n = run.t.len();
-        let beta = run.config.axis.beta();
-        let t_end = run.t_end;
-        let t_w = (1.0 - opts.window) * t_end;
-        let t_mid = 0.5 * (t_w + t_end);
-        let err = |k: usize| {
-            let r = run.reference[k];
-            (run.x[k][0] - r[0], run.x[k][1] - r[1])
-        };
-
-        // Relay sign changes.
-        let (mut n_switches, mut in_window) = (0_u64, 0_u64);
-        let mut last = 0_i8;
-        for k in 0..n {
-            let s = run.relay[k];
-            if s != 0 {
-                if last != 0 && s != last {
-                    n_switches += 1;
-                    if run.t[k] >= t_w {
-                        in_window += 1;
-                    }
-                }
-                last = s;
-            }
+        let mut acc = Accumulator::new(run.config.axis.beta(), run.t_end, run.target, opts);
+        for k in 0..run.t.len() {
+            acc.push(&Record {
+                t: run.t[k],
+                x: [run.x[k][0], run.x[k][1]],
+                u: run.u[k],
+                relay: run.relay[k],
+                reference: run.reference[k],
+                envelope: run.envelope[k],
+            });
         }
-        let total_variation = run.u.windows(2).map(|w| (w[1] - w[0]).abs()).sum();
+        acc.finish([run.x_end[0], run.x_end[1]], run.reference[run.t.len()])
+    }
+}
 
-        // Bounds over the window, split in halves.
-        let mut pos = [0.0_f64; 2];
-        let mut vel = [0.0_f64; 2];
-        for k in 0..n {
-            if run.t[k] < t_w {
-                continue;
+/// What the metrics need of one sample `k`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Record {
+    /// `t_k`.
+    pub t: f64,
+    /// True state at `t_k`.
+    pub x: [f64; 2],
+    /// Control held on `[t_k, t_{k+1})`.
+    pub u: f64,
+    /// Relay sign `s_k`.
+    pub relay: i8,
+    /// `[xd, xd', xd'']` at `t_k`.
+    pub reference: [f64; 3],
+    /// Exact `[min x1, max x1, min x2, max x2]` over the period.
+    pub envelope: [f64; 4],
+}
+
+/// The cruise, followed sample by sample.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Cruise {
+    /// No sample in the band yet.
+    Searching,
+    /// From `t0`, on the side `side` of the target; `sum`, `max`, `m` of the cruise errors.
+    On {
+        t0: f64,
+        side: f64,
+        sum: f64,
+        max: f64,
+        m: u32,
+        ended: bool,
+    },
+}
+
+/// The metrics computed period by period (one pass, constant memory): a run streamed into
+/// it sample by sample gives the same values as [`Metrics::compute`] on the stored run.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Accumulator {
+    beta: f64,
+    band: f64,
+    t_end: f64,
+    t_w: f64,
+    t_mid: f64,
+    target: Option<f64>,
+    n_switches: u64,
+    in_window: u64,
+    last: i8,
+    u_prev: Option<f64>,
+    total_variation: f64,
+    pos: [f64; 2],
+    vel: [f64; 2],
+    cruise: Cruise,
+}
+
+impl Accumulator {
+    /// An empty accumulator for a run of horizon `t_end` (validated by the run), with the
+    /// exact envelope bounds when the reference is the constant `target`.
+    pub fn new(beta: f64, t_end: f64, target: Option<f64>, opts: &MetricOptions) -> Self {
+        let t_w = (1.0 - opts.window) * t_end;
+        Self {
+            beta,
+            band: opts.band * beta,
+            t_end,
+            t_w,
+            t_mid: 0.5 * (t_w + t_end),
+            target,
+            n_switches: 0,
+            in_window: 0,
+            last: 0,
+            u_prev: None,
+            total_variation: 0.0,
+            pos: [0.0; 2],
+            vel: [0.0; 2],
+            cruise: Cruise::Searching,
+        }
+    }
+
+    /// Adds sample `k` (samples in order).
+    pub fn push(&mut self, r: &Record) {
+        // Relay sign changes.
+        let s = r.relay;
+        if s != 0 {
+            if self.last != 0 && s != self.last {
+                self.n_switches += 1;
+                if r.t >= self.t_w {
+                    self.in_window += 1;
+                }
             }
-            let half = usize::from(run.t[k] >= t_mid);
-            let (p, v) = if let Some(xd) = run.target {
-                let env = run.envelope[k];
+            self.last = s;
+        }
+        if let Some(p) = self.u_prev {
+            self.total_variation += (r.u - p).abs();
+        }
+        self.u_prev = Some(r.u);
+
+        let (e1, e2) = (r.x[0] - r.reference[0], r.x[1] - r.reference[1]);
+        // Bounds over the window, split in halves.
+        if r.t >= self.t_w {
+            let half = usize::from(r.t >= self.t_mid);
+            let (p, v) = if let Some(xd) = self.target {
+                let env = r.envelope;
                 (
                     (env[0] - xd).abs().max((env[1] - xd).abs()),
                     env[2].abs().max(env[3].abs()),
                 )
             } else {
-                let (e1, e2) = err(k);
                 (e1.abs(), e2.abs())
             };
-            pos[half] = pos[half].max(p);
-            vel[half] = vel[half].max(v);
+            self.pos[half] = self.pos[half].max(p);
+            self.vel[half] = self.vel[half].max(v);
         }
-        let ratio = |b: [f64; 2]| if b[0] > 0.0 { b[1] / b[0] } else { f64::NAN };
 
         // Cruise.
-        let cruise_err = |k: usize| {
-            let (e1, e2) = err(k);
-            (e1.signum(), (e2 + beta * e1.signum()).abs(), e1 != 0.0)
-        };
-        let start = (0..n).find(|&k| {
-            let (_, c, moving) = cruise_err(k);
-            moving && c <= opts.band * beta
-        });
-        let (time_to_cruise, cruise_rms, cruise_max) = match start {
-            None => (f64::NAN, f64::NAN, f64::NAN),
-            Some(k0) => {
-                let side = cruise_err(k0).0;
-                let (mut sum, mut max, mut m) = (0.0, 0.0_f64, 0_u32);
-                for k in k0..n {
-                    let (sg, c, moving) = cruise_err(k);
-                    if !moving || sg != side {
-                        break;
-                    }
-                    sum += c * c;
-                    max = max.max(c);
-                    m += 1;
+        let (sg, c, moving) = (e1.signum(), (e2 + self.beta * e1.signum()).abs(), e1 != 0.0);
+        match &mut self.cruise {
+            Cruise::Searching => {
+                if moving && c <= self.band {
+                    self.cruise = Cruise::On {
+                        t0: r.t,
+                        side: sg,
+                        sum: c * c,
+                        max: c,
+                        m: 1,
+                        ended: false,
+                    };
                 }
-                (run.t[k0], (sum / f64::from(m)).sqrt(), max)
             }
+            Cruise::On {
+                side,
+                sum,
+                max,
+                m,
+                ended,
+                ..
+            } => {
+                if !*ended {
+                    if !moving || sg != *side {
+                        *ended = true;
+                    } else {
+                        *sum += c * c;
+                        *max = max.max(c);
+                        *m += 1;
+                    }
+                }
+            }
+        }
+    }
+
+    /// The metrics, given the state `x_end` and the reference `r_end` at `t_end`.
+    pub fn finish(&self, x_end: [f64; 2], r_end: [f64; 3]) -> Metrics {
+        let ratio = |b: [f64; 2]| if b[0] > 0.0 { b[1] / b[0] } else { f64::NAN };
+        let (time_to_cruise, cruise_rms, cruise_max) = match self.cruise {
+            Cruise::Searching => (f64::NAN, f64::NAN, f64::NAN),
+            Cruise::On {
+                t0, sum, max, m, ..
+            } => (t0, (sum / f64::from(m)).sqrt(), max),
         };
-        let r_end = run.reference[n];
-        Self {
-            switching_frequency: in_window as f64 / (t_end - t_w),
-            n_switches,
-            total_variation,
+        let (pos, vel) = (self.pos, self.vel);
+        Metrics {
+            switching_frequency: self.in_window as f64 / (self.t_end - self.t_w),
+            n_switches: self.n_switches,
+            total_variation: self.total_variation,
             position_bound: pos[0].max(pos[1]),
             velocity_bound: vel[0].max(vel[1]),
             position_ratio: ratio(pos),
@@ -223,8 +318,8 @@ impl Metrics {
             time_to_cruise,
             cruise_rms,
             cruise_max,
-            final_e1: run.x_end[0] - r_end[0],
-            final_e2: run.x_end[1] - r_end[1],
+            final_e1: x_end[0] - r_end[0],
+            final_e2: x_end[1] - r_end[1],
         }
     }
 }

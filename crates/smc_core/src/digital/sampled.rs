@@ -17,6 +17,7 @@
 
 use crate::axis::Axis;
 use crate::digital::backlash::{self, Backlash, TwoInertia};
+use crate::digital::metrics::{Accumulator, MetricOptions, Metrics, Record};
 use crate::digital::observer::{self, Discretized, ObserverKind};
 use crate::digital::plant::{Piece, Plant};
 use crate::digital::sensor::Sensor;
@@ -24,8 +25,13 @@ use crate::error::{CoreError, finite_input};
 use crate::tracking::{Cosine, Reference};
 use nalgebra::Vector2;
 
-/// Default bound on the number of samples of one run.
-pub const DEFAULT_MAX_SAMPLES: u64 = 50_000_000;
+/// Default bound on the number of samples of one run: a stored run holds
+/// [`BYTES_PER_SAMPLE`] bytes per sample, so 2 000 000 samples are about 230 MB.
+pub const DEFAULT_MAX_SAMPLES: u64 = 2_000_000;
+
+/// Bytes a stored [`DigitalRun`] holds per sample: `t`, `y`, `u` (8 each), `x`, `estimate`
+/// (16 each), `reference` (24), `envelope` (32) and `relay` (1); 16 more with backlash.
+pub const BYTES_PER_SAMPLE: u64 = 113;
 
 /// Example 10's observer gain `K = (122.57, 3450)`.
 pub const DEFAULT_GAIN: [f64; 2] = [122.57, 3450.0];
@@ -114,8 +120,10 @@ pub fn sample_count(t_end: f64, period: f64, max_samples: u64) -> Result<usize, 
         return Err(CoreError::input(
             "period",
             format!(
-                "t_end/period = {ratio:.6e} samples exceed max_samples = {max_samples}: use a \
-                 longer period, a shorter horizon or raise max_samples"
+                "t_end/period needs {n:.0} samples (a stored run holds {BYTES_PER_SAMPLE} B per \
+                 sample: {:.3e} bytes), more than max_samples = {max_samples}: use a longer \
+                 `period`, a shorter `t_end` or raise `max_samples`",
+                n * BYTES_PER_SAMPLE as f64
             ),
         ));
     }
@@ -237,43 +245,225 @@ pub struct DigitalRun {
 }
 
 impl DigitalRun {
-    fn plant(&self) -> Plant {
-        Plant::new(
-            self.config.axis.b(),
-            self.config.axis.d(),
-            self.config.coulomb,
-        )
-        .expect("validated at simulation")
-    }
-
     /// Exact state at time `t in [0, t_end]`: the plant propagated from the last sample
     /// before `t` under its held control.
     ///
     /// # Errors
     /// `t` not finite or outside `[0, t_end]`, or a run with backlash (not offered).
     pub fn state_at(&self, t: f64) -> Result<Vector2<f64>, CoreError> {
-        if self.config.backlash.is_some() {
-            return Err(CoreError::input(
-                "times",
-                "dense evaluation is not offered for runs with backlash (use the samples)",
-            ));
-        }
-        dense_state(
-            &self.plant(),
+        let plant = dense_plant(&self.config)?;
+        locate(
+            &plant,
             self.config.period,
             (&self.t, &self.x, &self.u),
             self.t_end,
             t,
         )
     }
+
+    /// A run given by its stored parts (e.g. arrays handed back by Python), validated against
+    /// `config` and `t_end`: `t_k = k h` for the `n` samples of [`sample_count`], `x`, `u`,
+    /// `relay`, `envelope` of `n` finite entries (`relay` in {-1, 0, 1}), `reference` of
+    /// `n + 1`, and a constant `target` only if every reference row is `[target, 0, 0]`. The
+    /// measurement, estimate and backlash parts are left empty (the metrics do not use them).
+    ///
+    /// # Errors
+    /// Any part of the wrong length or not finite, `t` not the sampling instants, a bad
+    /// `t_end`, or a `target` that disagrees with `reference`, each named.
+    pub fn from_parts(
+        config: &Config,
+        t_end: f64,
+        parts: Parts,
+        target: Option<f64>,
+    ) -> Result<Self, CoreError> {
+        let Parts {
+            t,
+            x,
+            u,
+            relay,
+            reference,
+            envelope,
+            x_end,
+        } = parts;
+        let n = check_samples(config.period, t_end, &t, &x, &u)?;
+        let len = |name: &'static str, got: usize, want: usize| {
+            if got == want {
+                Ok(())
+            } else {
+                Err(CoreError::input(
+                    name,
+                    format!(
+                        "must have {want} entries (one per sample{}), got {got}",
+                        if want > n { " and one at t_end" } else { "" }
+                    ),
+                ))
+            }
+        };
+        len("relay", relay.len(), n)?;
+        len("reference", reference.len(), n + 1)?;
+        len("envelope", envelope.len(), n)?;
+        if let Some(k) = relay.iter().position(|s| !(-1..=1).contains(s)) {
+            return Err(CoreError::input(
+                "relay",
+                format!("must be -1, 0 or 1, got {} at {k}", relay[k]),
+            ));
+        }
+        if reference.iter().flatten().any(|v| !v.is_finite()) {
+            return Err(CoreError::input("reference", "values must be finite"));
+        }
+        if envelope.iter().flatten().any(|v| !v.is_finite()) {
+            return Err(CoreError::input("envelope", "values must be finite"));
+        }
+        let x_end = Vector2::new(
+            finite_input("x_end", x_end[0])?,
+            finite_input("x_end", x_end[1])?,
+        );
+        if let Some(xd) = target {
+            let xd = finite_input("target", xd)?;
+            if let Some(k) = reference.iter().position(|r| *r != [xd, 0.0, 0.0]) {
+                return Err(CoreError::input(
+                    "target",
+                    format!(
+                        "a constant target {xd} needs every reference row to be [{xd}, 0, 0], \
+                         row {k} is {:?} (pass no target for a moving reference)",
+                        reference[k]
+                    ),
+                ));
+            }
+        }
+        Ok(Self {
+            config: *config,
+            t_end,
+            t,
+            x,
+            other: Vec::new(),
+            y: Vec::new(),
+            estimate: Vec::new(),
+            u,
+            relay,
+            reference,
+            envelope,
+            x_end,
+            other_end: None,
+            target,
+        })
+    }
 }
 
-/// Exact state at `time in [0, t_end]` of a run given by its samples `(t_k, x_k, u_k)`: the
-/// plant propagated from the last sample before `time` under its held control.
+/// The stored parts of a run that [`DigitalRun::from_parts`] validates.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Parts {
+    /// Sampling instants `t_k = k h`.
+    pub t: Vec<f64>,
+    /// True state at `t_k`.
+    pub x: Vec<Vector2<f64>>,
+    /// Control held on `[t_k, t_{k+1})`.
+    pub u: Vec<f64>,
+    /// Relay signs.
+    pub relay: Vec<i8>,
+    /// `[xd, xd', xd'']` at `t_k`, then at `t_end`.
+    pub reference: Vec<[f64; 3]>,
+    /// Per-period envelopes.
+    pub envelope: Vec<[f64; 4]>,
+    /// State at `t_end`.
+    pub x_end: Vector2<f64>,
+}
+
+/// The plant of dense evaluation, refused with backlash.
+fn dense_plant(config: &Config) -> Result<Plant, CoreError> {
+    if config.backlash.is_some() {
+        return Err(CoreError::input(
+            "backlash",
+            "dense evaluation is not offered for runs with backlash (use the samples)",
+        ));
+    }
+    Plant::new(config.axis.b(), config.axis.d(), config.coulomb)
+}
+
+/// Checks samples `(t, x, u)` of a run with period `h` over `[0, t_end]`: `n` samples as
+/// [`sample_count`] gives, `t_k = k h` (to 1e-9 h), all finite. Returns `n`.
+fn check_samples(
+    h: f64,
+    t_end: f64,
+    t: &[f64],
+    x: &[Vector2<f64>],
+    u: &[f64],
+) -> Result<usize, CoreError> {
+    let n = sample_count(t_end, h, u64::MAX)?;
+    if t.len() != n {
+        return Err(CoreError::input(
+            "t",
+            format!(
+                "must hold the {n} sampling instants k*period < t_end (period = {h}, t_end = \
+                 {t_end}), got {} values",
+                t.len()
+            ),
+        ));
+    }
+    if let Some(k) = (0..n).find(|&k| !t[k].is_finite() || (t[k] - k as f64 * h).abs() > 1e-9 * h) {
+        return Err(CoreError::input(
+            "t",
+            format!(
+                "must be the sorted sampling instants t_k = k*period (period = {h}): t[{k}] = {}, \
+                 expected {}",
+                t[k],
+                k as f64 * h
+            ),
+        ));
+    }
+    if x.len() != n || u.len() != n {
+        return Err(CoreError::input(
+            "samples",
+            format!(
+                "t, x and u must have the same length {n}, got x: {}, u: {}",
+                x.len(),
+                u.len()
+            ),
+        ));
+    }
+    if let Some(k) = x
+        .iter()
+        .position(|v| !(v[0].is_finite() && v[1].is_finite()))
+    {
+        return Err(CoreError::input(
+            "x",
+            format!("must be finite, got {:?} at {k}", [x[k][0], x[k][1]]),
+        ));
+    }
+    if let Some(k) = u.iter().position(|v| !v.is_finite()) {
+        return Err(CoreError::input(
+            "u",
+            format!("must be finite, got {} at {k}", u[k]),
+        ));
+    }
+    Ok(n)
+}
+
+/// Exact states at `times in [0, t_end]` of a run given by its samples `(t_k, x_k, u_k)`
+/// under `config`: the plant propagated from the last sample before each time under its held
+/// control. The samples are checked first (`t_k = k h` for the `n` samples of `[0, t_end]`,
+/// finite `x` and `u`), so each time costs O(1).
 ///
 /// # Errors
-/// Samples of different lengths or none, `time` not finite or outside `[0, t_end]`.
-pub fn dense_state(
+/// A run with backlash (not offered), a bad plant, `period` or `t_end`, samples that are not
+/// those of the run (named `t`, `x`, `u`), a time not finite or outside `[0, t_end]`.
+pub fn dense_states(
+    config: &Config,
+    samples: (&[f64], &[Vector2<f64>], &[f64]),
+    t_end: f64,
+    times: &[f64],
+) -> Result<Vec<Vector2<f64>>, CoreError> {
+    let plant = dense_plant(config)?;
+    let (t, x, u) = samples;
+    check_samples(config.period, t_end, t, x, u)?;
+    times
+        .iter()
+        .map(|&ti| locate(&plant, config.period, samples, t_end, ti))
+        .collect()
+}
+
+/// The state at `time` from checked samples.
+fn locate(
     plant: &Plant,
     period: f64,
     samples: (&[f64], &[Vector2<f64>], &[f64]),
@@ -282,12 +472,6 @@ pub fn dense_state(
 ) -> Result<Vector2<f64>, CoreError> {
     let (t, x, u) = samples;
     let n = t.len();
-    if n == 0 || x.len() != n || u.len() != n {
-        return Err(CoreError::input(
-            "samples",
-            "t, x and u must have the same non-zero length",
-        ));
-    }
     let time = finite_input("times", time)?;
     if !(0.0..=t_end).contains(&time) {
         return Err(CoreError::input(
@@ -369,42 +553,53 @@ fn prepare(cfg: &Config) -> Result<(Plant, Sensor, Option<Discretized>), CoreErr
     Ok((plant, sensor, disc))
 }
 
-/// Runs the sampled loop from the absolute state `x0` over `[0, t_end]`.
+/// One sample of the loop, as [`run_loop`] reports it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Step {
+    /// `t_k`.
+    pub t: f64,
+    /// True state at `t_k` (with backlash: of the measured body).
+    pub x: Vector2<f64>,
+    /// With backlash, the other body's state at `t_k`.
+    pub other: Option<Vector2<f64>>,
+    /// Measured position `y_k`.
+    pub y: f64,
+    /// `(position, speed)` used by the controller.
+    pub estimate: Vector2<f64>,
+    /// Control held on `[t_k, t_{k+1})`.
+    pub u: f64,
+    /// Relay sign `s_k`.
+    pub relay: i8,
+    /// `[xd, xd', xd'']` at `t_k`.
+    pub reference: [f64; 3],
+    /// Exact `[min x1, max x1, min x2, max x2]` over the period.
+    pub envelope: [f64; 4],
+}
+
+/// The end of a run: the state at `t_end` (measured body), the other body's state with
+/// backlash, and the reference at `t_end`.
+pub type End = (Vector2<f64>, Option<Vector2<f64>>, [f64; 3]);
+
+/// Runs the sampled loop from the absolute state `x0` over the `n` samples of `[0, t_end]`
+/// (`n` from [`sample_count`]), handing each sample to `sink` in order: nothing is stored.
 ///
 /// # Errors
-/// Non-finite `x0`; a bad `period`, `t_end`, `counts_per_rev`, `noise_std`, `u_max`,
-/// `coulomb`, or an unstable observer gain (its poles named); a table reference of the wrong
-/// length.
-pub fn simulate(
+/// As [`simulate`].
+pub fn run_loop(
     config: &Config,
     x0: Vector2<f64>,
     t_end: f64,
+    n: usize,
     reference: &impl SampledReference,
-) -> Result<DigitalRun, CoreError> {
+    mut sink: impl FnMut(&Step),
+) -> Result<End, CoreError> {
     let cfg = *config;
     let axis = cfg.axis;
-    let n = sample_count(t_end, cfg.period, cfg.max_samples)?;
     reference.check(n + 1)?;
     let x0 = Vector2::new(finite_input("x0", x0[0])?, finite_input("x0", x0[1])?);
     let (plant, mut sensor, disc) = prepare(&cfg)?;
     let h = cfg.period;
 
-    let mut run = DigitalRun {
-        config: cfg,
-        t_end,
-        t: Vec::with_capacity(n),
-        x: Vec::with_capacity(n),
-        other: Vec::new(),
-        y: Vec::with_capacity(n),
-        estimate: Vec::with_capacity(n),
-        u: Vec::with_capacity(n),
-        relay: Vec::with_capacity(n),
-        reference: Vec::with_capacity(n + 1),
-        envelope: Vec::with_capacity(n),
-        x_end: x0,
-        other_end: None,
-        target: reference.constant(),
-    };
     let mut x = x0;
     let mut two = TwoInertia::at_rest_gap(x0);
     let mut xh = Vector2::zeros();
@@ -434,16 +629,8 @@ pub fn simulate(
         } else {
             uc
         };
-        run.t.push(t);
-        run.x.push(x);
-        if let Some(bl) = &cfg.backlash {
-            run.other.push(other_body(&two, bl));
-        }
-        run.y.push(y);
-        run.estimate.push(Vector2::new(y, v));
-        run.u.push(u);
-        run.relay.push(s);
-        run.reference.push(r);
+        let x_k = x;
+        let other = cfg.backlash.as_ref().map(|bl| other_body(&two, bl));
 
         let dt = if k + 1 == n { t_end - t } else { h };
         let mut env = [x[0], x[0], x[1], x[1]];
@@ -468,14 +655,100 @@ pub fn simulate(
         };
         env[2] = env[2].min(x[1]);
         env[3] = env[3].max(x[1]);
-        run.envelope.push(env);
+        sink(&Step {
+            t,
+            x: x_k,
+            other,
+            y,
+            estimate: Vector2::new(y, v),
+            u,
+            relay: s,
+            reference: r,
+            envelope: env,
+        });
         if let Some(d) = &disc {
             xh = d.step(xh, u, y);
         }
         y_prev = y;
     }
-    run.x_end = x;
-    run.other_end = cfg.backlash.as_ref().map(|bl| other_body(&two, bl));
-    run.reference.push(reference.at(n, t_end));
+    let other_end = cfg.backlash.as_ref().map(|bl| other_body(&two, bl));
+    Ok((x, other_end, reference.at(n, t_end)))
+}
+
+/// Runs the sampled loop from the absolute state `x0` over `[0, t_end]`, storing every sample
+/// ([`BYTES_PER_SAMPLE`] bytes each, bounded by `max_samples`).
+///
+/// # Errors
+/// Non-finite `x0`; a bad `period`, `t_end`, `counts_per_rev`, `noise_std`, `u_max`,
+/// `coulomb`, or an unstable observer gain (its poles named); a table reference of the wrong
+/// length; more samples than `max_samples`.
+pub fn simulate(
+    config: &Config,
+    x0: Vector2<f64>,
+    t_end: f64,
+    reference: &impl SampledReference,
+) -> Result<DigitalRun, CoreError> {
+    let cfg = *config;
+    let n = sample_count(t_end, cfg.period, cfg.max_samples)?;
+    reference.check(n + 1)?;
+    let mut run = DigitalRun {
+        config: cfg,
+        t_end,
+        t: Vec::with_capacity(n),
+        x: Vec::with_capacity(n),
+        other: Vec::with_capacity(if cfg.backlash.is_some() { n } else { 0 }),
+        y: Vec::with_capacity(n),
+        estimate: Vec::with_capacity(n),
+        u: Vec::with_capacity(n),
+        relay: Vec::with_capacity(n),
+        reference: Vec::with_capacity(n + 1),
+        envelope: Vec::with_capacity(n),
+        x_end: x0,
+        other_end: None,
+        target: reference.constant(),
+    };
+    let (x_end, other_end, r_end) = run_loop(&cfg, x0, t_end, n, reference, |st| {
+        run.t.push(st.t);
+        run.x.push(st.x);
+        if let Some(o) = st.other {
+            run.other.push(o);
+        }
+        run.y.push(st.y);
+        run.estimate.push(st.estimate);
+        run.u.push(st.u);
+        run.relay.push(st.relay);
+        run.reference.push(st.reference);
+        run.envelope.push(st.envelope);
+    })?;
+    run.x_end = x_end;
+    run.other_end = other_end;
+    run.reference.push(r_end);
     Ok(run)
+}
+
+/// The metrics of the run [`simulate`] would return, computed period by period without
+/// storing it (constant memory: `max_samples` then bounds the time, not the memory).
+///
+/// # Errors
+/// As [`simulate`].
+pub fn simulate_metrics(
+    config: &Config,
+    x0: Vector2<f64>,
+    t_end: f64,
+    reference: &impl SampledReference,
+    opts: &MetricOptions,
+) -> Result<Metrics, CoreError> {
+    let n = sample_count(t_end, config.period, config.max_samples)?;
+    let mut acc = Accumulator::new(config.axis.beta(), t_end, reference.constant(), opts);
+    let (x_end, _, r_end) = run_loop(config, x0, t_end, n, reference, |st| {
+        acc.push(&Record {
+            t: st.t,
+            x: [st.x[0], st.x[1]],
+            u: st.u,
+            relay: st.relay,
+            reference: st.reference,
+            envelope: st.envelope,
+        });
+    })?;
+    Ok(acc.finish([x_end[0], x_end[1]], r_end))
 }
