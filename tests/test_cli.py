@@ -23,9 +23,17 @@ import pytest
 import cruise_smc as cs
 import cruise_smc.digital as dg
 import cruise_smc.robot as rb
+from cruise_smc import cli
 from cruise_smc.cli import main
 from cruise_smc.montecarlo import Normal, Uniform, monte_carlo, relative
-from cruise_smc.reproduce import FIG8_STARTS, STEPS, fmt
+from cruise_smc.reproduce import (
+    ENGINE_DIGITAL,
+    ENGINE_EXACT,
+    ENGINE_ROBOT,
+    FIG8_STARTS,
+    STEPS,
+    fmt,
+)
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 FIGURES = (
@@ -111,6 +119,38 @@ def test_reproduce_writes_every_figure_and_the_report(default_run: tuple[Path, s
     assert f"{len(STEPS)} steps" in stdout and len(STEPS) == 8 and "report.md" in stdout
     for step in STEPS:
         assert step.key in json.loads((out / "numbers.json").read_text())
+
+
+def test_report_names_the_engine_of_each_step(default_run: tuple[Path, str]) -> None:
+    out, _ = default_run
+    md = (out / "report.md").read_text(encoding="utf-8")
+    page = (out / "report.html").read_text(encoding="utf-8")
+    header = md.splitlines()[2]
+    assert "exact event-driven engine;" not in header  # no longer claimed for every number
+    assert header.endswith(
+        f"Engines: {ENGINE_EXACT} for example9, phase_plane, basins, tracking; "
+        f"{ENGINE_ROBOT} for example8; "
+        f"{ENGINE_DIGITAL} for example10, example11_digital, digital_sweep."
+    )
+    assert "DOP853" in ENGINE_ROBOT and "between samples" in ENGINE_DIGITAL
+    engines = {
+        "example9": ENGINE_EXACT,
+        "phase_plane": ENGINE_EXACT,
+        "basins": ENGINE_EXACT,
+        "tracking": ENGINE_EXACT,
+        "example8": ENGINE_ROBOT,
+        "example10": ENGINE_DIGITAL,
+        "example11_digital": ENGINE_DIGITAL,
+        "digital_sweep": ENGINE_DIGITAL,
+    }
+    assert {s.key: s.engine for s in STEPS} == engines
+    lines = md.splitlines()
+    sections = [i for i, line in enumerate(lines) if line.startswith("## ")]
+    assert len(sections) == len(STEPS)  # one section per step, in registry order
+    for i, step in zip(sections, STEPS, strict=True):
+        assert lines[i + 2] == f"*Engine: {step.engine}.*", (lines[i], lines[i + 2])
+    assert page.count("<p><em>Engine: ") == len(STEPS)
+    assert page.count(f"<p><em>Engine: {ENGINE_ROBOT}.</em></p>") == 1
 
 
 def test_report_numbers_example9(default_run: tuple[Path, str], torsional: cs.Axis) -> None:
@@ -500,21 +540,24 @@ def test_reproduce_quick_subset_through_the_module(tmp_path: Path) -> None:
         "--quick",
         "--no-progress",
         "--out",
-        str(tmp_path / "r"),
+        str(tmp_path / "new" / "r"),  # the folder is created with its parents
         "--steps",
         "example9",
         "basins",
     )
     assert proc.returncode == 0, proc.stderr
-    assert sorted(p.name for p in (tmp_path / "r").glob("*.png")) == [
+    assert sorted(p.name for p in (tmp_path / "new" / "r").glob("*.png")) == [
         "fig2b_basins.png",
         "fig7_torsional.png",
     ]
     for name in ("fig2b_basins.png", "fig7_torsional.png"):
-        assert_png(tmp_path / "r" / name)
-    nums = json.loads((tmp_path / "r" / "numbers.json").read_text())
+        assert_png(tmp_path / "new" / "r" / name)
+    nums = json.loads((tmp_path / "new" / "r" / "numbers.json").read_text())
     assert set(nums) == {"example9", "basins"}
-    assert "(--quick sizes)" in (tmp_path / "r" / "report.md").read_text()
+    md = (tmp_path / "new" / "r" / "report.md").read_text()
+    assert "(--quick sizes)" in md
+    assert f"Engines: {ENGINE_EXACT} for example9, basins." in md  # only the steps run
+    assert ENGINE_ROBOT not in md and ENGINE_DIGITAL not in md
 
 
 def test_reproduce_quick_digital_steps(tmp_path: Path) -> None:
@@ -545,6 +588,9 @@ def test_reproduce_quick_digital_steps(tmp_path: Path) -> None:
     assert list(nums) == ["digital_sweep", "example10"]  # the order asked for
     assert nums["digital_sweep"]["runs"] == 48
     assert nums["example10"]["samples"] == 1132  # the run itself does not shrink
+    md = (out / "report.md").read_text()
+    assert f"Engines: {ENGINE_DIGITAL} for digital_sweep, example10." in md
+    assert md.count(f"*Engine: {ENGINE_DIGITAL}.*") == 2 and ENGINE_EXACT not in md
 
 
 # -- simulate -------------------------------------------------------------------------------
@@ -851,7 +897,7 @@ def test_sweep_digital(tmp_path: Path, suffix: str, capsys: pytest.CaptureFixtur
     cfg = tmp_path / "digital.toml"
     cfg.write_text(DIGITAL_CONFIG)
     out = tmp_path / f"d{suffix}"
-    assert main(["sweep", str(cfg), "--out", str(out), "--no-progress"]) == 0
+    assert main(["sweep", str(cfg), "--out", str(out)]) == 0  # no bar: the engine has none
     spec = {
         "x1": 0.5,
         "x2": 1.5,
@@ -955,6 +1001,13 @@ BAD_CONFIG = "n = 10\n[inputs]\nx1 = 0.5\nx2 = 0.0\nb = 1.0\nalpha = 5.0\nbeta =
         (["sweep", "{tmp}/d_gain.toml", "--out", "{tmp}/o.csv"], 1, "run.gain"),
         (["sweep", "{tmp}/exact_period.toml", "--out", "{tmp}/o.csv"], 1, "exact engine"),
         (["sweep", "{tmp}/d_period.toml", "--out", "{tmp}/o.csv"], 1, "none of the 10"),
+        (
+            ["sweep", "{tmp}/b_negative.toml", "--out", "{tmp}/o.csv", "--no-progress"],
+            1,
+            "none of the 10 exact runs is valid (status 4)",
+        ),
+        (["sweep", "{tmp}/d_valid.toml", "--out", "{tmp}/o.csv", "--no-progress"], 2, "digital"),
+        (["basin", "--n", "3", "4", "5"], 2, "--n takes N or NX NY, got 3 values"),
     ],
 )
 def test_errors_are_one_line(
@@ -978,6 +1031,8 @@ def test_errors_are_one_line(
         "d_gain.toml": digital + "gain = [1.0]\n",
         "exact_period.toml": BAD_CONFIG + "period = 0.001\n",
         "d_period.toml": digital.replace("[run]", "period = -0.001\n[run]"),
+        "b_negative.toml": BAD_CONFIG.replace("b = 1.0", "b = -1.0") + "[run]\nt_end = 1.0\n",
+        "d_valid.toml": digital,
     }
     for name, text in files.items():
         (tmp_path / name).write_text(text)
@@ -986,6 +1041,166 @@ def test_errors_are_one_line(
     err = capsys.readouterr().err
     line = one_error_line(err)
     assert needle in line, line
+    assert not (tmp_path / "o.csv").exists()  # nothing written on an error
+
+
+def test_exact_sweep_with_some_invalid_rows_still_runs(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """The all-invalid guard refuses only a sweep with no valid row: with b drawn in
+    [-1, 1], the rows with b <= 0 are flagged (status 4) and the fractions use the others."""
+    pd = pytest.importorskip("pandas")
+    cfg = tmp_path / "mixed.toml"
+    cfg.write_text(
+        BAD_CONFIG.replace("n = 10", "n = 40\nseed = 3").replace(
+            "b = 1.0", "b = {uniform = [-1, 1]}"
+        )
+        + "[run]\nt_end = 10.0\n"
+    )
+    out = tmp_path / "m.csv"
+    assert main(["sweep", str(cfg), "--out", str(out), "--no-progress"]) == 0
+    df = pd.read_csv(out)
+    invalid = np.asarray(df["status"] == 4)
+    np.testing.assert_array_equal(invalid, np.asarray(df["b"] <= 0))
+    assert 0 < invalid.sum() < 40
+    decided = ~invalid & np.asarray(df["basin"] != 255)
+    t = np.count_nonzero(decided & np.asarray(df["basin"] == int(cs.Basin.T)))
+    stdout = capsys.readouterr().out
+    assert f"T        {t / decided.sum():.4f}" in stdout
+
+
+# -- checks before the work ---------------------------------------------------------------
+def forbid_work(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Make every engine entry point of the CLI fail the test if it is called."""
+
+    def ran(*args: Any, **kwargs: Any) -> Any:
+        raise AssertionError("the work ran before the check")
+
+    monkeypatch.setattr(cli, "simulate", ran)
+    monkeypatch.setattr(cli, "basin_map", ran)
+    monkeypatch.setattr("cruise_smc.montecarlo.monte_carlo", ran)
+    monkeypatch.setattr(dg, "monte_carlo", ran)
+
+
+@pytest.mark.parametrize(
+    ("args", "needle"),
+    [
+        (["sweep", "{tmp}/c.toml", "--out", "{tmp}/nodir/o.csv"], "--out {tmp}/nodir/o.csv"),
+        (["sweep", "{tmp}/d.toml", "--out", "{tmp}/nodir/o.nc"], "--out {tmp}/nodir/o.nc"),
+        (["sweep", "{tmp}/out_in_config.toml"], "config output {tmp}/nodir/o.parquet"),
+        (["simulate", "--t-end", "1", "--csv", "{tmp}/nodir/e.csv"], "--csv {tmp}/nodir"),
+        (["simulate", "--t-end", "1", "--plot", "{tmp}/nodir/p.png"], "--plot {tmp}/nodir"),
+        (["basin", "--npz", "{tmp}/nodir/m.npz"], "--npz {tmp}/nodir/m.npz"),
+        (["basin", "--npz", "{tmp}/ok.npz", "--png", "{tmp}/nodir/m.png"], "--png {tmp}/nodir"),
+    ],
+)
+def test_missing_output_folder_fails_before_the_work(
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+    monkeypatch: pytest.MonkeyPatch,
+    args: list[str],
+    needle: str,
+) -> None:
+    (tmp_path / "c.toml").write_text(CONFIG)
+    (tmp_path / "d.toml").write_text(DIGITAL_CONFIG)
+    (tmp_path / "out_in_config.toml").write_text(
+        f"output = '{tmp_path}/nodir/o.parquet'\n" + CONFIG
+    )
+    forbid_work(monkeypatch)
+    assert main([a.replace("{tmp}", str(tmp_path)) for a in args]) == 1
+    line = one_error_line(capsys.readouterr().err)
+    assert needle.replace("{tmp}", str(tmp_path)) in line, line
+    assert f"the folder {tmp_path / 'nodir'} does not exist" in line
+    assert sorted(p.name for p in tmp_path.iterdir()) == [
+        "c.toml",
+        "d.toml",
+        "out_in_config.toml",
+    ]  # nothing written (in particular not ok.npz)
+
+
+def test_output_path_rules(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    forbid_work(monkeypatch)
+    (tmp_path / "file.txt").write_text("")
+    cases = [
+        (["basin", "--npz", f"{tmp_path}/file.txt/m.npz"], f"{tmp_path}/file.txt is not a folder"),
+        (["basin", "--png", str(tmp_path)], f"--png {tmp_path}: is a folder, not a file"),
+        (["reproduce", "--out", f"{tmp_path}/file.txt"], "exists and is not a folder"),
+    ]
+    for args, needle in cases:
+        assert main(args) == 1
+        assert needle in one_error_line(capsys.readouterr().err)
+    # An unwritable folder (root may write anywhere, so os.access stands in for the OS).
+    monkeypatch.setattr(cli.os, "access", lambda *a, **k: False)
+    assert main(["simulate", "--t-end", "1", "--csv", f"{tmp_path}/e.csv"]) == 1
+    assert f"the folder {tmp_path} is not writable" in one_error_line(capsys.readouterr().err)
+    assert main(["reproduce", "--out", str(tmp_path)]) == 1
+    assert f"--out {tmp_path}: the folder is not writable" in one_error_line(
+        capsys.readouterr().err
+    )
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["file.txt"]
+
+
+def test_huge_sizes_fail_upfront_without_traceback(tmp_path: Path) -> None:
+    """The reviewer's commands: one line naming --n, the bytes needed and the limit."""
+    limit = cli.memory_limit()
+    if limit is None:  # pragma: no cover - an OS without sysconf
+        pytest.skip("this OS does not report its physical memory")
+    proc = run("basin", "--n", "100000")
+    assert proc.returncode == 1, proc.stderr
+    line = one_error_line(proc.stderr)
+    # Per cell at least: x1 and x2 broadcast (2 x 8 bytes), the labels (1) and the batch
+    # outputs: basin, status (uint8), n_switches (uint64) and 7 float64 columns = 66.
+    assert line.startswith("cruise-smc: error: --n: a 100000 x 100000 basin map needs at least")
+    assert f"{1e10 * 83:.3g} bytes" in line and "(10000000000 cells x 83 bytes)" in line
+    assert f"this machine's {limit:.3g} bytes" in line
+    cfg = tmp_path / "c.toml"
+    cfg.write_text(CONFIG)
+    proc = run("sweep", str(cfg), "--n", "100000000000", "--out", str(tmp_path / "x.csv"))
+    assert proc.returncode == 1, proc.stderr
+    line = one_error_line(proc.stderr)
+    # Per sample: 3 drawn inputs (x1, b, alpha; 24 bytes) + 66 outputs + 1 completed flag,
+    # twice (the sweep and the table written).
+    assert "--n: a sweep of 100000000000 samples (exact engine) needs at least" in line
+    assert "(100000000000 samples x 182 bytes)" in line and f"{1e11 * 182:.3g} bytes" in line
+    assert not (tmp_path / "x.csv").exists()
+
+
+def test_memory_check_against_the_limit(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setattr(cli, "memory_limit", lambda: 1_000_000)
+    # Analytic map: 17 bytes per cell (two float64 grids broadcast, uint8 labels).
+    assert main(["basin", "--method", "analytic", "--n", "300", "200"]) == 1  # 1.02e6 bytes
+    line = one_error_line(capsys.readouterr().err)
+    assert "1.02e+06 bytes of memory (60000 cells x 17 bytes)" in line
+    assert "more than this machine's 1e+06 bytes; use a smaller --n" in line
+    assert main(["basin", "--method", "analytic", "--n", "240", "240"]) == 0  # 979200 bytes
+    assert "240 x 240 grid (analytic)" in capsys.readouterr().out
+    # A digital LHS sweep: 2 drawn inputs (16 bytes) + 12 float64 metrics + the status byte,
+    # twice, plus the design (16): 2 * (16 + 97) + 16 = 242 bytes per sample.
+    cfg = tmp_path / "d.toml"
+    cfg.write_text(DIGITAL_CONFIG.replace("n = 48", "n = 5000"))
+    assert main(["sweep", str(cfg), "--out", str(tmp_path / "d.csv")]) == 1
+    line = one_error_line(capsys.readouterr().err)
+    assert line.startswith("cruise-smc: error: config n: a sweep of 5000 samples (digital engine)")
+    assert "(5000 samples x 242 bytes)" in line and "use a smaller config n" in line
+
+
+def test_memory_error_is_one_line(
+    capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    def exhausted(*args: Any, **kwargs: Any) -> Any:
+        raise MemoryError("Unable to allocate 74.5 GiB for an array with shape (10000000000,)")
+
+    monkeypatch.setattr(cli, "basin_map", exhausted)
+    assert main(["basin", "--n", "50"]) == 1
+    line = one_error_line(capsys.readouterr().err)
+    assert line == (
+        "cruise-smc: error: out of memory: Unable to allocate 74.5 GiB for an array with shape "
+        "(10000000000,); use smaller sizes"
+    )
 
 
 def test_error_through_the_script_has_no_traceback() -> None:

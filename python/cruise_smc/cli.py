@@ -2,7 +2,9 @@
 
 Every subcommand is a thin layer over the library (no hidden state). Usage errors exit with
 status 2, invalid values with status 1; both print one line ``cruise-smc: error: ...`` to
-stderr, never a traceback.
+stderr, never a traceback. Everything that can be checked before the work is: every output
+path (its folder must exist and be writable), the optional libraries the outputs need, and the
+memory the requested sizes need at least (against this machine's physical memory).
 """
 
 from __future__ import annotations
@@ -10,6 +12,7 @@ from __future__ import annotations
 import argparse
 import csv
 import math
+import os
 import sys
 import time
 from collections.abc import Sequence
@@ -92,10 +95,89 @@ def _axis(ns: argparse.Namespace) -> Axis:
     return torsional_axis()
 
 
+# -- checks before any work ---------------------------------------------------------------
+def check_output_file(option: str, path: Path) -> None:
+    """Fail before any work when ``path`` (given by ``option``) cannot be written: its folder
+    must exist and be a writable folder, and ``path`` itself must not be a folder.
+
+    Raises
+    ------
+    ValueError
+        The rule broken, naming ``option`` and the path.
+    """
+    folder = path.parent  # Path("o.csv").parent is Path(".")
+    if path.is_dir():
+        raise ValueError(f"{option} {path}: is a folder, not a file")
+    if not folder.exists():
+        raise ValueError(f"{option} {path}: the folder {folder} does not exist")
+    if not folder.is_dir():
+        raise ValueError(f"{option} {path}: {folder} is not a folder")
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise ValueError(f"{option} {path}: the folder {folder} is not writable")
+
+
+def check_output_folder(option: str, path: Path) -> None:
+    """Fail before any work when the folder ``path`` (which the command creates with its
+    parents when missing) exists but is not a writable folder.
+
+    Raises
+    ------
+    ValueError
+        The rule broken, naming ``option`` and the path.
+    """
+    if path.exists() and not path.is_dir():
+        raise ValueError(f"{option} {path}: exists and is not a folder")
+    if path.is_dir() and not os.access(path, os.W_OK | os.X_OK):
+        raise ValueError(f"{option} {path}: the folder is not writable")
+
+
+def memory_limit() -> int | None:
+    """This machine's physical memory in bytes (``None`` where the OS does not report it)."""
+    try:
+        return int(os.sysconf("SC_PAGE_SIZE")) * int(os.sysconf("SC_PHYS_PAGES"))
+    except (AttributeError, ValueError, OSError):  # no sysconf (Windows) or no such name
+        return None
+
+
+def check_memory(option: str, what: str, count: int, per_item: int, unit: str) -> None:
+    """Fail before any work when ``count`` items of at least ``per_item`` bytes each (a lower
+    bound: the arrays the command must hold at once) exceed this machine's memory.
+
+    Raises
+    ------
+    ValueError
+        Naming ``option``, the bytes needed and the limit.
+    """
+    need = count * per_item
+    limit = memory_limit()
+    if limit is not None and need > limit:
+        raise ValueError(
+            f"{option}: {what} needs at least {need:.3g} bytes of memory ({count} {unit}s x "
+            f"{per_item} bytes), more than this machine's {limit:.3g} bytes; use a smaller "
+            f"{option}"
+        )
+
+
+def require_valid(valid: int, n: int, runs: str, domain: str) -> None:
+    """Refuse a sweep in which no run is valid (every row status 4): its fractions and
+    quantiles would all be NaN.
+
+    Raises
+    ------
+    ValueError
+        ``valid == 0``, with the domain rules an input may break.
+    """
+    if valid == 0:
+        raise ValueError(
+            f"none of the {n} {runs} is valid (status 4): an input is outside its domain ({domain})"
+        )
+
+
 # -- reproduce ----------------------------------------------------------------------------
 def cmd_reproduce(ns: argparse.Namespace) -> int:
     from .reproduce import reproduce
 
+    check_output_folder("--out", ns.out)  # created with its parents by reproduce()
     start = time.perf_counter()
     report = reproduce(
         ns.out, quick=ns.quick, seed=ns.seed, steps=ns.steps, progress=not ns.no_progress
@@ -123,6 +205,13 @@ def cmd_simulate(ns: argparse.Namespace) -> int:
     target: float | Reference = ns.target
     if ns.track_cosine is not None:
         target = Reference.cosine(*ns.track_cosine)
+    for option, path in (("--csv", ns.csv), ("--plot", ns.plot)):
+        if path is not None:
+            check_output_file(option, path)
+    if ns.plot is not None:
+        from .reproduce import _pyplot
+
+        _pyplot()  # matplotlib missing: fail before the work
     tr = simulate(
         axis,
         tuple(ns.x0),
@@ -220,14 +309,40 @@ def _plot_trajectory(tr: Trajectory, path: Path) -> None:
 
 
 # -- basin --------------------------------------------------------------------------------
+def basin_bytes_per_cell(method: str) -> int:
+    """A lower bound of the bytes per grid cell that :func:`basin_map` holds at once: both
+    grids broadcast to float64 and the uint8 labels, plus every output of the batch engine
+    with ``method="simulate"``."""
+    from .batch import empty_outputs
+
+    grids = 2 * 8 + 1
+    if method != "simulate":
+        return grids
+    return grids + sum(a.itemsize for a in empty_outputs(1).values())
+
+
 def cmd_basin(ns: argparse.Namespace) -> int:
     axis = _axis(ns)
+    if len(ns.n) > 2:
+        raise UsageError(
+            f"--n takes N or NX NY, got {len(ns.n)} values: {' '.join(map(str, ns.n))}"
+        )
     nx, ny = (ns.n[0], ns.n[0]) if len(ns.n) == 1 else (ns.n[0], ns.n[1])
     if min(nx, ny) < 2:
         raise ValueError(f"--n must be >= 2 points per side, got {ns.n}")
     for name, (lo, hi) in (("--x1", ns.x1), ("--x2", ns.x2)):
         if not (math.isfinite(lo) and math.isfinite(hi) and hi > lo):
             raise ValueError(f"{name} needs finite LOW < HIGH, got {lo} {hi}")
+    for option, path in (("--npz", ns.npz), ("--png", ns.png)):
+        if path is not None:
+            check_output_file(option, path)
+    if ns.png is not None:
+        from .reproduce import _pyplot
+
+        _pyplot()  # matplotlib missing: fail before the work
+    check_memory(
+        "--n", f"a {nx} x {ny} basin map", nx * ny, basin_bytes_per_cell(ns.method), "cell"
+    )
     m = basin_map(
         axis,
         np.linspace(ns.x1[0], ns.x1[1], nx),
@@ -274,9 +389,22 @@ def cmd_sweep(ns: argparse.Namespace) -> int:
     out = ns.out if ns.out is not None else cfg.output
     if out is None:
         raise UsageError("sweep needs an output file: --out FILE or output = '...' in the config")
-    check_output(Path(out))  # before any work
-
+    # Before any work: the output's format, libraries and folder, the flags, the memory.
+    check_output(Path(out))
+    check_output_file("--out" if ns.out is not None else "config output", Path(out))
+    if cfg.engine == "digital" and ns.no_progress:
+        raise UsageError(
+            "--no-progress: the digital engine shows no progress bar "
+            "(cruise_smc.digital.monte_carlo has no progress option); drop the flag"
+        )
     n = cfg.n if ns.n is None else ns.n
+    check_memory(
+        "--n" if ns.n is not None else "config n",
+        f"a sweep of {n} samples ({cfg.engine} engine)",
+        n,
+        sweep_bytes_per_sample(cfg),
+        "sample",
+    )
     if cfg.engine == "digital":
         return _digital_sweep(cfg, n, Path(out), ns.dask)
     sweep = monte_carlo(
@@ -288,6 +416,13 @@ def cmd_sweep(ns: argparse.Namespace) -> int:
         client=ns.dask,
         **cfg.options,
     )
+    if sweep.n_completed > 0:
+        require_valid(
+            int(np.count_nonzero(sweep.valid)),
+            sweep.n_completed,
+            "exact runs",
+            "e.g. b <= 0, beta <= 0, alpha <= b*beta + |d|",
+        )
     path = write_outcomes(sweep, Path(out))
     print(f"cruise-smc sweep: {sweep.n_completed}/{n} samples (seed {cfg.seed}, {cfg.method})")
     for basin, p in sweep.basin_fractions().items():
@@ -300,6 +435,22 @@ def cmd_sweep(ns: argparse.Namespace) -> int:
     return 0 if not sweep.outcomes.interrupted else 130
 
 
+def sweep_bytes_per_sample(cfg: SweepConfig) -> int:
+    """A lower bound of the bytes per sample a sweep holds at once: its drawn inputs (float64)
+    and outcomes, twice (the sweep and the table written), plus the Latin hypercube design
+    (float64, one row per sample) with ``method = "lhs"``."""
+    from .batch import empty_outputs
+
+    drawn = 8 * sum(hasattr(v, "ppf") for v in cfg.spec.values())
+    if cfg.engine == "digital":
+        from .digital import METRIC_NAMES
+
+        outcomes = 8 * len(METRIC_NAMES) + 1  # float64 metrics, uint8 status
+    else:
+        outcomes = sum(a.itemsize for a in empty_outputs(1).values()) + 1  # + completed
+    return 2 * (drawn + outcomes) + (drawn if cfg.method == "lhs" else 0)
+
+
 def _digital_sweep(cfg: SweepConfig, n: int, out: Path, dask: str | None) -> int:
     from . import digital as dg
     from .sweepconfig import write_outcomes
@@ -308,12 +459,12 @@ def _digital_sweep(cfg: SweepConfig, n: int, out: Path, dask: str | None) -> int
         cfg.spec, n, seed=cfg.seed, method=cfg.method, client=dask, **cfg.options
     )
     valid = int(np.count_nonzero(sweep.valid))
-    if valid == 0:
-        raise ValueError(
-            f"none of the {n} digital runs is valid (status 4): an input is outside its domain "
-            "(e.g. period <= 0 or longer than run.t_end, alpha <= b*beta + |d|, "
-            "counts_per_rev < 0)"
-        )
+    require_valid(
+        valid,
+        n,
+        "digital runs",
+        "e.g. period <= 0 or longer than run.t_end, alpha <= b*beta + |d|, counts_per_rev < 0",
+    )
     path = write_outcomes(sweep, out)
     print(f"cruise-smc sweep (digital): {valid}/{n} valid runs (seed {cfg.seed}, {cfg.method})")
     for metric in ("position_bound", "velocity_bound", "switching_frequency"):
@@ -465,7 +616,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--dask", metavar="ADDRESS", help="run the chunks on the Dask scheduler at ADDRESS"
     )
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument(
+        "--no-progress",
+        action="store_true",
+        help="no progress bar (exact engine; the digital engine has none and refuses the flag)",
+    )
     p.set_defaults(func=cmd_sweep)
     return parser
 
@@ -486,6 +641,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return _fail(str(exc), 2)
     except (ValueError, TypeError, OSError, ImportError) as exc:
         return _fail(str(exc), 1)
+    except MemoryError as exc:  # e.g. numpy's _ArrayMemoryError: "Unable to allocate ..."
+        return _fail(f"out of memory: {exc or 'an allocation failed'}; use smaller sizes", 1)
     except KeyboardInterrupt:
         return _fail("interrupted", 130)
     return status

@@ -7,7 +7,8 @@ numbers only. :func:`reproduce` runs the steps of :data:`STEPS` in order and wri
 ``report.md``, ``report.html`` and ``numbers.json``.
 
 Adding an example is one step: write ``def step_x(settings) -> StepResult`` and append
-``Step("key", "title", step_x)`` to :data:`STEPS`.
+``Step("key", "title", step_x, ENGINE_X)`` to :data:`STEPS`, naming the engine that computes
+its numbers (the report says which engine each step uses).
 """
 
 from __future__ import annotations
@@ -119,13 +120,30 @@ class Settings:
         return 48 if self.quick else 200
 
 
+#: The engines behind the steps' numbers, as the report names them.
+ENGINE_EXACT = (
+    "the exact event-driven engine (cruise_smc.simulate: closed-form flows between switching "
+    "events)"
+)
+ENGINE_ROBOT = (
+    "the event-driven DOP853 integrator of cruise_smc.robot (switching events located on the "
+    "dense output, Filippov sliding on any subset of axes)"
+)
+ENGINE_DIGITAL = (
+    "the sampled-data loop of cruise_smc.digital (zero-order hold; the plant propagated exactly "
+    "by closed forms between samples)"
+)
+
+
 @dataclass(frozen=True)
 class Step:
-    """One entry of the registry: a key, a title and the function that runs it."""
+    """One entry of the registry: a key, a title, the function that runs it and the engine
+    that computes its numbers (one of ``ENGINE_EXACT``, ``ENGINE_ROBOT``, ``ENGINE_DIGITAL``)."""
 
     key: str
     title: str
     run: Callable[[Settings], StepResult]
+    engine: str
 
 
 def fmt(value: Any) -> str:
@@ -1440,14 +1458,29 @@ def step_digital_sweep(settings: Settings) -> StepResult:
 
 #: The registry of steps, run in this order.
 STEPS: tuple[Step, ...] = (
-    Step("example9", "Example 9: torsional plant (Fig. 7)", step_example9),
-    Step("phase_plane", "Fig. 8: phase plane", step_phase_plane),
-    Step("basins", "Fig. 2(b): basins", step_basins),
-    Step("tracking", "Example 11: tracking cos(t)", step_tracking),
-    Step("example8", "Example 8: Cartesian robot (Figs. 4, 5)", step_example8),
-    Step("example10", "Example 10: digital implementation (Figs. 9, 10)", step_example10),
-    Step("example11_digital", "Example 11: digital tracking (Fig. 11)", step_example11_digital),
-    Step("digital_sweep", "Digital sweeps: period and Coulomb friction", step_digital_sweep),
+    Step("example9", "Example 9: torsional plant (Fig. 7)", step_example9, ENGINE_EXACT),
+    Step("phase_plane", "Fig. 8: phase plane", step_phase_plane, ENGINE_EXACT),
+    Step("basins", "Fig. 2(b): basins", step_basins, ENGINE_EXACT),
+    Step("tracking", "Example 11: tracking cos(t)", step_tracking, ENGINE_EXACT),
+    Step("example8", "Example 8: Cartesian robot (Figs. 4, 5)", step_example8, ENGINE_ROBOT),
+    Step(
+        "example10",
+        "Example 10: digital implementation (Figs. 9, 10)",
+        step_example10,
+        ENGINE_DIGITAL,
+    ),
+    Step(
+        "example11_digital",
+        "Example 11: digital tracking (Fig. 11)",
+        step_example11_digital,
+        ENGINE_DIGITAL,
+    ),
+    Step(
+        "digital_sweep",
+        "Digital sweeps: period and Coulomb friction",
+        step_digital_sweep,
+        ENGINE_DIGITAL,
+    ),
 )
 
 
@@ -1457,10 +1490,20 @@ def _cell(text: str) -> str:
     return text.replace("|", "\\|")
 
 
-def _markdown(results: Sequence[StepResult], header: str) -> str:
+def engines_header(steps: Sequence[Step]) -> str:
+    """The report's sentence naming the engine of each step: ``Engines: E1 for key1, key2;
+    E2 for key3.`` (engines in order of first use)."""
+    by_engine: dict[str, list[str]] = {}
+    for step in steps:
+        by_engine.setdefault(step.engine, []).append(step.key)
+    parts = [f"{engine} for {', '.join(keys)}" for engine, keys in by_engine.items()]
+    return "Engines: " + "; ".join(parts) + "."
+
+
+def _markdown(results: Sequence[StepResult], engines: Sequence[str], header: str) -> str:
     out = ["# cruise_smc: the paper's results, regenerated", "", header, ""]
-    for res in results:
-        out += [f"## {res.title}", ""]
+    for res, engine in zip(results, engines, strict=True):
+        out += [f"## {res.title}", "", f"*Engine: {engine}.*", ""]
         for block in res.blocks:
             if isinstance(block, FigureRef):
                 out += [f"![{block.caption}]({block.file})", "", f"*{block.caption}*", ""]
@@ -1474,7 +1517,7 @@ def _markdown(results: Sequence[StepResult], header: str) -> str:
     return "\n".join(out)
 
 
-def _html(results: Sequence[StepResult], header: str) -> str:
+def _html(results: Sequence[StepResult], engines: Sequence[str], header: str) -> str:
     e = html.escape
     out = [
         "<!DOCTYPE html>",
@@ -1485,8 +1528,9 @@ def _html(results: Sequence[StepResult], header: str) -> str:
         "<h1>cruise_smc: the paper's results, regenerated</h1>",
         f"<p>{e(header)}</p>",
     ]
-    for res in results:
+    for res, engine in zip(results, engines, strict=True):
         out.append(f"<h2>{e(res.title)}</h2>")
+        out.append(f"<p><em>Engine: {e(engine)}.</em></p>")
         for block in res.blocks:
             if isinstance(block, FigureRef):
                 out.append(
@@ -1581,12 +1625,14 @@ def reproduce(
     header = (
         "Every number below was computed by this run of `cruise-smc reproduce`"
         + (" (--quick sizes)" if quick else "")
-        + " with the exact event-driven engine; the figures sit beside this file."
+        + "; the figures sit beside this file. "
+        + engines_header(chosen)
     )
+    engines = [step.engine for step in chosen]
     md = settings.out / "report.md"
-    md.write_text(_markdown(results, header), encoding="utf-8")
+    md.write_text(_markdown(results, engines, header), encoding="utf-8")
     page = settings.out / "report.html"
-    page.write_text(_html(results, header), encoding="utf-8")
+    page.write_text(_html(results, engines, header), encoding="utf-8")
     nums = settings.out / "numbers.json"
     data = {r.key: r.numbers for r in results}
     nums.write_text(json.dumps(_jsonable(data), indent=2), encoding="utf-8")
