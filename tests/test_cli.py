@@ -955,6 +955,8 @@ BAD_CONFIG = "n = 10\n[inputs]\nx1 = 0.5\nx2 = 0.0\nb = 1.0\nalpha = 5.0\nbeta =
         (["sweep", "{tmp}/d_gain.toml", "--out", "{tmp}/o.csv"], 1, "run.gain"),
         (["sweep", "{tmp}/exact_period.toml", "--out", "{tmp}/o.csv"], 1, "exact engine"),
         (["sweep", "{tmp}/d_period.toml", "--out", "{tmp}/o.csv"], 1, "none of the 10"),
+        (["sweep", "{tmp}/d_const_period.toml", "--out", "{tmp}/o.csv"], 1, "period: the"),
+        (["sweep", "{tmp}/d_choice.toml", "--out", "{tmp}/o.csv"], 1, "inputs.delay.choice"),
     ],
 )
 def test_errors_are_one_line(
@@ -977,7 +979,9 @@ def test_errors_are_one_line(
         "d_measure.toml": digital + "measure = 'shaft'\n",
         "d_gain.toml": digital + "gain = [1.0]\n",
         "exact_period.toml": BAD_CONFIG + "period = 0.001\n",
-        "d_period.toml": digital.replace("[run]", "period = -0.001\n[run]"),
+        "d_period.toml": digital.replace("[run]", "period = {uniform = [-2e-3, -1e-3]}\n[run]"),
+        "d_const_period.toml": digital.replace("[run]", "period = -0.001\n[run]"),
+        "d_choice.toml": digital.replace("[run]", "delay = {choice = ['yes']}\n[run]"),
     }
     for name, text in files.items():
         (tmp_path / name).write_text(text)

@@ -109,6 +109,7 @@ def _raises_documented(doc: str) -> bool:
         montecarlo.monte_carlo,
         montecarlo.Uniform,
         montecarlo.Normal,
+        montecarlo.Choice,
         montecarlo.relative,
         montecarlo.Sampler,
         montecarlo.SweepResult.fraction,

@@ -30,8 +30,9 @@ friction and backlash are not combined.
 
 from __future__ import annotations
 
+import numbers
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -39,8 +40,9 @@ import numpy.typing as npt
 
 from . import _core
 from ._validate import count, optional_real, real, real_array
+from ._validate import threads as _threads
 from .axis import Axis
-from .montecarlo import DEFAULT_CHUNK, Sampler, _chunks
+from .montecarlo import DEFAULT_CHUNK, Choice, Sampler, _chunks
 from .reference import Reference
 
 if TYPE_CHECKING:
@@ -92,8 +94,8 @@ METRIC_NAMES, OBSERVERS = (tuple(n) for n in _core.digital_names())
 #: ``seed`` (the per-sample noise seed) is derived, never given in the spec.
 INPUT_NAMES: tuple[str, ...] = tuple(_core.digital_input_names())
 #: Defaults of the digital sweep inputs that are not required (``period`` in s,
-#: ``counts_per_rev = 0``: unquantized, ``backlash = 0``: rigid, ``delay`` 0 or 1,
-#: ``observer`` the index in :data:`OBSERVERS` of ``"discrete"``).
+#: ``counts_per_rev = 0``: unquantized, as in :func:`simulate`; ``backlash = 0``: rigid,
+#: ``delay`` 0 or 1, ``observer`` the index in :data:`OBSERVERS` of ``"discrete"``).
 INPUT_DEFAULTS: dict[str, float] = {
     "d": 0.0,
     "target": 0.0,
@@ -112,6 +114,26 @@ def _readonly(a: npt.NDArray[Any]) -> npt.NDArray[Any]:
     return a
 
 
+def _check_window(window: float, t_end: float, period: float) -> None:
+    """The metrics' late window must hold a whole period: ``window * t_end >= period``."""
+    if window * t_end < period:
+        raise ValueError(
+            f"window shorter than one period: window * t_end = {window * t_end:g} s < "
+            f"period = {period:g} s (the bounds would cover no sample); use a larger window"
+        )
+
+
+def _times(times: Any) -> FloatArray:
+    """``times`` as a float64 array of at least one dimension (named errors)."""
+    try:
+        ts = np.asarray(times)
+    except ValueError as exc:  # ragged nested sequences
+        raise ValueError(f"times must be a scalar or 1-D array of real numbers: {exc}") from exc
+    if ts.dtype == object or ts.dtype.kind not in "iuf":
+        raise TypeError(f"times must be real numbers, got dtype {ts.dtype}")
+    return np.atleast_1d(np.asarray(ts, dtype=np.float64))
+
+
 @dataclass(frozen=True)
 class Settings:
     """The digital implementation of a run (validated by the core when it runs; built by
@@ -126,7 +148,7 @@ class Settings:
     gain : (float, float)
         Observer gain ``(k1, k2)``, 1/s and 1/s².
     counts_per_rev : int or None
-        Encoder resolution (``None``: unquantized).
+        Encoder resolution (``None``: unquantized; :func:`simulate` maps 0 to ``None``).
     noise_std : float
         Standard deviation of the position noise, rad (or m).
     seed : int
@@ -272,9 +294,12 @@ class DigitalTrajectory:
         Raises
         ------
         ValueError
-            ``window`` or ``band`` outside its range, or not finite (named).
+            ``window`` or ``band`` outside its range, or not finite (named); a window
+            shorter than one period (``window * t_end < period``: no whole period to bound).
         """
         w, bd = real("window", window), real("band", band)
+        if 0.0 < w <= 1.0:
+            _check_window(w, self.t_end, self.settings.period)
         run = (self.t, self.x, self.u, self.relay, self.reference, self.envelope)
         target = None if isinstance(self.target, Reference) else self.target
         vals: dict[str, Any] = dict(
@@ -289,6 +314,7 @@ class DigitalTrajectory:
             )
         )
         vals["n_switches"] = int(vals["n_switches"])
+        vals["total_variation"] += 0.0  # the empty sum of a one-sample run is 0.0, not -0.0
         return DigitalMetrics(**vals)
 
     def sample(self, times: Any) -> FloatArray:
@@ -301,10 +327,12 @@ class DigitalTrajectory:
         ValueError
             ``times`` not scalar or 1-D, outside ``[0, t_end]`` or not finite, or a run with
             backlash.
+        TypeError
+            ``times`` not real numbers (named).
         """
         if self.settings.backlash is not None:
             raise ValueError("sample: dense evaluation is not offered for runs with backlash")
-        ts = np.atleast_1d(np.asarray(times, dtype=np.float64))
+        ts = _times(times)
         if ts.ndim != 1:
             raise ValueError(f"times must be a scalar or 1-D, got shape {ts.shape}")
         plant = (self.axis.b, self.axis.d, self.settings.coulomb)
@@ -341,6 +369,12 @@ class DigitalTrajectory:
         )
 
 
+def _measure(measure: Any) -> str:
+    if measure not in ("motor", "load"):
+        raise ValueError(f"measure must be 'motor' or 'load', got {measure!r}")
+    return str(measure)
+
+
 def _settings(
     period: Any,
     observer: Any,
@@ -356,14 +390,14 @@ def _settings(
     measure: Any,
     max_samples: Any,
 ) -> Settings:
-    if measure not in ("motor", "load"):
-        raise ValueError(f"measure must be 'motor' or 'load', got {measure!r}")
+    _measure(measure)
     if not isinstance(observer, str):
         raise TypeError(f"observer must be a string, got {type(observer).__name__}")
     if observer not in OBSERVERS:
         raise ValueError(f"observer must be one of {OBSERVERS}, got {observer!r}")
     g = real_array("gain", gain, (2,))
     counts = None if counts_per_rev is None else count("counts_per_rev", counts_per_rev)
+    counts = counts or None  # 0: unquantized, as in a sweep
     if seed is None:
         seed_i = int(np.random.SeedSequence().generate_state(1, np.uint64)[0])
     else:
@@ -426,7 +460,8 @@ def simulate(
     gain : (k1, k2), default (122.57, 3450)
         Observer gain; unstable gains raise ``ValueError`` naming the poles.
     counts_per_rev : int, optional
-        Encoder resolution (``None``: unquantized), e.g. 16000 for the ECP 220.
+        Encoder resolution, e.g. 16000 for the ECP 220 (``None`` or 0: unquantized, the
+        convention of the sweep input ``counts_per_rev``).
     noise_std : float
         Standard deviation of additive Gaussian position noise.
     seed : int, optional
@@ -451,7 +486,7 @@ def simulate(
     ------
     TypeError, ValueError
         Bad arguments, named (non-positive period, period longer than the horizon,
-        non-finite values, negative friction, counts < 1, unstable observer).
+        non-finite values, negative friction, negative counts, unstable observer).
     """
     if not isinstance(axis, Axis):
         raise TypeError(f"axis must be a cruise_smc.Axis, got {type(axis).__name__}")
@@ -512,11 +547,11 @@ def observer_poles(
     Parameters
     ----------
     b : float or Axis
-        Viscous coefficient, 1/s (or the axis whose ``b`` to use).
+        Viscous coefficient ``b > 0``, 1/s (or the axis whose ``b`` to use).
     gain : (k1, k2)
-        Observer gain, 1/s and 1/s².
+        Observer gain, 1/s and 1/s² (unstable gains are allowed: this is the diagnostic).
     period : float, optional
-        Sample period ``h``, s.
+        Sample period ``h > 0``, s.
 
     Returns
     -------
@@ -527,11 +562,17 @@ def observer_poles(
     Raises
     ------
     ValueError
-        Non-finite ``b`` or ``period``, ``gain`` not two finite numbers (named).
+        ``b`` or ``period`` not finite and > 0, ``gain`` not two finite numbers (named).
+    TypeError
+        ``b``, ``period`` or ``gain`` not real numbers.
     """
     bb = b.b if isinstance(b, Axis) else real("b", b)
+    if bb <= 0.0:
+        raise ValueError(f"b must be > 0 (the viscous friction coefficient), got {bb}")
     g = real_array("gain", gain, (2,))
     h = optional_real("period", period)
+    if h is not None and h <= 0.0:
+        raise ValueError(f"period must be > 0 (the sample period), got {h}")
     cont, disc = _core.digital_observer_poles(bb, (float(g[0]), float(g[1])), h)
 
     def arr(p: list[tuple[float, float]]) -> npt.NDArray[np.complex128]:
@@ -653,23 +694,13 @@ def _noise_seeds(seed: int, start: int, stop: int) -> FloatArray:
     return np.asarray(mixed, dtype=np.float64)
 
 
-def run_chunk(
-    sampler: Sampler, options: DigitalSweepOptions, start: int, stop: int
-) -> dict[str, Any]:
-    """Samples ``start..stop`` of a digital sweep: drawn inputs, metrics and status (a plain
-    dict of arrays, picklable for Dask). Invalid rows are flagged, never raised.
-
-    Returns
-    -------
-    dict
-        ``in_<name>`` for each uncertain input and one float64 array (``stop - start``,) per
-        name of :data:`METRIC_NAMES`, and ``status`` (uint8: 0 ran, 4 invalid row).
-    """
-    inputs = sampler.draw(start, stop)
-    inputs["seed"] = _noise_seeds(sampler.seed, start, stop)
-    m = stop - start
-    metrics = np.full(m * len(METRIC_NAMES), np.nan)
-    status = np.zeros(m, dtype=np.uint8)
+def _run_batch(
+    cols: list[FloatArray],
+    metrics: FloatArray,
+    status: npt.NDArray[np.uint8],
+    options: DigitalSweepOptions,
+) -> None:
+    """The core's batch on the input columns, with the shared settings of ``options``."""
     settings = Settings(
         gain=options.gain,
         u_max=options.u_max,
@@ -678,7 +709,6 @@ def run_chunk(
         load_fraction=options.load_fraction,
         measure=options.measure,
     )
-    cols = [np.ascontiguousarray(inputs[k], dtype=np.float64) for k in INPUT_NAMES]
     _core.digital_run_batch(
         cols,
         0,
@@ -691,8 +721,38 @@ def run_chunk(
         True,
         options.threads,
     )
+
+
+def run_chunk(
+    sampler: Sampler, options: DigitalSweepOptions, start: int, stop: int
+) -> dict[str, Any]:
+    """Samples ``start..stop`` of a digital sweep: drawn inputs, metrics and status (a plain
+    dict of arrays, picklable for Dask). Invalid rows are flagged, never raised; drawn
+    ``counts_per_rev`` are rounded to the nearest integer (the value stored is the one run).
+
+    Returns
+    -------
+    dict
+        ``in_<name>`` for each uncertain input and one float64 array (``stop - start``,) per
+        name of :data:`METRIC_NAMES`, and ``status`` (uint8: 0 ran, 4 invalid row: bad drawn
+        inputs, or a drawn period longer than the metrics window ``window * t_end``).
+    """
+    inputs = sampler.draw(start, stop)
+    if "counts_per_rev" in sampler.uncertain:
+        inputs["counts_per_rev"] = np.rint(inputs["counts_per_rev"])
+    inputs["seed"] = _noise_seeds(sampler.seed, start, stop)
+    m = stop - start
+    metrics = np.full(m * len(METRIC_NAMES), np.nan)
+    status = np.zeros(m, dtype=np.uint8)
+    cols = [np.ascontiguousarray(inputs[k], dtype=np.float64) for k in INPUT_NAMES]
+    _run_batch(cols, metrics, status, options)
     out: dict[str, Any] = {f"in_{k}": inputs[k] for k in sampler.uncertain}
     table = metrics.reshape(m, len(METRIC_NAMES))
+    # A period longer than the late window leaves it without a whole period: no bounds.
+    short = np.broadcast_to(inputs["period"] > options.window * options.t_end, (m,))
+    table[short] = np.nan
+    status[short] = 4
+    table[:, METRIC_NAMES.index("total_variation")] += 0.0  # 0.0, never -0.0
     out.update({k: table[:, j].copy() for j, k in enumerate(METRIC_NAMES)})
     out["status"] = status
     return out
@@ -731,17 +791,23 @@ class DigitalSweep:
 
     def quantiles(self, metric: str, q: Any = (0.05, 0.5, 0.95)) -> FloatArray:
         """Quantiles ``q`` (in [0, 1]) of ``metric`` over the valid rows (NaN ignored): float64
-        array of the shape of ``q``.
+        array of the shape of ``q``, all NaN (without a warning) when no valid row has a value.
 
         Raises
         ------
         ValueError
-            ``metric`` not in :data:`METRIC_NAMES`.
+            ``metric`` not in :data:`METRIC_NAMES`, ``q`` outside [0, 1].
         """
         if metric not in self.metrics:
             raise ValueError(f"metric must be one of {METRIC_NAMES}, got {metric!r}")
+        qa = np.asarray(q, dtype=np.float64)
+        if not np.all((qa >= 0.0) & (qa <= 1.0)):
+            raise ValueError(f"q must lie in [0, 1], got {q!r}")
         vals = self.metrics[metric][self.valid]
-        return np.asarray(np.nanquantile(vals, np.asarray(q, dtype=np.float64)), dtype=np.float64)
+        vals = vals[~np.isnan(vals)]
+        if vals.size == 0:
+            return np.full(qa.shape, np.nan)
+        return np.asarray(np.quantile(vals, qa), dtype=np.float64)
 
     def to_pandas(self) -> pd.DataFrame:
         """One row per sample: the uncertain inputs, the metrics and ``status``."""
@@ -751,6 +817,129 @@ class DigitalSweep:
         cols.update(self.metrics)
         cols["status"] = self.status
         return pd.DataFrame(cols)
+
+
+# The integer-valued inputs of a sweep, and the observer codes that use the gain.
+_CODED = ("counts_per_rev", "delay", "observer")
+_GAIN_CODES = frozenset((OBSERVERS.index("discrete"), OBSERVERS.index("continuous")))
+
+
+def _code_value(name: str, v: float | str) -> float:
+    """One value of an integer-valued input as its float code (named errors)."""
+    if isinstance(v, str):
+        if name != "observer":
+            raise TypeError(f"{name} values must be numbers, got {v!r}")
+        if v not in OBSERVERS:
+            raise ValueError(f"observer must be one of {OBSERVERS}, got {v!r}")
+        return float(OBSERVERS.index(v))
+    x = float(v)
+    if name == "delay":
+        if x not in (0.0, 1.0):
+            raise ValueError(f"delay must be 0 or 1 (or a bool), got {v!r}")
+    elif name == "observer":
+        if x not in range(len(OBSERVERS)):
+            raise ValueError(
+                f"observer code must be an integer in 0..{len(OBSERVERS) - 1} (the index in "
+                f"{OBSERVERS}), got {v!r}"
+            )
+    elif not (x.is_integer() and 0.0 <= x <= 2.0**53):
+        raise ValueError(f"counts_per_rev must be an integer >= 0 (0: unquantized), got {v!r}")
+    return x
+
+
+def _coded(name: str, v: Any) -> Any:
+    """A spec entry of ``counts_per_rev``, ``delay`` or ``observer``, checked and mapped to
+    numbers: constants and the values of a :class:`Choice`; another distribution only for
+    ``counts_per_rev`` (its draws are rounded in :func:`run_chunk`)."""
+    if isinstance(v, Choice):
+        return Choice(tuple(_code_value(name, x) for x in v.values), v.weights)
+    if hasattr(v, "ppf"):
+        if name == "counts_per_rev":
+            return v
+        what = "0 and 1" if name == "delay" else "observer names or codes"
+        raise TypeError(
+            f"{name} is discrete: draw it from a cruise_smc.montecarlo.Choice over {what}, "
+            f"got {type(v).__name__}"
+        )
+    if isinstance(v, str) or (isinstance(v, bool | np.bool_) and name == "delay"):
+        return _code_value(name, v if isinstance(v, str) else float(v))
+    if isinstance(v, numbers.Real) and not isinstance(v, bool | np.bool_):
+        return _code_value(name, float(v))
+    return v  # not a number: the sampler names it
+
+
+def _check_shared(sampler: Sampler, options: DigitalSweepOptions) -> None:
+    """Validates what every run of a sweep shares, once, with the errors of :func:`simulate`.
+
+    The uncertain entries of the spec are left out: where a check needs one, it takes a value
+    with which the check can only fail because of the shared part (the smallest positive
+    ``b`` and ``beta`` for the axis, no defect for the probe run), so that only rows that
+    their draws make invalid are flagged.
+    """
+    unc = set(sampler.uncertain)
+    c = {k: float(v) for k, v in sampler.spec.items() if k not in unc}
+    # The axis (Theorem 5), from its constant parameters.
+    if {"b", "alpha", "beta", "d"} - unc:
+        tiny = float(np.finfo(np.float64).tiny)
+        b, beta, d = c.get("b", tiny), c.get("beta", tiny), c.get("d", 0.0)
+        Axis(b, c.get("alpha", 2.0 * (abs(b) * abs(beta) + abs(d)) + 1.0), beta, d)
+    # The horizon, the period and the bound on the samples.
+    period = c.get("period")
+    t_end = options.t_end
+    h = period if period is not None else (t_end if t_end > 0 else 1.0)
+    _core.digital_sample_count(t_end, h, options.max_samples)
+    if period is not None and 0.0 < options.window <= 1.0:
+        _check_window(options.window, t_end, period)
+    # The observer gain, wherever every run uses it.
+    obs = sampler.spec["observer"]  # a constant code or a Choice of codes (see _coded)
+    codes = {int(x) for x in obs.support} if isinstance(obs, Choice) else {int(obs)}
+    if codes <= _GAIN_CODES:
+        discrete = codes == {OBSERVERS.index("discrete")}
+        _check_gain(sampler, options.gain, period if discrete else None)
+    # A one-sample run with the constant defects and the shared settings: the validation of
+    # simulate itself (an uncertain defect is absent), then one with backlash for the shared
+    # load_fraction (which every sweep checks, as the core's batch does).
+    coulomb = c.get("coulomb", 0.0)
+    delta = c.get("backlash", 0.0)
+    counts = int(c.get("counts_per_rev", 0.0))
+    probe = Settings(
+        period=h,
+        observer="ideal",
+        gain=options.gain,
+        counts_per_rev=counts or None,
+        noise_std=c.get("noise_std", 0.0),
+        u_max=options.u_max,
+        coulomb=coulomb,
+        backlash=delta or None,
+        load_fraction=options.load_fraction,
+        measure=options.measure,
+        max_samples=options.max_samples,
+    )
+    for settings in (probe, replace(probe, coulomb=0.0, backlash=1.0)):
+        _core.digital_simulate((1.0, 3.0, 1.0, 0.0), (0.0, 0.0), h, settings, 0.0, None)
+    # The batch's own checks of the shared options (window, band, threads), on no rows.
+    cols = [np.zeros(1) for _ in INPUT_NAMES]
+    _run_batch(cols, np.empty(0), np.empty(0, dtype=np.uint8), options)
+
+
+def _check_gain(sampler: Sampler, gain: tuple[float, float], period: float | None) -> None:
+    """The observer stability of :func:`simulate` for a constant ``b``; for a drawn ``b``, an
+    error only for a gain unstable at every ``b > 0`` (``k1 <= 0`` and ``k2 <= k1²``)."""
+    b = sampler.spec["b"]
+    if "b" not in sampler.uncertain:
+        _core.digital_check_gain(float(b), gain, period)
+        return
+    k1, k2 = gain
+    if k1 <= 0.0 and k2 <= k1 * k1:
+        med = float(np.asarray(b.ppf(np.array([0.5])), dtype=np.float64)[0])
+        b_med = med if np.isfinite(med) and med > 0.0 else 1.0
+        try:
+            _core.digital_check_gain(b_med, gain, None)
+        except ValueError as exc:
+            raise ValueError(
+                f"{exc} (at the median b = {b_med:g}: the gain makes the observer unstable for "
+                "every b > 0)"
+            ) from None
 
 
 def monte_carlo(
@@ -783,6 +972,21 @@ def monte_carlo(
     Units: those of :func:`simulate` (``period`` in s, ``coulomb`` in rad/s², ``backlash`` in
     rad).
 
+    The integer-valued inputs: ``counts_per_rev`` takes any distribution, its draws rounded
+    to the nearest integer (``Uniform(1000, 20000)``: resolutions from 1000 to 20000 counts;
+    the rounded value is the one stored in :attr:`DigitalSweep.inputs`); ``delay`` and
+    ``observer`` take a :class:`~cruise_smc.montecarlo.Choice` (``Choice((0, 1), (0.8,
+    0.2))``, ``Choice(("discrete", "difference"))``: observer names are mapped to their codes,
+    the indices in :data:`OBSERVERS`), as may ``counts_per_rev`` (``Choice((4000, 16000))``).
+
+    What every run shares is checked once, before any run, with the errors of
+    :func:`simulate`: the options (``t_end``, ``gain`` with its poles named when unstable
+    wherever every run uses it, ``u_max``, ``max_samples``, ``load_fraction``, ``measure``,
+    ``window``, ``band``, ``threads``) and the constant entries of ``spec`` (the axis, the
+    period, the defects and their combinations); only rows made bad by their drawn values
+    are flagged invalid (status 4, NaN metrics), as are rows whose drawn period is longer than
+    the late window ``window * t_end`` (no whole period to bound).
+
     Parameters
     ----------
     spec : mapping
@@ -813,18 +1017,18 @@ def monte_carlo(
     Raises
     ------
     ValueError
-        Unknown inputs, a required input missing, an unknown observer, bad shared options
-        (named). Invalid drawn rows are flagged in ``status``, never raised.
+        Unknown inputs, a required input missing, an unknown observer, a constant
+        ``counts_per_rev``, ``delay`` or ``observer`` (or a value of their ``Choice``) that is
+        not an integer, 0/1 or a code; bad shared options or constant entries, named as by
+        :func:`simulate` (an unstable gain names the poles). Invalid drawn rows are flagged in
+        ``status``, never raised.
     TypeError
-        A spec value that is neither a number nor a distribution.
+        A spec value that is neither a number nor a distribution, a distribution other than a
+        ``Choice`` for ``delay`` or ``observer``, ``threads`` not an integer.
     """
     full: dict[str, Any] = dict(INPUT_DEFAULTS)
     for k, v in spec.items():
-        if k == "observer" and isinstance(v, str):
-            if v not in OBSERVERS:
-                raise ValueError(f"observer must be one of {OBSERVERS}, got {v!r}")
-            v = float(OBSERVERS.index(v))
-        full[k] = v
+        full[k] = _coded(k, v) if k in _CODED else v
     names = tuple(k for k in INPUT_NAMES if k != "seed")
     sampler = Sampler(
         full,
@@ -841,13 +1045,14 @@ def monte_carlo(
         u_max=optional_real("u_max", u_max),
         max_samples=count("max_samples", max_samples),
         load_fraction=real("load_fraction", load_fraction),
-        measure=measure,
+        measure=_measure(measure),
         window=real("window", window),
         band=real("band", band),
-        threads=threads,
+        threads=_threads(threads),
     )
     if count("chunk_size", chunk_size) < 1:
         raise ValueError("chunk_size must be >= 1")
+    _check_shared(sampler, options)
     chunks = _chunks(n, chunk_size)
     inputs = {k: np.full(n, np.nan) for k in sampler.uncertain}
     metrics = {k: np.full(n, np.nan) for k in METRIC_NAMES}

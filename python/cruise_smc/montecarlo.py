@@ -106,6 +106,94 @@ class Normal:
         return np.asarray(self.mean + self.std * ndtri(q), dtype=np.float64)
 
 
+@dataclass(frozen=True)
+class Choice:
+    """A discrete distribution: ``values[j]`` with probability ``weights[j] / sum(weights)``
+    (equal weights by default), for integer-valued or coded inputs (an encoder resolution,
+    a 0/1 flag, an observer of :mod:`cruise_smc.digital` by name).
+
+    The inverse CDF maps ``q`` in ``[0, 1)`` to ``values[j]`` for the first ``j`` with
+    ``q < c_j``, ``c_j = (w_0 + ... + w_j) / sum(w)`` (``q >= 1`` gives the last value with
+    a positive weight), so draws are as deterministic as the sampler's points.
+
+    Parameters
+    ----------
+    values : sequence of real numbers or strings
+        The outcomes (booleans count as 0 and 1; strings are names that a consumer maps to
+        codes, such as the observers of :func:`cruise_smc.digital.monte_carlo`).
+    weights : sequence of float, optional
+        Relative probabilities, finite and >= 0, not all 0, one per value.
+
+    Raises
+    ------
+    TypeError
+        A value that is neither a real number nor a string, a weight that is not a real
+        number.
+    ValueError
+        No values, non-finite values, weights of another length, negative, non-finite or
+        all-zero weights.
+    """
+
+    values: tuple[float | str, ...]
+    weights: tuple[float, ...] | None = None
+
+    def __post_init__(self) -> None:
+        vals = tuple(_choice_value(v) for v in self.values)
+        if not vals:
+            raise ValueError("Choice needs at least one value")
+        object.__setattr__(self, "values", vals)
+        if self.weights is not None:
+            w = tuple(real("Choice weight", x) for x in self.weights)
+            if len(w) != len(vals):
+                raise ValueError(
+                    f"Choice needs one weight per value, got {len(w)} weights for "
+                    f"{len(vals)} values"
+                )
+            if any(x < 0 for x in w) or not sum(w) > 0:
+                raise ValueError(f"Choice weights must be >= 0 and not all 0, got {w}")
+            object.__setattr__(self, "weights", w)
+
+    @property
+    def probabilities(self) -> FloatArray:
+        """``weights / sum(weights)`` (equal without weights), float64 array (k,)."""
+        if self.weights is None:
+            return np.full(len(self.values), 1.0 / len(self.values))
+        w = np.asarray(self.weights, dtype=np.float64)
+        return np.asarray(w / w.sum(), dtype=np.float64)
+
+    @property
+    def support(self) -> tuple[float | str, ...]:
+        """The values with a positive probability, in order."""
+        return tuple(v for v, p in zip(self.values, self.probabilities, strict=True) if p > 0)
+
+    def ppf(self, q: FloatArray) -> FloatArray:
+        """Inverse CDF.
+
+        Raises
+        ------
+        TypeError
+            The values are strings (map them to numbers first).
+        """
+        if any(isinstance(v, str) for v in self.values):
+            raise TypeError(
+                f"Choice of names {self.values} has no numeric inverse CDF: map the names to "
+                "codes first"
+            )
+        cum = np.cumsum(self.probabilities)
+        cum[-1] = 1.0
+        last = len(self.values) - 1 - int(np.argmax(self.probabilities[::-1] > 0))
+        idx = np.minimum(np.searchsorted(cum, np.asarray(q, dtype=np.float64), side="right"), last)
+        return np.asarray(np.asarray(self.values, dtype=np.float64)[idx], dtype=np.float64)
+
+
+def _choice_value(v: Any) -> float | str:
+    if isinstance(v, str):
+        return v
+    if isinstance(v, bool | np.bool_):
+        return float(v)
+    return real("Choice value", v)
+
+
 def relative(nominal: float, spread: float, kind: str = "uniform") -> Uniform | Normal:
     """Parameter uncertainty around ``nominal``: ``uniform`` on ``nominal*(1 -+ spread)``
     or ``normal`` with standard deviation ``spread*|nominal|``.
@@ -163,7 +251,8 @@ class Sampler:
     Raises
     ------
     TypeError
-        A constant of ``spec`` is not a real number, or ``seed``/``n`` not integers.
+        A constant of ``spec`` is not a real number, a :class:`Choice` of names, or
+        ``seed``/``n`` not integers.
     ValueError
         Unknown input names, a required input missing, ``n < 1``, a negative seed, an
         unknown ``method``.
@@ -186,6 +275,8 @@ class Sampler:
         for name, v in self.spec.items():
             if not hasattr(v, "ppf"):
                 real(f"spec[{name!r}]", v)
+            elif isinstance(v, Choice) and any(isinstance(x, str) for x in v.values):
+                raise TypeError(f"spec[{name!r}] must be a Choice of numbers, got names {v.values}")
         count("seed", self.seed)
         if count("n", self.n) < 1:
             raise ValueError("n must be >= 1")

@@ -37,8 +37,9 @@ defects, one row of chattering metrics per run) sets ``engine = "digital"``::
     beta = 1.0
     period = {uniform = [1e-3, 8e-3]}
     coulomb = {uniform = [0.0, 0.2]}
-    counts_per_rev = 16000
+    counts_per_rev = 16000  # a distribution is rounded to integers
     observer = "discrete"   # discrete, continuous, difference or ideal
+    delay = {choice = [0, 1], weights = [0.8, 0.2]}    # a discrete distribution
 
     [run]                   # t_end required; gain = [k1, k2], u_max, max_samples,
     t_end = 10.0            # load_fraction, measure ("motor"/"load"), window, band,
@@ -56,7 +57,7 @@ from typing import Any
 
 from . import digital as dg
 from .batch import INPUT_NAMES
-from .montecarlo import Normal, SweepResult, Uniform, relative
+from .montecarlo import Choice, Normal, SweepResult, Uniform, relative
 
 TOP_KEYS = ("engine", "n", "seed", "method", "output", "inputs", "run")
 RUN_KEYS = ("t_end", "settle_tol", "stop_at_arrival", "max_events", "chunk_size", "threads")
@@ -134,16 +135,18 @@ def _pair(where: str, value: Any) -> tuple[float, float]:
     return _number(where, value[0]), _number(where, value[1])
 
 
-def _input(name: str, value: Any) -> Any:
-    """A constant or a distribution from ``{uniform = [lo, hi]}``, ``{normal = [mean, std]}``
-    or ``{relative = spread, nominal = value, kind = "uniform"|"normal"}``."""
+def _input(name: str, value: Any, names: tuple[str, ...] = ()) -> Any:
+    """A constant or a distribution from ``{uniform = [lo, hi]}``, ``{normal = [mean, std]}``,
+    ``{relative = spread, nominal = value, kind = "uniform"|"normal"}`` or ``{choice =
+    [v1, v2, ...], weights = [w1, w2, ...]}`` (weights optional; the values numbers, or one
+    of ``names``)."""
     where = f"inputs.{name}"
     if not isinstance(value, dict):
         return _number(where, value)
-    kinds = [k for k in ("uniform", "normal", "relative") if k in value]
+    kinds = [k for k in ("uniform", "normal", "relative", "choice") if k in value]
     if len(kinds) != 1:
         raise ValueError(
-            f"config {where} must have exactly one of uniform, normal, relative; got "
+            f"config {where} must have exactly one of uniform, normal, relative, choice; got "
             f"{sorted(value)}"
         )
     kind = kinds[0]
@@ -151,10 +154,13 @@ def _input(name: str, value: Any) -> Any:
         "uniform": {"uniform"},
         "normal": {"normal"},
         "relative": {"relative", "nominal", "kind"},
+        "choice": {"choice", "weights"},
     }[kind]
     extra = sorted(set(value) - allowed)
     if extra:
         raise ValueError(f"config {where}: unknown keys {extra} for a {kind} input")
+    if kind == "choice":
+        return _choice(where, value, names)
     if kind == "uniform":
         lo, hi = _pair(f"{where}.uniform", value["uniform"])
         return Uniform(lo, hi)
@@ -171,6 +177,34 @@ def _input(name: str, value: Any) -> Any:
         _number(f"{where}.relative", value["relative"]),
         shape,
     )
+
+
+def _choice(where: str, value: dict[str, Any], names: tuple[str, ...]) -> Choice:
+    values = value["choice"]
+    if not isinstance(values, list) or not values:
+        raise ValueError(f"config {where}.choice must be a non-empty list, got {values!r}")
+    vals: list[float | str] = []
+    for v in values:
+        if isinstance(v, str) and v in names:
+            vals.append(v)
+        elif isinstance(v, str):
+            raise ValueError(
+                f"config {where}.choice values must be numbers"
+                + (f" or one of {list(names)}" if names else "")
+                + f", got {v!r}"
+            )
+        else:
+            vals.append(_number(f"{where}.choice", v))
+    weights = value.get("weights")
+    if weights is None:
+        return Choice(tuple(vals))
+    if not isinstance(weights, list):
+        raise ValueError(f"config {where}.weights must be a list of numbers, got {weights!r}")
+    w = tuple(_number(f"{where}.weights", x) for x in weights)
+    try:
+        return Choice(tuple(vals), w)
+    except ValueError as exc:
+        raise ValueError(f"config {where}: {exc}") from exc
 
 
 def _int(where: str, value: Any) -> int:
@@ -243,15 +277,16 @@ def load_config(path: Path) -> SweepConfig:
 
 
 def _observer(value: Any) -> Any:
-    """``inputs.observer``: a name of :data:`cruise_smc.digital.OBSERVERS` or a distribution
-    or constant over their codes."""
+    """``inputs.observer``: a name of :data:`cruise_smc.digital.OBSERVERS`, a code (its
+    index there) or a ``{choice = [...]}`` of names or codes (the only distribution a coded
+    input takes: :func:`cruise_smc.digital.monte_carlo` refuses the others)."""
     if isinstance(value, str):
         if value not in dg.OBSERVERS:
             raise ValueError(
                 f"config inputs.observer must be one of {list(dg.OBSERVERS)}, got {value!r}"
             )
         return value
-    return _input("observer", value)
+    return _input("observer", value, dg.OBSERVERS)
 
 
 def _exact_options(run: dict[str, Any]) -> dict[str, Any]:
