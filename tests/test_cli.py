@@ -1008,6 +1008,8 @@ BAD_CONFIG = "n = 10\n[inputs]\nx1 = 0.5\nx2 = 0.0\nb = 1.0\nalpha = 5.0\nbeta =
         ),
         (["sweep", "{tmp}/d_valid.toml", "--out", "{tmp}/o.csv", "--no-progress"], 2, "digital"),
         (["basin", "--n", "3", "4", "5"], 2, "--n takes N or NX NY, got 3 values"),
+        (["sweep", "{tmp}/d_const_period.toml", "--out", "{tmp}/o.csv"], 1, "period: the"),
+        (["sweep", "{tmp}/d_choice.toml", "--out", "{tmp}/o.csv"], 1, "inputs.delay.choice"),
     ],
 )
 def test_errors_are_one_line(
@@ -1030,7 +1032,9 @@ def test_errors_are_one_line(
         "d_measure.toml": digital + "measure = 'shaft'\n",
         "d_gain.toml": digital + "gain = [1.0]\n",
         "exact_period.toml": BAD_CONFIG + "period = 0.001\n",
-        "d_period.toml": digital.replace("[run]", "period = -0.001\n[run]"),
+        "d_period.toml": digital.replace("[run]", "period = {uniform = [-2e-3, -1e-3]}\n[run]"),
+        "d_const_period.toml": digital.replace("[run]", "period = -0.001\n[run]"),
+        "d_choice.toml": digital.replace("[run]", "delay = {choice = ['yes']}\n[run]"),
         "b_negative.toml": BAD_CONFIG.replace("b = 1.0", "b = -1.0") + "[run]\nt_end = 1.0\n",
         "d_valid.toml": digital,
     }
