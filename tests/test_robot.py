@@ -6,6 +6,7 @@ from pathlib import Path
 
 import matplotlib
 import numpy as np
+import numpy.typing as npt
 import pytest
 
 import cruise_smc as cs
@@ -242,3 +243,65 @@ def test_plots_write_png(tmp_path: Path) -> None:
         fig.savefig(path)
         assert path.stat().st_size > 1000
         matplotlib.pyplot.close(fig)
+
+
+def test_leaving_rest_follows_the_net_force(torsional: cs.Axis) -> None:
+    """At rest at the target with ``d/J = 2 alpha``: one ``slide_exit`` at t = 0 onto ``sigma+``
+    with a continuous velocity, then ``e2 = alpha/b (1 - exp(-b t))`` with no further event."""
+    j = 0.0206
+    force = 2.0 * torsional.alpha * j
+    tr = rb.simulate(
+        rb.TorsionalPlant(),
+        [torsional],
+        [0.0],
+        [0.0],
+        2.0,
+        disturbance=rb.Disturbance.constant([force]),
+        rtol=1e-12,
+        atol=1e-20,
+        samples=21,
+    )
+    assert list(tr.event_kind) == ["start", "slide_exit", "end"]
+    assert tr.event_dq[1, 0] == 0.0
+    v = torsional.alpha / torsional.b * (1.0 - np.exp(-torsional.b * tr.t))
+    np.testing.assert_allclose(tr.dq[:, 0], v, atol=1e-9)
+
+
+def test_samples_include_t_end(torsional: cs.Axis) -> None:
+    """The default 501 samples all come back, ``t_end`` included (this ``t_end`` has a last step
+    where ``t + (t_end - t)`` falls an ulp short)."""
+    t_end = 0.00148632
+    tr = rb.simulate(
+        rb.TorsionalPlant(),
+        [torsional],
+        [0.0],
+        [0.0],
+        t_end,
+        disturbance=rb.Disturbance.constant([2.0 * torsional.alpha * 0.0206]),
+        rtol=1e-12,
+        atol=1e-20,
+    )
+    assert tr.status == "end"
+    assert len(tr.t) == 501 and tr.t[-1] == t_end
+
+
+def test_reference_exceptions_and_lengths_are_reported(torsional: cs.Axis) -> None:
+    def boom(t: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+        raise RuntimeError("reference boom")
+
+    zero = np.zeros_like
+    bad = cs.Reference(boom, zero, zero)
+    plant = rb.TorsionalPlant()
+    with pytest.raises(ValueError, match=r"references.*axis 0.*reference boom"):
+        rb.simulate(plant, [torsional], [0.0], [0.0], 1.0, references=[bad])
+    with pytest.raises(ValueError, match="disturbance: must have 1 entries"):
+        rb.simulate(
+            plant,
+            [torsional],
+            [0.0],
+            [0.0],
+            1.0,
+            disturbance=rb.Disturbance.constant([0.0, 0.0]),
+        )
+    with pytest.raises(ValueError, match=r"rtol.*\[1e-15, 1\)"):
+        rb.simulate(plant, [torsional], [0.0], [0.0], 1.0, rtol=1.0)

@@ -505,7 +505,7 @@ def simulate(
     disturbance : Disturbance, optional
         External generalized force on the true plant (N or N m), length n.
     rtol, atol : float
-        DOP853 tolerances on the error state ``(q - xd, q' - xd')`` (``rtol >= 1e-15``,
+        DOP853 tolerances on the error state ``(q - xd, q' - xd')`` (``1e-15 <= rtol < 1``,
         ``atol > 0``, in the units of the error).
     max_events : int
         Bound on the events after the start (the oscillation phase has ~``exp(b t/3)``

@@ -6,7 +6,7 @@ use smc_core::robot::{
     AxisReference, CartesianRobot, ClosedLoop, Kind, Model, PerAxis, Profile, RobotOptions, Run,
     Torsional, TwoLinkArm, simulate,
 };
-use smc_core::{Axis, CoreError, EventKind, Options, Trajectory};
+use smc_core::{Axis, CoreError, EventKind, Mode, Options, Trajectory};
 
 fn targets(v: &[f64]) -> Vec<AxisReference> {
     v.iter().map(|&x| Box::new(x) as AxisReference).collect()
@@ -327,6 +327,56 @@ fn bad_input_is_rejected_with_names() {
     assert!(e.to_string().contains("positive definite"), "{e}");
 }
 
+/// `rtol` in `[1e-15, 1)`, the disturbance's length checked by `ClosedLoop::new`, a
+/// non-finite reference at t = 0 named `references`.
+#[test]
+fn options_disturbance_and_references_are_checked() {
+    let (m1, m2, m3, g) = CartesianRobot::PAPER;
+    let robot = CartesianRobot::new(m1, m2, m3, g).unwrap();
+    let e = RobotOptions::new(1.0, 1.0, 1e-12, 10, 10, vec![]).unwrap_err();
+    assert!(
+        e.to_string().contains("rtol") && e.to_string().contains("[1e-15, 1)"),
+        "{e}"
+    );
+    assert!(RobotOptions::new(1.0, 0.5, 1e-12, 10, 10, vec![]).is_ok());
+    let two = PerAxis::new(vec![Profile::Constant(0.0); 2]).unwrap();
+    let e = ClosedLoop::new(
+        &robot,
+        &robot,
+        example8_axes(),
+        targets(&[0.0; 3]),
+        Some(&two),
+    )
+    .err()
+    .unwrap();
+    assert!(
+        e.to_string().contains("disturbance: must have 3 entries"),
+        "{e}"
+    );
+    // A reference that is not finite at t = 0 is named as such (not q0).
+    let refs: Vec<AxisReference> = vec![
+        Box::new(0.0),
+        Box::new(f64::NAN),
+        Box::new(smc_core::Cosine {
+            amplitude: 1.0,
+            omega: 2.0,
+        }),
+    ];
+    let lp = ClosedLoop::new(&robot, &robot, example8_axes(), refs, None).unwrap();
+    let e = simulate(
+        &lp,
+        &DVector::zeros(3),
+        &DVector::zeros(3),
+        &opts(1.0, 1e-10),
+    )
+    .unwrap_err();
+    assert!(
+        e.to_string()
+            .contains("references: the position of axis 1 at t = 0 is not finite"),
+        "{e}"
+    );
+}
+
 /// `q'' = k q³ + ...`: a plant whose gravity term destabilizes it in finite time.
 struct Exploding;
 
@@ -473,4 +523,278 @@ fn step_disturbance_restarts_the_exact_dynamics_at_the_jump() {
         assert_eq!(a.kind.name(), b.kind.name());
         assert!((a.t - (t_s + b.t)).abs() < 1e-8, "{} vs {}", a.t, t_s + b.t);
     }
+}
+
+/// At rest at the target with a constant force `d/J = 2 alpha`: the equivalent control is 2
+/// at once, the axis leaves `rest` on `sigma+` (the net acceleration `d/J - alpha > 0` drives
+/// `e1` positive) with a continuous velocity, and then moves freely:
+/// `e2(t) = (d/J - alpha)/b (1 - exp(-b t))`, `e1` its integral, with no further event.
+#[test]
+fn leaving_rest_follows_the_net_force() {
+    let (j, bh) = Torsional::PAPER;
+    let plant = Torsional::new(j, bh).unwrap();
+    let axis = Axis::from_physical(j, bh, 0.1, 1.0, 0.0).unwrap();
+    let (b, alpha) = (axis.b(), axis.alpha());
+    for sign in [1.0, -1.0] {
+        let force = sign * 2.0 * alpha * j;
+        let dist = PerAxis::new(vec![Profile::Constant(force)]).unwrap();
+        let lp = ClosedLoop::new(&plant, &plant, vec![axis], targets(&[0.0]), Some(&dist)).unwrap();
+        let samples: Vec<f64> = (0..=20).map(|k| 0.1 * f64::from(k)).collect();
+        let o = RobotOptions::new(2.0, 1e-12, 1e-20, 1000, 1_000_000, samples).unwrap();
+        let run = simulate(&lp, &DVector::zeros(1), &DVector::zeros(1), &o).unwrap();
+        assert_eq!(run.status(), Kind::End);
+        let kinds: Vec<Kind> = run.events.iter().map(|e| e.kind).collect();
+        assert_eq!(kinds, [Kind::Start, Kind::SlideExit, Kind::End], "{sign}");
+        let exit = &run.events[1];
+        assert_eq!(exit.dq[0], 0.0);
+        assert_eq!(
+            exit.modes[0],
+            if sign > 0.0 {
+                Mode::SigmaPlus
+            } else {
+                Mode::SigmaMinus
+            }
+        );
+        let acc = force / j - sign * alpha;
+        for s in &run.samples {
+            let v = acc / b * (1.0 - (-b * s.t).exp());
+            let x = acc / b * (s.t - (1.0 - (-b * s.t).exp()) / b);
+            assert!((s.dq[0] - v).abs() < 1e-9, "t {}: {} vs {v}", s.t, s.dq[0]);
+            assert!((s.q[0] - x).abs() < 1e-9, "t {}: {} vs {x}", s.t, s.q[0]);
+        }
+    }
+}
+
+/// A constant force (second field) with breakpoints where it does not jump: only the
+/// stepping changes.
+struct Jumps(Vec<f64>, f64);
+
+impl smc_core::robot::Disturbance for Jumps {
+    fn force(&self, _t: f64) -> Result<DVector<f64>, CoreError> {
+        Ok(DVector::from_element(1, self.1))
+    }
+    fn breakpoints(&self) -> Vec<f64> {
+        self.0.clone()
+    }
+    fn dof(&self) -> Option<usize> {
+        Some(1)
+    }
+}
+
+#[test]
+fn steps_land_on_breakpoints_and_samples_reach_t_end() {
+    // Leaving rest under a constant force as above (smooth free motion), with one breakpoint
+    // per run (no jump: only the stepping changes). `t + (b - t)` is `b` but for about 4 % of
+    // non-round `b > 2 t` (e.g. t = 0.9676090069670793, b = 5.503369230326206): jump times
+    // spread over [0.001, 5]; those listed are, given this run's step from
+    // t = 0.0005048470603479174, such cases.
+    let (j, bh) = Torsional::PAPER;
+    let plant = Torsional::new(j, bh).unwrap();
+    let axis = Axis::from_physical(j, bh, 0.1, 1.0, 0.0).unwrap();
+    let t_end = 5.503_369_230_326_206;
+    let mut failures = Vec::new();
+    let listed = [
+        0.001_486_32,
+        0.001_488_06,
+        0.001_496_76,
+        0.001_498_5,
+        0.001_507_2,
+    ];
+    let spread = (0..100).map(|p| 0.001 * 5000.0_f64.powf(f64::from(p) / 100.0));
+    for b in listed.into_iter().chain(spread) {
+        let dist = Jumps(vec![b], 2.0 * axis.alpha() * j);
+        let lp = ClosedLoop::new(&plant, &plant, vec![axis], targets(&[0.0]), Some(&dist)).unwrap();
+        let samples: Vec<f64> = (0..=500).map(|k| t_end * f64::from(k) / 500.0).collect();
+        let o = RobotOptions::new(t_end, 1e-12, 1e-20, 10_000, 1_000_000, samples).unwrap();
+        let run = simulate(&lp, &DVector::zeros(1), &DVector::zeros(1), &o).unwrap();
+        if run.status() != Kind::End || run.samples.len() != 501 {
+            failures.push((b, run.status(), run.samples.len()));
+            continue;
+        }
+        assert_eq!(run.samples[500].t, t_end);
+        // e2(t) = (d/J - alpha)/b (1 - exp(-b t)) at every sample, t_end included.
+        let acc = axis.alpha();
+        for s in &run.samples {
+            let v = acc / axis.b() * (1.0 - (-axis.b() * s.t).exp());
+            assert!((s.dq[0] - v).abs() < 1e-9, "t {}: {} vs {v}", s.t, s.dq[0]);
+        }
+    }
+    // The same times as horizons: the last step lands on `t_end` and its sample is there.
+    let dist = PerAxis::new(vec![Profile::Constant(2.0 * axis.alpha() * j)]).unwrap();
+    let lp = ClosedLoop::new(&plant, &plant, vec![axis], targets(&[0.0]), Some(&dist)).unwrap();
+    for t_end in listed {
+        let o =
+            RobotOptions::new(t_end, 1e-12, 1e-20, 10_000, 1_000_000, vec![0.0, t_end]).unwrap();
+        let run = simulate(&lp, &DVector::zeros(1), &DVector::zeros(1), &o).unwrap();
+        if run.status() != Kind::End || run.samples.len() != 2 {
+            failures.push((t_end, run.status(), run.samples.len()));
+            continue;
+        }
+        let v = axis.alpha() / axis.b() * (1.0 - (-axis.b() * t_end).exp());
+        assert_eq!(run.samples[1].t, t_end);
+        assert!((run.samples[1].dq[0] - v).abs() < 1e-12);
+    }
+    assert!(failures.is_empty(), "{failures:?}");
+}
+
+/// A step ending on a jump of the disturbance evaluates its last stages (FSAL and dense
+/// output) with the force before the jump: it is accepted exactly as without the jump (same
+/// step count up to just past it), and the event inside it (`slide_start`, located on `e2`
+/// by the dense output) is the exact undisturbed one. Jump times from just after the event to
+/// half-way to the next one, so that some fall inside the step that contains the event.
+#[test]
+fn steps_ending_on_a_jump_use_the_force_before_it() {
+    let (j, bh) = Torsional::PAPER;
+    let plant = Torsional::new(j, bh).unwrap();
+    let axis = Axis::from_physical(j, bh, 0.1, 1.0, 0.0).unwrap();
+    let x0 = Vector2::new(0.5, 1.5);
+    let before =
+        Trajectory::simulate(axis, x0, Options::new(Some(3.0), None, 1000).unwrap()).unwrap();
+    let ev = before.events();
+    let run_with = |t_s: f64, after: f64| {
+        let dist = PerAxis::new(vec![Profile::Step {
+            time: t_s,
+            before: 0.0,
+            after,
+        }])
+        .unwrap();
+        let lp = ClosedLoop::new(&plant, &plant, vec![axis], targets(&[0.0]), Some(&dist)).unwrap();
+        let o = RobotOptions::new(t_s + 1e-7, 1e-12, 1e-20, 10_000, 1_000_000, vec![t_s]).unwrap();
+        simulate(
+            &lp,
+            &DVector::from_row_slice(&[x0[0]]),
+            &DVector::from_row_slice(&[x0[1]]),
+            &o,
+        )
+        .unwrap()
+    };
+    for p in 0..40 {
+        let frac = 5e-6 * 100_000.0_f64.powf(f64::from(p) / 39.0);
+        let t_s = ev[1].t + frac * (ev[2].t - ev[1].t);
+        let jump = run_with(t_s, -0.04);
+        let none = run_with(t_s, 0.0);
+        assert_eq!(jump.status(), Kind::End);
+        assert_eq!(jump.steps, none.steps, "t_s {t_s}");
+        let mine: Vec<_> = jump.events.iter().filter(|e| e.axis == Some(0)).collect();
+        assert_eq!(mine.len(), 1, "t_s {t_s}");
+        assert_eq!(mine[0].kind, Kind::SlideStart);
+        assert!((mine[0].t - ev[1].t).abs() < 1e-10, "t_s {t_s}");
+        let exact_at = before.state_at(t_s).unwrap();
+        let at = &jump.samples[0];
+        assert!((at.q[0] - exact_at[0]).abs() < 1e-10 && (at.dq[0] - exact_at[1]).abs() < 1e-10);
+    }
+}
+
+/// The torsional plant with a gravity term that fails (a model error) for `q > q_max` and a
+/// friction term that fails for `q' < v_min`.
+struct Fenced {
+    plant: Torsional,
+    q_max: f64,
+    v_min: f64,
+}
+
+impl Model for Fenced {
+    fn dof(&self) -> usize {
+        1
+    }
+    fn inertia(&self, q: &DVector<f64>) -> Result<DMatrix<f64>, CoreError> {
+        self.plant.inertia(q)
+    }
+    fn coriolis(&self, q: &DVector<f64>, dq: &DVector<f64>) -> Result<DMatrix<f64>, CoreError> {
+        self.plant.coriolis(q, dq)
+    }
+    fn gravity(&self, q: &DVector<f64>) -> Result<DVector<f64>, CoreError> {
+        if q[0] > self.q_max {
+            Err(CoreError::InvalidInput {
+                name: "q",
+                rule: format!("outside the model's range: {}", q[0]),
+            })
+        } else {
+            Ok(DVector::zeros(1))
+        }
+    }
+    fn friction(&self, dq: &DVector<f64>) -> Result<DVector<f64>, CoreError> {
+        if dq[0] < self.v_min {
+            return Err(CoreError::InvalidInput {
+                name: "dq",
+                rule: format!("below the model's range: {}", dq[0]),
+            });
+        }
+        self.plant.friction(dq)
+    }
+}
+
+/// Example 9 from (0.5, 1.5): the velocity never goes below `-beta` (free descent to the
+/// sliding line `e2 = -beta`, the slide, then the oscillation with `|e2| < beta`), but the
+/// stages of the step that contains `slide_start` run past it with the free acceleration.
+/// A model failing just below `-beta` only rejects those trial steps: the run ends normally
+/// on the exact engine's events.
+#[test]
+fn model_errors_past_an_event_reject_the_step() {
+    let (j, bh) = Torsional::PAPER;
+    let axis = Axis::from_physical(j, bh, 0.1, 1.0, 0.0).unwrap();
+    let plant = Fenced {
+        plant: Torsional::new(j, bh).unwrap(),
+        q_max: f64::INFINITY,
+        v_min: -axis.beta() - 1e-4,
+    };
+    let nominal = Torsional::new(j, bh).unwrap();
+    let lp = ClosedLoop::new(&plant, &nominal, vec![axis], targets(&[0.0]), None).unwrap();
+    let run = simulate(
+        &lp,
+        &DVector::from_row_slice(&[0.5]),
+        &DVector::from_row_slice(&[1.5]),
+        &opts(5.0, 1e-12),
+    )
+    .unwrap();
+    assert_eq!(run.status(), Kind::End);
+    let worst = compare_axis(&run, 0, axis, Vector2::new(0.5, 1.5), 5.0);
+    assert!(worst < 1e-8, "worst event-time deviation {worst}");
+}
+
+/// Free motion on `sigma+` with `d/J = alpha` (the relay cancels the force):
+/// `e2' = -b e2`, so `q -> q0 + dq0/b` from below. A model that fails just above that limit
+/// does not stop the run (an error at a trial stage only rejects the step; here, measured, no
+/// trial stage gets past the limit, so this checks only that the accepted states stay below
+/// it); a limit below the motion's is reported with the model's own message.
+#[test]
+fn model_errors_at_trial_stages_reject_the_step() {
+    let (j, bh) = Torsional::PAPER;
+    let axis = Axis::from_physical(j, bh, 0.1, 1.0, 0.0).unwrap();
+    let b = axis.b();
+    let (q0, dq0) = (0.1, 0.5);
+    let q_inf = q0 + dq0 / b;
+    let nominal = Torsional::new(j, bh).unwrap();
+    let dist = PerAxis::new(vec![Profile::Constant(axis.alpha() * j)]).unwrap();
+    let run_with = |q_max: f64| {
+        let plant = Fenced {
+            plant: Torsional::new(j, bh).unwrap(),
+            q_max,
+            v_min: f64::NEG_INFINITY,
+        };
+        let lp =
+            ClosedLoop::new(&plant, &nominal, vec![axis], targets(&[-1.0]), Some(&dist)).unwrap();
+        let samples: Vec<f64> = (0..=40).map(|k| 0.5 * f64::from(k)).collect();
+        let o = RobotOptions::new(20.0, 1e-12, 1e-12, 100, 20_000, samples).unwrap();
+        simulate(
+            &lp,
+            &DVector::from_row_slice(&[q0]),
+            &DVector::from_row_slice(&[dq0]),
+            &o,
+        )
+    };
+    let run = run_with(q_inf + 1e-9).unwrap();
+    assert_eq!(run.status(), Kind::End);
+    assert_eq!(run.events.len(), 2);
+    for s in &run.samples {
+        let want = q0 + dq0 / b * (1.0 - (-b * s.t).exp());
+        assert!(
+            (s.q[0] - want).abs() < 1e-9,
+            "t {}: {} vs {want}",
+            s.t,
+            s.q[0]
+        );
+    }
+    let e = run_with(q_inf - 0.01).unwrap_err();
+    assert!(e.to_string().contains("outside the model's range"), "{e}");
 }

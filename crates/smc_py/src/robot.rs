@@ -1,6 +1,7 @@
 //! Bindings of `smc_core::robot`: converts model descriptions, references, disturbances and
-//! numpy arrays, runs the n-DOF integrator and returns its arrays. Python-defined models,
-//! references and disturbances are called back under the GIL (the slower path).
+//! numpy arrays, runs the n-DOF integrator (with the GIL released) and returns its arrays.
+//! Python-defined models, references and disturbances re-acquire the GIL for each call (the
+//! slower path).
 
 use nalgebra::{DMatrix, DVector};
 use numpy::ndarray::Array2;
@@ -14,7 +15,7 @@ use smc_core::robot::{
 };
 use smc_core::tracking::Reference;
 use smc_core::{Axis, CoreError, Mode};
-use std::sync::Mutex;
+use std::sync::{Arc, Mutex};
 
 #[allow(clippy::needless_pass_by_value)] // used as `map_err(to_py)`
 fn to_py(err: CoreError) -> PyErr {
@@ -104,15 +105,20 @@ impl Model for PyModel {
     }
 }
 
+/// The first exception raised by a reference callable, with its axis.
+type FirstError = Arc<Mutex<Option<(usize, PyErr)>>>;
+
 /// A reference given by a Python callable `f(t) -> (xd, xd', xd'')`, cached per time.
 struct PyReference {
     f: Py<PyAny>,
+    axis: usize,
     cache: Mutex<Option<(f64, [f64; 3])>>,
+    error: FirstError,
 }
 
 impl PyReference {
-    /// The three values at `t`; NaN if the callable fails (the core then reports non-finite
-    /// references, naming `references`).
+    /// The three values at `t`; NaN if the callable fails (the core then stops on non-finite
+    /// references; the first exception is kept in `error` and reported by `robot_simulate`).
     fn values(&self, t: f64) -> [f64; 3] {
         if let Ok(guard) = self.cache.lock()
             && let Some((tc, v)) = *guard
@@ -125,7 +131,17 @@ impl PyReference {
                 .bind(py)
                 .call1((t,))
                 .and_then(|r| r.extract::<(f64, f64, f64)>())
-                .map_or([f64::NAN; 3], |(a, b, c)| [a, b, c])
+                .map_or_else(
+                    |e| {
+                        if let Ok(mut first) = self.error.lock()
+                            && first.is_none()
+                        {
+                            *first = Some((self.axis, e));
+                        }
+                        [f64::NAN; 3]
+                    },
+                    |(a, b, c)| [a, b, c],
+                )
         });
         if let Ok(mut guard) = self.cache.lock() {
             *guard = Some((t, v));
@@ -333,13 +349,17 @@ fn robot_simulate<'py>(
         .map(|(b, alpha, beta)| Axis::new(b, alpha, beta, 0.0))
         .collect::<Result<Vec<_>, _>>()
         .map_err(to_py)?;
+    let reference_error: FirstError = Arc::new(Mutex::new(None));
     let references: Vec<AxisReference> = references
         .into_iter()
-        .map(|r| match r {
+        .enumerate()
+        .map(|(axis, r)| match r {
             RefSpec::Target(x) => Box::new(x) as AxisReference,
             RefSpec::Callable(f) => Box::new(PyReference {
                 f,
+                axis,
                 cache: Mutex::new(None),
+                error: Arc::clone(&reference_error),
             }),
         })
         .collect();
@@ -361,15 +381,6 @@ fn robot_simulate<'py>(
     )
     .map_err(to_py)?;
     let n = lp.dof();
-    if let Some(d) = dist.as_deref()
-        && let Ok(v) = d.force(0.0)
-        && v.len() != n
-    {
-        return Err(PyValueError::new_err(format!(
-            "invalid input disturbance: must have {n} entries (one per degree of freedom), got {}",
-            v.len()
-        )));
-    }
     let opts = RobotOptions::new(
         t_end,
         rtol,
@@ -382,7 +393,17 @@ fn robot_simulate<'py>(
     .map_err(to_py)?;
     let q0 = DVector::from_iterator(q0.len()?, q0.as_array().iter().copied());
     let dq0 = DVector::from_iterator(dq0.len()?, dq0.as_array().iter().copied());
-    let run = simulate(&lp, &q0, &dq0, &opts).map_err(to_py)?;
+    // Without the GIL (Python callables re-acquire it per call).
+    let result = py.detach(|| simulate(&lp, &q0, &dq0, &opts));
+    let first = reference_error.lock().ok().and_then(|mut e| e.take());
+    if let Some((axis, err)) = first {
+        let e = PyValueError::new_err(format!(
+            "invalid input references: the Python callable of axis {axis} raised {err}"
+        ));
+        e.set_cause(py, Some(err));
+        return Err(e);
+    }
+    let run = result.map_err(to_py)?;
 
     let m = run.samples.len();
     let flat = |f: &dyn Fn(&smc_core::robot::Sample) -> &DVector<f64>| -> Vec<f64> {

@@ -93,7 +93,8 @@ impl<'a> ClosedLoop<'a> {
     /// # Errors
     /// [`CoreError::InvalidInput`] when the nominal model, the axes, the references or the
     /// disturbance do not have the plant's number of degrees of freedom (named `nominal`,
-    /// `axes`, `references`).
+    /// `axes`, `references`, `disturbance`; a disturbance of unknown length, a user callable,
+    /// is checked at every evaluation instead).
     pub fn new(
         plant: &'a dyn Model,
         nominal: &'a dyn Model,
@@ -133,6 +134,14 @@ impl<'a> ClosedLoop<'a> {
                     "need one target or reference per degree of freedom ({n}), got {}",
                     references.len()
                 ),
+            ));
+        }
+        if let Some(k) = disturbance.and_then(Disturbance::dof)
+            && k != n
+        {
+            return Err(CoreError::input(
+                "disturbance",
+                format!("must have {n} entries (one per degree of freedom), got {k}"),
             ));
         }
         Ok(Self {

@@ -18,6 +18,13 @@ pub trait Disturbance: Send + Sync {
     fn breakpoints(&self) -> Vec<f64> {
         Vec::new()
     }
+
+    /// Number of coordinates, when known without evaluating `d` (`None` for a user callable:
+    /// the length is then checked at every evaluation). [`super::ClosedLoop::new`] checks it
+    /// against the plant.
+    fn dof(&self) -> Option<usize> {
+        None
+    }
 }
 
 /// One coordinate's profile.
@@ -144,6 +151,10 @@ impl Disturbance for PerAxis {
             })
             .collect()
     }
+
+    fn dof(&self) -> Option<usize> {
+        Some(self.0.len())
+    }
 }
 
 #[cfg(test)]
@@ -173,6 +184,7 @@ mod tests {
         assert_eq!(d.force(0.999).unwrap()[1], 0.0);
         assert!((v[2] - (1.0 + 2.0 * 3.5_f64.sin())).abs() < 1e-15);
         assert_eq!(d.breakpoints(), vec![1.0]);
+        assert_eq!(d.dof(), Some(3));
         assert!(PerAxis::new(vec![Profile::Constant(f64::NAN)]).is_err());
     }
 }

@@ -149,7 +149,7 @@ impl Options {
         Ok(self)
     }
 
-    /// Validated options: horizon `t_end >= 0` s, tolerances `rtol >= 1e-15`, `atol > 0`,
+    /// Validated options: horizon `t_end >= 0` s, tolerances `1e-15 <= rtol < 1`, `atol > 0`,
     /// `max_events` (events after the start, terminal excluded), `max_steps` (step attempts),
     /// and sample times, non-decreasing in `[0, t_end]`.
     ///
@@ -170,10 +170,13 @@ impl Options {
                 format!("must be >= 0 s, got {t_end}"),
             ));
         }
-        if !(rtol.is_finite() && rtol >= 1e-15) {
+        if !(rtol.is_finite() && (1e-15..1.0).contains(&rtol)) {
             return Err(CoreError::input(
                 "rtol",
-                format!("must be finite and >= 1e-15 (below, rounding dominates), got {rtol}"),
+                format!(
+                    "must lie in [1e-15, 1) (below 1e-15 rounding dominates; 1 or more is no \
+                     accuracy), got {rtol}"
+                ),
             ));
         }
         if !(atol.is_finite() && atol > 0.0) {
@@ -475,7 +478,10 @@ impl Machine<'_, '_> {
                 y[i] = 0.0;
                 let e2 = y[n + i];
                 let side = -st.side;
-                if e2.abs() <= self.rest_fraction * beta && self.try_rest(i, t, y)? {
+                if self.rest_fraction > 0.0
+                    && e2.abs() <= self.rest_fraction * beta
+                    && self.try_rest(i, t, y)?
+                {
                     Kind::RestStart
                 } else if e2.abs() <= beta {
                     self.states[i] = AxisState::free(side, side);
@@ -517,8 +523,16 @@ impl Machine<'_, '_> {
             }
             (true, _) => {
                 let s = if w == Which::Upper { 1.0 } else { -1.0 };
-                let side = if st.mode == Mode::Rest { -s } else { st.side };
-                self.states[i] = AxisState::free(s, side);
+                self.states[i] = AxisState::free(s, st.side);
+                if st.mode == Mode::Rest {
+                    // From `e = 0` the axis leaves in the direction of its free acceleration
+                    // `e2_i' = a_i + (G s)_i - xd''_i` at the exit (the other sliding axes
+                    // on their equivalent controls).
+                    self.rebuild();
+                    let (af, sv) = self.relays(t, y)?;
+                    let acc = af.acceleration(&sv)[i] - af.xd[2][i];
+                    self.states[i].side = if acc == 0.0 { s } else { acc.signum() };
+                }
                 Kind::SlideExit
             }
         };
@@ -568,10 +582,16 @@ fn illinois(
 
 /// Simulates the closed loop from `(q0, dq0)` (absolute coordinates) over `[0, t_end]`.
 ///
+/// A step that would straddle a jump of the disturbance ends exactly on it, with its last
+/// stages (FSAL, dense output, event functions at its end) evaluated at the left limit; the
+/// next step starts from the force after the jump.
+///
 /// # Errors
-/// `q0`/`dq0` of the wrong length or not finite, or a model error at an evaluated state (an
-/// inertia that is not symmetric positive definite, a model output of the wrong shape, a
-/// singular joint equivalent-control system). An exploding or non-finite state is not an
+/// `q0`/`dq0` of the wrong length or not finite, references not finite at `t = 0`, or a model
+/// error at an accepted state (an inertia that is not symmetric positive definite, a model
+/// output of the wrong shape, a singular joint equivalent-control system); an error at a
+/// trial stage only rejects the step (`h *= 0.2`) and is returned if the step size then
+/// underflows. An exploding or non-finite state is not an
 /// error: the run stops with status `non_finite` (or `step_size_underflow`).
 #[allow(clippy::too_many_lines)]
 pub fn simulate(
@@ -599,6 +619,14 @@ pub fn simulate(
         }
     }
     let xd = lp.reference(0.0);
+    for (what, v) in ["position", "velocity", "acceleration"].iter().zip(&xd) {
+        if let Some(i) = v.iter().position(|x| !x.is_finite()) {
+            return Err(CoreError::input(
+                "references",
+                format!("the {what} of axis {i} at t = 0 is not finite ({})", v[i]),
+            ));
+        }
+    }
     let states = (0..n)
         .map(|i| {
             let beta = lp.axes()[i].beta();
@@ -628,11 +656,14 @@ pub fn simulate(
         rest_fraction: options.rest_fraction,
     };
     m.rebuild();
+    // `q0`, `dq0` and the references at t = 0 are finite (checked above) and a non-finite
+    // disturbance is an error of its own: a non-finite field comes from the models.
     let fail = |e: Stop| match e {
         Stop::Error(e) => e,
         Stop::NonFinite => CoreError::input(
-            "q0",
-            "the closed-loop field is not finite at the initial state",
+            "plant",
+            "the closed-loop field (from the plant and nominal models) is not finite at the \
+             initial state",
         ),
     };
     // The state integrated is the error `(e1, e2) = (q - xd, q' - xd')`: the tolerances then
@@ -688,21 +719,40 @@ pub fn simulate(
         if steps >= options.max_steps {
             break Kind::MaxSteps;
         }
-        while next_bp < breakpoints.len() && breakpoints[next_bp] <= t {
+        // A breakpoint within 10 ulps counts as reached: `t` moves onto it and the field is
+        // re-evaluated with the force after the jump.
+        let mut snapped = false;
+        while next_bp < breakpoints.len() && breakpoints[next_bp] <= t + 10.0 * ulp(t) {
+            if breakpoints[next_bp] > t {
+                t = breakpoints[next_bp];
+                snapped = true;
+            }
             next_bp += 1;
         }
+        if snapped {
+            f0 = match m.rhs(t, &y) {
+                Ok(f) => f,
+                Err(Stop::NonFinite) => break Kind::NonFinite,
+                Err(Stop::Error(e)) => return Err(e),
+            };
+        }
         let stop_at = breakpoints.get(next_bp).copied().unwrap_or(t_end);
+        let span = stop_at - t;
         // One accepted step (or a status).
         let mut rejected = false;
         let mut last_non_finite = false;
-        let (attempt, h_used) = loop {
-            let h_try = h.min(stop_at - t);
+        let mut last_error = None;
+        let (attempt, h_used, clipped) = loop {
+            let clipped = h >= span;
+            let h_try = if clipped { span } else { h };
             if h_try < 10.0 * ulp(t) || steps >= options.max_steps {
-                break (None, h_try);
+                break (None, h_try, clipped);
             }
             steps += 1;
+            // A step ending on a jump of the disturbance sees its left limit at the end.
+            let left = clipped && next_bp < breakpoints.len();
             match dop853::step(
-                &mut |tt, yy| m.rhs(tt, yy),
+                &mut |tt, yy| m.rhs(left_limit(tt, stop_at, left), yy),
                 t,
                 &y,
                 &f0,
@@ -714,21 +764,33 @@ pub fn simulate(
                     let fct = dop853::factor(at.error, rejected);
                     if at.error < 1.0 {
                         h = h_try * fct;
-                        break (Some(at), h_try);
+                        break (Some(at), h_try, clipped);
                     }
                     h = h_try * fct;
                     rejected = true;
                     last_non_finite = false;
+                    last_error = None;
                 }
                 Ok(_) | Err(Stop::NonFinite) => {
                     h = h_try * 0.2;
                     rejected = true;
                     last_non_finite = true;
+                    last_error = None;
                 }
-                Err(Stop::Error(e)) => return Err(e),
+                // A model error at a trial stage rejects the step like a non-finite value;
+                // it is reported only if no smaller step gets past it.
+                Err(Stop::Error(e)) => {
+                    h = h_try * 0.2;
+                    rejected = true;
+                    last_non_finite = false;
+                    last_error = Some(e);
+                }
             }
         };
         let Some(attempt) = attempt else {
+            if let Some(e) = last_error {
+                return Err(e);
+            }
             break if steps >= options.max_steps && !last_non_finite {
                 Kind::MaxSteps
             } else if last_non_finite {
@@ -737,8 +799,12 @@ pub fn simulate(
                 Kind::StepSizeUnderflow
             };
         };
-        let t_new = t + h_used;
-        let dense = match Dense::new(&mut |tt, yy| m.rhs(tt, yy), t, &y, h_used, &attempt) {
+        // A step clipped to `stop_at` ends there exactly (`t + (stop_at - t)` can fall an ulp
+        // short).
+        let t_new = if clipped { stop_at } else { t + h_used };
+        let left = clipped && next_bp < breakpoints.len();
+        let ev_t = |s: f64| left_limit(s, stop_at, left);
+        let dense = match Dense::new(&mut |tt, yy| m.rhs(ev_t(tt), yy), t, &y, h_used, &attempt) {
             Ok(d) => d,
             Err(Stop::NonFinite) => break Kind::NonFinite,
             Err(Stop::Error(e)) => return Err(e),
@@ -765,7 +831,7 @@ pub fn simulate(
             } else {
                 t + h_used * (k as f64) / (EVENT_SAMPLES as f64)
             };
-            let gb = match m.events(tb, &at(tb)) {
+            let gb = match m.events(ev_t(tb), &at(tb)) {
                 Ok(g) => g,
                 Err(Stop::NonFinite) => {
                     non_finite = true;
@@ -779,7 +845,8 @@ pub fn simulate(
                     let root = if ga[j] < 0.0 {
                         ta
                     } else {
-                        let mut phi = |s: f64| -> Result<f64, Stop> { Ok(m.events(s, &at(s))?[j]) };
+                        let mut phi =
+                            |s: f64| -> Result<f64, Stop> { Ok(m.events(ev_t(s), &at(s))?[j]) };
                         match illinois(&mut phi, ta, ga[j], tb, gb[j]) {
                             Ok(r) => r,
                             Err(Stop::NonFinite) => {
@@ -822,6 +889,7 @@ pub fn simulate(
         if let Some((root, j)) = found {
             let (axis, which) = m.functions[j];
             let mut ye = at(root);
+            let root = ev_t(root);
             let kind = match m.transition(axis, which, root, &mut ye) {
                 Ok(k) => k,
                 Err(Stop::NonFinite) => break Kind::NonFinite,
@@ -858,6 +926,17 @@ pub fn simulate(
             };
         }
     };
+    if status == Kind::End {
+        // The last step may end a few ulps short of `t_end`.
+        while next_sample < options.samples.len() {
+            match m.sample(options.samples[next_sample], &y) {
+                Ok(s) => samples.push(s),
+                Err(Stop::NonFinite) => break,
+                Err(Stop::Error(e)) => return Err(e),
+            }
+            next_sample += 1;
+        }
+    }
     let t_last = if status == Kind::End { t_end } else { t };
     let (q, dq) = m.absolute(t_last, &y);
     events.push(Event {
@@ -875,6 +954,18 @@ pub fn simulate(
     })
 }
 
+/// The time at which the field is evaluated for a trial time `s` of a step ending at
+/// `stop_at`: `s` itself, or, when the step ends on a jump of the disturbance (`left`), at
+/// most the float just below `stop_at` (the left limit of the right-continuous jump).
+fn left_limit(s: f64, stop_at: f64, left: bool) -> f64 {
+    if left {
+        // `stop_at > 0` (breakpoints are filtered to `(0, t_end)`): the float below it.
+        s.min(f64::from_bits(stop_at.to_bits() - 1))
+    } else {
+        s
+    }
+}
+
 /// Spacing of floats at `t`.
 fn ulp(t: f64) -> f64 {
     let t = t.abs();
@@ -882,5 +973,36 @@ fn ulp(t: f64) -> f64 {
         f64::MIN_POSITIVE
     } else {
         f64::from_bits(t.to_bits() + 1) - t
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::Axis;
+    use crate::robot::Torsional;
+
+    /// An axis crossing at `e2 = 0` exactly (where the joint equivalent control at the origin
+    /// is 0): `rest_start` with a positive `rest_fraction`, a plain `switch` with 0.
+    #[test]
+    fn rest_fraction_zero_disables_the_rest_rule() {
+        let plant = Torsional::new(1.0, 0.5).unwrap();
+        let axis = Axis::new(0.5, 2.0, 0.5, 0.0).unwrap();
+        let refs: Vec<crate::robot::AxisReference> = vec![Box::new(0.0)];
+        let lp = ClosedLoop::new(&plant, &plant, vec![axis], refs, None).unwrap();
+        for (fraction, want) in [(1e-9, Kind::RestStart), (0.0, Kind::Switch)] {
+            let mut m = Machine {
+                lp: &lp,
+                n: 1,
+                states: vec![AxisState::free(1.0, 1.0)],
+                sliding: Vec::new(),
+                functions: Vec::new(),
+                rest_fraction: fraction,
+            };
+            m.rebuild();
+            let mut y = DVector::from_row_slice(&[0.0, 0.0]);
+            let kind = m.transition(0, Which::Cross, 0.0, &mut y).ok().unwrap();
+            assert_eq!(kind, want, "rest_fraction {fraction}");
+        }
     }
 }
