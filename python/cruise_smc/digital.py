@@ -44,6 +44,7 @@ from ._validate import threads as _threads
 from .axis import Axis
 from .montecarlo import DEFAULT_CHUNK, Choice, Sampler, _chunks
 from .reference import Reference
+from .trajectory import _readonly
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -110,11 +111,6 @@ INPUT_DEFAULTS: dict[str, float] = {
     "delay": 0.0,
     "observer": float(OBSERVERS.index("discrete")),
 }
-
-
-def _readonly(a: npt.NDArray[Any]) -> npt.NDArray[Any]:
-    a.setflags(write=False)
-    return a
 
 
 def _check_window(window: float, t_end: float, period: float) -> None:

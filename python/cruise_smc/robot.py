@@ -39,6 +39,7 @@ from . import _core
 from ._validate import count, real, real_array
 from .axis import Axis
 from .reference import Reference
+from .trajectory import _readonly
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -379,11 +380,6 @@ def _reference_callable(ref: Reference) -> Callable[[float], tuple[float, float,
         return float(xd[0]), float(vd[0]), float(ad[0])
 
     return f
-
-
-def _readonly(a: npt.NDArray[Any]) -> npt.NDArray[Any]:
-    a.setflags(write=False)
-    return a
 
 
 @dataclass(frozen=True, repr=False, eq=False)
