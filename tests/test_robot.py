@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import signal
+import threading
+import time
 from pathlib import Path
 
 import matplotlib
@@ -319,3 +322,31 @@ def test_reference_exceptions_and_lengths_are_reported(torsional: cs.Axis) -> No
         )
     with pytest.raises(ValueError, match=r"rtol.*\[1e-15, 1\)"):
         rb.simulate(plant, [torsional], [0.0], [0.0], 1.0, rtol=1.0)
+
+
+def test_ctrl_c_interrupts_a_long_run() -> None:
+    """SIGINT during a long run of built-in models (no Python callable to see it) raises
+    KeyboardInterrupt from ``simulate``: the core polls the signal handlers every 256 steps.
+    Uninterrupted, the run takes its 2e6 steps (about 90 s); a signal handled only after it
+    returned would still raise, hence the generous bound (not a speed check)."""
+    axes = [cs.Axis(1.3, 1.0, 0.5), cs.Axis(2.3, 0.8, 0.3), cs.Axis(1.0, 0.6, 0.1)]
+    tiny = rb.CartesianRobot(m1=1e-6, m2=1e-6, m3=1e-6)
+    timer = threading.Timer(0.3, signal.raise_signal, (signal.SIGINT,))
+    start = time.monotonic()
+    timer.start()
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            rb.simulate(
+                tiny,
+                axes,
+                np.zeros(3),
+                np.zeros(3),
+                10.0,
+                nominal=rb.CartesianRobot(),
+                max_steps=2_000_000,
+                samples=0,
+            )
+    finally:
+        timer.cancel()
+        timer.join(5.0)
+    assert time.monotonic() - start < 60.0

@@ -410,7 +410,8 @@ class RobotTrajectory:
     event_kind : ndarray, shape (k,), str
         ``start``, ``switch``, ``axis``, ``slide_start``, ``slide_end``, ``slide_exit``,
         ``rest_start`` and one terminal ``end``, ``max_events``, ``max_steps``,
-        ``step_size_underflow`` or ``non_finite``.
+        ``step_size_underflow`` or ``non_finite`` (the core's ``interrupted`` never reaches
+        Python: an interrupted run raises instead, see :func:`simulate`).
     event_q : ndarray, shape (k, n), float64
         Positions after each event, m or rad.
     event_dq : ndarray, shape (k, n), float64
@@ -544,6 +545,10 @@ def simulate(
         non-symmetric-positive-definite inertia at an evaluated state, a failing callable.
         An exploding plant is not an error: the run stops with status ``non_finite`` or
         ``step_size_underflow``.
+    KeyboardInterrupt
+        Ctrl-C during the run: the pending signal handlers are run every 256 accepted steps
+        (core status ``interrupted``) and the exception a handler raises is raised here, the
+        partial run discarded.
     """
     _check_model("plant", plant)
     if nominal is not None:

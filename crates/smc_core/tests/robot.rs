@@ -3,8 +3,8 @@
 
 use nalgebra::{DMatrix, DVector, Vector2};
 use smc_core::robot::{
-    AxisReference, CartesianRobot, ClosedLoop, Kind, Model, PerAxis, Profile, RobotOptions, Run,
-    Torsional, TwoLinkArm, simulate,
+    AxisReference, CartesianRobot, ClosedLoop, INTERRUPT_POLL, Kind, Model, PerAxis, Profile,
+    RobotOptions, Run, Torsional, TwoLinkArm, simulate, simulate_interruptible,
 };
 use smc_core::{Axis, CoreError, EventKind, Mode, Options, Trajectory};
 
@@ -441,6 +441,44 @@ fn max_events_guards_the_oscillation() {
     )
     .unwrap();
     assert_eq!(run.status(), Kind::MaxSteps);
+}
+
+/// The hook answers `true` at its third call: the run stops with status `interrupted` after
+/// 3 * `INTERRUPT_POLL` accepted steps, its events are those of the uninterrupted run up to
+/// that time, and a hook that never fires changes nothing.
+#[test]
+fn interrupt_hook_stops_the_run_with_the_events_so_far() {
+    let (j, bh) = Torsional::PAPER;
+    let plant = Torsional::new(j, bh).unwrap();
+    let axis = Axis::from_physical(j, bh, 0.1, 1.0, 0.0).unwrap();
+    let lp = ClosedLoop::new(&plant, &plant, vec![axis], targets(&[0.0]), None).unwrap();
+    let q0 = DVector::from_row_slice(&[0.5]);
+    let dq0 = DVector::from_row_slice(&[1.5]);
+    let o = RobotOptions::new(50.0, 1e-10, 1e-12, 100_000, 3_000, vec![]).unwrap();
+    let full = simulate(&lp, &q0, &dq0, &o).unwrap();
+    let never = simulate_interruptible(&lp, &q0, &dq0, &o, &|| false).unwrap();
+    assert_eq!(never, full);
+    assert!(full.steps > 4 * INTERRUPT_POLL, "{} steps", full.steps);
+    let calls = std::cell::Cell::new(0u32);
+    let hook = || {
+        calls.set(calls.get() + 1);
+        calls.get() >= 3
+    };
+    let run = simulate_interruptible(&lp, &q0, &dq0, &o, &hook).unwrap();
+    assert_eq!(calls.get(), 3);
+    assert_eq!(run.status(), Kind::Interrupted);
+    assert_eq!(run.status().name(), "interrupted");
+    assert!(run.status().is_terminal());
+    // 3 * INTERRUPT_POLL accepted steps, plus the rejected ones.
+    assert!(run.steps >= 3 * INTERRUPT_POLL && run.steps < full.steps);
+    let last = run.events.last().unwrap();
+    assert!(last.t > 0.0 && last.t < full.events.last().unwrap().t);
+    assert_eq!(last.axis, None);
+    assert!(last.q.iter().chain(last.dq.iter()).all(|v| v.is_finite()));
+    let k = run.events.len() - 1;
+    assert!(k >= 2, "{k} events before the interrupt");
+    assert_eq!(run.events[..k], full.events[..k]);
+    assert!(full.events[k].t >= last.t);
 }
 
 #[test]

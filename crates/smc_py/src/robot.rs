@@ -11,7 +11,7 @@ use pyo3::prelude::*;
 use pyo3::types::PyTuple;
 use smc_core::robot::{
     AxisReference, CartesianRobot, ClosedLoop, Disturbance, Kind, Model, PerAxis, Profile,
-    RobotOptions, Torsional, TwoLinkArm, simulate,
+    RobotOptions, Torsional, TwoLinkArm, simulate_interruptible,
 };
 use smc_core::tracking::Reference;
 use smc_core::{Axis, CoreError, Mode};
@@ -393,8 +393,25 @@ fn robot_simulate<'py>(
     .map_err(to_py)?;
     let q0 = DVector::from_iterator(q0.len()?, q0.as_array().iter().copied());
     let dq0 = DVector::from_iterator(dq0.len()?, dq0.as_array().iter().copied());
-    // Without the GIL (Python callables re-acquire it per call).
-    let result = py.detach(|| simulate(&lp, &q0, &dq0, &opts));
+    // Without the GIL (Python callables re-acquire it per call). The interrupt hook
+    // re-acquires it to run the pending signal handlers; the first exception they raise
+    // (KeyboardInterrupt on Ctrl-C) stops the run and is raised here.
+    let signal: Mutex<Option<PyErr>> = Mutex::new(None);
+    #[allow(clippy::redundant_closure_for_method_calls)]
+    // the method path is not general over the lifetime
+    let interrupt = || match Python::attach(|py| py.check_signals()) {
+        Ok(()) => false,
+        Err(e) => {
+            if let Ok(mut first) = signal.lock() {
+                first.get_or_insert(e);
+            }
+            true
+        }
+    };
+    let result = py.detach(|| simulate_interruptible(&lp, &q0, &dq0, &opts, &interrupt));
+    if let Some(err) = signal.lock().ok().and_then(|mut e| e.take()) {
+        return Err(err);
+    }
     let first = reference_error.lock().ok().and_then(|mut e| e.take());
     if let Some((axis, err)) = first {
         let e = PyValueError::new_err(format!(

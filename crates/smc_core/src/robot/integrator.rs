@@ -28,8 +28,10 @@
 //! * `rest` axis: `1 -+ s_i` only.
 //!
 //! Every run stops with a status: `end` at `t_end`, `max_events` (the oscillation phase of
-//! each axis has ~`exp(b t/3)` switches up to `t`), `max_steps`, `step_size_underflow`, or
-//! `non_finite` (the state or the field stopped being finite: an exploding plant).
+//! each axis has ~`exp(b t/3)` switches up to `t`), `max_steps`, `step_size_underflow`,
+//! `non_finite` (the state or the field stopped being finite: an exploding plant), or
+//! `interrupted` (the interrupt hook of [`simulate_interruptible`], polled every
+//! [`INTERRUPT_POLL`] accepted steps, asked to stop).
 
 use super::control::ClosedLoop;
 use super::dop853::{self, Dense};
@@ -39,6 +41,9 @@ use nalgebra::DVector;
 
 /// Sub-intervals of every accepted step on which the event functions are sampled.
 const EVENT_SAMPLES: usize = 8;
+
+/// Accepted steps between two calls of the interrupt hook of [`simulate_interruptible`].
+pub const INTERRUPT_POLL: u64 = 256;
 
 /// Kinds of events of the n-DOF integrator: those of SPEC §2 per axis, plus `slide_exit` and
 /// the terminal statuses of a numerical integration.
@@ -73,11 +78,14 @@ pub enum Kind {
     StepSizeUnderflow = 10,
     /// Terminal: the state or the vector field is not finite.
     NonFinite = 11,
+    /// Terminal: the interrupt hook asked to stop (polled every [`INTERRUPT_POLL`] accepted
+    /// steps).
+    Interrupted = 12,
 }
 
 impl Kind {
     /// All kinds, indexed by code.
-    pub const ALL: [Kind; 12] = [
+    pub const ALL: [Kind; 13] = [
         Kind::Start,
         Kind::Switch,
         Kind::Axis,
@@ -90,6 +98,7 @@ impl Kind {
         Kind::MaxSteps,
         Kind::StepSizeUnderflow,
         Kind::NonFinite,
+        Kind::Interrupted,
     ];
 
     /// Stable name (`"switch"`, `"slide_exit"`, `"non_finite"`, ...).
@@ -107,6 +116,7 @@ impl Kind {
             Kind::MaxSteps => "max_steps",
             Kind::StepSizeUnderflow => "step_size_underflow",
             Kind::NonFinite => "non_finite",
+            Kind::Interrupted => "interrupted",
         }
     }
 
@@ -593,12 +603,29 @@ fn illinois(
 /// trial stage only rejects the step (`h *= 0.2`) and is returned if the step size then
 /// underflows. An exploding or non-finite state is not an
 /// error: the run stops with status `non_finite` (or `step_size_underflow`).
-#[allow(clippy::too_many_lines)]
 pub fn simulate(
     lp: &ClosedLoop<'_>,
     q0: &DVector<f64>,
     dq0: &DVector<f64>,
     options: &Options,
+) -> Result<Run, CoreError> {
+    simulate_interruptible(lp, q0, dq0, options, &|| false)
+}
+
+/// [`simulate`] with an interrupt hook: `interrupt()` is called after every
+/// [`INTERRUPT_POLL`] accepted steps, and when it returns `true` the run stops at the current
+/// state (the end of the last accepted step, or its event) with status `interrupted`; the
+/// events and samples up to that time are kept.
+///
+/// # Errors
+/// As [`simulate`].
+#[allow(clippy::too_many_lines)]
+pub fn simulate_interruptible(
+    lp: &ClosedLoop<'_>,
+    q0: &DVector<f64>,
+    dq0: &DVector<f64>,
+    options: &Options,
+    interrupt: &dyn Fn() -> bool,
 ) -> Result<Run, CoreError> {
     let n = lp.dof();
     for (name, v) in [("q0", q0), ("dq0", dq0)] {
@@ -709,6 +736,7 @@ pub fn simulate(
     .map_err(fail)?;
     let mut recorded = 0u64;
     let mut steps = 0u64;
+    let mut accepted = 0u64;
     let status = loop {
         if t >= t_end || t_end - t <= 10.0 * ulp(t) {
             break Kind::End;
@@ -718,6 +746,9 @@ pub fn simulate(
         }
         if steps >= options.max_steps {
             break Kind::MaxSteps;
+        }
+        if accepted > 0 && accepted % INTERRUPT_POLL == 0 && interrupt() {
+            break Kind::Interrupted;
         }
         // A breakpoint within 10 ulps counts as reached: `t` moves onto it and the field is
         // re-evaluated with the force after the jump.
@@ -799,6 +830,7 @@ pub fn simulate(
                 Kind::StepSizeUnderflow
             };
         };
+        accepted += 1;
         // A step clipped to `stop_at` ends there exactly (`t + (stop_at - t)` can fall an ulp
         // short).
         let t_new = if clipped { stop_at } else { t + h_used };

@@ -58,7 +58,7 @@ pub mod model;
 pub use control::{Affine, AxisReference, ClosedLoop};
 pub use disturbance::{Disturbance, PerAxis, Profile};
 pub use integrator::{
-    DEFAULT_REST_FRACTION, Event as RobotEvent, Kind, Options as RobotOptions, Run, Sample,
-    simulate,
+    DEFAULT_REST_FRACTION, Event as RobotEvent, INTERRUPT_POLL, Kind, Options as RobotOptions, Run,
+    Sample, simulate, simulate_interruptible,
 };
 pub use model::{CartesianRobot, Model, Torsional, TwoLinkArm, check_inertia};
