@@ -701,6 +701,14 @@ def _labels(n: int) -> list[str]:
     return ["x1", "y1", "z1"] if n == 3 else [f"q{i + 1}" for i in range(n)]
 
 
+def _figure_axes(ax: Any) -> tuple[Any, Any]:
+    """The figure and Axes to draw on: ``ax`` and its figure, or a new figure's Axes."""
+    if ax is not None:
+        return ax.figure, ax
+    fig = _pyplot().figure()
+    return fig, fig.add_subplot()
+
+
 def plot_positions(tr: RobotTrajectory, ax: Any = None) -> Figure:
     """Figure 4(a): positions (m or rad) versus time (s) with their targets (dashed).
 
@@ -711,9 +719,7 @@ def plot_positions(tr: RobotTrajectory, ax: Any = None) -> Figure:
     ImportError
         matplotlib is not installed.
     """
-    plt = _pyplot()
-    fig = plt.figure() if ax is None else ax.figure
-    ax = fig.add_subplot() if ax is None else ax
+    fig, ax = _figure_axes(ax)
     for i, name in enumerate(_labels(tr.q.shape[1])):
         (line,) = ax.plot(tr.t, tr.q[:, i], label=name)
         target = tr.targets[i] if i < len(tr.targets) else None
@@ -735,9 +741,7 @@ def plot_torques(tr: RobotTrajectory, ax: Any = None) -> Figure:
     ImportError
         matplotlib is not installed.
     """
-    plt = _pyplot()
-    fig = plt.figure() if ax is None else ax.figure
-    ax = fig.add_subplot() if ax is None else ax
+    fig, ax = _figure_axes(ax)
     for i in range(tr.tau.shape[1]):
         ax.plot(tr.t, tr.tau[:, i], label=f"tau{i + 1}")
     ax.set_xlabel("t [s]")
