@@ -26,6 +26,7 @@ from .basin import (
     classify_analytic,
 )
 from .batch import BatchResult, RunStatus, run_batch
+from .errors import CruiseSmcWarning, Theorem5Warning
 from .reference import Reference
 from .trajectory import DEFAULT_MAX_EVENTS, Trajectory, simulate
 
@@ -38,8 +39,10 @@ __all__ = [
     "Basin",
     "BasinMap",
     "BatchResult",
+    "CruiseSmcWarning",
     "Reference",
     "RunStatus",
+    "Theorem5Warning",
     "Trajectory",
     "__version__",
     "area_fractions",
