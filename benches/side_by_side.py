@@ -658,10 +658,10 @@ def part_a(ref: Reference, quick: bool, numba_parts: Any, log: Callable[[str], N
     params = AXIS.params
 
     def core() -> Any:
-        return _core.simulate(*params, X0[0], X0[1], T_END, None, 1_000_000)
+        return _core.ExactRun.simulate(*params, X0[0], X0[1], T_END, None, 1_000_000)
 
-    secs, (t, e, k, m) = best_time(core, repeats=7, number=300)
-    c = compare(ref, t, e, kinds[k].tolist(), modes[m].tolist())
+    secs, run = best_time(core, repeats=7, number=300)
+    c = compare(ref, run.t, run.e, kinds[run.kind_codes].tolist(), modes[run.mode_codes].tolist())
     exact_row("cruise_smc._core.simulate (private binding, info)", secs, c, "no validation/wrapper")
     rows[0].note = "; ".join(
         x

@@ -38,7 +38,7 @@ def test_batch_equals_single_runs() -> None:
         assert cs.RunStatus(res.status[i]).name.lower() == tr.status
         for got, want in [
             (res.time_to_cruise[i], tr.time_to_cruise),
-            (res.slide_duration[i], tr.cruise_duration),
+            (res.cruise_duration[i], tr.cruise_duration),
             (res.arrival_time[i], tr.arrival_time),
         ]:
             assert got == want or (math.isnan(got) and math.isnan(want))
@@ -112,7 +112,7 @@ def test_invalid_rows_raise_or_are_flagged(torsional: cs.Axis) -> None:
         cs.run_batch(1e308, 0.0, torsional, target=-1e308, t_end=1.0)
     with pytest.raises(ValueError, match=r"row 0 is invalid: invalid input x1 - target"):
         cs.classify_analytic(torsional, 1e308, 0.0, target=-1e308)
-    with pytest.raises(ValueError, match="threads must be between 1 and 256"):
+    with pytest.raises(ValueError, match="threads: must be between 1 and 256"):
         cs.classify_analytic(torsional, 0.0, 0.0, threads=-1)
 
 
@@ -135,8 +135,8 @@ def test_invalid_rows_raise_or_are_flagged(torsional: cs.Axis) -> None:
         ({"t_end": -1.0}, ValueError, "t_end"),
         ({"settle_tol": 0.0}, ValueError, "settle_tol"),
         ({"max_events": -3}, ValueError, "max_events must be >= 0"),
-        ({"threads": 0}, ValueError, "threads must be between 1 and 256"),
-        ({"threads": 100_000}, ValueError, "threads must be between 1 and 256"),
+        ({"threads": 0}, ValueError, "threads: must be between 1 and 256"),
+        ({"threads": 100_000}, ValueError, "threads: must be between 1 and 256"),
         ({"threads": 1.5}, TypeError, "threads must be an integer"),
         ({"chunk_size": 0}, ValueError, "chunk_size must be >= 1"),
         ({"on_invalid": "ignore"}, ValueError, "on_invalid must be 'raise' or 'flag'"),

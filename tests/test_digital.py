@@ -801,7 +801,7 @@ def test_observer_poles_validate_b_and_the_period() -> None:
 def test_threads_and_times_are_named(torsional: cs.Axis) -> None:
     with pytest.raises(TypeError, match="threads must be an integer"):
         dg.monte_carlo(BASE, 4, seed=0, t_end=1.0, threads="2")
-    with pytest.raises(ValueError, match="threads must be between 1 and 256"):
+    with pytest.raises(ValueError, match="threads: must be between 1 and 256"):
         dg.monte_carlo(BASE, 4, seed=0, t_end=1.0, threads=0)
     tr = dg.simulate(torsional, (0.5, 1.5), 0.1, period=0.01, observer="ideal")
     with pytest.raises(TypeError, match="times must be real numbers"):

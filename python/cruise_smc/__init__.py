@@ -28,7 +28,7 @@ from .basin import (
 from .batch import BatchResult, RunStatus, run_batch
 from .errors import CruiseSmcWarning, Theorem5Warning
 from .reference import Reference
-from .trajectory import DEFAULT_MAX_EVENTS, Trajectory, simulate
+from .trajectory import DEFAULT_MAX_EVENTS, EventKind, Mode, Trajectory, simulate
 
 #: The package version, a PEP 440 string (``"0.1.0"``).
 __version__ = "0.1.0"
@@ -40,6 +40,8 @@ __all__ = [
     "BasinMap",
     "BatchResult",
     "CruiseSmcWarning",
+    "EventKind",
+    "Mode",
     "Reference",
     "RunStatus",
     "Theorem5Warning",

@@ -1,15 +1,23 @@
 """Private native module of cruise_smc (built from crates/smc_py). Not a public API."""
 
-from typing import Any
+from typing import Any, final
 
 import numpy as np
 import numpy.typing as npt
+from typing_extensions import disjoint_base
 
 __all__ = [
     "DEFAULT_MAX_EVENTS",
+    "EVENT_BYTES",
+    "MAX_THREADS",
+    "ExactRun",
     "axis_from_physical",
     "basin_codes",
+    "basin_row_lengths",
+    "basin_thresholds",
+    "boundary_points",
     "check_axis",
+    "check_threads",
     "classify_analytic",
     "digital_check_gain",
     "digital_input_names",
@@ -20,16 +28,17 @@ __all__ = [
     "digital_sample",
     "digital_sample_count",
     "digital_simulate",
-    "evaluate",
     "names",
     "robot_names",
     "robot_simulate",
     "run_batch",
     "run_status_names",
-    "simulate",
+    "time_to_speed",
 ]
 
 DEFAULT_MAX_EVENTS: int
+EVENT_BYTES: int
+MAX_THREADS: int
 
 _FloatArray = npt.NDArray[np.float64]
 _Inputs = tuple[_FloatArray, ...]
@@ -39,31 +48,74 @@ def axis_from_physical(
     inertia: float, damping: float, torque: float, cruise_speed: float, disturbance: float
 ) -> tuple[float, float, float, float]: ...
 def names() -> tuple[list[str], list[str]]: ...
-def simulate(
-    b: float,
-    alpha: float,
-    beta: float,
-    d: float,
-    e1: float,
-    e2: float,
-    t_end: float | None,
-    settle_tol: float | None,
-    max_events: int,
-) -> tuple[
-    npt.NDArray[np.float64],
-    npt.NDArray[np.float64],
-    npt.NDArray[np.uint8],
-    npt.NDArray[np.uint8],
-]: ...
-def evaluate(
-    params: tuple[float, float, float, float],
-    t: npt.NDArray[np.float64],
-    e: npt.NDArray[np.float64],
-    kind: npt.NDArray[np.uint8],
-    mode: npt.NDArray[np.uint8],
-    times: npt.NDArray[np.float64],
-    quantity: str,
-) -> npt.NDArray[np.float64]: ...
+
+_Params = tuple[float, float, float, float]
+
+@final
+class ExactRun:
+    @staticmethod
+    def simulate(
+        b: float,
+        alpha: float,
+        beta: float,
+        d: float,
+        e1: float,
+        e2: float,
+        t_end: float | None,
+        settle_tol: float | None,
+        max_events: int,
+    ) -> ExactRun: ...
+    @staticmethod
+    def from_arrays(
+        params: _Params,
+        t: npt.NDArray[np.float64],
+        e: npt.NDArray[np.float64],
+        kind: npt.NDArray[np.uint8],
+        mode: npt.NDArray[np.uint8],
+    ) -> ExactRun: ...
+    def __reduce__(self) -> tuple[Any, ...]: ...
+    def __len__(self) -> int: ...
+    @property
+    def params(self) -> _Params: ...
+    @property
+    def t(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def e(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def kind_codes(self) -> npt.NDArray[np.uint8]: ...
+    @property
+    def mode_codes(self) -> npt.NDArray[np.uint8]: ...
+    @property
+    def status(self) -> str: ...
+    @property
+    def nbytes(self) -> int: ...
+    def outcome(
+        self,
+    ) -> tuple[int, float, float, float, float, int, float, float, float, str]: ...
+    def states(
+        self,
+        times: npt.NDArray[np.float64],
+        xd: npt.NDArray[np.float64],
+        vd: npt.NDArray[np.float64],
+    ) -> npt.NDArray[np.float64]: ...
+    def controls(
+        self,
+        times: npt.NDArray[np.float64],
+        vd: npt.NDArray[np.float64],
+        ad: npt.NDArray[np.float64],
+    ) -> npt.NDArray[np.float64]: ...
+    def lyapunov(self, times: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]: ...
+    def absolute(
+        self, xd: npt.NDArray[np.float64], vd: npt.NDArray[np.float64]
+    ) -> npt.NDArray[np.float64]: ...
+
+def time_to_speed(params: _Params, x2: float, v_star: float) -> float: ...
+def basin_thresholds(params: _Params) -> tuple[float, float]: ...
+def boundary_points(
+    params: _Params, x2: npt.NDArray[np.float64]
+) -> tuple[npt.NDArray[np.float64], list[str]]: ...
+def basin_row_lengths(params: _Params, x2: float, lo: float, hi: float) -> tuple[float, float]: ...
+def check_threads(threads: int) -> None: ...
 def run_batch(
     inputs: _Inputs,
     start: int,

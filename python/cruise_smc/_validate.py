@@ -14,6 +14,8 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from . import _core
+
 
 def real(name: str, value: Any) -> float:
     """``value`` as a finite float; ``TypeError`` if it is not a real number."""
@@ -71,12 +73,11 @@ def real_array(name: str, value: Any, shape: tuple[int | None, ...]) -> npt.NDAr
 
 
 def threads(value: Any) -> int | None:
-    """``None`` (all cores) or a thread count in ``1..=256``."""
+    """``None`` (all cores) or a thread count the core accepts (``1..=MAX_THREADS``)."""
     if value is None:
         return None
     if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Integral):
         raise TypeError(f"threads must be an integer, got {type(value).__name__}")
     n = int(value)
-    if not 1 <= n <= 256:
-        raise ValueError(f"threads must be between 1 and 256 (or None for all cores), got {n}")
+    _core.check_threads(max(min(n, 2**127 - 1), -(2**127)))  # the rule is the core's
     return n

@@ -51,6 +51,7 @@ class Axis:
         for name in ("b", "alpha", "beta", "d"):
             object.__setattr__(self, name, real(name, getattr(self, name)))
         _core.check_axis(self.b, self.alpha, self.beta, self.d)
+        object.__setattr__(self, "_params", (self.b, self.alpha, self.beta, self.d))
 
     @classmethod
     def from_physical(
@@ -100,4 +101,5 @@ class Axis:
     @property
     def params(self) -> tuple[float, float, float, float]:
         """``(b, alpha, beta, d)``."""
-        return (self.b, self.alpha, self.beta, self.d)
+        params: tuple[float, float, float, float] = self.__dict__["_params"]
+        return params

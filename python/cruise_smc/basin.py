@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import enum
-import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -21,17 +20,19 @@ if TYPE_CHECKING:
 FloatArray = npt.NDArray[np.float64]
 
 
-class Basin(enum.IntEnum):
-    """Where a trajectory lands first (codes of :func:`classify`)."""
+_GAMMA_R, _GAMMA_L, _T, _UNDECIDED = _core.basin_codes()
 
-    GAMMA_R = 0  #: slides on ``Sigma0+ = {x1 > xd, x2 = -beta}``, approaching from the right
-    GAMMA_L = 1  #: slides on ``Sigma0- = {x1 < xd, x2 = +beta}``, approaching from the left
-    T = 2  #: reaches ``Sigma00 = {x1 = xd, |x2| <= beta}`` without sliding
+
+class Basin(enum.IntEnum):
+    """Where a trajectory lands first (codes of :func:`classify`, from the core's table)."""
+
+    GAMMA_R = _GAMMA_R  #: slides on ``Sigma0+ = {x1 > xd, x2 = -beta}``, from the right
+    GAMMA_L = _GAMMA_L  #: slides on ``Sigma0- = {x1 < xd, x2 = +beta}``, from the left
+    T = _T  #: reaches ``Sigma00 = {x1 = xd, |x2| <= beta}`` without sliding
 
 
 #: Label of a sample whose basin is undecided (invalid row with ``on_invalid="flag"``).
-UNDECIDED = 255
-assert _core.basin_codes() == (Basin.GAMMA_R, Basin.GAMMA_L, Basin.T, UNDECIDED)
+UNDECIDED: int = _UNDECIDED
 
 
 def _params(axis_or_params: Any) -> tuple[Axis | None, dict[str, Any]]:
@@ -245,7 +246,8 @@ def boundary_curves(
 ) -> dict[str, tuple[FloatArray, FloatArray]]:
     """Boundary curves of the basins (see :meth:`BasinMap.boundaries`) over ``x2_range``.
 
-    Each level set ``gamma+-(x) = level`` is solved for ``x1`` as a function of ``x2``:
+    Each level set ``gamma+-(x) = level`` is solved for ``x1`` as a function of ``x2`` by the
+    core (``smc_core::basin::boundary_points``):
     ``x1 = (level + A ln((b x2 + A)/(b beta + A)))/b² - (x2 - beta)/b`` for gamma+ (A = alpha - d),
     ``x1 = (level - B ln((B - b x2)/(b beta + B)))/b² - (x2 + beta)/b`` for gamma- (B = alpha + d).
 
@@ -272,33 +274,9 @@ def boundary_curves(
         ``n`` is not a non-negative integer, or ``x2_range`` not a pair of numbers (raised
         by numpy).
     """
-    b, alpha, beta, d = axis.params
-    a_, b_ = alpha - d, alpha + d
     x2 = np.linspace(x2_range[0], x2_range[1], n)
-    with np.errstate(invalid="ignore", divide="ignore"):
-
-        def x1_plus(level: float) -> FloatArray:
-            out: FloatArray = (level + a_ * np.log((b * x2 + a_) / (b * beta + a_))) / b**2 - (
-                x2 - beta
-            ) / b
-            return out
-
-        def x1_minus(level: float) -> FloatArray:
-            out: FloatArray = (level - b_ * np.log((b_ - b * x2) / (b * beta + b_))) / b**2 - (
-                x2 + beta
-            ) / b
-            return out
-
-        g2p = b * (-2 * beta) - a_ * np.log((a_ - b * beta) / (a_ + b * beta))
-        g2m = b * (2 * beta) + b_ * np.log((b_ - b * beta) / (b_ + b * beta))
-        c2p, c1m, c2m, c1p = x1_plus(g2p), x1_minus(0.0), x1_minus(g2m), x1_plus(0.0)
-        pieces = {
-            "gamma2+": (c2p, (c2p > 0) & (x2 > -beta) | (c2p < 0) & (x2 > beta)),
-            "gamma1-": (c1m, (c1m >= 0) & (x2 <= -beta)),
-            "gamma2-": (c2m, (c2m < 0) & (x2 < beta) | (c2m > 0) & (x2 < -beta)),
-            "gamma1+": (c1p, (c1p <= 0) & (x2 >= beta)),
-        }
-    return {name: (np.where(keep, c1, np.nan) + target, x2) for name, (c1, keep) in pieces.items()}
+    x1, names = _core.boundary_points(axis.params, x2)
+    return {name: (x1[k] + target, x2) for k, name in enumerate(names)}
 
 
 def basin_map(
@@ -367,9 +345,9 @@ def area_fractions(
       ``-beta <= x2 < beta``; ``e1 <= min(0, c1+(x2))`` for ``x2 >= beta``,
 
     where ``c2+``, ``c1-``, ``c2-``, ``c1+`` are the boundary curves of :func:`boundary_curves`
-    solved for ``x1``. The area is the integral over ``x2`` of the interval lengths clipped to
-    the box (``scipy.integrate.quad`` with breakpoints at ``-+beta``, absolute error
-    ``epsabs``); T is the rest.
+    solved for ``x1`` (the core's ``smc_core::basin::row_lengths``). The area is the integral
+    over ``x2`` of the interval lengths clipped to the box (``scipy.integrate.quad`` with
+    breakpoints at ``-+beta``, absolute error ``epsabs``); T is the rest.
 
     Raises
     ------
@@ -385,36 +363,14 @@ def area_fractions(
             f"the box must be finite with x1_range and x2_range increasing, got "
             f"{tuple(x1_range)} by {tuple(x2_range)}"
         )
-    b, alpha, beta, d = axis.params
-    a_, b_ = alpha - d, alpha + d
-    level_plus = b * (-2 * beta) - a_ * math.log((a_ - b * beta) / (a_ + b * beta))
-    level_minus = b * (2 * beta) + b_ * math.log((b_ - b * beta) / (b_ + b * beta))
-
-    def on_plus(x2: float, level: float) -> float:
-        # gamma+ = level solved for x1 (needs b x2 + A > 0, true where it is used).
-        return (level + a_ * math.log((b * x2 + a_) / (b * beta + a_))) / b**2 - (x2 - beta) / b
-
-    def on_minus(x2: float, level: float) -> float:
-        # gamma- = level solved for x1 (needs B - b x2 > 0, true where it is used).
-        return (level - b_ * math.log((b_ - b * x2) / (b * beta + b_))) / b**2 - (x2 + beta) / b
+    params = axis.params
+    beta = axis.beta
 
     def right(x2: float) -> float:
-        if x2 > beta:
-            start = on_plus(x2, level_plus)
-        elif x2 > -beta:
-            start = max(0.0, on_plus(x2, level_plus))
-        else:
-            start = max(0.0, on_minus(x2, 0.0))
-        return max(0.0, hi - max(lo, start))
+        return _core.basin_row_lengths(params, x2, lo, hi)[0]
 
     def left(x2: float) -> float:
-        if x2 < -beta:
-            stop = on_minus(x2, level_minus)
-        elif x2 < beta:
-            stop = min(0.0, on_minus(x2, level_minus))
-        else:
-            stop = min(0.0, on_plus(x2, 0.0))
-        return max(0.0, min(hi, stop) - lo)
+        return _core.basin_row_lengths(params, x2, lo, hi)[1]
 
     breaks = [v for v in (-beta, beta) if y_lo < v < y_hi]
     total = (hi - lo) * (y_hi - y_lo)

@@ -8,6 +8,7 @@ outputs. Each sample is independent, so results do not depend on ``threads`` or 
 from __future__ import annotations
 
 import enum
+import warnings
 from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
@@ -31,18 +32,19 @@ INPUT_NAMES = ("x1", "x2", "b", "alpha", "beta", "d", "target")
 DEFAULT_CHUNK = 1 << 18
 
 
+_STATUS = {name: code for code, name in enumerate(_core.run_status_names())}
+
+
 class RunStatus(enum.IntEnum):
-    """How one sample of a batch stopped (codes of ``BatchResult.status``)."""
+    """How one sample of a batch stopped (codes of ``BatchResult.status``, from the core's
+    table ``smc_core::outcome::RunStatus``; ``NOT_RUN`` is the Python side's mark)."""
 
-    END = 0  #: the horizon t_end was reached
-    SETTLED = 1  #: the certified settling test holds
-    MAX_EVENTS = 2  #: the max_events guard stopped it
-    ARRIVED = 3  #: stopped at the first arrival in Sigma00 (stop_at_arrival)
-    INVALID = 4  #: invalid parameters or state (on_invalid="flag")
+    END = _STATUS["end"]  #: the horizon t_end was reached
+    SETTLED = _STATUS["settled"]  #: the certified settling test holds
+    MAX_EVENTS = _STATUS["max_events"]  #: the max_events guard stopped it
+    ARRIVED = _STATUS["arrived"]  #: stopped at the first arrival in Sigma00 (stop_at_arrival)
+    INVALID = _STATUS["invalid"]  #: invalid parameters or state (on_invalid="flag")
     NOT_RUN = 255  #: not computed (the batch was interrupted)
-
-
-assert [s.name.lower() for s in RunStatus][:5] == _core.run_status_names()
 
 
 @dataclass(frozen=True, eq=False)
@@ -53,8 +55,10 @@ class BatchResult:
     ----------
     basin : ndarray of uint8
         :class:`~cruise_smc.Basin` code of the first landing, 255 if undecided.
-    time_to_cruise, slide_duration, arrival_time, settle_time : ndarray of float64
-        Seconds; NaN where it did not happen (no slide, not arrived, not settled).
+    time_to_cruise, cruise_duration, arrival_time, settle_time : ndarray of float64
+        Seconds; NaN where it did not happen within the run (no slide, a slide not ended,
+        not arrived, not settled). ``cruise_duration`` is the time spent sliding (the old
+        name ``slide_duration`` is a deprecated alias).
     n_switches : ndarray of uint64
         Number of ``switch`` events.
     t_final : ndarray of float64
@@ -69,7 +73,7 @@ class BatchResult:
 
     basin: npt.NDArray[np.uint8]
     time_to_cruise: FloatArray
-    slide_duration: FloatArray
+    cruise_duration: FloatArray
     arrival_time: FloatArray
     settle_time: FloatArray
     n_switches: npt.NDArray[np.uint64]
@@ -83,6 +87,17 @@ class BatchResult:
     def shape(self) -> tuple[int, ...]:
         """Broadcast shape of the inputs."""
         return self.basin.shape
+
+    @property
+    def slide_duration(self) -> FloatArray:
+        """Deprecated alias of :attr:`cruise_duration` (removed in the next release)."""
+        warnings.warn(
+            "BatchResult.slide_duration is deprecated and will be removed in the next "
+            "release; use cruise_duration",
+            DeprecationWarning,
+            stacklevel=2,
+        )
+        return self.cruise_duration
 
     @property
     def x_final(self) -> FloatArray:
@@ -111,7 +126,7 @@ class BatchResult:
 OUTPUT_NAMES = (
     "basin",
     "time_to_cruise",
-    "slide_duration",
+    "cruise_duration",
     "arrival_time",
     "settle_time",
     "n_switches",

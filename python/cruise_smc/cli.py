@@ -223,7 +223,7 @@ def cmd_simulate(ns: argparse.Namespace) -> int:
     _print_events(tr, ns.print_events)
     s = tr.summary()
     print(
-        f"status {s['status']}: {s['events']} events, {s['switches']} switches, "
+        f"status {s['status']}: {s['events']} events, {s['n_switches']} switches, "
         f"time to cruise {s['time_to_cruise']:.9g} s, cruise {s['cruise_duration']:.9g} s, "
         f"arrival {s['arrival_time']:.9g} s, t_final {s['t_final']:.9g} s, "
         f"x_final ({s['x_final'][0]:.6g}, {s['x_final'][1]:.6g})"

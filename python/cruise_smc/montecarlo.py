@@ -597,7 +597,7 @@ class SweepResult:
             "cruise": self.outcomes.time_to_cruise,
             "settle": self.outcomes.settle_time,
             "arrive": self.outcomes.arrival_time,
-            "slide": self.outcomes.slide_duration,
+            "slide": self.outcomes.cruise_duration,
         }.get(metric)
         if col is None:
             raise ValueError(

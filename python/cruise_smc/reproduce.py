@@ -25,8 +25,8 @@ from typing import TYPE_CHECKING, Any, cast
 import numpy as np
 import numpy.typing as npt
 
+from . import _core, robot
 from . import digital as dg
-from . import robot
 from .axis import Axis
 from .basin import Basin, area_fractions, basin_map, classify
 from .montecarlo import Uniform, monte_carlo
@@ -182,13 +182,12 @@ def _save(fig: MplFigure, settings: Settings, name: str) -> str:
 
 # -- Example 9: the torsional plant (Fig. 7) ------------------------------------------------
 def time_to_speed(axis: Axis, x2: float, v_star: float) -> float:
-    """Closed-form time for the velocity to go from ``x2`` to ``v_star`` under constant u
-    (SPEC §3, d = 0): ``ln((x2 - c)/(v* - c))/b`` with ``c = -alpha/b`` when ``x2 > v*``
-    (u = -alpha) and ``c = +alpha/b`` otherwise. With ``v* = +-beta`` from outside G it is
-    Remark 2 of the paper (whose printed formula for ``x2 < -beta`` has a wrong denominator)."""
-    b, alpha, _, _ = axis.params
-    c = -alpha / b if x2 > v_star else alpha / b
-    return math.log((x2 - c) / (v_star - c)) / b
+    """Closed-form time (s) for the velocity to go from ``x2`` to ``v_star`` under the constant
+    control that drives it there (SPEC §3): ``ln((x2 - c)/(v* - c))/b`` with the terminal
+    velocity ``c = (d - alpha s)/b``, ``s = +1`` when ``x2 > v*``. With ``v* = +-beta`` from
+    outside G it is Remark 2 of the paper (whose printed formula for ``x2 < -beta`` has a wrong
+    denominator). Computed by the core (``Axis::time_to_speed``)."""
+    return _core.time_to_speed(axis.params, x2, v_star)
 
 
 def step_example9(settings: Settings) -> StepResult:
@@ -233,7 +232,7 @@ def step_example9(settings: Settings) -> StepResult:
         "x0": list(x0),
         "t_end": t_end,
         "events": s["events"],
-        "switches": s["switches"],
+        "switches": s["n_switches"],
         "time_to_cruise": s["time_to_cruise"],
         # From (0.5, 1.5) (x1 > 0, sigma > 0) the state crosses G and slides on x2 = -beta.
         "time_to_cruise_closed_form": time_to_speed(axis, x0[1], -axis.beta),
@@ -525,7 +524,7 @@ def step_tracking(settings: Settings) -> StepResult:
         "status": tr.status,
         "t_stop": t_stop,
         "events": s["events"],
-        "switches": s["switches"],
+        "switches": s["n_switches"],
         "time_to_cruise": s["time_to_cruise"],
         "cruise_duration": s["cruise_duration"],
         "arrival_time": s["arrival_time"],

@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
+import enum
 import functools
 import math
-from dataclasses import dataclass, field
+import warnings
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -19,9 +20,29 @@ if TYPE_CHECKING:
     import pandas as pd
 
 FloatArray = npt.NDArray[np.float64]
+#: Names of the event kinds and modes of SPEC §2, indexed by their one-byte codes (the core's
+#: table: ``smc_core::mode``).
 KIND_NAMES, MODE_NAMES = (np.array(n) for n in _core.names())
 #: Default bound on the events after the start (SPEC §2).
 DEFAULT_MAX_EVENTS: int = _core.DEFAULT_MAX_EVENTS
+#: Bytes the core holds per stored event (time, state, kind and mode codes).
+EVENT_BYTES: int = _core.EVENT_BYTES
+
+
+def _member(name: str) -> str:
+    return name.upper().replace("+", "_PLUS").replace("-", "_MINUS")
+
+
+#: Event kinds by code (``EventKind.SLIDE_START == 3``), built from the core's table; the
+#: SPEC name of a code is ``KIND_NAMES[code]``.
+EventKind = enum.IntEnum(  # type: ignore[misc]
+    "EventKind", [(_member(n), i) for i, n in enumerate(KIND_NAMES)], module=__name__
+)
+#: Modes by code (``Mode.SIGMA_PLUS == 0``), built from the core's table; the SPEC name of a
+#: code is ``MODE_NAMES[code]``.
+Mode = enum.IntEnum(  # type: ignore[misc]
+    "Mode", [(_member(n), i) for i, n in enumerate(MODE_NAMES)], module=__name__
+)
 
 
 def _readonly(a: npt.NDArray[Any]) -> npt.NDArray[Any]:
@@ -29,9 +50,31 @@ def _readonly(a: npt.NDArray[Any]) -> npt.NDArray[Any]:
     return a
 
 
-@dataclass(frozen=True, repr=False, eq=False)
+def _deprecated(old: str, new: str) -> None:
+    warnings.warn(
+        f"{old} is deprecated and will be removed in the next release; use {new}",
+        DeprecationWarning,
+        stacklevel=3,
+    )
+
+
+class Summary(dict[str, Any]):
+    """The outcomes of a run as a dict; the old key ``"switches"`` still reads
+    ``"n_switches"`` (deprecated, with a ``DeprecationWarning``)."""
+
+    def __missing__(self, key: str) -> Any:
+        if key == "switches":
+            _deprecated('summary()["switches"]', 'summary()["n_switches"]')
+            return self["n_switches"]
+        raise KeyError(key)
+
+
 class Trajectory:
     """The exact events of one run, with exact dense evaluation between them.
+
+    The run is held by the Rust core (``_core.ExactRun``): queries go to it and cost
+    O(m log n) for m times on n events; the arrays below are made once, on first access,
+    and are read-only. Runs pickle (the loaded run is validated by the core).
 
     Attributes
     ----------
@@ -51,57 +94,106 @@ class Trajectory:
     mode : ndarray, shape (n,), str
         Mode after each event: ``sigma+``, ``sigma-``, ``slide+``, ``slide-``, ``rest``, and for
         the terminal event ``end``, ``settled`` or ``max_events``.
+    kind_codes, mode_codes : ndarray, shape (n,), uint8
+        The same as one-byte codes (:data:`EventKind`, :data:`Mode`): what the run stores.
     status : str
         The terminal event's kind.
     """
 
+    __slots__ = ("__dict__", "_outcome", "_run", "axis", "target")
     axis: Axis
     target: float | Reference
-    t: FloatArray
-    e: FloatArray
-    status: str
-    _codes: tuple[npt.NDArray[np.uint8], npt.NDArray[np.uint8]] = field(repr=False)
+    _run: _core.ExactRun
+    _outcome: tuple[Any, ...] | None
 
-    # Derived arrays, built on first use (a simulate call stays close to the engine's cost).
+    def __init__(self, axis: Axis, target: float | Reference, run: _core.ExactRun) -> None:
+        """Wraps a run of the core (use :func:`simulate` to make one)."""
+        if run.params != axis.params:
+            raise ValueError(
+                f"run: its parameters {run.params} are not those of axis {axis.params}"
+            )
+        set_ = object.__setattr__
+        set_(self, "axis", axis)
+        set_(self, "target", target)
+        set_(self, "_run", run)
+        set_(self, "_outcome", None)
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        raise AttributeError(f"Trajectory is read-only: cannot set {name!r}")
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        return (Trajectory, (self.axis, self.target, self._run))
+
+    # -- arrays, made once by the core --------------------------------------------------
+    @property
+    def t(self) -> FloatArray:
+        """Event times, s, shape (n,), float64; read-only."""
+        out: FloatArray = self._run.t
+        return out
+
+    @property
+    def e(self) -> FloatArray:
+        """States in error coordinates after each event, shape (n, 2), float64; read-only."""
+        out: FloatArray = self._run.e
+        return out
+
+    @property
+    def kind_codes(self) -> npt.NDArray[np.uint8]:
+        """Event kind codes (:data:`EventKind`), shape (n,), uint8; read-only."""
+        out: npt.NDArray[np.uint8] = self._run.kind_codes
+        return out
+
+    @property
+    def mode_codes(self) -> npt.NDArray[np.uint8]:
+        """Mode codes after each event (:data:`Mode`), shape (n,), uint8; read-only."""
+        out: npt.NDArray[np.uint8] = self._run.mode_codes
+        return out
+
+    @property
+    def status(self) -> str:
+        """The terminal event's kind: ``end``, ``settled`` or ``max_events``."""
+        return self._run.status
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes the core holds for the run (:data:`EVENT_BYTES` per event); the arrays
+        made on first access add ``t`` 8, ``e`` 16, ``x`` 16 and the codes 1 + 1 bytes per
+        event, and the string views ``kind``/``mode`` 44 and 40."""
+        return self._run.nbytes
+
     @functools.cached_property
     def x(self) -> FloatArray:
         """Absolute states after each event, ``e + (xd(t), xd'(t))``, shape (n, 2), float64.
 
         Position (rad or m) and velocity (rad/s or m/s); read-only.
         """
-        if isinstance(self.target, Reference):
-            xd, vd, _ = self.target.evaluate(self.t)
-            return _readonly(self.e + np.column_stack([xd, vd]))
-        return _readonly(self.e + np.array([self.target, 0.0]))
+        xd, vd, _ = self._reference(self.t)
+        out: FloatArray = self._run.absolute(xd, vd)
+        return out
 
     @functools.cached_property
     def kind(self) -> npt.NDArray[np.str_]:
         """Event kinds, shape (n,), numpy str array with the names of SPEC §2; read-only."""
-        return _readonly(KIND_NAMES[self._codes[0]])
+        return _readonly(KIND_NAMES[self.kind_codes])
 
     @functools.cached_property
     def mode(self) -> npt.NDArray[np.str_]:
         """Mode after each event, shape (n,), numpy str array with the names of SPEC §2."""
-        return _readonly(MODE_NAMES[self._codes[1]])
+        return _readonly(MODE_NAMES[self.mode_codes])
 
     # -- dense exact evaluation ------------------------------------------------------------
     def _times(self, times: Any) -> tuple[FloatArray, bool]:
+        if type(times) is float and math.isfinite(times):
+            return np.array([times]), True
         arr = np.asarray(times)
         scalar = arr.ndim == 0
         return real_array("times", arr.reshape(-1) if scalar else arr, (None,)), scalar
 
-    def _evaluate(self, times: FloatArray, quantity: str) -> FloatArray:
-        kind, mode = self._codes
-        out: FloatArray = _core.evaluate(
-            self.axis.params, self.t, self.e, kind, mode, times, quantity
-        )
-        return out
-
     def _reference(self, times: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """``(xd, xd', xd'')`` at ``times`` (length-1 arrays for a constant target)."""
         if isinstance(self.target, Reference):
             return self.target.evaluate(times)
-        zero = np.zeros_like(times)
-        return np.full_like(times, self.target), zero, zero
+        return np.array([self.target]), _ZERO, _ZERO
 
     def sample(self, times: Any) -> FloatArray:
         """Exact absolute states at ``times``.
@@ -124,9 +216,8 @@ class Trajectory:
             ``times`` is not 1-D, not finite, or outside the simulated interval.
         """
         ts, scalar = self._times(times)
-        e = self._evaluate(ts, "state")
         xd, vd, _ = self._reference(ts)
-        x = e + np.column_stack([xd, vd])
+        x: FloatArray = self._run.states(ts, xd, vd)
         return x[0] if scalar else x
 
     def control(self, times: Any) -> FloatArray:
@@ -138,9 +229,8 @@ class Trajectory:
         Same arguments and errors as :meth:`sample`; returns shape (m,) (or a scalar).
         """
         ts, scalar = self._times(times)
-        u = self._evaluate(ts, "control")
         _, vd, ad = self._reference(ts)
-        u = u + self.axis.b * vd + ad
+        u: FloatArray = self._run.controls(ts, vd, ad)
         return u[0] if scalar else u
 
     def lyapunov(self, times: Any) -> FloatArray:
@@ -150,50 +240,66 @@ class Trajectory:
         ``V_d >= (alpha - |d|) |e1|``. Same arguments and errors as :meth:`sample`.
         """
         ts, scalar = self._times(times)
-        v = self._evaluate(ts, "lyapunov")
+        v: FloatArray = self._run.lyapunov(ts)
         return v[0] if scalar else v
 
-    # -- outcomes -------------------------------------------------------------------------
+    # -- outcomes (computed once by the core: smc_core::outcome) ----------------------------
+    def _outcomes(self) -> tuple[Any, ...]:
+        if self._outcome is None:
+            object.__setattr__(self, "_outcome", self._run.outcome())
+        assert self._outcome is not None
+        return self._outcome
+
     @property
     def n_switches(self) -> int:
         """Number of ``switch`` events (sign changes of u inside ``G``)."""
-        return int(np.count_nonzero(self.kind == "switch"))
+        return int(self._outcomes()[5])
 
     @property
     def time_to_cruise(self) -> float:
         """Time of the first ``slide_start`` (s); 0 for a start on a sliding line; NaN if none."""
-        if self.mode[0] in ("slide+", "slide-"):
-            return 0.0
-        hits = np.flatnonzero(self.kind == "slide_start")
-        return float(self.t[hits[0]]) if hits.size else float("nan")
+        return float(self._outcomes()[1])
 
     @property
     def cruise_duration(self) -> float:
-        """Exact slide duration ``|e1|/beta`` at the first slide start (s); NaN if none."""
-        hits = np.flatnonzero(np.isin(self.mode, ("slide+", "slide-")))
-        if not hits.size:
-            return float("nan")
-        return float(abs(self.e[hits[0], 0]) / self.axis.beta)
+        """Time spent sliding (s): ``|e1|/beta`` at the slide start, once the slide has ended
+        within the run; NaN if the run did not slide or stopped while sliding."""
+        return float(self._outcomes()[2])
 
     @property
     def arrival_time(self) -> float:
         """First time in ``Sigma00 = {e1 = 0, |e2| <= beta}`` (s); NaN if not reached."""
-        inside = (self.e[:, 0] == 0.0) & (np.abs(self.e[:, 1]) <= self.axis.beta)
-        hits = np.flatnonzero(inside)
-        return float(self.t[hits[0]]) if hits.size else float("nan")
+        return float(self._outcomes()[3])
+
+    @property
+    def settle_time(self) -> float:
+        """The certified settling instant (s, status ``settled``); NaN otherwise."""
+        return float(self._outcomes()[4])
+
+    @property
+    def basin(self) -> int:
+        """:class:`~cruise_smc.Basin` code of the first landing (255 if undecided)."""
+        return int(self._outcomes()[0])
 
     def summary(self) -> dict[str, Any]:
-        """The run's outcomes as a dict (times in s)."""
-        return {
-            "status": self.status,
-            "events": len(self.t),
-            "switches": self.n_switches,
-            "time_to_cruise": self.time_to_cruise,
-            "cruise_duration": self.cruise_duration,
-            "arrival_time": self.arrival_time,
-            "t_final": float(self.t[-1]),
-            "x_final": (float(self.x[-1, 0]), float(self.x[-1, 1])),
-        }
+        """The run's outcomes as a dict (times in s; NaN for what did not happen in the run).
+
+        Keys: ``status``, ``events``, ``n_switches``, ``time_to_cruise``, ``cruise_duration``,
+        ``arrival_time``, ``settle_time``, ``t_final``, ``x_final``. The key ``switches`` of
+        earlier releases is a deprecated alias of ``n_switches``.
+        """
+        o = self._outcomes()
+        return Summary(
+            status=self.status,
+            events=len(self._run),
+            n_switches=int(o[5]),
+            time_to_cruise=float(o[1]),
+            cruise_duration=float(o[2]),
+            arrival_time=float(o[3]),
+            settle_time=float(o[4]),
+            t_final=float(o[6]),
+            x_final=(float(self.x[-1, 0]), float(self.x[-1, 1])),
+        )
 
     def to_pandas(self) -> pd.DataFrame:
         """The events as a DataFrame with columns t, x1, x2, e1, e2, kind, mode.
@@ -222,16 +328,19 @@ class Trajectory:
         )
 
     def __len__(self) -> int:
-        return len(self.t)
+        return len(self._run)
 
     def __repr__(self) -> str:
         target = self.target if isinstance(self.target, float) else "Reference(...)"
         return (
-            f"Trajectory(status={self.status!r}, events={len(self.t)}, "
+            f"Trajectory(status={self.status!r}, events={len(self)}, "
             f"t=[0, {self.t[-1]:.6g}] s, switches={self.n_switches}, "
             f"time_to_cruise={self.time_to_cruise:.6g} s, x_final=({self.x[-1, 0]:.6g}, "
             f"{self.x[-1, 1]:.6g}), target={target}, axis={self.axis!r})"
         )
+
+
+_ZERO = _readonly(np.zeros(1))
 
 
 def simulate(
@@ -294,8 +403,11 @@ def simulate(
     t_end_f = optional_real("t_end", t_end)
     tol = optional_real("settle_tol", settle_tol)
     n_max = count("max_events", max_events)
-    if isinstance(target, Reference):
+    if type(target) is float and math.isfinite(target):
         ref: float | Reference = target
+        start = (target, 0.0)
+    elif isinstance(target, Reference):
+        ref = target
         xd, vd, _ = target.evaluate(np.zeros(1))
         start = (float(xd[0]), float(vd[0]))
     else:
@@ -304,19 +416,27 @@ def simulate(
     e0 = (x0a[0] - start[0], x0a[1] - start[1])  # Python floats: overflow gives inf, no warning
     if not (math.isfinite(e0[0]) and math.isfinite(e0[1])):
         raise ValueError(f"x0 - target must be finite, got {list(e0)}")
-    t, e, kind, mode = _core.simulate(*axis.params, e0[0], e0[1], t_end_f, tol, n_max)
-    return Trajectory(
-        axis=axis,
-        target=ref,
-        t=_readonly(t),
-        e=_readonly(e),
-        status=str(KIND_NAMES[kind[-1]]),
-        _codes=(_readonly(kind), _readonly(mode)),
-    )
+    b, alpha, beta, d = axis.params
+    run = _core.ExactRun.simulate(b, alpha, beta, d, e0[0], e0[1], t_end_f, tol, n_max)
+    # The run is the axis's own: skip the parameter check of Trajectory.__init__.
+    tr = _NEW(Trajectory)
+    _SET(tr, "axis", axis)
+    _SET(tr, "target", ref)
+    _SET(tr, "_run", run)
+    _SET(tr, "_outcome", None)
+    return tr
+
+
+_NEW = object.__new__
+_SET = object.__setattr__
 
 
 def _state(name: str, value: Any) -> tuple[float, float]:
     """A finite (position, velocity) pair; a fast path for tuples and lists of two reals."""
+    if type(value) is tuple and len(value) == 2:
+        a, b = value
+        if type(a) is float and type(b) is float and math.isfinite(a) and math.isfinite(b):
+            return a, b
     if (
         type(value) in (tuple, list)
         and len(value) == 2

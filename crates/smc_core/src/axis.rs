@@ -149,6 +149,23 @@ impl Axis {
         )
     }
 
+    /// Closed-form time (s) for the velocity to go from `x2` to `v_star` under the constant
+    /// control that drives it there (SPEC §3): `u = -alpha` (`s = +1`) when `x2 > v_star`,
+    /// `u = +alpha` otherwise, so `tau = ln((x2 - c)/(v* - c))/b` with `c = (d - alpha s)/b`,
+    /// computed as `ln_1p((x2 - v*)/(v* - c))/b`. With `v* = -+beta` from outside `G` this is
+    /// the paper's Remark 2 (whose printed formula for `x2 < -beta` has a wrong denominator).
+    /// `0` when `x2 == v_star`; NaN or infinite when `v_star` is not between `x2` and `c`
+    /// (never reached).
+    pub fn time_to_speed(&self, x2: f64, v_star: f64) -> f64 {
+        let s = if x2 > v_star { 1.0 } else { -1.0 };
+        let seg = crate::segment::Free {
+            x0: Vector2::new(0.0, x2),
+            c: self.terminal_velocity(s),
+            b: self.b,
+        };
+        seg.time_to_velocity(v_star) / self.b
+    }
+
     /// Viscous friction coefficient `b`, 1/s.
     pub fn b(&self) -> f64 {
         self.b
@@ -225,6 +242,24 @@ mod tests {
         assert!(msg(Axis::from_physical(1.0, 1.0, 5.0, -1.0, 0.0)).contains("cruise_speed"));
         assert!(msg(Axis::from_physical(1.0, 1.0, 1.5, 1.0, 0.6)).contains("parameter torque"));
         assert!(msg(Axis::from_physical(1e-310, 1.0, 5.0, 1.0, 0.0)).contains("inertia"));
+    }
+
+    #[test]
+    fn time_to_speed_is_remark_2() {
+        let a = Axis::new(2.0, 5.0, 1.0, 0.0).unwrap();
+        // From x2 = 3 down to beta under u = -alpha: ln((3 + 2.5)/(1 + 2.5))/2.
+        let want = ((3.0 + 2.5) / (1.0_f64 + 2.5)).ln() / 2.0;
+        assert!((a.time_to_speed(3.0, 1.0) - want).abs() < 1e-15);
+        // From x2 = -3 up to -beta under u = +alpha: ln((alpha - b x2)/(alpha + b beta))/b.
+        let want = ((5.0 + 6.0) / (5.0_f64 + 2.0)).ln() / 2.0;
+        assert!((a.time_to_speed(-3.0, -1.0) - want).abs() < 1e-15);
+        assert_eq!(a.time_to_speed(0.7, 0.7), 0.0);
+        // A speed beyond the terminal velocity is never reached.
+        assert!(!a.time_to_speed(0.0, 3.0).is_finite());
+        // Tiny differences keep their digits (ln_1p): tau ~ (x2 - v*)/(alpha + b v*).
+        let x2 = 1.0 + 1e-12;
+        let tiny = a.time_to_speed(x2, 1.0);
+        assert!((tiny / ((x2 - 1.0) / 7.0) - 1.0).abs() < 1e-12, "{tiny}");
     }
 
     #[test]

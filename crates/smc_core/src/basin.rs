@@ -57,9 +57,137 @@ impl Basin {
     }
 }
 
+/// Position `x1` (error coordinates) on the level set `gamma+(x) = level` at velocity `x2`
+/// (SPEC §4, `A = alpha - d`):
+/// `x1 = (level + A ln((b x2 + A)/(b beta + A)))/b² - (x2 - beta)/b`;
+/// NaN where `b x2 + A <= 0` (no free orbit with `u = -alpha` there).
+pub fn level_plus(axis: &Axis, level: f64, x2: f64) -> f64 {
+    let (b, beta, a) = (axis.b(), axis.beta(), axis.alpha() - axis.d());
+    let arg = (b * x2 + a) / (b * beta + a);
+    if arg > 0.0 {
+        (level + a * arg.ln()) / (b * b) - (x2 - beta) / b
+    } else {
+        f64::NAN
+    }
+}
+
+/// Position `x1` on the level set `gamma-(x) = level` at velocity `x2` (SPEC §4,
+/// `B = alpha + d`): `x1 = (level - B ln((B - b x2)/(b beta + B)))/b² - (x2 + beta)/b`;
+/// NaN where `B - b x2 <= 0`.
+pub fn level_minus(axis: &Axis, level: f64, x2: f64) -> f64 {
+    let (b, beta, bb) = (axis.b(), axis.beta(), axis.alpha() + axis.d());
+    let arg = (bb - b * x2) / (b * beta + bb);
+    if arg > 0.0 {
+        (level - bb * arg.ln()) / (b * b) - (x2 + beta) / b
+    } else {
+        f64::NAN
+    }
+}
+
+/// Names of the four boundary pieces returned by [`boundary_points`], in order.
+pub const BOUNDARY_NAMES: [&str; 4] = ["gamma2+", "gamma1-", "gamma2-", "gamma1+"];
+
+/// The basin boundaries crossing the velocity `x2` (error coordinates), as positions `x1`,
+/// NaN where a piece does not bound a basin (the paper's Fig. 2(b)):
+/// * `gamma2+`: `gamma+ = gamma+(0, -beta)` in `sigma > 0` (bounds `Gamma_r`);
+/// * `gamma1-`: `gamma- = 0` in `x1 >= 0, x2 <= -beta` (bounds `Gamma_r`);
+/// * `gamma2-`: `gamma- = gamma-(0, beta)` in `sigma < 0` (bounds `Gamma_l`);
+/// * `gamma1+`: `gamma+ = 0` in `x1 <= 0, x2 >= beta` (bounds `Gamma_l`).
+pub fn boundary_points(axis: &Axis, thresholds: (f64, f64), x2: f64) -> [f64; 4] {
+    let beta = axis.beta();
+    let (g_plus, g_minus) = thresholds;
+    let keep = |x1: f64, ok: bool| if ok { x1 } else { f64::NAN };
+    let c2p = level_plus(axis, g_plus, x2);
+    let c1m = level_minus(axis, 0.0, x2);
+    let c2m = level_minus(axis, g_minus, x2);
+    let c1p = level_plus(axis, 0.0, x2);
+    [
+        keep(c2p, (c2p > 0.0 && x2 > -beta) || (c2p < 0.0 && x2 > beta)),
+        keep(c1m, c1m >= 0.0 && x2 <= -beta),
+        keep(c2m, (c2m < 0.0 && x2 < beta) || (c2m > 0.0 && x2 < -beta)),
+        keep(c1p, c1p <= 0.0 && x2 >= beta),
+    ]
+}
+
+/// Lengths of the positions of `Gamma_r` and of `Gamma_l` at velocity `x2` within the error
+/// interval `[lo, hi]`: for a fixed `x2` each basin is an interval, because `gamma+-` increase
+/// with `x1` (their `b² x1` term):
+/// * `Gamma_r`: `x1 >= c2+(x2)` for `x2 > beta`, `x1 >= max(0, c2+(x2))` for
+///   `-beta < x2 <= beta`, `x1 >= max(0, c1-(x2))` for `x2 <= -beta`;
+/// * `Gamma_l`: `x1 <= c2-(x2)` for `x2 < -beta`, `x1 <= min(0, c2-(x2))` for
+///   `-beta <= x2 < beta`, `x1 <= min(0, c1+(x2))` for `x2 >= beta`.
+///
+/// Integrated over `x2` this gives the exact basin areas in a box.
+pub fn row_lengths(axis: &Axis, thresholds: (f64, f64), x2: f64, lo: f64, hi: f64) -> (f64, f64) {
+    let beta = axis.beta();
+    let (g_plus, g_minus) = thresholds;
+    let start = if x2 > beta {
+        level_plus(axis, g_plus, x2)
+    } else if x2 > -beta {
+        level_plus(axis, g_plus, x2).max(0.0)
+    } else {
+        level_minus(axis, 0.0, x2).max(0.0)
+    };
+    let stop = if x2 < -beta {
+        level_minus(axis, g_minus, x2)
+    } else if x2 < beta {
+        level_minus(axis, g_minus, x2).min(0.0)
+    } else {
+        level_plus(axis, 0.0, x2).min(0.0)
+    };
+    ((hi - lo.max(start)).max(0.0), (hi.min(stop) - lo).max(0.0))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn boundaries_are_the_level_sets_and_bound_the_labels() {
+        let a = Axis::new(2.0, 5.0, 1.0, 0.4).unwrap();
+        let thr = a.basin_thresholds();
+        let mut seen = [0; 4];
+        for k in 0..400 {
+            let x2 = -3.0 + 6.0 * f64::from(k) / 399.0;
+            let pts = boundary_points(&a, thr, x2);
+            for (j, &x1) in pts.iter().enumerate() {
+                if x1.is_nan() {
+                    continue;
+                }
+                seen[j] += 1;
+                let x = Vector2::new(x1, x2);
+                let (g, level) = match j {
+                    0 => (a.gamma_plus(x), thr.0),
+                    1 => (a.gamma_minus(x), 0.0),
+                    2 => (a.gamma_minus(x), thr.1),
+                    _ => (a.gamma_plus(x), 0.0),
+                };
+                assert!((g - level).abs() < 1e-9 * (1.0 + level.abs()), "{j} {x2}");
+                // Just inside and just outside the piece, the labels differ.
+                let h = 1e-6 * (1.0 + x1.abs());
+                let inside = Basin::analytic(&a, Vector2::new(x1 + h, x2));
+                let outside = Basin::analytic(&a, Vector2::new(x1 - h, x2));
+                assert_ne!(inside, outside, "{j} at x2 = {x2}");
+            }
+            // The row lengths agree with the labels on a fine row of positions.
+            let (lo, hi) = (-3.0, 3.0);
+            let (r, l) = row_lengths(&a, thr, x2, lo, hi);
+            let n = 6000;
+            let (mut nr, mut nl) = (0, 0);
+            for i in 0..n {
+                let x1 = lo + (hi - lo) * (f64::from(i) + 0.5) / f64::from(n);
+                match Basin::analytic(&a, Vector2::new(x1, x2)) {
+                    Basin::GammaR => nr += 1,
+                    Basin::GammaL => nl += 1,
+                    Basin::T => {}
+                }
+            }
+            let dx = (hi - lo) / f64::from(n);
+            assert!((r - f64::from(nr) * dx).abs() <= 2.0 * dx, "x2 = {x2}");
+            assert!((l - f64::from(nl) * dx).abs() <= 2.0 * dx, "x2 = {x2}");
+        }
+        assert!(seen.iter().all(|&c| c > 10), "{seen:?}");
+    }
 
     #[test]
     fn simple_points() {

@@ -7,7 +7,8 @@ use crate::axis::Axis;
 use crate::basin::{Basin, UNDECIDED};
 use crate::engine::{Options, Stepper, advance};
 use crate::error::{CoreError, finite_input};
-use crate::mode::{Event, EventKind, Mode};
+use crate::mode::{Event, EventKind};
+pub use crate::outcome::{Outcome, OutcomeFold, RunStatus};
 use nalgebra::Vector2;
 use rayon::prelude::*;
 use std::collections::HashMap;
@@ -58,92 +59,6 @@ impl RunOptions {
             stop_at_arrival,
             max_events,
         })
-    }
-}
-
-/// Per-sample status codes (`RunStatus as u8`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-#[repr(u8)]
-pub enum RunStatus {
-    /// The horizon was reached.
-    End = 0,
-    /// The certified settling test holds.
-    Settled = 1,
-    /// The `max_events` guard stopped the run.
-    MaxEvents = 2,
-    /// Stopped at the first arrival in `Sigma00` (`stop_at_arrival`).
-    Arrived = 3,
-    /// The sample's parameters or state are invalid (only with [`OnInvalid::Flag`]).
-    Invalid = 4,
-}
-
-impl RunStatus {
-    /// All statuses, by code.
-    pub const ALL: [RunStatus; 5] = [
-        RunStatus::End,
-        RunStatus::Settled,
-        RunStatus::MaxEvents,
-        RunStatus::Arrived,
-        RunStatus::Invalid,
-    ];
-
-    /// Stable name (`"end"`, `"settled"`, `"max_events"`, `"arrived"`, `"invalid"`).
-    pub const fn name(self) -> &'static str {
-        match self {
-            RunStatus::End => "end",
-            RunStatus::Settled => "settled",
-            RunStatus::MaxEvents => "max_events",
-            RunStatus::Arrived => "arrived",
-            RunStatus::Invalid => "invalid",
-        }
-    }
-}
-
-/// Outcomes of one run (times in s; NaN where the event did not happen).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Outcome {
-    /// First landing: a [`Basin`] code, or [`UNDECIDED`].
-    pub basin: u8,
-    /// Time of the `slide_start` (0 for a start on a sliding line).
-    pub time_to_cruise: f64,
-    /// Exact slide duration `|x1|/beta` at the slide start.
-    pub slide_duration: f64,
-    /// First time in `Sigma00`.
-    pub arrival_time: f64,
-    /// Certified settling instant.
-    pub settle_time: f64,
-    /// Number of `switch` events.
-    pub n_switches: u64,
-    /// Time of the last event.
-    pub t_final: f64,
-    /// Error state at `t_final`.
-    pub e_final: Vector2<f64>,
-    /// How the run stopped.
-    pub status: RunStatus,
-}
-
-impl Outcome {
-    /// Nothing has happened yet: at `t_final` in `e_final` with `status`.
-    fn nothing(t_final: f64, e_final: Vector2<f64>, status: RunStatus) -> Self {
-        Self {
-            basin: UNDECIDED,
-            time_to_cruise: f64::NAN,
-            slide_duration: f64::NAN,
-            arrival_time: f64::NAN,
-            settle_time: f64::NAN,
-            n_switches: 0,
-            t_final,
-            e_final,
-            status,
-        }
-    }
-
-    fn invalid() -> Self {
-        Self::nothing(
-            f64::NAN,
-            Vector2::new(f64::NAN, f64::NAN),
-            RunStatus::Invalid,
-        )
     }
 }
 
@@ -255,45 +170,18 @@ pub fn run_with_tails(
         max_events: opts.max_events,
     };
     let mut stepper = Stepper::new(axis, e0, options)?;
-    let mut out = Outcome::nothing(0.0, e0, RunStatus::End);
+    let mut fold = OutcomeFold::new(beta, e0);
     while let Some(ev) = stepper.next_event() {
-        out.t_final = ev.t;
-        out.e_final = ev.x;
-        match ev.kind {
-            EventKind::Switch => out.n_switches += 1,
-            EventKind::End => out.status = RunStatus::End,
-            EventKind::Settled => {
-                out.status = RunStatus::Settled;
-                out.settle_time = ev.t;
-            }
-            EventKind::MaxEvents => out.status = RunStatus::MaxEvents,
-            _ => {}
-        }
-        if matches!(ev.mode, Mode::SlidePlus | Mode::SlideMinus) && out.time_to_cruise.is_nan() {
-            out.time_to_cruise = ev.t;
-            out.slide_duration = ev.x[0].abs() / beta;
-            out.basin = if ev.mode == Mode::SlidePlus {
-                Basin::GammaR as u8
-            } else {
-                Basin::GammaL as u8
-            };
-        }
-        if ev.x[0] == 0.0 && ev.x[1].abs() <= beta && out.arrival_time.is_nan() {
-            out.arrival_time = ev.t;
-            if out.basin == UNDECIDED {
-                out.basin = Basin::T as u8;
-            }
-            if opts.stop_at_arrival && !ev.kind.is_terminal() {
-                out.status = RunStatus::Arrived;
-                break;
-            }
+        if fold.observe(&ev) && opts.stop_at_arrival && !ev.kind.is_terminal() {
+            fold.arrived();
+            break;
         }
         if let (EventKind::SlideEnd, Some(tails)) = (ev.kind, tails) {
-            tails.finish(&mut out, &ev, stepper.recorded(), opts);
+            tails.finish(fold.outcome_mut(), &ev, stepper.recorded(), opts);
             break;
         }
     }
-    Ok(out)
+    Ok(fold.finish())
 }
 
 /// One input column: a scalar shared by all samples or one value per sample.
@@ -306,15 +194,18 @@ pub enum Column<'a> {
 }
 
 impl Column<'_> {
+    /// The value of sample `i`.
     #[inline]
-    fn get(&self, i: usize) -> f64 {
+    pub fn get(&self, i: usize) -> f64 {
         match self {
             Column::Scalar(v) => *v,
             Column::Values(v) => v[i],
         }
     }
 
-    fn len(&self) -> Option<usize> {
+    /// `None` for a scalar, the number of values otherwise.
+    #[allow(clippy::len_without_is_empty)] // a scalar has no length, not an empty one
+    pub fn len(&self) -> Option<usize> {
         match self {
             Column::Scalar(_) => None,
             Column::Values(v) => Some(v.len()),
@@ -434,8 +325,8 @@ pub struct OutputSlices<'a> {
     pub basin: &'a mut [u8],
     /// Time to cruise speed, s.
     pub time_to_cruise: &'a mut [f64],
-    /// Slide duration, s.
-    pub slide_duration: &'a mut [f64],
+    /// Time spent sliding (NaN unless the slide ended within the run), s.
+    pub cruise_duration: &'a mut [f64],
     /// Arrival time in `Sigma00`, s.
     pub arrival_time: &'a mut [f64],
     /// Settle time, s.
@@ -459,8 +350,8 @@ pub struct BatchOutputs {
     pub basin: Vec<u8>,
     /// Time to cruise speed, s.
     pub time_to_cruise: Vec<f64>,
-    /// Slide duration, s.
-    pub slide_duration: Vec<f64>,
+    /// Time spent sliding (NaN unless the slide ended within the run), s.
+    pub cruise_duration: Vec<f64>,
     /// Arrival time in `Sigma00`, s.
     pub arrival_time: Vec<f64>,
     /// Settle time, s.
@@ -483,7 +374,7 @@ impl BatchOutputs {
         Self {
             basin: vec![UNDECIDED; n],
             time_to_cruise: vec![f64::NAN; n],
-            slide_duration: vec![f64::NAN; n],
+            cruise_duration: vec![f64::NAN; n],
             arrival_time: vec![f64::NAN; n],
             settle_time: vec![f64::NAN; n],
             n_switches: vec![0; n],
@@ -499,7 +390,7 @@ impl BatchOutputs {
         OutputSlices {
             basin: &mut self.basin,
             time_to_cruise: &mut self.time_to_cruise,
-            slide_duration: &mut self.slide_duration,
+            cruise_duration: &mut self.cruise_duration,
             arrival_time: &mut self.arrival_time,
             settle_time: &mut self.settle_time,
             n_switches: &mut self.n_switches,
@@ -572,7 +463,7 @@ pub fn run_into(
     let n = out.basin.len();
     let lens = [
         out.time_to_cruise.len(),
-        out.slide_duration.len(),
+        out.cruise_duration.len(),
         out.arrival_time.len(),
         out.settle_time.len(),
         out.n_switches.len(),
@@ -594,7 +485,7 @@ pub fn run_into(
     let first_bad = (
         out.basin.par_chunks_mut(CHUNK),
         out.time_to_cruise.par_chunks_mut(CHUNK),
-        out.slide_duration.par_chunks_mut(CHUNK),
+        out.cruise_duration.par_chunks_mut(CHUNK),
         out.arrival_time.par_chunks_mut(CHUNK),
         out.settle_time.par_chunks_mut(CHUNK),
         out.n_switches.par_chunks_mut(CHUNK),
@@ -623,7 +514,7 @@ pub fn run_into(
                 };
                 bs[j] = o.basin;
                 tc[j] = o.time_to_cruise;
-                sd[j] = o.slide_duration;
+                sd[j] = o.cruise_duration;
                 at[j] = o.arrival_time;
                 st[j] = o.settle_time;
                 ns[j] = o.n_switches;
@@ -644,6 +535,20 @@ pub fn run_into(
 /// Largest thread count accepted (pools are kept for the life of the process).
 pub const MAX_THREADS: usize = 256;
 
+/// Validates a worker thread count: `1..=MAX_THREADS`.
+///
+/// # Errors
+/// `threads` is 0 or above [`MAX_THREADS`], naming `threads`.
+pub fn check_threads(threads: i128) -> Result<usize, CoreError> {
+    match usize::try_from(threads) {
+        Ok(n) if (1..=MAX_THREADS).contains(&n) => Ok(n),
+        _ => Err(CoreError::input(
+            "threads",
+            format!("must be between 1 and {MAX_THREADS} (or None for all cores), got {threads}"),
+        )),
+    }
+}
+
 /// Rayon pools by thread count, built once per process: a pool costs far more to start than a
 /// chunk of samples costs to run.
 static POOLS: OnceLock<Mutex<HashMap<usize, Arc<rayon::ThreadPool>>>> = OnceLock::new();
@@ -658,19 +563,7 @@ pub fn with_threads<T: Send>(
 ) -> Result<T, CoreError> {
     let n = match threads {
         None => return Ok(f()),
-        Some(0) => {
-            return Err(CoreError::input(
-                "threads",
-                "must be >= 1 (or None for all cores)",
-            ));
-        }
-        Some(n) if n > MAX_THREADS => {
-            return Err(CoreError::input(
-                "threads",
-                format!("must be <= {MAX_THREADS}, got {n}"),
-            ));
-        }
-        Some(n) => n,
+        Some(n) => check_threads(n as i128)?,
     };
     let pool = {
         let mut pools = POOLS
@@ -879,7 +772,7 @@ mod tests {
                     (plain.e_final - cached.e_final).norm() <= 1e-12,
                     "x1 = {x1}"
                 );
-                with_corner += usize::from(!plain.slide_duration.is_nan());
+                with_corner += usize::from(!plain.cruise_duration.is_nan());
             }
             assert!(with_corner > 1000);
         }

@@ -10,7 +10,8 @@
 //!
 //! Modules, one concept each: [`axis`] (parameters, validation, gamma and V), [`mode`]
 //! (modes, event kinds, events), [`segment`] (closed forms), [`roots`] (event times),
-//! [`engine`] (the mode machine and stopping rules), [`trajectory`] (a run and its dense
+//! [`engine`] (the mode machine and stopping rules), [`outcome`] (the outcomes of a run,
+//! one rule for single runs and batches), [`trajectory`] (a run and its dense
 //! evaluation), [`tracking`] (references for Corollary 7), [`basin`] (the basins of
 //! attraction, analytically), [`batch`] (many runs in parallel, outcomes only), [`error`],
 //! [`robot`] (n-DOF mechanisms, decoupling control, the general event-driven integrator),
@@ -24,6 +25,7 @@ pub mod digital;
 pub mod engine;
 pub mod error;
 pub mod mode;
+pub mod outcome;
 pub mod robot;
 pub mod roots;
 pub mod segment;
@@ -32,9 +34,10 @@ pub mod trajectory;
 
 pub use axis::Axis;
 pub use basin::Basin;
-pub use batch::{BatchInputs, Column, OnInvalid, OutputSlices, RunOptions, RunStatus};
+pub use batch::{BatchInputs, Column, OnInvalid, OutputSlices, RunOptions};
 pub use engine::{DEFAULT_MAX_EVENTS, Options, Stepper};
 pub use error::CoreError;
 pub use mode::{Event, EventKind, Mode};
+pub use outcome::{Outcome, RunStatus};
 pub use tracking::{Cosine, Reference};
 pub use trajectory::Trajectory;

@@ -23,13 +23,27 @@ pub trait Reference {
 
     /// Absolute state `x = e + (xd(t), xd'(t))` of an error state `e`.
     fn absolute(&self, t: f64, e: Vector2<f64>) -> Vector2<f64> {
-        e + Vector2::new(self.position(t), self.velocity(t))
+        absolute(e, self.position(t), self.velocity(t))
     }
 
     /// Applied control `u = u_e + b xd'(t) + xd''(t)` for the error-coordinate control `u_e`.
     fn control(&self, axis: &Axis, t: f64, u_e: f64) -> f64 {
-        u_e + axis.b() * self.velocity(t) + self.acceleration(t)
+        applied_control(axis, u_e, self.velocity(t), self.acceleration(t))
     }
+}
+
+/// Absolute state `x = e + (xd, xd')` of the error state `e` (Corollary 7), given the
+/// reference's position `xd` and velocity `vd` at the same instant.
+#[inline]
+pub fn absolute(e: Vector2<f64>, xd: f64, vd: f64) -> Vector2<f64> {
+    e + Vector2::new(xd, vd)
+}
+
+/// Applied control `u = u_e + b xd' + xd''` of Corollary 7, from the error-coordinate control
+/// `u_e` and the reference's velocity `vd` and acceleration `ad` at the same instant.
+#[inline]
+pub fn applied_control(axis: &Axis, u_e: f64, vd: f64, ad: f64) -> f64 {
+    u_e + axis.b() * vd + ad
 }
 
 /// A constant target `xd` (the regulator of Corollary 6).

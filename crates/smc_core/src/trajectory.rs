@@ -1,16 +1,24 @@
 //! A whole run: its event list and exact dense evaluation between events (SPEC §2, §6).
 
 use crate::axis::Axis;
+use crate::batch::Column;
 use crate::engine::{Options, Stepper, advance, control};
 use crate::error::CoreError;
-use crate::mode::{Event, EventKind};
+use crate::mode::{Event, EventKind, Mode};
+use crate::outcome::{self, Outcome};
+use crate::tracking;
 use nalgebra::Vector2;
 
-/// The events of one run in error coordinates, from `start` to the single terminal event.
+/// The events of one run in error coordinates, from `start` to the single terminal event,
+/// with its outcomes (folded once, when the run is made).
+///
+/// An event is stored in [`std::mem::size_of::<Event>()`] = 32 bytes (time, state, kind and
+/// mode codes), so a run of `n` events holds `32 n` bytes.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Trajectory {
     axis: Axis,
     events: Vec<Event>,
+    outcome: Outcome,
 }
 
 impl Trajectory {
@@ -30,37 +38,84 @@ impl Trajectory {
     /// ```
     pub fn simulate(axis: Axis, x0: Vector2<f64>, options: Options) -> Result<Self, CoreError> {
         let stepper = Stepper::new(axis, x0, options)?;
+        let events: Vec<Event> = stepper.collect();
+        let outcome = outcome::of_events(axis.beta(), &events);
         Ok(Self {
             axis,
-            events: stepper.collect(),
+            events,
+            outcome,
         })
     }
 
-    /// Rebuilds a trajectory from its parts (e.g. arrays held by Python).
+    /// Rebuilds a trajectory from its parts (e.g. a pickled run), checking that they could
+    /// have come from the engine.
     ///
     /// # Errors
-    /// An empty list, a first event that is not `start`, a last event that is not terminal,
-    /// times that decrease, or non-finite values.
+    /// An empty list, a first event that is not `start`, a terminal kind or mode anywhere but
+    /// in the last event (or a last event that is not terminal, or whose mode is not its
+    /// kind), times that decrease or do not start at 0, non-finite values, or a state that
+    /// breaks the exact conventions of SPEC §2 (`x1 == 0` after `switch`, `axis` and
+    /// `slide_end`; `x2 == -+beta` on a slide).
     pub fn from_events(axis: Axis, events: Vec<Event>) -> Result<Self, CoreError> {
-        let bad = |rule: &str| Err(CoreError::input("events", rule.to_string()));
+        let bad = |rule: String| Err(CoreError::input("events", rule));
+        let n = events.len();
         match (events.first(), events.last()) {
             (Some(first), Some(last)) => {
-                if first.kind != EventKind::Start || events.len() < 2 || !last.kind.is_terminal() {
-                    return bad("must run from a start event to one terminal event");
+                if first.kind != EventKind::Start || n < 2 || !last.kind.is_terminal() {
+                    return bad("must run from a start event to one terminal event".into());
+                }
+                if first.t != 0.0 {
+                    return bad(format!("the start must be at t = 0, got {}", first.t));
+                }
+                if last.mode as u8 != last.kind as u8 {
+                    return bad("the terminal event's mode must be its kind".into());
                 }
             }
-            _ => return bad("must not be empty"),
+            _ => return bad("must not be empty".into()),
         }
-        if events
-            .iter()
-            .any(|e| !(e.t.is_finite() && e.x[0].is_finite() && e.x[1].is_finite()))
-        {
-            return bad("times and states must be finite");
+        let beta = axis.beta();
+        for (i, e) in events.iter().enumerate() {
+            if !(e.t.is_finite() && e.x[0].is_finite() && e.x[1].is_finite()) {
+                return bad(format!("times and states must be finite (event {i})"));
+            }
+            if i + 1 < n && (e.kind.is_terminal() || e.mode.is_terminal()) {
+                return bad(format!("event {i} is terminal but not the last one"));
+            }
+            if i > 0 && e.t < events[i - 1].t {
+                return bad(format!("times must be non-decreasing (event {i})"));
+            }
+            let on_axis = matches!(
+                e.kind,
+                EventKind::Switch | EventKind::Axis | EventKind::SlideEnd
+            );
+            if on_axis && e.x[0] != 0.0 {
+                return bad(format!(
+                    "x1 must be 0 after a {} (event {i})",
+                    e.kind.name()
+                ));
+            }
+            let on_line = match e.mode {
+                Mode::SlidePlus => e.x[1] == -beta && e.x[0] > 0.0,
+                Mode::SlideMinus => e.x[1] == beta && e.x[0] < 0.0,
+                _ => true,
+            };
+            if i + 1 < n && !on_line {
+                return bad(format!(
+                    "event {i} starts a slide off its sliding line x2 = -+{beta}"
+                ));
+            }
         }
-        if events.windows(2).any(|w| w[1].t < w[0].t) {
-            return bad("times must be non-decreasing");
-        }
-        Ok(Self { axis, events })
+        let outcome = outcome::of_events(beta, &events);
+        Ok(Self {
+            axis,
+            events,
+            outcome,
+        })
+    }
+
+    /// The outcomes of the run (module [`crate::outcome`]).
+    pub fn outcome(&self) -> &Outcome {
+        &self.outcome
     }
 
     /// The axis simulated.
@@ -136,5 +191,99 @@ impl Trajectory {
     /// `t` outside `[0, t_final]` or NaN.
     pub fn lyapunov_at(&self, t: f64) -> Result<f64, CoreError> {
         Ok(self.axis.lyapunov(self.state_at(t)?))
+    }
+
+    /// Absolute states (position, velocity) at `times`: `x = e(t) + (xd, xd')` (Corollary 7),
+    /// with the reference's position `xd` and velocity `vd` at each time given as columns
+    /// (a scalar for a constant target: `xd` the target, `vd` 0).
+    ///
+    /// # Errors
+    /// A time outside `[0, t_final]`, or a column whose length is not that of `times`.
+    pub fn states(
+        &self,
+        times: &[f64],
+        xd: Column<'_>,
+        vd: Column<'_>,
+    ) -> Result<Vec<[f64; 2]>, CoreError> {
+        check_column("xd", xd, times.len())?;
+        check_column("vd", vd, times.len())?;
+        times
+            .iter()
+            .enumerate()
+            .map(|(i, &t)| {
+                let x = tracking::absolute(self.state_at(t)?, xd.get(i), vd.get(i));
+                Ok([x[0], x[1]])
+            })
+            .collect()
+    }
+
+    /// Applied controls at `times`: `u = u_e(t) + b xd' + xd''` (Corollary 7), with the
+    /// reference's velocity `vd` and acceleration `ad` at each time as columns (scalars 0
+    /// for a constant target). Right-continuous at events, the left limit at the final time.
+    ///
+    /// # Errors
+    /// As [`Trajectory::states`].
+    pub fn controls(
+        &self,
+        times: &[f64],
+        vd: Column<'_>,
+        ad: Column<'_>,
+    ) -> Result<Vec<f64>, CoreError> {
+        check_column("vd", vd, times.len())?;
+        check_column("ad", ad, times.len())?;
+        times
+            .iter()
+            .enumerate()
+            .map(|(i, &t)| {
+                Ok(tracking::applied_control(
+                    &self.axis,
+                    self.control_at(t)?,
+                    vd.get(i),
+                    ad.get(i),
+                ))
+            })
+            .collect()
+    }
+
+    /// `V_d` (SPEC §4) at `times`.
+    ///
+    /// # Errors
+    /// A time outside `[0, t_final]`.
+    pub fn lyapunovs(&self, times: &[f64]) -> Result<Vec<f64>, CoreError> {
+        times.iter().map(|&t| self.lyapunov_at(t)).collect()
+    }
+
+    /// Absolute states after each event, `e_k + (xd_k, vd_k)`, with the reference at the event
+    /// times as columns (scalars for a constant target).
+    ///
+    /// # Errors
+    /// A column whose length is not the number of events.
+    pub fn absolute_events(
+        &self,
+        xd: Column<'_>,
+        vd: Column<'_>,
+    ) -> Result<Vec<[f64; 2]>, CoreError> {
+        check_column("xd", xd, self.events.len())?;
+        check_column("vd", vd, self.events.len())?;
+        Ok(self
+            .events
+            .iter()
+            .enumerate()
+            .map(|(i, e)| {
+                let x = tracking::absolute(e.x, xd.get(i), vd.get(i));
+                [x[0], x[1]]
+            })
+            .collect())
+    }
+}
+
+/// A reference column must be a scalar or have one value per time.
+fn check_column(name: &'static str, c: Column<'_>, n: usize) -> Result<(), CoreError> {
+    match c.len() {
+        Some(m) if m != n => Err(CoreError::input(
+            name,
+            format!("must have one value per time ({n}), got {m}"),
+        )),
+        _ => Ok(()),
     }
 }

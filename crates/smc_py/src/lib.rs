@@ -2,67 +2,25 @@
 //! around the engine, and maps `CoreError` to `ValueError`. It decides nothing.
 
 mod digital;
+mod exact;
 
-use nalgebra::Vector2;
 use numpy::PyReadwriteArray1;
 use numpy::ndarray::Array2;
-use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2};
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
-use smc_core::batch::{self, BatchInputs, Column, OnInvalid, OutputSlices, RunOptions, RunStatus};
-use smc_core::{Axis, Basin, CoreError, Event, EventKind, Mode, Options, Trajectory};
+use smc_core::batch::{self, BatchInputs, Column, OnInvalid, OutputSlices, RunOptions};
+use smc_core::{Axis, Basin, CoreError, EventKind, Mode, RunStatus};
 
 mod robot;
 
 #[allow(clippy::needless_pass_by_value)] // used as `map_err(to_py)`
-fn to_py(err: CoreError) -> PyErr {
+pub(crate) fn to_py(err: CoreError) -> PyErr {
     PyValueError::new_err(err.to_string())
 }
 
-fn axis(b: f64, alpha: f64, beta: f64, d: f64) -> PyResult<Axis> {
+pub(crate) fn axis(b: f64, alpha: f64, beta: f64, d: f64) -> PyResult<Axis> {
     Axis::new(b, alpha, beta, d).map_err(to_py)
-}
-
-/// Arrays of one run: times (n,), error states (n, 2), kind codes (n,), mode codes (n,).
-type RunArrays<'py> = (
-    Bound<'py, PyArray1<f64>>,
-    Bound<'py, PyArray2<f64>>,
-    Bound<'py, PyArray1<u8>>,
-    Bound<'py, PyArray1<u8>>,
-);
-
-/// Rebuilds the core trajectory from the arrays a Python `Trajectory` holds.
-fn trajectory(
-    params: (f64, f64, f64, f64),
-    t: &PyReadonlyArray1<'_, f64>,
-    e: &PyReadonlyArray2<'_, f64>,
-    kind: &PyReadonlyArray1<'_, u8>,
-    mode: &PyReadonlyArray1<'_, u8>,
-) -> PyResult<Trajectory> {
-    let (t, e, kind, mode) = (t.as_array(), e.as_array(), kind.as_array(), mode.as_array());
-    let n = t.len();
-    if e.shape() != [n, 2] || kind.len() != n || mode.len() != n {
-        return Err(PyValueError::new_err(
-            "invalid input events: t (n,), e (n, 2), kind (n,) and mode (n,) must agree",
-        ));
-    }
-    let mut events = Vec::with_capacity(n);
-    for i in 0..n {
-        let (Some(kind), Some(mode)) = (EventKind::from_code(kind[i]), Mode::from_code(mode[i]))
-        else {
-            return Err(PyValueError::new_err(format!(
-                "invalid input events: unknown kind or mode code at index {i}"
-            )));
-        };
-        events.push(Event {
-            t: t[i],
-            x: Vector2::new(e[[i, 0]], e[[i, 1]]),
-            kind,
-            mode,
-        });
-    }
-    let (b, alpha, beta, d) = params;
-    Trajectory::from_events(axis(b, alpha, beta, d)?, events).map_err(to_py)
 }
 
 /// Validates axis parameters (SPEC §1); raises `ValueError` naming the violated rule.
@@ -85,6 +43,75 @@ fn axis_from_physical(
     Ok((a.b(), a.alpha(), a.beta(), a.d()))
 }
 
+/// Closed-form time (s) for the velocity to go from `x2` to `v_star` (`Axis::time_to_speed`).
+#[pyfunction]
+fn time_to_speed(params: (f64, f64, f64, f64), x2: f64, v_star: f64) -> PyResult<f64> {
+    let (b, alpha, beta, d) = params;
+    Ok(axis(b, alpha, beta, d)?.time_to_speed(x2, v_star))
+}
+
+/// Basin thresholds `(gamma+(0, -beta), gamma-(0, beta))` (SPEC §4).
+#[pyfunction]
+fn basin_thresholds(params: (f64, f64, f64, f64)) -> PyResult<(f64, f64)> {
+    let (b, alpha, beta, d) = params;
+    Ok(axis(b, alpha, beta, d)?.basin_thresholds())
+}
+
+/// The four basin boundary pieces (`smc_core::basin::boundary_points`) at the error
+/// velocities `x2`: an array (4, n) of positions, NaN outside each piece, and their names.
+#[pyfunction]
+#[allow(clippy::needless_pass_by_value)]
+fn boundary_points<'py>(
+    py: Python<'py>,
+    params: (f64, f64, f64, f64),
+    x2: PyReadonlyArray1<'py, f64>,
+) -> PyResult<(Bound<'py, PyArray2<f64>>, Vec<&'static str>)> {
+    let (b, alpha, beta, d) = params;
+    let a = axis(b, alpha, beta, d)?;
+    let thr = a.basin_thresholds();
+    let x2 = x2.as_array();
+    let n = x2.len();
+    let mut out = Array2::<f64>::zeros((4, n));
+    for (j, &v) in x2.iter().enumerate() {
+        for (k, x1) in smc_core::basin::boundary_points(&a, thr, v)
+            .into_iter()
+            .enumerate()
+        {
+            out[[k, j]] = x1;
+        }
+    }
+    Ok((
+        out.into_pyarray(py),
+        smc_core::basin::BOUNDARY_NAMES.to_vec(),
+    ))
+}
+
+/// Lengths of `Gamma_r` and `Gamma_l` at the error velocity `x2` within the error positions
+/// `[lo, hi]` (`smc_core::basin::row_lengths`, the integrand of the exact basin areas).
+#[pyfunction]
+fn basin_row_lengths(
+    params: (f64, f64, f64, f64),
+    x2: f64,
+    lo: f64,
+    hi: f64,
+) -> PyResult<(f64, f64)> {
+    let (b, alpha, beta, d) = params;
+    let a = axis(b, alpha, beta, d)?;
+    Ok(smc_core::basin::row_lengths(
+        &a,
+        a.basin_thresholds(),
+        x2,
+        lo,
+        hi,
+    ))
+}
+
+/// Checks a worker thread count (`smc_core::batch::check_threads`).
+#[pyfunction]
+fn check_threads(threads: i128) -> PyResult<()> {
+    batch::check_threads(threads).map(|_| ()).map_err(to_py)
+}
+
 /// Names of event kinds and modes, indexed by their codes.
 #[pyfunction]
 fn names() -> (Vec<&'static str>, Vec<&'static str>) {
@@ -92,95 +119,6 @@ fn names() -> (Vec<&'static str>, Vec<&'static str>) {
         EventKind::ALL.iter().map(|k| k.name()).collect(),
         Mode::ALL.iter().map(|m| m.name()).collect(),
     )
-}
-
-/// Runs the exact engine from the error state `(e1, e2)`; the GIL is released meanwhile.
-#[pyfunction]
-#[pyo3(signature = (b, alpha, beta, d, e1, e2, t_end, settle_tol, max_events))]
-#[allow(clippy::too_many_arguments)]
-fn simulate(
-    py: Python<'_>,
-    b: f64,
-    alpha: f64,
-    beta: f64,
-    d: f64,
-    e1: f64,
-    e2: f64,
-    t_end: Option<f64>,
-    settle_tol: Option<f64>,
-    max_events: u64,
-) -> PyResult<RunArrays<'_>> {
-    let axis = axis(b, alpha, beta, d)?;
-    let options = Options::new(t_end, settle_tol, max_events).map_err(to_py)?;
-    let tr = py
-        .detach(|| Trajectory::simulate(axis, Vector2::new(e1, e2), options))
-        .map_err(to_py)?;
-    let ev = tr.events();
-    let n = ev.len();
-    let t: Vec<f64> = ev.iter().map(|e| e.t).collect();
-    let x: Vec<f64> = ev.iter().flat_map(|e| [e.x[0], e.x[1]]).collect();
-    let kind: Vec<u8> = ev.iter().map(|e| e.kind as u8).collect();
-    let mode: Vec<u8> = ev.iter().map(|e| e.mode as u8).collect();
-    let x = Array2::from_shape_vec((n, 2), x).expect("n x 2 buffer");
-    Ok((
-        t.into_pyarray(py),
-        x.into_pyarray(py),
-        kind.into_pyarray(py),
-        mode.into_pyarray(py),
-    ))
-}
-
-/// Evaluates `quantity` (`"state"` (m, 2), `"control"` or `"lyapunov"` (m,)) at `times`
-/// along the run given by its arrays; exact, from the closed forms of each segment.
-#[pyfunction]
-#[allow(clippy::too_many_arguments, clippy::needless_pass_by_value)]
-fn evaluate<'py>(
-    py: Python<'py>,
-    params: (f64, f64, f64, f64),
-    t: PyReadonlyArray1<'py, f64>,
-    e: PyReadonlyArray2<'py, f64>,
-    kind: PyReadonlyArray1<'py, u8>,
-    mode: PyReadonlyArray1<'py, u8>,
-    times: PyReadonlyArray1<'py, f64>,
-    quantity: &str,
-) -> PyResult<Bound<'py, PyAny>> {
-    let tr = trajectory(params, &t, &e, &kind, &mode)?;
-    let times = times.as_array();
-    let m = times.len();
-    let state = match quantity {
-        "state" => true,
-        "control" | "lyapunov" => false,
-        other => {
-            return Err(PyValueError::new_err(format!(
-                "invalid input quantity: expected 'state', 'control' or 'lyapunov', got {other:?}"
-            )));
-        }
-    };
-    let control = quantity == "control";
-    let times: Vec<f64> = times.iter().copied().collect();
-    let out = py.detach(|| -> Result<Vec<f64>, CoreError> {
-        let mut out = Vec::with_capacity(if state { 2 * m } else { m });
-        for &ti in &times {
-            if state {
-                let x = tr.state_at(ti)?;
-                out.extend([x[0], x[1]]);
-            } else if control {
-                out.push(tr.control_at(ti)?);
-            } else {
-                out.push(tr.lyapunov_at(ti)?);
-            }
-        }
-        Ok(out)
-    });
-    let out = out.map_err(to_py)?;
-    Ok(if state {
-        Array2::from_shape_vec((m, 2), out)
-            .expect("m x 2 buffer")
-            .into_pyarray(py)
-            .into_any()
-    } else {
-        out.into_pyarray(py).into_any()
-    })
 }
 
 /// A column from a 1-D float64 array: length 1 is a scalar shared by every sample.
@@ -237,7 +175,7 @@ fn slice_mut<'a, T: numpy::Element>(
 
 /// Runs samples `start .. start + len(basin)` of the inputs `(x1, x2, b, alpha, beta, d,
 /// target)` (each of length 1 or the batch size) into the preallocated outputs `(basin,
-/// time_to_cruise, slide_duration, arrival_time, settle_time, n_switches, t_final, x1_final,
+/// time_to_cruise, cruise_duration, arrival_time, settle_time, n_switches, t_final, x1_final,
 /// x2_final, status)`, in parallel with the GIL released.
 #[pyfunction]
 #[pyo3(signature = (inputs, start, outputs, t_end, settle_tol, stop_at_arrival, max_events, flag_invalid, threads))]
@@ -275,7 +213,7 @@ fn run_batch(
     let out = OutputSlices {
         basin: slice_mut("basin", &mut bs)?,
         time_to_cruise: slice_mut("time_to_cruise", &mut tc)?,
-        slide_duration: slice_mut("slide_duration", &mut sd)?,
+        cruise_duration: slice_mut("cruise_duration", &mut sd)?,
         arrival_time: slice_mut("arrival_time", &mut at)?,
         settle_time: slice_mut("settle_time", &mut st)?,
         n_switches: slice_mut("n_switches", &mut ns)?,
@@ -339,9 +277,21 @@ mod _core {
     const DEFAULT_MAX_EVENTS: u64 = smc_core::DEFAULT_MAX_EVENTS;
 
     #[pymodule_export]
+    use super::exact::ExactRun;
+
+    /// Largest worker thread count a call accepts.
+    #[pymodule_export]
+    const MAX_THREADS: usize = smc_core::batch::MAX_THREADS;
+
+    /// Bytes of one stored exact event (time, state, kind and mode codes).
+    #[pymodule_export]
+    const EVENT_BYTES: usize = std::mem::size_of::<smc_core::Event>();
+
+    #[pymodule_export]
     use super::{
-        axis_from_physical, basin_codes, check_axis, classify_analytic, evaluate, names, run_batch,
-        run_status_names, simulate,
+        axis_from_physical, basin_codes, basin_row_lengths, basin_thresholds, boundary_points,
+        check_axis, check_threads, classify_analytic, names, run_batch, run_status_names,
+        time_to_speed,
     };
 
     #[pymodule_init]

@@ -1,0 +1,294 @@
+//! The exact single run across the boundary: `ExactRun` holds the core's [`Trajectory`];
+//! every query (dense states, controls, `V_d`, outcomes) goes to the held run, which is never
+//! rebuilt from Python data. Its numpy arrays are made once, on first access, read-only.
+
+use crate::{axis, to_py};
+use nalgebra::Vector2;
+use numpy::ndarray::Array2;
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2};
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use pyo3::sync::PyOnceLock;
+use pyo3::types::PyTuple;
+use smc_core::batch::Column;
+use smc_core::{Event, EventKind, Mode, Options, Trajectory};
+
+/// A read-only numpy array (the held run is the truth; the arrays are copies made once).
+fn readonly<T>(a: Bound<'_, T>) -> PyResult<Bound<'_, T>> {
+    a.as_any().call_method1("setflags", (false,))?;
+    Ok(a)
+}
+
+/// A reference column from a 1-D float64 array: length 1 is one value for every time.
+fn column<'a>(name: &str, a: &'a PyReadonlyArray1<'_, f64>) -> PyResult<Column<'a>> {
+    let v = a
+        .as_slice()
+        .map_err(|_| PyValueError::new_err(format!("invalid input {name}: must be contiguous")))?;
+    Ok(if v.len() == 1 {
+        Column::Scalar(v[0])
+    } else {
+        Column::Values(v)
+    })
+}
+
+fn pairs(py: Python<'_>, v: Vec<[f64; 2]>) -> Bound<'_, PyArray2<f64>> {
+    let n = v.len();
+    let flat: Vec<f64> = v.into_iter().flatten().collect();
+    Array2::from_shape_vec((n, 2), flat)
+        .expect("n x 2 buffer")
+        .into_pyarray(py)
+}
+
+/// One exact run of the axis engine (SPEC §2), owned by the core.
+#[pyclass(frozen, module = "cruise_smc._core")]
+pub struct ExactRun {
+    run: Trajectory,
+    t: PyOnceLock<Py<PyArray1<f64>>>,
+    e: PyOnceLock<Py<PyArray2<f64>>>,
+    kind: PyOnceLock<Py<PyArray1<u8>>>,
+    mode: PyOnceLock<Py<PyArray1<u8>>>,
+}
+
+impl ExactRun {
+    fn new(run: Trajectory) -> Self {
+        Self {
+            run,
+            t: PyOnceLock::new(),
+            e: PyOnceLock::new(),
+            kind: PyOnceLock::new(),
+            mode: PyOnceLock::new(),
+        }
+    }
+}
+
+#[pymethods]
+impl ExactRun {
+    /// Runs the exact engine from the error state `(e1, e2)`; the GIL is released meanwhile.
+    #[staticmethod]
+    #[pyo3(signature = (b, alpha, beta, d, e1, e2, t_end, settle_tol, max_events))]
+    #[allow(clippy::too_many_arguments)]
+    fn simulate(
+        py: Python<'_>,
+        b: f64,
+        alpha: f64,
+        beta: f64,
+        d: f64,
+        e1: f64,
+        e2: f64,
+        t_end: Option<f64>,
+        settle_tol: Option<f64>,
+        max_events: u64,
+    ) -> PyResult<Self> {
+        let axis = axis(b, alpha, beta, d)?;
+        let options = Options::new(t_end, settle_tol, max_events).map_err(to_py)?;
+        let run = py
+            .detach(|| Trajectory::simulate(axis, Vector2::new(e1, e2), options))
+            .map_err(to_py)?;
+        Ok(Self::new(run))
+    }
+
+    /// A run rebuilt from its arrays (pickling), validated by the core.
+    #[staticmethod]
+    #[allow(clippy::needless_pass_by_value)]
+    fn from_arrays(
+        params: (f64, f64, f64, f64),
+        t: PyReadonlyArray1<'_, f64>,
+        e: PyReadonlyArray2<'_, f64>,
+        kind: PyReadonlyArray1<'_, u8>,
+        mode: PyReadonlyArray1<'_, u8>,
+    ) -> PyResult<Self> {
+        let (t, e, kind, mode) = (t.as_array(), e.as_array(), kind.as_array(), mode.as_array());
+        let n = t.len();
+        if e.shape() != [n, 2] || kind.len() != n || mode.len() != n {
+            return Err(PyValueError::new_err(
+                "invalid input events: t (n,), e (n, 2), kind (n,) and mode (n,) must agree",
+            ));
+        }
+        let mut events = Vec::with_capacity(n);
+        for i in 0..n {
+            let (Some(k), Some(m)) = (EventKind::from_code(kind[i]), Mode::from_code(mode[i]))
+            else {
+                return Err(PyValueError::new_err(format!(
+                    "invalid input events: unknown kind or mode code at index {i}"
+                )));
+            };
+            events.push(Event {
+                t: t[i],
+                x: Vector2::new(e[[i, 0]], e[[i, 1]]),
+                kind: k,
+                mode: m,
+            });
+        }
+        let (b, alpha, beta, d) = params;
+        let run = Trajectory::from_events(axis(b, alpha, beta, d)?, events).map_err(to_py)?;
+        Ok(Self::new(run))
+    }
+
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyTuple>> {
+        let py = slf.py();
+        let me = slf.get();
+        let ctor = py.get_type::<ExactRun>().getattr("from_arrays")?;
+        let args = (
+            me.params(),
+            me.t(py)?,
+            me.e(py)?,
+            me.kind_codes(py)?,
+            me.mode_codes(py)?,
+        );
+        PyTuple::new(py, [ctor, args.into_pyobject(py)?.into_any()])
+    }
+
+    /// `(b, alpha, beta, d)` of the simulated axis.
+    #[getter]
+    fn params(&self) -> (f64, f64, f64, f64) {
+        let a = self.run.axis();
+        (a.b(), a.alpha(), a.beta(), a.d())
+    }
+
+    /// Event times, s (n,), read-only.
+    #[getter]
+    fn t<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        self.t
+            .get_or_try_init(py, || {
+                let v: Vec<f64> = self.run.events().iter().map(|e| e.t).collect();
+                readonly(v.into_pyarray(py)).map(Bound::unbind)
+            })
+            .map(|a| a.bind(py).clone())
+    }
+
+    /// Error states after each event (n, 2), read-only.
+    #[getter]
+    fn e<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        self.e
+            .get_or_try_init(py, || {
+                let v = self.run.events().iter().map(|e| [e.x[0], e.x[1]]).collect();
+                readonly(pairs(py, v)).map(Bound::unbind)
+            })
+            .map(|a| a.bind(py).clone())
+    }
+
+    /// Event kind codes (n,), uint8, read-only.
+    #[getter]
+    fn kind_codes<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<u8>>> {
+        self.kind
+            .get_or_try_init(py, || {
+                let v: Vec<u8> = self.run.events().iter().map(|e| e.kind as u8).collect();
+                readonly(v.into_pyarray(py)).map(Bound::unbind)
+            })
+            .map(|a| a.bind(py).clone())
+    }
+
+    /// Mode codes after each event (n,), uint8, read-only.
+    #[getter]
+    fn mode_codes<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<u8>>> {
+        self.mode
+            .get_or_try_init(py, || {
+                let v: Vec<u8> = self.run.events().iter().map(|e| e.mode as u8).collect();
+                readonly(v.into_pyarray(py)).map(Bound::unbind)
+            })
+            .map(|a| a.bind(py).clone())
+    }
+
+    /// The terminal event's kind name.
+    #[getter]
+    fn status(&self) -> &'static str {
+        self.run.status().name()
+    }
+
+    /// Number of events.
+    fn __len__(&self) -> usize {
+        self.run.events().len()
+    }
+
+    /// Bytes the run holds in the core (its event list).
+    #[getter]
+    fn nbytes(&self) -> usize {
+        std::mem::size_of_val(self.run.events())
+    }
+
+    /// `(basin, time_to_cruise, cruise_duration, arrival_time, settle_time, n_switches,
+    /// t_final, e1_final, e2_final, status)` of `smc_core::outcome`.
+    #[allow(clippy::type_complexity)]
+    fn outcome(&self) -> (u8, f64, f64, f64, f64, u64, f64, f64, f64, &'static str) {
+        let o = self.run.outcome();
+        (
+            o.basin,
+            o.time_to_cruise,
+            o.cruise_duration,
+            o.arrival_time,
+            o.settle_time,
+            o.n_switches,
+            o.t_final,
+            o.e_final[0],
+            o.e_final[1],
+            o.status.name(),
+        )
+    }
+
+    /// Absolute states at `times` (m, 2), with the reference position `xd` and velocity `vd`
+    /// at those times (length m, or 1 for a constant).
+    #[allow(clippy::needless_pass_by_value)]
+    fn states<'py>(
+        &self,
+        py: Python<'py>,
+        times: PyReadonlyArray1<'py, f64>,
+        xd: PyReadonlyArray1<'py, f64>,
+        vd: PyReadonlyArray1<'py, f64>,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let (xd, vd) = (column("xd", &xd)?, column("vd", &vd)?);
+        let times = slice("times", &times)?;
+        let out = py
+            .detach(|| self.run.states(times, xd, vd))
+            .map_err(to_py)?;
+        Ok(pairs(py, out))
+    }
+
+    /// Applied controls at `times` (m,), with the reference velocity `vd` and acceleration
+    /// `ad` at those times (length m, or 1 for a constant).
+    #[allow(clippy::needless_pass_by_value)]
+    fn controls<'py>(
+        &self,
+        py: Python<'py>,
+        times: PyReadonlyArray1<'py, f64>,
+        vd: PyReadonlyArray1<'py, f64>,
+        ad: PyReadonlyArray1<'py, f64>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let (vd, ad) = (column("vd", &vd)?, column("ad", &ad)?);
+        let times = slice("times", &times)?;
+        let out = py
+            .detach(|| self.run.controls(times, vd, ad))
+            .map_err(to_py)?;
+        Ok(out.into_pyarray(py))
+    }
+
+    /// `V_d` at `times` (m,).
+    #[allow(clippy::needless_pass_by_value)]
+    fn lyapunov<'py>(
+        &self,
+        py: Python<'py>,
+        times: PyReadonlyArray1<'py, f64>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let times = slice("times", &times)?;
+        let out = py.detach(|| self.run.lyapunovs(times)).map_err(to_py)?;
+        Ok(out.into_pyarray(py))
+    }
+
+    /// Absolute states after each event (n, 2), with the reference position and velocity at
+    /// the event times (length n, or 1 for a constant).
+    #[allow(clippy::needless_pass_by_value)]
+    fn absolute<'py>(
+        &self,
+        py: Python<'py>,
+        xd: PyReadonlyArray1<'py, f64>,
+        vd: PyReadonlyArray1<'py, f64>,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let (xd, vd) = (column("xd", &xd)?, column("vd", &vd)?);
+        let out = self.run.absolute_events(xd, vd).map_err(to_py)?;
+        readonly(pairs(py, out))
+    }
+}
+
+fn slice<'a>(name: &str, a: &'a PyReadonlyArray1<'_, f64>) -> PyResult<&'a [f64]> {
+    a.as_slice()
+        .map_err(|_| PyValueError::new_err(format!("invalid input {name}: must be contiguous")))
+}
