@@ -21,7 +21,7 @@ def main() -> None:
     print(
         f"\nsummary: reaches the cruise speed at t = {s['time_to_cruise']:.6f} s, cruises for "
         f"{s['cruise_duration']:.6f} s, arrives in Sigma00 at t = {s['arrival_time']:.6f} s,\n"
-        f"then {s['switches']} switchings of the oscillation phase until t = {s['t_final']} s "
+        f"then {s['n_switches']} switchings of the oscillation phase until t = {s['t_final']} s "
         f"(status {s['status']!r}); final state ({s['x_final'][0]:.3e}, {s['x_final'][1]:.3e})."
     )
     settled = cs.simulate(axis, (0.5, 1.5), settle_tol=1e-3)

@@ -159,6 +159,7 @@ def test_report_numbers_example9(default_run: tuple[Path, str], torsional: cs.Ax
     nums = json.loads((out / "numbers.json").read_text())["example9"]
     tr = cs.simulate(torsional, (0.5, 1.5), 5.0)
     s = tr.summary()
+    s = dict(s, switches=s["n_switches"])  # numbers.json keeps its key "switches"
     for key in ("time_to_cruise", "cruise_duration", "arrival_time", "switches", "events"):
         assert nums[key] == pytest.approx(s[key], rel=1e-12, abs=0)
         assert f"| {fmt(s[key])} |" in md, key

@@ -43,6 +43,15 @@ EventKind = enum.IntEnum(  # type: ignore[misc]
 Mode = enum.IntEnum(  # type: ignore[misc]
     "Mode", [(_member(n), i) for i, n in enumerate(MODE_NAMES)], module=__name__
 )
+EventKind.__doc__ = (
+    "Event kinds of SPEC §2 by their one-byte codes (``Trajectory.kind_codes``), from the "
+    "core's table: "
+    + ", ".join(f"{m.name} = {m.value} ({KIND_NAMES[m.value]!s})" for m in EventKind)
+)
+Mode.__doc__ = (
+    "Modes of SPEC §2 by their one-byte codes (``Trajectory.mode_codes``), from the core's "
+    "table: " + ", ".join(f"{m.name} = {m.value} ({MODE_NAMES[m.value]!s})" for m in Mode)
+)
 
 
 def _readonly(a: npt.NDArray[Any]) -> npt.NDArray[Any]:

@@ -38,7 +38,11 @@ impl Trajectory {
     /// ```
     pub fn simulate(axis: Axis, x0: Vector2<f64>, options: Options) -> Result<Self, CoreError> {
         let stepper = Stepper::new(axis, x0, options)?;
-        let events: Vec<Event> = stepper.collect();
+        // Room for a typical run (Example 9 has 76 events) without regrowing from 4.
+        let cap =
+            usize::try_from(options.max_events().saturating_add(2)).map_or(128, |n| n.min(128));
+        let mut events: Vec<Event> = Vec::with_capacity(cap);
+        events.extend(stepper);
         let outcome = outcome::of_events(axis.beta(), &events);
         Ok(Self {
             axis,
