@@ -5,16 +5,14 @@
 
 use nalgebra::{DVector, Vector2};
 use smc_core::batch::{BatchInputs, Column};
-use smc_core::digital::{Config, ObserverKind, sampled::ECP_PERIOD};
+use smc_core::digital::{Config, ObserverKind};
+use smc_core::ecp;
 use smc_core::robot::{AxisReference, CartesianRobot, RobotOptions, Run};
 use smc_core::{Axis, Options, Trajectory};
 
-/// The ECP 220 torsional plant of the paper's Example 9 (SPEC §5).
-///
-/// # Panics
-/// Never: the parameters satisfy Theorem 5.
+/// The ECP 220 torsional plant of the paper's Example 9 (SPEC §5): [`ecp::torsional`].
 pub fn torsional() -> Axis {
-    Axis::from_physical(0.0206, 0.05, 0.1, 1.0, 0.0).expect("valid torsional parameters")
+    ecp::torsional()
 }
 
 /// `n x n` grid of cell centres of `[-3, 3]^2`, flattened row-major with `x1` fastest:
@@ -153,21 +151,23 @@ pub fn exact_example8(axes: &[Axis]) -> usize {
         .sum()
 }
 
-/// The ECP 220 encoder resolution, counts per revolution.
-pub const ECP_COUNTS: u64 = 16_000;
+/// The ECP 220 encoder resolution, counts per revolution ([`ecp::COUNTS_PER_REV`]).
+pub const ECP_COUNTS: u64 = ecp::COUNTS_PER_REV;
 
 /// Example 10's start `(0.5, 1.5)` and horizon, s.
 pub const EXAMPLE10_X0: [f64; 2] = [0.5, 1.5];
 /// Example 10's horizon, s.
 pub const EXAMPLE10_T_END: f64 = 5.0;
 
-/// Example 10: the torsional axis sampled every 4.42 ms, a 16000-count encoder, the discrete
-/// observer with the default gain, seed 0, no noise, no delay.
+/// Example 10: the torsional axis sampled every [`ecp::PERIOD`] (4.42 ms), an
+/// [`ecp::COUNTS_PER_REV`]-count encoder, the discrete observer with Example 10's gain
+/// ([`ecp::OBSERVER_GAIN`]), seed 0, no noise, no delay.
 pub fn example10() -> Config {
     Config {
         observer: ObserverKind::Discrete,
         counts_per_rev: Some(ECP_COUNTS),
+        gain: ecp::OBSERVER_GAIN,
         seed: 0,
-        ..Config::new(torsional(), ECP_PERIOD)
+        ..Config::new(torsional(), ecp::PERIOD)
     }
 }

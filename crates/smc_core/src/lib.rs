@@ -21,6 +21,7 @@ pub mod axis;
 pub mod basin;
 pub mod batch;
 pub mod digital;
+pub mod ecp;
 pub mod engine;
 pub mod error;
 pub mod mode;

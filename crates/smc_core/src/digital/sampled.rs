@@ -21,6 +21,7 @@ use crate::digital::metrics::{Accumulator, MetricOptions, Metrics, Record};
 use crate::digital::observer::{self, Discretized, ObserverKind};
 use crate::digital::plant::{Piece, Plant};
 use crate::digital::sensor::Sensor;
+use crate::ecp;
 use crate::error::{CoreError, finite_input};
 use crate::tracking::{Cosine, Reference};
 use nalgebra::Vector2;
@@ -33,11 +34,8 @@ pub const DEFAULT_MAX_SAMPLES: u64 = 2_000_000;
 /// (16 each), `reference` (24), `envelope` (32) and `relay` (1); 16 more with backlash.
 pub const BYTES_PER_SAMPLE: u64 = 113;
 
-/// Example 10's observer gain `K = (122.57, 3450)`.
-pub const DEFAULT_GAIN: [f64; 2] = [122.57, 3450.0];
-
-/// The ECP Model 220 controller period, s (SPEC §5).
-pub const ECP_PERIOD: f64 = 4.42e-3;
+/// The default observer gain of [`Config::new`]: Example 10's `K` ([`ecp::OBSERVER_GAIN`]).
+pub const DEFAULT_GAIN: [f64; 2] = ecp::OBSERVER_GAIN;
 
 /// Everything about the digital implementation of one run.
 #[derive(Debug, Clone, Copy, PartialEq)]
