@@ -4,7 +4,10 @@ prediction, observers, quantization, Coulomb sticking, sweeps, errors and plots.
 
 from __future__ import annotations
 
+import dataclasses
 import math
+import pickle
+import struct
 from pathlib import Path
 from typing import Any
 
@@ -531,69 +534,134 @@ def test_a_batch_start_past_the_rows_raises_naming_start() -> None:
     assert np.all(status == 0)
 
 
-def test_the_core_refuses_dense_evaluation_of_bad_samples_or_backlash(torsional: cs.Axis) -> None:
-    tr = dg.simulate(torsional, (0.5, 1.5), 1.0, counts_per_rev=16000)
-    params, s = tr.axis.params, tr.settings
-    times = np.array([0.0, 0.5, 1.0])
+# Main's DigitalTrajectory.sample (before the run object held by the core) on this run:
+# dg.simulate(torsional, (0.5, 1.5), 1000.0, counts_per_rev=16000, seed=0), 226245 samples.
+LONG_RUN_SAMPLES = [
+    (0.0, 0.5, 1.5),
+    (1e-09, 0.5000000015, 1.4999999915048543),
+    (0.5, 0.5135414138959102, -0.9600519754755101),
+    (2.71828, 0.00957683310046174, -0.16324474053510016),
+    (123.456789, -0.006195748438468658, 0.05517900106422395),
+    (499.99999, -0.006425737039413643, 0.029334313202365875),
+    (500.0, -0.006425443457125839, 0.029382144313195246),
+    (777.7777, -0.0009839718311700093, 0.22287371803622114),
+    (999.99, -0.004060293422235393, 0.15043760539320752),
+    (1000.0, -0.0023332609775073205, 0.19478946839157213),
+    (166.66790066666667, 0.005292113369855665, -0.0814889483087123),
+    (333.3345673333333, 0.0022641754593248744, 0.19641057736433457),
+    (500.001234, -0.006385547812777364, 0.035275601487159323),
+    (666.6679006666666, -0.0006020242478194831, -0.24252259486686512),
+    (833.3345673333332, 0.005980346664245506, 0.012050938518189946),
+]
 
-    def sample(settings: dg.Settings, t: Any, x: Any, u: Any, t_end: float = 1.0) -> Any:
-        return cs._core.digital_sample(params, settings, t, x, u, t_end, times)
 
-    np.testing.assert_array_equal(sample(s, tr.t, tr.x, tr.u), tr.sample(times))
-    # The binding used to take a caller-supplied plant: the backlash refusal is the core's.
-    geared = dg.Settings(**{**s.__dict__, "backlash": 0.01})
-    with pytest.raises(ValueError, match="backlash: dense evaluation is not offered"):
-        sample(geared, tr.t, tr.x, tr.u)
-    unsorted = tr.t.copy()
-    unsorted[[3, 4]] = unsorted[[4, 3]]
+def test_sample_on_a_long_run_is_evaluated_on_the_held_run_as_before(torsional: cs.Axis) -> None:
+    tr = dg.simulate(torsional, (0.5, 1.5), 1000.0, counts_per_rev=16000, seed=0)
+    assert len(tr) == 226245
+    want = np.array(LONG_RUN_SAMPLES)
+    # Bit for bit the values of the former implementation (which rebuilt the run per call).
+    np.testing.assert_array_equal(tr.sample(want[:, 0]), want[:, 1:])
+    # At every 97th sample instant exactly the stored state; inside a period the closed form.
+    k = np.arange(0, len(tr), 97)
+    np.testing.assert_array_equal(tr.sample(tr.t[k]), tr.x[k])
+    b, tau = torsional.b, 1.3e-3
+    c, e = tr.u[k] / b, math.exp(-b * tau)
+    x1 = tr.x[k, 0] + c * tau + (tr.x[k, 1] - c) * (1 - e) / b
+    x2 = c + (tr.x[k, 1] - c) * e
+    np.testing.assert_allclose(tr.sample(tr.t[k] + tau), np.column_stack([x1, x2]), atol=1e-13)
+    # A strided view is accepted, the errors are named.
+    np.testing.assert_array_equal(tr.sample(want[::2, 0]), want[::2, 1:])
+    with pytest.raises(ValueError, match=r"invalid input times: must lie in \[0, t_end = 1000\]"):
+        tr.sample([10.0, 1000.5])
+    with pytest.raises(ValueError, match="invalid input times: must be finite"):
+        tr.sample([math.nan])
+
+
+def test_arrays_are_made_once_read_only_and_queries_go_to_the_held_run() -> None:
+    tr = dg.example10()
+    names = ("t", "x", "y", "estimate", "u", "relay", "reference", "envelope", "x_end", "e")
+    for name in names:
+        a = getattr(tr, name)
+        assert a is getattr(tr, name), name  # made once
+        assert not a.flags.writeable, name
+        with pytest.raises(ValueError, match="read-only"):
+            a[0] = 0
+    assert tr.other is None and tr.other_end is None
+    assert tr.relay.dtype == np.int8 and tr.reference.shape == (len(tr) + 1, 3)
+    np.testing.assert_array_equal(tr.e, tr.x - tr.reference[:-1, :2])
+    with pytest.raises(AttributeError, match="read-only"):
+        tr.t_end = 1.0  # type: ignore[misc]
+    with pytest.raises(AttributeError, match="read-only"):
+        tr.axis = dg.torsional_axis()  # type: ignore[misc]
+    # The core holds BYTES_PER_SAMPLE per sample (plus a constant).
+    assert dg.BYTES_PER_SAMPLE == 113
+    assert 113 * len(tr) < tr._run.nbytes < 113 * len(tr) + 1024
+    geared = dg.example10(backlash=0.01)
+    assert geared.other is not None and geared.other is geared.other
+    assert geared.other.shape == (len(geared), 2) and not geared.other.flags.writeable
+
+
+def test_a_run_pickles_through_the_core_and_a_loaded_run_is_validated(torsional: cs.Axis) -> None:
+    runs = [
+        dg.example10(),
+        dg.example11(),
+        dg.example10(delay=True, u_max=4.0, noise_std=1e-3, seed=3),
+        dg.example10(backlash=0.01, load_fraction=0.3, measure="load"),
+        dg.simulate(torsional, (0.5, 1.5), 1.0, period=0.01, observer="ideal", coulomb=0.5),
+    ]
+    names = ("t", "x", "y", "estimate", "u", "relay", "reference", "envelope", "x_end", "e")
+    for tr in runs:
+        loaded = pickle.loads(pickle.dumps(tr))
+        assert loaded._run == tr._run and loaded._run is not tr._run
+        assert (loaded.axis, loaded.target, loaded.settings) == (tr.axis, tr.target, tr.settings)
+        assert loaded.t_end == tr.t_end and repr(loaded) == repr(tr)
+        for name in (*names, "other", "other_end"):
+            np.testing.assert_array_equal(getattr(loaded, name), getattr(tr, name), err_msg=name)
+        assert loaded.metrics() == tr.metrics()
+        if tr.settings.backlash is None:
+            np.testing.assert_array_equal(loaded.sample([0.3, 0.7]), tr.sample([0.3, 0.7]))
+    assert runs[0]._run != runs[2]._run
+    # The payload is the core's byte format; the loader validates it and names what is wrong.
+    tr = dg.simulate(torsional, (0.5, 1.5), 1.0, counts_per_rev=16000, seed=0)
+    data = pickle.dumps(tr)
+    blob = tr._run.to_bytes()
+    assert blob in data
+
+    def corrupt(old: bytes, new: bytes) -> bytes:
+        assert len(old) == len(new)
+        at = data.index(blob) + blob.index(old)
+        return data[:at] + new + data[at + len(old) :]
+
+    nan = struct.pack("<d", math.nan)
+    with pytest.raises(ValueError, match=r"invalid input x: must be finite, got \[NaN, .*\] at 7"):
+        pickle.loads(corrupt(struct.pack("<d", tr.x[7, 0]), nan))
+    t3, t4 = struct.pack("<d", tr.t[3]), struct.pack("<d", tr.t[4])
     with pytest.raises(ValueError, match=r"invalid input t: must be the sorted .* t\[3\]"):
-        sample(s, unsorted, tr.x, tr.u)
-    other = dg.Settings(**{**s.__dict__, "period": 1e-4})
-    with pytest.raises(ValueError, match="invalid input t: must hold the 10000 sampling"):
-        sample(other, tr.t, tr.x, tr.u)
-    with pytest.raises(ValueError, match="period"):
-        sample(dg.Settings(**{**s.__dict__, "period": -1.0}), tr.t, tr.x, tr.u)
-    x = tr.x.copy()
-    x[7, 0] = np.nan
-    with pytest.raises(ValueError, match="invalid input x: must be finite"):
-        sample(s, tr.t, x, tr.u)
-    u = tr.u.copy()
-    u[7] = np.inf
-    with pytest.raises(ValueError, match="invalid input u: must be finite"):
-        sample(s, tr.t, tr.x, u)
-
-
-def test_the_core_checks_a_run_handed_back_for_metrics(torsional: cs.Axis) -> None:
-    tr = dg.simulate(torsional, (0.5, 1.5), 1.0, counts_per_rev=16000)
-    run = (tr.t, tr.x, tr.u, tr.relay, tr.reference, tr.envelope, tuple(tr.x_end))
-
-    def metrics(t_end: float, target: float | None) -> dict[str, float]:
-        return dict(
-            cs._core.digital_metrics(tr.axis.params, tr.settings, t_end, run, target, 0.5, 0.1)
-        )
-
-    assert metrics(1.0, 0.0)["position_bound"] == tr.metrics().position_bound
-    for t_end in (0.0, -1.0, math.nan):
-        with pytest.raises(ValueError, match="t_end"):
-            metrics(t_end, 0.0)
-    with pytest.raises(ValueError, match="invalid input t: must hold"):
-        metrics(2.0, 0.0)
-    with pytest.raises(ValueError, match=r"invalid input target: a constant target 0\.5"):
-        metrics(1.0, 0.5)
-    # A tracking run with a constant target would switch on the envelope bounds: refused.
-    ref = cs.Reference.cosine(1.0, 1.0)
-    tracking = dg.simulate(torsional, (0.0, 0.0), 1.0, target=ref)
-    trun = (
-        tracking.t,
-        tracking.x,
-        tracking.u,
-        tracking.relay,
-        tracking.reference,
-        tracking.envelope,
-        tuple(tracking.x_end),
-    )
+        pickle.loads(corrupt(t3 + t4, t4 + t3))
+    u0 = struct.pack("<d", tr.u[0])  # -alpha: its first place in the payload is u[0]
+    with pytest.raises(ValueError, match=r"invalid input u: u\[0\] = .* is not the held control"):
+        pickle.loads(corrupt(u0, struct.pack("<d", tr.u[0] + 1.0)))
+    with pytest.raises(ValueError, match="invalid input run: not an encoded digital run"):
+        pickle.loads(corrupt(b"SMCDRUN", b"SMCXRUN"))
+    run_type = type(tr._run)
+    with pytest.raises(ValueError, match=r"invalid input run: a run of 227 samples takes"):
+        run_type.from_bytes(blob[:-5])
+    with pytest.raises(ValueError, match="truncated"):
+        run_type.from_bytes(blob[:40])
+    # The axis, settings and target restored beside the run must be the run's.
+    restore, (axis, target, settings, run) = tr.__reduce__()
+    with pytest.raises(ValueError, match="invalid input seed: differs from the configuration"):
+        restore(axis, target, dataclasses.replace(settings, seed=1), run)
+    with pytest.raises(ValueError, match="invalid input axis: differs"):
+        restore(cs.Axis(2.0, 5.0, 1.0), target, settings, run)
+    with pytest.raises(ValueError, match="invalid input target: the run's reference is"):
+        restore(axis, 0.5, settings, run)
     with pytest.raises(ValueError, match="invalid input target"):
-        cs._core.digital_metrics(tracking.axis.params, tracking.settings, 1.0, trun, 1.0, 0.5, 0.1)
+        restore(axis, cs.Reference.cosine(), settings, run)
+    with pytest.raises(TypeError, match=r"run must be a cruise_smc\._core\.DigitalRun"):
+        restore(axis, target, settings, blob)
+    with pytest.raises(ValueError, match="backlash: dense evaluation is not offered"):
+        pickle.loads(pickle.dumps(runs[3])).sample([0.5])
 
 
 # --- review fixes: shared options, integer inputs, windows, validation -------------------
@@ -853,3 +921,23 @@ def test_sweep_checks_window_and_band_as_the_metrics_do(kwargs: dict[str, float]
     tr = dg.simulate(AX, (0.5, 1.5), 1.0)
     want = _message(lambda: tr.metrics(**kwargs))
     assert want == _message(lambda: dg.monte_carlo(BASE, 4, seed=0, t_end=1.0, **kwargs))
+
+
+def test_the_ecp_constants_and_the_observer_rule_come_from_the_core() -> None:
+    # SPEC §5 (Examples 9-10), held once in smc_core::ecp and exported by the binding.
+    assert (dg.ECP_INERTIA, dg.ECP_DAMPING, dg.ECP_TORQUE, dg.ECP_CRUISE_SPEED) == (
+        0.0206,
+        0.05,
+        0.1,
+        1.0,
+    )
+    assert (dg.ECP_PERIOD, dg.ECP_COUNTS, dg.DEFAULT_GAIN) == (4.42e-3, 16000, (122.57, 3450.0))
+    assert dg.ECP_PERIOD is cs._core.ECP_PERIOD and dg.ECP_COUNTS is cs._core.ECP_COUNTS_PER_REV
+    assert dg.DEFAULT_GAIN == cs._core.ECP_OBSERVER_GAIN and isinstance(dg.DEFAULT_GAIN, tuple)
+    assert dg.DEFAULT_MAX_SAMPLES == cs._core.DIGITAL_DEFAULT_MAX_SAMPLES == 2_000_000
+    axis = dg.torsional_axis()
+    assert (axis.b, axis.alpha, axis.beta, axis.d) == (0.05 / 0.0206, 0.1 / 0.0206, 1.0, 0.0)
+    # The observer rule for drawn b: refused only for a gain unstable at every b > 0.
+    cs._core.digital_check_gain_for_any_b((-3.0, 10.0), 2.0)
+    with pytest.raises(ValueError, match=r"at the median b = 2: the gain makes the observer"):
+        cs._core.digital_check_gain_for_any_b((-3.0, 9.0), 2.0)

@@ -1,23 +1,32 @@
 """Private native module of cruise_smc (built from crates/smc_py). Not a public API."""
 
-from typing import Any
+from typing import Any, final
 
 import numpy as np
 import numpy.typing as npt
 
 __all__ = [
     "DEFAULT_MAX_EVENTS",
+    "DIGITAL_BYTES_PER_SAMPLE",
+    "DIGITAL_DEFAULT_MAX_SAMPLES",
+    "ECP_COUNTS_PER_REV",
+    "ECP_CRUISE_SPEED",
+    "ECP_DAMPING",
+    "ECP_INERTIA",
+    "ECP_OBSERVER_GAIN",
+    "ECP_PERIOD",
+    "ECP_TORQUE",
+    "DigitalRun",
     "axis_from_physical",
     "basin_codes",
     "check_axis",
     "classify_analytic",
     "digital_check_gain",
+    "digital_check_gain_for_any_b",
     "digital_input_names",
-    "digital_metrics",
     "digital_names",
     "digital_observer_poles",
     "digital_run_batch",
-    "digital_sample",
     "digital_sample_count",
     "digital_simulate",
     "evaluate",
@@ -124,6 +133,60 @@ def robot_names() -> tuple[list[str], list[str]]: ...
 
 # --- digital ---
 
+ECP_INERTIA: float
+ECP_DAMPING: float
+ECP_TORQUE: float
+ECP_CRUISE_SPEED: float
+ECP_PERIOD: float
+ECP_COUNTS_PER_REV: int
+ECP_OBSERVER_GAIN: tuple[float, float]
+DIGITAL_DEFAULT_MAX_SAMPLES: int
+DIGITAL_BYTES_PER_SAMPLE: int
+
+@final
+class DigitalRun:
+    @property
+    def t(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def x(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def y(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def estimate(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def u(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def relay(self) -> npt.NDArray[np.int8]: ...
+    @property
+    def reference(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def envelope(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def x_end(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def other(self) -> npt.NDArray[np.float64] | None: ...
+    @property
+    def other_end(self) -> npt.NDArray[np.float64] | None: ...
+    @property
+    def e(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def t_end(self) -> float: ...
+    @property
+    def target(self) -> float | None: ...
+    @property
+    def nbytes(self) -> int: ...
+    def __len__(self) -> int: ...
+    def sample(self, times: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]: ...
+    def metrics(self, window: float, band: float) -> list[tuple[str, float]]: ...
+    def check_settings(
+        self, params: tuple[float, float, float, float], settings: Any, target: float | None
+    ) -> None: ...
+    def to_bytes(self) -> bytes: ...
+    @classmethod
+    def from_bytes(cls, data: bytes) -> DigitalRun: ...
+    def __reduce__(self) -> tuple[Any, ...]: ...
+    def __eq__(self, value: object, /) -> bool: ...
+
 def digital_sample_count(t_end: float, period: float, max_samples: int) -> int: ...
 def digital_simulate(
     params: tuple[float, float, float, float],
@@ -132,42 +195,14 @@ def digital_simulate(
     settings: Any,
     target: float,
     reference: npt.NDArray[np.float64] | None,
-) -> tuple[
-    npt.NDArray[np.float64],
-    npt.NDArray[np.float64],
-    npt.NDArray[np.float64],
-    npt.NDArray[np.float64],
-    npt.NDArray[np.float64],
-    npt.NDArray[np.int8],
-    npt.NDArray[np.float64],
-    npt.NDArray[np.float64],
-    tuple[float, float],
-    tuple[npt.NDArray[np.float64], tuple[float, float]] | None,
-]: ...
-def digital_metrics(
-    params: tuple[float, float, float, float],
-    settings: Any,
-    t_end: float,
-    run: tuple[Any, ...],
-    target: float | None,
-    window: float,
-    band: float,
-) -> list[tuple[str, float]]: ...
-def digital_sample(
-    params: tuple[float, float, float, float],
-    settings: Any,
-    t: npt.NDArray[np.float64],
-    x: npt.NDArray[np.float64],
-    u: npt.NDArray[np.float64],
-    t_end: float,
-    times: npt.NDArray[np.float64],
-) -> npt.NDArray[np.float64]: ...
+) -> DigitalRun: ...
 def digital_observer_poles(
     b: float, gain: tuple[float, float], period: float | None = None
 ) -> tuple[list[tuple[float, float]], list[tuple[float, float]] | None]: ...
 def digital_check_gain(
     b: float, gain: tuple[float, float], period: float | None = None
 ) -> None: ...
+def digital_check_gain_for_any_b(gain: tuple[float, float], b_typical: float) -> None: ...
 def digital_names() -> tuple[list[str], list[str]]: ...
 def digital_run_batch(
     inputs: list[npt.NDArray[np.float64]],

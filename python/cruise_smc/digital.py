@@ -44,17 +44,21 @@ from ._validate import threads as _threads
 from .axis import Axis
 from .montecarlo import DEFAULT_CHUNK, Choice, Sampler, _chunks
 from .reference import Reference
-from .trajectory import _readonly
 
 if TYPE_CHECKING:
     import pandas as pd
     from matplotlib.figure import Figure
 
 __all__ = [
+    "BYTES_PER_SAMPLE",
     "DEFAULT_GAIN",
     "DEFAULT_MAX_SAMPLES",
     "ECP_COUNTS",
+    "ECP_CRUISE_SPEED",
+    "ECP_DAMPING",
+    "ECP_INERTIA",
     "ECP_PERIOD",
+    "ECP_TORQUE",
     "INPUT_DEFAULTS",
     "INPUT_NAMES",
     "METRIC_NAMES",
@@ -76,19 +80,32 @@ __all__ = [
 ]
 
 FloatArray = npt.NDArray[np.float64]
-#: The ECP Model 220 controller period, s (SPEC §5).
-ECP_PERIOD = 4.42e-3
-#: The ECP Model 220 encoder resolution in counts per revolution (SPEC §5), a quantization
-#: step ``q = 2 pi / 16000 = 3.93e-4`` rad.
-ECP_COUNTS = 16000
-#: Example 10's observer gain ``K = (k1, k2)``, in 1/s and 1/s² (poles of ``A - K C`` at
-#: about -49.9 and -75.1 1/s for the torsional ``b = 2.427`` 1/s).
-DEFAULT_GAIN = (122.57, 3450.0)
+#: The inertia ``J`` of the ECP Model 220 torsional plant of Examples 9-11, kg m² (SPEC §5;
+#: from the core, ``smc_core::ecp``, as are the other ``ECP_`` constants).
+ECP_INERTIA: float = _core.ECP_INERTIA
+#: The viscous damping ``b^`` of the ECP 220 torsional plant, N m s/rad (SPEC §5).
+ECP_DAMPING: float = _core.ECP_DAMPING
+#: The control torque magnitude of Example 9, N m (SPEC §5).
+ECP_TORQUE: float = _core.ECP_TORQUE
+#: The cruise speed ``beta`` of Example 9, rad/s (SPEC §5).
+ECP_CRUISE_SPEED: float = _core.ECP_CRUISE_SPEED
+#: The ECP Model 220 controller period, s (SPEC §5; from the core).
+ECP_PERIOD: float = _core.ECP_PERIOD
+#: The ECP Model 220 encoder resolution in counts per revolution (SPEC §5; from the core), a
+#: quantization step ``q = 2 pi / ECP_COUNTS = 3.93e-4`` rad.
+ECP_COUNTS: int = _core.ECP_COUNTS_PER_REV
+#: Example 10's observer gain ``K = (k1, k2)``, in 1/s and 1/s² (from the core; poles of
+#: ``A - K C`` at about -49.9 and -75.1 1/s for the torsional ``b = 2.427`` 1/s).
+DEFAULT_GAIN: tuple[float, float] = _core.ECP_OBSERVER_GAIN
 #: Default bound on the samples of one run (beyond it, :func:`simulate` raises ``ValueError``
-#: naming the samples and bytes needed). A stored run holds about 113 bytes per sample (129
-#: with backlash), so the default caps one trajectory near 230 MB; a sweep computes its
-#: metrics period by period without storing the run, so there the bound limits time only.
-DEFAULT_MAX_SAMPLES = 2_000_000
+#: naming the samples and bytes needed; from the core). A stored run holds about 113 bytes
+#: per sample (129 with backlash; :data:`BYTES_PER_SAMPLE`), so the default caps one
+#: trajectory near 230 MB; a sweep computes its metrics period by period without storing the
+#: run, so there the bound limits time only.
+DEFAULT_MAX_SAMPLES: int = _core.DIGITAL_DEFAULT_MAX_SAMPLES
+#: Bytes the core holds per sample of a stored run without backlash (16 more with backlash);
+#: the numpy arrays of :class:`DigitalTrajectory`, made on first access, add about as much.
+BYTES_PER_SAMPLE: int = _core.DIGITAL_BYTES_PER_SAMPLE
 #: ``METRIC_NAMES`` are the fields of :class:`DigitalMetrics` in the order of the sweep
 #: columns (:attr:`DigitalSweep.metrics`); ``OBSERVERS`` are the speed estimates accepted by
 #: ``observer=``, ``("discrete", "continuous", "difference", "ideal")``, and a sweep encodes
@@ -226,11 +243,15 @@ class DigitalMetrics:
     final_e2: float
 
 
-@dataclass(frozen=True, repr=False, eq=False)
 class DigitalTrajectory:
     """One sampled run, returned by :func:`simulate` (absolute coordinates; every array is
     float64 unless stated, and read-only). Positions in rad (or m), velocities in rad/s,
     the control in rad/s² (axis units: multiply by the inertia for a torque), times in s.
+
+    The run is held by the core (``cruise_smc._core.DigitalRun``): each array is made once, on
+    first access; :meth:`sample` and :meth:`metrics` are evaluated by the core on the held run
+    (``m`` times cost O(m log n), whatever the run's length). A run pickles (e.g. to Dask
+    workers) in the core's byte format, and a loaded run is validated by the core.
 
     Attributes
     ----------
@@ -258,26 +279,93 @@ class DigitalTrajectory:
         With backlash, the body that is not measured (at the samples and at ``t_end``).
     """
 
+    __slots__ = ("_run", "axis", "settings", "target")
+
     axis: Axis
     target: float | Reference
-    t_end: float
     settings: Settings
-    t: FloatArray
-    x: FloatArray
-    y: FloatArray
-    estimate: FloatArray
-    u: FloatArray
-    relay: npt.NDArray[np.int8]
-    reference: FloatArray
-    envelope: FloatArray
-    x_end: FloatArray
-    other: FloatArray | None = None
-    other_end: FloatArray | None = None
+    _run: _core.DigitalRun
+
+    def __init__(
+        self, axis: Axis, target: float | Reference, settings: Settings, run: _core.DigitalRun
+    ) -> None:
+        for name, value in (("axis", axis), ("target", target), ("settings", settings)):
+            object.__setattr__(self, name, value)
+        object.__setattr__(self, "_run", run)
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        raise AttributeError(f"DigitalTrajectory is read-only: cannot set {name!r}")
+
+    def __delattr__(self, name: str) -> None:
+        raise AttributeError(f"DigitalTrajectory is read-only: cannot delete {name!r}")
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        return (_restore, (self.axis, self.target, self.settings, self._run))
+
+    @property
+    def t_end(self) -> float:
+        """Horizon, s."""
+        return self._run.t_end
+
+    @property
+    def t(self) -> FloatArray:
+        """Sampling instants ``k h < t_end``, shape (n,), s."""
+        return self._run.t
+
+    @property
+    def x(self) -> FloatArray:
+        """True state ``(x1, x2)`` at the samples, shape (n, 2)."""
+        return self._run.x
+
+    @property
+    def y(self) -> FloatArray:
+        """Measured position at the samples, shape (n,)."""
+        return self._run.y
+
+    @property
+    def estimate(self) -> FloatArray:
+        """``(position, speed)`` used by the controller, shape (n, 2)."""
+        return self._run.estimate
+
+    @property
+    def u(self) -> FloatArray:
+        """Control held on ``[t_k, t_{k+1})``, shape (n,)."""
+        return self._run.u
+
+    @property
+    def relay(self) -> npt.NDArray[np.int8]:
+        """Relay sign ``s_k`` in {-1, 0, 1}, shape (n,), int8."""
+        return self._run.relay
+
+    @property
+    def reference(self) -> FloatArray:
+        """``(xd, xd', xd'')`` at the samples and at ``t_end``, shape (n + 1, 3)."""
+        return self._run.reference
+
+    @property
+    def envelope(self) -> FloatArray:
+        """Exact ``(min x1, max x1, min x2, max x2)`` over each period, shape (n, 4)."""
+        return self._run.envelope
+
+    @property
+    def x_end(self) -> FloatArray:
+        """State at ``t_end``, shape (2,)."""
+        return self._run.x_end
+
+    @property
+    def other(self) -> FloatArray | None:
+        """With backlash, the other body's state at the samples, shape (n, 2); else None."""
+        return self._run.other
+
+    @property
+    def other_end(self) -> FloatArray | None:
+        """With backlash, the other body's state at ``t_end``, shape (2,); else None."""
+        return self._run.other_end
 
     @property
     def e(self) -> FloatArray:
         """Error ``x - (xd, xd')`` at the samples, shape (n, 2)."""
-        return _readonly(self.x - self.reference[:-1, :2])
+        return self._run.e
 
     def metrics(self, window: float = 0.5, band: float = 0.1) -> DigitalMetrics:
         """The metrics of :class:`DigitalMetrics` over the last ``window`` fraction of the
@@ -299,19 +387,7 @@ class DigitalTrajectory:
         w, bd = real("window", window), real("band", band)
         if 0.0 < w <= 1.0:
             _check_window(w, self.t_end, self.settings.period)
-        run = (self.t, self.x, self.u, self.relay, self.reference, self.envelope)
-        target = None if isinstance(self.target, Reference) else self.target
-        vals: dict[str, Any] = dict(
-            _core.digital_metrics(
-                self.axis.params,
-                self.settings,
-                self.t_end,
-                (*run, (float(self.x_end[0]), float(self.x_end[1]))),
-                target,
-                w,
-                bd,
-            )
-        )
+        vals: dict[str, Any] = dict(self._run.metrics(w, bd))
         vals["n_switches"] = int(vals["n_switches"])
         vals["total_variation"] += 0.0  # the empty sum of a one-sample run is 0.0, not -0.0
         return DigitalMetrics(**vals)
@@ -332,10 +408,7 @@ class DigitalTrajectory:
         ts = _times(times)
         if ts.ndim != 1:
             raise ValueError(f"times must be a scalar or 1-D, got shape {ts.shape}")
-        out: FloatArray = _core.digital_sample(
-            self.axis.params, self.settings, self.t, self.x, self.u, self.t_end, ts
-        )
-        return out
+        return self._run.sample(ts)
 
     def to_pandas(self) -> pd.DataFrame:
         """One row per sample: columns ``t, x1, x2, y, speed_estimate, u, relay, xd`` (s, rad,
@@ -356,13 +429,30 @@ class DigitalTrajectory:
         )
 
     def __len__(self) -> int:
-        return len(self.t)
+        return len(self._run)
 
     def __repr__(self) -> str:
         return (
             f"DigitalTrajectory(samples={len(self)}, period={self.settings.period}, "
             f"observer={self.settings.observer!r}, t_end={self.t_end})"
         )
+
+
+def _restore(axis: Any, target: Any, settings: Any, run: Any) -> DigitalTrajectory:
+    """A pickled :class:`DigitalTrajectory`: the run was validated by the core as it loaded
+    (``_core.DigitalRun.from_bytes``); here the core checks that the axis, settings and target
+    restored beside it are the run's."""
+    if not isinstance(axis, Axis):
+        raise TypeError(f"axis must be a cruise_smc.Axis, got {type(axis).__name__}")
+    if not isinstance(settings, Settings):
+        raise TypeError(
+            f"settings must be a cruise_smc.digital.Settings, got {type(settings).__name__}"
+        )
+    if not isinstance(run, _core.DigitalRun):
+        raise TypeError(f"run must be a cruise_smc._core.DigitalRun, got {type(run).__name__}")
+    constant = None if isinstance(target, Reference) else real("target", target)
+    run.check_settings(axis.params, settings, constant)
+    return DigitalTrajectory(axis, target, settings, run)
 
 
 def _measure(measure: Any) -> str:
@@ -447,16 +537,16 @@ def simulate(
         Initial absolute state.
     t_end : float
         Horizon, s (> 0, at least one period).
-    period : float, default 4.42e-3
+    period : float, default :data:`ECP_PERIOD`
         Sample period ``h``, s.
     target : float or Reference
         Constant target or a reference to track (evaluated at the samples).
     observer : {"discrete", "continuous", "difference", "ideal"}
         Speed estimate (module docs).
-    gain : (k1, k2), default (122.57, 3450)
+    gain : (k1, k2), default :data:`DEFAULT_GAIN`
         Observer gain; unstable gains raise ``ValueError`` naming the poles.
     counts_per_rev : int, optional
-        Encoder resolution, e.g. 16000 for the ECP 220 (``None`` or 0: unquantized, the
+        Encoder resolution, e.g. :data:`ECP_COUNTS` for the ECP 220 (``None`` or 0: unquantized, the
         convention of the sweep input ``counts_per_rev``).
     noise_std : float
         Standard deviation of additive Gaussian position noise.
@@ -513,26 +603,8 @@ def simulate(
         xd = 0.0
     else:
         ref = xd = real("target", target)
-    t, x, y, est, u, relay, rtab, env, x_end, other = _core.digital_simulate(
-        axis.params, (float(x0a[0]), float(x0a[1])), t_end_f, s, xd, table
-    )
-    return DigitalTrajectory(
-        axis=axis,
-        target=ref,
-        t_end=t_end_f,
-        settings=s,
-        t=_readonly(t),
-        x=_readonly(x),
-        y=_readonly(y),
-        estimate=_readonly(est),
-        u=_readonly(u),
-        relay=_readonly(relay),
-        reference=_readonly(rtab),
-        envelope=_readonly(env),
-        x_end=_readonly(np.array(x_end)),
-        other=None if other is None else _readonly(other[0]),
-        other_end=None if other is None else _readonly(np.array(other[1])),
-    )
+    run = _core.digital_simulate(axis.params, (float(x0a[0]), float(x0a[1])), t_end_f, s, xd, table)
+    return DigitalTrajectory(axis, ref, s, run)
 
 
 def observer_poles(
@@ -564,12 +636,8 @@ def observer_poles(
         ``b``, ``period`` or ``gain`` not real numbers.
     """
     bb = b.b if isinstance(b, Axis) else real("b", b)
-    if bb <= 0.0:
-        raise ValueError(f"b must be > 0 (the viscous friction coefficient), got {bb}")
     g = real_array("gain", gain, (2,))
     h = optional_real("period", period)
-    if h is not None and h <= 0.0:
-        raise ValueError(f"period must be > 0 (the sample period), got {h}")
     cont, disc = _core.digital_observer_poles(bb, (float(g[0]), float(g[1])), h)
 
     def arr(p: list[tuple[float, float]]) -> npt.NDArray[np.complex128]:
@@ -579,16 +647,20 @@ def observer_poles(
 
 
 def torsional_axis() -> Axis:
-    """The ECP 220 torsional axis of Examples 9-11 (J = 0.0206 kg m², b^ = 0.05 N m s/rad,
-    alpha = 0.1 N m, beta = 1 rad/s), in axis units ``b = 2.427`` 1/s and
+    """The ECP 220 torsional axis of Examples 9-11 (inertia :data:`ECP_INERTIA` kg m², damping
+    :data:`ECP_DAMPING` N m s/rad, torque :data:`ECP_TORQUE` N m, cruise speed
+    :data:`ECP_CRUISE_SPEED` rad/s: the core's constants), in axis units ``b = 2.427`` 1/s and
     ``alpha = 4.854`` rad/s²."""
-    return Axis.from_physical(inertia=0.0206, damping=0.05, torque=0.1, cruise_speed=1.0)
+    return Axis.from_physical(
+        inertia=ECP_INERTIA, damping=ECP_DAMPING, torque=ECP_TORQUE, cruise_speed=ECP_CRUISE_SPEED
+    )
 
 
 def example10(**kwargs: Any) -> DigitalTrajectory:
     """Example 10 in simulation: the torsional axis from (0.5, 1.5) over [0, 5] s with the
-    discrete observer, 4.42 ms period and a 16000-count encoder (``kwargs``: any keyword of
-    :func:`simulate`, overriding these; errors as :func:`simulate`)."""
+    discrete observer, the :data:`ECP_PERIOD` period and an :data:`ECP_COUNTS`-count encoder
+    (``kwargs``: any keyword of :func:`simulate`, overriding these; errors as
+    :func:`simulate`)."""
     opts: dict[str, Any] = {
         "period": ECP_PERIOD,
         "observer": "discrete",
@@ -921,22 +993,15 @@ def _check_shared(sampler: Sampler, options: DigitalSweepOptions) -> None:
 
 def _check_gain(sampler: Sampler, gain: tuple[float, float], period: float | None) -> None:
     """The observer stability of :func:`simulate` for a constant ``b``; for a drawn ``b``, an
-    error only for a gain unstable at every ``b > 0`` (``k1 <= 0`` and ``k2 <= k1²``)."""
+    error only for a gain unstable at every ``b > 0`` (the core's rule)."""
     b = sampler.spec["b"]
     if "b" not in sampler.uncertain:
         _core.digital_check_gain(float(b), gain, period)
         return
-    k1, k2 = gain
-    if k1 <= 0.0 and k2 <= k1 * k1:
-        med = float(np.asarray(b.ppf(np.array([0.5])), dtype=np.float64)[0])
-        b_med = med if np.isfinite(med) and med > 0.0 else 1.0
-        try:
-            _core.digital_check_gain(b_med, gain, None)
-        except ValueError as exc:
-            raise ValueError(
-                f"{exc} (at the median b = {b_med:g}: the gain makes the observer unstable for "
-                "every b > 0)"
-            ) from None
+    # The rule (refused only if unstable at every b > 0) is the core's; the median of the
+    # draws is where it names the poles.
+    median = float(np.asarray(b.ppf(np.array([0.5])), dtype=np.float64)[0])
+    _core.digital_check_gain_for_any_b(gain, median)
 
 
 def monte_carlo(
@@ -974,7 +1039,7 @@ def monte_carlo(
     the rounded value is the one stored in :attr:`DigitalSweep.inputs`); ``delay`` and
     ``observer`` take a :class:`~cruise_smc.montecarlo.Choice` (``Choice((0, 1), (0.8,
     0.2))``, ``Choice(("discrete", "difference"))``: observer names are mapped to their codes,
-    the indices in :data:`OBSERVERS`), as may ``counts_per_rev`` (``Choice((4000, 16000))``).
+    the indices in :data:`OBSERVERS`), as may ``counts_per_rev`` (``Choice((4000, 8000))``).
 
     What every run shares is checked once, before any run, with the errors of
     :func:`simulate`: the options (``t_end``, ``gain`` with its poles named when unstable

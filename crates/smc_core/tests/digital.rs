@@ -12,19 +12,19 @@ use smc_core::digital::plant::Piece;
 use smc_core::digital::{
     Config, DigitalRun, MetricOptions, Metrics, ObserverKind, Plant, Table, simulate,
 };
-use smc_core::{Axis, Cosine, Options, Trajectory};
+use smc_core::{Axis, Cosine, Options, Trajectory, ecp};
 
 fn torsional() -> Axis {
-    Axis::from_physical(0.0206, 0.05, 0.1, 1.0, 0.0).unwrap()
+    smc_core::ecp::torsional()
 }
 
 #[test]
 fn every_period_is_the_closed_form_of_its_held_input() {
     let axis = torsional();
     let b = axis.b();
-    let mut cfg = Config::new(axis, 4.42e-3);
+    let mut cfg = Config::new(axis, ecp::PERIOD);
     cfg.observer = ObserverKind::Discrete;
-    cfg.counts_per_rev = Some(16_000);
+    cfg.counts_per_rev = Some(ecp::COUNTS_PER_REV);
     let run = simulate(&cfg, Vector2::new(0.5, 1.5), 5.0, &0.0).unwrap();
     assert_eq!(run.t.len(), 1132);
     for k in 0..run.t.len() - 1 {
@@ -281,9 +281,9 @@ fn sampled_bounds_scale_as_predicted() {
 #[test]
 fn tracking_cosine_uses_the_reference_at_the_samples() {
     let axis = torsional();
-    let mut cfg = Config::new(axis, 4.42e-3);
+    let mut cfg = Config::new(axis, ecp::PERIOD);
     cfg.observer = ObserverKind::Discrete;
-    cfg.counts_per_rev = Some(16_000);
+    cfg.counts_per_rev = Some(ecp::COUNTS_PER_REV);
     let r = Cosine {
         amplitude: 1.0,
         omega: 1.0,
@@ -634,9 +634,9 @@ fn streamed_metrics_equal_those_of_the_stored_run() {
     use smc_core::digital::sampled::simulate_metrics;
     use smc_core::digital::{Backlash, Measured};
     let axis = torsional();
-    let mut cfg = Config::new(axis, 4.42e-3);
+    let mut cfg = Config::new(axis, ecp::PERIOD);
     cfg.observer = ObserverKind::Discrete;
-    cfg.counts_per_rev = Some(16_000);
+    cfg.counts_per_rev = Some(ecp::COUNTS_PER_REV);
     cfg.noise_std = 1e-4;
     cfg.seed = 7;
     let opts = MetricOptions::new(0.4, 0.2).unwrap();
@@ -729,102 +729,199 @@ fn a_batch_start_past_the_rows_is_a_named_error_not_a_panic() {
 }
 
 #[test]
-fn dense_evaluation_checks_the_samples_and_refuses_backlash_in_the_core() {
-    use smc_core::digital::sampled::dense_states;
+fn dense_evaluation_uses_the_held_run_by_binary_search_and_refuses_backlash() {
     use smc_core::digital::{Backlash, Measured};
     let cfg = Config::new(torsional(), 0.01);
     let run = simulate(&cfg, Vector2::new(0.5, 1.5), 1.0, &0.0).unwrap();
-    let times = [0.0, 0.123, 0.5, 0.9999, 1.0];
-    let dense = dense_states(&cfg, (&run.t, &run.x, &run.u), 1.0, &times).unwrap();
-    for (ti, d) in times.iter().zip(&dense) {
-        assert_eq!(*d, run.state_at(*ti).unwrap());
+    let b = torsional().b();
+    // Every sample instant, a point inside each period (the closed form of its held input),
+    // and t_end.
+    let mut times: Vec<f64> = run.t.clone();
+    times.extend(run.t.iter().map(|t| t + 0.0037));
+    times.push(1.0);
+    let states = run.states_at(&times).unwrap();
+    let n = run.t.len();
+    for (k, x) in states[..n].iter().enumerate() {
+        assert_eq!(*x, run.x[k], "k = {k}");
     }
-    let err = |c: &Config, t: &[f64], x: &[Vector2<f64>], u: &[f64], t_end: f64| {
-        dense_states(c, (t, x, u), t_end, &times)
-            .unwrap_err()
-            .to_string()
-    };
+    for (k, x) in states[n..2 * n].iter().enumerate() {
+        let (c, e) = (run.u[k] / b, (-b * 0.0037_f64).exp());
+        let x2 = c + (run.x[k][1] - c) * e;
+        let x1 = run.x[k][0] + c * 0.0037 + (run.x[k][1] - c) * (1.0 - e) / b;
+        assert!(
+            (x[0] - x1).abs() < 1e-14 && (x[1] - x2).abs() < 1e-14,
+            "k = {k}"
+        );
+        assert_eq!(*x, run.state_at(times[n + k]).unwrap());
+    }
+    assert!((states[2 * n] - run.x_end).norm() < 1e-15);
+    // Instants off k h by rounding (as a loaded run may hold): found by the binary search.
+    let mut nudged = run.clone();
+    nudged.t[40] -= 1e-12;
+    nudged.t[41] += 1e-12;
+    nudged.validate().unwrap();
+    for k in [39, 40, 41, 42] {
+        assert_eq!(nudged.state_at(nudged.t[k]).unwrap(), run.x[k], "k = {k}");
+    }
+    for bad in [-1e-12, 1.0 + 1e-12, f64::NAN, f64::INFINITY] {
+        let e = run.states_at(&[0.5, bad]).unwrap_err().to_string();
+        assert!(e.contains("invalid input times"), "{bad}: {e}");
+    }
     let geared = Config {
         backlash: Some(Backlash::new(0.01, 0.4, Measured::Motor).unwrap()),
         ..cfg
     };
-    assert!(err(&geared, &run.t, &run.x, &run.u, 1.0).contains("backlash"));
-    // Unsorted instants.
-    let mut t = run.t.clone();
-    t.swap(3, 4);
-    let e = err(&cfg, &t, &run.x, &run.u, 1.0);
-    assert!(e.contains("invalid input t") && e.contains("t[3]"), "{e}");
-    // The samples of another period.
-    let other = Config {
-        period: 0.001,
-        ..cfg
-    };
-    let e = err(&other, &run.t, &run.x, &run.u, 1.0);
-    assert!(e.contains("invalid input t") && e.contains("1000"), "{e}");
-    let bad_period = Config {
-        period: -0.01,
-        ..cfg
-    };
-    assert!(err(&bad_period, &run.t, &run.x, &run.u, 1.0).contains("period"));
-    let mut x = run.x.clone();
-    x[5][1] = f64::NAN;
-    assert!(err(&cfg, &run.t, &x, &run.u, 1.0).contains("invalid input x"));
-    let mut u = run.u.clone();
-    u[5] = f64::INFINITY;
-    assert!(err(&cfg, &run.t, &run.x, &u, 1.0).contains("invalid input u"));
-    assert!(err(&cfg, &run.t, &run.x, &run.u, f64::NAN).contains("t_end"));
+    let run = simulate(&geared, Vector2::new(0.5, 1.5), 1.0, &0.0).unwrap();
+    let e = run.states_at(&[0.5]).unwrap_err().to_string();
+    assert!(
+        e.contains("backlash: dense evaluation is not offered"),
+        "{e}"
+    );
 }
 
-#[test]
-fn a_run_rebuilt_from_its_parts_is_checked_against_its_settings() {
-    use smc_core::digital::sampled::Parts;
+/// Runs that exercise every part of the byte format: a constant target, a cosine, delay with
+/// saturation and noise, backlash measured on the load, one sample.
+fn stored_runs() -> Vec<DigitalRun> {
+    use smc_core::digital::{Backlash, Measured};
     let mut cfg = Config::new(torsional(), 0.01);
     cfg.observer = ObserverKind::Discrete;
+    cfg.counts_per_rev = Some(ecp::COUNTS_PER_REV);
     let x0 = Vector2::new(0.5, 1.5);
-    let parts = |run: &DigitalRun| Parts {
-        t: run.t.clone(),
-        x: run.x.clone(),
-        u: run.u.clone(),
-        relay: run.relay.clone(),
-        reference: run.reference.clone(),
-        envelope: run.envelope.clone(),
-        x_end: run.x_end,
-    };
-    let opts = MetricOptions::default();
-    let run = simulate(&cfg, x0, 3.0, &0.2).unwrap();
-    let again = DigitalRun::from_parts(&cfg, 3.0, parts(&run), Some(0.2)).unwrap();
-    assert_eq!(
-        Metrics::compute(&again, &opts),
-        Metrics::compute(&run, &opts)
-    );
-    // A constant target that is not the run's reference.
-    let e = DigitalRun::from_parts(&cfg, 3.0, parts(&run), Some(0.0)).unwrap_err();
-    assert!(e.to_string().contains("invalid input target"), "{e}");
     let cosine = Cosine {
         amplitude: 1.0,
         omega: 1.0,
     };
-    let tracking = simulate(&cfg, x0, 3.0, &cosine).unwrap();
-    let e = DigitalRun::from_parts(&cfg, 3.0, parts(&tracking), Some(1.0)).unwrap_err();
-    assert!(e.to_string().contains("invalid input target"), "{e}");
-    let ok = DigitalRun::from_parts(&cfg, 3.0, parts(&tracking), None).unwrap();
-    assert_eq!(
-        Metrics::compute(&ok, &opts),
-        Metrics::compute(&tracking, &opts)
-    );
-    for t_end in [0.0, -1.0, f64::NAN] {
-        let e = DigitalRun::from_parts(&cfg, t_end, parts(&run), Some(0.2)).unwrap_err();
-        assert!(e.to_string().contains("t_end"), "{t_end}: {e}");
+    vec![
+        simulate(&cfg, x0, 3.0, &0.2).unwrap(),
+        simulate(&cfg, x0, 3.0, &cosine).unwrap(),
+        simulate(
+            &Config {
+                delay: true,
+                u_max: Some(4.0),
+                noise_std: 1e-3,
+                seed: 7,
+                ..cfg
+            },
+            x0,
+            3.0,
+            &0.0,
+        )
+        .unwrap(),
+        simulate(
+            &Config {
+                backlash: Some(Backlash::new(0.01, 0.3, Measured::Load).unwrap()),
+                ..cfg
+            },
+            x0,
+            1.0,
+            &0.0,
+        )
+        .unwrap(),
+        simulate(&Config::new(torsional(), 1.0), x0, 1.0, &0.0).unwrap(),
+    ]
+}
+
+#[test]
+fn a_run_round_trips_through_bytes() {
+    let runs = stored_runs();
+    for run in &runs {
+        run.validate().unwrap();
+        let bytes = run.to_bytes();
+        let again = DigitalRun::from_bytes(&bytes).unwrap();
+        assert_eq!(&again, run);
+        assert_eq!(again.to_bytes(), bytes);
     }
-    // A horizon the samples do not cover.
-    let e = DigitalRun::from_parts(&cfg, 5.0, parts(&run), Some(0.2)).unwrap_err();
-    assert!(e.to_string().contains("invalid input t"), "{e}");
-    let mut p = parts(&run);
-    p.relay[4] = 2;
-    let e = DigitalRun::from_parts(&cfg, 3.0, p, Some(0.2)).unwrap_err();
-    assert!(e.to_string().contains("relay"), "{e}");
-    let mut p = parts(&run);
-    p.envelope.pop();
-    let e = DigitalRun::from_parts(&cfg, 3.0, p, Some(0.2)).unwrap_err();
-    assert!(e.to_string().contains("envelope"), "{e}");
+}
+
+#[test]
+fn a_corrupted_payload_is_refused_naming_the_part() {
+    let runs = stored_runs();
+    let run = &runs[0];
+    let err = |r: &DigitalRun| {
+        DigitalRun::from_bytes(&r.to_bytes())
+            .unwrap_err()
+            .to_string()
+    };
+    let bytes_err = |b: &[u8]| DigitalRun::from_bytes(b).unwrap_err().to_string();
+    // The format: magic, version, length, flags.
+    let bytes = run.to_bytes();
+    assert!(bytes_err(&bytes[1..]).contains("invalid input run: not an encoded digital run"));
+    let mut v = bytes.clone();
+    v[7] = 9;
+    assert!(bytes_err(&v).contains("version 9 is not supported"));
+    let e = bytes_err(&bytes[..bytes.len() - 3]);
+    assert!(
+        e.contains("invalid input run") && e.contains("bytes"),
+        "{e}"
+    );
+    assert!(bytes_err(&bytes[..20]).contains("truncated"));
+    let mut v = bytes.clone();
+    let flag = v.len() - 17; // other_end's flag
+    v[flag] = 2;
+    assert!(bytes_err(&v).contains("flag of other_end must be 0 or 1"));
+    // The configuration, through its validating constructors.
+    let mut v = bytes.clone();
+    v[8..16].copy_from_slice(&(-1.0_f64).to_le_bytes()); // b
+    assert!(bytes_err(&v).contains("invalid parameter b"));
+    let mut r = run.clone();
+    r.config.gain = [-200.0, 0.0];
+    assert!(err(&r).contains("poles of A - K C"));
+    let mut r = run.clone();
+    r.config.max_samples = 10;
+    assert!(err(&r).contains("max_samples"));
+    // The samples.
+    let mut r = run.clone();
+    r.t.swap(3, 4);
+    let e = err(&r);
+    assert!(e.contains("invalid input t") && e.contains("t[3]"), "{e}");
+    let mut r = run.clone();
+    r.config.period = 0.001;
+    let e = err(&r);
+    assert!(e.contains("invalid input t") && e.contains("3000"), "{e}");
+    let mut r = run.clone();
+    r.t_end = 5.0;
+    assert!(err(&r).contains("invalid input t"));
+    let mut r = run.clone();
+    r.t_end = f64::NAN;
+    assert!(err(&r).contains("t_end"));
+    let mut r = run.clone();
+    r.x[5][1] = f64::NAN;
+    assert!(err(&r).contains("invalid input x: must be finite"));
+    let mut r = run.clone();
+    r.u[5] = f64::INFINITY;
+    assert!(err(&r).contains("invalid input u: must be finite"));
+    let mut r = run.clone();
+    r.u[5] = -r.u[5] + 1.0;
+    assert!(err(&r).contains("invalid input u: u[5]"));
+    let mut r = runs[2].clone();
+    r.u[0] = 1.0;
+    assert!(err(&r).contains("u[0]"), "{}", err(&r));
+    let mut r = run.clone();
+    r.relay[4] = 2;
+    assert!(err(&r).contains("invalid input relay"));
+    let mut r = run.clone();
+    r.estimate[4][0] += 1e-3;
+    assert!(err(&r).contains("invalid input estimate"));
+    let mut r = run.clone();
+    r.envelope[4][2] = f64::NAN;
+    assert!(err(&r).contains("invalid input envelope"));
+    let mut r = run.clone();
+    r.y[4] = f64::NEG_INFINITY;
+    assert!(err(&r).contains("invalid input y"));
+    // A constant target that is not the run's reference, and a tracking run with one.
+    let mut r = run.clone();
+    r.target = Some(0.0);
+    assert!(err(&r).contains("invalid input target: a constant target 0"));
+    let mut r = runs[1].clone();
+    r.target = Some(1.0);
+    assert!(err(&r).contains("invalid input target"));
+    // Backlash parts: present exactly with backlash.
+    let mut r = runs[3].clone();
+    r.other.pop();
+    let e = r.validate().unwrap_err().to_string();
+    assert!(e.contains("invalid input other: must have"), "{e}");
+    assert!(err(&r).contains("invalid input run: a run of 100 samples with backlash takes"));
+    let mut r = run.clone();
+    r.other_end = Some(Vector2::zeros());
+    assert!(err(&r).contains("invalid input other"));
 }

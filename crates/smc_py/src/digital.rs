@@ -1,5 +1,7 @@
-//! Bindings of `smc_core::digital`: the sampled-data loop, its metrics, dense evaluation,
-//! observer poles and the parallel batch. Converts and releases the GIL; decides nothing.
+//! Bindings of `smc_core::digital`: the sampled-data loop and the run object that holds its
+//! result (`DigitalRun`: lazy read-only arrays, dense evaluation, metrics, pickling), observer
+//! poles, the parallel batch and the ECP 220 constants. Converts and releases the GIL; decides
+//! nothing.
 
 use nalgebra::Vector2;
 use numpy::ndarray::Array2;
@@ -8,12 +10,16 @@ use numpy::{
 };
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
+use pyo3::sync::PyOnceLock;
+use pyo3::types::{PyBytes, PyTuple};
 use smc_core::batch::{Column, OnInvalid};
 use smc_core::digital::batch::{DigitalInputs, DigitalOptions, run_into};
 use smc_core::digital::observer::{self, ObserverKind, Pole};
-use smc_core::digital::sampled::{self, Config, DigitalRun, Parts, Table, sample_count};
+use smc_core::digital::sampled::{
+    self, BYTES_PER_SAMPLE, Config, DEFAULT_MAX_SAMPLES, DigitalRun, Table, sample_count,
+};
 use smc_core::digital::{Backlash, Measured, MetricOptions, Metrics};
-use smc_core::{Axis, CoreError};
+use smc_core::{Axis, CoreError, ecp};
 
 #[allow(clippy::needless_pass_by_value)] // used as `map_err(to_py)`
 fn to_py(err: CoreError) -> PyErr {
@@ -73,28 +79,18 @@ fn config(params: Params, s: &Settings) -> PyResult<Config> {
     })
 }
 
-/// Arrays of one sampled run: `t (n,)`, `x (n, 2)`, `y (n,)`, `estimate (n, 2)`, `u (n,)`,
-/// `relay (n,)`, `reference (n + 1, 3)`, `envelope (n, 4)`, `x_end (2,)`, and with backlash
-/// the other body's states `(n, 2)` and its state at `t_end`.
-type RunArrays<'py> = (
-    Bound<'py, PyArray1<f64>>,
-    Bound<'py, PyArray2<f64>>,
-    Bound<'py, PyArray1<f64>>,
-    Bound<'py, PyArray2<f64>>,
-    Bound<'py, PyArray1<f64>>,
-    Bound<'py, PyArray1<i8>>,
-    Bound<'py, PyArray2<f64>>,
-    Bound<'py, PyArray2<f64>>,
-    (f64, f64),
-    Option<(Bound<'py, PyArray2<f64>>, (f64, f64))>,
-);
-
 fn rows<const N: usize>(v: impl Iterator<Item = [f64; N]>, n: usize) -> Array2<f64> {
     Array2::from_shape_vec((n, N), v.flatten().collect()).expect("n x N buffer")
 }
 
 fn vec2(v: &[Vector2<f64>]) -> Array2<f64> {
     rows(v.iter().map(|x| [x[0], x[1]]), v.len())
+}
+
+/// Marks a new array read-only (`flags.writeable = False`).
+fn frozen<T>(a: Bound<'_, T>) -> PyResult<Py<T>> {
+    a.as_any().getattr("flags")?.setattr("writeable", false)?;
+    Ok(a.unbind())
 }
 
 /// Number of sampling instants `k h < t_end`.
@@ -116,7 +112,7 @@ fn digital_simulate<'py>(
     settings: Settings,
     target: f64,
     reference: Option<PyReadonlyArray2<'py, f64>>,
-) -> PyResult<RunArrays<'py>> {
+) -> PyResult<PyDigitalRun> {
     let cfg = config(params, &settings)?;
     let x0 = Vector2::new(x0.0, x0.1);
     let run = match reference {
@@ -134,161 +130,279 @@ fn digital_simulate<'py>(
         }
     }
     .map_err(to_py)?;
-    // The vectors are moved into numpy (t, y, u, relay) or converted one at a time, each
-    // source freed as soon as its array exists: the peak is the run plus one array.
-    let DigitalRun {
-        t,
-        x,
-        other,
-        y,
-        estimate,
-        u,
-        relay,
-        reference,
-        envelope,
-        x_end,
-        other_end,
-        ..
-    } = run;
-    let n = t.len();
-    let t = t.into_pyarray(py);
-    let x = pairs(x).into_pyarray(py);
-    let y = y.into_pyarray(py);
-    let estimate = pairs(estimate).into_pyarray(py);
-    let u = u.into_pyarray(py);
-    let relay = relay.into_pyarray(py);
-    let reference = rows(reference.into_iter(), n + 1).into_pyarray(py);
-    let envelope = rows(envelope.into_iter(), n).into_pyarray(py);
-    let other = other_end.map(|e| (pairs(other).into_pyarray(py), (e[0], e[1])));
-    Ok((
-        t,
-        x,
-        y,
-        estimate,
-        u,
-        relay,
-        reference,
-        envelope,
-        (x_end[0], x_end[1]),
-        other,
-    ))
+    Ok(PyDigitalRun::new(run))
 }
 
-/// `(n, 2)` array of the states, consuming them.
-#[allow(clippy::needless_pass_by_value)] // consumed so that it is freed here
-fn pairs(v: Vec<Vector2<f64>>) -> Array2<f64> {
-    vec2(&v)
+/// One sampled run as the core holds it (`smc_core::digital::DigitalRun`). Its arrays are
+/// made on first access (one copy each, read-only); `sample` and `metrics` are evaluated by
+/// the core on the held run; it pickles as the core's validated byte format.
+#[pyclass(frozen, module = "cruise_smc._core", name = "DigitalRun")]
+pub struct PyDigitalRun {
+    run: DigitalRun,
+    t: PyOnceLock<Py<PyArray1<f64>>>,
+    x: PyOnceLock<Py<PyArray2<f64>>>,
+    y: PyOnceLock<Py<PyArray1<f64>>>,
+    estimate: PyOnceLock<Py<PyArray2<f64>>>,
+    u: PyOnceLock<Py<PyArray1<f64>>>,
+    relay: PyOnceLock<Py<PyArray1<i8>>>,
+    reference: PyOnceLock<Py<PyArray2<f64>>>,
+    envelope: PyOnceLock<Py<PyArray2<f64>>>,
+    x_end: PyOnceLock<Py<PyArray1<f64>>>,
+    other: PyOnceLock<Option<Py<PyArray2<f64>>>>,
+    other_end: PyOnceLock<Option<Py<PyArray1<f64>>>>,
+    e: PyOnceLock<Py<PyArray2<f64>>>,
 }
 
-fn vectors(name: &str, a: &PyReadonlyArray2<'_, f64>) -> PyResult<Vec<Vector2<f64>>> {
-    let a = a.as_array();
-    if a.ncols() != 2 {
-        return Err(PyValueError::new_err(format!(
-            "invalid input {name}: must have shape (n, 2)"
-        )));
+impl PyDigitalRun {
+    fn new(run: DigitalRun) -> Self {
+        Self {
+            run,
+            t: PyOnceLock::new(),
+            x: PyOnceLock::new(),
+            y: PyOnceLock::new(),
+            estimate: PyOnceLock::new(),
+            u: PyOnceLock::new(),
+            relay: PyOnceLock::new(),
+            reference: PyOnceLock::new(),
+            envelope: PyOnceLock::new(),
+            x_end: PyOnceLock::new(),
+            other: PyOnceLock::new(),
+            other_end: PyOnceLock::new(),
+            e: PyOnceLock::new(),
+        }
     }
-    Ok(a.rows()
-        .into_iter()
-        .map(|r| Vector2::new(r[0], r[1]))
-        .collect())
 }
 
-/// Metrics of a run given by its arrays (as returned by `digital_simulate`).
-#[pyfunction]
-#[pyo3(signature = (params, settings, t_end, run, target, window, band))]
-#[allow(clippy::needless_pass_by_value, clippy::type_complexity)]
-fn digital_metrics(
-    params: Params,
-    settings: Settings,
-    t_end: f64,
-    run: (
-        PyReadonlyArray1<'_, f64>,
-        PyReadonlyArray2<'_, f64>,
-        PyReadonlyArray1<'_, f64>,
-        PyReadonlyArray1<'_, i8>,
-        PyReadonlyArray2<'_, f64>,
-        PyReadonlyArray2<'_, f64>,
-        (f64, f64),
-    ),
-    target: Option<f64>,
-    window: f64,
-    band: f64,
-) -> PyResult<Vec<(&'static str, f64)>> {
-    let config = config(params, &settings)?;
-    let opts = MetricOptions::new(window, band).map_err(to_py)?;
-    let (t, x, u, relay, reference, envelope, x_end) = run;
-    let reference = reference.as_array();
-    let envelope = envelope.as_array();
-    if reference.ncols() != 3 {
-        return Err(PyValueError::new_err(
-            "invalid input reference: must have shape (n + 1, 3)",
-        ));
-    }
-    if envelope.ncols() != 4 {
-        return Err(PyValueError::new_err(
-            "invalid input envelope: must have shape (n, 4)",
-        ));
-    }
-    let parts = Parts {
-        t: t.as_array().to_vec(),
-        x: vectors("x", &x)?,
-        u: u.as_array().to_vec(),
-        relay: relay.as_array().to_vec(),
-        reference: reference
-            .rows()
-            .into_iter()
-            .map(|r| [r[0], r[1], r[2]])
-            .collect(),
-        envelope: envelope
-            .rows()
-            .into_iter()
-            .map(|r| [r[0], r[1], r[2], r[3]])
-            .collect(),
-        x_end: Vector2::new(x_end.0, x_end.1),
-    };
-    let run = DigitalRun::from_parts(&config, t_end, parts, target).map_err(to_py)?;
-    let m = Metrics::compute(&run, &opts).to_array();
-    Ok(Metrics::NAMES.into_iter().zip(m).collect())
-}
-
-/// Exact states `(m, 2)` at `times` of a run given by its samples `(t_k, x_k, u_k)` and its
-/// settings (the core checks the samples and refuses runs with backlash).
-#[pyfunction]
-#[allow(clippy::needless_pass_by_value, clippy::too_many_arguments)]
-fn digital_sample<'py>(
+/// The array in `cell`, made by `make` on first access.
+fn lazy<'py, T>(
     py: Python<'py>,
-    params: Params,
-    settings: Settings,
-    t: PyReadonlyArray1<'py, f64>,
-    x: PyReadonlyArray2<'py, f64>,
-    u: PyReadonlyArray1<'py, f64>,
-    t_end: f64,
-    times: PyReadonlyArray1<'py, f64>,
-) -> PyResult<Bound<'py, PyArray2<f64>>> {
-    let cfg = config(params, &settings)?;
-    let t = t.as_array().to_vec();
-    let x = vectors("x", &x)?;
-    let u = u.as_array().to_vec();
-    let times: Vec<f64> = times.as_array().to_vec();
-    let out = py
-        .detach(|| sampled::dense_states(&cfg, (&t, &x, &u), t_end, &times))
-        .map_err(to_py)?;
-    Ok(vec2(&out).into_pyarray(py))
+    cell: &PyOnceLock<Py<T>>,
+    make: impl FnOnce() -> Bound<'py, T>,
+) -> PyResult<Bound<'py, T>> {
+    cell.get_or_try_init(py, || frozen(make()))
+        .map(|a| a.bind(py).clone())
 }
 
-/// `(continuous poles, discrete poles or None)` of the observer, each `[(re, im), (re, im)]`.
+/// The optional array in `cell` (`None` without backlash), made on first access.
+fn lazy_opt<'py, T>(
+    py: Python<'py>,
+    cell: &PyOnceLock<Option<Py<T>>>,
+    make: impl FnOnce() -> Option<Bound<'py, T>>,
+) -> PyResult<Option<Bound<'py, T>>> {
+    cell.get_or_try_init(py, || make().map(frozen).transpose())
+        .map(|a| a.as_ref().map(|a| a.bind(py).clone()))
+}
+
+#[pymethods]
+impl PyDigitalRun {
+    /// Sampling instants `(n,)`.
+    #[getter]
+    fn t<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        lazy(py, &self.t, || PyArray1::from_slice(py, &self.run.t))
+    }
+
+    /// True states `(n, 2)`.
+    #[getter]
+    fn x<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        lazy(py, &self.x, || vec2(&self.run.x).into_pyarray(py))
+    }
+
+    /// Measured positions `(n,)`.
+    #[getter]
+    fn y<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        lazy(py, &self.y, || PyArray1::from_slice(py, &self.run.y))
+    }
+
+    /// `(position, speed)` used by the controller `(n, 2)`.
+    #[getter]
+    fn estimate<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        lazy(py, &self.estimate, || {
+            vec2(&self.run.estimate).into_pyarray(py)
+        })
+    }
+
+    /// Held controls `(n,)`.
+    #[getter]
+    fn u<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        lazy(py, &self.u, || PyArray1::from_slice(py, &self.run.u))
+    }
+
+    /// Relay signs `(n,)`, int8.
+    #[getter]
+    fn relay<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<i8>>> {
+        lazy(py, &self.relay, || {
+            PyArray1::from_slice(py, &self.run.relay)
+        })
+    }
+
+    /// `(xd, xd', xd'')` at the samples and at `t_end`, `(n + 1, 3)`.
+    #[getter]
+    fn reference<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let r = &self.run.reference;
+        lazy(py, &self.reference, || {
+            rows(r.iter().copied(), r.len()).into_pyarray(py)
+        })
+    }
+
+    /// Per-period `(min x1, max x1, min x2, max x2)`, `(n, 4)`.
+    #[getter]
+    fn envelope<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let v = &self.run.envelope;
+        lazy(py, &self.envelope, || {
+            rows(v.iter().copied(), v.len()).into_pyarray(py)
+        })
+    }
+
+    /// State at `t_end`, `(2,)`.
+    #[getter]
+    fn x_end<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let x = self.run.x_end;
+        lazy(py, &self.x_end, || PyArray1::from_slice(py, &[x[0], x[1]]))
+    }
+
+    /// With backlash, the other body's states `(n, 2)`; `None` otherwise.
+    #[getter]
+    fn other<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyArray2<f64>>>> {
+        let run = &self.run;
+        lazy_opt(py, &self.other, || {
+            run.other_end.map(|_| vec2(&run.other).into_pyarray(py))
+        })
+    }
+
+    /// With backlash, the other body's state at `t_end` `(2,)`; `None` otherwise.
+    #[getter]
+    fn other_end<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyArray1<f64>>>> {
+        let end = self.run.other_end;
+        lazy_opt(py, &self.other_end, || {
+            end.map(|e| PyArray1::from_slice(py, &[e[0], e[1]]))
+        })
+    }
+
+    /// Errors `x - (xd, xd')` at the samples, `(n, 2)`.
+    #[getter]
+    fn e<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let run = &self.run;
+        lazy(py, &self.e, || {
+            let e = run
+                .x
+                .iter()
+                .zip(&run.reference)
+                .map(|(x, r)| [x[0] - r[0], x[1] - r[1]]);
+            rows(e, run.x.len()).into_pyarray(py)
+        })
+    }
+
+    /// Horizon, s.
+    #[getter]
+    fn t_end(&self) -> f64 {
+        self.run.t_end
+    }
+
+    /// The constant target, or `None` for a moving reference.
+    #[getter]
+    fn target(&self) -> Option<f64> {
+        self.run.target
+    }
+
+    /// Bytes the held run takes (its buffers and inline size; the arrays made from it are
+    /// not counted).
+    #[getter]
+    fn nbytes(&self) -> usize {
+        self.run.heap_bytes()
+    }
+
+    fn __len__(&self) -> usize {
+        self.run.len()
+    }
+
+    /// Exact states `(m, 2)` at `times` (1-D float64), evaluated on the held run.
+    #[allow(clippy::needless_pass_by_value)]
+    fn sample<'py>(
+        &self,
+        py: Python<'py>,
+        times: PyReadonlyArray1<'py, f64>,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let owned;
+        let times = if let Ok(s) = times.as_slice() {
+            s
+        } else {
+            owned = times.as_array().to_vec();
+            &owned
+        };
+        let run = &self.run;
+        let out = py.detach(|| run.states_at(times)).map_err(to_py)?;
+        Ok(vec2(&out).into_pyarray(py))
+    }
+
+    /// The metrics `[(name, value)]` (order of `digital_names()[0]`) of the held run.
+    fn metrics(&self, window: f64, band: f64) -> PyResult<Vec<(&'static str, f64)>> {
+        let opts = MetricOptions::new(window, band).map_err(to_py)?;
+        let m = Metrics::compute(&self.run, &opts).to_array();
+        Ok(Metrics::NAMES.into_iter().zip(m).collect())
+    }
+
+    /// Raises `ValueError` unless `params`, `settings` and `target` (`None`: a moving
+    /// reference) are this run's.
+    #[pyo3(signature = (params, settings, target))]
+    #[allow(clippy::needless_pass_by_value)]
+    fn check_settings(
+        &self,
+        params: Params,
+        settings: Settings,
+        target: Option<f64>,
+    ) -> PyResult<()> {
+        let cfg = config(params, &settings)?;
+        self.run.check_config(&cfg, target).map_err(to_py)
+    }
+
+    /// The run in the core's byte format.
+    fn to_bytes<'py>(&self, py: Python<'py>) -> Bound<'py, PyBytes> {
+        PyBytes::new(py, &self.run.to_bytes())
+    }
+
+    /// A run from the core's byte format, validated (`ValueError` naming what is wrong).
+    #[classmethod]
+    fn from_bytes(
+        _cls: &Bound<'_, pyo3::types::PyType>,
+        py: Python<'_>,
+        data: &[u8],
+    ) -> PyResult<Self> {
+        let run = py.detach(|| DigitalRun::from_bytes(data)).map_err(to_py)?;
+        Ok(Self::new(run))
+    }
+
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyTuple>> {
+        let py = slf.py();
+        let ctor = slf.get_type().getattr("from_bytes")?;
+        let data = slf.get().to_bytes(py);
+        PyTuple::new(py, [ctor, PyTuple::new(py, [data])?.into_any()])
+    }
+
+    fn __eq__(&self, other: &Bound<'_, PyAny>) -> bool {
+        other.cast::<Self>().is_ok_and(|o| o.get().run == self.run)
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "DigitalRun(samples={}, period={}, t_end={})",
+            self.run.len(),
+            self.run.config.period,
+            self.run.t_end
+        )
+    }
+}
+
+/// `(continuous poles, discrete poles or None)` of the observer, each `[(re, im), (re, im)]`;
+/// `b`, `gain` and `period` are checked by the core (unstable gains are reported).
 #[pyfunction]
 #[pyo3(signature = (b, gain, period=None))]
 fn digital_observer_poles(
     b: f64,
     gain: (f64, f64),
     period: Option<f64>,
-) -> (Vec<Pole>, Option<Vec<Pole>>) {
-    let g = [gain.0, gain.1];
-    (
-        observer::poles(b, g).to_vec(),
-        period.map(|h| observer::discrete_poles(b, g, h).to_vec()),
-    )
+) -> PyResult<(Vec<Pole>, Option<Vec<Pole>>)> {
+    let (cont, disc) = observer::checked_poles(b, [gain.0, gain.1], period).map_err(to_py)?;
+    Ok((cont.to_vec(), disc.map(|d| d.to_vec())))
 }
 
 /// Checks the observer gain (stability), raising `ValueError` with the poles named.
@@ -296,6 +410,13 @@ fn digital_observer_poles(
 #[pyo3(signature = (b, gain, period=None))]
 fn digital_check_gain(b: f64, gain: (f64, f64), period: Option<f64>) -> PyResult<()> {
     observer::check_gain(b, [gain.0, gain.1], period).map_err(to_py)
+}
+
+/// Checks a gain shared by runs with a drawn `b`: refused only when unstable at every
+/// `b > 0`, the poles named at `b_typical`.
+#[pyfunction]
+fn digital_check_gain_for_any_b(gain: (f64, f64), b_typical: f64) -> PyResult<()> {
+    observer::check_gain_for_any_b([gain.0, gain.1], b_typical).map_err(to_py)
 }
 
 /// Names of the metrics (the columns of a batch's output) and of the observers, by code.
@@ -418,10 +539,23 @@ fn digital_input_names() -> Vec<&'static str> {
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(digital_sample_count, m)?)?;
     m.add_function(wrap_pyfunction!(digital_simulate, m)?)?;
-    m.add_function(wrap_pyfunction!(digital_metrics, m)?)?;
-    m.add_function(wrap_pyfunction!(digital_sample, m)?)?;
     m.add_function(wrap_pyfunction!(digital_observer_poles, m)?)?;
     m.add_function(wrap_pyfunction!(digital_check_gain, m)?)?;
+    m.add_function(wrap_pyfunction!(digital_check_gain_for_any_b, m)?)?;
+    m.add_class::<PyDigitalRun>()?;
+    // The ECP 220 of Examples 9-10 (`smc_core::ecp`) and the digital defaults.
+    m.add("ECP_INERTIA", ecp::INERTIA)?;
+    m.add("ECP_DAMPING", ecp::DAMPING)?;
+    m.add("ECP_TORQUE", ecp::TORQUE)?;
+    m.add("ECP_CRUISE_SPEED", ecp::CRUISE_SPEED)?;
+    m.add("ECP_PERIOD", ecp::PERIOD)?;
+    m.add("ECP_COUNTS_PER_REV", ecp::COUNTS_PER_REV)?;
+    m.add(
+        "ECP_OBSERVER_GAIN",
+        (ecp::OBSERVER_GAIN[0], ecp::OBSERVER_GAIN[1]),
+    )?;
+    m.add("DIGITAL_DEFAULT_MAX_SAMPLES", DEFAULT_MAX_SAMPLES)?;
+    m.add("DIGITAL_BYTES_PER_SAMPLE", BYTES_PER_SAMPLE)?;
     m.add_function(wrap_pyfunction!(digital_names, m)?)?;
     m.add_function(wrap_pyfunction!(digital_run_batch, m)?)?;
     m.add_function(wrap_pyfunction!(digital_input_names, m)?)?;

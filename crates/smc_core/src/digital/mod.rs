@@ -14,7 +14,8 @@
 //! [`backlash`] (motor and load behind a dead zone, rigid inelastic contact),
 //! [`sensor`] (encoder quantization and seeded noise), [`observer`] (the Example 10 observer,
 //! continuous and ZOH-discretized, finite difference, ideal), [`sampled`] (the loop),
-//! [`metrics`] (chattering and accuracy metrics), [`batch`] (many runs in parallel).
+//! [`metrics`] (chattering and accuracy metrics), [`batch`] (many runs in parallel), [`store`]
+//! (a run as bytes and back, validated).
 //!
 //! # How the ultimate bounds scale with the period `h`
 //!
@@ -44,6 +45,7 @@ pub mod observer;
 pub mod plant;
 pub mod sampled;
 pub mod sensor;
+pub mod store;
 
 pub use backlash::{Backlash, Measured};
 pub use metrics::{MetricOptions, Metrics};

@@ -165,6 +165,84 @@ pub fn check_gain(b: f64, gain: [f64; 2], period: Option<f64>) -> Result<(), Cor
     Ok(())
 }
 
+/// Whether the gain makes the observer unstable at every `b > 0`: stability needs
+/// `b > -k1` and `k1 b + k2 > 0`; for `k1 > 0` a large `b` meets both, for `k1 = 0` it takes
+/// `k2 > 0`, and for `k1 < 0` it takes `-k1 < b < k2 / -k1`, a non-empty interval iff
+/// `k2 > k1²`. Hence: unstable for every `b > 0` iff `k1 <= 0` and `k2 <= k1²`.
+///
+/// ```
+/// use smc_core::digital::observer::unstable_for_every_b;
+/// assert!(unstable_for_every_b([-200.0, 0.0]));
+/// assert!(!unstable_for_every_b([-3.0, 10.0])); // stable for 3 < b < 10/3
+/// assert!(!unstable_for_every_b(smc_core::ecp::OBSERVER_GAIN));
+/// ```
+pub fn unstable_for_every_b(gain: [f64; 2]) -> bool {
+    let [k1, k2] = gain;
+    k1 <= 0.0 && k2 <= k1 * k1
+}
+
+/// Checks a gain shared by runs whose `b` is not known yet (drawn per run): refused only when
+/// it makes the observer unstable at every `b > 0` ([`unstable_for_every_b`]), with the poles
+/// named at `b_typical` (e.g. the median of the draws; 1 when that is not finite and > 0).
+/// The continuous poles only: the discrete ones are stable exactly when these are.
+///
+/// # Errors
+/// A non-finite gain, or a gain unstable at every `b > 0` (the message of [`check_gain`] at
+/// `b_typical`, and why it holds for every `b`).
+pub fn check_gain_for_any_b(gain: [f64; 2], b_typical: f64) -> Result<(), CoreError> {
+    finite_param("gain", gain[0])?;
+    finite_param("gain", gain[1])?;
+    if !unstable_for_every_b(gain) {
+        return Ok(());
+    }
+    let b = if b_typical.is_finite() && b_typical > 0.0 {
+        b_typical
+    } else {
+        1.0
+    };
+    match check_gain(b, gain, None) {
+        Err(CoreError::InvalidParameter { name, rule }) => Err(CoreError::InvalidParameter {
+            name,
+            rule: format!(
+                "{rule} (at the median b = {b}: the gain makes the observer unstable for every \
+                 b > 0)"
+            ),
+        }),
+        other => other,
+    }
+}
+
+/// Poles of the observer (continuous, and with `period` the discretized ones), checked:
+/// the diagnostic behind `observer_poles` (unstable gains are reported, not refused).
+///
+/// # Errors
+/// `b` not finite and > 0, `gain` not finite, `period` not finite and > 0 (named).
+pub fn checked_poles(
+    b: f64,
+    gain: [f64; 2],
+    period: Option<f64>,
+) -> Result<([Pole; 2], Option<[Pole; 2]>), CoreError> {
+    let b = finite_param("b", b)?;
+    if b <= 0.0 {
+        return Err(CoreError::param(
+            "b",
+            format!("b must be > 0 (the viscous friction coefficient), got {b}"),
+        ));
+    }
+    finite_param("gain", gain[0])?;
+    finite_param("gain", gain[1])?;
+    if let Some(h) = period {
+        let h = crate::error::finite_input("period", h)?;
+        if h <= 0.0 {
+            return Err(CoreError::input(
+                "period",
+                format!("period must be > 0 (the sample period), got {h}"),
+            ));
+        }
+    }
+    Ok((poles(b, gain), period.map(|h| discrete_poles(b, gain, h))))
+}
+
 /// The ZOH discretization `xh_{k+1} = Ad xh_k + Bu u_k + By y_k`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Discretized {
@@ -235,8 +313,8 @@ mod tests {
 
     #[test]
     fn example_10_poles() {
-        let b = 0.05 / 0.0206;
-        let p = poles(b, [122.57, 3450.0]);
+        let b = crate::ecp::DAMPING / crate::ecp::INERTIA;
+        let p = poles(b, crate::ecp::OBSERVER_GAIN);
         assert!(
             (p[0].0 + 75.1).abs() < 0.05 && (p[1].0 + 49.9).abs() < 0.05,
             "{p:?}"
@@ -244,7 +322,7 @@ mod tests {
         // Vieta: sum and product.
         assert!((p[0].0 + p[1].0 + 122.57 + b).abs() < 1e-12);
         assert!((p[0].0 * p[1].0 - (122.57 * b + 3450.0)).abs() < 1e-9);
-        assert!(check_gain(b, [122.57, 3450.0], Some(4.42e-3)).is_ok());
+        assert!(check_gain(b, crate::ecp::OBSERVER_GAIN, Some(crate::ecp::PERIOD)).is_ok());
         let err = check_gain(b, [-10.0, 3450.0], None)
             .unwrap_err()
             .to_string();
@@ -272,6 +350,58 @@ mod tests {
         let bu = int * Vector2::new(0.0, 1.0);
         let by = int * Vector2::new(gain[0], gain[1]);
         assert!((d.bu - bu).abs().max() < 1e-14 && (d.by - by).abs().max() < 1e-13);
+    }
+
+    #[test]
+    fn a_gain_is_refused_for_drawn_b_only_when_unstable_at_every_b() {
+        // k1 = -3, k2 = 10: stable for 3 < b < 10/3 only, so accepted; the rule's border
+        // k2 = k1² is unstable everywhere.
+        assert!(check_gain_for_any_b([-3.0, 10.0], 2.0).is_ok());
+        assert!(check_gain_for_any_b([-3.0, 9.0], 2.0).is_err());
+        assert!(check_gain_for_any_b([0.0, 0.0], 2.0).is_err());
+        assert!(check_gain_for_any_b([0.0, 1e-9], 2.0).is_ok());
+        assert!(check_gain_for_any_b([1.0, -1e6], 2.0).is_ok());
+        // The rule agrees with check_gain over a grid of b.
+        for gain in [
+            [-3.0, 10.0],
+            [-3.0, 9.0],
+            [-200.0, 0.0],
+            [0.0, 0.0],
+            [5.0, -50.0],
+        ] {
+            let some = (1..4000).any(|i| check_gain(f64::from(i) * 0.01, gain, None).is_ok());
+            assert_eq!(unstable_for_every_b(gain), !some, "{gain:?}");
+        }
+        let e = check_gain_for_any_b([-200.0, 0.0], 2.5)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.starts_with("invalid parameter gain: the observer is unstable: the poles of A - K C")
+                && e.ends_with(
+                    "(at the median b = 2.5: the gain makes the observer unstable for every b > 0)"
+                ),
+            "{e}"
+        );
+        let e = check_gain_for_any_b([-200.0, 0.0], f64::NAN)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("at the median b = 1:"), "{e}");
+        assert!(check_gain_for_any_b([f64::NAN, 0.0], 1.0).is_err());
+    }
+
+    #[test]
+    fn checked_poles_name_b_gain_and_period() {
+        let (cont, disc) = checked_poles(1.0, [-3.0, 4.0], Some(0.1)).unwrap();
+        assert_eq!(cont, [(1.0, 0.0), (1.0, 0.0)]); // l² - 2 l + 1: reported, not refused
+        assert!(disc.is_some());
+        assert!(checked_poles(1.0, [1.0, 1.0], None).unwrap().1.is_none());
+        let e =
+            |b: f64, g: [f64; 2], h: Option<f64>| checked_poles(b, g, h).unwrap_err().to_string();
+        assert!(e(-1.0, [1.0, 1.0], None).contains("b must be > 0 (the viscous friction"));
+        assert!(e(f64::NAN, [1.0, 1.0], None).contains("invalid parameter b: must be finite"));
+        assert!(e(1.0, [f64::INFINITY, 1.0], None).contains("invalid parameter gain"));
+        assert!(e(1.0, [1.0, 1.0], Some(0.0)).contains("period must be > 0 (the sample period)"));
+        assert!(e(1.0, [1.0, 1.0], Some(f64::NAN)).contains("invalid input period"));
     }
 
     #[test]

@@ -244,46 +244,134 @@ pub struct DigitalRun {
 
 impl DigitalRun {
     /// Exact state at time `t in [0, t_end]`: the plant propagated from the last sample
-    /// before `t` under its held control.
+    /// before `t` under its held control (that sample is `floor(t / h)` when checked so, else
+    /// found by binary search: O(log n) at worst).
     ///
     /// # Errors
     /// `t` not finite or outside `[0, t_end]`, or a run with backlash (not offered).
     pub fn state_at(&self, t: f64) -> Result<Vector2<f64>, CoreError> {
         let plant = dense_plant(&self.config)?;
-        locate(
-            &plant,
-            self.config.period,
-            (&self.t, &self.x, &self.u),
-            self.t_end,
-            t,
-        )
+        self.locate(&plant, t)
     }
 
-    /// A run given by its stored parts (e.g. arrays handed back by Python), validated against
-    /// `config` and `t_end`: `t_k = k h` for the `n` samples of [`sample_count`], `x`, `u`,
-    /// `relay`, `envelope` of `n` finite entries (`relay` in {-1, 0, 1}), `reference` of
-    /// `n + 1`, and a constant `target` only if every reference row is `[target, 0, 0]`. The
-    /// measurement, estimate and backlash parts are left empty (the metrics do not use them).
+    /// Exact states at `times` (each in `[0, t_end]`), as [`DigitalRun::state_at`]: the run
+    /// is used as it is held (no check of its samples), so `m` times cost O(m log n).
     ///
     /// # Errors
-    /// Any part of the wrong length or not finite, `t` not the sampling instants, a bad
-    /// `t_end`, or a `target` that disagrees with `reference`, each named.
-    pub fn from_parts(
-        config: &Config,
-        t_end: f64,
-        parts: Parts,
-        target: Option<f64>,
-    ) -> Result<Self, CoreError> {
-        let Parts {
-            t,
-            x,
-            u,
-            relay,
-            reference,
-            envelope,
-            x_end,
-        } = parts;
-        let n = check_samples(config.period, t_end, &t, &x, &u)?;
+    /// A run with backlash (not offered), a time not finite or outside `[0, t_end]` (named
+    /// `times`).
+    pub fn states_at(&self, times: &[f64]) -> Result<Vec<Vector2<f64>>, CoreError> {
+        let plant = dense_plant(&self.config)?;
+        times.iter().map(|&t| self.locate(&plant, t)).collect()
+    }
+
+    /// The state at `time` from the held samples, from the last `t_k <= time`.
+    fn locate(&self, plant: &Plant, time: f64) -> Result<Vector2<f64>, CoreError> {
+        let time = finite_input("times", time)?;
+        if !(0.0..=self.t_end).contains(&time) {
+            return Err(CoreError::input(
+                "times",
+                format!("must lie in [0, t_end = {}], got {time}", self.t_end),
+            ));
+        }
+        // The last t_k <= time: t_k = k h, so floor(time / h) is almost always it (checked);
+        // otherwise a binary search (t_0 = 0 <= time, so one sample precedes it).
+        let n = self.t.len();
+        let guess = ((time / self.config.period) as usize).min(n - 1);
+        let k = if self.t[guess] <= time && self.t.get(guess + 1).is_none_or(|&next| next > time) {
+            guess
+        } else {
+            self.t.partition_point(|&tk| tk <= time).max(1) - 1
+        };
+        Ok(plant.advance(self.x[k], self.u[k], time - self.t[k], |_| {}))
+    }
+
+    /// Number of samples.
+    pub fn len(&self) -> usize {
+        self.t.len()
+    }
+
+    /// No sample (never true of a run from [`simulate`] or [`DigitalRun::validate`]d).
+    pub fn is_empty(&self) -> bool {
+        self.t.is_empty()
+    }
+
+    /// Bytes this run holds: its inline size plus the heap buffers of its vectors (their
+    /// capacities): [`BYTES_PER_SAMPLE`] per sample (16 more with backlash) plus a constant.
+    pub fn heap_bytes(&self) -> usize {
+        use std::mem::size_of;
+        size_of::<Self>()
+            + self.t.capacity() * size_of::<f64>()
+            + self.x.capacity() * size_of::<Vector2<f64>>()
+            + self.other.capacity() * size_of::<Vector2<f64>>()
+            + self.y.capacity() * size_of::<f64>()
+            + self.estimate.capacity() * size_of::<Vector2<f64>>()
+            + self.u.capacity() * size_of::<f64>()
+            + self.relay.capacity() * size_of::<i8>()
+            + self.reference.capacity() * size_of::<[f64; 3]>()
+            + self.envelope.capacity() * size_of::<[f64; 4]>()
+    }
+
+    /// Checks that `config` and the constant `target` (`None`: a moving reference) are those
+    /// this run holds, e.g. the settings a Python run object restores beside it.
+    ///
+    /// # Errors
+    /// The first field that differs, named (`axis`, `period`, ..., `target`).
+    pub fn check_config(&self, config: &Config, target: Option<f64>) -> Result<(), CoreError> {
+        let (a, b) = (&self.config, config);
+        let fields: [(&'static str, bool); 12] = [
+            ("axis", a.axis == b.axis),
+            ("period", a.period == b.period),
+            ("observer", a.observer == b.observer),
+            ("gain", a.gain == b.gain),
+            ("counts_per_rev", a.counts_per_rev == b.counts_per_rev),
+            ("noise_std", a.noise_std == b.noise_std),
+            ("seed", a.seed == b.seed),
+            ("delay", a.delay == b.delay),
+            ("u_max", a.u_max == b.u_max),
+            ("coulomb", a.coulomb == b.coulomb),
+            ("backlash", a.backlash == b.backlash),
+            ("max_samples", a.max_samples == b.max_samples),
+        ];
+        if let Some((name, _)) = fields.iter().find(|(_, same)| !same) {
+            return Err(CoreError::input(
+                name,
+                "differs from the configuration the run was made with",
+            ));
+        }
+        if self.target != target {
+            return Err(CoreError::input(
+                "target",
+                format!(
+                    "the run's reference is {}, got {}",
+                    self.target
+                        .map_or_else(|| "moving".to_string(), |x| format!("the constant {x}")),
+                    target.map_or_else(
+                        || "a moving one".to_string(),
+                        |x| format!("the constant {x}")
+                    )
+                ),
+            ));
+        }
+        Ok(())
+    }
+
+    /// Checks that this is a run the loop could have produced under its `config` (e.g. a run
+    /// decoded from bytes): the configuration as [`simulate`] checks it (plant, sensor,
+    /// saturation, defects, observer stability, the bound on the samples), `t_k = k h` for the
+    /// `n` samples of `[0, t_end]`, every part of its length (`n`; `reference` `n + 1`;
+    /// `other` `n` and `other_end` present exactly with backlash) and finite, `relay` in
+    /// {-1, 0, 1}, `estimate` of position `y`, `u` the held law of `relay` and `reference`
+    /// (one sample later, 0 first, with the delay), and a constant `target` only if every
+    /// reference row is `[target, 0, 0]`.
+    ///
+    /// # Errors
+    /// The first violation, naming the part (`t`, `x`, `u`, `relay`, `reference`, ...).
+    pub fn validate(&self) -> Result<(), CoreError> {
+        let cfg = &self.config;
+        prepare(cfg)?;
+        sample_count(self.t_end, cfg.period, cfg.max_samples)?;
+        let n = check_samples(cfg.period, self.t_end, &self.t, &self.x, &self.u)?;
         let len = |name: &'static str, got: usize, want: usize| {
             if got == want {
                 Ok(())
@@ -297,74 +385,113 @@ impl DigitalRun {
                 ))
             }
         };
-        len("relay", relay.len(), n)?;
-        len("reference", reference.len(), n + 1)?;
-        len("envelope", envelope.len(), n)?;
-        if let Some(k) = relay.iter().position(|s| !(-1..=1).contains(s)) {
+        len("y", self.y.len(), n)?;
+        len("estimate", self.estimate.len(), n)?;
+        len("relay", self.relay.len(), n)?;
+        len("reference", self.reference.len(), n + 1)?;
+        len("envelope", self.envelope.len(), n)?;
+        let geared = cfg.backlash.is_some();
+        if geared {
+            len("other", self.other.len(), n)?;
+        } else if !self.other.is_empty() || self.other_end.is_some() {
             return Err(CoreError::input(
-                "relay",
-                format!("must be -1, 0 or 1, got {} at {k}", relay[k]),
+                "other",
+                "a run without backlash has no other body",
             ));
         }
-        if reference.iter().flatten().any(|v| !v.is_finite()) {
-            return Err(CoreError::input("reference", "values must be finite"));
+        if geared && self.other_end.is_none() {
+            return Err(CoreError::input(
+                "other_end",
+                "a run with backlash needs the other body's state at t_end",
+            ));
         }
-        if envelope.iter().flatten().any(|v| !v.is_finite()) {
-            return Err(CoreError::input("envelope", "values must be finite"));
+        all_finite("y", self.y.iter().copied())?;
+        all_finite("estimate", self.estimate.iter().flat_map(|e| [e[0], e[1]]))?;
+        if let Some(k) = (0..n).find(|&k| self.estimate[k][0] != self.y[k]) {
+            return Err(CoreError::input(
+                "estimate",
+                format!(
+                    "the position used by the controller is the measurement: estimate[{k}] has \
+                     {}, y[{k}] = {}",
+                    self.estimate[k][0], self.y[k]
+                ),
+            ));
         }
-        let x_end = Vector2::new(
-            finite_input("x_end", x_end[0])?,
-            finite_input("x_end", x_end[1])?,
-        );
-        if let Some(xd) = target {
+        if let Some(k) = self.relay.iter().position(|s| !(-1..=1).contains(s)) {
+            return Err(CoreError::input(
+                "relay",
+                format!("must be -1, 0 or 1, got {} at {k}", self.relay[k]),
+            ));
+        }
+        all_finite("reference", self.reference.iter().flatten().copied())?;
+        all_finite("envelope", self.envelope.iter().flatten().copied())?;
+        all_finite("other", self.other.iter().flat_map(|v| [v[0], v[1]]))?;
+        for (name, v) in [("x_end", Some(self.x_end)), ("other_end", self.other_end)] {
+            if let Some(v) = v {
+                finite_input(name, v[0])?;
+                finite_input(name, v[1])?;
+            }
+        }
+        self.check_law()?;
+        if let Some(xd) = self.target {
             let xd = finite_input("target", xd)?;
-            if let Some(k) = reference.iter().position(|r| *r != [xd, 0.0, 0.0]) {
+            if let Some(k) = self.reference.iter().position(|r| *r != [xd, 0.0, 0.0]) {
                 return Err(CoreError::input(
                     "target",
                     format!(
                         "a constant target {xd} needs every reference row to be [{xd}, 0, 0], \
                          row {k} is {:?} (pass no target for a moving reference)",
-                        reference[k]
+                        self.reference[k]
                     ),
                 ));
             }
         }
-        Ok(Self {
-            config: *config,
-            t_end,
-            t,
-            x,
-            other: Vec::new(),
-            y: Vec::new(),
-            estimate: Vec::new(),
-            u,
-            relay,
-            reference,
-            envelope,
-            x_end,
-            other_end: None,
-            target,
-        })
+        Ok(())
+    }
+
+    /// Checks that `u` is the held law of `relay` and `reference` (with the delay: one sample
+    /// later, and 0 during the first period), on parts of checked lengths.
+    fn check_law(&self) -> Result<(), CoreError> {
+        let cfg = &self.config;
+        let n = self.t.len();
+        for k in 0..n {
+            let Some(j) = (if cfg.delay { k.checked_sub(1) } else { Some(k) }) else {
+                if self.u[0] != 0.0 {
+                    return Err(CoreError::input(
+                        "u",
+                        format!(
+                            "u[0] must be 0 with the one-sample delay (nothing is applied during \
+                             the first period), got {}",
+                            self.u[0]
+                        ),
+                    ));
+                }
+                continue;
+            };
+            let want = held(&cfg.axis, cfg.u_max, self.relay[j], self.reference[j]);
+            if self.u[k] != want {
+                return Err(CoreError::input(
+                    "u",
+                    format!(
+                        "u[{k}] = {} is not the held control {want} of relay[{j}] and \
+                         reference[{j}]{}",
+                        self.u[k],
+                        if cfg.delay { " (one-sample delay)" } else { "" }
+                    ),
+                ));
+            }
+        }
+        Ok(())
     }
 }
 
-/// The stored parts of a run that [`DigitalRun::from_parts`] validates.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Parts {
-    /// Sampling instants `t_k = k h`.
-    pub t: Vec<f64>,
-    /// True state at `t_k`.
-    pub x: Vec<Vector2<f64>>,
-    /// Control held on `[t_k, t_{k+1})`.
-    pub u: Vec<f64>,
-    /// Relay signs.
-    pub relay: Vec<i8>,
-    /// `[xd, xd', xd'']` at `t_k`, then at `t_end`.
-    pub reference: Vec<[f64; 3]>,
-    /// Per-period envelopes.
-    pub envelope: Vec<[f64; 4]>,
-    /// State at `t_end`.
-    pub x_end: Vector2<f64>,
+/// Refuses a non-finite value among `values`, naming the part.
+fn all_finite(name: &'static str, mut values: impl Iterator<Item = f64>) -> Result<(), CoreError> {
+    if values.all(f64::is_finite) {
+        Ok(())
+    } else {
+        Err(CoreError::input(name, "values must be finite"))
+    }
 }
 
 /// The plant of dense evaluation, refused with backlash.
@@ -437,56 +564,6 @@ fn check_samples(
     Ok(n)
 }
 
-/// Exact states at `times in [0, t_end]` of a run given by its samples `(t_k, x_k, u_k)`
-/// under `config`: the plant propagated from the last sample before each time under its held
-/// control. The samples are checked first (`t_k = k h` for the `n` samples of `[0, t_end]`,
-/// finite `x` and `u`), so each time costs O(1).
-///
-/// # Errors
-/// A run with backlash (not offered), a bad plant, `period` or `t_end`, samples that are not
-/// those of the run (named `t`, `x`, `u`), a time not finite or outside `[0, t_end]`.
-pub fn dense_states(
-    config: &Config,
-    samples: (&[f64], &[Vector2<f64>], &[f64]),
-    t_end: f64,
-    times: &[f64],
-) -> Result<Vec<Vector2<f64>>, CoreError> {
-    let plant = dense_plant(config)?;
-    let (t, x, u) = samples;
-    check_samples(config.period, t_end, t, x, u)?;
-    times
-        .iter()
-        .map(|&ti| locate(&plant, config.period, samples, t_end, ti))
-        .collect()
-}
-
-/// The state at `time` from checked samples.
-fn locate(
-    plant: &Plant,
-    period: f64,
-    samples: (&[f64], &[Vector2<f64>], &[f64]),
-    t_end: f64,
-    time: f64,
-) -> Result<Vector2<f64>, CoreError> {
-    let (t, x, u) = samples;
-    let n = t.len();
-    let time = finite_input("times", time)?;
-    if !(0.0..=t_end).contains(&time) {
-        return Err(CoreError::input(
-            "times",
-            format!("must lie in [0, t_end = {t_end}], got {time}"),
-        ));
-    }
-    let mut k = ((time / period).floor() as usize).min(n - 1);
-    while k > 0 && t[k] > time {
-        k -= 1;
-    }
-    while k + 1 < n && t[k + 1] <= time {
-        k += 1;
-    }
-    Ok(plant.advance(x[k], u[k], time - t[k], |_| {}))
-}
-
 /// The body that is not measured.
 fn other_body(two: &TwoInertia, bl: &Backlash) -> Vector2<f64> {
     match bl.measured {
@@ -514,8 +591,14 @@ fn control(axis: &Axis, u_max: Option<f64>, y: f64, v: f64, r: [f64; 3]) -> (i8,
     } else {
         0
     };
+    (s, held(axis, u_max, s, r))
+}
+
+/// The control of relay sign `s` under the reference `r = [xd, xd', xd'']`:
+/// `sat(-alpha s + b xd' + xd'', u_max)` (Corollary 7 at the sample).
+fn held(axis: &Axis, u_max: Option<f64>, s: i8, r: [f64; 3]) -> f64 {
     let u = -axis.alpha() * f64::from(s) + axis.b() * r[1] + r[2];
-    (s, u_max.map_or(u, |m| u.clamp(-m, m)))
+    u_max.map_or(u, |m| u.clamp(-m, m))
 }
 
 /// Validates the defects and builds the plant, the sensor and the discretized observer.
