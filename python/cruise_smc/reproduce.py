@@ -38,16 +38,12 @@ if TYPE_CHECKING:
 
 FloatArray = npt.NDArray[np.float64]
 
-# ECP Model 220 emulator of the paper's Examples 9-11 (SPEC §5).
-INERTIA = 0.0206  # kg m²
-DAMPING = 0.05  # N m s/rad
-TORQUE = 0.1  # N m
-CRUISE_SPEED = 1.0  # rad/s
-
-
-def torsional_axis() -> Axis:
-    """The torsional plant of Example 9 in axis units."""
-    return Axis.from_physical(INERTIA, DAMPING, TORQUE, CRUISE_SPEED)
+# ECP Model 220 emulator of the paper's Examples 9-11 (SPEC §5), from the core (smc_core::ecp).
+INERTIA = dg.ECP_INERTIA  # kg m²
+DAMPING = dg.ECP_DAMPING  # N m s/rad
+TORQUE = dg.ECP_TORQUE  # N m
+CRUISE_SPEED = dg.ECP_CRUISE_SPEED  # rad/s
+torsional_axis = dg.torsional_axis
 
 
 # -- results and report blocks ------------------------------------------------------------
