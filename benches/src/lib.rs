@@ -6,7 +6,7 @@
 use nalgebra::{DVector, Vector2};
 use smc_core::batch::{BatchInputs, Column};
 use smc_core::digital::{Config, ObserverKind, sampled::ECP_PERIOD};
-use smc_core::robot::{AxisReference, CartesianRobot, RobotOptions, Run};
+use smc_core::robot::{AxisReference, CartesianRobot, RobotOptions, Run, equivalent_axes};
 use smc_core::{Axis, Options, Trajectory};
 
 /// The ECP 220 torsional plant of the paper's Example 9 (SPEC §5).
@@ -45,25 +45,9 @@ pub fn inputs<'a>(axis: &Axis, x1: &'a [f64], x2: &'a [f64]) -> BatchInputs<'a> 
     }
 }
 
-/// Example 8's per-axis controllers: `b = (1.3, 2.3, 1.0)`, `alpha = (1.0, 0.8, 0.6)`,
-/// `|beta| = (0.5, 0.3, 0.1)`, `d = 0`.
-///
-/// # Panics
-/// Never: the parameters satisfy Theorem 5.
-pub fn example8_axes() -> Vec<Axis> {
-    let b = [1.3, 2.3, 1.0];
-    let alpha = [1.0, 0.8, 0.6];
-    let beta = [0.5, 0.3, 0.1];
-    (0..3)
-        .map(|i| Axis::new(b[i], alpha[i], beta[i], 0.0).expect("valid Example 8 axis"))
-        .collect()
-}
-
-/// Example 8's targets `xd = (1.2, -0.5, -0.1)` (from rest at the origin).
-pub const EXAMPLE8_TARGETS: [f64; 3] = [1.2, -0.5, -0.1];
-
-/// Example 8's horizon, s.
-pub const EXAMPLE8_T_END: f64 = 10.0;
+/// Example 8's per-axis controllers (`smc_core::robot::example8_axes`): `b = (1.3, 2.3, 1.0)`,
+/// `alpha = (1.0, 0.8, 0.6)`, `|beta| = (0.5, 0.3, 0.1)`, `d = 0`.
+pub use smc_core::robot::{EXAMPLE8_T_END, EXAMPLE8_TARGETS, example8_axes};
 
 /// The constant targets of Example 8 as robot references.
 pub fn example8_references() -> Vec<AxisReference> {
@@ -74,12 +58,8 @@ pub fn example8_references() -> Vec<AxisReference> {
 }
 
 /// The paper's Cartesian robot (masses and gravity of Example 8).
-///
-/// # Panics
-/// Never: the paper's parameters are valid.
 pub fn cartesian() -> CartesianRobot {
-    let (m1, m2, m3, g) = CartesianRobot::PAPER;
-    CartesianRobot::new(m1, m2, m3, g).expect("valid paper robot")
+    smc_core::robot::example8_robot()
 }
 
 /// A mismatched nominal model: masses scaled by `(0.9, 1.1, 1.05)`, gravity 9.7 (the first
@@ -92,28 +72,16 @@ pub fn cartesian_mismatched() -> CartesianRobot {
     CartesianRobot::new(m1 * 0.9, m2 * 1.1, m3 * 1.05, 9.7).expect("valid nominal robot")
 }
 
-/// The axes the true robot follows under the controller built on `nominal`: with
-/// `rho_i = mu_i / mu_hat_i`, `b_i / rho_i`, `alpha_i / rho_i`, same `beta_i`, and on `z`
-/// the gravity mismatch `d = (m_hat g_hat - m g)/m3` (the exact mismatch mapping).
+/// The axes the true robot follows under the controller built on `nominal`: the core's exact
+/// mismatch mapping (`smc_core::robot::equivalent_axes`) of Example 8's laws.
 ///
 /// # Panics
-/// If the mapped parameters violate Theorem 5 (they do not for the nominal models here).
+/// If a mapped axis violates Theorem 5 (none does for the nominal models here).
 pub fn mapped_axes(truth: &CartesianRobot, nominal: &CartesianRobot) -> Vec<Axis> {
-    let (_, _, m3, _) = CartesianRobot::PAPER;
-    let mu = truth.effective_masses();
-    let muh = nominal.effective_masses();
-    example8_axes()
+    equivalent_axes(truth, nominal, &example8_axes(), [0.0; 3])
+        .expect("Example 8's laws")
         .iter()
-        .enumerate()
-        .map(|(i, a)| {
-            let rho = mu[i] / muh[i];
-            let d = if i == 2 {
-                (nominal.weight() - truth.weight()) / m3
-            } else {
-                0.0
-            };
-            Axis::new(a.b() / rho, a.alpha() / rho, a.beta(), d).expect("valid mapped axis")
-        })
+        .map(|e| e.axis().expect("valid mapped axis"))
         .collect()
 }
 

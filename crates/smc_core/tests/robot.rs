@@ -3,8 +3,9 @@
 
 use nalgebra::{DMatrix, DVector, Vector2};
 use smc_core::robot::{
-    AxisReference, CartesianRobot, ClosedLoop, INTERRUPT_POLL, Kind, Model, PerAxis, Profile,
-    RobotOptions, Run, Torsional, TwoLinkArm, simulate, simulate_interruptible,
+    AxisReference, CartesianRobot, ClosedLoop, EXAMPLE8_TARGETS, INTERRUPT_POLL, Kind, Model,
+    PerAxis, Profile, RobotOptions, Run, Torsional, TwoLinkArm, equivalent_axes, example8_axes,
+    simulate, simulate_interruptible, theorem5_violations,
 };
 use smc_core::{Axis, CoreError, EventKind, Mode, Options, Trajectory};
 
@@ -61,21 +62,12 @@ fn torsional_example9_reproduces_the_exact_engine() {
     assert!(worst < 1e-8, "worst event-time deviation {worst}");
 }
 
-fn example8_axes() -> Vec<Axis> {
-    let b = [1.3, 2.3, 1.0];
-    let alpha = [1.0, 0.8, 0.6];
-    let beta = [0.5, 0.3, 0.1];
-    (0..3)
-        .map(|i| Axis::new(b[i], alpha[i], beta[i], 0.0).unwrap())
-        .collect()
-}
-
 #[test]
 fn cartesian_example8_decoupled_matches_exact_engine_and_reaches_targets() {
     let (m1, m2, m3, g) = CartesianRobot::PAPER;
     let robot = CartesianRobot::new(m1, m2, m3, g).unwrap();
     let axes = example8_axes();
-    let xd = [1.2, -0.5, -0.1];
+    let xd = EXAMPLE8_TARGETS;
     let lp = ClosedLoop::new(&robot, &robot, axes.clone(), targets(&xd), None).unwrap();
     let samples: Vec<f64> = (0..=100).map(|k| 0.1 * f64::from(k)).collect();
     // The oscillation phase has ~800 switches on axis y by t = 10; each event's relative
@@ -117,7 +109,7 @@ fn cartesian_mismatch_maps_onto_scaled_axes() {
     let (m1, m2, m3, g) = CartesianRobot::PAPER;
     let truth = CartesianRobot::new(m1, m2, m3, g).unwrap();
     let axes = example8_axes();
-    let xd = [1.2, -0.5, -0.1];
+    let xd = EXAMPLE8_TARGETS;
     for (scale, g_hat) in [([0.9, 1.1, 1.05], 9.7), ([1.2, 0.85, 0.97], 9.85)] {
         let nominal =
             CartesianRobot::new(m1 * scale[0], m2 * scale[1], m3 * scale[2], g_hat).unwrap();
@@ -130,20 +122,66 @@ fn cartesian_mismatch_maps_onto_scaled_axes() {
         )
         .unwrap();
         assert_eq!(run.status(), Kind::End);
-        let mu = truth.effective_masses();
-        let muh = nominal.effective_masses();
+        let mapped = equivalent_axes(&truth, &nominal, &axes, [0.0; 3]).unwrap();
+        assert!(
+            theorem5_violations(&truth, &nominal, &axes, [0.0; 3])
+                .unwrap()
+                .is_empty()
+        );
         for i in 0..3 {
-            let rho = mu[i] / muh[i];
-            let d = if i == 2 {
-                (nominal.weight() - truth.weight()) / m3
-            } else {
-                0.0
-            };
-            let mapped =
-                Axis::new(axes[i].b() / rho, axes[i].alpha() / rho, axes[i].beta(), d).unwrap();
-            let worst = compare_axis(&run, i, mapped, Vector2::new(-xd[i], 0.0), 8.0);
+            let worst = compare_axis(
+                &run,
+                i,
+                mapped[i].axis().unwrap(),
+                Vector2::new(-xd[i], 0.0),
+                8.0,
+            );
             assert!(worst < 1e-8, "scale {scale:?} axis {i}: {worst}");
         }
+    }
+}
+
+/// A nominal model that maps z outside Theorem 5 (masses (8, 7, 6) kg): the rule names z
+/// only, and the robot's z runs away at the terminal velocity of its equivalent axis under
+/// the relay at its lowest, `(d + alpha)/b` (the sliding lines do not exist), while x and y,
+/// whose equivalent axes keep Theorem 5, still match the exact engine.
+#[test]
+fn cartesian_mismatch_outside_theorem5_is_named_and_z_runs_away() {
+    let truth = smc_core::robot::example8_robot();
+    let wrong = CartesianRobot::new(8.0, 7.0, 6.0, 9.81).unwrap();
+    let axes = example8_axes();
+    let bad = theorem5_violations(&truth, &wrong, &axes, [0.0; 3]).unwrap();
+    assert_eq!(bad.iter().map(|v| v.axis).collect::<Vec<_>>(), vec![2]);
+    let xd = EXAMPLE8_TARGETS;
+    let lp = ClosedLoop::new(&truth, &wrong, axes.clone(), targets(&xd), None).unwrap();
+    let run = simulate(
+        &lp,
+        &DVector::zeros(3),
+        &DVector::zeros(3),
+        &opts(10.0, 1e-12),
+    )
+    .unwrap();
+    assert_eq!(run.status(), Kind::End);
+    let last = run.events.last().unwrap();
+    let z = bad[0].equivalent;
+    let v_inf = (z.d + z.alpha) / z.b;
+    assert!(v_inf < -8.0, "{v_inf}");
+    assert!(last.q[2] < -80.0, "z = {}", last.q[2]);
+    assert!(
+        (last.dq[2] - v_inf).abs() < 0.05 * v_inf.abs(),
+        "{}",
+        last.dq[2]
+    );
+    let mapped = equivalent_axes(&truth, &wrong, &axes, [0.0; 3]).unwrap();
+    for i in 0..2 {
+        let worst = compare_axis(
+            &run,
+            i,
+            mapped[i].axis().unwrap(),
+            Vector2::new(-xd[i], 0.0),
+            10.0,
+        );
+        assert!(worst < 1e-7, "axis {i}: {worst}");
     }
 }
 

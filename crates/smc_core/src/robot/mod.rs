@@ -6,7 +6,9 @@
 //! a two-link arm with dialable coupling, the torsional plant), [`control`] (the decoupling
 //! law from a nominal model and the affine closed loop `q'' = a + G s`), [`disturbance`]
 //! (external forces `d(t)`), [`dop853`] and [`dop853_coefficients`] (the Runge-Kutta pair with
-//! dense output), [`integrator`] (events, Filippov sliding on any subset of axes, statuses).
+//! dense output), [`integrator`] (events, Filippov sliding on any subset of axes, statuses),
+//! [`run`] (a finished run as columns and back, validated), [`mismatch`] (Example 8's constants,
+//! the exact equivalent axes of a mismatched nominal model and Theorem 5 for them).
 //!
 //! # Model mismatch on the Cartesian robot (exact mapping)
 //!
@@ -21,7 +23,9 @@
 //! exactly an axis of SPEC §1 with parameters `(b/rho, alpha/rho, beta, d)`,
 //! `d_i = (gh_i - g_i + d_ext_i)/mu_i`; in particular `d_3 = (m3^ g^ - m3 g)/m3` (m3 the true
 //! mass) and `d_1 = d_2 = 0` without external force. The sliding lines survive iff
-//! `alpha_i/rho_i > (b_i/rho_i) beta_i + |d_i|` (Theorem 5 for the mapped axis). The mapping
+//! `alpha_i/rho_i > (b_i/rho_i) beta_i + |d_i|` (Theorem 5 for the mapped axis), i.e.
+//! `alpha_i - b_i beta_i > rho_i |d_i|`. One function computes the mapping,
+//! [`mismatch::equivalent_axes`], and one the rule, [`mismatch::theorem5_violations`]. The mapping
 //! is exact only for regulation: with a tracking reference the feedforward `b xd' + xd''` is
 //! also scaled by `1/rho`, which leaves a residual time-varying disturbance.
 //!
@@ -53,7 +57,9 @@ pub mod disturbance;
 pub mod dop853;
 pub mod dop853_coefficients;
 pub mod integrator;
+pub mod mismatch;
 pub mod model;
+pub mod run;
 
 pub use control::{Affine, AxisReference, ClosedLoop};
 pub use disturbance::{Disturbance, PerAxis, Profile};
@@ -61,4 +67,10 @@ pub use integrator::{
     DEFAULT_REST_FRACTION, Event as RobotEvent, INTERRUPT_POLL, Kind, Options as RobotOptions, Run,
     Sample, simulate, simulate_interruptible,
 };
+pub use mismatch::{
+    CARTESIAN_AXIS_NAMES, EXAMPLE8_ALPHA, EXAMPLE8_B, EXAMPLE8_BETA, EXAMPLE8_MASSES,
+    EXAMPLE8_T_END, EXAMPLE8_TARGETS, EquivalentAxis, Theorem5Violation, equivalent_axes,
+    example8_axes, example8_robot, theorem5_violations,
+};
 pub use model::{CartesianRobot, Model, Torsional, TwoLinkArm, check_inertia};
+pub use run::{Columns, ROBOT_MODES, Table};

@@ -1,0 +1,440 @@
+//! A finished robot [`Run`] as flat columns (the layout the bindings hand out as arrays and
+//! pickle), and back: [`Run::from_columns`] rebuilds a run and checks every structural rule of
+//! the integrator's output, so a stored or shipped run is never used unchecked.
+
+use super::integrator::{Event, Kind, Run, Sample};
+use crate::error::CoreError;
+use crate::mode::Mode;
+use nalgebra::DVector;
+
+/// The modes an axis of a robot run can be in (the terminal modes of the exact engine never
+/// occur: the terminal event keeps every axis's mode).
+pub const ROBOT_MODES: [Mode; 5] = [
+    Mode::SigmaPlus,
+    Mode::SigmaMinus,
+    Mode::SlidePlus,
+    Mode::SlideMinus,
+    Mode::Rest,
+];
+
+impl Kind {
+    /// The kind with this one-byte code, if any.
+    pub fn from_code(code: u8) -> Option<Kind> {
+        Kind::ALL.get(usize::from(code)).copied()
+    }
+}
+
+/// A row-major table of `rows x cols` values (`data.len()` must be `rows * cols`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Table<T> {
+    /// Number of columns (the degrees of freedom).
+    pub cols: usize,
+    /// The values, row after row.
+    pub data: Vec<T>,
+}
+
+/// A run as columns: samples `(t, q, dq, tau, u, sigma, mode)` (`m` rows), events
+/// `(t, axis, kind, q, dq, mode)` (`k` rows; `axis` -1 for none), kinds and modes as their
+/// one-byte codes ([`Kind::ALL`], [`Mode::ALL`]), and the step count.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Columns {
+    /// Sample times, s, (m,).
+    pub sample_t: Vec<f64>,
+    /// Positions at the samples, (m, n).
+    pub sample_q: Table<f64>,
+    /// Velocities at the samples, (m, n).
+    pub sample_dq: Table<f64>,
+    /// Applied generalized forces at the samples, (m, n).
+    pub sample_tau: Table<f64>,
+    /// Axis commands at the samples, (m, n).
+    pub sample_u: Table<f64>,
+    /// `sigma` at the samples, (m, n).
+    pub sample_sigma: Table<f64>,
+    /// Mode codes at the samples, (m, n).
+    pub sample_mode: Table<u8>,
+    /// Event times, s, (k,).
+    pub event_t: Vec<f64>,
+    /// Axis of each event, -1 for `start` and the terminal event, (k,).
+    pub event_axis: Vec<i64>,
+    /// Kind codes, (k,).
+    pub event_kind: Vec<u8>,
+    /// Positions after each event, (k, n).
+    pub event_q: Table<f64>,
+    /// Velocities after each event, (k, n).
+    pub event_dq: Table<f64>,
+    /// Mode codes after each event, (k, n).
+    pub event_mode: Table<u8>,
+    /// Step attempts.
+    pub steps: u64,
+}
+
+fn bad(name: &'static str, rule: impl Into<String>) -> CoreError {
+    CoreError::InvalidInput {
+        name,
+        rule: rule.into(),
+    }
+}
+
+fn rows<T: Copy>(name: &'static str, t: &Table<T>, rows: usize, n: usize) -> Result<(), CoreError> {
+    if t.cols != n || t.data.len() != rows * n {
+        return Err(bad(
+            name,
+            format!(
+                "must have shape ({rows}, {n}), got {} values in {} columns",
+                t.data.len(),
+                t.cols
+            ),
+        ));
+    }
+    Ok(())
+}
+
+fn row<T: Copy>(t: &Table<T>, r: usize) -> &[T] {
+    &t.data[r * t.cols..(r + 1) * t.cols]
+}
+
+fn modes(name: &'static str, codes: &[u8]) -> Result<Vec<Mode>, CoreError> {
+    codes
+        .iter()
+        .map(|&c| {
+            Mode::from_code(c)
+                .filter(|m| ROBOT_MODES.contains(m))
+                .ok_or_else(|| {
+                    bad(
+                        name,
+                        format!(
+                            "mode code {c} is not a robot mode (codes {:?})",
+                            ROBOT_MODES.map(|m| m as u8)
+                        ),
+                    )
+                })
+        })
+        .collect()
+}
+
+fn times(name: &'static str, t: &[f64]) -> Result<(), CoreError> {
+    if let Some(i) = t.iter().position(|v| !v.is_finite()) {
+        return Err(bad(
+            name,
+            format!("times must be finite, got {} at {i}", t[i]),
+        ));
+    }
+    if let Some(i) = t.windows(2).position(|w| w[1] < w[0]) {
+        return Err(bad(
+            name,
+            format!(
+                "times must be non-decreasing, got {} then {} at {i}",
+                t[i],
+                t[i + 1]
+            ),
+        ));
+    }
+    Ok(())
+}
+
+impl Columns {
+    /// Checks what the columns of every run of [`super::simulate`] satisfy: at least one
+    /// degree of freedom; consistent lengths and shapes; known kind and robot mode codes; `start` at `t = 0` first, exactly one terminal event, last;
+    /// axis -1 on those two and a valid axis index on every other; finite non-decreasing
+    /// event times; finite non-decreasing sample times within `[0, final time]`. States are
+    /// not required to be finite (an exploding plant's last values may not be).
+    ///
+    /// # Errors
+    /// [`CoreError::InvalidInput`] naming the column (`event_kind`, `sample_q`, ...) and the
+    /// rule broken.
+    #[allow(clippy::too_many_lines)]
+    pub fn validate(&self) -> Result<(), CoreError> {
+        let c = self;
+        let k = c.event_t.len();
+        if k < 2 {
+            return Err(bad(
+                "event_t",
+                format!("a run has at least a start and a terminal event, got {k} events"),
+            ));
+        }
+        let n = c.event_q.cols;
+        if n == 0 {
+            return Err(bad("event_q", "a run has at least one degree of freedom"));
+        }
+        for (name, len) in [
+            ("event_axis", c.event_axis.len()),
+            ("event_kind", c.event_kind.len()),
+        ] {
+            if len != k {
+                return Err(bad(
+                    name,
+                    format!("must have one entry per event ({k}), got {len}"),
+                ));
+            }
+        }
+        rows("event_q", &c.event_q, k, n)?;
+        rows("event_dq", &c.event_dq, k, n)?;
+        rows("event_mode", &c.event_mode, k, n)?;
+        let m = c.sample_t.len();
+        for (name, t) in [
+            ("sample_q", &c.sample_q),
+            ("sample_dq", &c.sample_dq),
+            ("sample_tau", &c.sample_tau),
+            ("sample_u", &c.sample_u),
+            ("sample_sigma", &c.sample_sigma),
+        ] {
+            rows(name, t, m, n)?;
+        }
+        rows("sample_mode", &c.sample_mode, m, n)?;
+        times("event_t", &c.event_t)?;
+        if c.event_t[0] != 0.0 {
+            return Err(bad(
+                "event_t",
+                format!("the start event is at t = 0, got {}", c.event_t[0]),
+            ));
+        }
+        times("sample_t", &c.sample_t)?;
+        let t_last = c.event_t[k - 1];
+        if let Some(&t) = c.sample_t.iter().find(|&&t| !(0.0..=t_last).contains(&t)) {
+            return Err(bad(
+                "sample_t",
+                format!("sample times lie in [0, final time = {t_last}], got {t}"),
+            ));
+        }
+        let kinds = c
+            .event_kind
+            .iter()
+            .map(|&code| {
+                Kind::from_code(code).ok_or_else(|| {
+                    bad(
+                        "event_kind",
+                        format!(
+                            "kind code {code} is unknown (codes 0..{})",
+                            Kind::ALL.len() - 1
+                        ),
+                    )
+                })
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        if kinds[0] != Kind::Start {
+            return Err(bad(
+                "event_kind",
+                format!("the first event is start, got {}", kinds[0].name()),
+            ));
+        }
+        if !kinds[k - 1].is_terminal() {
+            return Err(bad(
+                "event_kind",
+                format!("the last event is terminal, got {}", kinds[k - 1].name()),
+            ));
+        }
+        if let Some(i) = kinds[1..k - 1]
+            .iter()
+            .position(|x| x.is_terminal() || *x == Kind::Start)
+        {
+            return Err(bad(
+                "event_kind",
+                format!(
+                    "only the first event is start and only the last terminal, got {} at {}",
+                    kinds[i + 1].name(),
+                    i + 1
+                ),
+            ));
+        }
+        for (i, &a) in c.event_axis.iter().enumerate() {
+            if i == 0 || i == k - 1 {
+                if a != -1 {
+                    return Err(bad(
+                        "event_axis",
+                        format!("the start and terminal events belong to no axis (-1), got {a}"),
+                    ));
+                }
+            } else if !usize::try_from(a).is_ok_and(|j| j < n) {
+                return Err(bad(
+                    "event_axis",
+                    format!(
+                        "event {i} ({}) has axis {a}, not in [0, {n})",
+                        kinds[i].name()
+                    ),
+                ));
+            }
+        }
+        modes("event_mode", &c.event_mode.data)?;
+        modes("sample_mode", &c.sample_mode.data)?;
+        Ok(())
+    }
+
+    /// Number of degrees of freedom.
+    pub fn dof(&self) -> usize {
+        self.event_q.cols
+    }
+
+    /// The last event's kind (the status of a valid run), if its code is known.
+    pub fn status(&self) -> Option<Kind> {
+        self.event_kind.last().and_then(|&c| Kind::from_code(c))
+    }
+}
+
+impl Run {
+    /// Number of degrees of freedom.
+    pub fn dof(&self) -> usize {
+        self.events[0].q.len()
+    }
+
+    /// The run as columns (inverse of [`Run::from_columns`]).
+    pub fn to_columns(&self) -> Columns {
+        let n = self.dof();
+        let s = &self.samples;
+        let e = &self.events;
+        let table = |f: &dyn Fn(&Sample) -> &DVector<f64>| Table {
+            cols: n,
+            data: s.iter().flat_map(|x| f(x).iter().copied()).collect(),
+        };
+        let etable = |f: &dyn Fn(&Event) -> &DVector<f64>| Table {
+            cols: n,
+            data: e.iter().flat_map(|x| f(x).iter().copied()).collect(),
+        };
+        Columns {
+            sample_t: s.iter().map(|x| x.t).collect(),
+            sample_q: table(&|x| &x.q),
+            sample_dq: table(&|x| &x.dq),
+            sample_tau: table(&|x| &x.tau),
+            sample_u: table(&|x| &x.u),
+            sample_sigma: table(&|x| &x.sigma),
+            sample_mode: Table {
+                cols: n,
+                data: s
+                    .iter()
+                    .flat_map(|x| x.modes.iter().map(|&m| m as u8))
+                    .collect(),
+            },
+            event_t: e.iter().map(|x| x.t).collect(),
+            event_axis: e
+                .iter()
+                .map(|x| x.axis.map_or(-1, |a| i64::try_from(a).unwrap_or(i64::MAX)))
+                .collect(),
+            event_kind: e.iter().map(|x| x.kind as u8).collect(),
+            event_q: etable(&|x| &x.q),
+            event_dq: etable(&|x| &x.dq),
+            event_mode: Table {
+                cols: n,
+                data: e
+                    .iter()
+                    .flat_map(|x| x.modes.iter().map(|&m| m as u8))
+                    .collect(),
+            },
+            steps: self.steps,
+        }
+    }
+
+    /// Rebuilds a run from its columns after [`Columns::validate`].
+    ///
+    /// # Errors
+    /// As [`Columns::validate`].
+    ///
+    /// # Panics
+    /// Never: the codes are validated first.
+    pub fn from_columns(c: &Columns) -> Result<Run, CoreError> {
+        c.validate()?;
+        let k = c.event_t.len();
+        let m = c.sample_t.len();
+        let mut events = Vec::with_capacity(k);
+        for i in 0..k {
+            let kind = Kind::from_code(c.event_kind[i]).expect("validated kind code");
+            let axis = if i == 0 || i == k - 1 {
+                None
+            } else {
+                usize::try_from(c.event_axis[i]).ok()
+            };
+            events.push(Event {
+                t: c.event_t[i],
+                axis,
+                kind,
+                q: DVector::from_row_slice(row(&c.event_q, i)),
+                dq: DVector::from_row_slice(row(&c.event_dq, i)),
+                modes: modes("event_mode", row(&c.event_mode, i))?,
+            });
+        }
+        let mut samples = Vec::with_capacity(m);
+        for (i, &t) in c.sample_t.iter().enumerate() {
+            samples.push(Sample {
+                t,
+                q: DVector::from_row_slice(row(&c.sample_q, i)),
+                dq: DVector::from_row_slice(row(&c.sample_dq, i)),
+                tau: DVector::from_row_slice(row(&c.sample_tau, i)),
+                u: DVector::from_row_slice(row(&c.sample_u, i)),
+                sigma: DVector::from_row_slice(row(&c.sample_sigma, i)),
+                modes: modes("sample_mode", row(&c.sample_mode, i))?,
+            });
+        }
+        Ok(Run {
+            events,
+            samples,
+            steps: c.steps,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::Axis;
+    use crate::robot::{AxisReference, ClosedLoop, RobotOptions, Torsional, simulate};
+
+    fn run() -> Run {
+        let plant = Torsional::new(0.0206, 0.05).unwrap();
+        let axis = Axis::from_physical(0.0206, 0.05, 0.1, 1.0, 0.0).unwrap();
+        let refs: Vec<AxisReference> = vec![Box::new(0.0)];
+        let lp = ClosedLoop::new(&plant, &plant, vec![axis], refs, None).unwrap();
+        let samples = (0..=10).map(|i| 0.5 * f64::from(i)).collect();
+        let o = RobotOptions::new(5.0, 1e-10, 1e-12, 1000, 100_000, samples).unwrap();
+        let q0 = DVector::from_row_slice(&[0.5]);
+        let dq0 = DVector::from_row_slice(&[1.5]);
+        simulate(&lp, &q0, &dq0, &o).unwrap()
+    }
+
+    #[test]
+    fn columns_round_trip() {
+        let r = run();
+        assert!(
+            r.events.len() > 10 && r.samples.len() == 11,
+            "{}",
+            r.events.len()
+        );
+        assert_eq!(Run::from_columns(&r.to_columns()).unwrap(), r);
+    }
+
+    #[test]
+    fn corrupted_columns_are_refused_with_the_column_named() {
+        let good = run().to_columns();
+        let k = good.event_t.len();
+        let check = |f: &dyn Fn(&mut Columns), want: &str| {
+            let mut c = good.clone();
+            f(&mut c);
+            let msg = Run::from_columns(&c).unwrap_err().to_string();
+            assert!(msg.contains(want), "{want:?} not in {msg}");
+        };
+        check(&|c| c.event_kind[1] = 99, "kind code 99 is unknown");
+        check(&|c| c.event_kind[k - 1] = 1, "the last event is terminal");
+        check(
+            &|c| c.event_kind[1] = Kind::End as u8,
+            "only the last terminal",
+        );
+        check(&|c| c.event_kind[0] = 1, "the first event is start");
+        check(&|c| c.event_axis[1] = 5, "not in [0, 1)");
+        check(&|c| c.event_axis[0] = 0, "belong to no axis");
+        check(&|c| c.event_t[2] = -1.0, "non-decreasing");
+        check(&|c| c.event_t[1] = f64::NAN, "must be finite");
+        check(&|c| c.event_t[0] = 0.1, "at t = 0");
+        check(
+            &|c| c.event_mode.data[0] = Mode::End as u8,
+            "not a robot mode",
+        );
+        check(&|c| c.sample_mode.data[3] = 200, "not a robot mode");
+        check(&|c| c.sample_t[10] = 6.0, "final time");
+        check(&|c| c.sample_q.data.truncate(1), "invalid input sample_q");
+        check(&|c| c.event_dq.cols = 2, "invalid input event_dq");
+        check(&|c| c.event_axis.truncate(1), "one entry per event");
+        check(
+            &|c| {
+                c.event_t.truncate(1);
+            },
+            "at least a start and a terminal",
+        );
+    }
+}
