@@ -14,6 +14,7 @@ import shutil
 import struct
 import subprocess
 import sys
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -25,6 +26,7 @@ import cruise_smc.digital as dg
 import cruise_smc.robot as rb
 from cruise_smc import cli
 from cruise_smc.cli import main
+from cruise_smc.errors import Theorem5Warning
 from cruise_smc.montecarlo import Normal, Uniform, monte_carlo, relative
 from cruise_smc.reproduce import (
     ENGINE_DIGITAL,
@@ -326,7 +328,14 @@ def test_report_numbers_example8(default_run: tuple[Path, str]) -> None:
     for m in nums["mismatch"]:
         k1, k2, k3 = m["mass_scale"]
         nominal = rb.CartesianRobot(16.18 * k1, 14.562 * k2, 12.944 * k3, m["g_hat"])
-        run = rb.example8(10.0, nominal=nominal, samples=2)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", Theorem5Warning)
+            run = rb.example8(10.0, nominal=nominal, samples=2)
+        # The run warns exactly for the axes outside Theorem 5, and the report quotes it.
+        assert m["theorem5_warnings"] == [str(w.message) for w in caught]
+        assert len(caught) == (0 if m["margin"][2] > 0 else 1)
+        for w in m["theorem5_warnings"]:
+            assert w.startswith("axis 2 (z)") and w in md
         errors = [float(run.q[-1, i]) - rb.EXAMPLE8_TARGETS[i] for i in range(3)]
         assert m["final_error"] == errors
         assert m["status"] == run.status == "end"
@@ -354,6 +363,16 @@ def test_report_numbers_example8(default_run: tuple[Path, str]) -> None:
     for k in window:
         assert (0.6 - 1.0 * 0.1) * k == pytest.approx(abs(k * nums["m3_window_g_hat"] - 9.81))
     assert [m["margin"][2] > 0 for m in nums["mismatch"]] == [True, False]
+    # Far outside (nominal masses (8, 7, 6) kg): z falls away with status 'end', and the run
+    # warns (the core's rule names z only).
+    far = nums["far_mismatch"]
+    assert far["masses"] == [8.0, 7.0, 6.0] and far["status"] == "end"
+    assert far["z_final"] == pytest.approx(-84.6, abs=0.05)
+    assert [v[0] for v in far["violations"]] == [2]
+    assert far["theorem5_warnings"] == [
+        f"{v[1]} (pass strict=True to refuse such a run)" for v in far["violations"]
+    ]
+    assert f"z ends at {fmt(far['z_final'])} m" in md
 
 
 # -- the digital steps: recomputed through cruise_smc.digital and independently ------------

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+import pickle
 import signal
 import threading
 import time
@@ -14,6 +16,8 @@ import pytest
 
 import cruise_smc as cs
 import cruise_smc.robot as rb
+from cruise_smc import _core
+from cruise_smc.errors import Theorem5Warning
 
 matplotlib.use("Agg")
 
@@ -67,12 +71,19 @@ def test_mismatched_cartesian_maps_onto_exact_axes(
     truth = rb.CartesianRobot()
     nominal = rb.CartesianRobot(16.18 * scale[0], 14.562 * scale[1], 12.944 * scale[2], g_hat)
     tr = rb.example8(8.0, nominal=nominal, rtol=1e-12, atol=1e-20, samples=0)
+    # The core's mapping, checked against the formula written out here independently.
     rho = truth.effective_masses / nominal.effective_masses
     d3 = (nominal.m3 * nominal.g - truth.m3 * truth.g) / truth.m3
+    equivalent = rb.equivalent_axes(truth, nominal)
+    assert rb.theorem5_violations(truth, nominal) == []
     for i in range(3):
         b, alpha, beta = rb.EXAMPLE8_B[i], rb.EXAMPLE8_ALPHA[i], rb.EXAMPLE8_BETA[i]
-        mapped = cs.Axis(b / rho[i], alpha / rho[i], beta, d3 if i == 2 else 0.0)
-        assert _compare(tr, i, mapped, (-rb.EXAMPLE8_TARGETS[i], 0.0), 8.0) < 1e-8
+        want = (b / rho[i], alpha / rho[i], beta, d3 if i == 2 else 0.0)
+        e = equivalent[i]
+        np.testing.assert_allclose((e.b, e.alpha, e.beta, e.d), want, rtol=1e-14, atol=1e-15)
+        assert e.rho == pytest.approx(rho[i], rel=1e-15)
+        assert e.margin == pytest.approx(want[1] - want[0] * beta - abs(want[3]), rel=1e-12)
+        assert _compare(tr, i, e.axis(), (-rb.EXAMPLE8_TARGETS[i], 0.0), 8.0) < 1e-8
 
 
 def test_disturbances_constant_step_and_callable_agree(torsional: cs.Axis) -> None:
@@ -251,9 +262,12 @@ def test_plots_write_png(tmp_path: Path) -> None:
 def test_a_stiff_plant_stops_on_the_step_guard_and_models_are_type_checked() -> None:
     axes = [cs.Axis(1.3, 1.0, 0.5), cs.Axis(2.3, 0.8, 0.3), cs.Axis(1.0, 0.6, 0.1)]
     tiny = rb.CartesianRobot(m1=1e-6, m2=1e-6, m3=1e-6)
-    tr = rb.simulate(
-        tiny, axes, np.zeros(3), np.zeros(3), 10.0, nominal=rb.CartesianRobot(), max_steps=2000
-    )
+    # The paper's masses as the model of a 1e-6 kg robot over-compensate its weight 1e7-fold:
+    # z's equivalent axis is far outside Theorem 5.
+    with pytest.warns(Theorem5Warning, match=r"axis 2 \(z\)"):
+        tr = rb.simulate(
+            tiny, axes, np.zeros(3), np.zeros(3), 10.0, nominal=rb.CartesianRobot(), max_steps=2000
+        )
     assert tr.status == "max_steps" and tr.t[-1] < 10.0
     for bad, what in (("x", "got str"), (rb.CartesianRobot, "the class CartesianRobot")):
         with pytest.raises(TypeError, match=f"nominal must be a model instance.*{what}"):
@@ -335,7 +349,7 @@ def test_ctrl_c_interrupts_a_long_run() -> None:
     start = time.monotonic()
     timer.start()
     try:
-        with pytest.raises(KeyboardInterrupt):
+        with pytest.warns(Theorem5Warning), pytest.raises(KeyboardInterrupt):
             rb.simulate(
                 tiny,
                 axes,
@@ -350,3 +364,197 @@ def test_ctrl_c_interrupts_a_long_run() -> None:
         timer.cancel()
         timer.join(5.0)
     assert time.monotonic() - start < 60.0
+
+
+def test_run_arrays_are_made_once_lazily_and_read_only() -> None:
+    tr = rb.example8(3.0, samples=31)
+    run = tr._run
+    assert isinstance(run, _core.RobotRun)
+    assert run._cached() == []  # nothing made by the run (nor by repr)
+    assert repr(tr).startswith("RobotTrajectory(dof=3, samples=31, events=")
+    assert run._cached() == []
+    q = tr.q
+    assert run._cached() == ["q"]
+    assert tr.q is q  # made once
+    assert "event_kind" not in vars(tr)  # the string view too is made on first access
+    kinds = tr.event_kind
+    assert tr.event_kind is kinds and set(run._cached()) == {"q", "event_kind_code"}
+    names = ("t", "q", "dq", "tau", "u", "sigma", "mode", "mode_code", "event_t", "event_axis")
+    names += ("event_kind", "event_kind_code", "event_q", "event_dq", "event_mode")
+    names += ("event_mode_code",)
+    for name in names:
+        a = getattr(tr, name)
+        assert not a.flags.writeable, name
+        with pytest.raises(ValueError, match="read-only"):
+            a[(0,) * a.ndim] = a[(0,) * a.ndim]
+    assert set(run._cached()) == {n for n in names if n not in ("mode", "event_kind", "event_mode")}
+    assert tr.event_mode_code.dtype == np.uint8 == tr.mode_code.dtype == tr.event_kind_code.dtype
+    # The string views are the core's code tables applied to the one-byte codes.
+    assert list(tr.event_kind) == [rb.KIND_NAMES[c] for c in tr.event_kind_code]
+    np.testing.assert_array_equal(tr.mode, rb.MODE_NAMES[tr.mode_code])
+    assert tr.event_kind[0] == "start" and tr.event_kind[-1] == tr.status == "end"
+    assert set(tr.mode.ravel()) <= {"sigma+", "sigma-", "slide+", "slide-", "rest"}
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        tr.status = "x"  # type: ignore[misc]
+    with pytest.raises(TypeError, match="core robot run"):
+        rb.RobotTrajectory("not a run")  # type: ignore[arg-type]
+
+
+def test_pickle_round_trip_keeps_every_array() -> None:
+    tr = rb.simulate(
+        rb.TorsionalPlant(), [cs.Axis(2.0, 5.0, 1.0)], [0.3], [0.0], 2.0, targets=[0.5], samples=9
+    )
+    other = rb.example8(2.0, samples=5)
+    for run in (tr, other):
+        back = pickle.loads(pickle.dumps(run))
+        assert isinstance(back, rb.RobotTrajectory) and back is not run
+        assert repr(back) == repr(run) and back.status == run.status
+        assert back.steps == run.steps and back.axes == run.axes and back.targets == run.targets
+        for name in ("t", "q", "dq", "tau", "u", "sigma", "mode", "event_t", "event_axis"):
+            np.testing.assert_array_equal(getattr(back, name), getattr(run, name))
+        for name in ("event_kind", "event_q", "event_dq", "event_mode", "mode_code"):
+            np.testing.assert_array_equal(getattr(back, name), getattr(run, name))
+        assert not back.q.flags.writeable
+
+
+def test_a_corrupted_payload_is_refused_by_the_core() -> None:
+    tr = rb.example8(2.0, samples=5)
+    cls, args = tr._run.__reduce__()
+    assert cls is _core.RobotRun
+    good = list(args)
+    assert isinstance(cls(*good), _core.RobotRun)
+
+    def corrupted(i: int, f: object) -> list[object]:
+        out = list(good)
+        a = np.array(out[i])
+        out[i] = f(a) if callable(f) else f
+        return out
+
+    def set_at(index: tuple[int, ...] | int, value: float) -> object:
+        def f(a: npt.NDArray[np.generic]) -> npt.NDArray[np.generic]:
+            a[index] = value
+            return a
+
+        return f
+
+    k = len(tr.event_t)
+    cases = [
+        (9, set_at(1, 99), "event_kind: kind code 99 is unknown"),
+        (9, set_at(k - 1, 1), "the last event is terminal"),
+        (8, set_at(1, 7), "event_axis: event 1"),
+        (7, set_at(2, -1.0), "event_t: times must be non-decreasing"),
+        (12, set_at((0, 0), 5), "event_mode: mode code 5 is not a robot mode"),
+        (6, set_at((0, 0), 200), "sample_mode: mode code 200"),
+        (0, set_at(4, 50.0), "sample_t: sample times lie in"),
+        (1, lambda a: a[:, :2].copy(), "sample_q: must have shape"),
+        (10, lambda a: a[:-1].copy(), "event_q: must have shape"),
+    ]
+    for i, f, message in cases:
+        with pytest.raises(ValueError, match=message):
+            cls(*corrupted(i, f))
+
+    # The same through pickle: a forged payload is refused when loaded.
+    class Forged:
+        def __reduce__(self) -> tuple[object, tuple[object, ...]]:
+            return (cls, tuple(corrupted(9, set_at(1, 99))))
+
+    blob = pickle.dumps(Forged())
+    with pytest.raises(ValueError, match="kind code 99"):
+        pickle.loads(blob)
+    with pytest.raises(TypeError):
+        cls(*good[:-2], np.zeros((k, 3)), 0)  # event_mode_code of the wrong dtype
+
+
+def test_mismatch_outside_theorem5_warns_names_the_axis_or_refuses() -> None:
+    """The issue's case: nominal masses (8, 7, 6) kg. z's equivalent axis has
+    alpha/rho = 0.278 < (b/rho) beta + |d| = 5.31 m/s²: it falls to about -84.6 m by t = 10 s
+    with status ``end``, and the run says so."""
+    truth = rb.CartesianRobot()
+    wrong = rb.CartesianRobot(8, 7, 6)
+    g = truth.g
+    with pytest.warns(Theorem5Warning) as record:
+        tr = rb.example8(10.0, nominal=wrong, samples=11)
+    assert len(record) == 1 and record[0].filename == __file__  # points at the caller
+    text = str(record[0].message)
+    z = rb.equivalent_axes(truth, wrong)[2]
+    for part in (
+        "axis 2 (z)",
+        "outside Theorem 5",
+        f"{z.alpha:.6g} <= {z.b * z.beta + abs(z.d):.6g}",
+    ):
+        assert part in text, part
+    assert "strict=True" in text
+    assert tr.status == "end" and tr.q[-1, 2] == pytest.approx(-84.6, abs=0.05)
+    assert abs(tr.q[-1, 0] - 1.2) < 0.05 and abs(tr.q[-1, 1] + 0.5) < 0.05  # x, y still arrive
+    with pytest.raises(ValueError, match=r"refused \(strict=True\): axis 2 \(z\)"):
+        rb.example8(10.0, nominal=wrong, strict=True)
+    laws = (rb.EXAMPLE8_B, rb.EXAMPLE8_ALPHA, rb.EXAMPLE8_BETA)
+    axes = [cs.Axis(*p) for p in zip(*laws, strict=True)]
+    args = (truth, axes, np.zeros(3), np.zeros(3), 1.0)
+    kw = {"nominal": wrong, "targets": list(rb.EXAMPLE8_TARGETS), "samples": 0}
+    with pytest.warns(Theorem5Warning, match=r"axis 2 \(z\)"):
+        rb.simulate(*args, **kw)  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="strict"):
+        rb.simulate(*args, strict=True, **kw)  # type: ignore[arg-type]
+    with pytest.raises(TypeError, match="strict must be a bool"):
+        rb.simulate(*args, strict=1, **kw)  # type: ignore[arg-type]
+    # A constant force that lifts the weight the model forgets brings z back inside: no warning
+    # (pytest turns any warning into an error here).
+    lift = rb.Disturbance.constant([0.0, 0.0, (truth.m3 - wrong.m3) * g])
+    assert rb.theorem5_violations(truth, wrong, force=[0.0, 0.0, (truth.m3 - wrong.m3) * g]) == []
+    fine = rb.simulate(*args, disturbance=lift, strict=True, **kw)  # type: ignore[arg-type]
+    assert fine.status == "end"
+    # Tracking and time-varying forces are not checked (the mapping is not exact there).
+    ref = [cs.Reference.cosine(amplitude=0.01)] * 3
+    rb.simulate(*args, nominal=wrong, references=ref, samples=0, strict=True)
+    step = rb.Disturbance.step(0.5, [0.0] * 3, [0.0] * 3)
+    rb.simulate(*args, disturbance=step, strict=True, **kw)  # type: ignore[arg-type]
+
+
+def test_equivalent_axes_and_the_rule_come_from_the_core() -> None:
+    truth = rb.CartesianRobot()
+    g = truth.g
+    for k in (0.9, 0.95, 0.96, 1.0, 1.05, 1.06):
+        nominal = rb.CartesianRobot(m3=k * truth.m3)
+        z = rb.equivalent_axes(truth, nominal)[2]
+        # The rule in the law's parameters: alpha - b beta > rho |d| = |g^ - g m3/m3^|.
+        law_margin = rb.EXAMPLE8_ALPHA[2] - rb.EXAMPLE8_B[2] * rb.EXAMPLE8_BETA[2]
+        assert z.rho * abs(z.d) == pytest.approx(abs(g - g / k), rel=1e-12, abs=1e-15)
+        inside = law_margin > abs(g - g / k)
+        assert (z.margin > 0) == inside
+        bad = rb.theorem5_violations(truth, nominal)
+        assert [i for i, _ in bad] == ([] if inside else [2])
+        if inside:
+            assert isinstance(z.axis(), cs.Axis)
+        else:
+            with pytest.raises(ValueError, match="Theorem 5"):
+                z.axis()
+    with pytest.raises(TypeError, match="nominal must be a CartesianRobot"):
+        rb.equivalent_axes(truth, rb.TorsionalPlant())  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="invalid input axes"):
+        rb.equivalent_axes(truth, truth, [cs.Axis(1.0, 2.0, 0.5)])
+    with pytest.raises(ValueError, match=r"axes\[1\]\.d must be 0"):
+        rb.equivalent_axes(truth, truth, [cs.Axis(1.0, 2.0, 0.5, 0.1 * i) for i in range(3)])
+    with pytest.raises(ValueError, match="force"):
+        rb.equivalent_axes(truth, truth, force=[0.0, 1.0])
+    with pytest.raises(ValueError, match="m2"):
+        rb.equivalent_axes(truth, rb.CartesianRobot(m2=-1.0))
+
+
+def test_example8_constants_and_masses_are_the_cores() -> None:
+    masses, b, alpha, beta, targets, t_end = _core.robot_example8()
+    assert (
+        tuple(b),
+        tuple(alpha),
+        tuple(beta),
+    ) == (rb.EXAMPLE8_B, rb.EXAMPLE8_ALPHA, rb.EXAMPLE8_BETA)
+    assert rb.EXAMPLE8_TARGETS == tuple(targets) == (1.2, -0.5, -0.1)
+    robot = rb.CartesianRobot()
+    assert (robot.m1, robot.m2, robot.m3, robot.g) == masses == (16.18, 14.562, 12.944, 9.81)
+    assert all(isinstance(v, tuple) and len(v) == 3 for v in (rb.EXAMPLE8_B, rb.EXAMPLE8_BETA))
+    m = rb.CartesianRobot(1.0, 2.0, 4.0, 10.0)
+    np.testing.assert_array_equal(m.effective_masses, [7.0, 6.0, 4.0])
+    assert m.weight == 40.0
+    with pytest.raises(ValueError, match="m3"):
+        _ = rb.CartesianRobot(m3=0.0).effective_masses
+    assert rb.example8.__defaults__ == (t_end,)

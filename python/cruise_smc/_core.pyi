@@ -1,12 +1,13 @@
 """Private native module of cruise_smc (built from crates/smc_py). Not a public API."""
 
-from typing import Any
+from typing import Any, final
 
 import numpy as np
 import numpy.typing as npt
 
 __all__ = [
     "DEFAULT_MAX_EVENTS",
+    "RobotRun",
     "axis_from_physical",
     "basin_codes",
     "check_axis",
@@ -22,8 +23,12 @@ __all__ = [
     "digital_simulate",
     "evaluate",
     "names",
+    "robot_cartesian_masses",
+    "robot_equivalent_axes",
+    "robot_example8",
     "robot_names",
     "robot_simulate",
+    "robot_theorem5_violations",
     "run_batch",
     "run_status_names",
     "simulate",
@@ -84,6 +89,63 @@ def basin_codes() -> tuple[int, int, int, int]: ...
 # --- robot ---
 
 _ModelSpec = tuple[str, list[float], Any]
+_Masses = tuple[float, float, float, float]
+_Law = tuple[float, float, float, float]
+_U8Array = npt.NDArray[np.uint8]
+
+@final
+class RobotRun:
+    def __new__(
+        cls,
+        t: npt.NDArray[np.float64],
+        q: npt.NDArray[np.float64],
+        dq: npt.NDArray[np.float64],
+        tau: npt.NDArray[np.float64],
+        u: npt.NDArray[np.float64],
+        sigma: npt.NDArray[np.float64],
+        mode_code: _U8Array,
+        event_t: npt.NDArray[np.float64],
+        event_axis: npt.NDArray[np.int64],
+        event_kind_code: _U8Array,
+        event_q: npt.NDArray[np.float64],
+        event_dq: npt.NDArray[np.float64],
+        event_mode_code: _U8Array,
+        steps: int,
+    ) -> RobotRun: ...
+    @property
+    def t(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def q(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def dq(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def tau(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def u(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def sigma(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def mode_code(self) -> _U8Array: ...
+    @property
+    def event_t(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def event_axis(self) -> npt.NDArray[np.int64]: ...
+    @property
+    def event_kind_code(self) -> _U8Array: ...
+    @property
+    def event_q(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def event_dq(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def event_mode_code(self) -> _U8Array: ...
+    @property
+    def status(self) -> str: ...
+    @property
+    def steps(self) -> int: ...
+    @property
+    def dof(self) -> int: ...
+    def _cached(self) -> list[str]: ...
+    def __reduce__(self) -> tuple[type[RobotRun], tuple[Any, ...]]: ...
 
 def robot_simulate(
     plant: _ModelSpec,
@@ -100,27 +162,18 @@ def robot_simulate(
     max_steps: int,
     samples: npt.NDArray[np.float64],
     rest_fraction: float,
-) -> tuple[
-    tuple[
-        npt.NDArray[np.float64],
-        npt.NDArray[np.float64],
-        npt.NDArray[np.float64],
-        npt.NDArray[np.float64],
-        npt.NDArray[np.float64],
-        npt.NDArray[np.float64],
-        npt.NDArray[np.uint8],
-    ],
-    tuple[
-        npt.NDArray[np.float64],
-        npt.NDArray[np.int64],
-        npt.NDArray[np.uint8],
-        npt.NDArray[np.float64],
-        npt.NDArray[np.float64],
-        npt.NDArray[np.uint8],
-    ],
-    int,
+) -> RobotRun: ...
+def robot_names() -> tuple[list[str], list[str], list[int]]: ...
+def robot_example8() -> tuple[
+    _Masses, list[float], list[float], list[float], list[float], float
 ]: ...
-def robot_names() -> tuple[list[str], list[str]]: ...
+def robot_cartesian_masses(robot: _Masses) -> tuple[list[float], float]: ...
+def robot_equivalent_axes(
+    truth: _Masses, nominal: _Masses, axes: list[_Law], force: list[float]
+) -> list[tuple[float, float, float, float, float, float]]: ...
+def robot_theorem5_violations(
+    truth: _Masses, nominal: _Masses, axes: list[_Law], force: list[float]
+) -> list[tuple[int, str]]: ...
 
 # --- digital ---
 

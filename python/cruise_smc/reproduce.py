@@ -17,6 +17,7 @@ import html
 import itertools
 import json
 import math
+import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -29,6 +30,7 @@ from . import digital as dg
 from . import robot
 from .axis import Axis
 from .basin import Basin, area_fractions, basin_map, classify
+from .errors import Theorem5Warning
 from .montecarlo import Uniform, monte_carlo
 from .reference import Reference
 from .trajectory import Trajectory, simulate
@@ -664,24 +666,6 @@ def printed_sign_euler(
     return x1 - target
 
 
-def mapped_axes(
-    truth: robot.CartesianRobot, nominal: robot.CartesianRobot
-) -> list[tuple[float, float, float, float]]:
-    """The exact axis of each coordinate under a mismatched nominal model (robot/mod.rs):
-    ``(b/rho, alpha/rho, beta, d)`` with ``rho = mu/mu^`` and ``d3 = (m3^ g^ - m3 g)/m3``."""
-    rho = truth.effective_masses / nominal.effective_masses
-    d3 = (nominal.m3 * nominal.g - truth.m3 * truth.g) / truth.m3
-    return [
-        (
-            robot.EXAMPLE8_B[i] / rho[i],
-            robot.EXAMPLE8_ALPHA[i] / rho[i],
-            robot.EXAMPLE8_BETA[i],
-            d3 if i == 2 else 0.0,
-        )
-        for i in range(3)
-    ]
-
-
 def step_example8(settings: Settings) -> StepResult:
     """Example 8: the Cartesian robot from rest to (1.2, -0.5, -0.1), t in [0, 10]; Figs. 4, 5;
     the printed negative betas; mismatched nominal models."""
@@ -755,19 +739,34 @@ def step_example8(settings: Settings) -> StepResult:
         nominal = robot.CartesianRobot(
             truth.m1 * scale[0], truth.m2 * scale[1], truth.m3 * scale[2], scale[3]
         )
-        run = robot.example8(t_end, nominal=nominal, samples=2)
-        mapped = mapped_axes(truth, nominal)
+        # The library checks Theorem 5 on the exact equivalent axes and warns (a nominal model
+        # outside it is the second case): record the warnings for the report.
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", Theorem5Warning)
+            run = robot.example8(t_end, nominal=nominal, samples=2)
+        # The core's exact mapping (b/rho, alpha/rho, beta, d) and Theorem 5 margin per axis.
+        mapped = robot.equivalent_axes(truth, nominal)
         mismatches.append(
             {
                 "mass_scale": list(scale[:3]),
                 "g_hat": scale[3],
                 "status": run.status,
-                "mapped": [list(m) for m in mapped],
+                "mapped": [[e.b, e.alpha, e.beta, e.d] for e in mapped],
                 # Theorem 5 for the mapped axis: alpha' > b' beta + |d|.
-                "margin": [a - bb * be - abs(d) for bb, a, be, d in mapped],
+                "margin": [e.margin for e in mapped],
                 "final_error": [float(run.q[-1, i]) - robot.EXAMPLE8_TARGETS[i] for i in range(3)],
+                "theorem5_warnings": [
+                    str(w.message) for w in caught if issubclass(w.category, Theorem5Warning)
+                ],
             }
         )
+    # Far outside: the nominal masses (8, 7, 6) kg (the warned case of the robot docs).
+    far_nominal = robot.CartesianRobot(8.0, 7.0, 6.0)
+    far = robot.equivalent_axes(truth, far_nominal)
+    with warnings.catch_warnings(record=True) as far_caught:
+        warnings.simplefilter("always", Theorem5Warning)
+        far_run = robot.example8(t_end, nominal=far_nominal, samples=2)
+    far_z, far_status = float(far_run.q[-1, 2]), far_run.status
     # Window of m3^/m3 (g^ = 9.7) where the mapped axis 3 keeps Theorem 5:
     # (alpha3 - b3 beta3) k > |k g^ - g|.
     gap = robot.EXAMPLE8_ALPHA[2] - robot.EXAMPLE8_B[2] * robot.EXAMPLE8_BETA[2]
@@ -787,6 +786,15 @@ def step_example8(settings: Settings) -> StepResult:
         "mismatch": mismatches,
         "m3_window_g_hat": g_hat,
         "m3_window": window,
+        "far_mismatch": {
+            "masses": [far_nominal.m1, far_nominal.m2, far_nominal.m3],
+            "status": far_status,
+            "z_final": far_z,
+            "violations": robot.theorem5_violations(truth, far_nominal),
+            "theorem5_warnings": [
+                str(w.message) for w in far_caught if issubclass(w.category, Theorem5Warning)
+            ],
+        },
     }
     axis_rows = tuple(
         (
@@ -862,13 +870,23 @@ def step_example8(settings: Settings) -> StepResult:
         "Mismatched nominal model: the controller uses masses m_i^ = k_i m_i and gravity g^ "
         "while the robot keeps the paper's values. With rho_i = mu_i/mu_i^ (mu = (m1+m2+m3, "
         "m2+m3, m3)) every coordinate is exactly the axis (b_i/rho_i, alpha_i/rho_i, beta_i, d_i) "
-        "with d1 = d2 = 0 and d3 = (m3^ g^ - m3 g)/m3 (crates/smc_core/src/robot/mod.rs); its "
-        "sliding lines survive iff the margin alpha_i/rho_i - (b_i/rho_i) beta_i - |d_i| > 0. "
-        "Axis 3 is the fragile one: with g^ = "
+        "with d1 = d2 = 0 and d3 = (m3^ g^ - m3 g)/m3 (crates/smc_core/src/robot/mod.rs; "
+        "computed by the core, cruise_smc.robot.equivalent_axes); its sliding lines survive "
+        "iff the margin alpha_i/rho_i - (b_i/rho_i) beta_i - |d_i| > 0, i.e. alpha_i - b_i "
+        "beta_i > rho_i |d_i|. Axis 3 is the fragile one: with g^ = "
         f"{fmt(g_hat)} it needs m3^/m3 in ({fmt(window[0])}, {fmt(window[1])}), so a 10% error "
         "on m3 breaks it (second row: d3 > alpha3/rho3, the relay cannot hold the "
         "over-compensated gravity and z drifts up) while +-10% on m1 and m2 keep every margin "
-        "positive.",
+        "positive. The run does not break silently: cruise_smc.robot.simulate and example8 "
+        "check Theorem 5 on the equivalent axes and warn with Theorem5Warning (strict=True "
+        "refuses the run instead); for the second row the warning reads: "
+        + "; ".join(w for m in mismatches for w in m["theorem5_warnings"])
+        + f". The same holds far outside the window: with the nominal masses (8, 7, 6) kg "
+        f"(g^ = g) z's equivalent axis has alpha/rho = {fmt(far[2].alpha)} m/s² against "
+        f"(b/rho) beta + |d| = {fmt(far[2].b * far[2].beta + abs(far[2].d))} m/s², and z ends "
+        f"at {fmt(far_z)} m at t = {fmt(t_end)} s with status '{far_status}' (x and y, whose "
+        "equivalent axes keep Theorem 5, still arrive); before the check this run gave no "
+        "sign of it.",
         Table(
             (
                 "k1, k2, k3; g^",

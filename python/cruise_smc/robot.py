@@ -20,6 +20,12 @@ velocities in m/s or rad/s; the axis parameters are per unit of effective inerti
 Arrays are float64 numpy arrays. Bad input raises ``TypeError`` (wrong type) or ``ValueError``
 (wrong value, shape or size) naming the argument and the rule.
 
+The run is a :class:`RobotTrajectory`, a thin class over the core's run object: its arrays are
+made once, on first access, read-only; it pickles (the core validates a loaded run). With a
+mismatched nominal :class:`CartesianRobot`, :func:`simulate` checks Theorem 5 on the exact
+equivalent axes (:func:`equivalent_axes`) and warns (:class:`~cruise_smc.Theorem5Warning`)
+or, with ``strict=True``, refuses.
+
 >>> import cruise_smc.robot as rb
 >>> tr = rb.example8(t_end=10.0)
 >>> [round(float(v), 2) for v in tr.q[-1]]
@@ -28,9 +34,12 @@ Arrays are float64 numpy arrays. Bad input raises ``TypeError`` (wrong type) or 
 
 from __future__ import annotations
 
+import dataclasses
+import warnings
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from dataclasses import dataclass
+from functools import cached_property
+from typing import TYPE_CHECKING, Any, NoReturn
 
 import numpy as np
 import numpy.typing as npt
@@ -38,14 +47,27 @@ import numpy.typing as npt
 from . import _core
 from ._validate import count, real, real_array
 from .axis import Axis
+from .errors import Theorem5Warning
 from .reference import Reference
-from .trajectory import _readonly
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
 FloatArray = npt.NDArray[np.float64]
-KIND_NAMES, MODE_NAMES = (np.array(n) for n in _core.robot_names())
+_KIND_NAMES, _MODE_NAMES, _ROBOT_MODE_CODES = _core.robot_names()
+#: Names of the event kinds, indexed by their one-byte code (the core's table).
+KIND_NAMES = np.array(_KIND_NAMES)
+#: Names of the modes, indexed by their one-byte code (the core's table).
+MODE_NAMES = np.array(_MODE_NAMES)
+
+Triple = tuple[float, float, float]
+
+
+def _triple(v: Sequence[float]) -> Triple:
+    return (float(v[0]), float(v[1]), float(v[2]))
+
+
+_EX8_MASSES, _EX8_B, _EX8_ALPHA, _EX8_BETA, _EX8_TARGETS, _EX8_T_END = _core.robot_example8()
 
 __all__ = [
     "EXAMPLE8_ALPHA",
@@ -54,15 +76,18 @@ __all__ = [
     "EXAMPLE8_TARGETS",
     "CartesianRobot",
     "Disturbance",
+    "EquivalentAxis",
     "PythonModel",
     "RobotTrajectory",
     "TorsionalPlant",
     "TwoLinkArm",
+    "equivalent_axes",
     "example8",
     "plot_phase_planes",
     "plot_positions",
     "plot_torques",
     "simulate",
+    "theorem5_violations",
 ]
 
 _ModelSpec = tuple[str, list[float], Any]
@@ -86,13 +111,14 @@ class CartesianRobot:
     TypeError
         A value is not a real number.
     ValueError
-        A value is not finite, or breaks its rule (raised by :func:`simulate`, from the core).
+        A value is not finite, or breaks its rule (raised by :func:`simulate`,
+        :attr:`effective_masses` and :attr:`weight`, from the core).
     """
 
-    m1: float = 16.18
-    m2: float = 14.562
-    m3: float = 12.944
-    g: float = 9.81
+    m1: float = _EX8_MASSES[0]
+    m2: float = _EX8_MASSES[1]
+    m3: float = _EX8_MASSES[2]
+    g: float = _EX8_MASSES[3]
 
     def __post_init__(self) -> None:
         for name in ("m1", "m2", "m3", "g"):
@@ -105,8 +131,17 @@ class CartesianRobot:
 
     @property
     def effective_masses(self) -> FloatArray:
-        """``(m1 + m2 + m3, m2 + m3, m3)``, kg, shape (3,)."""
-        return np.array([self.m1 + self.m2 + self.m3, self.m2 + self.m3, self.m3])
+        """``(m1 + m2 + m3, m2 + m3, m3)``, kg, shape (3,) (from the core; ``ValueError`` if a
+        parameter breaks its rule)."""
+        return np.array(_core.robot_cartesian_masses(self._params())[0])
+
+    @property
+    def weight(self) -> float:
+        """The gravity force on axis 3, ``m3 g``, N (from the core)."""
+        return _core.robot_cartesian_masses(self._params())[1]
+
+    def _params(self) -> tuple[float, float, float, float]:
+        return (self.m1, self.m2, self.m3, self.g)
 
     def _spec(self) -> _ModelSpec:
         return ("cartesian", [self.m1, self.m2, self.m3, self.g], None)
@@ -382,9 +417,19 @@ def _reference_callable(ref: Reference) -> Callable[[float], tuple[float, float,
     return f
 
 
-@dataclass(frozen=True, repr=False, eq=False)
+def _frozen(a: npt.NDArray[Any]) -> npt.NDArray[Any]:
+    a.setflags(write=False)
+    return a
+
+
 class RobotTrajectory:
     """A simulated n-DOF run: time series at the sample times and the events.
+
+    A thin class over the core's run (``cruise_smc._core.RobotRun``): every array below is made
+    once, on first access, and is read-only; kinds and modes are held as one-byte codes
+    (``*_code``), the string arrays are made from them on first access. Equality is identity.
+    Pickles (``__reduce__``); a loaded run is validated by the core (``ValueError`` if the
+    payload is corrupted).
 
     Attributes
     ----------
@@ -403,6 +448,8 @@ class RobotTrajectory:
         ``beta sgn(e1) + e2`` per axis, m/s or rad/s.
     mode : ndarray, shape (m, n), str
         Mode of every axis: ``sigma+``, ``sigma-``, ``slide+``, ``slide-``, ``rest``.
+    mode_code : ndarray, shape (m, n), uint8
+        The same as codes, indices into ``MODE_NAMES`` (the core's table).
     event_t : ndarray, shape (k,), float64
         Event times, s: ``start`` first, one terminal event last.
     event_axis : ndarray, shape (k,), int64
@@ -412,12 +459,16 @@ class RobotTrajectory:
         ``rest_start`` and one terminal ``end``, ``max_events``, ``max_steps``,
         ``step_size_underflow`` or ``non_finite`` (the core's ``interrupted`` never reaches
         Python: an interrupted run raises instead, see :func:`simulate`).
+    event_kind_code : ndarray, shape (k,), uint8
+        The same as codes, indices into ``KIND_NAMES`` (the core's table).
     event_q : ndarray, shape (k, n), float64
         Positions after each event, m or rad.
     event_dq : ndarray, shape (k, n), float64
         Velocities after each event, m/s or rad/s.
     event_mode : ndarray, shape (k, n), str
         Every axis's mode after each event.
+    event_mode_code : ndarray, shape (k, n), uint8
+        The same as codes.
     status : str
         The terminal event's kind.
     steps : int
@@ -428,29 +479,106 @@ class RobotTrajectory:
         The constant targets (m or rad) or tracking references of the axes.
     """
 
-    t: FloatArray
-    q: FloatArray
-    dq: FloatArray
-    tau: FloatArray
-    u: FloatArray
-    sigma: FloatArray
-    mode: npt.NDArray[np.str_]
-    event_t: FloatArray
-    event_axis: npt.NDArray[np.int64]
-    event_kind: npt.NDArray[np.str_]
-    event_q: FloatArray
-    event_dq: FloatArray
-    event_mode: npt.NDArray[np.str_]
-    status: str
-    steps: int
-    axes: tuple[Axis, ...] = field(default=())
-    targets: tuple[float | Reference, ...] = field(default=())
+    _run: _core.RobotRun
+    axes: tuple[Axis, ...]
+    targets: tuple[float | Reference, ...]
+
+    def __init__(
+        self,
+        run: _core.RobotRun,
+        axes: Sequence[Axis] = (),
+        targets: Sequence[float | Reference] = (),
+    ) -> None:
+        if not isinstance(run, _core.RobotRun):
+            raise TypeError(f"run must be a core robot run, got {type(run).__name__}")
+        object.__setattr__(self, "_run", run)
+        object.__setattr__(self, "axes", tuple(axes))
+        object.__setattr__(self, "targets", tuple(targets))
+
+    def __setattr__(self, name: str, value: Any) -> NoReturn:
+        raise dataclasses.FrozenInstanceError(f"cannot assign to field {name!r}")
+
+    def __delattr__(self, name: str) -> NoReturn:
+        raise dataclasses.FrozenInstanceError(f"cannot delete field {name!r}")
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        return (RobotTrajectory, (self._run, self.axes, self.targets))
+
+    @property
+    def t(self) -> FloatArray:
+        return self._run.t
+
+    @property
+    def q(self) -> FloatArray:
+        return self._run.q
+
+    @property
+    def dq(self) -> FloatArray:
+        return self._run.dq
+
+    @property
+    def tau(self) -> FloatArray:
+        return self._run.tau
+
+    @property
+    def u(self) -> FloatArray:
+        return self._run.u
+
+    @property
+    def sigma(self) -> FloatArray:
+        return self._run.sigma
+
+    @property
+    def mode_code(self) -> npt.NDArray[np.uint8]:
+        return self._run.mode_code
+
+    @cached_property
+    def mode(self) -> npt.NDArray[np.str_]:
+        return _frozen(MODE_NAMES[self._run.mode_code])
+
+    @property
+    def event_t(self) -> FloatArray:
+        return self._run.event_t
+
+    @property
+    def event_axis(self) -> npt.NDArray[np.int64]:
+        return self._run.event_axis
+
+    @property
+    def event_kind_code(self) -> npt.NDArray[np.uint8]:
+        return self._run.event_kind_code
+
+    @cached_property
+    def event_kind(self) -> npt.NDArray[np.str_]:
+        return _frozen(KIND_NAMES[self._run.event_kind_code])
+
+    @property
+    def event_q(self) -> FloatArray:
+        return self._run.event_q
+
+    @property
+    def event_dq(self) -> FloatArray:
+        return self._run.event_dq
+
+    @property
+    def event_mode_code(self) -> npt.NDArray[np.uint8]:
+        return self._run.event_mode_code
+
+    @cached_property
+    def event_mode(self) -> npt.NDArray[np.str_]:
+        return _frozen(MODE_NAMES[self._run.event_mode_code])
+
+    @property
+    def status(self) -> str:
+        return self._run.status
+
+    @property
+    def steps(self) -> int:
+        return self._run.steps
 
     def __repr__(self) -> str:
-        return (
-            f"RobotTrajectory(dof={self.q.shape[1]}, samples={len(self.t)}, "
-            f"events={len(self.event_t)}, status={self.status!r})"
-        )
+        # The core's counts (no array is made): RobotRun(dof=.., samples=.., events=.., ...).
+        return "RobotTrajectory" + repr(self._run).removeprefix("RobotRun")
 
     def axis_events(self, i: int) -> tuple[FloatArray, npt.NDArray[np.str_]]:
         """Times (s, float64, shape (j,)) and kinds (str, shape (j,)) of the events of axis ``i``.
@@ -459,6 +587,11 @@ class RobotTrajectory:
         """
         sel = self.event_axis == i
         return self.event_t[sel], self.event_kind[sel]
+
+
+_MAX_EVENTS = 100_000
+_MAX_STEPS = 100_000
+_REST_FRACTION = 1e-9
 
 
 def _check_model(name: str, model: Any) -> None:
@@ -485,10 +618,11 @@ def simulate(
     disturbance: Disturbance | None = None,
     rtol: float = 1e-10,
     atol: float = 1e-12,
-    max_events: int = 100_000,
-    max_steps: int = 100_000,
+    max_events: int = _MAX_EVENTS,
+    max_steps: int = _MAX_STEPS,
     samples: int | npt.ArrayLike = 501,
-    rest_fraction: float = 1e-9,
+    rest_fraction: float = _REST_FRACTION,
+    strict: bool = False,
 ) -> RobotTrajectory:
     """Simulates the decoupled closed loop of an n-DOF mechanism.
 
@@ -530,11 +664,27 @@ def simulate(
         the origin lies in [-1, 1] puts the axis at rest (event ``rest_start``): coupling can
         compress the oscillation into a Zeno accumulation in finite time. In ``[0, 1)``;
         0 disables it.
+    strict : bool
+        Refuse (``ValueError``) instead of warning when a mismatched nominal model maps an
+        axis outside Theorem 5 (see Warns).
 
     Returns
     -------
     RobotTrajectory
         Samples at the requested times up to the final time, and every event.
+
+    Warns
+    -----
+    Theorem5Warning
+        When the plant and the nominal model are :class:`CartesianRobot` instances, the
+        targets constant and the disturbance absent or :meth:`Disturbance.constant` (the cases
+        where the mismatch maps each coordinate onto an exact axis, :func:`equivalent_axes`),
+        one warning per coordinate whose equivalent axis ``(b/rho, alpha/rho, beta, d)``
+        violates Theorem 5, ``alpha/rho > (b/rho) beta + |d|``, i.e. ``alpha - b beta >
+        rho |d|`` (the core's rule, :func:`theorem5_violations`), naming the axis and the
+        numbers: its sliding lines do not exist and it need not reach its target (e.g. the
+        nominal masses (8, 7, 6) kg of Example 8 let z fall to -84.6 m by t = 10 s with status
+        ``end``). Coupled models, tracking and time-varying disturbances are not checked.
 
     Raises
     ------
@@ -542,7 +692,8 @@ def simulate(
         A value has the wrong type.
     ValueError
         Wrong dimensions (axes, targets, q0, nominal of another size), invalid parameters, a
-        non-symmetric-positive-definite inertia at an evaluated state, a failing callable.
+        non-symmetric-positive-definite inertia at an evaluated state, a failing callable;
+        with ``strict=True``, an axis mapped outside Theorem 5 (the warning's text).
         An exploding plant is not an error: the run stops with status ``non_finite`` or
         ``step_size_underflow``.
     KeyboardInterrupt
@@ -550,6 +701,48 @@ def simulate(
         (core status ``interrupted``) and the exception a handler raises is raised here, the
         partial run discarded.
     """
+    return _simulate(
+        plant,
+        axes,
+        q0,
+        dq0,
+        t_end,
+        nominal=nominal,
+        targets=targets,
+        references=references,
+        disturbance=disturbance,
+        rtol=rtol,
+        atol=atol,
+        max_events=max_events,
+        max_steps=max_steps,
+        samples=samples,
+        rest_fraction=rest_fraction,
+        strict=strict,
+        stacklevel=4,
+    )
+
+
+def _simulate(
+    plant: Model,
+    axes: Sequence[Axis],
+    q0: npt.ArrayLike,
+    dq0: npt.ArrayLike,
+    t_end: float,
+    *,
+    nominal: Model | None,
+    targets: Sequence[float | Reference] | None,
+    references: Sequence[Reference] | None,
+    disturbance: Disturbance | None,
+    rtol: float,
+    atol: float,
+    max_events: int,
+    max_steps: int,
+    samples: int | npt.ArrayLike,
+    rest_fraction: float,
+    strict: bool,
+    stacklevel: int,
+) -> RobotTrajectory:
+    """:func:`simulate`, warning ``stacklevel`` frames up (the caller of the public function)."""
     _check_model("plant", plant)
     if nominal is not None:
         _check_model("nominal", nominal)
@@ -583,6 +776,9 @@ def simulate(
         times = np.linspace(0.0, max(t_end_f, 0.0), max(k, 1)) if k else np.zeros(0)
     else:
         times = real_array("samples", samples, (None,))
+    if not isinstance(strict, bool):
+        raise TypeError(f"strict must be a bool, got {type(strict).__name__}")
+    _check_theorem5(plant, nominal, axes, tg, disturbance, strict, stacklevel)
     run = _core.robot_simulate(
         plant._spec(),
         nominal._spec(),
@@ -599,48 +795,203 @@ def simulate(
         np.ascontiguousarray(times, dtype=np.float64),
         real("rest_fraction", rest_fraction),
     )
-    (st, sq, sdq, stau, su, ssig, smode), (et, eax, ekind, eq, edq, emode), steps = run
-    kinds = KIND_NAMES[ekind]
-    return RobotTrajectory(
-        t=_readonly(st),
-        q=_readonly(sq),
-        dq=_readonly(sdq),
-        tau=_readonly(stau),
-        u=_readonly(su),
-        sigma=_readonly(ssig),
-        mode=_readonly(MODE_NAMES[smode]),
-        event_t=_readonly(et),
-        event_axis=_readonly(eax),
-        event_kind=_readonly(kinds),
-        event_q=_readonly(eq),
-        event_dq=_readonly(edq),
-        event_mode=_readonly(MODE_NAMES[emode]),
-        status=str(kinds[-1]),
-        steps=int(steps),
-        axes=axes,
-        targets=tg,
+    return RobotTrajectory(run, axes, tg)
+
+
+#: Example 8 of the paper (SPEC §5): the injected frictions ``b`` of the axes x, y, z, 1/s
+#: (the core's constants, ``smc_core::robot::EXAMPLE8_B``).
+EXAMPLE8_B: Triple = _triple(_EX8_B)
+#: Example 8: the authorities ``alpha`` of the axes x, y, z, m/s² (the core's).
+EXAMPLE8_ALPHA: Triple = _triple(_EX8_ALPHA)
+#: Example 8: the cruise speeds ``|beta|`` of the axes x, y, z, m/s (the core's; the paper
+#: prints ``(0.5, -0.3, -0.1)``, the signed cruise velocities; see :func:`example8`).
+EXAMPLE8_BETA: Triple = _triple(_EX8_BETA)
+#: Example 8: the targets of the axes x, y, z, m (from rest at 0; the core's).
+EXAMPLE8_TARGETS: Triple = _triple(_EX8_TARGETS)
+
+
+def _example8_axes() -> list[Axis]:
+    return [
+        Axis(b, a, s) for b, a, s in zip(EXAMPLE8_B, EXAMPLE8_ALPHA, EXAMPLE8_BETA, strict=True)
+    ]
+
+
+@dataclass(frozen=True)
+class EquivalentAxis:
+    """The exact one-axis equivalent of a coordinate of the Cartesian robot under a decoupling
+    law computed from a mismatched nominal model (:func:`equivalent_axes`; the numbers are the
+    core's). Its numbers need not satisfy Theorem 5, so it is not an :class:`~cruise_smc.Axis`;
+    :meth:`axis` validates it into one.
+
+    Attributes
+    ----------
+    b : float
+        ``b_i / rho_i``, 1/s.
+    alpha : float
+        ``alpha_i / rho_i``, m/s².
+    beta : float
+        ``beta_i`` (unchanged: ``sigma`` does not involve the model), m/s.
+    d : float
+        ``(gh_i - g_i + f_i) / mu_i``, m/s²: the gravity force the model compensates minus the
+        true one, plus the constant external force, per unit of true effective mass.
+    rho : float
+        ``mu_i / mu^_i``, true over nominal effective mass (dimensionless).
+    margin : float
+        Theorem 5 margin ``alpha - b beta - |d|``, m/s² (``> 0``: the sliding lines exist).
+    """
+
+    b: float
+    alpha: float
+    beta: float
+    d: float
+    rho: float
+    margin: float
+
+    def axis(self) -> Axis:
+        """The equivalent axis as a :class:`cruise_smc.Axis` (``b`` in 1/s, ``alpha`` and ``d``
+        in m/s², ``beta`` in m/s), for the exact engine.
+
+        Raises
+        ------
+        ValueError
+            Outside Theorem 5 (``alpha <= b*beta + |d|``).
+        """
+        return Axis(self.b, self.alpha, self.beta, self.d)
+
+
+def _mismatch_args(
+    truth: Any, nominal: Any, axes: Sequence[Axis] | None, force: npt.ArrayLike | None
+) -> tuple[Any, ...]:
+    for name, model in (("truth", truth), ("nominal", nominal)):
+        if not isinstance(model, CartesianRobot):
+            raise TypeError(f"{name} must be a CartesianRobot, got {type(model).__name__}")
+    laws = _example8_axes() if axes is None else list(axes)
+    for i, ax in enumerate(laws):
+        if not isinstance(ax, Axis):
+            raise TypeError(f"axes[{i}] must be a cruise_smc.Axis, got {type(ax).__name__}")
+    f = np.zeros(3) if force is None else real_array("force", force, (3,))
+    return (
+        truth._params(),
+        nominal._params(),
+        [(a.b, a.alpha, a.beta, a.d) for a in laws],
+        [float(v) for v in f],
     )
 
 
-#: Example 8 of the paper (SPEC §5): the injected frictions ``b`` of the axes x, y, z, 1/s.
-EXAMPLE8_B = (1.3, 2.3, 1.0)
-#: Example 8: the authorities ``alpha`` of the axes x, y, z, m/s².
-EXAMPLE8_ALPHA = (1.0, 0.8, 0.6)
-#: Example 8: the cruise speeds ``|beta|`` of the axes x, y, z, m/s (the paper prints
-#: ``(0.5, -0.3, -0.1)``, the signed cruise velocities; see :func:`example8`).
-EXAMPLE8_BETA = (0.5, 0.3, 0.1)
-#: Example 8: the targets of the axes x, y, z, m (from rest at 0).
-EXAMPLE8_TARGETS = (1.2, -0.5, -0.1)
+def equivalent_axes(
+    truth: CartesianRobot,
+    nominal: CartesianRobot,
+    axes: Sequence[Axis] | None = None,
+    *,
+    force: npt.ArrayLike | None = None,
+) -> tuple[EquivalentAxis, EquivalentAxis, EquivalentAxis]:
+    """The exact axis each coordinate of the Cartesian robot ``truth`` follows under the
+    decoupling law computed from ``nominal`` (the core's mapping, theory page "Model mismatch").
+
+    With ``mu`` the effective masses (kg), ``rho_i = mu_i / mu^_i`` and ``u_i = -alpha_i s_i``
+    (a constant target), coordinate ``i`` is exactly the axis ``(b_i/rho_i, alpha_i/rho_i,
+    beta_i, d_i)`` with ``d_i = (gh_i - g_i + f_i)/mu_i``, ``g = (0, 0, m3 g)`` the true and
+    ``gh = (0, 0, m3^ g^)`` the compensated gravity force (N), ``f`` the constant external force
+    (N). The mapping is exact for regulation only (with a tracking reference the feedforward is
+    scaled by ``1/rho`` too).
+
+    Parameters
+    ----------
+    truth, nominal : CartesianRobot
+        The true robot and the model the controller uses.
+    axes : sequence of 3 Axis, optional
+        The laws ``(b, alpha, beta)`` (``d = 0``); default Example 8's.
+    force : array_like, shape (3,), optional
+        Constant external force on the true robot, N; default 0.
+
+    Returns
+    -------
+    tuple of 3 EquivalentAxis
+        x, y, z.
+
+    Raises
+    ------
+    TypeError
+        A model is not a CartesianRobot, an axis not an Axis, ``force`` not real.
+    ValueError
+        A mass or ``g`` breaks its rule, not 3 axes, an axis with ``d != 0``, ``force`` not
+        finite or of another shape.
+    """
+    rows = _core.robot_equivalent_axes(*_mismatch_args(truth, nominal, axes, force))
+    x, y, z = (EquivalentAxis(*r) for r in rows)
+    return x, y, z
+
+
+def theorem5_violations(
+    truth: CartesianRobot,
+    nominal: CartesianRobot,
+    axes: Sequence[Axis] | None = None,
+    *,
+    force: npt.ArrayLike | None = None,
+) -> list[tuple[int, str]]:
+    """The coordinates whose equivalent axis (:func:`equivalent_axes`, same arguments) violates
+    Theorem 5, as ``(axis index, message)`` pairs; empty when every one keeps it.
+
+    The rule (the core's): ``alpha_i/rho_i > (b_i/rho_i) beta_i + |d_i|``, equivalently
+    ``alpha_i - b_i beta_i > rho_i |d_i| = |gh_i - g_i + f_i| / mu^_i`` in the law's own
+    parameters (m/s²). A mass error alone never breaks it (it scales ``b`` and ``alpha`` by
+    the same ``1/rho``); the uncompensated force per unit of *nominal* effective mass must stay
+    below the law's margin ``alpha - b beta``. Without external force only z can fail, iff
+    ``alpha_3 - b_3 beta_3 <= |g^ - g m3/m3^|``. The message names the axis and the numbers.
+
+    Raises
+    ------
+    TypeError, ValueError
+        With the errors as :func:`equivalent_axes`.
+    """
+    return [
+        (int(i), str(m))
+        for i, m in _core.robot_theorem5_violations(*_mismatch_args(truth, nominal, axes, force))
+    ]
+
+
+def _check_theorem5(
+    plant: Model,
+    nominal: Model,
+    axes: tuple[Axis, ...],
+    targets: tuple[float | Reference, ...],
+    disturbance: Disturbance | None,
+    strict: bool,
+    stacklevel: int,
+) -> None:
+    """Warns (``Theorem5Warning``) or, with ``strict``, raises ``ValueError`` for every axis a
+    mismatched Cartesian nominal model maps outside Theorem 5 (the core's rule), in the cases
+    where the mapping is exact: both models Cartesian, 3 constant targets, no disturbance or a
+    constant one. Anything else is left to :func:`simulate`'s own checks."""
+    if not (isinstance(plant, CartesianRobot) and isinstance(nominal, CartesianRobot)):
+        return
+    if len(axes) != 3 or len(targets) != 3 or any(isinstance(t, Reference) for t in targets):
+        return
+    force = None
+    if disturbance is not None:
+        profiles = disturbance._profiles
+        if profiles is None or len(profiles) != 3 or any(k != "constant" for k, _ in profiles):
+            return
+        force = [p[0] for _, p in profiles]
+    bad = theorem5_violations(plant, nominal, axes, force=force)
+    if bad and strict:
+        raise ValueError("refused (strict=True): " + "; ".join(m for _, m in bad))
+    for _, message in bad:
+        warnings.warn(
+            Theorem5Warning(f"{message} (pass strict=True to refuse such a run)"),
+            stacklevel=stacklevel,
+        )
 
 
 def example8(
-    t_end: float = 10.0,
+    t_end: float = _EX8_T_END,
     *,
     robot: CartesianRobot | None = None,
     nominal: CartesianRobot | None = None,
     samples: int | npt.ArrayLike = 1001,
     rtol: float = 1e-10,
     atol: float = 1e-12,
+    strict: bool = False,
 ) -> RobotTrajectory:
     """The paper's Example 8: the Cartesian robot from rest at 0 to (1.2, -0.5, -0.1).
 
@@ -652,6 +1003,11 @@ def example8(
     decoupling gives: ``tau1 = (m1+m2+m3) tau1^``, ``tau2 = (m2+m3) tau2^``,
     ``tau3 = m3 (v3 + g)`` with ``tau_i^ = u_i - b_i q_i'`` (``RobotTrajectory.tau``).
 
+    A ``nominal`` model that maps an axis outside Theorem 5 warns (or, with ``strict=True``,
+    refuses): ``example8(10.0, nominal=CartesianRobot(8, 7, 6))`` makes z's equivalent axis
+    ``alpha/rho = 0.278 < (b/rho) beta + |d| = 5.31`` m/s² (``rho = 12.944/6``, ``d = -5.26``
+    m/s² from the weight the model underestimates): z falls to -84.6 m by t = 10 s.
+
     Parameters
     ----------
     t_end : float
@@ -660,7 +1016,7 @@ def example8(
         The true robot (default: the paper's masses).
     nominal : CartesianRobot, optional
         The model used by the controller (default: the robot).
-    samples, rtol, atol
+    samples, rtol, atol, strict
         As in :func:`simulate`.
 
     Returns
@@ -668,26 +1024,36 @@ def example8(
     RobotTrajectory
         Positions in m, forces in N, times in s.
 
+    Warns
+    -----
+    Theorem5Warning
+        As :func:`simulate`.
+
     Raises
     ------
     TypeError, ValueError
-        With the errors as :func:`simulate` (e.g. ``t_end < 0``).
+        With the errors as :func:`simulate` (e.g. ``t_end < 0``; with ``strict=True`` an axis
+        mapped outside Theorem 5).
     """
     robot = CartesianRobot() if robot is None else robot
-    axes = [
-        Axis(b, a, s) for b, a, s in zip(EXAMPLE8_B, EXAMPLE8_ALPHA, EXAMPLE8_BETA, strict=True)
-    ]
-    return simulate(
+    return _simulate(
         robot,
-        axes,
+        _example8_axes(),
         np.zeros(3),
         np.zeros(3),
         t_end,
         nominal=nominal,
         targets=list(EXAMPLE8_TARGETS),
+        references=None,
+        disturbance=None,
         samples=samples,
         rtol=rtol,
         atol=atol,
+        max_events=_MAX_EVENTS,
+        max_steps=_MAX_STEPS,
+        rest_fraction=_REST_FRACTION,
+        strict=strict,
+        stacklevel=4,
     )
 
 

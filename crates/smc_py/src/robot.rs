@@ -1,17 +1,24 @@
 //! Bindings of `smc_core::robot`: converts model descriptions, references, disturbances and
-//! numpy arrays, runs the n-DOF integrator (with the GIL released) and returns its arrays.
-//! Python-defined models, references and disturbances re-acquire the GIL for each call (the
-//! slower path).
+//! numpy arrays, runs the n-DOF integrator (with the GIL released) and returns the run as a
+//! [`RobotRun`] object holding the core's columns, whose arrays are made once, on first
+//! access, read-only. Python-defined models, references and disturbances re-acquire the GIL for
+//! each call (the slower path). Example 8's constants, the Cartesian robot's effective masses,
+//! the mismatch mapping and its Theorem 5 rule are the core's, converted.
 
 use nalgebra::{DMatrix, DVector};
 use numpy::ndarray::Array2;
-use numpy::{IntoPyArray, PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1};
+use numpy::{
+    Element, IntoPyArray, PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2,
+};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
+use pyo3::sync::PyOnceLock;
 use pyo3::types::PyTuple;
 use smc_core::robot::{
-    AxisReference, CartesianRobot, ClosedLoop, Disturbance, Kind, Model, PerAxis, Profile,
-    RobotOptions, Torsional, TwoLinkArm, simulate_interruptible,
+    AxisReference, CartesianRobot, ClosedLoop, Columns, Disturbance, EXAMPLE8_ALPHA, EXAMPLE8_B,
+    EXAMPLE8_BETA, EXAMPLE8_MASSES, EXAMPLE8_T_END, EXAMPLE8_TARGETS, Kind, Model, PerAxis,
+    Profile, ROBOT_MODES, RobotOptions, Table, Torsional, TwoLinkArm, equivalent_axes,
+    simulate_interruptible, theorem5_violations,
 };
 use smc_core::tracking::Reference;
 use smc_core::{Axis, CoreError, Mode};
@@ -282,40 +289,6 @@ fn profile((kind, p): (String, Vec<f64>)) -> PyResult<Profile> {
     }
 }
 
-/// Samples `(t, q, dq, tau, u, sigma, mode)` and events `(t, axis, kind, q, dq, mode)`.
-type RobotArrays<'py> = (
-    (
-        Bound<'py, PyArray1<f64>>,
-        Bound<'py, PyArray2<f64>>,
-        Bound<'py, PyArray2<f64>>,
-        Bound<'py, PyArray2<f64>>,
-        Bound<'py, PyArray2<f64>>,
-        Bound<'py, PyArray2<f64>>,
-        Bound<'py, PyArray2<u8>>,
-    ),
-    (
-        Bound<'py, PyArray1<f64>>,
-        Bound<'py, PyArray1<i64>>,
-        Bound<'py, PyArray1<u8>>,
-        Bound<'py, PyArray2<f64>>,
-        Bound<'py, PyArray2<f64>>,
-        Bound<'py, PyArray2<u8>>,
-    ),
-    u64,
-);
-
-fn rows(py: Python<'_>, m: usize, n: usize, data: Vec<f64>) -> Bound<'_, PyArray2<f64>> {
-    Array2::from_shape_vec((m, n), data)
-        .expect("m x n buffer")
-        .into_pyarray(py)
-}
-
-fn mode_rows(py: Python<'_>, m: usize, n: usize, modes: Vec<u8>) -> Bound<'_, PyArray2<u8>> {
-    Array2::from_shape_vec((m, n), modes)
-        .expect("m x n buffer")
-        .into_pyarray(py)
-}
-
 /// Runs the n-DOF closed loop (see `smc_core::robot`); `axes` are `(b, alpha, beta)` per
 /// axis, `q0`, `dq0` absolute, `samples` the output times.
 #[pyfunction]
@@ -341,7 +314,7 @@ fn robot_simulate<'py>(
     max_steps: u64,
     samples: PyReadonlyArray1<'py, f64>,
     rest_fraction: f64,
-) -> PyResult<RobotArrays<'py>> {
+) -> PyResult<RobotRun> {
     let plant = build_model("plant", plant)?;
     let nominal = build_model("nominal", nominal)?;
     let axes = axes
@@ -380,7 +353,6 @@ fn robot_simulate<'py>(
         dist.as_deref(),
     )
     .map_err(to_py)?;
-    let n = lp.dof();
     let opts = RobotOptions::new(
         t_end,
         rtol,
@@ -421,72 +393,391 @@ fn robot_simulate<'py>(
         return Err(e);
     }
     let run = result.map_err(to_py)?;
-
-    let m = run.samples.len();
-    let flat = |f: &dyn Fn(&smc_core::robot::Sample) -> &DVector<f64>| -> Vec<f64> {
-        run.samples
-            .iter()
-            .flat_map(|s| f(s).iter().copied().collect::<Vec<_>>())
-            .collect()
-    };
-    let st: Vec<f64> = run.samples.iter().map(|s| s.t).collect();
-    let sq = rows(py, m, n, flat(&|s| &s.q));
-    let sdq = rows(py, m, n, flat(&|s| &s.dq));
-    let stau = rows(py, m, n, flat(&|s| &s.tau));
-    let su = rows(py, m, n, flat(&|s| &s.u));
-    let ssig = rows(py, m, n, flat(&|s| &s.sigma));
-    let smode = mode_rows(
-        py,
-        m,
-        n,
-        run.samples
-            .iter()
-            .flat_map(|s| s.modes.iter().map(|&x| x as u8).collect::<Vec<_>>())
-            .collect(),
-    );
-    let k = run.events.len();
-    let et: Vec<f64> = run.events.iter().map(|e| e.t).collect();
-    let eaxis: Vec<i64> = run
-        .events
-        .iter()
-        .map(|e| e.axis.map_or(-1, |a| i64::try_from(a).unwrap_or(i64::MAX)))
-        .collect();
-    let ekind: Vec<u8> = run.events.iter().map(|e| e.kind as u8).collect();
-    let eq: Vec<f64> = run
-        .events
-        .iter()
-        .flat_map(|e| e.q.iter().copied().collect::<Vec<_>>())
-        .collect();
-    let edq: Vec<f64> = run
-        .events
-        .iter()
-        .flat_map(|e| e.dq.iter().copied().collect::<Vec<_>>())
-        .collect();
-    let emode: Vec<u8> = run
-        .events
-        .iter()
-        .flat_map(|e| e.modes.iter().map(|&x| x as u8).collect::<Vec<_>>())
-        .collect();
-    Ok((
-        (st.into_pyarray(py), sq, sdq, stau, su, ssig, smode),
-        (
-            et.into_pyarray(py),
-            eaxis.into_pyarray(py),
-            ekind.into_pyarray(py),
-            rows(py, k, n, eq),
-            rows(py, k, n, edq),
-            mode_rows(py, k, n, emode),
-        ),
-        run.steps,
-    ))
+    Ok(RobotRun::new(run.to_columns()))
 }
 
-/// Names of the robot event kinds and of the modes, indexed by their codes.
+/// A finished robot run: holds the core's columns (`smc_core::robot::Columns`, validated when
+/// built from arrays) and makes each numpy array once, on first access, as a read-only copy.
+#[pyclass(frozen, module = "cruise_smc._core")]
+pub struct RobotRun {
+    columns: Columns,
+    t: PyOnceLock<Py<PyArray1<f64>>>,
+    q: PyOnceLock<Py<PyArray2<f64>>>,
+    dq: PyOnceLock<Py<PyArray2<f64>>>,
+    tau: PyOnceLock<Py<PyArray2<f64>>>,
+    u: PyOnceLock<Py<PyArray2<f64>>>,
+    sigma: PyOnceLock<Py<PyArray2<f64>>>,
+    mode_code: PyOnceLock<Py<PyArray2<u8>>>,
+    event_t: PyOnceLock<Py<PyArray1<f64>>>,
+    event_axis: PyOnceLock<Py<PyArray1<i64>>>,
+    event_kind_code: PyOnceLock<Py<PyArray1<u8>>>,
+    event_q: PyOnceLock<Py<PyArray2<f64>>>,
+    event_dq: PyOnceLock<Py<PyArray2<f64>>>,
+    event_mode_code: PyOnceLock<Py<PyArray2<u8>>>,
+}
+
+/// A read-only 1-D copy of `data`.
+fn vector_array<'py, T: Element + Copy>(
+    py: Python<'py>,
+    data: &[T],
+) -> PyResult<Bound<'py, PyArray1<T>>> {
+    let a = PyArray1::from_slice(py, data);
+    a.call_method1("setflags", (false,))?;
+    Ok(a)
+}
+
+/// A read-only 2-D copy of a table.
+fn table_array<'py, T: Element + Copy>(
+    py: Python<'py>,
+    table: &Table<T>,
+) -> PyResult<Bound<'py, PyArray2<T>>> {
+    let rows = table.data.len().checked_div(table.cols).unwrap_or(0);
+    let a = Array2::from_shape_vec((rows, table.cols), table.data.clone())
+        .map_err(|e| PyValueError::new_err(e.to_string()))?
+        .into_pyarray(py);
+    a.call_method1("setflags", (false,))?;
+    Ok(a)
+}
+
+/// The array held in `cell`, made by `make` on first access.
+fn cached<'py, A>(
+    py: Python<'py>,
+    cell: &PyOnceLock<Py<A>>,
+    make: impl FnOnce() -> PyResult<Bound<'py, A>>,
+) -> PyResult<Bound<'py, A>> {
+    cell.get_or_try_init(py, || make().map(Bound::unbind))
+        .map(|a| a.bind(py).clone())
+}
+
+fn table_from<T: Element + Copy>(a: &PyReadonlyArray2<'_, T>) -> Table<T> {
+    Table {
+        cols: a.as_array().ncols(),
+        data: a.as_array().iter().copied().collect(),
+    }
+}
+
+impl RobotRun {
+    fn new(columns: Columns) -> Self {
+        Self {
+            columns,
+            t: PyOnceLock::new(),
+            q: PyOnceLock::new(),
+            dq: PyOnceLock::new(),
+            tau: PyOnceLock::new(),
+            u: PyOnceLock::new(),
+            sigma: PyOnceLock::new(),
+            mode_code: PyOnceLock::new(),
+            event_t: PyOnceLock::new(),
+            event_axis: PyOnceLock::new(),
+            event_kind_code: PyOnceLock::new(),
+            event_q: PyOnceLock::new(),
+            event_dq: PyOnceLock::new(),
+            event_mode_code: PyOnceLock::new(),
+        }
+    }
+}
+
+#[pymethods]
+impl RobotRun {
+    /// Rebuilds a run from its arrays (the pickle path); the core validates them.
+    #[new]
+    #[pyo3(signature = (t, q, dq, tau, u, sigma, mode_code, event_t, event_axis, event_kind_code, event_q, event_dq, event_mode_code, steps))]
+    #[allow(clippy::too_many_arguments, clippy::needless_pass_by_value)]
+    fn py_new(
+        t: PyReadonlyArray1<'_, f64>,
+        q: PyReadonlyArray2<'_, f64>,
+        dq: PyReadonlyArray2<'_, f64>,
+        tau: PyReadonlyArray2<'_, f64>,
+        u: PyReadonlyArray2<'_, f64>,
+        sigma: PyReadonlyArray2<'_, f64>,
+        mode_code: PyReadonlyArray2<'_, u8>,
+        event_t: PyReadonlyArray1<'_, f64>,
+        event_axis: PyReadonlyArray1<'_, i64>,
+        event_kind_code: PyReadonlyArray1<'_, u8>,
+        event_q: PyReadonlyArray2<'_, f64>,
+        event_dq: PyReadonlyArray2<'_, f64>,
+        event_mode_code: PyReadonlyArray2<'_, u8>,
+        steps: u64,
+    ) -> PyResult<Self> {
+        let columns = Columns {
+            sample_t: t.as_array().to_vec(),
+            sample_q: table_from(&q),
+            sample_dq: table_from(&dq),
+            sample_tau: table_from(&tau),
+            sample_u: table_from(&u),
+            sample_sigma: table_from(&sigma),
+            sample_mode: table_from(&mode_code),
+            event_t: event_t.as_array().to_vec(),
+            event_axis: event_axis.as_array().to_vec(),
+            event_kind: event_kind_code.as_array().to_vec(),
+            event_q: table_from(&event_q),
+            event_dq: table_from(&event_dq),
+            event_mode: table_from(&event_mode_code),
+            steps,
+        };
+        columns.validate().map_err(to_py)?;
+        Ok(Self::new(columns))
+    }
+
+    /// Sample times, s, (m,).
+    #[getter]
+    fn t<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        cached(py, &self.t, || vector_array(py, &self.columns.sample_t))
+    }
+
+    /// Positions at the samples, (m, n).
+    #[getter]
+    fn q<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        cached(py, &self.q, || table_array(py, &self.columns.sample_q))
+    }
+
+    /// Velocities at the samples, (m, n).
+    #[getter]
+    fn dq<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        cached(py, &self.dq, || table_array(py, &self.columns.sample_dq))
+    }
+
+    /// Applied generalized forces at the samples, (m, n).
+    #[getter]
+    fn tau<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        cached(py, &self.tau, || table_array(py, &self.columns.sample_tau))
+    }
+
+    /// Axis commands at the samples, (m, n).
+    #[getter]
+    fn u<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        cached(py, &self.u, || table_array(py, &self.columns.sample_u))
+    }
+
+    /// `sigma` at the samples, (m, n).
+    #[getter]
+    fn sigma<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        cached(py, &self.sigma, || {
+            table_array(py, &self.columns.sample_sigma)
+        })
+    }
+
+    /// Mode codes at the samples, (m, n) uint8.
+    #[getter]
+    fn mode_code<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<u8>>> {
+        cached(py, &self.mode_code, || {
+            table_array(py, &self.columns.sample_mode)
+        })
+    }
+
+    /// Event times, s, (k,).
+    #[getter]
+    fn event_t<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        cached(py, &self.event_t, || {
+            vector_array(py, &self.columns.event_t)
+        })
+    }
+
+    /// Axis of each event (-1: none), (k,) int64.
+    #[getter]
+    fn event_axis<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<i64>>> {
+        cached(py, &self.event_axis, || {
+            vector_array(py, &self.columns.event_axis)
+        })
+    }
+
+    /// Kind codes of the events, (k,) uint8.
+    #[getter]
+    fn event_kind_code<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<u8>>> {
+        cached(py, &self.event_kind_code, || {
+            vector_array(py, &self.columns.event_kind)
+        })
+    }
+
+    /// Positions after each event, (k, n).
+    #[getter]
+    fn event_q<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        cached(py, &self.event_q, || table_array(py, &self.columns.event_q))
+    }
+
+    /// Velocities after each event, (k, n).
+    #[getter]
+    fn event_dq<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        cached(py, &self.event_dq, || {
+            table_array(py, &self.columns.event_dq)
+        })
+    }
+
+    /// Mode codes after each event, (k, n) uint8.
+    #[getter]
+    fn event_mode_code<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<u8>>> {
+        cached(py, &self.event_mode_code, || {
+            table_array(py, &self.columns.event_mode)
+        })
+    }
+
+    /// The terminal event's kind.
+    #[getter]
+    fn status(&self) -> &'static str {
+        self.columns.status().map_or("?", Kind::name)
+    }
+
+    /// Step attempts of the integrator.
+    #[getter]
+    fn steps(&self) -> u64 {
+        self.columns.steps
+    }
+
+    /// Degrees of freedom.
+    #[getter]
+    fn dof(&self) -> usize {
+        self.columns.dof()
+    }
+
+    /// Names of the arrays made so far (laziness, for tests).
+    fn _cached(&self, py: Python<'_>) -> Vec<&'static str> {
+        let made = [
+            ("t", self.t.get(py).is_some()),
+            ("q", self.q.get(py).is_some()),
+            ("dq", self.dq.get(py).is_some()),
+            ("tau", self.tau.get(py).is_some()),
+            ("u", self.u.get(py).is_some()),
+            ("sigma", self.sigma.get(py).is_some()),
+            ("mode_code", self.mode_code.get(py).is_some()),
+            ("event_t", self.event_t.get(py).is_some()),
+            ("event_axis", self.event_axis.get(py).is_some()),
+            ("event_kind_code", self.event_kind_code.get(py).is_some()),
+            ("event_q", self.event_q.get(py).is_some()),
+            ("event_dq", self.event_dq.get(py).is_some()),
+            ("event_mode_code", self.event_mode_code.get(py).is_some()),
+        ];
+        made.iter().filter(|m| m.1).map(|m| m.0).collect()
+    }
+
+    fn __reduce__<'py>(
+        slf: &Bound<'py, Self>,
+    ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyTuple>)> {
+        let py = slf.py();
+        let r = slf.get();
+        let args = PyTuple::new(
+            py,
+            [
+                r.t(py)?.into_any(),
+                r.q(py)?.into_any(),
+                r.dq(py)?.into_any(),
+                r.tau(py)?.into_any(),
+                r.u(py)?.into_any(),
+                r.sigma(py)?.into_any(),
+                r.mode_code(py)?.into_any(),
+                r.event_t(py)?.into_any(),
+                r.event_axis(py)?.into_any(),
+                r.event_kind_code(py)?.into_any(),
+                r.event_q(py)?.into_any(),
+                r.event_dq(py)?.into_any(),
+                r.event_mode_code(py)?.into_any(),
+                r.columns.steps.into_pyobject(py)?.into_any(),
+            ],
+        )?;
+        Ok((slf.get_type().into_any(), args))
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "RobotRun(dof={}, samples={}, events={}, status='{}')",
+            self.columns.dof(),
+            self.columns.sample_t.len(),
+            self.columns.event_t.len(),
+            self.status()
+        )
+    }
+}
+
+/// Example 8's constants: `((m1, m2, m3, g), b, alpha, |beta|, targets, t_end)`.
 #[pyfunction]
-fn robot_names() -> (Vec<&'static str>, Vec<&'static str>) {
+#[allow(clippy::type_complexity)]
+fn robot_example8() -> (
+    (f64, f64, f64, f64),
+    [f64; 3],
+    [f64; 3],
+    [f64; 3],
+    [f64; 3],
+    f64,
+) {
+    (
+        EXAMPLE8_MASSES,
+        EXAMPLE8_B,
+        EXAMPLE8_ALPHA,
+        EXAMPLE8_BETA,
+        EXAMPLE8_TARGETS,
+        EXAMPLE8_T_END,
+    )
+}
+
+fn cartesian((m1, m2, m3, g): (f64, f64, f64, f64)) -> PyResult<CartesianRobot> {
+    CartesianRobot::new(m1, m2, m3, g).map_err(to_py)
+}
+
+/// The Cartesian robot's effective masses `(m1 + m2 + m3, m2 + m3, m3)` (kg) and the gravity
+/// force on axis 3 `m3 g` (N), from the validated robot.
+#[pyfunction]
+fn robot_cartesian_masses(robot: (f64, f64, f64, f64)) -> PyResult<([f64; 3], f64)> {
+    let r = cartesian(robot)?;
+    Ok((r.effective_masses(), r.weight()))
+}
+
+fn laws(axes: Vec<(f64, f64, f64, f64)>) -> PyResult<Vec<Axis>> {
+    axes.into_iter()
+        .map(|(b, alpha, beta, d)| Axis::new(b, alpha, beta, d))
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(to_py)
+}
+
+/// An equivalent axis as `(b, alpha, beta, d, rho, margin)`.
+type EquivalentTuple = (f64, f64, f64, f64, f64, f64);
+
+/// `smc_core::robot::equivalent_axes`: per axis `(b, alpha, beta, d, rho, margin)`.
+#[pyfunction]
+#[allow(clippy::needless_pass_by_value)]
+fn robot_equivalent_axes(
+    truth: (f64, f64, f64, f64),
+    nominal: (f64, f64, f64, f64),
+    axes: Vec<(f64, f64, f64, f64)>,
+    force: [f64; 3],
+) -> PyResult<Vec<EquivalentTuple>> {
+    let eq = equivalent_axes(
+        &cartesian(truth)?,
+        &cartesian(nominal)?,
+        &laws(axes)?,
+        force,
+    )
+    .map_err(to_py)?;
+    Ok(eq
+        .iter()
+        .map(|e| (e.b, e.alpha, e.beta, e.d, e.rho, e.margin()))
+        .collect())
+}
+
+/// `smc_core::robot::theorem5_violations`: `(axis, message)` per coordinate outside Theorem 5.
+#[pyfunction]
+fn robot_theorem5_violations(
+    truth: (f64, f64, f64, f64),
+    nominal: (f64, f64, f64, f64),
+    axes: Vec<(f64, f64, f64, f64)>,
+    force: [f64; 3],
+) -> PyResult<Vec<(usize, String)>> {
+    let bad = theorem5_violations(
+        &cartesian(truth)?,
+        &cartesian(nominal)?,
+        &laws(axes)?,
+        force,
+    )
+    .map_err(to_py)?;
+    Ok(bad.iter().map(|v| (v.axis, v.to_string())).collect())
+}
+
+/// Names of the robot event kinds and of the modes, indexed by their codes, and the codes of
+/// the modes a robot axis can be in.
+#[pyfunction]
+fn robot_names() -> (Vec<&'static str>, Vec<&'static str>, Vec<u8>) {
     (
         Kind::ALL.iter().map(|k| k.name()).collect(),
         Mode::ALL.iter().map(|m| m.name()).collect(),
+        ROBOT_MODES.iter().map(|&m| m as u8).collect(),
     )
 }
 
@@ -494,5 +785,10 @@ fn robot_names() -> (Vec<&'static str>, Vec<&'static str>) {
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(robot_simulate, m)?)?;
     m.add_function(wrap_pyfunction!(robot_names, m)?)?;
+    m.add_function(wrap_pyfunction!(robot_example8, m)?)?;
+    m.add_function(wrap_pyfunction!(robot_cartesian_masses, m)?)?;
+    m.add_function(wrap_pyfunction!(robot_equivalent_axes, m)?)?;
+    m.add_function(wrap_pyfunction!(robot_theorem5_violations, m)?)?;
+    m.add_class::<RobotRun>()?;
     Ok(())
 }
