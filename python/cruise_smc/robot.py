@@ -54,7 +54,7 @@ if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
 FloatArray = npt.NDArray[np.float64]
-_KIND_NAMES, _MODE_NAMES, _ROBOT_MODE_CODES = _core.robot_names()
+_KIND_NAMES, _MODE_NAMES = _core.robot_names()
 #: Names of the event kinds, indexed by their one-byte code (the core's table).
 KIND_NAMES = np.array(_KIND_NAMES)
 #: Names of the modes, indexed by their one-byte code (the core's table).

@@ -17,8 +17,8 @@ use pyo3::types::PyTuple;
 use smc_core::robot::{
     AxisReference, CartesianRobot, ClosedLoop, Columns, Disturbance, EXAMPLE8_ALPHA, EXAMPLE8_B,
     EXAMPLE8_BETA, EXAMPLE8_MASSES, EXAMPLE8_T_END, EXAMPLE8_TARGETS, Kind, Model, PerAxis,
-    Profile, ROBOT_MODES, RobotOptions, Table, Torsional, TwoLinkArm, equivalent_axes,
-    simulate_interruptible, theorem5_violations,
+    Profile, RobotOptions, Table, Torsional, TwoLinkArm, equivalent_axes, simulate_interruptible,
+    theorem5_violations,
 };
 use smc_core::tracking::Reference;
 use smc_core::{Axis, CoreError, Mode};
@@ -770,14 +770,12 @@ fn robot_theorem5_violations(
     Ok(bad.iter().map(|v| (v.axis, v.to_string())).collect())
 }
 
-/// Names of the robot event kinds and of the modes, indexed by their codes, and the codes of
-/// the modes a robot axis can be in.
+/// Names of the robot event kinds and of the modes, indexed by their codes.
 #[pyfunction]
-fn robot_names() -> (Vec<&'static str>, Vec<&'static str>, Vec<u8>) {
+fn robot_names() -> (Vec<&'static str>, Vec<&'static str>) {
     (
         Kind::ALL.iter().map(|k| k.name()).collect(),
         Mode::ALL.iter().map(|m| m.name()).collect(),
-        ROBOT_MODES.iter().map(|&m| m as u8).collect(),
     )
 }
 
