@@ -380,7 +380,10 @@ fn robot_simulate<'py>(
             true
         }
     };
-    let result = py.detach(|| simulate_interruptible(&lp, &q0, &dq0, &opts, &interrupt));
+    // The run and its conversion to columns, both without the GIL.
+    let result = py.detach(|| {
+        simulate_interruptible(&lp, &q0, &dq0, &opts, &interrupt).map(|run| run.to_columns())
+    });
     if let Some(err) = signal.lock().ok().and_then(|mut e| e.take()) {
         return Err(err);
     }
@@ -392,8 +395,7 @@ fn robot_simulate<'py>(
         e.set_cause(py, Some(err));
         return Err(e);
     }
-    let run = result.map_err(to_py)?;
-    Ok(RobotRun::new(run.to_columns()))
+    Ok(RobotRun::new(result.map_err(to_py)?))
 }
 
 /// A finished robot run: holds the core's columns (`smc_core::robot::Columns`, validated when
