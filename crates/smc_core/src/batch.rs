@@ -5,6 +5,7 @@
 
 use crate::axis::Axis;
 use crate::basin::{Basin, UNDECIDED};
+use crate::cancel::{Cancel, NEVER, Ran};
 use crate::engine::{Options, Stepper, advance};
 use crate::error::{CoreError, finite_input};
 use crate::mode::{Event, EventKind, Mode};
@@ -559,9 +560,7 @@ pub fn check_range(start: usize, n: usize, total: Option<usize>) -> Result<(), C
 /// rayon pool, writing into `out`.
 ///
 /// # Errors
-/// With [`OnInvalid::Raise`], the first invalid sample (lowest index), as
-/// `invalid input row i: ...`; output slices of different lengths.
-#[allow(clippy::needless_pass_by_value)] // the slices are consumed by the parallel split
+/// As [`run_into_until`].
 pub fn run_into(
     inputs: &BatchInputs<'_>,
     start: usize,
@@ -569,6 +568,25 @@ pub fn run_into(
     opts: &RunOptions,
     on_invalid: OnInvalid,
 ) -> Result<(), CoreError> {
+    run_into_until(inputs, start, out, opts, on_invalid, &NEVER).map(|_| ())
+}
+
+/// [`run_into`] until `cancel` is set: `cancel` is polled before every sample, and once it is
+/// set no further sample starts. Returns which samples (relative to `start`) ran; the
+/// outputs of the others are untouched.
+///
+/// # Errors
+/// With [`OnInvalid::Raise`], the first invalid sample (lowest index), as
+/// `invalid input row i: ...`; output slices of different lengths.
+#[allow(clippy::needless_pass_by_value)] // the slices are consumed by the parallel split
+pub fn run_into_until(
+    inputs: &BatchInputs<'_>,
+    start: usize,
+    out: OutputSlices<'_>,
+    opts: &RunOptions,
+    on_invalid: OnInvalid,
+    cancel: &Cancel,
+) -> Result<Ran, CoreError> {
     let n = out.basin.len();
     let lens = [
         out.time_to_cruise.len(),
@@ -591,6 +609,7 @@ pub fn run_into(
     // Shared parameters: validated once, and the futures from the corners computed once.
     let shared = inputs.shared_axis().ok().flatten();
     let tails = shared.and_then(|axis| Tails::new(axis, opts));
+    let pieces = Mutex::new(Vec::new());
     let first_bad = (
         out.basin.par_chunks_mut(CHUNK),
         out.time_to_cruise.par_chunks_mut(CHUNK),
@@ -607,7 +626,12 @@ pub fn run_into(
         .enumerate()
         .filter_map(|(k, (bs, tc, sd, at, st, ns, tf, x1, x2, ss))| {
             let mut bad: Option<(usize, CoreError)> = None;
+            let mut ran = bs.len();
             for j in 0..bs.len() {
+                if cancel.is_cancelled() {
+                    ran = j;
+                    break;
+                }
                 let i = start + k * CHUNK + j;
                 let o = match inputs.sample(i).and_then(|(axis, e0, target)| {
                     Ok((run_with_tails(axis, e0, opts, tails.as_ref())?, target))
@@ -632,13 +656,23 @@ pub fn run_into(
                 x2[j] = o.e_final[1];
                 ss[j] = o.status as u8;
             }
+            lock(&pieces).push(k * CHUNK..k * CHUNK + ran);
             bad
         })
         .min_by_key(|(i, _)| *i);
     match (first_bad, on_invalid) {
         (Some((i, err)), OnInvalid::Raise) => Err(row_error(i, &err)),
-        _ => Ok(()),
+        _ => Ok(Ran::from_pieces(into_inner(pieces), n)),
     }
+}
+
+fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
+fn into_inner<T>(m: Mutex<T>) -> T {
+    m.into_inner()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
 }
 
 /// Largest thread count accepted (pools are kept for the life of the process).
@@ -701,7 +735,22 @@ pub fn classify_analytic(
     n: usize,
     on_invalid: OnInvalid,
 ) -> Result<Vec<u8>, CoreError> {
+    classify_analytic_until(inputs, n, on_invalid, &NEVER).map(|(labels, _)| labels)
+}
+
+/// [`classify_analytic`] until `cancel` is set (polled before every chunk of [`CHUNK`]
+/// samples): the labels and which samples were classified (the others stay [`UNDECIDED`]).
+///
+/// # Errors
+/// As [`classify_analytic`].
+pub fn classify_analytic_until(
+    inputs: &BatchInputs<'_>,
+    n: usize,
+    on_invalid: OnInvalid,
+    cancel: &Cancel,
+) -> Result<(Vec<u8>, Ran), CoreError> {
     let mut labels = vec![UNDECIDED; n];
+    let pieces = Mutex::new(Vec::new());
     let shared = inputs.shared_axis().ok().flatten();
     let thresholds = shared.map(|axis| axis.basin_thresholds());
     let first_bad = labels
@@ -709,6 +758,10 @@ pub fn classify_analytic(
         .enumerate()
         .filter_map(|(k, chunk)| {
             let mut bad: Option<(usize, CoreError)> = None;
+            if cancel.is_cancelled() {
+                return None;
+            }
+            lock(&pieces).push(k * CHUNK..k * CHUNK + chunk.len());
             for (j, l) in chunk.iter_mut().enumerate() {
                 let i = k * CHUNK + j;
                 match inputs.sample_with(i, shared) {
@@ -726,7 +779,7 @@ pub fn classify_analytic(
         .min_by_key(|(i, _)| *i);
     match (first_bad, on_invalid) {
         (Some((i, err)), OnInvalid::Raise) => Err(row_error(i, &err)),
-        _ => Ok(labels),
+        _ => Ok((labels, Ran::from_pieces(into_inner(pieces), n))),
     }
 }
 
@@ -809,6 +862,69 @@ mod tests {
         let mut short = inp;
         short.x2 = Column::Values(&x1[..10]);
         assert!(short.len().is_err());
+    }
+
+    #[test]
+    fn a_cancelled_batch_reports_exactly_what_ran() {
+        let x1: Vec<f64> = (0..4000).map(|i| f64::from(i) * 1e-3 - 2.0).collect();
+        let inp = BatchInputs {
+            x1: Column::Values(&x1),
+            x2: Column::Scalar(0.3),
+            b: Column::Scalar(2.0),
+            alpha: Column::Scalar(5.0),
+            beta: Column::Scalar(1.0),
+            d: Column::Scalar(0.1),
+            target: Column::Scalar(0.2),
+        };
+        let opts = RunOptions::new(Some(3.0), Some(1e-4), false, 10_000).unwrap();
+        let whole = run_batch(&inp, &opts, OnInvalid::Raise).unwrap();
+        // Cancelled before the start: nothing runs, nothing is written.
+        let cancel = Cancel::new();
+        cancel.cancel();
+        let mut out = BatchOutputs::new(x1.len());
+        let ran = run_into_until(&inp, 0, out.slices(), &opts, OnInvalid::Raise, &cancel).unwrap();
+        assert_eq!((ran.count(), ran.total), (0, x1.len()));
+        assert!(out.status.iter().all(|&s| s == RunStatus::Invalid as u8));
+        // Cancelled while running: the samples reported ran equal an uninterrupted batch,
+        // the others are untouched.
+        let cancel = Cancel::new();
+        let mut out = BatchOutputs::new(x1.len());
+        let ran = std::thread::scope(|s| {
+            s.spawn(|| {
+                std::thread::sleep(std::time::Duration::from_millis(1));
+                cancel.cancel();
+            });
+            run_into_until(&inp, 0, out.slices(), &opts, OnInvalid::Raise, &cancel).unwrap()
+        });
+        let mut seen = vec![false; x1.len()];
+        for r in &ran.ranges {
+            seen[r.clone()].fill(true);
+        }
+        for (i, &done) in seen.iter().enumerate() {
+            if done {
+                assert_eq!(out.status[i], whole.status[i]);
+                assert_eq!(out.t_final[i].to_bits(), whole.t_final[i].to_bits());
+                assert_eq!(out.x2_final[i].to_bits(), whole.x2_final[i].to_bits());
+            } else {
+                assert_eq!(out.status[i], RunStatus::Invalid as u8);
+                assert!(out.t_final[i].is_nan());
+            }
+        }
+        let (labels, ran) = classify_analytic_until(&inp, x1.len(), OnInvalid::Raise, &{
+            let c = Cancel::new();
+            c.cancel();
+            c
+        })
+        .unwrap();
+        assert_eq!(ran.count(), 0);
+        assert!(labels.iter().all(|&l| l == UNDECIDED));
+        let (labels, ran) =
+            classify_analytic_until(&inp, x1.len(), OnInvalid::Raise, &NEVER).unwrap();
+        assert!(ran.is_complete());
+        assert_eq!(
+            labels,
+            classify_analytic(&inp, x1.len(), OnInvalid::Raise).unwrap()
+        );
     }
 
     #[test]

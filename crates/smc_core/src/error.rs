@@ -22,12 +22,28 @@ pub enum CoreError {
         /// The rule, with the offending values.
         rule: String,
     },
+    /// A request whose size comes from a run-time name (a Python keyword, a command-line
+    /// option) and breaks a rule, e.g. the memory budget of [`crate::memory`].
+    #[error("invalid input {name}: {rule}")]
+    Request {
+        /// Argument name (`n`, `x1, x2`, `max_events`, `--n`, ...).
+        name: String,
+        /// The rule, with the offending values.
+        rule: String,
+    },
 }
 
 impl CoreError {
     pub(crate) fn param(name: &'static str, rule: impl Into<String>) -> Self {
         Self::InvalidParameter {
             name,
+            rule: rule.into(),
+        }
+    }
+
+    pub(crate) fn over_budget_input(name: &str, rule: impl Into<String>) -> Self {
+        Self::Request {
+            name: name.to_owned(),
             rule: rule.into(),
         }
     }

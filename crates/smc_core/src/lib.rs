@@ -12,7 +12,8 @@
 //! (modes, event kinds, events), [`segment`] (closed forms), [`roots`] (event times),
 //! [`engine`] (the mode machine and stopping rules), [`trajectory`] (a run and its dense
 //! evaluation), [`tracking`] (references for Corollary 7), [`basin`] (the basins of
-//! attraction, analytically), [`batch`] (many runs in parallel, outcomes only), [`error`],
+//! attraction, analytically), [`batch`] (many runs in parallel, outcomes only), [`cancel`] (cooperative cancellation),
+//! [`memory`] (the memory budget), [`error`],
 //! [`robot`] (n-DOF mechanisms, decoupling control, the general event-driven integrator),
 //! [`digital`] (the sampled-data implementation: ZOH, quantization, observer, Coulomb
 //! friction, backlash).
@@ -20,9 +21,11 @@
 pub mod axis;
 pub mod basin;
 pub mod batch;
+pub mod cancel;
 pub mod digital;
 pub mod engine;
 pub mod error;
+pub mod memory;
 pub mod mode;
 pub mod robot;
 pub mod roots;
