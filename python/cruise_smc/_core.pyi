@@ -7,9 +7,12 @@ import numpy.typing as npt
 
 __all__ = [
     "DEFAULT_MAX_EVENTS",
+    "EVENT_BYTES",
     "axis_from_physical",
     "basin_codes",
     "check_axis",
+    "check_events",
+    "check_memory",
     "classify_analytic",
     "digital_check_gain",
     "digital_input_names",
@@ -21,7 +24,9 @@ __all__ = [
     "digital_sample_count",
     "digital_simulate",
     "evaluate",
+    "memory_budget",
     "names",
+    "physical_memory",
     "robot_names",
     "robot_simulate",
     "run_batch",
@@ -30,6 +35,7 @@ __all__ = [
 ]
 
 DEFAULT_MAX_EVENTS: int
+EVENT_BYTES: int
 
 _FloatArray = npt.NDArray[np.float64]
 _Inputs = tuple[_FloatArray, ...]
@@ -74,11 +80,21 @@ def run_batch(
     max_events: int,
     flag_invalid: bool,
     threads: int | None,
-) -> None: ...
+) -> tuple[list[tuple[int, int]], bool]: ...
 def classify_analytic(
     inputs: _Inputs, flag_invalid: bool, threads: int | None
 ) -> npt.NDArray[np.uint8]: ...
 def run_status_names() -> list[str]: ...
+def memory_budget(memory_budget: int | str | None = None) -> int: ...
+def physical_memory() -> int | None: ...
+def check_memory(
+    argument: str,
+    what: str,
+    count: int,
+    bytes_per_item: int,
+    memory_budget: int | str | None = None,
+) -> int: ...
+def check_events(max_events: int, memory_budget: int | str | None = None) -> int: ...
 def basin_codes() -> tuple[int, int, int, int]: ...
 
 # --- robot ---

@@ -14,6 +14,7 @@ from . import _core
 from ._validate import threads as threads_arg
 from .axis import Axis
 from .batch import _param_values, prepare_inputs, run_batch
+from .memory import MemoryBudget
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
@@ -62,6 +63,7 @@ def classify(
     target: Any = 0.0,
     on_invalid: str = "raise",
     threads: int | None = None,
+    memory_budget: MemoryBudget = None,
 ) -> npt.NDArray[np.uint8]:
     """Basin of each initial state by exact simulation up to its first arrival in Sigma00.
 
@@ -78,7 +80,7 @@ def classify(
         broadcast together with the parameters and ``target``.
     target : array_like, default 0.0
         Target position (rad or m), broadcast like ``x1``.
-    on_invalid, threads
+    on_invalid, threads, memory_budget
         As in :func:`run_batch`.
 
     Returns
@@ -93,8 +95,10 @@ def classify(
         ``axis_or_params`` is not an Axis, dict or tuple; an input is not numeric.
     ValueError
         Unknown parameter names, inputs that do not broadcast or are not finite, a row that
-        breaks Theorem 5 (with ``on_invalid="raise"``), a bad ``threads``; as
-        :func:`run_batch`.
+        breaks Theorem 5 (with ``on_invalid="raise"``), a bad ``threads``, a grid above the
+        memory budget; as :func:`run_batch`.
+    KeyboardInterrupt
+        Ctrl-C during the work (a plain array cannot say that it is partial).
     """
     axis, p = _params(axis_or_params)
     res = run_batch(
@@ -106,7 +110,10 @@ def classify(
         stop_at_arrival=True,
         on_invalid=on_invalid,
         threads=threads,
+        memory_budget=memory_budget,
     )
+    if res.interrupted:
+        raise KeyboardInterrupt
     return res.basin.copy()
 
 
@@ -118,6 +125,7 @@ def classify_analytic(
     target: Any = 0.0,
     on_invalid: str = "raise",
     threads: int | None = None,
+    memory_budget: MemoryBudget = None,
 ) -> npt.NDArray[np.uint8]:
     """Basin of each initial state by the analytic gamma formulas of SPEC §4.
 
@@ -129,7 +137,12 @@ def classify_analytic(
         raise ValueError(f"on_invalid must be 'raise' or 'flag', got {on_invalid!r}")
     axis, p = _params(axis_or_params)
     params = _param_values(axis, p)
-    shape, flat = prepare_inputs({"x1": x1, "x2": x2, **params, "target": target})
+    shape, flat = prepare_inputs(
+        {"x1": x1, "x2": x2, **params, "target": target},
+        out_bytes=1,
+        memory_budget=memory_budget,
+        what="a classification",
+    )
     labels = _core.classify_analytic(tuple(flat), on_invalid == "flag", threads_arg(threads))
     out: npt.NDArray[np.uint8] = labels.reshape(shape)
     return out
@@ -309,6 +322,7 @@ def basin_map(
     method: str = "simulate",
     target: float = 0.0,
     threads: int | None = None,
+    memory_budget: MemoryBudget = None,
 ) -> BasinMap:
     """Basin labels on the grid ``x1`` by ``x2`` (1-D arrays of positions and velocities).
 
@@ -324,6 +338,8 @@ def basin_map(
         Target position (rad or m).
     threads : int, optional
         Worker threads (default: all cores).
+    memory_budget : int or str, optional
+        As in :func:`run_batch`: the grid's labels and the engine's outputs must fit.
 
     Returns
     -------
@@ -333,7 +349,10 @@ def basin_map(
     Raises
     ------
     ValueError
-        Non-1-D grids or an unknown method; otherwise as :func:`classify`.
+        Non-1-D grids or an unknown method, a grid above the memory budget; otherwise as
+        :func:`classify`.
+    KeyboardInterrupt
+        Ctrl-C during the work (no partial map is returned).
     """
     gx = np.array(x1, dtype=np.float64)
     gy = np.array(x2, dtype=np.float64)
@@ -342,7 +361,14 @@ def basin_map(
     fn = {"simulate": classify, "analytic": classify_analytic}.get(method)
     if fn is None:
         raise ValueError(f"method must be 'simulate' or 'analytic', got {method!r}")
-    labels = fn(axis, gx[None, :], gy[:, None], target=target, threads=threads)
+    labels = fn(
+        axis,
+        gx[None, :],
+        gy[:, None],
+        target=target,
+        threads=threads,
+        memory_budget=memory_budget,
+    )
     for arr in (gx, gy, labels):
         arr.setflags(write=False)
     return BasinMap(axis, gx, gy, labels, float(target), method)

@@ -8,6 +8,7 @@ outputs. Each sample is independent, so results do not depend on ``threads`` or 
 from __future__ import annotations
 
 import enum
+import math
 from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
@@ -15,10 +16,11 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import numpy.typing as npt
 
-from . import _core
+from . import _core, memory
 from ._validate import count, optional_real
 from ._validate import threads as threads_arg
 from .axis import Axis
+from .memory import MemoryBudget
 from .trajectory import DEFAULT_MAX_EVENTS
 
 if TYPE_CHECKING:
@@ -142,13 +144,26 @@ def mark_not_run(outs: dict[str, npt.NDArray[Any]], done: npt.NDArray[np.bool_])
         arr[todo] = 255 if name in ("basin", "status") else (0 if arr.dtype.kind == "u" else np.nan)
 
 
+def output_bytes() -> int:
+    """Bytes per sample of the outputs of a batch (every array of :func:`empty_outputs`)."""
+    return sum(a.itemsize for a in empty_outputs(1).values())
+
+
 def prepare_inputs(
     values: dict[str, Any],
+    *,
+    out_bytes: int = 0,
+    memory_budget: MemoryBudget = None,
+    size_arg: str = "x1, x2",
+    what: str = "a batch",
 ) -> tuple[tuple[int, ...], list[FloatArray]]:
     """Broadcast the inputs; return the shape and one 1-D float64 array per input.
 
     A size-1 input stays a 1-element array (a scalar for the core); a full-size C-contiguous
-    float64 input is passed as a view (no copy); anything else is materialised.
+    float64 input is passed as a view (no copy); anything else is materialised. Before
+    anything is materialised, the inputs to materialise and ``out_bytes`` of outputs per
+    sample are checked against the memory budget (:mod:`cruise_smc.memory`; the refusal
+    names ``size_arg``, the argument that sets the size).
     """
     arrays = {}
     for name in INPUT_NAMES:
@@ -164,6 +179,14 @@ def prepare_inputs(
     except ValueError as exc:
         desc = ", ".join(f"{k} {v.shape}" for k, v in arrays.items() if v.size != 1)
         raise ValueError(f"inputs do not broadcast together: {desc}") from exc
+    n = math.prod(shape)
+    copied = sum(
+        8
+        for a in arrays.values()
+        if a.size != 1 and not (a.shape == shape and a.dtype == np.float64 and a.flags.c_contiguous)
+    )
+    shown = " x ".join(map(str, shape)) or "1"
+    memory.check(size_arg, f"{what} of shape {shown}", n, out_bytes + copied, memory_budget)
     flat = []
     for name, a in arrays.items():
         if a.size == 1:
@@ -212,6 +235,7 @@ def run_batch(
     threads: int | None = None,
     chunk_size: int = DEFAULT_CHUNK,
     progress: bool = False,
+    memory_budget: MemoryBudget = None,
 ) -> BatchResult:
     """Run many samples exactly and return their outcomes.
 
@@ -237,14 +261,20 @@ def run_batch(
     threads : int, optional
         Worker threads (default: all cores). Results do not depend on it.
     chunk_size : int
-        Samples per call into the core; Ctrl-C is served between chunks.
+        Samples per call into the core (a progress bar step; results do not depend on it).
     progress : bool
         Show a tqdm progress bar.
+    memory_budget : int or str, optional
+        Bytes the outputs (and any inputs to broadcast) may take, e.g. ``"2G"``; default
+        ``CRUISE_SMC_MEMORY_BUDGET`` or 50% of the physical memory (:mod:`cruise_smc.memory`).
 
     Returns
     -------
     BatchResult
-        One array per outcome, each of the broadcast shape of the inputs.
+        One array per outcome, each of the broadcast shape of the inputs. Ctrl-C stops the
+        batch within about 10 ms and returns a partial result: ``interrupted=True``, every
+        sample that did not run has status ``NOT_RUN`` (NaN times, basin 255), every sample
+        with another status ran to its end.
 
     Raises
     ------
@@ -252,7 +282,8 @@ def run_batch(
         Non-numeric inputs.
     ValueError
         Inputs that do not broadcast, non-finite inputs, an invalid row (with
-        ``on_invalid="raise"``), bad stopping rules, ``threads < 1``, ``chunk_size < 1``.
+        ``on_invalid="raise"``), bad stopping rules, ``threads < 1``, ``chunk_size < 1``,
+        outputs above the memory budget (naming ``x1, x2``, the bytes needed and the budget).
     """
     if axis is not None and not isinstance(axis, Axis):
         raise TypeError(f"axis must be a cruise_smc.Axis or None, got {type(axis).__name__}")
@@ -262,20 +293,25 @@ def run_batch(
     if count("chunk_size", chunk_size) < 1:
         raise ValueError("chunk_size must be >= 1")
     params = _param_values(axis, {"b": b, "alpha": alpha, "beta": beta, "d": d})
-    shape, flat = prepare_inputs({"x1": x1, "x2": x2, **params, "target": target})
     t_end_f = optional_real("t_end", t_end)
     tol = optional_real("settle_tol", settle_tol)
     n_max = count("max_events", max_events)
-    n = int(np.prod(shape, dtype=np.int64))
+    shape, flat = prepare_inputs(
+        {"x1": x1, "x2": x2, **params, "target": target},
+        out_bytes=output_bytes(),
+        memory_budget=memory_budget,
+    )
+    n = math.prod(shape)
     named = empty_outputs(n)
     outs = list(named.values())
-    done = 0
+    # Exactly the samples the core reports as run; the others become NOT_RUN.
+    done = np.zeros(n, dtype=bool)
     interrupted = False
     bar = _progress(n) if progress else None
     try:
         for start in range(0, n, chunk_size):
             stop = min(n, start + chunk_size)
-            _core.run_batch(
+            ran, interrupted = _core.run_batch(
                 tuple(flat),
                 start,
                 tuple(o[start:stop] for o in outs),
@@ -286,16 +322,18 @@ def run_batch(
                 on_invalid == "flag",
                 n_threads,
             )
-            done = stop
+            for lo, hi in ran:
+                done[start + lo : start + hi] = True
             if bar is not None:
-                bar.update(stop - start)
-    except KeyboardInterrupt:
+                bar.update(sum(hi - lo for lo, hi in ran))
+            if interrupted:
+                break
+    except KeyboardInterrupt:  # between two calls into the core
         interrupted = True
     finally:
         if bar is not None:
             bar.close()
-    if done < n:
-        mark_not_run(named, np.arange(n) < done)
+    mark_not_run(named, done)
     shaped = {name: o.reshape(shape) for name, o in zip(OUTPUT_NAMES, outs, strict=True)}
     for arr in shaped.values():
         arr.setflags(write=False)

@@ -17,7 +17,7 @@ import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, NoReturn
+from typing import TYPE_CHECKING, Any, NoReturn
 
 import numpy as np
 
@@ -343,14 +343,22 @@ def cmd_basin(ns: argparse.Namespace) -> int:
     check_memory(
         "--n", f"a {nx} x {ny} basin map", nx * ny, basin_bytes_per_cell(ns.method), "cell"
     )
-    m = basin_map(
-        axis,
-        np.linspace(ns.x1[0], ns.x1[1], nx),
-        np.linspace(ns.x2[0], ns.x2[1], ny),
-        method=ns.method,
-        target=ns.target,
-        threads=ns.threads,
-    )
+    try:
+        m = basin_map(
+            axis,
+            np.linspace(ns.x1[0], ns.x1[1], nx),
+            np.linspace(ns.x2[0], ns.x2[1], ny),
+            method=ns.method,
+            target=ns.target,
+            threads=ns.threads,
+        )
+    except KeyboardInterrupt:
+        # A map is written only complete: an interrupted one leaves no file behind.
+        print(
+            f"{PROG} basin: interrupted; 0 of {nx * ny} grid points saved, no file written",
+            file=sys.stderr,
+        )
+        return 130
     fr = m.fractions()
     print(f"{axis_repr(axis)}; {nx} x {ny} grid ({ns.method}), target {ns.target:g}")
     for basin in Basin:
@@ -383,7 +391,7 @@ def cmd_basin(ns: argparse.Namespace) -> int:
 # -- sweep --------------------------------------------------------------------------------
 def cmd_sweep(ns: argparse.Namespace) -> int:
     from .montecarlo import monte_carlo
-    from .sweepconfig import check_output, load_config, write_outcomes
+    from .sweepconfig import check_output, load_config, partial_path, read_partial
 
     cfg = load_config(ns.config)
     out = ns.out if ns.out is not None else cfg.output
@@ -406,7 +414,13 @@ def cmd_sweep(ns: argparse.Namespace) -> int:
         "sample",
     )
     if cfg.engine == "digital":
+        if ns.resume is not None:
+            raise UsageError("--resume: only exact sweeps can be resumed")
         return _digital_sweep(cfg, n, Path(out), ns.dask)
+    resume = None
+    if ns.resume is not None:
+        resume = read_partial(ns.resume, cfg, n)
+        print(f"{PROG} sweep: resuming {ns.resume}: {resume.n_completed}/{n} samples done")
     sweep = monte_carlo(
         cfg.spec,
         n,
@@ -414,6 +428,7 @@ def cmd_sweep(ns: argparse.Namespace) -> int:
         method=cfg.method,
         progress=not ns.no_progress,
         client=ns.dask,
+        resume=resume,
         **cfg.options,
     )
     if sweep.n_completed > 0:
@@ -423,7 +438,9 @@ def cmd_sweep(ns: argparse.Namespace) -> int:
             "exact runs",
             "e.g. b <= 0, beta <= 0, alpha <= b*beta + |d|",
         )
-    path = write_outcomes(sweep, Path(out))
+    interrupted = sweep.outcomes.interrupted
+    # An interrupted sweep never writes the requested file: NAME.partial.SUFFIX instead.
+    path = _write_atomic(sweep, partial_path(Path(out)) if interrupted else Path(out), interrupted)
     print(f"cruise-smc sweep: {sweep.n_completed}/{n} samples (seed {cfg.seed}, {cfg.method})")
     for basin, p in sweep.basin_fractions().items():
         print(f"  {basin.name:8s} {p}")
@@ -431,8 +448,30 @@ def cmd_sweep(ns: argparse.Namespace) -> int:
         print(f"  settled  {sweep.fraction('settle')}")
         q = sweep.quantiles("settle")
         print("  settle time quantiles (s): " + ", ".join(f"{k:.0%} {v:.4g}" for k, v in q.items()))
+    if interrupted:
+        print(
+            f"{PROG} sweep: interrupted; {sweep.n_completed} of {n} samples saved to {path} "
+            f"(partial; {out} not written). Resume with: {PROG} sweep {ns.config} --resume "
+            f"{path}" + (f" --n {n}" if ns.n is not None else ""),
+            file=sys.stderr,
+        )
+        return 130
     print(f"outcomes written to {path}")
-    return 0 if not sweep.outcomes.interrupted else 130
+    return 0
+
+
+def _write_atomic(sweep: Any, path: Path, partial: bool) -> Path:
+    """Write the outcomes to a temporary file next to ``path``, then rename it: a Ctrl-C while
+    writing leaves no file at ``path`` that looks complete."""
+    from .sweepconfig import write_outcomes
+
+    tmp = path.with_name(f".{path.stem}.writing{path.suffix}")
+    try:
+        write_outcomes(sweep, tmp, partial=partial)
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+    return path
 
 
 def sweep_bytes_per_sample(cfg: SweepConfig) -> int:
@@ -620,6 +659,13 @@ def build_parser() -> argparse.ArgumentParser:
         "--no-progress",
         action="store_true",
         help="no progress bar (exact engine; the digital engine has none and refuses the flag)",
+    )
+    p.add_argument(
+        "--resume",
+        type=Path,
+        metavar="FILE",
+        help="finish the interrupted sweep saved in FILE (NAME.partial.SUFFIX, written on "
+        "Ctrl-C): only the chunks not completed run; same config and --n",
     )
     p.set_defaults(func=cmd_sweep)
     return parser

@@ -11,7 +11,7 @@ sweep asks for more (Dask already runs one task per worker thread).
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Generator
 from typing import Any
 
 from .montecarlo import Sampler, run_chunk
@@ -49,12 +49,13 @@ def map_chunks(
     options: Any,
     chunks: list[tuple[int, int]],
     task: Callable[[Sampler, Any, int, int], dict[str, Any]] = run_chunk,
-) -> Iterator[tuple[int, dict[str, Any]]]:
+) -> Generator[tuple[int, dict[str, Any]], None, None]:
     """Run every chunk as a Dask task ``task(sampler, options, start, stop)`` (default the
     batch sweep's :func:`run_chunk`; ``options`` is its :class:`SweepOptions` or any dataclass
     with a ``threads`` field) on ``client`` (a Client or an address); yield
-    ``(chunk_index, result)`` as they complete. A client made from an address is closed at
-    the end."""
+    ``(chunk_index, result)`` as they complete. Closing the generator (or an exception in
+    it, e.g. a Ctrl-C while waiting) cancels the outstanding futures; a client made from an
+    address is closed at the end."""
     from distributed import as_completed
 
     cl, owned = connect(client)

@@ -10,6 +10,8 @@ sequence (``fast_forward``); a Latin hypercube is one design of the whole size `
 
 from __future__ import annotations
 
+import contextlib
+import dataclasses
 import functools
 import math
 import warnings
@@ -20,6 +22,7 @@ from typing import TYPE_CHECKING, Any, Protocol
 import numpy as np
 import numpy.typing as npt
 
+from . import memory
 from ._validate import count, real
 from .basin import UNDECIDED, Basin
 from .batch import (
@@ -28,8 +31,10 @@ from .batch import (
     RunStatus,
     empty_outputs,
     mark_not_run,
+    output_bytes,
     run_batch,
 )
+from .memory import MemoryBudget
 from .trajectory import DEFAULT_MAX_EVENTS
 
 if TYPE_CHECKING:
@@ -494,8 +499,11 @@ class SweepResult:
     """Inputs and outcomes of a Monte Carlo sweep (flat arrays of length ``n``).
 
     ``inputs`` holds the drawn values of the uncertain inputs; ``outcomes`` is a
-    :class:`BatchResult`; ``completed`` marks the samples whose chunk finished (all True
-    unless the sweep was interrupted).
+    :class:`BatchResult`; ``completed`` marks exactly the samples that ran (all True unless
+    the sweep was interrupted: then ``outcomes.interrupted`` is True, the other samples have
+    status ``NOT_RUN`` and NaN inputs, and every count, fraction, interval and quantile covers
+    the completed samples only). Pass an interrupted result as ``resume=`` to
+    :func:`monte_carlo` to finish it.
     """
 
     sampler: Sampler
@@ -694,6 +702,28 @@ class SweepResult:
         return df[self.completed]
 
 
+def _check_resume(resume: Any, sampler: Sampler, options: SweepOptions) -> None:
+    """Refuse to resume another sweep: same sampler (spec, seed, n, method) and the same
+    stopping rules (``threads`` may differ: results do not depend on it)."""
+    if not isinstance(resume, SweepResult):
+        raise TypeError(f"resume must be a SweepResult, got {type(resume).__name__}")
+    if resume.sampler != sampler:
+        raise ValueError(
+            "resume: the previous sweep has another spec, n, seed or method "
+            f"({resume.sampler} vs {sampler}); pass the same arguments to resume it"
+        )
+    mine = dataclasses.replace(options, threads=None)
+    theirs = dataclasses.replace(resume.options, threads=None)
+    if mine != theirs:
+        raise ValueError(
+            f"resume: the previous sweep has other stopping rules ({theirs} vs {mine})"
+        )
+    if resume.completed.shape != (sampler.n,):
+        raise ValueError(
+            f"resume: completed has shape {resume.completed.shape}, not ({sampler.n},)"
+        )
+
+
 def _chunks(n: int, chunk_size: int) -> list[tuple[int, int]]:
     return [(s, min(n, s + chunk_size)) for s in range(0, n, chunk_size)]
 
@@ -712,6 +742,8 @@ def monte_carlo(
     threads: int | None = None,
     progress: bool = True,
     client: Any = None,
+    resume: SweepResult | None = None,
+    memory_budget: MemoryBudget = None,
 ) -> SweepResult:
     """Run a Monte Carlo sweep of ``n`` samples drawn from ``spec``.
 
@@ -739,21 +771,41 @@ def monte_carlo(
     client : dask.distributed.Client or str, optional
         Run the chunks on this Dask cluster (or the scheduler at this address); needs
         ``pip install 'cruise_smc[dask]'``.
+    resume : SweepResult, optional
+        An interrupted sweep of the same ``spec, n, seed, method`` and stopping rules: its
+        completed samples are kept and only the chunks with samples not completed are run, so
+        the result is bit-identical to an uninterrupted sweep.
+    memory_budget : int or str, optional
+        Bytes the sweep may hold (its inputs, outcomes and one chunk's temporaries), e.g.
+        ``"4G"``; default ``CRUISE_SMC_MEMORY_BUDGET`` or 50% of the physical memory
+        (:mod:`cruise_smc.memory`).
 
     Returns
     -------
     SweepResult
-        Ctrl-C stops the sweep and returns what completed (``completed`` marks it).
+        Ctrl-C stops the sweep (within about 10 ms locally; on Dask the outstanding futures
+        are cancelled) and returns exactly what ran: ``completed`` marks it,
+        ``outcomes.interrupted`` is True and the other samples have status ``NOT_RUN``.
 
     Raises
     ------
     TypeError, ValueError
-        Bad spec, sizes or stopping rules (checked before anything runs).
+        Bad spec, sizes or stopping rules, a sweep above the memory budget (naming ``n``),
+        a ``resume`` of another sweep (checked before anything runs).
     """
     sampler = Sampler(dict(spec), seed=seed, n=n, method=method)
     options = SweepOptions(t_end, settle_tol, stop_at_arrival, max_events, threads)
     if count("chunk_size", chunk_size) < 1:
         raise ValueError("chunk_size must be >= 1")
+    k = len(sampler.uncertain)
+    chunk = min(chunk_size, n)
+    # Whole-sweep arrays (inputs, outcomes, completed), one chunk's uniforms, draws and
+    # outcomes, and the Latin hypercube design.
+    worst = n * (8 * k + output_bytes() + 1) + chunk * (16 * k + output_bytes())
+    worst += n * 8 * k if method == "lhs" else 0
+    memory.check("n", f"a sweep of {n} samples", n, -(-worst // n), memory_budget)
+    if resume is not None:
+        _check_resume(resume, sampler, options)
     # Validate the stopping rules once, on a tiny batch, and the client, before any work.
     run_chunk(Sampler(dict(spec), seed=seed, n=1, method="random"), options, 0, 1)
     if client is not None and not isinstance(client, str):
@@ -761,40 +813,66 @@ def monte_carlo(
 
         connect(client)
     chunks = _chunks(n, chunk_size)
-    inputs = {f"in_{k}": np.full(n, np.nan) for k in sampler.uncertain}
-    outs = empty_outputs(n)
-    completed = np.zeros(n, dtype=bool)
+    if resume is None:
+        inputs = {f"in_{k}": np.full(n, np.nan) for k in sampler.uncertain}
+        outs = empty_outputs(n)
+        completed = np.zeros(n, dtype=bool)
+    else:
+        inputs = {f"in_{k}": np.array(v) for k, v in resume.inputs.items()}
+        outs = {name: np.array(a) for name, a in resume.outcomes.arrays()}
+        completed = np.array(resume.completed, dtype=bool)
+    # Only the chunks with samples not completed run.
+    todo = [i for i, (s, e) in enumerate(chunks) if not completed[s:e].all()]
 
-    def store(i: int, part: dict[str, Any]) -> None:
+    def store(i: int, part: dict[str, Any]) -> bool:
+        """Store chunk ``i``; False if its batch was interrupted (it has NOT_RUN rows)."""
         s, e = chunks[i]
         for key, arr in part.items():
             (inputs if key in inputs else outs)[key][s:e] = arr
-        completed[s:e] = True
+        ran = np.asarray(part["status"]) != RunStatus.NOT_RUN
+        completed[s:e] = ran
+        return bool(ran.all())
 
     bar = None
     if progress:
         from tqdm.auto import tqdm
 
-        bar = tqdm(total=n, unit="sample", unit_scale=True, desc="monte carlo")
+        bar = tqdm(
+            total=n,
+            initial=int(np.count_nonzero(completed)),
+            unit="sample",
+            unit_scale=True,
+            desc="monte carlo",
+        )
     try:
         if client is None:
-            for i, (s, e) in enumerate(chunks):
-                store(i, run_chunk(sampler, options, s, e))
+            for i in todo:
+                s, e = chunks[i]
+                whole = store(i, run_chunk(sampler, options, s, e))
                 if bar is not None:
-                    bar.update(e - s)
+                    bar.update(int(np.count_nonzero(completed[s:e])))
+                if not whole:  # Ctrl-C inside the batch: it returned what ran
+                    break
         else:
             from .distributed import map_chunks
 
-            for i, part in map_chunks(client, sampler, options, chunks):
-                store(i, part)
-                if bar is not None:
-                    bar.update(chunks[i][1] - chunks[i][0])
+            # closing(): a Ctrl-C anywhere in the loop closes the generator, which cancels
+            # the outstanding futures.
+            with contextlib.closing(
+                map_chunks(client, sampler, options, [chunks[i] for i in todo])
+            ) as parts:
+                for j, part in parts:
+                    store(todo[j], part)
+                    if bar is not None:
+                        bar.update(chunks[todo[j]][1] - chunks[todo[j]][0])
     except KeyboardInterrupt:
         pass
     finally:
         if bar is not None:
             bar.close()
     mark_not_run(outs, completed)
+    for arr in inputs.values():
+        arr[~completed] = np.nan
     interrupted = not bool(completed.all())
     outcomes = BatchResult(**outs, interrupted=interrupted)
     return SweepResult(sampler, options, {k[3:]: v for k, v in inputs.items()}, outcomes, completed)

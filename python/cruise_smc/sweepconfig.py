@@ -356,11 +356,24 @@ def check_output(path: Path) -> str:
     return suffix
 
 
-def write_outcomes(sweep: SweepResult | dg.DigitalSweep, path: Path) -> Path:
+#: Column of a partial sweep file: the index of each completed sample.
+SAMPLE_COLUMN = "sample_index"
+
+
+def partial_path(path: Path) -> Path:
+    """Where an interrupted sweep bound for ``path`` is written: ``NAME.partial.SUFFIX``."""
+    return path.with_name(f"{path.stem}.partial{path.suffix}")
+
+
+def write_outcomes(
+    sweep: SweepResult | dg.DigitalSweep, path: Path, *, partial: bool = False
+) -> Path:
     """Write one row per completed sample (uncertain inputs, then outcomes) to ``path``:
     Parquet (pandas + pyarrow), CSV (pandas) or NetCDF (xarray; dimension ``sample``). A
     digital sweep writes every row (uncertain inputs, metrics, ``status``: 4 flags an
-    invalid row, whose metrics are NaN).
+    invalid row, whose metrics are NaN). With ``partial`` (an interrupted exact sweep), the
+    first column ``sample_index`` gives each row's sample index, so that
+    :func:`read_partial` can resume it (NetCDF files also get the attribute ``partial = 1``).
 
     Raises
     ------
@@ -371,6 +384,10 @@ def write_outcomes(sweep: SweepResult | dg.DigitalSweep, path: Path) -> Path:
     """
     suffix = check_output(path)
     df = sweep.to_pandas()
+    if partial and isinstance(sweep, SweepResult):
+        import numpy as np
+
+        df.insert(0, SAMPLE_COLUMN, np.flatnonzero(sweep.completed))
     if suffix == ".csv":
         df.to_csv(path, index=False)
     elif suffix == ".parquet":
@@ -392,5 +409,76 @@ def write_outcomes(sweep: SweepResult | dg.DigitalSweep, path: Path) -> Path:
             ds["n_switches"] = ds["n_switches"].astype("float64")
         ds.attrs["seed"] = sweep.sampler.seed
         ds.attrs["method"] = sweep.sampler.method
+        ds.attrs["partial"] = int(partial)
         ds.to_netcdf(path)
     return path
+
+
+def read_partial(path: Path, cfg: SweepConfig, n: int) -> SweepResult:
+    """The interrupted exact sweep in ``path`` (written by ``write_outcomes(...,
+    partial=True)``) as a :class:`SweepResult` of the sweep ``cfg`` with ``n`` samples, to
+    pass as ``resume=`` to :func:`cruise_smc.montecarlo.monte_carlo`.
+
+    Raises
+    ------
+    ValueError
+        Not a partial sweep file (no ``sample_index`` column), other columns than this
+        sweep's, sample indices outside ``0..n`` or repeated, or drawn inputs that differ from
+        this config's (another seed, spec or method).
+    """
+    import numpy as np
+    import pandas as pd
+
+    from .batch import OUTPUT_NAMES, BatchResult, empty_outputs
+    from .montecarlo import Sampler, SweepOptions
+
+    suffix = check_output(path)
+    if suffix == ".csv":
+        df = pd.read_csv(path)
+    elif suffix == ".parquet":
+        df = pd.read_parquet(path)
+    else:
+        import xarray as xr
+
+        with xr.open_dataset(path) as ds:
+            df = ds.to_dataframe().reset_index(drop=True)
+    sampler = Sampler(dict(cfg.spec), seed=cfg.seed, n=n, method=cfg.method)
+    fields = {f for f in SweepOptions.__dataclass_fields__}
+    options = SweepOptions(**{k: v for k, v in cfg.options.items() if k in fields})
+    expected = {SAMPLE_COLUMN, *sampler.uncertain, *OUTPUT_NAMES}
+    if SAMPLE_COLUMN not in df.columns:
+        raise ValueError(
+            f"--resume {path}: not a partial sweep file (no {SAMPLE_COLUMN} column); an "
+            "interrupted sweep writes NAME.partial.SUFFIX"
+        )
+    if set(df.columns) != expected:
+        raise ValueError(
+            f"--resume {path}: its columns {sorted(df.columns)} are not those of this sweep "
+            f"{sorted(expected)}"
+        )
+    idx = df[SAMPLE_COLUMN].to_numpy()
+    if idx.size and (idx.min() < 0 or idx.max() >= n or np.unique(idx).size != idx.size):
+        raise ValueError(
+            f"--resume {path}: sample indices must be distinct and in 0..{n - 1} (n = {n})"
+        )
+    completed = np.zeros(n, dtype=bool)
+    completed[idx] = True
+    inputs = {k: np.full(n, np.nan) for k in sampler.uncertain}
+    for k, arr in inputs.items():
+        arr[idx] = df[k].to_numpy(dtype=np.float64)
+    outs = empty_outputs(n)
+    for name, arr in outs.items():
+        arr[idx] = df[name].to_numpy().astype(arr.dtype)
+    if idx.size and sampler.uncertain:
+        # The first completed sample's chunk, drawn again: another seed or spec differs.
+        first = int(idx.min())
+        again = sampler.draw(first, first + 1)
+        for k in sampler.uncertain:
+            if again[k][0] != inputs[k][first]:
+                raise ValueError(
+                    f"--resume {path}: sample {first} has {k} = {inputs[k][first]!r} but this "
+                    f"config draws {again[k][0]!r}: the file is from another sweep (seed, "
+                    "inputs or method)"
+                )
+    outcomes = BatchResult(**outs, interrupted=not bool(completed.all()))
+    return SweepResult(sampler, options, inputs, outcomes, completed)

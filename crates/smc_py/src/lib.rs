@@ -2,7 +2,9 @@
 //! around the engine, and maps `CoreError` to `ValueError`. It decides nothing.
 
 mod digital;
+mod guard;
 
+use guard::guard;
 use nalgebra::Vector2;
 use numpy::PyReadwriteArray1;
 use numpy::ndarray::Array2;
@@ -10,6 +12,7 @@ use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2}
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use smc_core::batch::{self, BatchInputs, Column, OnInvalid, OutputSlices, RunOptions, RunStatus};
+use smc_core::memory::{self, Budget};
 use smc_core::{Axis, Basin, CoreError, Event, EventKind, Mode, Options, Trajectory};
 
 mod robot;
@@ -238,7 +241,9 @@ fn slice_mut<'a, T: numpy::Element>(
 /// Runs samples `start .. start + len(basin)` of the inputs `(x1, x2, b, alpha, beta, d,
 /// target)` (each of length 1 or the batch size) into the preallocated outputs `(basin,
 /// time_to_cruise, slide_duration, arrival_time, settle_time, n_switches, t_final, x1_final,
-/// x2_final, status)`, in parallel with the GIL released.
+/// x2_final, status)`, in parallel under the guard. Returns `(ran, interrupted)`: the ranges
+/// `(lo, hi)` of output rows that ran (the others are untouched) and whether Ctrl-C stopped
+/// the call (a partial result, not an exception).
 #[pyfunction]
 #[pyo3(signature = (inputs, start, outputs, t_end, settle_tol, stop_at_arrival, max_events, flag_invalid, threads))]
 #[allow(
@@ -268,7 +273,7 @@ fn run_batch(
     max_events: u64,
     flag_invalid: bool,
     threads: Option<usize>,
-) -> PyResult<()> {
+) -> PyResult<(Vec<(usize, usize)>, bool)> {
     let inp = batch_inputs(&inputs)?;
     let opts = RunOptions::new(t_end, settle_tol, stop_at_arrival, max_events).map_err(to_py)?;
     let (mut bs, mut tc, mut sd, mut at, mut st, mut ns, mut tf, mut x1, mut x2, mut ss) = outputs;
@@ -285,17 +290,23 @@ fn run_batch(
         status: slice_mut("status", &mut ss)?,
     };
     let on_invalid = on_invalid(flag_invalid);
-    py.detach(|| {
+    let (ran, interrupted) = guard(py, |cancel| {
         batch::with_threads(threads, || {
-            batch::run_into(&inp, start, out, &opts, on_invalid)
+            batch::run_into_until(&inp, start, out, &opts, on_invalid, cancel)
         })
-    })
-    .and_then(|r| r)
-    .map_err(to_py)
+        .and_then(|r| r)
+    })?
+    .partial(py)?;
+    let ran = ran.map_err(to_py)?;
+    Ok((
+        ran.ranges.iter().map(|r| (r.start, r.end)).collect(),
+        interrupted,
+    ))
 }
 
 /// Analytic basin codes (SPEC §4) of the inputs `(x1, x2, b, alpha, beta, d, target)`;
-/// raises on the first invalid row, or writes 255 there with `flag_invalid`.
+/// raises on the first invalid row, or writes 255 there with `flag_invalid`; Ctrl-C raises
+/// `KeyboardInterrupt` (a plain array has no way to say it is partial).
 #[pyfunction]
 #[allow(clippy::needless_pass_by_value)]
 fn classify_analytic<'py>(
@@ -307,11 +318,69 @@ fn classify_analytic<'py>(
     let inp = batch_inputs(&inputs)?;
     let n = inp.len().map_err(to_py)?;
     let on_invalid = on_invalid(flag_invalid);
-    let labels = py
-        .detach(|| batch::with_threads(threads, || batch::classify_analytic(&inp, n, on_invalid)))
+    let labels = guard(py, |cancel| {
+        batch::with_threads(threads, || {
+            batch::classify_analytic_until(&inp, n, on_invalid, cancel)
+        })
         .and_then(|r| r)
-        .map_err(to_py)?;
-    Ok(labels.into_pyarray(py))
+    })?
+    .or_raise()?
+    .map_err(to_py)?;
+    Ok(labels.0.into_pyarray(py))
+}
+
+/// A per-call memory budget: bytes, or a size such as `"512M"`, `"1.5G"`, `"25%"`.
+#[derive(FromPyObject)]
+enum BudgetArg {
+    Bytes(u64),
+    Text(String),
+}
+
+fn budget(per_call: Option<BudgetArg>) -> PyResult<Budget> {
+    let per_call = match per_call {
+        None => None,
+        Some(BudgetArg::Bytes(b)) => Some(Budget::argument(b).map_err(to_py)?),
+        Some(BudgetArg::Text(t)) => Some(Budget::argument_text(&t).map_err(to_py)?),
+    };
+    Budget::resolve(per_call).map_err(to_py)
+}
+
+/// The memory budget in bytes of a call given `memory_budget` (None: the environment
+/// variable `CRUISE_SMC_MEMORY_BUDGET`, else 50% of the physical memory).
+#[pyfunction]
+#[pyo3(signature = (memory_budget=None))]
+fn memory_budget(memory_budget: Option<BudgetArg>) -> PyResult<u64> {
+    Ok(budget(memory_budget)?.bytes)
+}
+
+/// This machine's physical memory in bytes (None where it is unknown).
+#[pyfunction]
+fn physical_memory() -> Option<u64> {
+    memory::physical_memory()
+}
+
+/// Refuses (`ValueError` naming `argument`, the bytes needed and the budget) a request of
+/// `count` items of `bytes_per_item` bytes above the budget; returns the bytes needed.
+#[pyfunction]
+#[pyo3(signature = (argument, what, count, bytes_per_item, memory_budget=None))]
+fn check_memory(
+    argument: &str,
+    what: &str,
+    count: u64,
+    bytes_per_item: u64,
+    memory_budget: Option<BudgetArg>,
+) -> PyResult<u128> {
+    budget(memory_budget)?
+        .check(argument, what, count, bytes_per_item)
+        .map_err(to_py)
+}
+
+/// Refuses an exact run whose `max_events` cannot fit in the memory budget (`ValueError`
+/// naming `max_events`); returns the bytes needed.
+#[pyfunction]
+#[pyo3(signature = (max_events, memory_budget=None))]
+fn check_events(max_events: u64, memory_budget: Option<BudgetArg>) -> PyResult<u128> {
+    memory::check_events(max_events, &budget(memory_budget)?).map_err(to_py)
 }
 
 /// Names of the per-sample statuses of a batch, indexed by code.
@@ -340,9 +409,13 @@ mod _core {
 
     #[pymodule_export]
     use super::{
-        axis_from_physical, basin_codes, check_axis, classify_analytic, evaluate, names, run_batch,
-        run_status_names, simulate,
+        axis_from_physical, basin_codes, check_axis, check_events, check_memory, classify_analytic,
+        evaluate, memory_budget, names, physical_memory, run_batch, run_status_names, simulate,
     };
+
+    /// Bytes per stored event of an exact run.
+    #[pymodule_export]
+    const EVENT_BYTES: u64 = smc_core::memory::EVENT_BYTES;
 
     #[pymodule_init]
     fn init(m: &pyo3::Bound<'_, pyo3::types::PyModule>) -> pyo3::PyResult<()> {

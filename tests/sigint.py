@@ -1,0 +1,235 @@
+"""Send SIGINT to a long call in a child Python process and see what comes back.
+
+The child prints ``started`` right before the long call and ``returned <time.monotonic()>``
+right after it returns or raises (both clocks are the system's monotonic clock, so the
+parent's ``time.monotonic()`` at ``os.kill`` and the child's agree), then whatever it wants
+to report as one JSON line ``result {...}``. Shared by ``tests/test_interrupt.py`` (which
+checks what comes back) and ``benches/bench_interrupt.py`` (which prints the times).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+#: Preamble of every child: the report helpers.
+PRELUDE = """
+import json, sys, time
+def started():
+    print("started", flush=True)
+def returned():
+    print("returned", time.monotonic(), flush=True)
+def result(**kw):
+    print("result " + json.dumps(kw), flush=True)
+"""
+
+
+@dataclass
+class Interrupted:
+    """What a child did after SIGINT."""
+
+    returncode: int
+    #: Seconds from SIGINT to the call's return (None: it never said ``returned``).
+    seconds: float | None
+    result: dict[str, Any]
+    stdout: str
+    stderr: str
+
+
+def interrupt(
+    code: str,
+    *,
+    delay: float = 0.5,
+    timeout: float = 120.0,
+    cwd: Path | None = None,
+    env: dict[str, str] | None = None,
+) -> Interrupted:
+    """Run ``code`` (after :data:`PRELUDE`) in a child, SIGINT it ``delay`` s after it says
+    ``started``, and wait (at most ``timeout`` s) for it to exit."""
+    proc = subprocess.Popen(
+        [sys.executable, "-c", PRELUDE + code],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        cwd=cwd,
+        env={**os.environ, **(env or {})},
+    )
+    assert proc.stdout is not None
+    lines: list[str] = []
+    for line in proc.stdout:
+        lines.append(line)
+        if line.strip() == "started":
+            break
+    else:  # the child exited without starting
+        out, err = proc.communicate(timeout=timeout)
+        raise AssertionError(f"child never started: {''.join(lines)}{out}\n{err}")
+    time.sleep(delay)
+    sent = time.monotonic()
+    proc.send_signal(signal.SIGINT)
+    try:
+        out, err = proc.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        out, err = proc.communicate()
+        raise AssertionError(
+            f"child still running {timeout} s after SIGINT: {out}\n{err}"
+        ) from None
+    lines += out.splitlines(keepends=True)
+    seconds = None
+    res: dict[str, Any] = {}
+    for line in lines:
+        if line.startswith("returned "):
+            seconds = float(line.split()[1]) - sent
+        elif line.startswith("result "):
+            res = json.loads(line[len("result ") :])
+    return Interrupted(proc.returncode, seconds, res, "".join(lines), err)
+
+
+#: Child programs, one per guarded entry point; each takes many seconds uninterrupted and
+#: reports what came back. ``{tmp}`` is replaced by a temporary folder.
+AXIS = (
+    "import numpy as np\nimport cruise_smc as cs\n"
+    "ax = cs.Axis.from_physical(inertia=0.0206, damping=0.05, torque=0.1, cruise_speed=1.0)\n"
+)
+# Every run of these goes to max_events (no settling test, a far horizon): ~0.1-0.3 s per
+# sample with max_events = 10**6, so thousands of samples take minutes.
+HEAVY = "t_end=1e6, max_events=10**6"
+
+CASES: dict[str, str] = {
+    "run_batch": AXIS
+    + f"""
+n = 4000
+x1 = np.linspace(-2, 2, n)
+b = np.full(n, ax.b)  # per-sample parameters: no shared tails, every sample steps
+started()
+res = cs.run_batch(x1, 0.3, ax, b=b, {HEAVY})
+returned()
+ran = res.status != cs.RunStatus.NOT_RUN
+idx = np.flatnonzero(ran)
+again = cs.run_batch(x1[idx], 0.3, ax, b=b[idx], {HEAVY}) if idx.size else None
+same = again is None or all(
+    np.array_equal(getattr(res, k)[idx].view(np.uint8), getattr(again, k).view(np.uint8))
+    for k, _ in res.arrays()
+)
+nr = ~ran
+result(interrupted=res.interrupted, ran=int(ran.sum()), n=n, same=bool(same),
+       not_run_nan=bool(np.isnan(res.t_final[nr]).all() and (res.basin[nr] == 255).all()))
+""",
+    "classify": AXIS
+    + """
+x1 = np.linspace(-3, 3, 10**7)
+started()
+try:
+    cs.classify(ax, x1, 0.3)
+    returned()
+    result(raised=None)
+except KeyboardInterrupt:
+    returned()
+    result(raised="KeyboardInterrupt")
+""",
+    "basin_map": AXIS
+    + """
+g = np.linspace(-3, 3, 3200)
+started()
+try:
+    cs.basin_map(ax, g, g)
+    returned()
+    result(raised=None)
+except KeyboardInterrupt:
+    returned()
+    result(raised="KeyboardInterrupt")
+""",
+    "classify_analytic": AXIS
+    + """
+x1 = np.linspace(-3, 3, 5 * 10**7)
+started()
+try:
+    cs.classify_analytic(ax, x1, 0.3)
+    returned()
+    result(raised=None)
+except KeyboardInterrupt:
+    returned()
+    result(raised="KeyboardInterrupt")
+""",
+    "monte_carlo": AXIS
+    + """
+from cruise_smc.montecarlo import Uniform, monte_carlo, relative
+spec = {"x1": Uniform(-2, 2), "x2": Uniform(-2, 2), "b": relative(2.427, 0.2),
+        "alpha": 4.854, "beta": 1.0}
+kw = dict(seed=7, t_end=1e6, max_events=20000, chunk_size=128, progress=False)
+n = 3000
+started()
+part = monte_carlo(spec, n, **kw)
+returned()
+st = part.outcomes.status
+fr = part.basin_fractions()
+decided = part.valid & (part.outcomes.basin != 255)
+counts_ok = all(p.n == int(decided.sum()) for p in fr.values())
+not_run = st == cs.RunStatus.NOT_RUN
+resumed = monte_carlo(spec, n, resume=part, **kw)
+whole = monte_carlo(spec, n, **kw)
+bits = lambda a: np.ascontiguousarray(a).view(np.uint8)
+same = all(np.array_equal(bits(a), bits(getattr(whole.outcomes, k)))
+           for k, a in resumed.outcomes.arrays())
+same &= all(np.array_equal(bits(v), bits(whole.inputs[k])) for k, v in resumed.inputs.items())
+result(interrupted=part.outcomes.interrupted, completed=part.n_completed, n=n,
+       completed_is_status=bool(np.array_equal(part.completed, ~not_run)),
+       inputs_nan=bool(all(np.isnan(v[not_run]).all() for v in part.inputs.values())),
+       counts_ok=counts_ok, fraction_n=part.fraction("arrive").n,
+       valid=int(part.valid.sum()), resumed_complete=not resumed.outcomes.interrupted,
+       same=bool(same))
+""",
+    "monte_carlo_dask": """
+import numpy as np, distributed
+from cruise_smc.montecarlo import Uniform, monte_carlo, relative
+spec = {"x1": Uniform(-2, 2), "x2": Uniform(-2, 2), "b": relative(2.427, 0.2),
+        "alpha": 4.854, "beta": 1.0}
+with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+                              dashboard_address=None) as cluster, \\
+        distributed.Client(cluster) as client:
+    started()
+    part = monte_carlo(spec, 20 * 256, seed=3, t_end=1e6, max_events=20000, chunk_size=256,
+                       progress=False, client=client)
+    returned()
+    # Cancelled futures leave the scheduler; the running one finishes and is dropped.
+    deadline = time.monotonic() + 30
+    while cluster.scheduler.tasks and time.monotonic() < deadline:
+        time.sleep(0.05)
+    result(interrupted=part.outcomes.interrupted, completed=part.n_completed,
+           n=part.sampler.n, left=len(cluster.scheduler.tasks))
+""",
+}
+
+#: The configuration of the CLI sweep cases (slow runs: each goes to max_events).
+SWEEP_TOML = """
+n = 3000
+seed = 5
+[inputs]
+x1 = {uniform = [-2, 2]}
+x2 = {uniform = [-2, 2]}
+b = {relative = 0.2, nominal = 2.427}
+alpha = 4.854
+beta = 1.0
+[run]
+t_end = 1e6
+max_events = 20000
+chunk_size = 128
+"""
+
+
+def cli_case(args: list[str]) -> str:
+    """A child that runs ``cruise-smc ARGS`` (the CLI's ``main``) and reports its status."""
+    return f"""
+import cruise_smc.cli, cruise_smc.montecarlo, cruise_smc.sweepconfig, pandas, pyarrow
+started()
+rc = cruise_smc.cli.main({args!r})
+returned()
+result(rc=rc)
+"""

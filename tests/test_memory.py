@@ -1,0 +1,100 @@
+"""The memory budget (``cruise_smc.memory``, ``smc_core::memory``): requests above it are
+refused before any work, naming the argument, the bytes needed and the budget."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import cruise_smc as cs
+from cruise_smc import cli, memory
+from cruise_smc.montecarlo import Uniform, monte_carlo
+
+
+@pytest.fixture
+def axis() -> cs.Axis:
+    return cs.Axis.from_physical(inertia=0.0206, damping=0.05, torque=0.1, cruise_speed=1.0)
+
+
+def test_budget_sources(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.delenv(memory.ENV, raising=False)
+    phys = memory.physical_memory()
+    if phys is not None:
+        assert memory.budget() == phys // 2
+    else:
+        assert memory.budget() == 4 << 30
+    assert memory.budget("1.5G") == 3 << 29
+    assert memory.budget(12345) == 12345
+    monkeypatch.setenv(memory.ENV, "64M")
+    assert memory.budget() == 64 << 20
+    assert memory.budget("1k") == 1024  # the per-call value wins
+    monkeypatch.setenv(memory.ENV, "plenty")
+    with pytest.raises(ValueError, match=f"invalid input {memory.ENV}: not a size"):
+        memory.budget()
+    with pytest.raises(TypeError, match="memory_budget must be bytes"):
+        memory.budget(1.5)  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="memory_budget: must be at least 1 byte"):
+        memory.budget(0)
+
+
+def test_max_events_2_to_the_63_is_refused() -> None:
+    with pytest.raises(ValueError) as info:
+        memory.check_events(2**63)
+    msg = str(info.value)
+    assert msg.startswith("invalid input max_events:")
+    assert f"{(2**63 + 2) * memory.EVENT_BYTES} bytes" in msg
+    assert "memory budget of" in msg
+    assert memory.check_events(cs.DEFAULT_MAX_EVENTS) == (cs.DEFAULT_MAX_EVENTS + 2) * 32
+
+
+def test_batches_and_grids_are_refused_before_any_work(axis: cs.Axis) -> None:
+    x = np.linspace(-1, 1, 100)
+    with pytest.raises(ValueError) as info:
+        cs.run_batch(x, 0.0, axis, t_end=1.0, memory_budget=1000)
+    msg = str(info.value)
+    assert msg.startswith("invalid input x1, x2: a batch of shape 100 needs 6600 bytes")
+    assert "100 x 66 bytes" in msg and "memory budget of 1000 bytes" in msg
+    assert "from memory_budget=" in msg
+    cs.run_batch(x, 0.0, axis, t_end=1.0, memory_budget=6600)  # exactly the budget is fine
+    # A 10^6 x 10^6 grid would need ~82 TB: refused at once, nothing allocated.
+    g = np.linspace(-3, 3, 10**6)
+    for fn in (cs.classify, cs.classify_analytic):
+        with pytest.raises(
+            ValueError, match=r"invalid input x1, x2: .* of shape 1000000 x 1000000"
+        ):
+            fn(axis, g[None, :], g[:, None])
+    with pytest.raises(ValueError, match=r"invalid input x1, x2: .*more than the memory budget"):
+        cs.basin_map(axis, x, x, memory_budget="10k")
+    with pytest.raises(ValueError, match=r"10000 x 17 bytes"):
+        cs.basin_map(axis, x, x, method="analytic", memory_budget="100k")
+
+
+def test_sweeps_are_refused_naming_n(monkeypatch: pytest.MonkeyPatch) -> None:
+    spec = {"x1": Uniform(-1, 1), "x2": 0.0, "b": 2.4, "alpha": 4.8, "beta": 1.0}
+    with pytest.raises(ValueError, match="invalid input n: a sweep of 100000 samples needs"):
+        monte_carlo(spec, 100_000, seed=1, t_end=1.0, progress=False, memory_budget="1M")
+    monkeypatch.setenv(memory.ENV, "1M")
+    with pytest.raises(ValueError, match=f"from {memory.ENV}"):
+        monte_carlo(spec, 100_000, seed=1, t_end=1.0, progress=False)
+    monkeypatch.delenv(memory.ENV)
+    res = monte_carlo(spec, 1000, seed=1, t_end=1.0, progress=False, memory_budget="1M")
+    assert res.n_completed == 1000
+
+
+def test_cli_sweep_over_the_budget_is_one_line(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    cfg = tmp_path / "s.toml"
+    cfg.write_text(
+        "n = 100000\nseed = 1\n[inputs]\nx1 = {uniform = [-1, 1]}\nx2 = 0.0\nb = 2.4\n"
+        "alpha = 4.8\nbeta = 1.0\n[run]\nt_end = 1.0\n",
+        encoding="utf-8",
+    )
+    monkeypatch.setenv(memory.ENV, "1M")
+    assert cli.main(["sweep", str(cfg), "--out", str(tmp_path / "o.csv")]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith("cruise-smc: error: invalid input n: a sweep of 100000 samples")
+    assert f"from {memory.ENV}" in err and len(err.splitlines()) == 1
+    assert not (tmp_path / "o.csv").exists()
