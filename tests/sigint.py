@@ -14,6 +14,7 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -50,9 +51,11 @@ def interrupt(
     timeout: float = 120.0,
     cwd: Path | None = None,
     env: dict[str, str] | None = None,
+    stop_after_return: bool = False,
 ) -> Interrupted:
     """Run ``code`` (after :data:`PRELUDE`) in a child, SIGINT it ``delay`` s after it says
-    ``started``, and wait (at most ``timeout`` s) for it to exit."""
+    ``started``, and wait (at most ``timeout`` s) for it to exit; with
+    ``stop_after_return``, kill it as soon as it says ``returned`` (for timing only)."""
     proc = subprocess.Popen(
         [sys.executable, "-c", PRELUDE + code],
         stdout=subprocess.PIPE,
@@ -73,6 +76,15 @@ def interrupt(
     time.sleep(delay)
     sent = time.monotonic()
     proc.send_signal(signal.SIGINT)
+    if stop_after_return:
+        timer = threading.Timer(timeout, proc.kill)
+        timer.start()
+        for line in proc.stdout:
+            lines.append(line)
+            if line.startswith("returned "):
+                break
+        timer.cancel()
+        proc.kill()
     try:
         out, err = proc.communicate(timeout=timeout)
     except subprocess.TimeoutExpired:

@@ -13,7 +13,7 @@ import numpy.typing as npt
 from . import _core
 from ._validate import threads as threads_arg
 from .axis import Axis
-from .batch import _param_values, prepare_inputs, run_batch
+from .batch import _param_values, _run_batch, prepare_inputs
 from .memory import MemoryBudget
 
 if TYPE_CHECKING:
@@ -101,7 +101,7 @@ def classify(
         Ctrl-C during the work (a plain array cannot say that it is partial).
     """
     axis, p = _params(axis_or_params)
-    res = run_batch(
+    res = _run_batch(
         x1,
         x2,
         axis,
@@ -111,9 +111,8 @@ def classify(
         on_invalid=on_invalid,
         threads=threads,
         memory_budget=memory_budget,
+        raise_on_interrupt=True,
     )
-    if res.interrupted:
-        raise KeyboardInterrupt
     return res.basin.copy()
 
 

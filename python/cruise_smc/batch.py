@@ -140,8 +140,13 @@ def mark_not_run(outs: dict[str, npt.NDArray[Any]], done: npt.NDArray[np.bool_])
     todo = ~done
     if not todo.any():
         return
+    # Runs of consecutive samples, filled by slices (a memset each): much faster than a
+    # boolean mask on large batches, so that an interrupted call returns at once.
+    edges = np.flatnonzero(np.diff(np.concatenate(([0], todo.view(np.int8), [0]))))
     for name, arr in outs.items():
-        arr[todo] = 255 if name in ("basin", "status") else (0 if arr.dtype.kind == "u" else np.nan)
+        fill = 255 if name in ("basin", "status") else (0 if arr.dtype.kind == "u" else np.nan)
+        for lo, hi in zip(edges[::2], edges[1::2], strict=True):
+            arr[lo:hi] = fill
 
 
 def output_bytes() -> int:
@@ -285,6 +290,50 @@ def run_batch(
         ``on_invalid="raise"``), bad stopping rules, ``threads < 1``, ``chunk_size < 1``,
         outputs above the memory budget (naming ``x1, x2``, the bytes needed and the budget).
     """
+    return _run_batch(
+        x1,
+        x2,
+        axis,
+        b=b,
+        alpha=alpha,
+        beta=beta,
+        d=d,
+        target=target,
+        t_end=t_end,
+        settle_tol=settle_tol,
+        stop_at_arrival=stop_at_arrival,
+        max_events=max_events,
+        on_invalid=on_invalid,
+        threads=threads,
+        chunk_size=chunk_size,
+        progress=progress,
+        memory_budget=memory_budget,
+    )
+
+
+def _run_batch(
+    x1: Any,
+    x2: Any,
+    axis: Axis | None = None,
+    *,
+    b: Any = None,
+    alpha: Any = None,
+    beta: Any = None,
+    d: Any = None,
+    target: Any = 0.0,
+    t_end: float | None = None,
+    settle_tol: float | None = None,
+    stop_at_arrival: bool = False,
+    max_events: int = DEFAULT_MAX_EVENTS,
+    on_invalid: str = "raise",
+    threads: int | None = None,
+    chunk_size: int = DEFAULT_CHUNK,
+    progress: bool = False,
+    memory_budget: MemoryBudget = None,
+    raise_on_interrupt: bool = False,
+) -> BatchResult:
+    """:func:`run_batch`; with ``raise_on_interrupt``, Ctrl-C raises ``KeyboardInterrupt``
+    at once instead of filling the samples not run (for callers that would raise anyway)."""
     if axis is not None and not isinstance(axis, Axis):
         raise TypeError(f"axis must be a cruise_smc.Axis or None, got {type(axis).__name__}")
     if on_invalid not in ("raise", "flag"):
@@ -327,8 +376,12 @@ def run_batch(
             if bar is not None:
                 bar.update(sum(hi - lo for lo, hi in ran))
             if interrupted:
+                if raise_on_interrupt:
+                    raise KeyboardInterrupt
                 break
-    except KeyboardInterrupt:  # between two calls into the core
+    except KeyboardInterrupt:  # between two calls into the core, or raise_on_interrupt
+        if raise_on_interrupt:
+            raise
         interrupted = True
     finally:
         if bar is not None:
