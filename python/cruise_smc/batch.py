@@ -8,6 +8,7 @@ outputs. Each sample is independent, so results do not depend on ``threads`` or 
 from __future__ import annotations
 
 import enum
+import functools
 import math
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -149,6 +150,7 @@ def mark_not_run(outs: dict[str, npt.NDArray[Any]], done: npt.NDArray[np.bool_])
             arr[lo:hi] = fill
 
 
+@functools.cache
 def output_bytes() -> int:
     """Bytes per sample of the outputs of a batch (every array of :func:`empty_outputs`)."""
     return sum(a.itemsize for a in empty_outputs(1).values())

@@ -13,6 +13,7 @@
 use crate::error::CoreError;
 use crate::mode::Event;
 use std::fmt;
+use std::sync::OnceLock;
 
 /// The environment variable that sets the budget for every call without `memory_budget=`.
 pub const ENV: &str = "CRUISE_SMC_MEMORY_BUDGET";
@@ -90,13 +91,16 @@ pub fn parse_meminfo(text: &str) -> Option<u64> {
     }
 }
 
-/// This machine's physical memory in bytes: `MemTotal` of `/proc/meminfo`; `None` where it
-/// cannot be read (non-Linux systems).
+/// This machine's physical memory in bytes: `MemTotal` of `/proc/meminfo` (read once per
+/// process); `None` where it cannot be read (non-Linux systems).
 pub fn physical_memory() -> Option<u64> {
-    std::fs::read_to_string("/proc/meminfo")
-        .ok()
-        .as_deref()
-        .and_then(parse_meminfo)
+    static PHYSICAL: OnceLock<Option<u64>> = OnceLock::new();
+    *PHYSICAL.get_or_init(|| {
+        std::fs::read_to_string("/proc/meminfo")
+            .ok()
+            .as_deref()
+            .and_then(parse_meminfo)
+    })
 }
 
 /// A size written as bytes, with a binary suffix (`k`, `M`, `G`, `T`; `B` or `iB` may

@@ -1,7 +1,8 @@
 //! The one guard around every long call into the core.
 //!
-//! [`guard`] runs the work on a scoped worker thread with the GIL released. The calling
-//! thread waits on the worker in slices of [`POLL`] (10 ms), reattaching between slices to run
+//! [`guard`] runs the work as a job on rayon's global pool (borrowing the caller's data, as a
+//! scoped thread would, without the cost of starting one) with the GIL released. The calling
+//! thread waits on it in slices of [`POLL`] (10 ms), reattaching between slices to run
 //! Python's signal handlers (`Python::check_signals`, which only acts on the main thread).
 //! When a handler raises (Ctrl-C: `KeyboardInterrupt`), the guard sets the shared
 //! [`Cancel`] token that the core's loops poll, waits for the worker to stop, and returns
@@ -96,15 +97,16 @@ where
 {
     let cancel = Cancel::new();
     let state = (Mutex::new(false), Condvar::new());
+    let slot: Mutex<Option<std::thread::Result<T>>> = Mutex::new(None);
     let mut interrupt: Option<PyErr> = None;
-    let joined = std::thread::scope(|s| {
-        let handle = std::thread::Builder::new()
-            .name("cruise_smc-guard".to_owned())
-            .spawn_scoped(s, || {
-                let _finished = Finished(&state);
-                work(&cancel)
-            })
-            .map_err(|e| PyRuntimeError::new_err(format!("cannot start a worker thread: {e}")))?;
+    // The body runs on this thread (it holds `py`); the job on a pool thread. The job's
+    // panic is caught in it, so the scope itself never panics.
+    rayon::in_place_scope(|s| {
+        s.spawn(|_| {
+            let _finished = Finished(&state);
+            let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| work(&cancel)));
+            *slot.lock().unwrap_or_else(PoisonError::into_inner) = Some(r);
+        });
         loop {
             let finished = py.detach(|| {
                 let (done, cv) = &state;
@@ -124,8 +126,11 @@ where
                 }
             }
         }
-        Ok::<_, PyErr>(py.detach(|| handle.join()))
-    })?;
+    });
+    let joined = slot
+        .into_inner()
+        .unwrap_or_else(PoisonError::into_inner)
+        .expect("the guarded job ran: the scope waits for it");
     let value = caught(joined).map_err(PyRuntimeError::new_err)?;
     Ok(Guarded { value, interrupt })
 }
