@@ -279,9 +279,10 @@ def run_batch(
     -------
     BatchResult
         One array per outcome, each of the broadcast shape of the inputs. Ctrl-C stops the
-        batch within about 10 ms and returns a partial result: ``interrupted=True``, every
-        sample that did not run has status ``NOT_RUN`` (NaN times, basin 255), every sample
-        with another status ran to its end.
+        batch (signals are checked every 10 ms; no new sample starts once it is seen, so
+        the longest running sample bounds the delay) and returns a partial result:
+        ``interrupted=True``, every sample that did not run has status ``NOT_RUN`` (NaN
+        times, basin 255), every sample with another status ran to its end.
 
     Raises
     ------

@@ -783,8 +783,8 @@ def monte_carlo(
     Returns
     -------
     SweepResult
-        Ctrl-C stops the sweep (within about 10 ms locally; on Dask the outstanding futures
-        are cancelled) and returns exactly what ran: ``completed`` marks it,
+        Ctrl-C stops the sweep (locally as :func:`cruise_smc.run_batch` stops; on Dask the
+        outstanding futures are cancelled) and returns exactly what ran: ``completed`` marks it,
         ``outcomes.interrupted`` is True and the other samples have status ``NOT_RUN``.
 
     Raises
