@@ -27,7 +27,7 @@ HANG = 10.0
 
 
 def test_run_batch_returns_exactly_the_samples_that_ran() -> None:
-    got = interrupt(CASES["run_batch"], delay=1.0)
+    got = interrupt(CASES["run_batch"], delay=2.0)
     assert got.returncode == 0, got.stderr
     assert got.seconds is not None and got.seconds < HANG
     r = got.result
