@@ -27,6 +27,8 @@ __all__ = [
     "basin_thresholds",
     "boundary_points",
     "check_axis",
+    "check_events",
+    "check_memory",
     "check_threads",
     "classify_analytic",
     "digital_check_gain",
@@ -37,7 +39,9 @@ __all__ = [
     "digital_run_batch",
     "digital_sample_count",
     "digital_simulate",
+    "memory_budget",
     "names",
+    "physical_memory",
     "robot_cartesian_masses",
     "robot_equivalent_axes",
     "robot_example8",
@@ -139,11 +143,21 @@ def run_batch(
     max_events: int,
     flag_invalid: bool,
     threads: int | None,
-) -> None: ...
+) -> tuple[list[tuple[int, int]], bool]: ...
 def classify_analytic(
     inputs: _Inputs, flag_invalid: bool, threads: int | None
 ) -> npt.NDArray[np.uint8]: ...
 def run_status_names() -> list[str]: ...
+def memory_budget(memory_budget: int | str | None = None) -> int: ...
+def physical_memory() -> int | None: ...
+def check_memory(
+    argument: str,
+    what: str,
+    count: int,
+    bytes_per_item: int,
+    memory_budget: int | str | None = None,
+) -> int: ...
+def check_events(max_events: int, memory_budget: int | str | None = None) -> int: ...
 def basin_codes() -> tuple[int, int, int, int]: ...
 
 # --- robot ---
