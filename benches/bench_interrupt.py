@@ -25,7 +25,9 @@ def cases(tmp: Path) -> dict[str, str]:
     cfg = tmp / "sweep.toml"
     cfg.write_text(SWEEP_TOML, encoding="utf-8")
     out = {
+        "cs.simulate": CASES["simulate"],
         "cs.run_batch": CASES["run_batch"],
+        "cs.run_batch (inside a sample)": CASES["run_batch_long_samples"],
         "cs.classify": CASES["classify"],
         "cs.basin_map": CASES["basin_map"],
         "cs.classify_analytic": CASES["classify_analytic"],

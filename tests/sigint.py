@@ -170,6 +170,28 @@ except KeyboardInterrupt:
     returned()
     result(raised="KeyboardInterrupt")
 """,
+    # One exact run of 3e7 events (~3 s uninterrupted): KeyboardInterrupt, nothing returned.
+    "simulate": AXIS
+    + """
+started()
+try:
+    tr = cs.simulate(ax, (0.5, 1.5), 1e9, max_events=3 * 10**7)
+    returned()
+    result(raised=None, events=len(tr))
+except KeyboardInterrupt:
+    returned()
+    result(raised="KeyboardInterrupt")
+tr = cs.simulate(ax, (0.5, 1.5), 5.0)  # the process stays usable
+result(raised="KeyboardInterrupt", after=len(tr), x0=float(tr.x[0, 0]))
+""",
+    # Two samples of 3e7 events each: the flag is checked inside a sample, not only between.
+    "run_batch_long_samples": AXIS
+    + """
+started()
+res = cs.run_batch([0.5, -0.5], 1.5, ax, t_end=1e9, max_events=3 * 10**7, threads=1)
+returned()
+result(interrupted=res.interrupted, not_run=int((res.status == cs.RunStatus.NOT_RUN).sum()))
+""",
     "monte_carlo": AXIS
     + """
 from cruise_smc.montecarlo import Uniform, monte_carlo, relative

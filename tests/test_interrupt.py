@@ -38,6 +38,23 @@ def test_run_batch_returns_exactly_the_samples_that_ran() -> None:
     assert r["not_run_nan"] is True
 
 
+def test_a_single_exact_run_raises_keyboard_interrupt_and_no_panic() -> None:
+    got = interrupt(CASES["simulate"], delay=0.5)
+    assert got.returncode == 0, got.stderr
+    assert got.seconds is not None and got.seconds < HANG
+    # The last result line: the interrupted call raised, and the next call works (76 events).
+    assert got.result == {"raised": "KeyboardInterrupt", "after": 76, "x0": 0.5}, got.stdout
+    assert "PanicException" not in got.stderr and "Traceback" not in got.stderr
+
+
+def test_a_batch_stops_inside_one_long_sample() -> None:
+    got = interrupt(CASES["run_batch_long_samples"], delay=0.5)
+    assert got.returncode == 0, got.stderr
+    assert got.seconds is not None and got.seconds < HANG
+    # Neither sample finished before Ctrl-C (each takes ~3 s): both are NOT_RUN, not max_events.
+    assert got.result == {"interrupted": True, "not_run": 2}, got.stdout
+
+
 @pytest.mark.parametrize("entry", ["classify", "basin_map", "classify_analytic"])
 def test_plain_array_entry_points_raise_keyboard_interrupt(entry: str) -> None:
     got = interrupt(CASES[entry], delay=0.3)

@@ -216,3 +216,15 @@ def test_boundary_curves_are_the_level_sets_of_the_core(torsional: cs.Axis) -> N
         assert keep.sum() > 20, name
         fn, level = levels[name]
         assert np.allclose(fn(cx[keep], cy[keep]), level, atol=1e-9), name
+
+
+def test_max_events_is_bounded_by_the_memory_budget(torsional: cs.Axis) -> None:
+    with pytest.raises(ValueError, match=r"invalid input max_events: .* needs .* bytes .* budget"):
+        cs.simulate(torsional, (0.5, 1.5), 5.0, max_events=2**63)
+    with pytest.raises(ValueError, match=r"max_events.*1000002 x 32 bytes.*from memory_budget="):
+        cs.simulate(torsional, (0.5, 1.5), 5.0, max_events=10**6, memory_budget="1M")
+    # Within the budget the run is the same as without one.
+    a = cs.simulate(torsional, (0.5, 1.5), 5.0, max_events=1000, memory_budget=10**5)
+    assert np.array_equal(a.t, cs.simulate(torsional, (0.5, 1.5), 5.0).t)
+    with pytest.raises(TypeError, match="memory_budget must be"):
+        cs.simulate(torsional, (0.5, 1.5), 5.0, memory_budget=1.5)  # type: ignore[arg-type]

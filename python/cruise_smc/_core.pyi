@@ -81,6 +81,7 @@ class ExactRun:
         t_end: float | None,
         settle_tol: float | None,
         max_events: int,
+        memory_budget: int | str | None = None,
     ) -> ExactRun: ...
     @staticmethod
     def from_arrays(

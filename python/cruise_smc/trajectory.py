@@ -14,6 +14,7 @@ import numpy.typing as npt
 from . import _core
 from ._validate import count, optional_real, real, real_array
 from .axis import Axis
+from .memory import _arg as _memory_arg
 from .reference import Reference
 
 if TYPE_CHECKING:
@@ -360,6 +361,7 @@ def simulate(
     target: float | Reference = 0.0,
     settle_tol: float | None = None,
     max_events: int = DEFAULT_MAX_EVENTS,
+    memory_budget: int | str | None = None,
 ) -> Trajectory:
     """Simulate one axis exactly, event by event (no step size, no tolerance).
 
@@ -381,7 +383,12 @@ def simulate(
         Bound on the events after the start (the terminal one excluded). A run that needs
         more events before its horizon or settling instant stops with status
         ``"max_events"`` at its last event and keeps what it computed; a run that ends within
-        the bound ends normally.
+        the bound ends normally. Its worst case, ``(max_events + 2) * EVENT_BYTES`` bytes
+        (32 per event), must fit in the memory budget.
+    memory_budget : int, str or None
+        Bytes (or a size such as ``"512M"``, ``"25%"``) this run may hold at most; default
+        the environment variable ``CRUISE_SMC_MEMORY_BUDGET``, else 50% of the physical
+        memory (:mod:`cruise_smc.memory`).
 
     Returns
     -------
@@ -397,7 +404,13 @@ def simulate(
     ValueError
         ``x0`` not of shape (2,) or not finite, ``t_end`` negative or not finite,
         ``settle_tol`` not positive, both ``t_end`` and ``settle_tol`` missing,
-        ``max_events`` negative; the message names the argument.
+        ``max_events`` negative or too large for the memory budget (the message gives the
+        bytes needed and the budget); the message names the argument.
+    KeyboardInterrupt
+        Ctrl-C during a long run (served every few thousand events, well within 0.5 s); no
+        partial run is returned.
+    RuntimeError
+        An internal error of the core (a panic), never a crash.
 
     Examples
     --------
@@ -426,7 +439,12 @@ def simulate(
     if not (math.isfinite(e0[0]) and math.isfinite(e0[1])):
         raise ValueError(f"x0 - target must be finite, got {list(e0)}")
     b, alpha, beta, d = axis.params
-    run = _core.ExactRun.simulate(b, alpha, beta, d, e0[0], e0[1], t_end_f, tol, n_max)
+    if memory_budget is None:
+        run = _core.ExactRun.simulate(b, alpha, beta, d, e0[0], e0[1], t_end_f, tol, n_max)
+    else:
+        run = _core.ExactRun.simulate(
+            b, alpha, beta, d, e0[0], e0[1], t_end_f, tol, n_max, _memory_arg(memory_budget)
+        )
     # The run is the axis's own: skip the parameter check of Trajectory.__init__.
     tr = _NEW(Trajectory)
     _SET(tr, "axis", axis)

@@ -10,6 +10,7 @@ use crate::engine::{Options, Stepper, advance};
 use crate::error::{CoreError, finite_input};
 use crate::mode::{Event, EventKind};
 pub use crate::outcome::{Outcome, OutcomeFold, RunStatus};
+use crate::trajectory::CANCEL_CHECK_EVENTS;
 use nalgebra::Vector2;
 use rayon::prelude::*;
 use std::collections::HashMap;
@@ -157,12 +158,31 @@ impl Tails {
 ///
 /// # Errors
 /// `e0` not finite.
+///
+/// # Panics
+/// Never: a run that is never cancelled always finishes.
 pub fn run_with_tails(
     axis: Axis,
     e0: Vector2<f64>,
     opts: &RunOptions,
     tails: Option<&Tails>,
 ) -> Result<Outcome, CoreError> {
+    Ok(run_with_tails_until(axis, e0, opts, tails, &NEVER)?
+        .expect("a run that is never cancelled finishes"))
+}
+
+/// [`run_with_tails`], checking `cancel` every [`CANCEL_CHECK_EVENTS`] events: `None` if it
+/// was set before the run finished (so one long sample cannot hold up an interruption).
+///
+/// # Errors
+/// `e0` not finite.
+pub fn run_with_tails_until(
+    axis: Axis,
+    e0: Vector2<f64>,
+    opts: &RunOptions,
+    tails: Option<&Tails>,
+    cancel: &Cancel,
+) -> Result<Option<Outcome>, CoreError> {
     let beta = axis.beta();
     // A horizon-free, tolerance-free run is bounded by arrival (<= 3 events) and max_events.
     let options = Options {
@@ -172,6 +192,7 @@ pub fn run_with_tails(
     };
     let mut stepper = Stepper::new(axis, e0, options)?;
     let mut fold = OutcomeFold::new(beta, e0);
+    let mut until_check = CANCEL_CHECK_EVENTS;
     while let Some(ev) = stepper.next_event() {
         if fold.observe(&ev) && opts.stop_at_arrival && !ev.kind.is_terminal() {
             fold.arrived();
@@ -181,8 +202,15 @@ pub fn run_with_tails(
             tails.finish(fold.outcome_mut(), &ev, stepper.recorded(), opts);
             break;
         }
+        until_check -= 1;
+        if until_check == 0 {
+            if cancel.is_cancelled() {
+                return Ok(None);
+            }
+            until_check = CANCEL_CHECK_EVENTS;
+        }
     }
-    Ok(fold.finish())
+    Ok(Some(fold.finish()))
 }
 
 /// One input column: a scalar shared by all samples or one value per sample.
@@ -525,9 +553,17 @@ pub fn run_into_until(
                 }
                 let i = start + k * CHUNK + j;
                 let o = match inputs.sample(i).and_then(|(axis, e0, target)| {
-                    Ok((run_with_tails(axis, e0, opts, tails.as_ref())?, target))
+                    Ok((
+                        run_with_tails_until(axis, e0, opts, tails.as_ref(), cancel)?,
+                        target,
+                    ))
                 }) {
-                    Ok((mut o, target)) => {
+                    Ok((None, _)) => {
+                        // Cancelled inside this sample: its outputs stay untouched.
+                        ran = j;
+                        break;
+                    }
+                    Ok((Some(mut o), target)) => {
                         o.e_final[0] += target;
                         o
                     }
@@ -858,6 +894,32 @@ mod tests {
         assert_eq!(
             check_range(0, 16, Some(16)).map_err(|e| e.to_string()),
             Ok(())
+        );
+    }
+
+    #[test]
+    fn a_long_sample_stops_inside_when_cancelled() {
+        let axis = Axis::new(2.0, 5.0, 1.0, 0.0).unwrap();
+        let opts = RunOptions::new(Some(1e9), None, false, 1_000_000).unwrap();
+        let cancel = Cancel::new();
+        let e0 = Vector2::new(0.5, 0.2);
+        assert!(
+            run_with_tails_until(axis, e0, &opts, None, &cancel)
+                .unwrap()
+                .is_some()
+        );
+        cancel.cancel();
+        assert!(
+            run_with_tails_until(axis, e0, &opts, None, &cancel)
+                .unwrap()
+                .is_none()
+        );
+        // A short run finishes before its first check.
+        let short = RunOptions::new(Some(1.0), None, false, 1_000_000).unwrap();
+        assert!(
+            run_with_tails_until(axis, e0, &short, None, &cancel)
+                .unwrap()
+                .is_some()
         );
     }
 

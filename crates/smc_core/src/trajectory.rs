@@ -2,6 +2,7 @@
 
 use crate::axis::Axis;
 use crate::batch::Column;
+use crate::cancel::{Cancel, NEVER};
 use crate::engine::{Options, Stepper, advance, control};
 use crate::error::CoreError;
 use crate::mode::{Event, EventKind, Mode};
@@ -37,18 +38,9 @@ impl Trajectory {
     /// assert_eq!(tr.status(), EventKind::End);
     /// ```
     pub fn simulate(axis: Axis, x0: Vector2<f64>, options: Options) -> Result<Self, CoreError> {
-        let stepper = Stepper::new(axis, x0, options)?;
-        // Room for a typical run (Example 9 has 76 events) without regrowing from 4.
-        let cap =
-            usize::try_from(options.max_events().saturating_add(2)).map_or(128, |n| n.min(128));
-        let mut events: Vec<Event> = Vec::with_capacity(cap);
-        events.extend(stepper);
-        let outcome = outcome::of_events(axis.beta(), &events);
-        Ok(Self {
-            axis,
-            events,
-            outcome,
-        })
+        let mut sim = Simulation::new(axis, x0, options)?;
+        sim.run_until(&NEVER);
+        Ok(sim.finish())
     }
 
     /// Rebuilds a trajectory from its parts (e.g. a pickled run), checking that they could
@@ -281,6 +273,90 @@ impl Trajectory {
     }
 }
 
+/// Events between two checks of the cancellation flag in [`Simulation::run_until`] (about
+/// 0.5 ms of work at ~100 ns per event).
+pub const CANCEL_CHECK_EVENTS: usize = 4096;
+
+/// A run in progress: the stepper and the events recorded so far. It advances in slices, so
+/// that a caller can stop it between two of them ([`Simulation::run_until`]) or run a short
+/// first slice without any machinery ([`Simulation::advance`]).
+#[derive(Debug, Clone)]
+pub struct Simulation {
+    axis: Axis,
+    stepper: Stepper,
+    events: Vec<Event>,
+    finished: bool,
+}
+
+impl Simulation {
+    /// A run from `x0` (error coordinates) with the stopping rules of `options`.
+    ///
+    /// # Errors
+    /// `x0` not finite.
+    pub fn new(axis: Axis, x0: Vector2<f64>, options: Options) -> Result<Self, CoreError> {
+        let stepper = Stepper::new(axis, x0, options)?;
+        // Room for a typical run (Example 9 has 76 events) without regrowing from 4.
+        let cap =
+            usize::try_from(options.max_events().saturating_add(2)).map_or(128, |n| n.min(128));
+        Ok(Self {
+            axis,
+            stepper,
+            events: Vec::with_capacity(cap),
+            finished: false,
+        })
+    }
+
+    /// Records at most `n` more events; returns `true` once the terminal event is recorded.
+    pub fn advance(&mut self, n: usize) -> bool {
+        for _ in 0..n {
+            let Some(e) = self.stepper.next_event() else {
+                self.finished = true;
+                break;
+            };
+            self.events.push(e);
+        }
+        if self.events.last().is_some_and(|e| e.kind.is_terminal()) {
+            self.finished = true;
+        }
+        self.finished
+    }
+
+    /// Runs to the terminal event, checking `cancel` every [`CANCEL_CHECK_EVENTS`] events;
+    /// returns `false` if it stopped because `cancel` was set (the run is then unfinished).
+    pub fn run_until(&mut self, cancel: &Cancel) -> bool {
+        while !self.advance(CANCEL_CHECK_EVENTS) {
+            if cancel.is_cancelled() {
+                return false;
+            }
+        }
+        true
+    }
+
+    /// Whether the terminal event has been recorded.
+    pub fn is_finished(&self) -> bool {
+        self.finished
+    }
+
+    /// Events recorded so far.
+    pub fn recorded(&self) -> usize {
+        self.events.len()
+    }
+
+    /// The finished run, its outcomes folded once.
+    ///
+    /// # Panics
+    /// If the run is not finished (a programming error: check [`Simulation::is_finished`]).
+    pub fn finish(self) -> Trajectory {
+        assert!(self.finished, "Simulation::finish on an unfinished run");
+        let outcome = outcome::of_events(self.axis.beta(), &self.events);
+        Trajectory {
+            axis: self.axis,
+            events: self.events,
+            outcome,
+        }
+    }
+}
+
 /// A reference column must be a scalar or have one value per time.
 fn check_column(name: &'static str, c: Column<'_>, n: usize) -> Result<(), CoreError> {
     match c.len() {
@@ -289,5 +365,27 @@ fn check_column(name: &'static str, c: Column<'_>, n: usize) -> Result<(), CoreE
             format!("must have one value per time ({n}), got {m}"),
         )),
         _ => Ok(()),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_simulation_in_slices_is_the_simulation_at_once_and_stops_when_cancelled() {
+        let axis = Axis::new(2.0, 5.0, 1.0, 0.1).unwrap();
+        let opts = Options::new(Some(30.0), None, 100_000).unwrap();
+        let x0 = Vector2::new(2.0, -0.5);
+        let whole = Trajectory::simulate(axis, x0, opts).unwrap();
+        let mut sim = Simulation::new(axis, x0, opts).unwrap();
+        while !sim.advance(7) {}
+        assert_eq!(sim.finish().events(), whole.events());
+        let cancel = Cancel::new();
+        cancel.cancel();
+        let long = Options::new(Some(1e9), None, 1_000_000).unwrap();
+        let mut sim = Simulation::new(axis, x0, long).unwrap();
+        assert!(!sim.run_until(&cancel));
+        assert!(!sim.is_finished() && sim.recorded() == CANCEL_CHECK_EVENTS);
     }
 }

@@ -2,7 +2,8 @@
 //! every query (dense states, controls, `V_d`, outcomes) goes to the held run, which is never
 //! rebuilt from Python data. Its numpy arrays are made once, on first access, read-only.
 
-use crate::{axis, to_py};
+use crate::guard::{guard, quick};
+use crate::{BudgetArg, axis, budget, to_py};
 use nalgebra::Vector2;
 use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2};
@@ -11,7 +12,12 @@ use pyo3::prelude::*;
 use pyo3::sync::PyOnceLock;
 use pyo3::types::PyTuple;
 use smc_core::batch::Column;
-use smc_core::{Event, EventKind, Mode, Options, Trajectory};
+use smc_core::trajectory::Simulation;
+use smc_core::{Event, EventKind, Mode, Options, Trajectory, memory};
+
+/// Events of the first slice of a run, computed inline (about a millisecond at most); a run
+/// that needs more continues under the guard, which serves Ctrl-C.
+const FIRST_SLICE: usize = 8192;
 
 /// A read-only numpy array (the held run is the truth; the arrays are copies made once).
 fn readonly<T>(a: Bound<'_, T>) -> PyResult<Bound<'_, T>> {
@@ -63,9 +69,12 @@ impl ExactRun {
 
 #[pymethods]
 impl ExactRun {
-    /// Runs the exact engine from the error state `(e1, e2)`; the GIL is released meanwhile.
+    /// Runs the exact engine from the error state `(e1, e2)` with the GIL released: the
+    /// worst-case memory (`max_events`) is checked against the budget first; a first slice
+    /// of events runs inline, the rest under the guard (Ctrl-C raises `KeyboardInterrupt`,
+    /// a panic is a `RuntimeError`).
     #[staticmethod]
-    #[pyo3(signature = (b, alpha, beta, d, e1, e2, t_end, settle_tol, max_events))]
+    #[pyo3(signature = (b, alpha, beta, d, e1, e2, t_end, settle_tol, max_events, memory_budget=None))]
     #[allow(clippy::too_many_arguments)]
     fn simulate(
         py: Python<'_>,
@@ -78,13 +87,21 @@ impl ExactRun {
         t_end: Option<f64>,
         settle_tol: Option<f64>,
         max_events: u64,
+        memory_budget: Option<BudgetArg>,
     ) -> PyResult<Self> {
         let axis = axis(b, alpha, beta, d)?;
         let options = Options::new(t_end, settle_tol, max_events).map_err(to_py)?;
-        let run = py
-            .detach(|| Trajectory::simulate(axis, Vector2::new(e1, e2), options))
-            .map_err(to_py)?;
-        Ok(Self::new(run))
+        memory::check_events(max_events, &budget(memory_budget)?).map_err(to_py)?;
+        let mut sim = Simulation::new(axis, Vector2::new(e1, e2), options).map_err(to_py)?;
+        if !quick(py, || sim.advance(FIRST_SLICE))? {
+            guard(py, |cancel| sim.run_until(cancel))?.or_raise()?;
+        }
+        if !sim.is_finished() {
+            return Err(pyo3::exceptions::PyRuntimeError::new_err(
+                "internal error: the run stopped unfinished without an interruption",
+            ));
+        }
+        Ok(Self::new(sim.finish()))
     }
 
     /// A run rebuilt from its arrays (pickling), validated by the core.

@@ -135,6 +135,22 @@ where
     Ok(Guarded { value, interrupt })
 }
 
+/// Runs a short, bounded slice of work inline with the GIL released, turning a panic into the
+/// guard's `RuntimeError`. There is no signal service meanwhile, so the caller bounds the
+/// slice (about a millisecond) and continues anything longer under [`guard`]: a short call
+/// then pays no job hand-off at all.
+///
+/// # Errors
+/// `RuntimeError` if the work panicked.
+pub fn quick<T, F>(py: Python<'_>, work: F) -> PyResult<T>
+where
+    F: FnOnce() -> T + Send,
+    T: Send,
+{
+    let joined = py.detach(|| std::panic::catch_unwind(std::panic::AssertUnwindSafe(work)));
+    caught(joined).map_err(PyRuntimeError::new_err)
+}
+
 /// The worker's value, or the text of the `RuntimeError` that replaces its panic.
 fn caught<T>(joined: std::thread::Result<T>) -> Result<T, String> {
     joined.map_err(|payload| {
