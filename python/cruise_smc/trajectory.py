@@ -255,10 +255,11 @@ class Trajectory:
 
     # -- outcomes (computed once by the core: smc_core::outcome) ----------------------------
     def _outcomes(self) -> tuple[Any, ...]:
-        if self._outcome is None:
-            object.__setattr__(self, "_outcome", self._run.outcome())
-        assert self._outcome is not None
-        return self._outcome
+        o = self._outcome
+        if o is None:
+            o = self._run.outcome()
+            object.__setattr__(self, "_outcome", o)
+        return o
 
     @property
     def n_switches(self) -> int:
