@@ -702,3 +702,52 @@ def test_simulate_rejects_bad_target(target: object, error: type[Exception]) -> 
     with pytest.raises(error) as exc:
         cs.simulate(VALID_AXIS, (0.5, 1.5), 1.0, target=target)
     assert names_arg(exc, "target")
+
+
+@fuzz(150)
+@given(
+    b=st.floats(0.05, 10.0),
+    log_beta=st.floats(-4.0, -1.0),
+    dfrac=st.floats(-0.9, 0.9),
+    margin=st.floats(1e-3, 2.0),
+    log_x1=st.floats(0.0, 4.0),
+    x2f=st.floats(-60.0, 60.0),
+    log_tol=st.floats(-9.0, -2.0),
+    target=st.sampled_from([0.0, 3.25, -1e3]),
+)
+def test_the_settled_state_satisfies_the_certificate_to_the_last_bit(
+    b: float,
+    log_beta: float,
+    dfrac: float,
+    margin: float,
+    log_x1: float,
+    x2f: float,
+    log_tol: float,
+    target: float,
+) -> None:
+    """Long slides, large starts, small alpha and beta: V_d(settled) <= (alpha - |d|) tol
+    exactly (the settled state is set on the threshold, then the time from it)."""
+    beta = 10.0**log_beta
+    d = dfrac * b * beta
+    axis = cs.Axis(b, (b * beta + abs(d)) * (1.0 + margin), beta, d)
+    tol = 10.0**log_tol
+    x1 = -(10.0**log_x1) if x2f >= 0 else 10.0**log_x1
+    tr = cs.simulate(axis, (x1 + target, x2f * beta), settle_tol=tol, target=target)
+    if tr.status != "settled":
+        return
+    thr = (axis.alpha - abs(axis.d)) * tol
+    e1, e2 = (float(v) for v in tr.e[-1])
+    v = e2 * e2 / 2 + axis.alpha * abs(e1) - axis.d * e1
+    assert float(tr.lyapunov(tr.t[-1])) <= thr
+    assert v <= thr * (1 + 4e-16)  # the same V_d in Python's rounding
+    assert abs(e1) <= tol
+
+
+def test_the_long_slide_settles_on_the_threshold() -> None:
+    axis = cs.Axis(3.841075728999992, 0.01848237092507005, 0.00103891414659081)
+    tol = 6.108373165435216e-05
+    tr = cs.simulate(axis, (-914.9846083271162, 62.46555903394142), settle_tol=tol)
+    assert tr.status == "settled" and list(tr.kind) == ["start", "slide_start", "settled"]
+    thr = axis.alpha * tol
+    assert float(tr.lyapunov(tr.t[-1])) <= thr
+    assert tr.t[-1] == pytest.approx(865072.8858368713, rel=1e-12)

@@ -286,6 +286,62 @@ fn settle_time(
     }
 }
 
+/// The settled event `(tau, x)` of a segment whose `V_d` drops to `thr` near `tau`: the
+/// state satisfies the certificate `V_d(x) <= thr` to the last bit, however large the
+/// segment's start (SPEC §2: the settled state is set on the threshold, not near it).
+///
+/// * On a slide `x2 = -+beta` is exact and `V_d = beta²/2 + (alpha side - d) x1` is affine in
+///   `x1`, so `x1` is set from the threshold itself, `|x1| = (thr - beta²/2)/(alpha - d side)`
+///   (moved toward 0 by ulps while rounding leaves `V_d` above `thr`), and the time from it,
+///   `tau = (|x1_0| - |x1|)/beta`: no cancellation of `x1_0 - beta tau` when `|x1_0|` is large.
+/// * On a free segment `V_d` decreases with `tau`, so `tau` is moved forward by a growing
+///   number of ulps (at most to the segment's end `tau_e`, where `V_d <= thr` holds) until
+///   the state computed from it satisfies the certificate.
+fn settled_state(
+    axis: &Axis,
+    x: Vector2<f64>,
+    mode: Mode,
+    tau: f64,
+    tau_e: f64,
+    thr: f64,
+) -> (f64, Vector2<f64>) {
+    let v = |x: Vector2<f64>| axis.lyapunov(x);
+    if tau == 0.0 && v(x) <= thr {
+        return (0.0, x);
+    }
+    match mode {
+        Mode::SlidePlus | Mode::SlideMinus => {
+            let side = side_of(x);
+            let slope = axis.alpha() - axis.d() * side;
+            let beta = axis.beta();
+            let mut mag = ((thr - 0.5 * x[1] * x[1]) / slope).clamp(0.0, x[0].abs());
+            let mut xs = Vector2::new(side * mag, x[1]);
+            while v(xs) > thr && mag > 0.0 {
+                mag = prev_toward_zero(mag);
+                xs[0] = side * mag;
+            }
+            ((x[0].abs() - mag) / beta, xs)
+        }
+        _ => {
+            let mut t = tau;
+            let mut xs = advance(axis, x, mode, t);
+            let mut step = f64::EPSILON * t.abs().max(f64::MIN_POSITIVE);
+            while v(xs) > thr && t < tau_e {
+                t = (t + step).min(tau_e);
+                xs = advance(axis, x, mode, t);
+                step *= 2.0;
+            }
+            (t, xs)
+        }
+    }
+}
+
+/// The largest float below a positive `v` (`v > 0`, finite).
+#[inline]
+fn prev_toward_zero(v: f64) -> f64 {
+    f64::from_bits(v.to_bits() - 1)
+}
+
 /// Produces the events of one run, one at a time, without allocating (SPEC §2 conventions).
 #[derive(Debug, Clone)]
 pub struct Stepper {
@@ -379,7 +435,11 @@ impl Stepper {
             .t_end
             .map_or(f64::INFINITY, |t_end| (t_end - self.t_hi) - self.t_lo);
         if settle.is_finite() && t_now + settle <= self.options.t_end.unwrap_or(f64::INFINITY) {
-            let x = advance(&axis, self.x, self.mode, settle);
+            let thr = self.threshold.unwrap_or(f64::INFINITY);
+            let (settle, x) = settled_state(&axis, self.x, self.mode, settle, cand.tau, thr);
+            // Re-setting the state on the threshold moves the instant by rounding only; it
+            // stays within the horizon.
+            let settle = settle.min(horizon.max(0.0));
             return Some(self.finish_at(settle, x, EventKind::Settled, Mode::Settled));
         }
         if cand.tau >= horizon {

@@ -296,3 +296,77 @@ fn control_uses_equivalent_control_while_sliding() {
     assert_eq!(tr.control_at(0.3).unwrap(), -2.4);
     assert_eq!(tr.state_at(0.5).unwrap(), Vector2::new(1.5, -1.0));
 }
+
+/// Long slides and large starts with a small authority and cruise speed (the class of inputs
+/// where computing the settled state from the slide time cancels many digits).
+fn long_slide_case() -> impl Strategy<Value = (Axis, Vector2<f64>, f64)> {
+    (
+        0.05..10.0_f64,
+        -4.0..-1.0_f64,
+        -0.9..0.9_f64,
+        1e-3..2.0_f64,
+        1.0..4.0_f64,
+        -1.0..1.0_f64,
+        -8.0..-3.0_f64,
+    )
+        .prop_map(|(b, log_beta, dfrac, margin, log_x1, x2f, log_tol)| {
+            let beta = 10_f64.powf(log_beta);
+            let d = dfrac * b * beta;
+            let alpha = (b * beta + d.abs()) * (1.0 + margin);
+            let axis = Axis::new(b, alpha, beta, d).unwrap();
+            let x1 = 10_f64.powf(log_x1) * x2f.signum();
+            (
+                axis,
+                Vector2::new(-x1, x2f * 50.0 * beta),
+                10_f64.powf(log_tol),
+            )
+        })
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 1000, .. ProptestConfig::default() })]
+
+    /// SPEC §2: the settled state satisfies `V_d <= (alpha - |d|) tol` to the last bit, on any
+    /// scale of inputs (the state is set on the threshold, the time from it).
+    #[test]
+    fn the_settled_state_satisfies_the_certificate_exactly((axis, x0, tol) in long_slide_case()) {
+        let opts = Options::new(None, Some(tol), 200_000).unwrap();
+        let tr = Trajectory::simulate(axis, x0, opts).unwrap();
+        let last = tr.events()[tr.events().len() - 1];
+        if last.kind == EventKind::Settled {
+            let thr = (axis.alpha() - axis.d().abs()) * tol;
+            prop_assert!(axis.lyapunov(last.x) <= thr, "V_d {} > {}", axis.lyapunov(last.x), thr);
+            prop_assert!(last.x[0].abs() <= tol);
+            prop_assert_eq!(tr.lyapunov_at(last.t).unwrap(), axis.lyapunov(last.x));
+        }
+    }
+}
+
+#[test]
+fn the_long_slide_of_the_issue_settles_on_the_threshold() {
+    let axis = Axis::new(
+        3.841_075_728_999_992,
+        0.018_482_370_925_070_05,
+        0.001_038_914_146_590_81,
+        0.0,
+    )
+    .unwrap();
+    let tol = 6.108_373_165_435_216e-5;
+    let opts = Options::new(None, Some(tol), 1_000_000).unwrap();
+    let tr = Trajectory::simulate(
+        axis,
+        Vector2::new(-914.984_608_327_116_2, 62.465_559_031_441_42),
+        opts,
+    )
+    .unwrap();
+    let last = tr.events()[tr.events().len() - 1];
+    assert_eq!(last.kind, EventKind::Settled);
+    let thr = axis.alpha() * tol;
+    assert!(axis.lyapunov(last.x) <= thr);
+    // On the threshold itself, to rounding: not 2.6e-9 relative below or above it.
+    assert!((axis.lyapunov(last.x) - thr).abs() <= 4.0 * f64::EPSILON * thr);
+    // The slide lasted |x1_s - x1|/beta (~8.65e5 s).
+    let s = tr.events()[1];
+    assert_eq!(s.kind, EventKind::SlideStart);
+    assert!(((last.t - s.t) - (s.x[0].abs() - last.x[0].abs()) / axis.beta()).abs() < 1e-9);
+}
