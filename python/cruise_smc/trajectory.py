@@ -104,8 +104,10 @@ class Trajectory:
     mode : ndarray, shape (n,), str
         Mode after each event: ``sigma+``, ``sigma-``, ``slide+``, ``slide-``, ``rest``, and for
         the terminal event ``end``, ``settled`` or ``max_events``.
-    kind_codes, mode_codes : ndarray, shape (n,), uint8
-        The same as one-byte codes (:data:`EventKind`, :data:`Mode`): what the run stores.
+    kind_codes : ndarray, shape (n,), uint8
+        The kinds as one-byte codes (:data:`EventKind`): what the run stores.
+    mode_codes : ndarray, shape (n,), uint8
+        The modes as one-byte codes (:data:`Mode`).
     status : str
         The terminal event's kind.
     """
