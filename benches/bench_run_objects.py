@@ -32,7 +32,9 @@ def main() -> None:
     params = axis.params
     rows: list[tuple[str, str]] = []
     t_py = best(lambda: cs.simulate(axis, (0.5, 1.5), 5.0), 2000)
-    t_core = best(lambda: _core.ExactRun.simulate(*params, 0.5, 1.5, 5.0, None, 10**6), 2000)
+    t_core = best(
+        lambda: _core.ExactRun.simulate(*params, 0.5, 1.5, 0.0, 0.0, 5.0, None, 10**6), 2000
+    )
     rows.append(("cs.simulate, Example 9 (76 events)", f"{t_py * 1e6:.2f} us"))
     rows.append(("_core.ExactRun.simulate (binding only)", f"{t_core * 1e6:.2f} us"))
     rows.append(("  Python wrapper share", f"{(t_py - t_core) * 1e6:.2f} us"))

@@ -658,7 +658,7 @@ def part_a(ref: Reference, quick: bool, numba_parts: Any, log: Callable[[str], N
     params = AXIS.params
 
     def core() -> Any:
-        return _core.ExactRun.simulate(*params, X0[0], X0[1], T_END, None, 1_000_000)
+        return _core.ExactRun.simulate(*params, X0[0], X0[1], 0.0, 0.0, T_END, None, 1_000_000)
 
     secs, run = best_time(core, repeats=7, number=300)
     c = compare(ref, run.t, run.e, kinds[run.kind_codes].tolist(), modes[run.mode_codes].tolist())

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 import pickle
+import re
 
 import numpy as np
 import pytest
@@ -70,17 +71,47 @@ def test_a_run_pickles_and_a_corrupted_one_is_refused(torsional: cs.Axis) -> Non
         "must agree": (params, t[:-1].copy(), e, kind, mode),
         "off its sliding line": (params, t, _off_line(e, mode), kind, mode),
         "invalid parameter": ((1.0, 1.0, 1.0, 0.0), t, e, kind, mode),
+        # Runs the engine could never produce: the loaded run is replayed event by event.
+        "not the engine's successor of event 2": (params, t, e, _set(kind, 3, 0), mode),
+        "(switch -> rest) is not the engine's successor": (
+            params,
+            t,
+            e,
+            kind,
+            _set(mode, 3, Mode.REST),
+        ),
+        "(axis -> sigma": (params, t, e, np.where(kind == EventKind.SWITCH, 2, kind), mode),
+        "(slide_start -> sigma+)": (params, t, e, kind, _set(mode, 1, Mode.SIGMA_PLUS)),
+        "lies past its segment's end": (
+            params,
+            t[[0, -1]].copy(),
+            e[[0, -1]].copy(),
+            kind[[0, -1]].copy(),
+            mode[[0, -1]].copy(),
+        ),
+        "not on its segment": (params, t, _set2(e, -1, 1e-3), kind, mode),
+        "does not follow event": (params, _set(t, 5, t[5] + 1e-9), e, kind, mode),
     }
     for message, args in cases.items():
-        with pytest.raises(ValueError, match=message):
+        with pytest.raises(ValueError, match=re.escape(message)):
             ctor(*args)
     with pytest.raises(ValueError, match="are not those of axis"):
         cs.Trajectory(cs.Axis(2.0, 5.0, 1.0), 0.0, tr._run)
+    with pytest.raises(ValueError, match="target must be finite"):
+        cs.Trajectory(tr.axis, float("nan"), tr._run)
+    with pytest.raises(TypeError, match="target must be a real number"):
+        cs.Trajectory(tr.axis, "abc", tr._run)  # type: ignore[arg-type]
 
 
 def _set(a: np.ndarray, i: int, v: float) -> np.ndarray:
     out = a.copy()
     out[i] = v
+    return out
+
+
+def _set2(a: np.ndarray, i: int, dv: float) -> np.ndarray:
+    out = a.copy()
+    out[i, 1] += dv
     return out
 
 

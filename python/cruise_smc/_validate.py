@@ -79,5 +79,5 @@ def threads(value: Any) -> int | None:
     if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Integral):
         raise TypeError(f"threads must be an integer, got {type(value).__name__}")
     n = int(value)
-    _core.check_threads(max(min(n, 2**127 - 1), -(2**127)))  # the rule is the core's
+    _core.check_threads(n)  # the rule is the core's
     return n

@@ -171,6 +171,21 @@ def output_bytes() -> int:
     return sum(a.itemsize for a in empty_outputs(1).values())
 
 
+def _broadcast_shape(arrays: dict[str, npt.NDArray[Any]]) -> tuple[int, ...]:
+    """The broadcast shape of the inputs by numpy's rule, also when it is too large for numpy
+    to build (the memory budget then refuses it by name, not a broadcast error)."""
+    ndim = max((a.ndim for a in arrays.values()), default=0)
+    shape = []
+    for k in range(ndim):
+        dims = {a.shape[k - ndim + a.ndim] for a in arrays.values() if k - ndim + a.ndim >= 0}
+        big = dims - {1}
+        if len(big) > 1:
+            desc = ", ".join(f"{n} {a.shape}" for n, a in arrays.items() if a.size != 1)
+            raise ValueError(f"inputs do not broadcast together: {desc}")
+        shape.append(big.pop() if big else (0 if 0 in dims else 1))
+    return tuple(shape)
+
+
 def prepare_inputs(
     values: dict[str, Any],
     *,
@@ -196,11 +211,7 @@ def prepare_inputs(
         if a.dtype == object or a.dtype.kind not in "iuf":
             raise TypeError(f"{name} must be an array of real numbers, got dtype {a.dtype}")
         arrays[name] = a
-    try:
-        shape = np.broadcast_shapes(*(a.shape for a in arrays.values()))
-    except ValueError as exc:
-        desc = ", ".join(f"{k} {v.shape}" for k, v in arrays.items() if v.size != 1)
-        raise ValueError(f"inputs do not broadcast together: {desc}") from exc
+    shape = _broadcast_shape(arrays)
     n = math.prod(shape)
     copied = sum(
         8

@@ -41,6 +41,10 @@ def _arg(memory_budget: MemoryBudget) -> int | str | None:
         raise ValueError(
             f"invalid input memory_budget: must be at least 1 byte, got {memory_budget}"
         )
+    if memory_budget > 2**64 - 1:
+        raise ValueError(
+            f"invalid input memory_budget: must be at most 2**64 - 1 bytes, got {memory_budget}"
+        )
     return memory_budget
 
 
@@ -73,6 +77,7 @@ def check(
         Above the budget: ``invalid input ARGUMENT: WHAT needs N bytes (...), more than the
         memory budget of M bytes (...)``.
     """
+    count = min(count, 2**128 - 1)  # beyond any budget either way; the core counts in u128
     return int(_core.check_memory(argument, what, count, bytes_per_item, _arg(memory_budget)))
 
 

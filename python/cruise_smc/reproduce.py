@@ -637,7 +637,7 @@ def printed_sign_closed_form(
     line is attractive (``alpha > b |beta|``) and ``sgn(e1)`` never changes. So
     ``|e1(t)| = |xd| + (alpha/b) t* - |beta|/b + |beta| (t - t*)`` for ``t >= t*``."""
     speed = abs(beta_printed)
-    t_star = -math.log(1.0 - b * speed / alpha) / b
+    t_star = _core.time_to_speed((b, alpha, speed, 0.0), 0.0, speed)  # Axis::time_to_speed
     grow = alpha / b * t_star - speed / b + speed * (t_end - t_star)
     direction = math.copysign(1.0, -target)  # sgn(e1(0)) = sgn(0 - xd)
     return {

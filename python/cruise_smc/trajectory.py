@@ -120,6 +120,12 @@ class Trajectory:
 
     def __init__(self, axis: Axis, target: float | Reference, run: _core.ExactRun) -> None:
         """Wraps a run of the core (use :func:`simulate` to make one)."""
+        if not isinstance(axis, Axis):
+            raise TypeError(f"axis must be a cruise_smc.Axis, got {type(axis).__name__}")
+        if not isinstance(target, Reference):
+            target = real("target", target)
+        if not isinstance(run, _core.ExactRun):
+            raise TypeError(f"run must be a cruise_smc._core.ExactRun, got {type(run).__name__}")
         if run.params != axis.params:
             raise ValueError(
                 f"run: its parameters {run.params} are not those of axis {axis.params}"
@@ -311,8 +317,13 @@ class Trajectory:
             arrival_time=float(o[3]),
             settle_time=float(o[4]),
             t_final=float(o[6]),
-            x_final=(float(self.x[-1, 0]), float(self.x[-1, 1])),
+            x_final=self._x_final(),
         )
+
+    def _x_final(self) -> tuple[float, float]:
+        """The absolute final state, from the core's final error state (no array built)."""
+        x = self.sample(float(self._outcomes()[6]))
+        return float(x[0]), float(x[1])
 
     def to_pandas(self) -> pd.DataFrame:
         """The events as a DataFrame with columns t, x1, x2, e1, e2, kind, mode.
@@ -345,11 +356,12 @@ class Trajectory:
 
     def __repr__(self) -> str:
         target = self.target if isinstance(self.target, float) else "Reference(...)"
+        xf = self._x_final()
         return (
             f"Trajectory(status={self.status!r}, events={len(self)}, "
-            f"t=[0, {self.t[-1]:.6g}] s, switches={self.n_switches}, "
-            f"time_to_cruise={self.time_to_cruise:.6g} s, x_final=({self.x[-1, 0]:.6g}, "
-            f"{self.x[-1, 1]:.6g}), target={target}, axis={self.axis!r})"
+            f"t=[0, {self._outcomes()[6]:.6g}] s, switches={self.n_switches}, "
+            f"time_to_cruise={self.time_to_cruise:.6g} s, x_final=({xf[0]:.6g}, "
+            f"{xf[1]:.6g}), target={target}, axis={self.axis!r})"
         )
 
 
@@ -438,16 +450,12 @@ def simulate(
     else:
         ref = real("target", target)
         start = (ref, 0.0)
-    e0 = (x0a[0] - start[0], x0a[1] - start[1])  # Python floats: overflow gives inf, no warning
-    if not (math.isfinite(e0[0]) and math.isfinite(e0[1])):
-        raise ValueError(f"x0 - target must be finite, got {list(e0)}")
     b, alpha, beta, d = axis.params
+    args = (b, alpha, beta, d, x0a[0], x0a[1], start[0], start[1], t_end_f, tol, n_max)
     if memory_budget is None:
-        run = _core.ExactRun.simulate(b, alpha, beta, d, e0[0], e0[1], t_end_f, tol, n_max)
+        run = _core.ExactRun.simulate(*args)
     else:
-        run = _core.ExactRun.simulate(
-            b, alpha, beta, d, e0[0], e0[1], t_end_f, tol, n_max, _memory_arg(memory_budget)
-        )
+        run = _core.ExactRun.simulate(*args, _memory_arg(memory_budget))
     # The run is the axis's own: skip the parameter check of Trajectory.__init__.
     tr = _NEW(Trajectory)
     _SET(tr, "axis", axis)

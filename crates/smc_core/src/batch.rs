@@ -612,11 +612,17 @@ pub const MAX_THREADS: usize = 256;
 pub fn check_threads(threads: i128) -> Result<usize, CoreError> {
     match usize::try_from(threads) {
         Ok(n) if (1..=MAX_THREADS).contains(&n) => Ok(n),
-        _ => Err(CoreError::input(
-            "threads",
-            format!("must be between 1 and {MAX_THREADS} (or None for all cores), got {threads}"),
-        )),
+        _ => Err(threads_error(threads)),
     }
+}
+
+/// The error of a thread count outside `1..=MAX_THREADS` (`shown`: the value as given, also
+/// one too large for any integer type).
+pub fn threads_error(shown: impl std::fmt::Display) -> CoreError {
+    CoreError::input(
+        "threads",
+        format!("must be between 1 and {MAX_THREADS} (or None for all cores), got {shown}"),
+    )
 }
 
 /// Rayon pools by thread count, built once per process: a pool costs far more to start than a

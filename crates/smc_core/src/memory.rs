@@ -230,10 +230,10 @@ impl Budget {
         &self,
         name: &str,
         what: &str,
-        count: u64,
+        count: u128,
         bytes_per_item: u64,
     ) -> Result<u128, CoreError> {
-        let need = u128::from(count) * u128::from(bytes_per_item);
+        let need = count.saturating_mul(u128::from(bytes_per_item));
         if need > u128::from(self.bytes) {
             return Err(CoreError::over_budget_input(
                 name,
@@ -257,7 +257,7 @@ pub fn check_events(max_events: u64, budget: &Budget) -> Result<u128, CoreError>
     budget.check(
         "max_events",
         &format!("a run of up to max_events = {max_events} events"),
-        max_events.saturating_add(2),
+        u128::from(max_events) + 2,
         EVENT_BYTES,
     )
 }

@@ -5,6 +5,7 @@
 //! So a tracking run is a regulator run of the error: simulate `e`, add the reference back.
 
 use crate::axis::Axis;
+use crate::error::CoreError;
 use nalgebra::Vector2;
 
 /// A reference `xd(t)` with its first two derivatives (position, velocity, acceleration).
@@ -37,6 +38,23 @@ pub trait Reference {
 #[inline]
 pub fn absolute(e: Vector2<f64>, xd: f64, vd: f64) -> Vector2<f64> {
     e + Vector2::new(xd, vd)
+}
+
+/// Error state `e = x - (xd, xd')` of the absolute state `x` (Corollary 7), given the
+/// reference's position `xd` and velocity `vd` at the same instant.
+///
+/// # Errors
+/// `e` not finite (e.g. `x1 - xd` overflows), naming `x0 - target`.
+pub fn error_state(x: Vector2<f64>, xd: f64, vd: f64) -> Result<Vector2<f64>, CoreError> {
+    let e = x - Vector2::new(xd, vd);
+    if e[0].is_finite() && e[1].is_finite() {
+        Ok(e)
+    } else {
+        Err(CoreError::input(
+            "x0 - target",
+            format!("must be finite, got [{}, {}]", e[0], e[1]),
+        ))
+    }
 }
 
 /// Applied control `u = u_e + b xd' + xd''` of Corollary 7, from the error-coordinate control

@@ -43,65 +43,22 @@ impl Trajectory {
         Ok(sim.finish())
     }
 
-    /// Rebuilds a trajectory from its parts (e.g. a pickled run), checking that they could
-    /// have come from the engine.
+    /// Rebuilds a trajectory from its parts (e.g. a pickled run), checking that they are the
+    /// engine's: the run is replayed event by event with the engine's own transition
+    /// ([`crate::engine::successor`]), so every kind and mode after an event must be the one
+    /// the engine computes from the event before, every state the same to `1e-12` of its
+    /// scale (the exact conventions of SPEC §2 exactly: `x1 == 0` after `switch`, `axis` and
+    /// `slide_end`, `x2 == -+beta` after `slide_start`), and every time the same to rounding
+    /// (`8 ulp` of the time plus `1e-13` of the segment). The terminal event must
+    /// follow its segment: `end` and `settled` inside it (state to `1e-9` of the segment's
+    /// scale; `settled` also at or below the threshold it certifies can only be checked with
+    /// the tolerance, which a stored run does not carry), `max_events` at the last event.
     ///
     /// # Errors
-    /// An empty list, a first event that is not `start`, a terminal kind or mode anywhere but
-    /// in the last event (or a last event that is not terminal, or whose mode is not its
-    /// kind), times that decrease or do not start at 0, non-finite values, or a state that
-    /// breaks the exact conventions of SPEC §2 (`x1 == 0` after `switch`, `axis` and
-    /// `slide_end`; `x2 == -+beta` on a slide).
+    /// The first rule broken, naming the event.
     pub fn from_events(axis: Axis, events: Vec<Event>) -> Result<Self, CoreError> {
-        let bad = |rule: String| Err(CoreError::input("events", rule));
-        let n = events.len();
-        match (events.first(), events.last()) {
-            (Some(first), Some(last)) => {
-                if first.kind != EventKind::Start || n < 2 || !last.kind.is_terminal() {
-                    return bad("must run from a start event to one terminal event".into());
-                }
-                if first.t != 0.0 {
-                    return bad(format!("the start must be at t = 0, got {}", first.t));
-                }
-                if last.mode as u8 != last.kind as u8 {
-                    return bad("the terminal event's mode must be its kind".into());
-                }
-            }
-            _ => return bad("must not be empty".into()),
-        }
-        let beta = axis.beta();
-        for (i, e) in events.iter().enumerate() {
-            if !(e.t.is_finite() && e.x[0].is_finite() && e.x[1].is_finite()) {
-                return bad(format!("times and states must be finite (event {i})"));
-            }
-            if i + 1 < n && (e.kind.is_terminal() || e.mode.is_terminal()) {
-                return bad(format!("event {i} is terminal but not the last one"));
-            }
-            if i > 0 && e.t < events[i - 1].t {
-                return bad(format!("times must be non-decreasing (event {i})"));
-            }
-            let on_axis = matches!(
-                e.kind,
-                EventKind::Switch | EventKind::Axis | EventKind::SlideEnd
-            );
-            if on_axis && e.x[0] != 0.0 {
-                return bad(format!(
-                    "x1 must be 0 after a {} (event {i})",
-                    e.kind.name()
-                ));
-            }
-            let on_line = match e.mode {
-                Mode::SlidePlus => e.x[1] == -beta && e.x[0] > 0.0,
-                Mode::SlideMinus => e.x[1] == beta && e.x[0] < 0.0,
-                _ => true,
-            };
-            if i + 1 < n && !on_line {
-                return bad(format!(
-                    "event {i} starts a slide off its sliding line x2 = -+{beta}"
-                ));
-            }
-        }
-        let outcome = outcome::of_events(beta, &events);
+        check_events(&axis, &events)?;
+        let outcome = outcome::of_events(axis.beta(), &events);
         Ok(Self {
             axis,
             events,
@@ -348,13 +305,126 @@ impl Simulation {
     /// If the run is not finished (a programming error: check [`Simulation::is_finished`]).
     pub fn finish(self) -> Trajectory {
         assert!(self.finished, "Simulation::finish on an unfinished run");
-        let outcome = outcome::of_events(self.axis.beta(), &self.events);
+        let mut events = self.events;
+        events.shrink_to_fit(); // the run holds 32 bytes per event, no spare capacity
+        let outcome = outcome::of_events(self.axis.beta(), &events);
         Trajectory {
             axis: self.axis,
-            events: self.events,
+            events,
             outcome,
         }
     }
+}
+
+/// The rules of [`Trajectory::from_events`].
+fn check_events(axis: &Axis, events: &[Event]) -> Result<(), CoreError> {
+    let bad = |rule: String| Err(CoreError::input("events", rule));
+    let n = events.len();
+    let (Some(first), Some(last)) = (events.first(), events.last()) else {
+        return bad("must not be empty".into());
+    };
+    if first.kind != EventKind::Start || n < 2 || !last.kind.is_terminal() {
+        return bad("must run from a start event to one terminal event".into());
+    }
+    if first.t != 0.0 {
+        return bad(format!("the start must be at t = 0, got {}", first.t));
+    }
+    if last.mode as u8 != last.kind as u8 {
+        return bad("the terminal event's mode must be its kind".into());
+    }
+    for (i, e) in events.iter().enumerate() {
+        if !(e.t.is_finite() && e.x[0].is_finite() && e.x[1].is_finite()) {
+            return bad(format!("times and states must be finite (event {i})"));
+        }
+        if i + 1 < n && (e.kind.is_terminal() || e.mode.is_terminal()) {
+            return bad(format!("event {i} is terminal but not the last one"));
+        }
+        if i > 0 && e.t < events[i - 1].t {
+            return bad(format!("times must be non-decreasing (event {i})"));
+        }
+    }
+    let x0 = first.x.map(|v| if v == 0.0 { 0.0 } else { v });
+    if first.mode != Mode::at_start(x0, axis.beta()) {
+        return bad(format!(
+            "the start's mode {} is not the mode at its state ({})",
+            first.mode.name(),
+            Mode::at_start(x0, axis.beta()).name()
+        ));
+    }
+    for i in 1..n {
+        let (prev, e) = (events[i - 1], events[i]);
+        let (tau, x, kind, mode) = crate::engine::successor(axis, prev.x, prev.mode);
+        if i + 1 < n {
+            if e.kind != kind || e.mode != mode {
+                return bad(format!(
+                    "event {i} ({} -> {}) is not the engine's successor of event {} \
+                     ({} -> {})",
+                    e.kind.name(),
+                    e.mode.name(),
+                    i - 1,
+                    kind.name(),
+                    mode.name()
+                ));
+            }
+            // The exact conventions of SPEC §2 exactly; states to 1e-12 of their scale
+            // (another platform's libm may round an exp or a log differently).
+            match kind {
+                EventKind::Switch | EventKind::Axis | EventKind::SlideEnd if e.x[0] != 0.0 => {
+                    return bad(format!("x1 must be 0 after a {} (event {i})", kind.name()));
+                }
+                EventKind::SlideStart if e.x[1] != x[1] => {
+                    return bad(format!(
+                        "event {i} starts a slide off its sliding line x2 = {}",
+                        x[1]
+                    ));
+                }
+                _ => {}
+            }
+            let scale = 1.0 + prev.x.abs().max() + x.abs().max();
+            if (e.x - x).abs().max() > 1e-12 * scale {
+                return bad(format!(
+                    "the state of event {i} is not the one the engine computes from event {}",
+                    i - 1
+                ));
+            }
+            let slack = 8.0 * f64::EPSILON * e.t.abs() + 1e-13 * tau;
+            if (e.t - (prev.t + tau)).abs() > slack {
+                return bad(format!(
+                    "event {i} at t = {} does not follow event {} by its segment's {tau} s",
+                    e.t,
+                    i - 1
+                ));
+            }
+            continue;
+        }
+        // The terminal event.
+        if e.kind == EventKind::MaxEvents {
+            if e.t != prev.t || e.x != prev.x {
+                return bad("a max_events event repeats the last event's time and state".into());
+            }
+            continue;
+        }
+        let dt = e.t - prev.t;
+        let slack = 8.0 * f64::EPSILON * e.t.abs() + 1e-15 * dt;
+        if dt > tau + slack {
+            return bad(format!(
+                "the terminal event at t = {} lies past its segment's end",
+                e.t
+            ));
+        }
+        let want = advance(axis, prev.x, prev.mode, dt);
+        let scale = 1.0 + prev.x.abs().max() + want.abs().max();
+        if (e.x - want).abs().max() > 1e-9 * scale {
+            return bad(format!(
+                "the terminal state is not on its segment at t = {}",
+                e.t
+            ));
+        }
+        if e.kind == EventKind::Settled && axis.lyapunov(e.x) > axis.lyapunov(prev.x) {
+            return bad("V_d increases into the settled event".into());
+        }
+    }
+    Ok(())
 }
 
 /// A reference column must be a scalar or have one value per time.

@@ -13,7 +13,7 @@ use pyo3::sync::PyOnceLock;
 use pyo3::types::PyTuple;
 use smc_core::batch::Column;
 use smc_core::trajectory::Simulation;
-use smc_core::{Event, EventKind, Mode, Options, Trajectory, memory};
+use smc_core::{Event, EventKind, Mode, Options, Trajectory, memory, tracking};
 
 /// Events of the first slice of a run, computed inline (about a millisecond at most); a run
 /// that needs more continues under the guard, which serves Ctrl-C.
@@ -69,12 +69,14 @@ impl ExactRun {
 
 #[pymethods]
 impl ExactRun {
-    /// Runs the exact engine from the error state `(e1, e2)` with the GIL released: the
+    /// Runs the exact engine from the absolute state `(x1, x2)` toward the reference at
+    /// position `xd0` and velocity `vd0` at t = 0 (the error `x - (xd0, vd0)` is simulated,
+    /// Corollary 7) with the GIL released: the
     /// worst-case memory (`max_events`) is checked against the budget first; a first slice
     /// of events runs inline, the rest under the guard (Ctrl-C raises `KeyboardInterrupt`,
     /// a panic is a `RuntimeError`).
     #[staticmethod]
-    #[pyo3(signature = (b, alpha, beta, d, e1, e2, t_end, settle_tol, max_events, memory_budget=None))]
+    #[pyo3(signature = (b, alpha, beta, d, x1, x2, xd0, vd0, t_end, settle_tol, max_events, memory_budget=None))]
     #[allow(clippy::too_many_arguments)]
     fn simulate(
         py: Python<'_>,
@@ -82,8 +84,10 @@ impl ExactRun {
         alpha: f64,
         beta: f64,
         d: f64,
-        e1: f64,
-        e2: f64,
+        x1: f64,
+        x2: f64,
+        xd0: f64,
+        vd0: f64,
         t_end: Option<f64>,
         settle_tol: Option<f64>,
         max_events: u64,
@@ -92,7 +96,8 @@ impl ExactRun {
         let axis = axis(b, alpha, beta, d)?;
         let options = Options::new(t_end, settle_tol, max_events).map_err(to_py)?;
         memory::check_events(max_events, &budget(memory_budget)?).map_err(to_py)?;
-        let mut sim = Simulation::new(axis, Vector2::new(e1, e2), options).map_err(to_py)?;
+        let e0 = tracking::error_state(Vector2::new(x1, x2), xd0, vd0).map_err(to_py)?;
+        let mut sim = Simulation::new(axis, e0, options).map_err(to_py)?;
         if !quick(py, || sim.advance(FIRST_SLICE))? {
             guard(py, |cancel| sim.run_until(cancel))?.or_raise()?;
         }

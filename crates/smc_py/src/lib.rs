@@ -109,10 +109,14 @@ fn basin_row_lengths(
     ))
 }
 
-/// Checks a worker thread count (`smc_core::batch::check_threads`).
+/// Checks a worker thread count (`smc_core::batch::check_threads`); an integer too large for
+/// any machine type gets the same error, showing it as given.
 #[pyfunction]
-fn check_threads(threads: i128) -> PyResult<()> {
-    batch::check_threads(threads).map(|_| ()).map_err(to_py)
+fn check_threads(threads: &Bound<'_, PyAny>) -> PyResult<()> {
+    match threads.extract::<i128>() {
+        Ok(n) => batch::check_threads(n).map(|_| ()).map_err(to_py),
+        Err(_) => Err(to_py(batch::threads_error(threads.str()?))),
+    }
 }
 
 /// Names of event kinds and modes, indexed by their codes.
@@ -304,7 +308,7 @@ fn physical_memory() -> Option<u64> {
 fn check_memory(
     argument: &str,
     what: &str,
-    count: u64,
+    count: u128,
     bytes_per_item: u64,
     memory_budget: Option<BudgetArg>,
 ) -> PyResult<u128> {
