@@ -245,3 +245,61 @@ rc = cruise_smc.cli.main({args!r})
 returned()
 result(rc=rc)
 """
+
+
+# -- robot runs ----------------------------------------------------------------------------
+#: A stiff Cartesian robot (masses of 1e-6 kg under Example 8's law, from the nominal robot):
+#: ~20,000 steps/s and few events, so a run of 10**8 steps would take over an hour.
+ROBOT = """
+import warnings
+import numpy as np
+import cruise_smc as cs
+import cruise_smc.robot as rb
+warnings.simplefilter("ignore")  # the stiff plant maps z outside Theorem 5; it still runs
+axes = [cs.Axis(b, a, s) for b, a, s in zip(rb.EXAMPLE8_B, rb.EXAMPLE8_ALPHA, rb.EXAMPLE8_BETA)]
+targets = list(rb.EXAMPLE8_TARGETS)
+def run(plant, **kw):
+    return rb.simulate(plant, axes, np.zeros(3), np.zeros(3), 1e6, nominal=rb.CartesianRobot(),
+                       targets=targets, max_steps=10**8, samples=2, **kw)
+def after():
+    # The process is sound after the interrupt: a run from scratch gives Example 8's result.
+    tr = rb.example8(t_end=10.0)
+    return [tr.status, [round(float(v), 2) for v in tr.q[-1]]]
+"""
+
+ROBOT_CASES: dict[str, str] = {
+    "robot_simulate": ROBOT
+    + """
+stiff = rb.CartesianRobot(1e-6, 1e-6, 1e-6)
+started()
+try:
+    run(stiff)
+    returned()
+    result(raised=None)
+except KeyboardInterrupt:
+    returned()
+    result(raised="KeyboardInterrupt", after=after())
+""",
+    # The same stiff plant as Python callables: the worker calls back into Python (~1 ms
+    # per step), so a run of 10**8 steps would take a day.
+    "robot_python_model": ROBOT
+    + """
+M = np.diag([3e-6, 2e-6, 1e-6])
+calls = [0]
+def inertia(q):
+    calls[0] += 1
+    return M
+stiff = rb.PythonModel(inertia, lambda q, dq: np.zeros((3, 3)),
+                       lambda q: np.array([0.0, 0.0, 9.81e-6]), 3)
+started()
+try:
+    run(stiff)
+    returned()
+    result(raised=None)
+except KeyboardInterrupt:
+    returned()
+    at_return = calls[0]
+    time.sleep(0.3)  # no callback runs after the call returned: the worker has stopped
+    result(raised="KeyboardInterrupt", calls=at_return, later=calls[0], after=after())
+""",
+}

@@ -340,7 +340,8 @@ def test_reference_exceptions_and_lengths_are_reported(torsional: cs.Axis) -> No
 
 def test_ctrl_c_interrupts_a_long_run() -> None:
     """SIGINT during a long run of built-in models (no Python callable to see it) raises
-    KeyboardInterrupt from ``simulate``: the core polls the signal handlers every 256 steps.
+    KeyboardInterrupt from ``simulate``: the guard serves the signal handlers every 10 ms and
+    cancels the run, whose core polls the token before every step.
     Uninterrupted, the run takes its 2e6 steps (about 90 s); a signal handled only after it
     returned would still raise, hence the generous bound (not a speed check)."""
     axes = [cs.Axis(1.3, 1.0, 0.5), cs.Axis(2.3, 0.8, 0.3), cs.Axis(1.0, 0.6, 0.1)]

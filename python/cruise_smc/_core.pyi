@@ -236,6 +236,7 @@ def robot_simulate(
     max_steps: int,
     samples: npt.NDArray[np.float64],
     rest_fraction: float,
+    memory_budget: int | str | None = None,
 ) -> RobotRun: ...
 def robot_names() -> tuple[list[str], list[str]]: ...
 def robot_example8() -> tuple[

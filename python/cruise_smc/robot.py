@@ -45,6 +45,7 @@ import numpy as np
 import numpy.typing as npt
 
 from . import _core
+from . import memory as _memory
 from ._validate import count, real, real_array
 from .axis import Axis
 from .errors import Theorem5Warning
@@ -458,7 +459,8 @@ class RobotTrajectory:
         ``start``, ``switch``, ``axis``, ``slide_start``, ``slide_end``, ``slide_exit``,
         ``rest_start`` and one terminal ``end``, ``max_events``, ``max_steps``,
         ``step_size_underflow`` or ``non_finite`` (the core's ``interrupted`` never reaches
-        Python: an interrupted run raises instead, see :func:`simulate`).
+        Python: an interrupted run raises ``KeyboardInterrupt`` instead, see
+        :func:`simulate`).
     event_kind_code : ndarray, shape (k,), uint8
         The same as codes, indices into ``KIND_NAMES`` (the core's table).
     event_q : ndarray, shape (k, n), float64
@@ -623,6 +625,7 @@ def simulate(
     samples: int | npt.ArrayLike = 501,
     rest_fraction: float = _REST_FRACTION,
     strict: bool = False,
+    memory_budget: _memory.MemoryBudget = None,
 ) -> RobotTrajectory:
     """Simulates the decoupled closed loop of an n-DOF mechanism.
 
@@ -667,6 +670,13 @@ def simulate(
     strict : bool
         Refuse (``ValueError``) instead of warning when a mismatched nominal model maps an
         axis outside Theorem 5 (see Warns).
+    memory_budget : int or str, optional
+        Bytes the run may use at most (an int, or a size such as ``"512M"``; default the
+        environment variable ``CRUISE_SMC_MEMORY_BUDGET``, else 50% of the physical memory;
+        see :mod:`cruise_smc.memory`). The run's worst case, ``(max_events + 2)`` events and
+        the samples at the core's bytes per event and per sample (``n`` positions,
+        velocities and modes per event, five vectors and the modes per sample, stored and as
+        columns), is checked before it starts.
 
     Returns
     -------
@@ -693,13 +703,23 @@ def simulate(
     ValueError
         Wrong dimensions (axes, targets, q0, nominal of another size), invalid parameters, a
         non-symmetric-positive-definite inertia at an evaluated state, a failing callable;
-        with ``strict=True``, an axis mapped outside Theorem 5 (the warning's text).
+        with ``strict=True``, an axis mapped outside Theorem 5 (the warning's text); a run
+        whose worst-case memory exceeds ``memory_budget``, refused before it starts (``invalid
+        input max_events: a robot run of 3 degrees of freedom with up to max_events = ...
+        events and ... samples needs N bytes (...), more than the memory budget of ...``,
+        naming ``samples`` when the samples take the larger share).
         An exploding plant is not an error: the run stops with status ``non_finite`` or
         ``step_size_underflow``.
     KeyboardInterrupt
-        Ctrl-C during the run: the pending signal handlers are run every 256 accepted steps
-        (core status ``interrupted``) and the exception a handler raises is raised here, the
-        partial run discarded.
+        Ctrl-C during the run: the run goes through the package's guard, which checks
+        Python's signal handlers every 10 ms while the core integrates without the GIL and
+        cancels the run on Ctrl-C; the core stops before its next step (core status
+        ``interrupted``), and the exception is raised here (measured: within ~10 ms with the
+        built-in models, and within a few steps' worth of callbacks with a
+        :class:`PythonModel`), the partial run discarded.
+    RuntimeError
+        An internal error of the Rust core (a panic), with its message; never
+        ``pyo3_runtime.PanicException``.
     """
     return _simulate(
         plant,
@@ -718,6 +738,7 @@ def simulate(
         samples=samples,
         rest_fraction=rest_fraction,
         strict=strict,
+        memory_budget=memory_budget,
         stacklevel=4,
     )
 
@@ -741,6 +762,7 @@ def _simulate(
     rest_fraction: float,
     strict: bool,
     stacklevel: int,
+    memory_budget: _memory.MemoryBudget = None,
 ) -> RobotTrajectory:
     """:func:`simulate`, warning ``stacklevel`` frames up (the caller of the public function)."""
     _check_model("plant", plant)
@@ -794,6 +816,7 @@ def _simulate(
         count("max_steps", max_steps),
         np.ascontiguousarray(times, dtype=np.float64),
         real("rest_fraction", rest_fraction),
+        memory_budget=_memory._arg(memory_budget),
     )
     return RobotTrajectory(run, axes, tg)
 

@@ -64,7 +64,8 @@ impl fmt::Display for Budget {
     }
 }
 
-fn human(bytes: u128) -> String {
+/// `bytes` in binary units for a message: `"512 B"`, `"1.500 GiB"`.
+pub fn human(bytes: u128) -> String {
     const UNITS: [&str; 7] = ["B", "KiB", "MiB", "GiB", "TiB", "PiB", "EiB"];
     let mut v = bytes as f64;
     let mut u = 0;

@@ -2,12 +2,15 @@
 //! mismatch mapping, weak coupling on a two-link arm, bad input and exploding plants.
 
 use nalgebra::{DMatrix, DVector, Vector2};
+use smc_core::cancel::Cancel;
+use smc_core::memory::Budget;
 use smc_core::robot::{
-    AxisReference, CartesianRobot, ClosedLoop, EXAMPLE8_TARGETS, INTERRUPT_POLL, Kind, Model,
-    PerAxis, Profile, RobotOptions, Run, Torsional, TwoLinkArm, equivalent_axes, example8_axes,
-    simulate, simulate_interruptible, theorem5_violations,
+    AxisReference, CartesianRobot, ClosedLoop, EXAMPLE8_TARGETS, Kind, Model, PerAxis, Profile,
+    RobotOptions, Run, Torsional, TwoLinkArm, check_memory, equivalent_axes, event_bytes,
+    example8_axes, sample_bytes, simulate, simulate_until, theorem5_violations,
 };
 use smc_core::{Axis, CoreError, EventKind, Mode, Options, Trajectory};
+use std::sync::atomic::{AtomicU64, Ordering};
 
 fn targets(v: &[f64]) -> Vec<AxisReference> {
     v.iter().map(|&x| Box::new(x) as AxisReference).collect()
@@ -481,34 +484,73 @@ fn max_events_guards_the_oscillation() {
     assert_eq!(run.status(), Kind::MaxSteps);
 }
 
-/// The hook answers `true` at its third call: the run stops with status `interrupted` after
-/// 3 * `INTERRUPT_POLL` accepted steps, its events are those of the uninterrupted run up to
-/// that time, and a hook that never fires changes nothing.
+/// A plant that sets `cancel` at its `at`-th inertia evaluation (as the binding's guard sets
+/// the token from another thread on Ctrl-C).
+struct CancelAt<'a> {
+    inner: Torsional,
+    calls: AtomicU64,
+    at: u64,
+    cancel: &'a Cancel,
+}
+
+impl Model for CancelAt<'_> {
+    fn dof(&self) -> usize {
+        self.inner.dof()
+    }
+    fn inertia(&self, q: &DVector<f64>) -> Result<DMatrix<f64>, CoreError> {
+        if self.calls.fetch_add(1, Ordering::Relaxed) + 1 == self.at {
+            self.cancel.cancel();
+        }
+        self.inner.inertia(q)
+    }
+    fn coriolis(&self, q: &DVector<f64>, dq: &DVector<f64>) -> Result<DMatrix<f64>, CoreError> {
+        self.inner.coriolis(q, dq)
+    }
+    fn gravity(&self, q: &DVector<f64>) -> Result<DVector<f64>, CoreError> {
+        self.inner.gravity(q)
+    }
+    fn friction(&self, dq: &DVector<f64>) -> Result<DVector<f64>, CoreError> {
+        self.inner.friction(dq)
+    }
+}
+
+/// The token set mid-run (at an evaluation of the field, as from another thread): the run
+/// stops at its next step with status `interrupted`, within one step of the evaluation that
+/// set it; its events are those of the uninterrupted run up to that time, and a token never
+/// set changes nothing.
 #[test]
-fn interrupt_hook_stops_the_run_with_the_events_so_far() {
+fn a_cancelled_token_stops_the_run_with_the_events_so_far() {
     let (j, bh) = Torsional::PAPER;
     let plant = Torsional::new(j, bh).unwrap();
     let axis = Axis::from_physical(j, bh, 0.1, 1.0, 0.0).unwrap();
-    let lp = ClosedLoop::new(&plant, &plant, vec![axis], targets(&[0.0]), None).unwrap();
     let q0 = DVector::from_row_slice(&[0.5]);
     let dq0 = DVector::from_row_slice(&[1.5]);
-    let o = RobotOptions::new(50.0, 1e-10, 1e-12, 100_000, 3_000, vec![]).unwrap();
+    let o = RobotOptions::new(50.0, 1e-10, 1e-12, 100_000, 3_000, vec![1.0, 2.0, 8.0]).unwrap();
+    let lp = ClosedLoop::new(&plant, &plant, vec![axis], targets(&[0.0]), None).unwrap();
     let full = simulate(&lp, &q0, &dq0, &o).unwrap();
-    let never = simulate_interruptible(&lp, &q0, &dq0, &o, &|| false).unwrap();
-    assert_eq!(never, full);
-    assert!(full.steps > 4 * INTERRUPT_POLL, "{} steps", full.steps);
-    let calls = std::cell::Cell::new(0u32);
-    let hook = || {
-        calls.set(calls.get() + 1);
-        calls.get() >= 3
+    assert_eq!(full.status(), Kind::MaxSteps);
+    let never = Cancel::new();
+    assert_eq!(simulate_until(&lp, &q0, &dq0, &o, &never).unwrap(), full);
+    assert!(full.steps > 1000, "{} steps", full.steps);
+
+    let cancel = Cancel::new();
+    let counting = CancelAt {
+        inner: plant,
+        calls: AtomicU64::new(0),
+        at: 5_000,
+        cancel: &cancel,
     };
-    let run = simulate_interruptible(&lp, &q0, &dq0, &o, &hook).unwrap();
-    assert_eq!(calls.get(), 3);
+    let lp = ClosedLoop::new(&counting, &plant, vec![axis], targets(&[0.0]), None).unwrap();
+    let run = simulate_until(&lp, &q0, &dq0, &o, &cancel).unwrap();
+    assert!(cancel.is_cancelled());
     assert_eq!(run.status(), Kind::Interrupted);
     assert_eq!(run.status().name(), "interrupted");
     assert!(run.status().is_terminal());
-    // 3 * INTERRUPT_POLL accepted steps, plus the rejected ones.
-    assert!(run.steps >= 3 * INTERRUPT_POLL && run.steps < full.steps);
+    // Stopped within a step of the 5000th evaluation: a DOP853 step evaluates the field 12
+    // times, its event search a few more; a step has at most a few rejected attempts.
+    let calls = counting.calls.load(Ordering::Relaxed);
+    assert!((5_000..5_000 + 200).contains(&calls), "{calls} evaluations");
+    assert!(run.steps < full.steps);
     let last = run.events.last().unwrap();
     assert!(last.t > 0.0 && last.t < full.events.last().unwrap().t);
     assert_eq!(last.axis, None);
@@ -517,6 +559,67 @@ fn interrupt_hook_stops_the_run_with_the_events_so_far() {
     assert!(k >= 2, "{k} events before the interrupt");
     assert_eq!(run.events[..k], full.events[..k]);
     assert!(full.events[k].t >= last.t);
+    // The samples up to the stop are those of the full run.
+    assert!(
+        !run.samples.is_empty() && run.samples.len() < full.samples.len(),
+        "{} of {} samples, stopped at {} of {}",
+        run.samples.len(),
+        full.samples.len(),
+        last.t,
+        full.events.last().unwrap().t
+    );
+    assert_eq!(run.samples[..], full.samples[..run.samples.len()]);
+
+    // Set before the start: only the start and the terminal event.
+    let run = simulate_until(&lp, &q0, &dq0, &o, &cancel).unwrap();
+    assert_eq!(run.events.len(), 2);
+    assert_eq!(run.status(), Kind::Interrupted);
+}
+
+/// A run's memory is bounded before it starts: `(max_events + 2)` events and the samples,
+/// each at its bytes per item; above the budget the refusal names the argument with the
+/// larger share, the bytes and the budget.
+#[test]
+fn memory_is_checked_before_the_run() {
+    let (e3, s3) = (event_bytes(3), sample_bytes(3));
+    assert!(e3 > event_bytes(1) && s3 > sample_bytes(1));
+    // At least the column rows and the vectors of a stored event/sample.
+    assert!(e3 >= 2 * (8 + 8 + 1 + 3 * 17));
+    assert!(s3 >= 2 * (8 + 3 * 41));
+    let need = u128::from(100_002 * e3 + 501 * s3);
+    let fits = Budget::argument(u64::try_from(need).unwrap()).unwrap();
+    assert_eq!(check_memory(3, 100_000, 501, &fits).unwrap(), need);
+    let small = Budget::argument(u64::try_from(need).unwrap() - 1).unwrap();
+    let msg = check_memory(3, 100_000, 501, &small)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        msg.starts_with("invalid input max_events: a robot run of 3 degrees"),
+        "{msg}"
+    );
+    assert!(msg.contains(&format!("needs {need} bytes")), "{msg}");
+    assert!(
+        msg.contains(&format!("(100000 + 2) x {e3} bytes per event")),
+        "{msg}"
+    );
+    assert!(
+        msg.contains(&format!("501 x {s3} bytes per sample")),
+        "{msg}"
+    );
+    assert!(
+        msg.contains(&format!("memory budget of {} bytes", need - 1)),
+        "{msg}"
+    );
+    // Samples dominating: named.
+    let msg = check_memory(3, 10, 10_000_000, &small)
+        .unwrap_err()
+        .to_string();
+    assert!(msg.starts_with("invalid input samples:"), "{msg}");
+    // max_events = 2**64 - 1 does not overflow and is refused by any budget.
+    let all = Budget::argument(u64::MAX).unwrap();
+    let msg = check_memory(3, u64::MAX, 0, &all).unwrap_err().to_string();
+    let want = (u128::from(u64::MAX) + 2) * u128::from(e3);
+    assert!(msg.contains(&format!("needs {want} bytes")), "{msg}");
 }
 
 #[test]

@@ -1,8 +1,10 @@
 //! Bindings of `smc_core::robot`: converts model descriptions, references, disturbances and
-//! numpy arrays, runs the n-DOF integrator (with the GIL released) and returns the run as a
-//! [`RobotRun`] object holding the core's columns, whose arrays are made once, on first
-//! access, read-only. Python-defined models, references and disturbances re-acquire the GIL for
-//! each call (the slower path). Example 8's constants, the Cartesian robot's effective masses,
+//! numpy arrays, checks the run's worst-case memory against the budget (the core's rule), runs
+//! the n-DOF integrator under the guard ([`crate::guard`]: GIL released, Ctrl-C cancels the
+//! run, a panic becomes a `RuntimeError`) and returns the run as a [`RobotRun`] object holding
+//! the core's columns, whose arrays are made once, on first access, read-only. Python-defined
+//! models, references and disturbances re-acquire the GIL for each call from the guard's
+//! worker (the slower path). Example 8's constants, the Cartesian robot's effective masses,
 //! the mismatch mapping and its Theorem 5 rule are the core's, converted.
 
 use nalgebra::{DMatrix, DVector};
@@ -17,12 +19,15 @@ use pyo3::types::PyTuple;
 use smc_core::robot::{
     AxisReference, CartesianRobot, ClosedLoop, Columns, Disturbance, EXAMPLE8_ALPHA, EXAMPLE8_B,
     EXAMPLE8_BETA, EXAMPLE8_MASSES, EXAMPLE8_T_END, EXAMPLE8_TARGETS, Kind, Model, PerAxis,
-    Profile, RobotOptions, Table, Torsional, TwoLinkArm, equivalent_axes, simulate_interruptible,
-    theorem5_violations,
+    Profile, RobotOptions, Table, Torsional, TwoLinkArm, check_memory, equivalent_axes,
+    simulate_until, theorem5_violations,
 };
 use smc_core::tracking::Reference;
 use smc_core::{Axis, CoreError, Mode};
 use std::sync::{Arc, Mutex};
+
+use crate::guard::guard;
+use crate::{BudgetArg, budget};
 
 #[allow(clippy::needless_pass_by_value)] // used as `map_err(to_py)`
 fn to_py(err: CoreError) -> PyErr {
@@ -290,9 +295,11 @@ fn profile((kind, p): (String, Vec<f64>)) -> PyResult<Profile> {
 }
 
 /// Runs the n-DOF closed loop (see `smc_core::robot`); `axes` are `(b, alpha, beta)` per
-/// axis, `q0`, `dq0` absolute, `samples` the output times.
+/// axis, `q0`, `dq0` absolute, `samples` the output times. Refuses (`ValueError`) a run whose
+/// worst-case memory exceeds the budget before it starts; raises `KeyboardInterrupt` on
+/// Ctrl-C (the partial run is dropped).
 #[pyfunction]
-#[pyo3(signature = (plant, nominal, axes, references, disturbance, q0, dq0, t_end, rtol, atol, max_events, max_steps, samples, rest_fraction))]
+#[pyo3(signature = (plant, nominal, axes, references, disturbance, q0, dq0, t_end, rtol, atol, max_events, max_steps, samples, rest_fraction, memory_budget=None))]
 #[allow(
     clippy::too_many_arguments,
     clippy::needless_pass_by_value,
@@ -314,6 +321,7 @@ fn robot_simulate<'py>(
     max_steps: u64,
     samples: PyReadonlyArray1<'py, f64>,
     rest_fraction: f64,
+    memory_budget: Option<BudgetArg>,
 ) -> PyResult<RobotRun> {
     let plant = build_model("plant", plant)?;
     let nominal = build_model("nominal", nominal)?;
@@ -365,28 +373,19 @@ fn robot_simulate<'py>(
     .map_err(to_py)?;
     let q0 = DVector::from_iterator(q0.len()?, q0.as_array().iter().copied());
     let dq0 = DVector::from_iterator(dq0.len()?, dq0.as_array().iter().copied());
-    // Without the GIL (Python callables re-acquire it per call). The interrupt hook
-    // re-acquires it to run the pending signal handlers; the first exception they raise
-    // (KeyboardInterrupt on Ctrl-C) stops the run and is raised here.
-    let signal: Mutex<Option<PyErr>> = Mutex::new(None);
-    #[allow(clippy::redundant_closure_for_method_calls)]
-    // the method path is not general over the lifetime
-    let interrupt = || match Python::attach(|py| py.check_signals()) {
-        Ok(()) => false,
-        Err(e) => {
-            if let Ok(mut first) = signal.lock() {
-                first.get_or_insert(e);
-            }
-            true
-        }
-    };
-    // The run and its conversion to columns, both without the GIL.
-    let result = py.detach(|| {
-        simulate_interruptible(&lp, &q0, &dq0, &opts, &interrupt).map(|run| run.to_columns())
-    });
-    if let Some(err) = signal.lock().ok().and_then(|mut e| e.take()) {
-        return Err(err);
-    }
+    check_memory(
+        lp.dof(),
+        max_events,
+        samples.len()?,
+        &budget(memory_budget)?,
+    )
+    .map_err(to_py)?;
+    // The run and its conversion to columns, without the GIL (Python callables re-acquire it
+    // per call); Ctrl-C raises `KeyboardInterrupt` here.
+    let result = guard(py, |cancel| {
+        simulate_until(&lp, &q0, &dq0, &opts, cancel).map(|run| run.to_columns())
+    })?
+    .or_raise()?;
     let first = reference_error.lock().ok().and_then(|mut e| e.take());
     if let Some((axis, err)) = first {
         let e = PyValueError::new_err(format!(

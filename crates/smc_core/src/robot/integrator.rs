@@ -30,20 +30,18 @@
 //! Every run stops with a status: `end` at `t_end`, `max_events` (the oscillation phase of
 //! each axis has ~`exp(b t/3)` switches up to `t`), `max_steps`, `step_size_underflow`,
 //! `non_finite` (the state or the field stopped being finite: an exploding plant), or
-//! `interrupted` (the interrupt hook of [`simulate_interruptible`], polled every
-//! [`INTERRUPT_POLL`] accepted steps, asked to stop).
+//! `interrupted` (the cancellation token of [`simulate_until`], polled before every step,
+//! was set).
 
 use super::control::ClosedLoop;
 use super::dop853::{self, Dense};
+use crate::cancel::{Cancel, NEVER};
 use crate::error::{CoreError, finite_input};
 use crate::mode::Mode;
 use nalgebra::DVector;
 
 /// Sub-intervals of every accepted step on which the event functions are sampled.
 const EVENT_SAMPLES: usize = 8;
-
-/// Accepted steps between two calls of the interrupt hook of [`simulate_interruptible`].
-pub const INTERRUPT_POLL: u64 = 256;
 
 /// Kinds of events of the n-DOF integrator: those of SPEC §2 per axis, plus `slide_exit` and
 /// the terminal statuses of a numerical integration.
@@ -78,8 +76,8 @@ pub enum Kind {
     StepSizeUnderflow = 10,
     /// Terminal: the state or the vector field is not finite.
     NonFinite = 11,
-    /// Terminal: the interrupt hook asked to stop (polled every [`INTERRUPT_POLL`] accepted
-    /// steps).
+    /// Terminal: the cancellation token of [`simulate_until`] was set (polled before every
+    /// step).
     Interrupted = 12,
 }
 
@@ -609,23 +607,25 @@ pub fn simulate(
     dq0: &DVector<f64>,
     options: &Options,
 ) -> Result<Run, CoreError> {
-    simulate_interruptible(lp, q0, dq0, options, &|| false)
+    simulate_until(lp, q0, dq0, options, &NEVER)
 }
 
-/// [`simulate`] with an interrupt hook: `interrupt()` is called after every
-/// [`INTERRUPT_POLL`] accepted steps, and when it returns `true` the run stops at the current
-/// state (the end of the last accepted step, or its event) with status `interrupted`; the
-/// events and samples up to that time are kept.
+/// [`simulate`] that stops when `cancel` is set: the token is polled (one relaxed atomic
+/// load) before every step, and once it is set the run stops at the current state (the end
+/// of the last accepted step, or its event) with status `interrupted`; the events and
+/// samples up to that time are kept. A step takes one DOP853 step (12 evaluations of the
+/// field, plus at most a few rejected attempts) and its event search, so the run stops within
+/// one step of the token being set.
 ///
 /// # Errors
 /// As [`simulate`].
 #[allow(clippy::too_many_lines)]
-pub fn simulate_interruptible(
+pub fn simulate_until(
     lp: &ClosedLoop<'_>,
     q0: &DVector<f64>,
     dq0: &DVector<f64>,
     options: &Options,
-    interrupt: &dyn Fn() -> bool,
+    cancel: &Cancel,
 ) -> Result<Run, CoreError> {
     let n = lp.dof();
     for (name, v) in [("q0", q0), ("dq0", dq0)] {
@@ -736,7 +736,6 @@ pub fn simulate_interruptible(
     .map_err(fail)?;
     let mut recorded = 0u64;
     let mut steps = 0u64;
-    let mut accepted = 0u64;
     let status = loop {
         if t >= t_end || t_end - t <= 10.0 * ulp(t) {
             break Kind::End;
@@ -747,7 +746,7 @@ pub fn simulate_interruptible(
         if steps >= options.max_steps {
             break Kind::MaxSteps;
         }
-        if accepted > 0 && accepted % INTERRUPT_POLL == 0 && interrupt() {
+        if cancel.is_cancelled() {
             break Kind::Interrupted;
         }
         // A breakpoint within 10 ulps counts as reached: `t` moves onto it and the field is
@@ -830,7 +829,6 @@ pub fn simulate_interruptible(
                 Kind::StepSizeUnderflow
             };
         };
-        accepted += 1;
         // A step clipped to `stop_at` ends there exactly (`t + (stop_at - t)` can fall an ulp
         // short).
         let t_new = if clipped { stop_at } else { t + h_used };

@@ -7,8 +7,9 @@
 //! law from a nominal model and the affine closed loop `q'' = a + G s`), [`disturbance`]
 //! (external forces `d(t)`), [`dop853`] and [`dop853_coefficients`] (the Runge-Kutta pair with
 //! dense output), [`integrator`] (events, Filippov sliding on any subset of axes, statuses),
-//! [`run`] (a finished run as columns and back, validated), [`mismatch`] (Example 8's constants,
-//! the exact equivalent axes of a mismatched nominal model and Theorem 5 for them).
+//! [`run`] (a finished run as columns and back, validated; its worst-case memory, checked
+//! against the budget before a run starts), [`mismatch`] (Example 8's constants, the exact
+//! equivalent axes of a mismatched nominal model and Theorem 5 for them).
 //!
 //! # Model mismatch on the Cartesian robot (exact mapping)
 //!
@@ -64,8 +65,8 @@ pub mod run;
 pub use control::{Affine, AxisReference, ClosedLoop};
 pub use disturbance::{Disturbance, PerAxis, Profile};
 pub use integrator::{
-    DEFAULT_REST_FRACTION, Event as RobotEvent, INTERRUPT_POLL, Kind, Options as RobotOptions, Run,
-    Sample, simulate, simulate_interruptible,
+    DEFAULT_REST_FRACTION, Event as RobotEvent, Kind, Options as RobotOptions, Run, Sample,
+    simulate, simulate_until,
 };
 pub use mismatch::{
     CARTESIAN_AXIS_NAMES, EXAMPLE8_ALPHA, EXAMPLE8_B, EXAMPLE8_BETA, EXAMPLE8_MASSES,
@@ -73,4 +74,4 @@ pub use mismatch::{
     example8_axes, example8_robot, theorem5_violations,
 };
 pub use model::{CartesianRobot, Model, Torsional, TwoLinkArm, check_inertia};
-pub use run::{Columns, ROBOT_MODES, Table};
+pub use run::{Columns, ROBOT_MODES, Table, check_memory, event_bytes, sample_bytes};

@@ -1,11 +1,76 @@
 //! A finished robot [`Run`] as flat columns (the layout the bindings hand out as arrays and
 //! pickle), and back: [`Run::from_columns`] rebuilds a run and checks every structural rule of
-//! the integrator's output, so a stored or shipped run is never used unchecked.
+//! the integrator's output, so a stored or shipped run is never used unchecked. A run's
+//! worst-case memory is known before it starts ([`check_memory`]).
 
 use super::integrator::{Event, Kind, Run, Sample};
 use crate::error::CoreError;
+use crate::memory::{Budget, human};
 use crate::mode::Mode;
 use nalgebra::DVector;
+use std::mem::size_of;
+
+const F64: u64 = size_of::<f64>() as u64;
+const MODE: u64 = size_of::<Mode>() as u64;
+
+/// Bytes one event of an `n`-DOF run takes at most: the stored [`Event`] counted twice (the
+/// list of events grows by doubling), its `n` positions, `n` velocities and `n` modes, and its
+/// row of the [`Columns`] the run is handed out as (time, axis, kind, positions, velocities,
+/// modes), which exist together while the run is converted.
+pub fn event_bytes(n: usize) -> u64 {
+    let n = n as u64;
+    let stored = 2 * size_of::<Event>() as u64 + n * (2 * F64 + MODE);
+    let row = F64 + size_of::<i64>() as u64 + 1 + n * (2 * F64 + 1);
+    stored + row
+}
+
+/// Bytes one sample of an `n`-DOF run takes at most: the stored [`Sample`] (the list is
+/// reserved at its final length), its five vectors of `n` values (`q`, `dq`, `tau`, `u`,
+/// `sigma`) and `n` modes, and its row of the [`Columns`] (time, five vectors, modes).
+pub fn sample_bytes(n: usize) -> u64 {
+    let n = n as u64;
+    let stored = size_of::<Sample>() as u64 + n * (5 * F64 + MODE);
+    let row = F64 + n * (5 * F64 + 1);
+    stored + row
+}
+
+/// Checks the worst-case memory of an `n`-DOF run of up to `max_events` events after the
+/// start (the start and the terminal event are stored too: `max_events + 2` events of
+/// [`event_bytes`]) and `samples` samples (of [`sample_bytes`]) against `budget`; returns the
+/// bytes needed.
+///
+/// # Errors
+/// Above the budget: names the argument with the larger share (`max_events` or `samples`),
+/// the bytes needed (events and samples, each as a count times its bytes) and the budget.
+pub fn check_memory(
+    n: usize,
+    max_events: u64,
+    samples: usize,
+    budget: &Budget,
+) -> Result<u128, CoreError> {
+    let (eb, sb) = (event_bytes(n), sample_bytes(n));
+    let events = (u128::from(max_events) + 2) * u128::from(eb);
+    let m = samples as u128;
+    let need = events + m * u128::from(sb);
+    if need > u128::from(budget.bytes) {
+        let name = if events >= m * u128::from(sb) {
+            "max_events"
+        } else {
+            "samples"
+        };
+        return Err(CoreError::over_budget_input(
+            name,
+            format!(
+                "a robot run of {n} degrees of freedom with up to max_events = {max_events} \
+                 events and {m} samples needs {need} bytes ({}: ({max_events} + 2) x {eb} \
+                 bytes per event + {m} x {sb} bytes per sample), more than the memory budget \
+                 of {budget}",
+                human(need)
+            ),
+        ));
+    }
+    Ok(need)
+}
 
 /// The modes an axis of a robot run can be in (the terminal modes of the exact engine never
 /// occur: the terminal event keeps every axis's mode).
@@ -270,6 +335,13 @@ impl Columns {
     }
 }
 
+/// The values of `items` in a vector reserved for `len` of them.
+fn exact<T>(len: usize, items: impl Iterator<Item = T>) -> Vec<T> {
+    let mut v = Vec::with_capacity(len);
+    v.extend(items);
+    v
+}
+
 impl Run {
     /// Number of degrees of freedom.
     pub fn dof(&self) -> usize {
@@ -281,13 +353,14 @@ impl Run {
         let n = self.dof();
         let s = &self.samples;
         let e = &self.events;
+        // Every column is allocated at its final length (the bound of [`check_memory`]).
         let table = |f: &dyn Fn(&Sample) -> &DVector<f64>| Table {
             cols: n,
-            data: s.iter().flat_map(|x| f(x).iter().copied()).collect(),
+            data: exact(s.len() * n, s.iter().flat_map(|x| f(x).iter().copied())),
         };
         let etable = |f: &dyn Fn(&Event) -> &DVector<f64>| Table {
             cols: n,
-            data: e.iter().flat_map(|x| f(x).iter().copied()).collect(),
+            data: exact(e.len() * n, e.iter().flat_map(|x| f(x).iter().copied())),
         };
         Columns {
             sample_t: s.iter().map(|x| x.t).collect(),
@@ -298,10 +371,10 @@ impl Run {
             sample_sigma: table(&|x| &x.sigma),
             sample_mode: Table {
                 cols: n,
-                data: s
-                    .iter()
-                    .flat_map(|x| x.modes.iter().map(|&m| m as u8))
-                    .collect(),
+                data: exact(
+                    s.len() * n,
+                    s.iter().flat_map(|x| x.modes.iter().map(|&m| m as u8)),
+                ),
             },
             event_t: e.iter().map(|x| x.t).collect(),
             event_axis: e
@@ -313,10 +386,10 @@ impl Run {
             event_dq: etable(&|x| &x.dq),
             event_mode: Table {
                 cols: n,
-                data: e
-                    .iter()
-                    .flat_map(|x| x.modes.iter().map(|&m| m as u8))
-                    .collect(),
+                data: exact(
+                    e.len() * n,
+                    e.iter().flat_map(|x| x.modes.iter().map(|&m| m as u8)),
+                ),
             },
             steps: self.steps,
         }
