@@ -236,10 +236,12 @@ chunk_size = 128
 """
 
 
-def cli_case(args: list[str]) -> str:
-    """A child that runs ``cruise-smc ARGS`` (the CLI's ``main``) and reports its status."""
+def cli_case(args: list[str], setup: str = "") -> str:
+    """A child that runs ``cruise-smc ARGS`` (the CLI's ``main``) and reports its status;
+    ``setup`` is code run before it starts."""
     return f"""
 import cruise_smc.cli, cruise_smc.montecarlo, cruise_smc.sweepconfig, pandas, pyarrow
+{setup}
 started()
 rc = cruise_smc.cli.main({args!r})
 returned()
@@ -247,7 +249,7 @@ result(rc=rc)
 """
 
 
-# -- robot runs ----------------------------------------------------------------------------
+# -- robot runs and cruise-smc reproduce ------------------------------------------------------
 #: A stiff Cartesian robot (masses of 1e-6 kg under Example 8's law, from the nominal robot):
 #: ~20,000 steps/s and few events, so a run of 10**8 steps would take over an hour.
 ROBOT = """
@@ -303,3 +305,26 @@ except KeyboardInterrupt:
     result(raised="KeyboardInterrupt", calls=at_return, later=calls[0], after=after())
 """,
 }
+
+#: A step appended to the registry for the ``reproduce`` case: a Monte Carlo sweep that would
+#: take minutes (runs to max_events), which returns a partial result on Ctrl-C.
+SLOW_STEP = """
+import cruise_smc.reproduce as rp
+from cruise_smc.montecarlo import Uniform, monte_carlo, relative
+def step_slow(settings):
+    spec = {"x1": Uniform(-2, 2), "x2": Uniform(-2, 2), "b": relative(2.427, 0.2),
+            "alpha": 4.854, "beta": 1.0}
+    sweep = monte_carlo(spec, 3000, seed=1, t_end=1e6, max_events=20000, chunk_size=128,
+                        progress=False)
+    return rp.StepResult("slow", "A slow sweep", {"n": sweep.n_completed}, (), ())
+rp.STEPS = (*rp.STEPS, rp.Step("slow", "A slow sweep", step_slow, rp.ENGINE_EXACT))
+"""
+
+
+def reproduce_case(out: Path, steps: list[str]) -> str:
+    """A child that runs ``cruise-smc reproduce --steps STEPS --out OUT`` with the slow step
+    of :data:`SLOW_STEP` available (name it last in ``steps`` to be interrupted there)."""
+    return cli_case(
+        ["reproduce", "--quick", "--no-progress", "--out", str(out), "--steps", *steps],
+        setup=SLOW_STEP,
+    )

@@ -1,15 +1,19 @@
-"""Ctrl-C (SIGINT) and the memory budget for robot runs.
+"""Ctrl-C (SIGINT) and the memory budget for robot runs, ``cruise-smc reproduce`` and
+``cruise-smc simulate``.
 
 The long calls run in child processes (``tests/sigint.py``) and are sent SIGINT: a robot run
 (built-in model, and a :class:`~cruise_smc.robot.PythonModel` whose callables the guard's
-worker calls back into Python) raises ``KeyboardInterrupt`` and leaves the process sound. The
-bound on the time to return is a hang detector, not a benchmark
-(``benches/bench_interrupt.py`` measures it).
+worker calls back into Python) raises ``KeyboardInterrupt`` and leaves the process sound;
+``reproduce`` exits 130, says which steps completed and where their files are, and writes no
+report; ``simulate`` exits 130 and writes no file. The bound on the time to return is a hang
+detector, not a benchmark (``benches/bench_interrupt.py`` measures it).
 """
 
 from __future__ import annotations
 
+import contextlib
 import re
+import signal
 import sys
 from pathlib import Path
 from typing import Any
@@ -18,11 +22,12 @@ import numpy as np
 import pytest
 
 sys.path.insert(0, str(Path(__file__).parent))
-from sigint import ROBOT_CASES, interrupt
+from sigint import ROBOT_CASES, cli_case, interrupt, reproduce_case
 
 import cruise_smc as cs
+import cruise_smc.reproduce as rp
 import cruise_smc.robot as rb
-from cruise_smc import memory
+from cruise_smc import cli, memory
 
 #: Seconds from SIGINT to return beyond which a call counts as hung.
 HANG = 10.0
@@ -106,3 +111,87 @@ def test_the_refusal_counts_the_degrees_of_freedom() -> None:
     one = need(rb.TorsionalPlant(), [cs.Axis(2.0, 3.0, 0.5)], 1)
     three = need(rb.CartesianRobot(), _axes(), 3)
     assert 0 < one < three
+
+
+# -- cruise-smc reproduce -----------------------------------------------------------------
+def test_reproduce_interrupted_exits_130_and_writes_no_report(tmp_path: Path) -> None:
+    out = tmp_path / "r"
+    out.mkdir()
+    (out / "report.md").write_text("an earlier run's report", encoding="utf-8")
+    # SIGINT 3 s in: the two quick steps take ~1 s, the sweep of the slow step minutes.
+    got = interrupt(reproduce_case(out, ["example9", "phase_plane", "slow"]), delay=3.0)
+    assert got.result == {"rc": 130}, got.stdout + got.stderr
+    assert got.seconds is not None and got.seconds < HANG
+    err = got.stderr
+    assert (
+        f"reproduce: interrupted during step slow; 2 of 3 steps completed, their figures in "
+        f"{out}; no report written" in err
+    ), err
+    assert "completed example9: fig7_torsional.png" in err
+    assert "completed phase_plane: fig8_phase_plane.png" in err
+    assert "not run: slow" in err
+    # Nothing that looks like a report (the earlier one is gone too), no half-written file.
+    assert sorted(p.name for p in out.iterdir()) == ["fig7_torsional.png", "fig8_phase_plane.png"]
+
+
+def _fake_step(monkeypatch: pytest.MonkeyPatch, run: Any, key: str = "fake") -> None:
+    monkeypatch.setattr(rp, "STEPS", (*rp.STEPS, rp.Step(key, "A fake step", run, rp.ENGINE_EXACT)))
+
+
+def test_an_interrupted_step_leaves_none_of_its_figures(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    def step(settings: rp.Settings) -> rp.StepResult:
+        plt = rp._pyplot()
+        rp._save(plt.figure(), settings, "fake.png")
+        raise KeyboardInterrupt
+
+    _fake_step(monkeypatch, step)
+    with pytest.raises(rp.ReproduceInterrupted) as exc:
+        rp.reproduce(tmp_path, quick=True, steps=["example9", "fake"], progress=False)
+    stop = exc.value
+    assert isinstance(stop, KeyboardInterrupt)
+    assert [r.key for r in stop.completed] == ["example9"]
+    assert (stop.interrupted, stop.not_run, stop.out) == ("fake", ("fake",), tmp_path)
+    assert "interrupted during step fake; completed: example9; not run: fake" in str(stop)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["fig7_torsional.png"]
+
+
+def test_a_step_whose_call_swallowed_ctrl_c_counts_as_not_run(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # As a Monte Carlo sweep does: Ctrl-C arrives during the call, which returns a partial
+    # result instead of raising. The step must not count as complete.
+    def step(settings: rp.Settings) -> rp.StepResult:
+        with contextlib.suppress(KeyboardInterrupt):
+            signal.raise_signal(signal.SIGINT)
+        return rp.StepResult("swallow", "A step", {"n": 1}, (), ())
+
+    _fake_step(monkeypatch, step, "swallow")
+    with pytest.raises(rp.ReproduceInterrupted) as exc:
+        rp.reproduce(tmp_path, quick=True, steps=["swallow", "example9"], progress=False)
+    assert exc.value.completed == ()
+    assert exc.value.not_run == ("swallow", "example9")
+    assert not any(tmp_path.iterdir())
+    # The handler in place before reproduce is back, and a later run is not affected.
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    report = rp.reproduce(tmp_path, quick=True, steps=["example9"], progress=False)
+    assert report.markdown.exists() and report.numbers.exists()
+
+
+# -- cruise-smc simulate ------------------------------------------------------------------
+def test_cli_simulate_interrupted_exits_130_and_writes_no_file(tmp_path: Path) -> None:
+    csv = tmp_path / "events.csv"
+    args = ["simulate", "--t-end", "1e9", "--max-events", "10000000", "--csv", str(csv)]
+    got = interrupt(cli_case(args), delay=0.3, timeout=120)
+    assert got.result == {"rc": 130}, got.stdout + got.stderr
+    assert got.seconds is not None and got.seconds < HANG
+    assert "cruise-smc simulate: interrupted; no file written" in got.stderr
+    assert not any(tmp_path.iterdir())
+
+
+def test_cli_simulate_writes_its_files_whole(tmp_path: Path) -> None:
+    csv = tmp_path / "events.csv"
+    assert cli.main(["simulate", "--t-end", "5", "--csv", str(csv), "--print-events", "2"]) == 0
+    assert csv.read_text(encoding="utf-8").startswith("t,x1,x2,e1,e2,kind,mode\n")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["events.csv"]

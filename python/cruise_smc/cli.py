@@ -15,7 +15,7 @@ import math
 import os
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, NoReturn
 
@@ -175,13 +175,33 @@ def require_valid(valid: int, n: int, runs: str, domain: str) -> None:
 
 # -- reproduce ----------------------------------------------------------------------------
 def cmd_reproduce(ns: argparse.Namespace) -> int:
-    from .reproduce import reproduce
+    from .reproduce import ReproduceInterrupted, reproduce
 
     check_output_folder("--out", ns.out)  # created with its parents by reproduce()
     start = time.perf_counter()
-    report = reproduce(
-        ns.out, quick=ns.quick, seed=ns.seed, steps=ns.steps, progress=not ns.no_progress
-    )
+    try:
+        report = reproduce(
+            ns.out, quick=ns.quick, seed=ns.seed, steps=ns.steps, progress=not ns.no_progress
+        )
+    except ReproduceInterrupted as stop:
+        # The report is written only complete: say what ran and where its files are.
+        where = (
+            "while writing the report"
+            if stop.interrupted == "report"
+            else f"during step {stop.interrupted}"
+        )
+        lines = [
+            f"{PROG} reproduce: interrupted {where}; {len(stop.completed)} of "
+            f"{len(stop.completed) + len(stop.not_run)} steps completed, their figures in "
+            f"{stop.out}; no report written (report.md, report.html and numbers.json are "
+            "written only when every step has run)"
+        ]
+        lines += [
+            f"  completed {r.key}: {', '.join(r.figures) or 'no figures'}" for r in stop.completed
+        ]
+        lines += [f"  not run: {', '.join(stop.not_run)}"] if stop.not_run else []
+        print("\n".join(lines), file=sys.stderr)
+        return 130
     elapsed = time.perf_counter() - start
     print(f"cruise-smc reproduce: {len(report.results)} steps in {elapsed:.1f} s -> {report.out}")
     for res in report.results:
@@ -212,6 +232,30 @@ def cmd_simulate(ns: argparse.Namespace) -> int:
         from .reproduce import _pyplot
 
         _pyplot()  # matplotlib missing: fail before the work
+    written: list[Path] = []
+    try:
+        return _simulate_and_write(ns, axis, target, written)
+    except KeyboardInterrupt:
+        # Every file is written whole (a temporary file renamed) or not at all.
+        files = ", ".join(map(str, written)) if written else "no file"
+        print(f"{PROG} simulate: interrupted; {files} written", file=sys.stderr)
+        return 130
+
+
+def _atomic(path: Path, write: Callable[[Path], None]) -> None:
+    """``write(tmp)`` to a temporary file next to ``path``, then rename it to ``path``: a
+    Ctrl-C while writing leaves no file at ``path`` that looks complete."""
+    tmp = path.with_name(f".{path.stem}.writing{path.suffix}")
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
+def _simulate_and_write(
+    ns: argparse.Namespace, axis: Axis, target: float | Reference, written: list[Path]
+) -> int:
     tr = simulate(
         axis,
         tuple(ns.x0),
@@ -229,10 +273,12 @@ def cmd_simulate(ns: argparse.Namespace) -> int:
         f"x_final ({s['x_final'][0]:.6g}, {s['x_final'][1]:.6g})"
     )
     if ns.csv is not None:
-        _write_events_csv(tr, ns.csv)
+        _atomic(ns.csv, lambda p: _write_events_csv(tr, p))
+        written.append(ns.csv)
         print(f"events written to {ns.csv}")
     if ns.plot is not None:
-        _plot_trajectory(tr, ns.plot)
+        _atomic(ns.plot, lambda p: _plot_trajectory(tr, p))
+        written.append(ns.plot)
         print(f"plot written to {ns.plot}")
     return 0
 

@@ -6,6 +6,12 @@ blocks of its report section (paragraphs, tables and figures), which are formatt
 numbers only. :func:`reproduce` runs the steps of :data:`STEPS` in order and writes
 ``report.md``, ``report.html`` and ``numbers.json``.
 
+The report is written only when every chosen step has run: on Ctrl-C :func:`reproduce` raises
+:class:`ReproduceInterrupted` (a ``KeyboardInterrupt``) saying which steps completed and which
+files they wrote, and writes no report; a step whose sweep came back partial (a Monte Carlo
+sweep returns what ran on Ctrl-C) counts as not run. Each figure is written whole or not at
+all, and the figures of the interrupted step are removed.
+
 Adding an example is one step: write ``def step_x(settings) -> StepResult`` and append
 ``Step("key", "title", step_x, ENGINE_X)`` to :data:`STEPS`, naming the engine that computes
 its numbers (the report says which engine each step uses).
@@ -13,12 +19,16 @@ its numbers (the report says which engine each step uses).
 
 from __future__ import annotations
 
+import contextlib
 import html
 import itertools
 import json
 import math
+import os
+import signal
+import threading
 import warnings
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, cast
@@ -173,9 +183,63 @@ def _pyplot() -> Any:
 
 
 def _save(fig: MplFigure, settings: Settings, name: str) -> str:
-    fig.savefig(settings.out / name, dpi=settings.dpi)
-    _pyplot().close(fig)
+    """Write ``fig`` to ``settings.out / name`` whole or not at all (a temporary file renamed
+    into place), close it, and return ``name``."""
+    path = settings.out / name
+    tmp = path.with_name(f".{path.name}.writing")
+    try:
+        fig.savefig(tmp, dpi=settings.dpi, format=path.suffix.lstrip(".") or "png")
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+        _pyplot().close(fig)
+    if _Running.written is not None:
+        _Running.written.append(path)
     return name
+
+
+class _Running:
+    """The :func:`reproduce` call in progress: whether SIGINT arrived (some calls, a Monte
+    Carlo sweep, return a partial result on Ctrl-C instead of raising, and such a result must
+    not make a step look complete), and the figures the running step wrote (removed if it is
+    interrupted; None outside :func:`reproduce`)."""
+
+    seen = False
+    written: list[Path] | None = None
+
+
+@contextlib.contextmanager
+def _running() -> Iterator[list[Path]]:
+    """Set up :class:`_Running`: record SIGINT and pass it on to the handler in place (on
+    the main thread only; elsewhere Python runs no signal handler); yield the list of the
+    running step's figures."""
+    written: list[Path] = []
+    _Running.seen = False
+    _Running.written = written
+    previous = signal.getsignal(signal.SIGINT)
+    watching = threading.current_thread() is threading.main_thread() and callable(previous)
+    if watching:
+        handler = cast(Callable[[int, Any], Any], previous)
+
+        def watch(signum: int, frame: Any) -> None:
+            _Running.seen = True
+            handler(signum, frame)
+
+        signal.signal(signal.SIGINT, watch)
+    try:
+        yield written
+    finally:
+        if watching:
+            signal.signal(signal.SIGINT, previous)
+        _Running.seen = False
+        _Running.written = None
+
+
+def _stop_if_interrupted() -> None:
+    """Raise ``KeyboardInterrupt`` if SIGINT arrived during this run (a call returned a
+    partial result instead of raising): the step cannot complete."""
+    if _Running.seen:
+        raise KeyboardInterrupt
 
 
 # -- Example 9: the torsional plant (Fig. 7) ------------------------------------------------
@@ -392,6 +456,8 @@ def step_basins(settings: Settings) -> StepResult:
     mc = monte_carlo(
         spec, settings.mc_samples, seed=settings.seed, stop_at_arrival=True, progress=False
     )
+    if mc.outcomes.interrupted:  # Ctrl-C: a partial sweep is not this step's result
+        raise KeyboardInterrupt
     fr = mc.basin_fractions()
     grid = sim.fractions()
     numbers: dict[str, Any] = {
@@ -1324,7 +1390,9 @@ def step_digital_sweep(settings: Settings) -> StepResult:
     spec_law, spec_def = digital_sweep_specs(axis)
     opts: dict[str, Any] = {"seed": settings.seed, "t_end": SWEEP_HORIZON, "method": "lhs"}
     law = dg.monte_carlo(spec_law, n, **opts)
+    _stop_if_interrupted()
     dfc = dg.monte_carlo(spec_def, n, **opts)
+    _stop_if_interrupted()
     h = law.inputs["period"]
     pos, vel = law.metrics["position_bound"], law.metrics["velocity_bound"]
     pred = [sampled_law(axis, float(p)) for p in h]
@@ -1573,6 +1641,10 @@ def _jsonable(value: Any) -> Any:
     return value
 
 
+#: The files of the report, written only when every chosen step has run.
+REPORT_FILES = ("report.md", "report.html", "numbers.json")
+
+
 @dataclass(frozen=True)
 class Report:
     """The results of :func:`reproduce` and the files it wrote."""
@@ -1588,6 +1660,43 @@ class Report:
         return {r.key: r.numbers for r in self.results}
 
 
+class ReproduceInterrupted(KeyboardInterrupt):
+    """Ctrl-C during :func:`reproduce`: no report was written.
+
+    Attributes
+    ----------
+    out : Path
+        The output folder.
+    completed : tuple of StepResult
+        The steps that ran to the end, in order; their figures are in ``out``.
+    interrupted : str
+        The key of the step that was running (its figures were removed), or ``"report"``
+        when every step had run and the report was being written.
+    not_run : tuple of str
+        The keys of the chosen steps that did not run to the end (``interrupted`` first).
+    """
+
+    def __init__(
+        self,
+        out: Path,
+        completed: tuple[StepResult, ...],
+        interrupted: str,
+        not_run: tuple[str, ...],
+    ) -> None:
+        done = ", ".join(r.key for r in completed) or "none"
+        where = (
+            "while writing the report" if interrupted == "report" else f"during step {interrupted}"
+        )
+        super().__init__(
+            f"interrupted {where}; completed: {done}; not run: {', '.join(not_run) or 'none'}; "
+            "no report written"
+        )
+        self.out = out
+        self.completed = completed
+        self.interrupted = interrupted
+        self.not_run = not_run
+
+
 def reproduce(
     out: str | Path = "cruise_smc_results",
     *,
@@ -1599,7 +1708,10 @@ def reproduce(
     """Run the steps of :data:`STEPS` (or those named in ``steps``) into ``out``.
 
     Writes each step's PNG figures, ``report.md`` and ``report.html`` (which embed the figures
-    by relative links) and ``numbers.json`` (every step's numbers; NaN written as null).
+    by relative links) and ``numbers.json`` (every step's numbers; NaN written as null). The
+    three report files (:data:`REPORT_FILES`) are written only after every chosen step has
+    run; those of an earlier run in ``out`` are removed before the first step, so that the
+    report in ``out`` always describes a complete run of the figures beside it.
 
     Raises
     ------
@@ -1607,6 +1719,11 @@ def reproduce(
         An unknown step name.
     ImportError
         matplotlib is missing.
+    ReproduceInterrupted
+        Ctrl-C (a ``KeyboardInterrupt``): which steps completed (their figures stay in
+        ``out``) and which did not; no report is written, and the figures the interrupted
+        step had written are removed. A step in which a sweep returned a partial result on
+        Ctrl-C counts as interrupted.
     """
     known = {s.key: s for s in STEPS}
     if steps is None:
@@ -1619,34 +1736,59 @@ def reproduce(
     _pyplot()  # fail early, before any work, if matplotlib is missing
     settings = Settings(Path(out), quick=quick, seed=seed)
     settings.out.mkdir(parents=True, exist_ok=True)
+    for name in REPORT_FILES:
+        (settings.out / name).unlink(missing_ok=True)
     bar = None
     if progress:
         from tqdm.auto import tqdm
 
         bar = tqdm(total=len(chosen), unit="step", desc="reproduce")
-    results = []
-    try:
-        for step in chosen:
-            if bar is not None:
-                bar.set_postfix_str(step.key)
-            results.append(step.run(settings))
-            if bar is not None:
-                bar.update(1)
-    finally:
-        if bar is not None:
-            bar.close()
+    results: list[StepResult] = []
+    engines = [step.engine for step in chosen]
     header = (
         "Every number below was computed by this run of `cruise-smc reproduce`"
         + (" (--quick sizes)" if quick else "")
         + "; the figures sit beside this file. "
         + engines_header(chosen)
     )
-    engines = [step.engine for step in chosen]
-    md = settings.out / "report.md"
-    md.write_text(_markdown(results, engines, header), encoding="utf-8")
-    page = settings.out / "report.html"
-    page.write_text(_html(results, engines, header), encoding="utf-8")
-    nums = settings.out / "numbers.json"
-    data = {r.key: r.numbers for r in results}
-    nums.write_text(json.dumps(_jsonable(data), indent=2), encoding="utf-8")
-    return Report(settings.out, tuple(results), md, page, nums)
+    paths = [settings.out / name for name in REPORT_FILES]
+    current = "report"  # the step running, or the report being written
+    written: list[Path] = []
+    try:
+        with _running() as written:
+            for step in chosen:
+                current = step.key
+                if bar is not None:
+                    bar.set_postfix_str(step.key)
+                written.clear()
+                res = step.run(settings)
+                _stop_if_interrupted()
+                written.clear()  # the step's figures are kept from here on
+                results.append(res)
+                if bar is not None:
+                    bar.update(1)
+            current = "report"
+            data = {r.key: r.numbers for r in results}
+            texts = (
+                _markdown(results, engines, header),
+                _html(results, engines, header),
+                json.dumps(_jsonable(data), indent=2),
+            )
+            tmps = [p.with_name(f".{p.name}.writing") for p in paths]
+            try:
+                for tmp, text in zip(tmps, texts, strict=True):
+                    tmp.write_text(text, encoding="utf-8")
+                for tmp, path in zip(tmps, paths, strict=True):
+                    os.replace(tmp, path)
+            finally:
+                for tmp in tmps:
+                    tmp.unlink(missing_ok=True)
+    except KeyboardInterrupt as exc:
+        for path in [*written, *paths]:
+            path.unlink(missing_ok=True)
+        not_run = tuple(s.key for s in chosen[len(results) :])
+        raise ReproduceInterrupted(settings.out, tuple(results), current, not_run) from exc
+    finally:
+        if bar is not None:
+            bar.close()
+    return Report(settings.out, tuple(results), paths[0], paths[1], paths[2])
