@@ -18,7 +18,7 @@ import tempfile
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
-from sigint import CASES, SWEEP_TOML, cli_case, interrupt
+from sigint import CASES, ROBOT_CASES, SWEEP_TOML, cli_case, interrupt, reproduce_case
 
 
 def cases(tmp: Path) -> dict[str, str]:
@@ -35,6 +35,14 @@ def cases(tmp: Path) -> dict[str, str]:
             ["sweep", str(cfg), "--out", str(tmp / "o.parquet"), "--no-progress"]
         ),
         "cruise-smc basin": cli_case(["basin", "--n", "3200", "--npz", str(tmp / "b.npz")]),
+        "robot.simulate": ROBOT_CASES["robot_simulate"],
+        "robot.simulate (PythonModel)": ROBOT_CASES["robot_python_model"],
+        # SIGINT in the slow sweep step (tests/sigint.py): the time includes removing the
+        # step's files and printing what completed.
+        "cruise-smc reproduce": reproduce_case(tmp / "r", ["slow"]),
+        "cruise-smc simulate": cli_case(
+            ["simulate", "--t-end", "1e9", "--max-events", "10000000", "--print-events", "2"]
+        ),
     }
     return out
 
@@ -47,7 +55,7 @@ def main() -> None:
     ns = p.parse_args()
     with tempfile.TemporaryDirectory() as d:
         table = cases(Path(d))
-        print(f"{'entry point':24s} {'median (ms)':>12s} {'max (ms)':>10s}  runs")
+        print(f"{'entry point':30s} {'median (ms)':>12s} {'max (ms)':>10s}  runs")
         for name, code in table.items():
             if ns.only and name not in ns.only:
                 continue
@@ -58,7 +66,7 @@ def main() -> None:
                     raise SystemExit(f"{name}: never returned\n{got.stdout}\n{got.stderr}")
                 times.append(got.seconds * 1e3)
             print(
-                f"{name:24s} {statistics.median(times):12.1f} {max(times):10.1f}  {len(times)}",
+                f"{name:30s} {statistics.median(times):12.1f} {max(times):10.1f}  {len(times)}",
                 flush=True,
             )
 
