@@ -236,12 +236,10 @@ chunk_size = 128
 """
 
 
-def cli_case(args: list[str], setup: str = "") -> str:
-    """A child that runs ``cruise-smc ARGS`` (the CLI's ``main``) and reports its status;
-    ``setup`` is code run before it starts."""
+def cli_case(args: list[str]) -> str:
+    """A child that runs ``cruise-smc ARGS`` (the CLI's ``main``) and reports its status."""
     return f"""
 import cruise_smc.cli, cruise_smc.montecarlo, cruise_smc.sweepconfig, pandas, pyarrow
-{setup}
 started()
 rc = cruise_smc.cli.main({args!r})
 returned()
@@ -306,14 +304,17 @@ except KeyboardInterrupt:
 """,
 }
 
-#: A step appended to the registry for the ``reproduce`` case: a Monte Carlo sweep that would
-#: take minutes (runs to max_events), which returns a partial result on Ctrl-C.
+#: A step appended to the registry for the ``reproduce`` case: it says ``started`` (so SIGINT
+#: comes while it runs, whatever the steps before it took), then runs a Monte Carlo sweep that
+#: would take minutes (runs to max_events) and returns a partial result on Ctrl-C.
 SLOW_STEP = """
+import cruise_smc.cli
 import cruise_smc.reproduce as rp
 from cruise_smc.montecarlo import Uniform, monte_carlo, relative
 def step_slow(settings):
     spec = {"x1": Uniform(-2, 2), "x2": Uniform(-2, 2), "b": relative(2.427, 0.2),
             "alpha": 4.854, "beta": 1.0}
+    started()
     sweep = monte_carlo(spec, 3000, seed=1, t_end=1e6, max_events=20000, chunk_size=128,
                         progress=False)
     return rp.StepResult("slow", "A slow sweep", {"n": sweep.n_completed}, (), ())
@@ -322,9 +323,15 @@ rp.STEPS = (*rp.STEPS, rp.Step("slow", "A slow sweep", step_slow, rp.ENGINE_EXAC
 
 
 def reproduce_case(out: Path, steps: list[str]) -> str:
-    """A child that runs ``cruise-smc reproduce --steps STEPS --out OUT`` with the slow step
-    of :data:`SLOW_STEP` available (name it last in ``steps`` to be interrupted there)."""
-    return cli_case(
-        ["reproduce", "--quick", "--no-progress", "--out", str(out), "--steps", *steps],
-        setup=SLOW_STEP,
+    """A child that runs ``cruise-smc reproduce --quick --steps STEPS --out OUT`` (the CLI's
+    ``main``) with the slow step of :data:`SLOW_STEP` available, and reports its status;
+    ``steps`` must name ``slow`` (the child says ``started`` there)."""
+    args = ["reproduce", "--quick", "--no-progress", "--out", str(out), "--steps", *steps]
+    return (
+        SLOW_STEP
+        + f"""
+rc = cruise_smc.cli.main({args!r})
+returned()
+result(rc=rc)
+"""
     )

@@ -118,8 +118,8 @@ def test_reproduce_interrupted_exits_130_and_writes_no_report(tmp_path: Path) ->
     out = tmp_path / "r"
     out.mkdir()
     (out / "report.md").write_text("an earlier run's report", encoding="utf-8")
-    # SIGINT 3 s in: the two quick steps take ~1 s, the sweep of the slow step minutes.
-    got = interrupt(reproduce_case(out, ["example9", "phase_plane", "slow"]), delay=3.0)
+    # SIGINT 1 s into the slow step (its sweep would take minutes), after two quick ones.
+    got = interrupt(reproduce_case(out, ["example9", "phase_plane", "slow"]), delay=1.0)
     assert got.result == {"rc": 130}, got.stdout + got.stderr
     assert got.seconds is not None and got.seconds < HANG
     err = got.stderr
@@ -167,6 +167,9 @@ def test_a_step_whose_call_swallowed_ctrl_c_counts_as_not_run(
             signal.raise_signal(signal.SIGINT)
         return rp.StepResult("swallow", "A step", {"n": 1}, (), ())
 
+    before = signal.getsignal(signal.SIGINT)
+    if not callable(before):
+        pytest.skip("SIGINT is ignored here: no handler to raise KeyboardInterrupt")
     _fake_step(monkeypatch, step, "swallow")
     with pytest.raises(rp.ReproduceInterrupted) as exc:
         rp.reproduce(tmp_path, quick=True, steps=["swallow", "example9"], progress=False)
@@ -174,7 +177,7 @@ def test_a_step_whose_call_swallowed_ctrl_c_counts_as_not_run(
     assert exc.value.not_run == ("swallow", "example9")
     assert not any(tmp_path.iterdir())
     # The handler in place before reproduce is back, and a later run is not affected.
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    assert signal.getsignal(signal.SIGINT) is before
     report = rp.reproduce(tmp_path, quick=True, steps=["example9"], progress=False)
     assert report.markdown.exists() and report.numbers.exists()
 

@@ -714,9 +714,9 @@ def simulate(
         Ctrl-C during the run: the run goes through the package's guard, which checks
         Python's signal handlers every 10 ms while the core integrates without the GIL and
         cancels the run on Ctrl-C; the core stops before its next step (core status
-        ``interrupted``), and the exception is raised here (measured: within ~10 ms with the
-        built-in models, and within a few steps' worth of callbacks with a
-        :class:`PythonModel`), the partial run discarded.
+        ``interrupted``), and the exception is raised here, the partial run discarded.
+        Measured: within ~10 ms, with the built-in models and with a :class:`PythonModel` of
+        ~1 ms per step; slower callables add at most one step's worth of calls.
     RuntimeError
         An internal error of the Rust core (a panic), with its message; never
         ``pyo3_runtime.PanicException``.
