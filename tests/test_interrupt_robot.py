@@ -12,6 +12,7 @@ detector, not a benchmark (``benches/bench_interrupt.py`` measures it).
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import re
 import signal
 import sys
@@ -180,6 +181,32 @@ def test_a_step_whose_call_swallowed_ctrl_c_counts_as_not_run(
     assert signal.getsignal(signal.SIGINT) is before
     report = rp.reproduce(tmp_path, quick=True, steps=["example9"], progress=False)
     assert report.markdown.exists() and report.numbers.exists()
+
+
+def test_a_sweep_stops_when_ctrl_c_reaches_a_chunk_as_it_completes(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    # The race behind a sweep step that would not stop: Ctrl-C reaches the batch of a chunk
+    # after its last samples started, so every sample ran and the batch says interrupted=True.
+    # The sweep must stop there rather than run the remaining chunks.
+    from cruise_smc import montecarlo as mc
+
+    calls = [0]
+    real = mc.run_batch
+
+    def batch(*args: Any, **kw: Any) -> Any:
+        calls[0] += 1
+        res = real(*args, **kw)
+        # Call 1 checks the spec on one sample; 2 and 3 are the first two chunks.
+        return dataclasses.replace(res, interrupted=True) if calls[0] == 3 else res
+
+    monkeypatch.setattr(mc, "run_batch", batch)
+    spec = {"x1": mc.Uniform(-2, 2), "x2": 0.0, "b": 2.427, "alpha": 4.854, "beta": 1.0}
+    part = mc.monte_carlo(spec, 30, seed=1, t_end=10.0, chunk_size=10, progress=False)
+    assert calls[0] == 3  # the third chunk never ran
+    assert part.outcomes.interrupted is True
+    assert part.n_completed == 10
+    assert part.completed[:10].all() and not part.completed[10:].any()
 
 
 # -- cruise-smc simulate ------------------------------------------------------------------

@@ -381,6 +381,10 @@ def run_chunk(sampler: Sampler, options: SweepOptions, start: int, stop: int) ->
         threads=options.threads,
         chunk_size=max(1, stop - start),
     )
+    if res.interrupted and bool(np.all(res.status != RunStatus.NOT_RUN)):
+        # Ctrl-C reached the batch as its last samples finished: the chunk looks whole, but
+        # the sweep must stop (the chunk is dropped, marked not run; a resume runs it again).
+        raise KeyboardInterrupt
     out: dict[str, Any] = {f"in_{k}": inputs[k] for k in sampler.uncertain}
     # With every input constant the batch has shape (1,): broadcast it to the chunk.
     out.update({k: np.broadcast_to(a, (stop - start,)) for k, a in res.arrays()})
