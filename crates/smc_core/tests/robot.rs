@@ -615,6 +615,13 @@ fn memory_is_checked_before_the_run() {
         .unwrap_err()
         .to_string();
     assert!(msg.starts_with("invalid input samples:"), "{msg}");
+    let msg = check_memory(1, u64::MAX, 0, &small)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        msg.contains("a robot run of 1 degree of freedom with"),
+        "{msg}"
+    );
     // max_events = 2**64 - 1 does not overflow and is refused by any budget.
     let all = Budget::argument(u64::MAX).unwrap();
     let msg = check_memory(3, u64::MAX, 0, &all).unwrap_err().to_string();

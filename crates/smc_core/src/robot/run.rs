@@ -61,10 +61,11 @@ pub fn check_memory(
         return Err(CoreError::over_budget_input(
             name,
             format!(
-                "a robot run of {n} degrees of freedom with up to max_events = {max_events} \
+                "a robot run of {n} degree{} of freedom with up to max_events = {max_events} \
                  events and {m} samples needs {need} bytes ({}: ({max_events} + 2) x {eb} \
                  bytes per event + {m} x {sb} bytes per sample), more than the memory budget \
                  of {budget}",
+                if n == 1 { "" } else { "s" },
                 human(need)
             ),
         ));
