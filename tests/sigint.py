@@ -267,3 +267,93 @@ rc = cruise_smc.cli.main({args!r})
 returned()
 result(rc=rc)
 """
+
+
+# -- robot runs and cruise-smc reproduce ------------------------------------------------------
+#: A stiff Cartesian robot (masses of 1e-6 kg under Example 8's law, from the nominal robot):
+#: ~20,000 steps/s and few events, so a run of 10**8 steps would take over an hour.
+ROBOT = """
+import warnings
+import numpy as np
+import cruise_smc as cs
+import cruise_smc.robot as rb
+warnings.simplefilter("ignore")  # the stiff plant maps z outside Theorem 5; it still runs
+axes = [cs.Axis(b, a, s) for b, a, s in zip(rb.EXAMPLE8_B, rb.EXAMPLE8_ALPHA, rb.EXAMPLE8_BETA)]
+targets = list(rb.EXAMPLE8_TARGETS)
+def run(plant, **kw):
+    return rb.simulate(plant, axes, np.zeros(3), np.zeros(3), 1e6, nominal=rb.CartesianRobot(),
+                       targets=targets, max_steps=10**8, samples=2, **kw)
+def after():
+    # The process is sound after the interrupt: a run from scratch gives Example 8's result.
+    tr = rb.example8(t_end=10.0)
+    return [tr.status, [round(float(v), 2) for v in tr.q[-1]]]
+"""
+
+ROBOT_CASES: dict[str, str] = {
+    "robot_simulate": ROBOT
+    + """
+stiff = rb.CartesianRobot(1e-6, 1e-6, 1e-6)
+started()
+try:
+    run(stiff)
+    returned()
+    result(raised=None)
+except KeyboardInterrupt:
+    returned()
+    result(raised="KeyboardInterrupt", after=after())
+""",
+    # The same stiff plant as Python callables: the worker calls back into Python (~1 ms
+    # per step), so a run of 10**8 steps would take a day.
+    "robot_python_model": ROBOT
+    + """
+M = np.diag([3e-6, 2e-6, 1e-6])
+calls = [0]
+def inertia(q):
+    calls[0] += 1
+    return M
+stiff = rb.PythonModel(inertia, lambda q, dq: np.zeros((3, 3)),
+                       lambda q: np.array([0.0, 0.0, 9.81e-6]), 3)
+started()
+try:
+    run(stiff)
+    returned()
+    result(raised=None)
+except KeyboardInterrupt:
+    returned()
+    at_return = calls[0]
+    time.sleep(0.3)  # no callback runs after the call returned: the worker has stopped
+    result(raised="KeyboardInterrupt", calls=at_return, later=calls[0], after=after())
+""",
+}
+
+#: A step appended to the registry for the ``reproduce`` case: it says ``started`` (so SIGINT
+#: comes while it runs, whatever the steps before it took), then runs a Monte Carlo sweep that
+#: would take minutes (runs to max_events) and returns a partial result on Ctrl-C.
+SLOW_STEP = """
+import cruise_smc.cli
+import cruise_smc.reproduce as rp
+from cruise_smc.montecarlo import Uniform, monte_carlo, relative
+def step_slow(settings):
+    spec = {"x1": Uniform(-2, 2), "x2": Uniform(-2, 2), "b": relative(2.427, 0.2),
+            "alpha": 4.854, "beta": 1.0}
+    started()
+    sweep = monte_carlo(spec, 3000, seed=1, t_end=1e6, max_events=20000, chunk_size=128,
+                        progress=False)
+    return rp.StepResult("slow", "A slow sweep", {"n": sweep.n_completed}, (), ())
+rp.STEPS = (*rp.STEPS, rp.Step("slow", "A slow sweep", step_slow, rp.ENGINE_EXACT))
+"""
+
+
+def reproduce_case(out: Path, steps: list[str]) -> str:
+    """A child that runs ``cruise-smc reproduce --quick --steps STEPS --out OUT`` (the CLI's
+    ``main``) with the slow step of :data:`SLOW_STEP` available, and reports its status;
+    ``steps`` must name ``slow`` (the child says ``started`` there)."""
+    args = ["reproduce", "--quick", "--no-progress", "--out", str(out), "--steps", *steps]
+    return (
+        SLOW_STEP
+        + f"""
+rc = cruise_smc.cli.main({args!r})
+returned()
+result(rc=rc)
+"""
+    )

@@ -316,8 +316,9 @@ impl Simulation {
     }
 }
 
-/// The rules of [`Trajectory::from_events`].
-fn check_events(axis: &Axis, events: &[Event]) -> Result<(), CoreError> {
+/// The shape rules of [`Trajectory::from_events`]: a start at 0, one terminal event last,
+/// finite values, non-decreasing times.
+fn check_structure(events: &[Event]) -> Result<(), CoreError> {
     let bad = |rule: String| Err(CoreError::input("events", rule));
     let n = events.len();
     let (Some(first), Some(last)) = (events.first(), events.last()) else {
@@ -343,6 +344,15 @@ fn check_events(axis: &Axis, events: &[Event]) -> Result<(), CoreError> {
             return bad(format!("times must be non-decreasing (event {i})"));
         }
     }
+    Ok(())
+}
+
+/// The rules of [`Trajectory::from_events`]: the shape, then the replay.
+fn check_events(axis: &Axis, events: &[Event]) -> Result<(), CoreError> {
+    check_structure(events)?;
+    let bad = |rule: String| Err(CoreError::input("events", rule));
+    let n = events.len();
+    let first = events[0];
     let x0 = first.x.map(|v| if v == 0.0 { 0.0 } else { v });
     if first.mode != Mode::at_start(x0, axis.beta()) {
         return bad(format!(
