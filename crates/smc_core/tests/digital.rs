@@ -925,3 +925,165 @@ fn a_corrupted_payload_is_refused_naming_the_part() {
     r.other_end = Some(Vector2::zeros());
     assert!(err(&r).contains("invalid input other"));
 }
+
+// -- cancellation and the memory budget ------------------------------------------------------
+
+#[test]
+fn a_cancelled_run_is_never_returned_and_an_uncancelled_one_is_unchanged() {
+    use smc_core::cancel::{Cancel, NEVER};
+    use smc_core::digital::sampled::{simulate_metrics_until, simulate_until};
+    use smc_core::memory::Budget;
+    let mut cfg = Config::new(torsional(), 1e-3);
+    cfg.observer = ObserverKind::Discrete;
+    let x0 = Vector2::new(0.5, 1.5);
+    let whole = simulate(&cfg, x0, 5.0, &0.0).unwrap();
+    let big = Budget::argument(u64::MAX).unwrap();
+    let same = simulate_until(&cfg, x0, 5.0, &0.0, Some(&big), &NEVER).unwrap();
+    assert_eq!(same.as_ref(), Some(&whole));
+    let cancel = Cancel::new();
+    cancel.cancel();
+    assert_eq!(
+        simulate_until(&cfg, x0, 5.0, &0.0, None, &cancel).unwrap(),
+        None
+    );
+    let opts = MetricOptions::default();
+    assert_eq!(
+        simulate_metrics_until(&cfg, x0, 5.0, &0.0, &opts, &cancel).unwrap(),
+        None
+    );
+    // Input errors still come first.
+    assert!(simulate_until(&cfg, x0, -1.0, &0.0, None, &cancel).is_err());
+}
+
+#[test]
+fn a_run_is_refused_above_the_budget_before_it_starts() {
+    use smc_core::digital::sampled::{BYTES_PER_SAMPLE, check_memory, simulate_until};
+    use smc_core::memory::Budget;
+    let mut cfg = Config::new(torsional(), 1e-3);
+    // 1000 samples over [0, 1) and the state at t_end.
+    let need = 1001 * BYTES_PER_SAMPLE;
+    let fits = Budget::argument(need).unwrap();
+    assert_eq!(
+        check_memory(&cfg, 1.0, false, &fits).unwrap(),
+        u128::from(need)
+    );
+    let tight = Budget::argument(need - 1).unwrap();
+    let msg = check_memory(&cfg, 1.0, false, &tight)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        msg.starts_with("invalid input t_end, period: a digital run of 1000 samples"),
+        "{msg}"
+    );
+    assert!(msg.contains(&format!("needs {need} bytes")), "{msg}");
+    assert!(
+        msg.contains(&format!("1001 x {BYTES_PER_SAMPLE} bytes")),
+        "{msg}"
+    );
+    let x0 = Vector2::new(0.5, 1.5);
+    assert_eq!(
+        simulate_until(&cfg, x0, 1.0, &0.0, Some(&tight), &smc_core::cancel::NEVER),
+        Err(check_memory(&cfg, 1.0, false, &tight).unwrap_err())
+    );
+    // A table reference and backlash hold more per sample.
+    assert_eq!(
+        check_memory(&cfg, 1.0, true, &Budget::argument(u64::MAX).unwrap()).unwrap(),
+        1001 * u128::from(BYTES_PER_SAMPLE + 24)
+    );
+    cfg.backlash = Some(
+        smc_core::digital::Backlash::new(0.01, 0.5, smc_core::digital::Measured::Motor).unwrap(),
+    );
+    assert_eq!(
+        check_memory(&cfg, 1.0, false, &Budget::argument(u64::MAX).unwrap()).unwrap(),
+        1001 * u128::from(BYTES_PER_SAMPLE + 16)
+    );
+    // More samples than max_samples: that error first, as before.
+    cfg.max_samples = 10;
+    let e = check_memory(&cfg, 1.0, false, &fits)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("more than max_samples = 10"), "{e}");
+}
+
+#[test]
+fn a_cancelled_batch_reports_exactly_the_rows_that_ran() {
+    use smc_core::cancel::Cancel;
+    use smc_core::digital::batch::run_into_until;
+    // 16 short rows (2000 samples: one chunk of the batch), then 16 rows of 10^8 samples
+    // (seconds each, even in release builds): cancelled 0.5 s in, the long rows are cut
+    // inside their runs.
+    let x1: Vec<f64> = (0..32).map(|i| -1.0 + f64::from(i) / 16.0).collect();
+    let periods: Vec<f64> = (0..32).map(|i| if i < 16 { 1e-3 } else { 2e-8 }).collect();
+    let inputs = batch_inputs(Column::Values(&x1), Column::Values(&periods));
+    let mut base = Config::new(torsional(), 1.0);
+    base.max_samples = 200_000_000;
+    let dopts = DigitalOptions {
+        base,
+        t_end: 2.0,
+        metrics: MetricOptions::default(),
+    };
+    let n = x1.len();
+    // Cancelled before the start: nothing runs, nothing is written.
+    let cancel = Cancel::new();
+    cancel.cancel();
+    let mut m = vec![7.0; n * Metrics::LEN];
+    let mut s = vec![9_u8; n];
+    let ran = run_into_until(
+        &inputs,
+        0,
+        &dopts,
+        &mut m,
+        &mut s,
+        OnInvalid::Raise,
+        &cancel,
+    );
+    assert_eq!(ran.unwrap().count(), 0);
+    assert!(m.iter().all(|&v| v == 7.0) && s.iter().all(|&v| v == 9));
+    // Cancelled while running: the rows reported ran are those of an uncancelled call, bit
+    // for bit; the others are untouched.
+    let cancel = Cancel::new();
+    let (mut m, mut s) = (vec![7.0; n * Metrics::LEN], vec![9_u8; n]);
+    let ran = std::thread::scope(|sc| {
+        sc.spawn(|| {
+            std::thread::sleep(std::time::Duration::from_millis(500));
+            cancel.cancel();
+        });
+        run_into_until(
+            &inputs,
+            0,
+            &dopts,
+            &mut m,
+            &mut s,
+            OnInvalid::Raise,
+            &cancel,
+        )
+    })
+    .unwrap();
+    assert!(ran.count() > 0 && !ran.is_complete(), "{ran:?}");
+    let mut done = vec![false; n];
+    for r in &ran.ranges {
+        done[r.clone()].iter_mut().for_each(|d| *d = true);
+    }
+    assert!(
+        done[16..].iter().all(|d| !d),
+        "a row of 10^8 samples cannot end in 0.5 s"
+    );
+    for i in 0..n {
+        let row = &m[i * Metrics::LEN..(i + 1) * Metrics::LEN];
+        if done[i] {
+            // Row i alone, uncancelled.
+            let (mut want, mut want_s) = (vec![0.0; Metrics::LEN], vec![0_u8; 1]);
+            run_into(&inputs, i, &dopts, &mut want, &mut want_s, OnInvalid::Raise).unwrap();
+            assert_eq!(s[i], want_s[0]);
+            assert!(
+                row.iter()
+                    .zip(&want)
+                    .all(|(a, b)| a.to_bits() == b.to_bits()),
+                "row {i}"
+            );
+        } else {
+            assert_eq!(s[i], 9, "row {i}");
+            assert!(row.iter().all(|&v| v == 7.0), "row {i}");
+        }
+    }
+}

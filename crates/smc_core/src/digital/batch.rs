@@ -4,6 +4,7 @@
 
 use crate::axis::Axis;
 use crate::batch::{Column, OnInvalid, check_range};
+use crate::cancel::{Cancel, NEVER, Ran};
 use crate::digital::backlash::{Backlash, Measured};
 use crate::digital::metrics::{MetricOptions, Metrics};
 use crate::digital::observer::ObserverKind;
@@ -11,6 +12,7 @@ use crate::digital::sampled::{self, Config};
 use crate::error::{CoreError, finite_input};
 use nalgebra::Vector2;
 use rayon::prelude::*;
+use std::sync::{Mutex, PoisonError};
 
 /// Samples per rayon task (a sampled run is long: small chunks balance well).
 const CHUNK: usize = 16;
@@ -202,8 +204,7 @@ pub struct DigitalOptions {
 /// values per sample, order of [`Metrics::NAMES`]) and `status`, in parallel.
 ///
 /// # Errors
-/// Output slices of inconsistent lengths, a range outside the inputs, and with
-/// [`OnInvalid::Raise`] the error of the first invalid sample (naming its index).
+/// As [`run_into_until`].
 pub fn run_into(
     inputs: &DigitalInputs<'_>,
     start: usize,
@@ -212,6 +213,26 @@ pub fn run_into(
     status: &mut [u8],
     on_invalid: OnInvalid,
 ) -> Result<(), CoreError> {
+    run_into_until(inputs, start, opts, metrics, status, on_invalid, &NEVER).map(|_| ())
+}
+
+/// [`run_into`] until `cancel` is set: it is polled before every sample and inside each run
+/// (every [`sampled::CANCEL_EVERY`] periods); a run that sees it stops and its row is left
+/// untouched, as are the rows not started. Returns exactly the rows that ran ([`Ran`],
+/// relative to `start`), whose outputs are those of an uncancelled call.
+///
+/// # Errors
+/// Output slices of inconsistent lengths, a range outside the inputs, and with
+/// [`OnInvalid::Raise`] the error of the first invalid sample that ran (naming its index).
+pub fn run_into_until(
+    inputs: &DigitalInputs<'_>,
+    start: usize,
+    opts: &DigitalOptions,
+    metrics: &mut [f64],
+    status: &mut [u8],
+    on_invalid: OnInvalid,
+    cancel: &Cancel,
+) -> Result<Ran, CoreError> {
     let n = status.len();
     if metrics.len() != n * Metrics::LEN {
         return Err(CoreError::input(
@@ -225,22 +246,40 @@ pub fn run_into(
         ));
     }
     check_range(start, n, inputs.rows()?)?;
+    let pieces = Mutex::new(Vec::new());
     let first_bad = metrics
         .par_chunks_mut(CHUNK * Metrics::LEN)
         .zip(status.par_chunks_mut(CHUNK))
         .enumerate()
         .filter_map(|(c, (m, s))| {
             let mut bad = None;
+            let mut ran = s.len();
             for j in 0..s.len() {
+                if cancel.is_cancelled() {
+                    ran = j;
+                    break;
+                }
                 let i = start + c * CHUNK + j;
-                let row = &mut m[j * Metrics::LEN..(j + 1) * Metrics::LEN];
                 let res = inputs.sample(i, &opts.base).and_then(|(cfg, x0, target)| {
-                    sampled::simulate_metrics(&cfg, x0, opts.t_end, &target, &opts.metrics)
+                    sampled::simulate_metrics_until(
+                        &cfg,
+                        x0,
+                        opts.t_end,
+                        &target,
+                        &opts.metrics,
+                        cancel,
+                    )
                 });
+                let row = &mut m[j * Metrics::LEN..(j + 1) * Metrics::LEN];
                 match res {
-                    Ok(m) => {
+                    Ok(Some(m)) => {
                         row.copy_from_slice(&m.to_array());
                         s[j] = STATUS_END;
+                    }
+                    Ok(None) => {
+                        // Cancelled inside the run: this row did not run.
+                        ran = j;
+                        break;
                     }
                     Err(e) => {
                         row.fill(f64::NAN);
@@ -251,6 +290,10 @@ pub fn run_into(
                     }
                 }
             }
+            pieces
+                .lock()
+                .unwrap_or_else(PoisonError::into_inner)
+                .push(c * CHUNK..c * CHUNK + ran);
             bad
         })
         .min_by_key(|(i, _)| *i);
@@ -259,6 +302,9 @@ pub fn run_into(
             "inputs",
             format!("row {i} is invalid: {e}"),
         )),
-        _ => Ok(()),
+        _ => Ok(Ran::from_pieces(
+            pieces.into_inner().unwrap_or_else(PoisonError::into_inner),
+            n,
+        )),
     }
 }

@@ -16,6 +16,7 @@
 //! is bounded by `max_samples` (an error, never a hang).
 
 use crate::axis::Axis;
+use crate::cancel::{Cancel, NEVER};
 use crate::digital::backlash::{self, Backlash, TwoInertia};
 use crate::digital::metrics::{Accumulator, MetricOptions, Metrics, Record};
 use crate::digital::observer::{self, Discretized, ObserverKind};
@@ -23,6 +24,7 @@ use crate::digital::plant::{Piece, Plant};
 use crate::digital::sensor::Sensor;
 use crate::ecp;
 use crate::error::{CoreError, finite_input};
+use crate::memory::Budget;
 use crate::tracking::{Cosine, Reference};
 use nalgebra::Vector2;
 
@@ -33,6 +35,17 @@ pub const DEFAULT_MAX_SAMPLES: u64 = 2_000_000;
 /// Bytes a stored [`DigitalRun`] holds per sample: `t`, `y`, `u` (8 each), `x`, `estimate`
 /// (16 each), `reference` (24), `envelope` (32) and `relay` (1); 16 more with backlash.
 pub const BYTES_PER_SAMPLE: u64 = 113;
+
+/// Bytes more per sample of a stored run with backlash (the other body's state, `other`).
+pub const BACKLASH_BYTES_PER_SAMPLE: u64 = 16;
+
+/// Bytes per instant of a tabulated reference ([`Table`]: `[xd, xd', xd'']`), held beside
+/// the run while it runs.
+pub const TABLE_BYTES_PER_SAMPLE: u64 = 24;
+
+/// Samples between two checks of the cancellation token in the loop (a relaxed atomic load
+/// every 1024 samples: free beside a sample's closed forms).
+pub const CANCEL_EVERY: usize = 1024;
 
 /// The default observer gain of [`Config::new`]: Example 10's `K` ([`ecp::OBSERVER_GAIN`]).
 pub const DEFAULT_GAIN: [f64; 2] = ecp::OBSERVER_GAIN;
@@ -128,6 +141,45 @@ pub fn sample_count(t_end: f64, period: f64, max_samples: u64) -> Result<usize, 
     Ok(n as usize)
 }
 
+/// Bytes a stored run of `config` holds per sample: [`BYTES_PER_SAMPLE`], plus
+/// [`BACKLASH_BYTES_PER_SAMPLE`] with backlash and [`TABLE_BYTES_PER_SAMPLE`] with a
+/// tabulated reference (`table`).
+pub fn bytes_per_sample(config: &Config, table: bool) -> u64 {
+    BYTES_PER_SAMPLE
+        + if config.backlash.is_some() {
+            BACKLASH_BYTES_PER_SAMPLE
+        } else {
+            0
+        }
+        + if table { TABLE_BYTES_PER_SAMPLE } else { 0 }
+}
+
+/// Checks, before a stored run starts, that its worst-case memory fits in `budget`: its
+/// samples (`min(max_samples, t_end/period + 1)` bounds them: [`sample_count`] refuses more
+/// than `max_samples`) plus the one at `t_end`, each of [`bytes_per_sample`] bytes. Returns
+/// the bytes needed.
+///
+/// # Errors
+/// As [`sample_count`]; above the budget, naming `t_end, period` (what sets the number of
+/// samples), the bytes needed and the budget.
+pub fn check_memory(
+    config: &Config,
+    t_end: f64,
+    table: bool,
+    budget: &Budget,
+) -> Result<u128, CoreError> {
+    let n = sample_count(t_end, config.period, config.max_samples)?;
+    budget.check(
+        "t_end, period",
+        &format!(
+            "a digital run of {n} samples (t_end / period = {t_end} / {})",
+            config.period
+        ),
+        n as u64 + 1,
+        bytes_per_sample(config, table),
+    )
+}
+
 /// The reference at the sampling instants: index `k < n` is `t_k`, index `n` is `t_end`.
 pub trait SampledReference {
     /// `[xd, xd', xd'']` at sample `k` (time `t`).
@@ -135,6 +187,11 @@ pub trait SampledReference {
     /// `Some(xd)` for a constant target (exact in-period error bounds are then available).
     fn constant(&self) -> Option<f64> {
         None
+    }
+    /// Whether the reference is a table held beside the run (its bytes count in the run's
+    /// memory: [`TABLE_BYTES_PER_SAMPLE`] per instant).
+    fn tabulated(&self) -> bool {
+        false
     }
     /// Checks that the reference covers `instants` instants (the samples and `t_end`).
     ///
@@ -193,6 +250,9 @@ impl Table {
 impl SampledReference for Table {
     fn at(&self, k: usize, _t: f64) -> [f64; 3] {
         self.values[k]
+    }
+    fn tabulated(&self) -> bool {
+        true
     }
     fn check(&self, instants: usize) -> Result<(), CoreError> {
         if self.values.len() == instants {
@@ -634,6 +694,11 @@ fn prepare(cfg: &Config) -> Result<(Plant, Sensor, Option<Discretized>), CoreErr
     Ok((plant, sensor, disc))
 }
 
+/// The result of a call polling [`NEVER`], which is never cancelled (so always `Some`).
+fn uncancelled<T>(value: Option<T>) -> T {
+    value.expect("a call polling NEVER runs to its end")
+}
+
 /// One sample of the loop, as [`run_loop`] reports it.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Step {
@@ -672,8 +737,27 @@ pub fn run_loop(
     t_end: f64,
     n: usize,
     reference: &impl SampledReference,
-    mut sink: impl FnMut(&Step),
+    sink: impl FnMut(&Step),
 ) -> Result<End, CoreError> {
+    let end = run_loop_until(config, x0, t_end, n, reference, sink, &NEVER)?;
+    Ok(uncancelled(end))
+}
+
+/// [`run_loop`] until `cancel` is set: the token is polled every [`CANCEL_EVERY`] samples
+/// (and before the first); `Ok(None)` when the loop stopped on it, the run then incomplete
+/// (`sink` received its first samples only).
+///
+/// # Errors
+/// As [`simulate`].
+pub fn run_loop_until(
+    config: &Config,
+    x0: Vector2<f64>,
+    t_end: f64,
+    n: usize,
+    reference: &impl SampledReference,
+    mut sink: impl FnMut(&Step),
+    cancel: &Cancel,
+) -> Result<Option<End>, CoreError> {
     let cfg = *config;
     let axis = cfg.axis;
     reference.check(n + 1)?;
@@ -687,6 +771,9 @@ pub fn run_loop(
     let mut y_prev = 0.0;
     let mut u_pending = 0.0;
     for k in 0..n {
+        if k % CANCEL_EVERY == 0 && cancel.is_cancelled() {
+            return Ok(None);
+        }
         let t = k as f64 * h;
         let y = sensor.measure(x[0]);
         if k == 0 {
@@ -753,7 +840,7 @@ pub fn run_loop(
         y_prev = y;
     }
     let other_end = cfg.backlash.as_ref().map(|bl| other_body(&two, bl));
-    Ok((x, other_end, reference.at(n, t_end)))
+    Ok(Some((x, other_end, reference.at(n, t_end))))
 }
 
 /// Runs the sampled loop from the absolute state `x0` over `[0, t_end]`, storing every sample
@@ -769,9 +856,31 @@ pub fn simulate(
     t_end: f64,
     reference: &impl SampledReference,
 ) -> Result<DigitalRun, CoreError> {
+    let run = simulate_until(config, x0, t_end, reference, None, &NEVER)?;
+    Ok(uncancelled(run))
+}
+
+/// [`simulate`], first checking the run's worst-case memory against `budget` ([`check_memory`],
+/// before anything is allocated), then running until `cancel` is set (polled every
+/// [`CANCEL_EVERY`] samples): `Ok(None)` when it stopped on it (an incomplete run is never
+/// returned).
+///
+/// # Errors
+/// As [`simulate`]; above the budget, as [`check_memory`].
+pub fn simulate_until(
+    config: &Config,
+    x0: Vector2<f64>,
+    t_end: f64,
+    reference: &impl SampledReference,
+    budget: Option<&Budget>,
+    cancel: &Cancel,
+) -> Result<Option<DigitalRun>, CoreError> {
     let cfg = *config;
     let n = sample_count(t_end, cfg.period, cfg.max_samples)?;
     reference.check(n + 1)?;
+    if let Some(budget) = budget {
+        check_memory(&cfg, t_end, reference.tabulated(), budget)?;
+    }
     let mut run = DigitalRun {
         config: cfg,
         t_end,
@@ -788,23 +897,34 @@ pub fn simulate(
         other_end: None,
         target: reference.constant(),
     };
-    let (x_end, other_end, r_end) = run_loop(&cfg, x0, t_end, n, reference, |st| {
-        run.t.push(st.t);
-        run.x.push(st.x);
-        if let Some(o) = st.other {
-            run.other.push(o);
-        }
-        run.y.push(st.y);
-        run.estimate.push(st.estimate);
-        run.u.push(st.u);
-        run.relay.push(st.relay);
-        run.reference.push(st.reference);
-        run.envelope.push(st.envelope);
-    })?;
+    let end = run_loop_until(
+        &cfg,
+        x0,
+        t_end,
+        n,
+        reference,
+        |st| {
+            run.t.push(st.t);
+            run.x.push(st.x);
+            if let Some(o) = st.other {
+                run.other.push(o);
+            }
+            run.y.push(st.y);
+            run.estimate.push(st.estimate);
+            run.u.push(st.u);
+            run.relay.push(st.relay);
+            run.reference.push(st.reference);
+            run.envelope.push(st.envelope);
+        },
+        cancel,
+    )?;
+    let Some((x_end, other_end, r_end)) = end else {
+        return Ok(None);
+    };
     run.x_end = x_end;
     run.other_end = other_end;
     run.reference.push(r_end);
-    Ok(run)
+    Ok(Some(run))
 }
 
 /// The metrics of the run [`simulate`] would return, computed period by period without
@@ -819,17 +939,42 @@ pub fn simulate_metrics(
     reference: &impl SampledReference,
     opts: &MetricOptions,
 ) -> Result<Metrics, CoreError> {
+    let m = simulate_metrics_until(config, x0, t_end, reference, opts, &NEVER)?;
+    Ok(uncancelled(m))
+}
+
+/// [`simulate_metrics`] until `cancel` is set (polled every [`CANCEL_EVERY`] samples):
+/// `Ok(None)` when it stopped on it.
+///
+/// # Errors
+/// As [`simulate`].
+pub fn simulate_metrics_until(
+    config: &Config,
+    x0: Vector2<f64>,
+    t_end: f64,
+    reference: &impl SampledReference,
+    opts: &MetricOptions,
+    cancel: &Cancel,
+) -> Result<Option<Metrics>, CoreError> {
     let n = sample_count(t_end, config.period, config.max_samples)?;
     let mut acc = Accumulator::new(config.axis.beta(), t_end, reference.constant(), opts);
-    let (x_end, _, r_end) = run_loop(config, x0, t_end, n, reference, |st| {
-        acc.push(&Record {
-            t: st.t,
-            x: [st.x[0], st.x[1]],
-            u: st.u,
-            relay: st.relay,
-            reference: st.reference,
-            envelope: st.envelope,
-        });
-    })?;
-    Ok(acc.finish([x_end[0], x_end[1]], r_end))
+    let end = run_loop_until(
+        config,
+        x0,
+        t_end,
+        n,
+        reference,
+        |st| {
+            acc.push(&Record {
+                t: st.t,
+                x: [st.x[0], st.x[1]],
+                u: st.u,
+                relay: st.relay,
+                reference: st.reference,
+                envelope: st.envelope,
+            });
+        },
+        cancel,
+    )?;
+    Ok(end.map(|(x_end, _, r_end)| acc.finish([x_end[0], x_end[1]], r_end)))
 }
