@@ -245,3 +245,103 @@ rc = cruise_smc.cli.main({args!r})
 returned()
 result(rc=rc)
 """
+
+
+# -- the digital implementation (cruise_smc.digital) --------------------------------------
+DIGITAL = (
+    "import numpy as np\nimport cruise_smc.digital as dg\n"
+    "from cruise_smc.montecarlo import Uniform\n"
+    "ax = dg.torsional_axis()\n"
+    # Slow samples (~0.3-0.6 us each): continuous observer, Coulomb friction, encoder.
+    "slow = dict(period=1e-4, observer='continuous', coulomb=0.3, counts_per_rev=4000)\n"
+)
+#: A digital sweep of ~240 rows of ~20-70 ms each (seconds in all on two cores).
+DIGITAL_SPEC = (
+    "spec = {'x1': Uniform(-1, 1), 'x2': Uniform(-1, 1), 'b': 2.427, 'alpha': 4.854,\n"
+    "        'beta': 1.0, 'period': 1e-4, 'observer': 'continuous', 'coulomb': 0.3,\n"
+    "        'counts_per_rev': 4000}\n"
+)
+
+CASES.update(
+    {
+        # One stored run of 1.5e7 samples (~5-10 s): Ctrl-C raises, no run comes back; the
+        # process is sound afterwards (a short run equals the same run in a fresh call).
+        "digital_simulate": DIGITAL
+        + """
+started()
+try:
+    dg.simulate(ax, (0.5, 1.5), 1500.0, max_samples=2 * 10**7, seed=0, **slow)
+    returned()
+    raised = None
+except KeyboardInterrupt:
+    returned()
+    raised = "KeyboardInterrupt"
+a = dg.simulate(ax, (0.5, 1.5), 0.5, seed=0, **slow)
+b = dg.simulate(ax, (0.5, 1.5), 0.5, seed=0, **slow)
+result(raised=raised, after=bool(np.array_equal(a.x, b.x) and len(a) == 5000))
+""",
+        # A sweep interrupted between and inside rows: exactly the rows that ran, resumed
+        # bit-identical to an uninterrupted sweep.
+        "digital_monte_carlo": DIGITAL
+        + DIGITAL_SPEC
+        + """
+n = 240
+kw = dict(seed=7, t_end=4.0, chunk_size=32)
+started()
+part = dg.monte_carlo(spec, n, **kw)
+returned()
+nr = part.status == dg.NOT_RUN
+resumed = dg.monte_carlo(spec, n, resume=part, **kw)
+whole = dg.monte_carlo(spec, n, **kw)
+bits = lambda a: np.ascontiguousarray(a).view(np.uint8)
+same = all(np.array_equal(bits(v), bits(whole.metrics[k])) for k, v in resumed.metrics.items())
+same &= all(np.array_equal(bits(v), bits(whole.inputs[k])) for k, v in resumed.inputs.items())
+same &= bool(np.array_equal(resumed.status, whole.status))
+# The rows that ran hold the metrics of the uninterrupted sweep.
+ran_same = all(np.array_equal(bits(v[~nr]), bits(whole.metrics[k][~nr]))
+               for k, v in part.metrics.items())
+q = part.quantiles("position_bound", 0.5)
+vals = whole.metrics["position_bound"][part.valid]
+result(interrupted=part.interrupted, completed=part.n_completed, n=n,
+       completed_is_status=bool(np.array_equal(part.completed, ~nr)),
+       not_run_nan=bool(all(np.isnan(v[nr]).all() for v in part.metrics.values())
+                        and all(np.isnan(v[nr]).all() for v in part.inputs.values())),
+       valid=int(part.valid.sum()), rows=len(part.to_pandas()),
+       median_ok=bool(q == np.quantile(vals[~np.isnan(vals)], 0.5)),
+       ran_same=bool(ran_same), resumed_complete=not resumed.interrupted, same=bool(same))
+""",
+        # run_chunk of two rows of ~3e6 samples each (seconds): Ctrl-C stops them inside
+        # the runs; neither row counts as run.
+        "digital_run_chunk": DIGITAL
+        + DIGITAL_SPEC
+        + """
+opts = dg.DigitalSweepOptions(t_end=300.0, max_samples=10**7)
+sampler = dg._sampler(spec, 2, 3, "random")
+started()
+part = dg.run_chunk(sampler, opts, 0, 2)
+returned()
+result(status=[int(s) for s in part["status"]],
+       nan=bool(all(np.isnan(part[k]).all() for k in dg.METRIC_NAMES)))
+""",
+    }
+)
+
+#: A digital CLI sweep: as ``digital_monte_carlo``, through ``cruise-smc sweep``.
+DIGITAL_SWEEP_TOML = """
+engine = "digital"
+n = 240
+seed = 7
+[inputs]
+x1 = {uniform = [-1, 1]}
+x2 = {uniform = [-1, 1]}
+b = 2.427
+alpha = 4.854
+beta = 1.0
+period = 1e-4
+observer = "continuous"
+coulomb = 0.3
+counts_per_rev = 4000
+[run]
+t_end = 4.0
+chunk_size = 32
+"""

@@ -33,6 +33,7 @@ __all__ = [
     "classify_analytic",
     "digital_check_gain",
     "digital_check_gain_for_any_b",
+    "digital_check_memory",
     "digital_input_names",
     "digital_names",
     "digital_observer_poles",
@@ -313,7 +314,15 @@ def digital_simulate(
     settings: Any,
     target: float,
     reference: npt.NDArray[np.float64] | None,
+    memory_budget: int | str | None = None,
 ) -> DigitalRun: ...
+def digital_check_memory(
+    params: tuple[float, float, float, float],
+    t_end: float,
+    settings: Any,
+    table: bool,
+    memory_budget: int | str | None = None,
+) -> int: ...
 def digital_observer_poles(
     b: float, gain: tuple[float, float], period: float | None = None
 ) -> tuple[list[tuple[float, float]], list[tuple[float, float]] | None]: ...
@@ -333,5 +342,5 @@ def digital_run_batch(
     band: float,
     flag_invalid: bool,
     threads: int | None,
-) -> None: ...
+) -> tuple[list[tuple[int, int]], bool]: ...
 def digital_input_names() -> list[str]: ...

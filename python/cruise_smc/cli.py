@@ -390,7 +390,7 @@ def cmd_basin(ns: argparse.Namespace) -> int:
 
 # -- sweep --------------------------------------------------------------------------------
 def cmd_sweep(ns: argparse.Namespace) -> int:
-    from .montecarlo import monte_carlo
+    from .montecarlo import SweepResult, monte_carlo
     from .sweepconfig import check_output, load_config, partial_path, read_partial
 
     cfg = load_config(ns.config)
@@ -413,14 +413,13 @@ def cmd_sweep(ns: argparse.Namespace) -> int:
         sweep_bytes_per_sample(cfg),
         "sample",
     )
-    if cfg.engine == "digital":
-        if ns.resume is not None:
-            raise UsageError("--resume: only exact sweeps can be resumed")
-        return _digital_sweep(cfg, n, Path(out), ns.dask)
     resume = None
     if ns.resume is not None:
         resume = read_partial(ns.resume, cfg, n)
         print(f"{PROG} sweep: resuming {ns.resume}: {resume.n_completed}/{n} samples done")
+    if cfg.engine == "digital":
+        return _digital_sweep(cfg, n, Path(out), ns, resume)
+    assert resume is None or isinstance(resume, SweepResult)  # read_partial of an exact config
     sweep = monte_carlo(
         cfg.spec,
         n,
@@ -449,15 +448,20 @@ def cmd_sweep(ns: argparse.Namespace) -> int:
         q = sweep.quantiles("settle")
         print("  settle time quantiles (s): " + ", ".join(f"{k:.0%} {v:.4g}" for k, v in q.items()))
     if interrupted:
-        print(
-            f"{PROG} sweep: interrupted; {sweep.n_completed} of {n} samples saved to {path} "
-            f"(partial; {out} not written). Resume with: {PROG} sweep {ns.config} --resume "
-            f"{path}" + (f" --n {n}" if ns.n is not None else ""),
-            file=sys.stderr,
-        )
+        _say_interrupted(ns, sweep.n_completed, n, path, out)
         return 130
     print(f"outcomes written to {path}")
     return 0
+
+
+def _say_interrupted(ns: argparse.Namespace, done: int, n: int, path: Path, out: Any) -> None:
+    """What an interrupted sweep saved, where, and how to resume it (on stderr)."""
+    print(
+        f"{PROG} sweep: interrupted; {done} of {n} samples saved to {path} "
+        f"(partial; {out} not written). Resume with: {PROG} sweep {ns.config} --resume "
+        f"{path}" + (f" --n {n}" if ns.n is not None else ""),
+        file=sys.stderr,
+    )
 
 
 def _write_atomic(sweep: Any, path: Path, partial: bool) -> Path:
@@ -490,25 +494,41 @@ def sweep_bytes_per_sample(cfg: SweepConfig) -> int:
     return 2 * (drawn + outcomes) + (drawn if cfg.method == "lhs" else 0)
 
 
-def _digital_sweep(cfg: SweepConfig, n: int, out: Path, dask: str | None) -> int:
+def _digital_sweep(cfg: SweepConfig, n: int, out: Path, ns: argparse.Namespace, resume: Any) -> int:
     from . import digital as dg
-    from .sweepconfig import write_outcomes
+    from .sweepconfig import partial_path
 
     sweep = dg.monte_carlo(
-        cfg.spec, n, seed=cfg.seed, method=cfg.method, client=dask, **cfg.options
+        cfg.spec,
+        n,
+        seed=cfg.seed,
+        method=cfg.method,
+        client=ns.dask,
+        resume=resume,
+        **cfg.options,
     )
     valid = int(np.count_nonzero(sweep.valid))
-    require_valid(
-        valid,
-        n,
-        "digital runs",
-        "e.g. period <= 0 or longer than run.t_end, alpha <= b*beta + |d|, counts_per_rev < 0",
+    if sweep.n_completed > 0:
+        require_valid(
+            valid,
+            sweep.n_completed,
+            "digital runs",
+            "e.g. period <= 0 or longer than run.t_end, alpha <= b*beta + |d|, counts_per_rev < 0",
+        )
+    interrupted = sweep.interrupted
+    # As the exact sweep: an interrupted sweep writes NAME.partial.SUFFIX, never the file.
+    path = _write_atomic(sweep, partial_path(out) if interrupted else out, interrupted)
+    # valid / completed: an interrupted sweep counts the runs that ran, no others.
+    print(
+        f"cruise-smc sweep (digital): {valid}/{sweep.n_completed} valid runs "
+        f"(seed {cfg.seed}, {cfg.method})"
     )
-    path = write_outcomes(sweep, out)
-    print(f"cruise-smc sweep (digital): {valid}/{n} valid runs (seed {cfg.seed}, {cfg.method})")
     for metric in ("position_bound", "velocity_bound", "switching_frequency"):
         q = sweep.quantiles(metric)
         print(f"  {metric:20s} 5% {q[0]:.4g}, 50% {q[1]:.4g}, 95% {q[2]:.4g}")
+    if interrupted:
+        _say_interrupted(ns, sweep.n_completed, n, path, out)
+        return 130
     print(f"outcomes written to {path}")
     return 0
 

@@ -30,6 +30,7 @@ friction and backlash are not combined.
 
 from __future__ import annotations
 
+import dataclasses
 import numbers
 from collections.abc import Mapping
 from dataclasses import dataclass, replace
@@ -38,10 +39,11 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import numpy.typing as npt
 
-from . import _core
+from . import _core, memory
 from ._validate import count, optional_real, real, real_array
 from ._validate import threads as _threads
 from .axis import Axis
+from .memory import MemoryBudget
 from .montecarlo import DEFAULT_CHUNK, Choice, Sampler, _chunks
 from .reference import Reference
 
@@ -62,6 +64,7 @@ __all__ = [
     "INPUT_DEFAULTS",
     "INPUT_NAMES",
     "METRIC_NAMES",
+    "NOT_RUN",
     "OBSERVERS",
     "DigitalMetrics",
     "DigitalSweep",
@@ -117,6 +120,9 @@ INPUT_NAMES: tuple[str, ...] = tuple(_core.digital_input_names())
 #: Defaults of the digital sweep inputs that are not required (``period`` in s,
 #: ``counts_per_rev = 0``: unquantized, as in :func:`simulate`; ``backlash = 0``: rigid,
 #: ``delay`` 0 or 1, ``observer`` the index in :data:`OBSERVERS` of ``"discrete"``).
+#: Status of a sweep row that did not run (the sweep was interrupted), as
+#: :attr:`cruise_smc.RunStatus.NOT_RUN`; 0 is a run that reached its horizon, 4 an invalid row.
+NOT_RUN = 255
 INPUT_DEFAULTS: dict[str, float] = {
     "d": 0.0,
     "target": 0.0,
@@ -526,6 +532,7 @@ def simulate(
     load_fraction: float = 0.5,
     measure: str = "motor",
     max_samples: int = DEFAULT_MAX_SAMPLES,
+    memory_budget: MemoryBudget = None,
 ) -> DigitalTrajectory:
     """Simulate the digital controller on one axis, exactly between samples.
 
@@ -568,12 +575,24 @@ def simulate(
     max_samples : int
         Bound on the number of samples (an error beyond it, never a hang). The stored run
         takes about 113 bytes per sample (129 with backlash): raise it knowingly.
+    memory_budget : int or str, optional
+        Bytes the stored run may take (``t_end / period`` samples of :data:`BYTES_PER_SAMPLE`,
+        16 more with backlash, 24 more with a :class:`Reference` table), e.g. ``"1G"``;
+        default ``CRUISE_SMC_MEMORY_BUDGET`` or 50% of the physical memory
+        (:mod:`cruise_smc.memory`). Checked by the core before the run starts.
 
     Raises
     ------
     TypeError, ValueError
         Bad arguments, named (non-positive period, period longer than the horizon,
-        non-finite values, negative friction, negative counts, unstable observer).
+        non-finite values, negative friction, negative counts, unstable observer); a run
+        above the memory budget (``invalid input t_end, period: a digital run of N samples
+        ... needs B bytes ..., more than the memory budget of ...``).
+    KeyboardInterrupt
+        Ctrl-C during the run (the core stops within 1024 samples; signals are checked every
+        10 ms): a run is never returned incomplete.
+    RuntimeError
+        An internal error of the core (a panic), with its message.
     """
     if not isinstance(axis, Axis):
         raise TypeError(f"axis must be a cruise_smc.Axis, got {type(axis).__name__}")
@@ -595,7 +614,10 @@ def simulate(
         max_samples,
     )
     table = None
+    budget = memory._arg(memory_budget)
     if isinstance(target, Reference):
+        # The run's memory (with the table) is checked before the table is made.
+        _core.digital_check_memory(axis.params, t_end_f, s, True, budget)
         n = _core.digital_sample_count(t_end_f, s.period, s.max_samples)
         times = np.append(np.arange(n, dtype=np.float64) * s.period, t_end_f)
         table = np.ascontiguousarray(np.column_stack(target.evaluate(times)))
@@ -603,7 +625,9 @@ def simulate(
         xd = 0.0
     else:
         ref = xd = real("target", target)
-    run = _core.digital_simulate(axis.params, (float(x0a[0]), float(x0a[1])), t_end_f, s, xd, table)
+    run = _core.digital_simulate(
+        axis.params, (float(x0a[0]), float(x0a[1])), t_end_f, s, xd, table, budget
+    )
     return DigitalTrajectory(axis, ref, s, run)
 
 
@@ -768,8 +792,10 @@ def _run_batch(
     metrics: FloatArray,
     status: npt.NDArray[np.uint8],
     options: DigitalSweepOptions,
-) -> None:
-    """The core's batch on the input columns, with the shared settings of ``options``."""
+) -> list[tuple[int, int]]:
+    """The core's batch on the input columns, with the shared settings of ``options``, under
+    the guard: returns the ranges ``(lo, hi)`` of the rows that ran (all of them unless Ctrl-C
+    stopped the call; the other rows are untouched)."""
     settings = Settings(
         gain=options.gain,
         u_max=options.u_max,
@@ -778,7 +804,7 @@ def _run_batch(
         load_fraction=options.load_fraction,
         measure=options.measure,
     )
-    _core.digital_run_batch(
+    ran, _ = _core.digital_run_batch(
         cols,
         0,
         metrics,
@@ -790,6 +816,7 @@ def _run_batch(
         True,
         options.threads,
     )
+    return ran
 
 
 def run_chunk(
@@ -798,33 +825,45 @@ def run_chunk(
     """Samples ``start..stop`` of a digital sweep: drawn inputs, metrics and status (a plain
     dict of arrays, picklable for Dask). Invalid rows are flagged, never raised; drawn
     ``counts_per_rev`` are rounded to the nearest integer (the value stored is the one run).
+    Ctrl-C stops the chunk (between rows, and inside a run within 1024 periods): the rows
+    that did not run have status :data:`NOT_RUN` and NaN metrics.
 
     Returns
     -------
     dict
         ``in_<name>`` for each uncertain input and one float64 array (``stop - start``,) per
         name of :data:`METRIC_NAMES`, and ``status`` (uint8: 0 ran, 4 invalid row: bad drawn
-        inputs, or a drawn period longer than the metrics window ``window * t_end``).
+        inputs, or a drawn period longer than the metrics window ``window * t_end``; 255
+        :data:`NOT_RUN`).
     """
-    inputs = sampler.draw(start, stop)
-    if "counts_per_rev" in sampler.uncertain:
-        inputs["counts_per_rev"] = np.rint(inputs["counts_per_rev"])
-    inputs["seed"] = _noise_seeds(sampler.seed, start, stop)
+    inputs = _draw(sampler, start, stop)
     m = stop - start
     metrics = np.full(m * len(METRIC_NAMES), np.nan)
-    status = np.zeros(m, dtype=np.uint8)
+    status = np.full(m, NOT_RUN, dtype=np.uint8)
     cols = [np.ascontiguousarray(inputs[k], dtype=np.float64) for k in INPUT_NAMES]
-    _run_batch(cols, metrics, status, options)
+    ran = np.zeros(m, dtype=bool)
+    for lo, hi in _run_batch(cols, metrics, status, options):
+        ran[lo:hi] = True
     out: dict[str, Any] = {f"in_{k}": inputs[k] for k in sampler.uncertain}
     table = metrics.reshape(m, len(METRIC_NAMES))
     # A period longer than the late window leaves it without a whole period: no bounds.
-    short = np.broadcast_to(inputs["period"] > options.window * options.t_end, (m,))
+    short = np.broadcast_to(inputs["period"] > options.window * options.t_end, (m,)) & ran
     table[short] = np.nan
     status[short] = 4
     table[:, METRIC_NAMES.index("total_variation")] += 0.0  # 0.0, never -0.0
     out.update({k: table[:, j].copy() for j, k in enumerate(METRIC_NAMES)})
     out["status"] = status
     return out
+
+
+def _draw(sampler: Sampler, start: int, stop: int) -> dict[str, FloatArray]:
+    """The input columns of samples ``start..stop``: drawn, ``counts_per_rev`` rounded, and
+    the noise seeds (a function of ``(seed, i)``)."""
+    inputs = sampler.draw(start, stop)
+    if "counts_per_rev" in sampler.uncertain:
+        inputs["counts_per_rev"] = np.rint(inputs["counts_per_rev"])
+    inputs["seed"] = _noise_seeds(sampler.seed, start, stop)
+    return inputs
 
 
 @dataclass(frozen=True, eq=False)
@@ -843,7 +882,13 @@ class DigitalSweep:
         One float64 array per name of :data:`METRIC_NAMES` (units of
         :class:`DigitalMetrics`; NaN for an invalid row).
     status : ndarray (n,), uint8
-        0 for a run that reached its horizon, 4 for an invalid row (bad drawn parameters).
+        0 for a run that reached its horizon, 4 for an invalid row (bad drawn parameters),
+        255 (:data:`NOT_RUN`) for a row that did not run (the sweep was interrupted).
+    completed : ndarray (n,), bool
+        The rows that ran (all True unless the sweep was interrupted; then the others have
+        status :data:`NOT_RUN`, NaN inputs and NaN metrics, and every count and quantile
+        covers the completed rows only). Pass an interrupted sweep as ``resume=`` to
+        :func:`monte_carlo` to finish it.
     """
 
     sampler: Sampler
@@ -851,10 +896,21 @@ class DigitalSweep:
     inputs: dict[str, FloatArray]
     metrics: dict[str, FloatArray]
     status: npt.NDArray[np.uint8]
+    completed: npt.NDArray[np.bool_]
+
+    @property
+    def interrupted(self) -> bool:
+        """Whether some rows did not run (Ctrl-C stopped the sweep)."""
+        return not bool(self.completed.all())
+
+    @property
+    def n_completed(self) -> int:
+        """Number of rows that ran."""
+        return int(np.count_nonzero(self.completed))
 
     @property
     def valid(self) -> npt.NDArray[np.bool_]:
-        """Rows that ran."""
+        """Rows that ran with valid inputs (status 0)."""
         ok: npt.NDArray[np.bool_] = self.status == 0
         return ok
 
@@ -879,13 +935,15 @@ class DigitalSweep:
         return np.asarray(np.quantile(vals, qa), dtype=np.float64)
 
     def to_pandas(self) -> pd.DataFrame:
-        """One row per sample: the uncertain inputs, the metrics and ``status``."""
+        """One row per completed sample (every sample unless interrupted): the uncertain
+        inputs, the metrics and ``status``."""
         import pandas as pd
 
         cols: dict[str, Any] = dict(self.inputs)
         cols.update(self.metrics)
         cols["status"] = self.status
-        return pd.DataFrame(cols)
+        df = pd.DataFrame(cols)
+        return df if not self.interrupted else df[self.completed]
 
 
 # The integer-valued inputs of a sweep, and the observer codes that use the gain.
@@ -1021,6 +1079,8 @@ def monte_carlo(
     chunk_size: int = DEFAULT_CHUNK,
     threads: int | None = None,
     client: Any = None,
+    resume: DigitalSweep | None = None,
+    memory_budget: MemoryBudget = None,
 ) -> DigitalSweep:
     """A Monte Carlo sweep of the digital loop with parameters and defects as uncertain
     inputs, through the same :class:`~cruise_smc.montecarlo.Sampler` (seeded blocks, Sobol,
@@ -1073,10 +1133,21 @@ def monte_carlo(
         Core threads per chunk.
     client : dask.distributed.Client, optional
         Run the chunks on a Dask cluster.
+    resume : DigitalSweep, optional
+        An interrupted sweep of the same ``spec, n, seed, method`` and shared options: its
+        completed rows are kept and only the chunks with rows not completed run, so the
+        result is bit-identical to an uninterrupted sweep.
+    memory_budget : int or str, optional
+        Bytes the sweep may hold (its inputs, metrics and one chunk's temporaries), e.g.
+        ``"4G"``; default ``CRUISE_SMC_MEMORY_BUDGET`` or 50% of the physical memory
+        (:mod:`cruise_smc.memory`). Refused before anything runs, naming ``n``.
 
     Returns
     -------
     DigitalSweep
+        Ctrl-C stops the sweep (between rows, and inside a run within 1024 periods; on Dask
+        the outstanding futures are cancelled) and returns exactly what ran: ``completed``
+        marks it, ``interrupted`` is True and the other rows have status :data:`NOT_RUN`.
 
     Raises
     ------
@@ -1084,26 +1155,98 @@ def monte_carlo(
         Unknown inputs, a required input missing, an unknown observer, a constant
         ``counts_per_rev``, ``delay`` or ``observer`` (or a value of their ``Choice``) that is
         not an integer, 0/1 or a code; bad shared options or constant entries, named as by
-        :func:`simulate` (an unstable gain names the poles). Invalid drawn rows are flagged in
-        ``status``, never raised.
+        :func:`simulate` (an unstable gain names the poles); a sweep above the memory budget;
+        a ``resume`` of another sweep. Invalid drawn rows are flagged in ``status``, never
+        raised.
     TypeError
         A spec value that is neither a number nor a distribution, a distribution other than a
         ``Choice`` for ``delay`` or ``observer``, ``threads`` not an integer.
     """
-    full: dict[str, Any] = dict(INPUT_DEFAULTS)
-    for k, v in spec.items():
-        full[k] = _coded(k, v) if k in _CODED else v
-    names = tuple(k for k in INPUT_NAMES if k != "seed")
-    sampler = Sampler(
-        full,
-        seed=seed,
-        n=n,
-        method=method,
-        names=names,
-        required=("x1", "x2", "b", "alpha", "beta"),
+    sampler = _sampler(spec, n, seed, method)
+    options = _sweep_options(
+        t_end, gain, u_max, max_samples, load_fraction, measure, window, band, threads
     )
+    if count("chunk_size", chunk_size) < 1:
+        raise ValueError("chunk_size must be >= 1")
+    k = len(sampler.uncertain)
+    chunk = min(chunk_size, n)
+    metric_bytes = 8 * len(METRIC_NAMES)
+    # Whole-sweep arrays (inputs, metrics, status, completed); one chunk's uniforms, draws,
+    # seeds, metrics, status and the copies it returns; the Latin hypercube design.
+    worst = n * (8 * k + metric_bytes + 2) + chunk * (8 * 3 * k + 8 + 2 * metric_bytes + 1)
+    worst += n * 8 * k if method == "lhs" else 0
+    memory.check("n", f"a digital sweep of {n} samples", n, -(-worst // n), memory_budget)
+    if resume is not None:
+        _check_resume(resume, sampler, options)
+    _check_shared(sampler, options)
+    chunks = _chunks(n, chunk_size)
+    if resume is None:
+        inputs = {k: np.full(n, np.nan) for k in sampler.uncertain}
+        metrics = {k: np.full(n, np.nan) for k in METRIC_NAMES}
+        status = np.full(n, NOT_RUN, dtype=np.uint8)
+        completed = np.zeros(n, dtype=bool)
+    else:
+        inputs = {k: np.array(v) for k, v in resume.inputs.items()}
+        metrics = {k: np.array(v) for k, v in resume.metrics.items()}
+        status = np.array(resume.status)
+        completed = np.array(resume.completed, dtype=bool)
+    # Only the chunks with rows not completed run.
+    todo = [i for i, (s, e) in enumerate(chunks) if not completed[s:e].all()]
+
+    def store(i: int, part: dict[str, Any]) -> bool:
+        """Store chunk ``i``; False if its batch was interrupted (it has rows not run)."""
+        s, e = chunks[i]
+        for k in sampler.uncertain:
+            inputs[k][s:e] = part[f"in_{k}"]
+        for k in METRIC_NAMES:
+            metrics[k][s:e] = part[k]
+        status[s:e] = part["status"]
+        ran = np.asarray(part["status"]) != NOT_RUN
+        completed[s:e] = ran
+        return bool(ran.all())
+
+    try:
+        if client is None:
+            for i in todo:
+                s, e = chunks[i]
+                if not store(i, run_chunk(sampler, options, s, e)):
+                    break  # Ctrl-C inside the chunk: it returned what ran
+        else:
+            import contextlib
+
+            from .distributed import map_chunks
+
+            # closing(): a Ctrl-C in the loop closes the generator, which cancels the
+            # outstanding futures.
+            with contextlib.closing(
+                map_chunks(client, sampler, options, [chunks[i] for i in todo], task=run_chunk)
+            ) as parts:
+                for j, part in parts:
+                    store(todo[j], part)
+    except KeyboardInterrupt:  # between two chunks
+        pass
+    not_run = ~completed
+    status[not_run] = NOT_RUN
+    for arr in (*inputs.values(), *metrics.values()):
+        arr[not_run] = np.nan
+    return DigitalSweep(sampler, options, inputs, metrics, status, completed)
+
+
+def _sweep_options(
+    t_end: Any,
+    gain: Any = DEFAULT_GAIN,
+    u_max: Any = None,
+    max_samples: Any = DEFAULT_MAX_SAMPLES,
+    load_fraction: Any = 0.5,
+    measure: Any = "motor",
+    window: Any = 0.5,
+    band: Any = 0.1,
+    threads: Any = None,
+) -> DigitalSweepOptions:
+    """The shared options of :func:`monte_carlo` (its keywords), checked for type (the core
+    checks the values)."""
     g = real_array("gain", gain, (2,))
-    options = DigitalSweepOptions(
+    return DigitalSweepOptions(
         t_end=real("t_end", t_end),
         gain=(float(g[0]), float(g[1])),
         u_max=optional_real("u_max", u_max),
@@ -1114,28 +1257,40 @@ def monte_carlo(
         band=real("band", band),
         threads=_threads(threads),
     )
-    if count("chunk_size", chunk_size) < 1:
-        raise ValueError("chunk_size must be >= 1")
-    _check_shared(sampler, options)
-    chunks = _chunks(n, chunk_size)
-    inputs = {k: np.full(n, np.nan) for k in sampler.uncertain}
-    metrics = {k: np.full(n, np.nan) for k in METRIC_NAMES}
-    status = np.full(n, 4, dtype=np.uint8)
 
-    def store(i: int, part: dict[str, Any]) -> None:
-        s, e = chunks[i]
-        for k in sampler.uncertain:
-            inputs[k][s:e] = part[f"in_{k}"]
-        for k in METRIC_NAMES:
-            metrics[k][s:e] = part[k]
-        status[s:e] = part["status"]
 
-    if client is None:
-        for i, (s, e) in enumerate(chunks):
-            store(i, run_chunk(sampler, options, s, e))
-    else:
-        from .distributed import map_chunks
+def _sampler(spec: Mapping[str, Any], n: int, seed: int, method: str) -> Sampler:
+    """The sampler of a digital sweep: ``spec`` with the defaults of :data:`INPUT_DEFAULTS`
+    and the integer-valued inputs mapped to codes."""
+    full: dict[str, Any] = dict(INPUT_DEFAULTS)
+    for k, v in spec.items():
+        full[k] = _coded(k, v) if k in _CODED else v
+    names = tuple(k for k in INPUT_NAMES if k != "seed")
+    return Sampler(
+        full,
+        seed=seed,
+        n=n,
+        method=method,
+        names=names,
+        required=("x1", "x2", "b", "alpha", "beta"),
+    )
 
-        for i, part in map_chunks(client, sampler, options, chunks, task=run_chunk):
-            store(i, part)
-    return DigitalSweep(sampler, options, inputs, metrics, status)
+
+def _check_resume(resume: Any, sampler: Sampler, options: DigitalSweepOptions) -> None:
+    """Refuse to resume another sweep: the same sampler (spec, seed, n, method) and shared
+    options (``threads`` may differ: results do not depend on it)."""
+    if not isinstance(resume, DigitalSweep):
+        raise TypeError(f"resume must be a DigitalSweep, got {type(resume).__name__}")
+    if resume.sampler != sampler:
+        raise ValueError(
+            "resume: the previous sweep has another spec, n, seed or method "
+            f"({resume.sampler} vs {sampler}); pass the same arguments to resume it"
+        )
+    mine = dataclasses.replace(options, threads=None)
+    theirs = dataclasses.replace(resume.options, threads=None)
+    if mine != theirs:
+        raise ValueError(f"resume: the previous sweep has other options ({theirs} vs {mine})")
+    if resume.completed.shape != (sampler.n,):
+        raise ValueError(
+            f"resume: completed has shape {resume.completed.shape}, not ({sampler.n},)"
+        )

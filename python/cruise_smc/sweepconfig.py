@@ -370,9 +370,9 @@ def write_outcomes(
 ) -> Path:
     """Write one row per completed sample (uncertain inputs, then outcomes) to ``path``:
     Parquet (pandas + pyarrow), CSV (pandas) or NetCDF (xarray; dimension ``sample``). A
-    digital sweep writes every row (uncertain inputs, metrics, ``status``: 4 flags an
-    invalid row, whose metrics are NaN). With ``partial`` (an interrupted exact sweep), the
-    first column ``sample_index`` gives each row's sample index, so that
+    digital sweep writes every completed row (uncertain inputs, metrics, ``status``: 4 flags
+    an invalid row, whose metrics are NaN). With ``partial`` (an interrupted sweep, exact or
+    digital), the first column ``sample_index`` gives each row's sample index, so that
     :func:`read_partial` can resume it (NetCDF files also get the attribute ``partial = 1``).
 
     Raises
@@ -384,7 +384,7 @@ def write_outcomes(
     """
     suffix = check_output(path)
     df = sweep.to_pandas()
-    if partial and isinstance(sweep, SweepResult):
+    if partial:
         import numpy as np
 
         df.insert(0, SAMPLE_COLUMN, np.flatnonzero(sweep.completed))
@@ -414,10 +414,12 @@ def write_outcomes(
     return path
 
 
-def read_partial(path: Path, cfg: SweepConfig, n: int) -> SweepResult:
-    """The interrupted exact sweep in ``path`` (written by ``write_outcomes(...,
-    partial=True)``) as a :class:`SweepResult` of the sweep ``cfg`` with ``n`` samples, to
-    pass as ``resume=`` to :func:`cruise_smc.montecarlo.monte_carlo`.
+def read_partial(path: Path, cfg: SweepConfig, n: int) -> SweepResult | dg.DigitalSweep:
+    """The interrupted sweep in ``path`` (written by ``write_outcomes(..., partial=True)``) as
+    the result of the sweep ``cfg`` with ``n`` samples, to pass as ``resume=``: a
+    :class:`SweepResult` for :func:`cruise_smc.montecarlo.monte_carlo`, or with ``engine =
+    "digital"`` a :class:`cruise_smc.digital.DigitalSweep` for
+    :func:`cruise_smc.digital.monte_carlo`.
 
     Raises
     ------
@@ -442,10 +444,14 @@ def read_partial(path: Path, cfg: SweepConfig, n: int) -> SweepResult:
 
         with xr.open_dataset(path) as ds:
             df = ds.to_dataframe().reset_index(drop=True)
-    sampler = Sampler(dict(cfg.spec), seed=cfg.seed, n=n, method=cfg.method)
-    fields = {f for f in SweepOptions.__dataclass_fields__}
-    options = SweepOptions(**{k: v for k, v in cfg.options.items() if k in fields})
-    expected = {SAMPLE_COLUMN, *sampler.uncertain, *OUTPUT_NAMES}
+    digital = cfg.engine == "digital"
+    if digital:
+        sampler = dg._sampler(cfg.spec, n, cfg.seed, cfg.method)
+        outputs: tuple[str, ...] = (*dg.METRIC_NAMES, "status")
+    else:
+        sampler = Sampler(dict(cfg.spec), seed=cfg.seed, n=n, method=cfg.method)
+        outputs = OUTPUT_NAMES
+    expected = {SAMPLE_COLUMN, *sampler.uncertain, *outputs}
     if SAMPLE_COLUMN not in df.columns:
         raise ValueError(
             f"--resume {path}: not a partial sweep file (no {SAMPLE_COLUMN} column); an "
@@ -466,13 +472,10 @@ def read_partial(path: Path, cfg: SweepConfig, n: int) -> SweepResult:
     inputs = {k: np.full(n, np.nan) for k in sampler.uncertain}
     for k, arr in inputs.items():
         arr[idx] = df[k].to_numpy(dtype=np.float64)
-    outs = empty_outputs(n)
-    for name, arr in outs.items():
-        arr[idx] = df[name].to_numpy().astype(arr.dtype)
     if idx.size and sampler.uncertain:
         # The first completed sample's chunk, drawn again: another seed or spec differs.
         first = int(idx.min())
-        again = sampler.draw(first, first + 1)
+        again = dg._draw(sampler, first, first + 1) if digital else sampler.draw(first, first + 1)
         for k in sampler.uncertain:
             if again[k][0] != inputs[k][first]:
                 raise ValueError(
@@ -480,5 +483,19 @@ def read_partial(path: Path, cfg: SweepConfig, n: int) -> SweepResult:
                     f"config draws {again[k][0]!r}: the file is from another sweep (seed, "
                     "inputs or method)"
                 )
+    if digital:
+        metrics = {k: np.full(n, np.nan) for k in dg.METRIC_NAMES}
+        for k, arr in metrics.items():
+            arr[idx] = df[k].to_numpy(dtype=np.float64)
+        status = np.full(n, dg.NOT_RUN, dtype=np.uint8)
+        status[idx] = df["status"].to_numpy().astype(np.uint8)
+        opts = {k: v for k, v in cfg.options.items() if k != "chunk_size"}
+        d_options = dg._sweep_options(**opts)
+        return dg.DigitalSweep(sampler, d_options, inputs, metrics, status, completed)
+    fields = {f for f in SweepOptions.__dataclass_fields__}
+    options = SweepOptions(**{k: v for k, v in cfg.options.items() if k in fields})
+    outs = empty_outputs(n)
+    for name, arr in outs.items():
+        arr[idx] = df[name].to_numpy().astype(arr.dtype)
     outcomes = BatchResult(**outs, interrupted=not bool(completed.all()))
     return SweepResult(sampler, options, inputs, outcomes, completed)

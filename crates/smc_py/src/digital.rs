@@ -3,20 +3,23 @@
 //! poles, the parallel batch and the ECP 220 constants. Converts and releases the GIL; decides
 //! nothing.
 
+use crate::guard::guard;
+use crate::{BudgetArg, budget};
 use nalgebra::Vector2;
 use numpy::ndarray::Array2;
 use numpy::{
     IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2, PyReadwriteArray1,
 };
-use pyo3::exceptions::PyValueError;
+use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::sync::PyOnceLock;
 use pyo3::types::{PyBytes, PyTuple};
 use smc_core::batch::{Column, OnInvalid};
-use smc_core::digital::batch::{DigitalInputs, DigitalOptions, run_into};
+use smc_core::digital::batch::{DigitalInputs, DigitalOptions, run_into_until};
 use smc_core::digital::observer::{self, ObserverKind, Pole};
 use smc_core::digital::sampled::{
-    self, BYTES_PER_SAMPLE, Config, DEFAULT_MAX_SAMPLES, DigitalRun, Table, sample_count,
+    self, BYTES_PER_SAMPLE, Config, DEFAULT_MAX_SAMPLES, DigitalRun, SampledReference, Table,
+    sample_count,
 };
 use smc_core::digital::{Backlash, Measured, MetricOptions, Metrics};
 use smc_core::{Axis, CoreError, ecp};
@@ -99,11 +102,68 @@ fn digital_sample_count(t_end: f64, period: f64, max_samples: u64) -> PyResult<u
     sample_count(t_end, period, max_samples).map_err(to_py)
 }
 
+/// The worst-case bytes of a stored run of these settings over `[0, t_end]` (`table`: with a
+/// tabulated reference), checked against the memory budget (`ValueError` naming `t_end,
+/// period`, the bytes needed and the budget).
+#[pyfunction]
+#[pyo3(signature = (params, t_end, settings, table, memory_budget=None))]
+#[allow(clippy::needless_pass_by_value)]
+fn digital_check_memory(
+    params: Params,
+    t_end: f64,
+    settings: Settings,
+    table: bool,
+    memory_budget: Option<BudgetArg>,
+) -> PyResult<u128> {
+    let cfg = config(params, &settings)?;
+    sampled::check_memory(&cfg, t_end, table, &budget(memory_budget)?).map_err(to_py)
+}
+
+/// Runs of at most this many samples run on the calling thread with the GIL released instead
+/// of as the guard's rayon job: at the slowest measured cost (~0.6 us per sample: continuous
+/// observer, Coulomb friction, encoder) that is under 5 ms, far within Ctrl-C's 0.5 s, and it
+/// saves the job's hand-off (~35 us, ten times a 10-sample run). A Ctrl-C meanwhile is raised
+/// by Python's handler as soon as the call returns; a panic is caught as the guard catches it.
+const INLINE_SAMPLES: usize = 8192;
+
+/// One guarded stored run: its memory checked against `budget` first, then run with the GIL
+/// released; Ctrl-C raises `KeyboardInterrupt` (an incomplete run is never returned).
+fn guarded_run(
+    py: Python<'_>,
+    cfg: &Config,
+    x0: Vector2<f64>,
+    t_end: f64,
+    reference: &(impl SampledReference + Sync),
+    budget: &smc_core::memory::Budget,
+) -> PyResult<DigitalRun> {
+    let short = sample_count(t_end, cfg.period, cfg.max_samples).is_ok_and(|n| n <= INLINE_SAMPLES);
+    if short {
+        sampled::check_memory(cfg, t_end, reference.tabulated(), budget).map_err(to_py)?;
+        let joined = py.detach(|| {
+            std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                sampled::simulate(cfg, x0, t_end, reference)
+            }))
+        });
+        return crate::guard::caught(joined)
+            .map_err(PyRuntimeError::new_err)?
+            .map_err(to_py);
+    }
+    let run = guard(py, |cancel| {
+        sampled::simulate_until(cfg, x0, t_end, reference, Some(budget), cancel)
+    })?
+    .or_raise()?
+    .map_err(to_py)?;
+    // Cancelled only when a signal handler raised, which `or_raise` raised above.
+    run.ok_or_else(|| PyRuntimeError::new_err("internal error: a run was cancelled unasked"))
+}
+
 /// Runs the sampled loop from the absolute state `x0`; the reference is the constant
 /// `target`, or the table `reference` (`[xd, xd', xd'']` at each sample and at `t_end`).
+/// Under the guard: the run's memory is checked against the budget before it starts, Ctrl-C
+/// raises `KeyboardInterrupt`, a panic raises `RuntimeError`.
 #[pyfunction]
-#[pyo3(signature = (params, x0, t_end, settings, target, reference))]
-#[allow(clippy::needless_pass_by_value)]
+#[pyo3(signature = (params, x0, t_end, settings, target, reference, memory_budget=None))]
+#[allow(clippy::needless_pass_by_value, clippy::too_many_arguments)]
 fn digital_simulate<'py>(
     py: Python<'py>,
     params: Params,
@@ -112,11 +172,13 @@ fn digital_simulate<'py>(
     settings: Settings,
     target: f64,
     reference: Option<PyReadonlyArray2<'py, f64>>,
+    memory_budget: Option<BudgetArg>,
 ) -> PyResult<PyDigitalRun> {
     let cfg = config(params, &settings)?;
+    let budget = budget(memory_budget)?;
     let x0 = Vector2::new(x0.0, x0.1);
     let run = match reference {
-        None => py.detach(|| sampled::simulate(&cfg, x0, t_end, &target)),
+        None => guarded_run(py, &cfg, x0, t_end, &target, &budget)?,
         Some(r) => {
             let r = r.as_array();
             if r.ncols() != 3 {
@@ -126,10 +188,9 @@ fn digital_simulate<'py>(
             }
             let table = Table::new(r.rows().into_iter().map(|v| [v[0], v[1], v[2]]).collect())
                 .map_err(to_py)?;
-            py.detach(|| sampled::simulate(&cfg, x0, t_end, &table))
+            guarded_run(py, &cfg, x0, t_end, &table, &budget)?
         }
-    }
-    .map_err(to_py)?;
+    };
     Ok(PyDigitalRun::new(run))
 }
 
@@ -460,7 +521,9 @@ const INPUTS: [&str; 15] = [
 
 /// Runs samples `start .. start + len(status)` of the 15 input columns (each of length 1 or
 /// the batch size, order of `digital_input_names()`) into `metrics` (`len(status) * 12`,
-/// row-major) and `status`, in parallel with the GIL released.
+/// row-major) and `status`, in parallel under the guard. Returns `(ran, interrupted)`: the
+/// ranges `(lo, hi)` of rows that ran (the others are untouched) and whether Ctrl-C stopped
+/// the call (a partial result, not an exception).
 #[pyfunction]
 #[pyo3(signature = (inputs, start, metrics, status, t_end, settings, window, band, flag_invalid, threads))]
 #[allow(clippy::too_many_arguments, clippy::needless_pass_by_value)]
@@ -476,7 +539,7 @@ fn digital_run_batch(
     band: f64,
     flag_invalid: bool,
     threads: Option<usize>,
-) -> PyResult<()> {
+) -> PyResult<(Vec<(usize, usize)>, bool)> {
     if inputs.len() != INPUTS.len() {
         return Err(PyValueError::new_err(format!(
             "invalid input inputs: expected {} columns {INPUTS:?}, got {}",
@@ -520,13 +583,18 @@ fn digital_run_batch(
     } else {
         OnInvalid::Raise
     };
-    py.detach(|| {
+    let (ran, interrupted) = guard(py, |cancel| {
         smc_core::batch::with_threads(threads, || {
-            run_into(&inp, start, &opts, metrics, status, on_invalid)
+            run_into_until(&inp, start, &opts, metrics, status, on_invalid, cancel)
         })
-    })
-    .and_then(|r| r)
-    .map_err(to_py)
+        .and_then(|r| r)
+    })?
+    .partial(py)?;
+    let ran = ran.map_err(to_py)?;
+    Ok((
+        ran.ranges.iter().map(|r| (r.start, r.end)).collect(),
+        interrupted,
+    ))
 }
 
 /// Input column names of `digital_run_batch`.
@@ -539,6 +607,7 @@ fn digital_input_names() -> Vec<&'static str> {
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(digital_sample_count, m)?)?;
     m.add_function(wrap_pyfunction!(digital_simulate, m)?)?;
+    m.add_function(wrap_pyfunction!(digital_check_memory, m)?)?;
     m.add_function(wrap_pyfunction!(digital_observer_poles, m)?)?;
     m.add_function(wrap_pyfunction!(digital_check_gain, m)?)?;
     m.add_function(wrap_pyfunction!(digital_check_gain_for_any_b, m)?)?;

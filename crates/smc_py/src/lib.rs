@@ -269,12 +269,12 @@ fn classify_analytic<'py>(
 
 /// A per-call memory budget: bytes, or a size such as `"512M"`, `"1.5G"`, `"25%"`.
 #[derive(FromPyObject)]
-enum BudgetArg {
+pub(crate) enum BudgetArg {
     Bytes(u64),
     Text(String),
 }
 
-fn budget(per_call: Option<BudgetArg>) -> PyResult<Budget> {
+pub(crate) fn budget(per_call: Option<BudgetArg>) -> PyResult<Budget> {
     let per_call = match per_call {
         None => None,
         Some(BudgetArg::Bytes(b)) => Some(Budget::argument(b).map_err(to_py)?),
