@@ -252,10 +252,10 @@ DIGITAL = (
     "import numpy as np\nimport cruise_smc.digital as dg\n"
     "from cruise_smc.montecarlo import Uniform\n"
     "ax = dg.torsional_axis()\n"
-    # Slow samples (~0.3-0.6 us each): continuous observer, Coulomb friction, encoder.
+    # Slow samples (~1 us each): continuous observer, Coulomb friction, encoder.
     "slow = dict(period=1e-4, observer='continuous', coulomb=0.3, counts_per_rev=4000)\n"
 )
-#: A digital sweep of ~240 rows of ~20-70 ms each (seconds in all on two cores).
+#: A digital sweep of 240 rows of 40000 samples (~40 ms each: seconds in all on two cores).
 DIGITAL_SPEC = (
     "spec = {'x1': Uniform(-1, 1), 'x2': Uniform(-1, 1), 'b': 2.427, 'alpha': 4.854,\n"
     "        'beta': 1.0, 'period': 1e-4, 'observer': 'continuous', 'coulomb': 0.3,\n"
@@ -264,7 +264,7 @@ DIGITAL_SPEC = (
 
 CASES.update(
     {
-        # One stored run of 1.5e7 samples (~5-10 s): Ctrl-C raises, no run comes back; the
+        # One stored run of 1.5e7 samples (~15 s): Ctrl-C raises, no run comes back; the
         # process is sound afterwards (a short run equals the same run in a fresh call).
         "digital_simulate": DIGITAL
         + """

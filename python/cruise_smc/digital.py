@@ -117,12 +117,12 @@ METRIC_NAMES, OBSERVERS = (tuple(n) for n in _core.digital_names())
 #: Input columns of a digital sweep (:func:`monte_carlo`), in the order the core reads them;
 #: ``seed`` (the per-sample noise seed) is derived, never given in the spec.
 INPUT_NAMES: tuple[str, ...] = tuple(_core.digital_input_names())
+#: Status of a sweep row that did not run (the sweep was interrupted), as
+#: ``cruise_smc.RunStatus.NOT_RUN``; 0 is a run that reached its horizon, 4 an invalid row.
+NOT_RUN = 255
 #: Defaults of the digital sweep inputs that are not required (``period`` in s,
 #: ``counts_per_rev = 0``: unquantized, as in :func:`simulate`; ``backlash = 0``: rigid,
 #: ``delay`` 0 or 1, ``observer`` the index in :data:`OBSERVERS` of ``"discrete"``).
-#: Status of a sweep row that did not run (the sweep was interrupted), as
-#: :attr:`cruise_smc.RunStatus.NOT_RUN`; 0 is a run that reached its horizon, 4 an invalid row.
-NOT_RUN = 255
 INPUT_DEFAULTS: dict[str, float] = {
     "d": 0.0,
     "target": 0.0,

@@ -120,10 +120,11 @@ fn digital_check_memory(
 }
 
 /// Runs of at most this many samples run on the calling thread with the GIL released instead
-/// of as the guard's rayon job: at the slowest measured cost (~0.6 us per sample: continuous
-/// observer, Coulomb friction, encoder) that is under 5 ms, far within Ctrl-C's 0.5 s, and it
-/// saves the job's hand-off (~35 us, ten times a 10-sample run). A Ctrl-C meanwhile is raised
-/// by Python's handler as soon as the call returns; a panic is caught as the guard catches it.
+/// of as the guard's rayon job: at the slowest measured cost (~1.1 us per sample: continuous
+/// observer with Coulomb friction or backlash) that is under 10 ms, far within Ctrl-C's
+/// 0.5 s, and it saves the job's hand-off (~35 us, ten times a 10-sample run). A Ctrl-C
+/// meanwhile is raised by Python's handler as soon as the call returns; a panic is caught as
+/// the guard catches it.
 const INLINE_SAMPLES: usize = 8192;
 
 /// One guarded stored run: its memory checked against `budget` first, then run with the GIL
@@ -148,11 +149,11 @@ fn guarded_run(
             .map_err(PyRuntimeError::new_err)?
             .map_err(to_py);
     }
-    let run = guard(py, |cancel| {
-        sampled::simulate_until(cfg, x0, t_end, reference, Some(budget), cancel)
-    })?
-    .or_raise()?
-    .map_err(to_py)?;
+    // Checked and allocated here, run on the guard's worker (see `sampled::Pending`).
+    let pending = sampled::Pending::new(cfg, x0, t_end, reference, Some(budget)).map_err(to_py)?;
+    let run = guard(py, |cancel| pending.run_until(reference, cancel))?
+        .or_raise()?
+        .map_err(to_py)?;
     // Cancelled only when a signal handler raised, which `or_raise` raised above.
     run.ok_or_else(|| PyRuntimeError::new_err("internal error: a run was cancelled unasked"))
 }

@@ -863,7 +863,7 @@ pub fn simulate(
 /// [`simulate`], first checking the run's worst-case memory against `budget` ([`check_memory`],
 /// before anything is allocated), then running until `cancel` is set (polled every
 /// [`CANCEL_EVERY`] samples): `Ok(None)` when it stopped on it (an incomplete run is never
-/// returned).
+/// returned). The same as [`Pending::new`] then [`Pending::run_until`].
 ///
 /// # Errors
 /// As [`simulate`]; above the budget, as [`check_memory`].
@@ -875,56 +875,99 @@ pub fn simulate_until(
     budget: Option<&Budget>,
     cancel: &Cancel,
 ) -> Result<Option<DigitalRun>, CoreError> {
-    let cfg = *config;
-    let n = sample_count(t_end, cfg.period, cfg.max_samples)?;
-    reference.check(n + 1)?;
-    if let Some(budget) = budget {
-        check_memory(&cfg, t_end, reference.tabulated(), budget)?;
+    Pending::new(config, x0, t_end, reference, budget)?.run_until(reference, cancel)
+}
+
+/// A stored run ready to start: its samples counted, its reference and memory checked, its
+/// buffers allocated (on the thread that makes it: a caller that runs the loop on a worker
+/// thread makes it on its own, so that the buffers come from, and return to, its allocator
+/// arena instead of being mapped afresh on the worker's at every call).
+#[derive(Debug)]
+pub struct Pending {
+    run: DigitalRun,
+    x0: Vector2<f64>,
+    n: usize,
+}
+
+impl Pending {
+    /// Checks a run as [`simulate_until`] does before it starts (memory against `budget` if
+    /// given) and allocates its buffers.
+    ///
+    /// # Errors
+    /// As [`simulate_until`], before the loop.
+    pub fn new(
+        config: &Config,
+        x0: Vector2<f64>,
+        t_end: f64,
+        reference: &impl SampledReference,
+        budget: Option<&Budget>,
+    ) -> Result<Self, CoreError> {
+        let cfg = *config;
+        let n = sample_count(t_end, cfg.period, cfg.max_samples)?;
+        reference.check(n + 1)?;
+        if let Some(budget) = budget {
+            check_memory(&cfg, t_end, reference.tabulated(), budget)?;
+        }
+        let run = DigitalRun {
+            config: cfg,
+            t_end,
+            t: Vec::with_capacity(n),
+            x: Vec::with_capacity(n),
+            other: Vec::with_capacity(if cfg.backlash.is_some() { n } else { 0 }),
+            y: Vec::with_capacity(n),
+            estimate: Vec::with_capacity(n),
+            u: Vec::with_capacity(n),
+            relay: Vec::with_capacity(n),
+            reference: Vec::with_capacity(n + 1),
+            envelope: Vec::with_capacity(n),
+            x_end: x0,
+            other_end: None,
+            target: reference.constant(),
+        };
+        Ok(Self { run, x0, n })
     }
-    let mut run = DigitalRun {
-        config: cfg,
-        t_end,
-        t: Vec::with_capacity(n),
-        x: Vec::with_capacity(n),
-        other: Vec::with_capacity(if cfg.backlash.is_some() { n } else { 0 }),
-        y: Vec::with_capacity(n),
-        estimate: Vec::with_capacity(n),
-        u: Vec::with_capacity(n),
-        relay: Vec::with_capacity(n),
-        reference: Vec::with_capacity(n + 1),
-        envelope: Vec::with_capacity(n),
-        x_end: x0,
-        other_end: None,
-        target: reference.constant(),
-    };
-    let end = run_loop_until(
-        &cfg,
-        x0,
-        t_end,
-        n,
-        reference,
-        |st| {
-            run.t.push(st.t);
-            run.x.push(st.x);
-            if let Some(o) = st.other {
-                run.other.push(o);
-            }
-            run.y.push(st.y);
-            run.estimate.push(st.estimate);
-            run.u.push(st.u);
-            run.relay.push(st.relay);
-            run.reference.push(st.reference);
-            run.envelope.push(st.envelope);
-        },
-        cancel,
-    )?;
-    let Some((x_end, other_end, r_end)) = end else {
-        return Ok(None);
-    };
-    run.x_end = x_end;
-    run.other_end = other_end;
-    run.reference.push(r_end);
-    Ok(Some(run))
+
+    /// Runs the loop on `reference` (the one given to [`Pending::new`]) until `cancel` is set:
+    /// `Ok(None)` when it stopped on it.
+    ///
+    /// # Errors
+    /// As [`simulate`] (the errors found by the loop: `x0`, the defects, the observer).
+    pub fn run_until(
+        self,
+        reference: &impl SampledReference,
+        cancel: &Cancel,
+    ) -> Result<Option<DigitalRun>, CoreError> {
+        let Self { mut run, x0, n } = self;
+        let cfg = run.config;
+        let end = run_loop_until(
+            &cfg,
+            x0,
+            run.t_end,
+            n,
+            reference,
+            |st| {
+                run.t.push(st.t);
+                run.x.push(st.x);
+                if let Some(o) = st.other {
+                    run.other.push(o);
+                }
+                run.y.push(st.y);
+                run.estimate.push(st.estimate);
+                run.u.push(st.u);
+                run.relay.push(st.relay);
+                run.reference.push(st.reference);
+                run.envelope.push(st.envelope);
+            },
+            cancel,
+        )?;
+        let Some((x_end, other_end, r_end)) = end else {
+            return Ok(None);
+        };
+        run.x_end = x_end;
+        run.other_end = other_end;
+        run.reference.push(r_end);
+        Ok(Some(run))
+    }
 }
 
 /// The metrics of the run [`simulate`] would return, computed period by period without
