@@ -18,7 +18,7 @@ import tempfile
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
-from sigint import CASES, SWEEP_TOML, cli_case, interrupt
+from sigint import CASES, DIGITAL_SWEEP_TOML, SWEEP_TOML, cli_case, interrupt
 
 
 def cases(tmp: Path) -> dict[str, str]:
@@ -36,6 +36,18 @@ def cases(tmp: Path) -> dict[str, str]:
         ),
         "cruise-smc basin": cli_case(["basin", "--n", "3200", "--npz", str(tmp / "b.npz")]),
     }
+    dcfg = tmp / "digital.toml"
+    dcfg.write_text(DIGITAL_SWEEP_TOML, encoding="utf-8")
+    out.update(
+        {
+            "dg.simulate": CASES["digital_simulate"],
+            "dg.run_chunk": CASES["digital_run_chunk"],
+            "dg.monte_carlo": CASES["digital_monte_carlo"],
+            "cruise-smc sweep digital": cli_case(
+                ["sweep", str(dcfg), "--out", str(tmp / "d.parquet")]
+            ),
+        }
+    )
     return out
 
 
