@@ -43,6 +43,7 @@ def cases(tmp: Path) -> dict[str, str]:
             "dg.simulate": CASES["digital_simulate"],
             "dg.run_chunk": CASES["digital_run_chunk"],
             "dg.monte_carlo": CASES["digital_monte_carlo"],
+            "dg.monte_carlo (Dask)": CASES["digital_monte_carlo_dask"],
             "cruise-smc sweep digital": cli_case(
                 ["sweep", str(dcfg), "--out", str(tmp / "d.parquet")]
             ),

@@ -345,3 +345,24 @@ counts_per_rev = 4000
 t_end = 4.0
 chunk_size = 32
 """
+
+#: A digital sweep on a local Dask cluster: Ctrl-C cancels the outstanding futures.
+CASES["digital_monte_carlo_dask"] = (
+    DIGITAL
+    + DIGITAL_SPEC
+    + """
+import distributed
+with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+                              dashboard_address=None) as cluster, \\
+        distributed.Client(cluster) as client:
+    started()
+    part = dg.monte_carlo(spec, 20 * 16, seed=3, t_end=4.0, chunk_size=16, client=client)
+    returned()
+    deadline = time.monotonic() + 30
+    while cluster.scheduler.tasks and time.monotonic() < deadline:
+        time.sleep(0.05)
+    result(interrupted=part.interrupted, completed=part.n_completed, n=part.sampler.n,
+           left=len(cluster.scheduler.tasks),
+           not_run=int((part.status == dg.NOT_RUN).sum()))
+"""
+)

@@ -215,3 +215,15 @@ def test_digital_sweep_refused_naming_n() -> None:
     assert "more than the memory budget of 10485760 bytes" in msg
     small = dg.monte_carlo(spec, 4, seed=1, t_end=1.0, memory_budget="10M")
     assert small.n_completed == 4
+
+
+def test_digital_dask_sweep_interrupted_cancels_outstanding_futures() -> None:
+    pytest.importorskip("distributed")
+    got = interrupt(CASES["digital_monte_carlo_dask"], delay=2.0, timeout=300)
+    assert got.returncode == 0, got.stderr
+    assert got.seconds is not None and got.seconds < HANG
+    r = got.result
+    assert r["interrupted"] is True and r["completed"] < r["n"]
+    assert r["completed"] % 16 == 0  # whole chunks: a Dask task is never cut
+    assert r["not_run"] == r["n"] - r["completed"]
+    assert r["left"] == 0
