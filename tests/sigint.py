@@ -255,7 +255,7 @@ DIGITAL = (
     # Slow samples (~1 us each): continuous observer, Coulomb friction, encoder.
     "slow = dict(period=1e-4, observer='continuous', coulomb=0.3, counts_per_rev=4000)\n"
 )
-#: A digital sweep of 240 rows of 40000 samples (~40 ms each: seconds in all on two cores).
+#: A digital sweep of 240 rows of 40000 samples (~40 ms each: ~10 s on one thread).
 DIGITAL_SPEC = (
     "spec = {'x1': Uniform(-1, 1), 'x2': Uniform(-1, 1), 'b': 2.427, 'alpha': 4.854,\n"
     "        'beta': 1.0, 'period': 1e-4, 'observer': 'continuous', 'coulomb': 0.3,\n"
@@ -286,7 +286,7 @@ result(raised=raised, after=bool(np.array_equal(a.x, b.x) and len(a) == 5000))
         + DIGITAL_SPEC
         + """
 n = 240
-kw = dict(seed=7, t_end=4.0, chunk_size=32)
+kw = dict(seed=7, t_end=4.0, chunk_size=32, threads=1)  # ~10 s on one thread: any machine
 started()
 part = dg.monte_carlo(spec, n, **kw)
 returned()
@@ -310,12 +310,12 @@ result(interrupted=part.interrupted, completed=part.n_completed, n=n,
        median_ok=bool(q == np.quantile(vals[~np.isnan(vals)], 0.5)),
        ran_same=bool(ran_same), resumed_complete=not resumed.interrupted, same=bool(same))
 """,
-        # run_chunk of two rows of ~3e6 samples each (seconds): Ctrl-C stops them inside
+        # run_chunk of two rows of 3e7 samples each (~10-30 s): Ctrl-C stops them inside
         # the runs; neither row counts as run.
         "digital_run_chunk": DIGITAL
         + DIGITAL_SPEC
         + """
-opts = dg.DigitalSweepOptions(t_end=300.0, max_samples=10**7)
+opts = dg.DigitalSweepOptions(t_end=3000.0, max_samples=10**8)
 sampler = dg._sampler(spec, 2, 3, "random")
 started()
 part = dg.run_chunk(sampler, opts, 0, 2)
@@ -344,6 +344,7 @@ counts_per_rev = 4000
 [run]
 t_end = 4.0
 chunk_size = 32
+threads = 1
 """
 
 #: A digital sweep on a local Dask cluster: Ctrl-C cancels the outstanding futures.
