@@ -18,7 +18,15 @@ import tempfile
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
-from sigint import CASES, ROBOT_CASES, SWEEP_TOML, cli_case, interrupt, reproduce_case
+from sigint import (
+    CASES,
+    DIGITAL_SWEEP_TOML,
+    ROBOT_CASES,
+    SWEEP_TOML,
+    cli_case,
+    interrupt,
+    reproduce_case,
+)
 
 
 def cases(tmp: Path) -> dict[str, str]:
@@ -46,6 +54,19 @@ def cases(tmp: Path) -> dict[str, str]:
             ["simulate", "--t-end", "1e9", "--max-events", "10000000", "--print-events", "2"]
         ),
     }
+    dcfg = tmp / "digital.toml"
+    dcfg.write_text(DIGITAL_SWEEP_TOML, encoding="utf-8")
+    out.update(
+        {
+            "dg.simulate": CASES["digital_simulate"],
+            "dg.run_chunk": CASES["digital_run_chunk"],
+            "dg.monte_carlo": CASES["digital_monte_carlo"],
+            "dg.monte_carlo (Dask)": CASES["digital_monte_carlo_dask"],
+            "cruise-smc sweep digital": cli_case(
+                ["sweep", str(dcfg), "--out", str(tmp / "d.parquet")]
+            ),
+        }
+    )
     return out
 
 
