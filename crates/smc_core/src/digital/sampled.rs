@@ -175,7 +175,7 @@ pub fn check_memory(
             "a digital run of {n} samples (t_end / period = {t_end} / {})",
             config.period
         ),
-        n as u64 + 1,
+        u128::from(n as u64) + 1,
         bytes_per_sample(config, table),
     )
 }
