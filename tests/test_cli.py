@@ -32,6 +32,7 @@ from cruise_smc.reproduce import (
     ENGINE_DIGITAL,
     ENGINE_EXACT,
     ENGINE_ROBOT,
+    ENGINE_TABLE,
     FIG8_STARTS,
     STEPS,
     fmt,
@@ -118,7 +119,7 @@ def test_reproduce_writes_every_figure_and_the_report(default_run: tuple[Path, s
     assert sorted(p.name for p in out.glob("*.png")) == sorted(FIGURES)
     assert json.loads((out / "numbers.json").read_text()).keys() == {s.key for s in STEPS}
     # Console summary: one section per step, the output folder, the report.
-    assert f"{len(STEPS)} steps" in stdout and len(STEPS) == 8 and "report.md" in stdout
+    assert f"{len(STEPS)} steps" in stdout and len(STEPS) == 9 and "report.md" in stdout
     for step in STEPS:
         assert step.key in json.loads((out / "numbers.json").read_text())
 
@@ -132,7 +133,8 @@ def test_report_names_the_engine_of_each_step(default_run: tuple[Path, str]) -> 
     assert header.endswith(
         f"Engines: {ENGINE_EXACT} for example9, phase_plane, basins, tracking; "
         f"{ENGINE_ROBOT} for example8; "
-        f"{ENGINE_DIGITAL} for example10, example11_digital, digital_sweep."
+        f"{ENGINE_DIGITAL} for example10, example11_digital, digital_sweep; "
+        f"{ENGINE_TABLE} for claims."
     )
     assert "DOP853" in ENGINE_ROBOT and "between samples" in ENGINE_DIGITAL
     engines = {
@@ -144,6 +146,7 @@ def test_report_names_the_engine_of_each_step(default_run: tuple[Path, str]) -> 
         "example10": ENGINE_DIGITAL,
         "example11_digital": ENGINE_DIGITAL,
         "digital_sweep": ENGINE_DIGITAL,
+        "claims": ENGINE_TABLE,
     }
     assert {s.key: s.engine for s in STEPS} == engines
     lines = md.splitlines()
