@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import ast
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -331,7 +332,10 @@ def test_fig7c_peaks_are_those_of_v_with_alpha_in_newton_metres(torsional: cs.Ax
 
 # -- the claims table cannot rot ---------------------------------------------------------------
 def _defined_tests(path: Path) -> set[str]:
-    """The test functions a Python test file defines at module level."""
+    """The test functions a test file defines: module-level ``test_*`` functions of a Python
+    file, ``fn`` items of a Rust test file."""
+    if path.suffix == ".rs":
+        return set(re.findall(r"\bfn\s+(\w+)\s*\(", path.read_text(encoding="utf-8")))
     tree = ast.parse(path.read_text(encoding="utf-8"))
     return {
         n.name for n in tree.body if isinstance(n, ast.FunctionDef) and n.name.startswith("test_")
