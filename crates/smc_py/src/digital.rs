@@ -140,13 +140,7 @@ fn guarded_run(
     let short = sample_count(t_end, cfg.period, cfg.max_samples).is_ok_and(|n| n <= INLINE_SAMPLES);
     if short {
         sampled::check_memory(cfg, t_end, reference.tabulated(), budget).map_err(to_py)?;
-        let joined = py.detach(|| {
-            std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-                sampled::simulate(cfg, x0, t_end, reference)
-            }))
-        });
-        return crate::guard::caught(joined)
-            .map_err(PyRuntimeError::new_err)?
+        return crate::guard::quick(py, || sampled::simulate(cfg, x0, t_end, reference))?
             .map_err(to_py);
     }
     // Checked and allocated here, run on the guard's worker (see `sampled::Pending`).

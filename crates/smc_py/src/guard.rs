@@ -152,7 +152,7 @@ where
 }
 
 /// The worker's value, or the text of the `RuntimeError` that replaces its panic.
-pub(crate) fn caught<T>(joined: std::thread::Result<T>) -> Result<T, String> {
+fn caught<T>(joined: std::thread::Result<T>) -> Result<T, String> {
     joined.map_err(|payload| {
         format!(
             "internal error in the Rust core (a panic): {}; please report it",
