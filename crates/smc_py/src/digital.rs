@@ -4,7 +4,7 @@
 //! nothing.
 
 use crate::guard::guard;
-use crate::{BudgetArg, budget};
+use crate::{BudgetArg, budget, column};
 use nalgebra::Vector2;
 use numpy::ndarray::Array2;
 use numpy::{
@@ -14,7 +14,7 @@ use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::sync::PyOnceLock;
 use pyo3::types::{PyBytes, PyTuple};
-use smc_core::batch::{Column, OnInvalid};
+use smc_core::batch::OnInvalid;
 use smc_core::digital::batch::{DigitalInputs, DigitalOptions, run_into_until};
 use smc_core::digital::observer::{self, ObserverKind, Pole};
 use smc_core::digital::sampled::{
@@ -482,17 +482,6 @@ fn digital_names() -> (Vec<&'static str>, Vec<&'static str>) {
         Metrics::NAMES.to_vec(),
         ObserverKind::ALL.iter().map(|k| k.name()).collect(),
     )
-}
-
-fn column<'a>(name: &str, a: &'a PyReadonlyArray1<'_, f64>) -> PyResult<Column<'a>> {
-    let v = a
-        .as_slice()
-        .map_err(|_| PyValueError::new_err(format!("invalid input {name}: must be contiguous")))?;
-    Ok(if v.len() == 1 {
-        Column::Scalar(v[0])
-    } else {
-        Column::Values(v)
-    })
 }
 
 /// Input column names of a digital batch, in order.

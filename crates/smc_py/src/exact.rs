@@ -3,7 +3,7 @@
 //! rebuilt from Python data. Its numpy arrays are made once, on first access, read-only.
 
 use crate::guard::{guard, quick};
-use crate::{BudgetArg, axis, budget, to_py};
+use crate::{BudgetArg, axis, budget, column, to_py};
 use nalgebra::Vector2;
 use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2};
@@ -11,7 +11,6 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::sync::PyOnceLock;
 use pyo3::types::PyTuple;
-use smc_core::batch::Column;
 use smc_core::trajectory::Simulation;
 use smc_core::{Event, EventKind, Mode, Options, Trajectory, memory, tracking};
 
@@ -23,18 +22,6 @@ const FIRST_SLICE: usize = 8192;
 fn readonly<T>(a: Bound<'_, T>) -> PyResult<Bound<'_, T>> {
     a.as_any().call_method1("setflags", (false,))?;
     Ok(a)
-}
-
-/// A reference column from a 1-D float64 array: length 1 is one value for every time.
-fn column<'a>(name: &str, a: &'a PyReadonlyArray1<'_, f64>) -> PyResult<Column<'a>> {
-    let v = a
-        .as_slice()
-        .map_err(|_| PyValueError::new_err(format!("invalid input {name}: must be contiguous")))?;
-    Ok(if v.len() == 1 {
-        Column::Scalar(v[0])
-    } else {
-        Column::Values(v)
-    })
 }
 
 fn pairs(py: Python<'_>, v: Vec<[f64; 2]>) -> Bound<'_, PyArray2<f64>> {

@@ -129,7 +129,7 @@ fn names() -> (Vec<&'static str>, Vec<&'static str>) {
 }
 
 /// A column from a 1-D float64 array: length 1 is a scalar shared by every sample.
-fn column<'a>(name: &str, a: &'a PyReadonlyArray1<'_, f64>) -> PyResult<Column<'a>> {
+pub(crate) fn column<'a>(name: &str, a: &'a PyReadonlyArray1<'_, f64>) -> PyResult<Column<'a>> {
     let v = a
         .as_slice()
         .map_err(|_| PyValueError::new_err(format!("invalid input {name}: must be contiguous")))?;
