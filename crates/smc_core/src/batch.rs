@@ -673,7 +673,7 @@ pub fn classify_analytic(
     classify_analytic_until(inputs, n, on_invalid, &NEVER).map(|(labels, _)| labels)
 }
 
-/// [`classify_analytic`] until `cancel` is set (polled before every chunk of [`CHUNK`]
+/// [`classify_analytic`] until `cancel` is set (polled before every chunk of `CHUNK`
 /// samples): the labels and which samples were classified (the others stay [`UNDECIDED`]).
 ///
 /// # Errors
