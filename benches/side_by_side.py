@@ -13,7 +13,7 @@ ratios and PASS/FAIL for the targets of SPEC §8.
 A. One trajectory: the torsional plant of SPEC §5 (Example 9), ``b = 0.05/0.0206``,
 ``alpha = 0.1/0.0206``, ``beta = 1``, ``d = 0``, ``x0 = (0.5, 1.5)``, ``t in [0, 5]``: 76 events
 (start, slide_start, slide_end, 72 switches, end). The reference is the first case of
-``shared/reference/axis_events.json`` (40-digit computation, rounded here to float64).
+``tests/data/axis_events.json`` (40-digit computation, rounded here to float64).
 Error of an event-finding method: the largest ``|t - t_ref|``, ``|x1 - x1_ref|``,
 ``|x2 - x2_ref|`` over the events matched by index (if the counts differ, over the common
 prefix, and the row says so), and separately the final-state error at ``t = 5``; the "error"
@@ -114,9 +114,7 @@ from scipy.integrate import solve_ivp
 import cruise_smc as cs
 from cruise_smc import _core
 
-DEFAULT_REFERENCE = (
-    Path(__file__).resolve().parents[2] / "shared" / "reference" / "axis_events.json"
-)
+DEFAULT_REFERENCE = Path(__file__).resolve().parents[1] / "tests" / "data" / "axis_events.json"
 X0 = (0.5, 1.5)
 T_END = 5.0
 AXIS = cs.Axis(0.05 / 0.0206, 0.1 / 0.0206, 1.0, 0.0)
@@ -755,7 +753,7 @@ def part_a(ref: Reference, quick: bool, numba_parts: Any, log: Callable[[str], N
             f"{len(ref.t)} ({n_switch_ref} switches)",
             None,
             None,
-            "shared/reference/axis_events.json, case 0",
+            "tests/data/axis_events.json, case 0",
         ),
     )
     return rows

@@ -170,3 +170,22 @@ def test_distribution_checks() -> None:
         mc.relative(1.0, 0.1, "cauchy")
     u = np.array([0.025, 0.5, 0.975])
     np.testing.assert_allclose(mc.Normal(1.0, 2.0).ppf(u), stats.norm(1.0, 2.0).ppf(u))
+
+
+def test_resume_refuses_another_sweep(torsional: cs.Axis) -> None:
+    spec = {
+        "x1": mc.Uniform(-2, 2),
+        "x2": 0.0,
+        "b": torsional.b,
+        "alpha": torsional.alpha,
+        "beta": 1.0,
+    }
+    done = mc.monte_carlo(spec, 64, seed=1, t_end=1.0, chunk_size=16, progress=False)
+    again = mc.monte_carlo(spec, 64, seed=1, t_end=1.0, chunk_size=16, resume=done)
+    assert np.array_equal(again.outcomes.t_final, done.outcomes.t_final)
+    with pytest.raises(TypeError, match="resume must be a SweepResult, got dict"):
+        mc.monte_carlo(spec, 64, seed=1, t_end=1.0, resume={})
+    with pytest.raises(ValueError, match="another spec, n, seed or method"):
+        mc.monte_carlo(spec, 64, seed=2, t_end=1.0, resume=done)
+    with pytest.raises(ValueError, match="other stopping rules"):
+        mc.monte_carlo(spec, 64, seed=1, t_end=2.0, resume=done)

@@ -1,29 +1,24 @@
 """SPEC §7: the public high-precision reference, matched to 1e-11 through the Python API.
 
-An extra check on top of the project's own tests: the file lives outside the repository in
-``../shared/reference/``; it is required when ``CI`` is set, skipped otherwise if absent.
+An extra check on top of the project's own tests, on the copy of the reference kept in the
+repository (``tests/data/axis_events.json``: event lists computed at 40 significant digits,
+stored as 20-digit decimal strings, for the paper's examples, a disturbed case and edge cases).
 """
 
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-import pytest
 
 import cruise_smc as cs
 
-REF = Path(__file__).resolve().parents[2] / "shared" / "reference" / "axis_events.json"
+REF = Path(__file__).resolve().parent / "data" / "axis_events.json"
 
 
 def _load() -> dict[str, Any]:
-    if not REF.exists():
-        if os.environ.get("CI"):
-            pytest.fail(f"CI needs the reference file at {REF}")
-        pytest.skip(f"no reference file at {REF}")
     data: dict[str, Any] = json.loads(REF.read_text())
     return data
 

@@ -30,7 +30,6 @@ friction and backlash are not combined.
 
 from __future__ import annotations
 
-import dataclasses
 import numbers
 from collections.abc import Mapping
 from dataclasses import dataclass, replace
@@ -44,7 +43,7 @@ from ._validate import count, optional_real, real, real_array
 from ._validate import threads as _threads
 from .axis import Axis
 from .memory import MemoryBudget
-from .montecarlo import DEFAULT_CHUNK, Choice, Sampler, _chunks
+from .montecarlo import DEFAULT_CHUNK, Choice, Sampler, _check_resume, _chunks
 from .reference import Reference
 
 if TYPE_CHECKING:
@@ -1177,7 +1176,7 @@ def monte_carlo(
     worst += n * 8 * k if method == "lhs" else 0
     memory.check("n", f"a digital sweep of {n} samples", n, -(-worst // n), memory_budget)
     if resume is not None:
-        _check_resume(resume, sampler, options)
+        _check_resume(resume, DigitalSweep, sampler, options, "options")
     _check_shared(sampler, options)
     chunks = _chunks(n, chunk_size)
     if resume is None:
@@ -1274,23 +1273,3 @@ def _sampler(spec: Mapping[str, Any], n: int, seed: int, method: str) -> Sampler
         names=names,
         required=("x1", "x2", "b", "alpha", "beta"),
     )
-
-
-def _check_resume(resume: Any, sampler: Sampler, options: DigitalSweepOptions) -> None:
-    """Refuse to resume another sweep: the same sampler (spec, seed, n, method) and shared
-    options (``threads`` may differ: results do not depend on it)."""
-    if not isinstance(resume, DigitalSweep):
-        raise TypeError(f"resume must be a DigitalSweep, got {type(resume).__name__}")
-    if resume.sampler != sampler:
-        raise ValueError(
-            "resume: the previous sweep has another spec, n, seed or method "
-            f"({resume.sampler} vs {sampler}); pass the same arguments to resume it"
-        )
-    mine = dataclasses.replace(options, threads=None)
-    theirs = dataclasses.replace(resume.options, threads=None)
-    if mine != theirs:
-        raise ValueError(f"resume: the previous sweep has other options ({theirs} vs {mine})")
-    if resume.completed.shape != (sampler.n,):
-        raise ValueError(
-            f"resume: completed has shape {resume.completed.shape}, not ({sampler.n},)"
-        )

@@ -706,11 +706,14 @@ class SweepResult:
         return df[self.completed]
 
 
-def _check_resume(resume: Any, sampler: Sampler, options: SweepOptions) -> None:
-    """Refuse to resume another sweep: same sampler (spec, seed, n, method) and the same
-    stopping rules (``threads`` may differ: results do not depend on it)."""
-    if not isinstance(resume, SweepResult):
-        raise TypeError(f"resume must be a SweepResult, got {type(resume).__name__}")
+def _check_resume(
+    resume: Any, kind: type[Any], sampler: Sampler, options: Any, what: str = "stopping rules"
+) -> None:
+    """Refuse to resume another sweep (exact or digital: ``kind`` is its result class): the
+    same sampler (spec, seed, n, method) and the same options, named ``what`` in the error
+    (``threads`` may differ: results do not depend on it)."""
+    if not isinstance(resume, kind):
+        raise TypeError(f"resume must be a {kind.__name__}, got {type(resume).__name__}")
     if resume.sampler != sampler:
         raise ValueError(
             "resume: the previous sweep has another spec, n, seed or method "
@@ -719,9 +722,7 @@ def _check_resume(resume: Any, sampler: Sampler, options: SweepOptions) -> None:
     mine = dataclasses.replace(options, threads=None)
     theirs = dataclasses.replace(resume.options, threads=None)
     if mine != theirs:
-        raise ValueError(
-            f"resume: the previous sweep has other stopping rules ({theirs} vs {mine})"
-        )
+        raise ValueError(f"resume: the previous sweep has other {what} ({theirs} vs {mine})")
     if resume.completed.shape != (sampler.n,):
         raise ValueError(
             f"resume: completed has shape {resume.completed.shape}, not ({sampler.n},)"
@@ -809,7 +810,7 @@ def monte_carlo(
     worst += n * 8 * k if method == "lhs" else 0
     memory.check("n", f"a sweep of {n} samples", n, -(-worst // n), memory_budget)
     if resume is not None:
-        _check_resume(resume, sampler, options)
+        _check_resume(resume, SweepResult, sampler, options)
     # Validate the stopping rules once, on a tiny batch, and the client, before any work.
     run_chunk(Sampler(dict(spec), seed=seed, n=1, method="random"), options, 0, 1)
     if client is not None and not isinstance(client, str):

@@ -1,27 +1,21 @@
 //! SPEC §7: the public high-precision reference, matched to 1e-11 (relative to max(1, |value|)),
-//! with identical kinds and modes. An extra check: the file lives outside the repository, in
-//! `../shared/reference/` beside the project root; it is required when `CI` is set.
+//! with identical kinds and modes. An extra check on the copy kept in the repository,
+//! `tests/data/axis_events.json` (40-digit event lists stored as 20-digit decimal strings).
 
 use nalgebra::Vector2;
 use serde_json::Value;
 use smc_core::{Axis, Options, Trajectory};
 use std::path::PathBuf;
 
-fn reference() -> Option<Value> {
-    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../../../shared/reference/axis_events.json");
-    match std::fs::read_to_string(&path) {
-        Ok(text) => Some(serde_json::from_str(&text).expect("reference file is JSON")),
-        Err(e) => {
-            assert!(
-                std::env::var_os("CI").is_none(),
-                "CI needs the reference file at {}: {e}",
-                path.display()
-            );
-            eprintln!("skipping: no reference file at {}", path.display());
-            None
-        }
-    }
+fn reference() -> Value {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../tests/data/axis_events.json");
+    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| {
+        panic!(
+            "the reference file {} is part of the repository: {e}",
+            path.display()
+        )
+    });
+    serde_json::from_str(&text).expect("reference file is JSON")
 }
 
 fn num(v: &Value) -> f64 {
@@ -47,7 +41,7 @@ fn close(a: f64, b: f64) -> bool {
 
 #[test]
 fn event_cases_match_to_1e_11() {
-    let Some(r) = reference() else { return };
+    let r = reference();
     let cases = r["cases"].as_array().unwrap();
     assert!(!cases.is_empty());
     for (i, case) in cases.iter().enumerate() {
@@ -82,7 +76,7 @@ fn event_cases_match_to_1e_11() {
 
 #[test]
 fn settle_cases_match_to_1e_11() {
-    let Some(r) = reference() else { return };
+    let r = reference();
     for (i, case) in r["settle_cases"].as_array().unwrap().iter().enumerate() {
         let axis = axis_of(&case["params"]);
         let x0 = Vector2::new(num(&case["x0"][0]), num(&case["x0"][1]));

@@ -3,6 +3,7 @@
 //! poles, the parallel batch and the ECP 220 constants. Converts and releases the GIL; decides
 //! nothing.
 
+use crate::arrays::{lazy, lazy_opt};
 use crate::guard::guard;
 use crate::{BudgetArg, budget, column};
 use nalgebra::Vector2;
@@ -88,12 +89,6 @@ fn rows<const N: usize>(v: impl Iterator<Item = [f64; N]>, n: usize) -> Array2<f
 
 fn vec2(v: &[Vector2<f64>]) -> Array2<f64> {
     rows(v.iter().map(|x| [x[0], x[1]]), v.len())
-}
-
-/// Marks a new array read-only (`flags.writeable = False`).
-fn frozen<T>(a: Bound<'_, T>) -> PyResult<Py<T>> {
-    a.as_any().getattr("flags")?.setattr("writeable", false)?;
-    Ok(a.unbind())
 }
 
 /// Number of sampling instants `k h < t_end`.
@@ -227,26 +222,6 @@ impl PyDigitalRun {
             e: PyOnceLock::new(),
         }
     }
-}
-
-/// The array in `cell`, made by `make` on first access.
-fn lazy<'py, T>(
-    py: Python<'py>,
-    cell: &PyOnceLock<Py<T>>,
-    make: impl FnOnce() -> Bound<'py, T>,
-) -> PyResult<Bound<'py, T>> {
-    cell.get_or_try_init(py, || frozen(make()))
-        .map(|a| a.bind(py).clone())
-}
-
-/// The optional array in `cell` (`None` without backlash), made on first access.
-fn lazy_opt<'py, T>(
-    py: Python<'py>,
-    cell: &PyOnceLock<Option<Py<T>>>,
-    make: impl FnOnce() -> Option<Bound<'py, T>>,
-) -> PyResult<Option<Bound<'py, T>>> {
-    cell.get_or_try_init(py, || make().map(frozen).transpose())
-        .map(|a| a.as_ref().map(|a| a.bind(py).clone()))
 }
 
 #[pymethods]

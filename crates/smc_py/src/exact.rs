@@ -2,6 +2,7 @@
 //! every query (dense states, controls, `V_d`, outcomes) goes to the held run, which is never
 //! rebuilt from Python data. Its numpy arrays are made once, on first access, read-only.
 
+use crate::arrays::{lazy, readonly};
 use crate::guard::{guard, quick};
 use crate::{BudgetArg, axis, budget, column, to_py};
 use nalgebra::Vector2;
@@ -17,12 +18,6 @@ use smc_core::{Event, EventKind, Mode, Options, Trajectory, memory, tracking};
 /// Events of the first slice of a run, computed inline (about a millisecond at most); a run
 /// that needs more continues under the guard, which serves Ctrl-C.
 const FIRST_SLICE: usize = 8192;
-
-/// A read-only numpy array (the held run is the truth; the arrays are copies made once).
-fn readonly<T>(a: Bound<'_, T>) -> PyResult<Bound<'_, T>> {
-    a.as_any().call_method1("setflags", (false,))?;
-    Ok(a)
-}
 
 fn pairs(py: Python<'_>, v: Vec<[f64; 2]>) -> Bound<'_, PyArray2<f64>> {
     let n = v.len();
@@ -157,45 +152,37 @@ impl ExactRun {
     /// Event times, s (n,), read-only.
     #[getter]
     fn t<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        self.t
-            .get_or_try_init(py, || {
-                let v: Vec<f64> = self.run.events().iter().map(|e| e.t).collect();
-                readonly(v.into_pyarray(py)).map(Bound::unbind)
-            })
-            .map(|a| a.bind(py).clone())
+        lazy(py, &self.t, || {
+            let v: Vec<f64> = self.run.events().iter().map(|e| e.t).collect();
+            v.into_pyarray(py)
+        })
     }
 
     /// Error states after each event (n, 2), read-only.
     #[getter]
     fn e<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        self.e
-            .get_or_try_init(py, || {
-                let v = self.run.events().iter().map(|e| [e.x[0], e.x[1]]).collect();
-                readonly(pairs(py, v)).map(Bound::unbind)
-            })
-            .map(|a| a.bind(py).clone())
+        lazy(py, &self.e, || {
+            let v = self.run.events().iter().map(|e| [e.x[0], e.x[1]]).collect();
+            pairs(py, v)
+        })
     }
 
     /// Event kind codes (n,), uint8, read-only.
     #[getter]
     fn kind_codes<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<u8>>> {
-        self.kind
-            .get_or_try_init(py, || {
-                let v: Vec<u8> = self.run.events().iter().map(|e| e.kind as u8).collect();
-                readonly(v.into_pyarray(py)).map(Bound::unbind)
-            })
-            .map(|a| a.bind(py).clone())
+        lazy(py, &self.kind, || {
+            let v: Vec<u8> = self.run.events().iter().map(|e| e.kind as u8).collect();
+            v.into_pyarray(py)
+        })
     }
 
     /// Mode codes after each event (n,), uint8, read-only.
     #[getter]
     fn mode_codes<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<u8>>> {
-        self.mode
-            .get_or_try_init(py, || {
-                let v: Vec<u8> = self.run.events().iter().map(|e| e.mode as u8).collect();
-                readonly(v.into_pyarray(py)).map(Bound::unbind)
-            })
-            .map(|a| a.bind(py).clone())
+        lazy(py, &self.mode, || {
+            let v: Vec<u8> = self.run.events().iter().map(|e| e.mode as u8).collect();
+            v.into_pyarray(py)
+        })
     }
 
     /// The terminal event's kind name.

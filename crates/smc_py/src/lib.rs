@@ -1,6 +1,7 @@
 //! `cruise_smc._core`: converts between numpy/Python values and `smc_core`, releases the GIL
 //! around the engine, and maps `CoreError` to `ValueError`. It decides nothing.
 
+mod arrays;
 mod digital;
 mod exact;
 mod guard;

@@ -7,6 +7,7 @@
 //! worker (the slower path). Example 8's constants, the Cartesian robot's effective masses,
 //! the mismatch mapping and its Theorem 5 rule are the core's, converted.
 
+use crate::arrays::{lazy, lazy_try};
 use nalgebra::{DMatrix, DVector};
 use numpy::ndarray::Array2;
 use numpy::{
@@ -417,17 +418,12 @@ pub struct RobotRun {
     event_mode_code: PyOnceLock<Py<PyArray2<u8>>>,
 }
 
-/// A read-only 1-D copy of `data`.
-fn vector_array<'py, T: Element + Copy>(
-    py: Python<'py>,
-    data: &[T],
-) -> PyResult<Bound<'py, PyArray1<T>>> {
-    let a = PyArray1::from_slice(py, data);
-    a.call_method1("setflags", (false,))?;
-    Ok(a)
+/// A 1-D copy of `data` (made read-only by `lazy`).
+fn vector_array<'py, T: Element + Copy>(py: Python<'py>, data: &[T]) -> Bound<'py, PyArray1<T>> {
+    PyArray1::from_slice(py, data)
 }
 
-/// A read-only 2-D copy of a table.
+/// A 2-D copy of a table (made read-only by `lazy_try`).
 fn table_array<'py, T: Element + Copy>(
     py: Python<'py>,
     table: &Table<T>,
@@ -436,18 +432,7 @@ fn table_array<'py, T: Element + Copy>(
     let a = Array2::from_shape_vec((rows, table.cols), table.data.clone())
         .map_err(|e| PyValueError::new_err(e.to_string()))?
         .into_pyarray(py);
-    a.call_method1("setflags", (false,))?;
     Ok(a)
-}
-
-/// The array held in `cell`, made by `make` on first access.
-fn cached<'py, A>(
-    py: Python<'py>,
-    cell: &PyOnceLock<Py<A>>,
-    make: impl FnOnce() -> PyResult<Bound<'py, A>>,
-) -> PyResult<Bound<'py, A>> {
-    cell.get_or_try_init(py, || make().map(Bound::unbind))
-        .map(|a| a.bind(py).clone())
 }
 
 fn table_from<T: Element + Copy>(a: &PyReadonlyArray2<'_, T>) -> Table<T> {
@@ -523,37 +508,37 @@ impl RobotRun {
     /// Sample times, s, (m,).
     #[getter]
     fn t<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        cached(py, &self.t, || vector_array(py, &self.columns.sample_t))
+        lazy(py, &self.t, || vector_array(py, &self.columns.sample_t))
     }
 
     /// Positions at the samples, (m, n).
     #[getter]
     fn q<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        cached(py, &self.q, || table_array(py, &self.columns.sample_q))
+        lazy_try(py, &self.q, || table_array(py, &self.columns.sample_q))
     }
 
     /// Velocities at the samples, (m, n).
     #[getter]
     fn dq<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        cached(py, &self.dq, || table_array(py, &self.columns.sample_dq))
+        lazy_try(py, &self.dq, || table_array(py, &self.columns.sample_dq))
     }
 
     /// Applied generalized forces at the samples, (m, n).
     #[getter]
     fn tau<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        cached(py, &self.tau, || table_array(py, &self.columns.sample_tau))
+        lazy_try(py, &self.tau, || table_array(py, &self.columns.sample_tau))
     }
 
     /// Axis commands at the samples, (m, n).
     #[getter]
     fn u<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        cached(py, &self.u, || table_array(py, &self.columns.sample_u))
+        lazy_try(py, &self.u, || table_array(py, &self.columns.sample_u))
     }
 
     /// `sigma` at the samples, (m, n).
     #[getter]
     fn sigma<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        cached(py, &self.sigma, || {
+        lazy_try(py, &self.sigma, || {
             table_array(py, &self.columns.sample_sigma)
         })
     }
@@ -561,7 +546,7 @@ impl RobotRun {
     /// Mode codes at the samples, (m, n) uint8.
     #[getter]
     fn mode_code<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<u8>>> {
-        cached(py, &self.mode_code, || {
+        lazy_try(py, &self.mode_code, || {
             table_array(py, &self.columns.sample_mode)
         })
     }
@@ -569,7 +554,7 @@ impl RobotRun {
     /// Event times, s, (k,).
     #[getter]
     fn event_t<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        cached(py, &self.event_t, || {
+        lazy(py, &self.event_t, || {
             vector_array(py, &self.columns.event_t)
         })
     }
@@ -577,7 +562,7 @@ impl RobotRun {
     /// Axis of each event (-1: none), (k,) int64.
     #[getter]
     fn event_axis<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<i64>>> {
-        cached(py, &self.event_axis, || {
+        lazy(py, &self.event_axis, || {
             vector_array(py, &self.columns.event_axis)
         })
     }
@@ -585,7 +570,7 @@ impl RobotRun {
     /// Kind codes of the events, (k,) uint8.
     #[getter]
     fn event_kind_code<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<u8>>> {
-        cached(py, &self.event_kind_code, || {
+        lazy(py, &self.event_kind_code, || {
             vector_array(py, &self.columns.event_kind)
         })
     }
@@ -593,13 +578,13 @@ impl RobotRun {
     /// Positions after each event, (k, n).
     #[getter]
     fn event_q<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        cached(py, &self.event_q, || table_array(py, &self.columns.event_q))
+        lazy_try(py, &self.event_q, || table_array(py, &self.columns.event_q))
     }
 
     /// Velocities after each event, (k, n).
     #[getter]
     fn event_dq<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        cached(py, &self.event_dq, || {
+        lazy_try(py, &self.event_dq, || {
             table_array(py, &self.columns.event_dq)
         })
     }
@@ -607,7 +592,7 @@ impl RobotRun {
     /// Mode codes after each event, (k, n) uint8.
     #[getter]
     fn event_mode_code<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<u8>>> {
-        cached(py, &self.event_mode_code, || {
+        lazy_try(py, &self.event_mode_code, || {
             table_array(py, &self.columns.event_mode)
         })
     }
