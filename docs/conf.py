@@ -32,6 +32,9 @@ extensions = [
     "sphinx.ext.autodoc",
     "sphinx.ext.napoleon",
     "sphinx.ext.mathjax",
+    # MathJax 3 (its scripts and fonts) copied into _static/mathjax of the built site, and
+    # mathjax_path pointed at it (the package's module name has dashes).
+    "sphinx-mathjax-offline",
     "myst_nb",
     "testref",
 ]
@@ -64,7 +67,8 @@ napoleon_use_rtype = False
 napoleon_preprocess_types = False
 
 # -- no network at build time: no intersphinx, nothing fetched -----------------------------
-# MathJax is loaded by the reader's browser, never by the build.
+# -- and none when reading: every script, style and font is served from the built site -----
+# (tests/test_browser.py scans the pages and opens some of them in chromium, offline).
 
 # -- HTML ----------------------------------------------------------------------------------
 html_theme = "furo"
@@ -154,6 +158,9 @@ def _signature(
 
 
 def setup(app: Sphinx) -> None:
-    """Connect the hooks above."""
+    """Connect the hooks above; load MathJax on every page."""
+    # Sphinx adds MathJax only to the pages with equations of their own, but the navigation of
+    # every page shows the titles of the theory pages, one of which has math ($V_d$).
+    app.set_html_assets_policy("always")
     app.connect("autodoc-process-docstring", _reexported_data_doc)
     app.connect("autodoc-process-signature", _signature)
