@@ -73,7 +73,8 @@ napoleon_preprocess_types = False
 # -- HTML ----------------------------------------------------------------------------------
 html_theme = "furo"
 html_title = f"cruise_smc {release}"
-html_static_path: list[str] = []
+html_static_path = ["_static"]
+html_css_files = ["math.css"]
 pygments_style = "sphinx"
 
 # The repository root, for the checked links to tests (see _ext/testref.py).

@@ -8,9 +8,10 @@ Two kinds of check:
 * a real browser (Debian's ``chromium``, driven by Playwright for Python) that opens a few
   built pages and ``report.html`` with every request outside the folder they were written to
   refused. It checks that the mathematics is typeset by MathJax (``mjx-container`` elements, no
-  TeX error, no raw ``\\[`` or ``\\(`` left in the visible text), that every image loads, that
-  no request was refused or failed and no script error was raised; and it saves a screenshot
-  of each page (in ``docs/_build/screenshots/``, or ``$CRUISE_SMC_SCREENSHOTS``).
+  TeX error, no raw ``\\[`` or ``\\(`` left in the visible text, no display equation cut off
+  at the column's edge), that every image loads, that no request was refused or failed and no
+  script error was raised; and it saves screenshots of each page (in
+  ``docs/_build/screenshots/``, or ``$CRUISE_SMC_SCREENSHOTS``).
 
 Without the built site, Playwright or chromium these tests are skipped, saying why; with
 ``CRUISE_SMC_REQUIRE_BROWSER=1`` (as ``.ci/run`` sets it, after building the site) that is a
@@ -55,7 +56,9 @@ def _unavailable(reason: str) -> None:
     pytest.skip(reason)
 
 
-def _site() -> Path:
+@pytest.fixture(scope="module")
+def site() -> Path:
+    """The built site (requested before ``browser``, so that without it no browser starts)."""
     if not (SITE / "index.html").is_file():
         _unavailable(
             f"no built documentation site at {SITE} "
@@ -174,21 +177,23 @@ def test_the_scan_finds_external_scripts_styles_and_fonts(tmp_path: Path) -> Non
     ]
 
 
-def test_no_page_of_the_built_site_loads_anything_external() -> None:
-    site = _site()
+def test_no_page_of_the_built_site_loads_anything_external(site: Path) -> None:
     assert len(list(site.rglob("*.html"))) > 10
     problems = external_loads(site)
     assert not problems, "the built site loads from the network:\n" + "\n".join(problems)
 
 
-def test_every_built_page_with_math_loads_the_served_mathjax() -> None:
+# The served MathJax (an incremental build appends Sphinx's ?v=checksum).
+_MATHJAX_SCRIPT = re.compile(r'<script[^>]* src="(\.\./)*_static/mathjax/tex-chtml\.js(\?v=\w+)?"')
+
+
+def test_every_built_page_with_math_loads_the_served_mathjax(site: Path) -> None:
     """Also the pages whose math is only in the navigation (a theory page's title)."""
-    site = _site()
     missing = [
         path.relative_to(site).as_posix()
         for path in sorted(site.rglob("*.html"))
         if 'class="math' in (text := path.read_text(encoding="utf-8"))
-        and not re.search(r'<script[^>]* src="(\.\./)*_static/mathjax/tex-chtml\.js"', text)
+        and not _MATHJAX_SCRIPT.search(text)
     ]
     assert (site / "_static" / "mathjax" / "tex-chtml.js").is_file()
     assert not missing, "pages with math but without MathJax: " + ", ".join(missing)
@@ -241,6 +246,7 @@ class Visit:
             out.append(f"{f['merror']} MathJax errors (mjx-merror)")
         out += [f"raw TeX in the visible text: {t!r}" for t in f["raw"]]
         out += [f"image not loaded: {s}" for s in f["broken"]]
+        out += [f"display math wider than its block, cut off: {t!r}" for t in f["clipped"]]
         return out
 
 
@@ -274,6 +280,13 @@ async () => {
     broken: [...document.images]
       .filter((i) => !(i.complete && i.naturalWidth > 0))
       .map((i) => i.getAttribute("src")),
+    clipped: [...document.querySelectorAll("div.math")]
+      .filter((d) => {
+        const c = d.querySelector("mjx-container");
+        const scrolls = ["auto", "scroll"].includes(getComputedStyle(d).overflowX);
+        return c && c.scrollWidth > d.clientWidth + 1 && !scrolls;
+      })
+      .map((d) => d.textContent.trim().slice(0, 60)),
     api: document.querySelectorAll("dl.py").length,
     height: document.documentElement.scrollHeight,
   };
@@ -340,8 +353,7 @@ def _shot_name(page_name: str) -> str:
 
 
 @pytest.mark.parametrize("page_name", list(PAGES))
-def test_built_page_renders_offline_in_chromium(browser: Any, page_name: str) -> None:
-    site = _site()
+def test_built_page_renders_offline_in_chromium(site: Path, browser: Any, page_name: str) -> None:
     seen = visit(browser, site, page_name, SHOTS, _shot_name(page_name))
     problems = seen.problems()
     assert not problems, f"{page_name} (screenshots in {SHOTS}):\n" + "\n".join(problems)
@@ -373,6 +385,24 @@ def test_the_browser_check_sees_untypeset_math_and_refused_requests(
     assert "image not loaded: missing.png" in problems
     assert any(p.startswith("failed request: file://") for p in problems)
     assert (tmp_path / "bad.png").is_file()
+
+
+def test_the_browser_check_sees_display_math_cut_off(
+    site: Path, browser: Any, tmp_path: Path
+) -> None:
+    """A display equation wider than its block is a problem unless the block scrolls."""
+    shutil.copytree(site / "_static" / "mathjax", tmp_path / "mathjax")
+    wide = "\\[" + " + ".join(f"x_{{{i}}}^2" for i in range(60)) + "\\]"
+    for overflow, cut in (("visible", True), ("auto", False)):
+        (tmp_path / f"{overflow}.html").write_text(
+            '<!DOCTYPE html><html><head><script defer src="mathjax/tex-chtml.js"></script>'
+            f"<style>div.math{{width:300px;overflow-x:{overflow}}}</style></head>"
+            f'<body><div class="math">{wide}</div></body></html>',
+            encoding="utf-8",
+        )
+        problems = visit(browser, tmp_path, f"{overflow}.html", tmp_path, overflow).problems()
+        assert any(p.startswith("display math wider than its block") for p in problems) == cut
+        assert all(p.startswith("display math wider than its block") for p in problems)
 
 
 def test_reproduce_report_renders_offline_in_chromium(browser: Any, tmp_path: Path) -> None:
