@@ -1087,3 +1087,66 @@ fn a_cancelled_batch_reports_exactly_the_rows_that_ran() {
         }
     }
 }
+
+/// The metrics of rows `0..cuts.last()` of `inputs`, one `run_into` call per piece
+/// `cuts[k]..cuts[k + 1]`, on a pool of `threads` threads.
+fn noisy_batch(inputs: &DigitalInputs<'_>, cuts: &[usize], threads: usize) -> Vec<f64> {
+    let opts = DigitalOptions {
+        base: Config::new(torsional(), 1.0),
+        t_end: 0.5,
+        metrics: MetricOptions::default(),
+    };
+    let n = *cuts.last().unwrap();
+    let mut metrics = vec![0.0; n * Metrics::LEN];
+    let mut status = vec![9_u8; n];
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap();
+    pool.install(|| {
+        for w in cuts.windows(2) {
+            run_into(
+                inputs,
+                w[0],
+                &opts,
+                &mut metrics[w[0] * Metrics::LEN..w[1] * Metrics::LEN],
+                &mut status[w[0]..w[1]],
+                OnInvalid::Raise,
+            )
+            .unwrap();
+        }
+    });
+    assert!(status.iter().all(|&s| s == STATUS_END));
+    metrics
+}
+
+#[test]
+fn the_noise_of_a_sample_does_not_depend_on_chunks_or_threads() {
+    let seeds: Vec<f64> = (0..40).map(|i| f64::from(1000 + 7 * i)).collect();
+    let x1: Vec<f64> = (0..40).map(|i| 0.3 + 0.01 * f64::from(i)).collect();
+    let mut inputs = batch_inputs(Column::Values(&x1), Column::Scalar(2e-3));
+    inputs.counts = Column::Scalar(16_000.0);
+    inputs.noise_std = Column::Scalar(5e-3);
+    inputs.seed = Column::Values(&seeds);
+    let whole = noisy_batch(&inputs, &[0, 40], 2);
+    assert_eq!(whole, noisy_batch(&inputs, &[0, 1, 7, 23, 24, 40], 1));
+    assert_eq!(whole, noisy_batch(&inputs, &[0, 17, 40], 2));
+    // Row 23 as a single run.
+    let base = Config::new(torsional(), 1.0);
+    let (cfg, x0, target) = inputs.sample(23, &base).unwrap();
+    let single = Metrics::compute(
+        &simulate(&cfg, x0, 0.5, &target).unwrap(),
+        &MetricOptions::default(),
+    );
+    assert_eq!(
+        &whole[23 * Metrics::LEN..24 * Metrics::LEN],
+        &single.to_array()
+    );
+    // The noise matters: the noiseless batch differs, and so does a shifted seed column.
+    inputs.noise_std = Column::Scalar(0.0);
+    assert_ne!(whole, noisy_batch(&inputs, &[0, 40], 2));
+    inputs.noise_std = Column::Scalar(5e-3);
+    let shifted: Vec<f64> = seeds.iter().map(|s| s + 1.0).collect();
+    inputs.seed = Column::Values(&shifted);
+    assert_ne!(whole, noisy_batch(&inputs, &[0, 40], 2));
+}

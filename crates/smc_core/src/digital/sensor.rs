@@ -3,51 +3,35 @@
 //!
 //! The encoder is modelled as centred (`round`, the quantization error lies in `[-q/2, q/2]`,
 //! zero mean); an incremental encoder that truncates only adds the constant offset `-q/2`,
-//! which a homing step removes. The noise `n_k ~ N(0, noise_std²)` comes from a `SplitMix64`
-//! stream seeded per run (Box-Muller), so a run is a deterministic function of its seed.
+//! which a homing step removes. The noise `n_k ~ N(0, noise_std²)` is drawn with
+//! [`rand_distr::StandardNormal`] (ziggurat) from a `Xoshiro256PlusPlus` stream seeded with
+//! the run's own seed, so a run is a deterministic function of its seed alone: it does not
+//! depend on which thread, chunk or worker runs it.
 
 use crate::error::{CoreError, finite_input};
+use rand_distr::{Distribution, StandardNormal};
+use rand_xoshiro::Xoshiro256PlusPlus;
+use rand_xoshiro::rand_core::SeedableRng;
 use std::f64::consts::TAU;
 
-/// A deterministic stream of standard normal numbers (`SplitMix64` + Box-Muller).
+/// A deterministic stream of standard normal numbers `z_k ~ N(0, 1)`: [`StandardNormal`]
+/// sampled from `Xoshiro256PlusPlus::seed_from_u64(seed)`.
 #[derive(Debug, Clone)]
 pub struct Gaussian {
-    state: u64,
-    spare: Option<f64>,
+    rng: Xoshiro256PlusPlus,
 }
 
 impl Gaussian {
     /// The stream of `seed`.
     pub fn new(seed: u64) -> Self {
         Self {
-            state: seed,
-            spare: None,
+            rng: Xoshiro256PlusPlus::seed_from_u64(seed),
         }
-    }
-
-    /// `SplitMix64` (Steele, Lea, Flood 2014).
-    fn next_u64(&mut self) -> u64 {
-        self.state = self.state.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.state;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-
-    /// Uniform in `(0, 1]` (53 random bits).
-    fn uniform(&mut self) -> f64 {
-        ((self.next_u64() >> 11) + 1) as f64 * (1.0 / (1_u64 << 53) as f64)
     }
 
     /// Next standard normal number.
     pub fn sample(&mut self) -> f64 {
-        if let Some(z) = self.spare.take() {
-            return z;
-        }
-        let r = (-2.0 * self.uniform().ln()).sqrt();
-        let phi = TAU * self.uniform();
-        self.spare = Some(r * phi.sin());
-        r * phi.cos()
+        StandardNormal.sample(&mut self.rng)
     }
 }
 
