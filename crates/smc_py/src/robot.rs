@@ -301,11 +301,7 @@ fn profile((kind, p): (String, Vec<f64>)) -> PyResult<Profile> {
 /// Ctrl-C (the partial run is dropped).
 #[pyfunction]
 #[pyo3(signature = (plant, nominal, axes, references, disturbance, q0, dq0, t_end, rtol, atol, max_events, max_steps, samples, rest_fraction, memory_budget=None))]
-#[allow(
-    clippy::too_many_arguments,
-    clippy::needless_pass_by_value,
-    clippy::too_many_lines
-)]
+#[allow(clippy::too_many_arguments, clippy::needless_pass_by_value)]
 fn robot_simulate<'py>(
     py: Python<'py>,
     plant: ModelSpec,
@@ -332,28 +328,8 @@ fn robot_simulate<'py>(
         .collect::<Result<Vec<_>, _>>()
         .map_err(to_py)?;
     let reference_error: FirstError = Arc::new(Mutex::new(None));
-    let references: Vec<AxisReference> = references
-        .into_iter()
-        .enumerate()
-        .map(|(axis, r)| match r {
-            RefSpec::Target(x) => Box::new(x) as AxisReference,
-            RefSpec::Callable(f) => Box::new(PyReference {
-                f,
-                axis,
-                cache: Mutex::new(None),
-                error: Arc::clone(&reference_error),
-            }),
-        })
-        .collect();
-    let dist: Option<Box<dyn Disturbance>> = match disturbance {
-        None => None,
-        Some(DistSpec::Profiles(p)) => Some(Box::new(
-            PerAxis::new(p.into_iter().map(profile).collect::<PyResult<_>>()?).map_err(to_py)?,
-        )),
-        Some(DistSpec::Callable((f, breakpoints))) => {
-            Some(Box::new(PyDisturbance { f, breakpoints }))
-        }
-    };
+    let references = build_references(references, &reference_error);
+    let dist = build_disturbance(disturbance)?;
     let lp = ClosedLoop::new(
         plant.as_ref(),
         nominal.as_ref(),
@@ -387,7 +363,44 @@ fn robot_simulate<'py>(
         simulate_until(&lp, &q0, &dq0, &opts, cancel).map(|run| run.to_columns())
     })?
     .or_raise()?;
-    let first = reference_error.lock().ok().and_then(|mut e| e.take());
+    reference_raised(py, &reference_error)?;
+    Ok(RobotRun::new(result.map_err(to_py)?))
+}
+
+/// The references of the axes (a Python callable records its first error in `error`).
+fn build_references(references: Vec<RefSpec>, error: &FirstError) -> Vec<AxisReference> {
+    references
+        .into_iter()
+        .enumerate()
+        .map(|(axis, r)| match r {
+            RefSpec::Target(x) => Box::new(x) as AxisReference,
+            RefSpec::Callable(f) => Box::new(PyReference {
+                f,
+                axis,
+                cache: Mutex::new(None),
+                error: Arc::clone(error),
+            }),
+        })
+        .collect()
+}
+
+/// The disturbance of a spec: per-axis profiles or a Python callable with its jumps.
+fn build_disturbance(spec: Option<DistSpec>) -> PyResult<Option<Box<dyn Disturbance>>> {
+    Ok(match spec {
+        None => None,
+        Some(DistSpec::Profiles(p)) => Some(Box::new(
+            PerAxis::new(p.into_iter().map(profile).collect::<PyResult<_>>()?).map_err(to_py)?,
+        )),
+        Some(DistSpec::Callable((f, breakpoints))) => {
+            Some(Box::new(PyDisturbance { f, breakpoints }))
+        }
+    })
+}
+
+/// The `ValueError` (caused by the Python exception) of a reference callable that raised
+/// during the run, if one did.
+fn reference_raised(py: Python<'_>, error: &FirstError) -> PyResult<()> {
+    let first = error.lock().ok().and_then(|mut e| e.take());
     if let Some((axis, err)) = first {
         let e = PyValueError::new_err(format!(
             "invalid input references: the Python callable of axis {axis} raised {err}"
@@ -395,7 +408,7 @@ fn robot_simulate<'py>(
         e.set_cause(py, Some(err));
         return Err(e);
     }
-    Ok(RobotRun::new(result.map_err(to_py)?))
+    Ok(())
 }
 
 /// A finished robot run: holds the core's columns (`smc_core::robot::Columns`, validated when

@@ -55,7 +55,12 @@ pub struct Affine {
     pub xd: [DVector<f64>; 3],
 }
 
-fn check_vector(name: &'static str, v: &DVector<f64>, n: usize) -> Result<(), CoreError> {
+/// `v` has `n` finite entries (an error naming `name` otherwise).
+pub(super) fn check_vector(
+    name: &'static str,
+    v: &DVector<f64>,
+    n: usize,
+) -> Result<(), CoreError> {
     if v.len() != n {
         return Err(CoreError::input(
             name,

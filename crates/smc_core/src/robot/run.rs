@@ -200,16 +200,28 @@ fn times(name: &'static str, t: &[f64]) -> Result<(), CoreError> {
 
 impl Columns {
     /// Checks what the columns of every run of [`super::simulate`] satisfy: at least one
-    /// degree of freedom; consistent lengths and shapes; known kind and robot mode codes; `start` at `t = 0` first, exactly one terminal event, last;
-    /// axis -1 on those two and a valid axis index on every other; finite non-decreasing
-    /// event times; finite non-decreasing sample times within `[0, final time]`. States are
-    /// not required to be finite (an exploding plant's last values may not be).
+    /// degree of freedom; consistent lengths and shapes; known kind and robot mode codes;
+    /// `start` at `t = 0` first, exactly one terminal event, last; axis -1 on those two and a
+    /// valid axis index on every other; finite non-decreasing event times; finite
+    /// non-decreasing sample times within `[0, final time]`. States are not required to be
+    /// finite (an exploding plant's last values may not be).
     ///
     /// # Errors
     /// [`CoreError::InvalidInput`] naming the column (`event_kind`, `sample_q`, ...) and the
     /// rule broken.
-    #[allow(clippy::too_many_lines)]
     pub fn validate(&self) -> Result<(), CoreError> {
+        let (k, n) = self.check_shapes()?;
+        self.check_times(k)?;
+        let kinds = self.check_kinds(k)?;
+        self.check_axes(&kinds, n)?;
+        modes("event_mode", &self.event_mode.data)?;
+        modes("sample_mode", &self.sample_mode.data)?;
+        Ok(())
+    }
+
+    /// At least two events and one degree of freedom, and every column's length and shape
+    /// consistent with them; returns `(events, dof)`.
+    fn check_shapes(&self) -> Result<(usize, usize), CoreError> {
         let c = self;
         let k = c.event_t.len();
         if k < 2 {
@@ -247,6 +259,13 @@ impl Columns {
             rows(name, t, m, n)?;
         }
         rows("sample_mode", &c.sample_mode, m, n)?;
+        Ok((k, n))
+    }
+
+    /// Finite non-decreasing event times from `t = 0`, and finite non-decreasing sample times
+    /// within `[0, final time]` (`k` events).
+    fn check_times(&self, k: usize) -> Result<(), CoreError> {
+        let c = self;
         times("event_t", &c.event_t)?;
         if c.event_t[0] != 0.0 {
             return Err(bad(
@@ -262,7 +281,13 @@ impl Columns {
                 format!("sample times lie in [0, final time = {t_last}], got {t}"),
             ));
         }
-        let kinds = c
+        Ok(())
+    }
+
+    /// Known kind codes, `start` first, exactly one terminal event, last (`k` events);
+    /// returns the kinds.
+    fn check_kinds(&self, k: usize) -> Result<Vec<Kind>, CoreError> {
+        let kinds = self
             .event_kind
             .iter()
             .map(|&code| {
@@ -302,7 +327,13 @@ impl Columns {
                 ),
             ));
         }
-        for (i, &a) in c.event_axis.iter().enumerate() {
+        Ok(kinds)
+    }
+
+    /// Axis -1 on the start and terminal events and an index in `[0, n)` on every other.
+    fn check_axes(&self, kinds: &[Kind], n: usize) -> Result<(), CoreError> {
+        let k = kinds.len();
+        for (i, &a) in self.event_axis.iter().enumerate() {
             if i == 0 || i == k - 1 {
                 if a != -1 {
                     return Err(bad(
@@ -320,8 +351,6 @@ impl Columns {
                 ));
             }
         }
-        modes("event_mode", &c.event_mode.data)?;
-        modes("sample_mode", &c.sample_mode.data)?;
         Ok(())
     }
 
