@@ -64,9 +64,37 @@ def loglog_slope(x: FloatArray, y: FloatArray) -> float:
     return float(np.polyfit(np.log(x), np.log(y), 1)[0])
 
 
+def _digital_sweep_figure(
+    settings: Settings, axis: Axis, law: dg.DigitalSweep, dfc: dg.DigitalSweep
+) -> str:
+    """The figure of both sweeps: the ultimate bounds against the period, with the law."""
+    plt = _pyplot()
+    h, hd, fc = law.inputs["period"], dfc.inputs["period"], dfc.inputs["coulomb"]
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4))
+    hh = np.linspace(*SWEEP_PERIODS, 100)
+    for a, key, y_law, ylabel in (
+        (a1, "position_bound", 0.75 * axis.alpha * hh / axis.b, "ultimate |x1| (rad)"),
+        (a2, "velocity_bound", axis.alpha * np.sqrt(1.5 * hh / axis.b), "ultimate |x2| (rad/s)"),
+    ):
+        a.loglog(h * 1e3, law.metrics[key], "k.", ms=3, label="ideal measurement, Fc = 0")
+        sc = a.scatter(
+            hd * 1e3, dfc.metrics[key], c=fc, s=6, cmap="viridis", label="observer, 16000 counts"
+        )
+        a.loglog(hh * 1e3, y_law, "r-", lw=1, label="law")
+        a.set_xticks([0.5, 1, 2, 4, 8], ["0.5", "1", "2", "4", "8"])
+        a.xaxis.set_minor_formatter(plt.NullFormatter())
+        a.set_xlabel("period h (ms)")
+        a.set_ylabel(ylabel)
+        a.legend(fontsize=7)
+    fig.colorbar(sc, ax=a2, label="Coulomb friction Fc (axis units)")
+    a1.set_title("(a) position bound, window [5, 10] s")
+    a2.set_title("(b) velocity bound, window [5, 10] s")
+    fig.tight_layout()
+    return _save(fig, settings, "digital_sweep.png")
+
+
 def step_digital_sweep(settings: Settings) -> StepResult:
     """Ultimate errors against the period and Coulomb friction (dg.monte_carlo, LHS)."""
-    plt = _pyplot()
     axis = torsional_axis()
     n = settings.digital_sweep_samples
     spec_law, spec_def = digital_sweep_specs(axis)
@@ -101,27 +129,7 @@ def step_digital_sweep(settings: Settings) -> StepResult:
             }
         )
 
-    fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4))
-    hh = np.linspace(*SWEEP_PERIODS, 100)
-    for a, key, y_law, ylabel in (
-        (a1, "position_bound", 0.75 * axis.alpha * hh / axis.b, "ultimate |x1| (rad)"),
-        (a2, "velocity_bound", axis.alpha * np.sqrt(1.5 * hh / axis.b), "ultimate |x2| (rad/s)"),
-    ):
-        a.loglog(h * 1e3, law.metrics[key], "k.", ms=3, label="ideal measurement, Fc = 0")
-        sc = a.scatter(
-            hd * 1e3, dfc.metrics[key], c=fc, s=6, cmap="viridis", label="observer, 16000 counts"
-        )
-        a.loglog(hh * 1e3, y_law, "r-", lw=1, label="law")
-        a.set_xticks([0.5, 1, 2, 4, 8], ["0.5", "1", "2", "4", "8"])
-        a.xaxis.set_minor_formatter(plt.NullFormatter())
-        a.set_xlabel("period h (ms)")
-        a.set_ylabel(ylabel)
-        a.legend(fontsize=7)
-    fig.colorbar(sc, ax=a2, label="Coulomb friction Fc (axis units)")
-    a1.set_title("(a) position bound, window [5, 10] s")
-    a2.set_title("(b) velocity bound, window [5, 10] s")
-    fig.tight_layout()
-    figs = _save(fig, settings, "digital_sweep.png")
+    figs = _digital_sweep_figure(settings, axis, law, dfc)
 
     numbers: dict[str, Any] = {
         "runs": n,

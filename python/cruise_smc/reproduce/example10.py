@@ -9,7 +9,7 @@ import numpy as np
 
 from .. import digital as dg
 from ..axis import Axis
-from ..trajectory import simulate
+from ..trajectory import Trajectory, simulate
 from .base import (
     INERTIA,
     Block,
@@ -74,35 +74,18 @@ def _torque_axes(ax: Any) -> None:
     ax.set_ylabel("J u (N m)")
 
 
-def step_example10(settings: Settings) -> StepResult:
-    """Example 10 in simulation: the digital controller (4.42 ms, 16000 counts, the observer
-    of gain K) from (0.5, 1.5) over [0, 5] s against the exact continuous run of Example 9."""
+def _example10_figures(
+    settings: Settings,
+    dig: dg.DigitalTrajectory,
+    cont: Trajectory,
+    setup: dict[str, Any],
+    t_end: float,
+) -> tuple[str, str, list[dict[str, Any]]]:
+    """Figs. 9-10 analogue (regulation against the continuous run) and the Fig. 10 analogue
+    (the ten starts of Fig. 8): their file names and the metrics of each start."""
     plt = _pyplot()
     axis = torsional_axis()
-    x0, t_end = (0.5, 1.5), 5.0
-    h, counts = dg.ECP_PERIOD, dg.ECP_COUNTS
-    dig = dg.example10()
-    m = dig.metrics()
-    cont = simulate(axis, x0, t_end)
-    band = 0.1  # the metrics' default cruise band, a fraction of beta
-    # The continuous run: exact sliding (zero cruise-speed error); its time to enter the band.
-    t_band = time_to_speed(axis, x0[1], -(1.0 - band) * axis.beta)
-    sw = cont.t[cont.kind == "switch"]
-    window_start = 0.5 * t_end
-    cont_freq = float(np.count_nonzero(sw >= window_start)) / (t_end - window_start)
-    # Ultimate bounds: the Example 10 setup and ideal measurement over 20 s.
-    setup: dict[str, Any] = {
-        "period": h,
-        "observer": "discrete",
-        "counts_per_rev": counts,
-        "seed": 0,
-    }
-    long = dg.simulate(axis, x0, ULTIMATE_HORIZON, **setup).metrics()
-    ideal = dg.simulate(axis, x0, ULTIMATE_HORIZON, period=h, observer="ideal").metrics()
-    law = sampled_law(axis, h)
-    cont_poles, disc_poles = dg.observer_poles(axis, period=h)
-    assert disc_poles is not None
-
+    h, counts = setup["period"], setup["counts_per_rev"]
     # Figs. 9-10 analogue, with the continuous exact run on the same axes.
     fig = dg.plot_regulation(dig)
     a1, a2, a3 = fig.axes
@@ -147,37 +130,16 @@ def step_example10(settings: Settings) -> StepResult:
     fig.tight_layout()
     fig10 = _save(fig, settings, "fig10_digital_phase.png")
 
-    numbers: dict[str, Any] = {
-        "x0": list(x0),
-        "t_end": t_end,
-        "period": h,
-        "counts_per_rev": counts,
-        "quantum": 2.0 * math.pi / counts,
-        "observer": "discrete",
-        "gain": list(dg.DEFAULT_GAIN),
-        "observer_poles": sorted(float(p.real) for p in cont_poles),
-        "observer_poles_discrete": sorted(float(p.real) for p in disc_poles),
-        "samples": len(dig),
-        "band": band,
-        "digital": _metric_numbers(m),
-        "continuous_time_to_cruise": cont.time_to_cruise,
-        "continuous_time_to_band": t_band,
-        "continuous_switches": cont.n_switches,
-        "continuous_switching_frequency": cont_freq,
-        "continuous_final_e1": float(cont.x[-1, 0]),
-        "ultimate_horizon": ULTIMATE_HORIZON,
-        "ultimate": _metric_numbers(long),
-        "ultimate_ideal": _metric_numbers(ideal),
-        "law_position": law["position"],
-        "law_velocity": law["velocity"],
-        "law_switching_frequency": law["switching_frequency"],
-        "ideal_position_over_law": ideal.position_bound / law["position"],
-        "ideal_velocity_over_law": ideal.velocity_bound / law["velocity"],
-        "setup_position_over_law": long.position_bound / law["position"],
-        "setup_velocity_over_law": long.velocity_bound / law["velocity"],
-        "starts": starts,
-    }
-    n = numbers
+    return fig9, fig10, starts
+
+
+def _example10_blocks(
+    n: dict[str, Any], law: dict[str, float], fig9: str, fig10: str
+) -> tuple[Block, ...]:
+    """The report section of Example 10, formatted from its numbers."""
+    h, counts, band, t_end = n["period"], n["counts_per_rev"], n["band"], n["t_end"]
+    window_start = 0.5 * t_end
+    t_band, cont_freq = n["continuous_time_to_band"], n["continuous_switching_frequency"]
     d, u, ui = n["digital"], n["ultimate"], n["ultimate_ideal"]
     blocks: tuple[Block, ...] = (
         f"The digital implementation of Example 10 in simulation: the controller samples the "
@@ -201,7 +163,7 @@ def step_example10(settings: Settings) -> StepResult:
                     fmt(d["time_to_cruise"]),
                     fmt(t_band),
                 ),
-                ("time to exact cruise x2 = -beta (s)", "-", fmt(cont.time_to_cruise)),
+                ("time to exact cruise x2 = -beta (s)", "-", fmt(n["continuous_time_to_cruise"])),
                 ("cruise-speed error, RMS (rad/s)", fmt(d["cruise_rms"]), "0"),
                 ("cruise-speed error, max (rad/s)", fmt(d["cruise_max"]), "0"),
                 (
@@ -209,7 +171,7 @@ def step_example10(settings: Settings) -> StepResult:
                     fmt(d["switching_frequency"]),
                     fmt(cont_freq),
                 ),
-                ("switches in [0, 5] s", fmt(d["n_switches"]), fmt(cont.n_switches)),
+                ("switches in [0, 5] s", fmt(d["n_switches"]), fmt(n["continuous_switches"])),
                 (
                     "|x1| bound over [2.5, 5] s (rad); window ratio",
                     f"{fmt(d['position_bound'])}; {fmt(d['position_ratio'])}",
@@ -290,6 +252,72 @@ def step_example10(settings: Settings) -> StepResult:
             "(solid) and the continuous exact trajectories (dotted).",
         ),
     )
+    return blocks
+
+
+def step_example10(settings: Settings) -> StepResult:
+    """Example 10 in simulation: the digital controller (4.42 ms, 16000 counts, the observer
+    of gain K) from (0.5, 1.5) over [0, 5] s against the exact continuous run of Example 9."""
+    axis = torsional_axis()
+    x0, t_end = (0.5, 1.5), 5.0
+    h, counts = dg.ECP_PERIOD, dg.ECP_COUNTS
+    dig = dg.example10()
+    m = dig.metrics()
+    cont = simulate(axis, x0, t_end)
+    band = 0.1  # the metrics' default cruise band, a fraction of beta
+    # The continuous run: exact sliding (zero cruise-speed error); its time to enter the band.
+    t_band = time_to_speed(axis, x0[1], -(1.0 - band) * axis.beta)
+    sw = cont.t[cont.kind == "switch"]
+    window_start = 0.5 * t_end
+    cont_freq = float(np.count_nonzero(sw >= window_start)) / (t_end - window_start)
+    # Ultimate bounds: the Example 10 setup and ideal measurement over 20 s.
+    setup: dict[str, Any] = {
+        "period": h,
+        "observer": "discrete",
+        "counts_per_rev": counts,
+        "seed": 0,
+    }
+    long = dg.simulate(axis, x0, ULTIMATE_HORIZON, **setup).metrics()
+    ideal = dg.simulate(axis, x0, ULTIMATE_HORIZON, period=h, observer="ideal").metrics()
+    law = sampled_law(axis, h)
+    cont_poles, disc_poles = dg.observer_poles(axis, period=h)
+    assert disc_poles is not None
+
+    fig9, fig10, starts = _example10_figures(settings, dig, cont, setup, t_end)
+
+    numbers: dict[str, Any] = {
+        "x0": list(x0),
+        "t_end": t_end,
+        "period": h,
+        "counts_per_rev": counts,
+        "quantum": 2.0 * math.pi / counts,
+        "observer": "discrete",
+        "gain": list(dg.DEFAULT_GAIN),
+        "observer_poles": sorted(float(p.real) for p in cont_poles),
+        "observer_poles_discrete": sorted(float(p.real) for p in disc_poles),
+        "samples": len(dig),
+        "band": band,
+        "digital": _metric_numbers(m),
+        "continuous_time_to_cruise": cont.time_to_cruise,
+        "continuous_time_to_band": t_band,
+        "continuous_switches": cont.n_switches,
+        "continuous_switching_frequency": cont_freq,
+        "continuous_final_e1": float(cont.x[-1, 0]),
+        "ultimate_horizon": ULTIMATE_HORIZON,
+        "ultimate": _metric_numbers(long),
+        "ultimate_ideal": _metric_numbers(ideal),
+        "law_position": law["position"],
+        "law_velocity": law["velocity"],
+        "law_switching_frequency": law["switching_frequency"],
+        "ideal_position_over_law": ideal.position_bound / law["position"],
+        "ideal_velocity_over_law": ideal.velocity_bound / law["velocity"],
+        "setup_position_over_law": long.position_bound / law["position"],
+        "setup_velocity_over_law": long.velocity_bound / law["velocity"],
+        "starts": starts,
+    }
+    n = numbers
+    d, u = n["digital"], n["ultimate"]
+    blocks = _example10_blocks(n, law, fig9, fig10)
     summary = (
         f"digital (h {fmt(h * 1e3)} ms, {counts} counts, observer): cruise band at "
         f"{fmt(d['time_to_cruise'])} s (continuous {fmt(t_band)} s), cruise error RMS "

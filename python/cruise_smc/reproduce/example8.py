@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import warnings
+from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
@@ -110,53 +111,16 @@ def printed_sign_euler(
     return x1 - target
 
 
-def step_example8(settings: Settings) -> StepResult:
-    """Example 8: the Cartesian robot from rest to (1.2, -0.5, -0.1), t in [0, 10]; Figs. 4, 5;
-    the printed negative betas; mismatched nominal models."""
-    plt = _pyplot()
-    t_end = 10.0
-    truth = robot.CartesianRobot()
-    samples = settings.dense
-    tr = robot.example8(t_end, samples=samples)
-    peaks = cartesian_peak_torques(tr, truth)
-    per_axis: list[dict[str, Any]] = []
-    for i in range(3):
-        row = {
-            "name": AXIS_NAMES[i],
-            "b": robot.EXAMPLE8_B[i],
-            "alpha": robot.EXAMPLE8_ALPHA[i],
-            "beta": robot.EXAMPLE8_BETA[i],
-            "beta_printed": EXAMPLE8_PRINTED_BETA[i],
-            "target": robot.EXAMPLE8_TARGETS[i],
-            **robot_axis_outcomes(tr, i),
-            "peak_torque": float(peaks[i]),
-            "peak_torque_sampled": float(np.max(np.abs(tr.tau[:, i]))),
-        }
-        per_axis.append(row)
-
-    fig, axs = plt.subplots(1, 2, figsize=(11, 4))
-    robot.plot_positions(tr, axs[0])
-    axs[0].set_ylabel("position (m)")
-    axs[0].set_title("(a) positions x1, y1, z1 and targets (dashed)")
-    robot.plot_torques(tr, axs[1])
-    axs[1].set_ylabel("tau (N)")
-    axs[1].set_title("(b) applied forces tau1, tau2, tau3")
-    fig.tight_layout()
-    fig4 = _save(fig, settings, "fig4_robot.png")
-    fig = robot.plot_phase_planes(tr)
-    for i, a in enumerate(fig.axes):
-        a.set_title(f"({'abc'[i]}) {AXIS_NAMES[i]}: cruise at |e2| = {fmt(robot.EXAMPLE8_BETA[i])}")
-        a.set_ylabel("e2 (m/s)")
-    fig.tight_layout()
-    fig5 = _save(fig, settings, "fig5_robot_phase.png")
-
+def _example8_printed_sign(quick: bool, t_end: float) -> tuple[str, list[dict[str, Any]]]:
+    """The printed negative betas: the API's refusal, and what they would do (closed form and
+    Euler) on each axis where the paper prints one."""
     # The printed signs: the API refuses them; what they would do, in closed form and by Euler.
     try:
         Axis(robot.EXAMPLE8_B[1], robot.EXAMPLE8_ALPHA[1], EXAMPLE8_PRINTED_BETA[1])
         rejection = "accepted"
     except ValueError as exc:
         rejection = str(exc)
-    dt = 1e-3 if settings.quick else 1e-4
+    dt = 1e-3 if quick else 1e-4
     printed: list[dict[str, Any]] = []
     for i in range(3):
         if EXAMPLE8_PRINTED_BETA[i] > 0:
@@ -178,6 +142,15 @@ def step_example8(settings: Settings) -> StepResult:
             }
         )
 
+    return rejection, printed
+
+
+def _example8_mismatches(
+    truth: robot.CartesianRobot, t_end: float
+) -> tuple[dict[str, Any], Sequence[robot.EquivalentAxis]]:
+    """Mismatched nominal models: the runs, their exact equivalent axes and Theorem 5 margins,
+    the far-off nominal masses (8, 7, 6) kg and the m3^/m3 window that keeps axis 3; and the
+    equivalent axes of the far-off masses."""
     mismatches: list[dict[str, Any]] = []
     for scale in EXAMPLE8_MISMATCHES:
         nominal = robot.CartesianRobot(
@@ -218,15 +191,6 @@ def step_example8(settings: Settings) -> StepResult:
     window = [truth.g / (g_hat + gap), truth.g / (g_hat - gap)]
 
     numbers: dict[str, Any] = {
-        "t_end": t_end,
-        "samples": samples,
-        "status": tr.status,
-        "events": len(tr.event_t),
-        "masses": [truth.m1, truth.m2, truth.m3],
-        "g": truth.g,
-        "axes": per_axis,
-        "rejection": rejection,
-        "printed_sign": printed,
         "mismatch": mismatches,
         "m3_window_g_hat": g_hat,
         "m3_window": window,
@@ -240,6 +204,22 @@ def step_example8(settings: Settings) -> StepResult:
             ],
         },
     }
+    return numbers, far
+
+
+def _example8_blocks(
+    numbers: dict[str, Any],
+    truth: robot.CartesianRobot,
+    far: Sequence[robot.EquivalentAxis],
+    fig4: str,
+    fig5: str,
+) -> tuple[Block, ...]:
+    """The report section of Example 8, formatted from its numbers."""
+    per_axis, printed, mismatches = numbers["axes"], numbers["printed_sign"], numbers["mismatch"]
+    t_end, rejection, g_hat = numbers["t_end"], numbers["rejection"], numbers["m3_window_g_hat"]
+    window, far_z = numbers["m3_window"], numbers["far_mismatch"]["z_final"]
+    far_status = numbers["far_mismatch"]["status"]
+    tr_status, tr_events = numbers["status"], numbers["events"]
     axis_rows = tuple(
         (
             f"{r['name']} (target {fmt(r['target'])} m)",
@@ -274,7 +254,7 @@ def step_example8(settings: Settings) -> StepResult:
         f"{fmt(truth.m3)} kg, g = {fmt(truth.g)} m/s², from rest at 0 to (1.2, -0.5, -0.1) m, "
         f"t in [0, {fmt(t_end)}] s, decoupling control from the exact model (each coordinate "
         "is an axis q'' = -b q' + u), DOP853 with events on every axis "
-        f"(status '{tr.status}', {len(tr.event_t)} events). Times in s. The cruise duration is "
+        f"(status '{tr_status}', {tr_events} events). Times in s. The cruise duration is "
         "measured between the slide's start and end events, in parentheses the exact |e1|/beta "
         "at the slide start; arrival is the slide's end at e1 = 0 (Sigma00). The peak force is "
         "the exact max |tau_i| over the run (tau_i = mu_i (u_i - b_i q_i') + g_i at the events, "
@@ -341,13 +321,71 @@ def step_example8(settings: Settings) -> StepResult:
             mismatch_rows,
         ),
     )
+    return blocks
+
+
+def step_example8(settings: Settings) -> StepResult:
+    """Example 8: the Cartesian robot from rest to (1.2, -0.5, -0.1), t in [0, 10]; Figs. 4, 5;
+    the printed negative betas; mismatched nominal models."""
+    plt = _pyplot()
+    t_end = 10.0
+    truth = robot.CartesianRobot()
+    samples = settings.dense
+    tr = robot.example8(t_end, samples=samples)
+    peaks = cartesian_peak_torques(tr, truth)
+    per_axis: list[dict[str, Any]] = []
+    for i in range(3):
+        row = {
+            "name": AXIS_NAMES[i],
+            "b": robot.EXAMPLE8_B[i],
+            "alpha": robot.EXAMPLE8_ALPHA[i],
+            "beta": robot.EXAMPLE8_BETA[i],
+            "beta_printed": EXAMPLE8_PRINTED_BETA[i],
+            "target": robot.EXAMPLE8_TARGETS[i],
+            **robot_axis_outcomes(tr, i),
+            "peak_torque": float(peaks[i]),
+            "peak_torque_sampled": float(np.max(np.abs(tr.tau[:, i]))),
+        }
+        per_axis.append(row)
+
+    fig, axs = plt.subplots(1, 2, figsize=(11, 4))
+    robot.plot_positions(tr, axs[0])
+    axs[0].set_ylabel("position (m)")
+    axs[0].set_title("(a) positions x1, y1, z1 and targets (dashed)")
+    robot.plot_torques(tr, axs[1])
+    axs[1].set_ylabel("tau (N)")
+    axs[1].set_title("(b) applied forces tau1, tau2, tau3")
+    fig.tight_layout()
+    fig4 = _save(fig, settings, "fig4_robot.png")
+    fig = robot.plot_phase_planes(tr)
+    for i, a in enumerate(fig.axes):
+        a.set_title(f"({'abc'[i]}) {AXIS_NAMES[i]}: cruise at |e2| = {fmt(robot.EXAMPLE8_BETA[i])}")
+        a.set_ylabel("e2 (m/s)")
+    fig.tight_layout()
+    fig5 = _save(fig, settings, "fig5_robot_phase.png")
+
+    rejection, printed = _example8_printed_sign(settings.quick, t_end)
+    mismatch, far = _example8_mismatches(truth, t_end)
+    numbers: dict[str, Any] = {
+        "t_end": t_end,
+        "samples": samples,
+        "status": tr.status,
+        "events": len(tr.event_t),
+        "masses": [truth.m1, truth.m2, truth.m3],
+        "g": truth.g,
+        "axes": per_axis,
+        "rejection": rejection,
+        "printed_sign": printed,
+        **mismatch,
+    }
+    blocks = _example8_blocks(numbers, truth, far, fig4, fig5)
     summary = (
         "robot: arrivals "
         + ", ".join(f"{r['name']} {fmt(r['arrival_time'])} s" for r in per_axis)
         + "; final errors "
         + ", ".join(f"{r['final_error']:.2g}" for r in per_axis)
         + " m; mismatch (m3 +5%) errors "
-        + ", ".join(f"{e:.2g}" for e in mismatches[0]["final_error"]),
+        + ", ".join(f"{e:.2g}" for e in mismatch["mismatch"][0]["final_error"]),
     )
     return StepResult(
         "example8", "Example 8: Cartesian robot (Figs. 4 and 5)", numbers, blocks, summary
