@@ -23,6 +23,7 @@ __all__ = [
     "RobotRun",
     "axis_from_physical",
     "basin_codes",
+    "basin_names",
     "basin_row_lengths",
     "basin_thresholds",
     "boundary_points",
@@ -163,6 +164,7 @@ def check_memory(
 ) -> int: ...
 def check_events(max_events: int, memory_budget: int | str | None = None) -> int: ...
 def basin_codes() -> tuple[int, int, int, int]: ...
+def basin_names() -> list[str]: ...
 
 # --- robot ---
 

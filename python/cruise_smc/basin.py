@@ -10,6 +10,7 @@ import numpy as np
 import numpy.typing as npt
 
 from . import _core
+from ._tables import code_enum
 from ._validate import threads as threads_arg
 from .axis import Axis
 from .batch import _param_values, _run_batch, prepare_inputs
@@ -21,19 +22,29 @@ if TYPE_CHECKING:
 FloatArray = npt.NDArray[np.float64]
 
 
-_GAMMA_R, _GAMMA_L, _T, _UNDECIDED = _core.basin_codes()
+if TYPE_CHECKING:
 
+    class Basin(enum.IntEnum):
+        """The type checker's view of the members made from the core's table below."""
 
-class Basin(enum.IntEnum):
-    """Where a trajectory lands first (codes of :func:`classify`, from the core's table)."""
+        GAMMA_R: Basin
+        GAMMA_L: Basin
+        T: Basin
 
-    GAMMA_R = _GAMMA_R  #: slides on ``Sigma0+ = {x1 > xd, x2 = -beta}``, from the right
-    GAMMA_L = _GAMMA_L  #: slides on ``Sigma0- = {x1 < xd, x2 = +beta}``, from the left
-    T = _T  #: reaches ``Sigma00 = {x1 = xd, |x2| <= beta}`` without sliding
+else:
+    Basin = code_enum(
+        "Basin",
+        _core.basin_names(),
+        __name__,
+        "Where a trajectory lands first (codes of :func:`classify`, from the core's table "
+        "``smc_core::basin::Basin::ALL``): GAMMA_R slides on ``Sigma0+ = {x1 > xd, x2 = "
+        "-beta}``, from the right; GAMMA_L slides on ``Sigma0- = {x1 < xd, x2 = +beta}``, from "
+        "the left; T reaches ``Sigma00 = {x1 = xd, |x2| <= beta}`` without sliding.",
+    )
 
 
 #: Label of a sample whose basin is undecided (invalid row with ``on_invalid="flag"``).
-UNDECIDED: int = _UNDECIDED
+UNDECIDED: int = _core.basin_codes()[3]
 
 
 def _params(axis_or_params: Any) -> tuple[Axis | None, dict[str, Any]]:

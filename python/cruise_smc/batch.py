@@ -19,6 +19,7 @@ import numpy as np
 import numpy.typing as npt
 
 from . import _core, memory
+from ._tables import code_enum
 from ._validate import count, optional_real
 from ._validate import threads as threads_arg
 from .axis import Axis
@@ -35,19 +36,31 @@ INPUT_NAMES = ("x1", "x2", "b", "alpha", "beta", "d", "target")
 DEFAULT_CHUNK = 1 << 18
 
 
-_STATUS = {name: code for code, name in enumerate(_core.run_status_names())}
+if TYPE_CHECKING:
 
+    class RunStatus(enum.IntEnum):
+        """The type checker's view of the members made from the core's table below."""
 
-class RunStatus(enum.IntEnum):
-    """How one sample of a batch stopped (codes of ``BatchResult.status``, from the core's
-    table ``smc_core::outcome::RunStatus``; ``NOT_RUN`` is the Python side's mark)."""
+        END: RunStatus
+        SETTLED: RunStatus
+        MAX_EVENTS: RunStatus
+        ARRIVED: RunStatus
+        INVALID: RunStatus
+        NOT_RUN: RunStatus
 
-    END = _STATUS["end"]  #: the horizon t_end was reached
-    SETTLED = _STATUS["settled"]  #: the certified settling test holds
-    MAX_EVENTS = _STATUS["max_events"]  #: the max_events guard stopped it
-    ARRIVED = _STATUS["arrived"]  #: stopped at the first arrival in Sigma00 (stop_at_arrival)
-    INVALID = _STATUS["invalid"]  #: invalid parameters or state (on_invalid="flag")
-    NOT_RUN = 255  #: not computed (the batch was interrupted)
+else:
+    RunStatus = code_enum(
+        "RunStatus",
+        _core.run_status_names(),
+        __name__,
+        "How one sample of a batch stopped (codes of ``BatchResult.status``, from the core's "
+        "table ``smc_core::outcome::RunStatus::ALL``): END, the horizon t_end was reached; "
+        "SETTLED, the certified settling test holds; MAX_EVENTS, the max_events guard stopped "
+        "it; ARRIVED, stopped at the first arrival in Sigma00 (stop_at_arrival); INVALID, "
+        'invalid parameters or state (on_invalid="flag"); NOT_RUN (the Python side\'s mark, '
+        "not a core status), not computed (the batch was interrupted).",
+        {"NOT_RUN": 255},
+    )
 
 
 @dataclass(frozen=True, eq=False)

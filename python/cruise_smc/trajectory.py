@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import enum
 import functools
 import math
 import warnings
@@ -12,6 +11,7 @@ import numpy as np
 import numpy.typing as npt
 
 from . import _core
+from ._tables import code_enum
 from ._validate import count, optional_real, real, real_array
 from .axis import Axis
 from .memory import _arg as _memory_arg
@@ -30,28 +30,21 @@ DEFAULT_MAX_EVENTS: int = _core.DEFAULT_MAX_EVENTS
 EVENT_BYTES: int = _core.EVENT_BYTES
 
 
-def _member(name: str) -> str:
-    return name.upper().replace("+", "_PLUS").replace("-", "_MINUS")
-
-
 #: Event kinds by code (``EventKind.SLIDE_START == 3``), built from the core's table; the
 #: SPEC name of a code is ``KIND_NAMES[code]``.
-EventKind = enum.IntEnum(  # type: ignore[misc]
-    "EventKind", [(_member(n), i) for i, n in enumerate(KIND_NAMES)], module=__name__
+EventKind = code_enum(
+    "EventKind",
+    [str(n) for n in KIND_NAMES],
+    __name__,
+    "Event kinds of SPEC §2 by their one-byte codes (``Trajectory.kind_codes``).",
 )
 #: Modes by code (``Mode.SIGMA_PLUS == 0``), built from the core's table; the SPEC name of a
 #: code is ``MODE_NAMES[code]``.
-Mode = enum.IntEnum(  # type: ignore[misc]
-    "Mode", [(_member(n), i) for i, n in enumerate(MODE_NAMES)], module=__name__
-)
-EventKind.__doc__ = (
-    "Event kinds of SPEC §2 by their one-byte codes (``Trajectory.kind_codes``), from the "
-    "core's table: "
-    + ", ".join(f"{m.name} = {m.value} ({KIND_NAMES[m.value]!s})" for m in EventKind)
-)
-Mode.__doc__ = (
-    "Modes of SPEC §2 by their one-byte codes (``Trajectory.mode_codes``), from the core's "
-    "table: " + ", ".join(f"{m.name} = {m.value} ({MODE_NAMES[m.value]!s})" for m in Mode)
+Mode = code_enum(
+    "Mode",
+    [str(n) for n in MODE_NAMES],
+    __name__,
+    "Modes of SPEC §2 by their one-byte codes (``Trajectory.mode_codes``).",
 )
 
 

@@ -20,6 +20,18 @@ pub enum Basin {
 pub const UNDECIDED: u8 = 255;
 
 impl Basin {
+    /// All basins, indexed by their code (the Python `cs.Basin` is built from this table).
+    pub const ALL: [Basin; 3] = [Basin::GammaR, Basin::GammaL, Basin::T];
+
+    /// Stable name (`"gamma_r"`, `"gamma_l"`, `"t"`); the Python member is its upper case.
+    pub const fn name(self) -> &'static str {
+        match self {
+            Basin::GammaR => "gamma_r",
+            Basin::GammaL => "gamma_l",
+            Basin::T => "t",
+        }
+    }
+
     /// Analytic label of `x` (error coordinates) by the gamma formulas of SPEC §4:
     ///
     /// * `Gamma_r = {sigma > 0, gamma+ >= gamma+(0, -beta)} U {x1 >= 0, x2 <= -beta, gamma- >= 0}`
@@ -141,6 +153,15 @@ pub fn row_lengths(axis: &Axis, thresholds: (f64, f64), x2: f64, lo: f64, hi: f6
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn basin_codes_index_the_table_and_undecided_is_outside_it() {
+        for (i, b) in Basin::ALL.iter().enumerate() {
+            assert_eq!(*b as usize, i);
+        }
+        assert!(usize::from(UNDECIDED) >= Basin::ALL.len());
+        assert_eq!(Basin::T.name(), "t");
+    }
 
     #[test]
     fn boundaries_are_the_level_sets_and_bound_the_labels() {

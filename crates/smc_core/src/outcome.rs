@@ -199,6 +199,13 @@ mod tests {
     use crate::{Axis, Options, Trajectory};
 
     #[test]
+    fn status_codes_index_the_table() {
+        for (i, s) in RunStatus::ALL.iter().enumerate() {
+            assert_eq!(*s as usize, i);
+        }
+    }
+
+    #[test]
     fn a_slide_cut_by_the_horizon_has_no_cruise_duration() {
         let axis = Axis::new(2.0, 5.0, 1.0, 0.0).unwrap();
         let opts = Options::new(Some(2.0), None, 1000).unwrap();

@@ -332,6 +332,12 @@ fn run_status_names() -> Vec<&'static str> {
     RunStatus::ALL.iter().map(|s| s.name()).collect()
 }
 
+/// Names of the basins (`smc_core::basin::Basin::ALL`), indexed by code.
+#[pyfunction]
+fn basin_names() -> Vec<&'static str> {
+    Basin::ALL.iter().map(|b| b.name()).collect()
+}
+
 /// `(GAMMA_R, GAMMA_L, T, UNDECIDED)` codes.
 #[pyfunction]
 fn basin_codes() -> (u8, u8, u8, u8) {
@@ -363,9 +369,9 @@ mod _core {
 
     #[pymodule_export]
     use super::{
-        axis_from_physical, basin_codes, basin_row_lengths, basin_thresholds, boundary_points,
-        check_axis, check_events, check_memory, check_threads, classify_analytic, memory_budget,
-        names, physical_memory, run_batch, run_status_names, time_to_speed,
+        axis_from_physical, basin_codes, basin_names, basin_row_lengths, basin_thresholds,
+        boundary_points, check_axis, check_events, check_memory, check_threads, classify_analytic,
+        memory_budget, names, physical_memory, run_batch, run_status_names, time_to_speed,
     };
 
     #[pymodule_init]
