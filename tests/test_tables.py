@@ -40,8 +40,8 @@ def test_basins_are_the_core_table() -> None:
     names = _core.basin_names()
     assert _table(cs.Basin) == _from_core(names)
     gamma_r, gamma_l, t, undecided = _core.basin_codes()
-    assert (cs.Basin.GAMMA_R, cs.Basin.GAMMA_L, cs.Basin.T) == (gamma_r, gamma_l, t)
-    assert cs.UNDECIDED == undecided
+    assert (gamma_r, gamma_l, t) == (cs.Basin.GAMMA_R, cs.Basin.GAMMA_L, cs.Basin.T)
+    assert undecided == cs.UNDECIDED
     assert undecided not in {b.value for b in cs.Basin}
 
 
