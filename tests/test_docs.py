@@ -28,7 +28,8 @@ def _api_text() -> str:
 
 def _comment_doc(name: str) -> str:
     """The ``#:`` comment documenting the module-level constant ``name`` in the package."""
-    for path in sorted((ROOT / "python" / "cruise_smc").glob("*.py")):
+    pkg = ROOT / "python" / "cruise_smc"
+    for path in [*sorted(pkg.glob("*.py")), *sorted(pkg.glob("*/__init__.py"))]:
         lines = path.read_text(encoding="utf-8").splitlines()
         for i, line in enumerate(lines):
             if re.match(rf"{re.escape(name)}\s*(:[^=]*)?=", line):
@@ -161,9 +162,9 @@ def test_every_testref_names_an_existing_test() -> None:
 
 
 def _digital_data_doc(name: str) -> str:
-    """The ``#:`` comment above the assignment of ``name`` in cruise_smc/digital.py (also a
-    tuple assignment ``A, B = ...``), as autodoc reads it."""
-    lines = (ROOT / "python" / "cruise_smc" / "digital.py").read_text(encoding="utf-8")
+    """The ``#:`` comment above the assignment of ``name`` in cruise_smc/digital/__init__.py
+    (also a tuple assignment ``A, B = ...``), as autodoc reads it."""
+    lines = (ROOT / "python" / "cruise_smc" / "digital" / "__init__.py").read_text(encoding="utf-8")
     rows = lines.splitlines()
     for i, line in enumerate(rows):
         if re.match(rf"(\w+\s*,\s*)*{re.escape(name)}\b\s*(,[^=]*)?(:[^=]*)?=", line):

@@ -1,0 +1,583 @@
+"""Digital Monte Carlo sweeps: :func:`monte_carlo` over drawn periods, encoders, observers,
+friction and noise, its chunks (:func:`run_chunk`) and the :class:`DigitalSweep` it returns."""
+
+from __future__ import annotations
+
+import numbers
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import numpy.typing as npt
+
+from .. import _core, memory
+from .._validate import count, optional_real, real, real_array
+from .._validate import threads as _threads
+from ..axis import Axis
+from ..batch import RunStatus
+from ..memory import MemoryBudget
+from ..montecarlo import DEFAULT_CHUNK, Choice, Sampler, _check_resume, _chunks
+from . import (
+    DEFAULT_GAIN,
+    DEFAULT_MAX_SAMPLES,
+    INPUT_DEFAULTS,
+    INPUT_NAMES,
+    METRIC_NAMES,
+    NOT_RUN,
+    OBSERVERS,
+    FloatArray,
+)
+from .parameters import Settings, _check_window, _measure
+
+if TYPE_CHECKING:
+    import pandas as pd
+
+
+# --- sweeps -------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class DigitalSweepOptions:
+    """What every run of a digital sweep shares (validated by :func:`monte_carlo`).
+
+    Attributes
+    ----------
+    t_end : float
+        Horizon, s.
+    gain, u_max, max_samples, load_fraction, measure
+        As in :func:`simulate`.
+    window, band : float
+        As in :meth:`DigitalTrajectory.metrics`.
+    threads : int or None
+        Worker threads of the core (``None``: all cores).
+    """
+
+    t_end: float
+    gain: tuple[float, float] = DEFAULT_GAIN
+    u_max: float | None = None
+    max_samples: int = DEFAULT_MAX_SAMPLES
+    load_fraction: float = 0.5
+    measure: str = "motor"
+    window: float = 0.5
+    band: float = 0.1
+    threads: int | None = None
+
+
+def _noise_seeds(seed: int, start: int, stop: int) -> FloatArray:
+    """Noise seed of sample ``i``: a function of ``(seed, i)`` only, below 2**53."""
+    mask = 2**53 - 1
+    base = (seed * 0x9E3779B97F4A7C15) & mask
+    i = np.arange(start, stop, dtype=np.uint64)
+    mixed = (np.uint64(base) + i) & np.uint64(mask)
+    return np.asarray(mixed, dtype=np.float64)
+
+
+def _run_batch(
+    cols: list[FloatArray],
+    metrics: FloatArray,
+    status: npt.NDArray[np.uint8],
+    options: DigitalSweepOptions,
+) -> list[tuple[int, int]]:
+    """The core's batch on the input columns, with the shared settings of ``options``, under
+    the guard: returns the ranges ``(lo, hi)`` of the rows that ran (all of them unless Ctrl-C
+    stopped the call; the other rows are untouched)."""
+    settings = Settings(
+        gain=options.gain,
+        u_max=options.u_max,
+        max_samples=options.max_samples,
+        backlash=0.0,
+        load_fraction=options.load_fraction,
+        measure=options.measure,
+    )
+    ran, _ = _core.digital_run_batch(
+        cols,
+        0,
+        metrics,
+        status,
+        options.t_end,
+        settings,
+        options.window,
+        options.band,
+        True,
+        options.threads,
+    )
+    return ran
+
+
+def run_chunk(
+    sampler: Sampler, options: DigitalSweepOptions, start: int, stop: int
+) -> dict[str, Any]:
+    """Samples ``start..stop`` of a digital sweep: drawn inputs, metrics and status (a plain
+    dict of arrays, picklable for Dask). Invalid rows are flagged, never raised; drawn
+    ``counts_per_rev`` are rounded to the nearest integer (the value stored is the one run).
+    Ctrl-C stops the chunk (between rows, and inside a run within 1024 periods): the rows
+    that did not run have status :data:`NOT_RUN` and NaN metrics.
+
+    Returns
+    -------
+    dict
+        ``in_<name>`` for each uncertain input and one float64 array (``stop - start``,) per
+        name of :data:`METRIC_NAMES`, and ``status`` (uint8: 0 ran, 4 invalid row: bad drawn
+        inputs, or a drawn period longer than the metrics window ``window * t_end``; 255
+        :data:`NOT_RUN`).
+    """
+    inputs = _draw(sampler, start, stop)
+    m = stop - start
+    metrics = np.full(m * len(METRIC_NAMES), np.nan)
+    status = np.full(m, NOT_RUN, dtype=np.uint8)
+    cols = [np.ascontiguousarray(inputs[k], dtype=np.float64) for k in INPUT_NAMES]
+    ran = np.zeros(m, dtype=bool)
+    for lo, hi in _run_batch(cols, metrics, status, options):
+        ran[lo:hi] = True
+    out: dict[str, Any] = {f"in_{k}": inputs[k] for k in sampler.uncertain}
+    table = metrics.reshape(m, len(METRIC_NAMES))
+    # A period longer than the late window leaves it without a whole period: no bounds.
+    short = np.broadcast_to(inputs["period"] > options.window * options.t_end, (m,)) & ran
+    table[short] = np.nan
+    status[short] = RunStatus.INVALID
+    table[:, METRIC_NAMES.index("total_variation")] += 0.0  # 0.0, never -0.0
+    out.update({k: table[:, j].copy() for j, k in enumerate(METRIC_NAMES)})
+    out["status"] = status
+    return out
+
+
+def _draw(sampler: Sampler, start: int, stop: int) -> dict[str, FloatArray]:
+    """The input columns of samples ``start..stop``: drawn, ``counts_per_rev`` rounded, and
+    the noise seeds (a function of ``(seed, i)``)."""
+    inputs = sampler.draw(start, stop)
+    if "counts_per_rev" in sampler.uncertain:
+        inputs["counts_per_rev"] = np.rint(inputs["counts_per_rev"])
+    inputs["seed"] = _noise_seeds(sampler.seed, start, stop)
+    return inputs
+
+
+@dataclass(frozen=True, eq=False)
+class DigitalSweep:
+    """Inputs and metrics of a digital sweep, returned by :func:`monte_carlo`.
+
+    Attributes
+    ----------
+    sampler : Sampler
+        The inputs' sampler (spec, seed, method).
+    options : DigitalSweepOptions
+        What the runs shared.
+    inputs : dict of str to ndarray (n,)
+        The drawn value of each uncertain input (float64, units of the spec).
+    metrics : dict of str to ndarray (n,)
+        One float64 array per name of :data:`METRIC_NAMES` (units of
+        :class:`DigitalMetrics`; NaN for an invalid row).
+    status : ndarray (n,), uint8
+        0 for a run that reached its horizon, 4 for an invalid row (bad drawn parameters),
+        255 (:data:`NOT_RUN`) for a row that did not run (the sweep was interrupted).
+    completed : ndarray (n,), bool
+        The rows that ran (all True unless the sweep was interrupted; then the others have
+        status :data:`NOT_RUN`, NaN inputs and NaN metrics, and every count and quantile
+        covers the completed rows only). Pass an interrupted sweep as ``resume=`` to
+        :func:`monte_carlo` to finish it.
+    """
+
+    sampler: Sampler
+    options: DigitalSweepOptions
+    inputs: dict[str, FloatArray]
+    metrics: dict[str, FloatArray]
+    status: npt.NDArray[np.uint8]
+    completed: npt.NDArray[np.bool_]
+
+    @property
+    def interrupted(self) -> bool:
+        """Whether some rows did not run (Ctrl-C stopped the sweep)."""
+        return not bool(self.completed.all())
+
+    @property
+    def n_completed(self) -> int:
+        """Number of rows that ran."""
+        return int(np.count_nonzero(self.completed))
+
+    @property
+    def valid(self) -> npt.NDArray[np.bool_]:
+        """Rows that ran with valid inputs (status 0)."""
+        ok: npt.NDArray[np.bool_] = self.status == RunStatus.END
+        return ok
+
+    def quantiles(self, metric: str, q: Any = (0.05, 0.5, 0.95)) -> FloatArray:
+        """Quantiles ``q`` (in [0, 1]) of ``metric`` over the valid rows (NaN ignored): float64
+        array of the shape of ``q``, all NaN (without a warning) when no valid row has a value.
+
+        Raises
+        ------
+        ValueError
+            ``metric`` not in :data:`METRIC_NAMES`, ``q`` outside [0, 1].
+        """
+        if metric not in self.metrics:
+            raise ValueError(f"metric must be one of {METRIC_NAMES}, got {metric!r}")
+        qa = np.asarray(q, dtype=np.float64)
+        if not np.all((qa >= 0.0) & (qa <= 1.0)):
+            raise ValueError(f"q must lie in [0, 1], got {q!r}")
+        vals = self.metrics[metric][self.valid]
+        vals = vals[~np.isnan(vals)]
+        if vals.size == 0:
+            return np.full(qa.shape, np.nan)
+        return np.asarray(np.quantile(vals, qa), dtype=np.float64)
+
+    def to_pandas(self) -> pd.DataFrame:
+        """One row per completed sample (every sample unless interrupted): the uncertain
+        inputs, the metrics and ``status``."""
+        import pandas as pd
+
+        cols: dict[str, Any] = dict(self.inputs)
+        cols.update(self.metrics)
+        cols["status"] = self.status
+        df = pd.DataFrame(cols)
+        return df if not self.interrupted else df[self.completed]
+
+
+# The integer-valued inputs of a sweep, and the observer codes that use the gain.
+_CODED = ("counts_per_rev", "delay", "observer")
+_GAIN_CODES = frozenset((OBSERVERS.index("discrete"), OBSERVERS.index("continuous")))
+
+
+def _code_value(name: str, v: float | str) -> float:
+    """One value of an integer-valued input as its float code (named errors)."""
+    if isinstance(v, str):
+        if name != "observer":
+            raise TypeError(f"{name} values must be numbers, got {v!r}")
+        if v not in OBSERVERS:
+            raise ValueError(f"observer must be one of {OBSERVERS}, got {v!r}")
+        return float(OBSERVERS.index(v))
+    x = float(v)
+    if name == "delay":
+        if x not in (0.0, 1.0):
+            raise ValueError(f"delay must be 0 or 1 (or a bool), got {v!r}")
+    elif name == "observer":
+        if x not in range(len(OBSERVERS)):
+            raise ValueError(
+                f"observer code must be an integer in 0..{len(OBSERVERS) - 1} (the index in "
+                f"{OBSERVERS}), got {v!r}"
+            )
+    elif not (x.is_integer() and 0.0 <= x <= 2.0**53):
+        raise ValueError(f"counts_per_rev must be an integer >= 0 (0: unquantized), got {v!r}")
+    return x
+
+
+def _coded(name: str, v: Any) -> Any:
+    """A spec entry of ``counts_per_rev``, ``delay`` or ``observer``, checked and mapped to
+    numbers: constants and the values of a :class:`Choice`; another distribution only for
+    ``counts_per_rev`` (its draws are rounded in :func:`run_chunk`)."""
+    if isinstance(v, Choice):
+        return Choice(tuple(_code_value(name, x) for x in v.values), v.weights)
+    if hasattr(v, "ppf"):
+        if name == "counts_per_rev":
+            return v
+        what = "0 and 1" if name == "delay" else "observer names or codes"
+        raise TypeError(
+            f"{name} is discrete: draw it from a cruise_smc.montecarlo.Choice over {what}, "
+            f"got {type(v).__name__}"
+        )
+    if isinstance(v, str) or (isinstance(v, bool | np.bool_) and name == "delay"):
+        return _code_value(name, v if isinstance(v, str) else float(v))
+    if isinstance(v, numbers.Real) and not isinstance(v, bool | np.bool_):
+        return _code_value(name, float(v))
+    return v  # not a number: the sampler names it
+
+
+def _check_shared(sampler: Sampler, options: DigitalSweepOptions) -> None:
+    """Validates what every run of a sweep shares, once, with the errors of :func:`simulate`.
+
+    The uncertain entries of the spec are left out: where a check needs one, it takes a value
+    with which the check can only fail because of the shared part (the smallest positive
+    ``b`` and ``beta`` for the axis, no defect for the probe run), so that only rows that
+    their draws make invalid are flagged.
+    """
+    unc = set(sampler.uncertain)
+    c = {k: float(v) for k, v in sampler.spec.items() if k not in unc}
+    # The axis (Theorem 5), from its constant parameters.
+    if {"b", "alpha", "beta", "d"} - unc:
+        tiny = float(np.finfo(np.float64).tiny)
+        b, beta, d = c.get("b", tiny), c.get("beta", tiny), c.get("d", 0.0)
+        Axis(b, c.get("alpha", 2.0 * (abs(b) * abs(beta) + abs(d)) + 1.0), beta, d)
+    # The horizon, the period and the bound on the samples.
+    period = c.get("period")
+    t_end = options.t_end
+    h = period if period is not None else (t_end if t_end > 0 else 1.0)
+    _core.digital_sample_count(t_end, h, options.max_samples)
+    if period is not None and 0.0 < options.window <= 1.0:
+        _check_window(options.window, t_end, period)
+    # The observer gain, wherever every run uses it.
+    obs = sampler.spec["observer"]  # a constant code or a Choice of codes (see _coded)
+    codes = {int(x) for x in obs.support} if isinstance(obs, Choice) else {int(obs)}
+    if codes <= _GAIN_CODES:
+        discrete = codes == {OBSERVERS.index("discrete")}
+        _check_gain(sampler, options.gain, period if discrete else None)
+    # A one-sample run with the constant defects and the shared settings: the validation of
+    # simulate itself (an uncertain defect is absent), then one with backlash for the shared
+    # load_fraction (which every sweep checks, as the core's batch does).
+    coulomb = c.get("coulomb", 0.0)
+    delta = c.get("backlash", 0.0)
+    counts = int(c.get("counts_per_rev", 0.0))
+    probe = Settings(
+        period=h,
+        observer="ideal",
+        gain=options.gain,
+        counts_per_rev=counts or None,
+        noise_std=c.get("noise_std", 0.0),
+        u_max=options.u_max,
+        coulomb=coulomb,
+        backlash=delta or None,
+        load_fraction=options.load_fraction,
+        measure=options.measure,
+        max_samples=options.max_samples,
+    )
+    for settings in (probe, replace(probe, coulomb=0.0, backlash=1.0)):
+        _core.digital_simulate((1.0, 3.0, 1.0, 0.0), (0.0, 0.0), h, settings, 0.0, None)
+    # The batch's own checks of the shared options (window, band, threads), on no rows.
+    cols = [np.zeros(1) for _ in INPUT_NAMES]
+    _run_batch(cols, np.empty(0), np.empty(0, dtype=np.uint8), options)
+
+
+def _check_gain(sampler: Sampler, gain: tuple[float, float], period: float | None) -> None:
+    """The observer stability of :func:`simulate` for a constant ``b``; for a drawn ``b``, an
+    error only for a gain unstable at every ``b > 0`` (the core's rule)."""
+    b = sampler.spec["b"]
+    if "b" not in sampler.uncertain:
+        _core.digital_check_gain(float(b), gain, period)
+        return
+    # The rule (refused only if unstable at every b > 0) is the core's; the median of the
+    # draws is where it names the poles.
+    median = float(np.asarray(b.ppf(np.array([0.5])), dtype=np.float64)[0])
+    _core.digital_check_gain_for_any_b(gain, median)
+
+
+def _sweep_arrays(
+    sampler: Sampler, n: int, resume: DigitalSweep | None
+) -> tuple[
+    dict[str, FloatArray], dict[str, FloatArray], npt.NDArray[np.uint8], npt.NDArray[np.bool_]
+]:
+    """The whole sweep's inputs, metrics, status and completed rows: not run yet, or copies of
+    those of the sweep resumed."""
+    if resume is None:
+        inputs = {k: np.full(n, np.nan) for k in sampler.uncertain}
+        metrics = {k: np.full(n, np.nan) for k in METRIC_NAMES}
+        return inputs, metrics, np.full(n, NOT_RUN, dtype=np.uint8), np.zeros(n, dtype=bool)
+    inputs = {k: np.array(v) for k, v in resume.inputs.items()}
+    metrics = {k: np.array(v) for k, v in resume.metrics.items()}
+    return inputs, metrics, np.array(resume.status), np.array(resume.completed, dtype=bool)
+
+
+def _run_chunks(
+    client: Any,
+    sampler: Sampler,
+    options: DigitalSweepOptions,
+    chunks: list[tuple[int, int]],
+    todo: list[int],
+    store: Callable[[int, dict[str, Any]], bool],
+) -> None:
+    """Run the chunks ``todo`` here (in order; stop at the first one Ctrl-C cut short) or on
+    the Dask ``client``, handing each result to ``store``; a Ctrl-C between two chunks ends
+    the loop (what ran is kept)."""
+    try:
+        if client is None:
+            for i in todo:
+                s, e = chunks[i]
+                if not store(i, run_chunk(sampler, options, s, e)):
+                    break  # Ctrl-C inside the chunk: it returned what ran
+        else:
+            import contextlib
+
+            from ..distributed import map_chunks
+
+            # closing(): a Ctrl-C in the loop closes the generator, which cancels the
+            # outstanding futures.
+            with contextlib.closing(
+                map_chunks(client, sampler, options, [chunks[i] for i in todo], task=run_chunk)
+            ) as parts:
+                for j, part in parts:
+                    store(todo[j], part)
+    except KeyboardInterrupt:  # between two chunks
+        pass
+
+
+def monte_carlo(
+    spec: Mapping[str, Any],
+    n: int,
+    *,
+    seed: int,
+    t_end: float,
+    method: str = "random",
+    gain: Any = DEFAULT_GAIN,
+    u_max: float | None = None,
+    max_samples: int = DEFAULT_MAX_SAMPLES,
+    load_fraction: float = 0.5,
+    measure: str = "motor",
+    window: float = 0.5,
+    band: float = 0.1,
+    chunk_size: int = DEFAULT_CHUNK,
+    threads: int | None = None,
+    client: Any = None,
+    resume: DigitalSweep | None = None,
+    memory_budget: MemoryBudget = None,
+) -> DigitalSweep:
+    """A Monte Carlo sweep of the digital loop with parameters and defects as uncertain
+    inputs, through the same :class:`~cruise_smc.montecarlo.Sampler` (seeded blocks, Sobol,
+    LHS), chunking and Dask scale-out (``client=``) as :func:`cruise_smc.montecarlo.monte_carlo`.
+
+    ``spec`` maps each of ``x1, x2, b, alpha, beta`` (required) and ``d, target, period,
+    counts_per_rev`` (0: unquantized), ``coulomb, backlash`` (0: rigid; with the shared
+    ``load_fraction`` and ``measure``), ``noise_std, delay`` (0/1) and ``observer``
+    (a name or its code) to a constant or a distribution. Sample ``i``'s noise seed is a
+    function of ``(seed, i)``, so the results depend on ``(spec, n, seed, method)`` only.
+    Units: those of :func:`simulate` (``period`` in s, ``coulomb`` in rad/s², ``backlash`` in
+    rad).
+
+    The integer-valued inputs: ``counts_per_rev`` takes any distribution, its draws rounded
+    to the nearest integer (``Uniform(1000, 20000)``: resolutions from 1000 to 20000 counts;
+    the rounded value is the one stored in :attr:`DigitalSweep.inputs`); ``delay`` and
+    ``observer`` take a :class:`~cruise_smc.montecarlo.Choice` (``Choice((0, 1), (0.8,
+    0.2))``, ``Choice(("discrete", "difference"))``: observer names are mapped to their codes,
+    the indices in :data:`OBSERVERS`), as may ``counts_per_rev`` (``Choice((4000, 8000))``).
+
+    What every run shares is checked once, before any run, with the errors of
+    :func:`simulate`: the options (``t_end``, ``gain`` with its poles named when unstable
+    wherever every run uses it, ``u_max``, ``max_samples``, ``load_fraction``, ``measure``,
+    ``window``, ``band``, ``threads``) and the constant entries of ``spec`` (the axis, the
+    period, the defects and their combinations); only rows made bad by their drawn values
+    are flagged invalid (status 4, NaN metrics), as are rows whose drawn period is longer than
+    the late window ``window * t_end`` (no whole period to bound).
+
+    Parameters
+    ----------
+    spec : mapping
+        Input name to a float or a :class:`~cruise_smc.montecarlo.Distribution`.
+    n : int
+        Number of runs.
+    seed : int
+        Seed of the draws and of the noise.
+    t_end : float
+        Horizon of every run, s.
+    method : {"random", "sobol", "lhs"}
+        Sampling method (as :func:`cruise_smc.montecarlo.monte_carlo`).
+    gain, u_max, max_samples, load_fraction, measure
+        Shared by every run, as in :func:`simulate`. A sweep row's metrics are computed
+        period by period without storing its run (constant memory per thread), so
+        ``max_samples`` bounds each row's time only; a row beyond it is flagged invalid.
+    window, band : float
+        Of the metrics (:meth:`DigitalTrajectory.metrics`).
+    chunk_size : int
+        Runs per chunk (per Dask task with ``client``).
+    threads : int, optional
+        Core threads per chunk.
+    client : dask.distributed.Client, optional
+        Run the chunks on a Dask cluster.
+    resume : DigitalSweep, optional
+        An interrupted sweep of the same ``spec, n, seed, method`` and shared options: its
+        completed rows are kept and only the chunks with rows not completed run, so the
+        result is bit-identical to an uninterrupted sweep.
+    memory_budget : int or str, optional
+        Bytes the sweep may hold (its inputs, metrics and one chunk's temporaries), e.g.
+        ``"4G"``; default ``CRUISE_SMC_MEMORY_BUDGET`` or 50% of the physical memory
+        (:mod:`cruise_smc.memory`). Refused before anything runs, naming ``n``.
+
+    Returns
+    -------
+    DigitalSweep
+        Ctrl-C stops the sweep (between rows, and inside a run within 1024 periods; on Dask
+        the outstanding futures are cancelled) and returns exactly what ran: ``completed``
+        marks it, ``interrupted`` is True and the other rows have status :data:`NOT_RUN`.
+
+    Raises
+    ------
+    ValueError
+        Unknown inputs, a required input missing, an unknown observer, a constant
+        ``counts_per_rev``, ``delay`` or ``observer`` (or a value of their ``Choice``) that is
+        not an integer, 0/1 or a code; bad shared options or constant entries, named as by
+        :func:`simulate` (an unstable gain names the poles); a sweep above the memory budget;
+        a ``resume`` of another sweep. Invalid drawn rows are flagged in ``status``, never
+        raised.
+    TypeError
+        A spec value that is neither a number nor a distribution, a distribution other than a
+        ``Choice`` for ``delay`` or ``observer``, ``threads`` not an integer.
+    """
+    sampler = _sampler(spec, n, seed, method)
+    options = _sweep_options(
+        t_end, gain, u_max, max_samples, load_fraction, measure, window, band, threads
+    )
+    if count("chunk_size", chunk_size) < 1:
+        raise ValueError("chunk_size must be >= 1")
+    k = len(sampler.uncertain)
+    chunk = min(chunk_size, n)
+    metric_bytes = 8 * len(METRIC_NAMES)
+    # Whole-sweep arrays (inputs, metrics, status, completed); one chunk's uniforms, draws,
+    # seeds, metrics, status and the copies it returns; the Latin hypercube design.
+    worst = n * (8 * k + metric_bytes + 2) + chunk * (8 * 3 * k + 8 + 2 * metric_bytes + 1)
+    worst += n * 8 * k if method == "lhs" else 0
+    memory.check("n", f"a digital sweep of {n} samples", n, -(-worst // n), memory_budget)
+    if resume is not None:
+        _check_resume(resume, DigitalSweep, sampler, options, "options")
+    _check_shared(sampler, options)
+    chunks = _chunks(n, chunk_size)
+    inputs, metrics, status, completed = _sweep_arrays(sampler, n, resume)
+    # Only the chunks with rows not completed run.
+    todo = [i for i, (s, e) in enumerate(chunks) if not completed[s:e].all()]
+
+    def store(i: int, part: dict[str, Any]) -> bool:
+        """Store chunk ``i``; False if its batch was interrupted (it has rows not run)."""
+        s, e = chunks[i]
+        for k in sampler.uncertain:
+            inputs[k][s:e] = part[f"in_{k}"]
+        for k in METRIC_NAMES:
+            metrics[k][s:e] = part[k]
+        status[s:e] = part["status"]
+        ran = np.asarray(part["status"]) != NOT_RUN
+        completed[s:e] = ran
+        return bool(ran.all())
+
+    _run_chunks(client, sampler, options, chunks, todo, store)
+    not_run = ~completed
+    status[not_run] = NOT_RUN
+    for arr in (*inputs.values(), *metrics.values()):
+        arr[not_run] = np.nan
+    return DigitalSweep(sampler, options, inputs, metrics, status, completed)
+
+
+def _sweep_options(
+    t_end: Any,
+    gain: Any = DEFAULT_GAIN,
+    u_max: Any = None,
+    max_samples: Any = DEFAULT_MAX_SAMPLES,
+    load_fraction: Any = 0.5,
+    measure: Any = "motor",
+    window: Any = 0.5,
+    band: Any = 0.1,
+    threads: Any = None,
+) -> DigitalSweepOptions:
+    """The shared options of :func:`monte_carlo` (its keywords), checked for type (the core
+    checks the values)."""
+    g = real_array("gain", gain, (2,))
+    return DigitalSweepOptions(
+        t_end=real("t_end", t_end),
+        gain=(float(g[0]), float(g[1])),
+        u_max=optional_real("u_max", u_max),
+        max_samples=count("max_samples", max_samples),
+        load_fraction=real("load_fraction", load_fraction),
+        measure=_measure(measure),
+        window=real("window", window),
+        band=real("band", band),
+        threads=_threads(threads),
+    )
+
+
+def _sampler(spec: Mapping[str, Any], n: int, seed: int, method: str) -> Sampler:
+    """The sampler of a digital sweep: ``spec`` with the defaults of :data:`INPUT_DEFAULTS`
+    and the integer-valued inputs mapped to codes."""
+    full: dict[str, Any] = dict(INPUT_DEFAULTS)
+    for k, v in spec.items():
+        full[k] = _coded(k, v) if k in _CODED else v
+    names = tuple(k for k in INPUT_NAMES if k != "seed")
+    return Sampler(
+        full,
+        seed=seed,
+        n=n,
+        method=method,
+        names=names,
+        required=("x1", "x2", "b", "alpha", "beta"),
+    )

@@ -1,0 +1,162 @@
+"""n-DOF mechanisms under the decoupling control with the cruise-speed law on every axis.
+
+A fully actuated mechanism ``M(q) q'' + C(q, q') q' + g(q) + f(q') = tau + d(t)`` is driven by
+the decoupling control of SPEC §1 computed from a *nominal* model (which may differ from the
+true plant)::
+
+    tau = M^(q) u + [C^(q, q') - M^(q) B] q' + g^(q) + f^(q'),   B = diag(b_i),
+    u_i = -alpha_i sign(beta_i sgn(e1_i) + e2_i) + b_i xd_i' + xd_i''     (Corollary 7)
+
+with ``e = (q - xd, q' - xd')``. With a perfect nominal model every coordinate is an
+independent axis ``q_i'' = -b_i q_i' + u_i`` (the exact engine :func:`cruise_smc.simulate`
+applies); otherwise the closed loop is integrated by an event-driven DOP853 integrator in Rust
+(events located on the dense output, Filippov sliding on any subset of axes with the
+equivalent control solved jointly). The disturbance ``d(t)`` is a generalized force (N or N m)
+on the true plant.
+
+Units: each coordinate is a position in m (prismatic joint) or rad (revolute joint), with
+velocities in m/s or rad/s; the axis parameters are per unit of effective inertia (``b`` in 1/s,
+``alpha`` in m/s² or rad/s², ``beta`` in m/s or rad/s); forces in N, torques in N m, times in s.
+Arrays are float64 numpy arrays. Bad input raises ``TypeError`` (wrong type) or ``ValueError``
+(wrong value, shape or size) naming the argument and the rule.
+
+The run is a :class:`RobotTrajectory`, a thin class over the core's run object: its arrays are
+made once, on first access, read-only; it pickles (the core validates a loaded run). With a
+mismatched nominal :class:`CartesianRobot`, :func:`simulate` checks Theorem 5 on the exact
+equivalent axes (:func:`equivalent_axes`) and warns (:class:`~cruise_smc.Theorem5Warning`)
+or, with ``strict=True``, refuses.
+
+Modules: ``models`` (the mechanisms and :class:`Disturbance`), ``simulation``
+(:func:`simulate`, :class:`RobotTrajectory`, :func:`example8`), ``theorem5`` (the equivalent
+axes of a mismatched model) and ``plots``; this package defines the constants and re-exports
+every name, which keeps ``cruise_smc.robot`` as its module.
+
+>>> import cruise_smc.robot as rb
+>>> tr = rb.example8(t_end=10.0)
+>>> [round(float(v), 2) for v in tr.q[-1]]
+[1.2, -0.5, -0.1]
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from .. import _core
+
+FloatArray = npt.NDArray[np.float64]
+_KIND_NAMES, _MODE_NAMES = _core.robot_names()
+#: Names of the event kinds, indexed by their one-byte code (the core's table).
+KIND_NAMES = np.array(_KIND_NAMES)
+#: Names of the modes, indexed by their one-byte code (the core's table).
+MODE_NAMES = np.array(_MODE_NAMES)
+
+Triple = tuple[float, float, float]
+
+
+def _triple(v: Sequence[float]) -> Triple:
+    return (float(v[0]), float(v[1]), float(v[2]))
+
+
+_EX8_MASSES: tuple[float, ...]
+_EX8_T_END: float
+_EX8_MASSES, _EX8_B, _EX8_ALPHA, _EX8_BETA, _EX8_TARGETS, _EX8_T_END = _core.robot_example8()
+
+__all__ = [
+    "EXAMPLE8_ALPHA",
+    "EXAMPLE8_B",
+    "EXAMPLE8_BETA",
+    "EXAMPLE8_TARGETS",
+    "CartesianRobot",
+    "Disturbance",
+    "EquivalentAxis",
+    "PythonModel",
+    "RobotTrajectory",
+    "TorsionalPlant",
+    "TwoLinkArm",
+    "equivalent_axes",
+    "example8",
+    "plot_phase_planes",
+    "plot_positions",
+    "plot_torques",
+    "simulate",
+    "theorem5_violations",
+]
+
+
+#: Example 8 of the paper (SPEC §5): the injected frictions ``b`` of the axes x, y, z, 1/s
+#: (the core's constants, ``smc_core::robot::EXAMPLE8_B``).
+EXAMPLE8_B: Triple = _triple(_EX8_B)
+#: Example 8: the authorities ``alpha`` of the axes x, y, z, m/s² (the core's).
+EXAMPLE8_ALPHA: Triple = _triple(_EX8_ALPHA)
+#: Example 8: the cruise speeds ``|beta|`` of the axes x, y, z, m/s (the core's; the paper
+#: prints ``(0.5, -0.3, -0.1)``, the signed cruise velocities; see :func:`example8`).
+EXAMPLE8_BETA: Triple = _triple(_EX8_BETA)
+#: Example 8: the targets of the axes x, y, z, m (from rest at 0; the core's).
+EXAMPLE8_TARGETS: Triple = _triple(_EX8_TARGETS)
+
+
+from .models import ArrayFunction as ArrayFunction
+from .models import (
+    CartesianRobot,
+    Disturbance,
+    PythonModel,
+    TorsionalPlant,
+    TwoLinkArm,
+)
+from .models import Model as Model
+from .models import _ModelSpec as _ModelSpec
+from .plots import _figure_axes as _figure_axes
+from .plots import _labels as _labels
+from .plots import _pyplot as _pyplot
+from .plots import (
+    plot_phase_planes,
+    plot_positions,
+    plot_torques,
+)
+from .simulation import _MAX_EVENTS as _MAX_EVENTS
+from .simulation import _MAX_STEPS as _MAX_STEPS
+from .simulation import _REST_FRACTION as _REST_FRACTION
+from .simulation import (
+    RobotTrajectory,
+    example8,
+    simulate,
+)
+from .simulation import _check_model as _check_model
+from .simulation import _frozen as _frozen
+from .simulation import _reference_callable as _reference_callable
+from .simulation import _simulate as _simulate
+from .theorem5 import (
+    EquivalentAxis,
+    equivalent_axes,
+    theorem5_violations,
+)
+from .theorem5 import _check_theorem5 as _check_theorem5
+from .theorem5 import _example8_axes as _example8_axes
+from .theorem5 import _mismatch_args as _mismatch_args
+
+# The public classes and functions keep ``cruise_smc.robot`` as their module: the documented
+# name (``rb.TwoLinkArm``), and the pickle path of the runs and models saved before the
+# package was split into modules.
+_obj: Any
+for _obj in (
+    CartesianRobot,
+    TwoLinkArm,
+    TorsionalPlant,
+    PythonModel,
+    Disturbance,
+    RobotTrajectory,
+    simulate,
+    example8,
+    EquivalentAxis,
+    equivalent_axes,
+    theorem5_violations,
+    plot_positions,
+    plot_torques,
+    plot_phase_planes,
+):
+    _obj.__module__ = __name__
+del _obj

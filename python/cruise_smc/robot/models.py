@@ -1,0 +1,338 @@
+"""The mechanisms and disturbances of a robot run: the paper's Cartesian robot, a two-link
+arm, the torsional plant, any model given by Python functions, and the :class:`Disturbance`
+added to the torques."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import numpy.typing as npt
+
+from .. import _core
+from .._validate import count, real, real_array
+from . import _EX8_MASSES, FloatArray
+
+if TYPE_CHECKING:
+    pass
+
+
+_ModelSpec = tuple[str, list[float], Any]
+
+
+@dataclass(frozen=True)
+class CartesianRobot:
+    """The 3-DOF Cartesian robot of the paper's eq. (31), z vertical.
+
+    ``M = diag(m1 + m2 + m3, m2 + m3, m3)``, ``C = 0``, ``g(q) = (0, 0, m3 g)``.
+
+    Parameters
+    ----------
+    m1, m2, m3 : float
+        Point masses, kg (> 0). Defaults: Example 8 (SPEC §5).
+    g : float
+        Gravitational acceleration, m/s² (>= 0).
+
+    Raises
+    ------
+    TypeError
+        A value is not a real number.
+    ValueError
+        A value is not finite, or breaks its rule (raised by :func:`simulate`,
+        :attr:`effective_masses` and :attr:`weight`, from the core).
+    """
+
+    m1: float = _EX8_MASSES[0]
+    m2: float = _EX8_MASSES[1]
+    m3: float = _EX8_MASSES[2]
+    g: float = _EX8_MASSES[3]
+
+    def __post_init__(self) -> None:
+        for name in ("m1", "m2", "m3", "g"):
+            object.__setattr__(self, name, real(name, getattr(self, name)))
+
+    @property
+    def dof(self) -> int:
+        """Number of degrees of freedom (3)."""
+        return 3
+
+    @property
+    def effective_masses(self) -> FloatArray:
+        """``(m1 + m2 + m3, m2 + m3, m3)``, kg, shape (3,) (from the core; ``ValueError`` if a
+        parameter breaks its rule)."""
+        return np.array(_core.robot_cartesian_masses(self._params())[0])
+
+    @property
+    def weight(self) -> float:
+        """The gravity force on axis 3, ``m3 g``, N (from the core)."""
+        return _core.robot_cartesian_masses(self._params())[1]
+
+    def _params(self) -> tuple[float, float, float, float]:
+        return (self.m1, self.m2, self.m3, self.g)
+
+    def _spec(self) -> _ModelSpec:
+        return ("cartesian", [self.m1, self.m2, self.m3, self.g], None)
+
+
+@dataclass(frozen=True)
+class TwoLinkArm:
+    """A planar two-link arm with a coupling scale ``epsilon`` (``0``: two decoupled joints).
+
+    ``M = [[a + 2 eps h cos q2, eps (d + h cos q2)], [eps (d + h cos q2), d]]`` with
+    ``a = i1 + i2 + m1 lc1² + m2 (l1² + lc2²)``, ``d = i2 + m2 lc2²``, ``h = m2 l1 lc2``;
+    ``C`` is the Christoffel form of this ``M``; gravity ``g0`` acts in the arm's plane
+    (``g0 = 0``: horizontal plane).
+
+    Parameters
+    ----------
+    m1, m2 : float
+        Link masses, kg (> 0).
+    l1 : float
+        Length of link 1, m (> 0).
+    lc1, lc2 : float
+        Distance of each link's centre of mass from its joint, m (> 0).
+    i1, i2 : float
+        Link inertias about their centres, kg m² (>= 0).
+    g0 : float
+        Gravity in the plane, m/s² (>= 0).
+    epsilon : float
+        Coupling scale (>= 0); 1 is the textbook arm.
+
+    Raises
+    ------
+    TypeError
+        A value is not a real number.
+    ValueError
+        A value is not finite, or breaks its rule (the rules are checked by :func:`simulate`,
+        from the core, with the parameter's name).
+    """
+
+    m1: float = 1.0
+    m2: float = 1.0
+    l1: float = 1.0
+    lc1: float = 0.5
+    lc2: float = 0.5
+    i1: float = 0.083
+    i2: float = 0.083
+    g0: float = 0.0
+    epsilon: float = 1.0
+
+    def __post_init__(self) -> None:
+        for name in ("m1", "m2", "l1", "lc1", "lc2", "i1", "i2", "g0", "epsilon"):
+            object.__setattr__(self, name, real(name, getattr(self, name)))
+
+    @property
+    def dof(self) -> int:
+        """Number of degrees of freedom (2)."""
+        return 2
+
+    def decoupled(self) -> TwoLinkArm:
+        """The same arm with ``epsilon = 0``, a natural nominal model."""
+        return TwoLinkArm(
+            self.m1, self.m2, self.l1, self.lc1, self.lc2, self.i1, self.i2, self.g0, 0.0
+        )
+
+    def _spec(self) -> _ModelSpec:
+        p = [self.m1, self.m2, self.l1, self.lc1, self.lc2, self.i1, self.i2, self.g0]
+        return ("two_link", [*p, self.epsilon], None)
+
+
+@dataclass(frozen=True)
+class TorsionalPlant:
+    """The torsional plant of Example 9: ``J q'' + b^ q' = tau`` (1 DOF).
+
+    Parameters
+    ----------
+    inertia : float
+        ``J``, kg m² (> 0). Default 0.0206.
+    damping : float
+        Physical viscous friction ``b^``, N m s/rad (>= 0). Default 0.05. The decoupling law
+        cancels the *nominal* friction, so with a perfect nominal model ``tau = J u`` and the
+        axis friction is ``b`` of the axis law (Example 9: ``b = b^/J``).
+
+    Raises
+    ------
+    TypeError
+        A value is not a real number.
+    ValueError
+        A value is not finite, or breaks its rule (checked by :func:`simulate`, from the core).
+    """
+
+    inertia: float = 0.0206
+    damping: float = 0.05
+
+    def __post_init__(self) -> None:
+        for name in ("inertia", "damping"):
+            object.__setattr__(self, name, real(name, getattr(self, name)))
+
+    @property
+    def dof(self) -> int:
+        """Number of degrees of freedom (1)."""
+        return 1
+
+    def _spec(self) -> _ModelSpec:
+        return ("torsional", [self.inertia, self.damping], None)
+
+
+ArrayFunction = Callable[..., npt.ArrayLike]
+
+
+@dataclass(frozen=True)
+class PythonModel:
+    """A model from Python callables (the slower path: each call crosses into Python).
+
+    Parameters
+    ----------
+    inertia : callable
+        ``inertia(q) -> (n, n)`` array, ``M(q)`` in kg or kg m² (consistent with the coordinates);
+        must be symmetric positive definite.
+    coriolis : callable
+        ``coriolis(q, dq) -> (n, n)`` array, ``C(q, q')`` (``C q'`` in N or N m).
+    gravity : callable
+        ``gravity(q) -> (n,)`` array, ``g(q)``, generalized forces in N or N m.
+    dof : int
+        ``n`` (>= 1). ``q`` and ``dq`` are passed as float64 arrays of shape (n,).
+
+    Raises
+    ------
+    TypeError
+        A callable is not callable or ``dof`` is not an integer.
+    ValueError
+        ``dof < 1``; at run time, a callable that raises or returns the wrong shape, or a
+        non-SPD inertia (from :func:`simulate`).
+    """
+
+    inertia: ArrayFunction
+    coriolis: ArrayFunction
+    gravity: ArrayFunction
+    dof: int
+
+    def __post_init__(self) -> None:
+        for name in ("inertia", "coriolis", "gravity"):
+            if not callable(getattr(self, name)):
+                raise TypeError(f"PythonModel.{name} must be callable")
+        n = count("dof", self.dof)
+        if n < 1:
+            raise ValueError(f"dof must be >= 1, got {n}")
+
+    def _spec(self) -> _ModelSpec:
+        def mat(fn: ArrayFunction) -> Callable[..., FloatArray]:
+            return lambda *a: np.ascontiguousarray(fn(*a), dtype=np.float64)
+
+        def vec(fn: ArrayFunction) -> Callable[..., FloatArray]:
+            return lambda *a: np.ascontiguousarray(np.asarray(fn(*a), dtype=np.float64).reshape(-1))
+
+        return ("python", [], (mat(self.inertia), mat(self.coriolis), vec(self.gravity), self.dof))
+
+
+Model = CartesianRobot | TwoLinkArm | TorsionalPlant | PythonModel
+
+
+@dataclass(frozen=True)
+class Disturbance:
+    """An external generalized force ``d(t)`` on the true plant (N or N m per coordinate).
+
+    Build it with :meth:`constant`, :meth:`step`, :meth:`sinusoid` or :meth:`callable`; its
+    length must be the plant's number of degrees of freedom (checked by :func:`simulate`, a
+    ``ValueError`` naming ``disturbance``).
+    """
+
+    _profiles: tuple[tuple[str, tuple[float, ...]], ...] | None = None
+    _fn: Callable[[float], npt.ArrayLike] | None = None
+    _jumps: tuple[float, ...] = ()
+
+    @classmethod
+    def constant(cls, values: Sequence[float]) -> Disturbance:
+        """``d(t) = values``, one per coordinate (N or N m), shape (n,).
+
+        Raises
+        ------
+        TypeError
+            ``values`` is not an array of real numbers.
+        ValueError
+            ``values`` is not one-dimensional or not finite.
+        """
+        v = real_array("values", values, (None,))
+        return cls(tuple(("constant", (float(x),)) for x in v))
+
+    @classmethod
+    def step(cls, time: float, before: Sequence[float], after: Sequence[float]) -> Disturbance:
+        """``d(t) = before`` for ``t < time``, ``after`` from ``time`` on.
+
+        ``time`` in s; ``before`` and ``after`` in N or N m, shape (n,) each. The integrator ends
+        a step exactly at ``time``.
+
+        Raises
+        ------
+        TypeError
+            A value is not a real number (or array of real numbers).
+        ValueError
+            Not finite, or ``after`` does not have the shape of ``before``.
+        """
+        tt = real("time", time)
+        b = real_array("before", before, (None,))
+        a = real_array("after", after, (len(b),))
+        return cls(tuple(("step", (tt, float(x), float(y))) for x, y in zip(b, a, strict=True)))
+
+    @classmethod
+    def sinusoid(
+        cls,
+        amplitude: Sequence[float],
+        omega: float,
+        phase: float = 0.0,
+        offset: Sequence[float] | None = None,
+    ) -> Disturbance:
+        """``d(t) = offset + amplitude sin(omega t + phase)``.
+
+        ``amplitude`` and ``offset`` (default 0) in N or N m, shape (n,); ``omega`` in rad/s;
+        ``phase`` in rad.
+
+        Raises
+        ------
+        TypeError
+            A value is not a real number (or array of real numbers).
+        ValueError
+            Not finite, or ``offset`` does not have the shape of ``amplitude``.
+        """
+        amp = real_array("amplitude", amplitude, (None,))
+        w = real("omega", omega)
+        ph = real("phase", phase)
+        off = np.zeros_like(amp) if offset is None else real_array("offset", offset, amp.shape)
+        return cls(
+            tuple(("sinusoid", (float(a), w, ph, float(o))) for a, o in zip(amp, off, strict=True))
+        )
+
+    @classmethod
+    def callable(
+        cls, fn: Callable[[float], npt.ArrayLike], jumps: Sequence[float] = ()
+    ) -> Disturbance:
+        """``d(t) = fn(t)``, ``t`` in s, returning an array of shape (n,) in N or N m.
+
+        The slower path (each evaluation calls Python). ``jumps`` lists the times (s) where
+        ``fn`` is discontinuous: the integrator ends a step exactly at each.
+
+        Raises
+        ------
+        TypeError
+            ``fn`` is not callable, or ``jumps`` is not an array of real numbers.
+        ValueError
+            ``jumps`` is not one-dimensional or not finite; at run time (from :func:`simulate`),
+            ``fn`` raising or returning the wrong shape or non-finite values.
+        """
+        if not callable(fn):
+            raise TypeError("fn must be callable")
+        j = real_array("jumps", jumps, (None,))
+        return cls(None, fn, tuple(float(x) for x in j))
+
+    def _spec(self) -> Any:
+        if self._profiles is not None:
+            return [(k, list(p)) for k, p in self._profiles]
+        fn = self._fn
+        if fn is None:
+            raise ValueError("use Disturbance.constant/step/sinusoid/callable")
+        return (
+            lambda t: np.ascontiguousarray(np.asarray(fn(t), dtype=np.float64).reshape(-1)),
+            list(self._jumps),
+        )
