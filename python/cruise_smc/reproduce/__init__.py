@@ -54,7 +54,15 @@ from .base import _running as _running
 from .base import _save as _save
 from .base import _stop_if_interrupted as _stop_if_interrupted
 from .basins import BASIN_BOX, step_basins
-from .claims import CLAIMS, ENGINE_TABLE, UNIT_CONVENTION, Claim, claim_status, step_claims
+
+# The claims are documented where they are defined (cruise_smc.reproduce.claims), and
+# importable from here too.
+from .claims import CLAIMS as CLAIMS
+from .claims import ENGINE_TABLE as ENGINE_TABLE
+from .claims import UNIT_CONVENTION as UNIT_CONVENTION
+from .claims import Claim as Claim
+from .claims import claim_status as claim_status
+from .claims import step_claims as step_claims
 from .digital_sweep import (
     SWEEP_COULOMB,
     SWEEP_HORIZON,
@@ -89,13 +97,11 @@ from .tracking import step_tracking, switch_growth_rate
 __all__ = [
     "AXIS_NAMES",
     "BASIN_BOX",
-    "CLAIMS",
     "CRUISE_SPEED",
     "DAMPING",
     "ENGINE_DIGITAL",
     "ENGINE_EXACT",
     "ENGINE_ROBOT",
-    "ENGINE_TABLE",
     "EXAMPLE8_MISMATCHES",
     "EXAMPLE8_PRINTED_BETA",
     "FIG8_STARTS",
@@ -107,9 +113,7 @@ __all__ = [
     "SWEEP_PERIODS",
     "TORQUE",
     "ULTIMATE_HORIZON",
-    "UNIT_CONVENTION",
     "Block",
-    "Claim",
     "FigureRef",
     "FloatArray",
     "Report",
@@ -119,7 +123,6 @@ __all__ = [
     "StepResult",
     "Table",
     "cartesian_peak_torques",
-    "claim_status",
     "digital_sweep_specs",
     "engines_header",
     "fmt",
@@ -131,7 +134,6 @@ __all__ = [
     "robot_axis_outcomes",
     "sampled_law",
     "step_basins",
-    "step_claims",
     "step_digital_sweep",
     "step_example8",
     "step_example9",
