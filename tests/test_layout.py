@@ -84,3 +84,41 @@ def test_every_allowed_long_function_is_still_long() -> None:
 def test_no_module_is_over_the_limit(path: Path) -> None:
     n = len(path.read_text(encoding="utf-8").splitlines())
     assert n <= MAX_MODULE_LINES, f"{path.relative_to(PKG)} has {n} lines: split it"
+
+
+def _globals(obj: object) -> set[str]:
+    """``module.name`` of every class and function a pickle of ``obj`` refers to."""
+    import pickle
+    import pickletools
+
+    return {
+        str(arg).replace(" ", ".")
+        for op, arg, _ in pickletools.genops(pickle.dumps(obj, protocol=2))
+        if op.name == "GLOBAL"
+    }
+
+
+def test_pickles_name_the_packages_not_their_modules() -> None:
+    """The split keeps the pickle paths: a run or model pickled before it names
+    ``cruise_smc.digital.X`` / ``cruise_smc.robot.X``, as one pickled now does, and loads."""
+    import pickle
+
+    from cruise_smc import digital as dg
+    from cruise_smc import robot as rb
+
+    objs: list[object] = [
+        dg.simulate(dg.torsional_axis(), (0.5, 1.5), 0.05),
+        dg.Settings(),
+        rb.example8(t_end=0.5, samples=5),
+        rb.TwoLinkArm(),
+        rb.CartesianRobot(),
+    ]
+    for obj in objs:
+        refs = {
+            r for r in _globals(obj) if r.startswith(("cruise_smc.digital", "cruise_smc.robot"))
+        }
+        assert refs, obj
+        for ref in refs:
+            module, _, name = ref.rpartition(".")
+            assert module in ("cruise_smc.digital", "cruise_smc.robot"), ref
+        assert type(pickle.loads(pickle.dumps(obj))) is type(obj)
