@@ -113,12 +113,10 @@ def test_pickles_name_the_packages_not_their_modules() -> None:
         rb.TwoLinkArm(),
         rb.CartesianRobot(),
     ]
+    packages = ("cruise_smc.digital", "cruise_smc.robot")
     for obj in objs:
-        refs = {
-            r for r in _globals(obj) if r.startswith(("cruise_smc.digital", "cruise_smc.robot"))
-        }
+        refs = {r for r in _globals(obj) if r.startswith(packages)}
         assert refs, obj
         for ref in refs:
-            module, _, name = ref.rpartition(".")
-            assert module in ("cruise_smc.digital", "cruise_smc.robot"), ref
+            assert ref.rpartition(".")[0] in packages, ref
         assert type(pickle.loads(pickle.dumps(obj))) is type(obj)
