@@ -14,7 +14,8 @@
 //! one rule for single runs and batches), [`trajectory`] (a run and its dense
 //! evaluation), [`tracking`] (references for Corollary 7), [`basin`] (the basins of
 //! attraction, analytically), [`batch`] (many runs in parallel, outcomes only), [`cancel`] (cooperative cancellation),
-//! [`memory`] (the memory budget), [`error`],
+//! [`memory`] (the memory budget), [`sensitivity`] (exact derivatives of events and outcomes
+//! with respect to the initial state and the parameters), [`error`],
 //! [`robot`] (n-DOF mechanisms, decoupling control, the general event-driven integrator),
 //! [`digital`] (the sampled-data implementation: ZOH, quantization, observer, Coulomb
 //! friction, backlash).
@@ -33,6 +34,7 @@ pub mod outcome;
 pub mod robot;
 pub mod roots;
 pub mod segment;
+pub mod sensitivity;
 pub mod tracking;
 pub mod trajectory;
 

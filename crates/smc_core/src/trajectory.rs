@@ -93,7 +93,10 @@ impl Trajectory {
 
     /// Index of the event that starts the segment containing `t` (right-continuous: at an
     /// event time, the segment after it; at the final time, the last segment).
-    fn segment_index(&self, t: f64) -> Result<usize, CoreError> {
+    ///
+    /// # Errors
+    /// `t` outside `[0, t_final]` or NaN.
+    pub fn segment_index(&self, t: f64) -> Result<usize, CoreError> {
         let tf = self.t_final();
         if !(0.0..=tf).contains(&t) {
             return Err(CoreError::input(
