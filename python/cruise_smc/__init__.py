@@ -28,12 +28,21 @@ from .basin import (
 from .batch import BatchResult, RunStatus, run_batch
 from .errors import CruiseSmcWarning, Theorem5Warning
 from .reference import Reference
-from .trajectory import DEFAULT_MAX_EVENTS, EventKind, Mode, Trajectory, simulate
+from .trajectory import (
+    DEFAULT_MAX_EVENTS,
+    SENSITIVITY_PARAMS,
+    EventKind,
+    Mode,
+    SensitivityFlag,
+    Trajectory,
+    simulate,
+)
 
 #: The package version, a PEP 440 string (``"0.1.0"``).
 __version__ = "0.1.0"
 __all__ = [
     "DEFAULT_MAX_EVENTS",
+    "SENSITIVITY_PARAMS",
     "UNDECIDED",
     "Axis",
     "Basin",
@@ -44,6 +53,7 @@ __all__ = [
     "Mode",
     "Reference",
     "RunStatus",
+    "SensitivityFlag",
     "Theorem5Warning",
     "Trajectory",
     "__version__",

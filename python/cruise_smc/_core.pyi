@@ -18,6 +18,7 @@ __all__ = [
     "ECP_TORQUE",
     "EVENT_BYTES",
     "MAX_THREADS",
+    "SENSITIVITY_BYTES",
     "DigitalRun",
     "ExactRun",
     "RobotRun",
@@ -51,6 +52,7 @@ __all__ = [
     "robot_theorem5_violations",
     "run_batch",
     "run_status_names",
+    "sensitivity_names",
     "time_to_speed",
 ]
 
@@ -85,6 +87,7 @@ class ExactRun:
         settle_tol: float | None,
         max_events: int,
         memory_budget: int | str | None = None,
+        sensitivity: bool = False,
     ) -> ExactRun: ...
     @staticmethod
     def from_arrays(
@@ -93,6 +96,8 @@ class ExactRun:
         e: npt.NDArray[np.float64],
         kind: npt.NDArray[np.uint8],
         mode: npt.NDArray[np.uint8],
+        sensitivity: bool = False,
+        settle_tol: float | None = None,
     ) -> ExactRun: ...
     def __reduce__(self) -> tuple[Any, ...]: ...
     def __len__(self) -> int: ...
@@ -129,6 +134,20 @@ class ExactRun:
     def absolute(
         self, xd: npt.NDArray[np.float64], vd: npt.NDArray[np.float64]
     ) -> npt.NDArray[np.float64]: ...
+    @property
+    def has_sensitivity(self) -> bool: ...
+    def sensitivity(
+        self, vd: npt.NDArray[np.float64], ad: npt.NDArray[np.float64]
+    ) -> npt.NDArray[np.float64]: ...
+    @property
+    def sensitivity_flags(self) -> npt.NDArray[np.uint8]: ...
+    def state_sensitivity(
+        self, times: npt.NDArray[np.float64]
+    ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.uint8]]: ...
+
+def sensitivity_names() -> tuple[list[str], list[str]]: ...
+
+SENSITIVITY_BYTES: int
 
 def time_to_speed(params: _Params, x2: float, v_star: float) -> float: ...
 def basin_thresholds(params: _Params) -> tuple[float, float]: ...

@@ -6,7 +6,7 @@ import enum
 import functools
 import math
 import warnings
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Literal, overload
 
 import numpy as np
 import numpy.typing as npt
@@ -28,6 +28,14 @@ KIND_NAMES, MODE_NAMES = (np.array(n) for n in _core.names())
 DEFAULT_MAX_EVENTS: int = _core.DEFAULT_MAX_EVENTS
 #: Bytes the core holds per stored event (time, state, kind and mode codes).
 EVENT_BYTES: int = _core.EVENT_BYTES
+
+
+_PARAM_NAMES, _FLAG_NAMES = _core.sensitivity_names()
+#: The parameters of :attr:`Trajectory.sensitivity`, in column order:
+#: ``("x1_0", "x2_0", "b", "alpha", "beta", "d")`` (the initial absolute state, then the axis).
+SENSITIVITY_PARAMS: tuple[str, ...] = tuple(_PARAM_NAMES)
+#: Bytes the core holds per event for the sensitivities (3 x 6 derivatives and flags).
+SENSITIVITY_BYTES: int = _core.SENSITIVITY_BYTES
 
 
 def _member(name: str) -> str:
@@ -52,6 +60,25 @@ EventKind.__doc__ = (
 Mode.__doc__ = (
     "Modes of SPEC §2 by their one-byte codes (``Trajectory.mode_codes``), from the core's "
     "table: " + ", ".join(f"{m.name} = {m.value} ({MODE_NAMES[m.value]!s})" for m in Mode)
+)
+
+
+#: Why entries of :attr:`Trajectory.sensitivity` are NaN (bits of
+#: :attr:`Trajectory.sensitivity_flags`, cumulative along the run), from the core's table:
+#: ``START_ON_SWITCHING`` (a start in ``Sigma00``: no derivative in ``x1(0)`` after the start),
+#: ``START_AT_REST`` (a start at the origin: none in ``x1(0)``, ``x2(0)``), ``GRAZING`` (an
+#: event reached with zero rate of its defining function), ``CORNER`` (a crossing exactly at
+#: ``(0, -+beta)`` from outside ``Sigma00``, a basin boundary), ``SETTLE_D_ZERO`` (a settling
+#: instant with ``d = 0``: the threshold ``(alpha - |d|) tol`` has no derivative in ``d``) and
+#: ``COINCIDENT`` (the terminal instant coincides with another event).
+SensitivityFlag = enum.IntFlag(  # type: ignore[misc]
+    "SensitivityFlag", [(n.upper(), 1 << i) for i, n in enumerate(_FLAG_NAMES)], module=__name__
+)
+SensitivityFlag.__doc__ = (
+    "Why entries of Trajectory.sensitivity are NaN (bits of Trajectory.sensitivity_flags, "
+    "cumulative along the run), from the core's table: "
+    + ", ".join(f"{m.name} = {m.value}" for m in SensitivityFlag)
+    + ". See the theory page *Sensitivities* for each case."
 )
 
 
@@ -110,6 +137,10 @@ class Trajectory:
         The modes as one-byte codes (:data:`Mode`).
     status : str
         The terminal event's kind.
+    sensitivity : ndarray, shape (n, 3, 6), float64
+        With ``simulate(..., sensitivity=True)``: the exact derivatives of each event's
+        ``(t, x1, x2)`` with respect to :data:`SENSITIVITY_PARAMS`; NaN where they do not
+        exist, with the reason in ``sensitivity_flags`` (:class:`SensitivityFlag`).
     """
 
     __slots__ = ("__dict__", "_outcome", "_run", "axis", "target")
@@ -213,30 +244,50 @@ class Trajectory:
             return self.target.evaluate(times)
         return np.array([self.target]), _ZERO, _ZERO
 
-    def sample(self, times: Any) -> FloatArray:
-        """Exact absolute states at ``times``.
+    @overload
+    def sample(self, times: Any, *, sensitivity: Literal[False] = False) -> FloatArray: ...
+    @overload
+    def sample(
+        self, times: Any, *, sensitivity: Literal[True]
+    ) -> tuple[FloatArray, FloatArray]: ...
+    def sample(
+        self, times: Any, *, sensitivity: bool = False
+    ) -> FloatArray | tuple[FloatArray, FloatArray]:
+        """Exact absolute states at ``times``, and with ``sensitivity`` their derivatives.
 
         Parameters
         ----------
         times : float or array_like, shape (m,)
             Times in ``[0, t[-1]]``, s.
+        sensitivity : bool, default False
+            Also return the derivatives of the states at these fixed times with respect to
+            :data:`SENSITIVITY_PARAMS` (the run must come from ``simulate(...,
+            sensitivity=True)``). Right-continuous at events (where the derivatives jump
+            with the vector field); NaN where they do not exist
+            (:attr:`sensitivity_flags` of the segment's first event says why).
 
         Returns
         -------
         ndarray, shape (m, 2) (or (2,) for a scalar time), float64
             Position and velocity from the closed form of the segment containing each time.
+        ndarray, shape (m, 2, 6) (or (2, 6)), float64
+            With ``sensitivity``: ``d(x1, x2)/d(x1_0, x2_0, b, alpha, beta, d)``.
 
         Raises
         ------
         TypeError
             ``times`` is not real.
         ValueError
-            ``times`` is not 1-D, not finite, or outside the simulated interval.
+            ``times`` is not 1-D, not finite, or outside the simulated interval; or
+            ``sensitivity`` for a run simulated without it.
         """
         ts, scalar = self._times(times)
         xd, vd, _ = self._reference(ts)
         x: FloatArray = self._run.states(ts, xd, vd)
-        return x[0] if scalar else x
+        if not sensitivity:
+            return x[0] if scalar else x
+        dx: FloatArray = self._sens_run().state_sensitivity(ts)[0]
+        return (x[0], dx[0]) if scalar else (x, dx)
 
     def control(self, times: Any) -> FloatArray:
         """Applied control ``u`` at ``times`` (acceleration units, rad/s² or m/s²).
@@ -260,6 +311,76 @@ class Trajectory:
         ts, scalar = self._times(times)
         v: FloatArray = self._run.lyapunov(ts)
         return v[0] if scalar else v
+
+    # -- sensitivities (smc_core::sensitivity) ---------------------------------------------
+    def _sens_run(self) -> _core.ExactRun:
+        if not self._run.has_sensitivity:
+            raise ValueError(
+                "sensitivity: this run has no sensitivities; simulate it with sensitivity=True"
+            )
+        return self._run
+
+    @property
+    def has_sensitivity(self) -> bool:
+        """Whether the run was simulated with ``sensitivity=True``."""
+        return self._run.has_sensitivity
+
+    @functools.cached_property
+    def sensitivity(self) -> FloatArray:
+        """Exact derivatives of each event's absolute ``(t, x1, x2)``, shape (n, 3, 6).
+
+        ``sensitivity[k, r, j]`` is the derivative of row ``r`` (time, position, velocity of
+        event ``k``, as in :attr:`t` and :attr:`x`) with respect to parameter ``j`` of
+        :data:`SENSITIVITY_PARAMS` ``(x1_0, x2_0, b, alpha, beta, d)``, propagated event to
+        event through the closed forms by the implicit function theorem (see the theory
+        page *Sensitivities*). The ``end`` event has ``dt = 0`` and the state derivative at
+        ``t_end``. With a :class:`Reference` the event's absolute state moves with the event
+        time: ``dx1 = de1 + xd'(t_k) dt``, ``dx2 = de2 + xd''(t_k) dt``. NaN where a
+        derivative does not exist, with the reason in :attr:`sensitivity_flags`. Read-only.
+
+        Raises
+        ------
+        ValueError
+            The run was simulated without ``sensitivity=True``.
+        """
+        run = self._sens_run()
+        if isinstance(self.target, Reference):
+            _, vd, ad = self.target.evaluate(self.t)
+        else:
+            vd = ad = _ZERO
+        out: FloatArray = run.sensitivity(vd, ad)
+        return out
+
+    @property
+    def sensitivity_flags(self) -> npt.NDArray[np.uint8]:
+        """Why entries of :attr:`sensitivity` are NaN, shape (n,), uint8 bits of
+        :class:`SensitivityFlag` (0: every entry exists); cumulative along the run."""
+        out: npt.NDArray[np.uint8] = self._sens_run().sensitivity_flags
+        return out
+
+    @functools.cached_property
+    def target_sensitivity(self) -> FloatArray:
+        """Derivatives of each event's absolute ``(t, x1, x2)`` with respect to a constant
+        target ``xd``, shape (n, 3), from translation: the run depends on ``x1(0)`` and ``xd``
+        only through ``x1(0) - xd``, and ``x1 = e1 + xd``, so ``dt/dxd = -dt/dx1_0``,
+        ``dx1/dxd = 1 - dx1/dx1_0``, ``dx2/dxd = -dx2/dx1_0``. Read-only.
+
+        Raises
+        ------
+        ValueError
+            The target is a :class:`Reference` (a tracked reference is not a parameter:
+            only the six of :attr:`sensitivity` are provided), or the run has no
+            sensitivities.
+        """
+        if isinstance(self.target, Reference):
+            raise ValueError(
+                "target: the derivative with respect to the target is defined for a constant "
+                "target only; with a Reference use sensitivity (the six parameters)"
+            )
+        col = self.sensitivity[:, :, 0]
+        out = -col
+        out[:, 1] += 1.0
+        return _readonly(out)
 
     # -- outcomes (computed once by the core: smc_core::outcome) ----------------------------
     def _outcomes(self) -> tuple[Any, ...]:
@@ -377,6 +498,7 @@ def simulate(
     settle_tol: float | None = None,
     max_events: int = DEFAULT_MAX_EVENTS,
     memory_budget: int | str | None = None,
+    sensitivity: bool = False,
 ) -> Trajectory:
     """Simulate one axis exactly, event by event (no step size, no tolerance).
 
@@ -404,6 +526,12 @@ def simulate(
         Bytes (or a size such as ``"512M"``, ``"25%"``) this run may hold at most; default
         the environment variable ``CRUISE_SMC_MEMORY_BUDGET``, else 50% of the physical
         memory (:mod:`cruise_smc.memory`).
+    sensitivity : bool, default False
+        Also compute the exact derivatives of every event with respect to
+        ``(x1(0), x2(0), b, alpha, beta, d)`` (:attr:`Trajectory.sensitivity`,
+        :attr:`Trajectory.sensitivity_flags`, ``Trajectory.sample(times, sensitivity=True)``).
+        The core then holds :data:`SENSITIVITY_BYTES` (152) more bytes per event, and the
+        memory check of ``max_events`` counts them.
 
     Returns
     -------
@@ -440,6 +568,8 @@ def simulate(
     t_end_f = optional_real("t_end", t_end)
     tol = optional_real("settle_tol", settle_tol)
     n_max = count("max_events", max_events)
+    if type(sensitivity) is not bool:
+        raise TypeError(f"sensitivity must be a bool, got {type(sensitivity).__name__}")
     if type(target) is float and math.isfinite(target):
         ref: float | Reference = target
         start = (target, 0.0)
@@ -452,7 +582,9 @@ def simulate(
         start = (ref, 0.0)
     b, alpha, beta, d = axis.params
     args = (b, alpha, beta, d, x0a[0], x0a[1], start[0], start[1], t_end_f, tol, n_max)
-    if memory_budget is None:
+    if sensitivity:
+        run = _core.ExactRun.simulate(*args, _memory_arg(memory_budget), sensitivity=True)
+    elif memory_budget is None:
         run = _core.ExactRun.simulate(*args)
     else:
         run = _core.ExactRun.simulate(*args, _memory_arg(memory_budget))

@@ -58,9 +58,11 @@
 //!   event time, the settling instant at a crossing, a start exactly on the threshold).
 
 use crate::axis::Axis;
+use crate::batch::Column;
 use crate::cancel::{Cancel, NEVER};
 use crate::engine::successor;
 use crate::error::CoreError;
+use crate::memory::{Budget, EVENT_BYTES};
 use crate::mode::{Event, EventKind, Mode};
 use crate::segment::{Free, h1, q2};
 use crate::trajectory::{CANCEL_CHECK_EVENTS, Trajectory};
@@ -383,6 +385,23 @@ fn moved(
     }
 }
 
+/// Bytes per event of stored sensitivities (`size_of::<EventSensitivity>()`).
+pub const SENSITIVITY_BYTES: u64 = std::mem::size_of::<EventSensitivity>() as u64;
+
+/// Checks that a run of up to `max_events` events and its sensitivities fit in `budget`
+/// (`EVENT_BYTES + SENSITIVITY_BYTES` per event); returns the bytes needed.
+///
+/// # Errors
+/// Over the budget, naming `max_events`, the bytes needed and the budget.
+pub fn check_memory(max_events: u64, budget: &Budget) -> Result<u128, CoreError> {
+    budget.check(
+        "max_events",
+        &format!("a run of up to max_events = {max_events} events with sensitivities"),
+        u128::from(max_events) + 2,
+        EVENT_BYTES + SENSITIVITY_BYTES,
+    )
+}
+
 /// The sensitivities of every event of a run, `start` first.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Sensitivities {
@@ -451,6 +470,62 @@ impl Sensitivities {
     /// The derivatives of each event, in the order of the trajectory's events.
     pub fn events(&self) -> &[EventSensitivity] {
         &self.events
+    }
+
+    /// The event derivatives in absolute coordinates, one row-major 3x6 block per event
+    /// (rows `t`, `x1`, `x2`), for a run of `tr` toward a reference of velocity `vd` and
+    /// acceleration `ad` at the event times (columns; scalars 0 for a constant target): the
+    /// absolute state at the moving event time is `e_k + (xd(t_k), vd(t_k))`, so
+    /// `dx1 = de1 + vd(t_k) dt`, `dx2 = de2 + ad(t_k) dt` (the reference itself does not
+    /// depend on the parameters).
+    ///
+    /// # Errors
+    /// A column whose length is not the number of events.
+    pub fn absolute(&self, vd: Column<'_>, ad: Column<'_>) -> Result<Vec<[f64; 18]>, CoreError> {
+        let n = self.events.len();
+        for (name, c) in [("vd", vd), ("ad", ad)] {
+            if let Some(m) = c.len().filter(|&m| m != n) {
+                return Err(CoreError::input(
+                    name,
+                    format!("must have one value per event ({n}), got {m}"),
+                ));
+            }
+        }
+        Ok(self
+            .events
+            .iter()
+            .enumerate()
+            .map(|(i, s)| {
+                let rows = [s.t, s.x[0] + s.t * vd.get(i), s.x[1] + s.t * ad.get(i)];
+                let mut out = [0.0; 18];
+                for (r, g) in rows.iter().enumerate() {
+                    out[6 * r..6 * r + 6].copy_from_slice(g.as_slice());
+                }
+                out
+            })
+            .collect())
+    }
+
+    /// [`Sensitivities::state_at`] at every time of `times`: row-major 2x6 blocks and flags.
+    ///
+    /// # Errors
+    /// A time outside `[0, t_final]` or NaN.
+    pub fn states(
+        &self,
+        tr: &Trajectory,
+        times: &[f64],
+    ) -> Result<(Vec<[f64; 12]>, Vec<u8>), CoreError> {
+        let mut blocks = Vec::with_capacity(times.len());
+        let mut flags = Vec::with_capacity(times.len());
+        for &t in times {
+            let (dx, f) = self.state_at(tr, t)?;
+            let mut out = [0.0; 12];
+            out[..6].copy_from_slice(dx[0].as_slice());
+            out[6..].copy_from_slice(dx[1].as_slice());
+            blocks.push(out);
+            flags.push(f);
+        }
+        Ok((blocks, flags))
     }
 
     /// Derivatives of the state (error coordinates) of `tr` (the run these sensitivities

@@ -7,11 +7,13 @@ use crate::guard::{guard, quick};
 use crate::{BudgetArg, axis, budget, column, to_py};
 use nalgebra::Vector2;
 use numpy::ndarray::Array2;
-use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2};
-use pyo3::exceptions::PyValueError;
+use numpy::ndarray::Array3;
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyReadonlyArray1, PyReadonlyArray2};
+use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::sync::PyOnceLock;
 use pyo3::types::PyTuple;
+use smc_core::sensitivity::{self, Sensitivities};
 use smc_core::trajectory::Simulation;
 use smc_core::{Event, EventKind, Mode, Options, Trajectory, memory, tracking};
 
@@ -27,10 +29,16 @@ fn pairs(py: Python<'_>, v: Vec<[f64; 2]>) -> Bound<'_, PyArray2<f64>> {
         .into_pyarray(py)
 }
 
-/// One exact run of the axis engine (SPEC §2), owned by the core.
+/// One exact run of the axis engine (SPEC §2), owned by the core, with its sensitivities
+/// when asked for (`smc_core::sensitivity`).
 #[pyclass(frozen, module = "cruise_smc._core")]
 pub struct ExactRun {
     run: Trajectory,
+    /// The settling tolerance of the run (the sensitivities of a start already settled
+    /// depend on it), kept for pickling.
+    settle_tol: Option<f64>,
+    sens: Option<Sensitivities>,
+    sens_flags: PyOnceLock<Py<PyArray1<u8>>>,
     t: PyOnceLock<Py<PyArray1<f64>>>,
     e: PyOnceLock<Py<PyArray2<f64>>>,
     kind: PyOnceLock<Py<PyArray1<u8>>>,
@@ -38,9 +46,12 @@ pub struct ExactRun {
 }
 
 impl ExactRun {
-    fn new(run: Trajectory) -> Self {
+    fn new(run: Trajectory, settle_tol: Option<f64>, sens: Option<Sensitivities>) -> Self {
         Self {
             run,
+            settle_tol,
+            sens,
+            sens_flags: PyOnceLock::new(),
             t: PyOnceLock::new(),
             e: PyOnceLock::new(),
             kind: PyOnceLock::new(),
@@ -58,7 +69,7 @@ impl ExactRun {
     /// of events runs inline, the rest under the guard (Ctrl-C raises `KeyboardInterrupt`,
     /// a panic is a `RuntimeError`).
     #[staticmethod]
-    #[pyo3(signature = (b, alpha, beta, d, x1, x2, xd0, vd0, t_end, settle_tol, max_events, memory_budget=None))]
+    #[pyo3(signature = (b, alpha, beta, d, x1, x2, xd0, vd0, t_end, settle_tol, max_events, memory_budget=None, sensitivity=false))]
     #[allow(clippy::too_many_arguments)]
     fn simulate(
         py: Python<'_>,
@@ -74,32 +85,43 @@ impl ExactRun {
         settle_tol: Option<f64>,
         max_events: u64,
         memory_budget: Option<BudgetArg>,
+        sensitivity: bool,
     ) -> PyResult<Self> {
         let axis = axis(b, alpha, beta, d)?;
         let options = Options::new(t_end, settle_tol, max_events).map_err(to_py)?;
-        memory::check_events(max_events, &budget(memory_budget)?).map_err(to_py)?;
+        let budget = budget(memory_budget)?;
+        if sensitivity {
+            sensitivity::check_memory(max_events, &budget).map_err(to_py)?;
+        } else {
+            memory::check_events(max_events, &budget).map_err(to_py)?;
+        }
         let e0 = tracking::error_state(Vector2::new(x1, x2), xd0, vd0).map_err(to_py)?;
         let mut sim = Simulation::new(axis, e0, options).map_err(to_py)?;
         if !quick(py, || sim.advance(FIRST_SLICE))? {
             guard(py, |cancel| sim.run_until(cancel))?.or_raise()?;
         }
         if !sim.is_finished() {
-            return Err(pyo3::exceptions::PyRuntimeError::new_err(
+            return Err(PyRuntimeError::new_err(
                 "internal error: the run stopped unfinished without an interruption",
             ));
         }
-        Ok(Self::new(sim.finish()))
+        Self::with_sensitivities(py, sim.finish(), settle_tol, sensitivity)
     }
 
-    /// A run rebuilt from its arrays (pickling), validated by the core.
+    /// A run rebuilt from its arrays (pickling), validated by the core; its sensitivities
+    /// (with `sensitivity`) are recomputed from the events and `settle_tol`.
     #[staticmethod]
-    #[allow(clippy::needless_pass_by_value)]
+    #[pyo3(signature = (params, t, e, kind, mode, sensitivity=false, settle_tol=None))]
+    #[allow(clippy::needless_pass_by_value, clippy::too_many_arguments)]
     fn from_arrays(
+        py: Python<'_>,
         params: (f64, f64, f64, f64),
         t: PyReadonlyArray1<'_, f64>,
         e: PyReadonlyArray2<'_, f64>,
         kind: PyReadonlyArray1<'_, u8>,
         mode: PyReadonlyArray1<'_, u8>,
+        sensitivity: bool,
+        settle_tol: Option<f64>,
     ) -> PyResult<Self> {
         let (t, e, kind, mode) = (t.as_array(), e.as_array(), kind.as_array(), mode.as_array());
         let n = t.len();
@@ -125,21 +147,30 @@ impl ExactRun {
         }
         let (b, alpha, beta, d) = params;
         let run = Trajectory::from_events(axis(b, alpha, beta, d)?, events).map_err(to_py)?;
-        Ok(Self::new(run))
+        Self::with_sensitivities(py, run, settle_tol, sensitivity)
     }
 
     fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyTuple>> {
         let py = slf.py();
         let me = slf.get();
         let ctor = py.get_type::<ExactRun>().getattr("from_arrays")?;
-        let args = (
+        let events = (
             me.params(),
             me.t(py)?,
             me.e(py)?,
             me.kind_codes(py)?,
             me.mode_codes(py)?,
         );
-        PyTuple::new(py, [ctor, args.into_pyobject(py)?.into_any()])
+        // With sensitivities, also the flag and the tolerance they are recomputed from.
+        let args = if me.sens.is_some() {
+            let (p, t, e, k, m) = events;
+            (p, t, e, k, m, true, me.settle_tol)
+                .into_pyobject(py)?
+                .into_any()
+        } else {
+            events.into_pyobject(py)?.into_any()
+        };
+        PyTuple::new(py, [ctor, args])
     }
 
     /// `(b, alpha, beta, d)` of the simulated axis.
@@ -282,6 +313,108 @@ impl ExactRun {
         let out = self.run.absolute_events(xd, vd).map_err(to_py)?;
         readonly(pairs(py, out))
     }
+
+    /// Whether the run holds its sensitivities.
+    #[getter]
+    fn has_sensitivity(&self) -> bool {
+        self.sens.is_some()
+    }
+
+    /// Derivatives of each event's absolute `(t, x1, x2)` with respect to
+    /// `(x1(0), x2(0), b, alpha, beta, d)` (n, 3, 6), with the reference velocity `vd` and
+    /// acceleration `ad` at the event times (length n, or 1 for a constant).
+    #[allow(clippy::needless_pass_by_value)]
+    fn sensitivity<'py>(
+        &self,
+        py: Python<'py>,
+        vd: PyReadonlyArray1<'py, f64>,
+        ad: PyReadonlyArray1<'py, f64>,
+    ) -> PyResult<Bound<'py, PyArray3<f64>>> {
+        let (vd, ad) = (column("vd", &vd)?, column("ad", &ad)?);
+        let blocks = self.sens()?.absolute(vd, ad).map_err(to_py)?;
+        let n = blocks.len();
+        let flat: Vec<f64> = blocks.into_iter().flatten().collect();
+        readonly(
+            Array3::from_shape_vec((n, 3, sensitivity::N_PARAMS), flat)
+                .expect("n x 3 x 6 buffer")
+                .into_pyarray(py),
+        )
+    }
+
+    /// The flags of each event's sensitivities (n,), uint8 bits, read-only.
+    #[getter]
+    fn sensitivity_flags<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<u8>>> {
+        let sens = self.sens()?;
+        lazy(py, &self.sens_flags, || {
+            let v: Vec<u8> = sens.events().iter().map(|e| e.flags).collect();
+            v.into_pyarray(py)
+        })
+    }
+
+    /// Derivatives of the state at the fixed `times` (m, 2, 6) and their flags (m,).
+    #[allow(clippy::needless_pass_by_value, clippy::type_complexity)]
+    fn state_sensitivity<'py>(
+        &self,
+        py: Python<'py>,
+        times: PyReadonlyArray1<'py, f64>,
+    ) -> PyResult<(Bound<'py, PyArray3<f64>>, Bound<'py, PyArray1<u8>>)> {
+        let sens = self.sens()?;
+        let times = slice("times", &times)?;
+        let (blocks, flags) = py.detach(|| sens.states(&self.run, times)).map_err(to_py)?;
+        let m = blocks.len();
+        let flat: Vec<f64> = blocks.into_iter().flatten().collect();
+        let arr = Array3::from_shape_vec((m, 2, sensitivity::N_PARAMS), flat)
+            .expect("m x 2 x 6 buffer")
+            .into_pyarray(py);
+        Ok((arr, flags.into_pyarray(py)))
+    }
+}
+
+impl ExactRun {
+    /// The run, with its sensitivities when asked for: computed inline for a short run,
+    /// under the guard for a long one (Ctrl-C raises `KeyboardInterrupt`).
+    fn with_sensitivities(
+        py: Python<'_>,
+        run: Trajectory,
+        settle_tol: Option<f64>,
+        sensitivity: bool,
+    ) -> PyResult<Self> {
+        if !sensitivity {
+            return Ok(Self::new(run, settle_tol, None));
+        }
+        let sens = if run.events().len() <= FIRST_SLICE {
+            quick(py, || Sensitivities::of(&run, settle_tol))?
+        } else {
+            guard(py, |cancel| {
+                Sensitivities::of_until(&run, settle_tol, cancel)
+            })?
+            .or_raise()?
+            .ok_or_else(|| {
+                PyRuntimeError::new_err(
+                    "internal error: the sensitivities stopped without an interruption",
+                )
+            })?
+        };
+        Ok(Self::new(run, settle_tol, Some(sens)))
+    }
+
+    fn sens(&self) -> PyResult<&Sensitivities> {
+        self.sens.as_ref().ok_or_else(|| {
+            PyValueError::new_err(
+                "invalid input sensitivity: this run has no sensitivities (simulate with \
+                 sensitivity=True)",
+            )
+        })
+    }
+}
+
+/// `(parameter names, flag names by bit)` of `smc_core::sensitivity`.
+#[pyfunction]
+pub fn sensitivity_names() -> (Vec<&'static str>, Vec<&'static str>) {
+    (
+        sensitivity::PARAM_NAMES.to_vec(),
+        sensitivity::FLAG_NAMES.to_vec(),
+    )
 }
 
 fn slice<'a>(name: &str, a: &'a PyReadonlyArray1<'_, f64>) -> PyResult<&'a [f64]> {

@@ -351,7 +351,11 @@ mod _core {
     const DEFAULT_MAX_EVENTS: u64 = smc_core::DEFAULT_MAX_EVENTS;
 
     #[pymodule_export]
-    use super::exact::ExactRun;
+    use super::exact::{ExactRun, sensitivity_names};
+
+    /// Bytes of one event's stored sensitivities (3 x 6 derivatives and flags).
+    #[pymodule_export]
+    const SENSITIVITY_BYTES: u64 = smc_core::sensitivity::SENSITIVITY_BYTES;
 
     /// Largest worker thread count a call accepts.
     #[pymodule_export]
