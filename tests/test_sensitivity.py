@@ -303,3 +303,87 @@ def test_pickles_recompute_and_bad_requests_are_refused() -> None:
             axis, (2.0, 0.5), 1.0, max_events=10_000, memory_budget=1_000_000, sensitivity=True
         )
     assert cs.SENSITIVITY_PARAMS == ("x1_0", "x2_0", "b", "alpha", "beta", "d")
+
+
+def _single_run_gradients(tr: cs.Trajectory, beta: float) -> np.ndarray:
+    """The batch's four outcome gradients (4, 7) from one run's event sensitivities."""
+    out = np.full((4, 7), np.nan)
+    s = tr.sensitivity
+    kinds, e = tr.kind.tolist(), tr.e
+
+    def put(row: int, g: np.ndarray) -> None:
+        out[row, :6] = g
+        out[row, 6] = -g[0]
+
+    if "slide_start" in kinds and not np.isnan(tr.time_to_cruise):
+        k = kinds.index("slide_start")
+        put(0, s[k, 0])
+        if not np.isnan(tr.cruise_duration):
+            g = s[k, 1] * np.sign(e[k, 0]) / beta
+            g[4] -= abs(e[k, 0]) / beta**2
+            put(1, g)
+    arrived = np.flatnonzero((e[:, 0] == 0.0) & (np.abs(e[:, 1]) <= beta))
+    if len(arrived):
+        put(2, s[arrived[0], 0])
+    if tr.status == "settled":
+        put(3, s[-1, 0])
+    return out
+
+
+@pytest.mark.parametrize("shared", [True, False])
+def test_batch_gradients_are_the_single_run_ones(shared: bool) -> None:
+    rng = np.random.default_rng(3)
+    x1, x2 = rng.uniform(-3, 3, 200), rng.uniform(-3, 3, 200)
+    b = 1.5 if shared else rng.uniform(1.0, 2.0, 200)
+    res = cs.run_batch(
+        x1, x2, b=b, alpha=6.0, beta=1.0, d=0.4, target=0.3, t_end=10.0, settle_tol=1e-2,
+        sensitivity=True,
+    )  # fmt: skip
+    assert res.gradients is not None and res.gradients.shape == (200, 4, 7)
+    assert not res.gradients.flags.writeable
+    plain = cs.run_batch(
+        x1, x2, b=b, alpha=6.0, beta=1.0, d=0.4, target=0.3, t_end=10.0, settle_tol=1e-2
+    )
+    assert plain.gradients is None
+    np.testing.assert_array_equal(res.settle_time, plain.settle_time)
+    bs = np.broadcast_to(b, (200,))
+    for i in range(200):
+        tr = cs.simulate(
+            cs.Axis(float(bs[i]), 6.0, 1.0, 0.4), (x1[i], x2[i]), 10.0, target=0.3,
+            settle_tol=1e-2, sensitivity=True,
+        )  # fmt: skip
+        np.testing.assert_allclose(
+            res.gradients[i], _single_run_gradients(tr, 1.0), rtol=1e-9, atol=1e-12
+        )
+    assert np.isfinite(res.gradients[:, 3]).mean() > 0.5
+
+
+def test_batch_gradients_match_finite_differences_of_the_batch() -> None:
+    rng = np.random.default_rng(8)
+    base = {
+        "x1": rng.uniform(-3, 3, 50),
+        "x2": rng.uniform(-3, 3, 50),
+        "b": 1.5,
+        "alpha": 6.0,
+        "beta": 1.0,
+        "d": 0.4,
+        "target": 0.3,
+    }
+    opts = {"t_end": 10.0, "settle_tol": 1e-2}
+    res = cs.run_batch(**base, **opts, sensitivity=True)
+    assert res.gradients is not None
+    for j, name in enumerate(cs.batch.GRADIENT_PARAMS):
+        key = {"x1_0": "x1", "x2_0": "x2"}.get(name, name)
+        h = 1e-6
+        hi, lo = dict(base), dict(base)
+        hi[key] = base[key] + h
+        lo[key] = base[key] - h
+        rh, rl = cs.run_batch(**hi, **opts), cs.run_batch(**lo, **opts)
+        for r, out in enumerate(cs.batch.GRADIENT_OUTCOMES):
+            fd = (getattr(rh, out) - getattr(rl, out)) / (2 * h)
+            g = res.gradients[:, r, j]
+            both = np.isfinite(fd) & np.isfinite(g)
+            # Away from kinks (a sample whose perturbed runs differ in structure), the two agree.
+            close = np.abs(fd - g) <= 1e-5 * (1 + np.abs(g))
+            assert close[both].mean() > 0.95, (out, name)
+            assert both.sum() >= 20 or out == "cruise_duration", (out, name, both.sum())

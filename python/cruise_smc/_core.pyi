@@ -145,7 +145,7 @@ class ExactRun:
         self, times: npt.NDArray[np.float64]
     ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.uint8]]: ...
 
-def sensitivity_names() -> tuple[list[str], list[str]]: ...
+def sensitivity_names() -> tuple[list[str], list[str], list[str], list[str]]: ...
 
 SENSITIVITY_BYTES: int
 
@@ -166,6 +166,7 @@ def run_batch(
     max_events: int,
     flag_invalid: bool,
     threads: int | None,
+    gradients: npt.NDArray[np.float64] | None = None,
 ) -> tuple[list[tuple[int, int]], bool]: ...
 def classify_analytic(
     inputs: _Inputs, flag_invalid: bool, threads: int | None

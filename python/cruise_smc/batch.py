@@ -36,6 +36,13 @@ DEFAULT_CHUNK = 1 << 18
 
 
 _STATUS = {name: code for code, name in enumerate(_core.run_status_names())}
+_, _, _GRAD_OUTCOMES, _GRAD_PARAMS = _core.sensitivity_names()
+#: Rows of :attr:`BatchResult.gradients`: the outcome times differentiated.
+GRADIENT_OUTCOMES: tuple[str, ...] = tuple(_GRAD_OUTCOMES)
+#: Columns of :attr:`BatchResult.gradients`:
+#: ``("x1_0", "x2_0", "b", "alpha", "beta", "d", "target")``.
+GRADIENT_PARAMS: tuple[str, ...] = tuple(_GRAD_PARAMS)
+_GRAD_SIZE = len(GRADIENT_OUTCOMES) * len(GRADIENT_PARAMS)
 
 
 class RunStatus(enum.IntEnum):
@@ -72,6 +79,14 @@ class BatchResult:
         :class:`RunStatus` codes.
     interrupted : bool
         True if Ctrl-C stopped the batch; unfinished samples have status ``NOT_RUN``.
+    gradients : ndarray of float64, shape ``shape + (4, 7)``, or None
+        With ``run_batch(..., sensitivity=True)``: the exact derivatives of the outcome
+        times :data:`GRADIENT_OUTCOMES` (rows: time to cruise, cruise duration, arrival
+        time, settle time) with respect to :data:`GRADIENT_PARAMS` (columns: ``x1_0``,
+        ``x2_0``, ``b``, ``alpha``, ``beta``, ``d``, ``target``). NaN where the outcome is
+        NaN or its derivative does not exist (e.g. the ``x2_0`` and ``beta`` columns of the
+        time to cruise of a start on a sliding line, which has a kink there; the ``d``
+        column of a settle time with ``d = 0``). ``None`` without ``sensitivity``.
     """
 
     basin: npt.NDArray[np.uint8]
@@ -85,6 +100,7 @@ class BatchResult:
     x2_final: FloatArray
     status: npt.NDArray[np.uint8]
     interrupted: bool = False
+    gradients: FloatArray | None = None
 
     @property
     def shape(self) -> tuple[int, ...]:
@@ -269,6 +285,7 @@ def run_batch(
     chunk_size: int = DEFAULT_CHUNK,
     progress: bool = False,
     memory_budget: MemoryBudget = None,
+    sensitivity: bool = False,
 ) -> BatchResult:
     """Run many samples exactly and return their outcomes.
 
@@ -300,6 +317,11 @@ def run_batch(
     memory_budget : int or str, optional
         Bytes the outputs (and any inputs to broadcast) may take, e.g. ``"2G"``; default
         ``CRUISE_SMC_MEMORY_BUDGET`` or 50% of the physical memory (:mod:`cruise_smc.memory`).
+    sensitivity : bool
+        Also return per sample the exact gradients of the time to cruise, cruise duration,
+        arrival time and settle time with respect to ``(x1, x2, b, alpha, beta, d,
+        target)`` (:attr:`BatchResult.gradients`, 224 more bytes per sample). The target
+        column is minus the ``x1`` one (a run depends on ``x1 - target`` only).
 
     Returns
     -------
@@ -337,6 +359,7 @@ def run_batch(
         chunk_size=chunk_size,
         progress=progress,
         memory_budget=memory_budget,
+        sensitivity=sensitivity,
     )
 
 
@@ -360,6 +383,7 @@ def _run_batch(
     progress: bool = False,
     memory_budget: MemoryBudget = None,
     raise_on_interrupt: bool = False,
+    sensitivity: bool = False,
 ) -> BatchResult:
     """:func:`run_batch`; with ``raise_on_interrupt``, Ctrl-C raises ``KeyboardInterrupt``
     at once instead of filling the samples not run (for callers that would raise anyway)."""
@@ -374,14 +398,17 @@ def _run_batch(
     t_end_f = optional_real("t_end", t_end)
     tol = optional_real("settle_tol", settle_tol)
     n_max = count("max_events", max_events)
+    if type(sensitivity) is not bool:
+        raise TypeError(f"sensitivity must be a bool, got {type(sensitivity).__name__}")
     shape, flat = prepare_inputs(
         {"x1": x1, "x2": x2, **params, "target": target},
-        out_bytes=output_bytes(),
+        out_bytes=output_bytes() + (8 * _GRAD_SIZE if sensitivity else 0),
         memory_budget=memory_budget,
     )
     n = math.prod(shape)
     named = empty_outputs(n)
     outs = list(named.values())
+    grads = np.full(n * _GRAD_SIZE, np.nan) if sensitivity else None
     # Exactly the samples the core reports as run; the others become NOT_RUN.
     done = np.zeros(n, dtype=bool)
     interrupted = False
@@ -399,6 +426,7 @@ def _run_batch(
                 n_max,
                 on_invalid == "flag",
                 n_threads,
+                None if grads is None else grads[start * _GRAD_SIZE : stop * _GRAD_SIZE],
             )
             for lo, hi in ran:
                 done[start + lo : start + hi] = True
@@ -419,7 +447,12 @@ def _run_batch(
     shaped = {name: o.reshape(shape) for name, o in zip(OUTPUT_NAMES, outs, strict=True)}
     for arr in shaped.values():
         arr.setflags(write=False)
-    return BatchResult(**shaped, interrupted=interrupted)
+    gradients = None
+    if grads is not None:
+        # Samples not run keep NaN (the array starts filled with it).
+        gradients = grads.reshape(*shape, len(GRADIENT_OUTCOMES), len(GRADIENT_PARAMS))
+        gradients.setflags(write=False)
+    return BatchResult(**shaped, interrupted=interrupted, gradients=gradients)
 
 
 def _progress(total: int) -> Any:

@@ -30,7 +30,7 @@ DEFAULT_MAX_EVENTS: int = _core.DEFAULT_MAX_EVENTS
 EVENT_BYTES: int = _core.EVENT_BYTES
 
 
-_PARAM_NAMES, _FLAG_NAMES = _core.sensitivity_names()
+_PARAM_NAMES, _FLAG_NAMES, _, _ = _core.sensitivity_names()
 #: The parameters of :attr:`Trajectory.sensitivity`, in column order:
 #: ``("x1_0", "x2_0", "b", "alpha", "beta", "d")`` (the initial absolute state, then the axis).
 SENSITIVITY_PARAMS: tuple[str, ...] = tuple(_PARAM_NAMES)

@@ -62,6 +62,32 @@ impl RunOptions {
             max_events,
         })
     }
+
+    /// The horizon, s.
+    pub fn t_end(&self) -> Option<f64> {
+        self.t_end
+    }
+    /// The settling tolerance.
+    pub fn settle_tol(&self) -> Option<f64> {
+        self.settle_tol
+    }
+    /// Whether each sample stops at its first arrival in `Sigma00`.
+    pub fn stop_at_arrival(&self) -> bool {
+        self.stop_at_arrival
+    }
+    /// The bound on events after the start.
+    pub fn max_events(&self) -> u64 {
+        self.max_events
+    }
+
+    /// The engine's stopping rules of one sample.
+    pub(crate) fn options(&self) -> Options {
+        Options {
+            t_end: self.t_end,
+            settle_tol: self.settle_tol,
+            max_events: self.max_events,
+        }
+    }
 }
 
 /// Runs one sample from the error state `e0` and folds its events into an [`Outcome`],
@@ -116,10 +142,17 @@ impl Tails {
         })
     }
 
+    /// The tails of a batch whose samples share their parameters (`None` otherwise, or when
+    /// [`Tails::new`] gives none).
+    pub fn new_for(inputs: &BatchInputs<'_>, opts: &RunOptions) -> Option<Self> {
+        let shared = inputs.shared_axis().ok().flatten();
+        shared.and_then(|axis| Self::new(axis, opts))
+    }
+
     /// Completes `out` from the corner reached by the `slide_end` event `corner`, after
     /// `count` events (after the start) of the run, applying the stopping rules in the order
     /// of [`Stepper::next_event`]: settling first, then the horizon, then `max_events`.
-    fn finish(&self, out: &mut Outcome, corner: &Event, mut count: u64, opts: &RunOptions) {
+    pub fn finish(&self, out: &mut Outcome, corner: &Event, mut count: u64, opts: &RunOptions) {
         let tail = &self.from[usize::from(corner.x[1] > 0.0)];
         let t_end = opts.t_end.unwrap_or(f64::INFINITY);
         let mut prev = *corner;
@@ -185,12 +218,7 @@ pub fn run_with_tails_until(
 ) -> Result<Option<Outcome>, CoreError> {
     let beta = axis.beta();
     // A horizon-free, tolerance-free run is bounded by arrival (<= 3 events) and max_events.
-    let options = Options {
-        t_end: opts.t_end,
-        settle_tol: opts.settle_tol,
-        max_events: opts.max_events,
-    };
-    let mut stepper = Stepper::new(axis, e0, options)?;
+    let mut stepper = Stepper::new(axis, e0, opts.options())?;
     let mut fold = OutcomeFold::new(beta, e0);
     let mut until_check = CANCEL_CHECK_EVENTS;
     while let Some(ev) = stepper.next_event() {
@@ -506,6 +534,43 @@ pub fn run_into_until(
     on_invalid: OnInvalid,
     cancel: &Cancel,
 ) -> Result<Ran, CoreError> {
+    run_into_with(
+        inputs,
+        start,
+        out,
+        None,
+        on_invalid,
+        cancel,
+        |axis, e0, tails, _| run_with_tails_until(axis, e0, opts, tails, cancel),
+        Tails::new_for(inputs, opts),
+    )
+}
+
+/// Rows of extra per-sample outputs: the slice and its number of values per sample.
+pub type Extra<'a> = Option<(&'a mut [f64], usize)>;
+
+/// The samples of [`run_into_until`], each run by `per_sample(axis, e0, tails, extra_row)`
+/// (`None`: cancelled inside the sample), which may also fill its row of `extra` (`stride`
+/// values per sample); `tails` are the cached futures from the corners of a batch whose
+/// samples share their parameters.
+///
+/// # Errors
+/// As [`run_into_until`]; `extra` of a length other than `stride` per sample.
+#[allow(clippy::needless_pass_by_value, clippy::too_many_arguments)]
+pub fn run_into_with<F>(
+    inputs: &BatchInputs<'_>,
+    start: usize,
+    out: OutputSlices<'_>,
+    extra: Extra<'_>,
+    on_invalid: OnInvalid,
+    cancel: &Cancel,
+    per_sample: F,
+    tails: Option<Tails>,
+) -> Result<Ran, CoreError>
+where
+    F: Fn(Axis, Vector2<f64>, Option<&Tails>, &mut [f64]) -> Result<Option<Outcome>, CoreError>
+        + Sync,
+{
     let n = out.basin.len();
     let lens = [
         out.time_to_cruise.len(),
@@ -518,16 +583,20 @@ pub fn run_into_until(
         out.x2_final.len(),
         out.status.len(),
     ];
-    if lens.iter().any(|&l| l != n) {
+    if lens.iter().any(|&l| l != n) || extra.as_ref().is_some_and(|(e, k)| e.len() != n * k) {
         return Err(CoreError::input(
             "outputs",
             "every output slice must have the same length",
         ));
     }
     check_range(start, n, inputs.rows()?)?;
-    // Shared parameters: validated once, and the futures from the corners computed once.
-    let shared = inputs.shared_axis().ok().flatten();
-    let tails = shared.and_then(|axis| Tails::new(axis, opts));
+    let (extra, stride) = match extra {
+        Some((e, k)) if k > 0 => (e.chunks_mut(CHUNK * k).collect::<Vec<_>>(), k),
+        _ => {
+            let m = n.div_ceil(CHUNK).max(1);
+            ((0..m).map(|_| <&mut [f64]>::default()).collect(), 0)
+        }
+    };
     let pieces = Mutex::new(Vec::new());
     let first_bad = (
         out.basin.par_chunks_mut(CHUNK),
@@ -540,10 +609,11 @@ pub fn run_into_until(
         out.x1_final.par_chunks_mut(CHUNK),
         out.x2_final.par_chunks_mut(CHUNK),
         out.status.par_chunks_mut(CHUNK),
+        extra,
     )
         .into_par_iter()
         .enumerate()
-        .filter_map(|(k, (bs, tc, sd, at, st, ns, tf, x1, x2, ss))| {
+        .filter_map(|(k, (bs, tc, sd, at, st, ns, tf, x1, x2, ss, ex))| {
             let mut bad: Option<(usize, CoreError)> = None;
             let mut ran = bs.len();
             for j in 0..bs.len() {
@@ -552,11 +622,9 @@ pub fn run_into_until(
                     break;
                 }
                 let i = start + k * CHUNK + j;
+                let row = &mut ex[j * stride..(j + 1) * stride];
                 let o = match inputs.sample(i).and_then(|(axis, e0, target)| {
-                    Ok((
-                        run_with_tails_until(axis, e0, opts, tails.as_ref(), cancel)?,
-                        target,
-                    ))
+                    Ok((per_sample(axis, e0, tails.as_ref(), row)?, target))
                 }) {
                     Ok((None, _)) => {
                         // Cancelled inside this sample: its outputs stay untouched.

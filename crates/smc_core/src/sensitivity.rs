@@ -58,12 +58,13 @@
 //!   event time, the settling instant at a crossing, a start exactly on the threshold).
 
 use crate::axis::Axis;
-use crate::batch::Column;
-use crate::cancel::{Cancel, NEVER};
-use crate::engine::successor;
+use crate::batch::{self, BatchInputs, Column, OnInvalid, OutputSlices, RunOptions, Tails};
+use crate::cancel::{Cancel, NEVER, Ran};
+use crate::engine::{Options, Stepper, successor};
 use crate::error::CoreError;
 use crate::memory::{Budget, EVENT_BYTES};
 use crate::mode::{Event, EventKind, Mode};
+use crate::outcome::{Outcome, OutcomeFold, RunStatus};
 use crate::segment::{Free, h1, q2};
 use crate::trajectory::{CANCEL_CHECK_EVENTS, Trajectory};
 use nalgebra::{SVector, Vector2};
@@ -583,4 +584,228 @@ fn segment_flow(
         }
         _ => (*dxk, [0.0, 0.0]),
     }
+}
+
+/// Outcomes differentiated in a batch, in the order of their rows of gradients.
+pub const OUTCOME_NAMES: [&str; 4] = [
+    "time_to_cruise",
+    "cruise_duration",
+    "arrival_time",
+    "settle_time",
+];
+/// Parameters of the batch gradients: the six of [`PARAM_NAMES`] and the target.
+pub const BATCH_PARAM_NAMES: [&str; 7] = ["x1_0", "x2_0", "b", "alpha", "beta", "d", "target"];
+/// Values per sample of the batch gradients (4 outcomes x 7 parameters, row-major).
+pub const GRADIENT_STRIDE: usize = OUTCOME_NAMES.len() * BATCH_PARAM_NAMES.len();
+
+/// The settling instants' derivatives from the two corners `(0, -beta)` and `(0, beta)`
+/// of a batch whose samples share their parameters, relative to the corner's time: the
+/// sensitivities of the cached futures ([`crate::batch::Tails`]), with the corner's own
+/// dependence on `beta` folded in (the tail starts at `x2 = -+beta`).
+#[derive(Debug, Clone, Copy)]
+pub struct TailGradients {
+    from: [Option<Grad>; 2],
+}
+
+impl TailGradients {
+    /// The tails' settling derivatives of `axis` under `opts` (`None` entries where a tail
+    /// does not settle).
+    pub fn new(axis: Axis, opts: &RunOptions) -> Self {
+        let tail = |v: f64| -> Option<Grad> {
+            let options = Options {
+                max_events: opts.max_events().min(TAIL_EVENTS),
+                ..opts.options()
+            };
+            let tr = Trajectory::simulate(axis, Vector2::new(0.0, v), options).ok()?;
+            if tr.status() != EventKind::Settled {
+                return None;
+            }
+            let s = Sensitivities::of(&tr, opts.settle_tol());
+            let j = s.events().last()?.t;
+            let mut g = Grad::zeros();
+            for c in [B, ALPHA, D] {
+                g[c] = j[c];
+            }
+            g[BETA] = j[BETA] + j[X20] * (v / axis.beta());
+            Some(g)
+        };
+        Self {
+            from: [tail(-axis.beta()), tail(axis.beta())],
+        }
+    }
+}
+
+/// The tails' event cap: that of [`crate::batch::Tails`] (a tail cut by it is not cached).
+const TAIL_EVENTS: u64 = 100_000;
+
+/// The derivative of `|x1_s|/beta` (the cruise duration) from the slide's first state `x`
+/// with derivatives `js` (a start on a sliding line: `x2(0)` and `beta` move the slide's
+/// start with a kink, so those columns are NaN).
+fn cruise_gradient(x: Vector2<f64>, js: &EventSensitivity, at_start: bool, beta: f64) -> Grad {
+    let side = x[0].signum();
+    let mut g = js.x[0] * (side / beta);
+    g[BETA] -= x[0].abs() / (beta * beta);
+    if at_start {
+        g[X20] = f64::NAN;
+        g[BETA] = f64::NAN;
+    }
+    g
+}
+
+/// The derivative of the arrival time when the start is already in `Sigma00` (arrival at
+/// 0): moving `x1(0)` off the axis delays it with a kink (NaN), and so do `x2(0)` and `beta`
+/// at a corner `|x2| = beta`; the others leave it at 0.
+fn arrival_at_start(x: Vector2<f64>, beta: f64) -> Grad {
+    let mut g = Grad::zeros();
+    g[X10] = f64::NAN;
+    if x[1] == 0.0 || x[1].abs() == beta {
+        g[X20] = f64::NAN;
+        g[BETA] = f64::NAN;
+    }
+    g
+}
+
+/// One sample of a batch with its outcome gradients: the [`Outcome`] of
+/// [`crate::batch::run_with_tails_until`] and, in `grads` (row-major 4x7, rows
+/// [`OUTCOME_NAMES`], columns [`BATCH_PARAM_NAMES`]), the derivatives of its four outcome
+/// times (NaN where the outcome is NaN or the derivative does not exist). The target
+/// column is minus the `x1(0)` one (the run depends on `x1(0) - target` only). The event
+/// sensitivities are propagated only as far as an outcome still needs them.
+///
+/// # Errors
+/// `e0` not finite.
+#[allow(clippy::too_many_arguments)]
+pub fn run_with_gradients(
+    axis: Axis,
+    e0: Vector2<f64>,
+    opts: &RunOptions,
+    tails: Option<(&Tails, &TailGradients)>,
+    cancel: &Cancel,
+    grads: &mut [f64],
+) -> Result<Option<Outcome>, CoreError> {
+    let beta = axis.beta();
+    let mut stepper = Stepper::new(axis, e0, opts.options())?;
+    let mut fold = OutcomeFold::new(beta, e0);
+    let mut rows = [Grad::repeat(f64::NAN); 4];
+    let mut pending_cruise = Grad::repeat(f64::NAN);
+    let mut prev: Option<Event> = None;
+    let mut js = EventSensitivity::start();
+    let mut until_check = CANCEL_CHECK_EVENTS;
+    let settle_tol = opts.settle_tol();
+    while let Some(ev) = stepper.next_event() {
+        // Past the arrival only the settling instant still needs the derivatives.
+        let need = settle_tol.is_some() || fold.outcome().arrival_time.is_nan();
+        if let Some(p) = prev.filter(|_| need) {
+            let entering = if p.kind == EventKind::Start {
+                js.entering_first_segment(p.x, beta)
+            } else {
+                js
+            };
+            js = step(&axis, &p, &entering, &ev, settle_tol);
+        }
+        let o = fold.outcome();
+        let first_slide =
+            matches!(ev.mode, Mode::SlidePlus | Mode::SlideMinus) && o.time_to_cruise.is_nan();
+        if first_slide {
+            let at_start = ev.kind == EventKind::Start;
+            rows[0] = if at_start {
+                let mut g = Grad::zeros();
+                g[X20] = f64::NAN;
+                g[BETA] = f64::NAN;
+                g
+            } else {
+                js.t
+            };
+            pending_cruise = cruise_gradient(ev.x, &js, at_start, beta);
+        }
+        if ev.kind == EventKind::SlideEnd && o.cruise_duration.is_nan() {
+            rows[1] = pending_cruise;
+        }
+        if ev.x[0] == 0.0 && ev.x[1].abs() <= beta && o.arrival_time.is_nan() {
+            rows[2] = if ev.kind == EventKind::Start {
+                arrival_at_start(ev.x, beta)
+            } else {
+                js.t
+            };
+        }
+        if ev.kind == EventKind::Settled {
+            rows[3] = js.t;
+        }
+        prev = Some(ev);
+        if fold.observe(&ev) && opts.stop_at_arrival() && !ev.kind.is_terminal() {
+            fold.arrived();
+            break;
+        }
+        if let (EventKind::SlideEnd, Some((tails, tail_grads))) = (ev.kind, tails) {
+            tails.finish(fold.outcome_mut(), &ev, stepper.recorded(), opts);
+            if fold.outcome().status == RunStatus::Settled {
+                let tail = tail_grads.from[usize::from(ev.x[1] > 0.0)];
+                rows[3] = tail.map_or(Grad::repeat(f64::NAN), |g| js.t + g);
+            }
+            break;
+        }
+        until_check -= 1;
+        if until_check == 0 {
+            if cancel.is_cancelled() {
+                return Ok(None);
+            }
+            until_check = CANCEL_CHECK_EVENTS;
+        }
+    }
+    let out = fold.finish();
+    let values = [
+        out.time_to_cruise,
+        out.cruise_duration,
+        out.arrival_time,
+        out.settle_time,
+    ];
+    let width = BATCH_PARAM_NAMES.len();
+    for (r, g) in rows.iter().enumerate() {
+        let row = &mut grads[r * width..(r + 1) * width];
+        if values[r].is_nan() {
+            row.fill(f64::NAN);
+        } else {
+            row[..N_PARAMS].copy_from_slice(g.as_slice());
+            row[N_PARAMS] = -g[X10];
+        }
+    }
+    Ok(Some(out))
+}
+
+/// [`crate::batch::run_into_until`] with the outcome gradients of every sample in `grads`
+/// ([`GRADIENT_STRIDE`] values per sample, [`run_with_gradients`]).
+///
+/// # Errors
+/// As [`crate::batch::run_into_until`]; `grads` not [`GRADIENT_STRIDE`] values per sample.
+pub fn run_into_until(
+    inputs: &BatchInputs<'_>,
+    start: usize,
+    out: OutputSlices<'_>,
+    grads: &mut [f64],
+    opts: &RunOptions,
+    on_invalid: OnInvalid,
+    cancel: &Cancel,
+) -> Result<Ran, CoreError> {
+    let tails = Tails::new_for(inputs, opts);
+    let tail_grads = match (&tails, inputs.shared_axis().ok().flatten()) {
+        (Some(_), Some(axis)) if opts.settle_tol().is_some() => {
+            Some(TailGradients::new(axis, opts))
+        }
+        _ => None,
+    };
+    let empty = TailGradients { from: [None; 2] };
+    batch::run_into_with(
+        inputs,
+        start,
+        out,
+        Some((grads, GRADIENT_STRIDE)),
+        on_invalid,
+        cancel,
+        |axis, e0, tails, row| {
+            row.fill(f64::NAN);
+            let both = tails.map(|t| (t, tail_grads.as_ref().unwrap_or(&empty)));
+            run_with_gradients(axis, e0, opts, both, cancel, row)
+        },
+        tails,
+    )
 }

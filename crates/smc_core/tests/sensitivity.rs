@@ -293,3 +293,122 @@ fn random_cases_match_finite_differences() {
         cases * N_PARAMS
     );
 }
+
+/// The batch gradients of sample `i` recomputed from its single run's event sensitivities.
+fn single_run_gradients(axis: Axis, e0: Vector2<f64>, opts: Options) -> [[f64; 7]; 4] {
+    let tr = Trajectory::simulate(axis, e0, opts).unwrap();
+    let s = Sensitivities::of(&tr, opts.settle_tol());
+    let o = tr.outcome();
+    let ev = tr.events();
+    let mut out = [[f64::NAN; 7]; 4];
+    let put = |g: Grad| {
+        let mut r = [0.0; 7];
+        r[..6].copy_from_slice(g.as_slice());
+        r[6] = -g[X10];
+        r
+    };
+    if let Some(k) = ev
+        .iter()
+        .position(|e| matches!(e.kind, EventKind::SlideStart))
+        .filter(|_| !o.time_to_cruise.is_nan())
+    {
+        out[0] = put(s.events()[k].t);
+        if !o.cruise_duration.is_nan() {
+            let (x, j) = (ev[k].x, s.events()[k]);
+            let mut g = j.x[0] * (x[0].signum() / axis.beta());
+            g[BETA] -= x[0].abs() / (axis.beta() * axis.beta());
+            out[1] = put(g);
+        }
+    }
+    if let Some(k) = ev
+        .iter()
+        .position(|e| e.x[0] == 0.0 && e.x[1].abs() <= axis.beta())
+    {
+        out[2] = put(s.events()[k].t);
+    }
+    if o.status == smc_core::RunStatus::Settled {
+        out[3] = put(s.events().last().unwrap().t);
+    }
+    out
+}
+
+#[test]
+fn batch_gradients_are_the_single_run_ones() {
+    use smc_core::batch::{BatchInputs, BatchOutputs, Column, OnInvalid, RunOptions, run_batch};
+    use smc_core::cancel::NEVER;
+    use smc_core::sensitivity::{GRADIENT_STRIDE, run_into_until};
+    let mut g = Lcg(5);
+    let n = 300;
+    let x1: Vec<f64> = (0..n).map(|_| g.range(-3.0, 3.0)).collect();
+    let x2: Vec<f64> = (0..n).map(|_| g.range(-3.0, 3.0)).collect();
+    let bs: Vec<f64> = (0..n).map(|_| g.range(1.0, 2.0)).collect();
+    for (shared, t_end, tol) in [
+        (true, Some(10.0), Some(1e-2)),
+        (true, Some(3.0), None),
+        (false, None, Some(1e-2)),
+    ] {
+        let b = if shared {
+            Column::Scalar(1.5)
+        } else {
+            Column::Values(&bs)
+        };
+        let inputs = BatchInputs {
+            x1: Column::Values(&x1),
+            x2: Column::Values(&x2),
+            b,
+            alpha: Column::Scalar(6.0),
+            beta: Column::Scalar(1.0),
+            d: Column::Scalar(0.4),
+            target: Column::Scalar(0.25),
+        };
+        let opts = RunOptions::new(t_end, tol, false, 100_000).unwrap();
+        let plain = run_batch(&inputs, &opts, OnInvalid::Raise).unwrap();
+        let mut out = BatchOutputs::new(n);
+        let mut grads = vec![0.0; n * GRADIENT_STRIDE];
+        run_into_until(
+            &inputs,
+            0,
+            out.slices(),
+            &mut grads,
+            &opts,
+            OnInvalid::Raise,
+            &NEVER,
+        )
+        .unwrap();
+        assert_eq!(out.status, plain.status);
+        assert_eq!(out.n_switches, plain.n_switches);
+        for (a, b) in [
+            (&out.time_to_cruise, &plain.time_to_cruise),
+            (&out.arrival_time, &plain.arrival_time),
+            (&out.settle_time, &plain.settle_time),
+            (&out.cruise_duration, &plain.cruise_duration),
+        ] {
+            assert!(
+                a.iter()
+                    .zip(b)
+                    .all(|(u, v)| u == v || u.is_nan() && v.is_nan())
+            );
+        }
+        let single_opts = Options::new(t_end, tol, 100_000).unwrap();
+        let mut settled = 0;
+        for i in 0..n {
+            let axis = Axis::new(inputs.b.get(i), 6.0, 1.0, 0.4).unwrap();
+            let e0 = Vector2::new(x1[i] - 0.25, x2[i]);
+            let want = single_run_gradients(axis, e0, single_opts);
+            let got = &grads[i * GRADIENT_STRIDE..(i + 1) * GRADIENT_STRIDE];
+            for (r, row) in want.iter().enumerate() {
+                for (c, &w) in row.iter().enumerate() {
+                    let v = got[r * 7 + c];
+                    assert!(
+                        (v.is_nan() && w.is_nan()) || (v - w).abs() <= 1e-9 * (1.0 + w.abs()),
+                        "sample {i} outcome {r} column {c}: batch {v}, single run {w}"
+                    );
+                }
+            }
+            settled += usize::from(!want[3][0].is_nan());
+        }
+        if tol.is_some() {
+            assert!(settled > n / 2, "{settled}");
+        }
+    }
+}

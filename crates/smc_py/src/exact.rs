@@ -408,12 +408,21 @@ impl ExactRun {
     }
 }
 
-/// `(parameter names, flag names by bit)` of `smc_core::sensitivity`.
+/// `(parameter names, flag names by bit, batch outcome names, batch parameter names)` of
+/// `smc_core::sensitivity`.
 #[pyfunction]
-pub fn sensitivity_names() -> (Vec<&'static str>, Vec<&'static str>) {
+#[allow(clippy::type_complexity)]
+pub fn sensitivity_names() -> (
+    Vec<&'static str>,
+    Vec<&'static str>,
+    Vec<&'static str>,
+    Vec<&'static str>,
+) {
     (
         sensitivity::PARAM_NAMES.to_vec(),
         sensitivity::FLAG_NAMES.to_vec(),
+        sensitivity::OUTCOME_NAMES.to_vec(),
+        sensitivity::BATCH_PARAM_NAMES.to_vec(),
     )
 }
 

@@ -14,6 +14,7 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use smc_core::batch::{self, BatchInputs, Column, OnInvalid, OutputSlices, RunOptions};
 use smc_core::memory::{self, Budget};
+use smc_core::sensitivity;
 use smc_core::{Axis, Basin, CoreError, EventKind, Mode, RunStatus};
 
 mod robot;
@@ -184,11 +185,12 @@ fn slice_mut<'a, T: numpy::Element>(
 /// Runs samples `start .. start + len(basin)` of the inputs `(x1, x2, b, alpha, beta, d,
 /// target)` (each of length 1 or the batch size) into the preallocated outputs `(basin,
 /// time_to_cruise, cruise_duration, arrival_time, settle_time, n_switches, t_final, x1_final,
-/// x2_final, status)`, in parallel under the guard. Returns `(ran, interrupted)`: the ranges
-/// `(lo, hi)` of output rows that ran (the others are untouched) and whether Ctrl-C stopped
-/// the call (a partial result, not an exception).
+/// x2_final, status)`, in parallel under the guard; with `gradients` (28 values per sample),
+/// also the outcome gradients of `smc_core::sensitivity::run_with_gradients`. Returns
+/// `(ran, interrupted)`: the ranges `(lo, hi)` of output rows that ran (the others are
+/// untouched) and whether Ctrl-C stopped the call (a partial result, not an exception).
 #[pyfunction]
-#[pyo3(signature = (inputs, start, outputs, t_end, settle_tol, stop_at_arrival, max_events, flag_invalid, threads))]
+#[pyo3(signature = (inputs, start, outputs, t_end, settle_tol, stop_at_arrival, max_events, flag_invalid, threads, gradients=None))]
 #[allow(
     clippy::too_many_arguments,
     clippy::type_complexity,
@@ -216,6 +218,7 @@ fn run_batch(
     max_events: u64,
     flag_invalid: bool,
     threads: Option<usize>,
+    gradients: Option<PyReadwriteArray1<'_, f64>>,
 ) -> PyResult<(Vec<(usize, usize)>, bool)> {
     let inp = batch_inputs(&inputs)?;
     let opts = RunOptions::new(t_end, settle_tol, stop_at_arrival, max_events).map_err(to_py)?;
@@ -233,9 +236,15 @@ fn run_batch(
         status: slice_mut("status", &mut ss)?,
     };
     let on_invalid = on_invalid(flag_invalid);
+    let mut gradients = gradients;
+    let grads = match gradients.as_mut() {
+        Some(g) => Some(slice_mut("gradients", g)?),
+        None => None,
+    };
     let (ran, interrupted) = guard(py, |cancel| {
-        batch::with_threads(threads, || {
-            batch::run_into_until(&inp, start, out, &opts, on_invalid, cancel)
+        batch::with_threads(threads, || match grads {
+            Some(g) => sensitivity::run_into_until(&inp, start, out, g, &opts, on_invalid, cancel),
+            None => batch::run_into_until(&inp, start, out, &opts, on_invalid, cancel),
         })
         .and_then(|r| r)
     })?
