@@ -158,7 +158,7 @@ def _close(exact: np.ndarray, ref: np.ndarray, rtol: float = 1e-8) -> int:
 TORSIONAL = (0.05 / 0.0206, 0.1 / 0.0206, 1.0, 0.0)
 
 NAMED = {
-    "slide_and_oscillation": ((0.5, 1.5, *TORSIONAL), 1.3, None),
+    "slide_and_oscillation": ((0.5, 1.5, *TORSIONAL), 3.0, None),
     "disturbed": ((2.0, -0.5, 2.0, 5.0, 1.0, 0.5), 2.0, None),
     "t_basin": ((0.05, -0.5, 2.0, 5.0, 1.0, 0.0), 0.6, None),
     "axis_crossing": ((-0.2, 3.0, 2.0, 5.0, 1.0, 0.2), 1.0, None),

@@ -412,3 +412,18 @@ fn batch_gradients_are_the_single_run_ones() {
         }
     }
 }
+
+#[test]
+fn a_cancelled_propagation_stops_and_max_events_repeats_the_last_event() {
+    let p = [0.5, 1.5, 2.0, 5.0, 1.0, 0.0];
+    let tr = run(&p, Some(1e9), None);
+    assert_eq!(tr.status(), EventKind::MaxEvents);
+    let cancel = smc_core::cancel::Cancel::new();
+    cancel.cancel();
+    assert!(Sensitivities::of_until(&tr, None, &cancel).is_none());
+    let s = Sensitivities::of(&tr, None);
+    let n = s.events().len();
+    assert_eq!(n, tr.events().len());
+    assert_eq!(s.events()[n - 1], s.events()[n - 2]);
+    assert!(s.events()[n - 1].t.iter().all(|v| v.is_finite()));
+}
