@@ -387,3 +387,52 @@ def test_batch_gradients_match_finite_differences_of_the_batch() -> None:
             close = np.abs(fd - g) <= 1e-5 * (1 + np.abs(g))
             assert close[both].mean() > 0.95, (out, name)
             assert both.sum() >= 20 or out == "cruise_duration", (out, name, both.sum())
+
+
+def test_monte_carlo_gradients_are_the_batch_ones_and_resume_keeps_them() -> None:
+    from cruise_smc.montecarlo import Uniform, monte_carlo, relative
+
+    spec = {
+        "x1": Uniform(-2, 2),
+        "x2": 0.5,
+        "b": relative(2.0, 0.2),
+        "alpha": 5.0,
+        "beta": 1.0,
+        "d": 0.3,
+    }
+    kw: dict[str, Any] = {"seed": 1, "settle_tol": 1e-2, "t_end": 10.0, "progress": False}
+    sweep = monte_carlo(spec, 700, chunk_size=256, sensitivity=True, **kw)
+    g = sweep.outcomes.gradients
+    assert g is not None and g.shape == (700, 4, 7)
+    res = cs.run_batch(
+        sweep.inputs["x1"], 0.5, b=sweep.inputs["b"], alpha=5.0, beta=1.0, d=0.3,
+        settle_tol=1e-2, t_end=10.0, sensitivity=True,
+    )  # fmt: skip
+    assert res.gradients is not None
+    np.testing.assert_array_equal(g, res.gradients)
+    assert np.isfinite(g[:, 3, :5]).mean() > 0.9
+    again = monte_carlo(spec, 700, chunk_size=256, sensitivity=True, resume=sweep, **kw)
+    np.testing.assert_array_equal(again.outcomes.gradients, g)
+    plain = monte_carlo(spec, 700, chunk_size=256, **kw)
+    assert plain.outcomes.gradients is None
+    with pytest.raises(ValueError, match="resume"):
+        monte_carlo(spec, 700, chunk_size=256, sensitivity=True, resume=plain, **kw)
+    with pytest.raises(TypeError, match="sensitivity must be a bool"):
+        monte_carlo(spec, 10, sensitivity="yes", **kw)  # type: ignore[arg-type]
+
+
+def test_batch_gradients_with_arrival_stops_and_flagged_rows() -> None:
+    axis = cs.Axis(2.0, 5.0, 1.0, 0.3)
+    x1 = np.array([2.0, -1.0, 0.05])
+    res = cs.run_batch(x1, 0.5, axis, stop_at_arrival=True, sensitivity=True)
+    assert res.gradients is not None
+    full = cs.run_batch(x1, 0.5, axis, t_end=20.0, sensitivity=True)
+    assert full.gradients is not None
+    np.testing.assert_array_equal(res.gradients[:, :3], full.gradients[:, :3])
+    assert np.isnan(res.gradients[:, 3]).all()  # no settling rule
+    bad = cs.run_batch(
+        x1, 0.5, b=2.0, alpha=np.array([5.0, 1.0, 5.0]), beta=1.0, d=0.3, t_end=5.0,
+        on_invalid="flag", sensitivity=True,
+    )  # fmt: skip
+    assert bad.gradients is not None
+    assert np.isnan(bad.gradients[1]).all() and np.isfinite(bad.gradients[0, 0]).all()

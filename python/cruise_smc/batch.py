@@ -43,6 +43,8 @@ GRADIENT_OUTCOMES: tuple[str, ...] = tuple(_GRAD_OUTCOMES)
 #: ``("x1_0", "x2_0", "b", "alpha", "beta", "d", "target")``.
 GRADIENT_PARAMS: tuple[str, ...] = tuple(_GRAD_PARAMS)
 _GRAD_SIZE = len(GRADIENT_OUTCOMES) * len(GRADIENT_PARAMS)
+#: Bytes per sample of :attr:`BatchResult.gradients` (4 x 7 float64).
+GRADIENT_BYTES: int = 8 * _GRAD_SIZE
 
 
 class RunStatus(enum.IntEnum):
@@ -402,7 +404,7 @@ def _run_batch(
         raise TypeError(f"sensitivity must be a bool, got {type(sensitivity).__name__}")
     shape, flat = prepare_inputs(
         {"x1": x1, "x2": x2, **params, "target": target},
-        out_bytes=output_bytes() + (8 * _GRAD_SIZE if sensitivity else 0),
+        out_bytes=output_bytes() + (GRADIENT_BYTES if sensitivity else 0),
         memory_budget=memory_budget,
     )
     n = math.prod(shape)

@@ -26,6 +26,9 @@ from . import memory
 from ._validate import count, real
 from .basin import UNDECIDED, Basin
 from .batch import (
+    GRADIENT_BYTES,
+    GRADIENT_OUTCOMES,
+    GRADIENT_PARAMS,
     INPUT_NAMES,
     BatchResult,
     RunStatus,
@@ -358,6 +361,8 @@ class SweepOptions:
     stop_at_arrival: bool = False
     max_events: int = DEFAULT_MAX_EVENTS
     threads: int | None = None
+    #: Also the per-sample outcome gradients (``run_batch(..., sensitivity=True)``).
+    sensitivity: bool = False
 
 
 def run_chunk(sampler: Sampler, options: SweepOptions, start: int, stop: int) -> dict[str, Any]:
@@ -380,6 +385,7 @@ def run_chunk(sampler: Sampler, options: SweepOptions, start: int, stop: int) ->
         on_invalid="flag",
         threads=options.threads,
         chunk_size=max(1, stop - start),
+        sensitivity=options.sensitivity,
     )
     if res.interrupted and bool(np.all(res.status != RunStatus.NOT_RUN)):
         # Ctrl-C reached the batch as its last samples finished: the chunk looks whole, but
@@ -388,6 +394,8 @@ def run_chunk(sampler: Sampler, options: SweepOptions, start: int, stop: int) ->
     out: dict[str, Any] = {f"in_{k}": inputs[k] for k in sampler.uncertain}
     # With every input constant the batch has shape (1,): broadcast it to the chunk.
     out.update({k: np.broadcast_to(a, (stop - start,)) for k, a in res.arrays()})
+    if res.gradients is not None:
+        out["gradients"] = np.broadcast_to(res.gradients, (stop - start, *res.gradients.shape[-2:]))
     return out
 
 
@@ -749,6 +757,7 @@ def monte_carlo(
     client: Any = None,
     resume: SweepResult | None = None,
     memory_budget: MemoryBudget = None,
+    sensitivity: bool = False,
 ) -> SweepResult:
     """Run a Monte Carlo sweep of ``n`` samples drawn from ``spec``.
 
@@ -784,6 +793,10 @@ def monte_carlo(
         Bytes the sweep may hold (its inputs, outcomes and one chunk's temporaries), e.g.
         ``"4G"``; default ``CRUISE_SMC_MEMORY_BUDGET`` or 50% of the physical memory
         (:mod:`cruise_smc.memory`).
+    sensitivity : bool
+        Also the exact gradients of each sample's outcome times with respect to
+        ``(x1, x2, b, alpha, beta, d, target)``: ``outcomes.gradients``, shape (n, 4, 7), as
+        in :func:`cruise_smc.run_batch` (NaN for samples not run).
 
     Returns
     -------
@@ -799,7 +812,9 @@ def monte_carlo(
         a ``resume`` of another sweep (checked before anything runs).
     """
     sampler = Sampler(dict(spec), seed=seed, n=n, method=method)
-    options = SweepOptions(t_end, settle_tol, stop_at_arrival, max_events, threads)
+    if type(sensitivity) is not bool:
+        raise TypeError(f"sensitivity must be a bool, got {type(sensitivity).__name__}")
+    options = SweepOptions(t_end, settle_tol, stop_at_arrival, max_events, threads, sensitivity)
     if count("chunk_size", chunk_size) < 1:
         raise ValueError("chunk_size must be >= 1")
     k = len(sampler.uncertain)
@@ -808,6 +823,7 @@ def monte_carlo(
     # outcomes, and the Latin hypercube design.
     worst = n * (8 * k + output_bytes() + 1) + chunk * (16 * k + output_bytes())
     worst += n * 8 * k if method == "lhs" else 0
+    worst += (n + chunk) * GRADIENT_BYTES if sensitivity else 0
     memory.check("n", f"a sweep of {n} samples", n, -(-worst // n), memory_budget)
     if resume is not None:
         _check_resume(resume, SweepResult, sampler, options)
@@ -826,6 +842,11 @@ def monte_carlo(
         inputs = {f"in_{k}": np.array(v) for k, v in resume.inputs.items()}
         outs = {name: np.array(a) for name, a in resume.outcomes.arrays()}
         completed = np.array(resume.completed, dtype=bool)
+    if sensitivity:
+        # The same options, so a resumed sweep with sensitivity has its gradients.
+        kept = None if resume is None else resume.outcomes.gradients
+        shape = (n, len(GRADIENT_OUTCOMES), len(GRADIENT_PARAMS))
+        outs["gradients"] = np.full(shape, np.nan) if kept is None else np.array(kept)
     # Only the chunks with samples not completed run.
     todo = [i for i, (s, e) in enumerate(chunks) if not completed[s:e].all()]
 
