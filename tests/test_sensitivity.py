@@ -287,6 +287,7 @@ def test_pickles_recompute_and_bad_requests_are_refused() -> None:
     np.testing.assert_array_equal(back.sensitivity, tr.sensitivity)
     np.testing.assert_array_equal(back.sensitivity_flags, tr.sensitivity_flags)
     assert not tr.sensitivity.flags.writeable
+    assert tr.nbytes == len(tr) * (cs.trajectory.EVENT_BYTES + cs.trajectory.SENSITIVITY_BYTES)
     plain = cs.simulate(axis, (2.0, 0.5), 1.0)
     assert not plain.has_sensitivity
     assert not pickle.loads(pickle.dumps(plain)).has_sensitivity

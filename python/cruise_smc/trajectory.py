@@ -205,8 +205,9 @@ class Trajectory:
 
     @property
     def nbytes(self) -> int:
-        """Bytes the core holds for the run (:data:`EVENT_BYTES` per event); the arrays
-        made on first access add ``t`` 8, ``e`` 16, ``x`` 16 and the codes 1 + 1 bytes per
+        """Bytes the core holds for the run (:data:`EVENT_BYTES` per event, and
+        :data:`SENSITIVITY_BYTES` more with ``sensitivity=True``); the arrays made on first
+        access add ``t`` 8, ``e`` 16, ``x`` 16 and the codes 1 + 1 bytes per
         event, and the string views ``kind``/``mode`` 44 and 40."""
         return self._run.nbytes
 

@@ -227,10 +227,14 @@ impl ExactRun {
         self.run.events().len()
     }
 
-    /// Bytes the run holds in the core (its event list).
+    /// Bytes the run holds in the core (its event list, and its sensitivities if any).
     #[getter]
     fn nbytes(&self) -> usize {
         std::mem::size_of_val(self.run.events())
+            + self
+                .sens
+                .as_ref()
+                .map_or(0, |s| std::mem::size_of_val(s.events()))
     }
 
     /// `(basin, time_to_cruise, cruise_duration, arrival_time, settle_time, n_switches,
