@@ -18,6 +18,7 @@ __all__ = [
     "ECP_TORQUE",
     "EVENT_BYTES",
     "MAX_THREADS",
+    "SENSITIVITY_BYTES",
     "DigitalRun",
     "ExactRun",
     "RobotRun",
@@ -52,6 +53,7 @@ __all__ = [
     "robot_theorem5_violations",
     "run_batch",
     "run_status_names",
+    "sensitivity_names",
     "time_to_speed",
 ]
 
@@ -86,6 +88,7 @@ class ExactRun:
         settle_tol: float | None,
         max_events: int,
         memory_budget: int | str | None = None,
+        sensitivity: bool = False,
     ) -> ExactRun: ...
     @staticmethod
     def from_arrays(
@@ -94,6 +97,8 @@ class ExactRun:
         e: npt.NDArray[np.float64],
         kind: npt.NDArray[np.uint8],
         mode: npt.NDArray[np.uint8],
+        sensitivity: bool = False,
+        settle_tol: float | None = None,
     ) -> ExactRun: ...
     def __reduce__(self) -> tuple[Any, ...]: ...
     def __len__(self) -> int: ...
@@ -130,6 +135,20 @@ class ExactRun:
     def absolute(
         self, xd: npt.NDArray[np.float64], vd: npt.NDArray[np.float64]
     ) -> npt.NDArray[np.float64]: ...
+    @property
+    def has_sensitivity(self) -> bool: ...
+    def sensitivity(
+        self, vd: npt.NDArray[np.float64], ad: npt.NDArray[np.float64]
+    ) -> npt.NDArray[np.float64]: ...
+    @property
+    def sensitivity_flags(self) -> npt.NDArray[np.uint8]: ...
+    def state_sensitivity(
+        self, times: npt.NDArray[np.float64]
+    ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.uint8]]: ...
+
+def sensitivity_names() -> tuple[list[str], list[str], list[str], list[str]]: ...
+
+SENSITIVITY_BYTES: int
 
 def time_to_speed(params: _Params, x2: float, v_star: float) -> float: ...
 def basin_thresholds(params: _Params) -> tuple[float, float]: ...
@@ -148,6 +167,7 @@ def run_batch(
     max_events: int,
     flag_invalid: bool,
     threads: int | None,
+    gradients: npt.NDArray[np.float64] | None = None,
 ) -> tuple[list[tuple[int, int]], bool]: ...
 def classify_analytic(
     inputs: _Inputs, flag_invalid: bool, threads: int | None
