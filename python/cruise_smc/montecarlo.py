@@ -741,6 +741,27 @@ def _chunks(n: int, chunk_size: int) -> list[tuple[int, int]]:
     return [(s, min(n, s + chunk_size)) for s in range(0, n, chunk_size)]
 
 
+def _sweep_arrays(
+    sampler: Sampler, n: int, resume: SweepResult | None, sensitivity: bool
+) -> tuple[dict[str, FloatArray], dict[str, Any], npt.NDArray[np.bool_]]:
+    """The whole-sweep arrays: the drawn inputs (``in_<name>``), the outcomes and the
+    completed mask, empty or copied from the interrupted sweep ``resume``."""
+    if resume is None:
+        inputs = {f"in_{k}": np.full(n, np.nan) for k in sampler.uncertain}
+        outs = empty_outputs(n)
+        completed = np.zeros(n, dtype=bool)
+    else:
+        inputs = {f"in_{k}": np.array(v) for k, v in resume.inputs.items()}
+        outs = {name: np.array(a) for name, a in resume.outcomes.arrays()}
+        completed = np.array(resume.completed, dtype=bool)
+    if sensitivity:
+        # The same options, so a resumed sweep with sensitivity has its gradients.
+        kept = None if resume is None else resume.outcomes.gradients
+        shape = (n, len(GRADIENT_OUTCOMES), len(GRADIENT_PARAMS))
+        outs["gradients"] = np.full(shape, np.nan) if kept is None else np.array(kept)
+    return inputs, outs, completed
+
+
 def monte_carlo(
     spec: Mapping[str, Any],
     n: int,
@@ -834,19 +855,7 @@ def monte_carlo(
 
         connect(client)
     chunks = _chunks(n, chunk_size)
-    if resume is None:
-        inputs = {f"in_{k}": np.full(n, np.nan) for k in sampler.uncertain}
-        outs = empty_outputs(n)
-        completed = np.zeros(n, dtype=bool)
-    else:
-        inputs = {f"in_{k}": np.array(v) for k, v in resume.inputs.items()}
-        outs = {name: np.array(a) for name, a in resume.outcomes.arrays()}
-        completed = np.array(resume.completed, dtype=bool)
-    if sensitivity:
-        # The same options, so a resumed sweep with sensitivity has its gradients.
-        kept = None if resume is None else resume.outcomes.gradients
-        shape = (n, len(GRADIENT_OUTCOMES), len(GRADIENT_PARAMS))
-        outs["gradients"] = np.full(shape, np.nan) if kept is None else np.array(kept)
+    inputs, outs, completed = _sweep_arrays(sampler, n, resume, sensitivity)
     # Only the chunks with samples not completed run.
     todo = [i for i, (s, e) in enumerate(chunks) if not completed[s:e].all()]
 
