@@ -5,17 +5,33 @@
 use nalgebra::Vector2;
 use serde_json::Value;
 use smc_core::{Axis, Options, Trajectory};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
-fn reference() -> Value {
-    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../tests/data/axis_events.json");
-    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| {
+/// The data folder of the repository's tests (shared with the Python tests).
+fn data_dir() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../tests/data")
+}
+
+/// The reference events; a missing or unreadable file fails the test (it is part of the
+/// repository), it never skips it.
+fn load(path: &Path) -> Value {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| {
         panic!(
             "the reference file {} is part of the repository: {e}",
             path.display()
         )
     });
     serde_json::from_str(&text).expect("reference file is JSON")
+}
+
+fn reference() -> Value {
+    load(&data_dir().join("axis_events.json"))
+}
+
+#[test]
+#[should_panic(expected = "is part of the repository")]
+fn a_missing_reference_file_fails_the_tests() {
+    load(&data_dir().join("no_such_reference.json"));
 }
 
 fn num(v: &Value) -> f64 {
@@ -77,7 +93,9 @@ fn event_cases_match_to_1e_11() {
 #[test]
 fn settle_cases_match_to_1e_11() {
     let r = reference();
-    for (i, case) in r["settle_cases"].as_array().unwrap().iter().enumerate() {
+    let cases = r["settle_cases"].as_array().unwrap();
+    assert!(!cases.is_empty());
+    for (i, case) in cases.iter().enumerate() {
         let axis = axis_of(&case["params"]);
         let x0 = Vector2::new(num(&case["x0"][0]), num(&case["x0"][1]));
         let t_end = case.get("t_end").map(num);
