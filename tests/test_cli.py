@@ -1010,15 +1010,25 @@ BAD_CONFIG = "n = 10\n[inputs]\nx1 = 0.5\nx2 = 0.0\nb = 1.0\nalpha = 5.0\nbeta =
         (["simulate", "--t-end", "1", "--print-events", "-1"], 1, "--print-events"),
         (["reproduce", "--steps", "nope", "--out", "{tmp}/r"], 1, "unknown steps"),
         (["reproduce", "--quick", "--out", "{tmp}/bad.toml"], 1, "bad.toml"),
-        (["sweep", "{tmp}/missing.toml", "--out", "{tmp}/o.csv"], 1, "missing.toml"),
+        (["sweep", "{tmp}/missing.toml", "--out", "{tmp}/o.csv"], 1, "missing.toml: no such file"),
+        (["sweep", "{tmp}/missing.yaml", "--out", "{tmp}/o.csv"], 1, "missing.yaml: no such file"),
+        (["sweep", "{tmp}/binary.toml", "--out", "{tmp}/o.csv"], 1, "binary.toml: not a text file"),
         (["sweep", "{tmp}/bad.toml", "--out", "{tmp}/o.xlsx"], 1, ".parquet"),
         (["sweep", "{tmp}/bad.toml"], 2, "--out"),
         (["sweep", "{tmp}/typo.toml", "--out", "{tmp}/o.csv"], 1, "inputs.b"),
         (["sweep", "{tmp}/broken.toml", "--out", "{tmp}/o.csv"], 1, "invalid TOML"),
         (["sweep", "{tmp}/bad.json", "--out", "{tmp}/o.csv"], 1, ".toml"),
-        (["sweep", "{tmp}/engine.toml", "--out", "{tmp}/o.csv"], 1, "config engine"),
+        (
+            ["sweep", "{tmp}/engine.toml", "--out", "{tmp}/o.csv"],
+            1,
+            "engine.toml: engine: Input should be 'exact' or 'digital'",
+        ),
         (["sweep", "{tmp}/d_settle.toml", "--out", "{tmp}/o.csv"], 1, "settle_tol"),
-        (["sweep", "{tmp}/d_no_t_end.toml", "--out", "{tmp}/o.csv"], 1, "t_end is required"),
+        (
+            ["sweep", "{tmp}/d_no_t_end.toml", "--out", "{tmp}/o.csv"],
+            1,
+            "run.t_end: required by the",
+        ),
         (["sweep", "{tmp}/d_observer.toml", "--out", "{tmp}/o.csv"], 1, "inputs.observer"),
         (["sweep", "{tmp}/d_measure.toml", "--out", "{tmp}/o.csv"], 1, "run.measure"),
         (["sweep", "{tmp}/d_gain.toml", "--out", "{tmp}/o.csv"], 1, "run.gain"),
@@ -1046,6 +1056,7 @@ def test_errors_are_one_line(
     (tmp_path / "bad.json").write_text("{}")
     (tmp_path / "typo.toml").write_text(BAD_CONFIG.replace("b = 1.0", "b = {unifrom = [1, 2]}"))
     (tmp_path / "broken.toml").write_text("n = = 3")
+    (tmp_path / "binary.toml").write_bytes(bytes(range(256)))
     digital = "engine = 'digital'\n" + BAD_CONFIG + "[run]\nt_end = 1.0\n"
     files = {
         "engine.toml": "engine = 'analog'\n" + BAD_CONFIG,

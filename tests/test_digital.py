@@ -823,7 +823,9 @@ def test_a_sweep_config_takes_choices(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match=r"inputs\.observer: Choice needs one weight per value"):
         load_config(path)
     path.write_text(path.read_text().replace('"ideal"', '"kalman"'))
-    with pytest.raises(ValueError, match=r"inputs\.observer\.choice values must be numbers or one"):
+    with pytest.raises(
+        ValueError, match=r"inputs\.observer\.choice\.0: must be a number or one of \["
+    ):
         load_config(path)
 
 

@@ -45,7 +45,9 @@ defects, one row of chattering metrics per run) sets ``engine = "digital"``::
     t_end = 10.0            # load_fraction, measure ("motor"/"load"), window, band,
     window = 0.5            # chunk_size, threads
 
-Every key is checked; an unknown or malformed one raises ``ValueError`` naming it.
+Every key is checked by the pydantic models :class:`ExactConfig` and :class:`DigitalConfig`
+(by ``engine``): an unknown, missing or malformed key raises ``ValueError`` naming the file,
+the key path (e.g. ``inputs.b.relative``) and the rule; numbers are never read from strings.
 """
 
 from __future__ import annotations
@@ -53,31 +55,250 @@ from __future__ import annotations
 import sys
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any, Literal
+
+from pydantic import (
+    AfterValidator,
+    BaseModel,
+    ConfigDict,
+    Discriminator,
+    Field,
+    PlainValidator,
+    StrictBool,
+    StrictFloat,
+    StrictInt,
+    Tag,
+    ValidationError,
+    model_validator,
+)
 
 from . import digital as dg
-from .batch import INPUT_NAMES
 from .montecarlo import Choice, Normal, SweepResult, Uniform, relative
 
-TOP_KEYS = ("engine", "n", "seed", "method", "output", "inputs", "run")
-RUN_KEYS = ("t_end", "settle_tol", "stop_at_arrival", "max_events", "chunk_size", "threads")
 #: The engines of ``engine = ...``: the exact event-driven one and the digital loop.
 ENGINES = ("exact", "digital")
 #: Inputs of a digital sweep (the noise seed is drawn per run, not an input).
 DIGITAL_INPUT_NAMES = tuple(k for k in dg.INPUT_NAMES if k != "seed")
+
+
+# -- the models of a config file (pydantic v2) ----------------------------------------------
+class _Table(BaseModel):
+    """A TOML/YAML table: unknown keys are errors, values are never converted from text."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class _Distribution(_Table):
+    """A table that describes a distribution; its object is built once while validating, so
+    that its own rule (e.g. ``high > low``) is an error at the table's key path."""
+
+    def build(self) -> Any:
+        """The :mod:`cruise_smc.montecarlo` distribution."""
+        raise NotImplementedError  # pragma: no cover - every subclass defines it
+
+    @model_validator(mode="after")
+    def _buildable(self) -> _Distribution:
+        self.build()
+        return self
+
+
+class UniformInput(_Distribution):
+    """``{uniform = [low, high]}``: :class:`~cruise_smc.montecarlo.Uniform`."""
+
+    uniform: tuple[StrictFloat, StrictFloat]
+
+    def build(self) -> Uniform:
+        return Uniform(*self.uniform)
+
+
+class NormalInput(_Distribution):
+    """``{normal = [mean, std]}``: :class:`~cruise_smc.montecarlo.Normal`."""
+
+    normal: tuple[StrictFloat, StrictFloat]
+
+    def build(self) -> Normal:
+        return Normal(*self.normal)
+
+
+class RelativeInput(_Distribution):
+    """``{relative = spread, nominal = value, kind = "uniform" | "normal"}``:
+    :func:`~cruise_smc.montecarlo.relative`."""
+
+    relative: StrictFloat
+    nominal: StrictFloat
+    kind: Literal["uniform", "normal"] = "uniform"
+
+    def build(self) -> Uniform | Normal:
+        return relative(self.nominal, self.relative, self.kind)
+
+
+class _Weighted(_Distribution):
+    weights: list[StrictFloat] | None = None
+
+    def _choice(self, values: list[float] | list[float | str]) -> Choice:
+        return Choice(tuple(values), None if self.weights is None else tuple(self.weights))
+
+
+class ChoiceInput(_Weighted):
+    """``{choice = [v1, v2, ...], weights = [w1, w2, ...]}`` (weights optional):
+    :class:`~cruise_smc.montecarlo.Choice` of numbers."""
+
+    choice: list[StrictFloat] = Field(min_length=1)
+
+    def build(self) -> Choice:
+        return self._choice(self.choice)
+
+
+def _observer_name(value: str) -> str:
+    if value not in dg.OBSERVERS:
+        raise ValueError(f"must be one of {list(dg.OBSERVERS)}")
+    return value
+
+
+def _observer_value(value: Any) -> float | str:
+    """A value of an observer choice: a name of :data:`cruise_smc.digital.OBSERVERS` or a
+    number (its code)."""
+    if isinstance(value, str) and value in dg.OBSERVERS:
+        return value
+    if isinstance(value, int | float) and not isinstance(value, bool):
+        return float(value)
+    raise ValueError(f"must be a number or one of {list(dg.OBSERVERS)}")
+
+
+class ObserverChoiceInput(_Weighted):
+    """``inputs.observer = {choice = [...]}``: observer names or codes."""
+
+    choice: list[Annotated[float | str, PlainValidator(_observer_value)]] = Field(min_length=1)
+
+    def build(self) -> Choice:
+        return self._choice(self.choice)
+
+
+#: The distribution tables by their key (one of these keys names the table's kind).
+DISTRIBUTIONS: dict[str, type[_Distribution]] = {
+    "uniform": UniformInput,
+    "normal": NormalInput,
+    "relative": RelativeInput,
+    "choice": ChoiceInput,
+}
+_KIND_RULE = "a table needs exactly one of the keys " + ", ".join(DISTRIBUTIONS)
+
+
+def _kind(value: Any) -> str | None:
+    """The tag of an input: ``number`` (anything that is not a table: the number check
+    names it) or the one distribution key of a table (``None``: not exactly one)."""
+    if not isinstance(value, dict):
+        return "number"
+    kinds = [k for k in DISTRIBUTIONS if k in value]
+    return kinds[0] if len(kinds) == 1 else None
+
+
+def _observer_kind(value: Any) -> str | None:
+    """:func:`_kind`, and ``name`` for a string (an observer's name)."""
+    return "name" if isinstance(value, str) else _kind(value)
+
+
+#: An input: a number or a distribution table.
+Input = Annotated[
+    Annotated[StrictFloat, Tag("number")]
+    | Annotated[UniformInput, Tag("uniform")]
+    | Annotated[NormalInput, Tag("normal")]
+    | Annotated[RelativeInput, Tag("relative")]
+    | Annotated[ChoiceInput, Tag("choice")],
+    Discriminator(_kind, custom_error_type="input_kind", custom_error_message=_KIND_RULE),
+]
+#: ``inputs.observer``: a name, a code, or a choice of names or codes (the other tables are
+#: refused by :func:`cruise_smc.digital.monte_carlo`, naming the rule).
+Observer = Annotated[
+    Annotated[StrictFloat, Tag("number")]
+    | Annotated[str, AfterValidator(_observer_name), Tag("name")]
+    | Annotated[UniformInput, Tag("uniform")]
+    | Annotated[NormalInput, Tag("normal")]
+    | Annotated[RelativeInput, Tag("relative")]
+    | Annotated[ObserverChoiceInput, Tag("choice")],
+    Discriminator(_observer_kind, custom_error_type="input_kind", custom_error_message=_KIND_RULE),
+]
+
+
+class ExactInputs(_Table):
+    """``[inputs]`` of the exact engine (``d`` and ``target`` default to 0)."""
+
+    x1: Input
+    x2: Input
+    b: Input
+    alpha: Input
+    beta: Input
+    d: Input = 0.0
+    target: Input = 0.0
+
+
+class DigitalInputs(ExactInputs):
+    """``[inputs]`` of the digital engine (the defaults of
+    :data:`cruise_smc.digital.INPUT_DEFAULTS`)."""
+
+    period: Input = dg.INPUT_DEFAULTS["period"]
+    counts_per_rev: Input = dg.INPUT_DEFAULTS["counts_per_rev"]
+    coulomb: Input = dg.INPUT_DEFAULTS["coulomb"]
+    backlash: Input = dg.INPUT_DEFAULTS["backlash"]
+    noise_std: Input = dg.INPUT_DEFAULTS["noise_std"]
+    delay: Input = dg.INPUT_DEFAULTS["delay"]
+    observer: Observer = "discrete"
+
+
+class ExactRun(_Table):
+    """``[run]`` of the exact engine: keyword arguments of
+    :func:`cruise_smc.montecarlo.monte_carlo` (only those given are passed)."""
+
+    t_end: StrictFloat | None = None
+    settle_tol: StrictFloat | None = None
+    stop_at_arrival: StrictBool = False
+    max_events: StrictInt | None = None
+    chunk_size: StrictInt | None = None
+    threads: StrictInt | None = None
+
+
+class DigitalRun(_Table):
+    """``[run]`` of the digital engine: keyword arguments of
+    :func:`cruise_smc.digital.monte_carlo` (``t_end`` required)."""
+
+    t_end: StrictFloat
+    gain: tuple[StrictFloat, StrictFloat] | None = None
+    u_max: StrictFloat | None = None
+    max_samples: StrictInt | None = None
+    load_fraction: StrictFloat | None = None
+    measure: Literal["motor", "load"] = "motor"
+    window: StrictFloat | None = None
+    band: StrictFloat | None = None
+    chunk_size: StrictInt | None = None
+    threads: StrictInt | None = None
+
+
+class _SweepFile(_Table):
+    engine: Literal["exact", "digital"] = "exact"
+    n: StrictInt
+    seed: StrictInt = 0
+    method: Literal["random", "sobol", "lhs"] = "random"
+    output: str | None = None
+
+
+class ExactConfig(_SweepFile):
+    """A config file of the exact engine (``engine = "exact"``, the default)."""
+
+    inputs: ExactInputs
+    run: ExactRun = ExactRun()
+
+
+class DigitalConfig(_SweepFile):
+    """A config file of the digital engine (``engine = "digital"``)."""
+
+    inputs: DigitalInputs
+    run: DigitalRun
+
+
+TOP_KEYS = tuple(ExactConfig.model_fields)
+RUN_KEYS = tuple(ExactRun.model_fields)
 #: ``[run]`` keys of a digital sweep (the keyword arguments of dg.monte_carlo).
-DIGITAL_RUN_KEYS = (
-    "t_end",
-    "gain",
-    "u_max",
-    "max_samples",
-    "load_fraction",
-    "measure",
-    "window",
-    "band",
-    "chunk_size",
-    "threads",
-)
+DIGITAL_RUN_KEYS = tuple(DigitalRun.model_fields)
 
 
 @dataclass(frozen=True)
@@ -96,231 +317,121 @@ class SweepConfig:
 
 def _read(path: Path) -> dict[str, Any]:
     suffix = path.suffix.lower()
-    if suffix in (".yaml", ".yml"):
-        try:
-            import yaml
-        except ImportError as exc:
-            raise ImportError("a YAML sweep config needs PyYAML: pip install pyyaml") from exc
-        with path.open(encoding="utf-8") as fh:
-            try:
-                data = yaml.safe_load(fh)
-            except yaml.YAMLError as exc:
-                raise ValueError(f"config {path}: invalid YAML: {exc}") from exc
-    elif suffix == ".toml":
+    if suffix not in (".toml", ".yaml", ".yml"):
+        raise ValueError(f"config {path}: the suffix must be .toml, .yaml or .yml")
+    try:
+        raw = path.read_bytes()
+    except FileNotFoundError:
+        raise FileNotFoundError(f"config {path}: no such file") from None
+    except IsADirectoryError:
+        raise IsADirectoryError(f"config {path}: is a folder, not a file") from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ValueError(
+            f"config {path}: not a text file (not UTF-8: byte {exc.start} is "
+            f"{raw[exc.start : exc.start + 1]!r})"
+        ) from None
+    if suffix == ".toml":
         if sys.version_info >= (3, 11):
             import tomllib
         else:  # pragma: no cover - Python 3.10
             import tomli as tomllib
-        with path.open("rb") as fh:
-            try:
-                data = tomllib.load(fh)
-            except tomllib.TOMLDecodeError as exc:
-                raise ValueError(f"config {path}: invalid TOML: {exc}") from exc
+        try:
+            data = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as exc:
+            raise ValueError(f"config {path}: invalid TOML: {exc}") from exc
     else:
-        raise ValueError(f"config {path}: the suffix must be .toml, .yaml or .yml")
+        try:
+            import yaml
+        except ImportError as exc:
+            raise ImportError(
+                f"config {path}: a YAML sweep config needs PyYAML: pip install 'cruise_smc[yaml]'"
+            ) from exc
+        try:
+            data = yaml.safe_load(text)
+        except yaml.YAMLError as exc:
+            raise ValueError(f"config {path}: invalid YAML: {exc}") from exc
     if not isinstance(data, dict):
         raise ValueError(f"config {path}: the top level must be a table of keys")
     return data
 
 
-def _number(where: str, value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise ValueError(f"config {where} must be a number, got {value!r}")
-    return float(value)
+def _short(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
 
 
-def _pair(where: str, value: Any) -> tuple[float, float]:
-    if not isinstance(value, list) or len(value) != 2:
-        raise ValueError(f"config {where} must be a list of two numbers, got {value!r}")
-    return _number(where, value[0]), _number(where, value[1])
-
-
-def _input(name: str, value: Any, names: tuple[str, ...] = ()) -> Any:
-    """A constant or a distribution from ``{uniform = [lo, hi]}``, ``{normal = [mean, std]}``,
-    ``{relative = spread, nominal = value, kind = "uniform"|"normal"}`` or ``{choice =
-    [v1, v2, ...], weights = [w1, w2, ...]}`` (weights optional; the values numbers, or one
-    of ``names``)."""
-    where = f"inputs.{name}"
-    if not isinstance(value, dict):
-        return _number(where, value)
-    kinds = [k for k in ("uniform", "normal", "relative", "choice") if k in value]
-    if len(kinds) != 1:
-        raise ValueError(
-            f"config {where} must have exactly one of uniform, normal, relative, choice; got "
-            f"{sorted(value)}"
-        )
-    kind = kinds[0]
-    allowed = {
-        "uniform": {"uniform"},
-        "normal": {"normal"},
-        "relative": {"relative", "nominal", "kind"},
-        "choice": {"choice", "weights"},
-    }[kind]
-    extra = sorted(set(value) - allowed)
-    if extra:
-        raise ValueError(f"config {where}: unknown keys {extra} for a {kind} input")
-    if kind == "choice":
-        return _choice(where, value, names)
-    if kind == "uniform":
-        lo, hi = _pair(f"{where}.uniform", value["uniform"])
-        return Uniform(lo, hi)
-    if kind == "normal":
-        mean, std = _pair(f"{where}.normal", value["normal"])
-        return Normal(mean, std)
-    if "nominal" not in value:
-        raise ValueError(f"config {where}: relative needs nominal = VALUE")
-    shape = value.get("kind", "uniform")
-    if shape not in ("uniform", "normal"):
-        raise ValueError(f"config {where}.kind must be 'uniform' or 'normal', got {shape!r}")
-    return relative(
-        _number(f"{where}.nominal", value["nominal"]),
-        _number(f"{where}.relative", value["relative"]),
-        shape,
-    )
-
-
-def _choice(where: str, value: dict[str, Any], names: tuple[str, ...]) -> Choice:
-    values = value["choice"]
-    if not isinstance(values, list) or not values:
-        raise ValueError(f"config {where}.choice must be a non-empty list, got {values!r}")
-    vals: list[float | str] = []
-    for v in values:
-        if isinstance(v, str) and v in names:
-            vals.append(v)
-        elif isinstance(v, str):
-            raise ValueError(
-                f"config {where}.choice values must be numbers"
-                + (f" or one of {list(names)}" if names else "")
-                + f", got {v!r}"
-            )
+def _explain(error: Any, model: type[_SweepFile], engine: str) -> str:
+    """``key.path: rule`` of one pydantic error (the tags of the input unions left out)."""
+    raw = tuple(error["loc"])
+    loc = raw[:2] + raw[3:] if raw[:1] == ("inputs",) and len(raw) > 2 else raw
+    kind, msg = error["type"], str(error["msg"]).removeprefix("Value error, ")
+    if kind == "extra_forbidden":
+        parent = raw[:-1]
+        if parent[:1] == ("inputs",) and len(parent) == 3 and parent[2] in DISTRIBUTIONS:
+            table = f"a {parent[2]} input"
+            known = tuple(DISTRIBUTIONS[str(parent[2])].model_fields)
         else:
-            vals.append(_number(f"{where}.choice", v))
-    weights = value.get("weights")
-    if weights is None:
-        return Choice(tuple(vals))
-    if not isinstance(weights, list):
-        raise ValueError(f"config {where}.weights must be a list of numbers, got {weights!r}")
-    w = tuple(_number(f"{where}.weights", x) for x in weights)
-    try:
-        return Choice(tuple(vals), w)
-    except ValueError as exc:
-        raise ValueError(f"config {where}: {exc}") from exc
+            sub = model.model_fields[str(parent[0])].annotation if parent else model
+            assert isinstance(sub, type)  # the inputs and run tables are models
+            table = f"the {engine} engine"
+            known = tuple(sub.model_fields)
+        msg = f"unknown key for {table}; known: {', '.join(known)}"
+    elif kind == "missing":
+        msg = "required" + (f" by the {engine} engine" if loc[:1] == ("run",) else "")
+    elif kind != "value_error":
+        msg += f", got {_short(error['input'])}"
+    return f"{'.'.join(map(str, loc)) or 'the top level'}: {msg}"
 
 
-def _int(where: str, value: Any) -> int:
-    if isinstance(value, bool) or not isinstance(value, int):
-        raise ValueError(f"config {where} must be an integer, got {value!r}")
-    return value
+def _spec(inputs: ExactInputs) -> dict[str, Any]:
+    """The spec of the inputs given (the others take the engine's defaults)."""
+    spec: dict[str, Any] = {}
+    for name in type(inputs).model_fields:
+        if name in inputs.model_fields_set:
+            v = getattr(inputs, name)
+            spec[name] = v.build() if isinstance(v, _Distribution) else v
+    return spec
 
 
 def load_config(path: Path) -> SweepConfig:
-    """Parse and check a sweep description (see the module docstring).
+    """Parse and check a sweep description (see the module docstring) with the pydantic
+    models :class:`ExactConfig` or :class:`DigitalConfig` (by ``engine``).
 
     Raises
     ------
     ValueError
-        Unreadable syntax, unknown keys, missing inputs, wrong types; the message names the key.
+        Unreadable syntax or encoding, unknown keys, missing keys, wrong types: the message
+        names the file and, for each broken rule, the key path (e.g. ``inputs.b.relative``).
     OSError
-        The file cannot be read.
+        The file does not exist or cannot be read (the message names it).
     ImportError
         A YAML file without PyYAML installed.
     """
-    data = _read(Path(path))
-    unknown = sorted(set(data) - set(TOP_KEYS))
-    if unknown:
-        raise ValueError(f"config: unknown keys {unknown}; known: {list(TOP_KEYS)}")
-    for key in ("n", "inputs"):
-        if key not in data:
-            raise ValueError(f"config: missing key {key!r}")
+    path = Path(path)
+    data = _read(path)
     engine = data.get("engine", "exact")
-    if engine not in ENGINES:
-        raise ValueError(f"config engine must be one of {list(ENGINES)}, got {engine!r}")
-    digital = engine == "digital"
-    inputs = data["inputs"]
-    if not isinstance(inputs, dict):
-        raise ValueError("config inputs must be a table")
-    names = DIGITAL_INPUT_NAMES if digital else INPUT_NAMES
-    bad = sorted(set(inputs) - set(names))
-    if bad:
-        raise ValueError(
-            f"config inputs: unknown names {bad} for the {engine} engine; known: {list(names)}"
-        )
-    spec = {
-        name: _observer(v) if digital and name == "observer" else _input(name, v)
-        for name, v in inputs.items()
-    }
-    run = data.get("run", {})
-    if not isinstance(run, dict):
-        raise ValueError("config run must be a table")
-    keys = DIGITAL_RUN_KEYS if digital else RUN_KEYS
-    bad = sorted(set(run) - set(keys))
-    if bad:
-        raise ValueError(
-            f"config run: unknown keys {bad} for the {engine} engine; known: {list(keys)}"
-        )
-    options = _digital_options(run) if digital else _exact_options(run)
-    output = data.get("output")
-    if output is not None and not isinstance(output, str):
-        raise ValueError(f"config output must be a file name, got {output!r}")
-    method = data.get("method", "random")
-    if not isinstance(method, str):
-        raise ValueError(f"config method must be a string, got {method!r}")
-    return SweepConfig(
-        n=_int("n", data["n"]),
-        seed=_int("seed", data.get("seed", 0)),
-        method=method,
-        spec=spec,
-        options=options,
-        output=None if output is None else Path(output),
-        engine=engine,
+    model: type[ExactConfig] | type[DigitalConfig] = (
+        DigitalConfig if engine == "digital" else ExactConfig
     )
-
-
-def _observer(value: Any) -> Any:
-    """``inputs.observer``: a name of :data:`cruise_smc.digital.OBSERVERS`, a code (its
-    index there) or a ``{choice = [...]}`` of names or codes (the only distribution a coded
-    input takes: :func:`cruise_smc.digital.monte_carlo` refuses the others)."""
-    if isinstance(value, str):
-        if value not in dg.OBSERVERS:
-            raise ValueError(
-                f"config inputs.observer must be one of {list(dg.OBSERVERS)}, got {value!r}"
-            )
-        return value
-    return _input("observer", value, dg.OBSERVERS)
-
-
-def _exact_options(run: dict[str, Any]) -> dict[str, Any]:
-    options: dict[str, Any] = {}
-    for key, v in run.items():
-        where = f"run.{key}"
-        if key in ("t_end", "settle_tol"):
-            options[key] = _number(where, v)
-        elif key == "stop_at_arrival":
-            if not isinstance(v, bool):
-                raise ValueError(f"config {where} must be true or false, got {v!r}")
-            options[key] = v
-        else:
-            options[key] = _int(where, v)
-    return options
-
-
-def _digital_options(run: dict[str, Any]) -> dict[str, Any]:
-    if "t_end" not in run:
-        raise ValueError("config run.t_end is required by the digital engine")
-    options: dict[str, Any] = {}
-    for key, v in run.items():
-        where = f"run.{key}"
-        if key in ("t_end", "u_max", "load_fraction", "window", "band"):
-            options[key] = _number(where, v)
-        elif key == "gain":
-            options[key] = _pair(where, v)
-        elif key == "measure":
-            if v not in ("motor", "load"):
-                raise ValueError(f"config {where} must be 'motor' or 'load', got {v!r}")
-            options[key] = v
-        else:
-            options[key] = _int(where, v)
-    return options
+    try:
+        cfg = model.model_validate(data)
+    except ValidationError as exc:
+        errors = exc.errors(include_url=False)
+        shown = [_explain(e, model, str(engine)) for e in errors[:6]]
+        more = f"; and {len(errors) - 6} more" if len(errors) > 6 else ""
+        head = f"{len(errors)} errors: " if len(errors) > 1 else ""
+        raise ValueError(f"config {path}: {head}{'; '.join(shown)}{more}") from None
+    return SweepConfig(
+        n=cfg.n,
+        seed=cfg.seed,
+        method=cfg.method,
+        spec=_spec(cfg.inputs),
+        options=cfg.run.model_dump(exclude_unset=True),
+        output=None if cfg.output is None else Path(cfg.output),
+        engine=cfg.engine,
+    )
 
 
 #: The libraries each output format needs, with the hint printed when one is missing.
