@@ -37,6 +37,7 @@ from cruise_smc.reproduce import (
     STEPS,
     fmt,
 )
+from cruise_smc.sweepconfig import read_outcomes
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 FIGURES = (
@@ -835,21 +836,15 @@ def test_sweep_outputs(tmp_path: Path, suffix: str, expected_sweep: Any) -> None
     out = tmp_path / f"out{suffix}"
     code = main(["sweep", str(cfg), "--out", str(out), "--no-progress"])
     assert code == 0
-    if suffix == ".parquet":
-        df = pd.read_parquet(out)
-    elif suffix == ".csv":
-        df = pd.read_csv(out)
-    else:
-        xr = pytest.importorskip("xarray")
-        with xr.open_dataset(out) as ds:
-            df = ds.to_dataframe().reset_index(drop=True)
+    df = read_outcomes(out)
     check_table(df, expected_sweep)
+    pd.testing.assert_frame_equal(df, expected_sweep)  # and the dtypes
 
 
 def test_sweep_yaml_and_output_from_config(
     tmp_path: Path, expected_sweep: Any, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    pd = pytest.importorskip("pandas")
+    pytest.importorskip("pandas")
     pytest.importorskip("yaml")
     cfg = tmp_path / "sweep.yaml"
     cfg.write_text(
@@ -859,7 +854,7 @@ def test_sweep_yaml_and_output_from_config(
     )
     proc = run("sweep", str(cfg), "--no-progress", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
-    check_table(pd.read_csv(tmp_path / "res.csv"), expected_sweep)
+    check_table(read_outcomes(tmp_path / "res.csv"), expected_sweep)
     sweep = monte_carlo(SPEC, 5000, seed=11, t_end=10.0, settle_tol=0.01, progress=False)
     assert str(sweep.basin_fractions()[cs.Basin.GAMMA_R]) in proc.stdout
     capsys.readouterr()
@@ -867,7 +862,7 @@ def test_sweep_yaml_and_output_from_config(
 
 def test_sweep_on_dask(tmp_path: Path, expected_sweep: Any) -> None:
     distributed = pytest.importorskip("distributed")
-    pd = pytest.importorskip("pandas")
+    pytest.importorskip("pandas")
     cfg = tmp_path / "sweep.toml"
     cfg.write_text(CONFIG.replace("[run]", "[run]\nchunk_size = 1024"))
     with distributed.LocalCluster(
@@ -885,7 +880,7 @@ def test_sweep_on_dask(tmp_path: Path, expected_sweep: Any) -> None:
             ]
         )
     assert code == 0
-    check_table(pd.read_parquet(tmp_path / "d.parquet"), expected_sweep)
+    check_table(read_outcomes(tmp_path / "d.parquet"), expected_sweep)
 
 
 DIGITAL_CONFIG = """
@@ -935,15 +930,11 @@ def test_sweep_digital(tmp_path: Path, suffix: str, capsys: pytest.CaptureFixtur
     }
     want = dg.monte_carlo(spec, 48, seed=7, t_end=4.0, method="lhs", window=0.4)
     assert np.all(want.status == 0)
-    if suffix == ".parquet":
-        df = pd.read_parquet(out)
-    elif suffix == ".csv":
-        df = pd.read_csv(out)
-    else:
+    if suffix == ".nc":
         xr = pytest.importorskip("xarray")
         with xr.open_dataset(out) as ds:
             assert ds.attrs["method"] == "lhs"
-            df = ds.to_dataframe().reset_index(drop=True)
+    df = read_outcomes(out, "digital")
     check_table(df, want.to_pandas())
     assert list(df.columns[:2]) == ["period", "coulomb"]
     stdout = capsys.readouterr().out
@@ -1105,6 +1096,28 @@ def test_exact_sweep_with_some_invalid_rows_still_runs(
     t = np.count_nonzero(decided & np.asarray(df["basin"] == int(cs.Basin.T)))
     stdout = capsys.readouterr().out
     assert f"T        {t / decided.sum():.4f}" in stdout
+    # How many are invalid, why, and what the fractions count.
+    n_bad, n_ok = int(invalid.sum()), int((~invalid).sum())
+    assert "cruise-smc sweep: 40/40 samples (seed 3, random)" in stdout
+    assert (
+        f"  INVALID  {n_bad} of 40 samples (status 4, NaN outcomes) break a rule: b > 0 "
+        f"({n_bad}); the fractions count the {n_ok} valid samples only"
+    ) in stdout
+    assert f"/{int(decided.sum())})" in stdout.split("T        ")[1]
+    if decided.sum() < n_ok:
+        assert f"UNDECIDED {n_ok - int(decided.sum())} of the {n_ok} valid samples" in stdout
+    else:
+        assert "UNDECIDED" not in stdout
+
+
+def test_a_sweep_without_invalid_rows_prints_no_invalid_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    cfg = tmp_path / "ok.toml"
+    cfg.write_text(BAD_CONFIG.replace("x1 = 0.5", "x1 = {uniform = [-1, 1]}") + "[run]\nt_end = 1.0\n")
+    assert main(["sweep", str(cfg), "--out", str(tmp_path / "ok.csv"), "--no-progress"]) == 0
+    stdout = capsys.readouterr().out
+    assert "10/10 samples" in stdout and "INVALID" not in stdout
 
 
 # -- checks before the work ---------------------------------------------------------------
@@ -1277,6 +1290,7 @@ def test_help_everywhere(command: str, capsys: pytest.CaptureFixture[str]) -> No
         ("matplotlib", ["reproduce", "--out", "{tmp}/r"], "cruise_smc[plot]"),
         ("pyarrow", ["sweep", "{tmp}/c.toml", "--out", "{tmp}/o.parquet"], "pip install pyarrow"),
         ("xarray", ["sweep", "{tmp}/c.toml", "--out", "{tmp}/o.nc"], "pip install xarray"),
+        ("netCDF4", ["sweep", "{tmp}/c.toml", "--out", "{tmp}/o.nc"], "pip install netCDF4"),
     ],
 )
 def test_missing_optional_dependency_is_one_line(

@@ -86,7 +86,8 @@ def test_cli_digital_sweep_interrupted_writes_a_partial_file_and_resumes(tmp_pat
     assert cli.main(["sweep", str(cfg), "--out", str(full)]) == 0
     a, b = pd.read_parquet(out), pd.read_parquet(full)
     assert list(a.columns) == list(b.columns) and len(a) == 240
-    for col in a.columns:
+    pd.testing.assert_frame_equal(a, b)  # the label columns too
+    for col in a.select_dtypes(exclude="category").columns:
         x, y = a[col].to_numpy(), b[col].to_numpy()
         assert x.dtype == y.dtype and np.array_equal(x.view(np.uint8), y.view(np.uint8)), col
 

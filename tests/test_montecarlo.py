@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import matplotlib
 import numpy as np
 import pytest
@@ -189,3 +191,50 @@ def test_resume_refuses_another_sweep(torsional: cs.Axis) -> None:
         mc.monte_carlo(spec, 64, seed=2, t_end=1.0, resume=done)
     with pytest.raises(ValueError, match="other stopping rules"):
         mc.monte_carlo(spec, 64, seed=1, t_end=2.0, resume=done)
+
+
+def test_invalid_reasons_name_the_first_rule_each_sample_breaks() -> None:
+    """The core's order: finite parameters, b > 0, beta > 0, Theorem 5, a finite state."""
+    spec = {
+        "x1": mc.Uniform(-1, 1),
+        "x2": 0.0,
+        "b": mc.Choice((1.0, -1.0, 0.0, 2.0)),
+        "alpha": mc.Choice((5.0, 0.5)),
+        "beta": mc.Choice((1.0, -2.0)),
+    }
+    sw = mc.monte_carlo(spec, 400, seed=2, t_end=1.0, progress=False)
+    reasons = sw.invalid_reasons()
+    assert sum(reasons.values()) == sw.n_completed - int(np.count_nonzero(sw.valid))
+    b, alpha, beta = (sw.column(k) for k in ("b", "alpha", "beta"))
+    want = {
+        "b > 0": int(np.count_nonzero(b <= 0)),
+        "beta > 0": int(np.count_nonzero((b > 0) & (beta <= 0))),
+        "alpha > b*beta + |d| (Theorem 5)": int(
+            np.count_nonzero((b > 0) & (beta > 0) & (alpha <= b * beta))
+        ),
+    }
+    assert reasons == want and min(want.values()) > 0
+    np.testing.assert_array_equal(sw.column("x2"), np.zeros(400))
+    np.testing.assert_array_equal(sw.column("d"), np.zeros(400))
+    with pytest.raises(ValueError, match="'period' is not an input"):
+        sw.column("period")
+    # A state whose error x1 - target overflows is not finite: the last rule.
+    far = {"x1": mc.Uniform(1e308, 1.7e308), "x2": 0.0, "b": 1.0, "alpha": 5.0, "beta": 1.0}
+    sw = mc.monte_carlo({**far, "target": -1e308}, 8, seed=1, t_end=1.0, progress=False)
+    assert sw.invalid_reasons() == {"x1, x2, target finite": 8}
+    assert mc.monte_carlo(_spec(cs.Axis(1, 5, 1)), 8, seed=1, t_end=1.0).invalid_reasons() == {}
+
+
+def test_a_proportion_prints_distinct_bounds_distinct() -> None:
+    lo, hi = mc.INTERVALS["wilson"](100000, 100000, 0.95)
+    p = mc.Proportion(100000, 100000, float(lo), float(hi), 0.95, "wilson")
+    assert 0.99996 < p.low < 0.999965 and p.high == 1.0
+    assert str(p) == "1.00000 [0.99996, 1.00000] (95% wilson, 100000/100000)"
+    assert str(mc.Proportion(37, 74, 0.39, 0.61, 0.95, "wilson")).startswith(
+        "0.5000 [0.3900, 0.6100]"
+    )
+    tight = mc.Proportion(1, 3, 1 / 3 - 1e-9, 1 / 3 + 1e-9, 0.95, "wilson")
+    assert str(tight).startswith("0.333333333 [0.333333332, 0.333333334] ")
+    assert str(mc.Proportion(0, 0, math.nan, math.nan, 0.95, "wilson")).startswith("nan [nan, nan]")
+    assert mc.distinct_decimals([1.0, 1.0]) == 4  # equal values need no more
+    assert mc.distinct_decimals([0.0, 1e-20]) == 12  # at most 12

@@ -7,13 +7,17 @@ import inspect
 import re
 import sys
 from pathlib import Path
+from typing import Any
 
+import numpy as np
+import pandas as pd
 import pytest
 
+import cruise_smc as cs
 import cruise_smc.digital as dg
 import cruise_smc.montecarlo as mc
 import cruise_smc.sweepconfig as sc
-from cruise_smc.batch import INPUT_NAMES
+from cruise_smc.batch import INPUT_NAMES, RunStatus
 from cruise_smc.montecarlo import Choice, Normal, Uniform
 
 DOCS = Path(__file__).resolve().parents[1] / "docs"
@@ -234,3 +238,129 @@ def test_a_binary_config_names_the_file(tmp_path: Path, suffix: str) -> None:
     path.write_bytes(b"\x89PNG\r\n\x1a\n\x00\x00\x00\rIHDR\xff\xfe")
     with pytest.raises(ValueError, match=rf"config {re.escape(str(path))}: not a text file"):
         sc.load_config(path)
+
+
+# -- outcome files: labels and dtypes ------------------------------------------------------
+FORMATS = [".csv", ".parquet", ".nc"]
+
+
+@pytest.fixture(scope="module")
+def exact_sweep() -> mc.SweepResult:
+    """A sweep with invalid rows (b <= 0), undecided basins (settled before the axis) and
+    every basin, so that every code column holds several codes."""
+    spec = {"x1": Uniform(-2, 2), "x2": Uniform(-3, 3), "b": Uniform(-1, 3), "alpha": 5.0}
+    sw = mc.monte_carlo(
+        {**spec, "beta": 1.0}, 400, seed=3, t_end=10.0, settle_tol=0.01, progress=False
+    )
+    basins = set(sw.outcomes.basin.tolist())
+    assert {*map(int, cs.Basin), cs.UNDECIDED} <= basins
+    assert {int(RunStatus.INVALID), int(RunStatus.SETTLED)} <= set(sw.outcomes.status.tolist())
+    return sw
+
+
+@pytest.fixture(scope="module")
+def digital_sweep() -> dg.DigitalSweep:
+    spec = {"x1": 0.5, "x2": 1.5, "b": 2.427, "alpha": 4.854, "beta": 1.0}
+    sw = dg.monte_carlo({**spec, "period": Uniform(-2e-3, 8e-3)}, 24, seed=2, t_end=1.0)
+    assert set(sw.status.tolist()) == {0, 4}
+    return sw
+
+
+@pytest.mark.parametrize("suffix", FORMATS)
+@pytest.mark.parametrize("engine", ["exact", "digital"])
+def test_outcome_files_round_trip_with_their_dtypes(
+    tmp_path: Path,
+    suffix: str,
+    engine: str,
+    exact_sweep: mc.SweepResult,
+    digital_sweep: dg.DigitalSweep,
+) -> None:
+    sw: mc.SweepResult | dg.DigitalSweep = exact_sweep if engine == "exact" else digital_sweep
+    want = sw.to_pandas().reset_index(drop=True)
+    path = sc.write_outcomes(sw, tmp_path / f"o{suffix}")
+    got = sc.read_outcomes(path, engine)
+    pd.testing.assert_frame_equal(got, want)  # values, columns and dtypes
+    if engine == "exact":
+        assert got["n_switches"].dtype == np.uint64 and got["basin"].dtype == np.uint8
+    assert got["status"].dtype == np.uint8
+    # A partial file: sample_index first, int64.
+    part = sc.write_outcomes(sw, tmp_path / f"p.partial{suffix}", partial=True)
+    back = sc.read_outcomes(part, engine)
+    assert back.columns[0] == sc.SAMPLE_COLUMN and back[sc.SAMPLE_COLUMN].dtype == np.int64
+    pd.testing.assert_frame_equal(back.drop(columns=sc.SAMPLE_COLUMN), want)
+
+
+def expected_labels(name: str, codes: Any) -> list[str]:
+    return [sc.CODE_LABELS[name][int(c)] for c in codes]
+
+
+def test_the_code_labels_are_the_enum_names() -> None:
+    assert sc.CODE_LABELS["basin"] == {0: "GAMMA_R", 1: "GAMMA_L", 2: "T", 255: "UNDECIDED"}
+    assert sc.CODE_LABELS["basin"] == {
+        **{int(b): b.name for b in cs.Basin},
+        cs.UNDECIDED: "UNDECIDED",
+    }
+    assert sc.CODE_LABELS["status"] == {int(s): s.name.lower() for s in RunStatus}
+    assert sc.CODE_LABELS["status"][4] == "invalid"
+    tr = cs.simulate(cs.Axis(1.0, 5.0, 1.0), (0.5, 0.0), settle_tol=1e-3)
+    assert tr.status in sc.CODE_LABELS["status"].values()  # the names of Trajectory.status
+
+
+def test_parquet_has_categorical_labels_and_keeps_dtypes(
+    tmp_path: Path, exact_sweep: mc.SweepResult
+) -> None:
+    path = sc.write_outcomes(exact_sweep, tmp_path / "o.parquet")
+    df = pd.read_parquet(path)  # a plain reader, no cruise_smc
+    want = exact_sweep.to_pandas().reset_index(drop=True)
+    cols = list(want.columns)
+    for name in ("status", "basin"):
+        cols.insert(cols.index(name) + 1, f"{name}_label")
+    assert list(df.columns) == cols
+    for name in ("basin", "status"):
+        label = df[f"{name}_label"]
+        assert isinstance(label.dtype, pd.CategoricalDtype)
+        assert list(label.cat.categories) == list(sc.CODE_LABELS[name].values())
+        assert label.tolist() == expected_labels(name, want[name])
+        assert df[name].dtype == np.uint8
+    assert df["n_switches"].dtype == np.uint64
+    assert (df.loc[df["status_label"] == "invalid", "b"] <= 0).all()
+
+
+def test_netcdf_has_flag_attributes_and_keeps_dtypes(
+    tmp_path: Path, exact_sweep: mc.SweepResult, digital_sweep: dg.DigitalSweep
+) -> None:
+    xr = pytest.importorskip("xarray")
+    path = sc.write_outcomes(exact_sweep, tmp_path / "o.nc")
+    want = exact_sweep.to_pandas().reset_index(drop=True)
+    with xr.open_dataset(path) as ds:  # a plain reader
+        assert {k: v.dtype for k, v in ds.data_vars.items()} == want.dtypes.to_dict()
+        assert ds["n_switches"].dtype == np.uint64  # no longer int32
+        for name in ("basin", "status"):
+            attrs = ds[name].attrs
+            table = sc.CODE_LABELS[name]
+            np.testing.assert_array_equal(attrs["flag_values"], list(table))
+            assert attrs["flag_values"].dtype == np.uint8
+            assert attrs["flag_meanings"].split() == list(table.values())
+        assert ds.attrs["seed"] == 3 and ds.attrs["partial"] == 0
+    dpath = sc.write_outcomes(digital_sweep, tmp_path / "d.nc")
+    with xr.open_dataset(dpath) as ds:
+        assert ds["status"].dtype == np.uint8 and ds["n_switches"].dtype == np.float64
+        assert ds["status"].attrs["flag_meanings"].split()[4] == "invalid"
+
+
+def test_csv_has_label_columns(tmp_path: Path, exact_sweep: mc.SweepResult) -> None:
+    path = sc.write_outcomes(exact_sweep, tmp_path / "o.csv")
+    with path.open(encoding="utf-8") as fh:
+        header = fh.readline().strip().split(",")
+    assert header[header.index("basin") + 1] == "basin_label"
+    assert header[header.index("status") + 1] == "status_label"
+    df = pd.read_csv(path)
+    for name in ("basin", "status"):
+        assert df[f"{name}_label"].tolist() == expected_labels(name, df[name])
+    # A label edited by hand that disagrees with its code is refused on reading.
+    df.loc[0, "basin_label"] = "T" if df.loc[0, "basin"] != 2 else "GAMMA_R"
+    df.to_csv(path, index=False)
+    with pytest.raises(ValueError, match="the column basin_label disagrees with the codes basin"):
+        sc.read_outcomes(path)
+    with pytest.raises(ValueError, match="engine must be one of"):
+        sc.read_outcomes(path, "analog")

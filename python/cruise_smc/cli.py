@@ -27,6 +27,7 @@ from .reference import Reference
 from .trajectory import DEFAULT_MAX_EVENTS, Trajectory, simulate
 
 if TYPE_CHECKING:
+    from .montecarlo import SweepResult
     from .sweepconfig import SweepConfig
 
 PROG = "cruise-smc"
@@ -487,7 +488,10 @@ def cmd_sweep(ns: argparse.Namespace) -> int:
     # An interrupted sweep never writes the requested file: NAME.partial.SUFFIX instead.
     path = _write_atomic(sweep, partial_path(Path(out)) if interrupted else Path(out), interrupted)
     print(f"cruise-smc sweep: {sweep.n_completed}/{n} samples (seed {cfg.seed}, {cfg.method})")
-    for basin, p in sweep.basin_fractions().items():
+    fractions = sweep.basin_fractions()
+    for line in _sweep_denominators(sweep, next(iter(fractions.values())).n):
+        print(f"  {line}")
+    for basin, p in fractions.items():
         print(f"  {basin.name:8s} {p}")
     if cfg.options.get("settle_tol") is not None:
         print(f"  settled  {sweep.fraction('settle')}")
@@ -498,6 +502,26 @@ def cmd_sweep(ns: argparse.Namespace) -> int:
         return 130
     print(f"outcomes written to {path}")
     return 0
+
+
+def _sweep_denominators(sweep: SweepResult, decided: int) -> list[str]:
+    """What the fractions of an exact sweep count: the invalid samples left out (how many,
+    and the rules they break) and the valid ones whose basin is undecided."""
+    done = sweep.n_completed
+    valid = int(np.count_nonzero(sweep.valid))
+    lines = []
+    if valid < done:
+        why = ", ".join(f"{rule} ({k})" for rule, k in sweep.invalid_reasons().items())
+        lines.append(
+            f"INVALID  {done - valid} of {done} samples (status 4, NaN outcomes) break a "
+            f"rule: {why}; the fractions count the {valid} valid samples only"
+        )
+    if decided < valid:
+        lines.append(
+            f"UNDECIDED {valid - decided} of the {valid} valid samples stopped (settled, at "
+            f"t_end or max_events) before their first landing: the basin fractions count the other {decided}"
+        )
+    return lines
 
 
 def _say_interrupted(ns: argparse.Namespace, done: int, n: int, path: Path, out: Any) -> None:

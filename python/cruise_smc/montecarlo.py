@@ -15,7 +15,7 @@ import dataclasses
 import functools
 import math
 import warnings
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Protocol
 
@@ -448,13 +448,30 @@ class Proportion:
         return self.k / self.n if self.n else math.nan
 
     def __str__(self) -> str:
-        return (
-            f"{self.estimate:.4f} [{self.low:.4f}, {self.high:.4f}] "
-            f"({self.confidence:.0%} {self.method}, {self.k}/{self.n})"
-        )
+        """``estimate [low, high] (95% wilson, k/n)`` with 4 decimals, or more where fewer
+        would print two distinct numbers alike (``1.0000 [0.99996, 1.0000]`` reads
+        ``1.00000 [0.99996, 1.00000]``)."""
+        values = (self.estimate, self.low, self.high)
+        d = distinct_decimals(values)
+        est, lo, hi = (f"{v:.{d}f}" for v in values)
+        return f"{est} [{lo}, {hi}] ({self.confidence:.0%} {self.method}, {self.k}/{self.n})"
 
     def __repr__(self) -> str:
         return f"Proportion({self})"
+
+
+def distinct_decimals(values: Sequence[float], least: int = 4, most: int = 12) -> int:
+    """The fewest decimals, at least ``least`` and at most ``most``, with which distinct
+    finite ``values`` print distinct (``f"{v:.{d}f}"``)."""
+    finite = [v for v in values if math.isfinite(v)]
+    d = least
+    while d < most and any(
+        a != b and f"{a:.{d}f}" == f"{b:.{d}f}"
+        for i, a in enumerate(finite)
+        for b in finite[i + 1 :]
+    ):
+        d += 1
+    return d
 
 
 @dataclass(frozen=True)
@@ -498,6 +515,17 @@ class RobustnessMap:
         return ax
 
 
+#: The rules of a valid sample of an exact sweep, in the order the core checks them
+#: (:meth:`SweepResult.invalid_reasons`).
+INVALID_RULES = (
+    "b, alpha, beta, d finite",
+    "b > 0",
+    "beta > 0",
+    "alpha > b*beta + |d| (Theorem 5)",
+    "x1, x2, target finite",
+)
+
+
 @dataclass(frozen=True, eq=False)
 class SweepResult:
     """Inputs and outcomes of a Monte Carlo sweep (flat arrays of length ``n``).
@@ -529,6 +557,41 @@ class SweepResult:
             self.completed & (st != RunStatus.INVALID) & (st != RunStatus.NOT_RUN)
         )
         return ok
+
+    def column(self, name: str) -> FloatArray:
+        """The values of input ``name`` (drawn, or the spec's constant; ``d`` and ``target``
+        default to 0) for every sample, shape ``(n,)`` (NaN where a drawn sample did not
+        run)."""
+        if name in self.inputs:
+            return self.inputs[name]
+        if name not in self.sampler.names:
+            raise ValueError(f"{name!r} is not an input: {list(self.sampler.names)}")
+        return np.full(self.sampler.n, float(self.sampler.spec.get(name, 0.0)))
+
+    def invalid_reasons(self) -> dict[str, int]:
+        """Why the completed samples with status ``INVALID`` are invalid: the number of them
+        that break each rule of :data:`INVALID_RULES` first (the core's order of checks:
+        finite parameters, ``b > 0``, ``beta > 0``, Theorem 5, a finite state and target),
+        only the rules broken; ``"other"`` counts any left unexplained."""
+        c = {k: self.column(k) for k in ("x1", "x2", "b", "alpha", "beta", "d", "target")}
+        b, alpha, beta, d = c["b"], c["alpha"], c["beta"], c["d"]
+        with np.errstate(invalid="ignore", over="ignore"):
+            broken = (
+                ~(np.isfinite(b) & np.isfinite(alpha) & np.isfinite(beta) & np.isfinite(d)),
+                b <= 0,
+                beta <= 0,
+                alpha <= b * beta + np.abs(d),
+                ~(np.isfinite(c["x1"]) & np.isfinite(c["x2"]) & np.isfinite(c["target"]))
+                | ~np.isfinite(c["x1"] - c["target"]),
+            )
+        left = self.completed & (self.outcomes.status == RunStatus.INVALID)
+        counts: dict[str, int] = {}
+        for rule, bad in zip(INVALID_RULES, broken, strict=True):
+            hit = left & bad
+            counts[rule] = int(np.count_nonzero(hit))
+            left &= ~hit
+        counts["other"] = int(np.count_nonzero(left))
+        return {rule: k for rule, k in counts.items() if k}
 
     def _proportion(
         self,

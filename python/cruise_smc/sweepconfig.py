@@ -55,8 +55,10 @@ from __future__ import annotations
 import sys
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import TYPE_CHECKING, Annotated, Any, Literal
 
+import numpy as np
+import numpy.typing as npt
 from pydantic import (
     AfterValidator,
     BaseModel,
@@ -73,7 +75,12 @@ from pydantic import (
 )
 
 from . import digital as dg
+from .basin import UNDECIDED, Basin
+from .batch import RunStatus
 from .montecarlo import Choice, Normal, SweepResult, Uniform, relative
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 #: The engines of ``engine = ...``: the exact event-driven one and the digital loop.
 ENGINES = ("exact", "digital")
@@ -438,7 +445,11 @@ def load_config(path: Path) -> SweepConfig:
 WRITERS: dict[str, tuple[tuple[str, str], ...]] = {
     ".csv": (("pandas", "pip install pandas"),),
     ".parquet": (("pandas", "pip install pandas"), ("pyarrow", "pip install pyarrow")),
-    ".nc": (("pandas", "pip install pandas"), ("xarray", "pip install xarray")),
+    ".nc": (
+        ("pandas", "pip install pandas"),
+        ("xarray", "pip install xarray"),
+        ("netCDF4", "pip install netCDF4"),
+    ),
 }
 FORMAT_NAMES = {".csv": "CSV", ".parquet": "Parquet", ".nc": "NetCDF"}
 
@@ -469,6 +480,18 @@ def check_output(path: Path) -> str:
 
 #: Column of a partial sweep file: the index of each completed sample.
 SAMPLE_COLUMN = "sample_index"
+#: The labels of the coded columns of an outcome file, by code: ``basin`` (the names of
+#: :class:`cruise_smc.Basin`, ``UNDECIDED`` for :data:`cruise_smc.UNDECIDED`) and ``status``
+#: (:class:`cruise_smc.RunStatus` in lower case, the names of ``Trajectory.status``; a
+#: digital row is ``end`` or ``invalid``).
+CODE_LABELS: dict[str, dict[int, str]] = {
+    "basin": {**{int(b): b.name for b in Basin}, UNDECIDED: "UNDECIDED"},
+    "status": {int(s): s.name.lower() for s in RunStatus},
+}
+#: CSV and Parquet files give each coded column ``NAME`` a label column ``NAME_label`` next to
+#: it (categorical in Parquet); NetCDF files give the coded variable the CF attributes
+#: ``flag_values`` and ``flag_meanings`` instead.
+LABEL_SUFFIX = "_label"
 
 
 def partial_path(path: Path) -> Path:
@@ -476,15 +499,35 @@ def partial_path(path: Path) -> Path:
     return path.with_name(f"{path.stem}.partial{path.suffix}")
 
 
+def _labels(name: str, codes: npt.NDArray[np.uint8]) -> Any:
+    """The categorical labels of a coded column (every label a category, in code order)."""
+    import pandas as pd
+
+    table = CODE_LABELS[name]
+    index = np.full(256, -1, dtype=np.int64)
+    index[list(table)] = np.arange(len(table))
+    cat = index[codes]
+    if np.any(cat < 0):
+        raise ValueError(f"{name}: the codes {sorted(set(codes[cat < 0]))} have no label")
+    return pd.Categorical.from_codes(cat, categories=list(table.values()))
+
+
 def write_outcomes(
     sweep: SweepResult | dg.DigitalSweep, path: Path, *, partial: bool = False
 ) -> Path:
     """Write one row per completed sample (uncertain inputs, then outcomes) to ``path``:
-    Parquet (pandas + pyarrow), CSV (pandas) or NetCDF (xarray; dimension ``sample``). A
-    digital sweep writes every completed row (uncertain inputs, metrics, ``status``: 4 flags
-    an invalid row, whose metrics are NaN). With ``partial`` (an interrupted sweep, exact or
-    digital), the first column ``sample_index`` gives each row's sample index, so that
-    :func:`read_partial` can resume it (NetCDF files also get the attribute ``partial = 1``).
+    Parquet (pandas + pyarrow), CSV (pandas) or NetCDF-4 (xarray + netCDF4; dimension
+    ``sample``). A digital sweep writes every completed row (uncertain inputs, metrics,
+    ``status``: 4 flags an invalid row, whose metrics are NaN). With ``partial`` (an
+    interrupted sweep, exact or digital), the first column ``sample_index`` gives each row's
+    sample index, so that :func:`read_partial` can resume it (NetCDF files also get the
+    attribute ``partial = 1``).
+
+    The coded columns ``basin`` and ``status`` keep their integer codes and get their labels
+    (:data:`CODE_LABELS`): a column ``basin_label`` next to ``basin`` in CSV (text) and
+    Parquet (categorical), the attributes ``flag_values`` and ``flag_meanings`` in NetCDF.
+    Every column keeps its dtype in Parquet and NetCDF (``n_switches`` uint64, the codes
+    uint8); :func:`read_outcomes` reads any of the three back with the sweep's dtypes.
 
     Raises
     ------
@@ -494,35 +537,82 @@ def write_outcomes(
         The library the format needs is missing.
     """
     suffix = check_output(path)
-    df = sweep.to_pandas()
+    df = sweep.to_pandas().reset_index(drop=True)
     if partial:
-        import numpy as np
-
         df.insert(0, SAMPLE_COLUMN, np.flatnonzero(sweep.completed))
-    if suffix == ".csv":
-        df.to_csv(path, index=False)
-    elif suffix == ".parquet":
-        df.to_parquet(path, index=False)
-    else:
+    coded = [name for name in CODE_LABELS if name in df.columns]
+    if suffix == ".nc":
         import xarray as xr
 
-        ds = xr.Dataset.from_dataframe(df.reset_index(drop=True).rename_axis("sample"))
-        # NetCDF3 (scipy engine) has no unsigned or 64-bit integers: store counts as int32
-        # when they fit and codes as int16.
-        for name in ("basin", "status"):
-            if name in ds:
-                ds[name] = ds[name].astype("int16")
-        if ds["n_switches"].dtype.kind not in "iu":
-            pass  # the digital metrics: float64, NaN on invalid rows
-        elif ds["n_switches"].size == 0 or int(ds["n_switches"].max()) < 2**31:
-            ds["n_switches"] = ds["n_switches"].astype("int32")
-        else:
-            ds["n_switches"] = ds["n_switches"].astype("float64")
+        ds = xr.Dataset.from_dataframe(df.rename_axis("sample"))
+        for name in coded:
+            table = CODE_LABELS[name]
+            ds[name].attrs["flag_values"] = np.array(list(table), dtype=np.uint8)
+            ds[name].attrs["flag_meanings"] = " ".join(table.values())
         ds.attrs["seed"] = sweep.sampler.seed
         ds.attrs["method"] = sweep.sampler.method
         ds.attrs["partial"] = int(partial)
-        ds.to_netcdf(path)
+        ds.to_netcdf(path, format="NETCDF4", engine="netcdf4")
+        return path
+    for name in coded:
+        at = df.columns.get_loc(name)
+        assert isinstance(at, int)  # column names are unique
+        df.insert(at + 1, name + LABEL_SUFFIX, _labels(name, df[name].to_numpy()))
+    if suffix == ".csv":
+        df.to_csv(path, index=False)
+    else:
+        df.to_parquet(path, index=False)
     return path
+
+
+def _dtypes(columns: Any, engine: str) -> dict[str, np.dtype[Any]]:
+    """The dtype of each column of an outcome table of ``engine``: the sweep's."""
+    from .batch import empty_outputs
+
+    known: dict[str, np.dtype[Any]] = (
+        {k: a.dtype for k, a in empty_outputs(1).items()}
+        if engine == "exact"
+        else {"status": np.dtype(np.uint8)}
+    )
+    known[SAMPLE_COLUMN] = np.dtype(np.int64)
+    return {c: known.get(c, np.dtype(np.float64)) for c in columns}
+
+
+def read_outcomes(path: Path, engine: str = "exact") -> pd.DataFrame:
+    """The table that :func:`write_outcomes` wrote to ``path`` (CSV, Parquet or NetCDF), as
+    ``sweep.to_pandas()`` of the ``engine``'s sweep (``"exact"`` or ``"digital"``) with a
+    default index: the same columns (``sample_index`` first in a partial file) with the
+    same dtypes; the label columns are checked against the codes and left out.
+
+    Raises
+    ------
+    ValueError
+        An unknown suffix or engine, a label column that disagrees with its codes.
+    ImportError
+        The library the format needs is missing.
+    """
+    import pandas as pd
+
+    if engine not in ENGINES:
+        raise ValueError(f"engine must be one of {list(ENGINES)}, got {engine!r}")
+    suffix = check_output(path)
+    if suffix == ".csv":
+        df = pd.read_csv(path)
+    elif suffix == ".parquet":
+        df = pd.read_parquet(path)
+    else:
+        import xarray as xr
+
+        with xr.open_dataset(path) as ds:
+            df = ds.to_dataframe().reset_index(drop=True)
+    for name in CODE_LABELS:
+        label = name + LABEL_SUFFIX
+        if label in df.columns:
+            want = _labels(name, df[name].to_numpy().astype(np.uint8))
+            if not np.array_equal(np.asarray(want, dtype=object), df[label].to_numpy(object)):
+                raise ValueError(f"{path}: the column {label} disagrees with the codes {name}")
+            df = df.drop(columns=label)
+    return df.astype(_dtypes(df.columns, engine))
 
 
 def read_partial(path: Path, cfg: SweepConfig, n: int) -> SweepResult | dg.DigitalSweep:
@@ -539,22 +629,10 @@ def read_partial(path: Path, cfg: SweepConfig, n: int) -> SweepResult | dg.Digit
         sweep's, sample indices outside ``0..n`` or repeated, or drawn inputs that differ from
         this config's (another seed, spec or method).
     """
-    import numpy as np
-    import pandas as pd
-
     from .batch import OUTPUT_NAMES, BatchResult, empty_outputs
     from .montecarlo import Sampler, SweepOptions
 
-    suffix = check_output(path)
-    if suffix == ".csv":
-        df = pd.read_csv(path)
-    elif suffix == ".parquet":
-        df = pd.read_parquet(path)
-    else:
-        import xarray as xr
-
-        with xr.open_dataset(path) as ds:
-            df = ds.to_dataframe().reset_index(drop=True)
+    df = read_outcomes(path, cfg.engine)
     digital = cfg.engine == "digital"
     if digital:
         sampler = dg._sampler(cfg.spec, n, cfg.seed, cfg.method)
