@@ -1114,7 +1114,9 @@ def test_a_sweep_without_invalid_rows_prints_no_invalid_line(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     cfg = tmp_path / "ok.toml"
-    cfg.write_text(BAD_CONFIG.replace("x1 = 0.5", "x1 = {uniform = [-1, 1]}") + "[run]\nt_end = 1.0\n")
+    cfg.write_text(
+        BAD_CONFIG.replace("x1 = 0.5", "x1 = {uniform = [-1, 1]}") + "[run]\nt_end = 1.0\n"
+    )
     assert main(["sweep", str(cfg), "--out", str(tmp_path / "ok.csv"), "--no-progress"]) == 0
     stdout = capsys.readouterr().out
     assert "10/10 samples" in stdout and "INVALID" not in stdout

@@ -9,10 +9,14 @@ and results are placed by chunk index, so nothing is lost or counted twice).
 from __future__ import annotations
 
 import os
+import re
 import signal
+import subprocess
+import sys
 import threading
 import time
 from collections.abc import Iterator
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -20,6 +24,7 @@ import pytest
 
 distributed = pytest.importorskip("distributed")
 
+import cruise_smc.digital as dg  # noqa: E402
 import cruise_smc.distributed as csd  # noqa: E402
 from cruise_smc.batch import RunStatus  # noqa: E402
 from cruise_smc.montecarlo import (  # noqa: E402
@@ -39,6 +44,7 @@ SPEC = {
     "beta": 1.0,
 }
 FAST = {"t_end": 5.0, "settle_tol": 1e-2}
+DIGITAL_SPEC = {"x1": Uniform(-1, 1), "x2": 0.0, "b": 2.427, "alpha": 4.854, "beta": 1.0}
 # Slow chunks for the worker-loss test: every run goes to max_events, ~0.2-0.3 s per chunk of
 # 512 samples on one thread (measured: ~0.2 us per event).
 SLOW = {"t_end": 200.0, "settle_tol": None, "max_events": 2000, "threads": 1, "chunk_size": 512}
@@ -124,6 +130,84 @@ def test_invalid_client_type_raises() -> None:
     for bad in (42, object(), [b"tcp://127.0.0.1:8786"]):
         with pytest.raises(TypeError, match=r"^client must be a dask\.distributed\.Client"):
             monte_carlo(SPEC, 10, seed=0, progress=False, client=bad, **FAST)
+
+
+@pytest.mark.parametrize(
+    ("address", "rule"),
+    [
+        ("garbage", "missing port number in address 'garbage'"),
+        ("tcp://127.0.0.1", "missing port number"),
+        ("tcp://127.0.0.1:x", "invalid literal for int()"),
+        ("tcp://127.0.0.1:99999", "port 99999 outside 1..65535"),
+        ("foo://127.0.0.1:8786", "unknown scheme 'foo'"),
+    ],
+)
+def test_a_malformed_address_fails_before_a_client_exists(
+    address: str, rule: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """No Client is made for a malformed address (a Client that fails to start blocks for
+    a minute in its __del__ and then prints a traceback)."""
+
+    def no_client(*args: Any, **kwargs: Any) -> Any:
+        raise AssertionError("a Client was made")
+
+    monkeypatch.setattr(distributed, "Client", no_client)
+    msg = f"{address!r} is not a Dask scheduler address ({rule}"
+    with pytest.raises(ValueError, match=re.escape(msg)):
+        monte_carlo(SPEC, 10, seed=0, progress=False, client=address, **FAST)
+    with pytest.raises(ValueError, match=re.escape(msg)):
+        dg.monte_carlo(DIGITAL_SPEC, 4, seed=0, t_end=0.5, client=address)
+    csd.check_address("tcp://127.0.0.1:8786")  # well formed: no error, no connection
+    csd.check_address("127.0.0.1:8786")
+
+
+def test_no_scheduler_at_the_address_is_an_error_within_the_timeout(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    monkeypatch.setattr(csd, "CONNECT_TIMEOUT", 0.5)
+    with pytest.raises(
+        OSError, match=r"no Dask scheduler at tcp://127\.0\.0\.1:1 answered within 0\.5 s"
+    ):
+        monte_carlo(SPEC, 10, seed=0, progress=False, client="tcp://127.0.0.1:1", **FAST)
+
+
+@pytest.mark.parametrize(
+    ("address", "needle"),
+    [
+        ("garbage", "'garbage' is not a Dask scheduler address (missing port number"),
+        ("tcp://127.0.0.1:1", "no Dask scheduler at tcp://127.0.0.1:1 answered within 5 s"),
+    ],
+)
+def test_cli_bad_dask_address_is_one_line(tmp_path: Path, address: str, needle: str) -> None:
+    """The reviewer's commands: one line, no traceback from Client.__del__ (the subprocess
+    timeout only guards against a hang)."""
+    cfg = tmp_path / "s.toml"
+    cfg.write_text(
+        "n = 10\n[inputs]\nx1 = {uniform = [-1, 1]}\nx2 = 0.0\nb = 1.0\nalpha = 5.0\n"
+        "beta = 1.0\n[run]\nt_end = 1.0\n"
+    )
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "cruise_smc.cli",
+            "sweep",
+            str(cfg),
+            "--out",
+            str(tmp_path / "o.csv"),
+            "--no-progress",
+            "--dask",
+            address,
+        ],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=False,
+    )
+    assert proc.returncode == 1
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"cruise-smc: error: {needle}"), proc.stderr
+    assert "Traceback" not in proc.stderr and not (tmp_path / "o.csv").exists()
 
 
 def _pids(client: Any) -> dict[str, int]:
@@ -220,8 +304,6 @@ def test_worker_killed_mid_sweep_loses_and_double_counts_nothing(
 
 
 def test_digital_sweep_on_dask_is_identical_to_the_local_run(client: Any) -> None:
-    import cruise_smc.digital as dg
-
     spec = {
         "x1": 0.5,
         "x2": 1.5,

@@ -519,7 +519,8 @@ def _sweep_denominators(sweep: SweepResult, decided: int) -> list[str]:
     if decided < valid:
         lines.append(
             f"UNDECIDED {valid - decided} of the {valid} valid samples stopped (settled, at "
-            f"t_end or max_events) before their first landing: the basin fractions count the other {decided}"
+            f"t_end or max_events) before their first landing: the basin fractions count the "
+            f"other {decided}"
         )
     return lines
 

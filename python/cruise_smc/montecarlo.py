@@ -876,10 +876,10 @@ def monte_carlo(
         _check_resume(resume, SweepResult, sampler, options)
     # Validate the stopping rules once, on a tiny batch, and the client, before any work.
     run_chunk(Sampler(dict(spec), seed=seed, n=1, method="random"), options, 0, 1)
-    if client is not None and not isinstance(client, str):
-        from .distributed import connect
+    if client is not None:
+        from .distributed import check_address, connect
 
-        connect(client)
+        check_address(client) if isinstance(client, str) else connect(client)
     chunks = _chunks(n, chunk_size)
     if resume is None:
         inputs = {f"in_{k}": np.full(n, np.nan) for k in sampler.uncertain}
