@@ -1308,3 +1308,28 @@ def test_missing_optional_dependency_is_one_line(
     assert main([a.replace("{tmp}", str(tmp_path)) for a in args]) == 1
     assert needle in one_error_line(capsys.readouterr().err)
     assert not (tmp_path / "r").exists()
+
+
+@pytest.mark.parametrize("value", ["-inf", "-Infinity", "-nan", "-1e-3", "-1.5E+2", "-.5", "-2."])
+def test_negative_numbers_are_values_not_flags(value: str) -> None:
+    """``--x0 0 -inf`` is two values (argparse alone reads ``-inf`` and ``-1e-3`` as flags)."""
+    assert cli.NEGATIVE_NUMBER.match(value)
+    ns = cli.build_parser().parse_args(["simulate", "--x0", "0", value, "--target", value])
+    assert ns.x0[0] == 0.0 and ns.target == pytest.approx(float(value), nan_ok=True)
+    assert math.isnan(ns.x0[1]) if "nan" in value else ns.x0[1] == float(value)
+    ns = cli.build_parser().parse_args(["basin", "--x1", value, "3"])
+    assert str(ns.x1[0]) == str(float(value))
+
+
+@pytest.mark.parametrize("value", ["-x", "--inf", "-1e", "-e5", "-infx", "-1.2.3"])
+def test_other_dashes_are_still_flags(value: str) -> None:
+    assert not cli.NEGATIVE_NUMBER.match(value)
+
+
+def test_non_finite_x0_is_a_value_error_naming_x0(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["simulate", "--x0", "0", "-inf", "--t-end", "1"]) == 1
+    line = one_error_line(capsys.readouterr().err)
+    assert "x0 must be finite" in line
+    assert main(["simulate", "--x0", "-1e-3", "0", "--t-end", "1", "--print-events", "0"]) == 0
+    out = capsys.readouterr()
+    assert out.err == "" and "status end" in out.out

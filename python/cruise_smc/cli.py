@@ -13,6 +13,7 @@ import argparse
 import csv
 import math
 import os
+import re
 import sys
 import time
 from collections.abc import Callable, Sequence
@@ -37,8 +38,20 @@ class UsageError(Exception):
     """A command line that cannot be run as written (exit status 2)."""
 
 
+#: What reads as a negative number, not an option: ``-1``, ``-.5``, ``-1e-3``, ``-inf``,
+#: ``-nan`` (argparse alone takes only ``-1`` and ``-.5``, so ``--x0 0 -inf`` was an error).
+NEGATIVE_NUMBER = re.compile(
+    r"^-(?:(?:\d+\.?\d*|\.\d+)(?:e[-+]?\d+)?|inf|infinity|nan)$", re.IGNORECASE
+)
+
+
 class _Parser(argparse.ArgumentParser):
-    """An ArgumentParser whose errors are one line on stderr (exit status 2)."""
+    """An ArgumentParser whose errors are one line on stderr (exit status 2) and which reads
+    every negative float (:data:`NEGATIVE_NUMBER`) as a value."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = NEGATIVE_NUMBER
 
     def error(self, message: str) -> NoReturn:
         raise UsageError(f"{message} (see '{self.prog} --help')")
