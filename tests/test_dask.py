@@ -12,10 +12,9 @@ import os
 import re
 import signal
 import subprocess
-import sys
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -178,7 +177,12 @@ def test_no_scheduler_at_the_address_is_an_error_within_the_timeout(
         ("tcp://127.0.0.1:1", "no Dask scheduler at tcp://127.0.0.1:1 answered within 5 s"),
     ],
 )
-def test_cli_bad_dask_address_is_one_line(tmp_path: Path, address: str, needle: str) -> None:
+def test_cli_bad_dask_address_is_one_line(
+    tmp_path: Path,
+    address: str,
+    needle: str,
+    run_cli: Callable[..., subprocess.CompletedProcess[str]],
+) -> None:
     """The reviewer's commands: one line, no traceback from Client.__del__ (the subprocess
     timeout only guards against a hang)."""
     cfg = tmp_path / "s.toml"
@@ -186,23 +190,15 @@ def test_cli_bad_dask_address_is_one_line(tmp_path: Path, address: str, needle: 
         "n = 10\n[inputs]\nx1 = {uniform = [-1, 1]}\nx2 = 0.0\nb = 1.0\nalpha = 5.0\n"
         "beta = 1.0\n[run]\nt_end = 1.0\n"
     )
-    proc = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "cruise_smc.cli",
-            "sweep",
-            str(cfg),
-            "--out",
-            str(tmp_path / "o.csv"),
-            "--no-progress",
-            "--dask",
-            address,
-        ],
-        capture_output=True,
-        text=True,
+    proc = run_cli(
+        "sweep",
+        str(cfg),
+        "--out",
+        str(tmp_path / "o.csv"),
+        "--no-progress",
+        "--dask",
+        address,
         timeout=60,
-        check=False,
     )
     assert proc.returncode == 1
     lines = proc.stderr.strip().splitlines()

@@ -8,6 +8,8 @@ import dataclasses
 import math
 import pickle
 import struct
+import subprocess
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -19,6 +21,7 @@ from scipy.linalg import expm
 
 import cruise_smc as cs
 import cruise_smc.digital as dg
+from cruise_smc.errors import InvalidRowsWarning
 from cruise_smc.montecarlo import Choice, Normal, Sampler, Uniform
 from cruise_smc.sweepconfig import load_config
 
@@ -943,3 +946,75 @@ def test_the_ecp_constants_and_the_observer_rule_come_from_the_core() -> None:
     cs._core.digital_check_gain_for_any_b((-3.0, 10.0), 2.0)
     with pytest.raises(ValueError, match=r"at the median b = 2: the gain makes the observer"):
         cs._core.digital_check_gain_for_any_b((-3.0, 9.0), 2.0)
+
+
+DEFECT_SPEC = {"x1": 0.5, "x2": 1.5, "b": 2.427, "alpha": 4.854, "beta": 1.0, "period": 2e-3}
+
+
+@pytest.mark.parametrize(
+    ("coulomb", "backlash"),
+    [
+        (Uniform(0.0, 0.2), Uniform(0.0, 0.01)),  # 0 has probability 0
+        (0.1, Uniform(1e-3, 1e-2)),
+        (Choice((0.1, 0.2)), 0.01),
+    ],
+)
+def test_a_sweep_whose_every_row_combines_coulomb_and_backlash_is_refused(
+    coulomb: Any, backlash: Any
+) -> None:
+    """The model has no Coulomb friction with backlash (a run with both is refused): every
+    row of such a sweep would be invalid, so the sweep is refused before any run."""
+    with pytest.raises(ValueError, match="inputs coulomb and backlash: Coulomb friction and "):
+        dg.monte_carlo(
+            {**DEFECT_SPEC, "coulomb": coulomb, "backlash": backlash}, 8, seed=1, t_end=0.5
+        )
+    with pytest.raises(ValueError, match="cannot be combined"):
+        dg.simulate(
+            cs.Axis(2.427, 4.854, 1.0), (0.5, 1.5), 0.5, period=2e-3, coulomb=0.1, backlash=0.01
+        )
+
+
+def test_a_sweep_whose_some_rows_combine_them_warns_and_flags_those() -> None:
+    spec = {**DEFECT_SPEC, "coulomb": Choice((0.0, 0.1), (1, 3)), "backlash": Uniform(1e-3, 1e-2)}
+    with pytest.warns(
+        InvalidRowsWarning, match=r"the rows that draw both nonzero \(a fraction 0\.75"
+    ):
+        sw = dg.monte_carlo(spec, 40, seed=1, t_end=0.5)
+    both = sw.inputs["coulomb"] != 0
+    assert 0 < both.sum() < 40
+    np.testing.assert_array_equal(sw.status == 4, both)
+    # One defect alone, or both possibly 0: no warning (filterwarnings = error).
+    dg.monte_carlo({**DEFECT_SPEC, "coulomb": Uniform(0.0, 0.2)}, 4, seed=1, t_end=0.5)
+    dg.monte_carlo({**DEFECT_SPEC, "coulomb": 0.0, "backlash": 0.01}, 4, seed=1, t_end=0.5)
+
+
+def test_mass_at() -> None:
+    from cruise_smc.montecarlo import mass_at
+
+    assert mass_at(0.0, 0.0) == 1.0 and mass_at(0.1, 0.0) == 0.0
+    assert mass_at(Uniform(-1, 1), 0.0) == 0.0 and mass_at(Normal(0, 1), 0.0) == 0.0
+    assert mass_at(Choice((0.0, 1.0, 0.0), (1, 2, 1)), 0.0) == 0.5
+    assert mass_at(Choice((1.0, 2.0)), 0.0) == 0.0
+
+
+def test_cli_warns_in_one_line_for_rows_that_combine_coulomb_and_backlash(
+    tmp_path: Path, run_cli: Callable[..., subprocess.CompletedProcess[str]]
+) -> None:
+    cfg = tmp_path / "cb.toml"
+    cfg.write_text(
+        "engine = 'digital'\nn = 8\n[inputs]\nx1 = 0.5\nx2 = 1.5\nb = 2.427\nalpha = 4.854\n"
+        "beta = 1.0\nperiod = 2e-3\ncoulomb = {choice = [0.0, 0.1]}\n"
+        "backlash = {uniform = [1e-3, 1e-2]}\n[run]\nt_end = 0.5\n"
+    )
+    proc = run_cli("sweep", str(cfg), "--out", str(tmp_path / "o.csv"))
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stderr.splitlines() == [
+        "cruise-smc: warning: inputs coulomb and backlash: Coulomb friction and backlash cannot "
+        "be combined (not modelled); the rows that draw both nonzero (a fraction 0.5 of them) "
+        "get status 4 (invalid)"
+    ]
+    cfg.write_text(cfg.read_text().replace("{choice = [0.0, 0.1]}", "0.1"))
+    proc = run_cli("sweep", str(cfg), "--out", str(tmp_path / "o.csv"))
+    assert proc.returncode == 1
+    assert proc.stderr.startswith("cruise-smc: error: inputs coulomb and backlash: ")
+    assert len(proc.stderr.splitlines()) == 1

@@ -16,6 +16,7 @@ import os
 import re
 import sys
 import time
+import warnings
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, NoReturn
@@ -781,12 +782,28 @@ def _fail(message: str, status: int) -> int:
     return status
 
 
+def _show_warning(
+    message: Warning | str,
+    category: type[Warning],
+    filename: str,
+    lineno: int,
+    file: Any = None,
+    line: str | None = None,
+) -> None:
+    """A warning shown as one line ``cruise-smc: warning: ...`` on stderr."""
+    text = " ".join(str(message).split())
+    print(f"{PROG}: warning: {text}", file=sys.stderr if file is None else file)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run ``cruise-smc`` with ``argv`` (default ``sys.argv[1:]``); return the exit status."""
+    """Run ``cruise-smc`` with ``argv`` (default ``sys.argv[1:]``); return the exit status.
+    Warnings (as filtered) are shown as one line each, ``cruise-smc: warning: ...``."""
     parser = build_parser()
     try:
-        ns = parser.parse_args(argv)
-        status: int = ns.func(ns)
+        with warnings.catch_warnings():
+            warnings.showwarning = _show_warning
+            ns = parser.parse_args(argv)
+            status: int = ns.func(ns)
     except UsageError as exc:
         return _fail(str(exc), 2)
     except (ValueError, TypeError, OSError, ImportError) as exc:

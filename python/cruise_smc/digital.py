@@ -31,6 +31,7 @@ friction and backlash are not combined.
 from __future__ import annotations
 
 import numbers
+import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Any
@@ -42,8 +43,9 @@ from . import _core, memory
 from ._validate import count, optional_real, real, real_array
 from ._validate import threads as _threads
 from .axis import Axis
+from .errors import InvalidRowsWarning
 from .memory import MemoryBudget
-from .montecarlo import DEFAULT_CHUNK, Choice, Sampler, _check_resume, _chunks
+from .montecarlo import DEFAULT_CHUNK, Choice, Sampler, _check_resume, _chunks, mass_at
 from .reference import Reference
 
 if TYPE_CHECKING:
@@ -994,6 +996,27 @@ def _coded(name: str, v: Any) -> Any:
     return v  # not a number: the sampler names it
 
 
+def _check_defects_combine(spec: Mapping[str, Any]) -> None:
+    """Coulomb friction and backlash are not modelled together (a run with both is refused):
+    refuse a spec whose every row draws both nonzero, warn when some rows may."""
+    if not any(hasattr(spec[k], "ppf") for k in ("coulomb", "backlash")):
+        return  # two constants: the probe run of _check_shared refuses them
+    both = (1.0 - mass_at(spec["coulomb"], 0.0)) * (1.0 - mass_at(spec["backlash"], 0.0))
+    rule = "Coulomb friction and backlash cannot be combined (not modelled)"
+    if both == 1.0:
+        raise ValueError(
+            f"inputs coulomb and backlash: {rule}, and every row of this sweep has both "
+            "nonzero: make one of them 0 (or a choice that includes 0)"
+        )
+    if both > 0.0:
+        warnings.warn(
+            f"inputs coulomb and backlash: {rule}; the rows that draw both nonzero (a "
+            f"fraction {both:.3g} of them) get status 4 (invalid)",
+            InvalidRowsWarning,
+            stacklevel=4,
+        )
+
+
 def _check_shared(sampler: Sampler, options: DigitalSweepOptions) -> None:
     """Validates what every run of a sweep shares, once, with the errors of :func:`simulate`.
 
@@ -1043,6 +1066,7 @@ def _check_shared(sampler: Sampler, options: DigitalSweepOptions) -> None:
     )
     for settings in (probe, replace(probe, coulomb=0.0, backlash=1.0)):
         _core.digital_simulate((1.0, 3.0, 1.0, 0.0), (0.0, 0.0), h, settings, 0.0, None)
+    _check_defects_combine(sampler.spec)
     # The batch's own checks of the shared options (window, band, threads), on no rows.
     cols = [np.zeros(1) for _ in INPUT_NAMES]
     _run_batch(cols, np.empty(0), np.empty(0, dtype=np.uint8), options)

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-__all__ = ["CruiseSmcWarning", "Theorem5Warning"]
+__all__ = ["CruiseSmcWarning", "InvalidRowsWarning", "Theorem5Warning"]
 
 
 class CruiseSmcWarning(UserWarning):
@@ -15,4 +15,12 @@ class Theorem5Warning(CruiseSmcWarning):
     Emitted, for example, by :func:`cruise_smc.robot.simulate` when a mismatched nominal model
     maps an axis outside the theorem: the sliding lines then do not exist and the axis need
     not reach its target. Pass ``strict=True`` there to refuse such a run instead.
+    """
+
+
+class InvalidRowsWarning(CruiseSmcWarning):
+    """A sweep whose spec makes some of its rows invalid whatever they draw, e.g. a digital
+    sweep whose Coulomb friction and backlash may both be drawn nonzero (not modelled
+    together): those rows get status ``INVALID``. A spec that makes every row invalid is
+    refused with a ``ValueError`` instead.
     """

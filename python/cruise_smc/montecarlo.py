@@ -191,6 +191,18 @@ class Choice:
         return np.asarray(np.asarray(self.values, dtype=np.float64)[idx], dtype=np.float64)
 
 
+def mass_at(value: Any, point: float) -> float:
+    """The probability that a sweep input (a constant or a distribution) equals ``point``:
+    1 or 0 for a constant, the probability of ``point`` for a :class:`Choice`, 0 for a
+    continuous distribution (any other object with ``ppf``)."""
+    if isinstance(value, Choice):
+        hits = (p for v, p in zip(value.values, value.probabilities, strict=True) if v == point)
+        return float(sum(hits))
+    if hasattr(value, "ppf"):
+        return 0.0
+    return 1.0 if float(value) == point else 0.0
+
+
 def _choice_value(v: Any) -> float | str:
     if isinstance(v, str):
         return v
