@@ -3,6 +3,7 @@ docs show, and each error names the file, the key path and the rule."""
 
 from __future__ import annotations
 
+import argparse
 import inspect
 import re
 import sys
@@ -17,6 +18,7 @@ import cruise_smc as cs
 import cruise_smc.digital as dg
 import cruise_smc.montecarlo as mc
 import cruise_smc.sweepconfig as sc
+from cruise_smc import cli
 from cruise_smc.batch import INPUT_NAMES, RunStatus
 from cruise_smc.montecarlo import Choice, Normal, Uniform
 
@@ -41,9 +43,32 @@ def cli_md_configs() -> list[str]:
     return list(found)
 
 
-@pytest.mark.parametrize("which", ["docstring", "cli.md"])
+def readme_configs() -> list[str]:
+    """The ``toml`` blocks of the README."""
+    text = (DOCS.parent / "README.md").read_text(encoding="utf-8")
+    found = re.findall(r"```toml\n(.*?)```", text, flags=re.S)
+    assert found
+    return list(found)
+
+
+def help_configs() -> list[str]:
+    """The config example of ``cruise-smc sweep --help`` (its indented lines)."""
+    parser = cli.build_parser()
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    epilog = sub.choices["sweep"].epilog
+    assert epilog is not None and epilog.startswith("CONFIG example:\n")
+    block = epilog.split("\n\nA digital sweep")[0].removeprefix("CONFIG example:\n")
+    return [re.sub(r"(?m)^  ", "", block)]
+
+
+@pytest.mark.parametrize("which", ["docstring", "cli.md", "README", "--help"])
 def test_the_documented_configs_are_accepted(tmp_path: Path, which: str) -> None:
-    texts = docstring_configs() if which == "docstring" else cli_md_configs()
+    texts = {
+        "docstring": docstring_configs,
+        "cli.md": cli_md_configs,
+        "README": readme_configs,
+        "--help": help_configs,
+    }[which]()
     engines = set()
     for i, text in enumerate(texts):
         path = tmp_path / f"c{i}.toml"
@@ -51,7 +76,7 @@ def test_the_documented_configs_are_accepted(tmp_path: Path, which: str) -> None
         cfg = sc.load_config(path)
         engines.add(cfg.engine)
         assert cfg.n >= 1 and cfg.spec and cfg.options
-    assert engines == {"exact", "digital"}
+    assert engines == ({"exact", "digital"} if len(texts) > 1 else {"exact"})
 
 
 def test_the_docstring_configs_parse_to_these_arguments(tmp_path: Path) -> None:
