@@ -180,6 +180,13 @@ def test_the_models_have_the_engines_names() -> None:
         ),
         (("n = 10\n", ""), ["n: required"]),
         (
+            ("n = 10", "n = 10\nengine = 'analog'\nmode = 1"),
+            [
+                "2 errors: engine: Input should be 'exact' or 'digital', got 'analog'; mode: "
+                "unknown key for the exact engine"
+            ],
+        ),
+        (
             ("beta = 1.0\n", "beta = 1.0\n[run]\nstop_at_arrival = 1\nthreads = 1.5\n"),
             [
                 "2 errors: run.stop_at_arrival: Input should be a valid boolean, got 1; "

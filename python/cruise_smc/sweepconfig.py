@@ -418,15 +418,14 @@ def load_config(path: Path) -> SweepConfig:
     """
     path = Path(path)
     data = _read(path)
-    engine = data.get("engine", "exact")
-    model: type[ExactConfig] | type[DigitalConfig] = (
-        DigitalConfig if engine == "digital" else ExactConfig
-    )
+    digital = data.get("engine") == "digital"
+    model: type[ExactConfig] | type[DigitalConfig] = DigitalConfig if digital else ExactConfig
     try:
         cfg = model.model_validate(data)
     except ValidationError as exc:
         errors = exc.errors(include_url=False)
-        shown = [_explain(e, model, str(engine)) for e in errors[:6]]
+        engine = "digital" if digital else "exact"  # the model's (an unknown one is an error)
+        shown = [_explain(e, model, engine) for e in errors[:6]]
         more = f"; and {len(errors) - 6} more" if len(errors) > 6 else ""
         head = f"{len(errors)} errors: " if len(errors) > 1 else ""
         raise ValueError(f"config {path}: {head}{'; '.join(shown)}{more}") from None
