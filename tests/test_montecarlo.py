@@ -237,4 +237,9 @@ def test_a_proportion_prints_distinct_bounds_distinct() -> None:
     assert str(tight).startswith("0.333333333 [0.333333332, 0.333333334] ")
     assert str(mc.Proportion(0, 0, math.nan, math.nan, 0.95, "wilson")).startswith("nan [nan, nan]")
     assert mc.distinct_decimals([1.0, 1.0]) == 4  # equal values need no more
-    assert mc.distinct_decimals([0.0, 1e-20]) == 12  # at most 12
+    assert mc.distinct_decimals([0.0, 1e-11]) == 11
+    assert mc.distinct_decimals([0.0, 2e-13]) == 4  # closer than 1e-12: alike
+    # Rounding noise on a bound of 1 (as the docs' sweep of 20000 settled runs has) is no
+    # reason for 12 decimals.
+    noisy = mc.Proportion(20000, 20000, 0.999807963944, 1.0 - 1e-16, 0.95, "wilson")
+    assert str(noisy).startswith("1.0000 [0.9998, 1.0000] ")

@@ -473,15 +473,15 @@ class Proportion:
 
 
 def distinct_decimals(values: Sequence[float], least: int = 4, most: int = 12) -> int:
-    """The fewest decimals, at least ``least`` and at most ``most``, with which distinct
-    finite ``values`` print distinct (``f"{v:.{d}f}"``)."""
+    """The fewest decimals, at least ``least`` and at most ``most``, with which finite
+    ``values`` that differ by ``10**-most`` or more print distinct (``f"{v:.{d}f}"``); closer
+    values (rounding noise, e.g. ``1 - 1e-16``) may print alike."""
     finite = [v for v in values if math.isfinite(v)]
+    pairs = [
+        (a, b) for i, a in enumerate(finite) for b in finite[i + 1 :] if abs(a - b) >= 10.0**-most
+    ]
     d = least
-    while d < most and any(
-        a != b and f"{a:.{d}f}" == f"{b:.{d}f}"
-        for i, a in enumerate(finite)
-        for b in finite[i + 1 :]
-    ):
+    while d < most and any(f"{a:.{d}f}" == f"{b:.{d}f}" for a, b in pairs):
         d += 1
     return d
 
