@@ -150,8 +150,10 @@ def test_theorem5_g_is_invariant_and_v_decreases_to_the_origin(
     assert tr.status in ("end", "max_events")
     assert math.isfinite(tr.arrival_time) or (e1 == 0.0 and abs(e2) <= beta)
     t_stop = float(tr.t[-1])
-    # Dense samples on every segment, its ends included.
-    t = np.unique(np.concatenate([tr.t, np.linspace(0.0, t_stop, 4001)]))
+    # Dense samples on every segment, its ends included (clipped: in subnormal numbers, e.g. a
+    # run of 1.6e-320 s from e2 = 5e-324, linspace's inner points can round past t_stop).
+    grid = np.minimum(np.linspace(0.0, t_stop, 4001), t_stop)
+    t = np.unique(np.concatenate([tr.t, grid]))
     e = tr.sample(t) - np.column_stack([np.full_like(t, target), np.zeros_like(t)])
     v = tr.lyapunov(t)
     scale = max(1.0, float(v[0]))
