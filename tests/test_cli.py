@@ -37,6 +37,7 @@ from cruise_smc.reproduce import (
     STEPS,
     fmt,
 )
+from cruise_smc.sweepconfig import read_outcomes
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 FIGURES = (
@@ -835,21 +836,15 @@ def test_sweep_outputs(tmp_path: Path, suffix: str, expected_sweep: Any) -> None
     out = tmp_path / f"out{suffix}"
     code = main(["sweep", str(cfg), "--out", str(out), "--no-progress"])
     assert code == 0
-    if suffix == ".parquet":
-        df = pd.read_parquet(out)
-    elif suffix == ".csv":
-        df = pd.read_csv(out)
-    else:
-        xr = pytest.importorskip("xarray")
-        with xr.open_dataset(out) as ds:
-            df = ds.to_dataframe().reset_index(drop=True)
+    df = read_outcomes(out)
     check_table(df, expected_sweep)
+    pd.testing.assert_frame_equal(df, expected_sweep)  # and the dtypes
 
 
 def test_sweep_yaml_and_output_from_config(
     tmp_path: Path, expected_sweep: Any, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    pd = pytest.importorskip("pandas")
+    pytest.importorskip("pandas")
     pytest.importorskip("yaml")
     cfg = tmp_path / "sweep.yaml"
     cfg.write_text(
@@ -859,7 +854,7 @@ def test_sweep_yaml_and_output_from_config(
     )
     proc = run("sweep", str(cfg), "--no-progress", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
-    check_table(pd.read_csv(tmp_path / "res.csv"), expected_sweep)
+    check_table(read_outcomes(tmp_path / "res.csv"), expected_sweep)
     sweep = monte_carlo(SPEC, 5000, seed=11, t_end=10.0, settle_tol=0.01, progress=False)
     assert str(sweep.basin_fractions()[cs.Basin.GAMMA_R]) in proc.stdout
     capsys.readouterr()
@@ -867,7 +862,7 @@ def test_sweep_yaml_and_output_from_config(
 
 def test_sweep_on_dask(tmp_path: Path, expected_sweep: Any) -> None:
     distributed = pytest.importorskip("distributed")
-    pd = pytest.importorskip("pandas")
+    pytest.importorskip("pandas")
     cfg = tmp_path / "sweep.toml"
     cfg.write_text(CONFIG.replace("[run]", "[run]\nchunk_size = 1024"))
     with distributed.LocalCluster(
@@ -885,7 +880,7 @@ def test_sweep_on_dask(tmp_path: Path, expected_sweep: Any) -> None:
             ]
         )
     assert code == 0
-    check_table(pd.read_parquet(tmp_path / "d.parquet"), expected_sweep)
+    check_table(read_outcomes(tmp_path / "d.parquet"), expected_sweep)
 
 
 DIGITAL_CONFIG = """
@@ -935,15 +930,11 @@ def test_sweep_digital(tmp_path: Path, suffix: str, capsys: pytest.CaptureFixtur
     }
     want = dg.monte_carlo(spec, 48, seed=7, t_end=4.0, method="lhs", window=0.4)
     assert np.all(want.status == 0)
-    if suffix == ".parquet":
-        df = pd.read_parquet(out)
-    elif suffix == ".csv":
-        df = pd.read_csv(out)
-    else:
+    if suffix == ".nc":
         xr = pytest.importorskip("xarray")
         with xr.open_dataset(out) as ds:
             assert ds.attrs["method"] == "lhs"
-            df = ds.to_dataframe().reset_index(drop=True)
+    df = read_outcomes(out, "digital")
     check_table(df, want.to_pandas())
     assert list(df.columns[:2]) == ["period", "coulomb"]
     stdout = capsys.readouterr().out
@@ -1010,15 +1001,25 @@ BAD_CONFIG = "n = 10\n[inputs]\nx1 = 0.5\nx2 = 0.0\nb = 1.0\nalpha = 5.0\nbeta =
         (["simulate", "--t-end", "1", "--print-events", "-1"], 1, "--print-events"),
         (["reproduce", "--steps", "nope", "--out", "{tmp}/r"], 1, "unknown steps"),
         (["reproduce", "--quick", "--out", "{tmp}/bad.toml"], 1, "bad.toml"),
-        (["sweep", "{tmp}/missing.toml", "--out", "{tmp}/o.csv"], 1, "missing.toml"),
+        (["sweep", "{tmp}/missing.toml", "--out", "{tmp}/o.csv"], 1, "missing.toml: no such file"),
+        (["sweep", "{tmp}/missing.yaml", "--out", "{tmp}/o.csv"], 1, "missing.yaml: no such file"),
+        (["sweep", "{tmp}/binary.toml", "--out", "{tmp}/o.csv"], 1, "binary.toml: not a text file"),
         (["sweep", "{tmp}/bad.toml", "--out", "{tmp}/o.xlsx"], 1, ".parquet"),
         (["sweep", "{tmp}/bad.toml"], 2, "--out"),
         (["sweep", "{tmp}/typo.toml", "--out", "{tmp}/o.csv"], 1, "inputs.b"),
         (["sweep", "{tmp}/broken.toml", "--out", "{tmp}/o.csv"], 1, "invalid TOML"),
         (["sweep", "{tmp}/bad.json", "--out", "{tmp}/o.csv"], 1, ".toml"),
-        (["sweep", "{tmp}/engine.toml", "--out", "{tmp}/o.csv"], 1, "config engine"),
+        (
+            ["sweep", "{tmp}/engine.toml", "--out", "{tmp}/o.csv"],
+            1,
+            "engine.toml: engine: Input should be 'exact' or 'digital'",
+        ),
         (["sweep", "{tmp}/d_settle.toml", "--out", "{tmp}/o.csv"], 1, "settle_tol"),
-        (["sweep", "{tmp}/d_no_t_end.toml", "--out", "{tmp}/o.csv"], 1, "t_end is required"),
+        (
+            ["sweep", "{tmp}/d_no_t_end.toml", "--out", "{tmp}/o.csv"],
+            1,
+            "run.t_end: required by the",
+        ),
         (["sweep", "{tmp}/d_observer.toml", "--out", "{tmp}/o.csv"], 1, "inputs.observer"),
         (["sweep", "{tmp}/d_measure.toml", "--out", "{tmp}/o.csv"], 1, "run.measure"),
         (["sweep", "{tmp}/d_gain.toml", "--out", "{tmp}/o.csv"], 1, "run.gain"),
@@ -1046,6 +1047,7 @@ def test_errors_are_one_line(
     (tmp_path / "bad.json").write_text("{}")
     (tmp_path / "typo.toml").write_text(BAD_CONFIG.replace("b = 1.0", "b = {unifrom = [1, 2]}"))
     (tmp_path / "broken.toml").write_text("n = = 3")
+    (tmp_path / "binary.toml").write_bytes(bytes(range(256)))
     digital = "engine = 'digital'\n" + BAD_CONFIG + "[run]\nt_end = 1.0\n"
     files = {
         "engine.toml": "engine = 'analog'\n" + BAD_CONFIG,
@@ -1094,6 +1096,30 @@ def test_exact_sweep_with_some_invalid_rows_still_runs(
     t = np.count_nonzero(decided & np.asarray(df["basin"] == int(cs.Basin.T)))
     stdout = capsys.readouterr().out
     assert f"T        {t / decided.sum():.4f}" in stdout
+    # How many are invalid, why, and what the fractions count.
+    n_bad, n_ok = int(invalid.sum()), int((~invalid).sum())
+    assert "cruise-smc sweep: 40/40 samples (seed 3, random)" in stdout
+    assert (
+        f"  INVALID  {n_bad} of 40 samples (status 4, NaN outcomes) break a rule: b > 0 "
+        f"({n_bad}); the fractions count the {n_ok} valid samples only"
+    ) in stdout
+    assert f"/{int(decided.sum())})" in stdout.split("T        ")[1]
+    if decided.sum() < n_ok:
+        assert f"UNDECIDED {n_ok - int(decided.sum())} of the {n_ok} valid samples" in stdout
+    else:
+        assert "UNDECIDED" not in stdout
+
+
+def test_a_sweep_without_invalid_rows_prints_no_invalid_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    cfg = tmp_path / "ok.toml"
+    cfg.write_text(
+        BAD_CONFIG.replace("x1 = 0.5", "x1 = {uniform = [-1, 1]}") + "[run]\nt_end = 1.0\n"
+    )
+    assert main(["sweep", str(cfg), "--out", str(tmp_path / "ok.csv"), "--no-progress"]) == 0
+    stdout = capsys.readouterr().out
+    assert "10/10 samples" in stdout and "INVALID" not in stdout
 
 
 # -- checks before the work ---------------------------------------------------------------
@@ -1266,6 +1292,7 @@ def test_help_everywhere(command: str, capsys: pytest.CaptureFixture[str]) -> No
         ("matplotlib", ["reproduce", "--out", "{tmp}/r"], "cruise_smc[plot]"),
         ("pyarrow", ["sweep", "{tmp}/c.toml", "--out", "{tmp}/o.parquet"], "pip install pyarrow"),
         ("xarray", ["sweep", "{tmp}/c.toml", "--out", "{tmp}/o.nc"], "pip install xarray"),
+        ("netCDF4", ["sweep", "{tmp}/c.toml", "--out", "{tmp}/o.nc"], "pip install netCDF4"),
     ],
 )
 def test_missing_optional_dependency_is_one_line(
@@ -1281,3 +1308,28 @@ def test_missing_optional_dependency_is_one_line(
     assert main([a.replace("{tmp}", str(tmp_path)) for a in args]) == 1
     assert needle in one_error_line(capsys.readouterr().err)
     assert not (tmp_path / "r").exists()
+
+
+@pytest.mark.parametrize("value", ["-inf", "-Infinity", "-nan", "-1e-3", "-1.5E+2", "-.5", "-2."])
+def test_negative_numbers_are_values_not_flags(value: str) -> None:
+    """``--x0 0 -inf`` is two values (argparse alone reads ``-inf`` and ``-1e-3`` as flags)."""
+    assert cli.NEGATIVE_NUMBER.match(value)
+    ns = cli.build_parser().parse_args(["simulate", "--x0", "0", value, "--target", value])
+    assert ns.x0[0] == 0.0 and ns.target == pytest.approx(float(value), nan_ok=True)
+    assert math.isnan(ns.x0[1]) if "nan" in value else ns.x0[1] == float(value)
+    ns = cli.build_parser().parse_args(["basin", "--x1", value, "3"])
+    assert str(ns.x1[0]) == str(float(value))
+
+
+@pytest.mark.parametrize("value", ["-x", "--inf", "-1e", "-e5", "-infx", "-1.2.3"])
+def test_other_dashes_are_still_flags(value: str) -> None:
+    assert not cli.NEGATIVE_NUMBER.match(value)
+
+
+def test_non_finite_x0_is_a_value_error_naming_x0(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["simulate", "--x0", "0", "-inf", "--t-end", "1"]) == 1
+    line = one_error_line(capsys.readouterr().err)
+    assert "x0 must be finite" in line
+    assert main(["simulate", "--x0", "-1e-3", "0", "--t-end", "1", "--print-events", "0"]) == 0
+    out = capsys.readouterr()
+    assert out.err == "" and "status end" in out.out

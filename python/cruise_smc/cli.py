@@ -13,8 +13,10 @@ import argparse
 import csv
 import math
 import os
+import re
 import sys
 import time
+import warnings
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, NoReturn
@@ -27,6 +29,7 @@ from .reference import Reference
 from .trajectory import DEFAULT_MAX_EVENTS, Trajectory, simulate
 
 if TYPE_CHECKING:
+    from .montecarlo import SweepResult
     from .sweepconfig import SweepConfig
 
 PROG = "cruise-smc"
@@ -36,8 +39,20 @@ class UsageError(Exception):
     """A command line that cannot be run as written (exit status 2)."""
 
 
+#: What reads as a negative number, not an option: ``-1``, ``-.5``, ``-1e-3``, ``-inf``,
+#: ``-nan`` (argparse alone takes only ``-1`` and ``-.5``, so ``--x0 0 -inf`` was an error).
+NEGATIVE_NUMBER = re.compile(
+    r"^-(?:(?:\d+\.?\d*|\.\d+)(?:e[-+]?\d+)?|inf|infinity|nan)$", re.IGNORECASE
+)
+
+
 class _Parser(argparse.ArgumentParser):
-    """An ArgumentParser whose errors are one line on stderr (exit status 2)."""
+    """An ArgumentParser whose errors are one line on stderr (exit status 2) and which reads
+    every negative float (:data:`NEGATIVE_NUMBER`) as a value."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = NEGATIVE_NUMBER
 
     def error(self, message: str) -> NoReturn:
         raise UsageError(f"{message} (see '{self.prog} --help')")
@@ -487,7 +502,10 @@ def cmd_sweep(ns: argparse.Namespace) -> int:
     # An interrupted sweep never writes the requested file: NAME.partial.SUFFIX instead.
     path = _write_atomic(sweep, partial_path(Path(out)) if interrupted else Path(out), interrupted)
     print(f"cruise-smc sweep: {sweep.n_completed}/{n} samples (seed {cfg.seed}, {cfg.method})")
-    for basin, p in sweep.basin_fractions().items():
+    fractions = sweep.basin_fractions()
+    for line in _sweep_denominators(sweep, next(iter(fractions.values())).n):
+        print(f"  {line}")
+    for basin, p in fractions.items():
         print(f"  {basin.name:8s} {p}")
     if cfg.options.get("settle_tol") is not None:
         print(f"  settled  {sweep.fraction('settle')}")
@@ -498,6 +516,27 @@ def cmd_sweep(ns: argparse.Namespace) -> int:
         return 130
     print(f"outcomes written to {path}")
     return 0
+
+
+def _sweep_denominators(sweep: SweepResult, decided: int) -> list[str]:
+    """What the fractions of an exact sweep count: the invalid samples left out (how many,
+    and the rules they break) and the valid ones whose basin is undecided."""
+    done = sweep.n_completed
+    valid = int(np.count_nonzero(sweep.valid))
+    lines = []
+    if valid < done:
+        why = ", ".join(f"{rule} ({k})" for rule, k in sweep.invalid_reasons().items())
+        lines.append(
+            f"INVALID  {done - valid} of {done} samples (status 4, NaN outcomes) break a "
+            f"rule: {why}; the fractions count the {valid} valid samples only"
+        )
+    if decided < valid:
+        lines.append(
+            f"UNDECIDED {valid - decided} of the {valid} valid samples stopped (settled, at "
+            f"t_end or max_events) before their first landing: the basin fractions count the "
+            f"other {decided}"
+        )
+    return lines
 
 
 def _say_interrupted(ns: argparse.Namespace, done: int, n: int, path: Path, out: Any) -> None:
@@ -743,12 +782,28 @@ def _fail(message: str, status: int) -> int:
     return status
 
 
+def _show_warning(
+    message: Warning | str,
+    category: type[Warning],
+    filename: str,
+    lineno: int,
+    file: Any = None,
+    line: str | None = None,
+) -> None:
+    """A warning shown as one line ``cruise-smc: warning: ...`` on stderr."""
+    text = " ".join(str(message).split())
+    print(f"{PROG}: warning: {text}", file=sys.stderr if file is None else file)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run ``cruise-smc`` with ``argv`` (default ``sys.argv[1:]``); return the exit status."""
+    """Run ``cruise-smc`` with ``argv`` (default ``sys.argv[1:]``); return the exit status.
+    Warnings (as filtered) are shown as one line each, ``cruise-smc: warning: ...``."""
     parser = build_parser()
     try:
-        ns = parser.parse_args(argv)
-        status: int = ns.func(ns)
+        with warnings.catch_warnings():
+            warnings.showwarning = _show_warning
+            ns = parser.parse_args(argv)
+            status: int = ns.func(ns)
     except UsageError as exc:
         return _fail(str(exc), 2)
     except (ValueError, TypeError, OSError, ImportError) as exc:

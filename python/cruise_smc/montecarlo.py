@@ -15,7 +15,7 @@ import dataclasses
 import functools
 import math
 import warnings
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Protocol
 
@@ -192,6 +192,18 @@ class Choice:
         last = len(self.values) - 1 - int(np.argmax(self.probabilities[::-1] > 0))
         idx = np.minimum(np.searchsorted(cum, np.asarray(q, dtype=np.float64), side="right"), last)
         return np.asarray(np.asarray(self.values, dtype=np.float64)[idx], dtype=np.float64)
+
+
+def mass_at(value: Any, point: float) -> float:
+    """The probability that a sweep input (a constant or a distribution) equals ``point``:
+    1 or 0 for a constant, the probability of ``point`` for a :class:`Choice`, 0 for a
+    continuous distribution (any other object with ``ppf``)."""
+    if isinstance(value, Choice):
+        hits = (p for v, p in zip(value.values, value.probabilities, strict=True) if v == point)
+        return float(sum(hits))
+    if hasattr(value, "ppf"):
+        return 0.0
+    return 1.0 if float(value) == point else 0.0
 
 
 def _choice_value(v: Any) -> float | str:
@@ -456,13 +468,30 @@ class Proportion:
         return self.k / self.n if self.n else math.nan
 
     def __str__(self) -> str:
-        return (
-            f"{self.estimate:.4f} [{self.low:.4f}, {self.high:.4f}] "
-            f"({self.confidence:.0%} {self.method}, {self.k}/{self.n})"
-        )
+        """``estimate [low, high] (95% wilson, k/n)`` with 4 decimals, or more where fewer
+        would print two distinct numbers alike (``1.0000 [0.99996, 1.0000]`` reads
+        ``1.00000 [0.99996, 1.00000]``)."""
+        values = (self.estimate, self.low, self.high)
+        d = distinct_decimals(values)
+        est, lo, hi = (f"{v:.{d}f}" for v in values)
+        return f"{est} [{lo}, {hi}] ({self.confidence:.0%} {self.method}, {self.k}/{self.n})"
 
     def __repr__(self) -> str:
         return f"Proportion({self})"
+
+
+def distinct_decimals(values: Sequence[float], least: int = 4, most: int = 12) -> int:
+    """The fewest decimals, at least ``least`` and at most ``most``, with which finite
+    ``values`` that differ by ``10**-most`` or more print distinct (``f"{v:.{d}f}"``); closer
+    values (rounding noise, e.g. ``1 - 1e-16``) may print alike."""
+    finite = [v for v in values if math.isfinite(v)]
+    pairs = [
+        (a, b) for i, a in enumerate(finite) for b in finite[i + 1 :] if abs(a - b) >= 10.0**-most
+    ]
+    d = least
+    while d < most and any(f"{a:.{d}f}" == f"{b:.{d}f}" for a, b in pairs):
+        d += 1
+    return d
 
 
 @dataclass(frozen=True)
@@ -506,6 +535,17 @@ class RobustnessMap:
         return ax
 
 
+#: The rules of a valid sample of an exact sweep, in the order the core checks them
+#: (:meth:`SweepResult.invalid_reasons`).
+INVALID_RULES = (
+    "b, alpha, beta, d finite",
+    "b > 0",
+    "beta > 0",
+    "alpha > b*beta + |d| (Theorem 5)",
+    "x1, x2, target finite",
+)
+
+
 @dataclass(frozen=True, eq=False)
 class SweepResult:
     """Inputs and outcomes of a Monte Carlo sweep (flat arrays of length ``n``).
@@ -537,6 +577,41 @@ class SweepResult:
             self.completed & (st != RunStatus.INVALID) & (st != RunStatus.NOT_RUN)
         )
         return ok
+
+    def column(self, name: str) -> FloatArray:
+        """The values of input ``name`` (drawn, or the spec's constant; ``d`` and ``target``
+        default to 0) for every sample, shape ``(n,)`` (NaN where a drawn sample did not
+        run)."""
+        if name in self.inputs:
+            return self.inputs[name]
+        if name not in self.sampler.names:
+            raise ValueError(f"{name!r} is not an input: {list(self.sampler.names)}")
+        return np.full(self.sampler.n, float(self.sampler.spec.get(name, 0.0)))
+
+    def invalid_reasons(self) -> dict[str, int]:
+        """Why the completed samples with status ``INVALID`` are invalid: the number of them
+        that break each rule of :data:`INVALID_RULES` first (the core's order of checks:
+        finite parameters, ``b > 0``, ``beta > 0``, Theorem 5, a finite state and target),
+        only the rules broken; ``"other"`` counts any left unexplained."""
+        c = {k: self.column(k) for k in ("x1", "x2", "b", "alpha", "beta", "d", "target")}
+        b, alpha, beta, d = c["b"], c["alpha"], c["beta"], c["d"]
+        with np.errstate(invalid="ignore", over="ignore"):
+            broken = (
+                ~(np.isfinite(b) & np.isfinite(alpha) & np.isfinite(beta) & np.isfinite(d)),
+                b <= 0,
+                beta <= 0,
+                alpha <= b * beta + np.abs(d),
+                ~(np.isfinite(c["x1"]) & np.isfinite(c["x2"]) & np.isfinite(c["target"]))
+                | ~np.isfinite(c["x1"] - c["target"]),
+            )
+        left = self.completed & (self.outcomes.status == RunStatus.INVALID)
+        counts: dict[str, int] = {}
+        for rule, bad in zip(INVALID_RULES, broken, strict=True):
+            hit = left & bad
+            counts[rule] = int(np.count_nonzero(hit))
+            left &= ~hit
+        counts["other"] = int(np.count_nonzero(left))
+        return {rule: k for rule, k in counts.items() if k}
 
     def _proportion(
         self,
@@ -850,10 +925,10 @@ def monte_carlo(
         _check_resume(resume, SweepResult, sampler, options)
     # Validate the stopping rules once, on a tiny batch, and the client, before any work.
     run_chunk(Sampler(dict(spec), seed=seed, n=1, method="random"), options, 0, 1)
-    if client is not None and not isinstance(client, str):
-        from .distributed import connect
+    if client is not None:
+        from .distributed import check_address, connect
 
-        connect(client)
+        check_address(client) if isinstance(client, str) else connect(client)
     chunks = _chunks(n, chunk_size)
     inputs, outs, completed = _sweep_arrays(sampler, n, resume, sensitivity)
     # Only the chunks with samples not completed run.
