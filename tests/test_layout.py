@@ -25,10 +25,7 @@ MAX_FUNCTION_LINES = 150
 MAX_MODULE_LINES = 1000
 #: Functions allowed over the limit for now, each with the reason; an entry must still be
 #: over the limit (remove it once the function is split).
-ALLOWED_LONG: dict[str, str] = {
-    "cli.py::build_parser": "the argparse tree of every subcommand; cli.py is being reworked "
-    "separately (issue 14, item 5)",
-}
+ALLOWED_LONG: dict[str, str] = {}
 
 MODULES = sorted(PKG.rglob("*.py"))
 

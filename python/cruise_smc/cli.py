@@ -629,7 +629,15 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    _add_reproduce(sub)
+    _add_simulate(sub)
+    _add_basin(sub)
+    _add_sweep(sub)
+    return parser
 
+
+def _add_reproduce(sub: argparse._SubParsersAction[_Parser]) -> None:
+    """The ``reproduce`` subcommand."""
     p = sub.add_parser(
         "reproduce",
         help="regenerate the paper's figures and a report",
@@ -652,6 +660,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_reproduce)
 
+
+def _add_simulate(sub: argparse._SubParsersAction[_Parser]) -> None:
+    """The ``simulate`` subcommand."""
     p = sub.add_parser(
         "simulate",
         help="one exact trajectory: events, summary, plot, CSV",
@@ -693,6 +704,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--csv", type=Path, metavar="FILE", help="write the events as CSV")
     p.set_defaults(func=cmd_simulate)
 
+
+def _add_basin(sub: argparse._SubParsersAction[_Parser]) -> None:
+    """The ``basin`` subcommand."""
     p = sub.add_parser(
         "basin",
         help="basin map on a grid to PNG and .npz",
@@ -735,6 +749,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--npz", type=Path, metavar="FILE.npz", help="write grid and labels")
     p.set_defaults(func=cmd_basin)
 
+
+def _add_sweep(sub: argparse._SubParsersAction[_Parser]) -> None:
+    """The ``sweep`` subcommand."""
     p = sub.add_parser(
         "sweep",
         help="Monte Carlo sweep from a TOML or YAML config",
@@ -773,7 +790,6 @@ def build_parser() -> argparse.ArgumentParser:
         "Ctrl-C): only the chunks not completed run; same config and --n",
     )
     p.set_defaults(func=cmd_sweep)
-    return parser
 
 
 def _fail(message: str, status: int) -> int:
