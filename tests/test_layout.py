@@ -12,6 +12,7 @@ function is better read as named steps; a module of 1,000 lines is pylint's defa
 from __future__ import annotations
 
 import ast
+import re
 from pathlib import Path
 
 import pytest
@@ -27,6 +28,8 @@ MAX_MODULE_LINES = 1000
 #: over the limit (remove it once the function is split).
 ALLOWED_LONG: dict[str, str] = {}
 
+#: The repository (this file is tests/test_layout.py).
+ROOT = Path(__file__).resolve().parents[1]
 MODULES = sorted(PKG.rglob("*.py"))
 
 
@@ -117,3 +120,35 @@ def test_pickles_name_the_packages_not_their_modules() -> None:
         for ref in refs:
             assert ref.rpartition(".")[0] in packages, ref
         assert type(pickle.loads(pickle.dumps(obj))) is type(obj)
+
+
+def _tracked_text_files() -> list[Path]:
+    """The repository's text files that cite documents (code, docs, tests, benches)."""
+    root = ROOT
+    suffixes = {".py", ".pyi", ".rs", ".md", ".toml", ".ipynb"}
+    skip = {".venv", "target", "_build", ".git", "node_modules"}
+    return [
+        p
+        for p in root.rglob("*")
+        if p.suffix in suffixes and p.is_file() and not skip & set(p.relative_to(root).parts)
+    ]
+
+
+def test_the_project_stands_alone() -> None:
+    """Nothing cites a document outside the repository, and every "SPEC §N" is a section of
+    the repository's SPEC.md."""
+    root = ROOT
+    spec = (root / "SPEC.md").read_text(encoding="utf-8")
+    sections = {int(n) for n in re.findall(r"^## (\d+)\. ", spec, flags=re.M)}
+    assert sections == set(range(1, 9))
+    outside, unknown = [], []
+    for path in _tracked_text_files():
+        text = path.read_text(encoding="utf-8", errors="replace")
+        name = str(path.relative_to(root))
+        if any(f"{up}/shared" in text for up in ("..", "/work")):
+            outside.append(name)
+        unknown += [
+            f"{name}: SPEC §{n}" for n in re.findall(r"SPEC §(\d+)", text) if int(n) not in sections
+        ]
+    assert not outside, f"cite the repository's own files instead: {outside}"
+    assert not unknown, unknown
