@@ -98,6 +98,66 @@ class Axis:
         b, alpha, beta, d = _core.axis_from_physical(*vals)
         return cls(b, alpha, beta, d)
 
+    @classmethod
+    def from_plant(
+        cls,
+        sys: Any,
+        torque: Any,
+        cruise_speed: Any,
+        disturbance: Any = 0.0,
+    ) -> Axis:
+        """Axis of a python-control plant ``K/(s (J s + b^))`` or ``K/(s (tau s + 1))``
+        (from position to the plant's input) driven by ``|input| = torque``.
+
+        The plant gives ``b = b^/J`` (``1/tau``) and the input gain ``k = K/J`` (``K/tau``):
+        the axis is ``Axis(b, k*torque, cruise_speed, k*disturbance)``. With ``K = 1`` and the
+        input a torque in N m, this is :meth:`from_physical` ``(J, b^, torque, ...)``.
+
+        Parameters
+        ----------
+        sys : control.TransferFunction or control.StateSpace
+            Continuous-time, single-input single-output, of the form above (a ``StateSpace`` is
+            converted with ``control.tf``; round-off below 1e-10 of the largest coefficient
+            counts as zero). Needs the extra ``control`` (``pip install 'cruise_smc[control]'``).
+        torque : float
+            Magnitude of the relay's input, in the plant's input unit (e.g. N m).
+        cruise_speed : float
+            ``beta``, rad/s (or m/s).
+        disturbance : float, default 0.0
+            Constant disturbance at the plant's input, in the input unit.
+
+        Returns
+        -------
+        Axis
+
+        Raises
+        ------
+        ImportError
+            python-control is not installed.
+        TypeError
+            ``sys`` is neither a ``TransferFunction`` nor a ``StateSpace``; an argument is not a
+            real number.
+        ValueError
+            ``sys`` is not SISO, not continuous-time, or not of the form above (the message
+            gives the expected form and the transfer function found); the axis breaks a rule
+            of :class:`Axis` (named).
+
+        Examples
+        --------
+        >>> import control
+        >>> Axis.from_plant(control.tf([1], [0.5, 1, 0]), torque=3.0, cruise_speed=1.0)
+        Axis(b=2.0, alpha=6.0, beta=1.0, d=0.0)
+        """
+        from ._control import plant_gains
+
+        b, k = plant_gains(sys)
+        vals = {
+            "torque": real("torque", torque),
+            "cruise_speed": real("cruise_speed", cruise_speed),
+            "disturbance": real("disturbance", disturbance),
+        }
+        return cls(b, k * vals["torque"], vals["cruise_speed"], k * vals["disturbance"])
+
     @property
     def params(self) -> tuple[float, float, float, float]:
         """``(b, alpha, beta, d)``."""

@@ -238,8 +238,11 @@ class BasinMap:
         import matplotlib.pyplot as plt
         from matplotlib.colors import ListedColormap
 
+        from ._figures import legend_outside
+
+        fig = None
         if ax is None:
-            _, ax = plt.subplots(figsize=(7, 5))
+            fig, ax = plt.subplots(figsize=(8, 5))
         cmap = ListedColormap(["#9ecae1", "#fdae6b", "#d9d9d9"])
         ax.pcolormesh(
             self.x1, self.x2, self.labels, cmap=cmap, vmin=-0.5, vmax=2.5, shading="nearest"
@@ -252,15 +255,17 @@ class BasinMap:
         ax.plot([xd, xd], [-beta, beta], "k:", lw=2, label="Sigma00")
         ax.set_xlim(self.x1[0], self.x1[-1])
         ax.set_ylim(self.x2[0], self.x2[-1])
-        ax.set_xlabel("x1 (position)")
-        ax.set_ylabel("x2 (velocity)")
+        ax.set_xlabel("x1 (rad)")
+        ax.set_ylabel("x2 (rad/s)")
         fr = self.fractions()
         ax.set_title(
             f"basins ({self.method}): Gamma_r {fr[Basin.GAMMA_R]:.1%} (blue), "
             f"Gamma_l {fr[Basin.GAMMA_L]:.1%} (orange), T {fr[Basin.T]:.1%} (grey)",
             fontsize=9,
         )
-        ax.legend(loc="upper right", fontsize=7)
+        legend_outside(ax, fontsize=7)
+        if fig is not None:  # a figure of its own: make room for the legend
+            fig.tight_layout()
         return ax
 
 

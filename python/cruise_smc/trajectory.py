@@ -344,6 +344,43 @@ class Trajectory:
             }
         )
 
+    def to_control(self, times: Any = None) -> Any:
+        """The run as a ``control.TimeResponseData`` (python-control), so that its plotting and
+        analysis work on it.
+
+        States and outputs ``x1 (rad)``, ``x2 (rad/s)`` (absolute, from :meth:`sample`), input
+        ``u (rad/s²)`` (axis units, from :meth:`control`); the units are in the signal labels.
+
+        Parameters
+        ----------
+        times : array_like, shape (m,), optional
+            Non-decreasing times in ``[0, t[-1]]``, s. Default: the event times :attr:`t` and
+            a uniform grid of 1000 points on ``[0, t[-1]]``, sorted without repeats.
+
+        Returns
+        -------
+        control.TimeResponseData
+
+        Raises
+        ------
+        ImportError
+            python-control is not installed (``pip install 'cruise_smc[control]'``).
+        TypeError, ValueError
+            ``times`` not real numbers, not 1-D, not finite or outside ``[0, t[-1]]``.
+        """
+        from ._control import grid, response
+
+        ts = grid(float(self.t[-1]), self.t, times)
+        return response(
+            ts,
+            self.sample(ts),
+            self.control(ts)[:, None],
+            ["x1 (rad)", "x2 (rad/s)"],
+            ["u (rad/s²)"],
+            f"cruise_smc run (status {self.status})",
+            "cruise_smc",
+        )
+
     def __len__(self) -> int:
         return len(self._run)
 

@@ -249,6 +249,57 @@ class DigitalTrajectory:
             }
         )
 
+    def to_control(self, times: Any = None) -> Any:
+        """The run as a ``control.TimeResponseData`` (python-control).
+
+        States and outputs ``x1 (rad)``, ``x2 (rad/s)`` (the true state, :meth:`sample`),
+        input ``u (rad/s²)`` (the held control, axis units); the units are in the signal
+        labels. With backlash the state between samples is not offered: the response is then
+        at the sampling instants only.
+
+        Parameters
+        ----------
+        times : array_like, shape (m,), optional
+            Non-decreasing times in ``[0, t_end]``, s (with backlash: sampling instants).
+            Default: the sampling instants :attr:`t` and a uniform grid of 1000 points on
+            ``[0, t_end]``, sorted without repeats (with backlash: :attr:`t`).
+
+        Returns
+        -------
+        control.TimeResponseData
+
+        Raises
+        ------
+        ImportError
+            python-control is not installed (``pip install 'cruise_smc[control]'``).
+        TypeError, ValueError
+            ``times`` not real numbers, not 1-D, not finite or outside ``[0, t_end]``; with
+            backlash, a time that is not a sampling instant.
+        """
+        from .._control import grid, response, sample_index
+
+        t = self.t
+        if self.other is not None:
+            ts = grid(self.t_end, t, t if times is None else times)
+            rule = (
+                "times must be sampling instants of the run (its attribute t) with backlash: "
+                "the state between samples is not offered"
+            )
+            x = self.x[sample_index(t, ts, rule)]
+        else:
+            ts = grid(self.t_end, t, times)
+            x = self.sample(ts)
+        held = np.clip(np.searchsorted(t, ts, side="right") - 1, 0, len(t) - 1)
+        return response(
+            ts,
+            x,
+            self.u[held][:, None],
+            ["x1 (rad)", "x2 (rad/s)"],
+            ["u (rad/s²)"],
+            f"cruise_smc digital run (period {self.settings.period:g} s)",
+            "cruise_smc.digital",
+        )
+
     def __len__(self) -> int:
         return len(self._run)
 

@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .. import digital as dg
+from .._figures import legend_outside
 from ..axis import Axis
 from ..montecarlo import Uniform
 from .base import (
@@ -70,7 +71,7 @@ def _digital_sweep_figure(
     """The figure of both sweeps: the ultimate bounds against the period, with the law."""
     plt = _pyplot()
     h, hd, fc = law.inputs["period"], dfc.inputs["period"], dfc.inputs["coulomb"]
-    fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4))
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(13, 4))
     hh = np.linspace(*SWEEP_PERIODS, 100)
     for a, key, y_law, ylabel in (
         (a1, "position_bound", 0.75 * axis.alpha * hh / axis.b, "ultimate |x1| (rad)"),
@@ -85,8 +86,8 @@ def _digital_sweep_figure(
         a.xaxis.set_minor_formatter(plt.NullFormatter())
         a.set_xlabel("period h (ms)")
         a.set_ylabel(ylabel)
-        a.legend(fontsize=7)
-    fig.colorbar(sc, ax=a2, label="Coulomb friction Fc (axis units)")
+    legend_outside(a1, fontsize=7)
+    fig.colorbar(sc, ax=a2, label="Coulomb friction Fc (rad/s²)")
     a1.set_title("(a) position bound, window [5, 10] s")
     a2.set_title("(b) velocity bound, window [5, 10] s")
     fig.tight_layout()

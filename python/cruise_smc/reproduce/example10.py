@@ -8,6 +8,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .. import digital as dg
+from .._figures import legend_outside
 from ..axis import Axis
 from ..trajectory import Trajectory, simulate
 from .base import (
@@ -92,13 +93,13 @@ def _example10_figures(
     t = np.linspace(0.0, t_end, settings.dense)
     xc = cont.sample(t)
     a1.plot(t, xc[:, 0], "k:", lw=1, label="x1 (continuous, exact)")
-    a1.legend(fontsize=7)
+    legend_outside(a1, fontsize=7)
     a2.lines[0].set_label("digital (held)")
     _torque_axes(a2)
     a2.plot(t, cont.control(t) * INERTIA, color="0.3", lw=0.5, alpha=0.6, label="continuous")
-    a2.legend(fontsize=7)
+    legend_outside(a2, fontsize=7)
     a3.plot(xc[:, 0], xc[:, 1], "k:", lw=1, label="continuous")
-    a3.legend(fontsize=7)
+    legend_outside(a3, fontsize=7)
     a1.set_title(f"(a) angle: digital, h = {h * 1e3:g} ms, {counts} counts")
     a2.set_title("(b) control torque J u (held)")
     a3.set_title("(c) phase plane")

@@ -348,19 +348,16 @@ def step_example8(settings: Settings) -> StepResult:
         }
         per_axis.append(row)
 
-    fig, axs = plt.subplots(1, 2, figsize=(11, 4))
+    fig, axs = plt.subplots(1, 2, figsize=(12, 4))
     robot.plot_positions(tr, axs[0])
-    axs[0].set_ylabel("position (m)")
     axs[0].set_title("(a) positions x1, y1, z1 and targets (dashed)")
     robot.plot_torques(tr, axs[1])
-    axs[1].set_ylabel("tau (N)")
     axs[1].set_title("(b) applied forces tau1, tau2, tau3")
     fig.tight_layout()
     fig4 = _save(fig, settings, "fig4_robot.png")
     fig = robot.plot_phase_planes(tr)
     for i, a in enumerate(fig.axes):
         a.set_title(f"({'abc'[i]}) {AXIS_NAMES[i]}: cruise at |e2| = {fmt(robot.EXAMPLE8_BETA[i])}")
-        a.set_ylabel("e2 (m/s)")
     fig.tight_layout()
     fig5 = _save(fig, settings, "fig5_robot_phase.png")
 

@@ -7,6 +7,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .. import _core
+from .._figures import legend_outside
 from ..axis import Axis
 from ..trajectory import simulate
 from .base import (
@@ -67,7 +68,7 @@ def step_example9(settings: Settings) -> StepResult:
     axs[2].set_ylabel("V (rad²/s²)")
     axs[2].set_xlabel("t (s)")
     axs[2].set_title("(c) Lyapunov function V = x2²/2 + alpha |x1| (axis units)")
-    axs[2].legend(fontsize=8)
+    legend_outside(axs[2])
     fig.tight_layout()
     fig7 = _save(fig, settings, "fig7_torsional.png")
 

@@ -7,6 +7,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from .._figures import legend_outside
 from ..basin import Basin, classify
 from ..trajectory import simulate
 from .base import Block, FigureRef, Settings, StepResult, Table, _pyplot, _save, fmt, torsional_axis
@@ -51,7 +52,7 @@ def step_phase_plane(settings: Settings) -> StepResult:
     ax.set_xlabel("x1 (rad)")
     ax.set_ylabel("x2 (rad/s)")
     ax.set_title("Fig. 8: phase plane, ten initial conditions, t in [0, 5] s")
-    ax.legend(fontsize=8)
+    legend_outside(ax)
     fig.tight_layout()
     fig8 = _save(fig, settings, "fig8_phase_plane.png")
     table = Table(

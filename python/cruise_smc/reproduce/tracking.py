@@ -7,6 +7,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from .._figures import legend_outside
 from ..reference import Reference
 from ..trajectory import Trajectory, simulate
 from .base import (
@@ -65,7 +66,7 @@ def step_tracking(settings: Settings) -> StepResult:
     axs[0].plot(t, x[:, 0], label="x1")
     axs[0].set_ylabel("angle (rad)")
     axs[0].set_title("(a) angle and reference")
-    axs[0].legend(fontsize=8)
+    legend_outside(axs[0])
     axs[1].plot(t, u, lw=0.5)
     axs[1].set_ylabel("u (N m)")
     axs[1].set_title("(b) control torque")

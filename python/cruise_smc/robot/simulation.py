@@ -196,6 +196,57 @@ class RobotTrajectory:
         # The core's counts (no array is made): RobotRun(dof=.., samples=.., events=.., ...).
         return "RobotTrajectory" + repr(self._run).removeprefix("RobotRun")
 
+    def to_control(self, times: Any = None, *, unit: str = "m") -> Any:
+        """The run as a ``control.TimeResponseData`` (python-control).
+
+        States and outputs ``q1 (m)``, ..., ``dq1 (m/s)``, ... (positions, then velocities),
+        inputs ``tau1 (N)``, ... (the applied generalized forces); the units are in the signal
+        labels. A robot run holds its samples only (no dense output between them): choose
+        them with ``simulate(..., samples=...)``.
+
+        Parameters
+        ----------
+        times : array_like, shape (m,), optional
+            Sample times of the run (a subset of :attr:`t`), s; default all of :attr:`t`.
+        unit : {"m", "rad"}, default "m"
+            The position unit of the plant: ``"m"`` (e.g. :class:`CartesianRobot`: velocities
+            in m/s, forces in N) or ``"rad"`` (e.g. :class:`TwoLinkArm`,
+            :class:`TorsionalPlant`: rad/s, N m).
+
+        Returns
+        -------
+        control.TimeResponseData
+
+        Raises
+        ------
+        ImportError
+            python-control is not installed (``pip install 'cruise_smc[control]'``).
+        TypeError, ValueError
+            ``times`` not real numbers, not 1-D, not finite, or a time that is not a sample
+            of the run; ``unit`` not ``"m"`` or ``"rad"``.
+        """
+        from .._control import grid, response, sample_index
+        from .plots import _units
+
+        pos, vel, force = _units(unit)
+        t = self.t
+        ts = grid(float(t[-1]) if t.size else 0.0, t, t if times is None else times)
+        rule = (
+            "times must be sample times of the run (its attribute t): a robot run has no "
+            "dense output; choose the samples with simulate(..., samples=...)"
+        )
+        idx = sample_index(t, ts, rule)
+        n = self.q.shape[1]
+        return response(
+            ts,
+            np.hstack([self.q[idx], self.dq[idx]]),
+            self.tau[idx],
+            [f"q{i + 1} ({pos})" for i in range(n)] + [f"dq{i + 1} ({vel})" for i in range(n)],
+            [f"tau{i + 1} ({force})" for i in range(n)],
+            f"cruise_smc robot run (status {self.status})",
+            "cruise_smc.robot",
+        )
+
     def axis_events(self, i: int) -> tuple[FloatArray, npt.NDArray[np.str_]]:
         """Times (s, float64, shape (j,)) and kinds (str, shape (j,)) of the events of axis ``i``.
 
