@@ -251,6 +251,11 @@ def _make_cli(_: Any, tmp: Path, capture: list[Figure]) -> list[Figure]:
     png = tmp / "run.png"
     assert cli.main(["simulate", "--x0", "0.5", "1.5", "--t-end", "5", "--plot", str(png)]) == 0
     assert png.stat().st_size > 0
+    assert [ax.get_ylabel() for ax in capture[0].axes][2] == "u (rad/s²)"  # axis units in
+    physical = ["--inertia", "0.0206", "--damping", "0.05", "--torque", "0.1", "--cruise-speed"]
+    args = ["simulate", *physical, "1", "--x0", "0.5", "1.5", "--t-end", "5", "--plot", str(png)]
+    assert cli.main(args) == 0
+    assert [ax.get_ylabel() for ax in capture[1].axes][2] == "J u (N m)"  # physical units in
     return capture
 
 

@@ -277,7 +277,7 @@ def _simulate_and_write(
         written.append(ns.csv)
         print(f"events written to {ns.csv}")
     if ns.plot is not None:
-        _atomic(ns.plot, lambda p: _plot_trajectory(tr, p))
+        _atomic(ns.plot, lambda p: _plot_trajectory(tr, p, ns.inertia))
         written.append(ns.plot)
         print(f"plot written to {ns.plot}")
     return 0
@@ -324,7 +324,9 @@ def _write_events_csv(tr: Trajectory, path: Path) -> None:
             )
 
 
-def _plot_trajectory(tr: Trajectory, path: Path) -> None:
+def _plot_trajectory(tr: Trajectory, path: Path, inertia: float | None = None) -> None:
+    """The run's figure; the control in the units of the input: the torque ``J u`` (N m) when
+    the axis was given in physical units (``inertia``), else ``u`` in axis units (rad/s²)."""
     from ._figures import legend_outside
     from .reproduce import _pyplot
 
@@ -338,10 +340,15 @@ def _plot_trajectory(tr: Trajectory, path: Path) -> None:
     axs[0, 0].set_ylabel("x1 (rad), x2 (rad/s)")
     legend_outside(axs[0, 0])
     axs[0, 0].set_title("state")
-    axs[1, 0].plot(t, tr.control(t), lw=0.7)
+    if inertia is None:
+        axs[1, 0].plot(t, tr.control(t), lw=0.7)
+        axs[1, 0].set_ylabel("u (rad/s²)")
+        axs[1, 0].set_title("control u (axis units)")
+    else:
+        axs[1, 0].plot(t, inertia * tr.control(t), lw=0.7)
+        axs[1, 0].set_ylabel("J u (N m)")
+        axs[1, 0].set_title("control torque J u")
     axs[1, 0].set_xlabel("t (s)")
-    axs[1, 0].set_ylabel("u (rad/s²)")
-    axs[1, 0].set_title("control u (axis units)")
     axs[0, 1].plot(x[:, 0], x[:, 1], label="trajectory")
     axs[0, 1].plot(tr.x[:, 0], tr.x[:, 1], "k.", ms=2, label="events")
     axs[0, 1].set_xlabel("x1 (rad)")
