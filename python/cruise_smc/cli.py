@@ -292,7 +292,7 @@ def _simulate_and_write(
         written.append(ns.csv)
         print(f"events written to {ns.csv}")
     if ns.plot is not None:
-        _atomic(ns.plot, lambda p: _plot_trajectory(tr, p))
+        _atomic(ns.plot, lambda p: _plot_trajectory(tr, p, ns.inertia))
         written.append(ns.plot)
         print(f"plot written to {ns.plot}")
     return 0
@@ -339,30 +339,41 @@ def _write_events_csv(tr: Trajectory, path: Path) -> None:
             )
 
 
-def _plot_trajectory(tr: Trajectory, path: Path) -> None:
+def _plot_trajectory(tr: Trajectory, path: Path, inertia: float | None = None) -> None:
+    """The run's figure; the control in the units of the input: the torque ``J u`` (N m) when
+    the axis was given in physical units (``inertia``), else ``u`` in axis units (rad/s²)."""
+    from ._figures import legend_outside
     from .reproduce import _pyplot
 
     plt = _pyplot()
     t = np.linspace(0.0, float(tr.t[-1]), 4000)
     x = tr.sample(t)
-    fig, axs = plt.subplots(2, 2, figsize=(10, 6))
-    axs[0, 0].plot(t, x[:, 0], label="x1")
-    axs[0, 0].plot(t, x[:, 1], label="x2")
+    fig, axs = plt.subplots(2, 2, figsize=(11, 6.5))
+    axs[0, 0].plot(t, x[:, 0], label="x1 (rad)")
+    axs[0, 0].plot(t, x[:, 1], label="x2 (rad/s)")
     axs[0, 0].set_xlabel("t (s)")
-    axs[0, 0].legend()
+    axs[0, 0].set_ylabel("x1 (rad), x2 (rad/s)")
+    legend_outside(axs[0, 0])
     axs[0, 0].set_title("state")
-    axs[1, 0].plot(t, tr.control(t), lw=0.7)
+    if inertia is None:
+        axs[1, 0].plot(t, tr.control(t), lw=0.7)
+        axs[1, 0].set_ylabel("u (rad/s²)")
+        axs[1, 0].set_title("control u (axis units)")
+    else:
+        axs[1, 0].plot(t, inertia * tr.control(t), lw=0.7)
+        axs[1, 0].set_ylabel("J u (N m)")
+        axs[1, 0].set_title("control torque J u")
     axs[1, 0].set_xlabel("t (s)")
-    axs[1, 0].set_title("control u (axis units)")
-    axs[0, 1].plot(x[:, 0], x[:, 1])
+    axs[0, 1].plot(x[:, 0], x[:, 1], label="trajectory")
     axs[0, 1].plot(tr.x[:, 0], tr.x[:, 1], "k.", ms=2, label="events")
-    axs[0, 1].set_xlabel("x1")
-    axs[0, 1].set_ylabel("x2")
+    axs[0, 1].set_xlabel("x1 (rad)")
+    axs[0, 1].set_ylabel("x2 (rad/s)")
     axs[0, 1].set_title("phase plane")
-    axs[0, 1].legend()
+    legend_outside(axs[0, 1])
     axs[1, 1].plot(t, tr.lyapunov(t))
     axs[1, 1].set_xlabel("t (s)")
-    axs[1, 1].set_title("V_d (error coordinates)")
+    axs[1, 1].set_ylabel("V_d (rad²/s²)")
+    axs[1, 1].set_title("Lyapunov function V_d (error coordinates)")
     fig.suptitle(f"status {tr.status}, {len(tr)} events", fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
