@@ -180,18 +180,38 @@ def test_two_link_arm_weak_coupling_converges() -> None:
 
 
 def test_textbook_arm_rests_instead_of_zeno() -> None:
+    """The optional rest rule still puts joint 1 at rest when its threshold is met before the
+    accumulation is detected; by default (no rule) the accumulation is continued."""
     arm = rb.TwoLinkArm(epsilon=1.0)
     axes = [cs.Axis(2.0, 3.0, 0.5)] * 2
     kw = {"nominal": arm.decoupled(), "targets": [1.0, -0.8], "samples": 61}
-    tr = rb.simulate(arm, axes, [0.0, 0.0], [0.0, 0.0], 6.0, **kw)
+    tr = rb.simulate(arm, axes, [0.0, 0.0], [0.0, 0.0], 6.0, rest_fraction=1e-3, **kw)
     assert tr.status == "end" and "rest_start" in set(tr.event_kind)
+    assert "accumulation" not in set(tr.event_kind)
     np.testing.assert_allclose(tr.q[-1], [1.0, -0.8], atol=0.05)
-    zeno = rb.simulate(
-        arm, axes, [0.0, 0.0], [0.0, 0.0], 6.0, rest_fraction=0.0, max_events=2000, **kw
-    )
-    assert zeno.status == "max_events" and zeno.event_t[-1] < 3.0
+    default = rb.simulate(arm, axes, [0.0, 0.0], [0.0, 0.0], 6.0, **kw)
+    assert default.status == "end" and "rest_start" not in set(default.event_kind)
+    assert np.count_nonzero(default.event_kind == "accumulation") == 2
     with pytest.raises(ValueError, match="rest_fraction"):
         rb.simulate(arm, axes, [0.0, 0.0], [0.0, 0.0], 1.0, rest_fraction=1.5, **kw)
+
+
+@pytest.mark.parametrize("disturbed", [False, True])
+def test_every_coupling_converges_without_the_rest_rule(disturbed: bool) -> None:
+    """Issue 15's acceptance: eps = 0, 0.1, ..., 1 with ``rest_fraction=0``, undisturbed and
+    with ``0.05 sin(3 t)`` on both joints, end at t_end within 1e-3 rad of the targets."""
+    axes = [cs.Axis(2.0, 3.0, 0.5)] * 2
+    d = rb.Disturbance.sinusoid([0.05, 0.05], omega=3.0) if disturbed else None
+    for eps in np.round(np.arange(0.0, 1.0001, 0.1), 2):
+        arm = rb.TwoLinkArm(epsilon=float(eps))
+        tr = rb.simulate(
+            arm, axes, [0, 0], [0, 0], 6.0, nominal=arm.decoupled(), targets=[1.0, -0.8],
+            rest_fraction=0.0, disturbance=d, samples=0,
+        )  # fmt: skip
+        err = np.abs(tr.event_q[-1] - [1.0, -0.8]).max()
+        assert tr.status == "end" and err < 1e-3, (eps, tr.status, err)
+        assert "rest_start" not in set(tr.event_kind)
+    assert "accumulation" in set(tr.event_kind)  # eps = 1
 
 
 def test_bad_input_errors(torsional: cs.Axis) -> None:

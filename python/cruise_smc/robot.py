@@ -457,10 +457,13 @@ class RobotTrajectory:
         Axis of each event (-1 for ``start`` and the terminal event).
     event_kind : ndarray, shape (k,), str
         ``start``, ``switch``, ``axis``, ``slide_start``, ``slide_end``, ``slide_exit``,
-        ``rest_start`` and one terminal ``end``, ``max_events``, ``max_steps``,
-        ``step_size_underflow`` or ``non_finite`` (the core's ``interrupted`` never reaches
-        Python: an interrupted run raises ``KeyboardInterrupt`` instead, see
-        :func:`simulate`).
+        ``rest_start``, ``accumulation`` (a detected accumulation of switchings continued at
+        its limit), ``ambiguous`` / ``inconsistent`` (after an event where several / no
+        sliding sets were consistent: the rule's choice or the fallback was taken) and one
+        terminal ``end``, ``max_events``, ``max_steps``, ``step_size_underflow``,
+        ``non_finite`` or ``unresolved`` (an accumulation with no consistent sliding set at
+        its limit); the core's ``interrupted`` never reaches Python: an interrupted run
+        raises ``KeyboardInterrupt`` instead, see :func:`simulate`.
     event_kind_code : ndarray, shape (k,), uint8
         The same as codes, indices into ``KIND_NAMES`` (the core's table).
     event_q : ndarray, shape (k, n), float64
@@ -593,7 +596,7 @@ class RobotTrajectory:
 
 _MAX_EVENTS = 100_000
 _MAX_STEPS = 100_000
-_REST_FRACTION = 1e-9
+_REST_FRACTION = 0.0
 
 
 def _check_model(name: str, model: Any) -> None:
@@ -663,10 +666,11 @@ def simulate(
         Number of uniform sample times in ``[0, t_end]``, or the times themselves
         (non-decreasing, s).
     rest_fraction : float
-        An axis crossing at ``|e2| <= rest_fraction * beta`` where the equivalent control at
-        the origin lies in [-1, 1] puts the axis at rest (event ``rest_start``): coupling can
-        compress the oscillation into a Zeno accumulation in finite time. In ``[0, 1)``;
-        0 disables it.
+        Optional rest rule: an axis crossing at ``|e2| <= rest_fraction * beta`` where the
+        equivalent control at the origin lies in [-1, 1] puts the axis at rest (event
+        ``rest_start``). In ``[0, 1)``; default 0 (off): a geometric accumulation of
+        switchings in finite time (which coupling can produce) is detected and continued at
+        its limit without it (event ``accumulation``).
     strict : bool
         Refuse (``ValueError``) instead of warning when a mismatched nominal model maps an
         axis outside Theorem 5 (see Warns).

@@ -218,13 +218,18 @@ fn arm_run(eps: f64) -> Run {
 }
 
 fn arm_run_with(eps: f64, rest_fraction: f64) -> Run {
+    arm_run_disturbed(eps, rest_fraction, None)
+}
+
+fn arm_run_disturbed(eps: f64, rest_fraction: f64, d: Option<&PerAxis>) -> Run {
     let truth = arm(eps);
     let nominal = arm(0.0);
     let axes = vec![
         Axis::new(2.0, 3.0, 0.5, 0.0).unwrap(),
         Axis::new(2.0, 3.0, 0.5, 0.0).unwrap(),
     ];
-    let lp = ClosedLoop::new(&truth, &nominal, axes, targets(&[1.0, -0.8]), None).unwrap();
+    let d = d.map(|d| d as &dyn smc_core::robot::Disturbance);
+    let lp = ClosedLoop::new(&truth, &nominal, axes, targets(&[1.0, -0.8]), d).unwrap();
     let samples: Vec<f64> = (0..=600).map(|k| 0.01 * f64::from(k)).collect();
     let o = RobotOptions::new(6.0, 1e-10, 1e-12, 2_000, 1_000_000, samples)
         .unwrap()
@@ -266,10 +271,10 @@ fn converges_and_cruises(run: &Run) -> bool {
 /// (an overshoot, still converging); the equivalent control leaving [-1, 1] mid-cruise
 /// (`slide_exit`) from 0.55, still converging; at the full textbook coupling `eps = 1`, at
 /// t = 2.735 s joint 1's oscillation around its target collapses in finite time while joint 2
-/// reaches its sliding line (switches of both joints alternate ~1e-15 s apart, a Zeno
-/// accumulation): without the `rest_start` rule (`rest_fraction = 0`) the run hits the event
-/// guard (over 20 000 events before t = 6); with it joint 1 rests at its target and the run
-/// converges in ~200 events. `diag_arm_sweep` prints the table.
+/// zigzags across its sliding line in step with it (a geometric accumulation, period ratio
+/// ~0.61): the accumulation is detected and continued (joint 1 at rest, joint 2 sliding) with
+/// `rest_fraction = 0`, or the `rest_start` rule puts joint 1 at rest first.
+/// `diag_arm_sweep` prints the table.
 #[test]
 fn two_link_arm_weak_coupling_survives() {
     for eps in [0.0, 0.1, 0.2] {
@@ -289,12 +294,15 @@ fn two_link_arm_strong_coupling_breaks_the_cruise() {
         );
         assert!(!clean_cruise(&run));
     }
-    let zeno = arm_run_with(1.0, 0.0);
-    assert_eq!(zeno.status(), Kind::MaxEvents);
-    assert!(zeno.events.last().unwrap().t < 3.0);
+    // The textbook arm converges through the detected accumulation (default options), or
+    // through the optional rest rule when its threshold is met first.
     let run = arm_run(1.0);
-    assert!(run.events.iter().any(|e| e.kind == Kind::RestStart));
+    assert!(run.events.iter().any(|e| e.kind == Kind::Accumulation));
     assert!(converges_and_cruises(&run) && !clean_cruise(&run));
+    let rest = arm_run_with(1.0, 1e-3);
+    assert!(rest.events.iter().any(|e| e.kind == Kind::RestStart));
+    assert!(rest.events.iter().all(|e| e.kind != Kind::Accumulation));
+    assert!(converges_and_cruises(&rest) && !clean_cruise(&rest));
 }
 
 #[test]
@@ -627,6 +635,49 @@ fn memory_is_checked_before_the_run() {
     let msg = check_memory(3, u64::MAX, 0, &all).unwrap_err().to_string();
     let want = (u128::from(u64::MAX) + 2) * u128::from(e3);
     assert!(msg.contains(&format!("needs {want} bytes")), "{msg}");
+}
+
+/// Issue 15's acceptance: without the rest rule (`rest_fraction = 0`) every coupling
+/// `eps = 0, 0.1, ..., 1`, undisturbed and with `d = 0.05 sin(3 t)` on both joints, ends at
+/// `t_end` within 1e-3 rad of the targets, never resting by the rule; at `eps = 1` the
+/// switching accumulation of t = 2.735 s is detected and continued: joint 1 at rest at its
+/// target, joint 2 sliding on its line, both at one instant, and joint 2 reaches its corner.
+#[test]
+fn every_coupling_converges_without_the_rest_rule() {
+    let sine = Profile::Sinusoid {
+        amplitude: 0.05,
+        omega: 3.0,
+        phase: 0.0,
+        offset: 0.0,
+    };
+    let d = PerAxis::new(vec![sine, sine]).unwrap();
+    for disturbed in [false, true] {
+        for k in 0..=10 {
+            let eps = 0.1 * f64::from(k);
+            let run = arm_run_disturbed(eps, 0.0, disturbed.then_some(&d));
+            let last = run.events.last().unwrap();
+            let err = (last.q[0] - 1.0).abs().max((last.q[1] + 0.8).abs());
+            assert!(
+                run.status() == Kind::End && err < 1e-3,
+                "eps {eps} disturbed {disturbed}: {:?}, error {err:e}",
+                run.status()
+            );
+            assert!(run.events.iter().all(|e| e.kind != Kind::RestStart));
+        }
+    }
+    let run = arm_run_with(1.0, 0.0);
+    let acc: Vec<_> = run
+        .events
+        .iter()
+        .filter(|e| e.kind == Kind::Accumulation)
+        .collect();
+    assert_eq!(acc.len(), 2);
+    assert!((acc[0].t - 2.735_031_4).abs() < 1e-7, "{}", acc[0].t);
+    assert_eq!(acc[0].t, acc[1].t);
+    assert_eq!(acc[1].modes, vec![Mode::Rest, Mode::SlidePlus]);
+    assert_eq!((acc[1].q[0] - 1.0, acc[1].dq[0]), (0.0, 0.0));
+    assert_eq!(acc[1].dq[1], -0.5);
+    assert!(run.events.len() < 300, "{}", run.events.len());
 }
 
 #[test]

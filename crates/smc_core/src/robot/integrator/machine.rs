@@ -4,10 +4,15 @@
 //! event makes (module docs of [`super`]).
 
 use super::super::control::{Affine, ClosedLoop};
+use super::filippov::{Candidate, Outcome, decide};
 use super::{Kind, Sample};
 use crate::error::CoreError;
 use crate::mode::Mode;
 use nalgebra::DVector;
+
+/// A free axis within `ON_LINE beta` of its sliding line when another axis reaches its own is
+/// taken to reach it at the same instant.
+const ON_LINE: f64 = 1e-9;
 
 /// Discrete state of one axis.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -87,6 +92,11 @@ impl<'l, 'a> Machine<'l, 'a> {
         };
         m.rebuild();
         m
+    }
+
+    /// Number of axes.
+    pub(super) fn dof(&self) -> usize {
+        self.n
     }
 
     /// Absolute `(q, q')` of the error state `y = (e1, e2)` at `t`.
@@ -213,15 +223,233 @@ impl<'l, 'a> Machine<'l, 'a> {
         Ok(false)
     }
 
+    /// The sliding axes (`slide+-` and `rest`) as candidates of a joint decision (both
+    /// relays when they leave).
+    fn candidates(&self) -> Vec<Candidate> {
+        self.sliding
+            .iter()
+            .map(|&j| Candidate {
+                axis: j,
+                relays: vec![1.0, -1.0],
+                may_slide: true,
+            })
+            .collect()
+    }
+
+    /// Sets the roles decided for `cands` ([`super::filippov`]): an axis that slides keeps or
+    /// takes its sliding mode (`rest` when its `side` is 0, `e2 = -+beta` imposed on a line), an
+    /// axis that is free takes its relay (`side` = the relay when it leaves the origin).
+    /// Returns the events: `entered` for a free candidate that slides, `switched` for one whose
+    /// relay changes, `slide_exit` for a sliding one that leaves.
+    fn set_roles(
+        &mut self,
+        cands: &[Candidate],
+        slides: &[bool],
+        s: &DVector<f64>,
+        y: &mut DVector<f64>,
+        entered: Kind,
+        switched: Kind,
+    ) -> Vec<(usize, Kind)> {
+        let n = self.n;
+        let mut out = Vec::new();
+        for (c, &sl) in cands.iter().zip(slides) {
+            let j = c.axis;
+            let st = self.states[j];
+            let beta = self.lp.axes()[j].beta();
+            if sl {
+                if !st.sliding() {
+                    self.states[j] = if st.side == 0.0 {
+                        (y[j], y[n + j]) = (0.0, 0.0);
+                        AxisState {
+                            mode: Mode::Rest,
+                            side: 0.0,
+                            s: 0.0,
+                        }
+                    } else {
+                        y[n + j] = -beta * st.side;
+                        AxisState {
+                            mode: if st.side > 0.0 {
+                                Mode::SlidePlus
+                            } else {
+                                Mode::SlideMinus
+                            },
+                            side: st.side,
+                            s: st.s,
+                        }
+                    };
+                    out.push((j, entered));
+                }
+                continue;
+            }
+            let r = s[j];
+            let side = if st.side == 0.0 || st.mode == Mode::Rest {
+                r
+            } else {
+                st.side
+            };
+            if st.sliding() {
+                self.states[j] = AxisState::free(r, side);
+                out.push((j, Kind::SlideExit));
+            } else {
+                if st.side != 0.0 {
+                    // On its line at this instant (the event's constraint).
+                    y[n + j] = -beta * st.side;
+                }
+                self.states[j] = AxisState::free(r, side);
+                if r != st.s || entered == Kind::Accumulation {
+                    out.push((j, switched));
+                }
+            }
+        }
+        self.rebuild();
+        out
+    }
+
+    /// A free axis `i` reaches its sliding line `sigma_i = 0` (`e2_i = -+beta_i` imposed): the
+    /// roles of `i` (slide, or cross with the opposite relay) and of every sliding axis (stay,
+    /// or leave with a consistent relay) are decided jointly ([`super::filippov`]). With no
+    /// consistent assignment `i` crosses (kind `switch`) and the sliding axes keep sliding,
+    /// followed by an `inconsistent` event; with several, the rule's choice is followed by an
+    /// `ambiguous` event.
+    fn reach_line(
+        &mut self,
+        i: usize,
+        t: f64,
+        y: &mut DVector<f64>,
+    ) -> Result<Vec<(usize, Kind)>, Stop> {
+        let st = self.states[i];
+        let n = self.n;
+        let axes = self.lp.axes();
+        y[n + i] = -axes[i].beta() * st.side;
+        let mut cands = vec![Candidate {
+            axis: i,
+            relays: vec![-st.s],
+            may_slide: true,
+        }];
+        // Free axes on their own line at this instant (within `ON_LINE beta_k`) are decided
+        // with `i`: several axes reaching their lines together.
+        for (k, sk) in self.states.iter().enumerate() {
+            let sigma = axes[k].beta() * sk.side + y[n + k];
+            if k != i && !sk.sliding() && sigma.abs() <= ON_LINE * axes[k].beta() {
+                cands.push(Candidate {
+                    axis: k,
+                    relays: vec![-sk.s, sk.s],
+                    may_slide: true,
+                });
+            }
+        }
+        let (af, s) = self.relays(t, y)?;
+        cands.extend(self.candidates());
+        let (d, note) = match decide(&af, &s, &[], &cands) {
+            Outcome::Unique(d) => (d, None),
+            Outcome::Several(d) => (d, Some(Kind::Ambiguous)),
+            Outcome::None => {
+                self.states[i] = AxisState::free(-st.s, st.side);
+                self.rebuild();
+                return Ok(vec![(i, Kind::Switch), (i, Kind::Inconsistent)]);
+            }
+        };
+        let mut out = self.set_roles(&cands, &d.slides, &d.s, y, Kind::SlideStart, Kind::Switch);
+        out.sort_by_key(|&(j, _)| j != i);
+        out.extend(note.map(|k| (i, k)));
+        Ok(out)
+    }
+
+    /// After a slide exit, the remaining sliding axes are decided jointly (each stays or
+    /// leaves with a consistent relay); none consistent keeps them (`inconsistent` event).
+    fn redecide_sliding(
+        &mut self,
+        t: f64,
+        y: &mut DVector<f64>,
+    ) -> Result<Vec<(usize, Kind)>, Stop> {
+        if self.sliding.is_empty() {
+            return Ok(Vec::new());
+        }
+        let (af, s) = self.relays(t, y)?;
+        let cands = self.candidates();
+        let first = cands[0].axis;
+        Ok(match decide(&af, &s, &[], &cands) {
+            Outcome::Unique(d) => {
+                self.set_roles(&cands, &d.slides, &d.s, y, Kind::SlideStart, Kind::Switch)
+            }
+            Outcome::Several(d) => {
+                let mut out =
+                    self.set_roles(&cands, &d.slides, &d.s, y, Kind::SlideStart, Kind::Switch);
+                out.push((first, Kind::Ambiguous));
+                out
+            }
+            Outcome::None => vec![(first, Kind::Inconsistent)],
+        })
+    }
+
+    /// The continuation at the limit of a detected accumulation of switchings
+    /// ([`super::accumulation`]): each axis of `limits` is put on its limit set (its sliding
+    /// line, `e2 = -+beta`, or its origin, `e = 0`), then the roles of these axes and of the
+    /// sliding ones are decided jointly. Returns the events (`accumulation` for every limit
+    /// axis, `slide_exit` for a sliding axis that leaves, an `ambiguous` event after a rule's
+    /// choice), or `None` when no assignment is consistent (the state is left unchanged).
+    pub(super) fn accumulate(
+        &mut self,
+        limits: &[(usize, bool)],
+        t: f64,
+        y: &mut DVector<f64>,
+    ) -> Result<Option<Vec<(usize, Kind)>>, Stop> {
+        let saved = (self.states.clone(), y.clone());
+        let n = self.n;
+        let mut cands = Vec::new();
+        for &(j, origin) in limits {
+            let st = self.states[j];
+            if st.sliding() {
+                continue;
+            }
+            if origin {
+                (y[j], y[n + j]) = (0.0, 0.0);
+                self.states[j].side = 0.0;
+            } else {
+                y[n + j] = -self.lp.axes()[j].beta() * st.side;
+            }
+            cands.push(Candidate {
+                axis: j,
+                relays: vec![1.0, -1.0],
+                may_slide: true,
+            });
+        }
+        cands.extend(self.candidates());
+        let (af, s) = self.relays(t, y)?;
+        let (d, note) = match decide(&af, &s, &[], &cands) {
+            Outcome::Unique(d) => (d, None),
+            Outcome::Several(d) => (d, Some(Kind::Ambiguous)),
+            Outcome::None => {
+                (self.states, *y) = saved;
+                self.rebuild();
+                return Ok(None);
+            }
+        };
+        let mut out = self.set_roles(
+            &cands,
+            &d.slides,
+            &d.s,
+            y,
+            Kind::Accumulation,
+            Kind::Accumulation,
+        );
+        if let Some(k) = note {
+            out.push((cands[0].axis, k));
+        }
+        Ok(Some(out))
+    }
+
     /// Applies the event `(i, w)` at `(t, y)`: imposes its constraint on `y`, updates the
-    /// discrete state and returns the kind recorded.
+    /// discrete state and returns the events recorded, `(axis, kind)`, the event's own first
+    /// (a line reached or a slide exit can change other axes at the same instant,
+    /// [`super::filippov`]).
     pub(super) fn transition(
         &mut self,
         i: usize,
         w: Which,
         t: f64,
         y: &mut DVector<f64>,
-    ) -> Result<Kind, Stop> {
+    ) -> Result<Vec<(usize, Kind)>, Stop> {
         let n = self.n;
         let beta = self.lp.axes()[i].beta();
         let st = self.states[i];
@@ -243,31 +471,7 @@ impl<'l, 'a> Machine<'l, 'a> {
                     Kind::Axis
                 }
             }
-            (false, _) => {
-                y[n + i] = -beta * st.side;
-                let (af, s) = self.relays(t, y)?;
-                let rate = |si: f64| -> Result<f64, Stop> {
-                    let mut s = s.clone();
-                    s[i] = si;
-                    af.equivalent(&mut s, &self.sliding)?;
-                    Ok(af.acceleration(&s)[i] - af.xd[2][i])
-                };
-                if rate(1.0)? < 0.0 && rate(-1.0)? > 0.0 {
-                    self.states[i] = AxisState {
-                        mode: if st.side > 0.0 {
-                            Mode::SlidePlus
-                        } else {
-                            Mode::SlideMinus
-                        },
-                        side: st.side,
-                        s: st.s,
-                    };
-                    Kind::SlideStart
-                } else {
-                    self.states[i] = AxisState::free(-st.s, st.side);
-                    Kind::Switch
-                }
-            }
+            (false, _) => return self.reach_line(i, t, y),
             (true, Which::Cross) => {
                 y[i] = 0.0;
                 self.states[i] = AxisState::free(-st.side, -st.side);
@@ -285,11 +489,14 @@ impl<'l, 'a> Machine<'l, 'a> {
                     let acc = af.acceleration(&sv)[i] - af.xd[2][i];
                     self.states[i].side = if acc == 0.0 { s } else { acc.signum() };
                 }
-                Kind::SlideExit
+                self.rebuild();
+                let mut out = vec![(i, Kind::SlideExit)];
+                out.extend(self.redecide_sliding(t, y)?);
+                return Ok(out);
             }
         };
         self.rebuild();
-        Ok(kind)
+        Ok(vec![(i, kind)])
     }
 }
 
@@ -311,7 +518,7 @@ mod tests {
             let mut m = Machine::new(&lp, vec![AxisState::free(1.0, 1.0)], fraction);
             let mut y = DVector::from_row_slice(&[0.0, 0.0]);
             let kind = m.transition(0, Which::Cross, 0.0, &mut y).ok().unwrap();
-            assert_eq!(kind, want, "rest_fraction {fraction}");
+            assert_eq!(kind, vec![(0, want)], "rest_fraction {fraction}");
         }
     }
 }

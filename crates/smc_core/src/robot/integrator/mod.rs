@@ -24,21 +24,37 @@
 //! on the current segment, `sigma_i = beta_i side_i + e2_i`):
 //! * free axis: `side_i e1_i` (axis crossing: kind `switch` when `|e2_i| <= beta_i`, and `u`
 //!   flips; `axis` otherwise, `u` unchanged; `rest_start` when `|e2_i| <= rest_fraction
-//!   beta_i` and the joint equivalent control at the origin lies in `[-1, 1]`) and `s_i sigma_i` (sliding line reached: kind
-//!   `slide_start` when the Filippov condition holds, `sigma_i' < 0` with `s_i = +1` and
-//!   `> 0` with `s_i = -1` given the other axes; otherwise a transversal crossing, kind
-//!   `switch`);
+//!   beta_i` (an option, off by default) and the joint equivalent control at the origin lies
+//!   in `[-1, 1]`) and `s_i sigma_i` (sliding line reached: the joint decision below, kind
+//!   `slide_start` or `switch`);
 //! * sliding axis: `side_i e1_i` (kind `slide_end` at the corner `(0, -+beta_i)`, then
 //!   `sigma-`/`sigma+` as in SPEC §2) and `1 -+ s_i` (the equivalent control leaves
 //!   `[-1, 1]`: kind `slide_exit`, then the free mode of the bound reached);
 //! * `rest` axis: `1 -+ s_i` only.
 //!
+//! **Joint Filippov decision** (`filippov`): when a line is reached, the roles of that axis, of
+//! any free axis on its own line at that instant and of every sliding axis are decided together
+//! (each slides with `e2_i' = 0` and `s_i` in `[-1, 1]`, or is free with a relay `s_i = +-1`
+//! such that `s_i e2_i' > 0`), by enumerating the `3^|C|` assignments of the candidate set `C`
+//! (at most six axes). Several consistent assignments: the largest sliding set, then an event
+//! `ambiguous`; none: the axis crosses (`switch`), then an event `inconsistent`. After a slide
+//! exit the remaining sliding axes are decided the same way.
+//!
+//! **Accumulations** (`accumulation`): when the recent events repeat a pattern whose periods
+//! shrink geometrically (ratio `rho <= 0.95`) and the remaining time `tau = P0 rho / (1 - rho)`
+//! of the series is at most `1e-9 max(1, t)` s, every axis of the pattern is put on its limit
+//! set (its origin or its line) and the roles are decided jointly there (events
+//! `accumulation`); with no consistent assignment the run stops with status `unresolved`.
+//!
 //! Every run stops with a status: `end` at `t_end`, `max_events` (the oscillation phase of
 //! each axis has ~`exp(b t/3)` switches up to `t`), `max_steps`, `step_size_underflow`,
-//! `non_finite` (the state or the field stopped being finite: an exploding plant), or
+//! `non_finite` (the state or the field stopped being finite: an exploding plant),
+//! `unresolved` (above), or
 //! `interrupted` (the cancellation token of [`simulate_until`], polled before every step,
 //! was set).
 
+mod accumulation;
+mod filippov;
 mod locate;
 mod machine;
 mod step;
@@ -87,11 +103,24 @@ pub enum Kind {
     /// Terminal: the cancellation token of [`simulate_until`] was set (polled before every
     /// step).
     Interrupted = 12,
+    /// A geometric accumulation of switchings was detected (module docs): the axis is put
+    /// on its limit set (its sliding line or its origin) at the accumulation point and the
+    /// sliding set is decided jointly there (one event per axis of the accumulation).
+    Accumulation = 13,
+    /// Several sliding sets were consistent at the previous event; the rule's choice (the
+    /// largest set, module docs) was taken.
+    Ambiguous = 14,
+    /// No sliding set was consistent at the previous event; the fallback was taken (the axis
+    /// crossed its line, the sliding axes kept sliding).
+    Inconsistent = 15,
+    /// Terminal: an accumulation of switchings was detected and no sliding set is consistent
+    /// at its limit; the run stops there.
+    Unresolved = 16,
 }
 
 impl Kind {
     /// All kinds, indexed by code.
-    pub const ALL: [Kind; 13] = [
+    pub const ALL: [Kind; 17] = [
         Kind::Start,
         Kind::Switch,
         Kind::Axis,
@@ -105,6 +134,10 @@ impl Kind {
         Kind::StepSizeUnderflow,
         Kind::NonFinite,
         Kind::Interrupted,
+        Kind::Accumulation,
+        Kind::Ambiguous,
+        Kind::Inconsistent,
+        Kind::Unresolved,
     ];
 
     /// Stable name (`"switch"`, `"slide_exit"`, `"non_finite"`, ...).
@@ -123,12 +156,25 @@ impl Kind {
             Kind::StepSizeUnderflow => "step_size_underflow",
             Kind::NonFinite => "non_finite",
             Kind::Interrupted => "interrupted",
+            Kind::Accumulation => "accumulation",
+            Kind::Ambiguous => "ambiguous",
+            Kind::Inconsistent => "inconsistent",
+            Kind::Unresolved => "unresolved",
         }
     }
 
     /// `true` for the statuses that end a run.
     pub fn is_terminal(self) -> bool {
-        (self as u8) >= (Kind::End as u8)
+        matches!(
+            self,
+            Kind::End
+                | Kind::MaxEvents
+                | Kind::MaxSteps
+                | Kind::StepSizeUnderflow
+                | Kind::NonFinite
+                | Kind::Interrupted
+                | Kind::Unresolved
+        )
     }
 }
 
@@ -144,9 +190,12 @@ pub struct Options {
     rest_fraction: f64,
 }
 
-/// Default `rest_fraction`: far below any speed the oscillation of a decoupled axis reaches
-/// within a realistic event budget (its crossing speeds decay like `3 alpha/(2 b n)`).
-pub const DEFAULT_REST_FRACTION: f64 = 1e-9;
+/// Default `rest_fraction`: 0, the rest rule off. Accumulations of switchings are detected
+/// and continued without it (module docs); a positive value (e.g. `1e-9`, far below any
+/// speed the oscillation of a decoupled axis reaches within a realistic event budget: its
+/// crossing speeds decay like `3 alpha/(2 b n)`) puts an axis at rest at the first crossing
+/// slow enough.
+pub const DEFAULT_REST_FRACTION: f64 = 0.0;
 
 impl Options {
     /// Sets the fraction of `beta_i` below which an axis crossing puts the axis at rest

@@ -5,6 +5,7 @@
 
 use super::super::control::{ClosedLoop, check_vector};
 use super::super::dop853;
+use super::accumulation::{History, time_tolerance};
 use super::locate::{Found, locate};
 use super::machine::{AxisState, Machine, Stop};
 use super::step::{Accepted, ulp};
@@ -51,6 +52,8 @@ pub(super) struct Stepper<'o, 'l, 'a> {
     recorded: u64,
     /// Step attempts.
     pub(super) steps: u64,
+    /// The recent events, for the detection of accumulations.
+    history: History,
 }
 
 /// The error of a field that is not finite at the initial state.
@@ -180,6 +183,7 @@ impl<'o, 'l, 'a> Stepper<'o, 'l, 'a> {
             next_sample,
             recorded: 0,
             steps: 0,
+            history: History::new(n),
         })
     }
 
@@ -266,26 +270,52 @@ impl<'o, 'l, 'a> Stepper<'o, 'l, 'a> {
     }
 
     /// Applies the event found on `step`: the state there with the event's constraint
-    /// imposed, the new discrete state, the event recorded, and the field from there.
+    /// imposed, the new discrete state, the events recorded, and the field from there. When
+    /// the recent events form a geometric accumulation whose remaining time is within the
+    /// tolerance ([`super::accumulation`]), the continuation at its limit follows at the same
+    /// instant (status `unresolved` when no sliding set is consistent there).
     fn apply(&mut self, event: Found, step: &Accepted) -> Result<(), Halt> {
         let (axis, which) = self.m.functions[event.function];
         let mut y = step.state(event.t);
         let t = step.field_time(event.t);
-        let kind = self.m.transition(axis, which, t, &mut y)?;
+        let kinds = self.m.transition(axis, which, t, &mut y)?;
         self.t = t;
         self.y = y;
-        let (q, dq) = self.m.absolute(self.t, &self.y);
-        self.events.push(Event {
-            t,
-            axis: Some(axis),
-            kind,
-            q,
-            dq,
-            modes: self.m.modes(),
-        });
-        self.recorded += 1;
+        self.record(&kinds);
+        self.history.push(t, axis, which);
+        if let Some(series) = self.history.detect(self.m.dof(), time_tolerance(t)) {
+            let mut y = self.y.clone();
+            match self.m.accumulate(&series.limits, t, &mut y)? {
+                Some(kinds) => {
+                    self.y = y;
+                    self.record(&kinds);
+                    self.history.clear();
+                }
+                None => return Err(Halt::Status(Kind::Unresolved)),
+            }
+        }
         self.f0 = self.m.rhs(self.t, &self.y)?;
         Ok(())
+    }
+
+    /// Records the events `(axis, kind)` at the current state, at most up to `max_events`
+    /// (the run then stops with that status before its next step, so a run never stores more
+    /// events than [`crate::robot::check_memory`] counts).
+    fn record(&mut self, kinds: &[(usize, Kind)]) {
+        let (q, dq) = self.m.absolute(self.t, &self.y);
+        let room = self.options.max_events.saturating_sub(self.recorded);
+        let room = usize::try_from(room).unwrap_or(usize::MAX);
+        for &(axis, kind) in kinds.iter().take(room) {
+            self.events.push(Event {
+                t: self.t,
+                axis: Some(axis),
+                kind,
+                q: q.clone(),
+                dq: dq.clone(),
+                modes: self.m.modes(),
+            });
+            self.recorded += 1;
+        }
     }
 
     /// Moves to the end of a step without event (the field there is its last stage, or the

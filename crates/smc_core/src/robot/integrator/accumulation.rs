@@ -1,0 +1,163 @@
+//! Detection of a geometric accumulation of switchings (a Zeno point) from the recent events.
+//!
+//! The events are logged as signatures `(axis, which event function)` with their times. An
+//! accumulation is a pattern of period `p` (`1 <= p <= 4n`) repeated over the last three periods
+//! whose durations `P2 > P1 > P0` (newest last) shrink geometrically: `rho_a = P0/P1` and
+//! `rho_b = P1/P2` both at most [`RATIO_MAX`] and within [`RATIO_SPREAD`] of each other. With
+//! `rho = max(rho_a, rho_b)` the remaining switchings take
+//!
+//! `tau = P0 (rho + rho^2 + ...) = P0 rho / (1 - rho)`,
+//!
+//! so the accumulation point is `t* in [t, t + tau]` (within the geometric model). The
+//! continuation is taken once `tau <= tol_t` ([`time_tolerance`]): every axis of the pattern is
+//! put on its limit set at the current time (the origin `e = 0` if the pattern has an axis
+//! crossing of it, otherwise its sliding line), which moves the state by at most the axis's
+//! current excursion from that set (itself shrinking with the series) and the time by at most
+//! `tau`; the sliding set is then decided jointly ([`super::filippov`]). A slowly decaying
+//! oscillation (a decoupled axis: crossing intervals ~ `1/k`) never reaches `tau <= tol_t`
+//! within any event budget, so the exact engine's runs are unaffected.
+
+use super::machine::Which;
+use std::collections::VecDeque;
+
+/// Largest period ratio of a geometric accumulation.
+pub(super) const RATIO_MAX: f64 = 0.95;
+/// Largest difference of the two period ratios.
+pub(super) const RATIO_SPREAD: f64 = 0.05;
+
+/// The time within which the remaining switchings of a detected series must fit before the
+/// continuation: `1e-9 max(1, t)` s (a few thousand ulps of `t` above the event-location
+/// resolution, far below any time scale of the plant).
+pub(super) fn time_tolerance(t: f64) -> f64 {
+    1e-9 * t.abs().max(1.0)
+}
+
+/// A detected accumulation.
+#[derive(Debug, Clone, PartialEq)]
+pub(super) struct Series {
+    /// Remaining time of the series, s (the accumulation point is within it).
+    pub(super) tau: f64,
+    /// The axes of the pattern and their limit set (`true`: the origin, `false`: the line).
+    pub(super) limits: Vec<(usize, bool)>,
+}
+
+/// The recent events, newest last.
+#[derive(Debug, Clone, Default)]
+pub(super) struct History {
+    log: VecDeque<(f64, usize, Which)>,
+    cap: usize,
+}
+
+impl History {
+    /// A log long enough for three periods of up to `4n` events.
+    pub(super) fn new(n: usize) -> Self {
+        Self {
+            log: VecDeque::new(),
+            cap: 12 * n + 1,
+        }
+    }
+
+    pub(super) fn push(&mut self, t: f64, axis: usize, which: Which) {
+        if self.log.len() == self.cap {
+            self.log.pop_front();
+        }
+        self.log.push_back((t, axis, which));
+    }
+
+    pub(super) fn clear(&mut self) {
+        self.log.clear();
+    }
+
+    /// The geometric series ending at the newest event, if any, and whether its remaining time
+    /// is within `tol_t` (module docs); the shortest period that fits is taken.
+    pub(super) fn detect(&self, n: usize, tol_t: f64) -> Option<Series> {
+        let len = self.log.len();
+        let at = |k: usize| self.log[len - 1 - k];
+        for p in 1..=(4 * n) {
+            if len < 3 * p + 1 {
+                break;
+            }
+            if (0..2 * p).any(|k| (at(k).1, at(k).2) != (at(k + p).1, at(k + p).2)) {
+                continue;
+            }
+            let period = |m: usize| at(m * p).0 - at((m + 1) * p).0;
+            let (p0, p1, p2) = (period(0), period(1), period(2));
+            if !(p0 > 0.0 && p1 > p0 && p2 > p1) {
+                continue;
+            }
+            let (ra, rb) = (p0 / p1, p1 / p2);
+            if ra > RATIO_MAX || rb > RATIO_MAX || (ra - rb).abs() > RATIO_SPREAD {
+                continue;
+            }
+            let rho = ra.max(rb);
+            let tau = p0 * rho / (1.0 - rho);
+            if tau > tol_t {
+                return None;
+            }
+            let mut limits: Vec<(usize, bool)> = Vec::new();
+            for k in 0..p {
+                let (_, axis, which) = at(k);
+                let origin = which == Which::Cross;
+                match limits.iter_mut().find(|l| l.0 == axis) {
+                    Some(l) => l.1 |= origin,
+                    None => limits.push((axis, origin)),
+                }
+            }
+            limits.sort_unstable();
+            return Some(Series { tau, limits });
+        }
+        None
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn log(times: &[f64], sigs: &[(usize, Which)]) -> History {
+        let mut h = History::new(2);
+        for (k, &t) in times.iter().enumerate() {
+            let (a, w) = sigs[k % sigs.len()];
+            h.push(t, a, w);
+        }
+        h
+    }
+
+    /// Two axes alternating with periods halving: detected once the remaining time
+    /// `P0 rho / (1 - rho) = P0` is within the tolerance, with axis 0 at its origin (axis
+    /// crossings) and axis 1 on its line.
+    #[test]
+    fn a_halving_series_is_detected_with_its_limits() {
+        let sigs = [(0, Which::Cross), (1, Which::Sigma)];
+        let mut t = vec![0.0];
+        let mut dt = 1e-6;
+        for _ in 0..40 {
+            let last = t[t.len() - 1];
+            t.push(last + 0.3 * dt);
+            t.push(last + dt);
+            dt *= 0.5;
+        }
+        let h = log(&t, &sigs);
+        let s = h.detect(2, 1e-9).unwrap();
+        assert_eq!(s.limits, vec![(0, true), (1, false)]);
+        let remaining = 2e-6 - (t[t.len() - 1]);
+        assert!(
+            (s.tau - remaining).abs() <= 1e-3 * remaining,
+            "{} vs {remaining}",
+            s.tau
+        );
+        // Too early: the same series cut after six periods (remaining time 3e-8 s).
+        let early = log(&t[..13], &sigs);
+        assert_eq!(early.detect(2, 1e-9), None);
+    }
+
+    /// Intervals decaying like `1/k` (a decoupled oscillation) are never a geometric series.
+    #[test]
+    fn a_harmonic_decay_is_not_an_accumulation() {
+        let mut t = vec![0.0];
+        for k in 1u32..200 {
+            t.push(t[t.len() - 1] + 1e-12 / f64::from(k));
+        }
+        assert_eq!(log(&t, &[(0, Which::Cross)]).detect(1, 1.0), None);
+    }
+}
