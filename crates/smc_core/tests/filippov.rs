@@ -34,12 +34,16 @@ const BETA: f64 = 0.5;
 const V0: f64 = 1.5;
 
 fn run(p: f64, t_end: f64, samples: Vec<f64>) -> smc_core::robot::Run {
+    run_with(p, t_end, samples, 10_000)
+}
+
+fn run_with(p: f64, t_end: f64, samples: Vec<f64>, max_events: u64) -> smc_core::robot::Run {
     let plant = Coupled(p);
     let nominal = Coupled(0.0);
     let axis = Axis::new(B, ALPHA, BETA, 0.0).unwrap();
     let refs: Vec<AxisReference> = vec![Box::new(0.0), Box::new(0.0)];
     let lp = ClosedLoop::new(&plant, &nominal, vec![axis, axis], refs, None).unwrap();
-    let o = RobotOptions::new(t_end, 1e-12, 1e-14, 10_000, 100_000, samples)
+    let o = RobotOptions::new(t_end, 1e-12, 1e-14, max_events, 100_000, samples)
         .unwrap()
         .with_rest_fraction(0.0)
         .unwrap();
@@ -132,4 +136,15 @@ fn simultaneous_entries_on_a_decoupled_plant_are_the_exact_engine() {
             assert!((a.t - b.t).abs() < 1e-8, "axis {i}: {} vs {}", a.t, b.t);
         }
     }
+}
+
+/// An event that changes two axes at once never stores more than `max_events` events (the
+/// bound the memory check counts): with `max_events = 1` the joint entry keeps its first
+/// event and the run stops with `max_events` at that instant.
+#[test]
+fn a_joint_event_stays_within_max_events() {
+    let r = run_with(0.8, 1.2, vec![], 1);
+    let kinds: Vec<Kind> = r.events.iter().map(|e| e.kind).collect();
+    assert_eq!(kinds, vec![Kind::Start, Kind::SlideStart, Kind::MaxEvents]);
+    assert_eq!(r.events[2].modes, vec![Mode::SlideMinus, Mode::SlideMinus]);
 }
