@@ -580,6 +580,19 @@ def _digital_sweep(cfg: SweepConfig, n: int, out: Path, ns: argparse.Namespace, 
 
 
 # -- the parser ---------------------------------------------------------------------------
+# -- explore ------------------------------------------------------------------------------
+def cmd_explore(ns: argparse.Namespace) -> int:
+    from .explore import serve
+
+    if not 0 <= ns.port <= 65535:
+        raise ValueError(f"--port must be in 0..65535, got {ns.port}")
+    return serve(ns.port, ns.host, open_browser=not ns.no_browser, announce=_announce)
+
+
+def _announce(url: str) -> None:
+    print(f"{PROG} explore: serving the phase-plane explorer at {url} (Ctrl-C stops)", flush=True)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``cruise-smc`` (all subcommands)."""
     from . import __version__
@@ -734,6 +747,17 @@ def build_parser() -> argparse.ArgumentParser:
         "Ctrl-C): only the chunks not completed run; same config and --n",
     )
     p.set_defaults(func=cmd_sweep)
+
+    p = sub.add_parser(
+        "explore",
+        help="interactive phase-plane explorer in the browser (needs the explore extra)",
+        description="Serve the phase-plane explorer (cruise_smc.explore, Bokeh) on this machine "
+        "and open it in the browser; everything is served locally. Ctrl-C stops it.",
+    )
+    p.add_argument("--port", type=int, default=5006, help="port (default 5006; 0: any free)")
+    p.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1)")
+    p.add_argument("--no-browser", action="store_true", help="do not open a browser")
+    p.set_defaults(func=cmd_explore)
     return parser
 
 
