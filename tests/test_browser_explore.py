@@ -118,6 +118,7 @@ def test_explorer_in_chromium(server: dict[str, Any], browser: Any, tmp_path: Pa
         status = page.locator("span.status")
         status.wait_for()
         assert "300\N{MULTIPLICATION SIGN}300 basins" in status.inner_text()
+        assert "Theorem 5 holds" in page.locator("span.theorem5-ok").inner_text()
         page.screenshot(path=SHOTS / "explore-start.png")
 
         # Move the beta slider (the third) to the left: the map is recomputed.
@@ -173,7 +174,8 @@ def test_explorer_in_chromium(server: dict[str, Any], browser: Any, tmp_path: Pa
         assert cfg.engine == "exact" and cfg.spec["beta"] == beta and cfg.spec["b"] == b
         with page.expect_download() as dl:
             page.get_by_role("button", name="PNG of the view").click()
-        png = Path(dl.value.path()).read_bytes()
+        dl.value.save_as(SHOTS / "explore-view.png")  # the PNG export itself
+        png = (SHOTS / "explore-view.png").read_bytes()
         assert png.startswith(b"\x89PNG\r\n\x1a\n") and len(png) > 10_000
 
         # The digital implementation drawn over the run.

@@ -5,6 +5,7 @@ Python (the browser test, tests/test_browser_explore.py, drives it in chromium).
 from __future__ import annotations
 
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -163,6 +164,7 @@ def test_the_layout_runs_a_clicked_start_and_shows_its_outcomes(explorer: object
     assert e.plots.visible and not e.message.visible
     assert e.basin_src.data["image"][0].shape == (300, 300)
     assert "300\N{MULTIPLICATION SIGN}300 basins" in e.status.text
+    assert "Theorem 5 holds" in e.status.text
     r = e.add_start(0.5, 1.5)
     assert r is not None
     ref = cs.simulate(e.params.axis(), (0.5, 1.5), 10.0, settle_tol=1e-3)
@@ -231,3 +233,31 @@ def test_recompute_is_recorded(explorer: object) -> None:
     e.update()
     assert e.last_ms > 0 and math.isfinite(e.last_ms)
     assert f"data-ms='{e.last_ms:.3f}'" in e.status.text
+
+
+def test_show_embeds_the_app_in_a_notebook(monkeypatch: pytest.MonkeyPatch) -> None:
+    """``cruise_smc.explore.show()`` in a Jupyter kernel: BokehJS inline, the app served by a
+    Bokeh server in the kernel on localhost (its autoload script in the cell's output)."""
+    pytest.importorskip("bokeh")
+    nbformat = pytest.importorskip("nbformat")
+    nbclient = pytest.importorskip("nbclient")
+    pytest.importorskip("ipykernel")
+    monkeypatch.setenv("JUPYTER_PLATFORM_DIRS", "1")
+    nb = nbformat.v4.new_notebook()
+    nb.cells = [
+        nbformat.v4.new_code_cell(
+            "import cruise_smc.explore\ncruise_smc.explore.show(notebook_url='localhost:8888')"
+        )
+    ]
+    nbclient.NotebookClient(nb, timeout=300, kernel_name="python3").execute()
+    outputs = nb.cells[0].outputs
+    assert not [o for o in outputs if o.output_type == "error"], outputs
+    data = [o["data"] for o in outputs if "data" in o]
+    html = "".join(d.get("text/html", "") for d in data)
+    # The app from the kernel's server, without resources of its own (resources=none) ...
+    assert re.search(r"'GET', \"http://localhost:\d+/autoload\.js\?[^\"]*resources=none", html), (
+        html
+    )
+    # ... because BokehJS came inline before it: its whole bundle is in the output.
+    js = "".join(d.get("application/javascript", "") for d in data)
+    assert len(js) > 1_000_000 and "cdn.bokeh.org/bokeh/release/bokeh-" not in html

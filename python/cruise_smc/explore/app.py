@@ -530,7 +530,10 @@ class Explorer:
     def _show_status(self) -> None:
         p, fr = self.params, self._view.fractions()
         shares = ", ".join(f"{model.BASIN_NAMES[b]} {fr[b]:.1%}" for b in Basin)
+        margin = p.b * p.beta + abs(p.d)
         self.status.text = (
+            f"<span class='theorem5-ok'>Theorem 5 holds: α = {p.alpha:.4g} > bβ + |d| = "
+            f"{margin:.4g} rad/s²</span><br>"
             f"<span class='status' data-ms='{self.last_ms:.3f}'>{p.n}×{p.n} basins "
             f"({'exact simulation' if p.exact_basins else 'γ formulas'}) and {len(self.runs)} "
             f"run(s) in {self.last_ms:.1f} ms (last recompute); {shares}</span>"
