@@ -261,3 +261,16 @@ def test_show_embeds_the_app_in_a_notebook(monkeypatch: pytest.MonkeyPatch) -> N
     # ... because BokehJS came inline before it: its whole bundle is in the output.
     js = "".join(d.get("application/javascript", "") for d in data)
     assert len(js) > 1_000_000 and "cdn.bokeh.org/bokeh/release/bokeh-" not in html
+
+
+def test_the_explore_command_reports_a_port_in_use(capsys: pytest.CaptureFixture[str]) -> None:
+    pytest.importorskip("bokeh")
+    import socket
+
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        assert main(["explore", "--port", str(port), "--no-browser"]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith("cruise-smc: error: ") and "in use" in err.lower(), err

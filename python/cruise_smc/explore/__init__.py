@@ -52,6 +52,8 @@ def serve(
     """Serve the explorer at ``http://host:port/`` until Ctrl-C (then return 0).
 
     ``port=0`` takes a free port; ``announce`` is given the URL once the server listens.
+    Browser connections are accepted for the names of ``host`` (``localhost`` and
+    ``127.0.0.1`` alike); with ``host="0.0.0.0"`` (every interface) for any name.
     BokehJS is served by this server from the installed Bokeh (``resources="server"``,
     whatever ``BOKEH_RESOURCES`` says).
 
@@ -67,17 +69,22 @@ def serve(
     from bokeh.settings import settings
 
     settings.resources.set_value("server")
-    if port == 0:
-        port = _free_port(host)
-    names = {host, "localhost", "127.0.0.1"} if host in ("localhost", "127.0.0.1") else {host}
+    port = _free_port(host) if port == 0 else _check_port(host, port)
+    bracketed = f"[{host}]" if ":" in host else host  # an IPv6 address in a URL
+    if host in ("0.0.0.0", "::", ""):
+        names = {"*"}  # every address of this machine: any name the browser uses for it
+    elif host in ("localhost", "127.0.0.1"):
+        names = {"localhost", "127.0.0.1"}
+    else:
+        names = {bracketed}
     server = Server(
         {"/": application()},
         port=port,
         address=host,
-        allow_websocket_origin=sorted(f"{name}:{port}" for name in names),
+        allow_websocket_origin=sorted(n if n == "*" else f"{n}:{port}" for n in names),
         num_procs=1,
     )
-    url = f"http://{host}:{server.port}/"
+    url = f"http://{bracketed}:{server.port}/"
     server.start()
     announce(url)
     if open_browser:
@@ -97,6 +104,24 @@ def _free_port(host: str) -> int:
     with socket.socket(socket.AF_INET6 if ":" in host else socket.AF_INET) as sock:
         sock.bind((host, 0))
         port: int = sock.getsockname()[1]
+    return port
+
+
+def _check_port(host: str, port: int) -> int:
+    """``port`` when it can be bound on ``host`` (before the server tries: tornado leaves a
+    socket open when its bind fails).
+
+    Raises
+    ------
+    OSError
+        Naming the address and the reason (``Address already in use``).
+    """
+    with socket.socket(socket.AF_INET6 if ":" in host else socket.AF_INET) as sock:
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)  # as the server binds
+        try:
+            sock.bind((host, port))
+        except OSError as exc:
+            raise OSError(f"cannot serve on {host}:{port}: {exc.strerror or exc}") from exc
     return port
 
 
