@@ -45,6 +45,7 @@ PAGES = {
     "index.html": "text",
     "theory/basins.html": "display math",
     "tutorials/first_trajectory.html": "figure",
+    "tutorials/explorer.html": "figure",
     "api/cruise_smc.html": "api",
 }
 
