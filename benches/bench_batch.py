@@ -2,12 +2,13 @@
 
 Run from the repository root after ``pip install .``:
 
-    python benches/bench_batch.py
+    python benches/bench_batch.py [--no-record]
 
 It builds and runs ``cargo run --release -p smc_benches --bin batch_throughput`` for the Rust
 timing, times ``cruise_smc.classify`` on the same 1e6 starts (the 1000 x 1000 grid as flat
 per-sample arrays, as the Rust side gets them) in this process, checks that both give the same
-basin counts, and prints the ratio (target: Python within 10%). Broadcasting a grid from
+basin counts, and prints the ratio (target: Python within 10%); the timings go to section
+``batch`` of ``benches/results.json`` (see ``benches/results.py``). Broadcasting a grid from
 ``(1, n)`` and ``(n, 1)`` arrays adds the cost of materialising the per-sample inputs.
 """
 
@@ -17,10 +18,14 @@ import os
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
 import cruise_smc as cs
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import results
 
 
 def rust(threads: int) -> tuple[float, list[int]]:
@@ -68,6 +73,7 @@ def main() -> int:
     )
     print(f"{'threads':>8} {'rust [s]':>10} {'python [s]':>11} {'ratio':>7} {'Mclass/s (py)':>14}")
     worst = 0.0
+    rows = []
     for threads in sorted({1, cores}):
         tr, cr = rust(threads)
         tp, cp = python(threads)
@@ -76,8 +82,11 @@ def main() -> int:
             return 1
         ratio = tp / tr
         worst = max(worst, ratio)
+        rows.append({"threads": threads, "rust_s": tr, "python_s": tp, "basin_counts": cp})
         print(f"{threads:>8} {tr:>10.4f} {tp:>11.4f} {ratio:>7.3f} {1e6 / tp / 1e6:>14.2f}")
     print(f"python/rust worst ratio {worst:.3f} (target <= 1.10)")
+    if "--no-record" not in sys.argv[1:]:
+        results.record("batch", "python benches/bench_batch.py", {"rows": rows})
     return 0
 
 

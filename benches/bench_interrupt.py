@@ -7,6 +7,9 @@ returns (or raises) is read from the system's monotonic clock. Prints one table 
 point: median and maximum over ``--repeat`` runs.
 
 Run: ``python benches/bench_interrupt.py [--repeat 5] [--delay 1.0] [--only NAME ...]``
+
+A full run (no ``--only``) records its rows in ``benches/results.json`` (section ``interrupt``;
+``--no-record`` to skip), from which ``benches/tables.py`` writes the README's table.
 """
 
 from __future__ import annotations
@@ -18,6 +21,8 @@ import tempfile
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import results
 from sigint import (
     CASES,
     DIGITAL_SWEEP_TOML,
@@ -27,6 +32,35 @@ from sigint import (
     interrupt,
     reproduce_case,
 )
+
+# What each case runs (the README's table shows these labels).
+LABELS = {
+    "cs.simulate": "`cs.simulate` (a run of 3 x 10^7 events)",
+    "cs.run_batch": "`cs.run_batch` (runs of 10^6 events each)",
+    "cs.run_batch (inside a sample)": (
+        "`cs.run_batch`, two samples of 3 x 10^7 events (stopped inside a sample)"
+    ),
+    "cs.classify": "`cs.classify` (10^7 states)",
+    "cs.basin_map": "`cs.basin_map` (3200 x 3200)",
+    "cs.classify_analytic": "`cs.classify_analytic` (5 x 10^7 states)",
+    "monte_carlo": "`monte_carlo`",
+    "monte_carlo (Dask)": "`monte_carlo` on Dask (local cluster)",
+    "cruise-smc sweep": "`cruise-smc sweep` (to `main` returning, partial Parquet written)",
+    "cruise-smc basin": "`cruise-smc basin`",
+    "robot.simulate": "`robot.simulate` (a stiff Cartesian robot, ~40 us per step)",
+    "robot.simulate (PythonModel)": (
+        "`robot.simulate` with a `PythonModel` (callbacks into Python, ~1 ms per step)"
+    ),
+    "cruise-smc reproduce": "`cruise-smc reproduce` (in a Monte Carlo step; to `main` returning)",
+    "cruise-smc simulate": "`cruise-smc simulate` (3 x 10^7 events; to `main` returning)",
+    "dg.simulate": "`digital.simulate` (1.5 x 10^7 samples)",
+    "dg.run_chunk": "`digital.run_chunk` (rows of 3 x 10^7 samples, cut inside the runs)",
+    "dg.monte_carlo": "`digital.monte_carlo` (one thread)",
+    "dg.monte_carlo (Dask)": "`digital.monte_carlo` on Dask (local cluster)",
+    "cruise-smc sweep digital": (
+        "`cruise-smc sweep` digital (to `main` returning, partial Parquet written)"
+    ),
+}
 
 
 def cases(tmp: Path) -> dict[str, str]:
@@ -75,7 +109,9 @@ def main() -> None:
     p.add_argument("--repeat", type=int, default=5)
     p.add_argument("--delay", type=float, default=1.0, help="seconds from start to SIGINT")
     p.add_argument("--only", nargs="+", help="entry points to time (default all)")
+    p.add_argument("--no-record", action="store_true", help="do not write benches/results.json")
     ns = p.parse_args()
+    rows = []
     with tempfile.TemporaryDirectory() as d:
         table = cases(Path(d))
         print(f"{'entry point':30s} {'median (ms)':>12s} {'max (ms)':>10s}  runs")
@@ -92,6 +128,22 @@ def main() -> None:
                 f"{name:30s} {statistics.median(times):12.1f} {max(times):10.1f}  {len(times)}",
                 flush=True,
             )
+            rows.append(
+                {
+                    "name": name,
+                    "label": LABELS[name],
+                    "median_ms": statistics.median(times),
+                    "max_ms": max(times),
+                    "runs": len(times),
+                }
+            )
+    if not ns.only and not ns.no_record:
+        results.record(
+            "interrupt",
+            f"python benches/bench_interrupt.py --repeat {ns.repeat} --delay {ns.delay}",
+            {"rows": rows},
+            packages=("distributed",),
+        )
 
 
 if __name__ == "__main__":

@@ -5,9 +5,12 @@ Run from the repository root after ``pip install .`` and
 their rows are skipped with a note when they do not import):
 
     python benches/side_by_side.py [--markdown results.md] [--reference PATH] [--quick]
+                                   [--no-record]
 
 Everything runs in this one process on the same inputs, and the script exits 0 whatever the
-numbers are (it is a benchmark, not a test). It prints the machine, two tables, the speed
+numbers are (it is a benchmark, not a test). Its rows, ratios and targets go to section
+``side_by_side`` of ``benches/results.json``, from which ``benches/tables.py`` writes the
+README's and the docs' tables. It prints the machine, two tables, the speed
 ratios and PASS/FAIL for the targets of SPEC §8.
 
 A. One trajectory: the torsional plant of SPEC §5 (Example 9), ``b = 0.05/0.0206``,
@@ -59,6 +62,13 @@ speed ratio is taken against ``cruise_smc.classify`` on the same grid (all cores
 
 - ``cruise_smc.classify`` (exact simulation up to the label), all cores and ``threads=1``, on
   the fast grid (1000 x 1000) and on the smaller grids of the peers.
+- ``cruise_smc.classify`` on the fast grid given as a row ``(1, n)`` and a column ``(n, 1)``
+  (broadcast: read in place by strides, no per-sample inputs made) and
+  ``cruise_smc.basin_map`` on the same grid.
+- Numba, classical RK4 with ``dt = 1e-2`` in a ``prange`` loop over the same points as the
+  fast grid (all cores), the control held over each step (evaluated inside the stages it
+  chatters on the sliding line and the crossing is never seen), labelled by the rules of the
+  Euler peer below: the fast fixed-step classifier one would write, and its mismatches.
 - Numba, fixed-step explicit Euler per sample (``dt = 1e-4``) in a ``prange`` loop over the
   samples (all cores): the control is evaluated at every step as in A.4, and a sample is
   labelled when ``x1`` changes sign with ``|x2| <= beta`` (T) or when ``x2`` crosses the sliding
@@ -78,15 +88,17 @@ speed ratio is taken against ``cruise_smc.classify`` on the same grid (all cores
   is fed in fixed-size chunks, so one compilation serves any grid; compile time is excluded.
 - The careful SciPy peer of A.2 per sample (stopped at the label), on a small grid.
 
-Targets (SPEC §8 / issue 7), each printed as PASS/FAIL:
+Targets (SPEC §8, issues 7 and 21), each printed as PASS/FAIL:
 
-- the exact engine (``cruise_smc.simulate``) >= 3000x faster than the careful peer at
-  ``rtol = 1e-10`` on the trajectory of A;
+- the exact engine (``cruise_smc.simulate``) >= 6000x faster than the careful peer at
+  ``rtol = 1e-10`` on the trajectory of A (issue 21; SPEC §8 asked for 3000x);
 - at >= 1000x smaller error (error ratio ``err_peer / max(err_engine, 1e-16)``: the engine's
   error is at the level of float64 rounding, so it is floored at 1e-16);
 - the peer at ``rtol = 1e-13`` still >= 1000x the engine's error;
 - ``cruise_smc.classify`` on one thread >= 3e6 classifications/s (the Rust target; the
-  Python batch path is within 10% of it, see ``benches/bench_batch.py``).
+  Python batch path is within 10% of it, see ``benches/bench_batch.py``);
+- ``cruise_smc.classify`` (flat and broadcast) and ``cruise_smc.basin_map`` >= 6x the Numba
+  RK4 peer on the same points, with zero mismatches (issue 21).
 
 The machine is a shared 2-core VM: compare ratios within one run, not absolute times across
 runs.
@@ -103,7 +115,7 @@ import platform
 import sys
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
@@ -113,6 +125,9 @@ from scipy.integrate import solve_ivp
 
 import cruise_smc as cs
 from cruise_smc import _core
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import results
 
 DEFAULT_REFERENCE = Path(__file__).resolve().parents[1] / "tests" / "data" / "axis_events.json"
 X0 = (0.5, 1.5)
@@ -440,8 +455,8 @@ def euler_numpy(dt: float) -> tuple[np.ndarray, np.ndarray]:
 # ----------------------------------------------------------------------------------------------
 # Numba (optional)
 # ----------------------------------------------------------------------------------------------
-def build_numba() -> tuple[Any, Any, Any] | str:
-    """(euler, classify, numba module), or the reason why Numba is not available."""
+def build_numba() -> tuple[Any, Any, Any, Any] | str:
+    """(euler, classify, numba module, RK4 classify), or why Numba is not available."""
     try:
         import numba
         from numba import njit, prange
@@ -467,7 +482,24 @@ def build_numba() -> tuple[Any, Any, Any] | str:
         return x1, x2, switches
 
     @njit(inline="always")
-    def label_one(x1, x2, dt, b, alpha, beta, d, n_max):  # type: ignore[no-untyped-def]
+    def step(x1, x2, u, dt, b, d, rk4):  # type: ignore[no-untyped-def]
+        """One step with u held: explicit Euler, or classical RK4 (evaluated inside the
+        stages, the sign would chatter on the sliding line and the crossing never be seen)."""
+        if not rk4:
+            return x1 + dt * x2, x2 + dt * (-b * x2 + u + d)
+        k1 = -b * x2 + u + d
+        v2 = x2 + 0.5 * dt * k1
+        k2 = -b * v2 + u + d
+        v3 = x2 + 0.5 * dt * k2
+        k3 = -b * v3 + u + d
+        v4 = x2 + dt * k3
+        k4 = -b * v4 + u + d
+        return x1 + dt / 6.0 * (x2 + 2.0 * v2 + 2.0 * v3 + v4), x2 + dt / 6.0 * (
+            k1 + 2.0 * k2 + 2.0 * k3 + k4
+        )
+
+    @njit(inline="always")
+    def label_one(x1, x2, dt, b, alpha, beta, d, n_max, rk4):  # type: ignore[no-untyped-def]
         if x1 == 0.0 and abs(x2) <= beta:
             return 2
         if x1 > 0.0 and x2 == -beta:
@@ -476,8 +508,7 @@ def build_numba() -> tuple[Any, Any, Any] | str:
             return 1
         for _ in range(n_max):
             u = -alpha * sgn(beta * sgn(x1) + x2)
-            n1 = x1 + dt * x2
-            n2 = x2 + dt * (-b * x2 + u + d)
+            n1, n2 = step(x1, x2, u, dt, b, d, rk4)
             if n1 > 0.0:
                 if x1 <= 0.0 and abs(n2) <= beta:
                     return 2
@@ -494,18 +525,25 @@ def build_numba() -> tuple[Any, Any, Any] | str:
         return 255
 
     @njit(parallel=True)
-    def classify(x1, x2, dt, b, alpha, beta, d, t_max):  # type: ignore[no-untyped-def]
+    def classify_with(x1, x2, dt, b, alpha, beta, d, t_max, rk4):  # type: ignore[no-untyped-def]
         out = np.empty(x1.size, np.uint8)
         n_max = round(t_max / dt)
         for i in prange(x1.size):
-            out[i] = label_one(x1[i], x2[i], dt, b, alpha, beta, d, n_max)
+            out[i] = label_one(x1[i], x2[i], dt, b, alpha, beta, d, n_max, rk4)
         return out
+
+    def classify(x1, x2, dt, b, alpha, beta, d, t_max):  # type: ignore[no-untyped-def]
+        return classify_with(x1, x2, dt, b, alpha, beta, d, t_max, False)
+
+    def classify_rk4(x1, x2, dt, b, alpha, beta, d, t_max):  # type: ignore[no-untyped-def]
+        return classify_with(x1, x2, dt, b, alpha, beta, d, t_max, True)
 
     # compile (excluded from the timings)
     euler(X0[0], X0[1], 1e-3, 1e-4, B, ALPHA, BETA, D)
     g1, g2 = grid(4)
     classify(g1, g2, 1e-2, B, ALPHA, BETA, D, 1.0)
-    return euler, classify, numba
+    classify_rk4(g1, g2, 1e-2, B, ALPHA, BETA, D, 1.0)
+    return euler, classify, numba, classify_rk4
 
 
 # ----------------------------------------------------------------------------------------------
@@ -781,6 +819,35 @@ def part_b(
             mism = int(np.count_nonzero(lab != ref))
             rows.append(RowB(f"cruise_smc.classify ({name})", n, secs, mism, base[n]))
             log(f"  cruise_smc.classify {name} {n}x{n}: {fmt_time(secs)}")
+    # The same fast grid given as a row and a column (broadcast, read in place by strides),
+    # and as a basin map; then the Numba RK4 peer on the same points.
+    n = grids["fast"]
+    g = (np.arange(n) + 0.5) / n * 6.0 - 3.0
+    x1, x2 = grid(n)
+    ref = cs.classify_analytic(AXIS, x1, x2)
+    secs, lab = best_time(lambda: cs.classify(AXIS, g[None, :], g[:, None]), 5)
+    mism = int(np.count_nonzero(lab.ravel() != ref))
+    rows.append(RowB("cruise_smc.classify, broadcast (1, n) x (n, 1)", n, secs, mism, base[n]))
+    log(f"  cruise_smc.classify broadcast {n}x{n}: {fmt_time(secs)}")
+    secs, bm = best_time(lambda: cs.basin_map(AXIS, g, g), 5)
+    mism = int(np.count_nonzero(bm.labels.ravel() != ref))
+    rows.append(RowB("cruise_smc.basin_map", n, secs, mism, base[n]))
+    log(f"  cruise_smc.basin_map {n}x{n}: {fmt_time(secs)}")
+    if not isinstance(numba_parts, str):
+        rk4 = numba_parts[3]
+        secs, lab = best_time(lambda: rk4(x1, x2, 1e-2, B, ALPHA, BETA, D, T_MAX_CLASSIFY), 3)
+        mism = int(np.count_nonzero(lab != ref))
+        rows.append(
+            RowB(
+                f"Numba RK4 dt 1e-2, prange ({numba_parts[2].get_num_threads()} threads)",
+                n,
+                secs,
+                mism,
+                base[n],
+                f"compile {compile_s['numba']:.1f} s excluded",
+            )
+        )
+        log(f"  Numba RK4 classify {n}x{n}: {fmt_time(secs)}")
     # Numba
     n = grids["numba"]
     x1, x2 = grid(n)
@@ -909,6 +976,35 @@ def table_b(rows: list[RowB], md: bool) -> str:
     return render(headers, body, md)
 
 
+def _finite(v: Any) -> Any:
+    """NaN and infinite times as None (JSON has no NaN)."""
+    return None if isinstance(v, float) and not math.isfinite(v) else v
+
+
+def record(
+    argv: list[str],
+    engine: RowA,
+    rows_a: list[RowA],
+    rows_b: list[RowB],
+    targets: list[tuple[str, bool]],
+    summary: list[str],
+) -> None:
+    """This run's rows, ratios and targets into ``benches/results.json``."""
+    opts = [a for a in argv if a != "--no-record"]
+    results.record(
+        "side_by_side",
+        " ".join(["python benches/side_by_side.py", *opts]),
+        {
+            "engine_s": engine.seconds,
+            "trajectory": [{k: _finite(v) for k, v in asdict(r).items()} for r in rows_a],
+            "classify": [{k: _finite(v) for k, v in asdict(r).items()} for r in rows_b],
+            "targets": [[text, ok] for text, ok in targets],
+            "summary": summary,
+        },
+        packages=tuple(k for k in versions() if k not in ("python", "cruise_smc")),
+    )
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n", 1)[0])
     ap.add_argument("--reference", type=Path, default=DEFAULT_REFERENCE)
@@ -918,6 +1014,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--grid-numba", type=int, default=200)
     ap.add_argument("--grid-diffrax", type=int, default=200)
     ap.add_argument("--grid-scipy", type=int, default=40)
+    ap.add_argument("--no-record", action="store_true", help="do not write benches/results.json")
     args = ap.parse_args(argv)
     t_start = time.perf_counter()
 
@@ -988,15 +1085,34 @@ def main(argv: list[str] | None = None) -> int:
                 f"on the same {r.grid}x{r.grid} grid ({r.seconds / r.n / per_fast:,.0f}x per "
                 f"sample vs its {allc.grid}x{allc.grid} run), {r.mismatches} mismatches"
             )
+    rk4 = next((r for r in rows_b if r.method.startswith("Numba RK4")), None)
     targets = [
         (
-            f"engine >= 3000x faster than the careful peer (rtol 1e-10): {speed:,.0f}x",
-            speed >= 3000,
+            f"engine >= 6000x faster than the careful peer (rtol 1e-10): {speed:,.0f}x",
+            speed >= 6000,
         ),
         (f"at >= 1000x smaller error: {acc10:.2e}x", acc10 >= 1000),
         (f"peer at rtol 1e-13 still >= 1000x the engine's error: {acc13:.2e}x", acc13 >= 1000),
         (f"cruise_smc.classify >= 3e6/s on one thread: {rate1:.3g}/s", rate1 >= 3e6),
     ]
+    if rk4 is not None:
+        for r in rows_b:
+            if r.grid == rk4.grid and r.method.startswith(
+                (
+                    "cruise_smc.classify (all",
+                    "cruise_smc.classify, broadcast",
+                    "cruise_smc.basin_map",
+                )
+            ):
+                gain = rk4.seconds / r.seconds
+                targets.append(
+                    (
+                        f"{r.method} >= 6x the Numba RK4 dt 1e-2 peer on the same "
+                        f"{r.grid}x{r.grid} points: {gain:.2f}x, {r.mismatches} mismatches "
+                        f"(RK4: {rk4.mismatches})",
+                        gain >= 6 and r.mismatches == 0,
+                    )
+                )
     total = time.perf_counter() - t_start
     load = os.getloadavg() if hasattr(os, "getloadavg") else (float("nan"),) * 3
 
@@ -1013,7 +1129,7 @@ def main(argv: list[str] | None = None) -> int:
             table_b(rows_b, md),
             f"{h}Ratios",
             "\n".join(("- " if md else "") + s for s in summary),
-            f"{h}Targets (SPEC §8 / issue 7)",
+            f"{h}Targets (SPEC §8, issues 7 and 21)",
             "\n".join(("- " if md else "") + f"{verdict(ok)}  {txt}" for txt, ok in targets),
             f"total wall time {total:.1f} s; load average at the end {load[0]:.2f}",
         ]
@@ -1021,6 +1137,8 @@ def main(argv: list[str] | None = None) -> int:
 
     print()
     print(report(False))
+    if not args.no_record:
+        record(argv if argv is not None else sys.argv[1:], engine, rows_a, rows_b, targets, summary)
     if args.markdown is not None:
         args.markdown.write_text(report(True), encoding="utf-8")
         print(f"wrote {args.markdown}")
