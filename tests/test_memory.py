@@ -65,8 +65,9 @@ def test_batches_and_grids_are_refused_before_any_work(axis: cs.Axis) -> None:
             ValueError, match=r"invalid input x1, x2: .* of shape 1000000 x 1000000"
         ):
             fn(axis, g[None, :], g[:, None])
-    with pytest.raises(ValueError, match=r"invalid input x1, x2: .*more than the memory budget"):
-        cs.basin_map(axis, x, x, memory_budget="10k")
+    # The simulated map reads its grids in place: only its labels (1 byte a cell) count.
+    with pytest.raises(ValueError, match=r"10000 x 1 bytes.*more than the memory budget"):
+        cs.basin_map(axis, x, x, memory_budget="5k")
     with pytest.raises(ValueError, match=r"10000 x 17 bytes"):
         cs.basin_map(axis, x, x, method="analytic", memory_budget="100k")
 

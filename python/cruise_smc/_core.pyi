@@ -30,6 +30,7 @@ __all__ = [
     "check_events",
     "check_memory",
     "check_threads",
+    "classify",
     "classify_analytic",
     "digital_check_gain",
     "digital_check_gain_for_any_b",
@@ -150,6 +151,12 @@ def run_batch(
 ) -> tuple[list[tuple[int, int]], bool]: ...
 def classify_analytic(
     inputs: _Inputs, flag_invalid: bool, threads: int | None
+) -> npt.NDArray[np.uint8]: ...
+def classify(
+    inputs: tuple[tuple[npt.NDArray[np.float64], list[int]], ...],
+    shape: list[int],
+    flag_invalid: bool,
+    threads: int | None,
 ) -> npt.NDArray[np.uint8]: ...
 def run_status_names() -> list[str]: ...
 def memory_budget(memory_budget: int | str | None = None) -> int: ...

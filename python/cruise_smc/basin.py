@@ -12,7 +12,7 @@ import numpy.typing as npt
 from . import _core
 from ._validate import threads as threads_arg
 from .axis import Axis
-from .batch import _param_values, _run_batch, prepare_inputs
+from .batch import _param_values, prepare_inputs, strided_inputs
 from .memory import MemoryBudget
 
 if TYPE_CHECKING:
@@ -101,20 +101,20 @@ def classify(
     KeyboardInterrupt
         Ctrl-C during the work (a plain array cannot say that it is partial).
     """
+    if on_invalid not in ("raise", "flag"):
+        raise ValueError(f"on_invalid must be 'raise' or 'flag', got {on_invalid!r}")
+    n_threads = threads_arg(threads)
     axis, p = _params(axis_or_params)
-    res = _run_batch(
-        x1,
-        x2,
-        axis,
-        **p,
-        target=target,
-        stop_at_arrival=True,
-        on_invalid=on_invalid,
-        threads=threads,
+    params = _param_values(axis, p)
+    # Broadcast by strides: a grid from (1, n) and (m, 1) arrays is read in place.
+    shape, cols = strided_inputs(
+        {"x1": x1, "x2": x2, **params, "target": target},
+        out_bytes=1,
         memory_budget=memory_budget,
-        raise_on_interrupt=True,
     )
-    return res.basin.copy()
+    labels = _core.classify(tuple(cols), list(shape), on_invalid == "flag", n_threads)
+    out: npt.NDArray[np.uint8] = labels.reshape(shape)
+    return out
 
 
 def classify_analytic(
@@ -316,7 +316,7 @@ def basin_map(
     threads : int, optional
         Worker threads (default: all cores).
     memory_budget : int or str, optional
-        As in :func:`run_batch`: the grid's labels and the engine's outputs must fit.
+        As in :func:`run_batch`: the grid's labels must fit (the grids are read in place).
 
     Returns
     -------

@@ -186,6 +186,28 @@ def _broadcast_shape(arrays: dict[str, npt.NDArray[Any]]) -> tuple[int, ...]:
     return tuple(shape)
 
 
+def _input_arrays(values: dict[str, Any]) -> dict[str, npt.NDArray[Any]]:
+    """The inputs as numpy arrays of real numbers, in the core's order."""
+    arrays = {}
+    for name in INPUT_NAMES:
+        try:
+            a = np.asarray(values[name])
+        except ValueError as exc:  # ragged nested sequences
+            raise ValueError(f"{name} must be a rectangular array of real numbers: {exc}") from exc
+        if a.dtype == object or a.dtype.kind not in "iuf":
+            raise TypeError(f"{name} must be an array of real numbers, got dtype {a.dtype}")
+        arrays[name] = a
+    return arrays
+
+
+def _check_finite(name: str, a: npt.NDArray[np.float64], shape: tuple[int, ...]) -> None:
+    """``a`` (broadcast to ``shape``) finite, else a ValueError at the first flat index."""
+    ok = np.isfinite(a)
+    if not np.all(ok):
+        bad = int(np.flatnonzero(~np.broadcast_to(ok, shape))[0])
+        raise ValueError(f"{name} must be finite: non-finite value at flat index {bad}")
+
+
 def prepare_inputs(
     values: dict[str, Any],
     *,
@@ -202,15 +224,7 @@ def prepare_inputs(
     sample are checked against the memory budget (:mod:`cruise_smc.memory`; the refusal
     names ``size_arg``, the argument that sets the size).
     """
-    arrays = {}
-    for name in INPUT_NAMES:
-        try:
-            a = np.asarray(values[name])
-        except ValueError as exc:  # ragged nested sequences
-            raise ValueError(f"{name} must be a rectangular array of real numbers: {exc}") from exc
-        if a.dtype == object or a.dtype.kind not in "iuf":
-            raise TypeError(f"{name} must be an array of real numbers, got dtype {a.dtype}")
-        arrays[name] = a
+    arrays = _input_arrays(values)
     shape = _broadcast_shape(arrays)
     n = math.prod(shape)
     copied = sum(
@@ -228,10 +242,36 @@ def prepare_inputs(
             flat.append(a.reshape(-1))
         else:
             flat.append(np.ascontiguousarray(np.broadcast_to(a, shape), dtype=np.float64).ravel())
-        if not np.all(np.isfinite(flat[-1])):
-            bad = int(np.flatnonzero(~np.isfinite(flat[-1]))[0])
-            raise ValueError(f"{name} must be finite: non-finite value at flat index {bad}")
+        _check_finite(name, flat[-1], (flat[-1].size,))
     return shape, flat
+
+
+StridedInput = tuple[FloatArray, list[int]]
+
+
+def strided_inputs(
+    values: dict[str, Any],
+    *,
+    out_bytes: int,
+    memory_budget: MemoryBudget = None,
+    size_arg: str = "x1, x2",
+    what: str = "a classification",
+) -> tuple[tuple[int, ...], list[StridedInput]]:
+    """Broadcast the inputs without making per-sample arrays: the shape and, per input, its
+    own values (contiguous float64, a copy only if the input is not one already) with one
+    element stride per dimension of the shape (0 where it is broadcast), for the core's
+    strided readers. Only ``out_bytes`` per sample are checked against the memory budget."""
+    arrays = _input_arrays(values)
+    shape = _broadcast_shape(arrays)
+    shown = " x ".join(map(str, shape)) or "1"
+    memory.check(size_arg, f"{what} of shape {shown}", math.prod(shape), out_bytes, memory_budget)
+    out = []
+    for name, a in arrays.items():
+        base = np.asarray(a, dtype=np.float64, order="C")  # keeps 0-d inputs 0-d
+        _check_finite(name, base, shape)
+        view = np.broadcast_to(base, shape)
+        out.append((base.reshape(-1), [s // base.itemsize for s in view.strides]))
+    return shape, out
 
 
 def _param_values(axis: Axis | None, params: dict[str, Any]) -> dict[str, Any]:

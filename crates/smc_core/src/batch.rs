@@ -6,9 +6,9 @@
 use crate::axis::Axis;
 use crate::basin::{Basin, UNDECIDED};
 use crate::cancel::{Cancel, NEVER, Ran};
-use crate::engine::{Options, Stepper, advance};
+use crate::engine::{Landing, Options, Stepper, advance, landing};
 use crate::error::{CoreError, finite_input};
-use crate::mode::{Event, EventKind};
+use crate::mode::{Event, EventKind, Mode};
 pub use crate::outcome::{Outcome, OutcomeFold, RunStatus};
 use crate::trajectory::CANCEL_CHECK_EVENTS;
 use nalgebra::Vector2;
@@ -724,14 +724,36 @@ fn row_error(i: usize, err: &CoreError) -> CoreError {
 
 /// Label of `x0` (error coordinates) by exact simulation until the first arrival in
 /// `Sigma00` (at most 3 events after the start, SPEC §4).
+///
+/// The events are those of a [`Stepper`] without horizon, folded as [`OutcomeFold`] does (a
+/// slide decides `Gamma_r`/`Gamma_l`, an arrival in `Sigma00` without a slide `T`), except that
+/// a `switch`, always an arrival, is not located: its time and velocity do not change the label.
 pub fn classify(axis: Axis, e0: Vector2<f64>) -> u8 {
-    let opts = RunOptions {
-        t_end: None,
-        settle_tol: None,
-        stop_at_arrival: true,
-        max_events: 16,
-    };
-    run(axis, e0, &opts).map_or(UNDECIDED, |o| o.basin)
+    if !(e0[0].is_finite() && e0[1].is_finite()) {
+        return UNDECIDED;
+    }
+    let beta = axis.beta();
+    // -0.0 is 0.0 for the mode machine, as in `Stepper::new`.
+    let mut x = e0.map(|v| if v == 0.0 { 0.0 } else { v });
+    let mut mode = Mode::at_start(x, beta);
+    // Arrival within 3 events (SPEC §4); the bound only guards the loop.
+    for _ in 0..16 {
+        match mode {
+            Mode::SlidePlus => return Basin::GammaR as u8,
+            Mode::SlideMinus => return Basin::GammaL as u8,
+            _ => {}
+        }
+        if x[0] == 0.0 && x[1].abs() <= beta {
+            return Basin::T as u8;
+        }
+        match landing(&axis, x, mode) {
+            Landing::Slide(m) => mode = m,
+            Landing::Arrival => return Basin::T as u8,
+            Landing::Axis(xa) => x = xa,
+            Landing::Stays => return UNDECIDED,
+        }
+    }
+    UNDECIDED
 }
 
 #[cfg(test)]
@@ -927,6 +949,38 @@ mod tests {
                 .unwrap()
                 .is_some()
         );
+    }
+
+    #[test]
+    fn classify_is_the_label_of_the_stepped_run() {
+        // The label without locating switches equals the basin of the full run stopped at
+        // arrival, on grids through the axis, the sliding lines and the corners.
+        let arrival = RunOptions::new(None, None, true, 16).unwrap();
+        for axis in [
+            Axis::new(0.05 / 0.0206, 0.1 / 0.0206, 1.0, 0.0).unwrap(),
+            Axis::new(2.0, 5.0, 1.0, 0.3).unwrap(),
+            Axis::new(2.0, 5.0, 1.0, -0.3).unwrap(),
+        ] {
+            let beta = axis.beta();
+            let mut grid: Vec<f64> = (0..241).map(|i| f64::from(i) * 0.025 - 3.0).collect();
+            grid.extend([
+                0.0,
+                -0.0,
+                beta,
+                -beta,
+                1e-300,
+                -1e-300,
+                beta * (1.0 + 1e-16),
+            ]);
+            for &x1 in &grid {
+                for &x2 in &grid {
+                    let e0 = Vector2::new(x1, x2);
+                    let stepped = run(axis, e0, &arrival).unwrap().basin;
+                    assert_eq!(classify(axis, e0), stepped, "{e0:?}");
+                }
+            }
+            assert_eq!(classify(axis, Vector2::new(f64::NAN, 0.0)), UNDECIDED);
+        }
     }
 
     #[test]

@@ -121,6 +121,92 @@ fn control_sign(mode: Mode) -> f64 {
     if mode == Mode::SigmaPlus { 1.0 } else { -1.0 }
 }
 
+/// How a free segment ends, before the stopping rules.
+enum FreeEnd {
+    /// On its sliding line (`slide_start`), as a full candidate.
+    Slide(Candidate),
+    /// On the axis `x1 = 0`: a `switch` if the segment moves toward `Sigma00`, else `axis`.
+    Crossing(Crossing),
+    /// A `switch` that was not located (only when `locate_switch` is false).
+    Switch,
+}
+
+/// The end of the free segment `seg` under `u = -alpha*s` on the `side` of the x2-axis (see
+/// [`next_candidate`]); with `locate_switch` false a crossing into `Sigma00` (a `switch`, whose only use for a
+/// basin label is that it happens) is reported without its root refinement.
+fn free_end(seg: &Free, beta: f64, side: f64, s: f64, locate_switch: bool) -> FreeEnd {
+    let x = seg.x0;
+    if x[0] == 0.0 && x[1].abs() <= beta {
+        // On the axis inside G: the oscillation's return, always a switch.
+        return if locate_switch {
+            FreeEnd::Crossing(return_crossing(seg))
+        } else {
+            FreeEnd::Switch
+        };
+    }
+    let v_star = -side * beta;
+    let wv = seg.time_to_velocity(v_star);
+    let x1v = seg.x1_at_velocity(wv, v_star);
+    if x1v * side > 0.0 {
+        return FreeEnd::Slide(Candidate {
+            tau: wv / seg.b,
+            x: Vector2::new(x1v, v_star),
+            kind: EventKind::SlideStart,
+            mode: if side > 0.0 {
+                Mode::SlidePlus
+            } else {
+                Mode::SlideMinus
+            },
+        });
+    }
+    if !locate_switch && side == s {
+        return FreeEnd::Switch;
+    }
+    if x1v == 0.0 {
+        return FreeEnd::Crossing(Crossing { w: wv, x2: v_star });
+    }
+    // x1 moves away from the axis until x2 = 0 when x2 has the sign of `side`.
+    let w0 = if x[1] * side > 0.0 {
+        seg.time_to_velocity(0.0)
+    } else {
+        0.0
+    };
+    FreeEnd::Crossing(axis_crossing(seg, w0, wv, side))
+}
+
+/// Where the segment from `x` in `mode` lands, for a basin label ([`crate::batch::classify`]):
+/// the decisions of [`successor`], but a `switch` (always an arrival in `Sigma00`) is not
+/// located.
+pub(crate) fn landing(axis: &Axis, x: Vector2<f64>, mode: Mode) -> Landing {
+    let (Mode::SigmaPlus | Mode::SigmaMinus) = mode else {
+        return Landing::Stays;
+    };
+    let s = control_sign(mode);
+    let seg = Free {
+        x0: x,
+        c: axis.terminal_velocity(s),
+        b: axis.b(),
+    };
+    match free_end(&seg, axis.beta(), side_of(x), s, false) {
+        FreeEnd::Slide(cand) => Landing::Slide(cand.mode),
+        FreeEnd::Switch => Landing::Arrival,
+        FreeEnd::Crossing(cr) => Landing::Axis(Vector2::new(0.0, cr.x2)),
+    }
+}
+
+/// The result of [`landing`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) enum Landing {
+    /// The segment reaches the sliding line of this mode (`slide+-`).
+    Slide(Mode),
+    /// The segment crosses into `Sigma00` (a `switch`).
+    Arrival,
+    /// The segment crosses the axis outside `G` at this state, its mode unchanged.
+    Axis(Vector2<f64>),
+    /// Not a free segment (sliding, rest or terminal): no landing to compute.
+    Stays,
+}
+
 /// The segment that starts at `x` in `mode`.
 ///
 /// Free modes (`sigma+-`): the velocity moves monotonically toward `c`; the sliding line in
@@ -149,36 +235,10 @@ fn next_candidate(axis: &Axis, x: Vector2<f64>, mode: Mode) -> Candidate {
                 c: axis.terminal_velocity(s),
                 b: axis.b(),
             };
-            let crossing = if x[0] == 0.0 && x[1].abs() <= beta {
-                // On the axis inside G: the oscillation's return, always a switch.
-                return_crossing(&seg)
-            } else {
-                let v_star = -side * beta;
-                let wv = seg.time_to_velocity(v_star);
-                let x1v = seg.x1(wv);
-                if x1v * side > 0.0 {
-                    return Candidate {
-                        tau: wv / seg.b,
-                        x: Vector2::new(x1v, v_star),
-                        kind: EventKind::SlideStart,
-                        mode: if side > 0.0 {
-                            Mode::SlidePlus
-                        } else {
-                            Mode::SlideMinus
-                        },
-                    };
-                }
-                if x1v == 0.0 {
-                    Crossing { w: wv, x2: v_star }
-                } else {
-                    // x1 moves away from the axis until x2 = 0 when x2 has the sign of `side`.
-                    let w0 = if x[1] * side > 0.0 {
-                        seg.time_to_velocity(0.0)
-                    } else {
-                        0.0
-                    };
-                    axis_crossing(&seg, w0, wv, side)
-                }
+            let crossing = match free_end(&seg, beta, side, s, true) {
+                FreeEnd::Slide(cand) => return cand,
+                FreeEnd::Crossing(crossing) => crossing,
+                FreeEnd::Switch => unreachable!("located when asked"),
             };
             let tau = crossing.w / seg.b;
             if side == s {
@@ -277,9 +337,9 @@ fn settle_time(
             let k = axis.alpha() * side - axis.d();
             let w = level_crossing(
                 |w| {
-                    let x2 = seg.x2(w);
+                    let (x1, x2) = seg.position_velocity(w);
                     (
-                        0.5 * x2 * x2 + k * seg.x1(w) - thr,
+                        0.5 * x2 * x2 + k * x1 - thr,
                         x2 * (-b * x2 + axis.alpha() * (side - s)) / b,
                     )
                 },

@@ -13,7 +13,8 @@
 //! [`engine`] (the mode machine and stopping rules), [`outcome`] (the outcomes of a run,
 //! one rule for single runs and batches), [`trajectory`] (a run and its dense
 //! evaluation), [`tracking`] (references for Corollary 7), [`basin`] (the basins of
-//! attraction, analytically), [`batch`] (many runs in parallel, outcomes only), [`cancel`] (cooperative cancellation),
+//! attraction, analytically), [`batch`] (many runs in parallel, outcomes only), [`strided`] (basin labels of
+//! inputs broadcast by strides), [`cancel`] (cooperative cancellation),
 //! [`memory`] (the memory budget), [`error`],
 //! [`robot`] (n-DOF mechanisms, decoupling control, the general event-driven integrator),
 //! [`digital`] (the sampled-data implementation: ZOH, quantization, observer, Coulomb
@@ -33,6 +34,7 @@ pub mod outcome;
 pub mod robot;
 pub mod roots;
 pub mod segment;
+pub mod strided;
 pub mod tracking;
 pub mod trajectory;
 

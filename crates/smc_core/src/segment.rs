@@ -71,7 +71,7 @@ const Q2: [f64; 16] = [
 /// `mul_add` is a library call on targets without FMA.) Below `w = 0.01` eight terms suffice.
 #[inline]
 #[allow(clippy::suboptimal_flops)]
-fn series_q2(w: f64) -> f64 {
+pub(crate) fn series_q2(w: f64) -> f64 {
     let w2 = w * w;
     let w4 = w2 * w2;
     let p = |k: usize| Q2[k] + Q2[k + 1] * w;
@@ -123,6 +123,25 @@ impl Free {
             h * inv_w
         };
         (x2, self.x0[1] * q1 + self.c * q2_given(w, q1), inv_w)
+    }
+
+    /// `x1(w)` at the time `w = time_to_velocity(v)` the velocity reaches `v`, where
+    /// `h1(w) = 1 - e^{-w} = (x2k - v)/(x2k - c)` is known in closed form: the same mean
+    /// velocity `x2k q1 + c q2` as [`Free::x1`], without evaluating the exponential.
+    #[inline]
+    pub fn x1_at_velocity(&self, w: f64, v: f64) -> f64 {
+        let x2k = self.x0[1];
+        let h = (x2k - v) / (x2k - self.c);
+        // For subnormal w, h/w may overflow but q1 = 1 - w/2 + ... rounds to 1.
+        let q1 = if w < f64::MIN_POSITIVE { 1.0 } else { h / w };
+        self.x0[0] + w * (x2k * q1 + self.c * q2_given(w, q1)) / self.b
+    }
+
+    /// `(x1(w), x2(w))` from a single exponential (for iterations that need both).
+    #[inline]
+    pub fn position_velocity(&self, w: f64) -> (f64, f64) {
+        let (x2, mean, _) = self.velocities(w);
+        (self.x0[0] + w * mean / self.b, x2)
     }
 
     /// Position at dimensionless time `w`.

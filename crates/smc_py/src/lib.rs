@@ -14,6 +14,7 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use smc_core::batch::{self, BatchInputs, Column, OnInvalid, OutputSlices, RunOptions};
 use smc_core::memory::{self, Budget};
+use smc_core::strided;
 use smc_core::{Axis, Basin, CoreError, EventKind, Mode, RunStatus};
 
 mod robot;
@@ -272,6 +273,49 @@ fn classify_analytic<'py>(
     Ok(labels.0.into_pyarray(py))
 }
 
+/// One input of [`classify`]: its contiguous values and one element stride per dimension
+/// of the broadcast shape (0 where it is broadcast).
+type StridedArg<'py> = (PyReadonlyArray1<'py, f64>, Vec<usize>);
+
+/// Basin codes by exact simulation (`smc_core::batch::classify`) of the inputs `(x1, x2, b,
+/// alpha, beta, d, target)` over the broadcast `shape`, each given by its own values and
+/// strides (no per-sample inputs are made); raises on the first invalid row, or writes 255
+/// there with `flag_invalid`; Ctrl-C raises `KeyboardInterrupt`.
+#[pyfunction]
+#[allow(clippy::needless_pass_by_value)]
+fn classify<'py>(
+    py: Python<'py>,
+    inputs: [StridedArg<'py>; 7],
+    shape: Vec<usize>,
+    flag_invalid: bool,
+    threads: Option<usize>,
+) -> PyResult<Bound<'py, PyArray1<u8>>> {
+    let names = ["x1", "x2", "b", "alpha", "beta", "d", "target"];
+    let mut columns = Vec::with_capacity(7);
+    for ((values, strides), name) in inputs.iter().zip(names) {
+        let v = values.as_slice().map_err(|_| {
+            PyValueError::new_err(format!("invalid input {name}: must be contiguous"))
+        })?;
+        columns.push(strided::Strided::new(v, strides.clone()));
+    }
+    let columns: [strided::Strided<'_>; 7] = columns
+        .try_into()
+        .map_err(|_| PyValueError::new_err("seven inputs"))?;
+    let inp = strided::StridedInputs { shape, columns };
+    let n = inp.len().map_err(to_py)?;
+    let on_invalid = on_invalid(flag_invalid);
+    let mut labels = vec![smc_core::basin::UNDECIDED; n];
+    guard(py, |cancel| {
+        batch::with_threads(threads, || {
+            strided::classify_into(&inp, 0, &mut labels, on_invalid, cancel)
+        })
+        .and_then(|r| r)
+    })?
+    .or_raise()?
+    .map_err(to_py)?;
+    Ok(labels.into_pyarray(py))
+}
+
 /// A per-call memory budget: bytes, or a size such as `"512M"`, `"1.5G"`, `"25%"`.
 #[derive(FromPyObject)]
 pub(crate) enum BudgetArg {
@@ -364,8 +408,8 @@ mod _core {
     #[pymodule_export]
     use super::{
         axis_from_physical, basin_codes, basin_row_lengths, basin_thresholds, boundary_points,
-        check_axis, check_events, check_memory, check_threads, classify_analytic, memory_budget,
-        names, physical_memory, run_batch, run_status_names, time_to_speed,
+        check_axis, check_events, check_memory, check_threads, classify, classify_analytic,
+        memory_budget, names, physical_memory, run_batch, run_status_names, time_to_speed,
     };
 
     #[pymodule_init]
