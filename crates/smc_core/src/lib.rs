@@ -13,7 +13,8 @@
 //! [`engine`] (the mode machine and stopping rules), [`outcome`] (the outcomes of a run,
 //! one rule for single runs and batches), [`trajectory`] (a run and its dense
 //! evaluation), [`tracking`] (references for Corollary 7), [`basin`] (the basins of
-//! attraction, analytically), [`batch`] (many runs in parallel, outcomes only), [`cancel`] (cooperative cancellation),
+//! attraction, analytically), [`batch`] (many runs in parallel, outcomes only), [`strided`] (basin labels of
+//! inputs broadcast by strides), [`cancel`] (cooperative cancellation),
 //! [`memory`] (the memory budget), [`sensitivity`] (exact derivatives of events and outcomes
 //! with respect to the initial state and the parameters), [`error`],
 //! [`robot`] (n-DOF mechanisms, decoupling control, the general event-driven integrator),
@@ -35,6 +36,7 @@ pub mod robot;
 pub mod roots;
 pub mod segment;
 pub mod sensitivity;
+pub mod strided;
 pub mod tracking;
 pub mod trajectory;
 
