@@ -144,6 +144,15 @@ class Explorer:
 
     # -- layout ----------------------------------------------------------------------------
     def _build(self) -> None:
+        """Build every widget, figure and data source, wire the callbacks, lay them out."""
+        self._build_controls()
+        self._build_phase_plane()
+        self._build_time_plots()
+        self._wire_callbacks()
+        self._build_layout()
+
+    def _build_controls(self) -> None:
+        """The parameter widgets, the outcome and export widgets and the download source."""
         p = self.params
         phys = p.physical()
         self.units = RadioButtonGroup(labels=["axis units", "physical units"], active=0)
@@ -214,7 +223,9 @@ class Explorer:
             "data", CustomJS(args={"source": self._download}, code=_DOWNLOAD_JS)
         )
 
-        # The phase plane.
+    def _build_phase_plane(self) -> None:
+        """The phase-plane figure (basins, switching curves, runs, events) and its sources."""
+        p = self.params
         self.basin_src = ColumnDataSource(
             {
                 "image": [np.zeros((2, 2), np.uint8)],
@@ -302,7 +313,9 @@ class Explorer:
         fig.on_event(Tap, self._on_tap)
         self.phase = fig
 
-        # The time plots of the selected run (linked time axis).
+    def _build_time_plots(self) -> None:
+        """The time plots of the selected run (linked time axis) and their sources."""
+        kinds = list(model.EVENT_KINDS)
         self.sel_src = ColumnDataSource({"t": [], "x1": [], "x2": [], "u": [], "v": []})
         self.sel_ev = ColumnDataSource({"t": [], "x1": [], "x2": [], "kind": []})
         self.sel_dig = ColumnDataSource({"t": [], "x1": [], "x2": [], "u": []})
@@ -360,7 +373,8 @@ class Explorer:
             f.add_layout(f.legend[0], "above")
             self.time_plots.append(f)
 
-        # Callbacks.
+    def _wire_callbacks(self) -> None:
+        """Connect the widgets to the recompute, selection and export callbacks."""
         for name, s in self.sliders.items():
             s.on_change("value_throttled", self._from_sliders(name))
         self.target.on_change("value_throttled", lambda attr, old, new: self._changed())
@@ -380,6 +394,8 @@ class Explorer:
             CustomJS(args={"tool": self.save_tool}, code='tool.do.emit("save")')
         )
 
+    def _build_layout(self) -> None:
+        """Arrange the controls, the figures and the outcome widgets into ``self.layout``."""
         self.axis_panel = column(*self.sliders.values())
         self.phys_panel = column(*self.boxes.values(), visible=False)
         v = self.view
