@@ -297,12 +297,45 @@ def plotting_functions() -> set[str]:
     return found
 
 
+def _explorer_figures(_: object) -> list[Any]:
+    """The Bokeh figures of the explorer (its phase plane and its linked time plots)."""
+    pytest.importorskip("bokeh")
+    from bokeh.document import Document
+
+    from cruise_smc.explore.app import Explorer
+
+    e = Explorer(Document())
+    return [e.phase, *e.time_plots]
+
+
+#: Makers of the Bokeh figures (the explorer), checked by their axis labels and titles.
+BOKEH_MAKERS: dict[str, Callable[..., list[Any]]] = {
+    "cruise_smc.explore.app.Explorer._build_time_plots": _explorer_figures,
+}
+
+
+@pytest.mark.parametrize("name", sorted(BOKEH_MAKERS))
+def test_every_bokeh_figure_is_labelled_with_units(name: str) -> None:
+    figures = BOKEH_MAKERS[name](None)
+    assert len(figures) == 5  # the phase plane and the x1, x2, u, V time plots
+    problems = []
+    for fig in figures:
+        title = fig.title.text if fig.title is not None else ""
+        if not title.strip():
+            problems.append(f"no title ({fig.yaxis[0].axis_label!r})")
+        for axis in (*fig.xaxis, *fig.yaxis):
+            why = label_problem(str(axis.axis_label or ""))
+            if why:
+                problems.append(f"{title}: {why}")
+    assert not problems, problems
+
+
 def test_every_plotting_function_is_checked() -> None:
     found = plotting_functions()
     assert "cruise_smc.robot.plot_positions" in found
-    missing = found - set(MAKERS)
+    missing = found - set(MAKERS) - set(BOKEH_MAKERS)
     assert not missing, f"plotting functions without a figure check here: {sorted(missing)}"
-    assert not set(MAKERS) - found, "MAKERS names functions that no longer exist"
+    assert not (set(MAKERS) | set(BOKEH_MAKERS)) - found, "a maker names a function gone"
 
 
 @pytest.fixture

@@ -321,13 +321,14 @@ class Explorer:
         self.sel_dig = ColumnDataSource({"t": [], "x1": [], "x2": [], "u": []})
         self.time_plots = []
         shared = None
-        for key, label in (
-            ("x1", "x1, position (rad)"),
-            ("x2", "x2, velocity (rad/s)"),
-            ("u", "u, control (rad/s²)"),
-            ("v", "V_d, Lyapunov (rad²/s²)"),
+        for key, label, title in (
+            ("x1", "x1, position (rad)", "Position of the selected run"),
+            ("x2", "x2, velocity (rad/s)", "Velocity of the selected run"),
+            ("u", "u, control (rad/s²)", "Control of the selected run"),
+            ("v", "V_d, Lyapunov (rad²/s²)", "Lyapunov function of the selected run"),
         ):
             f = figure(
+                title=title,
                 width=480,
                 height=150,
                 x_axis_label="t (s)",
