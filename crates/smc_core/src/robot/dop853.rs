@@ -42,66 +42,162 @@ fn e3() -> [f64; N_STAGES + 1] {
     e
 }
 
-/// `y + h sum_j a_j K_j` over the first `a.len()` stages.
-fn combine(y: &DVector<f64>, h: f64, a: &[f64], k: &[DVector<f64>]) -> DVector<f64> {
-    let mut dy = DVector::zeros(y.len());
-    for (aj, kj) in a.iter().zip(k) {
-        if *aj != 0.0 {
-            dy.axpy(*aj, kj, 1.0);
+/// `out = y + h sum_j a_j K_j` over the first `a.len()` stages, component by component
+/// (`dy = sum_j a_j K_j` accumulated in stage order, zero weights skipped, then `y + h dy`).
+fn combine_into(out: &mut DVector<f64>, y: &DVector<f64>, h: f64, a: &[f64], k: &[DVector<f64>]) {
+    for i in 0..y.len() {
+        let mut dy = 0.0;
+        for (aj, kj) in a.iter().zip(k) {
+            if *aj != 0.0 {
+                dy += *aj * kj[i];
+            }
+        }
+        out[i] = y[i] + dy * h;
+    }
+}
+
+/// The storage of a run's DOP853 steps, allocated once for `n` states and reused by every
+/// attempt and dense output: the 16 stages `K_0 ..= K_15` (`K_12 = f(t + h, y_new)`, FSAL;
+/// `K_13 ..= K_15` the extra stages of the dense output), the trial state of a stage, the
+/// solution `y_new`, the error vectors and the dense output.
+#[derive(Debug, Clone)]
+pub struct Workspace {
+    k: Vec<DVector<f64>>,
+    ys: DVector<f64>,
+    y_new: DVector<f64>,
+    e5: DVector<f64>,
+    e3: DVector<f64>,
+    scale: DVector<f64>,
+    dense: Dense,
+}
+
+impl Workspace {
+    /// Storage for states of `n` components.
+    pub fn new(n: usize) -> Self {
+        Self::sized(n, C.len(), INTERPOLATOR_POWER)
+    }
+
+    /// A workspace with no storage (allocates nothing), to stand in for one that is lent.
+    pub fn empty() -> Self {
+        Self::sized(0, 0, 0)
+    }
+
+    /// `stages` stage vectors and `terms` dense-output coefficients of `n` components.
+    fn sized(n: usize, stages: usize, terms: usize) -> Self {
+        let z = || DVector::zeros(n);
+        Self {
+            k: (0..stages).map(|_| z()).collect(),
+            ys: z(),
+            y_new: z(),
+            e5: z(),
+            e3: z(),
+            scale: z(),
+            dense: Dense {
+                t_old: 0.0,
+                h: 0.0,
+                y_old: z(),
+                coeffs: (0..terms).map(|_| z()).collect(),
+            },
         }
     }
-    y + dy * h
-}
 
-/// Outcome of one attempted step.
-pub struct Attempt {
-    /// The 8th-order solution at `t + h`.
-    pub y_new: DVector<f64>,
-    /// The error norm (accept iff `< 1`).
-    pub error: f64,
-    /// Stages `K_0 ..= K_12` (the last is `f(t + h, y_new)`).
-    pub k: Vec<DVector<f64>>,
-}
+    /// One DOP853 step of size `h` from `(t, y)` with `f0 = f(t, y)` and tolerances
+    /// `tol = (rtol, atol)`; returns the error norm (accept iff `< 1`). The solution is
+    /// [`Workspace::y_new`], the field there [`Workspace::f_new`].
+    ///
+    /// # Errors
+    /// Whatever the right-hand side returns.
+    pub fn step<E>(
+        &mut self,
+        f: &mut impl FnMut(f64, &DVector<f64>) -> Result<DVector<f64>, E>,
+        t: f64,
+        y: &DVector<f64>,
+        f0: &DVector<f64>,
+        h: f64,
+        tol: (f64, f64),
+    ) -> Result<f64, E> {
+        let (rtol, atol) = tol;
+        self.k[0].copy_from(f0);
+        for s in 1..N_STAGES {
+            combine_into(&mut self.ys, y, h, &A[s][..s], &self.k[..s]);
+            self.k[s] = f(t + C[s] * h, &self.ys)?;
+        }
+        combine_into(&mut self.y_new, y, h, &B, &self.k[..N_STAGES]);
+        self.k[N_STAGES] = f(t + h, &self.y_new)?;
+        let n = y.len();
+        for i in 0..n {
+            self.scale[i] = atol + rtol * y[i].abs().max(self.y_new[i].abs());
+        }
+        let e3w = e3();
+        self.e5.fill(0.0);
+        self.e3.fill(0.0);
+        for (s, ks) in self.k[..=N_STAGES].iter().enumerate() {
+            self.e5.axpy(E5[s], ks, 1.0);
+            self.e3.axpy(e3w[s], ks, 1.0);
+        }
+        self.e5.component_div_assign(&self.scale);
+        self.e3.component_div_assign(&self.scale);
+        let (n5, n3) = (self.e5.norm_squared(), self.e3.norm_squared());
+        Ok(if n5 == 0.0 && n3 == 0.0 {
+            0.0
+        } else {
+            h.abs() * n5 / ((n5 + 0.01 * n3) * n as f64).sqrt()
+        })
+    }
 
-/// One DOP853 step of size `h` from `(t, y)` with `f0 = f(t, y)`.
-///
-/// # Errors
-/// Whatever the right-hand side returns.
-pub fn step<E>(
-    f: &mut impl FnMut(f64, &DVector<f64>) -> Result<DVector<f64>, E>,
-    t: f64,
-    y: &DVector<f64>,
-    f0: &DVector<f64>,
-    h: f64,
-    rtol: f64,
-    atol: f64,
-) -> Result<Attempt, E> {
-    let mut k: Vec<DVector<f64>> = Vec::with_capacity(N_STAGES + 1);
-    k.push(f0.clone());
-    for s in 1..N_STAGES {
-        let ys = combine(y, h, &A[s][..s], &k);
-        k.push(f(t + C[s] * h, &ys)?);
+    /// The 8th-order solution of the last step.
+    pub fn y_new(&self) -> &DVector<f64> {
+        &self.y_new
     }
-    let y_new = combine(y, h, &B, &k);
-    k.push(f(t + h, &y_new)?);
-    let n = y.len();
-    let scale = DVector::from_fn(n, |i, _| atol + rtol * y[i].abs().max(y_new[i].abs()));
-    let e3w = e3();
-    let mut e5 = DVector::zeros(n);
-    let mut e3v = DVector::zeros(n);
-    for (s, ks) in k.iter().enumerate() {
-        e5.axpy(E5[s], ks, 1.0);
-        e3v.axpy(e3w[s], ks, 1.0);
+
+    /// The field at the end of the last step (`K_12`, FSAL).
+    pub fn f_new(&self) -> &DVector<f64> {
+        &self.k[N_STAGES]
     }
-    let e5 = e5.component_div(&scale);
-    let e3v = e3v.component_div(&scale);
-    let (n5, n3) = (e5.norm_squared(), e3v.norm_squared());
-    let error = if n5 == 0.0 && n3 == 0.0 {
-        0.0
-    } else {
-        h.abs() * n5 / ((n5 + 0.01 * n3) * n as f64).sqrt()
-    };
-    Ok(Attempt { y_new, error, k })
+
+    /// The dense output of the last step (valid after [`Workspace::dense`]).
+    pub fn interpolant(&self) -> &Dense {
+        &self.dense
+    }
+
+    /// Builds the dense output of the last step, taken from `(t_old, y_old)` with size `h`
+    /// (three more right-hand-side calls, `K_13 ..= K_15`): with `dy = y_new - y_old`,
+    /// `F_0 = dy`, `F_1 = h K_0 - dy`, `F_2 = 2 dy - h (K_12 + K_0)`,
+    /// `F_(3+r) = h sum_j D_rj K_j`.
+    ///
+    /// # Errors
+    /// Whatever the right-hand side returns.
+    pub fn dense<E>(
+        &mut self,
+        f: &mut impl FnMut(f64, &DVector<f64>) -> Result<DVector<f64>, E>,
+        t_old: f64,
+        y_old: &DVector<f64>,
+        h: f64,
+    ) -> Result<(), E> {
+        for s in (N_STAGES + 1)..C.len() {
+            combine_into(&mut self.ys, y_old, h, &A[s][..s], &self.k[..s]);
+            self.k[s] = f(t_old + C[s] * h, &self.ys)?;
+        }
+        let d = &mut self.dense;
+        d.t_old = t_old;
+        d.h = h;
+        d.y_old.copy_from(y_old);
+        let (f_old, f_new) = (&self.k[0], &self.k[N_STAGES]);
+        for i in 0..y_old.len() {
+            let dy = self.y_new[i] - y_old[i];
+            d.coeffs[0][i] = dy;
+            d.coeffs[1][i] = f_old[i] * h - dy;
+            d.coeffs[2][i] = dy * 2.0 - (f_new[i] + f_old[i]) * h;
+        }
+        for (row, c) in D.iter().zip(&mut d.coeffs[3..]) {
+            c.fill(0.0);
+            for (dj, kj) in row.iter().zip(&self.k) {
+                c.axpy(*dj, kj, 1.0);
+            }
+            *c *= h;
+        }
+        Ok(())
+    }
 }
 
 /// The step-size factor after an attempt with this error norm.
@@ -154,7 +250,10 @@ pub fn initial_step<E>(
     Ok((100.0 * h0).min(h1).min(span))
 }
 
-/// The 7th-order continuous extension of one accepted step on `[t_old, t_old + h]`.
+/// The 7th-order continuous extension of one accepted step on `[t_old, t_old + h]`: with
+/// `x = (s - t_old)/h`,
+/// `y(s) = y_old + x (F_0 + (1-x) (F_1 + x (F_2 + (1-x) (F_3 + x (F_4 + (1-x) (F_5 + x F_6))))))`,
+/// a polynomial of degree 7 in `x` (`SciPy`'s `Dop853DenseOutput`, same operations).
 #[derive(Debug, Clone)]
 pub struct Dense {
     t_old: f64,
@@ -164,57 +263,64 @@ pub struct Dense {
 }
 
 impl Dense {
-    /// Builds the interpolant from an accepted attempt (three more right-hand-side calls).
-    ///
-    /// # Errors
-    /// Whatever the right-hand side returns.
-    pub fn new<E>(
-        f: &mut impl FnMut(f64, &DVector<f64>) -> Result<DVector<f64>, E>,
-        t_old: f64,
-        y_old: &DVector<f64>,
-        h: f64,
-        attempt: &Attempt,
-    ) -> Result<Self, E> {
-        let mut k = attempt.k.clone();
-        for s in (N_STAGES + 1)..C.len() {
-            let ys = combine(y_old, h, &A[s][..s], &k);
-            k.push(f(t_old + C[s] * h, &ys)?);
-        }
-        let dy = &attempt.y_new - y_old;
-        let f_old = &k[0];
-        let f_new = &k[N_STAGES];
-        let mut coeffs = Vec::with_capacity(INTERPOLATOR_POWER);
-        coeffs.push(dy.clone());
-        coeffs.push(f_old * h - &dy);
-        coeffs.push(&dy * 2.0 - (f_new + f_old) * h);
-        for row in &D {
-            let mut c = DVector::zeros(y_old.len());
-            for (dj, kj) in row.iter().zip(&k) {
-                c.axpy(*dj, kj, 1.0);
-            }
-            coeffs.push(c * h);
-        }
-        Ok(Self {
-            t_old,
-            h,
-            y_old: y_old.clone(),
-            coeffs,
-        })
-    }
-
     /// The interpolated state at `t` (exact at both ends up to rounding).
     pub fn eval(&self, t: f64) -> DVector<f64> {
-        let x = (t - self.t_old) / self.h;
         let mut y = DVector::zeros(self.y_old.len());
-        for (i, c) in self.coeffs.iter().rev().enumerate() {
-            y += c;
-            if i % 2 == 0 {
+        self.eval_into(t, &mut y);
+        y
+    }
+
+    /// [`Dense::eval`] into `y` (same operations, component by component).
+    pub fn eval_into(&self, t: f64, y: &mut DVector<f64>) {
+        for i in 0..self.y_old.len() {
+            y[i] = self.component(i, t);
+        }
+    }
+
+    /// Component `i` of the interpolated state at `t`, without building the state.
+    pub fn component(&self, i: usize, t: f64) -> f64 {
+        let x = (t - self.t_old) / self.h;
+        let mut y = 0.0;
+        for (j, c) in self.coeffs.iter().rev().enumerate() {
+            y += c[i];
+            if j % 2 == 0 {
                 y *= x;
             } else {
                 y *= 1.0 - x;
             }
         }
-        y + &self.y_old
+        y + self.y_old[i]
+    }
+
+    /// The Bernstein coefficients `b_0 ..= b_7` of component `i` on `x in [0, 1]`:
+    /// `y_i(x) = sum_k b_k C(7, k) x^k (1-x)^(7-k)`, built by the nested form of
+    /// [`Dense::eval`] with the degree elevations `x p -> (k/(m+1)) p_(k-1)` and
+    /// `(1-x) p -> ((m+1-k)/(m+1)) p_k` of a polynomial `p` of degree `m` (a constant is the
+    /// same value in every coefficient).
+    pub fn bernstein(&self, i: usize) -> [f64; INTERPOLATOR_POWER + 1] {
+        let mut b = [0.0; INTERPOLATOR_POWER + 1];
+        // After `m` factors, `p` of degree `m` in `b[..=m]`.
+        for (m, c) in self.coeffs.iter().rev().enumerate() {
+            for v in &mut b[..=m] {
+                *v += c[i];
+            }
+            let d = (m + 1) as f64;
+            if m % 2 == 0 {
+                for k in (1..=m + 1).rev() {
+                    b[k] = b[k - 1] * (k as f64 / d);
+                }
+                b[0] = 0.0;
+            } else {
+                b[m + 1] = 0.0;
+                for (k, v) in b[..=m].iter_mut().enumerate() {
+                    *v *= (d - k as f64) / d;
+                }
+            }
+        }
+        for v in &mut b {
+            *v += self.y_old[i];
+        }
+        b
     }
 }
 
@@ -222,6 +328,16 @@ impl Dense {
 mod tests {
     use super::*;
     use std::convert::Infallible;
+
+    /// `sum_k b_k C(7, k) x^k (1-x)^(7-k)` summed directly.
+    fn bernstein_value(b: &[f64; 8], x: f64) -> f64 {
+        let binom = [1.0, 7.0, 21.0, 35.0, 35.0, 21.0, 7.0, 1.0];
+        b.iter()
+            .zip(binom)
+            .zip(0i32..)
+            .map(|((bk, c), k)| bk * c * x.powi(k) * (1.0 - x).powi(7 - k))
+            .sum()
+    }
 
     /// Harmonic oscillator `y'' = -y`: the solution and the dense output are checked against
     /// `(cos t, -sin t)` after one long step and at interior points.
@@ -232,18 +348,27 @@ mod tests {
         };
         let y0 = DVector::from_row_slice(&[1.0, 0.0]);
         let f0 = f(0.0, &y0).unwrap();
+        let mut ws = Workspace::new(2);
         for h in [0.4, 0.2] {
-            let at = step(&mut f, 0.0, &y0, &f0, h, 1e-10, 1e-12).unwrap();
-            let err = (at.y_new[0] - h.cos()).abs();
+            let error = ws.step(&mut f, 0.0, &y0, &f0, h, (1e-10, 1e-12)).unwrap();
+            assert!(error.is_finite());
+            let err = (ws.y_new()[0] - h.cos()).abs();
             // Order 8: the local error is ~ h^9 / 9!.
             assert!(err < 10.0 * h.powi(9) / 362_880.0, "h {h} err {err}");
-            let dense = Dense::new(&mut f, 0.0, &y0, h, &at).unwrap();
+            ws.dense(&mut f, 0.0, &y0, h).unwrap();
+            let dense = ws.interpolant();
             for frac in [0.1, 0.37, 0.5, 0.9] {
                 let s = frac * h;
                 let y = dense.eval(s);
                 assert!((y[0] - s.cos()).abs() < 1e-9 && (y[1] + s.sin()).abs() < 1e-9);
+                // The Bernstein form is the same polynomial.
+                for i in 0..2 {
+                    let b = dense.bernstein(i);
+                    let v = bernstein_value(&b, frac);
+                    assert!((v - y[i]).abs() < 1e-14, "{v} vs {}", y[i]);
+                }
             }
-            assert!((dense.eval(h) - &at.y_new).norm() < 1e-15);
+            assert!((dense.eval(h) - ws.y_new()).norm() < 1e-15);
         }
         assert_eq!(factor(0.0, false), 10.0);
         assert_eq!(factor(0.0, true), 1.0);

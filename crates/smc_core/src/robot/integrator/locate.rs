@@ -1,18 +1,42 @@
 //! The first event on an accepted step (the *locate* part of the stepper).
 //!
-//! The event functions of the current discrete state ([`Machine::events`]) are sampled on the
-//! step's dense output at [`EVENT_SAMPLES`] equal sub-intervals, so that a pair of crossings
-//! inside one step is not missed. On the first sub-interval where some function is negative at
-//! its right end, each such function's crossing is refined by the Illinois method on the dense
-//! output to a bracket of a few ulps in time (a function already negative at the left end
-//! crosses there), and the earliest crossing is the event.
+//! Most event functions are affine in one component of the state
+//! ([`Machine::linear`]: `side_i e1_i` and `s_i sigma_i = s_i (beta_i side_i + e2_i)`), so on
+//! the step they are polynomials of degree 7 in `x = (s - t0)/h`, the dense output's
+//! component under an affine map. Their roots on `[0, 1]` are isolated with a guarantee from
+//! the Bernstein coefficients `g_0 ..= g_7` of the polynomial on a sub-interval
+//! ([`super::super::dop853::Dense::bernstein`], split at midpoints by de Casteljau's
+//! algorithm):
+//! * all `g_k >= 0`: the polynomial is `>= 0` on the sub-interval (it lies in the convex hull
+//!   of its coefficients), no crossing;
+//! * one sign change in the sequence and `g_7 < 0`: exactly one root (Descartes' rule of signs
+//!   in the Bernstein basis), a bracket;
+//! * otherwise the two halves are examined, left first, down to a width of `2^-MAX_DEPTH`.
+//!
+//! So a pair of crossings (a short dip below zero) or a grazing crossing anywhere in the step
+//! is found, whatever the step size, up to the rounding of the coefficients. The first
+//! bracket is refined by the Illinois method on the dense output to a few ulps in time.
+//!
+//! The others (`1 -+ s_i` of a sliding axis, whose equivalent control depends on the state
+//! through the model) are sampled on the dense output at [`EVENT_SAMPLES`] equal
+//! sub-intervals and refined the same way on the first sub-interval where one is negative at
+//! its right end. A function already negative at the start of the step crosses there. The
+//! earliest crossing of all is the event.
 
 use super::machine::{Machine, Stop};
 use super::step::Accepted;
 use nalgebra::DVector;
 
-/// Sub-intervals of every accepted step on which the event functions are sampled.
+/// Sub-intervals of every accepted step on which the event functions that are not affine in
+/// the state are sampled.
 pub(super) const EVENT_SAMPLES: usize = 8;
+
+/// Depth of the midpoint subdivision of the root isolation: sub-intervals of `2^-52` of a step
+/// are below the resolution of time.
+const MAX_DEPTH: u32 = 52;
+
+/// Bernstein coefficients of a polynomial of degree 7 on a sub-interval.
+type Bernstein = [f64; 8];
 
 /// An event located on a step.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -33,47 +57,189 @@ pub(super) fn locate(
     step: &Accepted,
 ) -> Result<Option<Found>, Stop> {
     let mut found: Option<Found> = None;
+    let mut nonlinear = false;
+    for j in 0..m.functions.len() {
+        let Some((k, c, b)) = m.linear(j) else {
+            nonlinear = true;
+            continue;
+        };
+        let phi = |s: f64| b * (c + step.component(k, s));
+        let t = if phi(step.t0) < 0.0 {
+            Some(step.t0)
+        } else {
+            let g = step.dense().bernstein(k).map(|v| b * (c + v));
+            first_crossing(&phi, (step.t0, step.h, step.t1), g)
+        };
+        if let Some(t) = t
+            && found.is_none_or(|f| t < f.t)
+        {
+            found = Some(Found { t, function: j });
+        }
+    }
+    if nonlinear {
+        sampled(m, y0, step, &mut found)?;
+    }
+    Ok(found)
+}
+
+/// The first crossing from `>= 0` to `< 0` of `phi` (an event function affine in one state
+/// component, on the dense output) on the step `span = (t0, h, t1)` (`x = (s - t0)/h`, `x = 1`
+/// at `t1`), from the Bernstein coefficients `g` of the same polynomial on the whole step:
+/// the right end of the final Illinois bracket.
+fn first_crossing(phi: &impl Fn(f64) -> f64, span: (f64, f64, f64), g: Bernstein) -> Option<f64> {
+    let (t0, h, t1) = span;
+    let time = |x: f64| if x >= 1.0 { t1 } else { t0 + x * h };
+    let mut result = None;
+    isolate(g, 0.0, 1.0, 0, &mut |xa, xb| {
+        let (ta, tb) = (time(xa), time(xb));
+        let fa = phi(ta);
+        if fa < 0.0 {
+            result = Some(ta);
+            return true;
+        }
+        let fb = phi(tb);
+        if fb >= 0.0 {
+            // A dip at the rounding level of the coefficients: not a crossing of `phi`.
+            return false;
+        }
+        result = Some(illinois_pure(phi, ta, fa, tb, fb));
+        true
+    });
+    result
+}
+
+/// Visits, left to right, sub-intervals `[xa, xb]` of `[xa, xb]` on each of which the
+/// polynomial with Bernstein coefficients `g` has exactly one root, going from `>= 0` to `< 0`
+/// (or, at a width of `2^-MAX_DEPTH`, goes from `>= 0` to `< 0` at all), until `bracket`
+/// accepts one; returns whether one was accepted. A root where the polynomial only touches
+/// zero, or rises through it, is no crossing.
+fn isolate(
+    g: Bernstein,
+    xa: f64,
+    xb: f64,
+    depth: u32,
+    bracket: &mut impl FnMut(f64, f64) -> bool,
+) -> bool {
+    let nonnegative = g.iter().all(|v| *v >= 0.0);
+    // Below zero from the start and never above it: no crossing from a value `>= 0`.
+    let stays_negative = g[0] < 0.0 && g.iter().all(|v| *v <= 0.0);
+    if nonnegative || stays_negative {
+        return false;
+    }
+    let down = g[0] >= 0.0 && g[7] < 0.0;
+    if depth >= MAX_DEPTH || sign_changes(&g) == 1 {
+        return down && bracket(xa, xb);
+    }
+    let (left, right) = split(&g);
+    let xm = 0.5 * (xa + xb);
+    isolate(left, xa, xm, depth + 1, bracket) || isolate(right, xm, xb, depth + 1, bracket)
+}
+
+/// Sign changes of a sequence, zeros skipped.
+fn sign_changes(g: &Bernstein) -> usize {
+    let mut last = 0.0f64;
+    let mut n = 0;
+    for &v in g {
+        if v != 0.0 {
+            if last != 0.0 && (v < 0.0) != (last < 0.0) {
+                n += 1;
+            }
+            last = v;
+        }
+    }
+    n
+}
+
+/// De Casteljau's algorithm at `x = 1/2`: the Bernstein coefficients of the same polynomial
+/// on the two halves of the sub-interval.
+fn split(g: &Bernstein) -> (Bernstein, Bernstein) {
+    let mut left = [0.0; 8];
+    let mut right = [0.0; 8];
+    let mut w = *g;
+    for r in 0..8 {
+        left[r] = w[0];
+        right[7 - r] = w[7 - r];
+        for k in 0..7 - r {
+            w[k] = 0.5 * (w[k] + w[k + 1]);
+        }
+    }
+    (left, right)
+}
+
+/// The functions that are not affine in the state, sampled on the step at [`EVENT_SAMPLES`]
+/// points up to the earliest crossing already `found`; `found` becomes the earliest of both.
+fn sampled(
+    m: &Machine<'_, '_>,
+    y0: &DVector<f64>,
+    step: &Accepted,
+    found: &mut Option<Found>,
+) -> Result<(), Stop> {
+    let watched: Vec<usize> = (0..m.functions.len())
+        .filter(|&j| m.linear(j).is_none())
+        .collect();
+    let mut y = DVector::zeros(y0.len());
     let mut ta = step.t0;
     let mut ga = m.events(step.t0, y0)?;
     for k in 1..=EVENT_SAMPLES {
+        if found.is_some_and(|f| f.t <= ta) {
+            break;
+        }
         let tb = if k == EVENT_SAMPLES {
             step.t1
         } else {
             step.t0 + step.h * (k as f64) / (EVENT_SAMPLES as f64)
         };
-        let gb = m.events(step.field_time(tb), &step.state(tb))?;
-        for j in (0..gb.len()).filter(|&j| gb[j] < 0.0) {
+        step.state_into(tb, &mut y);
+        let gb = m.events(step.field_time(tb), &y)?;
+        let mut hit = false;
+        for &j in watched.iter().filter(|&&j| gb[j] < 0.0) {
+            hit = true;
             let t = if ga[j] < 0.0 {
                 ta
             } else {
                 let mut phi = |s: f64| -> Result<f64, Stop> {
-                    Ok(m.events(step.field_time(s), &step.state(s))?[j])
+                    step.state_into(s, &mut y);
+                    Ok(m.events(step.field_time(s), &y)?[j])
                 };
                 illinois(&mut phi, ta, ga[j], tb, gb[j])?
             };
             if found.is_none_or(|f| t < f.t) {
-                found = Some(Found { t, function: j });
+                *found = Some(Found { t, function: j });
             }
         }
-        if found.is_some() {
+        if hit {
             break;
         }
         ta = tb;
         ga = gb;
     }
-    Ok(found)
+    Ok(())
+}
+
+/// [`illinois`] of a function that cannot fail.
+fn illinois_pure(phi: &impl Fn(f64) -> f64, a: f64, fa: f64, b: f64, fb: f64) -> f64 {
+    match illinois(
+        &mut |s| Ok::<f64, std::convert::Infallible>(phi(s)),
+        a,
+        fa,
+        b,
+        fb,
+    ) {
+        Ok(t) => t,
+        Err(never) => match never {},
+    }
 }
 
 /// Illinois (modified regula falsi) root of `phi` on `[a, b]` with `phi(a) >= 0 > phi(b)`;
 /// returns the right end of the final bracket (the first point past the crossing), within a
 /// few ulps of the root.
-fn illinois(
-    phi: &mut impl FnMut(f64) -> Result<f64, Stop>,
+fn illinois<E>(
+    phi: &mut impl FnMut(f64) -> Result<f64, E>,
     mut a: f64,
     mut fa: f64,
     mut b: f64,
     mut fb: f64,
-) -> Result<f64, Stop> {
+) -> Result<f64, E> {
     let mut side = 0i8;
     for _ in 0..200 {
         if b - a <= 4.0 * f64::EPSILON * a.abs().max(b.abs()).max(f64::MIN_POSITIVE) {
@@ -111,6 +277,152 @@ mod tests {
     use crate::robot::{AxisReference, ClosedLoop, Torsional};
     use crate::{Axis, Trajectory};
 
+    /// One DOP853 step over `[0, 1]` of `y' = p'(t)`, `y(0) = p(0)` for a polynomial `p` of
+    /// degree <= 7 (roots `roots`, leading factor `lead`, plus `shift`), whose dense output
+    /// is `p` itself (checked), and the first crossing that locate finds on it.
+    fn first_on_polynomial(roots: &[f64], lead: f64, shift: f64) -> Option<f64> {
+        use super::super::super::dop853::Workspace;
+        let p = |t: f64| lead * roots.iter().map(|r| t - r).product::<f64>() + shift;
+        // p' by the product rule.
+        let dp = |t: f64| {
+            lead * (0..roots.len())
+                .map(|i| {
+                    (0..roots.len())
+                        .filter(|&j| j != i)
+                        .map(|j| t - roots[j])
+                        .product::<f64>()
+                })
+                .sum::<f64>()
+        };
+        let mut f = |t: f64, _y: &DVector<f64>| -> Result<DVector<f64>, std::convert::Infallible> {
+            Ok(DVector::from_element(1, dp(t)))
+        };
+        let y0 = DVector::from_element(1, p(0.0));
+        let f0 = f(0.0, &y0).unwrap();
+        let mut ws = Workspace::new(1);
+        ws.step(&mut f, 0.0, &y0, &f0, 1.0, (1e-10, 1e-12)).unwrap();
+        ws.dense(&mut f, 0.0, &y0, 1.0).unwrap();
+        let dense = ws.interpolant();
+        for k in 0..=64 {
+            let s = f64::from(k) / 64.0;
+            assert!(
+                (dense.component(0, s) - p(s)).abs() < 1e-14,
+                "dense output at {s}"
+            );
+        }
+        let phi = |s: f64| {
+            if s >= 1.0 {
+                ws.y_new()[0]
+            } else {
+                dense.component(0, s)
+            }
+        };
+        // The eight-sample search of the past sees no sign change on these steps.
+        let samples_negative = (0..=EVENT_SAMPLES)
+            .filter(|&k| phi(k as f64 / EVENT_SAMPLES as f64) < 0.0)
+            .count();
+        let found = first_crossing(&phi, (0.0, 1.0, 1.0), dense.bernstein(0));
+        if let Some(t) = found {
+            assert!(phi(t) < 0.0, "negative past the crossing");
+        }
+        assert_eq!(samples_negative, 0, "a case the sampling would have missed");
+        found
+    }
+
+    /// `t` is the root `r` of a polynomial of slope `slope` there to the accuracy of the
+    /// dense output (values to ~1e-15): `|t - r| |slope| < 2e-14`.
+    fn assert_root(t: f64, r: f64, slope: f64) {
+        assert!((t - r).abs() * slope.abs() < 2e-14, "{t} vs {r}");
+    }
+
+    /// Two crossings 0.05 of a step apart between two of the eight samples: the first,
+    /// downward one is found at its exact time.
+    #[test]
+    fn a_double_crossing_within_an_eighth_of_a_step_is_found() {
+        let t = first_on_polynomial(&[0.53, 0.58], 1.0, 0.0).expect("crossing found");
+        assert_root(t, 0.53, 0.05);
+        // Two dips: the first one counts.
+        let t = first_on_polynomial(&[0.2, 0.2 + 1e-3, 0.7, 0.7 + 1e-3], 1.0, 0.0).unwrap();
+        assert_root(t, 0.2, 1e-3 * 0.5 * 0.501);
+    }
+
+    /// A grazing crossing: `(t - 0.3)^2 - d^2` dips below zero by `d^2 = 1e-8` on a width of
+    /// `2e-4`, crossing at `0.3 - d`; lifted by `1e-12` above zero it does not cross at all.
+    #[test]
+    fn a_grazing_crossing_is_found_and_a_near_miss_is_not() {
+        let d = 1e-4;
+        let t = first_on_polynomial(&[0.3 - d, 0.3 + d], 1.0, 0.0).expect("graze found");
+        assert_root(t, 0.3 - d, 2.0 * d);
+        assert_eq!(first_on_polynomial(&[0.3, 0.3], 1.0, 1e-12), None);
+        // A dip of width 2e-6 at the top of a degree-7 polynomial whose other roots lie past
+        // the step: the first root is found.
+        let roots = [0.61, 0.61 + 2e-6, 1.3, 1.4, 1.5, 1.6, 1.7];
+        let t = first_on_polynomial(&roots, -1.0, 0.0).expect("crossing found");
+        let slope = 2e-6 * [0.69, 0.79, 0.89, 0.99, 1.09].iter().product::<f64>();
+        assert_root(t, 0.61, slope);
+    }
+
+    /// `prod_r (x - r)` in the Bernstein basis of degree 7 on `[0, 1]`, by the
+    /// monomial-to-Bernstein map `b_k = sum_j C(k, j)/C(7, j) a_j`.
+    fn bernstein_of_roots(roots: &[f64]) -> Bernstein {
+        let mut a = [0.0f64; 8];
+        a[0] = 1.0;
+        for (deg, r) in roots.iter().enumerate() {
+            for j in (0..=deg + 1).rev() {
+                a[j] = if j > 0 { a[j - 1] } else { 0.0 } - r * a[j];
+            }
+        }
+        let mut g = [0.0f64; 8];
+        for (k, gk) in g.iter_mut().enumerate() {
+            *gk = (0..=k).map(|j| binom(k, j) / binom(7, j) * a[j]).sum();
+        }
+        g
+    }
+
+    fn binom(n: usize, k: usize) -> f64 {
+        (0..k).fold(1.0, |acc, i| acc * (n - i) as f64 / (i + 1) as f64)
+    }
+
+    fn bernstein_value(b: &Bernstein, x: f64) -> f64 {
+        b.iter()
+            .enumerate()
+            .zip(0i32..)
+            .map(|((k, bk), p)| bk * binom(7, k) * x.powi(p) * (1.0 - x).powi(7 - p))
+            .sum()
+    }
+
+    /// Isolation from the Bernstein coefficients alone: a subdivision is the same polynomial
+    /// on both halves, and the sign rule brackets every downward root of polynomials with
+    /// known roots (even degree, positive at 0), left to right, however close the pairs.
+    #[test]
+    fn bernstein_subdivision_isolates_every_downward_root_in_order() {
+        let g = bernstein_of_roots(&[0.1, 0.35, 0.351, 0.9]);
+        let (left, right) = split(&g);
+        for x in [0.0, 0.2, 0.5, 0.77, 1.0] {
+            assert!((bernstein_value(&left, x) - bernstein_value(&g, 0.5 * x)).abs() < 1e-15);
+            let r = bernstein_value(&right, x) - bernstein_value(&g, 0.5 + 0.5 * x);
+            assert!(r.abs() < 1e-15);
+        }
+        for (roots, want) in [
+            (vec![0.1, 0.35, 0.351, 0.9], vec![0.1, 0.351]),
+            (vec![0.2, 0.2005, 0.6, 0.600_000_1], vec![0.2, 0.6]),
+            (
+                vec![0.05, 0.06, 0.07, 0.08, 0.55, 0.97],
+                vec![0.05, 0.07, 0.55],
+            ),
+        ] {
+            let mut brackets = Vec::new();
+            isolate(bernstein_of_roots(&roots), 0.0, 1.0, 0, &mut |xa, xb| {
+                brackets.push((xa, xb));
+                false
+            });
+            assert_eq!(brackets.len(), want.len(), "{roots:?}: {brackets:?}");
+            for ((xa, xb), r) in brackets.iter().zip(want) {
+                assert!(*xa <= r && r <= *xb && xa < xb, "{r} not in [{xa}, {xb}]");
+            }
+        }
+    }
+
     /// Steps a one-axis run from `(0.5, 1.5)` until a step holds an event: the located time is
     /// the exact engine's first event time, its event function is negative there and not a
     /// few ulps before (the bracket of the Illinois refinement).
@@ -131,6 +443,7 @@ mod tests {
             st.t = step.t1;
             st.y = step.end_state().clone();
             st.f0 = step.end_field().clone();
+            st.ws = step.recycle();
         };
         let exact = Trajectory::simulate(
             axis,

@@ -163,6 +163,20 @@ impl<'l, 'a> Machine<'l, 'a> {
             .collect())
     }
 
+    /// Event function `j` as `b (c + y_k)` when it is affine in one state component `y_k`:
+    /// `(k, c, b)`, with the same value as [`Machine::events`] bit for bit (`side_i e1_i`:
+    /// `(i, 0, side_i)`; `s_i sigma_i`: `(n + i, beta_i side_i, s_i)`); `None` for the bounds
+    /// `1 -+ s_i` of a sliding axis's equivalent control.
+    pub(super) fn linear(&self, j: usize) -> Option<(usize, f64, f64)> {
+        let (i, w) = self.functions[j];
+        let st = self.states[i];
+        match w {
+            Which::Cross => Some((i, 0.0, st.side)),
+            Which::Sigma => Some((self.n + i, self.lp.axes()[i].beta() * st.side, st.s)),
+            Which::Upper | Which::Lower => None,
+        }
+    }
+
     pub(super) fn sample(&self, t: f64, y: &DVector<f64>) -> Result<Sample, Stop> {
         let (af, s) = self.relays(t, y)?;
         let (q, dq) = self.absolute(t, y);

@@ -7,10 +7,14 @@
 //!   solved jointly for the sliding set `S` from `e2_S' = 0`:
 //!   `G_SS s_S = xd''_S - a_S - G_SN s_N` ([`super::control::Affine::equivalent`]).
 //!
-//! It is integrated by DOP853 ([`super::dop853`]); after each accepted step the event functions
-//! below are sampled on the dense output (at eight interior points, so that a pair of
-//! crossings inside one step is not missed) and the first sign change is refined by the
-//! Illinois method on the dense output to a bracket of a few ulps in time. The integration
+//! It is integrated by DOP853 ([`super::dop853`], its storage allocated once per run); after
+//! each accepted step the roots of the event functions below that are affine in the state
+//! (`side_i e1_i`, `s_i sigma_i`: polynomials of degree 7 on the step) are isolated on the
+//! dense output with a guarantee (Bernstein coefficients, Descartes' rule of signs and
+//! subdivision, so that a grazing or a pair of crossings inside one step is found), the
+//! others (the bounds of a sliding axis's equivalent control) are sampled at eight points,
+//! and the first crossing is refined by the Illinois method on the dense output to a bracket
+//! of a few ulps in time. The integration
 //! then restarts from the located state with the constraint of the event imposed exactly
 //! (`e1_i = 0` after `switch`, `axis` and `slide_end`; `e2_i = -+beta_i` after `slide_start`).
 //!

@@ -6,9 +6,12 @@
 //! rejects the step with `h *= 0.2` (a model error is returned only if no smaller step gets
 //! past it). A step never straddles the next breakpoint `stop_at` (a jump of the
 //! disturbance) or `t_end`: it is clipped to end there exactly, and when it ends on a jump its
-//! field is evaluated at the left limit ([`left_limit`]).
+//! field is evaluated at the left limit ([`left_limit`]). The stages, the solution and the
+//! dense output live in the run's [`Workspace`], allocated once: an accepted step carries it
+//! (so that the stepper can be changed while the step is read) and hands it back
+//! ([`Accepted::recycle`]).
 
-use super::super::dop853::{self, Attempt, Dense};
+use super::super::dop853::{self, Dense, Workspace};
 use super::Kind;
 use super::machine::Stop;
 use super::stepper::{Halt, Stepper};
@@ -26,8 +29,8 @@ pub(super) struct Accepted {
     stop_at: f64,
     /// The step ends on a jump of the disturbance: its field uses the left limit.
     ends_on_jump: bool,
-    attempt: Attempt,
-    dense: Dense,
+    /// The stages, solution and dense output of the step.
+    ws: Workspace,
 }
 
 impl Accepted {
@@ -39,21 +42,47 @@ impl Accepted {
 
     /// The state at `s` in `[t0, t1]`: the dense output, and the step's solution from `t1` on.
     pub(super) fn state(&self, s: f64) -> DVector<f64> {
+        let mut y = DVector::zeros(self.ws.y_new().len());
+        self.state_into(s, &mut y);
+        y
+    }
+
+    /// [`Accepted::state`] into `y`.
+    pub(super) fn state_into(&self, s: f64, y: &mut DVector<f64>) {
         if s >= self.t1 {
-            self.attempt.y_new.clone()
+            y.copy_from(self.ws.y_new());
         } else {
-            self.dense.eval(s)
+            self.ws.interpolant().eval_into(s, y);
         }
+    }
+
+    /// Component `i` of [`Accepted::state`] at `s`, without building the state.
+    pub(super) fn component(&self, i: usize, s: f64) -> f64 {
+        if s >= self.t1 {
+            self.ws.y_new()[i]
+        } else {
+            self.ws.interpolant().component(i, s)
+        }
+    }
+
+    /// The dense output of the step.
+    pub(super) fn dense(&self) -> &Dense {
+        self.ws.interpolant()
     }
 
     /// The 8th-order solution at `t1`.
     pub(super) fn end_state(&self) -> &DVector<f64> {
-        &self.attempt.y_new
+        self.ws.y_new()
     }
 
     /// The field at `(t1, y1)` (the last stage, FSAL).
     pub(super) fn end_field(&self) -> &DVector<f64> {
-        &self.attempt.k[self.attempt.k.len() - 1]
+        self.ws.f_new()
+    }
+
+    /// The workspace back, for the next step.
+    pub(super) fn recycle(self) -> Workspace {
+        self.ws
     }
 }
 
@@ -80,7 +109,7 @@ impl Stepper<'_, '_, '_> {
         let on_breakpoint = self.next_bp < self.breakpoints.len();
         let mut rejected = false;
         let mut failure = Failure::Inaccurate;
-        let (attempt, h_used, clipped) = loop {
+        let (h_used, clipped) = loop {
             let clipped = self.h >= span;
             let h_try = if clipped { span } else { self.h };
             if h_try < 10.0 * ulp(self.t) || self.steps >= self.options.max_steps {
@@ -90,20 +119,19 @@ impl Stepper<'_, '_, '_> {
             // A step ending on a jump of the disturbance sees its left limit at the end.
             let left = clipped && on_breakpoint;
             let m = &self.m;
-            match dop853::step(
+            match self.ws.step(
                 &mut |tt, yy| m.rhs(left_limit(tt, stop_at, left), yy),
                 self.t,
                 &self.y,
                 &self.f0,
                 h_try,
-                self.options.rtol,
-                self.options.atol,
+                (self.options.rtol, self.options.atol),
             ) {
-                Ok(at) if at.error.is_finite() && at.y_new.iter().all(|v| v.is_finite()) => {
-                    let fct = dop853::factor(at.error, rejected);
+                Ok(error) if error.is_finite() && self.ws.y_new().iter().all(|v| v.is_finite()) => {
+                    let fct = dop853::factor(error, rejected);
                     self.h = h_try * fct;
-                    if at.error < 1.0 {
-                        break (at, h_try, clipped);
+                    if error < 1.0 {
+                        break (h_try, clipped);
                     }
                     failure = Failure::Inaccurate;
                 }
@@ -125,12 +153,11 @@ impl Stepper<'_, '_, '_> {
         let t1 = if clipped { stop_at } else { self.t + h_used };
         let ends_on_jump = clipped && on_breakpoint;
         let m = &self.m;
-        let dense = Dense::new(
+        self.ws.dense(
             &mut |tt, yy| m.rhs(left_limit(tt, stop_at, ends_on_jump), yy),
             self.t,
             &self.y,
             h_used,
-            &attempt,
         )?;
         Ok(Accepted {
             t0: self.t,
@@ -138,8 +165,7 @@ impl Stepper<'_, '_, '_> {
             t1,
             stop_at,
             ends_on_jump,
-            attempt,
-            dense,
+            ws: std::mem::replace(&mut self.ws, Workspace::empty()),
         })
     }
 

@@ -51,6 +51,8 @@ pub(super) struct Stepper<'o, 'l, 'a> {
     recorded: u64,
     /// Step attempts.
     pub(super) steps: u64,
+    /// The DOP853 storage reused by every step (lent to the step being read).
+    pub(super) ws: dop853::Workspace,
 }
 
 /// The error of a field that is not finite at the initial state.
@@ -180,6 +182,7 @@ impl<'o, 'l, 'a> Stepper<'o, 'l, 'a> {
             next_sample,
             recorded: 0,
             steps: 0,
+            ws: dop853::Workspace::new(2 * n),
         })
     }
 
@@ -211,10 +214,12 @@ impl<'o, 'l, 'a> Stepper<'o, 'l, 'a> {
         let step = self.step(stop_at)?;
         let found = locate(&self.m, &self.y, &step)?;
         self.sample_until(found.map_or(step.t1, |f| f.t), &step)?;
-        match found {
+        let done = match found {
             Some(event) => self.apply(event, &step),
             None => self.accept(&step),
-        }
+        };
+        self.ws = step.recycle();
+        done
     }
 
     /// The terminal statuses checked before every step: `end`, `max_events`, `max_steps`,
@@ -292,16 +297,16 @@ impl<'o, 'l, 'a> Stepper<'o, 'l, 'a> {
     /// field after the jump when it ends on a breakpoint).
     fn accept(&mut self, step: &Accepted) -> Result<(), Halt> {
         self.t = step.t1;
-        self.y = step.end_state().clone();
-        self.f0 = if self
+        self.y.copy_from(step.end_state());
+        if self
             .breakpoints
             .get(self.next_bp)
             .is_some_and(|b| *b <= self.t)
         {
-            self.m.rhs(self.t, &self.y)?
+            self.f0 = self.m.rhs(self.t, &self.y)?;
         } else {
-            step.end_field().clone()
-        };
+            self.f0.copy_from(step.end_field());
+        }
         Ok(())
     }
 
