@@ -83,7 +83,11 @@ pub fn check_inertia(
         ));
     }
     let scale = m.amax();
-    if (&m - m.transpose()).amax() > 1e-12 * scale {
+    // `max |M - M^T|`, without building the transpose.
+    let asymmetry = (0..n)
+        .flat_map(|i| (0..i).map(move |j| (i, j)))
+        .fold(0.0f64, |acc, (i, j)| acc.max((m[(i, j)] - m[(j, i)]).abs()));
+    if asymmetry > 1e-12 * scale {
         return Err(CoreError::input(
             "inertia",
             format!("M(q) must be symmetric {}", at()),
