@@ -54,6 +54,8 @@ pub(super) struct Stepper<'o, 'l, 'a> {
     pub(super) steps: u64,
     /// The recent events, for the detection of accumulations.
     history: History,
+    /// The DOP853 storage reused by every step (lent to the step being read).
+    pub(super) ws: dop853::Workspace,
 }
 
 /// The error of a field that is not finite at the initial state.
@@ -184,6 +186,7 @@ impl<'o, 'l, 'a> Stepper<'o, 'l, 'a> {
             recorded: 0,
             steps: 0,
             history: History::new(n),
+            ws: dop853::Workspace::new(2 * n),
         })
     }
 
@@ -215,10 +218,12 @@ impl<'o, 'l, 'a> Stepper<'o, 'l, 'a> {
         let step = self.step(stop_at)?;
         let found = locate(&self.m, &self.y, &step)?;
         self.sample_until(found.map_or(step.t1, |f| f.t), &step)?;
-        match found {
+        let done = match found {
             Some(event) => self.apply(event, &step),
             None => self.accept(&step),
-        }
+        };
+        self.ws = step.recycle();
+        done
     }
 
     /// The terminal statuses checked before every step: `end`, `max_events`, `max_steps`,
@@ -322,16 +327,16 @@ impl<'o, 'l, 'a> Stepper<'o, 'l, 'a> {
     /// field after the jump when it ends on a breakpoint).
     fn accept(&mut self, step: &Accepted) -> Result<(), Halt> {
         self.t = step.t1;
-        self.y = step.end_state().clone();
-        self.f0 = if self
+        self.y.copy_from(step.end_state());
+        if self
             .breakpoints
             .get(self.next_bp)
             .is_some_and(|b| *b <= self.t)
         {
-            self.m.rhs(self.t, &self.y)?
+            self.f0 = self.m.rhs(self.t, &self.y)?;
         } else {
-            step.end_field().clone()
-        };
+            self.f0.copy_from(step.end_field());
+        }
         Ok(())
     }
 
