@@ -1,0 +1,414 @@
+"""Identify ``b``, ``alpha``, ``d`` (and the start) of an axis from an encoder log.
+
+Least squares on the positions, ``min sum_k ((y_k - x1(t_k; theta)) / sigma)^2``, solved by
+:func:`scipy.optimize.least_squares` with the exact Jacobian (``jac=``). Two models, each the one
+that produced its kind of log:
+
+``"input"`` (a log with the applied torque fraction ``s_k``, :mod:`cruise_smc.design.log`)
+    The plant alone, ``x1' = x2``, ``x2' = -b x2 + alpha s_k + d``, driven by the logged
+    zero-order-hold input and propagated exactly between samples: with ``a_k = alpha s_k + d``,
+    ``phi = exp(-b h)``, ``c = (1 - phi)/b``, ``g = (h - c)/b``,
+    ``x2_{k+1} = phi x2_k + c a_k`` and ``x1_{k+1} = x1_k + c x2_k + g a_k``. Its Jacobian with
+    respect to ``(b, alpha, d, x1_0, x2_0)`` comes from differentiating this closed form (the
+    same recursions driven by the derivatives of ``phi``, ``c``, ``g`` and ``a_k``; both are
+    run as first-order IIR filters, :func:`scipy.signal.lfilter`). The controller is not
+    involved: neither ``beta`` nor the observer nor the target matter.
+``"closed_loop"`` (a positions-only log of the continuous-time loop)
+    The exact engine :func:`cruise_smc.simulate` with the controller's known ``beta`` and
+    target, Jacobian from ``Trajectory.sample(..., sensitivity=True)`` (exact event
+    sensitivities).
+
+Positions-only logs of the *sampled* loop are not fitted (there is no ``"digital"`` model):
+the sampled relay's decisions are piecewise constant in the parameters, and neither
+Jacobian tried recovers the truth to 1% on Example 10's noiseless log: holding the decisions
+turns the cruise's chattering into a fixed open-loop input (the loop in fact adapts its duty
+cycle, keeping ``x2 ~ -beta`` whatever the plant), so the held-decision Jacobian of the plant
+is wrong in exactly the phase that dominates the log; the continuous-time loop's sensitivities
+describe the cruise but not the sampled relay's convergence. Log the applied input (the
+``"input"`` model) on a sampled loop.
+
+The closed-loop fit uses the reaching transient (which gives ``b`` and ``alpha - d``, the
+acceleration at full negative torque) and the convergence after the cruise (the deceleration
+from ``-beta`` at full positive torque, ``alpha + d``); during the cruise itself the position
+falls at ``beta`` whatever ``b``, ``alpha``, ``d``.
+
+Noise model: ``sigma^2 = noise_std^2 + q^2/12`` with ``q = 2 pi / counts_per_rev``: the
+encoder's rounding error, uniform on ``[-q/2, q/2]`` while the shaft moves over many counts,
+is added as its variance (it is not white noise when the shaft rests within a count, but the
+noise dithers it). With ``noise_std=None`` sigma is estimated from the residuals
+(``SSR / (n - p)``). The covariance is ``sigma^2 (J^T J)^{-1}`` at the optimum and the
+confidence intervals ``estimate +- z sigma_i`` (normal quantile ``z``).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+from scipy import optimize, signal, stats
+
+from ..axis import Axis
+from .log import EncoderLog
+
+__all__ = ["MODELS", "Identification", "identify", "propagate"]
+
+FloatArray = npt.NDArray[np.float64]
+#: The models :func:`identify` fits (module docs).
+MODELS = ("input", "closed_loop")
+_PHYS = ("b", "alpha", "d")
+
+
+def propagate(
+    b: float,
+    alpha: float,
+    d: float,
+    x0: tuple[float, float],
+    s: Any,
+    period: float,
+) -> tuple[FloatArray, FloatArray]:
+    """The plant ``x2' = -b x2 + alpha s_k + d`` driven by the zero-order-hold input ``s``
+    (held on ``[k h, (k+1) h)``), exactly, and its derivatives.
+
+    Returns
+    -------
+    x : ndarray (n, 2)
+        ``(x1, x2)`` at ``t_k = k h`` (``x[0] = x0``; ``s[-1]`` is not used).
+    dx : ndarray (n, 2, 5)
+        Derivatives of ``x`` with respect to ``(b, alpha, d, x1_0, x2_0)``.
+    """
+    sa = np.asarray(s, dtype=np.float64)
+    n = len(sa)
+    h = period
+    bh = b * h
+    phi = math.exp(-bh)
+    one_m = -math.expm1(-bh)  # 1 - phi, accurate for small b h
+    c = one_m / b
+    g = (h - c) / b
+    phi_b = -h * phi
+    c_b = (h * phi - c) / b
+    g_b = -(c_b + g) / b
+    a = alpha * sa[:-1] + d
+    x2 = np.empty(n)
+    x2[0] = x0[1]
+    x2[1:] = signal.lfilter([1.0], [1.0, -phi], c * a, zi=[phi * x0[1]])[0]
+    x1 = np.empty(n)
+    x1[0] = x0[0]
+    x1[1:] = x0[0] + np.cumsum(c * x2[:-1] + g * a)
+    # Derivatives of x2 (columns b, alpha, d, x2_0): the same recursion, other forcings.
+    force = np.stack(
+        [phi_b * x2[:-1] + c_b * a, c * sa[:-1], np.full(n - 1, c), np.zeros(n - 1)], axis=1
+    )
+    zi = np.array([0.0, 0.0, 0.0, phi])[None, :]
+    d2 = np.zeros((n, 4))
+    d2[0, 3] = 1.0
+    d2[1:] = signal.lfilter([1.0], [1.0, -phi], force, axis=0, zi=zi)[0]
+    f1 = c * d2[:-1] + np.stack(
+        [c_b * x2[:-1] + g_b * a, g * sa[:-1], np.full(n - 1, g), np.zeros(n - 1)], axis=1
+    )
+    d1 = np.zeros((n, 4))
+    d1[1:] = np.cumsum(f1, axis=0)
+    dx = np.zeros((n, 2, 5))
+    dx[:, 0, [0, 1, 2, 4]] = d1
+    dx[:, 0, 3] = 1.0
+    dx[:, 1, [0, 1, 2, 4]] = d2
+    return np.column_stack([x1, x2]), dx
+
+
+@dataclass(frozen=True)
+class Identification:
+    """The result of :func:`identify`.
+
+    Attributes
+    ----------
+    model : str
+        One of :data:`MODELS`.
+    names : tuple of str
+        The fitted parameters, in order: ``b`` (1/s), ``alpha`` (rad/s²), ``d`` (rad/s²), then
+        ``x1_0`` (rad) and ``x2_0`` (rad/s) when the start is fitted.
+    estimate : ndarray (p,)
+        Least-squares estimates.
+    covariance : ndarray (p, p)
+        Their covariance ``sigma^2 (J^T J)^{-1}``.
+    stderr : ndarray (p,)
+        Standard errors (square roots of the diagonal).
+    ci : ndarray (p, 2)
+        Confidence intervals at ``level``.
+    level : float
+        Confidence level of ``ci``.
+    sigma : float
+        Position noise standard deviation used, rad (given, with quantisation, or estimated).
+    sigma_estimated : bool
+        Whether ``sigma`` was estimated from the residuals.
+    residuals : ndarray (n,)
+        ``y - x1`` at the optimum, rad.
+    n : int
+        Samples fitted.
+    nfev : int
+        Model evaluations.
+    message : str
+        The optimiser's message.
+    """
+
+    model: str
+    names: tuple[str, ...]
+    estimate: FloatArray
+    covariance: FloatArray
+    stderr: FloatArray
+    ci: FloatArray
+    level: float
+    sigma: float
+    sigma_estimated: bool
+    residuals: FloatArray = field(repr=False)
+    n: int
+    nfev: int
+    message: str
+
+    def __getitem__(self, name: str) -> float:
+        return float(self.estimate[self.names.index(name)])
+
+    def as_dict(self) -> dict[str, dict[str, float]]:
+        """``{name: {"estimate", "stderr", "ci_low", "ci_high"}}``."""
+        return {
+            nm: {
+                "estimate": float(self.estimate[i]),
+                "stderr": float(self.stderr[i]),
+                "ci_low": float(self.ci[i, 0]),
+                "ci_high": float(self.ci[i, 1]),
+            }
+            for i, nm in enumerate(self.names)
+        }
+
+    def covers(self, truth: Mapping[str, float]) -> dict[str, bool]:
+        """Whether each interval contains ``truth[name]`` (for the names given)."""
+        return {
+            nm: bool(self.ci[i, 0] <= truth[nm] <= self.ci[i, 1])
+            for i, nm in enumerate(self.names)
+            if nm in truth
+        }
+
+    def axis(self, beta: float) -> Axis:
+        """The identified axis with cruise speed ``beta`` (``ValueError`` if it breaks
+        Theorem 5)."""
+        return Axis(self["b"], self["alpha"], beta, self["d"])
+
+    def table(self) -> str:
+        """A Markdown table of the estimates, standard errors and intervals."""
+        units = {"b": "1/s", "alpha": "rad/s²", "d": "rad/s²", "x1_0": "rad", "x2_0": "rad/s"}
+        pct = round(100 * self.level)
+        rows = [
+            f"| parameter | estimate | std. error | {pct}% interval |",
+            "|---|---:|---:|---|",
+        ]
+        for i, nm in enumerate(self.names):
+            rows.append(
+                f"| {nm} ({units[nm]}) | {self.estimate[i]:.6g} | {self.stderr[i]:.3g} | "
+                f"[{self.ci[i, 0]:.6g}, {self.ci[i, 1]:.6g}] |"
+            )
+        return "\n".join(rows)
+
+
+def _guess(guess: Axis | Mapping[str, float] | None) -> dict[str, float]:
+    if guess is None:
+        raise ValueError("invalid input guess: identify needs a starting guess of b and alpha")
+    if isinstance(guess, Axis):
+        return {"b": guess.b, "alpha": guess.alpha, "d": guess.d}
+    missing = [k for k in ("b", "alpha") if k not in guess]
+    if missing:
+        raise ValueError(f"invalid input guess: missing {', '.join(missing)}")
+    out = {"b": float(guess["b"]), "alpha": float(guess["alpha"]), "d": float(guess.get("d", 0))}
+    for k in ("b", "alpha"):
+        if not (math.isfinite(out[k]) and out[k] > 0):
+            raise ValueError(f"invalid input guess: {k} must be finite and > 0, got {out[k]!r}")
+    return out
+
+
+def identify(
+    log: EncoderLog,
+    guess: Axis | Mapping[str, float] | None = None,
+    *,
+    model: str | None = None,
+    x0: Any = None,
+    beta: float | None = None,
+    target: float = 0.0,
+    noise_std: float | None = None,
+    counts_per_rev: int | None = None,
+    level: float = 0.95,
+) -> Identification:
+    """Fit ``b``, ``alpha``, ``d`` (and the start unless ``x0`` is given) to a log.
+
+    Parameters
+    ----------
+    log : EncoderLog
+        The log (:func:`cruise_smc.design.read_log`).
+    guess : Axis or mapping
+        Starting values of ``b`` (1/s), ``alpha`` (rad/s²) and ``d`` (rad/s², default 0),
+        e.g. the nominal axis.
+    model : {"input", "closed_loop"}, optional
+        Module docs; default ``"input"`` when the log has its input column ``s``, else
+        ``"closed_loop"``.
+    x0 : (float, float), optional
+        The known start ``(x1_0, x2_0)``; default: fitted (started from ``(y_0, 0)``).
+    beta : float
+        The controller's cruise speed, rad/s (positions-only models; default: the guess
+        axis' ``beta``).
+    target : float
+        The controller's target, rad (positions-only models).
+    noise_std : float, optional
+        The position noise standard deviation, rad; with ``counts_per_rev`` the noise model
+        is ``sigma^2 = noise_std^2 + q^2/12``. ``None``: sigma estimated from the residuals.
+    counts_per_rev : int, optional
+        Encoder resolution (``q = 2 pi / counts_per_rev``) of the noise model.
+    level : float
+        Confidence level of the intervals, in (0, 1).
+
+    Returns
+    -------
+    Identification
+
+    Raises
+    ------
+    ValueError
+        An unknown model, a model the log cannot feed (``"input"`` without ``s``), non-uniform
+        times for the ``"input"`` model, a bad guess, noise or level (each named); a fit whose
+        iterates leave Theorem 5 (``alpha > b beta + |d|``) is a rejected trial step; a
+        singular Jacobian (parameters not identifiable from this log).
+    """
+    if not isinstance(log, EncoderLog):
+        raise TypeError(f"log must be a cruise_smc.design.EncoderLog, got {type(log).__name__}")
+    mdl = model if model is not None else ("input" if log.s is not None else "closed_loop")
+    if mdl not in MODELS:
+        raise ValueError(f"invalid input model: {mdl!r} is not one of {', '.join(MODELS)}")
+    if mdl == "input" and log.s is None:
+        raise ValueError(
+            "invalid input model: 'input' needs the log's input column s (the torque "
+            "fraction); fit a positions-only log with model='closed_loop'"
+        )
+    if not 0 < level < 1:
+        raise ValueError(f"invalid input level: must lie in (0, 1), got {level!r}")
+    if noise_std is not None and not (math.isfinite(noise_std) and noise_std >= 0):
+        raise ValueError(f"invalid input noise_std: must be finite and >= 0, got {noise_std!r}")
+    g = _guess(guess)
+    cruise = beta if beta is not None else (guess.beta if isinstance(guess, Axis) else None)
+    if mdl != "input" and cruise is None:
+        raise ValueError(f"invalid input beta: model {mdl!r} needs the controller's cruise speed")
+    fit_start = x0 is None
+    if not fit_start:
+        x0a = np.asarray(x0, dtype=np.float64).reshape(-1)
+        if x0a.shape != (2,) or not np.all(np.isfinite(x0a)):
+            raise ValueError(f"invalid input x0: needs two finite numbers, got {x0!r}")
+    t = log.t
+    h = log.uniform_period() if mdl == "input" else 0.0
+    y = log.y
+    names = _PHYS + (("x1_0", "x2_0") if fit_start else ())
+    p0 = [g["b"], g["alpha"], g["d"]] + ([float(y[0]), 0.0] if fit_start else [])
+
+    def start(p: FloatArray) -> tuple[float, float]:
+        return (float(p[3]), float(p[4])) if fit_start else (float(x0a[0]), float(x0a[1]))
+
+    cols = list(range(5)) if fit_start else [0, 1, 2]
+    cache: dict[bytes, tuple[FloatArray, FloatArray]] = {}
+
+    def evaluate(p: FloatArray) -> tuple[FloatArray, FloatArray]:
+        key = p.tobytes()
+        if key in cache:
+            return cache[key]
+        b, alpha, d = float(p[0]), float(p[1]), float(p[2])
+        if mdl == "input":
+            assert log.s is not None
+            x, dx = propagate(b, alpha, d, start(p), log.s, h)
+            x1, jac = x[:, 0], dx[:, 0, cols]
+        else:
+            from ..trajectory import simulate
+
+            ax = _axis(b, alpha, float(cruise), d)  # type: ignore[arg-type]
+            if ax is None:
+                # A trial step outside Theorem 5: a cost far above any fit's, so that the
+                # trust region rejects the step and shrinks (never the returned optimum).
+                return np.full(len(y), 1e3 * (1.0 + float(np.max(np.abs(y))))), np.zeros(
+                    (len(y), len(cols))
+                )
+            x1 = simulate(ax, start(p), float(t[-1]), target=target).sample(t)[:, 0]
+            jac = _closed_loop_jacobian(ax, start(p), t, target)[:, cols]
+        cache.clear()
+        cache[key] = (y - x1, -jac)
+        return cache[key]
+
+    q = 2 * math.pi / counts_per_rev if counts_per_rev else 0.0
+    lower = [1e-9, 1e-9, -np.inf] + ([-np.inf, -np.inf] if fit_start else [])
+    sol = optimize.least_squares(
+        lambda p: evaluate(p)[0],
+        np.array(p0),
+        jac=lambda p: evaluate(p)[1],
+        bounds=(lower, np.inf),
+        method="trf",
+        x_scale="jac",
+        xtol=1e-12,
+        ftol=1e-12,
+        gtol=1e-12,
+        max_nfev=200,
+    )
+    r, jac = evaluate(sol.x)
+    n, npar = len(r), len(sol.x)
+    if noise_std is None:
+        sigma2 = float(r @ r) / max(n - npar, 1)
+        estimated = True
+    else:
+        sigma2 = noise_std**2 + q**2 / 12
+        estimated = False
+    jtj = jac.T @ jac
+    try:
+        cov = np.asarray(sigma2 * np.linalg.inv(jtj), dtype=np.float64)
+    except np.linalg.LinAlgError:
+        raise ValueError(
+            "identify: singular Jacobian: the parameters are not identifiable from this log "
+            f"({', '.join(names)}); log a longer or richer run, or fix the start with x0="
+        ) from None
+    se = np.asarray(np.sqrt(np.diag(cov)), dtype=np.float64)
+    z = float(stats.norm.ppf(0.5 + level / 2))
+    est = np.array(sol.x, dtype=np.float64)
+    ci = np.column_stack([est - z * se, est + z * se])
+    return Identification(
+        mdl,
+        names,
+        est,
+        cov,
+        se,
+        ci,
+        level,
+        math.sqrt(sigma2),
+        estimated,
+        r,
+        n,
+        int(sol.nfev),
+        str(sol.message),
+    )
+
+
+def _closed_loop_jacobian(
+    ax: Axis, x0: tuple[float, float], t: FloatArray, target: float
+) -> FloatArray:
+    """``d x1(t) / d(b, alpha, d, x1_0, x2_0)`` of the continuous-time loop (exact event
+    sensitivities), shape (n, 5)."""
+    from ..trajectory import simulate
+
+    tr = simulate(ax, x0, float(t[-1]), target=target, sensitivity=True)
+    _, dxs = tr.sample(t, sensitivity=True)
+    # sample's order: (x1_0, x2_0, b, alpha, beta, d) -> (b, alpha, d, x1_0, x2_0).
+    jac = np.asarray(dxs[:, 0, [2, 3, 5, 0, 1]], dtype=np.float64)
+    if not np.all(np.isfinite(jac)):
+        raise ValueError(
+            "identify: the exact sensitivities are undefined at a logged time (a start on a "
+            "switching boundary or a grazing crossing); drop that sample"
+        )
+    return jac
+
+
+def _axis(b: float, alpha: float, beta: float, d: float) -> Axis | None:
+    try:
+        return Axis(b, alpha, beta, d)
+    except ValueError:
+        return None

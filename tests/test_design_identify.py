@@ -1,0 +1,145 @@
+"""cruise_smc.design.identify: the exact ZOH propagation, and fits on synthetic Example 10
+logs (cruise_smc.digital) with known truth."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import cruise_smc as cs
+import cruise_smc.digital as dg
+from cruise_smc.design import EncoderLog, identify, propagate, read_log
+
+TRUTH = {"b": 2.427, "alpha": 4.854, "d": 0.3, "x1_0": 0.5, "x2_0": 1.5}
+Q = 2 * math.pi / dg.ECP_COUNTS
+
+
+def truth_axis() -> cs.Axis:
+    return cs.Axis(TRUTH["b"], TRUTH["alpha"], 1.0, TRUTH["d"])
+
+
+def example10_log(noise_std: float = 0.0, seed: int = 0, inputs: bool = True) -> EncoderLog:
+    tr = dg.simulate(
+        truth_axis(),
+        (TRUTH["x1_0"], TRUTH["x2_0"]),
+        5.0,
+        counts_per_rev=dg.ECP_COUNTS,
+        noise_std=noise_std,
+        seed=seed,
+    )
+    return EncoderLog.from_digital(tr, inputs=inputs)
+
+
+GUESS = {"b": 2.0, "alpha": 4.0, "d": 0.0}
+
+
+def test_propagate_matches_digital_plant() -> None:
+    tr = dg.simulate(truth_axis(), (0.5, 1.5), 2.0, counts_per_rev=dg.ECP_COUNTS)
+    x, _ = propagate(2.427, 4.854, 0.3, (0.5, 1.5), tr.u / 4.854, dg.ECP_PERIOD)
+    np.testing.assert_allclose(x, tr.x, rtol=0, atol=1e-12)
+
+
+def test_propagate_jacobian_against_central_differences() -> None:
+    rng = np.random.default_rng(3)
+    s = rng.choice([-1.0, 0.0, 1.0], 300)
+    p = np.array([2.427, 4.854, 0.3, 0.5, 1.5])
+
+    def run(q: np.ndarray) -> np.ndarray:
+        return propagate(q[0], q[1], q[2], (q[3], q[4]), s, 0.01)[0]
+
+    _, dx = propagate(*p[:3], (p[3], p[4]), s, 0.01)
+    for j in range(5):
+        e = np.zeros(5)
+        e[j] = 1e-6 * max(1.0, abs(p[j]))
+        fd = (run(p + e) - run(p - e)) / (2 * e[j])
+        np.testing.assert_allclose(dx[:, :, j], fd, rtol=1e-6, atol=1e-8)
+
+
+def test_input_logged_noiseless_recovers_truth() -> None:
+    fit = identify(example10_log(), GUESS)
+    assert fit.model == "input" and fit.names == ("b", "alpha", "d", "x1_0", "x2_0")
+    for name in ("b", "alpha"):
+        assert fit[name] == pytest.approx(TRUTH[name], rel=1e-3)
+    assert fit["d"] == pytest.approx(TRUTH["d"], abs=1e-3 * TRUTH["alpha"])
+    # Only the encoder's rounding is left: residual RMS that of a uniform error, q/sqrt(12).
+    assert fit.sigma_estimated and fit.sigma == pytest.approx(Q / math.sqrt(12), rel=0.1)
+
+
+def test_input_logged_coverage_over_100_seeded_logs() -> None:
+    # Noise of one count plus quantisation, modelled as sigma^2 = noise^2 + q^2/12.
+    hits = {k: 0 for k in ("b", "alpha", "d")}
+    for seed in range(100):
+        log = example10_log(noise_std=Q, seed=seed)
+        fit = identify(log, GUESS, noise_std=Q, counts_per_rev=dg.ECP_COUNTS)
+        for k, ok in fit.covers(TRUTH).items():
+            if k in hits:
+                hits[k] += ok
+    assert min(hits.values()) >= 90, hits
+
+
+def test_positions_only_closed_loop_noiseless_recovers_truth() -> None:
+    tr = cs.simulate(truth_axis(), (0.5, 1.5), 5.0)
+    log = EncoderLog.from_trajectory(tr, np.arange(1, 1000) * 5e-3)
+    fit = identify(log, cs.Axis(2.3, 4.6, 1.0, 0.2))
+    assert fit.model == "closed_loop"
+    for name in ("b", "alpha", "x1_0", "x2_0"):
+        assert fit[name] == pytest.approx(TRUTH[name], rel=1e-2)
+    assert fit["d"] == pytest.approx(TRUTH["d"], abs=1e-2 * TRUTH["alpha"])
+
+
+def test_positions_only_closed_loop_recovers_truth() -> None:
+    tr = cs.simulate(truth_axis(), (0.5, 1.5), 5.0)
+    log = EncoderLog.from_trajectory(tr, np.arange(1, 1000) * 5e-3, noise_std=1e-4, seed=1)
+    fit = identify(log, cs.Axis(2.3, 4.6, 1.0, 0.2), model="closed_loop")
+    for name in ("b", "alpha", "x1_0", "x2_0"):
+        assert fit[name] == pytest.approx(TRUTH[name], rel=1e-2)
+    assert fit["d"] == pytest.approx(TRUTH["d"], abs=1e-2 * TRUTH["alpha"])
+    assert fit.sigma_estimated and fit.sigma == pytest.approx(1e-4, rel=0.1)
+
+
+def test_csv_round_trip(tmp_path) -> None:
+    log = example10_log()
+    path = tmp_path / "log.csv"
+    log.to_csv(path)
+    back = read_log(path)
+    np.testing.assert_array_equal(back.t, log.t)
+    np.testing.assert_array_equal(back.y, log.y)
+    assert back.s is not None and log.s is not None
+    np.testing.assert_array_equal(back.s, log.s)
+
+
+@pytest.mark.parametrize(
+    ("text", "match"),
+    [
+        ("t,pos\n0,1\n", r"missing column\(s\) y \(found: t, pos"),
+        ("t,y\n0,0\n0.1,0\n0.1,0\n0.3,0\n0.4,0\n", r"increase strictly, but t\[2\]"),
+        ("t,y\n0,0\n0.1,abc\n", r"line 3, column y: 'abc' is not a number"),
+        ("t,y,s\n0,0,1\n0.1,0,2\n0.2,0,1\n0.3,0,1\n", r"torque fraction must lie in \[-1, 1\]"),
+        ("t,y\n0,0\n0.1\n", r"line 3 has 1 fields, the header 2"),
+        ("t,y\n0,0\n1,0\n", "at least 4 samples"),
+    ],
+)
+def test_read_log_errors(tmp_path, text: str, match: str) -> None:
+    path = tmp_path / "bad.csv"
+    path.write_text(text)
+    with pytest.raises(ValueError, match=match):
+        read_log(path)
+
+
+def test_identify_argument_errors() -> None:
+    log = example10_log()
+    with pytest.raises(ValueError, match="model: 'input' needs the log's input column s"):
+        identify(log.positions_only(), GUESS, model="input")
+    with pytest.raises(ValueError, match="model: 'fancy' is not one of"):
+        identify(log, GUESS, model="fancy")
+    with pytest.raises(ValueError, match="beta: model 'closed_loop' needs"):
+        identify(log.positions_only(), GUESS)
+    with pytest.raises(ValueError, match="level: must lie in"):
+        identify(log, GUESS, level=1.5)
+    with pytest.raises(ValueError, match="guess: missing alpha"):
+        identify(log, {"b": 2.0})
+    jitter = EncoderLog(log.t + 1e-3 * log.period * (np.arange(len(log)) % 2), log.y, log.s)
+    with pytest.raises(ValueError, match="uniform sample times, but step"):
+        identify(jitter, GUESS)
