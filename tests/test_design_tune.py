@@ -1,0 +1,122 @@
+"""cruise_smc.design.tune against brute-force grid searches, and its errors."""
+
+from __future__ import annotations
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt
+import numpy as np
+import pytest
+
+import cruise_smc as cs
+from cruise_smc.design import Scenarios, tune
+from cruise_smc.montecarlo import Uniform
+
+ALPHA = 4.854
+
+
+def brute(sc: Scenarios, lo: float, hi: float, outcome: str, q: float | None = None):
+    g = np.linspace(lo, hi, 2001)
+    res = cs.run_batch(
+        sc.x1[:, None],
+        sc.x2[:, None],
+        b=sc.b[:, None],
+        alpha=ALPHA,
+        beta=g[None, :],
+        d=sc.d[:, None],
+        t_end=20.0,
+        settle_tol=1e-3 if outcome == "settle" else None,
+        stop_at_arrival=outcome == "arrival",
+    )
+    t = res.settle_time if outcome == "settle" else res.arrival_time
+    t = np.where(np.isfinite(t), t, np.inf)
+    obj = t.max(axis=0) if q is None else np.quantile(t, q, axis=0, method="higher")
+    i = int(np.argmin(obj))
+    return g[i], obj[i]
+
+
+@pytest.fixture(scope="module")
+def box() -> Scenarios:
+    return Scenarios.box(3, b=(2.0, 3.0), d=(-0.3, 0.3), x1=(0.3, 2.0), x2=0.0)
+
+
+def test_box_grid() -> None:
+    sc = Scenarios.box(2, b=(2.0, 3.0), d=(-0.3, 0.3), x1=1.0, x2=(-1.0, 1.0))
+    assert len(sc) == 8
+    assert sorted(set(sc.b)) == [2.0, 3.0] and set(sc.x1) == {1.0}
+
+
+def test_worst_case_settle_matches_brute_force(box: Scenarios) -> None:
+    r = tune(box, ALPHA, margin=0.1, outcome="settle", settle_tol=1e-3, t_end=20.0)
+    gb, gv = brute(box, r.scan_beta[0], r.scan_beta[-1], "settle")
+    # An interior optimum (below the Theorem 5 cap), found by the epigraph SLSQP.
+    assert r.beta < 0.95 * r.beta_cap
+    assert r.value == pytest.approx(gv, rel=1e-2) and r.value <= gv * (1 + 1e-9)
+    assert r.beta == pytest.approx(gb, rel=1e-2)
+    assert r.value == pytest.approx(r.times.max(), rel=1e-12)
+    # Theorem 5 with the margin in every scenario.
+    assert np.all(ALPHA - box.b * r.beta - np.abs(box.d) >= 0.1 * ALPHA * (1 - 1e-9))
+
+
+def test_worst_case_arrival_sits_on_the_cap(box: Scenarios) -> None:
+    # Arrival only gets faster with beta here: the optimum is the Theorem 5 cap.
+    r = tune(box, ALPHA, margin=0.1, outcome="arrival", t_end=20.0)
+    gb, gv = brute(box, r.scan_beta[0], r.scan_beta[-1], "arrival")
+    assert r.value == pytest.approx(gv, rel=1e-2)
+    assert r.beta == pytest.approx(r.beta_cap, rel=1e-9) and gb == pytest.approx(r.beta, rel=1e-2)
+    assert r.beta_cap == pytest.approx((0.9 * ALPHA - 0.3) / 3.0, rel=1e-12)
+
+
+def test_quantile_matches_brute_force() -> None:
+    sc = Scenarios.draw(
+        {"b": Uniform(2.0, 3.0), "d": Uniform(-0.3, 0.3), "x1": Uniform(0.3, 2.0)}, 60, seed=1
+    )
+    r = tune(sc, ALPHA, outcome="settle", settle_tol=1e-3, quantile=0.9, t_end=20.0)
+    gb, gv = brute(sc, r.scan_beta[0], r.scan_beta[-1], "settle", q=0.9)
+    assert r.beta == pytest.approx(gb, rel=1e-2)
+    assert r.value == pytest.approx(gv, rel=1e-2)
+    assert r.value == pytest.approx(np.quantile(r.times, 0.9, method="higher"), rel=1e-12)
+
+
+def test_torque_limit(box: Scenarios) -> None:
+    r = tune(box, 4.0, alpha_max=6.0, outcome="settle", settle_tol=1e-3, t_end=20.0)
+    assert 4.0 <= r.alpha <= 6.0 * (1 + 1e-12)
+    assert np.all(r.alpha - box.b * r.beta - np.abs(box.d) >= 0.1 * r.alpha * (1 - 1e-9))
+    fixed = tune(box, r.alpha, outcome="settle", settle_tol=1e-3, t_end=20.0)
+    assert r.value <= fixed.value * (1 + 1e-9)
+
+
+def test_plot_labels(box: Scenarios) -> None:
+    r = tune(box, ALPHA, outcome="settle", settle_tol=1e-3, t_end=20.0, n_scan=11)
+    fig = r.plot()
+    ax = fig.axes[0]
+    assert ax.get_xlabel() == "beta (rad/s)" and ax.get_ylabel() == "settle time (s)"
+    plt.close(fig)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"outcome": "speed"}, "outcome: 'speed' is not one of"),
+        ({"outcome": "settle"}, "settle_tol: outcome='settle' needs"),
+        ({"margin": 1.0}, r"margin: must lie in \[0, 1\)"),
+        ({"margin": 0.99}, "margin: no beta > 0 keeps"),
+        ({"quantile": 0.0}, r"quantile: must lie in \(0, 1\]"),
+        ({"alpha_max": 1.0}, "alpha_max: must be finite and >= alpha"),
+        ({"n_scan": 2}, "n_scan: must be >= 3"),
+    ],
+)
+def test_errors(box: Scenarios, kwargs: dict, match: str) -> None:
+    with pytest.raises(ValueError, match=match):
+        tune(box, ALPHA, **kwargs)
+
+
+def test_scenario_errors() -> None:
+    with pytest.raises(ValueError, match="scenarios b: every b must be > 0"):
+        Scenarios.box(2, b=(-1.0, 1.0), x1=1.0)
+    with pytest.raises(ValueError, match="input x1: the box needs"):
+        Scenarios.box(2, b=2.0)
+    with pytest.raises(ValueError, match="input speed: not one of"):
+        Scenarios.box(2, b=2.0, x1=1.0, speed=1.0)
