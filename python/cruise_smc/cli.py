@@ -1,4 +1,4 @@
-"""The ``cruise-smc`` command line: reproduce, simulate, basin, sweep.
+"""The ``cruise-smc`` command line: reproduce, simulate, basin, sweep, identify, tune.
 
 Every subcommand is a thin layer over the library (no hidden state). Usage errors exit with
 status 2, invalid values with status 1; both print one line ``cruise-smc: error: ...`` to
@@ -734,6 +734,11 @@ def build_parser() -> argparse.ArgumentParser:
         "Ctrl-C): only the chunks not completed run; same config and --n",
     )
     p.set_defaults(func=cmd_sweep)
+
+    from .design.commands import add_identify, add_tune
+
+    add_identify(sub)
+    add_tune(sub)
     return parser
 
 
