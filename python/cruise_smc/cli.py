@@ -735,11 +735,76 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.set_defaults(func=cmd_sweep)
 
-    from .design.commands import add_identify, add_tune
+    p = sub.add_parser(
+        "identify",
+        help="fit b, alpha, d to an encoder log (report.md + fit.png)",
+        description="Fit b, alpha, d (and the start unless --x0) to LOG.csv (columns t in s, "
+        "y in rad, optionally s: the applied torque fraction) by least squares with the exact "
+        "Jacobian; write report.md and fit.png into --out (cruise_smc.design.identify).",
+    )
+    p.add_argument("log", type=Path, help="CSV log with columns t, y [, s]")
+    p.add_argument("--out", type=Path, default=Path("identify_results"), help="output folder")
+    p.add_argument(
+        "--model",
+        choices=("input", "closed_loop"),
+        help="input: the plant driven by the logged s; closed_loop: the continuous-time loop "
+        "(positions only); default: input if the log has s, else closed_loop",
+    )
+    p.add_argument("--b", type=float, default=2.427, help="guess of b, 1/s (default 2.427)")
+    p.add_argument(
+        "--alpha", type=float, default=4.854, help="guess of alpha, rad/s² (default 4.854)"
+    )
+    p.add_argument("--d", type=float, default=0.0, help="guess of d, rad/s² (default 0)")
+    p.add_argument(
+        "--beta",
+        type=float,
+        default=1.0,
+        help="controller cruise speed, rad/s (positions-only models; default 1)",
+    )
+    p.add_argument("--target", type=float, default=0.0, help="controller target, rad")
+    p.add_argument(
+        "--x0",
+        type=float,
+        nargs=2,
+        metavar=("X1", "X2"),
+        help="known start (rad, rad/s); default: fitted",
+    )
+    p.add_argument("--counts", type=int, help="encoder counts per revolution (quantisation)")
+    p.add_argument(
+        "--noise-std",
+        type=float,
+        help="position noise std, rad (default: estimated from the residuals)",
+    )
+    p.add_argument("--level", type=float, default=0.95, help="confidence level (default 0.95)")
+    p.set_defaults(func=_cmd_identify)
 
-    add_identify(sub)
-    add_tune(sub)
+    p = sub.add_parser(
+        "tune",
+        help="choose beta for the worst case over scenarios (report.md + tune.png)",
+        description="Choose the cruise speed beta minimising the worst case (or a quantile) "
+        "of the arrival or settle time over the scenarios of CONFIG.toml, under Theorem 5 "
+        "with a margin; write report.md and tune.png into --out (cruise_smc.design.tune).",
+        epilog='CONFIG example:\n  alpha = 4.854\n  margin = 0.1\n  outcome = "arrival"\n'
+        "  t_end = 20.0\n\n  [scenarios]\n  levels = 3\n  b = [2.0, 3.0]\n  d = [-0.3, 0.3]\n"
+        "  x1 = [0.3, 2.0]\n  x2 = 0.0\n",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("config", type=Path, help="TOML file (cruise_smc.design.report)")
+    p.add_argument("--out", type=Path, default=Path("tune_results"), help="output folder")
+    p.set_defaults(func=_cmd_tune)
     return parser
+
+
+def _cmd_identify(ns: argparse.Namespace) -> int:
+    from .design.commands import cmd_identify  # scipy and the design package: only when used
+
+    return cmd_identify(ns)
+
+
+def _cmd_tune(ns: argparse.Namespace) -> int:
+    from .design.commands import cmd_tune
+
+    return cmd_tune(ns)
 
 
 def _fail(message: str, status: int) -> int:
