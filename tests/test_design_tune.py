@@ -120,3 +120,30 @@ def test_scenario_errors() -> None:
         Scenarios.box(2, b=2.0)
     with pytest.raises(ValueError, match="input speed: not one of"):
         Scenarios.box(2, b=2.0, x1=1.0, speed=1.0)
+
+
+@pytest.mark.parametrize("right_slope", [0.0, -1.0])
+def test_a_jump_is_bracketed(monkeypatch: pytest.MonkeyPatch, right_slope: float) -> None:
+    # A model time with a known jump: T = 2 - beta below beta = 1, 5 from there on; the
+    # optimum is the left limit at beta = 1 (1 s, not attained). The scan's best point sits
+    # left of the jump. With the true slope 0 on the right, SLSQP stops at the jump itself;
+    # with a misleading slope -1 there (the gradient of a scenario that is not the one
+    # changing basin), SLSQP ends on the high side and the bisection brings the answer back.
+    import importlib
+    import types
+
+    tmod = importlib.import_module("cruise_smc.design.tune")  # the module, not the function
+
+    def fake(x1, x2, *, b, alpha, beta, d, target, t_end, settle_tol, stop_at_arrival, **kw):
+        beta = np.broadcast_to(beta, np.broadcast_shapes(np.shape(x1), np.shape(beta)))
+        t = np.where(beta < 1.0, 2.0 - beta, 5.0)
+        g = np.zeros((*t.shape, 4, 7))
+        g[..., 2, 4] = np.where(beta < 1.0, -1.0, right_slope)
+        return types.SimpleNamespace(arrival_time=t, settle_time=t, gradients=g)
+
+    monkeypatch.setattr(tmod, "run_batch", fake)
+    sc = Scenarios.box(2, b=1.0, x1=1.0)
+    r = tune(sc, 3.0, margin=0.1, beta_min=0.1, n_scan=11, xtol=1e-9)
+    assert ("jump bracketed" in r.message) == (right_slope != 0.0)
+    assert r.beta < 1.0 and r.beta == pytest.approx(1.0, abs=1e-8)
+    assert r.value == pytest.approx(1.0, abs=1e-8)
