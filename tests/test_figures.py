@@ -259,6 +259,14 @@ def _make_cli(_: Any, tmp: Path, capture: list[Figure]) -> list[Figure]:
     return capture
 
 
+def _make_tune(_: Any) -> list[Figure]:
+    from cruise_smc.design import Scenarios, tune
+
+    box = Scenarios.box(2, b=(2.0, 3.0), d=(-0.3, 0.3), x1=(0.3, 2.0), x2=0.0)
+    res = tune(box, 4.854, margin=0.1, outcome="settle", settle_tol=1e-3, t_end=20.0, n_scan=11)
+    return [res.plot()]
+
+
 #: A figure maker for each plotting function of the package (qualified names).
 MAKERS: dict[str, Callable[..., list[Figure]]] = {
     "cruise_smc.basin.BasinMap.plot": _make_basin,
@@ -271,6 +279,7 @@ MAKERS: dict[str, Callable[..., list[Figure]]] = {
         rb.plot_positions(_robot_run(), unit="rad"),
     ],
     "cruise_smc.robot.plot_torques": lambda _: [rb.plot_torques(_robot_run())],
+    "cruise_smc.design.tune.TuneResult.plot": _make_tune,
     "cruise_smc.robot.plot_phase_planes": lambda _: [
         rb.plot_phase_planes(_robot_run()),
         rb.plot_phase_planes(_robot_run(), unit="rad"),

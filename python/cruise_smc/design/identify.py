@@ -43,7 +43,7 @@ confidence intervals ``estimate +- z sigma_i`` (normal quantile ``z``).
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -277,6 +277,27 @@ def identify(
         iterates leave Theorem 5 (``alpha > b beta + |d|``) is a rejected trial step; a
         singular Jacobian (parameters not identifiable from this log).
     """
+    mdl, g, cruise, x0a = _check_identify(log, guess, model, x0, beta, noise_std, level)
+    fit_start = x0a is None
+    h = log.uniform_period() if mdl == "input" else 0.0
+    y = log.y
+    names = _PHYS + (("x1_0", "x2_0") if fit_start else ())
+    p0 = [g["b"], g["alpha"], g["d"]] + ([float(y[0]), 0.0] if fit_start else [])
+    evaluate = _residuals(log, mdl, h, x0a, cruise, target)
+    sol = _least_squares(evaluate, p0, fit_start)
+    return _identification(mdl, names, sol, evaluate, noise_std, counts_per_rev, level)
+
+
+def _check_identify(
+    log: EncoderLog,
+    guess: Axis | Mapping[str, float] | None,
+    model: str | None,
+    x0: Any,
+    beta: float | None,
+    noise_std: float | None,
+    level: float,
+) -> tuple[str, dict[str, float], float | None, FloatArray | None]:
+    """Validate :func:`identify`'s arguments: the model, guess, cruise speed and known start."""
     if not isinstance(log, EncoderLog):
         raise TypeError(f"log must be a cruise_smc.design.EncoderLog, got {type(log).__name__}")
     mdl = model if model is not None else ("input" if log.s is not None else "closed_loop")
@@ -295,19 +316,31 @@ def identify(
     cruise = beta if beta is not None else (guess.beta if isinstance(guess, Axis) else None)
     if mdl != "input" and cruise is None:
         raise ValueError(f"invalid input beta: model {mdl!r} needs the controller's cruise speed")
-    fit_start = x0 is None
-    if not fit_start:
+    x0a = None
+    if x0 is not None:
         x0a = np.asarray(x0, dtype=np.float64).reshape(-1)
         if x0a.shape != (2,) or not np.all(np.isfinite(x0a)):
             raise ValueError(f"invalid input x0: needs two finite numbers, got {x0!r}")
+    return mdl, g, cruise, x0a
+
+
+def _residuals(
+    log: EncoderLog,
+    mdl: str,
+    h: float,
+    x0a: FloatArray | None,
+    cruise: float | None,
+    target: float,
+) -> Callable[[FloatArray], tuple[FloatArray, FloatArray]]:
+    """The model's residuals ``y - x1`` and their Jacobian at ``p`` (cached for the last ``p``)."""
     t = log.t
-    h = log.uniform_period() if mdl == "input" else 0.0
     y = log.y
-    names = _PHYS + (("x1_0", "x2_0") if fit_start else ())
-    p0 = [g["b"], g["alpha"], g["d"]] + ([float(y[0]), 0.0] if fit_start else [])
+    fit_start = x0a is None
 
     def start(p: FloatArray) -> tuple[float, float]:
-        return (float(p[3]), float(p[4])) if fit_start else (float(x0a[0]), float(x0a[1]))
+        if x0a is None:
+            return float(p[3]), float(p[4])
+        return float(x0a[0]), float(x0a[1])
 
     cols = list(range(5)) if fit_start else [0, 1, 2]
     cache: dict[bytes, tuple[FloatArray, FloatArray]] = {}
@@ -337,9 +370,17 @@ def identify(
         cache[key] = (y - x1, -jac)
         return cache[key]
 
-    q = 2 * math.pi / counts_per_rev if counts_per_rev else 0.0
+    return evaluate
+
+
+def _least_squares(
+    evaluate: Callable[[FloatArray], tuple[FloatArray, FloatArray]],
+    p0: list[float],
+    fit_start: bool,
+) -> Any:
+    """The trust-region least-squares fit from ``p0`` (``b`` and ``alpha`` kept > 0)."""
     lower = [1e-9, 1e-9, -np.inf] + ([-np.inf, -np.inf] if fit_start else [])
-    sol = optimize.least_squares(
+    return optimize.least_squares(
         lambda p: evaluate(p)[0],
         np.array(p0),
         jac=lambda p: evaluate(p)[1],
@@ -351,6 +392,19 @@ def identify(
         gtol=1e-12,
         max_nfev=200,
     )
+
+
+def _identification(
+    mdl: str,
+    names: tuple[str, ...],
+    sol: Any,
+    evaluate: Callable[[FloatArray], tuple[FloatArray, FloatArray]],
+    noise_std: float | None,
+    counts_per_rev: int | None,
+    level: float,
+) -> Identification:
+    """The noise level, covariance and intervals at the optimum ``sol``, as an Identification."""
+    q = 2 * math.pi / counts_per_rev if counts_per_rev else 0.0
     r, jac = evaluate(sol.x)
     n, npar = len(r), len(sol.x)
     if noise_std is None:

@@ -46,6 +46,9 @@ FloatArray = npt.NDArray[np.float64]
 #: Outcomes :func:`tune` can minimise, with their row in ``BatchResult.gradients``.
 OUTCOMES = {"arrival": 2, "settle": 3}
 _FIELDS = ("b", "d", "x1", "x2")
+# Each constraint is 1 - margin - (b_i beta + |d_i|)/alpha >= 0: a hair inside the cap,
+# so that every run is a valid Theorem 5 axis.
+_SHRINK = 1 - 1e-12
 
 
 @dataclass(frozen=True)
@@ -193,10 +196,12 @@ class TuneResult:
         ax.plot(self.scan_beta, st.T, color="0.6", lw=0.7)
         label = "worst case" if self.quantile is None else f"{self.quantile:g} quantile"
         ax.plot(self.scan_beta, self.scan_objective, color="C0", lw=2, label=label)
-        ax.plot([self.beta], [self.value], "o", color="C3", label=f"chosen beta = {self.beta:.4g}")
+        chosen = f"chosen beta = {self.beta:.4g} rad/s"
+        ax.plot([self.beta], [self.value], "o", color="C3", label=chosen)
         ax.axvline(self.beta_cap, color="C1", ls="--", label="Theorem 5 cap (margin)")
         ax.set_xlabel("beta (rad/s)")
         ax.set_ylabel(f"{self.outcome} time (s)")
+        ax.set_title(f"{self.outcome} time per scenario and its {label} against beta")
         ax.legend(fontsize="small")
         return fig
 
@@ -255,6 +260,58 @@ def tune(
     ValueError
         A bad argument (named) or a margin no ``beta > 0`` satisfies in every scenario.
     """
+    a_hi, lo = _check_tune(
+        scenarios, alpha, margin, beta_min, alpha_max, outcome, quantile, settle_tol, n_scan
+    )
+    sc = scenarios
+    batch = _Batch(sc, outcome, t_end, settle_tol)
+    # 1. scan at the largest authority (larger alpha only enlarges the admissible betas).
+    a0 = a_hi
+    grid = np.linspace(lo, sc.beta_cap(a0, margin) * _SHRINK, n_scan)
+    scan_t, _ = batch(grid, a0, False)
+    obj = _objective(scan_t, quantile)
+    i = int(np.argmin(obj))
+    best = (float(obj[i]), float(grid[i]), a0)
+    msgs = [f"scan of {n_scan} betas: best {best[0]:.6g} s at beta = {best[1]:.6g}"]
+    # 2. SLSQP in the bracket, epigraph (worst case) or direct (quantile).
+    blo, bhi = float(grid[max(i - 1, 0)]), float(grid[min(i + 1, n_scan - 1)])
+    zb, za, sol = _slsqp(batch, best, (blo, bhi), alpha, a_hi, margin, quantile, t_end)
+    v = _value(batch, zb, za, quantile)
+    msgs.append(f"SLSQP ({sol.message.strip()}, {sol.nit} iterations): {v:.6g} s at {zb:.6g}")
+    if v <= best[0]:
+        best = (v, zb, za)
+    elif abs(zb - best[1]) > xtol:
+        best = _bracket_jump(batch, best, (zb, za), quantile, xtol)
+        msgs.append(f"jump bracketed to {xtol:g} rad/s: {best[0]:.6g} s at {best[1]:.6g}")
+    times, _ = batch([best[1]], best[2], False)
+    return TuneResult(
+        beta=best[1],
+        alpha=best[2],
+        value=best[0],
+        outcome=outcome,
+        quantile=quantile,
+        margin=margin,
+        beta_cap=sc.beta_cap(best[2], margin),
+        times=times[:, 0],
+        scan_beta=grid,
+        scan_times=scan_t,
+        evaluations=batch.calls,
+        message="; ".join(msgs),
+    )
+
+
+def _check_tune(
+    scenarios: Scenarios,
+    alpha: float,
+    margin: float,
+    beta_min: float | None,
+    alpha_max: float | None,
+    outcome: str,
+    quantile: float | None,
+    settle_tol: float | None,
+    n_scan: int,
+) -> tuple[float, float]:
+    """Validate :func:`tune`'s arguments; the largest authority and the smallest beta."""
     if not isinstance(scenarios, Scenarios):
         raise TypeError(f"scenarios must be a Scenarios, got {type(scenarios).__name__}")
     if outcome not in OUTCOMES:
@@ -279,18 +336,23 @@ def tune(
             f"invalid input margin: no beta > 0 keeps alpha - b beta - |d| >= {margin} alpha in "
             f"every scenario (the largest |d| is {np.max(np.abs(sc.d)):g} rad/s²)"
         )
-    # Each constraint is 1 - margin - (b_i beta + |d_i|)/alpha >= 0: a hair inside the cap,
-    # so that every run is a valid Theorem 5 axis.
-    shrink = 1 - 1e-12
     lo = beta_min if beta_min is not None else cap_hi / 100
     if not 0 < lo < cap_hi:
         raise ValueError(f"invalid input beta_min: must lie in (0, {cap_hi:g}), got {lo!r}")
-    k = OUTCOMES[outcome]
-    n_eval = 0
+    return a_hi, lo
 
-    def batch(beta: Any, al: float, sens: bool) -> tuple[FloatArray, FloatArray | None]:
-        nonlocal n_eval
-        n_eval += 1
+
+class _Batch:
+    """The scenarios' ``outcome`` times (and gradients) at cruise speeds ``beta``, counted."""
+
+    def __init__(self, sc: Scenarios, outcome: str, t_end: float, settle_tol: float | None) -> None:
+        self.sc, self.outcome, self.t_end, self.settle_tol = sc, outcome, t_end, settle_tol
+        self.calls = 0
+
+    def __call__(self, beta: Any, al: float, sens: bool) -> tuple[FloatArray, FloatArray | None]:
+        """Times (n, m) and, with ``sens``, the gradients of the outcome (n, m, params)."""
+        sc, outcome = self.sc, self.outcome
+        self.calls += 1
         bb = np.atleast_1d(np.asarray(beta, dtype=np.float64))
         res = run_batch(
             sc.x1[:, None],
@@ -300,8 +362,8 @@ def tune(
             beta=bb[None, :],
             d=sc.d[:, None],
             target=sc.target,
-            t_end=t_end,
-            settle_tol=settle_tol,
+            t_end=self.t_end,
+            settle_tol=self.settle_tol,
             stop_at_arrival=outcome == "arrival",
             sensitivity=sens,
         )
@@ -310,26 +372,31 @@ def tune(
         grad = None
         if sens:
             assert res.gradients is not None
+            k = OUTCOMES[outcome]
             grad = np.nan_to_num(res.gradients[..., k, :], nan=0.0, posinf=0.0, neginf=0.0)
         return times, grad
 
-    # 1. scan at the largest authority (larger alpha only enlarges the admissible betas).
+
+def _value(batch: _Batch, beta: float, al: float, quantile: float | None) -> float:
+    """The objective at one point ``(beta, alpha)``, s."""
+    t, _ = batch([beta], al, False)
+    return float(_objective(t, quantile)[0])
+
+
+def _slsqp(
+    batch: _Batch,
+    best: tuple[float, float, float],
+    bracket: tuple[float, float],
+    alpha: float,
+    a_hi: float,
+    margin: float,
+    quantile: float | None,
+    t_end: float,
+) -> tuple[float, float, Any]:
+    """Stage 2: SLSQP from the scan's best point in its bracket; its point (clipped) and result."""
+    sc = batch.sc
     a0 = a_hi
-    cap0 = sc.beta_cap(a0, margin) * shrink
-    grid = np.linspace(lo, cap0, n_scan)
-    scan_t, _ = batch(grid, a0, False)
-    obj = _objective(scan_t, quantile)
-    i = int(np.argmin(obj))
-    best = (float(obj[i]), float(grid[i]), a0)
-
-    def value(beta: float, al: float) -> float:
-        t, _ = batch([beta], al, False)
-        return float(_objective(t, quantile)[0])
-
-    # 2. SLSQP in the bracket, epigraph (worst case) or direct (quantile).
-    blo, bhi = float(grid[max(i - 1, 0)]), float(grid[min(i + 1, n_scan - 1)])
-    tune_alpha = alpha_max is not None and alpha_max > alpha
-    msgs = [f"scan of {n_scan} betas: best {best[0]:.6g} s at beta = {best[1]:.6g}"]
+    tune_alpha = a_hi > alpha
 
     def unpack(z: FloatArray) -> tuple[float, float]:
         return float(z[0]), float(z[1]) if tune_alpha else a0
@@ -337,7 +404,7 @@ def tune(
     def theorem5(z: FloatArray) -> FloatArray:
         beta, al = unpack(z)
         return np.asarray(
-            (1 - margin) * shrink - (sc.b * beta + np.abs(sc.d)) / al, dtype=np.float64
+            (1 - margin) * _SHRINK - (sc.b * beta + np.abs(sc.d)) / al, dtype=np.float64
         )
 
     def theorem5_jac(z: FloatArray) -> FloatArray:
@@ -347,7 +414,7 @@ def tune(
             cols.append(np.zeros(len(sc)))
         return np.column_stack(cols)
 
-    bounds = [(blo, bhi)] + ([(alpha, a_hi)] if tune_alpha else [])
+    bounds = [bracket] + ([(alpha, a_hi)] if tune_alpha else [])
     z0 = [best[1]] + ([a0] if tune_alpha else [])
     if quantile is None:
 
@@ -400,34 +467,24 @@ def tune(
     nb = len(bounds)
     zb, za = unpack(np.clip(sol.x[:nb], [b[0] for b in bounds], [b[1] for b in bounds]))
     za = min(za, a_hi)
-    zb = min(zb, sc.beta_cap(za, margin) * shrink)
-    v = value(zb, za)
-    msgs.append(f"SLSQP ({sol.message.strip()}, {sol.nit} iterations): {v:.6g} s at {zb:.6g}")
-    if v <= best[0]:
-        best = (v, zb, za)
-    elif abs(zb - best[1]) > xtol:
-        # 3. a jump between the scan point and SLSQP's: bisect it, keeping the best point.
-        good, bad = (best[1], best[2]), (zb, za)
-        while abs(bad[0] - good[0]) > xtol:
-            mid = ((good[0] + bad[0]) / 2, (good[1] + bad[1]) / 2)
-            vm = value(*mid)
-            if vm <= best[0]:
-                best, good = (vm, mid[0], mid[1]), mid
-            else:
-                bad = mid
-        msgs.append(f"jump bracketed to {xtol:g} rad/s: {best[0]:.6g} s at {best[1]:.6g}")
-    times, _ = batch([best[1]], best[2], False)
-    return TuneResult(
-        beta=best[1],
-        alpha=best[2],
-        value=best[0],
-        outcome=outcome,
-        quantile=quantile,
-        margin=margin,
-        beta_cap=sc.beta_cap(best[2], margin),
-        times=times[:, 0],
-        scan_beta=grid,
-        scan_times=scan_t,
-        evaluations=n_eval,
-        message="; ".join(msgs),
-    )
+    zb = min(zb, sc.beta_cap(za, margin) * _SHRINK)
+    return zb, za, sol
+
+
+def _bracket_jump(
+    batch: _Batch,
+    best: tuple[float, float, float],
+    bad: tuple[float, float],
+    quantile: float | None,
+    xtol: float,
+) -> tuple[float, float, float]:
+    """Stage 3: bisect the jump between the best point and ``bad``, keeping the best seen."""
+    good = (best[1], best[2])
+    while abs(bad[0] - good[0]) > xtol:
+        mid = ((good[0] + bad[0]) / 2, (good[1] + bad[1]) / 2)
+        vm = _value(batch, *mid, quantile)
+        if vm <= best[0]:
+            best, good = (vm, mid[0], mid[1]), mid
+        else:
+            bad = mid
+    return best
