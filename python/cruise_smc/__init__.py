@@ -27,6 +27,7 @@ from .basin import (
 )
 from .batch import BatchResult, RunStatus, run_batch
 from .errors import CruiseSmcWarning, Theorem5Warning
+from .margin import basin_margin, parameter_margins
 from .reference import Reference
 from .trajectory import (
     DEFAULT_MAX_EVENTS,
@@ -59,9 +60,11 @@ __all__ = [
     "__version__",
     "area_fractions",
     "basin_map",
+    "basin_margin",
     "boundary_curves",
     "classify",
     "classify_analytic",
+    "parameter_margins",
     "run_batch",
     "simulate",
 ]

@@ -25,7 +25,9 @@ __all__ = [
     "axis_from_physical",
     "basin_codes",
     "basin_names",
+    "basin_parameter_margins",
     "basin_row_lengths",
+    "basin_state_margin",
     "basin_thresholds",
     "boundary_points",
     "check_axis",
@@ -157,6 +159,15 @@ def boundary_points(
     params: _Params, x2: npt.NDArray[np.float64]
 ) -> tuple[npt.NDArray[np.float64], list[str]]: ...
 def basin_row_lengths(params: _Params, x2: float, lo: float, hi: float) -> tuple[float, float]: ...
+def basin_state_margin(
+    params: _Params,
+    x1: npt.NDArray[np.float64],
+    x2: npt.NDArray[np.float64],
+    scale: tuple[float, float],
+) -> npt.NDArray[np.float64]: ...
+def basin_parameter_margins(
+    params: _Params, x1: npt.NDArray[np.float64], x2: npt.NDArray[np.float64]
+) -> tuple[npt.NDArray[np.float64], list[str]]: ...
 def check_threads(threads: int) -> None: ...
 def run_batch(
     inputs: _Inputs,

@@ -13,6 +13,7 @@ use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use smc_core::batch::{self, BatchInputs, Column, OnInvalid, OutputSlices, RunOptions};
+use smc_core::margin;
 use smc_core::memory::{self, Budget};
 use smc_core::sensitivity;
 use smc_core::strided;
@@ -89,6 +90,59 @@ fn boundary_points<'py>(
     Ok((
         out.into_pyarray(py),
         smc_core::basin::BOUNDARY_NAMES.to_vec(),
+    ))
+}
+
+/// Distances (`smc_core::margin::state_margin`) from the error states `(x1, x2)` (equal
+/// lengths) to the nearest basin boundary in the metric scaled by `scale = (s1, s2)`.
+#[pyfunction]
+#[allow(clippy::needless_pass_by_value)]
+fn basin_state_margin<'py>(
+    py: Python<'py>,
+    params: (f64, f64, f64, f64),
+    x1: PyReadonlyArray1<'py, f64>,
+    x2: PyReadonlyArray1<'py, f64>,
+    scale: (f64, f64),
+) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    let (b, alpha, beta, d) = params;
+    let a = axis(b, alpha, beta, d)?;
+    let (x1, x2) = (x1.as_array(), x2.as_array());
+    if x1.len() != x2.len() {
+        return Err(PyValueError::new_err("x1 and x2 must have the same length"));
+    }
+    let out: Vec<f64> = x1
+        .iter()
+        .zip(x2.iter())
+        .map(|(&p, &v)| margin::state_margin(&a, nalgebra::Vector2::new(p, v), scale))
+        .collect();
+    Ok(out.into_pyarray(py))
+}
+
+/// Signed parameter margins (`smc_core::margin::parameter_margin`) of the error states
+/// `(x1, x2)`: an array (3, n), rows in the order of the returned names (`b`, `alpha`, `d`).
+#[pyfunction]
+#[allow(clippy::needless_pass_by_value)]
+fn basin_parameter_margins<'py>(
+    py: Python<'py>,
+    params: (f64, f64, f64, f64),
+    x1: PyReadonlyArray1<'py, f64>,
+    x2: PyReadonlyArray1<'py, f64>,
+) -> PyResult<(Bound<'py, PyArray2<f64>>, Vec<&'static str>)> {
+    let (b, alpha, beta, d) = params;
+    let a = axis(b, alpha, beta, d)?;
+    let (x1, x2) = (x1.as_array(), x2.as_array());
+    if x1.len() != x2.len() {
+        return Err(PyValueError::new_err("x1 and x2 must have the same length"));
+    }
+    let mut out = Array2::<f64>::zeros((3, x1.len()));
+    for (j, (&p, &v)) in x1.iter().zip(x2.iter()).enumerate() {
+        for (k, param) in margin::Param::ALL.into_iter().enumerate() {
+            out[[k, j]] = margin::parameter_margin(&a, nalgebra::Vector2::new(p, v), param);
+        }
+    }
+    Ok((
+        out.into_pyarray(py),
+        margin::Param::ALL.iter().map(|p| p.name()).collect(),
     ))
 }
 
@@ -426,10 +480,10 @@ mod _core {
 
     #[pymodule_export]
     use super::{
-        axis_from_physical, basin_codes, basin_names, basin_row_lengths, basin_thresholds,
-        boundary_points, check_axis, check_events, check_memory, check_threads, classify,
-        classify_analytic, memory_budget, names, physical_memory, run_batch, run_status_names,
-        time_to_speed,
+        axis_from_physical, basin_codes, basin_names, basin_parameter_margins, basin_row_lengths,
+        basin_state_margin, basin_thresholds, boundary_points, check_axis, check_events,
+        check_memory, check_threads, classify, classify_analytic, memory_budget, names,
+        physical_memory, run_batch, run_status_names, time_to_speed,
     };
 
     #[pymodule_init]

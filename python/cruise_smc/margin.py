@@ -1,0 +1,140 @@
+"""Basin margins: distance of a start to the nearest basin boundary, in the state and in the
+parameters (SPEC §4; the math is in the core, ``smc_core::margin``)."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from . import _core
+from .axis import Axis
+
+FloatArray = npt.NDArray[np.float64]
+
+
+def _states(axis: Any, x1: Any, x2: Any, target: Any) -> tuple[tuple[int, ...], Any, Any]:
+    if not isinstance(axis, Axis):
+        raise TypeError(f"axis must be a cruise_smc.Axis, got {type(axis).__name__}")
+    if isinstance(target, bool) or not isinstance(target, int | float):
+        raise TypeError(f"target must be a real number, got {type(target).__name__}")
+    if not math.isfinite(target):
+        raise ValueError(f"target must be finite, got {target!r}")
+    arrays = []
+    for name, v in (("x1", x1), ("x2", x2)):
+        try:
+            a = np.asarray(v, dtype=np.float64)
+        except (TypeError, ValueError) as err:
+            raise TypeError(f"{name} must be an array of real numbers: {err}") from None
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"{name} must be finite (it has NaN or inf values)")
+        arrays.append(a)
+    try:
+        e1, e2 = np.broadcast_arrays(arrays[0] - float(target), arrays[1])
+    except ValueError:
+        raise ValueError(
+            f"x1 and x2 do not broadcast together: shapes {arrays[0].shape} and {arrays[1].shape}"
+        ) from None
+    shape = e1.shape
+    return (
+        shape,
+        np.ascontiguousarray(e1, dtype=np.float64).ravel(),
+        np.ascontiguousarray(e2, dtype=np.float64).ravel(),
+    )
+
+
+def basin_margin(
+    axis: Axis,
+    x1: Any,
+    x2: Any,
+    *,
+    target: float = 0.0,
+    scale: tuple[float, float] | None = None,
+) -> FloatArray:
+    """Distance from each start to the nearest basin boundary (the gamma curves of SPEC §4).
+
+    The metric is ``sqrt((dx1/s1)**2 + (dx2/s2)**2)`` with ``(s1, s2) = (beta/b, beta)`` by
+    default (so both coordinates are in units of the cruise motion: ``beta/b`` is the distance
+    covered while the speed relaxes), or the given ``scale``. The boundary is the union of the
+    four curves of :func:`boundary_curves` (``gamma2+``, ``gamma1-``, ``gamma2-``,
+    ``gamma1+``); the minimum over each curve is found by the core from the stationary points
+    of the squared distance, bracketed on a grid and bisected to adjacent doubles
+    (``smc_core::margin::state_margin``; see :doc:`/theory/basins`).
+
+    Parameters
+    ----------
+    axis : Axis
+        Plant and controller parameters.
+    x1, x2 : array_like
+        Absolute positions and velocities of the starts (broadcast together).
+    target : float, default 0.0
+        Target position.
+    scale : (float, float), optional
+        Positive finite scales ``(s1, s2)`` of position and velocity.
+
+    Returns
+    -------
+    ndarray of float64
+        The distances, of the broadcast shape of ``x1`` and ``x2``; 0 on a boundary.
+
+    Raises
+    ------
+    TypeError, ValueError
+        Naming the offending argument (``axis``, ``x1``, ``x2``, ``target``, ``scale``).
+    """
+    shape, e1, e2 = _states(axis, x1, x2, target)
+    if scale is None:
+        s = (axis.beta / axis.b, axis.beta)
+    else:
+        try:
+            s1, s2 = (float(v) for v in scale)
+        except (TypeError, ValueError):
+            raise TypeError(f"scale must be a pair of positive numbers, got {scale!r}") from None
+        if not (math.isfinite(s1) and math.isfinite(s2) and s1 > 0 and s2 > 0):
+            raise ValueError(f"scale must be a pair of positive finite numbers, got {scale!r}")
+        s = (s1, s2)
+    out: FloatArray = _core.basin_state_margin(axis.params, e1, e2, s).reshape(shape)
+    return out
+
+
+def parameter_margins(
+    axis: Axis, x1: Any, x2: Any, *, target: float = 0.0
+) -> dict[str, FloatArray]:
+    """Smallest change of ``b``, ``alpha`` or ``d`` that changes each start's basin.
+
+    For ``b`` and ``alpha`` the relative change ``delta`` (``p -> p*(1 + delta)``), for ``d``
+    the change relative to alpha (``d -> d + delta*alpha``, since ``d`` is often 0), signed
+    (the direction that changes the basin; ties go to ``delta > 0``), of smallest ``|delta|``
+    among the parameters Theorem 5 admits (``alpha > b*beta + |d|``, searched up to ``1 - 1e-6``
+    of each limit, ``alpha`` up to ``delta = 1e12``, ``b`` down to ``1e-3 b``, below which the
+    invariants lose their digits to cancellation); ``+inf`` if none does
+    (e.g. on Sigma00, always T). The basin can only change where one of ``gamma+ - gamma+(0,
+    -beta)``, ``gamma-``, ``gamma- - gamma-(0, beta)``, ``gamma+`` vanishes as a function of
+    ``delta``: the core brackets each zero on a grid over the admissible range and bisects the
+    closed form to adjacent doubles, so a margin is exact to one ulp of ``delta`` unless two
+    zeros of one invariant fall in one grid cell (``smc_core::margin::parameter_margin``).
+
+    Parameters
+    ----------
+    axis : Axis
+        Plant and controller parameters.
+    x1, x2 : array_like
+        Absolute positions and velocities of the starts (broadcast together).
+    target : float, default 0.0
+        Target position.
+
+    Returns
+    -------
+    dict of str to ndarray of float64
+        ``{"b", "alpha", "d"}`` to the signed margins, of the broadcast shape.
+
+    Raises
+    ------
+    TypeError, ValueError
+        Naming the offending argument (``axis``, ``x1``, ``x2``, ``target``).
+    """
+    shape, e1, e2 = _states(axis, x1, x2, target)
+    rows, names = _core.basin_parameter_margins(axis.params, e1, e2)
+    return {name: rows[k].reshape(shape) for k, name in enumerate(names)}
