@@ -146,6 +146,19 @@ except KeyboardInterrupt:
     returned()
     result(raised="KeyboardInterrupt")
 """,
+    # About a millisecond per start: 1e5 starts would take minutes.
+    "parameter_margins": AXIS
+    + """
+x1 = np.linspace(-3, 3, 10**5)
+started()
+try:
+    cs.parameter_margins(ax, x1, 0.3)
+    returned()
+    result(raised=None)
+except KeyboardInterrupt:
+    returned()
+    result(raised="KeyboardInterrupt")
+""",
     "basin_map": AXIS
     + """
 g = np.linspace(-3, 3, 3200)

@@ -55,7 +55,9 @@ def test_a_batch_stops_inside_one_long_sample() -> None:
     assert got.result == {"interrupted": True, "not_run": 2}, got.stdout
 
 
-@pytest.mark.parametrize("entry", ["classify", "basin_map", "classify_analytic"])
+@pytest.mark.parametrize(
+    "entry", ["classify", "basin_map", "classify_analytic", "parameter_margins"]
+)
 def test_plain_array_entry_points_raise_keyboard_interrupt(entry: str) -> None:
     got = interrupt(CASES[entry], delay=0.3)
     assert got.returncode == 0, got.stderr

@@ -187,3 +187,22 @@ def test_errors_name_the_argument() -> None:
         cs.basin_margin(axis, [1.0, 2.0], [1.0, 2.0, 3.0])
     with pytest.raises(TypeError, match="target"):
         cs.parameter_margins(axis, 0.0, 0.0, target="0")  # type: ignore[arg-type]
+
+
+def test_chunked_calls_equal_one_start_at_a_time_and_memory_is_checked_first() -> None:
+    from cruise_smc import margin
+
+    ax = cs.Axis(2.0, 3.0, 0.5)
+    n = margin.CHUNK * 2 + 7  # three chunks, the last one short
+    x1 = np.linspace(-2.5, 2.5, n)
+    x2 = np.linspace(1.5, -1.5, n)
+    whole = cs.parameter_margins(ax, x1, x2)
+    dist = cs.basin_margin(ax, x1, x2)
+    for k in (0, margin.CHUNK - 1, margin.CHUNK, n - 1):
+        one = cs.parameter_margins(ax, x1[k], x2[k])
+        assert all(np.array_equal(whole[p][k], one[p]) for p in ("b", "alpha", "d"))
+        assert dist[k] == cs.basin_margin(ax, x1[k], x2[k])
+    with pytest.raises(ValueError, match="invalid input x1: margins of 1000 starts"):
+        cs.parameter_margins(ax, np.zeros(1000), 0.0, memory_budget=1000)
+    with pytest.raises(ValueError, match="invalid input x1"):
+        cs.basin_margin(ax, np.zeros(1000), 0.0, memory_budget=1000)

@@ -9,13 +9,27 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from . import _core
+from . import _core, memory
 from .axis import Axis
+from .memory import MemoryBudget
 
 FloatArray = npt.NDArray[np.float64]
+#: Starts per call into the core: between calls Python serves Ctrl-C (a parameter margin costs
+#: about a millisecond per start, so a chunk returns within about a quarter of a second).
+CHUNK = 256
+#: Bytes per start: the contiguous error states (2 x 8) and up to three float64 outputs.
+_BYTES_PER_START = 16 + 3 * 8
 
 
-def _states(axis: Any, x1: Any, x2: Any, target: Any) -> tuple[tuple[int, ...], Any, Any]:
+def _in_chunks(call: Any, e1: FloatArray, e2: FloatArray) -> list[Any]:
+    """``call(e1[s:e], e2[s:e])`` for consecutive chunks of :data:`CHUNK` starts; a Ctrl-C
+    raises ``KeyboardInterrupt`` between chunks (nothing partial is returned)."""
+    return [call(e1[s : s + CHUNK], e2[s : s + CHUNK]) for s in range(0, max(e1.size, 1), CHUNK)]
+
+
+def _states(
+    axis: Any, x1: Any, x2: Any, target: Any, memory_budget: MemoryBudget
+) -> tuple[tuple[int, ...], Any, Any]:
     if not isinstance(axis, Axis):
         raise TypeError(f"axis must be a cruise_smc.Axis, got {type(axis).__name__}")
     if isinstance(target, bool) or not isinstance(target, int | float):
@@ -38,6 +52,7 @@ def _states(axis: Any, x1: Any, x2: Any, target: Any) -> tuple[tuple[int, ...], 
             f"x1 and x2 do not broadcast together: shapes {arrays[0].shape} and {arrays[1].shape}"
         ) from None
     shape = e1.shape
+    memory.check("x1", f"margins of {e1.size} starts", e1.size, _BYTES_PER_START, memory_budget)
     return (
         shape,
         np.ascontiguousarray(e1, dtype=np.float64).ravel(),
@@ -52,6 +67,7 @@ def basin_margin(
     *,
     target: float = 0.0,
     scale: tuple[float, float] | None = None,
+    memory_budget: MemoryBudget = None,
 ) -> FloatArray:
     """Distance from each start to the nearest basin boundary (the gamma curves of SPEC §4).
 
@@ -73,6 +89,8 @@ def basin_margin(
         Target position.
     scale : (float, float), optional
         Positive finite scales ``(s1, s2)`` of position and velocity.
+    memory_budget : int or str, optional
+        Bytes the call may hold (:mod:`cruise_smc.memory`).
 
     Returns
     -------
@@ -83,8 +101,12 @@ def basin_margin(
     ------
     TypeError, ValueError
         Naming the offending argument (``axis``, ``x1``, ``x2``, ``target``, ``scale``).
+        More starts than the memory budget holds (:mod:`cruise_smc.memory`): a ``ValueError``
+        naming ``x1``, before any work.
+
+    Ctrl-C raises ``KeyboardInterrupt`` within one chunk of :data:`CHUNK` starts.
     """
-    shape, e1, e2 = _states(axis, x1, x2, target)
+    shape, e1, e2 = _states(axis, x1, x2, target, memory_budget)
     if scale is None:
         s = (axis.beta / axis.b, axis.beta)
     else:
@@ -95,12 +117,13 @@ def basin_margin(
         if not (math.isfinite(s1) and math.isfinite(s2) and s1 > 0 and s2 > 0):
             raise ValueError(f"scale must be a pair of positive finite numbers, got {scale!r}")
         s = (s1, s2)
-    out: FloatArray = _core.basin_state_margin(axis.params, e1, e2, s).reshape(shape)
+    parts = _in_chunks(lambda a, b: _core.basin_state_margin(axis.params, a, b, s), e1, e2)
+    out: FloatArray = np.concatenate(parts).reshape(shape)
     return out
 
 
 def parameter_margins(
-    axis: Axis, x1: Any, x2: Any, *, target: float = 0.0
+    axis: Axis, x1: Any, x2: Any, *, target: float = 0.0, memory_budget: MemoryBudget = None
 ) -> dict[str, FloatArray]:
     """Smallest change of ``b``, ``alpha`` or ``d`` that changes each start's basin.
 
@@ -124,6 +147,8 @@ def parameter_margins(
         Absolute positions and velocities of the starts (broadcast together).
     target : float, default 0.0
         Target position.
+    memory_budget : int or str, optional
+        Bytes the call may hold (:mod:`cruise_smc.memory`).
 
     Returns
     -------
@@ -134,7 +159,14 @@ def parameter_margins(
     ------
     TypeError, ValueError
         Naming the offending argument (``axis``, ``x1``, ``x2``, ``target``).
+        More starts than the memory budget holds (:mod:`cruise_smc.memory`): a ``ValueError``
+        naming ``x1``, before any work.
+
+    Ctrl-C raises ``KeyboardInterrupt`` within one chunk of :data:`CHUNK` starts (about a
+    quarter of a second).
     """
-    shape, e1, e2 = _states(axis, x1, x2, target)
-    rows, names = _core.basin_parameter_margins(axis.params, e1, e2)
+    shape, e1, e2 = _states(axis, x1, x2, target, memory_budget)
+    parts = _in_chunks(lambda a, b: _core.basin_parameter_margins(axis.params, a, b), e1, e2)
+    names = parts[0][1]
+    rows = np.concatenate([p[0] for p in parts], axis=1)
     return {name: rows[k].reshape(shape) for k, name in enumerate(names)}
