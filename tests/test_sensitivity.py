@@ -357,6 +357,34 @@ def test_batch_gradients_are_the_single_run_ones(shared: bool) -> None:
             res.gradients[i], _single_run_gradients(tr, 1.0), rtol=1e-9, atol=1e-12
         )
     assert np.isfinite(res.gradients[:, 3]).mean() > 0.5
+    # The flags say why a row is NaN: nonzero exactly where a row of an outcome that
+    # happened has a NaN entry.
+    assert res.gradient_flags is not None and res.gradient_flags.shape == (200, 4)
+    assert res.gradient_flags.dtype == np.uint8 and not res.gradient_flags.flags.writeable
+    happened = np.isfinite(np.stack([getattr(res, o) for o in cs.batch.GRADIENT_OUTCOMES], -1))
+    row_nan = np.isnan(res.gradients).any(axis=-1)
+    np.testing.assert_array_equal((res.gradient_flags != 0)[happened], row_nan[happened])
+    assert (res.gradient_flags[~happened] == 0).all()
+
+
+def test_batch_flags_name_the_starts_without_a_derivative() -> None:
+    flag = cs.SensitivityFlag
+    # On a sliding line, in Sigma00, at the origin, a generic start (error = x1 - 0.5).
+    x1 = np.array([2.5, 0.5, 0.5, 2.0])
+    x2 = np.array([-1.0, 0.5, 0.0, 0.3])
+    for d, settle in [(0.4, 0), (0.0, flag.SETTLE_D_ZERO)]:
+        res = cs.run_batch(
+            x1, x2, b=1.5, alpha=6.0, beta=1.0, d=d, target=0.5, t_end=20.0, settle_tol=1e-2,
+            sensitivity=True,
+        )  # fmt: skip
+        assert res.gradients is not None and res.gradient_flags is not None
+        fl, g = res.gradient_flags, res.gradients
+        assert fl[0, 0] == fl[0, 1] == flag.START_ON_SLIDING_LINE
+        assert np.isnan(g[0, 0, [1, 4]]).all() and np.isfinite(g[0, 0, [0, 2, 3, 5, 6]]).all()
+        assert fl[1, 2] == flag.START_ON_SWITCHING and np.isnan(g[1, 2, [0, 6]]).all()
+        assert fl[2, 2] == flag.START_AT_REST
+        assert fl[3, 0] == fl[3, 2] == 0 and np.isfinite(g[3, [0, 2]]).all()
+        assert fl[3, 3] == settle and np.isnan(g[3, 3, 5]) == (d == 0.0)
 
 
 def test_batch_gradients_match_finite_differences_of_the_batch() -> None:
@@ -411,9 +439,11 @@ def test_monte_carlo_gradients_are_the_batch_ones_and_resume_keeps_them() -> Non
     )  # fmt: skip
     assert res.gradients is not None
     np.testing.assert_array_equal(g, res.gradients)
+    np.testing.assert_array_equal(sweep.outcomes.gradient_flags, res.gradient_flags)
     assert np.isfinite(g[:, 3, :5]).mean() > 0.9
     again = monte_carlo(spec, 700, chunk_size=256, sensitivity=True, resume=sweep, **kw)
     np.testing.assert_array_equal(again.outcomes.gradients, g)
+    np.testing.assert_array_equal(again.outcomes.gradient_flags, res.gradient_flags)
     plain = monte_carlo(spec, 700, chunk_size=256, **kw)
     assert plain.outcomes.gradients is None
     with pytest.raises(ValueError, match="resume"):

@@ -17,6 +17,7 @@ __all__ = [
     "ECP_PERIOD",
     "ECP_TORQUE",
     "EVENT_BYTES",
+    "GRADIENT_ROW",
     "MAX_THREADS",
     "SENSITIVITY_BYTES",
     "DigitalRun",
@@ -152,6 +153,7 @@ class ExactRun:
 def sensitivity_names() -> tuple[list[str], list[str], list[str], list[str]]: ...
 
 SENSITIVITY_BYTES: int
+GRADIENT_ROW: int
 
 def time_to_speed(params: _Params, x2: float, v_star: float) -> float: ...
 def basin_thresholds(params: _Params) -> tuple[float, float]: ...

@@ -43,8 +43,11 @@ GRADIENT_OUTCOMES: tuple[str, ...] = tuple(_GRAD_OUTCOMES)
 #: ``("x1_0", "x2_0", "b", "alpha", "beta", "d", "target")``.
 GRADIENT_PARAMS: tuple[str, ...] = tuple(_GRAD_PARAMS)
 _GRAD_SIZE = len(GRADIENT_OUTCOMES) * len(GRADIENT_PARAMS)
-#: Bytes per sample of :attr:`BatchResult.gradients` (4 x 7 float64).
-GRADIENT_BYTES: int = 8 * _GRAD_SIZE
+#: Values per sample the core writes: the 4 x 7 gradients, then the four outcomes' flags.
+_GRAD_ROW: int = _core.GRADIENT_ROW
+#: Bytes per sample of ``run_batch(..., sensitivity=True)``: the core's rows of gradients and
+#: flags (float64) and :attr:`BatchResult.gradients` and :attr:`BatchResult.gradient_flags`.
+GRADIENT_BYTES: int = 8 * _GRAD_ROW + 8 * _GRAD_SIZE + len(GRADIENT_OUTCOMES)
 
 if TYPE_CHECKING:
 
@@ -103,6 +106,15 @@ class BatchResult:
         NaN or its derivative does not exist (e.g. the ``x2_0`` and ``beta`` columns of the
         time to cruise of a start on a sliding line, which has a kink there; the ``d``
         column of a settle time with ``d = 0``). ``None`` without ``sensitivity``.
+    gradient_flags : ndarray of uint8, shape ``shape + (4,)``, or None
+        Per sample and outcome (rows as in ``gradients``), the :class:`SensitivityFlag` bits
+        saying why entries of that row are NaN: nonzero exactly when a row of an outcome that
+        happened has a NaN entry (``START_ON_SLIDING_LINE``: a start on a sliding line, the
+        time to cruise and cruise duration are kinked in ``x2_0`` and ``beta``;
+        ``START_ON_SWITCHING``/``START_AT_REST``: a start in ``Sigma00``/at the origin;
+        ``SETTLE_D_ZERO``, ``GRAZING``, ``CORNER``, ``COINCIDENT`` as for single runs). 0
+        where the outcome itself is NaN or the sample did not run. ``None`` without
+        ``sensitivity``.
     """
 
     basin: npt.NDArray[np.uint8]
@@ -117,6 +129,7 @@ class BatchResult:
     status: npt.NDArray[np.uint8]
     interrupted: bool = False
     gradients: FloatArray | None = None
+    gradient_flags: npt.NDArray[np.uint8] | None = None
 
     @property
     def shape(self) -> tuple[int, ...]:
@@ -464,7 +477,7 @@ def _run_batch(
     n = math.prod(shape)
     named = empty_outputs(n)
     outs = list(named.values())
-    grads = np.full(n * _GRAD_SIZE, np.nan) if sensitivity else None
+    grads = np.full(n * _GRAD_ROW, np.nan) if sensitivity else None
     # Exactly the samples the core reports as run; the others become NOT_RUN.
     done = np.zeros(n, dtype=bool)
     interrupted = False
@@ -482,7 +495,7 @@ def _run_batch(
                 n_max,
                 on_invalid == "flag",
                 n_threads,
-                None if grads is None else grads[start * _GRAD_SIZE : stop * _GRAD_SIZE],
+                None if grads is None else grads[start * _GRAD_ROW : stop * _GRAD_ROW],
             )
             for lo, hi in ran:
                 done[start + lo : start + hi] = True
@@ -503,12 +516,25 @@ def _run_batch(
     shaped = {name: o.reshape(shape) for name, o in zip(OUTPUT_NAMES, outs, strict=True)}
     for arr in shaped.values():
         arr.setflags(write=False)
-    gradients = None
-    if grads is not None:
-        # Samples not run keep NaN (the array starts filled with it).
-        gradients = grads.reshape(*shape, len(GRADIENT_OUTCOMES), len(GRADIENT_PARAMS))
-        gradients.setflags(write=False)
-    return BatchResult(**shaped, interrupted=interrupted, gradients=gradients)
+    gradients, flags = _split_gradients(grads, shape)
+    return BatchResult(**shaped, interrupted=interrupted, gradients=gradients, gradient_flags=flags)
+
+
+def _split_gradients(
+    rows: FloatArray | None, shape: tuple[int, ...]
+) -> tuple[FloatArray | None, npt.NDArray[np.uint8] | None]:
+    """The core's rows (``_GRAD_ROW`` values per sample: 4 x 7 gradients, then 4 flags as
+    small integers) as :attr:`BatchResult.gradients` and :attr:`BatchResult.gradient_flags`.
+    Samples not run keep NaN gradients (the rows start filled with it) and flags 0."""
+    if rows is None:
+        return None, None
+    r = rows.reshape(-1, _GRAD_ROW)
+    k = len(GRADIENT_OUTCOMES)
+    gradients = np.ascontiguousarray(r[:, :_GRAD_SIZE]).reshape(*shape, k, len(GRADIENT_PARAMS))
+    flags = np.nan_to_num(r[:, _GRAD_SIZE:], nan=0.0).astype(np.uint8).reshape(*shape, k)
+    gradients.setflags(write=False)
+    flags.setflags(write=False)
+    return gradients, flags
 
 
 def _progress(total: int) -> Any:

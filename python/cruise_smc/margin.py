@@ -14,9 +14,10 @@ from .axis import Axis
 from .memory import MemoryBudget
 
 FloatArray = npt.NDArray[np.float64]
-#: Starts per call into the core: between calls Python serves Ctrl-C (a parameter margin costs
-#: about a millisecond per start, so a chunk returns within about a quarter of a second).
-CHUNK = 256
+#: Starts per call into the core: between calls Python serves Ctrl-C (the three parameter
+#: margins of a start cost a few milliseconds with the guaranteed zero isolation, 2 to 25 ms
+#: on this project's 2-core machine, so a chunk returns within about a quarter of a second).
+CHUNK = 64
 #: Bytes per start: the contiguous error states (2 x 8) and up to three float64 outputs.
 _BYTES_PER_START = 16 + 3 * 8
 
@@ -76,7 +77,7 @@ def basin_margin(
     covered while the speed relaxes), or the given ``scale``. The boundary is the union of the
     four curves of :func:`boundary_curves` (``gamma2+``, ``gamma1-``, ``gamma2-``,
     ``gamma1+``); the minimum over each curve is found by the core from the stationary points
-    of the squared distance, bracketed on a grid and bisected to adjacent doubles
+    of the squared distance, each isolated with a guarantee and bisected on interval enclosures
     (``smc_core::margin::state_margin``; see :doc:`/theory/basins`).
 
     Parameters
@@ -135,9 +136,12 @@ def parameter_margins(
     invariants lose their digits to cancellation); ``+inf`` if none does
     (e.g. on Sigma00, always T). The basin can only change where one of ``gamma+ - gamma+(0,
     -beta)``, ``gamma-``, ``gamma- - gamma-(0, beta)``, ``gamma+`` vanishes as a function of
-    ``delta``: the core brackets each zero on a grid over the admissible range and bisects the
-    closed form to adjacent doubles, so a margin is exact to one ulp of ``delta`` unless two
-    zeros of one invariant fall in one grid cell (``smc_core::margin::parameter_margin``).
+    ``delta``: the core isolates every zero of the invariants the start's region consults with
+    a guarantee (interval arithmetic on the closed forms and their derivatives, cells halved
+    until each is proved zero-free or monotone, so two close zeros, a thin sliver of another
+    basin, are both found) and bisects each on the enclosures, so a margin is exact up to the
+    rounding of the closed form at the zero (``smc_core::margin::parameter_margin``,
+    ``smc_core::interval``).
 
     Parameters
     ----------

@@ -406,8 +406,11 @@ def run_chunk(sampler: Sampler, options: SweepOptions, start: int, stop: int) ->
     out: dict[str, Any] = {f"in_{k}": inputs[k] for k in sampler.uncertain}
     # With every input constant the batch has shape (1,): broadcast it to the chunk.
     out.update({k: np.broadcast_to(a, (stop - start,)) for k, a in res.arrays()})
-    if res.gradients is not None:
+    if res.gradients is not None and res.gradient_flags is not None:
         out["gradients"] = np.broadcast_to(res.gradients, (stop - start, *res.gradients.shape[-2:]))
+        out["gradient_flags"] = np.broadcast_to(
+            res.gradient_flags, (stop - start, res.gradient_flags.shape[-1])
+        )
     return out
 
 
@@ -841,8 +844,12 @@ def _sweep_arrays(
     if sensitivity:
         # The same options, so a resumed sweep with sensitivity has its gradients.
         kept = None if resume is None else resume.outcomes.gradients
+        kept_flags = None if resume is None else resume.outcomes.gradient_flags
         shape = (n, len(GRADIENT_OUTCOMES), len(GRADIENT_PARAMS))
         outs["gradients"] = np.full(shape, np.nan) if kept is None else np.array(kept)
+        outs["gradient_flags"] = (
+            np.zeros(shape[:2], dtype=np.uint8) if kept_flags is None else np.array(kept_flags)
+        )
     return inputs, outs, completed
 
 
@@ -900,8 +907,9 @@ def monte_carlo(
         (:mod:`cruise_smc.memory`).
     sensitivity : bool
         Also the exact gradients of each sample's outcome times with respect to
-        ``(x1, x2, b, alpha, beta, d, target)``: ``outcomes.gradients``, shape (n, 4, 7), as
-        in :func:`cruise_smc.run_batch` (NaN for samples not run).
+        ``(x1, x2, b, alpha, beta, d, target)``: ``outcomes.gradients``, shape (n, 4, 7), and
+        why entries are NaN, ``outcomes.gradient_flags``, shape (n, 4), as in
+        :func:`cruise_smc.run_batch` (NaN and 0 for samples not run).
 
     Returns
     -------

@@ -2,6 +2,7 @@
 //! (SPEC §1), its validated parameters and the analytic functions of SPEC §4.
 
 use crate::error::{CoreError, finite_param};
+use crate::interval::Real;
 use nalgebra::Vector2;
 
 /// Parameters of one axis in axis units (per unit inertia).
@@ -211,18 +212,30 @@ impl Axis {
     /// `gamma+` of SPEC §4 with `A = alpha - d`: constant along free segments with `s = +1`.
     /// `gamma+(x) = b(b x1 + x2 - beta) - A ln((b x2 + A)/(b beta + A))`.
     pub fn gamma_plus(&self, x: Vector2<f64>) -> f64 {
-        let a = self.alpha - self.d;
-        let b = self.b;
-        b * (b * x[0] + x[1] - self.beta) - a * ((b * x[1] + a) / (b * self.beta + a)).ln()
+        gamma_plus_of(self.b, self.alpha, self.beta, self.d, x)
     }
 
     /// `gamma-` of SPEC §4 with `B = alpha + d`: constant along free segments with `s = -1`.
     /// `gamma-(x) = b(b x1 + x2 + beta) + B ln((-b x2 + B)/(b beta + B))`.
     pub fn gamma_minus(&self, x: Vector2<f64>) -> f64 {
-        let bb = self.alpha + self.d;
-        let b = self.b;
-        b * (b * x[0] + x[1] + self.beta) + bb * ((-b * x[1] + bb) / (b * self.beta + bb)).ln()
+        gamma_minus_of(self.b, self.alpha, self.beta, self.d, x)
     }
+}
+
+/// [`Axis::gamma_plus`] for parameters of any [`Real`] type (plain `f64`, or enclosures in
+/// [`crate::interval`]): `b(b x1 + x2 - beta) - A ln((b x2 + A)/(b beta + A))`, `A = alpha - d`.
+pub fn gamma_plus_of<T: Real>(b: T, alpha: T, beta: T, d: T, x: Vector2<f64>) -> T {
+    let a = alpha - d;
+    let (x1, x2) = (T::cst(x[0]), T::cst(x[1]));
+    b * (b * x1 + x2 - beta) - a * T::ln_quotient(b * x2 + a, b * beta + a, b * (x2 - beta))
+}
+
+/// [`Axis::gamma_minus`] for parameters of any [`Real`] type:
+/// `b(b x1 + x2 + beta) + B ln((-b x2 + B)/(b beta + B))`, `B = alpha + d`.
+pub fn gamma_minus_of<T: Real>(b: T, alpha: T, beta: T, d: T, x: Vector2<f64>) -> T {
+    let bb = alpha + d;
+    let (x1, x2) = (T::cst(x[0]), T::cst(x[1]));
+    b * (b * x1 + x2 + beta) + bb * T::ln_quotient(-b * x2 + bb, b * beta + bb, -(b * (x2 + beta)))
 }
 
 #[cfg(test)]

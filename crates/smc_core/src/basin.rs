@@ -1,6 +1,7 @@
 //! Basins of attraction `Gamma_r`, `Gamma_l` and `T` (the paper's eqs. 20-23, SPEC §4).
 
 use crate::axis::Axis;
+use crate::interval::Real;
 use nalgebra::Vector2;
 
 /// Where a trajectory lands first: sliding on `Sigma0+` (`GammaR`), on `Sigma0-` (`GammaL`),
@@ -75,12 +76,20 @@ impl Basin {
 /// NaN where `b x2 + A <= 0` (no free orbit with `u = -alpha` there).
 pub fn level_plus(axis: &Axis, level: f64, x2: f64) -> f64 {
     let (b, beta, a) = (axis.b(), axis.beta(), axis.alpha() - axis.d());
-    let arg = (b * x2 + a) / (b * beta + a);
-    if arg > 0.0 {
-        (level + a * arg.ln()) / (b * b) - (x2 - beta) / b
+    if (b * x2 + a) / (b * beta + a) > 0.0 {
+        level_plus_of(axis, level, x2)
     } else {
         f64::NAN
     }
+}
+
+/// [`level_plus`] at a velocity of any [`Real`] type (plain, or an enclosure of
+/// [`crate::interval`]), without the domain check.
+pub fn level_plus_of<T: Real>(axis: &Axis, level: f64, x2: T) -> T {
+    let (b, beta, a) = (axis.b(), axis.beta(), axis.alpha() - axis.d());
+    let (b, beta, a, level) = (T::cst(b), T::cst(beta), T::cst(a), T::cst(level));
+    let ln_arg = T::ln_quotient(b * x2 + a, b * beta + a, b * (x2 - beta));
+    (level + a * ln_arg) / (b * b) - (x2 - beta) / b
 }
 
 /// Position `x1` on the level set `gamma-(x) = level` at velocity `x2` (SPEC §4,
@@ -88,12 +97,19 @@ pub fn level_plus(axis: &Axis, level: f64, x2: f64) -> f64 {
 /// NaN where `B - b x2 <= 0`.
 pub fn level_minus(axis: &Axis, level: f64, x2: f64) -> f64 {
     let (b, beta, bb) = (axis.b(), axis.beta(), axis.alpha() + axis.d());
-    let arg = (bb - b * x2) / (b * beta + bb);
-    if arg > 0.0 {
-        (level - bb * arg.ln()) / (b * b) - (x2 + beta) / b
+    if (bb - b * x2) / (b * beta + bb) > 0.0 {
+        level_minus_of(axis, level, x2)
     } else {
         f64::NAN
     }
+}
+
+/// [`level_minus`] at a velocity of any [`Real`] type, without the domain check.
+pub fn level_minus_of<T: Real>(axis: &Axis, level: f64, x2: T) -> T {
+    let (b, beta, bb) = (axis.b(), axis.beta(), axis.alpha() + axis.d());
+    let (b, beta, bb, level) = (T::cst(b), T::cst(beta), T::cst(bb), T::cst(level));
+    let ln_arg = T::ln_quotient(bb - b * x2, b * beta + bb, -(b * (x2 + beta)));
+    (level - bb * ln_arg) / (b * b) - (x2 + beta) / b
 }
 
 /// Names of the four boundary pieces returned by [`boundary_points`], in order.

@@ -14,7 +14,8 @@
 //! one rule for single runs and batches), [`trajectory`] (a run and its dense
 //! evaluation), [`tracking`] (references for Corollary 7), [`basin`] (the basins of
 //! attraction, analytically), [`margin`] (distances to the basin boundaries, in the state and
-//! in the parameters), [`batch`] (many runs in parallel, outcomes only), [`strided`] (basin labels of
+//! in the parameters), [`interval`] (interval arithmetic for their guaranteed zero
+//! isolation), [`batch`] (many runs in parallel, outcomes only), [`strided`] (basin labels of
 //! inputs broadcast by strides), [`cancel`] (cooperative cancellation),
 //! [`memory`] (the memory budget), [`sensitivity`] (exact derivatives of events and outcomes
 //! with respect to the initial state and the parameters), [`error`],
@@ -30,6 +31,7 @@ pub mod digital;
 pub mod ecp;
 pub mod engine;
 pub mod error;
+pub mod interval;
 pub mod margin;
 pub mod memory;
 pub mod mode;

@@ -13,27 +13,35 @@
 //!   bounds the answer and only velocities `|x2 - p2| <= D0 s2` are searched. There the squared
 //!   distance `f(x2) = ((p1 - c)/s1)² + ((p2 - x2)/s2)²` is minimized over its stationary
 //!   points `f'(x2) = -2 (p1 - c) c'/s1² - 2 (p2 - x2)/s2² = 0` (with the closed-form slopes
-//!   `c' = -x2/(b x2 + A)` on gamma+ level sets and `c' = x2/(B - b x2)` on gamma- ones), each
-//!   bracketed by a sign change of `f'` on a grid of [`GRID`] cells and bisected to adjacent
-//!   doubles, and the interval's ends.
+//!   `c' = -x2/(b x2 + A)` on gamma+ level sets and `c' = x2/(B - b x2)` on gamma- ones), and
+//!   the interval's ends. Every zero of `f'` is isolated with a guarantee
+//!   ([`crate::interval::zeros`]: enclosures of `f'` and `f''` by interval arithmetic on the
+//!   closed form exclude zeros or prove a cell monotone, other cells are halved) and bisected
+//!   to adjacent doubles, so no stationary point is missed.
 //! * Parameter margins ([`parameter_margin`]): for `b` and `alpha` the relative change `delta`
 //!   (`p -> p (1 + delta)`), for `d` the change relative to alpha (`d -> d + delta alpha`, since
 //!   `d` is often 0), of smallest `|delta|` that changes the analytic label, within the
 //!   parameters Theorem 5 admits (`alpha > b beta + |d|`, `b > 0`), up to `1 - 1e-6` of each
 //!   limit and `b` not below `1e-3 b` ([`B_FLOOR`]); `+inf` if none. The region
 //!   conditions of SPEC §4 (`sigma`, the signs of `x1` and `x2 -+ beta`) do not depend on `b`,
-//!   `alpha` or `d`, so the label can only change at a zero of one of
-//!   `h1 = gamma+ - gamma+(0, -beta)`, `h2 = gamma-`, `h3 = gamma- - gamma-(0, beta)`,
-//!   `h4 = gamma+` as functions of `delta`. Each `h_k` is bracketed by its sign changes on a
-//!   grid of [`GRID`] cells of each direction (denser near 0, mapped to the whole admissible
-//!   range, `delta` up to about 1e12 where it is unbounded) and bisected on the closed form to
-//!   adjacent doubles; the label is then evaluated between consecutive zeros and the first zero
-//!   after which it differs is the margin. Exact to one ulp of `delta` for every zero that is
-//!   alone in its grid cell; two zeros of one `h_k` inside one cell (a sliver of another basin
-//!   thinner than a cell, or a tangency) are not resolved.
+//!   `alpha` or `d`, so the label can only change at a zero of one of the invariants that
+//!   the region of `x` consults: `h1 = gamma+ - gamma+(0, -beta)` (`sigma > 0`), `h2 = gamma-`
+//!   (`x1 >= 0`, `x2 <= -beta`), `h3 = gamma- - gamma-(0, beta)` (`sigma < 0`), `h4 = gamma+`
+//!   (`x1 <= 0`, `x2 >= beta`), as functions of `delta` (Theorem 5 keeps their logarithms
+//!   defined there). Every zero of those on the admissible range (`delta` up to about 1e12
+//!   where it is unbounded), starting from a grid of [`GRID`] + [`TAIL`] cells of each
+//!   direction, is isolated with a guarantee ([`crate::interval::zeros`]: interval enclosures
+//!   of `h_k` and `dh_k/ddelta` exclude zeros or prove a cell monotone; other cells are halved)
+//!   and bisected on the closed form to adjacent doubles; the label is then evaluated between
+//!   consecutive zeros and the first zero after which it differs is the margin. So a sliver
+//!   of another basin much thinner than a grid cell (two close zeros) is found; a tangency
+//!   (a double zero, where the label does not change) is kept as a candidate and rejected by
+//!   the label test. Each zero is located to a point where the enclosure of `h_k` contains 0
+//!   (or to adjacent doubles): exact up to the rounding of the closed form at the zero.
 
-use crate::axis::Axis;
-use crate::basin::{Basin, level_minus, level_plus};
+use crate::axis::{Axis, gamma_minus_of, gamma_plus_of};
+use crate::basin::{Basin, level_minus, level_minus_of, level_plus, level_plus_of};
+use crate::interval::{Dual, Iv, Real, zeros};
 use nalgebra::Vector2;
 
 /// Cells of the bracketing grids.
@@ -96,8 +104,7 @@ fn bisect(g: impl Fn(f64) -> f64, mut lo: f64, mut hi: f64) -> f64 {
 /// Distance from `x` (error coordinates) to the nearest basin boundary in the metric
 /// `sqrt((dx1/s1)² + (dx2/s2)²)`, `scale = (s1, s2)` (see the module documentation).
 pub fn state_margin(axis: &Axis, x: Vector2<f64>, scale: (f64, f64)) -> f64 {
-    let (b, beta) = (axis.b(), axis.beta());
-    let (a, bb) = (axis.alpha() - axis.d(), axis.alpha() + axis.d());
+    let beta = axis.beta();
     let (g_plus, g_minus) = axis.basin_thresholds();
     let (s1, s2) = scale;
     let (p1, p2) = (x[0], x[1]);
@@ -123,41 +130,42 @@ pub fn state_margin(axis: &Axis, x: Vector2<f64>, scale: (f64, f64)) -> f64 {
                 level_minus(axis, level, v)
             }
         };
-        let slope = |v: f64| {
-            if plus {
-                -v / (b * v + a)
-            } else {
-                v / (bb - b * v)
-            }
-        };
         let f = |v: f64| dist2(c(v), v);
-        let df = |v: f64| -(p1 - c(v)) * slope(v) / (s1 * s1) - (p2 - v) / (s2 * s2);
-        let mut consider = |v: f64| {
-            let fv = f(v);
-            if fv < best {
-                best = fv;
-            }
-        };
-        consider(lo);
-        consider(hi);
-        let mut prev = lo;
-        let mut dprev = df(lo);
-        for i in 1..=GRID {
-            let v = if i == GRID {
-                hi
-            } else {
-                lo + (hi - lo) * (i as f64) / (GRID as f64)
-            };
-            let dv = df(v);
-            consider(v);
-            if dprev < 0.0 && dv >= 0.0 {
-                consider(bisect(df, prev, v));
-            }
-            prev = v;
-            dprev = dv;
+        let df_iv = |v: Iv| distance_slope(axis, plus, level, (p1, p2), scale, Dual::var(v));
+        let mut stationary = vec![lo, hi];
+        for i in 0..GRID {
+            let cell = |j: usize| lo + (hi - lo) * (j as f64) / (GRID as f64);
+            let end = if i + 1 == GRID { hi } else { cell(i + 1) };
+            zeros(df_iv, cell(i), end, &mut stationary);
+        }
+        for v in stationary {
+            best = best.min(f(v));
         }
     }
     best.sqrt()
+}
+
+/// Half the derivative of the squared distance from `p` to the level curve `x1 = c(x2)`
+/// (`level_plus` when `plus`, else `level_minus`) at velocity `v`, in the metric `scale`:
+/// `-(p1 - c) c'/s1² - (p2 - v)/s2²` with `c' = -v/(b v + A)` or `c' = v/(B - b v)`.
+fn distance_slope<T: Real>(
+    axis: &Axis,
+    plus: bool,
+    level: f64,
+    p: (f64, f64),
+    scale: (f64, f64),
+    v: T,
+) -> T {
+    let b = T::cst(axis.b());
+    let (c, slope) = if plus {
+        let a = T::cst(axis.alpha() - axis.d());
+        (level_plus_of(axis, level, v), -v / (b * v + a))
+    } else {
+        let bb = T::cst(axis.alpha() + axis.d());
+        (level_minus_of(axis, level, v), v / (bb - b * v))
+    };
+    let (s1, s2) = (T::cst(scale.0), T::cst(scale.1));
+    -(T::cst(p.0) - c) * slope / (s1 * s1) - (T::cst(p.1) - v) / (s2 * s2)
 }
 
 /// The axis with `param` changed by `delta` (see [`Param`]), if Theorem 5 admits it.
@@ -221,11 +229,54 @@ fn magnitudes(limit: f64) -> Vec<f64> {
     out
 }
 
-/// The four invariants `h1..h4` of the module documentation at `x` for `axis`.
-fn invariants(axis: &Axis, x: Vector2<f64>) -> [f64; 4] {
-    let (gp, gm) = axis.basin_thresholds();
-    let (p, m) = (axis.gamma_plus(x), axis.gamma_minus(x));
-    [p - gp, m, m - gm, p]
+/// Invariant `h_k` (module documentation: `h1..h4` are `k = 0..3`) at `x` of `axis` with
+/// `param` changed by `dir m`, for an argument `m` of any [`Real`] type (the closed forms
+/// `gamma+-` of [`crate::axis`]).
+fn invariant_of<T: Real>(
+    axis: &Axis,
+    param: Param,
+    dir: f64,
+    m: T,
+    k: usize,
+    x: Vector2<f64>,
+) -> T {
+    let (b, alpha, beta, d) = (
+        T::cst(axis.b()),
+        T::cst(axis.alpha()),
+        T::cst(axis.beta()),
+        T::cst(axis.d()),
+    );
+    let step = T::cst(dir) * m;
+    let (b, alpha, d) = match param {
+        Param::B => (b * (T::cst(1.0) + step), alpha, d),
+        Param::Alpha => (b, alpha * (T::cst(1.0) + step), d),
+        Param::D => (b, alpha, d + step * alpha),
+    };
+    let corner = |v: f64| Vector2::new(0.0, v);
+    match k {
+        0 => {
+            gamma_plus_of(b, alpha, beta, d, x)
+                - gamma_plus_of(b, alpha, beta, d, corner(-axis.beta()))
+        }
+        1 => gamma_minus_of(b, alpha, beta, d, x),
+        2 => {
+            gamma_minus_of(b, alpha, beta, d, x)
+                - gamma_minus_of(b, alpha, beta, d, corner(axis.beta()))
+        }
+        _ => gamma_plus_of(b, alpha, beta, d, x),
+    }
+}
+
+/// Which invariants the analytic label of `x` consults ([`Basin::analytic_with`]); the
+/// regions do not depend on `b`, `alpha`, `d`.
+fn consulted(axis: &Axis, x: Vector2<f64>) -> [bool; 4] {
+    let (beta, sigma) = (axis.beta(), axis.sigma(x));
+    [
+        sigma > 0.0,
+        x[0] >= 0.0 && x[1] <= -beta,
+        sigma < 0.0,
+        x[0] <= 0.0 && x[1] >= beta,
+    ]
 }
 
 /// The signed change `delta` of `param` of smallest `|delta|` that changes the analytic basin
@@ -240,37 +291,38 @@ pub fn parameter_margin(axis: &Axis, x: Vector2<f64>, param: Param) -> f64 {
     let mut sign = 1.0;
     for dir in [1.0, -1.0] {
         let grid = magnitudes(delta_limit(axis, param, dir));
-        let h = |k: usize, m: f64| -> f64 {
-            perturbed(axis, param, dir * m).map_or(f64::NAN, |ax| invariants(&ax, x)[k])
-        };
-        let mut zeros: Vec<f64> = Vec::new();
-        let h0 = invariants(axis, x);
-        for (k, &h0k) in h0.iter().enumerate() {
-            let (mut prev, mut hprev) = (0.0, h0k);
+        // 0 is always a candidate: on a boundary to within rounding the label of `x`
+        // (evaluated in floating point, with cancellation) may differ from the sign the
+        // exact invariant has next to 0, and then changes at once.
+        let mut found: Vec<f64> = vec![0.0];
+        for (k, _) in consulted(axis, x).iter().enumerate().filter(|(_, c)| **c) {
+            let h_iv = |m: Iv| invariant_of(axis, param, dir, Dual::var(m), k, x);
+            let mut prev = 0.0;
             for &m in &grid {
-                let hm = h(k, m);
-                if hprev == 0.0 {
-                    zeros.push(prev);
-                } else if hm.is_finite() && hprev.is_finite() && (hm > 0.0) != (hprev > 0.0) {
-                    zeros.push(bisect(|s| h(k, s), prev, m));
-                }
+                zeros(h_iv, prev, m, &mut found);
                 prev = m;
-                hprev = hm;
             }
         }
-        zeros.sort_by(f64::total_cmp);
-        zeros.dedup();
+        found.sort_by(f64::total_cmp);
+        found.dedup();
         let end = grid[grid.len() - 1];
-        for (j, &z) in zeros.iter().enumerate() {
+        for (j, &z) in found.iter().enumerate() {
             if z >= best {
                 break;
             }
-            let next = zeros.get(j + 1).copied().unwrap_or(end).max(z);
+            let next = found.get(j + 1).copied().unwrap_or(end).max(z);
             let probe = if next > z { z + (next - z) / 2.0 } else { z };
-            let flips = perturbed(axis, param, dir * probe)
-                .is_some_and(|ax| Basin::analytic(&ax, x) != label);
-            if flips {
-                best = z;
+            let differs = |m: f64| {
+                perturbed(axis, param, dir * m).is_some_and(|ax| Basin::analytic(&ax, x) != label)
+            };
+            if differs(probe) {
+                // The first double after which the label differs (z itself for an isolated
+                // zero; inside a cell left unresolved, by bisection on the label).
+                best = if differs(z) || probe == z {
+                    z
+                } else {
+                    bisect(|m| if differs(m) { 1.0 } else { -1.0 }, z, probe)
+                };
                 sign = dir;
                 break;
             }
@@ -286,6 +338,13 @@ pub fn parameter_margin(axis: &Axis, x: Vector2<f64>, param: Param) -> f64 {
 mod tests {
     use super::*;
 
+    /// The four invariants `h1..h4` at `x` for `axis`, in plain arithmetic.
+    fn invariants(axis: &Axis, x: Vector2<f64>) -> [f64; 4] {
+        let (gp, gm) = axis.basin_thresholds();
+        let (p, m) = (axis.gamma_plus(x), axis.gamma_minus(x));
+        [p - gp, m, m - gm, p]
+    }
+
     fn torsional() -> Axis {
         Axis::from_physical(0.0206, 0.05, 0.1, 1.0, 0.0).unwrap()
     }
@@ -296,6 +355,51 @@ mod tests {
         let s = (a.beta() / a.b(), a.beta());
         assert_eq!(state_margin(&a, Vector2::new(0.0, a.beta()), s), 0.0);
         assert_eq!(state_margin(&a, Vector2::new(0.0, -a.beta()), s), 0.0);
+    }
+
+    /// A sliver of `Gamma_r` much thinner than a grid cell in `alpha`: with `x2 = 3 > beta`,
+    /// `h1 = b² x1 + F(alpha)` and `F` has a maximum near `alpha = 2`; `x1` puts that maximum
+    /// `1e-10` above 0, so `h1 > 0` (label `Gamma_r`) only on an `alpha` interval of width
+    /// ~3e-5, inside one cell of the grid, where no grid value of `h1` is positive.
+    #[test]
+    fn a_sliver_thinner_than_a_grid_cell_is_found() {
+        let base = Axis::new(1.0, 1.2, 1.0, 0.0).unwrap();
+        let f = |alpha: f64| {
+            let ax = Axis::new(1.0, alpha, 1.0, 0.0).unwrap();
+            invariants(&ax, Vector2::new(0.0, 3.0))[0]
+        };
+        // Golden-section search for the maximum of F on [1.5, 3].
+        let (mut lo, mut hi) = (1.5, 3.0);
+        let r = (5f64.sqrt() - 1.0) / 2.0;
+        for _ in 0..200 {
+            let (u, v) = (hi - r * (hi - lo), lo + r * (hi - lo));
+            if f(u) < f(v) {
+                lo = u;
+            } else {
+                hi = v;
+            }
+        }
+        let peak = lo + (hi - lo) / 2.0;
+        let x = Vector2::new(-(f(peak) - 1e-10), 3.0);
+        assert_eq!(Basin::analytic(&base, x), Basin::T);
+        let at_peak = perturbed(&base, Param::Alpha, peak / 1.2 - 1.0).unwrap();
+        assert_eq!(Basin::analytic(&at_peak, x), Basin::GammaR);
+        // Sampling h1 on the grid sees no sign change: the old bracketing missed it.
+        let grid = magnitudes(delta_limit(&base, Param::Alpha, 1.0));
+        let h1 = |m: f64| invariants(&perturbed(&base, Param::Alpha, m).unwrap(), x)[0];
+        assert!(grid.iter().all(|&m| h1(m) < 0.0));
+        let m = parameter_margin(&base, x, Param::Alpha);
+        assert!(
+            m > 0.0 && (m - (peak / 1.2 - 1.0)).abs() < 1e-4,
+            "{m} vs {}",
+            peak / 1.2 - 1.0
+        );
+        // Within the rounding of h1 at its zero (about 6e-11 in delta here: the slope of h1
+        // at the sliver's edge is small) the label may flicker; outside it, it does not.
+        let before = perturbed(&base, Param::Alpha, m * (1.0 - 1e-9)).unwrap();
+        let after = perturbed(&base, Param::Alpha, m * (1.0 + 1e-9)).unwrap();
+        assert_eq!(Basin::analytic(&before, x), Basin::T);
+        assert_eq!(Basin::analytic(&after, x), Basin::GammaR);
     }
 
     #[test]

@@ -56,6 +56,8 @@
 //!   no derivative in `d` there, so the `d` column is NaN.
 //! * [`COINCIDENT`]: the terminal instant coincides with another event (the horizon at an
 //!   event time, the settling instant at a crossing, a start exactly on the threshold).
+//! * [`START_ON_SLIDING_LINE`] (batch outcome gradients only): a start on a sliding line;
+//!   the time to cruise (0) and the cruise duration have a kink in `x2(0)` and `beta`.
 
 use crate::axis::Axis;
 use crate::batch::{self, BatchInputs, Column, OnInvalid, OutputSlices, RunOptions, Tails};
@@ -101,14 +103,18 @@ pub const CORNER: u8 = 8;
 pub const SETTLE_D_ZERO: u8 = 16;
 /// Flag: the terminal instant coincides with another event.
 pub const COINCIDENT: u8 = 32;
+/// Flag (batch outcomes only): a start on a sliding line `x2 = -+beta`; the time to cruise
+/// and the cruise duration have a kink in `x2(0)` and `beta` there, so those columns are NaN.
+pub const START_ON_SLIDING_LINE: u8 = 64;
 /// Flag names by bit (bit `i` is `1 << i`).
-pub const FLAG_NAMES: [&str; 6] = [
+pub const FLAG_NAMES: [&str; 7] = [
     "start_on_switching",
     "start_at_rest",
     "grazing",
     "corner",
     "settle_d_zero",
     "coincident",
+    "start_on_sliding_line",
 ];
 
 /// The derivatives of one event's time and state (error coordinates) with respect to the six
@@ -597,6 +603,10 @@ pub const OUTCOME_NAMES: [&str; 4] = [
 pub const BATCH_PARAM_NAMES: [&str; 7] = ["x1_0", "x2_0", "b", "alpha", "beta", "d", "target"];
 /// Values per sample of the batch gradients (4 outcomes x 7 parameters, row-major).
 pub const GRADIENT_STRIDE: usize = OUTCOME_NAMES.len() * BATCH_PARAM_NAMES.len();
+/// Values per sample of a batch's gradient row: the [`GRADIENT_STRIDE`] gradients, then
+/// each outcome's flags ([`FLAG_NAMES`] bits, why its NaN entries are NaN), as exact small
+/// integers in `f64` (one row of `f64` per sample keeps the batch's single extra output).
+pub const GRADIENT_ROW: usize = GRADIENT_STRIDE + OUTCOME_NAMES.len();
 
 /// The settling instants' derivatives from the two corners `(0, -beta)` and `(0, beta)`
 /// of a batch whose samples share their parameters, relative to the corner's time: the
@@ -604,14 +614,14 @@ pub const GRADIENT_STRIDE: usize = OUTCOME_NAMES.len() * BATCH_PARAM_NAMES.len()
 /// dependence on `beta` folded in (the tail starts at `x2 = -+beta`).
 #[derive(Debug, Clone, Copy)]
 pub struct TailGradients {
-    from: [Option<Grad>; 2],
+    from: [Option<(Grad, u8)>; 2],
 }
 
 impl TailGradients {
     /// The tails' settling derivatives of `axis` under `opts` (`None` entries where a tail
     /// does not settle).
     pub fn new(axis: Axis, opts: &RunOptions) -> Self {
-        let tail = |v: f64| -> Option<Grad> {
+        let tail = |v: f64| -> Option<(Grad, u8)> {
             let options = Options {
                 max_events: opts.max_events().min(TAIL_EVENTS),
                 ..opts.options()
@@ -621,13 +631,16 @@ impl TailGradients {
                 return None;
             }
             let s = Sensitivities::of(&tr, opts.settle_tol());
-            let j = s.events().last()?.t;
+            let last = s.events().last()?;
+            let j = last.t;
             let mut g = Grad::zeros();
             for c in [B, ALPHA, D] {
                 g[c] = j[c];
             }
             g[BETA] = j[BETA] + j[X20] * (v / axis.beta());
-            Some(g)
+            // The tail starts at a corner, in `Sigma00`: its `x1(0)` column (NaN, flag
+            // START_ON_SWITCHING) is not used, the sample's own start decides it.
+            Some((g, last.flags & !START_ON_SWITCHING))
         };
         Self {
             from: [tail(-axis.beta()), tail(axis.beta())],
@@ -653,24 +666,33 @@ fn cruise_gradient(x: Vector2<f64>, js: &EventSensitivity, at_start: bool, beta:
 }
 
 /// The derivative of the arrival time when the start is already in `Sigma00` (arrival at
-/// 0): moving `x1(0)` off the axis delays it with a kink (NaN), and so do `x2(0)` and `beta`
-/// at a corner `|x2| = beta`; the others leave it at 0.
-fn arrival_at_start(x: Vector2<f64>, beta: f64) -> Grad {
+/// 0): moving `x1(0)` off the axis delays it with a kink (NaN, flag
+/// [`START_ON_SWITCHING`]), and so do `x2(0)` and `beta` at the origin ([`START_AT_REST`])
+/// and at a corner `|x2| = beta` (also [`START_ON_SLIDING_LINE`]); the others leave it at 0.
+fn arrival_at_start(x: Vector2<f64>, beta: f64) -> (Grad, u8) {
     let mut g = Grad::zeros();
     g[X10] = f64::NAN;
+    let mut flags = START_ON_SWITCHING;
     if x[1] == 0.0 || x[1].abs() == beta {
         g[X20] = f64::NAN;
         g[BETA] = f64::NAN;
+        flags = if x[1] == 0.0 {
+            START_AT_REST
+        } else {
+            START_ON_SWITCHING | START_ON_SLIDING_LINE
+        };
     }
-    g
+    (g, flags)
 }
 
 /// One sample of a batch with its outcome gradients: the [`Outcome`] of
-/// [`crate::batch::run_with_tails_until`] and, in `grads` (row-major 4x7, rows
-/// [`OUTCOME_NAMES`], columns [`BATCH_PARAM_NAMES`]), the derivatives of its four outcome
-/// times (NaN where the outcome is NaN or the derivative does not exist). The target
-/// column is minus the `x1(0)` one (the run depends on `x1(0) - target` only). The event
-/// sensitivities are propagated only as far as an outcome still needs them.
+/// [`crate::batch::run_with_tails_until`] and, in `grads` ([`GRADIENT_ROW`] values: row-major
+/// 4x7, rows [`OUTCOME_NAMES`], columns [`BATCH_PARAM_NAMES`], then the four rows' flags), the
+/// derivatives of its four outcome times (NaN where the outcome is NaN or the derivative does
+/// not exist) and, per outcome, the [`FLAG_NAMES`] bits of the event that defines it (why
+/// its NaN entries are NaN; 0 when the outcome itself is NaN). The target column is minus
+/// the `x1(0)` one (the run depends on `x1(0) - target` only). The event sensitivities are
+/// propagated only as far as an outcome still needs them.
 ///
 /// # Errors
 /// `e0` not finite.
@@ -687,7 +709,8 @@ pub fn run_with_gradients(
     let mut stepper = Stepper::new(axis, e0, opts.options())?;
     let mut fold = OutcomeFold::new(beta, e0);
     let mut rows = [Grad::repeat(f64::NAN); 4];
-    let mut pending_cruise = Grad::repeat(f64::NAN);
+    let mut flags = [0u8; 4];
+    let mut pending_cruise = (Grad::repeat(f64::NAN), 0u8);
     let mut prev: Option<Event> = None;
     let mut js = EventSensitivity::start();
     let mut until_check = CANCEL_CHECK_EVENTS;
@@ -708,28 +731,29 @@ pub fn run_with_gradients(
             matches!(ev.mode, Mode::SlidePlus | Mode::SlideMinus) && o.time_to_cruise.is_nan();
         if first_slide {
             let at_start = ev.kind == EventKind::Start;
-            rows[0] = if at_start {
+            let kink = if at_start { START_ON_SLIDING_LINE } else { 0 };
+            (rows[0], flags[0]) = if at_start {
                 let mut g = Grad::zeros();
                 g[X20] = f64::NAN;
                 g[BETA] = f64::NAN;
-                g
+                (g, kink)
             } else {
-                js.t
+                (js.t, js.flags)
             };
-            pending_cruise = cruise_gradient(ev.x, &js, at_start, beta);
+            pending_cruise = (cruise_gradient(ev.x, &js, at_start, beta), js.flags | kink);
         }
         if ev.kind == EventKind::SlideEnd && o.cruise_duration.is_nan() {
-            rows[1] = pending_cruise;
+            (rows[1], flags[1]) = pending_cruise;
         }
         if ev.x[0] == 0.0 && ev.x[1].abs() <= beta && o.arrival_time.is_nan() {
-            rows[2] = if ev.kind == EventKind::Start {
+            (rows[2], flags[2]) = if ev.kind == EventKind::Start {
                 arrival_at_start(ev.x, beta)
             } else {
-                js.t
+                (js.t, js.flags)
             };
         }
         if ev.kind == EventKind::Settled {
-            rows[3] = js.t;
+            (rows[3], flags[3]) = (js.t, js.flags);
         }
         prev = Some(ev);
         if fold.observe(&ev) && opts.stop_at_arrival() && !ev.kind.is_terminal() {
@@ -740,7 +764,9 @@ pub fn run_with_gradients(
             tails.finish(fold.outcome_mut(), &ev, stepper.recorded(), opts);
             if fold.outcome().status == RunStatus::Settled {
                 let tail = tail_grads.from[usize::from(ev.x[1] > 0.0)];
-                rows[3] = tail.map_or(Grad::repeat(f64::NAN), |g| js.t + g);
+                (rows[3], flags[3]) = tail.map_or((Grad::repeat(f64::NAN), 0), |(g, f)| {
+                    (js.t + g, js.flags | f)
+                });
             }
             break;
         }
@@ -764,19 +790,23 @@ pub fn run_with_gradients(
         let row = &mut grads[r * width..(r + 1) * width];
         if values[r].is_nan() {
             row.fill(f64::NAN);
+            flags[r] = 0;
         } else {
             row[..N_PARAMS].copy_from_slice(g.as_slice());
             row[N_PARAMS] = -g[X10];
         }
     }
+    for (slot, &f) in grads[GRADIENT_STRIDE..GRADIENT_ROW].iter_mut().zip(&flags) {
+        *slot = f64::from(f);
+    }
     Ok(Some(out))
 }
 
-/// [`crate::batch::run_into_until`] with the outcome gradients of every sample in `grads`
-/// ([`GRADIENT_STRIDE`] values per sample, [`run_with_gradients`]).
+/// [`crate::batch::run_into_until`] with the outcome gradients and flags of every sample in
+/// `grads` ([`GRADIENT_ROW`] values per sample, [`run_with_gradients`]).
 ///
 /// # Errors
-/// As [`crate::batch::run_into_until`]; `grads` not [`GRADIENT_STRIDE`] values per sample.
+/// As [`crate::batch::run_into_until`]; `grads` not [`GRADIENT_ROW`] values per sample.
 pub fn run_into_until(
     inputs: &BatchInputs<'_>,
     start: usize,
@@ -798,7 +828,7 @@ pub fn run_into_until(
         inputs,
         start,
         out,
-        Some((grads, GRADIENT_STRIDE)),
+        Some((grads, GRADIENT_ROW)),
         on_invalid,
         cancel,
         |axis, e0, tails, row| {

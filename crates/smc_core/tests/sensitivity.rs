@@ -336,7 +336,7 @@ fn single_run_gradients(axis: Axis, e0: Vector2<f64>, opts: Options) -> [[f64; 7
 fn batch_gradients_are_the_single_run_ones() {
     use smc_core::batch::{BatchInputs, BatchOutputs, Column, OnInvalid, RunOptions, run_batch};
     use smc_core::cancel::NEVER;
-    use smc_core::sensitivity::{GRADIENT_STRIDE, run_into_until};
+    use smc_core::sensitivity::{GRADIENT_ROW, GRADIENT_STRIDE, run_into_until};
     let mut g = Lcg(5);
     let n = 300;
     let x1: Vec<f64> = (0..n).map(|_| g.range(-3.0, 3.0)).collect();
@@ -364,7 +364,7 @@ fn batch_gradients_are_the_single_run_ones() {
         let opts = RunOptions::new(t_end, tol, false, 100_000).unwrap();
         let plain = run_batch(&inputs, &opts, OnInvalid::Raise).unwrap();
         let mut out = BatchOutputs::new(n);
-        let mut grads = vec![0.0; n * GRADIENT_STRIDE];
+        let mut grads = vec![0.0; n * GRADIENT_ROW];
         run_into_until(
             &inputs,
             0,
@@ -395,7 +395,20 @@ fn batch_gradients_are_the_single_run_ones() {
             let axis = Axis::new(inputs.b.get(i), 6.0, 1.0, 0.4).unwrap();
             let e0 = Vector2::new(x1[i] - 0.25, x2[i]);
             let want = single_run_gradients(axis, e0, single_opts);
-            let got = &grads[i * GRADIENT_STRIDE..(i + 1) * GRADIENT_STRIDE];
+            let got = &grads[i * GRADIENT_ROW..i * GRADIENT_ROW + GRADIENT_STRIDE];
+            let flags = &grads[i * GRADIENT_ROW + GRADIENT_STRIDE..(i + 1) * GRADIENT_ROW];
+            for (r, &f) in flags.iter().enumerate() {
+                // A flag says why entries are NaN: present exactly when a NaN entry is.
+                let row_nan = got[r * 7..r * 7 + 7].iter().any(|v| v.is_nan());
+                let value_nan = want[r].iter().all(|v| v.is_nan());
+                assert!(
+                    f.fract() == 0.0 && (0.0..128.0).contains(&f),
+                    "sample {i} outcome {r}: flags {f}"
+                );
+                if !value_nan {
+                    assert_eq!(row_nan, f != 0.0, "sample {i} outcome {r}: flags {f}");
+                }
+            }
             for (r, row) in want.iter().enumerate() {
                 for (c, &w) in row.iter().enumerate() {
                     let v = got[r * 7 + c];
@@ -426,4 +439,63 @@ fn a_cancelled_propagation_stops_and_max_events_repeats_the_last_event() {
     assert_eq!(n, tr.events().len());
     assert_eq!(s.events()[n - 1], s.events()[n - 2]);
     assert!(s.events()[n - 1].t.iter().all(|v| v.is_finite()));
+}
+
+/// Batch outcome flags at the starts where outcome derivatives do not exist.
+#[test]
+fn batch_flags_say_why_a_gradient_is_nan() {
+    use smc_core::batch::{BatchInputs, BatchOutputs, Column, OnInvalid, RunOptions};
+    use smc_core::cancel::NEVER;
+    use smc_core::sensitivity::{
+        GRADIENT_ROW, GRADIENT_STRIDE, SETTLE_D_ZERO, START_AT_REST, START_ON_SLIDING_LINE,
+        START_ON_SWITCHING, run_into_until,
+    };
+    // (x1, x2) error starts, beta = 1: on the sliding line x2 = -beta; in Sigma00; the
+    // origin; a generic start.
+    let x1 = [2.0, 0.0, 0.0, 1.5];
+    let x2 = [-1.0, 0.5, 0.0, 0.3];
+    for d in [0.4, 0.0] {
+        let inputs = BatchInputs {
+            x1: Column::Values(&x1),
+            x2: Column::Values(&x2),
+            b: Column::Scalar(1.5),
+            alpha: Column::Scalar(6.0),
+            beta: Column::Scalar(1.0),
+            d: Column::Scalar(d),
+            target: Column::Scalar(0.0),
+        };
+        let opts = RunOptions::new(Some(20.0), Some(1e-2), false, 100_000).unwrap();
+        let mut out = BatchOutputs::new(x1.len());
+        let mut grads = vec![0.0; x1.len() * GRADIENT_ROW];
+        run_into_until(
+            &inputs,
+            0,
+            out.slices(),
+            &mut grads,
+            &opts,
+            OnInvalid::Raise,
+            &NEVER,
+        )
+        .unwrap();
+        let flags = |i: usize, r: usize| grads[i * GRADIENT_ROW + GRADIENT_STRIDE + r] as u8;
+        let grad = |i: usize, r: usize, c: usize| grads[i * GRADIENT_ROW + r * 7 + c];
+        // On the sliding line: time to cruise 0, kinked in x2(0) and beta.
+        assert_eq!(out.time_to_cruise[0], 0.0);
+        assert_eq!(flags(0, 0), START_ON_SLIDING_LINE);
+        assert_eq!(flags(0, 1), START_ON_SLIDING_LINE);
+        assert!(grad(0, 0, 1).is_nan() && grad(0, 0, 4).is_nan() && grad(0, 0, 2) == 0.0);
+        // In Sigma00: arrival at 0, no derivative in x1(0); then every later event too.
+        assert_eq!(out.arrival_time[1], 0.0);
+        assert_eq!(flags(1, 2), START_ON_SWITCHING);
+        assert!(grad(1, 2, 0).is_nan() && grad(1, 2, 6).is_nan() && grad(1, 2, 2) == 0.0);
+        // At the origin.
+        assert_eq!(flags(2, 2), START_AT_REST);
+        // A generic start: every outcome differentiable, except the settling instant's d
+        // column when d = 0.
+        let settle_d_zero = if d == 0.0 { SETTLE_D_ZERO } else { 0 };
+        assert_eq!([flags(3, 0), flags(3, 2)], [0, 0]);
+        assert!(out.settle_time[3].is_finite());
+        assert_eq!(flags(3, 3), settle_d_zero);
+        assert_eq!(grad(3, 3, 5).is_nan(), d == 0.0);
+    }
 }

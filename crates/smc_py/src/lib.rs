@@ -240,8 +240,9 @@ fn slice_mut<'a, T: numpy::Element>(
 /// Runs samples `start .. start + len(basin)` of the inputs `(x1, x2, b, alpha, beta, d,
 /// target)` (each of length 1 or the batch size) into the preallocated outputs `(basin,
 /// time_to_cruise, cruise_duration, arrival_time, settle_time, n_switches, t_final, x1_final,
-/// x2_final, status)`, in parallel under the guard; with `gradients` (28 values per sample),
-/// also the outcome gradients of `smc_core::sensitivity::run_with_gradients`. Returns
+/// x2_final, status)`, in parallel under the guard; with `gradients` (`GRADIENT_ROW` values
+/// per sample), also the outcome gradients and flags of
+/// `smc_core::sensitivity::run_with_gradients`. Returns
 /// `(ran, interrupted)`: the ranges `(lo, hi)` of output rows that ran (the others are
 /// untouched) and whether Ctrl-C stopped the call (a partial result, not an exception).
 #[pyfunction]
@@ -469,6 +470,11 @@ mod _core {
     /// Bytes of one event's stored sensitivities (3 x 6 derivatives and flags).
     #[pymodule_export]
     const SENSITIVITY_BYTES: u64 = smc_core::sensitivity::SENSITIVITY_BYTES;
+
+    /// Values per sample of `run_batch`'s gradient rows (4 x 7 gradients, then the four
+    /// outcomes' flags as small integers).
+    #[pymodule_export]
+    const GRADIENT_ROW: usize = smc_core::sensitivity::GRADIENT_ROW;
 
     /// Largest worker thread count a call accepts.
     #[pymodule_export]
