@@ -1,11 +1,15 @@
 """Side by side: the exact engine against the simulators people actually use (SPEC §8, issue 7).
 
 Run from the repository root after ``pip install .`` and
-``pip install -r benches/requirements-side-by-side.txt`` (Numba and JAX/diffrax are optional:
-their rows are skipped with a note when they do not import):
+``pip install -r benches/requirements-side-by-side.txt`` (Numba, JAX/diffrax, NOSNOC, PathSim
+and sundials4py are optional: their rows are skipped with a note when they do not import):
 
     python benches/side_by_side.py [--markdown results.md] [--reference PATH] [--quick]
-                                   [--no-record]
+                                   [--no-record] [--peers-only]
+
+``--peers-only`` runs part C alone and prints it (nothing is recorded). The case, the
+reference and the comparison are in ``benches/axis_case.py``, the Numba and diffrax builders in
+``benches/peers_jit.py``, part C in ``benches/peers_event.py``.
 
 Everything runs in this one process on the same inputs, and the script exits 0 whatever the
 numbers are (it is a benchmark, not a test). Its rows, ratios and targets go to section
@@ -88,6 +92,14 @@ speed ratio is taken against ``cruise_smc.classify`` on the same grid (all cores
   is fed in fixed-size chunks, so one compilation serves any grid; compile time is excluded.
 - The careful SciPy peer of A.2 per sample (stopped at the label), on a small grid.
 
+C. Event-locating peers on the trajectory of A (issue 21 item 3, ``benches/peers_event.py``,
+whose docstring gives the details): ``cruise_smc.simulate`` on ``[0, 2]`` and ``[0, 5]`` (the
+base of each row's ratio, same horizon), this project's general DOP853 integrator
+(``cruise_smc.robot.simulate`` on ``TorsionalPlant()``), CVODE through ``sundials4py`` restarted
+at its roots, a PathSim block diagram with zero-crossing comparators (defaults, and adaptive
+under a wall-clock budget), and NOSNOC (FESD, Stewart's reformulation) over ``[0, 2]`` and
+``[0, 5]`` at a few numbers of finite elements, with its failed steps counted.
+
 Targets (SPEC §8, issues 7 and 21), each printed as PASS/FAIL:
 
 - the exact engine (``cruise_smc.simulate``) >= 6000x faster than the careful peer at
@@ -108,7 +120,6 @@ from __future__ import annotations
 
 import argparse
 import importlib.metadata
-import json
 import math
 import os
 import platform
@@ -127,16 +138,30 @@ import cruise_smc as cs
 from cruise_smc import _core
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+import peers_event
 import results
+from axis_case import (
+    ALPHA,
+    AXIS,
+    BETA,
+    DEFAULT_REFERENCE,
+    GL,
+    GR,
+    T_END,
+    T_MAX_CLASSIFY,
+    TT,
+    UNDECIDED,
+    X0,
+    B,
+    Compared,
+    D,
+    Reference,
+    compare,
+    grid,
+    load_reference,
+)
+from peers_jit import DIFFRAX_CHUNK, build_diffrax, build_numba
 
-DEFAULT_REFERENCE = Path(__file__).resolve().parents[1] / "tests" / "data" / "axis_events.json"
-X0 = (0.5, 1.5)
-T_END = 5.0
-AXIS = cs.Axis(0.05 / 0.0206, 0.1 / 0.0206, 1.0, 0.0)
-B, ALPHA, BETA, D = AXIS.params
-GR, GL, TT = int(cs.Basin.GAMMA_R), int(cs.Basin.GAMMA_L), int(cs.Basin.T)
-UNDECIDED = 255
-T_MAX_CLASSIFY = 20.0  # every label on [-3, 3]^2 is decided within about 2 s
 ERR_FLOOR = 1e-16
 
 
@@ -174,13 +199,6 @@ def lyapunov_check(t: np.ndarray, x: np.ndarray) -> str:
     )
 
 
-def grid(n: int) -> tuple[np.ndarray, np.ndarray]:
-    """Cell-centred n x n grid on [-3, 3]^2, flattened."""
-    g = (np.arange(n) + 0.5) / n * 6.0 - 3.0
-    x1, x2 = np.meshgrid(g, g)
-    return x1.ravel(), x2.ravel()
-
-
 def fmt_time(s: float | None) -> str:
     if s is None or not math.isfinite(s):
         return "-"
@@ -215,7 +233,19 @@ def render(headers: list[str], rows: list[list[str]], markdown: bool) -> str:
 
 def versions() -> dict[str, str]:
     out = {"python": platform.python_version(), "numpy": np.__version__, "scipy": scipy.__version__}
-    for name in ("cruise_smc", "numba", "jax", "jaxlib", "diffrax", "equinox", "optimistix"):
+    for name in (
+        "cruise_smc",
+        "numba",
+        "jax",
+        "jaxlib",
+        "diffrax",
+        "equinox",
+        "optimistix",
+        "casadi",
+        "nosnoc",
+        "pathsim",
+        "sundials4py",
+    ):
         try:
             out[name] = importlib.metadata.version(name)
         except importlib.metadata.PackageNotFoundError:
@@ -244,64 +274,6 @@ def machine() -> str:
         f"CPU: {model}; {cores} logical cores ({usable} usable); {platform.system()} "
         f"{platform.release()}; load average at start {load[0]:.2f}\n{v}"
     )
-
-
-# ----------------------------------------------------------------------------------------------
-# reference
-# ----------------------------------------------------------------------------------------------
-@dataclass
-class Reference:
-    t: np.ndarray  # (n,)
-    x: np.ndarray  # (n, 2)
-    kind: list[str]
-    mode: list[str]
-
-
-def load_reference(path: Path) -> Reference:
-    case = json.loads(path.read_text(encoding="utf-8"))["cases"][0]
-    p = case["params"]
-    got = (p["b"], p["alpha"], p["beta"], p.get("d", 0.0))
-    if not np.allclose(got, AXIS.params, rtol=1e-15, atol=0.0) or tuple(case["x0"]) != X0:
-        raise SystemExit(f"{path}: first case is {got}, x0={case['x0']}, not the torsional case")
-    ev = case["events"]
-    return Reference(
-        t=np.array([float(e[0]) for e in ev]),
-        x=np.array([[float(e[1]), float(e[2])] for e in ev]),
-        kind=[e[3] for e in ev],
-        mode=[e[4] for e in ev],
-    )
-
-
-@dataclass
-class Compared:
-    n_events: int
-    event_err: float
-    final_err: float
-    note: str
-
-    @property
-    def err(self) -> float:
-        return max(self.event_err, self.final_err)
-
-
-def compare(
-    ref: Reference, t: np.ndarray, x: np.ndarray, kind: list[str], mode: list[str]
-) -> Compared:
-    """Errors against the reference: events matched by index (common prefix), final state."""
-    n, nr = len(t), len(ref.t)
-    m = min(n, nr) - 1  # the last event of both is the terminal 'end' at t = 5
-    dev = np.abs(np.column_stack([t[:m] - ref.t[:m], x[:m] - ref.x[:m]]))
-    event_err = float(dev.max()) if m > 0 else 0.0
-    final_err = float(np.abs(x[-1] - ref.x[-1]).max())
-    notes = []
-    if n != nr:
-        notes.append(f"{n} events vs {nr}: compared the first {m} and the final state")
-    bad = [i for i in range(m) if kind[i] != ref.kind[i] or mode[i] != ref.mode[i]]
-    if bad:
-        notes.append(f"kind/mode differ at {len(bad)} events (first at index {bad[0]})")
-    if abs(t[-1] - ref.t[-1]) > 0.0:
-        notes.append(f"ends at t = {t[-1]!r}")
-    return Compared(n, event_err, final_err, "; ".join(notes))
 
 
 # ----------------------------------------------------------------------------------------------
@@ -450,204 +422,6 @@ def euler_numpy(dt: float) -> tuple[np.ndarray, np.ndarray]:
         xs[k + 1] = x
         us[k] = u
     return xs, us
-
-
-# ----------------------------------------------------------------------------------------------
-# Numba (optional)
-# ----------------------------------------------------------------------------------------------
-def build_numba() -> tuple[Any, Any, Any, Any] | str:
-    """(euler, classify, numba module, RK4 classify), or why Numba is not available."""
-    try:
-        import numba
-        from numba import njit, prange
-    except Exception as exc:  # any import failure: skip the rows
-        return f"numba not available ({type(exc).__name__}: {exc})"
-
-    @njit(inline="always")
-    def sgn(v: float) -> float:
-        return 1.0 if v > 0.0 else (-1.0 if v < 0.0 else 0.0)
-
-    @njit
-    def euler(x1, x2, t_end, dt, b, alpha, beta, d):  # type: ignore[no-untyped-def]
-        n = round(t_end / dt)
-        switches = 0
-        u_prev = 0.0
-        for _ in range(n):
-            u = -alpha * sgn(beta * sgn(x1) + x2)
-            if u != 0.0:
-                if u_prev != 0.0 and u != u_prev:
-                    switches += 1
-                u_prev = u
-            x1, x2 = x1 + dt * x2, x2 + dt * (-b * x2 + u + d)
-        return x1, x2, switches
-
-    @njit(inline="always")
-    def step(x1, x2, u, dt, b, d, rk4):  # type: ignore[no-untyped-def]
-        """One step with u held: explicit Euler, or classical RK4 (evaluated inside the
-        stages, the sign would chatter on the sliding line and the crossing never be seen)."""
-        if not rk4:
-            return x1 + dt * x2, x2 + dt * (-b * x2 + u + d)
-        k1 = -b * x2 + u + d
-        v2 = x2 + 0.5 * dt * k1
-        k2 = -b * v2 + u + d
-        v3 = x2 + 0.5 * dt * k2
-        k3 = -b * v3 + u + d
-        v4 = x2 + dt * k3
-        k4 = -b * v4 + u + d
-        return x1 + dt / 6.0 * (x2 + 2.0 * v2 + 2.0 * v3 + v4), x2 + dt / 6.0 * (
-            k1 + 2.0 * k2 + 2.0 * k3 + k4
-        )
-
-    @njit(inline="always")
-    def label_one(x1, x2, dt, b, alpha, beta, d, n_max, rk4):  # type: ignore[no-untyped-def]
-        if x1 == 0.0 and abs(x2) <= beta:
-            return 2
-        if x1 > 0.0 and x2 == -beta:
-            return 0
-        if x1 < 0.0 and x2 == beta:
-            return 1
-        for _ in range(n_max):
-            u = -alpha * sgn(beta * sgn(x1) + x2)
-            n1, n2 = step(x1, x2, u, dt, b, d, rk4)
-            if n1 > 0.0:
-                if x1 <= 0.0 and abs(n2) <= beta:
-                    return 2
-                if (x2 + beta) * (n2 + beta) <= 0.0:
-                    return 0
-            elif n1 < 0.0:
-                if x1 >= 0.0 and abs(n2) <= beta:
-                    return 2
-                if (x2 - beta) * (n2 - beta) <= 0.0:
-                    return 1
-            elif abs(n2) <= beta:
-                return 2
-            x1, x2 = n1, n2
-        return 255
-
-    @njit(parallel=True)
-    def classify_with(x1, x2, dt, b, alpha, beta, d, t_max, rk4):  # type: ignore[no-untyped-def]
-        out = np.empty(x1.size, np.uint8)
-        n_max = round(t_max / dt)
-        for i in prange(x1.size):
-            out[i] = label_one(x1[i], x2[i], dt, b, alpha, beta, d, n_max, rk4)
-        return out
-
-    def classify(x1, x2, dt, b, alpha, beta, d, t_max):  # type: ignore[no-untyped-def]
-        return classify_with(x1, x2, dt, b, alpha, beta, d, t_max, False)
-
-    def classify_rk4(x1, x2, dt, b, alpha, beta, d, t_max):  # type: ignore[no-untyped-def]
-        return classify_with(x1, x2, dt, b, alpha, beta, d, t_max, True)
-
-    # compile (excluded from the timings)
-    euler(X0[0], X0[1], 1e-3, 1e-4, B, ALPHA, BETA, D)
-    g1, g2 = grid(4)
-    classify(g1, g2, 1e-2, B, ALPHA, BETA, D, 1.0)
-    classify_rk4(g1, g2, 1e-2, B, ALPHA, BETA, D, 1.0)
-    return euler, classify, numba, classify_rk4
-
-
-# ----------------------------------------------------------------------------------------------
-# diffrax (optional)
-# ----------------------------------------------------------------------------------------------
-DIFFRAX_CHUNK = 1000
-
-
-def build_diffrax() -> Callable[[np.ndarray, np.ndarray], np.ndarray] | str:
-    """A classifier ``f(x1, x2) -> labels`` (compiled), or the reason why JAX is unavailable."""
-    os.environ.setdefault("JAX_PLATFORMS", "cpu")
-    try:
-        import jax
-        import jax.numpy as jnp
-
-        jax.config.update("jax_enable_x64", True)
-        import diffrax
-        import optimistix as optx
-    except Exception as exc:  # any import failure: skip the rows
-        return f"jax/diffrax not available ({type(exc).__name__}: {exc})"
-
-    def field(_t: Any, y: Any, args: Any) -> Any:
-        return jnp.stack([y[1], -B * y[1] + args[0] + D])
-
-    def first_crossing(t: Any, y: Any, args: Any, **kwargs: Any) -> Any:
-        del t, kwargs  # diffrax passes everything by keyword
-        _, side, line_sign = args
-        return jnp.minimum(side * y[0], line_sign * (y[1] + side * BETA))
-
-    term = diffrax.ODETerm(field)
-    solver = diffrax.Tsit5()
-    controller = diffrax.PIDController(rtol=1e-10, atol=1e-12)
-    event = diffrax.Event(
-        first_crossing, root_finder=optx.Newton(rtol=1e-12, atol=1e-12), direction=False
-    )
-
-    def segment(y: Any, u: Any, t0: Any, t1: Any) -> tuple[Any, Any, Any, Any, Any]:
-        side = jnp.where(y[0] != 0.0, jnp.sign(y[0]), jnp.sign(y[1]))
-        line_sign = jnp.sign(y[1] + side * BETA)
-        sol = diffrax.diffeqsolve(
-            term,
-            solver,
-            t0,
-            t1,
-            None,
-            y,
-            args=(u, side, line_sign),
-            event=event,
-            stepsize_controller=controller,
-            saveat=diffrax.SaveAt(t1=True),
-            max_steps=4096,
-            throw=False,
-        )
-        ye = sol.ys[-1]
-        hit = sol.event_mask
-        on_axis = jnp.abs(ye[0]) <= jnp.abs(ye[1] + side * BETA)
-        return sol.ts[-1], ye, hit & on_axis, hit & ~on_axis, side
-
-    def label_one(x1: Any, x2: Any) -> Any:
-        on_s00 = (x1 == 0.0) & (jnp.abs(x2) <= BETA)
-        on_r = (x1 > 0.0) & (x2 == -BETA)
-        on_l = (x1 < 0.0) & (x2 == BETA)
-        decided = on_s00 | on_r | on_l
-        s = jnp.where(x1 == 0.0, jnp.sign(x2), jnp.sign(BETA * jnp.sign(x1) + x2))
-        u = -ALPHA * s
-        t_a, y_a, axis_a, line_a, side_a = segment(
-            jnp.stack([x1, x2]), u, 0.0, jnp.where(decided, 0.0, T_MAX_CLASSIFY)
-        )
-        again = axis_a & (jnp.abs(y_a[1]) > BETA) & ~decided  # an 'axis' crossing
-        _, y_b, axis_b, line_b, side_b = segment(
-            jnp.stack([jnp.zeros_like(x1), y_a[1]]),
-            u,
-            t_a,
-            jnp.where(again, T_MAX_CLASSIFY, t_a),
-        )
-        lab_a = jnp.where(line_a, jnp.where(side_a > 0, GR, GL), jnp.where(axis_a, TT, UNDECIDED))
-        lab_b = jnp.where(
-            line_b,
-            jnp.where(side_b > 0, GR, GL),
-            jnp.where(axis_b & (jnp.abs(y_b[1]) <= BETA), TT, UNDECIDED),
-        )
-        lab = jnp.where(again, lab_b, lab_a)
-        lab = jnp.where(on_s00, TT, jnp.where(on_r, GR, jnp.where(on_l, GL, lab)))
-        return lab.astype(jnp.uint8)
-
-    batched = jax.jit(jax.vmap(label_one))
-
-    def classify(x1: np.ndarray, x2: np.ndarray) -> np.ndarray:
-        n = x1.size
-        out = np.empty(n, np.uint8)
-        for i in range(0, n, DIFFRAX_CHUNK):
-            a, c = x1[i : i + DIFFRAX_CHUNK], x2[i : i + DIFFRAX_CHUNK]
-            m = a.size
-            if m < DIFFRAX_CHUNK:  # pad with the origin (decided at once) to keep one shape
-                a = np.pad(a, (0, DIFFRAX_CHUNK - m))
-                c = np.pad(c, (0, DIFFRAX_CHUNK - m))
-            out[i : i + m] = np.asarray(batched(a, c))[:m]
-        return out
-
-    try:
-        classify(*grid(4))  # compile (excluded from the timings)
-    except Exception as exc:  # a version incompatibility: skip the row, say why
-        return f"diffrax classifier failed to compile ({type(exc).__name__}: {exc})"
-    return classify
 
 
 # ----------------------------------------------------------------------------------------------
@@ -976,6 +750,35 @@ def table_b(rows: list[RowB], md: bool) -> str:
     return render(headers, body, md)
 
 
+def table_c(rows: list[peers_event.PeerRow], md: bool) -> str:
+    headers = [
+        "method",
+        "horizon",
+        "time/trajectory",
+        "events",
+        "event error",
+        "final error",
+        "vs cs (same horizon)",
+        "failures",
+        "notes",
+    ]
+    body = [
+        [
+            r.method,
+            f"[0, {r.t_end:g}]",
+            fmt_time(r.seconds),
+            r.events,
+            fmt_err(r.event_err),
+            fmt_err(r.final_err),
+            fmt_ratio(r.seconds / r.base) if r.base and math.isfinite(r.seconds) else "-",
+            r.failures,
+            r.note,
+        ]
+        for r in rows
+    ]
+    return render(headers, body, md)
+
+
 def _finite(v: Any) -> Any:
     """NaN and infinite times as None (JSON has no NaN)."""
     return None if isinstance(v, float) and not math.isfinite(v) else v
@@ -986,6 +789,7 @@ def record(
     engine: RowA,
     rows_a: list[RowA],
     rows_b: list[RowB],
+    rows_c: list[peers_event.PeerRow],
     targets: list[tuple[str, bool]],
     summary: list[str],
 ) -> None:
@@ -998,6 +802,7 @@ def record(
             "engine_s": engine.seconds,
             "trajectory": [{k: _finite(v) for k, v in asdict(r).items()} for r in rows_a],
             "classify": [{k: _finite(v) for k, v in asdict(r).items()} for r in rows_b],
+            "peers": [{k: _finite(v) for k, v in asdict(r).items()} for r in rows_c],
             "targets": [[text, ok] for text, ok in targets],
             "summary": summary,
         },
@@ -1015,6 +820,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--grid-diffrax", type=int, default=200)
     ap.add_argument("--grid-scipy", type=int, default=40)
     ap.add_argument("--no-record", action="store_true", help="do not write benches/results.json")
+    ap.add_argument(
+        "--peers-only",
+        action="store_true",
+        help="run only part C (the event-locating peers), print it, record nothing",
+    )
     args = ap.parse_args(argv)
     t_start = time.perf_counter()
 
@@ -1024,6 +834,11 @@ def main(argv: list[str] | None = None) -> int:
     ref = load_reference(args.reference)
     mach = machine()
     print(mach, flush=True)
+    if args.peers_only:
+        rows_c = peers_event.run_peers(ref, best_time, args.quick, log)
+        print()
+        print(table_c(rows_c, args.markdown is not None))
+        return 0
     log("compiling the Numba kernels ...")
     compile_s: dict[str, float] = {}
     t0 = time.perf_counter()
@@ -1045,6 +860,7 @@ def main(argv: list[str] | None = None) -> int:
         "scipy": args.grid_scipy,
     }
     rows_b = part_b(grids, numba_parts, diffrax_classify, compile_s, log)
+    rows_c = peers_event.run_peers(ref, best_time, args.quick, log)
 
     # ratios and targets
     by = {r.method: r for r in rows_a}
@@ -1127,6 +943,8 @@ def main(argv: list[str] | None = None) -> int:
             "'u-flips' are sign changes of the control, counted, not matched.",
             f"{h}B. Basin classification on [-3, 3]^2 (labels vs cruise_smc.classify_analytic)",
             table_b(rows_b, md),
+            f"{h}C. Event-locating peers on the trajectory of A (benches/peers_event.py)",
+            table_c(rows_c, md),
             f"{h}Ratios",
             "\n".join(("- " if md else "") + s for s in summary),
             f"{h}Targets (SPEC §8, issues 7 and 21)",
@@ -1138,7 +956,15 @@ def main(argv: list[str] | None = None) -> int:
     print()
     print(report(False))
     if not args.no_record:
-        record(argv if argv is not None else sys.argv[1:], engine, rows_a, rows_b, targets, summary)
+        record(
+            argv if argv is not None else sys.argv[1:],
+            engine,
+            rows_a,
+            rows_b,
+            rows_c,
+            targets,
+            summary,
+        )
     if args.markdown is not None:
         args.markdown.write_text(report(True), encoding="utf-8")
         print(f"wrote {args.markdown}")
