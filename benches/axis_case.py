@@ -86,5 +86,5 @@ def compare(
     if bad:
         notes.append(f"kind/mode differ at {len(bad)} events (first at index {bad[0]})")
     if abs(t[-1] - ref.t[-1]) > 0.0:
-        notes.append(f"ends at t = {t[-1]!r}")
+        notes.append(f"ends at t = {float(t[-1])!r}")
     return Compared(n, event_err, final_err, "; ".join(notes))

@@ -293,8 +293,8 @@ def pathsim_run(t_end: float, adaptive_tol: float | None, budget: float) -> dict
         "seconds": secs,
         "t": float(sim.time),
         "x": x,
-        "x1_events": np.array(sgn_x1.events[0]._times, dtype=float),
-        "sigma_events": len(sgn_sigma.events[0]._times),
+        "x1_events": np.array(list(sgn_x1.events[0]), dtype=float),  # the resolved times
+        "sigma_events": len(sgn_sigma.events[0]),
         "stopped": stopped,
     }
 
@@ -434,8 +434,8 @@ def nosnoc_rows(
             t, xs, kind, mode = nosnoc_events(res["t_grid"], np.array(res["X_sim"]), theta)
             cmp = compare(refs[t_end], t, xs, kind, mode)
             note = (
-                f"{n_sim} steps x 2 finite elements, NLP built in {t1 - t0:.2f} s (excluded), "
-                f"IPOPT CPU {float(np.sum(res['cpu_nlp'])):.2f} s"
+                f"{n_sim} steps x 2 finite elements, {secs / n_sim:.3g} s per step, NLP built "
+                f"in {t1 - t0:.2f} s (excluded), IPOPT CPU {float(np.sum(res['cpu_nlp'])):.2f} s"
             )
             row = _row(f"{name}, N = {2 * n_sim}", t_end, secs, cmp, bases[t_end], note)
             row.failures = f"{fails}/{n_sim} steps"

@@ -298,6 +298,33 @@ def table_trajectory(res: Results) -> str:
     return markdown([*headers, "notes"], rows)
 
 
+def table_peers(res: Results) -> str:
+    """Side by side, C: the event-locating peers (NOSNOC, PathSim, CVODE, the DOP853 path)."""
+    data = section(res, "side_by_side")["data"]
+    if "peers" not in data:
+        raise MissingResultError(
+            "results.json's side_by_side section has no peers (python benches/side_by_side.py)"
+        )
+    rows = []
+    for r in data["peers"]:
+        ok = r["seconds"] is not None
+        rows.append(
+            [
+                r["method"],
+                f"[0, {r['t_end']:g}]",
+                dur(r["seconds"]) if ok else "-",
+                r["events"],
+                err(r["event_err"]),
+                err(r["final_err"]),
+                ratio(r["seconds"] / r["base"]) if ok and r["base"] else "-",
+                r["failures"],
+                r["note"],
+            ]
+        )
+    headers = ["method", "horizon", "time/trajectory", "events", "event error", "final error"]
+    return markdown([*headers, "vs cs (same horizon)", "failures", "notes"], rows)
+
+
 def table_classify(res: Results) -> str:
     """Side by side, B: basin classification on grids of [-3, 3]^2."""
     data = section(res, "side_by_side")["data"]
@@ -375,6 +402,7 @@ TABLES: dict[str, Callable[[Results], str]] = {
     "machine": table_machine,
     "engine": table_engine,
     "trajectory": table_trajectory,
+    "peers": table_peers,
     "classify": table_classify,
     "side_by_side_summary": table_side_by_side_summary,
     "interrupt": table_interrupt,

@@ -104,6 +104,8 @@ def basin_margin(
         More starts than the memory budget holds (:mod:`cruise_smc.memory`): a ``ValueError``
         naming ``x1``, before any work.
 
+    Notes
+    -----
     Ctrl-C raises ``KeyboardInterrupt`` within one chunk of :data:`CHUNK` starts.
     """
     shape, e1, e2 = _states(axis, x1, x2, target, memory_budget)
@@ -162,6 +164,8 @@ def parameter_margins(
         More starts than the memory budget holds (:mod:`cruise_smc.memory`): a ``ValueError``
         naming ``x1``, before any work.
 
+    Notes
+    -----
     Ctrl-C raises ``KeyboardInterrupt`` within one chunk of :data:`CHUNK` starts (about a
     quarter of a second).
     """
