@@ -45,6 +45,19 @@ def test_identify_positions_only_log(tmp_path) -> None:
     assert "model: `closed_loop`" in text and "| alpha (rad/s²) | 4.854" in text
 
 
+def test_identify_sampled_positions_only_log(tmp_path, capsys) -> None:
+    tr = dg.simulate(cs.Axis(2.427, 4.854, 1.0, 0.3), (0.5, 1.5), 5.0, counts_per_rev=16000)
+    log = tmp_path / "pos.csv"
+    EncoderLog.from_digital(tr, inputs=False).to_csv(log)
+    out = tmp_path / "out"
+    args = ["identify", str(log), "--out", str(out), "--b", "2", "--alpha", "4"]
+    assert main([*args, "--model", "digital"]) == 1
+    assert "invalid input period: model 'digital' needs" in capsys.readouterr().err
+    assert main([*args, "--period", str(dg.ECP_PERIOD), "--counts", "16000"]) == 0
+    text = (out / "report.md").read_text()
+    assert "model: `digital`" in text and "| alpha (rad/s²) | 4.85" in text
+
+
 def test_identify_bad_log(tmp_path, capsys) -> None:
     log = tmp_path / "bad.csv"
     log.write_text("time,y\n0,0\n")

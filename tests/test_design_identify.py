@@ -11,6 +11,7 @@ import pytest
 import cruise_smc as cs
 import cruise_smc.digital as dg
 from cruise_smc.design import EncoderLog, identify, propagate, read_log
+from cruise_smc.design.sampled import replay
 
 TRUTH = {"b": 2.427, "alpha": 4.854, "d": 0.3, "x1_0": 0.5, "x2_0": 1.5}
 Q = 2 * math.pi / dg.ECP_COUNTS
@@ -143,3 +144,90 @@ def test_identify_argument_errors() -> None:
     jitter = EncoderLog(log.t + 1e-3 * log.period * (np.arange(len(log)) % 2), log.y, log.s)
     with pytest.raises(ValueError, match="uniform sample times, but step"):
         identify(jitter, GUESS)
+
+
+# ----------------------------------------------------------------------------------------------
+# model "digital": positions-only logs of the sampled loop
+# ----------------------------------------------------------------------------------------------
+H = dg.ECP_PERIOD
+
+
+@pytest.mark.parametrize(
+    ("observer", "delay", "noise"),
+    [
+        ("discrete", False, 0.0),
+        ("discrete", False, Q),
+        ("difference", False, Q),
+        ("discrete", True, 0.0),
+    ],
+)
+def test_replay_gives_back_the_digital_decisions(observer: str, delay: bool, noise: float) -> None:
+    tr = dg.simulate(
+        truth_axis(),
+        (0.5, 1.5),
+        3.0,
+        counts_per_rev=dg.ECP_COUNTS,
+        observer=observer,
+        delay=delay,
+        noise_std=noise,
+        seed=4,
+    )
+    s = replay(tr.y, TRUTH["b"], TRUTH["alpha"], 1.0, H, observer=observer, delay=delay)
+    np.testing.assert_array_equal(s, tr.u / TRUTH["alpha"])
+    # The decisions do depend on the observer's b: 10% off changes some of them.
+    if observer == "discrete":
+        assert np.any(replay(tr.y, 1.1 * TRUTH["b"], TRUTH["alpha"], 1.0, H) != s)
+
+
+def test_simulated_sampled_loop_is_too_sensitive_to_fit() -> None:
+    # Why the digital model replays the controller on the log instead of simulating the loop
+    # from theta: 0.1% more alpha moves the simulated x1 by more than ten counts within 3.5 s.
+    runs = [
+        dg.simulate(cs.Axis(TRUTH["b"], a, 1.0, TRUTH["d"]), (0.5, 1.5), 3.5, counts_per_rev=16000)
+        for a in (TRUTH["alpha"], 1.001 * TRUTH["alpha"])
+    ]
+    assert np.max(np.abs(runs[1].x[:, 0] - runs[0].x[:, 0])) > 10 * Q
+
+
+def test_digital_noiseless_recovers_truth() -> None:
+    log = example10_log(inputs=False)
+    fit = identify(log, GUESS, model="digital", period=H, beta=1.0)
+    assert fit.model == "digital" and fit.names == ("b", "alpha", "d", "x1_0", "x2_0")
+    rel = {k: abs(fit[k] - TRUTH[k]) / TRUTH[k] for k in ("b", "alpha", "d")}
+    assert max(rel.values()) < 1e-2, rel
+    # Measured: all below 1e-4; the residuals are the encoder's rounding alone.
+    assert max(rel.values()) < 1e-3, rel
+    assert fit.sigma == pytest.approx(Q / math.sqrt(12), rel=0.1)
+    # The model is chosen by the period when the log has no input.
+    assert identify(log, GUESS, period=H, beta=1.0).model == "digital"
+
+
+def test_digital_noisy_log() -> None:
+    # Seed 3: the alternation alone settles in a decision cell next to the truth's (0.3%
+    # away); the fit finds the truth's, and its intervals cover the truth.
+    log = example10_log(noise_std=Q, seed=3, inputs=False)
+    fit = identify(log, GUESS, period=H, beta=1.0, noise_std=Q, counts_per_rev=dg.ECP_COUNTS)
+    assert fit.model == "digital"
+    for k in ("b", "alpha", "d"):
+        assert fit[k] == pytest.approx(TRUTH[k], rel=1e-2)
+    assert all(fit.covers(TRUTH).values()), fit.table()
+
+
+def test_digital_argument_errors() -> None:
+    log = example10_log(inputs=False)
+    with pytest.raises(ValueError, match="period: model 'digital' needs the controller's sample"):
+        identify(log, GUESS, model="digital", beta=1.0)
+    with pytest.raises(ValueError, match="beta: model 'digital' needs the controller's cruise"):
+        identify(log, GUESS, period=H)
+    with pytest.raises(ValueError, match=r"beta: .* got -1.0"):
+        identify(log, GUESS, period=H, beta=-1.0)
+    with pytest.raises(ValueError, match=r"period: the log's sample step is .* not the period"):
+        identify(log, GUESS, period=2 * H, beta=1.0)
+    with pytest.raises(ValueError, match="period: must be finite and > 0"):
+        identify(log, GUESS, model="digital", period=-H, beta=1.0)
+    with pytest.raises(ValueError, match="observer: the digital model replays discrete or diff"):
+        identify(log, GUESS, period=H, beta=1.0, observer="ideal")
+    with pytest.raises(ValueError, match=r"gain: needs two finite numbers \(k1, k2\)"):
+        identify(log, GUESS, period=H, beta=1.0, gain=(1.0, math.nan))
+    with pytest.raises(TypeError, match="delay must be a bool"):
+        identify(log, GUESS, period=H, beta=1.0, delay=1)  # type: ignore[arg-type]

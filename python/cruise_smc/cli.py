@@ -846,9 +846,11 @@ def _add_identify(sub: argparse._SubParsersAction[_Parser]) -> None:
     p.add_argument("--out", type=Path, default=Path("identify_results"), help="output folder")
     p.add_argument(
         "--model",
-        choices=("input", "closed_loop"),
+        choices=("input", "closed_loop", "digital"),
         help="input: the plant driven by the logged s; closed_loop: the continuous-time loop "
-        "(positions only); default: input if the log has s, else closed_loop",
+        "(positions only); digital: the sampled loop, its controller replayed on the logged "
+        "positions (positions only, needs --period); default: input if the log has s, else "
+        "digital with --period, else closed_loop",
     )
     p.add_argument("--b", type=float, default=2.427, help="guess of b, 1/s (default 2.427)")
     p.add_argument(
@@ -876,6 +878,20 @@ def _add_identify(sub: argparse._SubParsersAction[_Parser]) -> None:
         help="position noise std, rad (default: estimated from the residuals)",
     )
     p.add_argument("--level", type=float, default=0.95, help="confidence level (default 0.95)")
+    p.add_argument(
+        "--period",
+        type=float,
+        help="controller sample period, s (model digital; e.g. 0.00442 for the ECP 220)",
+    )
+    p.add_argument(
+        "--observer",
+        choices=("discrete", "difference"),
+        default="discrete",
+        help="controller speed estimate (model digital; default discrete, Example 10's gain)",
+    )
+    p.add_argument(
+        "--delay", action="store_true", help="the controller applied u one period late (digital)"
+    )
     p.set_defaults(func=_cmd_identify)
 
 

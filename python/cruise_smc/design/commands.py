@@ -34,6 +34,8 @@ def cmd_identify(ns: argparse.Namespace) -> int:
         kwargs["x0"] = tuple(ns.x0)
     if ns.counts is not None:
         kwargs["counts_per_rev"] = ns.counts
+    if ns.period is not None:
+        kwargs.update(period=ns.period, observer=ns.observer, delay=ns.delay)
     t0 = time.perf_counter()
     fit = identify(
         log,

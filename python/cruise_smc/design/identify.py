@@ -1,8 +1,8 @@
 """Identify ``b``, ``alpha``, ``d`` (and the start) of an axis from an encoder log.
 
 Least squares on the positions, ``min sum_k ((y_k - x1(t_k; theta)) / sigma)^2``, solved by
-:func:`scipy.optimize.least_squares` with the exact Jacobian (``jac=``). Two models, each the one
-that produced its kind of log:
+:func:`scipy.optimize.least_squares` with the exact Jacobian (``jac=``). Three models, each the
+one that produced its kind of log:
 
 ``"input"`` (a log with the applied torque fraction ``s_k``, :mod:`cruise_smc.design.log`)
     The plant alone, ``x1' = x2``, ``x2' = -b x2 + alpha s_k + d``, driven by the logged
@@ -17,20 +17,41 @@ that produced its kind of log:
     The exact engine :func:`cruise_smc.simulate` with the controller's known ``beta`` and
     target, Jacobian from ``Trajectory.sample(..., sensitivity=True)`` (exact event
     sensitivities).
+``"digital"`` (a positions-only log of the *sampled* loop, :mod:`cruise_smc.digital`)
+    The sampled loop as configured (``period``, ``observer``, ``gain``, ``delay``, the
+    controller's ``beta`` and target) with its feedback closed through the logged positions:
+    the controller is replayed on ``y`` (:func:`cruise_smc.design.sampled.replay`: the
+    observer with the candidate ``b`` and the applied ``u = alpha s``, the relay
+    ``s_k = -sign(beta sgn(y_k - xd) + v_k)``), which gives back the bench's decisions exactly
+    at the true ``(b, alpha)``, noise included; the positions are then the ``"input"`` model's
+    closed form driven by these decisions. The relay decisions are piecewise constant in
+    ``(b, alpha)`` (they do not depend on ``d`` or the start): each decision sequence owns a
+    cell of parameter space in which the positions are smooth (on Example 10's noiseless log
+    no decision changes within about 0.2% of the truth), and one changed decision drives the
+    replayed plant open loop (one period of ``2 alpha`` more or less torque moves ``x1`` by up
+    to ``2 alpha h / b``, 18 mrad), so the sum of squares jumps between cells and has local
+    minima. The fit is therefore global first (:func:`cruise_smc.design.sampled.globalise`:
+    the decisions and the held-decision fit alternated to a fixed point, from four scalings of
+    the guess of ``alpha``, then a pattern search of the neighbouring cells), then the trust
+    region with the exact held-decision Jacobian, every iterate's residual recomputed with its
+    own replayed decisions. The *simulated* sampled loop (:func:`cruise_smc.digital.simulate`
+    from ``theta``) is not the model: after the reaching transient its relay oscillation
+    depends chaotically on the parameters (a 0.1% change of ``alpha`` moves the simulated
+    ``x1`` by tens of counts within 3 s), and a noisy log's decisions are not a noiseless
+    simulation's.
 
-Positions-only logs of the *sampled* loop are not fitted (there is no ``"digital"`` model):
-the sampled relay's decisions are piecewise constant in the parameters, and neither
-Jacobian tried recovers the truth to 1% on Example 10's noiseless log: holding the decisions
-turns the cruise's chattering into a fixed open-loop input (the loop in fact adapts its duty
-cycle, keeping ``x2 ~ -beta`` whatever the plant), so the held-decision Jacobian of the plant
-is wrong in exactly the phase that dominates the log; the continuous-time loop's sensitivities
-describe the cruise but not the sampled relay's convergence. Log the applied input (the
-``"input"`` model) on a sampled loop.
-
-The closed-loop fit uses the reaching transient (which gives ``b`` and ``alpha - d``, the
-acceleration at full negative torque) and the convergence after the cruise (the deceleration
-from ``-beta`` at full positive torque, ``alpha + d``); during the cruise itself the position
-falls at ``beta`` whatever ``b``, ``alpha``, ``d``.
+Which information the positions-only fits use. The reaching transient at full torque gives
+``b`` and ``alpha - d`` (and the start); the convergence after the cruise, at full torque the
+other way, gives ``alpha + d``. During the cruise the position falls at ``beta`` whatever
+``b``, ``alpha``, ``d`` in the continuous-time loop, which carries little information. In the
+sampled loop the cruise is a duty cycle of full-torque periods and the convergence a relay
+oscillation about the target: with the decisions replayed these are known inputs, as in the
+``"input"`` model, so the whole log informs the fit, which is why the ``"digital"`` fit of
+Example 10's log is about as precise as the input-logged one. Its intervals treat the decisions
+at the optimum as known (the covariance is the held-decision Jacobian's): they are the
+``"input"`` model's intervals given that the optimum lies in the truth's decision cell, and are
+too narrow when noise moves the optimum to another cell (measured coverage in
+``docs/tutorials/identify.md``).
 
 Noise model: ``sigma^2 = noise_std^2 + q^2/12`` with ``q = 2 pi / counts_per_rev``: the
 encoder's rounding error, uniform on ``[-q/2, q/2]`` while the shaft moves over many counts,
@@ -58,7 +79,7 @@ __all__ = ["MODELS", "Identification", "identify", "propagate"]
 
 FloatArray = npt.NDArray[np.float64]
 #: The models :func:`identify` fits (module docs).
-MODELS = ("input", "closed_loop")
+MODELS = ("input", "closed_loop", "digital")
 _PHYS = ("b", "alpha", "d")
 
 
@@ -237,6 +258,10 @@ def identify(
     noise_std: float | None = None,
     counts_per_rev: int | None = None,
     level: float = 0.95,
+    period: float | None = None,
+    observer: str = "discrete",
+    gain: Any = None,
+    delay: bool = False,
 ) -> Identification:
     """Fit ``b``, ``alpha``, ``d`` (and the start unless ``x0`` is given) to a log.
 
@@ -247,9 +272,9 @@ def identify(
     guess : Axis or mapping
         Starting values of ``b`` (1/s), ``alpha`` (rad/s²) and ``d`` (rad/s², default 0),
         e.g. the nominal axis.
-    model : {"input", "closed_loop"}, optional
+    model : {"input", "closed_loop", "digital"}, optional
         Module docs; default ``"input"`` when the log has its input column ``s``, else
-        ``"closed_loop"``.
+        ``"digital"`` when ``period`` is given, else ``"closed_loop"``.
     x0 : (float, float), optional
         The known start ``(x1_0, x2_0)``; default: fitted (started from ``(y_0, 0)``).
     beta : float
@@ -264,6 +289,16 @@ def identify(
         Encoder resolution (``q = 2 pi / counts_per_rev``) of the noise model.
     level : float
         Confidence level of the intervals, in (0, 1).
+    period : float
+        The controller's sample period, s (model ``"digital"``, which needs it; the log's
+        times must be uniform with this step and start at the controller's first sample).
+    observer : {"discrete", "difference"}
+        The controller's speed estimate (model ``"digital"``; :mod:`cruise_smc.digital`).
+    gain : (float, float), optional
+        The discrete observer's gain ``(k1, k2)``, 1/s and 1/s² (default Example 10's,
+        :data:`cruise_smc.digital.DEFAULT_GAIN`).
+    delay : bool
+        Whether the controller applied each control one period late (model ``"digital"``).
 
     Returns
     -------
@@ -273,19 +308,92 @@ def identify(
     ------
     ValueError
         An unknown model, a model the log cannot feed (``"input"`` without ``s``), non-uniform
-        times for the ``"input"`` model, a bad guess, noise or level (each named); a fit whose
+        times for the sampled models, a missing or wrong ``period`` (``"digital"``), an
+        observer a log cannot replay, a bad guess, noise, gain or level (each named); a fit whose
         iterates leave Theorem 5 (``alpha > b beta + |d|``) is a rejected trial step; a
         singular Jacobian (parameters not identifiable from this log).
     """
-    mdl, g, cruise, x0a = _check_identify(log, guess, model, x0, beta, noise_std, level)
+    mdl, g, cruise, x0a = _check_identify(
+        log,
+        guess,
+        model if model is not None or period is None else "digital",
+        x0,
+        beta,
+        noise_std,
+        level,
+    )
     fit_start = x0a is None
-    h = log.uniform_period() if mdl == "input" else 0.0
     y = log.y
     names = _PHYS + (("x1_0", "x2_0") if fit_start else ())
     p0 = [g["b"], g["alpha"], g["d"]] + ([float(y[0]), 0.0] if fit_start else [])
-    evaluate = _residuals(log, mdl, h, x0a, cruise, target)
+    decide = None
+    rounds = 0
+    if mdl == "digital":
+        h = _check_period(log, period)
+        decide = _decisions(log, float(cruise), h, target, observer, gain, delay)  # type: ignore[arg-type]
+        from .sampled import globalise
+
+        start, rounds = globalise(y, np.array(p0), decide, h, x0a)
+        p0 = [float(v) for v in start]
+    else:
+        h = log.uniform_period() if mdl == "input" else 0.0
+    evaluate = _residuals(log, mdl, h, x0a, cruise, target, decide)
     sol = _least_squares(evaluate, p0, fit_start)
+    sol.nfev += rounds
     return _identification(mdl, names, sol, evaluate, noise_std, counts_per_rev, level)
+
+
+def _check_period(log: EncoderLog, period: float | None) -> float:
+    """The ``"digital"`` model's sample period: given, finite, > 0, and the log's step."""
+    if period is None:
+        raise ValueError(
+            "invalid input period: model 'digital' needs the controller's sample period, s"
+        )
+    if not (isinstance(period, int | float) and math.isfinite(period) and period > 0):
+        raise ValueError(f"invalid input period: must be finite and > 0, got {period!r}")
+    h = log.uniform_period()
+    if abs(h - period) > 1e-6 * period:
+        raise ValueError(
+            f"invalid input period: the log's sample step is {h!r} s, not the period "
+            f"{period!r} s (the digital model needs one log sample per controller period)"
+        )
+    return float(period)
+
+
+def _decisions(
+    log: EncoderLog,
+    beta: float,
+    period: float,
+    target: float,
+    observer: str,
+    gain: Any,
+    delay: bool,
+) -> Callable[[float, float], FloatArray]:
+    """``decide(b, alpha)``: the torque fractions the controller commands on the log's
+    positions (:func:`cruise_smc.design.sampled.replay`), checked arguments."""
+    from ..digital import DEFAULT_GAIN
+    from .sampled import SAMPLED_OBSERVERS, replay
+
+    if observer not in SAMPLED_OBSERVERS:
+        raise ValueError(
+            f"invalid input observer: the digital model replays {' or '.join(SAMPLED_OBSERVERS)}"
+            f" (the others need the true angle or speed, which a log does not have), got "
+            f"{observer!r}"
+        )
+    k = np.asarray(DEFAULT_GAIN if gain is None else gain, dtype=np.float64).reshape(-1)
+    if k.shape != (2,) or not np.all(np.isfinite(k)):
+        raise ValueError(f"invalid input gain: needs two finite numbers (k1, k2), got {gain!r}")
+    if not isinstance(delay, bool):
+        raise TypeError(f"delay must be a bool, got {type(delay).__name__}")
+    kk = (float(k[0]), float(k[1]))
+    y = log.y
+
+    def decide(b: float, alpha: float) -> FloatArray:
+        return replay(
+            y, b, alpha, beta, period, target=target, observer=observer, gain=kk, delay=delay
+        )
+
+    return decide
 
 
 def _check_identify(
@@ -314,8 +422,11 @@ def _check_identify(
         raise ValueError(f"invalid input noise_std: must be finite and >= 0, got {noise_std!r}")
     g = _guess(guess)
     cruise = beta if beta is not None else (guess.beta if isinstance(guess, Axis) else None)
-    if mdl != "input" and cruise is None:
-        raise ValueError(f"invalid input beta: model {mdl!r} needs the controller's cruise speed")
+    if mdl != "input" and (cruise is None or not (math.isfinite(cruise) and cruise > 0)):
+        raise ValueError(
+            f"invalid input beta: model {mdl!r} needs the controller's cruise "
+            f"speed (finite, > 0), got {cruise!r}"
+        )
     x0a = None
     if x0 is not None:
         x0a = np.asarray(x0, dtype=np.float64).reshape(-1)
@@ -331,8 +442,10 @@ def _residuals(
     x0a: FloatArray | None,
     cruise: float | None,
     target: float,
+    decide: Callable[[float, float], FloatArray] | None = None,
 ) -> Callable[[FloatArray], tuple[FloatArray, FloatArray]]:
-    """The model's residuals ``y - x1`` and their Jacobian at ``p`` (cached for the last ``p``)."""
+    """The model's residuals ``y - x1`` and their Jacobian at ``p`` (cached for the last ``p``;
+    ``"digital"``: the decisions ``decide(b, alpha)`` replayed at ``p``, held in the Jacobian)."""
     t = log.t
     y = log.y
     fit_start = x0a is None
@@ -350,9 +463,10 @@ def _residuals(
         if key in cache:
             return cache[key]
         b, alpha, d = float(p[0]), float(p[1]), float(p[2])
-        if mdl == "input":
-            assert log.s is not None
-            x, dx = propagate(b, alpha, d, start(p), log.s, h)
+        if mdl in ("input", "digital"):
+            s = log.s if decide is None else decide(b, alpha)
+            assert s is not None
+            x, dx = propagate(b, alpha, d, start(p), s, h)
             x1, jac = x[:, 0], dx[:, 0, cols]
         else:
             from ..trajectory import simulate
