@@ -231,3 +231,22 @@ def test_digital_argument_errors() -> None:
         identify(log, GUESS, period=H, beta=1.0, gain=(1.0, math.nan))
     with pytest.raises(TypeError, match="delay must be a bool"):
         identify(log, GUESS, period=H, beta=1.0, delay=1)  # type: ignore[arg-type]
+
+
+def test_digital_other_configurations() -> None:
+    # The difference observer, a one-period delay and a target of 0.2 rad; the start known.
+    tr = dg.simulate(
+        truth_axis(),
+        (0.5, 1.5),
+        5.0,
+        counts_per_rev=dg.ECP_COUNTS,
+        observer="difference",
+        delay=True,
+        target=0.2,
+    )
+    log = EncoderLog.from_digital(tr, inputs=False)
+    opts = {"period": H, "beta": 1.0, "observer": "difference", "delay": True, "target": 0.2}
+    fit = identify(log, GUESS, x0=(0.5, 1.5), **opts)
+    assert fit.names == ("b", "alpha", "d")
+    for k in ("b", "alpha", "d"):
+        assert fit[k] == pytest.approx(TRUTH[k], rel=1e-3)

@@ -330,7 +330,8 @@ def identify(
     rounds = 0
     if mdl == "digital":
         h = _check_period(log, period)
-        decide = _decisions(log, float(cruise), h, target, observer, gain, delay)  # type: ignore[arg-type]
+        assert cruise is not None  # _check_identify: the digital model needs beta
+        decide = _decisions(log, cruise, h, target, observer, gain, delay)
         from .sampled import globalise
 
         start, rounds = globalise(y, np.array(p0), decide, h, x0a)

@@ -32,14 +32,19 @@ The fit's global stage (:func:`globalise`; ``identify`` then runs the held-decis
 squares from its result, every iterate's residual recomputed with the decisions replayed at
 it, so a step that changes decisions is judged by its true sum of squares):
 
-1. :func:`fixed_point`: the decisions replayed at the current ``(b, alpha)`` and the input
-   model fitted with them held, alternated until the fit replays its own decisions (a
-   self-consistent cell). From a guess of ``alpha / b`` above the truth's it tends to settle
-   in a wrong cell, so it is started from the guess and from the guess of ``alpha`` scaled
-   by :data:`ALPHA_STARTS`, keeping the least sum of squares;
-2. a pattern search of the neighbouring cells (:data:`CELL_STEPS`): with noise the best
-   fixed point of step 1 can be a cell next to the truth's (0.3% away, on one of Example 10's
-   seeded logs).
+1. Nelder-Mead on ``(log b, log alpha)`` minimising the multiple-shooting sum of squares
+   (:func:`shooting_profile`: the plant restarted from a free state every 50, then 200
+   samples, so that a changed decision moves only the rest of its segment; far smoother than
+   the single-shooting sum of squares, and linear in ``d`` and the segment states);
+2. :func:`fixed_point`: the decisions replayed at the current ``(b, alpha)`` and the input
+   model fitted with them held, alternated while the true sum of squares improves;
+3. a pattern search of the neighbouring decision cells (:data:`CELL_STEPS`, 3% down to
+   0.1%): fixed points from the best one with ``b``, ``alpha`` or both scaled.
+
+Measured on Example 10's noisy logs (one count of noise; ``docs/tutorials/identify.md``):
+without step 3, or with step 2 ranking cycling alternations below settled ones, a few logs in
+a hundred ended 3-6% from the truth in another cell (its sum of squares 1.5-3 times the
+truth cell's).
 """
 
 from __future__ import annotations
@@ -137,10 +142,12 @@ def replay(
         )
     yl = np.asarray(y, dtype=np.float64).tolist()
     s = [0.0] * len(yl)
-    ad, bu, by = observer_matrices(b, gain, period)
-    a11, a12, a21, a22 = float(ad[0, 0]), float(ad[0, 1]), float(ad[1, 0]), float(ad[1, 1])
-    bu1, bu2, by1, by2 = float(bu[0]), float(bu[1]), float(by[0]), float(by[1])
     discrete = observer == "discrete"
+    a11 = a12 = a21 = a22 = bu1 = bu2 = by1 = by2 = 0.0
+    if discrete:
+        ad, bu, by = observer_matrices(b, gain, period)
+        a11, a12, a21, a22 = float(ad[0, 0]), float(ad[0, 1]), float(ad[1, 0]), float(ad[1, 1])
+        bu1, bu2, by1, by2 = float(bu[0]), float(bu[1]), float(by[0]), float(by[1])
     xh1, xh2 = yl[0], 0.0
     pending = 0.0
     y_prev = yl[0]
@@ -185,6 +192,14 @@ def _input_fit(
     return np.asarray(sol.x, dtype=np.float64)
 
 
+def _ssr(
+    y: FloatArray, p: FloatArray, s: FloatArray, period: float, x0: FloatArray | None
+) -> float:
+    start = (float(p[3]), float(p[4])) if x0 is None else (float(x0[0]), float(x0[1]))
+    r = y - propagate(float(p[0]), float(p[1]), float(p[2]), start, s, period)[0][:, 0]
+    return float(r @ r)
+
+
 def fixed_point(
     y: FloatArray,
     p0: FloatArray,
@@ -192,31 +207,37 @@ def fixed_point(
     period: float,
     x0: FloatArray | None,
     max_rounds: int = 40,
+    patience: int = 3,
 ) -> tuple[FloatArray, float, int, bool]:
     """Alternate the decisions replayed at the current ``(b, alpha)`` (``decide``) and the
     input model's fit with them held (:func:`_input_fit`) until the fit replays the decisions
-    it was fitted with (at most ``max_rounds`` rounds). Returns the parameters, their sum of
-    squares (decisions replayed at them), the rounds and whether the decisions settled."""
+    it was fitted with, the true sum of squares (decisions replayed at the fit) has not
+    improved for ``patience`` rounds (the alternation can cycle between decision sets), or
+    ``max_rounds``. Returns the parameters of the least true sum of squares met, that sum,
+    the rounds and whether the decisions settled."""
     p = np.asarray(p0, dtype=np.float64)
     s = decide(float(p[0]), float(p[1]))
+    best_p, best = p, _ssr(y, p, s, period, x0)
     settled = False
-    rounds = 0
-    for rounds in range(1, max_rounds + 1):  # noqa: B007 (the count is returned)
+    rounds = stale = 0
+    while rounds < max_rounds and stale < patience and not settled:
+        rounds += 1
         p = _input_fit(y, s, p, period, x0)
         s_new = decide(float(p[0]), float(p[1]))
         settled = bool(np.array_equal(s_new, s))
         s = s_new
-        if settled:
-            break
-    start = (float(p[3]), float(p[4])) if x0 is None else (float(x0[0]), float(x0[1]))
-    r = y - propagate(float(p[0]), float(p[1]), float(p[2]), start, s, period)[0][:, 0]
-    return p, float(r @ r), rounds, settled
+        ssr = _ssr(y, p, s, period, x0)
+        if ssr < best:
+            best_p, best, stale = p, ssr, 0
+        else:
+            stale += 1
+    return best_p, best, rounds, settled
 
 
 #: Segment lengths (samples) of :func:`globalise`'s multiple-shooting stages.
 SEGMENTS = (50, 200)
 #: The relative steps of :func:`globalise`'s search of the neighbouring decision cells.
-CELL_STEPS = (0.01, 0.003, 0.001)
+CELL_STEPS = (0.03, 0.01, 0.003, 0.001)
 _MAX_SWEEPS = 5
 _MAX_NM = 300
 
@@ -284,7 +305,7 @@ def globalise(
     3. a pattern search over the neighbouring decision cells: fixed points from the best one
        with ``b``, ``alpha`` or both scaled by ``1 +- step`` for each step of
        :data:`CELL_STEPS`, until none is better (at most five sweeps a step); the best is the
-       settled fixed point of least sum of squares.
+       fixed point of least sum of squares (decisions replayed at it).
 
     Returns the parameters ``(b, alpha, d[, x1_0, x2_0])`` and the model evaluations used."""
     z = np.log(np.asarray(p0[:2], dtype=np.float64))
@@ -310,14 +331,14 @@ def globalise(
         total += int(res.nfev)
     best_p = np.array(p0, dtype=np.float64)
     best_p[:2] = np.exp(z)
-    best_key = (False, -math.inf)
+    best_ssr = math.inf
 
     def consider(start: FloatArray) -> bool:
-        nonlocal best_p, best_key, total
-        p, ssr, rounds, settled = fixed_point(y, start, decide, period, x0)
+        nonlocal best_p, best_ssr, total
+        p, ssr, rounds, _ = fixed_point(y, start, decide, period, x0)
         total += rounds
-        if (settled, -ssr) > best_key:
-            best_p, best_key = p, (settled, -ssr)
+        if ssr < best_ssr:
+            best_p, best_ssr = p, ssr
             return True
         return False
 
