@@ -1,7 +1,7 @@
 """Time of ``cruise_smc.design.identify`` and ``tune`` on the tutorial problems, and the
 coverage of ``identify``'s intervals on seeded logs.
 
-    python benches/bench_design.py [--repeat R]
+    python benches/bench_design.py [--repeat R] [--only identify|tune]
     python benches/bench_design.py --coverage N
 
 Timing rows: the input-logged fit of Example 10's log (4.42 ms, 16000 counts, one count of
@@ -85,6 +85,11 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--repeat", type=int, default=5, help="repeats per row")
     ap.add_argument("--coverage", type=int, metavar="N", help="coverage over N seeded logs")
+    ap.add_argument(
+        "--only",
+        choices=("identify", "tune"),
+        help="time only the identify or the tune calls (the section records what ran)",
+    )
     ap.add_argument("--no-record", action="store_true", help="do not write benches/results.json")
     args = ap.parse_args()
     if args.coverage is not None:
@@ -139,6 +144,8 @@ def main() -> None:
             lambda: tune(draws, 4.854, outcome="settle", settle_tol=1e-3, quantile=0.9, t_end=20.0),
         ),
     ]
+    if args.only is not None:
+        rows = [r for r in rows if r[0].startswith(args.only)]
     print("| call | best (ms) | median (ms) |")
     print("|---|---:|---:|")
     out = []
@@ -148,7 +155,10 @@ def main() -> None:
         out.append({"label": label, "best_s": b, "median_s": m, "repeats": args.repeat})
     if not args.no_record:
         results.record(
-            "design", f"python benches/bench_design.py --repeat {args.repeat}", {"rows": out}
+            "design",
+            f"python benches/bench_design.py --repeat {args.repeat}"
+            + ("" if args.only is None else f" --only {args.only}"),
+            {"rows": out},
         )
 
 

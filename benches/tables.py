@@ -371,6 +371,37 @@ def table_scaling(res: Results) -> str:
     return h + "\n" + t + "\n" + b
 
 
+def table_design(res: Results) -> str:
+    """Time of the design calls on the tutorial problems (``benches/bench_design.py``)."""
+    sec = section(res, "design")
+    rows = [
+        [r["label"], sig(1e3 * r["best_s"]), sig(1e3 * r["median_s"])] for r in sec["data"]["rows"]
+    ]
+    return markdown(["call", "best (ms)", "median (ms)"], rows, "lrr") + (
+        f"\n`{sec['command']}`, {sec['data']['rows'][0]['repeats']} repeats; load average "
+        f"{sec['machine']['load_average_1min']} when written.\n"
+    )
+
+
+def table_design_coverage(res: Results) -> str:
+    """How often identify's 95% intervals cover the truth on seeded Example 10 logs."""
+    sec = section(res, "design_coverage")
+    data = sec["data"]
+    n = data["logs"]
+    names = ("b", "alpha", "d")
+    labels = {"input": "input logged", "digital": "positions only, sampled loop (`digital`)"}
+    rows = [
+        [labels[m]] + [f"{data['hits'][m][k]} / {n}" for k in names] for m in ("input", "digital")
+    ]
+    worst = data["digital_max_rel_error"]
+    return markdown(["fit", "b covered", "alpha covered", "d covered"], rows, "lrrr") + (
+        f"\n`{sec['command']}`: {n} logs with {sig(data['noise_counts'], 2)} count of noise, "
+        f"{round(100 * data['level'])}% intervals; largest relative error of the digital fit: "
+        + ", ".join(f"{k} {100 * worst[k]:.2g}%" for k in names)
+        + f"; {sig(data['digital_mean_seconds'], 2)} s per digital fit on average.\n"
+    )
+
+
 TABLES: dict[str, Callable[[Results], str]] = {
     "machine": table_machine,
     "engine": table_engine,
@@ -379,6 +410,8 @@ TABLES: dict[str, Callable[[Results], str]] = {
     "side_by_side_summary": table_side_by_side_summary,
     "interrupt": table_interrupt,
     "scaling": table_scaling,
+    "design": table_design,
+    "design_coverage": table_design_coverage,
 }
 
 

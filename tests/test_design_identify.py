@@ -195,16 +195,21 @@ def test_digital_noiseless_recovers_truth() -> None:
     assert fit.model == "digital" and fit.names == ("b", "alpha", "d", "x1_0", "x2_0")
     rel = {k: abs(fit[k] - TRUTH[k]) / TRUTH[k] for k in ("b", "alpha", "d")}
     assert max(rel.values()) < 1e-2, rel
-    # Measured: all below 1e-4; the residuals are the encoder's rounding alone.
-    assert max(rel.values()) < 1e-3, rel
+    # The residuals are the encoder's rounding alone: the estimates are within 1e-4.
+    assert max(rel.values()) < 1e-4, rel
+    # No decision changes within 0.1% of the truth (the truth's decision cell).
+    s = replay(log.y, TRUTH["b"], TRUTH["alpha"], 1.0, H)
+    for fb, fa in ((1.001, 1), (0.999, 1), (1, 1.001), (1, 0.999)):
+        moved = replay(log.y, fb * TRUTH["b"], fa * TRUTH["alpha"], 1.0, H)
+        np.testing.assert_array_equal(moved, s)
     assert fit.sigma == pytest.approx(Q / math.sqrt(12), rel=0.1)
     # The model is chosen by the period when the log has no input.
     assert identify(log, GUESS, period=H, beta=1.0).model == "digital"
 
 
 def test_digital_noisy_log() -> None:
-    # Seed 3: the alternation alone settles in a decision cell next to the truth's (0.3%
-    # away); the fit finds the truth's, and its intervals cover the truth.
+    # One count of noise (seed 3: a log on which the alternation alone, without the global
+    # stage's other steps, ended in a decision cell next to the truth's); the intervals cover.
     log = example10_log(noise_std=Q, seed=3, inputs=False)
     fit = identify(log, GUESS, period=H, beta=1.0, noise_std=Q, counts_per_rev=dg.ECP_COUNTS)
     assert fit.model == "digital"

@@ -27,7 +27,7 @@ one that produced its kind of log:
     closed form driven by these decisions. The relay decisions are piecewise constant in
     ``(b, alpha)`` (they do not depend on ``d`` or the start): each decision sequence owns a
     cell of parameter space in which the positions are smooth (on Example 10's noiseless log
-    no decision changes within about 0.2% of the truth), and one changed decision drives the
+    no decision changes within 0.1% of the truth), and one changed decision drives the
     replayed plant open loop (one period of ``2 alpha`` more or less torque moves ``x1`` by up
     to ``2 alpha h / b``, 18 mrad), so the sum of squares jumps between cells and has local
     minima. The fit is therefore global first (:func:`cruise_smc.design.sampled.globalise`:
@@ -36,8 +36,8 @@ one that produced its kind of log:
     region with the exact held-decision Jacobian, every iterate's residual recomputed with its
     own replayed decisions. The *simulated* sampled loop (:func:`cruise_smc.digital.simulate`
     from ``theta``) is not the model: after the reaching transient its relay oscillation
-    depends chaotically on the parameters (a 0.1% change of ``alpha`` moves the simulated
-    ``x1`` by tens of counts within 3 s), and a noisy log's decisions are not a noiseless
+    depends chaotically on the parameters (0.1% more ``alpha`` moves the simulated ``x1`` by
+    more than ten counts within 3.5 s), and a noisy log's decisions are not a noiseless
     simulation's.
 
 Which information the positions-only fits use. The reaching transient at full torque gives
@@ -50,8 +50,8 @@ oscillation about the target: with the decisions replayed these are known inputs
 Example 10's log is about as precise as the input-logged one. Its intervals treat the decisions
 at the optimum as known (the covariance is the held-decision Jacobian's): they are the
 ``"input"`` model's intervals given that the optimum lies in the truth's decision cell, and are
-too narrow when noise moves the optimum to another cell (measured coverage in
-``docs/tutorials/identify.md``).
+too narrow when noise moves the optimum to another cell (coverage over 100 seeded logs:
+``python benches/bench_design.py --coverage 100``, in the README's Design section).
 
 Noise model: ``sigma^2 = noise_std^2 + q^2/12`` with ``q = 2 pi / counts_per_rev``: the
 encoder's rounding error, uniform on ``[-q/2, q/2]`` while the shaft moves over many counts,
@@ -312,6 +312,12 @@ def identify(
         observer a log cannot replay, a bad guess, noise, gain or level (each named); a fit whose
         iterates leave Theorem 5 (``alpha > b beta + |d|``) is a rejected trial step; a
         singular Jacobian (parameters not identifiable from this log).
+    TypeError
+        ``log`` not an :class:`~cruise_smc.design.EncoderLog`, ``delay`` not a bool.
+    KeyboardInterrupt
+        Ctrl-C: every stage is a Python loop over bounded iterations (the ``"digital"`` global
+        stage at most 300 Nelder-Mead evaluations per segment length, 40 rounds per fixed
+        point, five sweeps per cell step), so it stops at the next bytecode.
     """
     mdl, g, cruise, x0a = _check_identify(
         log,

@@ -22,11 +22,10 @@ smooth, closed-form, and *linear* in ``(d, x1_0, x2_0)``.
 
 Why not the simulated loop (:func:`cruise_smc.digital.simulate` from ``theta``)? After the
 reaching transient the sampled loop converges through a relay oscillation whose phase depends
-chaotically on the parameters: on Example 10's noiseless log, changing ``alpha`` by 0.1% moves
-the simulated ``x1`` by 15 mrad (38 counts) at ``t = 3.5`` s and the sum of squares from
-1.4e-5 to 0.06 rad² (``tests/test_design_identify.py`` checks the tens of counts), and a noisy
-log's decisions (made on noisy positions) are not those of a noiseless simulation at all. The
-output-error fit of the simulated loop is ill-posed; the replay is not.
+chaotically on the parameters: on Example 10's noiseless log, 0.1% more ``alpha`` moves the
+simulated ``x1`` by more than ten counts within 3.5 s (``tests/test_design_identify.py``), and a
+noisy log's decisions (made on noisy positions) are not those of a noiseless simulation at
+all. The output-error fit of the simulated loop is ill-posed; the replay is not.
 
 The fit's global stage (:func:`globalise`; ``identify`` then runs the held-decision least
 squares from its result, every iterate's residual recomputed with the decisions replayed at
@@ -41,10 +40,10 @@ it, so a step that changes decisions is judged by its true sum of squares):
 3. a pattern search of the neighbouring decision cells (:data:`CELL_STEPS`, 3% down to
    0.1%): fixed points from the best one with ``b``, ``alpha`` or both scaled.
 
-Measured on Example 10's noisy logs (one count of noise; ``docs/tutorials/identify.md``):
-without step 3, or with step 2 ranking cycling alternations below settled ones, a few logs in
-a hundred ended 3-6% from the truth in another cell (its sum of squares 1.5-3 times the
-truth cell's).
+Steps 1 and 3 are there because, without them, some of Example 10's noisy logs (one count of
+noise) ended a few percent from the truth in another cell, with a larger sum of squares; the
+coverage of the intervals over 100 seeded logs is measured by
+``python benches/bench_design.py --coverage 100`` (the README's Design section).
 """
 
 from __future__ import annotations
