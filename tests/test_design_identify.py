@@ -255,3 +255,48 @@ def test_digital_other_configurations() -> None:
     assert fit.names == ("b", "alpha", "d")
     for k in ("b", "alpha", "d"):
         assert fit[k] == pytest.approx(TRUTH[k], rel=1e-3)
+
+
+def test_observer_matrices_closed_form_against_expm() -> None:
+    from scipy import linalg
+
+    from cruise_smc.design.sampled import observer_matrices
+
+    # Real distinct, complex and near-repeated poles of F.
+    for b, (k1, k2), h in [
+        (2.427, dg.DEFAULT_GAIN, H),
+        (2.0, (30.0, 100.0), 0.01),
+        (1.0, (1.0, 0.25), 0.1),
+        (0.5, (2.0, 5.0), 0.3),
+    ]:
+        m = np.array([[-k1, 1, 0, k1], [-k2, -b, 1, k2], [0, 0, 0, 0], [0, 0, 0, 0]]) * h
+        e = linalg.expm(m)
+        ad, bu, by = observer_matrices(b, (k1, k2), h)
+        np.testing.assert_allclose(ad, e[:2, :2], rtol=0, atol=1e-13)
+        np.testing.assert_allclose(bu, e[:2, 2], rtol=0, atol=1e-13)
+        np.testing.assert_allclose(by, e[:2, 3], rtol=0, atol=1e-12)
+
+
+def test_shooting_profile_against_segment_restarts() -> None:
+    from cruise_smc.design.sampled import shooting_profile
+
+    # The closed-form projection equals a dense least-squares fit in which every segment of 50
+    # samples (the last one takes the remainder) restarts from its own free state, d shared.
+    log = example10_log(noise_std=Q, seed=3, inputs=False)
+    b, alpha, seg = 2.3, 4.7, 50
+    s = replay(log.y, b, alpha, 1.0, H)
+    n = len(log)
+    nseg = n // seg
+    idx = np.minimum(np.arange(n) // seg, nseg - 1)
+    cols = np.zeros((n, 2 * nseg + 1))
+    forced = np.zeros(n)
+    for j in range(nseg):
+        k = np.flatnonzero(idx == j)
+        x, dx = propagate(b, alpha, 0.0, (0.0, 0.0), np.append(s[k], 0.0), H)
+        forced[k] = x[: len(k), 0]
+        cols[k, 0] = dx[: len(k), 0, 2]
+        cols[k, 1 + 2 * j] = 1.0
+        cols[k, 2 + 2 * j] = dx[: len(k), 0, 4]
+    coef = np.linalg.lstsq(cols, log.y - forced, rcond=None)[0]
+    r = log.y - forced - cols @ coef
+    assert shooting_profile(log.y, b, alpha, s, H, seg) == pytest.approx(float(r @ r), rel=1e-9)
