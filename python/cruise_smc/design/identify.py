@@ -24,7 +24,10 @@ one that produced its kind of log:
     observer with the candidate ``b`` and the applied ``u = alpha s``, the relay
     ``s_k = -sign(beta sgn(y_k - xd) + v_k)``), which gives back the bench's decisions exactly
     at the true ``(b, alpha)``, noise included; the positions are then the ``"input"`` model's
-    closed form driven by these decisions. The relay decisions are piecewise constant in
+    closed form driven by these decisions. As in :mod:`cruise_smc.digital`, the observer's
+    plant model is the plant's own ``b`` and applied ``u = alpha s``; a bench whose observer
+    was built with a nominal ``b0`` or ``alpha0`` is not this model (no option for it yet:
+    the replay would need them). The relay decisions are piecewise constant in
     ``(b, alpha)`` (they do not depend on ``d`` or the start): each decision sequence owns a
     cell of parameter space in which the positions are smooth (on Example 10's noiseless log
     no decision changes within 0.1% of the truth), and one changed decision drives the
