@@ -19,7 +19,7 @@
 //! n independent axes of SPEC §1.
 
 use super::disturbance::Disturbance;
-use super::model::{Model, check_inertia};
+use super::model::{Model, check_inertia_into, cholesky_solve, cholesky_solve_columns};
 use crate::axis::Axis;
 use crate::error::CoreError;
 use crate::tracking::Reference;
@@ -158,6 +158,14 @@ impl<'a> ClosedLoop<'a> {
         })
     }
 
+    /// `true` when the nominal model is the plant itself (the same object: a perfect model).
+    fn nominal_is_plant(&self) -> bool {
+        std::ptr::addr_eq(
+            std::ptr::from_ref::<dyn Model>(self.plant),
+            std::ptr::from_ref::<dyn Model>(self.nominal),
+        )
+    }
+
     /// Number of degrees of freedom.
     pub fn dof(&self) -> usize {
         self.axes.len()
@@ -186,6 +194,15 @@ impl<'a> ClosedLoop<'a> {
             .unwrap_or_default()
     }
 
+    /// `xd_i(t)`, `xd_i'(t)`, `xd_i''(t)` written into `xd` (three vectors of `n` entries).
+    pub fn reference_into(&self, t: f64, xd: &mut [DVector<f64>; 3]) {
+        for (i, r) in self.references.iter().enumerate() {
+            xd[0][i] = r.position(t);
+            xd[1][i] = r.velocity(t);
+            xd[2][i] = r.acceleration(t);
+        }
+    }
+
     /// The affine decomposition `q'' = a + G s` at `(t, q, q')` (module docs).
     ///
     /// # Errors
@@ -193,51 +210,275 @@ impl<'a> ClosedLoop<'a> {
     /// that is not symmetric positive definite at `q` (the message names `q`).
     pub fn affine(&self, t: f64, q: &DVector<f64>, dq: &DVector<f64>) -> Result<Affine, CoreError> {
         let n = self.dof();
-        let xd = self.reference(t);
-        for v in &xd {
+        let mut work = FieldWork::new(n);
+        let mut out = Affine::zeros(n);
+        self.affine_into(t, q, dq, &mut work, &mut out)?;
+        Ok(out)
+    }
+
+    /// [`ClosedLoop::affine`] into `out`, with the storage `work` of a run (`n` the plant's
+    /// degrees of freedom for both): no allocation with the built-in models (a user model or
+    /// disturbance may allocate its own outputs), the same checks and errors.
+    ///
+    /// # Errors
+    /// As [`ClosedLoop::affine`].
+    pub fn affine_into(
+        &self,
+        t: f64,
+        q: &DVector<f64>,
+        dq: &DVector<f64>,
+        work: &mut FieldWork,
+        out: &mut Affine,
+    ) -> Result<(), CoreError> {
+        self.reference_into(t, &mut out.xd);
+        self.affine_at_reference(t, q, dq, work, out)
+    }
+
+    /// The plant's and the nominal model's outputs and the disturbance at `(t, q, q')` into
+    /// `w`, checked (an inertia matrix equal to the last one checked keeps its checks and
+    /// factorization).
+    fn evaluate_models(
+        &self,
+        t: f64,
+        q: &DVector<f64>,
+        dq: &DVector<f64>,
+        w: &mut FieldWork,
+    ) -> Result<(), CoreError> {
+        let n = self.dof();
+        let key = std::ptr::from_ref(self).addr();
+        if w.key != Some(key) {
+            w.key = Some(key);
+            w.factored = false;
+            w.factored_nominal = false;
+            w.solved = false;
+        }
+        // An inertia matrix equal to the last one checked (a constant `M`, or the same `q`)
+        // keeps its checks and factorization, and `G` its solution while both are unchanged.
+        self.plant.inertia_into(q, &mut w.m)?;
+        if !(w.factored && w.m == w.m_prev) {
+            w.factored = false;
+            w.solved = false;
+            check_inertia_into(&w.m, n, q, &mut w.l)?;
+            w.m_prev.clone_from(&w.m);
+            w.factored = true;
+        }
+        // The nominal model is the plant itself (a perfect model): its outputs are the
+        // plant's, already checked; the models are evaluated once.
+        let same = self.nominal_is_plant();
+        if same {
+            w.mh.copy_from(&w.m);
+        } else {
+            self.nominal.inertia_into(q, &mut w.mh)?;
+            if !(w.factored_nominal && w.mh == w.mh_prev) {
+                w.factored_nominal = false;
+                w.solved = false;
+                check_inertia_into(&w.mh, n, q, &mut w.lh)
+                    .map_err(|e| CoreError::input("nominal", format!("nominal model: {e}")))?;
+                w.mh_prev.clone_from(&w.mh);
+                w.factored_nominal = true;
+            }
+        }
+        self.plant.coriolis_into(q, dq, &mut w.c)?;
+        check_matrix("coriolis", &w.c, n)?;
+        if same {
+            w.ch.copy_from(&w.c);
+        } else {
+            self.nominal.coriolis_into(q, dq, &mut w.ch)?;
+            check_matrix("coriolis", &w.ch, n)?;
+        }
+        self.plant.gravity_into(q, &mut w.g)?;
+        check_vector("gravity", &w.g, n)?;
+        if same {
+            w.gh.copy_from(&w.g);
+        } else {
+            self.nominal.gravity_into(q, &mut w.gh)?;
+            check_vector("gravity", &w.gh, n)?;
+        }
+        self.plant.friction_into(dq, &mut w.f)?;
+        check_vector("friction", &w.f, n)?;
+        if same {
+            w.fh.copy_from(&w.f);
+        } else {
+            self.nominal.friction_into(dq, &mut w.fh)?;
+            check_vector("friction", &w.fh, n)?;
+        }
+        if let Some(d) = self.disturbance {
+            d.force_into(t, &mut w.d)?;
+            check_vector("disturbance", &w.d, n)?;
+        }
+        Ok(())
+    }
+
+    /// [`ClosedLoop::affine_into`] with the references at `t` already in `out.xd`.
+    pub(super) fn affine_at_reference(
+        &self,
+        t: f64,
+        q: &DVector<f64>,
+        dq: &DVector<f64>,
+        work: &mut FieldWork,
+        out: &mut Affine,
+    ) -> Result<(), CoreError> {
+        let n = self.dof();
+        for v in &out.xd {
             check_vector("references", v, n)?;
         }
-        let m = check_inertia(self.plant.inertia(q)?, n, q)?;
-        let mh = self.nominal.inertia(q)?;
-        check_inertia(mh.clone(), n, q)
-            .map_err(|e| CoreError::input("nominal", format!("nominal model: {e}")))?;
-        let c = self.plant.coriolis(q, dq)?;
-        check_matrix("coriolis", &c, n)?;
-        let ch = self.nominal.coriolis(q, dq)?;
-        check_matrix("coriolis", &ch, n)?;
-        let g = self.plant.gravity(q)?;
-        check_vector("gravity", &g, n)?;
-        let gh = self.nominal.gravity(q)?;
-        check_vector("gravity", &gh, n)?;
-        let f = self.plant.friction(dq)?;
-        check_vector("friction", &f, n)?;
-        let fh = self.nominal.friction(dq)?;
-        check_vector("friction", &fh, n)?;
-        let b = DVector::from_fn(n, |i, _| self.axes[i].b());
-        let ff = b.component_mul(&xd[1]) + &xd[2];
-        let tau0 = &mh * (&ff - b.component_mul(dq)) + &ch * dq + gh + fh;
-        let mut force = &tau0 - &c * dq - g - f;
-        if let Some(d) = self.disturbance {
-            let dv = d.force(t)?;
-            check_vector("disturbance", &dv, n)?;
-            force += dv;
+        let w = work;
+        self.evaluate_models(t, q, dq, w)?;
+        // The operations of the allocating form (`tau0 = M^ (ff - B q') + C^ q' + g^ + f^`,
+        // `force = tau0 - C q' - g - f + d`, the products summed column by column), so that
+        // the field is the same to the bit.
+        let xd = &out.xd;
+        for i in 0..n {
+            let b = self.axes[i].b();
+            out.ff[i] = b * xd[1][i] + xd[2][i];
+            w.v[i] = out.ff[i] - b * dq[i];
         }
-        let alpha = DVector::from_fn(n, |i, _| -self.axes[i].alpha());
-        let tau_s = mh * DMatrix::from_diagonal(&alpha);
-        let a = m.solve(&force);
-        let gm = m.solve(&tau_s);
-        Ok(Affine {
-            a,
-            g: gm,
-            tau0,
-            tau_s,
-            ff,
-            xd,
-        })
+        for i in 0..n {
+            let (mut mv, mut chq, mut cq) = (0.0, 0.0, 0.0);
+            for j in 0..n {
+                mv += w.mh[(i, j)] * w.v[j];
+                chq += w.ch[(i, j)] * dq[j];
+                cq += w.c[(i, j)] * dq[j];
+            }
+            let tau0 = mv + chq + w.gh[i] + w.fh[i];
+            out.tau0[i] = tau0;
+            let mut force = tau0 - cq - w.g[i] - w.f[i];
+            if self.disturbance.is_some() {
+                force += w.d[i];
+            }
+            out.a[i] = force;
+        }
+        if w.solved {
+            // `M` and `M^` unchanged: `tau_s` and `G` too; only `a = M^-1 force` is solved.
+            cholesky_solve(&w.l, out.a.as_mut_slice());
+        } else {
+            // `a = M^-1 force`, `G = M^-1 tau_s`, solved together.
+            for i in 0..n {
+                w.x[(i, 0)] = out.a[i];
+                for j in 0..n {
+                    let v = w.mh[(i, j)] * -self.axes[j].alpha();
+                    w.tau_s[(i, j)] = v;
+                    w.x[(i, j + 1)] = v;
+                }
+            }
+            cholesky_solve_columns(&w.l, &mut w.x);
+            for i in 0..n {
+                out.a[i] = w.x[(i, 0)];
+                for j in 0..n {
+                    w.gm[(i, j)] = w.x[(i, j + 1)];
+                }
+            }
+            w.solved = true;
+        }
+        out.tau_s.copy_from(&w.tau_s);
+        out.g.copy_from(&w.gm);
+        Ok(())
+    }
+}
+
+/// The storage of the field evaluations of a run ([`ClosedLoop::affine_into`],
+/// [`Affine::equivalent_into`]): the model outputs, the Cholesky factors of the inertia
+/// matrices and the joint equivalent-control system, allocated once for `n` degrees of
+/// freedom.
+#[derive(Debug, Clone)]
+pub struct FieldWork {
+    m: DMatrix<f64>,
+    l: DMatrix<f64>,
+    mh: DMatrix<f64>,
+    lh: DMatrix<f64>,
+    c: DMatrix<f64>,
+    ch: DMatrix<f64>,
+    g: DVector<f64>,
+    gh: DVector<f64>,
+    f: DVector<f64>,
+    fh: DVector<f64>,
+    d: DVector<f64>,
+    v: DVector<f64>,
+    /// The right-hand sides `[force | tau_s]`, then `[a | G]`.
+    x: DMatrix<f64>,
+    /// The closed loop the cached values below belong to (its address).
+    key: Option<usize>,
+    /// `l` is the factor of `m_prev` (checked), `lh` of `mh_prev` (checked).
+    factored: bool,
+    factored_nominal: bool,
+    m_prev: DMatrix<f64>,
+    mh_prev: DMatrix<f64>,
+    /// `tau_s` and `gm = M^-1 tau_s` are those of `m_prev`, `mh_prev`.
+    solved: bool,
+    tau_s: DMatrix<f64>,
+    gm: DMatrix<f64>,
+    eq: EquivalentWork,
+}
+
+impl FieldWork {
+    /// Storage for `n` degrees of freedom.
+    pub fn new(n: usize) -> Self {
+        let mat = || DMatrix::zeros(n, n);
+        let vec = || DVector::zeros(n);
+        Self {
+            m: mat(),
+            l: mat(),
+            mh: mat(),
+            lh: mat(),
+            c: mat(),
+            ch: mat(),
+            g: vec(),
+            gh: vec(),
+            f: vec(),
+            fh: vec(),
+            d: vec(),
+            v: vec(),
+            x: DMatrix::zeros(n, n + 1),
+            key: None,
+            factored: false,
+            factored_nominal: false,
+            m_prev: mat(),
+            mh_prev: mat(),
+            solved: false,
+            tau_s: mat(),
+            gm: mat(),
+            eq: EquivalentWork::new(n),
+        }
+    }
+
+    /// The storage of the joint equivalent-control system.
+    pub fn equivalent(&mut self) -> &mut EquivalentWork {
+        &mut self.eq
+    }
+}
+
+/// The storage of [`Affine::equivalent_into`] for at most `n` sliding axes.
+#[derive(Debug, Clone)]
+pub struct EquivalentWork {
+    gss: DMatrix<f64>,
+    rhs: Vec<f64>,
+}
+
+impl EquivalentWork {
+    /// Storage for at most `n` sliding axes.
+    pub fn new(n: usize) -> Self {
+        Self {
+            gss: DMatrix::zeros(n, n),
+            rhs: vec![0.0; n],
+        }
     }
 }
 
 impl Affine {
+    /// The field at `s = 0` of `n` degrees of freedom, all zeros (storage for
+    /// [`ClosedLoop::affine_into`]).
+    pub fn zeros(n: usize) -> Self {
+        let vec = || DVector::zeros(n);
+        Self {
+            a: vec(),
+            g: DMatrix::zeros(n, n),
+            tau0: vec(),
+            tau_s: DMatrix::zeros(n, n),
+            ff: vec(),
+            xd: [vec(), vec(), vec()],
+        }
+    }
+
     /// Relay values with the equivalent control on the sliding set `sliding` (SPEC §2,
     /// jointly): the entries of `s` outside the set are kept, those inside solve
     /// `G_SS s_S = xd''_S - a_S - G_SN s_N` (so that `e2_i' = 0` on every sliding axis).
@@ -245,13 +486,29 @@ impl Affine {
     /// # Errors
     /// [`CoreError::InvalidInput`] named `sliding` when `G_SS` is singular.
     pub fn equivalent(&self, s: &mut DVector<f64>, sliding: &[usize]) -> Result<(), CoreError> {
+        self.equivalent_into(s, sliding, &mut EquivalentWork::new(s.len()))
+    }
+
+    /// [`Affine::equivalent`] with the storage `work` (no allocation): Gaussian elimination
+    /// with partial pivoting of `G_SS`.
+    ///
+    /// # Errors
+    /// As [`Affine::equivalent`].
+    pub fn equivalent_into(
+        &self,
+        s: &mut DVector<f64>,
+        sliding: &[usize],
+        work: &mut EquivalentWork,
+    ) -> Result<(), CoreError> {
         let k = sliding.len();
         if k == 0 {
             return Ok(());
         }
         let n = s.len();
-        let mut gss = DMatrix::zeros(k, k);
-        let mut rhs = DVector::zeros(k);
+        if work.gss.nrows() < k || work.rhs.len() < k {
+            *work = EquivalentWork::new(k.max(n));
+        }
+        let (gss, rhs) = (&mut work.gss, &mut work.rhs);
         for (r, &i) in sliding.iter().enumerate() {
             let mut v = self.xd[2][i] - self.a[i];
             for j in 0..n {
@@ -264,18 +521,30 @@ impl Affine {
                 gss[(r, cidx)] = self.g[(i, j)];
             }
         }
-        let sol = gss.lu().solve(&rhs).ok_or_else(|| {
-            CoreError::input(
+        if !solve_in_place(gss, &mut rhs[..k], k) {
+            return Err(CoreError::input(
                 "sliding",
                 format!(
                     "the equivalent control is undefined: G_SS is singular on axes {sliding:?}"
                 ),
-            )
-        })?;
+            ));
+        }
         for (r, &i) in sliding.iter().enumerate() {
-            s[i] = sol[r];
+            s[i] = rhs[r];
         }
         Ok(())
+    }
+
+    /// `q'' = a + G s` into `out` (`n` entries).
+    pub fn acceleration_into(&self, s: &DVector<f64>, out: &mut [f64]) {
+        let n = s.len();
+        for (i, o) in out.iter_mut().enumerate().take(n) {
+            let mut gs = 0.0;
+            for j in 0..n {
+                gs += self.g[(i, j)] * s[j];
+            }
+            *o = self.a[i] + gs;
+        }
     }
 
     /// `q'' = a + G s`.
@@ -293,4 +562,53 @@ impl Affine {
     pub fn torque(&self, s: &DVector<f64>) -> DVector<f64> {
         &self.tau0 + &self.tau_s * s
     }
+}
+
+/// Solves the leading `k x k` system `a x = b` in place (`b` becomes `x`) by Gaussian
+/// elimination with partial pivoting, in the order of operations of `nalgebra`'s LU (the
+/// multipliers by the pivot's reciprocal, the triangular solves column by column); `false`
+/// when a pivot is zero (singular).
+fn solve_in_place(a: &mut DMatrix<f64>, b: &mut [f64], k: usize) -> bool {
+    for c in 0..k {
+        let mut p = c;
+        for r in c + 1..k {
+            if a[(r, c)].abs() > a[(p, c)].abs() {
+                p = r;
+            }
+        }
+        if a[(p, c)] == 0.0 {
+            return false;
+        }
+        if p != c {
+            for j in 0..k {
+                a.swap((p, j), (c, j));
+            }
+            b.swap(p, c);
+        }
+        let inv = 1.0 / a[(c, c)];
+        for r in c + 1..k {
+            a[(r, c)] *= inv;
+        }
+        for j in c + 1..k {
+            let u = a[(c, j)];
+            for r in c + 1..k {
+                a[(r, j)] -= u * a[(r, c)];
+            }
+        }
+    }
+    // Unit lower triangle, then the upper one, column by column.
+    for c in 0..k {
+        let x = b[c];
+        for r in c + 1..k {
+            b[r] -= x * a[(r, c)];
+        }
+    }
+    for c in (0..k).rev() {
+        let x = b[c] / a[(c, c)];
+        b[c] = x;
+        for r in 0..c {
+            b[r] -= x * a[(r, c)];
+        }
+    }
+    true
 }

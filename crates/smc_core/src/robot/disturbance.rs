@@ -25,6 +25,17 @@ pub trait Disturbance: Send + Sync {
     fn dof(&self) -> Option<usize> {
         None
     }
+
+    /// [`Disturbance::force`] written into `out` (the closed loop's storage). The default
+    /// moves the result of [`Disturbance::force`] into `out` (whatever its length: the caller
+    /// checks it); [`PerAxis`] writes in place without allocating.
+    ///
+    /// # Errors
+    /// As [`Disturbance::force`].
+    fn force_into(&self, t: f64, out: &mut DVector<f64>) -> Result<(), CoreError> {
+        *out = self.force(t)?;
+        Ok(())
+    }
 }
 
 /// One coordinate's profile.
@@ -154,6 +165,16 @@ impl Disturbance for PerAxis {
 
     fn dof(&self) -> Option<usize> {
         Some(self.0.len())
+    }
+
+    fn force_into(&self, t: f64, out: &mut DVector<f64>) -> Result<(), CoreError> {
+        if out.len() != self.0.len() {
+            *out = DVector::zeros(self.0.len());
+        }
+        for (o, p) in out.iter_mut().zip(&self.0) {
+            *o = p.value(t);
+        }
+        Ok(())
     }
 }
 

@@ -69,6 +69,14 @@ pub struct Workspace {
     e3: DVector<f64>,
     scale: DVector<f64>,
     dense: Dense,
+    /// Components `quadrature..` are quadratures `z' = q(t, y)` (see
+    /// [`Workspace::set_quadratures`]).
+    quadrature: usize,
+    /// The `n` of the error norm (the components that count, see
+    /// [`Workspace::set_quadratures`]).
+    norm_dim: usize,
+    /// The relative tolerance of the quadratures (at least `rtol`).
+    quadrature_rtol: f64,
 }
 
 impl Workspace {
@@ -98,7 +106,27 @@ impl Workspace {
                 y_old: z(),
                 coeffs: (0..terms).map(|_| z()).collect(),
             },
+            quadrature: n,
+            norm_dim: n,
+            quadrature_rtol: 0.0,
         }
+    }
+
+    /// Declares the components `from..` quadratures (their field does not depend on the state
+    /// and they start every step at 0) of which `active` are not identically 0: their error
+    /// scale is `atol + max(rtol, rtol_q) max(|h|, |z|, |z_new|)` (the integrand resolved to
+    /// `max(rtol, rtol_q)` absolutely), and the error norm's `n` is `from + active` (so that a
+    /// quadrature of 0 leaves the norm of the state unchanged; with `active = 0` the
+    /// quadratures are not error-controlled). Defaults: none.
+    pub fn set_quadratures(&mut self, from: usize, active: usize, rtol_q: f64) {
+        self.quadrature = from;
+        self.norm_dim = from + active;
+        self.quadrature_rtol = rtol_q;
+    }
+
+    /// The field at the start of the last step (`K_0`).
+    pub fn f_old(&self) -> &DVector<f64> {
+        &self.k[0]
     }
 
     /// One DOP853 step of size `h` from `(t, y)` with `f0 = f(t, y)` and tolerances
@@ -109,7 +137,7 @@ impl Workspace {
     /// Whatever the right-hand side returns.
     pub fn step<E>(
         &mut self,
-        f: &mut impl FnMut(f64, &DVector<f64>) -> Result<DVector<f64>, E>,
+        f: &mut impl FnMut(f64, &DVector<f64>, &mut DVector<f64>) -> Result<(), E>,
         t: f64,
         y: &DVector<f64>,
         f0: &DVector<f64>,
@@ -120,13 +148,18 @@ impl Workspace {
         self.k[0].copy_from(f0);
         for s in 1..N_STAGES {
             combine_into(&mut self.ys, y, h, &A[s][..s], &self.k[..s]);
-            self.k[s] = f(t + C[s] * h, &self.ys)?;
+            f(t + C[s] * h, &self.ys, &mut self.k[s])?;
         }
         combine_into(&mut self.y_new, y, h, &B, &self.k[..N_STAGES]);
-        self.k[N_STAGES] = f(t + h, &self.y_new)?;
+        f(t + h, &self.y_new, &mut self.k[N_STAGES])?;
         let n = y.len();
         for i in 0..n {
-            self.scale[i] = atol + rtol * y[i].abs().max(self.y_new[i].abs());
+            let size = y[i].abs().max(self.y_new[i].abs());
+            self.scale[i] = if i >= self.quadrature {
+                atol + self.quadrature_rtol.max(rtol) * size.max(h.abs())
+            } else {
+                atol + rtol * size
+            };
         }
         let e3w = e3();
         self.e5.fill(0.0);
@@ -137,11 +170,19 @@ impl Workspace {
         }
         self.e5.component_div_assign(&self.scale);
         self.e3.component_div_assign(&self.scale);
-        let (n5, n3) = (self.e5.norm_squared(), self.e3.norm_squared());
+        let counted = if self.norm_dim > self.quadrature {
+            n
+        } else {
+            self.quadrature.min(n)
+        };
+        let (n5, n3) = (
+            self.e5.rows(0, counted).norm_squared(),
+            self.e3.rows(0, counted).norm_squared(),
+        );
         Ok(if n5 == 0.0 && n3 == 0.0 {
             0.0
         } else {
-            h.abs() * n5 / ((n5 + 0.01 * n3) * n as f64).sqrt()
+            h.abs() * n5 / ((n5 + 0.01 * n3) * self.norm_dim.min(n).max(1) as f64).sqrt()
         })
     }
 
@@ -169,14 +210,14 @@ impl Workspace {
     /// Whatever the right-hand side returns.
     pub fn dense<E>(
         &mut self,
-        f: &mut impl FnMut(f64, &DVector<f64>) -> Result<DVector<f64>, E>,
+        f: &mut impl FnMut(f64, &DVector<f64>, &mut DVector<f64>) -> Result<(), E>,
         t_old: f64,
         y_old: &DVector<f64>,
         h: f64,
     ) -> Result<(), E> {
         for s in (N_STAGES + 1)..C.len() {
             combine_into(&mut self.ys, y_old, h, &A[s][..s], &self.k[..s]);
-            self.k[s] = f(t_old + C[s] * h, &self.ys)?;
+            f(t_old + C[s] * h, &self.ys, &mut self.k[s])?;
         }
         let d = &mut self.dense;
         d.t_old = t_old;
@@ -218,21 +259,26 @@ pub fn factor(error: f64, rejected_before: bool) -> f64 {
 ///
 /// # Errors
 /// Whatever the right-hand side returns.
+/// Only the first `dim` components count (the others are quadratures, see
+/// [`Workspace::set_quadratures`]).
 pub fn initial_step<E>(
-    f: &mut impl FnMut(f64, &DVector<f64>) -> Result<DVector<f64>, E>,
+    f: &mut impl FnMut(f64, &DVector<f64>, &mut DVector<f64>) -> Result<(), E>,
     t: f64,
     y: &DVector<f64>,
     f0: &DVector<f64>,
     span: f64,
-    rtol: f64,
-    atol: f64,
+    tol: (f64, f64),
+    dim: usize,
 ) -> Result<f64, E> {
-    if y.is_empty() || span <= 0.0 {
+    let (rtol, atol) = tol;
+    let dim = dim.min(y.len());
+    if dim == 0 || span <= 0.0 {
         return Ok(span.max(0.0));
     }
-    let scale = y.map(|v| atol + v.abs() * rtol);
-    let d0 = rms(&y.component_div(&scale));
-    let d1 = rms(&f0.component_div(&scale));
+    let head = |v: &DVector<f64>| v.rows(0, dim).into_owned();
+    let scale = head(y).map(|v| atol + v.abs() * rtol);
+    let d0 = rms(&head(y).component_div(&scale));
+    let d1 = rms(&head(f0).component_div(&scale));
     let h0 = if d0 < 1e-5 || d1 < 1e-5 {
         1e-6
     } else {
@@ -240,8 +286,9 @@ pub fn initial_step<E>(
     }
     .min(span);
     let y1 = y + f0 * h0;
-    let f1 = f(t + h0, &y1)?;
-    let d2 = rms(&(f1 - f0).component_div(&scale)) / h0;
+    let mut f1 = DVector::zeros(y.len());
+    f(t + h0, &y1, &mut f1)?;
+    let d2 = rms(&head(&(f1 - f0)).component_div(&scale)) / h0;
     let h1 = if d1 <= 1e-15 && d2 <= 1e-15 {
         (h0 * 1e-3).max(1e-6)
     } else {
@@ -343,11 +390,13 @@ mod tests {
     /// `(cos t, -sin t)` after one long step and at interior points.
     #[test]
     fn step_and_dense_output_are_high_order() {
-        let mut f = |_t: f64, y: &DVector<f64>| -> Result<DVector<f64>, Infallible> {
-            Ok(DVector::from_row_slice(&[y[1], -y[0]]))
+        let mut f = |_t: f64, y: &DVector<f64>, out: &mut DVector<f64>| -> Result<(), Infallible> {
+            out.copy_from_slice(&[y[1], -y[0]]);
+            Ok(())
         };
         let y0 = DVector::from_row_slice(&[1.0, 0.0]);
-        let f0 = f(0.0, &y0).unwrap();
+        let mut f0 = DVector::zeros(2);
+        f(0.0, &y0, &mut f0).unwrap();
         let mut ws = Workspace::new(2);
         for h in [0.4, 0.2] {
             let error = ws.step(&mut f, 0.0, &y0, &f0, h, (1e-10, 1e-12)).unwrap();

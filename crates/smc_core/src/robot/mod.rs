@@ -62,7 +62,7 @@ pub mod mismatch;
 pub mod model;
 pub mod run;
 
-pub use control::{Affine, AxisReference, ClosedLoop};
+pub use control::{Affine, AxisReference, ClosedLoop, EquivalentWork, FieldWork};
 pub use disturbance::{Disturbance, PerAxis, Profile};
 pub use integrator::{
     DEFAULT_REST_FRACTION, Event as RobotEvent, Kind, Options as RobotOptions, Run, Sample,
@@ -73,5 +73,7 @@ pub use mismatch::{
     EXAMPLE8_T_END, EXAMPLE8_TARGETS, EquivalentAxis, Theorem5Violation, equivalent_axes,
     example8_axes, example8_robot, theorem5_violations,
 };
-pub use model::{CartesianRobot, Model, Torsional, TwoLinkArm, check_inertia};
+pub use model::{
+    CartesianRobot, Model, Torsional, TwoLinkArm, check_inertia, check_inertia_into, cholesky_solve,
+};
 pub use run::{Columns, ROBOT_MODES, Table, check_memory, event_bytes, sample_bytes};

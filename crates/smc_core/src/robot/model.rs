@@ -35,6 +35,63 @@ pub trait Model: Send + Sync {
     fn friction(&self, dq: &DVector<f64>) -> Result<DVector<f64>, CoreError> {
         Ok(DVector::zeros(dq.len()))
     }
+
+    /// [`Model::inertia`] written into `out` (the closed loop's storage, reused by every
+    /// evaluation of a run). The default calls [`Model::inertia`] and moves its result into
+    /// `out` (whatever its shape: the caller checks it); the built-in models override it to
+    /// write in place without allocating.
+    ///
+    /// # Errors
+    /// As [`Model::inertia`].
+    fn inertia_into(&self, q: &DVector<f64>, out: &mut DMatrix<f64>) -> Result<(), CoreError> {
+        *out = self.inertia(q)?;
+        Ok(())
+    }
+    /// [`Model::coriolis`] written into `out` (as [`Model::inertia_into`]).
+    ///
+    /// # Errors
+    /// As [`Model::coriolis`].
+    fn coriolis_into(
+        &self,
+        q: &DVector<f64>,
+        dq: &DVector<f64>,
+        out: &mut DMatrix<f64>,
+    ) -> Result<(), CoreError> {
+        *out = self.coriolis(q, dq)?;
+        Ok(())
+    }
+    /// [`Model::gravity`] written into `out` (as [`Model::inertia_into`]).
+    ///
+    /// # Errors
+    /// As [`Model::gravity`].
+    fn gravity_into(&self, q: &DVector<f64>, out: &mut DVector<f64>) -> Result<(), CoreError> {
+        *out = self.gravity(q)?;
+        Ok(())
+    }
+    /// [`Model::friction`] written into `out` (as [`Model::inertia_into`]).
+    ///
+    /// # Errors
+    /// As [`Model::friction`].
+    fn friction_into(&self, dq: &DVector<f64>, out: &mut DVector<f64>) -> Result<(), CoreError> {
+        *out = self.friction(dq)?;
+        Ok(())
+    }
+}
+
+/// `out` as an `(n, n)` matrix (reallocated only when its shape differs).
+fn shaped(out: &mut DMatrix<f64>, n: usize) -> &mut DMatrix<f64> {
+    if out.shape() != (n, n) {
+        *out = DMatrix::zeros(n, n);
+    }
+    out
+}
+
+/// `out` as an `(n,)` vector (reallocated only when its length differs).
+fn sized(out: &mut DVector<f64>, n: usize) -> &mut DVector<f64> {
+    if out.len() != n {
+        *out = DVector::zeros(n);
+    }
+    out
 }
 
 fn positive(name: &'static str, value: f64) -> Result<f64, CoreError> {
@@ -69,6 +126,12 @@ pub fn check_inertia(
     n: usize,
     q: &DVector<f64>,
 ) -> Result<nalgebra::Cholesky<f64, nalgebra::Dyn>, CoreError> {
+    check_inertia_entries(&m, n, q)?;
+    m.cholesky().ok_or_else(|| not_positive_definite(q))
+}
+
+/// The checks of [`check_inertia`] before the factorization: shape, finite, symmetric.
+fn check_inertia_entries(m: &DMatrix<f64>, n: usize, q: &DVector<f64>) -> Result<(), CoreError> {
     let at = || format!("at q = {:?}", q.as_slice());
     if m.shape() != (n, n) {
         return Err(CoreError::input(
@@ -93,15 +156,97 @@ pub fn check_inertia(
             format!("M(q) must be symmetric {}", at()),
         ));
     }
-    m.cholesky().ok_or_else(|| {
-        CoreError::input(
-            "inertia",
-            format!(
-                "M(q) must be positive definite (its Cholesky factorization fails) {}",
-                at()
-            ),
-        )
-    })
+    Ok(())
+}
+
+fn not_positive_definite(q: &DVector<f64>) -> CoreError {
+    CoreError::input(
+        "inertia",
+        format!(
+            "M(q) must be positive definite (its Cholesky factorization fails) at q = {:?}",
+            q.as_slice()
+        ),
+    )
+}
+
+/// [`check_inertia`] without allocating: checks `m` and writes its Cholesky factor `L`
+/// (`M = L L^T`) into the lower triangle of `factor` (same shape as `m`, its upper triangle
+/// left as it was), for [`cholesky_solve`].
+///
+/// # Errors
+/// As [`check_inertia`].
+pub fn check_inertia_into(
+    m: &DMatrix<f64>,
+    n: usize,
+    q: &DVector<f64>,
+    factor: &mut DMatrix<f64>,
+) -> Result<(), CoreError> {
+    check_inertia_entries(m, n, q)?;
+    let l = shaped(factor, n);
+    for j in 0..n {
+        let mut d = m[(j, j)];
+        for k in 0..j {
+            d -= l[(j, k)] * l[(j, k)];
+        }
+        if d.is_nan() || d <= 0.0 {
+            return Err(not_positive_definite(q));
+        }
+        let d = d.sqrt();
+        l[(j, j)] = d;
+        for i in j + 1..n {
+            let mut v = m[(i, j)];
+            for k in 0..j {
+                v -= l[(i, k)] * l[(j, k)];
+            }
+            l[(i, j)] = v / d;
+        }
+    }
+    Ok(())
+}
+
+/// [`cholesky_solve`] of every column of `x` at once (each column the same operations, the
+/// columns interleaved so that their divisions overlap).
+pub fn cholesky_solve_columns(l: &DMatrix<f64>, x: &mut DMatrix<f64>) {
+    let (n, m) = x.shape();
+    for i in 0..n {
+        let d = l[(i, i)];
+        for c in 0..m {
+            let mut v = x[(i, c)];
+            for k in 0..i {
+                v -= l[(i, k)] * x[(k, c)];
+            }
+            x[(i, c)] = v / d;
+        }
+    }
+    for i in (0..n).rev() {
+        let d = l[(i, i)];
+        for c in 0..m {
+            let mut dot = 0.0;
+            for k in i + 1..n {
+                dot += l[(k, i)] * x[(k, c)];
+            }
+            x[(i, c)] = (x[(i, c)] - dot) / d;
+        }
+    }
+}
+
+/// Solves `L L^T x = b` in place (`b` becomes `x`) with the factor of [`check_inertia_into`].
+pub fn cholesky_solve(l: &DMatrix<f64>, b: &mut [f64]) {
+    let n = b.len();
+    for i in 0..n {
+        let mut v = b[i];
+        for k in 0..i {
+            v -= l[(i, k)] * b[k];
+        }
+        b[i] = v / l[(i, i)];
+    }
+    for i in (0..n).rev() {
+        let mut dot = 0.0;
+        for k in i + 1..n {
+            dot += l[(k, i)] * b[k];
+        }
+        b[i] = (b[i] - dot) / l[(i, i)];
+    }
 }
 
 /// The 3-DOF Cartesian robot of the paper's eq. (31), z vertical:
@@ -158,6 +303,31 @@ impl Model for CartesianRobot {
     }
     fn gravity(&self, _q: &DVector<f64>) -> Result<DVector<f64>, CoreError> {
         Ok(DVector::from_row_slice(&[0.0, 0.0, self.weight()]))
+    }
+    fn inertia_into(&self, _q: &DVector<f64>, out: &mut DMatrix<f64>) -> Result<(), CoreError> {
+        let out = shaped(out, 3);
+        out.fill(0.0);
+        for (i, m) in self.effective_masses().into_iter().enumerate() {
+            out[(i, i)] = m;
+        }
+        Ok(())
+    }
+    fn coriolis_into(
+        &self,
+        _q: &DVector<f64>,
+        _dq: &DVector<f64>,
+        out: &mut DMatrix<f64>,
+    ) -> Result<(), CoreError> {
+        shaped(out, 3).fill(0.0);
+        Ok(())
+    }
+    fn gravity_into(&self, _q: &DVector<f64>, out: &mut DVector<f64>) -> Result<(), CoreError> {
+        sized(out, 3).copy_from_slice(&[0.0, 0.0, self.weight()]);
+        Ok(())
+    }
+    fn friction_into(&self, _dq: &DVector<f64>, out: &mut DVector<f64>) -> Result<(), CoreError> {
+        sized(out, 3).fill(0.0);
+        Ok(())
     }
 }
 
@@ -256,6 +426,40 @@ impl Model for TwoLinkArm {
         let g12 = self.epsilon * self.gq12 * (q[0] + q[1]).cos();
         Ok(DVector::from_row_slice(&[self.gq1 * q[0].cos() + g12, g12]))
     }
+    fn inertia_into(&self, q: &DVector<f64>, out: &mut DMatrix<f64>) -> Result<(), CoreError> {
+        let c2 = q[1].cos();
+        let e = self.epsilon;
+        let off = e * (self.d + self.h * c2);
+        let out = shaped(out, 2);
+        out[(0, 0)] = self.a + 2.0 * e * self.h * c2;
+        out[(0, 1)] = off;
+        out[(1, 0)] = off;
+        out[(1, 1)] = self.d;
+        Ok(())
+    }
+    fn coriolis_into(
+        &self,
+        q: &DVector<f64>,
+        dq: &DVector<f64>,
+        out: &mut DMatrix<f64>,
+    ) -> Result<(), CoreError> {
+        let k = self.epsilon * self.h * q[1].sin();
+        let out = shaped(out, 2);
+        out[(0, 0)] = -k * dq[1];
+        out[(0, 1)] = -k * (dq[0] + dq[1]);
+        out[(1, 0)] = k * dq[0];
+        out[(1, 1)] = 0.0;
+        Ok(())
+    }
+    fn gravity_into(&self, q: &DVector<f64>, out: &mut DVector<f64>) -> Result<(), CoreError> {
+        let g12 = self.epsilon * self.gq12 * (q[0] + q[1]).cos();
+        sized(out, 2).copy_from_slice(&[self.gq1 * q[0].cos() + g12, g12]);
+        Ok(())
+    }
+    fn friction_into(&self, _dq: &DVector<f64>, out: &mut DVector<f64>) -> Result<(), CoreError> {
+        sized(out, 2).fill(0.0);
+        Ok(())
+    }
 }
 
 /// The torsional plant of SPEC §5 Example 9 (1 DOF): `J q'' + b^ q' = tau`, i.e. `M = [J]`,
@@ -307,6 +511,27 @@ impl Model for Torsional {
     }
     fn friction(&self, dq: &DVector<f64>) -> Result<DVector<f64>, CoreError> {
         Ok(dq * self.damping)
+    }
+    fn inertia_into(&self, _q: &DVector<f64>, out: &mut DMatrix<f64>) -> Result<(), CoreError> {
+        shaped(out, 1)[(0, 0)] = self.inertia;
+        Ok(())
+    }
+    fn coriolis_into(
+        &self,
+        _q: &DVector<f64>,
+        _dq: &DVector<f64>,
+        out: &mut DMatrix<f64>,
+    ) -> Result<(), CoreError> {
+        shaped(out, 1)[(0, 0)] = 0.0;
+        Ok(())
+    }
+    fn gravity_into(&self, _q: &DVector<f64>, out: &mut DVector<f64>) -> Result<(), CoreError> {
+        sized(out, 1)[0] = 0.0;
+        Ok(())
+    }
+    fn friction_into(&self, dq: &DVector<f64>, out: &mut DVector<f64>) -> Result<(), CoreError> {
+        sized(out, 1)[0] = dq[0] * self.damping;
+        Ok(())
     }
 }
 

@@ -17,23 +17,39 @@
 //! is found, whatever the step size, up to the rounding of the coefficients. The first
 //! bracket is refined by the Illinois method on the dense output to a few ulps in time.
 //!
-//! The others (`1 -+ s_i` of a sliding axis, whose equivalent control depends on the state
-//! through the model) are sampled on the dense output at [`EVENT_SAMPLES`] equal
-//! sub-intervals and refined the same way on the first sub-interval where one is negative at
-//! its right end. A function already negative at the start of the step crosses there. The
-//! earliest crossing of all is the event.
+//! The others, the bounds `1 -+ s_i` of a sliding axis's equivalent control `s_i` (which
+//! depends on the state and on `t` through the models, the references and the disturbance),
+//! are watched through the quadrature `z_i' = s_i` integrated with the state (restarted at 0
+//! on every step, so its dense output's derivative `z_i'(t)`, a polynomial of degree 6, is a
+//! polynomial approximation of `s_i` built from the step's 15 stage values). The error
+//! control includes `z_i` with the absolute tolerance [`BOUND_TOLERANCE`] on `s_i`: a step
+//! on which `s_i` varies more than its polynomial resolves is rejected and shortened, as for
+//! the state itself. The roots of `1 -+ z_i'` are isolated by the same Bernstein rule, and
+//! each bracket is checked on the equivalent control itself (evaluated on the dense output):
+//! at its ends and, when both lie inside the bounds, at the polynomial's lowest point; a
+//! negative value is refined by the Illinois method. So a brief exit between any fixed set
+//! of samples (the eight points per step of the past) is found, to the resolution of the
+//! integrator: an exit that the field's stage values do not see on an accepted step (a
+//! feature of the disturbance narrower than the stages' spacing) is missed as the same
+//! feature would be on a free axis's state. A bound already negative at the start of the step
+//! (the field there holds `s_i`) crosses there. The earliest crossing of all is the event.
 
 use super::machine::{Machine, Stop};
 use super::step::Accepted;
 use nalgebra::DVector;
 
-/// Sub-intervals of every accepted step on which the event functions that are not affine in
-/// the state are sampled.
-pub(super) const EVENT_SAMPLES: usize = 8;
+/// Sub-intervals of a step on which the bounds of the equivalent control were sampled before
+/// (the tests show cases that this sampling misses).
+#[cfg(test)]
+const EVENT_SAMPLES: usize = 8;
 
 /// Depth of the midpoint subdivision of the root isolation: sub-intervals of `2^-52` of a step
 /// are below the resolution of time.
 const MAX_DEPTH: u32 = 52;
+
+/// The accuracy to which the error control resolves the equivalent control of a sliding axis
+/// (through the quadrature `z_i' = s_i`, absolutely: the bounds are at `+-1`).
+pub(super) const BOUND_TOLERANCE: f64 = 1e-6;
 
 /// Bernstein coefficients of a polynomial of degree 7 on a sub-interval.
 type Bernstein = [f64; 8];
@@ -47,20 +63,18 @@ pub(super) struct Found {
     pub(super) function: usize,
 }
 
-/// The first event on `step`, which starts from `y0` (the state at `step.t0`), or `None`.
+/// The first event on `step`, or `None`.
 ///
 /// # Errors
 /// The field or a model failing on the dense output.
 pub(super) fn locate(
     m: &Machine<'_, '_>,
-    y0: &DVector<f64>,
     step: &Accepted,
+    lw: &mut LocateWork,
 ) -> Result<Option<Found>, Stop> {
     let mut found: Option<Found> = None;
-    let mut nonlinear = false;
     for j in 0..m.functions.len() {
         let Some((k, c, b)) = m.linear(j) else {
-            nonlinear = true;
             continue;
         };
         let phi = |s: f64| b * (c + step.component(k, s));
@@ -68,7 +82,10 @@ pub(super) fn locate(
             Some(step.t0)
         } else {
             let g = step.dense().bernstein(k).map(|v| b * (c + v));
-            first_crossing(&phi, (step.t0, step.h, step.t1), g)
+            // A crossing at or after the earliest one found cannot be the event: its bracket
+            // is not refined.
+            let limit = found.map_or(f64::INFINITY, |f| f.t);
+            first_crossing(&phi, (step.t0, step.h, step.t1), g, limit)
         };
         if let Some(t) = t
             && found.is_none_or(|f| t < f.t)
@@ -76,8 +93,8 @@ pub(super) fn locate(
             found = Some(Found { t, function: j });
         }
     }
-    if nonlinear {
-        sampled(m, y0, step, &mut found)?;
+    if m.sliding_count() > 0 {
+        bounds(m, step, &mut found, lw)?;
     }
     Ok(found)
 }
@@ -85,13 +102,22 @@ pub(super) fn locate(
 /// The first crossing from `>= 0` to `< 0` of `phi` (an event function affine in one state
 /// component, on the dense output) on the step `span = (t0, h, t1)` (`x = (s - t0)/h`, `x = 1`
 /// at `t1`), from the Bernstein coefficients `g` of the same polynomial on the whole step:
-/// the right end of the final Illinois bracket.
-fn first_crossing(phi: &impl Fn(f64) -> f64, span: (f64, f64, f64), g: Bernstein) -> Option<f64> {
+/// the right end of the final Illinois bracket; `None` also when the first bracket starts at
+/// or after `limit` (an earlier crossing of another function is known).
+fn first_crossing(
+    phi: &impl Fn(f64) -> f64,
+    span: (f64, f64, f64),
+    g: Bernstein,
+    limit: f64,
+) -> Option<f64> {
     let (t0, h, t1) = span;
     let time = |x: f64| if x >= 1.0 { t1 } else { t0 + x * h };
     let mut result = None;
     isolate(g, 0.0, 1.0, 0, &mut |xa, xb| {
         let (ta, tb) = (time(xa), time(xb));
+        if ta >= limit {
+            return true;
+        }
         let fa = phi(ta);
         if fa < 0.0 {
             result = Some(ta);
@@ -166,54 +192,146 @@ fn split(g: &Bernstein) -> (Bernstein, Bernstein) {
     (left, right)
 }
 
-/// The functions that are not affine in the state, sampled on the step at [`EVENT_SAMPLES`]
-/// points up to the earliest crossing already `found`; `found` becomes the earliest of both.
-fn sampled(
+/// The storage of the event search of a run, allocated once for `n` axes.
+pub(super) struct LocateWork {
+    /// A state on the dense output.
+    y: DVector<f64>,
+}
+
+impl LocateWork {
+    pub(super) fn new(n: usize) -> Self {
+        Self {
+            y: DVector::zeros(3 * n),
+        }
+    }
+}
+
+/// The Bernstein coefficients of `1 + c z'(x)/h` on `x in [0, 1]` (degree 6, elevated to 7)
+/// from those `b` of the quadrature `z` (degree 7): `z'(x) = 7 sum_k (b_(k+1) - b_k)
+/// C(6, k) x^k (1-x)^(6-k)`, and the elevation `e_k = (k/7) d_(k-1) + (1 - k/7) d_k`.
+fn bound_bernstein(b: &Bernstein, c: f64, h: f64) -> Bernstein {
+    let mut d = [0.0; 7];
+    for (k, dk) in d.iter_mut().enumerate() {
+        *dk = 1.0 + c * (7.0 * (b[k + 1] - b[k]) / h);
+    }
+    let mut e = [0.0; 8];
+    e[0] = d[0];
+    e[7] = d[6];
+    for k in 1..7 {
+        let w = k as f64 / 7.0;
+        e[k] = w * d[k - 1] + (1.0 - w) * d[k];
+    }
+    e
+}
+
+/// The bounds `1 -+ s_i` of the sliding axes' equivalent controls on the step: negative at
+/// its start (the field there, `K_0`, holds `s_i`), or a crossing found on the derivative of
+/// the quadrature `z_i' = s_i` (a polynomial of degree 6 that the error control makes
+/// approximate `s_i` to `rtol`) by the Bernstein rule, and located on the equivalent control
+/// itself (evaluated on the dense output) by the Illinois method; `found` becomes the
+/// earliest of both.
+fn bounds(
     m: &Machine<'_, '_>,
-    y0: &DVector<f64>,
     step: &Accepted,
     found: &mut Option<Found>,
+    lw: &mut LocateWork,
 ) -> Result<(), Stop> {
-    let watched: Vec<usize> = (0..m.functions.len())
-        .filter(|&j| m.linear(j).is_none())
-        .collect();
-    let mut y = DVector::zeros(y0.len());
-    let mut ta = step.t0;
-    let mut ga = m.events(step.t0, y0)?;
-    for k in 1..=EVENT_SAMPLES {
-        if found.is_some_and(|f| f.t <= ta) {
-            break;
-        }
-        let tb = if k == EVENT_SAMPLES {
-            step.t1
-        } else {
-            step.t0 + step.h * (k as f64) / (EVENT_SAMPLES as f64)
+    let n = m.dof();
+    let y = &mut lw.y;
+    for j in 0..m.functions.len() {
+        let Some((i, c)) = m.bound(j) else {
+            continue;
         };
-        step.state_into(tb, &mut y);
-        let gb = m.events(step.field_time(tb), &y)?;
-        let mut hit = false;
-        for &j in watched.iter().filter(|&&j| gb[j] < 0.0) {
-            hit = true;
-            let t = if ga[j] < 0.0 {
-                ta
-            } else {
-                let mut phi = |s: f64| -> Result<f64, Stop> {
-                    step.state_into(s, &mut y);
-                    Ok(m.events(step.field_time(s), &y)?[j])
-                };
-                illinois(&mut phi, ta, ga[j], tb, gb[j])?
-            };
-            if found.is_none_or(|f| t < f.t) {
-                *found = Some(Found { t, function: j });
+        let limit = found.map_or(f64::INFINITY, |f| f.t);
+        if 1.0 + c * step.start_field()[2 * n + i] < 0.0 {
+            if step.t0 < limit {
+                *found = Some(Found {
+                    t: step.t0,
+                    function: j,
+                });
             }
+            continue;
         }
-        if hit {
-            break;
+        let g = bound_bernstein(&step.dense().bernstein(2 * n + i), c, step.h);
+        let mut one = [0.0];
+        let mut phi = |s: f64| -> Result<f64, Stop> {
+            step.state_into(s, y);
+            m.events_into(step.field_time(s), y, &[j], &mut one)?;
+            Ok(one[0])
+        };
+        if let Some(t) = first_bound_crossing(&mut phi, (step.t0, step.h, step.t1), g, limit)? {
+            *found = Some(Found { t, function: j });
         }
-        ta = tb;
-        ga = gb;
     }
     Ok(())
+}
+
+/// The first crossing from `>= 0` to `< 0` of a bound `phi` (evaluated on the dense output)
+/// on the step `span = (t0, h, t1)`, from the Bernstein coefficients `g` of its polynomial
+/// approximation: on each bracket of the isolation (left to right, up to `limit`), `phi` is
+/// evaluated at its ends and, when both are `>= 0`, at the approximation's smallest value in
+/// it; a negative value brackets a root of `phi`, refined by the Illinois method.
+fn first_bound_crossing(
+    phi: &mut impl FnMut(f64) -> Result<f64, Stop>,
+    span: (f64, f64, f64),
+    g: Bernstein,
+    limit: f64,
+) -> Result<Option<f64>, Stop> {
+    let (t0, h, t1) = span;
+    let time = |x: f64| if x >= 1.0 { t1 } else { t0 + x * h };
+    let mut result: Result<Option<f64>, Stop> = Ok(None);
+    isolate(g, 0.0, 1.0, 0, &mut |xa, xb| {
+        let (ta, tb) = (time(xa), time(xb));
+        if ta >= limit {
+            return true;
+        }
+        let mut attempt = || -> Result<Option<f64>, Stop> {
+            let fa = phi(ta)?;
+            if fa < 0.0 {
+                return Ok(Some(ta));
+            }
+            let fb = phi(tb)?;
+            if fb < 0.0 {
+                return Ok(Some(illinois(phi, ta, fa, tb, fb)?));
+            }
+            // Both ends inside the bounds: the approximation's lowest point in between.
+            let xm = lowest(&g, xa, xb);
+            let tm = time(xm);
+            if tm > ta && tm < tb {
+                let fm = phi(tm)?;
+                if fm < 0.0 {
+                    return Ok(Some(illinois(phi, ta, fa, tm, fm)?));
+                }
+            }
+            Ok(None)
+        };
+        match attempt() {
+            Ok(None) => false,
+            other => {
+                result = other;
+                true
+            }
+        }
+    });
+    result
+}
+
+/// The point of `[xa, xb]` where the polynomial with Bernstein coefficients `g` on `[0, 1]`
+/// is smallest, among 33 equally spaced ones (de Casteljau's evaluation).
+fn lowest(g: &Bernstein, xa: f64, xb: f64) -> f64 {
+    let value = |x: f64| {
+        let mut w = *g;
+        for r in 1..8 {
+            for k in 0..8 - r {
+                w[k] = (1.0 - x) * w[k] + x * w[k + 1];
+            }
+        }
+        w[0]
+    };
+    (0..=32)
+        .map(|k| xa + (xb - xa) * f64::from(k) / 32.0)
+        .min_by(|a, b| value(*a).total_cmp(&value(*b)))
+        .unwrap_or(xa)
 }
 
 /// [`illinois`] of a function that cannot fail.
@@ -294,11 +412,16 @@ mod tests {
                 })
                 .sum::<f64>()
         };
-        let mut f = |t: f64, _y: &DVector<f64>| -> Result<DVector<f64>, std::convert::Infallible> {
-            Ok(DVector::from_element(1, dp(t)))
+        let mut f = |t: f64,
+                     _y: &DVector<f64>,
+                     out: &mut DVector<f64>|
+         -> Result<(), std::convert::Infallible> {
+            out[0] = dp(t);
+            Ok(())
         };
         let y0 = DVector::from_element(1, p(0.0));
-        let f0 = f(0.0, &y0).unwrap();
+        let mut f0 = DVector::zeros(1);
+        f(0.0, &y0, &mut f0).unwrap();
         let mut ws = Workspace::new(1);
         ws.step(&mut f, 0.0, &y0, &f0, 1.0, (1e-10, 1e-12)).unwrap();
         ws.dense(&mut f, 0.0, &y0, 1.0).unwrap();
@@ -321,7 +444,7 @@ mod tests {
         let samples_negative = (0..=EVENT_SAMPLES)
             .filter(|&k| phi(k as f64 / EVENT_SAMPLES as f64) < 0.0)
             .count();
-        let found = first_crossing(&phi, (0.0, 1.0, 1.0), dense.bernstein(0));
+        let found = first_crossing(&phi, (0.0, 1.0, 1.0), dense.bernstein(0), f64::INFINITY);
         if let Some(t) = found {
             assert!(phi(t) < 0.0, "negative past the crossing");
         }
@@ -437,7 +560,7 @@ mod tests {
         let mut st = Stepper::new(&lp, &q0, &dq0, &o).unwrap();
         let (step, found) = loop {
             let step = st.step(5.0).ok().unwrap();
-            if let Some(f) = locate(&st.m, &st.y, &step).ok().unwrap() {
+            if let Some(f) = locate(&st.m, &step, &mut st.lw).ok().unwrap() {
                 break (step, f);
             }
             st.t = step.t1;
@@ -456,5 +579,77 @@ mod tests {
         let g = |s: f64| st.m.events(s, &step.state(s)).ok().unwrap()[found.function];
         assert!(g(found.t) < 0.0);
         assert!(g(found.t - 8.0 * f64::EPSILON * found.t) >= 0.0);
+    }
+
+    /// A smooth force bump `d(t) = A exp(-((t - 1)/w)^2)` on a sliding axis.
+    struct Bump {
+        amplitude: f64,
+        width: f64,
+    }
+
+    impl crate::robot::Disturbance for Bump {
+        fn force(&self, t: f64) -> Result<DVector<f64>, crate::CoreError> {
+            let u = (t - 1.0) / self.width;
+            Ok(DVector::from_element(1, self.amplitude * (-u * u).exp()))
+        }
+    }
+
+    /// A brief slide exit: the axis `(b, alpha, beta) = (0.5, 2, 0.5)` of `q'' = tau + d(t)`
+    /// slides on `e2 = -beta` from `e = (1, -0.5)` with the equivalent control
+    /// `s = (b beta + d(t))/alpha`, which exceeds 1 only while `d > alpha - b beta = 1.75`: a
+    /// bump of height `1.75 (1 + 1e-7)` and width 0.3 s leaves `[-1, 1]` for 1.9e-4 s, from
+    /// `t* = 1 - 0.3 sqrt(ln(1 + 1e-7))`. None of the eight samples of the step holding the
+    /// exit sees it (the search of the past); the bound's polynomial does, and the exit is
+    /// located at `t*` to the accuracy of the state.
+    #[test]
+    fn a_brief_slide_exit_between_the_samples_is_found() {
+        let plant = Torsional::new(1.0, 0.0).unwrap();
+        let axis = Axis::new(0.5, 2.0, 0.5, 0.0).unwrap();
+        let threshold = 2.0 - 0.5 * 0.5;
+        let eps = 1e-7;
+        let bump = Bump {
+            amplitude: threshold * (1.0 + eps),
+            width: 0.3,
+        };
+        let refs: Vec<AxisReference> = vec![Box::new(0.0)];
+        let lp = ClosedLoop::new(&plant, &plant, vec![axis], refs, Some(&bump)).unwrap();
+        let o = Options::new(1.9, 1e-10, 1e-12, 100, 10_000, vec![]).unwrap();
+        let (q0, dq0) = (
+            DVector::from_element(1, 1.0),
+            DVector::from_element(1, -0.5),
+        );
+        let mut st = Stepper::new(&lp, &q0, &dq0, &o).unwrap();
+        assert_eq!(st.m.modes(), vec![crate::Mode::SlidePlus]);
+        let (step, found) = loop {
+            let step = st.step(1.9).ok().unwrap();
+            if let Some(f) = locate(&st.m, &step, &mut st.lw).ok().unwrap() {
+                break (step, f);
+            }
+            st.t = step.t1;
+            st.y.copy_from(step.end_state());
+            st.f0.copy_from(step.end_field());
+            st.ws = step.recycle();
+        };
+        assert_eq!(
+            st.m.functions[found.function],
+            (0, super::super::machine::Which::Upper)
+        );
+        let t_star = 1.0 - 0.3 * (1.0 + eps).ln().sqrt();
+        assert!((found.t - t_star).abs() < 1e-9, "{} vs {t_star}", found.t);
+        let phi = |s: f64| {
+            st.m.events(step.field_time(s), &step.state(s))
+                .ok()
+                .unwrap()[found.function]
+        };
+        assert!(phi(found.t) < 0.0 && phi(found.t - 1e-7) >= 0.0);
+        let missed = (0..=EVENT_SAMPLES).all(|k| {
+            let s = step.t0 + step.h * k as f64 / EVENT_SAMPLES as f64;
+            phi(s.min(step.t1)) >= 0.0
+        });
+        assert!(
+            missed,
+            "the eight samples see the exit on [{}, {}]",
+            step.t0, step.t1
+        );
     }
 }

@@ -3,12 +3,13 @@
 //! of that state, the event functions whose sign changes end it, and the transition each
 //! event makes (module docs of [`super`]).
 
-use super::super::control::{Affine, ClosedLoop};
+use super::super::control::{Affine, ClosedLoop, FieldWork};
 use super::filippov::{Candidate, Outcome, decide};
 use super::{Kind, Sample};
 use crate::error::CoreError;
 use crate::mode::Mode;
 use nalgebra::DVector;
+use std::cell::RefCell;
 
 /// A free axis within `ON_LINE beta` of its sliding line when another axis reaches its own is
 /// taken to reach it at the same instant.
@@ -63,6 +64,28 @@ impl From<CoreError> for Stop {
     }
 }
 
+/// The storage of the field evaluations of a run, allocated once: the absolute state, the
+/// affine field, its model storage and the relay values.
+struct Scratch {
+    q: DVector<f64>,
+    dq: DVector<f64>,
+    af: Affine,
+    work: FieldWork,
+    s: DVector<f64>,
+}
+
+impl Scratch {
+    fn new(n: usize) -> Self {
+        Self {
+            q: DVector::zeros(n),
+            dq: DVector::zeros(n),
+            af: Affine::zeros(n),
+            work: FieldWork::new(n),
+            s: DVector::zeros(n),
+        }
+    }
+}
+
 /// The discrete state of every axis and what derives from it: the sliding set and the event
 /// functions `(axis, which)` watched on the current segment.
 pub(super) struct Machine<'l, 'a> {
@@ -70,9 +93,11 @@ pub(super) struct Machine<'l, 'a> {
     n: usize,
     states: Vec<AxisState>,
     sliding: Vec<usize>,
-    /// The event functions of the current segment, in the order of [`Machine::events`].
+    /// The event functions of the current segment, in the order of [`Machine::events_into`].
     pub(super) functions: Vec<(usize, Which)>,
     rest_fraction: f64,
+    /// The field's storage (the field is evaluated through `&self`).
+    scratch: RefCell<Scratch>,
 }
 
 fn split(y: &DVector<f64>, n: usize) -> (DVector<f64>, DVector<f64>) {
@@ -82,13 +107,15 @@ fn split(y: &DVector<f64>, n: usize) -> (DVector<f64>, DVector<f64>) {
 impl<'l, 'a> Machine<'l, 'a> {
     /// The machine of the axis states `states` (sliding set and event functions built).
     pub(super) fn new(lp: &'l ClosedLoop<'a>, states: Vec<AxisState>, rest_fraction: f64) -> Self {
+        let n = states.len();
         let mut m = Self {
             lp,
-            n: states.len(),
+            n,
             states,
-            sliding: Vec::new(),
-            functions: Vec::new(),
+            sliding: Vec::with_capacity(n),
+            functions: Vec::with_capacity(4 * n),
             rest_fraction,
+            scratch: RefCell::new(Scratch::new(n)),
         };
         m.rebuild();
         m
@@ -125,58 +152,131 @@ impl<'l, 'a> Machine<'l, 'a> {
         }
     }
 
-    /// Relay values (free ones held, sliding ones equivalent) and the affine field.
-    fn relays(&self, t: f64, y: &DVector<f64>) -> Result<(Affine, DVector<f64>), Stop> {
+    /// Relay values (free ones held, sliding ones equivalent) and the affine field into the
+    /// scratch storage (no allocation with the built-in models).
+    fn relays_in(&self, t: f64, y: &DVector<f64>, sc: &mut Scratch) -> Result<(), Stop> {
         if y.iter().any(|v| !v.is_finite()) {
             return Err(Stop::NonFinite);
         }
-        let (q, dq) = self.absolute(t, y);
-        let af = self.lp.affine(t, &q, &dq)?;
-        let mut s = DVector::from_fn(self.n, |i, _| self.states[i].s);
-        af.equivalent(&mut s, &self.sliding)?;
-        Ok((af, s))
+        let n = self.n;
+        let Scratch { q, dq, af, work, s } = sc;
+        self.lp.reference_into(t, &mut af.xd);
+        for i in 0..n {
+            q[i] = y[i] + af.xd[0][i];
+            dq[i] = y[n + i] + af.xd[1][i];
+        }
+        self.lp.affine_at_reference(t, q, dq, work, af)?;
+        for (i, st) in self.states.iter().enumerate() {
+            s[i] = st.s;
+        }
+        af.equivalent_into(s, &self.sliding, work.equivalent())?;
+        Ok(())
+    }
+
+    /// Relay values (free ones held, sliding ones equivalent) and the affine field.
+    fn relays(&self, t: f64, y: &DVector<f64>) -> Result<(Affine, DVector<f64>), Stop> {
+        let mut sc = self.scratch.borrow_mut();
+        self.relays_in(t, y, &mut sc)?;
+        Ok((sc.af.clone(), sc.s.clone()))
+    }
+
+    /// The field `y' = (e2, e2')` at `(t, y)` into `out` (no allocation with the built-in
+    /// models).
+    pub(super) fn rhs_into(
+        &self,
+        t: f64,
+        y: &DVector<f64>,
+        out: &mut DVector<f64>,
+    ) -> Result<(), Stop> {
+        let mut guard = self.scratch.borrow_mut();
+        let sc = &mut *guard;
+        self.relays_in(t, y, sc)?;
+        let n = self.n;
+        let (af, s) = (&sc.af, &sc.s);
+        for i in 0..n {
+            let mut gs = 0.0;
+            for j in 0..n {
+                gs += af.g[(i, j)] * s[j];
+            }
+            let dde = af.a[i] + gs - af.xd[2][i];
+            if !dde.is_finite() {
+                return Err(Stop::NonFinite);
+            }
+            out[i] = y[n + i];
+            out[n + i] = dde;
+            // The quadrature of the equivalent control (0 on a free axis).
+            out[2 * n + i] = if self.states[i].sliding() { s[i] } else { 0.0 };
+        }
+        Ok(())
     }
 
     pub(super) fn rhs(&self, t: f64, y: &DVector<f64>) -> Result<DVector<f64>, Stop> {
-        let (af, s) = self.relays(t, y)?;
-        let dde = af.acceleration(&s) - &af.xd[2];
-        if dde.iter().any(|v| !v.is_finite()) {
-            return Err(Stop::NonFinite);
-        }
-        let mut out = DVector::zeros(2 * self.n);
-        out.rows_mut(0, self.n).copy_from(&y.rows(self.n, self.n));
-        out.rows_mut(self.n, self.n).copy_from(&dde);
+        let mut out = DVector::zeros(3 * self.n);
+        self.rhs_into(t, y, &mut out)?;
         Ok(out)
     }
 
     /// Values of the event functions at `(t, y)` (module docs).
+    #[cfg(test)]
     pub(super) fn events(&self, t: f64, y: &DVector<f64>) -> Result<Vec<f64>, Stop> {
-        let s = if self.sliding.is_empty() {
-            None
-        } else {
-            Some(self.relays(t, y)?.1)
-        };
-        let axes = self.lp.axes();
-        Ok(self
-            .functions
+        let mut out = vec![0.0; self.functions.len()];
+        let all: Vec<usize> = (0..self.functions.len()).collect();
+        self.events_into(t, y, &all, &mut out)?;
+        Ok(out)
+    }
+
+    /// Values of the event functions `which` (indices into [`Machine::functions`]) at
+    /// `(t, y)` into `out[..which.len()]`; the equivalent control is evaluated only when a
+    /// bound of a sliding axis is asked for.
+    pub(super) fn events_into(
+        &self,
+        t: f64,
+        y: &DVector<f64>,
+        which: &[usize],
+        out: &mut [f64],
+    ) -> Result<(), Stop> {
+        let needs_field = which
             .iter()
-            .map(|&(i, w)| {
-                let st = self.states[i];
-                let (e1, e2) = (y[i], y[self.n + i]);
-                match w {
-                    Which::Cross => st.side * e1,
-                    Which::Sigma => st.s * (axes[i].beta() * st.side + e2),
-                    Which::Upper => 1.0 - s.as_ref().map_or(0.0, |s| s[i]),
-                    Which::Lower => 1.0 + s.as_ref().map_or(0.0, |s| s[i]),
-                }
-            })
-            .collect())
+            .any(|&j| matches!(self.functions[j].1, Which::Upper | Which::Lower));
+        let mut guard = self.scratch.borrow_mut();
+        let sc = &mut *guard;
+        if needs_field && !self.sliding.is_empty() {
+            self.relays_in(t, y, sc)?;
+        }
+        let axes = self.lp.axes();
+        for (o, &j) in out.iter_mut().zip(which) {
+            let (i, w) = self.functions[j];
+            let st = self.states[i];
+            let (e1, e2) = (y[i], y[self.n + i]);
+            *o = match w {
+                Which::Cross => st.side * e1,
+                Which::Sigma => st.s * (axes[i].beta() * st.side + e2),
+                Which::Upper => 1.0 - sc.s[i],
+                Which::Lower => 1.0 + sc.s[i],
+            };
+        }
+        Ok(())
     }
 
     /// Event function `j` as `b (c + y_k)` when it is affine in one state component `y_k`:
-    /// `(k, c, b)`, with the same value as [`Machine::events`] bit for bit (`side_i e1_i`:
+    /// `(k, c, b)`, with the same value as [`Machine::events_into`] bit for bit (`side_i e1_i`:
     /// `(i, 0, side_i)`; `s_i sigma_i`: `(n + i, beta_i side_i, s_i)`); `None` for the bounds
     /// `1 -+ s_i` of a sliding axis's equivalent control.
+    /// Number of sliding axes (`slide+-` and `rest`).
+    pub(super) fn sliding_count(&self) -> usize {
+        self.sliding.len()
+    }
+
+    /// Event function `j` as `1 + c s_i` when it is a bound of a sliding axis's equivalent
+    /// control: `(i, c)` with `c = -1` for `1 - s_i`, `+1` for `1 + s_i`.
+    pub(super) fn bound(&self, j: usize) -> Option<(usize, f64)> {
+        match self.functions[j] {
+            (i, Which::Upper) => Some((i, -1.0)),
+            (i, Which::Lower) => Some((i, 1.0)),
+            _ => None,
+        }
+    }
+
     pub(super) fn linear(&self, j: usize) -> Option<(usize, f64, f64)> {
         let (i, w) = self.functions[j];
         let st = self.states[i];

@@ -11,10 +11,14 @@
 //! each accepted step the roots of the event functions below that are affine in the state
 //! (`side_i e1_i`, `s_i sigma_i`: polynomials of degree 7 on the step) are isolated on the
 //! dense output with a guarantee (Bernstein coefficients, Descartes' rule of signs and
-//! subdivision, so that a grazing or a pair of crossings inside one step is found), the
-//! others (the bounds of a sliding axis's equivalent control) are sampled at eight points,
-//! and the first crossing is refined by the Illinois method on the dense output to a bracket
-//! of a few ulps in time. The integration
+//! subdivision, so that a grazing or a pair of crossings inside one step is found); the
+//! bounds of a sliding axis's equivalent control are isolated the same way on the derivative
+//! of the quadrature `z_i' = s_i` integrated with the state (error-controlled, `locate`) and
+//! checked on the equivalent control itself; the first crossing is refined by the Illinois
+//! method on the dense output to a bracket of a few ulps in time. The field is evaluated
+//! without allocating (the models write into storage allocated once per run,
+//! [`super::control::FieldWork`]), and an inertia matrix equal to the last one keeps its
+//! checks, its Cholesky factor and `G`. The integration
 //! then restarts from the located state with the constraint of the event imposed exactly
 //! (`e1_i = 0` after `switch`, `axis` and `slide_end`; `e2_i = -+beta_i` after `slide_start`).
 //!

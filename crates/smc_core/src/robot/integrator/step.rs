@@ -75,6 +75,11 @@ impl Accepted {
         self.ws.y_new()
     }
 
+    /// The field at `(t0, y0)` (the first stage).
+    pub(super) fn start_field(&self) -> &DVector<f64> {
+        self.ws.f_old()
+    }
+
     /// The field at `(t1, y1)` (the last stage, FSAL).
     pub(super) fn end_field(&self) -> &DVector<f64> {
         self.ws.f_new()
@@ -120,7 +125,7 @@ impl Stepper<'_, '_, '_> {
             let left = clipped && on_breakpoint;
             let m = &self.m;
             match self.ws.step(
-                &mut |tt, yy| m.rhs(left_limit(tt, stop_at, left), yy),
+                &mut |tt, yy, out| m.rhs_into(left_limit(tt, stop_at, left), yy, out),
                 self.t,
                 &self.y,
                 &self.f0,
@@ -154,7 +159,7 @@ impl Stepper<'_, '_, '_> {
         let ends_on_jump = clipped && on_breakpoint;
         let m = &self.m;
         self.ws.dense(
-            &mut |tt, yy| m.rhs(left_limit(tt, stop_at, ends_on_jump), yy),
+            &mut |tt, yy, out| m.rhs_into(left_limit(tt, stop_at, ends_on_jump), yy, out),
             self.t,
             &self.y,
             h_used,

@@ -6,7 +6,7 @@
 use super::super::control::{ClosedLoop, check_vector};
 use super::super::dop853;
 use super::accumulation::{History, time_tolerance};
-use super::locate::{Found, locate};
+use super::locate::{Found, LocateWork, locate};
 use super::machine::{AxisState, Machine, Stop};
 use super::step::{Accepted, ulp};
 use super::{Event, Kind, Options, Run, Sample};
@@ -56,6 +56,8 @@ pub(super) struct Stepper<'o, 'l, 'a> {
     history: History,
     /// The DOP853 storage reused by every step (lent to the step being read).
     pub(super) ws: dop853::Workspace,
+    /// The storage of the event search.
+    pub(super) lw: LocateWork,
 }
 
 /// The error of a field that is not finite at the initial state.
@@ -136,7 +138,9 @@ impl<'o, 'l, 'a> Stepper<'o, 'l, 'a> {
         // The state integrated is the error `(e1, e2) = (q - xd, q' - xd')`: the tolerances
         // then scale with the error, which is what the events depend on (near the target the
         // oscillation has amplitudes far below rtol |q|).
-        let mut y = DVector::zeros(2 * n);
+        // Plus the quadratures `z_i' = s_i` of the sliding axes' equivalent controls
+        // (`super::locate`), restarted at 0 on every step.
+        let mut y = DVector::zeros(3 * n);
         y.rows_mut(0, n).copy_from(&(q0 - &xd[0]));
         y.rows_mut(n, n).copy_from(&(dq0 - &xd[1]));
         let events = vec![Event {
@@ -162,13 +166,13 @@ impl<'o, 'l, 'a> Stepper<'o, 'l, 'a> {
         breakpoints.sort_by(f64::total_cmp);
         let f0 = m.rhs(0.0, &y).map_err(at_start)?;
         let h = dop853::initial_step(
-            &mut |tt, yy| m.rhs(tt, yy),
+            &mut |tt, yy, out| m.rhs_into(tt, yy, out),
             0.0,
             &y,
             &f0,
             t_end,
-            options.rtol,
-            options.atol,
+            (options.rtol, options.atol),
+            2 * n,
         )
         .map_err(at_start)?;
         Ok(Self {
@@ -186,7 +190,8 @@ impl<'o, 'l, 'a> Stepper<'o, 'l, 'a> {
             recorded: 0,
             steps: 0,
             history: History::new(n),
-            ws: dop853::Workspace::new(2 * n),
+            ws: dop853::Workspace::new(3 * n),
+            lw: LocateWork::new(n),
         })
     }
 
@@ -215,8 +220,15 @@ impl<'o, 'l, 'a> Stepper<'o, 'l, 'a> {
             .get(self.next_bp)
             .copied()
             .unwrap_or(self.options.t_end);
+        let n = self.m.dof();
+        self.y.rows_mut(2 * n, n).fill(0.0);
+        self.ws.set_quadratures(
+            2 * n,
+            self.m.sliding_count(),
+            super::locate::BOUND_TOLERANCE,
+        );
         let step = self.step(stop_at)?;
-        let found = locate(&self.m, &self.y, &step)?;
+        let found = locate(&self.m, &step, &mut self.lw)?;
         self.sample_until(found.map_or(step.t1, |f| f.t), &step)?;
         let done = match found {
             Some(event) => self.apply(event, &step),
@@ -258,7 +270,7 @@ impl<'o, 'l, 'a> Stepper<'o, 'l, 'a> {
             self.next_bp += 1;
         }
         if snapped {
-            self.f0 = self.m.rhs(self.t, &self.y)?;
+            self.m.rhs_into(self.t, &self.y, &mut self.f0)?;
         }
         Ok(())
     }
@@ -299,7 +311,7 @@ impl<'o, 'l, 'a> Stepper<'o, 'l, 'a> {
                 None => return Err(Halt::Status(Kind::Unresolved)),
             }
         }
-        self.f0 = self.m.rhs(self.t, &self.y)?;
+        self.m.rhs_into(self.t, &self.y, &mut self.f0)?;
         Ok(())
     }
 
@@ -333,7 +345,7 @@ impl<'o, 'l, 'a> Stepper<'o, 'l, 'a> {
             .get(self.next_bp)
             .is_some_and(|b| *b <= self.t)
         {
-            self.f0 = self.m.rhs(self.t, &self.y)?;
+            self.m.rhs_into(self.t, &self.y, &mut self.f0)?;
         } else {
             self.f0.copy_from(step.end_field());
         }
