@@ -320,8 +320,16 @@ fn robot_simulate<'py>(
     rest_fraction: f64,
     memory_budget: Option<BudgetArg>,
 ) -> PyResult<RobotRun> {
+    // A built-in nominal model with the plant's kind and parameters is the plant itself (a
+    // perfect model): one object, so that the core evaluates it once per field evaluation.
+    let same =
+        plant.2.is_none() && nominal.2.is_none() && plant.0 == nominal.0 && plant.1 == nominal.1;
     let plant = build_model("plant", plant)?;
-    let nominal = build_model("nominal", nominal)?;
+    let nominal = if same {
+        None
+    } else {
+        Some(build_model("nominal", nominal)?)
+    };
     let axes = axes
         .into_iter()
         .map(|(b, alpha, beta)| Axis::new(b, alpha, beta, 0.0))
@@ -332,7 +340,7 @@ fn robot_simulate<'py>(
     let dist = build_disturbance(disturbance)?;
     let lp = ClosedLoop::new(
         plant.as_ref(),
-        nominal.as_ref(),
+        nominal.as_ref().map_or(plant.as_ref(), AsRef::as_ref),
         axes,
         references,
         dist.as_deref(),

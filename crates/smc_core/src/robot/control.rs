@@ -370,8 +370,8 @@ impl<'a> ClosedLoop<'a> {
             }
             w.solved = true;
         }
-        out.tau_s.copy_from(&w.tau_s);
-        out.g.copy_from(&w.gm);
+        out.tau_s.as_mut_slice().copy_from_slice(w.tau_s.as_slice());
+        out.g.as_mut_slice().copy_from_slice(w.gm.as_slice());
         Ok(())
     }
 }
