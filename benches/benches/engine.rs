@@ -101,18 +101,7 @@ fn big_batch(c: &mut Criterion) {
 fn monte_carlo(c: &mut Criterion) {
     let axis = torsional();
     let n = 1_000_000;
-    let mut state = 0x9E37_79B9_7F4A_7C15_u64;
-    let mut uniform = |lo: f64, hi: f64| {
-        state ^= state >> 12;
-        state ^= state << 25;
-        state ^= state >> 27;
-        let u = (state.wrapping_mul(0x2545_F491_4F6C_DD1D) >> 11) as f64 / (1u64 << 53) as f64;
-        lo + (hi - lo) * u
-    };
-    let x1: Vec<f64> = (0..n).map(|_| uniform(-2.0, 2.0)).collect();
-    let x2: Vec<f64> = (0..n).map(|_| uniform(-2.0, 2.0)).collect();
-    let b: Vec<f64> = (0..n).map(|_| axis.b() * uniform(0.8, 1.2)).collect();
-    let alpha: Vec<f64> = (0..n).map(|_| axis.alpha() * uniform(0.8, 1.2)).collect();
+    let [x1, x2, b, alpha] = smc_benches::monte_carlo_columns(n);
     let inputs = BatchInputs {
         b: Column::Values(&b),
         alpha: Column::Values(&alpha),

@@ -43,6 +43,26 @@ pub fn inputs<'a>(axis: &Axis, x1: &'a [f64], x2: &'a [f64]) -> BatchInputs<'a> 
     }
 }
 
+/// The Monte Carlo inputs of the `monte_carlo_1e6` bench: `n` uniform starts in `[-2, 2]^2`
+/// and `+-20%` uniform uncertainty on `b` and `alpha` of the torsional axis, from a fixed
+/// xorshift64* stream (`x1`, `x2`, `b`, `alpha`, in that order).
+pub fn monte_carlo_columns(n: usize) -> [Vec<f64>; 4] {
+    let axis = torsional();
+    let mut state = 0x9E37_79B9_7F4A_7C15_u64;
+    let mut uniform = |lo: f64, hi: f64| {
+        state ^= state >> 12;
+        state ^= state << 25;
+        state ^= state >> 27;
+        let u = (state.wrapping_mul(0x2545_F491_4F6C_DD1D) >> 11) as f64 / (1u64 << 53) as f64;
+        lo + (hi - lo) * u
+    };
+    let x1: Vec<f64> = (0..n).map(|_| uniform(-2.0, 2.0)).collect();
+    let x2: Vec<f64> = (0..n).map(|_| uniform(-2.0, 2.0)).collect();
+    let b: Vec<f64> = (0..n).map(|_| axis.b() * uniform(0.8, 1.2)).collect();
+    let alpha: Vec<f64> = (0..n).map(|_| axis.alpha() * uniform(0.8, 1.2)).collect();
+    [x1, x2, b, alpha]
+}
+
 /// Example 8's per-axis controllers (`smc_core::robot::example8_axes`): `b = (1.3, 2.3, 1.0)`,
 /// `alpha = (1.0, 0.8, 0.6)`, `|beta| = (0.5, 0.3, 0.1)`, `d = 0`.
 pub use smc_core::robot::{EXAMPLE8_T_END, EXAMPLE8_TARGETS, example8_axes};

@@ -312,6 +312,21 @@ pub fn control(axis: &Axis, x: Vector2<f64>, mode: Mode) -> f64 {
 
 /// Seconds into the segment (of duration `tau_e`, ending at `xe`) at which `V_d` first
 /// drops to `thr`, given `V_d(x) > thr >= V_d(xe)`.
+///
+/// On a free segment `sgn(x1) = side` on the open segment, so with `w = b tau`
+///
+/// ```text
+/// f(w)   = V_d - thr = x2²/2 + (alpha side - d) x1 - thr
+/// f'(w)  = x2 (m - b x2)/b,             m = alpha (side - s)
+/// f''(w) = (c - x2)(m - 2 b x2)/b       (x2' = c - x2, x1' = x2/b)
+/// ```
+///
+/// solved by [`level_crossing`] (Halley). In the oscillation (`side = s`, `m = 0`) `f' = -x2²`
+/// vanishes to second order where the velocity crosses 0 (`w0`, the extremum of `x1`), so
+/// near it `f(w) = f(w0) - K (w - w0)³`: the bracket is cut at `w0` (known in closed form,
+/// without an exponential) and the guess is the root of that cubic model through the far end,
+/// `w0 + (we - w0) cbrt(f(w0)/(f(w0) - f(we)))` after `w0` and `w0 - w0 cbrt(-f(w0)/(f(0) -
+/// f(w0)))` before it; elsewhere it is the secant through the ends.
 fn settle_time(
     axis: &Axis,
     x: Vector2<f64>,
@@ -324,8 +339,6 @@ fn settle_time(
     let ve = axis.lyapunov(xe) - thr;
     match mode {
         Mode::SigmaPlus | Mode::SigmaMinus => {
-            // On the open segment sgn(x1) = side, so V_d = x2²/2 + (alpha side - d) x1 and
-            // dV_d/dtau = x2 (-b x2 + alpha (side - s)).
             let s = control_sign(mode);
             let side = side_of(x);
             let b = axis.b();
@@ -335,22 +348,57 @@ fn settle_time(
                 b,
             };
             let k = axis.alpha() * side - axis.d();
+            let m = axis.alpha() * (side - s);
+            let we = b * tau_e;
+            let (lo, hi, anchor, guess) = settle_bracket(axis, &seg, side == s, (v0, ve, thr), we);
+            if lo == hi {
+                return lo / b;
+            }
             let w = level_crossing(
                 |w| {
                     let (x1, x2) = seg.position_velocity(w);
                     (
                         0.5 * x2 * x2 + k * x1 - thr,
-                        x2 * (-b * x2 + axis.alpha() * (side - s)) / b,
+                        x2 * (m - b * x2) / b,
+                        (seg.c - x2) * (m - 2.0 * b * x2) / b,
                     )
                 },
-                v0,
-                ve,
-                b * tau_e,
+                (lo, hi),
+                anchor,
+                guess,
             );
             w / b
         }
         // V_d is affine along a slide, with rate -(alpha - d side) beta.
         _ => (tau_e * v0 / (v0 - ve)).clamp(0.0, tau_e),
+    }
+}
+
+/// The bracket `(lo, hi)` of the settling root on `[0, we]`, the point where `f'` vanishes
+/// (`w0`, or 0) and the guess of [`settle_time`] (`f(0) = v0 > 0 >= f(we) = ve`,
+/// `f = V_d - thr`); `lo == hi` when the root is exactly the extremum `w0`. `oscillating`: `side = s`, so `f'` has a double zero where `x2 = 0`.
+fn settle_bracket(
+    axis: &Axis,
+    seg: &Free,
+    oscillating: bool,
+    (v0, ve, thr): (f64, f64, f64),
+    we: f64,
+) -> (f64, f64, f64, f64) {
+    let secant = (0.0, we, 0.0, we * v0 / (v0 - ve));
+    if !oscillating || seg.x0[1] * seg.c >= 0.0 {
+        return secant;
+    }
+    let w0 = seg.time_to_velocity(0.0);
+    if !(w0 > 0.0 && w0 < we) {
+        return secant;
+    }
+    let f0 = axis.lyapunov(Vector2::new(seg.x1_at_velocity(w0, 0.0), 0.0)) - thr;
+    if f0 > 0.0 {
+        (w0, we, w0, w0 + (we - w0) * (f0 / (f0 - ve)).cbrt())
+    } else if f0 < 0.0 {
+        (0.0, w0, w0, w0 - w0 * (-f0 / (v0 - f0)).cbrt())
+    } else {
+        (w0, w0, w0, w0)
     }
 }
 

@@ -317,13 +317,21 @@ pub fn axis_crossing(seg: &Free, w0: f64, wv: f64, side: f64) -> Crossing {
     }
 }
 
-/// Root of a monotone `f` on `[lo, hi]` (`sign(f(lo)) = sign_lo`), `f` giving
-/// `(value, derivative)`: Newton from `guess` with bisection whenever a step leaves the bracket.
-pub fn newton_bracketed(
-    mut f: impl FnMut(f64) -> (f64, f64),
-    mut lo: f64,
-    mut hi: f64,
-    sign_lo: f64,
+/// First `w` in `[lo, hi]` where the decreasing function `f(w) = V(w) - thr` vanishes, for
+/// `f(lo) > 0 >= f(hi)`; `value` returns `(f, f', f'')` at `w`.
+///
+/// Halley's iteration `w <- w - 2 f f' / (2 f'^2 - f f'')` from `guess`, falling back to
+/// Newton `w - f/f'` and then to bisection whenever a step leaves the current bracket, until
+/// a step or the bracket is below two ulps of `w` (the root to rounding, as plain Newton
+/// gives it, in about three evaluations from a good guess instead of eight from a secant
+/// one). A Halley step `d` leaves an error `K d³`, where `K = O(1/r²)` and `r` is the
+/// distance of `w` to `anchor` (the point where `f'` may vanish, or 0) capped at 1 (the scale
+/// of the exponentials), so a step `|d| <= 1e-6 r` is accepted without evaluating again.
+/// Terminates after `MAX_ITER` steps.
+pub fn level_crossing(
+    mut value: impl FnMut(f64) -> (f64, f64, f64),
+    (mut lo, mut hi): (f64, f64),
+    anchor: f64,
     guess: f64,
 ) -> f64 {
     let mut w = if guess > lo && guess < hi {
@@ -332,18 +340,25 @@ pub fn newton_bracketed(
         0.5 * (lo + hi)
     };
     for _ in 0..MAX_ITER {
-        let (fw, dfw) = f(w);
+        let (fw, d1, d2) = value(w);
         if fw == 0.0 {
             return w;
         }
-        if fw * sign_lo > 0.0 {
+        if fw > 0.0 {
             lo = w;
         } else {
             hi = w;
         }
-        let newton = w - fw / dfw;
-        let next = if newton > lo && newton < hi {
-            newton
+        let halley = -2.0 * fw * d1 / (2.0 * d1 * d1 - fw * d2);
+        let newton = -fw / d1;
+        let inside = |d: f64| w + d > lo && w + d < hi;
+        if inside(halley) && halley.abs() <= HALLEY_DONE * (w - anchor).abs().min(1.0) {
+            return w + halley;
+        }
+        let next = if inside(halley) {
+            w + halley
+        } else if inside(newton) {
+            w + newton
         } else {
             0.5 * (lo + hi)
         };
@@ -354,14 +369,6 @@ pub fn newton_bracketed(
         w = next;
     }
     w
-}
-
-/// First `w` in `[0, we]` where the decreasing function `V(w) - thr` vanishes, for
-/// `V(0) > thr >= V(we)`. `value` returns `(V(w) - thr, dV/dw)`.
-pub fn level_crossing(value: impl FnMut(f64) -> (f64, f64), v0: f64, ve: f64, we: f64) -> f64 {
-    // Secant guess from the end values (v0 > 0 >= ve after subtracting thr).
-    let guess = we * v0 / (v0 - ve);
-    newton_bracketed(value, 0.0, we, 1.0, guess)
 }
 
 #[cfg(test)]
