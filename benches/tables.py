@@ -276,6 +276,32 @@ def table_engine(res: Results) -> str:
     return markdown(["what", "command", "result (criterion: median [95% CI])"], rows)
 
 
+def table_engine_targets(res: Results) -> str:
+    """PASS/FAIL of the engine's speed targets (issue 21 items 1-2) on the criterion numbers,
+    with the load the criterion section was written at (the machine is shared)."""
+    tor = crit_s(res, "torsional_trajectory/76_events_no_alloc")
+    osc = per_element(res, "oscillation/10k_switches_from_0_1e-3")
+    mc = 1 / per_element(res, "monte_carlo_1e6/uncertain_b_alpha_settle_1e-2_all_cores")
+    sec = section(res, "criterion")
+    load = sec["machine"].get("load_average_1min", float("nan"))
+    cores = sec["machine"].get("cores", "?")
+    targets = [
+        (f"torsional trajectory (`Stepper`, 76 events) <= 6 µs: {dur(tor)}", tor <= 6e-6),
+        (f"oscillation return map <= 60 ns/event: {dur(osc)}/event", osc <= 60e-9),
+        (
+            "Monte Carlo to settling (tol 1e-2), ±20% on b and alpha, 1e6 samples, all cores "
+            f">= 2e6 samples/s: {rate(mc, ' samples/s')}",
+            mc >= 2e6,
+        ),
+    ]
+    lines = [f"- {'PASS' if ok else 'FAIL'}: {text}" for text, ok in targets]
+    lines.append(
+        f"- criterion section written at load average {load} on {cores} shared cores "
+        "(medians include the time other processes held the cores)"
+    )
+    return "\n".join(lines) + "\n"
+
+
 def table_trajectory(res: Results) -> str:
     """Side by side, A: one torsional trajectory, every method."""
     data = section(res, "side_by_side")["data"]
@@ -374,6 +400,7 @@ def table_scaling(res: Results) -> str:
 TABLES: dict[str, Callable[[Results], str]] = {
     "machine": table_machine,
     "engine": table_engine,
+    "engine_targets": table_engine_targets,
     "trajectory": table_trajectory,
     "classify": table_classify,
     "side_by_side_summary": table_side_by_side_summary,

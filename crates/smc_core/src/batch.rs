@@ -230,6 +230,13 @@ pub fn run_with_tails_until(
             tails.finish(fold.outcome_mut(), &ev, stepper.recorded(), opts);
             break;
         }
+        if !fold.outcome().arrival_time.is_nan() {
+            // After the first arrival a switch only adds to n_switches (the terminal event
+            // sets the final time and state): take them without building events.
+            let k = stepper.skip_switches((until_check - 1) as u64);
+            fold.outcome_mut().n_switches += k;
+            until_check -= k as usize;
+        }
         until_check -= 1;
         if until_check == 0 {
             if cancel.is_cancelled() {
@@ -1049,6 +1056,45 @@ mod tests {
             }
             assert_eq!(classify(axis, Vector2::new(f64::NAN, 0.0)), UNDECIDED);
         }
+    }
+
+    #[test]
+    fn skipped_switches_give_the_outcome_of_every_event() {
+        // run() takes the oscillation's switches without building events
+        // (Stepper::skip_switches); the outcome of the full event list must be the same bits.
+        let axis = Axis::new(2.0, 5.0, 1.0, 0.3).unwrap();
+        let cases = [
+            RunOptions::new(Some(6.0), None, false, 1_000_000).unwrap(),
+            RunOptions::new(Some(6.0), Some(1e-3), false, 1_000_000).unwrap(),
+            RunOptions::new(None, Some(1e-6), false, 1_000_000).unwrap(),
+            RunOptions::new(Some(60.0), None, false, 25).unwrap(),
+        ];
+        let grid: Vec<f64> = (0..81).map(|i| f64::from(i) * 0.05 - 2.0).collect();
+        let mut skipped = 0;
+        for opts in &cases {
+            for &x1 in &grid {
+                for x2 in [-1.7, -0.4, 0.0, 0.6, 1.0] {
+                    let e0 = Vector2::new(x1, x2);
+                    let run = run(axis, e0, opts).unwrap();
+                    let tr = crate::Trajectory::simulate(axis, e0, opts.options()).unwrap();
+                    let all = crate::outcome::of_events(axis.beta(), tr.events());
+                    assert_eq!(run.n_switches, all.n_switches, "{e0:?}");
+                    assert_eq!(run.status, all.status, "{e0:?}");
+                    assert_eq!(run.basin, all.basin, "{e0:?}");
+                    for (a, b) in [
+                        (run.t_final, all.t_final),
+                        (run.settle_time, all.settle_time),
+                        (run.arrival_time, all.arrival_time),
+                        (run.e_final[0], all.e_final[0]),
+                        (run.e_final[1], all.e_final[1]),
+                    ] {
+                        assert_eq!(a.to_bits(), b.to_bits(), "{e0:?}");
+                    }
+                    skipped += usize::from(run.n_switches > 2);
+                }
+            }
+        }
+        assert!(skipped > 1000, "{skipped}");
     }
 
     #[test]

@@ -96,6 +96,7 @@ fn two_sum(a: f64, b: f64) -> (f64, f64) {
 }
 
 /// A segment's next event before stopping conditions are applied.
+#[derive(Debug, Clone, Copy)]
 struct Candidate {
     /// Duration `tau` of the segment, s (infinite at rest).
     tau: f64,
@@ -473,6 +474,9 @@ pub struct Stepper {
     count: u64,
     started: bool,
     finished: bool,
+    /// The candidate of the current segment when [`Stepper::skip_switches`] computed it and
+    /// stopped there (a pure function of `x` and `mode`, so `next_event` takes it as is).
+    pending: Option<Candidate>,
 }
 
 impl Stepper {
@@ -498,6 +502,7 @@ impl Stepper {
             count: 0,
             started: false,
             finished: false,
+            pending: None,
         })
     }
 
@@ -535,7 +540,10 @@ impl Stepper {
             return Some(self.event(EventKind::Start, self.mode));
         }
         let axis = self.axis;
-        let cand = next_candidate(&axis, self.x, self.mode);
+        let cand = self
+            .pending
+            .take()
+            .unwrap_or_else(|| next_candidate(&axis, self.x, self.mode));
         // Settling inside this segment: V_d is non-increasing, so test its end value.
         let mut settle = f64::INFINITY;
         if let Some(thr) = self.threshold {
@@ -578,6 +586,52 @@ impl Stepper {
         self.mode = cand.mode;
         self.count += 1;
         Some(self.event(cand.kind, cand.mode))
+    }
+}
+
+impl Stepper {
+    /// Takes up to `limit` `switch` events of the oscillation in `Sigma00` that no stopping
+    /// rule ends, without returning them: the same transitions as [`Stepper::next_event`]
+    /// (the same candidate and the same time accumulation, so the run continues bit for bit
+    /// as if they had been returned), stopping before the first event that is not a plain
+    /// `switch` from the axis inside `G`, or that settling, the horizon or `max_events` would
+    /// end. Returns the number of switches taken (each an event with `x1 = 0`, counted by
+    /// [`Stepper::recorded`]). For callers that only count the oscillation's switches.
+    pub fn skip_switches(&mut self, limit: u64) -> u64 {
+        if !self.started || self.finished {
+            return 0;
+        }
+        let axis = self.axis;
+        let beta = axis.beta();
+        let thr = self.threshold.unwrap_or(f64::NEG_INFINITY);
+        let t_end = self.options.t_end.unwrap_or(f64::INFINITY);
+        if axis.lyapunov(self.x) <= thr {
+            return 0;
+        }
+        let mut n = 0;
+        // Each taken step leaves V_d(x) > thr at the new state, so only the end is tested.
+        while n < limit && self.count < self.options.max_events {
+            let x = self.x;
+            let free = matches!(self.mode, Mode::SigmaPlus | Mode::SigmaMinus);
+            if !(free && x[0] == 0.0 && x[1].abs() <= beta) {
+                break;
+            }
+            let cand = next_candidate(&axis, x, self.mode);
+            let horizon = (t_end - self.t_hi) - self.t_lo;
+            if cand.kind != EventKind::Switch || axis.lyapunov(cand.x) <= thr || cand.tau >= horizon
+            {
+                self.pending = Some(cand);
+                break;
+            }
+            let (hi, lo) = two_sum(self.t_hi, cand.tau);
+            self.t_hi = hi;
+            self.t_lo += lo;
+            self.x = cand.x;
+            self.mode = cand.mode;
+            self.count += 1;
+            n += 1;
+        }
+        n
     }
 }
 
