@@ -395,9 +395,9 @@ fn settle_bracket(
     }
     let f0 = axis.lyapunov(Vector2::new(seg.x1_at_velocity(w0, 0.0), 0.0)) - thr;
     if f0 > 0.0 {
-        (w0, we, w0, w0 + (we - w0) * (f0 / (f0 - ve)).cbrt())
+        (w0, we, w0, w0 + (we - w0) * cbrt_guess(f0 / (f0 - ve)))
     } else if f0 < 0.0 {
-        (0.0, w0, w0, w0 - w0 * (-f0 / (v0 - f0)).cbrt())
+        (0.0, w0, w0, w0 - w0 * cbrt_guess(-f0 / (v0 - f0)))
     } else {
         (w0, w0, w0, w0)
     }
@@ -451,6 +451,21 @@ fn settled_state(
             (t, xs)
         }
     }
+}
+
+/// `r^(1/3)` for normal `0 < r <= 1` to about 1e-10 relative, for a starting guess only
+/// (the root is then refined by [`level_crossing`]): the bit pattern divided by 3 (Kahan's
+/// trick, a few % off), then two Halley steps `y <- y (y³ + 2r)/(2y³ + r)` (cubic
+/// convergence), cheaper than `f64::cbrt` (a software routine here). Any positive result is
+/// a valid guess.
+#[inline]
+fn cbrt_guess(r: f64) -> f64 {
+    let mut y = f64::from_bits(r.to_bits() / 3 + 0x2A9F_7893_782D_A1CE);
+    for _ in 0..2 {
+        let y3 = y * y * y;
+        y *= (y3 + 2.0 * r) / (2.0 * y3 + r);
+    }
+    y
 }
 
 /// The largest float below a positive `v` (`v > 0`, finite).
@@ -639,5 +654,20 @@ impl Iterator for Stepper {
     type Item = Event;
     fn next(&mut self) -> Option<Event> {
         self.next_event()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::cbrt_guess;
+
+    #[test]
+    fn cbrt_guess_is_close_to_the_cube_root() {
+        for i in 0..=2000 {
+            let r = (f64::from(i) * 5e-4).clamp(1e-300, 1.0);
+            let rel = (cbrt_guess(r) / r.cbrt() - 1.0).abs();
+            assert!(rel < 1e-9, "r = {r}: {rel}");
+        }
+        assert!(cbrt_guess(f64::MIN_POSITIVE / 4.0) > 0.0);
     }
 }
