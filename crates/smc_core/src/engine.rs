@@ -96,6 +96,7 @@ fn two_sum(a: f64, b: f64) -> (f64, f64) {
 }
 
 /// A segment's next event before stopping conditions are applied.
+#[derive(Debug, Clone, Copy)]
 struct Candidate {
     /// Duration `tau` of the segment, s (infinite at rest).
     tau: f64,
@@ -312,6 +313,21 @@ pub fn control(axis: &Axis, x: Vector2<f64>, mode: Mode) -> f64 {
 
 /// Seconds into the segment (of duration `tau_e`, ending at `xe`) at which `V_d` first
 /// drops to `thr`, given `V_d(x) > thr >= V_d(xe)`.
+///
+/// On a free segment `sgn(x1) = side` on the open segment, so with `w = b tau`
+///
+/// ```text
+/// f(w)   = V_d - thr = x2²/2 + (alpha side - d) x1 - thr
+/// f'(w)  = x2 (m - b x2)/b,             m = alpha (side - s)
+/// f''(w) = (c - x2)(m - 2 b x2)/b       (x2' = c - x2, x1' = x2/b)
+/// ```
+///
+/// solved by [`level_crossing`] (Halley). In the oscillation (`side = s`, `m = 0`) `f' = -x2²`
+/// vanishes to second order where the velocity crosses 0 (`w0`, the extremum of `x1`), so
+/// near it `f(w) = f(w0) - K (w - w0)³`: the bracket is cut at `w0` (known in closed form,
+/// without an exponential) and the guess is the root of that cubic model through the far end,
+/// `w0 + (we - w0) cbrt(f(w0)/(f(w0) - f(we)))` after `w0` and `w0 - w0 cbrt(-f(w0)/(f(0) -
+/// f(w0)))` before it; elsewhere it is the secant through the ends.
 fn settle_time(
     axis: &Axis,
     x: Vector2<f64>,
@@ -324,8 +340,6 @@ fn settle_time(
     let ve = axis.lyapunov(xe) - thr;
     match mode {
         Mode::SigmaPlus | Mode::SigmaMinus => {
-            // On the open segment sgn(x1) = side, so V_d = x2²/2 + (alpha side - d) x1 and
-            // dV_d/dtau = x2 (-b x2 + alpha (side - s)).
             let s = control_sign(mode);
             let side = side_of(x);
             let b = axis.b();
@@ -335,22 +349,57 @@ fn settle_time(
                 b,
             };
             let k = axis.alpha() * side - axis.d();
+            let m = axis.alpha() * (side - s);
+            let we = b * tau_e;
+            let (lo, hi, anchor, guess) = settle_bracket(axis, &seg, side == s, (v0, ve, thr), we);
+            if lo == hi {
+                return lo / b;
+            }
             let w = level_crossing(
                 |w| {
                     let (x1, x2) = seg.position_velocity(w);
                     (
                         0.5 * x2 * x2 + k * x1 - thr,
-                        x2 * (-b * x2 + axis.alpha() * (side - s)) / b,
+                        x2 * (m - b * x2) / b,
+                        (seg.c - x2) * (m - 2.0 * b * x2) / b,
                     )
                 },
-                v0,
-                ve,
-                b * tau_e,
+                (lo, hi),
+                anchor,
+                guess,
             );
             w / b
         }
         // V_d is affine along a slide, with rate -(alpha - d side) beta.
         _ => (tau_e * v0 / (v0 - ve)).clamp(0.0, tau_e),
+    }
+}
+
+/// The bracket `(lo, hi)` of the settling root on `[0, we]`, the point where `f'` vanishes
+/// (`w0`, or 0) and the guess of [`settle_time`] (`f(0) = v0 > 0 >= f(we) = ve`,
+/// `f = V_d - thr`); `lo == hi` when the root is exactly the extremum `w0`. `oscillating`: `side = s`, so `f'` has a double zero where `x2 = 0`.
+fn settle_bracket(
+    axis: &Axis,
+    seg: &Free,
+    oscillating: bool,
+    (v0, ve, thr): (f64, f64, f64),
+    we: f64,
+) -> (f64, f64, f64, f64) {
+    let secant = (0.0, we, 0.0, we * v0 / (v0 - ve));
+    if !oscillating || seg.x0[1] * seg.c >= 0.0 {
+        return secant;
+    }
+    let w0 = seg.time_to_velocity(0.0);
+    if !(w0 > 0.0 && w0 < we) {
+        return secant;
+    }
+    let f0 = axis.lyapunov(Vector2::new(seg.x1_at_velocity(w0, 0.0), 0.0)) - thr;
+    if f0 > 0.0 {
+        (w0, we, w0, w0 + (we - w0) * cbrt_guess(f0 / (f0 - ve)))
+    } else if f0 < 0.0 {
+        (0.0, w0, w0, w0 - w0 * cbrt_guess(-f0 / (v0 - f0)))
+    } else {
+        (w0, w0, w0, w0)
     }
 }
 
@@ -404,6 +453,21 @@ fn settled_state(
     }
 }
 
+/// `r^(1/3)` for normal `0 < r <= 1` to about 1e-10 relative, for a starting guess only
+/// (the root is then refined by [`level_crossing`]): the bit pattern divided by 3 (Kahan's
+/// trick, a few % off), then two Halley steps `y <- y (y³ + 2r)/(2y³ + r)` (cubic
+/// convergence), cheaper than `f64::cbrt` (a software routine here). Any positive result is
+/// a valid guess.
+#[inline]
+fn cbrt_guess(r: f64) -> f64 {
+    let mut y = f64::from_bits(r.to_bits() / 3 + 0x2A9F_7893_782D_A1CE);
+    for _ in 0..2 {
+        let y3 = y * y * y;
+        y *= (y3 + 2.0 * r) / (2.0 * y3 + r);
+    }
+    y
+}
+
 /// The largest float below a positive `v` (`v > 0`, finite).
 #[inline]
 fn prev_toward_zero(v: f64) -> f64 {
@@ -425,6 +489,9 @@ pub struct Stepper {
     count: u64,
     started: bool,
     finished: bool,
+    /// The candidate of the current segment when [`Stepper::skip_switches`] computed it and
+    /// stopped there (a pure function of `x` and `mode`, so `next_event` takes it as is).
+    pending: Option<Candidate>,
 }
 
 impl Stepper {
@@ -450,6 +517,7 @@ impl Stepper {
             count: 0,
             started: false,
             finished: false,
+            pending: None,
         })
     }
 
@@ -487,7 +555,10 @@ impl Stepper {
             return Some(self.event(EventKind::Start, self.mode));
         }
         let axis = self.axis;
-        let cand = next_candidate(&axis, self.x, self.mode);
+        let cand = self
+            .pending
+            .take()
+            .unwrap_or_else(|| next_candidate(&axis, self.x, self.mode));
         // Settling inside this segment: V_d is non-increasing, so test its end value.
         let mut settle = f64::INFINITY;
         if let Some(thr) = self.threshold {
@@ -533,9 +604,70 @@ impl Stepper {
     }
 }
 
+impl Stepper {
+    /// Takes up to `limit` `switch` events of the oscillation in `Sigma00` that no stopping
+    /// rule ends, without returning them: the same transitions as [`Stepper::next_event`]
+    /// (the same candidate and the same time accumulation, so the run continues bit for bit
+    /// as if they had been returned), stopping before the first event that is not a plain
+    /// `switch` from the axis inside `G`, or that settling, the horizon or `max_events` would
+    /// end. Returns the number of switches taken (each an event with `x1 = 0`, counted by
+    /// [`Stepper::recorded`]). For callers that only count the oscillation's switches.
+    pub fn skip_switches(&mut self, limit: u64) -> u64 {
+        if !self.started || self.finished {
+            return 0;
+        }
+        let axis = self.axis;
+        let beta = axis.beta();
+        let thr = self.threshold.unwrap_or(f64::NEG_INFINITY);
+        let t_end = self.options.t_end.unwrap_or(f64::INFINITY);
+        if axis.lyapunov(self.x) <= thr {
+            return 0;
+        }
+        let mut n = 0;
+        // Each taken step leaves V_d(x) > thr at the new state, so only the end is tested.
+        while n < limit && self.count < self.options.max_events {
+            let x = self.x;
+            let free = matches!(self.mode, Mode::SigmaPlus | Mode::SigmaMinus);
+            if !(free && x[0] == 0.0 && x[1].abs() <= beta) {
+                break;
+            }
+            let cand = next_candidate(&axis, x, self.mode);
+            let horizon = (t_end - self.t_hi) - self.t_lo;
+            if cand.kind != EventKind::Switch || axis.lyapunov(cand.x) <= thr || cand.tau >= horizon
+            {
+                self.pending = Some(cand);
+                break;
+            }
+            let (hi, lo) = two_sum(self.t_hi, cand.tau);
+            self.t_hi = hi;
+            self.t_lo += lo;
+            self.x = cand.x;
+            self.mode = cand.mode;
+            self.count += 1;
+            n += 1;
+        }
+        n
+    }
+}
+
 impl Iterator for Stepper {
     type Item = Event;
     fn next(&mut self) -> Option<Event> {
         self.next_event()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::cbrt_guess;
+
+    #[test]
+    fn cbrt_guess_is_close_to_the_cube_root() {
+        for i in 0..=2000 {
+            let r = (f64::from(i) * 5e-4).clamp(1e-300, 1.0);
+            let rel = (cbrt_guess(r) / r.cbrt() - 1.0).abs();
+            assert!(rel < 1e-9, "r = {r}: {rel}");
+        }
+        assert!(cbrt_guess(f64::MIN_POSITIVE / 4.0) > 0.0);
     }
 }
