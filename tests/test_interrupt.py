@@ -147,9 +147,10 @@ def test_resume_refuses_another_sweep(tmp_path: Path, capsys: pytest.CaptureFixt
 
 def test_cli_basin_interrupted_writes_nothing(tmp_path: Path) -> None:
     npz = tmp_path / "b.npz"
-    args = ["basin", "--n", "3200", "--npz", str(npz)]
+    # 1.6e7 starts: about a second of work on 2 idle cores, so the Ctrl-C lands in the map.
+    args = ["basin", "--n", "4000", "--npz", str(npz)]
     got = interrupt(cli_case(args), delay=0.5)
     assert got.result == {"rc": 130}, got.stdout + got.stderr
     assert got.seconds is not None and got.seconds < HANG
-    assert not npz.exists()
-    assert "interrupted; 0 of 10240000 grid points saved, no file written" in got.stderr
+    assert not npz.exists() and not list(tmp_path.iterdir())
+    assert "interrupted; 0 of 16000000 grid points saved, no file written" in got.stderr

@@ -415,37 +415,60 @@ def cmd_basin(ns: argparse.Namespace) -> int:
     check_memory(
         "--n", f"a {nx} x {ny} basin map", nx * ny, basin_bytes_per_cell(ns.method), "cell"
     )
+    written: list[Path] = []
     try:
-        m = basin_map(
-            axis,
-            np.linspace(ns.x1[0], ns.x1[1], nx),
-            np.linspace(ns.x2[0], ns.x2[1], ny),
-            method=ns.method,
-            target=ns.target,
-            threads=ns.threads,
-        )
+        _basin_and_write(ns, axis, nx, ny, written)
     except KeyboardInterrupt:
-        # A map is written only complete: an interrupted one leaves no file behind.
+        # A map is written only complete, each file atomically: an interrupted run names the
+        # files finished before the Ctrl-C (none while the map is computed).
+        files = ", ".join(map(str, written)) if written else "no file written"
+        saved = nx * ny if written else 0
         print(
-            f"{PROG} basin: interrupted; 0 of {nx * ny} grid points saved, no file written",
+            f"{PROG} basin: interrupted; {saved} of {nx * ny} grid points saved, {files}",
             file=sys.stderr,
         )
         return 130
+    return 0
+
+
+def _savez(path: Path, **arrays: Any) -> None:
+    """``np.savez_compressed`` to exactly ``path`` (through a file object: no ``.npz`` appended)."""
+    with open(path, "wb") as f:
+        np.savez_compressed(f, **arrays)
+
+
+def _basin_and_write(
+    ns: argparse.Namespace, axis: Axis, nx: int, ny: int, written: list[Path]
+) -> None:
+    """The basin map of ``cmd_basin`` and its files (each atomically), appended to
+    ``written`` as they are complete."""
+    m = basin_map(
+        axis,
+        np.linspace(ns.x1[0], ns.x1[1], nx),
+        np.linspace(ns.x2[0], ns.x2[1], ny),
+        method=ns.method,
+        target=ns.target,
+        threads=ns.threads,
+    )
     fr = m.fractions()
     print(f"{axis_repr(axis)}; {nx} x {ny} grid ({ns.method}), target {ns.target:g}")
     for basin in Basin:
         print(f"  {basin.name:8s} {fr[basin]:.6f}")
     if ns.npz is not None:
-        np.savez_compressed(
-            ns.npz,
-            x1=m.x1,
-            x2=m.x2,
-            labels=m.labels,
-            params=np.array(axis.params),
-            target=np.float64(ns.target),
-            method=np.str_(ns.method),
-            codes=np.array([b.name for b in Basin]),
+        _atomic(
+            Path(ns.npz),
+            lambda tmp: _savez(
+                tmp,
+                x1=m.x1,
+                x2=m.x2,
+                labels=m.labels,
+                params=np.array(axis.params),
+                target=np.float64(ns.target),
+                method=np.str_(ns.method),
+                codes=np.array([b.name for b in Basin]),
+            ),
         )
+        written.append(Path(ns.npz))
         print(f"labels written to {ns.npz}")
     if ns.png is not None:
         from .reproduce import _pyplot
@@ -454,10 +477,10 @@ def cmd_basin(ns: argparse.Namespace) -> int:
         fig, ax = plt.subplots(figsize=(7, 5))
         m.plot(ax)
         fig.tight_layout()
-        fig.savefig(ns.png, dpi=110)
+        _atomic(Path(ns.png), lambda tmp: fig.savefig(tmp, dpi=110))
         plt.close(fig)
+        written.append(Path(ns.png))
         print(f"map written to {ns.png}")
-    return 0
 
 
 # -- sweep --------------------------------------------------------------------------------
