@@ -337,8 +337,8 @@ fn width(i: Iv) -> f64 {
 /// The zeros of a function on `[lo, hi]`, with a guarantee that none is missed: `g` gives
 /// enclosures of the value and derivative on a cell (module documentation). Each isolated
 /// zero is pushed to `out`, bisected on the enclosures at points (to a point whose enclosure
-/// contains 0, or to adjacent doubles: [`refine`]); for every cell left unresolved (a double zero, a function
-/// within rounding of 0 at both ends or across the cell ([`ROUNDING_RATIO`]), or
+/// contains 0, or to adjacent doubles: [`refine`]); for every cell left unresolved (a double
+/// zero or a function within rounding of 0 across the cell ([`ROUNDING_RATIO`]), or
 /// [`MAX_DEPTH`]/[`MAX_CELLS`] reached) both of its ends are pushed, so that a caller that
 /// tests the sign or label between consecutive candidates cannot miss a change. Returns the
 /// number of unresolved cells.
@@ -376,13 +376,10 @@ pub fn zeros(g: impl Fn(Iv) -> Dual, lo: f64, hi: f64, out: &mut Vec<f64>) -> us
             }
             continue;
         }
+        // Halving stops only where it cannot help: the enclosure is as narrow as rounding
+        // makes it (a function within rounding of 0 across the cell), or the cell is tiny.
         let rounding = width(v) <= ROUNDING_RATIO * width(ga).max(width(gb));
-        if (ga.contains_zero() && gb.contains_zero())
-            || rounding
-            || depth >= MAX_DEPTH
-            || mid <= a
-            || mid >= b
-        {
+        if rounding || depth >= MAX_DEPTH || mid <= a || mid >= b {
             out.extend([a, b]);
             unresolved += 1;
             continue;
@@ -470,6 +467,19 @@ mod tests {
         };
         assert_eq!(zeros(pos, -3.0, 3.0, &mut none), 0);
         assert!(none.is_empty());
+    }
+
+    #[test]
+    fn zeros_between_two_zero_ends_are_found() {
+        // x (x - 0.5) (x - 1) on [0, 1]: both ends are zeros, and so is the middle.
+        let g = |x: Iv| {
+            let x = Dual::var(x);
+            x * (x - Dual::cst(0.5)) * (x - Dual::cst(1.0))
+        };
+        let mut out = Vec::new();
+        assert_eq!(zeros(g, 0.0, 1.0, &mut out), 0);
+        assert!(out.iter().any(|&z| (z - 0.5).abs() < 1e-15), "{out:?}");
+        assert!(out.contains(&0.0) && out.contains(&1.0), "{out:?}");
     }
 
     #[test]
