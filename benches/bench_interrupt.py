@@ -40,13 +40,13 @@ LABELS = {
     "cs.run_batch (inside a sample)": (
         "`cs.run_batch`, two samples of 3 x 10^7 events (stopped inside a sample)"
     ),
-    "cs.classify": "`cs.classify` (10^7 states)",
-    "cs.basin_map": "`cs.basin_map` (3200 x 3200)",
+    "cs.classify": "`cs.classify` (5 x 10^7 states)",
+    "cs.basin_map": "`cs.basin_map` (6400 x 6400)",
     "cs.classify_analytic": "`cs.classify_analytic` (5 x 10^7 states)",
     "monte_carlo": "`monte_carlo`",
     "monte_carlo (Dask)": "`monte_carlo` on Dask (local cluster)",
     "cruise-smc sweep": "`cruise-smc sweep` (to `main` returning, partial Parquet written)",
-    "cruise-smc basin": "`cruise-smc basin`",
+    "cruise-smc basin": "`cruise-smc basin` (6400 x 6400)",
     "robot.simulate": "`robot.simulate` (a stiff Cartesian robot, ~40 us per step)",
     "robot.simulate (PythonModel)": (
         "`robot.simulate` with a `PythonModel` (callbacks into Python, ~1 ms per step)"
@@ -78,14 +78,14 @@ def cases(tmp: Path) -> dict[str, str]:
         "cruise-smc sweep": cli_case(
             ["sweep", str(cfg), "--out", str(tmp / "o.parquet"), "--no-progress"]
         ),
-        "cruise-smc basin": cli_case(["basin", "--n", "3200", "--npz", str(tmp / "b.npz")]),
+        "cruise-smc basin": cli_case(["basin", "--n", "6400", "--npz", str(tmp / "b.npz")]),
         "robot.simulate": ROBOT_CASES["robot_simulate"],
         "robot.simulate (PythonModel)": ROBOT_CASES["robot_python_model"],
         # SIGINT in the slow sweep step (tests/sigint.py): the time includes removing the
         # step's files and printing what completed.
         "cruise-smc reproduce": reproduce_case(tmp / "r", ["slow"]),
         "cruise-smc simulate": cli_case(
-            ["simulate", "--t-end", "1e9", "--max-events", "10000000", "--print-events", "2"]
+            ["simulate", "--t-end", "1e9", "--max-events", "30000000", "--print-events", "2"]
         ),
     }
     dcfg = tmp / "digital.toml"
@@ -123,6 +123,10 @@ def main() -> None:
                 got = interrupt(code, delay=ns.delay, timeout=120, stop_after_return=True)
                 if got.seconds is None:
                     raise SystemExit(f"{name}: never returned\n{got.stdout}\n{got.stderr}")
+                if got.seconds < 0:
+                    # The call returned before the signal: nothing was interrupted, so no
+                    # latency was measured (make the case longer or the delay shorter).
+                    raise SystemExit(f"{name}: returned {-got.seconds:.3f} s before the SIGINT")
                 times.append(got.seconds * 1e3)
             print(
                 f"{name:30s} {statistics.median(times):12.1f} {max(times):10.1f}  {len(times)}",

@@ -136,7 +136,7 @@ result(interrupted=res.interrupted, ran=int(ran.sum()), n=n, same=bool(same),
 """,
     "classify": AXIS
     + """
-x1 = np.linspace(-3, 3, 10**7)
+x1 = np.linspace(-3, 3, 5 * 10**7)  # about 2 s on 2 idle cores
 started()
 try:
     cs.classify(ax, x1, 0.3)
@@ -161,7 +161,7 @@ except KeyboardInterrupt:
 """,
     "basin_map": AXIS
     + """
-g = np.linspace(-3, 3, 3200)
+g = np.linspace(-3, 3, 6400)  # 4.1e7 starts, about 2 s on 2 idle cores
 started()
 try:
     cs.basin_map(ax, g, g)

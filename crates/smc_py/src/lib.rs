@@ -494,6 +494,10 @@ mod _core {
 
     #[pymodule_init]
     fn init(m: &pyo3::Bound<'_, pyo3::types::PyModule>) -> pyo3::PyResult<()> {
+        // Load NumPy's C API now: rust-numpy imports and caches it on first use, and a Ctrl-C
+        // that lands during that import (a first array made after a long interrupted call)
+        // would make it panic instead of raising KeyboardInterrupt.
+        let _ = numpy::PyArray1::<f64>::zeros(m.py(), 0, false);
         super::robot::register(m)?;
         super::digital::register(m)
     }
