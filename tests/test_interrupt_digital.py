@@ -66,14 +66,21 @@ def test_cli_digital_sweep_interrupted_writes_a_partial_file_and_resumes(tmp_pat
     cfg.write_text(DIGITAL_SWEEP_TOML, encoding="utf-8")
     out = tmp_path / "out.parquet"
     args = ["sweep", str(cfg), "--out", str(out)]
-    got = interrupt(cli_case(args), delay=1.5, timeout=300)
-    assert got.result == {"rc": 130}, got.stdout + got.stderr
-    assert got.seconds is not None and got.seconds < HANG
     partial = tmp_path / "out.partial.parquet"
-    assert not out.exists()  # nothing that looks complete
-    assert partial.exists()
-    assert not list(tmp_path.glob(".*writing*"))
-    df = pd.read_parquet(partial)
+    # The Ctrl-C must land after the first chunk and before the last: the machine's speed
+    # decides when that is, so a later signal is tried when none had finished yet.
+    for delay in (1.5, 3.0, 6.0):
+        partial.unlink(missing_ok=True)
+        got = interrupt(cli_case(args), delay=delay, timeout=300)
+        assert got.result == {"rc": 130}, got.stdout + got.stderr
+        assert got.seconds is not None and got.seconds < HANG
+        assert not out.exists()  # nothing that looks complete
+        assert partial.exists()
+        assert not list(tmp_path.glob(".*writing*"))
+        df = pd.read_parquet(partial)
+        assert f"{len(df)} of 240 samples saved to {partial}" in got.stderr
+        if len(df) > 0:
+            break
     assert 0 < len(df) < 240
     assert f"{len(df)} of 240 samples saved to {partial}" in got.stderr
     assert f"--resume {partial}" in got.stderr
