@@ -36,6 +36,8 @@ pub mod margin;
 pub mod memory;
 pub mod mode;
 pub mod outcome;
+pub mod return_map;
+mod return_map_table;
 pub mod robot;
 pub mod roots;
 pub mod segment;

@@ -14,7 +14,8 @@
 //! divided by `w` (`x2k q1(w) + c q2(w) = 0`), which removes the root `w = 0` and keeps full
 //! relative accuracy for arbitrarily small oscillations.
 
-use crate::segment::{Free, h1, series_q2};
+use crate::return_map;
+use crate::segment::{Free, h1};
 
 /// Iteration cap of every root refinement (each step at least halves the bracket when Newton
 /// misbehaves, so 200 steps exhaust the f64 range).
@@ -151,9 +152,10 @@ fn eval_on_axis(seg: &Free, w: f64) -> Eval {
 /// ```
 ///
 /// Taken to degree 16, the reversed series alone is the root to rounding for
-/// `eps < 0.1`, the whole of the oscillation but its first half-cycles. Above, it starts
-/// Halley's iteration on `q2 - eps q1` with every function by its series while `w < 0.5`
-/// (one step), and otherwise on `F(w)` bracketed by `[0, 2 eps]` (since
+/// `eps < 0.1`, the whole of the oscillation but its first half-cycles. On `[0.1, 1)`, which
+/// holds every other return of a valid axis, the root is the tabulated
+/// `w = eps (1 + R(eps))` of [`crate::return_map`] (within 1.7 ulps of `R`). Above (a segment
+/// no valid axis produces), Halley's iteration on `F(w)` bracketed by `[0, 2 eps]` (since
 /// `w/(1 - e^{-w}) >= 1 + w/2`, the root is below `2 eps`).
 pub fn return_crossing(seg: &Free) -> Crossing {
     let v = seg.x0[1];
@@ -167,8 +169,8 @@ pub fn return_crossing(seg: &Free) -> Crossing {
             x2: -v,
         };
     }
-    let tail = reversed_tail(eps);
     if eps < SERIES_EXACT_BELOW {
+        let tail = reversed_tail(eps);
         // The truncated reversion is exact to rounding (below 3.4e-18 relative), and since
         // x1 returns to 0, x2 = v + c w = c (w - eps) = -v (1 + tail): no iteration, no
         // exponential, no cancellation.
@@ -177,12 +179,16 @@ pub fn return_crossing(seg: &Free) -> Crossing {
             x2: -v * (1.0 + tail),
         };
     }
-    let guess = eps * (2.0 + tail);
-    if guess < Q2_POLY_BELOW {
-        if let Some(cr) = return_step_series(seg, eps, guess) {
-            return cr;
-        }
+    if let Some(r) = return_map::ratio(eps) {
+        // The tabulated R(eps) = w/eps - 1 (crate::return_map): w = eps (1 + R), x2 = -v R.
+        return Crossing {
+            w: eps * (1.0 + r),
+            x2: -v * r,
+        };
     }
+    // Off the table (eps >= 1, never for a valid axis): one step of the fixed point
+    // w = (1 + eps)(1 - e^{-w}) from w = 1 + eps, inside the bracket.
+    let guess = (1.0 + eps) * h1(1.0 + eps);
     let hi = 2.0 * eps * (1.0 + 4.0 * f64::EPSILON);
     halley_bracketed(|w| eval_on_axis(seg, w), 0.0, hi, v.signum(), guess, seg.c)
 }
@@ -191,9 +197,6 @@ pub fn return_crossing(seg: &Free) -> Crossing {
 /// rounding: its truncation error, checked against a 60-digit root, is below `3.4e-18`
 /// relative for `eps < 0.1` (`5e-23` at `0.05`).
 const SERIES_EXACT_BELOW: f64 = 0.1;
-
-/// Below this `w`, [`return_step_series`] evaluates `q2`, `q2'` and `q2''` by their series.
-const Q2_POLY_BELOW: f64 = 0.5;
 
 /// Coefficients `W[k]` of `w(eps) = sum_k W[k] eps^(k+1)`, the reversion of
 /// `eps = w/(1 - e^{-w}) - 1` (exact rationals `2, -2/3, 4/9, -44/135, ...`, rounded).
@@ -232,59 +235,6 @@ fn reversed_tail(eps: f64) -> f64 {
     }
     let high = (p(9) + p(11) * e2) + e4 * (p(13) + W[15] * e2);
     eps * (low + (e4 * e4) * high)
-}
-
-/// `q2'(w) = sum_k (-1)^k (k+1)/(k+2)! w^k`, 12 terms (relative error below `1e-14` for
-/// `w < 0.5`), and `q2''(w)` (9 terms, below `1e-8`): the derivatives of Halley's step, whose
-/// accepted size (below `1e-6 w`) makes these errors vanish in the root.
-#[inline]
-#[allow(clippy::suboptimal_flops)]
-fn series_dq2(w: f64) -> (f64, f64) {
-    let w2 = w * w;
-    let w4 = w2 * w2;
-    let w8 = w4 * w4;
-    let a = |c0: f64, c1: f64| c0 + c1 * w;
-    let d1 = (a(0.5, -1.0 / 3.0) + a(0.125, -1.0 / 30.0) * w2)
-        + w4 * (a(1.0 / 144.0, -1.0 / 840.0) + a(1.0 / 5760.0, -1.0 / 45360.0) * w2)
-        + w8 * (a(1.0 / 403_200.0, -1.0 / 3_991_680.0)
-            + a(1.0 / 43_545_600.0, -1.0 / 518_918_400.0) * w2);
-    let d2 = (a(-1.0 / 3.0, 0.25) + a(-0.1, 1.0 / 36.0) * w2)
-        + w4 * (a(-1.0 / 168.0, 1.0 / 960.0) + a(-1.0 / 6480.0, 1.0 / 50400.0) * w2)
-        - w8 * (1.0 / 443_520.0);
-    (d1, d2)
-}
-
-/// Halley's iteration of the return map from the reversed series' `guess` (`< 0.5`), on
-/// `G(w) = q2(w) - eps q1(w)` (the root condition `eps = q2/q1` of [`return_crossing`], with
-/// `q1 = 1 - q2`), every function by its series: no exponential and no division but the step's.
-/// From the series' start (relative error below `1e-6` for `eps < 0.27`) it accepts within
-/// three steps; `None` if not (the bracketed iteration then takes over).
-#[inline]
-fn return_step_series(seg: &Free, eps: f64, guess: f64) -> Option<Crossing> {
-    let v = seg.x0[1];
-    let c = seg.c;
-    let k = 1.0 + eps;
-    let mut w = guess;
-    for _ in 0..3 {
-        let q2 = series_q2(w);
-        let q1 = 1.0 - q2;
-        let (dq2, d2q2) = series_dq2(w);
-        let g = q2 - eps * q1;
-        let (g1, g2) = (k * dq2, k * d2q2);
-        let halley = -2.0 * g * g1 / (2.0 * g1 * g1 - g * g2);
-        if halley.abs() <= HALLEY_DONE * w {
-            let x2w = v + (c - v) * (w * q1);
-            return Some(Crossing {
-                w: w + halley,
-                x2: x2w + (c - x2w) * h1_small(halley),
-            });
-        }
-        w += halley;
-        if !(w > 0.0 && w < Q2_POLY_BELOW) {
-            return None;
-        }
-    }
-    None
 }
 
 /// Dimensionless time `w` in `(w0, wv]` at which `x1` of `seg` returns to 0, where `w0` is the
@@ -428,13 +378,14 @@ mod tests {
 
     #[test]
     fn every_return_map_path_agrees_with_the_bracketed_crossing() {
-        // The series alone (eps < 0.1), the series Halley step (w < 0.5) and the general
-        // iteration, against the crossing located from the extremum of x1 (no series), with
-        // a disturbance so that c differs between the half-cycles.
+        // The series alone (eps < 0.1), the table (0.1 <= eps < 1) and the general iteration
+        // (eps >= 1, beyond any valid axis), against the crossing located from the extremum
+        // of x1 (no series, no table), with a disturbance so that c differs between the
+        // half-cycles.
         let (b, alpha, d) = (0.05 / 0.0206, 0.1 / 0.0206, 0.7);
         let mut checked = [0usize; 3];
-        for i in 0..4000 {
-            let v = 1e-6 + f64::from(i) * 2.5e-4;
+        for i in 0..6000 {
+            let v = 1e-6 + f64::from(i) * 5e-4;
             for (vv, c) in [(v, (d - alpha) / b), (-v, (d + alpha) / b)] {
                 let seg = Free {
                     x0: Vector2::new(0.0, vv),
@@ -443,24 +394,22 @@ mod tests {
                 };
                 let side = vv.signum();
                 let w0 = seg.time_to_velocity(0.0);
-                let wv = seg.time_to_velocity(-side);
+                let wv = seg.time_to_velocity(0.9999 * c);
                 let slow = axis_crossing(&seg, w0, wv, side);
                 let fast = return_crossing(&seg);
                 let eps = -vv / c;
                 // To a few ulps (the bracketed path's x2 = x2(w) + (c - x2(w)) h1(d) loses up
-                // to ~4 ulps in its cancellation, both iterations round differently).
-                assert!(
-                    (fast.w / slow.w - 1.0).abs() < 2e-15,
-                    "v = {vv}: {fast:?} {slow:?}"
-                );
-                assert!(
-                    (fast.x2 / slow.x2 - 1.0).abs() < 4e-15,
-                    "v = {vv}: {fast:?} {slow:?}"
-                );
-                checked[usize::from(eps >= SERIES_EXACT_BELOW) + usize::from(fast.w >= 0.5)] += 1;
+                // to ~4 ulps in its cancellation, both paths round differently).
+                let err = [
+                    (fast.w / slow.w - 1.0).abs(),
+                    (fast.x2 / slow.x2 - 1.0).abs(),
+                ];
+                assert!(err[0] < 2e-15, "v = {vv}: {fast:?} {slow:?}");
+                assert!(err[1] < 4e-15, "v = {vv}: {fast:?} {slow:?}");
+                checked[usize::from(eps >= SERIES_EXACT_BELOW) + usize::from(eps >= 1.0)] += 1;
             }
         }
-        assert!(checked.iter().all(|&n| n > 100), "{checked:?}");
+        assert!(checked.iter().all(|&n| n > 500), "{checked:?}");
     }
 
     #[test]

@@ -71,7 +71,7 @@ const Q2: [f64; 16] = [
 /// `mul_add` is a library call on targets without FMA.) Below `w = 0.01` eight terms suffice.
 #[inline]
 #[allow(clippy::suboptimal_flops)]
-pub(crate) fn series_q2(w: f64) -> f64 {
+fn series_q2(w: f64) -> f64 {
     let w2 = w * w;
     let w4 = w2 * w2;
     let p = |k: usize| Q2[k] + Q2[k + 1] * w;
