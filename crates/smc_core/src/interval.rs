@@ -470,6 +470,35 @@ mod tests {
     }
 
     #[test]
+    fn the_cell_guard_stops_a_function_zero_everywhere() {
+        // x*x - x*x is 0 at every point, while its enclosures on a cell (value and derivative)
+        // straddle 0 without being rounding-dominated: every cell is halved, so only the
+        // MAX_CELLS guard ends the search. The cells left are reported as unresolved with both
+        // ends among the candidates, and the work stays bounded.
+        let calls = std::cell::Cell::new(0usize);
+        let g = |x: Iv| {
+            calls.set(calls.get() + 1);
+            let x = Dual::var(x);
+            x * x - x * x
+        };
+        let mut out = Vec::new();
+        let unresolved = zeros(g, 0.0, 1.0, &mut out);
+        assert!(unresolved > 0, "the guard must report unresolved cells");
+        assert!(
+            calls.get() <= 4 * (MAX_CELLS + 1),
+            "{} evaluations",
+            calls.get()
+        );
+        out.sort_by(f64::total_cmp);
+        out.dedup();
+        assert_eq!((out[0], out[out.len() - 1]), (0.0, 1.0));
+        // The search runs depth first from the left: the right half, never examined, is
+        // handed back whole, by its ends.
+        assert!(out.contains(&0.5), "{:?}", &out[out.len() - 4..]);
+        assert!(unresolved >= 2);
+    }
+
+    #[test]
     fn zeros_between_two_zero_ends_are_found() {
         // x (x - 0.5) (x - 1) on [0, 1]: both ends are zeros, and so is the middle.
         let g = |x: Iv| {
