@@ -134,6 +134,26 @@ nr = ~ran
 result(interrupted=res.interrupted, ran=int(ran.sum()), n=n, same=bool(same),
        not_run_nan=bool(np.isnan(res.t_final[nr]).all() and (res.basin[nr] == 255).all()))
 """,
+    # The same with gradients: rows of samples not run are NaN with no flag set, and the rows
+    # that ran are those of the same samples run again.
+    "run_batch_gradients": AXIS
+    + f"""
+n = 4000
+x1 = np.linspace(-2, 2, n)
+b = np.full(n, ax.b)
+started()
+res = cs.run_batch(x1, 0.3, ax, b=b, sensitivity=True, {HEAVY})
+returned()
+ran = res.status != cs.RunStatus.NOT_RUN
+idx = np.flatnonzero(ran)
+again = cs.run_batch(x1[idx], 0.3, ax, b=b[idx], sensitivity=True, {HEAVY})
+nr = ~ran
+result(interrupted=res.interrupted, ran=int(ran.sum()), n=n,
+       same_gradients=bool(np.array_equal(res.gradients[idx], again.gradients, equal_nan=True)),
+       same_flags=bool(np.array_equal(res.gradient_flags[idx], again.gradient_flags)),
+       not_run_nan=bool(np.isnan(res.gradients[nr]).all()),
+       not_run_flags_zero=bool((res.gradient_flags[nr] == 0).all()))
+""",
     "classify": AXIS
     + """
 x1 = np.linspace(-3, 3, 5 * 10**7)  # about 2 s on 2 idle cores

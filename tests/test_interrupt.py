@@ -38,6 +38,17 @@ def test_run_batch_returns_exactly_the_samples_that_ran() -> None:
     assert r["not_run_nan"] is True
 
 
+def test_an_interrupted_batch_with_gradients_leaves_the_rows_not_run_empty() -> None:
+    got = interrupt(CASES["run_batch_gradients"], delay=2.0)
+    assert got.returncode == 0, got.stderr
+    assert got.seconds is not None and got.seconds < HANG
+    r = got.result
+    assert r["interrupted"] is True
+    assert 0 < r["ran"] < r["n"]
+    assert r["same_gradients"] is True and r["same_flags"] is True
+    assert r["not_run_nan"] is True and r["not_run_flags_zero"] is True
+
+
 def test_a_single_exact_run_raises_keyboard_interrupt_and_no_panic() -> None:
     got = interrupt(CASES["simulate"], delay=0.5)
     assert got.returncode == 0, got.stderr
