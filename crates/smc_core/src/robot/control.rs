@@ -55,12 +55,21 @@ pub struct Affine {
     pub xd: [DVector<f64>; 3],
 }
 
+/// Every entry of `v` is finite (a plain loop over the slice: the checks of every field
+/// evaluation).
+fn all_finite(v: &[f64]) -> bool {
+    v.iter().all(|x| x.is_finite())
+}
+
 /// `v` has `n` finite entries (an error naming `name` otherwise).
 pub(super) fn check_vector(
     name: &'static str,
     v: &DVector<f64>,
     n: usize,
 ) -> Result<(), CoreError> {
+    if v.len() == n && all_finite(v.as_slice()) {
+        return Ok(());
+    }
     if v.len() != n {
         return Err(CoreError::input(
             name,
@@ -70,7 +79,7 @@ pub(super) fn check_vector(
             ),
         ));
     }
-    if v.iter().any(|x| !x.is_finite()) {
+    if !all_finite(v.as_slice()) {
         return Err(CoreError::input(
             name,
             format!("must be finite, got {:?}", v.as_slice()),
@@ -86,7 +95,7 @@ fn check_matrix(name: &'static str, m: &DMatrix<f64>, n: usize) -> Result<(), Co
             format!("must be {n}x{n}, got {:?}", m.shape()),
         ));
     }
-    if m.iter().any(|x| !x.is_finite()) {
+    if !all_finite(m.as_slice()) {
         return Err(CoreError::input(name, "must be finite"));
     }
     Ok(())
@@ -196,10 +205,17 @@ impl<'a> ClosedLoop<'a> {
 
     /// `xd_i(t)`, `xd_i'(t)`, `xd_i''(t)` written into `xd` (three vectors of `n` entries).
     pub fn reference_into(&self, t: f64, xd: &mut [DVector<f64>; 3]) {
-        for (i, r) in self.references.iter().enumerate() {
-            xd[0][i] = r.position(t);
-            xd[1][i] = r.velocity(t);
-            xd[2][i] = r.acceleration(t);
+        let [x0, x1, x2] = xd;
+        let (x0, x1, x2) = (x0.as_mut_slice(), x1.as_mut_slice(), x2.as_mut_slice());
+        let refs = self.references.iter();
+        for (((r, p), v), a) in refs
+            .zip(x0.iter_mut())
+            .zip(x1.iter_mut())
+            .zip(x2.iter_mut())
+        {
+            *p = r.position(t);
+            *v = r.velocity(t);
+            *a = r.acceleration(t);
         }
     }
 
@@ -236,14 +252,15 @@ impl<'a> ClosedLoop<'a> {
 
     /// The plant's and the nominal model's outputs and the disturbance at `(t, q, q')` into
     /// `w`, checked (an inertia matrix equal to the last one checked keeps its checks and
-    /// factorization).
+    /// factorization). Returns whether the nominal model is the plant itself: its outputs are
+    /// then the plant's (`w.m`, `w.c`, `w.g`, `w.f`; `w.mh`, ... are not written).
     fn evaluate_models(
         &self,
         t: f64,
         q: &DVector<f64>,
         dq: &DVector<f64>,
         w: &mut FieldWork,
-    ) -> Result<(), CoreError> {
+    ) -> Result<bool, CoreError> {
         let n = self.dof();
         let key = std::ptr::from_ref(self).addr();
         if w.key != Some(key) {
@@ -255,7 +272,7 @@ impl<'a> ClosedLoop<'a> {
         // An inertia matrix equal to the last one checked (a constant `M`, or the same `q`)
         // keeps its checks and factorization, and `G` its solution while both are unchanged.
         self.plant.inertia_into(q, &mut w.m)?;
-        if !(w.factored && w.m == w.m_prev) {
+        if !(w.factored && same_entries(&w.m, &w.m_prev)) {
             w.factored = false;
             w.solved = false;
             check_inertia_into(&w.m, n, q, &mut w.l)?;
@@ -265,11 +282,9 @@ impl<'a> ClosedLoop<'a> {
         // The nominal model is the plant itself (a perfect model): its outputs are the
         // plant's, already checked; the models are evaluated once.
         let same = self.nominal_is_plant();
-        if same {
-            w.mh.copy_from(&w.m);
-        } else {
+        if !same {
             self.nominal.inertia_into(q, &mut w.mh)?;
-            if !(w.factored_nominal && w.mh == w.mh_prev) {
+            if !(w.factored_nominal && same_entries(&w.mh, &w.mh_prev)) {
                 w.factored_nominal = false;
                 w.solved = false;
                 check_inertia_into(&w.mh, n, q, &mut w.lh)
@@ -280,25 +295,19 @@ impl<'a> ClosedLoop<'a> {
         }
         self.plant.coriolis_into(q, dq, &mut w.c)?;
         check_matrix("coriolis", &w.c, n)?;
-        if same {
-            w.ch.copy_from(&w.c);
-        } else {
+        if !same {
             self.nominal.coriolis_into(q, dq, &mut w.ch)?;
             check_matrix("coriolis", &w.ch, n)?;
         }
         self.plant.gravity_into(q, &mut w.g)?;
         check_vector("gravity", &w.g, n)?;
-        if same {
-            w.gh.copy_from(&w.g);
-        } else {
+        if !same {
             self.nominal.gravity_into(q, &mut w.gh)?;
             check_vector("gravity", &w.gh, n)?;
         }
         self.plant.friction_into(dq, &mut w.f)?;
         check_vector("friction", &w.f, n)?;
-        if same {
-            w.fh.copy_from(&w.f);
-        } else {
+        if !same {
             self.nominal.friction_into(dq, &mut w.fh)?;
             check_vector("friction", &w.fh, n)?;
         }
@@ -306,7 +315,7 @@ impl<'a> ClosedLoop<'a> {
             d.force_into(t, &mut w.d)?;
             check_vector("disturbance", &w.d, n)?;
         }
-        Ok(())
+        Ok(same)
     }
 
     /// [`ClosedLoop::affine_into`] with the references at `t` already in `out.xd`.
@@ -323,57 +332,95 @@ impl<'a> ClosedLoop<'a> {
             check_vector("references", v, n)?;
         }
         let w = work;
-        self.evaluate_models(t, q, dq, w)?;
+        let same = self.evaluate_models(t, q, dq, w)?;
         // The operations of the allocating form (`tau0 = M^ (ff - B q') + C^ q' + g^ + f^`,
         // `force = tau0 - C q' - g - f + d`, the products summed column by column), so that
-        // the field is the same to the bit.
-        let xd = &out.xd;
+        // the field is the same to the bit. Matrices are column-major: `(i, j)` at `i + j n`.
+        let FieldWork {
+            m,
+            mh,
+            c,
+            ch,
+            g,
+            gh,
+            f,
+            fh,
+            d,
+            v,
+            ..
+        } = &mut *w;
+        let (mh, ch, gh, fh) = if same {
+            (m.as_slice(), c.as_slice(), g.as_slice(), f.as_slice())
+        } else {
+            (mh.as_slice(), ch.as_slice(), gh.as_slice(), fh.as_slice())
+        };
+        let (c, g, f, d) = (c.as_slice(), g.as_slice(), f.as_slice(), d.as_slice());
+        let v = &mut v.as_mut_slice()[..n];
+        let dq = &dq.as_slice()[..n];
+        let (xd1, xd2) = (&out.xd[1].as_slice()[..n], &out.xd[2].as_slice()[..n]);
+        let ff = &mut out.ff.as_mut_slice()[..n];
         for i in 0..n {
             let b = self.axes[i].b();
-            out.ff[i] = b * xd[1][i] + xd[2][i];
-            w.v[i] = out.ff[i] - b * dq[i];
+            ff[i] = b * xd1[i] + xd2[i];
+            v[i] = ff[i] - b * dq[i];
         }
+        let (mh, ch, c) = (&mh[..n * n], &ch[..n * n], &c[..n * n]);
+        let disturbed = self.disturbance.is_some();
+        let tau0s = &mut out.tau0.as_mut_slice()[..n];
+        let a = &mut out.a.as_mut_slice()[..n];
         for i in 0..n {
             let (mut mv, mut chq, mut cq) = (0.0, 0.0, 0.0);
             for j in 0..n {
-                mv += w.mh[(i, j)] * w.v[j];
-                chq += w.ch[(i, j)] * dq[j];
-                cq += w.c[(i, j)] * dq[j];
+                mv += mh[i + j * n] * v[j];
+                chq += ch[i + j * n] * dq[j];
+                cq += c[i + j * n] * dq[j];
             }
-            let tau0 = mv + chq + w.gh[i] + w.fh[i];
-            out.tau0[i] = tau0;
-            let mut force = tau0 - cq - w.g[i] - w.f[i];
-            if self.disturbance.is_some() {
-                force += w.d[i];
+            let tau0 = mv + chq + gh[i] + fh[i];
+            tau0s[i] = tau0;
+            let mut force = tau0 - cq - g[i] - f[i];
+            if disturbed {
+                force += d[i];
             }
-            out.a[i] = force;
+            a[i] = force;
         }
         if w.solved {
             // `M` and `M^` unchanged: `tau_s` and `G` too; only `a = M^-1 force` is solved.
             cholesky_solve(&w.l, out.a.as_mut_slice());
         } else {
-            // `a = M^-1 force`, `G = M^-1 tau_s`, solved together.
-            for i in 0..n {
-                w.x[(i, 0)] = out.a[i];
-                for j in 0..n {
-                    let v = w.mh[(i, j)] * -self.axes[j].alpha();
-                    w.tau_s[(i, j)] = v;
-                    w.x[(i, j + 1)] = v;
-                }
-            }
-            cholesky_solve_columns(&w.l, &mut w.x);
-            for i in 0..n {
-                out.a[i] = w.x[(i, 0)];
-                for j in 0..n {
-                    w.gm[(i, j)] = w.x[(i, j + 1)];
-                }
-            }
-            w.solved = true;
+            self.solve_columns(same, w, out);
         }
         out.tau_s.as_mut_slice().copy_from_slice(w.tau_s.as_slice());
         out.g.as_mut_slice().copy_from_slice(w.gm.as_slice());
         Ok(())
     }
+
+    /// `a = M^-1 force` (`force` in `out.a`), `tau_s = M^ diag(-alpha)` and
+    /// `G = M^-1 tau_s`, solved together (after `M` or `M^` changed).
+    fn solve_columns(&self, same: bool, w: &mut FieldWork, out: &mut Affine) {
+        let n = self.dof();
+        let mh = if same { &w.m } else { &w.mh };
+        for i in 0..n {
+            w.x[(i, 0)] = out.a[i];
+            for j in 0..n {
+                let v = mh[(i, j)] * -self.axes[j].alpha();
+                w.tau_s[(i, j)] = v;
+                w.x[(i, j + 1)] = v;
+            }
+        }
+        cholesky_solve_columns(&w.l, &mut w.x);
+        for i in 0..n {
+            out.a[i] = w.x[(i, 0)];
+            for j in 0..n {
+                w.gm[(i, j)] = w.x[(i, j + 1)];
+            }
+        }
+        w.solved = true;
+    }
+}
+
+/// `a` and `b` have the same shape and equal entries (`==`, as `DMatrix`'s `PartialEq`).
+fn same_entries(a: &DMatrix<f64>, b: &DMatrix<f64>) -> bool {
+    a.shape() == b.shape() && a.as_slice() == b.as_slice()
 }
 
 /// The storage of the field evaluations of a run ([`ClosedLoop::affine_into`],

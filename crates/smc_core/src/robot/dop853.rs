@@ -43,16 +43,21 @@ fn e3() -> [f64; N_STAGES + 1] {
 }
 
 /// `out = y + h sum_j a_j K_j` over the first `a.len()` stages, component by component
-/// (`dy = sum_j a_j K_j` accumulated in stage order, zero weights skipped, then `y + h dy`).
+/// (`dy = sum_j a_j K_j` accumulated in stage order, zero weights skipped, then `y + h dy`;
+/// the sums of all components are accumulated together, stage by stage, in `out`).
 fn combine_into(out: &mut DVector<f64>, y: &DVector<f64>, h: f64, a: &[f64], k: &[DVector<f64>]) {
-    for i in 0..y.len() {
-        let mut dy = 0.0;
-        for (aj, kj) in a.iter().zip(k) {
-            if *aj != 0.0 {
-                dy += *aj * kj[i];
+    let n = y.len();
+    let out = &mut out.as_mut_slice()[..n];
+    out.fill(0.0);
+    for (aj, kj) in a.iter().zip(k) {
+        if *aj != 0.0 {
+            for (o, v) in out.iter_mut().zip(&kj.as_slice()[..n]) {
+                *o += *aj * *v;
             }
         }
-        out[i] = y[i] + dy * h;
+    }
+    for (o, v) in out.iter_mut().zip(y.as_slice()) {
+        *o = *v + *o * h;
     }
 }
 
@@ -104,7 +109,7 @@ impl Workspace {
                 t_old: 0.0,
                 h: 0.0,
                 y_old: z(),
-                coeffs: (0..terms).map(|_| z()).collect(),
+                coeffs: vec![0.0; terms * n],
             },
             quadrature: n,
             norm_dim: n,
@@ -153,23 +158,37 @@ impl Workspace {
         combine_into(&mut self.y_new, y, h, &B, &self.k[..N_STAGES]);
         f(t + h, &self.y_new, &mut self.k[N_STAGES])?;
         let n = y.len();
-        for i in 0..n {
-            let size = y[i].abs().max(self.y_new[i].abs());
-            self.scale[i] = if i >= self.quadrature {
-                atol + self.quadrature_rtol.max(rtol) * size.max(h.abs())
+        let (ys, yn) = (&y.as_slice()[..n], &self.y_new.as_slice()[..n]);
+        let scale = &mut self.scale.as_mut_slice()[..n];
+        let rtol_q = self.quadrature_rtol.max(rtol);
+        for (i, sc) in scale.iter_mut().enumerate() {
+            let size = ys[i].abs().max(yn[i].abs());
+            *sc = if i >= self.quadrature {
+                atol + rtol_q * size.max(h.abs())
             } else {
                 atol + rtol * size
             };
         }
         let e3w = e3();
-        self.e5.fill(0.0);
-        self.e3.fill(0.0);
+        // `e5 = sum_s E5_s K_s`, `e3 = sum_s E3_s K_s` (in stage order, as `axpy`), then
+        // divided by the scale.
+        let (e5, e3) = (
+            &mut self.e5.as_mut_slice()[..n],
+            &mut self.e3.as_mut_slice()[..n],
+        );
+        e5.fill(0.0);
+        e3.fill(0.0);
         for (s, ks) in self.k[..=N_STAGES].iter().enumerate() {
-            self.e5.axpy(E5[s], ks, 1.0);
-            self.e3.axpy(e3w[s], ks, 1.0);
+            let (w5, w3) = (E5[s], e3w[s]);
+            for ((a, b), v) in e5.iter_mut().zip(e3.iter_mut()).zip(&ks.as_slice()[..n]) {
+                *a += w5 * *v;
+                *b += w3 * *v;
+            }
         }
-        self.e5.component_div_assign(&self.scale);
-        self.e3.component_div_assign(&self.scale);
+        for ((a, b), sc) in e5.iter_mut().zip(e3.iter_mut()).zip(scale.iter()) {
+            *a /= *sc;
+            *b /= *sc;
+        }
         let counted = if self.norm_dim > self.quadrature {
             n
         } else {
@@ -223,19 +242,34 @@ impl Workspace {
         d.t_old = t_old;
         d.h = h;
         d.y_old.copy_from(y_old);
-        let (f_old, f_new) = (&self.k[0], &self.k[N_STAGES]);
-        for i in 0..y_old.len() {
-            let dy = self.y_new[i] - y_old[i];
-            d.coeffs[0][i] = dy;
-            d.coeffs[1][i] = f_old[i] * h - dy;
-            d.coeffs[2][i] = dy * 2.0 - (f_new[i] + f_old[i]) * h;
+        let n = y_old.len();
+        let (f_old, f_new) = (
+            &self.k[0].as_slice()[..n],
+            &self.k[N_STAGES].as_slice()[..n],
+        );
+        let (yn, yo) = (&self.y_new.as_slice()[..n], &y_old.as_slice()[..n]);
+        let coeffs = &mut d.coeffs[..TERMS * n];
+        for (i, c) in coeffs.chunks_exact_mut(TERMS).enumerate() {
+            let dy = yn[i] - yo[i];
+            c[0] = dy;
+            c[1] = f_old[i] * h - dy;
+            c[2] = dy * 2.0 - (f_new[i] + f_old[i]) * h;
+            c[3..].fill(0.0);
         }
-        for (row, c) in D.iter().zip(&mut d.coeffs[3..]) {
-            c.fill(0.0);
-            for (dj, kj) in row.iter().zip(&self.k) {
-                c.axpy(*dj, kj, 1.0);
+        // `F_(3+r) = h sum_j D_rj K_j` (summed in stage order, as `axpy`).
+        for (j, kj) in self.k.iter().enumerate() {
+            let kj = &kj.as_slice()[..n];
+            let dj = [D[0][j], D[1][j], D[2][j], D[3][j]];
+            for (c, v) in coeffs.chunks_exact_mut(TERMS).zip(kj) {
+                for (cr, dr) in c[3..].iter_mut().zip(dj) {
+                    *cr += dr * *v;
+                }
             }
-            *c *= h;
+        }
+        for c in coeffs.chunks_exact_mut(TERMS) {
+            for cr in &mut c[3..] {
+                *cr *= h;
+            }
         }
         Ok(())
     }
@@ -306,8 +340,12 @@ pub struct Dense {
     t_old: f64,
     h: f64,
     y_old: DVector<f64>,
-    coeffs: Vec<DVector<f64>>,
+    /// `F_0 ..= F_6` of component `i` at `coeffs[7 i .. 7 i + 7]`.
+    coeffs: Vec<f64>,
 }
+
+/// Number of coefficients `F_r` of the dense output per component.
+const TERMS: usize = INTERPOLATOR_POWER;
 
 impl Dense {
     /// The interpolated state at `t` (exact at both ends up to rounding).
@@ -319,17 +357,20 @@ impl Dense {
 
     /// [`Dense::eval`] into `y` (same operations, component by component).
     pub fn eval_into(&self, t: f64, y: &mut DVector<f64>) {
-        for i in 0..self.y_old.len() {
-            y[i] = self.component(i, t);
+        let n = self.y_old.len();
+        for (i, v) in y.as_mut_slice()[..n].iter_mut().enumerate() {
+            *v = self.component(i, t);
         }
     }
 
     /// Component `i` of the interpolated state at `t`, without building the state.
     pub fn component(&self, i: usize, t: f64) -> f64 {
         let x = (t - self.t_old) / self.h;
+        let c = &self.coeffs[TERMS * i..TERMS * (i + 1)];
+        // The nested form from `F_6` inward (`0 + F_6` first, as the sum it is).
         let mut y = 0.0;
-        for (j, c) in self.coeffs.iter().rev().enumerate() {
-            y += c[i];
+        for (j, cj) in c.iter().rev().enumerate() {
+            y += *cj;
             if j % 2 == 0 {
                 y *= x;
             } else {
@@ -346,10 +387,11 @@ impl Dense {
     /// same value in every coefficient).
     pub fn bernstein(&self, i: usize) -> [f64; INTERPOLATOR_POWER + 1] {
         let mut b = [0.0; INTERPOLATOR_POWER + 1];
+        let c = &self.coeffs[TERMS * i..TERMS * (i + 1)];
         // After `m` factors, `p` of degree `m` in `b[..=m]`.
-        for (m, c) in self.coeffs.iter().rev().enumerate() {
+        for (m, cm) in c.iter().rev().enumerate() {
             for v in &mut b[..=m] {
-                *v += c[i];
+                *v += *cm;
             }
             let d = (m + 1) as f64;
             if m % 2 == 0 {

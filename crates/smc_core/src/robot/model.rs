@@ -233,19 +233,26 @@ pub fn cholesky_solve_columns(l: &DMatrix<f64>, x: &mut DMatrix<f64>) {
 /// Solves `L L^T x = b` in place (`b` becomes `x`) with the factor of [`check_inertia_into`].
 pub fn cholesky_solve(l: &DMatrix<f64>, b: &mut [f64]) {
     let n = b.len();
+    debug_assert!(
+        l.nrows() >= n && l.ncols() >= n,
+        "factor smaller than the system"
+    );
+    // Column-major: `L_ik` at `i + k r` with `r` rows.
+    let r = l.nrows();
+    let l = l.as_slice();
     for i in 0..n {
         let mut v = b[i];
         for k in 0..i {
-            v -= l[(i, k)] * b[k];
+            v -= l[i + k * r] * b[k];
         }
-        b[i] = v / l[(i, i)];
+        b[i] = v / l[i + i * r];
     }
     for i in (0..n).rev() {
         let mut dot = 0.0;
         for k in i + 1..n {
-            dot += l[(k, i)] * b[k];
+            dot += l[k + i * r] * b[k];
         }
-        b[i] = (b[i] - dot) / l[(i, i)];
+        b[i] = (b[i] - dot) / l[i + i * r];
     }
 }
 

@@ -155,21 +155,29 @@ impl<'l, 'a> Machine<'l, 'a> {
     /// Relay values (free ones held, sliding ones equivalent) and the affine field into the
     /// scratch storage (no allocation with the built-in models).
     fn relays_in(&self, t: f64, y: &DVector<f64>, sc: &mut Scratch) -> Result<(), Stop> {
-        if y.iter().any(|v| !v.is_finite()) {
+        let ys = y.as_slice();
+        if !ys.iter().all(|v| v.is_finite()) {
             return Err(Stop::NonFinite);
         }
         let n = self.n;
         let Scratch { q, dq, af, work, s } = sc;
         self.lp.reference_into(t, &mut af.xd);
-        for i in 0..n {
-            q[i] = y[i] + af.xd[0][i];
-            dq[i] = y[n + i] + af.xd[1][i];
+        {
+            let (e1, e2) = (&ys[..n], &ys[n..2 * n]);
+            let (x0, x1) = (&af.xd[0].as_slice()[..n], &af.xd[1].as_slice()[..n]);
+            let (qs, dqs) = (&mut q.as_mut_slice()[..n], &mut dq.as_mut_slice()[..n]);
+            for i in 0..n {
+                qs[i] = e1[i] + x0[i];
+                dqs[i] = e2[i] + x1[i];
+            }
         }
         self.lp.affine_at_reference(t, q, dq, work, af)?;
-        for (i, st) in self.states.iter().enumerate() {
-            s[i] = st.s;
+        for (v, st) in s.as_mut_slice().iter_mut().zip(&self.states) {
+            *v = st.s;
         }
-        af.equivalent_into(s, &self.sliding, work.equivalent())?;
+        if !self.sliding.is_empty() {
+            af.equivalent_into(s, &self.sliding, work.equivalent())?;
+        }
         Ok(())
     }
 
@@ -192,20 +200,29 @@ impl<'l, 'a> Machine<'l, 'a> {
         let sc = &mut *guard;
         self.relays_in(t, y, sc)?;
         let n = self.n;
-        let (af, s) = (&sc.af, &sc.s);
+        // `e2'_i = a_i + (G s)_i - xd''_i` (`G` column-major, `(i, j)` at `i + j n`).
+        let g = &sc.af.g.as_slice()[..n * n];
+        let (a, xd2, s) = (
+            &sc.af.a.as_slice()[..n],
+            &sc.af.xd[2].as_slice()[..n],
+            &sc.s.as_slice()[..n],
+        );
+        let e2 = &y.as_slice()[n..2 * n];
+        let (de1, rest) = out.as_mut_slice().split_at_mut(n);
+        let (de2, dz) = rest.split_at_mut(n);
         for i in 0..n {
             let mut gs = 0.0;
             for j in 0..n {
-                gs += af.g[(i, j)] * s[j];
+                gs += g[i + j * n] * s[j];
             }
-            let dde = af.a[i] + gs - af.xd[2][i];
+            let dde = a[i] + gs - xd2[i];
             if !dde.is_finite() {
                 return Err(Stop::NonFinite);
             }
-            out[i] = y[n + i];
-            out[n + i] = dde;
+            de1[i] = e2[i];
+            de2[i] = dde;
             // The quadrature of the equivalent control (0 on a free axis).
-            out[2 * n + i] = if self.states[i].sliding() { s[i] } else { 0.0 };
+            dz[i] = if self.states[i].sliding() { s[i] } else { 0.0 };
         }
         Ok(())
     }
