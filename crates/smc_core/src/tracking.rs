@@ -17,6 +17,13 @@ pub trait Reference {
     /// `xd''(t)`.
     fn acceleration(&self, t: f64) -> f64;
 
+    /// `(xd(t), xd'(t), xd''(t))` in one call (by default [`Reference::position`],
+    /// [`Reference::velocity`], [`Reference::acceleration`] in this order; an implementation
+    /// returns the same values).
+    fn state(&self, t: f64) -> [f64; 3] {
+        [self.position(t), self.velocity(t), self.acceleration(t)]
+    }
+
     /// Error state `e = x - (xd(t), xd'(t))` of an absolute state `x`.
     fn error(&self, t: f64, x: Vector2<f64>) -> Vector2<f64> {
         x - Vector2::new(self.position(t), self.velocity(t))
@@ -74,6 +81,9 @@ impl Reference for f64 {
     }
     fn acceleration(&self, _t: f64) -> f64 {
         0.0
+    }
+    fn state(&self, _t: f64) -> [f64; 3] {
+        [*self, 0.0, 0.0]
     }
 }
 

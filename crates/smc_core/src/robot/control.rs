@@ -55,21 +55,30 @@ pub struct Affine {
     pub xd: [DVector<f64>; 3],
 }
 
-/// Every entry of `v` is finite (a plain loop over the slice: the checks of every field
-/// evaluation).
-fn all_finite(v: &[f64]) -> bool {
-    v.iter().all(|x| x.is_finite())
+/// Every entry of `v` is finite: `sum_i 0 x_i` is 0 (`+-0` for a finite `x_i`, NaN for an
+/// infinite or NaN one), a loop without branches for the checks of every field evaluation.
+#[inline]
+pub(super) fn all_finite(v: &[f64]) -> bool {
+    v.iter().fold(0.0, |acc, x| acc + 0.0 * x) == 0.0
 }
 
 /// `v` has `n` finite entries (an error naming `name` otherwise).
+#[inline]
 pub(super) fn check_vector(
     name: &'static str,
     v: &DVector<f64>,
     n: usize,
 ) -> Result<(), CoreError> {
     if v.len() == n && all_finite(v.as_slice()) {
-        return Ok(());
+        Ok(())
+    } else {
+        vector_error(name, v, n)
     }
+}
+
+/// The error of [`check_vector`].
+#[cold]
+fn vector_error(name: &'static str, v: &DVector<f64>, n: usize) -> Result<(), CoreError> {
     if v.len() != n {
         return Err(CoreError::input(
             name,
@@ -88,7 +97,18 @@ pub(super) fn check_vector(
     Ok(())
 }
 
+#[inline]
 fn check_matrix(name: &'static str, m: &DMatrix<f64>, n: usize) -> Result<(), CoreError> {
+    if m.shape() == (n, n) && all_finite(m.as_slice()) {
+        Ok(())
+    } else {
+        matrix_error(name, m, n)
+    }
+}
+
+/// The error of [`check_matrix`].
+#[cold]
+fn matrix_error(name: &'static str, m: &DMatrix<f64>, n: usize) -> Result<(), CoreError> {
     if m.shape() != (n, n) {
         return Err(CoreError::input(
             name,
@@ -213,9 +233,7 @@ impl<'a> ClosedLoop<'a> {
             .zip(x1.iter_mut())
             .zip(x2.iter_mut())
         {
-            *p = r.position(t);
-            *v = r.velocity(t);
-            *a = r.acceleration(t);
+            [*p, *v, *a] = r.state(t);
         }
     }
 
@@ -250,38 +268,26 @@ impl<'a> ClosedLoop<'a> {
         self.affine_at_reference(t, q, dq, work, out)
     }
 
-    /// The plant's and the nominal model's outputs and the disturbance at `(t, q, q')` into
+    /// `M`, `C`, `g` of the plant and (unless `same`) of the nominal model at `(q, q')` into
     /// `w`, checked (an inertia matrix equal to the last one checked keeps its checks and
-    /// factorization). Returns whether the nominal model is the plant itself: its outputs are
-    /// then the plant's (`w.m`, `w.c`, `w.g`, `w.f`; `w.mh`, ... are not written).
-    fn evaluate_models(
+    /// factorization, and `G` its solution while both are unchanged).
+    fn state_terms(
         &self,
-        t: f64,
         q: &DVector<f64>,
         dq: &DVector<f64>,
+        same: bool,
         w: &mut FieldWork,
-    ) -> Result<bool, CoreError> {
+    ) -> Result<(), CoreError> {
         let n = self.dof();
-        let key = std::ptr::from_ref(self).addr();
-        if w.key != Some(key) {
-            w.key = Some(key);
-            w.factored = false;
-            w.factored_nominal = false;
-            w.solved = false;
-        }
-        // An inertia matrix equal to the last one checked (a constant `M`, or the same `q`)
-        // keeps its checks and factorization, and `G` its solution while both are unchanged.
         self.plant.inertia_into(q, &mut w.m)?;
         if !(w.factored && same_entries(&w.m, &w.m_prev)) {
             w.factored = false;
             w.solved = false;
             check_inertia_into(&w.m, n, q, &mut w.l)?;
             w.m_prev.clone_from(&w.m);
+            w.diagonal = (0..n).all(|j| (j + 1..n).all(|i| w.l[(i, j)] == 0.0));
             w.factored = true;
         }
-        // The nominal model is the plant itself (a perfect model): its outputs are the
-        // plant's, already checked; the models are evaluated once.
-        let same = self.nominal_is_plant();
         if !same {
             self.nominal.inertia_into(q, &mut w.mh)?;
             if !(w.factored_nominal && same_entries(&w.mh, &w.mh_prev)) {
@@ -304,6 +310,38 @@ impl<'a> ClosedLoop<'a> {
         if !same {
             self.nominal.gravity_into(q, &mut w.gh)?;
             check_vector("gravity", &w.gh, n)?;
+        }
+        Ok(())
+    }
+
+    /// The plant's and the nominal model's outputs and the disturbance at `(t, q, q')` into
+    /// `w`, checked (an inertia matrix equal to the last one checked keeps its checks and
+    /// factorization). Returns whether the nominal model is the plant itself: its outputs are
+    /// then the plant's (`w.m`, `w.c`, `w.g`, `w.f`; `w.mh`, ... are not written).
+    fn evaluate_models(
+        &self,
+        t: f64,
+        q: &DVector<f64>,
+        dq: &DVector<f64>,
+        w: &mut FieldWork,
+    ) -> Result<bool, CoreError> {
+        let n = self.dof();
+        let key = std::ptr::from_ref(self).addr();
+        if w.key != Some(key) {
+            w.key = Some(key);
+            w.factored = false;
+            w.factored_nominal = false;
+            w.solved = false;
+            w.constant = false;
+        }
+        // The nominal model is the plant itself (a perfect model): its outputs are the
+        // plant's, already checked; the models are evaluated once.
+        let same = self.nominal_is_plant();
+        // Constant `M`, `C`, `g` of both models (`Model::constant_terms`): evaluated and
+        // checked at the first state of the run only.
+        if !w.constant {
+            self.state_terms(q, dq, same, w)?;
+            w.constant = self.plant.constant_terms() && (same || self.nominal.constant_terms());
         }
         self.plant.friction_into(dq, &mut w.f)?;
         check_vector("friction", &w.f, n)?;
@@ -383,7 +421,15 @@ impl<'a> ClosedLoop<'a> {
             }
             a[i] = force;
         }
-        if w.solved {
+        if w.solved && w.diagonal {
+            // A diagonal factor: the two triangular solves of `cholesky_solve` without their
+            // zero products, `a_i = force_i / L_ii / L_ii`.
+            let (l, r) = (w.l.as_slice(), w.l.nrows());
+            for (i, ai) in a.iter_mut().enumerate() {
+                let d = l[i + i * r];
+                *ai = *ai / d / d;
+            }
+        } else if w.solved {
             // `M` and `M^` unchanged: `tau_s` and `G` too; only `a = M^-1 force` is solved.
             cholesky_solve(&w.l, out.a.as_mut_slice());
         } else {
@@ -428,6 +474,8 @@ fn same_entries(a: &DMatrix<f64>, b: &DMatrix<f64>) -> bool {
 /// matrices and the joint equivalent-control system, allocated once for `n` degrees of
 /// freedom.
 #[derive(Debug, Clone)]
+// The flags are independent validity bits of the cached values (factors, `G`, constant terms).
+#[allow(clippy::struct_excessive_bools)]
 pub struct FieldWork {
     m: DMatrix<f64>,
     l: DMatrix<f64>,
@@ -447,6 +495,10 @@ pub struct FieldWork {
     key: Option<usize>,
     /// `l` is the factor of `m_prev` (checked), `lh` of `mh_prev` (checked).
     factored: bool,
+    /// `l` is diagonal (a diagonal `M`).
+    diagonal: bool,
+    /// `M`, `C`, `g` of both models are constant and evaluated (`Model::constant_terms`).
+    constant: bool,
     factored_nominal: bool,
     m_prev: DMatrix<f64>,
     mh_prev: DMatrix<f64>,
@@ -478,6 +530,8 @@ impl FieldWork {
             x: DMatrix::zeros(n, n + 1),
             key: None,
             factored: false,
+            diagonal: false,
+            constant: false,
             factored_nominal: false,
             m_prev: mat(),
             mh_prev: mat(),

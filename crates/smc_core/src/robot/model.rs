@@ -76,6 +76,13 @@ pub trait Model: Send + Sync {
         *out = self.friction(dq)?;
         Ok(())
     }
+    /// `true` when `M`, `C` and `g` do not depend on the state: the same values at every
+    /// `(q, q')` (the friction `f(q')` may). The closed loop then evaluates and checks them
+    /// once per run ([`super::ClosedLoop::affine_into`]). Default `false` (evaluated at
+    /// every state).
+    fn constant_terms(&self) -> bool {
+        false
+    }
 }
 
 /// `out` as an `(n, n)` matrix (reallocated only when its shape differs).
@@ -300,6 +307,10 @@ impl Model for CartesianRobot {
     fn dof(&self) -> usize {
         3
     }
+    /// `M = diag(m1 + m2 + m3, m2 + m3, m3)`, `C = 0`, `g = (0, 0, m3 g)`: constant.
+    fn constant_terms(&self) -> bool {
+        true
+    }
     fn inertia(&self, _q: &DVector<f64>) -> Result<DMatrix<f64>, CoreError> {
         Ok(DMatrix::from_diagonal(&DVector::from_row_slice(
             &self.effective_masses(),
@@ -506,6 +517,10 @@ impl Torsional {
 impl Model for Torsional {
     fn dof(&self) -> usize {
         1
+    }
+    /// `M = J`, `C = 0`, `g = 0`: constant (the damping is the friction).
+    fn constant_terms(&self) -> bool {
+        true
     }
     fn inertia(&self, _q: &DVector<f64>) -> Result<DMatrix<f64>, CoreError> {
         Ok(DMatrix::from_element(1, 1, self.inertia))

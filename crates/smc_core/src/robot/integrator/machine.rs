@@ -3,7 +3,7 @@
 //! of that state, the event functions whose sign changes end it, and the transition each
 //! event makes (module docs of [`super`]).
 
-use super::super::control::{Affine, ClosedLoop, FieldWork};
+use super::super::control::{Affine, ClosedLoop, FieldWork, all_finite};
 use super::filippov::{Candidate, Outcome, decide};
 use super::{Kind, Sample};
 use crate::error::CoreError;
@@ -156,7 +156,7 @@ impl<'l, 'a> Machine<'l, 'a> {
     /// scratch storage (no allocation with the built-in models).
     fn relays_in(&self, t: f64, y: &DVector<f64>, sc: &mut Scratch) -> Result<(), Stop> {
         let ys = y.as_slice();
-        if !ys.iter().all(|v| v.is_finite()) {
+        if !all_finite(ys) {
             return Err(Stop::NonFinite);
         }
         let n = self.n;
