@@ -265,6 +265,8 @@ impl<'a> ClosedLoop<'a> {
         out: &mut Affine,
     ) -> Result<(), CoreError> {
         self.reference_into(t, &mut out.xd);
+        // A caller's output may have been changed since: `tau_s` and `G` are written.
+        work.published = None;
         self.affine_at_reference(t, q, dq, work, out)
     }
 
@@ -333,6 +335,7 @@ impl<'a> ClosedLoop<'a> {
             w.factored_nominal = false;
             w.solved = false;
             w.constant = false;
+            w.published = None;
         }
         // The nominal model is the plant itself (a perfect model): its outputs are the
         // plant's, already checked; the models are evaluated once.
@@ -435,8 +438,14 @@ impl<'a> ClosedLoop<'a> {
         } else {
             self.solve_columns(same, w, out);
         }
-        out.tau_s.as_mut_slice().copy_from_slice(w.tau_s.as_slice());
-        out.g.as_mut_slice().copy_from_slice(w.gm.as_slice());
+        // `tau_s` and `G` change only with `M`, `M^`: copied when solved again or into another
+        // output.
+        let dest = std::ptr::from_ref(out).addr();
+        if w.published != Some(dest) {
+            out.tau_s.as_mut_slice().copy_from_slice(w.tau_s.as_slice());
+            out.g.as_mut_slice().copy_from_slice(w.gm.as_slice());
+            w.published = Some(dest);
+        }
         Ok(())
     }
 
@@ -454,6 +463,7 @@ impl<'a> ClosedLoop<'a> {
             }
         }
         cholesky_solve_columns(&w.l, &mut w.x);
+        w.published = None;
         for i in 0..n {
             out.a[i] = w.x[(i, 0)];
             for j in 0..n {
@@ -499,6 +509,10 @@ pub struct FieldWork {
     diagonal: bool,
     /// `M`, `C`, `g` of both models are constant and evaluated (`Model::constant_terms`).
     constant: bool,
+    /// The output (its address) that holds the current `tau_s` and `G` (the internal path of
+    /// the integrator, whose output only this storage writes; [`ClosedLoop::affine_into`]
+    /// always copies them).
+    published: Option<usize>,
     factored_nominal: bool,
     m_prev: DMatrix<f64>,
     mh_prev: DMatrix<f64>,
@@ -532,6 +546,7 @@ impl FieldWork {
             factored: false,
             diagonal: false,
             constant: false,
+            published: None,
             factored_nominal: false,
             m_prev: mat(),
             mh_prev: mat(),

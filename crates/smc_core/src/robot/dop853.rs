@@ -44,10 +44,20 @@ fn e3() -> [f64; N_STAGES + 1] {
 
 /// `out = y + h sum_j a_j K_j` over the first `a.len()` stages, component by component
 /// (`dy = sum_j a_j K_j` accumulated in stage order, zero weights skipped, then `y + h dy`;
-/// the sums of all components are accumulated together, stage by stage, in `out`).
-fn combine_into(out: &mut DVector<f64>, y: &DVector<f64>, h: f64, a: &[f64], k: &[DVector<f64>]) {
-    let n = y.len();
-    let out = &mut out.as_mut_slice()[..n];
+/// the sums of all components are accumulated together, stage by stage, in `out`), for the
+/// first `live` components; the others are 0 (quadratures identically 0, see
+/// [`Workspace::set_quadratures`]).
+fn combine_into(
+    out: &mut DVector<f64>,
+    y: &DVector<f64>,
+    h: f64,
+    a: &[f64],
+    k: &[DVector<f64>],
+    live: usize,
+) {
+    let n = live;
+    let (out, rest) = out.as_mut_slice().split_at_mut(n);
+    rest.fill(0.0);
     out.fill(0.0);
     for (aj, kj) in a.iter().zip(k) {
         if *aj != 0.0 {
@@ -118,7 +128,9 @@ impl Workspace {
     }
 
     /// Declares the components `from..` quadratures (their field does not depend on the state
-    /// and they start every step at 0) of which `active` are not identically 0: their error
+    /// and they start every step at 0) of which `active` are not identically 0 (with
+    /// `active = 0` they are all 0 and are not integrated: the steps and the dense output hold
+    /// them at 0): their error
     /// scale is `atol + max(rtol, rtol_q) max(|h|, |z|, |z_new|)` (the integrand resolved to
     /// `max(rtol, rtol_q)` absolutely), and the error norm's `n` is `from + active` (so that a
     /// quadrature of 0 leaves the norm of the state unchanged; with `active = 0` the
@@ -150,14 +162,16 @@ impl Workspace {
         tol: (f64, f64),
     ) -> Result<f64, E> {
         let (rtol, atol) = tol;
+        let live = self.live(y.len());
         self.k[0].copy_from(f0);
         for s in 1..N_STAGES {
-            combine_into(&mut self.ys, y, h, &A[s][..s], &self.k[..s]);
+            combine_into(&mut self.ys, y, h, &A[s][..s], &self.k[..s], live);
             f(t + C[s] * h, &self.ys, &mut self.k[s])?;
         }
-        combine_into(&mut self.y_new, y, h, &B, &self.k[..N_STAGES]);
+        combine_into(&mut self.y_new, y, h, &B, &self.k[..N_STAGES], live);
         f(t + h, &self.y_new, &mut self.k[N_STAGES])?;
-        let n = y.len();
+        // The error norm counts the first `live` components.
+        let n = live;
         let (ys, yn) = (&y.as_slice()[..n], &self.y_new.as_slice()[..n]);
         let scale = &mut self.scale.as_mut_slice()[..n];
         let rtol_q = self.quadrature_rtol.max(rtol);
@@ -189,20 +203,25 @@ impl Workspace {
             *a /= *sc;
             *b /= *sc;
         }
-        let counted = if self.norm_dim > self.quadrature {
-            n
-        } else {
-            self.quadrature.min(n)
-        };
         let (n5, n3) = (
-            self.e5.rows(0, counted).norm_squared(),
-            self.e3.rows(0, counted).norm_squared(),
+            self.e5.rows(0, n).norm_squared(),
+            self.e3.rows(0, n).norm_squared(),
         );
         Ok(if n5 == 0.0 && n3 == 0.0 {
             0.0
         } else {
-            h.abs() * n5 / ((n5 + 0.01 * n3) * self.norm_dim.min(n).max(1) as f64).sqrt()
+            h.abs() * n5 / ((n5 + 0.01 * n3) * self.norm_dim.min(y.len()).max(1) as f64).sqrt()
         })
+    }
+
+    /// The components integrated of a state of `n`: all, or only those before the quadratures
+    /// when these are identically 0 ([`Workspace::set_quadratures`] with `active = 0`).
+    fn live(&self, n: usize) -> usize {
+        if self.norm_dim > self.quadrature {
+            n
+        } else {
+            self.quadrature.min(n)
+        }
     }
 
     /// The 8th-order solution of the last step.
@@ -234,21 +253,23 @@ impl Workspace {
         y_old: &DVector<f64>,
         h: f64,
     ) -> Result<(), E> {
+        let live = self.live(y_old.len());
         for s in (N_STAGES + 1)..C.len() {
-            combine_into(&mut self.ys, y_old, h, &A[s][..s], &self.k[..s]);
+            combine_into(&mut self.ys, y_old, h, &A[s][..s], &self.k[..s], live);
             f(t_old + C[s] * h, &self.ys, &mut self.k[s])?;
         }
         let d = &mut self.dense;
         d.t_old = t_old;
         d.h = h;
         d.y_old.copy_from(y_old);
-        let n = y_old.len();
+        let n = live;
         let (f_old, f_new) = (
             &self.k[0].as_slice()[..n],
             &self.k[N_STAGES].as_slice()[..n],
         );
         let (yn, yo) = (&self.y_new.as_slice()[..n], &y_old.as_slice()[..n]);
-        let coeffs = &mut d.coeffs[..TERMS * n];
+        let (coeffs, rest) = d.coeffs.split_at_mut(TERMS * n);
+        rest.fill(0.0);
         for (i, c) in coeffs.chunks_exact_mut(TERMS).enumerate() {
             let dy = yn[i] - yo[i];
             c[0] = dy;
@@ -347,6 +368,22 @@ pub struct Dense {
 /// Number of coefficients `F_r` of the dense output per component.
 const TERMS: usize = INTERPOLATOR_POWER;
 
+/// The factors of the degree elevations of [`Dense::bernstein`]: `ELEVATION[m][k] = k/(m+1)`
+/// (so `(m+1-k)/(m+1)` is `ELEVATION[m][m+1-k]`), the same quotients as computed at run time.
+const ELEVATION: [[f64; TERMS + 1]; TERMS] = {
+    let mut w = [[0.0; TERMS + 1]; TERMS];
+    let mut m = 0;
+    while m < TERMS {
+        let mut k = 0;
+        while k <= m + 1 {
+            w[m][k] = k as f64 / (m + 1) as f64;
+            k += 1;
+        }
+        m += 1;
+    }
+    w
+};
+
 impl Dense {
     /// The interpolated state at `t` (exact at both ends up to rounding).
     pub fn eval(&self, t: f64) -> DVector<f64> {
@@ -380,6 +417,22 @@ impl Dense {
         y + self.y_old[i]
     }
 
+    /// Component `i` at the start of the step, `y_old_i`.
+    pub fn start(&self, i: usize) -> f64 {
+        self.y_old[i]
+    }
+
+    /// A bound on `|y_i(s) - y_old_i|` on the step: `sum_r |F_r|` (in the nested form every
+    /// factor `x`, `1 - x` lies in `[0, 1]`); it bounds the Bernstein coefficients of
+    /// `y_i - y_old_i` too ([`Dense::bernstein`]: each degree elevation is a combination with
+    /// weights in `[0, 1]` summing to at most 1).
+    pub fn spread(&self, i: usize) -> f64 {
+        self.coeffs[TERMS * i..TERMS * (i + 1)]
+            .iter()
+            .map(|v| v.abs())
+            .sum()
+    }
+
     /// The Bernstein coefficients `b_0 ..= b_7` of component `i` on `x in [0, 1]`:
     /// `y_i(x) = sum_k b_k C(7, k) x^k (1-x)^(7-k)`, built by the nested form of
     /// [`Dense::eval`] with the degree elevations `x p -> (k/(m+1)) p_(k-1)` and
@@ -393,16 +446,16 @@ impl Dense {
             for v in &mut b[..=m] {
                 *v += *cm;
             }
-            let d = (m + 1) as f64;
+            let w = &ELEVATION[m];
             if m % 2 == 0 {
                 for k in (1..=m + 1).rev() {
-                    b[k] = b[k - 1] * (k as f64 / d);
+                    b[k] = b[k - 1] * w[k];
                 }
                 b[0] = 0.0;
             } else {
                 b[m + 1] = 0.0;
                 for (k, v) in b[..=m].iter_mut().enumerate() {
-                    *v *= (d - k as f64) / d;
+                    *v *= w[m + 1 - k];
                 }
             }
         }

@@ -72,25 +72,49 @@ pub(super) fn locate(
     step: &Accepted,
     lw: &mut LocateWork,
 ) -> Result<Option<Found>, Stop> {
+    // The earliest crossing `(t, j)` of the affine functions (the lowest `j` among equal
+    // times): first every function's first bracket, without refining it; then the brackets
+    // in the order of their starts, each refined only while it starts before the earliest
+    // crossing known (a crossing lies past the start of its bracket).
     let mut found: Option<Found> = None;
+    let earlier = |t: f64, j: usize, f: Option<Found>| {
+        f.is_none_or(|f| t < f.t || (t == f.t && j < f.function))
+    };
+    lw.brackets.clear();
     for j in 0..m.functions.len() {
         let Some((k, c, b)) = m.linear(j) else {
             continue;
         };
         let phi = |s: f64| b * (c + step.component(k, s));
-        let t = if phi(step.t0) < 0.0 {
-            Some(step.t0)
+        let phi0 = phi(step.t0);
+        let first = if phi0 < 0.0 {
+            Some(First::At(step.t0))
+        } else if clears(phi0, b, c, step, k) {
+            None
         } else {
             let g = step.dense().bernstein(k).map(|v| b * (c + v));
-            // A crossing at or after the earliest one found cannot be the event: its bracket
-            // is not refined.
+            // A bracket starting at or after a crossing found (at the start of its own
+            // bracket, by a function before this one) cannot hold the event.
             let limit = found.map_or(f64::INFINITY, |f| f.t);
-            first_crossing(&phi, (step.t0, step.h, step.t1), g, limit)
+            first_bracket(&phi, (step.t0, step.h, step.t1), g, limit)
         };
-        if let Some(t) = t
-            && found.is_none_or(|f| t < f.t)
-        {
-            found = Some(Found { t, function: j });
+        match first {
+            Some(First::At(t)) if earlier(t, j, found) => found = Some(Found { t, function: j }),
+            Some(First::Between(ends)) => lw.brackets.push(Pending { ends, j, k, b, c }),
+            _ => {}
+        }
+    }
+    lw.brackets
+        .sort_unstable_by(|p, q| p.ends.0.total_cmp(&q.ends.0).then(p.j.cmp(&q.j)));
+    for p in &lw.brackets {
+        let (ta, fa, tb, fb) = p.ends;
+        if found.is_some_and(|f| ta >= f.t) {
+            break;
+        }
+        let (k, b, c) = (p.k, p.b, p.c);
+        let t = illinois_pure(&|s: f64| b * (c + step.component(k, s)), ta, fa, tb, fb);
+        if earlier(t, p.j, found) {
+            found = Some(Found { t, function: p.j });
         }
     }
     if m.sliding_count() > 0 {
@@ -99,17 +123,64 @@ pub(super) fn locate(
     Ok(found)
 }
 
+/// The first bracket of an event function on a step: a start where it is already negative,
+/// or `(ta, phi(ta), tb, phi(tb))` with `phi(ta) >= 0 > phi(tb)`.
+enum First {
+    At(f64),
+    Between((f64, f64, f64, f64)),
+}
+
+/// A bracket of an affine event function `j`, `b (c + y_k)`, to refine.
+#[derive(Debug, Clone, Copy)]
+struct Pending {
+    ends: (f64, f64, f64, f64),
+    j: usize,
+    k: usize,
+    b: f64,
+    c: f64,
+}
+
+/// `true` when the event function `phi = b (c + y_k)` (value `phi0 >= 0` at the start of the
+/// step) stays positive on the whole step by the bound `|y_k(s) - y_k(t0)| <= S`
+/// ([`super::super::dop853::Dense::spread`]): `phi0 - |b| S` exceeds the rounding of the
+/// Bernstein coefficients (`1e-12 |b| (|c| + |y_k(t0)| + S)`, far above it). Every Bernstein
+/// coefficient of `phi` is then positive as well (they lie within `|b| S` of `phi0`), so the
+/// isolation would find nothing: the same decision at the cost of a sum of seven terms.
+fn clears(phi0: f64, b: f64, c: f64, step: &Accepted, k: usize) -> bool {
+    let dense = step.dense();
+    let spread = b.abs() * dense.spread(k);
+    let scale = b.abs() * (c.abs() + dense.start(k).abs()) + spread;
+    phi0 - spread > 1e-12 * scale
+}
+
 /// The first crossing from `>= 0` to `< 0` of `phi` (an event function affine in one state
 /// component, on the dense output) on the step `span = (t0, h, t1)` (`x = (s - t0)/h`, `x = 1`
 /// at `t1`), from the Bernstein coefficients `g` of the same polynomial on the whole step:
 /// the right end of the final Illinois bracket; `None` also when the first bracket starts at
 /// or after `limit` (an earlier crossing of another function is known).
+#[cfg(test)]
 fn first_crossing(
     phi: &impl Fn(f64) -> f64,
     span: (f64, f64, f64),
     g: Bernstein,
     limit: f64,
 ) -> Option<f64> {
+    match first_bracket(phi, span, g, limit)? {
+        First::At(t) => Some(t),
+        First::Between((ta, fa, tb, fb)) => Some(illinois_pure(phi, ta, fa, tb, fb)),
+    }
+}
+
+/// The first bracket of the crossings of [`first_crossing`], not refined: the first
+/// sub-interval `[ta, tb]` of the isolation on which `phi` goes from `>= 0` to `< 0` (or
+/// `ta` itself when `phi(ta) < 0`); `None` when there is none or it starts at or after
+/// `limit`.
+fn first_bracket(
+    phi: &impl Fn(f64) -> f64,
+    span: (f64, f64, f64),
+    g: Bernstein,
+    limit: f64,
+) -> Option<First> {
     let (t0, h, t1) = span;
     let time = |x: f64| if x >= 1.0 { t1 } else { t0 + x * h };
     let mut result = None;
@@ -120,7 +191,7 @@ fn first_crossing(
         }
         let fa = phi(ta);
         if fa < 0.0 {
-            result = Some(ta);
+            result = Some(First::At(ta));
             return true;
         }
         let fb = phi(tb);
@@ -128,7 +199,7 @@ fn first_crossing(
             // A dip at the rounding level of the coefficients: not a crossing of `phi`.
             return false;
         }
-        result = Some(illinois_pure(phi, ta, fa, tb, fb));
+        result = Some(First::Between((ta, fa, tb, fb)));
         true
     });
     result
@@ -196,12 +267,16 @@ fn split(g: &Bernstein) -> (Bernstein, Bernstein) {
 pub(super) struct LocateWork {
     /// A state on the dense output.
     y: DVector<f64>,
+    /// The brackets of the affine event functions on a step (at most four functions per
+    /// axis, so the storage of `4 n` is never outgrown).
+    brackets: Vec<Pending>,
 }
 
 impl LocateWork {
     pub(super) fn new(n: usize) -> Self {
         Self {
             y: DVector::zeros(3 * n),
+            brackets: Vec::with_capacity(4 * n),
         }
     }
 }

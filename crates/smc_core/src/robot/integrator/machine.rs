@@ -100,10 +100,6 @@ pub(super) struct Machine<'l, 'a> {
     scratch: RefCell<Scratch>,
 }
 
-fn split(y: &DVector<f64>, n: usize) -> (DVector<f64>, DVector<f64>) {
-    (y.rows(0, n).into_owned(), y.rows(n, n).into_owned())
-}
-
 impl<'l, 'a> Machine<'l, 'a> {
     /// The machine of the axis states `states` (sliding set and event functions built).
     pub(super) fn new(lp: &'l ClosedLoop<'a>, states: Vec<AxisState>, rest_fraction: f64) -> Self {
@@ -128,9 +124,15 @@ impl<'l, 'a> Machine<'l, 'a> {
 
     /// Absolute `(q, q')` of the error state `y = (e1, e2)` at `t`.
     pub(super) fn absolute(&self, t: f64, y: &DVector<f64>) -> (DVector<f64>, DVector<f64>) {
-        let xd = self.lp.reference(t);
-        let (e1, e2) = split(y, self.n);
-        (e1 + &xd[0], e2 + &xd[1])
+        // The references into the field's storage (every field evaluation writes its own).
+        let mut sc = self.scratch.borrow_mut();
+        let xd = &mut sc.af.xd;
+        self.lp.reference_into(t, xd);
+        let n = self.n;
+        (
+            DVector::from_fn(n, |i, _| y[i] + xd[0][i]),
+            DVector::from_fn(n, |i, _| y[n + i] + xd[1][i]),
+        )
     }
 
     fn rebuild(&mut self) {
