@@ -24,6 +24,12 @@ pub trait Reference {
         [self.position(t), self.velocity(t), self.acceleration(t)]
     }
 
+    /// `true` when `xd` is a constant (the same [`Reference::state`] at every `t`), so that
+    /// it is evaluated and checked once per run. Default `false`.
+    fn constant(&self) -> bool {
+        false
+    }
+
     /// Error state `e = x - (xd(t), xd'(t))` of an absolute state `x`.
     fn error(&self, t: f64, x: Vector2<f64>) -> Vector2<f64> {
         x - Vector2::new(self.position(t), self.velocity(t))
@@ -84,6 +90,9 @@ impl Reference for f64 {
     }
     fn state(&self, _t: f64) -> [f64; 3] {
         [*self, 0.0, 0.0]
+    }
+    fn constant(&self) -> bool {
+        true
     }
 }
 

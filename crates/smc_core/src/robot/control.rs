@@ -36,6 +36,8 @@ pub struct ClosedLoop<'a> {
     axes: Vec<Axis>,
     references: Vec<AxisReference>,
     disturbance: Option<&'a dyn Disturbance>,
+    /// Every reference is a constant ([`Reference::constant`]).
+    constant_references: bool,
 }
 
 /// The closed loop at one instant, affine in the relay values: `q'' = a + G s`.
@@ -178,12 +180,14 @@ impl<'a> ClosedLoop<'a> {
                 format!("must have {n} entries (one per degree of freedom), got {k}"),
             ));
         }
+        let constant_references = references.iter().all(|r| r.constant());
         Ok(Self {
             plant,
             nominal,
             axes,
             references,
             disturbance,
+            constant_references,
         })
     }
 
@@ -214,6 +218,11 @@ impl<'a> ClosedLoop<'a> {
             DVector::from_fn(n, |i, _| r[i].velocity(t)),
             DVector::from_fn(n, |i, _| r[i].acceleration(t)),
         ]
+    }
+
+    /// `true` when every reference is a constant: `xd(t)` is the same at every `t`.
+    pub fn constant_references(&self) -> bool {
+        self.constant_references
     }
 
     /// Jump times of the disturbance.
@@ -268,6 +277,22 @@ impl<'a> ClosedLoop<'a> {
         // A caller's output may have been changed since: `tau_s` and `G` are written.
         work.published = None;
         self.affine_at_reference(t, q, dq, work, out)
+    }
+
+    /// Makes `w` the storage of this closed loop: the values cached for another one (another
+    /// address) are dropped.
+    fn claim(&self, w: &mut FieldWork) {
+        let key = std::ptr::from_ref(self).addr();
+        if w.key != Some(key) {
+            w.key = Some(key);
+            w.factored = false;
+            w.factored_nominal = false;
+            w.solved = false;
+            w.constant = false;
+            w.constant_friction = false;
+            w.references_checked = false;
+            w.published = None;
+        }
     }
 
     /// `M`, `C`, `g` of the plant and (unless `same`) of the nominal model at `(q, q')` into
@@ -328,15 +353,6 @@ impl<'a> ClosedLoop<'a> {
         w: &mut FieldWork,
     ) -> Result<bool, CoreError> {
         let n = self.dof();
-        let key = std::ptr::from_ref(self).addr();
-        if w.key != Some(key) {
-            w.key = Some(key);
-            w.factored = false;
-            w.factored_nominal = false;
-            w.solved = false;
-            w.constant = false;
-            w.published = None;
-        }
         // The nominal model is the plant itself (a perfect model): its outputs are the
         // plant's, already checked; the models are evaluated once.
         let same = self.nominal_is_plant();
@@ -346,11 +362,15 @@ impl<'a> ClosedLoop<'a> {
             self.state_terms(q, dq, same, w)?;
             w.constant = self.plant.constant_terms() && (same || self.nominal.constant_terms());
         }
-        self.plant.friction_into(dq, &mut w.f)?;
-        check_vector("friction", &w.f, n)?;
-        if !same {
-            self.nominal.friction_into(dq, &mut w.fh)?;
-            check_vector("friction", &w.fh, n)?;
+        if !w.constant_friction {
+            self.plant.friction_into(dq, &mut w.f)?;
+            check_vector("friction", &w.f, n)?;
+            if !same {
+                self.nominal.friction_into(dq, &mut w.fh)?;
+                check_vector("friction", &w.fh, n)?;
+            }
+            w.constant_friction =
+                self.plant.constant_friction() && (same || self.nominal.constant_friction());
         }
         if let Some(d) = self.disturbance {
             d.force_into(t, &mut w.d)?;
@@ -369,10 +389,15 @@ impl<'a> ClosedLoop<'a> {
         out: &mut Affine,
     ) -> Result<(), CoreError> {
         let n = self.dof();
-        for v in &out.xd {
-            check_vector("references", v, n)?;
-        }
         let w = work;
+        self.claim(w);
+        // Constant references are checked at the first evaluation only.
+        if !(self.constant_references && w.references_checked) {
+            for v in &out.xd {
+                check_vector("references", v, n)?;
+            }
+            w.references_checked = self.constant_references;
+        }
         let same = self.evaluate_models(t, q, dq, w)?;
         // The operations of the allocating form (`tau0 = M^ (ff - B q') + C^ q' + g^ + f^`,
         // `force = tau0 - C q' - g - f + d`, the products summed column by column), so that
@@ -414,7 +439,14 @@ impl<'a> ClosedLoop<'a> {
             for j in 0..n {
                 mv += mh[i + j * n] * v[j];
                 chq += ch[i + j * n] * dq[j];
-                cq += c[i + j * n] * dq[j];
+            }
+            if same {
+                // `C = C^`: the same sum.
+                cq = chq;
+            } else {
+                for j in 0..n {
+                    cq += c[i + j * n] * dq[j];
+                }
             }
             let tau0 = mv + chq + gh[i] + fh[i];
             tau0s[i] = tau0;
@@ -509,6 +541,10 @@ pub struct FieldWork {
     diagonal: bool,
     /// `M`, `C`, `g` of both models are constant and evaluated (`Model::constant_terms`).
     constant: bool,
+    /// The friction of both models is constant and evaluated (`Model::constant_friction`).
+    constant_friction: bool,
+    /// The references are constant and checked.
+    references_checked: bool,
     /// The output (its address) that holds the current `tau_s` and `G` (the internal path of
     /// the integrator, whose output only this storage writes; [`ClosedLoop::affine_into`]
     /// always copies them).
@@ -546,6 +582,8 @@ impl FieldWork {
             factored: false,
             diagonal: false,
             constant: false,
+            constant_friction: false,
+            references_checked: false,
             published: None,
             factored_nominal: false,
             m_prev: mat(),

@@ -33,42 +33,66 @@ pub fn rms(v: &DVector<f64>) -> f64 {
 }
 
 /// The 3rd-order error weights `E3 = (B, 0) - corrections`, computed as `SciPy` does.
-fn e3() -> [f64; N_STAGES + 1] {
+const E3: [f64; N_STAGES + 1] = {
     let mut e = [0.0; N_STAGES + 1];
-    e[..N_STAGES].copy_from_slice(&B);
-    for (i, c) in E3_CORRECTION {
-        e[i] -= c;
+    let mut i = 0;
+    while i < N_STAGES {
+        e[i] = B[i];
+        i += 1;
+    }
+    let mut c = 0;
+    while c < E3_CORRECTION.len() {
+        let (k, v) = E3_CORRECTION[c];
+        e[k] -= v;
+        c += 1;
     }
     e
+};
+
+/// The first `S` stages, `K_0 ..= K_(S-1)`, as slices of their first `live` components.
+fn stages<const S: usize>(k: &[DVector<f64>], live: usize) -> [&[f64]; S] {
+    std::array::from_fn(|j| &k[j].as_slice()[..live])
 }
 
-/// `out = y + h sum_j a_j K_j` over the first `a.len()` stages, component by component
-/// (`dy = sum_j a_j K_j` accumulated in stage order, zero weights skipped, then `y + h dy`;
-/// the sums of all components are accumulated together, stage by stage, in `out`), for the
-/// first `live` components; the others are 0 (quadratures identically 0, see
+/// `sum_j w_j K_j[i]` over the `S` stages `ks`, accumulated in stage order from 0 (zero
+/// weights skipped when `SKIP`): with constant weights the sum is unrolled and its zero
+/// terms dropped at compile time.
+#[inline]
+fn weighted<const S: usize, const SKIP: bool>(w: &[f64; S], ks: &[&[f64]; S], i: usize) -> f64 {
+    let mut acc = 0.0;
+    for j in 0..S {
+        if !SKIP || w[j] != 0.0 {
+            acc += w[j] * ks[j][i];
+        }
+    }
+    acc
+}
+
+/// `out = y + h sum_j a_j K_j` over the first `S` stages, component by component
+/// (`dy = sum_j a_j K_j` accumulated in stage order, zero weights skipped, then `y + h dy`),
+/// for the first `live` components; the others are 0 (quadratures identically 0, see
 /// [`Workspace::set_quadratures`]).
-fn combine_into(
+#[inline]
+fn combine<const S: usize>(
     out: &mut DVector<f64>,
     y: &DVector<f64>,
     h: f64,
-    a: &[f64],
+    a: &[f64; S],
     k: &[DVector<f64>],
     live: usize,
 ) {
-    let n = live;
-    let (out, rest) = out.as_mut_slice().split_at_mut(n);
+    let ks = stages::<S>(k, live);
+    let (out, rest) = out.as_mut_slice().split_at_mut(live);
     rest.fill(0.0);
-    out.fill(0.0);
-    for (aj, kj) in a.iter().zip(k) {
-        if *aj != 0.0 {
-            for (o, v) in out.iter_mut().zip(&kj.as_slice()[..n]) {
-                *o += *aj * *v;
-            }
-        }
+    for (i, (o, v)) in out.iter_mut().zip(&y.as_slice()[..live]).enumerate() {
+        *o = *v + weighted::<S, true>(a, &ks, i) * h;
     }
-    for (o, v) in out.iter_mut().zip(y.as_slice()) {
-        *o = *v + *o * h;
-    }
+}
+
+/// The weights `A_s0 ..= A_s(S-1)` of stage `s = S`.
+fn weights<const S: usize>() -> &'static [f64; S] {
+    A[S].first_chunk::<S>()
+        .expect("a stage has at most 16 weights")
 }
 
 /// The storage of a run's DOP853 steps, allocated once for `n` states and reused by every
@@ -164,11 +188,15 @@ impl Workspace {
         let (rtol, atol) = tol;
         let live = self.live(y.len());
         self.k[0].copy_from(f0);
-        for s in 1..N_STAGES {
-            combine_into(&mut self.ys, y, h, &A[s][..s], &self.k[..s], live);
-            f(t + C[s] * h, &self.ys, &mut self.k[s])?;
+        // The stages `K_s = f(t + c_s h, y + h sum_j A_sj K_j)`, `s = 1 ..= 11`.
+        macro_rules! stage {
+            ($($s:literal)*) => {$(
+                combine::<$s>(&mut self.ys, y, h, weights::<$s>(), &self.k, live);
+                f(t + C[$s] * h, &self.ys, &mut self.k[$s])?;
+            )*};
         }
-        combine_into(&mut self.y_new, y, h, &B, &self.k[..N_STAGES], live);
+        stage!(1 2 3 4 5 6 7 8 9 10 11);
+        combine::<N_STAGES>(&mut self.y_new, y, h, &B, &self.k, live);
         f(t + h, &self.y_new, &mut self.k[N_STAGES])?;
         // The error norm counts the first `live` components.
         let n = live;
@@ -183,25 +211,21 @@ impl Workspace {
                 atol + rtol * size
             };
         }
-        let e3w = e3();
-        // `e5 = sum_s E5_s K_s`, `e3 = sum_s E3_s K_s` (in stage order, as `axpy`), then
-        // divided by the scale.
+        // `e5 = sum_s E5_s K_s`, `e3 = sum_s E3_s K_s` (every stage, in stage order, as
+        // `axpy`), divided by the scale.
+        let ks = stages::<{ N_STAGES + 1 }>(&self.k, n);
         let (e5, e3) = (
             &mut self.e5.as_mut_slice()[..n],
             &mut self.e3.as_mut_slice()[..n],
         );
-        e5.fill(0.0);
-        e3.fill(0.0);
-        for (s, ks) in self.k[..=N_STAGES].iter().enumerate() {
-            let (w5, w3) = (E5[s], e3w[s]);
-            for ((a, b), v) in e5.iter_mut().zip(e3.iter_mut()).zip(&ks.as_slice()[..n]) {
-                *a += w5 * *v;
-                *b += w3 * *v;
-            }
-        }
-        for ((a, b), sc) in e5.iter_mut().zip(e3.iter_mut()).zip(scale.iter()) {
-            *a /= *sc;
-            *b /= *sc;
+        for (i, ((a, b), sc)) in e5
+            .iter_mut()
+            .zip(e3.iter_mut())
+            .zip(scale.iter())
+            .enumerate()
+        {
+            *a = weighted::<{ N_STAGES + 1 }, false>(&E5, &ks, i) / *sc;
+            *b = weighted::<{ N_STAGES + 1 }, false>(&E3, &ks, i) / *sc;
         }
         let (n5, n3) = (
             self.e5.rows(0, n).norm_squared(),
@@ -254,10 +278,14 @@ impl Workspace {
         h: f64,
     ) -> Result<(), E> {
         let live = self.live(y_old.len());
-        for s in (N_STAGES + 1)..C.len() {
-            combine_into(&mut self.ys, y_old, h, &A[s][..s], &self.k[..s], live);
-            f(t_old + C[s] * h, &self.ys, &mut self.k[s])?;
+        // The extra stages `s = 13 ..= 15`.
+        macro_rules! stage {
+            ($($s:literal)*) => {$(
+                combine::<$s>(&mut self.ys, y_old, h, weights::<$s>(), &self.k, live);
+                f(t_old + C[$s] * h, &self.ys, &mut self.k[$s])?;
+            )*};
         }
+        stage!(13 14 15);
         let d = &mut self.dense;
         d.t_old = t_old;
         d.h = h;
@@ -270,26 +298,15 @@ impl Workspace {
         let (yn, yo) = (&self.y_new.as_slice()[..n], &y_old.as_slice()[..n]);
         let (coeffs, rest) = d.coeffs.split_at_mut(TERMS * n);
         rest.fill(0.0);
+        // `F_(3+r) = h sum_j D_rj K_j` (every stage, in stage order, as `axpy`).
+        let ks = stages::<{ C.len() }>(&self.k, n);
         for (i, c) in coeffs.chunks_exact_mut(TERMS).enumerate() {
             let dy = yn[i] - yo[i];
             c[0] = dy;
             c[1] = f_old[i] * h - dy;
             c[2] = dy * 2.0 - (f_new[i] + f_old[i]) * h;
-            c[3..].fill(0.0);
-        }
-        // `F_(3+r) = h sum_j D_rj K_j` (summed in stage order, as `axpy`).
-        for (j, kj) in self.k.iter().enumerate() {
-            let kj = &kj.as_slice()[..n];
-            let dj = [D[0][j], D[1][j], D[2][j], D[3][j]];
-            for (c, v) in coeffs.chunks_exact_mut(TERMS).zip(kj) {
-                for (cr, dr) in c[3..].iter_mut().zip(dj) {
-                    *cr += dr * *v;
-                }
-            }
-        }
-        for c in coeffs.chunks_exact_mut(TERMS) {
-            for cr in &mut c[3..] {
-                *cr *= h;
+            for (cr, dr) in c[3..].iter_mut().zip(&D) {
+                *cr = weighted::<{ C.len() }, false>(dr, &ks, i) * h;
             }
         }
         Ok(())

@@ -83,6 +83,11 @@ pub trait Model: Send + Sync {
     fn constant_terms(&self) -> bool {
         false
     }
+    /// `true` when the friction `f(q')` does not depend on `q'` (evaluated and checked once
+    /// per run, as [`Model::constant_terms`]). Default `false`.
+    fn constant_friction(&self) -> bool {
+        false
+    }
 }
 
 /// `out` as an `(n, n)` matrix (reallocated only when its shape differs).
@@ -309,6 +314,10 @@ impl Model for CartesianRobot {
     }
     /// `M = diag(m1 + m2 + m3, m2 + m3, m3)`, `C = 0`, `g = (0, 0, m3 g)`: constant.
     fn constant_terms(&self) -> bool {
+        true
+    }
+    /// No friction: `f = 0`.
+    fn constant_friction(&self) -> bool {
         true
     }
     fn inertia(&self, _q: &DVector<f64>) -> Result<DMatrix<f64>, CoreError> {

@@ -72,6 +72,8 @@ struct Scratch {
     af: Affine,
     work: FieldWork,
     s: DVector<f64>,
+    /// `af.xd` holds the references of a closed loop whose references are constant.
+    constant_references: bool,
 }
 
 impl Scratch {
@@ -82,6 +84,7 @@ impl Scratch {
             af: Affine::zeros(n),
             work: FieldWork::new(n),
             s: DVector::zeros(n),
+            constant_references: false,
         }
     }
 }
@@ -136,7 +139,10 @@ impl<'l, 'a> Machine<'l, 'a> {
     }
 
     fn rebuild(&mut self) {
-        self.sliding = (0..self.n).filter(|&i| self.states[i].sliding()).collect();
+        self.sliding.clear();
+        let states = &self.states;
+        self.sliding
+            .extend((0..self.n).filter(|&i| states[i].sliding()));
         self.functions.clear();
         for (i, st) in self.states.iter().enumerate() {
             match st.mode {
@@ -162,8 +168,19 @@ impl<'l, 'a> Machine<'l, 'a> {
             return Err(Stop::NonFinite);
         }
         let n = self.n;
-        let Scratch { q, dq, af, work, s } = sc;
-        self.lp.reference_into(t, &mut af.xd);
+        let Scratch {
+            q,
+            dq,
+            af,
+            work,
+            s,
+            constant_references,
+        } = sc;
+        // Constant references are written once (and `absolute` writes the same values).
+        if !*constant_references {
+            self.lp.reference_into(t, &mut af.xd);
+            *constant_references = self.lp.constant_references();
+        }
         {
             let (e1, e2) = (&ys[..n], &ys[n..2 * n]);
             let (x0, x1) = (&af.xd[0].as_slice()[..n], &af.xd[1].as_slice()[..n]);

@@ -322,13 +322,21 @@ impl<'o, 'l, 'a> Stepper<'o, 'l, 'a> {
         let (q, dq) = self.m.absolute(self.t, &self.y);
         let room = self.options.max_events.saturating_sub(self.recorded);
         let room = usize::try_from(room).unwrap_or(usize::MAX);
-        for &(axis, kind) in kinds.iter().take(room) {
+        let count = kinds.len().min(room);
+        // The last event takes the state itself, the others copies.
+        let mut state = Some((q, dq));
+        for (idx, &(axis, kind)) in kinds.iter().take(count).enumerate() {
+            let (q, dq) = if idx + 1 == count {
+                state.take().unwrap_or_default()
+            } else {
+                state.clone().unwrap_or_default()
+            };
             self.events.push(Event {
                 t: self.t,
                 axis: Some(axis),
                 kind,
-                q: q.clone(),
-                dq: dq.clone(),
+                q,
+                dq,
                 modes: self.m.modes(),
             });
             self.recorded += 1;
