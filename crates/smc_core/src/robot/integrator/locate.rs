@@ -34,6 +34,7 @@
 //! feature would be on a free axis's state. A bound already negative at the start of the step
 //! (the field there holds `s_i`) crosses there. The earliest crossing of all is the event.
 
+use super::super::dop853::Dense;
 use super::machine::{Machine, Stop};
 use super::step::Accepted;
 use nalgebra::DVector;
@@ -89,7 +90,7 @@ pub(super) fn locate(
         let phi0 = phi(step.t0);
         let first = if phi0 < 0.0 {
             Some(First::At(step.t0))
-        } else if clears(phi0, b, c, step, k) {
+        } else if clears(phi0, b, c, step.dense(), k) {
             None
         } else {
             let g = step.dense().bernstein(k).map(|v| b * (c + v));
@@ -146,8 +147,7 @@ struct Pending {
 /// Bernstein coefficients (`1e-12 |b| (|c| + |y_k(t0)| + S)`, far above it). Every Bernstein
 /// coefficient of `phi` is then positive as well (they lie within `|b| S` of `phi0`), so the
 /// isolation would find nothing: the same decision at the cost of a sum of seven terms.
-fn clears(phi0: f64, b: f64, c: f64, step: &Accepted, k: usize) -> bool {
-    let dense = step.dense();
+fn clears(phi0: f64, b: f64, c: f64, dense: &Dense, k: usize) -> bool {
     let spread = b.abs() * dense.spread(k);
     let scale = b.abs() * (c.abs() + dense.start(k).abs()) + spread;
     phi0 - spread > 1e-12 * scale
@@ -525,6 +525,54 @@ mod tests {
         }
         assert_eq!(samples_negative, 0, "a case the sampling would have missed");
         found
+    }
+
+    /// The cheap rejection `clears` never rejects a function with a Bernstein coefficient
+    /// `<= 0` (so it makes the isolation's own decision): dense outputs of `y'' = -y` over
+    /// steps of several sizes, event functions `b (c + y_k)` shifted through the range of
+    /// `y_k` on the step; both outcomes occur.
+    #[test]
+    fn the_excursion_bound_rejects_only_what_the_bernstein_rule_rejects() {
+        use super::super::super::dop853::Workspace;
+        let mut f = |_t: f64,
+                     y: &DVector<f64>,
+                     out: &mut DVector<f64>|
+         -> Result<(), std::convert::Infallible> {
+            out.copy_from_slice(&[y[1], -y[0]]);
+            Ok(())
+        };
+        let y0 = DVector::from_row_slice(&[0.3, -0.8]);
+        let mut f0 = DVector::zeros(2);
+        f(0.0, &y0, &mut f0).unwrap();
+        let (mut cleared, mut kept) = (0, 0);
+        for h in [0.01, 0.3, 1.0] {
+            let mut ws = Workspace::new(2);
+            ws.step(&mut f, 0.0, &y0, &f0, h, (1e-10, 1e-12)).unwrap();
+            ws.dense(&mut f, 0.0, &y0, h).unwrap();
+            let dense = ws.interpolant();
+            for k in 0..2 {
+                for b in [1.0, -1.0, 2.5] {
+                    for step in 0..=400 {
+                        let c = -2.0 + 0.01 * f64::from(step);
+                        let phi0 = b * (c + dense.component(k, 0.0));
+                        if phi0 < 0.0 {
+                            continue;
+                        }
+                        let g = dense.bernstein(k).map(|v| b * (c + v));
+                        if clears(phi0, b, c, dense, k) {
+                            assert!(g.iter().all(|v| *v > 0.0), "h {h} k {k} b {b} c {c}");
+                            cleared += 1;
+                        } else {
+                            kept += 1;
+                        }
+                    }
+                }
+            }
+        }
+        assert!(
+            cleared > 100 && kept > 100,
+            "{cleared} cleared, {kept} kept"
+        );
     }
 
     /// `t` is the root `r` of a polynomial of slope `slope` there to the accuracy of the

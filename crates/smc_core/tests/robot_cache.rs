@@ -1,0 +1,177 @@
+//! What the general integrator evaluates once per run: the constant terms of a model
+//! (`Model::constant_terms`, `Model::constant_friction`) and constant references
+//! (`Reference::constant`). Declaring them changes how often they are evaluated, never the
+//! run, and their checks still apply at the first evaluation.
+
+use nalgebra::{DMatrix, DVector};
+use smc_core::robot::{
+    AxisReference, CartesianRobot, ClosedLoop, Model, RobotOptions, Run, example8_axes,
+    example8_robot, simulate,
+};
+use smc_core::{CoreError, Reference};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+/// The Cartesian robot of Example 8 that counts its inertia evaluations, declares its terms
+/// constant or not, and can return a non-finite gravity.
+struct Counted {
+    inner: CartesianRobot,
+    constant: bool,
+    nan_gravity: bool,
+    inertia_calls: AtomicUsize,
+    friction_calls: AtomicUsize,
+}
+
+impl Counted {
+    fn new(constant: bool) -> Self {
+        Self {
+            inner: example8_robot(),
+            constant,
+            nan_gravity: false,
+            inertia_calls: AtomicUsize::new(0),
+            friction_calls: AtomicUsize::new(0),
+        }
+    }
+}
+
+impl Model for Counted {
+    fn dof(&self) -> usize {
+        3
+    }
+    fn inertia(&self, q: &DVector<f64>) -> Result<DMatrix<f64>, CoreError> {
+        self.inertia_calls.fetch_add(1, Ordering::Relaxed);
+        self.inner.inertia(q)
+    }
+    fn coriolis(&self, q: &DVector<f64>, dq: &DVector<f64>) -> Result<DMatrix<f64>, CoreError> {
+        self.inner.coriolis(q, dq)
+    }
+    fn gravity(&self, q: &DVector<f64>) -> Result<DVector<f64>, CoreError> {
+        let mut g = self.inner.gravity(q)?;
+        if self.nan_gravity {
+            g[2] = f64::NAN;
+        }
+        Ok(g)
+    }
+    fn friction(&self, dq: &DVector<f64>) -> Result<DVector<f64>, CoreError> {
+        self.friction_calls.fetch_add(1, Ordering::Relaxed);
+        self.inner.friction(dq)
+    }
+    fn constant_terms(&self) -> bool {
+        self.constant
+    }
+    fn constant_friction(&self) -> bool {
+        self.constant
+    }
+}
+
+/// A constant target that does not declare itself constant.
+struct Plain(f64);
+
+impl Reference for Plain {
+    fn position(&self, _t: f64) -> f64 {
+        self.0
+    }
+    fn velocity(&self, _t: f64) -> f64 {
+        0.0
+    }
+    fn acceleration(&self, _t: f64) -> f64 {
+        0.0
+    }
+}
+
+fn references(declared: bool) -> Vec<AxisReference> {
+    smc_core::robot::EXAMPLE8_TARGETS
+        .iter()
+        .map(|&x| {
+            if declared {
+                Box::new(x) as AxisReference
+            } else {
+                Box::new(Plain(x)) as AxisReference
+            }
+        })
+        .collect()
+}
+
+fn run(model: &Counted, declared_references: bool) -> Result<Run, CoreError> {
+    let lp = ClosedLoop::new(
+        model,
+        model,
+        example8_axes(),
+        references(declared_references),
+        None,
+    )?;
+    let samples: Vec<f64> = (0..=20).map(|k| 0.25 * f64::from(k)).collect();
+    let opts = RobotOptions::new(5.0, 1e-10, 1e-20, 100_000, 2_000_000, samples)?;
+    simulate(&lp, &DVector::zeros(3), &DVector::zeros(3), &opts)
+}
+
+/// Every event and sample of a run, bit for bit.
+fn fingerprint(run: &Run) -> Vec<u64> {
+    let mut out = Vec::new();
+    for e in &run.events {
+        out.push(e.t.to_bits());
+        out.extend(e.q.iter().chain(e.dq.iter()).map(|v| v.to_bits()));
+    }
+    for s in &run.samples {
+        out.push(s.t.to_bits());
+        out.extend(s.q.iter().chain(s.u.iter()).map(|v| v.to_bits()));
+    }
+    out
+}
+
+/// Constant terms and references are evaluated once per run, and the run is the same to
+/// the bit as with every term and reference evaluated at every field evaluation.
+#[test]
+fn constant_terms_and_references_are_evaluated_once_with_the_same_run() {
+    let every = Counted::new(false);
+    let once = Counted::new(true);
+    let base = run(&every, false).unwrap();
+    let fast = run(&once, true).unwrap();
+    assert!(base.events.len() > 20, "{} events", base.events.len());
+    assert_eq!(fingerprint(&base), fingerprint(&fast));
+    assert_eq!(base.steps, fast.steps);
+    assert_eq!(once.inertia_calls.load(Ordering::Relaxed), 1);
+    assert_eq!(once.friction_calls.load(Ordering::Relaxed), 1);
+    // Without the declaration: once per field evaluation (15 per step at least).
+    let calls = every.inertia_calls.load(Ordering::Relaxed);
+    assert!(calls as u64 > 15 * base.steps, "{calls} calls");
+    // Declared references alone, or declared terms alone: the same run again.
+    assert_eq!(
+        fingerprint(&run(&Counted::new(true), false).unwrap()),
+        fingerprint(&base)
+    );
+    assert_eq!(
+        fingerprint(&run(&Counted::new(false), true).unwrap()),
+        fingerprint(&base)
+    );
+}
+
+/// A constant term that is not finite is still an error naming it (checked at the first
+/// evaluation), with or without the declaration.
+#[test]
+fn a_non_finite_constant_term_is_still_an_error() {
+    for constant in [false, true] {
+        let mut model = Counted::new(constant);
+        model.nan_gravity = true;
+        let err = run(&model, true).unwrap_err();
+        assert!(err.to_string().contains("gravity"), "{err}");
+    }
+}
+
+/// `Reference::state` and `Reference::constant` of the built-in references.
+#[test]
+fn reference_state_is_position_velocity_acceleration() {
+    let target = 0.7_f64;
+    assert_eq!(target.state(3.0), [0.7, 0.0, 0.0]);
+    assert!(target.constant());
+    let c = smc_core::Cosine {
+        amplitude: 1.5,
+        omega: 2.0,
+    };
+    let t = 0.3;
+    assert_eq!(
+        c.state(t),
+        [c.position(t), c.velocity(t), c.acceleration(t)]
+    );
+    assert!(!c.constant());
+    assert!(!Plain(1.0).constant());
+}
