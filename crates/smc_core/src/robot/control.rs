@@ -311,7 +311,7 @@ impl<'a> ClosedLoop<'a> {
             w.factored = false;
             w.solved = false;
             check_inertia_into(&w.m, n, q, &mut w.l)?;
-            w.m_prev.clone_from(&w.m);
+            copy_matrix(&mut w.m_prev, &w.m);
             w.diagonal = (0..n).all(|j| (j + 1..n).all(|i| w.l[(i, j)] == 0.0));
             w.factored = true;
         }
@@ -322,7 +322,7 @@ impl<'a> ClosedLoop<'a> {
                 w.solved = false;
                 check_inertia_into(&w.mh, n, q, &mut w.lh)
                     .map_err(|e| CoreError::input("nominal", format!("nominal model: {e}")))?;
-                w.mh_prev.clone_from(&w.mh);
+                copy_matrix(&mut w.mh_prev, &w.mh);
                 w.factored_nominal = true;
             }
         }
@@ -485,24 +485,38 @@ impl<'a> ClosedLoop<'a> {
     /// `G = M^-1 tau_s`, solved together (after `M` or `M^` changed).
     fn solve_columns(&self, same: bool, w: &mut FieldWork, out: &mut Affine) {
         let n = self.dof();
-        let mh = if same { &w.m } else { &w.mh };
-        for i in 0..n {
-            w.x[(i, 0)] = out.a[i];
-            for j in 0..n {
-                let v = mh[(i, j)] * -self.axes[j].alpha();
-                w.tau_s[(i, j)] = v;
-                w.x[(i, j + 1)] = v;
+        // Column-major slices: `(i, j)` at `i + j n`; `x = [force | tau_s]`, (n, n + 1).
+        let mh = if same {
+            w.m.as_slice()
+        } else {
+            w.mh.as_slice()
+        };
+        let (x, tau_s) = (w.x.as_mut_slice(), w.tau_s.as_mut_slice());
+        let a = &mut out.a.as_mut_slice()[..n];
+        x[..n].copy_from_slice(a);
+        for (j, axis) in self.axes.iter().enumerate() {
+            let alpha = -axis.alpha();
+            for i in 0..n {
+                let v = mh[i + j * n] * alpha;
+                tau_s[i + j * n] = v;
+                x[i + (j + 1) * n] = v;
             }
         }
         cholesky_solve_columns(&w.l, &mut w.x);
         w.published = None;
-        for i in 0..n {
-            out.a[i] = w.x[(i, 0)];
-            for j in 0..n {
-                w.gm[(i, j)] = w.x[(i, j + 1)];
-            }
-        }
+        let x = w.x.as_slice();
+        a.copy_from_slice(&x[..n]);
+        w.gm.as_mut_slice().copy_from_slice(&x[n..n * (n + 1)]);
         w.solved = true;
+    }
+}
+
+/// `to = from` (without allocating when the shapes agree).
+fn copy_matrix(to: &mut DMatrix<f64>, from: &DMatrix<f64>) {
+    if to.shape() == from.shape() {
+        to.as_mut_slice().copy_from_slice(from.as_slice());
+    } else {
+        to.clone_from(from);
     }
 }
 

@@ -151,17 +151,23 @@ fn check_inertia_entries(m: &DMatrix<f64>, n: usize, q: &DVector<f64>) -> Result
             format!("M(q) must be {n}x{n}, got {:?} {}", m.shape(), at()),
         ));
     }
-    if m.iter().any(|v| !v.is_finite()) {
+    // Column-major: `M_ij` at `i + j n`.
+    let e = m.as_slice();
+    if e.iter().any(|v| !v.is_finite()) {
         return Err(CoreError::input(
             "inertia",
             format!("M(q) must be finite {}", at()),
         ));
     }
-    let scale = m.amax();
+    // `max |M_ij|` (finite entries: the order of the maxima does not matter).
+    let scale = e.iter().fold(0.0f64, |acc, v| acc.max(v.abs()));
     // `max |M - M^T|`, without building the transpose.
-    let asymmetry = (0..n)
-        .flat_map(|i| (0..i).map(move |j| (i, j)))
-        .fold(0.0f64, |acc, (i, j)| acc.max((m[(i, j)] - m[(j, i)]).abs()));
+    let mut asymmetry = 0.0f64;
+    for i in 0..n {
+        for j in 0..i {
+            asymmetry = asymmetry.max((e[i + j * n] - e[j + i * n]).abs());
+        }
+    }
     if asymmetry > 1e-12 * scale {
         return Err(CoreError::input(
             "inertia",
@@ -194,23 +200,25 @@ pub fn check_inertia_into(
     factor: &mut DMatrix<f64>,
 ) -> Result<(), CoreError> {
     check_inertia_entries(m, n, q)?;
-    let l = shaped(factor, n);
+    // Column-major `(n, n)` slices: `(i, j)` at `i + j n`.
+    let l = shaped(factor, n).as_mut_slice();
+    let m = m.as_slice();
     for j in 0..n {
-        let mut d = m[(j, j)];
+        let mut d = m[j + j * n];
         for k in 0..j {
-            d -= l[(j, k)] * l[(j, k)];
+            d -= l[j + k * n] * l[j + k * n];
         }
         if d.is_nan() || d <= 0.0 {
             return Err(not_positive_definite(q));
         }
         let d = d.sqrt();
-        l[(j, j)] = d;
+        l[j + j * n] = d;
         for i in j + 1..n {
-            let mut v = m[(i, j)];
+            let mut v = m[i + j * n];
             for k in 0..j {
-                v -= l[(i, k)] * l[(j, k)];
+                v -= l[i + k * n] * l[j + k * n];
             }
-            l[(i, j)] = v / d;
+            l[i + j * n] = v / d;
         }
     }
     Ok(())
@@ -220,24 +228,29 @@ pub fn check_inertia_into(
 /// columns interleaved so that their divisions overlap).
 pub fn cholesky_solve_columns(l: &DMatrix<f64>, x: &mut DMatrix<f64>) {
     let (n, m) = x.shape();
+    // Column-major slices: `L_ik` at `i + k r` (`r` rows), `x_ic` at `i + c n`.
+    let r = l.nrows();
+    let (l, x) = (l.as_slice(), x.as_mut_slice());
     for i in 0..n {
-        let d = l[(i, i)];
+        let d = l[i + i * r];
         for c in 0..m {
-            let mut v = x[(i, c)];
+            let col = &mut x[c * n..(c + 1) * n];
+            let mut v = col[i];
             for k in 0..i {
-                v -= l[(i, k)] * x[(k, c)];
+                v -= l[i + k * r] * col[k];
             }
-            x[(i, c)] = v / d;
+            col[i] = v / d;
         }
     }
     for i in (0..n).rev() {
-        let d = l[(i, i)];
+        let d = l[i + i * r];
         for c in 0..m {
+            let col = &mut x[c * n..(c + 1) * n];
             let mut dot = 0.0;
             for k in i + 1..n {
-                dot += l[(k, i)] * x[(k, c)];
+                dot += l[k + i * r] * col[k];
             }
-            x[(i, c)] = (x[(i, c)] - dot) / d;
+            col[i] = (col[i] - dot) / d;
         }
     }
 }
