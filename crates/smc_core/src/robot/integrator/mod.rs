@@ -18,7 +18,11 @@
 //! method on the dense output to a bracket of a few ulps in time. The field is evaluated
 //! without allocating (the models write into storage allocated once per run,
 //! [`super::control::FieldWork`]), and an inertia matrix equal to the last one keeps its
-//! checks, its Cholesky factor and `G`. The integration
+//! checks, its Cholesky factor and `G`; constant model terms and constant references
+//! ([`super::Model::constant_terms`], [`super::Model::constant_friction`],
+//! [`crate::Reference::constant`]) are evaluated and checked once per run. Event functions
+//! that stay positive on a step by the bound on their component's excursion
+//! ([`super::dop853::Dense::spread`]) skip the isolation (`locate`). The integration
 //! then restarts from the located state with the constraint of the event imposed exactly
 //! (`e1_i = 0` after `switch`, `axis` and `slide_end`; `e2_i = -+beta_i` after `slide_start`).
 //!
