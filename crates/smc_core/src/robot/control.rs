@@ -36,6 +36,8 @@ pub struct ClosedLoop<'a> {
     axes: Vec<Axis>,
     references: Vec<AxisReference>,
     disturbance: Option<&'a dyn Disturbance>,
+    /// Every reference is a constant ([`Reference::constant`]).
+    constant_references: bool,
 }
 
 /// The closed loop at one instant, affine in the relay values: `q'' = a + G s`.
@@ -55,12 +57,30 @@ pub struct Affine {
     pub xd: [DVector<f64>; 3],
 }
 
+/// Every entry of `v` is finite: `sum_i 0 x_i` is 0 (`+-0` for a finite `x_i`, NaN for an
+/// infinite or NaN one), a loop without branches for the checks of every field evaluation.
+#[inline]
+pub(super) fn all_finite(v: &[f64]) -> bool {
+    v.iter().fold(0.0, |acc, x| acc + 0.0 * x) == 0.0
+}
+
 /// `v` has `n` finite entries (an error naming `name` otherwise).
+#[inline]
 pub(super) fn check_vector(
     name: &'static str,
     v: &DVector<f64>,
     n: usize,
 ) -> Result<(), CoreError> {
+    if v.len() == n && all_finite(v.as_slice()) {
+        Ok(())
+    } else {
+        vector_error(name, v, n)
+    }
+}
+
+/// The error of [`check_vector`].
+#[cold]
+fn vector_error(name: &'static str, v: &DVector<f64>, n: usize) -> Result<(), CoreError> {
     if v.len() != n {
         return Err(CoreError::input(
             name,
@@ -70,7 +90,7 @@ pub(super) fn check_vector(
             ),
         ));
     }
-    if v.iter().any(|x| !x.is_finite()) {
+    if !all_finite(v.as_slice()) {
         return Err(CoreError::input(
             name,
             format!("must be finite, got {:?}", v.as_slice()),
@@ -79,14 +99,25 @@ pub(super) fn check_vector(
     Ok(())
 }
 
+#[inline]
 fn check_matrix(name: &'static str, m: &DMatrix<f64>, n: usize) -> Result<(), CoreError> {
+    if m.shape() == (n, n) && all_finite(m.as_slice()) {
+        Ok(())
+    } else {
+        matrix_error(name, m, n)
+    }
+}
+
+/// The error of [`check_matrix`].
+#[cold]
+fn matrix_error(name: &'static str, m: &DMatrix<f64>, n: usize) -> Result<(), CoreError> {
     if m.shape() != (n, n) {
         return Err(CoreError::input(
             name,
             format!("must be {n}x{n}, got {:?}", m.shape()),
         ));
     }
-    if m.iter().any(|x| !x.is_finite()) {
+    if !all_finite(m.as_slice()) {
         return Err(CoreError::input(name, "must be finite"));
     }
     Ok(())
@@ -149,12 +180,14 @@ impl<'a> ClosedLoop<'a> {
                 format!("must have {n} entries (one per degree of freedom), got {k}"),
             ));
         }
+        let constant_references = references.iter().all(|r| r.constant());
         Ok(Self {
             plant,
             nominal,
             axes,
             references,
             disturbance,
+            constant_references,
         })
     }
 
@@ -187,6 +220,11 @@ impl<'a> ClosedLoop<'a> {
         ]
     }
 
+    /// `true` when every reference is a constant: `xd(t)` is the same at every `t`.
+    pub fn constant_references(&self) -> bool {
+        self.constant_references
+    }
+
     /// Jump times of the disturbance.
     pub fn breakpoints(&self) -> Vec<f64> {
         self.disturbance
@@ -196,10 +234,15 @@ impl<'a> ClosedLoop<'a> {
 
     /// `xd_i(t)`, `xd_i'(t)`, `xd_i''(t)` written into `xd` (three vectors of `n` entries).
     pub fn reference_into(&self, t: f64, xd: &mut [DVector<f64>; 3]) {
-        for (i, r) in self.references.iter().enumerate() {
-            xd[0][i] = r.position(t);
-            xd[1][i] = r.velocity(t);
-            xd[2][i] = r.acceleration(t);
+        let [x0, x1, x2] = xd;
+        let (x0, x1, x2) = (x0.as_mut_slice(), x1.as_mut_slice(), x2.as_mut_slice());
+        let refs = self.references.iter();
+        for (((r, p), v), a) in refs
+            .zip(x0.iter_mut())
+            .zip(x1.iter_mut())
+            .zip(x2.iter_mut())
+        {
+            [*p, *v, *a] = r.state(t);
         }
     }
 
@@ -231,82 +274,109 @@ impl<'a> ClosedLoop<'a> {
         out: &mut Affine,
     ) -> Result<(), CoreError> {
         self.reference_into(t, &mut out.xd);
+        // A caller's output may have been changed since: `tau_s` and `G` are written.
+        work.published = None;
         self.affine_at_reference(t, q, dq, work, out)
     }
 
-    /// The plant's and the nominal model's outputs and the disturbance at `(t, q, q')` into
-    /// `w`, checked (an inertia matrix equal to the last one checked keeps its checks and
-    /// factorization).
-    fn evaluate_models(
-        &self,
-        t: f64,
-        q: &DVector<f64>,
-        dq: &DVector<f64>,
-        w: &mut FieldWork,
-    ) -> Result<(), CoreError> {
-        let n = self.dof();
+    /// Makes `w` the storage of this closed loop: the values cached for another one (another
+    /// address) are dropped.
+    fn claim(&self, w: &mut FieldWork) {
         let key = std::ptr::from_ref(self).addr();
         if w.key != Some(key) {
             w.key = Some(key);
             w.factored = false;
             w.factored_nominal = false;
             w.solved = false;
+            w.constant = false;
+            w.constant_friction = false;
+            w.references_checked = false;
+            w.published = None;
         }
-        // An inertia matrix equal to the last one checked (a constant `M`, or the same `q`)
-        // keeps its checks and factorization, and `G` its solution while both are unchanged.
+    }
+
+    /// `M`, `C`, `g` of the plant and (unless `same`) of the nominal model at `(q, q')` into
+    /// `w`, checked (an inertia matrix equal to the last one checked keeps its checks and
+    /// factorization, and `G` its solution while both are unchanged).
+    fn state_terms(
+        &self,
+        q: &DVector<f64>,
+        dq: &DVector<f64>,
+        same: bool,
+        w: &mut FieldWork,
+    ) -> Result<(), CoreError> {
+        let n = self.dof();
         self.plant.inertia_into(q, &mut w.m)?;
-        if !(w.factored && w.m == w.m_prev) {
+        if !(w.factored && same_entries(&w.m, &w.m_prev)) {
             w.factored = false;
             w.solved = false;
             check_inertia_into(&w.m, n, q, &mut w.l)?;
-            w.m_prev.clone_from(&w.m);
+            copy_matrix(&mut w.m_prev, &w.m);
+            w.diagonal = (0..n).all(|j| (j + 1..n).all(|i| w.l[(i, j)] == 0.0));
             w.factored = true;
         }
-        // The nominal model is the plant itself (a perfect model): its outputs are the
-        // plant's, already checked; the models are evaluated once.
-        let same = self.nominal_is_plant();
-        if same {
-            w.mh.copy_from(&w.m);
-        } else {
+        if !same {
             self.nominal.inertia_into(q, &mut w.mh)?;
-            if !(w.factored_nominal && w.mh == w.mh_prev) {
+            if !(w.factored_nominal && same_entries(&w.mh, &w.mh_prev)) {
                 w.factored_nominal = false;
                 w.solved = false;
                 check_inertia_into(&w.mh, n, q, &mut w.lh)
                     .map_err(|e| CoreError::input("nominal", format!("nominal model: {e}")))?;
-                w.mh_prev.clone_from(&w.mh);
+                copy_matrix(&mut w.mh_prev, &w.mh);
                 w.factored_nominal = true;
             }
         }
         self.plant.coriolis_into(q, dq, &mut w.c)?;
         check_matrix("coriolis", &w.c, n)?;
-        if same {
-            w.ch.copy_from(&w.c);
-        } else {
+        if !same {
             self.nominal.coriolis_into(q, dq, &mut w.ch)?;
             check_matrix("coriolis", &w.ch, n)?;
         }
         self.plant.gravity_into(q, &mut w.g)?;
         check_vector("gravity", &w.g, n)?;
-        if same {
-            w.gh.copy_from(&w.g);
-        } else {
+        if !same {
             self.nominal.gravity_into(q, &mut w.gh)?;
             check_vector("gravity", &w.gh, n)?;
         }
-        self.plant.friction_into(dq, &mut w.f)?;
-        check_vector("friction", &w.f, n)?;
-        if same {
-            w.fh.copy_from(&w.f);
-        } else {
-            self.nominal.friction_into(dq, &mut w.fh)?;
-            check_vector("friction", &w.fh, n)?;
+        Ok(())
+    }
+
+    /// The plant's and the nominal model's outputs and the disturbance at `(t, q, q')` into
+    /// `w`, checked (an inertia matrix equal to the last one checked keeps its checks and
+    /// factorization). Returns whether the nominal model is the plant itself: its outputs are
+    /// then the plant's (`w.m`, `w.c`, `w.g`, `w.f`; `w.mh`, ... are not written).
+    fn evaluate_models(
+        &self,
+        t: f64,
+        q: &DVector<f64>,
+        dq: &DVector<f64>,
+        w: &mut FieldWork,
+    ) -> Result<bool, CoreError> {
+        let n = self.dof();
+        // The nominal model is the plant itself (a perfect model): its outputs are the
+        // plant's, already checked; the models are evaluated once.
+        let same = self.nominal_is_plant();
+        // Constant `M`, `C`, `g` of both models (`Model::constant_terms`): evaluated and
+        // checked at the first state of the run only.
+        if !w.constant {
+            self.state_terms(q, dq, same, w)?;
+            w.constant = self.plant.constant_terms() && (same || self.nominal.constant_terms());
+        }
+        if !w.constant_friction {
+            self.plant.friction_into(dq, &mut w.f)?;
+            check_vector("friction", &w.f, n)?;
+            if !same {
+                self.nominal.friction_into(dq, &mut w.fh)?;
+                check_vector("friction", &w.fh, n)?;
+            }
+            w.constant_friction =
+                self.plant.constant_friction() && (same || self.nominal.constant_friction());
         }
         if let Some(d) = self.disturbance {
             d.force_into(t, &mut w.d)?;
             check_vector("disturbance", &w.d, n)?;
         }
-        Ok(())
+        Ok(same)
     }
 
     /// [`ClosedLoop::affine_into`] with the references at `t` already in `out.xd`.
@@ -319,61 +389,140 @@ impl<'a> ClosedLoop<'a> {
         out: &mut Affine,
     ) -> Result<(), CoreError> {
         let n = self.dof();
-        for v in &out.xd {
-            check_vector("references", v, n)?;
-        }
         let w = work;
-        self.evaluate_models(t, q, dq, w)?;
+        self.claim(w);
+        // Constant references are checked at the first evaluation only.
+        if !(self.constant_references && w.references_checked) {
+            for v in &out.xd {
+                check_vector("references", v, n)?;
+            }
+            w.references_checked = self.constant_references;
+        }
+        let same = self.evaluate_models(t, q, dq, w)?;
         // The operations of the allocating form (`tau0 = M^ (ff - B q') + C^ q' + g^ + f^`,
         // `force = tau0 - C q' - g - f + d`, the products summed column by column), so that
-        // the field is the same to the bit.
-        let xd = &out.xd;
+        // the field is the same to the bit. Matrices are column-major: `(i, j)` at `i + j n`.
+        let FieldWork {
+            m,
+            mh,
+            c,
+            ch,
+            g,
+            gh,
+            f,
+            fh,
+            d,
+            v,
+            ..
+        } = &mut *w;
+        let (mh, ch, gh, fh) = if same {
+            (m.as_slice(), c.as_slice(), g.as_slice(), f.as_slice())
+        } else {
+            (mh.as_slice(), ch.as_slice(), gh.as_slice(), fh.as_slice())
+        };
+        let (c, g, f, d) = (c.as_slice(), g.as_slice(), f.as_slice(), d.as_slice());
+        let v = &mut v.as_mut_slice()[..n];
+        let dq = &dq.as_slice()[..n];
+        let (xd1, xd2) = (&out.xd[1].as_slice()[..n], &out.xd[2].as_slice()[..n]);
+        let ff = &mut out.ff.as_mut_slice()[..n];
         for i in 0..n {
             let b = self.axes[i].b();
-            out.ff[i] = b * xd[1][i] + xd[2][i];
-            w.v[i] = out.ff[i] - b * dq[i];
+            ff[i] = b * xd1[i] + xd2[i];
+            v[i] = ff[i] - b * dq[i];
         }
+        let (mh, ch, c) = (&mh[..n * n], &ch[..n * n], &c[..n * n]);
+        let disturbed = self.disturbance.is_some();
+        let tau0s = &mut out.tau0.as_mut_slice()[..n];
+        let a = &mut out.a.as_mut_slice()[..n];
         for i in 0..n {
             let (mut mv, mut chq, mut cq) = (0.0, 0.0, 0.0);
             for j in 0..n {
-                mv += w.mh[(i, j)] * w.v[j];
-                chq += w.ch[(i, j)] * dq[j];
-                cq += w.c[(i, j)] * dq[j];
+                mv += mh[i + j * n] * v[j];
+                chq += ch[i + j * n] * dq[j];
             }
-            let tau0 = mv + chq + w.gh[i] + w.fh[i];
-            out.tau0[i] = tau0;
-            let mut force = tau0 - cq - w.g[i] - w.f[i];
-            if self.disturbance.is_some() {
-                force += w.d[i];
+            if same {
+                // `C = C^`: the same sum.
+                cq = chq;
+            } else {
+                for j in 0..n {
+                    cq += c[i + j * n] * dq[j];
+                }
             }
-            out.a[i] = force;
+            let tau0 = mv + chq + gh[i] + fh[i];
+            tau0s[i] = tau0;
+            let mut force = tau0 - cq - g[i] - f[i];
+            if disturbed {
+                force += d[i];
+            }
+            a[i] = force;
         }
-        if w.solved {
+        if w.solved && w.diagonal {
+            // A diagonal factor: the two triangular solves of `cholesky_solve` without their
+            // zero products, `a_i = force_i / L_ii / L_ii`.
+            let (l, r) = (w.l.as_slice(), w.l.nrows());
+            for (i, ai) in a.iter_mut().enumerate() {
+                let d = l[i + i * r];
+                *ai = *ai / d / d;
+            }
+        } else if w.solved {
             // `M` and `M^` unchanged: `tau_s` and `G` too; only `a = M^-1 force` is solved.
             cholesky_solve(&w.l, out.a.as_mut_slice());
         } else {
-            // `a = M^-1 force`, `G = M^-1 tau_s`, solved together.
-            for i in 0..n {
-                w.x[(i, 0)] = out.a[i];
-                for j in 0..n {
-                    let v = w.mh[(i, j)] * -self.axes[j].alpha();
-                    w.tau_s[(i, j)] = v;
-                    w.x[(i, j + 1)] = v;
-                }
-            }
-            cholesky_solve_columns(&w.l, &mut w.x);
-            for i in 0..n {
-                out.a[i] = w.x[(i, 0)];
-                for j in 0..n {
-                    w.gm[(i, j)] = w.x[(i, j + 1)];
-                }
-            }
-            w.solved = true;
+            self.solve_columns(same, w, out);
         }
-        out.tau_s.as_mut_slice().copy_from_slice(w.tau_s.as_slice());
-        out.g.as_mut_slice().copy_from_slice(w.gm.as_slice());
+        // `tau_s` and `G` change only with `M`, `M^`: copied when solved again or into another
+        // output.
+        let dest = std::ptr::from_ref(out).addr();
+        if w.published != Some(dest) {
+            out.tau_s.as_mut_slice().copy_from_slice(w.tau_s.as_slice());
+            out.g.as_mut_slice().copy_from_slice(w.gm.as_slice());
+            w.published = Some(dest);
+        }
         Ok(())
     }
+
+    /// `a = M^-1 force` (`force` in `out.a`), `tau_s = M^ diag(-alpha)` and
+    /// `G = M^-1 tau_s`, solved together (after `M` or `M^` changed).
+    fn solve_columns(&self, same: bool, w: &mut FieldWork, out: &mut Affine) {
+        let n = self.dof();
+        // Column-major slices: `(i, j)` at `i + j n`; `x = [force | tau_s]`, (n, n + 1).
+        let mh = if same {
+            w.m.as_slice()
+        } else {
+            w.mh.as_slice()
+        };
+        let (x, tau_s) = (w.x.as_mut_slice(), w.tau_s.as_mut_slice());
+        let a = &mut out.a.as_mut_slice()[..n];
+        x[..n].copy_from_slice(a);
+        for (j, axis) in self.axes.iter().enumerate() {
+            let alpha = -axis.alpha();
+            for i in 0..n {
+                let v = mh[i + j * n] * alpha;
+                tau_s[i + j * n] = v;
+                x[i + (j + 1) * n] = v;
+            }
+        }
+        cholesky_solve_columns(&w.l, &mut w.x);
+        w.published = None;
+        let x = w.x.as_slice();
+        a.copy_from_slice(&x[..n]);
+        w.gm.as_mut_slice().copy_from_slice(&x[n..n * (n + 1)]);
+        w.solved = true;
+    }
+}
+
+/// `to = from` (without allocating when the shapes agree).
+fn copy_matrix(to: &mut DMatrix<f64>, from: &DMatrix<f64>) {
+    if to.shape() == from.shape() {
+        to.as_mut_slice().copy_from_slice(from.as_slice());
+    } else {
+        to.clone_from(from);
+    }
+}
+
+/// `a` and `b` have the same shape and equal entries (`==`, as `DMatrix`'s `PartialEq`).
+fn same_entries(a: &DMatrix<f64>, b: &DMatrix<f64>) -> bool {
+    a.shape() == b.shape() && a.as_slice() == b.as_slice()
 }
 
 /// The storage of the field evaluations of a run ([`ClosedLoop::affine_into`],
@@ -381,6 +530,8 @@ impl<'a> ClosedLoop<'a> {
 /// matrices and the joint equivalent-control system, allocated once for `n` degrees of
 /// freedom.
 #[derive(Debug, Clone)]
+// The flags are independent validity bits of the cached values (factors, `G`, constant terms).
+#[allow(clippy::struct_excessive_bools)]
 pub struct FieldWork {
     m: DMatrix<f64>,
     l: DMatrix<f64>,
@@ -400,6 +551,18 @@ pub struct FieldWork {
     key: Option<usize>,
     /// `l` is the factor of `m_prev` (checked), `lh` of `mh_prev` (checked).
     factored: bool,
+    /// `l` is diagonal (a diagonal `M`).
+    diagonal: bool,
+    /// `M`, `C`, `g` of both models are constant and evaluated (`Model::constant_terms`).
+    constant: bool,
+    /// The friction of both models is constant and evaluated (`Model::constant_friction`).
+    constant_friction: bool,
+    /// The references are constant and checked.
+    references_checked: bool,
+    /// The output (its address) that holds the current `tau_s` and `G` (the internal path of
+    /// the integrator, whose output only this storage writes; [`ClosedLoop::affine_into`]
+    /// always copies them).
+    published: Option<usize>,
     factored_nominal: bool,
     m_prev: DMatrix<f64>,
     mh_prev: DMatrix<f64>,
@@ -431,6 +594,11 @@ impl FieldWork {
             x: DMatrix::zeros(n, n + 1),
             key: None,
             factored: false,
+            diagonal: false,
+            constant: false,
+            constant_friction: false,
+            references_checked: false,
+            published: None,
             factored_nominal: false,
             m_prev: mat(),
             mh_prev: mat(),

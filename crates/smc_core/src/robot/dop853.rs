@@ -33,27 +33,66 @@ pub fn rms(v: &DVector<f64>) -> f64 {
 }
 
 /// The 3rd-order error weights `E3 = (B, 0) - corrections`, computed as `SciPy` does.
-fn e3() -> [f64; N_STAGES + 1] {
+const E3: [f64; N_STAGES + 1] = {
     let mut e = [0.0; N_STAGES + 1];
-    e[..N_STAGES].copy_from_slice(&B);
-    for (i, c) in E3_CORRECTION {
-        e[i] -= c;
+    let mut i = 0;
+    while i < N_STAGES {
+        e[i] = B[i];
+        i += 1;
+    }
+    let mut c = 0;
+    while c < E3_CORRECTION.len() {
+        let (k, v) = E3_CORRECTION[c];
+        e[k] -= v;
+        c += 1;
     }
     e
+};
+
+/// The first `S` stages, `K_0 ..= K_(S-1)`, as slices of their first `live` components.
+fn stages<const S: usize>(k: &[DVector<f64>], live: usize) -> [&[f64]; S] {
+    std::array::from_fn(|j| &k[j].as_slice()[..live])
 }
 
-/// `out = y + h sum_j a_j K_j` over the first `a.len()` stages, component by component
-/// (`dy = sum_j a_j K_j` accumulated in stage order, zero weights skipped, then `y + h dy`).
-fn combine_into(out: &mut DVector<f64>, y: &DVector<f64>, h: f64, a: &[f64], k: &[DVector<f64>]) {
-    for i in 0..y.len() {
-        let mut dy = 0.0;
-        for (aj, kj) in a.iter().zip(k) {
-            if *aj != 0.0 {
-                dy += *aj * kj[i];
-            }
+/// `sum_j w_j K_j[i]` over the `S` stages `ks`, accumulated in stage order from 0 (zero
+/// weights skipped when `SKIP`): with constant weights the sum is unrolled and its zero
+/// terms dropped at compile time.
+#[inline]
+fn weighted<const S: usize, const SKIP: bool>(w: &[f64; S], ks: &[&[f64]; S], i: usize) -> f64 {
+    let mut acc = 0.0;
+    for j in 0..S {
+        if !SKIP || w[j] != 0.0 {
+            acc += w[j] * ks[j][i];
         }
-        out[i] = y[i] + dy * h;
     }
+    acc
+}
+
+/// `out = y + h sum_j a_j K_j` over the first `S` stages, component by component
+/// (`dy = sum_j a_j K_j` accumulated in stage order, zero weights skipped, then `y + h dy`),
+/// for the first `live` components; the others are 0 (quadratures identically 0, see
+/// [`Workspace::set_quadratures`]).
+#[inline]
+fn combine<const S: usize>(
+    out: &mut DVector<f64>,
+    y: &DVector<f64>,
+    h: f64,
+    a: &[f64; S],
+    k: &[DVector<f64>],
+    live: usize,
+) {
+    let ks = stages::<S>(k, live);
+    let (out, rest) = out.as_mut_slice().split_at_mut(live);
+    rest.fill(0.0);
+    for (i, (o, v)) in out.iter_mut().zip(&y.as_slice()[..live]).enumerate() {
+        *o = *v + weighted::<S, true>(a, &ks, i) * h;
+    }
+}
+
+/// The weights `A_s0 ..= A_s(S-1)` of stage `s = S`.
+fn weights<const S: usize>() -> &'static [f64; S] {
+    A[S].first_chunk::<S>()
+        .expect("a stage has at most 16 weights")
 }
 
 /// The storage of a run's DOP853 steps, allocated once for `n` states and reused by every
@@ -104,7 +143,7 @@ impl Workspace {
                 t_old: 0.0,
                 h: 0.0,
                 y_old: z(),
-                coeffs: (0..terms).map(|_| z()).collect(),
+                coeffs: vec![0.0; terms * n],
             },
             quadrature: n,
             norm_dim: n,
@@ -113,7 +152,9 @@ impl Workspace {
     }
 
     /// Declares the components `from..` quadratures (their field does not depend on the state
-    /// and they start every step at 0) of which `active` are not identically 0: their error
+    /// and they start every step at 0) of which `active` are not identically 0 (with
+    /// `active = 0` they are all 0 and are not integrated: the steps and the dense output hold
+    /// them at 0): their error
     /// scale is `atol + max(rtol, rtol_q) max(|h|, |z|, |z_new|)` (the integrand resolved to
     /// `max(rtol, rtol_q)` absolutely), and the error norm's `n` is `from + active` (so that a
     /// quadrature of 0 leaves the norm of the state unchanged; with `active = 0` the
@@ -145,45 +186,66 @@ impl Workspace {
         tol: (f64, f64),
     ) -> Result<f64, E> {
         let (rtol, atol) = tol;
+        let live = self.live(y.len());
         self.k[0].copy_from(f0);
-        for s in 1..N_STAGES {
-            combine_into(&mut self.ys, y, h, &A[s][..s], &self.k[..s]);
-            f(t + C[s] * h, &self.ys, &mut self.k[s])?;
+        // The stages `K_s = f(t + c_s h, y + h sum_j A_sj K_j)`, `s = 1 ..= 11`.
+        macro_rules! stage {
+            ($($s:literal)*) => {$(
+                combine::<$s>(&mut self.ys, y, h, weights::<$s>(), &self.k, live);
+                f(t + C[$s] * h, &self.ys, &mut self.k[$s])?;
+            )*};
         }
-        combine_into(&mut self.y_new, y, h, &B, &self.k[..N_STAGES]);
+        stage!(1 2 3 4 5 6 7 8 9 10 11);
+        combine::<N_STAGES>(&mut self.y_new, y, h, &B, &self.k, live);
         f(t + h, &self.y_new, &mut self.k[N_STAGES])?;
-        let n = y.len();
-        for i in 0..n {
-            let size = y[i].abs().max(self.y_new[i].abs());
-            self.scale[i] = if i >= self.quadrature {
-                atol + self.quadrature_rtol.max(rtol) * size.max(h.abs())
+        // The error norm counts the first `live` components.
+        let n = live;
+        let (ys, yn) = (&y.as_slice()[..n], &self.y_new.as_slice()[..n]);
+        let scale = &mut self.scale.as_mut_slice()[..n];
+        let rtol_q = self.quadrature_rtol.max(rtol);
+        for (i, sc) in scale.iter_mut().enumerate() {
+            let size = ys[i].abs().max(yn[i].abs());
+            *sc = if i >= self.quadrature {
+                atol + rtol_q * size.max(h.abs())
             } else {
                 atol + rtol * size
             };
         }
-        let e3w = e3();
-        self.e5.fill(0.0);
-        self.e3.fill(0.0);
-        for (s, ks) in self.k[..=N_STAGES].iter().enumerate() {
-            self.e5.axpy(E5[s], ks, 1.0);
-            self.e3.axpy(e3w[s], ks, 1.0);
+        // `e5 = sum_s E5_s K_s`, `e3 = sum_s E3_s K_s` (every stage, in stage order, as
+        // `axpy`), divided by the scale.
+        let ks = stages::<{ N_STAGES + 1 }>(&self.k, n);
+        let (e5, e3) = (
+            &mut self.e5.as_mut_slice()[..n],
+            &mut self.e3.as_mut_slice()[..n],
+        );
+        for (i, ((a, b), sc)) in e5
+            .iter_mut()
+            .zip(e3.iter_mut())
+            .zip(scale.iter())
+            .enumerate()
+        {
+            *a = weighted::<{ N_STAGES + 1 }, false>(&E5, &ks, i) / *sc;
+            *b = weighted::<{ N_STAGES + 1 }, false>(&E3, &ks, i) / *sc;
         }
-        self.e5.component_div_assign(&self.scale);
-        self.e3.component_div_assign(&self.scale);
-        let counted = if self.norm_dim > self.quadrature {
-            n
-        } else {
-            self.quadrature.min(n)
-        };
         let (n5, n3) = (
-            self.e5.rows(0, counted).norm_squared(),
-            self.e3.rows(0, counted).norm_squared(),
+            self.e5.rows(0, n).norm_squared(),
+            self.e3.rows(0, n).norm_squared(),
         );
         Ok(if n5 == 0.0 && n3 == 0.0 {
             0.0
         } else {
-            h.abs() * n5 / ((n5 + 0.01 * n3) * self.norm_dim.min(n).max(1) as f64).sqrt()
+            h.abs() * n5 / ((n5 + 0.01 * n3) * self.norm_dim.min(y.len()).max(1) as f64).sqrt()
         })
+    }
+
+    /// The components integrated of a state of `n`: all, or only those before the quadratures
+    /// when these are identically 0 ([`Workspace::set_quadratures`] with `active = 0`).
+    fn live(&self, n: usize) -> usize {
+        if self.norm_dim > self.quadrature {
+            n
+        } else {
+            self.quadrature.min(n)
+        }
     }
 
     /// The 8th-order solution of the last step.
@@ -215,27 +277,37 @@ impl Workspace {
         y_old: &DVector<f64>,
         h: f64,
     ) -> Result<(), E> {
-        for s in (N_STAGES + 1)..C.len() {
-            combine_into(&mut self.ys, y_old, h, &A[s][..s], &self.k[..s]);
-            f(t_old + C[s] * h, &self.ys, &mut self.k[s])?;
+        let live = self.live(y_old.len());
+        // The extra stages `s = 13 ..= 15`.
+        macro_rules! stage {
+            ($($s:literal)*) => {$(
+                combine::<$s>(&mut self.ys, y_old, h, weights::<$s>(), &self.k, live);
+                f(t_old + C[$s] * h, &self.ys, &mut self.k[$s])?;
+            )*};
         }
+        stage!(13 14 15);
         let d = &mut self.dense;
         d.t_old = t_old;
         d.h = h;
         d.y_old.copy_from(y_old);
-        let (f_old, f_new) = (&self.k[0], &self.k[N_STAGES]);
-        for i in 0..y_old.len() {
-            let dy = self.y_new[i] - y_old[i];
-            d.coeffs[0][i] = dy;
-            d.coeffs[1][i] = f_old[i] * h - dy;
-            d.coeffs[2][i] = dy * 2.0 - (f_new[i] + f_old[i]) * h;
-        }
-        for (row, c) in D.iter().zip(&mut d.coeffs[3..]) {
-            c.fill(0.0);
-            for (dj, kj) in row.iter().zip(&self.k) {
-                c.axpy(*dj, kj, 1.0);
+        let n = live;
+        let (f_old, f_new) = (
+            &self.k[0].as_slice()[..n],
+            &self.k[N_STAGES].as_slice()[..n],
+        );
+        let (yn, yo) = (&self.y_new.as_slice()[..n], &y_old.as_slice()[..n]);
+        let (coeffs, rest) = d.coeffs.split_at_mut(TERMS * n);
+        rest.fill(0.0);
+        // `F_(3+r) = h sum_j D_rj K_j` (every stage, in stage order, as `axpy`).
+        let ks = stages::<{ C.len() }>(&self.k, n);
+        for (i, c) in coeffs.chunks_exact_mut(TERMS).enumerate() {
+            let dy = yn[i] - yo[i];
+            c[0] = dy;
+            c[1] = f_old[i] * h - dy;
+            c[2] = dy * 2.0 - (f_new[i] + f_old[i]) * h;
+            for (cr, dr) in c[3..].iter_mut().zip(&D) {
+                *cr = weighted::<{ C.len() }, false>(dr, &ks, i) * h;
             }
-            *c *= h;
         }
         Ok(())
     }
@@ -306,8 +378,28 @@ pub struct Dense {
     t_old: f64,
     h: f64,
     y_old: DVector<f64>,
-    coeffs: Vec<DVector<f64>>,
+    /// `F_0 ..= F_6` of component `i` at `coeffs[7 i .. 7 i + 7]`.
+    coeffs: Vec<f64>,
 }
+
+/// Number of coefficients `F_r` of the dense output per component.
+const TERMS: usize = INTERPOLATOR_POWER;
+
+/// The factors of the degree elevations of [`Dense::bernstein`]: `ELEVATION[m][k] = k/(m+1)`
+/// (so `(m+1-k)/(m+1)` is `ELEVATION[m][m+1-k]`), the same quotients as computed at run time.
+const ELEVATION: [[f64; TERMS + 1]; TERMS] = {
+    let mut w = [[0.0; TERMS + 1]; TERMS];
+    let mut m = 0;
+    while m < TERMS {
+        let mut k = 0;
+        while k <= m + 1 {
+            w[m][k] = k as f64 / (m + 1) as f64;
+            k += 1;
+        }
+        m += 1;
+    }
+    w
+};
 
 impl Dense {
     /// The interpolated state at `t` (exact at both ends up to rounding).
@@ -319,17 +411,20 @@ impl Dense {
 
     /// [`Dense::eval`] into `y` (same operations, component by component).
     pub fn eval_into(&self, t: f64, y: &mut DVector<f64>) {
-        for i in 0..self.y_old.len() {
-            y[i] = self.component(i, t);
+        let n = self.y_old.len();
+        for (i, v) in y.as_mut_slice()[..n].iter_mut().enumerate() {
+            *v = self.component(i, t);
         }
     }
 
     /// Component `i` of the interpolated state at `t`, without building the state.
     pub fn component(&self, i: usize, t: f64) -> f64 {
         let x = (t - self.t_old) / self.h;
+        let c = &self.coeffs[TERMS * i..TERMS * (i + 1)];
+        // The nested form from `F_6` inward (`0 + F_6` first, as the sum it is).
         let mut y = 0.0;
-        for (j, c) in self.coeffs.iter().rev().enumerate() {
-            y += c[i];
+        for (j, cj) in c.iter().rev().enumerate() {
+            y += *cj;
             if j % 2 == 0 {
                 y *= x;
             } else {
@@ -339,6 +434,22 @@ impl Dense {
         y + self.y_old[i]
     }
 
+    /// Component `i` at the start of the step, `y_old_i`.
+    pub fn start(&self, i: usize) -> f64 {
+        self.y_old[i]
+    }
+
+    /// A bound on `|y_i(s) - y_old_i|` on the step: `sum_r |F_r|` (in the nested form every
+    /// factor `x`, `1 - x` lies in `[0, 1]`); it bounds the Bernstein coefficients of
+    /// `y_i - y_old_i` too ([`Dense::bernstein`]: each degree elevation is a combination with
+    /// weights in `[0, 1]` summing to at most 1).
+    pub fn spread(&self, i: usize) -> f64 {
+        self.coeffs[TERMS * i..TERMS * (i + 1)]
+            .iter()
+            .map(|v| v.abs())
+            .sum()
+    }
+
     /// The Bernstein coefficients `b_0 ..= b_7` of component `i` on `x in [0, 1]`:
     /// `y_i(x) = sum_k b_k C(7, k) x^k (1-x)^(7-k)`, built by the nested form of
     /// [`Dense::eval`] with the degree elevations `x p -> (k/(m+1)) p_(k-1)` and
@@ -346,21 +457,22 @@ impl Dense {
     /// same value in every coefficient).
     pub fn bernstein(&self, i: usize) -> [f64; INTERPOLATOR_POWER + 1] {
         let mut b = [0.0; INTERPOLATOR_POWER + 1];
+        let c = &self.coeffs[TERMS * i..TERMS * (i + 1)];
         // After `m` factors, `p` of degree `m` in `b[..=m]`.
-        for (m, c) in self.coeffs.iter().rev().enumerate() {
+        for (m, cm) in c.iter().rev().enumerate() {
             for v in &mut b[..=m] {
-                *v += c[i];
+                *v += *cm;
             }
-            let d = (m + 1) as f64;
+            let w = &ELEVATION[m];
             if m % 2 == 0 {
                 for k in (1..=m + 1).rev() {
-                    b[k] = b[k - 1] * (k as f64 / d);
+                    b[k] = b[k - 1] * w[k];
                 }
                 b[0] = 0.0;
             } else {
                 b[m + 1] = 0.0;
                 for (k, v) in b[..=m].iter_mut().enumerate() {
-                    *v *= (d - k as f64) / d;
+                    *v *= w[m + 1 - k];
                 }
             }
         }

@@ -76,6 +76,18 @@ pub trait Model: Send + Sync {
         *out = self.friction(dq)?;
         Ok(())
     }
+    /// `true` when `M`, `C` and `g` do not depend on the state: the same values at every
+    /// `(q, q')` (the friction `f(q')` may). The closed loop then evaluates and checks them
+    /// once per run ([`super::ClosedLoop::affine_into`]). Default `false` (evaluated at
+    /// every state).
+    fn constant_terms(&self) -> bool {
+        false
+    }
+    /// `true` when the friction `f(q')` does not depend on `q'` (evaluated and checked once
+    /// per run, as [`Model::constant_terms`]). Default `false`.
+    fn constant_friction(&self) -> bool {
+        false
+    }
 }
 
 /// `out` as an `(n, n)` matrix (reallocated only when its shape differs).
@@ -139,17 +151,23 @@ fn check_inertia_entries(m: &DMatrix<f64>, n: usize, q: &DVector<f64>) -> Result
             format!("M(q) must be {n}x{n}, got {:?} {}", m.shape(), at()),
         ));
     }
-    if m.iter().any(|v| !v.is_finite()) {
+    // Column-major: `M_ij` at `i + j n`.
+    let e = m.as_slice();
+    if e.iter().any(|v| !v.is_finite()) {
         return Err(CoreError::input(
             "inertia",
             format!("M(q) must be finite {}", at()),
         ));
     }
-    let scale = m.amax();
+    // `max |M_ij|` (finite entries: the order of the maxima does not matter).
+    let scale = e.iter().fold(0.0f64, |acc, v| acc.max(v.abs()));
     // `max |M - M^T|`, without building the transpose.
-    let asymmetry = (0..n)
-        .flat_map(|i| (0..i).map(move |j| (i, j)))
-        .fold(0.0f64, |acc, (i, j)| acc.max((m[(i, j)] - m[(j, i)]).abs()));
+    let mut asymmetry = 0.0f64;
+    for i in 0..n {
+        for j in 0..i {
+            asymmetry = asymmetry.max((e[i + j * n] - e[j + i * n]).abs());
+        }
+    }
     if asymmetry > 1e-12 * scale {
         return Err(CoreError::input(
             "inertia",
@@ -182,23 +200,25 @@ pub fn check_inertia_into(
     factor: &mut DMatrix<f64>,
 ) -> Result<(), CoreError> {
     check_inertia_entries(m, n, q)?;
-    let l = shaped(factor, n);
+    // Column-major `(n, n)` slices: `(i, j)` at `i + j n`.
+    let l = shaped(factor, n).as_mut_slice();
+    let m = m.as_slice();
     for j in 0..n {
-        let mut d = m[(j, j)];
+        let mut d = m[j + j * n];
         for k in 0..j {
-            d -= l[(j, k)] * l[(j, k)];
+            d -= l[j + k * n] * l[j + k * n];
         }
         if d.is_nan() || d <= 0.0 {
             return Err(not_positive_definite(q));
         }
         let d = d.sqrt();
-        l[(j, j)] = d;
+        l[j + j * n] = d;
         for i in j + 1..n {
-            let mut v = m[(i, j)];
+            let mut v = m[i + j * n];
             for k in 0..j {
-                v -= l[(i, k)] * l[(j, k)];
+                v -= l[i + k * n] * l[j + k * n];
             }
-            l[(i, j)] = v / d;
+            l[i + j * n] = v / d;
         }
     }
     Ok(())
@@ -208,24 +228,29 @@ pub fn check_inertia_into(
 /// columns interleaved so that their divisions overlap).
 pub fn cholesky_solve_columns(l: &DMatrix<f64>, x: &mut DMatrix<f64>) {
     let (n, m) = x.shape();
+    // Column-major slices: `L_ik` at `i + k r` (`r` rows), `x_ic` at `i + c n`.
+    let r = l.nrows();
+    let (l, x) = (l.as_slice(), x.as_mut_slice());
     for i in 0..n {
-        let d = l[(i, i)];
+        let d = l[i + i * r];
         for c in 0..m {
-            let mut v = x[(i, c)];
+            let col = &mut x[c * n..(c + 1) * n];
+            let mut v = col[i];
             for k in 0..i {
-                v -= l[(i, k)] * x[(k, c)];
+                v -= l[i + k * r] * col[k];
             }
-            x[(i, c)] = v / d;
+            col[i] = v / d;
         }
     }
     for i in (0..n).rev() {
-        let d = l[(i, i)];
+        let d = l[i + i * r];
         for c in 0..m {
+            let col = &mut x[c * n..(c + 1) * n];
             let mut dot = 0.0;
             for k in i + 1..n {
-                dot += l[(k, i)] * x[(k, c)];
+                dot += l[k + i * r] * col[k];
             }
-            x[(i, c)] = (x[(i, c)] - dot) / d;
+            col[i] = (col[i] - dot) / d;
         }
     }
 }
@@ -233,19 +258,26 @@ pub fn cholesky_solve_columns(l: &DMatrix<f64>, x: &mut DMatrix<f64>) {
 /// Solves `L L^T x = b` in place (`b` becomes `x`) with the factor of [`check_inertia_into`].
 pub fn cholesky_solve(l: &DMatrix<f64>, b: &mut [f64]) {
     let n = b.len();
+    debug_assert!(
+        l.nrows() >= n && l.ncols() >= n,
+        "factor smaller than the system"
+    );
+    // Column-major: `L_ik` at `i + k r` with `r` rows.
+    let r = l.nrows();
+    let l = l.as_slice();
     for i in 0..n {
         let mut v = b[i];
         for k in 0..i {
-            v -= l[(i, k)] * b[k];
+            v -= l[i + k * r] * b[k];
         }
-        b[i] = v / l[(i, i)];
+        b[i] = v / l[i + i * r];
     }
     for i in (0..n).rev() {
         let mut dot = 0.0;
         for k in i + 1..n {
-            dot += l[(k, i)] * b[k];
+            dot += l[k + i * r] * b[k];
         }
-        b[i] = (b[i] - dot) / l[(i, i)];
+        b[i] = (b[i] - dot) / l[i + i * r];
     }
 }
 
@@ -292,6 +324,14 @@ impl CartesianRobot {
 impl Model for CartesianRobot {
     fn dof(&self) -> usize {
         3
+    }
+    /// `M = diag(m1 + m2 + m3, m2 + m3, m3)`, `C = 0`, `g = (0, 0, m3 g)`: constant.
+    fn constant_terms(&self) -> bool {
+        true
+    }
+    /// No friction: `f = 0`.
+    fn constant_friction(&self) -> bool {
+        true
     }
     fn inertia(&self, _q: &DVector<f64>) -> Result<DMatrix<f64>, CoreError> {
         Ok(DMatrix::from_diagonal(&DVector::from_row_slice(
@@ -499,6 +539,10 @@ impl Torsional {
 impl Model for Torsional {
     fn dof(&self) -> usize {
         1
+    }
+    /// `M = J`, `C = 0`, `g = 0`: constant (the damping is the friction).
+    fn constant_terms(&self) -> bool {
+        true
     }
     fn inertia(&self, _q: &DVector<f64>) -> Result<DMatrix<f64>, CoreError> {
         Ok(DMatrix::from_element(1, 1, self.inertia))

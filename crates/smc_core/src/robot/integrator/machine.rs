@@ -3,7 +3,7 @@
 //! of that state, the event functions whose sign changes end it, and the transition each
 //! event makes (module docs of [`super`]).
 
-use super::super::control::{Affine, ClosedLoop, FieldWork};
+use super::super::control::{Affine, ClosedLoop, FieldWork, all_finite};
 use super::filippov::{Candidate, Outcome, decide};
 use super::{Kind, Sample};
 use crate::error::CoreError;
@@ -72,6 +72,8 @@ struct Scratch {
     af: Affine,
     work: FieldWork,
     s: DVector<f64>,
+    /// `af.xd` holds the references of a closed loop whose references are constant.
+    constant_references: bool,
 }
 
 impl Scratch {
@@ -82,6 +84,7 @@ impl Scratch {
             af: Affine::zeros(n),
             work: FieldWork::new(n),
             s: DVector::zeros(n),
+            constant_references: false,
         }
     }
 }
@@ -98,10 +101,6 @@ pub(super) struct Machine<'l, 'a> {
     rest_fraction: f64,
     /// The field's storage (the field is evaluated through `&self`).
     scratch: RefCell<Scratch>,
-}
-
-fn split(y: &DVector<f64>, n: usize) -> (DVector<f64>, DVector<f64>) {
-    (y.rows(0, n).into_owned(), y.rows(n, n).into_owned())
 }
 
 impl<'l, 'a> Machine<'l, 'a> {
@@ -128,13 +127,22 @@ impl<'l, 'a> Machine<'l, 'a> {
 
     /// Absolute `(q, q')` of the error state `y = (e1, e2)` at `t`.
     pub(super) fn absolute(&self, t: f64, y: &DVector<f64>) -> (DVector<f64>, DVector<f64>) {
-        let xd = self.lp.reference(t);
-        let (e1, e2) = split(y, self.n);
-        (e1 + &xd[0], e2 + &xd[1])
+        // The references into the field's storage (every field evaluation writes its own).
+        let mut sc = self.scratch.borrow_mut();
+        let xd = &mut sc.af.xd;
+        self.lp.reference_into(t, xd);
+        let n = self.n;
+        (
+            DVector::from_fn(n, |i, _| y[i] + xd[0][i]),
+            DVector::from_fn(n, |i, _| y[n + i] + xd[1][i]),
+        )
     }
 
     fn rebuild(&mut self) {
-        self.sliding = (0..self.n).filter(|&i| self.states[i].sliding()).collect();
+        self.sliding.clear();
+        let states = &self.states;
+        self.sliding
+            .extend((0..self.n).filter(|&i| states[i].sliding()));
         self.functions.clear();
         for (i, st) in self.states.iter().enumerate() {
             match st.mode {
@@ -155,21 +163,40 @@ impl<'l, 'a> Machine<'l, 'a> {
     /// Relay values (free ones held, sliding ones equivalent) and the affine field into the
     /// scratch storage (no allocation with the built-in models).
     fn relays_in(&self, t: f64, y: &DVector<f64>, sc: &mut Scratch) -> Result<(), Stop> {
-        if y.iter().any(|v| !v.is_finite()) {
+        let ys = y.as_slice();
+        if !all_finite(ys) {
             return Err(Stop::NonFinite);
         }
         let n = self.n;
-        let Scratch { q, dq, af, work, s } = sc;
-        self.lp.reference_into(t, &mut af.xd);
-        for i in 0..n {
-            q[i] = y[i] + af.xd[0][i];
-            dq[i] = y[n + i] + af.xd[1][i];
+        let Scratch {
+            q,
+            dq,
+            af,
+            work,
+            s,
+            constant_references,
+        } = sc;
+        // Constant references are written once (and `absolute` writes the same values).
+        if !*constant_references {
+            self.lp.reference_into(t, &mut af.xd);
+            *constant_references = self.lp.constant_references();
+        }
+        {
+            let (e1, e2) = (&ys[..n], &ys[n..2 * n]);
+            let (x0, x1) = (&af.xd[0].as_slice()[..n], &af.xd[1].as_slice()[..n]);
+            let (qs, dqs) = (&mut q.as_mut_slice()[..n], &mut dq.as_mut_slice()[..n]);
+            for i in 0..n {
+                qs[i] = e1[i] + x0[i];
+                dqs[i] = e2[i] + x1[i];
+            }
         }
         self.lp.affine_at_reference(t, q, dq, work, af)?;
-        for (i, st) in self.states.iter().enumerate() {
-            s[i] = st.s;
+        for (v, st) in s.as_mut_slice().iter_mut().zip(&self.states) {
+            *v = st.s;
         }
-        af.equivalent_into(s, &self.sliding, work.equivalent())?;
+        if !self.sliding.is_empty() {
+            af.equivalent_into(s, &self.sliding, work.equivalent())?;
+        }
         Ok(())
     }
 
@@ -192,20 +219,29 @@ impl<'l, 'a> Machine<'l, 'a> {
         let sc = &mut *guard;
         self.relays_in(t, y, sc)?;
         let n = self.n;
-        let (af, s) = (&sc.af, &sc.s);
+        // `e2'_i = a_i + (G s)_i - xd''_i` (`G` column-major, `(i, j)` at `i + j n`).
+        let g = &sc.af.g.as_slice()[..n * n];
+        let (a, xd2, s) = (
+            &sc.af.a.as_slice()[..n],
+            &sc.af.xd[2].as_slice()[..n],
+            &sc.s.as_slice()[..n],
+        );
+        let e2 = &y.as_slice()[n..2 * n];
+        let (de1, rest) = out.as_mut_slice().split_at_mut(n);
+        let (de2, dz) = rest.split_at_mut(n);
         for i in 0..n {
             let mut gs = 0.0;
             for j in 0..n {
-                gs += af.g[(i, j)] * s[j];
+                gs += g[i + j * n] * s[j];
             }
-            let dde = af.a[i] + gs - af.xd[2][i];
+            let dde = a[i] + gs - xd2[i];
             if !dde.is_finite() {
                 return Err(Stop::NonFinite);
             }
-            out[i] = y[n + i];
-            out[n + i] = dde;
+            de1[i] = e2[i];
+            de2[i] = dde;
             // The quadrature of the equivalent control (0 on a free axis).
-            out[2 * n + i] = if self.states[i].sliding() { s[i] } else { 0.0 };
+            dz[i] = if self.states[i].sliding() { s[i] } else { 0.0 };
         }
         Ok(())
     }
