@@ -19,6 +19,7 @@
 //! n independent axes of SPEC §1.
 
 use super::disturbance::Disturbance;
+use super::dof::{Dof, by_dof};
 use super::model::{Model, check_inertia_into, cholesky_solve, cholesky_solve_columns};
 use crate::axis::Axis;
 use crate::error::CoreError;
@@ -420,47 +421,30 @@ impl<'a> ClosedLoop<'a> {
         } else {
             (mh.as_slice(), ch.as_slice(), gh.as_slice(), fh.as_slice())
         };
-        let (c, g, f, d) = (c.as_slice(), g.as_slice(), f.as_slice(), d.as_slice());
-        let v = &mut v.as_mut_slice()[..n];
-        let dq = &dq.as_slice()[..n];
-        let (xd1, xd2) = (&out.xd[1].as_slice()[..n], &out.xd[2].as_slice()[..n]);
-        let ff = &mut out.ff.as_mut_slice()[..n];
-        for i in 0..n {
-            let b = self.axes[i].b();
-            ff[i] = b * xd1[i] + xd2[i];
-            v[i] = ff[i] - b * dq[i];
-        }
-        let (mh, ch, c) = (&mh[..n * n], &ch[..n * n], &c[..n * n]);
-        let disturbed = self.disturbance.is_some();
-        let tau0s = &mut out.tau0.as_mut_slice()[..n];
-        let a = &mut out.a.as_mut_slice()[..n];
-        for i in 0..n {
-            let (mut mv, mut chq, mut cq) = (0.0, 0.0, 0.0);
-            for j in 0..n {
-                mv += mh[i + j * n] * v[j];
-                chq += ch[i + j * n] * dq[j];
-            }
-            if same {
-                // `C = C^`: the same sum.
-                cq = chq;
-            } else {
-                for j in 0..n {
-                    cq += c[i + j * n] * dq[j];
-                }
-            }
-            let tau0 = mv + chq + gh[i] + fh[i];
-            tau0s[i] = tau0;
-            let mut force = tau0 - cq - g[i] - f[i];
-            if disturbed {
-                force += d[i];
-            }
-            a[i] = force;
-        }
+        let terms = ForceTerms {
+            mh,
+            ch,
+            gh,
+            fh,
+            c: c.as_slice(),
+            g: g.as_slice(),
+            f: f.as_slice(),
+            d: self.disturbance.is_some().then_some(d.as_slice()),
+            same,
+        };
+        by_dof!(n, |dim| forces(
+            dim,
+            &self.axes,
+            &terms,
+            dq.as_slice(),
+            v.as_mut_slice(),
+            out
+        ));
         if w.solved && w.diagonal {
             // A diagonal factor: the two triangular solves of `cholesky_solve` without their
             // zero products, `a_i = force_i / L_ii / L_ii`.
             let (l, r) = (w.l.as_slice(), w.l.nrows());
-            for (i, ai) in a.iter_mut().enumerate() {
+            for (i, ai) in out.a.as_mut_slice()[..n].iter_mut().enumerate() {
                 let d = l[i + i * r];
                 *ai = *ai / d / d;
             }
@@ -508,6 +492,70 @@ impl<'a> ClosedLoop<'a> {
         a.copy_from_slice(&x[..n]);
         w.gm.as_mut_slice().copy_from_slice(&x[n..n * (n + 1)]);
         w.solved = true;
+    }
+}
+
+/// The model terms of [`forces`], column-major (`(i, j)` at `i + j n`): the nominal model's
+/// (`mh`, ...; the plant's own when `same`), the plant's, and the disturbance if any.
+struct ForceTerms<'w> {
+    mh: &'w [f64],
+    ch: &'w [f64],
+    gh: &'w [f64],
+    fh: &'w [f64],
+    c: &'w [f64],
+    g: &'w [f64],
+    f: &'w [f64],
+    d: Option<&'w [f64]>,
+    same: bool,
+}
+
+/// The feedforward `ff = B xd' + xd''`, `v = ff - B q'` (into `v`), the nominal force
+/// `tau0 = M^ v + C^ q' + g^ + f^` and the unsolved `force = tau0 - C q' - g - f + d` into
+/// `out.ff`, `out.tau0` and `out.a` (products summed column by column, in the order of the
+/// allocating form, so that the field is the same to the bit for every [`Dof`]).
+#[inline]
+fn forces<D: Dof>(
+    dim: D,
+    axes: &[Axis],
+    k: &ForceTerms<'_>,
+    dq: &[f64],
+    v: &mut [f64],
+    out: &mut Affine,
+) {
+    let n = dim.get();
+    let (axes, dq, v) = (&axes[..n], &dq[..n], &mut v[..n]);
+    let (xd1, xd2) = (&out.xd[1].as_slice()[..n], &out.xd[2].as_slice()[..n]);
+    let ff = &mut out.ff.as_mut_slice()[..n];
+    for i in 0..n {
+        let b = axes[i].b();
+        ff[i] = b * xd1[i] + xd2[i];
+        v[i] = ff[i] - b * dq[i];
+    }
+    let (mh, ch, c) = (&k.mh[..n * n], &k.ch[..n * n], &k.c[..n * n]);
+    let (gh, fh, g, f) = (&k.gh[..n], &k.fh[..n], &k.g[..n], &k.f[..n]);
+    let tau0s = &mut out.tau0.as_mut_slice()[..n];
+    let a = &mut out.a.as_mut_slice()[..n];
+    for i in 0..n {
+        let (mut mv, mut chq, mut cq) = (0.0, 0.0, 0.0);
+        for j in 0..n {
+            mv += mh[i + j * n] * v[j];
+            chq += ch[i + j * n] * dq[j];
+        }
+        if k.same {
+            // `C = C^`: the same sum.
+            cq = chq;
+        } else {
+            for j in 0..n {
+                cq += c[i + j * n] * dq[j];
+            }
+        }
+        let tau0 = mv + chq + gh[i] + fh[i];
+        tau0s[i] = tau0;
+        let mut force = tau0 - cq - g[i] - f[i];
+        if let Some(d) = k.d {
+            force += d[i];
+        }
+        a[i] = force;
     }
 }
 

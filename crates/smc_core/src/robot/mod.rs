@@ -55,6 +55,7 @@
 
 pub mod control;
 pub mod disturbance;
+pub mod dof;
 pub mod dop853;
 pub mod dop853_coefficients;
 pub mod integrator;

@@ -4,6 +4,7 @@
 //! event makes (module docs of [`super`]).
 
 use super::super::control::{Affine, ClosedLoop, FieldWork, all_finite};
+use super::super::dof::{Dof, by_dof};
 use super::filippov::{Candidate, Outcome, decide};
 use super::{Kind, Sample};
 use crate::error::CoreError;
@@ -163,11 +164,24 @@ impl<'l, 'a> Machine<'l, 'a> {
     /// Relay values (free ones held, sliding ones equivalent) and the affine field into the
     /// scratch storage (no allocation with the built-in models).
     fn relays_in(&self, t: f64, y: &DVector<f64>, sc: &mut Scratch) -> Result<(), Stop> {
-        let ys = y.as_slice();
-        if !all_finite(ys) {
+        by_dof!(self.n, |dim| self.relays_with(dim, t, y, sc))
+    }
+
+    /// [`Machine::relays_in`] with the loops over the joints bounded by `dim` (the same
+    /// operations for every [`Dof`]).
+    #[inline]
+    fn relays_with<D: Dof>(
+        &self,
+        dim: D,
+        t: f64,
+        y: &DVector<f64>,
+        sc: &mut Scratch,
+    ) -> Result<(), Stop> {
+        let n = dim.get();
+        let ys = &y.as_slice()[..2 * n];
+        if !all_finite(y.as_slice()) {
             return Err(Stop::NonFinite);
         }
-        let n = self.n;
         let Scratch {
             q,
             dq,
@@ -191,7 +205,7 @@ impl<'l, 'a> Machine<'l, 'a> {
             }
         }
         self.lp.affine_at_reference(t, q, dq, work, af)?;
-        for (v, st) in s.as_mut_slice().iter_mut().zip(&self.states) {
+        for (v, st) in s.as_mut_slice()[..n].iter_mut().zip(&self.states[..n]) {
             *v = st.s;
         }
         if !self.sliding.is_empty() {
@@ -217,8 +231,21 @@ impl<'l, 'a> Machine<'l, 'a> {
     ) -> Result<(), Stop> {
         let mut guard = self.scratch.borrow_mut();
         let sc = &mut *guard;
-        self.relays_in(t, y, sc)?;
-        let n = self.n;
+        by_dof!(self.n, |dim| self.rhs_with(dim, t, y, out, sc))
+    }
+
+    /// [`Machine::rhs_into`] with the loops over the joints bounded by `dim`.
+    #[inline]
+    fn rhs_with<D: Dof>(
+        &self,
+        dim: D,
+        t: f64,
+        y: &DVector<f64>,
+        out: &mut DVector<f64>,
+        sc: &mut Scratch,
+    ) -> Result<(), Stop> {
+        self.relays_with(dim, t, y, sc)?;
+        let n = dim.get();
         // `e2'_i = a_i + (G s)_i - xd''_i` (`G` column-major, `(i, j)` at `i + j n`).
         let g = &sc.af.g.as_slice()[..n * n];
         let (a, xd2, s) = (
@@ -227,8 +254,9 @@ impl<'l, 'a> Machine<'l, 'a> {
             &sc.s.as_slice()[..n],
         );
         let e2 = &y.as_slice()[n..2 * n];
-        let (de1, rest) = out.as_mut_slice().split_at_mut(n);
+        let (de1, rest) = out.as_mut_slice()[..3 * n].split_at_mut(n);
         let (de2, dz) = rest.split_at_mut(n);
+        let states = &self.states[..n];
         for i in 0..n {
             let mut gs = 0.0;
             for j in 0..n {
@@ -241,7 +269,7 @@ impl<'l, 'a> Machine<'l, 'a> {
             de1[i] = e2[i];
             de2[i] = dde;
             // The quadrature of the equivalent control (0 on a free axis).
-            dz[i] = if self.states[i].sliding() { s[i] } else { 0.0 };
+            dz[i] = if states[i].sliding() { s[i] } else { 0.0 };
         }
         Ok(())
     }

@@ -1,0 +1,85 @@
+//! Loop bounds over the joints: a compile-time constant for the small robots, or a run-time
+//! count.
+//!
+//! The closed-loop field is evaluated about fifteen times per integrator step, and for the
+//! robots of the examples (1 to 3 joints) its loops over `n` cost more in counting, bounds
+//! checks and branches than in arithmetic. A kernel written over [`Dof`] and called through
+//! `by_dof!` is compiled once per small `n` (loops unrolled, slice lengths known) and once for
+//! any `n`: the same floating-point operations in the same order, so every path gives the same
+//! bits.
+
+/// A number of joints `n`, known at compile time ([`Fixed`]) or at run time (`usize`).
+pub trait Dof: Copy {
+    /// `n`.
+    fn get(self) -> usize;
+}
+
+/// `N` joints, known at compile time.
+#[derive(Debug, Clone, Copy)]
+pub struct Fixed<const N: usize>;
+
+impl<const N: usize> Dof for Fixed<N> {
+    #[inline]
+    fn get(self) -> usize {
+        N
+    }
+}
+
+impl Dof for usize {
+    #[inline]
+    fn get(self) -> usize {
+        self
+    }
+}
+
+/// `by_dof!(n, |d| body)`: `body` with `d` a [`Fixed`] for `n` in `1..=4`, else `d = n`.
+macro_rules! by_dof {
+    ($n:expr, |$d:ident| $body:expr) => {
+        match $n {
+            1 => {
+                let $d = $crate::robot::dof::Fixed::<1>;
+                $body
+            }
+            2 => {
+                let $d = $crate::robot::dof::Fixed::<2>;
+                $body
+            }
+            3 => {
+                let $d = $crate::robot::dof::Fixed::<3>;
+                $body
+            }
+            4 => {
+                let $d = $crate::robot::dof::Fixed::<4>;
+                $body
+            }
+            n => {
+                let $d: usize = n;
+                $body
+            }
+        }
+    };
+}
+pub(crate) use by_dof;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sum_of_squares<D: Dof>(d: D, v: &[f64]) -> f64 {
+        let v = &v[..d.get()];
+        let mut acc = 0.0;
+        for x in v {
+            acc += x * x;
+        }
+        acc
+    }
+
+    #[test]
+    fn every_dispatch_gives_the_run_time_bits() {
+        let v: Vec<f64> = (0..7).map(|i| 0.1 + f64::from(i) / 3.0).collect();
+        for n in 0..=7 {
+            let fixed = by_dof!(n, |d| sum_of_squares(d, &v));
+            assert_eq!(fixed.to_bits(), sum_of_squares(n, &v).to_bits(), "n = {n}");
+        }
+    }
+}
