@@ -9,7 +9,8 @@ core (``crates/smc_core/src/robot/integrator/machine.rs``): a free axis holds it
 of the slide) and ``1 -+ s_i`` (the equivalent control leaves ``[-1, 1]``). Each event is
 imposed exactly (``e1_i = 0``, or ``e2_i = -beta_i side_i``) before the restart.
 
-Two problems, each timed in this one process (median of ``--repeats`` runs, alternating):
+Two problems, each timed in this one process (median of ``--repeats`` runs, alternating; each
+method called twice in a row and the second call timed, see :func:`timed`):
 
 1. Example 8 (the Cartesian robot, perfect nominal model, ``[0, 10]`` s, rtol 1e-10): the core
    on the robot against the peer on the same three decoupled axes ``q_i'' = -b_i q_i' + u_i``.
@@ -259,13 +260,22 @@ def event_gap(a: list[tuple[float, int, str]], b: list[tuple[float, int, str]]) 
 
 
 def timed(fns: dict[str, Callable[[], object]], repeats: int) -> dict[str, float]:
-    """Median wall time of each function, the functions alternating within each repeat."""
+    """Median wall time of each function, the functions alternating within each repeat.
+
+    Each function is called twice in a row and the second call is the one timed (``k``); the
+    first (``k + "_cold"``, right after the other function) is reported too. On this shared
+    virtual machine a call of a few ms right after about a second of other work (or of sleep)
+    takes 3 ms longer than the same call repeated, whatever ran before it, which would
+    measure the machine rather than the method; the SciPy peer gets the same treatment.
+    """
     times: dict[str, list[float]] = {k: [] for k in fns}
+    times.update({k + "_cold": [] for k in fns})
     for _ in range(repeats):
         for k, fn in fns.items():
-            t0 = time.perf_counter()
-            fn()
-            times[k].append(time.perf_counter() - t0)
+            for key in (k + "_cold", k):
+                t0 = time.perf_counter()
+                fn()
+                times[key].append(time.perf_counter() - t0)
     return {k: statistics.median(v) for k, v in times.items()}
 
 
@@ -289,6 +299,7 @@ def example8(repeats: int) -> None:
     print(f"Example 8, [0, {EX8_T_END}] s, rtol {rtol}: {len(ours)} / {n_peer} axis events")
     print(f"  largest event-time difference, core vs SciPy: {gap:.2e} s")
     print(f"  core, robot, general integrator: {us(med['core'], len(ours))}")
+    print(f"    (first of two calls: {us(med['core_cold'], len(ours))})")
     print(f"  SciPy DOP853 restarted, 3 axes:  {us(med['scipy'], n_peer)}")
     print(f"  ratio SciPy / core: {med['scipy'] / med['core']:.1f}x")
 
@@ -320,6 +331,7 @@ def arm(repeats: int) -> None:
             break
     med = timed({"core": lambda: core_arm(matched), "scipy": lambda: peer_arm(rtol)}, repeats)
     print(f"  core at rtol {matched} (equal or better accuracy): {us(med['core'], len(ref_ev))}")
+    print(f"    (first of two calls: {us(med['core_cold'], len(ref_ev))})")
     print(f"  SciPy DOP853 restarted at rtol {rtol}:      {us(med['scipy'], len(peer_ev))}")
     print(f"  ratio SciPy / core: {med['scipy'] / med['core']:.1f}x")
 

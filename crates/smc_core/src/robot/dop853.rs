@@ -434,6 +434,26 @@ impl Dense {
         y + self.y_old[i]
     }
 
+    /// [`Dense::component`] (the same value, by the same operations) and its slope
+    /// `d y_i/dt` at `t`, carried through the nested form (`(x p)' = p + x p'`,
+    /// `((1 - x) p)' = -p + (1 - x) p'` in `x = (t - t_old)/h`, then `/h`).
+    pub fn component_slope(&self, i: usize, t: f64) -> (f64, f64) {
+        let x = (t - self.t_old) / self.h;
+        let c = &self.coeffs[TERMS * i..TERMS * (i + 1)];
+        let (mut y, mut dy) = (0.0, 0.0);
+        for (j, cj) in c.iter().rev().enumerate() {
+            y += *cj;
+            if j % 2 == 0 {
+                dy = dy * x + y;
+                y *= x;
+            } else {
+                dy = dy * (1.0 - x) - y;
+                y *= 1.0 - x;
+            }
+        }
+        (y + self.y_old[i], dy / self.h)
+    }
+
     /// Component `i` at the start of the step, `y_old_i`.
     pub fn start(&self, i: usize) -> f64 {
         self.y_old[i]

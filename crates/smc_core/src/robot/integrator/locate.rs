@@ -15,7 +15,8 @@
 //!
 //! So a pair of crossings (a short dip below zero) or a grazing crossing anywhere in the step
 //! is found, whatever the step size, up to the rounding of the coefficients. The first
-//! bracket is refined by the Illinois method on the dense output to a few ulps in time.
+//! bracket is refined on the dense output to a few ulps in time by Newton's iteration with the
+//! interpolant's own derivative, kept inside the bracket ([`newton_bracketed`]).
 //!
 //! The others, the bounds `1 -+ s_i` of a sliding axis's equivalent control `s_i` (which
 //! depends on the state and on `t` through the models, the references and the disturbance),
@@ -113,7 +114,16 @@ pub(super) fn locate(
             break;
         }
         let (k, b, c) = (p.k, p.b, p.c);
-        let t = illinois_pure(&|s: f64| b * (c + step.component(k, s)), ta, fa, tb, fb);
+        let t = newton_bracketed(
+            &|s: f64| {
+                let (y, dy) = step.component_slope(k, s);
+                (b * (c + y), b * dy)
+            },
+            ta,
+            fa,
+            tb,
+            fb,
+        );
         if earlier(t, p.j, found) {
             found = Some(Found { t, function: p.j });
         }
@@ -154,20 +164,21 @@ fn clears(phi0: f64, b: f64, c: f64, dense: &Dense, k: usize) -> bool {
 }
 
 /// The first crossing from `>= 0` to `< 0` of `phi` (an event function affine in one state
-/// component, on the dense output) on the step `span = (t0, h, t1)` (`x = (s - t0)/h`, `x = 1`
-/// at `t1`), from the Bernstein coefficients `g` of the same polynomial on the whole step:
-/// the right end of the final Illinois bracket; `None` also when the first bracket starts at
-/// or after `limit` (an earlier crossing of another function is known).
+/// component, on the dense output; `phi_slope` gives it with its derivative) on the step
+/// `span = (t0, h, t1)` (`x = (s - t0)/h`, `x = 1` at `t1`), from the Bernstein coefficients
+/// `g` of the same polynomial on the whole step: the right end of the final bracket of
+/// [`newton_bracketed`], as [`locate`] refines it; `None` also when the first bracket starts
+/// at or after `limit` (an earlier crossing of another function is known).
 #[cfg(test)]
 fn first_crossing(
-    phi: &impl Fn(f64) -> f64,
+    phi_slope: &impl Fn(f64) -> (f64, f64),
     span: (f64, f64, f64),
     g: Bernstein,
     limit: f64,
 ) -> Option<f64> {
-    match first_bracket(phi, span, g, limit)? {
+    match first_bracket(&|s: f64| phi_slope(s).0, span, g, limit)? {
         First::At(t) => Some(t),
-        First::Between((ta, fa, tb, fb)) => Some(illinois_pure(phi, ta, fa, tb, fb)),
+        First::Between((ta, fa, tb, fb)) => Some(newton_bracketed(phi_slope, ta, fa, tb, fb)),
     }
 }
 
@@ -409,18 +420,66 @@ fn lowest(g: &Bernstein, xa: f64, xb: f64) -> f64 {
         .unwrap_or(xa)
 }
 
-/// [`illinois`] of a function that cannot fail.
-fn illinois_pure(phi: &impl Fn(f64) -> f64, a: f64, fa: f64, b: f64, fb: f64) -> f64 {
-    match illinois(
-        &mut |s| Ok::<f64, std::convert::Infallible>(phi(s)),
-        a,
-        fa,
-        b,
-        fb,
-    ) {
-        Ok(t) => t,
-        Err(never) => match never {},
+/// Root of `phi` on `[a, b]` with `phi(a) >= 0 > phi(b)`, where `phi_slope` gives `phi` and
+/// its derivative: the right end of the final bracket (the first point past the crossing),
+/// the bracket within 4 ulps, as [`illinois`] returns it.
+///
+/// Newton's steps `x - phi/phi'` from the regula falsi point, each evaluation shrinking the
+/// bracket by its sign; a step that leaves the bracket (or a zero slope) falls back to regula
+/// falsi on the bracket. Once a Newton step is below the bracket's tolerance the next point is
+/// put half that tolerance past the estimate, away from the side it was on, so that the
+/// bracket closes around the root (Newton converges from one side). Quadratic convergence on
+/// the simple crossings of a step (about five evaluations where the Illinois iteration takes
+/// fifteen); after 32 evaluations it bisects, so at most 200 evaluations end any bracket.
+fn newton_bracketed(
+    phi_slope: &impl Fn(f64) -> (f64, f64),
+    mut a: f64,
+    mut fa: f64,
+    mut b: f64,
+    mut fb: f64,
+) -> f64 {
+    let tol = |a: f64, b: f64| 4.0 * f64::EPSILON * a.abs().max(b.abs()).max(f64::MIN_POSITIVE);
+    let secant = |a: f64, fa: f64, b: f64, fb: f64| {
+        let c = (a * fb - b * fa) / (fb - fa);
+        if c > a && c < b { c } else { 0.5 * (a + b) }
+    };
+    let mut x = secant(a, fa, b, fb);
+    for k in 0..200 {
+        if b - a <= tol(a, b) {
+            break;
+        }
+        let (f, d) = phi_slope(x);
+        if f >= 0.0 {
+            a = x;
+            fa = f;
+        } else {
+            b = x;
+            fb = f;
+        }
+        let step = -f / d;
+        let newton = x + step;
+        x = if k >= 32 {
+            0.5 * (a + b)
+        } else if step.abs() <= tol(a, b) {
+            // Converged from one side (or onto a zero): close the bracket past the estimate.
+            let half = 0.5 * tol(a, b);
+            let past = if f >= 0.0 {
+                newton + half
+            } else {
+                newton - half
+            };
+            if past > a && past < b {
+                past
+            } else {
+                0.5 * (a + b)
+            }
+        } else if !(newton > a && newton < b) {
+            secant(a, fa, b, fb)
+        } else {
+            newton
+        };
     }
+    b
 }
 
 /// Illinois (modified regula falsi) root of `phi` on `[a, b]` with `phi(a) >= 0 > phi(b)`;
@@ -508,23 +567,71 @@ mod tests {
                 "dense output at {s}"
             );
         }
-        let phi = |s: f64| {
+        let phi_slope = |s: f64| {
             if s >= 1.0 {
-                ws.y_new()[0]
+                (ws.y_new()[0], dense.component_slope(0, 1.0).1)
             } else {
-                dense.component(0, s)
+                dense.component_slope(0, s)
             }
         };
+        let phi = |s: f64| phi_slope(s).0;
         // The eight-sample search of the past sees no sign change on these steps.
         let samples_negative = (0..=EVENT_SAMPLES)
             .filter(|&k| phi(k as f64 / EVENT_SAMPLES as f64) < 0.0)
             .count();
-        let found = first_crossing(&phi, (0.0, 1.0, 1.0), dense.bernstein(0), f64::INFINITY);
+        let found = first_crossing(
+            &phi_slope,
+            (0.0, 1.0, 1.0),
+            dense.bernstein(0),
+            f64::INFINITY,
+        );
         if let Some(t) = found {
             assert!(phi(t) < 0.0, "negative past the crossing");
         }
         assert_eq!(samples_negative, 0, "a case the sampling would have missed");
         found
+    }
+
+    /// The Newton refinement returns the first point past the crossing, within 4 ulps of the
+    /// root and with `phi(b) < 0 <= phi` just before it, in few evaluations: a simple root, a
+    /// function that rises before it falls (Newton's first steps go the wrong way), and a
+    /// root on a representable point (`phi = 0` there counts as not yet crossed).
+    #[test]
+    fn newton_refinement_closes_the_bracket_past_the_root() {
+        type PhiSlope<'a> = &'a dyn Fn(f64) -> (f64, f64);
+        let cases: [(PhiSlope<'_>, f64); 3] = [
+            (
+                &|t: f64| {
+                    (
+                        (0.3 - t) * (1.0 + t * t),
+                        -(1.0 + t * t) + (0.3 - t) * 2.0 * t,
+                    )
+                },
+                0.3,
+            ),
+            (
+                &|t: f64| {
+                    let w = 1.0 + 50.0 * t * (1.0 - t);
+                    ((0.7 - t) * w, -w + (0.7 - t) * 50.0 * (1.0 - 2.0 * t))
+                },
+                0.7,
+            ),
+            (&|t: f64| (0.25 - t, -1.0), 0.25),
+        ];
+        for (k, (phi, root)) in cases.into_iter().enumerate() {
+            let calls = std::cell::Cell::new(0);
+            let counted = |t: f64| {
+                calls.set(calls.get() + 1);
+                phi(t)
+            };
+            let b = newton_bracketed(&counted, 0.0, phi(0.0).0, 1.0, phi(1.0).0);
+            assert!(phi(b).0 < 0.0, "case {k}: phi(b) = {}", phi(b).0);
+            assert!(
+                (b - root).abs() <= 4.0 * f64::EPSILON * root,
+                "case {k}: {b} vs {root}"
+            );
+            assert!(calls.get() <= 12, "case {k}: {} evaluations", calls.get());
+        }
     }
 
     /// The cheap rejection `clears` never rejects a function with a Bernstein coefficient

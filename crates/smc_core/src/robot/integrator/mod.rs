@@ -14,8 +14,9 @@
 //! subdivision, so that a grazing or a pair of crossings inside one step is found); the
 //! bounds of a sliding axis's equivalent control are isolated the same way on the derivative
 //! of the quadrature `z_i' = s_i` integrated with the state (error-controlled, `locate`) and
-//! checked on the equivalent control itself; the first crossing is refined by the Illinois
-//! method on the dense output to a bracket of a few ulps in time. The field is evaluated
+//! checked on the equivalent control itself; the first crossing is refined on the dense
+//! output to a bracket of a few ulps in time (Newton's iteration with the interpolant's
+//! derivative for the affine functions, the Illinois method for the bounds). The field is evaluated
 //! without allocating (the models write into storage allocated once per run,
 //! [`super::control::FieldWork`]), and an inertia matrix equal to the last one keeps its
 //! checks, its Cholesky factor and `G`; constant model terms and constant references

@@ -65,6 +65,19 @@ impl Accepted {
         }
     }
 
+    /// [`Accepted::component`] and its slope on the dense output (the slope of the
+    /// interpolant at `t1` for `s >= t1`).
+    pub(super) fn component_slope(&self, i: usize, s: f64) -> (f64, f64) {
+        if s >= self.t1 {
+            (
+                self.ws.y_new()[i],
+                self.ws.interpolant().component_slope(i, self.t1).1,
+            )
+        } else {
+            self.ws.interpolant().component_slope(i, s)
+        }
+    }
+
     /// The dense output of the step.
     pub(super) fn dense(&self) -> &Dense {
         self.ws.interpolant()
