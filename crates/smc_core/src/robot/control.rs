@@ -314,6 +314,11 @@ impl<'a> ClosedLoop<'a> {
             check_inertia_into(&w.m, n, q, &mut w.l)?;
             copy_matrix(&mut w.m_prev, &w.m);
             w.diagonal = (0..n).all(|j| (j + 1..n).all(|i| w.l[(i, j)] == 0.0));
+            if w.diagonal {
+                for i in 0..n {
+                    w.inv_diagonal[i] = 1.0 / (w.l[(i, i)] * w.l[(i, i)]);
+                }
+            }
             w.factored = true;
         }
         if !same {
@@ -441,12 +446,12 @@ impl<'a> ClosedLoop<'a> {
             out
         ));
         if w.solved && w.diagonal {
-            // A diagonal factor: the two triangular solves of `cholesky_solve` without their
-            // zero products, `a_i = force_i / L_ii / L_ii`.
-            let (l, r) = (w.l.as_slice(), w.l.nrows());
-            for (i, ai) in out.a.as_mut_slice()[..n].iter_mut().enumerate() {
-                let d = l[i + i * r];
-                *ai = *ai / d / d;
+            // A diagonal factor: `a_i = force_i / L_ii²`, a product by the reciprocal computed
+            // with the factor (one rounding more than the two triangular solves, and no
+            // division on the path from one stage to the next).
+            let inv = &w.inv_diagonal.as_slice()[..n];
+            for (ai, r) in out.a.as_mut_slice()[..n].iter_mut().zip(inv) {
+                *ai *= *r;
             }
         } else if w.solved {
             // `M` and `M^` unchanged: `tau_s` and `G` too; only `a = M^-1 force` is solved.
@@ -601,6 +606,8 @@ pub struct FieldWork {
     factored: bool,
     /// `l` is diagonal (a diagonal `M`).
     diagonal: bool,
+    /// `1/L_ii²` of a diagonal factor (its solve is a product).
+    inv_diagonal: DVector<f64>,
     /// `M`, `C`, `g` of both models are constant and evaluated (`Model::constant_terms`).
     constant: bool,
     /// The friction of both models is constant and evaluated (`Model::constant_friction`).
@@ -643,6 +650,7 @@ impl FieldWork {
             key: None,
             factored: false,
             diagonal: false,
+            inv_diagonal: vec(),
             constant: false,
             constant_friction: false,
             references_checked: false,
