@@ -20,13 +20,15 @@ method called twice in a row and the second call timed, see :func:`timed`):
    1e-13, itself checked by the peer at rtol 1e-13 (second method). Accuracy is the largest
    difference of event times and of the final state from the reference.
 
-Run: ``python benches/robot_side_by_side.py [--repeats 5]``.
+Run: ``python benches/robot_side_by_side.py [--repeats 5] [--cpu N]`` (pinned to one CPU, the
+last one unless ``--cpu`` says otherwise; ``--cpu -1`` leaves the process unpinned).
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import os
 import statistics
 import time
 from collections.abc import Callable
@@ -336,10 +338,32 @@ def arm(repeats: int) -> None:
     print(f"  ratio SciPy / core: {med['scipy'] / med['core']:.1f}x")
 
 
+def pin(cpu: int | None) -> None:
+    """Pin this process to one CPU (both methods are single-threaded). Unpinned on this
+    2-vCPU machine, the same process measured the core's Example 8 run at 6-7 ms for its
+    first seconds and at 4 ms afterwards, and 4 ms throughout when pinned to either CPU: the
+    scheduler moving the process between the CPUs, not the method."""
+    if cpu == -1 or not hasattr(os, "sched_setaffinity"):
+        return
+    allowed = sorted(os.sched_getaffinity(0))
+    target = allowed[-1] if cpu is None else cpu
+    if target not in allowed:
+        raise SystemExit(f"--cpu must be one of {allowed} (or -1), got {cpu}")
+    os.sched_setaffinity(0, {target})
+    print(f"pinned to CPU {target}")
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0] if __doc__ else None)
     p.add_argument("--repeats", type=int, default=5, help="timed runs of each (median)")
+    p.add_argument(
+        "--cpu",
+        type=int,
+        default=None,
+        help="pin the process to this CPU (default: the last one allowed; -1: do not pin)",
+    )
     args = p.parse_args(argv)
+    pin(args.cpu)
     example8(args.repeats)
     arm(args.repeats)
     return 0
