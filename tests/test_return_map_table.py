@@ -40,6 +40,15 @@ def test_generator_rejects_a_table_it_did_not_write(tmp_path: Path, monkeypatch)
     assert gen.main(["--check"]) == 1
 
 
+def test_generator_refuses_a_table_outside_its_accuracy(monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    # The committed table is within 1.7 ulps: demanding 1 ulp makes the generator fail
+    # before it compares or writes anything.
+    gen = _generator()
+    monkeypatch.setattr(gen, "MAX_ULPS", 1.0)
+    monkeypatch.setattr(gen, "OUT", Path("/nonexistent/never-written.rs"))
+    assert gen.main([]) == 1
+
+
 def test_simulated_returns_match_50_digit_roots() -> None:
     # From the corner (0, -beta) the oscillation runs through eps = beta b/alpha = 0.5 down
     # (with a disturbance, so that c alternates): every switch from the axis against the

@@ -7,11 +7,11 @@
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use nalgebra::DVector;
 use smc_benches::{
-    EXAMPLE8_TARGETS, axis_events, cartesian, cartesian_mismatched, exact_example8, example8_axes,
-    example8_references, mapped_axes, rest, robot_options,
+    EXAMPLE8_TARGETS, arm, arm_axes, arm_options, arm_references, axis_events, cartesian,
+    cartesian_mismatched, exact_example8, example8_axes, example8_references, mapped_axes, rest,
+    robot_options,
 };
-use smc_core::Axis;
-use smc_core::robot::{AxisReference, ClosedLoop, Kind, RobotOptions, TwoLinkArm, simulate};
+use smc_core::robot::{ClosedLoop, Kind, simulate};
 use std::hint::black_box;
 
 const RTOL: f64 = 1e-10;
@@ -84,19 +84,14 @@ fn robot_vs_exact(c: &mut Criterion) {
 /// `(1, -0.8)` from rest over `[0, 6]` s, at rtol 1e-10 and at rtol 1e-11 (the accuracy of
 /// `SciPy` at 1e-10 in `benches/robot_side_by_side.py`); throughput in axis events.
 fn robot_arm(c: &mut Criterion) {
-    let arm = |eps: f64| {
-        TwoLinkArm::new([1.0, 1.0], 1.0, [0.5, 0.5], [0.083, 0.083], 0.0, eps).expect("arm")
-    };
     let (truth, nominal) = (arm(0.1), arm(0.0));
-    let axes = vec![Axis::new(2.0, 3.0, 0.5, 0.0).expect("axis"); 2];
-    let refs: Vec<AxisReference> = vec![Box::new(1.0), Box::new(-0.8)];
-    let lp = ClosedLoop::new(&truth, &nominal, axes, refs, None).expect("valid closed loop");
+    let lp = ClosedLoop::new(&truth, &nominal, arm_axes(), arm_references(), None)
+        .expect("valid closed loop");
     let (q0, dq0) = (DVector::zeros(2), DVector::zeros(2));
     let mut g = c.benchmark_group("robot_arm");
     g.sample_size(20);
     for rtol in [1e-10, 1e-11] {
-        let opts =
-            RobotOptions::new(6.0, rtol, 1e-12, 100_000, 2_000_000, vec![]).expect("options");
+        let opts = arm_options(6.0, rtol);
         let run = simulate(&lp, &q0, &dq0, &opts).expect("arm run");
         assert_eq!(run.status(), Kind::End);
         let n = axis_events(&run);

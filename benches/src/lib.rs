@@ -7,7 +7,9 @@ use nalgebra::{DVector, Vector2};
 use smc_core::batch::{BatchInputs, Column};
 use smc_core::digital::{Config, ObserverKind};
 use smc_core::ecp;
-use smc_core::robot::{AxisReference, CartesianRobot, RobotOptions, Run, equivalent_axes};
+use smc_core::robot::{
+    AxisReference, CartesianRobot, RobotOptions, Run, TwoLinkArm, equivalent_axes,
+};
 use smc_core::{Axis, Options, Trajectory};
 
 /// The ECP 220 torsional plant of the paper's Example 9 (SPEC §5): [`ecp::torsional`].
@@ -111,6 +113,36 @@ pub fn mapped_axes(truth: &CartesianRobot, nominal: &CartesianRobot) -> Vec<Axis
 pub fn robot_options(rtol: f64) -> RobotOptions {
     RobotOptions::new(EXAMPLE8_T_END, rtol, 1e-20, 100_000, 2_000_000, vec![])
         .expect("valid robot options")
+}
+
+/// The planar two-link arm of the `robot_arm` benchmark (default links, no gravity) with
+/// coupling `epsilon`: 0.1 for the plant, 0 for its decoupled nominal model.
+///
+/// # Panics
+/// If `epsilon` is negative or not finite.
+pub fn arm(epsilon: f64) -> TwoLinkArm {
+    TwoLinkArm::new([1.0, 1.0], 1.0, [0.5, 0.5], [0.083, 0.083], 0.0, epsilon).expect("arm")
+}
+
+/// The arm's axes `(b, alpha, beta) = (2, 3, 0.5)` on both joints.
+///
+/// # Panics
+/// Never (the axis is valid).
+pub fn arm_axes() -> Vec<Axis> {
+    vec![Axis::new(2.0, 3.0, 0.5, 0.0).expect("axis"); 2]
+}
+
+/// The arm's targets `(1, -0.8)`.
+pub fn arm_references() -> Vec<AxisReference> {
+    vec![Box::new(1.0), Box::new(-0.8)]
+}
+
+/// The arm's options: `[0, t_end]`, `rtol`, atol 1e-12.
+///
+/// # Panics
+/// If `t_end` or `rtol` is invalid.
+pub fn arm_options(t_end: f64, rtol: f64) -> RobotOptions {
+    RobotOptions::new(t_end, rtol, 1e-12, 100_000, 2_000_000, vec![]).expect("options")
 }
 
 /// Example 8's rest start `q = dq = 0` for `n` joints.

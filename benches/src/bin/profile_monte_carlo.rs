@@ -47,19 +47,9 @@ fn main() {
         h = h.wrapping_mul(0x0100_0000_01b3);
     };
     for i in 0..n {
-        for v in [
-            out.time_to_cruise[i],
-            out.cruise_duration[i],
-            out.arrival_time[i],
-            out.settle_time[i],
-            out.t_final[i],
-            out.x1_final[i],
-            out.x2_final[i],
-        ] {
+        for v in row(&out, i) {
             eat(v.to_bits());
         }
-        eat(out.n_switches[i]);
-        eat(u64::from(out.status[i]) << 8 | u64::from(out.basin[i]));
     }
     println!(
         "samples {n} seconds {secs:.4} ({:.0} samples/s)",

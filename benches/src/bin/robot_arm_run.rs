@@ -4,21 +4,17 @@
 //! `cargo build --release -p smc_benches --bin robot_arm_run`, then
 //! `valgrind --tool=callgrind target/release/robot_arm_run`.
 use nalgebra::DVector;
-use smc_core::Axis;
-use smc_core::robot::{AxisReference, ClosedLoop, RobotOptions, TwoLinkArm, simulate};
+use smc_benches::{arm, arm_axes, arm_options, arm_references};
+use smc_core::robot::{ClosedLoop, simulate};
 
 fn main() {
-    let arm = |eps: f64| {
-        TwoLinkArm::new([1.0, 1.0], 1.0, [0.5, 0.5], [0.083, 0.083], 0.0, eps).expect("arm")
-    };
     let (truth, nominal) = (arm(0.1), arm(0.0));
-    let axes = vec![Axis::new(2.0, 3.0, 0.5, 0.0).expect("axis"); 2];
-    let refs: Vec<AxisReference> = vec![Box::new(1.0), Box::new(-0.8)];
-    let lp = ClosedLoop::new(&truth, &nominal, axes, refs, None).expect("valid closed loop");
+    let lp = ClosedLoop::new(&truth, &nominal, arm_axes(), arm_references(), None)
+        .expect("valid closed loop");
     let t_end = std::env::args()
         .nth(1)
         .map_or(6.0, |s| s.parse::<f64>().expect("t_end"));
-    let opts = RobotOptions::new(t_end, 1e-10, 1e-12, 100_000, 2_000_000, vec![]).expect("options");
+    let opts = arm_options(t_end, 1e-10);
     let run = simulate(&lp, &DVector::zeros(2), &DVector::zeros(2), &opts).expect("arm run");
     println!("steps {} events {}", run.steps, run.events.len());
 }

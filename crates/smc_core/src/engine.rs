@@ -594,13 +594,20 @@ impl Stepper {
             self.finished = true;
             return Some(self.event(EventKind::MaxEvents, Mode::MaxEvents));
         }
+        self.take(&cand);
+        Some(self.event(cand.kind, cand.mode))
+    }
+
+    /// Moves to the end of the segment `cand` (one recorded event): the time accumulated
+    /// compensated (`t_hi + t_lo`, [`two_sum`]), the state and mode set. The one transition of
+    /// [`Stepper::next_event`] and [`Stepper::skip_switches`], so both continue bit for bit.
+    fn take(&mut self, cand: &Candidate) {
         let (hi, lo) = two_sum(self.t_hi, cand.tau);
         self.t_hi = hi;
         self.t_lo += lo;
         self.x = cand.x;
         self.mode = cand.mode;
         self.count += 1;
-        Some(self.event(cand.kind, cand.mode))
     }
 }
 
@@ -638,12 +645,7 @@ impl Stepper {
                 self.pending = Some(cand);
                 break;
             }
-            let (hi, lo) = two_sum(self.t_hi, cand.tau);
-            self.t_hi = hi;
-            self.t_lo += lo;
-            self.x = cand.x;
-            self.mode = cand.mode;
-            self.count += 1;
+            self.take(&cand);
             n += 1;
         }
         n

@@ -332,11 +332,34 @@ fn single_run_gradients(axis: Axis, e0: Vector2<f64>, opts: Options) -> [[f64; 7
     out
 }
 
+/// The outputs and the gradient rows (`GRADIENT_ROW` per sample) of a whole batch, never
+/// cancelled, raising on an invalid row.
+fn batch_with_gradients(
+    inputs: &smc_core::batch::BatchInputs<'_>,
+    opts: &smc_core::batch::RunOptions,
+) -> (smc_core::batch::BatchOutputs, Vec<f64>) {
+    use smc_core::batch::{BatchOutputs, OnInvalid};
+    use smc_core::sensitivity::{GRADIENT_ROW, run_into_until};
+    let n = inputs.rows().unwrap().expect("per-sample columns");
+    let mut out = BatchOutputs::new(n);
+    let mut grads = vec![0.0; n * GRADIENT_ROW];
+    run_into_until(
+        inputs,
+        0,
+        out.slices(),
+        &mut grads,
+        opts,
+        OnInvalid::Raise,
+        &smc_core::cancel::NEVER,
+    )
+    .unwrap();
+    (out, grads)
+}
+
 #[test]
 fn batch_gradients_are_the_single_run_ones() {
-    use smc_core::batch::{BatchInputs, BatchOutputs, Column, OnInvalid, RunOptions, run_batch};
-    use smc_core::cancel::NEVER;
-    use smc_core::sensitivity::{GRADIENT_ROW, GRADIENT_STRIDE, run_into_until};
+    use smc_core::batch::{BatchInputs, Column, OnInvalid, RunOptions, run_batch};
+    use smc_core::sensitivity::{GRADIENT_ROW, GRADIENT_STRIDE};
     let mut g = Lcg(5);
     let n = 300;
     let x1: Vec<f64> = (0..n).map(|_| g.range(-3.0, 3.0)).collect();
@@ -363,18 +386,7 @@ fn batch_gradients_are_the_single_run_ones() {
         };
         let opts = RunOptions::new(t_end, tol, false, 100_000).unwrap();
         let plain = run_batch(&inputs, &opts, OnInvalid::Raise).unwrap();
-        let mut out = BatchOutputs::new(n);
-        let mut grads = vec![0.0; n * GRADIENT_ROW];
-        run_into_until(
-            &inputs,
-            0,
-            out.slices(),
-            &mut grads,
-            &opts,
-            OnInvalid::Raise,
-            &NEVER,
-        )
-        .unwrap();
+        let (out, grads) = batch_with_gradients(&inputs, &opts);
         assert_eq!(out.status, plain.status);
         assert_eq!(out.n_switches, plain.n_switches);
         for (a, b) in [
@@ -444,11 +456,10 @@ fn a_cancelled_propagation_stops_and_max_events_repeats_the_last_event() {
 /// Batch outcome flags at the starts where outcome derivatives do not exist.
 #[test]
 fn batch_flags_say_why_a_gradient_is_nan() {
-    use smc_core::batch::{BatchInputs, BatchOutputs, Column, OnInvalid, RunOptions};
-    use smc_core::cancel::NEVER;
+    use smc_core::batch::{BatchInputs, Column, RunOptions};
     use smc_core::sensitivity::{
         GRADIENT_ROW, GRADIENT_STRIDE, SETTLE_D_ZERO, START_AT_REST, START_ON_SLIDING_LINE,
-        START_ON_SWITCHING, run_into_until,
+        START_ON_SWITCHING,
     };
     // (x1, x2) error starts, beta = 1: on the sliding line x2 = -beta; in Sigma00; the
     // origin; a generic start.
@@ -465,18 +476,7 @@ fn batch_flags_say_why_a_gradient_is_nan() {
             target: Column::Scalar(0.0),
         };
         let opts = RunOptions::new(Some(20.0), Some(1e-2), false, 100_000).unwrap();
-        let mut out = BatchOutputs::new(x1.len());
-        let mut grads = vec![0.0; x1.len() * GRADIENT_ROW];
-        run_into_until(
-            &inputs,
-            0,
-            out.slices(),
-            &mut grads,
-            &opts,
-            OnInvalid::Raise,
-            &NEVER,
-        )
-        .unwrap();
+        let (out, grads) = batch_with_gradients(&inputs, &opts);
         let flags = |i: usize, r: usize| grads[i * GRADIENT_ROW + GRADIENT_STRIDE + r] as u8;
         let grad = |i: usize, r: usize, c: usize| grads[i * GRADIENT_ROW + r * 7 + c];
         // On the sliding line: time to cruise 0, kinked in x2(0) and beta.

@@ -90,6 +90,27 @@ pub trait Model: Send + Sync {
     }
 }
 
+/// The allocating form of a built-in model's in-place method: a fresh `(n, n)` matrix written
+/// by `into` (so every formula is written once, in the `*_into` method).
+fn new_matrix(
+    n: usize,
+    into: impl FnOnce(&mut DMatrix<f64>) -> Result<(), CoreError>,
+) -> Result<DMatrix<f64>, CoreError> {
+    let mut m = DMatrix::zeros(n, n);
+    into(&mut m)?;
+    Ok(m)
+}
+
+/// [`new_matrix`] for an `(n,)` vector.
+fn new_vector(
+    n: usize,
+    into: impl FnOnce(&mut DVector<f64>) -> Result<(), CoreError>,
+) -> Result<DVector<f64>, CoreError> {
+    let mut v = DVector::zeros(n);
+    into(&mut v)?;
+    Ok(v)
+}
+
 /// `out` as an `(n, n)` matrix (reallocated only when its shape differs).
 fn shaped(out: &mut DMatrix<f64>, n: usize) -> &mut DMatrix<f64> {
     if out.shape() != (n, n) {
@@ -333,16 +354,14 @@ impl Model for CartesianRobot {
     fn constant_friction(&self) -> bool {
         true
     }
-    fn inertia(&self, _q: &DVector<f64>) -> Result<DMatrix<f64>, CoreError> {
-        Ok(DMatrix::from_diagonal(&DVector::from_row_slice(
-            &self.effective_masses(),
-        )))
+    fn inertia(&self, q: &DVector<f64>) -> Result<DMatrix<f64>, CoreError> {
+        new_matrix(3, |m| self.inertia_into(q, m))
     }
-    fn coriolis(&self, _q: &DVector<f64>, _dq: &DVector<f64>) -> Result<DMatrix<f64>, CoreError> {
-        Ok(DMatrix::zeros(3, 3))
+    fn coriolis(&self, q: &DVector<f64>, dq: &DVector<f64>) -> Result<DMatrix<f64>, CoreError> {
+        new_matrix(3, |m| self.coriolis_into(q, dq, m))
     }
-    fn gravity(&self, _q: &DVector<f64>) -> Result<DVector<f64>, CoreError> {
-        Ok(DVector::from_row_slice(&[0.0, 0.0, self.weight()]))
+    fn gravity(&self, q: &DVector<f64>) -> Result<DVector<f64>, CoreError> {
+        new_vector(3, |v| self.gravity_into(q, v))
     }
     fn inertia_into(&self, _q: &DVector<f64>, out: &mut DMatrix<f64>) -> Result<(), CoreError> {
         let out = shaped(out, 3);
@@ -445,26 +464,13 @@ impl Model for TwoLinkArm {
         2
     }
     fn inertia(&self, q: &DVector<f64>) -> Result<DMatrix<f64>, CoreError> {
-        let c2 = q[1].cos();
-        let e = self.epsilon;
-        let off = e * (self.d + self.h * c2);
-        Ok(DMatrix::from_row_slice(
-            2,
-            2,
-            &[self.a + 2.0 * e * self.h * c2, off, off, self.d],
-        ))
+        new_matrix(2, |m| self.inertia_into(q, m))
     }
     fn coriolis(&self, q: &DVector<f64>, dq: &DVector<f64>) -> Result<DMatrix<f64>, CoreError> {
-        let k = self.epsilon * self.h * q[1].sin();
-        Ok(DMatrix::from_row_slice(
-            2,
-            2,
-            &[-k * dq[1], -k * (dq[0] + dq[1]), k * dq[0], 0.0],
-        ))
+        new_matrix(2, |m| self.coriolis_into(q, dq, m))
     }
     fn gravity(&self, q: &DVector<f64>) -> Result<DVector<f64>, CoreError> {
-        let g12 = self.epsilon * self.gq12 * (q[0] + q[1]).cos();
-        Ok(DVector::from_row_slice(&[self.gq1 * q[0].cos() + g12, g12]))
+        new_vector(2, |v| self.gravity_into(q, v))
     }
     fn inertia_into(&self, q: &DVector<f64>, out: &mut DMatrix<f64>) -> Result<(), CoreError> {
         let c2 = q[1].cos();
@@ -544,14 +550,14 @@ impl Model for Torsional {
     fn constant_terms(&self) -> bool {
         true
     }
-    fn inertia(&self, _q: &DVector<f64>) -> Result<DMatrix<f64>, CoreError> {
-        Ok(DMatrix::from_element(1, 1, self.inertia))
+    fn inertia(&self, q: &DVector<f64>) -> Result<DMatrix<f64>, CoreError> {
+        new_matrix(1, |m| self.inertia_into(q, m))
     }
-    fn coriolis(&self, _q: &DVector<f64>, _dq: &DVector<f64>) -> Result<DMatrix<f64>, CoreError> {
-        Ok(DMatrix::zeros(1, 1))
+    fn coriolis(&self, q: &DVector<f64>, dq: &DVector<f64>) -> Result<DMatrix<f64>, CoreError> {
+        new_matrix(1, |m| self.coriolis_into(q, dq, m))
     }
-    fn gravity(&self, _q: &DVector<f64>) -> Result<DVector<f64>, CoreError> {
-        Ok(DVector::zeros(1))
+    fn gravity(&self, q: &DVector<f64>) -> Result<DVector<f64>, CoreError> {
+        new_vector(1, |v| self.gravity_into(q, v))
     }
     fn friction(&self, dq: &DVector<f64>) -> Result<DVector<f64>, CoreError> {
         Ok(dq * self.damping)

@@ -634,6 +634,28 @@ mod tests {
         }
     }
 
+    /// A slope that misleads Newton (here far too steep: every step inside the bracket but a
+    /// tiny fraction of the distance to the root) cannot stall the refinement:
+    /// after 32 evaluations it bisects, and still returns the first point past the root.
+    #[test]
+    fn newton_refinement_bisects_when_the_slope_misleads() {
+        let calls = std::cell::Cell::new(0);
+        let phi = |t: f64| {
+            calls.set(calls.get() + 1);
+            ((0.3 - t) * (1.0 + 5.0 * t), -1e6)
+        };
+        let b = newton_bracketed(&phi, 0.0, 0.3, 1.0, -4.2);
+        assert!(
+            phi(b).0 < 0.0 && (b - 0.3).abs() <= 4.0 * f64::EPSILON * 0.3,
+            "{b}"
+        );
+        assert!(
+            calls.get() > 32 && calls.get() <= 200,
+            "{} evaluations",
+            calls.get()
+        );
+    }
+
     /// The cheap rejection `clears` never rejects a function with a Bernstein coefficient
     /// `<= 0` (so it makes the isolation's own decision): dense outputs of `y'' = -y` over
     /// steps of several sizes, event functions `b (c + y_k)` shifted through the range of
