@@ -158,11 +158,11 @@ def test_ctrl_c_keeps_completed_chunks(torsional: cs.Axis, monkeypatch: pytest.M
     calls = []
     real = _core.run_batch
 
-    def interrupting(*args: object) -> tuple[list[tuple[int, int]], bool]:
+    def interrupting(*args: object, **kwargs: object) -> _core.BatchOutcomes:
         calls.append(args[1])
         if len(calls) == 3:  # Ctrl-C between two calls into the core
             raise KeyboardInterrupt
-        return real(*args)  # type: ignore[arg-type]
+        return real(*args, **kwargs)  # type: ignore[arg-type]
 
     monkeypatch.setattr(batch._core, "run_batch", interrupting)
     x1 = np.linspace(-2, 2, 10_000)

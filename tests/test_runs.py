@@ -60,8 +60,9 @@ def test_a_run_pickles_and_a_corrupted_one_is_refused(torsional: cs.Axis) -> Non
     assert back.n_switches == tr.n_switches and back.settle_time == tr.settle_time
     ts = np.linspace(0.0, float(tr.t[-1]), 101)
     assert np.array_equal(back.sample(ts), tr.sample(ts))
-    # The payload of the core run: (constructor, (params, t, e, kind, mode)).
-    ctor, (params, t, e, kind, mode) = tr._run.__reduce__()
+    # The payload of the core run: (its type, (params, t, e, kind, mode, sensitivity, tol)).
+    ctor, (params, t, e, kind, mode, sens, tol) = tr._run.__reduce__()
+    assert ctor is _core.ExactRun and sens is False and tol == 1e-3
     cases = {
         "times must be non-decreasing": (params, _set(t, 3, t[2] - 1e-3), e, kind, mode),
         "start must be at t = 0": (params, t + 1.0, e, kind, mode),

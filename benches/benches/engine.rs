@@ -85,7 +85,14 @@ fn big_batch(c: &mut Criterion) {
         g.bench_function(format!("classify_{threads}_threads"), |b| {
             b.iter(|| {
                 batch::with_threads(Some(threads), || {
-                    batch::run_into(&inputs, 0, out.slices(), &opts, OnInvalid::Raise)
+                    batch::run_into(
+                        &inputs,
+                        0,
+                        out.slices(),
+                        &opts,
+                        OnInvalid::Raise,
+                        &smc_core::cancel::NEVER,
+                    )
                 })
                 .unwrap()
                 .unwrap();
@@ -113,13 +120,33 @@ fn monte_carlo(c: &mut Criterion) {
     g.sample_size(10);
     g.throughput(Throughput::Elements(n as u64));
     g.bench_function("uncertain_b_alpha_settle_1e-2_all_cores", |bch| {
-        bch.iter(|| batch::run_into(&inputs, 0, out.slices(), &opts, OnInvalid::Raise).unwrap());
+        bch.iter(|| {
+            batch::run_into(
+                &inputs,
+                0,
+                out.slices(),
+                &opts,
+                OnInvalid::Raise,
+                &smc_core::cancel::NEVER,
+            )
+            .unwrap()
+        });
     });
     // Uncertain starts only: the parameters are shared, so the futures from the corners
     // (0, -+beta) are computed once per batch and every sliding sample finishes from them.
     let shared = smc_benches::inputs(&axis, &x1, &x2);
     g.bench_function("uncertain_starts_settle_1e-2_all_cores", |bch| {
-        bch.iter(|| batch::run_into(&shared, 0, out.slices(), &opts, OnInvalid::Raise).unwrap());
+        bch.iter(|| {
+            batch::run_into(
+                &shared,
+                0,
+                out.slices(),
+                &opts,
+                OnInvalid::Raise,
+                &smc_core::cancel::NEVER,
+            )
+            .unwrap()
+        });
     });
     g.finish();
 }

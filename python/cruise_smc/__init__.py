@@ -26,7 +26,15 @@ from .basin import (
     classify_analytic,
 )
 from .batch import BatchResult, RunStatus, run_batch
-from .errors import CruiseSmcWarning, Theorem5Warning
+from .errors import (
+    CruiseSmcError,
+    CruiseSmcWarning,
+    InvalidArgumentError,
+    InvalidInputError,
+    InvalidParameterError,
+    MemoryBudgetError,
+    Theorem5Warning,
+)
 from .margin import basin_margin, parameter_margins
 from .reference import Reference
 from .trajectory import (
@@ -49,8 +57,13 @@ __all__ = [
     "Basin",
     "BasinMap",
     "BatchResult",
+    "CruiseSmcError",
     "CruiseSmcWarning",
     "EventKind",
+    "InvalidArgumentError",
+    "InvalidInputError",
+    "InvalidParameterError",
+    "MemoryBudgetError",
     "Mode",
     "Reference",
     "RunStatus",

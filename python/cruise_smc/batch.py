@@ -476,31 +476,36 @@ def _run_batch(
     )
     n = math.prod(shape)
     named = empty_outputs(n)
-    outs = list(named.values())
     grads = np.full(n * _GRAD_ROW, np.nan) if sensitivity else None
     # Exactly the samples the core reports as run; the others become NOT_RUN.
     done = np.zeros(n, dtype=bool)
     interrupted = False
     bar = _progress(n) if progress else None
+    inputs = tuple(flat)
     try:
         for start in range(0, n, chunk_size):
             stop = min(n, start + chunk_size)
-            ran, interrupted = _core.run_batch(
-                tuple(flat),
+            res = _core.run_batch(
+                inputs,
                 start,
-                tuple(o[start:stop] for o in outs),
-                t_end_f,
-                tol,
-                bool(stop_at_arrival),
-                n_max,
-                on_invalid == "flag",
-                n_threads,
-                None if grads is None else grads[start * _GRAD_ROW : stop * _GRAD_ROW],
+                stop - start,
+                t_end=t_end_f,
+                settle_tol=tol,
+                stop_at_arrival=bool(stop_at_arrival),
+                max_events=n_max,
+                flag_invalid=on_invalid == "flag",
+                threads=n_threads,
+                gradients=grads is not None,
             )
-            for lo, hi in ran:
+            for name, out in named.items():
+                out[start:stop] = getattr(res, name)
+            if grads is not None and res.gradients is not None:
+                grads[start * _GRAD_ROW : stop * _GRAD_ROW] = res.gradients
+            for lo, hi in res.ran:
                 done[start + lo : start + hi] = True
             if bar is not None:
-                bar.update(sum(hi - lo for lo, hi in ran))
+                bar.update(res.count)
+            interrupted = res.interrupted
             if interrupted:
                 if raise_on_interrupt:
                     raise KeyboardInterrupt
@@ -513,7 +518,7 @@ def _run_batch(
         if bar is not None:
             bar.close()
     mark_not_run(named, done)
-    shaped = {name: o.reshape(shape) for name, o in zip(OUTPUT_NAMES, outs, strict=True)}
+    shaped = {name: named[name].reshape(shape) for name in OUTPUT_NAMES}
     for arr in shaped.values():
         arr.setflags(write=False)
     gradients, flags = _split_gradients(grads, shape)

@@ -141,7 +141,7 @@ class Trajectory:
     axis: Axis
     target: float | Reference
     _run: _core.ExactRun
-    _outcome: tuple[Any, ...] | None
+    _outcome: _core.Outcome | None
 
     def __init__(self, axis: Axis, target: float | Reference, run: _core.ExactRun) -> None:
         """Wraps a run of the core (use :func:`simulate` to make one)."""
@@ -378,7 +378,7 @@ class Trajectory:
         return _readonly(out)
 
     # -- outcomes (computed once by the core: smc_core::outcome) ----------------------------
-    def _outcomes(self) -> tuple[Any, ...]:
+    def _outcomes(self) -> _core.Outcome:
         o = self._outcome
         if o is None:
             o = self._run.outcome()
@@ -388,33 +388,33 @@ class Trajectory:
     @property
     def n_switches(self) -> int:
         """Number of ``switch`` events (sign changes of u inside ``G``)."""
-        return int(self._outcomes()[5])
+        return int(self._outcomes().n_switches)
 
     @property
     def time_to_cruise(self) -> float:
         """Time of the first ``slide_start`` (s); 0 for a start on a sliding line; NaN if none."""
-        return float(self._outcomes()[1])
+        return float(self._outcomes().time_to_cruise)
 
     @property
     def cruise_duration(self) -> float:
         """Time spent sliding (s): ``|e1|/beta`` at the slide start, once the slide has ended
         within the run; NaN if the run did not slide or stopped while sliding."""
-        return float(self._outcomes()[2])
+        return float(self._outcomes().cruise_duration)
 
     @property
     def arrival_time(self) -> float:
         """First time in ``Sigma00 = {e1 = 0, |e2| <= beta}`` (s); NaN if not reached."""
-        return float(self._outcomes()[3])
+        return float(self._outcomes().arrival_time)
 
     @property
     def settle_time(self) -> float:
         """The certified settling instant (s, status ``settled``); NaN otherwise."""
-        return float(self._outcomes()[4])
+        return float(self._outcomes().settle_time)
 
     @property
     def basin(self) -> int:
         """:class:`~cruise_smc.Basin` code of the first landing (255 if undecided)."""
-        return int(self._outcomes()[0])
+        return int(self._outcomes().basin)
 
     def summary(self) -> dict[str, Any]:
         """The run's outcomes as a dict (times in s; NaN for what did not happen in the run).
@@ -427,18 +427,18 @@ class Trajectory:
         return Summary(
             status=self.status,
             events=len(self._run),
-            n_switches=int(o[5]),
-            time_to_cruise=float(o[1]),
-            cruise_duration=float(o[2]),
-            arrival_time=float(o[3]),
-            settle_time=float(o[4]),
-            t_final=float(o[6]),
+            n_switches=int(o.n_switches),
+            time_to_cruise=float(o.time_to_cruise),
+            cruise_duration=float(o.cruise_duration),
+            arrival_time=float(o.arrival_time),
+            settle_time=float(o.settle_time),
+            t_final=float(o.t_final),
             x_final=self._x_final(),
         )
 
     def _x_final(self) -> tuple[float, float]:
         """The absolute final state, from the core's final error state (no array built)."""
-        x = self.sample(float(self._outcomes()[6]))
+        x = self.sample(float(self._outcomes().t_final))
         return float(x[0]), float(x[1])
 
     def to_pandas(self) -> pd.DataFrame:
@@ -512,7 +512,7 @@ class Trajectory:
         xf = self._x_final()
         return (
             f"Trajectory(status={self.status!r}, events={len(self)}, "
-            f"t=[0, {self._outcomes()[6]:.6g}] s, switches={self.n_switches}, "
+            f"t=[0, {self._outcomes().t_final:.6g}] s, switches={self.n_switches}, "
             f"time_to_cruise={self.time_to_cruise:.6g} s, x_final=({xf[0]:.6g}, "
             f"{xf[1]:.6g}), target={target}, axis={self.axis!r})"
         )

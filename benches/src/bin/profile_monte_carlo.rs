@@ -28,7 +28,14 @@ fn main() {
     let mut out = BatchOutputs::new(n);
     let t0 = Instant::now();
     batch::with_threads(threads, || {
-        batch::run_into(&inputs, 0, out.slices(), &opts, OnInvalid::Raise)
+        batch::run_into(
+            &inputs,
+            0,
+            out.slices(),
+            &opts,
+            OnInvalid::Raise,
+            &smc_core::cancel::NEVER,
+        )
     })
     .expect("pool")
     .expect("batch");

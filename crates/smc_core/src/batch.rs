@@ -95,8 +95,12 @@ impl RunOptions {
 ///
 /// # Errors
 /// `e0` not finite.
+///
+/// # Panics
+/// Never: a run that is never cancelled always finishes.
 pub fn run(axis: Axis, e0: Vector2<f64>, opts: &RunOptions) -> Result<Outcome, CoreError> {
-    run_with_tails(axis, e0, opts, None)
+    Ok(run_with_tails(axis, e0, opts, None, &NEVER)?
+        .expect("a run that is never cancelled finishes"))
 }
 
 /// Longest tail worth caching (events): beyond it, runs step on their own.
@@ -189,27 +193,13 @@ impl Tails {
 /// [`run`], finishing from the cached `tails` (which must be those of `axis` and `opts`) once
 /// the run reaches a corner.
 ///
+/// Checks `cancel` every [`CANCEL_CHECK_EVENTS`] events: `None` if it was set before the run
+/// finished (so one long sample cannot hold up an interruption; pass
+/// [`crate::cancel::NEVER`] for a run that is never interrupted).
+///
 /// # Errors
 /// `e0` not finite.
-///
-/// # Panics
-/// Never: a run that is never cancelled always finishes.
 pub fn run_with_tails(
-    axis: Axis,
-    e0: Vector2<f64>,
-    opts: &RunOptions,
-    tails: Option<&Tails>,
-) -> Result<Outcome, CoreError> {
-    Ok(run_with_tails_until(axis, e0, opts, tails, &NEVER)?
-        .expect("a run that is never cancelled finishes"))
-}
-
-/// [`run_with_tails`], checking `cancel` every [`CANCEL_CHECK_EVENTS`] events: `None` if it
-/// was set before the run finished (so one long sample cannot hold up an interruption).
-///
-/// # Errors
-/// `e0` not finite.
-pub fn run_with_tails_until(
     axis: Axis,
     e0: Vector2<f64>,
     opts: &RunOptions,
@@ -476,7 +466,7 @@ pub fn run_batch(
     on_invalid: OnInvalid,
 ) -> Result<BatchOutputs, CoreError> {
     let mut out = BatchOutputs::new(inputs.len()?);
-    run_into(inputs, 0, out.slices(), opts, on_invalid)?;
+    run_into(inputs, 0, out.slices(), opts, on_invalid, &NEVER)?;
     Ok(out)
 }
 
@@ -511,29 +501,15 @@ pub fn check_range(start: usize, n: usize, total: Option<usize>) -> Result<(), C
 }
 
 /// Runs samples `start .. start + out.basin.len()` of `inputs` in parallel on the current
-/// rayon pool, writing into `out`.
-///
-/// # Errors
-/// As [`run_into_until`].
-pub fn run_into(
-    inputs: &BatchInputs<'_>,
-    start: usize,
-    out: OutputSlices<'_>,
-    opts: &RunOptions,
-    on_invalid: OnInvalid,
-) -> Result<(), CoreError> {
-    run_into_until(inputs, start, out, opts, on_invalid, &NEVER).map(|_| ())
-}
-
-/// [`run_into`] until `cancel` is set: `cancel` is polled before every sample, and once it is
-/// set no further sample starts. Returns which samples (relative to `start`) ran; the
+/// rayon pool, writing into `out`, until `cancel` is set ([`crate::cancel::NEVER`]: never):
+/// `cancel` is polled before every sample, and once it is set no further sample starts. Returns which samples (relative to `start`) ran; the
 /// outputs of the others are untouched.
 ///
 /// # Errors
 /// With [`OnInvalid::Raise`], the first invalid sample (lowest index), as
 /// `invalid input row i: ...`; output slices of different lengths.
 #[allow(clippy::needless_pass_by_value)] // the slices are consumed by the parallel split
-pub fn run_into_until(
+pub fn run_into(
     inputs: &BatchInputs<'_>,
     start: usize,
     out: OutputSlices<'_>,
@@ -548,7 +524,7 @@ pub fn run_into_until(
         None,
         on_invalid,
         cancel,
-        |axis, e0, tails, _| run_with_tails_until(axis, e0, opts, tails, cancel),
+        |axis, e0, tails, _| run_with_tails(axis, e0, opts, tails, cancel),
         Tails::new_for(inputs, opts),
     )
 }
@@ -556,13 +532,13 @@ pub fn run_into_until(
 /// Rows of extra per-sample outputs: the slice and its number of values per sample.
 pub type Extra<'a> = Option<(&'a mut [f64], usize)>;
 
-/// The samples of [`run_into_until`], each run by `per_sample(axis, e0, tails, extra_row)`
+/// The samples of [`run_into`], each run by `per_sample(axis, e0, tails, extra_row)`
 /// (`None`: cancelled inside the sample), which may also fill its row of `extra` (`stride`
 /// values per sample); `tails` are the cached futures from the corners of a batch whose
 /// samples share their parameters.
 ///
 /// # Errors
-/// As [`run_into_until`]; `extra` of a length other than `stride` per sample.
+/// As [`run_into`]; `extra` of a length other than `stride` per sample.
 #[allow(clippy::needless_pass_by_value, clippy::too_many_arguments)]
 pub fn run_into_with<F>(
     inputs: &BatchInputs<'_>,
@@ -736,24 +712,13 @@ pub fn with_threads<T: Send>(
     Ok(pool.install(f))
 }
 
-/// Analytic basin codes (SPEC §4) of samples `0..n` of `inputs`, in parallel.
+/// Analytic basin codes (SPEC §4) of samples `0..n` of `inputs`, in parallel, until `cancel`
+/// is set (polled before every chunk of `CHUNK` samples; [`crate::cancel::NEVER`]: never):
+/// the labels and which samples were classified (the others stay [`UNDECIDED`]).
 ///
 /// # Errors
 /// With [`OnInvalid::Raise`], the first invalid sample; with `Flag` it gets [`UNDECIDED`].
 pub fn classify_analytic(
-    inputs: &BatchInputs<'_>,
-    n: usize,
-    on_invalid: OnInvalid,
-) -> Result<Vec<u8>, CoreError> {
-    classify_analytic_until(inputs, n, on_invalid, &NEVER).map(|(labels, _)| labels)
-}
-
-/// [`classify_analytic`] until `cancel` is set (polled before every chunk of `CHUNK`
-/// samples): the labels and which samples were classified (the others stay [`UNDECIDED`]).
-///
-/// # Errors
-/// As [`classify_analytic`].
-pub fn classify_analytic_until(
     inputs: &BatchInputs<'_>,
     n: usize,
     on_invalid: OnInvalid,
@@ -867,7 +832,7 @@ mod tests {
         assert_eq!(inp.len().unwrap(), 3000);
         let opts = RunOptions::new(Some(3.0), Some(1e-4), false, 10_000).unwrap();
         let mut bufs = BatchOutputs::new(3000);
-        run_into(&inp, 0, bufs.slices(), &opts, OnInvalid::Raise).unwrap();
+        run_into(&inp, 0, bufs.slices(), &opts, OnInvalid::Raise, &NEVER).unwrap();
         for i in [0, 1234, 2999] {
             let (axis, e0, target) = inp.sample(i).unwrap();
             let o = run(axis, e0, &opts).unwrap();
@@ -877,15 +842,15 @@ mod tests {
         }
         let mut bad = inp;
         bad.alpha = Column::Values(&bad_alpha);
-        let err = run_into(&bad, 0, bufs.slices(), &opts, OnInvalid::Raise).unwrap_err();
+        let err = run_into(&bad, 0, bufs.slices(), &opts, OnInvalid::Raise, &NEVER).unwrap_err();
         assert!(err.to_string().contains("row 2100 is invalid"), "{err}");
-        run_into(&bad, 0, bufs.slices(), &opts, OnInvalid::Flag).unwrap();
+        run_into(&bad, 0, bufs.slices(), &opts, OnInvalid::Flag, &NEVER).unwrap();
         assert_eq!(bufs.status[2100], RunStatus::Invalid as u8);
         assert_eq!(bufs.status[2099], RunStatus::End as u8);
         assert!(!bufs.time_to_cruise[2099].is_nan() || bufs.basin[2099] == Basin::T as u8);
         let whole = run_batch(&inp, &opts, OnInvalid::Raise).unwrap();
         let mut again = BatchOutputs::new(3000);
-        run_into(&inp, 0, again.slices(), &opts, OnInvalid::Raise).unwrap();
+        run_into(&inp, 0, again.slices(), &opts, OnInvalid::Raise, &NEVER).unwrap();
         let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
         assert_eq!(whole.basin, again.basin);
         assert_eq!(whole.status, again.status);
@@ -914,7 +879,7 @@ mod tests {
         let cancel = Cancel::new();
         cancel.cancel();
         let mut out = BatchOutputs::new(x1.len());
-        let ran = run_into_until(&inp, 0, out.slices(), &opts, OnInvalid::Raise, &cancel).unwrap();
+        let ran = run_into(&inp, 0, out.slices(), &opts, OnInvalid::Raise, &cancel).unwrap();
         assert_eq!((ran.count(), ran.total), (0, x1.len()));
         assert!(out.status.iter().all(|&s| s == RunStatus::Invalid as u8));
         // Cancelled while running: the samples reported ran equal an uninterrupted batch,
@@ -926,7 +891,7 @@ mod tests {
                 std::thread::sleep(std::time::Duration::from_millis(1));
                 cancel.cancel();
             });
-            run_into_until(&inp, 0, out.slices(), &opts, OnInvalid::Raise, &cancel).unwrap()
+            run_into(&inp, 0, out.slices(), &opts, OnInvalid::Raise, &cancel).unwrap()
         });
         let mut seen = vec![false; x1.len()];
         for r in &ran.ranges {
@@ -942,7 +907,7 @@ mod tests {
                 assert!(out.t_final[i].is_nan());
             }
         }
-        let (labels, ran) = classify_analytic_until(&inp, x1.len(), OnInvalid::Raise, &{
+        let (labels, ran) = classify_analytic(&inp, x1.len(), OnInvalid::Raise, &{
             let c = Cancel::new();
             c.cancel();
             c
@@ -950,13 +915,9 @@ mod tests {
         .unwrap();
         assert_eq!(ran.count(), 0);
         assert!(labels.iter().all(|&l| l == UNDECIDED));
-        let (labels, ran) =
-            classify_analytic_until(&inp, x1.len(), OnInvalid::Raise, &NEVER).unwrap();
+        let (labels, ran) = classify_analytic(&inp, x1.len(), OnInvalid::Raise, &NEVER).unwrap();
         assert!(ran.is_complete());
-        assert_eq!(
-            labels,
-            classify_analytic(&inp, x1.len(), OnInvalid::Raise).unwrap()
-        );
+        assert!(labels.iter().all(|&l| l != UNDECIDED));
     }
 
     #[test]
@@ -976,12 +937,13 @@ mod tests {
         let mut bufs = BatchOutputs::new(16);
         // 2^64 - 8 + 16 wraps to 8 <= 100 without the checked sum.
         for start in [usize::MAX - 7, 90] {
-            let err = run_into(&inp, start, bufs.slices(), &opts, OnInvalid::Flag).unwrap_err();
+            let err =
+                run_into(&inp, start, bufs.slices(), &opts, OnInvalid::Flag, &NEVER).unwrap_err();
             assert!(err.to_string().contains("start"), "{err}");
         }
         // A per-sample column of length 1 is one row, not a scalar: rows 1.. do not exist.
         inp.x1 = Column::Values(&one);
-        let err = run_into(&inp, 5, bufs.slices(), &opts, OnInvalid::Flag).unwrap_err();
+        let err = run_into(&inp, 5, bufs.slices(), &opts, OnInvalid::Flag, &NEVER).unwrap_err();
         assert!(err.to_string().contains("batch size 1"), "{err}");
         // All scalars: every row is the same sample, any start is valid.
         inp.x1 = Column::Scalar(0.5);
@@ -991,6 +953,7 @@ mod tests {
             bufs.slices(),
             &opts,
             OnInvalid::Raise,
+            &NEVER,
         )
         .unwrap();
         assert!(bufs.status.iter().all(|&s| s == bufs.status[0]));
@@ -1007,20 +970,20 @@ mod tests {
         let cancel = Cancel::new();
         let e0 = Vector2::new(0.5, 0.2);
         assert!(
-            run_with_tails_until(axis, e0, &opts, None, &cancel)
+            run_with_tails(axis, e0, &opts, None, &cancel)
                 .unwrap()
                 .is_some()
         );
         cancel.cancel();
         assert!(
-            run_with_tails_until(axis, e0, &opts, None, &cancel)
+            run_with_tails(axis, e0, &opts, None, &cancel)
                 .unwrap()
                 .is_none()
         );
         // A short run finishes before its first check.
         let short = RunOptions::new(Some(1.0), None, false, 1_000_000).unwrap();
         assert!(
-            run_with_tails_until(axis, e0, &short, None, &cancel)
+            run_with_tails(axis, e0, &short, None, &cancel)
                 .unwrap()
                 .is_some()
         );
@@ -1113,7 +1076,9 @@ mod tests {
             for &x1 in &grid {
                 let e0 = Vector2::new(x1, 0.4);
                 let plain = run(axis, e0, opts).unwrap();
-                let cached = run_with_tails(axis, e0, opts, Some(&tails)).unwrap();
+                let cached = run_with_tails(axis, e0, opts, Some(&tails), &NEVER)
+                    .unwrap()
+                    .unwrap();
                 assert_eq!(plain.status, cached.status, "x1 = {x1}");
                 assert_eq!(plain.n_switches, cached.n_switches, "x1 = {x1}");
                 assert_eq!(plain.basin, cached.basin);

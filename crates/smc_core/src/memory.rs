@@ -111,7 +111,7 @@ pub fn physical_memory() -> Option<u64> {
 /// Not such a size, not > 0, or a percentage with the physical memory unknown; naming `name`.
 pub fn parse_size(name: &str, text: &str, physical: Option<u64>) -> Result<u64, CoreError> {
     let bad = |why: &str| {
-        CoreError::over_budget_input(
+        CoreError::request(
             name,
             format!(
                 "{why}: got {text:?}; expected bytes, a size such as 512M or 1.5G (k, M, G, T \
@@ -162,7 +162,7 @@ impl Budget {
     /// `bytes == 0`.
     pub fn argument(bytes: u64) -> Result<Self, CoreError> {
         if bytes == 0 {
-            return Err(CoreError::over_budget_input(
+            return Err(CoreError::request(
                 "memory_budget",
                 "must be at least 1 byte, got 0",
             ));
@@ -236,13 +236,15 @@ impl Budget {
     ) -> Result<u128, CoreError> {
         let need = count.saturating_mul(u128::from(bytes_per_item));
         if need > u128::from(self.bytes) {
-            return Err(CoreError::over_budget_input(
+            return Err(CoreError::over_budget(
                 name,
                 format!(
                     "{what} needs {need} bytes ({}: {count} x {bytes_per_item} bytes), more \
                      than the memory budget of {self}",
                     human(need)
                 ),
+                need,
+                self.bytes,
             ));
         }
         Ok(need)

@@ -452,7 +452,7 @@ impl Sensitivities {
     /// let axis = Axis::new(2.0, 5.0, 1.0, 0.0).unwrap();
     /// let opts = Options::new(Some(5.0), None, 1000).unwrap();
     /// let tr = Trajectory::simulate(axis, nalgebra::Vector2::new(3.0, 0.0), opts).unwrap();
-    /// let s = Sensitivities::of(&tr, None);
+    /// let s = Sensitivities::of(&tr, None, &smc_core::cancel::NEVER).unwrap();
     /// // [start, slide_start, slide_end, ...]: the slide lasts x1s/beta from x1s, so its end
     /// // moves with x1(0) by (dx1s/dx1(0))/beta.
     /// let (ss, se) = (&s.events()[1], &s.events()[2]);
@@ -460,15 +460,9 @@ impl Sensitivities {
     /// assert_eq!(se.x[1][BETA], -1.0);
     /// ```
     ///
-    /// # Panics
-    /// Never: a computation that is never cancelled finishes.
-    pub fn of(tr: &Trajectory, settle_tol: Option<f64>) -> Self {
-        Self::of_until(tr, settle_tol, &NEVER).expect("never cancelled")
-    }
-
-    /// [`Sensitivities::of`], checking `cancel` every [`CANCEL_CHECK_EVENTS`] events: `None`
-    /// if it was set.
-    pub fn of_until(tr: &Trajectory, settle_tol: Option<f64>, cancel: &Cancel) -> Option<Self> {
+    /// Checks `cancel` every [`CANCEL_CHECK_EVENTS`] events: `None` if it was set (pass
+    /// [`crate::cancel::NEVER`] for a computation that is never interrupted).
+    pub fn of(tr: &Trajectory, settle_tol: Option<f64>, cancel: &Cancel) -> Option<Self> {
         let mut events = Vec::with_capacity(tr.events().len());
         propagate(tr.axis(), tr.events(), settle_tol, &mut events, cancel)
             .then_some(Self { events })
@@ -630,7 +624,7 @@ impl TailGradients {
             if tr.status() != EventKind::Settled {
                 return None;
             }
-            let s = Sensitivities::of(&tr, opts.settle_tol());
+            let s = Sensitivities::of(&tr, opts.settle_tol(), &NEVER)?;
             let last = s.events().last()?;
             let j = last.t;
             let mut g = Grad::zeros();
@@ -686,7 +680,7 @@ fn arrival_at_start(x: Vector2<f64>, beta: f64) -> (Grad, u8) {
 }
 
 /// One sample of a batch with its outcome gradients: the [`Outcome`] of
-/// [`crate::batch::run_with_tails_until`] and, in `grads` ([`GRADIENT_ROW`] values: row-major
+/// [`crate::batch::run_with_tails`] and, in `grads` ([`GRADIENT_ROW`] values: row-major
 /// 4x7, rows [`OUTCOME_NAMES`], columns [`BATCH_PARAM_NAMES`], then the four rows' flags), the
 /// derivatives of its four outcome times (NaN where the outcome is NaN or the derivative does
 /// not exist) and, per outcome, the [`FLAG_NAMES`] bits of the event that defines it (why
@@ -802,12 +796,12 @@ pub fn run_with_gradients(
     Ok(Some(out))
 }
 
-/// [`crate::batch::run_into_until`] with the outcome gradients and flags of every sample in
+/// [`crate::batch::run_into`] with the outcome gradients and flags of every sample in
 /// `grads` ([`GRADIENT_ROW`] values per sample, [`run_with_gradients`]).
 ///
 /// # Errors
-/// As [`crate::batch::run_into_until`]; `grads` not [`GRADIENT_ROW`] values per sample.
-pub fn run_into_until(
+/// As [`crate::batch::run_into`]; `grads` not [`GRADIENT_ROW`] values per sample.
+pub fn run_into(
     inputs: &BatchInputs<'_>,
     start: usize,
     out: OutputSlices<'_>,

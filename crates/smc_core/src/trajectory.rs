@@ -39,7 +39,7 @@ impl Trajectory {
     /// ```
     pub fn simulate(axis: Axis, x0: Vector2<f64>, options: Options) -> Result<Self, CoreError> {
         let mut sim = Simulation::new(axis, x0, options)?;
-        sim.run_until(&NEVER);
+        sim.run(&NEVER);
         Ok(sim.finish())
     }
 
@@ -233,12 +233,12 @@ impl Trajectory {
     }
 }
 
-/// Events between two checks of the cancellation flag in [`Simulation::run_until`] (about
+/// Events between two checks of the cancellation flag in [`Simulation::run`] (about
 /// 0.5 ms of work at ~100 ns per event).
 pub const CANCEL_CHECK_EVENTS: usize = 4096;
 
 /// A run in progress: the stepper and the events recorded so far. It advances in slices, so
-/// that a caller can stop it between two of them ([`Simulation::run_until`]) or run a short
+/// that a caller can stop it between two of them ([`Simulation::run`]) or run a short
 /// first slice without any machinery ([`Simulation::advance`]).
 #[derive(Debug, Clone)]
 pub struct Simulation {
@@ -283,7 +283,7 @@ impl Simulation {
 
     /// Runs to the terminal event, checking `cancel` every [`CANCEL_CHECK_EVENTS`] events;
     /// returns `false` if it stopped because `cancel` was set (the run is then unfinished).
-    pub fn run_until(&mut self, cancel: &Cancel) -> bool {
+    pub fn run(&mut self, cancel: &Cancel) -> bool {
         while !self.advance(CANCEL_CHECK_EVENTS) {
             if cancel.is_cancelled() {
                 return false;
@@ -468,7 +468,7 @@ mod tests {
         cancel.cancel();
         let long = Options::new(Some(1e9), None, 1_000_000).unwrap();
         let mut sim = Simulation::new(axis, x0, long).unwrap();
-        assert!(!sim.run_until(&cancel));
+        assert!(!sim.run(&cancel));
         assert!(!sim.is_finished() && sim.recorded() == CANCEL_CHECK_EVENTS);
     }
 }

@@ -1,6 +1,7 @@
 //! The exact sensitivities against central finite differences of the double engine.
 
 use nalgebra::Vector2;
+use smc_core::cancel::NEVER;
 use smc_core::sensitivity::{
     ALPHA, B, BETA, COINCIDENT, D, Grad, N_PARAMS, SETTLE_D_ZERO, START_AT_REST,
     START_ON_SWITCHING, Sensitivities, X10, X20,
@@ -59,7 +60,7 @@ fn row(s: &smc_core::sensitivity::EventSensitivity, r: usize) -> Grad {
 /// the start.
 fn check(p: [f64; N_PARAMS], t_end: Option<f64>, tol: Option<f64>, expect_nan: &[usize]) -> usize {
     let tr = run(&p, t_end, tol);
-    let sens = Sensitivities::of(&tr, tol);
+    let sens = Sensitivities::of(&tr, tol, &NEVER).unwrap();
     assert_eq!(sens.events().len(), tr.events().len());
     let nominal = kinds(&tr);
     let mut checked = 0;
@@ -148,7 +149,7 @@ fn t_basin_axis_crossing_and_sliding_start() {
     // are compared at the slide's end below).
     let p = [1.5, -1.0, 2.0, 5.0, 1.0, 0.3];
     assert_eq!(check(p, Some(2.5), None, &[]), 4);
-    let s = Sensitivities::of(&run(&p, Some(2.5), None), None);
+    let s = Sensitivities::of(&run(&p, Some(2.5), None), None, &NEVER).unwrap();
     assert_eq!(s.events()[1].t[X20], 0.0);
     let slide_end = |q: &[f64; N_PARAMS]| {
         let tr = run(q, Some(2.5), None);
@@ -179,7 +180,7 @@ fn settling_instant() {
     // With d = 0 the threshold (alpha - |d|) tol has no derivative in d.
     let p = [2.0, 0.5, 2.0, 5.0, 1.0, 0.0];
     let tr = run(&p, None, Some(1e-3));
-    let s = Sensitivities::of(&tr, Some(1e-3));
+    let s = Sensitivities::of(&tr, Some(1e-3), &NEVER).unwrap();
     let last = s.events().last().unwrap();
     assert!(last.t[D].is_nan() && last.flags & SETTLE_D_ZERO != 0);
     assert!(last.t[ALPHA].is_finite() && last.t[X10].is_finite());
@@ -194,10 +195,10 @@ fn settling_instant() {
     assert_eq!(check(p, None, Some(0.5), &[]), 6);
     // Settled at the start with room: nothing moves; exactly on the threshold: NaN.
     let p = [1e-4, 0.0, 2.0, 5.0, 1.0, 0.3];
-    let s = Sensitivities::of(&run(&p, None, Some(1e-3)), Some(1e-3));
+    let s = Sensitivities::of(&run(&p, None, Some(1e-3)), Some(1e-3), &NEVER).unwrap();
     assert_eq!(s.events()[1].t, Grad::zeros());
     assert_eq!(s.events()[1].x[0][X10], 1.0);
-    let s = Sensitivities::of(&run(&p, None, Some(1e-3)), None);
+    let s = Sensitivities::of(&run(&p, None, Some(1e-3)), None, &NEVER).unwrap();
     assert!(s.events()[1].flags & COINCIDENT != 0 && s.events()[1].t[X10].is_nan());
 }
 
@@ -206,7 +207,7 @@ fn starts_on_switching_boundaries_have_nan_columns() {
     // On Sigma00 the x1(0) column does not exist after the start; the others do.
     let p = [0.0, 0.5, 2.0, 5.0, 1.0, 0.1];
     check(p, Some(1.0), None, &[X10]);
-    let s = Sensitivities::of(&run(&p, Some(1.0), None), None);
+    let s = Sensitivities::of(&run(&p, Some(1.0), None), None, &NEVER).unwrap();
     assert_eq!(s.events()[0].x[0][X10], 1.0);
     assert!(
         s.events()[1..]
@@ -217,7 +218,7 @@ fn starts_on_switching_boundaries_have_nan_columns() {
     check([0.0, 1.0, 2.0, 5.0, 1.0, 0.0], Some(1.0), None, &[X10]);
     // At the origin: no derivative in the initial state; the parameters do not move it.
     let tr = run(&[0.0, 0.0, 2.0, 5.0, 1.0, 0.4], Some(1.0), None);
-    let s = Sensitivities::of(&tr, None);
+    let s = Sensitivities::of(&tr, None, &NEVER).unwrap();
     let end = s.events()[1];
     assert!(end.x[0][X10].is_nan() && end.x[1][X20].is_nan());
     assert_eq!(end.x[0][B], 0.0);
@@ -228,7 +229,7 @@ fn starts_on_switching_boundaries_have_nan_columns() {
 fn dense_state_derivatives_match_finite_differences() {
     let p = [2.0, -0.5, 2.0, 5.0, 1.0, 0.5];
     let tr = run(&p, Some(3.0), None);
-    let s = Sensitivities::of(&tr, None);
+    let s = Sensitivities::of(&tr, None, &NEVER).unwrap();
     for &t in &[0.0, 0.1, 0.7, 1.3, 2.2, 2.9, 3.0] {
         let (dx, flags) = s.state_at(&tr, t).unwrap();
         assert_eq!(flags, 0);
@@ -297,7 +298,7 @@ fn random_cases_match_finite_differences() {
 /// The batch gradients of sample `i` recomputed from its single run's event sensitivities.
 fn single_run_gradients(axis: Axis, e0: Vector2<f64>, opts: Options) -> [[f64; 7]; 4] {
     let tr = Trajectory::simulate(axis, e0, opts).unwrap();
-    let s = Sensitivities::of(&tr, opts.settle_tol());
+    let s = Sensitivities::of(&tr, opts.settle_tol(), &NEVER).unwrap();
     let o = tr.outcome();
     let ev = tr.events();
     let mut out = [[f64::NAN; 7]; 4];
@@ -339,11 +340,11 @@ fn batch_with_gradients(
     opts: &smc_core::batch::RunOptions,
 ) -> (smc_core::batch::BatchOutputs, Vec<f64>) {
     use smc_core::batch::{BatchOutputs, OnInvalid};
-    use smc_core::sensitivity::{GRADIENT_ROW, run_into_until};
+    use smc_core::sensitivity::{GRADIENT_ROW, run_into};
     let n = inputs.rows().unwrap().expect("per-sample columns");
     let mut out = BatchOutputs::new(n);
     let mut grads = vec![0.0; n * GRADIENT_ROW];
-    run_into_until(
+    run_into(
         inputs,
         0,
         out.slices(),
@@ -445,8 +446,8 @@ fn a_cancelled_propagation_stops_and_max_events_repeats_the_last_event() {
     assert_eq!(tr.status(), EventKind::MaxEvents);
     let cancel = smc_core::cancel::Cancel::new();
     cancel.cancel();
-    assert!(Sensitivities::of_until(&tr, None, &cancel).is_none());
-    let s = Sensitivities::of(&tr, None);
+    assert!(Sensitivities::of(&tr, None, &cancel).is_none());
+    let s = Sensitivities::of(&tr, None, &NEVER).unwrap();
     let n = s.events().len();
     assert_eq!(n, tr.events().len());
     assert_eq!(s.events()[n - 1], s.events()[n - 2]);

@@ -4,12 +4,13 @@
 
 use crate::arrays::{lazy, readonly};
 use crate::guard::{guard, quick};
-use crate::{BudgetArg, axis, budget, column, to_py};
+use crate::outcomes::Outcome;
+use crate::{BudgetArg, axis, budget, column, input_error, to_py};
 use nalgebra::Vector2;
 use numpy::ndarray::Array2;
 use numpy::ndarray::Array3;
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyReadonlyArray1, PyReadonlyArray2};
-use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use pyo3::exceptions::PyRuntimeError;
 use pyo3::prelude::*;
 use pyo3::sync::PyOnceLock;
 use pyo3::types::PyTuple;
@@ -98,7 +99,7 @@ impl ExactRun {
         let e0 = tracking::error_state(Vector2::new(x1, x2), xd0, vd0).map_err(to_py)?;
         let mut sim = Simulation::new(axis, e0, options).map_err(to_py)?;
         if !quick(py, || sim.advance(FIRST_SLICE))? {
-            guard(py, |cancel| sim.run_until(cancel))?.or_raise()?;
+            guard(py, |cancel| sim.run(cancel))?.or_raise()?;
         }
         if !sim.is_finished() {
             return Err(PyRuntimeError::new_err(
@@ -108,12 +109,14 @@ impl ExactRun {
         Self::with_sensitivities(py, sim.finish(), settle_tol, sensitivity)
     }
 
-    /// A run rebuilt from its arrays (pickling), validated by the core; its sensitivities
-    /// (with `sensitivity`) are recomputed from the events and `settle_tol`.
-    #[staticmethod]
+    /// A run rebuilt from its events (the pickle path): the axis `params = (b, alpha, beta,
+    /// d)`, the event times `t` (n,), error states `e` (n, 2), kind and mode codes (n,),
+    /// validated by the core; its sensitivities (with `sensitivity`) are recomputed from the
+    /// events and `settle_tol`.
+    #[new]
     #[pyo3(signature = (params, t, e, kind, mode, sensitivity=false, settle_tol=None))]
     #[allow(clippy::needless_pass_by_value, clippy::too_many_arguments)]
-    fn from_arrays(
+    fn py_new(
         py: Python<'_>,
         params: (f64, f64, f64, f64),
         t: PyReadonlyArray1<'_, f64>,
@@ -126,17 +129,19 @@ impl ExactRun {
         let (t, e, kind, mode) = (t.as_array(), e.as_array(), kind.as_array(), mode.as_array());
         let n = t.len();
         if e.shape() != [n, 2] || kind.len() != n || mode.len() != n {
-            return Err(PyValueError::new_err(
-                "invalid input events: t (n,), e (n, 2), kind (n,) and mode (n,) must agree",
+            return Err(input_error(
+                "events",
+                "t (n,), e (n, 2), kind (n,) and mode (n,) must agree",
             ));
         }
         let mut events = Vec::with_capacity(n);
         for i in 0..n {
             let (Some(k), Some(m)) = (EventKind::from_code(kind[i]), Mode::from_code(mode[i]))
             else {
-                return Err(PyValueError::new_err(format!(
-                    "invalid input events: unknown kind or mode code at index {i}"
-                )));
+                return Err(input_error(
+                    "events",
+                    format!("unknown kind or mode code at index {i}"),
+                ));
             };
             events.push(Event {
                 t: t[i],
@@ -150,27 +155,22 @@ impl ExactRun {
         Self::with_sensitivities(py, run, settle_tol, sensitivity)
     }
 
+    /// `(ExactRun, constructor arguments)`: the events, and whether to recompute the
+    /// sensitivities with the tolerance they depend on.
     fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyTuple>> {
         let py = slf.py();
         let me = slf.get();
-        let ctor = py.get_type::<ExactRun>().getattr("from_arrays")?;
-        let events = (
+        let args = (
             me.params(),
             me.t(py)?,
             me.e(py)?,
             me.kind_codes(py)?,
             me.mode_codes(py)?,
-        );
-        // With sensitivities, also the flag and the tolerance they are recomputed from.
-        let args = if me.sens.is_some() {
-            let (p, t, e, k, m) = events;
-            (p, t, e, k, m, true, me.settle_tol)
-                .into_pyobject(py)?
-                .into_any()
-        } else {
-            events.into_pyobject(py)?.into_any()
-        };
-        PyTuple::new(py, [ctor, args])
+            me.sens.is_some(),
+            me.settle_tol,
+        )
+            .into_pyobject(py)?;
+        PyTuple::new(py, [slf.get_type().into_any(), args.into_any()])
     }
 
     /// `(b, alpha, beta, d)` of the simulated axis.
@@ -237,23 +237,9 @@ impl ExactRun {
                 .map_or(0, |s| std::mem::size_of_val(s.events()))
     }
 
-    /// `(basin, time_to_cruise, cruise_duration, arrival_time, settle_time, n_switches,
-    /// t_final, e1_final, e2_final, status)` of `smc_core::outcome`.
-    #[allow(clippy::type_complexity)]
-    fn outcome(&self) -> (u8, f64, f64, f64, f64, u64, f64, f64, f64, &'static str) {
-        let o = self.run.outcome();
-        (
-            o.basin,
-            o.time_to_cruise,
-            o.cruise_duration,
-            o.arrival_time,
-            o.settle_time,
-            o.n_switches,
-            o.t_final,
-            o.e_final[0],
-            o.e_final[1],
-            o.status.name(),
-        )
+    /// The run's [`Outcome`] (`smc_core::outcome`), made on each call.
+    fn outcome(&self) -> Outcome {
+        Outcome::from(self.run.outcome())
     }
 
     /// Absolute states at `times` (m, 2), with the reference position `xd` and velocity `vd`
@@ -387,26 +373,29 @@ impl ExactRun {
             return Ok(Self::new(run, settle_tol, None));
         }
         let sens = if run.events().len() <= FIRST_SLICE {
-            quick(py, || Sensitivities::of(&run, settle_tol))?
-        } else {
-            guard(py, |cancel| {
-                Sensitivities::of_until(&run, settle_tol, cancel)
+            quick(py, || {
+                Sensitivities::of(&run, settle_tol, &smc_core::cancel::NEVER)
             })?
-            .or_raise()?
             .ok_or_else(|| {
-                PyRuntimeError::new_err(
-                    "internal error: the sensitivities stopped without an interruption",
-                )
+                PyRuntimeError::new_err("internal error: uncancelled sensitivities stopped")
             })?
+        } else {
+            guard(py, |cancel| Sensitivities::of(&run, settle_tol, cancel))?
+                .or_raise()?
+                .ok_or_else(|| {
+                    PyRuntimeError::new_err(
+                        "internal error: the sensitivities stopped without an interruption",
+                    )
+                })?
         };
         Ok(Self::new(run, settle_tol, Some(sens)))
     }
 
     fn sens(&self) -> PyResult<&Sensitivities> {
         self.sens.as_ref().ok_or_else(|| {
-            PyValueError::new_err(
-                "invalid input sensitivity: this run has no sensitivities (simulate with \
-                 sensitivity=True)",
+            input_error(
+                "sensitivity",
+                "this run has no sensitivities (simulate with sensitivity=True)",
             )
         })
     }
@@ -432,5 +421,5 @@ pub fn sensitivity_names() -> (
 
 fn slice<'a>(name: &str, a: &'a PyReadonlyArray1<'_, f64>) -> PyResult<&'a [f64]> {
     a.as_slice()
-        .map_err(|_| PyValueError::new_err(format!("invalid input {name}: must be contiguous")))
+        .map_err(|_| input_error(name, "must be contiguous"))
 }

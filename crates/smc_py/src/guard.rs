@@ -85,7 +85,7 @@ fn panic_message(payload: &(dyn Any + Send)) -> String {
 /// Runs `work(&cancel)` with the GIL released, serving Python's signal handlers every
 /// [`POLL`] meanwhile; see the module documentation.
 ///
-/// `work` receives the cancellation token to pass to the core's loops (`*_until` functions);
+/// `work` receives the cancellation token to pass to the core's loops (their `cancel` argument);
 /// it is set when a signal handler raises.
 ///
 /// # Errors

@@ -1,36 +1,36 @@
 //! `cruise_smc._core`: converts between numpy/Python values and `smc_core`, releases the GIL
-//! around the engine, and maps `CoreError` to `ValueError`. It decides nothing.
+//! around the engine, and maps `CoreError` to the exceptions of `cruise_smc.errors`
+//! ([`errors`]). It decides nothing.
 
 mod arrays;
 mod digital;
+mod errors;
 mod exact;
 mod guard;
+mod outcomes;
+
+pub(crate) use errors::{input_error, to_py};
 
 use guard::guard;
-use numpy::PyReadwriteArray1;
 use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1};
-use pyo3::exceptions::PyValueError;
+use outcomes::BatchOutcomes;
 use pyo3::prelude::*;
-use smc_core::batch::{self, BatchInputs, Column, OnInvalid, OutputSlices, RunOptions};
+use smc_core::batch::{self, BatchInputs, BatchOutputs, Column, OnInvalid, RunOptions};
 use smc_core::margin;
 use smc_core::memory::{self, Budget};
 use smc_core::sensitivity;
 use smc_core::strided;
-use smc_core::{Axis, Basin, CoreError, EventKind, Mode, RunStatus};
+use smc_core::{Axis, Basin, EventKind, Mode, RunStatus};
 
 mod robot;
-
-#[allow(clippy::needless_pass_by_value)] // used as `map_err(to_py)`
-pub(crate) fn to_py(err: CoreError) -> PyErr {
-    PyValueError::new_err(err.to_string())
-}
 
 pub(crate) fn axis(b: f64, alpha: f64, beta: f64, d: f64) -> PyResult<Axis> {
     Axis::new(b, alpha, beta, d).map_err(to_py)
 }
 
-/// Validates axis parameters (SPEC §1); raises `ValueError` naming the violated rule.
+/// Validates axis parameters (SPEC §1); raises `InvalidParameterError` naming the violated
+/// rule.
 #[pyfunction]
 fn check_axis(b: f64, alpha: f64, beta: f64, d: f64) -> PyResult<()> {
     axis(b, alpha, beta, d).map(|_| ())
@@ -108,7 +108,14 @@ fn basin_state_margin<'py>(
     let a = axis(b, alpha, beta, d)?;
     let (x1, x2) = (x1.as_array(), x2.as_array());
     if x1.len() != x2.len() {
-        return Err(PyValueError::new_err("x1 and x2 must have the same length"));
+        return Err(input_error(
+            "x1, x2",
+            format!(
+                "must have the same length, got {} and {}",
+                x1.len(),
+                x2.len()
+            ),
+        ));
     }
     let out: Vec<f64> = x1
         .iter()
@@ -132,7 +139,14 @@ fn basin_parameter_margins<'py>(
     let a = axis(b, alpha, beta, d)?;
     let (x1, x2) = (x1.as_array(), x2.as_array());
     if x1.len() != x2.len() {
-        return Err(PyValueError::new_err("x1 and x2 must have the same length"));
+        return Err(input_error(
+            "x1, x2",
+            format!(
+                "must have the same length, got {} and {}",
+                x1.len(),
+                x2.len()
+            ),
+        ));
     }
     let mut out = Array2::<f64>::zeros((3, x1.len()));
     for (j, (&p, &v)) in x1.iter().zip(x2.iter()).enumerate() {
@@ -189,7 +203,7 @@ fn names() -> (Vec<&'static str>, Vec<&'static str>) {
 pub(crate) fn column<'a>(name: &str, a: &'a PyReadonlyArray1<'_, f64>) -> PyResult<Column<'a>> {
     let v = a
         .as_slice()
-        .map_err(|_| PyValueError::new_err(format!("invalid input {name}: must be contiguous")))?;
+        .map_err(|_| input_error(name, "must be contiguous"))?;
     Ok(if v.len() == 1 {
         Column::Scalar(v[0])
     } else {
@@ -229,87 +243,43 @@ fn batch_inputs<'a>(arrays: &'a InputArrays<'_>) -> PyResult<BatchInputs<'a>> {
     })
 }
 
-fn slice_mut<'a, T: numpy::Element>(
-    name: &str,
-    a: &'a mut PyReadwriteArray1<'_, T>,
-) -> PyResult<&'a mut [T]> {
-    a.as_slice_mut()
-        .map_err(|_| PyValueError::new_err(format!("invalid output {name}: must be contiguous")))
-}
-
-/// Runs samples `start .. start + len(basin)` of the inputs `(x1, x2, b, alpha, beta, d,
-/// target)` (each of length 1 or the batch size) into the preallocated outputs `(basin,
-/// time_to_cruise, cruise_duration, arrival_time, settle_time, n_switches, t_final, x1_final,
-/// x2_final, status)`, in parallel under the guard; with `gradients` (`GRADIENT_ROW` values
-/// per sample), also the outcome gradients and flags of
-/// `smc_core::sensitivity::run_with_gradients`. Returns
-/// `(ran, interrupted)`: the ranges `(lo, hi)` of output rows that ran (the others are
-/// untouched) and whether Ctrl-C stopped the call (a partial result, not an exception).
+/// Runs samples `start .. start + count` of the inputs `(x1, x2, b, alpha, beta, d, target)`
+/// (each of length 1 or the batch size) in parallel under the guard, with the outcome
+/// gradients and flags of `smc_core::sensitivity::run_with_gradients` when `gradients`.
+/// Returns their [`BatchOutcomes`]: a Ctrl-C stops the call with a partial result (its
+/// `interrupted` flag and the ranges that ran), not an exception.
 #[pyfunction]
-#[pyo3(signature = (inputs, start, outputs, t_end, settle_tol, stop_at_arrival, max_events, flag_invalid, threads, gradients=None))]
-#[allow(
-    clippy::too_many_arguments,
-    clippy::type_complexity,
-    clippy::needless_pass_by_value
-)]
+#[pyo3(signature = (inputs, start, count, *, t_end, settle_tol, stop_at_arrival, max_events, flag_invalid, threads, gradients=false))]
+#[allow(clippy::too_many_arguments, clippy::needless_pass_by_value)]
 fn run_batch(
     py: Python<'_>,
     inputs: InputArrays<'_>,
     start: usize,
-    outputs: (
-        PyReadwriteArray1<'_, u8>,
-        PyReadwriteArray1<'_, f64>,
-        PyReadwriteArray1<'_, f64>,
-        PyReadwriteArray1<'_, f64>,
-        PyReadwriteArray1<'_, f64>,
-        PyReadwriteArray1<'_, u64>,
-        PyReadwriteArray1<'_, f64>,
-        PyReadwriteArray1<'_, f64>,
-        PyReadwriteArray1<'_, f64>,
-        PyReadwriteArray1<'_, u8>,
-    ),
+    count: usize,
     t_end: Option<f64>,
     settle_tol: Option<f64>,
     stop_at_arrival: bool,
     max_events: u64,
     flag_invalid: bool,
     threads: Option<usize>,
-    gradients: Option<PyReadwriteArray1<'_, f64>>,
-) -> PyResult<(Vec<(usize, usize)>, bool)> {
+    gradients: bool,
+) -> PyResult<BatchOutcomes> {
     let inp = batch_inputs(&inputs)?;
     let opts = RunOptions::new(t_end, settle_tol, stop_at_arrival, max_events).map_err(to_py)?;
-    let (mut bs, mut tc, mut sd, mut at, mut st, mut ns, mut tf, mut x1, mut x2, mut ss) = outputs;
-    let out = OutputSlices {
-        basin: slice_mut("basin", &mut bs)?,
-        time_to_cruise: slice_mut("time_to_cruise", &mut tc)?,
-        cruise_duration: slice_mut("cruise_duration", &mut sd)?,
-        arrival_time: slice_mut("arrival_time", &mut at)?,
-        settle_time: slice_mut("settle_time", &mut st)?,
-        n_switches: slice_mut("n_switches", &mut ns)?,
-        t_final: slice_mut("t_final", &mut tf)?,
-        x1_final: slice_mut("x1_final", &mut x1)?,
-        x2_final: slice_mut("x2_final", &mut x2)?,
-        status: slice_mut("status", &mut ss)?,
-    };
     let on_invalid = on_invalid(flag_invalid);
-    let mut gradients = gradients;
-    let grads = match gradients.as_mut() {
-        Some(g) => Some(slice_mut("gradients", g)?),
-        None => None,
-    };
+    let mut out = BatchOutputs::new(count);
+    let mut grads = gradients.then(|| vec![f64::NAN; count * sensitivity::GRADIENT_ROW]);
     let (ran, interrupted) = guard(py, |cancel| {
-        batch::with_threads(threads, || match grads {
-            Some(g) => sensitivity::run_into_until(&inp, start, out, g, &opts, on_invalid, cancel),
-            None => batch::run_into_until(&inp, start, out, &opts, on_invalid, cancel),
+        let slices = out.slices();
+        batch::with_threads(threads, || match grads.as_deref_mut() {
+            Some(g) => sensitivity::run_into(&inp, start, slices, g, &opts, on_invalid, cancel),
+            None => batch::run_into(&inp, start, slices, &opts, on_invalid, cancel),
         })
         .and_then(|r| r)
     })?
     .partial(py)?;
     let ran = ran.map_err(to_py)?;
-    Ok((
-        ran.ranges.iter().map(|r| (r.start, r.end)).collect(),
-        interrupted,
-    ))
+    BatchOutcomes::new(py, out, grads, &ran, interrupted)
 }
 
 /// Analytic basin codes (SPEC §4) of the inputs `(x1, x2, b, alpha, beta, d, target)`;
@@ -328,7 +298,7 @@ fn classify_analytic<'py>(
     let on_invalid = on_invalid(flag_invalid);
     let labels = guard(py, |cancel| {
         batch::with_threads(threads, || {
-            batch::classify_analytic_until(&inp, n, on_invalid, cancel)
+            batch::classify_analytic(&inp, n, on_invalid, cancel)
         })
         .and_then(|r| r)
     })?
@@ -357,14 +327,17 @@ fn classify<'py>(
     let names = ["x1", "x2", "b", "alpha", "beta", "d", "target"];
     let mut columns = Vec::with_capacity(7);
     for ((values, strides), name) in inputs.iter().zip(names) {
-        let v = values.as_slice().map_err(|_| {
-            PyValueError::new_err(format!("invalid input {name}: must be contiguous"))
-        })?;
+        let v = values
+            .as_slice()
+            .map_err(|_| input_error(name, "must be contiguous"))?;
         columns.push(strided::Strided::new(v, strides.clone()));
     }
-    let columns: [strided::Strided<'_>; 7] = columns
-        .try_into()
-        .map_err(|_| PyValueError::new_err("seven inputs"))?;
+    let columns: [strided::Strided<'_>; 7] = columns.try_into().map_err(|_| {
+        input_error(
+            "inputs",
+            "must be seven (x1, x2, b, alpha, beta, d, target)",
+        )
+    })?;
     let inp = strided::StridedInputs { shape, columns };
     let n = inp.len().map_err(to_py)?;
     let on_invalid = on_invalid(flag_invalid);
@@ -410,7 +383,7 @@ fn physical_memory() -> Option<u64> {
     memory::physical_memory()
 }
 
-/// Refuses (`ValueError` naming `argument`, the bytes needed and the budget) a request of
+/// Refuses (`MemoryBudgetError` naming `argument`, the bytes needed and the budget) a request of
 /// `count` items of `bytes_per_item` bytes above the budget; returns the bytes needed.
 #[pyfunction]
 #[pyo3(signature = (argument, what, count, bytes_per_item, memory_budget=None))]
@@ -426,8 +399,8 @@ fn check_memory(
         .map_err(to_py)
 }
 
-/// Refuses an exact run whose `max_events` cannot fit in the memory budget (`ValueError`
-/// naming `max_events`); returns the bytes needed.
+/// Refuses an exact run whose `max_events` cannot fit in the memory budget
+/// (`MemoryBudgetError` naming `max_events`); returns the bytes needed.
 #[pyfunction]
 #[pyo3(signature = (max_events, memory_budget=None))]
 fn check_events(max_events: u64, memory_budget: Option<BudgetArg>) -> PyResult<u128> {
@@ -466,6 +439,9 @@ mod _core {
 
     #[pymodule_export]
     use super::exact::{ExactRun, sensitivity_names};
+
+    #[pymodule_export]
+    use super::outcomes::{BatchOutcomes, Outcome};
 
     /// Bytes of one event's stored sensitivities (3 x 6 derivatives and flags).
     #[pymodule_export]

@@ -58,7 +58,7 @@ pub fn check_memory(
         } else {
             "samples"
         };
-        return Err(CoreError::over_budget_input(
+        return Err(CoreError::over_budget(
             name,
             format!(
                 "a robot run of {n} degree{} of freedom with up to max_events = {max_events} \
@@ -68,6 +68,8 @@ pub fn check_memory(
                 if n == 1 { "" } else { "s" },
                 human(need)
             ),
+            need,
+            budget.bytes,
         ));
     }
     Ok(need)
