@@ -9,7 +9,8 @@ point: median and maximum over ``--repeat`` runs.
 Run: ``python benches/bench_interrupt.py [--repeat 5] [--delay 1.0] [--only NAME ...]``
 
 A full run (no ``--only``) records its rows in ``benches/results.json`` (section ``interrupt``;
-``--no-record`` to skip), from which ``benches/tables.py`` writes the README's table.
+``--no-record`` to skip), from which ``benches/tables.py`` writes the table of
+``docs/internals.md``.
 """
 
 from __future__ import annotations
@@ -33,7 +34,7 @@ from sigint import (
     reproduce_case,
 )
 
-# What each case runs (the README's table shows these labels).
+# What each case runs (the table of docs/internals.md shows these labels).
 LABELS = {
     "cs.simulate": "`cs.simulate` (a run of 3 x 10^7 events)",
     "cs.run_batch": "`cs.run_batch` (runs of 10^6 events each)",

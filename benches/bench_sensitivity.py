@@ -8,7 +8,7 @@ random starts (default 200 000, torsional axis) with and without ``sensitivity=T
 once with a horizon only (``t_end=5``: the gradients stop at the arrival) and once with a
 settling tolerance (``settle_tol=1e-3``: the settle-time gradient follows the whole
 oscillation, from the cached futures of the corners). Best of several repeats; the ratios
-are what the README's "Sensitivities" section quotes.
+are what the "Sensitivities" section of ``docs/performance.md`` quotes.
 """
 
 from __future__ import annotations

@@ -14,7 +14,7 @@ reference and the comparison are in ``benches/axis_case.py``, the Numba and diff
 Everything runs in this one process on the same inputs, and the script exits 0 whatever the
 numbers are (it is a benchmark, not a test). Its rows, ratios and targets go to section
 ``side_by_side`` of ``benches/results.json``, from which ``benches/tables.py`` writes the
-README's and the docs' tables. It prints the machine, two tables, the speed
+tables of ``docs/performance.md``. It prints the machine, two tables, the speed
 ratios and PASS/FAIL for the targets of SPEC §8.
 
 A. One trajectory: the torsional plant of SPEC §5 (Example 9), ``b = 0.05/0.0206``,

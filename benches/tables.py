@@ -1,14 +1,16 @@
-"""The README's and ``docs/performance.md``'s benchmark tables, generated from ``results.json``.
+"""The benchmark tables of the docs (``docs/performance.md``, ``docs/internals.md``), generated
+from ``results.json``.
 
     python benches/tables.py            # print every table
-    python benches/tables.py --write    # rewrite the marked regions of README.md and the docs
+    python benches/tables.py --write    # rewrite the marked regions of the docs pages
     python benches/tables.py --check    # exit 1 if a marked region differs from its table
 
 A marked region is ``<!-- bench:NAME -->`` ... ``<!-- /bench:NAME -->``; its content is
 replaced by the table ``NAME`` (see ``TABLES``), rendered from the sections of
 ``benches/results.json`` that the benchmark commands write (``benches/results.py``). A region
 whose table needs a section or a criterion benchmark the file does not have is an error, not a
-blank. ``tests/test_bench_tables.py`` runs the check.
+blank. Only the pages of ``FILES`` have regions (the README has none: it links to
+``docs/performance.md``). ``tests/test_bench_tables.py`` runs the check.
 """
 
 from __future__ import annotations
@@ -24,7 +26,7 @@ from typing import Any
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benches" / "results.json"
-FILES = (ROOT / "README.md", ROOT / "docs" / "performance.md")
+FILES = (ROOT / "docs" / "performance.md", ROOT / "docs" / "internals.md")
 REGION = re.compile(r"(<!-- bench:([a-z_]+) -->\n)(.*?)(<!-- /bench:\2 -->)", re.DOTALL)
 
 Results = dict[str, Any]

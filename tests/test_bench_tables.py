@@ -1,4 +1,4 @@
-"""The README's and docs' benchmark tables are what ``benches/tables.py`` makes of the results.
+"""The docs' benchmark tables are what ``benches/tables.py`` makes of the results.
 
 The benchmark commands write ``benches/results.json``; ``python benches/tables.py --write``
 rewrites the marked regions. These tests fail when a region was edited by hand, or the results
@@ -57,6 +57,16 @@ def test_every_table_is_shown_somewhere() -> None:
     assert shown == set(tables.TABLES)
 
 
+def test_only_the_checked_pages_have_tables() -> None:
+    """A region outside ``FILES`` would never be checked: the README and every other docs page
+    have none (the README links to the performance page instead)."""
+    pages = [ROOT / "README.md", *sorted((ROOT / "docs").rglob("*.md"))]
+    with_regions = {
+        p for p in pages if "_build" not in p.parts and tables.regions(p.read_text("utf-8"))
+    }
+    assert with_regions == set(tables.FILES)
+
+
 def test_machine_is_described(results: dict[str, object]) -> None:
     for name, sec in results.items():
         assert isinstance(sec, dict)
@@ -67,7 +77,7 @@ def test_machine_is_described(results: dict[str, object]) -> None:
 
 def test_a_changed_number_changes_the_tables(results: dict[str, object]) -> None:
     """The check can fail: one criterion median changed shows in the engine table."""
-    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    text = (ROOT / "docs" / "performance.md").read_text(encoding="utf-8")
     changed = copy.deepcopy(results)
     crit = changed["criterion"]
     assert isinstance(crit, dict)
@@ -84,7 +94,7 @@ def test_a_hand_edit_is_caught(results: dict[str, object]) -> None:
 
 
 def test_a_missing_result_is_an_error(results: dict[str, object]) -> None:
-    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    text = (ROOT / "docs" / "performance.md").read_text(encoding="utf-8")
     partial = {k: v for k, v in results.items() if k != "run_objects"}
     with pytest.raises(tables.MissingResultError, match="run_objects"):
         tables.regenerate(text, partial)

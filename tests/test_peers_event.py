@@ -2,7 +2,7 @@
 
 No timing here (speed is measured by the benchmark): the reference on a shorter horizon, the
 events read off NOSNOC's finite elements, and, where the optional packages are installed, that
-the CVODE and PathSim runs do what the README says of them.
+the CVODE and PathSim runs do what ``docs/performance.md`` says of them.
 """
 
 from __future__ import annotations

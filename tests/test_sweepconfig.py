@@ -43,9 +43,9 @@ def cli_md_configs() -> list[str]:
     return list(found)
 
 
-def readme_configs() -> list[str]:
-    """The ``toml`` blocks of the README."""
-    text = (DOCS.parent / "README.md").read_text(encoding="utf-8")
+def cli_md_toml_configs() -> list[str]:
+    """The ``toml`` blocks of docs/cli.md (shown, not executed by the docs build)."""
+    text = (DOCS / "cli.md").read_text(encoding="utf-8")
     found = re.findall(r"```toml\n(.*?)```", text, flags=re.S)
     assert found
     return list(found)
@@ -61,12 +61,12 @@ def help_configs() -> list[str]:
     return [re.sub(r"(?m)^  ", "", block)]
 
 
-@pytest.mark.parametrize("which", ["docstring", "cli.md", "README", "--help"])
+@pytest.mark.parametrize("which", ["docstring", "cli.md", "cli.md toml", "--help"])
 def test_the_documented_configs_are_accepted(tmp_path: Path, which: str) -> None:
     texts = {
         "docstring": docstring_configs,
         "cli.md": cli_md_configs,
-        "README": readme_configs,
+        "cli.md toml": cli_md_toml_configs,
         "--help": help_configs,
     }[which]()
     engines = set()

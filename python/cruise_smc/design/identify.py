@@ -54,7 +54,7 @@ Example 10's log is about as precise as the input-logged one. Its intervals trea
 at the optimum as known (the covariance is the held-decision Jacobian's): they are the
 ``"input"`` model's intervals given that the optimum lies in the truth's decision cell, and are
 too narrow when noise moves the optimum to another cell (coverage over 100 seeded logs:
-``python benches/bench_design.py --coverage 100``, in the README's Design section).
+``python benches/bench_design.py --coverage 100``, in ``docs/performance.md``).
 
 Noise model: ``sigma^2 = noise_std^2 + q^2/12`` with ``q = 2 pi / counts_per_rev``: the
 encoder's rounding error, uniform on ``[-q/2, q/2]`` while the shaft moves over many counts,

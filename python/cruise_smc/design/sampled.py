@@ -43,7 +43,7 @@ it, so a step that changes decisions is judged by its true sum of squares):
 Steps 1 and 3 are there because, without them, some of Example 10's noisy logs (one count of
 noise) ended a few percent from the truth in another cell, with a larger sum of squares; the
 coverage of the intervals over 100 seeded logs is measured by
-``python benches/bench_design.py --coverage 100`` (the README's Design section).
+``python benches/bench_design.py --coverage 100`` (``docs/performance.md``, Design).
 """
 
 from __future__ import annotations
