@@ -41,9 +41,9 @@ def test_axis_is_frozen_validated_picklable(torsional: cs.Axis) -> None:
         ((1.0, 1.0, 1.0), ValueError, "alpha > b*beta + |d|"),
         ((1.0, 1.0, 0.5, 0.5), ValueError, "alpha > b*beta + |d|"),
         ((1.0, 1.0, 0.5, -0.6), ValueError, "alpha"),
-        ((math.nan, 1.0, 0.5), ValueError, "b must be finite"),
-        ((1.0, math.inf, 0.5), ValueError, "alpha must be finite"),
-        ((1.0, 2.0, 0.5, math.nan), ValueError, "d must be finite"),
+        ((math.nan, 1.0, 0.5), ValueError, "b: must be finite"),
+        ((1.0, math.inf, 0.5), ValueError, "alpha: must be finite"),
+        ((1.0, 2.0, 0.5, math.nan), ValueError, "d: must be finite"),
         (("1", 2.0, 0.5), TypeError, "b must be a real number"),
         ((1.0, None, 0.5), TypeError, "alpha must be a real number"),
         ((1.0, 2.0, True), TypeError, "beta must be a real number"),
@@ -67,7 +67,7 @@ def test_example_8_negative_beta_is_explained() -> None:
         ((0.0206, -0.05, 0.1, 1.0), "damping"),
         ((0.0206, 0.05, 0.001, 1.0), "torque > damping*cruise_speed"),
         ((0.0206, 0.05, 0.1, -1.0), "cruise_speed"),
-        ((0.0206, 0.05, 0.1, math.nan), "cruise_speed must be finite"),
+        ((0.0206, 0.05, 0.1, math.nan), "cruise_speed: must be finite"),
     ],
 )
 def test_from_physical_errors(args: tuple[float, ...], words: str) -> None:
@@ -139,8 +139,8 @@ def test_dense_evaluation(torsional: cs.Axis) -> None:
     [
         (6.0, ValueError, "times"),
         (-0.1, ValueError, "times"),
-        ([0.1, math.nan], ValueError, "times must be finite"),
-        ([[0.1, 0.2]], ValueError, "times must have shape (n,)"),
+        ([0.1, math.nan], ValueError, "times: must be finite"),
+        ([[0.1, 0.2]], ValueError, "times: must have shape (n,)"),
         (["a"], TypeError, "times must be an array of real numbers"),
     ],
 )
@@ -189,7 +189,7 @@ def test_reference_errors() -> None:
     wrong = cs.Reference(lambda t: np.zeros(3), np.sin, np.cos)
     with pytest.raises(ValueError, match=r"Reference.position must return an array of shape"):
         cs.simulate(cs.Axis(2.0, 5.0, 1.0), (0.0, 0.0), 1.0, target=wrong)
-    with pytest.raises(ValueError, match="omega must be finite"):
+    with pytest.raises(ValueError, match="omega: must be finite"):
         cs.Reference.cosine(omega=math.inf)
     const = cs.Reference.constant(0.7)
     a = cs.simulate(cs.Axis(2.0, 5.0, 1.0), (1.0, 0.0), 2.0, target=const)
@@ -200,23 +200,23 @@ def test_reference_errors() -> None:
 @pytest.mark.parametrize(
     ("kwargs", "exc", "words"),
     [
-        ({"x0": (1.0, 2.0, 3.0)}, ValueError, "x0 must have shape (2,)"),
-        ({"x0": [[1.0, 2.0]]}, ValueError, "x0 must have shape (2,)"),
+        ({"x0": (1.0, 2.0, 3.0)}, ValueError, "x0: must have shape (2,)"),
+        ({"x0": [[1.0, 2.0]]}, ValueError, "x0: must have shape (2,)"),
         ({"x0": ("a", "b")}, TypeError, "x0 must be an array of real numbers"),
-        ({"x0": (math.nan, 0.0)}, ValueError, "x0 must be finite"),
-        ({"x0": (0.0, math.inf)}, ValueError, "x0 must be finite"),
+        ({"x0": (math.nan, 0.0)}, ValueError, "x0: must be finite"),
+        ({"x0": (0.0, math.inf)}, ValueError, "x0: must be finite"),
         ({"t_end": -1.0}, ValueError, "t_end"),
-        ({"t_end": math.nan}, ValueError, "t_end must be finite"),
+        ({"t_end": math.nan}, ValueError, "t_end: must be finite"),
         ({"t_end": "5"}, TypeError, "t_end must be a real number"),
         ({"t_end": None}, ValueError, "t_end=None needs a settle_tol"),
         ({"settle_tol": 0.0}, ValueError, "settle_tol"),
         ({"settle_tol": -1e-3}, ValueError, "settle_tol"),
-        ({"settle_tol": math.inf}, ValueError, "settle_tol must be finite"),
-        ({"max_events": -1}, ValueError, "max_events must be >= 0"),
+        ({"settle_tol": math.inf}, ValueError, "settle_tol: must be finite"),
+        ({"max_events": -1}, ValueError, "max_events: must be >= 0"),
         ({"max_events": 1.5}, TypeError, "max_events must be an integer"),
         ({"max_events": True}, TypeError, "max_events must be an integer"),
         ({"target": "home"}, TypeError, "target must be a real number"),
-        ({"target": math.nan}, ValueError, "target must be finite"),
+        ({"target": math.nan}, ValueError, "target: must be finite"),
         ({"axis": (2.0, 5.0, 1.0)}, TypeError, "axis must be a cruise_smc.Axis"),
     ],
 )

@@ -119,13 +119,13 @@ def test_invalid_rows_raise_or_are_flagged(torsional: cs.Axis) -> None:
 @pytest.mark.parametrize(
     ("kwargs", "exc", "words"),
     [
-        ({"x1": np.zeros(3), "x2": np.zeros(4)}, ValueError, "inputs do not broadcast"),
+        ({"x1": np.zeros(3), "x2": np.zeros(4)}, ValueError, "inputs: do not broadcast"),
         (
             {"x1": [0.0, math.nan]},
             ValueError,
-            "x1 must be finite: non-finite value at flat index 1",
+            "x1: must be finite: non-finite value at flat index 1",
         ),
-        ({"b": [1.0, math.inf]}, ValueError, "b must be finite"),
+        ({"b": [1.0, math.inf]}, ValueError, "b: must be finite"),
         ({"x2": ["a"]}, TypeError, "x2 must be an array of real numbers"),
         (
             {"t_end": None},
@@ -134,7 +134,7 @@ def test_invalid_rows_raise_or_are_flagged(torsional: cs.Axis) -> None:
         ),
         ({"t_end": -1.0}, ValueError, "t_end"),
         ({"settle_tol": 0.0}, ValueError, "settle_tol"),
-        ({"max_events": -3}, ValueError, "max_events must be >= 0"),
+        ({"max_events": -3}, ValueError, "max_events: must be >= 0"),
         ({"threads": 0}, ValueError, "threads: must be between 1 and 256"),
         ({"threads": 100_000}, ValueError, "threads: must be between 1 and 256"),
         ({"threads": 1.5}, TypeError, "threads must be an integer"),

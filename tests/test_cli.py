@@ -1329,7 +1329,7 @@ def test_other_dashes_are_still_flags(value: str) -> None:
 def test_non_finite_x0_is_a_value_error_naming_x0(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["simulate", "--x0", "0", "-inf", "--t-end", "1"]) == 1
     line = one_error_line(capsys.readouterr().err)
-    assert "x0 must be finite" in line
+    assert "invalid input x0: must be finite" in line
     assert main(["simulate", "--x0", "-1e-3", "0", "--t-end", "1", "--print-events", "0"]) == 0
     out = capsys.readouterr()
     assert out.err == "" and "status end" in out.out

@@ -328,16 +328,16 @@ def test_sweep_flags_invalid_rows_and_checks_its_spec() -> None:
         ({"period": 0.0}, "period: the sample period must be > 0"),
         ({"period": -1e-3}, "period: the sample period must be > 0"),
         ({"period": 6.0}, "longer than the horizon"),
-        ({"period": math.nan}, "period must be finite"),
+        ({"period": math.nan}, "period: must be finite"),
         ({"coulomb": -0.1}, "coulomb"),
-        ({"counts_per_rev": -1}, "counts_per_rev must be >= 0"),
+        ({"counts_per_rev": -1}, "counts_per_rev: must be >= 0"),
         ({"noise_std": -1.0}, "noise_std"),
         ({"u_max": 0.0}, "u_max"),
         ({"gain": (-200.0, 10.0)}, "gain: the observer is unstable: the poles of A - K C are"),
         ({"gain": (1.0, -100.0)}, "poles"),
         ({"observer": "kalman"}, "observer must be one of"),
         ({"max_samples": 10}, "max_samples"),
-        ({"target": math.inf}, "target must be finite"),
+        ({"target": math.inf}, "target: must be finite"),
     ],
 )
 def test_bad_input_is_named(torsional: cs.Axis, kwargs: dict[str, Any], match: str) -> None:
@@ -862,7 +862,7 @@ def test_observer_poles_validate_b_and_the_period() -> None:
         dg.observer_poles(AX, period=-1)
     with pytest.raises(ValueError, match="b must be > 0"):
         dg.observer_poles(-1.0)
-    with pytest.raises(ValueError, match="b must be finite"):
+    with pytest.raises(ValueError, match="b: must be finite"):
         dg.observer_poles(math.nan)
     # Unstable gains are reported, not refused: this is the diagnostic.
     cont, disc = dg.observer_poles(1.0, (-3.0, 4.0), period=0.1)

@@ -141,7 +141,7 @@ def test_interrupted_sweep_keeps_completed_chunks(
         ({"speed": 1.0}, {}, ValueError, "unknown inputs"),
         ({"b": "fast"}, {}, TypeError, "spec['b'] must be a real number"),
         ({}, {"method": "halton"}, ValueError, "method must be one of"),
-        ({}, {"seed": -1}, ValueError, "seed must be >= 0"),
+        ({}, {"seed": -1}, ValueError, "seed: must be >= 0"),
         ({}, {"n": 0}, ValueError, "n must be >= 1"),
         ({}, {"chunk_size": 0}, ValueError, "chunk_size must be >= 1"),
         ({}, {"t_end": None}, ValueError, "needs a stopping rule"),

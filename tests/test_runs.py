@@ -98,7 +98,7 @@ def test_a_run_pickles_and_a_corrupted_one_is_refused(torsional: cs.Axis) -> Non
             ctor(*args)
     with pytest.raises(ValueError, match="are not those of axis"):
         cs.Trajectory(cs.Axis(2.0, 5.0, 1.0), 0.0, tr._run)
-    with pytest.raises(ValueError, match="target must be finite"):
+    with pytest.raises(ValueError, match="target: must be finite"):
         cs.Trajectory(tr.axis, float("nan"), tr._run)
     with pytest.raises(TypeError, match="target must be a real number"):
         cs.Trajectory(tr.axis, "abc", tr._run)  # type: ignore[arg-type]

@@ -2,7 +2,9 @@
 
 Numeric rules (b > 0, t_end >= 0, ...) are decided by the Rust core, which names the argument
 and the rule; this module only makes sure values *are* real numbers and arrays of the right
-shape, raising ``TypeError`` / ``ValueError`` that name the argument.
+shape, raising ``TypeError`` (not a number) or :class:`~cruise_smc.InvalidInputError` (not
+finite, wrong shape; :class:`~cruise_smc.InvalidParameterError` for a model parameter), each
+naming the argument.
 """
 
 from __future__ import annotations
@@ -15,17 +17,19 @@ import numpy as np
 import numpy.typing as npt
 
 from . import _core
+from .errors import InvalidArgumentError, InvalidInputError
 
 
-def real(name: str, value: Any) -> float:
-    """``value`` as a finite float; ``TypeError`` if it is not a real number."""
+def real(name: str, value: Any, error: type[InvalidArgumentError] = InvalidInputError) -> float:
+    """``value`` as a finite float; ``TypeError`` if it is not a real number, ``error`` if it
+    is not finite."""
     if type(value) is float and math.isfinite(value):  # the common case, without ABC checks
         return value
     if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Real):
         raise TypeError(f"{name} must be a real number, got {type(value).__name__}")
     out = float(value)
     if not np.isfinite(out):
-        raise ValueError(f"{name} must be finite, got {out}")
+        raise error(name, f"must be finite, got {out}")
     return out
 
 
@@ -46,9 +50,9 @@ def count(name: str, value: Any) -> int:
         raise TypeError(f"{name} must be an integer, got {type(value).__name__}")
     out = int(value)
     if out < 0:
-        raise ValueError(f"{name} must be >= 0, got {out}")
+        raise InvalidInputError(name, f"must be >= 0, got {out}")
     if out > MAX_COUNT:
-        raise ValueError(f"{name} must be <= 2**64 - 1, got {out}")
+        raise InvalidInputError(name, f"must be <= 2**64 - 1, got {out}")
     return out
 
 
@@ -57,7 +61,9 @@ def real_array(name: str, value: Any, shape: tuple[int | None, ...]) -> npt.NDAr
     try:
         arr = np.asarray(value)
     except ValueError as exc:  # ragged nested sequences
-        raise ValueError(f"{name} must be a rectangular array of real numbers: {exc}") from exc
+        raise InvalidInputError(
+            name, f"must be a rectangular array of real numbers: {exc}"
+        ) from exc
     if arr.dtype == object or arr.dtype.kind not in "iuf":
         raise TypeError(f"{name} must be an array of real numbers, got dtype {arr.dtype}")
     if arr.ndim != len(shape) or any(
@@ -65,10 +71,10 @@ def real_array(name: str, value: Any, shape: tuple[int | None, ...]) -> npt.NDAr
     ):
         want_s = "(" + ", ".join("n" if w is None else str(w) for w in shape)
         want_s += ",)" if len(shape) == 1 else ")"
-        raise ValueError(f"{name} must have shape {want_s}, got {arr.shape}")
+        raise InvalidInputError(name, f"must have shape {want_s}, got {arr.shape}")
     out = np.ascontiguousarray(arr, dtype=np.float64)
     if not np.all(np.isfinite(out)):
-        raise ValueError(f"{name} must be finite, got non-finite values")
+        raise InvalidInputError(name, "must be finite, got non-finite values")
     return out
 
 

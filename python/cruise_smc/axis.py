@@ -7,6 +7,7 @@ from typing import Any
 
 from . import _core
 from ._validate import real
+from .errors import InvalidParameterError
 
 
 @dataclass(frozen=True)
@@ -33,8 +34,9 @@ class Axis:
     ------
     TypeError
         A parameter is not a real number.
-    ValueError
-        A parameter is not finite, or breaks one of the rules above; the message names it.
+    InvalidParameterError
+        (a ``ValueError``) A parameter is not finite, or breaks one of the rules above; its
+        ``name`` and ``rule`` say which and why.
 
     Examples
     --------
@@ -49,7 +51,7 @@ class Axis:
 
     def __post_init__(self) -> None:
         for name in ("b", "alpha", "beta", "d"):
-            object.__setattr__(self, name, real(name, getattr(self, name)))
+            object.__setattr__(self, name, real(name, getattr(self, name), InvalidParameterError))
         _core.check_axis(self.b, self.alpha, self.beta, self.d)
         object.__setattr__(self, "_params", (self.b, self.alpha, self.beta, self.d))
 
@@ -94,7 +96,7 @@ class Axis:
             "cruise_speed": cruise_speed,
             "disturbance": disturbance,
         }
-        vals = [real(k, v) for k, v in args.items()]
+        vals = [real(k, v, InvalidParameterError) for k, v in args.items()]
         b, alpha, beta, d = _core.axis_from_physical(*vals)
         return cls(b, alpha, beta, d)
 
@@ -152,9 +154,9 @@ class Axis:
 
         b, k = plant_gains(sys)
         vals = {
-            "torque": real("torque", torque),
-            "cruise_speed": real("cruise_speed", cruise_speed),
-            "disturbance": real("disturbance", disturbance),
+            "torque": real("torque", torque, InvalidParameterError),
+            "cruise_speed": real("cruise_speed", cruise_speed, InvalidParameterError),
+            "disturbance": real("disturbance", disturbance, InvalidParameterError),
         }
         return cls(b, k * vals["torque"], vals["cruise_speed"], k * vals["disturbance"])
 

@@ -23,6 +23,7 @@ from ._tables import code_enum
 from ._validate import count, optional_real
 from ._validate import threads as threads_arg
 from .axis import Axis
+from .errors import InvalidInputError
 from .memory import MemoryBudget
 from .trajectory import DEFAULT_MAX_EVENTS
 
@@ -226,7 +227,7 @@ def _broadcast_shape(arrays: dict[str, npt.NDArray[Any]]) -> tuple[int, ...]:
         big = dims - {1}
         if len(big) > 1:
             desc = ", ".join(f"{n} {a.shape}" for n, a in arrays.items() if a.size != 1)
-            raise ValueError(f"inputs do not broadcast together: {desc}")
+            raise InvalidInputError("inputs", f"do not broadcast together: {desc}")
         shape.append(big.pop() if big else (0 if 0 in dims else 1))
     return tuple(shape)
 
@@ -238,7 +239,8 @@ def _input_arrays(values: dict[str, Any]) -> dict[str, npt.NDArray[Any]]:
         try:
             a = np.asarray(values[name])
         except ValueError as exc:  # ragged nested sequences
-            raise ValueError(f"{name} must be a rectangular array of real numbers: {exc}") from exc
+            rule = f"must be a rectangular array of real numbers: {exc}"
+            raise InvalidInputError(name, rule) from exc
         if a.dtype == object or a.dtype.kind not in "iuf":
             raise TypeError(f"{name} must be an array of real numbers, got dtype {a.dtype}")
         arrays[name] = a
@@ -250,7 +252,7 @@ def _check_finite(name: str, a: npt.NDArray[np.float64], shape: tuple[int, ...])
     ok = np.isfinite(a)
     if not np.all(ok):
         bad = int(np.flatnonzero(~np.broadcast_to(ok, shape))[0])
-        raise ValueError(f"{name} must be finite: non-finite value at flat index {bad}")
+        raise InvalidInputError(name, f"must be finite: non-finite value at flat index {bad}")
 
 
 def prepare_inputs(

@@ -15,6 +15,7 @@ from . import _core
 from ._tables import code_enum
 from ._validate import count, optional_real, real, real_array
 from .axis import Axis
+from .errors import InvalidInputError
 from .memory import _arg as _memory_arg
 from .reference import Reference
 
@@ -152,8 +153,8 @@ class Trajectory:
         if not isinstance(run, _core.ExactRun):
             raise TypeError(f"run must be a cruise_smc._core.ExactRun, got {type(run).__name__}")
         if run.params != axis.params:
-            raise ValueError(
-                f"run: its parameters {run.params} are not those of axis {axis.params}"
+            raise InvalidInputError(
+                "run", f"its parameters {run.params} are not those of axis {axis.params}"
             )
         set_ = object.__setattr__
         set_(self, "axis", axis)
@@ -310,8 +311,8 @@ class Trajectory:
     # -- sensitivities (smc_core::sensitivity) ---------------------------------------------
     def _sens_run(self) -> _core.ExactRun:
         if not self._run.has_sensitivity:
-            raise ValueError(
-                "sensitivity: this run has no sensitivities; simulate it with sensitivity=True"
+            raise InvalidInputError(
+                "sensitivity", "this run has no sensitivities; simulate it with sensitivity=True"
             )
         return self._run
 
@@ -368,9 +369,10 @@ class Trajectory:
             sensitivities.
         """
         if isinstance(self.target, Reference):
-            raise ValueError(
-                "target: the derivative with respect to the target is defined for a constant "
-                "target only; with a Reference use sensitivity (the six parameters)"
+            raise InvalidInputError(
+                "target",
+                "the derivative with respect to the target is defined for a constant "
+                "target only; with a Reference use sensitivity (the six parameters)",
             )
         col = self.sensitivity[:, :, 0]
         out = -col
@@ -646,7 +648,7 @@ def _state(name: str, value: Any) -> tuple[float, float]:
     ):
         a, b = float(value[0]), float(value[1])
         if not (math.isfinite(a) and math.isfinite(b)):
-            raise ValueError(f"{name} must be finite, got non-finite values")
+            raise InvalidInputError(name, "must be finite, got non-finite values")
         return a, b
     arr = real_array(name, value, (2,))
     return float(arr[0]), float(arr[1])
