@@ -33,7 +33,7 @@ import test_browser as docs_browser
 
 import cruise_smc as cs
 from cruise_smc import digital as dg
-from cruise_smc.cli import _write_events_csv
+from cruise_smc.cli.simulate import write_events_csv
 from cruise_smc.sweepconfig import load_config
 
 browser = docs_browser.browser  # the same module-scoped Playwright fixture
@@ -164,7 +164,7 @@ def test_explorer_in_chromium(server: dict[str, Any], browser: Any, tmp_path: Pa
         with page.expect_download() as dl:
             page.get_by_role("button", name="events CSV").click()
         got_csv = Path(dl.value.path()).read_text(encoding="utf-8")
-        _write_events_csv(ref, tmp_path / "ref.csv")
+        write_events_csv(ref, tmp_path / "ref.csv")
         assert got_csv == (tmp_path / "ref.csv").read_text(encoding="utf-8")
         assert len(list(csv.reader(io.StringIO(got_csv)))) == len(ref) + 1
         with page.expect_download() as dl:

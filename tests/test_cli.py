@@ -24,8 +24,10 @@ import pytest
 import cruise_smc as cs
 import cruise_smc.digital as dg
 import cruise_smc.robot as rb
-from cruise_smc import cli
-from cruise_smc.cli import main
+from cruise_smc.cli import base as cli_base
+from cruise_smc.cli import basin as cli_basin
+from cruise_smc.cli import build_parser, main
+from cruise_smc.cli import simulate as cli_simulate
 from cruise_smc.errors import Theorem5Warning
 from cruise_smc.montecarlo import Normal, Uniform, monte_carlo, relative
 from cruise_smc.reproduce import (
@@ -1129,8 +1131,8 @@ def forbid_work(monkeypatch: pytest.MonkeyPatch) -> None:
     def ran(*args: Any, **kwargs: Any) -> Any:
         raise AssertionError("the work ran before the check")
 
-    monkeypatch.setattr(cli, "simulate", ran)
-    monkeypatch.setattr(cli, "basin_map", ran)
+    monkeypatch.setattr(cli_simulate, "simulate", ran)
+    monkeypatch.setattr(cli_basin, "basin_map", ran)
     monkeypatch.setattr("cruise_smc.montecarlo.monte_carlo", ran)
     monkeypatch.setattr(dg, "monte_carlo", ran)
 
@@ -1185,7 +1187,7 @@ def test_output_path_rules(
         assert main(args) == 1
         assert needle in one_error_line(capsys.readouterr().err)
     # An unwritable folder (root may write anywhere, so os.access stands in for the OS).
-    monkeypatch.setattr(cli.os, "access", lambda *a, **k: False)
+    monkeypatch.setattr(cli_base.os, "access", lambda *a, **k: False)
     assert main(["simulate", "--t-end", "1", "--csv", f"{tmp_path}/e.csv"]) == 1
     assert f"the folder {tmp_path} is not writable" in one_error_line(capsys.readouterr().err)
     assert main(["reproduce", "--out", str(tmp_path)]) == 1
@@ -1197,7 +1199,7 @@ def test_output_path_rules(
 
 def test_huge_sizes_fail_upfront_without_traceback(tmp_path: Path) -> None:
     """The reviewer's commands: one line naming --n, the bytes needed and the limit."""
-    limit = cli.memory_limit()
+    limit = cli_base.memory_limit()
     if limit is None:  # pragma: no cover - an OS without sysconf
         pytest.skip("this OS does not report its physical memory")
     proc = run("basin", "--n", "100000")
@@ -1223,7 +1225,7 @@ def test_huge_sizes_fail_upfront_without_traceback(tmp_path: Path) -> None:
 def test_memory_check_against_the_limit(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    monkeypatch.setattr(cli, "memory_limit", lambda: 1_000_000)
+    monkeypatch.setattr(cli_base, "memory_limit", lambda: 1_000_000)
     # Analytic map: 17 bytes per cell (two float64 grids broadcast, uint8 labels).
     assert main(["basin", "--method", "analytic", "--n", "300", "200"]) == 1  # 1.02e6 bytes
     line = one_error_line(capsys.readouterr().err)
@@ -1247,7 +1249,7 @@ def test_memory_error_is_one_line(
     def exhausted(*args: Any, **kwargs: Any) -> Any:
         raise MemoryError("Unable to allocate 74.5 GiB for an array with shape (10000000000,)")
 
-    monkeypatch.setattr(cli, "basin_map", exhausted)
+    monkeypatch.setattr(cli_basin, "basin_map", exhausted)
     assert main(["basin", "--n", "50"]) == 1
     line = one_error_line(capsys.readouterr().err)
     assert line == (
@@ -1313,17 +1315,17 @@ def test_missing_optional_dependency_is_one_line(
 @pytest.mark.parametrize("value", ["-inf", "-Infinity", "-nan", "-1e-3", "-1.5E+2", "-.5", "-2."])
 def test_negative_numbers_are_values_not_flags(value: str) -> None:
     """``--x0 0 -inf`` is two values (argparse alone reads ``-inf`` and ``-1e-3`` as flags)."""
-    assert cli.NEGATIVE_NUMBER.match(value)
-    ns = cli.build_parser().parse_args(["simulate", "--x0", "0", value, "--target", value])
+    assert cli_base.NEGATIVE_NUMBER.match(value)
+    ns = build_parser().parse_args(["simulate", "--x0", "0", value, "--target", value])
     assert ns.x0[0] == 0.0 and ns.target == pytest.approx(float(value), nan_ok=True)
     assert math.isnan(ns.x0[1]) if "nan" in value else ns.x0[1] == float(value)
-    ns = cli.build_parser().parse_args(["basin", "--x1", value, "3"])
+    ns = build_parser().parse_args(["basin", "--x1", value, "3"])
     assert str(ns.x1[0]) == str(float(value))
 
 
 @pytest.mark.parametrize("value", ["-x", "--inf", "-1e", "-e5", "-infx", "-1.2.3"])
 def test_other_dashes_are_still_flags(value: str) -> None:
-    assert not cli.NEGATIVE_NUMBER.match(value)
+    assert not cli_base.NEGATIVE_NUMBER.match(value)
 
 
 def test_non_finite_x0_is_a_value_error_naming_x0(capsys: pytest.CaptureFixture[str]) -> None:

@@ -298,6 +298,22 @@ def test_every_cli_subcommand_has_its_help_on_the_cli_page() -> None:
         assert f"### `cruise-smc {name}`" in page, name
 
 
+def test_every_cli_module_is_in_the_api_reference() -> None:
+    """Each module of the ``cruise_smc.cli`` package has its docstring and its automodule."""
+    import importlib
+    import pkgutil
+
+    import cruise_smc.cli
+
+    text = _api_text()
+    names = [m.name for m in pkgutil.iter_modules(cruise_smc.cli.__path__) if m.name != "__main__"]
+    assert "sweep" in names
+    for name in ["", *names]:
+        module = "cruise_smc.cli" + (f".{name}" if name else "")
+        assert importlib.import_module(module).__doc__, module
+        assert f"automodule:: {module}\n" in text, module
+
+
 def test_the_notebook_tutorial_is_the_example_notebook() -> None:
     # The tutorial page is a link to examples/robustness_sweep.ipynb, not a copy that could drift.
     page = DOCS / "tutorials" / "robustness_sweep.ipynb"

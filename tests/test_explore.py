@@ -13,7 +13,8 @@ import pytest
 
 import cruise_smc as cs
 from cruise_smc import digital as dg
-from cruise_smc.cli import _write_events_csv, main
+from cruise_smc.cli import main
+from cruise_smc.cli.simulate import write_events_csv
 from cruise_smc.explore import model
 from cruise_smc.explore.model import Params
 from cruise_smc.sweepconfig import load_config
@@ -102,7 +103,7 @@ def test_the_digital_run_is_cruise_smc_digital_over_the_same_horizon() -> None:
 
 def test_events_csv_is_what_simulate_csv_writes(tmp_path: Path) -> None:
     r = model.run(Params(), (0.5, 1.5))
-    _write_events_csv(r.trajectory, tmp_path / "ref.csv")
+    write_events_csv(r.trajectory, tmp_path / "ref.csv")
     text = model.events_csv(r)
     assert text == (tmp_path / "ref.csv").read_text(encoding="utf-8")
     assert text.splitlines()[0] == "t,x1,x2,e1,e2,kind,mode"

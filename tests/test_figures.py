@@ -271,7 +271,7 @@ def _make_tune(_: Any) -> list[Figure]:
 MAKERS: dict[str, Callable[..., list[Figure]]] = {
     "cruise_smc.basin.BasinMap.plot": _make_basin,
     "cruise_smc.montecarlo.RobustnessMap.plot": _make_robustness,
-    "cruise_smc.cli._plot_trajectory": _make_cli,
+    "cruise_smc.cli.simulate._plot_trajectory": _make_cli,
     "cruise_smc.digital.plot_regulation": lambda _: [dg.plot_regulation(dg.example10())],
     "cruise_smc.digital.plot_tracking": lambda _: [dg.plot_tracking(dg.example11())],
     "cruise_smc.robot.plot_positions": lambda _: [
@@ -372,7 +372,7 @@ def test_plotting_function_figures_are_readable(
     name: str, sweep: Any, tmp_path: Path, saved: list[Figure]
 ) -> None:
     maker = MAKERS[name]
-    if name == "cruise_smc.cli._plot_trajectory":
+    if name == "cruise_smc.cli.simulate._plot_trajectory":
         figs = maker(sweep, tmp_path, saved)
         assert figs, "the CLI wrote no figure"
         problems = _problems_of_saved(figs)

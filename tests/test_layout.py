@@ -6,7 +6,7 @@ The limits: a function of 150 lines (docstring included: the numpydoc docstrings
 public functions are often 60-90 lines themselves) is about two screens, past which a
 function is better read as named steps; a module of 1,000 lines is pylint's default
 ``max-module-lines``, and every module here is well under it (the split packages
-``reproduce``, ``digital`` and ``robot`` are under 600 lines each).
+``reproduce``, ``digital``, ``robot`` and ``cli`` are under 600 lines each).
 """
 
 from __future__ import annotations
@@ -96,6 +96,23 @@ def _globals(obj: object) -> set[str]:
         for op, arg, _ in pickletools.genops(pickle.dumps(obj, protocol=2))
         if op.name == "GLOBAL"
     }
+
+
+def test_each_subcommand_is_a_module_of_the_cli_package() -> None:
+    """``cruise-smc NAME`` is added by ``cruise_smc.cli.NAME.add_parser`` and runs its
+    ``run``; the package holds no other modules than the subcommands, ``base`` (what several
+    share) and ``__main__``."""
+    import argparse
+    import importlib
+
+    from cruise_smc.cli import build_parser
+
+    sub = next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction))
+    for name, parser in sub.choices.items():
+        module = importlib.import_module(f"cruise_smc.cli.{name}")
+        assert parser.get_default("func") is module.run, name
+    modules = {p.stem for p in (PKG / "cli").glob("*.py")}
+    assert modules == {*sub.choices, "base", "__init__", "__main__"}
 
 
 def test_pickles_name_the_packages_not_their_modules() -> None:

@@ -1,6 +1,7 @@
 """What the ``cruise-smc identify`` and ``cruise-smc tune`` subcommands run (their parsers are
-in :mod:`cruise_smc.cli`, which imports this module only when one of them runs): each runs the
-library call and writes ``report.md`` and a figure into the output folder."""
+in :mod:`cruise_smc.cli.identify` and :mod:`cruise_smc.cli.tune`, which import this module only
+when their command runs): each runs the library call and writes ``report.md`` and a figure into
+the output folder."""
 
 from __future__ import annotations
 

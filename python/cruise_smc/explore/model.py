@@ -289,11 +289,11 @@ def _digital(p: Params, axis: Axis, x0: tuple[float, float], t_final: float) -> 
 def events_csv(r: Run) -> str:
     """The events of ``r`` as CSV text, the columns of ``cruise-smc simulate --csv`` (``t,
     x1, x2, e1, e2, kind, mode``, full precision)."""
-    from ..cli import _write_events_csv  # the same writer as the command line
+    from ..cli.simulate import write_events_csv  # the same writer as the command line
 
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "events.csv"
-        _write_events_csv(r.trajectory, path)
+        write_events_csv(r.trajectory, path)
         return path.read_text(encoding="utf-8")
 
 

@@ -1,0 +1,246 @@
+"""``cruise-smc sweep``: a Monte Carlo sweep described by a TOML or YAML config
+(:mod:`cruise_smc.sweepconfig`), on the exact engine (:func:`cruise_smc.montecarlo.monte_carlo`)
+or the digital one (:func:`cruise_smc.digital.monte_carlo`), its outcomes written to a file;
+an interrupted sweep writes ``NAME.partial.SUFFIX``, which ``--resume`` finishes."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from .base import PROG, Parser, UsageError, atomic_write, check_memory, check_output_file
+
+if TYPE_CHECKING:
+    from ..montecarlo import SweepResult
+    from ..sweepconfig import SweepConfig
+
+
+def add_parser(sub: argparse._SubParsersAction[Parser]) -> None:
+    """Add the ``sweep`` subcommand to ``sub``."""
+    p = sub.add_parser(
+        "sweep",
+        help="Monte Carlo sweep from a TOML or YAML config",
+        description="Run a Monte Carlo sweep described by CONFIG (TOML, or YAML with PyYAML) "
+        "and write one row per sample to a .parquet, .csv or .nc file (by its suffix).",
+        epilog="CONFIG example:\n"
+        '  n = 100000\n  seed = 1\n  method = "random"   # or sobol, lhs\n'
+        '  output = "sweep.parquet"\n\n  [inputs]\n  x1 = {uniform = [-2, 2]}\n  x2 = 0.0\n'
+        "  b = {relative = 0.3, nominal = 2.427}\n  alpha = {normal = [4.854, 0.2]}\n"
+        "  beta = 1.0\n\n  [run]\n  t_end = 10.0\n  settle_tol = 0.01\n\n"
+        'A digital sweep (cruise_smc.digital.monte_carlo) adds engine = "digital", the '
+        "inputs period, counts_per_rev, coulomb, backlash, noise_std, delay, observer, and "
+        "[run] t_end, gain, u_max, window, band (see cruise_smc.sweepconfig).\n",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("config", type=Path, help="sweep description (.toml, .yaml or .yml)")
+    p.add_argument(
+        "--out",
+        type=Path,
+        help="output file (.parquet, .csv or .nc); overrides the config's output",
+    )
+    p.add_argument("--n", type=int, help="number of samples (overrides the config's n)")
+    p.add_argument(
+        "--dask", metavar="ADDRESS", help="run the chunks on the Dask scheduler at ADDRESS"
+    )
+    p.add_argument(
+        "--no-progress",
+        action="store_true",
+        help="no progress bar (exact engine; the digital engine has none and refuses the flag)",
+    )
+    p.add_argument(
+        "--resume",
+        type=Path,
+        metavar="FILE",
+        help="finish the interrupted sweep saved in FILE (NAME.partial.SUFFIX, written on "
+        "Ctrl-C): only the chunks not completed run; same config and --n",
+    )
+    p.set_defaults(func=run)
+
+
+def run(ns: argparse.Namespace) -> int:
+    """Load the config, check the output, the flags and the memory, run the sweep (resumed
+    from ``--resume``), print its fractions and quantiles and write its outcomes; an
+    interrupted sweep writes its partial file, says how to resume it and returns 130."""
+    from ..montecarlo import SweepResult, monte_carlo
+    from ..sweepconfig import check_output, load_config, partial_path, read_partial
+
+    cfg = load_config(ns.config)
+    out = ns.out if ns.out is not None else cfg.output
+    if out is None:
+        raise UsageError("sweep needs an output file: --out FILE or output = '...' in the config")
+    # Before any work: the output's format, libraries and folder, the flags, the memory.
+    check_output(Path(out))
+    check_output_file("--out" if ns.out is not None else "config output", Path(out))
+    if cfg.engine == "digital" and ns.no_progress:
+        raise UsageError(
+            "--no-progress: the digital engine shows no progress bar "
+            "(cruise_smc.digital.monte_carlo has no progress option); drop the flag"
+        )
+    n = cfg.n if ns.n is None else ns.n
+    check_memory(
+        "--n" if ns.n is not None else "config n",
+        f"a sweep of {n} samples ({cfg.engine} engine)",
+        n,
+        sweep_bytes_per_sample(cfg),
+        "sample",
+    )
+    resume = None
+    if ns.resume is not None:
+        resume = read_partial(ns.resume, cfg, n)
+        print(f"{PROG} sweep: resuming {ns.resume}: {resume.n_completed}/{n} samples done")
+    if cfg.engine == "digital":
+        return _digital_sweep(cfg, n, Path(out), ns, resume)
+    assert resume is None or isinstance(resume, SweepResult)  # read_partial of an exact config
+    sweep = monte_carlo(
+        cfg.spec,
+        n,
+        seed=cfg.seed,
+        method=cfg.method,
+        progress=not ns.no_progress,
+        client=ns.dask,
+        resume=resume,
+        **cfg.options,
+    )
+    if sweep.n_completed > 0:
+        require_valid(
+            int(np.count_nonzero(sweep.valid)),
+            sweep.n_completed,
+            "exact runs",
+            "e.g. b <= 0, beta <= 0, alpha <= b*beta + |d|",
+        )
+    interrupted = sweep.outcomes.interrupted
+    # An interrupted sweep never writes the requested file: NAME.partial.SUFFIX instead.
+    path = _write_outcomes(
+        sweep, partial_path(Path(out)) if interrupted else Path(out), interrupted
+    )
+    print(f"cruise-smc sweep: {sweep.n_completed}/{n} samples (seed {cfg.seed}, {cfg.method})")
+    fractions = sweep.basin_fractions()
+    for line in _sweep_denominators(sweep, next(iter(fractions.values())).n):
+        print(f"  {line}")
+    for basin, p in fractions.items():
+        print(f"  {basin.name:8s} {p}")
+    if cfg.options.get("settle_tol") is not None:
+        print(f"  settled  {sweep.fraction('settle')}")
+        q = sweep.quantiles("settle")
+        print("  settle time quantiles (s): " + ", ".join(f"{k:.0%} {v:.4g}" for k, v in q.items()))
+    if interrupted:
+        _say_interrupted(ns, sweep.n_completed, n, path, out)
+        return 130
+    print(f"outcomes written to {path}")
+    return 0
+
+
+def _digital_sweep(cfg: SweepConfig, n: int, out: Path, ns: argparse.Namespace, resume: Any) -> int:
+    """The digital engine's part of :func:`run`."""
+    from .. import digital as dg
+    from ..sweepconfig import partial_path
+
+    sweep = dg.monte_carlo(
+        cfg.spec,
+        n,
+        seed=cfg.seed,
+        method=cfg.method,
+        client=ns.dask,
+        resume=resume,
+        **cfg.options,
+    )
+    valid = int(np.count_nonzero(sweep.valid))
+    if sweep.n_completed > 0:
+        require_valid(
+            valid,
+            sweep.n_completed,
+            "digital runs",
+            "e.g. period <= 0 or longer than run.t_end, alpha <= b*beta + |d|, counts_per_rev < 0",
+        )
+    interrupted = sweep.interrupted
+    # As the exact sweep: an interrupted sweep writes NAME.partial.SUFFIX, never the file.
+    path = _write_outcomes(sweep, partial_path(out) if interrupted else out, interrupted)
+    # valid / completed: an interrupted sweep counts the runs that ran, no others.
+    print(
+        f"cruise-smc sweep (digital): {valid}/{sweep.n_completed} valid runs "
+        f"(seed {cfg.seed}, {cfg.method})"
+    )
+    for metric in ("position_bound", "velocity_bound", "switching_frequency"):
+        q = sweep.quantiles(metric)
+        print(f"  {metric:20s} 5% {q[0]:.4g}, 50% {q[1]:.4g}, 95% {q[2]:.4g}")
+    if interrupted:
+        _say_interrupted(ns, sweep.n_completed, n, path, out)
+        return 130
+    print(f"outcomes written to {path}")
+    return 0
+
+
+def require_valid(valid: int, n: int, runs: str, domain: str) -> None:
+    """Refuse a sweep in which no run is valid (every row status 4): its fractions and
+    quantiles would all be NaN.
+
+    Raises
+    ------
+    ValueError
+        ``valid == 0``, with the domain rules an input may break.
+    """
+    if valid == 0:
+        raise ValueError(
+            f"none of the {n} {runs} is valid (status 4): an input is outside its domain ({domain})"
+        )
+
+
+def _sweep_denominators(sweep: SweepResult, decided: int) -> list[str]:
+    """What the fractions of an exact sweep count: the invalid samples left out (how many,
+    and the rules they break) and the valid ones whose basin is undecided."""
+    done = sweep.n_completed
+    valid = int(np.count_nonzero(sweep.valid))
+    lines = []
+    if valid < done:
+        why = ", ".join(f"{rule} ({k})" for rule, k in sweep.invalid_reasons().items())
+        lines.append(
+            f"INVALID  {done - valid} of {done} samples (status 4, NaN outcomes) break a "
+            f"rule: {why}; the fractions count the {valid} valid samples only"
+        )
+    if decided < valid:
+        lines.append(
+            f"UNDECIDED {valid - decided} of the {valid} valid samples stopped (settled, at "
+            f"t_end or max_events) before their first landing: the basin fractions count the "
+            f"other {decided}"
+        )
+    return lines
+
+
+def _say_interrupted(ns: argparse.Namespace, done: int, n: int, path: Path, out: Any) -> None:
+    """What an interrupted sweep saved, where, and how to resume it (on stderr)."""
+    print(
+        f"{PROG} sweep: interrupted; {done} of {n} samples saved to {path} "
+        f"(partial; {out} not written). Resume with: {PROG} sweep {ns.config} --resume "
+        f"{path}" + (f" --n {n}" if ns.n is not None else ""),
+        file=sys.stderr,
+    )
+
+
+def _write_outcomes(sweep: Any, path: Path, partial: bool) -> Path:
+    """Write the outcomes of ``sweep`` to ``path`` through a temporary file
+    (:func:`~cruise_smc.cli.base.atomic_write`): a Ctrl-C while writing leaves no file at
+    ``path`` that looks complete."""
+    from ..sweepconfig import write_outcomes
+
+    atomic_write(path, lambda tmp: write_outcomes(sweep, tmp, partial=partial))
+    return path
+
+
+def sweep_bytes_per_sample(cfg: SweepConfig) -> int:
+    """A lower bound of the bytes per sample a sweep holds at once: its drawn inputs (float64)
+    and outcomes, twice (the sweep and the table written), plus the Latin hypercube design
+    (float64, one row per sample) with ``method = "lhs"``."""
+    from ..batch import empty_outputs
+
+    drawn = 8 * sum(hasattr(v, "ppf") for v in cfg.spec.values())
+    if cfg.engine == "digital":
+        from ..digital import METRIC_NAMES
+
+        outcomes = 8 * len(METRIC_NAMES) + 1  # float64 metrics, uint8 status
+    else:
+        outcomes = sum(a.itemsize for a in empty_outputs(1).values()) + 1  # + completed
+    return 2 * (drawn + outcomes) + (drawn if cfg.method == "lhs" else 0)
