@@ -15,6 +15,7 @@ from typing import Any, NoReturn
 
 from ..axis import Axis
 
+#: The command's name, as its usage lines and messages print it.
 PROG = "cruise-smc"
 
 
