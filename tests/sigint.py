@@ -460,8 +460,9 @@ result(interrupted=part.interrupted, completed=part.n_completed, n=n,
         "digital_run_chunk": DIGITAL
         + DIGITAL_SPEC
         + """
+from cruise_smc.digital.sweep import _sampler
 opts = dg.DigitalSweepOptions(t_end=3000.0, max_samples=10**8)
-sampler = dg._sampler(spec, 2, 3, "random")
+sampler = _sampler(spec, 2, 3, "random")
 started()
 part = dg.run_chunk(sampler, opts, 0, 2)
 returned()

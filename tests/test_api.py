@@ -84,8 +84,17 @@ def test_trajectory_arrays_and_outcomes(torsional: cs.Axis) -> None:
         tr.t[0] = 1.0  # arrays are read-only
     s = tr.summary()
     assert s["n_switches"] == tr.n_switches == int(np.sum(tr.kind == "switch"))
-    with pytest.warns(DeprecationWarning, match="n_switches"):
-        assert s["switches"] == s["n_switches"]  # the old key, for one release
+    assert set(s) == {
+        "status",
+        "events",
+        "n_switches",
+        "time_to_cruise",
+        "cruise_duration",
+        "arrival_time",
+        "settle_time",
+        "t_final",
+        "x_final",
+    }
     assert s["time_to_cruise"] == tr.t[1]
     assert s["cruise_duration"] == pytest.approx(tr.t[2] - tr.t[1], rel=1e-14)
     assert s["arrival_time"] == tr.t[2]

@@ -26,6 +26,7 @@ import cruise_smc.digital as dg
 import cruise_smc.robot as rb
 from cruise_smc import cli
 from cruise_smc.cli import main
+from cruise_smc.digital.sweep import _noise_seeds
 from cruise_smc.errors import Theorem5Warning
 from cruise_smc.montecarlo import Normal, Uniform, monte_carlo, relative
 from cruise_smc.reproduce import (
@@ -954,7 +955,7 @@ def test_sweep_digital(tmp_path: Path, suffix: str, capsys: pytest.CaptureFixtur
         coulomb=float(small["coulomb"][i]),
         counts_per_rev=16000,
         noise_std=1e-4,
-        seed=int(dg._noise_seeds(7, i, i + 1)[0]),
+        seed=int(_noise_seeds(7, i, i + 1)[0]),
     )
     assert tr.metrics(window=0.4).velocity_bound == small["velocity_bound"][i]
 

@@ -21,6 +21,7 @@ from scipy.linalg import expm
 
 import cruise_smc as cs
 import cruise_smc.digital as dg
+from cruise_smc.digital.sweep import _noise_seeds
 from cruise_smc.errors import InvalidRowsWarning
 from cruise_smc.montecarlo import Choice, Normal, Sampler, Uniform
 from cruise_smc.sweepconfig import load_config
@@ -288,7 +289,7 @@ def test_sweep_is_deterministic_and_matches_single_runs() -> None:
     assert np.all(a.status == 0)
     # Row 11 again as a single run (its noise seed is a function of (seed, i) only).
     i = 11
-    seed = int(dg._noise_seeds(3, i, i + 1)[0])
+    seed = int(_noise_seeds(3, i, i + 1)[0])
     axis = cs.Axis(2.427, 4.854, 1.0)
     tr = dg.simulate(
         axis,
@@ -431,7 +432,7 @@ def test_sweep_over_backlash() -> None:
         load_fraction=0.3,
         counts_per_rev=16000,
         noise_std=1e-4,
-        seed=int(dg._noise_seeds(2, i, i + 1)[0]),
+        seed=int(_noise_seeds(2, i, i + 1)[0]),
     )
     assert tr.metrics().velocity_bound == sw.metrics["velocity_bound"][i]
 
@@ -785,7 +786,7 @@ def test_integer_inputs_can_be_swept() -> None:
             observer=dg.OBSERVERS[int(sw.inputs["observer"][i])],
             delay=bool(sw.inputs["delay"][i]),
             noise_std=1e-4,
-            seed=int(dg._noise_seeds(5, i, i + 1)[0]),
+            seed=int(_noise_seeds(5, i, i + 1)[0]),
         )
         m = tr.metrics()
         assert m.position_bound == sw.metrics["position_bound"][i]
@@ -911,7 +912,7 @@ def test_counts_zero_is_unquantized_everywhere_and_variation_is_never_negative_z
     np.testing.assert_array_equal(zero.y, none.y)
     np.testing.assert_array_equal(zero.y, zero.x[:, 0])  # unquantized, noiseless
     sw = dg.monte_carlo({**BASE, "counts_per_rev": 0.0}, 2, seed=0, t_end=1.0)
-    seed = int(dg._noise_seeds(0, 1, 2)[0])
+    seed = int(_noise_seeds(0, 1, 2)[0])
     tr = dg.simulate(AX, (0.5, 1.5), 1.0, counts_per_rev=0, seed=seed)
     assert tr.metrics().position_bound == sw.metrics["position_bound"][1]
     one = dg.simulate(torsional, (0.5, 1.5), 0.01, period=0.01, observer="ideal")

@@ -59,14 +59,30 @@ def test_public_name_is_in_the_api_reference_with_a_docstring(name: str) -> None
     assert len(doc) >= 10, f"cruise_smc.{name} has no docstring (or #: comment)"
 
 
+#: Private modules whose public names a public module re-exports and documents.
+_DOCUMENTED_IN = {"cruise_smc._proportion": "cruise_smc.montecarlo"}
+
+
+def _defined_in(obj: object, mod: types.ModuleType) -> bool:
+    """Whether ``obj`` is defined in ``mod``, in one of its submodules (a package's), or in a
+    private module that ``mod`` documents (:data:`_DOCUMENTED_IN`)."""
+    home = str(getattr(obj, "__module__", ""))
+    return (
+        home == mod.__name__
+        or home.startswith(mod.__name__ + ".")
+        or _DOCUMENTED_IN.get(home) == mod.__name__
+    )
+
+
 def _defined_public_names(mod: types.ModuleType) -> set[str]:
-    """Public classes and functions defined in ``mod`` (not imported into it)."""
+    """Public classes and functions defined in ``mod`` or its submodules (not imported into
+    it from elsewhere)."""
     return {
         name
         for name, obj in vars(mod).items()
         if not name.startswith("_")
         and (inspect.isclass(obj) or inspect.isfunction(obj))
-        and obj.__module__ == mod.__name__
+        and _defined_in(obj, mod)
     }
 
 
@@ -142,7 +158,7 @@ def test_public_modules_are_documented() -> None:
         for name, obj in vars(mod).items():
             if name.startswith("_") or isinstance(obj, types.ModuleType):
                 continue
-            if getattr(obj, "__module__", mod.__name__) != mod.__name__:
+            if not _defined_in(obj, mod):
                 continue  # imported from elsewhere
             if callable(obj):
                 assert inspect.getdoc(obj), f"{mod.__name__}.{name} has no docstring"
@@ -183,9 +199,9 @@ def test_digital_name_is_in_the_api_reference_with_a_docstring(name: str) -> Non
     text = (API / "digital.md").read_text(encoding="utf-8")
     assert "automodule:: cruise_smc.digital" in text
     obj = getattr(dg, name)
-    # automodule documents exactly __all__: each name must be defined in the module...
+    # automodule documents exactly __all__: each name must be defined in the package...
     if callable(obj):
-        assert obj.__module__ == dg.__name__, f"{name} is not defined in cruise_smc.digital"
+        assert _defined_in(obj, dg), f"{name} is not defined in cruise_smc.digital"
         doc = inspect.getdoc(obj) or ""
     else:
         doc = _digital_data_doc(name)  # ...and data need a #: comment (not the type's doc)
@@ -197,7 +213,7 @@ def test_digital_all_is_the_public_namespace() -> None:
     public = {
         n
         for n, o in vars(dg).items()
-        if not n.startswith("_") and callable(o) and getattr(o, "__module__", None) == dg.__name__
+        if not n.startswith("_") and callable(o) and _defined_in(o, dg)
     }
     assert public <= set(dg.__all__), public - set(dg.__all__)
     assert len(set(dg.__all__)) == len(dg.__all__)

@@ -272,15 +272,15 @@ MAKERS: dict[str, Callable[..., list[Figure]]] = {
     "cruise_smc.basin.BasinMap.plot": _make_basin,
     "cruise_smc.montecarlo.RobustnessMap.plot": _make_robustness,
     "cruise_smc.cli._plot_trajectory": _make_cli,
-    "cruise_smc.digital.plot_regulation": lambda _: [dg.plot_regulation(dg.example10())],
-    "cruise_smc.digital.plot_tracking": lambda _: [dg.plot_tracking(dg.example11())],
-    "cruise_smc.robot.plot_positions": lambda _: [
+    "cruise_smc.digital.plots.plot_regulation": lambda _: [dg.plot_regulation(dg.example10())],
+    "cruise_smc.digital.plots.plot_tracking": lambda _: [dg.plot_tracking(dg.example11())],
+    "cruise_smc.robot.plots.plot_positions": lambda _: [
         rb.plot_positions(_robot_run()),
         rb.plot_positions(_robot_run(), unit="rad"),
     ],
-    "cruise_smc.robot.plot_torques": lambda _: [rb.plot_torques(_robot_run())],
+    "cruise_smc.robot.plots.plot_torques": lambda _: [rb.plot_torques(_robot_run())],
     "cruise_smc.design.tune.TuneResult.plot": _make_tune,
-    "cruise_smc.robot.plot_phase_planes": lambda _: [
+    "cruise_smc.robot.plots.plot_phase_planes": lambda _: [
         rb.plot_phase_planes(_robot_run()),
         rb.plot_phase_planes(_robot_run(), unit="rad"),
     ],
@@ -341,7 +341,7 @@ def test_every_bokeh_figure_is_labelled_with_units(name: str) -> None:
 
 def test_every_plotting_function_is_checked() -> None:
     found = plotting_functions()
-    assert "cruise_smc.robot.plot_positions" in found
+    assert "cruise_smc.robot.plots.plot_positions" in found
     missing = found - set(MAKERS) - set(BOKEH_MAKERS)
     assert not missing, f"plotting functions without a figure check here: {sorted(missing)}"
     assert not (set(MAKERS) | set(BOKEH_MAKERS)) - found, "a maker names a function gone"

@@ -29,6 +29,7 @@ import cruise_smc as cs
 import cruise_smc.reproduce as rp
 import cruise_smc.robot as rb
 from cruise_smc import cli, memory
+from cruise_smc.reproduce.base import _pyplot, _save
 
 #: Seconds from SIGINT to return beyond which a call counts as hung.
 HANG = 10.0
@@ -143,8 +144,8 @@ def test_an_interrupted_step_leaves_none_of_its_figures(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     def step(settings: rp.Settings) -> rp.StepResult:
-        plt = rp._pyplot()
-        rp._save(plt.figure(), settings, "fake.png")
+        plt = _pyplot()
+        _save(plt.figure(), settings, "fake.png")
         raise KeyboardInterrupt
 
     _fake_step(monkeypatch, step)

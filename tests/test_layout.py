@@ -86,42 +86,6 @@ def test_no_module_is_over_the_limit(path: Path) -> None:
     assert n <= MAX_MODULE_LINES, f"{path.relative_to(PKG)} has {n} lines: split it"
 
 
-def _globals(obj: object) -> set[str]:
-    """``module.name`` of every class and function a pickle of ``obj`` refers to."""
-    import pickle
-    import pickletools
-
-    return {
-        str(arg).replace(" ", ".")
-        for op, arg, _ in pickletools.genops(pickle.dumps(obj, protocol=2))
-        if op.name == "GLOBAL"
-    }
-
-
-def test_pickles_name_the_packages_not_their_modules() -> None:
-    """The split keeps the pickle paths: a run or model pickled before it names
-    ``cruise_smc.digital.X`` / ``cruise_smc.robot.X``, as one pickled now does, and loads."""
-    import pickle
-
-    from cruise_smc import digital as dg
-    from cruise_smc import robot as rb
-
-    objs: list[object] = [
-        dg.simulate(dg.torsional_axis(), (0.5, 1.5), 0.05),
-        dg.Settings(),
-        rb.example8(t_end=0.5, samples=5),
-        rb.TwoLinkArm(),
-        rb.CartesianRobot(),
-    ]
-    packages = ("cruise_smc.digital", "cruise_smc.robot")
-    for obj in objs:
-        refs = {r for r in _globals(obj) if r.startswith(packages)}
-        assert refs, obj
-        for ref in refs:
-            assert ref.rpartition(".")[0] in packages, ref
-        assert type(pickle.loads(pickle.dumps(obj))) is type(obj)
-
-
 def _tracked_text_files() -> list[Path]:
     """The repository's text files that cite documents (code, docs, tests, benches)."""
     root = ROOT

@@ -438,6 +438,17 @@ def test_pickle_round_trip_keeps_every_array() -> None:
         assert not back.q.flags.writeable
 
 
+def test_models_pickle_round_trip() -> None:
+    models = (
+        rb.CartesianRobot(m1=9.0, m2=8.0, m3=7.0),
+        rb.TwoLinkArm(epsilon=0.5),
+        rb.TorsionalPlant(),
+    )
+    for model in models:
+        back = pickle.loads(pickle.dumps(model))
+        assert type(back) is type(model) and back == model
+
+
 def test_a_corrupted_payload_is_refused_by_the_core() -> None:
     tr = rb.example8(2.0, samples=5)
     cls, args = tr._run.__reduce__()

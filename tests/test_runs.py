@@ -143,15 +143,13 @@ def test_queries_use_the_held_run_whatever_its_length(torsional: cs.Axis) -> Non
 
 
 def test_cruise_duration_is_nan_when_the_slide_did_not_end(torsional: cs.Axis) -> None:
-    # The case: the slide toward target 10 would last ~9.4 s, the run ends at 2 s.
+    # The slide toward target 10 would last ~9.4 s; the run ends at 2 s.
     tr = cs.simulate(torsional, (0.5, 1.5), 2.0, target=10.0)
     s = tr.summary()
     assert s["t_final"] == 2.0 and 0.0 < s["time_to_cruise"] < 2.0
     assert math.isnan(s["cruise_duration"]) and math.isnan(s["arrival_time"])
     res = cs.run_batch(0.5, 1.5, torsional, target=10.0, t_end=2.0)
     assert math.isnan(float(res.cruise_duration)) and float(res.t_final) == 2.0
-    with pytest.warns(DeprecationWarning, match="cruise_duration"):
-        assert math.isnan(float(res.slide_duration))
     # Given the time, the slide ends and its duration is |e1|/beta at the slide start.
     done = cs.simulate(torsional, (0.5, 1.5), 20.0, target=10.0)
     k = int(np.flatnonzero(done.kind == "slide_start")[0])

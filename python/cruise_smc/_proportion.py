@@ -1,6 +1,6 @@
 """Confidence intervals for an estimated fraction ``k/n`` (the basin fractions of a Monte Carlo
 sweep): Wilson's score interval, the exact Clopper-Pearson interval, and :class:`Proportion`.
-Re-exported by :mod:`cruise_smc.montecarlo`, whose names they keep."""
+Re-exported by :mod:`cruise_smc.montecarlo`, where they are documented."""
 
 from __future__ import annotations
 
@@ -96,8 +96,3 @@ def distinct_decimals(values: Sequence[float], least: int = 4, most: int = 12) -
     while d < most and any(f"{a:.{d}f}" == f"{b:.{d}f}" for a, b in pairs):
         d += 1
     return d
-
-
-# Public under cruise_smc.montecarlo (their documented and pickled home).
-for _obj in (wilson_interval, clopper_pearson_interval, Proportion, distinct_decimals):
-    _obj.__module__ = "cruise_smc.montecarlo"

@@ -10,7 +10,6 @@ from __future__ import annotations
 import enum
 import functools
 import math
-import warnings
 from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
@@ -86,8 +85,7 @@ class BatchResult:
         :class:`~cruise_smc.Basin` code of the first landing, 255 if undecided.
     time_to_cruise, cruise_duration, arrival_time, settle_time : ndarray of float64
         Seconds; NaN where it did not happen within the run (no slide, a slide not ended,
-        not arrived, not settled). ``cruise_duration`` is the time spent sliding (the old
-        name ``slide_duration`` is a deprecated alias).
+        not arrived, not settled). ``cruise_duration`` is the time spent sliding.
     n_switches : ndarray of uint64
         Number of ``switch`` events.
     t_final : ndarray of float64
@@ -135,17 +133,6 @@ class BatchResult:
     def shape(self) -> tuple[int, ...]:
         """Broadcast shape of the inputs."""
         return self.basin.shape
-
-    @property
-    def slide_duration(self) -> FloatArray:
-        """Deprecated alias of :attr:`cruise_duration` (removed in the next release)."""
-        warnings.warn(
-            "BatchResult.slide_duration is deprecated and will be removed in the next "
-            "release; use cruise_duration",
-            DeprecationWarning,
-            stacklevel=2,
-        )
-        return self.cruise_duration
 
     @property
     def x_final(self) -> FloatArray:

@@ -244,7 +244,7 @@ def cmd_simulate(ns: argparse.Namespace) -> int:
         if path is not None:
             check_output_file(option, path)
     if ns.plot is not None:
-        from .reproduce import _pyplot
+        from .reproduce.base import _pyplot
 
         _pyplot()  # matplotlib missing: fail before the work
     written: list[Path] = []
@@ -343,7 +343,7 @@ def _plot_trajectory(tr: Trajectory, path: Path, inertia: float | None = None) -
     """The run's figure; the control in the units of the input: the torque ``J u`` (N m) when
     the axis was given in physical units (``inertia``), else ``u`` in axis units (rad/s²)."""
     from ._figures import legend_outside
-    from .reproduce import _pyplot
+    from .reproduce.base import _pyplot
 
     plt = _pyplot()
     t = np.linspace(0.0, float(tr.t[-1]), 4000)
@@ -409,7 +409,7 @@ def cmd_basin(ns: argparse.Namespace) -> int:
         if path is not None:
             check_output_file(option, path)
     if ns.png is not None:
-        from .reproduce import _pyplot
+        from .reproduce.base import _pyplot
 
         _pyplot()  # matplotlib missing: fail before the work
     check_memory(
@@ -471,7 +471,7 @@ def _basin_and_write(
         written.append(Path(ns.npz))
         print(f"labels written to {ns.npz}")
     if ns.png is not None:
-        from .reproduce import _pyplot
+        from .reproduce.base import _pyplot
 
         plt = _pyplot()
         fig, ax = plt.subplots(figsize=(7, 5))

@@ -77,6 +77,7 @@ from pydantic import (
 from . import digital as dg
 from .basin import UNDECIDED, Basin
 from .batch import RunStatus
+from .digital.sweep import _draw, _sampler, _sweep_options
 from .montecarlo import Choice, Normal, SweepResult, Uniform, relative
 
 if TYPE_CHECKING:
@@ -634,7 +635,7 @@ def read_partial(path: Path, cfg: SweepConfig, n: int) -> SweepResult | dg.Digit
     df = read_outcomes(path, cfg.engine)
     digital = cfg.engine == "digital"
     if digital:
-        sampler = dg._sampler(cfg.spec, n, cfg.seed, cfg.method)
+        sampler = _sampler(cfg.spec, n, cfg.seed, cfg.method)
         outputs: tuple[str, ...] = (*dg.METRIC_NAMES, "status")
     else:
         sampler = Sampler(dict(cfg.spec), seed=cfg.seed, n=n, method=cfg.method)
@@ -663,7 +664,7 @@ def read_partial(path: Path, cfg: SweepConfig, n: int) -> SweepResult | dg.Digit
     if idx.size and sampler.uncertain:
         # The first completed sample's chunk, drawn again: another seed or spec differs.
         first = int(idx.min())
-        again = dg._draw(sampler, first, first + 1) if digital else sampler.draw(first, first + 1)
+        again = _draw(sampler, first, first + 1) if digital else sampler.draw(first, first + 1)
         for k in sampler.uncertain:
             if again[k][0] != inputs[k][first]:
                 raise ValueError(
@@ -678,7 +679,7 @@ def read_partial(path: Path, cfg: SweepConfig, n: int) -> SweepResult | dg.Digit
         status = np.full(n, dg.NOT_RUN, dtype=np.uint8)
         status[idx] = df["status"].to_numpy().astype(np.uint8)
         opts = {k: v for k, v in cfg.options.items() if k != "chunk_size"}
-        d_options = dg._sweep_options(**opts)
+        d_options = _sweep_options(**opts)
         return dg.DigitalSweep(sampler, d_options, inputs, metrics, status, completed)
     fields = {f for f in SweepOptions.__dataclass_fields__}
     options = SweepOptions(**{k: v for k, v in cfg.options.items() if k in fields})

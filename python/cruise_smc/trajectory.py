@@ -5,7 +5,6 @@ from __future__ import annotations
 import enum
 import functools
 import math
-import warnings
 from typing import TYPE_CHECKING, Any, Literal, overload
 
 import numpy as np
@@ -79,25 +78,6 @@ SensitivityFlag.__doc__ = (
 def _readonly(a: npt.NDArray[Any]) -> npt.NDArray[Any]:
     a.setflags(write=False)
     return a
-
-
-def _deprecated(old: str, new: str) -> None:
-    warnings.warn(
-        f"{old} is deprecated and will be removed in the next release; use {new}",
-        DeprecationWarning,
-        stacklevel=3,
-    )
-
-
-class Summary(dict[str, Any]):
-    """The outcomes of a run as a dict; the old key ``"switches"`` still reads
-    ``"n_switches"`` (deprecated, with a ``DeprecationWarning``)."""
-
-    def __missing__(self, key: str) -> Any:
-        if key == "switches":
-            _deprecated('summary()["switches"]', 'summary()["n_switches"]')
-            return self["n_switches"]
-        raise KeyError(key)
 
 
 class Trajectory:
@@ -420,11 +400,10 @@ class Trajectory:
         """The run's outcomes as a dict (times in s; NaN for what did not happen in the run).
 
         Keys: ``status``, ``events``, ``n_switches``, ``time_to_cruise``, ``cruise_duration``,
-        ``arrival_time``, ``settle_time``, ``t_final``, ``x_final``. The key ``switches`` of
-        earlier releases is a deprecated alias of ``n_switches``.
+        ``arrival_time``, ``settle_time``, ``t_final``, ``x_final``.
         """
         o = self._outcomes()
-        return Summary(
+        return dict(
             status=self.status,
             events=len(self._run),
             n_switches=int(o[5]),

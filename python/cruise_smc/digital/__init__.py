@@ -1,4 +1,4 @@
-"""The digital implementation: sampled-data control with zero-order hold (issue 5).
+"""The digital implementation: sampled-data control with zero-order hold.
 
 The controller runs at the sampling instants ``t_k = k h`` on the measured angle
 ``y_k = q round(x1(t_k)/q) + n_k`` (encoder with ``q = 2 pi / counts_per_rev``, optional
@@ -30,12 +30,10 @@ friction and backlash are not combined.
 Modules: ``parameters`` (:class:`Settings`, the observer's poles, the torsional axis),
 ``simulation`` (:func:`simulate`, :class:`DigitalTrajectory`, Examples 10 and 11), ``plots``
 and ``sweep`` (:func:`monte_carlo`); this package defines the constants and re-exports every
-name, which keeps ``cruise_smc.digital`` as its module.
+public name.
 """
 
 from __future__ import annotations
-
-from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -136,10 +134,6 @@ from .parameters import (
     observer_poles,
     torsional_axis,
 )
-from .parameters import _check_window as _check_window
-from .parameters import _measure as _measure
-from .parameters import _settings as _settings
-from .parameters import _times as _times
 from .plots import (
     plot_regulation,
     plot_tracking,
@@ -151,45 +145,9 @@ from .simulation import (
     example11,
     simulate,
 )
-from .simulation import _restore as _restore
-from .sweep import _CODED as _CODED
-from .sweep import _GAIN_CODES as _GAIN_CODES
 from .sweep import (
     DigitalSweep,
     DigitalSweepOptions,
     monte_carlo,
     run_chunk,
 )
-from .sweep import _check_gain as _check_gain
-from .sweep import _check_shared as _check_shared
-from .sweep import _code_value as _code_value
-from .sweep import _coded as _coded
-from .sweep import _draw as _draw
-from .sweep import _noise_seeds as _noise_seeds
-from .sweep import _run_batch as _run_batch
-from .sweep import _sampler as _sampler
-from .sweep import _sweep_options as _sweep_options
-
-# The public classes and functions (and the pickled runs' restore function) keep
-# ``cruise_smc.digital`` as their module: the documented name, and the pickle path of the runs
-# saved before the package was split into modules.
-_obj: Any
-for _obj in (
-    Settings,
-    observer_poles,
-    torsional_axis,
-    DigitalMetrics,
-    DigitalTrajectory,
-    _restore,
-    example10,
-    example11,
-    simulate,
-    plot_regulation,
-    plot_tracking,
-    DigitalSweep,
-    DigitalSweepOptions,
-    monte_carlo,
-    run_chunk,
-):
-    _obj.__module__ = __name__
-del _obj

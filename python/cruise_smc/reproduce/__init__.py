@@ -18,8 +18,8 @@ its numbers (the report says which engine each step uses).
 
 The steps live in one module each (``example9``, ``phase_plane``, ``basins``, ``tracking``,
 ``example8``, ``example10``, ``example11_digital``, ``digital_sweep``, ``claims``); what they
-share is in ``base``, the report writers in ``report``; every name stays importable from
-``cruise_smc.reproduce``.
+share is in ``base``, the report writers in ``report``; every public name is importable
+from ``cruise_smc.reproduce``.
 """
 
 from __future__ import annotations
@@ -44,15 +44,13 @@ from .base import (
     Step,
     StepResult,
     Table,
+    _pyplot,
+    _running,
+    _stop_if_interrupted,
     fmt,
     fmt_ci,
     torsional_axis,
 )
-from .base import _pyplot as _pyplot
-from .base import _Running as _Running
-from .base import _running as _running
-from .base import _save as _save
-from .base import _stop_if_interrupted as _stop_if_interrupted
 from .basins import BASIN_BOX, step_basins
 
 # The claims are documented where they are defined (cruise_smc.reproduce.claims), and
@@ -83,15 +81,9 @@ from .example8 import (
 )
 from .example9 import step_example9, time_to_speed
 from .example10 import ULTIMATE_HORIZON, sampled_law, step_example10
-from .example10 import _metric_numbers as _metric_numbers
-from .example10 import _torque_axes as _torque_axes
 from .example11_digital import step_example11_digital
 from .phase_plane import FIG8_STARTS, step_phase_plane
-from .report import Report, ReproduceInterrupted, engines_header
-from .report import _cell as _cell
-from .report import _html as _html
-from .report import _jsonable as _jsonable
-from .report import _markdown as _markdown
+from .report import Report, ReproduceInterrupted, _html, _jsonable, _markdown, engines_header
 from .tracking import step_tracking, switch_growth_rate
 
 __all__ = [

@@ -29,7 +29,7 @@ or, with ``strict=True``, refuses.
 Modules: ``models`` (the mechanisms and :class:`Disturbance`), ``simulation``
 (:func:`simulate`, :class:`RobotTrajectory`, :func:`example8`), ``theorem5`` (the equivalent
 axes of a mismatched model) and ``plots``; this package defines the constants and re-exports
-every name, which keeps ``cruise_smc.robot`` as its module.
+every public name.
 
 >>> import cruise_smc.robot as rb
 >>> tr = rb.example8(t_end=10.0)
@@ -40,7 +40,6 @@ every name, which keeps ``cruise_smc.robot`` as its module.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -108,55 +107,18 @@ from .models import (
     TwoLinkArm,
 )
 from .models import Model as Model
-from .models import _ModelSpec as _ModelSpec
-from .plots import _figure_axes as _figure_axes
-from .plots import _labels as _labels
-from .plots import _pyplot as _pyplot
 from .plots import (
     plot_phase_planes,
     plot_positions,
     plot_torques,
 )
-from .simulation import _MAX_EVENTS as _MAX_EVENTS
-from .simulation import _MAX_STEPS as _MAX_STEPS
-from .simulation import _REST_FRACTION as _REST_FRACTION
 from .simulation import (
     RobotTrajectory,
     example8,
     simulate,
 )
-from .simulation import _check_model as _check_model
-from .simulation import _frozen as _frozen
-from .simulation import _reference_callable as _reference_callable
-from .simulation import _simulate as _simulate
 from .theorem5 import (
     EquivalentAxis,
     equivalent_axes,
     theorem5_violations,
 )
-from .theorem5 import _check_theorem5 as _check_theorem5
-from .theorem5 import _example8_axes as _example8_axes
-from .theorem5 import _mismatch_args as _mismatch_args
-
-# The public classes and functions keep ``cruise_smc.robot`` as their module: the documented
-# name (``rb.TwoLinkArm``), and the pickle path of the runs and models saved before the
-# package was split into modules.
-_obj: Any
-for _obj in (
-    CartesianRobot,
-    TwoLinkArm,
-    TorsionalPlant,
-    PythonModel,
-    Disturbance,
-    RobotTrajectory,
-    simulate,
-    example8,
-    EquivalentAxis,
-    equivalent_axes,
-    theorem5_violations,
-    plot_positions,
-    plot_torques,
-    plot_phase_planes,
-):
-    _obj.__module__ = __name__
-del _obj
