@@ -9,9 +9,8 @@ discrete observer, seed 0): over 5 s (1132 samples) and over 5000 s (1 131 222 s
 the default ``max_samples``). For each it prints the best and median time of one
 ``tr.sample(0.5)`` call (best of 7 repeats of a loop of calls) and of ``tr.sample(times)`` with
 ``times`` 1000 instants spread over the run, then the ratio long/short, then the memory: the
-bytes per sample of the run the object holds (``tr._run.nbytes``, from the core's struct sizes,
-where the build has a held run) and of the numpy arrays once all are made (``e`` included:
-the run object keeps it once made; before, it was recomputed at each access).
+bytes per sample of the run the object holds (``tr._run.nbytes``, from the core's struct sizes)
+and of the numpy arrays once all are made (``e`` included: the run object keeps it once made).
 """
 
 from __future__ import annotations
@@ -53,10 +52,8 @@ def main() -> None:
         one = per_call(lambda tr=tr: tr.sample(0.5), number)
         times = np.linspace(0.0, t_end, 1000)
         many = per_call(lambda tr=tr, times=times: tr.sample(times), max(number // 10, 5))
-        held = getattr(getattr(tr, "_run", None), "nbytes", None)
-        # Without a held run (main before issue 12) ``e`` was recomputed at each access.
-        kept = ARRAYS if held is not None else ARRAYS[:-1]
-        arrays = sum(getattr(tr, k).nbytes for k in kept)
+        held = tr._run.nbytes
+        arrays = sum(getattr(tr, k).nbytes for k in ARRAYS)
         rows.append((t_end, len(tr), one, many, held, arrays))
 
     print(
@@ -74,9 +71,8 @@ def main() -> None:
         f"sample(1000 t) {many1[0] / many0[0]:.2f}x"
     )
     for t_end, n, _, _, held, arrays in rows:
-        held_s = "n/a (no held run)" if held is None else f"{held / n:.1f} B/sample"
         print(
-            f"t_end {t_end:g} s: held run {held_s}, numpy arrays once made "
+            f"t_end {t_end:g} s: held run {held / n:.1f} B/sample, numpy arrays once made "
             f"{arrays / n:.1f} B/sample"
         )
 

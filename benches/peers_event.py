@@ -1,4 +1,4 @@
-"""Event-locating peers of ``benches/side_by_side.py`` (issue 21 item 3), part C of its report.
+"""Event-locating peers of ``benches/side_by_side.py``, part C of its report.
 
 The tools a user would pick instead of the exact engine to simulate the sliding-mode loop of
 part A (the torsional axis of Example 9 from ``x0 = (0.5, 1.5)``), each run in the same process

@@ -1,4 +1,4 @@
-"""Side by side: the exact engine against the simulators people actually use (SPEC §8, issue 7).
+"""Side by side: the exact engine against the simulators people actually use (SPEC §8).
 
 Run from the repository root after ``pip install .`` and
 ``pip install -r benches/requirements-side-by-side.txt`` (Numba, JAX/diffrax, NOSNOC, PathSim
@@ -92,7 +92,7 @@ speed ratio is taken against ``cruise_smc.classify`` on the same grid (all cores
   is fed in fixed-size chunks, so one compilation serves any grid; compile time is excluded.
 - The careful SciPy peer of A.2 per sample (stopped at the label), on a small grid.
 
-C. Event-locating peers on the trajectory of A (issue 21 item 3, ``benches/peers_event.py``,
+C. Event-locating peers on the trajectory of A (``benches/peers_event.py``,
 whose docstring gives the details): ``cruise_smc.simulate`` on ``[0, 2]`` and ``[0, 5]`` (the
 base of each row's ratio, same horizon), this project's general DOP853 integrator
 (``cruise_smc.robot.simulate`` on ``TorsionalPlant()``), CVODE through ``sundials4py`` restarted
@@ -100,17 +100,17 @@ at its roots, a PathSim block diagram with zero-crossing comparators (defaults, 
 under a wall-clock budget), and NOSNOC (FESD, Stewart's reformulation) over ``[0, 2]`` and
 ``[0, 5]`` at a few numbers of finite elements, with its failed steps counted.
 
-Targets (SPEC §8, issues 7 and 21), each printed as PASS/FAIL:
+Targets (SPEC §8 and this project's), each printed as PASS/FAIL:
 
 - the exact engine (``cruise_smc.simulate``) >= 6000x faster than the careful peer at
-  ``rtol = 1e-10`` on the trajectory of A (issue 21; SPEC §8 asked for 3000x);
+  ``rtol = 1e-10`` on the trajectory of A (SPEC §8 asks for 3000x);
 - at >= 1000x smaller error (error ratio ``err_peer / max(err_engine, 1e-16)``: the engine's
   error is at the level of float64 rounding, so it is floored at 1e-16);
 - the peer at ``rtol = 1e-13`` still >= 1000x the engine's error;
 - ``cruise_smc.classify`` on one thread >= 3e6 classifications/s (the Rust target; the
   Python batch path is within 10% of it, see ``benches/bench_batch.py``);
 - ``cruise_smc.classify`` (flat and broadcast) and ``cruise_smc.basin_map`` >= 6x the Numba
-  RK4 peer on the same points, with zero mismatches (issue 21).
+  RK4 peer on the same points, with zero mismatches.
 
 The machine is a shared 2-core VM: compare ratios within one run, not absolute times across
 runs.
@@ -947,7 +947,7 @@ def main(argv: list[str] | None = None) -> int:
             table_c(rows_c, md),
             f"{h}Ratios",
             "\n".join(("- " if md else "") + s for s in summary),
-            f"{h}Targets (SPEC §8, issues 7 and 21)",
+            f"{h}Targets (SPEC §8 and this project's)",
             "\n".join(("- " if md else "") + f"{verdict(ok)}  {txt}" for txt, ok in targets),
             f"total wall time {total:.1f} s; load average at the end {load[0]:.2f}",
         ]

@@ -277,7 +277,7 @@ def table_engine(res: Results) -> str:
 
 
 def table_engine_targets(res: Results) -> str:
-    """PASS/FAIL of the engine's speed targets (issue 21 items 1-2) on the criterion numbers,
+    """PASS/FAIL of the engine's speed targets on the criterion numbers,
     with the load the criterion section was written at (the machine is shared)."""
     tor = crit_s(res, "torsional_trajectory/76_events_no_alloc")
     osc = per_element(res, "oscillation/10k_switches_from_0_1e-3")

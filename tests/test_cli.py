@@ -131,7 +131,7 @@ def test_report_names_the_engine_of_each_step(default_run: tuple[Path, str]) -> 
     md = (out / "report.md").read_text(encoding="utf-8")
     page = (out / "report.html").read_text(encoding="utf-8")
     header = md.splitlines()[2]
-    assert "exact event-driven engine;" not in header  # no longer claimed for every number
+    assert "exact event-driven engine;" not in header  # not claimed for every number
     assert header.endswith(
         f"Engines: {ENGINE_EXACT} for example9, phase_plane, basins, tracking; "
         f"{ENGINE_ROBOT} for example8; "
@@ -1197,7 +1197,7 @@ def test_output_path_rules(
 
 
 def test_huge_sizes_fail_upfront_without_traceback(tmp_path: Path) -> None:
-    """The reviewer's commands: one line naming --n, the bytes needed and the limit."""
+    """Sizes beyond the memory limit: one line naming --n, the bytes needed and the limit."""
     limit = cli.memory_limit()
     if limit is None:  # pragma: no cover - an OS without sysconf
         pytest.skip("this OS does not report its physical memory")

@@ -183,8 +183,8 @@ def test_cli_bad_dask_address_is_one_line(
     needle: str,
     run_cli: Callable[..., subprocess.CompletedProcess[str]],
 ) -> None:
-    """The reviewer's commands: one line, no traceback from Client.__del__ (the subprocess
-    timeout only guards against a hang)."""
+    """A bad address is one line, no traceback from Client.__del__ (the subprocess timeout
+    only guards against a hang)."""
     cfg = tmp_path / "s.toml"
     cfg.write_text(
         "n = 10\n[inputs]\nx1 = {uniform = [-1, 1]}\nx2 = 0.0\nb = 1.0\nalpha = 5.0\n"

@@ -1,5 +1,5 @@
 """Joint Filippov sliding on two switching lines, checked against SciPy and a convex
-combination solved by hand (issue 15)."""
+combination solved by hand."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Basin margins (issue 17 item 3): state distance and parameter margins against brute force."""
+"""Basin margins: state distance and parameter margins against brute force."""
 
 from __future__ import annotations
 

@@ -198,7 +198,7 @@ def test_textbook_arm_rests_instead_of_zeno() -> None:
 
 @pytest.mark.parametrize("disturbed", [False, True])
 def test_every_coupling_converges_without_the_rest_rule(disturbed: bool) -> None:
-    """Issue 15's acceptance: eps = 0, 0.1, ..., 1 with ``rest_fraction=0``, undisturbed and
+    """Every coupling eps = 0, 0.1, ..., 1 with ``rest_fraction=0``, undisturbed and
     with ``0.05 sin(3 t)`` on both joints, end at t_end within 1e-3 rad of the targets."""
     axes = [cs.Axis(2.0, 3.0, 0.5)] * 2
     d = rb.Disturbance.sinusoid([0.05, 0.05], omega=3.0) if disturbed else None
@@ -498,7 +498,7 @@ def test_a_corrupted_payload_is_refused_by_the_core() -> None:
 
 
 def test_mismatch_outside_theorem5_warns_names_the_axis_or_refuses() -> None:
-    """The issue's case: nominal masses (8, 7, 6) kg. z's equivalent axis has
+    """Nominal masses (8, 7, 6) kg. z's equivalent axis has
     alpha/rho = 0.278 < (b/rho) beta + |d| = 5.31 m/s²: it falls to about -84.6 m by t = 10 s
     with status ``end``, and the run says so."""
     truth = rb.CartesianRobot()

@@ -366,7 +366,7 @@ def test_netcdf_has_flag_attributes_and_keeps_dtypes(
     want = exact_sweep.to_pandas().reset_index(drop=True)
     with xr.open_dataset(path) as ds:  # a plain reader
         assert {k: v.dtype for k, v in ds.data_vars.items()} == want.dtypes.to_dict()
-        assert ds["n_switches"].dtype == np.uint64  # no longer int32
+        assert ds["n_switches"].dtype == np.uint64  # the full range of the count
         for name in ("basin", "status"):
             attrs = ds[name].attrs
             table = sc.CODE_LABELS[name]

@@ -40,7 +40,7 @@ class UsageError(Exception):
 
 
 #: What reads as a negative number, not an option: ``-1``, ``-.5``, ``-1e-3``, ``-inf``,
-#: ``-nan`` (argparse alone takes only ``-1`` and ``-.5``, so ``--x0 0 -inf`` was an error).
+#: ``-nan`` (argparse alone takes only ``-1`` and ``-.5``: ``--x0 0 -inf`` would be an error).
 NEGATIVE_NUMBER = re.compile(
     r"^-(?:(?:\d+\.?\d*|\.\d+)(?:e[-+]?\d+)?|inf|infinity|nan)$", re.IGNORECASE
 )

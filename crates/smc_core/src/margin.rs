@@ -384,7 +384,7 @@ mod tests {
         assert_eq!(Basin::analytic(&base, x), Basin::T);
         let at_peak = perturbed(&base, Param::Alpha, peak / 1.2 - 1.0).unwrap();
         assert_eq!(Basin::analytic(&at_peak, x), Basin::GammaR);
-        // Sampling h1 on the grid sees no sign change: the old bracketing missed it.
+        // No grid value of h1 is positive: the sliver lies inside one cell.
         let grid = magnitudes(delta_limit(&base, Param::Alpha, 1.0));
         let h1 = |m: f64| invariants(&perturbed(&base, Param::Alpha, m).unwrap(), x)[0];
         assert!(grid.iter().all(|&m| h1(m) < 0.0));

@@ -1,4 +1,4 @@
-//! The sampled-data implementation (issue 5): exact ZOH propagation, convergence to the exact
+//! The sampled-data implementation: exact ZOH propagation, convergence to the exact
 //! engine as h -> 0, Coulomb sticking, the observers, metrics, the h-scaling of the bounds,
 //! the batch, and the errors.
 

@@ -637,7 +637,7 @@ fn memory_is_checked_before_the_run() {
     assert!(msg.contains(&format!("needs {want} bytes")), "{msg}");
 }
 
-/// Issue 15's acceptance: without the rest rule (`rest_fraction = 0`) every coupling
+/// Without the rest rule (`rest_fraction = 0`) every coupling
 /// `eps = 0, 0.1, ..., 1`, undisturbed and with `d = 0.05 sin(3 t)` on both joints, ends at
 /// `t_end` within 1e-3 rad of the targets, never resting by the rule; at `eps = 1` the
 /// switching accumulation of t = 2.735 s is detected and continued: joint 1 at rest at its

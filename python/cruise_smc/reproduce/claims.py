@@ -34,7 +34,7 @@ class Claim:
 _T = "tests/test_paper_claims.py::"
 _PAPER = "docs/paper.md"
 
-#: Every claim of the paper with its status (issue 22); the report's last section and the
+#: Every claim of the paper with its status; the report's last section and the
 #: table of ``docs/paper.md`` are built from it, and ``tests/test_paper_claims.py`` checks
 #: that every test it names exists.
 CLAIMS: tuple[Claim, ...] = (

@@ -1,4 +1,4 @@
-//! The digital implementation (issue 5): the controller runs at sampling instants
+//! The digital implementation: the controller runs at sampling instants
 //! `t_k = k h` on a measured angle and an estimated speed, its output is held (zero-order
 //! hold), and the plant is propagated exactly between samples.
 //!

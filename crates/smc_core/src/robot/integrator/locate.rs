@@ -29,8 +29,7 @@
 //! each bracket is checked on the equivalent control itself (evaluated on the dense output):
 //! at its ends and, when both lie inside the bounds, at the polynomial's lowest point; a
 //! negative value is refined by the Illinois method. So a brief exit between any fixed set
-//! of samples (the eight points per step of the past) is found, to the resolution of the
-//! integrator: an exit that the field's stage values do not see on an accepted step (a
+//! of samples of the step is found, to the resolution of the integrator: an exit that the field's stage values do not see on an accepted step (a
 //! feature of the disturbance narrower than the stages' spacing) is missed as the same
 //! feature would be on a free axis's state. A bound already negative at the start of the step
 //! (the field there holds `s_i`) crosses there. The earliest crossing of all is the event.
@@ -39,11 +38,6 @@ use super::super::dop853::Dense;
 use super::machine::{Machine, Stop};
 use super::step::Accepted;
 use nalgebra::DVector;
-
-/// Sub-intervals of a step on which the bounds of the equivalent control were sampled before
-/// (the tests show cases that this sampling misses).
-#[cfg(test)]
-const EVENT_SAMPLES: usize = 8;
 
 /// Depth of the midpoint subdivision of the root isolation: sub-intervals of `2^-52` of a step
 /// are below the resolution of time.
@@ -575,10 +569,6 @@ mod tests {
             }
         };
         let phi = |s: f64| phi_slope(s).0;
-        // The eight-sample search of the past sees no sign change on these steps.
-        let samples_negative = (0..=EVENT_SAMPLES)
-            .filter(|&k| phi(k as f64 / EVENT_SAMPLES as f64) < 0.0)
-            .count();
         let found = first_crossing(
             &phi_slope,
             (0.0, 1.0, 1.0),
@@ -588,7 +578,11 @@ mod tests {
         if let Some(t) = found {
             assert!(phi(t) < 0.0, "negative past the crossing");
         }
-        assert_eq!(samples_negative, 0, "a case the sampling would have missed");
+        // Every case starts and ends the step inside: its crossings are interior.
+        assert!(
+            phi(0.0) >= 0.0 && phi(1.0) >= 0.0,
+            "a crossing at an end of the step"
+        );
         found
     }
 
@@ -710,8 +704,8 @@ mod tests {
         assert!((t - r).abs() * slope.abs() < 2e-14, "{t} vs {r}");
     }
 
-    /// Two crossings 0.05 of a step apart between two of the eight samples: the first,
-    /// downward one is found at its exact time.
+    /// Two crossings 0.05 of a step apart: the first, downward one is found at its exact
+    /// time.
     #[test]
     fn a_double_crossing_within_an_eighth_of_a_step_is_found() {
         let t = first_on_polynomial(&[0.53, 0.58], 1.0, 0.0).expect("crossing found");
@@ -850,11 +844,11 @@ mod tests {
     /// slides on `e2 = -beta` from `e = (1, -0.5)` with the equivalent control
     /// `s = (b beta + d(t))/alpha`, which exceeds 1 only while `d > alpha - b beta = 1.75`: a
     /// bump of height `1.75 (1 + 1e-7)` and width 0.3 s leaves `[-1, 1]` for 1.9e-4 s, from
-    /// `t* = 1 - 0.3 sqrt(ln(1 + 1e-7))`. None of the eight samples of the step holding the
-    /// exit sees it (the search of the past); the bound's polynomial does, and the exit is
-    /// located at `t*` to the accuracy of the state.
+    /// `t* = 1 - 0.3 sqrt(ln(1 + 1e-7))`, inside a step whose ends are both within the
+    /// bounds; the bound's polynomial sees the exit, and it is located at `t*` to the accuracy
+    /// of the state.
     #[test]
-    fn a_brief_slide_exit_between_the_samples_is_found() {
+    fn a_brief_slide_exit_inside_a_step_is_found() {
         let plant = Torsional::new(1.0, 0.0).unwrap();
         let axis = Axis::new(0.5, 2.0, 0.5, 0.0).unwrap();
         let threshold = 2.0 - 0.5 * 0.5;
@@ -894,14 +888,11 @@ mod tests {
                 .unwrap()[found.function]
         };
         assert!(phi(found.t) < 0.0 && phi(found.t - 1e-7) >= 0.0);
-        let missed = (0..=EVENT_SAMPLES).all(|k| {
-            let s = step.t0 + step.h * k as f64 / EVENT_SAMPLES as f64;
-            phi(s.min(step.t1)) >= 0.0
-        });
         assert!(
-            missed,
-            "the eight samples see the exit on [{}, {}]",
-            step.t0, step.t1
+            phi(step.t0) >= 0.0 && phi(step.t1) >= 0.0,
+            "the exit is not inside the step [{}, {}]",
+            step.t0,
+            step.t1
         );
     }
 }
