@@ -199,7 +199,7 @@ def test_explorer_in_chromium(server: dict[str, Any], browser: Any, tmp_path: Pa
         torque.press("Enter")
         message = page.locator("div.theorem5").get_by_text("Theorem 5 requires")
         message.wait_for()
-        assert "alpha > b*beta + |d|" in message.inner_text()
+        assert "torque > damping*cruise_speed + |disturbance|" in message.inner_text()
         assert not page.locator("table.outcomes").is_visible()
         page.screenshot(path=SHOTS / "explore-theorem5.png")
     finally:

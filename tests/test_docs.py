@@ -113,6 +113,7 @@ def _raises_documented(doc: str) -> bool:
     [
         cs.Axis,
         cs.Axis.from_physical,
+        cs.Axis.time_to_speed,
         cs.Reference,
         cs.simulate,
         cs.classify,
@@ -264,6 +265,7 @@ UNIT = re.compile(r"\b(rad|1/s|m/s|N m|kg)(\b|²)|\bs\b|\(s\)")
     [
         cs.Axis,
         cs.Axis.from_physical,
+        cs.Axis.time_to_speed,
         cs.simulate,
         cs.Trajectory,
         cs.Trajectory.sample,

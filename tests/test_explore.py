@@ -28,8 +28,10 @@ def test_physical_units_give_the_axis_of_axis_from_physical() -> None:
     assert back["inertia"] == 0.0206 and back["cruise_speed"] == 1.0
     assert back["torque"] == pytest.approx(0.1, rel=1e-15)
     assert back["disturbance"] == pytest.approx(0.002, rel=1e-15)
-    with pytest.raises(ValueError, match="inertia must be > 0"):
+    with pytest.raises(ValueError, match="inertia: must be > 0"):
         Params.from_physical(0.0, 0.05, 0.1, 1.0)
+    with pytest.raises(ValueError, match=r"torque > damping\*cruise_speed"):
+        Params.from_physical(0.0206, 0.05, 0.01, 1.0)
 
 
 def test_theorem5_message_names_the_broken_rule() -> None:
@@ -195,6 +197,9 @@ def test_the_layout_shows_theorem5_instead_of_the_plots(explorer: object) -> Non
     assert e.message.visible and not e.plots.visible
     assert "Theorem 5 requires" in e.message.text
     assert e.add_start(0.5, 1.5) is None
+    sent = e._downloads
+    e._export_toml()  # nothing to export while the problem is shown
+    assert e._downloads == sent
     e.boxes["torque"].value = 0.2
     assert e.plots.visible and e.params.alpha == pytest.approx(0.2 / 0.0206)
     e.boxes["inertia"].value = None

@@ -1,4 +1,4 @@
-"""One test per claim of the paper (issue 22), each named after the claim it checks.
+"""One test per claim of the paper, each named after the claim it checks.
 
 The claims are those of Sections 3-4 of the paper (Lemma 1, Remarks 2-4, Theorem 5,
 Corollaries 6-7, Examples 9 and 11); `docs/paper.md` and the report of `cruise-smc reproduce`
@@ -22,7 +22,7 @@ from hypothesis import strategies as st
 
 import cruise_smc as cs
 import cruise_smc.digital as dg
-from cruise_smc.reproduce import CLAIMS, time_to_speed
+from cruise_smc.reproduce import CLAIMS
 
 ROOT = Path(__file__).resolve().parents[1]
 PROPERTY = settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -110,11 +110,11 @@ def test_lemma1_both_sliding_lines_attract_from_both_sides_in_the_predicted_time
 ) -> None:
     """Starts just above and just below each sliding line (Sigma0+: x1 > 0, x2 = -beta;
     Sigma0-: x1 < 0, x2 = +beta) reach it, with the closed-form reaching time
-    ln((x2 - c)/(v* - c))/b of the core (`time_to_speed`), and then slide."""
+    ln((x2 - c)/(v* - c))/b of the core (`Axis.time_to_speed`), and then slide."""
     v_star = -side * axis.beta
     offset = frac * axis.beta * (1.0 if approach == "above" else -1.0)
     x2 = v_star + offset
-    tau = time_to_speed(axis, x2, v_star)
+    tau = axis.time_to_speed(x2, v_star)
     assert 0.0 < tau < math.inf
     # Far enough from the x2-axis that x1 keeps its sign until the line is reached.
     x1 = side * (1.0 + 2.0 * (abs(x2) + axis.beta) * tau)
@@ -276,8 +276,8 @@ def test_remark2_printed_formula_is_the_time_to_the_opposite_line(torsional: cs.
     printed = math.log((b * x2 - alpha) / (b * beta - alpha)) / b
     corrected = math.log((alpha - b * x2) / (alpha + b * beta)) / b
     assert round(printed, 6) == 0.516138 and round(corrected, 6) == 0.063510
-    assert time_to_speed(torsional, x2, -beta) == pytest.approx(corrected, rel=1e-14)
-    assert time_to_speed(torsional, x2, +beta) == pytest.approx(printed, rel=1e-14)
+    assert torsional.time_to_speed(x2, -beta) == pytest.approx(corrected, rel=1e-14)
+    assert torsional.time_to_speed(x2, +beta) == pytest.approx(printed, rel=1e-14)
     # The engine: from x1 > 0 the state slides on -beta at the corrected time; from x1 < 0,
     # u = +alpha is held until x2 = +beta, reached at the printed time.
     right = cs.simulate(torsional, (5.0, x2), t_end=2.0)

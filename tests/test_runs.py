@@ -1,6 +1,6 @@
 """Runs owned by the core: the exact Trajectory holds a core run, outcomes come from one rule.
 
-Issue 12: queries go to the held run (never rebuilt from arrays), arrays are made once and
+Queries go to the held run (never rebuilt from arrays), arrays are made once and
 read-only, runs pickle with validation on load, kinds and modes are one-byte codes from the
 core's table, outcomes are NaN when their event did not happen within the run, and the
 formulas (basin thresholds and curves, tracking composition, time to speed, thread rule)
@@ -210,12 +210,20 @@ def test_tracking_composition_is_the_core_s(torsional: cs.Axis) -> None:
 
 
 def test_time_to_speed_and_thread_rule_come_from_the_core(torsional: cs.Axis) -> None:
-    from cruise_smc.reproduce import time_to_speed
-
     b, alpha = torsional.b, torsional.alpha
     # Remark 2 (corrected): from x2 < -beta up to -beta, ln((alpha - b x2)/(alpha + b beta))/b.
     want = math.log((alpha + b * 3.0) / (alpha + b * 1.0)) / b
-    assert time_to_speed(torsional, -3.0, -1.0) == pytest.approx(want, rel=1e-15)
+    assert torsional.time_to_speed(-3.0, -1.0) == pytest.approx(want, rel=1e-15)
+    assert torsional.time_to_speed(-3.0, -1.0) == _core.time_to_speed(torsional.params, -3.0, -1.0)
+    # From above, under u = -alpha toward c = -alpha/b; there already; a speed past c never.
+    down = math.log((1.5 + alpha / b) / (-1.0 + alpha / b)) / b
+    assert torsional.time_to_speed(1.5, -1.0) == pytest.approx(down, rel=1e-15)
+    assert torsional.time_to_speed(0.7, 0.7) == 0.0
+    assert math.isnan(torsional.time_to_speed(0.0, 2.0 * alpha / b))
+    with pytest.raises(ValueError, match="v_star must be finite"):
+        torsional.time_to_speed(0.0, math.inf)
+    with pytest.raises(TypeError, match="x2 must be a real number"):
+        torsional.time_to_speed("1", 0.0)
     assert _core.MAX_THREADS == 256
     with pytest.raises(ValueError, match="threads: must be between 1 and 256"):
         cs.run_batch(0.0, 0.0, torsional, t_end=1.0, threads=-3)

@@ -163,3 +163,34 @@ class Axis:
         """``(b, alpha, beta, d)``."""
         params: tuple[float, float, float, float] = self.__dict__["_params"]
         return params
+
+    def time_to_speed(self, x2: Any, v_star: Any) -> float:
+        """Closed-form time (s) for the velocity to go from ``x2`` to ``v_star`` (rad/s or
+        m/s) under the constant control that drives it there (SPEC §3).
+
+        The control is ``u = -alpha`` (``s = +1``) when ``x2 > v_star``, ``u = +alpha``
+        otherwise, so the time is ``ln((x2 - c)/(v_star - c))/b`` with the terminal velocity
+        ``c = (d - alpha s)/b``. With ``v_star = -beta`` from ``x2 < -beta`` (or ``+beta``
+        from ``x2 > beta``) it is the time to reach the sliding line, the paper's Remark 2
+        (whose printed formula for ``x2 < -beta`` has a wrong denominator). Computed by the
+        core (``Axis::time_to_speed``).
+
+        Returns
+        -------
+        float
+            ``0`` when ``x2 == v_star``; NaN or ``inf`` when ``v_star`` is not between ``x2``
+            and ``c`` (the velocity never gets there).
+
+        Raises
+        ------
+        TypeError
+            ``x2`` or ``v_star`` is not a real number.
+        ValueError
+            ``x2`` or ``v_star`` is not finite.
+
+        Examples
+        --------
+        >>> round(Axis(2.0, 5.0, 1.0).time_to_speed(3.0, 1.0), 6)
+        0.225993
+        """
+        return _core.time_to_speed(self.params, real("x2", x2), real("v_star", v_star))

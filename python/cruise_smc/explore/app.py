@@ -654,8 +654,8 @@ class Explorer:
     # -- interaction ------------------------------------------------------------------------
     def add_start(self, x1: float, x2: float) -> model.Run | None:
         """Run from ``(x1, x2)``, keep it and select it (``None`` while the parameters are
-        invalid)."""
-        if self.params.theorem5() or self.params.check_view():
+        invalid or the controls show a problem instead of the plots)."""
+        if not self.plots.visible or self.params.theorem5() or self.params.check_view():
             return None
         self.starts.append((float(x1), float(x2)))
         self.runs.append(model.run(self.params, self.starts[-1]))
@@ -694,7 +694,7 @@ class Explorer:
             self._send(f"events_{self.selected + 1}.csv", model.events_csv(r), "text/csv")
 
     def _export_toml(self) -> None:
-        if self.params.theorem5() is None:
+        if self.plots.visible and self.params.theorem5() is None:
             self._send("sweep.toml", model.sweep_toml(self.params), "application/toml")
 
 

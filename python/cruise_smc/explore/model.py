@@ -88,25 +88,19 @@ class Params:
         disturbance: float = 0.0,
         **others: Any,
     ) -> Params:
-        """The parameters of ``J x'' = -b^ x' + tau + tau_d`` (as :meth:`Axis.from_physical`:
-        kg m², N m s/rad, N m, rad/s, N m); ``others`` are the remaining fields.
+        """The parameters of ``J x'' = -b^ x' + tau + tau_d`` (kg m², N m s/rad, N m, rad/s,
+        N m), converted by :meth:`Axis.from_physical`; ``others`` are the remaining fields.
 
         Raises
         ------
         ValueError
-            ``inertia`` is not a positive finite number (the other values are checked by
-            :meth:`theorem5`, so that the explorer can show what is wrong).
+            The values break a rule of :meth:`Axis.from_physical`; the message names the
+            physical parameter (``inertia``, ``damping``, ``torque``, ...).
         """
-        if not (math.isfinite(inertia) and inertia > 0):
-            raise ValueError(f"the inertia must be > 0 kg m², got {inertia!r}")
-        return cls(
-            b=damping / inertia,
-            alpha=torque / inertia,
-            beta=cruise_speed,
-            d=disturbance / inertia,
-            inertia=inertia,
-            **others,
-        )
+        b, alpha, beta, d = Axis.from_physical(
+            inertia, damping, torque, cruise_speed, disturbance
+        ).params
+        return cls(b=b, alpha=alpha, beta=beta, d=d, inertia=float(inertia), **others)
 
     def physical(self) -> dict[str, float]:
         """``inertia, damping, torque, cruise_speed, disturbance`` in kg m², N m s/rad, N m,

@@ -79,7 +79,7 @@ from .example8 import (
     robot_axis_outcomes,
     step_example8,
 )
-from .example9 import step_example9, time_to_speed
+from .example9 import step_example9
 from .example10 import ULTIMATE_HORIZON, sampled_law, step_example10
 from .example11_digital import step_example11_digital
 from .phase_plane import FIG8_STARTS, step_phase_plane
@@ -134,7 +134,6 @@ __all__ = [
     "step_phase_plane",
     "step_tracking",
     "switch_growth_rate",
-    "time_to_speed",
     "torsional_axis",
 ]
 

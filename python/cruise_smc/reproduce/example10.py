@@ -23,7 +23,6 @@ from .base import (
     fmt,
     torsional_axis,
 )
-from .example9 import time_to_speed
 from .phase_plane import FIG8_STARTS
 
 if TYPE_CHECKING:
@@ -267,7 +266,7 @@ def step_example10(settings: Settings) -> StepResult:
     cont = simulate(axis, x0, t_end)
     band = 0.1  # the metrics' default cruise band, a fraction of beta
     # The continuous run: exact sliding (zero cruise-speed error); its time to enter the band.
-    t_band = time_to_speed(axis, x0[1], -(1.0 - band) * axis.beta)
+    t_band = axis.time_to_speed(x0[1], -(1.0 - band) * axis.beta)
     sw = cont.t[cont.kind == "switch"]
     window_start = 0.5 * t_end
     cont_freq = float(np.count_nonzero(sw >= window_start)) / (t_end - window_start)

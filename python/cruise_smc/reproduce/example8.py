@@ -5,18 +5,14 @@ from __future__ import annotations
 import math
 import warnings
 from collections.abc import Sequence
-from typing import TYPE_CHECKING, Any, cast
+from typing import Any, cast
 
 import numpy as np
 
-from .. import _core, robot
+from .. import robot
 from ..axis import Axis
 from ..errors import Theorem5Warning
 from .base import Block, FigureRef, FloatArray, Settings, StepResult, Table, _pyplot, _save, fmt
-
-if TYPE_CHECKING:
-    pass
-
 
 # -- Example 8: the Cartesian robot (Figs. 4 and 5) -------------------------------------------
 #: The paper's printed cruise speeds of Example 8 (SPEC §5); the run uses their magnitudes.
@@ -87,7 +83,7 @@ def printed_sign_closed_form(
     line is attractive (``alpha > b |beta|``) and ``sgn(e1)`` never changes. So
     ``|e1(t)| = |xd| + (alpha/b) t* - |beta|/b + |beta| (t - t*)`` for ``t >= t*``."""
     speed = abs(beta_printed)
-    t_star = _core.time_to_speed((b, alpha, speed, 0.0), 0.0, speed)  # Axis::time_to_speed
+    t_star = Axis(b, alpha, speed).time_to_speed(0.0, speed)
     grow = alpha / b * t_star - speed / b + speed * (t_end - t_star)
     direction = math.copysign(1.0, -target)  # sgn(e1(0)) = sgn(0 - xd)
     return {
@@ -309,8 +305,8 @@ def _example8_blocks(
         f"(g^ = g) z's equivalent axis has alpha/rho = {fmt(far[2].alpha)} m/s² against "
         f"(b/rho) beta + |d| = {fmt(far[2].b * far[2].beta + abs(far[2].d))} m/s², and z ends "
         f"at {fmt(far_z)} m at t = {fmt(t_end)} s with status '{far_status}' (x and y, whose "
-        "equivalent axes keep Theorem 5, still arrive); before the check this run gave no "
-        "sign of it.",
+        "equivalent axes keep Theorem 5, still arrive): without the check, nothing in the "
+        "run's status would show it.",
         Table(
             (
                 "k1, k2, k3; g^",

@@ -2,13 +2,11 @@
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
-from .. import _core
 from .._figures import legend_outside
-from ..axis import Axis
 from ..trajectory import simulate
 from .base import (
     DAMPING,
@@ -25,20 +23,8 @@ from .base import (
     torsional_axis,
 )
 
-if TYPE_CHECKING:
-    pass
-
 
 # -- Example 9: the torsional plant (Fig. 7) ------------------------------------------------
-def time_to_speed(axis: Axis, x2: float, v_star: float) -> float:
-    """Closed-form time (s) for the velocity to go from ``x2`` to ``v_star`` under the constant
-    control that drives it there (SPEC §3): ``ln((x2 - c)/(v* - c))/b`` with the terminal
-    velocity ``c = (d - alpha s)/b``, ``s = +1`` when ``x2 > v*``. With ``v* = +-beta`` from
-    outside G it is Remark 2 of the paper (whose printed formula for ``x2 < -beta`` has a wrong
-    denominator). Computed by the core (``Axis::time_to_speed``)."""
-    return _core.time_to_speed(axis.params, x2, v_star)
-
-
 def step_example9(settings: Settings) -> StepResult:
     """Example 9: x(0) = (0.5, 1.5), t in [0, 5]; Fig. 7 (angle, control torque, V)."""
     plt = _pyplot()
@@ -73,7 +59,7 @@ def step_example9(settings: Settings) -> StepResult:
     fig7 = _save(fig, settings, "fig7_torsional.png")
 
     s = tr.summary()
-    t_g = time_to_speed(axis, x0[1], axis.beta)
+    t_g = axis.time_to_speed(x0[1], axis.beta)
     numbers: dict[str, Any] = {
         "b": axis.b,
         "alpha": axis.alpha,
@@ -84,7 +70,7 @@ def step_example9(settings: Settings) -> StepResult:
         "switches": s["n_switches"],
         "time_to_cruise": s["time_to_cruise"],
         # From (0.5, 1.5) (x1 > 0, sigma > 0) the state crosses G and slides on x2 = -beta.
-        "time_to_cruise_closed_form": time_to_speed(axis, x0[1], -axis.beta),
+        "time_to_cruise_closed_form": axis.time_to_speed(x0[1], -axis.beta),
         "time_to_g_remark2": t_g,
         "x2_at_time_to_g": float(tr.sample(t_g)[1]),
         "cruise_duration": s["cruise_duration"],
