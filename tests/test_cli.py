@@ -28,6 +28,7 @@ from cruise_smc.cli import base as cli_base
 from cruise_smc.cli import basin as cli_basin
 from cruise_smc.cli import build_parser, main
 from cruise_smc.cli import simulate as cli_simulate
+from cruise_smc.digital.sweep import _noise_seeds
 from cruise_smc.errors import Theorem5Warning
 from cruise_smc.montecarlo import Normal, Uniform, monte_carlo, relative
 from cruise_smc.reproduce import (
@@ -132,7 +133,7 @@ def test_report_names_the_engine_of_each_step(default_run: tuple[Path, str]) -> 
     md = (out / "report.md").read_text(encoding="utf-8")
     page = (out / "report.html").read_text(encoding="utf-8")
     header = md.splitlines()[2]
-    assert "exact event-driven engine;" not in header  # no longer claimed for every number
+    assert "exact event-driven engine;" not in header  # not claimed for every number
     assert header.endswith(
         f"Engines: {ENGINE_EXACT} for example9, phase_plane, basins, tracking; "
         f"{ENGINE_ROBOT} for example8; "
@@ -956,7 +957,7 @@ def test_sweep_digital(tmp_path: Path, suffix: str, capsys: pytest.CaptureFixtur
         coulomb=float(small["coulomb"][i]),
         counts_per_rev=16000,
         noise_std=1e-4,
-        seed=int(dg._noise_seeds(7, i, i + 1)[0]),
+        seed=int(_noise_seeds(7, i, i + 1)[0]),
     )
     assert tr.metrics(window=0.4).velocity_bound == small["velocity_bound"][i]
 
@@ -1198,7 +1199,7 @@ def test_output_path_rules(
 
 
 def test_huge_sizes_fail_upfront_without_traceback(tmp_path: Path) -> None:
-    """The reviewer's commands: one line naming --n, the bytes needed and the limit."""
+    """Sizes beyond the memory limit: one line naming --n, the bytes needed and the limit."""
     limit = cli_base.memory_limit()
     if limit is None:  # pragma: no cover - an OS without sysconf
         pytest.skip("this OS does not report its physical memory")

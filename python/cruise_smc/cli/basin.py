@@ -101,7 +101,7 @@ def run(ns: argparse.Namespace) -> int:
         if path is not None:
             check_output_file(option, path)
     if ns.png is not None:
-        from ..reproduce import _pyplot
+        from ..reproduce.base import _pyplot
 
         _pyplot()  # matplotlib missing: fail before the work
     check_memory(
@@ -163,7 +163,7 @@ def _basin_and_write(
         written.append(Path(ns.npz))
         print(f"labels written to {ns.npz}")
     if ns.png is not None:
-        from ..reproduce import _pyplot
+        from ..reproduce.base import _pyplot
 
         plt = _pyplot()
         fig, ax = plt.subplots(figsize=(7, 5))
