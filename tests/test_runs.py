@@ -221,7 +221,7 @@ def test_time_to_speed_and_thread_rule_come_from_the_core(torsional: cs.Axis) ->
     assert torsional.time_to_speed(1.5, -1.0) == pytest.approx(down, rel=1e-15)
     assert torsional.time_to_speed(0.7, 0.7) == 0.0
     assert math.isnan(torsional.time_to_speed(0.0, 2.0 * alpha / b))
-    with pytest.raises(ValueError, match="v_star must be finite"):
+    with pytest.raises(ValueError, match="v_star: must be finite"):
         torsional.time_to_speed(0.0, math.inf)
     with pytest.raises(TypeError, match="x2 must be a real number"):
         torsional.time_to_speed("1", 0.0)
