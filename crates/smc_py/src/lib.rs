@@ -1,6 +1,6 @@
 //! `cruise_smc._core`: converts between numpy/Python values and `smc_core`, releases the GIL
 //! around the engine, and maps `CoreError` to the exceptions of `cruise_smc.errors`
-//! ([`errors`]). It decides nothing.
+//! (`errors.rs`). It decides nothing.
 
 mod arrays;
 mod digital;
