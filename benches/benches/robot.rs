@@ -11,6 +11,7 @@ use smc_benches::{
     cartesian_mismatched, exact_example8, example8_axes, example8_references, mapped_axes, rest,
     robot_options,
 };
+use smc_core::cancel::NEVER;
 use smc_core::robot::{ClosedLoop, Kind, simulate};
 use std::hint::black_box;
 
@@ -38,7 +39,7 @@ fn robot_example8(c: &mut Criterion) {
             None,
         )
         .expect("valid closed loop");
-        let run = simulate(&lp, &q0, &dq0, &opts).expect("robot run");
+        let run = simulate(&lp, &q0, &dq0, &opts, &NEVER).expect("robot run");
         assert_eq!(run.status(), Kind::End, "{name}");
         let n = axis_events(&run);
         // The decoupled axes are the exact engine's (perfect nominal) or its mapped axes
@@ -52,7 +53,9 @@ fn robot_example8(c: &mut Criterion) {
         );
         g.throughput(Throughput::Elements(n as u64));
         g.bench_function(format!("{name}_rtol_1e-10"), |b| {
-            b.iter(|| simulate(&lp, black_box(&q0), black_box(&dq0), &opts).expect("robot run"));
+            b.iter(|| {
+                simulate(&lp, black_box(&q0), black_box(&dq0), &opts, &NEVER).expect("robot run")
+            });
         });
     }
     g.finish();
@@ -72,7 +75,9 @@ fn robot_vs_exact(c: &mut Criterion) {
     g.sample_size(20);
     g.throughput(Throughput::Elements(n as u64));
     g.bench_function("general_dop853_rtol_1e-10", |b| {
-        b.iter(|| simulate(&lp, black_box(&q0), black_box(&dq0), &opts).expect("robot run"));
+        b.iter(|| {
+            simulate(&lp, black_box(&q0), black_box(&dq0), &opts, &NEVER).expect("robot run")
+        });
     });
     g.bench_function("exact_3_axes", |b| {
         b.iter(|| exact_example8(black_box(&axes)));
@@ -92,7 +97,7 @@ fn robot_arm(c: &mut Criterion) {
     g.sample_size(20);
     for rtol in [1e-10, 1e-11] {
         let opts = arm_options(6.0, rtol);
-        let run = simulate(&lp, &q0, &dq0, &opts).expect("arm run");
+        let run = simulate(&lp, &q0, &dq0, &opts, &NEVER).expect("arm run");
         assert_eq!(run.status(), Kind::End);
         let n = axis_events(&run);
         eprintln!(
@@ -101,7 +106,9 @@ fn robot_arm(c: &mut Criterion) {
         );
         g.throughput(Throughput::Elements(n as u64));
         g.bench_function(format!("eps_0.1_rtol_{rtol:e}"), |b| {
-            b.iter(|| simulate(&lp, black_box(&q0), black_box(&dq0), &opts).expect("arm run"));
+            b.iter(|| {
+                simulate(&lp, black_box(&q0), black_box(&dq0), &opts, &NEVER).expect("arm run")
+            });
         });
     }
     g.finish();

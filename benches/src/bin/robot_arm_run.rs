@@ -5,6 +5,7 @@
 //! `valgrind --tool=callgrind target/release/robot_arm_run`.
 use nalgebra::DVector;
 use smc_benches::{arm, arm_axes, arm_options, arm_references};
+use smc_core::cancel::NEVER;
 use smc_core::robot::{ClosedLoop, simulate};
 
 fn main() {
@@ -15,6 +16,7 @@ fn main() {
         .nth(1)
         .map_or(6.0, |s| s.parse::<f64>().expect("t_end"));
     let opts = arm_options(t_end, 1e-10);
-    let run = simulate(&lp, &DVector::zeros(2), &DVector::zeros(2), &opts).expect("arm run");
+    let run =
+        simulate(&lp, &DVector::zeros(2), &DVector::zeros(2), &opts, &NEVER).expect("arm run");
     println!("steps {} events {}", run.steps, run.events.len());
 }

@@ -6,6 +6,7 @@
 //! (0.1823, 0.8076) s without events, where axis z slides): the same heap total, more steps.
 
 use smc_benches::{example8_axes, example8_references, rest};
+use smc_core::cancel::NEVER;
 use smc_core::robot::{ClosedLoop, RobotOptions, simulate};
 
 fn main() {
@@ -17,6 +18,6 @@ fn main() {
         .expect("valid closed loop");
     let opts =
         RobotOptions::new(t_end, 1e-10, 1e-20, 100_000, 2_000_000, vec![]).expect("valid options");
-    let run = simulate(&lp, &rest(3), &rest(3), &opts).expect("robot run");
+    let run = simulate(&lp, &rest(3), &rest(3), &opts, &NEVER).expect("robot run");
     println!("steps {} events {}", run.steps, run.events.len());
 }

@@ -3,6 +3,7 @@
 //! and the decoupled plant against the exact one-axis engine.
 
 use nalgebra::{DMatrix, DVector, Vector2};
+use smc_core::cancel::NEVER;
 use smc_core::robot::{AxisReference, ClosedLoop, Kind, Model, RobotOptions, simulate};
 use smc_core::{Axis, CoreError, Mode, Options, Trajectory};
 
@@ -15,16 +16,24 @@ impl Model for Coupled {
     fn dof(&self) -> usize {
         2
     }
-    fn inertia(&self, _q: &DVector<f64>) -> Result<DMatrix<f64>, CoreError> {
+    fn inertia_into(&self, _q: &DVector<f64>, out: &mut DMatrix<f64>) -> Result<(), CoreError> {
         let p = self.0;
         let det = 1.0 - p * p;
-        Ok(DMatrix::from_row_slice(2, 2, &[1.0, -p, -p, 1.0]) / det)
+        *out = DMatrix::from_row_slice(2, 2, &[1.0, -p, -p, 1.0]) / det;
+        Ok(())
     }
-    fn coriolis(&self, _q: &DVector<f64>, _dq: &DVector<f64>) -> Result<DMatrix<f64>, CoreError> {
-        Ok(DMatrix::zeros(2, 2))
+    fn coriolis_into(
+        &self,
+        _q: &DVector<f64>,
+        _dq: &DVector<f64>,
+        out: &mut DMatrix<f64>,
+    ) -> Result<(), CoreError> {
+        *out = DMatrix::zeros(2, 2);
+        Ok(())
     }
-    fn gravity(&self, _q: &DVector<f64>) -> Result<DVector<f64>, CoreError> {
-        Ok(DVector::zeros(2))
+    fn gravity_into(&self, _q: &DVector<f64>, out: &mut DVector<f64>) -> Result<(), CoreError> {
+        *out = DVector::zeros(2);
+        Ok(())
     }
 }
 
@@ -49,7 +58,7 @@ fn run_with(p: f64, t_end: f64, samples: Vec<f64>, max_events: u64) -> smc_core:
         .unwrap();
     let q0 = DVector::from_element(2, -1.0);
     let dq0 = DVector::from_element(2, V0);
-    simulate(&lp, &q0, &dq0, &o).unwrap()
+    simulate(&lp, &q0, &dq0, &o, &NEVER).unwrap()
 }
 
 /// From `e = (-1, 1.5)` on both axes (`sigma = 1 > 0`, `s = +1`) the velocities fall together,

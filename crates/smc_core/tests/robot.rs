@@ -2,12 +2,12 @@
 //! mismatch mapping, weak coupling on a two-link arm, bad input and exploding plants.
 
 use nalgebra::{DMatrix, DVector, Vector2};
-use smc_core::cancel::Cancel;
+use smc_core::cancel::{Cancel, NEVER};
 use smc_core::memory::Budget;
 use smc_core::robot::{
     AxisReference, CartesianRobot, ClosedLoop, EXAMPLE8_TARGETS, Kind, Model, PerAxis, Profile,
     RobotOptions, Run, Torsional, TwoLinkArm, check_memory, equivalent_axes, event_bytes,
-    example8_axes, sample_bytes, simulate, simulate_until, theorem5_violations,
+    example8_axes, sample_bytes, simulate, theorem5_violations,
 };
 use smc_core::{Axis, CoreError, EventKind, Mode, Options, Trajectory};
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -58,6 +58,7 @@ fn torsional_example9_reproduces_the_exact_engine() {
         &DVector::from_row_slice(&[0.5]),
         &DVector::from_row_slice(&[1.5]),
         &opts(5.0, 1e-12),
+        &NEVER,
     )
     .unwrap();
     assert_eq!(run.status(), Kind::End);
@@ -77,7 +78,7 @@ fn cartesian_example8_decoupled_matches_exact_engine_and_reaches_targets() {
     // integration error shifts all later event times (measured worst deviation: 1.3e-7 at
     // rtol 1e-11, 8.5e-9 at 1e-12, 1.3e-10 at 1e-13), hence rtol 1e-13 here.
     let o = RobotOptions::new(10.0, 1e-13, 1e-20, 100_000, 2_000_000, samples).unwrap();
-    let run = simulate(&lp, &DVector::zeros(3), &DVector::zeros(3), &o).unwrap();
+    let run = simulate(&lp, &DVector::zeros(3), &DVector::zeros(3), &o, &NEVER).unwrap();
     assert_eq!(run.status(), Kind::End);
     for i in 0..3 {
         let worst = compare_axis(&run, i, axes[i], Vector2::new(-xd[i], 0.0), 10.0);
@@ -122,6 +123,7 @@ fn cartesian_mismatch_maps_onto_scaled_axes() {
             &DVector::zeros(3),
             &DVector::zeros(3),
             &opts(8.0, 1e-12),
+            &NEVER,
         )
         .unwrap();
         assert_eq!(run.status(), Kind::End);
@@ -162,6 +164,7 @@ fn cartesian_mismatch_outside_theorem5_is_named_and_z_runs_away() {
         &DVector::zeros(3),
         &DVector::zeros(3),
         &opts(10.0, 1e-12),
+        &NEVER,
     )
     .unwrap();
     assert_eq!(run.status(), Kind::End);
@@ -201,6 +204,7 @@ fn constant_disturbance_force_is_an_axis_disturbance() {
         &DVector::from_row_slice(&[-1.0]),
         &DVector::from_row_slice(&[0.0]),
         &opts(4.0, 1e-12),
+        &NEVER,
     )
     .unwrap();
     let mapped = Axis::new(axis.b(), axis.alpha(), axis.beta(), force / j).unwrap();
@@ -235,7 +239,7 @@ fn arm_run_disturbed(eps: f64, rest_fraction: f64, d: Option<&PerAxis>) -> Run {
         .unwrap()
         .with_rest_fraction(rest_fraction)
         .unwrap();
-    simulate(&lp, &DVector::zeros(2), &DVector::zeros(2), &o).unwrap()
+    simulate(&lp, &DVector::zeros(2), &DVector::zeros(2), &o, &NEVER).unwrap()
 }
 
 /// One uninterrupted cruise per axis: exactly one `slide_start` and one `slide_end` on each
@@ -348,6 +352,7 @@ fn bad_input_is_rejected_with_names() {
         &DVector::zeros(2),
         &DVector::zeros(3),
         &opts(1.0, 1e-10),
+        &NEVER,
     )
     .unwrap_err();
     assert!(e.to_string().contains("q0"));
@@ -356,6 +361,7 @@ fn bad_input_is_rejected_with_names() {
         &DVector::from_row_slice(&[0.0, f64::NAN, 0.0]),
         &DVector::zeros(3),
         &opts(1.0, 1e-10),
+        &NEVER,
     )
     .unwrap_err();
     assert!(e.to_string().contains("q0: must be finite"));
@@ -371,6 +377,7 @@ fn bad_input_is_rejected_with_names() {
         &DVector::zeros(2),
         &DVector::zeros(2),
         &opts(1.0, 1e-10),
+        &NEVER,
     )
     .unwrap_err();
     assert!(e.to_string().contains("positive definite"), "{e}");
@@ -417,6 +424,7 @@ fn options_disturbance_and_references_are_checked() {
         &DVector::zeros(3),
         &DVector::zeros(3),
         &opts(1.0, 1e-10),
+        &NEVER,
     )
     .unwrap_err();
     assert!(
@@ -433,14 +441,22 @@ impl Model for Exploding {
     fn dof(&self) -> usize {
         1
     }
-    fn inertia(&self, _q: &DVector<f64>) -> Result<DMatrix<f64>, CoreError> {
-        Ok(DMatrix::identity(1, 1))
+    fn inertia_into(&self, _q: &DVector<f64>, out: &mut DMatrix<f64>) -> Result<(), CoreError> {
+        *out = DMatrix::identity(1, 1);
+        Ok(())
     }
-    fn coriolis(&self, _q: &DVector<f64>, _dq: &DVector<f64>) -> Result<DMatrix<f64>, CoreError> {
-        Ok(DMatrix::zeros(1, 1))
+    fn coriolis_into(
+        &self,
+        _q: &DVector<f64>,
+        _dq: &DVector<f64>,
+        out: &mut DMatrix<f64>,
+    ) -> Result<(), CoreError> {
+        *out = DMatrix::zeros(1, 1);
+        Ok(())
     }
-    fn gravity(&self, q: &DVector<f64>) -> Result<DVector<f64>, CoreError> {
-        Ok(q.map(|v| -100.0 * v * v * v))
+    fn gravity_into(&self, q: &DVector<f64>, out: &mut DVector<f64>) -> Result<(), CoreError> {
+        *out = q.map(|v| -100.0 * v * v * v);
+        Ok(())
     }
 }
 
@@ -455,6 +471,7 @@ fn exploding_plant_stops_with_a_status() {
         &DVector::from_row_slice(&[2.0]),
         &DVector::from_row_slice(&[0.0]),
         &opts(10.0, 1e-10),
+        &NEVER,
     )
     .unwrap();
     assert!(
@@ -477,6 +494,7 @@ fn max_events_guards_the_oscillation() {
         &DVector::from_row_slice(&[0.5]),
         &DVector::from_row_slice(&[1.5]),
         &o,
+        &NEVER,
     )
     .unwrap();
     assert_eq!(run.status(), Kind::MaxEvents);
@@ -487,6 +505,7 @@ fn max_events_guards_the_oscillation() {
         &DVector::from_row_slice(&[0.5]),
         &DVector::from_row_slice(&[1.5]),
         &steps,
+        &NEVER,
     )
     .unwrap();
     assert_eq!(run.status(), Kind::MaxSteps);
@@ -505,20 +524,25 @@ impl Model for CancelAt<'_> {
     fn dof(&self) -> usize {
         self.inner.dof()
     }
-    fn inertia(&self, q: &DVector<f64>) -> Result<DMatrix<f64>, CoreError> {
+    fn inertia_into(&self, q: &DVector<f64>, out: &mut DMatrix<f64>) -> Result<(), CoreError> {
         if self.calls.fetch_add(1, Ordering::Relaxed) + 1 == self.at {
             self.cancel.cancel();
         }
-        self.inner.inertia(q)
+        self.inner.inertia_into(q, out)
     }
-    fn coriolis(&self, q: &DVector<f64>, dq: &DVector<f64>) -> Result<DMatrix<f64>, CoreError> {
-        self.inner.coriolis(q, dq)
+    fn coriolis_into(
+        &self,
+        q: &DVector<f64>,
+        dq: &DVector<f64>,
+        out: &mut DMatrix<f64>,
+    ) -> Result<(), CoreError> {
+        self.inner.coriolis_into(q, dq, out)
     }
-    fn gravity(&self, q: &DVector<f64>) -> Result<DVector<f64>, CoreError> {
-        self.inner.gravity(q)
+    fn gravity_into(&self, q: &DVector<f64>, out: &mut DVector<f64>) -> Result<(), CoreError> {
+        self.inner.gravity_into(q, out)
     }
-    fn friction(&self, dq: &DVector<f64>) -> Result<DVector<f64>, CoreError> {
-        self.inner.friction(dq)
+    fn friction_into(&self, dq: &DVector<f64>, out: &mut DVector<f64>) -> Result<(), CoreError> {
+        self.inner.friction_into(dq, out)
     }
 }
 
@@ -535,10 +559,10 @@ fn a_cancelled_token_stops_the_run_with_the_events_so_far() {
     let dq0 = DVector::from_row_slice(&[1.5]);
     let o = RobotOptions::new(50.0, 1e-10, 1e-12, 100_000, 3_000, vec![1.0, 2.0, 8.0]).unwrap();
     let lp = ClosedLoop::new(&plant, &plant, vec![axis], targets(&[0.0]), None).unwrap();
-    let full = simulate(&lp, &q0, &dq0, &o).unwrap();
+    let full = simulate(&lp, &q0, &dq0, &o, &NEVER).unwrap();
     assert_eq!(full.status(), Kind::MaxSteps);
     let never = Cancel::new();
-    assert_eq!(simulate_until(&lp, &q0, &dq0, &o, &never).unwrap(), full);
+    assert_eq!(simulate(&lp, &q0, &dq0, &o, &never).unwrap(), full);
     assert!(full.steps > 1000, "{} steps", full.steps);
 
     let cancel = Cancel::new();
@@ -549,7 +573,7 @@ fn a_cancelled_token_stops_the_run_with_the_events_so_far() {
         cancel: &cancel,
     };
     let lp = ClosedLoop::new(&counting, &plant, vec![axis], targets(&[0.0]), None).unwrap();
-    let run = simulate_until(&lp, &q0, &dq0, &o, &cancel).unwrap();
+    let run = simulate(&lp, &q0, &dq0, &o, &cancel).unwrap();
     assert!(cancel.is_cancelled());
     assert_eq!(run.status(), Kind::Interrupted);
     assert_eq!(run.status().name(), "interrupted");
@@ -579,7 +603,7 @@ fn a_cancelled_token_stops_the_run_with_the_events_so_far() {
     assert_eq!(run.samples[..], full.samples[..run.samples.len()]);
 
     // Set before the start: only the start and the terminal event.
-    let run = simulate_until(&lp, &q0, &dq0, &o, &cancel).unwrap();
+    let run = simulate(&lp, &q0, &dq0, &o, &cancel).unwrap();
     assert_eq!(run.events.len(), 2);
     assert_eq!(run.status(), Kind::Interrupted);
 }
@@ -736,6 +760,7 @@ fn step_disturbance_restarts_the_exact_dynamics_at_the_jump() {
         &DVector::from_row_slice(&[x0[0]]),
         &DVector::from_row_slice(&[x0[1]]),
         &o,
+        &NEVER,
     )
     .unwrap();
     let at = &run.samples[0];
@@ -778,7 +803,7 @@ fn leaving_rest_follows_the_net_force() {
         let lp = ClosedLoop::new(&plant, &plant, vec![axis], targets(&[0.0]), Some(&dist)).unwrap();
         let samples: Vec<f64> = (0..=20).map(|k| 0.1 * f64::from(k)).collect();
         let o = RobotOptions::new(2.0, 1e-12, 1e-20, 1000, 1_000_000, samples).unwrap();
-        let run = simulate(&lp, &DVector::zeros(1), &DVector::zeros(1), &o).unwrap();
+        let run = simulate(&lp, &DVector::zeros(1), &DVector::zeros(1), &o, &NEVER).unwrap();
         assert_eq!(run.status(), Kind::End);
         let kinds: Vec<Kind> = run.events.iter().map(|e| e.kind).collect();
         assert_eq!(kinds, [Kind::Start, Kind::SlideExit, Kind::End], "{sign}");
@@ -843,7 +868,7 @@ fn steps_land_on_breakpoints_and_samples_reach_t_end() {
         let lp = ClosedLoop::new(&plant, &plant, vec![axis], targets(&[0.0]), Some(&dist)).unwrap();
         let samples: Vec<f64> = (0..=500).map(|k| t_end * f64::from(k) / 500.0).collect();
         let o = RobotOptions::new(t_end, 1e-12, 1e-20, 10_000, 1_000_000, samples).unwrap();
-        let run = simulate(&lp, &DVector::zeros(1), &DVector::zeros(1), &o).unwrap();
+        let run = simulate(&lp, &DVector::zeros(1), &DVector::zeros(1), &o, &NEVER).unwrap();
         if run.status() != Kind::End || run.samples.len() != 501 {
             failures.push((b, run.status(), run.samples.len()));
             continue;
@@ -862,7 +887,7 @@ fn steps_land_on_breakpoints_and_samples_reach_t_end() {
     for t_end in listed {
         let o =
             RobotOptions::new(t_end, 1e-12, 1e-20, 10_000, 1_000_000, vec![0.0, t_end]).unwrap();
-        let run = simulate(&lp, &DVector::zeros(1), &DVector::zeros(1), &o).unwrap();
+        let run = simulate(&lp, &DVector::zeros(1), &DVector::zeros(1), &o, &NEVER).unwrap();
         if run.status() != Kind::End || run.samples.len() != 2 {
             failures.push((t_end, run.status(), run.samples.len()));
             continue;
@@ -902,6 +927,7 @@ fn steps_ending_on_a_jump_use_the_force_before_it() {
             &DVector::from_row_slice(&[x0[0]]),
             &DVector::from_row_slice(&[x0[1]]),
             &o,
+            &NEVER,
         )
         .unwrap()
     };
@@ -934,30 +960,36 @@ impl Model for Fenced {
     fn dof(&self) -> usize {
         1
     }
-    fn inertia(&self, q: &DVector<f64>) -> Result<DMatrix<f64>, CoreError> {
-        self.plant.inertia(q)
+    fn inertia_into(&self, q: &DVector<f64>, out: &mut DMatrix<f64>) -> Result<(), CoreError> {
+        self.plant.inertia_into(q, out)
     }
-    fn coriolis(&self, q: &DVector<f64>, dq: &DVector<f64>) -> Result<DMatrix<f64>, CoreError> {
-        self.plant.coriolis(q, dq)
+    fn coriolis_into(
+        &self,
+        q: &DVector<f64>,
+        dq: &DVector<f64>,
+        out: &mut DMatrix<f64>,
+    ) -> Result<(), CoreError> {
+        self.plant.coriolis_into(q, dq, out)
     }
-    fn gravity(&self, q: &DVector<f64>) -> Result<DVector<f64>, CoreError> {
+    fn gravity_into(&self, q: &DVector<f64>, out: &mut DVector<f64>) -> Result<(), CoreError> {
         if q[0] > self.q_max {
             Err(CoreError::InvalidInput {
                 name: "q",
                 rule: format!("outside the model's range: {}", q[0]),
             })
         } else {
-            Ok(DVector::zeros(1))
+            *out = DVector::zeros(1);
+            Ok(())
         }
     }
-    fn friction(&self, dq: &DVector<f64>) -> Result<DVector<f64>, CoreError> {
+    fn friction_into(&self, dq: &DVector<f64>, out: &mut DVector<f64>) -> Result<(), CoreError> {
         if dq[0] < self.v_min {
             return Err(CoreError::InvalidInput {
                 name: "dq",
                 rule: format!("below the model's range: {}", dq[0]),
             });
         }
-        self.plant.friction(dq)
+        self.plant.friction_into(dq, out)
     }
 }
 
@@ -982,6 +1014,7 @@ fn model_errors_past_an_event_reject_the_step() {
         &DVector::from_row_slice(&[0.5]),
         &DVector::from_row_slice(&[1.5]),
         &opts(5.0, 1e-12),
+        &NEVER,
     )
     .unwrap();
     assert_eq!(run.status(), Kind::End);
@@ -1018,6 +1051,7 @@ fn model_errors_at_trial_stages_reject_the_step() {
             &DVector::from_row_slice(&[q0]),
             &DVector::from_row_slice(&[dq0]),
             &o,
+            &NEVER,
         )
     };
     let run = run_with(q_inf + 1e-9).unwrap();

@@ -4,6 +4,7 @@
 //! run, and their checks still apply at the first evaluation.
 
 use nalgebra::{DMatrix, DVector};
+use smc_core::cancel::NEVER;
 use smc_core::robot::{
     AxisReference, CartesianRobot, ClosedLoop, Model, RobotOptions, Run, example8_axes,
     example8_robot, simulate,
@@ -37,23 +38,28 @@ impl Model for Counted {
     fn dof(&self) -> usize {
         3
     }
-    fn inertia(&self, q: &DVector<f64>) -> Result<DMatrix<f64>, CoreError> {
+    fn inertia_into(&self, q: &DVector<f64>, out: &mut DMatrix<f64>) -> Result<(), CoreError> {
         self.inertia_calls.fetch_add(1, Ordering::Relaxed);
-        self.inner.inertia(q)
+        self.inner.inertia_into(q, out)
     }
-    fn coriolis(&self, q: &DVector<f64>, dq: &DVector<f64>) -> Result<DMatrix<f64>, CoreError> {
-        self.inner.coriolis(q, dq)
+    fn coriolis_into(
+        &self,
+        q: &DVector<f64>,
+        dq: &DVector<f64>,
+        out: &mut DMatrix<f64>,
+    ) -> Result<(), CoreError> {
+        self.inner.coriolis_into(q, dq, out)
     }
-    fn gravity(&self, q: &DVector<f64>) -> Result<DVector<f64>, CoreError> {
-        let mut g = self.inner.gravity(q)?;
+    fn gravity_into(&self, q: &DVector<f64>, out: &mut DVector<f64>) -> Result<(), CoreError> {
+        self.inner.gravity_into(q, out)?;
         if self.nan_gravity {
-            g[2] = f64::NAN;
+            out[2] = f64::NAN;
         }
-        Ok(g)
+        Ok(())
     }
-    fn friction(&self, dq: &DVector<f64>) -> Result<DVector<f64>, CoreError> {
+    fn friction_into(&self, dq: &DVector<f64>, out: &mut DVector<f64>) -> Result<(), CoreError> {
         self.friction_calls.fetch_add(1, Ordering::Relaxed);
-        self.inner.friction(dq)
+        self.inner.friction_into(dq, out)
     }
     fn constant_terms(&self) -> bool {
         self.constant
@@ -101,7 +107,7 @@ fn run(model: &Counted, declared_references: bool) -> Result<Run, CoreError> {
     )?;
     let samples: Vec<f64> = (0..=20).map(|k| 0.25 * f64::from(k)).collect();
     let opts = RobotOptions::new(5.0, 1e-10, 1e-20, 100_000, 2_000_000, samples)?;
-    simulate(&lp, &DVector::zeros(3), &DVector::zeros(3), &opts)
+    simulate(&lp, &DVector::zeros(3), &DVector::zeros(3), &opts, &NEVER)
 }
 
 /// Every event and sample of a run, bit for bit.

@@ -20,7 +20,7 @@
 
 use super::disturbance::Disturbance;
 use super::dof::{Dof, by_dof};
-use super::model::{Model, check_inertia_into, cholesky_solve, cholesky_solve_columns};
+use super::model::{Model, check_inertia_into, cholesky_solve, cholesky_solve_columns, same_model};
 use crate::axis::Axis;
 use crate::error::CoreError;
 use crate::tracking::Reference;
@@ -39,6 +39,8 @@ pub struct ClosedLoop<'a> {
     disturbance: Option<&'a dyn Disturbance>,
     /// Every reference is a constant ([`Reference::constant`]).
     constant_references: bool,
+    /// The nominal model is the plant ([`same_model`]: a perfect model, evaluated once).
+    nominal_is_plant: bool,
 }
 
 /// The closed loop at one instant, affine in the relay values: `q'' = a + G s`.
@@ -125,7 +127,9 @@ fn matrix_error(name: &'static str, m: &DMatrix<f64>, n: usize) -> Result<(), Co
 }
 
 impl<'a> ClosedLoop<'a> {
-    /// Validated closed loop.
+    /// Validated closed loop. A nominal model that is the plant ([`same_model`]: the same
+    /// object, or an equal built-in model) is a perfect model: the closed loop evaluates the
+    /// plant once per field evaluation and uses its outputs for both.
     ///
     /// # Errors
     /// [`CoreError::InvalidInput`] when the nominal model, the axes, the references or the
@@ -189,15 +193,8 @@ impl<'a> ClosedLoop<'a> {
             references,
             disturbance,
             constant_references,
+            nominal_is_plant: same_model(plant, nominal),
         })
-    }
-
-    /// `true` when the nominal model is the plant itself (the same object: a perfect model).
-    fn nominal_is_plant(&self) -> bool {
-        std::ptr::addr_eq(
-            std::ptr::from_ref::<dyn Model>(self.plant),
-            std::ptr::from_ref::<dyn Model>(self.nominal),
-        )
     }
 
     /// Number of degrees of freedom.
@@ -349,7 +346,7 @@ impl<'a> ClosedLoop<'a> {
 
     /// The plant's and the nominal model's outputs and the disturbance at `(t, q, q')` into
     /// `w`, checked (an inertia matrix equal to the last one checked keeps its checks and
-    /// factorization). Returns whether the nominal model is the plant itself: its outputs are
+    /// factorization). Returns whether the nominal model is the plant ([`same_model`]): its outputs are
     /// then the plant's (`w.m`, `w.c`, `w.g`, `w.f`; `w.mh`, ... are not written).
     fn evaluate_models(
         &self,
@@ -359,9 +356,9 @@ impl<'a> ClosedLoop<'a> {
         w: &mut FieldWork,
     ) -> Result<bool, CoreError> {
         let n = self.dof();
-        // The nominal model is the plant itself (a perfect model): its outputs are the
-        // plant's, already checked; the models are evaluated once.
-        let same = self.nominal_is_plant();
+        // The nominal model is the plant (a perfect model): its outputs are the plant's,
+        // already checked; the models are evaluated once.
+        let same = self.nominal_is_plant;
         // Constant `M`, `C`, `g` of both models (`Model::constant_terms`): evaluated and
         // checked at the first state of the run only.
         if !w.constant {

@@ -67,7 +67,7 @@ pub use control::{Affine, AxisReference, ClosedLoop, EquivalentWork, FieldWork};
 pub use disturbance::{Disturbance, PerAxis, Profile};
 pub use integrator::{
     DEFAULT_REST_FRACTION, Event as RobotEvent, Kind, Options as RobotOptions, Run, Sample,
-    simulate, simulate_until,
+    simulate,
 };
 pub use mismatch::{
     CARTESIAN_AXIS_NAMES, EXAMPLE8_ALPHA, EXAMPLE8_B, EXAMPLE8_BETA, EXAMPLE8_MASSES,
@@ -75,6 +75,7 @@ pub use mismatch::{
     example8_axes, example8_robot, theorem5_violations,
 };
 pub use model::{
-    CartesianRobot, Model, Torsional, TwoLinkArm, check_inertia, check_inertia_into, cholesky_solve,
+    Builtin, CartesianRobot, Model, Torsional, TwoLinkArm, check_inertia, check_inertia_into,
+    cholesky_solve, same_model,
 };
 pub use run::{Columns, ROBOT_MODES, Table, check_memory, event_bytes, sample_bytes};

@@ -7,74 +7,73 @@ use nalgebra::{DMatrix, DVector};
 
 /// A fully actuated n-DOF mechanism `M(q) q'' + C(q, q') q' + g(q) + f(q') = tau`.
 ///
-/// `M` must be symmetric positive definite at every evaluated state (checked by
+/// A model writes its terms in place (`*_into`, into the closed loop's storage, reused by every
+/// evaluation of a run); the allocating forms ([`Model::inertia`], ...) are provided on top of
+/// them. `M` must be symmetric positive definite at every evaluated state (checked by
 /// [`check_inertia`]); the methods are fallible so that user-defined models (e.g. Python
 /// callables) can report their own errors.
 pub trait Model: Send + Sync {
     /// Number of degrees of freedom `n`.
     fn dof(&self) -> usize;
-    /// Inertia matrix `M(q)`, (n, n).
+    /// Inertia matrix `M(q)`, (n, n), written into `out` (whatever shape `out` has: a model
+    /// may resize it; the caller checks the shape).
     ///
     /// # Errors
     /// Model-specific (a user callable that fails or returns the wrong shape).
-    fn inertia(&self, q: &DVector<f64>) -> Result<DMatrix<f64>, CoreError>;
-    /// Coriolis and centrifugal matrix `C(q, q')`, (n, n).
+    fn inertia_into(&self, q: &DVector<f64>, out: &mut DMatrix<f64>) -> Result<(), CoreError>;
+    /// Coriolis and centrifugal matrix `C(q, q')`, (n, n), written into `out` (as
+    /// [`Model::inertia_into`]).
     ///
     /// # Errors
     /// Model-specific.
-    fn coriolis(&self, q: &DVector<f64>, dq: &DVector<f64>) -> Result<DMatrix<f64>, CoreError>;
-    /// Gravity vector `g(q)`, (n,).
-    ///
-    /// # Errors
-    /// Model-specific.
-    fn gravity(&self, q: &DVector<f64>) -> Result<DVector<f64>, CoreError>;
-    /// Physical viscous friction force `f(q')`, (n,); zero unless the model has one.
-    ///
-    /// # Errors
-    /// Model-specific.
-    fn friction(&self, dq: &DVector<f64>) -> Result<DVector<f64>, CoreError> {
-        Ok(DVector::zeros(dq.len()))
-    }
-
-    /// [`Model::inertia`] written into `out` (the closed loop's storage, reused by every
-    /// evaluation of a run). The default calls [`Model::inertia`] and moves its result into
-    /// `out` (whatever its shape: the caller checks it); the built-in models override it to
-    /// write in place without allocating.
-    ///
-    /// # Errors
-    /// As [`Model::inertia`].
-    fn inertia_into(&self, q: &DVector<f64>, out: &mut DMatrix<f64>) -> Result<(), CoreError> {
-        *out = self.inertia(q)?;
-        Ok(())
-    }
-    /// [`Model::coriolis`] written into `out` (as [`Model::inertia_into`]).
-    ///
-    /// # Errors
-    /// As [`Model::coriolis`].
     fn coriolis_into(
         &self,
         q: &DVector<f64>,
         dq: &DVector<f64>,
         out: &mut DMatrix<f64>,
-    ) -> Result<(), CoreError> {
-        *out = self.coriolis(q, dq)?;
-        Ok(())
-    }
-    /// [`Model::gravity`] written into `out` (as [`Model::inertia_into`]).
+    ) -> Result<(), CoreError>;
+    /// Gravity vector `g(q)`, (n,), written into `out` (as [`Model::inertia_into`]).
     ///
     /// # Errors
-    /// As [`Model::gravity`].
-    fn gravity_into(&self, q: &DVector<f64>, out: &mut DVector<f64>) -> Result<(), CoreError> {
-        *out = self.gravity(q)?;
-        Ok(())
-    }
-    /// [`Model::friction`] written into `out` (as [`Model::inertia_into`]).
+    /// Model-specific.
+    fn gravity_into(&self, q: &DVector<f64>, out: &mut DVector<f64>) -> Result<(), CoreError>;
+    /// Physical viscous friction force `f(q')`, (n,), written into `out` (as
+    /// [`Model::inertia_into`]). The default writes zeros: no friction.
     ///
     /// # Errors
-    /// As [`Model::friction`].
+    /// Model-specific.
     fn friction_into(&self, dq: &DVector<f64>, out: &mut DVector<f64>) -> Result<(), CoreError> {
-        *out = self.friction(dq)?;
+        sized(out, dq.len()).fill(0.0);
         Ok(())
+    }
+
+    /// [`Model::inertia_into`] into a fresh `(n, n)` matrix.
+    ///
+    /// # Errors
+    /// As [`Model::inertia_into`].
+    fn inertia(&self, q: &DVector<f64>) -> Result<DMatrix<f64>, CoreError> {
+        new_matrix(self.dof(), |m| self.inertia_into(q, m))
+    }
+    /// [`Model::coriolis_into`] into a fresh `(n, n)` matrix.
+    ///
+    /// # Errors
+    /// As [`Model::coriolis_into`].
+    fn coriolis(&self, q: &DVector<f64>, dq: &DVector<f64>) -> Result<DMatrix<f64>, CoreError> {
+        new_matrix(self.dof(), |m| self.coriolis_into(q, dq, m))
+    }
+    /// [`Model::gravity_into`] into a fresh `(n,)` vector.
+    ///
+    /// # Errors
+    /// As [`Model::gravity_into`].
+    fn gravity(&self, q: &DVector<f64>) -> Result<DVector<f64>, CoreError> {
+        new_vector(self.dof(), |v| self.gravity_into(q, v))
+    }
+    /// [`Model::friction_into`] into a fresh vector of the length of `dq`.
+    ///
+    /// # Errors
+    /// As [`Model::friction_into`].
+    fn friction(&self, dq: &DVector<f64>) -> Result<DVector<f64>, CoreError> {
+        new_vector(dq.len(), |v| self.friction_into(dq, v))
     }
     /// `true` when `M`, `C` and `g` do not depend on the state: the same values at every
     /// `(q, q')` (the friction `f(q')` may). The closed loop then evaluates and checks them
@@ -88,10 +87,36 @@ pub trait Model: Send + Sync {
     fn constant_friction(&self) -> bool {
         false
     }
+    /// The built-in model this is, by value; `None` (the default) for any other model. Two
+    /// models with equal values are the same model ([`same_model`]).
+    fn builtin(&self) -> Option<Builtin> {
+        None
+    }
 }
 
-/// The allocating form of a built-in model's in-place method: a fresh `(n, n)` matrix written
-/// by `into` (so every formula is written once, in the `*_into` method).
+/// A built-in model by value, compared by the numbers its terms are computed from (equal
+/// values: equal outputs at every state); what [`same_model`] compares.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Builtin {
+    /// [`CartesianRobot`].
+    Cartesian(CartesianRobot),
+    /// [`TwoLinkArm`].
+    TwoLinkArm(TwoLinkArm),
+    /// [`Torsional`].
+    Torsional(Torsional),
+}
+
+/// `true` when `a` and `b` are the same model: the same object (one that is not zero-sized:
+/// distinct zero-sized values may share an address), or equal built-in models
+/// ([`Model::builtin`]: the same kind with equal numbers, so equal outputs at every state).
+/// A closed loop whose nominal model is the plant (a perfect model) evaluates it once.
+pub fn same_model(a: &dyn Model, b: &dyn Model) -> bool {
+    let same_object = std::mem::size_of_val(a) > 0
+        && std::ptr::addr_eq(std::ptr::from_ref(a), std::ptr::from_ref(b));
+    same_object || a.builtin().is_some_and(|x| b.builtin() == Some(x))
+}
+
+/// A fresh `(n, n)` matrix written by `into` (the allocating form of an in-place method).
 fn new_matrix(
     n: usize,
     into: impl FnOnce(&mut DMatrix<f64>) -> Result<(), CoreError>,
@@ -346,6 +371,9 @@ impl Model for CartesianRobot {
     fn dof(&self) -> usize {
         3
     }
+    fn builtin(&self) -> Option<Builtin> {
+        Some(Builtin::Cartesian(*self))
+    }
     /// `M = diag(m1 + m2 + m3, m2 + m3, m3)`, `C = 0`, `g = (0, 0, m3 g)`: constant.
     fn constant_terms(&self) -> bool {
         true
@@ -353,15 +381,6 @@ impl Model for CartesianRobot {
     /// No friction: `f = 0`.
     fn constant_friction(&self) -> bool {
         true
-    }
-    fn inertia(&self, q: &DVector<f64>) -> Result<DMatrix<f64>, CoreError> {
-        new_matrix(3, |m| self.inertia_into(q, m))
-    }
-    fn coriolis(&self, q: &DVector<f64>, dq: &DVector<f64>) -> Result<DMatrix<f64>, CoreError> {
-        new_matrix(3, |m| self.coriolis_into(q, dq, m))
-    }
-    fn gravity(&self, q: &DVector<f64>) -> Result<DVector<f64>, CoreError> {
-        new_vector(3, |v| self.gravity_into(q, v))
     }
     fn inertia_into(&self, _q: &DVector<f64>, out: &mut DMatrix<f64>) -> Result<(), CoreError> {
         let out = shaped(out, 3);
@@ -463,14 +482,8 @@ impl Model for TwoLinkArm {
     fn dof(&self) -> usize {
         2
     }
-    fn inertia(&self, q: &DVector<f64>) -> Result<DMatrix<f64>, CoreError> {
-        new_matrix(2, |m| self.inertia_into(q, m))
-    }
-    fn coriolis(&self, q: &DVector<f64>, dq: &DVector<f64>) -> Result<DMatrix<f64>, CoreError> {
-        new_matrix(2, |m| self.coriolis_into(q, dq, m))
-    }
-    fn gravity(&self, q: &DVector<f64>) -> Result<DVector<f64>, CoreError> {
-        new_vector(2, |v| self.gravity_into(q, v))
+    fn builtin(&self) -> Option<Builtin> {
+        Some(Builtin::TwoLinkArm(*self))
     }
     fn inertia_into(&self, q: &DVector<f64>, out: &mut DMatrix<f64>) -> Result<(), CoreError> {
         let c2 = q[1].cos();
@@ -546,21 +559,12 @@ impl Model for Torsional {
     fn dof(&self) -> usize {
         1
     }
+    fn builtin(&self) -> Option<Builtin> {
+        Some(Builtin::Torsional(*self))
+    }
     /// `M = J`, `C = 0`, `g = 0`: constant (the damping is the friction).
     fn constant_terms(&self) -> bool {
         true
-    }
-    fn inertia(&self, q: &DVector<f64>) -> Result<DMatrix<f64>, CoreError> {
-        new_matrix(1, |m| self.inertia_into(q, m))
-    }
-    fn coriolis(&self, q: &DVector<f64>, dq: &DVector<f64>) -> Result<DMatrix<f64>, CoreError> {
-        new_matrix(1, |m| self.coriolis_into(q, dq, m))
-    }
-    fn gravity(&self, q: &DVector<f64>) -> Result<DVector<f64>, CoreError> {
-        new_vector(1, |v| self.gravity_into(q, v))
-    }
-    fn friction(&self, dq: &DVector<f64>) -> Result<DVector<f64>, CoreError> {
-        Ok(dq * self.damping)
     }
     fn inertia_into(&self, _q: &DVector<f64>, out: &mut DMatrix<f64>) -> Result<(), CoreError> {
         shaped(out, 1)[(0, 0)] = self.inertia;
@@ -622,5 +626,74 @@ mod tests {
         assert!(msg(DMatrix::from_row_slice(2, 2, &[1.0, 2.0, 2.0, 1.0])).contains("[1.0, 2.0]"));
         assert!(CartesianRobot::new(1.0, -1.0, 1.0, 9.81).is_err());
         assert!(Torsional::new(0.0, 0.1).is_err());
+    }
+
+    /// A user model: the identity inertia, no other term (not zero-sized).
+    struct Unit(usize);
+
+    impl Model for Unit {
+        fn dof(&self) -> usize {
+            self.0
+        }
+        fn inertia_into(&self, _q: &DVector<f64>, out: &mut DMatrix<f64>) -> Result<(), CoreError> {
+            *out = DMatrix::identity(self.0, self.0);
+            Ok(())
+        }
+        fn coriolis_into(
+            &self,
+            _q: &DVector<f64>,
+            _dq: &DVector<f64>,
+            out: &mut DMatrix<f64>,
+        ) -> Result<(), CoreError> {
+            *out = DMatrix::zeros(self.0, self.0);
+            Ok(())
+        }
+        fn gravity_into(&self, _q: &DVector<f64>, out: &mut DVector<f64>) -> Result<(), CoreError> {
+            *out = DVector::zeros(self.0);
+            Ok(())
+        }
+    }
+
+    #[test]
+    fn same_model_is_the_same_object_or_an_equal_builtin_model() {
+        let robot = CartesianRobot::new(1.0, 2.0, 3.0, 9.81).unwrap();
+        let copy = CartesianRobot::new(1.0, 2.0, 3.0, 9.81).unwrap();
+        assert!(same_model(&robot, &copy));
+        assert!(!same_model(
+            &robot,
+            &CartesianRobot::new(1.0, 2.0, 3.5, 9.81).unwrap()
+        ));
+        let arm = TwoLinkArm::new([1.0, 0.8], 0.5, [0.25, 0.2], [0.02, 0.01], 9.81, 1.0).unwrap();
+        assert!(same_model(&arm, &arm.with_epsilon(1.0)));
+        assert!(!same_model(&arm, &arm.with_epsilon(0.0)));
+        let j = Torsional::new(1.0, 0.5).unwrap();
+        assert!(same_model(&j, &Torsional::new(1.0, 0.5).unwrap()));
+        assert!(!same_model(&j, &Torsional::new(1.0, 0.0).unwrap()));
+        assert!(!same_model(&robot, &j) && !same_model(&j, &arm));
+        // A user model is the same only as itself.
+        let (u, v) = (Unit(1), Unit(1));
+        assert!(same_model(&u, &u));
+        assert!(!same_model(&u, &v) && !same_model(&u, &j) && !same_model(&j, &u));
+    }
+
+    #[test]
+    fn the_allocating_forms_are_the_in_place_ones() {
+        let arm = TwoLinkArm::new([1.0, 0.8], 0.5, [0.25, 0.2], [0.02, 0.01], 9.81, 0.7).unwrap();
+        let q = DVector::from_row_slice(&[0.3, 0.7]);
+        let dq = DVector::from_row_slice(&[0.4, -1.1]);
+        let mut m = DMatrix::from_element(1, 3, 7.0);
+        arm.inertia_into(&q, &mut m).unwrap();
+        assert_eq!(arm.inertia(&q).unwrap(), m);
+        arm.coriolis_into(&q, &dq, &mut m).unwrap();
+        assert_eq!(arm.coriolis(&q, &dq).unwrap(), m);
+        let mut v = DVector::from_element(5, 7.0);
+        arm.gravity_into(&q, &mut v).unwrap();
+        assert_eq!(arm.gravity(&q).unwrap(), v);
+        let j = Torsional::new(2.0, 0.5).unwrap();
+        let w = DVector::from_row_slice(&[3.0]);
+        assert_eq!(j.friction(&w).unwrap(), DVector::from_row_slice(&[1.5]));
+        // The default friction: zeros of the length of `q'`.
+        assert_eq!(Unit(2).friction(&dq).unwrap(), DVector::zeros(2));
+        assert_eq!(Unit(2).inertia(&q).unwrap(), DMatrix::identity(2, 2));
     }
 }

@@ -477,6 +477,7 @@ impl Run {
 mod tests {
     use super::*;
     use crate::Axis;
+    use crate::cancel::NEVER;
     use crate::robot::{AxisReference, ClosedLoop, RobotOptions, Torsional, simulate};
 
     fn run() -> Run {
@@ -488,7 +489,7 @@ mod tests {
         let o = RobotOptions::new(5.0, 1e-10, 1e-12, 1000, 100_000, samples).unwrap();
         let q0 = DVector::from_row_slice(&[0.5]);
         let dq0 = DVector::from_row_slice(&[1.5]);
-        simulate(&lp, &q0, &dq0, &o).unwrap()
+        simulate(&lp, &q0, &dq0, &o, &NEVER).unwrap()
     }
 
     #[test]

@@ -63,8 +63,8 @@
 //! each axis has ~`exp(b t/3)` switches up to `t`), `max_steps`, `step_size_underflow`,
 //! `non_finite` (the state or the field stopped being finite: an exploding plant),
 //! `unresolved` (above), or
-//! `interrupted` (the cancellation token of [`simulate_until`], polled before every step,
-//! was set).
+//! `interrupted` (the cancellation token of [`simulate`], polled before every step, was
+//! set).
 
 mod accumulation;
 mod filippov;
@@ -74,7 +74,7 @@ mod step;
 mod stepper;
 
 use super::control::ClosedLoop;
-use crate::cancel::{Cancel, NEVER};
+use crate::cancel::Cancel;
 use crate::error::{CoreError, finite_input};
 use crate::mode::Mode;
 use nalgebra::DVector;
@@ -113,8 +113,7 @@ pub enum Kind {
     StepSizeUnderflow = 10,
     /// Terminal: the state or the vector field is not finite.
     NonFinite = 11,
-    /// Terminal: the cancellation token of [`simulate_until`] was set (polled before every
-    /// step).
+    /// Terminal: the cancellation token of [`simulate`] was set (polled before every step).
     Interrupted = 12,
     /// A geometric accumulation of switchings was detected (module docs): the axis is put
     /// on its limit set (its sliding line or its origin) at the accumulation point and the
@@ -354,6 +353,13 @@ impl Run {
 /// stages (FSAL, dense output, event functions at its end) evaluated at the left limit; the
 /// next step starts from the force after the jump.
 ///
+/// `cancel` is polled (one relaxed atomic load) before every step; once it is set the run
+/// stops at the current state (the end of the last accepted step, or its event) with status
+/// `interrupted`, the events and samples up to that time kept. A step takes one DOP853 step
+/// (12 evaluations of the field, plus at most a few rejected attempts) and its event search,
+/// so the run stops within one step of the token being set. A caller without an interrupt
+/// source passes [`crate::cancel::NEVER`].
+///
 /// # Errors
 /// `q0`/`dq0` of the wrong length or not finite, references not finite at `t = 0`, or a model
 /// error at an accepted state (an inertia that is not symmetric positive definite, a model
@@ -362,24 +368,6 @@ impl Run {
 /// underflows. An exploding or non-finite state is not an
 /// error: the run stops with status `non_finite` (or `step_size_underflow`).
 pub fn simulate(
-    lp: &ClosedLoop<'_>,
-    q0: &DVector<f64>,
-    dq0: &DVector<f64>,
-    options: &Options,
-) -> Result<Run, CoreError> {
-    simulate_until(lp, q0, dq0, options, &NEVER)
-}
-
-/// [`simulate`] that stops when `cancel` is set: the token is polled (one relaxed atomic
-/// load) before every step, and once it is set the run stops at the current state (the end
-/// of the last accepted step, or its event) with status `interrupted`; the events and
-/// samples up to that time are kept. A step takes one DOP853 step (12 evaluations of the
-/// field, plus at most a few rejected attempts) and its event search, so the run stops within
-/// one step of the token being set.
-///
-/// # Errors
-/// As [`simulate`].
-pub fn simulate_until(
     lp: &ClosedLoop<'_>,
     q0: &DVector<f64>,
     dq0: &DVector<f64>,
