@@ -438,17 +438,39 @@ def test_pickle_round_trip_keeps_every_array() -> None:
         assert not back.q.flags.writeable
 
 
+#: The arguments of ``_core.RobotRun``, in the order of its pickle.
+RUN_ARGS = (
+    "t",
+    "q",
+    "dq",
+    "tau",
+    "u",
+    "sigma",
+    "mode_code",
+    "event_t",
+    "event_axis",
+    "event_kind_code",
+    "event_q",
+    "event_dq",
+    "event_mode_code",
+    "steps",
+)
+
+
 def test_a_corrupted_payload_is_refused_by_the_core() -> None:
     tr = rb.example8(2.0, samples=5)
     cls, args = tr._run.__reduce__()
     assert cls is _core.RobotRun
-    good = list(args)
-    assert isinstance(cls(*good), _core.RobotRun)
+    # The pickle's arguments are the constructor's, by name; each can be passed by keyword.
+    good = dict(zip(RUN_ARGS, args, strict=True))
+    assert good["steps"] == tr.steps
+    rebuilt = cls(**good)
+    assert isinstance(rebuilt, _core.RobotRun) and repr(rebuilt) == repr(tr._run)
 
-    def corrupted(i: int, f: object) -> list[object]:
-        out = list(good)
-        a = np.array(out[i])
-        out[i] = f(a) if callable(f) else f
+    def corrupted(name: str, f: object) -> dict[str, object]:
+        out = dict(good)
+        a = np.array(out[name])
+        out[name] = f(a) if callable(f) else f
         return out
 
     def set_at(index: tuple[int, ...] | int, value: float) -> object:
@@ -460,30 +482,32 @@ def test_a_corrupted_payload_is_refused_by_the_core() -> None:
 
     k = len(tr.event_t)
     cases = [
-        (9, set_at(1, 99), "event_kind: kind code 99 is unknown"),
-        (9, set_at(k - 1, 1), "the last event is terminal"),
-        (8, set_at(1, 7), "event_axis: event 1"),
-        (7, set_at(2, -1.0), "event_t: times must be non-decreasing"),
-        (12, set_at((0, 0), 5), "event_mode: mode code 5 is not a robot mode"),
-        (6, set_at((0, 0), 200), "sample_mode: mode code 200"),
-        (0, set_at(4, 50.0), "sample_t: sample times lie in"),
-        (1, lambda a: a[:, :2].copy(), "sample_q: must have shape"),
-        (10, lambda a: a[:-1].copy(), "event_q: must have shape"),
+        ("event_kind_code", set_at(1, 99), "event_kind: kind code 99 is unknown"),
+        ("event_kind_code", set_at(k - 1, 1), "the last event is terminal"),
+        ("event_axis", set_at(1, 7), "event_axis: event 1"),
+        ("event_t", set_at(2, -1.0), "event_t: times must be non-decreasing"),
+        ("event_mode_code", set_at((0, 0), 5), "event_mode: mode code 5 is not a robot mode"),
+        ("mode_code", set_at((0, 0), 200), "sample_mode: mode code 200"),
+        ("t", set_at(4, 50.0), "sample_t: sample times lie in"),
+        ("q", lambda a: a[:, :2].copy(), "sample_q: must have shape"),
+        ("event_q", lambda a: a[:-1].copy(), "event_q: must have shape"),
     ]
-    for i, f, message in cases:
+    for name, f, message in cases:
         with pytest.raises(ValueError, match=message):
-            cls(*corrupted(i, f))
+            cls(**corrupted(name, f))
 
     # The same through pickle: a forged payload is refused when loaded.
+    forged = tuple(corrupted("event_kind_code", set_at(1, 99)).values())
+
     class Forged:
         def __reduce__(self) -> tuple[object, tuple[object, ...]]:
-            return (cls, tuple(corrupted(9, set_at(1, 99))))
+            return (cls, forged)
 
     blob = pickle.dumps(Forged())
     with pytest.raises(ValueError, match="kind code 99"):
         pickle.loads(blob)
     with pytest.raises(TypeError):
-        cls(*good[:-2], np.zeros((k, 3)), 0)  # event_mode_code of the wrong dtype
+        cls(**{**good, "event_mode_code": np.zeros((k, 3))})  # of the wrong dtype
 
 
 def test_mismatch_outside_theorem5_warns_names_the_axis_or_refuses() -> None:
@@ -563,19 +587,16 @@ def test_equivalent_axes_and_the_rule_come_from_the_core() -> None:
 
 
 def test_example8_constants_and_masses_are_the_cores() -> None:
-    masses, b, alpha, beta, targets, t_end = _core.robot_example8()
-    assert (
-        tuple(b),
-        tuple(alpha),
-        tuple(beta),
-    ) == (rb.EXAMPLE8_B, rb.EXAMPLE8_ALPHA, rb.EXAMPLE8_BETA)
-    assert rb.EXAMPLE8_TARGETS == tuple(targets) == (1.2, -0.5, -0.1)
+    ex8 = _core.robot_example8()
+    assert (ex8.b, ex8.alpha, ex8.beta) == (rb.EXAMPLE8_B, rb.EXAMPLE8_ALPHA, rb.EXAMPLE8_BETA)
+    assert rb.EXAMPLE8_TARGETS == ex8.targets == (1.2, -0.5, -0.1)
     robot = rb.CartesianRobot()
+    masses = (ex8.robot.m1, ex8.robot.m2, ex8.robot.m3, ex8.robot.g)
     assert (robot.m1, robot.m2, robot.m3, robot.g) == masses == (16.18, 14.562, 12.944, 9.81)
     assert all(isinstance(v, tuple) and len(v) == 3 for v in (rb.EXAMPLE8_B, rb.EXAMPLE8_BETA))
     m = rb.CartesianRobot(1.0, 2.0, 4.0, 10.0)
     np.testing.assert_array_equal(m.effective_masses, [7.0, 6.0, 4.0])
     assert m.weight == 40.0
     with pytest.raises(ValueError, match="m3"):
-        _ = rb.CartesianRobot(m3=0.0).effective_masses
-    assert rb.example8.__defaults__ == (t_end,)
+        rb.CartesianRobot(m3=0.0)  # refused when built, by the core
+    assert rb.example8.__defaults__ == (ex8.t_end,)

@@ -1,5 +1,6 @@
 """Private native module of cruise_smc (built from crates/smc_py). Not a public API."""
 
+from collections.abc import Callable
 from typing import Any, final
 
 import numpy as np
@@ -20,9 +21,15 @@ __all__ = [
     "GRADIENT_ROW",
     "MAX_THREADS",
     "SENSITIVITY_BYTES",
+    "CallableModel",
+    "CartesianRobotModel",
     "DigitalRun",
+    "EquivalentAxis",
     "ExactRun",
+    "Example8",
     "RobotRun",
+    "TorsionalModel",
+    "TwoLinkArmModel",
     "axis_from_physical",
     "basin_codes",
     "basin_names",
@@ -49,7 +56,6 @@ __all__ = [
     "memory_budget",
     "names",
     "physical_memory",
-    "robot_cartesian_masses",
     "robot_equivalent_axes",
     "robot_example8",
     "robot_names",
@@ -208,10 +214,126 @@ def basin_names() -> list[str]: ...
 
 # --- robot ---
 
-_ModelSpec = tuple[str, list[float], Any]
-_Masses = tuple[float, float, float, float]
 _Law = tuple[float, float, float, float]
+_Triple = tuple[float, float, float]
 _U8Array = npt.NDArray[np.uint8]
+
+@final
+class CartesianRobotModel:
+    def __new__(cls, m1: float, m2: float, m3: float, g: float) -> CartesianRobotModel: ...
+    @property
+    def m1(self) -> float: ...
+    @property
+    def m2(self) -> float: ...
+    @property
+    def m3(self) -> float: ...
+    @property
+    def g(self) -> float: ...
+    @property
+    def dof(self) -> int: ...
+    @property
+    def effective_masses(self) -> list[float]: ...
+    @property
+    def weight(self) -> float: ...
+    def __reduce__(self) -> tuple[type[CartesianRobotModel], tuple[float, ...]]: ...
+
+@final
+class TwoLinkArmModel:
+    def __new__(
+        cls,
+        m1: float,
+        m2: float,
+        l1: float,
+        lc1: float,
+        lc2: float,
+        i1: float,
+        i2: float,
+        g0: float,
+        epsilon: float,
+    ) -> TwoLinkArmModel: ...
+    @property
+    def m1(self) -> float: ...
+    @property
+    def m2(self) -> float: ...
+    @property
+    def l1(self) -> float: ...
+    @property
+    def lc1(self) -> float: ...
+    @property
+    def lc2(self) -> float: ...
+    @property
+    def i1(self) -> float: ...
+    @property
+    def i2(self) -> float: ...
+    @property
+    def g0(self) -> float: ...
+    @property
+    def epsilon(self) -> float: ...
+    @property
+    def dof(self) -> int: ...
+    def __reduce__(self) -> tuple[type[TwoLinkArmModel], tuple[float, ...]]: ...
+
+@final
+class TorsionalModel:
+    def __new__(cls, inertia: float, damping: float) -> TorsionalModel: ...
+    @property
+    def inertia(self) -> float: ...
+    @property
+    def damping(self) -> float: ...
+    @property
+    def dof(self) -> int: ...
+    def __reduce__(self) -> tuple[type[TorsionalModel], tuple[float, ...]]: ...
+
+@final
+class CallableModel:
+    def __new__(
+        cls,
+        inertia: Callable[..., Any],
+        coriolis: Callable[..., Any],
+        gravity: Callable[..., Any],
+        dof: int,
+    ) -> CallableModel: ...
+    @property
+    def inertia(self) -> Callable[..., Any]: ...
+    @property
+    def coriolis(self) -> Callable[..., Any]: ...
+    @property
+    def gravity(self) -> Callable[..., Any]: ...
+    @property
+    def dof(self) -> int: ...
+    def __reduce__(self) -> tuple[type[CallableModel], tuple[Any, ...]]: ...
+
+_RobotModel = CartesianRobotModel | TwoLinkArmModel | TorsionalModel | CallableModel
+
+@final
+class Example8:
+    @property
+    def robot(self) -> CartesianRobotModel: ...
+    @property
+    def b(self) -> _Triple: ...
+    @property
+    def alpha(self) -> _Triple: ...
+    @property
+    def beta(self) -> _Triple: ...
+    @property
+    def targets(self) -> _Triple: ...
+    @property
+    def t_end(self) -> float: ...
+
+@final
+class EquivalentAxis:
+    @property
+    def b(self) -> float: ...
+    @property
+    def alpha(self) -> float: ...
+    @property
+    def beta(self) -> float: ...
+    @property
+    def d(self) -> float: ...
+    @property
+    def rho(self) -> float: ...
+    @property
+    def margin(self) -> float: ...
 
 @final
 class RobotRun:
@@ -268,8 +390,8 @@ class RobotRun:
     def __reduce__(self) -> tuple[type[RobotRun], tuple[Any, ...]]: ...
 
 def robot_simulate(
-    plant: _ModelSpec,
-    nominal: _ModelSpec,
+    plant: _RobotModel,
+    nominal: _RobotModel,
     axes: list[tuple[float, float, float]],
     references: list[Any],
     disturbance: Any,
@@ -285,15 +407,12 @@ def robot_simulate(
     memory_budget: int | str | None = None,
 ) -> RobotRun: ...
 def robot_names() -> tuple[list[str], list[str]]: ...
-def robot_example8() -> tuple[
-    _Masses, list[float], list[float], list[float], list[float], float
-]: ...
-def robot_cartesian_masses(robot: _Masses) -> tuple[list[float], float]: ...
+def robot_example8() -> Example8: ...
 def robot_equivalent_axes(
-    truth: _Masses, nominal: _Masses, axes: list[_Law], force: list[float]
-) -> list[tuple[float, float, float, float, float, float]]: ...
+    truth: CartesianRobotModel, nominal: CartesianRobotModel, axes: list[_Law], force: list[float]
+) -> list[EquivalentAxis]: ...
 def robot_theorem5_violations(
-    truth: _Masses, nominal: _Masses, axes: list[_Law], force: list[float]
+    truth: CartesianRobotModel, nominal: CartesianRobotModel, axes: list[_Law], force: list[float]
 ) -> list[tuple[int, str]]: ...
 
 # --- digital ---

@@ -1,27 +1,26 @@
-//! Bindings of `smc_core::robot`: converts model descriptions, references, disturbances and
-//! numpy arrays, checks the run's worst-case memory against the budget (the core's rule), runs
-//! the n-DOF integrator under the guard ([`crate::guard`]: GIL released, Ctrl-C cancels the
-//! run, a panic becomes a `RuntimeError`) and returns the run as a [`RobotRun`] object holding
-//! the core's columns, whose arrays are made once, on first access, read-only. Python-defined
-//! models, references and disturbances re-acquire the GIL for each call from the guard's
-//! worker (the slower path). Example 8's constants, the Cartesian robot's effective masses,
-//! the mismatch mapping and its Theorem 5 rule are the core's, converted.
+//! Bindings of `smc_core::robot`: the model classes ([`models`]), and the run: converts
+//! references, disturbances and numpy arrays, checks the run's worst-case memory against the
+//! budget (the core's rule), runs the n-DOF integrator under the guard ([`crate::guard`]: GIL
+//! released, Ctrl-C cancels the run, a panic becomes a `RuntimeError`) and returns the run as
+//! a [`RobotRun`] object holding the core's columns, whose arrays are made once, on first
+//! access, read-only. Python-defined models, references and disturbances re-acquire the GIL
+//! for each call from the guard's worker (the slower path).
+
+mod models;
 
 use crate::arrays::{lazy, lazy_try};
-use nalgebra::{DMatrix, DVector};
+use crate::to_py;
+use models::{ModelArg, callback_error, vector_into};
+use nalgebra::DVector;
 use numpy::ndarray::Array2;
-use numpy::{
-    Element, IntoPyArray, PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2,
-};
-use pyo3::exceptions::PyValueError;
+use numpy::{Element, IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2};
+use pyo3::exceptions::PyRuntimeError;
 use pyo3::prelude::*;
 use pyo3::sync::PyOnceLock;
 use pyo3::types::PyTuple;
 use smc_core::robot::{
-    AxisReference, CartesianRobot, ClosedLoop, Columns, Disturbance, EXAMPLE8_ALPHA, EXAMPLE8_B,
-    EXAMPLE8_BETA, EXAMPLE8_MASSES, EXAMPLE8_T_END, EXAMPLE8_TARGETS, Kind, Model, PerAxis,
-    Profile, RobotOptions, Table, Torsional, TwoLinkArm, check_memory, equivalent_axes,
-    simulate_until, theorem5_violations,
+    AxisReference, ClosedLoop, Columns, Disturbance, Kind, PerAxis, Profile, RobotOptions, Table,
+    check_memory, simulate,
 };
 use smc_core::tracking::Reference;
 use smc_core::{Axis, CoreError, Mode};
@@ -29,94 +28,6 @@ use std::sync::{Arc, Mutex};
 
 use crate::guard::guard;
 use crate::{BudgetArg, budget};
-
-#[allow(clippy::needless_pass_by_value)] // used as `map_err(to_py)`
-fn to_py(err: CoreError) -> PyErr {
-    PyValueError::new_err(err.to_string())
-}
-
-/// A Python exception raised inside a callback, as a core error naming the callback.
-fn callback_error(name: &'static str, err: &PyErr) -> CoreError {
-    CoreError::InvalidInput {
-        name,
-        rule: format!("the Python callable raised {err}"),
-    }
-}
-
-fn input(name: &'static str, rule: &str) -> CoreError {
-    CoreError::InvalidInput {
-        name,
-        rule: rule.to_string(),
-    }
-}
-
-/// A model given by Python callables `inertia(q)`, `coriolis(q, dq)`, `gravity(q)` returning
-/// float64 arrays (the Python wrapper converts and reshapes).
-struct PyModel {
-    dof: usize,
-    inertia: Py<PyAny>,
-    coriolis: Py<PyAny>,
-    gravity: Py<PyAny>,
-}
-
-fn matrix(name: &'static str, obj: &Bound<'_, PyAny>) -> Result<DMatrix<f64>, CoreError> {
-    let arr = obj
-        .cast::<PyArray2<f64>>()
-        .map_err(|_| input(name, "must return a 2-D float64 array"))?
-        .readonly();
-    let a = arr.as_array();
-    let (r, c) = a.dim();
-    Ok(DMatrix::from_fn(r, c, |i, j| a[[i, j]]))
-}
-
-fn vector(name: &'static str, obj: &Bound<'_, PyAny>) -> Result<DVector<f64>, CoreError> {
-    let arr = obj
-        .cast::<PyArray1<f64>>()
-        .map_err(|_| input(name, "must return a 1-D float64 array"))?
-        .readonly();
-    Ok(DVector::from_iterator(
-        arr.len().unwrap_or(0),
-        arr.as_array().iter().copied(),
-    ))
-}
-
-impl PyModel {
-    fn call(
-        name: &'static str,
-        f: &Py<PyAny>,
-        args: &[&DVector<f64>],
-    ) -> Result<Py<PyAny>, CoreError> {
-        Python::attach(|py| {
-            let arrays: Vec<Bound<'_, PyArray1<f64>>> = args
-                .iter()
-                .map(|v| PyArray1::from_slice(py, v.as_slice()))
-                .collect();
-            let tuple = PyTuple::new(py, arrays).map_err(|e| callback_error(name, &e))?;
-            f.bind(py)
-                .call1(tuple)
-                .map(Bound::unbind)
-                .map_err(|e| callback_error(name, &e))
-        })
-    }
-}
-
-impl Model for PyModel {
-    fn dof(&self) -> usize {
-        self.dof
-    }
-    fn inertia(&self, q: &DVector<f64>) -> Result<DMatrix<f64>, CoreError> {
-        let r = Self::call("inertia", &self.inertia, &[q])?;
-        Python::attach(|py| matrix("inertia", r.bind(py)))
-    }
-    fn coriolis(&self, q: &DVector<f64>, dq: &DVector<f64>) -> Result<DMatrix<f64>, CoreError> {
-        let r = Self::call("coriolis", &self.coriolis, &[q, dq])?;
-        Python::attach(|py| matrix("coriolis", r.bind(py)))
-    }
-    fn gravity(&self, q: &DVector<f64>) -> Result<DVector<f64>, CoreError> {
-        let r = Self::call("gravity", &self.gravity, &[q])?;
-        Python::attach(|py| vector("gravity", r.bind(py)))
-    }
-}
 
 /// The first exception raised by a reference callable, with its axis.
 type FirstError = Arc<Mutex<Option<(usize, PyErr)>>>;
@@ -183,76 +94,23 @@ struct PyDisturbance {
 
 impl Disturbance for PyDisturbance {
     fn force(&self, t: f64) -> Result<DVector<f64>, CoreError> {
+        let mut out = DVector::zeros(0);
+        self.force_into(t, &mut out)?;
+        Ok(out)
+    }
+    fn force_into(&self, t: f64, out: &mut DVector<f64>) -> Result<(), CoreError> {
         Python::attach(|py| {
             let r = self
                 .f
                 .bind(py)
                 .call1((t,))
                 .map_err(|e| callback_error("disturbance", &e))?;
-            vector("disturbance", &r)
+            vector_into("disturbance", &r, out)
         })
     }
     fn breakpoints(&self) -> Vec<f64> {
         self.breakpoints.clone()
     }
-}
-
-/// `(kind, params, callables)`: kind `"cartesian"` (m1, m2, m3, g), `"two_link"` (m1, m2, l1,
-/// lc1, lc2, i1, i2, g0, epsilon), `"torsional"` (inertia, damping) or `"python"` with
-/// `callables = (inertia, coriolis, gravity, dof)`.
-type ModelSpec = (
-    String,
-    Vec<f64>,
-    Option<(Py<PyAny>, Py<PyAny>, Py<PyAny>, usize)>,
-);
-
-fn build_model(name: &'static str, spec: ModelSpec) -> PyResult<Box<dyn Model>> {
-    let (kind, p, callables) = spec;
-    let need = |k: usize| -> PyResult<()> {
-        if p.len() == k {
-            Ok(())
-        } else {
-            Err(PyValueError::new_err(format!(
-                "invalid input {name}: a {kind} model takes {k} parameters, got {}",
-                p.len()
-            )))
-        }
-    };
-    Ok(match kind.as_str() {
-        "cartesian" => {
-            need(4)?;
-            Box::new(CartesianRobot::new(p[0], p[1], p[2], p[3]).map_err(to_py)?)
-        }
-        "two_link" => {
-            need(9)?;
-            Box::new(
-                TwoLinkArm::new([p[0], p[1]], p[2], [p[3], p[4]], [p[5], p[6]], p[7], p[8])
-                    .map_err(to_py)?,
-            )
-        }
-        "torsional" => {
-            need(2)?;
-            Box::new(Torsional::new(p[0], p[1]).map_err(to_py)?)
-        }
-        "python" => {
-            let Some((inertia, coriolis, gravity, dof)) = callables else {
-                return Err(PyValueError::new_err(format!(
-                    "invalid input {name}: a python model needs its callables"
-                )));
-            };
-            Box::new(PyModel {
-                dof,
-                inertia,
-                coriolis,
-                gravity,
-            })
-        }
-        other => {
-            return Err(PyValueError::new_err(format!(
-                "invalid input {name}: unknown model kind {other:?}"
-            )));
-        }
-    })
 }
 
 /// Per-axis reference: a float target or a callable `f(t) -> (xd, xd', xd'')`.
@@ -271,13 +129,7 @@ enum DistSpec {
     Callable((Py<PyAny>, Vec<f64>)),
 }
 
-fn profile((kind, p): (String, Vec<f64>)) -> PyResult<Profile> {
-    let bad = || {
-        PyValueError::new_err(format!(
-            "invalid input disturbance: profile {kind:?} with {} parameters",
-            p.len()
-        ))
-    };
+fn profile((kind, p): (String, Vec<f64>)) -> Result<Profile, CoreError> {
     match (kind.as_str(), p.as_slice()) {
         ("constant", [v]) => Ok(Profile::Constant(*v)),
         ("step", [time, before, after]) => Ok(Profile::Step {
@@ -291,12 +143,17 @@ fn profile((kind, p): (String, Vec<f64>)) -> PyResult<Profile> {
             phase: *phase,
             offset: *offset,
         }),
-        _ => Err(bad()),
+        _ => Err(CoreError::InvalidInput {
+            name: "disturbance",
+            rule: format!("profile {kind:?} with {} parameters", p.len()),
+        }),
     }
 }
 
-/// Runs the n-DOF closed loop (see `smc_core::robot`); `axes` are `(b, alpha, beta)` per
-/// axis, `q0`, `dq0` absolute, `samples` the output times. Refuses (`ValueError`) a run whose
+/// Runs the n-DOF closed loop (see `smc_core::robot`) of the model objects `plant` and
+/// `nominal` (the core decides whether the nominal model is the plant, a perfect model:
+/// `smc_core::robot::same_model`); `axes` are `(b, alpha, beta)` per axis, `q0`, `dq0`
+/// absolute, `samples` the output times. Refuses (`ValueError`) a run whose
 /// worst-case memory exceeds the budget before it starts; raises `KeyboardInterrupt` on
 /// Ctrl-C (the partial run is dropped).
 #[pyfunction]
@@ -304,8 +161,8 @@ fn profile((kind, p): (String, Vec<f64>)) -> PyResult<Profile> {
 #[allow(clippy::too_many_arguments, clippy::needless_pass_by_value)]
 fn robot_simulate<'py>(
     py: Python<'py>,
-    plant: ModelSpec,
-    nominal: ModelSpec,
+    plant: ModelArg<'py>,
+    nominal: ModelArg<'py>,
     axes: Vec<(f64, f64, f64)>,
     references: Vec<RefSpec>,
     disturbance: Option<DistSpec>,
@@ -320,16 +177,6 @@ fn robot_simulate<'py>(
     rest_fraction: f64,
     memory_budget: Option<BudgetArg>,
 ) -> PyResult<RobotRun> {
-    // A built-in nominal model with the plant's kind and parameters is the plant itself (a
-    // perfect model): one object, so that the core evaluates it once per field evaluation.
-    let same =
-        plant.2.is_none() && nominal.2.is_none() && plant.0 == nominal.0 && plant.1 == nominal.1;
-    let plant = build_model("plant", plant)?;
-    let nominal = if same {
-        None
-    } else {
-        Some(build_model("nominal", nominal)?)
-    };
     let axes = axes
         .into_iter()
         .map(|(b, alpha, beta)| Axis::new(b, alpha, beta, 0.0))
@@ -339,8 +186,8 @@ fn robot_simulate<'py>(
     let references = build_references(references, &reference_error);
     let dist = build_disturbance(disturbance)?;
     let lp = ClosedLoop::new(
-        plant.as_ref(),
-        nominal.as_ref().map_or(plant.as_ref(), AsRef::as_ref),
+        plant.model(),
+        nominal.model(),
         axes,
         references,
         dist.as_deref(),
@@ -368,7 +215,7 @@ fn robot_simulate<'py>(
     // The run and its conversion to columns, without the GIL (Python callables re-acquire it
     // per call); Ctrl-C raises `KeyboardInterrupt` here.
     let result = guard(py, |cancel| {
-        simulate_until(&lp, &q0, &dq0, &opts, cancel).map(|run| run.to_columns())
+        simulate(&lp, &q0, &dq0, &opts, cancel).map(|run| run.to_columns())
     })?
     .or_raise()?;
     reference_raised(py, &reference_error)?;
@@ -397,7 +244,11 @@ fn build_disturbance(spec: Option<DistSpec>) -> PyResult<Option<Box<dyn Disturba
     Ok(match spec {
         None => None,
         Some(DistSpec::Profiles(p)) => Some(Box::new(
-            PerAxis::new(p.into_iter().map(profile).collect::<PyResult<_>>()?).map_err(to_py)?,
+            p.into_iter()
+                .map(profile)
+                .collect::<Result<_, _>>()
+                .and_then(PerAxis::new)
+                .map_err(to_py)?,
         )),
         Some(DistSpec::Callable((f, breakpoints))) => {
             Some(Box::new(PyDisturbance { f, breakpoints }))
@@ -410,9 +261,10 @@ fn build_disturbance(spec: Option<DistSpec>) -> PyResult<Option<Box<dyn Disturba
 fn reference_raised(py: Python<'_>, error: &FirstError) -> PyResult<()> {
     let first = error.lock().ok().and_then(|mut e| e.take());
     if let Some((axis, err)) = first {
-        let e = PyValueError::new_err(format!(
-            "invalid input references: the Python callable of axis {axis} raised {err}"
-        ));
+        let e = to_py(CoreError::InvalidInput {
+            name: "references",
+            rule: format!("the Python callable of axis {axis} raised {err}"),
+        });
         e.set_cause(py, Some(err));
         return Err(e);
     }
@@ -451,7 +303,7 @@ fn table_array<'py, T: Element + Copy>(
 ) -> PyResult<Bound<'py, PyArray2<T>>> {
     let rows = table.data.len().checked_div(table.cols).unwrap_or(0);
     let a = Array2::from_shape_vec((rows, table.cols), table.data.clone())
-        .map_err(|e| PyValueError::new_err(e.to_string()))?
+        .map_err(|e| PyRuntimeError::new_err(format!("internal error: {e}")))?
         .into_pyarray(py);
     Ok(a)
 }
@@ -694,89 +546,6 @@ impl RobotRun {
     }
 }
 
-/// Example 8's constants: `((m1, m2, m3, g), b, alpha, |beta|, targets, t_end)`.
-#[pyfunction]
-#[allow(clippy::type_complexity)]
-fn robot_example8() -> (
-    (f64, f64, f64, f64),
-    [f64; 3],
-    [f64; 3],
-    [f64; 3],
-    [f64; 3],
-    f64,
-) {
-    (
-        EXAMPLE8_MASSES,
-        EXAMPLE8_B,
-        EXAMPLE8_ALPHA,
-        EXAMPLE8_BETA,
-        EXAMPLE8_TARGETS,
-        EXAMPLE8_T_END,
-    )
-}
-
-fn cartesian((m1, m2, m3, g): (f64, f64, f64, f64)) -> PyResult<CartesianRobot> {
-    CartesianRobot::new(m1, m2, m3, g).map_err(to_py)
-}
-
-/// The Cartesian robot's effective masses `(m1 + m2 + m3, m2 + m3, m3)` (kg) and the gravity
-/// force on axis 3 `m3 g` (N), from the validated robot.
-#[pyfunction]
-fn robot_cartesian_masses(robot: (f64, f64, f64, f64)) -> PyResult<([f64; 3], f64)> {
-    let r = cartesian(robot)?;
-    Ok((r.effective_masses(), r.weight()))
-}
-
-fn laws(axes: Vec<(f64, f64, f64, f64)>) -> PyResult<Vec<Axis>> {
-    axes.into_iter()
-        .map(|(b, alpha, beta, d)| Axis::new(b, alpha, beta, d))
-        .collect::<Result<Vec<_>, _>>()
-        .map_err(to_py)
-}
-
-/// An equivalent axis as `(b, alpha, beta, d, rho, margin)`.
-type EquivalentTuple = (f64, f64, f64, f64, f64, f64);
-
-/// `smc_core::robot::equivalent_axes`: per axis `(b, alpha, beta, d, rho, margin)`.
-#[pyfunction]
-#[allow(clippy::needless_pass_by_value)]
-fn robot_equivalent_axes(
-    truth: (f64, f64, f64, f64),
-    nominal: (f64, f64, f64, f64),
-    axes: Vec<(f64, f64, f64, f64)>,
-    force: [f64; 3],
-) -> PyResult<Vec<EquivalentTuple>> {
-    let eq = equivalent_axes(
-        &cartesian(truth)?,
-        &cartesian(nominal)?,
-        &laws(axes)?,
-        force,
-    )
-    .map_err(to_py)?;
-    Ok(eq
-        .iter()
-        .map(|e| (e.b, e.alpha, e.beta, e.d, e.rho, e.margin()))
-        .collect())
-}
-
-/// `smc_core::robot::theorem5_violations`: `(axis, message)` per coordinate outside Theorem 5.
-#[pyfunction]
-fn robot_theorem5_violations(
-    truth: (f64, f64, f64, f64),
-    nominal: (f64, f64, f64, f64),
-    axes: Vec<(f64, f64, f64, f64)>,
-    force: [f64; 3],
-) -> PyResult<Vec<(usize, String)>> {
-    let bad = theorem5_violations(
-        &cartesian(truth)?,
-        &cartesian(nominal)?,
-        &laws(axes)?,
-        force,
-    )
-    .map_err(to_py)?;
-    Ok(bad.iter().map(|v| (v.axis, v.to_string())).collect())
-}
-
 /// Names of the robot event kinds and of the modes, indexed by their codes.
 #[pyfunction]
 fn robot_names() -> (Vec<&'static str>, Vec<&'static str>) {
@@ -786,14 +555,10 @@ fn robot_names() -> (Vec<&'static str>, Vec<&'static str>) {
     )
 }
 
-/// Registers the `robot_*` functions in `cruise_smc._core`.
+/// Registers the `robot_*` functions and the robot classes in `cruise_smc._core`.
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(robot_simulate, m)?)?;
     m.add_function(wrap_pyfunction!(robot_names, m)?)?;
-    m.add_function(wrap_pyfunction!(robot_example8, m)?)?;
-    m.add_function(wrap_pyfunction!(robot_cartesian_masses, m)?)?;
-    m.add_function(wrap_pyfunction!(robot_equivalent_axes, m)?)?;
-    m.add_function(wrap_pyfunction!(robot_theorem5_violations, m)?)?;
     m.add_class::<RobotRun>()?;
-    Ok(())
+    models::register(m)
 }

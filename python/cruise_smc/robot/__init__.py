@@ -39,7 +39,6 @@ every name, which keeps ``cruise_smc.robot`` as its module.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -56,14 +55,9 @@ MODE_NAMES = np.array(_MODE_NAMES)
 
 Triple = tuple[float, float, float]
 
-
-def _triple(v: Sequence[float]) -> Triple:
-    return (float(v[0]), float(v[1]), float(v[2]))
-
-
-_EX8_MASSES: tuple[float, ...]
-_EX8_T_END: float
-_EX8_MASSES, _EX8_B, _EX8_ALPHA, _EX8_BETA, _EX8_TARGETS, _EX8_T_END = _core.robot_example8()
+#: Example 8's constants (the core's ``smc_core::robot::EXAMPLE8_*``): ``robot`` (the masses
+#: ``m1``, ``m2``, ``m3`` and ``g``), ``b``, ``alpha``, ``beta``, ``targets`` and ``t_end``.
+_EX8: _core.Example8 = _core.robot_example8()
 
 __all__ = [
     "EXAMPLE8_ALPHA",
@@ -89,14 +83,14 @@ __all__ = [
 
 #: Example 8 of the paper (SPEC §5): the injected frictions ``b`` of the axes x, y, z, 1/s
 #: (the core's constants, ``smc_core::robot::EXAMPLE8_B``).
-EXAMPLE8_B: Triple = _triple(_EX8_B)
+EXAMPLE8_B: Triple = _EX8.b
 #: Example 8: the authorities ``alpha`` of the axes x, y, z, m/s² (the core's).
-EXAMPLE8_ALPHA: Triple = _triple(_EX8_ALPHA)
+EXAMPLE8_ALPHA: Triple = _EX8.alpha
 #: Example 8: the cruise speeds ``|beta|`` of the axes x, y, z, m/s (the core's; the paper
 #: prints ``(0.5, -0.3, -0.1)``, the signed cruise velocities; see :func:`example8`).
-EXAMPLE8_BETA: Triple = _triple(_EX8_BETA)
+EXAMPLE8_BETA: Triple = _EX8.beta
 #: Example 8: the targets of the axes x, y, z, m (from rest at 0; the core's).
-EXAMPLE8_TARGETS: Triple = _triple(_EX8_TARGETS)
+EXAMPLE8_TARGETS: Triple = _EX8.targets
 
 
 from .models import ArrayFunction as ArrayFunction
@@ -108,7 +102,6 @@ from .models import (
     TwoLinkArm,
 )
 from .models import Model as Model
-from .models import _ModelSpec as _ModelSpec
 from .plots import _figure_axes as _figure_axes
 from .plots import _labels as _labels
 from .plots import _pyplot as _pyplot

@@ -4,22 +4,24 @@ added to the torques."""
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 
 from .. import _core
 from .._validate import count, real, real_array
-from . import _EX8_MASSES, FloatArray
-
-if TYPE_CHECKING:
-    pass
+from . import _EX8, FloatArray
 
 
-_ModelSpec = tuple[str, list[float], Any]
+def _reduce(model: Any) -> tuple[Any, tuple[Any, ...]]:
+    """The pickle of a model: its class and its constructor arguments (the core's model is
+    rebuilt, and validated, on load)."""
+    args = tuple(getattr(model, f.name) for f in dataclasses.fields(model) if f.init)
+    return (type(model), args)
 
 
 @dataclass(frozen=True)
@@ -40,18 +42,24 @@ class CartesianRobot:
     TypeError
         A value is not a real number.
     ValueError
-        A value is not finite, or breaks its rule (raised by :func:`simulate`,
-        :attr:`effective_masses` and :attr:`weight`, from the core).
+        A value is not finite, or breaks its rule (checked when the robot is built, by the
+        core, with the parameter's name).
     """
 
-    m1: float = _EX8_MASSES[0]
-    m2: float = _EX8_MASSES[1]
-    m3: float = _EX8_MASSES[2]
-    g: float = _EX8_MASSES[3]
+    m1: float = _EX8.robot.m1
+    m2: float = _EX8.robot.m2
+    m3: float = _EX8.robot.m3
+    g: float = _EX8.robot.g
+    _model: _core.CartesianRobotModel = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         for name in ("m1", "m2", "m3", "g"):
             object.__setattr__(self, name, real(name, getattr(self, name)))
+        model = _core.CartesianRobotModel(m1=self.m1, m2=self.m2, m3=self.m3, g=self.g)
+        object.__setattr__(self, "_model", model)
+
+    def __reduce__(self) -> tuple[Any, tuple[Any, ...]]:
+        return _reduce(self)
 
     @property
     def dof(self) -> int:
@@ -60,20 +68,13 @@ class CartesianRobot:
 
     @property
     def effective_masses(self) -> FloatArray:
-        """``(m1 + m2 + m3, m2 + m3, m3)``, kg, shape (3,) (from the core; ``ValueError`` if a
-        parameter breaks its rule)."""
-        return np.array(_core.robot_cartesian_masses(self._params())[0])
+        """``(m1 + m2 + m3, m2 + m3, m3)``, kg, shape (3,) (from the core)."""
+        return np.array(self._model.effective_masses)
 
     @property
     def weight(self) -> float:
         """The gravity force on axis 3, ``m3 g``, N (from the core)."""
-        return _core.robot_cartesian_masses(self._params())[1]
-
-    def _params(self) -> tuple[float, float, float, float]:
-        return (self.m1, self.m2, self.m3, self.g)
-
-    def _spec(self) -> _ModelSpec:
-        return ("cartesian", [self.m1, self.m2, self.m3, self.g], None)
+        return self._model.weight
 
 
 @dataclass(frozen=True)
@@ -105,8 +106,8 @@ class TwoLinkArm:
     TypeError
         A value is not a real number.
     ValueError
-        A value is not finite, or breaks its rule (the rules are checked by :func:`simulate`,
-        from the core, with the parameter's name).
+        A value is not finite, or breaks its rule (checked when the arm is built, by the core,
+        with the parameter's name).
     """
 
     m1: float = 1.0
@@ -118,10 +119,26 @@ class TwoLinkArm:
     i2: float = 0.083
     g0: float = 0.0
     epsilon: float = 1.0
+    _model: _core.TwoLinkArmModel = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         for name in ("m1", "m2", "l1", "lc1", "lc2", "i1", "i2", "g0", "epsilon"):
             object.__setattr__(self, name, real(name, getattr(self, name)))
+        model = _core.TwoLinkArmModel(
+            m1=self.m1,
+            m2=self.m2,
+            l1=self.l1,
+            lc1=self.lc1,
+            lc2=self.lc2,
+            i1=self.i1,
+            i2=self.i2,
+            g0=self.g0,
+            epsilon=self.epsilon,
+        )
+        object.__setattr__(self, "_model", model)
+
+    def __reduce__(self) -> tuple[Any, tuple[Any, ...]]:
+        return _reduce(self)
 
     @property
     def dof(self) -> int:
@@ -130,13 +147,7 @@ class TwoLinkArm:
 
     def decoupled(self) -> TwoLinkArm:
         """The same arm with ``epsilon = 0``, a natural nominal model."""
-        return TwoLinkArm(
-            self.m1, self.m2, self.l1, self.lc1, self.lc2, self.i1, self.i2, self.g0, 0.0
-        )
-
-    def _spec(self) -> _ModelSpec:
-        p = [self.m1, self.m2, self.l1, self.lc1, self.lc2, self.i1, self.i2, self.g0]
-        return ("two_link", [*p, self.epsilon], None)
+        return dataclasses.replace(self, epsilon=0.0)
 
 
 @dataclass(frozen=True)
@@ -157,23 +168,27 @@ class TorsionalPlant:
     TypeError
         A value is not a real number.
     ValueError
-        A value is not finite, or breaks its rule (checked by :func:`simulate`, from the core).
+        A value is not finite, or breaks its rule (checked when the plant is built, by the
+        core, with the parameter's name).
     """
 
     inertia: float = 0.0206
     damping: float = 0.05
+    _model: _core.TorsionalModel = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         for name in ("inertia", "damping"):
             object.__setattr__(self, name, real(name, getattr(self, name)))
+        model = _core.TorsionalModel(inertia=self.inertia, damping=self.damping)
+        object.__setattr__(self, "_model", model)
+
+    def __reduce__(self) -> tuple[Any, tuple[Any, ...]]:
+        return _reduce(self)
 
     @property
     def dof(self) -> int:
         """Number of degrees of freedom (1)."""
         return 1
-
-    def _spec(self) -> _ModelSpec:
-        return ("torsional", [self.inertia, self.damping], None)
 
 
 ArrayFunction = Callable[..., npt.ArrayLike]
@@ -200,31 +215,41 @@ class PythonModel:
     TypeError
         A callable is not callable or ``dof`` is not an integer.
     ValueError
-        ``dof < 1``; at run time, a callable that raises or returns the wrong shape, or a
-        non-SPD inertia (from :func:`simulate`).
+        ``dof < 1`` (from the core); at run time, a callable that raises or returns the wrong
+        shape, or a non-SPD inertia (from :func:`simulate`).
     """
 
     inertia: ArrayFunction
     coriolis: ArrayFunction
     gravity: ArrayFunction
     dof: int
+    _model: _core.CallableModel = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         for name in ("inertia", "coriolis", "gravity"):
             if not callable(getattr(self, name)):
                 raise TypeError(f"PythonModel.{name} must be callable")
-        n = count("dof", self.dof)
-        if n < 1:
-            raise ValueError(f"dof must be >= 1, got {n}")
+        object.__setattr__(self, "dof", count("dof", self.dof))
+        model = _core.CallableModel(
+            inertia=_matrix(self.inertia),
+            coriolis=_matrix(self.coriolis),
+            gravity=_vector(self.gravity),
+            dof=self.dof,
+        )
+        object.__setattr__(self, "_model", model)
 
-    def _spec(self) -> _ModelSpec:
-        def mat(fn: ArrayFunction) -> Callable[..., FloatArray]:
-            return lambda *a: np.ascontiguousarray(fn(*a), dtype=np.float64)
+    def __reduce__(self) -> tuple[Any, tuple[Any, ...]]:
+        return _reduce(self)
 
-        def vec(fn: ArrayFunction) -> Callable[..., FloatArray]:
-            return lambda *a: np.ascontiguousarray(np.asarray(fn(*a), dtype=np.float64).reshape(-1))
 
-        return ("python", [], (mat(self.inertia), mat(self.coriolis), vec(self.gravity), self.dof))
+def _matrix(fn: ArrayFunction) -> Callable[..., FloatArray]:
+    """``fn`` returning a C-contiguous float64 array (what the core reads)."""
+    return lambda *a: np.ascontiguousarray(fn(*a), dtype=np.float64)
+
+
+def _vector(fn: ArrayFunction) -> Callable[..., FloatArray]:
+    """``fn`` returning a flat C-contiguous float64 array (what the core reads)."""
+    return lambda *a: np.ascontiguousarray(np.asarray(fn(*a), dtype=np.float64).reshape(-1))
 
 
 Model = CartesianRobot | TwoLinkArm | TorsionalPlant | PythonModel

@@ -16,7 +16,7 @@ from .. import memory as _memory
 from .._validate import count, real, real_array
 from ..axis import Axis
 from ..reference import Reference
-from . import _EX8_T_END, EXAMPLE8_TARGETS, KIND_NAMES, MODE_NAMES, FloatArray
+from . import _EX8, EXAMPLE8_TARGETS, KIND_NAMES, MODE_NAMES, FloatArray
 from .models import CartesianRobot, Disturbance, Model, PythonModel, TorsionalPlant, TwoLinkArm
 from .theorem5 import _check_theorem5, _example8_axes
 
@@ -471,27 +471,27 @@ def _simulate(
         raise TypeError(f"strict must be a bool, got {type(strict).__name__}")
     _check_theorem5(plant, nominal, axes, tg, disturbance, strict, stacklevel)
     run = _core.robot_simulate(
-        plant._spec(),
-        nominal._spec(),
-        [(a.b, a.alpha, a.beta) for a in axes],
-        refs,
-        None if disturbance is None else disturbance._spec(),
-        real_array("q0", q0, (None,)),
-        real_array("dq0", dq0, (None,)),
-        t_end_f,
-        real("rtol", rtol),
-        real("atol", atol),
-        count("max_events", max_events),
-        count("max_steps", max_steps),
-        np.ascontiguousarray(times, dtype=np.float64),
-        real("rest_fraction", rest_fraction),
+        plant=plant._model,
+        nominal=nominal._model,
+        axes=[(a.b, a.alpha, a.beta) for a in axes],
+        references=refs,
+        disturbance=None if disturbance is None else disturbance._spec(),
+        q0=real_array("q0", q0, (None,)),
+        dq0=real_array("dq0", dq0, (None,)),
+        t_end=t_end_f,
+        rtol=real("rtol", rtol),
+        atol=real("atol", atol),
+        max_events=count("max_events", max_events),
+        max_steps=count("max_steps", max_steps),
+        samples=np.ascontiguousarray(times, dtype=np.float64),
+        rest_fraction=real("rest_fraction", rest_fraction),
         memory_budget=_memory._arg(memory_budget),
     )
     return RobotTrajectory(run, axes, tg)
 
 
 def example8(
-    t_end: float = _EX8_T_END,
+    t_end: float = _EX8.t_end,
     *,
     robot: CartesianRobot | None = None,
     nominal: CartesianRobot | None = None,

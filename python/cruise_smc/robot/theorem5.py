@@ -84,8 +84,8 @@ def _mismatch_args(
             raise TypeError(f"axes[{i}] must be a cruise_smc.Axis, got {type(ax).__name__}")
     f = np.zeros(3) if force is None else real_array("force", force, (3,))
     return (
-        truth._params(),
-        nominal._params(),
+        truth._model,
+        nominal._model,
         [(a.b, a.alpha, a.beta, a.d) for a in laws],
         [float(v) for v in f],
     )
@@ -131,7 +131,10 @@ def equivalent_axes(
         finite or of another shape.
     """
     rows = _core.robot_equivalent_axes(*_mismatch_args(truth, nominal, axes, force))
-    x, y, z = (EquivalentAxis(*r) for r in rows)
+    x, y, z = (
+        EquivalentAxis(b=r.b, alpha=r.alpha, beta=r.beta, d=r.d, rho=r.rho, margin=r.margin)
+        for r in rows
+    )
     return x, y, z
 
 
