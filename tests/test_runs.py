@@ -1,6 +1,6 @@
 """Runs owned by the core: the exact Trajectory holds a core run, outcomes come from one rule.
 
-Issue 12: queries go to the held run (never rebuilt from arrays), arrays are made once and
+Queries go to the held run (never rebuilt from arrays), arrays are made once and
 read-only, runs pickle with validation on load, kinds and modes are one-byte codes from the
 core's table, outcomes are NaN when their event did not happen within the run, and the
 formulas (basin thresholds and curves, tracking composition, time to speed, thread rule)
@@ -60,8 +60,9 @@ def test_a_run_pickles_and_a_corrupted_one_is_refused(torsional: cs.Axis) -> Non
     assert back.n_switches == tr.n_switches and back.settle_time == tr.settle_time
     ts = np.linspace(0.0, float(tr.t[-1]), 101)
     assert np.array_equal(back.sample(ts), tr.sample(ts))
-    # The payload of the core run: (constructor, (params, t, e, kind, mode)).
-    ctor, (params, t, e, kind, mode) = tr._run.__reduce__()
+    # The payload of the core run: (its type, (params, t, e, kind, mode, sensitivity, tol)).
+    ctor, (params, t, e, kind, mode, sens, tol) = tr._run.__reduce__()
+    assert ctor is _core.ExactRun and sens is False and tol == 1e-3
     cases = {
         "times must be non-decreasing": (params, _set(t, 3, t[2] - 1e-3), e, kind, mode),
         "start must be at t = 0": (params, t + 1.0, e, kind, mode),
@@ -97,7 +98,7 @@ def test_a_run_pickles_and_a_corrupted_one_is_refused(torsional: cs.Axis) -> Non
             ctor(*args)
     with pytest.raises(ValueError, match="are not those of axis"):
         cs.Trajectory(cs.Axis(2.0, 5.0, 1.0), 0.0, tr._run)
-    with pytest.raises(ValueError, match="target must be finite"):
+    with pytest.raises(ValueError, match="target: must be finite"):
         cs.Trajectory(tr.axis, float("nan"), tr._run)
     with pytest.raises(TypeError, match="target must be a real number"):
         cs.Trajectory(tr.axis, "abc", tr._run)  # type: ignore[arg-type]
@@ -143,15 +144,13 @@ def test_queries_use_the_held_run_whatever_its_length(torsional: cs.Axis) -> Non
 
 
 def test_cruise_duration_is_nan_when_the_slide_did_not_end(torsional: cs.Axis) -> None:
-    # The issue's case: the slide toward target 10 would last ~9.4 s, the run ends at 2 s.
+    # The slide toward target 10 would last ~9.4 s; the run ends at 2 s.
     tr = cs.simulate(torsional, (0.5, 1.5), 2.0, target=10.0)
     s = tr.summary()
     assert s["t_final"] == 2.0 and 0.0 < s["time_to_cruise"] < 2.0
     assert math.isnan(s["cruise_duration"]) and math.isnan(s["arrival_time"])
     res = cs.run_batch(0.5, 1.5, torsional, target=10.0, t_end=2.0)
     assert math.isnan(float(res.cruise_duration)) and float(res.t_final) == 2.0
-    with pytest.warns(DeprecationWarning, match="cruise_duration"):
-        assert math.isnan(float(res.slide_duration))
     # Given the time, the slide ends and its duration is |e1|/beta at the slide start.
     done = cs.simulate(torsional, (0.5, 1.5), 20.0, target=10.0)
     k = int(np.flatnonzero(done.kind == "slide_start")[0])
@@ -212,12 +211,20 @@ def test_tracking_composition_is_the_core_s(torsional: cs.Axis) -> None:
 
 
 def test_time_to_speed_and_thread_rule_come_from_the_core(torsional: cs.Axis) -> None:
-    from cruise_smc.reproduce import time_to_speed
-
     b, alpha = torsional.b, torsional.alpha
     # Remark 2 (corrected): from x2 < -beta up to -beta, ln((alpha - b x2)/(alpha + b beta))/b.
     want = math.log((alpha + b * 3.0) / (alpha + b * 1.0)) / b
-    assert time_to_speed(torsional, -3.0, -1.0) == pytest.approx(want, rel=1e-15)
+    assert torsional.time_to_speed(-3.0, -1.0) == pytest.approx(want, rel=1e-15)
+    assert torsional.time_to_speed(-3.0, -1.0) == _core.time_to_speed(torsional.params, -3.0, -1.0)
+    # From above, under u = -alpha toward c = -alpha/b; there already; a speed past c never.
+    down = math.log((1.5 + alpha / b) / (-1.0 + alpha / b)) / b
+    assert torsional.time_to_speed(1.5, -1.0) == pytest.approx(down, rel=1e-15)
+    assert torsional.time_to_speed(0.7, 0.7) == 0.0
+    assert math.isnan(torsional.time_to_speed(0.0, 2.0 * alpha / b))
+    with pytest.raises(ValueError, match="v_star must be finite"):
+        torsional.time_to_speed(0.0, math.inf)
+    with pytest.raises(TypeError, match="x2 must be a real number"):
+        torsional.time_to_speed("1", 0.0)
     assert _core.MAX_THREADS == 256
     with pytest.raises(ValueError, match="threads: must be between 1 and 256"):
         cs.run_batch(0.0, 0.0, torsional, t_end=1.0, threads=-3)

@@ -21,12 +21,14 @@ __all__ = [
     "GRADIENT_ROW",
     "MAX_THREADS",
     "SENSITIVITY_BYTES",
+    "BatchOutcomes",
     "CallableModel",
     "CartesianRobotModel",
     "DigitalRun",
     "EquivalentAxis",
     "ExactRun",
     "Example8",
+    "Outcome",
     "RobotRun",
     "TorsionalModel",
     "TwoLinkArmModel",
@@ -83,6 +85,61 @@ def names() -> tuple[list[str], list[str]]: ...
 _Params = tuple[float, float, float, float]
 
 @final
+class Outcome:
+    @property
+    def basin(self) -> int: ...
+    @property
+    def time_to_cruise(self) -> float: ...
+    @property
+    def cruise_duration(self) -> float: ...
+    @property
+    def arrival_time(self) -> float: ...
+    @property
+    def settle_time(self) -> float: ...
+    @property
+    def n_switches(self) -> int: ...
+    @property
+    def t_final(self) -> float: ...
+    @property
+    def e1_final(self) -> float: ...
+    @property
+    def e2_final(self) -> float: ...
+    @property
+    def status(self) -> str: ...
+
+@final
+class BatchOutcomes:
+    def __len__(self) -> int: ...
+    @property
+    def basin(self) -> npt.NDArray[np.uint8]: ...
+    @property
+    def time_to_cruise(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def cruise_duration(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def arrival_time(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def settle_time(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def n_switches(self) -> npt.NDArray[np.uint64]: ...
+    @property
+    def t_final(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def x1_final(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def x2_final(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def status(self) -> npt.NDArray[np.uint8]: ...
+    @property
+    def gradients(self) -> npt.NDArray[np.float64] | None: ...
+    @property
+    def ran(self) -> tuple[tuple[int, int], ...]: ...
+    @property
+    def count(self) -> int: ...
+    @property
+    def interrupted(self) -> bool: ...
+
+@final
 class ExactRun:
     @staticmethod
     def simulate(
@@ -100,8 +157,8 @@ class ExactRun:
         memory_budget: int | str | None = None,
         sensitivity: bool = False,
     ) -> ExactRun: ...
-    @staticmethod
-    def from_arrays(
+    def __new__(
+        cls,
         params: _Params,
         t: npt.NDArray[np.float64],
         e: npt.NDArray[np.float64],
@@ -126,9 +183,7 @@ class ExactRun:
     def status(self) -> str: ...
     @property
     def nbytes(self) -> int: ...
-    def outcome(
-        self,
-    ) -> tuple[int, float, float, float, float, int, float, float, float, str]: ...
+    def outcome(self) -> Outcome: ...
     def states(
         self,
         times: npt.NDArray[np.float64],
@@ -180,15 +235,16 @@ def check_threads(threads: int) -> None: ...
 def run_batch(
     inputs: _Inputs,
     start: int,
-    outputs: tuple[npt.NDArray[Any], ...],
+    count: int,
+    *,
     t_end: float | None,
     settle_tol: float | None,
     stop_at_arrival: bool,
     max_events: int,
     flag_invalid: bool,
     threads: int | None,
-    gradients: npt.NDArray[np.float64] | None = None,
-) -> tuple[list[tuple[int, int]], bool]: ...
+    gradients: bool = False,
+) -> BatchOutcomes: ...
 def classify_analytic(
     inputs: _Inputs, flag_invalid: bool, threads: int | None
 ) -> npt.NDArray[np.uint8]: ...

@@ -7,6 +7,7 @@ from typing import Any
 
 from . import _core
 from ._validate import real
+from .errors import InvalidParameterError
 
 
 @dataclass(frozen=True)
@@ -33,8 +34,9 @@ class Axis:
     ------
     TypeError
         A parameter is not a real number.
-    ValueError
-        A parameter is not finite, or breaks one of the rules above; the message names it.
+    InvalidParameterError
+        (a ``ValueError``) A parameter is not finite, or breaks one of the rules above; its
+        ``name`` and ``rule`` say which and why.
 
     Examples
     --------
@@ -49,7 +51,7 @@ class Axis:
 
     def __post_init__(self) -> None:
         for name in ("b", "alpha", "beta", "d"):
-            object.__setattr__(self, name, real(name, getattr(self, name)))
+            object.__setattr__(self, name, real(name, getattr(self, name), InvalidParameterError))
         _core.check_axis(self.b, self.alpha, self.beta, self.d)
         object.__setattr__(self, "_params", (self.b, self.alpha, self.beta, self.d))
 
@@ -94,7 +96,7 @@ class Axis:
             "cruise_speed": cruise_speed,
             "disturbance": disturbance,
         }
-        vals = [real(k, v) for k, v in args.items()]
+        vals = [real(k, v, InvalidParameterError) for k, v in args.items()]
         b, alpha, beta, d = _core.axis_from_physical(*vals)
         return cls(b, alpha, beta, d)
 
@@ -152,9 +154,9 @@ class Axis:
 
         b, k = plant_gains(sys)
         vals = {
-            "torque": real("torque", torque),
-            "cruise_speed": real("cruise_speed", cruise_speed),
-            "disturbance": real("disturbance", disturbance),
+            "torque": real("torque", torque, InvalidParameterError),
+            "cruise_speed": real("cruise_speed", cruise_speed, InvalidParameterError),
+            "disturbance": real("disturbance", disturbance, InvalidParameterError),
         }
         return cls(b, k * vals["torque"], vals["cruise_speed"], k * vals["disturbance"])
 
@@ -163,3 +165,34 @@ class Axis:
         """``(b, alpha, beta, d)``."""
         params: tuple[float, float, float, float] = self.__dict__["_params"]
         return params
+
+    def time_to_speed(self, x2: Any, v_star: Any) -> float:
+        """Closed-form time (s) for the velocity to go from ``x2`` to ``v_star`` (rad/s or
+        m/s) under the constant control that drives it there (SPEC §3).
+
+        The control is ``u = -alpha`` (``s = +1``) when ``x2 > v_star``, ``u = +alpha``
+        otherwise, so the time is ``ln((x2 - c)/(v_star - c))/b`` with the terminal velocity
+        ``c = (d - alpha s)/b``. With ``v_star = -beta`` from ``x2 < -beta`` (or ``+beta``
+        from ``x2 > beta``) it is the time to reach the sliding line, the paper's Remark 2
+        (whose printed formula for ``x2 < -beta`` has a wrong denominator). Computed by the
+        core (``Axis::time_to_speed``).
+
+        Returns
+        -------
+        float
+            ``0`` when ``x2 == v_star``; NaN or ``inf`` when ``v_star`` is not between ``x2``
+            and ``c`` (the velocity never gets there).
+
+        Raises
+        ------
+        TypeError
+            ``x2`` or ``v_star`` is not a real number.
+        ValueError
+            ``x2`` or ``v_star`` is not finite.
+
+        Examples
+        --------
+        >>> round(Axis(2.0, 5.0, 1.0).time_to_speed(3.0, 1.0), 6)
+        0.225993
+        """
+        return _core.time_to_speed(self.params, real("x2", x2), real("v_star", v_star))

@@ -10,7 +10,6 @@ from __future__ import annotations
 import enum
 import functools
 import math
-import warnings
 from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
@@ -23,6 +22,7 @@ from ._tables import code_enum
 from ._validate import count, optional_real
 from ._validate import threads as threads_arg
 from .axis import Axis
+from .errors import InvalidInputError
 from .memory import MemoryBudget
 from .trajectory import DEFAULT_MAX_EVENTS
 
@@ -86,8 +86,7 @@ class BatchResult:
         :class:`~cruise_smc.Basin` code of the first landing, 255 if undecided.
     time_to_cruise, cruise_duration, arrival_time, settle_time : ndarray of float64
         Seconds; NaN where it did not happen within the run (no slide, a slide not ended,
-        not arrived, not settled). ``cruise_duration`` is the time spent sliding (the old
-        name ``slide_duration`` is a deprecated alias).
+        not arrived, not settled). ``cruise_duration`` is the time spent sliding.
     n_switches : ndarray of uint64
         Number of ``switch`` events.
     t_final : ndarray of float64
@@ -135,17 +134,6 @@ class BatchResult:
     def shape(self) -> tuple[int, ...]:
         """Broadcast shape of the inputs."""
         return self.basin.shape
-
-    @property
-    def slide_duration(self) -> FloatArray:
-        """Deprecated alias of :attr:`cruise_duration` (removed in the next release)."""
-        warnings.warn(
-            "BatchResult.slide_duration is deprecated and will be removed in the next "
-            "release; use cruise_duration",
-            DeprecationWarning,
-            stacklevel=2,
-        )
-        return self.cruise_duration
 
     @property
     def x_final(self) -> FloatArray:
@@ -226,7 +214,7 @@ def _broadcast_shape(arrays: dict[str, npt.NDArray[Any]]) -> tuple[int, ...]:
         big = dims - {1}
         if len(big) > 1:
             desc = ", ".join(f"{n} {a.shape}" for n, a in arrays.items() if a.size != 1)
-            raise ValueError(f"inputs do not broadcast together: {desc}")
+            raise InvalidInputError("inputs", f"do not broadcast together: {desc}")
         shape.append(big.pop() if big else (0 if 0 in dims else 1))
     return tuple(shape)
 
@@ -238,7 +226,8 @@ def _input_arrays(values: dict[str, Any]) -> dict[str, npt.NDArray[Any]]:
         try:
             a = np.asarray(values[name])
         except ValueError as exc:  # ragged nested sequences
-            raise ValueError(f"{name} must be a rectangular array of real numbers: {exc}") from exc
+            rule = f"must be a rectangular array of real numbers: {exc}"
+            raise InvalidInputError(name, rule) from exc
         if a.dtype == object or a.dtype.kind not in "iuf":
             raise TypeError(f"{name} must be an array of real numbers, got dtype {a.dtype}")
         arrays[name] = a
@@ -250,7 +239,7 @@ def _check_finite(name: str, a: npt.NDArray[np.float64], shape: tuple[int, ...])
     ok = np.isfinite(a)
     if not np.all(ok):
         bad = int(np.flatnonzero(~np.broadcast_to(ok, shape))[0])
-        raise ValueError(f"{name} must be finite: non-finite value at flat index {bad}")
+        raise InvalidInputError(name, f"must be finite: non-finite value at flat index {bad}")
 
 
 def prepare_inputs(
@@ -476,31 +465,36 @@ def _run_batch(
     )
     n = math.prod(shape)
     named = empty_outputs(n)
-    outs = list(named.values())
     grads = np.full(n * _GRAD_ROW, np.nan) if sensitivity else None
     # Exactly the samples the core reports as run; the others become NOT_RUN.
     done = np.zeros(n, dtype=bool)
     interrupted = False
     bar = _progress(n) if progress else None
+    inputs = tuple(flat)
     try:
         for start in range(0, n, chunk_size):
             stop = min(n, start + chunk_size)
-            ran, interrupted = _core.run_batch(
-                tuple(flat),
+            res = _core.run_batch(
+                inputs,
                 start,
-                tuple(o[start:stop] for o in outs),
-                t_end_f,
-                tol,
-                bool(stop_at_arrival),
-                n_max,
-                on_invalid == "flag",
-                n_threads,
-                None if grads is None else grads[start * _GRAD_ROW : stop * _GRAD_ROW],
+                stop - start,
+                t_end=t_end_f,
+                settle_tol=tol,
+                stop_at_arrival=bool(stop_at_arrival),
+                max_events=n_max,
+                flag_invalid=on_invalid == "flag",
+                threads=n_threads,
+                gradients=grads is not None,
             )
-            for lo, hi in ran:
+            for name, out in named.items():
+                out[start:stop] = getattr(res, name)
+            if grads is not None and res.gradients is not None:
+                grads[start * _GRAD_ROW : stop * _GRAD_ROW] = res.gradients
+            for lo, hi in res.ran:
                 done[start + lo : start + hi] = True
             if bar is not None:
-                bar.update(sum(hi - lo for lo, hi in ran))
+                bar.update(res.count)
+            interrupted = res.interrupted
             if interrupted:
                 if raise_on_interrupt:
                     raise KeyboardInterrupt
@@ -513,7 +507,7 @@ def _run_batch(
         if bar is not None:
             bar.close()
     mark_not_run(named, done)
-    shaped = {name: o.reshape(shape) for name, o in zip(OUTPUT_NAMES, outs, strict=True)}
+    shaped = {name: named[name].reshape(shape) for name in OUTPUT_NAMES}
     for arr in shaped.values():
         arr.setflags(write=False)
     gradients, flags = _split_gradients(grads, shape)

@@ -5,7 +5,6 @@ from __future__ import annotations
 import enum
 import functools
 import math
-import warnings
 from typing import TYPE_CHECKING, Any, Literal, overload
 
 import numpy as np
@@ -15,6 +14,7 @@ from . import _core
 from ._tables import code_enum
 from ._validate import count, optional_real, real, real_array
 from .axis import Axis
+from .errors import InvalidInputError
 from .memory import _arg as _memory_arg
 from .reference import Reference
 
@@ -81,25 +81,6 @@ def _readonly(a: npt.NDArray[Any]) -> npt.NDArray[Any]:
     return a
 
 
-def _deprecated(old: str, new: str) -> None:
-    warnings.warn(
-        f"{old} is deprecated and will be removed in the next release; use {new}",
-        DeprecationWarning,
-        stacklevel=3,
-    )
-
-
-class Summary(dict[str, Any]):
-    """The outcomes of a run as a dict; the old key ``"switches"`` still reads
-    ``"n_switches"`` (deprecated, with a ``DeprecationWarning``)."""
-
-    def __missing__(self, key: str) -> Any:
-        if key == "switches":
-            _deprecated('summary()["switches"]', 'summary()["n_switches"]')
-            return self["n_switches"]
-        raise KeyError(key)
-
-
 class Trajectory:
     """The exact events of one run, with exact dense evaluation between them.
 
@@ -141,7 +122,7 @@ class Trajectory:
     axis: Axis
     target: float | Reference
     _run: _core.ExactRun
-    _outcome: tuple[Any, ...] | None
+    _outcome: _core.Outcome | None
 
     def __init__(self, axis: Axis, target: float | Reference, run: _core.ExactRun) -> None:
         """Wraps a run of the core (use :func:`simulate` to make one)."""
@@ -152,8 +133,8 @@ class Trajectory:
         if not isinstance(run, _core.ExactRun):
             raise TypeError(f"run must be a cruise_smc._core.ExactRun, got {type(run).__name__}")
         if run.params != axis.params:
-            raise ValueError(
-                f"run: its parameters {run.params} are not those of axis {axis.params}"
+            raise InvalidInputError(
+                "run", f"its parameters {run.params} are not those of axis {axis.params}"
             )
         set_ = object.__setattr__
         set_(self, "axis", axis)
@@ -310,8 +291,8 @@ class Trajectory:
     # -- sensitivities (smc_core::sensitivity) ---------------------------------------------
     def _sens_run(self) -> _core.ExactRun:
         if not self._run.has_sensitivity:
-            raise ValueError(
-                "sensitivity: this run has no sensitivities; simulate it with sensitivity=True"
+            raise InvalidInputError(
+                "sensitivity", "this run has no sensitivities; simulate it with sensitivity=True"
             )
         return self._run
 
@@ -368,9 +349,10 @@ class Trajectory:
             sensitivities.
         """
         if isinstance(self.target, Reference):
-            raise ValueError(
-                "target: the derivative with respect to the target is defined for a constant "
-                "target only; with a Reference use sensitivity (the six parameters)"
+            raise InvalidInputError(
+                "target",
+                "the derivative with respect to the target is defined for a constant "
+                "target only; with a Reference use sensitivity (the six parameters)",
             )
         col = self.sensitivity[:, :, 0]
         out = -col
@@ -378,7 +360,7 @@ class Trajectory:
         return _readonly(out)
 
     # -- outcomes (computed once by the core: smc_core::outcome) ----------------------------
-    def _outcomes(self) -> tuple[Any, ...]:
+    def _outcomes(self) -> _core.Outcome:
         o = self._outcome
         if o is None:
             o = self._run.outcome()
@@ -388,57 +370,56 @@ class Trajectory:
     @property
     def n_switches(self) -> int:
         """Number of ``switch`` events (sign changes of u inside ``G``)."""
-        return int(self._outcomes()[5])
+        return int(self._outcomes().n_switches)
 
     @property
     def time_to_cruise(self) -> float:
         """Time of the first ``slide_start`` (s); 0 for a start on a sliding line; NaN if none."""
-        return float(self._outcomes()[1])
+        return float(self._outcomes().time_to_cruise)
 
     @property
     def cruise_duration(self) -> float:
         """Time spent sliding (s): ``|e1|/beta`` at the slide start, once the slide has ended
         within the run; NaN if the run did not slide or stopped while sliding."""
-        return float(self._outcomes()[2])
+        return float(self._outcomes().cruise_duration)
 
     @property
     def arrival_time(self) -> float:
         """First time in ``Sigma00 = {e1 = 0, |e2| <= beta}`` (s); NaN if not reached."""
-        return float(self._outcomes()[3])
+        return float(self._outcomes().arrival_time)
 
     @property
     def settle_time(self) -> float:
         """The certified settling instant (s, status ``settled``); NaN otherwise."""
-        return float(self._outcomes()[4])
+        return float(self._outcomes().settle_time)
 
     @property
     def basin(self) -> int:
         """:class:`~cruise_smc.Basin` code of the first landing (255 if undecided)."""
-        return int(self._outcomes()[0])
+        return int(self._outcomes().basin)
 
     def summary(self) -> dict[str, Any]:
         """The run's outcomes as a dict (times in s; NaN for what did not happen in the run).
 
         Keys: ``status``, ``events``, ``n_switches``, ``time_to_cruise``, ``cruise_duration``,
-        ``arrival_time``, ``settle_time``, ``t_final``, ``x_final``. The key ``switches`` of
-        earlier releases is a deprecated alias of ``n_switches``.
+        ``arrival_time``, ``settle_time``, ``t_final``, ``x_final``.
         """
         o = self._outcomes()
-        return Summary(
+        return dict(
             status=self.status,
             events=len(self._run),
-            n_switches=int(o[5]),
-            time_to_cruise=float(o[1]),
-            cruise_duration=float(o[2]),
-            arrival_time=float(o[3]),
-            settle_time=float(o[4]),
-            t_final=float(o[6]),
+            n_switches=int(o.n_switches),
+            time_to_cruise=float(o.time_to_cruise),
+            cruise_duration=float(o.cruise_duration),
+            arrival_time=float(o.arrival_time),
+            settle_time=float(o.settle_time),
+            t_final=float(o.t_final),
             x_final=self._x_final(),
         )
 
     def _x_final(self) -> tuple[float, float]:
         """The absolute final state, from the core's final error state (no array built)."""
-        x = self.sample(float(self._outcomes()[6]))
+        x = self.sample(float(self._outcomes().t_final))
         return float(x[0]), float(x[1])
 
     def to_pandas(self) -> pd.DataFrame:
@@ -512,7 +493,7 @@ class Trajectory:
         xf = self._x_final()
         return (
             f"Trajectory(status={self.status!r}, events={len(self)}, "
-            f"t=[0, {self._outcomes()[6]:.6g}] s, switches={self.n_switches}, "
+            f"t=[0, {self._outcomes().t_final:.6g}] s, switches={self.n_switches}, "
             f"time_to_cruise={self.time_to_cruise:.6g} s, x_final=({xf[0]:.6g}, "
             f"{xf[1]:.6g}), target={target}, axis={self.axis!r})"
         )
@@ -646,7 +627,7 @@ def _state(name: str, value: Any) -> tuple[float, float]:
     ):
         a, b = float(value[0]), float(value[1])
         if not (math.isfinite(a) and math.isfinite(b)):
-            raise ValueError(f"{name} must be finite, got non-finite values")
+            raise InvalidInputError(name, "must be finite, got non-finite values")
         return a, b
     arr = real_array(name, value, (2,))
     return float(arr[0]), float(arr[1])
