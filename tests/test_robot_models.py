@@ -90,8 +90,10 @@ def test_a_model_holds_the_cores_object_with_its_parameters(model: Any) -> None:
 def test_a_parameter_breaking_its_rule_is_refused_when_the_model_is_built(
     build: Any, name: str
 ) -> None:
-    with pytest.raises(ValueError, match=rf"^invalid parameter {name}: must be"):
+    with pytest.raises(cs.InvalidParameterError) as info:
         build()
+    assert info.value.name == name and info.value.rule.startswith("must be")
+    assert isinstance(info.value, ValueError)
 
 
 def test_the_core_classes_refuse_what_is_not_a_model() -> None:
