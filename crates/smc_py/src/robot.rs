@@ -338,7 +338,8 @@ impl RobotRun {
 
 #[pymethods]
 impl RobotRun {
-    /// Rebuilds a run from its arrays (the pickle path); the core validates them.
+    /// Rebuilds a run from its arrays, each argument by name or in the order of `__reduce__`
+    /// (the pickle path: the type and these arguments); the core validates them.
     #[new]
     #[pyo3(signature = (t, q, dq, tau, u, sigma, mode_code, event_t, event_axis, event_kind_code, event_q, event_dq, event_mode_code, steps))]
     #[allow(clippy::too_many_arguments, clippy::needless_pass_by_value)]

@@ -1,6 +1,7 @@
 //! Mechanical models `M(q) q'' + C(q, q') q' + g(q) + f(q') = tau` (SPEC §1), the trait and the
 //! built-in plants: the Cartesian robot of the paper's eq. (31), a planar two-link arm with a
-//! dialable coupling, and the torsional plant of Example 9.
+//! dialable coupling, and the torsional plant of Example 9; [`same_model`] says whether two
+//! models are the same (a nominal model that is the plant: a perfect model).
 
 use crate::error::CoreError;
 use nalgebra::{DMatrix, DVector};
