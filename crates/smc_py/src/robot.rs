@@ -1,10 +1,11 @@
 //! Bindings of `smc_core::robot`: the model classes ([`models`]), and the run: converts
 //! references, disturbances and numpy arrays, checks the run's worst-case memory against the
-//! budget (the core's rule), runs the n-DOF integrator under the guard ([`crate::guard`]: GIL
-//! released, Ctrl-C cancels the run, a panic becomes a `RuntimeError`) and returns the run as
-//! a [`RobotRun`] object holding the core's columns, whose arrays are made once, on first
-//! access, read-only. Python-defined models, references and disturbances re-acquire the GIL
-//! for each call from the guard's worker (the slower path).
+//! budget (the core's rule), runs the n-DOF integrator under the guard
+//! ([`mod@crate::guard`]: GIL released, Ctrl-C cancels the run, a panic becomes a
+//! `RuntimeError`) and returns the run as a [`RobotRun`] object holding the core's columns,
+//! whose arrays are made once, on first access, read-only. Python-defined models, references
+//! and disturbances re-acquire the GIL for each call from the guard's worker (the slower
+//! path).
 
 mod models;
 
