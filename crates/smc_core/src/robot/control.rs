@@ -346,8 +346,8 @@ impl<'a> ClosedLoop<'a> {
 
     /// The plant's and the nominal model's outputs and the disturbance at `(t, q, q')` into
     /// `w`, checked (an inertia matrix equal to the last one checked keeps its checks and
-    /// factorization). Returns whether the nominal model is the plant ([`same_model`]): its outputs are
-    /// then the plant's (`w.m`, `w.c`, `w.g`, `w.f`; `w.mh`, ... are not written).
+    /// factorization). Returns whether the nominal model is the plant ([`same_model`]): its
+    /// outputs are then the plant's (`w.m`, `w.c`, `w.g`, `w.f`; `w.mh`, ... are not written).
     fn evaluate_models(
         &self,
         t: f64,
