@@ -173,3 +173,17 @@ def test_the_equivalent_axes_come_back_by_name() -> None:
         assert row.margin == eq.margin == row.alpha - row.b * row.beta - abs(row.d)
     assert rows[2].d == (nominal.weight - truth.weight) / truth.m3
     assert repr(rows[0]).startswith("EquivalentAxis(b=")
+
+
+def test_disturbance_profiles_are_core_objects() -> None:
+    """A disturbance crosses the binding as the core's profiles, one per coordinate, built by
+    name (no kind strings): only a constant profile has a constant value."""
+
+    const = rb.Disturbance.constant([1.0, -2.0, 0.5])
+    assert [p.constant_value for p in const._profiles or ()] == [1.0, -2.0, 0.5]
+    step = rb.Disturbance.step(0.3, [0.0], [1.0])
+    (p,) = step._profiles or ()
+    assert isinstance(p, _core.Profile) and p.constant_value is None
+    assert "Step" in repr(p) and "0.3" in repr(p)
+    wave = rb.Disturbance.sinusoid([1.0, 2.0], 3.0, offset=[0.5, 0.0])
+    assert all(q.constant_value is None for q in wave._profiles or ())

@@ -29,6 +29,7 @@ __all__ = [
     "ExactRun",
     "Example8",
     "Outcome",
+    "Profile",
     "RobotRun",
     "TorsionalModel",
     "TwoLinkArmModel",
@@ -390,6 +391,17 @@ class EquivalentAxis:
     def rho(self) -> float: ...
     @property
     def margin(self) -> float: ...
+
+@final
+class Profile:
+    @staticmethod
+    def constant(value: float) -> Profile: ...
+    @staticmethod
+    def step(time: float, before: float, after: float) -> Profile: ...
+    @staticmethod
+    def sinusoid(amplitude: float, omega: float, phase: float, offset: float) -> Profile: ...
+    @property
+    def constant_value(self) -> float | None: ...
 
 @final
 class RobotRun:

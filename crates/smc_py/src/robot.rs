@@ -121,34 +121,67 @@ enum RefSpec {
     Callable(Py<PyAny>),
 }
 
-/// Disturbance: per-axis profiles `(kind, params)` (kinds `"constant"` (value), `"step"`
-/// (time, before, after), `"sinusoid"` (amplitude, omega, phase, offset)), or a callable with
-/// its jump times.
-#[derive(FromPyObject)]
-enum DistSpec {
-    Profiles(Vec<(String, Vec<f64>)>),
-    Callable((Py<PyAny>, Vec<f64>)),
+/// One coordinate's disturbance profile (`smc_core::robot::Profile`), built by its named
+/// constructors.
+#[pyclass(frozen, module = "cruise_smc._core", name = "Profile")]
+pub struct PyProfile {
+    profile: Profile,
 }
 
-fn profile((kind, p): (String, Vec<f64>)) -> Result<Profile, CoreError> {
-    match (kind.as_str(), p.as_slice()) {
-        ("constant", [v]) => Ok(Profile::Constant(*v)),
-        ("step", [time, before, after]) => Ok(Profile::Step {
-            time: *time,
-            before: *before,
-            after: *after,
-        }),
-        ("sinusoid", [amplitude, omega, phase, offset]) => Ok(Profile::Sinusoid {
-            amplitude: *amplitude,
-            omega: *omega,
-            phase: *phase,
-            offset: *offset,
-        }),
-        _ => Err(CoreError::InvalidInput {
-            name: "disturbance",
-            rule: format!("profile {kind:?} with {} parameters", p.len()),
-        }),
+#[pymethods]
+impl PyProfile {
+    /// `d(t) = value`.
+    #[staticmethod]
+    fn constant(value: f64) -> Self {
+        Self {
+            profile: Profile::Constant(value),
+        }
     }
+
+    /// `d(t) = before` for `t < time` (s), `after` from `time` on.
+    #[staticmethod]
+    fn step(time: f64, before: f64, after: f64) -> Self {
+        Self {
+            profile: Profile::Step {
+                time,
+                before,
+                after,
+            },
+        }
+    }
+
+    /// `d(t) = offset + amplitude sin(omega t + phase)` (omega in rad/s, phase in rad).
+    #[staticmethod]
+    fn sinusoid(amplitude: f64, omega: f64, phase: f64, offset: f64) -> Self {
+        Self {
+            profile: Profile::Sinusoid {
+                amplitude,
+                omega,
+                phase,
+                offset,
+            },
+        }
+    }
+
+    /// The constant value of a constant profile, else `None`.
+    #[getter]
+    fn constant_value(&self) -> Option<f64> {
+        match self.profile {
+            Profile::Constant(v) => Some(v),
+            _ => None,
+        }
+    }
+
+    fn __repr__(&self) -> String {
+        format!("Profile({:?})", self.profile)
+    }
+}
+
+/// Disturbance: one profile per coordinate, or a callable with its jump times.
+#[derive(FromPyObject)]
+enum DistSpec {
+    Profiles(Vec<Py<PyProfile>>),
+    Callable((Py<PyAny>, Vec<f64>)),
 }
 
 /// Runs the n-DOF closed loop (see `smc_core::robot`) of the model objects `plant` and
@@ -245,11 +278,7 @@ fn build_disturbance(spec: Option<DistSpec>) -> PyResult<Option<Box<dyn Disturba
     Ok(match spec {
         None => None,
         Some(DistSpec::Profiles(p)) => Some(Box::new(
-            p.into_iter()
-                .map(profile)
-                .collect::<Result<_, _>>()
-                .and_then(PerAxis::new)
-                .map_err(to_py)?,
+            PerAxis::new(p.iter().map(|p| p.get().profile).collect()).map_err(to_py)?,
         )),
         Some(DistSpec::Callable((f, breakpoints))) => {
             Some(Box::new(PyDisturbance { f, breakpoints }))
@@ -562,5 +591,6 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(robot_simulate, m)?)?;
     m.add_function(wrap_pyfunction!(robot_names, m)?)?;
     m.add_class::<RobotRun>()?;
+    m.add_class::<PyProfile>()?;
     models::register(m)
 }

@@ -264,7 +264,7 @@ class Disturbance:
     ``ValueError`` naming ``disturbance``).
     """
 
-    _profiles: tuple[tuple[str, tuple[float, ...]], ...] | None = None
+    _profiles: tuple[_core.Profile, ...] | None = None
     _fn: Callable[[float], npt.ArrayLike] | None = None
     _jumps: tuple[float, ...] = ()
 
@@ -280,7 +280,7 @@ class Disturbance:
             ``values`` is not one-dimensional or not finite.
         """
         v = real_array("values", values, (None,))
-        return cls(tuple(("constant", (float(x),)) for x in v))
+        return cls(tuple(_core.Profile.constant(float(x)) for x in v))
 
     @classmethod
     def step(cls, time: float, before: Sequence[float], after: Sequence[float]) -> Disturbance:
@@ -299,7 +299,9 @@ class Disturbance:
         tt = real("time", time)
         b = real_array("before", before, (None,))
         a = real_array("after", after, (len(b),))
-        return cls(tuple(("step", (tt, float(x), float(y))) for x, y in zip(b, a, strict=True)))
+        return cls(
+            tuple(_core.Profile.step(tt, float(x), float(y)) for x, y in zip(b, a, strict=True))
+        )
 
     @classmethod
     def sinusoid(
@@ -326,7 +328,10 @@ class Disturbance:
         ph = real("phase", phase)
         off = np.zeros_like(amp) if offset is None else real_array("offset", offset, amp.shape)
         return cls(
-            tuple(("sinusoid", (float(a), w, ph, float(o))) for a, o in zip(amp, off, strict=True))
+            tuple(
+                _core.Profile.sinusoid(float(a), w, ph, float(o))
+                for a, o in zip(amp, off, strict=True)
+            )
         )
 
     @classmethod
@@ -353,7 +358,7 @@ class Disturbance:
 
     def _spec(self) -> Any:
         if self._profiles is not None:
-            return [(k, list(p)) for k, p in self._profiles]
+            return list(self._profiles)
         fn = self._fn
         if fn is None:
             raise ValueError("use Disturbance.constant/step/sinusoid/callable")

@@ -186,9 +186,10 @@ def _check_theorem5(
     force = None
     if disturbance is not None:
         profiles = disturbance._profiles
-        if profiles is None or len(profiles) != 3 or any(k != "constant" for k, _ in profiles):
+        values = [] if profiles is None else [p.constant_value for p in profiles]
+        if len(values) != 3 or any(v is None for v in values):
             return
-        force = [p[0] for _, p in profiles]
+        force = [float(v) for v in values if v is not None]
     bad = theorem5_violations(plant, nominal, axes, force=force)
     if bad and strict:
         raise ValueError("refused (strict=True): " + "; ".join(m for _, m in bad))
