@@ -1,7 +1,7 @@
 """Time from SIGINT (Ctrl-C) to return, per guarded entry point.
 
 Each entry point runs in a child process on a job that takes many seconds to minutes
-uninterrupted (the children of ``tests/sigint.py``, also used by ``tests/test_interrupt.py``);
+uninterrupted (the children of ``tests/sigint.py``, also used by ``tests/core/test_interrupt.py``);
 the child is sent SIGINT ``--delay`` s after it starts the call, and the time until the call
 returns (or raises) is read from the system's monotonic clock. Prints one table row per entry
 point: median and maximum over ``--repeat`` runs.

@@ -4,7 +4,7 @@ Each benchmark command (``benches/bench_*.py``, ``benches/side_by_side.py`` and
 ``benches/criterion_results.py``, which runs ``cargo bench`` and reads criterion's estimates)
 records its numbers under its own section, with the command, the date and the machine it ran
 on. ``benches/tables.py`` turns the file into the tables of ``docs/performance.md`` and
-``docs/internals.md``; ``tests/test_bench_tables.py`` fails when those drift from what the file
+``docs/internals.md``; ``tests/repo/test_bench_tables.py`` fails when those drift from what the file
 gives.
 
 A section is replaced whole when its command runs again (criterion entries one by one, so a

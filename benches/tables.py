@@ -10,7 +10,7 @@ replaced by the table ``NAME`` (see ``TABLES``), rendered from the sections of
 ``benches/results.json`` that the benchmark commands write (``benches/results.py``). A region
 whose table needs a section or a criterion benchmark the file does not have is an error, not a
 blank. Only the pages of ``FILES`` have regions (the README has none: it links to
-``docs/performance.md``). ``tests/test_bench_tables.py`` runs the check.
+``docs/performance.md``). ``tests/repo/test_bench_tables.py`` runs the check.
 """
 
 from __future__ import annotations

@@ -68,7 +68,7 @@ napoleon_preprocess_types = False
 
 # -- no network at build time: no intersphinx, nothing fetched -----------------------------
 # -- and none when reading: every script, style and font is served from the built site -----
-# (tests/test_browser.py scans the pages and opens some of them in chromium, offline).
+# (tests/browser/test_browser.py scans the pages and opens some of them in chromium, offline).
 
 # -- HTML ----------------------------------------------------------------------------------
 html_theme = "furo"

@@ -3,7 +3,7 @@
 The child prints ``started`` right before the long call and ``returned <time.monotonic()>``
 right after it returns or raises (both clocks are the system's monotonic clock, so the
 parent's ``time.monotonic()`` at ``os.kill`` and the child's agree), then whatever it wants
-to report as one JSON line ``result {...}``. Shared by ``tests/test_interrupt.py`` (which
+to report as one JSON line ``result {...}``. Shared by ``tests/core/test_interrupt.py`` (which
 checks what comes back) and ``benches/bench_interrupt.py`` (which prints the times).
 """
 

@@ -13,7 +13,7 @@ same f64 operations in the same order, Estrin's scheme, no fused multiply-add) a
 ``MAX_ULPS`` units in the last place of ``R``.
 
 ``python tools/return_map_table.py`` rewrites the Rust file; ``--check`` only compares it with
-what it would write (``tests/test_return_map_table.py`` runs that).
+what it would write (``tests/core/test_return_map_table.py`` runs that).
 """
 
 from __future__ import annotations

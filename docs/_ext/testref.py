@@ -1,6 +1,6 @@
 """The ``{testref}`` role: a link from a formula to the test that checks it, verified at build.
 
-``{testref}`tests/test_fuzz.py::test_invariants_hold_on_random_runs``` renders the path and the
+``{testref}`tests/core/test_fuzz.py::test_invariants_hold_on_random_runs``` renders the path and the
 test name, and the build fails (a warning, turned into an error by ``-W``) when the file does not
 exist or no longer defines that test (``def name`` in Python, ``fn name`` in Rust). So the
 theory pages cannot keep pointing at a test that was renamed or removed.

@@ -1,4 +1,4 @@
-"""The conventions every figure of the package follows (tests/test_figures.py checks them).
+"""The conventions every figure of the package follows (tests/repo/test_figures.py checks them).
 
 Every axis has a label with its unit in parentheses, ``x1 (rad)`` (``(-)`` for a
 dimensionless quantity), every Axes a title, and legends sit outside the data (right of the

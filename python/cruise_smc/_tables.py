@@ -4,7 +4,7 @@ Every code <-> name table (event kinds, modes, basins, run statuses, observers) 
 in the Rust core (the ``ALL`` tables of ``smc_core``), and reaches Python through the binding
 (``_core.names()``, ``_core.basin_names()``, ``_core.run_status_names()``, ...); the enums of
 the package are built from those lists at import by :func:`code_enum`.
-``tests/test_tables.py`` checks that they equal the core's tables.
+``tests/core/test_tables.py`` checks that they equal the core's tables.
 """
 
 from __future__ import annotations

@@ -35,7 +35,7 @@ from urllib.parse import urlsplit
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 SITE = Path(os.environ.get("CRUISE_SMC_DOCS_HTML", ROOT / "docs" / "_build" / "html"))
 SHOTS = Path(os.environ.get("CRUISE_SMC_SCREENSHOTS", ROOT / "docs" / "_build" / "screenshots"))
 REQUIRE = os.environ.get("CRUISE_SMC_REQUIRE_BROWSER") == "1"

@@ -22,7 +22,7 @@ from cruise_smc import cli
 from cruise_smc.batch import INPUT_NAMES, RunStatus
 from cruise_smc.montecarlo import Choice, Normal, Uniform
 
-DOCS = Path(__file__).resolve().parents[1] / "docs"
+DOCS = Path(__file__).resolve().parents[2] / "docs"
 GOOD = "n = 10\n[inputs]\nx1 = 0.5\nx2 = 0.0\nb = 1.0\nalpha = 5.0\nbeta = 1.0\n"
 
 

@@ -17,7 +17,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-sys.path.insert(0, str(Path(__file__).parent))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from sigint import CASES, SWEEP_TOML, cli_case, interrupt
 
 from cruise_smc import cli

@@ -15,7 +15,7 @@ import numpy as np
 
 import cruise_smc as cs
 
-REF = Path(__file__).resolve().parent / "data" / "axis_events.json"
+REF = Path(__file__).resolve().parents[1] / "data" / "axis_events.json"
 
 
 def _load() -> dict[str, Any]:

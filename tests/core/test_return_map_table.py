@@ -12,7 +12,7 @@ import mpmath as mp
 
 import cruise_smc as cs
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 @functools.cache

@@ -19,7 +19,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-sys.path.insert(0, str(Path(__file__).parent))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from sigint import CASES, DIGITAL_SWEEP_TOML, cli_case, interrupt
 
 import cruise_smc as cs

@@ -1,6 +1,6 @@
 """The phase-plane explorer without a browser: its model (cruise_smc.explore.model) against the
 library, its exports against the command line's readers, and its Bokeh layout driven from
-Python (the browser test, tests/test_browser_explore.py, drives it in chromium)."""
+Python (the browser test, tests/browser/test_browser_explore.py, drives it in chromium)."""
 
 from __future__ import annotations
 

@@ -17,7 +17,7 @@ import cruise_smc as cs
 from cruise_smc import distributed, montecarlo
 from cruise_smc import robot as rb
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 DOCS = ROOT / "docs"
 API = DOCS / "api"
 

@@ -37,7 +37,7 @@ from cruise_smc import robot as rb
 from cruise_smc.montecarlo import Uniform, monte_carlo
 from cruise_smc.reproduce import STEPS, reproduce
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 #: The unit symbols a label may use; a unit is these joined by spaces, "/" and powers.
 UNIT_WORDS = {"s", "ms", "rad", "m", "N", "kg", "Hz", "1", "-"}
 _UNIT = re.compile(r"\(([^()]+)\)")

@@ -28,8 +28,8 @@ MAX_MODULE_LINES = 1000
 #: over the limit (remove it once the function is split).
 ALLOWED_LONG: dict[str, str] = {}
 
-#: The repository (this file is tests/test_layout.py).
-ROOT = Path(__file__).resolve().parents[1]
+#: The repository (this file is tests/repo/test_layout.py).
+ROOT = Path(__file__).resolve().parents[2]
 MODULES = sorted(PKG.rglob("*.py"))
 
 

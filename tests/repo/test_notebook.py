@@ -11,7 +11,7 @@ import pytest
 import cruise_smc as cs
 from cruise_smc.montecarlo import Uniform, monte_carlo, relative
 
-NOTEBOOK = Path(__file__).resolve().parent.parent / "examples" / "robustness_sweep.ipynb"
+NOTEBOOK = Path(__file__).resolve().parents[2] / "examples" / "robustness_sweep.ipynb"
 
 
 def test_committed_notebook_has_no_outputs() -> None:

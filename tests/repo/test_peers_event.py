@@ -15,7 +15,7 @@ import pytest
 
 import cruise_smc as cs
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benches"))
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benches"))
 import axis_case
 import peers_event as pe
 

@@ -24,7 +24,7 @@ import cruise_smc as cs
 import cruise_smc.digital as dg
 from cruise_smc.reproduce import CLAIMS, time_to_speed
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 PROPERTY = settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
 
@@ -354,12 +354,13 @@ def test_every_test_named_in_the_claims_table_exists() -> None:
         path = ROOT / file
         assert path.is_file(), ref
         assert func in _defined_tests(path), ref
-    here = {f"tests/test_paper_claims.py::{n}" for n in _defined_tests(Path(__file__))}
+    this = Path(__file__).resolve().relative_to(ROOT).as_posix()
+    here = {f"{this}::{n}" for n in _defined_tests(Path(__file__))}
     for helper in (
         "test_every_test_named_in_the_claims_table_exists",
         "test_reproduce_report_lists_every_claim_with_its_status",
     ):
-        here.discard(f"tests/test_paper_claims.py::{helper}")
+        here.discard(f"{this}::{helper}")
     assert here <= set(named)
     page = (ROOT / "docs" / "paper.md").read_text(encoding="utf-8")
     for ref in named:  # docs/paper.md says which test checks each claim

@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-sys.path.insert(0, str(Path(__file__).parent))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from sigint import ROBOT_CASES, cli_case, interrupt, reproduce_case
 
 import cruise_smc as cs

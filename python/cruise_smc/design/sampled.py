@@ -23,9 +23,10 @@ smooth, closed-form, and *linear* in ``(d, x1_0, x2_0)``.
 Why not the simulated loop (:func:`cruise_smc.digital.simulate` from ``theta``)? After the
 reaching transient the sampled loop converges through a relay oscillation whose phase depends
 chaotically on the parameters: on Example 10's noiseless log, 0.1% more ``alpha`` moves the
-simulated ``x1`` by more than ten counts within 3.5 s (``tests/test_design_identify.py``), and a
-noisy log's decisions (made on noisy positions) are not those of a noiseless simulation at
-all. The output-error fit of the simulated loop is ill-posed; the replay is not.
+simulated ``x1`` by more than ten counts within 3.5 s
+(``tests/design/test_design_identify.py``), and a noisy log's decisions (made on noisy
+positions) are not those of a noiseless simulation at all. The output-error fit of the
+simulated loop is ill-posed; the replay is not.
 
 The fit's global stage (:func:`globalise`; ``identify`` then runs the held-decision least
 squares from its result, every iterate's residual recomputed with the decisions replayed at

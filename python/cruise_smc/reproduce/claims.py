@@ -31,18 +31,18 @@ class Claim:
     explained: str = ""
 
 
-_T = "tests/test_paper_claims.py::"
+_T = "tests/reproduce/test_paper_claims.py::"
 _PAPER = "docs/paper.md"
 
 #: Every claim of the paper with its status (issue 22); the report's last section and the
-#: table of ``docs/paper.md`` are built from it, and ``tests/test_paper_claims.py`` checks
+#: table of ``docs/paper.md`` are built from it, and ``tests/reproduce/test_paper_claims.py`` checks
 #: that every test it names exists.
 CLAIMS: tuple[Claim, ...] = (
     Claim(
         "(16)",
         "closed-form motion between switches",
         "checked",
-        "tests/test_crosscheck.py::test_dense_state_matches_integrator",
+        "tests/core/test_crosscheck.py::test_dense_state_matches_integrator",
     ),
     Claim(
         "Lemma 1",
@@ -85,7 +85,7 @@ CLAIMS: tuple[Claim, ...] = (
         "(19)-(23), Fig. 2",
         "the gamma orbits bound the basins Gamma_r, Gamma_l and T",
         "checked",
-        "tests/test_basins.py::test_simulated_labels_equal_analytic_labels",
+        "tests/core/test_basins.py::test_simulated_labels_equal_analytic_labels",
         "fig2b_basins.png",
     ),
     Claim(
@@ -104,7 +104,7 @@ CLAIMS: tuple[Claim, ...] = (
         "Abstract, Section 5",
         "the position converges exponentially",
         "checked",
-        "tests/test_theory.py::test_switch_count_grows_like_exp_b_t_over_3",
+        "tests/core/test_theory.py::test_switch_count_grows_like_exp_b_t_over_3",
     ),
     Claim(
         "Corollary 6",
@@ -123,7 +123,7 @@ CLAIMS: tuple[Claim, ...] = (
         "Example 8, Figs. 4-5",
         "the Cartesian robot reaches its targets with the printed beta = (0.5, -0.3, -0.1)",
         "discrepancy",
-        "tests/test_robot.py::test_example8_reaches_targets_and_matches_exact_axes",
+        "tests/robot/test_robot.py::test_example8_reaches_targets_and_matches_exact_axes",
         "fig4_robot.png, fig5_robot_phase.png",
         _PAPER
         + ": Example 8 (the printed betas are the signed cruise velocities; run with |beta|)",
@@ -132,7 +132,7 @@ CLAIMS: tuple[Claim, ...] = (
         "Example 9, Fig. 7(a)-(b)",
         "angle and control of the torsional plant from (0.5, 1.5)",
         "reproduced",
-        "tests/test_reference_file.py::test_event_cases",
+        "tests/core/test_reference_file.py::test_event_cases",
         "fig7_torsional.png",
     ),
     Claim(
@@ -148,7 +148,7 @@ CLAIMS: tuple[Claim, ...] = (
         "Example 9",
         "V is zero when the state arrives at the origin; Fig. 7(c) shows V of (4)",
         "discrepancy",
-        "tests/test_theory.py::test_crossing_speeds_decay_like_3_alpha_over_2_b_n",
+        "tests/core/test_theory.py::test_crossing_speeds_decay_like_3_alpha_over_2_b_n",
         explained=_PAPER + ": the origin is never reached in finite time; the V plotted is (25)",
     ),
     Claim(
@@ -167,7 +167,7 @@ CLAIMS: tuple[Claim, ...] = (
         "Example 10, Figs. 9-10",
         "experiment with the linear observer K = (122.57, 3.45e3)",
         "reproduced",
-        "tests/test_digital.py::test_observer_poles_of_example_10",
+        "tests/digital/test_digital.py::test_observer_poles_of_example_10",
         "fig9_digital.png, fig10_digital_phase.png",
     ),
     Claim(
