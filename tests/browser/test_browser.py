@@ -39,6 +39,8 @@ ROOT = Path(__file__).resolve().parents[2]
 SITE = Path(os.environ.get("CRUISE_SMC_DOCS_HTML", ROOT / "docs" / "_build" / "html"))
 SHOTS = Path(os.environ.get("CRUISE_SMC_SCREENSHOTS", ROOT / "docs" / "_build" / "screenshots"))
 REQUIRE = os.environ.get("CRUISE_SMC_REQUIRE_BROWSER") == "1"
+#: Chromium and the built site: the slow tier (``.ci/run`` runs these after the docs build).
+pytestmark = pytest.mark.slow
 
 #: The pages opened in the browser: (page, what it must show).
 PAGES = {

@@ -38,6 +38,8 @@ from cruise_smc.sweepconfig import load_config
 
 browser = docs_browser.browser  # the same module-scoped Playwright fixture
 SHOTS = docs_browser.SHOTS
+#: A server and chromium: the slow tier, with the docs browser test.
+pytestmark = pytest.mark.slow
 
 
 @pytest.fixture(scope="module")

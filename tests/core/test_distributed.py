@@ -83,6 +83,7 @@ def assert_identical(got: SweepResult, want: SweepResult, n: int) -> None:
     assert got.basin_fractions() == want.basin_fractions()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("method", METHODS)
 def test_cluster_sweep_is_bit_identical_to_local(client: Any, method: str) -> None:
     n = 50_000  # 13 chunks, the last one partial
@@ -170,6 +171,7 @@ def test_no_scheduler_at_the_address_is_an_error_within_the_timeout(
         monte_carlo(SPEC, 10, seed=0, progress=False, client="tcp://127.0.0.1:1", **FAST)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     ("address", "needle"),
     [
@@ -211,6 +213,7 @@ def _pids(client: Any) -> dict[str, int]:
     return pids
 
 
+@pytest.mark.slow
 def test_worker_killed_mid_sweep_loses_and_double_counts_nothing(
     client: Any, monkeypatch: pytest.MonkeyPatch
 ) -> None:

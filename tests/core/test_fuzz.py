@@ -364,6 +364,7 @@ def simulate(r: dict) -> cs.Trajectory:
 # -- valid runs ------------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 @fuzz(2000)
 @given(runs())
 def test_invariants_hold_on_random_runs(r: dict) -> None:
@@ -371,6 +372,7 @@ def test_invariants_hold_on_random_runs(r: dict) -> None:
     check_run(tr, r)
 
 
+@pytest.mark.slow
 @fuzz(600)
 @given(runs(labels=["near_origin", "near_line", "on_line", "corner", "near_corner", "x2_axis"]))
 def test_invariants_hold_on_degenerate_starts(r: dict) -> None:
@@ -381,6 +383,7 @@ def test_invariants_hold_on_degenerate_starts(r: dict) -> None:
     np.testing.assert_array_equal(again.e, tr.e)
 
 
+@pytest.mark.slow
 @fuzz(300)
 @given(
     runs(labels=["generic", "in_G", "near_line", "x2_axis"]),

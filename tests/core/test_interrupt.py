@@ -26,6 +26,7 @@ from cruise_smc import cli
 HANG = 10.0
 
 
+@pytest.mark.slow
 def test_run_batch_returns_exactly_the_samples_that_ran() -> None:
     got = interrupt(CASES["run_batch"], delay=2.0)
     assert got.returncode == 0, got.stderr
@@ -38,6 +39,7 @@ def test_run_batch_returns_exactly_the_samples_that_ran() -> None:
     assert r["not_run_nan"] is True
 
 
+@pytest.mark.slow
 def test_an_interrupted_batch_with_gradients_leaves_the_rows_not_run_empty() -> None:
     got = interrupt(CASES["run_batch_gradients"], delay=2.0)
     assert got.returncode == 0, got.stderr
@@ -66,6 +68,7 @@ def test_a_batch_stops_inside_one_long_sample() -> None:
     assert got.result == {"interrupted": True, "not_run": 2}, got.stdout
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "entry", ["classify", "basin_map", "classify_analytic", "parameter_margins"]
 )
@@ -77,6 +80,7 @@ def test_plain_array_entry_points_raise_keyboard_interrupt(entry: str) -> None:
     assert "PanicException" not in got.stderr
 
 
+@pytest.mark.slow
 def test_monte_carlo_interrupted_counts_only_what_ran_and_resumes_bit_identical() -> None:
     got = interrupt(CASES["monte_carlo"], delay=1.0, timeout=300)
     assert got.returncode == 0, got.stderr
@@ -90,6 +94,7 @@ def test_monte_carlo_interrupted_counts_only_what_ran_and_resumes_bit_identical(
     assert r["same"] is True
 
 
+@pytest.mark.slow
 def test_dask_sweep_interrupted_cancels_outstanding_futures() -> None:
     pytest.importorskip("distributed")
     got = interrupt(CASES["monte_carlo_dask"], delay=2.0, timeout=300)
@@ -101,6 +106,7 @@ def test_dask_sweep_interrupted_cancels_outstanding_futures() -> None:
     assert r["left"] == 0
 
 
+@pytest.mark.slow
 def test_cli_sweep_interrupted_writes_a_partial_file_and_resumes(tmp_path: Path) -> None:
     cfg = tmp_path / "sweep.toml"
     cfg.write_text(SWEEP_TOML, encoding="utf-8")

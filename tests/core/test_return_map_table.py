@@ -9,6 +9,7 @@ import sys
 from pathlib import Path
 
 import mpmath as mp
+import pytest
 
 import cruise_smc as cs
 
@@ -27,11 +28,13 @@ def _generator():  # type: ignore[no-untyped-def]
     return module
 
 
+@pytest.mark.slow
 def test_committed_table_is_the_generators_output() -> None:
     gen = _generator()
     assert gen.main(["--check"]) == 0
 
 
+@pytest.mark.slow
 def test_generator_rejects_a_table_it_did_not_write(tmp_path: Path, monkeypatch) -> None:  # type: ignore[no-untyped-def]
     gen = _generator()
     bad = tmp_path / "table.rs"
@@ -40,6 +43,7 @@ def test_generator_rejects_a_table_it_did_not_write(tmp_path: Path, monkeypatch)
     assert gen.main(["--check"]) == 1
 
 
+@pytest.mark.slow
 def test_generator_refuses_a_table_outside_its_accuracy(monkeypatch) -> None:  # type: ignore[no-untyped-def]
     # The committed table is within 1.7 ulps: demanding 1 ulp makes the generator fail
     # before it compares or writes anything.

@@ -47,6 +47,7 @@ def test_digital_run_chunk_stops_inside_long_runs() -> None:
     assert got.result == {"status": [dg.NOT_RUN, dg.NOT_RUN], "nan": True}
 
 
+@pytest.mark.slow
 def test_digital_monte_carlo_interrupted_counts_only_what_ran_and_resumes() -> None:
     got = interrupt(CASES["digital_monte_carlo"], delay=1.5, timeout=300)
     assert got.returncode == 0, got.stderr
@@ -61,6 +62,7 @@ def test_digital_monte_carlo_interrupted_counts_only_what_ran_and_resumes() -> N
     assert r["same"] is True
 
 
+@pytest.mark.slow
 def test_cli_digital_sweep_interrupted_writes_a_partial_file_and_resumes(tmp_path: Path) -> None:
     cfg = tmp_path / "digital.toml"
     cfg.write_text(DIGITAL_SWEEP_TOML, encoding="utf-8")
@@ -225,6 +227,7 @@ def test_digital_sweep_refused_naming_n() -> None:
     assert small.n_completed == 4
 
 
+@pytest.mark.slow
 def test_digital_dask_sweep_interrupted_cancels_outstanding_futures() -> None:
     pytest.importorskip("distributed")
     got = interrupt(CASES["digital_monte_carlo_dask"], delay=2.0, timeout=300)

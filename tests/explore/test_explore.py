@@ -235,6 +235,7 @@ def test_recompute_is_recorded(explorer: object) -> None:
     assert f"data-ms='{e.last_ms:.3f}'" in e.status.text
 
 
+@pytest.mark.slow
 def test_show_embeds_the_app_in_a_notebook(monkeypatch: pytest.MonkeyPatch) -> None:
     """``cruise_smc.explore.show()`` in a Jupyter kernel: BokehJS inline, the app served by a
     Bokeh server in the kernel on localhost (its autoload script in the cell's output)."""
