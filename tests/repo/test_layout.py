@@ -7,6 +7,11 @@ public functions are often 60-90 lines themselves) is about two screens, past wh
 function is better read as named steps; a module of 1,000 lines is pylint's default
 ``max-module-lines``, and every module here is well under it (the split packages
 ``reproduce``, ``digital`` and ``robot`` are under 600 lines each).
+
+The tests stay placeable the same way: each test file in the folder of ``tests/`` named after
+what it tests (a subpackage of ``cruise_smc``, or one of :data:`TEST_FOLDERS`), with a name
+unique across ``tests/``, and none over :data:`MAX_TEST_FILE_LINES` lines
+(``docs/contributing.md``, "Tests").
 """
 
 from __future__ import annotations
@@ -31,6 +36,26 @@ ALLOWED_LONG: dict[str, str] = {}
 #: The repository (this file is tests/repo/test_layout.py).
 ROOT = Path(__file__).resolve().parents[2]
 MODULES = sorted(PKG.rglob("*.py"))
+
+TESTS = ROOT / "tests"
+#: The folders of ``tests/`` besides one per subpackage of ``cruise_smc``, and what goes there.
+TEST_FOLDERS = {
+    "core": "the top-level modules: the exact engine and its Python front end",
+    "cli": "the cruise-smc command line and its sweep config files",
+    "repo": "checks across the repository: docs, README, notebook, layout, figures, benchmarks",
+    "browser": "chromium: the built docs site, report.html and cruise-smc explore",
+}
+#: The files of ``tests/`` itself: shared fixtures and the Ctrl-C tests' child processes.
+TEST_HELPERS = {"conftest.py", "sigint.py"}
+#: Longest test file, in lines: past it, split the file along what its tests check.
+MAX_TEST_FILE_LINES = 800
+#: Test files allowed over the limit for now, each with the reason; an entry must still be
+#: over the limit (remove it once the file is split).
+ALLOWED_LONG_TEST_FILES: dict[str, str] = {
+    "cli/test_cli.py": "every subcommand in one file: split with the command line's modules",
+    "digital/test_digital.py": "the whole digital package in one file: split along its modules",
+}
+TEST_FILES = sorted(TESTS.rglob("test_*.py"))
 
 
 def _functions(path: Path) -> list[tuple[str, int]]:
@@ -84,6 +109,48 @@ def test_every_allowed_long_function_is_still_long() -> None:
 def test_no_module_is_over_the_limit(path: Path) -> None:
     n = len(path.read_text(encoding="utf-8").splitlines())
     assert n <= MAX_MODULE_LINES, f"{path.relative_to(PKG)} has {n} lines: split it"
+
+
+def test_every_test_file_is_in_the_folder_of_what_it_tests() -> None:
+    subpackages = {p.parent.name for p in PKG.glob("*/__init__.py")}
+    folders = subpackages | set(TEST_FOLDERS)
+    assert {"core", "digital", "robot", "reproduce"} <= folders
+    assert len(TEST_FILES) > 30
+    misplaced = [
+        p.relative_to(TESTS).as_posix()
+        for p in TEST_FILES
+        if len(p.relative_to(TESTS).parts) != 2 or p.parent.name not in folders
+    ]
+    assert not misplaced, f"put each in tests/<folder>/, folder one of {sorted(folders)}"
+    names = [p.name for p in TEST_FILES]
+    # No __init__.py: pytest imports each test file by its name, so two files of the same
+    # name in different folders would not both be collected.
+    assert len(set(names)) == len(names), sorted(n for n in names if names.count(n) > 1)
+    assert not list(TESTS.rglob("__init__.py"))
+    loose = {p.name for p in TESTS.glob("*.py")} - TEST_HELPERS
+    assert not loose, f"tests/ itself holds only {sorted(TEST_HELPERS)}: {sorted(loose)}"
+
+
+def _test_file_lines() -> dict[str, int]:
+    return {
+        p.relative_to(TESTS).as_posix(): len(p.read_text(encoding="utf-8").splitlines())
+        for p in TEST_FILES
+    }
+
+
+def test_no_test_file_is_over_the_limit() -> None:
+    long = {
+        name: n
+        for name, n in _test_file_lines().items()
+        if n > MAX_TEST_FILE_LINES and name not in ALLOWED_LONG_TEST_FILES
+    }
+    assert not long, f"split along what the tests check (limit {MAX_TEST_FILE_LINES}): {long}"
+
+
+def test_every_allowed_long_test_file_is_still_long() -> None:
+    lines = _test_file_lines()
+    for name in ALLOWED_LONG_TEST_FILES:
+        assert lines.get(name, 0) > MAX_TEST_FILE_LINES, f"{name} is short now: remove it"
 
 
 def _globals(obj: object) -> set[str]:
