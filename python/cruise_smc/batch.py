@@ -10,7 +10,6 @@ from __future__ import annotations
 import enum
 import functools
 import math
-import warnings
 from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
@@ -23,6 +22,7 @@ from ._tables import code_enum
 from ._validate import count, optional_real
 from ._validate import threads as threads_arg
 from .axis import Axis
+from .errors import InvalidInputError
 from .memory import MemoryBudget
 from .trajectory import DEFAULT_MAX_EVENTS
 
@@ -86,8 +86,7 @@ class BatchResult:
         :class:`~cruise_smc.Basin` code of the first landing, 255 if undecided.
     time_to_cruise, cruise_duration, arrival_time, settle_time : ndarray of float64
         Seconds; NaN where it did not happen within the run (no slide, a slide not ended,
-        not arrived, not settled). ``cruise_duration`` is the time spent sliding (the old
-        name ``slide_duration`` is a deprecated alias).
+        not arrived, not settled). ``cruise_duration`` is the time spent sliding.
     n_switches : ndarray of uint64
         Number of ``switch`` events.
     t_final : ndarray of float64
@@ -135,17 +134,6 @@ class BatchResult:
     def shape(self) -> tuple[int, ...]:
         """Broadcast shape of the inputs."""
         return self.basin.shape
-
-    @property
-    def slide_duration(self) -> FloatArray:
-        """Deprecated alias of :attr:`cruise_duration` (removed in the next release)."""
-        warnings.warn(
-            "BatchResult.slide_duration is deprecated and will be removed in the next "
-            "release; use cruise_duration",
-            DeprecationWarning,
-            stacklevel=2,
-        )
-        return self.cruise_duration
 
     @property
     def x_final(self) -> FloatArray:
@@ -226,7 +214,7 @@ def _broadcast_shape(arrays: dict[str, npt.NDArray[Any]]) -> tuple[int, ...]:
         big = dims - {1}
         if len(big) > 1:
             desc = ", ".join(f"{n} {a.shape}" for n, a in arrays.items() if a.size != 1)
-            raise ValueError(f"inputs do not broadcast together: {desc}")
+            raise InvalidInputError("inputs", f"do not broadcast together: {desc}")
         shape.append(big.pop() if big else (0 if 0 in dims else 1))
     return tuple(shape)
 
@@ -238,7 +226,8 @@ def _input_arrays(values: dict[str, Any]) -> dict[str, npt.NDArray[Any]]:
         try:
             a = np.asarray(values[name])
         except ValueError as exc:  # ragged nested sequences
-            raise ValueError(f"{name} must be a rectangular array of real numbers: {exc}") from exc
+            rule = f"must be a rectangular array of real numbers: {exc}"
+            raise InvalidInputError(name, rule) from exc
         if a.dtype == object or a.dtype.kind not in "iuf":
             raise TypeError(f"{name} must be an array of real numbers, got dtype {a.dtype}")
         arrays[name] = a
@@ -250,7 +239,7 @@ def _check_finite(name: str, a: npt.NDArray[np.float64], shape: tuple[int, ...])
     ok = np.isfinite(a)
     if not np.all(ok):
         bad = int(np.flatnonzero(~np.broadcast_to(ok, shape))[0])
-        raise ValueError(f"{name} must be finite: non-finite value at flat index {bad}")
+        raise InvalidInputError(name, f"must be finite: non-finite value at flat index {bad}")
 
 
 def prepare_inputs(

@@ -5,7 +5,6 @@ from __future__ import annotations
 import enum
 import functools
 import math
-import warnings
 from typing import TYPE_CHECKING, Any, Literal, overload
 
 import numpy as np
@@ -15,6 +14,7 @@ from . import _core
 from ._tables import code_enum
 from ._validate import count, optional_real, real, real_array
 from .axis import Axis
+from .errors import InvalidInputError
 from .memory import _arg as _memory_arg
 from .reference import Reference
 
@@ -81,25 +81,6 @@ def _readonly(a: npt.NDArray[Any]) -> npt.NDArray[Any]:
     return a
 
 
-def _deprecated(old: str, new: str) -> None:
-    warnings.warn(
-        f"{old} is deprecated and will be removed in the next release; use {new}",
-        DeprecationWarning,
-        stacklevel=3,
-    )
-
-
-class Summary(dict[str, Any]):
-    """The outcomes of a run as a dict; the old key ``"switches"`` still reads
-    ``"n_switches"`` (deprecated, with a ``DeprecationWarning``)."""
-
-    def __missing__(self, key: str) -> Any:
-        if key == "switches":
-            _deprecated('summary()["switches"]', 'summary()["n_switches"]')
-            return self["n_switches"]
-        raise KeyError(key)
-
-
 class Trajectory:
     """The exact events of one run, with exact dense evaluation between them.
 
@@ -152,8 +133,8 @@ class Trajectory:
         if not isinstance(run, _core.ExactRun):
             raise TypeError(f"run must be a cruise_smc._core.ExactRun, got {type(run).__name__}")
         if run.params != axis.params:
-            raise ValueError(
-                f"run: its parameters {run.params} are not those of axis {axis.params}"
+            raise InvalidInputError(
+                "run", f"its parameters {run.params} are not those of axis {axis.params}"
             )
         set_ = object.__setattr__
         set_(self, "axis", axis)
@@ -310,8 +291,8 @@ class Trajectory:
     # -- sensitivities (smc_core::sensitivity) ---------------------------------------------
     def _sens_run(self) -> _core.ExactRun:
         if not self._run.has_sensitivity:
-            raise ValueError(
-                "sensitivity: this run has no sensitivities; simulate it with sensitivity=True"
+            raise InvalidInputError(
+                "sensitivity", "this run has no sensitivities; simulate it with sensitivity=True"
             )
         return self._run
 
@@ -368,9 +349,10 @@ class Trajectory:
             sensitivities.
         """
         if isinstance(self.target, Reference):
-            raise ValueError(
-                "target: the derivative with respect to the target is defined for a constant "
-                "target only; with a Reference use sensitivity (the six parameters)"
+            raise InvalidInputError(
+                "target",
+                "the derivative with respect to the target is defined for a constant "
+                "target only; with a Reference use sensitivity (the six parameters)",
             )
         col = self.sensitivity[:, :, 0]
         out = -col
@@ -420,11 +402,10 @@ class Trajectory:
         """The run's outcomes as a dict (times in s; NaN for what did not happen in the run).
 
         Keys: ``status``, ``events``, ``n_switches``, ``time_to_cruise``, ``cruise_duration``,
-        ``arrival_time``, ``settle_time``, ``t_final``, ``x_final``. The key ``switches`` of
-        earlier releases is a deprecated alias of ``n_switches``.
+        ``arrival_time``, ``settle_time``, ``t_final``, ``x_final``.
         """
         o = self._outcomes()
-        return Summary(
+        return dict(
             status=self.status,
             events=len(self._run),
             n_switches=int(o.n_switches),
@@ -646,7 +627,7 @@ def _state(name: str, value: Any) -> tuple[float, float]:
     ):
         a, b = float(value[0]), float(value[1])
         if not (math.isfinite(a) and math.isfinite(b)):
-            raise ValueError(f"{name} must be finite, got non-finite values")
+            raise InvalidInputError(name, "must be finite, got non-finite values")
         return a, b
     arr = real_array(name, value, (2,))
     return float(arr[0]), float(arr[1])

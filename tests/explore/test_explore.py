@@ -13,7 +13,8 @@ import pytest
 
 import cruise_smc as cs
 from cruise_smc import digital as dg
-from cruise_smc.cli import _write_events_csv, main
+from cruise_smc.cli import main
+from cruise_smc.cli.simulate import write_events_csv
 from cruise_smc.explore import model
 from cruise_smc.explore.model import Params
 from cruise_smc.sweepconfig import load_config
@@ -28,8 +29,10 @@ def test_physical_units_give_the_axis_of_axis_from_physical() -> None:
     assert back["inertia"] == 0.0206 and back["cruise_speed"] == 1.0
     assert back["torque"] == pytest.approx(0.1, rel=1e-15)
     assert back["disturbance"] == pytest.approx(0.002, rel=1e-15)
-    with pytest.raises(ValueError, match="inertia must be > 0"):
+    with pytest.raises(ValueError, match="inertia: must be > 0"):
         Params.from_physical(0.0, 0.05, 0.1, 1.0)
+    with pytest.raises(ValueError, match=r"torque > damping\*cruise_speed"):
+        Params.from_physical(0.0206, 0.05, 0.01, 1.0)
 
 
 def test_theorem5_message_names_the_broken_rule() -> None:
@@ -102,7 +105,7 @@ def test_the_digital_run_is_cruise_smc_digital_over_the_same_horizon() -> None:
 
 def test_events_csv_is_what_simulate_csv_writes(tmp_path: Path) -> None:
     r = model.run(Params(), (0.5, 1.5))
-    _write_events_csv(r.trajectory, tmp_path / "ref.csv")
+    write_events_csv(r.trajectory, tmp_path / "ref.csv")
     text = model.events_csv(r)
     assert text == (tmp_path / "ref.csv").read_text(encoding="utf-8")
     assert text.splitlines()[0] == "t,x1,x2,e1,e2,kind,mode"
@@ -195,6 +198,9 @@ def test_the_layout_shows_theorem5_instead_of_the_plots(explorer: object) -> Non
     assert e.message.visible and not e.plots.visible
     assert "Theorem 5 requires" in e.message.text
     assert e.add_start(0.5, 1.5) is None
+    sent = e._downloads
+    e._export_toml()  # nothing to export while the problem is shown
+    assert e._downloads == sent
     e.boxes["torque"].value = 0.2
     assert e.plots.visible and e.params.alpha == pytest.approx(0.2 / 0.0206)
     e.boxes["inertia"].value = None

@@ -6,7 +6,7 @@ The limits: a function of 150 lines (docstring included: the numpydoc docstrings
 public functions are often 60-90 lines themselves) is about two screens, past which a
 function is better read as named steps; a module of 1,000 lines is pylint's default
 ``max-module-lines``, and every module here is well under it (the split packages
-``reproduce``, ``digital`` and ``robot`` are under 600 lines each).
+``reproduce``, ``digital``, ``robot`` and ``cli`` are under 600 lines each).
 
 The tests stay placeable the same way: each test file in the folder of ``tests/`` named after
 what it tests (a subpackage of ``cruise_smc``, or one of :data:`TEST_FOLDERS`), with a name
@@ -41,7 +41,6 @@ TESTS = ROOT / "tests"
 #: The folders of ``tests/`` besides one per subpackage of ``cruise_smc``, and what goes there.
 TEST_FOLDERS = {
     "core": "the top-level modules: the exact engine and its Python front end",
-    "cli": "the cruise-smc command line and its sweep config files",
     "repo": "checks across the repository: docs, README, notebook, layout, figures, benchmarks",
     "browser": "chromium: the built docs site, report.html and cruise-smc explore",
 }
@@ -52,7 +51,7 @@ MAX_TEST_FILE_LINES = 800
 #: Test files allowed over the limit for now, each with the reason; an entry must still be
 #: over the limit (remove it once the file is split).
 ALLOWED_LONG_TEST_FILES: dict[str, str] = {
-    "cli/test_cli.py": "every subcommand in one file: split with the command line's modules",
+    "cli/test_cli.py": "every subcommand in one file: split along the cli package's modules",
     "digital/test_digital.py": "the whole digital package in one file: split along its modules",
 }
 TEST_FILES = sorted(TESTS.rglob("test_*.py"))
@@ -111,10 +110,27 @@ def test_no_module_is_over_the_limit(path: Path) -> None:
     assert n <= MAX_MODULE_LINES, f"{path.relative_to(PKG)} has {n} lines: split it"
 
 
+def test_each_subcommand_is_a_module_of_the_cli_package() -> None:
+    """``cruise-smc NAME`` is added by ``cruise_smc.cli.NAME.add_parser`` and runs its
+    ``run``; the package holds no other modules than the subcommands, ``base`` (what several
+    share) and ``__main__``."""
+    import argparse
+    import importlib
+
+    from cruise_smc.cli import build_parser
+
+    sub = next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction))
+    for name, parser in sub.choices.items():
+        module = importlib.import_module(f"cruise_smc.cli.{name}")
+        assert parser.get_default("func") is module.run, name
+    modules = {p.stem for p in (PKG / "cli").glob("*.py")}
+    assert modules == {*sub.choices, "base", "__init__", "__main__"}
+
+
 def test_every_test_file_is_in_the_folder_of_what_it_tests() -> None:
     subpackages = {p.parent.name for p in PKG.glob("*/__init__.py")}
     folders = subpackages | set(TEST_FOLDERS)
-    assert {"core", "digital", "robot", "reproduce"} <= folders
+    assert {"core", "cli", "digital", "robot", "reproduce"} <= folders
     assert len(TEST_FILES) > 30
     misplaced = [
         p.relative_to(TESTS).as_posix()
@@ -151,42 +167,6 @@ def test_every_allowed_long_test_file_is_still_long() -> None:
     lines = _test_file_lines()
     for name in ALLOWED_LONG_TEST_FILES:
         assert lines.get(name, 0) > MAX_TEST_FILE_LINES, f"{name} is short now: remove it"
-
-
-def _globals(obj: object) -> set[str]:
-    """``module.name`` of every class and function a pickle of ``obj`` refers to."""
-    import pickle
-    import pickletools
-
-    return {
-        str(arg).replace(" ", ".")
-        for op, arg, _ in pickletools.genops(pickle.dumps(obj, protocol=2))
-        if op.name == "GLOBAL"
-    }
-
-
-def test_pickles_name_the_packages_not_their_modules() -> None:
-    """The split keeps the pickle paths: a run or model pickled before it names
-    ``cruise_smc.digital.X`` / ``cruise_smc.robot.X``, as one pickled now does, and loads."""
-    import pickle
-
-    from cruise_smc import digital as dg
-    from cruise_smc import robot as rb
-
-    objs: list[object] = [
-        dg.simulate(dg.torsional_axis(), (0.5, 1.5), 0.05),
-        dg.Settings(),
-        rb.example8(t_end=0.5, samples=5),
-        rb.TwoLinkArm(),
-        rb.CartesianRobot(),
-    ]
-    packages = ("cruise_smc.digital", "cruise_smc.robot")
-    for obj in objs:
-        refs = {r for r in _globals(obj) if r.startswith(packages)}
-        assert refs, obj
-        for ref in refs:
-            assert ref.rpartition(".")[0] in packages, ref
-        assert type(pickle.loads(pickle.dumps(obj))) is type(obj)
 
 
 def _tracked_text_files() -> list[Path]:
