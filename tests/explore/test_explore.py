@@ -1,6 +1,6 @@
 """The phase-plane explorer without a browser: its model (cruise_smc.explore.model) against the
 library, its exports against the command line's readers, and its Bokeh layout driven from
-Python (the browser test, tests/test_browser_explore.py, drives it in chromium)."""
+Python (the browser test, tests/browser/test_browser_explore.py, drives it in chromium)."""
 
 from __future__ import annotations
 
@@ -241,6 +241,7 @@ def test_recompute_is_recorded(explorer: object) -> None:
     assert f"data-ms='{e.last_ms:.3f}'" in e.status.text
 
 
+@pytest.mark.slow
 def test_show_embeds_the_app_in_a_notebook(monkeypatch: pytest.MonkeyPatch) -> None:
     """``cruise_smc.explore.show()`` in a Jupyter kernel: BokehJS inline, the app served by a
     Bokeh server in the kernel on localhost (its autoload script in the cell's output)."""
