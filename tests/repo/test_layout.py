@@ -45,13 +45,12 @@ TEST_FOLDERS = {
     "browser": "chromium: the built docs site, report.html and cruise-smc explore",
 }
 #: The files of ``tests/`` itself: shared fixtures and the Ctrl-C tests' child processes.
-TEST_HELPERS = {"conftest.py", "sigint.py"}
+TEST_HELPERS = {"conftest.py", "sigint.py", "clitools.py"}
 #: Longest test file, in lines: past it, split the file along what its tests check.
 MAX_TEST_FILE_LINES = 800
 #: Test files allowed over the limit for now, each with the reason; an entry must still be
 #: over the limit (remove it once the file is split).
 ALLOWED_LONG_TEST_FILES: dict[str, str] = {
-    "cli/test_cli.py": "every subcommand in one file: split along the cli package's modules",
     "digital/test_digital.py": "the whole digital package in one file: split along its modules",
 }
 TEST_FILES = sorted(TESTS.rglob("test_*.py"))

@@ -1,0 +1,151 @@
+"""``cruise-smc sweep`` end to end: every output format, YAML configs, Dask and the digital
+engine, equal to the library's sweep."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+import cruise_smc as cs
+import cruise_smc.digital as dg
+from cruise_smc.cli import main
+from cruise_smc.digital.sweep import _noise_seeds
+from cruise_smc.montecarlo import Normal, Uniform, monte_carlo, relative
+from cruise_smc.sweepconfig import read_outcomes
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from clitools import CONFIG, DIGITAL_CONFIG, run
+
+# -- sweep ----------------------------------------------------------------------------------
+SPEC = {
+    "x1": Uniform(-2, 2),
+    "x2": 0.0,
+    "b": relative(2.427, 0.3),
+    "alpha": Normal(4.854, 0.2),
+    "beta": 1.0,
+}
+
+
+@pytest.fixture(scope="module")
+def expected_sweep() -> Any:
+    sweep = monte_carlo(SPEC, 5000, seed=11, t_end=10.0, settle_tol=0.01, progress=False)
+    return sweep.to_pandas().reset_index(drop=True)
+
+
+def check_table(df: Any, want: Any) -> None:
+    assert list(df.columns) == list(want.columns)
+    for col in want.columns:
+        np.testing.assert_array_equal(
+            np.asarray(df[col], dtype=np.float64),
+            np.asarray(want[col], dtype=np.float64),
+            err_msg=col,
+        )
+
+
+@pytest.mark.parametrize("suffix", [".parquet", ".csv", ".nc"])
+def test_sweep_outputs(tmp_path: Path, suffix: str, expected_sweep: Any) -> None:
+    pd = pytest.importorskip("pandas")
+    cfg = tmp_path / "sweep.toml"
+    cfg.write_text(CONFIG)
+    out = tmp_path / f"out{suffix}"
+    code = main(["sweep", str(cfg), "--out", str(out), "--no-progress"])
+    assert code == 0
+    df = read_outcomes(out)
+    check_table(df, expected_sweep)
+    pd.testing.assert_frame_equal(df, expected_sweep)  # and the dtypes
+
+
+def test_sweep_yaml_and_output_from_config(
+    tmp_path: Path, expected_sweep: Any, capsys: pytest.CaptureFixture[str]
+) -> None:
+    pytest.importorskip("pandas")
+    pytest.importorskip("yaml")
+    cfg = tmp_path / "sweep.yaml"
+    cfg.write_text(
+        "n: 5000\nseed: 11\noutput: res.csv\ninputs:\n  x1: {uniform: [-2, 2]}\n  x2: 0.0\n"
+        "  b: {relative: 0.3, nominal: 2.427}\n  alpha: {normal: [4.854, 0.2]}\n  beta: 1.0\n"
+        "run:\n  t_end: 10.0\n  settle_tol: 0.01\n"
+    )
+    proc = run("sweep", str(cfg), "--no-progress", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    check_table(read_outcomes(tmp_path / "res.csv"), expected_sweep)
+    sweep = monte_carlo(SPEC, 5000, seed=11, t_end=10.0, settle_tol=0.01, progress=False)
+    assert str(sweep.basin_fractions()[cs.Basin.GAMMA_R]) in proc.stdout
+    capsys.readouterr()
+
+
+def test_sweep_on_dask(tmp_path: Path, expected_sweep: Any) -> None:
+    distributed = pytest.importorskip("distributed")
+    pytest.importorskip("pandas")
+    cfg = tmp_path / "sweep.toml"
+    cfg.write_text(CONFIG.replace("[run]", "[run]\nchunk_size = 1024"))
+    with distributed.LocalCluster(
+        n_workers=1, threads_per_worker=2, processes=False, protocol="tcp", dashboard_address=None
+    ) as cluster:
+        code = main(
+            [
+                "sweep",
+                str(cfg),
+                "--out",
+                str(tmp_path / "d.parquet"),
+                "--no-progress",
+                "--dask",
+                cluster.scheduler_address,
+            ]
+        )
+    assert code == 0
+    check_table(read_outcomes(tmp_path / "d.parquet"), expected_sweep)
+
+
+@pytest.mark.parametrize("suffix", [".parquet", ".csv", ".nc"])
+def test_sweep_digital(tmp_path: Path, suffix: str, capsys: pytest.CaptureFixture[str]) -> None:
+    pd = pytest.importorskip("pandas")
+    cfg = tmp_path / "digital.toml"
+    cfg.write_text(DIGITAL_CONFIG)
+    out = tmp_path / f"d{suffix}"
+    assert main(["sweep", str(cfg), "--out", str(out)]) == 0  # no bar: the engine has none
+    spec = {
+        "x1": 0.5,
+        "x2": 1.5,
+        "b": 2.427,
+        "alpha": 4.854,
+        "beta": 1.0,
+        "period": Uniform(1e-3, 8e-3),
+        "coulomb": Uniform(0.0, 0.2),
+        "counts_per_rev": 16000,
+        "noise_std": 1e-4,
+        "observer": "discrete",
+    }
+    want = dg.monte_carlo(spec, 48, seed=7, t_end=4.0, method="lhs", window=0.4)
+    assert np.all(want.status == 0)
+    if suffix == ".nc":
+        xr = pytest.importorskip("xarray")
+        with xr.open_dataset(out) as ds:
+            assert ds.attrs["method"] == "lhs"
+    df = read_outcomes(out, "digital")
+    check_table(df, want.to_pandas())
+    assert list(df.columns[:2]) == ["period", "coulomb"]
+    stdout = capsys.readouterr().out
+    assert "48/48 valid runs (seed 7, lhs)" in stdout
+    q = want.quantiles("position_bound")
+    assert f"50% {q[1]:.4g}" in stdout
+    # --n overrides the config's n; a row's metrics are those of its single run.
+    assert main(["sweep", str(cfg), "--out", str(tmp_path / "n.csv"), "--n", "5"]) == 0
+    small = pd.read_csv(tmp_path / "n.csv")
+    assert len(small) == 5
+    i = 3
+    tr = dg.simulate(
+        cs.Axis(2.427, 4.854, 1.0),
+        (0.5, 1.5),
+        4.0,
+        period=float(small["period"][i]),
+        coulomb=float(small["coulomb"][i]),
+        counts_per_rev=16000,
+        noise_std=1e-4,
+        seed=int(_noise_seeds(7, i, i + 1)[0]),
+    )
+    assert tr.metrics(window=0.4).velocity_bound == small["velocity_bound"][i]
