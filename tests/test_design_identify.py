@@ -230,9 +230,11 @@ def test_digital_argument_errors() -> None:
         identify(log, GUESS, period=2 * H, beta=1.0)
     with pytest.raises(ValueError, match="period: must be finite and > 0"):
         identify(log, GUESS, model="digital", period=-H, beta=1.0)
-    with pytest.raises(ValueError, match="observer: the digital model replays discrete or diff"):
+    with pytest.raises(ValueError, match="observer: a replay on measured positions runs 'discr"):
         identify(log, GUESS, period=H, beta=1.0, observer="ideal")
-    with pytest.raises(ValueError, match=r"gain: needs two finite numbers \(k1, k2\)"):
+    with pytest.raises(ValueError, match=r"gain: needs two numbers \(k1, k2\)"):
+        identify(log, GUESS, period=H, beta=1.0, gain=(1.0, 2.0, 3.0))
+    with pytest.raises(ValueError, match="invalid parameter gain: must be finite"):
         identify(log, GUESS, period=H, beta=1.0, gain=(1.0, math.nan))
     with pytest.raises(TypeError, match="delay must be a bool"):
         identify(log, GUESS, period=H, beta=1.0, delay=1)  # type: ignore[arg-type]
@@ -257,24 +259,39 @@ def test_digital_other_configurations() -> None:
         assert fit[k] == pytest.approx(TRUTH[k], rel=1e-3)
 
 
-def test_observer_matrices_closed_form_against_expm() -> None:
-    from scipy import linalg
+def test_replay_is_the_cores_controller_on_the_measurements() -> None:
+    # The replay of a run's measurements with its settings gives back the run's controls, for
+    # each observer a log can feed, with and without the delay, at a target of 0.2 rad.
+    for observer in ("discrete", "difference"):
+        for delay in (False, True):
+            tr = dg.simulate(
+                truth_axis(),
+                (0.5, 1.5),
+                2.0,
+                counts_per_rev=dg.ECP_COUNTS,
+                noise_std=Q,
+                seed=5,
+                observer=observer,
+                delay=delay,
+                target=0.2,
+            )
+            opts = {"target": 0.2, "observer": observer, "delay": delay}
+            s = replay(tr.y, TRUTH["b"], TRUTH["alpha"], 1.0, H, **opts)
+            np.testing.assert_array_equal(s, tr.u / TRUTH["alpha"])
+    with pytest.raises(ValueError, match="invalid input observer: a replay on measured positions"):
+        replay(tr.y, TRUTH["b"], TRUTH["alpha"], 1.0, H, observer="continuous")
+    with pytest.raises(ValueError, match="invalid parameter b: must be > 0"):
+        replay(tr.y, -1.0, TRUTH["alpha"], 1.0, H)
 
-    from cruise_smc.design.sampled import observer_matrices
 
-    # Real distinct, complex and near-repeated poles of F.
-    for b, (k1, k2), h in [
-        (2.427, dg.DEFAULT_GAIN, H),
-        (2.0, (30.0, 100.0), 0.01),
-        (1.0, (1.0, 0.25), 0.1),
-        (0.5, (2.0, 5.0), 0.3),
-    ]:
-        m = np.array([[-k1, 1, 0, k1], [-k2, -b, 1, k2], [0, 0, 0, 0], [0, 0, 0, 0]]) * h
-        e = linalg.expm(m)
-        ad, bu, by = observer_matrices(b, (k1, k2), h)
-        np.testing.assert_allclose(ad, e[:2, :2], rtol=0, atol=1e-13)
-        np.testing.assert_allclose(bu, e[:2, 2], rtol=0, atol=1e-13)
-        np.testing.assert_allclose(by, e[:2, 3], rtol=0, atol=1e-12)
+def test_propagate_refuses_what_the_plant_cannot_run() -> None:
+    with pytest.raises(ValueError, match="invalid parameter b: must be > 0"):
+        propagate(0.0, 1.0, 0.0, (0.0, 0.0), [0.0, 1.0], 0.01)
+    with pytest.raises(ValueError, match="invalid input s: must be finite"):
+        propagate(1.0, 1.0, 0.0, (0.0, 0.0), [0.0, math.nan], 0.01)
+    x, dx = propagate(1.0, 1.0, 0.0, (0.2, 0.0), [1.0], 0.01)
+    assert x.shape == (1, 2) and dx.shape == (1, 2, 5) and not x.flags.writeable
+    np.testing.assert_array_equal(dx[0], [[0, 0, 0, 1, 0], [0, 0, 0, 0, 1]])
 
 
 def test_shooting_profile_against_segment_restarts() -> None:

@@ -7,7 +7,6 @@ from __future__ import annotations
 import dataclasses
 import math
 import pickle
-import struct
 import subprocess
 from collections.abc import Callable
 from pathlib import Path
@@ -491,16 +490,41 @@ def test_a_run_too_long_for_memory_is_a_value_error_naming_what_it_needs(
         dg.simulate(torsional, (0.5, 1.5), 49.0, period=1e-6)
     assert "`max_samples`" in str(e.value) and "`period`" in str(e.value)
     # The same row in a batch is flagged (or raised), never an abort.
-    cols = [np.array([SWEEP_DEFAULTS[k]], dtype=np.float64) for k in dg.INPUT_NAMES]
-    cols[dg.INPUT_NAMES.index("period")] = np.array([4.42e-3, 1e-6])
+    cols = {k: np.array([SWEEP_DEFAULTS[k]], dtype=np.float64) for k in dg.INPUT_NAMES}
+    cols["period"] = np.array([4.42e-3, 1e-6])
     metrics = np.zeros(2 * len(dg.METRIC_NAMES))
     status = np.full(2, 9, dtype=np.uint8)
-    settings = dg.Settings(backlash=0.0)
-    args = (49.0, settings, 0.5, 0.1)
-    cs._core.digital_run_batch(cols, 0, metrics, status, *args, True, 1)
+    _core_batch(cols, 0, metrics, status, 49.0, flag_invalid=True)
     assert list(status) == [0, 4]
     with pytest.raises(ValueError, match=r"row 1 is invalid.*max_samples"):
-        cs._core.digital_run_batch(cols, 0, metrics, status, *args, False, 1)
+        _core_batch(cols, 0, metrics, status, 49.0, flag_invalid=False)
+
+
+def _core_batch(
+    cols: dict[str, np.ndarray],
+    start: int,
+    metrics: np.ndarray,
+    status: np.ndarray,
+    t_end: float,
+    *,
+    flag_invalid: bool = True,
+    **shared: Any,
+) -> tuple[list[tuple[int, int]], bool]:
+    """The core's batch with the default shared settings (``shared`` overrides them)."""
+    kwargs: dict[str, Any] = {
+        "gain": dg.DEFAULT_GAIN,
+        "u_max": None,
+        "max_samples": dg.DEFAULT_MAX_SAMPLES,
+        "load_fraction": 0.5,
+        "measure": "motor",
+        "window": 0.5,
+        "band": 0.1,
+        "threads": 1,
+        **shared,
+    }
+    return cs._core.digital_run_batch(
+        cols, start, metrics, status, t_end=t_end, flag_invalid=flag_invalid, **kwargs
+    )
 
 
 SWEEP_DEFAULTS = {
@@ -523,18 +547,29 @@ SWEEP_DEFAULTS = {
 
 
 def test_a_batch_start_past_the_rows_raises_naming_start() -> None:
-    cols = [np.array([SWEEP_DEFAULTS[k]], dtype=np.float64) for k in dg.INPUT_NAMES]
-    cols[0] = np.linspace(0.0, 1.0, 100)
+    cols = {k: np.array([SWEEP_DEFAULTS[k]], dtype=np.float64) for k in dg.INPUT_NAMES}
+    cols["x1"] = np.linspace(0.0, 1.0, 100)
     metrics = np.zeros(16 * len(dg.METRIC_NAMES))
     status = np.zeros(16, dtype=np.uint8)
-    settings = dg.Settings(backlash=0.0)
     for start in (2**64 - 8, 90):
         with pytest.raises(ValueError, match="start"):
-            cs._core.digital_run_batch(
-                cols, start, metrics, status, 1.0, settings, 0.5, 0.1, True, 1
-            )
-    cs._core.digital_run_batch(cols, 84, metrics, status, 1.0, settings, 0.5, 0.1, True, 1)
+            _core_batch(cols, start, metrics, status, 1.0)
+    _core_batch(cols, 84, metrics, status, 1.0)
     assert np.all(status == 0)
+
+
+def test_the_batch_columns_are_named_and_the_shared_settings_checked_by_the_core() -> None:
+    cols = {k: np.array([SWEEP_DEFAULTS[k]], dtype=np.float64) for k in dg.INPUT_NAMES}
+    metrics, status = np.zeros(len(dg.METRIC_NAMES)), np.zeros(1, dtype=np.uint8)
+    assert _core_batch(cols, 0, metrics, status, 0.1) == ([(0, 1)], False)
+    with pytest.raises(ValueError, match=r'inputs: column "seed" is missing \(the columns are x1'):
+        _core_batch({k: v for k, v in cols.items() if k != "seed"}, 0, metrics, status, 0.1)
+    with pytest.raises(ValueError, match=r'inputs: "x3" is not a column'):
+        _core_batch({**cols, "x3": cols["x1"]}, 0, metrics, status, 0.1)
+    with pytest.raises(ValueError, match="invalid input measure: must be 'motor' or 'load'"):
+        _core_batch(cols, 0, metrics, status, 0.1, measure="gearbox")
+    with pytest.raises(ValueError, match="invalid parameter load_fraction"):
+        _core_batch(cols, 0, metrics, status, 0.1, load_fraction=1.5)
 
 
 # Main's DigitalTrajectory.sample (before the run object held by the core) on this run:
@@ -617,6 +652,7 @@ def test_a_run_pickles_through_the_core_and_a_loaded_run_is_validated(torsional:
         loaded = pickle.loads(pickle.dumps(tr))
         assert loaded._run == tr._run and loaded._run is not tr._run
         assert (loaded.axis, loaded.target, loaded.settings) == (tr.axis, tr.target, tr.settings)
+        assert loaded._run.config == tr._run.config
         assert loaded.t_end == tr.t_end and repr(loaded) == repr(tr)
         for name in (*names, "other", "other_end"):
             np.testing.assert_array_equal(getattr(loaded, name), getattr(tr, name), err_msg=name)
@@ -624,35 +660,56 @@ def test_a_run_pickles_through_the_core_and_a_loaded_run_is_validated(torsional:
         if tr.settings.backlash is None:
             np.testing.assert_array_equal(loaded.sample([0.3, 0.7]), tr.sample([0.3, 0.7]))
     assert runs[0]._run != runs[2]._run
-    # The payload is the core's byte format; the loader validates it and names what is wrong.
+    # One pattern: each object reduces to its type and its constructor's arguments.
     tr = dg.simulate(torsional, (0.5, 1.5), 1.0, counts_per_rev=16000, seed=0)
-    data = pickle.dumps(tr)
-    blob = tr._run.to_bytes()
-    assert blob in data
+    cls, (axis, target, settings, run) = tr.__reduce__()
+    assert cls is dg.DigitalTrajectory and run is tr._run
+    run_type, args = run.__reduce__()
+    assert run_type is type(run) and run_type(*args) == run
+    config = args[0]
+    assert config is run.config and type(config)(*config.__reduce__()[1]) == config
+    assert (config.observer, config.measure, config.seed) == ("discrete", "motor", 0)
+    # The constructor validates the arrays as a run of the loop, naming what is wrong.
+    fields = ("config", "t_end", "target", "t", "x", "y", "estimate", "u", "relay")
+    fields += ("reference", "envelope", "x_end", "other", "other_end")
+    given = dict(zip(fields, args, strict=True))
 
-    def corrupt(old: bytes, new: bytes) -> bytes:
-        assert len(old) == len(new)
-        at = data.index(blob) + blob.index(old)
-        return data[:at] + new + data[at + len(old) :]
+    def rebuilt(**change: Any) -> Any:
+        return run_type(**{**given, **change})
 
-    nan = struct.pack("<d", math.nan)
+    x = tr.x.copy()
+    x[7, 0] = math.nan
     with pytest.raises(ValueError, match=r"invalid input x: must be finite, got \[NaN, .*\] at 7"):
-        pickle.loads(corrupt(struct.pack("<d", tr.x[7, 0]), nan))
-    t3, t4 = struct.pack("<d", tr.t[3]), struct.pack("<d", tr.t[4])
+        rebuilt(x=x)
+    t = tr.t.copy()
+    t[[3, 4]] = t[[4, 3]]
     with pytest.raises(ValueError, match=r"invalid input t: must be the sorted .* t\[3\]"):
-        pickle.loads(corrupt(t3 + t4, t4 + t3))
-    u0 = struct.pack("<d", tr.u[0])  # -alpha: its first place in the payload is u[0]
+        rebuilt(t=t)
+    u = tr.u.copy()
+    u[0] += 1.0
     with pytest.raises(ValueError, match=r"invalid input u: u\[0\] = .* is not the held control"):
-        pickle.loads(corrupt(u0, struct.pack("<d", tr.u[0] + 1.0)))
-    with pytest.raises(ValueError, match="invalid input run: not an encoded digital run"):
-        pickle.loads(corrupt(b"SMCDRUN", b"SMCXRUN"))
-    run_type = type(tr._run)
-    with pytest.raises(ValueError, match=r"invalid input run: a run of 227 samples takes"):
-        run_type.from_bytes(blob[:-5])
-    with pytest.raises(ValueError, match="truncated"):
-        run_type.from_bytes(blob[:40])
+        rebuilt(u=u)
+    with pytest.raises(ValueError, match=r"invalid input x: must have shape \(n, 2\)"):
+        rebuilt(x=np.zeros((len(tr), 3)))
+    with pytest.raises(ValueError, match="invalid input other: a run without backlash"):
+        rebuilt(other=tr.x, other_end=tr.x_end)
+    with pytest.raises(ValueError, match=r"invalid input target: a constant target 0\.5"):
+        rebuilt(target=0.5)
+
+    class Tampered:
+        """Pickles as the run with ``x`` corrupted."""
+
+        def __reduce__(self) -> tuple[Any, ...]:
+            return (run_type, tuple({**given, "x": x}.values()))
+
+    # So does loading a pickle that carries such arrays.
+    with pytest.raises(ValueError, match=r"invalid input x: must be finite, got \[NaN, .*\] at 7"):
+        pickle.loads(pickle.dumps(Tampered()))
+    # The configuration's names are parsed by the core (the accepted ones listed).
+    with pytest.raises(ValueError, match="invalid input measure: must be 'motor' or 'load'"):
+        type(config)(*config.__reduce__()[1][:15], "gearbox", config.max_samples)
     # The axis, settings and target restored beside the run must be the run's.
-    restore, (axis, target, settings, run) = tr.__reduce__()
+    restore = dg.DigitalTrajectory
     with pytest.raises(ValueError, match="invalid input seed: differs from the configuration"):
         restore(axis, target, dataclasses.replace(settings, seed=1), run)
     with pytest.raises(ValueError, match="invalid input axis: differs"):
@@ -662,7 +719,7 @@ def test_a_run_pickles_through_the_core_and_a_loaded_run_is_validated(torsional:
     with pytest.raises(ValueError, match="invalid input target"):
         restore(axis, cs.Reference.cosine(), settings, run)
     with pytest.raises(TypeError, match=r"run must be a cruise_smc\._core\.DigitalRun"):
-        restore(axis, target, settings, blob)
+        restore(axis, target, settings, pickle.dumps(run))  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="backlash: dense evaluation is not offered"):
         pickle.loads(pickle.dumps(runs[3])).sample([0.5])
 

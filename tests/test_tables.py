@@ -55,8 +55,9 @@ def test_run_statuses_are_the_core_table_and_the_python_mark() -> None:
 def test_robot_and_digital_name_tables_are_the_core_ones() -> None:
     kinds, modes = _core.robot_names()
     assert list(rb.KIND_NAMES) == kinds and list(rb.MODE_NAMES) == modes
-    metrics, observers = _core.digital_names()
-    assert list(dg.METRIC_NAMES) == metrics and list(dg.OBSERVERS) == observers
+    names = _core.digital_names()
+    assert list(dg.METRIC_NAMES) == names.metrics and list(dg.OBSERVERS) == names.observers
+    assert list(dg.INPUT_NAMES) == names.inputs
 
 
 def _checker_members(module: str, cls: str) -> list[str]:

@@ -6,8 +6,9 @@ use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use nalgebra::Vector2;
 use smc_benches::{ECP_COUNTS, EXAMPLE10_T_END, EXAMPLE10_X0, example10, grid};
 use smc_core::batch::{self, Column, OnInvalid};
-use smc_core::digital::batch::{DigitalInputs, DigitalOptions, STATUS_END, run_into};
-use smc_core::digital::sampled::sample_count;
+use smc_core::cancel::NEVER;
+use smc_core::digital::batch::{DigitalInputs, DigitalOptions, STATUS_END, Shared, run_into};
+use smc_core::digital::sizing::sample_count;
 use smc_core::digital::{Backlash, Config, Measured, MetricOptions, Metrics, simulate};
 use std::hint::black_box;
 
@@ -41,7 +42,9 @@ fn digital_example10(c: &mut Criterion) {
     let mut g = c.benchmark_group("digital_example10");
     g.throughput(Throughput::Elements(n as u64));
     for (name, cfg) in cases {
-        let run = simulate(&cfg, x0, EXAMPLE10_T_END, &0.0).expect("digital run");
+        let run = simulate(&cfg, x0, EXAMPLE10_T_END, &0.0, &NEVER)
+            .expect("digital run")
+            .expect("never cancelled");
         assert_eq!(run.t.len(), n, "{name}");
         let m = Metrics::compute(&run, &MetricOptions::default());
         eprintln!(
@@ -49,7 +52,9 @@ fn digital_example10(c: &mut Criterion) {
             m.final_e1, m.final_e2
         );
         g.bench_function(name, |b| {
-            b.iter(|| simulate(&cfg, black_box(x0), EXAMPLE10_T_END, &0.0).expect("digital run"));
+            b.iter(|| {
+                simulate(&cfg, black_box(x0), EXAMPLE10_T_END, &0.0, &NEVER).expect("digital run")
+            });
         });
     }
 
@@ -75,7 +80,7 @@ fn digital_example10(c: &mut Criterion) {
         seed: Column::Scalar(0.0),
     };
     let opts = DigitalOptions {
-        base,
+        shared: Shared::of(&base),
         t_end: EXAMPLE10_T_END,
         metrics: MetricOptions::default(),
     };
@@ -88,6 +93,7 @@ fn digital_example10(c: &mut Criterion) {
         &mut metrics,
         &mut status,
         OnInvalid::Raise,
+        &NEVER,
     )
     .expect("batch");
     assert!(status.iter().all(|&s| s == STATUS_END));
@@ -105,6 +111,7 @@ fn digital_example10(c: &mut Criterion) {
                         &mut metrics,
                         &mut status,
                         OnInvalid::Raise,
+                        &NEVER,
                     )
                 })
                 .expect("thread pool")

@@ -20,7 +20,14 @@ __all__ = [
     "GRADIENT_ROW",
     "MAX_THREADS",
     "SENSITIVITY_BYTES",
+    "DigitalConfig",
+    "DigitalHeldResponse",
+    "DigitalMetrics",
+    "DigitalNames",
+    "DigitalObserverPoles",
+    "DigitalReplay",
     "DigitalRun",
+    "DigitalSampledLaw",
     "ExactRun",
     "RobotRun",
     "axis_from_physical",
@@ -40,11 +47,13 @@ __all__ = [
     "digital_check_gain",
     "digital_check_gain_for_any_b",
     "digital_check_memory",
-    "digital_input_names",
+    "digital_held_response",
     "digital_names",
     "digital_observer_poles",
+    "digital_replay",
     "digital_run_batch",
     "digital_sample_count",
+    "digital_sampled_law",
     "digital_simulate",
     "memory_budget",
     "names",
@@ -309,7 +318,112 @@ DIGITAL_DEFAULT_MAX_SAMPLES: int
 DIGITAL_BYTES_PER_SAMPLE: int
 
 @final
+class DigitalConfig:
+    def __new__(
+        cls,
+        b: float,
+        alpha: float,
+        beta: float,
+        d: float,
+        period: float,
+        observer: str,
+        gain: tuple[float, float],
+        counts_per_rev: int | None,
+        noise_std: float,
+        seed: int,
+        delay: bool,
+        u_max: float | None,
+        coulomb: float,
+        backlash: float | None,
+        load_fraction: float,
+        measure: str,
+        max_samples: int,
+    ) -> DigitalConfig: ...
+    @property
+    def b(self) -> float: ...
+    @property
+    def alpha(self) -> float: ...
+    @property
+    def beta(self) -> float: ...
+    @property
+    def d(self) -> float: ...
+    @property
+    def period(self) -> float: ...
+    @property
+    def observer(self) -> str: ...
+    @property
+    def gain(self) -> tuple[float, float]: ...
+    @property
+    def counts_per_rev(self) -> int | None: ...
+    @property
+    def noise_std(self) -> float: ...
+    @property
+    def seed(self) -> int: ...
+    @property
+    def delay(self) -> bool: ...
+    @property
+    def u_max(self) -> float | None: ...
+    @property
+    def coulomb(self) -> float: ...
+    @property
+    def backlash(self) -> float | None: ...
+    @property
+    def load_fraction(self) -> float: ...
+    @property
+    def measure(self) -> str: ...
+    @property
+    def max_samples(self) -> int: ...
+    def __reduce__(self) -> tuple[Any, ...]: ...
+    def __eq__(self, value: object, /) -> bool: ...
+
+@final
+class DigitalMetrics:
+    @property
+    def switching_frequency(self) -> float: ...
+    @property
+    def n_switches(self) -> int: ...
+    @property
+    def total_variation(self) -> float: ...
+    @property
+    def position_bound(self) -> float: ...
+    @property
+    def velocity_bound(self) -> float: ...
+    @property
+    def position_ratio(self) -> float: ...
+    @property
+    def velocity_ratio(self) -> float: ...
+    @property
+    def time_to_cruise(self) -> float: ...
+    @property
+    def cruise_rms(self) -> float: ...
+    @property
+    def cruise_max(self) -> float: ...
+    @property
+    def final_e1(self) -> float: ...
+    @property
+    def final_e2(self) -> float: ...
+
+@final
 class DigitalRun:
+    def __new__(
+        cls,
+        config: DigitalConfig,
+        t_end: float,
+        target: float | None,
+        t: npt.NDArray[np.float64],
+        x: npt.NDArray[np.float64],
+        y: npt.NDArray[np.float64],
+        estimate: npt.NDArray[np.float64],
+        u: npt.NDArray[np.float64],
+        relay: npt.NDArray[np.int8],
+        reference: npt.NDArray[np.float64],
+        envelope: npt.NDArray[np.float64],
+        x_end: npt.NDArray[np.float64],
+        other: npt.NDArray[np.float64] | None = None,
+        other_end: npt.NDArray[np.float64] | None = None,
+    ) -> DigitalRun: ...
+    @property
+    def config(self) -> DigitalConfig: ...
     @property
     def t(self) -> npt.NDArray[np.float64]: ...
     @property
@@ -342,51 +456,111 @@ class DigitalRun:
     def nbytes(self) -> int: ...
     def __len__(self) -> int: ...
     def sample(self, times: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]: ...
-    def metrics(self, window: float, band: float) -> list[tuple[str, float]]: ...
-    def check_settings(
-        self, params: tuple[float, float, float, float], settings: Any, target: float | None
-    ) -> None: ...
-    def to_bytes(self) -> bytes: ...
-    @classmethod
-    def from_bytes(cls, data: bytes) -> DigitalRun: ...
+    def metrics(self, window: float, band: float) -> DigitalMetrics: ...
+    def check_config(self, config: DigitalConfig, target: float | None) -> None: ...
     def __reduce__(self) -> tuple[Any, ...]: ...
     def __eq__(self, value: object, /) -> bool: ...
 
+@final
+class DigitalReplay:
+    @property
+    def estimate(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def relay(self) -> npt.NDArray[np.int8]: ...
+    @property
+    def u(self) -> npt.NDArray[np.float64]: ...
+
+@final
+class DigitalHeldResponse:
+    @property
+    def x(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def dx(self) -> npt.NDArray[np.float64]: ...
+
+@final
+class DigitalSampledLaw:
+    @property
+    def position(self) -> float: ...
+    @property
+    def velocity(self) -> float: ...
+    @property
+    def switching_frequency(self) -> float: ...
+
+@final
+class DigitalObserverPoles:
+    @property
+    def continuous(self) -> npt.NDArray[np.complex128]: ...
+    @property
+    def discrete(self) -> npt.NDArray[np.complex128] | None: ...
+
+@final
+class DigitalNames:
+    @property
+    def metrics(self) -> list[str]: ...
+    @property
+    def observers(self) -> list[str]: ...
+    @property
+    def inputs(self) -> list[str]: ...
+
 def digital_sample_count(t_end: float, period: float, max_samples: int) -> int: ...
 def digital_simulate(
-    params: tuple[float, float, float, float],
+    config: DigitalConfig,
     x0: tuple[float, float],
     t_end: float,
-    settings: Any,
     target: float,
     reference: npt.NDArray[np.float64] | None,
     memory_budget: int | str | None = None,
 ) -> DigitalRun: ...
 def digital_check_memory(
-    params: tuple[float, float, float, float],
+    config: DigitalConfig,
     t_end: float,
-    settings: Any,
     table: bool,
     memory_budget: int | str | None = None,
 ) -> int: ...
+def digital_replay(
+    y: npt.NDArray[np.float64],
+    *,
+    b: float,
+    alpha: float,
+    beta: float,
+    period: float,
+    observer: str,
+    gain: tuple[float, float],
+    delay: bool,
+    target: float,
+    u_max: float | None = None,
+) -> DigitalReplay: ...
+def digital_held_response(
+    b: float,
+    alpha: float,
+    d: float,
+    x0: tuple[float, float],
+    s: npt.NDArray[np.float64],
+    period: float,
+) -> DigitalHeldResponse: ...
+def digital_sampled_law(b: float, alpha: float, period: float) -> DigitalSampledLaw: ...
 def digital_observer_poles(
     b: float, gain: tuple[float, float], period: float | None = None
-) -> tuple[list[tuple[float, float]], list[tuple[float, float]] | None]: ...
+) -> DigitalObserverPoles: ...
 def digital_check_gain(
     b: float, gain: tuple[float, float], period: float | None = None
 ) -> None: ...
 def digital_check_gain_for_any_b(gain: tuple[float, float], b_typical: float) -> None: ...
-def digital_names() -> tuple[list[str], list[str]]: ...
+def digital_names() -> DigitalNames: ...
 def digital_run_batch(
-    inputs: list[npt.NDArray[np.float64]],
+    inputs: dict[str, npt.NDArray[np.float64]],
     start: int,
     metrics: npt.NDArray[np.float64],
     status: npt.NDArray[np.uint8],
+    *,
     t_end: float,
-    settings: Any,
+    gain: tuple[float, float],
+    u_max: float | None,
+    max_samples: int,
+    load_fraction: float,
+    measure: str,
     window: float,
     band: float,
     flag_invalid: bool,
     threads: int | None,
 ) -> tuple[list[tuple[int, int]], bool]: ...
-def digital_input_names() -> list[str]: ...

@@ -1,21 +1,34 @@
-//! The sampled-data implementation (issue 5): exact ZOH propagation, convergence to the exact
-//! engine as h -> 0, Coulomb sticking, the observers, metrics, the h-scaling of the bounds,
-//! the batch, and the errors.
+//! The sampled-data implementation: exact ZOH propagation, convergence to the exact engine as
+//! h -> 0, Coulomb sticking, the observers, metrics, the h-scaling of the bounds, the batch,
+//! and the errors.
 
 use nalgebra::{Matrix2, Vector2};
 use smc_core::batch::{Column, OnInvalid};
+use smc_core::cancel::NEVER;
 use smc_core::digital::batch::{
-    DigitalInputs, DigitalOptions, STATUS_END, STATUS_INVALID, run_into,
+    DigitalInputs, DigitalOptions, STATUS_END, STATUS_INVALID, Shared, run_into,
 };
 use smc_core::digital::observer::{self, poles};
 use smc_core::digital::plant::Piece;
 use smc_core::digital::{
-    Config, DigitalRun, MetricOptions, Metrics, ObserverKind, Plant, Table, simulate,
+    Config, DigitalRun, MetricOptions, Metrics, ObserverKind, Plant, SampledLaw, SampledReference,
+    Table,
 };
-use smc_core::{Axis, Cosine, Options, Trajectory, ecp};
+use smc_core::{Axis, CoreError, Cosine, Options, Trajectory, ecp};
 
 fn torsional() -> Axis {
     smc_core::ecp::torsional()
+}
+
+/// [`smc_core::digital::simulate`] with nothing to cancel it.
+fn simulate(
+    config: &Config,
+    x0: Vector2<f64>,
+    t_end: f64,
+    reference: &impl SampledReference,
+) -> Result<DigitalRun, CoreError> {
+    smc_core::digital::simulate(config, x0, t_end, reference, &NEVER)
+        .map(|run| run.expect("NEVER is never cancelled"))
 }
 
 #[test]
@@ -251,7 +264,8 @@ fn sampled_bounds_scale_as_predicted() {
         // Prefactors: the measured sup over the window lies between 1 and 1.6 times the mean-
         // delay prediction (a late switch is delayed by up to h, 2x the mean, in the worst
         // cycle; the measured ratios range over 1.03-1.56).
-        let (pp, vp) = (0.75 * alpha * h / b, alpha * (1.5 * h / b).sqrt());
+        let law = SampledLaw::new(b, alpha, h).unwrap();
+        let (pp, vp) = (law.position, law.velocity);
         assert!(
             (0.9..1.8).contains(&(m.position_bound / pp)),
             "h = {h}: {m:?}"
@@ -260,8 +274,10 @@ fn sampled_bounds_scale_as_predicted() {
             (0.9..1.4).contains(&(m.velocity_bound / vp)),
             "h = {h}: {m:?}"
         );
-        // Half cycles last about 2 v/alpha: alpha/(2 v) sign changes per second.
+        // Half cycles last about 2 v/alpha: alpha/(2 v) sign changes per second (at the
+        // measured v; the law's own frequency is the same formula at its v).
         let f = alpha / (2.0 * m.velocity_bound);
+        assert_eq!(law.switching_frequency, alpha / (2.0 * vp));
         assert!(
             (m.switching_frequency / f - 1.0).abs() < 0.25,
             "h = {h}: {m:?}"
@@ -457,7 +473,7 @@ fn batch_matches_single_runs_and_flags_bad_rows() {
     let base = Config::new(axis, 1.0);
     let opts = MetricOptions::default();
     let dopts = DigitalOptions {
-        base,
+        shared: Shared::of(&base),
         t_end: 3.0,
         metrics: opts,
     };
@@ -470,6 +486,7 @@ fn batch_matches_single_runs_and_flags_bad_rows() {
         &mut metrics,
         &mut status,
         OnInvalid::Raise,
+        &NEVER,
     )
     .unwrap_err()
     .to_string();
@@ -484,12 +501,13 @@ fn batch_matches_single_runs_and_flags_bad_rows() {
         &mut metrics,
         &mut status,
         OnInvalid::Flag,
+        &NEVER,
     )
     .unwrap();
     assert_eq!(status, [STATUS_END, STATUS_END, STATUS_END, STATUS_INVALID]);
     assert!(metrics[3 * Metrics::LEN..].iter().all(|v| v.is_nan()));
     for i in 0..3 {
-        let (cfg, x0, target) = inputs.sample(i, &base).unwrap();
+        let (cfg, x0, target) = inputs.sample(i, &Shared::of(&base)).unwrap();
         let run = simulate(&cfg, x0, 3.0, &target).unwrap();
         let m = Metrics::compute(&run, &opts).to_array();
         assert_eq!(&metrics[i * Metrics::LEN..(i + 1) * Metrics::LEN], &m);
@@ -556,7 +574,8 @@ fn backlash_zero_is_the_rigid_axis_and_small_gaps_converge_to_it() {
 
 #[test]
 fn the_default_sample_bound_is_sized_by_memory_and_the_error_says_what_is_needed() {
-    use smc_core::digital::sampled::{BYTES_PER_SAMPLE, DEFAULT_MAX_SAMPLES};
+    use smc_core::digital::config::DEFAULT_MAX_SAMPLES;
+    use smc_core::digital::sizing::BYTES_PER_SAMPLE;
     // One stored run at the default bound fits in well under a gigabyte.
     const { assert!(DEFAULT_MAX_SAMPLES * BYTES_PER_SAMPLE < 500_000_000) };
     let cfg = Config::new(torsional(), 1e-6);
@@ -600,7 +619,7 @@ fn a_batch_row_past_the_sample_bound_is_flagged_not_an_abort() {
     let periods = [4.42e-3, 1e-6];
     let inputs = batch_inputs(Column::Scalar(0.5), Column::Values(&periods));
     let dopts = DigitalOptions {
-        base: Config::new(torsional(), 1.0),
+        shared: Shared::of(&Config::new(torsional(), 1.0)),
         t_end: 49.0,
         metrics: MetricOptions::default(),
     };
@@ -613,6 +632,7 @@ fn a_batch_row_past_the_sample_bound_is_flagged_not_an_abort() {
         &mut metrics,
         &mut status,
         OnInvalid::Raise,
+        &NEVER,
     )
     .unwrap_err()
     .to_string();
@@ -624,6 +644,7 @@ fn a_batch_row_past_the_sample_bound_is_flagged_not_an_abort() {
         &mut metrics,
         &mut status,
         OnInvalid::Flag,
+        &NEVER,
     )
     .unwrap();
     assert_eq!(status, [STATUS_END, STATUS_INVALID]);
@@ -631,7 +652,7 @@ fn a_batch_row_past_the_sample_bound_is_flagged_not_an_abort() {
 
 #[test]
 fn streamed_metrics_equal_those_of_the_stored_run() {
-    use smc_core::digital::sampled::simulate_metrics;
+    use smc_core::digital::simulate_metrics;
     use smc_core::digital::{Backlash, Measured};
     let axis = torsional();
     let mut cfg = Config::new(axis, ecp::PERIOD);
@@ -658,7 +679,11 @@ fn streamed_metrics_equal_those_of_the_stored_run() {
     for c in [cfg, delayed, geared, friction] {
         let stored = Metrics::compute(&simulate(&c, x0, 6.0, &0.3).unwrap(), &opts);
         assert_eq!(
-            bits(simulate_metrics(&c, x0, 6.0, &0.3, &opts).unwrap()),
+            bits(
+                simulate_metrics(&c, x0, 6.0, &0.3, &opts, &NEVER)
+                    .unwrap()
+                    .unwrap()
+            ),
             bits(stored)
         );
         assert!(
@@ -667,14 +692,16 @@ fn streamed_metrics_equal_those_of_the_stored_run() {
         );
     }
     let stored = Metrics::compute(&simulate(&cfg, x0, 12.0, &cosine).unwrap(), &opts);
-    let streamed = simulate_metrics(&cfg, x0, 12.0, &cosine, &opts).unwrap();
+    let streamed = simulate_metrics(&cfg, x0, 12.0, &cosine, &opts, &NEVER)
+        .unwrap()
+        .unwrap();
     assert_eq!(bits(streamed), bits(stored));
     // The same errors as the stored run.
     let bad = Config {
         max_samples: 10,
         ..cfg
     };
-    let e = simulate_metrics(&bad, x0, 6.0, &0.0, &opts).unwrap_err();
+    let e = simulate_metrics(&bad, x0, 6.0, &0.0, &opts, &NEVER).unwrap_err();
     assert!(e.to_string().contains("max_samples"), "{e}");
 }
 
@@ -683,7 +710,7 @@ fn a_batch_start_past_the_rows_is_a_named_error_not_a_panic() {
     let x1: Vec<f64> = (0..100).map(|i| f64::from(i) * 1e-2).collect();
     let inputs = batch_inputs(Column::Values(&x1), Column::Scalar(0.1));
     let dopts = DigitalOptions {
-        base: Config::new(torsional(), 1.0),
+        shared: Shared::of(&Config::new(torsional(), 1.0)),
         t_end: 1.0,
         metrics: MetricOptions::default(),
     };
@@ -698,6 +725,7 @@ fn a_batch_start_past_the_rows_is_a_named_error_not_a_panic() {
             &mut metrics,
             &mut status,
             OnInvalid::Flag,
+            &NEVER,
         )
         .unwrap_err()
         .to_string();
@@ -713,6 +741,7 @@ fn a_batch_start_past_the_rows_is_a_named_error_not_a_panic() {
         &mut metrics,
         &mut status,
         OnInvalid::Flag,
+        &NEVER,
     )
     .unwrap_err();
     assert!(e.to_string().contains("batch size 1"), "{e}");
@@ -723,292 +752,15 @@ fn a_batch_start_past_the_rows_is_a_named_error_not_a_panic() {
         &mut metrics,
         &mut status,
         OnInvalid::Raise,
+        &NEVER,
     )
     .unwrap();
     assert!(status.iter().all(|&s| s == STATUS_END));
 }
 
 #[test]
-fn dense_evaluation_uses_the_held_run_by_binary_search_and_refuses_backlash() {
-    use smc_core::digital::{Backlash, Measured};
-    let cfg = Config::new(torsional(), 0.01);
-    let run = simulate(&cfg, Vector2::new(0.5, 1.5), 1.0, &0.0).unwrap();
-    let b = torsional().b();
-    // Every sample instant, a point inside each period (the closed form of its held input),
-    // and t_end.
-    let mut times: Vec<f64> = run.t.clone();
-    times.extend(run.t.iter().map(|t| t + 0.0037));
-    times.push(1.0);
-    let states = run.states_at(&times).unwrap();
-    let n = run.t.len();
-    for (k, x) in states[..n].iter().enumerate() {
-        assert_eq!(*x, run.x[k], "k = {k}");
-    }
-    for (k, x) in states[n..2 * n].iter().enumerate() {
-        let (c, e) = (run.u[k] / b, (-b * 0.0037_f64).exp());
-        let x2 = c + (run.x[k][1] - c) * e;
-        let x1 = run.x[k][0] + c * 0.0037 + (run.x[k][1] - c) * (1.0 - e) / b;
-        assert!(
-            (x[0] - x1).abs() < 1e-14 && (x[1] - x2).abs() < 1e-14,
-            "k = {k}"
-        );
-        assert_eq!(*x, run.state_at(times[n + k]).unwrap());
-    }
-    assert!((states[2 * n] - run.x_end).norm() < 1e-15);
-    // Instants off k h by rounding (as a loaded run may hold): found by the binary search.
-    let mut nudged = run.clone();
-    nudged.t[40] -= 1e-12;
-    nudged.t[41] += 1e-12;
-    nudged.validate().unwrap();
-    for k in [39, 40, 41, 42] {
-        assert_eq!(nudged.state_at(nudged.t[k]).unwrap(), run.x[k], "k = {k}");
-    }
-    for bad in [-1e-12, 1.0 + 1e-12, f64::NAN, f64::INFINITY] {
-        let e = run.states_at(&[0.5, bad]).unwrap_err().to_string();
-        assert!(e.contains("invalid input times"), "{bad}: {e}");
-    }
-    let geared = Config {
-        backlash: Some(Backlash::new(0.01, 0.4, Measured::Motor).unwrap()),
-        ..cfg
-    };
-    let run = simulate(&geared, Vector2::new(0.5, 1.5), 1.0, &0.0).unwrap();
-    let e = run.states_at(&[0.5]).unwrap_err().to_string();
-    assert!(
-        e.contains("backlash: dense evaluation is not offered"),
-        "{e}"
-    );
-}
-
-/// Runs that exercise every part of the byte format: a constant target, a cosine, delay with
-/// saturation and noise, backlash measured on the load, one sample.
-fn stored_runs() -> Vec<DigitalRun> {
-    use smc_core::digital::{Backlash, Measured};
-    let mut cfg = Config::new(torsional(), 0.01);
-    cfg.observer = ObserverKind::Discrete;
-    cfg.counts_per_rev = Some(ecp::COUNTS_PER_REV);
-    let x0 = Vector2::new(0.5, 1.5);
-    let cosine = Cosine {
-        amplitude: 1.0,
-        omega: 1.0,
-    };
-    vec![
-        simulate(&cfg, x0, 3.0, &0.2).unwrap(),
-        simulate(&cfg, x0, 3.0, &cosine).unwrap(),
-        simulate(
-            &Config {
-                delay: true,
-                u_max: Some(4.0),
-                noise_std: 1e-3,
-                seed: 7,
-                ..cfg
-            },
-            x0,
-            3.0,
-            &0.0,
-        )
-        .unwrap(),
-        simulate(
-            &Config {
-                backlash: Some(Backlash::new(0.01, 0.3, Measured::Load).unwrap()),
-                ..cfg
-            },
-            x0,
-            1.0,
-            &0.0,
-        )
-        .unwrap(),
-        simulate(&Config::new(torsional(), 1.0), x0, 1.0, &0.0).unwrap(),
-    ]
-}
-
-#[test]
-fn a_run_round_trips_through_bytes() {
-    let runs = stored_runs();
-    for run in &runs {
-        run.validate().unwrap();
-        let bytes = run.to_bytes();
-        let again = DigitalRun::from_bytes(&bytes).unwrap();
-        assert_eq!(&again, run);
-        assert_eq!(again.to_bytes(), bytes);
-    }
-}
-
-#[test]
-fn a_corrupted_payload_is_refused_naming_the_part() {
-    let runs = stored_runs();
-    let run = &runs[0];
-    let err = |r: &DigitalRun| {
-        DigitalRun::from_bytes(&r.to_bytes())
-            .unwrap_err()
-            .to_string()
-    };
-    let bytes_err = |b: &[u8]| DigitalRun::from_bytes(b).unwrap_err().to_string();
-    // The format: magic, version, length, flags.
-    let bytes = run.to_bytes();
-    assert!(bytes_err(&bytes[1..]).contains("invalid input run: not an encoded digital run"));
-    let mut v = bytes.clone();
-    v[7] = 9;
-    assert!(bytes_err(&v).contains("version 9 is not supported"));
-    let e = bytes_err(&bytes[..bytes.len() - 3]);
-    assert!(
-        e.contains("invalid input run") && e.contains("bytes"),
-        "{e}"
-    );
-    assert!(bytes_err(&bytes[..20]).contains("truncated"));
-    let mut v = bytes.clone();
-    let flag = v.len() - 17; // other_end's flag
-    v[flag] = 2;
-    assert!(bytes_err(&v).contains("flag of other_end must be 0 or 1"));
-    // The configuration, through its validating constructors.
-    let mut v = bytes.clone();
-    v[8..16].copy_from_slice(&(-1.0_f64).to_le_bytes()); // b
-    assert!(bytes_err(&v).contains("invalid parameter b"));
-    let mut r = run.clone();
-    r.config.gain = [-200.0, 0.0];
-    assert!(err(&r).contains("poles of A - K C"));
-    let mut r = run.clone();
-    r.config.max_samples = 10;
-    assert!(err(&r).contains("max_samples"));
-    // The samples.
-    let mut r = run.clone();
-    r.t.swap(3, 4);
-    let e = err(&r);
-    assert!(e.contains("invalid input t") && e.contains("t[3]"), "{e}");
-    let mut r = run.clone();
-    r.config.period = 0.001;
-    let e = err(&r);
-    assert!(e.contains("invalid input t") && e.contains("3000"), "{e}");
-    let mut r = run.clone();
-    r.t_end = 5.0;
-    assert!(err(&r).contains("invalid input t"));
-    let mut r = run.clone();
-    r.t_end = f64::NAN;
-    assert!(err(&r).contains("t_end"));
-    let mut r = run.clone();
-    r.x[5][1] = f64::NAN;
-    assert!(err(&r).contains("invalid input x: must be finite"));
-    let mut r = run.clone();
-    r.u[5] = f64::INFINITY;
-    assert!(err(&r).contains("invalid input u: must be finite"));
-    let mut r = run.clone();
-    r.u[5] = -r.u[5] + 1.0;
-    assert!(err(&r).contains("invalid input u: u[5]"));
-    let mut r = runs[2].clone();
-    r.u[0] = 1.0;
-    assert!(err(&r).contains("u[0]"), "{}", err(&r));
-    let mut r = run.clone();
-    r.relay[4] = 2;
-    assert!(err(&r).contains("invalid input relay"));
-    let mut r = run.clone();
-    r.estimate[4][0] += 1e-3;
-    assert!(err(&r).contains("invalid input estimate"));
-    let mut r = run.clone();
-    r.envelope[4][2] = f64::NAN;
-    assert!(err(&r).contains("invalid input envelope"));
-    let mut r = run.clone();
-    r.y[4] = f64::NEG_INFINITY;
-    assert!(err(&r).contains("invalid input y"));
-    // A constant target that is not the run's reference, and a tracking run with one.
-    let mut r = run.clone();
-    r.target = Some(0.0);
-    assert!(err(&r).contains("invalid input target: a constant target 0"));
-    let mut r = runs[1].clone();
-    r.target = Some(1.0);
-    assert!(err(&r).contains("invalid input target"));
-    // Backlash parts: present exactly with backlash.
-    let mut r = runs[3].clone();
-    r.other.pop();
-    let e = r.validate().unwrap_err().to_string();
-    assert!(e.contains("invalid input other: must have"), "{e}");
-    assert!(err(&r).contains("invalid input run: a run of 100 samples with backlash takes"));
-    let mut r = run.clone();
-    r.other_end = Some(Vector2::zeros());
-    assert!(err(&r).contains("invalid input other"));
-}
-
-// -- cancellation and the memory budget ------------------------------------------------------
-
-#[test]
-fn a_cancelled_run_is_never_returned_and_an_uncancelled_one_is_unchanged() {
-    use smc_core::cancel::{Cancel, NEVER};
-    use smc_core::digital::sampled::{simulate_metrics_until, simulate_until};
-    use smc_core::memory::Budget;
-    let mut cfg = Config::new(torsional(), 1e-3);
-    cfg.observer = ObserverKind::Discrete;
-    let x0 = Vector2::new(0.5, 1.5);
-    let whole = simulate(&cfg, x0, 5.0, &0.0).unwrap();
-    let big = Budget::argument(u64::MAX).unwrap();
-    let same = simulate_until(&cfg, x0, 5.0, &0.0, Some(&big), &NEVER).unwrap();
-    assert_eq!(same.as_ref(), Some(&whole));
-    let cancel = Cancel::new();
-    cancel.cancel();
-    assert_eq!(
-        simulate_until(&cfg, x0, 5.0, &0.0, None, &cancel).unwrap(),
-        None
-    );
-    let opts = MetricOptions::default();
-    assert_eq!(
-        simulate_metrics_until(&cfg, x0, 5.0, &0.0, &opts, &cancel).unwrap(),
-        None
-    );
-    // Input errors still come first.
-    assert!(simulate_until(&cfg, x0, -1.0, &0.0, None, &cancel).is_err());
-}
-
-#[test]
-fn a_run_is_refused_above_the_budget_before_it_starts() {
-    use smc_core::digital::sampled::{BYTES_PER_SAMPLE, check_memory, simulate_until};
-    use smc_core::memory::Budget;
-    let mut cfg = Config::new(torsional(), 1e-3);
-    // 1000 samples over [0, 1) and the state at t_end.
-    let need = 1001 * BYTES_PER_SAMPLE;
-    let fits = Budget::argument(need).unwrap();
-    assert_eq!(
-        check_memory(&cfg, 1.0, false, &fits).unwrap(),
-        u128::from(need)
-    );
-    let tight = Budget::argument(need - 1).unwrap();
-    let msg = check_memory(&cfg, 1.0, false, &tight)
-        .unwrap_err()
-        .to_string();
-    assert!(
-        msg.starts_with("invalid input t_end, period: a digital run of 1000 samples"),
-        "{msg}"
-    );
-    assert!(msg.contains(&format!("needs {need} bytes")), "{msg}");
-    assert!(
-        msg.contains(&format!("1001 x {BYTES_PER_SAMPLE} bytes")),
-        "{msg}"
-    );
-    let x0 = Vector2::new(0.5, 1.5);
-    assert_eq!(
-        simulate_until(&cfg, x0, 1.0, &0.0, Some(&tight), &smc_core::cancel::NEVER),
-        Err(check_memory(&cfg, 1.0, false, &tight).unwrap_err())
-    );
-    // A table reference and backlash hold more per sample.
-    assert_eq!(
-        check_memory(&cfg, 1.0, true, &Budget::argument(u64::MAX).unwrap()).unwrap(),
-        1001 * u128::from(BYTES_PER_SAMPLE + 24)
-    );
-    cfg.backlash = Some(
-        smc_core::digital::Backlash::new(0.01, 0.5, smc_core::digital::Measured::Motor).unwrap(),
-    );
-    assert_eq!(
-        check_memory(&cfg, 1.0, false, &Budget::argument(u64::MAX).unwrap()).unwrap(),
-        1001 * u128::from(BYTES_PER_SAMPLE + 16)
-    );
-    // More samples than max_samples: that error first, as before.
-    cfg.max_samples = 10;
-    let e = check_memory(&cfg, 1.0, false, &fits)
-        .unwrap_err()
-        .to_string();
-    assert!(e.contains("more than max_samples = 10"), "{e}");
-}
-
-#[test]
 fn a_cancelled_batch_reports_exactly_the_rows_that_ran() {
     use smc_core::cancel::Cancel;
-    use smc_core::digital::batch::run_into_until;
     // 16 short rows (2000 samples: one chunk of the batch), then 16 rows of 10^8 samples
     // (seconds each, even in release builds): cancelled 0.5 s in, the long rows are cut
     // inside their runs.
@@ -1018,7 +770,7 @@ fn a_cancelled_batch_reports_exactly_the_rows_that_ran() {
     let mut base = Config::new(torsional(), 1.0);
     base.max_samples = 200_000_000;
     let dopts = DigitalOptions {
-        base,
+        shared: Shared::of(&base),
         t_end: 2.0,
         metrics: MetricOptions::default(),
     };
@@ -1028,7 +780,7 @@ fn a_cancelled_batch_reports_exactly_the_rows_that_ran() {
     cancel.cancel();
     let mut m = vec![7.0; n * Metrics::LEN];
     let mut s = vec![9_u8; n];
-    let ran = run_into_until(
+    let ran = run_into(
         &inputs,
         0,
         &dopts,
@@ -1048,7 +800,7 @@ fn a_cancelled_batch_reports_exactly_the_rows_that_ran() {
             std::thread::sleep(std::time::Duration::from_millis(500));
             cancel.cancel();
         });
-        run_into_until(
+        run_into(
             &inputs,
             0,
             &dopts,
@@ -1073,7 +825,16 @@ fn a_cancelled_batch_reports_exactly_the_rows_that_ran() {
         if done[i] {
             // Row i alone, uncancelled.
             let (mut want, mut want_s) = (vec![0.0; Metrics::LEN], vec![0_u8; 1]);
-            run_into(&inputs, i, &dopts, &mut want, &mut want_s, OnInvalid::Raise).unwrap();
+            run_into(
+                &inputs,
+                i,
+                &dopts,
+                &mut want,
+                &mut want_s,
+                OnInvalid::Raise,
+                &NEVER,
+            )
+            .unwrap();
             assert_eq!(s[i], want_s[0]);
             assert!(
                 row.iter()
@@ -1092,7 +853,7 @@ fn a_cancelled_batch_reports_exactly_the_rows_that_ran() {
 /// `cuts[k]..cuts[k + 1]`, on a pool of `threads` threads.
 fn noisy_batch(inputs: &DigitalInputs<'_>, cuts: &[usize], threads: usize) -> Vec<f64> {
     let opts = DigitalOptions {
-        base: Config::new(torsional(), 1.0),
+        shared: Shared::of(&Config::new(torsional(), 1.0)),
         t_end: 0.5,
         metrics: MetricOptions::default(),
     };
@@ -1112,6 +873,7 @@ fn noisy_batch(inputs: &DigitalInputs<'_>, cuts: &[usize], threads: usize) -> Ve
                 &mut metrics[w[0] * Metrics::LEN..w[1] * Metrics::LEN],
                 &mut status[w[0]..w[1]],
                 OnInvalid::Raise,
+                &NEVER,
             )
             .unwrap();
         }
@@ -1133,7 +895,7 @@ fn the_noise_of_a_sample_does_not_depend_on_chunks_or_threads() {
     assert_eq!(whole, noisy_batch(&inputs, &[0, 17, 40], 2));
     // Row 23 as a single run.
     let base = Config::new(torsional(), 1.0);
-    let (cfg, x0, target) = inputs.sample(23, &base).unwrap();
+    let (cfg, x0, target) = inputs.sample(23, &Shared::of(&base)).unwrap();
     let single = Metrics::compute(
         &simulate(&cfg, x0, 0.5, &target).unwrap(),
         &MetricOptions::default(),

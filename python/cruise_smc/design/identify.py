@@ -10,9 +10,9 @@ one that produced its kind of log:
     ``phi = exp(-b h)``, ``c = (1 - phi)/b``, ``g = (h - c)/b``,
     ``x2_{k+1} = phi x2_k + c a_k`` and ``x1_{k+1} = x1_k + c x2_k + g a_k``. Its Jacobian with
     respect to ``(b, alpha, d, x1_0, x2_0)`` comes from differentiating this closed form (the
-    same recursions driven by the derivatives of ``phi``, ``c``, ``g`` and ``a_k``; both are
-    run as first-order IIR filters, :func:`scipy.signal.lfilter`). The controller is not
-    involved: neither ``beta`` nor the observer nor the target matter.
+    same recursions driven by the derivatives of ``phi``, ``c``, ``g`` and ``a_k``); both are
+    computed by the core (:func:`propagate`, ``smc_core::digital::zoh``). The controller is
+    not involved: neither ``beta`` nor the observer nor the target matter.
 ``"closed_loop"`` (a positions-only log of the continuous-time loop)
     The exact engine :func:`cruise_smc.simulate` with the controller's known ``beta`` and
     target, Jacobian from ``Trajectory.sample(..., sensitivity=True)`` (exact event
@@ -20,8 +20,8 @@ one that produced its kind of log:
 ``"digital"`` (a positions-only log of the *sampled* loop, :mod:`cruise_smc.digital`)
     The sampled loop as configured (``period``, ``observer``, ``gain``, ``delay``, the
     controller's ``beta`` and target) with its feedback closed through the logged positions:
-    the controller is replayed on ``y`` (:func:`cruise_smc.design.sampled.replay`: the
-    observer with the candidate ``b`` and the applied ``u = alpha s``, the relay
+    the controller is replayed on ``y`` by the core (:func:`cruise_smc.design.sampled.replay`:
+    the observer with the candidate ``b`` and the applied ``u = alpha s``, the relay
     ``s_k = -sign(beta sgn(y_k - xd) + v_k)``), which gives back the bench's decisions exactly
     at the true ``(b, alpha)``, noise included; the positions are then the ``"input"`` model's
     closed form driven by these decisions. As in :mod:`cruise_smc.digital`, the observer's
@@ -73,8 +73,9 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
-from scipy import optimize, signal, stats
+from scipy import optimize, stats
 
+from .. import _core
 from ..axis import Axis
 from .log import EncoderLog
 
@@ -95,51 +96,31 @@ def propagate(
     period: float,
 ) -> tuple[FloatArray, FloatArray]:
     """The plant ``x2' = -b x2 + alpha s_k + d`` driven by the zero-order-hold input ``s``
-    (held on ``[k h, (k+1) h)``), exactly, and its derivatives.
+    (held on ``[k h, (k+1) h)``), exactly, and its derivatives (module docs; computed by the
+    core).
 
     Returns
     -------
     x : ndarray (n, 2)
-        ``(x1, x2)`` at ``t_k = k h`` (``x[0] = x0``; ``s[-1]`` is not used).
+        ``(x1, x2)`` at ``t_k = k h`` (``x[0] = x0``; ``s[-1]`` is not used), read-only.
     dx : ndarray (n, 2, 5)
-        Derivatives of ``x`` with respect to ``(b, alpha, d, x1_0, x2_0)``.
+        Derivatives of ``x`` with respect to ``(b, alpha, d, x1_0, x2_0)``, read-only.
+
+    Raises
+    ------
+    ValueError
+        ``b`` or ``period`` not finite and > 0, ``alpha``, ``d``, ``x0`` or ``s`` not finite,
+        or ``s`` empty (named).
     """
-    sa = np.asarray(s, dtype=np.float64)
-    n = len(sa)
-    h = period
-    bh = b * h
-    phi = math.exp(-bh)
-    one_m = -math.expm1(-bh)  # 1 - phi, accurate for small b h
-    c = one_m / b
-    g = (h - c) / b
-    phi_b = -h * phi
-    c_b = (h * phi - c) / b
-    g_b = -(c_b + g) / b
-    a = alpha * sa[:-1] + d
-    x2 = np.empty(n)
-    x2[0] = x0[1]
-    x2[1:] = signal.lfilter([1.0], [1.0, -phi], c * a, zi=[phi * x0[1]])[0]
-    x1 = np.empty(n)
-    x1[0] = x0[0]
-    x1[1:] = x0[0] + np.cumsum(c * x2[:-1] + g * a)
-    # Derivatives of x2 (columns b, alpha, d, x2_0): the same recursion, other forcings.
-    force = np.stack(
-        [phi_b * x2[:-1] + c_b * a, c * sa[:-1], np.full(n - 1, c), np.zeros(n - 1)], axis=1
+    r = _core.digital_held_response(
+        b,
+        alpha,
+        d,
+        (float(x0[0]), float(x0[1])),
+        np.ascontiguousarray(s, dtype=np.float64),
+        period,
     )
-    zi = np.array([0.0, 0.0, 0.0, phi])[None, :]
-    d2 = np.zeros((n, 4))
-    d2[0, 3] = 1.0
-    d2[1:] = signal.lfilter([1.0], [1.0, -phi], force, axis=0, zi=zi)[0]
-    f1 = c * d2[:-1] + np.stack(
-        [c_b * x2[:-1] + g_b * a, g * sa[:-1], np.full(n - 1, g), np.zeros(n - 1)], axis=1
-    )
-    d1 = np.zeros((n, 4))
-    d1[1:] = np.cumsum(f1, axis=0)
-    dx = np.zeros((n, 2, 5))
-    dx[:, 0, [0, 1, 2, 4]] = d1
-    dx[:, 0, 3] = 1.0
-    dx[:, 1, [0, 1, 2, 4]] = d2
-    return np.column_stack([x1, x2]), dx
+    return r.x, r.dx
 
 
 @dataclass(frozen=True)
@@ -380,19 +361,14 @@ def _decisions(
     delay: bool,
 ) -> Callable[[float, float], FloatArray]:
     """``decide(b, alpha)``: the torque fractions the controller commands on the log's
-    positions (:func:`cruise_smc.design.sampled.replay`), checked arguments."""
+    positions (:func:`cruise_smc.design.sampled.replay`; the core checks the observer and the
+    values of the gain at the first call)."""
     from ..digital import DEFAULT_GAIN
-    from .sampled import SAMPLED_OBSERVERS, replay
+    from .sampled import replay
 
-    if observer not in SAMPLED_OBSERVERS:
-        raise ValueError(
-            f"invalid input observer: the digital model replays {' or '.join(SAMPLED_OBSERVERS)}"
-            f" (the others need the true angle or speed, which a log does not have), got "
-            f"{observer!r}"
-        )
     k = np.asarray(DEFAULT_GAIN if gain is None else gain, dtype=np.float64).reshape(-1)
-    if k.shape != (2,) or not np.all(np.isfinite(k)):
-        raise ValueError(f"invalid input gain: needs two finite numbers (k1, k2), got {gain!r}")
+    if k.shape != (2,):
+        raise ValueError(f"invalid input gain: needs two numbers (k1, k2), got {gain!r}")
     if not isinstance(delay, bool):
         raise TypeError(f"delay must be a bool, got {type(delay).__name__}")
     kk = (float(k[0]), float(k[1]))

@@ -9,8 +9,9 @@ discrete observer (Example 10) ``xh_{k+1} = Ad xh_k + Bu u_k + By y_k``, ``xh_0 
 ``v_k = xh_k[1]``, ``u_k = alpha s_k`` the applied control and
 ``[Ad, Bu, By] = [I 0] exp([[F, B, K], [0, 0, 0]] h)``, ``F = [[-k1, 1], [-k2, -b]]``; with
 the difference observer ``v_k = (y_k - y_{k-1}) / h`` (``v_0 = 0``). :func:`replay` runs this
-on the log: for the true ``(b, alpha)`` it gives back the bench's decisions exactly (noise
-included: the controller saw the logged ``y``), so the model
+on the log with the core's controller, the one :func:`cruise_smc.digital.simulate` runs
+(``smc_core::digital::law``): for the true ``(b, alpha)`` it gives back the bench's decisions
+exactly (noise included: the controller saw the logged ``y``), so the model
 
 ``x1(t_k; theta)`` = the plant ``x2' = -b x2 + alpha s_k(b, alpha) + d`` from ``(x1_0, x2_0)``
 under the zero-order hold (:func:`cruise_smc.design.propagate`)
@@ -56,60 +57,20 @@ import numpy as np
 import numpy.typing as npt
 from scipy import optimize
 
+from .. import _core
 from ..digital import DEFAULT_GAIN
 from .identify import propagate
 
 __all__ = [
     "CELL_STEPS",
-    "SAMPLED_OBSERVERS",
     "SEGMENTS",
     "fixed_point",
     "globalise",
-    "observer_matrices",
     "replay",
     "shooting_profile",
 ]
 
 FloatArray = npt.NDArray[np.float64]
-#: The speed estimates a replay can run from the log alone (``"continuous"`` and ``"ideal"``
-#: need the true, unlogged angle or speed).
-SAMPLED_OBSERVERS = ("discrete", "difference")
-
-
-def observer_matrices(
-    b: float, gain: tuple[float, float], period: float
-) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """``(Ad, Bu, By)`` of the discrete observer, ``[I 0] exp([[F, B, K], [0, 0, 0]] h)`` with
-    ``F = [[-k1, 1], [-k2, -b]]``, ``B = (0, 1)``, ``K = (k1, k2)``, in closed form (no
-    matrix routine): with ``N = F h - mu I``, ``mu = tr(F h) / 2``, ``N^2 = delta^2 I``
-    (``delta^2 = -det N``), ``Ad = exp(F h) = e^mu (cosh(delta) I + sinh(delta)/delta N)``
-    (``cos``/``sin`` when ``delta^2 < 0``), and ``[Bu, By] = F^-1 (Ad - I) [B, K]`` (``F`` is
-    invertible when the observer is stable: ``det F = k1 b + k2 > 0``)."""
-    k1, k2 = gain
-    f11, f12, f21, f22 = -k1 * period, period, -k2 * period, -b * period
-    mu = 0.5 * (f11 + f22)
-    n11, n22 = f11 - mu, f22 - mu
-    d2 = n11 * n11 + f12 * f21  # N^2 = d2 I
-    if d2 > 0:
-        dl = math.sqrt(d2)
-        ch, sh = math.cosh(dl), (math.sinh(dl) / dl)
-    elif d2 < 0:
-        dl = math.sqrt(-d2)
-        ch, sh = math.cos(dl), (math.sin(dl) / dl)
-    else:
-        ch, sh = 1.0, 1.0
-    em = math.exp(mu)
-    ad = em * np.array([[ch + sh * n11, sh * f12], [sh * f21, ch + sh * n22]])
-    fm = np.array([[-k1, 1.0], [-k2, -b]])
-    det = -k1 * -b - 1.0 * -k2
-    if det == 0:
-        raise ValueError(
-            f"invalid input gain: the observer matrix F = A - K C is singular (k1 b + k2 = 0, "
-            f"k1 = {k1!r}, k2 = {k2!r}, b = {b!r})"
-        )
-    finv = np.array([[fm[1, 1], -fm[0, 1]], [-fm[1, 0], fm[0, 0]]]) / det
-    integ = finv @ (ad - np.eye(2))
-    return ad, integ @ np.array([0.0, 1.0]), integ @ np.array([k1, k2])
 
 
 def replay(
@@ -130,41 +91,29 @@ def replay(
     period later, ``s_0 = 0``), the speed estimate ``v_k`` of ``observer`` with its plant
     model ``b`` and the applied control ``u_k = alpha s_k``.
 
-    This is :func:`cruise_smc.digital.simulate`'s controller (constant target, no saturation):
-    on a run's ``y`` with the run's axis and settings it returns ``run.u / alpha``.
+    This is :func:`cruise_smc.digital.simulate`'s controller, run by the core: on a run's
+    ``y`` with the run's axis and settings (constant target, no saturation) it returns
+    ``run.u / alpha``. Only ``"discrete"`` and ``"difference"`` can replay (the others need
+    the true angle or speed, which a log does not have).
+
+    Raises
+    ------
+    ValueError
+        ``y`` empty or not finite, ``b``, ``alpha``, ``beta`` or ``period`` not finite and
+        > 0, another observer, a non-finite gain (each named).
     """
-    if observer not in SAMPLED_OBSERVERS:
-        raise ValueError(
-            f"invalid input observer: the digital model replays {' or '.join(SAMPLED_OBSERVERS)}"
-            f" (the others need the true angle or speed, which a log does not have), got "
-            f"{observer!r}"
-        )
-    yl = np.asarray(y, dtype=np.float64).tolist()
-    s = [0.0] * len(yl)
-    discrete = observer == "discrete"
-    a11 = a12 = a21 = a22 = bu1 = bu2 = by1 = by2 = 0.0
-    if discrete:
-        ad, bu, by = observer_matrices(b, gain, period)
-        a11, a12, a21, a22 = float(ad[0, 0]), float(ad[0, 1]), float(ad[1, 0]), float(ad[1, 1])
-        bu1, bu2, by1, by2 = float(bu[0]), float(bu[1]), float(by[0]), float(by[1])
-    xh1, xh2 = yl[0], 0.0
-    pending = 0.0
-    y_prev = yl[0]
-    for k, yk in enumerate(yl):
-        v = xh2 if discrete else (0.0 if k == 0 else (yk - y_prev) / period)
-        e = yk - target
-        sigma = (beta if e > 0 else (-beta if e < 0 else 0.0)) + v
-        sk = -1.0 if sigma > 0 else (1.0 if sigma < 0 else 0.0)
-        if delay:
-            sk, pending = pending, sk
-        s[k] = sk
-        u = alpha * sk
-        xh1, xh2 = (
-            a11 * xh1 + a12 * xh2 + bu1 * u + by1 * yk,
-            a21 * xh1 + a22 * xh2 + bu2 * u + by2 * yk,
-        )
-        y_prev = yk
-    return np.array(s, dtype=np.float64)
+    r = _core.digital_replay(
+        np.ascontiguousarray(y, dtype=np.float64),
+        b=b,
+        alpha=alpha,
+        beta=beta,
+        period=period,
+        observer=observer,
+        gain=gain,
+        delay=delay,
+        target=target,
+    )
+    return np.asarray(r.u) / alpha
 
 
 def _input_fit(

@@ -27,10 +27,10 @@ contact, which keeps every mode a closed form). The encoder measures ``measure="
 (default, collocated) or ``"load"``; ``x`` holds that body, ``other`` the other one. Coulomb
 friction and backlash are not combined.
 
-Modules: ``parameters`` (:class:`Settings`, the observer's poles, the torsional axis),
-``simulation`` (:func:`simulate`, :class:`DigitalTrajectory`, Examples 10 and 11), ``plots``
-and ``sweep`` (:func:`monte_carlo`); this package defines the constants and re-exports every
-name, which keeps ``cruise_smc.digital`` as its module.
+Modules: ``parameters`` (:class:`Settings`, the observer's poles, the sampled law, the
+torsional axis), ``simulation`` (:func:`simulate`, :class:`DigitalTrajectory`, Examples 10
+and 11), ``plots`` and ``sweep`` (:func:`monte_carlo`); this package defines the constants
+and re-exports every name, which keeps ``cruise_smc.digital`` as its module.
 """
 
 from __future__ import annotations
@@ -70,6 +70,7 @@ __all__ = [
     "plot_regulation",
     "plot_tracking",
     "run_chunk",
+    "sampled_law",
     "simulate",
     "torsional_axis",
 ]
@@ -101,16 +102,16 @@ DEFAULT_MAX_SAMPLES: int = _core.DIGITAL_DEFAULT_MAX_SAMPLES
 #: Bytes the core holds per sample of a stored run without backlash (16 more with backlash);
 #: the numpy arrays of :class:`DigitalTrajectory`, made on first access, add about as much.
 BYTES_PER_SAMPLE: int = _core.DIGITAL_BYTES_PER_SAMPLE
-METRIC_NAMES: tuple[str, ...]
-OBSERVERS: tuple[str, ...]
-#: ``METRIC_NAMES`` are the fields of :class:`DigitalMetrics` in the order of the sweep
-#: columns (:attr:`DigitalSweep.metrics`); ``OBSERVERS`` are the speed estimates accepted by
-#: ``observer=``, ``("discrete", "continuous", "difference", "ideal")``, and a sweep encodes
-#: an observer as its index in that tuple.
-METRIC_NAMES, OBSERVERS = (tuple(n) for n in _core.digital_names())
-#: Input columns of a digital sweep (:func:`monte_carlo`), in the order the core reads them;
+_NAMES = _core.digital_names()
+#: The fields of :class:`DigitalMetrics` in the order of the sweep columns
+#: (:attr:`DigitalSweep.metrics`; the core's table).
+METRIC_NAMES: tuple[str, ...] = tuple(_NAMES.metrics)
+#: The speed estimates accepted by ``observer=``, ``("discrete", "continuous", "difference",
+#: "ideal")`` (the core's table); a sweep encodes an observer as its index in this tuple.
+OBSERVERS: tuple[str, ...] = tuple(_NAMES.observers)
+#: Input columns of a digital sweep (:func:`monte_carlo`; the core's table);
 #: ``seed`` (the per-sample noise seed) is derived, never given in the spec.
-INPUT_NAMES: tuple[str, ...] = tuple(_core.digital_input_names())
+INPUT_NAMES: tuple[str, ...] = tuple(_NAMES.inputs)
 #: Status of a sweep row that did not run (the sweep was interrupted),
 #: ``cruise_smc.RunStatus.NOT_RUN``; a row that ran has ``RunStatus.END`` (0), an invalid row
 #: ``RunStatus.INVALID`` (4).
@@ -134,10 +135,10 @@ INPUT_DEFAULTS: dict[str, float] = {
 from .parameters import (
     Settings,
     observer_poles,
+    sampled_law,
     torsional_axis,
 )
 from .parameters import _check_window as _check_window
-from .parameters import _measure as _measure
 from .parameters import _settings as _settings
 from .parameters import _times as _times
 from .plots import (
@@ -151,7 +152,6 @@ from .simulation import (
     example11,
     simulate,
 )
-from .simulation import _restore as _restore
 from .sweep import _CODED as _CODED
 from .sweep import _GAIN_CODES as _GAIN_CODES
 from .sweep import (
@@ -170,17 +170,17 @@ from .sweep import _run_batch as _run_batch
 from .sweep import _sampler as _sampler
 from .sweep import _sweep_options as _sweep_options
 
-# The public classes and functions (and the pickled runs' restore function) keep
-# ``cruise_smc.digital`` as their module: the documented name, and the pickle path of the runs
-# saved before the package was split into modules.
+# The public classes and functions keep ``cruise_smc.digital`` as their module: the
+# documented name, and the pickle path of the runs saved before the package was split into
+# modules.
 _obj: Any
 for _obj in (
     Settings,
     observer_poles,
+    sampled_law,
     torsional_axis,
     DigitalMetrics,
     DigitalTrajectory,
-    _restore,
     example10,
     example11,
     simulate,

@@ -1,10 +1,10 @@
 """The parameters of a digital run: the :class:`Settings` of the loop (period, encoder, observer,
-delay, saturation, friction, backlash), their checks, the observer's poles and the ECP 220
-torsional axis."""
+delay, saturation, friction, backlash), their checks, the observer's poles, the predicted
+ultimate bounds of the sampled relay and the ECP 220 torsional axis."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -99,10 +99,17 @@ class Settings:
     max_samples: int = DEFAULT_MAX_SAMPLES
 
 
-def _measure(measure: Any) -> str:
-    if measure not in ("motor", "load"):
-        raise ValueError(f"measure must be 'motor' or 'load', got {measure!r}")
-    return str(measure)
+def _config(axis: Axis, settings: Settings) -> _core.DigitalConfig:
+    """The core's configuration of a run of ``axis`` with ``settings`` (the observer and the
+    measured body parsed, the axis and the backlash checked by the core; the rest is checked
+    when the run starts)."""
+    return _core.DigitalConfig(
+        b=axis.b,
+        alpha=axis.alpha,
+        beta=axis.beta,
+        d=axis.d,
+        **{f.name: getattr(settings, f.name) for f in fields(settings)},
+    )
 
 
 def _settings(
@@ -120,7 +127,6 @@ def _settings(
     measure: Any,
     max_samples: Any,
 ) -> Settings:
-    _measure(measure)
     if not isinstance(observer, str):
         raise TypeError(f"observer must be a string, got {type(observer).__name__}")
     if observer not in OBSERVERS:
@@ -182,12 +188,32 @@ def observer_poles(
     bb = b.b if isinstance(b, Axis) else real("b", b)
     g = real_array("gain", gain, (2,))
     h = optional_real("period", period)
-    cont, disc = _core.digital_observer_poles(bb, (float(g[0]), float(g[1])), h)
+    poles = _core.digital_observer_poles(bb, (float(g[0]), float(g[1])), h)
+    disc = poles.discrete
+    return np.array(poles.continuous), None if disc is None else np.array(disc)
 
-    def arr(p: list[tuple[float, float]]) -> npt.NDArray[np.complex128]:
-        return np.array([complex(re, im) for re, im in p], dtype=np.complex128)
 
-    return arr(cont), None if disc is None else arr(disc)
+def sampled_law(axis: Axis, period: float) -> dict[str, float]:
+    """The energy-balance law of the sampled relay's ultimate bounds
+    (docs/theory/sampled_scaling.md; computed by the core): ``position`` ``3 alpha h/(4 b)``
+    (rad), ``velocity`` ``v = alpha sqrt(3 h/(2 b))`` (rad/s) and ``switching_frequency``
+    ``alpha/(2 v)`` (Hz), for the axis' ``b`` and ``alpha`` and the period ``h`` (s).
+
+    Raises
+    ------
+    ValueError
+        ``period`` not finite and > 0 (named).
+    TypeError
+        ``axis`` not a :class:`~cruise_smc.Axis`, ``period`` not a real number.
+    """
+    if not isinstance(axis, Axis):
+        raise TypeError(f"axis must be a cruise_smc.Axis, got {type(axis).__name__}")
+    law = _core.digital_sampled_law(axis.b, axis.alpha, real("period", period))
+    return {
+        "position": law.position,
+        "velocity": law.velocity,
+        "switching_frequency": law.switching_frequency,
+    }
 
 
 def torsional_axis() -> Axis:

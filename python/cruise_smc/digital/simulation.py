@@ -14,8 +14,8 @@ from .._validate import real, real_array
 from ..axis import Axis
 from ..memory import MemoryBudget
 from ..reference import Reference
-from . import DEFAULT_GAIN, DEFAULT_MAX_SAMPLES, ECP_COUNTS, ECP_PERIOD, FloatArray
-from .parameters import Settings, _check_window, _settings, _times, torsional_axis
+from . import DEFAULT_GAIN, DEFAULT_MAX_SAMPLES, ECP_COUNTS, ECP_PERIOD, METRIC_NAMES, FloatArray
+from .parameters import Settings, _check_window, _config, _settings, _times, torsional_axis
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -72,7 +72,9 @@ class DigitalTrajectory:
     The run is held by the core (``cruise_smc._core.DigitalRun``): each array is made once, on
     first access; :meth:`sample` and :meth:`metrics` are evaluated by the core on the held run
     (``m`` times cost O(m log n), whatever the run's length). A run pickles (e.g. to Dask
-    workers) in the core's byte format, and a loaded run is validated by the core.
+    workers) as its constructor's arguments: the core's run pickles as its configuration and
+    arrays, which the core validates as a run of the loop when it loads, and the constructor
+    has the core check that the axis, settings and target beside it are the run's.
 
     Attributes
     ----------
@@ -110,6 +112,20 @@ class DigitalTrajectory:
     def __init__(
         self, axis: Axis, target: float | Reference, settings: Settings, run: _core.DigitalRun
     ) -> None:
+        """The run ``run`` of ``axis`` with ``settings`` towards ``target``, as
+        :func:`simulate` returns it (``TypeError`` for arguments of the wrong type,
+        ``ValueError`` naming the first of the axis, settings or target that is not the
+        run's)."""
+        if not isinstance(axis, Axis):
+            raise TypeError(f"axis must be a cruise_smc.Axis, got {type(axis).__name__}")
+        if not isinstance(settings, Settings):
+            raise TypeError(
+                f"settings must be a cruise_smc.digital.Settings, got {type(settings).__name__}"
+            )
+        if not isinstance(run, _core.DigitalRun):
+            raise TypeError(f"run must be a cruise_smc._core.DigitalRun, got {type(run).__name__}")
+        constant = None if isinstance(target, Reference) else real("target", target)
+        run.check_config(_config(axis, settings), constant)
         for name, value in (("axis", axis), ("target", target), ("settings", settings)):
             object.__setattr__(self, name, value)
         object.__setattr__(self, "_run", run)
@@ -121,7 +137,7 @@ class DigitalTrajectory:
         raise AttributeError(f"DigitalTrajectory is read-only: cannot delete {name!r}")
 
     def __reduce__(self) -> tuple[Any, ...]:
-        return (_restore, (self.axis, self.target, self.settings, self._run))
+        return (DigitalTrajectory, (self.axis, self.target, self.settings, self._run))
 
     @property
     def t_end(self) -> float:
@@ -208,10 +224,8 @@ class DigitalTrajectory:
         w, bd = real("window", window), real("band", band)
         if 0.0 < w <= 1.0:
             _check_window(w, self.t_end, self.settings.period)
-        vals: dict[str, Any] = dict(self._run.metrics(w, bd))
-        vals["n_switches"] = int(vals["n_switches"])
-        vals["total_variation"] += 0.0  # the empty sum of a one-sample run is 0.0, not -0.0
-        return DigitalMetrics(**vals)
+        m = self._run.metrics(w, bd)
+        return DigitalMetrics(**{name: getattr(m, name) for name in METRIC_NAMES})
 
     def sample(self, times: Any) -> FloatArray:
         """Exact true states at ``times`` in ``[0, t_end]``, s: float64 array (m, 2) of
@@ -308,23 +322,6 @@ class DigitalTrajectory:
             f"DigitalTrajectory(samples={len(self)}, period={self.settings.period}, "
             f"observer={self.settings.observer!r}, t_end={self.t_end})"
         )
-
-
-def _restore(axis: Any, target: Any, settings: Any, run: Any) -> DigitalTrajectory:
-    """A pickled :class:`DigitalTrajectory`: the run was validated by the core as it loaded
-    (``_core.DigitalRun.from_bytes``); here the core checks that the axis, settings and target
-    restored beside it are the run's."""
-    if not isinstance(axis, Axis):
-        raise TypeError(f"axis must be a cruise_smc.Axis, got {type(axis).__name__}")
-    if not isinstance(settings, Settings):
-        raise TypeError(
-            f"settings must be a cruise_smc.digital.Settings, got {type(settings).__name__}"
-        )
-    if not isinstance(run, _core.DigitalRun):
-        raise TypeError(f"run must be a cruise_smc._core.DigitalRun, got {type(run).__name__}")
-    constant = None if isinstance(target, Reference) else real("target", target)
-    run.check_settings(axis.params, settings, constant)
-    return DigitalTrajectory(axis, target, settings, run)
 
 
 def simulate(
@@ -429,9 +426,10 @@ def simulate(
     )
     table = None
     budget = memory._arg(memory_budget)
+    config = _config(axis, s)
     if isinstance(target, Reference):
         # The run's memory (with the table) is checked before the table is made.
-        _core.digital_check_memory(axis.params, t_end_f, s, True, budget)
+        _core.digital_check_memory(config, t_end_f, True, budget)
         n = _core.digital_sample_count(t_end_f, s.period, s.max_samples)
         times = np.append(np.arange(n, dtype=np.float64) * s.period, t_end_f)
         table = np.ascontiguousarray(np.column_stack(target.evaluate(times)))
@@ -439,9 +437,7 @@ def simulate(
         xd = 0.0
     else:
         ref = xd = real("target", target)
-    run = _core.digital_simulate(
-        axis.params, (float(x0a[0]), float(x0a[1])), t_end_f, s, xd, table, budget
-    )
+    run = _core.digital_simulate(config, (float(x0a[0]), float(x0a[1])), t_end_f, xd, table, budget)
     return DigitalTrajectory(axis, ref, s, run)
 
 

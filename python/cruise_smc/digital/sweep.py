@@ -30,7 +30,7 @@ from . import (
     OBSERVERS,
     FloatArray,
 )
-from .parameters import Settings, _check_window, _measure
+from .parameters import Settings, _check_window, _config
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -76,33 +76,29 @@ def _noise_seeds(seed: int, start: int, stop: int) -> FloatArray:
 
 
 def _run_batch(
-    cols: list[FloatArray],
+    cols: dict[str, FloatArray],
     metrics: FloatArray,
     status: npt.NDArray[np.uint8],
     options: DigitalSweepOptions,
 ) -> list[tuple[int, int]]:
-    """The core's batch on the input columns, with the shared settings of ``options``, under
-    the guard: returns the ranges ``(lo, hi)`` of the rows that ran (all of them unless Ctrl-C
-    stopped the call; the other rows are untouched)."""
-    settings = Settings(
-        gain=options.gain,
-        u_max=options.u_max,
-        max_samples=options.max_samples,
-        backlash=0.0,
-        load_fraction=options.load_fraction,
-        measure=options.measure,
-    )
+    """The core's batch on the input columns (named as :data:`INPUT_NAMES`), with the shared
+    settings of ``options``, under the guard: returns the ranges ``(lo, hi)`` of the rows that
+    ran (all of them unless Ctrl-C stopped the call; the other rows are untouched)."""
     ran, _ = _core.digital_run_batch(
         cols,
         0,
         metrics,
         status,
-        options.t_end,
-        settings,
-        options.window,
-        options.band,
-        True,
-        options.threads,
+        t_end=options.t_end,
+        gain=options.gain,
+        u_max=options.u_max,
+        max_samples=options.max_samples,
+        load_fraction=options.load_fraction,
+        measure=options.measure,
+        window=options.window,
+        band=options.band,
+        flag_invalid=True,
+        threads=options.threads,
     )
     return ran
 
@@ -128,7 +124,7 @@ def run_chunk(
     m = stop - start
     metrics = np.full(m * len(METRIC_NAMES), np.nan)
     status = np.full(m, NOT_RUN, dtype=np.uint8)
-    cols = [np.ascontiguousarray(inputs[k], dtype=np.float64) for k in INPUT_NAMES]
+    cols = {k: np.ascontiguousarray(inputs[k], dtype=np.float64) for k in INPUT_NAMES}
     ran = np.zeros(m, dtype=bool)
     for lo, hi in _run_batch(cols, metrics, status, options):
         ran[lo:hi] = True
@@ -351,11 +347,12 @@ def _check_shared(sampler: Sampler, options: DigitalSweepOptions) -> None:
         measure=options.measure,
         max_samples=options.max_samples,
     )
+    probe_axis = Axis(1.0, 3.0, 1.0, 0.0)
     for settings in (probe, replace(probe, coulomb=0.0, backlash=1.0)):
-        _core.digital_simulate((1.0, 3.0, 1.0, 0.0), (0.0, 0.0), h, settings, 0.0, None)
+        _core.digital_simulate(_config(probe_axis, settings), (0.0, 0.0), h, 0.0, None)
     _check_defects_combine(sampler.spec)
     # The batch's own checks of the shared options (window, band, threads), on no rows.
-    cols = [np.zeros(1) for _ in INPUT_NAMES]
+    cols = {k: np.zeros(1) for k in INPUT_NAMES}
     _run_batch(cols, np.empty(0), np.empty(0, dtype=np.uint8), options)
 
 
@@ -575,7 +572,7 @@ def _sweep_options(
     threads: Any = None,
 ) -> DigitalSweepOptions:
     """The shared options of :func:`monte_carlo` (its keywords), checked for type (the core
-    checks the values)."""
+    checks the values, ``measure`` among them)."""
     g = real_array("gain", gain, (2,))
     return DigitalSweepOptions(
         t_end=real("t_end", t_end),
@@ -583,7 +580,7 @@ def _sweep_options(
         u_max=optional_real("u_max", u_max),
         max_samples=count("max_samples", max_samples),
         load_fraction=real("load_fraction", load_fraction),
-        measure=_measure(measure),
+        measure=measure,
         window=real("window", window),
         band=real("band", band),
         threads=_threads(threads),

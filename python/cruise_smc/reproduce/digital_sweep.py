@@ -11,6 +11,7 @@ import numpy as np
 from .. import digital as dg
 from .._figures import legend_outside
 from ..axis import Axis
+from ..digital import sampled_law
 from ..montecarlo import Uniform
 from .base import (
     Block,
@@ -25,7 +26,6 @@ from .base import (
     fmt,
     torsional_axis,
 )
-from .example10 import sampled_law
 
 if TYPE_CHECKING:
     pass

@@ -9,7 +9,7 @@ import numpy as np
 
 from .. import digital as dg
 from .._figures import legend_outside
-from ..axis import Axis
+from ..digital import sampled_law as sampled_law
 from ..trajectory import Trajectory, simulate
 from .base import (
     INERTIA,
@@ -28,20 +28,6 @@ from .phase_plane import FIG8_STARTS
 
 if TYPE_CHECKING:
     pass
-
-
-# -- Examples 10 and 11: the digital implementation (Figs. 9-11) ----------------------------
-def sampled_law(axis: Axis, period: float) -> dict[str, float]:
-    """The energy-balance law of the sampled relay (docs/theory/sampled_scaling.md):
-    ``|x1| ~ 3 alpha h/(4 b)``, ``|x2| ~ alpha sqrt(3 h/(2 b))`` and the switching frequency
-    ``alpha/(2 v)`` at that speed."""
-    b, alpha = axis.b, axis.alpha
-    v = alpha * math.sqrt(1.5 * period / b)
-    return {
-        "position": 0.75 * alpha * period / b,
-        "velocity": v,
-        "switching_frequency": alpha / (2.0 * v),
-    }
 
 
 def _metric_numbers(m: dg.DigitalMetrics) -> dict[str, Any]:

@@ -38,6 +38,36 @@ pub enum Measured {
     Load,
 }
 
+impl Measured {
+    /// Both bodies.
+    pub const ALL: [Measured; 2] = [Measured::Motor, Measured::Load];
+
+    /// Stable name (`"motor"`, `"load"`).
+    pub const fn name(self) -> &'static str {
+        match self {
+            Measured::Motor => "motor",
+            Measured::Load => "load",
+        }
+    }
+
+    /// The body of a name.
+    ///
+    /// # Errors
+    /// An unknown name (named `measure`, the accepted names listed).
+    pub fn from_name(name: &str) -> Result<Self, CoreError> {
+        Self::ALL
+            .iter()
+            .copied()
+            .find(|m| m.name() == name)
+            .ok_or_else(|| {
+                CoreError::input(
+                    "measure",
+                    format!("must be 'motor' or 'load', got {name:?}"),
+                )
+            })
+    }
+}
+
 /// Backlash parameters.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Backlash {
@@ -260,5 +290,17 @@ mod tests {
         );
         assert!(Backlash::new(-1.0, 0.5, Measured::Motor).is_err());
         assert!(Backlash::new(0.1, 1.0, Measured::Motor).is_err());
+    }
+
+    #[test]
+    fn names_round_trip_and_an_unknown_one_is_named() {
+        for m in Measured::ALL {
+            assert_eq!(Measured::from_name(m.name()).unwrap(), m);
+        }
+        let e = Measured::from_name("gearbox").unwrap_err().to_string();
+        assert_eq!(
+            e,
+            "invalid input measure: must be 'motor' or 'load', got \"gearbox\""
+        );
     }
 }

@@ -4,11 +4,12 @@
 
 use crate::axis::Axis;
 use crate::batch::{Column, OnInvalid, check_range};
-use crate::cancel::{Cancel, NEVER, Ran};
+use crate::cancel::{Cancel, Ran};
 use crate::digital::backlash::{Backlash, Measured};
+use crate::digital::config::Config;
 use crate::digital::metrics::{MetricOptions, Metrics};
 use crate::digital::observer::ObserverKind;
-use crate::digital::sampled::{self, Config};
+use crate::digital::sampled;
 use crate::error::{CoreError, finite_input};
 use nalgebra::Vector2;
 use rayon::prelude::*;
@@ -45,7 +46,7 @@ pub struct DigitalInputs<'a> {
     pub counts: Column<'a>,
     /// Coulomb friction level.
     pub coulomb: Column<'a>,
-    /// Backlash half-width (0: rigid; the load fraction and measured body come from the base).
+    /// Backlash half-width (0: rigid; the load fraction and measured body are [`Shared`]).
     pub backlash: Column<'a>,
     /// Measurement noise standard deviation.
     pub noise_std: Column<'a>,
@@ -76,25 +77,98 @@ fn integer(name: &'static str, v: f64, lo: f64) -> Result<u64, CoreError> {
     }
 }
 
-impl DigitalInputs<'_> {
+impl<'a> DigitalInputs<'a> {
+    /// Names of the columns, in the order of [`DigitalInputs::from_named`]'s table.
+    pub const NAMES: [&'static str; 15] = [
+        "x1",
+        "x2",
+        "b",
+        "alpha",
+        "beta",
+        "d",
+        "target",
+        "period",
+        "counts_per_rev",
+        "coulomb",
+        "backlash",
+        "noise_std",
+        "delay",
+        "observer",
+        "seed",
+    ];
+
+    /// The inputs from columns named as in [`DigitalInputs::NAMES`] (any order).
+    ///
+    /// # Errors
+    /// A name that is not a column, a column given twice, or a column missing (named
+    /// `inputs`, the columns listed).
+    pub fn from_named(columns: &[(&str, Column<'a>)]) -> Result<Self, CoreError> {
+        let listed = || Self::NAMES.join(", ");
+        let mut found: [Option<Column<'a>>; 15] = [None; 15];
+        for &(name, column) in columns {
+            let Some(i) = Self::NAMES.iter().position(|n| *n == name) else {
+                return Err(CoreError::input(
+                    "inputs",
+                    format!("{name:?} is not a column (the columns are {})", listed()),
+                ));
+            };
+            if found[i].replace(column).is_some() {
+                return Err(CoreError::input(
+                    "inputs",
+                    format!("column {name:?} is given twice"),
+                ));
+            }
+        }
+        let mut get = |i: usize| {
+            found[i].take().ok_or_else(|| {
+                CoreError::input(
+                    "inputs",
+                    format!(
+                        "column {:?} is missing (the columns are {})",
+                        Self::NAMES[i],
+                        listed()
+                    ),
+                )
+            })
+        };
+        Ok(Self {
+            x1: get(0)?,
+            x2: get(1)?,
+            b: get(2)?,
+            alpha: get(3)?,
+            beta: get(4)?,
+            d: get(5)?,
+            target: get(6)?,
+            period: get(7)?,
+            counts: get(8)?,
+            coulomb: get(9)?,
+            backlash: get(10)?,
+            noise_std: get(11)?,
+            delay: get(12)?,
+            observer: get(13)?,
+            seed: get(14)?,
+        })
+    }
+
     fn columns(&self) -> [(&'static str, Column<'_>); 15] {
-        [
-            ("x1", self.x1),
-            ("x2", self.x2),
-            ("b", self.b),
-            ("alpha", self.alpha),
-            ("beta", self.beta),
-            ("d", self.d),
-            ("target", self.target),
-            ("period", self.period),
-            ("counts_per_rev", self.counts),
-            ("coulomb", self.coulomb),
-            ("backlash", self.backlash),
-            ("noise_std", self.noise_std),
-            ("delay", self.delay),
-            ("observer", self.observer),
-            ("seed", self.seed),
-        ]
+        let c = [
+            self.x1,
+            self.x2,
+            self.b,
+            self.alpha,
+            self.beta,
+            self.d,
+            self.target,
+            self.period,
+            self.counts,
+            self.coulomb,
+            self.backlash,
+            self.noise_std,
+            self.delay,
+            self.observer,
+            self.seed,
+        ];
+        std::array::from_fn(|i| (Self::NAMES[i], c[i]))
     }
 
     /// Number of samples (1 if every column is a scalar).
@@ -129,14 +203,15 @@ impl DigitalInputs<'_> {
         Ok(n.map(|(_, m)| m))
     }
 
-    /// Sample `i`: its configuration (from `base` for the shared options), start and target.
+    /// Sample `i`: its configuration (the columns, and `shared` for the rest), start and
+    /// target.
     ///
     /// # Errors
     /// Any invalid value, named.
     pub fn sample(
         &self,
         i: usize,
-        base: &Config,
+        shared: &Shared,
     ) -> Result<(Config, Vector2<f64>, f64), CoreError> {
         let axis = Axis::new(
             get(self.b, i),
@@ -161,10 +236,7 @@ impl DigitalInputs<'_> {
         let backlash = if delta == 0.0 {
             None
         } else {
-            let (r, m) = base
-                .backlash
-                .map_or((0.5, Measured::Motor), |b| (b.load_fraction, b.measured));
-            Some(Backlash::new(delta, r, m)?)
+            Some(Backlash::new(delta, shared.load_fraction, shared.measured)?)
         };
         let cfg = Config {
             axis,
@@ -176,7 +248,9 @@ impl DigitalInputs<'_> {
             seed: integer("seed", get(self.seed, i), 0.0)?,
             delay: delay == 1.0,
             coulomb: get(self.coulomb, i),
-            ..*base
+            gain: shared.gain,
+            u_max: shared.u_max,
+            max_samples: shared.max_samples,
         };
         let target = finite_input("target", get(self.target, i))?;
         let x0 = Vector2::new(
@@ -187,11 +261,66 @@ impl DigitalInputs<'_> {
     }
 }
 
+/// The settings every row of a digital batch shares (the columns give the rest of each
+/// row's [`Config`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Shared {
+    /// Observer gain `K`.
+    pub gain: [f64; 2],
+    /// Actuator saturation (`None`: none).
+    pub u_max: Option<f64>,
+    /// Bound on the number of samples of each row.
+    pub max_samples: u64,
+    /// The load's share of the inertia, for the rows with backlash.
+    pub load_fraction: f64,
+    /// The body measured in the rows with backlash.
+    pub measured: Measured,
+}
+
+impl Shared {
+    /// Shared settings, the load fraction checked whether or not a row has backlash (the
+    /// gain and `u_max` are checked with each row's configuration).
+    ///
+    /// # Errors
+    /// `load_fraction` not in `(0, 1)`.
+    pub fn new(
+        gain: [f64; 2],
+        u_max: Option<f64>,
+        max_samples: u64,
+        load_fraction: f64,
+        measured: Measured,
+    ) -> Result<Self, CoreError> {
+        Backlash::new(0.0, load_fraction, measured)?;
+        Ok(Self {
+            gain,
+            u_max,
+            max_samples,
+            load_fraction,
+            measured,
+        })
+    }
+
+    /// The settings of `config` that a batch shares (the load fraction and measured body of
+    /// its backlash, or 0.5 and the motor).
+    pub fn of(config: &Config) -> Self {
+        let (load_fraction, measured) = config
+            .backlash
+            .map_or((0.5, Measured::Motor), |b| (b.load_fraction, b.measured));
+        Self {
+            gain: config.gain,
+            u_max: config.u_max,
+            max_samples: config.max_samples,
+            load_fraction,
+            measured,
+        }
+    }
+}
+
 /// What every sample of a digital batch shares.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct DigitalOptions {
-    /// Shared settings (gain, `u_max`, `max_samples`); the per-sample columns override the rest.
-    pub base: Config,
+    /// Shared settings; the per-sample columns give the rest.
+    pub shared: Shared,
     /// Horizon, s.
     pub t_end: f64,
     /// Window and cruise band of the metrics.
@@ -200,31 +329,17 @@ pub struct DigitalOptions {
 
 /// Runs samples `start .. start + status.len()` into `metrics` (streamed: each run's metrics
 /// are computed period by period, nothing of the run is stored, so memory does not grow with
-/// the number of samples; `max_samples` still bounds each row's time) (row-major, [`Metrics::LEN`]
-/// values per sample, order of [`Metrics::NAMES`]) and `status`, in parallel.
-///
-/// # Errors
-/// As [`run_into_until`].
-pub fn run_into(
-    inputs: &DigitalInputs<'_>,
-    start: usize,
-    opts: &DigitalOptions,
-    metrics: &mut [f64],
-    status: &mut [u8],
-    on_invalid: OnInvalid,
-) -> Result<(), CoreError> {
-    run_into_until(inputs, start, opts, metrics, status, on_invalid, &NEVER).map(|_| ())
-}
-
-/// [`run_into`] until `cancel` is set: it is polled before every sample and inside each run
-/// (every [`sampled::CANCEL_EVERY`] periods); a run that sees it stops and its row is left
-/// untouched, as are the rows not started. Returns exactly the rows that ran ([`Ran`],
-/// relative to `start`), whose outputs are those of an uncancelled call.
+/// the number of samples; `max_samples` still bounds each row's time) (row-major,
+/// [`Metrics::LEN`] values per sample, order of [`Metrics::NAMES`]) and `status`, in parallel,
+/// until `cancel` is set: it is polled before every sample and inside each run (every
+/// [`sampled::CANCEL_EVERY`] periods); a run that sees it stops and its row is left untouched,
+/// as are the rows not started. Returns exactly the rows that ran ([`Ran`], relative to
+/// `start`), whose outputs are those of an uncancelled call.
 ///
 /// # Errors
 /// Output slices of inconsistent lengths, a range outside the inputs, and with
 /// [`OnInvalid::Raise`] the error of the first invalid sample that ran (naming its index).
-pub fn run_into_until(
+pub fn run_into(
     inputs: &DigitalInputs<'_>,
     start: usize,
     opts: &DigitalOptions,
@@ -260,16 +375,18 @@ pub fn run_into_until(
                     break;
                 }
                 let i = start + c * CHUNK + j;
-                let res = inputs.sample(i, &opts.base).and_then(|(cfg, x0, target)| {
-                    sampled::simulate_metrics_until(
-                        &cfg,
-                        x0,
-                        opts.t_end,
-                        &target,
-                        &opts.metrics,
-                        cancel,
-                    )
-                });
+                let res = inputs
+                    .sample(i, &opts.shared)
+                    .and_then(|(cfg, x0, target)| {
+                        sampled::simulate_metrics(
+                            &cfg,
+                            x0,
+                            opts.t_end,
+                            &target,
+                            &opts.metrics,
+                            cancel,
+                        )
+                    });
                 let row = &mut m[j * Metrics::LEN..(j + 1) * Metrics::LEN];
                 match res {
                     Ok(Some(m)) => {

@@ -21,7 +21,7 @@
 //!   `time_to_cruise` while `sgn(e1)` keeps its sign (the cruise); NaN without a cruise.
 //! * `final_e1`, `final_e2`: the exact error at `t_end`.
 
-use crate::digital::sampled::DigitalRun;
+use crate::digital::storage::DigitalRun;
 use crate::error::{CoreError, finite_input};
 
 /// Window and band of the metrics.

@@ -353,6 +353,40 @@ mod tests {
     }
 
     #[test]
+    fn discretization_matches_the_cosh_sinh_closed_form() {
+        // With N = F h - mu I, mu = tr(F h)/2: N² = delta² I, so exp(F h) = e^mu (cosh(delta) I
+        // + sinh(delta)/delta N) (cos/sin for delta² < 0), and [Bu, By] = F^-1 (Ad - I) [B, K].
+        // Real distinct, complex and near-repeated poles.
+        for (b, gain, h) in [
+            (2.427, crate::ecp::OBSERVER_GAIN, crate::ecp::PERIOD),
+            (2.0, [30.0, 100.0], 0.01),
+            (1.0, [1.0, 0.25], 0.1),
+            (0.5, [2.0, 5.0], 0.3),
+        ] {
+            let d = Discretized::new(b, gain, h);
+            let f = nalgebra::Matrix2::new(-gain[0], 1.0, -gain[1], -b);
+            let mu = 0.5 * (f[(0, 0)] + f[(1, 1)]) * h;
+            let n = f * h - nalgebra::Matrix2::identity() * mu;
+            let d2 = n[(0, 0)] * n[(0, 0)] + n[(0, 1)] * n[(1, 0)];
+            let (ch, sh) = if d2 > 0.0 {
+                (d2.sqrt().cosh(), d2.sqrt().sinh() / d2.sqrt())
+            } else if d2 < 0.0 {
+                ((-d2).sqrt().cos(), (-d2).sqrt().sin() / (-d2).sqrt())
+            } else {
+                (1.0, 1.0)
+            };
+            let i = nalgebra::Matrix2::identity();
+            let ad = (i * ch + n * sh) * mu.exp();
+            let int = f.try_inverse().unwrap() * (ad - i);
+            let bu = int * Vector2::new(0.0, 1.0);
+            let by = int * Vector2::new(gain[0], gain[1]);
+            assert!((d.ad - ad).abs().max() < 1e-13, "{b} {gain:?} {h}");
+            assert!((d.bu - bu).abs().max() < 1e-13, "{b} {gain:?} {h}");
+            assert!((d.by - by).abs().max() < 1e-12, "{b} {gain:?} {h}");
+        }
+    }
+
+    #[test]
     fn a_gain_is_refused_for_drawn_b_only_when_unstable_at_every_b() {
         // k1 = -3, k2 = 10: stable for 3 < b < 10/3 only, so accepted; the rule's border
         // k2 = k1² is unstable everywhere.
