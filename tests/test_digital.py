@@ -666,6 +666,9 @@ def test_a_run_pickles_through_the_core_and_a_loaded_run_is_validated(torsional:
     assert cls is dg.DigitalTrajectory and run is tr._run
     run_type, args = run.__reduce__()
     assert run_type is type(run) and run_type(*args) == run
+    # Reducing a run does not make it keep the arrays it had not made; it reuses those it had.
+    t = run.t
+    assert args[3] is not t and run.__reduce__()[1][3] is t
     config = args[0]
     assert config is run.config and type(config)(*config.__reduce__()[1]) == config
     assert (config.observer, config.measure, config.seed) == ("discrete", "motor", 0)

@@ -131,6 +131,70 @@ impl PyDigitalRun {
             e: PyOnceLock::new(),
         }
     }
+
+    fn t_array<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_slice(py, &self.run.t)
+    }
+    fn x_array<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        vec2(&self.run.x).into_pyarray(py)
+    }
+    fn y_array<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_slice(py, &self.run.y)
+    }
+    fn estimate_array<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        vec2(&self.run.estimate).into_pyarray(py)
+    }
+    fn u_array<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_slice(py, &self.run.u)
+    }
+    fn relay_array<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<i8>> {
+        PyArray1::from_slice(py, &self.run.relay)
+    }
+    fn reference_array<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        let r = &self.run.reference;
+        rows(r.iter().copied(), r.len()).into_pyarray(py)
+    }
+    fn envelope_array<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        let v = &self.run.envelope;
+        rows(v.iter().copied(), v.len()).into_pyarray(py)
+    }
+    fn x_end_array<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        let x = self.run.x_end;
+        PyArray1::from_slice(py, &[x[0], x[1]])
+    }
+    fn other_array<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyArray2<f64>>> {
+        let run = &self.run;
+        run.other_end.map(|_| vec2(&run.other).into_pyarray(py))
+    }
+    fn other_end_array<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyArray1<f64>>> {
+        self.run
+            .other_end
+            .map(|e| PyArray1::from_slice(py, &[e[0], e[1]]))
+    }
+}
+
+/// The array in `cell` if it was made, else a fresh one that is not kept (pickling a run does
+/// not make it hold its arrays).
+fn held_or_fresh<'py, T>(
+    py: Python<'py>,
+    cell: &PyOnceLock<Py<T>>,
+    fresh: impl FnOnce() -> Bound<'py, T>,
+) -> Bound<'py, PyAny> {
+    cell.get(py)
+        .map_or_else(fresh, |a| a.bind(py).clone())
+        .into_any()
+}
+
+/// [`held_or_fresh`] for an optional array (`None` as Python's `None`).
+fn held_or_fresh_opt<'py, T>(
+    py: Python<'py>,
+    cell: &PyOnceLock<Option<Py<T>>>,
+    fresh: impl FnOnce() -> Option<Bound<'py, T>>,
+) -> PyResult<Bound<'py, PyAny>> {
+    cell.get(py)
+        .map_or_else(fresh, |a| a.as_ref().map(|a| a.bind(py).clone()))
+        .map(Bound::into_any)
+        .into_bound_py_any(py)
 }
 
 #[pymethods]
@@ -186,84 +250,67 @@ impl PyDigitalRun {
     /// Sampling instants `(n,)`.
     #[getter]
     fn t<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        lazy(py, &self.t, || PyArray1::from_slice(py, &self.run.t))
+        lazy(py, &self.t, || self.t_array(py))
     }
 
     /// True states `(n, 2)`.
     #[getter]
     fn x<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        lazy(py, &self.x, || vec2(&self.run.x).into_pyarray(py))
+        lazy(py, &self.x, || self.x_array(py))
     }
 
     /// Measured positions `(n,)`.
     #[getter]
     fn y<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        lazy(py, &self.y, || PyArray1::from_slice(py, &self.run.y))
+        lazy(py, &self.y, || self.y_array(py))
     }
 
     /// `(position, speed)` used by the controller `(n, 2)`.
     #[getter]
     fn estimate<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        lazy(py, &self.estimate, || {
-            vec2(&self.run.estimate).into_pyarray(py)
-        })
+        lazy(py, &self.estimate, || self.estimate_array(py))
     }
 
     /// Held controls `(n,)`.
     #[getter]
     fn u<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        lazy(py, &self.u, || PyArray1::from_slice(py, &self.run.u))
+        lazy(py, &self.u, || self.u_array(py))
     }
 
     /// Relay signs `(n,)`, int8.
     #[getter]
     fn relay<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<i8>>> {
-        lazy(py, &self.relay, || {
-            PyArray1::from_slice(py, &self.run.relay)
-        })
+        lazy(py, &self.relay, || self.relay_array(py))
     }
 
     /// `(xd, xd', xd'')` at the samples and at `t_end`, `(n + 1, 3)`.
     #[getter]
     fn reference<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        let r = &self.run.reference;
-        lazy(py, &self.reference, || {
-            rows(r.iter().copied(), r.len()).into_pyarray(py)
-        })
+        lazy(py, &self.reference, || self.reference_array(py))
     }
 
     /// Per-period `(min x1, max x1, min x2, max x2)`, `(n, 4)`.
     #[getter]
     fn envelope<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        let v = &self.run.envelope;
-        lazy(py, &self.envelope, || {
-            rows(v.iter().copied(), v.len()).into_pyarray(py)
-        })
+        lazy(py, &self.envelope, || self.envelope_array(py))
     }
 
     /// State at `t_end`, `(2,)`.
     #[getter]
     fn x_end<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let x = self.run.x_end;
-        lazy(py, &self.x_end, || PyArray1::from_slice(py, &[x[0], x[1]]))
+        lazy(py, &self.x_end, || self.x_end_array(py))
     }
 
     /// With backlash, the other body's states `(n, 2)`; `None` otherwise.
     #[getter]
     fn other<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyArray2<f64>>>> {
-        let run = &self.run;
-        lazy_opt(py, &self.other, || {
-            run.other_end.map(|_| vec2(&run.other).into_pyarray(py))
-        })
+        lazy_opt(py, &self.other, || self.other_array(py))
     }
 
     /// With backlash, the other body's state at `t_end` `(2,)`; `None` otherwise.
     #[getter]
     fn other_end<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyArray1<f64>>>> {
-        let end = self.run.other_end;
-        lazy_opt(py, &self.other_end, || {
-            end.map(|e| PyArray1::from_slice(py, &[e[0], e[1]]))
-        })
+        lazy_opt(py, &self.other_end, || self.other_end_array(py))
     }
 
     /// Errors `x - (xd, xd')` at the samples, `(n, 2)`.
@@ -329,6 +376,8 @@ impl PyDigitalRun {
         self.run.check_config(&config.config, target).map_err(to_py)
     }
 
+    /// `(DigitalRun, (config, t_end, target, t, x, ..., other_end))`: the constructor's
+    /// arguments (the arrays already made, or fresh ones that the run does not keep).
     fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyTuple>> {
         let py = slf.py();
         let me = slf.get();
@@ -338,17 +387,17 @@ impl PyDigitalRun {
                 me.config(py).into_bound(py).into_any(),
                 me.t_end().into_bound_py_any(py)?,
                 me.target().into_bound_py_any(py)?,
-                me.t(py)?.into_any(),
-                me.x(py)?.into_any(),
-                me.y(py)?.into_any(),
-                me.estimate(py)?.into_any(),
-                me.u(py)?.into_any(),
-                me.relay(py)?.into_any(),
-                me.reference(py)?.into_any(),
-                me.envelope(py)?.into_any(),
-                me.x_end(py)?.into_any(),
-                me.other(py)?.into_bound_py_any(py)?,
-                me.other_end(py)?.into_bound_py_any(py)?,
+                held_or_fresh(py, &me.t, || me.t_array(py)),
+                held_or_fresh(py, &me.x, || me.x_array(py)),
+                held_or_fresh(py, &me.y, || me.y_array(py)),
+                held_or_fresh(py, &me.estimate, || me.estimate_array(py)),
+                held_or_fresh(py, &me.u, || me.u_array(py)),
+                held_or_fresh(py, &me.relay, || me.relay_array(py)),
+                held_or_fresh(py, &me.reference, || me.reference_array(py)),
+                held_or_fresh(py, &me.envelope, || me.envelope_array(py)),
+                held_or_fresh(py, &me.x_end, || me.x_end_array(py)),
+                held_or_fresh_opt(py, &me.other, || me.other_array(py))?,
+                held_or_fresh_opt(py, &me.other_end, || me.other_end_array(py))?,
             ],
         )?;
         PyTuple::new(py, [slf.get_type().into_any(), args.into_any()])
