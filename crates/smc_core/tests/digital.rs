@@ -615,6 +615,45 @@ fn batch_inputs<'a>(x1: Column<'a>, period: Column<'a>) -> DigitalInputs<'a> {
 }
 
 #[test]
+fn batch_columns_are_taken_by_name() {
+    let x1 = [0.1, 0.2];
+    let inputs = batch_inputs(Column::Values(&x1), Column::Scalar(0.01));
+    let named = DigitalInputs::NAMES.map(|name| {
+        let column = match name {
+            "x1" => inputs.x1,
+            "period" => inputs.period,
+            "observer" => inputs.observer,
+            "x2" => inputs.x2,
+            "b" => inputs.b,
+            "alpha" => inputs.alpha,
+            "beta" => inputs.beta,
+            "counts_per_rev" => inputs.counts,
+            _ => Column::Scalar(0.0),
+        };
+        (name, column)
+    });
+    let rebuilt = DigitalInputs::from_named(&named).unwrap();
+    let shared = Shared::of(&Config::new(torsional(), 1.0));
+    for i in 0..2 {
+        assert_eq!(
+            rebuilt.sample(i, &shared).unwrap(),
+            inputs.sample(i, &shared).unwrap()
+        );
+    }
+    let e = |cols: &[(&str, Column<'_>)]| DigitalInputs::from_named(cols).unwrap_err().to_string();
+    assert!(e(&named[1..]).starts_with("invalid input inputs: column \"x1\" is missing"));
+    let mut twice = named.to_vec();
+    twice.push(("seed", Column::Scalar(1.0)));
+    assert_eq!(
+        e(&twice),
+        "invalid input inputs: column \"seed\" is given twice"
+    );
+    twice.pop();
+    twice.push(("gain", Column::Scalar(1.0)));
+    assert!(e(&twice).starts_with("invalid input inputs: \"gain\" is not a column"));
+}
+
+#[test]
 fn a_batch_row_past_the_sample_bound_is_flagged_not_an_abort() {
     let periods = [4.42e-3, 1e-6];
     let inputs = batch_inputs(Column::Scalar(0.5), Column::Values(&periods));

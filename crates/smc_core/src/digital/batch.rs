@@ -78,7 +78,8 @@ fn integer(name: &'static str, v: f64, lo: f64) -> Result<u64, CoreError> {
 }
 
 impl<'a> DigitalInputs<'a> {
-    /// Names of the columns, in the order of [`DigitalInputs::from_named`]'s table.
+    /// Names of the columns (the names [`DigitalInputs::from_named`] takes), in the order of
+    /// the fields.
     pub const NAMES: [&'static str; 15] = [
         "x1",
         "x2",
