@@ -34,6 +34,7 @@ use smc_core::digital::{
     simulate, zoh,
 };
 use smc_core::{CoreError, ecp};
+use std::borrow::Cow;
 use std::collections::HashMap;
 
 /// An input the binding cannot convert (wrong shape, non-contiguous output), as the core
@@ -46,9 +47,9 @@ fn bad_input(name: &'static str, rule: impl Into<String>) -> PyErr {
 }
 
 /// A 1-D array as a slice, copied only when it is not contiguous.
-fn values(a: &PyReadonlyArray1<'_, f64>) -> Vec<f64> {
+fn values<'a>(a: &'a PyReadonlyArray1<'_, f64>) -> Cow<'a, [f64]> {
     a.as_slice()
-        .map_or_else(|_| a.as_array().to_vec(), <[f64]>::to_vec)
+        .map_or_else(|_| Cow::Owned(a.as_array().to_vec()), Cow::Borrowed)
 }
 
 fn rows<const N: usize>(v: impl Iterator<Item = [f64; N]>, n: usize) -> Array2<f64> {
