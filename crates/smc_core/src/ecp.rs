@@ -1,6 +1,6 @@
 //! The ECP Model 220 industrial emulator of the paper's Examples 9-11 (SPEC §5): the torsional
 //! plant and the digital setup of its experiment. One place for these numbers: the digital
-//! defaults ([`crate::digital::sampled`]), the Python package (exported through the binding)
+//! defaults ([`crate::digital::config`]), the Python package (exported through the binding)
 //! and the benchmarks take them from here.
 //!
 //! ```
