@@ -48,11 +48,6 @@ TEST_FOLDERS = {
 TEST_HELPERS = {"conftest.py", "sigint.py", "clitools.py"}
 #: Longest test file, in lines: past it, split the file along what its tests check.
 MAX_TEST_FILE_LINES = 800
-#: Test files allowed over the limit for now, each with the reason; an entry must still be
-#: over the limit (remove it once the file is split).
-ALLOWED_LONG_TEST_FILES: dict[str, str] = {
-    "digital/test_digital.py": "the whole digital package in one file: split along its modules",
-}
 TEST_FILES = sorted(TESTS.rglob("test_*.py"))
 
 
@@ -154,18 +149,8 @@ def _test_file_lines() -> dict[str, int]:
 
 
 def test_no_test_file_is_over_the_limit() -> None:
-    long = {
-        name: n
-        for name, n in _test_file_lines().items()
-        if n > MAX_TEST_FILE_LINES and name not in ALLOWED_LONG_TEST_FILES
-    }
+    long = {name: n for name, n in _test_file_lines().items() if n > MAX_TEST_FILE_LINES}
     assert not long, f"split along what the tests check (limit {MAX_TEST_FILE_LINES}): {long}"
-
-
-def test_every_allowed_long_test_file_is_still_long() -> None:
-    lines = _test_file_lines()
-    for name in ALLOWED_LONG_TEST_FILES:
-        assert lines.get(name, 0) > MAX_TEST_FILE_LINES, f"{name} is short now: remove it"
 
 
 def _tracked_text_files() -> list[Path]:

@@ -167,7 +167,7 @@ CLAIMS: tuple[Claim, ...] = (
         "Example 10, Figs. 9-10",
         "experiment with the linear observer K = (122.57, 3.45e3)",
         "reproduced",
-        "tests/digital/test_digital.py::test_observer_poles_of_example_10",
+        "tests/digital/test_digital_simulation.py::test_observer_poles_of_example_10",
         "fig9_digital.png, fig10_digital_phase.png",
     ),
     Claim(
