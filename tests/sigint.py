@@ -52,10 +52,11 @@ def interrupt(
     cwd: Path | None = None,
     env: dict[str, str] | None = None,
     stop_after_return: bool = False,
+    sig: signal.Signals = signal.SIGINT,
 ) -> Interrupted:
-    """Run ``code`` (after :data:`PRELUDE`) in a child, SIGINT it ``delay`` s after it says
-    ``started``, and wait (at most ``timeout`` s) for it to exit; with
-    ``stop_after_return``, kill it as soon as it says ``returned`` (for timing only)."""
+    """Run ``code`` (after :data:`PRELUDE`) in a child, send it ``sig`` (SIGINT unless told)
+    ``delay`` s after it says ``started``, and wait (at most ``timeout`` s) for it to exit;
+    with ``stop_after_return``, kill it as soon as it says ``returned`` (for timing only)."""
     proc = subprocess.Popen(
         [sys.executable, "-c", PRELUDE + code],
         stdout=subprocess.PIPE,
@@ -75,7 +76,7 @@ def interrupt(
         raise AssertionError(f"child never started: {''.join(lines)}{out}\n{err}")
     time.sleep(delay)
     sent = time.monotonic()
-    proc.send_signal(signal.SIGINT)
+    proc.send_signal(sig)
     if stop_after_return:
         timer = threading.Timer(timeout, proc.kill)
         timer.start()

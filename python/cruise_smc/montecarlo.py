@@ -10,8 +10,6 @@ sequence (``fast_forward``); a Latin hypercube is one design of the whole size `
 
 from __future__ import annotations
 
-import contextlib
-import dataclasses
 import functools
 import math
 import warnings
@@ -22,7 +20,7 @@ from typing import TYPE_CHECKING, Any, Protocol
 import numpy as np
 import numpy.typing as npt
 
-from . import memory
+from . import driver, memory
 from ._proportion import INTERVALS as INTERVALS
 from ._proportion import Proportion as Proportion
 from ._proportion import clopper_pearson_interval as clopper_pearson_interval
@@ -723,31 +721,25 @@ class SweepResult:
         return df[self.completed]
 
 
-def _check_resume(
-    resume: Any, kind: type[Any], sampler: Sampler, options: Any, what: str = "stopping rules"
-) -> None:
-    """Refuse to resume another sweep (exact or digital: ``kind`` is its result class): the
-    same sampler (spec, seed, n, method) and the same options, named ``what`` in the error
-    (``threads`` may differ: results do not depend on it)."""
-    if not isinstance(resume, kind):
-        raise TypeError(f"resume must be a {kind.__name__}, got {type(resume).__name__}")
-    if resume.sampler != sampler:
-        raise ValueError(
-            "resume: the previous sweep has another spec, n, seed or method "
-            f"({resume.sampler} vs {sampler}); pass the same arguments to resume it"
-        )
-    mine = dataclasses.replace(options, threads=None)
-    theirs = dataclasses.replace(resume.options, threads=None)
-    if mine != theirs:
-        raise ValueError(f"resume: the previous sweep has other {what} ({theirs} vs {mine})")
-    if resume.completed.shape != (sampler.n,):
-        raise ValueError(
-            f"resume: completed has shape {resume.completed.shape}, not ({sampler.n},)"
+class _Rows:
+    """The in-memory store of an exact sweep (a :class:`~cruise_smc.driver.ChunkStore`): the
+    drawn inputs (``in_<name>``), outcomes and completed mask of every sample, empty or copied
+    from the interrupted sweep ``resume``."""
+
+    def __init__(self, sampler: Sampler, resume: SweepResult | None, sensitivity: bool) -> None:
+        self.inputs, self.outs, self.completed = _sweep_arrays(
+            sampler, sampler.n, resume, sensitivity
         )
 
+    def done(self, start: int, stop: int) -> int:
+        return int(np.count_nonzero(self.completed[start:stop]))
 
-def _chunks(n: int, chunk_size: int) -> list[tuple[int, int]]:
-    return [(s, min(n, s + chunk_size)) for s in range(0, n, chunk_size)]
+    def put(self, start: int, stop: int, part: dict[str, Any]) -> bool:
+        for key, arr in part.items():
+            (self.inputs if key in self.inputs else self.outs)[key][start:stop] = arr
+        ran = np.asarray(part["status"]) != RunStatus.NOT_RUN
+        self.completed[start:stop] = ran
+        return bool(ran.all())
 
 
 def _sweep_arrays(
@@ -861,64 +853,24 @@ def monte_carlo(
     worst += (n + chunk) * GRADIENT_BYTES if sensitivity else 0
     memory.check("n", f"a sweep of {n} samples", n, -(-worst // n), memory_budget)
     if resume is not None:
-        _check_resume(resume, SweepResult, sampler, options)
+        driver.check_resume(resume, SweepResult, sampler, options)
     # Validate the stopping rules once, on a tiny batch, and the client, before any work.
     run_chunk(Sampler(dict(spec), seed=seed, n=1, method="random"), options, 0, 1)
     if client is not None:
         from .distributed import check_address, connect
 
         check_address(client) if isinstance(client, str) else connect(client)
-    chunks = _chunks(n, chunk_size)
-    inputs, outs, completed = _sweep_arrays(sampler, n, resume, sensitivity)
-    # Only the chunks with samples not completed run.
-    todo = [i for i, (s, e) in enumerate(chunks) if not completed[s:e].all()]
-
-    def store(i: int, part: dict[str, Any]) -> bool:
-        """Store chunk ``i``; False if its batch was interrupted (it has NOT_RUN rows)."""
-        s, e = chunks[i]
-        for key, arr in part.items():
-            (inputs if key in inputs else outs)[key][s:e] = arr
-        ran = np.asarray(part["status"]) != RunStatus.NOT_RUN
-        completed[s:e] = ran
-        return bool(ran.all())
-
-    bar = None
-    if progress:
-        from tqdm.auto import tqdm
-
-        bar = tqdm(
-            total=n,
-            initial=int(np.count_nonzero(completed)),
-            unit="sample",
-            unit_scale=True,
-            desc="monte carlo",
-        )
-    try:
-        if client is None:
-            for i in todo:
-                s, e = chunks[i]
-                whole = store(i, run_chunk(sampler, options, s, e))
-                if bar is not None:
-                    bar.update(int(np.count_nonzero(completed[s:e])))
-                if not whole:  # Ctrl-C inside the batch: it returned what ran
-                    break
-        else:
-            from .distributed import map_chunks
-
-            # closing(): a Ctrl-C anywhere in the loop closes the generator, which cancels
-            # the outstanding futures.
-            with contextlib.closing(
-                map_chunks(client, sampler, options, [chunks[i] for i in todo])
-            ) as parts:
-                for j, part in parts:
-                    store(todo[j], part)
-                    if bar is not None:
-                        bar.update(chunks[todo[j]][1] - chunks[todo[j]][0])
-    except KeyboardInterrupt:
-        pass
-    finally:
-        if bar is not None:
-            bar.close()
+    rows = _Rows(sampler, resume, sensitivity)
+    driver.run(
+        run_chunk,
+        sampler,
+        options,
+        rows,
+        driver.plan(n, chunk_size),
+        client=client,
+        progress="monte carlo" if progress else None,
+    )
+    inputs, outs, completed = rows.inputs, rows.outs, rows.completed
     mark_not_run(outs, completed)
     for arr in inputs.values():
         arr[~completed] = np.nan

@@ -326,13 +326,16 @@ BAD_CONFIG = "n = 10\n[inputs]\nx1 = 0.5\nx2 = 0.0\nb = 1.0\nalpha = 5.0\nbeta =
         (["sweep", "{tmp}/d_measure.toml", "--out", "{tmp}/o.csv"], 1, "run.measure"),
         (["sweep", "{tmp}/d_gain.toml", "--out", "{tmp}/o.csv"], 1, "run.gain"),
         (["sweep", "{tmp}/exact_period.toml", "--out", "{tmp}/o.csv"], 1, "exact engine"),
-        (["sweep", "{tmp}/d_period.toml", "--out", "{tmp}/o.csv"], 1, "none of the 10"),
+        (
+            ["sweep", "{tmp}/d_period.toml", "--out", "{tmp}/o.csv", "--no-progress"],
+            1,
+            "none of the 10",
+        ),
         (
             ["sweep", "{tmp}/b_negative.toml", "--out", "{tmp}/o.csv", "--no-progress"],
             1,
             "none of the 10 exact runs is valid (status 4)",
         ),
-        (["sweep", "{tmp}/d_valid.toml", "--out", "{tmp}/o.csv", "--no-progress"], 2, "digital"),
         (["basin", "--n", "3", "4", "5"], 2, "--n takes N or NX NY, got 3 values"),
         (["sweep", "{tmp}/d_const_period.toml", "--out", "{tmp}/o.csv"], 1, "period: the"),
         (["sweep", "{tmp}/d_choice.toml", "--out", "{tmp}/o.csv"], 1, "inputs.delay.choice"),

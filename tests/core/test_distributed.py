@@ -26,11 +26,11 @@ distributed = pytest.importorskip("distributed")
 import cruise_smc.digital as dg  # noqa: E402
 import cruise_smc.distributed as csd  # noqa: E402
 from cruise_smc.batch import RunStatus  # noqa: E402
+from cruise_smc.driver import plan  # noqa: E402
 from cruise_smc.montecarlo import (  # noqa: E402
     METHODS,
     SweepResult,
     Uniform,
-    _chunks,
     monte_carlo,
     relative,
 )
@@ -218,7 +218,7 @@ def test_worker_killed_mid_sweep_loses_and_double_counts_nothing(
     client: Any, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     n = 24 * SLOW["chunk_size"]
-    n_chunks = len(_chunks(n, SLOW["chunk_size"]))
+    n_chunks = len(plan(n, SLOW["chunk_size"]))
     local = monte_carlo(SPEC, n, seed=11, progress=False, **SLOW)
 
     # Record every chunk the sweep receives, to check each one is stored exactly once.
@@ -274,7 +274,7 @@ def test_worker_killed_mid_sweep_loses_and_double_counts_nothing(
     assert_identical(result, local, n)
     # Each chunk stored exactly once, and the chunks add up to exactly n samples.
     assert sorted(yielded) == list(range(n_chunks))
-    assert sum(e - s for s, e in _chunks(n, SLOW["chunk_size"])) == n
+    assert sum(e - s for s, e in plan(n, SLOW["chunk_size"])) == n
 
     # The killed worker was really replaced: the nanny restarted its process.
     client.wait_for_workers(2, timeout=TIMEOUT)

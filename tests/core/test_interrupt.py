@@ -10,17 +10,25 @@ benchmark: ``benches/bench_interrupt.py`` measures it).
 
 from __future__ import annotations
 
+import errno
+import io
+import shlex
+import signal
 import sys
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
 import pytest
+import tqdm.auto
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from sigint import CASES, SWEEP_TOML, cli_case, interrupt
 
-from cruise_smc import cli
+from cruise_smc import cli, montecarlo, sweepconfig
+from cruise_smc.batch import BatchResult, mark_not_run
+from cruise_smc.montecarlo import SweepResult
 
 #: Seconds from SIGINT to return beyond which a call counts as hung (measured: well under 1 s).
 HANG = 10.0
@@ -107,12 +115,15 @@ def test_dask_sweep_interrupted_cancels_outstanding_futures() -> None:
 
 
 @pytest.mark.slow
-def test_cli_sweep_interrupted_writes_a_partial_file_and_resumes(tmp_path: Path) -> None:
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_cli_sweep_interrupted_writes_a_partial_file_and_resumes(
+    tmp_path: Path, sig: signal.Signals
+) -> None:
     cfg = tmp_path / "sweep.toml"
     cfg.write_text(SWEEP_TOML, encoding="utf-8")
     out = tmp_path / "out.parquet"
     args = ["sweep", str(cfg), "--out", str(out), "--no-progress"]
-    got = interrupt(cli_case(args), delay=1.5, timeout=300)
+    got = interrupt(cli_case(args), delay=1.5, timeout=300, sig=sig)
     assert got.result == {"rc": 130}, got.stdout + got.stderr
     assert got.seconds is not None and got.seconds < HANG
     partial = tmp_path / "out.partial.parquet"
@@ -122,11 +133,14 @@ def test_cli_sweep_interrupted_writes_a_partial_file_and_resumes(tmp_path: Path)
     df = pd.read_parquet(partial)
     assert 0 < len(df) < 3000
     assert f"{len(df)} of 3000 samples saved to {partial}" in got.stderr
-    assert f"--resume {partial}" in got.stderr
     assert not (df["status"] == 255).any()
     assert df["sample_index"].is_unique
-    # Resume, and compare with an uninterrupted sweep, bit for bit.
-    assert cli.main([*args, "--resume", str(partial)]) == 0
+    # The command it prints resumes the sweep when copied as it is (--out kept).
+    command = got.stderr.split("Resume with: ", 1)[1].strip().splitlines()[0]
+    words = shlex.split(command)
+    assert words[:2] == ["cruise-smc", "sweep"] and words[-2:] == ["--resume", str(partial)]
+    assert cli.main(words[1:]) == 0
+    # ... to the file of an uninterrupted sweep, bit for bit.
     full = tmp_path / "full.parquet"
     assert cli.main(["sweep", str(cfg), "--out", str(full), "--no-progress"]) == 0
     a, b = pd.read_parquet(out), pd.read_parquet(full)
@@ -135,6 +149,82 @@ def test_cli_sweep_interrupted_writes_a_partial_file_and_resumes(tmp_path: Path)
     for col in a.select_dtypes(exclude="category").columns:
         x, y = a[col].to_numpy(), b[col].to_numpy()
         assert x.dtype == y.dtype and np.array_equal(x.view(np.uint8), y.view(np.uint8)), col
+
+
+def _interrupt_at_chunk(monkeypatch: pytest.MonkeyPatch, k: int) -> None:
+    """Make the exact sweep's chunk function raise ``KeyboardInterrupt`` (a Ctrl-C between
+    two chunks) when its ``k``-th call starts."""
+    real = montecarlo.run_chunk
+    calls = []
+
+    def chunk(*args: Any) -> dict[str, Any]:
+        calls.append(args[2])
+        if len(calls) == k:
+            raise KeyboardInterrupt
+        return real(*args)
+
+    monkeypatch.setattr(montecarlo, "run_chunk", chunk)
+
+
+def test_an_interrupted_sweep_that_cannot_save_exits_130_saying_what_was_lost(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A full disk when the partial file is written: exit 130 (the interrupt happened), the
+    samples that ran said to be lost and why, no file left behind."""
+    cfg = tmp_path / "sweep.toml"
+    cfg.write_text(SWEEP_TOML.replace("t_end = 1e6", "t_end = 1.0"), encoding="utf-8")
+    # Call 1 checks the stopping rules on one sample; calls 2 and 3 run chunks 0 and 1.
+    _interrupt_at_chunk(monkeypatch, 4)
+
+    def full_disk(*args: Any, **kwargs: Any) -> None:
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(sweepconfig, "write_outcomes", full_disk)
+    out = tmp_path / "out.csv"
+    assert cli.main(["sweep", str(cfg), "--out", str(out), "--no-progress"]) == 130
+    err = capsys.readouterr().err
+    assert "interrupted; the 256 of 3000 samples that ran could not be saved to" in err
+    assert "No space left on device" in err and "are lost" in err
+    assert "Resume with" not in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["sweep.toml"]
+
+
+def test_a_resumed_sweep_counts_each_sample_once(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The progress bar of a resumed sweep starts at the samples done and counts only the
+    new ones, also for a chunk that had finished in part."""
+    from cruise_smc.montecarlo import Uniform, monte_carlo
+
+    spec = {"x1": Uniform(-2, 2), "x2": 0.0, "b": 2.427, "alpha": 4.854, "beta": 1.0}
+    whole = monte_carlo(spec, 1000, seed=3, t_end=1.0, chunk_size=256, progress=False)
+    # A sweep that ran chunk 0 whole and chunk 1 in part (Ctrl-C inside it).
+    done = np.zeros(1000, dtype=bool)
+    done[:300] = True
+    outs = {name: np.array(a) for name, a in whole.outcomes.arrays()}
+    mark_not_run(outs, done)
+    inputs = {k: np.where(done, v, np.nan) for k, v in whole.inputs.items()}
+    part = SweepResult(
+        whole.sampler,
+        whole.options,
+        inputs,
+        BatchResult(**outs, interrupted=True),
+        done,
+    )
+    bars: list[Any] = []
+    real_tqdm = tqdm.auto.tqdm
+
+    def recording(*args: Any, **kwargs: Any) -> Any:
+        bar = real_tqdm(*args, file=io.StringIO(), **kwargs)
+        bars.append(bar)
+        return bar
+
+    monkeypatch.setattr(tqdm.auto, "tqdm", recording)
+    again = monte_carlo(spec, 1000, seed=3, t_end=1.0, chunk_size=256, resume=part)
+    (bar,) = bars
+    assert bar.n == 1000 and bar.total == 1000
+    assert again.n_completed == 1000
+    np.testing.assert_array_equal(again.outcomes.basin, whole.outcomes.basin)
 
 
 def test_resume_refuses_another_sweep(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

@@ -6,6 +6,7 @@ an interrupted sweep writes ``NAME.partial.SUFFIX``, which ``--resume`` finishes
 from __future__ import annotations
 
 import argparse
+import shlex
 import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -46,11 +47,7 @@ def add_parser(sub: argparse._SubParsersAction[Parser]) -> None:
     p.add_argument(
         "--dask", metavar="ADDRESS", help="run the chunks on the Dask scheduler at ADDRESS"
     )
-    p.add_argument(
-        "--no-progress",
-        action="store_true",
-        help="no progress bar (exact engine; the digital engine has none and refuses the flag)",
-    )
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument(
         "--resume",
         type=Path,
@@ -63,8 +60,17 @@ def add_parser(sub: argparse._SubParsersAction[Parser]) -> None:
 
 def run(ns: argparse.Namespace) -> int:
     """Load the config, check the output, the flags and the memory, run the sweep (resumed
-    from ``--resume``), print its fractions and quantiles and write its outcomes; an
-    interrupted sweep writes its partial file, says how to resume it and returns 130."""
+    from ``--resume``), print its fractions and quantiles and write its outcomes; a sweep
+    interrupted by Ctrl-C or SIGTERM writes its partial file, says how to resume it (or what
+    was lost if the file cannot be written) and returns 130."""
+    from ..driver import sigterm_as_interrupt
+
+    with sigterm_as_interrupt():
+        return _sweep(ns)
+
+
+def _sweep(ns: argparse.Namespace) -> int:
+    """:func:`run`, with SIGTERM already handled as Ctrl-C."""
     from ..montecarlo import SweepResult, monte_carlo
     from ..sweepconfig import check_output, load_config, partial_path, read_partial
 
@@ -75,11 +81,6 @@ def run(ns: argparse.Namespace) -> int:
     # Before any work: the output's format, libraries and folder, the flags, the memory.
     check_output(Path(out))
     check_output_file("--out" if ns.out is not None else "config output", Path(out))
-    if cfg.engine == "digital" and ns.no_progress:
-        raise UsageError(
-            "--no-progress: the digital engine shows no progress bar "
-            "(cruise_smc.digital.monte_carlo has no progress option); drop the flag"
-        )
     n = cfg.n if ns.n is None else ns.n
     check_memory(
         "--n" if ns.n is not None else "config n",
@@ -114,9 +115,8 @@ def run(ns: argparse.Namespace) -> int:
         )
     interrupted = sweep.outcomes.interrupted
     # An interrupted sweep never writes the requested file: NAME.partial.SUFFIX instead.
-    path = _write_outcomes(
-        sweep, partial_path(Path(out)) if interrupted else Path(out), interrupted
-    )
+    path = partial_path(Path(out)) if interrupted else Path(out)
+    lost = _write_outcomes(sweep, path, interrupted)
     print(f"cruise-smc sweep: {sweep.n_completed}/{n} samples (seed {cfg.seed}, {cfg.method})")
     fractions = sweep.basin_fractions()
     for line in _sweep_denominators(sweep, next(iter(fractions.values())).n):
@@ -128,7 +128,7 @@ def run(ns: argparse.Namespace) -> int:
         q = sweep.quantiles("settle")
         print("  settle time quantiles (s): " + ", ".join(f"{k:.0%} {v:.4g}" for k, v in q.items()))
     if interrupted:
-        _say_interrupted(ns, sweep.n_completed, n, path, out)
+        _say_interrupted(ns, sweep.n_completed, n, path, out, lost)
         return 130
     print(f"outcomes written to {path}")
     return 0
@@ -146,6 +146,7 @@ def _digital_sweep(cfg: SweepConfig, n: int, out: Path, ns: argparse.Namespace, 
         method=cfg.method,
         client=ns.dask,
         resume=resume,
+        progress=not ns.no_progress,
         **cfg.options,
     )
     valid = int(np.count_nonzero(sweep.valid))
@@ -158,7 +159,8 @@ def _digital_sweep(cfg: SweepConfig, n: int, out: Path, ns: argparse.Namespace, 
         )
     interrupted = sweep.interrupted
     # As the exact sweep: an interrupted sweep writes NAME.partial.SUFFIX, never the file.
-    path = _write_outcomes(sweep, partial_path(out) if interrupted else out, interrupted)
+    path = partial_path(out) if interrupted else out
+    lost = _write_outcomes(sweep, path, interrupted)
     # valid / completed: an interrupted sweep counts the runs that ran, no others.
     print(
         f"cruise-smc sweep (digital): {valid}/{sweep.n_completed} valid runs "
@@ -168,7 +170,7 @@ def _digital_sweep(cfg: SweepConfig, n: int, out: Path, ns: argparse.Namespace, 
         q = sweep.quantiles(metric)
         print(f"  {metric:20s} 5% {q[0]:.4g}, 50% {q[1]:.4g}, 95% {q[2]:.4g}")
     if interrupted:
-        _say_interrupted(ns, sweep.n_completed, n, path, out)
+        _say_interrupted(ns, sweep.n_completed, n, path, out, lost)
         return 130
     print(f"outcomes written to {path}")
     return 0
@@ -210,24 +212,60 @@ def _sweep_denominators(sweep: SweepResult, decided: int) -> list[str]:
     return lines
 
 
-def _say_interrupted(ns: argparse.Namespace, done: int, n: int, path: Path, out: Any) -> None:
-    """What an interrupted sweep saved, where, and how to resume it (on stderr)."""
+def resume_command(ns: argparse.Namespace, path: Path, n: int) -> str:
+    """The command that finishes the interrupted sweep saved in ``path``: the one that ran,
+    with ``--resume PATH`` (and every option it had that changes the sweep or its output),
+    quoted for a POSIX shell so that it works when copied as it is."""
+    words = [PROG, "sweep", str(ns.config)]
+    if ns.out is not None:
+        words += ["--out", str(ns.out)]
+    if ns.n is not None:
+        words += ["--n", str(n)]
+    if ns.dask is not None:
+        words += ["--dask", ns.dask]
+    if ns.no_progress:
+        words.append("--no-progress")
+    words += ["--resume", str(path)]
+    return shlex.join(words)
+
+
+def _say_interrupted(
+    ns: argparse.Namespace, done: int, n: int, path: Path, out: Any, lost: str | None
+) -> None:
+    """What an interrupted sweep saved, where, and how to resume it; or, when its partial
+    file could not be written (``lost``: why), that the samples that ran are lost (on
+    stderr)."""
+    if lost is not None:
+        print(
+            f"{PROG} sweep: interrupted; the {done} of {n} samples that ran could not be "
+            f"saved to {path} ({lost}) and are lost; {out} not written",
+            file=sys.stderr,
+        )
+        return
     print(
         f"{PROG} sweep: interrupted; {done} of {n} samples saved to {path} "
-        f"(partial; {out} not written). Resume with: {PROG} sweep {ns.config} --resume "
-        f"{path}" + (f" --n {n}" if ns.n is not None else ""),
+        f"(partial; {out} not written). Resume with: {resume_command(ns, path, n)}",
         file=sys.stderr,
     )
 
 
-def _write_outcomes(sweep: Any, path: Path, partial: bool) -> Path:
+def _write_outcomes(sweep: Any, path: Path, partial: bool) -> str | None:
     """Write the outcomes of ``sweep`` to ``path`` through a temporary file
-    (:func:`~cruise_smc.cli.base.atomic_write`): a Ctrl-C while writing leaves no file at
-    ``path`` that looks complete."""
+    (:func:`~cruise_smc.cli.base.atomic_write`: a Ctrl-C or a full disk while writing leaves
+    no file at ``path`` that looks complete). A complete sweep that cannot be written raises
+    (exit status 1); for an interrupted one (``partial``) the reason it could not be written
+    is returned instead (``None``: written), so that the command still exits 130 and says
+    what was lost."""
     from ..sweepconfig import write_outcomes
 
-    atomic_write(path, lambda tmp: write_outcomes(sweep, tmp, partial=partial))
-    return path
+    if not partial:
+        atomic_write(path, lambda tmp: write_outcomes(sweep, tmp, partial=False))
+        return None
+    try:
+        atomic_write(path, lambda tmp: write_outcomes(sweep, tmp, partial=True))
+    except (OSError, RuntimeError) as exc:  # a full disk, a read-only folder, an HDF error
+        return f"{type(exc).__name__}: {exc}"
+    return None
 
 
 def sweep_bytes_per_sample(cfg: SweepConfig) -> int:

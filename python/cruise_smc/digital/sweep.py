@@ -5,21 +5,21 @@ from __future__ import annotations
 
 import numbers
 import warnings
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import numpy.typing as npt
 
-from .. import _core, memory
+from .. import _core, driver, memory
 from .._validate import count, optional_real, real, real_array
 from .._validate import threads as _threads
 from ..axis import Axis
 from ..batch import RunStatus
 from ..errors import InvalidRowsWarning
 from ..memory import MemoryBudget
-from ..montecarlo import DEFAULT_CHUNK, Choice, Sampler, _check_resume, _chunks, mass_at
+from ..montecarlo import DEFAULT_CHUNK, Choice, Sampler, mass_at
 from . import (
     DEFAULT_GAIN,
     DEFAULT_MAX_SAMPLES,
@@ -369,53 +369,36 @@ def _check_gain(sampler: Sampler, gain: tuple[float, float], period: float | Non
     _core.digital_check_gain_for_any_b(gain, median)
 
 
-def _sweep_arrays(
-    sampler: Sampler, n: int, resume: DigitalSweep | None
-) -> tuple[
-    dict[str, FloatArray], dict[str, FloatArray], npt.NDArray[np.uint8], npt.NDArray[np.bool_]
-]:
-    """The whole sweep's inputs, metrics, status and completed rows: not run yet, or copies of
-    those of the sweep resumed."""
-    if resume is None:
-        inputs = {k: np.full(n, np.nan) for k in sampler.uncertain}
-        metrics = {k: np.full(n, np.nan) for k in METRIC_NAMES}
-        return inputs, metrics, np.full(n, NOT_RUN, dtype=np.uint8), np.zeros(n, dtype=bool)
-    inputs = {k: np.array(v) for k, v in resume.inputs.items()}
-    metrics = {k: np.array(v) for k, v in resume.metrics.items()}
-    return inputs, metrics, np.array(resume.status), np.array(resume.completed, dtype=bool)
+class _Rows:
+    """The in-memory store of a digital sweep (a :class:`~cruise_smc.driver.ChunkStore`):
+    every row's inputs, metrics, status and completed mark, not run yet or copies of those of
+    the sweep resumed."""
 
-
-def _run_chunks(
-    client: Any,
-    sampler: Sampler,
-    options: DigitalSweepOptions,
-    chunks: list[tuple[int, int]],
-    todo: list[int],
-    store: Callable[[int, dict[str, Any]], bool],
-) -> None:
-    """Run the chunks ``todo`` here (in order; stop at the first one Ctrl-C cut short) or on
-    the Dask ``client``, handing each result to ``store``; a Ctrl-C between two chunks ends
-    the loop (what ran is kept)."""
-    try:
-        if client is None:
-            for i in todo:
-                s, e = chunks[i]
-                if not store(i, run_chunk(sampler, options, s, e)):
-                    break  # Ctrl-C inside the chunk: it returned what ran
+    def __init__(self, sampler: Sampler, resume: DigitalSweep | None) -> None:
+        n = sampler.n
+        if resume is None:
+            self.inputs = {k: np.full(n, np.nan) for k in sampler.uncertain}
+            self.metrics = {k: np.full(n, np.nan) for k in METRIC_NAMES}
+            self.status = np.full(n, NOT_RUN, dtype=np.uint8)
+            self.completed = np.zeros(n, dtype=bool)
         else:
-            import contextlib
+            self.inputs = {k: np.array(v) for k, v in resume.inputs.items()}
+            self.metrics = {k: np.array(v) for k, v in resume.metrics.items()}
+            self.status = np.array(resume.status)
+            self.completed = np.array(resume.completed, dtype=bool)
 
-            from ..distributed import map_chunks
+    def done(self, start: int, stop: int) -> int:
+        return int(np.count_nonzero(self.completed[start:stop]))
 
-            # closing(): a Ctrl-C in the loop closes the generator, which cancels the
-            # outstanding futures.
-            with contextlib.closing(
-                map_chunks(client, sampler, options, [chunks[i] for i in todo], task=run_chunk)
-            ) as parts:
-                for j, part in parts:
-                    store(todo[j], part)
-    except KeyboardInterrupt:  # between two chunks
-        pass
+    def put(self, start: int, stop: int, part: dict[str, Any]) -> bool:
+        for k in self.inputs:
+            self.inputs[k][start:stop] = part[f"in_{k}"]
+        for k in METRIC_NAMES:
+            self.metrics[k][start:stop] = part[k]
+        self.status[start:stop] = part["status"]
+        ran = np.asarray(part["status"]) != NOT_RUN
+        self.completed[start:stop] = ran
+        return bool(ran.all())
 
 
 def monte_carlo(
@@ -437,6 +420,7 @@ def monte_carlo(
     client: Any = None,
     resume: DigitalSweep | None = None,
     memory_budget: MemoryBudget = None,
+    progress: bool = False,
 ) -> DigitalSweep:
     """A Monte Carlo sweep of the digital loop with parameters and defects as uncertain
     inputs, through the same :class:`~cruise_smc.montecarlo.Sampler` (seeded blocks, Sobol,
@@ -497,6 +481,9 @@ def monte_carlo(
         Bytes the sweep may hold (its inputs, metrics and one chunk's temporaries), e.g.
         ``"4G"``; default ``CRUISE_SMC_MEMORY_BUDGET`` or 50% of the physical memory
         (:mod:`cruise_smc.memory`). Refused before anything runs, naming ``n``.
+    progress : bool
+        Show a progress bar over runs (``tqdm.auto``: a terminal or a notebook), as
+        :func:`cruise_smc.montecarlo.monte_carlo` does.
 
     Returns
     -------
@@ -533,26 +520,21 @@ def monte_carlo(
     worst += n * 8 * k if method == "lhs" else 0
     memory.check("n", f"a digital sweep of {n} samples", n, -(-worst // n), memory_budget)
     if resume is not None:
-        _check_resume(resume, DigitalSweep, sampler, options, "options")
+        driver.check_resume(resume, DigitalSweep, sampler, options, "options")
     _check_shared(sampler, options)
-    chunks = _chunks(n, chunk_size)
-    inputs, metrics, status, completed = _sweep_arrays(sampler, n, resume)
-    # Only the chunks with rows not completed run.
-    todo = [i for i, (s, e) in enumerate(chunks) if not completed[s:e].all()]
-
-    def store(i: int, part: dict[str, Any]) -> bool:
-        """Store chunk ``i``; False if its batch was interrupted (it has rows not run)."""
-        s, e = chunks[i]
-        for k in sampler.uncertain:
-            inputs[k][s:e] = part[f"in_{k}"]
-        for k in METRIC_NAMES:
-            metrics[k][s:e] = part[k]
-        status[s:e] = part["status"]
-        ran = np.asarray(part["status"]) != NOT_RUN
-        completed[s:e] = ran
-        return bool(ran.all())
-
-    _run_chunks(client, sampler, options, chunks, todo, store)
+    if type(progress) is not bool:
+        raise TypeError(f"progress must be a bool, got {type(progress).__name__}")
+    rows = _Rows(sampler, resume)
+    driver.run(
+        run_chunk,
+        sampler,
+        options,
+        rows,
+        driver.plan(n, chunk_size),
+        client=client,
+        progress="digital sweep" if progress else None,
+    )
+    inputs, metrics, status, completed = rows.inputs, rows.metrics, rows.status, rows.completed
     not_run = ~completed
     status[not_run] = NOT_RUN
     for arr in (*inputs.values(), *metrics.values()):

@@ -1,0 +1,160 @@
+"""The one sweep driver of the exact and the digital engines.
+
+A sweep of ``n`` samples is cut into chunks of ``chunk_size`` consecutive indices; chunk
+``[start, stop)`` is a pure function ``task(sampler, options, start, stop)`` of the engine
+(its *chunk function*: :func:`cruise_smc.montecarlo.run_chunk`,
+:func:`cruise_smc.digital.run_chunk`), so a sweep's result depends neither on the order the
+chunks finish in nor on threads or the cluster. The engine supplies that function and a
+:class:`ChunkStore` (where finished chunks go); the driver does the rest, the same way for
+both engines:
+
+- the chunk plan (:func:`plan`) and which chunks still have rows to run (a resumed sweep
+  runs only those);
+- the check that a sweep resumed is the same sweep (:func:`check_resume`);
+- the loop, here (in index order) or on Dask (``client``; results placed by chunk index, in
+  whatever order they complete);
+- the progress bar (``tqdm.auto``: a terminal or a notebook), in samples, each counted once
+  (a resumed sweep starts at what it had, a chunk re-run counts only its new rows);
+- Ctrl-C: a chunk cut short by it returns the rows that ran and the loop stops; a Ctrl-C
+  between two chunks stops it too (on Dask the outstanding futures are cancelled). What ran
+  stays in the store, the rest is "not run": nothing is reported as done that did not run.
+  :func:`sigterm_as_interrupt` makes SIGTERM stop a sweep the same way (the command line
+  uses it).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import signal
+import threading
+from collections.abc import Callable, Iterator
+from typing import Any, Protocol
+
+from .errors import InvalidInputError
+
+#: A chunk function: ``task(sampler, options, start, stop)`` -> the chunk's columns.
+Task = Callable[[Any, Any, int, int], dict[str, Any]]
+
+
+class ChunkStore(Protocol):
+    """Where the finished chunks of a sweep go."""
+
+    def done(self, start: int, stop: int) -> int:
+        """How many of the samples ``start..stop`` are complete."""
+        ...
+
+    def put(self, start: int, stop: int, part: dict[str, Any]) -> bool:
+        """Keep the chunk ``start..stop`` (its columns ``part``, some rows perhaps "not run"
+        after a Ctrl-C inside it); whether every row of it ran."""
+        ...
+
+
+def plan(n: int, chunk_size: int) -> list[tuple[int, int]]:
+    """The chunks ``(start, stop)`` of a sweep of ``n`` samples, ``chunk_size`` each (the
+    last one shorter)."""
+    return [(s, min(n, s + chunk_size)) for s in range(0, n, chunk_size)]
+
+
+def check_resume(
+    resume: Any, kind: type[Any], sampler: Any, options: Any, what: str = "stopping rules"
+) -> None:
+    """Refuse to resume another sweep: ``resume`` must be a ``kind`` (the engine's result
+    class) of the same sampler (spec, seed, n, method) and the same options, named ``what``
+    in the error (``threads`` may differ: results do not depend on it).
+
+    Raises
+    ------
+    TypeError
+        ``resume`` is not a ``kind``.
+    InvalidInputError
+        (a ``ValueError``, named ``resume``) another sampler or other options.
+    """
+    if not isinstance(resume, kind):
+        raise TypeError(f"resume must be a {kind.__name__}, got {type(resume).__name__}")
+    if resume.sampler != sampler:
+        raise InvalidInputError(
+            "resume",
+            "the previous sweep has another spec, n, seed or method "
+            f"({resume.sampler} vs {sampler}); pass the same arguments to resume it",
+        )
+    mine = dataclasses.replace(options, threads=None)
+    theirs = dataclasses.replace(resume.options, threads=None)
+    if mine != theirs:
+        raise InvalidInputError(
+            "resume", f"the previous sweep has other {what} ({theirs} vs {mine})"
+        )
+    if resume.completed.shape != (sampler.n,):
+        raise InvalidInputError(
+            "resume", f"completed has shape {resume.completed.shape}, not ({sampler.n},)"
+        )
+
+
+def run(
+    task: Task,
+    sampler: Any,
+    options: Any,
+    store: ChunkStore,
+    chunks: list[tuple[int, int]],
+    *,
+    client: Any = None,
+    progress: str | None = None,
+) -> None:
+    """Run every chunk of ``chunks`` with rows not yet complete in ``store``, here (in
+    order) or on the Dask ``client``, handing each result to ``store``; ``progress`` is the
+    label of a progress bar (``None``: no bar). Returns when every chunk ran or at the
+    first Ctrl-C (inside a chunk, or between two): what ran is in ``store``."""
+    todo = [(s, e) for s, e in chunks if store.done(s, e) < e - s]
+    n = chunks[-1][1] if chunks else 0
+    bar = None
+    if progress is not None:
+        from tqdm.auto import tqdm
+
+        done = sum(store.done(s, e) for s, e in chunks)
+        bar = tqdm(total=n, initial=done, unit="sample", unit_scale=True, desc=progress)
+
+    def keep(s: int, e: int, part: dict[str, Any]) -> bool:
+        before = store.done(s, e)
+        whole = store.put(s, e, part)
+        if bar is not None:
+            bar.update(store.done(s, e) - before)
+        return whole
+
+    try:
+        if client is None:
+            for s, e in todo:
+                if not keep(s, e, task(sampler, options, s, e)):
+                    break  # Ctrl-C inside the chunk: it returned what ran
+        else:
+            from .distributed import map_chunks
+
+            # closing(): a Ctrl-C in the loop closes the generator, which cancels the
+            # outstanding futures.
+            with contextlib.closing(map_chunks(client, sampler, options, todo, task=task)) as parts:
+                for j, part in parts:
+                    keep(*todo[j], part)
+    except KeyboardInterrupt:  # between two chunks
+        pass
+    finally:
+        if bar is not None:
+            bar.close()
+
+
+@contextlib.contextmanager
+def sigterm_as_interrupt() -> Iterator[None]:
+    """Within the block, SIGTERM stops the process's work as Ctrl-C does (it raises
+    ``KeyboardInterrupt`` in the main thread, which the core's guard and the driver treat as
+    an interruption: what ran is kept). A no-op outside the main thread, where signal
+    handlers cannot be set."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def interrupt(signum: int, frame: Any) -> None:
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, interrupt)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
