@@ -15,6 +15,10 @@ both engines:
   whatever order they complete);
 - the progress bar (``tqdm.auto``: a terminal or a notebook), in samples, each counted once
   (a resumed sweep starts at what it had, a chunk re-run counts only its new rows);
+- precision targets (:mod:`cruise_smc.precision`): at the scheduled looks (after ``K``
+  chunks, the first ``K`` all complete) the engine's ``check(K)`` says whether to stop; the
+  sweep then holds exactly chunks ``0..K-1`` (any finished beyond are discarded), whatever
+  order they finished in;
 - Ctrl-C: a chunk cut short by it returns the rows that ran and the loop stops; a Ctrl-C
   between two chunks stops it too (on Dask the outstanding futures are cancelled). What ran
   stays in the store, the rest is "not run": nothing is reported as done that did not run.
@@ -47,6 +51,11 @@ class ChunkStore(Protocol):
     def put(self, start: int, stop: int, part: dict[str, Any]) -> bool:
         """Keep the chunk ``start..stop`` (its columns ``part``, some rows perhaps "not run"
         after a Ctrl-C inside it); whether every row of it ran."""
+        ...
+
+    def discard(self, start: int, stop: int) -> None:
+        """Forget the samples ``start..stop`` (they become "not run"): chunks finished beyond
+        the look a sweep stopped at."""
         ...
 
 
@@ -99,11 +108,48 @@ def run(
     *,
     client: Any = None,
     progress: str | None = None,
-) -> None:
+    looks: tuple[int, ...] = (),
+    check: Callable[[int], bool] | None = None,
+) -> int | None:
     """Run every chunk of ``chunks`` with rows not yet complete in ``store``, here (in
     order) or on the Dask ``client``, handing each result to ``store``; ``progress`` is the
-    label of a progress bar (``None``: no bar). Returns when every chunk ran or at the
-    first Ctrl-C (inside a chunk, or between two): what ran is in ``store``."""
+    label of a progress bar (``None``: no bar). With ``looks`` (increasing chunk counts) and
+    ``check``: once the first ``K`` chunks of a look are complete, ``check(K)`` says whether
+    the sweep is done; the looks are taken in order, each once.
+
+    Returns the look ``K`` the sweep stopped at (``store`` then holds exactly chunks
+    ``0..K-1``: finished chunks beyond are discarded), or ``None`` when every chunk ran or
+    at the first Ctrl-C (inside a chunk, or between two): what ran is in ``store``."""
+    pending = list(looks) if check is not None else []
+
+    def prefix() -> int:
+        """The number of leading chunks complete."""
+        k = 0
+        for s, e in chunks:
+            if store.done(s, e) < e - s:
+                break
+            k += 1
+        return k
+
+    def stop_at() -> int | None:
+        """The first pending look that is complete and met (pending looks passed are
+        dropped), if any."""
+        assert check is not None or not pending
+        ready = prefix()
+        while pending and pending[0] <= ready:
+            k = pending.pop(0)
+            if check is not None and check(k):
+                return k
+        return None
+
+    def finish(k: int) -> int:
+        for s, e in chunks[k:]:
+            if store.done(s, e):
+                store.discard(s, e)
+        return k
+
+    if pending and (k := stop_at()) is not None:  # a resumed sweep already met its targets
+        return finish(k)
     todo = [(s, e) for s, e in chunks if store.done(s, e) < e - s]
     n = chunks[-1][1] if chunks else 0
     bar = None
@@ -125,19 +171,24 @@ def run(
             for s, e in todo:
                 if not keep(s, e, task(sampler, options, s, e)):
                     break  # Ctrl-C inside the chunk: it returned what ran
+                if pending and (k := stop_at()) is not None:
+                    return finish(k)
         else:
             from .distributed import map_chunks
 
-            # closing(): a Ctrl-C in the loop closes the generator, which cancels the
-            # outstanding futures.
+            # closing(): a Ctrl-C in the loop, or a look that stops the sweep, closes the
+            # generator, which cancels the outstanding futures.
             with contextlib.closing(map_chunks(client, sampler, options, todo, task=task)) as parts:
                 for j, part in parts:
                     keep(*todo[j], part)
+                    if pending and (k := stop_at()) is not None:
+                        return finish(k)
     except KeyboardInterrupt:  # between two chunks
         pass
     finally:
         if bar is not None:
             bar.close()
+    return None
 
 
 @contextlib.contextmanager

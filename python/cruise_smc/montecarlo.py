@@ -14,13 +14,13 @@ import functools
 import math
 import warnings
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 import numpy.typing as npt
 
-from . import driver, memory
+from . import driver, memory, precision
 from ._proportion import INTERVALS as INTERVALS
 from ._proportion import Proportion as Proportion
 from ._proportion import clopper_pearson_interval as clopper_pearson_interval
@@ -486,8 +486,16 @@ class SweepResult:
     :class:`BatchResult`; ``completed`` marks exactly the samples that ran (all True unless
     the sweep was interrupted: then ``outcomes.interrupted`` is True, the other samples have
     status ``NOT_RUN`` and NaN inputs, and every count, fraction, interval and quantile covers
-    the completed samples only). Pass an interrupted result as ``resume=`` to
-    :func:`monte_carlo` to finish it.
+    the completed samples only; or stopped by its precision targets, holding its first
+    chunks). Pass an interrupted result as ``resume=`` to :func:`monte_carlo` to finish it.
+
+    ``stopped_by`` says what ended the sweep: ``"n"`` (every sample ran), ``"until"`` (the
+    precision targets were met at a scheduled look, :mod:`cruise_smc.precision`) or
+    ``"interrupt"`` (Ctrl-C). ``half_widths`` gives, for each target of ``until=``, the
+    half-width of its interval at the stop, at the level ``until_confidence`` that keeps the
+    95% coverage across the looks (``basin_fractions(confidence=until_confidence)`` and
+    ``fraction(..., confidence=until_confidence)`` give these intervals); empty and ``None``
+    without targets.
     """
 
     sampler: Sampler
@@ -495,6 +503,9 @@ class SweepResult:
     inputs: dict[str, FloatArray]
     outcomes: BatchResult
     completed: npt.NDArray[np.bool_]
+    stopped_by: str = "n"
+    half_widths: Mapping[str, float] = field(default_factory=dict)
+    until_confidence: float | None = None
 
     @property
     def n_completed(self) -> int:
@@ -741,6 +752,37 @@ class _Rows:
         self.completed[start:stop] = ran
         return bool(ran.all())
 
+    def discard(self, start: int, stop: int) -> None:
+        self.completed[start:stop] = False
+
+    def half_widths(
+        self, stop: int, targets: tuple[precision.Target, ...], confidence: float
+    ) -> dict[str, float]:
+        """Each target's half-width over the samples ``0..stop`` (all complete) at
+        ``confidence``: the counts of :meth:`SweepResult.basin_fractions` and
+        :meth:`SweepResult.fraction`."""
+        st = self.outs["status"][:stop]
+        valid = (st != RunStatus.INVALID) & (st != RunStatus.NOT_RUN)
+        basin = self.outs["basin"][:stop]
+        out = {}
+        for t in targets:
+            if t.basin is not None:
+                among = valid & (basin != UNDECIDED)
+                hit = among & (basin == Basin[t.basin])
+            else:
+                col = self.outs[_METRIC_COLUMNS[str(t.metric)]][:stop]
+                hit = valid & np.isfinite(col)
+                if t.within is not None:
+                    hit &= col <= t.within
+                among = valid
+            k, m = int(np.count_nonzero(hit)), int(np.count_nonzero(among))
+            out[t.key] = precision.half_width(k, m, confidence)
+        return out
+
+
+#: The outcome column of each success metric of :meth:`SweepResult.success`.
+_METRIC_COLUMNS = {"cruise": "time_to_cruise", "settle": "settle_time", "arrive": "arrival_time"}
+
 
 def _sweep_arrays(
     sampler: Sampler, n: int, resume: SweepResult | None, sensitivity: bool
@@ -784,6 +826,7 @@ def monte_carlo(
     resume: SweepResult | None = None,
     memory_budget: MemoryBudget = None,
     sensitivity: bool = False,
+    until: Mapping[str, float] | None = None,
 ) -> SweepResult:
     """Run a Monte Carlo sweep of ``n`` samples drawn from ``spec``.
 
@@ -824,6 +867,14 @@ def monte_carlo(
         ``(x1, x2, b, alpha, beta, d, target)``: ``outcomes.gradients``, shape (n, 4, 7), and
         why entries are NaN, ``outcomes.gradient_flags``, shape (n, 4), as in
         :func:`cruise_smc.run_batch` (NaN and 0 for samples not run).
+    until : mapping, optional
+        Precision targets: the half-width of the 95% interval of a basin fraction
+        (``{"GAMMA_R": 1e-4}``) or of a success fraction (``"settle"``, ``"arrive"``,
+        ``"cruise"``, or with a time limit, ``"settle<=5.0"``). The sweep runs chunks until
+        every target is met at a scheduled look or ``n`` (then the maximum) samples ran, and
+        holds exactly the chunks before that look; the rule and its coverage are those of
+        :mod:`cruise_smc.precision` (``stopped_by`` and ``half_widths`` of the result say
+        what happened).
 
     Returns
     -------
@@ -852,6 +903,7 @@ def monte_carlo(
     worst += n * 8 * k if method == "lhs" else 0
     worst += (n + chunk) * GRADIENT_BYTES if sensitivity else 0
     memory.check("n", f"a sweep of {n} samples", n, -(-worst // n), memory_budget)
+    targets = precision.parse_targets(until)
     if resume is not None:
         driver.check_resume(resume, SweepResult, sampler, options)
     # Validate the stopping rules once, on a tiny batch, and the client, before any work.
@@ -861,19 +913,47 @@ def monte_carlo(
 
         check_address(client) if isinstance(client, str) else connect(client)
     rows = _Rows(sampler, resume, sensitivity)
-    driver.run(
+    chunks = driver.plan(n, chunk_size)
+    looks = precision.schedule(len(chunks)) if targets else ()
+    level = precision.look_confidence(len(looks)) if targets else precision.CONFIDENCE
+    seen: dict[str, float] = {}
+
+    def check(k: int) -> bool:
+        seen.clear()
+        seen.update(rows.half_widths(chunks[k - 1][1], targets, level))
+        return precision.met(seen, targets)
+
+    stopped_at = driver.run(
         run_chunk,
         sampler,
         options,
         rows,
-        driver.plan(n, chunk_size),
+        chunks,
         client=client,
         progress="monte carlo" if progress else None,
+        looks=looks,
+        check=check if targets else None,
     )
     inputs, outs, completed = rows.inputs, rows.outs, rows.completed
     mark_not_run(outs, completed)
     for arr in inputs.values():
         arr[~completed] = np.nan
-    interrupted = not bool(completed.all())
-    outcomes = BatchResult(**outs, interrupted=interrupted)
-    return SweepResult(sampler, options, {k[3:]: v for k, v in inputs.items()}, outcomes, completed)
+    if stopped_at is not None:
+        stopped_by = "until"
+    elif completed.all():
+        stopped_by = "n"
+    else:
+        stopped_by = "interrupt"
+        if targets:  # what ran, at the level of the looks
+            seen = rows.half_widths(n, targets, level)
+    outcomes = BatchResult(**outs, interrupted=stopped_by == "interrupt")
+    return SweepResult(
+        sampler,
+        options,
+        {k[3:]: v for k, v in inputs.items()},
+        outcomes,
+        completed,
+        stopped_by,
+        dict(seen),
+        level if targets else None,
+    )

@@ -149,3 +149,39 @@ def test_sweep_digital(tmp_path: Path, suffix: str, capsys: pytest.CaptureFixtur
         seed=int(_noise_seeds(7, i, i + 1)[0]),
     )
     assert tr.metrics(window=0.4).velocity_bound == small["velocity_bound"][i]
+
+
+def test_sweep_until_a_precision_target(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """``--until``: the sweep stops at the first look meeting the target, says so with the
+    half-widths, and writes exactly the samples that ran (the first chunks); a malformed
+    target, or one for the digital engine, is one line before any work."""
+    cfg = tmp_path / "c.toml"
+    cfg.write_text(CONFIG.replace("n = 5000", "n = 1000000"), encoding="utf-8")
+    out = tmp_path / "o.parquet"
+    args = ["sweep", str(cfg), "--out", str(out), "--no-progress", "--until", "GAMMA_R:2e-2"]
+    assert main(args) == 0
+    text = capsys.readouterr().out
+    assert "stopped: the precision targets were met; half-widths GAMMA_R" in text
+    df = read_outcomes(out)
+    want = monte_carlo(
+        SPEC,
+        10**6,
+        seed=11,
+        t_end=10.0,
+        settle_tol=0.01,
+        until={"GAMMA_R": 2e-2},
+        progress=False,
+    )
+    assert want.stopped_by == "until" and len(df) == want.n_completed < 10**6
+    np.testing.assert_array_equal(df["basin"].to_numpy(), want.outcomes.basin[: len(df)])
+    for bad, words in [
+        ("GAMMA_R", "invalid input --until: expected FRACTION:HALF_WIDTH"),
+        ("gamma:1e-3", "invalid input --until: unknown fraction 'gamma'"),
+    ]:
+        assert main([*args[:-1], bad]) == 1
+        assert words in capsys.readouterr().err
+    dcfg = tmp_path / "d.toml"
+    dcfg.write_text(DIGITAL_CONFIG, encoding="utf-8")
+    assert main(["sweep", str(dcfg), "--out", str(tmp_path / "d.csv"), "--until", "T:1e-2"]) == 2
+    assert "a digital sweep has no basin or success fractions" in capsys.readouterr().err
+    assert not (tmp_path / "d.csv").exists()

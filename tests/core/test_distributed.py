@@ -319,3 +319,21 @@ def test_digital_sweep_on_dask_is_identical_to_the_local_run(client: Any) -> Non
         assert np.array_equal(local.metrics[name], remote.metrics[name], equal_nan=True), name
     np.testing.assert_array_equal(local.status, remote.status)
     np.testing.assert_array_equal(local.inputs["period"], remote.inputs["period"])
+
+
+@pytest.mark.slow
+def test_a_precision_target_stops_a_cluster_sweep_where_it_stops_the_local_one(
+    client: Any,
+) -> None:
+    """With ``until``, the cluster's chunks finish in any order and some beyond the stopping
+    look: the result holds exactly the chunks before it, as the local run's."""
+    kw: dict[str, Any] = {"seed": 3, "chunk_size": 1024, "progress": False}
+    until = {"GAMMA_R": 2e-2}
+    local = monte_carlo(SPEC, 2**18, until=until, **kw, **FAST)
+    remote = monte_carlo(SPEC, 2**18, until=until, client=client, **kw, **FAST)
+    assert local.stopped_by == remote.stopped_by == "until"
+    assert remote.n_completed == local.n_completed < 2**18
+    assert remote.half_widths == local.half_widths
+    np.testing.assert_array_equal(remote.completed, local.completed)
+    for name, a in local.outcomes.arrays():
+        assert np.array_equal(a, getattr(remote.outcomes, name), equal_nan=True), name

@@ -49,6 +49,14 @@ def add_parser(sub: argparse._SubParsersAction[Parser]) -> None:
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument(
+        "--until",
+        metavar="FRACTION:HALF_WIDTH[,...]",
+        help="precision targets (exact engine): run chunks until the 95%% interval of each "
+        "fraction (GAMMA_R, GAMMA_L, T, or settle, arrive, cruise, optionally with a time "
+        "limit such as settle<=5.0) is at most HALF_WIDTH wide on each side, or --n samples "
+        "ran; e.g. --until GAMMA_R:1e-4",
+    )
+    p.add_argument(
         "--resume",
         type=Path,
         metavar="FILE",
@@ -81,6 +89,22 @@ def _sweep(ns: argparse.Namespace) -> int:
     # Before any work: the output's format, libraries and folder, the flags, the memory.
     check_output(Path(out))
     check_output_file("--out" if ns.out is not None else "config output", Path(out))
+    until = None
+    if ns.until is not None:
+        from ..precision import parse_option, parse_targets
+
+        if cfg.engine == "digital":
+            raise UsageError(
+                "--until: precision targets are for the exact engine's fractions; "
+                "a digital sweep has no basin or success fractions"
+            )
+        from ..errors import InvalidInputError
+
+        until = parse_option(ns.until)
+        try:
+            parse_targets(until)  # a malformed target fails before any work
+        except InvalidInputError as exc:
+            raise InvalidInputError("--until", exc.rule) from None
     n = cfg.n if ns.n is None else ns.n
     check_memory(
         "--n" if ns.n is not None else "config n",
@@ -104,6 +128,7 @@ def _sweep(ns: argparse.Namespace) -> int:
         progress=not ns.no_progress,
         client=ns.dask,
         resume=resume,
+        until=until,
         **cfg.options,
     )
     if sweep.n_completed > 0:
@@ -118,6 +143,17 @@ def _sweep(ns: argparse.Namespace) -> int:
     path = partial_path(Path(out)) if interrupted else Path(out)
     lost = _write_outcomes(sweep, path, interrupted)
     print(f"cruise-smc sweep: {sweep.n_completed}/{n} samples (seed {cfg.seed}, {cfg.method})")
+    if until is not None:
+        widths = ", ".join(f"{k} {v:.3g}" for k, v in sweep.half_widths.items())
+        why = {
+            "until": "the precision targets were met",
+            "n": f"--n samples ran before the targets were met ({ns.until})",
+            "interrupt": "interrupted",
+        }[sweep.stopped_by]
+        print(
+            f"  stopped: {why}; half-widths {widths} (intervals at the "
+            f"{sweep.until_confidence:.4%} level of each look, 95% over all looks)"
+        )
     fractions = sweep.basin_fractions()
     for line in _sweep_denominators(sweep, next(iter(fractions.values())).n):
         print(f"  {line}")
@@ -225,6 +261,8 @@ def resume_command(ns: argparse.Namespace, path: Path, n: int) -> str:
         words += ["--dask", ns.dask]
     if ns.no_progress:
         words.append("--no-progress")
+    if ns.until is not None:
+        words += ["--until", ns.until]
     words += ["--resume", str(path)]
     return shlex.join(words)
 

@@ -400,6 +400,9 @@ class _Rows:
         self.completed[start:stop] = ran
         return bool(ran.all())
 
+    def discard(self, start: int, stop: int) -> None:
+        self.completed[start:stop] = False
+
 
 def monte_carlo(
     spec: Mapping[str, Any],
