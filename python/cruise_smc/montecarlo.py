@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import functools
 import math
+import time
 import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -506,6 +507,24 @@ class SweepResult:
     stopped_by: str = "n"
     half_widths: Mapping[str, float] = field(default_factory=dict)
     until_confidence: float | None = None
+    #: Wall-clock seconds of the call that made it (NaN: unknown).
+    seconds: float = math.nan
+
+    def _repr_html_(self) -> str:
+        """The result in a notebook: samples done of the maximum, what stopped it, the basin
+        fractions with their 95% intervals (and the half-widths of the targets), the time."""
+        from . import _html
+
+        rows = [(b.name, str(p)) for b, p in self.basin_fractions().items()]
+        rows += [(f"half-width {k}", f"{v:.3g}") for k, v in self.half_widths.items()]
+        return _html.sweep(
+            "Monte Carlo sweep",
+            self.n_completed,
+            self.sampler.n,
+            self.stopped_by,
+            rows,
+            self.seconds,
+        )
 
     @property
     def n_completed(self) -> int:
@@ -912,6 +931,7 @@ def monte_carlo(
         from .distributed import check_address, connect
 
         check_address(client) if isinstance(client, str) else connect(client)
+    started = time.perf_counter()
     rows = _Rows(sampler, resume, sensitivity)
     chunks = driver.plan(n, chunk_size)
     looks = precision.schedule(len(chunks)) if targets else ()
@@ -956,4 +976,5 @@ def monte_carlo(
         stopped_by,
         dict(seen),
         level if targets else None,
+        time.perf_counter() - started,
     )

@@ -521,3 +521,11 @@ def test_cli_warns_in_one_line_for_rows_that_combine_coulomb_and_backlash(
     assert proc.returncode == 1
     assert proc.stderr.startswith("cruise-smc: error: inputs coulomb and backlash: ")
     assert len(proc.stderr.splitlines()) == 1
+
+
+def test_a_digital_sweep_shows_itself_in_a_notebook() -> None:
+    sw = dg.monte_carlo({**BASE, "period": Uniform(2e-3, 6e-3)}, 8, seed=1, t_end=1.0)
+    html = sw._repr_html_()
+    assert "<b>Digital sweep</b>: 8 of 8 samples" in html and "stopped: every sample ran" in html
+    assert "position_bound" in html and "valid rows" in html
+    assert sw.stopped_by == "n" and sw.seconds > 0

@@ -3,7 +3,9 @@ friction and noise, its chunks (:func:`run_chunk`) and the :class:`DigitalSweep`
 
 from __future__ import annotations
 
+import math
 import numbers
+import time
 import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, replace
@@ -181,11 +183,36 @@ class DigitalSweep:
     metrics: dict[str, FloatArray]
     status: npt.NDArray[np.uint8]
     completed: npt.NDArray[np.bool_]
+    #: Wall-clock seconds of the call that made it (NaN: unknown).
+    seconds: float = math.nan
 
     @property
     def interrupted(self) -> bool:
         """Whether some rows did not run (Ctrl-C stopped the sweep)."""
         return not bool(self.completed.all())
+
+    @property
+    def stopped_by(self) -> str:
+        """What ended the sweep: ``"n"`` (every row ran) or ``"interrupt"`` (Ctrl-C)."""
+        return "interrupt" if self.interrupted else "n"
+
+    def _repr_html_(self) -> str:
+        """The result in a notebook: rows done of the maximum, what stopped it, the 5%, 50%
+        and 95% quantiles of the main metrics among the valid rows, the time taken."""
+        from .. import _html
+
+        rows = [("valid rows", f"{int(np.count_nonzero(self.valid)):,}")]
+        for metric in ("position_bound", "velocity_bound", "switching_frequency"):
+            q = self.quantiles(metric)
+            rows.append((metric, f"5% {q[0]:.4g}, 50% {q[1]:.4g}, 95% {q[2]:.4g}"))
+        return _html.sweep(
+            "Digital sweep",
+            self.n_completed,
+            self.sampler.n,
+            self.stopped_by,
+            rows,
+            self.seconds,
+        )
 
     @property
     def n_completed(self) -> int:
@@ -527,6 +554,7 @@ def monte_carlo(
     _check_shared(sampler, options)
     if type(progress) is not bool:
         raise TypeError(f"progress must be a bool, got {type(progress).__name__}")
+    started = time.perf_counter()
     rows = _Rows(sampler, resume)
     driver.run(
         run_chunk,
@@ -542,7 +570,9 @@ def monte_carlo(
     status[not_run] = NOT_RUN
     for arr in (*inputs.values(), *metrics.values()):
         arr[not_run] = np.nan
-    return DigitalSweep(sampler, options, inputs, metrics, status, completed)
+    return DigitalSweep(
+        sampler, options, inputs, metrics, status, completed, time.perf_counter() - started
+    )
 
 
 def _sweep_options(
