@@ -57,4 +57,16 @@ def test_notebook_executes(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> N
     assert summary["basins"] == {b.name: sweep.basin_fractions()[b].estimate for b in cs.Basin}
     assert summary["settled_within"] == sweep.fraction("settle", within=5.0).estimate
     assert summary["median_settle"] == sweep.quantiles("settle")[0.5]
+    # The precision targets decided the sample size, and met the targets.
+    until = {"GAMMA_R": 2e-3, "settle<=5": 2e-3}
+    precise = monte_carlo(
+        spec, 10**8, seed=7, settle_tol=1e-2, t_end=10.0, until=until, progress=False
+    )
+    assert summary["until"] == {
+        "n": precise.n_completed,
+        "stopped_by": "until",
+        "half_widths": dict(precise.half_widths),
+    }
+    assert precise.n_completed < 10**8
+    assert all(precise.half_widths[k] <= h for k, h in until.items())
     assert os.environ["JUPYTER_PLATFORM_DIRS"] == "1"
