@@ -13,6 +13,8 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from .errors import InvalidInputError
+
 FloatArray = npt.NDArray[np.float64]
 
 #: Points of the uniform grid that ``to_control`` adds to the event times by default.
@@ -54,7 +56,8 @@ def plant_gains(sys: Any) -> tuple[float, float]:
     ``k = K/J`` (acceleration per unit of input), so that ``x2' = -b x2 + k u``.
 
     Raises ``TypeError`` for anything but a continuous-time SISO ``TransferFunction`` or
-    ``StateSpace`` and ``ValueError`` naming the expected form and what was found.
+    ``StateSpace`` and :class:`~cruise_smc.InvalidInputError` (``sys``) naming the expected
+    form and what was found.
     """
     ct = import_control()
     if not isinstance(sys, ct.TransferFunction | ct.StateSpace):
@@ -63,36 +66,44 @@ def plant_gains(sys: Any) -> tuple[float, float]:
             f"got {type(sys).__name__}"
         )
     if (sys.ninputs, sys.noutputs) != (1, 1):
-        raise ValueError(
-            f"sys must be single-input single-output, got {sys.ninputs} inputs and "
-            f"{sys.noutputs} outputs"
+        raise InvalidInputError(
+            "sys",
+            f"must be single-input single-output, got {sys.ninputs} inputs and "
+            f"{sys.noutputs} outputs",
         )
     if sys.dt not in (0, None):
-        raise ValueError(f"sys must be continuous-time (dt = 0), got dt = {sys.dt}")
+        raise InvalidInputError("sys", f"must be continuous-time (dt = 0), got dt = {sys.dt}")
     tf = ct.tf(sys)
     num = _trim(np.asarray(tf.num_list[0][0], dtype=np.float64))
     den = _trim(np.asarray(tf.den_list[0][0], dtype=np.float64))
     found = f"found ({_poly(num)})/({_poly(den)})"
-    expected = "sys must be of the form K/(s (J s + b)) or K/(s (tau s + 1)) with K, J, b > 0"
+    expected = "must be of the form K/(s (J s + b)) or K/(s (tau s + 1)) with K, J, b > 0"
     if len(num) != 1 or len(den) != 3:
-        raise ValueError(
-            f"{expected}: a constant numerator over a second-order denominator; {found}"
+        raise InvalidInputError(
+            "sys", f"{expected}: a constant numerator over a second-order denominator; {found}"
         )
     a2, a1, a0 = (float(v) for v in den)
     if abs(a0) > _ZERO_RTOL * max(abs(a2), abs(a1)):
-        raise ValueError(f"{expected}: the denominator must have a pole at s = 0; {found}")
+        raise InvalidInputError(
+            "sys", f"{expected}: the denominator must have a pole at s = 0; {found}"
+        )
     b, k = a1 / a2, float(num[0]) / a2
     if not b > 0:
-        raise ValueError(f"{expected}: the damping b/J must be > 0, got {b:g} 1/s; {found}")
+        raise InvalidInputError(
+            "sys", f"{expected}: the damping b/J must be > 0, got {b:g} 1/s; {found}"
+        )
     if not k > 0:
-        raise ValueError(f"{expected}: the input gain K/J must be > 0, got {k:g}; {found}")
+        raise InvalidInputError(
+            "sys", f"{expected}: the input gain K/J must be > 0, got {k:g}; {found}"
+        )
     return b, k
 
 
 def grid(t_end: float, events: FloatArray, times: Any) -> FloatArray:
     """The times of a ``to_control`` response: ``times`` as given (1-D, finite, within
     ``[0, t_end]``, non-decreasing) or, for ``None``, the event times and a uniform grid of
-    :data:`DEFAULT_GRID_POINTS` points on ``[0, t_end]``, sorted without repeats."""
+    :data:`DEFAULT_GRID_POINTS` points on ``[0, t_end]``, sorted without repeats
+    (:class:`~cruise_smc.InvalidInputError` naming ``times`` otherwise)."""
     if times is None:
         return np.unique(np.concatenate([events, np.linspace(0.0, t_end, DEFAULT_GRID_POINTS)]))
     try:
@@ -100,23 +111,24 @@ def grid(t_end: float, events: FloatArray, times: Any) -> FloatArray:
     except (TypeError, ValueError) as exc:
         raise TypeError(f"times must be an array of real numbers: {exc}") from exc
     if ts.ndim != 1 or ts.size == 0:
-        raise ValueError(f"times must be a non-empty 1-D array, got shape {ts.shape}")
+        raise InvalidInputError("times", f"must be a non-empty 1-D array, got shape {ts.shape}")
     if not np.all(np.isfinite(ts)):
-        raise ValueError("times must be finite")
+        raise InvalidInputError("times", "must be finite")
     if ts[0] < 0 or ts[-1] > t_end or np.any(np.diff(ts) < 0):
-        raise ValueError(
-            f"times must be non-decreasing within [0, t_end] = [0, {t_end:g}] s, got "
-            f"[{ts.min():g}, {ts.max():g}]"
+        raise InvalidInputError(
+            "times",
+            f"must be non-decreasing within [0, t_end] = [0, {t_end:g}] s, got "
+            f"[{ts.min():g}, {ts.max():g}]",
         )
     return ts
 
 
 def sample_index(t: FloatArray, ts: FloatArray, rule: str) -> npt.NDArray[np.intp]:
-    """Indices of ``ts`` in the sample times ``t``; ``ValueError`` with ``rule`` for a time
-    that is not one of them."""
+    """Indices of ``ts`` in the sample times ``t``; :class:`~cruise_smc.InvalidInputError`
+    naming ``times`` with ``rule`` for a time that is not one of them."""
     idx = np.searchsorted(t, ts)
     if np.any(idx >= len(t)) or np.any(t[np.minimum(idx, len(t) - 1)] != ts):
-        raise ValueError(rule)
+        raise InvalidInputError("times", rule)
     return idx
 
 

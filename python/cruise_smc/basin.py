@@ -14,6 +14,7 @@ from ._tables import code_enum
 from ._validate import threads as threads_arg
 from .axis import Axis
 from .batch import _param_values, prepare_inputs, strided_inputs
+from .errors import InvalidInputError
 from .memory import MemoryBudget
 
 if TYPE_CHECKING:
@@ -53,7 +54,9 @@ def _params(axis_or_params: Any) -> tuple[Axis | None, dict[str, Any]]:
     if isinstance(axis_or_params, dict):
         unknown = set(axis_or_params) - {"b", "alpha", "beta", "d"}
         if unknown:
-            raise ValueError(f"unknown parameter names {sorted(unknown)}")
+            raise InvalidInputError(
+                "axis_or_params", f"has unknown parameter names {sorted(unknown)}"
+            )
         p = {k: axis_or_params.get(k) for k in ("b", "alpha", "beta", "d")}
         return None, p
     if isinstance(axis_or_params, tuple | list) and len(axis_or_params) in (3, 4):
@@ -113,7 +116,7 @@ def classify(
         Ctrl-C during the work (a plain array cannot say that it is partial).
     """
     if on_invalid not in ("raise", "flag"):
-        raise ValueError(f"on_invalid must be 'raise' or 'flag', got {on_invalid!r}")
+        raise InvalidInputError("on_invalid", f"must be 'raise' or 'flag', got {on_invalid!r}")
     n_threads = threads_arg(threads)
     axis, p = _params(axis_or_params)
     params = _param_values(axis, p)
@@ -145,7 +148,7 @@ def classify_analytic(
     ``d != 0``. Same arguments, result and errors as :func:`classify`.
     """
     if on_invalid not in ("raise", "flag"):
-        raise ValueError(f"on_invalid must be 'raise' or 'flag', got {on_invalid!r}")
+        raise InvalidInputError("on_invalid", f"must be 'raise' or 'flag', got {on_invalid!r}")
     axis, p = _params(axis_or_params)
     params = _param_values(axis, p)
     shape, flat = prepare_inputs(
@@ -350,10 +353,10 @@ def basin_map(
     gx = np.array(x1, dtype=np.float64)
     gy = np.array(x2, dtype=np.float64)
     if gx.ndim != 1 or gy.ndim != 1 or gx.size < 2 or gy.size < 2:
-        raise ValueError("x1 and x2 must be 1-D grids of at least 2 points")
+        raise InvalidInputError("x1, x2", "must be 1-D grids of at least 2 points")
     fn = {"simulate": classify, "analytic": classify_analytic}.get(method)
     if fn is None:
-        raise ValueError(f"method must be 'simulate' or 'analytic', got {method!r}")
+        raise InvalidInputError("method", f"must be 'simulate' or 'analytic', got {method!r}")
     labels = fn(
         axis,
         gx[None, :],
@@ -400,9 +403,9 @@ def area_fractions(
     lo, hi = (float(v) - float(target) for v in x1_range)
     y_lo, y_hi = (float(v) for v in x2_range)
     if not (np.isfinite([lo, hi, y_lo, y_hi]).all() and hi > lo and y_hi > y_lo):
-        raise ValueError(
-            f"the box must be finite with x1_range and x2_range increasing, got "
-            f"{tuple(x1_range)} by {tuple(x2_range)}"
+        raise InvalidInputError(
+            "x1_range, x2_range",
+            f"must be finite and increasing, got {tuple(x1_range)} by {tuple(x2_range)}",
         )
     params = axis.params
     beta = axis.beta

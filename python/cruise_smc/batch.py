@@ -22,7 +22,7 @@ from ._tables import code_enum
 from ._validate import count, optional_real
 from ._validate import threads as threads_arg
 from .axis import Axis
-from .errors import InvalidInputError
+from .errors import InvalidInputError, InvalidParameterError
 from .memory import MemoryBudget
 from .trajectory import DEFAULT_MAX_EVENTS
 
@@ -317,7 +317,7 @@ def _param_values(axis: Axis | None, params: dict[str, Any]) -> dict[str, Any]:
                 if name == "d":
                     value = 0.0
                 else:
-                    raise ValueError(f"{name} is required when no axis is given")
+                    raise InvalidParameterError(name, "is required when no axis is given")
             else:
                 value = getattr(axis, name)
         out[name] = value
@@ -448,10 +448,10 @@ def _run_batch(
     if axis is not None and not isinstance(axis, Axis):
         raise TypeError(f"axis must be a cruise_smc.Axis or None, got {type(axis).__name__}")
     if on_invalid not in ("raise", "flag"):
-        raise ValueError(f"on_invalid must be 'raise' or 'flag', got {on_invalid!r}")
+        raise InvalidInputError("on_invalid", f"must be 'raise' or 'flag', got {on_invalid!r}")
     n_threads = threads_arg(threads)
     if count("chunk_size", chunk_size) < 1:
-        raise ValueError("chunk_size must be >= 1")
+        raise InvalidInputError("chunk_size", "must be >= 1")
     params = _param_values(axis, {"b": b, "alpha": alpha, "beta": beta, "d": d})
     t_end_f = optional_real("t_end", t_end)
     tol = optional_real("settle_tol", settle_tol)

@@ -11,6 +11,7 @@ import numpy.typing as npt
 
 from . import _core, memory
 from .axis import Axis
+from .errors import InvalidInputError
 from .memory import MemoryBudget
 
 FloatArray = npt.NDArray[np.float64]
@@ -36,7 +37,7 @@ def _states(
     if isinstance(target, bool) or not isinstance(target, int | float):
         raise TypeError(f"target must be a real number, got {type(target).__name__}")
     if not math.isfinite(target):
-        raise ValueError(f"target must be finite, got {target!r}")
+        raise InvalidInputError("target", f"must be finite, got {target!r}")
     arrays = []
     for name, v in (("x1", x1), ("x2", x2)):
         try:
@@ -44,13 +45,14 @@ def _states(
         except (TypeError, ValueError) as err:
             raise TypeError(f"{name} must be an array of real numbers: {err}") from None
         if not np.all(np.isfinite(a)):
-            raise ValueError(f"{name} must be finite (it has NaN or inf values)")
+            raise InvalidInputError(name, "must be finite (it has NaN or inf values)")
         arrays.append(a)
     try:
         e1, e2 = np.broadcast_arrays(arrays[0] - float(target), arrays[1])
     except ValueError:
-        raise ValueError(
-            f"x1 and x2 do not broadcast together: shapes {arrays[0].shape} and {arrays[1].shape}"
+        raise InvalidInputError(
+            "x1, x2",
+            f"do not broadcast together: shapes {arrays[0].shape} and {arrays[1].shape}",
         ) from None
     shape = e1.shape
     memory.check("x1", f"margins of {e1.size} starts", e1.size, _BYTES_PER_START, memory_budget)
@@ -118,7 +120,9 @@ def basin_margin(
         except (TypeError, ValueError):
             raise TypeError(f"scale must be a pair of positive numbers, got {scale!r}") from None
         if not (math.isfinite(s1) and math.isfinite(s2) and s1 > 0 and s2 > 0):
-            raise ValueError(f"scale must be a pair of positive finite numbers, got {scale!r}")
+            raise InvalidInputError(
+                "scale", f"must be a pair of positive finite numbers, got {scale!r}"
+            )
         s = (s1, s2)
     parts = _in_chunks(lambda a, b: _core.basin_state_margin(axis.params, a, b, s), e1, e2)
     out: FloatArray = np.concatenate(parts).reshape(shape)

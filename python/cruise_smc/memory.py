@@ -20,6 +20,7 @@ memory (``"25%"``). The rules live in the Rust core (``smc_core::memory``).
 from __future__ import annotations
 
 from . import _core
+from .errors import InvalidInputError
 
 #: The environment variable that sets the default budget.
 ENV = "CRUISE_SMC_MEMORY_BUDGET"
@@ -38,12 +39,10 @@ def _arg(memory_budget: MemoryBudget) -> int | str | None:
             f"{type(memory_budget).__name__}"
         )
     if memory_budget < 1:
-        raise ValueError(
-            f"invalid input memory_budget: must be at least 1 byte, got {memory_budget}"
-        )
+        raise InvalidInputError("memory_budget", f"must be at least 1 byte, got {memory_budget}")
     if memory_budget > 2**64 - 1:
-        raise ValueError(
-            f"invalid input memory_budget: must be at most 2**64 - 1 bytes, got {memory_budget}"
+        raise InvalidInputError(
+            "memory_budget", f"must be at most 2**64 - 1 bytes, got {memory_budget}"
         )
     return memory_budget
 

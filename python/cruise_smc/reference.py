@@ -9,6 +9,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ._validate import real
+from .errors import InvalidInputError
 
 FloatArray = npt.NDArray[np.float64]
 TimeFunction = Callable[[FloatArray], npt.ArrayLike]
@@ -66,11 +67,12 @@ class Reference:
             if vals.shape != t.shape:
                 vals = np.broadcast_to(vals, t.shape) if vals.ndim == 0 else vals
             if vals.shape != t.shape:
-                raise ValueError(
-                    f"Reference.{name} must return an array of shape {t.shape}, got {vals.shape}"
+                raise InvalidInputError(
+                    f"Reference.{name}",
+                    f"must return an array of shape {t.shape}, got {vals.shape}",
                 )
             if not np.all(np.isfinite(vals)):
-                raise ValueError(f"Reference.{name} returned non-finite values")
+                raise InvalidInputError(f"Reference.{name}", "returned non-finite values")
             out.append(np.array(vals, dtype=np.float64))
         return out[0], out[1], out[2]
 

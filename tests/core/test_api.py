@@ -4,11 +4,16 @@ from __future__ import annotations
 
 import math
 import pickle
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 import cruise_smc as cs
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from errtools import raises_named, refused
 
 
 def test_acceptance_values(torsional: cs.Axis) -> None:
@@ -32,48 +37,48 @@ def test_axis_is_frozen_validated_picklable(torsional: cs.Axis) -> None:
 
 
 @pytest.mark.parametrize(
-    ("args", "exc", "words"),
+    ("args", "exc", "what"),
     [
-        ((0.0, 1.0, 0.5), ValueError, "invalid parameter b:"),
-        ((-1.0, 1.0, 0.5), ValueError, "viscous friction"),
-        ((1.0, 1.0, -0.3), ValueError, "cruise speed magnitude"),
-        ((1.0, 1.0, 0.0), ValueError, "beta"),
-        ((1.0, 1.0, 1.0), ValueError, "alpha > b*beta + |d|"),
-        ((1.0, 1.0, 0.5, 0.5), ValueError, "alpha > b*beta + |d|"),
-        ((1.0, 1.0, 0.5, -0.6), ValueError, "alpha"),
-        ((math.nan, 1.0, 0.5), ValueError, "b: must be finite"),
-        ((1.0, math.inf, 0.5), ValueError, "alpha: must be finite"),
-        ((1.0, 2.0, 0.5, math.nan), ValueError, "d: must be finite"),
+        ((0.0, 1.0, 0.5), cs.InvalidParameterError, "b: must be > 0, got b = 0"),
+        ((-1.0, 1.0, 0.5), cs.InvalidParameterError, "b: viscous friction"),
+        ((1.0, 1.0, -0.3), cs.InvalidParameterError, "beta: cruise speed magnitude"),
+        ((1.0, 1.0, 0.0), cs.InvalidParameterError, "beta: must be > 0, got beta = 0"),
+        ((1.0, 1.0, 1.0), cs.InvalidParameterError, "alpha: alpha > b*beta + |d|"),
+        ((1.0, 1.0, 0.5, 0.5), cs.InvalidParameterError, "alpha: alpha > b*beta + |d|"),
+        ((1.0, 1.0, 0.5, -0.6), cs.InvalidParameterError, "alpha: b*beta + |d| = 1.1"),
+        ((math.nan, 1.0, 0.5), cs.InvalidParameterError, "b: must be finite"),
+        ((1.0, math.inf, 0.5), cs.InvalidParameterError, "alpha: must be finite"),
+        ((1.0, 2.0, 0.5, math.nan), cs.InvalidParameterError, "d: must be finite"),
         (("1", 2.0, 0.5), TypeError, "b must be a real number"),
         ((1.0, None, 0.5), TypeError, "alpha must be a real number"),
         ((1.0, 2.0, True), TypeError, "beta must be a real number"),
     ],
 )
-def test_axis_errors_name_the_rule(args: tuple[object, ...], exc: type, words: str) -> None:
-    with pytest.raises(exc, match=None) as info:
+def test_axis_errors_name_the_rule(
+    args: tuple[object, ...], exc: type[Exception], what: str
+) -> None:
+    with refused(exc, what):
         cs.Axis(*args)  # type: ignore[arg-type]
-    assert words in str(info.value)
 
 
 def test_example_8_negative_beta_is_explained() -> None:
-    with pytest.raises(ValueError, match=r"Example 8 prints negative betas"):
+    with raises_named(cs.InvalidParameterError, "beta", "Example 8 prints negative betas"):
         cs.Axis(2.3, 0.8, -0.3)
 
 
 @pytest.mark.parametrize(
-    ("args", "words"),
+    ("args", "name", "words"),
     [
-        ((0.0, 0.05, 0.1, 1.0), "inertia"),
-        ((0.0206, -0.05, 0.1, 1.0), "damping"),
-        ((0.0206, 0.05, 0.001, 1.0), "torque > damping*cruise_speed"),
-        ((0.0206, 0.05, 0.1, -1.0), "cruise_speed"),
-        ((0.0206, 0.05, 0.1, math.nan), "cruise_speed: must be finite"),
+        ((0.0, 0.05, 0.1, 1.0), "inertia", "must be > 0"),
+        ((0.0206, -0.05, 0.1, 1.0), "damping", "must be > 0"),
+        ((0.0206, 0.05, 0.001, 1.0), "torque", "torque > damping*cruise_speed"),
+        ((0.0206, 0.05, 0.1, -1.0), "cruise_speed", "must be > 0"),
+        ((0.0206, 0.05, 0.1, math.nan), "cruise_speed", "must be finite"),
     ],
 )
-def test_from_physical_errors(args: tuple[float, ...], words: str) -> None:
-    with pytest.raises(ValueError) as info:
+def test_from_physical_errors(args: tuple[float, ...], name: str, words: str) -> None:
+    with raises_named(cs.InvalidParameterError, name, words):
         cs.Axis.from_physical(*args)
-    assert words in str(info.value)
 
 
 def test_trajectory_arrays_and_outcomes(torsional: cs.Axis) -> None:
@@ -144,21 +149,22 @@ def test_dense_evaluation(torsional: cs.Axis) -> None:
 
 
 @pytest.mark.parametrize(
-    ("times", "exc", "words"),
+    ("times", "exc", "what"),
     [
-        (6.0, ValueError, "times"),
-        (-0.1, ValueError, "times"),
-        ([0.1, math.nan], ValueError, "times: must be finite"),
-        ([[0.1, 0.2]], ValueError, "times: must have shape (n,)"),
+        (6.0, cs.InvalidInputError, "times: must lie in [0, 5]"),
+        (-0.1, cs.InvalidInputError, "times: must lie in [0, 5]"),
+        ([0.1, math.nan], cs.InvalidInputError, "times: must be finite"),
+        ([[0.1, 0.2]], cs.InvalidInputError, "times: must have shape (n,)"),
         (["a"], TypeError, "times must be an array of real numbers"),
     ],
 )
-def test_dense_evaluation_errors(torsional: cs.Axis, times: object, exc: type, words: str) -> None:
+def test_dense_evaluation_errors(
+    torsional: cs.Axis, times: object, exc: type[Exception], what: str
+) -> None:
     tr = cs.simulate(torsional, (0.5, 1.5), 5.0)
     for fn in (tr.sample, tr.control, tr.lyapunov):
-        with pytest.raises(exc) as info:
+        with refused(exc, what):
             fn(times)
-        assert words in str(info.value)
 
 
 def test_regulator_target_shifts_positions(torsional: cs.Axis) -> None:
@@ -193,12 +199,12 @@ def test_reference_errors() -> None:
     with pytest.raises(TypeError, match=r"Reference.velocity must be callable"):
         cs.Reference(np.cos, 3.0, np.cos)  # type: ignore[arg-type]
     bad = cs.Reference(lambda t: np.full_like(t, np.nan), np.sin, np.cos)
-    with pytest.raises(ValueError, match=r"Reference.position returned non-finite"):
+    with raises_named(cs.InvalidInputError, "Reference.position", "non-finite"):
         cs.simulate(cs.Axis(2.0, 5.0, 1.0), (0.0, 0.0), 1.0, target=bad)
     wrong = cs.Reference(lambda t: np.zeros(3), np.sin, np.cos)
-    with pytest.raises(ValueError, match=r"Reference.position must return an array of shape"):
+    with raises_named(cs.InvalidInputError, "Reference.position", "must return an array of shape"):
         cs.simulate(cs.Axis(2.0, 5.0, 1.0), (0.0, 0.0), 1.0, target=wrong)
-    with pytest.raises(ValueError, match="omega: must be finite"):
+    with raises_named(cs.InvalidInputError, "omega", "must be finite"):
         cs.Reference.cosine(omega=math.inf)
     const = cs.Reference.constant(0.7)
     a = cs.simulate(cs.Axis(2.0, 5.0, 1.0), (1.0, 0.0), 2.0, target=const)
@@ -207,36 +213,35 @@ def test_reference_errors() -> None:
 
 
 @pytest.mark.parametrize(
-    ("kwargs", "exc", "words"),
+    ("kwargs", "exc", "what"),
     [
-        ({"x0": (1.0, 2.0, 3.0)}, ValueError, "x0: must have shape (2,)"),
-        ({"x0": [[1.0, 2.0]]}, ValueError, "x0: must have shape (2,)"),
+        ({"x0": (1.0, 2.0, 3.0)}, cs.InvalidInputError, "x0: must have shape (2,)"),
+        ({"x0": [[1.0, 2.0]]}, cs.InvalidInputError, "x0: must have shape (2,)"),
         ({"x0": ("a", "b")}, TypeError, "x0 must be an array of real numbers"),
-        ({"x0": (math.nan, 0.0)}, ValueError, "x0: must be finite"),
-        ({"x0": (0.0, math.inf)}, ValueError, "x0: must be finite"),
-        ({"t_end": -1.0}, ValueError, "t_end"),
-        ({"t_end": math.nan}, ValueError, "t_end: must be finite"),
+        ({"x0": (math.nan, 0.0)}, cs.InvalidInputError, "x0: must be finite"),
+        ({"x0": (0.0, math.inf)}, cs.InvalidInputError, "x0: must be finite"),
+        ({"t_end": -1.0}, cs.InvalidInputError, "t_end: must be >= 0"),
+        ({"t_end": math.nan}, cs.InvalidInputError, "t_end: must be finite"),
         ({"t_end": "5"}, TypeError, "t_end must be a real number"),
-        ({"t_end": None}, ValueError, "t_end=None needs a settle_tol"),
-        ({"settle_tol": 0.0}, ValueError, "settle_tol"),
-        ({"settle_tol": -1e-3}, ValueError, "settle_tol"),
-        ({"settle_tol": math.inf}, ValueError, "settle_tol: must be finite"),
-        ({"max_events": -1}, ValueError, "max_events: must be >= 0"),
+        ({"t_end": None}, cs.InvalidInputError, "t_end: t_end=None needs a settle_tol"),
+        ({"settle_tol": 0.0}, cs.InvalidInputError, "settle_tol: must be > 0"),
+        ({"settle_tol": -1e-3}, cs.InvalidInputError, "settle_tol: must be > 0"),
+        ({"settle_tol": math.inf}, cs.InvalidInputError, "settle_tol: must be finite"),
+        ({"max_events": -1}, cs.InvalidInputError, "max_events: must be >= 0"),
         ({"max_events": 1.5}, TypeError, "max_events must be an integer"),
         ({"max_events": True}, TypeError, "max_events must be an integer"),
         ({"target": "home"}, TypeError, "target must be a real number"),
-        ({"target": math.nan}, ValueError, "target: must be finite"),
+        ({"target": math.nan}, cs.InvalidInputError, "target: must be finite"),
         ({"axis": (2.0, 5.0, 1.0)}, TypeError, "axis must be a cruise_smc.Axis"),
     ],
 )
 def test_simulate_errors_name_the_argument(
-    kwargs: dict[str, object], exc: type, words: str
+    kwargs: dict[str, object], exc: type[Exception], what: str
 ) -> None:
     args: dict[str, object] = {"axis": cs.Axis(2.0, 5.0, 1.0), "x0": (1.0, 0.0), "t_end": 1.0}
     args.update(kwargs)
-    with pytest.raises(exc) as info:
+    with refused(exc, what):
         cs.simulate(**args)  # type: ignore[arg-type]
-    assert words in str(info.value)
 
 
 def test_max_events_keeps_what_it_computed(torsional: cs.Axis) -> None:

@@ -2,11 +2,17 @@
 
 from __future__ import annotations
 
+import sys
+from pathlib import Path
+
 import matplotlib
 import numpy as np
 import pytest
 
 import cruise_smc as cs
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from errtools import raises_named
 
 matplotlib.use("Agg")
 
@@ -52,11 +58,11 @@ def test_target_shifts_the_basins(torsional: cs.Axis) -> None:
 def test_classify_accepts_dicts_and_rejects_garbage(torsional: cs.Axis) -> None:
     p = {"b": torsional.b, "alpha": torsional.alpha, "beta": 1.0}
     assert cs.classify(p, 2.0, 0.0).item() == cs.Basin.GAMMA_R
-    with pytest.raises(ValueError, match="unknown parameter names"):
+    with raises_named(cs.InvalidInputError, "axis_or_params", "unknown parameter names"):
         cs.classify({"b": 1.0, "alpha": 3.0, "beta": 1.0, "gamma": 2.0}, 0.0, 0.0)
     with pytest.raises(TypeError, match="axis_or_params must be an Axis"):
         cs.classify("torsional", 0.0, 0.0)
-    with pytest.raises(ValueError, match="on_invalid"):
+    with raises_named(cs.InvalidInputError, "on_invalid"):
         cs.classify_analytic(torsional, 0.0, 0.0, on_invalid="skip")
     flagged = cs.classify_analytic((1.0, [3.0, 0.5], 1.0), 1.0, 0.0, on_invalid="flag")
     assert flagged.tolist() == [cs.Basin.GAMMA_R, cs.UNDECIDED]
@@ -79,9 +85,9 @@ def test_basin_map_and_plot(torsional: cs.Axis, tmp_path: object) -> None:
     c1, c2 = m.boundaries()["gamma2+"]
     i = np.nanargmin(np.abs(c2 + 1.0))
     assert abs(c1[i]) < 0.05
-    with pytest.raises(ValueError, match="method must be"):
+    with raises_named(cs.InvalidInputError, "method"):
         cs.basin_map(torsional, m.x1, m.x2, method="guess")
-    with pytest.raises(ValueError, match="1-D grids"):
+    with raises_named(cs.InvalidInputError, "x1, x2", "1-D grids"):
         cs.basin_map(torsional, [[0.0]], m.x2)
 
 
@@ -115,7 +121,7 @@ def test_area_fractions_match_a_fine_analytic_grid(
 
 
 def test_area_fractions_reject_an_empty_box(torsional: cs.Axis) -> None:
-    with pytest.raises(ValueError, match="box"):
+    with raises_named(cs.InvalidInputError, "x1_range, x2_range", "increasing"):
         cs.area_fractions(torsional, (1.0, -1.0), (-1.0, 1.0))
-    with pytest.raises(ValueError, match="box"):
+    with raises_named(cs.InvalidInputError, "x1_range, x2_range", "finite"):
         cs.area_fractions(torsional, (0.0, 1.0), (0.0, float("inf")))

@@ -3,12 +3,17 @@
 from __future__ import annotations
 
 import math
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 import cruise_smc as cs
 from cruise_smc import _core, batch
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from errtools import raises_named, refused
 
 
 def _same(a: cs.BatchResult, b: cs.BatchResult) -> bool:
@@ -95,7 +100,9 @@ def test_invalid_rows_raise_or_are_flagged(torsional: cs.Axis) -> None:
     alpha = np.full(5000, torsional.alpha)
     alpha[3210] = 1.0  # alpha <= b*beta
     alpha[4000] = -2.0
-    with pytest.raises(ValueError, match=r"row 3210 is invalid: invalid parameter alpha"):
+    with raises_named(
+        cs.InvalidInputError, "inputs", "row 3210 is invalid: invalid parameter alpha"
+    ):
         cs.run_batch(0.5, 1.5, torsional, alpha=alpha, t_end=1.0)
     res = cs.run_batch(0.5, 1.5, torsional, alpha=alpha, t_end=1.0, on_invalid="flag")
     assert res.status[3210] == cs.RunStatus.INVALID
@@ -105,53 +112,56 @@ def test_invalid_rows_raise_or_are_flagged(torsional: cs.Axis) -> None:
     assert np.count_nonzero(res.status == cs.RunStatus.END) == 4998
     beta = np.full(10, 1.0)
     beta[6] = -0.3
-    with pytest.raises(ValueError, match=r"row 6 is invalid.*cruise speed magnitude"):
+    with raises_named(cs.InvalidInputError, "inputs", "row 6 is invalid", "cruise speed magnitude"):
         cs.classify((torsional.b, torsional.alpha, beta), 0.0, 1.0)
     # x1 - target overflowing is an invalid row, not a crash, in both paths.
-    with pytest.raises(ValueError, match=r"row 0 is invalid: invalid input x1 - target"):
+    with raises_named(
+        cs.InvalidInputError, "inputs", "row 0 is invalid: invalid input x1 - target"
+    ):
         cs.run_batch(1e308, 0.0, torsional, target=-1e308, t_end=1.0)
-    with pytest.raises(ValueError, match=r"row 0 is invalid: invalid input x1 - target"):
+    with raises_named(
+        cs.InvalidInputError, "inputs", "row 0 is invalid: invalid input x1 - target"
+    ):
         cs.classify_analytic(torsional, 1e308, 0.0, target=-1e308)
-    with pytest.raises(ValueError, match="threads: must be between 1 and 256"):
+    with raises_named(cs.InvalidInputError, "threads", "must be between 1 and 256"):
         cs.classify_analytic(torsional, 0.0, 0.0, threads=-1)
 
 
 @pytest.mark.parametrize(
-    ("kwargs", "exc", "words"),
+    ("kwargs", "exc", "what"),
     [
-        ({"x1": np.zeros(3), "x2": np.zeros(4)}, ValueError, "inputs: do not broadcast"),
+        ({"x1": np.zeros(3), "x2": np.zeros(4)}, cs.InvalidInputError, "inputs: do not broadcast"),
         (
             {"x1": [0.0, math.nan]},
-            ValueError,
+            cs.InvalidInputError,
             "x1: must be finite: non-finite value at flat index 1",
         ),
-        ({"b": [1.0, math.inf]}, ValueError, "b: must be finite"),
+        ({"b": [1.0, math.inf]}, cs.InvalidInputError, "b: must be finite"),
         ({"x2": ["a"]}, TypeError, "x2 must be an array of real numbers"),
         (
             {"t_end": None},
-            ValueError,
-            "needs a stopping rule: t_end, settle_tol or stop_at_arrival",
+            cs.InvalidInputError,
+            "t_end: needs a stopping rule: t_end, settle_tol or stop_at_arrival",
         ),
-        ({"t_end": -1.0}, ValueError, "t_end"),
-        ({"settle_tol": 0.0}, ValueError, "settle_tol"),
-        ({"max_events": -3}, ValueError, "max_events: must be >= 0"),
-        ({"threads": 0}, ValueError, "threads: must be between 1 and 256"),
-        ({"threads": 100_000}, ValueError, "threads: must be between 1 and 256"),
+        ({"t_end": -1.0}, cs.InvalidInputError, "t_end: must be >= 0"),
+        ({"settle_tol": 0.0}, cs.InvalidInputError, "settle_tol: must be > 0"),
+        ({"max_events": -3}, cs.InvalidInputError, "max_events: must be >= 0"),
+        ({"threads": 0}, cs.InvalidInputError, "threads: must be between 1 and 256"),
+        ({"threads": 100_000}, cs.InvalidInputError, "threads: must be between 1 and 256"),
         ({"threads": 1.5}, TypeError, "threads must be an integer"),
-        ({"chunk_size": 0}, ValueError, "chunk_size must be >= 1"),
-        ({"on_invalid": "ignore"}, ValueError, "on_invalid must be 'raise' or 'flag'"),
+        ({"chunk_size": 0}, cs.InvalidInputError, "chunk_size: must be >= 1"),
+        ({"on_invalid": "ignore"}, cs.InvalidInputError, "on_invalid: must be 'raise' or 'flag'"),
         ({"axis": "torsional"}, TypeError, "axis must be a cruise_smc.Axis"),
-        ({"axis": None}, ValueError, "b is required when no axis is given"),
+        ({"axis": None}, cs.InvalidParameterError, "b: is required when no axis is given"),
     ],
 )
 def test_batch_errors_name_the_argument(
-    torsional: cs.Axis, kwargs: dict[str, object], exc: type, words: str
+    torsional: cs.Axis, kwargs: dict[str, object], exc: type[Exception], what: str
 ) -> None:
     args: dict[str, object] = {"x1": 0.5, "x2": 1.5, "axis": torsional, "t_end": 1.0}
     args.update(kwargs)
-    with pytest.raises(exc) as info:
+    with refused(exc, what):
         cs.run_batch(**args)  # type: ignore[arg-type]
-    assert words in str(info.value)
 
 
 def test_ctrl_c_keeps_completed_chunks(torsional: cs.Axis, monkeypatch: pytest.MonkeyPatch) -> None:

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import math
+import sys
+from pathlib import Path
 
 import matplotlib
 
@@ -15,6 +17,9 @@ import pytest
 import cruise_smc as cs
 from cruise_smc import digital as dg
 from cruise_smc import robot as rb
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from errtools import raises_named
 
 ct = pytest.importorskip("control")
 
@@ -67,9 +72,8 @@ def test_from_plant_of_a_state_space() -> None:
     ],
 )
 def test_from_plant_refuses_other_plants(plant: object, message: str) -> None:
-    with pytest.raises(ValueError, match=r"K/\(s \(J s \+ b\)\)|continuous|single") as exc:
+    with raises_named(cs.InvalidInputError, "sys", message):
         cs.Axis.from_plant(plant, torque=1.0, cruise_speed=0.1)
-    assert message in str(exc.value)
 
 
 def test_from_plant_names_the_arguments() -> None:
@@ -78,7 +82,7 @@ def test_from_plant_names_the_arguments() -> None:
     plant = ct.tf([1.0], [1.0, 2.0, 0.0])
     with pytest.raises(TypeError, match="torque must be a real number"):
         cs.Axis.from_plant(plant, torque="1", cruise_speed=0.1)
-    with pytest.raises(ValueError, match="alpha"):  # alpha = 1 <= b beta = 2: Theorem 5
+    with raises_named(cs.InvalidParameterError, "alpha", "Theorem 5"):  # 1 <= b beta = 2
         cs.Axis.from_plant(plant, torque=1.0, cruise_speed=1.0)
 
 
@@ -110,13 +114,13 @@ def test_trajectory_to_control_given_times_and_errors() -> None:
     np.testing.assert_array_equal(resp.time, ts)
     np.testing.assert_array_equal(resp.states.T, tr.sample(ts))
     np.testing.assert_array_equal(resp.inputs.reshape(-1), tr.control(ts))
-    with pytest.raises(ValueError, match=r"times must be non-decreasing within \[0, t_end\]"):
+    with raises_named(cs.InvalidInputError, "times", "non-decreasing within [0, t_end]"):
         tr.to_control([0.0, 4.0])
-    with pytest.raises(ValueError, match="times must be non-decreasing"):
+    with raises_named(cs.InvalidInputError, "times", "non-decreasing"):
         tr.to_control([1.0, 0.5])
-    with pytest.raises(ValueError, match="non-empty 1-D"):
+    with raises_named(cs.InvalidInputError, "times", "non-empty 1-D"):
         tr.to_control([[0.0, 1.0]])
-    with pytest.raises(ValueError, match="times must be finite"):
+    with raises_named(cs.InvalidInputError, "times", "must be finite"):
         tr.to_control([0.0, math.nan])
 
 
@@ -151,7 +155,7 @@ def test_digital_to_control_with_backlash_is_at_the_samples() -> None:
     resp = run.to_control()
     np.testing.assert_array_equal(resp.time, run.t)
     np.testing.assert_array_equal(resp.states.T, run.x)
-    with pytest.raises(ValueError, match="times must be sampling instants"):
+    with raises_named(cs.InvalidInputError, "times", "must be sampling instants"):
         run.to_control([0.5 * float(run.t[1])])
 
 
@@ -167,7 +171,7 @@ def test_robot_to_control() -> None:
     rad = tr.to_control(tr.t[::10], unit="rad")
     np.testing.assert_array_equal(rad.inputs.T, tr.tau[::10])
     assert _labels(rad, "input")[0] == "tau1 (N m)"
-    with pytest.raises(ValueError, match="times must be sample times of the run"):
+    with raises_named(cs.InvalidInputError, "times", "must be sample times of the run"):
         tr.to_control([0.5 * float(tr.t[1])])
-    with pytest.raises(ValueError, match='unit must be "m"'):
+    with raises_named(cs.InvalidInputError, "unit", 'must be "m"'):
         tr.to_control(unit="deg")

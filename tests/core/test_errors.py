@@ -4,12 +4,17 @@
 from __future__ import annotations
 
 import pickle
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 import cruise_smc as cs
 from cruise_smc import _core
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from errtools import raises_named
 
 
 def test_the_classes_subclass_the_types_raised_before() -> None:
@@ -60,6 +65,22 @@ def test_a_request_above_the_budget_carries_needed_and_budget() -> None:
         cs.simulate(axis, (0.5, 0.0), 1.0, max_events=10**9, memory_budget="1M")
     assert info.value.name == "max_events"
     assert info.value.needed == (10**9 + 2) * _core.EVENT_BYTES
+
+
+def test_the_tests_check_of_a_refusal_can_fail() -> None:
+    """``raises_named`` (``tests/errtools.py``, used across the tests) fails on another name,
+    another rule, a subclass of the class it expects, or no error at all."""
+    axis = cs.Axis(2.0, 5.0, 1.0)
+    with raises_named(cs.InvalidParameterError, "b", "must be > 0"):
+        cs.Axis(-1.0, 5.0, 1.0)
+    for name, rule in (("alpha", "must be > 0"), ("b", "must be finite")):
+        with pytest.raises(AssertionError), raises_named(cs.InvalidParameterError, name, rule):
+            cs.Axis(-1.0, 5.0, 1.0)
+    subclass = "MemoryBudgetError raised, not InvalidInputError"
+    with pytest.raises(AssertionError, match=subclass), raises_named(cs.InvalidInputError, "n"):
+        cs.simulate(axis, (0.5, 0.0), 1.0, max_events=10**6, memory_budget="1M")
+    with pytest.raises(pytest.fail.Exception), raises_named(cs.InvalidParameterError, "b"):
+        cs.Axis(1.0, 5.0, 1.0)
 
 
 def test_errors_pickle_with_their_attributes() -> None:

@@ -16,6 +16,7 @@ import re
 import subprocess
 import sys
 import textwrap
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -24,6 +25,9 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
 import cruise_smc as cs
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from errtools import raises_named, refused
 
 TERMINAL = ["end", "settled", "max_events"]
 FREE = ["sigma+", "sigma-"]
@@ -506,9 +510,8 @@ def test_axis_rejects_non_numbers(axis: cs.Axis, name: str, bad: object) -> None
 @given(axes(), st.sampled_from(PARAMS), NON_FINITE)
 def test_axis_rejects_non_finite(axis: cs.Axis, name: str, bad: float) -> None:
     kw = valid_params(axis) | {name: bad}
-    with pytest.raises(ValueError) as exc:
+    with raises_named(cs.InvalidParameterError, name):
         cs.Axis(**kw)
-    assert names_arg(exc, name)
 
 
 @fuzz(300)
@@ -519,9 +522,8 @@ def test_axis_rejects_non_finite(axis: cs.Axis, name: str, bad: float) -> None:
 )
 def test_axis_rejects_non_positive_b_and_beta(axis: cs.Axis, name: str, bad: float) -> None:
     kw = valid_params(axis) | {name: bad}
-    with pytest.raises(ValueError) as exc:
+    with raises_named(cs.InvalidParameterError, name):
         cs.Axis(**kw)
-    assert names_arg(exc, name)
 
 
 @fuzz(400)
@@ -536,15 +538,14 @@ def test_axis_rejects_alpha_at_or_below_theorem_5(axis: cs.Axis, how: str) -> No
         "far": bound * 0.5,
         "negative": -bound,
     }[how]
-    with pytest.raises(ValueError) as exc:
+    with raises_named(cs.InvalidParameterError, "alpha"):
         cs.Axis(b, alpha, beta, d)
-    assert names_arg(exc, "alpha")
     # The next float above the bound is admissible (the inequality is strict, nothing more).
     cs.Axis(b, float(np.nextafter(bound, np.inf)), beta, d)
 
 
 def test_axis_rejects_negative_beta_of_the_paper() -> None:
-    with pytest.raises(ValueError, match="beta"):
+    with raises_named(cs.InvalidParameterError, "beta"):
         cs.Axis(2.3, 0.8, -0.3)
     with pytest.raises(TypeError, match="alpha"):
         cs.Axis(2.3, True, 0.3)
@@ -568,16 +569,14 @@ VALID_AXIS = cs.Axis(2.0, 5.0, 1.0, 0.7)
     )
 )
 def test_simulate_rejects_wrong_shapes(x0: object) -> None:
-    with pytest.raises(ValueError) as exc:
+    with raises_named(cs.InvalidInputError, "x0"):
         cs.simulate(VALID_AXIS, x0, 1.0)
-    assert names_arg(exc, "x0")
 
 
 def test_simulate_rejects_ragged_x0_by_name() -> None:
     """Regression: an earlier build let numpy's 'inhomogeneous shape' error through unnamed."""
-    with pytest.raises(ValueError) as exc:
+    with raises_named(cs.InvalidInputError, "x0"):
         cs.simulate(VALID_AXIS, [[0.0], [0.0, 0.0]], 1.0)
-    assert names_arg(exc, "x0")
 
 
 @pytest.mark.parametrize(
@@ -603,23 +602,21 @@ def test_simulate_rejects_non_numeric_x0(x0: object) -> None:
 @given(NON_FINITE, st.floats(-5, 5), st.booleans())
 def test_simulate_rejects_non_finite_x0(bad: float, other: float, first: bool) -> None:
     x0 = [bad, other] if first else [other, bad]
-    with pytest.raises(ValueError) as exc:
+    with raises_named(cs.InvalidInputError, "x0"):
         cs.simulate(VALID_AXIS, x0, 1.0)
-    assert names_arg(exc, "x0")
 
 
 def test_simulate_rejects_x0_minus_target_overflow() -> None:
     """Also a regression: an earlier build let numpy's overflow RuntimeWarning escape."""
-    with pytest.raises(ValueError, match="x0"):
+    with raises_named(cs.InvalidInputError, "x0 - target", "must be finite"):
         cs.simulate(VALID_AXIS, (1e308, 0.0), 1.0, target=-1e308)
 
 
 @fuzz(200)
 @given(st.one_of(st.floats(max_value=-1e-300), st.just(-5e-324), NON_FINITE))
 def test_simulate_rejects_bad_t_end(t_end: float) -> None:
-    with pytest.raises(ValueError) as exc:
+    with raises_named(cs.InvalidInputError, "t_end"):
         cs.simulate(VALID_AXIS, (0.5, 1.5), t_end)
-    assert names_arg(exc, "t_end")
 
 
 @fuzz(100)
@@ -631,12 +628,10 @@ def test_simulate_rejects_non_numeric_t_end(t_end: object) -> None:
 
 
 def test_simulate_requires_t_end_or_settle_tol() -> None:
-    with pytest.raises(ValueError) as exc:
+    with raises_named(cs.InvalidInputError, "t_end"):
         cs.simulate(VALID_AXIS, (0.5, 1.5))
-    assert names_arg(exc, "t_end")
-    with pytest.raises(ValueError) as exc:
+    with raises_named(cs.InvalidInputError, "t_end"):
         cs.simulate(VALID_AXIS, (0.5, 1.5), None, settle_tol=None)
-    assert names_arg(exc, "t_end")
 
 
 @fuzz(200)
@@ -645,9 +640,8 @@ def test_simulate_requires_t_end_or_settle_tol() -> None:
     st.one_of(st.none(), st.floats(0.0, 10.0)),
 )
 def test_simulate_rejects_bad_settle_tol(tol: float, t_end: float | None) -> None:
-    with pytest.raises(ValueError) as exc:
+    with raises_named(cs.InvalidInputError, "settle_tol"):
         cs.simulate(VALID_AXIS, (0.5, 1.5), t_end, settle_tol=tol)
-    assert names_arg(exc, "settle_tol")
 
 
 @fuzz(100)
@@ -661,9 +655,8 @@ def test_simulate_rejects_non_numeric_settle_tol(tol: object) -> None:
 @fuzz(100)
 @given(st.integers(max_value=-1))
 def test_simulate_rejects_negative_max_events(n: int) -> None:
-    with pytest.raises(ValueError) as exc:
+    with raises_named(cs.InvalidInputError, "max_events"):
         cs.simulate(VALID_AXIS, (0.5, 1.5), 1.0, max_events=n)
-    assert names_arg(exc, "max_events")
 
 
 @fuzz(100)
@@ -682,9 +675,8 @@ def test_simulate_accepts_numpy_integer_max_events() -> None:
 @pytest.mark.parametrize("n", [2**64, 2**100])
 def test_simulate_rejects_huge_max_events_by_name(n: int) -> None:
     """Regression: an earlier build raised an unnamed OverflowError beyond u64."""
-    with pytest.raises((ValueError, TypeError)) as exc:
+    with raises_named(cs.InvalidInputError, "max_events"):
         cs.simulate(VALID_AXIS, (0.5, 1.5), 1.0, max_events=n)
-    assert names_arg(exc, "max_events")
 
 
 @pytest.mark.parametrize(
@@ -698,13 +690,17 @@ def test_simulate_rejects_non_axis(axis: object) -> None:
 
 
 @pytest.mark.parametrize(
-    ("target", "error"),
-    [(math.nan, ValueError), (math.inf, ValueError), ("1.0", TypeError), (None, TypeError)],
+    ("target", "error", "what"),
+    [
+        (math.nan, cs.InvalidInputError, "target"),
+        (math.inf, cs.InvalidInputError, "target"),
+        ("1.0", TypeError, "target must be a real number"),
+        (None, TypeError, "target must be a real number"),
+    ],
 )
-def test_simulate_rejects_bad_target(target: object, error: type[Exception]) -> None:
-    with pytest.raises(error) as exc:
+def test_simulate_rejects_bad_target(target: object, error: type[Exception], what: str) -> None:
+    with refused(error, what):
         cs.simulate(VALID_AXIS, (0.5, 1.5), 1.0, target=target)
-    assert names_arg(exc, "target")
 
 
 @fuzz(150)

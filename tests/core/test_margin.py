@@ -4,11 +4,16 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 import cruise_smc as cs
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from errtools import raises_named
 
 AXES = [
     cs.Axis(2.0, 5.0, 1.0),
@@ -175,15 +180,15 @@ def test_errors_name_the_argument() -> None:
     axis = AXES[0]
     with pytest.raises(TypeError, match="axis"):
         cs.basin_margin((2.0, 5.0, 1.0), 0.0, 0.0)  # type: ignore[arg-type]
-    with pytest.raises(ValueError, match="x1"):
+    with raises_named(cs.InvalidInputError, "x1", "must be finite"):
         cs.basin_margin(axis, np.nan, 0.0)
-    with pytest.raises(ValueError, match="x2"):
+    with raises_named(cs.InvalidInputError, "x2", "must be finite"):
         cs.parameter_margins(axis, 0.0, np.inf)
-    with pytest.raises(ValueError, match="scale"):
+    with raises_named(cs.InvalidInputError, "scale"):
         cs.basin_margin(axis, 0.0, 0.0, scale=(1.0, -1.0))
     with pytest.raises(TypeError, match="scale"):
         cs.basin_margin(axis, 0.0, 0.0, scale=3.0)  # type: ignore[arg-type]
-    with pytest.raises(ValueError, match="broadcast"):
+    with raises_named(cs.InvalidInputError, "x1, x2", "broadcast"):
         cs.basin_margin(axis, [1.0, 2.0], [1.0, 2.0, 3.0])
     with pytest.raises(TypeError, match="target"):
         cs.parameter_margins(axis, 0.0, 0.0, target="0")  # type: ignore[arg-type]
@@ -202,7 +207,8 @@ def test_chunked_calls_equal_one_start_at_a_time_and_memory_is_checked_first() -
         one = cs.parameter_margins(ax, x1[k], x2[k])
         assert all(np.array_equal(whole[p][k], one[p]) for p in ("b", "alpha", "d"))
         assert dist[k] == cs.basin_margin(ax, x1[k], x2[k])
-    with pytest.raises(ValueError, match="invalid input x1: margins of 1000 starts"):
+    with raises_named(cs.MemoryBudgetError, "x1", "margins of 1000 starts") as info:
         cs.parameter_margins(ax, np.zeros(1000), 0.0, memory_budget=1000)
-    with pytest.raises(ValueError, match="invalid input x1"):
+    assert info.value.budget == 1000
+    with raises_named(cs.MemoryBudgetError, "x1"):
         cs.basin_margin(ax, np.zeros(1000), 0.0, memory_budget=1000)

@@ -3,6 +3,7 @@ refused before any work, naming the argument, the bytes needed and the budget.""
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -11,6 +12,9 @@ import pytest
 import cruise_smc as cs
 from cruise_smc import cli, memory
 from cruise_smc.montecarlo import Uniform, monte_carlo
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from errtools import raises_named
 
 
 @pytest.fixture
@@ -31,53 +35,56 @@ def test_budget_sources(monkeypatch: pytest.MonkeyPatch) -> None:
     assert memory.budget() == 64 << 20
     assert memory.budget("1k") == 1024  # the per-call value wins
     monkeypatch.setenv(memory.ENV, "plenty")
-    with pytest.raises(ValueError, match=f"invalid input {memory.ENV}: not a size"):
+    with raises_named(cs.InvalidInputError, memory.ENV, "not a size"):
         memory.budget()
     with pytest.raises(TypeError, match="memory_budget must be bytes"):
         memory.budget(1.5)  # type: ignore[arg-type]
-    with pytest.raises(ValueError, match="memory_budget: must be at least 1 byte"):
+    with raises_named(cs.InvalidInputError, "memory_budget", "must be at least 1 byte"):
         memory.budget(0)
 
 
 def test_max_events_2_to_the_63_is_refused() -> None:
-    with pytest.raises(ValueError) as info:
+    needed = (2**63 + 2) * memory.EVENT_BYTES
+    with raises_named(
+        cs.MemoryBudgetError, "max_events", f"{needed} bytes", "memory budget of"
+    ) as info:
         memory.check_events(2**63)
-    msg = str(info.value)
-    assert msg.startswith("invalid input max_events:")
-    assert f"{(2**63 + 2) * memory.EVENT_BYTES} bytes" in msg
-    assert "memory budget of" in msg
+    assert info.value.needed == needed
     assert memory.check_events(cs.DEFAULT_MAX_EVENTS) == (cs.DEFAULT_MAX_EVENTS + 2) * 32
 
 
 def test_batches_and_grids_are_refused_before_any_work(axis: cs.Axis) -> None:
     x = np.linspace(-1, 1, 100)
-    with pytest.raises(ValueError) as info:
+    with raises_named(
+        cs.MemoryBudgetError,
+        "x1, x2",
+        "a batch of shape 100 needs 6600 bytes",
+        "100 x 66 bytes",
+        "memory budget of 1000 bytes",
+        "from memory_budget=",
+    ) as info:
         cs.run_batch(x, 0.0, axis, t_end=1.0, memory_budget=1000)
-    msg = str(info.value)
-    assert msg.startswith("invalid input x1, x2: a batch of shape 100 needs 6600 bytes")
-    assert "100 x 66 bytes" in msg and "memory budget of 1000 bytes" in msg
-    assert "from memory_budget=" in msg
+    assert (info.value.needed, info.value.budget) == (6600, 1000)
     cs.run_batch(x, 0.0, axis, t_end=1.0, memory_budget=6600)  # exactly the budget is fine
     # A 10^6 x 10^6 grid would need ~82 TB: refused at once, nothing allocated.
     g = np.linspace(-3, 3, 10**6)
     for fn in (cs.classify, cs.classify_analytic):
-        with pytest.raises(
-            ValueError, match=r"invalid input x1, x2: .* of shape 1000000 x 1000000"
-        ):
+        with raises_named(cs.MemoryBudgetError, "x1, x2", "of shape 1000000 x 1000000"):
             fn(axis, g[None, :], g[:, None])
     # The simulated map reads its grids in place: only its labels (1 byte a cell) count.
-    with pytest.raises(ValueError, match=r"10000 x 1 bytes.*more than the memory budget"):
+    with raises_named(cs.MemoryBudgetError, "x1, x2", "10000 x 1 bytes") as info:
         cs.basin_map(axis, x, x, memory_budget="5k")
-    with pytest.raises(ValueError, match=r"10000 x 17 bytes"):
+    assert (info.value.needed, info.value.budget) == (10_000, 5 << 10)
+    with raises_named(cs.MemoryBudgetError, "x1, x2", "10000 x 17 bytes"):
         cs.basin_map(axis, x, x, method="analytic", memory_budget="100k")
 
 
 def test_sweeps_are_refused_naming_n(monkeypatch: pytest.MonkeyPatch) -> None:
     spec = {"x1": Uniform(-1, 1), "x2": 0.0, "b": 2.4, "alpha": 4.8, "beta": 1.0}
-    with pytest.raises(ValueError, match="invalid input n: a sweep of 100000 samples needs"):
+    with raises_named(cs.MemoryBudgetError, "n", "a sweep of 100000 samples needs"):
         monte_carlo(spec, 100_000, seed=1, t_end=1.0, progress=False, memory_budget="1M")
     monkeypatch.setenv(memory.ENV, "1M")
-    with pytest.raises(ValueError, match=f"from {memory.ENV}"):
+    with raises_named(cs.MemoryBudgetError, "n", f"from {memory.ENV}"):
         monte_carlo(spec, 100_000, seed=1, t_end=1.0, progress=False)
     monkeypatch.delenv(memory.ENV)
     res = monte_carlo(spec, 1000, seed=1, t_end=1.0, progress=False, memory_budget="1M")

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import math
+import sys
+from pathlib import Path
 
 import matplotlib
 import numpy as np
@@ -11,6 +13,9 @@ from scipy import stats
 
 import cruise_smc as cs
 from cruise_smc import montecarlo as mc
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from errtools import refused
 
 matplotlib.use("Agg")
 
@@ -135,32 +140,31 @@ def test_interrupted_sweep_keeps_completed_chunks(
 
 
 @pytest.mark.parametrize(
-    ("spec", "kwargs", "exc", "words"),
+    ("spec", "kwargs", "exc", "what"),
     [
         ({"x2": None}, {}, ValueError, "spec must give x2"),
         ({"speed": 1.0}, {}, ValueError, "unknown inputs"),
         ({"b": "fast"}, {}, TypeError, "spec['b'] must be a real number"),
         ({}, {"method": "halton"}, ValueError, "method must be one of"),
-        ({}, {"seed": -1}, ValueError, "seed: must be >= 0"),
+        ({}, {"seed": -1}, cs.InvalidInputError, "seed: must be >= 0"),
         ({}, {"n": 0}, ValueError, "n must be >= 1"),
         ({}, {"chunk_size": 0}, ValueError, "chunk_size must be >= 1"),
-        ({}, {"t_end": None}, ValueError, "needs a stopping rule"),
+        ({}, {"t_end": None}, cs.InvalidInputError, "t_end: needs a stopping rule"),
     ],
 )
 def test_sweep_errors(
     torsional: cs.Axis,
     spec: dict[str, object],
     kwargs: dict[str, object],
-    exc: type,
-    words: str,
+    exc: type[Exception],
+    what: str,
 ) -> None:
     # None removes an input from the valid spec.
     full = {k: v for k, v in {**_spec(torsional), **spec}.items() if v is not None}
     args: dict[str, object] = {"n": 10, "seed": 0, "t_end": 1.0, "progress": False}
     args.update(kwargs)
-    with pytest.raises(exc) as info:
+    with refused(exc, what):
         mc.monte_carlo(full, **args)  # type: ignore[arg-type]
-    assert words in str(info.value)
 
 
 def test_distribution_checks() -> None:

@@ -11,7 +11,8 @@ from __future__ import annotations
 
 import math
 import pickle
-import re
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -21,6 +22,9 @@ from hypothesis import strategies as st
 import cruise_smc as cs
 from cruise_smc import _core
 from cruise_smc.trajectory import EVENT_BYTES, EventKind, Mode
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from errtools import raises_named
 
 
 @pytest.fixture
@@ -71,7 +75,6 @@ def test_a_run_pickles_and_a_corrupted_one_is_refused(torsional: cs.Axis) -> Non
         "terminal but not the last": (params, t, e, _set(kind, 1, kind[-1]), mode),
         "must agree": (params, t[:-1].copy(), e, kind, mode),
         "off its sliding line": (params, t, _off_line(e, mode), kind, mode),
-        "invalid parameter": ((1.0, 1.0, 1.0, 0.0), t, e, kind, mode),
         # Runs the engine could never produce: the loaded run is replayed event by event.
         "not the engine's successor of event 2": (params, t, e, _set(kind, 3, 0), mode),
         "(switch -> rest) is not the engine's successor": (
@@ -93,12 +96,14 @@ def test_a_run_pickles_and_a_corrupted_one_is_refused(torsional: cs.Axis) -> Non
         "not on its segment": (params, t, _set2(e, -1, 1e-3), kind, mode),
         "does not follow event": (params, _set(t, 5, t[5] + 1e-9), e, kind, mode),
     }
-    for message, args in cases.items():
-        with pytest.raises(ValueError, match=re.escape(message)):
+    for rule, args in cases.items():
+        with raises_named(cs.InvalidInputError, "events", rule):
             ctor(*args)
-    with pytest.raises(ValueError, match="are not those of axis"):
+    with raises_named(cs.InvalidParameterError, "alpha", "Theorem 5"):
+        ctor((1.0, 1.0, 1.0, 0.0), t, e, kind, mode)
+    with raises_named(cs.InvalidInputError, "run", "are not those of axis"):
         cs.Trajectory(cs.Axis(2.0, 5.0, 1.0), 0.0, tr._run)
-    with pytest.raises(ValueError, match="target: must be finite"):
+    with raises_named(cs.InvalidInputError, "target", "must be finite"):
         cs.Trajectory(tr.axis, float("nan"), tr._run)
     with pytest.raises(TypeError, match="target must be a real number"):
         cs.Trajectory(tr.axis, "abc", tr._run)  # type: ignore[arg-type]
@@ -206,7 +211,7 @@ def test_tracking_composition_is_the_core_s(torsional: cs.Axis) -> None:
     assert np.array_equal(tr.control(ts), u_e + torsional.b * vd + ad)
     xe, ve, _ = ref.evaluate(tr.t)
     assert np.array_equal(tr.x, tr.e + np.column_stack([xe, ve]))
-    with pytest.raises(ValueError, match="invalid input vd: must have one value per time"):
+    with raises_named(cs.InvalidInputError, "vd", "must have one value per time"):
         tr._run.states(ts, xd, vd[:-1].copy())
 
 
@@ -221,14 +226,14 @@ def test_time_to_speed_and_thread_rule_come_from_the_core(torsional: cs.Axis) ->
     assert torsional.time_to_speed(1.5, -1.0) == pytest.approx(down, rel=1e-15)
     assert torsional.time_to_speed(0.7, 0.7) == 0.0
     assert math.isnan(torsional.time_to_speed(0.0, 2.0 * alpha / b))
-    with pytest.raises(ValueError, match="v_star: must be finite"):
+    with raises_named(cs.InvalidInputError, "v_star", "must be finite"):
         torsional.time_to_speed(0.0, math.inf)
     with pytest.raises(TypeError, match="x2 must be a real number"):
         torsional.time_to_speed("1", 0.0)
     assert _core.MAX_THREADS == 256
-    with pytest.raises(ValueError, match="threads: must be between 1 and 256"):
+    with raises_named(cs.InvalidInputError, "threads", "must be between 1 and 256"):
         cs.run_batch(0.0, 0.0, torsional, t_end=1.0, threads=-3)
-    with pytest.raises(ValueError, match="got 257"):
+    with raises_named(cs.InvalidInputError, "threads", "got 257"):
         cs.classify(torsional, 0.0, 0.0, threads=257)
 
 
@@ -257,10 +262,13 @@ def test_boundary_curves_are_the_level_sets_of_the_core(torsional: cs.Axis) -> N
 
 
 def test_max_events_is_bounded_by_the_memory_budget(torsional: cs.Axis) -> None:
-    with pytest.raises(ValueError, match=r"invalid input max_events: .* needs .* bytes .* budget"):
+    with raises_named(cs.MemoryBudgetError, "max_events"):
         cs.simulate(torsional, (0.5, 1.5), 5.0, max_events=2**63)
-    with pytest.raises(ValueError, match=r"max_events.*1000002 x 32 bytes.*from memory_budget="):
+    with raises_named(
+        cs.MemoryBudgetError, "max_events", "1000002 x 32 bytes", "from memory_budget="
+    ) as info:
         cs.simulate(torsional, (0.5, 1.5), 5.0, max_events=10**6, memory_budget="1M")
+    assert (info.value.needed, info.value.budget) == (1_000_002 * 32, 2**20)
     # Within the budget the run is the same as without one.
     a = cs.simulate(torsional, (0.5, 1.5), 5.0, max_events=1000, memory_budget=10**5)
     assert np.array_equal(a.t, cs.simulate(torsional, (0.5, 1.5), 5.0).t)

@@ -9,6 +9,8 @@ differentiated by central differences with a step of 1e-15: truncation ~1e-30 an
 from __future__ import annotations
 
 import pickle
+import sys
+from pathlib import Path
 from typing import Any
 
 import mpmath as mp
@@ -16,6 +18,9 @@ import numpy as np
 import pytest
 
 import cruise_smc as cs
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from errtools import raises_named
 
 mp.mp.dps = 40
 PARAMS = cs.SENSITIVITY_PARAMS
@@ -247,7 +252,7 @@ def test_a_reference_target_moves_the_event_states_with_the_event_times() -> Non
         fd_x = (runs[0].x[:n] - runs[1].x[:n]) / (2 * h)
         np.testing.assert_allclose(tr.sensitivity[:n, 0, j], fd_t, rtol=1e-5, atol=1e-6)
         np.testing.assert_allclose(tr.sensitivity[:n, 1:, j], fd_x, rtol=1e-5, atol=1e-6)
-    with pytest.raises(ValueError, match="constant target only"):
+    with raises_named(cs.InvalidInputError, "target", "constant target only"):
         _ = tr.target_sensitivity
 
 
@@ -291,15 +296,15 @@ def test_pickles_recompute_and_bad_requests_are_refused() -> None:
     plain = cs.simulate(axis, (2.0, 0.5), 1.0)
     assert not plain.has_sensitivity
     assert not pickle.loads(pickle.dumps(plain)).has_sensitivity
-    with pytest.raises(ValueError, match="simulate it with sensitivity=True"):
+    with raises_named(cs.InvalidInputError, "sensitivity", "simulate it with sensitivity=True"):
         _ = plain.sensitivity
-    with pytest.raises(ValueError, match="simulate it with sensitivity=True"):
+    with raises_named(cs.InvalidInputError, "sensitivity", "simulate it with sensitivity=True"):
         plain.sample(0.5, sensitivity=True)
     with pytest.raises(TypeError, match="sensitivity must be a bool"):
         cs.simulate(axis, (2.0, 0.5), 1.0, sensitivity=1)  # type: ignore[arg-type]
     # The memory check counts the sensitivities' bytes.
     cs.simulate(axis, (2.0, 0.5), 1.0, max_events=10_000, memory_budget=1_000_000)
-    with pytest.raises(ValueError, match=r"max_events.*with sensitivities"):
+    with raises_named(cs.MemoryBudgetError, "max_events", "with sensitivities"):
         cs.simulate(
             axis, (2.0, 0.5), 1.0, max_events=10_000, memory_budget=1_000_000, sensitivity=True
         )

@@ -4,6 +4,8 @@ logs (cruise_smc.digital) with known truth."""
 from __future__ import annotations
 
 import math
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -12,6 +14,9 @@ import cruise_smc as cs
 import cruise_smc.digital as dg
 from cruise_smc.design import EncoderLog, identify, propagate, read_log
 from cruise_smc.design.sampled import replay
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from errtools import raises_named
 
 TRUTH = {"b": 2.427, "alpha": 4.854, "d": 0.3, "x1_0": 0.5, "x2_0": 1.5}
 Q = 2 * math.pi / dg.ECP_COUNTS
@@ -131,15 +136,15 @@ def test_read_log_errors(tmp_path, text: str, match: str) -> None:
 
 def test_identify_argument_errors() -> None:
     log = example10_log()
-    with pytest.raises(ValueError, match="model: 'input' needs the log's input column s"):
+    with raises_named(cs.InvalidInputError, "model", "'input' needs the log's input column s"):
         identify(log.positions_only(), GUESS, model="input")
-    with pytest.raises(ValueError, match="model: 'fancy' is not one of"):
+    with raises_named(cs.InvalidInputError, "model", "'fancy' is not one of"):
         identify(log, GUESS, model="fancy")
-    with pytest.raises(ValueError, match="beta: model 'closed_loop' needs"):
+    with raises_named(cs.InvalidParameterError, "beta", "model 'closed_loop' needs"):
         identify(log.positions_only(), GUESS)
-    with pytest.raises(ValueError, match="level: must lie in"):
+    with raises_named(cs.InvalidInputError, "level", "must lie in"):
         identify(log, GUESS, level=1.5)
-    with pytest.raises(ValueError, match="guess: missing alpha"):
+    with raises_named(cs.InvalidInputError, "guess", "missing alpha"):
         identify(log, {"b": 2.0})
     jitter = EncoderLog(log.t + 1e-3 * log.period * (np.arange(len(log)) % 2), log.y, log.s)
     with pytest.raises(ValueError, match="uniform sample times, but step"):
@@ -220,21 +225,27 @@ def test_digital_noisy_log() -> None:
 
 def test_digital_argument_errors() -> None:
     log = example10_log(inputs=False)
-    with pytest.raises(ValueError, match="period: model 'digital' needs the controller's sample"):
+    with raises_named(
+        cs.InvalidInputError, "period", "model 'digital' needs the controller's sample period"
+    ):
         identify(log, GUESS, model="digital", beta=1.0)
-    with pytest.raises(ValueError, match="beta: model 'digital' needs the controller's cruise"):
+    with raises_named(
+        cs.InvalidParameterError, "beta", "model 'digital' needs the controller's cruise speed"
+    ):
         identify(log, GUESS, period=H)
-    with pytest.raises(ValueError, match=r"beta: .* got -1.0"):
+    with raises_named(cs.InvalidParameterError, "beta", "got -1.0"):
         identify(log, GUESS, period=H, beta=-1.0)
-    with pytest.raises(ValueError, match=r"period: the log's sample step is .* not the period"):
+    with raises_named(cs.InvalidInputError, "period", "the log's sample step is", "not the period"):
         identify(log, GUESS, period=2 * H, beta=1.0)
-    with pytest.raises(ValueError, match="period: must be finite and > 0"):
+    with raises_named(cs.InvalidInputError, "period", "must be finite and > 0"):
         identify(log, GUESS, model="digital", period=-H, beta=1.0)
-    with pytest.raises(ValueError, match="observer: a replay on measured positions runs 'discr"):
+    with raises_named(
+        cs.InvalidInputError, "observer", "a replay on measured positions runs 'discrete'"
+    ):
         identify(log, GUESS, period=H, beta=1.0, observer="ideal")
-    with pytest.raises(ValueError, match=r"gain: needs two numbers \(k1, k2\)"):
+    with raises_named(cs.InvalidInputError, "gain", "needs two numbers (k1, k2)"):
         identify(log, GUESS, period=H, beta=1.0, gain=(1.0, 2.0, 3.0))
-    with pytest.raises(ValueError, match="invalid parameter gain: must be finite"):
+    with raises_named(cs.InvalidParameterError, "gain", "must be finite"):
         identify(log, GUESS, period=H, beta=1.0, gain=(1.0, math.nan))
     with pytest.raises(TypeError, match="delay must be a bool"):
         identify(log, GUESS, period=H, beta=1.0, delay=1)  # type: ignore[arg-type]
@@ -278,16 +289,16 @@ def test_replay_is_the_cores_controller_on_the_measurements() -> None:
             opts = {"target": 0.2, "observer": observer, "delay": delay}
             s = replay(tr.y, TRUTH["b"], TRUTH["alpha"], 1.0, H, **opts)
             np.testing.assert_array_equal(s, tr.u / TRUTH["alpha"])
-    with pytest.raises(ValueError, match="invalid input observer: a replay on measured positions"):
+    with raises_named(cs.InvalidInputError, "observer", "a replay on measured positions"):
         replay(tr.y, TRUTH["b"], TRUTH["alpha"], 1.0, H, observer="continuous")
-    with pytest.raises(ValueError, match="invalid parameter b: must be > 0"):
+    with raises_named(cs.InvalidParameterError, "b", "must be > 0"):
         replay(tr.y, -1.0, TRUTH["alpha"], 1.0, H)
 
 
 def test_propagate_refuses_what_the_plant_cannot_run() -> None:
-    with pytest.raises(ValueError, match="invalid parameter b: must be > 0"):
+    with raises_named(cs.InvalidParameterError, "b", "must be > 0"):
         propagate(0.0, 1.0, 0.0, (0.0, 0.0), [0.0, 1.0], 0.01)
-    with pytest.raises(ValueError, match="invalid input s: must be finite"):
+    with raises_named(cs.InvalidInputError, "s", "must be finite"):
         propagate(1.0, 1.0, 0.0, (0.0, 0.0), [0.0, math.nan], 0.01)
     x, dx = propagate(1.0, 1.0, 0.0, (0.2, 0.0), [1.0], 0.01)
     assert x.shape == (1, 2) and dx.shape == (1, 2, 5) and not x.flags.writeable

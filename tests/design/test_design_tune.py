@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import sys
+from pathlib import Path
+
 import matplotlib
 
 matplotlib.use("Agg")
@@ -13,6 +16,9 @@ import pytest
 import cruise_smc as cs
 from cruise_smc.design import Scenarios, tune
 from cruise_smc.montecarlo import Uniform
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from errtools import raises_named
 
 ALPHA = 4.854
 
@@ -97,28 +103,33 @@ def test_plot_labels(box: Scenarios) -> None:
 
 
 @pytest.mark.parametrize(
-    ("kwargs", "match"),
+    ("kwargs", "name", "words"),
     [
-        ({"outcome": "speed"}, "outcome: 'speed' is not one of"),
-        ({"outcome": "settle"}, "settle_tol: outcome='settle' needs"),
-        ({"margin": 1.0}, r"margin: must lie in \[0, 1\)"),
-        ({"margin": 0.99}, "margin: no beta > 0 keeps"),
-        ({"quantile": 0.0}, r"quantile: must lie in \(0, 1\]"),
-        ({"alpha_max": 1.0}, "alpha_max: must be finite and >= alpha"),
-        ({"n_scan": 2}, "n_scan: must be >= 3"),
+        ({"outcome": "speed"}, "outcome", "'speed' is not one of"),
+        ({"outcome": "settle"}, "settle_tol", "outcome='settle' needs"),
+        ({"margin": 1.0}, "margin", "must lie in [0, 1)"),
+        ({"margin": 0.99}, "margin", "no beta > 0 keeps"),
+        ({"quantile": 0.0}, "quantile", "must lie in (0, 1]"),
+        ({"alpha_max": 1.0}, "alpha_max", "must be finite and >= alpha"),
+        ({"n_scan": 2}, "n_scan", "must be >= 3"),
     ],
 )
-def test_errors(box: Scenarios, kwargs: dict, match: str) -> None:
-    with pytest.raises(ValueError, match=match):
+def test_errors(box: Scenarios, kwargs: dict, name: str, words: str) -> None:
+    with raises_named(cs.InvalidInputError, name, words):
         tune(box, ALPHA, **kwargs)
 
 
+def test_the_gain_alpha_is_a_parameter(box: Scenarios) -> None:
+    with raises_named(cs.InvalidParameterError, "alpha", "must be finite and > 0"):
+        tune(box, -1.0)
+
+
 def test_scenario_errors() -> None:
-    with pytest.raises(ValueError, match="scenarios b: every b must be > 0"):
+    with raises_named(cs.InvalidParameterError, "b", "every b must be > 0"):
         Scenarios.box(2, b=(-1.0, 1.0), x1=1.0)
-    with pytest.raises(ValueError, match="input x1: the box needs"):
+    with raises_named(cs.InvalidInputError, "x1", "the box needs"):
         Scenarios.box(2, b=2.0)
-    with pytest.raises(ValueError, match="input speed: not one of"):
+    with raises_named(cs.InvalidInputError, "speed", "not one of"):
         Scenarios.box(2, b=2.0, x1=1.0, speed=1.0)
 
 

@@ -8,6 +8,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import pickle
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -19,6 +20,9 @@ from scipy.linalg import expm
 
 import cruise_smc as cs
 import cruise_smc.digital as dg
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from errtools import raises_named, refused
 
 matplotlib.use("Agg")
 
@@ -148,7 +152,7 @@ def test_sample_is_the_closed_form_between_samples(torsional: cs.Axis) -> None:
     assert abs(got[0, 0] - x1) < 1e-14 and abs(got[0, 1] - x2) < 1e-14
     np.testing.assert_array_equal(got[1], tr.x[k])
     np.testing.assert_allclose(got[2], tr.x_end, atol=1e-15)
-    with pytest.raises(ValueError, match="times"):
+    with raises_named(cs.InvalidInputError, "times", "must lie in [0, t_end = 5]"):
         tr.sample([5.5])
 
 
@@ -255,49 +259,60 @@ def test_metrics_are_consistent_with_the_arrays(torsional: cs.Axis) -> None:
     assert m.final_e1 == tr.x_end[0] and m.final_e2 == tr.x_end[1]
     df = tr.to_pandas()
     assert list(df["t"]) == list(tr.t)
-    with pytest.raises(ValueError, match="window"):
+    with raises_named(cs.InvalidInputError, "window"):
         tr.metrics(window=0.0)
-    with pytest.raises(ValueError, match="band"):
+    with raises_named(cs.InvalidInputError, "band"):
         tr.metrics(band=1.5)
 
 
 @pytest.mark.parametrize(
-    ("kwargs", "match"),
+    ("kwargs", "exc", "name", "words"),
     [
-        ({"period": 0.0}, "period: the sample period must be > 0"),
-        ({"period": -1e-3}, "period: the sample period must be > 0"),
-        ({"period": 6.0}, "longer than the horizon"),
-        ({"period": math.nan}, "period: must be finite"),
-        ({"coulomb": -0.1}, "coulomb"),
-        ({"counts_per_rev": -1}, "counts_per_rev: must be >= 0"),
-        ({"noise_std": -1.0}, "noise_std"),
-        ({"u_max": 0.0}, "u_max"),
-        ({"gain": (-200.0, 10.0)}, "gain: the observer is unstable: the poles of A - K C are"),
-        ({"gain": (1.0, -100.0)}, "poles"),
-        ({"observer": "kalman"}, "observer must be one of"),
-        ({"max_samples": 10}, "max_samples"),
-        ({"target": math.inf}, "target: must be finite"),
+        ({"period": 0.0}, cs.InvalidInputError, "period", "the sample period must be > 0"),
+        ({"period": -1e-3}, cs.InvalidInputError, "period", "the sample period must be > 0"),
+        ({"period": 6.0}, cs.InvalidInputError, "period", "longer than the horizon"),
+        ({"period": math.nan}, cs.InvalidInputError, "period", "must be finite"),
+        ({"coulomb": -0.1}, cs.InvalidParameterError, "coulomb", "must be >= 0"),
+        ({"counts_per_rev": -1}, cs.InvalidInputError, "counts_per_rev", "must be >= 0"),
+        ({"noise_std": -1.0}, cs.InvalidInputError, "noise_std", "must be >= 0"),
+        ({"u_max": 0.0}, cs.InvalidInputError, "u_max", "must be > 0"),
+        (
+            {"gain": (-200.0, 10.0)},
+            cs.InvalidParameterError,
+            "gain",
+            "the observer is unstable: the poles of A - K C",
+        ),
+        ({"gain": (1.0, -100.0)}, cs.InvalidParameterError, "gain", "poles"),
+        ({"observer": "kalman"}, cs.InvalidInputError, "observer", "must be one of"),
+        ({"max_samples": 10}, cs.InvalidInputError, "period", "more than max_samples"),
+        ({"target": math.inf}, cs.InvalidInputError, "target", "must be finite"),
     ],
 )
-def test_bad_input_is_named(torsional: cs.Axis, kwargs: dict[str, Any], match: str) -> None:
-    with pytest.raises(ValueError, match=match):
+def test_bad_input_is_named(
+    torsional: cs.Axis,
+    kwargs: dict[str, Any],
+    exc: type[cs.InvalidArgumentError],
+    name: str,
+    words: str,
+) -> None:
+    with raises_named(exc, name, words):
         dg.simulate(torsional, (0.5, 1.5), 5.0, **kwargs)
 
 
 def test_bad_types_and_states(torsional: cs.Axis) -> None:
     with pytest.raises(TypeError, match="axis"):
         dg.simulate((1.0, 2.0, 1.0), (0.0, 0.0), 1.0)  # type: ignore[arg-type]
-    with pytest.raises(ValueError, match="x0"):
+    with raises_named(cs.InvalidInputError, "x0", "must be finite"):
         dg.simulate(torsional, (math.nan, 0.0), 1.0)
-    with pytest.raises(ValueError, match="x0"):
+    with raises_named(cs.InvalidInputError, "x0", "must have shape (2,)"):
         dg.simulate(torsional, (0.0, 0.0, 0.0), 1.0)
-    with pytest.raises(ValueError, match="t_end"):
+    with raises_named(cs.InvalidInputError, "t_end"):
         dg.simulate(torsional, (0.0, 0.0), -1.0)
     with pytest.raises(TypeError, match="delay"):
         dg.simulate(torsional, (0.0, 0.0), 1.0, delay=1)
     with pytest.raises(TypeError, match="observer"):
         dg.simulate(torsional, (0.0, 0.0), 1.0, observer=3)  # type: ignore[arg-type]
-    with pytest.raises(ValueError, match="gain"):
+    with raises_named(cs.InvalidInputError, "gain", "must be finite"):
         dg.simulate(torsional, (0.0, 0.0), 1.0, gain=(math.nan, 1.0))
 
 
@@ -336,23 +351,37 @@ def test_backlash_zero_is_rigid_and_the_gap_is_respected(torsional: cs.Axis) -> 
     np.testing.assert_allclose(p[1:], pred, rtol=0, atol=1e-12)
     m = tr.metrics()
     assert math.isfinite(m.position_bound)
-    with pytest.raises(ValueError, match="backlash"):
+    with raises_named(cs.InvalidInputError, "backlash", "dense evaluation is not offered"):
         tr.sample([1.0])
     load = dg.example10(backlash=delta, measure="load")
     assert not np.array_equal(load.x, tr.x)
 
 
 @pytest.mark.parametrize(
-    ("kwargs", "match"),
+    ("kwargs", "exc", "what"),
     [
-        ({"backlash": -0.1}, "backlash"),
-        ({"backlash": 0.1, "load_fraction": 1.0}, "load_fraction"),
-        ({"backlash": 0.1, "coulomb": 0.2}, "cannot be combined"),
-        ({"backlash": 0.1, "measure": "shaft"}, "measure"),
+        ({"backlash": -0.1}, cs.InvalidParameterError, "backlash: must be >= 0"),
+        (
+            {"backlash": 0.1, "load_fraction": 1.0},
+            cs.InvalidParameterError,
+            "load_fraction: must lie in (0, 1)",
+        ),
+        (
+            {"backlash": 0.1, "coulomb": 0.2},
+            cs.InvalidParameterError,
+            "coulomb: cannot be combined",
+        ),
+        (
+            {"backlash": 0.1, "measure": "shaft"},
+            cs.InvalidInputError,
+            "measure: must be 'motor' or 'load'",
+        ),
     ],
 )
-def test_backlash_errors(torsional: cs.Axis, kwargs: dict[str, Any], match: str) -> None:
-    with pytest.raises(ValueError, match=match):
+def test_backlash_errors(
+    torsional: cs.Axis, kwargs: dict[str, Any], exc: type[Exception], what: str
+) -> None:
+    with refused(exc, what):
         dg.simulate(torsional, (0.5, 1.5), 1.0, **kwargs)
 
 
@@ -437,9 +466,9 @@ def test_sample_on_a_long_run_is_evaluated_on_the_held_run_as_before(torsional: 
     np.testing.assert_allclose(tr.sample(tr.t[k] + tau), np.column_stack([x1, x2]), atol=1e-13)
     # A strided view is accepted, the errors are named.
     np.testing.assert_array_equal(tr.sample(want[::2, 0]), want[::2, 1:])
-    with pytest.raises(ValueError, match=r"invalid input times: must lie in \[0, t_end = 1000\]"):
+    with raises_named(cs.InvalidInputError, "times", "must lie in [0, t_end = 1000]"):
         tr.sample([10.0, 1000.5])
-    with pytest.raises(ValueError, match="invalid input times: must be finite"):
+    with raises_named(cs.InvalidInputError, "times", "must be finite"):
         tr.sample([math.nan])
 
 
@@ -510,21 +539,21 @@ def test_a_run_pickles_through_the_core_and_a_loaded_run_is_validated(torsional:
 
     x = tr.x.copy()
     x[7, 0] = math.nan
-    with pytest.raises(ValueError, match=r"invalid input x: must be finite, got \[NaN, .*\] at 7"):
+    with raises_named(cs.InvalidInputError, "x", "must be finite, got [NaN, ", "] at 7"):
         rebuilt(x=x)
     t = tr.t.copy()
     t[[3, 4]] = t[[4, 3]]
-    with pytest.raises(ValueError, match=r"invalid input t: must be the sorted .* t\[3\]"):
+    with raises_named(cs.InvalidInputError, "t", "must be the sorted sampling instants", "t[3]"):
         rebuilt(t=t)
     u = tr.u.copy()
     u[0] += 1.0
-    with pytest.raises(ValueError, match=r"invalid input u: u\[0\] = .* is not the held control"):
+    with raises_named(cs.InvalidInputError, "u", "u[0] = ", "is not the held control"):
         rebuilt(u=u)
-    with pytest.raises(ValueError, match=r"invalid input x: must have shape \(n, 2\)"):
+    with raises_named(cs.InvalidInputError, "x", "must have shape (n, 2)"):
         rebuilt(x=np.zeros((len(tr), 3)))
-    with pytest.raises(ValueError, match="invalid input other: a run without backlash"):
+    with raises_named(cs.InvalidInputError, "other", "a run without backlash"):
         rebuilt(other=tr.x, other_end=tr.x_end)
-    with pytest.raises(ValueError, match=r"invalid input target: a constant target 0\.5"):
+    with raises_named(cs.InvalidInputError, "target", "a constant target 0.5"):
         rebuilt(target=0.5)
 
     class Tampered:
@@ -534,24 +563,28 @@ def test_a_run_pickles_through_the_core_and_a_loaded_run_is_validated(torsional:
             return (run_type, tuple({**given, "x": x}.values()))
 
     # So does loading a pickle that carries such arrays.
-    with pytest.raises(ValueError, match=r"invalid input x: must be finite, got \[NaN, .*\] at 7"):
+    with raises_named(cs.InvalidInputError, "x", "must be finite, got [NaN, ", "] at 7"):
         pickle.loads(pickle.dumps(Tampered()))
     # The configuration's names are parsed by the core (the accepted ones listed).
-    with pytest.raises(ValueError, match="invalid input measure: must be 'motor' or 'load'"):
+    with raises_named(cs.InvalidInputError, "measure", "must be 'motor' or 'load'"):
         type(config)(*config.__reduce__()[1][:15], "gearbox", config.max_samples)
     # The axis, settings and target restored beside the run must be the run's.
     restore = dg.DigitalTrajectory
-    with pytest.raises(ValueError, match="invalid input seed: differs from the configuration"):
+    with raises_named(cs.InvalidInputError, "seed", "differs from the configuration"):
         restore(axis, target, dataclasses.replace(settings, seed=1), run)
-    with pytest.raises(ValueError, match="invalid input axis: differs"):
+    with raises_named(cs.InvalidInputError, "axis", "differs"):
         restore(cs.Axis(2.0, 5.0, 1.0), target, settings, run)
-    with pytest.raises(ValueError, match="invalid input target: the run's reference is"):
+    with raises_named(
+        cs.InvalidInputError,
+        "target",
+        "the run's reference is the constant 0, got the constant 0.5",
+    ):
         restore(axis, 0.5, settings, run)
-    with pytest.raises(ValueError, match="invalid input target"):
+    with raises_named(cs.InvalidInputError, "target", "got a moving one"):
         restore(axis, cs.Reference.cosine(), settings, run)
     with pytest.raises(TypeError, match=r"run must be a cruise_smc\._core\.DigitalRun"):
         restore(axis, target, settings, pickle.dumps(run))  # type: ignore[arg-type]
-    with pytest.raises(ValueError, match="backlash: dense evaluation is not offered"):
+    with raises_named(cs.InvalidInputError, "backlash", "dense evaluation is not offered"):
         pickle.loads(pickle.dumps(runs[3])).sample([0.5])
 
 
@@ -571,5 +604,7 @@ def test_the_ecp_constants_and_the_observer_rule_come_from_the_core() -> None:
     assert (axis.b, axis.alpha, axis.beta, axis.d) == (0.05 / 0.0206, 0.1 / 0.0206, 1.0, 0.0)
     # The observer rule for drawn b: refused only for a gain unstable at every b > 0.
     cs._core.digital_check_gain_for_any_b((-3.0, 10.0), 2.0)
-    with pytest.raises(ValueError, match=r"at the median b = 2: the gain makes the observer"):
+    with raises_named(
+        cs.InvalidParameterError, "gain", "at the median b = 2: the gain makes the observer"
+    ):
         cs._core.digital_check_gain_for_any_b((-3.0, 9.0), 2.0)

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import math
 import subprocess
+import sys
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -21,6 +22,9 @@ from cruise_smc.digital.sweep import _noise_seeds
 from cruise_smc.errors import InvalidRowsWarning
 from cruise_smc.montecarlo import Choice, Normal, Sampler, Uniform
 from cruise_smc.sweepconfig import load_config
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from errtools import raises_named
 
 matplotlib.use("Agg")
 
@@ -104,9 +108,15 @@ def test_a_run_too_long_for_memory_is_a_value_error_naming_what_it_needs(
 ) -> None:
     # 49 s at 1 us: 49e6 samples, 113 B each (5.5 GB stored), beyond the default bound.
     assert dg.DEFAULT_MAX_SAMPLES * 113 < 500e6
-    with pytest.raises(ValueError, match=r"needs 49000000 samples .* 5\.537e9 bytes") as e:
+    with raises_named(
+        cs.InvalidInputError,
+        "period",
+        "needs 49000000 samples",
+        "5.537e9 bytes",
+        "`max_samples`",
+        "`period`",
+    ):
         dg.simulate(torsional, (0.5, 1.5), 49.0, period=1e-6)
-    assert "`max_samples`" in str(e.value) and "`period`" in str(e.value)
     # The same row in a batch is flagged (or raised), never an abort.
     cols = {k: np.array([SWEEP_DEFAULTS[k]], dtype=np.float64) for k in dg.INPUT_NAMES}
     cols["period"] = np.array([4.42e-3, 1e-6])
@@ -114,7 +124,7 @@ def test_a_run_too_long_for_memory_is_a_value_error_naming_what_it_needs(
     status = np.full(2, 9, dtype=np.uint8)
     _core_batch(cols, 0, metrics, status, 49.0, flag_invalid=True)
     assert list(status) == [0, 4]
-    with pytest.raises(ValueError, match=r"row 1 is invalid.*max_samples"):
+    with raises_named(cs.InvalidInputError, "inputs", "row 1 is invalid", "max_samples"):
         _core_batch(cols, 0, metrics, status, 49.0, flag_invalid=False)
 
 
@@ -170,7 +180,7 @@ def test_a_batch_start_past_the_rows_raises_naming_start() -> None:
     metrics = np.zeros(16 * len(dg.METRIC_NAMES))
     status = np.zeros(16, dtype=np.uint8)
     for start in (2**64 - 8, 90):
-        with pytest.raises(ValueError, match="start"):
+        with raises_named(cs.InvalidInputError, "start"):
             _core_batch(cols, start, metrics, status, 1.0)
     _core_batch(cols, 84, metrics, status, 1.0)
     assert np.all(status == 0)
@@ -180,13 +190,15 @@ def test_the_batch_columns_are_named_and_the_shared_settings_checked_by_the_core
     cols = {k: np.array([SWEEP_DEFAULTS[k]], dtype=np.float64) for k in dg.INPUT_NAMES}
     metrics, status = np.zeros(len(dg.METRIC_NAMES)), np.zeros(1, dtype=np.uint8)
     assert _core_batch(cols, 0, metrics, status, 0.1) == ([(0, 1)], False)
-    with pytest.raises(ValueError, match=r'inputs: column "seed" is missing \(the columns are x1'):
+    with raises_named(
+        cs.InvalidInputError, "inputs", 'column "seed" is missing (the columns are x1'
+    ):
         _core_batch({k: v for k, v in cols.items() if k != "seed"}, 0, metrics, status, 0.1)
-    with pytest.raises(ValueError, match=r'inputs: "x3" is not a column'):
+    with raises_named(cs.InvalidInputError, "inputs", '"x3" is not a column'):
         _core_batch({**cols, "x3": cols["x1"]}, 0, metrics, status, 0.1)
-    with pytest.raises(ValueError, match="invalid input measure: must be 'motor' or 'load'"):
+    with raises_named(cs.InvalidInputError, "measure", "must be 'motor' or 'load'"):
         _core_batch(cols, 0, metrics, status, 0.1, measure="gearbox")
-    with pytest.raises(ValueError, match="invalid parameter load_fraction"):
+    with raises_named(cs.InvalidParameterError, "load_fraction"):
         _core_batch(cols, 0, metrics, status, 0.1, load_fraction=1.5)
 
 
@@ -196,47 +208,48 @@ AX = dg.torsional_axis()
 BASE: dict[str, Any] = {"x1": 0.5, "x2": 1.5, "b": AX.b, "alpha": AX.alpha, "beta": AX.beta}
 
 
-def _message(call: Any) -> str:
-    with pytest.raises(ValueError) as err:
+def _refusal(call: Any) -> tuple[type, str, str]:
+    """The class, name and rule of the error ``call()`` raises."""
+    with pytest.raises(cs.InvalidArgumentError) as err:
         call()
-    return str(err.value)
+    return type(err.value), err.value.name, err.value.rule
 
 
 @pytest.mark.parametrize(
-    ("options", "spec", "needle"),
+    ("options", "spec", "name", "words"),
     [
-        ({"gain": (-200.0, 0.0)}, {}, "poles of A - K C are"),
-        ({"t_end": -1.0}, {}, "t_end"),
-        ({"u_max": 0.0}, {}, "u_max"),
-        ({"max_samples": 0}, {}, "max_samples = 0"),
-        ({}, {"coulomb": -0.1}, "coulomb"),
-        ({}, {"backlash": 0.01, "coulomb": 0.1}, "cannot be combined"),
-        ({}, {"backlash": -0.01}, "backlash"),
-        ({"load_fraction": 1.5}, {"backlash": 0.01}, "load_fraction"),
-        ({}, {"period": 2.0}, "longer than the horizon"),
-        ({}, {"noise_std": -1e-3}, "noise_std"),
-        ({"measure": "shaft"}, {}, "measure"),
+        ({"gain": (-200.0, 0.0)}, {}, "gain", "poles of A - K C are"),
+        ({"t_end": -1.0}, {}, "t_end", "must be > 0"),
+        ({"u_max": 0.0}, {}, "u_max", "must be > 0"),
+        ({"max_samples": 0}, {}, "period", "max_samples = 0"),
+        ({}, {"coulomb": -0.1}, "coulomb", "must be >= 0"),
+        ({}, {"backlash": 0.01, "coulomb": 0.1}, "coulomb", "cannot be combined"),
+        ({}, {"backlash": -0.01}, "backlash", "must be >= 0"),
+        ({"load_fraction": 1.5}, {"backlash": 0.01}, "load_fraction", "must lie in (0, 1)"),
+        ({}, {"period": 2.0}, "period", "longer than the horizon"),
+        ({}, {"noise_std": -1e-3}, "noise_std", "must be >= 0"),
+        ({"measure": "shaft"}, {}, "measure", "must be 'motor' or 'load'"),
     ],
 )
 def test_sweep_checks_shared_options_once_with_the_errors_of_simulate(
-    options: dict[str, Any], spec: dict[str, Any], needle: str
+    options: dict[str, Any], spec: dict[str, Any], name: str, words: str
 ) -> None:
     kw = {"t_end": 1.0, **options}
-    got = _message(lambda: dg.monte_carlo({**BASE, **spec}, 8, seed=0, **kw))
+    got = _refusal(lambda: dg.monte_carlo({**BASE, **spec}, 8, seed=0, **kw))
     t_end = kw.pop("t_end")
-    want = _message(lambda: dg.simulate(AX, (0.5, 1.5), t_end, **kw, **spec))
-    assert needle in want
+    want = _refusal(lambda: dg.simulate(AX, (0.5, 1.5), t_end, **kw, **spec))
+    assert want[1] == name and words in want[2]
     assert got == want
 
 
 def test_sweep_names_the_axis_and_the_gain_for_drawn_parameters() -> None:
     # A constant parameter that makes every axis invalid, whatever the drawn ones.
-    with pytest.raises(ValueError, match="beta is the cruise speed magnitude"):
+    with raises_named(cs.InvalidParameterError, "beta", "beta is the cruise speed magnitude"):
         dg.monte_carlo({**BASE, "b": Uniform(1.0, 3.0), "beta": -1.0}, 8, seed=0, t_end=1.0)
-    with pytest.raises(ValueError, match="alpha > b\\*beta"):
+    with raises_named(cs.InvalidParameterError, "alpha", "alpha > b*beta"):
         dg.monte_carlo({**BASE, "b": Uniform(1.0, 3.0), "alpha": -1.0}, 8, seed=0, t_end=1.0)
     # k1 <= 0 and k2 <= k1²: unstable for every b > 0, named with the poles at the median b.
-    with pytest.raises(ValueError, match=r"poles of A - K C are .*every b > 0"):
+    with raises_named(cs.InvalidParameterError, "gain", "poles of A - K C are", "every b > 0"):
         dg.monte_carlo({**BASE, "b": Uniform(1.0, 3.0)}, 8, seed=0, t_end=1.0, gain=(-200.0, 0.0))
     # k1 = -3, k2 = 10: stable only for 3 < b < 10/3, so the rows decide, one by one.
     sw = dg.monte_carlo(
@@ -251,7 +264,7 @@ def test_sweep_names_the_axis_and_the_gain_for_drawn_parameters() -> None:
     assert np.all(ideal.status == 0)
     # load_fraction is shared: checked even when the backlash is drawn (or 0).
     for spec in (BASE, {**BASE, "backlash": Uniform(0.0, 0.01), "coulomb": Uniform(0, 1)}):
-        with pytest.raises(ValueError, match="load_fraction: the load's share"):
+        with raises_named(cs.InvalidParameterError, "load_fraction", "the load's share"):
             dg.monte_carlo(spec, 4, seed=0, t_end=1.0, load_fraction=1.5)
 
 
@@ -357,7 +370,7 @@ def test_a_sweep_config_takes_choices(tmp_path: Path) -> None:
 
 def test_metrics_refuse_a_window_shorter_than_one_period(torsional: cs.Axis) -> None:
     tr = dg.simulate(torsional, (0.5, 1.5), 1.0, period=0.01, observer="ideal")
-    with pytest.raises(ValueError, match="window shorter than one period"):
+    with raises_named(cs.InvalidInputError, "window", "shorter than one period"):
         tr.metrics(window=1e-3)
     # One whole period: the bound is that of the exact envelope of the periods in the window.
     for w in (0.01, 0.02, 0.05):
@@ -368,7 +381,7 @@ def test_metrics_refuse_a_window_shorter_than_one_period(torsional: cs.Axis) -> 
         assert m.velocity_bound == np.max(np.abs(tr.envelope[late, 2:]))
         assert m.position_bound > 0
     # In a sweep: a constant period longer than the window raises, a drawn one flags its row.
-    with pytest.raises(ValueError, match="window shorter than one period"):
+    with raises_named(cs.InvalidInputError, "window", "shorter than one period"):
         dg.monte_carlo({**BASE, "period": 0.01}, 4, seed=0, t_end=1.0, window=1e-3)
     sw = dg.monte_carlo({**BASE, "period": Uniform(0.1, 0.9)}, 16, seed=0, t_end=1.0)
     short = sw.inputs["period"] > 0.5
@@ -379,13 +392,13 @@ def test_metrics_refuse_a_window_shorter_than_one_period(torsional: cs.Axis) -> 
 
 
 def test_observer_poles_validate_b_and_the_period() -> None:
-    with pytest.raises(ValueError, match="period must be > 0"):
+    with raises_named(cs.InvalidInputError, "period", "must be > 0"):
         dg.observer_poles(AX, period=0)
-    with pytest.raises(ValueError, match="period must be > 0"):
+    with raises_named(cs.InvalidInputError, "period", "must be > 0"):
         dg.observer_poles(AX, period=-1)
-    with pytest.raises(ValueError, match="b must be > 0"):
+    with raises_named(cs.InvalidParameterError, "b", "must be > 0"):
         dg.observer_poles(-1.0)
-    with pytest.raises(ValueError, match="b: must be finite"):
+    with raises_named(cs.InvalidParameterError, "b", "must be finite"):
         dg.observer_poles(math.nan)
     # Unstable gains are reported, not refused: this is the diagnostic.
     cont, disc = dg.observer_poles(1.0, (-3.0, 4.0), period=0.1)
@@ -397,12 +410,12 @@ def test_observer_poles_validate_b_and_the_period() -> None:
 def test_threads_and_times_are_named(torsional: cs.Axis) -> None:
     with pytest.raises(TypeError, match="threads must be an integer"):
         dg.monte_carlo(BASE, 4, seed=0, t_end=1.0, threads="2")
-    with pytest.raises(ValueError, match="threads: must be between 1 and 256"):
+    with raises_named(cs.InvalidInputError, "threads", "must be between 1 and 256"):
         dg.monte_carlo(BASE, 4, seed=0, t_end=1.0, threads=0)
     tr = dg.simulate(torsional, (0.5, 1.5), 0.1, period=0.01, observer="ideal")
     with pytest.raises(TypeError, match="times must be real numbers"):
         tr.sample(["a"])
-    with pytest.raises(ValueError, match="times must be a scalar or 1-D"):
+    with raises_named(cs.InvalidInputError, "times", "must be a scalar or 1-D"):
         tr.sample([[0.0, 0.1], [0.05]])
     np.testing.assert_array_equal(tr.sample(0.0)[0], tr.x[0])
 
@@ -447,8 +460,9 @@ def test_counts_zero_is_unquantized_everywhere_and_variation_is_never_negative_z
 @pytest.mark.parametrize(("kwargs"), [{"window": 0.0}, {"window": 2.0}, {"band": 1.5}])
 def test_sweep_checks_window_and_band_as_the_metrics_do(kwargs: dict[str, float]) -> None:
     tr = dg.simulate(AX, (0.5, 1.5), 1.0)
-    want = _message(lambda: tr.metrics(**kwargs))
-    assert want == _message(lambda: dg.monte_carlo(BASE, 4, seed=0, t_end=1.0, **kwargs))
+    want = _refusal(lambda: tr.metrics(**kwargs))
+    assert want[1] == next(iter(kwargs))
+    assert want == _refusal(lambda: dg.monte_carlo(BASE, 4, seed=0, t_end=1.0, **kwargs))
 
 
 DEFECT_SPEC = {"x1": 0.5, "x2": 1.5, "b": 2.427, "alpha": 4.854, "beta": 1.0, "period": 2e-3}
@@ -471,7 +485,7 @@ def test_a_sweep_whose_every_row_combines_coulomb_and_backlash_is_refused(
         dg.monte_carlo(
             {**DEFECT_SPEC, "coulomb": coulomb, "backlash": backlash}, 8, seed=1, t_end=0.5
         )
-    with pytest.raises(ValueError, match="cannot be combined"):
+    with raises_named(cs.InvalidParameterError, "coulomb", "cannot be combined"):
         dg.simulate(
             cs.Axis(2.427, 4.854, 1.0), (0.5, 1.5), 0.5, period=2e-3, coulomb=0.1, backlash=0.01
         )

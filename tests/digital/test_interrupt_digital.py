@@ -20,6 +20,7 @@ import pandas as pd
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from errtools import raises_named
 from sigint import CASES, DIGITAL_SWEEP_TOML, cli_case, interrupt
 
 import cruise_smc as cs
@@ -196,33 +197,40 @@ def test_simulate_refuses_a_run_above_the_budget(kwargs: dict[str, Any], per_sam
     need = 1001 * per_sample
     tr = dg.simulate(AX, (0.5, 1.5), 1.0, period=1e-3, memory_budget=need, **kwargs)
     assert len(tr) == 1000
-    with pytest.raises(ValueError) as err:
+    with raises_named(
+        cs.MemoryBudgetError,
+        "t_end, period",
+        "a digital run of 1000 samples",
+        f"needs {need} bytes",
+        f"1001 x {per_sample} bytes",
+        f"more than the memory budget of {need - 1} bytes",
+        "from memory_budget=",
+    ) as err:
         dg.simulate(AX, (0.5, 1.5), 1.0, period=1e-3, memory_budget=need - 1, **kwargs)
-    msg = str(err.value)
-    assert msg.startswith("invalid input t_end, period: a digital run of 1000 samples"), msg
-    assert f"needs {need} bytes" in msg and f"1001 x {per_sample} bytes" in msg, msg
-    assert f"more than the memory budget of {need - 1} bytes" in msg, msg
-    assert "from memory_budget=" in msg
+    assert (err.value.needed, err.value.budget) == (need, need - 1)
 
 
 def test_simulate_budget_from_the_environment(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setenv(memory.ENV, "1M")
     # 10^6 samples of 113 bytes: far above 1 MiB, refused before anything is allocated.
-    with pytest.raises(ValueError, match=r"t_end, period: .* from CRUISE_SMC_MEMORY_BUDGET"):
+    with raises_named(cs.MemoryBudgetError, "t_end, period", "from CRUISE_SMC_MEMORY_BUDGET"):
         dg.simulate(AX, (0.5, 1.5), 100.0, period=1e-4)
     # The per-call value wins over the variable.
     assert len(dg.simulate(AX, (0.5, 1.5), 100.0, period=1e-2, memory_budget="2M")) == 10000
-    with pytest.raises(ValueError, match="invalid input memory_budget"):
+    with raises_named(cs.InvalidInputError, "memory_budget", "not a size"):
         dg.simulate(AX, (0.5, 1.5), 1.0, memory_budget="lots")
 
 
 def test_digital_sweep_refused_naming_n() -> None:
     spec = {"x1": Uniform(-1, 1), "x2": 0.0, "b": 2.427, "alpha": 4.854, "beta": 1.0}
-    with pytest.raises(ValueError) as err:
+    with raises_named(
+        cs.MemoryBudgetError,
+        "n",
+        "a digital sweep of 1000000 samples needs ",
+        "memory budget of 10485760 bytes",
+    ) as err:
         dg.monte_carlo(spec, 10**6, seed=1, t_end=1.0, memory_budget="10M")
-    msg = str(err.value)
-    assert msg.startswith("invalid input n: a digital sweep of 1000000 samples needs "), msg
-    assert "more than the memory budget of 10485760 bytes" in msg
+    assert err.value.budget == 10 << 20
     small = dg.monte_carlo(spec, 4, seed=1, t_end=1.0, memory_budget="10M")
     assert small.n_completed == 4
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import math
 import re
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -19,6 +20,9 @@ from cruise_smc.explore import model
 from cruise_smc.explore.model import Params
 from cruise_smc.sweepconfig import load_config
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from errtools import raises_named
+
 
 def test_physical_units_give_the_axis_of_axis_from_physical() -> None:
     p = Params.from_physical(0.0206, 0.05, 0.1, 1.0, 0.002)
@@ -29,9 +33,9 @@ def test_physical_units_give_the_axis_of_axis_from_physical() -> None:
     assert back["inertia"] == 0.0206 and back["cruise_speed"] == 1.0
     assert back["torque"] == pytest.approx(0.1, rel=1e-15)
     assert back["disturbance"] == pytest.approx(0.002, rel=1e-15)
-    with pytest.raises(ValueError, match="inertia: must be > 0"):
+    with raises_named(cs.InvalidParameterError, "inertia", "must be > 0"):
         Params.from_physical(0.0, 0.05, 0.1, 1.0)
-    with pytest.raises(ValueError, match=r"torque > damping\*cruise_speed"):
+    with raises_named(cs.InvalidParameterError, "torque", "torque > damping*cruise_speed"):
         Params.from_physical(0.0206, 0.05, 0.01, 1.0)
 
 
@@ -43,7 +47,7 @@ def test_theorem5_message_names_the_broken_rule() -> None:
     assert "b" in (Params(b=-1.0).theorem5() or "")
     assert Params(x1_range=(1.0, -1.0)).check_view() is not None
     assert Params(t_end=0.0).check_view() is not None
-    with pytest.raises(ValueError, match="Theorem 5"):
+    with raises_named(cs.InvalidParameterError, "alpha", "Theorem 5"):
         model.basins(Params(alpha=1.0))
 
 
@@ -141,7 +145,7 @@ def test_sweep_toml_is_accepted_by_the_sweep_loader_and_runs(
     assert dcfg.engine == "digital" and dcfg.spec["period"] == 0.002
     assert dcfg.spec["observer"] == "ideal" and dcfg.spec["coulomb"] == 0.1
     assert dcfg.spec["counts_per_rev"] == 0.0 and dcfg.options == {"t_end": 6.0}
-    with pytest.raises(ValueError, match="Theorem 5"):
+    with raises_named(cs.InvalidParameterError, "alpha", "Theorem 5"):
         model.sweep_toml(Params(alpha=0.5))
 
 

@@ -44,8 +44,9 @@ TEST_FOLDERS = {
     "repo": "checks across the repository: docs, README, notebook, layout, figures, benchmarks",
     "browser": "chromium: the built docs site, report.html and cruise-smc explore",
 }
-#: The files of ``tests/`` itself: shared fixtures and the Ctrl-C tests' child processes.
-TEST_HELPERS = {"conftest.py", "sigint.py", "clitools.py"}
+#: The files of ``tests/`` itself: shared fixtures, the Ctrl-C tests' child processes, the
+#: command-line helpers and the typed-error check.
+TEST_HELPERS = {"conftest.py", "sigint.py", "clitools.py", "errtools.py"}
 #: Longest test file, in lines: past it, split the file along what its tests check.
 MAX_TEST_FILE_LINES = 800
 TEST_FILES = sorted(TESTS.rglob("test_*.py"))

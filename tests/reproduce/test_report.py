@@ -32,6 +32,7 @@ from cruise_smc.reproduce import (
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from clitools import FIGURES, assert_png, script
+from errtools import raises_named
 
 
 # -- reproduce: the real default, once ------------------------------------------------------
@@ -252,7 +253,7 @@ def test_report_numbers_example8(default_run: tuple[Path, str]) -> None:
     # slide away. Independent check: the acceleration phase from rest is the mirror image of
     # the correct run's (same time t* to reach |beta|, same distance covered), after which the
     # axis moves away at |beta| until t = 10.
-    with pytest.raises(ValueError, match="must be > 0") as exc:
+    with raises_named(cs.InvalidParameterError, "beta", "must be > 0") as exc:
         cs.Axis(2.3, 0.8, -0.3)
     assert nums["rejection"] == str(exc.value)
     assert str(exc.value) in md
@@ -304,7 +305,7 @@ def test_report_numbers_example8(default_run: tuple[Path, str]) -> None:
                 assert errors[i] == pytest.approx(float(exact.x[-1, 0]), abs=1e-7)
                 assert abs(errors[i]) < 1e-3  # the final error survives
             else:
-                with pytest.raises(ValueError, match="alpha"):
+                with raises_named(cs.InvalidParameterError, "alpha", "Theorem 5"):
                     cs.Axis(*want)
                 assert abs(errors[i]) > 1.0  # Theorem 5 broken: z drifts away
         assert (window[0] < k3 < window[1]) == (m["margin"][2] > 0)

@@ -23,6 +23,7 @@ import numpy as np
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from errtools import raises_named
 from sigint import ROBOT_CASES, cli_case, interrupt, reproduce_case
 
 import cruise_smc as cs
@@ -75,30 +76,36 @@ def test_a_run_above_the_budget_is_refused_before_it_starts(
     assert rb.example8(10.0).status == "end"
     assert rb.simulate(*args, **kw).status == "end"
     # 2**63 events: refused by any budget, before any work (max_steps would allow hours).
-    with pytest.raises(ValueError) as exc:
+    with raises_named(
+        cs.MemoryBudgetError, "max_events", "a robot run of 3 degrees of freedom"
+    ) as exc:
         rb.simulate(*args, **kw, max_events=2**63, max_steps=10**12)
-    msg = str(exc.value)
-    assert msg.startswith("invalid input max_events: a robot run of 3 degrees of freedom")
-    per = re.search(r"x (\d+) bytes per event \+ 501 x (\d+) bytes per sample", msg)
-    assert per is not None, msg
+    rule = exc.value.rule
+    per = re.search(r"x (\d+) bytes per event \+ 501 x (\d+) bytes per sample", rule)
+    assert per is not None, rule
     need = (2**63 + 2) * int(per[1]) + 501 * int(per[2])
-    assert f"needs {need} bytes" in msg, msg
-    assert f"memory budget of {memory.budget()} bytes" in msg, msg
+    assert (exc.value.needed, exc.value.budget) == (need, memory.budget())
+    assert f"needs {need} bytes" in rule, rule
+    assert f"memory budget of {memory.budget()} bytes" in rule, rule
     # The per-call budget, in bytes or as a size; the refusal names what takes the most.
-    with pytest.raises(ValueError, match=r"max_events: .*budget of 1048576 bytes .*memory_budget="):
+    with raises_named(
+        cs.MemoryBudgetError, "max_events", "budget of 1048576 bytes", "memory_budget="
+    ):
         rb.simulate(*args, **kw, memory_budget="1M")
     need = rb.simulate(*args, **kw, memory_budget=10**9)  # fits
     assert need.status == "end"
-    with pytest.raises(ValueError, match=r"^invalid input samples: .* 10000000 samples needs"):
+    with raises_named(cs.MemoryBudgetError, "samples", "10000000 samples needs"):
         rb.simulate(*args, **kw, samples=10**7, max_events=10, memory_budget="1G")
     # The environment variable, when no per-call value is given.
     monkeypatch.setenv(memory.ENV, "64k")
-    with pytest.raises(ValueError, match=r"budget of 65536 bytes .*from CRUISE_SMC_MEMORY_BUDGET"):
+    with raises_named(
+        cs.MemoryBudgetError, "max_events", "budget of 65536 bytes", "from CRUISE_SMC_MEMORY_BUDGET"
+    ):
         rb.simulate(*args, **kw)
     assert rb.simulate(*args, **kw, memory_budget="1G").status == "end"
     with pytest.raises(TypeError, match="memory_budget must be bytes"):
         rb.simulate(*args, **kw, memory_budget=1.5)  # type: ignore[arg-type]
-    with pytest.raises(ValueError, match="invalid input memory_budget"):
+    with raises_named(cs.InvalidInputError, "memory_budget", "must be at least 1 byte"):
         rb.simulate(*args, **kw, memory_budget=0)
 
 
@@ -106,9 +113,9 @@ def test_the_refusal_counts_the_degrees_of_freedom() -> None:
     # A 1-DOF run of max_events events needs less than a 3-DOF one: the bytes per event
     # grow with n (positions, velocities and modes per event).
     def need(plant: Any, axes: list[cs.Axis], n: int) -> int:
-        with pytest.raises(ValueError) as exc:
+        with raises_named(cs.MemoryBudgetError, "max_events") as exc:
             rb.simulate(plant, axes, np.zeros(n), np.zeros(n), 1.0, max_events=2**40)
-        return int(str(exc.value).split(" needs ")[1].split()[0])
+        return exc.value.needed
 
     one = need(rb.TorsionalPlant(), [cs.Axis(2.0, 3.0, 0.5)], 1)
     three = need(rb.CartesianRobot(), _axes(), 3)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import pickle
 import signal
+import sys
 import threading
 import time
 from pathlib import Path
@@ -18,6 +19,9 @@ import cruise_smc as cs
 import cruise_smc.robot as rb
 from cruise_smc import _core
 from cruise_smc.errors import Theorem5Warning
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from errtools import raises_named, refused
 
 matplotlib.use("Agg")
 
@@ -163,7 +167,7 @@ def test_tracking_cosine_follows_the_reference(torsional: cs.Axis) -> None:
     np.testing.assert_allclose(tr.u[:, 0], exact.control(tr.t), atol=1e-7)
     same = rb.simulate(plant, [torsional], [0.0], [0.0], 6.0, references=[ref], samples=61)
     assert list(same.event_kind) == list(tr.event_kind)
-    with pytest.raises(ValueError, match="not both"):
+    with raises_named(cs.InvalidInputError, "targets, references", "not both"):
         rb.simulate(plant, [torsional], [0.0], [0.0], 1.0, targets=[0.0], references=[ref])
 
 
@@ -192,7 +196,7 @@ def test_textbook_arm_rests_instead_of_zeno() -> None:
     default = rb.simulate(arm, axes, [0.0, 0.0], [0.0, 0.0], 6.0, **kw)
     assert default.status == "end" and "rest_start" not in set(default.event_kind)
     assert np.count_nonzero(default.event_kind == "accumulation") == 2
-    with pytest.raises(ValueError, match="rest_fraction"):
+    with raises_named(cs.InvalidInputError, "rest_fraction"):
         rb.simulate(arm, axes, [0.0, 0.0], [0.0, 0.0], 1.0, rest_fraction=1.5, **kw)
 
 
@@ -217,36 +221,36 @@ def test_every_coupling_converges_without_the_rest_rule(disturbed: bool) -> None
 def test_bad_input_errors(torsional: cs.Axis) -> None:
     robot = rb.CartesianRobot()
     axes = [cs.Axis(1.3, 1.0, 0.5)] * 3
-    with pytest.raises(ValueError, match="nominal"):
+    with raises_named(cs.InvalidInputError, "nominal", "3 degrees of freedom"):
         rb.simulate(robot, axes, np.zeros(3), np.zeros(3), 1.0, nominal=rb.TorsionalPlant())
-    with pytest.raises(ValueError, match="axes"):
+    with raises_named(cs.InvalidInputError, "axes", "one axis per degree of freedom"):
         rb.simulate(robot, axes[:2], np.zeros(3), np.zeros(3), 1.0)
-    with pytest.raises(ValueError, match="q0"):
+    with raises_named(cs.InvalidInputError, "q0", "must have 3 entries"):
         rb.simulate(robot, axes, np.zeros(2), np.zeros(3), 1.0)
-    with pytest.raises(ValueError, match="finite"):
+    with raises_named(cs.InvalidInputError, "q0", "must be finite"):
         rb.simulate(robot, axes, [0.0, np.nan, 0.0], np.zeros(3), 1.0)
-    with pytest.raises(ValueError, match="m2"):
+    with raises_named(cs.InvalidParameterError, "m2"):
         rb.simulate(rb.CartesianRobot(m2=-1.0), axes, np.zeros(3), np.zeros(3), 1.0)
-    with pytest.raises(ValueError, match=r"axes\[0\]\.d"):
+    with raises_named(cs.InvalidParameterError, "axes[0].d", "must be 0"):
         rb.simulate(rb.TorsionalPlant(), [cs.Axis(1.0, 2.0, 0.5, 0.1)], [0.0], [0.0], 1.0)
     with pytest.raises(TypeError, match="axes"):
         rb.simulate(rb.TorsionalPlant(), [(1.0, 2.0, 0.5)], [0.0], [0.0], 1.0)  # type: ignore[list-item]
     not_spd = rb.PythonModel(
         lambda q: [[1.0, 2.0], [2.0, 1.0]], lambda q, dq: np.zeros((2, 2)), lambda q: np.zeros(2), 2
     )
-    with pytest.raises(ValueError, match="positive definite"):
+    with raises_named(cs.InvalidInputError, "inertia", "positive definite"):
         rb.simulate(not_spd, [torsional] * 2, [0.0, 0.0], [0.0, 0.0], 1.0)
     wrong = rb.PythonModel(
         lambda q: np.eye(3), lambda q, dq: np.zeros((2, 2)), lambda q: np.zeros(2), 2
     )
-    with pytest.raises(ValueError, match="2x2"):
+    with raises_named(cs.InvalidInputError, "inertia", "must be 2x2"):
         rb.simulate(wrong, [torsional] * 2, [0.0, 0.0], [0.0, 0.0], 1.0)
 
     def boom(q: np.ndarray) -> np.ndarray:
         raise RuntimeError("boom")
 
     raising = rb.PythonModel(boom, lambda q, dq: np.zeros((1, 1)), lambda q: np.zeros(1), 1)
-    with pytest.raises(ValueError, match="boom"):
+    with raises_named(cs.InvalidInputError, "inertia", "RuntimeError: boom"):
         rb.simulate(raising, [torsional], [0.0], [0.0], 1.0)
 
 
@@ -343,9 +347,9 @@ def test_reference_exceptions_and_lengths_are_reported(torsional: cs.Axis) -> No
     zero = np.zeros_like
     bad = cs.Reference(boom, zero, zero)
     plant = rb.TorsionalPlant()
-    with pytest.raises(ValueError, match=r"references.*axis 0.*reference boom"):
+    with raises_named(cs.InvalidInputError, "references", "axis 0", "RuntimeError: reference boom"):
         rb.simulate(plant, [torsional], [0.0], [0.0], 1.0, references=[bad])
-    with pytest.raises(ValueError, match="disturbance: must have 1 entries"):
+    with raises_named(cs.InvalidInputError, "disturbance", "must have 1 entries"):
         rb.simulate(
             plant,
             [torsional],
@@ -354,7 +358,7 @@ def test_reference_exceptions_and_lengths_are_reported(torsional: cs.Axis) -> No
             1.0,
             disturbance=rb.Disturbance.constant([0.0, 0.0]),
         )
-    with pytest.raises(ValueError, match=r"rtol.*\[1e-15, 1\)"):
+    with raises_named(cs.InvalidInputError, "rtol", "[1e-15, 1)"):
         rb.simulate(plant, [torsional], [0.0], [0.0], 1.0, rtol=1.0)
 
 
@@ -494,7 +498,7 @@ def test_a_corrupted_payload_is_refused_by_the_core() -> None:
     k = len(tr.event_t)
     cases = [
         ("event_kind_code", set_at(1, 99), "event_kind: kind code 99 is unknown"),
-        ("event_kind_code", set_at(k - 1, 1), "the last event is terminal"),
+        ("event_kind_code", set_at(k - 1, 1), "event_kind: the last event is terminal"),
         ("event_axis", set_at(1, 7), "event_axis: event 1"),
         ("event_t", set_at(2, -1.0), "event_t: times must be non-decreasing"),
         ("event_mode_code", set_at((0, 0), 5), "event_mode: mode code 5 is not a robot mode"),
@@ -503,9 +507,9 @@ def test_a_corrupted_payload_is_refused_by_the_core() -> None:
         ("q", lambda a: a[:, :2].copy(), "sample_q: must have shape"),
         ("event_q", lambda a: a[:-1].copy(), "event_q: must have shape"),
     ]
-    for name, f, message in cases:
-        with pytest.raises(ValueError, match=message):
-            cls(**corrupted(name, f))
+    for field, f, what in cases:
+        with refused(cs.InvalidInputError, what):
+            cls(**corrupted(field, f))
 
     # The same through pickle: a forged payload is refused when loaded.
     forged = tuple(corrupted("event_kind_code", set_at(1, 99)).values())
@@ -515,7 +519,7 @@ def test_a_corrupted_payload_is_refused_by_the_core() -> None:
             return (cls, forged)
 
     blob = pickle.dumps(Forged())
-    with pytest.raises(ValueError, match="kind code 99"):
+    with raises_named(cs.InvalidInputError, "event_kind", "kind code 99"):
         pickle.loads(blob)
     with pytest.raises(TypeError):
         cls(**{**good, "event_mode_code": np.zeros((k, 3))})  # of the wrong dtype
@@ -542,7 +546,7 @@ def test_mismatch_outside_theorem5_warns_names_the_axis_or_refuses() -> None:
     assert "strict=True" in text
     assert tr.status == "end" and tr.q[-1, 2] == pytest.approx(-84.6, abs=0.05)
     assert abs(tr.q[-1, 0] - 1.2) < 0.05 and abs(tr.q[-1, 1] + 0.5) < 0.05  # x, y still arrive
-    with pytest.raises(ValueError, match=r"refused \(strict=True\): axis 2 \(z\)"):
+    with raises_named(cs.InvalidParameterError, "nominal", "refused (strict=True): axis 2 (z)"):
         rb.example8(10.0, nominal=wrong, strict=True)
     laws = (rb.EXAMPLE8_B, rb.EXAMPLE8_ALPHA, rb.EXAMPLE8_BETA)
     axes = [cs.Axis(*p) for p in zip(*laws, strict=True)]
@@ -550,7 +554,7 @@ def test_mismatch_outside_theorem5_warns_names_the_axis_or_refuses() -> None:
     kw = {"nominal": wrong, "targets": list(rb.EXAMPLE8_TARGETS), "samples": 0}
     with pytest.warns(Theorem5Warning, match=r"axis 2 \(z\)"):
         rb.simulate(*args, **kw)  # type: ignore[arg-type]
-    with pytest.raises(ValueError, match="strict"):
+    with raises_named(cs.InvalidParameterError, "nominal", "refused (strict=True)"):
         rb.simulate(*args, strict=True, **kw)  # type: ignore[arg-type]
     with pytest.raises(TypeError, match="strict must be a bool"):
         rb.simulate(*args, strict=1, **kw)  # type: ignore[arg-type]
@@ -583,17 +587,17 @@ def test_equivalent_axes_and_the_rule_come_from_the_core() -> None:
         if inside:
             assert isinstance(z.axis(), cs.Axis)
         else:
-            with pytest.raises(ValueError, match="Theorem 5"):
+            with raises_named(cs.InvalidParameterError, "alpha", "Theorem 5"):
                 z.axis()
     with pytest.raises(TypeError, match="nominal must be a CartesianRobot"):
         rb.equivalent_axes(truth, rb.TorsionalPlant())  # type: ignore[arg-type]
-    with pytest.raises(ValueError, match="invalid input axes"):
+    with raises_named(cs.InvalidInputError, "axes", "one axis per degree of freedom"):
         rb.equivalent_axes(truth, truth, [cs.Axis(1.0, 2.0, 0.5)])
-    with pytest.raises(ValueError, match=r"axes\[1\]\.d must be 0"):
+    with raises_named(cs.InvalidInputError, "axes", "axes[1].d must be 0"):
         rb.equivalent_axes(truth, truth, [cs.Axis(1.0, 2.0, 0.5, 0.1 * i) for i in range(3)])
-    with pytest.raises(ValueError, match="force"):
+    with raises_named(cs.InvalidInputError, "force", "must have shape (3,)"):
         rb.equivalent_axes(truth, truth, force=[0.0, 1.0])
-    with pytest.raises(ValueError, match="m2"):
+    with raises_named(cs.InvalidParameterError, "m2"):
         rb.equivalent_axes(truth, rb.CartesianRobot(m2=-1.0))
 
 
@@ -608,6 +612,6 @@ def test_example8_constants_and_masses_are_the_cores() -> None:
     m = rb.CartesianRobot(1.0, 2.0, 4.0, 10.0)
     np.testing.assert_array_equal(m.effective_masses, [7.0, 6.0, 4.0])
     assert m.weight == 40.0
-    with pytest.raises(ValueError, match="m3"):
+    with raises_named(cs.InvalidParameterError, "m3"):
         rb.CartesianRobot(m3=0.0)  # refused when built, by the core
     assert rb.example8.__defaults__ == (ex8.t_end,)

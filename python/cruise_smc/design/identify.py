@@ -77,6 +77,7 @@ from scipy import optimize, stats
 
 from .. import _core
 from ..axis import Axis
+from ..errors import InvalidInputError, InvalidParameterError
 from .log import EncoderLog
 
 __all__ = ["MODELS", "Identification", "identify", "propagate"]
@@ -218,16 +219,16 @@ class Identification:
 
 def _guess(guess: Axis | Mapping[str, float] | None) -> dict[str, float]:
     if guess is None:
-        raise ValueError("invalid input guess: identify needs a starting guess of b and alpha")
+        raise InvalidInputError("guess", "identify needs a starting guess of b and alpha")
     if isinstance(guess, Axis):
         return {"b": guess.b, "alpha": guess.alpha, "d": guess.d}
     missing = [k for k in ("b", "alpha") if k not in guess]
     if missing:
-        raise ValueError(f"invalid input guess: missing {', '.join(missing)}")
+        raise InvalidInputError("guess", f"missing {', '.join(missing)}")
     out = {"b": float(guess["b"]), "alpha": float(guess["alpha"]), "d": float(guess.get("d", 0))}
     for k in ("b", "alpha"):
         if not (math.isfinite(out[k]) and out[k] > 0):
-            raise ValueError(f"invalid input guess: {k} must be finite and > 0, got {out[k]!r}")
+            raise InvalidInputError("guess", f"{k} must be finite and > 0, got {out[k]!r}")
     return out
 
 
@@ -337,16 +338,15 @@ def identify(
 def _check_period(log: EncoderLog, period: float | None) -> float:
     """The ``"digital"`` model's sample period: given, finite, > 0, and the log's step."""
     if period is None:
-        raise ValueError(
-            "invalid input period: model 'digital' needs the controller's sample period, s"
-        )
+        raise InvalidInputError("period", "model 'digital' needs the controller's sample period, s")
     if not (isinstance(period, int | float) and math.isfinite(period) and period > 0):
-        raise ValueError(f"invalid input period: must be finite and > 0, got {period!r}")
+        raise InvalidInputError("period", f"must be finite and > 0, got {period!r}")
     h = log.uniform_period()
     if abs(h - period) > 1e-6 * period:
-        raise ValueError(
-            f"invalid input period: the log's sample step is {h!r} s, not the period "
-            f"{period!r} s (the digital model needs one log sample per controller period)"
+        raise InvalidInputError(
+            "period",
+            f"the log's sample step is {h!r} s, not the period "
+            f"{period!r} s (the digital model needs one log sample per controller period)",
         )
     return float(period)
 
@@ -368,7 +368,7 @@ def _decisions(
 
     k = np.asarray(DEFAULT_GAIN if gain is None else gain, dtype=np.float64).reshape(-1)
     if k.shape != (2,):
-        raise ValueError(f"invalid input gain: needs two numbers (k1, k2), got {gain!r}")
+        raise InvalidInputError("gain", f"needs two numbers (k1, k2), got {gain!r}")
     if not isinstance(delay, bool):
         raise TypeError(f"delay must be a bool, got {type(delay).__name__}")
     kk = (float(k[0]), float(k[1]))
@@ -396,28 +396,29 @@ def _check_identify(
         raise TypeError(f"log must be a cruise_smc.design.EncoderLog, got {type(log).__name__}")
     mdl = model if model is not None else ("input" if log.s is not None else "closed_loop")
     if mdl not in MODELS:
-        raise ValueError(f"invalid input model: {mdl!r} is not one of {', '.join(MODELS)}")
+        raise InvalidInputError("model", f"{mdl!r} is not one of {', '.join(MODELS)}")
     if mdl == "input" and log.s is None:
-        raise ValueError(
-            "invalid input model: 'input' needs the log's input column s (the torque "
-            "fraction); fit a positions-only log with model='closed_loop'"
+        raise InvalidInputError(
+            "model",
+            "'input' needs the log's input column s (the torque "
+            "fraction); fit a positions-only log with model='closed_loop'",
         )
     if not 0 < level < 1:
-        raise ValueError(f"invalid input level: must lie in (0, 1), got {level!r}")
+        raise InvalidInputError("level", f"must lie in (0, 1), got {level!r}")
     if noise_std is not None and not (math.isfinite(noise_std) and noise_std >= 0):
-        raise ValueError(f"invalid input noise_std: must be finite and >= 0, got {noise_std!r}")
+        raise InvalidInputError("noise_std", f"must be finite and >= 0, got {noise_std!r}")
     g = _guess(guess)
     cruise = beta if beta is not None else (guess.beta if isinstance(guess, Axis) else None)
     if mdl != "input" and (cruise is None or not (math.isfinite(cruise) and cruise > 0)):
-        raise ValueError(
-            f"invalid input beta: model {mdl!r} needs the controller's cruise "
-            f"speed (finite, > 0), got {cruise!r}"
+        raise InvalidParameterError(
+            "beta",
+            f"model {mdl!r} needs the controller's cruise speed (finite, > 0), got {cruise!r}",
         )
     x0a = None
     if x0 is not None:
         x0a = np.asarray(x0, dtype=np.float64).reshape(-1)
         if x0a.shape != (2,) or not np.all(np.isfinite(x0a)):
-            raise ValueError(f"invalid input x0: needs two finite numbers, got {x0!r}")
+            raise InvalidInputError("x0", f"needs two finite numbers, got {x0!r}")
     return mdl, g, cruise, x0a
 
 

@@ -36,6 +36,7 @@ import numpy.typing as npt
 from scipy import optimize
 
 from ..batch import run_batch
+from ..errors import InvalidInputError, InvalidParameterError
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -78,15 +79,17 @@ class Scenarios:
             *(np.atleast_1d(np.asarray(getattr(self, f), dtype=np.float64)) for f in _FIELDS)
         )
         for f, a in zip(_FIELDS, arrays, strict=True):
+            # b and d are the plant's parameters, x1 and x2 the starts.
+            error = InvalidParameterError if f in ("b", "d") else InvalidInputError
             if a.ndim != 1 or len(a) == 0:
-                raise ValueError(f"invalid scenarios {f}: needs a non-empty 1-D array")
+                raise error(f, "needs a non-empty 1-D array")
             if not np.all(np.isfinite(a)):
-                raise ValueError(f"invalid scenarios {f}: values must be finite")
+                raise error(f, "values must be finite")
             object.__setattr__(self, f, np.array(a))
         if np.any(self.b <= 0):
-            raise ValueError("invalid scenarios b: every b must be > 0")
+            raise InvalidParameterError("b", "every b must be > 0")
         if not math.isfinite(self.target):
-            raise ValueError("invalid scenarios target: must be finite")
+            raise InvalidInputError("target", "must be finite")
 
     def __len__(self) -> int:
         return len(self.b)
@@ -97,13 +100,13 @@ class Scenarios:
         corners). ``ranges``: ``b``, ``d``, ``x1``, ``x2``, each a number or ``(low, high)``
         (``d`` and ``x2`` default 0; ``b`` and ``x1`` are required)."""
         if levels < 2:
-            raise ValueError(f"invalid input levels: must be >= 2, got {levels}")
+            raise InvalidInputError("levels", f"must be >= 2, got {levels}")
         unknown = sorted(set(ranges) - set(_FIELDS))
         if unknown:
-            raise ValueError(f"invalid input {unknown[0]}: not one of {', '.join(_FIELDS)}")
+            raise InvalidInputError(unknown[0], f"not one of {', '.join(_FIELDS)}")
         for req in ("b", "x1"):
             if req not in ranges:
-                raise ValueError(f"invalid input {req}: the box needs a value or range of {req}")
+                raise InvalidInputError(req, f"the box needs a value or range of {req}")
         axes = []
         for f in _FIELDS:
             v = ranges.get(f, 0.0)
@@ -112,7 +115,7 @@ class Scenarios:
             else:
                 lo, hi = (float(x) for x in v)
                 if not hi >= lo:
-                    raise ValueError(f"invalid input {f}: needs low <= high, got {v!r}")
+                    raise InvalidInputError(f, f"needs low <= high, got {v!r}")
                 axes.append(np.linspace(lo, hi, levels))
         grid = np.meshgrid(*axes, indexing="ij")
         b, d, x1, x2 = (np.asarray(g.ravel(), dtype=np.float64) for g in grid)
@@ -315,30 +318,31 @@ def _check_tune(
     if not isinstance(scenarios, Scenarios):
         raise TypeError(f"scenarios must be a Scenarios, got {type(scenarios).__name__}")
     if outcome not in OUTCOMES:
-        raise ValueError(f"invalid input outcome: {outcome!r} is not one of arrival, settle")
+        raise InvalidInputError("outcome", f"{outcome!r} is not one of arrival, settle")
     if outcome == "settle" and settle_tol is None:
-        raise ValueError("invalid input settle_tol: outcome='settle' needs a settling tolerance")
+        raise InvalidInputError("settle_tol", "outcome='settle' needs a settling tolerance")
     if not (math.isfinite(alpha) and alpha > 0):
-        raise ValueError(f"invalid input alpha: must be finite and > 0, got {alpha!r}")
+        raise InvalidParameterError("alpha", f"must be finite and > 0, got {alpha!r}")
     if not 0 <= margin < 1:
-        raise ValueError(f"invalid input margin: must lie in [0, 1), got {margin!r}")
+        raise InvalidInputError("margin", f"must lie in [0, 1), got {margin!r}")
     if quantile is not None and not 0 < quantile <= 1:
-        raise ValueError(f"invalid input quantile: must lie in (0, 1], got {quantile!r}")
+        raise InvalidInputError("quantile", f"must lie in (0, 1], got {quantile!r}")
     if alpha_max is not None and not (math.isfinite(alpha_max) and alpha_max >= alpha):
-        raise ValueError(f"invalid input alpha_max: must be finite and >= alpha, got {alpha_max}")
+        raise InvalidInputError("alpha_max", f"must be finite and >= alpha, got {alpha_max}")
     if n_scan < 3:
-        raise ValueError(f"invalid input n_scan: must be >= 3, got {n_scan}")
+        raise InvalidInputError("n_scan", f"must be >= 3, got {n_scan}")
     sc = scenarios
     a_hi = alpha if alpha_max is None else alpha_max
     cap_hi = sc.beta_cap(a_hi, margin)
     if cap_hi <= 0:
-        raise ValueError(
-            f"invalid input margin: no beta > 0 keeps alpha - b beta - |d| >= {margin} alpha in "
-            f"every scenario (the largest |d| is {np.max(np.abs(sc.d)):g} rad/s²)"
+        raise InvalidInputError(
+            "margin",
+            f"no beta > 0 keeps alpha - b beta - |d| >= {margin} alpha in "
+            f"every scenario (the largest |d| is {np.max(np.abs(sc.d)):g} rad/s²)",
         )
     lo = beta_min if beta_min is not None else cap_hi / 100
     if not 0 < lo < cap_hi:
-        raise ValueError(f"invalid input beta_min: must lie in (0, {cap_hi:g}), got {lo!r}")
+        raise InvalidInputError("beta_min", f"must lie in (0, {cap_hi:g}), got {lo!r}")
     return a_hi, lo
 
 

@@ -13,6 +13,7 @@ import numpy.typing as npt
 from .. import _core
 from .._validate import count, optional_real, real, real_array
 from ..axis import Axis
+from ..errors import InvalidInputError, InvalidParameterError
 from . import (
     DEFAULT_GAIN,
     DEFAULT_MAX_SAMPLES,
@@ -32,9 +33,10 @@ if TYPE_CHECKING:
 def _check_window(window: float, t_end: float, period: float) -> None:
     """The metrics' late window must hold a whole period: ``window * t_end >= period``."""
     if window * t_end < period:
-        raise ValueError(
-            f"window shorter than one period: window * t_end = {window * t_end:g} s < "
-            f"period = {period:g} s (the bounds would cover no sample); use a larger window"
+        raise InvalidInputError(
+            "window",
+            f"shorter than one period: window * t_end = {window * t_end:g} s < "
+            f"period = {period:g} s (the bounds would cover no sample); use a larger window",
         )
 
 
@@ -43,7 +45,9 @@ def _times(times: Any) -> FloatArray:
     try:
         ts = np.asarray(times)
     except ValueError as exc:  # ragged nested sequences
-        raise ValueError(f"times must be a scalar or 1-D array of real numbers: {exc}") from exc
+        raise InvalidInputError(
+            "times", f"must be a scalar or 1-D array of real numbers: {exc}"
+        ) from exc
     if ts.dtype == object or ts.dtype.kind not in "iuf":
         raise TypeError(f"times must be real numbers, got dtype {ts.dtype}")
     return np.atleast_1d(np.asarray(ts, dtype=np.float64))
@@ -130,7 +134,7 @@ def _settings(
     if not isinstance(observer, str):
         raise TypeError(f"observer must be a string, got {type(observer).__name__}")
     if observer not in OBSERVERS:
-        raise ValueError(f"observer must be one of {OBSERVERS}, got {observer!r}")
+        raise InvalidInputError("observer", f"must be one of {OBSERVERS}, got {observer!r}")
     g = real_array("gain", gain, (2,))
     counts = None if counts_per_rev is None else count("counts_per_rev", counts_per_rev)
     counts = counts or None  # 0: unquantized, as in a sweep
@@ -149,9 +153,9 @@ def _settings(
         seed=seed_i,
         delay=bool(delay),
         u_max=optional_real("u_max", u_max),
-        coulomb=real("coulomb", coulomb),
-        backlash=optional_real("backlash", backlash),
-        load_fraction=real("load_fraction", load_fraction),
+        coulomb=real("coulomb", coulomb, InvalidParameterError),
+        backlash=None if backlash is None else real("backlash", backlash, InvalidParameterError),
+        load_fraction=real("load_fraction", load_fraction, InvalidParameterError),
         measure=measure,
         max_samples=count("max_samples", max_samples),
     )
@@ -185,7 +189,7 @@ def observer_poles(
     TypeError
         ``b``, ``period`` or ``gain`` not real numbers.
     """
-    bb = b.b if isinstance(b, Axis) else real("b", b)
+    bb = b.b if isinstance(b, Axis) else real("b", b, InvalidParameterError)
     g = real_array("gain", gain, (2,))
     h = optional_real("period", period)
     poles = _core.digital_observer_poles(bb, (float(g[0]), float(g[1])), h)

@@ -12,6 +12,7 @@ import numpy.typing as npt
 from .. import _core, memory
 from .._validate import real, real_array
 from ..axis import Axis
+from ..errors import InvalidInputError
 from ..memory import MemoryBudget
 from ..reference import Reference
 from . import DEFAULT_GAIN, DEFAULT_MAX_SAMPLES, ECP_COUNTS, ECP_PERIOD, METRIC_NAMES, FloatArray
@@ -242,7 +243,7 @@ class DigitalTrajectory:
         """
         ts = _times(times)
         if ts.ndim != 1:
-            raise ValueError(f"times must be a scalar or 1-D, got shape {ts.shape}")
+            raise InvalidInputError("times", f"must be a scalar or 1-D, got shape {ts.shape}")
         return self._run.sample(ts)
 
     def to_pandas(self) -> pd.DataFrame:
@@ -296,7 +297,7 @@ class DigitalTrajectory:
         if self.other is not None:
             ts = grid(self.t_end, t, t if times is None else times)
             rule = (
-                "times must be sampling instants of the run (its attribute t) with backlash: "
+                "must be sampling instants of the run (its attribute t) with backlash: "
                 "the state between samples is not offered"
             )
             x = self.x[sample_index(t, ts, rule)]

@@ -311,12 +311,11 @@ def sweep_toml(p: Params, n: int = 10_000, seed: int = 1) -> str:
 
     Raises
     ------
-    ValueError
-        ``p`` breaks Theorem 5 (a sweep of it would only have invalid rows).
+    InvalidParameterError
+        ``p`` breaks Theorem 5 (a sweep of it would only have invalid rows): the error of
+        :class:`Axis` naming the broken rule.
     """
-    problem = p.theorem5()
-    if problem:
-        raise ValueError(problem)
+    p.axis()
     lines = [
         "# cruise-smc sweep config written by the phase-plane explorer (cruise-smc explore)",
         f"# physical: {', '.join(f'{k} = {v:.6g}' for k, v in p.physical().items())}",

@@ -7,6 +7,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .._figures import legend_outside
+from ..errors import InvalidInputError
 from ..reference import Reference
 from .simulation import RobotTrajectory
 
@@ -31,9 +32,10 @@ _UNITS = {"m": ("m", "m/s", "N"), "rad": ("rad", "rad/s", "N m")}
 def _units(unit: Any) -> tuple[str, str, str]:
     """``(position, velocity, force)`` units for ``unit`` ``"m"`` or ``"rad"``."""
     if not isinstance(unit, str) or unit not in _UNITS:
-        raise ValueError(
-            f'unit must be "m" (e.g. CartesianRobot) or "rad" (e.g. TwoLinkArm, '
-            f"TorsionalPlant), got {unit!r}"
+        raise InvalidInputError(
+            "unit",
+            f'must be "m" (e.g. CartesianRobot) or "rad" (e.g. TwoLinkArm, TorsionalPlant), '
+            f"got {unit!r}",
         )
     return _UNITS[unit]
 

@@ -15,6 +15,7 @@ from .. import _core
 from .. import memory as _memory
 from .._validate import count, real, real_array
 from ..axis import Axis
+from ..errors import InvalidInputError, InvalidParameterError
 from ..reference import Reference
 from . import _EX8, EXAMPLE8_TARGETS, KIND_NAMES, MODE_NAMES, FloatArray
 from .models import CartesianRobot, Disturbance, Model, PythonModel, TorsionalPlant, TwoLinkArm
@@ -235,7 +236,7 @@ class RobotTrajectory:
         t = self.t
         ts = grid(float(t[-1]) if t.size else 0.0, t, t if times is None else times)
         rule = (
-            "times must be sample times of the run (its attribute t): a robot run has no "
+            "must be sample times of the run (its attribute t): a robot run has no "
             "dense output; choose the samples with simulate(..., samples=...)"
         )
         idx = sample_index(t, ts, rule)
@@ -444,13 +445,14 @@ def _simulate(
         if not isinstance(ax, Axis):
             raise TypeError(f"axes[{i}] must be a cruise_smc.Axis, got {type(ax).__name__}")
         if ax.d != 0.0:
-            raise ValueError(
-                f"axes[{i}].d must be 0: the n-DOF law has no matched d; pass the external "
-                "force as disturbance="
+            raise InvalidParameterError(
+                f"axes[{i}].d",
+                "must be 0: the n-DOF law has no matched d; pass the external force as "
+                "disturbance=",
             )
     if references is not None:
         if targets is not None:
-            raise ValueError("give targets or references, not both")
+            raise InvalidInputError("targets, references", "give one of them, not both")
         for i, ref in enumerate(references):
             if not isinstance(ref, Reference):
                 raise TypeError(f"references[{i}] must be a cruise_smc.Reference")

@@ -14,7 +14,7 @@ import numpy.typing as npt
 from .. import _core
 from .._validate import real_array
 from ..axis import Axis
-from ..errors import Theorem5Warning
+from ..errors import InvalidParameterError, Theorem5Warning
 from ..reference import Reference
 from . import EXAMPLE8_ALPHA, EXAMPLE8_B, EXAMPLE8_BETA
 from .models import CartesianRobot, Disturbance, Model
@@ -175,7 +175,8 @@ def _check_theorem5(
     strict: bool,
     stacklevel: int,
 ) -> None:
-    """Warns (``Theorem5Warning``) or, with ``strict``, raises ``ValueError`` for every axis a
+    """Warns (``Theorem5Warning``) or, with ``strict``, raises
+    :class:`~cruise_smc.InvalidParameterError` (naming ``nominal``) for every axis a
     mismatched Cartesian nominal model maps outside Theorem 5 (the core's rule), in the cases
     where the mapping is exact: both models Cartesian, 3 constant targets, no disturbance or a
     constant one. Anything else is left to :func:`simulate`'s own checks."""
@@ -192,7 +193,9 @@ def _check_theorem5(
         force = [float(v) for v in values if v is not None]
     bad = theorem5_violations(plant, nominal, axes, force=force)
     if bad and strict:
-        raise ValueError("refused (strict=True): " + "; ".join(m for _, m in bad))
+        raise InvalidParameterError(
+            "nominal", "refused (strict=True): " + "; ".join(m for _, m in bad)
+        )
     for _, message in bad:
         warnings.warn(
             Theorem5Warning(f"{message} (pass strict=True to refuse such a run)"),
