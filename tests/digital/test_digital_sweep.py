@@ -523,7 +523,7 @@ def test_cli_warns_in_one_line_for_rows_that_combine_coulomb_and_backlash(
         "beta = 1.0\nperiod = 2e-3\ncoulomb = {choice = [0.0, 0.1]}\n"
         "backlash = {uniform = [1e-3, 1e-2]}\n[run]\nt_end = 0.5\n"
     )
-    proc = run_cli("sweep", str(cfg), "--out", str(tmp_path / "o.csv"))
+    proc = run_cli("sweep", str(cfg), "--out", str(tmp_path / "o.csv"), "--no-progress")
     assert proc.returncode == 0, proc.stderr
     assert proc.stderr.splitlines() == [
         "cruise-smc: warning: inputs coulomb and backlash: Coulomb friction and backlash cannot "
@@ -531,7 +531,7 @@ def test_cli_warns_in_one_line_for_rows_that_combine_coulomb_and_backlash(
         "get status 4 (invalid)"
     ]
     cfg.write_text(cfg.read_text().replace("{choice = [0.0, 0.1]}", "0.1"))
-    proc = run_cli("sweep", str(cfg), "--out", str(tmp_path / "o.csv"))
+    proc = run_cli("sweep", str(cfg), "--out", str(tmp_path / "o.csv"), "--no-progress")
     assert proc.returncode == 1
     assert proc.stderr.startswith("cruise-smc: error: inputs coulomb and backlash: ")
     assert len(proc.stderr.splitlines()) == 1
