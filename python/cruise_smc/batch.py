@@ -239,7 +239,8 @@ def _check_finite(name: str, a: npt.NDArray[np.float64], shape: tuple[int, ...])
     ok = np.isfinite(a)
     if not np.all(ok):
         bad = int(np.flatnonzero(~np.broadcast_to(ok, shape))[0])
-        raise InvalidInputError(name, f"must be finite: non-finite value at flat index {bad}")
+        error = InvalidParameterError if name in ("b", "alpha", "beta", "d") else InvalidInputError
+        raise error(name, f"must be finite: non-finite value at flat index {bad}")
 
 
 def prepare_inputs(

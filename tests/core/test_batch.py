@@ -136,7 +136,7 @@ def test_invalid_rows_raise_or_are_flagged(torsional: cs.Axis) -> None:
             cs.InvalidInputError,
             "x1: must be finite: non-finite value at flat index 1",
         ),
-        ({"b": [1.0, math.inf]}, cs.InvalidInputError, "b: must be finite"),
+        ({"b": [1.0, math.inf]}, cs.InvalidParameterError, "b: must be finite"),
         ({"x2": ["a"]}, TypeError, "x2 must be an array of real numbers"),
         (
             {"t_end": None},

@@ -19,7 +19,7 @@ from .._validate import count, optional_real, real, real_array
 from .._validate import threads as _threads
 from ..axis import Axis
 from ..batch import RunStatus
-from ..errors import InvalidRowsWarning
+from ..errors import InvalidParameterError, InvalidRowsWarning
 from ..memory import MemoryBudget
 from ..montecarlo import DEFAULT_CHUNK, Choice, Sampler, mass_at
 from . import (
@@ -594,7 +594,7 @@ def _sweep_options(
         gain=(float(g[0]), float(g[1])),
         u_max=optional_real("u_max", u_max),
         max_samples=count("max_samples", max_samples),
-        load_fraction=real("load_fraction", load_fraction),
+        load_fraction=real("load_fraction", load_fraction, InvalidParameterError),
         measure=measure,
         window=real("window", window),
         band=real("band", band),
