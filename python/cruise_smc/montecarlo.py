@@ -12,10 +12,11 @@ from __future__ import annotations
 
 import functools
 import math
+import os
 import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol, overload
 
 import numpy as np
 import numpy.typing as npt
@@ -46,6 +47,8 @@ from .trajectory import DEFAULT_MAX_EVENTS
 if TYPE_CHECKING:
     import pandas as pd
     from matplotlib.axes import Axes
+
+    from .dataset import DatasetSweep
 
 FloatArray = npt.NDArray[np.float64]
 #: Pseudo-random samples per block of the random stream.
@@ -767,6 +770,7 @@ def _sweep_arrays(
     return inputs, outs, completed
 
 
+@overload
 def monte_carlo(
     spec: Mapping[str, Any],
     n: int,
@@ -784,7 +788,51 @@ def monte_carlo(
     resume: SweepResult | None = None,
     memory_budget: MemoryBudget = None,
     sensitivity: bool = False,
-) -> SweepResult:
+    dataset: None = None,
+) -> SweepResult: ...
+
+
+@overload
+def monte_carlo(
+    spec: Mapping[str, Any],
+    n: int,
+    *,
+    seed: int,
+    method: str = "random",
+    t_end: float | None = None,
+    settle_tol: float | None = None,
+    stop_at_arrival: bool = False,
+    max_events: int = DEFAULT_MAX_EVENTS,
+    chunk_size: int = DEFAULT_CHUNK,
+    threads: int | None = None,
+    progress: bool = True,
+    client: Any = None,
+    resume: SweepResult | None = None,
+    memory_budget: MemoryBudget = None,
+    sensitivity: bool = False,
+    dataset: str | os.PathLike[str],
+) -> DatasetSweep: ...
+
+
+def monte_carlo(
+    spec: Mapping[str, Any],
+    n: int,
+    *,
+    seed: int,
+    method: str = "random",
+    t_end: float | None = None,
+    settle_tol: float | None = None,
+    stop_at_arrival: bool = False,
+    max_events: int = DEFAULT_MAX_EVENTS,
+    chunk_size: int = DEFAULT_CHUNK,
+    threads: int | None = None,
+    progress: bool = True,
+    client: Any = None,
+    resume: SweepResult | None = None,
+    memory_budget: MemoryBudget = None,
+    sensitivity: bool = False,
+    dataset: str | os.PathLike[str] | None = None,
+) -> SweepResult | DatasetSweep:
     """Run a Monte Carlo sweep of ``n`` samples drawn from ``spec``.
 
     Parameters
@@ -824,10 +872,19 @@ def monte_carlo(
         ``(x1, x2, b, alpha, beta, d, target)``: ``outcomes.gradients``, shape (n, 4, 7), and
         why entries are NaN, ``outcomes.gradient_flags``, shape (n, 4), as in
         :func:`cruise_smc.run_batch` (NaN and 0 for samples not run).
+    dataset : str or path, optional
+        Stream the rows to this folder instead of holding them: one Parquet file per chunk,
+        written (atomically) where the chunk ran, and a manifest (:mod:`cruise_smc.dataset`);
+        the sweep then holds one chunk at a time, whatever ``n``. Calling again with the same
+        arguments continues an interrupted sweep from its durable chunks (bit-identical to an
+        uninterrupted one); a folder of another sweep is refused, the difference named. Not
+        with ``resume`` or ``sensitivity``.
 
     Returns
     -------
-    SweepResult
+    SweepResult or DatasetSweep
+        With ``dataset``, a :class:`~cruise_smc.dataset.DatasetSweep` that answers from the
+        files.
         Ctrl-C stops the sweep (locally as :func:`cruise_smc.run_batch` stops; on Dask the
         outstanding futures are cancelled) and returns exactly what ran: ``completed`` marks it,
         ``outcomes.interrupted`` is True and the other samples have status ``NOT_RUN``.
@@ -851,6 +908,13 @@ def monte_carlo(
     worst = n * (8 * k + output_bytes() + 1) + chunk * (16 * k + output_bytes())
     worst += n * 8 * k if method == "lhs" else 0
     worst += (n + chunk) * GRADIENT_BYTES if sensitivity else 0
+    if dataset is not None:
+        from .dataset import check_mode, dataset_bytes
+
+        check_mode(resume, sensitivity)
+        # One chunk at a time (and the Latin hypercube design), never arrays of length n.
+        worst = n * dataset_bytes(n, k, chunk, output_bytes())
+        worst += n * 8 * k if method == "lhs" else 0
     memory.check("n", f"a sweep of {n} samples", n, -(-worst // n), memory_budget)
     if resume is not None:
         driver.check_resume(resume, SweepResult, sampler, options)
@@ -860,6 +924,23 @@ def monte_carlo(
         from .distributed import check_address, connect
 
         check_address(client) if isinstance(client, str) else connect(client)
+    if dataset is not None:
+        from .dataset import DatasetSweep, run_sweep
+
+        progress_label = "monte carlo" if progress else None
+        result = run_sweep(
+            "exact",
+            run_chunk,
+            sampler,
+            options,
+            dataset,
+            chunk_size,
+            client=client,
+            progress=progress_label,
+            memory_budget=memory_budget,
+        )
+        assert isinstance(result, DatasetSweep)
+        return result
     rows = _Rows(sampler, resume, sensitivity)
     driver.run(
         run_chunk,

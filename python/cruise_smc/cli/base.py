@@ -9,10 +9,10 @@ import argparse
 import os
 import re
 import sys
-from collections.abc import Callable
 from pathlib import Path
 from typing import Any, NoReturn
 
+from .._atomic import atomic_write as atomic_write
 from ..axis import Axis
 
 #: The command's name, as its usage lines and messages print it.
@@ -178,18 +178,6 @@ def check_memory(option: str, what: str, count: int, per_item: int, unit: str) -
 
 
 # -- writing and reporting ----------------------------------------------------------------
-def atomic_write(path: Path, write: Callable[[Path], object]) -> None:
-    """``write(tmp)`` to a temporary file next to ``path`` (``.STEM.writing.SUFFIX``), then
-    rename it to ``path``: a Ctrl-C while writing leaves no file at ``path`` that looks
-    complete."""
-    tmp = path.with_name(f".{path.stem}.writing{path.suffix}")
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
-
-
 def fail(message: str, status: int) -> int:
     """Print ``message`` as one line ``cruise-smc: error: ...`` on stderr; return ``status``."""
     line = " ".join(str(message).split())  # one line, whatever the message

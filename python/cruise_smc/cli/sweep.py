@@ -16,6 +16,7 @@ import numpy as np
 from .base import PROG, Parser, UsageError, atomic_write, check_memory, check_output_file
 
 if TYPE_CHECKING:
+    from ..dataset import DatasetSweep
     from ..montecarlo import SweepResult
     from ..sweepconfig import SweepConfig
 
@@ -43,6 +44,14 @@ def add_parser(sub: argparse._SubParsersAction[Parser]) -> None:
         type=Path,
         help="output file (.parquet, .csv or .nc); overrides the config's output",
     )
+    p.add_argument(
+        "--dataset",
+        type=Path,
+        metavar="DIR",
+        help="instead of --out: write one Parquet file per chunk to the folder DIR as the "
+        "chunks finish, with its manifest (durable: a killed sweep loses only the chunks in "
+        "flight); the same command again continues it",
+    )
     p.add_argument("--n", type=int, help="number of samples (overrides the config's n)")
     p.add_argument(
         "--dask", metavar="ADDRESS", help="run the chunks on the Dask scheduler at ADDRESS"
@@ -53,7 +62,8 @@ def add_parser(sub: argparse._SubParsersAction[Parser]) -> None:
         type=Path,
         metavar="FILE",
         help="finish the interrupted sweep saved in FILE (NAME.partial.SUFFIX, written on "
-        "Ctrl-C): only the chunks not completed run; same config and --n",
+        "Ctrl-C): only the chunks not completed run; same config and --n (or continue the "
+        "dataset folder FILE, as --dataset FILE does)",
     )
     p.set_defaults(func=run)
 
@@ -75,6 +85,11 @@ def _sweep(ns: argparse.Namespace) -> int:
     from ..sweepconfig import check_output, load_config, partial_path, read_partial
 
     cfg = load_config(ns.config)
+    from . import sweep_dataset
+
+    folder = sweep_dataset.dataset_folder(ns)
+    if folder is not None:
+        return sweep_dataset.run(cfg, folder, ns)
     out = ns.out if ns.out is not None else cfg.output
     if out is None:
         raise UsageError("sweep needs an output file: --out FILE or output = '...' in the config")
@@ -191,11 +206,14 @@ def require_valid(valid: int, n: int, runs: str, domain: str) -> None:
         )
 
 
-def _sweep_denominators(sweep: SweepResult, decided: int) -> list[str]:
+def _sweep_denominators(
+    sweep: SweepResult | DatasetSweep, decided: int, valid: int | None = None
+) -> list[str]:
     """What the fractions of an exact sweep count: the invalid samples left out (how many,
-    and the rules they break) and the valid ones whose basin is undecided."""
+    and the rules they break) and the valid ones whose basin is undecided (``valid``: the
+    number of valid samples, counted from ``sweep.valid`` if not given)."""
     done = sweep.n_completed
-    valid = int(np.count_nonzero(sweep.valid))
+    valid = int(np.count_nonzero(sweep.valid)) if valid is None else valid
     lines = []
     if valid < done:
         why = ", ".join(f"{rule} ({k})" for rule, k in sweep.invalid_reasons().items())

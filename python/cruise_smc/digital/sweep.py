@@ -4,10 +4,11 @@ friction and noise, its chunks (:func:`run_chunk`) and the :class:`DigitalSweep`
 from __future__ import annotations
 
 import numbers
+import os
 import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, replace
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, overload
 
 import numpy as np
 import numpy.typing as npt
@@ -34,6 +35,8 @@ from .parameters import Settings, _check_window, _config
 
 if TYPE_CHECKING:
     import pandas as pd
+
+    from ..dataset import DigitalDatasetSweep
 
 
 # --- sweeps -------------------------------------------------------------------------------
@@ -401,6 +404,7 @@ class _Rows:
         return bool(ran.all())
 
 
+@overload
 def monte_carlo(
     spec: Mapping[str, Any],
     n: int,
@@ -421,7 +425,57 @@ def monte_carlo(
     resume: DigitalSweep | None = None,
     memory_budget: MemoryBudget = None,
     progress: bool = False,
-) -> DigitalSweep:
+    dataset: None = None,
+) -> DigitalSweep: ...
+
+
+@overload
+def monte_carlo(
+    spec: Mapping[str, Any],
+    n: int,
+    *,
+    seed: int,
+    t_end: float,
+    method: str = "random",
+    gain: Any = DEFAULT_GAIN,
+    u_max: float | None = None,
+    max_samples: int = DEFAULT_MAX_SAMPLES,
+    load_fraction: float = 0.5,
+    measure: str = "motor",
+    window: float = 0.5,
+    band: float = 0.1,
+    chunk_size: int = DEFAULT_CHUNK,
+    threads: int | None = None,
+    client: Any = None,
+    resume: DigitalSweep | None = None,
+    memory_budget: MemoryBudget = None,
+    progress: bool = False,
+    dataset: str | os.PathLike[str],
+) -> DigitalDatasetSweep: ...
+
+
+def monte_carlo(
+    spec: Mapping[str, Any],
+    n: int,
+    *,
+    seed: int,
+    t_end: float,
+    method: str = "random",
+    gain: Any = DEFAULT_GAIN,
+    u_max: float | None = None,
+    max_samples: int = DEFAULT_MAX_SAMPLES,
+    load_fraction: float = 0.5,
+    measure: str = "motor",
+    window: float = 0.5,
+    band: float = 0.1,
+    chunk_size: int = DEFAULT_CHUNK,
+    threads: int | None = None,
+    client: Any = None,
+    resume: DigitalSweep | None = None,
+    memory_budget: MemoryBudget = None,
+    progress: bool = False,
+    dataset: str | os.PathLike[str] | None = None,
+) -> DigitalSweep | DigitalDatasetSweep:
     """A Monte Carlo sweep of the digital loop with parameters and defects as uncertain
     inputs, through the same :class:`~cruise_smc.montecarlo.Sampler` (seeded blocks, Sobol,
     LHS), chunking and Dask scale-out (``client=``) as :func:`cruise_smc.montecarlo.monte_carlo`.
@@ -484,10 +538,17 @@ def monte_carlo(
     progress : bool
         Show a progress bar over runs (``tqdm.auto``: a terminal or a notebook), as
         :func:`cruise_smc.montecarlo.monte_carlo` does.
+    dataset : str or path, optional
+        Stream the rows to this folder instead of holding them, as
+        :func:`cruise_smc.montecarlo.monte_carlo` does (one Parquet file per chunk and a
+        manifest; the same arguments again continue an interrupted sweep). Not with
+        ``resume``.
 
     Returns
     -------
-    DigitalSweep
+    DigitalSweep or DigitalDatasetSweep
+        With ``dataset``, a :class:`~cruise_smc.dataset.DigitalDatasetSweep` that answers
+        from the files.
         Ctrl-C stops the sweep (between rows, and inside a run within 1024 periods; on Dask
         the outstanding futures are cancelled) and returns exactly what ran: ``completed``
         marks it, ``interrupted`` is True and the other rows have status :data:`NOT_RUN`.
@@ -518,12 +579,35 @@ def monte_carlo(
     # seeds, metrics, status and the copies it returns; the Latin hypercube design.
     worst = n * (8 * k + metric_bytes + 2) + chunk * (8 * 3 * k + 8 + 2 * metric_bytes + 1)
     worst += n * 8 * k if method == "lhs" else 0
+    if dataset is not None:
+        from ..dataset import check_mode, dataset_bytes
+
+        check_mode(resume)
+        # One chunk at a time (and the Latin hypercube design), never arrays of length n.
+        worst = n * dataset_bytes(n, k, chunk, metric_bytes + 1)
+        worst += n * 8 * k if method == "lhs" else 0
     memory.check("n", f"a digital sweep of {n} samples", n, -(-worst // n), memory_budget)
     if resume is not None:
         driver.check_resume(resume, DigitalSweep, sampler, options, "options")
     _check_shared(sampler, options)
     if type(progress) is not bool:
         raise TypeError(f"progress must be a bool, got {type(progress).__name__}")
+    if dataset is not None:
+        from ..dataset import DigitalDatasetSweep, run_sweep
+
+        result = run_sweep(
+            "digital",
+            run_chunk,
+            sampler,
+            options,
+            dataset,
+            chunk_size,
+            client=client,
+            progress="digital sweep" if progress else None,
+            memory_budget=memory_budget,
+        )
+        assert isinstance(result, DigitalDatasetSweep)
+        return result
     rows = _Rows(sampler, resume)
     driver.run(
         run_chunk,

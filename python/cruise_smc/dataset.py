@@ -1,0 +1,877 @@
+"""Sweeps streamed to a dataset: one Parquet file per chunk and a manifest, on disk as they
+finish (``monte_carlo(..., dataset=PATH)`` of the exact and the digital engines).
+
+A dataset is a folder:
+
+- ``part-START.parquet``, one per chunk (``START``: the chunk's first sample index, 12
+  digits, so the files sort in sample order): the chunk's completed rows, with the columns,
+  labels and dtypes of a partial outcome file of :func:`cruise_smc.sweepconfig.write_outcomes`
+  (``sample_index`` first, then the uncertain inputs and the outcomes, ``basin_label`` and
+  ``status_label`` categorical next to their codes). The process that ran the chunk writes
+  it (:func:`write_chunk`; on Dask the worker, so the folder must be one all workers
+  share), atomically: a temporary name in the same folder, fsync, rename, fsync of the
+  folder (:func:`cruise_smc._atomic.atomic_write`).
+- ``_manifest.json``: the sweep (engine, spec, seed, method, ``n``, chunk size, options) and
+  the chunk -> file map, with each file's rows and SHA-256 digest. The driver rewrites it
+  atomically as each chunk finishes; it is the commit point: a chunk file without an entry
+  is not part of the dataset (a resumed sweep writes it again, identically). The leading
+  ``_`` keeps Parquet readers from taking it for data.
+
+The folder reads as one table with ``pyarrow.dataset.dataset(DIR)``,
+``dask.dataframe.read_parquet(DIR)`` or ``polars.scan_parquet(DIR + "/*.parquet")``. The
+result, :class:`DatasetSweep` (exact engine) or :class:`DigitalDatasetSweep`, answers
+from the files of the manifest by scanning them in batches: memory bounded by a batch, never
+an array of length ``n``. Atomicity is claimed for POSIX paths.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import math
+import os
+import re
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import numpy.typing as npt
+
+from . import memory
+from ._atomic import atomic_write
+from ._proportion import INTERVALS, Proportion, wilson_interval
+from ._validate import count, real
+from .errors import InvalidInputError
+from .memory import MemoryBudget
+
+if TYPE_CHECKING:
+    import pyarrow as pa
+    import pyarrow.dataset as pads
+
+    from .montecarlo import RobustnessMap
+
+#: The manifest's file name in a dataset folder.
+MANIFEST = "_manifest.json"
+#: The manifest's format tag.
+FORMAT = "cruise_smc dataset 1"
+#: Rows per batch when a result scans its dataset.
+BATCH_ROWS = 1 << 16
+#: Candidates gathered in memory by the exact quantile selection (:meth:`DatasetSweep.quantiles`).
+SELECT_ROWS = 1 << 20
+_NOT_RUN = 255
+_INVALID = 4
+_STRAY = re.compile(r"^\.(part-\d+|_manifest)\.\d+-[0-9a-f]+\.writing\.(parquet|json)$")
+
+
+def chunk_file(start: int) -> str:
+    """The file name of the chunk that starts at sample ``start``."""
+    return f"part-{start:012d}.parquet"
+
+
+def _labels(name: str, codes: npt.NDArray[np.uint8]) -> pa.Array:
+    """The categorical labels of a coded column, as ``write_outcomes`` writes them to
+    Parquet (every label a category, in code order, int8 indices)."""
+    import pyarrow as pa
+
+    from .sweepconfig import CODE_LABELS
+
+    table = CODE_LABELS[name]
+    index = np.full(256, -1, dtype=np.int64)
+    index[list(table)] = np.arange(len(table))
+    cat = index[codes]
+    if np.any(cat < 0):
+        raise ValueError(f"{name}: the codes {sorted(set(codes[cat < 0]))} have no label")
+    return pa.DictionaryArray.from_arrays(
+        pa.array(cat.astype(np.int8)), pa.array(list(table.values()))
+    )
+
+
+def chunk_table(part: dict[str, Any], start: int) -> pa.Table:
+    """The completed rows of one chunk's columns ``part`` (a chunk function's result; rows
+    with status "not run" left out) as the table of its Parquet file."""
+    import pyarrow as pa
+
+    from .sweepconfig import CODE_LABELS, LABEL_SUFFIX, SAMPLE_COLUMN
+
+    status = np.asarray(part["status"])
+    keep = status != _NOT_RUN
+    inputs = [k for k in part if k.startswith("in_")]
+    exact = "basin" in part
+    # The column order of the engine's to_pandas(): the exact one puts the inputs first in
+    # reverse order, the digital one in draw order.
+    names = [k[3:] for k in (reversed(inputs) if exact else inputs)]
+    outcomes = [k for k in part if not k.startswith("in_") and not k.startswith("gradient")]
+    cols: dict[str, Any] = {SAMPLE_COLUMN: np.flatnonzero(keep).astype(np.int64) + start}
+    # NaN as null, as pandas writes a float column to Parquet (read back, it is NaN again).
+    for name in names:
+        cols[name] = pa.array(np.asarray(part[f"in_{name}"])[keep], from_pandas=True)
+    for name in outcomes:
+        values = np.ascontiguousarray(np.asarray(part[name])[keep])
+        cols[name] = pa.array(values, from_pandas=True)
+        if name in CODE_LABELS:
+            cols[name + LABEL_SUFFIX] = _labels(name, values)
+    return pa.table(cols)
+
+
+def _sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def write_chunk(
+    task: Callable[[Any, Any, int, int], dict[str, Any]],
+    root: str,
+    sampler: Any,
+    options: Any,
+    start: int,
+    stop: int,
+) -> dict[str, Any]:
+    """Run the chunk ``task(sampler, options, start, stop)`` and write its completed rows to
+    ``root/part-START.parquet`` atomically; return only its record (``file``, ``start``,
+    ``stop``, ``rows_completed``, ``bytes``, ``sha256``; ``file`` is ``None`` when no row
+    ran). A module-level function, so that ``functools.partial(write_chunk, task, root)`` is
+    a chunk function that runs on a Dask worker and sends back a few bytes."""
+    import pyarrow.parquet as pq
+
+    part = task(sampler, options, start, stop)
+    table = chunk_table(part, start)
+    record: dict[str, Any] = {
+        "file": None,
+        "start": start,
+        "stop": stop,
+        "rows_completed": table.num_rows,
+        "bytes": 0,
+        "sha256": None,
+    }
+    if table.num_rows == 0:
+        return record
+    path = Path(root) / chunk_file(start)
+    atomic_write(path, lambda tmp: pq.write_table(table, tmp))
+    record.update(file=path.name, bytes=path.stat().st_size, sha256=_sha256(path))
+    return record
+
+
+# --- the manifest ---------------------------------------------------------------------------
+
+
+def _stable_repr(value: Any) -> str:
+    """``repr`` without memory addresses (a scipy frozen distribution's repr has one)."""
+    return re.sub(r" at 0x[0-9a-fA-F]+", "", repr(value))
+
+
+def describe(engine: str, sampler: Any, options: Any, chunk_size: int) -> dict[str, Any]:
+    """What identifies a sweep in its manifest (everything a resumed sweep must share): the
+    engine, spec, a digest of its first draws (so that two distributions of one repr are
+    told apart), seed, method, ``n``, chunk size and options (``threads`` left out: results
+    do not depend on it)."""
+    first = sampler.draw(0, min(sampler.n, 64))
+    h = hashlib.sha256()
+    for name in sampler.names:
+        h.update(name.encode())
+        h.update(np.ascontiguousarray(first[name], dtype=np.float64).tobytes())
+    spec = {k: _stable_repr(sampler.spec[k]) for k in sorted(sampler.spec)}
+    constants = {
+        k: float(sampler.spec.get(k, 0.0)) for k in sampler.names if k not in sampler.uncertain
+    }
+    return {
+        "engine": engine,
+        "n": sampler.n,
+        "seed": sampler.seed,
+        "method": sampler.method,
+        "chunk_size": chunk_size,
+        "spec": spec,
+        "draws": h.hexdigest(),
+        "options": _stable_repr(dataclasses.replace(options, threads=None)),
+        "uncertain": list(sampler.uncertain),
+        "constants": constants,
+    }
+
+
+#: The keys of :func:`describe` a resumed sweep must match, with how the error names them.
+_IDENTITY = (
+    ("engine", "engine"),
+    ("n", "n"),
+    ("seed", "seed"),
+    ("method", "method"),
+    ("chunk_size", "chunk size"),
+    ("spec", "inputs (spec)"),
+    ("draws", "drawn inputs (spec)"),
+    ("options", "options"),
+)
+
+
+def _read_manifest(root: Path) -> dict[str, Any]:
+    try:
+        data = json.loads((root / MANIFEST).read_text())
+    except (OSError, ValueError) as exc:
+        raise InvalidInputError("dataset", f"{root / MANIFEST} cannot be read ({exc})") from None
+    if not isinstance(data, dict) or data.get("format") != FORMAT:
+        raise InvalidInputError("dataset", f"{root / MANIFEST} is not a {FORMAT!r} manifest")
+    return data
+
+
+def _verify(root: Path, manifest: dict[str, Any]) -> None:
+    """Every file the manifest lists exists with its size and digest."""
+    for entry in manifest["chunks"].values():
+        path = root / entry["file"]
+        if not path.is_file():
+            raise InvalidInputError(
+                "dataset",
+                f"{path}, listed in {root / MANIFEST}, is missing: the dataset is damaged "
+                "(remove the folder to start the sweep over)",
+            )
+        if path.stat().st_size != entry["bytes"] or _sha256(path) != entry["sha256"]:
+            raise InvalidInputError(
+                "dataset",
+                f"{path} does not have the size and SHA-256 digest {root / MANIFEST} lists for "
+                "it: the dataset is damaged (remove the folder to start the sweep over)",
+            )
+
+
+def read_dataset(
+    path: str | os.PathLike[str], memory_budget: MemoryBudget = None
+) -> DatasetSweep | DigitalDatasetSweep:
+    """The sweep result of the dataset folder ``path`` (complete or not), from its manifest,
+    after checking every file it lists (exists, size, SHA-256 digest); ``memory_budget``
+    bounds the tables it returns (:meth:`DatasetSweep.to_pandas`, :meth:`DatasetSweep.times`;
+    default as :func:`cruise_smc.memory.check`).
+
+    Raises
+    ------
+    InvalidInputError
+        (a ``ValueError``, named ``dataset``) no readable manifest, a listed file missing or
+        changed.
+    """
+    root = Path(path).absolute()
+    manifest = _read_manifest(root)
+    _verify(root, manifest)
+    kind = DatasetSweep if manifest["engine"] == "exact" else DigitalDatasetSweep
+    return kind(root, manifest, memory_budget)
+
+
+class ChunkFiles:
+    """The store of a sweep streamed to a dataset (a :class:`~cruise_smc.driver.ChunkStore`):
+    the manifest's chunk map, rewritten atomically as each chunk's record arrives (the file
+    itself was written by :func:`write_chunk`)."""
+
+    def __init__(self, root: Path, manifest: dict[str, Any]) -> None:
+        self.root = root
+        self.manifest = manifest
+
+    def done(self, start: int, stop: int) -> int:
+        entry = self.manifest["chunks"].get(str(start))
+        return int(entry["rows_completed"]) if entry and entry["stop"] == stop else 0
+
+    def put(self, start: int, stop: int, part: dict[str, Any]) -> bool:
+        if part["file"] is not None:
+            self.manifest["chunks"][str(start)] = part
+            self.write()
+        return bool(part["rows_completed"] == stop - start)
+
+    def write(self) -> None:
+        """Rewrite the manifest (atomically)."""
+        text = json.dumps(self.manifest, separators=(",", ":"))
+        atomic_write(self.root / MANIFEST, lambda tmp: tmp.write_text(text))
+
+
+def open_store(
+    path: str | os.PathLike[str], engine: str, sampler: Any, options: Any, chunk_size: int
+) -> ChunkFiles:
+    """The dataset folder ``path`` for this sweep, before any work: created (with its
+    manifest) if it does not exist or is empty; a dataset of the same sweep is checked
+    (every listed file present with its digest) and continued; anything else is refused.
+    Temporary files left by a killed writer are removed.
+
+    Raises
+    ------
+    InvalidInputError
+        (a ``ValueError``, named ``dataset``) a URL, a path that is a file, a folder that
+        cannot be created or written, a non-empty folder without a manifest, a dataset of
+        another sweep (the difference named: engine, ``n``, seed, method, chunk size, inputs
+        or options), a listed file missing or changed.
+    """
+    text = os.fspath(path)
+    if "://" in text:
+        raise InvalidInputError("dataset", f"{text!r}: only a filesystem path is supported")
+    root = Path(text).absolute()
+    if root.exists() and not root.is_dir():
+        raise InvalidInputError("dataset", f"{root} is a file, not a folder")
+    try:
+        root.mkdir(parents=True, exist_ok=True)
+        probe = root / f".probe.{os.getpid()}"
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as exc:
+        raise InvalidInputError("dataset", f"{root} cannot be written ({exc})") from None
+    for stray in root.iterdir():
+        if _STRAY.match(stray.name):
+            stray.unlink(missing_ok=True)
+    mine = describe(engine, sampler, options, chunk_size)
+    if not (root / MANIFEST).exists():
+        if any(root.iterdir()):
+            raise InvalidInputError(
+                "dataset",
+                f"{root} is not empty and has no {MANIFEST}: not a dataset; use a new or "
+                "empty folder",
+            )
+        store = ChunkFiles(root, {"format": FORMAT, **mine, "chunks": {}})
+        store.write()
+        return store
+    manifest = _read_manifest(root)
+    for key, what in _IDENTITY:
+        if manifest.get(key) != mine[key]:
+            raise InvalidInputError(
+                "dataset",
+                f"{root} holds another sweep: {what} {manifest.get(key)!r} there, "
+                f"{mine[key]!r} in this sweep; use another folder, or the same arguments to "
+                "continue it",
+            )
+    _verify(root, manifest)
+    return ChunkFiles(root, manifest)
+
+
+def dataset_bytes(n: int, k: int, chunk: int, outcome_bytes: int) -> int:
+    """Bytes a sweep streamed to a dataset holds at once, per sample of ``n``: one chunk's
+    draws, outcomes and table (three copies of a row), whatever ``n`` is."""
+    return -(-3 * chunk * (8 * k + outcome_bytes + 8) // n)
+
+
+# --- results --------------------------------------------------------------------------------
+
+
+class _NoArrays:
+    """A whole-sweep array attribute that a dataset result does not hold."""
+
+    def __set_name__(self, owner: type, name: str) -> None:
+        self.name = name
+
+    def __get__(self, obj: Any, owner: type | None = None) -> Any:
+        raise AttributeError(
+            f"{self.name} is not available in dataset mode: a sweep streamed to a dataset "
+            "keeps no arrays of length n; scan the files with .dataset() or .to_pandas(), or "
+            "ask the result's methods"
+        )
+
+
+class _Dataset:
+    """What the results of both engines share: the folder, its manifest, the scan."""
+
+    def __init__(
+        self, root: Path, manifest: dict[str, Any], memory_budget: MemoryBudget = None
+    ) -> None:
+        self.root = root
+        self.manifest = manifest
+        self.memory_budget = memory_budget
+
+    completed = _NoArrays()
+    inputs = _NoArrays()
+    valid = _NoArrays()
+
+    @property
+    def n(self) -> int:
+        """Samples of the whole sweep."""
+        return int(self.manifest["n"])
+
+    @property
+    def n_completed(self) -> int:
+        """Samples computed (the rows of the dataset)."""
+        return sum(int(e["rows_completed"]) for e in self.manifest["chunks"].values())
+
+    @property
+    def interrupted(self) -> bool:
+        """Whether some samples did not run (the sweep was stopped)."""
+        return self.n_completed < self.n
+
+    @property
+    def uncertain(self) -> tuple[str, ...]:
+        """The names of the uncertain inputs (the input columns)."""
+        return tuple(self.manifest["uncertain"])
+
+    @property
+    def files(self) -> list[Path]:
+        """The chunk files of the dataset, in sample order."""
+        entries = sorted(self.manifest["chunks"].values(), key=lambda e: int(e["start"]))
+        return [self.root / e["file"] for e in entries]
+
+    def dataset(self) -> pads.Dataset:
+        """The manifest's files as one ``pyarrow.dataset.Dataset`` (rows in sample order)."""
+        import pyarrow.dataset as pads
+
+        return pads.dataset([str(f) for f in self.files], format="parquet")
+
+    def _batches(self, columns: list[str]) -> Iterator[dict[str, np.ndarray]]:
+        """The columns of every row, a batch at a time, as numpy arrays."""
+        columns = list(dict.fromkeys(columns))
+        for batch in self.dataset().to_batches(
+            columns=columns, batch_size=BATCH_ROWS, batch_readahead=1, fragment_readahead=1
+        ):
+            yield {c: batch.column(c).to_numpy(zero_copy_only=False) for c in columns}
+
+    def _row_bytes(self) -> int:
+        import pyarrow as pa
+
+        if not self.files:
+            return 1
+        schema = self.dataset().schema
+        total = 0
+        for t in schema.types:
+            total += t.index_type.bit_width // 8 if pa.types.is_dictionary(t) else t.bit_width // 8
+        return max(total, 1)
+
+    def to_pandas(self) -> pa.Table:
+        """Every row of the dataset (the columns of a partial outcome file, ``sample_index``
+        first), in sample order, as a ``pyarrow.Table`` (``.to_pandas()`` of it is the
+        DataFrame).
+
+        Raises
+        ------
+        MemoryBudgetError
+            The table is above the memory budget (named with the bytes it needs).
+        """
+        rows = self.n_completed
+        memory.check(
+            "to_pandas", f"a table of {rows} rows", rows, self._row_bytes(), self.memory_budget
+        )
+        return self.dataset().to_table()
+
+    def _repr(self, kind: str) -> str:
+        return (
+            f"{kind}({str(self.root)!r}, {self.n_completed}/{self.n} samples, "
+            f"{len(self.manifest['chunks'])} chunk files)"
+        )
+
+
+def _lerp(a: float, b: float, t: float) -> float:
+    """numpy's linear interpolation of a quantile between the order statistics ``a, b``."""
+    diff = np.float64(b) - np.float64(a)
+    if t >= 0.5:
+        return float(np.float64(b) - diff * (1 - np.float64(t)))
+    return float(np.float64(a) + diff * np.float64(t))
+
+
+def _keys(v: npt.NDArray[np.float64]) -> npt.NDArray[np.uint64]:
+    """Unsigned keys that sort as the float64 values ``v`` do."""
+    u = np.ascontiguousarray(v, dtype=np.float64).view(np.uint64)
+    sign = np.uint64(1 << 63)
+    return np.where(u & sign, ~u, u | sign)
+
+
+def _value(key: int) -> float:
+    sign = 1 << 63
+    u = (key ^ sign) if key & sign else (~key & ((1 << 64) - 1))
+    return float(np.array([u], dtype=np.uint64).view(np.float64)[0])
+
+
+def exact_quantiles(
+    values: Callable[[], Iterator[npt.NDArray[np.float64]]], q: npt.NDArray[np.float64]
+) -> npt.NDArray[np.float64]:
+    """``np.quantile(v, q)`` (linear) of the values that ``values()`` yields batch by batch,
+    without holding them: each pass over the values histograms the next 16 bits of the order
+    statistics sought, until at most :data:`SELECT_ROWS` candidates are left, which are
+    gathered and sorted. All NaN when there are no values."""
+    m = sum(int(v.size) for v in values())
+    if m == 0:
+        return np.full(q.shape, np.nan)
+    virtual = (m - 1) * q.reshape(-1)
+    prev = np.floor(virtual)
+    gamma = virtual - prev
+    lo = np.clip(prev.astype(np.int64), 0, m - 1)
+    hi = np.clip(lo + 1, 0, m - 1)
+    above = virtual >= m - 1
+    lo[above] = hi[above] = m - 1
+    ranks = sorted({int(r) for r in (*lo, *hi)})
+    # Per rank: the known leading bits of its key, how many, its rank among the candidates
+    # that share them, and how many candidates there are.
+    state = {r: [0, 0, r, m] for r in ranks}
+    found: dict[int, float] = {}
+    while True:
+        todo = [r for r in ranks if r not in found and state[r][3] > SELECT_ROWS]
+        if not todo:
+            break
+        hists = {r: np.zeros(1 << 16, dtype=np.int64) for r in todo}
+        for v in values():
+            key = _keys(v)
+            for r in todo:
+                prefix, bits = state[r][0], state[r][1]
+                sel = key if bits == 0 else key[(key >> np.uint64(64 - bits)) == np.uint64(prefix)]
+                digit = (sel >> np.uint64(48 - bits)) & np.uint64(0xFFFF)
+                hists[r] += np.bincount(digit.astype(np.int64), minlength=1 << 16)
+        for r in todo:
+            cum = np.cumsum(hists[r])
+            d = int(np.searchsorted(cum, state[r][2], side="right"))
+            below = int(cum[d - 1]) if d else 0
+            state[r] = [
+                (state[r][0] << 16) | d,
+                state[r][1] + 16,
+                state[r][2] - below,
+                int(hists[r][d]),
+            ]
+            if state[r][1] == 64:
+                found[r] = _value(state[r][0])
+    left = [r for r in ranks if r not in found]
+    if left:
+        groups: dict[tuple[int, int], list[npt.NDArray[np.uint64]]] = {
+            (state[r][0], state[r][1]): [] for r in left
+        }
+        for v in values():
+            key = _keys(v)
+            for prefix, bits in groups:
+                hit = key if bits == 0 else key[(key >> np.uint64(64 - bits)) == np.uint64(prefix)]
+                groups[(prefix, bits)].append(hit)
+        for r in left:
+            cand = np.sort(np.concatenate(groups[(state[r][0], state[r][1])]))
+            found[r] = _value(int(cand[state[r][2]]))
+    out = [
+        _lerp(found[int(a)], found[int(b)], float(t)) for a, b, t in zip(lo, hi, gamma, strict=True)
+    ]
+    return np.asarray(out, dtype=np.float64).reshape(q.shape)
+
+
+#: The outcome column of each metric of an exact sweep.
+_TIMES = {
+    "cruise": "time_to_cruise",
+    "settle": "settle_time",
+    "arrive": "arrival_time",
+    "slide": "cruise_duration",
+}
+
+
+class DatasetSweep(_Dataset):
+    """The result of an exact sweep streamed to a dataset (``monte_carlo(..., dataset=)``):
+    the questions of :class:`~cruise_smc.montecarlo.SweepResult`, answered by scanning the
+    files of the manifest in batches (bounded memory; the same numbers as the in-memory
+    result, exactly). ``outcomes``, ``inputs``, ``completed`` and ``valid`` (arrays of length
+    ``n``) are not available: reading them raises ``AttributeError`` saying why."""
+
+    outcomes = _NoArrays()
+
+    def __repr__(self) -> str:
+        return self._repr("DatasetSweep")
+
+    def _valid_batches(self, columns: list[str]) -> Iterator[dict[str, np.ndarray]]:
+        """The columns of the valid rows (status not INVALID), a batch at a time."""
+        for b in self._batches([*columns, "status"]):
+            ok = b["status"] != _INVALID
+            yield {c: b[c][ok] for c in columns}
+
+    @property
+    def n_valid(self) -> int:
+        """Completed samples with valid parameters."""
+        return sum(int(b["status"].size) for b in self._valid_batches(["status"]))
+
+    def _proportion(self, k: int, n: int, confidence: float, method: str) -> Proportion:
+        if method not in INTERVALS:
+            raise ValueError(f"method must be one of {sorted(INTERVALS)}, got {method!r}")
+        lo, hi = INTERVALS[method](k, n, confidence)
+        return Proportion(k, n, float(lo), float(hi), confidence, method)
+
+    def basin_fractions(
+        self, confidence: float = 0.95, method: str = "wilson"
+    ) -> dict[Any, Proportion]:
+        """Fraction of valid samples in each basin, among those whose basin is decided."""
+        from .basin import UNDECIDED, Basin
+
+        counts = np.zeros(256, dtype=np.int64)
+        for b in self._valid_batches(["basin"]):
+            counts += np.bincount(b["basin"].astype(np.int64), minlength=256)
+        decided = int(counts.sum() - counts[UNDECIDED])
+        return {
+            basin: self._proportion(int(counts[int(basin)]), decided, confidence, method)
+            for basin in Basin
+        }
+
+    def _success(
+        self, metric: str, within: float | None
+    ) -> Callable[[npt.NDArray[np.float64]], npt.NDArray[np.bool_]]:
+        col = {"cruise": "time_to_cruise", "settle": "settle_time", "arrive": "arrival_time"}
+        if metric not in col:
+            raise ValueError(f"metric must be 'cruise', 'settle' or 'arrive', got {metric!r}")
+        limit = None if within is None else real("within", within)
+
+        def ok(v: npt.NDArray[np.float64]) -> npt.NDArray[np.bool_]:
+            good: npt.NDArray[np.bool_] = np.isfinite(v)
+            if limit is not None:
+                good &= v <= limit
+            return good
+
+        return ok
+
+    def fraction(
+        self,
+        metric: str,
+        within: float | None = None,
+        confidence: float = 0.95,
+        method: str = "wilson",
+    ) -> Proportion:
+        """Fraction of valid samples that succeed by ``metric`` (as
+        :meth:`cruise_smc.montecarlo.SweepResult.fraction`)."""
+        ok = self._success(metric, within)
+        column = {"cruise": "time_to_cruise", "settle": "settle_time", "arrive": "arrival_time"}
+        k = n = 0
+        for b in self._valid_batches([column[metric]]):
+            v = b[column[metric]]
+            k += int(np.count_nonzero(ok(v)))
+            n += int(v.size)
+        return self._proportion(k, n, confidence, method)
+
+    def _times(self, metric: str) -> Callable[[], Iterator[npt.NDArray[np.float64]]]:
+        if metric not in _TIMES:
+            raise ValueError(
+                f"metric must be 'cruise', 'settle', 'arrive' or 'slide', got {metric!r}"
+            )
+        col = _TIMES[metric]
+
+        def values() -> Iterator[npt.NDArray[np.float64]]:
+            for b in self._valid_batches([col]):
+                v = b[col]
+                yield v[np.isfinite(v)]
+
+        return values
+
+    def times(self, metric: str) -> pa.Table:
+        """The finite outcome times of ``metric`` (``cruise``, ``settle``, ``arrive``,
+        ``slide``) over valid samples, in sample order: a ``pyarrow.Table`` of one column
+        named ``metric``.
+
+        Raises
+        ------
+        MemoryBudgetError
+            The column is above the memory budget.
+        """
+        import pyarrow as pa
+
+        values = self._times(metric)
+        rows = self.n_completed
+        memory.check("times", f"{rows} {metric} times", rows, 8, self.memory_budget)
+        parts = list(values())
+        return pa.table({metric: np.concatenate(parts) if parts else np.zeros(0)})
+
+    def quantiles(
+        self, metric: str, q: tuple[float, ...] = (0.05, 0.25, 0.5, 0.75, 0.95)
+    ) -> dict[float, float]:
+        """Quantiles (s) of the finite outcome times of ``metric``, exactly those of
+        ``np.quantile`` over them (an out-of-core selection, :func:`exact_quantiles`); NaN
+        when no sample has that outcome."""
+        out = exact_quantiles(self._times(metric), np.asarray(q, dtype=np.float64))
+        return dict(zip(q, (float(x) for x in out), strict=True))
+
+    def invalid_reasons(self) -> dict[str, int]:
+        """As :meth:`cruise_smc.montecarlo.SweepResult.invalid_reasons`."""
+        from .montecarlo import INVALID_RULES
+
+        names = ("x1", "x2", "b", "alpha", "beta", "d", "target")
+        drawn = [k for k in names if k in self.uncertain]
+        counts = dict.fromkeys((*INVALID_RULES, "other"), 0)
+        for batch in self._batches([*drawn, "status"]):
+            bad_rows = batch["status"] == _INVALID
+            c = {
+                k: batch[k][bad_rows] if k in drawn else np.float64(self.manifest["constants"][k])
+                for k in names
+            }
+            b, alpha, beta, d = c["b"], c["alpha"], c["beta"], c["d"]
+            with np.errstate(invalid="ignore", over="ignore"):
+                broken = (
+                    ~(np.isfinite(b) & np.isfinite(alpha) & np.isfinite(beta) & np.isfinite(d)),
+                    b <= 0,
+                    beta <= 0,
+                    alpha <= b * beta + np.abs(d),
+                    ~(np.isfinite(c["x1"]) & np.isfinite(c["x2"]) & np.isfinite(c["target"]))
+                    | ~np.isfinite(c["x1"] - c["target"]),
+                )
+            left = np.ones(int(np.count_nonzero(bad_rows)), dtype=bool)
+            for rule, bad in zip(INVALID_RULES, broken, strict=True):
+                hit = left & bad
+                counts[rule] += int(np.count_nonzero(hit))
+                left &= ~hit
+            counts["other"] += int(np.count_nonzero(left))
+        return {rule: k for rule, k in counts.items() if k}
+
+    def robustness_map(
+        self,
+        x: str,
+        y: str | None = None,
+        *,
+        metric: str = "settle",
+        within: float | None = None,
+        bins: int = 20,
+        confidence: float = 0.95,
+    ) -> RobustnessMap:
+        """As :meth:`cruise_smc.montecarlo.SweepResult.robustness_map` (two scans: the
+        range of the inputs, then the bins)."""
+        from .montecarlo import RobustnessMap
+
+        for name in (x, y):
+            if name is not None and name not in self.uncertain:
+                raise ValueError(
+                    f"{name!r} is not an uncertain input of this sweep: {sorted(self.uncertain)}"
+                )
+        if count("bins", bins) < 1:
+            raise ValueError("bins must be >= 1")
+        ok = self._success(metric, within)
+        col = {"cruise": "time_to_cruise", "settle": "settle_time", "arrive": "arrival_time"}
+        names = [x] if y is None else [x, y]
+        lo = dict.fromkeys(names, math.inf)
+        hi = dict.fromkeys(names, -math.inf)
+        for b in self._valid_batches(names):
+            for name in names:
+                if b[name].size:
+                    lo[name] = min(lo[name], float(b[name].min()))
+                    hi[name] = max(hi[name], float(b[name].max()))
+
+        def edges(name: str) -> npt.NDArray[np.float64]:
+            if lo[name] <= hi[name]:
+                return np.linspace(lo[name], hi[name], bins + 1)
+            return np.linspace(0.0, 1.0, bins + 1)
+
+        xe = edges(x)
+        ye = None if y is None else edges(y)
+        shape = (bins,) if y is None else (bins, bins)
+        n = np.zeros(shape, dtype=np.int64)
+        k = np.zeros(shape, dtype=np.int64)
+        for b in self._valid_batches([*names, col[metric]]):
+            good = ok(b[col[metric]])
+            if y is None:
+                n += np.histogram(b[x], xe)[0]
+                k += np.histogram(b[x][good], xe)[0]
+            else:
+                assert ye is not None
+                n += np.histogram2d(b[y], b[x], (ye, xe))[0].astype(np.int64)
+                k += np.histogram2d(b[y][good], b[x][good], (ye, xe))[0].astype(np.int64)
+        low, high = wilson_interval(k, n, confidence)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            frac = k / n
+        return RobustnessMap(x, xe, y, ye, n, k, np.asarray(frac), low, high, metric)
+
+
+class DigitalDatasetSweep(_Dataset):
+    """The result of a digital sweep streamed to a dataset
+    (``cruise_smc.digital.monte_carlo(..., dataset=)``): the questions of
+    :class:`~cruise_smc.digital.DigitalSweep`, answered by scanning the dataset's files.
+    ``inputs``, ``metrics``, ``status``, ``completed`` and ``valid`` (arrays of length
+    ``n``) are not available: reading them raises ``AttributeError`` saying why."""
+
+    metrics = _NoArrays()
+    status = _NoArrays()
+
+    def __repr__(self) -> str:
+        return self._repr("DigitalDatasetSweep")
+
+    @property
+    def n_valid(self) -> int:
+        """Rows that ran with valid inputs (status 0)."""
+        return sum(int(np.count_nonzero(b["status"] == 0)) for b in self._batches(["status"]))
+
+    def quantiles(self, metric: str, q: Any = (0.05, 0.5, 0.95)) -> npt.NDArray[np.float64]:
+        """As :meth:`cruise_smc.digital.DigitalSweep.quantiles`, exactly (an out-of-core
+        selection, :func:`exact_quantiles`)."""
+        from .digital import METRIC_NAMES
+
+        if metric not in METRIC_NAMES:
+            raise ValueError(f"metric must be one of {METRIC_NAMES}, got {metric!r}")
+        qa = np.asarray(q, dtype=np.float64)
+        if not np.all((qa >= 0.0) & (qa <= 1.0)):
+            raise ValueError(f"q must lie in [0, 1], got {q!r}")
+
+        def values() -> Iterator[npt.NDArray[np.float64]]:
+            for b in self._batches([metric, "status"]):
+                v = b[metric][b["status"] == 0]
+                yield v[~np.isnan(v)]
+
+        return exact_quantiles(values, qa)
+
+
+# --- the sweep ------------------------------------------------------------------------------
+
+
+def check_mode(resume: Any, sensitivity: bool = False) -> None:
+    """Refuse what a sweep streamed to a dataset cannot do, before any work.
+
+    Raises
+    ------
+    InvalidInputError
+        ``resume=`` (a dataset continues from its folder) or ``sensitivity=True`` (a dataset
+        holds the columns of an outcome file, which have no gradients).
+    """
+    if resume is not None:
+        raise InvalidInputError(
+            "resume",
+            "a sweep streamed to a dataset continues from its folder: pass the same dataset= "
+            "again, without resume=",
+        )
+    if sensitivity:
+        raise InvalidInputError(
+            "sensitivity",
+            "a dataset holds the columns of an outcome file, without gradients: run a "
+            "sensitivity sweep in memory",
+        )
+
+
+def run_sweep(
+    engine: str,
+    task: Callable[[Any, Any, int, int], dict[str, Any]],
+    sampler: Any,
+    options: Any,
+    path: str | os.PathLike[str],
+    chunk_size: int,
+    *,
+    client: Any = None,
+    progress: str | None = None,
+    memory_budget: MemoryBudget = None,
+) -> DatasetSweep | DigitalDatasetSweep:
+    """Run the sweep of ``task`` (an engine's chunk function) into the dataset folder
+    ``path`` (:func:`open_store`: created, or continued when it holds the same sweep): each
+    chunk not yet in the manifest runs here or on the Dask ``client``, where it runs its
+    chunk file is written, and the manifest records it. Returns the dataset's result, also
+    after a Ctrl-C (then ``interrupted``).
+
+    Raises
+    ------
+    InvalidInputError
+        The folder is refused (see :func:`open_store`), before any work.
+    OSError
+        A chunk file or the manifest cannot be written (a full disk): the message says how
+        many samples are durable and that the chunks in flight were lost; running the same
+        sweep again continues from the durable chunks.
+    """
+    import functools
+
+    from . import driver
+
+    store = open_store(path, engine, sampler, options, chunk_size)
+    kind = DatasetSweep if engine == "exact" else DigitalDatasetSweep
+    write = functools.partial(write_chunk, task, str(store.root))
+    try:
+        driver.run(
+            write,
+            sampler,
+            options,
+            store,
+            driver.plan(sampler.n, chunk_size),
+            client=client,
+            progress=progress,
+        )
+    except OSError as exc:
+        done = kind(store.root, store.manifest)
+        raise OSError(
+            exc.errno,
+            f"writing the dataset {store.root} failed ({exc}); the {done.n_completed} of "
+            f"{done.n} samples of its {len(store.manifest['chunks'])} finished chunks are "
+            "durable there, the chunks in flight were lost; run the same sweep again to "
+            "continue",
+        ) from exc
+    return kind(store.root, store.manifest, memory_budget)
+
+
+def durable_rows(path: str | os.PathLike[str]) -> int | None:
+    """The samples recorded in the manifest of the dataset folder ``path`` (``None``: no
+    readable manifest there)."""
+    try:
+        manifest = _read_manifest(Path(path).absolute())
+    except InvalidInputError:
+        return None
+    return sum(int(e["rows_completed"]) for e in manifest["chunks"].values())
