@@ -34,7 +34,7 @@ import os
 import re
 from collections.abc import Callable, Iterator
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, TypeVar
 
 import numpy as np
 import numpy.typing as npt
@@ -335,10 +335,11 @@ def open_store(
     return ChunkFiles(root, manifest)
 
 
-def dataset_bytes(n: int, k: int, chunk: int, outcome_bytes: int) -> int:
-    """Bytes a sweep streamed to a dataset holds at once, per sample of ``n``: one chunk's
-    draws, outcomes and table (three copies of a row), whatever ``n`` is."""
-    return -(-3 * chunk * (8 * k + outcome_bytes + 8) // n)
+def dataset_bytes(n: int, k: int, chunk: int, outcome_bytes: int, method: str) -> int:
+    """Bytes a sweep of ``n`` samples streamed to a dataset holds at once: one chunk's draws,
+    outcomes and table (three copies of a row, ``k`` drawn inputs), whatever ``n`` is, and
+    the Latin hypercube design (``n`` rows) with ``method = "lhs"``."""
+    return 3 * chunk * (8 * k + outcome_bytes + 8) + (n * 8 * k if method == "lhs" else 0)
 
 
 # --- results --------------------------------------------------------------------------------
@@ -405,12 +406,15 @@ class _Dataset:
         return pads.dataset([str(f) for f in self.files], format="parquet")
 
     def _batches(self, columns: list[str]) -> Iterator[dict[str, np.ndarray]]:
-        """The columns of every row, a batch at a time, as numpy arrays."""
+        """The columns of every row, a batch at a time, as numpy arrays (one file open at a
+        time, in sample order)."""
+        import pyarrow.parquet as pq
+
         columns = list(dict.fromkeys(columns))
-        for batch in self.dataset().to_batches(
-            columns=columns, batch_size=BATCH_ROWS, batch_readahead=1, fragment_readahead=1
-        ):
-            yield {c: batch.column(c).to_numpy(zero_copy_only=False) for c in columns}
+        for path in self.files:
+            with pq.ParquetFile(path) as f:
+                for batch in f.iter_batches(batch_size=BATCH_ROWS, columns=columns):
+                    yield {c: batch.column(c).to_numpy(zero_copy_only=False) for c in columns}
 
     def _row_bytes(self) -> int:
         import pyarrow as pa
@@ -787,6 +791,9 @@ class DigitalDatasetSweep(_Dataset):
 
 # --- the sweep ------------------------------------------------------------------------------
 
+#: The result class of a sweep streamed to a dataset.
+R = TypeVar("R", DatasetSweep, DigitalDatasetSweep)
+
 
 def check_mode(resume: Any, sensitivity: bool = False) -> None:
     """Refuse what a sweep streamed to a dataset cannot do, before any work.
@@ -812,27 +819,32 @@ def check_mode(resume: Any, sensitivity: bool = False) -> None:
 
 
 def run_sweep(
-    engine: str,
+    kind: type[R],
     task: Callable[[Any, Any, int, int], dict[str, Any]],
     sampler: Any,
     options: Any,
     path: str | os.PathLike[str],
     chunk_size: int,
-    *,
     client: Any = None,
     progress: str | None = None,
     memory_budget: MemoryBudget = None,
-) -> DatasetSweep | DigitalDatasetSweep:
+    *,
+    resume: Any = None,
+    sensitivity: bool = False,
+) -> R:
     """Run the sweep of ``task`` (an engine's chunk function) into the dataset folder
     ``path`` (:func:`open_store`: created, or continued when it holds the same sweep): each
     chunk not yet in the manifest runs here or on the Dask ``client``, where it runs its
-    chunk file is written, and the manifest records it. Returns the dataset's result, also
-    after a Ctrl-C (then ``interrupted``).
+    chunk file is written, and the manifest records it. Returns the dataset's result, a
+    ``kind`` (:class:`DatasetSweep` or :class:`DigitalDatasetSweep`, the engine's), also
+    after a Ctrl-C (then ``interrupted``); ``progress`` labels the progress bar (``None``:
+    none); ``resume`` and ``sensitivity`` are refused (:func:`check_mode`).
 
     Raises
     ------
     InvalidInputError
-        The folder is refused (see :func:`open_store`), before any work.
+        ``resume`` or ``sensitivity`` given, or the folder refused (see :func:`open_store`),
+        before any work.
     OSError
         A chunk file or the manifest cannot be written (a full disk): the message says how
         many samples are durable and that the chunks in flight were lost; running the same
@@ -842,8 +854,9 @@ def run_sweep(
 
     from . import driver
 
+    check_mode(resume, sensitivity)
+    engine = "exact" if kind is DatasetSweep else "digital"
     store = open_store(path, engine, sampler, options, chunk_size)
-    kind = DatasetSweep if engine == "exact" else DigitalDatasetSweep
     write = functools.partial(write_chunk, task, str(store.root))
     try:
         driver.run(

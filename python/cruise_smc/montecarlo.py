@@ -41,14 +41,13 @@ from .batch import (
     output_bytes,
     run_batch,
 )
+from .dataset import DatasetSweep, dataset_bytes, run_sweep
 from .memory import MemoryBudget
 from .trajectory import DEFAULT_MAX_EVENTS
 
 if TYPE_CHECKING:
     import pandas as pd
     from matplotlib.axes import Axes
-
-    from .dataset import DatasetSweep
 
 FloatArray = npt.NDArray[np.float64]
 #: Pseudo-random samples per block of the random stream.
@@ -908,13 +907,8 @@ def monte_carlo(
     worst = n * (8 * k + output_bytes() + 1) + chunk * (16 * k + output_bytes())
     worst += n * 8 * k if method == "lhs" else 0
     worst += (n + chunk) * GRADIENT_BYTES if sensitivity else 0
-    if dataset is not None:
-        from .dataset import check_mode, dataset_bytes
-
-        check_mode(resume, sensitivity)
-        # One chunk at a time (and the Latin hypercube design), never arrays of length n.
-        worst = n * dataset_bytes(n, k, chunk, output_bytes())
-        worst += n * 8 * k if method == "lhs" else 0
+    if dataset is not None:  # one chunk at a time, never arrays of length n
+        worst = dataset_bytes(n, k, chunk, output_bytes(), method)
     memory.check("n", f"a sweep of {n} samples", n, -(-worst // n), memory_budget)
     if resume is not None:
         driver.check_resume(resume, SweepResult, sampler, options)
@@ -925,22 +919,9 @@ def monte_carlo(
 
         check_address(client) if isinstance(client, str) else connect(client)
     if dataset is not None:
-        from .dataset import DatasetSweep, run_sweep
-
-        progress_label = "monte carlo" if progress else None
-        result = run_sweep(
-            "exact",
-            run_chunk,
-            sampler,
-            options,
-            dataset,
-            chunk_size,
-            client=client,
-            progress=progress_label,
-            memory_budget=memory_budget,
-        )
-        assert isinstance(result, DatasetSweep)
-        return result
+        label = "monte carlo" if progress else None
+        args = (run_chunk, sampler, options, dataset, chunk_size, client, label, memory_budget)
+        return run_sweep(DatasetSweep, *args, resume=resume, sensitivity=sensitivity)
     rows = _Rows(sampler, resume, sensitivity)
     driver.run(
         run_chunk,

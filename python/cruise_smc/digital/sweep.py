@@ -18,6 +18,7 @@ from .._validate import count, optional_real, real, real_array
 from .._validate import threads as _threads
 from ..axis import Axis
 from ..batch import RunStatus
+from ..dataset import DigitalDatasetSweep, dataset_bytes, run_sweep
 from ..errors import InvalidRowsWarning
 from ..memory import MemoryBudget
 from ..montecarlo import DEFAULT_CHUNK, Choice, Sampler, mass_at
@@ -35,8 +36,6 @@ from .parameters import Settings, _check_window, _config
 
 if TYPE_CHECKING:
     import pandas as pd
-
-    from ..dataset import DigitalDatasetSweep
 
 
 # --- sweeps -------------------------------------------------------------------------------
@@ -539,16 +538,12 @@ def monte_carlo(
         Show a progress bar over runs (``tqdm.auto``: a terminal or a notebook), as
         :func:`cruise_smc.montecarlo.monte_carlo` does.
     dataset : str or path, optional
-        Stream the rows to this folder instead of holding them, as
-        :func:`cruise_smc.montecarlo.monte_carlo` does (one Parquet file per chunk and a
-        manifest; the same arguments again continue an interrupted sweep). Not with
-        ``resume``.
+        Stream the rows to this folder, as :func:`cruise_smc.montecarlo.monte_carlo` does: the
+        result is then a :class:`~cruise_smc.dataset.DigitalDatasetSweep`. Not with ``resume``.
 
     Returns
     -------
     DigitalSweep or DigitalDatasetSweep
-        With ``dataset``, a :class:`~cruise_smc.dataset.DigitalDatasetSweep` that answers
-        from the files.
         Ctrl-C stops the sweep (between rows, and inside a run within 1024 periods; on Dask
         the outstanding futures are cancelled) and returns exactly what ran: ``completed``
         marks it, ``interrupted`` is True and the other rows have status :data:`NOT_RUN`.
@@ -579,13 +574,8 @@ def monte_carlo(
     # seeds, metrics, status and the copies it returns; the Latin hypercube design.
     worst = n * (8 * k + metric_bytes + 2) + chunk * (8 * 3 * k + 8 + 2 * metric_bytes + 1)
     worst += n * 8 * k if method == "lhs" else 0
-    if dataset is not None:
-        from ..dataset import check_mode, dataset_bytes
-
-        check_mode(resume)
-        # One chunk at a time (and the Latin hypercube design), never arrays of length n.
-        worst = n * dataset_bytes(n, k, chunk, metric_bytes + 1)
-        worst += n * 8 * k if method == "lhs" else 0
+    if dataset is not None:  # one chunk at a time, never arrays of length n
+        worst = dataset_bytes(n, k, chunk, metric_bytes + 1, method)
     memory.check("n", f"a digital sweep of {n} samples", n, -(-worst // n), memory_budget)
     if resume is not None:
         driver.check_resume(resume, DigitalSweep, sampler, options, "options")
@@ -593,21 +583,9 @@ def monte_carlo(
     if type(progress) is not bool:
         raise TypeError(f"progress must be a bool, got {type(progress).__name__}")
     if dataset is not None:
-        from ..dataset import DigitalDatasetSweep, run_sweep
-
-        result = run_sweep(
-            "digital",
-            run_chunk,
-            sampler,
-            options,
-            dataset,
-            chunk_size,
-            client=client,
-            progress="digital sweep" if progress else None,
-            memory_budget=memory_budget,
-        )
-        assert isinstance(result, DigitalDatasetSweep)
-        return result
+        label = "digital sweep" if progress else None
+        args = (run_chunk, sampler, options, dataset, chunk_size, client, label, memory_budget)
+        return run_sweep(DigitalDatasetSweep, *args, resume=resume)
     rows = _Rows(sampler, resume)
     driver.run(
         run_chunk,
