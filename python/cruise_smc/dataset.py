@@ -17,8 +17,9 @@ A dataset is a folder:
   is not part of the dataset (a resumed sweep writes it again, identically). The leading
   ``_`` keeps Parquet readers from taking it for data.
 
-The folder reads as one table with ``pyarrow.dataset.dataset(DIR)``,
-``dask.dataframe.read_parquet(DIR)`` or ``polars.scan_parquet(DIR + "/*.parquet")``. The
+The folder reads as one table with ``pyarrow.dataset.dataset(DIR)`` or
+``dask.dataframe.read_parquet(DIR)`` (both tested), or any other Parquet reader (e.g.
+``polars.scan_parquet(DIR + "/*.parquet")``). The
 result, :class:`DatasetSweep` (exact engine) or :class:`DigitalDatasetSweep`, answers
 from the files of the manifest by scanning them in batches: memory bounded by a batch, never
 an array of length ``n``. Atomicity is claimed for POSIX paths.

@@ -892,7 +892,10 @@ def monte_carlo(
     ------
     TypeError, ValueError
         Bad spec, sizes or stopping rules, a sweep above the memory budget (naming ``n``),
-        a ``resume`` of another sweep (checked before anything runs).
+        a ``resume`` of another sweep, a ``dataset`` folder refused
+        (:func:`cruise_smc.dataset.open_store`; all checked before anything runs).
+    OSError
+        A ``dataset`` that cannot be written (a full disk): the message says what is durable.
     """
     sampler = Sampler(dict(spec), seed=seed, n=n, method=method)
     if type(sensitivity) is not bool:

@@ -555,8 +555,8 @@ def monte_carlo(
         ``counts_per_rev``, ``delay`` or ``observer`` (or a value of their ``Choice``) that is
         not an integer, 0/1 or a code; bad shared options or constant entries, named as by
         :func:`simulate` (an unstable gain names the poles); a sweep above the memory budget;
-        a ``resume`` of another sweep. Invalid drawn rows are flagged in ``status``, never
-        raised.
+        a ``resume`` of another sweep, a ``dataset`` folder refused (as by
+        :func:`cruise_smc.montecarlo.monte_carlo`). Invalid drawn rows are flagged, not raised.
     TypeError
         A spec value that is neither a number nor a distribution, a distribution other than a
         ``Choice`` for ``delay`` or ``observer``, ``threads`` not an integer.
