@@ -3,8 +3,9 @@ finish (``monte_carlo(..., dataset=PATH)`` of the exact and the digital engines)
 
 A dataset is a folder:
 
-- ``part-START.parquet``, one per chunk (``START``: the chunk's first sample index, 12
-  digits, so the files sort in sample order): the chunk's completed rows, with the columns,
+- ``part-START.parquet``, one per finished chunk (``START``: the chunk's first sample index,
+  12 digits, so the files sort in sample order; a chunk cut short by a Ctrl-C is not
+  written): the chunk's rows, with the columns,
   labels and dtypes of a partial outcome file of :func:`cruise_smc.sweepconfig.write_outcomes`
   (``sample_index`` first, then the uncertain inputs and the outcomes, ``basin_label`` and
   ``status_label`` categorical next to their codes). The process that ran the chunk writes
@@ -132,11 +133,13 @@ def write_chunk(
     start: int,
     stop: int,
 ) -> dict[str, Any]:
-    """Run the chunk ``task(sampler, options, start, stop)`` and write its completed rows to
+    """Run the chunk ``task(sampler, options, start, stop)`` and write its rows to
     ``root/part-START.parquet`` atomically; return only its record (``file``, ``start``,
-    ``stop``, ``rows_completed``, ``bytes``, ``sha256``; ``file`` is ``None`` when no row
-    ran). A module-level function, so that ``functools.partial(write_chunk, task, root)`` is
-    a chunk function that runs on a Dask worker and sends back a few bytes."""
+    ``stop``, ``rows_completed``, ``bytes``, ``sha256``). A chunk cut short by a Ctrl-C is
+    not written (``file`` is ``None``): a dataset holds whole chunks only, and a chunk file,
+    once recorded, is never written again. A module-level function, so that
+    ``functools.partial(write_chunk, task, root)`` is a chunk function that runs on a Dask
+    worker and sends back a few bytes."""
     import pyarrow.parquet as pq
 
     part = task(sampler, options, start, stop)
@@ -149,7 +152,7 @@ def write_chunk(
         "bytes": 0,
         "sha256": None,
     }
-    if table.num_rows == 0:
+    if table.num_rows < stop - start:
         return record
     path = Path(root) / chunk_file(start)
     atomic_write(path, lambda tmp: pq.write_table(table, tmp))

@@ -218,6 +218,28 @@ def test_a_ctrl_c_keeps_the_finished_chunks_and_the_same_call_continues(
     assert files_of(again) == files_of(dataset_sweep)  # the same bytes, file by file
 
 
+def test_a_chunk_cut_short_by_ctrl_c_is_not_written_and_runs_again(
+    dataset_sweep: cds.DatasetSweep, monkeypatch: pytest.MonkeyPatch, tmp_path: Path
+) -> None:
+    real = mc.run_chunk
+
+    def cut(sampler: Any, options: Any, start: int, stop: int) -> dict[str, Any]:
+        part = dict(real(sampler, options, start, stop))
+        if start == CHUNK:  # as after a Ctrl-C inside the batch: the last rows did not run
+            part["status"] = np.array(part["status"])
+            part["status"][100:] = mc.RunStatus.NOT_RUN
+        return part
+
+    monkeypatch.setattr(mc, "run_chunk", cut)
+    root = tmp_path / "d"
+    stopped = monte_carlo(SPEC, N, chunk_size=CHUNK, dataset=root, **KW)
+    assert stopped.interrupted and stopped.n_completed == CHUNK  # whole chunks only
+    assert sorted(p.name for p in root.iterdir()) == [cds.MANIFEST, cds.chunk_file(0)]
+    monkeypatch.setattr(mc, "run_chunk", real)
+    again = monte_carlo(SPEC, N, chunk_size=CHUNK, dataset=root, **KW)
+    assert files_of(again) == files_of(dataset_sweep)
+
+
 def test_a_full_disk_keeps_the_finished_chunks_and_says_what_was_lost(
     dataset_sweep: cds.DatasetSweep, monkeypatch: pytest.MonkeyPatch, tmp_path: Path
 ) -> None:

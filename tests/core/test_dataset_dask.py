@@ -32,10 +32,11 @@ SLOW = {"t_end": 200.0, "settle_tol": None, "max_events": 2000, "threads": 1, "c
 
 @pytest.fixture(scope="module")
 def client() -> Iterator[Any]:
-    """Two single-threaded worker processes, no dashboard."""
+    """Two single-threaded worker processes; the scheduler's HTTP server on a free port (another
+    cluster on this machine may hold the default one)."""
     with (
         distributed.LocalCluster(
-            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0"
         ) as cluster,
         distributed.Client(cluster) as cl,
     ):
