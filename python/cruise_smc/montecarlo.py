@@ -12,11 +12,12 @@ from __future__ import annotations
 
 import functools
 import math
+import os
 import time
 import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol, overload
 
 import numpy as np
 import numpy.typing as npt
@@ -41,6 +42,8 @@ from .batch import (
     output_bytes,
     run_batch,
 )
+from .dataset import DatasetSweep, dataset_bytes, run_sweep
+from .errors import InvalidInputError
 from .memory import MemoryBudget
 from .trajectory import DEFAULT_MAX_EVENTS
 
@@ -828,6 +831,7 @@ def _sweep_arrays(
     return inputs, outs, completed
 
 
+@overload
 def monte_carlo(
     spec: Mapping[str, Any],
     n: int,
@@ -846,7 +850,53 @@ def monte_carlo(
     memory_budget: MemoryBudget = None,
     sensitivity: bool = False,
     until: Mapping[str, float] | None = None,
-) -> SweepResult:
+    dataset: None = None,
+) -> SweepResult: ...
+
+
+@overload
+def monte_carlo(
+    spec: Mapping[str, Any],
+    n: int,
+    *,
+    seed: int,
+    method: str = "random",
+    t_end: float | None = None,
+    settle_tol: float | None = None,
+    stop_at_arrival: bool = False,
+    max_events: int = DEFAULT_MAX_EVENTS,
+    chunk_size: int = DEFAULT_CHUNK,
+    threads: int | None = None,
+    progress: bool = True,
+    client: Any = None,
+    resume: SweepResult | None = None,
+    memory_budget: MemoryBudget = None,
+    sensitivity: bool = False,
+    until: Mapping[str, float] | None = None,
+    dataset: str | os.PathLike[str],
+) -> DatasetSweep: ...
+
+
+def monte_carlo(
+    spec: Mapping[str, Any],
+    n: int,
+    *,
+    seed: int,
+    method: str = "random",
+    t_end: float | None = None,
+    settle_tol: float | None = None,
+    stop_at_arrival: bool = False,
+    max_events: int = DEFAULT_MAX_EVENTS,
+    chunk_size: int = DEFAULT_CHUNK,
+    threads: int | None = None,
+    progress: bool = True,
+    client: Any = None,
+    resume: SweepResult | None = None,
+    memory_budget: MemoryBudget = None,
+    sensitivity: bool = False,
+    until: Mapping[str, float] | None = None,
+    dataset: str | os.PathLike[str] | None = None,
+) -> SweepResult | DatasetSweep:
     """Run a Monte Carlo sweep of ``n`` samples drawn from ``spec``.
 
     Parameters
@@ -894,10 +944,19 @@ def monte_carlo(
         holds exactly the chunks before that look; the rule and its coverage are those of
         :mod:`cruise_smc.precision` (``stopped_by`` and ``half_widths`` of the result say
         what happened).
+    dataset : str or path, optional
+        Stream the rows to this folder instead of holding them: one Parquet file per chunk,
+        written (atomically) where the chunk ran, and a manifest (:mod:`cruise_smc.dataset`);
+        the sweep then holds one chunk at a time, whatever ``n``. Calling again with the same
+        arguments continues an interrupted sweep from its durable chunks (bit-identical to an
+        uninterrupted one); a folder of another sweep is refused, the difference named. Not
+        with ``resume``, ``sensitivity`` or ``until``.
 
     Returns
     -------
-    SweepResult
+    SweepResult or DatasetSweep
+        With ``dataset``, a :class:`~cruise_smc.dataset.DatasetSweep` that answers from the
+        files.
         Ctrl-C stops the sweep (locally as :func:`cruise_smc.run_batch` stops; on Dask the
         outstanding futures are cancelled) and returns exactly what ran: ``completed`` marks it,
         ``outcomes.interrupted`` is True and the other samples have status ``NOT_RUN``.
@@ -906,7 +965,10 @@ def monte_carlo(
     ------
     TypeError, ValueError
         Bad spec, sizes or stopping rules, a sweep above the memory budget (naming ``n``),
-        a ``resume`` of another sweep (checked before anything runs).
+        a ``resume`` of another sweep, a ``dataset`` folder refused
+        (:func:`cruise_smc.dataset.open_store`; all checked before anything runs).
+    OSError
+        A ``dataset`` that cannot be written (a full disk): the message says what is durable.
     """
     sampler = Sampler(dict(spec), seed=seed, n=n, method=method)
     if type(sensitivity) is not bool:
@@ -921,6 +983,8 @@ def monte_carlo(
     worst = n * (8 * k + output_bytes() + 1) + chunk * (16 * k + output_bytes())
     worst += n * 8 * k if method == "lhs" else 0
     worst += (n + chunk) * GRADIENT_BYTES if sensitivity else 0
+    if dataset is not None:  # one chunk at a time, never arrays of length n
+        worst = dataset_bytes(n, k, chunk, output_bytes(), method)
     memory.check("n", f"a sweep of {n} samples", n, -(-worst // n), memory_budget)
     targets = precision.parse_targets(until)
     if resume is not None:
@@ -931,6 +995,16 @@ def monte_carlo(
         from .distributed import check_address, connect
 
         check_address(client) if isinstance(client, str) else connect(client)
+    if dataset is not None:
+        if targets:
+            raise InvalidInputError(
+                "until",
+                "precision targets are not available with dataset=: use the rows in memory "
+                "or rows=False",
+            )
+        label = "monte carlo" if progress else None
+        args = (run_chunk, sampler, options, dataset, chunk_size, client, label, memory_budget)
+        return run_sweep(DatasetSweep, *args, resume=resume, sensitivity=sensitivity)
     started = time.perf_counter()
     rows = _Rows(sampler, resume, sensitivity)
     chunks = driver.plan(n, chunk_size)

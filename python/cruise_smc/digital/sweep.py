@@ -5,11 +5,12 @@ from __future__ import annotations
 
 import math
 import numbers
+import os
 import time
 import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, replace
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, overload
 
 import numpy as np
 import numpy.typing as npt
@@ -19,6 +20,7 @@ from .._validate import count, optional_real, real, real_array
 from .._validate import threads as _threads
 from ..axis import Axis
 from ..batch import RunStatus
+from ..dataset import DigitalDatasetSweep, dataset_bytes, run_sweep
 from ..errors import InvalidParameterError, InvalidRowsWarning
 from ..memory import MemoryBudget
 from ..montecarlo import DEFAULT_CHUNK, Choice, Sampler, mass_at
@@ -431,6 +433,7 @@ class _Rows:
         self.completed[start:stop] = False
 
 
+@overload
 def monte_carlo(
     spec: Mapping[str, Any],
     n: int,
@@ -451,7 +454,57 @@ def monte_carlo(
     resume: DigitalSweep | None = None,
     memory_budget: MemoryBudget = None,
     progress: bool = False,
-) -> DigitalSweep:
+    dataset: None = None,
+) -> DigitalSweep: ...
+
+
+@overload
+def monte_carlo(
+    spec: Mapping[str, Any],
+    n: int,
+    *,
+    seed: int,
+    t_end: float,
+    method: str = "random",
+    gain: Any = DEFAULT_GAIN,
+    u_max: float | None = None,
+    max_samples: int = DEFAULT_MAX_SAMPLES,
+    load_fraction: float = 0.5,
+    measure: str = "motor",
+    window: float = 0.5,
+    band: float = 0.1,
+    chunk_size: int = DEFAULT_CHUNK,
+    threads: int | None = None,
+    client: Any = None,
+    resume: DigitalSweep | None = None,
+    memory_budget: MemoryBudget = None,
+    progress: bool = False,
+    dataset: str | os.PathLike[str],
+) -> DigitalDatasetSweep: ...
+
+
+def monte_carlo(
+    spec: Mapping[str, Any],
+    n: int,
+    *,
+    seed: int,
+    t_end: float,
+    method: str = "random",
+    gain: Any = DEFAULT_GAIN,
+    u_max: float | None = None,
+    max_samples: int = DEFAULT_MAX_SAMPLES,
+    load_fraction: float = 0.5,
+    measure: str = "motor",
+    window: float = 0.5,
+    band: float = 0.1,
+    chunk_size: int = DEFAULT_CHUNK,
+    threads: int | None = None,
+    client: Any = None,
+    resume: DigitalSweep | None = None,
+    memory_budget: MemoryBudget = None,
+    progress: bool = False,
+    dataset: str | os.PathLike[str] | None = None,
+) -> DigitalSweep | DigitalDatasetSweep:
     """A Monte Carlo sweep of the digital loop with parameters and defects as uncertain
     inputs, through the same :class:`~cruise_smc.montecarlo.Sampler` (seeded blocks, Sobol,
     LHS), chunking and Dask scale-out (``client=``) as :func:`cruise_smc.montecarlo.monte_carlo`.
@@ -514,10 +567,13 @@ def monte_carlo(
     progress : bool
         Show a progress bar over runs (``tqdm.auto``: a terminal or a notebook), as
         :func:`cruise_smc.montecarlo.monte_carlo` does.
+    dataset : str or path, optional
+        Stream the rows to this folder, as :func:`cruise_smc.montecarlo.monte_carlo` does: the
+        result is then a :class:`~cruise_smc.dataset.DigitalDatasetSweep`. Not with ``resume``.
 
     Returns
     -------
-    DigitalSweep
+    DigitalSweep or DigitalDatasetSweep
         Ctrl-C stops the sweep (between rows, and inside a run within 1024 periods; on Dask
         the outstanding futures are cancelled) and returns exactly what ran: ``completed``
         marks it, ``interrupted`` is True and the other rows have status :data:`NOT_RUN`.
@@ -529,8 +585,8 @@ def monte_carlo(
         ``counts_per_rev``, ``delay`` or ``observer`` (or a value of their ``Choice``) that is
         not an integer, 0/1 or a code; bad shared options or constant entries, named as by
         :func:`simulate` (an unstable gain names the poles); a sweep above the memory budget;
-        a ``resume`` of another sweep. Invalid drawn rows are flagged in ``status``, never
-        raised.
+        a ``resume`` of another sweep, a ``dataset`` folder refused (as by
+        :func:`cruise_smc.montecarlo.monte_carlo`). Invalid drawn rows are flagged, not raised.
     TypeError
         A spec value that is neither a number nor a distribution, a distribution other than a
         ``Choice`` for ``delay`` or ``observer``, ``threads`` not an integer.
@@ -548,12 +604,18 @@ def monte_carlo(
     # seeds, metrics, status and the copies it returns; the Latin hypercube design.
     worst = n * (8 * k + metric_bytes + 2) + chunk * (8 * 3 * k + 8 + 2 * metric_bytes + 1)
     worst += n * 8 * k if method == "lhs" else 0
+    if dataset is not None:  # one chunk at a time, never arrays of length n
+        worst = dataset_bytes(n, k, chunk, metric_bytes + 1, method)
     memory.check("n", f"a digital sweep of {n} samples", n, -(-worst // n), memory_budget)
     if resume is not None:
         driver.check_resume(resume, DigitalSweep, sampler, options, "options")
     _check_shared(sampler, options)
     if type(progress) is not bool:
         raise TypeError(f"progress must be a bool, got {type(progress).__name__}")
+    if dataset is not None:
+        label = "digital sweep" if progress else None
+        args = (run_chunk, sampler, options, dataset, chunk_size, client, label, memory_budget)
+        return run_sweep(DigitalDatasetSweep, *args, resume=resume)
     started = time.perf_counter()
     rows = _Rows(sampler, resume)
     driver.run(
