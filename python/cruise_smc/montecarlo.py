@@ -336,7 +336,7 @@ class Sampler:
             if self.method == "sobol":
                 sob = qmc.Sobol(d=k, scramble=True, rng=np.random.default_rng(self.seed))
                 if start:
-                    sob.fast_forward(start)
+                    _sobol_seek(sob, start)
                 return np.asarray(sob.random(stop - start), dtype=np.float64)
             return _lhs_design(self.seed, self.n, k)[start:stop]
 
@@ -352,6 +352,20 @@ class Sampler:
             else:
                 out[name] = np.array([float(v)])
         return out
+
+
+def _sobol_seek(sob: Any, start: int) -> None:
+    """Set a fresh scrambled Sobol engine to draw point ``start`` next, in O(bits) (the same
+    state as ``sob.fast_forward(start)``, which steps through every point before it): its
+    last point, ``start - 1``, is the shift XOR the scrambled direction numbers of the bits
+    set in the Gray code ``g = (start - 1) ^ ((start - 1) >> 1)``."""
+    g = (start - 1) ^ ((start - 1) >> 1)
+    quasi = sob._shift.copy()
+    for j in range(g.bit_length()):
+        if (g >> j) & 1:
+            quasi ^= sob._sv[:, j]
+    sob._quasi[:] = quasi
+    sob.num_generated = start
 
 
 @functools.lru_cache(maxsize=4)
@@ -784,7 +798,12 @@ def monte_carlo(
     resume: SweepResult | None = None,
     memory_budget: MemoryBudget = None,
     sensitivity: bool = False,
-) -> SweepResult:
+    rows: bool = True,
+    within: Mapping[str, Any] | None = None,
+    maps: Any = None,
+    journal: Any = None,
+    relative_accuracy: float = 0.01,
+) -> Any:
     """Run a Monte Carlo sweep of ``n`` samples drawn from ``spec``.
 
     Parameters
@@ -824,10 +843,26 @@ def monte_carlo(
         ``(x1, x2, b, alpha, beta, d, target)``: ``outcomes.gradients``, shape (n, 4, 7), and
         why entries are NaN, ``outcomes.gradient_flags``, shape (n, 4), as in
         :func:`cruise_smc.run_batch` (NaN and 0 for samples not run).
+    rows : bool, default True
+        ``False``: keep no rows, only statistics merged chunk by chunk
+        (:mod:`cruise_smc.sweepstats`), and return a :class:`~cruise_smc.sweepstats.SweepStats`;
+        memory does not grow with ``n`` (except for ``lhs``, which holds its design).
+    within : mapping, optional
+        With ``rows=False``: the thresholds counted exactly, ``{"settle": [5.0], ...}``
+        (for ``fraction(metric, within)``).
+    maps : sequence, optional
+        With ``rows=False``: the robustness maps binned, ``[(x, y, metric, within, bins)]``
+        (``y``, ``within`` may be None; inputs with bounded distributions).
+    journal : str or Path, optional
+        With ``rows=False``: a folder where every finished chunk is recorded durably; a sweep
+        run again with the same journal continues from it (see :mod:`cruise_smc.sweepstats`).
+    relative_accuracy : float, default 0.01
+        With ``rows=False``: the relative accuracy of the quantile sketch.
 
     Returns
     -------
     SweepResult
+        (:class:`~cruise_smc.sweepstats.SweepStats` with ``rows=False``.)
         Ctrl-C stops the sweep (locally as :func:`cruise_smc.run_batch` stops; on Dask the
         outstanding futures are cancelled) and returns exactly what ran: ``completed`` marks it,
         ``outcomes.interrupted`` is True and the other samples have status ``NOT_RUN``.
@@ -846,6 +881,26 @@ def monte_carlo(
         raise ValueError("chunk_size must be >= 1")
     k = len(sampler.uncertain)
     chunk = min(chunk_size, n)
+    if rows is not True:
+        return _stats_only(
+            sampler,
+            options,
+            chunk,
+            k,
+            rows,
+            within,
+            maps,
+            journal,
+            relative_accuracy,
+            resume,
+            memory_budget,
+            client,
+            progress,
+            chunk_size,
+        )
+    for name, value in (("within", within), ("maps", maps), ("journal", journal)):
+        if value is not None:
+            raise ValueError(f"{name} needs rows=False (a statistics-only sweep)")
     # Whole-sweep arrays (inputs, outcomes, completed), one chunk's uniforms, draws and
     # outcomes, and the Latin hypercube design.
     worst = n * (8 * k + output_bytes() + 1) + chunk * (16 * k + output_bytes())
@@ -860,20 +915,64 @@ def monte_carlo(
         from .distributed import check_address, connect
 
         check_address(client) if isinstance(client, str) else connect(client)
-    rows = _Rows(sampler, resume, sensitivity)
+    store = _Rows(sampler, resume, sensitivity)
     driver.run(
         run_chunk,
         sampler,
         options,
-        rows,
+        store,
         driver.plan(n, chunk_size),
         client=client,
         progress="monte carlo" if progress else None,
     )
-    inputs, outs, completed = rows.inputs, rows.outs, rows.completed
+    inputs, outs, completed = store.inputs, store.outs, store.completed
     mark_not_run(outs, completed)
     for arr in inputs.values():
         arr[~completed] = np.nan
     interrupted = not bool(completed.all())
     outcomes = BatchResult(**outs, interrupted=interrupted)
     return SweepResult(sampler, options, {k[3:]: v for k, v in inputs.items()}, outcomes, completed)
+
+
+def _stats_only(
+    sampler: Sampler,
+    options: SweepOptions,
+    chunk: int,
+    k: int,
+    rows: Any,
+    within: Any,
+    maps: Any,
+    journal: Any,
+    accuracy: float,
+    resume: Any,
+    memory_budget: MemoryBudget,
+    client: Any,
+    progress: bool,
+    chunk_size: int,
+) -> Any:
+    """:func:`monte_carlo` with ``rows=False``: checks, then :func:`cruise_smc.sweepstats.run`."""
+    from . import sweepstats
+
+    if rows is not False:
+        raise TypeError(f"rows must be a bool, got {type(rows).__name__}")
+    if resume is not None:
+        raise ValueError("resume needs rows=True; a statistics-only sweep resumes from journal=")
+    if options.sensitivity:
+        raise ValueError("sensitivity needs rows=True (a statistics-only sweep keeps no gradients)")
+    spec = sweepstats.stats_spec("exact", sampler, within, maps, accuracy)
+    sweepstats.check_memory(sampler, chunk, 16 * k + output_bytes(), memory_budget)
+    run_chunk(Sampler(dict(sampler.spec), seed=sampler.seed, n=1, method="random"), options, 0, 1)
+    if client is not None:
+        from .distributed import check_address, connect
+
+        check_address(client) if isinstance(client, str) else connect(client)
+    return sweepstats.run(
+        run_chunk,
+        spec,
+        sampler,
+        options,
+        chunk_size,
+        journal=journal,
+        client=client,
+        progress="monte carlo" if progress else None,
+    )

@@ -421,7 +421,12 @@ def monte_carlo(
     resume: DigitalSweep | None = None,
     memory_budget: MemoryBudget = None,
     progress: bool = False,
-) -> DigitalSweep:
+    rows: bool = True,
+    within: Mapping[str, Any] | None = None,
+    maps: Any = None,
+    journal: Any = None,
+    relative_accuracy: float = 0.01,
+) -> Any:
     """A Monte Carlo sweep of the digital loop with parameters and defects as uncertain
     inputs, through the same :class:`~cruise_smc.montecarlo.Sampler` (seeded blocks, Sobol,
     LHS), chunking and Dask scale-out (``client=``) as :func:`cruise_smc.montecarlo.monte_carlo`.
@@ -484,10 +489,14 @@ def monte_carlo(
     progress : bool
         Show a progress bar over runs (``tqdm.auto``: a terminal or a notebook), as
         :func:`cruise_smc.montecarlo.monte_carlo` does.
+    rows, within, maps, journal, relative_accuracy
+        ``rows=False``: a statistics-only sweep, as :func:`cruise_smc.montecarlo.monte_carlo`
+        (the outcomes are the metrics of :data:`METRIC_NAMES`; :mod:`cruise_smc.sweepstats`).
 
     Returns
     -------
     DigitalSweep
+        (:class:`~cruise_smc.sweepstats.SweepStats` with ``rows=False``.)
         Ctrl-C stops the sweep (between rows, and inside a run within 1024 periods; on Dask
         the outstanding futures are cancelled) and returns exactly what ran: ``completed``
         marks it, ``interrupted`` is True and the other rows have status :data:`NOT_RUN`.
@@ -514,6 +523,26 @@ def monte_carlo(
     k = len(sampler.uncertain)
     chunk = min(chunk_size, n)
     metric_bytes = 8 * len(METRIC_NAMES)
+    if rows is not True:
+        return _stats_only(
+            sampler,
+            options,
+            chunk,
+            8 * 3 * k + 8 + 2 * metric_bytes + 1,
+            rows,
+            within,
+            maps,
+            journal,
+            relative_accuracy,
+            resume,
+            memory_budget,
+            client,
+            progress,
+            chunk_size,
+        )
+    for name, value in (("within", within), ("maps", maps), ("journal", journal)):
+        if value is not None:
+            raise ValueError(f"{name} needs rows=False (a statistics-only sweep)")
     # Whole-sweep arrays (inputs, metrics, status, completed); one chunk's uniforms, draws,
     # seeds, metrics, status and the copies it returns; the Latin hypercube design.
     worst = n * (8 * k + metric_bytes + 2) + chunk * (8 * 3 * k + 8 + 2 * metric_bytes + 1)
@@ -524,22 +553,62 @@ def monte_carlo(
     _check_shared(sampler, options)
     if type(progress) is not bool:
         raise TypeError(f"progress must be a bool, got {type(progress).__name__}")
-    rows = _Rows(sampler, resume)
+    store = _Rows(sampler, resume)
     driver.run(
         run_chunk,
         sampler,
         options,
-        rows,
+        store,
         driver.plan(n, chunk_size),
         client=client,
         progress="digital sweep" if progress else None,
     )
-    inputs, metrics, status, completed = rows.inputs, rows.metrics, rows.status, rows.completed
+    inputs, metrics, status, completed = store.inputs, store.metrics, store.status, store.completed
     not_run = ~completed
     status[not_run] = NOT_RUN
     for arr in (*inputs.values(), *metrics.values()):
         arr[not_run] = np.nan
     return DigitalSweep(sampler, options, inputs, metrics, status, completed)
+
+
+def _stats_only(
+    sampler: Sampler,
+    options: DigitalSweepOptions,
+    chunk: int,
+    chunk_bytes: int,
+    rows: Any,
+    within: Any,
+    maps: Any,
+    journal: Any,
+    accuracy: float,
+    resume: Any,
+    memory_budget: MemoryBudget,
+    client: Any,
+    progress: Any,
+    chunk_size: int,
+) -> Any:
+    """:func:`monte_carlo` with ``rows=False``: checks, then :func:`cruise_smc.sweepstats.run`."""
+    from .. import sweepstats
+
+    if rows is not False:
+        raise TypeError(f"rows must be a bool, got {type(rows).__name__}")
+    if resume is not None:
+        raise ValueError("resume needs rows=True; a statistics-only sweep resumes from journal=")
+    spec = sweepstats.stats_spec("digital", sampler, within, maps, accuracy)
+    sweepstats.check_memory(sampler, chunk, chunk_bytes, memory_budget)
+    _check_shared(sampler, options)
+    if type(progress) is not bool:
+        raise TypeError(f"progress must be a bool, got {type(progress).__name__}")
+    return sweepstats.run(
+        run_chunk,
+        spec,
+        sampler,
+        options,
+        chunk_size,
+        journal=journal,
+        client=client,
+        progress="digital sweep" if progress else None,
+    )
 
 
 def _sweep_options(
