@@ -223,21 +223,21 @@ def _sketch(v: FloatArray, log_gamma: float) -> dict[str, Any]:
     """The sketch of the finite values ``v``: positive and negative stores as sorted
     ``(keys, counts)`` lists, and the number of zeros."""
 
-    def store(x: FloatArray) -> tuple[list[int], list[int]]:
+    def store(x: FloatArray) -> list[list[int]]:
         if not x.size:
-            return [], []
+            return [[], []]
         idx = np.ceil(np.log(x) / log_gamma).astype(np.int64)
         lo = int(idx.min())
         counts = np.bincount(idx - lo)
         keys = np.flatnonzero(counts)
-        return (keys + lo).tolist(), counts[keys].tolist()
+        return [(keys + lo).tolist(), counts[keys].tolist()]
 
     pos = store(v[v > 0])
     neg = store(-v[v < 0])
     return {"pos": pos, "neg": neg, "zero": int(np.count_nonzero(v == 0))}
 
 
-def _merge_store(a: tuple[list[int], list[int]], b: tuple[list[int], list[int]]) -> Any:
+def _merge_store(a: list[list[int]], b: list[list[int]]) -> list[list[int]]:
     if not a[0]:
         return b
     if not b[0]:
@@ -247,7 +247,7 @@ def _merge_store(a: tuple[list[int], list[int]], b: tuple[list[int], list[int]])
     uk, inv = np.unique(keys, return_inverse=True)
     total = np.zeros(uk.size, np.int64)
     np.add.at(total, inv, counts)
-    return uk.tolist(), total.tolist()
+    return [uk.tolist(), total.tolist()]
 
 
 def reduce_chunk(
@@ -568,7 +568,7 @@ class SweepStats:
         if metric not in names:
             raise InvalidInputError("metric", f"must be one of {list(names)}, got {metric!r}")
         if self.stats is None:
-            return {"count": 0, "sketch": {"pos": ([], []), "neg": ([], []), "zero": 0}}
+            return {"count": 0, "sketch": {"pos": [[], []], "neg": [[], []], "zero": 0}}
         rec: dict[str, Any] = self.stats["outcomes"][metric]
         return rec
 

@@ -54,6 +54,8 @@ def pair() -> tuple[Any, sweepstats.SweepStats]:
 def test_statistics_equal_those_of_the_in_memory_sweep(pair: Any) -> None:
     rows, st = pair
     assert st.stopped_by == "n" and st.n_completed == N and st.chunks_done == st.chunks_total
+    # Plain JSON types: a journal read back compares equal to the statistics in memory.
+    assert json.loads(json.dumps(st.stats)) == st.stats
     assert st.n_valid == int(rows.valid.sum())
     counts = np.bincount(rows.outcomes.status)
     assert st.status_counts() == {k: int(c) for k, c in enumerate(counts) if c}

@@ -55,6 +55,9 @@ def add_parser(sub: argparse._SubParsersAction[Parser]) -> None:
         help="finish the interrupted sweep saved in FILE (NAME.partial.SUFFIX, written on "
         "Ctrl-C): only the chunks not completed run; same config and --n",
     )
+    from .stats import add_arguments
+
+    add_arguments(p)
     p.set_defaults(func=run)
 
 
@@ -75,6 +78,13 @@ def _sweep(ns: argparse.Namespace) -> int:
     from ..sweepconfig import check_output, load_config, partial_path, read_partial
 
     cfg = load_config(ns.config)
+    if ns.stats_only:
+        from .stats import run_stats
+
+        return run_stats(ns, cfg)
+    for option in ("journal", "within", "map"):
+        if getattr(ns, option):
+            raise UsageError(f"--{option} needs --stats-only")
     out = ns.out if ns.out is not None else cfg.output
     if out is None:
         raise UsageError("sweep needs an output file: --out FILE or output = '...' in the config")
