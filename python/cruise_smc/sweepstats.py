@@ -42,6 +42,7 @@ import dataclasses
 import functools
 import json
 import math
+import numbers
 import re
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
@@ -189,7 +190,7 @@ def stats_spec(
     for metric, ts in dict(within or {}).items():
         if metric not in names:
             raise InvalidInputError("within", f"unknown metric {metric!r}; known: {list(names)}")
-        values = [ts] if isinstance(ts, int | float) else list(ts)
+        values = [ts] if isinstance(ts, numbers.Real) else list(ts)
         declared.append((metric, tuple(sorted({real(f"within[{metric!r}]", t) for t in values}))))
     specs: list[MapSpec] = []
     for m in maps or ():

@@ -1,0 +1,71 @@
+"""Peak memory and throughput of a statistics-only exact sweep (``rows=False``) on the example
+notebook's spec (``examples/robustness_sweep.ipynb``).
+
+    python benches/bench_sweepstats.py N [--method random|sobol] [--journal DIR]
+
+prints one JSON line: n, method, seconds, samples per second, peak RSS (MB, ``ru_maxrss`` of
+this process), and the GAMMA_R fraction. Run each size in its own process (peak RSS is per
+process).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import resource
+import time
+
+import cruise_smc as cs
+from cruise_smc.montecarlo import Uniform, monte_carlo, relative
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("n", type=float)
+    p.add_argument("--method", default="random", choices=("random", "sobol"))
+    p.add_argument("--journal", default=None)
+    p.add_argument("--threads", type=int, default=None)
+    a = p.parse_args()
+    axis = cs.Axis.from_physical(inertia=0.0206, damping=0.05, torque=0.1, cruise_speed=1.0)
+    spec = {
+        "x1": Uniform(-3.0, 3.0),
+        "x2": Uniform(-2.0, 2.0),
+        "b": relative(axis.b, 0.3),
+        "alpha": relative(axis.alpha, 0.3),
+        "beta": axis.beta,
+    }
+    n = int(a.n)
+    t0 = time.perf_counter()
+    st = monte_carlo(
+        spec,
+        n,
+        seed=7,
+        method=a.method,
+        settle_tol=1e-2,
+        t_end=10.0,
+        progress=False,
+        rows=False,
+        within={"settle": [5.0]},
+        maps=[("b", "alpha", "settle", 5.0, 12)],
+        journal=a.journal,
+        threads=a.threads,
+    )
+    dt = time.perf_counter() - t0
+    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    print(
+        json.dumps(
+            {
+                "n": n,
+                "method": a.method,
+                "seconds": round(dt, 2),
+                "samples_per_s": round(n / dt),
+                "peak_rss_mb": round(rss, 1),
+                "gamma_r": st.basin_fractions()[cs.Basin.GAMMA_R].estimate,
+                "stopped_by": st.stopped_by,
+            }
+        )
+    )
+
+
+if __name__ == "__main__":
+    main()
