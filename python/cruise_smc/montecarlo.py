@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING, Any, Protocol
 import numpy as np
 import numpy.typing as npt
 
-from . import driver, memory
+from . import driver, memory, sweepstats
 from ._proportion import INTERVALS as INTERVALS
 from ._proportion import Proportion as Proportion
 from ._proportion import clopper_pearson_interval as clopper_pearson_interval
@@ -881,26 +881,11 @@ def monte_carlo(
         raise ValueError("chunk_size must be >= 1")
     k = len(sampler.uncertain)
     chunk = min(chunk_size, n)
-    if rows is not True:
+    ask = sweepstats.Request(rows, within, maps, journal, relative_accuracy)
+    if not ask.rows_kept():
         return _stats_only(
-            sampler,
-            options,
-            chunk,
-            k,
-            rows,
-            within,
-            maps,
-            journal,
-            relative_accuracy,
-            resume,
-            memory_budget,
-            client,
-            progress,
-            chunk_size,
+            sampler, options, ask, chunk_size, resume, memory_budget, client, progress
         )
-    for name, value in (("within", within), ("maps", maps), ("journal", journal)):
-        if value is not None:
-            raise ValueError(f"{name} needs rows=False (a statistics-only sweep)")
     # Whole-sweep arrays (inputs, outcomes, completed), one chunk's uniforms, draws and
     # outcomes, and the Latin hypercube design.
     worst = n * (8 * k + output_bytes() + 1) + chunk * (16 * k + output_bytes())
@@ -937,29 +922,19 @@ def monte_carlo(
 def _stats_only(
     sampler: Sampler,
     options: SweepOptions,
-    chunk: int,
-    k: int,
-    rows: Any,
-    within: Any,
-    maps: Any,
-    journal: Any,
-    accuracy: float,
+    ask: Any,
+    chunk_size: int,
     resume: Any,
     memory_budget: MemoryBudget,
     client: Any,
     progress: bool,
-    chunk_size: int,
 ) -> Any:
     """:func:`monte_carlo` with ``rows=False``: checks, then :func:`cruise_smc.sweepstats.run`."""
-    from . import sweepstats
-
-    if rows is not False:
-        raise TypeError(f"rows must be a bool, got {type(rows).__name__}")
-    if resume is not None:
-        raise ValueError("resume needs rows=True; a statistics-only sweep resumes from journal=")
+    ask.check_stats(resume)
     if options.sensitivity:
         raise ValueError("sensitivity needs rows=True (a statistics-only sweep keeps no gradients)")
-    spec = sweepstats.stats_spec("exact", sampler, within, maps, accuracy)
+    spec = sweepstats.stats_spec("exact", sampler, ask.within, ask.maps, ask.accuracy)
+    k, chunk = len(sampler.uncertain), min(chunk_size, sampler.n)
     sweepstats.check_memory(sampler, chunk, 16 * k + output_bytes(), memory_budget)
     run_chunk(Sampler(dict(sampler.spec), seed=sampler.seed, n=1, method="random"), options, 0, 1)
     if client is not None:
@@ -972,7 +947,7 @@ def _stats_only(
         sampler,
         options,
         chunk_size,
-        journal=journal,
+        journal=ask.journal,
         client=client,
         progress="monte carlo" if progress else None,
     )

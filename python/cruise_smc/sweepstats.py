@@ -166,6 +166,51 @@ def _bounds(sampler: Any, name: str) -> tuple[float, float]:
     return lo, hi
 
 
+@dataclass(frozen=True)
+class Request:
+    """The statistics-only keywords of an engine's ``monte_carlo``: ``rows``, ``within``,
+    ``maps``, ``journal``, ``relative_accuracy``."""
+
+    rows: Any
+    within: Any
+    maps: Any
+    journal: Any
+    accuracy: float
+
+    def rows_kept(self) -> bool:
+        """Whether rows are kept (``rows=True``): then the keywords of the statistics-only
+        mode are refused.
+
+        Raises
+        ------
+        InvalidInputError
+            ``within``, ``maps`` or ``journal`` given with ``rows=True``.
+        """
+        if self.rows is not True:
+            return False
+        for name in ("within", "maps", "journal"):
+            if getattr(self, name) is not None:
+                raise InvalidInputError(name, "needs rows=False (a statistics-only sweep)")
+        return True
+
+    def check_stats(self, resume: Any) -> None:
+        """With ``rows=False``, refuse what a statistics-only sweep cannot do.
+
+        Raises
+        ------
+        TypeError
+            ``rows`` is not a bool.
+        InvalidInputError
+            A ``resume`` (a statistics-only sweep resumes from its journal).
+        """
+        if self.rows is not False:
+            raise TypeError(f"rows must be a bool, got {type(self.rows).__name__}")
+        if resume is not None:
+            raise InvalidInputError(
+                "resume", "needs rows=True; a statistics-only sweep resumes from journal="
+            )
+
+
 def stats_spec(
     engine: str,
     sampler: Any,
@@ -251,6 +296,20 @@ def _merge_store(a: list[list[int]], b: list[list[int]]) -> list[list[int]]:
     return [uk.tolist(), total.tolist()]
 
 
+def _bin(v: FloatArray, edges: FloatArray) -> tuple[Any, Any]:
+    """The bin of each value of ``v`` among the equal-width ``edges`` and whether it has one,
+    as ``np.histogram`` bins them (its arithmetic, corrected against the edges): ``[e_i,
+    e_i+1)``, the last bin closed, values outside (or NaN) in none."""
+    bins = edges.size - 1
+    inside = (v >= edges[0]) & (v <= edges[-1])
+    x = np.where(inside, v, edges[0])
+    i = ((x - edges[0]) * (bins / (edges[-1] - edges[0]))).astype(np.intp)
+    i[i == bins] = bins - 1
+    i[x < edges[i]] -= 1
+    i[(x >= edges[i + 1]) & (i != bins - 1)] += 1
+    return i, inside
+
+
 def reduce_chunk(
     spec: StatsSpec, part: dict[str, Any], start: int, stop: int
 ) -> dict[str, Any] | None:
@@ -268,10 +327,8 @@ def reduce_chunk(
         "status": {str(k): int(c) for k, c in enumerate(np.bincount(status)) if c},
         "valid": int(np.count_nonzero(valid)),
     }
-    for name, col in categories.items():
-        out[name] = {
-            str(k): int(c) for k, c in zip(*np.unique(col, return_counts=True), strict=True)
-        }
+    for name, col in categories.items():  # uint8 codes
+        out[name] = {str(k): int(c) for k, c in enumerate(np.bincount(col, minlength=1)) if c}
     moments: dict[str, Any] = {}
     values: dict[str, FloatArray] = {}
     for name, col in outcomes.items():
@@ -301,15 +358,16 @@ def reduce_chunk(
         if ms.within is not None:
             ok &= values[ms.metric] <= ms.within
         xe, ye = ms.edges()
-        xv = np.broadcast_to(part[f"in_{ms.x}"], (m,))[valid]
-        okv = ok[valid]
-        if ye is None:
-            n_, _ = np.histogram(xv, xe)
-            k_, _ = np.histogram(xv[okv], xe)
-        else:
-            yv = np.broadcast_to(part[f"in_{ms.y}"], (m,))[valid]
-            n_ = np.histogram2d(yv, xv, (ye, xe))[0]
-            k_ = np.histogram2d(yv[okv], xv[okv], (ye, xe))[0]
+        cell, inside = _bin(np.broadcast_to(part[f"in_{ms.x}"], (m,)), xe)
+        if ye is not None:
+            row, inside_y = _bin(np.broadcast_to(part[f"in_{ms.y}"], (m,)), ye)
+            cell = row * ms.bins + cell
+            inside &= inside_y
+        size = ms.bins if ye is None else ms.bins * ms.bins
+        shape = (ms.bins,) if ye is None else (ms.bins, ms.bins)
+        cell = cell[valid & inside]
+        n_ = np.bincount(cell, minlength=size).reshape(shape)
+        k_ = np.bincount(cell, weights=ok[valid & inside], minlength=size).reshape(shape)
         maps.append({"n": n_.astype(np.int64).tolist(), "k": k_.astype(np.int64).tolist()})
     out["maps"] = maps
     return out

@@ -147,7 +147,7 @@ def test_bad_declarations_are_refused_before_any_work() -> None:
         monte_carlo(normal, 10, seed=1, rows=False, maps=[("b", None, "settle", None, 3)])
     with pytest.raises(InvalidInputError, match=r"\(x, y, metric, within, bins\)"):
         stats(maps=[("b", "settle")])
-    with pytest.raises(ValueError, match="journal needs rows=False"):
+    with pytest.raises(InvalidInputError, match="journal: needs rows=False"):
         monte_carlo(SPEC, 10, seed=1, journal="x")
     with pytest.raises(InvalidInputError, match="relative_accuracy"):
         stats(relative_accuracy=1.5)

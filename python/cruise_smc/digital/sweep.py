@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import numpy.typing as npt
 
-from .. import _core, driver, memory
+from .. import _core, driver, memory, sweepstats
 from .._validate import count, optional_real, real, real_array
 from .._validate import threads as _threads
 from ..axis import Axis
@@ -490,13 +490,12 @@ def monte_carlo(
         Show a progress bar over runs (``tqdm.auto``: a terminal or a notebook), as
         :func:`cruise_smc.montecarlo.monte_carlo` does.
     rows, within, maps, journal, relative_accuracy
-        ``rows=False``: a statistics-only sweep, as :func:`cruise_smc.montecarlo.monte_carlo`
-        (the outcomes are the metrics of :data:`METRIC_NAMES`; :mod:`cruise_smc.sweepstats`).
+        ``rows=False``: statistics only, a :class:`~cruise_smc.sweepstats.SweepStats` (as
+        :func:`cruise_smc.montecarlo.monte_carlo` does).
 
     Returns
     -------
     DigitalSweep
-        (:class:`~cruise_smc.sweepstats.SweepStats` with ``rows=False``.)
         Ctrl-C stops the sweep (between rows, and inside a run within 1024 periods; on Dask
         the outstanding futures are cancelled) and returns exactly what ran: ``completed``
         marks it, ``interrupted`` is True and the other rows have status :data:`NOT_RUN`.
@@ -523,26 +522,9 @@ def monte_carlo(
     k = len(sampler.uncertain)
     chunk = min(chunk_size, n)
     metric_bytes = 8 * len(METRIC_NAMES)
-    if rows is not True:
-        return _stats_only(
-            sampler,
-            options,
-            chunk,
-            8 * 3 * k + 8 + 2 * metric_bytes + 1,
-            rows,
-            within,
-            maps,
-            journal,
-            relative_accuracy,
-            resume,
-            memory_budget,
-            client,
-            progress,
-            chunk_size,
-        )
-    for name, value in (("within", within), ("maps", maps), ("journal", journal)):
-        if value is not None:
-            raise ValueError(f"{name} needs rows=False (a statistics-only sweep)")
+    ask = sweepstats.Request(rows, within, maps, journal, relative_accuracy)
+    if not ask.rows_kept():
+        return _stats(sampler, options, ask, chunk_size, resume, memory_budget, client, progress)
     # Whole-sweep arrays (inputs, metrics, status, completed); one chunk's uniforms, draws,
     # seeds, metrics, status and the copies it returns; the Latin hypercube design.
     worst = n * (8 * k + metric_bytes + 2) + chunk * (8 * 3 * k + 8 + 2 * metric_bytes + 1)
@@ -571,30 +553,27 @@ def monte_carlo(
     return DigitalSweep(sampler, options, inputs, metrics, status, completed)
 
 
-def _stats_only(
+def _stats(
     sampler: Sampler,
     options: DigitalSweepOptions,
-    chunk: int,
-    chunk_bytes: int,
-    rows: Any,
-    within: Any,
-    maps: Any,
-    journal: Any,
-    accuracy: float,
+    ask: Any,
+    chunk_size: int,
     resume: Any,
     memory_budget: MemoryBudget,
     client: Any,
     progress: Any,
-    chunk_size: int,
 ) -> Any:
-    """:func:`monte_carlo` with ``rows=False``: checks, then :func:`cruise_smc.sweepstats.run`."""
-    from .. import sweepstats
-
-    if rows is not False:
-        raise TypeError(f"rows must be a bool, got {type(rows).__name__}")
-    if resume is not None:
-        raise ValueError("resume needs rows=True; a statistics-only sweep resumes from journal=")
-    spec = sweepstats.stats_spec("digital", sampler, within, maps, accuracy)
+    """:func:`monte_carlo` with ``rows=False`` (its outcomes: the metrics of
+    :data:`METRIC_NAMES`): checks, then :func:`cruise_smc.sweepstats.run`."""
+    ask.check_stats(resume)
+    spec = sweepstats.stats_spec("digital", sampler, ask.within, ask.maps, ask.accuracy)
+    k, chunk, metric_bytes = (
+        len(sampler.uncertain),
+        min(chunk_size, sampler.n),
+        8 * len(METRIC_NAMES),
+    )
+    # One chunk's uniforms, draws, seeds, metrics, status and the copies it returns.
+    chunk_bytes = 8 * 3 * k + 8 + 2 * metric_bytes + 1
     sweepstats.check_memory(sampler, chunk, chunk_bytes, memory_budget)
     _check_shared(sampler, options)
     if type(progress) is not bool:
@@ -605,7 +584,7 @@ def _stats_only(
         sampler,
         options,
         chunk_size,
-        journal=journal,
+        journal=ask.journal,
         client=client,
         progress="digital sweep" if progress else None,
     )
