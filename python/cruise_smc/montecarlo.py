@@ -12,20 +12,22 @@ from __future__ import annotations
 
 import functools
 import math
+import time
 import warnings
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 import numpy.typing as npt
 
-from . import driver, memory, sweepstats
+from . import driver, memory, precision, sweepstats
 from ._proportion import INTERVALS as INTERVALS
 from ._proportion import Proportion as Proportion
 from ._proportion import clopper_pearson_interval as clopper_pearson_interval
 from ._proportion import distinct_decimals as distinct_decimals
 from ._proportion import wilson_interval as wilson_interval
+from ._sobol import sobol_seek
 from ._validate import count, real
 from .basin import UNDECIDED, Basin
 from .batch import (
@@ -336,7 +338,7 @@ class Sampler:
             if self.method == "sobol":
                 sob = qmc.Sobol(d=k, scramble=True, rng=np.random.default_rng(self.seed))
                 if start:
-                    _sobol_seek(sob, start)
+                    sobol_seek(sob, start)
                 return np.asarray(sob.random(stop - start), dtype=np.float64)
             return _lhs_design(self.seed, self.n, k)[start:stop]
 
@@ -352,20 +354,6 @@ class Sampler:
             else:
                 out[name] = np.array([float(v)])
         return out
-
-
-def _sobol_seek(sob: Any, start: int) -> None:
-    """Set a fresh scrambled Sobol engine to draw point ``start`` next, in O(bits) (the same
-    state as ``sob.fast_forward(start)``, which steps through every point before it): its
-    last point, ``start - 1``, is the shift XOR the scrambled direction numbers of the bits
-    set in the Gray code ``g = (start - 1) ^ ((start - 1) >> 1)``."""
-    g = (start - 1) ^ ((start - 1) >> 1)
-    quasi = sob._shift.copy()
-    for j in range(g.bit_length()):
-        if (g >> j) & 1:
-            quasi ^= sob._sv[:, j]
-    sob._quasi[:] = quasi
-    sob.num_generated = start
 
 
 @functools.lru_cache(maxsize=4)
@@ -500,8 +488,16 @@ class SweepResult:
     :class:`BatchResult`; ``completed`` marks exactly the samples that ran (all True unless
     the sweep was interrupted: then ``outcomes.interrupted`` is True, the other samples have
     status ``NOT_RUN`` and NaN inputs, and every count, fraction, interval and quantile covers
-    the completed samples only). Pass an interrupted result as ``resume=`` to
-    :func:`monte_carlo` to finish it.
+    the completed samples only; or stopped by its precision targets, holding its first
+    chunks). Pass an interrupted result as ``resume=`` to :func:`monte_carlo` to finish it.
+
+    ``stopped_by`` says what ended the sweep: ``"n"`` (every sample ran), ``"until"`` (the
+    precision targets were met at a scheduled look, :mod:`cruise_smc.precision`) or
+    ``"interrupt"`` (Ctrl-C). ``half_widths`` gives, for each target of ``until=``, the
+    half-width of its interval at the stop, at the level ``until_confidence`` that keeps the
+    95% coverage across the looks (``basin_fractions(confidence=until_confidence)`` and
+    ``fraction(..., confidence=until_confidence)`` give these intervals); empty and ``None``
+    without targets.
     """
 
     sampler: Sampler
@@ -509,6 +505,27 @@ class SweepResult:
     inputs: dict[str, FloatArray]
     outcomes: BatchResult
     completed: npt.NDArray[np.bool_]
+    stopped_by: str = "n"
+    half_widths: Mapping[str, float] = field(default_factory=dict)
+    until_confidence: float | None = None
+    #: Wall-clock seconds of the call that made it (NaN: unknown).
+    seconds: float = math.nan
+
+    def _repr_html_(self) -> str:
+        """The result in a notebook: samples done of the maximum, what stopped it, the basin
+        fractions with their 95% intervals (and the half-widths of the targets), the time."""
+        from . import _html
+
+        rows = [(b.name, str(p)) for b, p in self.basin_fractions().items()]
+        rows += [(f"half-width {k}", f"{v:.3g}") for k, v in self.half_widths.items()]
+        return _html.sweep(
+            "Monte Carlo sweep",
+            self.n_completed,
+            self.sampler.n,
+            self.stopped_by,
+            rows,
+            self.seconds,
+        )
 
     @property
     def n_completed(self) -> int:
@@ -755,6 +772,37 @@ class _Rows:
         self.completed[start:stop] = ran
         return bool(ran.all())
 
+    def discard(self, start: int, stop: int) -> None:
+        self.completed[start:stop] = False
+
+    def half_widths(
+        self, stop: int, targets: tuple[precision.Target, ...], confidence: float
+    ) -> dict[str, float]:
+        """Each target's half-width over the samples ``0..stop`` (all complete) at
+        ``confidence``: the counts of :meth:`SweepResult.basin_fractions` and
+        :meth:`SweepResult.fraction`."""
+        st = self.outs["status"][:stop]
+        valid = (st != RunStatus.INVALID) & (st != RunStatus.NOT_RUN)
+        basin = self.outs["basin"][:stop]
+        out = {}
+        for t in targets:
+            if t.basin is not None:
+                among = valid & (basin != UNDECIDED)
+                hit = among & (basin == Basin[t.basin])
+            else:
+                col = self.outs[_METRIC_COLUMNS[str(t.metric)]][:stop]
+                hit = valid & np.isfinite(col)
+                if t.within is not None:
+                    hit &= col <= t.within
+                among = valid
+            k, m = int(np.count_nonzero(hit)), int(np.count_nonzero(among))
+            out[t.key] = precision.half_width(k, m, confidence)
+        return out
+
+
+#: The outcome column of each success metric of :meth:`SweepResult.success`.
+_METRIC_COLUMNS = {"cruise": "time_to_cruise", "settle": "settle_time", "arrive": "arrival_time"}
+
 
 def _sweep_arrays(
     sampler: Sampler, n: int, resume: SweepResult | None, sensitivity: bool
@@ -798,6 +846,7 @@ def monte_carlo(
     resume: SweepResult | None = None,
     memory_budget: MemoryBudget = None,
     sensitivity: bool = False,
+    until: Mapping[str, float] | None = None,
     rows: bool = True,
     within: Mapping[str, Any] | None = None,
     maps: Any = None,
@@ -843,26 +892,21 @@ def monte_carlo(
         ``(x1, x2, b, alpha, beta, d, target)``: ``outcomes.gradients``, shape (n, 4, 7), and
         why entries are NaN, ``outcomes.gradient_flags``, shape (n, 4), as in
         :func:`cruise_smc.run_batch` (NaN and 0 for samples not run).
-    rows : bool, default True
-        ``False``: keep no rows, only statistics merged chunk by chunk
-        (:mod:`cruise_smc.sweepstats`), and return a :class:`~cruise_smc.sweepstats.SweepStats`;
-        memory does not grow with ``n`` (except for ``lhs``, which holds its design).
-    within : mapping, optional
-        With ``rows=False``: the thresholds counted exactly, ``{"settle": [5.0], ...}``
-        (for ``fraction(metric, within)``).
-    maps : sequence, optional
-        With ``rows=False``: the robustness maps binned, ``[(x, y, metric, within, bins)]``
-        (``y``, ``within`` may be None; inputs with bounded distributions).
-    journal : str or Path, optional
-        With ``rows=False``: a folder where every finished chunk is recorded durably; a sweep
-        run again with the same journal continues from it (see :mod:`cruise_smc.sweepstats`).
-    relative_accuracy : float, default 0.01
-        With ``rows=False``: the relative accuracy of the quantile sketch.
+    until : mapping, optional
+        Precision targets: the half-width of the 95% interval of a basin fraction
+        (``{"GAMMA_R": 1e-4}``) or of a success fraction (``"settle"``, ``"arrive"``,
+        ``"cruise"``, or with a time limit, ``"settle<=5.0"``). The sweep runs chunks until
+        every target is met at a scheduled look or ``n`` (then the maximum) samples ran, and
+        holds exactly the chunks before that look; the rule and its coverage are those of
+        :mod:`cruise_smc.precision` (``stopped_by`` and ``half_widths`` of the result say
+        what happened).
+    rows, within, maps, journal, relative_accuracy
+        ``rows=False``: statistics only, no rows (:mod:`cruise_smc.sweepstats`).
 
     Returns
     -------
     SweepResult
-        (:class:`~cruise_smc.sweepstats.SweepStats` with ``rows=False``.)
+        (a :class:`~cruise_smc.sweepstats.SweepStats` with ``rows=False``)
         Ctrl-C stops the sweep (locally as :func:`cruise_smc.run_batch` stops; on Dask the
         outstanding futures are cancelled) and returns exactly what ran: ``completed`` marks it,
         ``outcomes.interrupted`` is True and the other samples have status ``NOT_RUN``.
@@ -881,17 +925,16 @@ def monte_carlo(
         raise ValueError("chunk_size must be >= 1")
     k = len(sampler.uncertain)
     chunk = min(chunk_size, n)
-    ask = sweepstats.Request(rows, within, maps, journal, relative_accuracy)
+    ask = sweepstats.Request(rows, within, maps, journal, relative_accuracy, until, resume)
     if not ask.rows_kept():
-        return _stats_only(
-            sampler, options, ask, chunk_size, resume, memory_budget, client, progress
-        )
+        return sweepstats.exact(sampler, options, ask, chunk_size, memory_budget, client, progress)
     # Whole-sweep arrays (inputs, outcomes, completed), one chunk's uniforms, draws and
     # outcomes, and the Latin hypercube design.
     worst = n * (8 * k + output_bytes() + 1) + chunk * (16 * k + output_bytes())
     worst += n * 8 * k if method == "lhs" else 0
     worst += (n + chunk) * GRADIENT_BYTES if sensitivity else 0
     memory.check("n", f"a sweep of {n} samples", n, -(-worst // n), memory_budget)
+    targets = precision.parse_targets(until)
     if resume is not None:
         driver.check_resume(resume, SweepResult, sampler, options)
     # Validate the stopping rules once, on a tiny batch, and the client, before any work.
@@ -900,54 +943,58 @@ def monte_carlo(
         from .distributed import check_address, connect
 
         check_address(client) if isinstance(client, str) else connect(client)
+    started = time.perf_counter()
     store = _Rows(sampler, resume, sensitivity)
-    driver.run(
+    chunks = driver.plan(n, chunk_size)
+    looks = precision.schedule(len(chunks)) if targets else ()
+    level = precision.look_confidence(len(looks)) if targets else precision.CONFIDENCE
+    seen: dict[str, float] = {}
+
+    def check(k: int) -> bool:
+        seen.clear()
+        seen.update(store.half_widths(chunks[k - 1][1], targets, level))
+        return precision.met(seen, targets)
+
+    stopped_at = driver.run(
         run_chunk,
         sampler,
         options,
         store,
-        driver.plan(n, chunk_size),
+        chunks,
         client=client,
         progress="monte carlo" if progress else None,
+        looks=looks,
+        check=check if targets else None,
     )
+    return _result(store, sampler, options, stopped_at, targets, level, seen, started)
+
+
+def _result(
+    store: _Rows,
+    sampler: Sampler,
+    options: SweepOptions,
+    stopped_at: int | None,
+    targets: tuple[precision.Target, ...],
+    level: float,
+    seen: dict[str, float],
+    started: float,
+) -> SweepResult:
+    """The :class:`SweepResult` of the sweep that ran into ``store`` from ``started``."""
     inputs, outs, completed = store.inputs, store.outs, store.completed
     mark_not_run(outs, completed)
     for arr in inputs.values():
         arr[~completed] = np.nan
-    interrupted = not bool(completed.all())
-    outcomes = BatchResult(**outs, interrupted=interrupted)
-    return SweepResult(sampler, options, {k[3:]: v for k, v in inputs.items()}, outcomes, completed)
-
-
-def _stats_only(
-    sampler: Sampler,
-    options: SweepOptions,
-    ask: Any,
-    chunk_size: int,
-    resume: Any,
-    memory_budget: MemoryBudget,
-    client: Any,
-    progress: bool,
-) -> Any:
-    """:func:`monte_carlo` with ``rows=False``: checks, then :func:`cruise_smc.sweepstats.run`."""
-    ask.check_stats(resume)
-    if options.sensitivity:
-        raise ValueError("sensitivity needs rows=True (a statistics-only sweep keeps no gradients)")
-    spec = sweepstats.stats_spec("exact", sampler, ask.within, ask.maps, ask.accuracy)
-    k, chunk = len(sampler.uncertain), min(chunk_size, sampler.n)
-    sweepstats.check_memory(sampler, chunk, 16 * k + output_bytes(), memory_budget)
-    run_chunk(Sampler(dict(sampler.spec), seed=sampler.seed, n=1, method="random"), options, 0, 1)
-    if client is not None:
-        from .distributed import check_address, connect
-
-        check_address(client) if isinstance(client, str) else connect(client)
-    return sweepstats.run(
-        run_chunk,
-        spec,
-        sampler,
-        options,
-        chunk_size,
-        journal=ask.journal,
-        client=client,
-        progress="monte carlo" if progress else None,
+    if stopped_at is not None:
+        stopped_by = "until"
+    elif completed.all():
+        stopped_by = "n"
+    else:
+        stopped_by = "interrupt"
+        if targets:  # what ran, at the level of the looks
+            seen = store.half_widths(sampler.n, targets, level)
+    outcomes = BatchResult(**outs, interrupted=stopped_by == "interrupt")
+    drawn = {k[3:]: v for k, v in inputs.items()}
+    until_level, seconds = (level if targets else None), time.perf_counter() - started
+    return SweepResult(
+        sampler, options, drawn, outcomes, completed, stopped_by, dict(seen), until_level, seconds
     )

@@ -176,6 +176,10 @@ class Request:
     maps: Any
     journal: Any
     accuracy: float
+    #: Precision targets (``until=``), which need rows.
+    until: Any = None
+    #: A sweep to resume (``resume=``), which needs rows.
+    resume: Any = None
 
     def rows_kept(self) -> bool:
         """Whether rows are kept (``rows=True``): then the keywords of the statistics-only
@@ -193,7 +197,7 @@ class Request:
                 raise InvalidInputError(name, "needs rows=False (a statistics-only sweep)")
         return True
 
-    def check_stats(self, resume: Any) -> None:
+    def check_stats(self) -> None:
         """With ``rows=False``, refuse what a statistics-only sweep cannot do.
 
         Raises
@@ -201,14 +205,17 @@ class Request:
         TypeError
             ``rows`` is not a bool.
         InvalidInputError
-            A ``resume`` (a statistics-only sweep resumes from its journal).
+            A ``resume`` (a statistics-only sweep resumes from its journal), precision targets
+            (``until``: they need rows).
         """
         if self.rows is not False:
             raise TypeError(f"rows must be a bool, got {type(self.rows).__name__}")
-        if resume is not None:
+        if self.resume is not None:
             raise InvalidInputError(
                 "resume", "needs rows=True; a statistics-only sweep resumes from journal="
             )
+        if self.until is not None:
+            raise InvalidInputError("until", "precision targets need rows=True")
 
 
 def stats_spec(
@@ -555,6 +562,24 @@ class StatsStore:
         self._keep(start, stop, stats)
         return True
 
+    def discard(self, start: int, stop: int) -> None:
+        """Forget the chunk ``start..stop`` (and its journal record) if it is not merged yet.
+        The driver discards only the chunks beyond a precision target's look, which a
+        statistics-only sweep does not take (``until`` needs rows).
+
+        Raises
+        ------
+        RuntimeError
+            The chunk is already merged into the statistics.
+        """
+        i = self._index[start]
+        if i < self.next:
+            raise RuntimeError(f"samples {start}..{stop} are merged into the statistics")
+        self.finished.pop(start, None)
+        self.waiting.pop(i, None)
+        if self.journal is not None:
+            (self.journal / f"chunk-{start:012d}.json").unlink(missing_ok=True)
+
     def result(self) -> dict[str, Any] | None:
         """Every chunk done, merged in chunk order (those after a chunk not done included)."""
         out = self.merged
@@ -854,6 +879,51 @@ def check_memory(sampler: Any, chunk: int, chunk_bytes: int, memory_budget: Any)
             memory_budget,
         )
     memory.check("chunk_size", f"a chunk of {chunk} samples", chunk, chunk_bytes, memory_budget)
+
+
+def exact(
+    sampler: Any,
+    options: Any,
+    ask: Request,
+    chunk_size: int,
+    memory_budget: Any,
+    client: Any,
+    progress: bool,
+) -> SweepStats:
+    """:func:`cruise_smc.montecarlo.monte_carlo` with ``rows=False``: its checks (before any
+    work), then :func:`run` of its chunk function.
+
+    Raises
+    ------
+    TypeError, ValueError
+        As :meth:`Request.check_stats`, :func:`stats_spec` and :func:`check_memory`;
+        ``sensitivity`` (no gradients are kept); bad stopping rules or client.
+    """
+    from .batch import output_bytes
+    from .montecarlo import Sampler, run_chunk
+
+    ask.check_stats()
+    if options.sensitivity:
+        raise InvalidInputError("sensitivity", "needs rows=True (no gradients are kept)")
+    spec = stats_spec("exact", sampler, ask.within, ask.maps, ask.accuracy)
+    k, chunk = len(sampler.uncertain), min(chunk_size, sampler.n)
+    check_memory(sampler, chunk, 16 * k + output_bytes(), memory_budget)
+    run_chunk(Sampler(dict(sampler.spec), seed=sampler.seed, n=1, method="random"), options, 0, 1)
+    if client is not None:
+        from .distributed import check_address, connect
+
+        check_address(client) if isinstance(client, str) else connect(client)
+    label = "monte carlo" if progress else None
+    return run(
+        run_chunk,
+        spec,
+        sampler,
+        options,
+        chunk_size,
+        journal=ask.journal,
+        client=client,
+        progress=label,
+    )
 
 
 def run(

@@ -20,9 +20,10 @@ import pytest
 
 import cruise_smc.digital as dg
 from cruise_smc import driver, sweepstats
+from cruise_smc._sobol import sobol_seek
 from cruise_smc.basin import Basin
 from cruise_smc.errors import InvalidInputError, MemoryBudgetError
-from cruise_smc.montecarlo import Normal, Sampler, Uniform, _sobol_seek, monte_carlo
+from cruise_smc.montecarlo import Normal, Sampler, Uniform, monte_carlo
 from tests.sigint import interrupt
 
 SPEC = {
@@ -151,6 +152,26 @@ def test_bad_declarations_are_refused_before_any_work() -> None:
         monte_carlo(SPEC, 10, seed=1, journal="x")
     with pytest.raises(InvalidInputError, match="relative_accuracy"):
         stats(relative_accuracy=1.5)
+    with pytest.raises(InvalidInputError, match="precision targets need rows=True"):
+        stats(until={"GAMMA_R": 1e-2})
+
+
+def test_a_chunk_not_merged_yet_can_be_discarded(tmp_path: Path) -> None:
+    chunks = driver.plan(30, 10)
+    sampler = Sampler(SPEC, seed=1, n=30)
+    spec = sweepstats.stats_spec("exact", sampler, None, None, 0.01)
+    from cruise_smc.montecarlo import SweepOptions, run_chunk
+
+    options = SweepOptions(t_end=5.0)
+    head = sweepstats.header(sampler, options, spec, 10)
+    store = sweepstats.StatsStore(chunks, tmp_path / "j", head)
+    parts = {c: sweepstats.stats_task(run_chunk, spec, sampler, options, *c) for c in chunks}
+    store.put(0, 10, parts[(0, 10)])
+    store.put(20, 30, parts[(20, 30)])  # waits for 10..20
+    store.discard(20, 30)
+    assert store.done(20, 30) == 0 and not (tmp_path / "j" / "chunk-000000000020.json").exists()
+    with pytest.raises(RuntimeError, match="merged"):
+        store.discard(0, 10)
 
 
 def test_completion_order_and_threads_do_not_change_a_bit(pair: Any) -> None:
@@ -182,7 +203,7 @@ def test_sobol_seek_equals_fast_forward() -> None:
         for start in (1, 2, 3, 1023, 1024, 1025, 2**16, 2**16 + 1, 3 * 2**16 + 17, 2**20):
             a = qmc.Sobol(d=d, scramble=True, rng=np.random.default_rng(11)).fast_forward(start)
             b = qmc.Sobol(d=d, scramble=True, rng=np.random.default_rng(11))
-            _sobol_seek(b, start)
+            sobol_seek(b, start)
             np.testing.assert_array_equal(a.random(64), b.random(64))
     st = stats(method="sobol", n=4096, chunk_size=1000)
     rows = monte_carlo(SPEC, 4096, seed=5, method="sobol", **{**KW, "chunk_size": 4096})

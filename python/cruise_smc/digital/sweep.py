@@ -3,7 +3,9 @@ friction and noise, its chunks (:func:`run_chunk`) and the :class:`DigitalSweep`
 
 from __future__ import annotations
 
+import math
 import numbers
+import time
 import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, replace
@@ -17,7 +19,7 @@ from .._validate import count, optional_real, real, real_array
 from .._validate import threads as _threads
 from ..axis import Axis
 from ..batch import RunStatus
-from ..errors import InvalidRowsWarning
+from ..errors import InvalidParameterError, InvalidRowsWarning
 from ..memory import MemoryBudget
 from ..montecarlo import DEFAULT_CHUNK, Choice, Sampler, mass_at
 from . import (
@@ -181,11 +183,36 @@ class DigitalSweep:
     metrics: dict[str, FloatArray]
     status: npt.NDArray[np.uint8]
     completed: npt.NDArray[np.bool_]
+    #: Wall-clock seconds of the call that made it (NaN: unknown).
+    seconds: float = math.nan
 
     @property
     def interrupted(self) -> bool:
         """Whether some rows did not run (Ctrl-C stopped the sweep)."""
         return not bool(self.completed.all())
+
+    @property
+    def stopped_by(self) -> str:
+        """What ended the sweep: ``"n"`` (every row ran) or ``"interrupt"`` (Ctrl-C)."""
+        return "interrupt" if self.interrupted else "n"
+
+    def _repr_html_(self) -> str:
+        """The result in a notebook: rows done of the maximum, what stopped it, the 5%, 50%
+        and 95% quantiles of the main metrics among the valid rows, the time taken."""
+        from .. import _html
+
+        rows = [("valid rows", f"{int(np.count_nonzero(self.valid)):,}")]
+        for metric in ("position_bound", "velocity_bound", "switching_frequency"):
+            q = self.quantiles(metric)
+            rows.append((metric, f"5% {q[0]:.4g}, 50% {q[1]:.4g}, 95% {q[2]:.4g}"))
+        return _html.sweep(
+            "Digital sweep",
+            self.n_completed,
+            self.sampler.n,
+            self.stopped_by,
+            rows,
+            self.seconds,
+        )
 
     @property
     def n_completed(self) -> int:
@@ -400,6 +427,9 @@ class _Rows:
         self.completed[start:stop] = ran
         return bool(ran.all())
 
+    def discard(self, start: int, stop: int) -> None:
+        self.completed[start:stop] = False
+
 
 def monte_carlo(
     spec: Mapping[str, Any],
@@ -490,8 +520,7 @@ def monte_carlo(
         Show a progress bar over runs (``tqdm.auto``: a terminal or a notebook), as
         :func:`cruise_smc.montecarlo.monte_carlo` does.
     rows, within, maps, journal, relative_accuracy
-        ``rows=False``: statistics only, a :class:`~cruise_smc.sweepstats.SweepStats` (as
-        :func:`cruise_smc.montecarlo.monte_carlo` does).
+        ``rows=False``: statistics only (:class:`~cruise_smc.sweepstats.SweepStats`).
 
     Returns
     -------
@@ -519,12 +548,11 @@ def monte_carlo(
     )
     if count("chunk_size", chunk_size) < 1:
         raise ValueError("chunk_size must be >= 1")
-    k = len(sampler.uncertain)
-    chunk = min(chunk_size, n)
+    k, chunk = len(sampler.uncertain), min(chunk_size, n)
     metric_bytes = 8 * len(METRIC_NAMES)
-    ask = sweepstats.Request(rows, within, maps, journal, relative_accuracy)
+    ask = sweepstats.Request(rows, within, maps, journal, relative_accuracy, None, resume)
     if not ask.rows_kept():
-        return _stats(sampler, options, ask, chunk_size, resume, memory_budget, client, progress)
+        return _stats(sampler, options, ask, chunk_size, memory_budget, client, progress)
     # Whole-sweep arrays (inputs, metrics, status, completed); one chunk's uniforms, draws,
     # seeds, metrics, status and the copies it returns; the Latin hypercube design.
     worst = n * (8 * k + metric_bytes + 2) + chunk * (8 * 3 * k + 8 + 2 * metric_bytes + 1)
@@ -535,6 +563,7 @@ def monte_carlo(
     _check_shared(sampler, options)
     if type(progress) is not bool:
         raise TypeError(f"progress must be a bool, got {type(progress).__name__}")
+    started = time.perf_counter()
     store = _Rows(sampler, resume)
     driver.run(
         run_chunk,
@@ -550,7 +579,8 @@ def monte_carlo(
     status[not_run] = NOT_RUN
     for arr in (*inputs.values(), *metrics.values()):
         arr[not_run] = np.nan
-    return DigitalSweep(sampler, options, inputs, metrics, status, completed)
+    seconds = time.perf_counter() - started
+    return DigitalSweep(sampler, options, inputs, metrics, status, completed, seconds)
 
 
 def _stats(
@@ -558,14 +588,13 @@ def _stats(
     options: DigitalSweepOptions,
     ask: Any,
     chunk_size: int,
-    resume: Any,
     memory_budget: MemoryBudget,
     client: Any,
     progress: Any,
 ) -> Any:
     """:func:`monte_carlo` with ``rows=False`` (its outcomes: the metrics of
     :data:`METRIC_NAMES`): checks, then :func:`cruise_smc.sweepstats.run`."""
-    ask.check_stats(resume)
+    ask.check_stats()
     spec = sweepstats.stats_spec("digital", sampler, ask.within, ask.maps, ask.accuracy)
     k, chunk, metric_bytes = (
         len(sampler.uncertain),
@@ -609,7 +638,7 @@ def _sweep_options(
         gain=(float(g[0]), float(g[1])),
         u_max=optional_real("u_max", u_max),
         max_samples=count("max_samples", max_samples),
-        load_fraction=real("load_fraction", load_fraction),
+        load_fraction=real("load_fraction", load_fraction, InvalidParameterError),
         measure=measure,
         window=real("window", window),
         band=real("band", band),
