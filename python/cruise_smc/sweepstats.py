@@ -1,7 +1,7 @@
 """Statistics-only sweeps: ``monte_carlo(..., rows=False)`` of the exact and the digital engines.
 
 No row is kept. Each chunk (here, or on the Dask worker that ran it) is reduced to mergeable
-statistics (:class:`ChunkStats`):
+statistics (plain JSON types, :func:`reduce_chunk`):
 
 - counts per status and, for the exact engine, per basin (among the valid samples);
 - per outcome (the exact engine's times ``cruise``, ``settle``, ``arrive``, ``slide``; the
@@ -30,7 +30,7 @@ cluster. A chunk cut short by Ctrl-C is dropped (a resume runs it again).
 A journal (``journal=PATH``) makes every finished chunk durable: a folder with ``header.json``
 (engine, spec, seed, method, n, chunk size, options, declared statistics) and one
 ``chunk-START.json`` per chunk, each written atomically (a temporary name, fsync, rename,
-fsync of the folder: :func:`cruise_smc._atomic.atomic_write`). A kill loses at most the chunks
+fsync of the folder: ``cruise_smc._atomic.atomic_write``). A kill loses at most the chunks
 in flight; running the same sweep again reads the chunks journaled and runs only the others,
 ending bit-identical to an uninterrupted run. A journal of another sweep is refused, naming
 the field that differs.
@@ -44,6 +44,7 @@ import json
 import math
 import numbers
 import re
+import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -618,6 +619,8 @@ class SweepStats:
         ``"n"`` when every chunk ran, ``"interrupt"`` otherwise (Ctrl-C or SIGTERM).
     chunks_done : int
         Chunks merged (of ``chunks_total``).
+    seconds : float
+        Wall time of the call, s (the chunks read from a journal cost none).
     """
 
     sampler: Any
@@ -627,6 +630,23 @@ class SweepStats:
     stopped_by: str
     chunks_done: int
     chunks_total: int
+    seconds: float = math.nan
+
+    def _repr_html_(self) -> str:
+        """The result in a notebook: samples done of the maximum, what stopped it, the basin
+        fractions (exact engine) and the declared fractions with their 95% intervals, the
+        time taken."""
+        from . import _html
+
+        rows: list[tuple[str, str]] = []
+        if self.spec.engine == "exact":
+            rows += [(b.name, str(p)) for b, p in self.basin_fractions().items()]
+        for metric, ts in self.spec.within:
+            rows += [(f"{metric} <= {t:g}", str(self.fraction(metric, t))) for t in ts]
+        title = f"Statistics-only sweep ({self.spec.engine})"
+        return _html.sweep(
+            title, self.n_completed, self.sampler.n, self.stopped_by, rows, self.seconds
+        )
 
     @property
     def n_completed(self) -> int:
@@ -946,6 +966,7 @@ def run(
     InvalidInputError
         A ``journal`` of another sweep, or one that cannot be written (before any work).
     """
+    started = time.perf_counter()
     chunks = driver.plan(sampler.n, chunk_size)
     folder = None if journal is None else Path(journal)
     store = StatsStore(chunks, folder, header(sampler, options, spec, chunk_size))
@@ -967,4 +988,5 @@ def run(
         "n" if done == len(chunks) else "interrupt",
         done,
         len(chunks),
+        time.perf_counter() - started,
     )

@@ -117,6 +117,9 @@ def test_statistics_equal_those_of_the_in_memory_sweep(pair: Any) -> None:
             k = np.histogram2d(yv[ok], xv[ok], (ye, xe))[0]
         np.testing.assert_array_equal(got_map.n, n)
         np.testing.assert_array_equal(got_map.k, k)
+    page = st._repr_html_()
+    assert f"{N:,} of {N:,} samples" in page and "every sample ran" in page
+    assert str(want[Basin.GAMMA_R]) in page and "settle &lt;= 5" in page
     hw = st.half_widths
     assert hw["GAMMA_R"] == pytest.approx((want[Basin.GAMMA_R].high - want[Basin.GAMMA_R].low) / 2)
     f = rows.fraction("settle", 5.0)
