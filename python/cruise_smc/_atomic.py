@@ -23,8 +23,8 @@ def fsync_dir(folder: Path) -> None:
 
 def atomic_write(path: Path, write: Callable[[Path], object]) -> None:
     """``write(tmp)`` to a temporary file next to ``path`` (``.STEM.TOKEN.writing.SUFFIX``:
-    the suffix kept, for writers that pick the format by it; a name of its own, so that two
-    writers of the same path never share it), fsync it, rename it to ``path`` and fsync the
+    the suffix kept, for writers that pick the format by it, and a name of its own, so that
+    two writers of one path never share it), fsync it, rename it to ``path`` and fsync the
     folder: a Ctrl-C, a kill or a full disk while writing leaves no file at ``path`` that
     looks complete, and a file renamed survives a power loss. The temporary file is removed
     if anything fails."""
