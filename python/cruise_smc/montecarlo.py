@@ -22,23 +22,21 @@ from typing import TYPE_CHECKING, Any, Protocol, overload
 import numpy as np
 import numpy.typing as npt
 
-from . import driver, memory, precision
+from . import driver, memory, precision, sweepstats
 from ._proportion import INTERVALS as INTERVALS
 from ._proportion import Proportion as Proportion
 from ._proportion import clopper_pearson_interval as clopper_pearson_interval
 from ._proportion import distinct_decimals as distinct_decimals
 from ._proportion import wilson_interval as wilson_interval
+from ._sobol import sobol_seek
+from ._sweep_rows import Rows
 from ._validate import count, real
 from .basin import UNDECIDED, Basin
 from .batch import (
     GRADIENT_BYTES,
-    GRADIENT_OUTCOMES,
-    GRADIENT_PARAMS,
     INPUT_NAMES,
     BatchResult,
     RunStatus,
-    empty_outputs,
-    mark_not_run,
     output_bytes,
     run_batch,
 )
@@ -340,7 +338,7 @@ class Sampler:
             if self.method == "sobol":
                 sob = qmc.Sobol(d=k, scramble=True, rng=np.random.default_rng(self.seed))
                 if start:
-                    sob.fast_forward(start)
+                    sobol_seek(sob, start)
                 return np.asarray(sob.random(stop - start), dtype=np.float64)
             return _lhs_design(self.seed, self.n, k)[start:stop]
 
@@ -754,83 +752,6 @@ class SweepResult:
         return df[self.completed]
 
 
-class _Rows:
-    """The in-memory store of an exact sweep (a :class:`~cruise_smc.driver.ChunkStore`): the
-    drawn inputs (``in_<name>``), outcomes and completed mask of every sample, empty or copied
-    from the interrupted sweep ``resume``."""
-
-    def __init__(self, sampler: Sampler, resume: SweepResult | None, sensitivity: bool) -> None:
-        self.inputs, self.outs, self.completed = _sweep_arrays(
-            sampler, sampler.n, resume, sensitivity
-        )
-
-    def done(self, start: int, stop: int) -> int:
-        return int(np.count_nonzero(self.completed[start:stop]))
-
-    def put(self, start: int, stop: int, part: dict[str, Any]) -> bool:
-        for key, arr in part.items():
-            (self.inputs if key in self.inputs else self.outs)[key][start:stop] = arr
-        ran = np.asarray(part["status"]) != RunStatus.NOT_RUN
-        self.completed[start:stop] = ran
-        return bool(ran.all())
-
-    def discard(self, start: int, stop: int) -> None:
-        self.completed[start:stop] = False
-
-    def half_widths(
-        self, stop: int, targets: tuple[precision.Target, ...], confidence: float
-    ) -> dict[str, float]:
-        """Each target's half-width over the samples ``0..stop`` (all complete) at
-        ``confidence``: the counts of :meth:`SweepResult.basin_fractions` and
-        :meth:`SweepResult.fraction`."""
-        st = self.outs["status"][:stop]
-        valid = (st != RunStatus.INVALID) & (st != RunStatus.NOT_RUN)
-        basin = self.outs["basin"][:stop]
-        out = {}
-        for t in targets:
-            if t.basin is not None:
-                among = valid & (basin != UNDECIDED)
-                hit = among & (basin == Basin[t.basin])
-            else:
-                col = self.outs[_METRIC_COLUMNS[str(t.metric)]][:stop]
-                hit = valid & np.isfinite(col)
-                if t.within is not None:
-                    hit &= col <= t.within
-                among = valid
-            k, m = int(np.count_nonzero(hit)), int(np.count_nonzero(among))
-            out[t.key] = precision.half_width(k, m, confidence)
-        return out
-
-
-#: The outcome column of each success metric of :meth:`SweepResult.success`.
-_METRIC_COLUMNS = {"cruise": "time_to_cruise", "settle": "settle_time", "arrive": "arrival_time"}
-
-
-def _sweep_arrays(
-    sampler: Sampler, n: int, resume: SweepResult | None, sensitivity: bool
-) -> tuple[dict[str, FloatArray], dict[str, Any], npt.NDArray[np.bool_]]:
-    """The whole-sweep arrays: the drawn inputs (``in_<name>``), the outcomes and the
-    completed mask, empty or copied from the interrupted sweep ``resume``."""
-    if resume is None:
-        inputs = {f"in_{k}": np.full(n, np.nan) for k in sampler.uncertain}
-        outs = empty_outputs(n)
-        completed = np.zeros(n, dtype=bool)
-    else:
-        inputs = {f"in_{k}": np.array(v) for k, v in resume.inputs.items()}
-        outs = {name: np.array(a) for name, a in resume.outcomes.arrays()}
-        completed = np.array(resume.completed, dtype=bool)
-    if sensitivity:
-        # The same options, so a resumed sweep with sensitivity has its gradients.
-        kept = None if resume is None else resume.outcomes.gradients
-        kept_flags = None if resume is None else resume.outcomes.gradient_flags
-        shape = (n, len(GRADIENT_OUTCOMES), len(GRADIENT_PARAMS))
-        outs["gradients"] = np.full(shape, np.nan) if kept is None else np.array(kept)
-        outs["gradient_flags"] = (
-            np.zeros(shape[:2], dtype=np.uint8) if kept_flags is None else np.array(kept_flags)
-        )
-    return inputs, outs, completed
-
-
 @overload
 def monte_carlo(
     spec: Mapping[str, Any],
@@ -850,8 +771,13 @@ def monte_carlo(
     memory_budget: MemoryBudget = None,
     sensitivity: bool = False,
     until: Mapping[str, float] | None = None,
+    rows: bool = True,
+    within: Mapping[str, Any] | None = None,
+    maps: Any = None,
+    journal: Any = None,
+    relative_accuracy: float = 0.01,
     dataset: None = None,
-) -> SweepResult: ...
+) -> Any: ...
 
 
 @overload
@@ -873,6 +799,11 @@ def monte_carlo(
     memory_budget: MemoryBudget = None,
     sensitivity: bool = False,
     until: Mapping[str, float] | None = None,
+    rows: bool = True,
+    within: Mapping[str, Any] | None = None,
+    maps: Any = None,
+    journal: Any = None,
+    relative_accuracy: float = 0.01,
     dataset: str | os.PathLike[str],
 ) -> DatasetSweep: ...
 
@@ -895,8 +826,13 @@ def monte_carlo(
     memory_budget: MemoryBudget = None,
     sensitivity: bool = False,
     until: Mapping[str, float] | None = None,
+    rows: bool = True,
+    within: Mapping[str, Any] | None = None,
+    maps: Any = None,
+    journal: Any = None,
+    relative_accuracy: float = 0.01,
     dataset: str | os.PathLike[str] | None = None,
-) -> SweepResult | DatasetSweep:
+) -> Any:
     """Run a Monte Carlo sweep of ``n`` samples drawn from ``spec``.
 
     Parameters
@@ -944,6 +880,9 @@ def monte_carlo(
         holds exactly the chunks before that look; the rule and its coverage are those of
         :mod:`cruise_smc.precision` (``stopped_by`` and ``half_widths`` of the result say
         what happened).
+    rows, within, maps, journal, relative_accuracy
+        ``rows=False``: statistics only, no rows (:mod:`cruise_smc.sweepstats`).
+
     dataset : str or path, optional
         Stream the rows to this folder instead of holding them: one Parquet file per chunk,
         written (atomically) where the chunk ran, and a manifest (:mod:`cruise_smc.dataset`);
@@ -954,9 +893,9 @@ def monte_carlo(
 
     Returns
     -------
-    SweepResult or DatasetSweep
+    SweepResult or DatasetSweep or SweepStats
         With ``dataset``, a :class:`~cruise_smc.dataset.DatasetSweep` that answers from the
-        files.
+        files; with ``rows=False``, a :class:`~cruise_smc.sweepstats.SweepStats`.
         Ctrl-C stops the sweep (locally as :func:`cruise_smc.run_batch` stops; on Dask the
         outstanding futures are cancelled) and returns exactly what ran: ``completed`` marks it,
         ``outcomes.interrupted`` is True and the other samples have status ``NOT_RUN``.
@@ -978,6 +917,11 @@ def monte_carlo(
         raise ValueError("chunk_size must be >= 1")
     k = len(sampler.uncertain)
     chunk = min(chunk_size, n)
+    ask = sweepstats.Request(rows, within, maps, journal, relative_accuracy, until, resume)
+    if not ask.rows_kept():
+        if dataset is not None:
+            raise InvalidInputError("dataset", "rows=False keeps no rows: not with dataset=")
+        return sweepstats.exact(sampler, options, ask, chunk_size, memory_budget, client, progress)
     # Whole-sweep arrays (inputs, outcomes, completed), one chunk's uniforms, draws and
     # outcomes, and the Latin hypercube design.
     worst = n * (8 * k + output_bytes() + 1) + chunk * (16 * k + output_bytes())
@@ -995,60 +939,50 @@ def monte_carlo(
         from .distributed import check_address, connect
 
         check_address(client) if isinstance(client, str) else connect(client)
+    label = "monte carlo" if progress else None
     if dataset is not None:
         if targets:
             raise InvalidInputError(
                 "until",
-                "precision targets are not available with dataset=: use the rows in memory "
-                "or rows=False",
+                "precision targets need the rows in memory: not with dataset= (nor rows=False)",
             )
-        label = "monte carlo" if progress else None
         args = (run_chunk, sampler, options, dataset, chunk_size, client, label, memory_budget)
         return run_sweep(DatasetSweep, *args, resume=resume, sensitivity=sensitivity)
+    return _in_memory(sampler, options, resume, chunk_size, client, label, targets)
+
+
+def _in_memory(
+    sampler: Sampler,
+    options: SweepOptions,
+    resume: SweepResult | None,
+    chunk_size: int,
+    client: Any,
+    progress: str | None,
+    targets: tuple[precision.Target, ...],
+) -> SweepResult:
+    """The sweep of :func:`monte_carlo` with its rows in memory (a :class:`Rows` store),
+    stopped at the first look that meets the precision ``targets`` if any."""
     started = time.perf_counter()
-    rows = _Rows(sampler, resume, sensitivity)
-    chunks = driver.plan(n, chunk_size)
+    store = Rows(sampler, resume, options.sensitivity)
+    chunks = driver.plan(sampler.n, chunk_size)
     looks = precision.schedule(len(chunks)) if targets else ()
     level = precision.look_confidence(len(looks)) if targets else precision.CONFIDENCE
     seen: dict[str, float] = {}
 
     def check(k: int) -> bool:
         seen.clear()
-        seen.update(rows.half_widths(chunks[k - 1][1], targets, level))
+        seen.update(store.half_widths(chunks[k - 1][1], targets, level))
         return precision.met(seen, targets)
 
     stopped_at = driver.run(
         run_chunk,
         sampler,
         options,
-        rows,
+        store,
         chunks,
         client=client,
-        progress="monte carlo" if progress else None,
+        progress=progress,
         looks=looks,
         check=check if targets else None,
     )
-    inputs, outs, completed = rows.inputs, rows.outs, rows.completed
-    mark_not_run(outs, completed)
-    for arr in inputs.values():
-        arr[~completed] = np.nan
-    if stopped_at is not None:
-        stopped_by = "until"
-    elif completed.all():
-        stopped_by = "n"
-    else:
-        stopped_by = "interrupt"
-        if targets:  # what ran, at the level of the looks
-            seen = rows.half_widths(n, targets, level)
-    outcomes = BatchResult(**outs, interrupted=stopped_by == "interrupt")
-    return SweepResult(
-        sampler,
-        options,
-        {k[3:]: v for k, v in inputs.items()},
-        outcomes,
-        completed,
-        stopped_by,
-        dict(seen),
-        level if targets else None,
-        time.perf_counter() - started,
-    )
+    return store.result(sampler, options, stopped_at, targets, level, seen, started)

@@ -15,13 +15,13 @@ from typing import TYPE_CHECKING, Any, overload
 import numpy as np
 import numpy.typing as npt
 
-from .. import _core, driver, memory
+from .. import _core, driver, memory, sweepstats
 from .._validate import count, optional_real, real, real_array
 from .._validate import threads as _threads
 from ..axis import Axis
 from ..batch import RunStatus
 from ..dataset import DigitalDatasetSweep, dataset_bytes, run_sweep
-from ..errors import InvalidParameterError, InvalidRowsWarning
+from ..errors import InvalidInputError, InvalidParameterError, InvalidRowsWarning
 from ..memory import MemoryBudget
 from ..montecarlo import DEFAULT_CHUNK, Choice, Sampler, mass_at
 from . import (
@@ -432,6 +432,21 @@ class _Rows:
     def discard(self, start: int, stop: int) -> None:
         self.completed[start:stop] = False
 
+    def result(
+        self, sampler: Sampler, options: DigitalSweepOptions, started: float
+    ) -> DigitalSweep:
+        """The :class:`DigitalSweep` of the sweep that ran into this store from the time
+        ``started`` (``time.perf_counter``): the rows not run marked so, NaN inputs and
+        metrics."""
+        not_run = ~self.completed
+        self.status[not_run] = NOT_RUN
+        for arr in (*self.inputs.values(), *self.metrics.values()):
+            arr[not_run] = np.nan
+        seconds = time.perf_counter() - started
+        return DigitalSweep(
+            sampler, options, self.inputs, self.metrics, self.status, self.completed, seconds
+        )
+
 
 @overload
 def monte_carlo(
@@ -454,8 +469,13 @@ def monte_carlo(
     resume: DigitalSweep | None = None,
     memory_budget: MemoryBudget = None,
     progress: bool = False,
+    rows: bool = True,
+    within: Mapping[str, Any] | None = None,
+    maps: Any = None,
+    journal: Any = None,
+    relative_accuracy: float = 0.01,
     dataset: None = None,
-) -> DigitalSweep: ...
+) -> Any: ...
 
 
 @overload
@@ -479,6 +499,11 @@ def monte_carlo(
     resume: DigitalSweep | None = None,
     memory_budget: MemoryBudget = None,
     progress: bool = False,
+    rows: bool = True,
+    within: Mapping[str, Any] | None = None,
+    maps: Any = None,
+    journal: Any = None,
+    relative_accuracy: float = 0.01,
     dataset: str | os.PathLike[str],
 ) -> DigitalDatasetSweep: ...
 
@@ -503,8 +528,13 @@ def monte_carlo(
     resume: DigitalSweep | None = None,
     memory_budget: MemoryBudget = None,
     progress: bool = False,
+    rows: bool = True,
+    within: Mapping[str, Any] | None = None,
+    maps: Any = None,
+    journal: Any = None,
+    relative_accuracy: float = 0.01,
     dataset: str | os.PathLike[str] | None = None,
-) -> DigitalSweep | DigitalDatasetSweep:
+) -> Any:
     """A Monte Carlo sweep of the digital loop with parameters and defects as uncertain
     inputs, through the same :class:`~cruise_smc.montecarlo.Sampler` (seeded blocks, Sobol,
     LHS), chunking and Dask scale-out (``client=``) as :func:`cruise_smc.montecarlo.monte_carlo`.
@@ -570,6 +600,8 @@ def monte_carlo(
     dataset : str or path, optional
         Stream the rows to this folder, as :func:`cruise_smc.montecarlo.monte_carlo` does: the
         result is then a :class:`~cruise_smc.dataset.DigitalDatasetSweep`. Not with ``resume``.
+    rows, within, maps, journal, relative_accuracy
+        ``rows=False``: statistics only (:class:`~cruise_smc.sweepstats.SweepStats`).
 
     Returns
     -------
@@ -597,16 +629,12 @@ def monte_carlo(
     )
     if count("chunk_size", chunk_size) < 1:
         raise ValueError("chunk_size must be >= 1")
-    k = len(sampler.uncertain)
-    chunk = min(chunk_size, n)
-    metric_bytes = 8 * len(METRIC_NAMES)
-    # Whole-sweep arrays (inputs, metrics, status, completed); one chunk's uniforms, draws,
-    # seeds, metrics, status and the copies it returns; the Latin hypercube design.
-    worst = n * (8 * k + metric_bytes + 2) + chunk * (8 * 3 * k + 8 + 2 * metric_bytes + 1)
-    worst += n * 8 * k if method == "lhs" else 0
-    if dataset is not None:  # one chunk at a time, never arrays of length n
-        worst = dataset_bytes(n, k, chunk, metric_bytes + 1, method)
-    memory.check("n", f"a digital sweep of {n} samples", n, -(-worst // n), memory_budget)
+    ask = sweepstats.Request(rows, within, maps, journal, relative_accuracy, None, resume)
+    if not ask.rows_kept():
+        if dataset is not None:
+            raise InvalidInputError("dataset", "rows=False keeps no rows: not with dataset=")
+        return _stats(sampler, options, ask, chunk_size, memory_budget, client, progress)
+    _check_memory(sampler, chunk_size, dataset is not None, memory_budget)
     if resume is not None:
         driver.check_resume(resume, DigitalSweep, sampler, options, "options")
     _check_shared(sampler, options)
@@ -616,24 +644,70 @@ def monte_carlo(
         label = "digital sweep" if progress else None
         args = (run_chunk, sampler, options, dataset, chunk_size, client, label, memory_budget)
         return run_sweep(DigitalDatasetSweep, *args, resume=resume)
-    started = time.perf_counter()
-    rows = _Rows(sampler, resume)
+    started, store = time.perf_counter(), _Rows(sampler, resume)
+    label = "digital sweep" if progress else None
     driver.run(
         run_chunk,
         sampler,
         options,
-        rows,
+        store,
         driver.plan(n, chunk_size),
         client=client,
-        progress="digital sweep" if progress else None,
+        progress=label,
     )
-    inputs, metrics, status, completed = rows.inputs, rows.metrics, rows.status, rows.completed
-    not_run = ~completed
-    status[not_run] = NOT_RUN
-    for arr in (*inputs.values(), *metrics.values()):
-        arr[not_run] = np.nan
-    return DigitalSweep(
-        sampler, options, inputs, metrics, status, completed, time.perf_counter() - started
+    return store.result(sampler, options, started)
+
+
+def _check_memory(
+    sampler: Sampler, chunk_size: int, to_dataset: bool, memory_budget: MemoryBudget
+) -> None:
+    """Refuse, naming ``n``, a digital sweep whose worst-case memory is above the budget: the
+    whole-sweep arrays (inputs, metrics, status, completed), one chunk's uniforms, draws,
+    seeds, metrics, status and the copies it returns, and the Latin hypercube design; to a
+    dataset, one chunk at a time (never arrays of length ``n``)."""
+    n, method = sampler.n, sampler.method
+    k, chunk = len(sampler.uncertain), min(chunk_size, n)
+    metric_bytes = 8 * len(METRIC_NAMES)
+    worst = n * (8 * k + metric_bytes + 2) + chunk * (8 * 3 * k + 8 + 2 * metric_bytes + 1)
+    worst += n * 8 * k if method == "lhs" else 0
+    if to_dataset:
+        worst = dataset_bytes(n, k, chunk, metric_bytes + 1, method)
+    memory.check("n", f"a digital sweep of {n} samples", n, -(-worst // n), memory_budget)
+
+
+def _stats(
+    sampler: Sampler,
+    options: DigitalSweepOptions,
+    ask: Any,
+    chunk_size: int,
+    memory_budget: MemoryBudget,
+    client: Any,
+    progress: Any,
+) -> Any:
+    """:func:`monte_carlo` with ``rows=False`` (its outcomes: the metrics of
+    :data:`METRIC_NAMES`): checks, then :func:`cruise_smc.sweepstats.run`."""
+    ask.check_stats()
+    spec = sweepstats.stats_spec("digital", sampler, ask.within, ask.maps, ask.accuracy)
+    k, chunk, metric_bytes = (
+        len(sampler.uncertain),
+        min(chunk_size, sampler.n),
+        8 * len(METRIC_NAMES),
+    )
+    # One chunk's uniforms, draws, seeds, metrics, status and the copies it returns.
+    chunk_bytes = 8 * 3 * k + 8 + 2 * metric_bytes + 1
+    sweepstats.check_memory(sampler, chunk, chunk_bytes, memory_budget)
+    _check_shared(sampler, options)
+    if type(progress) is not bool:
+        raise TypeError(f"progress must be a bool, got {type(progress).__name__}")
+    return sweepstats.run(
+        run_chunk,
+        spec,
+        sampler,
+        options,
+        chunk_size,
+        journal=ask.journal,
+        client=client,
+        progress="digital sweep" if progress else None,
     )
 
 
