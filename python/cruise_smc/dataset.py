@@ -399,6 +399,19 @@ class _Dataset:
         return self.n_completed < self.n
 
     @property
+    def stopped_by(self) -> str:
+        """What ended the sweep: ``"n"`` (every sample ran) or ``"interrupt"``."""
+        return "interrupt" if self.interrupted else "n"
+
+    def _html(self, title: str, rows: list[tuple[str, str]]) -> str:
+        from . import _html
+
+        files = f"{len(self.manifest['chunks'])} chunk files in {self.root}"
+        return _html.sweep(
+            title, self.n_completed, self.n, self.stopped_by, [("dataset", files), *rows], math.nan
+        )
+
+    @property
     def uncertain(self) -> tuple[str, ...]:
         """The names of the uncertain inputs (the input columns)."""
         return tuple(self.manifest["uncertain"])
@@ -566,6 +579,12 @@ class DatasetSweep(_Dataset):
 
     def __repr__(self) -> str:
         return self._repr("DatasetSweep")
+
+    def _repr_html_(self) -> str:
+        """The result in a notebook: samples done of the maximum, what stopped it, the folder,
+        the basin fractions with their 95% intervals (scanned from the files)."""
+        rows = [(b.name, str(p)) for b, p in self.basin_fractions().items()]
+        return self._html("Monte Carlo sweep to a dataset", rows)
 
     def _valid_batches(self, columns: list[str]) -> Iterator[dict[str, np.ndarray]]:
         """The columns of the valid rows (status not INVALID), a batch at a time."""
@@ -774,6 +793,15 @@ class DigitalDatasetSweep(_Dataset):
 
     def __repr__(self) -> str:
         return self._repr("DigitalDatasetSweep")
+
+    def _repr_html_(self) -> str:
+        """The result in a notebook: rows done of the maximum, what stopped it, the folder,
+        the 5%, 50% and 95% quantiles of the main metrics (scanned from the files)."""
+        rows = [("valid rows", f"{self.n_valid:,}")]
+        for metric in ("position_bound", "velocity_bound", "switching_frequency"):
+            q = self.quantiles(metric)
+            rows.append((metric, f"5% {q[0]:.4g}, 50% {q[1]:.4g}, 95% {q[2]:.4g}"))
+        return self._html("Digital sweep to a dataset", rows)
 
     @property
     def n_valid(self) -> int:

@@ -22,6 +22,7 @@ pa = pytest.importorskip("pyarrow")
 pq = pytest.importorskip("pyarrow.parquet")
 pads = pytest.importorskip("pyarrow.dataset")
 
+import cruise_smc as cs  # noqa: E402
 import cruise_smc.dataset as cds  # noqa: E402
 import cruise_smc.digital as dg  # noqa: E402
 import cruise_smc.montecarlo as mc  # noqa: E402
@@ -380,3 +381,11 @@ def test_a_digital_dataset_holds_the_in_memory_rows_and_answers_the_same(
             getattr(ds, name)
     with pytest.raises(ValueError, match="q must lie"):
         ds.quantiles("position_bound", 2.0)
+
+
+def test_a_dataset_sweep_shows_itself_in_a_notebook(dataset_sweep: cds.DatasetSweep) -> None:
+    html = dataset_sweep._repr_html_()
+    assert "<b>Monte Carlo sweep to a dataset</b>" in html
+    assert f"{dataset_sweep.n_completed:,} of {dataset_sweep.n:,} samples" in html
+    assert "stopped: every sample ran" in html and dataset_sweep.stopped_by == "n"
+    assert str(dataset_sweep.basin_fractions()[cs.Basin.GAMMA_R]) in html

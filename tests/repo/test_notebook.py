@@ -57,6 +57,8 @@ def test_notebook_executes(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> N
     assert summary["basins"] == {b.name: sweep.basin_fractions()[b].estimate for b in cs.Basin}
     assert summary["settled_within"] == sweep.fraction("settle", within=5.0).estimate
     assert summary["median_settle"] == sweep.quantiles("settle")[0.5]
+    # The sweep streamed to a dataset answers as the one in memory.
+    assert summary["dataset_basins"] == summary["basins"]
     # The precision targets decided the sample size, and met the targets.
     until = {"GAMMA_R": 2e-3, "settle<=5": 2e-3}
     precise = monte_carlo(
