@@ -121,14 +121,14 @@ def run(
     ``0..K-1``: finished chunks beyond are discarded), or ``None`` when every chunk ran or
     at the first Ctrl-C (inside a chunk, or between two): what ran is in ``store``."""
     pending = list(looks) if check is not None else []
+    complete = [0]  # the number of leading chunks complete (a complete chunk stays complete)
 
     def prefix() -> int:
-        """The number of leading chunks complete."""
-        k = 0
-        for s, e in chunks:
-            if store.done(s, e) < e - s:
-                break
+        """The number of leading chunks complete, counted on from the last call."""
+        k = complete[0]
+        while k < len(chunks) and store.done(*chunks[k]) == chunks[k][1] - chunks[k][0]:
             k += 1
+        complete[0] = k
         return k
 
     def stop_at() -> int | None:
