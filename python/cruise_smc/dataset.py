@@ -695,7 +695,7 @@ class DatasetSweep(_Dataset):
 
     def invalid_reasons(self) -> dict[str, int]:
         """As :meth:`cruise_smc.montecarlo.SweepResult.invalid_reasons`."""
-        from .montecarlo import INVALID_RULES
+        from .montecarlo import INVALID_RULES, broken_rules
 
         names = ("x1", "x2", "b", "alpha", "beta", "d", "target")
         drawn = [k for k in names if k in self.uncertain]
@@ -706,16 +706,7 @@ class DatasetSweep(_Dataset):
                 k: batch[k][bad_rows] if k in drawn else np.float64(self.manifest["constants"][k])
                 for k in names
             }
-            b, alpha, beta, d = c["b"], c["alpha"], c["beta"], c["d"]
-            with np.errstate(invalid="ignore", over="ignore"):
-                broken = (
-                    ~(np.isfinite(b) & np.isfinite(alpha) & np.isfinite(beta) & np.isfinite(d)),
-                    b <= 0,
-                    beta <= 0,
-                    alpha <= b * beta + np.abs(d),
-                    ~(np.isfinite(c["x1"]) & np.isfinite(c["x2"]) & np.isfinite(c["target"]))
-                    | ~np.isfinite(c["x1"] - c["target"]),
-                )
+            broken = broken_rules(c)
             left = np.ones(int(np.count_nonzero(bad_rows)), dtype=bool)
             for rule, bad in zip(INVALID_RULES, broken, strict=True):
                 hit = left & bad

@@ -480,6 +480,21 @@ INVALID_RULES = (
 )
 
 
+def broken_rules(c: Mapping[str, Any]) -> tuple[npt.NDArray[np.bool_], ...]:
+    """Per rule of :data:`INVALID_RULES`, in order, where the inputs ``c`` (``x1, x2, b,
+    alpha, beta, d, target``: arrays or scalars that broadcast) break it."""
+    b, alpha, beta, d = c["b"], c["alpha"], c["beta"], c["d"]
+    with np.errstate(invalid="ignore", over="ignore"):
+        return (
+            ~(np.isfinite(b) & np.isfinite(alpha) & np.isfinite(beta) & np.isfinite(d)),
+            np.asarray(b <= 0),
+            np.asarray(beta <= 0),
+            np.asarray(alpha <= b * beta + np.abs(d)),
+            ~(np.isfinite(c["x1"]) & np.isfinite(c["x2"]) & np.isfinite(c["target"]))
+            | ~np.isfinite(c["x1"] - c["target"]),
+        )
+
+
 @dataclass(frozen=True, eq=False)
 class SweepResult:
     """Inputs and outcomes of a Monte Carlo sweep (flat arrays of length ``n``).
@@ -557,16 +572,7 @@ class SweepResult:
         finite parameters, ``b > 0``, ``beta > 0``, Theorem 5, a finite state and target),
         only the rules broken; ``"other"`` counts any left unexplained."""
         c = {k: self.column(k) for k in ("x1", "x2", "b", "alpha", "beta", "d", "target")}
-        b, alpha, beta, d = c["b"], c["alpha"], c["beta"], c["d"]
-        with np.errstate(invalid="ignore", over="ignore"):
-            broken = (
-                ~(np.isfinite(b) & np.isfinite(alpha) & np.isfinite(beta) & np.isfinite(d)),
-                b <= 0,
-                beta <= 0,
-                alpha <= b * beta + np.abs(d),
-                ~(np.isfinite(c["x1"]) & np.isfinite(c["x2"]) & np.isfinite(c["target"]))
-                | ~np.isfinite(c["x1"] - c["target"]),
-            )
+        broken = broken_rules(c)
         left = self.completed & (self.outcomes.status == RunStatus.INVALID)
         counts: dict[str, int] = {}
         for rule, bad in zip(INVALID_RULES, broken, strict=True):
