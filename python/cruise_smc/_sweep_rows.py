@@ -12,7 +12,6 @@ import numpy as np
 import numpy.typing as npt
 
 from . import precision
-from .basin import UNDECIDED, Basin
 from .batch import GRADIENT_OUTCOMES, GRADIENT_PARAMS, RunStatus, empty_outputs
 
 if TYPE_CHECKING:
@@ -50,23 +49,9 @@ class Rows:
         """Each target's half-width over the samples ``0..stop`` (all complete) at
         ``confidence``: the counts of :meth:`~cruise_smc.montecarlo.SweepResult.basin_fractions` and
         :meth:`~cruise_smc.montecarlo.SweepResult.fraction`."""
-        st = self.outs["status"][:stop]
-        valid = (st != RunStatus.INVALID) & (st != RunStatus.NOT_RUN)
-        basin = self.outs["basin"][:stop]
-        out = {}
-        for t in targets:
-            if t.basin is not None:
-                among = valid & (basin != UNDECIDED)
-                hit = among & (basin == Basin[t.basin])
-            else:
-                col = self.outs[_METRIC_COLUMNS[str(t.metric)]][:stop]
-                hit = valid & np.isfinite(col)
-                if t.within is not None:
-                    hit &= col <= t.within
-                among = valid
-            k, m = int(np.count_nonzero(hit)), int(np.count_nonzero(among))
-            out[t.key] = precision.half_width(k, m, confidence)
-        return out
+        cols = {k: self.outs[k][:stop] for k in ("status", "basin")}
+        cols.update({c: self.outs[c][:stop] for c in precision.METRIC_COLUMNS.values()})
+        return precision.half_widths(precision.target_counts(cols, targets), targets, confidence)
 
     def result(
         self,
@@ -111,10 +96,6 @@ class Rows:
             until_level,
             seconds,
         )
-
-
-#: The outcome column of each success metric of :meth:`~cruise_smc.montecarlo.SweepResult.success`.
-_METRIC_COLUMNS = {"cruise": "time_to_cruise", "settle": "settle_time", "arrive": "arrival_time"}
 
 
 def sweep_arrays(

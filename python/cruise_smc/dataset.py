@@ -132,15 +132,20 @@ def write_chunk(
     options: Any,
     start: int,
     stop: int,
+    *,
+    targets: tuple[Any, ...] = (),
 ) -> dict[str, Any]:
     """Run the chunk ``task(sampler, options, start, stop)`` and write its rows to
     ``root/part-START.parquet`` atomically; return only its record (``file``, ``start``,
-    ``stop``, ``rows_completed``, ``bytes``, ``sha256``). A chunk cut short by a Ctrl-C is
+    ``stop``, ``rows_completed``, ``bytes``, ``sha256``, and with precision ``targets`` their
+    ``counts``, :func:`cruise_smc.precision.target_counts`). A chunk cut short by a Ctrl-C is
     not written (``file`` is ``None``): a dataset holds whole chunks only, and a chunk file,
     once recorded, is never written again. A module-level function, so that
     ``functools.partial(write_chunk, task, root)`` is a chunk function that runs on a Dask
     worker and sends back a few bytes."""
     import pyarrow.parquet as pq
+
+    from .precision import target_counts
 
     part = task(sampler, options, start, stop)
     table = chunk_table(part, start)
@@ -157,6 +162,8 @@ def write_chunk(
     path = Path(root) / chunk_file(start)
     atomic_write(path, lambda tmp: pq.write_table(table, tmp))
     record.update(file=path.name, bytes=path.stat().st_size, sha256=_sha256(path))
+    if targets:
+        record["counts"] = target_counts(part, targets)
     return record
 
 
@@ -278,10 +285,42 @@ class ChunkFiles:
         return bool(part["rows_completed"] == stop - start)
 
     def discard(self, start: int, stop: int) -> None:
-        """Drop the chunk at ``start`` from the manifest (its file, no longer the commit's,
-        is overwritten when the chunk runs again)."""
-        if self.manifest["chunks"].pop(str(start), None) is not None:
+        """Drop the chunk at ``start`` from the manifest, then its file (a chunk beyond the
+        look a sweep with precision targets stopped at)."""
+        entry = self.manifest["chunks"].pop(str(start), None)
+        if entry is not None:
             self.write()
+            (self.root / entry["file"]).unlink(missing_ok=True)
+
+    def counts(self, chunks: list[tuple[int, int]], targets: tuple[Any, ...]) -> dict[str, Any]:
+        """The precision ``targets``' ``(successes, trials)`` over the ``chunks`` (all in the
+        manifest): from each chunk's record, or, for a chunk written by a sweep with other
+        targets, from its file."""
+        from .precision import add_counts, target_counts
+        from .sweepconfig import SAMPLE_COLUMN
+
+        total: dict[str, tuple[int, int]] = {}
+        for s, _ in chunks:
+            entry = self.manifest["chunks"][str(s)]
+            have = entry.get("counts", {})
+            if not all(t.key in have for t in targets):
+                import pyarrow.parquet as pq
+
+                table = pq.read_table(self.root / entry["file"]).drop_columns([SAMPLE_COLUMN])
+                cols = {
+                    c: table.column(c).to_numpy(zero_copy_only=False) for c in table.column_names
+                }
+                have = target_counts(cols, targets)
+            add_counts(total, {t.key: have[t.key] for t in targets})
+        return total
+
+    def sweep_strays(self) -> None:
+        """Remove the chunk files the manifest does not list (written by a chunk that was
+        still running when the sweep stopped at its look)."""
+        listed = {e["file"] for e in self.manifest["chunks"].values()}
+        for f in self.root.glob("part-*.parquet"):
+            if f.name not in listed:
+                f.unlink(missing_ok=True)
 
     def write(self) -> None:
         """Rewrite the manifest (atomically)."""
@@ -395,13 +434,30 @@ class _Dataset:
 
     @property
     def interrupted(self) -> bool:
-        """Whether some samples did not run (the sweep was stopped)."""
-        return self.n_completed < self.n
+        """Whether the sweep was stopped (Ctrl-C, SIGTERM, a kill) before its samples ran
+        (not by its precision targets)."""
+        return self.stopped_by == "interrupt"
 
     @property
     def stopped_by(self) -> str:
-        """What ended the sweep: ``"n"`` (every sample ran) or ``"interrupt"``."""
-        return "interrupt" if self.interrupted else "n"
+        """What ended the sweep: ``"n"`` (every sample ran), ``"until"`` (its precision
+        targets were met at a scheduled look: the dataset holds exactly the chunks before
+        it) or ``"interrupt"``."""
+        if "until" in self.manifest:
+            return "until"
+        return "interrupt" if self.n_completed < self.n else "n"
+
+    @property
+    def half_widths(self) -> dict[str, float]:
+        """Each precision target's half-width at the stop, at the level
+        :attr:`until_confidence` (empty without targets)."""
+        return dict(self.manifest.get("until", {}).get("half_widths", {}))
+
+    @property
+    def until_confidence(self) -> float | None:
+        """The level of each look's intervals (``None`` without targets)."""
+        until = self.manifest.get("until")
+        return None if until is None else float(until["confidence"])
 
     def _html(self, title: str, rows: list[tuple[str, str]]) -> str:
         from . import _html
@@ -860,6 +916,7 @@ def run_sweep(
     *,
     resume: Any = None,
     sensitivity: bool = False,
+    targets: tuple[Any, ...] = (),
 ) -> R:
     """Run the sweep of ``task`` (an engine's chunk function) into the dataset folder
     ``path`` (:func:`open_store`: created, or continued when it holds the same sweep): each
@@ -867,7 +924,11 @@ def run_sweep(
     chunk file is written, and the manifest records it. Returns the dataset's result, a
     ``kind`` (:class:`DatasetSweep` or :class:`DigitalDatasetSweep`, the engine's), also
     after a Ctrl-C (then ``interrupted``); ``progress`` labels the progress bar (``None``:
-    none); ``resume`` and ``sensitivity`` are refused (:func:`check_mode`).
+    none); ``resume`` and ``sensitivity`` are refused (:func:`check_mode`). With precision
+    ``targets`` (:mod:`cruise_smc.precision`) the sweep stops at the first scheduled look
+    that meets them all: the manifest then lists exactly the chunks before it (the files of
+    chunks finished beyond are removed) and records the stop (``"until"``: the look, the
+    half-widths, their level).
 
     Raises
     ------
@@ -881,22 +942,46 @@ def run_sweep(
     """
     import functools
 
-    from . import driver
+    from . import driver, precision
 
     check_mode(resume, sensitivity)
     engine = "exact" if kind is DatasetSweep else "digital"
     store = open_store(path, engine, sampler, options, chunk_size)
-    write = functools.partial(write_chunk, task, str(store.root))
+    if store.manifest.pop("until", None) is not None:  # continued: not stopped (yet)
+        store.write()
+    write = functools.partial(write_chunk, task, str(store.root), targets=targets)
+    chunks = driver.plan(sampler.n, chunk_size)
+    looks = precision.schedule(len(chunks)) if targets else ()
+    level = precision.look_confidence(len(looks)) if targets else precision.CONFIDENCE
+    seen: dict[str, float] = {}
+
+    def check(k: int) -> bool:
+        seen.clear()
+        seen.update(precision.half_widths(store.counts(chunks[:k], targets), targets, level))
+        return precision.met(seen, targets)
+
     try:
-        driver.run(
+        stopped_at = driver.run(
             write,
             sampler,
             options,
             store,
-            driver.plan(sampler.n, chunk_size),
+            chunks,
             client=client,
             progress=progress,
+            looks=looks,
+            check=check if targets else None,
         )
+        if stopped_at is not None:
+            store.manifest["until"] = {
+                "look": stopped_at,
+                "half_widths": dict(seen),
+                "confidence": level,
+            }
+            store.sweep_strays()
+        else:
+            store.manifest.pop("until", None)
+        store.write()
     except OSError as exc:
         done = kind(store.root, store.manifest)
         raise OSError(

@@ -17,8 +17,10 @@ both engines:
   (a resumed sweep starts at what it had, a chunk re-run counts only its new rows);
 - precision targets (:mod:`cruise_smc.precision`): at the scheduled looks (after ``K``
   chunks, the first ``K`` all complete) the engine's ``check(K)`` says whether to stop; the
-  sweep then holds exactly chunks ``0..K-1`` (any finished beyond are discarded), whatever
-  order they finished in;
+  chunks between two looks are run as one wave (here or on the cluster, in any order), and
+  the next wave starts only after its look, so no chunk beyond the stopping look runs and
+  the sweep holds exactly chunks ``0..K-1`` (a resumed sweep's chunks beyond it are
+  discarded);
 - Ctrl-C: a chunk cut short by it returns the rows that ran and the loop stops; a Ctrl-C
   between two chunks stops it too (on Dask the outstanding futures are cancelled). What ran
   stays in the store, the rest is "not run": nothing is reported as done that did not run.
@@ -28,6 +30,7 @@ both engines:
 
 from __future__ import annotations
 
+import bisect
 import contextlib
 import dataclasses
 import signal
@@ -167,20 +170,21 @@ def run(
         return whole
 
     try:
-        if client is None:
-            for s, e in todo:
-                if not keep(s, e, task(sampler, options, s, e)):
-                    break  # Ctrl-C inside the chunk: it returned what ran
-                if pending and (k := stop_at()) is not None:
-                    return finish(k)
-        else:
+        for wave in _waves(todo, chunks, pending):
+            if client is None:
+                for s, e in wave:
+                    if not keep(s, e, task(sampler, options, s, e)):
+                        return None  # Ctrl-C inside the chunk: it returned what ran
+                    if pending and (k := stop_at()) is not None:
+                        return finish(k)
+                continue
             from .distributed import map_chunks
 
             # closing(): a Ctrl-C in the loop, or a look that stops the sweep, closes the
             # generator, which cancels the outstanding futures.
-            with contextlib.closing(map_chunks(client, sampler, options, todo, task=task)) as parts:
+            with contextlib.closing(map_chunks(client, sampler, options, wave, task=task)) as parts:
                 for j, part in parts:
-                    keep(*todo[j], part)
+                    keep(*wave[j], part)
                     if pending and (k := stop_at()) is not None:
                         return finish(k)
     except KeyboardInterrupt:  # between two chunks
@@ -189,6 +193,20 @@ def run(
         if bar is not None:
             bar.close()
     return None
+
+
+def _waves(
+    todo: list[tuple[int, int]], chunks: list[tuple[int, int]], looks: list[int]
+) -> list[list[tuple[int, int]]]:
+    """The chunks ``todo`` cut at the ``looks`` (chunk counts): the chunks before the first
+    look, then those before the next, ...; one wave without looks. A wave is submitted only
+    once the look before it did not stop the sweep, so no chunk beyond the stopping look
+    runs (on a cluster too) and a look waits only for its own chunks."""
+    index = {s: i for i, (s, _) in enumerate(chunks)}
+    waves: list[list[tuple[int, int]]] = [[] for _ in range(len(looks) + 1)]
+    for c in todo:
+        waves[bisect.bisect_right(looks, index[c[0]])].append(c)
+    return [w for w in waves if w]
 
 
 @contextlib.contextmanager

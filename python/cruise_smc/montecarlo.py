@@ -895,7 +895,7 @@ def monte_carlo(
         the sweep then holds one chunk at a time, whatever ``n``. Calling again with the same
         arguments continues an interrupted sweep from its durable chunks (bit-identical to an
         uninterrupted one); a folder of another sweep is refused, the difference named. Not
-        with ``resume``, ``sensitivity`` or ``until``.
+        with ``resume`` or ``sensitivity``.
 
     Returns
     -------
@@ -947,13 +947,10 @@ def monte_carlo(
         check_address(client) if isinstance(client, str) else connect(client)
     label = "monte carlo" if progress else None
     if dataset is not None:
-        if targets:
-            raise InvalidInputError(
-                "until",
-                "precision targets need the rows in memory: not with dataset= (nor rows=False)",
-            )
         args = (run_chunk, sampler, options, dataset, chunk_size, client, label, memory_budget)
-        return run_sweep(DatasetSweep, *args, resume=resume, sensitivity=sensitivity)
+        return run_sweep(
+            DatasetSweep, *args, resume=resume, sensitivity=sensitivity, targets=targets
+        )
     return _in_memory(sampler, options, resume, chunk_size, client, label, targets)
 
 

@@ -154,6 +154,60 @@ def half_width(k: int, n: int, confidence: float) -> float:
     return (float(hi) - float(lo)) / 2.0
 
 
+#: The outcome column of each success metric (as :meth:`~cruise_smc.montecarlo.SweepResult.success`
+#: reads it).
+METRIC_COLUMNS = {"cruise": "time_to_cruise", "settle": "settle_time", "arrive": "arrival_time"}
+
+
+def target_counts(
+    columns: Mapping[str, Any], targets: tuple[Target, ...]
+) -> dict[str, tuple[int, int]]:
+    """Each target's ``(successes, trials)`` among rows of an exact sweep (``columns``: their
+    ``status``, ``basin`` and time columns, as a chunk function returns them or a dataset
+    holds them), counted as :meth:`~cruise_smc.montecarlo.SweepResult.basin_fractions` (the
+    valid rows whose basin is decided) and :meth:`~cruise_smc.montecarlo.SweepResult.fraction`
+    (the valid rows; a success is a finite time, at most ``within``) count them. Rows not run
+    count in neither."""
+    import numpy as np
+
+    from .basin import UNDECIDED, Basin
+    from .batch import RunStatus
+
+    status = np.asarray(columns["status"])
+    valid = (status != RunStatus.INVALID) & (status != RunStatus.NOT_RUN)
+    out: dict[str, tuple[int, int]] = {}
+    for t in targets:
+        if t.basin is not None:
+            basin = np.asarray(columns["basin"])
+            among = valid & (basin != UNDECIDED)
+            hit = among & (basin == Basin[t.basin])
+        else:
+            col = np.asarray(columns[METRIC_COLUMNS[str(t.metric)]], dtype=np.float64)
+            hit = valid & np.isfinite(col)
+            if t.within is not None:
+                hit &= col <= t.within
+            among = valid
+        out[t.key] = (int(np.count_nonzero(hit)), int(np.count_nonzero(among)))
+    return out
+
+
+def half_widths(
+    counts: Mapping[str, tuple[int, int]], targets: tuple[Target, ...], confidence: float
+) -> dict[str, float]:
+    """Each target's half-width at ``confidence`` from its ``(successes, trials)``."""
+    return {t.key: half_width(*counts[t.key], confidence) for t in targets}
+
+
+def add_counts(
+    total: dict[str, tuple[int, int]], more: Mapping[str, Any]
+) -> dict[str, tuple[int, int]]:
+    """``total`` with the counts ``more`` (of further rows) added, key by key."""
+    for key, (k, m) in more.items():
+        k0, m0 = total.get(key, (0, 0))
+        total[key] = (k0 + int(k), m0 + int(m))
+    return total
+
+
 def met(half_widths: Mapping[str, float], targets: tuple[Target, ...]) -> bool:
     """Whether every target's half-width is reached."""
     return all(half_widths[t.key] <= t.half_width for t in targets)

@@ -206,8 +206,7 @@ class Request:
         TypeError
             ``rows`` is not a bool.
         InvalidInputError
-            A ``resume`` (a statistics-only sweep resumes from its journal), precision targets
-            (``until``: they need rows).
+            A ``resume`` (a statistics-only sweep resumes from its journal).
         """
         if self.rows is not False:
             raise TypeError(f"rows must be a bool, got {type(self.rows).__name__}")
@@ -215,8 +214,6 @@ class Request:
             raise InvalidInputError(
                 "resume", "needs rows=True; a statistics-only sweep resumes from journal="
             )
-        if self.until is not None:
-            raise InvalidInputError("until", "precision targets need rows=True")
 
 
 def stats_spec(
@@ -451,6 +448,44 @@ def merge(a: dict[str, Any] | None, b: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
+def target_counts(
+    stats: dict[str, Any] | None, spec: StatsSpec, targets: tuple[Any, ...]
+) -> dict[str, tuple[int, int]]:
+    """Each precision target's ``(successes, trials)`` in the merged ``stats`` of an exact
+    sweep, counted as :meth:`SweepStats.basin_fractions` and :meth:`SweepStats.fraction` count
+    them (a metric target's time limit is among the declared thresholds, see
+    :func:`with_targets`)."""
+    from .basin import Basin
+
+    out: dict[str, tuple[int, int]] = {}
+    for t in targets:
+        if stats is None:
+            out[t.key] = (0, 0)
+        elif t.basin is not None:
+            counts = stats["basin"]
+            decided = sum(int(counts.get(str(int(b)), 0)) for b in Basin)
+            out[t.key] = (int(counts.get(str(int(Basin[t.basin])), 0)), decided)
+        elif t.within is None:
+            out[t.key] = (int(stats["outcomes"][t.metric]["count"]), int(stats["valid"]))
+        else:
+            declared = dict(spec.within)[t.metric]
+            k = stats["within"][t.metric][declared.index(t.within)]
+            out[t.key] = (int(k), int(stats["valid"]))
+    return out
+
+
+def with_targets(within: Mapping[str, Any] | None, targets: tuple[Any, ...]) -> dict[str, Any]:
+    """The thresholds ``within`` to declare, with the time limit of each metric target
+    (``"settle<=5.0"``) added, so that its fraction is counted."""
+    out: dict[str, Any] = dict(within or {})
+    for t in targets:
+        if t.within is not None:
+            ts = out.get(t.metric, [])
+            values = [ts] if isinstance(ts, numbers.Real) else list(ts)
+            out[t.metric] = [*values, t.within]
+    return out
+
+
 # --- the store: chunks merged in order, journaled --------------------------------------------
 
 
@@ -489,10 +524,18 @@ class StatsStore:
     """The store of a statistics-only sweep (a :class:`~cruise_smc.driver.ChunkStore`): the
     statistics of the chunks merged so far in chunk order, the chunks that finished early
     (waiting for those before them), the starts of the chunks done, and the journal folder
-    (``None``: none) each finished chunk is written to before it counts as done."""
+    (``None``: none) each finished chunk is written to before it counts as done.
+
+    With ``hold`` (a sweep with precision targets) the chunks are merged only up to the look
+    asked for (:meth:`merged_to`), so that the statistics of a look are those of exactly its
+    chunks and the chunks beyond the look the sweep stops at can be discarded."""
 
     def __init__(
-        self, chunks: list[tuple[int, int]], journal: Path | None, head: dict[str, Any] | None
+        self,
+        chunks: list[tuple[int, int]],
+        journal: Path | None,
+        head: dict[str, Any] | None,
+        hold: bool = False,
     ) -> None:
         self.chunks = chunks
         self.journal = journal
@@ -500,6 +543,7 @@ class StatsStore:
         self.waiting: dict[int, dict[str, Any]] = {}  # index -> stats, finished early
         self.merged: dict[str, Any] | None = None
         self.next = 0  # index of the next chunk to merge
+        self.horizon: int | None = 0 if hold else None  # merge only chunks below it
         self._index = {s: i for i, (s, _) in enumerate(chunks)}
         if journal is not None and head is not None:
             self._open(journal, head)
@@ -543,9 +587,20 @@ class StatsStore:
     def _keep(self, start: int, stop: int, stats: dict[str, Any]) -> None:
         self.finished[start] = stop
         self.waiting[self._index[start]] = stats
-        while self.next in self.waiting:
+        self._merge()
+
+    def _merge(self) -> None:
+        while self.next in self.waiting and (self.horizon is None or self.next < self.horizon):
             self.merged = merge(self.merged, self.waiting.pop(self.next))
             self.next += 1
+
+    def merged_to(self, k: int) -> dict[str, Any] | None:
+        """The statistics of exactly the first ``k`` chunks (all done, ``k`` at least the
+        chunks merged so far); chunks beyond stay unmerged until a later look asks."""
+        self.horizon = k
+        self._merge()
+        assert self.next == k, (self.next, k)
+        return self.merged
 
     def done(self, start: int, stop: int) -> int:
         return stop - start if self.finished.get(start) == stop else 0
@@ -565,8 +620,8 @@ class StatsStore:
 
     def discard(self, start: int, stop: int) -> None:
         """Forget the chunk ``start..stop`` (and its journal record) if it is not merged yet.
-        The driver discards only the chunks beyond a precision target's look, which a
-        statistics-only sweep does not take (``until`` needs rows).
+        The driver discards only the chunks beyond the look a sweep with precision targets
+        stopped at, which a store that holds them does not merge.
 
         Raises
         ------
@@ -616,11 +671,19 @@ class SweepStats:
     stats : dict
         The merged statistics (JSON types; ``None`` when no chunk ran).
     stopped_by : str
-        ``"n"`` when every chunk ran, ``"interrupt"`` otherwise (Ctrl-C or SIGTERM).
+        ``"n"`` when every chunk ran, ``"until"`` when the precision targets were met at a
+        scheduled look (:mod:`cruise_smc.precision`; the statistics are then those of exactly
+        the chunks before it), ``"interrupt"`` otherwise (Ctrl-C or SIGTERM).
     chunks_done : int
         Chunks merged (of ``chunks_total``).
     seconds : float
         Wall time of the call, s (the chunks read from a journal cost none).
+    until_half_widths : dict or None
+        With ``until=``: each target's half-width at the stop, at the level
+        ``until_confidence`` that keeps the 95% coverage across the looks (``None``: no
+        targets); :attr:`half_widths` is then this.
+    until_confidence : float or None
+        The level of each look's intervals (``None``: no targets).
     """
 
     sampler: Any
@@ -631,6 +694,8 @@ class SweepStats:
     chunks_done: int
     chunks_total: int
     seconds: float = math.nan
+    until_half_widths: Mapping[str, float] | None = None
+    until_confidence: float | None = None
 
     def _repr_html_(self) -> str:
         """The result in a notebook: samples done of the maximum, what stopped it, the basin
@@ -643,6 +708,8 @@ class SweepStats:
             rows += [(b.name, str(p)) for b, p in self.basin_fractions().items()]
         for metric, ts in self.spec.within:
             rows += [(f"{metric} <= {t:g}", str(self.fraction(metric, t))) for t in ts]
+        for key, h in (self.until_half_widths or {}).items():
+            rows.append((f"half-width {key}", f"{h:.3g}"))
         title = f"Statistics-only sweep ({self.spec.engine})"
         return _html.sweep(
             title, self.n_completed, self.sampler.n, self.stopped_by, rows, self.seconds
@@ -660,8 +727,8 @@ class SweepStats:
 
     @property
     def interrupted(self) -> bool:
-        """Whether some chunk did not run."""
-        return self.stopped_by != "n"
+        """Whether the sweep was stopped (Ctrl-C, SIGTERM) before its chunks ran."""
+        return self.stopped_by == "interrupt"
 
     def status_counts(self) -> dict[int, int]:
         """Completed samples per run status code."""
@@ -792,8 +859,12 @@ class SweepStats:
 
     @property
     def half_widths(self) -> dict[str, float]:
-        """Half-widths of the 95% Wilson intervals of the basin fractions (exact engine, by
-        basin name) and of each declared ``fraction(metric, within)`` (``"metric<=t"``)."""
+        """With ``until=``, each target's half-width at the stop (:attr:`until_half_widths`);
+        otherwise the half-widths of the 95% Wilson intervals of the basin fractions (exact
+        engine, by basin name) and of each declared ``fraction(metric, within)``
+        (``"metric<=t"``)."""
+        if self.until_half_widths is not None:
+            return dict(self.until_half_widths)
         out: dict[str, float] = {}
         if self.spec.engine == "exact":
             for b, p in self.basin_fractions(HALF_WIDTH_CONFIDENCE).items():
@@ -919,13 +990,16 @@ def exact(
         As :meth:`Request.check_stats`, :func:`stats_spec` and :func:`check_memory`;
         ``sensitivity`` (no gradients are kept); bad stopping rules or client.
     """
+    from . import precision
     from .batch import output_bytes
     from .montecarlo import Sampler, run_chunk
 
     ask.check_stats()
     if options.sensitivity:
         raise InvalidInputError("sensitivity", "needs rows=True (no gradients are kept)")
-    spec = stats_spec("exact", sampler, ask.within, ask.maps, ask.accuracy)
+    targets = precision.parse_targets(ask.until)
+    within = with_targets(ask.within, targets)
+    spec = stats_spec("exact", sampler, within, ask.maps, ask.accuracy)
     k, chunk = len(sampler.uncertain), min(chunk_size, sampler.n)
     check_memory(sampler, chunk, 16 * k + output_bytes(), memory_budget)
     run_chunk(Sampler(dict(sampler.spec), seed=sampler.seed, n=1, method="random"), options, 0, 1)
@@ -943,6 +1017,7 @@ def exact(
         journal=ask.journal,
         client=client,
         progress=label,
+        targets=targets,
     )
 
 
@@ -956,21 +1031,38 @@ def run(
     journal: str | Path | None = None,
     client: Any = None,
     progress: str | None = None,
+    targets: tuple[Any, ...] = (),
 ) -> SweepStats:
     """Run a statistics-only sweep of the engine's chunk function ``task`` (checks done by
     the engine's ``monte_carlo``): each chunk reduced where it ran, merged in chunk order,
-    journaled to ``journal`` if given (continued from it if it exists).
+    journaled to ``journal`` if given (continued from it if it exists). With precision
+    ``targets`` (:func:`cruise_smc.precision.parse_targets`, an exact sweep's), the sweep
+    stops at the first scheduled look whose statistics meet them all and holds exactly the
+    chunks before it (those beyond are dropped, from the journal too).
 
     Raises
     ------
     InvalidInputError
         A ``journal`` of another sweep, or one that cannot be written (before any work).
     """
+    from . import precision
+
     started = time.perf_counter()
     chunks = driver.plan(sampler.n, chunk_size)
     folder = None if journal is None else Path(journal)
-    store = StatsStore(chunks, folder, header(sampler, options, spec, chunk_size))
-    driver.run(
+    head = header(sampler, options, spec, chunk_size)
+    store = StatsStore(chunks, folder, head, hold=bool(targets))
+    looks = precision.schedule(len(chunks)) if targets else ()
+    level = precision.look_confidence(len(looks)) if targets else precision.CONFIDENCE
+    seen: dict[str, float] = {}
+
+    def check(k: int) -> bool:
+        counts = target_counts(store.merged_to(k), spec, targets)
+        seen.clear()
+        seen.update(precision.half_widths(counts, targets, level))
+        return precision.met(seen, targets)
+
+    stopped_at = driver.run(
         functools.partial(stats_task, task, spec),
         sampler,
         options,
@@ -978,15 +1070,26 @@ def run(
         chunks,
         client=client,
         progress=progress,
+        looks=looks,
+        check=check if targets else None,
     )
     done = len(store.finished)
+    stats = store.result()
+    if stopped_at is not None:
+        stopped_by = "until"
+    else:
+        stopped_by = "n" if done == len(chunks) else "interrupt"
+        if targets:  # every look passed, or an interrupt: the targets over what ran
+            seen = precision.half_widths(target_counts(stats, spec, targets), targets, level)
     return SweepStats(
         sampler,
         options,
         spec,
-        store.result(),
-        "n" if done == len(chunks) else "interrupt",
+        stats,
+        stopped_by,
         done,
         len(chunks),
         time.perf_counter() - started,
+        dict(seen) if targets else None,
+        level if targets else None,
     )

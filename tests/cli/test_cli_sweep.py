@@ -185,3 +185,38 @@ def test_sweep_until_a_precision_target(tmp_path: Path, capsys: pytest.CaptureFi
     assert main(["sweep", str(dcfg), "--out", str(tmp_path / "d.csv"), "--until", "T:1e-2"]) == 2
     assert "a digital sweep has no basin or success fractions" in capsys.readouterr().err
     assert not (tmp_path / "d.csv").exists()
+
+
+def test_until_with_stats_only_and_a_dataset(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """``--until`` goes with ``--stats-only`` and ``--dataset``: the same stop and half-widths
+    as the sweep in memory, said the same way; the commands printed to continue them keep
+    ``--until``."""
+    from cruise_smc.cli import build_parser
+    from cruise_smc.cli.sweep import continue_command, stats_command
+    from cruise_smc.dataset import read_dataset
+
+    cfg = tmp_path / "c.toml"
+    cfg.write_text(CONFIG.replace("n = 5000", "n = 1000000"), encoding="utf-8")
+    want = monte_carlo(
+        SPEC, 10**6, seed=11, t_end=10.0, settle_tol=0.01, until={"GAMMA_R": 2e-2}, progress=False
+    )
+    widths = f"half-widths GAMMA_R {want.half_widths['GAMMA_R']:.3g}"
+    base = ["sweep", str(cfg), "--no-progress", "--until", "GAMMA_R:2e-2"]
+    journal = tmp_path / "j"
+    assert main([*base, "--stats-only", "--journal", str(journal)]) == 0
+    text = capsys.readouterr().out
+    assert f"{want.n_completed}/1000000 samples, statistics only" in text
+    assert "stopped: the precision targets were met; " + widths in text
+    ds = tmp_path / "ds"
+    assert main([*base, "--dataset", str(ds)]) == 0
+    text = capsys.readouterr().out
+    assert f"{want.n_completed}/1000000 samples" in text and widths in text
+    written = read_dataset(ds)
+    assert written.stopped_by == "until" and written.n_completed == want.n_completed
+    assert sorted(ds.glob("part-*.parquet")) == written.files
+    ns = build_parser().parse_args([*base, "--dataset", str(ds)])
+    assert "--until GAMMA_R:2e-2" in continue_command(ns, ds, 10**6)
+    ns = build_parser().parse_args([*base, "--stats-only", "--journal", str(journal)])
+    assert "--until GAMMA_R:2e-2" in stats_command(ns)

@@ -323,7 +323,7 @@ def test_digital_sweep_on_dask_is_identical_to_the_local_run(client: Any) -> Non
 
 @pytest.mark.slow
 def test_a_precision_target_stops_a_cluster_sweep_where_it_stops_the_local_one(
-    client: Any,
+    client: Any, tmp_path: Path
 ) -> None:
     """With ``until``, the cluster's chunks finish in any order and some beyond the stopping
     look: the result holds exactly the chunks before it, as the local run's."""
@@ -337,3 +337,13 @@ def test_a_precision_target_stops_a_cluster_sweep_where_it_stops_the_local_one(
     np.testing.assert_array_equal(remote.completed, local.completed)
     for name, a in local.outcomes.arrays():
         assert np.array_equal(a, getattr(remote.outcomes, name), equal_nan=True), name
+    # Statistics only, and to a dataset: the same stop, the same statistics and rows.
+    st = monte_carlo(SPEC, 2**18, until=until, rows=False, client=client, **kw, **FAST)
+    assert st.stopped_by == "until" and st.n_completed == local.n_completed
+    assert st.half_widths == local.half_widths
+    assert st.stats == monte_carlo(SPEC, 2**18, until=until, rows=False, **kw, **FAST).stats
+    ds = monte_carlo(SPEC, 2**18, until=until, dataset=tmp_path / "d", client=client, **kw, **FAST)
+    assert ds.stopped_by == "until" and ds.n_completed == local.n_completed
+    assert len(list((tmp_path / "d").glob("part-*.parquet"))) == len(ds.files)
+    table = ds.to_pandas()
+    np.testing.assert_array_equal(table["basin"].to_numpy(), local.outcomes.basin[: ds.n_completed])

@@ -5,7 +5,9 @@ any work. The coverage over seeded repeats is measured by ``benches/bench_precis
 
 from __future__ import annotations
 
+import json
 import math
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -106,6 +108,63 @@ def test_an_interrupted_sweep_with_targets_resumes_to_the_same_stop(
     # A finished sweep resumed stops at once, at the same look.
     again = monte_carlo(SPEC, 2**20, until={"GAMMA_R": 1e-2}, resume=done, **RUN)
     assert again.n_completed == whole.n_completed and again.stopped_by == "until"
+
+
+def test_statistics_only_and_dataset_sweeps_stop_where_the_in_memory_one_stops(
+    tmp_path: Path,
+) -> None:
+    """The same look, half-widths and fractions in the three modes; the journal and the
+    dataset keep exactly the chunks before the look, and the same call again stops at once."""
+    until = {"GAMMA_R": 1e-2, "arrive<=3.0": 1.5e-2}
+    rows = monte_carlo(SPEC, 2**20, until=until, **RUN)
+    journal = tmp_path / "journal"
+    st = monte_carlo(SPEC, 2**20, until=until, rows=False, journal=journal, **RUN)
+    ds = monte_carlo(SPEC, 2**20, until=until, dataset=tmp_path / "ds", **RUN)
+    k = rows.n_completed
+    assert rows.stopped_by == st.stopped_by == ds.stopped_by == "until"
+    assert st.n_completed == ds.n_completed == k < 2**20
+    assert rows.half_widths == st.half_widths == ds.half_widths
+    assert rows.until_confidence == st.until_confidence == ds.until_confidence
+    for other in (st, ds):
+        assert other.basin_fractions() == rows.basin_fractions()
+        assert other.fraction("arrive", 3.0) == rows.fraction("arrive", 3.0)
+    assert len(list(journal.glob("chunk-*.json"))) == k // 1024
+    assert sorted(p.name for p in (tmp_path / "ds").glob("part-*.parquet")) == [
+        f"part-{s:012d}.parquet" for s in range(0, k, 1024)
+    ]
+    manifest = json.loads((tmp_path / "ds" / "_manifest.json").read_text())
+    assert manifest["until"]["half_widths"] == rows.half_widths
+    again = monte_carlo(SPEC, 2**20, until=until, rows=False, journal=journal, **RUN)
+    assert again.stats == st.stats and again.stopped_by == "until"
+    assert monte_carlo(SPEC, 2**20, until=until, dataset=tmp_path / "ds", **RUN).n_completed == k
+    # The dataset continued without targets runs to n: it is no longer stopped by them.
+    full = monte_carlo(SPEC, 2**20, dataset=tmp_path / "ds", **RUN)
+    assert full.stopped_by == "n" and full.half_widths == {} and full.until_confidence is None
+
+
+def test_an_interrupted_statistics_only_sweep_with_targets_continues_to_the_same_stop(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    until = {"GAMMA_R": 1e-2}
+    whole = monte_carlo(SPEC, 2**20, until=until, rows=False, **RUN)
+    real = montecarlo.run_chunk
+    calls: list[int] = []
+
+    def chunk(*args: Any) -> dict[str, Any]:
+        calls.append(args[2])
+        if len(calls) == 6:  # Ctrl-C between two chunks, before the stopping look
+            raise KeyboardInterrupt
+        return real(*args)
+
+    monkeypatch.setattr(montecarlo, "run_chunk", chunk)
+    journal = tmp_path / "j"
+    cut = monte_carlo(SPEC, 2**20, until=until, rows=False, journal=journal, **RUN)
+    assert cut.stopped_by == "interrupt" and 0 < cut.n_completed < whole.n_completed
+    assert cut.until_half_widths is not None and math.isfinite(cut.half_widths["GAMMA_R"])
+    monkeypatch.undo()
+    done = monte_carlo(SPEC, 2**20, until=until, rows=False, journal=journal, **RUN)
+    assert done.stopped_by == "until" and done.stats == whole.stats
+    assert done.half_widths == whole.half_widths
 
 
 @pytest.mark.parametrize(

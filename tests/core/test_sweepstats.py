@@ -155,8 +155,6 @@ def test_bad_declarations_are_refused_before_any_work() -> None:
         monte_carlo(SPEC, 10, seed=1, journal="x")
     with pytest.raises(InvalidInputError, match="relative_accuracy"):
         stats(relative_accuracy=1.5)
-    with pytest.raises(InvalidInputError, match="precision targets need rows=True"):
-        stats(until={"GAMMA_R": 1e-2})
 
 
 def test_a_chunk_not_merged_yet_can_be_discarded(tmp_path: Path) -> None:

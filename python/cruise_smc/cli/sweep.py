@@ -99,42 +99,23 @@ def _sweep(ns: argparse.Namespace) -> int:
     from ..sweepconfig import check_output, load_config, partial_path, read_partial
 
     cfg = load_config(ns.config)
-    if ns.until is not None and (ns.stats_only or ns.dataset is not None):
-        raise UsageError(
-            "--until needs the rows in memory (--out FILE): not with --stats-only or --dataset"
-        )
+    until = parse_until(ns, cfg)
     if ns.stats_only:
         if ns.dataset is not None:
             raise UsageError("--stats-only keeps no rows: it does not go with --dataset")
-        return run_stats(ns, cfg)
+        return run_stats(ns, cfg, until)
     for option in ("journal", "within", "map"):
         if getattr(ns, option):
             raise UsageError(f"--{option} needs --stats-only")
     folder = dataset_folder(ns)
     if folder is not None:
-        return dataset_sweep(cfg, folder, ns)
+        return dataset_sweep(cfg, folder, ns, until)
     out = ns.out if ns.out is not None else cfg.output
     if out is None:
         raise UsageError("sweep needs an output file: --out FILE or output = '...' in the config")
     # Before any work: the output's format, libraries and folder, the flags, the memory.
     check_output(Path(out))
     check_output_file("--out" if ns.out is not None else "config output", Path(out))
-    until = None
-    if ns.until is not None:
-        from ..precision import parse_option, parse_targets
-
-        if cfg.engine == "digital":
-            raise UsageError(
-                "--until: precision targets are for the exact engine's fractions; "
-                "a digital sweep has no basin or success fractions"
-            )
-        from ..errors import InvalidInputError
-
-        until = parse_option(ns.until)
-        try:
-            parse_targets(until)  # a malformed target fails before any work
-        except InvalidInputError as exc:
-            raise InvalidInputError("--until", exc.rule) from None
     n = cfg.n if ns.n is None else ns.n
     check_memory(
         "--n" if ns.n is not None else "config n",
@@ -173,17 +154,7 @@ def _sweep(ns: argparse.Namespace) -> int:
     path = partial_path(Path(out)) if interrupted else Path(out)
     lost = _write_outcomes(sweep, path, interrupted)
     print(f"cruise-smc sweep: {sweep.n_completed}/{n} samples (seed {cfg.seed}, {cfg.method})")
-    if until is not None:
-        widths = ", ".join(f"{k} {v:.3g}" for k, v in sweep.half_widths.items())
-        why = {
-            "until": "the precision targets were met",
-            "n": f"--n samples ran before the targets were met ({ns.until})",
-            "interrupt": "interrupted",
-        }[sweep.stopped_by]
-        print(
-            f"  stopped: {why}; half-widths {widths} (intervals at the "
-            f"{sweep.until_confidence:.4%} level of each look, 95% over all looks)"
-        )
+    say_stopped(ns, sweep)
     fractions = sweep.basin_fractions()
     for line in _sweep_denominators(sweep, next(iter(fractions.values())).n):
         print(f"  {line}")
@@ -198,6 +169,50 @@ def _sweep(ns: argparse.Namespace) -> int:
         return 130
     print(f"outcomes written to {path}")
     return 0
+
+
+def parse_until(ns: argparse.Namespace, cfg: SweepConfig) -> dict[str, float] | None:
+    """The precision targets of ``--until`` (``None``: none), checked before any work.
+
+    Raises
+    ------
+    UsageError
+        ``--until`` with a digital sweep (it has no basin or success fractions).
+    InvalidInputError
+        (named ``--until``) a malformed target.
+    """
+    if ns.until is None:
+        return None
+    from ..errors import InvalidInputError
+    from ..precision import parse_option, parse_targets
+
+    if cfg.engine == "digital":
+        raise UsageError(
+            "--until: precision targets are for the exact engine's fractions; "
+            "a digital sweep has no basin or success fractions"
+        )
+    until = parse_option(ns.until)
+    try:
+        parse_targets(until)  # a malformed target fails before any work
+    except InvalidInputError as exc:
+        raise InvalidInputError("--until", exc.rule) from None
+    return until
+
+
+def say_stopped(ns: argparse.Namespace, sweep: Any) -> None:
+    """With ``--until``, print what stopped the sweep and the targets' half-widths."""
+    if ns.until is None:
+        return
+    widths = ", ".join(f"{k} {v:.3g}" for k, v in sweep.half_widths.items())
+    why = {
+        "until": "the precision targets were met",
+        "n": f"--n samples ran before the targets were met ({ns.until})",
+        "interrupt": "interrupted",
+    }[sweep.stopped_by]
+    print(
+        f"  stopped: {why}; half-widths {widths} (intervals at the "
+        f"{sweep.until_confidence:.4%} level of each look, 95% over all looks)"
+    )
 
 
 def _digital_sweep(cfg: SweepConfig, n: int, out: Path, ns: argparse.Namespace, resume: Any) -> int:
@@ -393,6 +408,8 @@ def continue_command(ns: argparse.Namespace, folder: Path, n: int) -> str:
         words += ["--dask", ns.dask]
     if ns.no_progress:
         words.append("--no-progress")
+    if ns.until is not None:
+        words += ["--until", ns.until]
     return shlex.join(words)
 
 
@@ -501,10 +518,14 @@ def stats_command(ns: argparse.Namespace) -> str:
         words += ["--dask", ns.dask]
     if ns.no_progress:
         words.append("--no-progress")
+    if ns.until is not None:
+        words += ["--until", ns.until]
     return shlex.join(words)
 
 
-def dataset_sweep(cfg: SweepConfig, folder: Path, ns: argparse.Namespace) -> int:
+def dataset_sweep(
+    cfg: SweepConfig, folder: Path, ns: argparse.Namespace, until: dict[str, float] | None
+) -> int:
     """``sweep CONFIG --dataset DIR``: run the sweep ``cfg`` into ``folder``
     (:mod:`cruise_smc.dataset`: one Parquet file per chunk and a manifest, durable as each
     chunk finishes; continued if it holds the same sweep), print its
@@ -528,8 +549,9 @@ def dataset_sweep(cfg: SweepConfig, folder: Path, ns: argparse.Namespace) -> int
         sweep = dg.monte_carlo(cfg.spec, n, dataset=folder, **common)
         _digital_dataset_summary(sweep, cfg)
     else:
-        sweep = monte_carlo(cfg.spec, n, dataset=folder, **common)
+        sweep = monte_carlo(cfg.spec, n, dataset=folder, until=until, **common)
         _exact_dataset_summary(sweep, cfg)
+        say_stopped(ns, sweep)
     done = sweep.n_completed
     files = len(sweep.files)
     chunk_files = f"{files} chunk file" + ("" if files == 1 else "s")
@@ -582,7 +604,7 @@ def _digital_dataset_summary(sweep: DigitalDatasetSweep, cfg: SweepConfig) -> No
         print(f"  {metric:20s} 5% {q[0]:.4g}, 50% {q[1]:.4g}, 95% {q[2]:.4g}")
 
 
-def run_stats(ns: argparse.Namespace, cfg: Any) -> int:
+def run_stats(ns: argparse.Namespace, cfg: Any, until: dict[str, float] | None) -> int:
     """Run the stats-only sweep of ``cfg``, print its statistics; 130 if interrupted (what
     ran is in the journal, and the same command continues it)."""
     from .. import digital as dg
@@ -596,6 +618,7 @@ def run_stats(ns: argparse.Namespace, cfg: Any) -> int:
     n = cfg.n if ns.n is None else ns.n
     journal = journal_path(ns)
     sweep = dg.monte_carlo if cfg.engine == "digital" else monte_carlo
+    extra = {} if until is None else {"until": until}
     st = sweep(
         cfg.spec,
         n,
@@ -607,6 +630,7 @@ def run_stats(ns: argparse.Namespace, cfg: Any) -> int:
         within=parse_within(ns.within),
         maps=parse_maps(ns.map),
         journal=journal,
+        **extra,
         **cfg.options,
     )
     engine = " (digital)" if cfg.engine == "digital" else ""
@@ -614,6 +638,7 @@ def run_stats(ns: argparse.Namespace, cfg: Any) -> int:
         f"{PROG} sweep{engine}: {st.n_completed}/{n} samples, statistics only "
         f"(seed {cfg.seed}, {cfg.method}; journal {journal})"
     )
+    say_stopped(ns, st)
     acc = f"{st.spec.accuracy:.0%}"
     if cfg.engine == "digital":
         metrics: tuple[str, ...] = ("position_bound", "velocity_bound", "switching_frequency")
