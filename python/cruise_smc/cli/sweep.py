@@ -618,7 +618,7 @@ def run_stats(ns: argparse.Namespace, cfg: Any, until: dict[str, float] | None) 
     n = cfg.n if ns.n is None else ns.n
     journal = journal_path(ns)
     sweep = dg.monte_carlo if cfg.engine == "digital" else monte_carlo
-    extra = {} if until is None else {"until": until}
+    extra: dict[str, Any] = {} if until is None else {"until": until}
     st = sweep(
         cfg.spec,
         n,
