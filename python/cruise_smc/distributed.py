@@ -100,7 +100,8 @@ def map_chunks(
     """Run every chunk as a Dask task ``task(sampler, options, start, stop)`` (default the
     batch sweep's :func:`run_chunk`; ``options`` is its :class:`SweepOptions` or any dataclass
     with a ``threads`` field) on ``client`` (a Client or an address); yield
-    ``(chunk_index, result)`` as they complete. Closing the generator (or an exception in
+    ``(chunk_index, result)`` as they complete, each released on the cluster once read.
+    Closing the generator (or an exception in
     it, e.g. a Ctrl-C while waiting) cancels the outstanding futures; a client made from an
     address is closed at the end."""
     from distributed import as_completed
@@ -116,7 +117,11 @@ def map_chunks(
         try:
             # The loop of our own client: with only an address there is no default client.
             for fut in as_completed(futures, loop=cl.loop):
-                yield futures[fut], fut.result()
+                i, result = futures.pop(fut), fut.result()
+                # Released once read: the cluster keeps no finished result (a worker lost
+                # later has nothing of this sweep to recompute).
+                fut.release()
+                yield i, result
         finally:
             for fut in futures:
                 fut.cancel()

@@ -19,6 +19,14 @@ do. The half-widths compared with the targets, and reported, are those of these 
 first look that meets every target, and its result holds exactly the chunks before that look
 (chunks that finished beyond it on a cluster are discarded), so a local, a threaded and a Dask
 run give the same result.
+
+The chunks between two looks run as one wave (here in order, on a cluster in any order), and
+the next wave is submitted only after the look before it did not stop the sweep: no chunk
+beyond the stopping look runs. This holds in every mode of a sweep: with its rows in memory,
+streamed to a dataset (each chunk's record carries its counts, so a look reads no file; the
+manifest records the stop) and statistics only (the chunks are merged only up to the look, so
+a look's statistics are those of exactly its chunks; the time limit of a target such as
+``"settle<=5.0"`` is declared as a threshold of ``within`` by itself).
 """
 
 from __future__ import annotations
