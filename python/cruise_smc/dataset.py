@@ -13,10 +13,15 @@ A dataset is a folder:
   share), atomically: a temporary name in the same folder, fsync, rename, fsync of the
   folder (:func:`cruise_smc._atomic.atomic_write`).
 - ``_manifest.json``: the sweep (engine, spec, seed, method, ``n``, chunk size, options) and
-  the chunk -> file map, with each file's rows and SHA-256 digest. The driver rewrites it
-  atomically as each chunk finishes; it is the commit point: a chunk file without an entry
-  is not part of the dataset (a resumed sweep writes it again, identically). The leading
-  ``_`` keeps Parquet readers from taking it for data.
+  the chunk -> file map, with each file's rows and SHA-256 digest, and ``_manifest.log``: the
+  records of the chunks finished since the manifest was last rewritten, one JSON line each,
+  appended and fsynced by the driver as each chunk finishes (the log is folded into the
+  manifest, rewritten atomically, once it is as long as the manifest: the manifest's bytes
+  written grow linearly with the chunks). The two together are the commit point: a chunk
+  file without a record is not part of the dataset (a resumed sweep writes it again,
+  identically); a last log line torn by a kill is ignored. The leading ``_`` keeps Parquet
+  readers from taking them for data. (:mod:`cruise_smc._dataset_files` writes and reads
+  them.)
 
 The folder reads as one table with ``pyarrow.dataset.dataset(DIR)`` or
 ``dask.dataframe.read_parquet(DIR)`` (both tested), or any other Parquet reader (e.g.
@@ -28,12 +33,8 @@ an array of length ``n``. Atomicity is claimed for POSIX paths.
 
 from __future__ import annotations
 
-import dataclasses
-import hashlib
-import json
 import math
 import os
-import re
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, TypeVar
@@ -42,7 +43,18 @@ import numpy as np
 import numpy.typing as npt
 
 from . import memory
-from ._atomic import atomic_write
+from ._dataset_files import (
+    LOG,
+    MANIFEST,
+    ChunkFiles,
+    chunk_file,
+    dataset_bytes,
+    durable_rows,
+    open_store,
+    read_manifest,
+    verify,
+    write_chunk,
+)
 from ._proportion import INTERVALS, Proportion, wilson_interval
 from ._validate import count, real
 from .errors import InvalidInputError
@@ -53,195 +65,28 @@ if TYPE_CHECKING:
     import pyarrow.dataset as pads
 
     from .montecarlo import RobustnessMap
+__all__ = [
+    "LOG",
+    "MANIFEST",
+    "ChunkFiles",
+    "DatasetSweep",
+    "DigitalDatasetSweep",
+    "chunk_file",
+    "dataset_bytes",
+    "durable_rows",
+    "exact_quantiles",
+    "open_store",
+    "read_dataset",
+    "read_manifest",
+    "run_sweep",
+    "write_chunk",
+]
 
-#: The manifest's file name in a dataset folder.
-MANIFEST = "_manifest.json"
-#: The manifest's format tag.
-FORMAT = "cruise_smc dataset 1"
 #: Rows per batch when a result scans its dataset.
 BATCH_ROWS = 1 << 16
 #: Candidates gathered in memory by the exact quantile selection (:meth:`DatasetSweep.quantiles`).
 SELECT_ROWS = 1 << 20
-_NOT_RUN = 255
 _INVALID = 4
-_STRAY = re.compile(r"^\.(part-\d+|_manifest)\.\d+-[0-9a-f]+\.writing\.(parquet|json)$")
-
-
-def chunk_file(start: int) -> str:
-    """The file name of the chunk that starts at sample ``start``."""
-    return f"part-{start:012d}.parquet"
-
-
-def _labels(name: str, codes: npt.NDArray[np.uint8]) -> pa.Array:
-    """The categorical labels of a coded column, as ``write_outcomes`` writes them to
-    Parquet (every label a category, in code order, int8 indices)."""
-    import pyarrow as pa
-
-    from .sweepconfig import CODE_LABELS
-
-    table = CODE_LABELS[name]
-    index = np.full(256, -1, dtype=np.int64)
-    index[list(table)] = np.arange(len(table))
-    cat = index[codes]
-    if np.any(cat < 0):
-        raise ValueError(f"{name}: the codes {sorted(set(codes[cat < 0]))} have no label")
-    return pa.DictionaryArray.from_arrays(
-        pa.array(cat.astype(np.int8)), pa.array(list(table.values()))
-    )
-
-
-def chunk_table(part: dict[str, Any], start: int) -> pa.Table:
-    """The completed rows of one chunk's columns ``part`` (a chunk function's result; rows
-    with status "not run" left out) as the table of its Parquet file."""
-    import pyarrow as pa
-
-    from .sweepconfig import CODE_LABELS, LABEL_SUFFIX, SAMPLE_COLUMN
-
-    status = np.asarray(part["status"])
-    keep = status != _NOT_RUN
-    inputs = [k for k in part if k.startswith("in_")]
-    exact = "basin" in part
-    # The column order of the engine's to_pandas(): the exact one puts the inputs first in
-    # reverse order, the digital one in draw order.
-    names = [k[3:] for k in (reversed(inputs) if exact else inputs)]
-    outcomes = [k for k in part if not k.startswith("in_") and not k.startswith("gradient")]
-    cols: dict[str, Any] = {SAMPLE_COLUMN: np.flatnonzero(keep).astype(np.int64) + start}
-    # NaN as null, as pandas writes a float column to Parquet (read back, it is NaN again).
-    for name in names:
-        cols[name] = pa.array(np.asarray(part[f"in_{name}"])[keep], from_pandas=True)
-    for name in outcomes:
-        values = np.ascontiguousarray(np.asarray(part[name])[keep])
-        cols[name] = pa.array(values, from_pandas=True)
-        if name in CODE_LABELS:
-            cols[name + LABEL_SUFFIX] = _labels(name, values)
-    return pa.table(cols)
-
-
-def _sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
-
-
-def write_chunk(
-    task: Callable[[Any, Any, int, int], dict[str, Any]],
-    root: str,
-    sampler: Any,
-    options: Any,
-    start: int,
-    stop: int,
-    *,
-    targets: tuple[Any, ...] = (),
-) -> dict[str, Any]:
-    """Run the chunk ``task(sampler, options, start, stop)`` and write its rows to
-    ``root/part-START.parquet`` atomically; return only its record (``file``, ``start``,
-    ``stop``, ``rows_completed``, ``bytes``, ``sha256``, and with precision ``targets`` their
-    ``counts``, :func:`cruise_smc.precision.target_counts`). A chunk cut short by a Ctrl-C is
-    not written (``file`` is ``None``): a dataset holds whole chunks only, and a chunk file,
-    once recorded, is never written again. A module-level function, so that
-    ``functools.partial(write_chunk, task, root)`` is a chunk function that runs on a Dask
-    worker and sends back a few bytes."""
-    import pyarrow.parquet as pq
-
-    from .precision import target_counts
-
-    part = task(sampler, options, start, stop)
-    table = chunk_table(part, start)
-    record: dict[str, Any] = {
-        "file": None,
-        "start": start,
-        "stop": stop,
-        "rows_completed": table.num_rows,
-        "bytes": 0,
-        "sha256": None,
-    }
-    if table.num_rows < stop - start:
-        return record
-    path = Path(root) / chunk_file(start)
-    atomic_write(path, lambda tmp: pq.write_table(table, tmp))
-    record.update(file=path.name, bytes=path.stat().st_size, sha256=_sha256(path))
-    if targets:
-        record["counts"] = target_counts(part, targets)
-    return record
-
-
-# --- the manifest ---------------------------------------------------------------------------
-
-
-def _stable_repr(value: Any) -> str:
-    """``repr`` without memory addresses (a scipy frozen distribution's repr has one)."""
-    return re.sub(r" at 0x[0-9a-fA-F]+", "", repr(value))
-
-
-def describe(engine: str, sampler: Any, options: Any, chunk_size: int) -> dict[str, Any]:
-    """What identifies a sweep in its manifest (everything a resumed sweep must share): the
-    engine, spec, a digest of its first draws (so that two distributions of one repr are
-    told apart), seed, method, ``n``, chunk size and options (``threads`` left out: results
-    do not depend on it)."""
-    first = sampler.draw(0, min(sampler.n, 64))
-    h = hashlib.sha256()
-    for name in sampler.names:
-        h.update(name.encode())
-        h.update(np.ascontiguousarray(first[name], dtype=np.float64).tobytes())
-    spec = {k: _stable_repr(sampler.spec[k]) for k in sorted(sampler.spec)}
-    constants = {
-        k: float(sampler.spec.get(k, 0.0)) for k in sampler.names if k not in sampler.uncertain
-    }
-    return {
-        "engine": engine,
-        "n": sampler.n,
-        "seed": sampler.seed,
-        "method": sampler.method,
-        "chunk_size": chunk_size,
-        "spec": spec,
-        "draws": h.hexdigest(),
-        "options": _stable_repr(dataclasses.replace(options, threads=None)),
-        "uncertain": list(sampler.uncertain),
-        "constants": constants,
-    }
-
-
-#: The keys of :func:`describe` a resumed sweep must match, with how the error names them.
-_IDENTITY = (
-    ("engine", "engine"),
-    ("n", "n"),
-    ("seed", "seed"),
-    ("method", "method"),
-    ("chunk_size", "chunk size"),
-    ("spec", "inputs (spec)"),
-    ("draws", "drawn inputs (spec)"),
-    ("options", "options"),
-)
-
-
-def _read_manifest(root: Path) -> dict[str, Any]:
-    try:
-        data = json.loads((root / MANIFEST).read_text())
-    except (OSError, ValueError) as exc:
-        raise InvalidInputError("dataset", f"{root / MANIFEST} cannot be read ({exc})") from None
-    if not isinstance(data, dict) or data.get("format") != FORMAT:
-        raise InvalidInputError("dataset", f"{root / MANIFEST} is not a {FORMAT!r} manifest")
-    return data
-
-
-def _verify(root: Path, manifest: dict[str, Any]) -> None:
-    """Every file the manifest lists exists with its size and digest."""
-    for entry in manifest["chunks"].values():
-        path = root / entry["file"]
-        if not path.is_file():
-            raise InvalidInputError(
-                "dataset",
-                f"{path}, listed in {root / MANIFEST}, is missing: the dataset is damaged "
-                "(remove the folder to start the sweep over)",
-            )
-        if path.stat().st_size != entry["bytes"] or _sha256(path) != entry["sha256"]:
-            raise InvalidInputError(
-                "dataset",
-                f"{path} does not have the size and SHA-256 digest {root / MANIFEST} lists for "
-                "it: the dataset is damaged (remove the folder to start the sweep over)",
-            )
 
 
 def read_dataset(
@@ -259,136 +104,10 @@ def read_dataset(
         changed.
     """
     root = Path(path).absolute()
-    manifest = _read_manifest(root)
-    _verify(root, manifest)
+    manifest = read_manifest(root)
+    verify(root, manifest)
     kind = DatasetSweep if manifest["engine"] == "exact" else DigitalDatasetSweep
     return kind(root, manifest, memory_budget)
-
-
-class ChunkFiles:
-    """The store of a sweep streamed to a dataset (a :class:`~cruise_smc.driver.ChunkStore`):
-    the manifest's chunk map, rewritten atomically as each chunk's record arrives (the file
-    itself was written by :func:`write_chunk`)."""
-
-    def __init__(self, root: Path, manifest: dict[str, Any]) -> None:
-        self.root = root
-        self.manifest = manifest
-
-    def done(self, start: int, stop: int) -> int:
-        entry = self.manifest["chunks"].get(str(start))
-        return int(entry["rows_completed"]) if entry and entry["stop"] == stop else 0
-
-    def put(self, start: int, stop: int, part: dict[str, Any]) -> bool:
-        if part["file"] is not None:
-            self.manifest["chunks"][str(start)] = part
-            self.write()
-        return bool(part["rows_completed"] == stop - start)
-
-    def discard(self, start: int, stop: int) -> None:
-        """Drop the chunk at ``start`` from the manifest, then its file (a chunk beyond the
-        look a sweep with precision targets stopped at)."""
-        entry = self.manifest["chunks"].pop(str(start), None)
-        if entry is not None:
-            self.write()
-            (self.root / entry["file"]).unlink(missing_ok=True)
-
-    def counts(self, chunks: list[tuple[int, int]], targets: tuple[Any, ...]) -> dict[str, Any]:
-        """The precision ``targets``' ``(successes, trials)`` over the ``chunks`` (all in the
-        manifest): from each chunk's record, or, for a chunk written by a sweep with other
-        targets, from its file."""
-        from .precision import add_counts, target_counts
-        from .sweepconfig import SAMPLE_COLUMN
-
-        total: dict[str, tuple[int, int]] = {}
-        for s, _ in chunks:
-            entry = self.manifest["chunks"][str(s)]
-            have = entry.get("counts", {})
-            if not all(t.key in have for t in targets):
-                import pyarrow.parquet as pq
-
-                table = pq.read_table(self.root / entry["file"]).drop_columns([SAMPLE_COLUMN])
-                cols = {
-                    c: table.column(c).to_numpy(zero_copy_only=False) for c in table.column_names
-                }
-                have = target_counts(cols, targets)
-            add_counts(total, {t.key: have[t.key] for t in targets})
-        return total
-
-    def sweep_strays(self) -> None:
-        """Remove the chunk files the manifest does not list (written by a chunk that was
-        still running when the sweep stopped at its look)."""
-        listed = {e["file"] for e in self.manifest["chunks"].values()}
-        for f in self.root.glob("part-*.parquet"):
-            if f.name not in listed:
-                f.unlink(missing_ok=True)
-
-    def write(self) -> None:
-        """Rewrite the manifest (atomically)."""
-        text = json.dumps(self.manifest, separators=(",", ":"))
-        atomic_write(self.root / MANIFEST, lambda tmp: tmp.write_text(text))
-
-
-def open_store(
-    path: str | os.PathLike[str], engine: str, sampler: Any, options: Any, chunk_size: int
-) -> ChunkFiles:
-    """The dataset folder ``path`` for this sweep, before any work: created (with its
-    manifest) if it does not exist or is empty; a dataset of the same sweep is checked
-    (every listed file present with its digest) and continued; anything else is refused.
-    Temporary files left by a killed writer are removed.
-
-    Raises
-    ------
-    InvalidInputError
-        (a ``ValueError``, named ``dataset``) a URL, a path that is a file, a folder that
-        cannot be created or written, a non-empty folder without a manifest, a dataset of
-        another sweep (the difference named: engine, ``n``, seed, method, chunk size, inputs
-        or options), a listed file missing or changed.
-    """
-    text = os.fspath(path)
-    if "://" in text:
-        raise InvalidInputError("dataset", f"{text!r}: only a filesystem path is supported")
-    root = Path(text).absolute()
-    if root.exists() and not root.is_dir():
-        raise InvalidInputError("dataset", f"{root} is a file, not a folder")
-    try:
-        root.mkdir(parents=True, exist_ok=True)
-        probe = root / f".probe.{os.getpid()}"
-        probe.write_bytes(b"")
-        probe.unlink()
-    except OSError as exc:
-        raise InvalidInputError("dataset", f"{root} cannot be written ({exc})") from None
-    for stray in root.iterdir():
-        if _STRAY.match(stray.name):
-            stray.unlink(missing_ok=True)
-    mine = describe(engine, sampler, options, chunk_size)
-    if not (root / MANIFEST).exists():
-        if any(root.iterdir()):
-            raise InvalidInputError(
-                "dataset",
-                f"{root} is not empty and has no {MANIFEST}: not a dataset; use a new or "
-                "empty folder",
-            )
-        store = ChunkFiles(root, {"format": FORMAT, **mine, "chunks": {}})
-        store.write()
-        return store
-    manifest = _read_manifest(root)
-    for key, what in _IDENTITY:
-        if manifest.get(key) != mine[key]:
-            raise InvalidInputError(
-                "dataset",
-                f"{root} holds another sweep: {what} {manifest.get(key)!r} there, "
-                f"{mine[key]!r} in this sweep; use another folder, or the same arguments to "
-                "continue it",
-            )
-    _verify(root, manifest)
-    return ChunkFiles(root, manifest)
-
-
-def dataset_bytes(n: int, k: int, chunk: int, outcome_bytes: int, method: str) -> int:
-    """Bytes a sweep of ``n`` samples streamed to a dataset holds at once: one chunk's draws,
-    outcomes and table (three copies of a row, ``k`` drawn inputs), whatever ``n`` is, and
-    the Latin hypercube design (``n`` rows) with ``method = "lhs"``."""
-    return 3 * chunk * (8 * k + outcome_bytes + 8) + (n * 8 * k if method == "lhs" else 0)
 
 
 # --- results --------------------------------------------------------------------------------
@@ -992,13 +711,3 @@ def run_sweep(
             "continue",
         ) from exc
     return kind(store.root, store.manifest, memory_budget)
-
-
-def durable_rows(path: str | os.PathLike[str]) -> int | None:
-    """The samples recorded in the manifest of the dataset folder ``path`` (``None``: no
-    readable manifest there)."""
-    try:
-        manifest = _read_manifest(Path(path).absolute())
-    except InvalidInputError:
-        return None
-    return sum(int(e["rows_completed"]) for e in manifest["chunks"].values())

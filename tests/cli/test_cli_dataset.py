@@ -5,7 +5,6 @@ the dataset with the bytes of an uninterrupted run; another sweep's folder is re
 from __future__ import annotations
 
 import errno
-import json
 import shlex
 import signal
 import subprocess
@@ -53,7 +52,7 @@ def digests(folder: Path) -> dict[str, str]:
     """The chunk files of the dataset's manifest with their digests (none before it exists)."""
     if not (folder / cds.MANIFEST).exists():
         return {}
-    manifest = json.loads((folder / cds.MANIFEST).read_text())
+    manifest = cds.read_manifest(folder)  # with its log's records
     return {e["file"]: e["sha256"] for e in manifest["chunks"].values()}
 
 
@@ -124,10 +123,7 @@ def test_sigterm_stops_with_130_and_the_printed_command_continues(
     folder = tmp_path / "d"
     status, stderr = stop_after(config, folder, 3, signal.SIGTERM)
     assert status == 130, stderr
-    done = sum(
-        e["rows_completed"]
-        for e in json.loads((folder / cds.MANIFEST).read_text())["chunks"].values()
-    )
+    done = sum(e["rows_completed"] for e in cds.read_manifest(folder)["chunks"].values())
     assert 0 < done < 12288
     assert f"interrupted; {done} of 12288 samples are durable in {folder}" in stderr
     command = stderr.split("Continue with: ")[1].strip()

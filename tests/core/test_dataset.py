@@ -261,6 +261,7 @@ def test_a_full_disk_keeps_the_finished_chunks_and_says_what_was_lost(
     assert e.value.errno == errno.ENOSPC and "in flight were lost" in str(e.value)
     assert sorted(p.name for p in root.iterdir()) == [
         cds.MANIFEST,
+        cds.LOG,  # the two chunks' records, not yet folded into the manifest
         cds.chunk_file(0),
         cds.chunk_file(CHUNK),
     ]  # no temporary file left behind
@@ -282,6 +283,40 @@ def test_a_chunk_file_without_a_manifest_entry_is_written_again(
     again = monte_carlo(SPEC, N, chunk_size=CHUNK, dataset=root, **KW)
     assert files_of(again) == files_of(dataset_sweep)
     assert not [p for p in root.iterdir() if p.name.startswith(".")]
+
+
+def test_the_manifest_log_is_folded_rarely_and_a_torn_last_line_is_ignored(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Each chunk's record is appended to the log; the manifest is rewritten only when the log
+    is as long as it (a handful of times for 400 chunks, not 400); a record torn by a kill
+    is not durable, a damaged line before the last is refused."""
+    writes: list[int] = []
+    real = cds.ChunkFiles.write
+
+    def counted(self: cds.ChunkFiles) -> None:
+        writes.append(len(self.manifest["chunks"]))
+        real(self)
+
+    monkeypatch.setattr(cds.ChunkFiles, "write", counted)
+    root = tmp_path / "d"
+    small = {**KW, "t_end": 1.0, "settle_tol": None}
+    whole = monte_carlo(SPEC, 40_000, chunk_size=100, dataset=root, **small)
+    assert whole.n_completed == 40_000 and not (root / cds.LOG).exists()
+    assert len(writes) <= 6, writes  # created, folded at ~65, ~131, ~263 records, the end
+    monkeypatch.undo()
+    # Killed while appending the record of chunk 300: the log's last line is torn.
+    manifest = json.loads((root / cds.MANIFEST).read_text())
+    records = [manifest["chunks"].pop(str(s)) for s in range(29_000, 40_000, 100)]
+    (root / cds.MANIFEST).write_text(json.dumps(manifest))
+    lines = [json.dumps({"put": r}) for r in records[:10]]
+    (root / cds.LOG).write_text("\n".join(lines) + "\n" + lines[-1][:40])
+    assert cds.read_manifest(root)["chunks"].keys() == {str(s) for s in range(0, 30_000, 100)}
+    again = monte_carlo(SPEC, 40_000, chunk_size=100, dataset=root, **small)
+    assert files_of(again) == files_of(whole) and not (root / cds.LOG).exists()
+    (root / cds.LOG).write_text("not a record\n" + lines[0] + "\n")
+    with pytest.raises(InvalidInputError, match="line 1 is not a record"):
+        cds.read_dataset(root)
 
 
 # -- refusals -------------------------------------------------------------------------------

@@ -4,7 +4,6 @@ run's, file for file, also when a worker is SIGKILLed mid-sweep (its chunk is re
 
 from __future__ import annotations
 
-import json
 import os
 import signal
 import threading
@@ -110,7 +109,7 @@ def test_a_worker_killed_mid_sweep_leaves_the_dataset_of_the_local_run(
             victim = next((a for a, k in busy.items() if k and a in pids), None)
             time.sleep(0.01)
         manifest = tmp_path / "d" / cds.MANIFEST
-        recorded = len(json.loads(manifest.read_text())["chunks"]) if manifest.exists() else 0
+        recorded = len(cds.read_manifest(tmp_path / "d")["chunks"]) if manifest.exists() else 0
         os.kill(pids[victim], signal.SIGKILL)
         assert recorded < 24  # the kill really happened mid-sweep
     finally:
