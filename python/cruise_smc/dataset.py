@@ -24,8 +24,8 @@ A dataset is a folder:
   them.)
 
 The folder reads as one table with ``pyarrow.dataset.dataset(DIR)`` or
-``dask.dataframe.read_parquet(DIR)`` (both tested), or any other Parquet reader (e.g.
-``polars.scan_parquet(DIR + "/*.parquet")``). The
+``dask.dataframe.read_parquet(DIR)`` or ``polars.scan_parquet(DIR + "/*.parquet")`` (all
+three tested), or any other Parquet reader. The
 result, :class:`DatasetSweep` (exact engine) or :class:`DigitalDatasetSweep`, answers
 from the files of the manifest by scanning them in batches: memory bounded by a batch, never
 an array of length ``n``. Atomicity is claimed for POSIX paths.

@@ -118,6 +118,20 @@ def test_dask_reads_the_dataset_as_one_table(
         assert got[name].equals(want[name]), name
 
 
+def test_polars_scans_the_dataset_as_one_table(
+    memory_sweep: mc.SweepResult, dataset_sweep: cds.DatasetSweep, tmp_path: Path
+) -> None:
+    pl = pytest.importorskip("polars")
+    got = pl.scan_parquet(str(dataset_sweep.root / "*.parquet")).collect()
+    want = pl.from_arrow(reference_table(memory_sweep, tmp_path))
+    assert isinstance(want, pl.DataFrame)
+    assert got.columns == want.columns
+    # Categorical labels compare as their strings; every other column value for value.
+    cast = {c: pl.String for c, t in want.schema.items() if t == pl.Categorical}
+    assert got.cast(cast).equals(want.cast(cast)), "polars reads other rows"
+    assert got["sample_index"].to_list() == list(range(N))
+
+
 def test_the_result_answers_exactly_as_the_in_memory_result(
     memory_sweep: mc.SweepResult, dataset_sweep: cds.DatasetSweep
 ) -> None:
