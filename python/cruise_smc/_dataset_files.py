@@ -314,6 +314,31 @@ class ChunkFiles:
         self.logged = 0
 
 
+def local_path(path: str | os.PathLike[str]) -> Path:
+    """The folder of ``path``: a filesystem path, or a ``file://`` URL (a local path, as
+    ``fsspec`` and ``pyarrow`` spell one), made absolute.
+
+    Raises
+    ------
+    InvalidInputError
+        Another URL: a dataset is written with POSIX renames and fsyncs, which object stores
+        (``s3://``, ``gs://``, ...) do not have.
+    """
+    from urllib.parse import unquote, urlsplit
+
+    text = os.fspath(path)
+    if "://" in text:
+        url = urlsplit(text)
+        if url.scheme != "file" or url.netloc not in ("", "localhost"):
+            raise InvalidInputError(
+                "dataset",
+                f"{text!r}: a dataset is a folder of a filesystem every worker shares (a path "
+                "or a file:// URL); object stores such as s3:// are not supported",
+            )
+        text = unquote(url.path)
+    return Path(text).absolute()
+
+
 def open_store(
     path: str | os.PathLike[str], engine: str, sampler: Any, options: Any, chunk_size: int
 ) -> ChunkFiles:
@@ -325,15 +350,12 @@ def open_store(
     Raises
     ------
     InvalidInputError
-        (a ``ValueError``, named ``dataset``) a URL, a path that is a file, a folder that
+        (a ``ValueError``, named ``dataset``) a URL other than ``file://``, a path that is a file, a folder that
         cannot be created or written, a non-empty folder without a manifest, a dataset of
         another sweep (the difference named: engine, ``n``, seed, method, chunk size, inputs
         or options), a listed file missing or changed.
     """
-    text = os.fspath(path)
-    if "://" in text:
-        raise InvalidInputError("dataset", f"{text!r}: only a filesystem path is supported")
-    root = Path(text).absolute()
+    root = local_path(path)
     if root.exists() and not root.is_dir():
         raise InvalidInputError("dataset", f"{root} is a file, not a folder")
     try:
@@ -383,7 +405,7 @@ def durable_rows(path: str | os.PathLike[str]) -> int | None:
     """The samples recorded in the manifest of the dataset folder ``path`` (``None``: no
     readable manifest there)."""
     try:
-        manifest = read_manifest(Path(path).absolute())
+        manifest = read_manifest(local_path(path))
     except InvalidInputError:
         return None
     return sum(int(e["rows_completed"]) for e in manifest["chunks"].values())

@@ -50,6 +50,7 @@ from ._dataset_files import (
     chunk_file,
     dataset_bytes,
     durable_rows,
+    local_path,
     open_store,
     read_manifest,
     verify,
@@ -103,7 +104,7 @@ def read_dataset(
         (a ``ValueError``, named ``dataset``) no readable manifest, a listed file missing or
         changed.
     """
-    root = Path(path).absolute()
+    root = local_path(path)
     manifest = read_manifest(root)
     verify(root, manifest)
     kind = DatasetSweep if manifest["engine"] == "exact" else DigitalDatasetSweep

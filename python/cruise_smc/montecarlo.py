@@ -890,7 +890,8 @@ def monte_carlo(
         ``rows=False``: statistics only, no rows (:mod:`cruise_smc.sweepstats`).
 
     dataset : str or path, optional
-        Stream the rows to this folder instead of holding them: one Parquet file per chunk,
+        Stream the rows to this folder (a path or a ``file://`` URL; on Dask, one every
+        worker shares) instead of holding them: one Parquet file per chunk,
         written (atomically) where the chunk ran, and a manifest (:mod:`cruise_smc.dataset`);
         the sweep then holds one chunk at a time, whatever ``n``. Calling again with the same
         arguments continues an interrupted sweep from its durable chunks (bit-identical to an

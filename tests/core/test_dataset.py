@@ -118,6 +118,13 @@ def test_dask_reads_the_dataset_as_one_table(
         assert got[name].equals(want[name]), name
 
 
+def test_a_file_url_is_the_folder_it_names(dataset_sweep: cds.DatasetSweep, tmp_path: Path) -> None:
+    url = (tmp_path / "d d").as_uri()  # file:///.../d%20d
+    ds = monte_carlo(SPEC, N, chunk_size=CHUNK, dataset=url, **KW)
+    assert ds.root == tmp_path / "d d" and files_of(ds) == files_of(dataset_sweep)
+    assert files_of(cds.read_dataset(url)) == files_of(dataset_sweep)
+
+
 def test_polars_scans_the_dataset_as_one_table(
     memory_sweep: mc.SweepResult, dataset_sweep: cds.DatasetSweep, tmp_path: Path
 ) -> None:
@@ -387,7 +394,8 @@ def test_damaged_and_unusable_folders_are_refused_before_any_work(
         (tmp_path / "file", "is a file"),
         (tmp_path / "file" / "sub", "cannot be written"),
         (tmp_path / "full", "not empty and has no _manifest.json"),
-        ("s3://bucket/sweep", "only a filesystem path"),
+        ("s3://bucket/sweep", "object stores such as s3:// are not supported"),
+        ("file://host/sweep", "a path or a file:// URL"),
     ]:
         with pytest.raises(InvalidInputError, match=rule):
             monte_carlo(SPEC, 3000, chunk_size=1000, dataset=bad, **KW)
