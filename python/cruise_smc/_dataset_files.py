@@ -350,10 +350,10 @@ def open_store(
     Raises
     ------
     InvalidInputError
-        (a ``ValueError``, named ``dataset``) a URL other than ``file://``, a path that is a file, a folder that
-        cannot be created or written, a non-empty folder without a manifest, a dataset of
-        another sweep (the difference named: engine, ``n``, seed, method, chunk size, inputs
-        or options), a listed file missing or changed.
+        (a ``ValueError``, named ``dataset``) a URL other than ``file://``, a path that is
+        a file, a folder that cannot be created or written, a non-empty folder without a
+        manifest, a dataset of another sweep (the difference named: engine, ``n``, seed,
+        method, chunk size, inputs or options), a listed file missing or changed.
     """
     root = local_path(path)
     if root.exists() and not root.is_dir():
