@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any, NoReturn
 
 from .._atomic import atomic_write as atomic_write
+from .._atomic import output_problem
 from ..axis import Axis
 
 #: The command's name, as its usage lines and messages print it.
@@ -115,23 +116,49 @@ def axis_repr(axis: Axis) -> str:
 
 # -- checks before any work ---------------------------------------------------------------
 def check_output_file(option: str, path: Path) -> None:
-    """Fail before any work when ``path`` (given by ``option``) cannot be written: its folder
-    must exist and be a writable folder, and ``path`` itself must not be a folder.
+    """Fail before any work when ``path`` (given by ``option``) cannot be written by
+    :func:`~cruise_smc._atomic.atomic_write` (:func:`~cruise_smc._atomic.output_problem`):
+    a regular file (or none yet) needs a writable folder in which a file can be created, a
+    symbolic link is followed to its target, a FIFO or character device must be writable, a
+    folder or another special file is refused.
 
     Raises
     ------
     ValueError
         The rule broken, naming ``option`` and the path.
     """
-    folder = path.parent  # Path("o.csv").parent is Path(".")
-    if path.is_dir():
-        raise ValueError(f"{option} {path}: is a folder, not a file")
-    if not folder.exists():
-        raise ValueError(f"{option} {path}: the folder {folder} does not exist")
-    if not folder.is_dir():
-        raise ValueError(f"{option} {path}: {folder} is not a folder")
-    if not os.access(folder, os.W_OK | os.X_OK):
-        raise ValueError(f"{option} {path}: the folder {folder} is not writable")
+    problem = output_problem(path)
+    if problem is not None:
+        raise ValueError(f"{option} {path}: {problem}")
+
+
+def check_figure_file(option: str, path: Path) -> str:
+    """:func:`check_output_file`, and the figure format ``path``'s suffix names, which
+    matplotlib must know (checked before any work); return it (for ``savefig(format=)``:
+    the format of the path as given, whatever the file it links to or the device).
+
+    Raises
+    ------
+    ValueError
+        No suffix or one matplotlib cannot write, naming ``option`` and the formats it can.
+    ImportError
+        matplotlib is not installed.
+    """
+    check_output_file(option, path)
+    from ..reproduce.base import _pyplot
+
+    _pyplot()  # matplotlib missing: fail before the work
+    from matplotlib.backend_bases import FigureCanvasBase
+
+    formats = sorted(FigureCanvasBase.get_supported_filetypes())
+    fmt = path.suffix.lstrip(".").lower()
+    if fmt not in formats:
+        got = f"the suffix {path.suffix!r} names no figure format" if fmt else "no suffix"
+        raise ValueError(
+            f"{option} {path}: {got}; the figure's format is that of its suffix, one of "
+            f"{', '.join('.' + f for f in formats)}"
+        )
+    return fmt
 
 
 def check_output_folder(option: str, path: Path) -> None:

@@ -21,6 +21,7 @@ from .base import (
     atomic_write,
     axis_from_args,
     axis_repr,
+    check_figure_file,
     check_memory,
     check_output_file,
 )
@@ -97,19 +98,16 @@ def run(ns: argparse.Namespace) -> int:
     for name, (lo, hi) in (("--x1", ns.x1), ("--x2", ns.x2)):
         if not (math.isfinite(lo) and math.isfinite(hi) and hi > lo):
             raise ValueError(f"{name} needs finite LOW < HIGH, got {lo} {hi}")
-    for option, path in (("--npz", ns.npz), ("--png", ns.png)):
-        if path is not None:
-            check_output_file(option, path)
-    if ns.png is not None:
-        from ..reproduce.base import _pyplot
-
-        _pyplot()  # matplotlib missing: fail before the work
+    if ns.npz is not None:
+        check_output_file("--npz", ns.npz)
+    # The figure's format (its suffix) and matplotlib: checked before the work.
+    png_format = None if ns.png is None else check_figure_file("--png", ns.png)
     check_memory(
         "--n", f"a {nx} x {ny} basin map", nx * ny, basin_bytes_per_cell(ns.method), "cell"
     )
     written: list[Path] = []
     try:
-        _basin_and_write(ns, axis, nx, ny, written)
+        _basin_and_write(ns, axis, nx, ny, png_format, written)
     except KeyboardInterrupt:
         # A map is written only complete, each file atomically: an interrupted run names the
         # files finished before the Ctrl-C (none while the map is computed).
@@ -130,10 +128,15 @@ def _savez(path: Path, **arrays: Any) -> None:
 
 
 def _basin_and_write(
-    ns: argparse.Namespace, axis: Axis, nx: int, ny: int, written: list[Path]
+    ns: argparse.Namespace,
+    axis: Axis,
+    nx: int,
+    ny: int,
+    png_format: str | None,
+    written: list[Path],
 ) -> None:
-    """The basin map of :func:`run` and its files (each atomically), appended to
-    ``written`` as they are complete."""
+    """The basin map of :func:`run` and its files (each atomically; the PNG in the format
+    ``png_format``), appended to ``written`` as they are complete."""
     m = basin_map(
         axis,
         np.linspace(ns.x1[0], ns.x1[1], nx),
@@ -169,7 +172,7 @@ def _basin_and_write(
         fig, ax = plt.subplots(figsize=(7, 5))
         m.plot(ax)
         fig.tight_layout()
-        atomic_write(Path(ns.png), lambda tmp: fig.savefig(tmp, dpi=110))
+        atomic_write(Path(ns.png), lambda tmp: fig.savefig(tmp, dpi=110, format=png_format))
         plt.close(fig)
         written.append(Path(ns.png))
         print(f"map written to {ns.png}")

@@ -21,6 +21,7 @@ from .base import (
     atomic_write,
     axis_from_args,
     axis_repr,
+    check_figure_file,
     check_output_file,
 )
 
@@ -82,16 +83,13 @@ def run(ns: argparse.Namespace) -> int:
     target: float | Reference = ns.target
     if ns.track_cosine is not None:
         target = Reference.cosine(*ns.track_cosine)
-    for option, path in (("--csv", ns.csv), ("--plot", ns.plot)):
-        if path is not None:
-            check_output_file(option, path)
-    if ns.plot is not None:
-        from ..reproduce.base import _pyplot
-
-        _pyplot()  # matplotlib missing: fail before the work
+    if ns.csv is not None:
+        check_output_file("--csv", ns.csv)
+    # The figure's format (its suffix) and matplotlib: checked before the work.
+    plot_format = None if ns.plot is None else check_figure_file("--plot", ns.plot)
     written: list[Path] = []
     try:
-        return _simulate_and_write(ns, axis, target, written)
+        return _simulate_and_write(ns, axis, target, plot_format, written)
     except KeyboardInterrupt:
         # Every file is written whole (a temporary file renamed) or not at all.
         files = ", ".join(map(str, written)) if written else "no file"
@@ -100,7 +98,11 @@ def run(ns: argparse.Namespace) -> int:
 
 
 def _simulate_and_write(
-    ns: argparse.Namespace, axis: Axis, target: float | Reference, written: list[Path]
+    ns: argparse.Namespace,
+    axis: Axis,
+    target: float | Reference,
+    plot_format: str | None,
+    written: list[Path],
 ) -> int:
     tr = simulate(
         axis,
@@ -123,7 +125,7 @@ def _simulate_and_write(
         written.append(ns.csv)
         print(f"events written to {ns.csv}")
     if ns.plot is not None:
-        atomic_write(ns.plot, lambda p: _plot_trajectory(tr, p, ns.inertia))
+        atomic_write(ns.plot, lambda p: _plot_trajectory(tr, p, ns.inertia, plot_format))
         written.append(ns.plot)
         print(f"plot written to {ns.plot}")
     return 0
@@ -165,9 +167,12 @@ def write_events_csv(tr: Trajectory, path: Path) -> None:
             )
 
 
-def _plot_trajectory(tr: Trajectory, path: Path, inertia: float | None = None) -> None:
-    """The run's figure; the control in the units of the input: the torque ``J u`` (N m) when
-    the axis was given in physical units (``inertia``), else ``u`` in axis units (rad/s²)."""
+def _plot_trajectory(
+    tr: Trajectory, path: Path, inertia: float | None = None, fmt: str | None = None
+) -> None:
+    """The run's figure in the format ``fmt`` (default: by ``path``'s suffix); the control in
+    the units of the input: the torque ``J u`` (N m) when the axis was given in physical
+    units (``inertia``), else ``u`` in axis units (rad/s²)."""
     from .._figures import legend_outside
     from ..reproduce.base import _pyplot
 
@@ -202,5 +207,5 @@ def _plot_trajectory(tr: Trajectory, path: Path, inertia: float | None = None) -
     axs[1, 1].set_title("Lyapunov function V_d (error coordinates)")
     fig.suptitle(f"status {tr.status}, {len(tr)} events", fontsize=10)
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
+    fig.savefig(path, dpi=100, format=fmt)
     plt.close(fig)

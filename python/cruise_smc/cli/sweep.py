@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import shlex
 import sys
 from pathlib import Path
@@ -145,6 +146,7 @@ def _sweep(ns: argparse.Namespace) -> int:
     )
     resume = None
     if ns.resume is not None:
+        check_resume_file(ns.resume, partial_path(Path(out)))
         resume = read_partial(ns.resume, cfg, n)
         print(f"{PROG} sweep: resuming {ns.resume}: {resume.n_completed}/{n} samples done")
     if cfg.engine == "digital":
@@ -240,6 +242,33 @@ def _digital_sweep(cfg: SweepConfig, n: int, out: Path, ns: argparse.Namespace, 
         return 130
     print(f"outcomes written to {path}")
     return 0
+
+
+def check_resume_file(path: Path, expected: Path) -> None:
+    """Fail before any work when ``--resume path`` is not a readable file (``expected``: the
+    partial file this sweep's output would have, named in the message).
+
+    Raises
+    ------
+    ValueError
+        What is wrong, naming ``--resume`` and the path.
+    """
+    from ..dataset import MANIFEST
+
+    where = (
+        f"an interrupted sweep saves its samples next to its output as NAME.partial.SUFFIX "
+        f"(this sweep's: {expected})"
+    )
+    if path.is_dir():
+        raise ValueError(
+            f"--resume {path}: is a folder without {MANIFEST}, neither a partial sweep file "
+            f"nor a dataset folder; {where}"
+        )
+    if not path.exists():
+        missing = "no such file" if path.parent.is_dir() else f"no folder {path.parent}"
+        raise ValueError(f"--resume {path}: {missing}; {where}")
+    if not os.access(path, os.R_OK):
+        raise ValueError(f"--resume {path}: the file is not readable")
 
 
 def require_valid(valid: int, n: int, runs: str, domain: str) -> None:

@@ -24,6 +24,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import numpy.typing as npt
 
+from .._atomic import atomic_write
+
 if TYPE_CHECKING:
     from ..digital import DigitalTrajectory
     from ..trajectory import Trajectory
@@ -138,14 +140,19 @@ class EncoderLog:
 
     def to_csv(self, path: str | Path) -> None:
         """Write the log as CSV (columns ``t, y`` and ``s`` when logged; 17 significant
-        digits, so :func:`read_log` gives back the same floats)."""
+        digits, so :func:`read_log` gives back the same floats), whole or not at all
+        (:func:`cruise_smc._atomic.atomic_write`)."""
         cols = [self.t, self.y] + ([] if self.s is None else [self.s])
         names = ["t", "y"] + ([] if self.s is None else ["s"])
-        with open(path, "w", newline="") as f:
-            w = csv.writer(f)
-            w.writerow(names)
-            for row in zip(*cols, strict=True):
-                w.writerow([repr(float(v)) for v in row])
+
+        def write(tmp: Path) -> None:
+            with open(tmp, "w", newline="") as f:
+                w = csv.writer(f)
+                w.writerow(names)
+                for row in zip(*cols, strict=True):
+                    w.writerow([repr(float(v)) for v in row])
+
+        atomic_write(Path(path), write)
 
 
 def _column(name: str, values: Any) -> FloatArray:

@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 
+from .._atomic import atomic_write
 from .identify import Identification
 from .log import EncoderLog
 from .tune import OUTCOMES, Scenarios, TuneResult
@@ -57,7 +58,7 @@ def identify_report(
     a2.plot(t, 1e3 * fit.residuals, lw=0.6)
     a2.set_ylabel("residual (mrad)")
     a2.set_xlabel("t (s)")
-    fig.savefig(out / "fit.png", dpi=110)
+    atomic_write(out / "fit.png", lambda tmp: fig.savefig(tmp, dpi=110, format="png"))
     plt.close(fig)
     noise = (
         f"estimated from the residuals: sigma = {fit.sigma:.4g} rad"
@@ -79,7 +80,7 @@ def identify_report(
         "",
     ]
     path = out / "report.md"
-    path.write_text("\n".join(lines))
+    atomic_write(path, lambda tmp: tmp.write_text("\n".join(lines)))
     return path
 
 
@@ -94,7 +95,7 @@ def tune_report(
     import matplotlib.pyplot as plt
 
     fig = res.plot()
-    fig.savefig(out / "tune.png", dpi=110)
+    atomic_write(out / "tune.png", lambda tmp: fig.savefig(tmp, dpi=110, format="png"))
     plt.close(fig)
     what = "worst case" if res.quantile is None else f"{res.quantile:g} quantile"
     worst = int(np.argmax(res.times))
@@ -125,7 +126,7 @@ def tune_report(
         "",
     ]
     path = out / "report.md"
-    path.write_text("\n".join(lines))
+    atomic_write(path, lambda tmp: tmp.write_text("\n".join(lines)))
     return path
 
 

@@ -25,10 +25,10 @@ from ``cruise_smc.reproduce``.
 from __future__ import annotations
 
 import json
-import os
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
+from .._atomic import atomic_write_all
 from .base import (
     CRUISE_SPEED,
     DAMPING,
@@ -171,6 +171,11 @@ STEPS: tuple[Step, ...] = (
 REPORT_FILES = ("report.md", "report.html", "numbers.json")
 
 
+def _text_writer(text: str) -> Callable[[Path], object]:
+    """What writes ``text`` (UTF-8) to a path, for :func:`~cruise_smc._atomic.atomic_write`."""
+    return lambda tmp: tmp.write_text(text, encoding="utf-8")
+
+
 def reproduce(
     out: str | Path = "cruise_smc_results",
     *,
@@ -248,15 +253,9 @@ def reproduce(
                 _html(results, engines, header),
                 json.dumps(_jsonable(data), indent=2),
             )
-            tmps = [p.with_name(f".{p.name}.writing") for p in paths]
-            try:
-                for tmp, text in zip(tmps, texts, strict=True):
-                    tmp.write_text(text, encoding="utf-8")
-                for tmp, path in zip(tmps, paths, strict=True):
-                    os.replace(tmp, path)
-            finally:
-                for tmp in tmps:
-                    tmp.unlink(missing_ok=True)
+            atomic_write_all(
+                [(p, _text_writer(text)) for p, text in zip(paths, texts, strict=True)]
+            )
     except KeyboardInterrupt as exc:
         for path in [*written, *paths]:
             path.unlink(missing_ok=True)

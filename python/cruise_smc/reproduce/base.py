@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import contextlib
 import math
-import os
 import signal
 import threading
 from collections.abc import Callable, Iterator
@@ -17,6 +16,7 @@ import numpy as np
 import numpy.typing as npt
 
 from .. import digital as dg
+from .._atomic import atomic_write
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure as MplFigure
@@ -157,15 +157,13 @@ def _pyplot() -> Any:
 
 
 def _save(fig: MplFigure, settings: Settings, name: str) -> str:
-    """Write ``fig`` to ``settings.out / name`` whole or not at all (a temporary file renamed
-    into place), close it, and return ``name``."""
+    """Write ``fig`` to ``settings.out / name`` whole or not at all
+    (:func:`cruise_smc._atomic.atomic_write`), close it, and return ``name``."""
     path = settings.out / name
-    tmp = path.with_name(f".{path.name}.writing")
+    fmt = path.suffix.lstrip(".") or "png"
     try:
-        fig.savefig(tmp, dpi=settings.dpi, format=path.suffix.lstrip(".") or "png")
-        os.replace(tmp, path)
+        atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=settings.dpi, format=fmt))
     finally:
-        tmp.unlink(missing_ok=True)
         _pyplot().close(fig)
     if _Running.written is not None:
         _Running.written.append(path)
