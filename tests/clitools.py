@@ -1,13 +1,18 @@
 """Helpers of the command-line tests (``tests/cli/``, ``tests/reproduce/``): the installed
-script, a run of ``python -m cruise_smc.cli``, the PNG check, the one-line error check."""
+script, a run of ``python -m cruise_smc.cli``, the PNG check, the one-line error check, a
+character device safe to write into (:func:`device`)."""
 
 from __future__ import annotations
 
+import os
 import shutil
+import stat
 import struct
 import subprocess
 import sys
 from pathlib import Path
+
+import pytest
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 FIGURES = (
@@ -103,3 +108,23 @@ gain = [122.57, 3450.0]
 window = 0.4
 chunk_size = 10
 """
+
+
+def device(tmp_path: Path, name: str) -> Path:
+    """A character device to write into: ``/dev/NAME`` (``null`` or ``full``) for a user who
+    cannot replace it, else (root) a node of the same device made in ``tmp_path``, so that a
+    writer that replaced its output by a regular file would replace only that node, never the
+    machine's ``/dev/NAME``. Skips the test where neither is possible."""
+    system = Path("/dev") / name
+    if not (system.exists() and stat.S_ISCHR(os.stat(system).st_mode)):
+        pytest.skip(f"no character device {system}")
+    if not os.access(system.parent, os.W_OK):
+        return system  # /dev cannot be changed by this user
+    own = tmp_path / f"dev-{name}"
+    try:
+        os.mknod(own, 0o666 | stat.S_IFCHR, os.stat(system).st_rdev)
+        with open(own, "wb"):
+            pass  # a mount without devices (nodev) refuses to open it
+    except OSError as exc:
+        pytest.skip(f"cannot make a device node like {system} in {tmp_path}: {exc}")
+    return own
