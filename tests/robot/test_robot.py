@@ -615,3 +615,37 @@ def test_example8_constants_and_masses_are_the_cores() -> None:
     with raises_named(cs.InvalidParameterError, "m3"):
         rb.CartesianRobot(m3=0.0)  # refused when built, by the core
     assert rb.example8.__defaults__ == (ex8.t_end,)
+
+
+def test_example8_stopped_early_is_sampled_up_to_where_it_stopped() -> None:
+    tr = rb.example8(t_end=1e6)  # stops on max_steps after ~16 s
+    stop = float(tr.event_t[-1])
+    assert tr.status == "max_steps" and 10.0 < stop < 100.0
+    assert len(tr.t) == 1001 and tr.t[0] == 0.0 and tr.t[-1] == stop
+    np.testing.assert_allclose(tr.q[-1], rb.EXAMPLE8_TARGETS, atol=1e-5)  # not the start
+    # The same run as one sampled at those times from the start, array by array.
+    again = rb.example8(t_end=1e6, samples=np.linspace(0.0, stop, 1001))
+    for name in ("t", "q", "dq", "tau", "u", "event_t", "event_q", "event_kind_code"):
+        np.testing.assert_array_equal(getattr(tr, name), getattr(again, name), err_msg=name)
+    assert len(rb.example8(t_end=1e6, samples=0).t) == 0  # no samples asked, none given
+    # A run that reaches t_end keeps the uniform samples over [0, t_end].
+    np.testing.assert_array_equal(rb.example8(2.0, samples=5).t, np.linspace(0.0, 2.0, 5))
+
+
+def test_example8_warns_once_at_the_caller_when_it_runs_again() -> None:
+    wrong = rb.CartesianRobot(8.0, 7.0, 6.0)
+    with pytest.warns(Theorem5Warning) as record:
+        rb.example8(1e6, nominal=wrong, samples=11)
+    assert len(record) == 1 and record[0].filename == __file__
+
+
+def test_the_docs_state_example8_defaults_as_they_are(monkeypatch: pytest.MonkeyPatch) -> None:
+    """docs/internals.md: Example 8's default sample count and bytes, as the refusal prints."""
+    text = " ".join((Path(__file__).parents[2] / "docs" / "internals.md").read_text().split())
+    claim = "Example 8's defaults (10^5 events, 1001 samples: `robot.example8(10.0)`) need "
+    assert claim in text
+    need = text.split(claim)[1].split()[0]
+    assert len(rb.example8(10.0).t) == 1001
+    monkeypatch.setenv("CRUISE_SMC_MEMORY_BUDGET", "1")
+    with pytest.raises(cs.MemoryBudgetError, match=f"and 1001 samples needs {need} bytes"):
+        rb.example8(10.0)

@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import dataclasses
+import warnings
 from collections.abc import Callable, Sequence
 from functools import cached_property
 from typing import TYPE_CHECKING, Any, NoReturn
@@ -15,7 +16,7 @@ from .. import _core
 from .. import memory as _memory
 from .._validate import count, real, real_array
 from ..axis import Axis
-from ..errors import InvalidInputError, InvalidParameterError
+from ..errors import InvalidInputError, InvalidParameterError, Theorem5Warning
 from ..reference import Reference
 from . import _EX8, EXAMPLE8_TARGETS, KIND_NAMES, MODE_NAMES, FloatArray
 from .models import CartesianRobot, Disturbance, Model, PythonModel, TorsionalPlant, TwoLinkArm
@@ -525,7 +526,14 @@ def example8(
         The true robot (default: the paper's masses).
     nominal : CartesianRobot, optional
         The model used by the controller (default: the robot).
-    samples, rtol, atol, strict
+    samples : int or array_like
+        As in :func:`simulate`: the sample times, or how many uniform ones in ``[0, t_end]``;
+        a run that stops before ``t_end`` (status ``max_steps``, ``max_events``, ...) is
+        sampled at that many uniform times in ``[0, t_stop]`` instead, up to where it stopped
+        (the run is simulated a second time with those times; the same run, as sampling does
+        not change the integration): ``example8(t_end=1e6)`` stops on ``max_steps`` at t =
+        16.24 s, and its ``q[-1]`` is the state there.
+    rtol, atol, strict
         As in :func:`simulate`.
 
     Returns
@@ -545,22 +553,36 @@ def example8(
         mapped outside Theorem 5).
     """
     robot = CartesianRobot() if robot is None else robot
-    return _simulate(
-        robot,
-        _example8_axes(),
-        np.zeros(3),
-        np.zeros(3),
-        t_end,
-        nominal=nominal,
-        targets=list(EXAMPLE8_TARGETS),
-        references=None,
-        disturbance=None,
-        samples=samples,
-        rtol=rtol,
-        atol=atol,
-        max_events=_MAX_EVENTS,
-        max_steps=_MAX_STEPS,
-        rest_fraction=_REST_FRACTION,
-        strict=strict,
-        stacklevel=4,
-    )
+
+    def run(times: int | npt.ArrayLike) -> RobotTrajectory:
+        return _simulate(
+            robot,
+            _example8_axes(),
+            np.zeros(3),
+            np.zeros(3),
+            t_end,
+            nominal=nominal,
+            targets=list(EXAMPLE8_TARGETS),
+            references=None,
+            disturbance=None,
+            samples=times,
+            rtol=rtol,
+            atol=atol,
+            max_events=_MAX_EVENTS,
+            max_steps=_MAX_STEPS,
+            rest_fraction=_REST_FRACTION,
+            strict=strict,
+            stacklevel=5,
+        )
+
+    tr = run(samples)
+    stopped = float(tr.event_t[-1])
+    if not isinstance(samples, int | np.integer) or samples <= 0:
+        return tr
+    if not 0.0 < stopped < float(t_end):
+        return tr
+    # Stopped early: the same run again (sampling does not change the integration), its
+    # samples spread over the time it ran; its warnings were given by the first run.
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", Theorem5Warning)
+        return run(np.linspace(0.0, stopped, int(samples)))
