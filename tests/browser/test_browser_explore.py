@@ -4,8 +4,10 @@ The test starts the server as a subprocess on a free port, loads the page record
 request (all must go to that server), moves a slider, clicks a start in the phase plane and
 reads the run's event count and outcomes from the page (against ``cs.simulate``), turns the
 digital implementation on, downloads the events CSV, the sweep TOML (which the sweep loader
-must accept) and the PNG of the view, enters an invalid torque and reads the Theorem 5
-message, then stops the server with SIGINT and checks its exit status 0. Screenshots go to
+must accept) and the PNG of the view, types values the explorer refuses (``-5`` grid points,
+``abc`` as the horizon) and reads the message naming each, enters an invalid torque and reads
+the Theorem 5 message, then stops the server with SIGINT and checks its exit status 0. The
+window is 1400 px wide, and the page must fit in it (every plot inside it). Screenshots go to
 ``docs/_build/screenshots/`` (or ``$CRUISE_SMC_SCREENSHOTS``) as ``explore-*.png``.
 
 It reuses the docs browser test's Playwright fixture and its skip rule (skipped without
@@ -94,12 +96,23 @@ def _outcomes(page: Any) -> dict[str, str]:
     }
 
 
+def _assert_fits(page: Any, width: int) -> None:
+    """The page is no wider than ``width`` px and every plot ends inside it."""
+    assert page.evaluate("document.documentElement.scrollWidth") <= width
+    canvases = page.locator("canvas")
+    for i in range(canvases.count()):
+        box = canvases.nth(i).bounding_box()
+        if box is not None:
+            assert box["x"] + box["width"] <= width, (i, box)
+
+
 def test_explorer_in_chromium(server: dict[str, Any], browser: Any, tmp_path: Path) -> None:
     url: str = server["url"]
     base = url.rstrip("/")
     requests: list[str] = []
     errors: list[str] = []
-    context = browser.new_context(viewport={"width": 1640, "height": 1000}, accept_downloads=True)
+    # A 1400 px wide window: the whole page must fit in it (no plot cut off at the right).
+    context = browser.new_context(viewport={"width": 1400, "height": 1000}, accept_downloads=True)
     context.set_default_timeout(60_000)
 
     def route(r: Any) -> None:  # anything not from the local server is refused (and reported)
@@ -122,6 +135,7 @@ def test_explorer_in_chromium(server: dict[str, Any], browser: Any, tmp_path: Pa
         assert "300\N{MULTIPLICATION SIGN}300 basins" in status.inner_text()
         assert "Theorem 5 holds" in page.locator("span.theorem5-ok").inner_text()
         page.screenshot(path=SHOTS / "explore-start.png")
+        _assert_fits(page, 1400)
 
         # Move the beta slider (the third) to the left: the map is recomputed.
         handle = page.locator(".noUi-handle").nth(2)
@@ -193,6 +207,32 @@ def test_explorer_in_chromium(server: dict[str, Any], browser: Any, tmp_path: Pa
         )
         assert f"{len(dref)} samples" in note.inner_text()
         page.screenshot(path=SHOTS / "explore-digital.png")
+        _assert_fits(page, 1400)  # with a run and its digital twin in the time plots
+
+        # A value the explorer refuses is said, naming the box, instead of being clamped or
+        # dropped; the text stays as typed, and a good value brings the plots back.
+        for label, bad, said, good in (
+            (
+                "grid points per side",
+                "-5",
+                "the grid needs at least 2 points per side, got -5",
+                "300",
+            ),
+            ("horizon t_end (s)", "abc", "horizon t_end (s): 'abc' is not a number", "10"),
+        ):
+            box = page.get_by_label(label, exact=True)
+            box.fill(bad)
+            box.press("Enter")
+            shown = page.locator("div.theorem5").get_by_text(said)
+            shown.wait_for()
+            assert box.input_value() == bad
+            assert not page.locator("table.outcomes").is_visible()
+            if bad == "-5":
+                page.screenshot(path=SHOTS / "explore-refused.png")
+            box.fill(good)
+            box.press("Enter")
+            table.wait_for()
+            assert _outcomes(page)["status"] == ref.status  # the same run, recomputed
 
         # An invalid parameter in physical units: the Theorem 5 message instead of the plots.
         page.get_by_role("button", name="physical units").click()

@@ -4,6 +4,7 @@ Python (the browser test, tests/browser/test_browser_explore.py, drives it in ch
 
 from __future__ import annotations
 
+import html
 import math
 import re
 import sys
@@ -197,18 +198,49 @@ def test_the_layout_shows_theorem5_instead_of_the_plots(explorer: object) -> Non
     e = explorer
     assert isinstance(e, Explorer)
     e.units.active = 1  # physical units: the boxes show the current axis
-    assert e.boxes["torque"].value == pytest.approx(0.1)
-    e.boxes["torque"].value = 0.01
+    assert float(e.boxes["torque"].value) == pytest.approx(0.1)
+    e.boxes["torque"].value = "0.01"
     assert e.message.visible and not e.plots.visible
     assert "Theorem 5 requires" in e.message.text
     assert e.add_start(0.5, 1.5) is None
     sent = e._downloads
     e._export_toml()  # nothing to export while the problem is shown
     assert e._downloads == sent
-    e.boxes["torque"].value = 0.2
+    e.boxes["torque"].value = "0.2"
     assert e.plots.visible and e.params.alpha == pytest.approx(0.2 / 0.0206)
-    e.boxes["inertia"].value = None
+    e.boxes["inertia"].value = ""
     assert "enter a value for J" in e.message.text
+
+
+@pytest.mark.parametrize(
+    ("box", "text", "said"),
+    [
+        ("n", "-5", "the grid needs at least 2 points per side, got -5"),
+        ("n", "2.5", "grid points per side: '2.5' is not a whole number"),
+        ("t_end", "abc", "horizon t_end (s): 'abc' is not a number"),
+        ("t_end", "inf", "horizon t_end (s): 'inf' is not a finite number"),
+        ("x1_lo", "", "enter a value for x1 from (rad)"),
+        ("counts_per_rev", "-5", "the encoder counts/rev must be >= 0 (0: none), got -5"),
+        ("coulomb", "-0.5", "the Coulomb friction must be >= 0 rad/s², got -0.5"),
+    ],
+)
+def test_a_box_the_explorer_refuses_is_said_never_replaced(
+    explorer: object, box: str, text: str, said: str
+) -> None:
+    from cruise_smc.explore.app import Explorer
+
+    e = explorer
+    assert isinstance(e, Explorer)
+    e.digital.active = True
+    before = e.params
+    boxes = {**e.view, **e.dig_boxes}
+    boxes[box].value = text
+    assert e.message.visible and not e.plots.visible
+    assert html.escape(said) in e.message.text, e.message.text
+    assert e.status.text == ""  # no map of another value reported in its place
+    assert boxes[box].value == text  # the text stays as typed, to be corrected
+    boxes[box].value = str(getattr(before, box) if hasattr(before, box) else -3.0)
+    assert e.plots.visible and not e.message.visible
 
 
 def test_the_layout_sends_the_exports_to_the_browser(explorer: object) -> None:

@@ -24,12 +24,12 @@ from bokeh.models import (
     CustomJS,
     Div,
     LinearColorMapper,
-    NumericInput,
     RadioButtonGroup,
     Range1d,
     SaveTool,
     Select,
     Slider,
+    TextInput,
     Toggle,
 )
 from bokeh.plotting import figure
@@ -119,6 +119,51 @@ def outcome_table(r: model.Run, p: Params) -> str:
     )
 
 
+#: The widths (px) of the controls, the phase plane and the time plots, side by side: with
+#: the gaps between them the page is 1370 px wide, so that a 1400 px window shows it whole.
+CONTROLS_WIDTH, PHASE_WIDTH, TIME_WIDTH = 320, 600, 440
+
+#: The boxes that take a whole number (the others take any finite number).
+WHOLE_NUMBERS = ("n", "counts_per_rev")
+
+
+def _shown(v: float) -> str:
+    """A box's text for the value ``v``: 12 significant digits, without float noise."""
+    return f"{v:.12g}"
+
+
+def _box(title: str, value: float) -> TextInput:
+    """A number box: its text is read by :func:`parse_box` on the server, so that whatever
+    is typed reaches it and what it refuses is said (a browser-side number box would drop
+    or clamp it without a word)."""
+    return TextInput(title=title, value=_shown(value))
+
+
+def parse_box(title: str, text: str | None, *, whole: bool = False) -> float:
+    """The number in the text ``text`` of the box ``title`` (a whole number with ``whole``).
+
+    Raises
+    ------
+    ValueError
+        What is wrong, naming the box: empty, not a number, not a whole number, not finite.
+    """
+    text = (text or "").strip()
+    if not text:
+        raise ValueError(f"enter a value for {title}")
+    shown = text if len(text) <= 40 else text[:40] + "..."
+    try:
+        value = float(text)
+    except ValueError:
+        raise ValueError(f"{title}: {shown!r} is not a number") from None
+    if not math.isfinite(value):
+        raise ValueError(f"{title}: {shown!r} is not a finite number")
+    if whole:
+        if value != int(value):
+            raise ValueError(f"{title}: {shown!r} is not a whole number")
+        return int(value)
+    return value
+
+
 class Explorer:
     """One browser session's explorer: build it on a Bokeh :class:`Document`.
 
@@ -167,42 +212,28 @@ class Explorer:
             "d": Slider(title="d, disturbance (rad/s²)", start=-5, end=5, step=0.01, value=p.d),
         }
         self.boxes = {
-            "inertia": NumericInput(
-                title="J, inertia (kg m²)", value=phys["inertia"], mode="float"
-            ),
-            "damping": NumericInput(
-                title="b^, damping (N m s/rad)", value=phys["damping"], mode="float"
-            ),
-            "torque": NumericInput(title="torque (N m)", value=phys["torque"], mode="float"),
-            "cruise_speed": NumericInput(
-                title="cruise speed (rad/s)", value=phys["cruise_speed"], mode="float"
-            ),
-            "disturbance": NumericInput(
-                title="disturbance torque (N m)", value=phys["disturbance"], mode="float"
-            ),
+            "inertia": _box("J, inertia (kg m²)", phys["inertia"]),
+            "damping": _box("b^, damping (N m s/rad)", phys["damping"]),
+            "torque": _box("torque (N m)", phys["torque"]),
+            "cruise_speed": _box("cruise speed (rad/s)", phys["cruise_speed"]),
+            "disturbance": _box("disturbance torque (N m)", phys["disturbance"]),
         }
         self.target = Slider(title="target xd (rad)", start=-2, end=2, step=0.01, value=p.target)
         self.view = {
-            "x1_lo": NumericInput(title="x1 from (rad)", value=p.x1_range[0], mode="float"),
-            "x1_hi": NumericInput(title="x1 to (rad)", value=p.x1_range[1], mode="float"),
-            "x2_lo": NumericInput(title="x2 from (rad/s)", value=p.x2_range[0], mode="float"),
-            "x2_hi": NumericInput(title="x2 to (rad/s)", value=p.x2_range[1], mode="float"),
-            "n": NumericInput(title="grid points per side", value=p.n, mode="int", low=2),
-            "t_end": NumericInput(title="horizon t_end (s)", value=p.t_end, mode="float"),
-            "settle_tol": NumericInput(
-                title="settle tolerance (rad, 0: none)", value=p.settle_tol, mode="float"
-            ),
+            "x1_lo": _box("x1 from (rad)", p.x1_range[0]),
+            "x1_hi": _box("x1 to (rad)", p.x1_range[1]),
+            "x2_lo": _box("x2 from (rad/s)", p.x2_range[0]),
+            "x2_hi": _box("x2 to (rad/s)", p.x2_range[1]),
+            "n": _box("grid points per side", p.n),
+            "t_end": _box("horizon t_end (s)", p.t_end),
+            "settle_tol": _box("settle tolerance (rad, 0: none)", p.settle_tol),
         }
         self.method = RadioButtonGroup(labels=["γ formulas", "exact simulation"], active=0)
         self.digital = Toggle(label="digital implementation", active=p.digital)
         self.dig_boxes = {
-            "period": NumericInput(title="period h (s)", value=p.period, mode="float"),
-            "counts_per_rev": NumericInput(
-                title="encoder counts/rev (0: none)", value=p.counts_per_rev, mode="int", low=0
-            ),
-            "coulomb": NumericInput(
-                title="Coulomb friction (rad/s²)", value=p.coulomb, mode="float", low=0
-            ),
+            "period": _box("period h (s)", p.period),
+            "counts_per_rev": _box("encoder counts/rev (0: none)", p.counts_per_rev),
+            "coulomb": _box("Coulomb friction (rad/s²)", p.coulomb),
         }
         self.observer = Select(title="speed observer", value=p.observer, options=list(dg.OBSERVERS))
         for w in (*self.view.values(), *self.dig_boxes.values(), self.observer):
@@ -215,7 +246,7 @@ class Explorer:
         self.message = Div(text="", visible=False, css_classes=["theorem5"], width=560)
         self.status = Div(text="", css_classes=["status"], width=560)
         self.table = Div(text="<p>Click in the phase plane to start a run.</p>", width=330)
-        self.digital_note = Div(text="", width=480)
+        self.digital_note = Div(text="", width=TIME_WIDTH)
         self._download = ColumnDataSource(
             {"name": [""], "text": [""], "mime": [""], "n": [0]}, name="download"
         )
@@ -243,8 +274,8 @@ class Explorer:
         self.dig_src = ColumnDataSource({"xs": [], "ys": [], "color": []})
         self.save_tool = SaveTool(filename="phase_plane")
         fig = figure(
-            width=760,
-            height=560,
+            width=PHASE_WIDTH,
+            height=600,
             title="phase plane: click a start",
             x_axis_label="x1, position (rad)",
             y_axis_label="x2, velocity (rad/s)",
@@ -309,7 +340,11 @@ class Explorer:
             legend_field="kind",
         )
         fig.legend.label_text_font_size = "8pt"
-        fig.add_layout(fig.legend[0], "right")
+        fig.legend.ncols = 4  # below the plane, in rows: the frame keeps the figure's width
+        fig.legend.label_width = 95
+        fig.legend.padding = 4
+        fig.legend.location = "center"
+        fig.add_layout(fig.legend[0], "below")
         fig.on_event(Tap, self._on_tap)
         self.phase = fig
 
@@ -329,7 +364,7 @@ class Explorer:
         ):
             f = figure(
                 title=title,
-                width=480,
+                width=TIME_WIDTH,
                 height=150,
                 x_axis_label="t (s)",
                 y_axis_label=label,
@@ -418,7 +453,7 @@ class Explorer:
             self.digital,
             row(self.dig_boxes["period"], self.dig_boxes["counts_per_rev"], width=300),
             row(self.dig_boxes["coulomb"], self.observer, width=300),
-            width=320,
+            width=CONTROLS_WIDTH,
         )
         self.plots = row(
             column(
@@ -448,7 +483,7 @@ class Explorer:
             physical = self.units.active == 1
             if physical:
                 for k, v in self.params.physical().items():
-                    self.boxes[k].value = float(f"{v:.12g}")  # shown without float noise
+                    self.boxes[k].value = _shown(v)
             else:
                 for k, s in self.sliders.items():
                     value = getattr(self.params, k)
@@ -460,15 +495,18 @@ class Explorer:
             self._syncing = False
 
     def read(self) -> Params | str:
-        """The parameters the controls show, or what is missing (an empty box)."""
+        """The parameters the controls show, or what is wrong with a box's text (empty, not
+        a number, not a whole number where one is needed, not finite): the box is named
+        and nothing is replaced by another value."""
         values: dict[str, Any] = {}
         boxes = {**self.view, **self.dig_boxes}
         if self.units.active == 1:
             boxes = {**boxes, **self.boxes}
         for name, box in boxes.items():
-            if box.value is None:
-                return f"enter a value for {box.title}"
-            values[name] = box.value
+            try:
+                values[name] = parse_box(box.title, box.value, whole=name in WHOLE_NUMBERS)
+            except ValueError as exc:
+                return str(exc)
         common = {
             "target": float(self.target.value),
             "x1_range": (float(values["x1_lo"]), float(values["x1_hi"])),

@@ -128,7 +128,8 @@ class Params:
         return Axis(self.b, self.alpha, self.beta, self.d)
 
     def check_view(self) -> str | None:
-        """``None`` when the window, grid and horizon are usable, else what is wrong."""
+        """``None`` when the window, grid and horizon (and, with ``digital``, the period,
+        encoder and friction) are usable, else what is wrong."""
         for name, (lo, hi) in (("x1", self.x1_range), ("x2", self.x2_range)):
             if not (math.isfinite(lo) and math.isfinite(hi) and hi > lo):
                 return f"the {name} range must be finite with low < high, got ({lo}, {hi})"
@@ -138,6 +139,13 @@ class Params:
             return f"the horizon t_end must be > 0 s, got {self.t_end}"
         if not (math.isfinite(self.settle_tol) and self.settle_tol >= 0):
             return f"the settling tolerance must be >= 0 rad, got {self.settle_tol}"
+        if self.digital:
+            if not (math.isfinite(self.period) and self.period > 0):
+                return f"the period h must be > 0 s, got {self.period}"
+            if self.counts_per_rev < 0:
+                return f"the encoder counts/rev must be >= 0 (0: none), got {self.counts_per_rev}"
+            if not (math.isfinite(self.coulomb) and self.coulomb >= 0):
+                return f"the Coulomb friction must be >= 0 rad/s², got {self.coulomb}"
         return None
 
     def with_(self, **changes: Any) -> Params:
