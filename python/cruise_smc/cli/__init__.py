@@ -3,8 +3,11 @@
 Every subcommand is a thin layer over the library (no hidden state). Usage errors exit with
 status 2, invalid values with status 1; both print one line ``cruise-smc: error: ...`` to
 stderr, never a traceback. Everything that can be checked before the work is: every output
-path (its folder must exist and be writable), the optional libraries the outputs need, and the
-memory the requested sizes need at least (against this machine's physical memory).
+path (:func:`cruise_smc._atomic.output_problem`: a writable folder that takes a new file, a
+link followed to its target, a FIFO or character device writable, nothing else special) and
+a figure's format (its suffix), the optional libraries the outputs need, and the memory the
+requested sizes need at least (against this machine's physical memory). Every file is
+written through :func:`cruise_smc._atomic.atomic_write`.
 
 Each subcommand is a module of this package that adds its parser (``add_parser``) and holds
 the function it runs (``run``): :mod:`~cruise_smc.cli.reproduce`,
