@@ -9,10 +9,10 @@ output paths with :func:`output_problem` before any work. The rules, by what the
   the link stays a link (a dangling link's target is created);
 - a FIFO or a character device (``/dev/null``, a named pipe, a process substitution), or a
   file reached through ``/proc`` (``/dev/stdout`` redirected to a file): written directly,
-  never replaced; the whole output is first made as a
-  regular temporary file in the system's temporary folder (so every format works, even those
-  that seek), then copied into it in one stream (a FIFO blocks until a reader opens it, as
-  for any writer; a failure while copying, e.g. ``/dev/full``, leaves what was copied);
+  never replaced; the whole output is first made as a regular temporary file in the
+  system's temporary folder (so every format works, even those that seek), then copied into
+  it in one stream (a FIFO blocks until a reader opens it, as for any writer; a failure
+  while copying, e.g. ``/dev/full``, leaves what was copied);
 - a folder, a block device, a socket or any other special file: refused.
 
 Errors name the path the caller gave (and the link's target where there is one), never a

@@ -576,9 +576,9 @@ def example8(
         )
 
     tr = run(samples)
+    if tr.status == "end" or not isinstance(samples, int | np.integer) or samples <= 0:
+        return tr  # the run reached t_end (its arrays are not made here), or times given
     stopped = float(tr.event_t[-1])
-    if not isinstance(samples, int | np.integer) or samples <= 0:
-        return tr
     if not 0.0 < stopped < float(t_end):
         return tr
     # Stopped early: the same run again (sampling does not change the integration), its
