@@ -12,32 +12,17 @@ import stat
 import sys
 import threading
 from pathlib import Path
-from typing import Any
 
 import pandas as pd
 import pytest
 
-import cruise_smc.digital as dg
-from cruise_smc.cli import basin as cli_basin
 from cruise_smc.cli import main
-from cruise_smc.cli import simulate as cli_simulate
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from clitools import CONFIG, assert_png, device, one_error_line
+from test_cli import forbid_work  # the engine entry points made to fail the test
 
 SIMULATE = ["simulate", "--t-end", "2"]
-
-
-def forbid_work(monkeypatch: pytest.MonkeyPatch) -> None:
-    """Make every engine entry point of the CLI fail the test if it is called."""
-
-    def ran(*args: Any, **kwargs: Any) -> Any:
-        raise AssertionError("the work ran before the check")
-
-    monkeypatch.setattr(cli_simulate, "simulate", ran)
-    monkeypatch.setattr(cli_basin, "basin_map", ran)
-    monkeypatch.setattr("cruise_smc.montecarlo.monte_carlo", ran)
-    monkeypatch.setattr(dg, "monte_carlo", ran)
 
 
 def _reference_csv(tmp_path: Path) -> str:
