@@ -7,6 +7,7 @@ import numpy as np
 import numpy.typing as npt
 
 __all__ = [
+    "ARRAY_BYTES",
     "DEFAULT_MAX_EVENTS",
     "DIGITAL_BYTES_PER_SAMPLE",
     "DIGITAL_DEFAULT_MAX_SAMPLES",
@@ -68,6 +69,7 @@ __all__ = [
     "memory_budget",
     "names",
     "physical_memory",
+    "robot_check_memory",
     "robot_equivalent_axes",
     "robot_example8",
     "robot_names",
@@ -79,6 +81,7 @@ __all__ = [
     "time_to_speed",
 ]
 
+ARRAY_BYTES: int
 DEFAULT_MAX_EVENTS: int
 EVENT_BYTES: int
 MAX_THREADS: int
@@ -484,6 +487,9 @@ def robot_simulate(
     memory_budget: int | str | None = None,
 ) -> RobotRun: ...
 def robot_names() -> tuple[list[str], list[str]]: ...
+def robot_check_memory(
+    dof: int, max_events: int, samples: int, memory_budget: int | str | None = None
+) -> int: ...
 def robot_example8() -> Example8: ...
 def robot_equivalent_axes(
     truth: CartesianRobotModel, nominal: CartesianRobotModel, axes: list[_Law], force: list[float]

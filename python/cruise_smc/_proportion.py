@@ -74,8 +74,11 @@ class Proportion:
     def __str__(self) -> str:
         """``estimate [low, high] (95% wilson, k/n)`` with 4 decimals, or more where fewer
         would print two distinct numbers alike (``1.0000 [0.99996, 1.0000]`` reads
-        ``1.00000 [0.99996, 1.00000]``)."""
+        ``1.00000 [0.99996, 1.00000]``); ``no samples (0/0)`` for ``n = 0``, whose estimate
+        and interval are NaN: a NaN never prints as a fraction."""
         values = (self.estimate, self.low, self.high)
+        if not all(math.isfinite(v) for v in values):
+            return f"no samples ({self.k}/{self.n}): the fraction is undefined"
         d = distinct_decimals(values)
         est, lo, hi = (f"{v:.{d}f}" for v in values)
         return f"{est} [{lo}, {hi}] ({self.confidence:.0%} {self.method}, {self.k}/{self.n})"

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 import numbers
+import reprlib
 from typing import Any
 
 import numpy as np
@@ -31,6 +32,32 @@ def real(name: str, value: Any, error: type[InvalidArgumentError] = InvalidInput
     if not np.isfinite(out):
         raise error(name, f"must be finite, got {out}")
     return out
+
+
+class _Plain(reprlib.Repr):
+    """:func:`show`'s bounded repr: numpy scalars as the Python numbers they hold."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.maxstring = self.maxother = 60
+        self.maxlevel, self.maxlist, self.maxtuple, self.maxdict = 3, 8, 8, 6
+
+    def repr1(self, x: Any, level: int) -> str:
+        if isinstance(x, np.generic):
+            x = x.item()
+        if isinstance(x, np.ndarray):
+            return self.repr_list(x.flat[: self.maxlist + 1].tolist(), level)
+        return super().repr1(x, level)
+
+
+_PLAIN = _Plain()
+
+
+def show(value: Any) -> str:
+    """``value`` for an error message: numbers as plain Python numbers (``0.2``, never
+    ``np.float64(0.2)``), containers element by element, and at most a few dozen characters
+    however large the value (no full ``repr`` of unbounded input is ever built)."""
+    return _PLAIN.repr(value)
 
 
 def optional_real(name: str, value: Any) -> float | None:

@@ -44,7 +44,7 @@ import numpy.typing as npt
 from . import memory
 from ._atomic import atomic_write
 from ._proportion import INTERVALS, Proportion, wilson_interval
-from ._validate import count, real
+from ._validate import count, real, show
 from .errors import InvalidInputError
 from .memory import MemoryBudget
 
@@ -736,6 +736,7 @@ class DatasetSweep(_Dataset):
                 )
         if count("bins", bins) < 1:
             raise ValueError("bins must be >= 1")
+        memory.check_map(bins, y is not None)
         ok = self._success(metric, within)
         col = {"cruise": "time_to_cruise", "settle": "settle_time", "arrive": "arrival_time"}
         names = [x] if y is None else [x, y]
@@ -808,7 +809,7 @@ class DigitalDatasetSweep(_Dataset):
             raise ValueError(f"metric must be one of {METRIC_NAMES}, got {metric!r}")
         qa = np.asarray(q, dtype=np.float64)
         if not np.all((qa >= 0.0) & (qa <= 1.0)):
-            raise ValueError(f"q must lie in [0, 1], got {q!r}")
+            raise ValueError(f"q must lie in [0, 1], got {show(q)}")
 
         def values() -> Iterator[npt.NDArray[np.float64]]:
             for b in self._batches([metric, "status"]):

@@ -26,6 +26,12 @@ from .errors import InvalidInputError
 ENV = "CRUISE_SMC_MEMORY_BUDGET"
 #: Bytes per stored event of an exact run.
 EVENT_BYTES: int = _core.EVENT_BYTES
+#: Bytes per event of the arrays made of an exact run on first access (``t``, ``e``, ``x``,
+#: the codes and the names of ``kind`` and ``mode``); the check of ``max_events`` counts them.
+ARRAY_BYTES: int = _core.ARRAY_BYTES
+#: Bytes per cell of a robustness map: the counts ``n``, ``k`` (int64) and the ``fraction``,
+#: ``low``, ``high`` (float64) of :class:`cruise_smc.montecarlo.RobustnessMap`.
+MAP_CELL_BYTES = 5 * 8
 
 MemoryBudget = int | str | None
 
@@ -80,7 +86,16 @@ def check(
     return int(_core.check_memory(argument, what, count, bytes_per_item, _arg(memory_budget)))
 
 
+def check_map(bins: int, two_d: bool, argument: str = "bins") -> int:
+    """Refuse a robustness map of ``bins`` (``bins x bins`` with ``two_d``) cells above the
+    budget (naming ``argument``) before its arrays are made; return the bytes needed."""
+    shape = f"{bins} x {bins}" if two_d else f"{bins}"
+    cells = bins * bins if two_d else bins
+    return check(argument, f"a robustness map of {shape} bins", cells, MAP_CELL_BYTES)
+
+
 def check_events(max_events: int, memory_budget: MemoryBudget = None) -> int:
-    """Refuse an exact run whose ``max_events`` events cannot fit in the budget (naming
-    ``max_events``); return the bytes needed."""
+    """Refuse an exact run whose ``max_events`` events, with the arrays made of them on
+    access (:data:`EVENT_BYTES` + :data:`ARRAY_BYTES` per event), cannot fit in the budget
+    (naming ``max_events``); return the bytes needed."""
     return int(_core.check_events(max_events, _arg(memory_budget)))

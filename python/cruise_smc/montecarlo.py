@@ -303,8 +303,10 @@ class Sampler:
             elif isinstance(v, Choice) and any(isinstance(x, str) for x in v.values):
                 raise TypeError(f"spec[{name!r}] must be a Choice of numbers, got names {v.values}")
         count("seed", self.seed)
-        if count("n", self.n) < 1:
-            raise ValueError("n must be >= 1")
+        n = self.n
+        if isinstance(n, int | np.integer) and not isinstance(n, bool) and n < 1:
+            raise InvalidInputError("n", f"must be >= 1 (the number of samples), got {int(n)}")
+        count("n", n)
         if self.method not in METHODS:
             raise ValueError(f"method must be one of {METHODS}, got {self.method!r}")
 
@@ -721,6 +723,7 @@ class SweepResult:
                 )
         if count("bins", bins) < 1:
             raise ValueError("bins must be >= 1")
+        memory.check_map(bins, y is not None)
         ok = self.success(metric, within)
         m = self.valid
         xv = self.inputs[x][m]

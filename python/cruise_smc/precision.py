@@ -30,6 +30,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from ._proportion import wilson_interval
+from ._validate import show
 from .errors import InvalidInputError
 
 #: The confidence of the intervals a target is the half-width of.
@@ -74,7 +75,7 @@ def parse_targets(until: Mapping[str, Any] | None) -> tuple[Target, ...]:
     for key, value in until.items():
         if isinstance(value, bool) or not isinstance(value, int | float):
             raise InvalidInputError(
-                "until", f"{key}: the half-width must be a number, got {value!r}"
+                "until", f"{key}: the half-width must be a number, got {show(value)}"
             )
         h = float(value)
         if not (0.0 < h < 0.5):
@@ -123,7 +124,7 @@ def parse_option(text: str) -> dict[str, float]:
             targets[key.strip()] = float(value)
         except ValueError:
             raise InvalidInputError(
-                "--until", f"{key}: the half-width must be a number, got {value!r}"
+                "--until", f"{key}: the half-width must be a number, got {show(value)}"
             ) from None
     return targets
 

@@ -61,13 +61,14 @@ import numpy as np
 import numpy.typing as npt
 from pydantic import (
     AfterValidator,
+    AllowInfNan,
     BaseModel,
     ConfigDict,
     Discriminator,
     Field,
     PlainValidator,
+    Strict,
     StrictBool,
-    StrictFloat,
     StrictInt,
     Tag,
     ValidationError,
@@ -75,6 +76,7 @@ from pydantic import (
 )
 
 from . import digital as dg
+from ._validate import show
 from .basin import UNDECIDED, Basin
 from .batch import RunStatus
 from .digital.sweep import _draw, _sampler, _sweep_options
@@ -87,6 +89,17 @@ if TYPE_CHECKING:
 ENGINES = ("exact", "digital")
 #: Inputs of a digital sweep (the noise seed is drawn per run, not an input).
 DIGITAL_INPUT_NAMES = tuple(k for k in dg.INPUT_NAMES if k != "seed")
+
+
+#: A number of a config: a float written as a number (never read from text), finite.
+StrictFloat = Annotated[float, Strict(), AllowInfNan(False)]
+#: Size limits of a config file, checked before its values are validated (a file above them
+#: is refused in one line naming the key path where it breaks them).
+MAX_CONFIG_BYTES = 1 << 20
+#: Deepest nesting of tables and lists (a distribution's list is at depth 3: inputs.x1.uniform).
+MAX_DEPTH = 8
+#: Most values (tables, lists and scalars, YAML aliases counted at every use) in a config.
+MAX_VALUES = 100_000
 
 
 # -- the models of a config file (pydantic v2) ----------------------------------------------
@@ -328,11 +341,14 @@ def _read(path: Path) -> dict[str, Any]:
     if suffix not in (".toml", ".yaml", ".yml"):
         raise ValueError(f"config {path}: the suffix must be .toml, .yaml or .yml")
     try:
-        raw = path.read_bytes()
+        with path.open("rb") as f:
+            raw = f.read(MAX_CONFIG_BYTES + 1)
     except FileNotFoundError:
         raise FileNotFoundError(f"config {path}: no such file") from None
     except IsADirectoryError:
         raise IsADirectoryError(f"config {path}: is a folder, not a file") from None
+    if len(raw) > MAX_CONFIG_BYTES:
+        raise ValueError(f"config {path}: larger than {MAX_CONFIG_BYTES} bytes (1 MiB)")
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as exc:
@@ -340,34 +356,165 @@ def _read(path: Path) -> dict[str, Any]:
             f"config {path}: not a text file (not UTF-8: byte {exc.start} is "
             f"{raw[exc.start : exc.start + 1]!r})"
         ) from None
-    if suffix == ".toml":
-        if sys.version_info >= (3, 11):
-            import tomllib
-        else:  # pragma: no cover - Python 3.10
-            import tomli as tomllib
-        try:
-            data = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as exc:
-            raise ValueError(f"config {path}: invalid TOML: {exc}") from exc
-    else:
-        try:
-            import yaml
-        except ImportError as exc:
-            raise ImportError(
-                f"config {path}: a YAML sweep config needs PyYAML: pip install 'cruise_smc[yaml]'"
-            ) from exc
-        try:
-            data = yaml.safe_load(text)
-        except yaml.YAMLError as exc:
-            raise ValueError(f"config {path}: invalid YAML: {exc}") from exc
+    data = _parse_toml(path, text) if suffix == ".toml" else _parse_yaml(path, text)
     if not isinstance(data, dict):
         raise ValueError(f"config {path}: the top level must be a table of keys")
     return data
 
 
-def _short(value: Any) -> str:
-    text = repr(value)
-    return text if len(text) <= 60 else text[:57] + "..."
+def _too_deep(path: Path) -> ValueError:
+    return ValueError(
+        f"config {path}: nested too deeply (a config has at most {MAX_DEPTH} levels of "
+        "tables and lists)"
+    )
+
+
+def _parse_toml(path: Path, text: str) -> Any:
+    """The TOML document, within the size limits (:func:`_check_tree`)."""
+    if sys.version_info >= (3, 11):
+        import tomllib
+    else:  # pragma: no cover - Python 3.10
+        import tomli as tomllib
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ValueError(f"config {path}: invalid TOML: {exc}") from None
+    except RecursionError:
+        raise _too_deep(path) from None
+
+    def children(value: Any) -> list[tuple[str, Any]] | None:
+        if isinstance(value, dict):
+            return [(str(k), v) for k, v in value.items()]
+        if isinstance(value, list):
+            return [(f"[{i}]", v) for i, v in enumerate(value)]
+        return None
+
+    _check_tree(path, data, children)
+    return data
+
+
+def _parse_yaml(path: Path, text: str) -> Any:
+    """The YAML document (safe types only), refused with its key path if a key is given twice
+    in one table or it breaks the size limits with its aliases expanded (:func:`_check_tree`);
+    checked on the composed nodes, before any value is built."""
+    try:
+        import yaml
+    except ImportError as exc:
+        raise ImportError(
+            f"config {path}: a YAML sweep config needs PyYAML: pip install 'cruise_smc[yaml]'"
+        ) from exc
+    loader = yaml.SafeLoader(text)
+    try:
+        node = loader.get_single_node()
+        if node is None:
+            return None
+
+        def children(n: Any) -> list[tuple[str, Any]] | None:
+            if isinstance(n, yaml.MappingNode):
+                keys = [k.value if isinstance(k, yaml.ScalarNode) else "?" for k, _ in n.value]
+                seen: set[str] = set()
+                for k in keys:
+                    if k in seen and k != "<<":
+                        raise _Duplicate(k)
+                    seen.add(k)
+                return [(k, v) for k, (_, v) in zip(keys, n.value, strict=True)]
+            if isinstance(n, yaml.SequenceNode):
+                return [(f"[{i}]", v) for i, v in enumerate(n.value)]
+            return None
+
+        _check_tree(path, node, children)
+        return loader.construct_document(node)
+    except yaml.YAMLError as exc:
+        raise ValueError(f"config {path}: invalid YAML: {_one_line(str(exc))}") from None
+    except RecursionError:
+        raise _too_deep(path) from None
+    finally:
+        loader.dispose()
+
+
+class _Duplicate(Exception):
+    """A key given twice in one YAML table (raised by a ``children`` of :func:`_check_tree`)."""
+
+    def __init__(self, key: str) -> None:
+        super().__init__(key)
+        self.key = key
+
+
+def _one_line(text: str) -> str:
+    return " ".join(text.split())
+
+
+def _key_path(keys: tuple[str, ...]) -> str:
+    """``inputs.x1.uniform[0]`` of the keys from the top level (long keys shortened)."""
+    out = ""
+    for k in keys:
+        label = k if len(k) <= 40 else show(k)
+        out += label if label.startswith("[") else (f".{label}" if out else label)
+    return out or "the top level"
+
+
+def _check_tree(path: Path, root: Any, children: Any) -> None:
+    """Refuse a document nested deeper than :data:`MAX_DEPTH`, with more than
+    :data:`MAX_VALUES` values (a shared value, a YAML alias, counted at each use), or with a
+    value that contains itself (a recursive YAML alias); ``children(value)`` lists the
+    ``(key, child)`` pairs of a table or list (``None`` for a scalar). Shared values are
+    measured once, so the walk is linear in the document, however far its aliases expand.
+
+    Raises
+    ------
+    ValueError
+        One line naming the file and the key path where the document breaks a limit.
+    """
+    measured: dict[int, tuple[int, int]] = {}  # id -> (values, height)
+    open_: set[int] = set()
+    total = 0
+
+    def walk(value: Any, keys: tuple[str, ...]) -> tuple[int, int]:
+        nonlocal total
+        if len(keys) > MAX_DEPTH:
+            raise ValueError(
+                f"config {path}: {_key_path(keys[: MAX_DEPTH + 1])}: nested deeper than "
+                f"{MAX_DEPTH} levels of tables and lists"
+            )
+        known = measured.get(id(value))
+        if known is None:
+            if id(value) in open_:
+                raise ValueError(
+                    f"config {path}: {_key_path(keys)}: a YAML alias refers to a value that "
+                    "contains it (a recursive value)"
+                )
+            try:
+                items = children(value)
+            except _Duplicate as dup:
+                raise ValueError(
+                    f"config {path}: {_key_path((*keys, dup.key))}: duplicate key (given twice "
+                    "in the same table)"
+                ) from None
+            size, height = 1, 0
+            if items:
+                open_.add(id(value))
+                for key, child in items:
+                    n, h = walk(child, (*keys, key))
+                    size, height = size + n, max(height, h + 1)
+                open_.discard(id(value))
+            known = measured[id(value)] = (size, height)
+            total += 1
+        elif len(keys) + known[1] > MAX_DEPTH:
+            walk_too_deep(value, keys)
+        else:
+            total += known[0]
+        if total > MAX_VALUES:
+            raise ValueError(
+                f"config {path}: {_key_path(keys)}: the config holds more than {MAX_VALUES} "
+                "values (YAML aliases count at each use)"
+            )
+        return known
+
+    def walk_too_deep(value: Any, keys: tuple[str, ...]) -> None:
+        measured.clear()  # measure the shared value again, at this depth: it fails there
+        walk(value, keys)
+
+    walk(root, ())
 
 
 def _explain(error: Any, model: type[_SweepFile], engine: str) -> str:
@@ -389,7 +536,7 @@ def _explain(error: Any, model: type[_SweepFile], engine: str) -> str:
     elif kind == "missing":
         msg = "required" + (f" by the {engine} engine" if loc[:1] == ("run",) else "")
     elif kind != "value_error":
-        msg += f", got {_short(error['input'])}"
+        msg += f", got {show(error['input'])}"
     return f"{'.'.join(map(str, loc)) or 'the top level'}: {msg}"
 
 
@@ -535,6 +682,8 @@ def write_outcomes(
         An unknown suffix.
     ImportError
         The library the format needs is missing.
+    OSError
+        The file cannot be written (a full disk: NetCDF's HDF errors are raised as this too).
     """
     suffix = check_output(path)
     df = sweep.to_pandas().reset_index(drop=True)
@@ -552,7 +701,13 @@ def write_outcomes(
         ds.attrs["seed"] = sweep.sampler.seed
         ds.attrs["method"] = sweep.sampler.method
         ds.attrs["partial"] = int(partial)
-        ds.to_netcdf(path, format="NETCDF4", engine="netcdf4")
+        try:
+            ds.to_netcdf(path, format="NETCDF4", engine="netcdf4")
+        except RuntimeError as exc:  # the HDF5 library's failures, e.g. a full disk
+            raise OSError(
+                f"NetCDF output could not be written ({_one_line(str(exc))}): the disk may be "
+                "full, or the file system refuses the write"
+            ) from None
         return path
     for name in coded:
         at = df.columns.get_loc(name)
@@ -668,8 +823,8 @@ def read_partial(path: Path, cfg: SweepConfig, n: int) -> SweepResult | dg.Digit
         for k in sampler.uncertain:
             if again[k][0] != inputs[k][first]:
                 raise ValueError(
-                    f"--resume {path}: sample {first} has {k} = {inputs[k][first]!r} but this "
-                    f"config draws {again[k][0]!r}: the file is from another sweep (seed, "
+                    f"--resume {path}: sample {first} has {k} = {show(inputs[k][first])} but this "
+                    f"config draws {show(again[k][0])}: the file is from another sweep (seed, "
                     "inputs or method)"
                 )
     if digital:

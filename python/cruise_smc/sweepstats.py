@@ -53,7 +53,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from . import driver
+from . import driver, memory
 from ._atomic import atomic_write
 from ._proportion import INTERVALS, Proportion, wilson_interval
 from ._validate import count, real
@@ -258,6 +258,7 @@ def stats_spec(
             raise InvalidInputError("maps", f"unknown metric {metric!r}; known: {list(names)}")
         if count("bins", bins) < 1:
             raise InvalidInputError("maps", f"bins must be >= 1, got {bins}")
+        memory.check_map(bins, y is not None, "maps")
         thr = None if thr is None else real("maps within", thr)
         specs.append(
             MapSpec(

@@ -64,7 +64,7 @@ def test_a_request_above_the_budget_carries_needed_and_budget() -> None:
     with pytest.raises(cs.MemoryBudgetError) as info:
         cs.simulate(axis, (0.5, 0.0), 1.0, max_events=10**9, memory_budget="1M")
     assert info.value.name == "max_events"
-    assert info.value.needed == (10**9 + 2) * _core.EVENT_BYTES
+    assert info.value.needed == (10**9 + 2) * (_core.EVENT_BYTES + _core.ARRAY_BYTES)
 
 
 def test_the_tests_check_of_a_refusal_can_fail() -> None:

@@ -44,13 +44,42 @@ def test_budget_sources(monkeypatch: pytest.MonkeyPatch) -> None:
 
 
 def test_max_events_2_to_the_63_is_refused() -> None:
-    needed = (2**63 + 2) * memory.EVENT_BYTES
+    per_event = memory.EVENT_BYTES + memory.ARRAY_BYTES
+    needed = (2**63 + 2) * per_event
     with raises_named(
         cs.MemoryBudgetError, "max_events", f"{needed} bytes", "memory budget of"
     ) as info:
         memory.check_events(2**63)
     assert info.value.needed == needed
-    assert memory.check_events(cs.DEFAULT_MAX_EVENTS) == (cs.DEFAULT_MAX_EVENTS + 2) * 32
+    assert memory.check_events(cs.DEFAULT_MAX_EVENTS) == (cs.DEFAULT_MAX_EVENTS + 2) * per_event
+
+
+def test_the_budget_counts_the_arrays_a_run_makes_on_access() -> None:
+    """A run accepted under a budget stays under it once its arrays are read: the check of
+    max_events counts the bytes of t, e, x (and the reference it is made from), the codes
+    and the names, which are these arrays' own sizes."""
+    axis = cs.Axis(2.0, 5.0, 1.0)
+    tr = cs.simulate(axis, (0.5, 1.5), 5.0)
+    n = len(tr)
+    made = sum(a.nbytes for a in (tr.t, tr.e, tr.x, tr.kind, tr.mode, tr.kind_codes, tr.mode_codes))
+    assert made + 16 * n == memory.ARRAY_BYTES * n  # 16: the xd, vd that x is made from
+    # max_events = 10**6 holds in 200 MB only with its arrays counted in full.
+    per_event = memory.EVENT_BYTES + memory.ARRAY_BYTES
+    budget = (10**6 + 2) * per_event
+    cs.simulate(axis, (0.5, 1.5), 1.0, max_events=10**6, memory_budget=budget)
+    with raises_named(cs.MemoryBudgetError, "max_events", f"{budget + per_event} bytes"):
+        cs.simulate(axis, (0.5, 1.5), 1.0, max_events=10**6 + 1, memory_budget=budget)
+
+
+@pytest.mark.parametrize("share", ["150%", "100.5%", "1e400%"])
+def test_a_percentage_above_100_is_refused(share: str, monkeypatch: pytest.MonkeyPatch) -> None:
+    with raises_named(cs.InvalidInputError, "memory_budget", "at most 100%", share):
+        memory.budget(share)
+    monkeypatch.setenv(memory.ENV, share)
+    with raises_named(cs.InvalidInputError, memory.ENV, "at most 100%"):
+        memory.budget()
+    if memory.physical_memory() is not None:
+        assert abs(memory.budget("100%") - memory.physical_memory()) <= 1
 
 
 def test_batches_and_grids_are_refused_before_any_work(axis: cs.Axis) -> None:

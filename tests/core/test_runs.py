@@ -165,7 +165,8 @@ def test_cruise_duration_is_nan_when_the_slide_did_not_end(torsional: cs.Axis) -
 
 @settings(max_examples=60, deadline=None)
 @given(
-    x1=st.floats(-20, 20),
+    # Not |x1| < 1e-6 (but 0): error coordinates around the target 0.25 cannot hold it.
+    x1=st.floats(-20, 20).filter(lambda v: v == 0.0 or abs(v) >= 1e-6),
     x2=st.floats(-4, 4),
     t_end=st.floats(0.0, 12.0),
     tol=st.one_of(st.none(), st.floats(1e-6, 1.0)),

@@ -31,7 +31,11 @@ impl Axis {
     ///
     /// # Errors
     /// [`CoreError::InvalidParameter`] naming the first parameter that is not finite, `b <= 0`,
-    /// `beta <= 0` (beta is a speed magnitude), or `alpha <= b*beta + |d|`.
+    /// `beta <= 0` (beta is a speed magnitude), `alpha <= b*beta + |d|`, or that the closed
+    /// forms of SPEC §3 cannot use (SPEC §1, *Representable parameters*): `b`, `alpha` or
+    /// `beta` subnormal (below [`f64::MIN_POSITIVE`], with fewer than 53 significant bits), or
+    /// terminal velocities `c = (d -+ alpha)/b` that overflow (`(alpha + |d|)/b` above
+    /// [`f64::MAX`]: every free segment is written in `c` and `w = b*tau`).
     ///
     /// ```
     /// let axis = smc_core::Axis::new(2.0, 5.0, 1.0, 0.5).unwrap();
@@ -59,6 +63,8 @@ impl Axis {
                 ),
             ));
         }
+        normal("b", b)?;
+        normal("beta", beta)?;
         if alpha <= b * beta + d.abs() {
             return Err(CoreError::param(
                 "alpha",
@@ -69,13 +75,37 @@ impl Axis {
                 ),
             ));
         }
+        normal("alpha", alpha)?;
+        let (c_plus, c_minus) = ((d - alpha) / b, (d + alpha) / b);
+        if !(c_plus.is_finite() && c_minus.is_finite()) {
+            let reach = alpha + d.abs();
+            let (name, why) = if reach.is_finite() {
+                (
+                    "b",
+                    format!("b = {b:?} is too small for alpha + |d| = {reach:?}"),
+                )
+            } else {
+                (
+                    "alpha",
+                    format!("alpha + |d| = {alpha:?} + {:?} overflows", d.abs()),
+                )
+            };
+            return Err(CoreError::param(
+                name,
+                format!(
+                    "the terminal velocities (d -+ alpha)/b of the closed forms must be finite \
+                     ((alpha + |d|)/b <= {:?}): {why}",
+                    f64::MAX
+                ),
+            ));
+        }
         Ok(Self {
             b,
             alpha,
             beta,
             d,
-            c_plus: (d - alpha) / b,
-            c_minus: (d + alpha) / b,
+            c_plus,
+            c_minus,
         })
     }
 
@@ -222,6 +252,22 @@ impl Axis {
     }
 }
 
+/// Refuses a subnormal positive parameter (below [`f64::MIN_POSITIVE`]): it has fewer than
+/// 53 significant bits, and the closed forms divide by it or scale time with it.
+fn normal(name: &'static str, value: f64) -> Result<(), CoreError> {
+    if value < f64::MIN_POSITIVE {
+        return Err(CoreError::param(
+            name,
+            format!(
+                "must be a normal double (>= {:?}, the smallest with full precision), got \
+                 {name} = {value:?} (subnormal: the closed forms lose their digits)",
+                f64::MIN_POSITIVE
+            ),
+        ));
+    }
+    Ok(())
+}
+
 /// [`Axis::gamma_plus`] for parameters of any [`Real`] type (plain `f64`, or enclosures in
 /// [`crate::interval`]): `b(b x1 + x2 - beta) - A ln((b x2 + A)/(b beta + A))`, `A = alpha - d`.
 pub fn gamma_plus_of<T: Real>(b: T, alpha: T, beta: T, d: T, x: Vector2<f64>) -> T {
@@ -255,6 +301,24 @@ mod tests {
         assert!(msg(Axis::from_physical(1.0, 1.0, 5.0, -1.0, 0.0)).contains("cruise_speed"));
         assert!(msg(Axis::from_physical(1.0, 1.0, 1.5, 1.0, 0.6)).contains("parameter torque"));
         assert!(msg(Axis::from_physical(1e-310, 1.0, 5.0, 1.0, 0.0)).contains("inertia"));
+    }
+
+    #[test]
+    fn rejects_parameters_the_closed_forms_cannot_use() {
+        let name = |r: Result<Axis, CoreError>| r.unwrap_err().name().to_owned();
+        let tiny = f64::MIN_POSITIVE / 2.0;
+        assert_eq!(name(Axis::new(1e-320, 4.854, 1.0, 0.0)), "b");
+        assert_eq!(name(Axis::new(1.0, 4.854, tiny, 0.0)), "beta");
+        assert_eq!(name(Axis::new(1e-10, tiny, 1e-300, 0.0)), "alpha");
+        // b normal but (alpha + |d|)/b overflows: c = inf would give NaN states.
+        assert_eq!(name(Axis::new(2.2e-308, 4.854, 1.0, 0.0)), "b");
+        assert_eq!(name(Axis::new(1.0, 1.5e308, 1.0, -1e308)), "alpha");
+        // The edges: the smallest normal values, and the largest (alpha + |d|)/b, are usable.
+        let a = Axis::new(f64::MIN_POSITIVE, 1e-300, f64::MIN_POSITIVE, 0.0).unwrap();
+        assert!(a.terminal_velocity(1.0).is_finite());
+        let a = Axis::new(1.0, f64::MAX, 1.0, 0.0).unwrap();
+        assert_eq!(a.terminal_velocity(-1.0), f64::MAX);
+        assert!(Axis::new(1e-300, 4.854, 1.0, 0.0).is_ok());
     }
 
     #[test]

@@ -367,7 +367,7 @@ impl BatchInputs<'_> {
         let target = finite_input("target", self.target.get(i))?;
         let x1 = finite_input("x1", self.x1.get(i))?;
         let x2 = finite_input("x2", self.x2.get(i))?;
-        let e1 = finite_input("x1 - target", x1 - target)?;
+        let e1 = crate::tracking::error_coordinate("x1 - target", x1, target)?;
         Ok((axis, Vector2::new(e1, x2), target))
     }
 }

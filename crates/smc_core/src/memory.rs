@@ -23,6 +23,11 @@ pub const DEFAULT_FRACTION: f64 = 0.5;
 pub const FALLBACK_BUDGET: u64 = 4 << 30;
 /// Bytes per stored event of an exact run (`size_of::<Event>()`).
 pub const EVENT_BYTES: u64 = std::mem::size_of::<Event>() as u64;
+/// Bytes per event of the arrays the Python package makes of an exact run on first access:
+/// `t` 8, `e` 16, `x` 16 (and the reference's `xd`, `vd` it is made from, 16), the kind and
+/// mode codes 1 + 1, and their names as numpy strings of the longest name (4 bytes per
+/// character: `slide_start` 44, `max_events` 40). The memory check of a run counts them.
+pub const ARRAY_BYTES: u64 = 8 + 16 + 16 + 16 + 2 + 4 * 11 + 4 * 10;
 
 /// Where a budget comes from (said in the refusal, so the user knows what to change).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -108,7 +113,8 @@ pub fn physical_memory() -> Option<u64> {
 /// follow), or as a percentage of `physical` (`"25%"`).
 ///
 /// # Errors
-/// Not such a size, not > 0, or a percentage with the physical memory unknown; naming `name`.
+/// Not such a size, not > 0, a percentage above 100%, or a percentage with the physical memory
+/// unknown; naming `name`.
 pub fn parse_size(name: &str, text: &str, physical: Option<u64>) -> Result<u64, CoreError> {
     let bad = |why: &str| {
         CoreError::request(
@@ -126,6 +132,12 @@ pub fn parse_size(name: &str, text: &str, physical: Option<u64>) -> Result<u64, 
                 "a percentage needs the physical memory, which is unknown here",
             ));
         };
+        let share: f64 = p.trim().parse().map_err(|_| bad("not a size"))?;
+        if share > 100.0 {
+            return Err(bad(
+                "a percentage of the physical memory must be at most 100%",
+            ));
+        }
         (p, phys as f64 / 100.0)
     } else {
         let s = s
@@ -252,22 +264,35 @@ impl Budget {
 }
 
 /// Checks the worst-case memory of an exact run of up to `max_events` events after its start
-/// (the start and the terminal event included: `(max_events + 2) x size_of::<Event>()`).
+/// and of the arrays made of it on access (the start and the terminal event included:
+/// `(max_events + 2) x (EVENT_BYTES + ARRAY_BYTES)`).
 ///
 /// # Errors
 /// Above the budget, naming `max_events`.
 pub fn check_events(max_events: u64, budget: &Budget) -> Result<u128, CoreError> {
     budget.check(
         "max_events",
-        &format!("a run of up to max_events = {max_events} events"),
+        &format!(
+            "a run of up to max_events = {max_events} events ({EVENT_BYTES} bytes stored and \
+             {ARRAY_BYTES} for its arrays per event)"
+        ),
         u128::from(max_events) + 2,
-        EVENT_BYTES,
+        EVENT_BYTES + ARRAY_BYTES,
     )
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn array_bytes_are_the_widest_names() {
+        use crate::mode::{EventKind, Mode};
+        let widest = |names: &mut dyn Iterator<Item = &str>| names.map(str::len).max().unwrap();
+        let kinds = widest(&mut EventKind::ALL.iter().map(|k| k.name()));
+        let modes = widest(&mut Mode::ALL.iter().map(|m| m.name()));
+        assert_eq!(ARRAY_BYTES, 58 + 4 * (kinds + modes) as u64);
+    }
 
     #[test]
     fn meminfo_and_sizes() {
@@ -286,6 +311,20 @@ mod tests {
             assert!(e.starts_with("invalid input m:"), "{e}");
         }
         assert!(parse_size("m", "25%", None).is_err());
+        assert_eq!(parse_size("m", "100%", p).unwrap(), 1000);
+        for bad in ["150%", "100.5%", "abc%", "1e400%"] {
+            let e = parse_size("m", bad, p).unwrap_err().to_string();
+            assert!(
+                e.contains("at most 100%") || e.contains("not a size"),
+                "{e}"
+            );
+        }
+        assert!(
+            parse_size("m", "150%", p)
+                .unwrap_err()
+                .rule()
+                .contains("at most 100%")
+        );
         assert_eq!(parse_size("m", "1e30", p).unwrap(), u64::MAX);
     }
 
@@ -323,7 +362,10 @@ mod tests {
         let e = check_events(1 << 63, &big).unwrap_err().to_string();
         assert!(e.starts_with("invalid input max_events:"), "{e}");
         assert!(
-            e.contains(&format!("{} bytes", u128::from((1u64 << 63) + 2) * 32)),
+            e.contains(&format!(
+                "{} bytes",
+                u128::from((1u64 << 63) + 2) * u128::from(EVENT_BYTES + ARRAY_BYTES)
+            )),
             "{e}"
         );
         assert_eq!(EVENT_BYTES, 32);

@@ -64,7 +64,7 @@ use crate::batch::{self, BatchInputs, Column, OnInvalid, OutputSlices, RunOption
 use crate::cancel::{Cancel, NEVER, Ran};
 use crate::engine::{Options, Stepper, successor};
 use crate::error::CoreError;
-use crate::memory::{Budget, EVENT_BYTES};
+use crate::memory::{ARRAY_BYTES, Budget, EVENT_BYTES};
 use crate::mode::{Event, EventKind, Mode};
 use crate::outcome::{Outcome, OutcomeFold, RunStatus};
 use crate::segment::{Free, h1, q2};
@@ -395,17 +395,28 @@ fn moved(
 /// Bytes per event of stored sensitivities (`size_of::<EventSensitivity>()`).
 pub const SENSITIVITY_BYTES: u64 = std::mem::size_of::<EventSensitivity>() as u64;
 
-/// Checks that a run of up to `max_events` events and its sensitivities fit in `budget`
-/// (`EVENT_BYTES + SENSITIVITY_BYTES` per event); returns the bytes needed.
+/// Bytes per event of the sensitivity arrays the Python package makes on access: the
+/// `(3, 6)` derivatives 144, their reference terms `vd`, `ad` 16, `sensitivity_flags` 1 and
+/// `target_sensitivity` `(3,)` 24.
+pub const SENSITIVITY_ARRAY_BYTES: u64 = 144 + 16 + 1 + 24;
+
+/// Checks that a run of up to `max_events` events and its sensitivities fit in `budget`,
+/// with the arrays made of both on access (`EVENT_BYTES + ARRAY_BYTES + SENSITIVITY_BYTES +
+/// SENSITIVITY_ARRAY_BYTES` per event); returns the bytes needed.
 ///
 /// # Errors
 /// Over the budget, naming `max_events`, the bytes needed and the budget.
 pub fn check_memory(max_events: u64, budget: &Budget) -> Result<u128, CoreError> {
     budget.check(
         "max_events",
-        &format!("a run of up to max_events = {max_events} events with sensitivities"),
+        &format!(
+            "a run of up to max_events = {max_events} events with sensitivities ({} bytes \
+             stored and {} for its arrays per event)",
+            EVENT_BYTES + SENSITIVITY_BYTES,
+            ARRAY_BYTES + SENSITIVITY_ARRAY_BYTES
+        ),
         u128::from(max_events) + 2,
-        EVENT_BYTES + SENSITIVITY_BYTES,
+        EVENT_BYTES + SENSITIVITY_BYTES + ARRAY_BYTES + SENSITIVITY_ARRAY_BYTES,
     )
 }
 

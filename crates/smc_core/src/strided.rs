@@ -232,7 +232,7 @@ fn classify_chunk(
             let target = finite_input("target", ct.values[o[6]])?;
             let x1 = finite_input("x1", c1.values[o[0]])?;
             let x2 = finite_input("x2", c2.values[o[1]])?;
-            let e1 = finite_input("x1 - target", x1 - target)?;
+            let e1 = crate::tracking::error_coordinate("x1 - target", x1, target)?;
             Ok((axis, Vector2::new(e1, x2)))
         };
         *label = match sample() {

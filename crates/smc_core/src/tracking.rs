@@ -53,21 +53,55 @@ pub fn absolute(e: Vector2<f64>, xd: f64, vd: f64) -> Vector2<f64> {
     e + Vector2::new(xd, vd)
 }
 
+/// Relative error up to which an error coordinate gives its absolute coordinate back:
+/// `|((x - xd) + xd) - x| <= HOLD_TOLERANCE * |x|` (half the digits of a double, `2^-26`).
+///
+/// Rounding `x - xd` costs at most an ulp of `max(|x|, |xd|)`, so the exact round trip
+/// `(x - xd) + xd == x` fails for about one pair in twenty of ordinary values; what this
+/// refuses is a start that the error coordinates lose (`x = -1` with `xd = 1e16`: the run
+/// would start at, and report, `x = 0`).
+pub const HOLD_TOLERANCE: f64 = 1.0 / 67_108_864.0;
+
+/// The error coordinate `x - xd` of the absolute coordinate `x` (a position or a velocity)
+/// relative to the reference value `xd`, `name` naming it in an error (e.g. `"x1 - target"`).
+///
+/// # Errors
+/// `x - xd` not finite, or not holding `x`: `(x - xd) + xd` differs from `x` by more than
+/// [`HOLD_TOLERANCE`] relative (the reference is too far from `x` for a double to keep `x`).
+pub fn error_coordinate(name: &'static str, x: f64, xd: f64) -> Result<f64, CoreError> {
+    let e = x - xd;
+    if !e.is_finite() {
+        return Err(CoreError::input(
+            name,
+            format!("must be finite, got {x:?} - {xd:?} = {e:?}"),
+        ));
+    }
+    let back = e + xd;
+    if (back - x).abs() > HOLD_TOLERANCE * x.abs() {
+        return Err(CoreError::input(
+            name,
+            format!(
+                "the error coordinates cannot hold the start {x:?} relative to {xd:?}: \
+                 {x:?} - {xd:?} rounds to {e:?}, which gives back {back:?} (a double keeps \
+                 about 16 digits of the larger of the two; need (x - target) + target == x \
+                 to a relative {HOLD_TOLERANCE:.1e})"
+            ),
+        ));
+    }
+    Ok(e)
+}
+
 /// Error state `e = x - (xd, xd')` of the absolute state `x` (Corollary 7), given the
 /// reference's position `xd` and velocity `vd` at the same instant.
 ///
 /// # Errors
-/// `e` not finite (e.g. `x1 - xd` overflows), naming `x0 - target`.
+/// As [`error_coordinate`] for either coordinate (e.g. `x1 - xd` overflows, or loses `x1`),
+/// naming `x0 - target`.
 pub fn error_state(x: Vector2<f64>, xd: f64, vd: f64) -> Result<Vector2<f64>, CoreError> {
-    let e = x - Vector2::new(xd, vd);
-    if e[0].is_finite() && e[1].is_finite() {
-        Ok(e)
-    } else {
-        Err(CoreError::input(
-            "x0 - target",
-            format!("must be finite, got [{}, {}]", e[0], e[1]),
-        ))
-    }
+    Ok(Vector2::new(
+        error_coordinate("x0 - target", x[0], xd)?,
+        error_coordinate("x0 - target", x[1], vd)?,
+    ))
 }
 
 /// Applied control `u = u_e + b xd' + xd''` of Corollary 7, from the error-coordinate control
@@ -135,5 +169,31 @@ mod tests {
         );
         let x = Vector2::new(0.3, -0.2);
         assert!((r.absolute(t, r.error(t, x)) - x).norm() < 1e-15);
+    }
+
+    #[test]
+    fn error_coordinates_refuse_a_start_they_lose() {
+        // Ordinary values keep their start to rounding (the exact round trip may miss by an ulp).
+        assert_eq!(error_coordinate("x", 0.1, 0.3).unwrap(), 0.1 - 0.3);
+        assert_eq!(error_coordinate("x", 0.0, 1e300).unwrap(), -1e300);
+        assert!(error_coordinate("x", 1e-6, 1.0).is_ok());
+        // From target = 1e16 up, x1 = -1 is lost (the run would start at x1 = 0).
+        let e = error_coordinate("x1 - target", -1.0, 1e16).unwrap_err();
+        assert_eq!(e.name(), "x1 - target");
+        assert!(
+            e.rule().contains("cannot hold the start -1.0"),
+            "{}",
+            e.rule()
+        );
+        assert!(error_coordinate("x", -1.0, 1e308).is_err());
+        assert!(error_coordinate("x", 1e-12, 1.0).is_err());
+        assert!(
+            error_coordinate("x", -1e308, 1e308)
+                .unwrap_err()
+                .rule()
+                .contains("finite")
+        );
+        let e = error_state(Vector2::new(0.5, -1.0), 1e17, 0.0).unwrap_err();
+        assert_eq!(e.name(), "x0 - target");
     }
 }

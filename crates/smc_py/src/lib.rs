@@ -460,6 +460,10 @@ mod _core {
     #[pymodule_export]
     const EVENT_BYTES: usize = std::mem::size_of::<smc_core::Event>();
 
+    /// Bytes per event of the arrays the package makes of an exact run on access.
+    #[pymodule_export]
+    const ARRAY_BYTES: u64 = smc_core::memory::ARRAY_BYTES;
+
     #[pymodule_export]
     use super::{
         axis_from_physical, basin_codes, basin_names, basin_parameter_margins, basin_row_lengths,

@@ -227,6 +227,14 @@ fn robot_simulate<'py>(
         dist.as_deref(),
     )
     .map_err(to_py)?;
+    // Before any array is copied: the samples alone may be above the budget.
+    check_memory(
+        lp.dof(),
+        max_events,
+        samples.len()?,
+        &budget(memory_budget)?,
+    )
+    .map_err(to_py)?;
     let opts = RobotOptions::new(
         t_end,
         rtol,
@@ -239,13 +247,6 @@ fn robot_simulate<'py>(
     .map_err(to_py)?;
     let q0 = DVector::from_iterator(q0.len()?, q0.as_array().iter().copied());
     let dq0 = DVector::from_iterator(dq0.len()?, dq0.as_array().iter().copied());
-    check_memory(
-        lp.dof(),
-        max_events,
-        samples.len()?,
-        &budget(memory_budget)?,
-    )
-    .map_err(to_py)?;
     // The run and its conversion to columns, without the GIL (Python callables re-acquire it
     // per call); Ctrl-C raises `KeyboardInterrupt` here.
     let result = guard(py, |cancel| {
@@ -254,6 +255,20 @@ fn robot_simulate<'py>(
     .or_raise()?;
     reference_raised(py, &reference_error)?;
     Ok(RobotRun::new(result.map_err(to_py)?))
+}
+
+/// The worst-case bytes of a robot run of `dof` degrees of freedom, up to `max_events` events
+/// and `samples` output samples (`smc_core::robot::check_memory`), checked against the budget
+/// before the samples are made; returns the bytes.
+#[pyfunction]
+#[pyo3(signature = (dof, max_events, samples, memory_budget=None))]
+fn robot_check_memory(
+    dof: usize,
+    max_events: u64,
+    samples: usize,
+    memory_budget: Option<BudgetArg>,
+) -> PyResult<u128> {
+    check_memory(dof, max_events, samples, &budget(memory_budget)?).map_err(to_py)
 }
 
 /// The references of the axes (a Python callable records its first error in `error`).
@@ -590,6 +605,7 @@ fn robot_names() -> (Vec<&'static str>, Vec<&'static str>) {
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(robot_simulate, m)?)?;
     m.add_function(wrap_pyfunction!(robot_names, m)?)?;
+    m.add_function(wrap_pyfunction!(robot_check_memory, m)?)?;
     m.add_class::<RobotRun>()?;
     m.add_class::<PyProfile>()?;
     models::register(m)

@@ -166,7 +166,7 @@ def _sweep(ns: argparse.Namespace) -> int:
             int(np.count_nonzero(sweep.valid)),
             sweep.n_completed,
             "exact runs",
-            "e.g. b <= 0, beta <= 0, alpha <= b*beta + |d|",
+            "e.g. b <= 0, beta <= 0, alpha <= b*beta + |d|, b, alpha or beta subnormal",
         )
     interrupted = sweep.outcomes.interrupted
     # An interrupted sweep never writes the requested file: NAME.partial.SUFFIX instead.

@@ -76,6 +76,7 @@ import numpy.typing as npt
 from scipy import optimize, stats
 
 from .. import _core
+from .._validate import show
 from ..axis import Axis
 from ..errors import InvalidInputError, InvalidParameterError
 from .log import EncoderLog
@@ -228,7 +229,7 @@ def _guess(guess: Axis | Mapping[str, float] | None) -> dict[str, float]:
     out = {"b": float(guess["b"]), "alpha": float(guess["alpha"]), "d": float(guess.get("d", 0))}
     for k in ("b", "alpha"):
         if not (math.isfinite(out[k]) and out[k] > 0):
-            raise InvalidInputError("guess", f"{k} must be finite and > 0, got {out[k]!r}")
+            raise InvalidInputError("guess", f"{k} must be finite and > 0, got {show(out[k])}")
     return out
 
 
@@ -340,13 +341,13 @@ def _check_period(log: EncoderLog, period: float | None) -> float:
     if period is None:
         raise InvalidInputError("period", "model 'digital' needs the controller's sample period, s")
     if not (isinstance(period, int | float) and math.isfinite(period) and period > 0):
-        raise InvalidInputError("period", f"must be finite and > 0, got {period!r}")
+        raise InvalidInputError("period", f"must be finite and > 0, got {show(period)}")
     h = log.uniform_period()
     if abs(h - period) > 1e-6 * period:
         raise InvalidInputError(
             "period",
-            f"the log's sample step is {h!r} s, not the period "
-            f"{period!r} s (the digital model needs one log sample per controller period)",
+            f"the log's sample step is {show(h)} s, not the period "
+            f"{show(period)} s (the digital model needs one log sample per controller period)",
         )
     return float(period)
 
@@ -368,7 +369,7 @@ def _decisions(
 
     k = np.asarray(DEFAULT_GAIN if gain is None else gain, dtype=np.float64).reshape(-1)
     if k.shape != (2,):
-        raise InvalidInputError("gain", f"needs two numbers (k1, k2), got {gain!r}")
+        raise InvalidInputError("gain", f"needs two numbers (k1, k2), got {show(gain)}")
     if not isinstance(delay, bool):
         raise TypeError(f"delay must be a bool, got {type(delay).__name__}")
     kk = (float(k[0]), float(k[1]))
@@ -404,21 +405,21 @@ def _check_identify(
             "fraction); fit a positions-only log with model='closed_loop'",
         )
     if not 0 < level < 1:
-        raise InvalidInputError("level", f"must lie in (0, 1), got {level!r}")
+        raise InvalidInputError("level", f"must lie in (0, 1), got {show(level)}")
     if noise_std is not None and not (math.isfinite(noise_std) and noise_std >= 0):
-        raise InvalidInputError("noise_std", f"must be finite and >= 0, got {noise_std!r}")
+        raise InvalidInputError("noise_std", f"must be finite and >= 0, got {show(noise_std)}")
     g = _guess(guess)
     cruise = beta if beta is not None else (guess.beta if isinstance(guess, Axis) else None)
     if mdl != "input" and (cruise is None or not (math.isfinite(cruise) and cruise > 0)):
         raise InvalidParameterError(
             "beta",
-            f"model {mdl!r} needs the controller's cruise speed (finite, > 0), got {cruise!r}",
+            f"model {mdl!r} needs the controller's cruise speed (finite, > 0), got {show(cruise)}",
         )
     x0a = None
     if x0 is not None:
         x0a = np.asarray(x0, dtype=np.float64).reshape(-1)
         if x0a.shape != (2,) or not np.all(np.isfinite(x0a)):
-            raise InvalidInputError("x0", f"needs two finite numbers, got {x0!r}")
+            raise InvalidInputError("x0", f"needs two finite numbers, got {show(x0)}")
     return mdl, g, cruise, x0a
 
 

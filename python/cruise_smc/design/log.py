@@ -24,6 +24,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import numpy.typing as npt
 
+from .._validate import show
+
 if TYPE_CHECKING:
     from ..digital import DigitalTrajectory
     from ..trajectory import Trajectory
@@ -63,8 +65,8 @@ class EncoderLog:
         if np.any(dt <= 0):
             k = int(np.argmax(dt <= 0))
             raise ValueError(
-                f"invalid log t: times must increase strictly, but t[{k + 1}] = {t[k + 1]!r} "
-                f"<= t[{k}] = {t[k]!r}"
+                f"invalid log t: times must increase strictly, but t[{k + 1}] = {show(t[k + 1])} "
+                f"<= t[{k}] = {show(t[k])}"
             )
         object.__setattr__(self, "t", t)
         object.__setattr__(self, "y", y)
@@ -75,7 +77,7 @@ class EncoderLog:
             if np.any(np.abs(s) > 1.0):
                 k = int(np.argmax(np.abs(s) > 1.0))
                 raise ValueError(
-                    f"invalid log s: the torque fraction must lie in [-1, 1], s[{k}] = {s[k]!r}"
+                    f"invalid log s: the torque fraction must lie in [-1, 1], s[{k}] = {show(s[k])}"
                 )
             object.__setattr__(self, "s", s)
 
@@ -96,7 +98,7 @@ class EncoderLog:
         if abs(dt[k] - h) > 1e-6 * h:
             raise ValueError(
                 f"invalid log t: the sampled models need uniform sample times, but step {k} "
-                f"is {dt[k]!r} s against the mean period {h!r} s"
+                f"is {show(dt[k])} s against the mean period {show(h)} s"
             )
         return h
 
@@ -152,7 +154,7 @@ def _column(name: str, values: Any) -> FloatArray:
     a = np.array(values, dtype=np.float64, copy=True).reshape(-1)
     if not np.all(np.isfinite(a)):
         k = int(np.argmax(~np.isfinite(a)))
-        raise ValueError(f"invalid log {name}: values must be finite, {name}[{k}] = {a[k]!r}")
+        raise ValueError(f"invalid log {name}: values must be finite, {name}[{k}] = {show(a[k])}")
     a.setflags(write=False)
     return a
 
@@ -164,14 +166,21 @@ def read_log(path: str | Path) -> EncoderLog:
     ------
     ValueError
         A missing ``t`` or ``y`` column (naming the columns found), a row with the wrong number
-        of fields or a value that is not a number (naming the line and column), times that do
-        not increase, a torque fraction outside ``[-1, 1]``.
+        of fields or a value that is not a number (naming the line and column), a file that is
+        not UTF-8 text (naming it), times that do not increase, a torque fraction outside
+        ``[-1, 1]``.
     OSError
         The file cannot be read.
     """
     p = Path(path)
-    with open(p, newline="") as f:
-        lines = [(i + 1, ln) for i, ln in enumerate(f) if ln.strip() and not ln.startswith("#")]
+    try:
+        with open(p, newline="", encoding="utf-8") as f:
+            lines = [(i + 1, ln) for i, ln in enumerate(f) if ln.strip() and not ln.startswith("#")]
+    except UnicodeDecodeError as exc:
+        raise ValueError(
+            f"invalid log {p}: not a text file (not UTF-8: {exc.reason} at byte {exc.start}); a "
+            "log is a CSV file with a header line t,y[,s]"
+        ) from None
     if not lines:
         raise ValueError(f"invalid log {p}: no header line (the file is empty)")
     header = [h.strip() for h in next(csv.reader([lines[0][1]]))]
@@ -195,6 +204,6 @@ def read_log(path: str | Path) -> EncoderLog:
                 data[j].append(float(row[i]))
             except ValueError:
                 raise ValueError(
-                    f"invalid log {p}: line {lineno}, column {c}: {row[i]!r} is not a number"
+                    f"invalid log {p}: line {lineno}, column {c}: {show(row[i])} is not a number"
                 ) from None
     return EncoderLog(*(np.array(d) for d in data))

@@ -35,6 +35,7 @@ import numpy as np
 import numpy.typing as npt
 from scipy import optimize
 
+from .._validate import show
 from ..batch import run_batch
 from ..errors import InvalidInputError, InvalidParameterError
 
@@ -115,7 +116,7 @@ class Scenarios:
             else:
                 lo, hi = (float(x) for x in v)
                 if not hi >= lo:
-                    raise InvalidInputError(f, f"needs low <= high, got {v!r}")
+                    raise InvalidInputError(f, f"needs low <= high, got {show(v)}")
                 axes.append(np.linspace(lo, hi, levels))
         grid = np.meshgrid(*axes, indexing="ij")
         b, d, x1, x2 = (np.asarray(g.ravel(), dtype=np.float64) for g in grid)
@@ -322,11 +323,11 @@ def _check_tune(
     if outcome == "settle" and settle_tol is None:
         raise InvalidInputError("settle_tol", "outcome='settle' needs a settling tolerance")
     if not (math.isfinite(alpha) and alpha > 0):
-        raise InvalidParameterError("alpha", f"must be finite and > 0, got {alpha!r}")
+        raise InvalidParameterError("alpha", f"must be finite and > 0, got {show(alpha)}")
     if not 0 <= margin < 1:
-        raise InvalidInputError("margin", f"must lie in [0, 1), got {margin!r}")
+        raise InvalidInputError("margin", f"must lie in [0, 1), got {show(margin)}")
     if quantile is not None and not 0 < quantile <= 1:
-        raise InvalidInputError("quantile", f"must lie in (0, 1], got {quantile!r}")
+        raise InvalidInputError("quantile", f"must lie in (0, 1], got {show(quantile)}")
     if alpha_max is not None and not (math.isfinite(alpha_max) and alpha_max >= alpha):
         raise InvalidInputError("alpha_max", f"must be finite and >= alpha, got {alpha_max}")
     if n_scan < 3:
@@ -342,7 +343,7 @@ def _check_tune(
         )
     lo = beta_min if beta_min is not None else cap_hi / 100
     if not 0 < lo < cap_hi:
-        raise InvalidInputError("beta_min", f"must lie in (0, {cap_hi:g}), got {lo!r}")
+        raise InvalidInputError("beta_min", f"must lie in (0, {cap_hi:g}), got {show(lo)}")
     return a_hi, lo
 
 

@@ -16,7 +16,7 @@ import numpy as np
 import numpy.typing as npt
 
 from .. import _core, driver, memory, sweepstats
-from .._validate import count, optional_real, real, real_array
+from .._validate import count, optional_real, real, real_array, show
 from .._validate import threads as _threads
 from ..axis import Axis
 from ..batch import RunStatus
@@ -240,7 +240,7 @@ class DigitalSweep:
             raise ValueError(f"metric must be one of {METRIC_NAMES}, got {metric!r}")
         qa = np.asarray(q, dtype=np.float64)
         if not np.all((qa >= 0.0) & (qa <= 1.0)):
-            raise ValueError(f"q must lie in [0, 1], got {q!r}")
+            raise ValueError(f"q must lie in [0, 1], got {show(q)}")
         vals = self.metrics[metric][self.valid]
         vals = vals[~np.isnan(vals)]
         if vals.size == 0:
@@ -268,22 +268,22 @@ def _code_value(name: str, v: float | str) -> float:
     """One value of an integer-valued input as its float code (named errors)."""
     if isinstance(v, str):
         if name != "observer":
-            raise TypeError(f"{name} values must be numbers, got {v!r}")
+            raise TypeError(f"{name} values must be numbers, got {show(v)}")
         if v not in OBSERVERS:
-            raise ValueError(f"observer must be one of {OBSERVERS}, got {v!r}")
+            raise ValueError(f"observer must be one of {OBSERVERS}, got {show(v)}")
         return float(OBSERVERS.index(v))
     x = float(v)
     if name == "delay":
         if x not in (0.0, 1.0):
-            raise ValueError(f"delay must be 0 or 1 (or a bool), got {v!r}")
+            raise ValueError(f"delay must be 0 or 1 (or a bool), got {show(v)}")
     elif name == "observer":
         if x not in range(len(OBSERVERS)):
             raise ValueError(
                 f"observer code must be an integer in 0..{len(OBSERVERS) - 1} (the index in "
-                f"{OBSERVERS}), got {v!r}"
+                f"{OBSERVERS}), got {show(v)}"
             )
     elif not (x.is_integer() and 0.0 <= x <= 2.0**53):
-        raise ValueError(f"counts_per_rev must be an integer >= 0 (0: unquantized), got {v!r}")
+        raise ValueError(f"counts_per_rev must be an integer >= 0 (0: unquantized), got {show(v)}")
     return x
 
 

@@ -466,6 +466,8 @@ def _simulate(
     t_end_f = real("t_end", t_end)
     if isinstance(samples, int | np.integer) and not isinstance(samples, bool):
         k = count("samples", samples)
+        # The run's worst case, checked before the sample times are made.
+        _core.robot_check_memory(n, count("max_events", max_events), k, _memory._arg(memory_budget))
         times = np.linspace(0.0, max(t_end_f, 0.0), max(k, 1)) if k else np.zeros(0)
     else:
         times = real_array("samples", samples, (None,))
