@@ -20,6 +20,7 @@ __all__ = [
     "ECP_TORQUE",
     "EVENT_BYTES",
     "GRADIENT_ROW",
+    "HOLD_TOLERANCE",
     "MAX_THREADS",
     "SENSITIVITY_BYTES",
     "BatchOutcomes",
@@ -84,6 +85,7 @@ __all__ = [
 ARRAY_BYTES: int
 DEFAULT_MAX_EVENTS: int
 EVENT_BYTES: int
+HOLD_TOLERANCE: float
 MAX_THREADS: int
 
 _FloatArray = npt.NDArray[np.float64]

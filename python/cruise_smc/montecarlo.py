@@ -22,7 +22,7 @@ from typing import TYPE_CHECKING, Any, Protocol, overload
 import numpy as np
 import numpy.typing as npt
 
-from . import driver, memory, precision, sweepstats
+from . import _core, driver, memory, precision, sweepstats
 from ._proportion import INTERVALS as INTERVALS
 from ._proportion import Proportion as Proportion
 from ._proportion import clopper_pearson_interval as clopper_pearson_interval
@@ -478,7 +478,9 @@ INVALID_RULES = (
     "b > 0",
     "beta > 0",
     "alpha > b*beta + |d| (Theorem 5)",
+    "b, alpha, beta normal doubles, (alpha + |d|)/b finite",
     "x1, x2, target finite",
+    "x1 held by x1 - target (the target is too far from x1 for a double)",
 )
 
 
@@ -492,8 +494,16 @@ def broken_rules(c: Mapping[str, Any]) -> tuple[npt.NDArray[np.bool_], ...]:
             np.asarray(b <= 0),
             np.asarray(beta <= 0),
             np.asarray(alpha <= b * beta + np.abs(d)),
+            np.asarray(
+                (np.minimum(np.minimum(b, alpha), beta) < np.finfo(np.float64).tiny)
+                | ~np.isfinite((alpha + np.abs(d)) / b)
+            ),
             ~(np.isfinite(c["x1"]) & np.isfinite(c["x2"]) & np.isfinite(c["target"]))
             | ~np.isfinite(c["x1"] - c["target"]),
+            np.asarray(
+                np.abs((c["x1"] - c["target"]) + c["target"] - c["x1"])
+                > _core.HOLD_TOLERANCE * np.abs(c["x1"])
+            ),
         )
 
 
@@ -571,7 +581,8 @@ class SweepResult:
     def invalid_reasons(self) -> dict[str, int]:
         """Why the completed samples with status ``INVALID`` are invalid: the number of them
         that break each rule of :data:`INVALID_RULES` first (the core's order of checks:
-        finite parameters, ``b > 0``, ``beta > 0``, Theorem 5, a finite state and target),
+        finite parameters, ``b > 0``, ``beta > 0``, Theorem 5, parameters the closed forms can
+        use, a finite state and target, a start the error coordinates hold),
         only the rules broken; ``"other"`` counts any left unexplained."""
         c = {k: self.column(k) for k in ("x1", "x2", "b", "alpha", "beta", "d", "target")}
         broken = broken_rules(c)

@@ -415,7 +415,7 @@ def _parse_yaml(path: Path, text: str) -> Any:
                 seen: set[str] = set()
                 for k in keys:
                     if k in seen and k != "<<":
-                        raise _Duplicate(k)
+                        raise _DuplicateKeyError(k)
                     seen.add(k)
                 return [(k, v) for k, (_, v) in zip(keys, n.value, strict=True)]
             if isinstance(n, yaml.SequenceNode):
@@ -432,7 +432,7 @@ def _parse_yaml(path: Path, text: str) -> Any:
         loader.dispose()
 
 
-class _Duplicate(Exception):
+class _DuplicateKeyError(Exception):
     """A key given twice in one YAML table (raised by a ``children`` of :func:`_check_tree`)."""
 
     def __init__(self, key: str) -> None:
@@ -485,7 +485,7 @@ def _check_tree(path: Path, root: Any, children: Any) -> None:
                 )
             try:
                 items = children(value)
-            except _Duplicate as dup:
+            except _DuplicateKeyError as dup:
                 raise ValueError(
                     f"config {path}: {_key_path((*keys, dup.key))}: duplicate key (given twice "
                     "in the same table)"

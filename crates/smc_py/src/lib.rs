@@ -460,6 +460,10 @@ mod _core {
     #[pymodule_export]
     const EVENT_BYTES: usize = std::mem::size_of::<smc_core::Event>();
 
+    /// Relative error up to which an error coordinate must give its absolute one back.
+    #[pymodule_export]
+    const HOLD_TOLERANCE: f64 = smc_core::tracking::HOLD_TOLERANCE;
+
     /// Bytes per event of the arrays the package makes of an exact run on access.
     #[pymodule_export]
     const ARRAY_BYTES: u64 = smc_core::memory::ARRAY_BYTES;
