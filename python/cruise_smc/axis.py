@@ -30,6 +30,11 @@ class Axis:
     d : float, default 0.0
         Constant matched disturbance (acceleration), rad/s² (or m/s²).
 
+    ``b``, ``alpha`` and ``beta`` must also be normal doubles (at least
+    ``sys.float_info.min``, 2.2250738585072014e-308: a subnormal has lost digits), and the
+    terminal velocities ``(d -+ alpha)/b`` of the closed forms finite
+    (``(alpha + |d|)/b <= sys.float_info.max``); SPEC §1, *Representable parameters*.
+
     Raises
     ------
     TypeError

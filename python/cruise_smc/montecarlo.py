@@ -303,10 +303,9 @@ class Sampler:
             elif isinstance(v, Choice) and any(isinstance(x, str) for x in v.values):
                 raise TypeError(f"spec[{name!r}] must be a Choice of numbers, got names {v.values}")
         count("seed", self.seed)
-        n = self.n
-        if isinstance(n, int | np.integer) and not isinstance(n, bool) and n < 1:
-            raise InvalidInputError("n", f"must be >= 1 (the number of samples), got {int(n)}")
-        count("n", n)
+        if isinstance(self.n, int | np.integer) and not isinstance(self.n, bool) and self.n < 1:
+            raise InvalidInputError("n", f"must be >= 1 (the number of samples), got {self.n}")
+        count("n", self.n)
         if self.method not in METHODS:
             raise ValueError(f"method must be one of {METHODS}, got {self.method!r}")
 
@@ -482,28 +481,22 @@ INVALID_RULES = (
     "x1, x2, target finite",
     "x1 held by x1 - target (the target is too far from x1 for a double)",
 )
+_TINY = np.finfo(np.float64).tiny
 
 
 def broken_rules(c: Mapping[str, Any]) -> tuple[npt.NDArray[np.bool_], ...]:
     """Per rule of :data:`INVALID_RULES`, in order, where the inputs ``c`` (``x1, x2, b,
     alpha, beta, d, target``: arrays or scalars that broadcast) break it."""
-    b, alpha, beta, d = c["b"], c["alpha"], c["beta"], c["d"]
-    with np.errstate(invalid="ignore", over="ignore"):
+    b, alpha, beta, d, x1, t = (c[k] for k in ("b", "alpha", "beta", "d", "x1", "target"))
+    with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
         return (
             ~(np.isfinite(b) & np.isfinite(alpha) & np.isfinite(beta) & np.isfinite(d)),
             np.asarray(b <= 0),
             np.asarray(beta <= 0),
             np.asarray(alpha <= b * beta + np.abs(d)),
-            np.asarray(
-                (np.minimum(np.minimum(b, alpha), beta) < np.finfo(np.float64).tiny)
-                | ~np.isfinite((alpha + np.abs(d)) / b)
-            ),
-            ~(np.isfinite(c["x1"]) & np.isfinite(c["x2"]) & np.isfinite(c["target"]))
-            | ~np.isfinite(c["x1"] - c["target"]),
-            np.asarray(
-                np.abs((c["x1"] - c["target"]) + c["target"] - c["x1"])
-                > _core.HOLD_TOLERANCE * np.abs(c["x1"])
-            ),
+            (np.minimum(np.minimum(b, alpha), beta) < _TINY) | ~np.isfinite((alpha + abs(d)) / b),
+            ~(np.isfinite(x1) & np.isfinite(c["x2"]) & np.isfinite(t)) | ~np.isfinite(x1 - t),
+            np.asarray(np.abs((x1 - t) + t - x1) > _core.HOLD_TOLERANCE * np.abs(x1)),
         )
 
 
@@ -580,9 +573,7 @@ class SweepResult:
 
     def invalid_reasons(self) -> dict[str, int]:
         """Why the completed samples with status ``INVALID`` are invalid: the number of them
-        that break each rule of :data:`INVALID_RULES` first (the core's order of checks:
-        finite parameters, ``b > 0``, ``beta > 0``, Theorem 5, parameters the closed forms can
-        use, a finite state and target, a start the error coordinates hold),
+        that break each rule of :data:`INVALID_RULES` first (the core's order of checks),
         only the rules broken; ``"other"`` counts any left unexplained."""
         c = {k: self.column(k) for k in ("x1", "x2", "b", "alpha", "beta", "d", "target")}
         broken = broken_rules(c)

@@ -240,7 +240,8 @@ def test_a_proportion_prints_distinct_bounds_distinct() -> None:
     )
     tight = mc.Proportion(1, 3, 1 / 3 - 1e-9, 1 / 3 + 1e-9, 0.95, "wilson")
     assert str(tight).startswith("0.333333333 [0.333333332, 0.333333334] ")
-    assert str(mc.Proportion(0, 0, math.nan, math.nan, 0.95, "wilson")).startswith("nan [nan, nan]")
+    empty = str(mc.Proportion(0, 0, math.nan, math.nan, 0.95, "wilson"))
+    assert empty == "no samples (0/0): the fraction is undefined"
     assert mc.distinct_decimals([1.0, 1.0]) == 4  # equal values need no more
     assert mc.distinct_decimals([0.0, 1e-11]) == 11
     assert mc.distinct_decimals([0.0, 2e-13]) == 4  # closer than 1e-12: alike

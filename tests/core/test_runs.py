@@ -266,12 +266,12 @@ def test_max_events_is_bounded_by_the_memory_budget(torsional: cs.Axis) -> None:
     with raises_named(cs.MemoryBudgetError, "max_events"):
         cs.simulate(torsional, (0.5, 1.5), 5.0, max_events=2**63)
     with raises_named(
-        cs.MemoryBudgetError, "max_events", "1000002 x 32 bytes", "from memory_budget="
+        cs.MemoryBudgetError, "max_events", "1000002 x 174 bytes", "from memory_budget="
     ) as info:
         cs.simulate(torsional, (0.5, 1.5), 5.0, max_events=10**6, memory_budget="1M")
-    assert (info.value.needed, info.value.budget) == (1_000_002 * 32, 2**20)
+    assert (info.value.needed, info.value.budget) == (1_000_002 * (32 + 142), 2**20)
     # Within the budget the run is the same as without one.
-    a = cs.simulate(torsional, (0.5, 1.5), 5.0, max_events=1000, memory_budget=10**5)
+    a = cs.simulate(torsional, (0.5, 1.5), 5.0, max_events=100, memory_budget=10**5)
     assert np.array_equal(a.t, cs.simulate(torsional, (0.5, 1.5), 5.0).t)
     with pytest.raises(TypeError, match="memory_budget must be"):
         cs.simulate(torsional, (0.5, 1.5), 5.0, memory_budget=1.5)  # type: ignore[arg-type]

@@ -303,10 +303,10 @@ def test_pickles_recompute_and_bad_requests_are_refused() -> None:
     with pytest.raises(TypeError, match="sensitivity must be a bool"):
         cs.simulate(axis, (2.0, 0.5), 1.0, sensitivity=1)  # type: ignore[arg-type]
     # The memory check counts the sensitivities' bytes.
-    cs.simulate(axis, (2.0, 0.5), 1.0, max_events=10_000, memory_budget=1_000_000)
+    cs.simulate(axis, (2.0, 0.5), 1.0, max_events=10_000, memory_budget=3_000_000)
     with raises_named(cs.MemoryBudgetError, "max_events", "with sensitivities"):
         cs.simulate(
-            axis, (2.0, 0.5), 1.0, max_events=10_000, memory_budget=1_000_000, sensitivity=True
+            axis, (2.0, 0.5), 1.0, max_events=10_000, memory_budget=3_000_000, sensitivity=True
         )
     assert cs.SENSITIVITY_PARAMS == ("x1_0", "x2_0", "b", "alpha", "beta", "d")
 

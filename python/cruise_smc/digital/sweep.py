@@ -334,16 +334,23 @@ def _check_shared(sampler: Sampler, options: DigitalSweepOptions) -> None:
 
     The uncertain entries of the spec are left out: where a check needs one, it takes a value
     with which the check can only fail because of the shared part (the smallest positive
-    ``b`` and ``beta`` for the axis, no defect for the probe run), so that only rows that
+    ``b`` the closed forms can use and the smallest normal ``beta`` for the axis, no defect
+    for the probe run), so that only rows that
     their draws make invalid are flagged.
     """
     unc = set(sampler.uncertain)
     c = {k: float(v) for k, v in sampler.spec.items() if k not in unc}
     # The axis (Theorem 5), from its constant parameters.
     if {"b", "alpha", "beta", "d"} - unc:
-        tiny = float(np.finfo(np.float64).tiny)
-        b, beta, d = c.get("b", tiny), c.get("beta", tiny), c.get("d", 0.0)
-        Axis(b, c.get("alpha", 2.0 * (abs(b) * abs(beta) + abs(d)) + 1.0), beta, d)
+        tiny, huge = float(np.finfo(np.float64).tiny), float(np.finfo(np.float64).max)
+        beta, d = c.get("beta", tiny), c.get("d", 0.0)
+        if "b" in c:
+            b = c["b"]
+            alpha = c.get("alpha", 2.0 * (abs(b) * abs(beta) + abs(d)) + 1.0)
+        else:  # the smallest b that keeps the terminal velocities (alpha + |d|)/b finite
+            alpha = c.get("alpha", 2.0 * abs(d) + 1.0)
+            b = max(tiny, 2.0 * (abs(alpha) / huge + abs(d) / huge))
+        Axis(b, alpha, beta, d)
     # The horizon, the period and the bound on the samples.
     period = c.get("period")
     t_end = options.t_end
