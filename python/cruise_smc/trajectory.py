@@ -183,7 +183,8 @@ class Trajectory:
         """Bytes the core holds for the run (:data:`EVENT_BYTES` per event, and
         :data:`SENSITIVITY_BYTES` more with ``sensitivity=True``); the arrays made on first
         access add ``t`` 8, ``e`` 16, ``x`` 16 and the codes 1 + 1 bytes per
-        event, and the string views ``kind``/``mode`` 44 and 40."""
+        event, and the string views ``kind``/``mode`` 44 and 40: the memory check of
+        :func:`simulate` counts them (:data:`cruise_smc.memory.ARRAY_BYTES`)."""
         return self._run.nbytes
 
     @functools.cached_property
@@ -533,8 +534,9 @@ def simulate(
         Bound on the events after the start (the terminal one excluded). A run that needs
         more events before its horizon or settling instant stops with status
         ``"max_events"`` at its last event and keeps what it computed; a run that ends within
-        the bound ends normally. Its worst case, ``(max_events + 2) * EVENT_BYTES`` bytes
-        (32 per event), must fit in the memory budget.
+        the bound ends normally. Its worst case with the arrays made of it on access,
+        ``(max_events + 2) * (EVENT_BYTES + ARRAY_BYTES)`` bytes (32 + 142 per event), must fit
+        in the memory budget.
     memory_budget : int, str or None
         Bytes (or a size such as ``"512M"``, ``"25%"``) this run may hold at most; default
         the environment variable ``CRUISE_SMC_MEMORY_BUDGET``, else 50% of the physical
