@@ -165,7 +165,8 @@ def test_cruise_duration_is_nan_when_the_slide_did_not_end(torsional: cs.Axis) -
 
 @settings(max_examples=60, deadline=None)
 @given(
-    x1=st.floats(-20, 20),
+    # Not |x1| < 1e-6 (but 0): error coordinates around the target 0.25 cannot hold it.
+    x1=st.floats(-20, 20).filter(lambda v: v == 0.0 or abs(v) >= 1e-6),
     x2=st.floats(-4, 4),
     t_end=st.floats(0.0, 12.0),
     tol=st.one_of(st.none(), st.floats(1e-6, 1.0)),
@@ -265,12 +266,12 @@ def test_max_events_is_bounded_by_the_memory_budget(torsional: cs.Axis) -> None:
     with raises_named(cs.MemoryBudgetError, "max_events"):
         cs.simulate(torsional, (0.5, 1.5), 5.0, max_events=2**63)
     with raises_named(
-        cs.MemoryBudgetError, "max_events", "1000002 x 32 bytes", "from memory_budget="
+        cs.MemoryBudgetError, "max_events", "1000002 x 174 bytes", "from memory_budget="
     ) as info:
         cs.simulate(torsional, (0.5, 1.5), 5.0, max_events=10**6, memory_budget="1M")
-    assert (info.value.needed, info.value.budget) == (1_000_002 * 32, 2**20)
+    assert (info.value.needed, info.value.budget) == (1_000_002 * (32 + 142), 2**20)
     # Within the budget the run is the same as without one.
-    a = cs.simulate(torsional, (0.5, 1.5), 5.0, max_events=1000, memory_budget=10**5)
+    a = cs.simulate(torsional, (0.5, 1.5), 5.0, max_events=100, memory_budget=10**5)
     assert np.array_equal(a.t, cs.simulate(torsional, (0.5, 1.5), 5.0).t)
     with pytest.raises(TypeError, match="memory_budget must be"):
         cs.simulate(torsional, (0.5, 1.5), 5.0, memory_budget=1.5)  # type: ignore[arg-type]

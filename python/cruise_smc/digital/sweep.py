@@ -16,7 +16,7 @@ import numpy as np
 import numpy.typing as npt
 
 from .. import _core, driver, memory, sweepstats
-from .._validate import count, optional_real, real, real_array
+from .._validate import count, optional_real, real, real_array, show
 from .._validate import threads as _threads
 from ..axis import Axis
 from ..batch import RunStatus
@@ -240,7 +240,7 @@ class DigitalSweep:
             raise ValueError(f"metric must be one of {METRIC_NAMES}, got {metric!r}")
         qa = np.asarray(q, dtype=np.float64)
         if not np.all((qa >= 0.0) & (qa <= 1.0)):
-            raise ValueError(f"q must lie in [0, 1], got {q!r}")
+            raise ValueError(f"q must lie in [0, 1], got {show(q)}")
         vals = self.metrics[metric][self.valid]
         vals = vals[~np.isnan(vals)]
         if vals.size == 0:
@@ -268,22 +268,22 @@ def _code_value(name: str, v: float | str) -> float:
     """One value of an integer-valued input as its float code (named errors)."""
     if isinstance(v, str):
         if name != "observer":
-            raise TypeError(f"{name} values must be numbers, got {v!r}")
+            raise TypeError(f"{name} values must be numbers, got {show(v)}")
         if v not in OBSERVERS:
-            raise ValueError(f"observer must be one of {OBSERVERS}, got {v!r}")
+            raise ValueError(f"observer must be one of {OBSERVERS}, got {show(v)}")
         return float(OBSERVERS.index(v))
     x = float(v)
     if name == "delay":
         if x not in (0.0, 1.0):
-            raise ValueError(f"delay must be 0 or 1 (or a bool), got {v!r}")
+            raise ValueError(f"delay must be 0 or 1 (or a bool), got {show(v)}")
     elif name == "observer":
         if x not in range(len(OBSERVERS)):
             raise ValueError(
                 f"observer code must be an integer in 0..{len(OBSERVERS) - 1} (the index in "
-                f"{OBSERVERS}), got {v!r}"
+                f"{OBSERVERS}), got {show(v)}"
             )
     elif not (x.is_integer() and 0.0 <= x <= 2.0**53):
-        raise ValueError(f"counts_per_rev must be an integer >= 0 (0: unquantized), got {v!r}")
+        raise ValueError(f"counts_per_rev must be an integer >= 0 (0: unquantized), got {show(v)}")
     return x
 
 
@@ -334,16 +334,23 @@ def _check_shared(sampler: Sampler, options: DigitalSweepOptions) -> None:
 
     The uncertain entries of the spec are left out: where a check needs one, it takes a value
     with which the check can only fail because of the shared part (the smallest positive
-    ``b`` and ``beta`` for the axis, no defect for the probe run), so that only rows that
+    ``b`` the closed forms can use and the smallest normal ``beta`` for the axis, no defect
+    for the probe run), so that only rows that
     their draws make invalid are flagged.
     """
     unc = set(sampler.uncertain)
     c = {k: float(v) for k, v in sampler.spec.items() if k not in unc}
     # The axis (Theorem 5), from its constant parameters.
     if {"b", "alpha", "beta", "d"} - unc:
-        tiny = float(np.finfo(np.float64).tiny)
-        b, beta, d = c.get("b", tiny), c.get("beta", tiny), c.get("d", 0.0)
-        Axis(b, c.get("alpha", 2.0 * (abs(b) * abs(beta) + abs(d)) + 1.0), beta, d)
+        tiny, huge = float(np.finfo(np.float64).tiny), float(np.finfo(np.float64).max)
+        beta, d = c.get("beta", tiny), c.get("d", 0.0)
+        if "b" in c:
+            b = c["b"]
+            alpha = c.get("alpha", 2.0 * (abs(b) * abs(beta) + abs(d)) + 1.0)
+        else:  # the smallest b that keeps the terminal velocities (alpha + |d|)/b finite
+            alpha = c.get("alpha", 2.0 * abs(d) + 1.0)
+            b = max(tiny, 2.0 * (abs(alpha) / huge + abs(d) / huge))
+        Axis(b, alpha, beta, d)
     # The horizon, the period and the bound on the samples.
     period = c.get("period")
     t_end = options.t_end
