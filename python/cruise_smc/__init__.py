@@ -12,6 +12,7 @@ simulates it exactly, event by event, in a Rust core.
 'end'
 """
 
+from . import _core
 from . import digital as digital
 from . import robot as robot
 from .axis import Axis
@@ -47,8 +48,10 @@ from .trajectory import (
     simulate,
 )
 
-#: The package version, a PEP 440 string (``"0.1.0"``).
-__version__ = "0.1.0"
+#: The package version, a PEP 440 string such as ``"0.1.0"``: the one of the workspace
+#: ``Cargo.toml``, compiled into ``cruise_smc._core`` (maturin writes the same string into the
+#: distribution's metadata, ``importlib.metadata.version("cruise_smc")``).
+__version__: str = _core.VERSION
 __all__ = [
     "DEFAULT_MAX_EVENTS",
     "SENSITIVITY_PARAMS",

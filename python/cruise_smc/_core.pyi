@@ -21,6 +21,7 @@ __all__ = [
     "GRADIENT_ROW",
     "MAX_THREADS",
     "SENSITIVITY_BYTES",
+    "VERSION",
     "BatchOutcomes",
     "CallableModel",
     "CartesianRobotModel",
@@ -82,6 +83,7 @@ __all__ = [
 DEFAULT_MAX_EVENTS: int
 EVENT_BYTES: int
 MAX_THREADS: int
+VERSION: str
 
 _FloatArray = npt.NDArray[np.float64]
 _Inputs = tuple[_FloatArray, ...]

@@ -61,7 +61,15 @@ def help_configs() -> list[str]:
     return [re.sub(r"(?m)^  ", "", block)]
 
 
-@pytest.mark.parametrize("which", ["docstring", "cli.md", "cli.md toml", "--help"])
+@pytest.mark.parametrize(
+    "which",
+    [
+        "docstring",
+        pytest.param("cli.md", marks=pytest.mark.source_tree),
+        pytest.param("cli.md toml", marks=pytest.mark.source_tree),
+        "--help",
+    ],
+)
 def test_the_documented_configs_are_accepted(tmp_path: Path, which: str) -> None:
     texts = {
         "docstring": docstring_configs,

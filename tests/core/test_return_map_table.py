@@ -29,12 +29,14 @@ def _generator():  # type: ignore[no-untyped-def]
 
 
 @pytest.mark.slow
+@pytest.mark.source_tree
 def test_committed_table_is_the_generators_output() -> None:
     gen = _generator()
     assert gen.main(["--check"]) == 0
 
 
 @pytest.mark.slow
+@pytest.mark.source_tree
 def test_generator_rejects_a_table_it_did_not_write(tmp_path: Path, monkeypatch) -> None:  # type: ignore[no-untyped-def]
     gen = _generator()
     bad = tmp_path / "table.rs"
@@ -44,6 +46,7 @@ def test_generator_rejects_a_table_it_did_not_write(tmp_path: Path, monkeypatch)
 
 
 @pytest.mark.slow
+@pytest.mark.source_tree
 def test_generator_refuses_a_table_outside_its_accuracy(monkeypatch) -> None:  # type: ignore[no-untyped-def]
     # The committed table is within 1.7 ulps: demanding 1 ulp makes the generator fail
     # before it compares or writes anything.

@@ -16,6 +16,9 @@ from types import ModuleType
 
 import pytest
 
+#: Reads the repository's files: skipped against an installed wheel (tests/conftest.py).
+pytestmark = pytest.mark.source_tree
+
 ROOT = Path(__file__).resolve().parents[2]
 
 

@@ -17,6 +17,9 @@ import cruise_smc as cs
 from cruise_smc import distributed, montecarlo
 from cruise_smc import robot as rb
 
+#: Reads the repository's files: skipped against an installed wheel (tests/conftest.py).
+pytestmark = pytest.mark.source_tree
+
 ROOT = Path(__file__).resolve().parents[2]
 DOCS = ROOT / "docs"
 API = DOCS / "api"

@@ -397,6 +397,7 @@ def test_reproduce_figures_are_readable(key: str, tmp_path: Path, saved: list[Fi
     assert not problems, f"reproduce step {key}:\n" + "\n".join(problems)
 
 
+@pytest.mark.source_tree
 def test_notebook_figures_are_readable(monkeypatch: pytest.MonkeyPatch) -> None:
     nb = json.loads((ROOT / "docs/tutorials/robustness_sweep.ipynb").read_text())
     plt.close("all")

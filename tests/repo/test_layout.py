@@ -24,6 +24,9 @@ import pytest
 
 import cruise_smc
 
+#: Reads the repository's files: skipped against an installed wheel (tests/conftest.py).
+pytestmark = pytest.mark.source_tree
+
 PKG = Path(cruise_smc.__file__).resolve().parent
 #: Longest function, in lines from ``def`` to its last line (decorators excluded).
 MAX_FUNCTION_LINES = 150

@@ -11,6 +11,9 @@ import pytest
 import cruise_smc as cs
 from cruise_smc.montecarlo import Uniform, monte_carlo, relative
 
+#: Reads the repository's files: skipped against an installed wheel (tests/conftest.py).
+pytestmark = pytest.mark.source_tree
+
 NOTEBOOK = Path(__file__).resolve().parents[2] / "examples" / "robustness_sweep.ipynb"
 
 

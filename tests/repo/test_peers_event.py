@@ -19,6 +19,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benches"))
 import axis_case
 import peers_event as pe
 
+#: Reads the repository's files: skipped against an installed wheel (tests/conftest.py).
+pytestmark = pytest.mark.source_tree
+
 
 @pytest.fixture(scope="module")
 def ref() -> axis_case.Reference:

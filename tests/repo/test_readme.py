@@ -13,6 +13,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+#: Reads the repository's files: skipped against an installed wheel (tests/conftest.py).
+pytestmark = pytest.mark.source_tree
+
 if sys.version_info >= (3, 11):
     import tomllib
 else:  # pragma: no cover - Python 3.10

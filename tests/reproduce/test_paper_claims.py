@@ -344,6 +344,7 @@ def _defined_tests(path: Path) -> set[str]:
     }
 
 
+@pytest.mark.source_tree
 def test_every_test_named_in_the_claims_table_exists() -> None:
     """Each entry of `cruise_smc.reproduce.CLAIMS` checked by a test names an existing test
     function (``tests/file.py::test_name``), and every test of this file is in the table."""

@@ -437,6 +437,11 @@ mod _core {
     #[pymodule_export]
     const DEFAULT_MAX_EVENTS: u64 = smc_core::DEFAULT_MAX_EVENTS;
 
+    /// The package version: the workspace `Cargo.toml`'s, which maturin also writes into the
+    /// distribution's metadata (`cruise_smc.__version__` is this string).
+    #[pymodule_export]
+    const VERSION: &str = env!("CARGO_PKG_VERSION");
+
     #[pymodule_export]
     use super::exact::{ExactRun, sensitivity_names};
 
