@@ -15,9 +15,7 @@ from pathlib import Path
 
 #: Fresh interpreters timed.
 RUNS = 7
-_TIMED = (
-    "import time; t = time.perf_counter(); import cruise_smc; print(time.perf_counter() - t)"
-)
+_TIMED = "import time; t = time.perf_counter(); import cruise_smc; print(time.perf_counter() - t)"
 
 
 def import_seconds(runs: int = RUNS) -> list[float]:
