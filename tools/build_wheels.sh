@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The release artifacts of this platform's Linux machine, into dist/ (or the folder given as $1):
+# Build the Linux release artifacts of this machine's architecture into dist/ (or the folder $1):
 #   1. the sdist (maturin sdist);
 #   2. from that sdist, unpacked (so the sdist is what builds), one abi3 wheel for CPython >= 3.10,
 #      tagged manylinux2014 (manylinux_2_17): maturin --zig links against glibc 2.17 whatever the
