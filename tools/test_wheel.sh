@@ -38,7 +38,7 @@ bin=$venv/bin
 [[ -d $venv/Scripts ]] && bin=$venv/Scripts
 "$bin/python" -m pip install --quiet --disable-pip-version-check --upgrade pip
 "$bin/python" -m pip install --quiet --disable-pip-version-check --only-binary :all: \
-    "$wheel[test]"
+    "${wheel}[test]"
 
 # Outside the checkout, so that no folder of it can shadow the installed package.
 (cd "$venv" && "$bin/python" -c '

@@ -104,9 +104,10 @@ jobs:
           TAG: ${{ github.ref_name }}
         run: |
           version=${TAG#v}
-          ls dist
-          test "$(ls dist | wc -l)" -eq 6
-          for f in dist/*; do
+          files=(dist/*)
+          printf '%s\n' "${files[@]}"
+          test "${#files[@]}" -eq 6
+          for f in "${files[@]}"; do
               case "$(basename "$f")" in
                   "cruise_smc-$version.tar.gz" | "cruise_smc-$version-cp310-abi3-"*.whl) ;;
                   *) echo "$f is not version $version"; exit 1 ;;
