@@ -15,7 +15,10 @@ wheel=$(cd "$(dirname "$1")" && pwd)/$(basename "$1")
 venv=${2:-target/wheel-test-venv}
 mkdir -p "$venv"
 venv=$(cd "$venv" && pwd)
-python=$(command -v python3 || command -v python)
+# Windows (Git Bash on the release workflow's runner) names its interpreter python, not python3.
+python=python3
+[[ ${OS:-} == Windows_NT ]] && python=python
+python=$(command -v "$python")
 
 # PATH without any folder that holds cargo or rustc (rustup's shims included).
 path=
