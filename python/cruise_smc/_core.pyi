@@ -23,6 +23,7 @@ __all__ = [
     "HOLD_TOLERANCE",
     "MAX_THREADS",
     "SENSITIVITY_BYTES",
+    "VERSION",
     "BatchOutcomes",
     "CallableModel",
     "CartesianRobotModel",
@@ -87,6 +88,7 @@ DEFAULT_MAX_EVENTS: int
 EVENT_BYTES: int
 HOLD_TOLERANCE: float
 MAX_THREADS: int
+VERSION: str
 
 _FloatArray = npt.NDArray[np.float64]
 _Inputs = tuple[_FloatArray, ...]
