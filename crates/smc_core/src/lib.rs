@@ -13,7 +13,10 @@
 //! [`engine`] (the mode machine and stopping rules), [`outcome`] (the outcomes of a run,
 //! one rule for single runs and batches), [`trajectory`] (a run and its dense
 //! evaluation), [`tracking`] (references for Corollary 7), [`basin`] (the basins of
-//! attraction, analytically), [`margin`] (distances to the basin boundaries, in the state and
+//! attraction, analytically), [`basin_probability`] (the probability of each basin for a
+//! random start, by closed forms and bounded quadrature), [`lambert`] (the two real branches
+//! of Lambert W, in logarithmic form), [`quadrature`] (Gauss–Legendre with an a-priori error
+//! bound), [`margin`] (distances to the basin boundaries, in the state and
 //! in the parameters), [`interval`] (interval arithmetic for their guaranteed zero
 //! isolation), [`batch`] (many runs in parallel, outcomes only), [`strided`] (basin labels of
 //! inputs broadcast by strides), [`cancel`] (cooperative cancellation),
@@ -25,6 +28,7 @@
 
 pub mod axis;
 pub mod basin;
+pub mod basin_probability;
 pub mod batch;
 pub mod cancel;
 pub mod digital;
@@ -32,10 +36,12 @@ pub mod ecp;
 pub mod engine;
 pub mod error;
 pub mod interval;
+pub mod lambert;
 pub mod margin;
 pub mod memory;
 pub mod mode;
 pub mod outcome;
+pub mod quadrature;
 pub mod return_map;
 mod return_map_table;
 pub mod robot;

@@ -16,6 +16,7 @@ use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1};
 use outcomes::BatchOutcomes;
 use pyo3::prelude::*;
+use smc_core::basin_probability;
 use smc_core::batch::{self, BatchInputs, BatchOutputs, Column, OnInvalid, RunOptions};
 use smc_core::margin;
 use smc_core::memory::{self, Budget};
@@ -178,6 +179,63 @@ fn basin_row_lengths(
         lo,
         hi,
     ))
+}
+
+/// One start law as `(kind, p, q)`: `("point", value, _)`, `("uniform", low, high)` or
+/// `("normal", mean, std)` (`smc_core::basin_probability::Law::new`).
+type LawArg = (String, f64, f64);
+
+/// The five parameter columns `(b, alpha, beta, d, target)` of `basin_probabilities`.
+type ParamArrays<'py> = (
+    PyReadonlyArray1<'py, f64>,
+    PyReadonlyArray1<'py, f64>,
+    PyReadonlyArray1<'py, f64>,
+    PyReadonlyArray1<'py, f64>,
+    PyReadonlyArray1<'py, f64>,
+);
+
+/// Basin probabilities (`smc_core::basin_probability::probabilities_into`) of the parameter
+/// rows `(b, alpha, beta, d, target)` (each of length 1 or the number of rows) for starts
+/// with independent laws `x1` (absolute position) and `x2`: an array (rows, 3) in `Basin`
+/// order and the rows' validity flags. Raises on the first invalid row, or flags it (NaN,
+/// False) with `flag_invalid`; Ctrl-C raises `KeyboardInterrupt`.
+#[pyfunction]
+#[allow(clippy::needless_pass_by_value)]
+fn basin_probabilities<'py>(
+    py: Python<'py>,
+    params: ParamArrays<'py>,
+    x1: LawArg,
+    x2: LawArg,
+    flag_invalid: bool,
+    threads: Option<usize>,
+) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray1<bool>>)> {
+    let (b, alpha, beta, d, target) = &params;
+    let rows = basin_probability::ParamRows {
+        b: column("b", b)?,
+        alpha: column("alpha", alpha)?,
+        beta: column("beta", beta)?,
+        d: column("d", d)?,
+        target: column("target", target)?,
+    };
+    let law1 = basin_probability::Law::new("x1", &x1.0, x1.1, x1.2).map_err(to_py)?;
+    let law2 = basin_probability::Law::new("x2", &x2.0, x2.1, x2.2).map_err(to_py)?;
+    let n = rows.len().map_err(to_py)?;
+    let mut out = vec![f64::NAN; basin_probability::OUTPUTS * n];
+    let mut valid = vec![false; n];
+    let on_invalid = on_invalid(flag_invalid);
+    guard(py, |cancel| {
+        batch::with_threads(threads, || {
+            basin_probability::probabilities_into(
+                &rows, law1, law2, &mut out, &mut valid, on_invalid, cancel,
+            )
+        })
+        .and_then(|r| r)
+    })?
+    .or_raise()?
+    .map_err(to_py)?;
+    let out = Array2::from_shape_vec((n, basin_probability::OUTPUTS), out)
+        .map_err(|e| input_error("params", e.to_string()))?;
+    Ok((out.into_pyarray(py), valid.into_pyarray(py)))
 }
 
 /// Checks a worker thread count (`smc_core::batch::check_threads`); an integer too large for
@@ -462,10 +520,10 @@ mod _core {
 
     #[pymodule_export]
     use super::{
-        axis_from_physical, basin_codes, basin_names, basin_parameter_margins, basin_row_lengths,
-        basin_state_margin, basin_thresholds, boundary_points, check_axis, check_events,
-        check_memory, check_threads, classify, classify_analytic, memory_budget, names,
-        physical_memory, run_batch, run_status_names, time_to_speed,
+        axis_from_physical, basin_codes, basin_names, basin_parameter_margins, basin_probabilities,
+        basin_row_lengths, basin_state_margin, basin_thresholds, boundary_points, check_axis,
+        check_events, check_memory, check_threads, classify, classify_analytic, memory_budget,
+        names, physical_memory, run_batch, run_status_names, time_to_speed,
     };
 
     #[pymodule_init]
