@@ -25,6 +25,7 @@ from .basin import (
     classify,
     classify_analytic,
 )
+from .basin_probability import basin_probabilities
 from .batch import BatchResult, RunStatus, run_batch
 from .errors import (
     CruiseSmcError,
@@ -74,6 +75,7 @@ __all__ = [
     "area_fractions",
     "basin_map",
     "basin_margin",
+    "basin_probabilities",
     "boundary_curves",
     "classify",
     "classify_analytic",

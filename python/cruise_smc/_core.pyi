@@ -44,6 +44,7 @@ __all__ = [
     "basin_codes",
     "basin_names",
     "basin_parameter_margins",
+    "basin_probabilities",
     "basin_row_lengths",
     "basin_state_margin",
     "basin_thresholds",
@@ -231,6 +232,19 @@ def basin_thresholds(params: _Params) -> tuple[float, float]: ...
 def boundary_points(
     params: _Params, x2: npt.NDArray[np.float64]
 ) -> tuple[npt.NDArray[np.float64], list[str]]: ...
+def basin_probabilities(
+    params: tuple[
+        npt.NDArray[np.float64],
+        npt.NDArray[np.float64],
+        npt.NDArray[np.float64],
+        npt.NDArray[np.float64],
+        npt.NDArray[np.float64],
+    ],
+    x1: tuple[str, float, float],
+    x2: tuple[str, float, float],
+    flag_invalid: bool,
+    threads: int | None,
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.bool_]]: ...
 def basin_row_lengths(params: _Params, x2: float, lo: float, hi: float) -> tuple[float, float]: ...
 def basin_state_margin(
     params: _Params,

@@ -13,6 +13,7 @@ from . import _core
 from ._tables import code_enum
 from ._validate import threads as threads_arg
 from .axis import Axis
+from .basin_probability import basin_probabilities
 from .batch import _param_values, prepare_inputs, strided_inputs
 from .errors import InvalidInputError
 from .memory import MemoryBudget
@@ -376,7 +377,6 @@ def area_fractions(
     x2_range: tuple[float, float],
     *,
     target: float = 0.0,
-    epsabs: float = 1e-11,
 ) -> dict[Basin, float]:
     """Exact area fraction of each basin in the box ``x1_range`` by ``x2_range`` (SPEC §4).
 
@@ -389,38 +389,21 @@ def area_fractions(
       ``-beta <= x2 < beta``; ``e1 <= min(0, c1+(x2))`` for ``x2 >= beta``,
 
     where ``c2+``, ``c1-``, ``c2-``, ``c1+`` are the boundary curves of :func:`boundary_curves`
-    solved for ``x1`` (the core's ``smc_core::basin::row_lengths``). The area is the integral
-    over ``x2`` of the interval lengths clipped to the box (``scipy.integrate.quad`` with
-    breakpoints at ``-+beta``, absolute error ``epsabs``); T is the rest.
+    solved for ``x1``. The area is the integral over ``x2`` of the interval lengths clipped to
+    the box, in closed form (:func:`basin_probabilities` of a uniform start in the box,
+    exact to about ``1e-15``); T is the rest.
 
     Raises
     ------
     ValueError
         An empty or non-finite box.
     """
-    from scipy.integrate import quad
-
-    lo, hi = (float(v) - float(target) for v in x1_range)
+    lo, hi = (float(v) for v in x1_range)
     y_lo, y_hi = (float(v) for v in x2_range)
     if not (np.isfinite([lo, hi, y_lo, y_hi]).all() and hi > lo and y_hi > y_lo):
         raise InvalidInputError(
             "x1_range, x2_range",
             f"must be finite and increasing, got {tuple(x1_range)} by {tuple(x2_range)}",
         )
-    params = axis.params
-    beta = axis.beta
-
-    def right(x2: float) -> float:
-        return _core.basin_row_lengths(params, x2, lo, hi)[0]
-
-    def left(x2: float) -> float:
-        return _core.basin_row_lengths(params, x2, lo, hi)[1]
-
-    breaks = [v for v in (-beta, beta) if y_lo < v < y_hi]
-    total = (hi - lo) * (y_hi - y_lo)
-    area = {}
-    for basin, fn in ((Basin.GAMMA_R, right), (Basin.GAMMA_L, left)):
-        value, _ = quad(fn, y_lo, y_hi, points=breaks or None, limit=400, epsabs=epsabs)
-        area[basin] = value / total
-    area[Basin.T] = 1.0 - area[Basin.GAMMA_R] - area[Basin.GAMMA_L]
-    return area
+    p = basin_probabilities(axis, (lo, hi), (y_lo, y_hi), target=float(target))
+    return {basin: float(p[basin]) for basin in Basin}
