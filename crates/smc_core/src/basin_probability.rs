@@ -16,7 +16,7 @@
 //! (`x -> -x`, `d -> -d`), which maps `l` to `r`.
 //!
 //! Every boundary piece is a level set of `gamma+` with `A = alpha - d` (or of `gamma-`,
-//! mirrored), written [`Orbit`]:
+//! mirrored), written `Orbit` here:
 //! `P(s) = (k + A ln(1 + b (s - beta)/(b beta + A)))/b² - (s - beta)/b`, which with
 //! `v = 1 + b s/A` is `k' + (A/b²)(ln v - v)`. Hence:
 //!

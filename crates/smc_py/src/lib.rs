@@ -194,6 +194,9 @@ type ParamArrays<'py> = (
     PyReadonlyArray1<'py, f64>,
 );
 
+/// The probabilities (rows, 3) and the validity flags (rows,) of `basin_probabilities`.
+type ProbabilityArrays<'py> = (Bound<'py, PyArray2<f64>>, Bound<'py, PyArray1<bool>>);
+
 /// Basin probabilities (`smc_core::basin_probability::probabilities_into`) of the parameter
 /// rows `(b, alpha, beta, d, target)` (each of length 1 or the number of rows) for starts
 /// with independent laws `x1` (absolute position) and `x2`: an array (rows, 3) in `Basin`
@@ -208,7 +211,7 @@ fn basin_probabilities<'py>(
     x2: LawArg,
     flag_invalid: bool,
     threads: Option<usize>,
-) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray1<bool>>)> {
+) -> PyResult<ProbabilityArrays<'py>> {
     let (b, alpha, beta, d, target) = &params;
     let rows = basin_probability::ParamRows {
         b: column("b", b)?,
