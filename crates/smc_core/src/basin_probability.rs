@@ -106,8 +106,8 @@ impl Law {
     /// high) or `"normal"` (`p, q` = mean, standard deviation) of the argument `name`.
     ///
     /// # Errors
-    /// An unknown kind, non-finite numbers, `high <= low` (or a width that overflows), or
-    /// `std <= 0`, naming `name`.
+    /// An unknown kind, non-finite numbers, `high <= low` (or a width that overflows),
+    /// `std <= 0` (or `|mean| + TAIL std` that overflows), naming `name`.
     pub fn new(name: &'static str, kind: &str, p: f64, q: f64) -> Result<Self, CoreError> {
         let finite = |v: f64, what: &str| {
             if v.is_finite() {
@@ -137,13 +137,21 @@ impl Law {
             }
             "normal" => {
                 let (mean, std) = (finite(p, "the mean")?, finite(q, "the std")?);
-                if std > 0.0 {
-                    Ok(Law::Normal { mean, std })
-                } else {
+                if std <= 0.0 {
                     Err(CoreError::input(
                         name,
                         format!("a normal distribution needs std > 0, got std = {std}"),
                     ))
+                } else if !(mean.abs() + TAIL * std).is_finite() {
+                    Err(CoreError::input(
+                        name,
+                        format!(
+                            "the mean -+ {TAIL} std (the range integrated) must be finite, got \
+                             mean = {mean}, std = {std}"
+                        ),
+                    ))
+                } else {
+                    Ok(Law::Normal { mean, std })
                 }
             }
             _ => Err(CoreError::input(

@@ -211,6 +211,7 @@ fn laws_are_validated_by_name() {
         ("uniform", f64::NAN, 1.0, "finite"),
         ("uniform", -f64::MAX, f64::MAX, "finite width"),
         ("normal", 0.0, 0.0, "std > 0"),
+        ("normal", 0.0, 1e308, "must be finite"),
         ("point", f64::INFINITY, 0.0, "finite"),
         ("beta", 0.0, 1.0, "'point', 'uniform' or 'normal'"),
     ] {
