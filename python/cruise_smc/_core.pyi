@@ -170,17 +170,20 @@ class ExactRun:
     def __new__(
         cls,
         params: _Params,
+        start: tuple[float, float, float, float],
+        options: tuple[float | None, float | None, int],
         t: npt.NDArray[np.float64],
         e: npt.NDArray[np.float64],
         kind: npt.NDArray[np.uint8],
         mode: npt.NDArray[np.uint8],
         sensitivity: bool = False,
-        settle_tol: float | None = None,
     ) -> ExactRun: ...
     def __reduce__(self) -> tuple[Any, ...]: ...
     def __len__(self) -> int: ...
     @property
     def params(self) -> _Params: ...
+    @property
+    def start(self) -> tuple[float, float, float, float]: ...
     @property
     def t(self) -> npt.NDArray[np.float64]: ...
     @property

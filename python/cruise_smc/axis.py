@@ -38,6 +38,9 @@ class Axis:
         (a ``ValueError``) A parameter is not finite, or breaks one of the rules above; its
         ``name`` and ``rule`` say which and why.
 
+    An axis pickles as its four parameters and is loaded through this constructor, so a
+    loaded axis obeys the same rules.
+
     Examples
     --------
     >>> Axis(2.0, 5.0, 1.0)
@@ -54,6 +57,10 @@ class Axis:
             object.__setattr__(self, name, real(name, getattr(self, name), InvalidParameterError))
         _core.check_axis(self.b, self.alpha, self.beta, self.d)
         object.__setattr__(self, "_params", (self.b, self.alpha, self.beta, self.d))
+
+    def __reduce__(self) -> tuple[Any, tuple[float, float, float, float]]:
+        # Loaded through the constructor (and its checks), never by restoring its fields.
+        return (Axis, self.params)
 
     @classmethod
     def from_physical(

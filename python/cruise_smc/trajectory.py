@@ -86,7 +86,11 @@ class Trajectory:
 
     The run is held by the Rust core (``_core.ExactRun``): queries go to it and cost
     O(m log n) for m times on n events; the arrays below are made once, on first access,
-    and are read-only. Runs pickle (the loaded run is validated by the core).
+    and are read-only. Runs pickle; a loaded run is the one the engine gives back: its axis
+    goes through :class:`Axis`, and the core replays it from its start and stopping rules,
+    refusing (``InvalidInputError``) any event that is not the replay's bit for bit, and a
+    target whose value at t = 0 is not the run's (a :class:`Reference` is the user's
+    callables: it is checked at t = 0 only).
 
     Attributes
     ----------
@@ -136,6 +140,7 @@ class Trajectory:
             raise InvalidInputError(
                 "run", f"its parameters {run.params} are not those of axis {axis.params}"
             )
+        _check_start(target, run)
         set_ = object.__setattr__
         set_(self, "axis", axis)
         set_(self, "target", target)
@@ -612,6 +617,23 @@ def simulate(
 
 _NEW = object.__new__
 _SET = object.__setattr__
+
+
+def _check_start(target: float | Reference, run: _core.ExactRun) -> None:
+    """Refuses a target whose ``(xd, xd')`` at t = 0 are not those the run started from (to
+    the bit: the run's error coordinates are measured from them)."""
+    if isinstance(target, Reference):
+        xd, vd, _ = target.evaluate(np.zeros(1))
+        at0 = (float(xd[0]), float(vd[0]))
+    else:
+        at0 = (target, 0.0)
+    held = run.start[2:]
+    if np.array(at0).tobytes() != np.array(held).tobytes():
+        raise InvalidInputError(
+            "target",
+            f"its value and rate at t = 0, {at0[0]!r} and {at0[1]!r}, are not those the run "
+            f"started from, {held[0]!r} and {held[1]!r}",
+        )
 
 
 def _state(name: str, value: Any) -> tuple[float, float]:

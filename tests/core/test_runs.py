@@ -64,43 +64,59 @@ def test_a_run_pickles_and_a_corrupted_one_is_refused(torsional: cs.Axis) -> Non
     assert back.n_switches == tr.n_switches and back.settle_time == tr.settle_time
     ts = np.linspace(0.0, float(tr.t[-1]), 101)
     assert np.array_equal(back.sample(ts), tr.sample(ts))
-    # The payload of the core run: (its type, (params, t, e, kind, mode, sensitivity, tol)).
-    ctor, (params, t, e, kind, mode, sens, tol) = tr._run.__reduce__()
-    assert ctor is _core.ExactRun and sens is False and tol == 1e-3
-    cases = {
-        "times must be non-decreasing": (params, _set(t, 3, t[2] - 1e-3), e, kind, mode),
-        "start must be at t = 0": (params, t + 1.0, e, kind, mode),
-        "x1 must be 0 after a switch": (params, t, _shift_switch(e, kind), kind, mode),
-        "unknown kind or mode code": (params, t, e, _set(kind, 1, 200), mode),
-        "terminal but not the last": (params, t, e, _set(kind, 1, kind[-1]), mode),
-        "must agree": (params, t[:-1].copy(), e, kind, mode),
-        "off its sliding line": (params, t, _off_line(e, mode), kind, mode),
-        # Runs the engine could never produce: the loaded run is replayed event by event.
-        "not the engine's successor of event 2": (params, t, e, _set(kind, 3, 0), mode),
-        "(switch -> rest) is not the engine's successor": (
-            params,
-            t,
+    # The payload of the core run: (its type, (params, start, options, t, e, kind, mode,
+    # sensitivity)).
+    ctor, (params, start, options, t, e, kind, mode, sens) = tr._run.__reduce__()
+    assert ctor is _core.ExactRun and sens is False
+    assert start == (0.5, 1.5, 0.0, 0.0) and options == (5.0, 1e-3, cs.DEFAULT_MAX_EVENTS)
+    head = (params, start, options)
+    shape = {
+        "times must be non-decreasing": (_set(t, 3, t[2] - 1e-3), e, kind, mode),
+        "start must be at t = 0": (t + 1.0, e, kind, mode),
+        "unknown kind or mode code": (t, e, _set(kind, 1, 200), mode),
+        "terminal but not the last": (t, e, _set(kind, 1, kind[-1]), mode),
+        "must agree": (t[:-1].copy(), e, kind, mode),
+    }
+    for rule, args in shape.items():
+        with raises_named(cs.InvalidInputError, "events", rule):
+            ctor(*head, *args)
+    # Runs the engine does not give back: the loaded run is replayed from its start with its
+    # options, and the first event that is not the replay's, bit for bit, is named.
+    replayed = {
+        "event 3 (switch -> sigma+ at t = 1.37": (t, _shift_switch(e, kind), kind, mode),
+        "event 1 (slide_start -> slide+": (t, _off_line(e, mode), kind, mode),
+        "event 3 (start -> sigma+": (t, e, _set(kind, 3, 0), mode),
+        "event 3 (switch -> rest": (t, e, kind, _set(mode, 3, Mode.REST)),
+        "event 1 (slide_start -> sigma+ at": (t, e, kind, _set(mode, 1, Mode.SIGMA_PLUS)),
+        "event 1 (settled -> settled": (t[[0, -1]], e[[0, -1]], kind[[0, -1]], mode[[0, -1]]),
+        f"event {len(t) - 1} (settled": (t, _set2(e, -1, 1e-3), kind, mode),
+        "event 5 (switch -> sigma+ at t = 1.87747260757142": (
+            _set(t, 5, np.nextafter(t[5], np.inf)),
             e,
             kind,
-            _set(mode, 3, Mode.REST),
+            mode,
         ),
-        "(axis -> sigma": (params, t, e, np.where(kind == EventKind.SWITCH, 2, kind), mode),
-        "(slide_start -> sigma+)": (params, t, e, kind, _set(mode, 1, Mode.SIGMA_PLUS)),
-        "lies past its segment's end": (
-            params,
-            t[[0, -1]].copy(),
-            e[[0, -1]].copy(),
-            kind[[0, -1]].copy(),
-            mode[[0, -1]].copy(),
-        ),
-        "not on its segment": (params, t, _set2(e, -1, 1e-3), kind, mode),
-        "does not follow event": (params, _set(t, 5, t[5] + 1e-9), e, kind, mode),
+        "event 0 (start -> sigma+ at t = 0.0, e = [1e308": (t, _set2(e, 0, 0.0, 1e308), kind, mode),
     }
-    for rule, args in cases.items():
-        with raises_named(cs.InvalidInputError, "events", rule):
-            ctor(*args)
+    for rule, args in replayed.items():
+        with raises_named(cs.InvalidInputError, "events", rule, "is not the engine's"):
+            ctor(*head, *(np.ascontiguousarray(a) for a in args))
+    # The start, the reference at t = 0 and the options are the replay's: any other is refused.
+    for x1 in (1e300, 1e308, 1.7e308, sys.float_info.max):
+        with raises_named(cs.InvalidInputError, "events", "event 0", "is not the engine's"):
+            ctor(params, (x1, *start[1:]), options, t, e, kind, mode)
+    with raises_named(cs.InvalidInputError, "events", "is not the engine's"):
+        ctor(params, start, (5.0, 2e-3, options[2]), t, e, kind, mode)
+    with raises_named(cs.InvalidInputError, "events", "is not the engine's"):
+        ctor(params, start[:2] + (1e-9, 0.0), options, t, e, kind, mode)
+    with raises_named(cs.InvalidInputError, "settle_tol", "must be > 0"):
+        ctor(params, start, (5.0, -1.0, options[2]), t, e, kind, mode)
     with raises_named(cs.InvalidParameterError, "alpha", "Theorem 5"):
-        ctor((1.0, 1.0, 1.0, 0.0), t, e, kind, mode)
+        ctor((1.0, 1.0, 1.0, 0.0), start, options, t, e, kind, mode)
+    with raises_named(cs.InvalidParameterError, "b", "must be finite"):
+        ctor((float("inf"), *params[1:]), start, options, t, e, kind, mode)
+    with raises_named(cs.InvalidInputError, "target", "not those the run started from"):
+        cs.Trajectory(tr.axis, 1e-9, tr._run)
     with raises_named(cs.InvalidInputError, "run", "are not those of axis"):
         cs.Trajectory(cs.Axis(2.0, 5.0, 1.0), 0.0, tr._run)
     with raises_named(cs.InvalidInputError, "target", "must be finite"):
@@ -115,9 +131,13 @@ def _set(a: np.ndarray, i: int, v: float) -> np.ndarray:
     return out
 
 
-def _set2(a: np.ndarray, i: int, dv: float) -> np.ndarray:
+def _set2(a: np.ndarray, i: int, dv: float, value: float | None = None) -> np.ndarray:
+    """``a[i, 1] += dv``, or with ``value``, ``a[i, 0] = value``."""
     out = a.copy()
-    out[i, 1] += dv
+    if value is None:
+        out[i, 1] += dv
+    else:
+        out[i, 0] = value
     return out
 
 

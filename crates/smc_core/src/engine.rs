@@ -279,7 +279,7 @@ fn next_candidate(axis: &Axis, x: Vector2<f64>, mode: Mode) -> Candidate {
 
 /// The next event of the segment that starts at `x` in `mode`, before stopping rules:
 /// `(tau, x_next, kind, mode_next)` (`tau` infinite at rest). The engine's own transition,
-/// exposed so that a stored run can be replayed and checked.
+/// exposed for the sensitivities, which follow the events of a run.
 pub fn successor(axis: &Axis, x: Vector2<f64>, mode: Mode) -> (f64, Vector2<f64>, EventKind, Mode) {
     let c = next_candidate(axis, x, mode);
     (c.tau, c.x, c.kind, c.mode)

@@ -5,7 +5,7 @@ use crate::batch::Column;
 use crate::cancel::{Cancel, NEVER};
 use crate::engine::{Options, Stepper, advance, control};
 use crate::error::CoreError;
-use crate::mode::{Event, EventKind, Mode};
+use crate::mode::{Event, EventKind};
 use crate::outcome::{self, Outcome};
 use crate::tracking;
 use nalgebra::Vector2;
@@ -43,21 +43,39 @@ impl Trajectory {
         Ok(sim.finish())
     }
 
-    /// Rebuilds a trajectory from its parts (e.g. a pickled run), checking that they are the
-    /// engine's: the run is replayed event by event with the engine's own transition
-    /// ([`crate::engine::successor`]), so every kind and mode after an event must be the one
-    /// the engine computes from the event before, every state the same to `1e-12` of its
-    /// scale (the exact conventions of SPEC §2 exactly: `x1 == 0` after `switch`, `axis` and
-    /// `slide_end`, `x2 == -+beta` after `slide_start`), and every time the same to rounding
-    /// (`8 ulp` of the time plus `1e-13` of the segment). The terminal event must
-    /// follow its segment: `end` and `settled` inside it (state to `1e-9` of the segment's
-    /// scale; `settled` also at or below the threshold it certifies can only be checked with
-    /// the tolerance, which a stored run does not carry), `max_events` at the last event.
+    /// Rebuilds a trajectory from its parts (e.g. a pickled run) by replaying it: the shape
+    /// is checked first (a start at `t = 0`, one terminal event last whose mode is its kind,
+    /// finite values, non-decreasing times), then the engine runs again from `x0` (error
+    /// coordinates) with `options` and every stored event must be the replay's bit for bit
+    /// (time, state, kind and mode), the terminal one included. A rebuilt run is therefore
+    /// exactly the run [`Trajectory::simulate`] gives for `x0` and `options` on this build;
+    /// the replay costs what the simulation costs and stops at the first difference.
     ///
     /// # Errors
-    /// The first rule broken, naming the event.
-    pub fn from_events(axis: Axis, events: Vec<Event>) -> Result<Self, CoreError> {
-        check_events(&axis, &events)?;
+    /// `x0` not finite; the first rule of the shape broken, or the first event that is not
+    /// the replay's (named `events`, with both events).
+    pub fn replay(
+        axis: Axis,
+        x0: Vector2<f64>,
+        options: Options,
+        events: Vec<Event>,
+    ) -> Result<Self, CoreError> {
+        check_structure(&events)?;
+        let mut stepper = Stepper::new(axis, x0, options)?;
+        for (i, e) in events.iter().enumerate() {
+            let replayed = stepper.next_event();
+            if replayed.is_none_or(|r| !same_event(e, &r)) {
+                return Err(CoreError::input(
+                    "events",
+                    format!(
+                        "event {i} ({}) is not the engine's: the replay from the run's start \
+                         and options gives {}",
+                        describe(e),
+                        replayed.map_or_else(|| "no event".to_string(), |r| describe(&r))
+                    ),
+                ));
+            }
+        }
         let outcome = outcome::of_events(axis.beta(), &events);
         Ok(Self {
             axis,
@@ -319,7 +337,7 @@ impl Simulation {
     }
 }
 
-/// The shape rules of [`Trajectory::from_events`]: a start at 0, one terminal event last,
+/// The shape rules of [`Trajectory::replay`]: a start at 0, one terminal event last,
 /// finite values, non-decreasing times.
 fn check_structure(events: &[Event]) -> Result<(), CoreError> {
     let bad = |rule: String| Err(CoreError::input("events", rule));
@@ -350,94 +368,25 @@ fn check_structure(events: &[Event]) -> Result<(), CoreError> {
     Ok(())
 }
 
-/// The rules of [`Trajectory::from_events`]: the shape, then the replay.
-fn check_events(axis: &Axis, events: &[Event]) -> Result<(), CoreError> {
-    check_structure(events)?;
-    let bad = |rule: String| Err(CoreError::input("events", rule));
-    let n = events.len();
-    let first = events[0];
-    let x0 = first.x.map(|v| if v == 0.0 { 0.0 } else { v });
-    if first.mode != Mode::at_start(x0, axis.beta()) {
-        return bad(format!(
-            "the start's mode {} is not the mode at its state ({})",
-            first.mode.name(),
-            Mode::at_start(x0, axis.beta()).name()
-        ));
-    }
-    for i in 1..n {
-        let (prev, e) = (events[i - 1], events[i]);
-        let (tau, x, kind, mode) = crate::engine::successor(axis, prev.x, prev.mode);
-        if i + 1 < n {
-            if e.kind != kind || e.mode != mode {
-                return bad(format!(
-                    "event {i} ({} -> {}) is not the engine's successor of event {} \
-                     ({} -> {})",
-                    e.kind.name(),
-                    e.mode.name(),
-                    i - 1,
-                    kind.name(),
-                    mode.name()
-                ));
-            }
-            // The exact conventions of SPEC §2 exactly; states to 1e-12 of their scale
-            // (another platform's libm may round an exp or a log differently).
-            match kind {
-                EventKind::Switch | EventKind::Axis | EventKind::SlideEnd if e.x[0] != 0.0 => {
-                    return bad(format!("x1 must be 0 after a {} (event {i})", kind.name()));
-                }
-                EventKind::SlideStart if e.x[1] != x[1] => {
-                    return bad(format!(
-                        "event {i} starts a slide off its sliding line x2 = {}",
-                        x[1]
-                    ));
-                }
-                _ => {}
-            }
-            let scale = 1.0 + prev.x.abs().max() + x.abs().max();
-            if (e.x - x).abs().max() > 1e-12 * scale {
-                return bad(format!(
-                    "the state of event {i} is not the one the engine computes from event {}",
-                    i - 1
-                ));
-            }
-            let slack = 8.0 * f64::EPSILON * e.t.abs() + 1e-13 * tau;
-            if (e.t - (prev.t + tau)).abs() > slack {
-                return bad(format!(
-                    "event {i} at t = {} does not follow event {} by its segment's {tau} s",
-                    e.t,
-                    i - 1
-                ));
-            }
-            continue;
-        }
-        // The terminal event.
-        if e.kind == EventKind::MaxEvents {
-            if e.t != prev.t || e.x != prev.x {
-                return bad("a max_events event repeats the last event's time and state".into());
-            }
-            continue;
-        }
-        let dt = e.t - prev.t;
-        let slack = 8.0 * f64::EPSILON * e.t.abs() + 1e-15 * dt;
-        if dt > tau + slack {
-            return bad(format!(
-                "the terminal event at t = {} lies past its segment's end",
-                e.t
-            ));
-        }
-        let want = advance(axis, prev.x, prev.mode, dt);
-        let scale = 1.0 + prev.x.abs().max() + want.abs().max();
-        if (e.x - want).abs().max() > 1e-9 * scale {
-            return bad(format!(
-                "the terminal state is not on its segment at t = {}",
-                e.t
-            ));
-        }
-        if e.kind == EventKind::Settled && axis.lyapunov(e.x) > axis.lyapunov(prev.x) {
-            return bad("V_d increases into the settled event".into());
-        }
-    }
-    Ok(())
+/// Two events with the same bits: time, both state entries, kind and mode.
+fn same_event(a: &Event, b: &Event) -> bool {
+    a.t.to_bits() == b.t.to_bits()
+        && a.x[0].to_bits() == b.x[0].to_bits()
+        && a.x[1].to_bits() == b.x[1].to_bits()
+        && a.kind == b.kind
+        && a.mode == b.mode
+}
+
+/// `kind -> mode at t = .., e = [.., ..]` for the messages of [`Trajectory::replay`].
+fn describe(e: &Event) -> String {
+    format!(
+        "{} -> {} at t = {:?}, e = [{:?}, {:?}]",
+        e.kind.name(),
+        e.mode.name(),
+        e.t,
+        e.x[0],
+        e.x[1]
+    )
 }
 
 /// A reference column must be a scalar or have one value per time.

@@ -56,9 +56,9 @@ proptest! {
         let tr = Trajectory::simulate(axis, x0, opts).unwrap();
         let ev = tr.events();
         let beta = axis.beta();
-        // Every run of the engine passes the replay check of a loaded run.
-        let back = Trajectory::from_events(axis, ev.to_vec());
-        prop_assert!(back.is_ok(), "{:?}", back.err());
+        // Every run of the engine is given back by the replay of a loaded run.
+        let back = Trajectory::replay(axis, x0, opts, ev.to_vec());
+        prop_assert!(back.as_ref().is_ok_and(|b| b == &tr), "{:?}", back.err());
         prop_assert_eq!(ev[0].kind, EventKind::Start);
         prop_assert_eq!(ev[0].t, 0.0);
         prop_assert_eq!(ev[0].mode, Mode::at_start(x0, beta));
@@ -336,7 +336,7 @@ proptest! {
         let opts = Options::new(None, Some(tol), 200_000).unwrap();
         let tr = Trajectory::simulate(axis, x0, opts).unwrap();
         let last = tr.events()[tr.events().len() - 1];
-        prop_assert!(Trajectory::from_events(axis, tr.events().to_vec()).is_ok());
+        prop_assert!(Trajectory::replay(axis, x0, opts, tr.events().to_vec()).is_ok());
         if last.kind == EventKind::Settled {
             let thr = (axis.alpha() - axis.d().abs()) * tol;
             prop_assert!(axis.lyapunov(last.x) <= thr, "V_d {} > {}", axis.lyapunov(last.x), thr);

@@ -35,9 +35,12 @@ fn pairs(py: Python<'_>, v: Vec<[f64; 2]>) -> Bound<'_, PyArray2<f64>> {
 #[pyclass(frozen, module = "cruise_smc._core")]
 pub struct ExactRun {
     run: Trajectory,
-    /// The settling tolerance of the run (the sensitivities of a start already settled
-    /// depend on it), kept for pickling.
-    settle_tol: Option<f64>,
+    /// The absolute start `(x1, x2)` and the reference `(xd, xd')` at t = 0, kept for
+    /// pickling (the replay of a loaded run starts from them).
+    start: [f64; 4],
+    /// The stopping rules the run ran with, kept for pickling (the replay runs with them; the
+    /// sensitivities of a start already settled depend on the tolerance).
+    options: Options,
     sens: Option<Sensitivities>,
     sens_flags: PyOnceLock<Py<PyArray1<u8>>>,
     t: PyOnceLock<Py<PyArray1<f64>>>,
@@ -47,10 +50,16 @@ pub struct ExactRun {
 }
 
 impl ExactRun {
-    fn new(run: Trajectory, settle_tol: Option<f64>, sens: Option<Sensitivities>) -> Self {
+    fn new(
+        run: Trajectory,
+        start: [f64; 4],
+        options: Options,
+        sens: Option<Sensitivities>,
+    ) -> Self {
         Self {
             run,
-            settle_tol,
+            start,
+            options,
             sens,
             sens_flags: PyOnceLock::new(),
             t: PyOnceLock::new(),
@@ -106,26 +115,37 @@ impl ExactRun {
                 "internal error: the run stopped unfinished without an interruption",
             ));
         }
-        Self::with_sensitivities(py, sim.finish(), settle_tol, sensitivity)
+        let start = [x1, x2, xd0, vd0];
+        Self::with_sensitivities(py, sim.finish(), start, options, sensitivity)
     }
 
-    /// A run rebuilt from its events (the pickle path): the axis `params = (b, alpha, beta,
-    /// d)`, the event times `t` (n,), error states `e` (n, 2), kind and mode codes (n,),
-    /// validated by the core; its sensitivities (with `sensitivity`) are recomputed from the
-    /// events and `settle_tol`.
+    /// A run rebuilt from its parts (the pickle path): the axis `params = (b, alpha, beta,
+    /// d)` (through the axis constructor), the absolute `start = (x1, x2, xd0, vd0)` (state
+    /// and reference at t = 0), the stopping rules `options = (t_end, settle_tol,
+    /// max_events)`, and the events: times `t` (n,), error states `e` (n, 2), kind and mode
+    /// codes (n,). The core replays the run from its start with its options and refuses
+    /// any event that is not the replay's, bit for bit (`smc_core::Trajectory::replay`); its
+    /// sensitivities (with `sensitivity`) are recomputed from the events.
     #[new]
-    #[pyo3(signature = (params, t, e, kind, mode, sensitivity=false, settle_tol=None))]
+    #[pyo3(signature = (params, start, options, t, e, kind, mode, sensitivity=false))]
     #[allow(clippy::needless_pass_by_value, clippy::too_many_arguments)]
     fn py_new(
         py: Python<'_>,
         params: (f64, f64, f64, f64),
+        start: (f64, f64, f64, f64),
+        options: (Option<f64>, Option<f64>, u64),
         t: PyReadonlyArray1<'_, f64>,
         e: PyReadonlyArray2<'_, f64>,
         kind: PyReadonlyArray1<'_, u8>,
         mode: PyReadonlyArray1<'_, u8>,
         sensitivity: bool,
-        settle_tol: Option<f64>,
     ) -> PyResult<Self> {
+        let (b, alpha, beta, d) = params;
+        let axis = axis(b, alpha, beta, d)?;
+        let (t_end, settle_tol, max_events) = options;
+        let options = Options::new(t_end, settle_tol, max_events).map_err(to_py)?;
+        let (x1, x2, xd0, vd0) = start;
+        let e0 = tracking::error_state(Vector2::new(x1, x2), xd0, vd0).map_err(to_py)?;
         let (t, e, kind, mode) = (t.as_array(), e.as_array(), kind.as_array(), mode.as_array());
         let n = t.len();
         if e.shape() != [n, 2] || kind.len() != n || mode.len() != n {
@@ -150,27 +170,40 @@ impl ExactRun {
                 mode: m,
             });
         }
-        let (b, alpha, beta, d) = params;
-        let run = Trajectory::from_events(axis(b, alpha, beta, d)?, events).map_err(to_py)?;
-        Self::with_sensitivities(py, run, settle_tol, sensitivity)
+        let run = if n <= FIRST_SLICE {
+            Trajectory::replay(axis, e0, options, events).map_err(to_py)?
+        } else {
+            py.detach(|| Trajectory::replay(axis, e0, options, events))
+                .map_err(to_py)?
+        };
+        Self::with_sensitivities(py, run, [x1, x2, xd0, vd0], options, sensitivity)
     }
 
-    /// `(ExactRun, constructor arguments)`: the events, and whether to recompute the
-    /// sensitivities with the tolerance they depend on.
+    /// `(ExactRun, constructor arguments)`: the axis, the start, the options, the events,
+    /// and whether to recompute the sensitivities.
     fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyTuple>> {
         let py = slf.py();
         let me = slf.get();
+        let o = me.options;
         let args = (
             me.params(),
+            me.start(),
+            (o.t_end(), o.settle_tol(), o.max_events()),
             me.t(py)?,
             me.e(py)?,
             me.kind_codes(py)?,
             me.mode_codes(py)?,
             me.sens.is_some(),
-            me.settle_tol,
         )
             .into_pyobject(py)?;
         PyTuple::new(py, [slf.get_type().into_any(), args.into_any()])
+    }
+
+    /// `(x1, x2, xd0, vd0)`: the absolute start and the reference at t = 0.
+    #[getter]
+    fn start(&self) -> (f64, f64, f64, f64) {
+        let [x1, x2, xd0, vd0] = self.start;
+        (x1, x2, xd0, vd0)
     }
 
     /// `(b, alpha, beta, d)` of the simulated axis.
@@ -366,11 +399,13 @@ impl ExactRun {
     fn with_sensitivities(
         py: Python<'_>,
         run: Trajectory,
-        settle_tol: Option<f64>,
+        start: [f64; 4],
+        options: Options,
         sensitivity: bool,
     ) -> PyResult<Self> {
+        let settle_tol = options.settle_tol();
         if !sensitivity {
-            return Ok(Self::new(run, settle_tol, None));
+            return Ok(Self::new(run, start, options, None));
         }
         let sens = if run.events().len() <= FIRST_SLICE {
             quick(py, || {
@@ -388,7 +423,7 @@ impl ExactRun {
                     )
                 })?
         };
-        Ok(Self::new(run, settle_tol, Some(sens)))
+        Ok(Self::new(run, start, options, Some(sens)))
     }
 
     fn sens(&self) -> PyResult<&Sensitivities> {

@@ -11,10 +11,17 @@
 //! ```
 //!
 //! ([`crate::digital::law::Law::held`]); a constant target only if every reference row is
-//! `[target, 0, 0]`.
+//! `[target, 0, 0]`. Then the run is replayed: the loop runs again from `x[0]` with the
+//! configuration (its noise seed included), the horizon and the reference rows, and every
+//! stored sample (state, other body, measurement, estimate, control, relay, reference,
+//! envelope) and the end state must be the replay's bit for bit, so that a run that passes
+//! is exactly one the loop produces (its metrics, computed from the samples, with it).
 
+use crate::cancel::Cancel;
 use crate::digital::config::Config;
 use crate::digital::law::Law;
+use crate::digital::reference::SampledReference;
+use crate::digital::sampled::{Step, run_loop};
 use crate::digital::sizing::sample_count;
 use crate::digital::storage::DigitalRun;
 use crate::error::{CoreError, finite_input};
@@ -72,10 +79,14 @@ impl DigitalRun {
     /// `other` `n` and `other_end` present exactly with backlash) and finite, `relay` in
     /// {-1, 0, 1}, `estimate` of position `y`, `u` the held law of `relay` and `reference`
     /// (one sample later, 0 first, with the delay), and a constant `target` only if every
-    /// reference row is `[target, 0, 0]`.
+    /// reference row is `[target, 0, 0]`; then the replay: the loop run again from `x[0]`
+    /// must give back every sample and the end state bit for bit (it costs what the run
+    /// cost and stops within [`crate::digital::sampled::CANCEL_EVERY`] samples of the first
+    /// difference).
     ///
     /// # Errors
-    /// The first violation, naming the part (`t`, `x`, `u`, `relay`, `reference`, ...).
+    /// The first violation, naming the part (`t`, `x`, `u`, `relay`, `reference`, ...); for
+    /// the replay, the part and the first sample it does not give back.
     pub fn validate(&self) -> Result<(), CoreError> {
         let cfg = &self.config;
         cfg.prepare()?;
@@ -155,9 +166,123 @@ impl DigitalRun {
                 ));
             }
         }
+        self.check_replay()
+    }
+
+    /// Runs the loop again from `x[0]` with the run's configuration, horizon and reference
+    /// (the constant target, or the stored rows), comparing each sample as it comes (on parts
+    /// of checked lengths); the first part that differs is the error.
+    fn check_replay(&self) -> Result<(), CoreError> {
+        let n = self.t.len();
+        let stop = Cancel::new();
+        let mut first: Option<CoreError> = None;
+        let mut k = 0;
+        let sink = |st: &Step| {
+            if first.is_none()
+                && let Some((part, want, got)) = self.sample_difference(k, st)
+            {
+                first = Some(not_replayed(part, k, &want, &got));
+                stop.cancel();
+            }
+            k += 1;
+        };
+        let end = match self.target {
+            Some(xd) => run_loop(&self.config, self.x[0], self.t_end, n, &xd, sink, &stop)?,
+            None => {
+                let rows = Rows(&self.reference);
+                run_loop(&self.config, self.x[0], self.t_end, n, &rows, sink, &stop)?
+            }
+        };
+        if let Some(e) = first {
+            return Err(e);
+        }
+        let Some((x_end, other_end, _)) = end else {
+            return Err(CoreError::input(
+                "samples",
+                "the replay stopped before the end of the run",
+            ));
+        };
+        if !same(&[x_end[0], x_end[1]], &[self.x_end[0], self.x_end[1]]) {
+            return Err(CoreError::input(
+                "x_end",
+                format!(
+                    "is not the loop's: the replay from x[0] ends at {:?}, the run holds {:?}",
+                    [x_end[0], x_end[1]],
+                    [self.x_end[0], self.x_end[1]]
+                ),
+            ));
+        }
+        let pair = |v: Option<Vector2<f64>>| v.map(|v| [v[0], v[1]]);
+        let (want, got) = (pair(other_end), pair(self.other_end));
+        if want.map(|w| w.map(f64::to_bits)) != got.map(|g| g.map(f64::to_bits)) {
+            return Err(CoreError::input(
+                "other_end",
+                format!(
+                    "is not the loop's: the replay from x[0] ends at {want:?}, the run holds \
+                     {got:?}"
+                ),
+            ));
+        }
         Ok(())
     }
 
+    /// The first part of stored sample `k` that is not the replay's step `st`: its name, the
+    /// replay's values and the stored ones.
+    fn sample_difference(&self, k: usize, st: &Step) -> Option<(&'static str, Vec<f64>, Vec<f64>)> {
+        let v2 = |v: Vector2<f64>| vec![v[0], v[1]];
+        let parts: [(&'static str, Vec<f64>, Vec<f64>); 9] = [
+            ("t", vec![st.t], vec![self.t[k]]),
+            ("x", v2(st.x), v2(self.x[k])),
+            (
+                "other",
+                st.other.map_or_else(Vec::new, v2),
+                self.other.get(k).map_or_else(Vec::new, |&v| v2(v)),
+            ),
+            ("y", vec![st.y], vec![self.y[k]]),
+            ("estimate", v2(st.estimate), v2(self.estimate[k])),
+            (
+                "relay",
+                vec![f64::from(st.relay)],
+                vec![f64::from(self.relay[k])],
+            ),
+            ("u", vec![st.u], vec![self.u[k]]),
+            (
+                "reference",
+                st.reference.to_vec(),
+                self.reference[k].to_vec(),
+            ),
+            ("envelope", st.envelope.to_vec(), self.envelope[k].to_vec()),
+        ];
+        parts.into_iter().find(|(_, w, g)| !same(w, g))
+    }
+}
+
+/// The stored reference rows as the loop's reference (the replay of a moving reference).
+struct Rows<'a>(&'a [[f64; 3]]);
+
+impl SampledReference for Rows<'_> {
+    fn at(&self, k: usize, _t: f64) -> [f64; 3] {
+        self.0[k]
+    }
+}
+
+/// The same bits, value by value.
+fn same(a: &[f64], b: &[f64]) -> bool {
+    a.len() == b.len() && a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())
+}
+
+/// The error of a stored sample the replay does not give back.
+fn not_replayed(part: &'static str, k: usize, want: &[f64], got: &[f64]) -> CoreError {
+    CoreError::input(
+        part,
+        format!(
+            "{part}[{k}] is not the loop's: the replay from x[0] with the run's configuration, \
+             horizon and reference gives {want:?}, the run holds {got:?}"
+        ),
+    )
+}
+
+impl DigitalRun {
     /// Checks that `u` is the held law of `relay` and `reference` (with the delay: one sample
     /// later, and 0 during the first period), on parts of checked lengths.
     fn check_law(&self) -> Result<(), CoreError> {
