@@ -73,9 +73,12 @@ class DigitalTrajectory:
     The run is held by the core (``cruise_smc._core.DigitalRun``): each array is made once, on
     first access; :meth:`sample` and :meth:`metrics` are evaluated by the core on the held run
     (``m`` times cost O(m log n), whatever the run's length). A run pickles (e.g. to Dask
-    workers) as its constructor's arguments: the core's run pickles as its configuration and
-    arrays, which the core validates as a run of the loop when it loads, and the constructor
-    has the core check that the axis, settings and target beside it are the run's.
+    workers) as its constructor's arguments: the core's run pickles as its configuration
+    (the noise seed included) and arrays, and when it loads the core replays the loop from
+    ``x[0]`` and refuses (``InvalidInputError``, naming the part and the first sample) any
+    sample, envelope or end state that is not the replay's bit for bit; the constructor has
+    the core check that the axis, settings and target beside it are the run's (a
+    :class:`Reference` must give the run's reference rows at its instants, to the bit).
 
     Attributes
     ----------
@@ -127,9 +130,9 @@ class DigitalTrajectory:
             raise TypeError(f"run must be a cruise_smc._core.DigitalRun, got {type(run).__name__}")
         constant = None if isinstance(target, Reference) else real("target", target)
         run.check_config(_config(axis, settings), constant)
-        for name, value in (("axis", axis), ("target", target), ("settings", settings)):
-            object.__setattr__(self, name, value)
-        object.__setattr__(self, "_run", run)
+        if isinstance(target, Reference):
+            _check_reference(target, settings.period, run)
+        _fill(self, axis, target, settings, run)
 
     def __setattr__(self, name: str, value: Any) -> None:
         raise AttributeError(f"DigitalTrajectory is read-only: cannot set {name!r}")
@@ -432,14 +435,49 @@ def simulate(
         # The run's memory (with the table) is checked before the table is made.
         _core.digital_check_memory(config, t_end_f, True, budget)
         n = _core.digital_sample_count(t_end_f, s.period, s.max_samples)
-        times = np.append(np.arange(n, dtype=np.float64) * s.period, t_end_f)
+        times = _instants(n, s.period, t_end_f)
         table = np.ascontiguousarray(np.column_stack(target.evaluate(times)))
         ref: float | Reference = target
         xd = 0.0
     else:
         ref = xd = real("target", target)
     run = _core.digital_simulate(config, (float(x0a[0]), float(x0a[1])), t_end_f, xd, table, budget)
-    return DigitalTrajectory(axis, ref, s, run)
+    # The run is the one of these arguments: the checks of DigitalTrajectory.__init__ are
+    # for the pieces of a loaded run.
+    out: DigitalTrajectory = object.__new__(DigitalTrajectory)
+    _fill(out, axis, ref, s, run)
+    return out
+
+
+def _fill(
+    tr: DigitalTrajectory,
+    axis: Axis,
+    target: float | Reference,
+    settings: Settings,
+    run: _core.DigitalRun,
+) -> None:
+    for name, value in (("axis", axis), ("target", target), ("settings", settings)):
+        object.__setattr__(tr, name, value)
+    object.__setattr__(tr, "_run", run)
+
+
+def _instants(n: int, period: float, t_end: float) -> FloatArray:
+    """The ``n`` sampling instants ``k h`` and ``t_end``: where a reference is tabulated."""
+    return np.append(np.arange(n, dtype=np.float64) * period, t_end)
+
+
+def _check_reference(target: Reference, period: float, run: _core.DigitalRun) -> None:
+    """Refuses a reference that does not give the run's rows at its instants, to the bit
+    (the first row that differs named)."""
+    rows = np.column_stack(target.evaluate(_instants(len(run), period, run.t_end)))
+    held = run.reference
+    if rows.shape != held.shape or rows.tobytes() != held.tobytes():
+        k = int(np.flatnonzero((rows != held).any(axis=1) | np.isnan(rows).any(axis=1))[0])
+        raise InvalidInputError(
+            "target",
+            f"the reference gives {rows[k].tolist()} at instant {k}, the run holds "
+            f"{held[k].tolist()}",
+        )
 
 
 def example10(**kwargs: Any) -> DigitalTrajectory:
