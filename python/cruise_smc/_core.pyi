@@ -71,6 +71,7 @@ __all__ = [
     "robot_equivalent_axes",
     "robot_example8",
     "robot_names",
+    "robot_replay",
     "robot_simulate",
     "robot_theorem5_violations",
     "run_batch",
@@ -412,6 +413,7 @@ class Profile:
     def step(time: float, before: float, after: float) -> Profile: ...
     @staticmethod
     def sinusoid(amplitude: float, omega: float, phase: float, offset: float) -> Profile: ...
+    def __reduce__(self) -> tuple[Any, tuple[float, ...]]: ...
     @property
     def constant_value(self) -> float | None: ...
 
@@ -486,6 +488,24 @@ def robot_simulate(
     rest_fraction: float,
     memory_budget: int | str | None = None,
 ) -> RobotRun: ...
+def robot_replay(
+    run: RobotRun,
+    plant: _RobotModel,
+    nominal: _RobotModel,
+    axes: list[tuple[float, float, float]],
+    references: list[Any],
+    disturbance: Any,
+    q0: npt.NDArray[np.float64],
+    dq0: npt.NDArray[np.float64],
+    t_end: float,
+    rtol: float,
+    atol: float,
+    max_events: int,
+    max_steps: int,
+    samples: npt.NDArray[np.float64],
+    rest_fraction: float,
+    memory_budget: int | str | None = None,
+) -> None: ...
 def robot_names() -> tuple[list[str], list[str]]: ...
 def robot_example8() -> Example8: ...
 def robot_equivalent_axes(

@@ -163,6 +163,30 @@ impl PyProfile {
         }
     }
 
+    /// The constructor and its arguments (`Profile.step`, `(time, before, after)`, ...).
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, Py<PyTuple>)> {
+        let py = slf.py();
+        let cls = slf.get_type();
+        let (name, args) = match slf.get().profile {
+            Profile::Constant(v) => ("constant", PyTuple::new(py, [v])?),
+            Profile::Step {
+                time,
+                before,
+                after,
+            } => ("step", PyTuple::new(py, [time, before, after])?),
+            Profile::Sinusoid {
+                amplitude,
+                omega,
+                phase,
+                offset,
+            } => (
+                "sinusoid",
+                PyTuple::new(py, [amplitude, omega, phase, offset])?,
+            ),
+        };
+        Ok((cls.getattr(name)?, args.unbind()))
+    }
+
     /// The constant value of a constant profile, else `None`.
     #[getter]
     fn constant_value(&self) -> Option<f64> {
@@ -211,49 +235,140 @@ fn robot_simulate<'py>(
     rest_fraction: f64,
     memory_budget: Option<BudgetArg>,
 ) -> PyResult<RobotRun> {
-    let axes = axes
-        .into_iter()
-        .map(|(b, alpha, beta)| Axis::new(b, alpha, beta, 0.0))
-        .collect::<Result<Vec<_>, _>>()
-        .map_err(to_py)?;
-    let reference_error: FirstError = Arc::new(Mutex::new(None));
-    let references = build_references(references, &reference_error);
-    let dist = build_disturbance(disturbance)?;
-    let lp = ClosedLoop::new(
-        plant.model(),
-        nominal.model(),
+    let inputs = Inputs {
+        plant,
+        nominal,
         axes,
         references,
-        dist.as_deref(),
-    )
-    .map_err(to_py)?;
-    let opts = RobotOptions::new(
+        disturbance,
+        q0,
+        dq0,
         t_end,
         rtol,
         atol,
         max_events,
         max_steps,
-        samples.as_array().to_vec(),
-    )
-    .and_then(|o| o.with_rest_fraction(rest_fraction))
-    .map_err(to_py)?;
-    let q0 = DVector::from_iterator(q0.len()?, q0.as_array().iter().copied());
-    let dq0 = DVector::from_iterator(dq0.len()?, dq0.as_array().iter().copied());
-    check_memory(
-        lp.dof(),
+        samples,
+        rest_fraction,
+    };
+    Ok(RobotRun::new(inputs.run(py, memory_budget)?))
+}
+
+/// Checks that `run` is the run of these inputs (the arguments of `robot_simulate`): simulates
+/// it again from them (within the memory budget) and has the core compare the columns bit for
+/// bit (`smc_core::robot::Columns::check_replay`: `ValueError` naming the first column and
+/// row that differ). The load of a pickled run.
+#[pyfunction]
+#[pyo3(signature = (run, plant, nominal, axes, references, disturbance, q0, dq0, t_end, rtol, atol, max_events, max_steps, samples, rest_fraction, memory_budget=None))]
+#[allow(clippy::too_many_arguments, clippy::needless_pass_by_value)]
+fn robot_replay<'py>(
+    py: Python<'py>,
+    run: PyRef<'py, RobotRun>,
+    plant: ModelArg<'py>,
+    nominal: ModelArg<'py>,
+    axes: Vec<(f64, f64, f64)>,
+    references: Vec<RefSpec>,
+    disturbance: Option<DistSpec>,
+    q0: PyReadonlyArray1<'py, f64>,
+    dq0: PyReadonlyArray1<'py, f64>,
+    t_end: f64,
+    rtol: f64,
+    atol: f64,
+    max_events: u64,
+    max_steps: u64,
+    samples: PyReadonlyArray1<'py, f64>,
+    rest_fraction: f64,
+    memory_budget: Option<BudgetArg>,
+) -> PyResult<()> {
+    let inputs = Inputs {
+        plant,
+        nominal,
+        axes,
+        references,
+        disturbance,
+        q0,
+        dq0,
+        t_end,
+        rtol,
+        atol,
         max_events,
-        samples.len()?,
-        &budget(memory_budget)?,
-    )
-    .map_err(to_py)?;
-    // The run and its conversion to columns, without the GIL (Python callables re-acquire it
-    // per call); Ctrl-C raises `KeyboardInterrupt` here.
-    let result = guard(py, |cancel| {
-        simulate(&lp, &q0, &dq0, &opts, cancel).map(|run| run.to_columns())
-    })?
-    .or_raise()?;
-    reference_raised(py, &reference_error)?;
-    Ok(RobotRun::new(result.map_err(to_py)?))
+        max_steps,
+        samples,
+        rest_fraction,
+    };
+    let replay = inputs.run(py, memory_budget)?;
+    run.columns.check_replay(&replay).map_err(to_py)
+}
+
+/// The arguments of one robot run, converted from Python.
+struct Inputs<'py> {
+    plant: ModelArg<'py>,
+    nominal: ModelArg<'py>,
+    axes: Vec<(f64, f64, f64)>,
+    references: Vec<RefSpec>,
+    disturbance: Option<DistSpec>,
+    q0: PyReadonlyArray1<'py, f64>,
+    dq0: PyReadonlyArray1<'py, f64>,
+    t_end: f64,
+    rtol: f64,
+    atol: f64,
+    max_events: u64,
+    max_steps: u64,
+    samples: PyReadonlyArray1<'py, f64>,
+    rest_fraction: f64,
+}
+
+impl Inputs<'_> {
+    /// Builds the closed loop and the options (the core's checks), checks the worst-case
+    /// memory against the budget, and runs the integrator under the guard; the run's columns.
+    fn run(self, py: Python<'_>, memory_budget: Option<BudgetArg>) -> PyResult<Columns> {
+        let axes = self
+            .axes
+            .into_iter()
+            .map(|(b, alpha, beta)| Axis::new(b, alpha, beta, 0.0))
+            .collect::<Result<Vec<_>, _>>()
+            .map_err(to_py)?;
+        let reference_error: FirstError = Arc::new(Mutex::new(None));
+        let references = build_references(self.references, &reference_error);
+        let dist = build_disturbance(self.disturbance)?;
+        let lp = ClosedLoop::new(
+            self.plant.model(),
+            self.nominal.model(),
+            axes,
+            references,
+            dist.as_deref(),
+        )
+        .map_err(to_py)?;
+        let samples = &self.samples;
+        let opts = RobotOptions::new(
+            self.t_end,
+            self.rtol,
+            self.atol,
+            self.max_events,
+            self.max_steps,
+            samples.as_array().to_vec(),
+        )
+        .and_then(|o| o.with_rest_fraction(self.rest_fraction))
+        .map_err(to_py)?;
+        let (q0, dq0) = (&self.q0, &self.dq0);
+        let q0 = DVector::from_iterator(q0.len()?, q0.as_array().iter().copied());
+        let dq0 = DVector::from_iterator(dq0.len()?, dq0.as_array().iter().copied());
+        check_memory(
+            lp.dof(),
+            self.max_events,
+            samples.len()?,
+            &budget(memory_budget)?,
+        )
+        .map_err(to_py)?;
+        // The run and its conversion to columns, without the GIL (Python callables re-acquire
+        // it per call); Ctrl-C raises `KeyboardInterrupt` here.
+        let result = guard(py, |cancel| {
+            simulate(&lp, &q0, &dq0, &opts, cancel).map(|run| run.to_columns())
+        })?
+        .or_raise()?;
+        reference_raised(py, &reference_error)?;
+        result.map_err(to_py)
+    }
 }
 
 /// The references of the axes (a Python callable records its first error in `error`).
@@ -589,6 +704,7 @@ fn robot_names() -> (Vec<&'static str>, Vec<&'static str>) {
 /// Registers the `robot_*` functions and the robot classes in `cruise_smc._core`.
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(robot_simulate, m)?)?;
+    m.add_function(wrap_pyfunction!(robot_replay, m)?)?;
     m.add_function(wrap_pyfunction!(robot_names, m)?)?;
     m.add_class::<RobotRun>()?;
     m.add_class::<PyProfile>()?;

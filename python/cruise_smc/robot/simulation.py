@@ -4,9 +4,10 @@
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable, Sequence
+import pickle
+from collections.abc import Sequence
 from functools import cached_property
-from typing import TYPE_CHECKING, Any, NoReturn
+from typing import TYPE_CHECKING, Any, NamedTuple, NoReturn
 
 import numpy as np
 import numpy.typing as npt
@@ -25,12 +26,15 @@ if TYPE_CHECKING:
     pass
 
 
-def _reference_callable(ref: Reference) -> Callable[[float], tuple[float, float, float]]:
-    def f(t: float) -> tuple[float, float, float]:
-        xd, vd, ad = ref.evaluate(np.array([t]))
-        return float(xd[0]), float(vd[0]), float(ad[0])
+@dataclasses.dataclass(frozen=True)
+class _ReferenceAt:
+    """``ref`` as the core calls it, ``f(t) -> (xd, xd', xd'')``."""
 
-    return f
+    ref: Reference
+
+    def __call__(self, t: float) -> tuple[float, float, float]:
+        xd, vd, ad = self.ref.evaluate(np.array([t]))
+        return float(xd[0]), float(vd[0]), float(ad[0])
 
 
 def _frozen(a: npt.NDArray[Any]) -> npt.NDArray[Any]:
@@ -44,8 +48,13 @@ class RobotTrajectory:
     A thin class over the core's run (``cruise_smc._core.RobotRun``): every array below is made
     once, on first access, and is read-only; kinds and modes are held as one-byte codes
     (``*_code``), the string arrays are made from them on first access. Equality is identity.
-    Pickles (``__reduce__``); a loaded run is validated by the core (``ValueError`` if the
-    payload is corrupted).
+    A run of :func:`simulate` pickles with its inputs (the models, axes, targets,
+    disturbance, start, horizon, options and sample times): its load simulates it again
+    from them and the core refuses (``InvalidInputError``, naming the first column and row)
+    any array that is not the replay's bit for bit, so a loaded run is the run of its inputs
+    on this build; it costs what the simulation cost. Its inputs must pickle (a
+    :class:`PythonModel`, :class:`Reference` or :meth:`Disturbance.callable` made of
+    module-level functions does; lambdas do not).
 
     Attributes
     ----------
@@ -122,7 +131,13 @@ class RobotTrajectory:
         raise dataclasses.FrozenInstanceError(f"cannot delete field {name!r}")
 
     def __reduce__(self) -> tuple[Any, ...]:
-        return (RobotTrajectory, (self._run, self.axes, self.targets))
+        inputs = self.__dict__.get("_inputs")
+        if inputs is None:
+            raise pickle.PicklingError(
+                "a RobotTrajectory pickles with the inputs of its run (its load simulates it "
+                "again); this one wraps a bare core run: pickle a run of simulate()"
+            )
+        return (_load, (self._run, inputs))
 
     @property
     def t(self) -> FloatArray:
@@ -458,11 +473,9 @@ def _simulate(
                 raise TypeError(f"references[{i}] must be a cruise_smc.Reference")
         targets = tuple(references)
     tg: tuple[float | Reference, ...] = (0.0,) * n if targets is None else tuple(targets)
-    refs: list[Any] = []
     for i, r in enumerate(tg):
-        refs.append(
-            _reference_callable(r) if isinstance(r, Reference) else real(f"targets[{i}]", r)
-        )
+        if not isinstance(r, Reference):
+            real(f"targets[{i}]", r)
     t_end_f = real("t_end", t_end)
     if isinstance(samples, int | np.integer) and not isinstance(samples, bool):
         k = count("samples", samples)
@@ -472,24 +485,98 @@ def _simulate(
     if not isinstance(strict, bool):
         raise TypeError(f"strict must be a bool, got {type(strict).__name__}")
     _check_theorem5(plant, nominal, axes, tg, disturbance, strict, stacklevel)
-    run = _core.robot_simulate(
-        plant=plant._model,
-        nominal=nominal._model,
-        axes=[(a.b, a.alpha, a.beta) for a in axes],
-        references=refs,
-        disturbance=None if disturbance is None else disturbance._spec(),
-        q0=real_array("q0", q0, (None,)),
-        dq0=real_array("dq0", dq0, (None,)),
-        t_end=t_end_f,
-        rtol=real("rtol", rtol),
-        atol=real("atol", atol),
-        max_events=count("max_events", max_events),
-        max_steps=count("max_steps", max_steps),
-        samples=np.ascontiguousarray(times, dtype=np.float64),
-        rest_fraction=real("rest_fraction", rest_fraction),
-        memory_budget=_memory._arg(memory_budget),
+    inputs = _Inputs(
+        plant,
+        nominal,
+        axes,
+        tg,
+        disturbance,
+        real_array("q0", q0, (None,)),
+        real_array("dq0", dq0, (None,)),
+        t_end_f,
+        real("rtol", rtol),
+        real("atol", atol),
+        count("max_events", max_events),
+        count("max_steps", max_steps),
+        np.ascontiguousarray(times, dtype=np.float64),
+        real("rest_fraction", rest_fraction),
     )
-    return RobotTrajectory(run, axes, tg)
+    run = _core.robot_simulate(
+        **inputs.core_arguments(), memory_budget=_memory._arg(memory_budget)
+    )
+    return _with_inputs(run, inputs)
+
+
+class _Inputs(NamedTuple):
+    """What a robot run was made from, as :func:`simulate` validated it: what the run
+    pickles, and what its load simulates again."""
+
+    plant: Model
+    nominal: Model
+    axes: tuple[Axis, ...]
+    targets: tuple[float | Reference, ...]
+    disturbance: Disturbance | None
+    q0: FloatArray
+    dq0: FloatArray
+    t_end: float
+    rtol: float
+    atol: float
+    max_events: int
+    max_steps: int
+    samples: FloatArray
+    rest_fraction: float
+
+    def core_arguments(self) -> dict[str, Any]:
+        """The arguments of ``_core.robot_simulate`` (the types checked: a loaded run's
+        inputs come from a pickle; their values are checked by the core)."""
+        _check_model("plant", self.plant)
+        _check_model("nominal", self.nominal)
+        for name in ("axes", "targets"):
+            if not isinstance(getattr(self, name), tuple):
+                raise TypeError(f"{name} must be a tuple")
+        for i, ax in enumerate(self.axes):
+            if not isinstance(ax, Axis):
+                raise TypeError(f"axes[{i}] must be a cruise_smc.Axis, got {type(ax).__name__}")
+        d = self.disturbance
+        if d is not None and not isinstance(d, Disturbance):
+            raise TypeError(f"disturbance must be a Disturbance, got {type(d).__name__}")
+        refs = [
+            _ReferenceAt(r) if isinstance(r, Reference) else real(f"targets[{i}]", r)
+            for i, r in enumerate(self.targets)
+        ]
+        return {
+            "plant": self.plant._model,
+            "nominal": self.nominal._model,
+            "axes": [(a.b, a.alpha, a.beta) for a in self.axes],
+            "references": refs,
+            "disturbance": None if d is None else d._spec(),
+            "q0": self.q0,
+            "dq0": self.dq0,
+            "t_end": self.t_end,
+            "rtol": self.rtol,
+            "atol": self.atol,
+            "max_events": self.max_events,
+            "max_steps": self.max_steps,
+            "samples": self.samples,
+            "rest_fraction": self.rest_fraction,
+        }
+
+
+def _with_inputs(run: _core.RobotRun, inputs: _Inputs) -> RobotTrajectory:
+    out = RobotTrajectory(run, inputs.axes, inputs.targets)
+    object.__setattr__(out, "_inputs", inputs)
+    return out
+
+
+def _load(run: _core.RobotRun, inputs: _Inputs) -> RobotTrajectory:
+    """A pickled run, loaded: the core simulates it again from its inputs and refuses
+    (``InvalidInputError`` naming the first column and row) any difference, bit for bit."""
+    if not isinstance(run, _core.RobotRun):
+        raise TypeError(f"run must be a core robot run, got {type(run).__name__}")
+    if not isinstance(inputs, _Inputs):
+        raise TypeError(f"inputs must be the inputs of a robot run, got {type(inputs).__name__}")
+    _core.robot_replay(run, **inputs.core_arguments())
+    return _with_inputs(run, inputs)
 
 
 def example8(

@@ -1,7 +1,9 @@
 //! A finished robot [`Run`] as flat columns (the layout the bindings hand out as arrays and
 //! pickle), and back: [`Run::from_columns`] rebuilds a run and checks every structural rule of
-//! the integrator's output, so a stored or shipped run is never used unchecked. A run's
-//! worst-case memory is known before it starts ([`check_memory`]).
+//! the integrator's output, so a stored or shipped run is never used unchecked, and
+//! [`Columns::check_replay`] compares stored columns with those of the run simulated again
+//! from the same inputs, bit for bit. A run's worst-case memory is known before it starts
+//! ([`check_memory`]).
 
 use super::integrator::{Event, Kind, Run, Sample};
 use crate::error::CoreError;
@@ -361,10 +363,100 @@ impl Columns {
         self.event_q.cols
     }
 
+    /// Checks that these (stored) columns are `replay`'s bit for bit, `replay` being the run
+    /// simulated again from the inputs the stored one was made with: the run is deterministic,
+    /// so any difference is a change to the stored run.
+    ///
+    /// # Errors
+    /// [`CoreError::InvalidInput`] naming the first column that differs (in the order of
+    /// [`Columns`]) and its first row, with the stored and the replayed values.
+    pub fn check_replay(&self, replay: &Columns) -> Result<(), CoreError> {
+        let f =
+            |name, a: &[f64], cols, b: &[f64]| first_row(name, a, cols, b, |v: &f64| v.to_bits());
+        f("sample_t", &self.sample_t, 1, &replay.sample_t)?;
+        for (name, a, b) in [
+            ("sample_q", &self.sample_q, &replay.sample_q),
+            ("sample_dq", &self.sample_dq, &replay.sample_dq),
+            ("sample_tau", &self.sample_tau, &replay.sample_tau),
+            ("sample_u", &self.sample_u, &replay.sample_u),
+            ("sample_sigma", &self.sample_sigma, &replay.sample_sigma),
+        ] {
+            f(name, &a.data, a.cols.max(1), &b.data)?;
+        }
+        let code = |v: &u8| u64::from(*v);
+        let m = &self.sample_mode;
+        first_row(
+            "sample_mode",
+            &m.data,
+            m.cols.max(1),
+            &replay.sample_mode.data,
+            code,
+        )?;
+        f("event_t", &self.event_t, 1, &replay.event_t)?;
+        let axis = |v: &i64| v.cast_unsigned();
+        first_row("event_axis", &self.event_axis, 1, &replay.event_axis, axis)?;
+        first_row("event_kind", &self.event_kind, 1, &replay.event_kind, code)?;
+        let (q, dq, em) = (&self.event_q, &self.event_dq, &self.event_mode);
+        f("event_q", &q.data, q.cols.max(1), &replay.event_q.data)?;
+        f("event_dq", &dq.data, dq.cols.max(1), &replay.event_dq.data)?;
+        first_row(
+            "event_mode",
+            &em.data,
+            em.cols.max(1),
+            &replay.event_mode.data,
+            code,
+        )?;
+        if self.steps != replay.steps {
+            return Err(bad(
+                "steps",
+                format!(
+                    "the run holds {} step attempts, its replay from the same inputs takes {}",
+                    self.steps, replay.steps
+                ),
+            ));
+        }
+        Ok(())
+    }
+
     /// The last event's kind (the status of a valid run), if its code is known.
     pub fn status(&self) -> Option<Kind> {
         self.event_kind.last().and_then(|&c| Kind::from_code(c))
     }
+}
+
+/// The first row (of `cols` values) where `stored` and `replay` differ by `key`, as the error
+/// of [`Columns::check_replay`]; a different length differs at the first missing row.
+fn first_row<T: std::fmt::Debug>(
+    name: &'static str,
+    stored: &[T],
+    cols: usize,
+    replay: &[T],
+    key: impl Fn(&T) -> u64,
+) -> Result<(), CoreError> {
+    let n = stored.len().min(replay.len());
+    let at = (0..n)
+        .find(|&i| key(&stored[i]) != key(&replay[i]))
+        .or((stored.len() != replay.len()).then_some(n));
+    let Some(i) = at else {
+        return Ok(());
+    };
+    let r = i / cols;
+    let row = |v: &[T]| {
+        v.get(r * cols..((r + 1) * cols).min(v.len()))
+            .filter(|row| !row.is_empty())
+            .map_or_else(|| "no such row".to_string(), |row| format!("{row:?}"))
+    };
+    Err(bad(
+        name,
+        format!(
+            "row {r} is not the run's replay from the inputs it was made with: the run holds \
+             {}, the replay gives {} ({} and {} rows)",
+            row(stored),
+            row(replay),
+            stored.len() / cols,
+            replay.len() / cols
+        ),
+    ))
 }
 
 /// The values of `items` in a vector reserved for `len` of them.
