@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -40,6 +41,10 @@ class Reference:
         for name in ("position", "velocity", "acceleration"):
             if not callable(getattr(self, name)):
                 raise TypeError(f"Reference.{name} must be callable")
+
+    def __reduce__(self) -> tuple[Any, tuple[TimeFunction, TimeFunction, TimeFunction]]:
+        # Loaded through the constructor and its checks.
+        return (Reference, (self.position, self.velocity, self.acceleration))
 
     @classmethod
     def cosine(cls, amplitude: float = 1.0, omega: float = 1.0) -> Reference:
@@ -84,6 +89,16 @@ class _Cosine:
     amplitude: float
     omega: float
     order: int
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "amplitude", real("amplitude", self.amplitude))
+        object.__setattr__(self, "omega", real("omega", self.omega))
+        if type(self.order) is not int or self.order not in (0, 1, 2):
+            raise InvalidInputError("order", f"must be 0, 1 or 2, got {self.order!r}")
+
+    def __reduce__(self) -> tuple[Any, tuple[float, float, int]]:
+        # Loaded through the constructor and its checks.
+        return (_Cosine, (self.amplitude, self.omega, self.order))
 
     def __call__(self, t: FloatArray) -> FloatArray:
         a, w = self.amplitude, self.omega

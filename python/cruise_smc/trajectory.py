@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING, Any, Literal, overload
 import numpy as np
 import numpy.typing as npt
 
-from . import _core
+from . import _core, _pickled
 from ._tables import code_enum
 from ._validate import count, optional_real, real, real_array
 from .axis import Axis
@@ -151,7 +151,7 @@ class Trajectory:
         raise AttributeError(f"Trajectory is read-only: cannot set {name!r}")
 
     def __reduce__(self) -> tuple[Any, ...]:
-        return (Trajectory, (self.axis, self.target, self._run))
+        return (_load, (self.axis, self.target, _pickled.pack(self._run.__reduce__()[1])))
 
     # -- arrays, made once by the core --------------------------------------------------
     @property
@@ -617,6 +617,28 @@ def simulate(
 
 _NEW = object.__new__
 _SET = object.__setattr__
+
+
+#: The parts of a pickled ``_core.ExactRun`` (its constructor's arguments), with the dtype of
+#: each array.
+_RUN_LAYOUT = (
+    ("params", None),
+    ("start", None),
+    ("options", None),
+    ("t", _pickled.F8),
+    ("e", _pickled.F8),
+    ("kind", _pickled.U1),
+    ("mode", _pickled.U1),
+    ("sensitivity", None),
+)
+
+
+def _load(axis: Axis, target: float | Reference, run: Any) -> Trajectory:
+    """A pickled trajectory, loaded: the core's run rebuilt (and replayed) from its parts,
+    then the constructor (a function, not the class, so that no opcode of a damaged pickle
+    builds the class without it)."""
+    parts = _pickled.unpack("run", run, _RUN_LAYOUT)
+    return Trajectory(axis, target, _core.ExactRun(*parts))
 
 
 def _check_start(target: float | Reference, run: _core.ExactRun) -> None:

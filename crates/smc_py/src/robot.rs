@@ -255,9 +255,10 @@ fn robot_simulate<'py>(
 }
 
 /// Checks that `run` is the run of these inputs (the arguments of `robot_simulate`): simulates
-/// it again from them (within the memory budget) and has the core compare the columns bit for
-/// bit (`smc_core::robot::Columns::check_replay`: `ValueError` naming the first column and
-/// row that differ). The load of a pickled run.
+/// it again from them (within the memory budget, and within the bounds the core derives from
+/// the run: `smc_core::robot::Columns::replay_bounds`) and has the core compare the columns
+/// bit for bit (`smc_core::robot::Columns::check_replay`: `ValueError` naming the first
+/// column and row that differ). The load of a pickled run.
 #[pyfunction]
 #[pyo3(signature = (run, plant, nominal, axes, references, disturbance, q0, dq0, t_end, rtol, atol, max_events, max_steps, samples, rest_fraction, memory_budget=None))]
 #[allow(clippy::too_many_arguments, clippy::needless_pass_by_value)]
@@ -280,6 +281,7 @@ fn robot_replay<'py>(
     rest_fraction: f64,
     memory_budget: Option<BudgetArg>,
 ) -> PyResult<()> {
+    let (max_events, max_steps) = run.columns.replay_bounds(max_events, max_steps);
     let inputs = Inputs {
         plant,
         nominal,

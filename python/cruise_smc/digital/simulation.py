@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import numpy.typing as npt
 
-from .. import _core, memory
+from .. import _core, _pickled, memory
 from .._validate import real, real_array
 from ..axis import Axis
 from ..errors import InvalidInputError
@@ -73,7 +73,7 @@ class DigitalTrajectory:
     The run is held by the core (``cruise_smc._core.DigitalRun``): each array is made once, on
     first access; :meth:`sample` and :meth:`metrics` are evaluated by the core on the held run
     (``m`` times cost O(m log n), whatever the run's length). A run pickles (e.g. to Dask
-    workers) as its constructor's arguments: the core's run pickles as its configuration
+    workers) through its constructor's arguments: the core's run pickles as its configuration
     (the noise seed included) and arrays, and when it loads the core replays the loop from
     ``x[0]`` and refuses (``InvalidInputError``, naming the part and the first sample) any
     sample, envelope or end state that is not the replay's bit for bit; the constructor has
@@ -129,7 +129,13 @@ class DigitalTrajectory:
         if not isinstance(run, _core.DigitalRun):
             raise TypeError(f"run must be a cruise_smc._core.DigitalRun, got {type(run).__name__}")
         constant = None if isinstance(target, Reference) else real("target", target)
-        run.check_config(_config(axis, settings), constant)
+        config = _config(axis, settings)
+        run.check_config(config, constant)
+        if run.config != config:
+            raise InvalidInputError(
+                "settings",
+                "load_fraction or measure differs from the configuration the run was made with",
+            )
         if isinstance(target, Reference):
             _check_reference(target, settings.period, run)
         _fill(self, axis, target, settings, run)
@@ -141,7 +147,8 @@ class DigitalTrajectory:
         raise AttributeError(f"DigitalTrajectory is read-only: cannot delete {name!r}")
 
     def __reduce__(self) -> tuple[Any, ...]:
-        return (DigitalTrajectory, (self.axis, self.target, self.settings, self._run))
+        run = _pickled.pack(self._run.__reduce__()[1])
+        return (_load, (self.axis, self.target, self.settings, run))
 
     @property
     def t_end(self) -> float:
@@ -447,6 +454,34 @@ def simulate(
     out: DigitalTrajectory = object.__new__(DigitalTrajectory)
     _fill(out, axis, ref, s, run)
     return out
+
+
+#: The parts of a pickled ``_core.DigitalRun`` (its constructor's arguments), with the dtype
+#: of each array.
+_RUN_LAYOUT = (
+    ("config", None),
+    ("t_end", None),
+    ("target", None),
+    ("t", _pickled.F8),
+    ("x", _pickled.F8),
+    ("y", _pickled.F8),
+    ("estimate", _pickled.F8),
+    ("u", _pickled.F8),
+    ("relay", _pickled.I1),
+    ("reference", _pickled.F8),
+    ("envelope", _pickled.F8),
+    ("x_end", _pickled.F8),
+    ("other", _pickled.F8),
+    ("other_end", _pickled.F8),
+)
+
+
+def _load(axis: Axis, target: float | Reference, settings: Settings, run: Any) -> DigitalTrajectory:
+    """A pickled run, loaded: the core's run rebuilt (and replayed) from its parts, then the
+    constructor (a function, not the class, so that no opcode of a damaged pickle builds the
+    class without it)."""
+    parts = _pickled.unpack("run", run, _RUN_LAYOUT)
+    return DigitalTrajectory(axis, target, settings, _core.DigitalRun(*parts))
 
 
 def _fill(

@@ -14,6 +14,7 @@ import numpy.typing as npt
 
 from .. import _core
 from .._validate import count, real, real_array
+from ..errors import InvalidInputError
 from . import _EX8, FloatArray
 
 
@@ -268,6 +269,27 @@ class Disturbance:
     _fn: Callable[[float], npt.ArrayLike] | None = None
     _jumps: tuple[float, ...] = ()
 
+    def __post_init__(self) -> None:
+        profiles, fn, jumps = self._profiles, self._fn, self._jumps
+        if (profiles is None) == (fn is None):
+            raise InvalidInputError(
+                "disturbance", "use Disturbance.constant/step/sinusoid/callable"
+            )
+        if profiles is not None and not (
+            type(profiles) is tuple and all(isinstance(p, _core.Profile) for p in profiles)
+        ):
+            raise TypeError("Disturbance profiles must be a tuple of core profiles")
+        if fn is not None and not callable(fn):
+            raise TypeError("fn must be callable")
+        if type(jumps) is not tuple or not all(type(t) is float for t in jumps):
+            raise TypeError("jumps must be a tuple of floats")
+        if profiles is not None and jumps:
+            raise InvalidInputError("jumps", "are the jump times of a callable disturbance")
+
+    def __reduce__(self) -> tuple[Any, tuple[Any, ...]]:
+        # Loaded through the constructor and its checks.
+        return (Disturbance, (self._profiles, self._fn, self._jumps))
+
     @classmethod
     def constant(cls, values: Sequence[float]) -> Disturbance:
         """``d(t) = values``, one per coordinate (N or N m), shape (n,).
@@ -360,8 +382,7 @@ class Disturbance:
         if self._profiles is not None:
             return list(self._profiles)
         fn = self._fn
-        if fn is None:
-            raise ValueError("use Disturbance.constant/step/sinusoid/callable")
+        assert fn is not None  # __post_init__: profiles or a callable
         return (
             lambda t: np.ascontiguousarray(np.asarray(fn(t), dtype=np.float64).reshape(-1)),
             list(self._jumps),

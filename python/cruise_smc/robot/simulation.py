@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING, Any, NamedTuple, NoReturn
 import numpy as np
 import numpy.typing as npt
 
-from .. import _core
+from .. import _core, _pickled
 from .. import memory as _memory
 from .._validate import count, real, real_array
 from ..axis import Axis
@@ -137,7 +137,7 @@ class RobotTrajectory:
                 "a RobotTrajectory pickles with the inputs of its run (its load simulates it "
                 "again); this one wraps a bare core run: pickle a run of simulate()"
             )
-        return (_load, (self._run, inputs))
+        return (_load, (_pickled.pack(self._run.__reduce__()[1]), inputs))
 
     @property
     def t(self) -> FloatArray:
@@ -491,19 +491,17 @@ def _simulate(
         axes,
         tg,
         disturbance,
-        real_array("q0", q0, (None,)),
-        real_array("dq0", dq0, (None,)),
+        tuple(real_array("q0", q0, (None,)).tolist()),
+        tuple(real_array("dq0", dq0, (None,)).tolist()),
         t_end_f,
         real("rtol", rtol),
         real("atol", atol),
         count("max_events", max_events),
         count("max_steps", max_steps),
-        np.ascontiguousarray(times, dtype=np.float64),
+        tuple(np.asarray(times, dtype=np.float64).tolist()),
         real("rest_fraction", rest_fraction),
     )
-    run = _core.robot_simulate(
-        **inputs.core_arguments(), memory_budget=_memory._arg(memory_budget)
-    )
+    run = _core.robot_simulate(**inputs.core_arguments(), memory_budget=_memory._arg(memory_budget))
     return _with_inputs(run, inputs)
 
 
@@ -516,14 +514,14 @@ class _Inputs(NamedTuple):
     axes: tuple[Axis, ...]
     targets: tuple[float | Reference, ...]
     disturbance: Disturbance | None
-    q0: FloatArray
-    dq0: FloatArray
+    q0: tuple[float, ...]
+    dq0: tuple[float, ...]
     t_end: float
     rtol: float
     atol: float
     max_events: int
     max_steps: int
-    samples: FloatArray
+    samples: tuple[float, ...]
     rest_fraction: float
 
     def core_arguments(self) -> dict[str, Any]:
@@ -550,16 +548,23 @@ class _Inputs(NamedTuple):
             "axes": [(a.b, a.alpha, a.beta) for a in self.axes],
             "references": refs,
             "disturbance": None if d is None else d._spec(),
-            "q0": self.q0,
-            "dq0": self.dq0,
+            "q0": _floats("q0", self.q0),
+            "dq0": _floats("dq0", self.dq0),
             "t_end": self.t_end,
             "rtol": self.rtol,
             "atol": self.atol,
             "max_events": self.max_events,
             "max_steps": self.max_steps,
-            "samples": self.samples,
+            "samples": _floats("samples", self.samples),
             "rest_fraction": self.rest_fraction,
         }
+
+
+def _floats(name: str, values: tuple[float, ...]) -> FloatArray:
+    """A tuple of floats (the pickled form of an input array) as a float64 array."""
+    if type(values) is not tuple or not all(type(v) is float for v in values):
+        raise TypeError(f"{name} must be a tuple of floats")
+    return np.array(values, dtype=np.float64)
 
 
 def _with_inputs(run: _core.RobotRun, inputs: _Inputs) -> RobotTrajectory:
@@ -568,15 +573,30 @@ def _with_inputs(run: _core.RobotRun, inputs: _Inputs) -> RobotTrajectory:
     return out
 
 
-def _load(run: _core.RobotRun, inputs: _Inputs) -> RobotTrajectory:
-    """A pickled run, loaded: the core simulates it again from its inputs and refuses
-    (``InvalidInputError`` naming the first column and row) any difference, bit for bit."""
-    if not isinstance(run, _core.RobotRun):
-        raise TypeError(f"run must be a core robot run, got {type(run).__name__}")
+#: The parts of a pickled ``_core.RobotRun`` (its constructor's arguments), with the dtype of
+#: each array.
+_RUN_LAYOUT = (
+    *((name, _pickled.F8) for name in ("t", "q", "dq", "tau", "u", "sigma")),
+    ("mode_code", _pickled.U1),
+    ("event_t", _pickled.F8),
+    ("event_axis", _pickled.I8),
+    ("event_kind_code", _pickled.U1),
+    ("event_q", _pickled.F8),
+    ("event_dq", _pickled.F8),
+    ("event_mode_code", _pickled.U1),
+    ("steps", None),
+)
+
+
+def _load(run: Any, inputs: _Inputs) -> RobotTrajectory:
+    """A pickled run, loaded: the core's run rebuilt from its parts (its structure checked),
+    then simulated again from its inputs, the core refusing (``InvalidInputError`` naming the
+    first column and row) any difference, bit for bit."""
+    core = _core.RobotRun(*_pickled.unpack("run", run, _RUN_LAYOUT))
     if not isinstance(inputs, _Inputs):
         raise TypeError(f"inputs must be the inputs of a robot run, got {type(inputs).__name__}")
-    _core.robot_replay(run, **inputs.core_arguments())
-    return _with_inputs(run, inputs)
+    _core.robot_replay(core, **inputs.core_arguments())
+    return _with_inputs(core, inputs)
 
 
 def example8(

@@ -363,6 +363,20 @@ impl Columns {
         self.event_q.cols
     }
 
+    /// The bounds `(max_events, max_steps)` a replay of these (stored) columns runs with,
+    /// from the run's own: one more than the events it recorded after the start and one more
+    /// than the step attempts it took, unless its own bound was lower. A run of the integrator
+    /// is the same under any bounds its events and steps do not reach (a bound only stops a
+    /// run, or cuts a burst of events, once reached), so the replay of a genuine run is the
+    /// run, and the replay of a forged one costs at most what the stored run claims.
+    pub fn replay_bounds(&self, max_events: u64, max_steps: u64) -> (u64, u64) {
+        let recorded = (self.event_t.len() as u64).saturating_sub(2);
+        (
+            max_events.min(recorded.saturating_add(1)),
+            max_steps.min(self.steps.saturating_add(1)),
+        )
+    }
+
     /// Checks that these (stored) columns are `replay`'s bit for bit, `replay` being the run
     /// simulated again from the inputs the stored one was made with: the run is deterministic,
     /// so any difference is a change to the stored run.
@@ -575,15 +589,49 @@ mod tests {
     use crate::robot::{AxisReference, ClosedLoop, RobotOptions, Torsional, simulate};
 
     fn run() -> Run {
+        run_with(1000, 100_000)
+    }
+
+    fn run_with(max_events: u64, max_steps: u64) -> Run {
         let plant = Torsional::new(0.0206, 0.05).unwrap();
         let axis = Axis::from_physical(0.0206, 0.05, 0.1, 1.0, 0.0).unwrap();
         let refs: Vec<AxisReference> = vec![Box::new(0.0)];
         let lp = ClosedLoop::new(&plant, &plant, vec![axis], refs, None).unwrap();
         let samples = (0..=10).map(|i| 0.5 * f64::from(i)).collect();
-        let o = RobotOptions::new(5.0, 1e-10, 1e-12, 1000, 100_000, samples).unwrap();
+        let o = RobotOptions::new(5.0, 1e-10, 1e-12, max_events, max_steps, samples).unwrap();
         let q0 = DVector::from_row_slice(&[0.5]);
         let dq0 = DVector::from_row_slice(&[1.5]);
         simulate(&lp, &q0, &dq0, &o, &NEVER).unwrap()
+    }
+
+    #[test]
+    fn a_replay_within_the_run_s_bounds_is_the_run_and_a_change_is_named() {
+        // Ended at t_end, on max_events, on max_steps: each replays to itself within the
+        // bounds derived from it.
+        for (me, ms) in [(1000, 100_000), (5, 100_000), (1000, 40)] {
+            let c = run_with(me, ms).to_columns();
+            let (e, s) = c.replay_bounds(me, ms);
+            assert!(e <= me && s <= ms);
+            c.check_replay(&run_with(e, s).to_columns()).unwrap();
+        }
+        let good = run().to_columns();
+        let mut bad = good.clone();
+        bad.sample_q.data[7] += 1e-12;
+        let msg = bad.check_replay(&good).unwrap_err().to_string();
+        assert!(
+            msg.contains("sample_q: row 7 is not the run's replay"),
+            "{msg}"
+        );
+        let mut bad = good.clone();
+        bad.steps += 1;
+        let msg = bad.check_replay(&good).unwrap_err().to_string();
+        assert!(msg.contains("invalid input steps"), "{msg}");
+        let short = run_with(5, 100_000).to_columns();
+        let msg = good.check_replay(&short).unwrap_err().to_string();
+        assert!(
+            msg.contains("sample_t: row 4") && msg.contains("no such row"),
+            "{msg}"
+        );
     }
 
     #[test]
