@@ -108,7 +108,7 @@ def test_a_run_pickles_and_a_corrupted_one_is_refused(torsional: cs.Axis) -> Non
     with raises_named(cs.InvalidInputError, "events", "is not the engine's"):
         ctor(params, start, (5.0, 2e-3, options[2]), t, e, kind, mode)
     with raises_named(cs.InvalidInputError, "events", "is not the engine's"):
-        ctor(params, start[:2] + (1e-9, 0.0), options, t, e, kind, mode)
+        ctor(params, (*start[:2], 1e-9, 0.0), options, t, e, kind, mode)
     with raises_named(cs.InvalidInputError, "settle_tol", "must be > 0"):
         ctor(params, start, (5.0, -1.0, options[2]), t, e, kind, mode)
     with raises_named(cs.InvalidParameterError, "alpha", "Theorem 5"):
