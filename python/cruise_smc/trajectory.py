@@ -5,6 +5,7 @@ from __future__ import annotations
 import enum
 import functools
 import math
+import struct
 from typing import TYPE_CHECKING, Any, Literal, overload
 
 import numpy as np
@@ -650,7 +651,7 @@ def _check_start(target: float | Reference, run: _core.ExactRun) -> None:
     else:
         at0 = (target, 0.0)
     held = run.start[2:]
-    if np.array(at0).tobytes() != np.array(held).tobytes():
+    if struct.pack("<2d", *at0) != struct.pack("<2d", *held):
         raise InvalidInputError(
             "target",
             f"its value and rate at t = 0, {at0[0]!r} and {at0[1]!r}, are not those the run "

@@ -186,12 +186,11 @@ impl DigitalRun {
             }
             k += 1;
         };
-        let end = match self.target {
-            Some(xd) => run_loop(&self.config, self.x[0], self.t_end, n, &xd, sink, &stop)?,
-            None => {
-                let rows = Rows(&self.reference);
-                run_loop(&self.config, self.x[0], self.t_end, n, &rows, sink, &stop)?
-            }
+        let end = if let Some(xd) = self.target {
+            run_loop(&self.config, self.x[0], self.t_end, n, &xd, sink, &stop)?
+        } else {
+            let rows = Rows(&self.reference);
+            run_loop(&self.config, self.x[0], self.t_end, n, &rows, sink, &stop)?
         };
         if let Some(e) = first {
             return Err(e);

@@ -407,7 +407,7 @@ impl Columns {
             code,
         )?;
         f("event_t", &self.event_t, 1, &replay.event_t)?;
-        let axis = |v: &i64| v.cast_unsigned();
+        let axis = |v: &i64| *v as u64;
         first_row("event_axis", &self.event_axis, 1, &replay.event_axis, axis)?;
         first_row("event_kind", &self.event_kind, 1, &replay.event_kind, code)?;
         let (q, dq, em) = (&self.event_q, &self.event_dq, &self.event_mode);
