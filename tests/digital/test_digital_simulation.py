@@ -517,10 +517,12 @@ def test_a_run_pickles_through_the_core_and_a_loaded_run_is_validated(torsional:
         if tr.settings.backlash is None:
             np.testing.assert_array_equal(loaded.sample([0.3, 0.7]), tr.sample([0.3, 0.7]))
     assert runs[0]._run != runs[2]._run
-    # One pattern: each object reduces to its constructor's arguments (the run to its type).
+    # One pattern: each object reduces to its constructor's arguments (the core's run to its
+    # type, within a trajectory as its arrays' shapes and bytes).
     tr = dg.simulate(torsional, (0.5, 1.5), 1.0, counts_per_rev=16000, seed=0)
-    load, (axis, target, settings, run) = tr.__reduce__()
-    assert load(axis, target, settings, run)._run is run and run is tr._run
+    load, (axis, target, settings, packed) = tr.__reduce__()
+    assert load(axis, target, settings, packed)._run == tr._run
+    run = tr._run
     run_type, args = run.__reduce__()
     assert run_type is type(run) and run_type(*args) == run
     # Reducing a run does not make it keep the arrays it had not made; it reuses those it had.

@@ -46,7 +46,7 @@ TEST_FOLDERS = {
 }
 #: The files of ``tests/`` itself: shared fixtures, the Ctrl-C tests' child processes, the
 #: command-line helpers and the typed-error check.
-TEST_HELPERS = {"conftest.py", "sigint.py", "clitools.py", "errtools.py"}
+TEST_HELPERS = {"conftest.py", "sigint.py", "clitools.py", "errtools.py", "picklefuzz.py"}
 #: Longest test file, in lines: past it, split the file along what its tests check.
 MAX_TEST_FILE_LINES = 800
 TEST_FILES = sorted(TESTS.rglob("test_*.py"))

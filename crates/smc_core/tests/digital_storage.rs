@@ -49,11 +49,17 @@ fn dense_evaluation_uses_the_held_run_by_binary_search_and_refuses_backlash() {
         assert_eq!(*x, run.state_at(times[n + k]).unwrap());
     }
     assert!((states[2 * n] - run.x_end).norm() < 1e-15);
-    // Instants off k h by rounding (as a loaded run may hold): found by the binary search.
+    // Instants off k h by rounding: not the loop's (its instants are k h to the bit), so a
+    // loaded run is refused; a held run is used as it is, its samples found by the binary
+    // search.
     let mut nudged = run.clone();
     nudged.t[40] -= 1e-12;
     nudged.t[41] += 1e-12;
-    nudged.validate().unwrap();
+    let e = nudged.validate().unwrap_err().to_string();
+    assert!(
+        e.contains("invalid input t: t[40] is not the loop's"),
+        "{e}"
+    );
     for k in [39, 40, 41, 42] {
         assert_eq!(nudged.state_at(nudged.t[k]).unwrap(), run.x[k], "k = {k}");
     }
