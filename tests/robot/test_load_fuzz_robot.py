@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 import cruise_smc as cs
+from cruise_smc import _pickled
 from cruise_smc import robot as rb
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
@@ -27,7 +28,7 @@ ARRAYS += ("event_kind_code", "event_q", "event_dq", "event_mode_code")
 def _arrays(tr: rb.RobotTrajectory) -> dict[str, Any]:
     out: dict[str, Any] = {name: getattr(tr, name) for name in ARRAYS}
     out.update(steps=tr.steps, status=tr.status, targets=tr.targets)
-    out["axes"] = tuple(a.params for a in tr.axes)
+    out["axes"] = tuple(a.params[:3] for a in tr.axes)  # the law's (b, alpha, beta); d is 0
     return out
 
 
@@ -69,25 +70,31 @@ def test_mutations_of_a_tracking_run() -> None:
 
 def test_a_loaded_run_is_its_inputs_replay() -> None:
     tr = rb.example8(2.0, samples=5)
-    load, (run, inputs) = tr.__reduce__()
-    back = load(run, inputs)
+    load, (run, packed) = tr.__reduce__()
+    back = load(run, packed)
     assert back.steps == tr.steps and np.array_equal(back.q, tr.q)
+    inputs = tr._inputs
+
+    def with_inputs(**change: Any) -> Any:
+        return load(run, _pickled.pack(inputs._replace(**change)))
+
     # The last sample's q1 set to -123: the replay gives the run's own value back.
     q = np.array(tr.q)
     q[-1, 0] = -123.0
-    core = rb.simulation._pickled.pack(tr._run.__reduce__()[1])
-    forged = (*core[:1], (q.shape, q.tobytes()), *core[2:])
+    forged = (*run[:1], (q.shape, q.tobytes()), *run[2:])
     with raises_named(cs.InvalidInputError, "sample_q", "row 4 is not the run's replay", "-123"):
-        load(forged, inputs)
-    # Inputs changed beside the run: another target, another start.
+        load(forged, packed)
+    # Inputs changed beside the run: another target, another start, another law.
     with raises_named(cs.InvalidInputError, "sample_q", "row 1 is not the run's replay"):
-        load(run, inputs._replace(targets=(1.3, -0.5, -0.1)))
+        with_inputs(targets=(1.3, -0.5, -0.1))
     with raises_named(cs.InvalidInputError, "sample_q", "row 0 is not the run's replay"):
-        load(run, inputs._replace(q0=(1e-9, 0.0, 0.0)))
+        with_inputs(q0=np.array([1e-9, 0.0, 0.0]))
     with raises_named(cs.InvalidInputError, "sample_q", "row 1 is not the run's replay"):
-        load(run, inputs._replace(axes=(cs.Axis(1.3, 1.1, 0.5), *inputs.axes[1:])))
+        with_inputs(axes=(cs.Axis(1.3, 1.1, 0.5), *inputs.axes[1:]))
     with pytest.raises(TypeError, match="axes must be a tuple"):
-        load(run, inputs._replace(axes=list(inputs.axes)))
+        with_inputs(axes=list(inputs.axes))
+    with raises_named(cs.InvalidInputError, "inputs.samples", "are not an array of shape"):
+        load(run, (*packed[:12], ((5,), b"\0" * 39), *packed[13:]))
 
 
 def test_a_run_wrapped_by_hand_does_not_pickle() -> None:

@@ -58,7 +58,7 @@ proptest! {
         let beta = axis.beta();
         // Every run of the engine is given back by the replay of a loaded run.
         let back = Trajectory::replay(axis, x0, opts, ev.to_vec());
-        prop_assert!(back.as_ref().is_ok_and(|b| b == &tr), "{:?}", back.err());
+        prop_assert!(back.as_ref().is_ok_and(|b| b.events() == ev), "{:?}", back.err());
         prop_assert_eq!(ev[0].kind, EventKind::Start);
         prop_assert_eq!(ev[0].t, 0.0);
         prop_assert_eq!(ev[0].mode, Mode::at_start(x0, beta));

@@ -21,7 +21,8 @@ Arrays are float64 numpy arrays. Bad input raises ``TypeError`` (wrong type) or 
 (wrong value, shape or size) naming the argument and the rule.
 
 The run is a :class:`RobotTrajectory`, a thin class over the core's run object: its arrays are
-made once, on first access, read-only; it pickles (the core validates a loaded run). With a
+made once, on first access, read-only; it pickles with its inputs (its load simulates it
+again, the core refusing any array that is not the replay's bit for bit). With a
 mismatched nominal :class:`CartesianRobot`, :func:`simulate` checks Theorem 5 on the exact
 equivalent axes (:func:`equivalent_axes`) and warns (:class:`~cruise_smc.Theorem5Warning`)
 or, with ``strict=True``, refuses.

@@ -137,7 +137,7 @@ class RobotTrajectory:
                 "a RobotTrajectory pickles with the inputs of its run (its load simulates it "
                 "again); this one wraps a bare core run: pickle a run of simulate()"
             )
-        return (_load, (_pickled.pack(self._run.__reduce__()[1]), inputs))
+        return (_load, (_pickled.pack(self._run.__reduce__()[1]), _pickled.pack(inputs)))
 
     @property
     def t(self) -> FloatArray:
@@ -456,15 +456,7 @@ def _simulate(
     n = plant.dof
     nominal = plant if nominal is None else nominal
     axes = tuple(axes)
-    for i, ax in enumerate(axes):
-        if not isinstance(ax, Axis):
-            raise TypeError(f"axes[{i}] must be a cruise_smc.Axis, got {type(ax).__name__}")
-        if ax.d != 0.0:
-            raise InvalidParameterError(
-                f"axes[{i}].d",
-                "must be 0: the n-DOF law has no matched d; pass the external force as "
-                "disturbance=",
-            )
+    _check_axes(axes)
     if references is not None:
         if targets is not None:
             raise InvalidInputError("targets, references", "give one of them, not both")
@@ -491,14 +483,14 @@ def _simulate(
         axes,
         tg,
         disturbance,
-        tuple(real_array("q0", q0, (None,)).tolist()),
-        tuple(real_array("dq0", dq0, (None,)).tolist()),
+        real_array("q0", q0, (None,)),
+        real_array("dq0", dq0, (None,)),
         t_end_f,
         real("rtol", rtol),
         real("atol", atol),
         count("max_events", max_events),
         count("max_steps", max_steps),
-        tuple(np.asarray(times, dtype=np.float64).tolist()),
+        np.ascontiguousarray(times, dtype=np.float64),
         real("rest_fraction", rest_fraction),
     )
     run = _core.robot_simulate(**inputs.core_arguments(), memory_budget=_memory._arg(memory_budget))
@@ -514,14 +506,14 @@ class _Inputs(NamedTuple):
     axes: tuple[Axis, ...]
     targets: tuple[float | Reference, ...]
     disturbance: Disturbance | None
-    q0: tuple[float, ...]
-    dq0: tuple[float, ...]
+    q0: FloatArray
+    dq0: FloatArray
     t_end: float
     rtol: float
     atol: float
     max_events: int
     max_steps: int
-    samples: tuple[float, ...]
+    samples: FloatArray
     rest_fraction: float
 
     def core_arguments(self) -> dict[str, Any]:
@@ -532,9 +524,7 @@ class _Inputs(NamedTuple):
         for name in ("axes", "targets"):
             if not isinstance(getattr(self, name), tuple):
                 raise TypeError(f"{name} must be a tuple")
-        for i, ax in enumerate(self.axes):
-            if not isinstance(ax, Axis):
-                raise TypeError(f"axes[{i}] must be a cruise_smc.Axis, got {type(ax).__name__}")
+        _check_axes(self.axes)
         d = self.disturbance
         if d is not None and not isinstance(d, Disturbance):
             raise TypeError(f"disturbance must be a Disturbance, got {type(d).__name__}")
@@ -548,23 +538,29 @@ class _Inputs(NamedTuple):
             "axes": [(a.b, a.alpha, a.beta) for a in self.axes],
             "references": refs,
             "disturbance": None if d is None else d._spec(),
-            "q0": _floats("q0", self.q0),
-            "dq0": _floats("dq0", self.dq0),
+            "q0": self.q0,
+            "dq0": self.dq0,
             "t_end": self.t_end,
             "rtol": self.rtol,
             "atol": self.atol,
             "max_events": self.max_events,
             "max_steps": self.max_steps,
-            "samples": _floats("samples", self.samples),
+            "samples": self.samples,
             "rest_fraction": self.rest_fraction,
         }
 
 
-def _floats(name: str, values: tuple[float, ...]) -> FloatArray:
-    """A tuple of floats (the pickled form of an input array) as a float64 array."""
-    if type(values) is not tuple or not all(type(v) is float for v in values):
-        raise TypeError(f"{name} must be a tuple of floats")
-    return np.array(values, dtype=np.float64)
+def _check_axes(axes: tuple[Any, ...]) -> None:
+    """Axes of the n-DOF law: :class:`Axis` objects with ``d = 0``."""
+    for i, ax in enumerate(axes):
+        if not isinstance(ax, Axis):
+            raise TypeError(f"axes[{i}] must be a cruise_smc.Axis, got {type(ax).__name__}")
+        if ax.d != 0.0:
+            raise InvalidParameterError(
+                f"axes[{i}].d",
+                "must be 0: the n-DOF law has no matched d; pass the external force as "
+                "disturbance=",
+            )
 
 
 def _with_inputs(run: _core.RobotRun, inputs: _Inputs) -> RobotTrajectory:
@@ -588,15 +584,20 @@ _RUN_LAYOUT = (
 )
 
 
-def _load(run: Any, inputs: _Inputs) -> RobotTrajectory:
+#: The parts of pickled inputs (:class:`_Inputs`), the arrays with their dtype.
+_INPUT_LAYOUT = tuple(
+    (name, _pickled.F8 if name in ("q0", "dq0", "samples") else None) for name in _Inputs._fields
+)
+
+
+def _load(run: Any, inputs: Any) -> RobotTrajectory:
     """A pickled run, loaded: the core's run rebuilt from its parts (its structure checked),
     then simulated again from its inputs, the core refusing (``InvalidInputError`` naming the
     first column and row) any difference, bit for bit."""
     core = _core.RobotRun(*_pickled.unpack("run", run, _RUN_LAYOUT))
-    if not isinstance(inputs, _Inputs):
-        raise TypeError(f"inputs must be the inputs of a robot run, got {type(inputs).__name__}")
-    _core.robot_replay(core, **inputs.core_arguments())
-    return _with_inputs(core, inputs)
+    given = _Inputs(*_pickled.unpack("inputs", inputs, _INPUT_LAYOUT))
+    _core.robot_replay(core, **given.core_arguments())
+    return _with_inputs(core, given)
 
 
 def example8(
