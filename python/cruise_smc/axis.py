@@ -60,7 +60,7 @@ class Axis:
 
     def __reduce__(self) -> tuple[Any, tuple[float, float, float, float]]:
         # Loaded through the constructor (and its checks), never by restoring its fields.
-        return (Axis, self.params)
+        return (type(self), self.params)
 
     @classmethod
     def from_physical(

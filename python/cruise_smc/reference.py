@@ -44,7 +44,7 @@ class Reference:
 
     def __reduce__(self) -> tuple[Any, tuple[TimeFunction, TimeFunction, TimeFunction]]:
         # Loaded through the constructor and its checks.
-        return (Reference, (self.position, self.velocity, self.acceleration))
+        return (type(self), (self.position, self.velocity, self.acceleration))
 
     @classmethod
     def cosine(cls, amplitude: float = 1.0, omega: float = 1.0) -> Reference:

@@ -305,3 +305,50 @@ fn a_run_is_refused_above_the_budget_before_it_starts() {
         .to_string();
     assert!(e.contains("more than max_samples = 10"), "{e}");
 }
+
+#[test]
+fn a_stored_run_is_replayed_and_its_first_difference_named() {
+    let cfg = Config {
+        counts_per_rev: Some(ecp::COUNTS_PER_REV),
+        noise_std: 1e-4,
+        seed: 11,
+        delay: true,
+        ..Config::new(torsional(), ecp::PERIOD)
+    };
+    let run = simulate(&cfg, Vector2::new(0.5, 1.5), 1.0, &0.0).unwrap();
+    run.validate().unwrap();
+    let refused = |change: &dyn Fn(&mut DigitalRun), want: &str| {
+        let mut bad = run.clone();
+        change(&mut bad);
+        let e = bad.validate().unwrap_err().to_string();
+        assert!(e.contains(want), "{want:?} not in {e}");
+    };
+    refused(
+        &|r| r.x[50][1] = 1e308,
+        "invalid input x: x[50] is not the loop's",
+    );
+    refused(
+        &|r| r.envelope[7][0] -= 1e-15,
+        "invalid input envelope: envelope[7]",
+    );
+    refused(
+        &|r| r.x_end[1] += 1e-15,
+        "invalid input x_end: is not the loop's",
+    );
+    // Another noise seed gives other measurements from the first sample on.
+    refused(
+        &|r| r.config.seed = 12,
+        "invalid input y: y[0] is not the loop's",
+    );
+    // A moving reference is replayed from the stored rows.
+    let cosine = Cosine {
+        amplitude: 1.0,
+        omega: 1.0,
+    };
+    let tracked = simulate(&cfg, Vector2::new(0.0, 0.0), 1.0, &cosine).unwrap();
+    tracked.validate().unwrap();
+    let mut bad = tracked.clone();
+    bad.reference[30][1] += 1e-9;
+    let e = bad.validate().unwrap_err().to_string();
+    assert!(e.contains("reference[30]"), "{e}");
+}

@@ -506,8 +506,13 @@ def _check_reference(target: Reference, period: float, run: _core.DigitalRun) ->
     (the first row that differs named)."""
     rows = np.column_stack(target.evaluate(_instants(len(run), period, run.t_end)))
     held = run.reference
-    if rows.shape != held.shape or rows.tobytes() != held.tobytes():
-        k = int(np.flatnonzero((rows != held).any(axis=1) | np.isnan(rows).any(axis=1))[0])
+    if rows.shape != held.shape:
+        raise InvalidInputError(
+            "target", f"the reference gives rows of shape {rows.shape}, the run {held.shape}"
+        )
+    if rows.tobytes() != held.tobytes():
+        differs = rows.view(np.uint64) != held.view(np.uint64)
+        k = int(np.flatnonzero(differs.any(axis=1))[0])
         raise InvalidInputError(
             "target",
             f"the reference gives {rows[k].tolist()} at instant {k}, the run holds "

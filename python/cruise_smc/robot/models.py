@@ -288,7 +288,7 @@ class Disturbance:
 
     def __reduce__(self) -> tuple[Any, tuple[Any, ...]]:
         # Loaded through the constructor and its checks.
-        return (Disturbance, (self._profiles, self._fn, self._jumps))
+        return (type(self), (self._profiles, self._fn, self._jumps))
 
     @classmethod
     def constant(cls, values: Sequence[float]) -> Disturbance:
