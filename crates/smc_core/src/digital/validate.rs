@@ -226,33 +226,31 @@ impl DigitalRun {
     }
 
     /// The first part of stored sample `k` that is not the replay's step `st`: its name, the
-    /// replay's values and the stored ones.
+    /// replay's values and the stored ones (without allocating while they agree).
     fn sample_difference(&self, k: usize, st: &Step) -> Option<(&'static str, Vec<f64>, Vec<f64>)> {
-        let v2 = |v: Vector2<f64>| vec![v[0], v[1]];
-        let parts: [(&'static str, Vec<f64>, Vec<f64>); 9] = [
-            ("t", vec![st.t], vec![self.t[k]]),
-            ("x", v2(st.x), v2(self.x[k])),
-            (
-                "other",
-                st.other.map_or_else(Vec::new, v2),
-                self.other.get(k).map_or_else(Vec::new, |&v| v2(v)),
-            ),
-            ("y", vec![st.y], vec![self.y[k]]),
-            ("estimate", v2(st.estimate), v2(self.estimate[k])),
-            (
-                "relay",
-                vec![f64::from(st.relay)],
-                vec![f64::from(self.relay[k])],
-            ),
-            ("u", vec![st.u], vec![self.u[k]]),
-            (
-                "reference",
-                st.reference.to_vec(),
-                self.reference[k].to_vec(),
-            ),
-            ("envelope", st.envelope.to_vec(), self.envelope[k].to_vec()),
+        let v2 = |v: Vector2<f64>| [v[0], v[1], 0.0, 0.0];
+        let one = |v: f64| [v, 0.0, 0.0, 0.0];
+        let r = |v: [f64; 3]| [v[0], v[1], v[2], 0.0];
+        let none = [0.0; 4];
+        let other = (
+            st.other.map_or(none, v2),
+            self.other.get(k).map_or(none, |&v| v2(v)),
+        );
+        let parts: [(&'static str, usize, [f64; 4], [f64; 4]); 9] = [
+            ("t", 1, one(st.t), one(self.t[k])),
+            ("x", 2, v2(st.x), v2(self.x[k])),
+            ("other", 2, other.0, other.1),
+            ("y", 1, one(st.y), one(self.y[k])),
+            ("estimate", 2, v2(st.estimate), v2(self.estimate[k])),
+            ("relay", 1, one(st.relay.into()), one(self.relay[k].into())),
+            ("u", 1, one(st.u), one(self.u[k])),
+            ("reference", 3, r(st.reference), r(self.reference[k])),
+            ("envelope", 4, st.envelope, self.envelope[k]),
         ];
-        parts.into_iter().find(|(_, w, g)| !same(w, g))
+        parts
+            .into_iter()
+            .find(|(_, n, w, g)| !same(&w[..*n], &g[..*n]))
+            .map(|(name, n, w, g)| (name, w[..n].to_vec(), g[..n].to_vec()))
     }
 }
 
