@@ -76,6 +76,7 @@ __all__ = [
     "robot_equivalent_axes",
     "robot_example8",
     "robot_names",
+    "robot_replay",
     "robot_simulate",
     "robot_theorem5_violations",
     "run_batch",
@@ -178,17 +179,20 @@ class ExactRun:
     def __new__(
         cls,
         params: _Params,
+        start: tuple[float, float, float, float],
+        options: tuple[float | None, float | None, int],
         t: npt.NDArray[np.float64],
         e: npt.NDArray[np.float64],
         kind: npt.NDArray[np.uint8],
         mode: npt.NDArray[np.uint8],
         sensitivity: bool = False,
-        settle_tol: float | None = None,
     ) -> ExactRun: ...
     def __reduce__(self) -> tuple[Any, ...]: ...
     def __len__(self) -> int: ...
     @property
     def params(self) -> _Params: ...
+    @property
+    def start(self) -> tuple[float, float, float, float]: ...
     @property
     def t(self) -> npt.NDArray[np.float64]: ...
     @property
@@ -430,6 +434,7 @@ class Profile:
     def step(time: float, before: float, after: float) -> Profile: ...
     @staticmethod
     def sinusoid(amplitude: float, omega: float, phase: float, offset: float) -> Profile: ...
+    def __reduce__(self) -> tuple[Any, tuple[float, ...]]: ...
     @property
     def constant_value(self) -> float | None: ...
 
@@ -504,6 +509,24 @@ def robot_simulate(
     rest_fraction: float,
     memory_budget: int | str | None = None,
 ) -> RobotRun: ...
+def robot_replay(
+    run: RobotRun,
+    plant: _RobotModel,
+    nominal: _RobotModel,
+    axes: list[tuple[float, float, float]],
+    references: list[Any],
+    disturbance: Any,
+    q0: npt.NDArray[np.float64],
+    dq0: npt.NDArray[np.float64],
+    t_end: float,
+    rtol: float,
+    atol: float,
+    max_events: int,
+    max_steps: int,
+    samples: npt.NDArray[np.float64],
+    rest_fraction: float,
+    memory_budget: int | str | None = None,
+) -> None: ...
 def robot_names() -> tuple[list[str], list[str]]: ...
 def robot_check_memory(
     dof: int, max_events: int, samples: int, memory_budget: int | str | None = None

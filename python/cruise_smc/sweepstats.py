@@ -38,12 +38,9 @@ the field that differs.
 
 from __future__ import annotations
 
-import dataclasses
 import functools
-import json
 import math
 import numbers
-import re
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
@@ -54,16 +51,32 @@ import numpy as np
 import numpy.typing as npt
 
 from . import driver, memory
-from ._atomic import atomic_write
 from ._proportion import INTERVALS, Proportion, wilson_interval
+from ._stats_store import JOURNAL_FORMAT, StatsStore, header
 from ._validate import count, real
 from .errors import InvalidInputError
+
+__all__ = [
+    "DEFAULT_ACCURACY",
+    "JOURNAL_FORMAT",
+    "MapSpec",
+    "Request",
+    "RowsNotKeptError",
+    "StatsSpec",
+    "StatsStore",
+    "SweepStats",
+    "header",
+    "merge",
+    "outcome_names",
+    "reduce_chunk",
+    "run",
+    "stats_spec",
+    "stats_task",
+]
 
 FloatArray = npt.NDArray[np.float64]
 #: Relative accuracy of the quantile sketch by default.
 DEFAULT_ACCURACY = 0.01
-#: Format of a journal's header.
-JOURNAL_FORMAT = "cruise_smc.sweepstats/1"
 #: Confidence of :attr:`SweepStats.half_widths`.
 HALF_WIDTH_CONFIDENCE = 0.95
 _NOT_RUN = 255
@@ -485,164 +498,6 @@ def with_targets(within: Mapping[str, Any] | None, targets: tuple[Any, ...]) -> 
             values = [ts] if isinstance(ts, numbers.Real) else list(ts)
             out[t.metric] = [*values, t.within]
     return out
-
-
-# --- the store: chunks merged in order, journaled --------------------------------------------
-
-
-def _describe(value: Any) -> str:
-    """A stable description of a spec entry (a constant, a distribution of this package, a
-    scipy frozen distribution)."""
-    if dataclasses.is_dataclass(value) or isinstance(value, int | float | str):
-        return repr(value)
-    dist = getattr(value, "dist", None)
-    if dist is not None and hasattr(value, "args"):
-        return f"{getattr(dist, 'name', type(dist).__name__)}{value.args}{value.kwds}"
-    return f"{type(value).__name__}{getattr(value, '__dict__', '')}"
-
-
-def header(sampler: Any, options: Any, spec: StatsSpec, chunk_size: int) -> dict[str, Any]:
-    """The header of a sweep's journal: what a resumed sweep must share with it."""
-    return {
-        "format": JOURNAL_FORMAT,
-        "engine": spec.engine,
-        "spec": {k: _describe(sampler.spec[k]) for k in sorted(sampler.spec)},
-        "seed": sampler.seed,
-        "method": sampler.method,
-        "n": sampler.n,
-        "chunk_size": chunk_size,
-        "options": repr(dataclasses.replace(options, threads=None)),
-        "within": [[m, list(ts)] for m, ts in spec.within],
-        "maps": [repr(m) for m in spec.maps],
-        "relative_accuracy": spec.accuracy,
-    }
-
-
-_CHUNK_FILE = re.compile(r"chunk-(\d+)\.json")
-
-
-class StatsStore:
-    """The store of a statistics-only sweep (a :class:`~cruise_smc.driver.ChunkStore`): the
-    statistics of the chunks merged so far in chunk order, the chunks that finished early
-    (waiting for those before them), the starts of the chunks done, and the journal folder
-    (``None``: none) each finished chunk is written to before it counts as done.
-
-    With ``hold`` (a sweep with precision targets) the chunks are merged only up to the look
-    asked for (:meth:`merged_to`), so that the statistics of a look are those of exactly its
-    chunks and the chunks beyond the look the sweep stops at can be discarded."""
-
-    def __init__(
-        self,
-        chunks: list[tuple[int, int]],
-        journal: Path | None,
-        head: dict[str, Any] | None,
-        hold: bool = False,
-    ) -> None:
-        self.chunks = chunks
-        self.journal = journal
-        self.finished: dict[int, int] = {}  # start -> stop of the chunks done
-        self.waiting: dict[int, dict[str, Any]] = {}  # index -> stats, finished early
-        self.merged: dict[str, Any] | None = None
-        self.next = 0  # index of the next chunk to merge
-        self.horizon: int | None = 0 if hold else None  # merge only chunks below it
-        self._index = {s: i for i, (s, _) in enumerate(chunks)}
-        if journal is not None and head is not None:
-            self._open(journal, head)
-
-    def _open(self, folder: Path, head: dict[str, Any]) -> None:
-        path = folder / "header.json"
-        if path.exists():
-            try:
-                theirs = json.loads(path.read_text())
-            except (OSError, ValueError) as exc:
-                raise InvalidInputError(
-                    "journal", f"{path} is not a journal header ({exc})"
-                ) from None
-            for key in head.keys() | theirs.keys():
-                if head.get(key) != theirs.get(key):
-                    raise InvalidInputError(
-                        "journal",
-                        f"{folder} is the journal of another sweep: its {key} is "
-                        f"{theirs.get(key)!r}, this sweep's is {head.get(key)!r}",
-                    )
-            for f in sorted(folder.iterdir()):
-                hit = _CHUNK_FILE.fullmatch(f.name)
-                if hit is None:
-                    continue
-                rec = json.loads(f.read_text())
-                s, e = rec["start"], rec["stop"]
-                if self._index.get(s) is None or self.chunks[self._index[s]][1] != e:
-                    raise InvalidInputError(
-                        "journal", f"{f} holds samples {s}..{e}, not a chunk of this sweep"
-                    )
-                self._keep(s, e, rec["stats"])
-        else:
-            try:
-                folder.mkdir(parents=True, exist_ok=True)
-                atomic_write(path, lambda tmp: tmp.write_text(json.dumps(head, indent=1)))
-            except OSError as exc:
-                raise InvalidInputError(
-                    "journal", f"cannot write the journal {folder} ({exc})"
-                ) from None
-
-    def _keep(self, start: int, stop: int, stats: dict[str, Any]) -> None:
-        self.finished[start] = stop
-        self.waiting[self._index[start]] = stats
-        self._merge()
-
-    def _merge(self) -> None:
-        while self.next in self.waiting and (self.horizon is None or self.next < self.horizon):
-            self.merged = merge(self.merged, self.waiting.pop(self.next))
-            self.next += 1
-
-    def merged_to(self, k: int) -> dict[str, Any] | None:
-        """The statistics of exactly the first ``k`` chunks (all done, ``k`` at least the
-        chunks merged so far); chunks beyond stay unmerged until a later look asks."""
-        self.horizon = k
-        self._merge()
-        assert self.next == k, (self.next, k)
-        return self.merged
-
-    def done(self, start: int, stop: int) -> int:
-        return stop - start if self.finished.get(start) == stop else 0
-
-    def put(self, start: int, stop: int, part: dict[str, Any]) -> bool:
-        stats = part["stats"]
-        if stats is None:
-            return False  # cut short by Ctrl-C: dropped, run again on resume
-        if self.journal is not None:
-            rec = {"start": start, "stop": stop, "stats": stats}
-            atomic_write(
-                self.journal / f"chunk-{start:012d}.json",
-                lambda tmp: tmp.write_text(json.dumps(rec)),
-            )
-        self._keep(start, stop, stats)
-        return True
-
-    def discard(self, start: int, stop: int) -> None:
-        """Forget the chunk ``start..stop`` (and its journal record) if it is not merged yet.
-        The driver discards only the chunks beyond the look a sweep with precision targets
-        stopped at, which a store that holds them does not merge.
-
-        Raises
-        ------
-        RuntimeError
-            The chunk is already merged into the statistics.
-        """
-        i = self._index[start]
-        if i < self.next:
-            raise RuntimeError(f"samples {start}..{stop} are merged into the statistics")
-        self.finished.pop(start, None)
-        self.waiting.pop(i, None)
-        if self.journal is not None:
-            (self.journal / f"chunk-{start:012d}.json").unlink(missing_ok=True)
-
-    def result(self) -> dict[str, Any] | None:
-        """Every chunk done, merged in chunk order (those after a chunk not done included)."""
-        out = self.merged
-        for i in sorted(self.waiting):
-            out = merge(out, self.waiting[i])
-        return out
 
 
 # --- the result ------------------------------------------------------------------------------

@@ -5,12 +5,13 @@ from __future__ import annotations
 import enum
 import functools
 import math
+import struct
 from typing import TYPE_CHECKING, Any, Literal, overload
 
 import numpy as np
 import numpy.typing as npt
 
-from . import _core
+from . import _core, _pickled
 from ._tables import code_enum
 from ._validate import count, optional_real, real, real_array
 from .axis import Axis
@@ -86,7 +87,11 @@ class Trajectory:
 
     The run is held by the Rust core (``_core.ExactRun``): queries go to it and cost
     O(m log n) for m times on n events; the arrays below are made once, on first access,
-    and are read-only. Runs pickle (the loaded run is validated by the core).
+    and are read-only. Runs pickle; a loaded run is the one the engine gives back: its axis
+    goes through :class:`Axis`, and the core replays it from its start and stopping rules,
+    refusing (``InvalidInputError``) any event that is not the replay's bit for bit, and a
+    target whose value at t = 0 is not the run's (a :class:`Reference` is the user's
+    callables: it is checked at t = 0 only).
 
     Attributes
     ----------
@@ -136,6 +141,7 @@ class Trajectory:
             raise InvalidInputError(
                 "run", f"its parameters {run.params} are not those of axis {axis.params}"
             )
+        _check_start(target, run)
         set_ = object.__setattr__
         set_(self, "axis", axis)
         set_(self, "target", target)
@@ -146,7 +152,7 @@ class Trajectory:
         raise AttributeError(f"Trajectory is read-only: cannot set {name!r}")
 
     def __reduce__(self) -> tuple[Any, ...]:
-        return (Trajectory, (self.axis, self.target, self._run))
+        return (_load, (self.axis, self.target, _pickled.pack(self._run.__reduce__()[1])))
 
     # -- arrays, made once by the core --------------------------------------------------
     @property
@@ -614,6 +620,45 @@ def simulate(
 
 _NEW = object.__new__
 _SET = object.__setattr__
+
+
+#: The parts of a pickled ``_core.ExactRun`` (its constructor's arguments), with the dtype of
+#: each array.
+_RUN_LAYOUT = (
+    ("params", None),
+    ("start", None),
+    ("options", None),
+    ("t", _pickled.F8),
+    ("e", _pickled.F8),
+    ("kind", _pickled.U1),
+    ("mode", _pickled.U1),
+    ("sensitivity", None),
+)
+
+
+def _load(axis: Axis, target: float | Reference, run: Any) -> Trajectory:
+    """A pickled trajectory, loaded: the core's run rebuilt (and replayed) from its parts,
+    then the constructor (a function, not the class, so that no opcode of a damaged pickle
+    builds the class without it)."""
+    parts = _pickled.unpack("run", run, _RUN_LAYOUT)
+    return Trajectory(axis, target, _core.ExactRun(*parts))
+
+
+def _check_start(target: float | Reference, run: _core.ExactRun) -> None:
+    """Refuses a target whose ``(xd, xd')`` at t = 0 are not those the run started from (to
+    the bit: the run's error coordinates are measured from them)."""
+    if isinstance(target, Reference):
+        xd, vd, _ = target.evaluate(np.zeros(1))
+        at0 = (float(xd[0]), float(vd[0]))
+    else:
+        at0 = (target, 0.0)
+    held = run.start[2:]
+    if struct.pack("<2d", *at0) != struct.pack("<2d", *held):
+        raise InvalidInputError(
+            "target",
+            f"its value and rate at t = 0, {at0[0]!r} and {at0[1]!r}, are not those the run "
+            f"started from, {held[0]!r} and {held[1]!r}",
+        )
 
 
 def _state(name: str, value: Any) -> tuple[float, float]:

@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import numpy.typing as npt
 
-from .. import _core, memory
+from .. import _core, _pickled, memory
 from .._validate import real, real_array
 from ..axis import Axis
 from ..errors import InvalidInputError
@@ -73,9 +73,12 @@ class DigitalTrajectory:
     The run is held by the core (``cruise_smc._core.DigitalRun``): each array is made once, on
     first access; :meth:`sample` and :meth:`metrics` are evaluated by the core on the held run
     (``m`` times cost O(m log n), whatever the run's length). A run pickles (e.g. to Dask
-    workers) as its constructor's arguments: the core's run pickles as its configuration and
-    arrays, which the core validates as a run of the loop when it loads, and the constructor
-    has the core check that the axis, settings and target beside it are the run's.
+    workers) through its constructor's arguments: the core's run pickles as its configuration
+    (the noise seed included) and arrays, and when it loads the core replays the loop from
+    ``x[0]`` and refuses (``InvalidInputError``, naming the part and the first sample) any
+    sample, envelope or end state that is not the replay's bit for bit; the constructor has
+    the core check that the axis, settings and target beside it are the run's (a
+    :class:`Reference` must give the run's reference rows at its instants, to the bit).
 
     Attributes
     ----------
@@ -126,10 +129,16 @@ class DigitalTrajectory:
         if not isinstance(run, _core.DigitalRun):
             raise TypeError(f"run must be a cruise_smc._core.DigitalRun, got {type(run).__name__}")
         constant = None if isinstance(target, Reference) else real("target", target)
-        run.check_config(_config(axis, settings), constant)
-        for name, value in (("axis", axis), ("target", target), ("settings", settings)):
-            object.__setattr__(self, name, value)
-        object.__setattr__(self, "_run", run)
+        config = _config(axis, settings)
+        run.check_config(config, constant)
+        if run.config != config:
+            raise InvalidInputError(
+                "settings",
+                "load_fraction or measure differs from the configuration the run was made with",
+            )
+        if isinstance(target, Reference):
+            _check_reference(target, settings.period, run)
+        _fill(self, axis, target, settings, run)
 
     def __setattr__(self, name: str, value: Any) -> None:
         raise AttributeError(f"DigitalTrajectory is read-only: cannot set {name!r}")
@@ -138,7 +147,8 @@ class DigitalTrajectory:
         raise AttributeError(f"DigitalTrajectory is read-only: cannot delete {name!r}")
 
     def __reduce__(self) -> tuple[Any, ...]:
-        return (DigitalTrajectory, (self.axis, self.target, self.settings, self._run))
+        run = _pickled.pack(self._run.__reduce__()[1])
+        return (_load, (self.axis, self.target, self.settings, run))
 
     @property
     def t_end(self) -> float:
@@ -432,14 +442,82 @@ def simulate(
         # The run's memory (with the table) is checked before the table is made.
         _core.digital_check_memory(config, t_end_f, True, budget)
         n = _core.digital_sample_count(t_end_f, s.period, s.max_samples)
-        times = np.append(np.arange(n, dtype=np.float64) * s.period, t_end_f)
+        times = _instants(n, s.period, t_end_f)
         table = np.ascontiguousarray(np.column_stack(target.evaluate(times)))
         ref: float | Reference = target
         xd = 0.0
     else:
         ref = xd = real("target", target)
     run = _core.digital_simulate(config, (float(x0a[0]), float(x0a[1])), t_end_f, xd, table, budget)
-    return DigitalTrajectory(axis, ref, s, run)
+    # The run is the one of these arguments: the checks of DigitalTrajectory.__init__ are
+    # for the pieces of a loaded run.
+    out: DigitalTrajectory = object.__new__(DigitalTrajectory)
+    _fill(out, axis, ref, s, run)
+    return out
+
+
+#: The parts of a pickled ``_core.DigitalRun`` (its constructor's arguments), with the dtype
+#: of each array.
+_RUN_LAYOUT = (
+    ("config", None),
+    ("t_end", None),
+    ("target", None),
+    ("t", _pickled.F8),
+    ("x", _pickled.F8),
+    ("y", _pickled.F8),
+    ("estimate", _pickled.F8),
+    ("u", _pickled.F8),
+    ("relay", _pickled.I1),
+    ("reference", _pickled.F8),
+    ("envelope", _pickled.F8),
+    ("x_end", _pickled.F8),
+    ("other", _pickled.F8),
+    ("other_end", _pickled.F8),
+)
+
+
+def _load(axis: Axis, target: float | Reference, settings: Settings, run: Any) -> DigitalTrajectory:
+    """A pickled run, loaded: the core's run rebuilt (and replayed) from its parts, then the
+    constructor (a function, not the class, so that no opcode of a damaged pickle builds the
+    class without it)."""
+    parts = _pickled.unpack("run", run, _RUN_LAYOUT)
+    return DigitalTrajectory(axis, target, settings, _core.DigitalRun(*parts))
+
+
+def _fill(
+    tr: DigitalTrajectory,
+    axis: Axis,
+    target: float | Reference,
+    settings: Settings,
+    run: _core.DigitalRun,
+) -> None:
+    for name, value in (("axis", axis), ("target", target), ("settings", settings)):
+        object.__setattr__(tr, name, value)
+    object.__setattr__(tr, "_run", run)
+
+
+def _instants(n: int, period: float, t_end: float) -> FloatArray:
+    """The ``n`` sampling instants ``k h`` and ``t_end``: where a reference is tabulated."""
+    return np.append(np.arange(n, dtype=np.float64) * period, t_end)
+
+
+def _check_reference(target: Reference, period: float, run: _core.DigitalRun) -> None:
+    """Refuses a reference that does not give the run's rows at its instants, to the bit
+    (the first row that differs named)."""
+    rows = np.column_stack(target.evaluate(_instants(len(run), period, run.t_end)))
+    held = run.reference
+    if rows.shape != held.shape:
+        raise InvalidInputError(
+            "target", f"the reference gives rows of shape {rows.shape}, the run {held.shape}"
+        )
+    if rows.tobytes() != held.tobytes():
+        differs = rows.view(np.uint64) != held.view(np.uint64)
+        k = int(np.flatnonzero(differs.any(axis=1))[0])
+        raise InvalidInputError(
+            "target",
+            f"the reference gives {rows[k].tolist()} at instant {k}, the run holds "
+            f"{held[k].tolist()}",
+        )
 
 
 def example10(**kwargs: Any) -> DigitalTrajectory:

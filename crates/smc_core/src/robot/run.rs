@@ -1,7 +1,9 @@
 //! A finished robot [`Run`] as flat columns (the layout the bindings hand out as arrays and
 //! pickle), and back: [`Run::from_columns`] rebuilds a run and checks every structural rule of
-//! the integrator's output, so a stored or shipped run is never used unchecked. A run's
-//! worst-case memory is known before it starts ([`check_memory`]).
+//! the integrator's output, so a stored or shipped run is never used unchecked, and
+//! [`Columns::check_replay`] compares stored columns with those of the run simulated again
+//! from the same inputs, bit for bit. A run's worst-case memory is known before it starts
+//! ([`check_memory`]).
 
 use super::integrator::{Event, Kind, Run, Sample};
 use crate::error::CoreError;
@@ -361,10 +363,114 @@ impl Columns {
         self.event_q.cols
     }
 
+    /// The bounds `(max_events, max_steps)` a replay of these (stored) columns runs with,
+    /// from the run's own: one more than the events it recorded after the start and one more
+    /// than the step attempts it took, unless its own bound was lower. A run of the integrator
+    /// is the same under any bounds its events and steps do not reach (a bound only stops a
+    /// run, or cuts a burst of events, once reached), so the replay of a genuine run is the
+    /// run, and the replay of a forged one costs at most what the stored run claims.
+    pub fn replay_bounds(&self, max_events: u64, max_steps: u64) -> (u64, u64) {
+        let recorded = (self.event_t.len() as u64).saturating_sub(2);
+        (
+            max_events.min(recorded.saturating_add(1)),
+            max_steps.min(self.steps.saturating_add(1)),
+        )
+    }
+
+    /// Checks that these (stored) columns are `replay`'s bit for bit, `replay` being the run
+    /// simulated again from the inputs the stored one was made with: the run is deterministic,
+    /// so any difference is a change to the stored run.
+    ///
+    /// # Errors
+    /// [`CoreError::InvalidInput`] naming the first column that differs (in the order of
+    /// [`Columns`]) and its first row, with the stored and the replayed values.
+    pub fn check_replay(&self, replay: &Columns) -> Result<(), CoreError> {
+        let f =
+            |name, a: &[f64], cols, b: &[f64]| first_row(name, a, cols, b, |v: &f64| v.to_bits());
+        f("sample_t", &self.sample_t, 1, &replay.sample_t)?;
+        for (name, a, b) in [
+            ("sample_q", &self.sample_q, &replay.sample_q),
+            ("sample_dq", &self.sample_dq, &replay.sample_dq),
+            ("sample_tau", &self.sample_tau, &replay.sample_tau),
+            ("sample_u", &self.sample_u, &replay.sample_u),
+            ("sample_sigma", &self.sample_sigma, &replay.sample_sigma),
+        ] {
+            f(name, &a.data, a.cols.max(1), &b.data)?;
+        }
+        let code = |v: &u8| u64::from(*v);
+        let m = &self.sample_mode;
+        first_row(
+            "sample_mode",
+            &m.data,
+            m.cols.max(1),
+            &replay.sample_mode.data,
+            code,
+        )?;
+        f("event_t", &self.event_t, 1, &replay.event_t)?;
+        let axis = |v: &i64| *v as u64;
+        first_row("event_axis", &self.event_axis, 1, &replay.event_axis, axis)?;
+        first_row("event_kind", &self.event_kind, 1, &replay.event_kind, code)?;
+        let (q, dq, em) = (&self.event_q, &self.event_dq, &self.event_mode);
+        f("event_q", &q.data, q.cols.max(1), &replay.event_q.data)?;
+        f("event_dq", &dq.data, dq.cols.max(1), &replay.event_dq.data)?;
+        first_row(
+            "event_mode",
+            &em.data,
+            em.cols.max(1),
+            &replay.event_mode.data,
+            code,
+        )?;
+        if self.steps != replay.steps {
+            return Err(bad(
+                "steps",
+                format!(
+                    "the run holds {} step attempts, its replay from the same inputs takes {}",
+                    self.steps, replay.steps
+                ),
+            ));
+        }
+        Ok(())
+    }
+
     /// The last event's kind (the status of a valid run), if its code is known.
     pub fn status(&self) -> Option<Kind> {
         self.event_kind.last().and_then(|&c| Kind::from_code(c))
     }
+}
+
+/// The first row (of `cols` values) where `stored` and `replay` differ by `key`, as the error
+/// of [`Columns::check_replay`]; a different length differs at the first missing row.
+fn first_row<T: std::fmt::Debug>(
+    name: &'static str,
+    stored: &[T],
+    cols: usize,
+    replay: &[T],
+    key: impl Fn(&T) -> u64,
+) -> Result<(), CoreError> {
+    let n = stored.len().min(replay.len());
+    let at = (0..n)
+        .find(|&i| key(&stored[i]) != key(&replay[i]))
+        .or((stored.len() != replay.len()).then_some(n));
+    let Some(i) = at else {
+        return Ok(());
+    };
+    let r = i / cols;
+    let row = |v: &[T]| {
+        v.get(r * cols..((r + 1) * cols).min(v.len()))
+            .filter(|row| !row.is_empty())
+            .map_or_else(|| "no such row".to_string(), |row| format!("{row:?}"))
+    };
+    Err(bad(
+        name,
+        format!(
+            "row {r} is not the run's replay from the inputs it was made with: the run holds \
+             {}, the replay gives {} ({} and {} rows)",
+            row(stored),
+            row(replay),
+            stored.len() / cols,
+            replay.len() / cols
+        ),
+    ))
 }
 
 /// The values of `items` in a vector reserved for `len` of them.
@@ -483,15 +589,49 @@ mod tests {
     use crate::robot::{AxisReference, ClosedLoop, RobotOptions, Torsional, simulate};
 
     fn run() -> Run {
+        run_with(1000, 100_000)
+    }
+
+    fn run_with(max_events: u64, max_steps: u64) -> Run {
         let plant = Torsional::new(0.0206, 0.05).unwrap();
         let axis = Axis::from_physical(0.0206, 0.05, 0.1, 1.0, 0.0).unwrap();
         let refs: Vec<AxisReference> = vec![Box::new(0.0)];
         let lp = ClosedLoop::new(&plant, &plant, vec![axis], refs, None).unwrap();
         let samples = (0..=10).map(|i| 0.5 * f64::from(i)).collect();
-        let o = RobotOptions::new(5.0, 1e-10, 1e-12, 1000, 100_000, samples).unwrap();
+        let o = RobotOptions::new(5.0, 1e-10, 1e-12, max_events, max_steps, samples).unwrap();
         let q0 = DVector::from_row_slice(&[0.5]);
         let dq0 = DVector::from_row_slice(&[1.5]);
         simulate(&lp, &q0, &dq0, &o, &NEVER).unwrap()
+    }
+
+    #[test]
+    fn a_replay_within_the_run_s_bounds_is_the_run_and_a_change_is_named() {
+        // Ended at t_end, on max_events, on max_steps: each replays to itself within the
+        // bounds derived from it.
+        for (me, ms) in [(1000, 100_000), (5, 100_000), (1000, 40)] {
+            let c = run_with(me, ms).to_columns();
+            let (e, s) = c.replay_bounds(me, ms);
+            assert!(e <= me && s <= ms);
+            c.check_replay(&run_with(e, s).to_columns()).unwrap();
+        }
+        let good = run().to_columns();
+        let mut bad = good.clone();
+        bad.sample_q.data[7] += 1e-12;
+        let msg = bad.check_replay(&good).unwrap_err().to_string();
+        assert!(
+            msg.contains("sample_q: row 7 is not the run's replay"),
+            "{msg}"
+        );
+        let mut bad = good.clone();
+        bad.steps += 1;
+        let msg = bad.check_replay(&good).unwrap_err().to_string();
+        assert!(msg.contains("invalid input steps"), "{msg}");
+        let short = run_with(5, 100_000).to_columns();
+        let msg = good.check_replay(&short).unwrap_err().to_string();
+        assert!(
+            msg.contains("sample_t: row 4") && msg.contains("no such row"),
+            "{msg}"
+        );
     }
 
     #[test]
