@@ -494,6 +494,12 @@ def test_arrays_are_made_once_read_only_and_queries_go_to_the_held_run() -> None
     geared = dg.example10(backlash=0.01)
     assert geared.other is not None and geared.other is geared.other
     assert geared.other.shape == (len(geared), 2) and not geared.other.flags.writeable
+    # The arrays made on access take ARRAY_BYTES_PER_SAMPLE per sample, which the memory
+    # budget counts with the stored run (the reference has the state at t_end too).
+    arrays = ("t", "y", "u", "x", "estimate", "e", "reference", "envelope", "relay")
+    made = sum(getattr(tr, name).nbytes for name in arrays)
+    assert dg.ARRAY_BYTES_PER_SAMPLE * len(tr) <= made <= dg.ARRAY_BYTES_PER_SAMPLE * len(tr) + 24
+    assert geared.other.nbytes == 16 * len(geared)
 
 
 def test_a_run_pickles_through_the_core_and_a_loaded_run_is_validated(torsional: cs.Axis) -> None:

@@ -182,14 +182,16 @@ def test_monte_carlo_resume_refuses_another_sweep() -> None:
 
 # -- the memory budget ---------------------------------------------------------------------
 AX = cs.Axis(2.427, 4.854, 1.0)
+# The stored run and the arrays made from it on access, per sample.
+PER_SAMPLE = dg.BYTES_PER_SAMPLE + dg.ARRAY_BYTES_PER_SAMPLE
 
 
 @pytest.mark.parametrize(
     ("kwargs", "per_sample"),
     [
-        ({}, dg.BYTES_PER_SAMPLE),
-        ({"backlash": 0.01}, dg.BYTES_PER_SAMPLE + 16),
-        ({"target": cs.Reference.cosine(1.0, 1.0)}, dg.BYTES_PER_SAMPLE + 24),
+        ({}, PER_SAMPLE),
+        ({"backlash": 0.01}, PER_SAMPLE + 32),
+        ({"target": cs.Reference.cosine(1.0, 1.0)}, PER_SAMPLE + 24),
     ],
 )
 def test_simulate_refuses_a_run_above_the_budget(kwargs: dict[str, Any], per_sample: int) -> None:
@@ -212,11 +214,12 @@ def test_simulate_refuses_a_run_above_the_budget(kwargs: dict[str, Any], per_sam
 
 def test_simulate_budget_from_the_environment(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setenv(memory.ENV, "1M")
-    # 10^6 samples of 113 bytes: far above 1 MiB, refused before anything is allocated.
+    # 10^6 samples of 242 bytes (the run and its arrays): far above 1 MiB, refused before
+    # anything is allocated.
     with raises_named(cs.MemoryBudgetError, "t_end, period", "from CRUISE_SMC_MEMORY_BUDGET"):
         dg.simulate(AX, (0.5, 1.5), 100.0, period=1e-4)
     # The per-call value wins over the variable.
-    assert len(dg.simulate(AX, (0.5, 1.5), 100.0, period=1e-2, memory_budget="2M")) == 10000
+    assert len(dg.simulate(AX, (0.5, 1.5), 100.0, period=1e-2, memory_budget="3M")) == 10000
     with raises_named(cs.InvalidInputError, "memory_budget", "not a size"):
         dg.simulate(AX, (0.5, 1.5), 1.0, memory_budget="lots")
 

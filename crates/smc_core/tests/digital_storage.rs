@@ -257,12 +257,14 @@ fn a_cancelled_run_is_never_returned_and_an_uncancelled_one_is_unchanged() {
 
 #[test]
 fn a_run_is_refused_above_the_budget_before_it_starts() {
-    use smc_core::digital::sizing::{BYTES_PER_SAMPLE, check_memory};
+    use smc_core::digital::sizing::{ARRAY_BYTES_PER_SAMPLE, BYTES_PER_SAMPLE, check_memory};
+    // The stored run and the arrays read from it.
+    const PER_SAMPLE: u64 = BYTES_PER_SAMPLE + ARRAY_BYTES_PER_SAMPLE;
     use smc_core::digital::storage::Pending;
     use smc_core::memory::Budget;
     let mut cfg = Config::new(torsional(), 1e-3);
     // 1000 samples over [0, 1) and the state at t_end.
-    let need = 1001 * BYTES_PER_SAMPLE;
+    let need = 1001 * PER_SAMPLE;
     let fits = Budget::argument(need).unwrap();
     assert_eq!(
         check_memory(&cfg, 1.0, false, &fits).unwrap(),
@@ -277,10 +279,7 @@ fn a_run_is_refused_above_the_budget_before_it_starts() {
         "{msg}"
     );
     assert!(msg.contains(&format!("needs {need} bytes")), "{msg}");
-    assert!(
-        msg.contains(&format!("1001 x {BYTES_PER_SAMPLE} bytes")),
-        "{msg}"
-    );
+    assert!(msg.contains(&format!("1001 x {PER_SAMPLE} bytes")), "{msg}");
     let x0 = Vector2::new(0.5, 1.5);
     assert_eq!(
         Pending::new(&cfg, x0, 1.0, &0.0, Some(&tight)).unwrap_err(),
@@ -289,14 +288,14 @@ fn a_run_is_refused_above_the_budget_before_it_starts() {
     // A table reference and backlash hold more per sample.
     assert_eq!(
         check_memory(&cfg, 1.0, true, &Budget::argument(u64::MAX).unwrap()).unwrap(),
-        1001 * u128::from(BYTES_PER_SAMPLE + 24)
+        1001 * u128::from(PER_SAMPLE + 24)
     );
     cfg.backlash = Some(
         smc_core::digital::Backlash::new(0.01, 0.5, smc_core::digital::Measured::Motor).unwrap(),
     );
     assert_eq!(
         check_memory(&cfg, 1.0, false, &Budget::argument(u64::MAX).unwrap()).unwrap(),
-        1001 * u128::from(BYTES_PER_SAMPLE + 16)
+        1001 * u128::from(PER_SAMPLE + 32)
     );
     // More samples than max_samples: that error first, as before.
     cfg.max_samples = 10;

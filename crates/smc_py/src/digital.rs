@@ -27,7 +27,7 @@ use smc_core::digital::batch::{DigitalInputs, DigitalOptions, Shared, run_into};
 use smc_core::digital::config::DEFAULT_MAX_SAMPLES;
 use smc_core::digital::law::{self, Law};
 use smc_core::digital::observer::{self, ObserverKind, Pole};
-use smc_core::digital::sizing::{self, BYTES_PER_SAMPLE, sample_count};
+use smc_core::digital::sizing::{self, ARRAY_BYTES_PER_SAMPLE, BYTES_PER_SAMPLE, sample_count};
 use smc_core::digital::storage::Pending;
 use smc_core::digital::{
     Config, DigitalRun, Measured, MetricOptions, Metrics, SampledLaw, SampledReference, Table,
@@ -417,6 +417,7 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     )?;
     m.add("DIGITAL_DEFAULT_MAX_SAMPLES", DEFAULT_MAX_SAMPLES)?;
     m.add("DIGITAL_BYTES_PER_SAMPLE", BYTES_PER_SAMPLE)?;
+    m.add("DIGITAL_ARRAY_BYTES_PER_SAMPLE", ARRAY_BYTES_PER_SAMPLE)?;
     m.add_function(wrap_pyfunction!(digital_names, m)?)?;
     m.add_function(wrap_pyfunction!(digital_run_batch, m)?)?;
     Ok(())

@@ -42,6 +42,7 @@ from .. import _core
 from ..batch import RunStatus
 
 __all__ = [
+    "ARRAY_BYTES_PER_SAMPLE",
     "BYTES_PER_SAMPLE",
     "DEFAULT_GAIN",
     "DEFAULT_MAX_SAMPLES",
@@ -97,9 +98,12 @@ DEFAULT_GAIN: tuple[float, float] = _core.ECP_OBSERVER_GAIN
 #: trajectory near 230 MB; a sweep computes its metrics period by period without storing the
 #: run, so there the bound limits time only.
 DEFAULT_MAX_SAMPLES: int = _core.DIGITAL_DEFAULT_MAX_SAMPLES
-#: Bytes the core holds per sample of a stored run without backlash (16 more with backlash);
-#: the numpy arrays of :class:`DigitalTrajectory`, made on first access, add about as much.
+#: Bytes the core holds per sample of a stored run without backlash (16 more with backlash).
 BYTES_PER_SAMPLE: int = _core.DIGITAL_BYTES_PER_SAMPLE
+#: Bytes per sample of the numpy arrays of :class:`DigitalTrajectory` (copies made on first
+#: access; 16 more with backlash). The memory budget of :func:`simulate` counts them with the
+#: stored run: ``BYTES_PER_SAMPLE + ARRAY_BYTES_PER_SAMPLE`` per sample.
+ARRAY_BYTES_PER_SAMPLE: int = _core.DIGITAL_ARRAY_BYTES_PER_SAMPLE
 _NAMES = _core.digital_names()
 #: The fields of :class:`DigitalMetrics` in the order of the sweep columns
 #: (:attr:`DigitalSweep.metrics`; the core's table).

@@ -17,6 +17,12 @@ pub const BYTES_PER_SAMPLE: u64 = 113;
 /// Bytes more per sample of a stored run with backlash (the other body's state, `other`).
 pub const BACKLASH_BYTES_PER_SAMPLE: u64 = 16;
 
+/// Bytes per sample of the arrays a run makes when they are read (each a copy of the stored
+/// run's: `t`, `y`, `u` 8 each, `x`, `estimate`, `e` 16 each, `reference` 24, `envelope` 32,
+/// `relay` 1; [`BACKLASH_BYTES_PER_SAMPLE`] more with backlash, `other`), counted in the
+/// memory budget with the stored run.
+pub const ARRAY_BYTES_PER_SAMPLE: u64 = 129;
+
 /// Bytes per instant of a tabulated reference ([`crate::digital::Table`]: `[xd, xd', xd'']`),
 /// held beside the run while it runs.
 pub const TABLE_BYTES_PER_SAMPLE: u64 = 24;
@@ -63,13 +69,15 @@ pub fn sample_count(t_end: f64, period: f64, max_samples: u64) -> Result<usize, 
     Ok(n as usize)
 }
 
-/// Bytes a stored run of `config` holds per sample: [`BYTES_PER_SAMPLE`], plus
-/// [`BACKLASH_BYTES_PER_SAMPLE`] with backlash and [`TABLE_BYTES_PER_SAMPLE`] with a
+/// Bytes a run of `config` takes per sample once its arrays are read: the stored run's
+/// [`BYTES_PER_SAMPLE`] and the arrays' [`ARRAY_BYTES_PER_SAMPLE`], each with
+/// [`BACKLASH_BYTES_PER_SAMPLE`] more with backlash, and [`TABLE_BYTES_PER_SAMPLE`] with a
 /// tabulated reference (`table`).
 pub fn bytes_per_sample(config: &Config, table: bool) -> u64 {
     BYTES_PER_SAMPLE
+        + ARRAY_BYTES_PER_SAMPLE
         + if config.backlash.is_some() {
-            BACKLASH_BYTES_PER_SAMPLE
+            2 * BACKLASH_BYTES_PER_SAMPLE
         } else {
             0
         }
