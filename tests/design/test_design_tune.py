@@ -158,3 +158,12 @@ def test_a_jump_is_bracketed(monkeypatch: pytest.MonkeyPatch, right_slope: float
     assert ("jump bracketed" in r.message) == (right_slope != 0.0)
     assert r.beta < 1.0 and r.beta == pytest.approx(1.0, abs=1e-8)
     assert r.value == pytest.approx(1.0, abs=1e-8)
+
+
+def test_a_scenario_grid_or_draw_above_the_budget_is_refused_before_it_is_made() -> None:
+    with raises_named(cs.MemoryBudgetError, "levels", "a grid of 1000000^4 scenarios"):
+        Scenarios.box(levels=10**6, b=(1, 2), x1=(0, 1), d=(0, 1), x2=(0, 1))
+    with raises_named(cs.MemoryBudgetError, "n", "1000000000000 scenarios"):
+        Scenarios.draw({"b": 2.0, "x1": 0.0}, 10**12)
+    with pytest.raises(TypeError, match="levels must be an integer"):
+        Scenarios.box(levels=2.5, b=(1, 2), x1=(0, 1))  # type: ignore[arg-type]

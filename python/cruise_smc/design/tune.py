@@ -35,7 +35,8 @@ import numpy as np
 import numpy.typing as npt
 from scipy import optimize
 
-from .._validate import show
+from .. import memory
+from .._validate import count, show
 from ..batch import run_batch
 from ..errors import InvalidInputError, InvalidParameterError
 
@@ -100,7 +101,7 @@ class Scenarios:
         """The grid of ``levels`` values per uncertain quantity over a box (``levels=2``: its
         corners). ``ranges``: ``b``, ``d``, ``x1``, ``x2``, each a number or ``(low, high)``
         (``d`` and ``x2`` default 0; ``b`` and ``x1`` are required)."""
-        if levels < 2:
+        if count("levels", levels) < 2:
             raise InvalidInputError("levels", f"must be >= 2, got {levels}")
         unknown = sorted(set(ranges) - set(_FIELDS))
         if unknown:
@@ -108,6 +109,11 @@ class Scenarios:
         for req in ("b", "x1"):
             if req not in ranges:
                 raise InvalidInputError(req, f"the box needs a value or range of {req}")
+        # Before the grid is made: its points (levels ** ranged) and their arrays (the
+        # meshgrid's and the four columns', 8 bytes each).
+        ranged = sum(np.ndim(ranges.get(f, 0.0)) != 0 for f in _FIELDS)
+        points = int(levels) ** ranged
+        memory.check("levels", f"a grid of {levels}^{ranged} scenarios", points, 8 * (ranged + 4))
         axes = []
         for f in _FIELDS:
             v = ranges.get(f, 0.0)
@@ -128,6 +134,8 @@ class Scenarios:
         ``ppf`` (:class:`cruise_smc.montecarlo.Uniform`, ``Normal``, a scipy.stats frozen
         distribution), by inversion of independent uniforms from ``numpy.random.default_rng(
         seed)``."""
+        # Before the draws are made: four columns and a draw's uniforms, 8 bytes each.
+        memory.check("n", f"{count('n', n)} scenarios", n, 8 * 5)
         rng = np.random.default_rng(seed)
         vals: dict[str, Any] = {}
         for f in _FIELDS:
