@@ -140,8 +140,7 @@ class Choice:
     Raises
     ------
     TypeError
-        A value that is neither a real number nor a string, a weight that is not a real
-        number.
+        A value that is neither a real number nor a string, a weight that is not a real number.
     ValueError
         No values, non-finite values, weights of another length, negative, non-finite or
         all-zero weights.
@@ -201,8 +200,8 @@ class Choice:
 
 def mass_at(value: Any, point: float) -> float:
     """The probability that a sweep input (a constant or a distribution) equals ``point``:
-    1 or 0 for a constant, the probability of ``point`` for a :class:`Choice`, 0 for a
-    continuous distribution (any other object with ``ppf``)."""
+    1 or 0 for a constant, the probability of ``point`` for a :class:`Choice`, 0 for a continuous
+    distribution (any other object with ``ppf``)."""
     if isinstance(value, Choice):
         hits = (p for v, p in zip(value.values, value.probabilities, strict=True) if v == point)
         return float(sum(hits))
@@ -511,13 +510,12 @@ class SweepResult:
     the completed samples only; or stopped by its precision targets, holding its first
     chunks). Pass an interrupted result as ``resume=`` to :func:`monte_carlo` to finish it.
 
-    ``stopped_by`` says what ended the sweep: ``"n"`` (every sample ran), ``"until"`` (the
-    precision targets were met at a scheduled look, :mod:`cruise_smc.precision`) or
-    ``"interrupt"`` (Ctrl-C). ``half_widths`` gives, for each target of ``until=``, the
-    half-width of its interval at the stop, at the level ``until_confidence`` that keeps the
-    95% coverage across the looks (``basin_fractions(confidence=until_confidence)`` and
-    ``fraction(..., confidence=until_confidence)`` give these intervals); empty and ``None``
-    without targets.
+    ``stopped_by`` says what ended the sweep: ``"n"`` (every sample ran), ``"until"`` (the precision
+    targets were met at a scheduled look, :mod:`cruise_smc.precision`) or ``"interrupt"`` (Ctrl-C).
+    ``half_widths`` gives, for each target of ``until=``, the half-width of its interval at the
+    stop, at the level ``until_confidence`` that keeps the 95% coverage across the looks
+    (``basin_fractions(confidence=until_confidence)`` and ``fraction(...,
+    confidence=until_confidence)`` give these intervals); empty and ``None`` without targets.
     """
 
     sampler: Sampler
@@ -563,8 +561,7 @@ class SweepResult:
 
     def column(self, name: str) -> FloatArray:
         """The values of input ``name`` (drawn, or the spec's constant; ``d`` and ``target``
-        default to 0) for every sample, shape ``(n,)`` (NaN where a drawn sample did not
-        run)."""
+        default to 0) for every sample, shape ``(n,)`` (NaN where a drawn sample did not run)."""
         if name in self.inputs:
             return self.inputs[name]
         if name not in self.sampler.names:
@@ -787,6 +784,7 @@ def monte_carlo(
     maps: Any = None,
     journal: Any = None,
     relative_accuracy: float = 0.01,
+    estimator: str = "plain",
     dataset: None = None,
 ) -> Any: ...
 
@@ -815,6 +813,7 @@ def monte_carlo(
     maps: Any = None,
     journal: Any = None,
     relative_accuracy: float = 0.01,
+    estimator: str = "plain",
     dataset: str | os.PathLike[str],
 ) -> DatasetSweep: ...
 
@@ -842,6 +841,7 @@ def monte_carlo(
     maps: Any = None,
     journal: Any = None,
     relative_accuracy: float = 0.01,
+    estimator: str = "plain",
     dataset: str | os.PathLike[str] | None = None,
 ) -> Any:
     """Run a Monte Carlo sweep of ``n`` samples drawn from ``spec``.
@@ -885,27 +885,26 @@ def monte_carlo(
         :func:`cruise_smc.run_batch` (NaN and 0 for samples not run).
     until : mapping, optional
         Precision targets: the half-width of the 95% interval of a basin fraction
-        (``{"GAMMA_R": 1e-4}``) or of a success fraction (``"settle"``, ``"arrive"``,
-        ``"cruise"``, or with a time limit, ``"settle<=5.0"``). The sweep runs chunks until
-        every target is met at a scheduled look or ``n`` (then the maximum) samples ran, and
-        holds exactly the chunks before that look; the rule and its coverage are those of
-        :mod:`cruise_smc.precision` (``stopped_by`` and ``half_widths`` of the result say
-        what happened).
+        (``{"GAMMA_R": 1e-4}``) or of a success fraction (``"settle"``, ``"arrive"``, ``"cruise"``,
+        or with a time limit, ``"settle<=5.0"``). The sweep runs chunks until every target is met
+        at a scheduled look or ``n`` (then the maximum) samples ran, and holds exactly the chunks
+        before that look; the rule and its coverage are those of :mod:`cruise_smc.precision`
+        (``stopped_by`` and ``half_widths`` of the result say what happened).
     rows, within, maps, journal, relative_accuracy
         ``rows=False``: statistics only, no rows (:mod:`cruise_smc.sweepstats`).
-
+    estimator : {"plain", "conditional"}
+        ``"conditional"``: the exact basin probabilities averaged (:mod:`cruise_smc.conditional`).
     dataset : str or path, optional
-        Stream the rows to this folder (a path or a ``file://`` URL; on Dask, one every
-        worker shares) instead of holding them: one Parquet file per chunk,
-        written (atomically) where the chunk ran, and a manifest (:mod:`cruise_smc.dataset`);
-        the sweep then holds one chunk at a time, whatever ``n``. Calling again with the same
-        arguments continues an interrupted sweep from its durable chunks (bit-identical to an
-        uninterrupted one); a folder of another sweep is refused, the difference named. Not
-        with ``resume`` or ``sensitivity``.
+        Stream the rows to this folder (a path or a ``file://`` URL; on Dask, one every worker
+        shares) instead of holding them: one Parquet file per chunk, written (atomically) where the
+        chunk ran, and a manifest (:mod:`cruise_smc.dataset`); the sweep then holds one chunk at a
+        time, whatever ``n``. Calling again with the same arguments continues an interrupted sweep
+        from its durable chunks (bit-identical to an uninterrupted one); a folder of another sweep
+        is refused, the difference named. Not with ``resume`` or ``sensitivity``.
 
     Returns
     -------
-    SweepResult or DatasetSweep or SweepStats
+    SweepResult or DatasetSweep or SweepStats or ConditionalSweep
         With ``dataset``, a :class:`~cruise_smc.dataset.DatasetSweep` that answers from the
         files; with ``rows=False``, a :class:`~cruise_smc.sweepstats.SweepStats`.
         Ctrl-C stops the sweep (locally as :func:`cruise_smc.run_batch` stops; on Dask the
@@ -921,6 +920,10 @@ def monte_carlo(
     OSError
         A ``dataset`` that cannot be written (a full disk): the message says what is durable.
     """
+    if estimator != "plain":  # only the parameters drawn, f(theta) averaged
+        from . import conditional
+
+        return conditional.sweep(dict(locals()))
     sampler = Sampler(dict(spec), seed=seed, n=n, method=method)
     if type(sensitivity) is not bool:
         raise TypeError(f"sensitivity must be a bool, got {type(sensitivity).__name__}")
