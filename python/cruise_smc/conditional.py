@@ -160,17 +160,54 @@ def run_chunk(
     return out
 
 
+#: Every double is an integer multiple of ``2**-SCALE_BITS`` (the exact sums' unit).
+SCALE_BITS = 1127
+#: Rows reduced at a time (the integer halves of the mantissas then sum exactly in float64).
+_SLICE = 1 << 24
+
+
+def exact_sums(values: FloatArray, keys: npt.NDArray[np.int64], n_keys: int) -> list[int]:
+    """The exact sum of ``values`` per key (``keys`` in ``0..n_keys``), as integers in units
+    of ``2**-SCALE_BITS``: each value is split into its binary exponent and the two 27-bit
+    halves of its 53-bit mantissa, and the halves are summed per (key, exponent) with
+    ``np.bincount``, where sums of fewer than ``2**26`` integers below ``2**27`` are exact in
+    any order. So a sum does not depend on how the rows are cut into chunks."""
+    out = [0] * n_keys
+    for lo in range(0, values.size, _SLICE):
+        v, k = values[lo : lo + _SLICE], keys[lo : lo + _SLICE]
+        m, e = np.frexp(v)
+        mant = m * 2.0**53  # an integer below 2**53, also for subnormal values
+        hi = np.floor(mant / 2.0**27)
+        low = mant - hi * 2.0**27
+        e_min = int(e.min()) if e.size else 0
+        span = (int(e.max()) - e_min + 1) if e.size else 1
+        bins = k * span + (e - e_min)
+        size = n_keys * span
+        s_hi = np.bincount(bins, weights=hi, minlength=size).reshape(n_keys, span)
+        s_lo = np.bincount(bins, weights=low, minlength=size).reshape(n_keys, span)
+        for key in range(n_keys):
+            for j in np.flatnonzero(s_hi[key] + s_lo[key]):
+                whole = (int(s_hi[key, j]) << 27) + int(s_lo[key, j])
+                out[key] += whole << (e_min + int(j) - 53 + SCALE_BITS)
+    return out
+
+
 def reduce_chunk(sampler: ThetaSampler, part: Mapping[str, Any], start: int) -> dict[str, Any]:
     """The statistics of a chunk (JSON types): its rows, valid rows and, per replicate, the
-    count, mean and sum of squared deviations of ``f`` per basin over its valid rows."""
+    count of its valid rows and the exact sums (:func:`exact_sums`) of ``f`` and of ``f*f``
+    (rounded per row) per basin over them."""
     probs, valid = np.asarray(part["probs"]), np.asarray(part["valid"], dtype=bool)
-    group = sampler.group(start, start + valid.size)
-    groups = []
-    for r in range(sampler.replicates):
-        x = probs[valid & (group == r)]
-        mean = x.mean(axis=0) if len(x) else np.zeros(3)
-        m2 = ((x - mean) ** 2).sum(axis=0)
-        groups.append({"count": len(x), "mean": mean.tolist(), "m2": m2.tolist()})
+    group = sampler.group(start, start + valid.size)[valid]
+    f = probs[valid]
+    reps = sampler.replicates
+    keys = (group[:, None] * 3 + np.arange(3)[None, :]).reshape(-1)
+    s1 = exact_sums(f.reshape(-1), keys, 3 * reps)
+    s2 = exact_sums((f * f).reshape(-1), keys, 3 * reps)
+    counts = np.bincount(group, minlength=reps)
+    groups = [
+        {"count": int(counts[r]), "s1": s1[3 * r : 3 * r + 3], "s2": s2[3 * r : 3 * r + 3]}
+        for r in range(reps)
+    ]
     return {"n": int(valid.size), "valid": int(valid.sum()), "groups": groups}
 
 
@@ -182,23 +219,36 @@ def stats_chunk(
 
 
 def merge(a: dict[str, Any] | None, b: dict[str, Any]) -> dict[str, Any]:
-    """The statistics of ``a`` then ``b`` (``a`` the earlier chunks): counts add, means and
-    squared deviations merge pairwise (Chan, Golub and LeVeque)."""
+    """The statistics of ``a`` and ``b`` (``None``: nothing yet): counts and exact sums add,
+    so merging is exact and its result independent of the order and of the chunking."""
     if a is None:
         return b
-    groups = []
-    for ga, gb in zip(a["groups"], b["groups"], strict=True):
-        na, nb = ga["count"], gb["count"]
-        if not (na and nb):
-            groups.append(dict(ga if na else gb))
-            continue
-        n = na + nb
-        ma, mb = np.asarray(ga["mean"]), np.asarray(gb["mean"])
-        delta = mb - ma
-        mean = ma + delta * (nb / n)
-        m2 = np.asarray(ga["m2"]) + np.asarray(gb["m2"]) + delta * delta * (na * nb / n)
-        groups.append({"count": n, "mean": mean.tolist(), "m2": m2.tolist()})
+    groups = [
+        {
+            "count": ga["count"] + gb["count"],
+            "s1": [x + y for x, y in zip(ga["s1"], gb["s1"], strict=True)],
+            "s2": [x + y for x, y in zip(ga["s2"], gb["s2"], strict=True)],
+        }
+        for ga, gb in zip(a["groups"], b["groups"], strict=True)
+    ]
     return {"n": a["n"] + b["n"], "valid": a["valid"] + b["valid"], "groups": groups}
+
+
+def moments(group: Mapping[str, Any]) -> tuple[FloatArray, FloatArray]:
+    """The mean and the sample variance (``ddof=1``) of ``f`` per basin of a replicate's
+    statistics, each computed exactly from the sums and rounded once (NaN: too few rows)."""
+    from fractions import Fraction
+
+    n = group["count"]
+    unit = Fraction(1, 1 << SCALE_BITS)
+    mean, var = np.full(3, math.nan), np.full(3, math.nan)
+    for b in range(3):
+        if n:
+            m = group["s1"][b] * unit / n
+            mean[b] = float(m)
+            if n > 1:
+                var[b] = float(max((group["s2"][b] * unit - n * m * m) / (n - 1), Fraction(0)))
+    return mean, var
 
 
 @dataclass(frozen=True, repr=False)
@@ -252,28 +302,25 @@ def estimates(
     counts = np.array([g["count"] for g in groups], dtype=np.int64)
     draws = int(counts.sum())
     tail = 1.0 - (1.0 - confidence) / 2.0
+    half = np.full(3, math.inf)
     if sampler.replicates > 1:
         method = f"sobol-{sampler.replicates}-replicates"
+        means = np.array([moments(g)[0] for g in groups])
         if draws and counts.min() > 0:
-            means = np.array([g["mean"] for g in groups])
             value = means.mean(axis=0)
             spread = means.std(axis=0, ddof=1) / math.sqrt(len(groups))
             half = float(student.ppf(tail, len(groups) - 1)) * spread
-        else:
-            value, half = np.full(3, math.nan if not draws else 0.0), np.full(3, math.inf)
-            if draws:
-                value = (
-                    sum(c * np.asarray(g["mean"]) for c, g in zip(counts, groups, strict=True))
-                    / draws
-                )
+        else:  # a replicate without draws: the pooled mean, no interval
+            pooled = {
+                k: [sum(col) for col in zip(*(g[k] for g in groups), strict=True)]
+                for k in ("s1", "s2")
+            }
+            value = moments({"count": draws, **pooled})[0]
     else:
         method = "lhs-clt" if sampler.method == "lhs" else "clt"
-        value = np.asarray(groups[0]["mean"]) if draws else np.full(3, math.nan)
+        value, var = moments(groups[0]) if groups else (np.full(3, math.nan),) * 2
         if draws > 1:
-            sd = np.sqrt(np.asarray(groups[0]["m2"]) / (draws - 1))
-            half = float(ndtri(tail)) * sd / math.sqrt(draws)
-        else:
-            half = np.full(3, math.inf)
+            half = float(ndtri(tail)) * np.sqrt(var / draws)
     out = {}
     for b in Basin:
         v, h = float(value[b]), float(half[b])
