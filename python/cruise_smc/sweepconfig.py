@@ -6,6 +6,8 @@ A config names the samples, the uncertain inputs and the stopping rules::
     seed = 1
     method = "random"       # random, sobol or lhs
     output = "sweep.parquet"
+    estimator = "plain"     # or "conditional": exact basin probabilities averaged over
+                            # parameter draws (cruise_smc.conditional; exact engine only)
 
     [inputs]                # x1, x2, b, alpha, beta required; d, target default to 0
     x1 = {uniform = [-2, 2]}
@@ -300,6 +302,7 @@ class _SweepFile(_Table):
     seed: StrictInt = 0
     method: Literal["random", "sobol", "lhs"] = "random"
     output: str | None = None
+    estimator: Literal["plain", "conditional"] = "plain"
 
 
 class ExactConfig(_SweepFile):
@@ -334,6 +337,9 @@ class SweepConfig:
     options: dict[str, Any]
     output: Path | None
     engine: str = "exact"
+    #: ``"conditional"``: the basin probabilities averaged over parameter draws
+    #: (:mod:`cruise_smc.conditional`, exact engine only).
+    estimator: str = "plain"
 
 
 def _read(path: Path) -> dict[str, Any]:
@@ -577,6 +583,11 @@ def load_config(path: Path) -> SweepConfig:
         more = f"; and {len(errors) - 6} more" if len(errors) > 6 else ""
         head = f"{len(errors)} errors: " if len(errors) > 1 else ""
         raise ValueError(f"config {path}: {head}{'; '.join(shown)}{more}") from None
+    if digital and cfg.estimator != "plain":
+        raise ValueError(
+            f"config {path}: estimator: 'conditional' is for the exact engine (the digital "
+            "loop has no closed-form basin probabilities); drop it or use engine = 'exact'"
+        )
     return SweepConfig(
         n=cfg.n,
         seed=cfg.seed,
@@ -585,6 +596,7 @@ def load_config(path: Path) -> SweepConfig:
         options=cfg.run.model_dump(exclude_unset=True),
         output=None if cfg.output is None else Path(cfg.output),
         engine=cfg.engine,
+        estimator=cfg.estimator,
     )
 
 

@@ -101,6 +101,8 @@ def _sweep(ns: argparse.Namespace) -> int:
 
     cfg = load_config(ns.config)
     until = parse_until(ns, cfg)
+    if cfg.estimator == "conditional":
+        return conditional_sweep(ns, cfg, until)
     if ns.stats_only:
         if ns.dataset is not None:
             raise UsageError("--stats-only keeps no rows: it does not go with --dataset")
@@ -695,4 +697,54 @@ def run_stats(ns: argparse.Namespace, cfg: Any, until: dict[str, float] | None) 
             file=sys.stderr,
         )
         return 130
+    return 0
+
+
+def conditional_sweep(ns: argparse.Namespace, cfg: SweepConfig, until: Any) -> int:
+    """The sweep of a config with ``estimator = "conditional"`` (:mod:`cruise_smc.conditional`):
+    print its basin fractions with their 95% intervals; with an output file, write the draws
+    and their basin probabilities (``to_pandas()``); with ``--stats-only`` keep no rows (a
+    ``--journal`` continues it). 130 if interrupted (nothing is written; a journal keeps what
+    ran)."""
+    from ..montecarlo import monte_carlo
+    from ..sweepconfig import check_output
+
+    for option in ("dataset", "resume", "within", "map"):
+        if getattr(ns, option):
+            raise UsageError(f"--{option} does not go with estimator = 'conditional'")
+    out = None if ns.stats_only else (ns.out if ns.out is not None else cfg.output)
+    if out is not None:
+        check_output(Path(out))
+        check_output_file("--out" if ns.out is not None else "config output", Path(out))
+    n = cfg.n if ns.n is None else ns.n
+    journal = journal_path(ns) if ns.stats_only else None
+    sweep = monte_carlo(
+        cfg.spec,
+        n,
+        seed=cfg.seed,
+        method=cfg.method,
+        estimator="conditional",
+        progress=not ns.no_progress,
+        client=ns.dask,
+        until=until,
+        rows=not ns.stats_only,
+        journal=journal,
+        **cfg.options,
+    )
+    print(
+        f"{PROG} sweep: {sweep.n_completed}/{n} parameter draws, conditional estimator "
+        f"(seed {cfg.seed}, {cfg.method}; {sweep.n_valid} valid, {sweep.seconds:.3g} s)"
+    )
+    say_stopped(ns, sweep)
+    for basin, e in sweep.basin_fractions().items():
+        print(f"  {basin.name:8s} {e}")
+    if sweep.stopped_by == "interrupt":
+        kept = f"kept in the journal {journal}" if journal is not None else "not written"
+        print(f"{PROG} sweep: interrupted; the draws are {kept}", file=sys.stderr)
+        return 130
+    if out is not None:
+        from ..sweepconfig import write_outcomes
+
+        atomic_write(Path(out), lambda tmp: write_outcomes(sweep, tmp))  # type: ignore[arg-type]
+        print(f"draws written to {out}")
     return 0
