@@ -298,10 +298,10 @@ def test_ctrl_c_keeps_what_ran(rows: bool) -> None:
 def test_on_dask_the_same_estimate() -> None:
     distributed = pytest.importorskip("distributed")
     with distributed.Client(processes=False, n_workers=2, threads_per_worker=1) as client:
-        kw: dict[str, Any] = {"seed": 3, "method": "sobol", "chunk_size": 1024, **COND}
-        here = monte_carlo(NOTEBOOK, 2**16, until={"GAMMA_R": 2e-7}, **kw)
-        there = monte_carlo(NOTEBOOK, 2**16, until={"GAMMA_R": 2e-7}, client=client, **kw)
+        kw: dict[str, Any] = {"seed": 3, "method": "sobol", "chunk_size": 4096, **COND}
+        here = monte_carlo(NOTEBOOK, 2**18, until={"GAMMA_R": 2e-7}, **kw)
+        there = monte_carlo(NOTEBOOK, 2**18, until={"GAMMA_R": 2e-7}, client=client, **kw)
         st = monte_carlo(NOTEBOOK, 8000, rows=False, client=client, **kw)
     assert here.stats == there.stats and here.stopped_by == there.stopped_by == "until"
-    assert here.n_completed < 2**16
+    assert here.n_completed < 2**18
     assert st.stats == monte_carlo(NOTEBOOK, 8000, rows=False, **kw).stats
