@@ -151,9 +151,17 @@ def run_chunk(
     5), a plain dict of arrays (cheap to pickle to and from Dask workers)."""
     drawn = sampler.draw(start, stop)
     rows = stop - start
-    cols = [np.broadcast_to(drawn[k], (rows,)) for k in PARAMS]
+    b, alpha, beta, d, target = (np.broadcast_to(drawn[k], (rows,)) for k in PARAMS)
     probs, valid = probability_rows(
-        *cols, options.x1, options.x2, on_invalid="flag", threads=options.threads
+        b,
+        alpha,
+        beta,
+        d,
+        target,
+        options.x1,
+        options.x2,
+        on_invalid="flag",
+        threads=options.threads,
     )
     out: dict[str, Any] = {f"in_{k}": drawn[k] for k in sampler.uncertain}
     out.update(probs=probs, valid=valid)

@@ -745,6 +745,6 @@ def conditional_sweep(ns: argparse.Namespace, cfg: SweepConfig, until: Any) -> i
     if out is not None:
         from ..sweepconfig import write_outcomes
 
-        atomic_write(Path(out), lambda tmp: write_outcomes(sweep, tmp))  # type: ignore[arg-type]
+        atomic_write(Path(out), lambda tmp: write_outcomes(sweep, tmp))
         print(f"draws written to {out}")
     return 0
