@@ -381,13 +381,24 @@ class RowStore:
         return int(np.count_nonzero(self.completed[start:stop]))
 
     def put(self, start: int, stop: int, part: dict[str, Any]) -> bool:
+        reduced = reduce_chunk(self.sampler, part, start)
         for k in self.inputs:
             self.inputs[k][start:stop] = part[f"in_{k}"]
         self.probs[start:stop] = part["probs"]
         self.valid[start:stop] = part["valid"]
+        self.reduced[self.index[start]] = reduced
         self.completed[start:stop] = True
-        self.reduced[self.index[start]] = self._reduce(start, stop)
         return True
+
+    def settle(self) -> None:
+        """Make the rows agree with the chunks reduced (a Ctrl-C may land between the two in
+        :meth:`put`): exactly those are completed, the others NaN and not valid."""
+        self.completed[:] = False
+        for i in self.reduced:
+            self.completed[slice(*self.chunks[i])] = True
+        for arr in (*self.inputs.values(), self.probs):
+            arr[~self.completed] = np.nan
+        self.valid &= self.completed
 
     def discard(self, start: int, stop: int) -> None:
         self.completed[start:stop] = False
@@ -647,11 +658,22 @@ def sweep(args: Mapping[str, Any]) -> ConditionalSweep:
     return _run(sampler, options, targets, chunk_size, keep, args, client, label)
 
 
+def _describe(value: Any) -> str:
+    """A stable description of a parameter's entry of the spec (a constant, a distribution of
+    this package, a frozen scipy.stats distribution), for the journal header."""
+    if dataclasses.is_dataclass(value) or isinstance(value, int | float):
+        return repr(value)
+    dist = getattr(value, "dist", None)
+    if dist is not None and hasattr(value, "args"):
+        return f"{getattr(dist, 'name', type(dist).__name__)}{value.args}{value.kwds}"
+    return f"{type(value).__name__}{getattr(value, '__dict__', '')}"
+
+
 def _header(sampler: ThetaSampler, options: ConditionalOptions, chunk_size: int) -> dict[str, Any]:
     """The journal header: what a continued sweep must share with it."""
     return {
         "format": JOURNAL_FORMAT,
-        "spec": {k: sweepstats._describe(sampler.spec[k]) for k in sorted(sampler.spec)},
+        "spec": {k: _describe(sampler.spec[k]) for k in sorted(sampler.spec)},
         "seed": sampler.seed,
         "method": sampler.method,
         "replicates": sampler.replicates,
@@ -702,6 +724,8 @@ def _run(
         looks=looks,
         check=look if targets else None,
     )
+    if isinstance(store, RowStore):
+        store.settle()
     stats = store.merged_to(None) if isinstance(store, RowStore) else store.result()
     if stopped_at is not None:
         stopped_by = "until"

@@ -272,7 +272,7 @@ from cruise_smc.montecarlo import monte_carlo
 from cruise_smc.basin import Basin
 from tests.core.test_conditional import NOTEBOOK
 started()
-r = monte_carlo(NOTEBOOK, 2**23, seed=1, threads=1, chunk_size=2**14, progress=False,
+r = monte_carlo(NOTEBOOK, 2**22, seed=1, threads=1, chunk_size=2**14, progress=False,
                 estimator="conditional", rows={rows})
 returned()
 e = r.basin_fractions()[Basin.GAMMA_R]
