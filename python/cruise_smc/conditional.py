@@ -55,6 +55,7 @@ from .basin import Basin
 from .basin_probability import probability_rows, start_law
 from .errors import InvalidInputError
 from .montecarlo import Normal, RobustnessMap, Sampler, Uniform
+from .trajectory import DEFAULT_MAX_EVENTS
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -292,7 +293,7 @@ class Estimate:
         )
         return (
             f"{self.value:.{d}f} +- {h:.2g} [{self.low:.{d}f}, {self.high:.{d}f}] "
-            f"({self.confidence:.0%} {self.method}, {self.draws} draws)"
+            f"({100 * self.confidence:g}% {self.method}, {self.draws} draws)"
         )
 
     def __repr__(self) -> str:
@@ -583,6 +584,8 @@ _DEFAULTS = {
     "t_end": None,
     "settle_tol": None,
     "stop_at_arrival": False,
+    "max_events": DEFAULT_MAX_EVENTS,
+    "relative_accuracy": sweepstats.DEFAULT_ACCURACY,
     "within": None,
     "maps": None,
     "sensitivity": False,
@@ -598,8 +601,9 @@ def check(args: Mapping[str, Any]) -> tuple[ThetaSampler, ConditionalOptions, An
     ------
     InvalidInputError
         An unknown ``estimator``; what it cannot give or condition on (named ``estimator``,
-        or the argument: ``t_end``, ``settle_tol``, ``stop_at_arrival``, ``within``,
-        ``maps``, ``sensitivity``, ``dataset``, a metric target of ``until``); bad sizes.
+        or ``until`` for a metric target): the run options ``t_end``, ``settle_tol``,
+        ``stop_at_arrival``, ``max_events``, the statistics ``within``, ``maps``,
+        ``relative_accuracy``, ``sensitivity``, ``dataset``; bad sizes.
     """
     if args["estimator"] not in ESTIMATORS:
         raise InvalidInputError(

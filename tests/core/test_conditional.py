@@ -16,6 +16,7 @@ from cruise_smc import conditional, driver
 from cruise_smc.basin import UNDECIDED, Basin
 from cruise_smc.errors import InvalidInputError
 from cruise_smc.montecarlo import Choice, Normal, Uniform, monte_carlo, relative
+from cruise_smc.trajectory import DEFAULT_MAX_EVENTS
 from tests.errtools import raises_named
 from tests.sigint import interrupt
 
@@ -110,6 +111,8 @@ def _args(spec: dict[str, Any], n: int, **kw: Any) -> dict[str, Any]:
         "t_end": None,
         "settle_tol": None,
         "stop_at_arrival": False,
+        "max_events": DEFAULT_MAX_EVENTS,
+        "relative_accuracy": 0.01,
         "threads": None,
         "chunk_size": 65536,
         "until": None,
@@ -245,6 +248,7 @@ def test_what_it_cannot_give_or_condition_on_is_refused_before_any_work(tmp_path
         ({"sensitivity": True}, "estimator"),
         ({"t_end": 5.0}, "estimator"),
         ({"stop_at_arrival": True}, "estimator"),
+        ({"max_events": 10}, "estimator"),
         ({"until": {"settle": 1e-3}}, "until"),
         ({"estimator": "other"}, "estimator"),
         ({"method": "sobol", "n": 31}, "n"),
