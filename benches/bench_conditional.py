@@ -2,7 +2,7 @@
 example notebook's sweep (starts uniform in [-3, 3] x [-2, 2], b and alpha +-30% around the
 notebook's axis, as ``benches/bench_sweepstats.py``).
 
-    python benches/bench_conditional.py [--repeats 200] [--draws 4096] [--seconds 10]
+    python benches/bench_conditional.py [--repeats 200] [--draws 16384] [--seconds 10]
 
 prints one JSON object:
 
@@ -129,7 +129,7 @@ def variance_reduction(spec: dict[str, Any], plain: Any) -> Any:
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--repeats", type=int, default=200)
-    p.add_argument("--draws", type=int, default=4096)
+    p.add_argument("--draws", type=int, default=16384)
     p.add_argument("--seconds", type=float, default=10.0)
     a = p.parse_args()
     load0 = os.getloadavg()
