@@ -708,14 +708,11 @@ def _run(
         head = _header(sampler, options, chunk_size)
         store = MergedStore(chunks, journal, head, hold=bool(targets))
         task = stats_chunk
-    looks = precision.schedule(len(chunks)) if targets else ()
-    level = precision.look_confidence(len(looks)) if targets else precision.CONFIDENCE
-    seen: dict[str, float] = {}
-
-    def look(k: int) -> bool:
-        seen.clear()
-        seen.update(target_half_widths(store.merged_to(k), sampler, targets, level))
-        return precision.met(seen, targets)
+    looks = precision.Looks(
+        targets,
+        len(chunks),
+        lambda k, level: target_half_widths(store.merged_to(k), sampler, targets, level),
+    )
 
     stopped_at = driver.run(
         task,
@@ -725,8 +722,8 @@ def _run(
         chunks,
         client=client,
         progress=label,
-        looks=looks,
-        check=look if targets else None,
+        looks=looks.looks,
+        check=looks.check,
     )
     if isinstance(store, RowStore):
         store.settle()
@@ -737,7 +734,7 @@ def _run(
         whole = stats is not None and stats["n"] == sampler.n
         stopped_by = "n" if whole else "interrupt"
         if targets:
-            seen = target_half_widths(stats, sampler, targets, level)
+            looks.seen = target_half_widths(stats, sampler, targets, looks.level)
     rows: dict[str, Any] = dict.fromkeys(("inputs", "probs", "valid", "completed"))
     if isinstance(store, RowStore):
         rows = {"inputs": store.inputs, "probs": store.probs, "valid": store.valid}
@@ -748,7 +745,7 @@ def _run(
         stats,
         **rows,
         stopped_by=stopped_by,
-        half_widths=dict(seen),
-        until_confidence=level if targets else None,
+        half_widths=looks.seen,
+        until_confidence=looks.level if targets else None,
         seconds=time.perf_counter() - started,
     )

@@ -672,14 +672,11 @@ def run_sweep(
         store.write()
     write = functools.partial(write_chunk, task, str(store.root), targets=targets)
     chunks = driver.plan(sampler.n, chunk_size)
-    looks = precision.schedule(len(chunks)) if targets else ()
-    level = precision.look_confidence(len(looks)) if targets else precision.CONFIDENCE
-    seen: dict[str, float] = {}
-
-    def check(k: int) -> bool:
-        seen.clear()
-        seen.update(precision.half_widths(store.counts(chunks[:k], targets), targets, level))
-        return precision.met(seen, targets)
+    looks = precision.Looks(
+        targets,
+        len(chunks),
+        lambda k, level: precision.half_widths(store.counts(chunks[:k], targets), targets, level),
+    )
 
     try:
         stopped_at = driver.run(
@@ -690,14 +687,14 @@ def run_sweep(
             chunks,
             client=client,
             progress=progress,
-            looks=looks,
-            check=check if targets else None,
+            looks=looks.looks,
+            check=looks.check,
         )
         if stopped_at is not None:
             store.manifest["until"] = {
                 "look": stopped_at,
-                "half_widths": dict(seen),
-                "confidence": level,
+                "half_widths": looks.seen,
+                "confidence": looks.level,
             }
             store.sweep_strays()
         else:

@@ -977,15 +977,9 @@ def _in_memory(
     started = time.perf_counter()
     store = Rows(sampler, resume, options.sensitivity)
     chunks = driver.plan(sampler.n, chunk_size)
-    looks = precision.schedule(len(chunks)) if targets else ()
-    level = precision.look_confidence(len(looks)) if targets else precision.CONFIDENCE
-    seen: dict[str, float] = {}
-
-    def check(k: int) -> bool:
-        seen.clear()
-        seen.update(store.half_widths(chunks[k - 1][1], targets, level))
-        return precision.met(seen, targets)
-
+    looks = precision.Looks(
+        targets, len(chunks), lambda k, level: store.half_widths(chunks[k - 1][1], targets, level)
+    )
     stopped_at = driver.run(
         run_chunk,
         sampler,
@@ -994,7 +988,7 @@ def _in_memory(
         chunks,
         client=client,
         progress=progress,
-        looks=looks,
-        check=check if targets else None,
+        looks=looks.looks,
+        check=looks.check,
     )
-    return store.result(sampler, options, stopped_at, targets, level, seen, started)
+    return store.result(sampler, options, stopped_at, targets, looks.level, looks.seen, started)

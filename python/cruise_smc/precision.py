@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import math
 import re
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -215,6 +215,36 @@ def add_counts(
         k0, m0 = total.get(key, (0, 0))
         total[key] = (k0 + int(k), m0 + int(m))
     return total
+
+
+class Looks:
+    """The scheduled looks of a sweep of ``n_chunks`` chunks with precision ``targets`` (none
+    without targets), the level of their intervals, and the half-widths the last look saw:
+    ``half_widths(k, level)`` gives the targets' half-widths over the first ``k`` chunks (all
+    complete) at ``level``. ``looks`` and :attr:`check` are the arguments of the same names of
+    :func:`cruise_smc.driver.run`."""
+
+    def __init__(
+        self,
+        targets: tuple[Target, ...],
+        n_chunks: int,
+        half_widths: Callable[[int, float], Mapping[str, float]],
+    ) -> None:
+        self.targets = targets
+        self.looks = schedule(n_chunks) if targets else ()
+        self.level = look_confidence(len(self.looks)) if targets else CONFIDENCE
+        self.seen: dict[str, float] = {}
+        self._half_widths = half_widths
+
+    def _check(self, k: int) -> bool:
+        self.seen = dict(self._half_widths(k, self.level))
+        return met(self.seen, self.targets)
+
+    @property
+    def check(self) -> Callable[[int], bool] | None:
+        """Whether the look after ``k`` chunks meets every target (``None`` without
+        targets); it keeps the half-widths it saw in :attr:`seen`."""
+        return self._check if self.targets else None
 
 
 def met(half_widths: Mapping[str, float], targets: tuple[Target, ...]) -> bool:

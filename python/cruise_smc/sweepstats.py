@@ -908,15 +908,13 @@ def run(
     folder = None if journal is None else Path(journal)
     head = header(sampler, options, spec, chunk_size)
     store = StatsStore(chunks, folder, head, hold=bool(targets))
-    looks = precision.schedule(len(chunks)) if targets else ()
-    level = precision.look_confidence(len(looks)) if targets else precision.CONFIDENCE
-    seen: dict[str, float] = {}
-
-    def check(k: int) -> bool:
-        counts = target_counts(store.merged_to(k), spec, targets)
-        seen.clear()
-        seen.update(precision.half_widths(counts, targets, level))
-        return precision.met(seen, targets)
+    looks = precision.Looks(
+        targets,
+        len(chunks),
+        lambda k, level: precision.half_widths(
+            target_counts(store.merged_to(k), spec, targets), targets, level
+        ),
+    )
 
     stopped_at = driver.run(
         functools.partial(stats_task, task, spec),
@@ -926,8 +924,8 @@ def run(
         chunks,
         client=client,
         progress=progress,
-        looks=looks,
-        check=check if targets else None,
+        looks=looks.looks,
+        check=looks.check,
     )
     done = len(store.finished)
     stats = store.result()
@@ -936,7 +934,8 @@ def run(
     else:
         stopped_by = "n" if done == len(chunks) else "interrupt"
         if targets:  # every look passed, or an interrupt: the targets over what ran
-            seen = precision.half_widths(target_counts(stats, spec, targets), targets, level)
+            counts = target_counts(stats, spec, targets)
+            looks.seen = precision.half_widths(counts, targets, looks.level)
     return SweepStats(
         sampler,
         options,
@@ -946,6 +945,6 @@ def run(
         done,
         len(chunks),
         time.perf_counter() - started,
-        dict(seen) if targets else None,
-        level if targets else None,
+        looks.seen if targets else None,
+        looks.level if targets else None,
     )
