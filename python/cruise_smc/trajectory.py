@@ -13,7 +13,7 @@ import numpy.typing as npt
 
 from . import _core, _pickled
 from ._tables import code_enum
-from ._validate import count, optional_real, real, real_array
+from ._validate import count, optional_real, real, real_array, show
 from .axis import Axis
 from .errors import InvalidInputError
 from .memory import _arg as _memory_arg
@@ -152,7 +152,13 @@ class Trajectory:
         raise AttributeError(f"Trajectory is read-only: cannot set {name!r}")
 
     def __reduce__(self) -> tuple[Any, ...]:
-        return (_load, (self.axis, self.target, _pickled.pack(self._run.__reduce__()[1])))
+        run = _pickled.pack(self._run.__reduce__()[1])
+        if not isinstance(self.target, Reference):
+            return (_load, (self.axis, self.target, run))
+        # A tracked reference's values at the events: the load checks the reference gives
+        # them back (the run's absolute states are its error states plus these).
+        (seen,) = _pickled.pack((np.stack(self._reference(self.t)),))
+        return (_load, (self.axis, self.target, run, seen))
 
     # -- arrays, made once by the core --------------------------------------------------
     @property
@@ -636,12 +642,40 @@ _RUN_LAYOUT = (
 )
 
 
-def _load(axis: Axis, target: float | Reference, run: Any) -> Trajectory:
+def _load(axis: Axis, target: float | Reference, run: Any, seen: Any = None) -> Trajectory:
     """A pickled trajectory, loaded: the core's run rebuilt (and replayed) from its parts,
     then the constructor (a function, not the class, so that no opcode of a damaged pickle
-    builds the class without it)."""
+    builds the class without it); a tracked reference must give back, to the bit, its values
+    ``seen`` at the run's events when it was pickled.
+
+    Raises
+    ------
+    InvalidInputError
+        A part is damaged (named), the replay differs, or (named ``target``) the reference's
+        values at the events are not those of the run.
+    """
     parts = _pickled.unpack("run", run, _RUN_LAYOUT)
-    return Trajectory(axis, target, _core.ExactRun(*parts))
+    tr = Trajectory(axis, target, _core.ExactRun(*parts))
+    if isinstance(target, Reference) != (seen is not None):
+        raise InvalidInputError(
+            "target", "a tracked reference's values at the events go with it, and only with it"
+        )
+    if seen is not None:
+        (held,) = _pickled.unpack("target", (seen,), (("values", np.dtype(np.float64)),))
+        now = np.stack(tr._reference(tr.t))
+        if held.shape != now.shape or held.tobytes() != now.tobytes():
+            differs = (
+                (held.view(np.uint64) != now.view(np.uint64)).any(axis=0)
+                if held.shape == now.shape
+                else np.ones(1, dtype=bool)
+            )
+            first = int(np.flatnonzero(differs)[0])
+            raise InvalidInputError(
+                "target",
+                f"the reference does not give the run's values at its events (first at event "
+                f"{first}, t = {show(float(tr.t[first]))} s): another reference than the run's",
+            )
+    return tr
 
 
 def _check_start(target: float | Reference, run: _core.ExactRun) -> None:

@@ -79,3 +79,25 @@ def test_an_axis_pickle_goes_through_the_constructor() -> None:
         pickle.loads(blob.replace(_binfloat(tr.axis.b), _binfloat(float("inf")), 1))
     with raises_named(cs.InvalidInputError, "run", "are not those of axis"):
         pickle.loads(blob.replace(_binfloat(tr.axis.b), _binfloat(2.5), 1))
+
+
+def test_a_tracked_reference_must_give_the_run_its_values_at_the_events() -> None:
+    """A run tracking a reference pickles the reference's values at its events: a reference
+    with another rate (equal at t = 0, so the start check passes) is refused on load, and 300
+    mutations of such a pickle are refused or give the run back bit for bit."""
+    tr = _run(target=cs.Reference.cosine(1.0, 1.0))
+    blob = pickle.dumps(tr)
+    assert blob.count(_binfloat(1.0)) >= 2  # the cosine's amplitude and omega
+    fn, args = tr.__reduce__()
+    with raises_named(cs.InvalidInputError, "target", "does not give the run's values"):
+        fn(args[0], cs.Reference.cosine(1.0, 1.5), *args[2:])
+    with raises_named(cs.InvalidInputError, "target", "go with it, and only with it"):
+        fn(*args[:3])
+    back = pickle.loads(blob)
+    assert all(
+        picklefuzz.bits(v) == picklefuzz.bits(_arrays(back)[k])
+        for k, v in _arrays(tr).items()
+        if k != "target"
+    )
+    seen = picklefuzz.check_loads(tr, _arrays, 300, seed=22)
+    assert seen["refused:InvalidInputError"] >= 75, seen
