@@ -17,8 +17,12 @@ Draws and intervals (95% unless asked):
   is the mean of the replicate means and the interval Student's t with ``R - 1`` degrees of
   freedom from their spread (randomized quasi-Monte Carlo: each replicate mean is unbiased).
 - ``method="lhs"``: one Latin hypercube of size ``n``; the interval is the CLT one of
-  random draws, which is conservative (a Latin hypercube's variance is at most that of
-  ``n - 1`` independent draws, Owen 1997).
+  random draws, ``s^2 / n``; a Latin hypercube's variance is at most that of ``n - 1``
+  independent draws (Owen 1997), ``sigma^2 / (n - 1)``, so the interval is conservative up to
+  that factor ``n / (n - 1)`` (and the sample variance, computed as if the draws were
+  independent, over-estimates the variance of a smooth ``f``).
+- A fixed start (``x1`` and ``x2`` both numbers) is refused: ``f`` is then the 0/1 label.
+  A look needs :data:`MIN_LOOK_DRAWS` valid draws before it can stop a sweep.
 
 Rows outside Theorem 5 are flagged and excluded (the fractions are among the valid
 parameter draws, as plain Monte Carlo's are among the valid samples). The sweep runs on
@@ -195,7 +199,7 @@ def exact_sums(values: FloatArray, keys: npt.NDArray[np.int64], n_keys: int) -> 
         s_hi = np.bincount(bins, weights=hi, minlength=size).reshape(n_keys, span)
         s_lo = np.bincount(bins, weights=low, minlength=size).reshape(n_keys, span)
         for key in range(n_keys):
-            for j in np.flatnonzero(s_hi[key] + s_lo[key]):
+            for j in np.flatnonzero((s_hi[key] != 0) | (s_lo[key] != 0)):
                 whole = (int(s_hi[key, j]) << 27) + int(s_lo[key, j])
                 out[key] += whole << (e_min + int(j) - 53 + SCALE_BITS)
     return out
@@ -344,9 +348,19 @@ def target_half_widths(
     targets: tuple[precision.Target, ...],
     level: float,
 ) -> dict[str, float]:
-    """Each (basin) target's half-width at ``level`` in the merged ``stats``."""
+    """Each (basin) target's half-width at ``level`` in the merged ``stats``; ``inf`` (a look
+    that cannot stop the sweep) below :data:`MIN_LOOK_DRAWS` valid draws, where the
+    large-sample interval is not to be trusted."""
     est = estimates(stats, sampler, level)
+    draws = 0 if stats is None else sum(int(g["count"]) for g in stats["groups"])
+    if draws < MIN_LOOK_DRAWS:
+        return {t.key: math.inf for t in targets}
     return {t.key: est[Basin[str(t.basin)]].half_width for t in targets}
+
+
+#: Valid draws a look needs before it can stop a sweep with precision targets (with Sobol
+#: draws, 4 per replicate).
+MIN_LOOK_DRAWS = 64
 
 
 class RowStore:
@@ -534,7 +548,11 @@ class ConditionalSweep:
             hist = [np.histogram(xv, xe, weights=w)[0] for w in (None, f, f * f)]
         else:
             yv = self.inputs[y][m]
-            ye = np.linspace(yv.min(), yv.max(), bins + 1) if yv.size else np.linspace(0, 1, 2)
+            ye = (
+                np.linspace(yv.min(), yv.max(), bins + 1)
+                if yv.size
+                else np.linspace(0, 1, bins + 1)
+            )
             hist = [np.histogram2d(yv, xv, (ye, xe), weights=w)[0] for w in (None, f, f * f)]
         n, s, s2 = (np.asarray(h, dtype=np.float64) for h in hist)
         with np.errstate(invalid="ignore", divide="ignore"):
@@ -593,6 +611,11 @@ _DEFAULTS = {
 }
 
 
+#: Bytes per row a chunk's temporaries take at their peak (the draws, the probabilities, their
+#: squares and the exact sums' integer parts: 316 B measured with ``tracemalloc`` at k = 3).
+CHUNK_ROW_BYTES = 320
+
+
 def check(args: Mapping[str, Any]) -> tuple[ThetaSampler, ConditionalOptions, Any]:
     """The sampler, options and targets of a conditional sweep from the arguments of
     :func:`cruise_smc.montecarlo.monte_carlo`, every refusal raised before any work.
@@ -617,6 +640,12 @@ def check(args: Mapping[str, Any]) -> tuple[ThetaSampler, ConditionalOptions, An
     options = ConditionalOptions(
         _law("x1", spec["x1"]), _law("x2", spec["x2"]), threads_arg(args["threads"])
     )
+    if all(isinstance(spec[c], int | float) for c in ("x1", "x2")):
+        raise refused(
+            "a fixed start (x1 and x2 both numbers: f(theta) is then the 0/1 label of the "
+            "start, conditioning gains nothing and the interval from its sample variance is "
+            "not valid; use the plain estimator)"
+        )
     theta = {k: v for k, v in spec.items() if k in PARAMS}
     reps = REPLICATES if method == "sobol" else 1
     sampler = ThetaSampler(
@@ -648,11 +677,18 @@ def sweep(args: Mapping[str, Any]) -> ConditionalSweep:
     if keep:
         per_row = 8 * k + 3 * 8 + 2 + (8 * k if sampler.method == "lhs" else 0)
         memory.check("n", f"a conditional sweep of {n} draws", n, per_row, args["memory_budget"])
+        sweepstats.check_memory(sampler, chunk, CHUNK_ROW_BYTES, args["memory_budget"])
         if args["resume"] is not None:
+            if getattr(args["resume"], "completed", None) is None:
+                raise InvalidInputError(
+                    "resume",
+                    "a statistics-only sweep (rows=False) keeps no rows to resume from: it "
+                    "continues from its journal=",
+                )
             driver.check_resume(args["resume"], ConditionalSweep, sampler, options, "start laws")
     else:
         ask.check_stats()
-        sweepstats.check_memory(sampler, chunk, 16 * k + 3 * 8 + 1, args["memory_budget"])
+        sweepstats.check_memory(sampler, chunk, CHUNK_ROW_BYTES, args["memory_budget"])
     client = args["client"]
     if client is not None:
         from .distributed import check_address, connect

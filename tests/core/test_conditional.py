@@ -309,3 +309,25 @@ def test_on_dask_the_same_estimate() -> None:
     assert here.stats == there.stats and here.stopped_by == there.stopped_by == "until"
     assert here.n_completed < 2**18
     assert st.stats == monte_carlo(NOTEBOOK, 8000, rows=False, **kw).stats
+
+
+def test_a_fixed_start_and_a_resume_of_a_statistics_only_sweep_are_refused() -> None:
+    fixed = {**NOTEBOOK, "x1": 0.5, "x2": 0.0}
+    with raises_named(InvalidInputError, "estimator", "a fixed start"):
+        monte_carlo(fixed, 1000, seed=0, **COND)
+    st = monte_carlo(NOTEBOOK, 256, seed=0, rows=False, **COND)
+    with raises_named(InvalidInputError, "resume", "continues from its journal="):
+        monte_carlo(NOTEBOOK, 256, seed=0, resume=st, **COND)
+
+
+def test_a_look_needs_enough_draws_to_stop_a_sweep() -> None:
+    """With chunks of 4 draws the first looks see 4, 8, ... draws: none of them may stop the
+    sweep on an interval of a few draws, whatever its width."""
+    r = monte_carlo(NOTEBOOK, 4096, seed=0, chunk_size=4, until={"T": 0.4}, **COND)
+    assert r.stopped_by == "until" and r.n_completed >= conditional.MIN_LOOK_DRAWS
+
+
+def test_exact_sums_keep_a_negative_value_whose_halves_cancel() -> None:
+    v = np.array([-((2**25 + 1) * (2**27 - 1)) / 2**52])
+    got = conditional.exact_sums(v, np.array([0]), 1)
+    assert got[0] != 0 and got[0] < 0
