@@ -207,7 +207,8 @@ def atomic_write(path: Path, write: Callable[[Path], object]) -> None:
     (``.STEM.TOKEN.writing.SUFFIX``, a name of its own, so that two writers of one path never
     share it), fsynced, renamed over it and the folder fsynced: a Ctrl-C, a kill or a full
     disk while writing leaves no file at ``path`` that looks complete, and a file renamed
-    survives a power loss; a FIFO or character device gets the file's bytes copied into it.
+    survives a power loss; a file replaced keeps its permission bits; a FIFO or character
+    device gets the file's bytes copied into it.
     The temporary file is removed if anything fails.
 
     Raises
@@ -231,6 +232,8 @@ def atomic_write(path: Path, write: Callable[[Path], object]) -> None:
     tmp = dest.with_name(f".{dest.stem}.{token}.writing{path.suffix}")
     try:
         write(tmp)
+        if mode is not None:  # the file replaced keeps its permissions
+            os.chmod(tmp, stat.S_IMODE(mode))
         fd = os.open(tmp, os.O_RDONLY)
         try:
             os.fsync(fd)
@@ -247,7 +250,8 @@ def atomic_write(path: Path, write: Callable[[Path], object]) -> None:
 def atomic_write_all(files: Sequence[tuple[Path, Callable[[Path], object]]]) -> None:
     """:func:`atomic_write` of several ``(path, write)``, every file written to its
     temporary file before any is renamed into place: a failure or a Ctrl-C while writing any
-    of them leaves every path as it was."""
+    of them leaves every path as it was. (The renames come last, the last file's first: a
+    failure among them, e.g. of a rename itself, can leave the files after it renamed.)"""
     if files:
         (path, write), rest = files[0], files[1:]
 

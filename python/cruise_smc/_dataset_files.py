@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import numpy.typing as npt
 
-from ._atomic import atomic_write
+from ._atomic import atomic_write, fsync_dir
 from .errors import InvalidInputError
 
 if TYPE_CHECKING:
@@ -206,10 +206,12 @@ def read_manifest(root: Path) -> dict[str, Any]:
             raise InvalidInputError(
                 "dataset", f"{root / LOG} line {i + 1} is not a record: the dataset is damaged"
             ) from None
-        if "put" in op:
-            data["chunks"][str(op["put"]["start"])] = op["put"]
-        else:
-            data["chunks"].pop(str(op["discard"]), None)
+        if not isinstance(op, dict) or not isinstance(op.get("put"), dict):
+            raise InvalidInputError(
+                "dataset",
+                f"{root / LOG} line {i + 1} is not a chunk record: the dataset is damaged",
+            )
+        data["chunks"][str(op["put"]["start"])] = op["put"]
     return data
 
 
@@ -238,7 +240,7 @@ class ChunkFiles:
     chunk counts as done; the log is folded into ``_manifest.json`` (rewritten atomically,
     then the log removed) once it holds as many records as the manifest, so the bytes written
     for the manifest grow linearly with the chunks, not quadratically. Replaying a log over
-    the manifest it was folded into gives that manifest again (a record sets or removes one
+    the manifest it was folded into gives that manifest again (a record sets one
     chunk), so a kill at any point leaves a readable dataset."""
 
     def __init__(self, root: Path, manifest: dict[str, Any]) -> None:
@@ -251,11 +253,15 @@ class ChunkFiles:
         return int(entry["rows_completed"]) if entry and entry["stop"] == stop else 0
 
     def _log(self, op: dict[str, Any]) -> None:
-        """Append the record ``op`` to the log, durably; fold the log if it is long."""
+        """Append the record ``op`` to the log, durably (a log just created has its folder
+        entry fsynced too); fold the log if it is long."""
+        new = not (self.root / LOG).exists()
         with open(self.root / LOG, "a", encoding="utf-8") as f:
             f.write(json.dumps(op, separators=(",", ":")) + "\n")
             f.flush()
             os.fsync(f.fileno())
+        if new:
+            fsync_dir(self.root)
         self.logged += 1
         if self.logged > max(FOLD_RECORDS, len(self.manifest["chunks"])):
             self.write()
@@ -267,12 +273,10 @@ class ChunkFiles:
         return bool(part["rows_completed"] == stop - start)
 
     def discard(self, start: int, stop: int) -> None:
-        """Drop the chunk at ``start`` from the manifest, then its file (a chunk beyond the
-        look a sweep with precision targets stopped at)."""
-        entry = self.manifest["chunks"].pop(str(start), None)
-        if entry is not None:
-            self._log({"discard": start})
-            (self.root / entry["file"]).unlink(missing_ok=True)
+        """Keep the chunk at ``start`` (beyond the look a sweep with precision targets stopped
+        at, made by an earlier call) in the manifest and on disk: the stop recorded in the
+        manifest (``"until"``) leaves it out of the result, and a later call without
+        targets uses it."""
 
     def counts(self, chunks: list[tuple[int, int]], targets: tuple[Any, ...]) -> dict[str, Any]:
         """The precision ``targets``' ``(successes, trials)`` over the ``chunks`` (all in the
@@ -295,14 +299,6 @@ class ChunkFiles:
                 have = target_counts(cols, targets)
             add_counts(total, {t.key: have[t.key] for t in targets})
         return total
-
-    def sweep_strays(self) -> None:
-        """Remove the chunk files the manifest does not list (written by a chunk that was
-        still running when the sweep stopped at its look)."""
-        listed = {e["file"] for e in self.manifest["chunks"].values()}
-        for f in self.root.glob("part-*.parquet"):
-            if f.name not in listed:
-                f.unlink(missing_ok=True)
 
     def write(self) -> None:
         """Rewrite the manifest (atomically) with every record, then remove the log."""

@@ -151,9 +151,10 @@ class StatsStore:
         return True
 
     def discard(self, start: int, stop: int) -> None:
-        """Forget the chunk ``start..stop`` (and its journal record) if it is not merged yet.
-        The driver discards only the chunks beyond the look a sweep with precision targets
-        stopped at, which a store that holds them does not merge.
+        """Leave the chunk ``start..stop`` out of the statistics if it is not merged yet; its
+        journal record stays (a later call without targets merges it). The driver discards
+        only the chunks beyond the look a sweep with precision targets stopped at, which a
+        store that holds them does not merge.
 
         Raises
         ------
@@ -165,8 +166,6 @@ class StatsStore:
             raise RuntimeError(f"samples {start}..{stop} are merged into the statistics")
         self.finished.pop(start, None)
         self.waiting.pop(i, None)
-        if self.journal is not None:
-            (self.journal / f"chunk-{start:012d}.json").unlink(missing_ok=True)
 
     def result(self) -> dict[str, Any] | None:
         """Every chunk done, merged in chunk order (those after a chunk not done included)."""

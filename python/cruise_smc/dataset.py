@@ -142,6 +142,16 @@ class _Dataset:
     inputs = _NoArrays()
     valid = _NoArrays()
 
+    def _entries(self) -> list[dict[str, Any]]:
+        """The manifest's chunk records of the result: all of them, or, when precision targets
+        stopped the sweep, those before the stopping look (the folder may hold chunks beyond
+        it from an earlier call: they stay there, out of the result)."""
+        chunks = list(self.manifest["chunks"].values())
+        until = self.manifest.get("until")
+        if until is None:
+            return chunks
+        return [e for e in chunks if int(e["start"]) < int(until["stop"])]
+
     @property
     def n(self) -> int:
         """Samples of the whole sweep."""
@@ -150,7 +160,7 @@ class _Dataset:
     @property
     def n_completed(self) -> int:
         """Samples computed (the rows of the dataset)."""
-        return sum(int(e["rows_completed"]) for e in self.manifest["chunks"].values())
+        return sum(int(e["rows_completed"]) for e in self._entries())
 
     @property
     def interrupted(self) -> bool:
@@ -182,7 +192,7 @@ class _Dataset:
     def _html(self, title: str, rows: list[tuple[str, str]]) -> str:
         from . import _html
 
-        files = f"{len(self.manifest['chunks'])} chunk files in {self.root}"
+        files = f"{len(self._entries())} chunk files in {self.root}"
         return _html.sweep(
             title, self.n_completed, self.n, self.stopped_by, [("dataset", files), *rows], math.nan
         )
@@ -195,7 +205,7 @@ class _Dataset:
     @property
     def files(self) -> list[Path]:
         """The chunk files of the dataset, in sample order."""
-        entries = sorted(self.manifest["chunks"].values(), key=lambda e: int(e["start"]))
+        entries = sorted(self._entries(), key=lambda e: int(e["start"]))
         return [self.root / e["file"] for e in entries]
 
     def dataset(self) -> pads.Dataset:
@@ -245,7 +255,7 @@ class _Dataset:
     def _repr(self, kind: str) -> str:
         return (
             f"{kind}({str(self.root)!r}, {self.n_completed}/{self.n} samples, "
-            f"{len(self.manifest['chunks'])} chunk files)"
+            f"{len(self._entries())} chunk files)"
         )
 
 
@@ -647,9 +657,11 @@ def run_sweep(
     after a Ctrl-C (then ``interrupted``); ``progress`` labels the progress bar (``None``:
     none); ``resume`` and ``sensitivity`` are refused (:func:`check_mode`). With precision
     ``targets`` (:mod:`cruise_smc.precision`) the sweep stops at the first scheduled look
-    that meets them all: the manifest then lists exactly the chunks before it (the files of
-    chunks finished beyond are removed) and records the stop (``"until"``: the look, the
-    half-widths, their level).
+    that meets them all (no chunk beyond it runs) and the manifest records the stop
+    (``"until"``: the look, the first sample beyond it, the half-widths, their level); the
+    result holds exactly the chunks before it. Chunks beyond it that an earlier call made
+    stay in the folder and the manifest, out of the result: a stop never deletes finished
+    work, and a later call without targets uses them.
 
     Raises
     ------
@@ -693,10 +705,10 @@ def run_sweep(
         if stopped_at is not None:
             store.manifest["until"] = {
                 "look": stopped_at,
+                "stop": chunks[stopped_at - 1][1],
                 "half_widths": looks.seen,
                 "confidence": looks.level,
             }
-            store.sweep_strays()
         else:
             store.manifest.pop("until", None)
         store.write()

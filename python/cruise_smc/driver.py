@@ -19,8 +19,8 @@ both engines:
   chunks, the first ``K`` all complete) the engine's ``check(K)`` says whether to stop; the
   chunks between two looks are run as one wave (here or on the cluster, in any order), and
   the next wave starts only after its look, so no chunk beyond the stopping look runs and
-  the sweep holds exactly chunks ``0..K-1`` (a resumed sweep's chunks beyond it are
-  discarded);
+  the result holds exactly chunks ``0..K-1`` (a resumed sweep's chunks beyond it are left
+  out of the result, and kept on disk by a durable store);
 - Ctrl-C: a chunk cut short by it returns the rows that ran and the loop stops; a Ctrl-C
   between two chunks stops it too (on Dask the outstanding futures are cancelled). What ran
   stays in the store, the rest is "not run": nothing is reported as done that did not run.
@@ -57,8 +57,10 @@ class ChunkStore(Protocol):
         ...
 
     def discard(self, start: int, stop: int) -> None:
-        """Forget the samples ``start..stop`` (they become "not run"): chunks finished beyond
-        the look a sweep stopped at."""
+        """Leave the samples ``start..stop`` out of the result (they become "not run"): chunks
+        done beyond the look a sweep stopped at, which only an earlier call can have made (no
+        chunk beyond the stopping look runs). A durable store keeps them on disk: a stop
+        never deletes finished work."""
         ...
 
 

@@ -215,3 +215,11 @@ def test_atomic_write_all_renames_nothing_until_every_file_is_written(tmp_path: 
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a.md", "b.json"]
     atomic_write_all([(a, _text("new a")), (b, _text("new b"))])
     assert (a.read_text(), b.read_text()) == ("new a", "new b")
+
+
+def test_a_replaced_file_keeps_its_permissions(tmp_path: Path) -> None:
+    path = tmp_path / "out.txt"
+    path.write_text("old")
+    path.chmod(0o600)
+    atomic_write(path, lambda tmp: tmp.write_text("new"))
+    assert path.read_text() == "new" and stat.S_IMODE(path.stat().st_mode) == 0o600

@@ -200,3 +200,24 @@ def test_the_option_of_the_command_line_parses_a_list() -> None:
         with pytest.raises(cs.InvalidInputError) as info:
             precision.parse_option(bad)
         assert info.value.name == "--until"
+
+
+def test_targets_on_a_finished_dataset_or_journal_delete_nothing(tmp_path: Path) -> None:
+    """A finished sweep continued with targets stops at its first look that meets them and
+    answers over the chunks before it, but its files and journal records stay (no chunk
+    beyond the look is deleted); the same sweep without targets is whole again at once."""
+    n, until = 2**16, {"GAMMA_R": 0.2}
+    whole = monte_carlo(SPEC, n, dataset=tmp_path / "ds", **RUN)
+    files = sorted((tmp_path / "ds").glob("part-*.parquet"))
+    st = monte_carlo(SPEC, n, rows=False, journal=tmp_path / "j", **RUN)
+    records = sorted((tmp_path / "j").glob("chunk-*.json"))
+    cut = monte_carlo(SPEC, n, dataset=tmp_path / "ds", until=until, **RUN)
+    assert cut.stopped_by == "until" and 0 < cut.n_completed < n
+    assert len(cut.files) == cut.n_completed // 1024
+    assert sorted((tmp_path / "ds").glob("part-*.parquet")) == files
+    cut_st = monte_carlo(SPEC, n, rows=False, journal=tmp_path / "j", until=until, **RUN)
+    assert cut_st.stopped_by == "until" and cut_st.n_completed == cut.n_completed
+    assert sorted((tmp_path / "j").glob("chunk-*.json")) == records
+    again = monte_carlo(SPEC, n, dataset=tmp_path / "ds", **RUN)
+    assert again.stopped_by == "n" and again.manifest["chunks"] == whole.manifest["chunks"]
+    assert monte_carlo(SPEC, n, rows=False, journal=tmp_path / "j", **RUN).stats == st.stats

@@ -157,7 +157,7 @@ def test_bad_declarations_are_refused_before_any_work() -> None:
         stats(relative_accuracy=1.5)
 
 
-def test_a_chunk_not_merged_yet_can_be_discarded(tmp_path: Path) -> None:
+def test_a_chunk_not_merged_yet_can_be_left_out(tmp_path: Path) -> None:
     chunks = driver.plan(30, 10)
     sampler = Sampler(SPEC, seed=1, n=30)
     spec = sweepstats.stats_spec("exact", sampler, None, None, 0.01)
@@ -170,7 +170,8 @@ def test_a_chunk_not_merged_yet_can_be_discarded(tmp_path: Path) -> None:
     store.put(0, 10, parts[(0, 10)])
     store.put(20, 30, parts[(20, 30)])  # waits for 10..20
     store.discard(20, 30)
-    assert store.done(20, 30) == 0 and not (tmp_path / "j" / "chunk-000000000020.json").exists()
+    # Out of the statistics, but its journal record stays (a stop never deletes work).
+    assert store.done(20, 30) == 0 and (tmp_path / "j" / "chunk-000000000020.json").exists()
     with pytest.raises(RuntimeError, match="merged"):
         store.discard(0, 10)
 
