@@ -16,9 +16,8 @@ every look, hold together with probability at least 95%, so the interval reporte
 (whichever look it is) covers with probability at least 95% whatever the data made the rule
 do. The half-widths compared with the targets, and reported, are those of these intervals
 (wider than plain 95% ones: ``z = 2.9`` instead of 1.96 for ``J = 15``). The sweep stops at the
-first look that meets every target, and its result holds exactly the chunks before that look
-(chunks that finished beyond it on a cluster are discarded), so a local, a threaded and a Dask
-run give the same result.
+first look that meets every target, and its result holds exactly the chunks before that look,
+so a local, a threaded and a Dask run give the same result.
 
 The chunks between two looks run as one wave (here in order, on a cluster in any order), and
 the next wave is submitted only after the look before it did not stop the sweep: no chunk
