@@ -453,7 +453,7 @@ result(interrupted=part.interrupted, completed=part.n_completed, n=n,
        not_run_nan=bool(all(np.isnan(v[nr]).all() for v in part.metrics.values())
                         and all(np.isnan(v[nr]).all() for v in part.inputs.values())),
        valid=int(part.valid.sum()), rows=len(part.to_pandas()),
-       median_ok=bool(q == np.quantile(vals[~np.isnan(vals)], 0.5)),
+       median_ok=bool(q == np.quantile(vals[~np.isnan(vals)], 0.5)) if vals.size else None,
        ran_same=bool(ran_same), resumed_complete=not resumed.interrupted, same=bool(same))
 """,
         # run_chunk of two rows of 3e7 samples each (~10-30 s): Ctrl-C stops them inside

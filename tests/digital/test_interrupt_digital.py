@@ -50,7 +50,13 @@ def test_digital_run_chunk_stops_inside_long_runs() -> None:
 
 @pytest.mark.slow
 def test_digital_monte_carlo_interrupted_counts_only_what_ran_and_resumes() -> None:
-    got = interrupt(CASES["digital_monte_carlo"], delay=1.5, timeout=300)
+    # The Ctrl-C must land after the first chunk: on a loaded machine none may have finished
+    # by the first delay, so a later signal is tried then (as for the command line below).
+    for delay in (1.5, 3.0, 6.0):
+        got = interrupt(CASES["digital_monte_carlo"], delay=delay, timeout=300)
+        assert got.returncode == 0, got.stderr
+        if got.result["completed"] > 0:
+            break
     assert got.returncode == 0, got.stderr
     assert got.seconds is not None and got.seconds < HANG
     r = got.result
