@@ -29,22 +29,12 @@ import os
 import time
 from typing import Any
 
-import cruise_smc as cs
+from notebook_sweep import notebook_spec
+
 from cruise_smc.basin import Basin
-from cruise_smc.montecarlo import Uniform, monte_carlo, relative
+from cruise_smc.montecarlo import monte_carlo
 
 COND: dict[str, Any] = {"estimator": "conditional", "progress": False}
-
-
-def notebook_spec() -> dict[str, Any]:
-    axis = cs.Axis.from_physical(inertia=0.0206, damping=0.05, torque=0.1, cruise_speed=1.0)
-    return {
-        "x1": Uniform(-3.0, 3.0),
-        "x2": Uniform(-2.0, 2.0),
-        "b": relative(axis.b, 0.3),
-        "alpha": relative(axis.alpha, 0.3),
-        "beta": axis.beta,
-    }
 
 
 def coverage(spec: dict[str, Any], ref: dict[Basin, float], repeats: int, draws: int) -> Any:

@@ -24,8 +24,9 @@ import time
 from pathlib import Path
 from typing import Any
 
-import cruise_smc as cs
-from cruise_smc.montecarlo import Uniform, monte_carlo, relative
+from notebook_sweep import notebook_spec
+
+from cruise_smc.montecarlo import monte_carlo
 
 
 def rss_mb() -> float:
@@ -84,14 +85,7 @@ def main() -> None:
     a = p.parse_args()
     from distributed import Client, LocalCluster
 
-    axis = cs.Axis.from_physical(inertia=0.0206, damping=0.05, torque=0.1, cruise_speed=1.0)
-    spec = {
-        "x1": Uniform(-3.0, 3.0),
-        "x2": Uniform(-2.0, 2.0),
-        "b": relative(axis.b, 0.3),
-        "alpha": relative(axis.alpha, 0.3),
-        "beta": axis.beta,
-    }
+    spec = notebook_spec()
     n = int(a.n)
     kw: dict[str, Any] = {
         "seed": 7,

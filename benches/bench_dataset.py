@@ -16,9 +16,10 @@ import argparse
 import time
 from pathlib import Path
 
-import cruise_smc as cs
+from notebook_sweep import notebook_spec
+
 from cruise_smc.dataset import read_dataset
-from cruise_smc.montecarlo import Uniform, monte_carlo, relative
+from cruise_smc.montecarlo import monte_carlo
 
 
 def main() -> None:
@@ -30,14 +31,7 @@ def main() -> None:
         "--scan-only", action="store_true", help="only the scans, of an existing dataset"
     )
     args = parser.parse_args()
-    axis = cs.Axis.from_physical(inertia=0.0206, damping=0.05, torque=0.1, cruise_speed=1.0)
-    spec = {
-        "x1": Uniform(-3.0, 3.0),
-        "x2": Uniform(-2.0, 2.0),
-        "b": relative(axis.b, 0.3),
-        "alpha": relative(axis.alpha, 0.3),
-        "beta": axis.beta,
-    }
+    spec = notebook_spec()
     if not args.scan_only:
         t = time.perf_counter()
         sweep = monte_carlo(

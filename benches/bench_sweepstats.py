@@ -15,8 +15,10 @@ import json
 import resource
 import time
 
+from notebook_sweep import notebook_spec
+
 import cruise_smc as cs
-from cruise_smc.montecarlo import Uniform, monte_carlo, relative
+from cruise_smc.montecarlo import monte_carlo
 
 
 def main() -> None:
@@ -26,14 +28,7 @@ def main() -> None:
     p.add_argument("--journal", default=None)
     p.add_argument("--threads", type=int, default=None)
     a = p.parse_args()
-    axis = cs.Axis.from_physical(inertia=0.0206, damping=0.05, torque=0.1, cruise_speed=1.0)
-    spec = {
-        "x1": Uniform(-3.0, 3.0),
-        "x2": Uniform(-2.0, 2.0),
-        "b": relative(axis.b, 0.3),
-        "alpha": relative(axis.alpha, 0.3),
-        "beta": axis.beta,
-    }
+    spec = notebook_spec()
     n = int(a.n)
     t0 = time.perf_counter()
     st = monte_carlo(
