@@ -123,7 +123,8 @@ class Trajectory:
         exist, with the reason in ``sensitivity_flags`` (:class:`SensitivityFlag`).
     """
 
-    __slots__ = ("__dict__", "_outcome", "_run", "axis", "target")
+    # Plain attributes in the instance's ``__dict__`` (the core's ``simulate`` fills it).
+    __slots__ = ("__dict__",)
     axis: Axis
     target: float | Reference
     _run: _core.ExactRun
@@ -589,6 +590,27 @@ def simulate(
     >>> tr.kind[:3].tolist()
     ['start', 'slide_start', 'slide_end']
     """
+    return _core.simulate(
+        axis, x0, t_end, target, settle_tol, max_events, memory_budget, sensitivity
+    )
+
+
+def _arguments(
+    axis: Any,
+    x0: Any,
+    t_end: Any,
+    target: Any,
+    settle_tol: Any,
+    max_events: Any,
+    memory_budget: Any,
+    sensitivity: Any,
+) -> tuple[Any, ...]:
+    """The checks of :func:`simulate`'s arguments, in the order of its signature: the core's
+    ``simulate`` converts the common types (an :class:`Axis`, a tuple of two finite floats,
+    finite floats or ``None``, an ``int``, no ``memory_budget``, a ``bool``) itself and calls
+    this for any other. Returns ``(params, (x1, x2), (xd0, vd0), t_end, settle_tol,
+    max_events, memory_budget, sensitivity, target)`` converted, the target a float or the
+    :class:`Reference`."""
     if not isinstance(axis, Axis):
         raise TypeError(f"axis must be a cruise_smc.Axis, got {type(axis).__name__}")
     x0a = _state("x0", x0)
@@ -597,35 +619,15 @@ def simulate(
     n_max = count("max_events", max_events)
     if type(sensitivity) is not bool:
         raise TypeError(f"sensitivity must be a bool, got {type(sensitivity).__name__}")
-    if type(target) is float and math.isfinite(target):
+    if isinstance(target, Reference):
         ref: float | Reference = target
-        start = (target, 0.0)
-    elif isinstance(target, Reference):
-        ref = target
         xd, vd, _ = target.evaluate(np.zeros(1))
         start = (float(xd[0]), float(vd[0]))
     else:
         ref = real("target", target)
         start = (ref, 0.0)
-    b, alpha, beta, d = axis.params
-    args = (b, alpha, beta, d, x0a[0], x0a[1], start[0], start[1], t_end_f, tol, n_max)
-    if sensitivity:
-        run = _core.ExactRun.simulate(*args, _memory_arg(memory_budget), sensitivity=True)
-    elif memory_budget is None:
-        run = _core.ExactRun.simulate(*args)
-    else:
-        run = _core.ExactRun.simulate(*args, _memory_arg(memory_budget))
-    # The run is the axis's own: skip the parameter check of Trajectory.__init__.
-    tr = _NEW(Trajectory)
-    _SET(tr, "axis", axis)
-    _SET(tr, "target", ref)
-    _SET(tr, "_run", run)
-    _SET(tr, "_outcome", None)
-    return tr
-
-
-_NEW = object.__new__
-_SET = object.__setattr__
+    budget = _memory_arg(memory_budget)
+    return (axis.params, x0a, start, t_end_f, tol, n_max, budget, sensitivity, ref)
 
 
 #: The parts of a pickled ``_core.ExactRun`` (its constructor's arguments), with the dtype of

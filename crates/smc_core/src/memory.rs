@@ -234,7 +234,8 @@ impl Budget {
     }
 
     /// Checks that `count` items of `bytes_per_item` bytes each (`what`: e.g. "a 6000 x 6000
-    /// grid") fit in the budget; returns the bytes needed.
+    /// grid") fit in the budget; returns the bytes needed. `what` is formatted only for the
+    /// error (a call that fits costs no allocation).
     ///
     /// # Errors
     /// Above the budget: names `name` (the argument that sets `count`), the bytes needed (as
@@ -242,7 +243,7 @@ impl Budget {
     pub fn check(
         &self,
         name: &str,
-        what: &str,
+        what: impl std::fmt::Display,
         count: u128,
         bytes_per_item: u64,
     ) -> Result<u128, CoreError> {
@@ -272,7 +273,7 @@ impl Budget {
 pub fn check_events(max_events: u64, budget: &Budget) -> Result<u128, CoreError> {
     budget.check(
         "max_events",
-        &format!(
+        format_args!(
             "a run of up to max_events = {max_events} events ({EVENT_BYTES} bytes stored and \
              {ARRAY_BYTES} for its arrays per event)"
         ),

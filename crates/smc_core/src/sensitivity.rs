@@ -409,7 +409,7 @@ pub const SENSITIVITY_ARRAY_BYTES: u64 = 144 + 16 + 1 + 24;
 pub fn check_memory(max_events: u64, budget: &Budget) -> Result<u128, CoreError> {
     budget.check(
         "max_events",
-        &format!(
+        format_args!(
             "a run of up to max_events = {max_events} events with sensitivities ({} bytes \
              stored and {} for its arrays per event)",
             EVENT_BYTES + SENSITIVITY_BYTES,

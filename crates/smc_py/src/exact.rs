@@ -3,7 +3,7 @@
 //! rebuilt from Python data. Its numpy arrays are made once, on first access, read-only.
 
 use crate::arrays::{lazy, readonly};
-use crate::guard::{guard, quick};
+use crate::guard::{guard, held, quick};
 use crate::outcomes::Outcome;
 use crate::{BudgetArg, axis, budget, column, input_error, to_py};
 use nalgebra::Vector2;
@@ -21,6 +21,10 @@ use smc_core::{Event, EventKind, Mode, Options, Trajectory, memory, tracking};
 /// Events of the first slice of a run, computed inline (about a millisecond at most); a run
 /// that needs more continues under the guard, which serves Ctrl-C.
 const FIRST_SLICE: usize = 8192;
+
+/// Events of a run computed first with the GIL held (about 10 µs at most: less than releasing
+/// and taking it back costs a short run, and far below Python's thread switch interval).
+const HELD_SLICE: usize = 256;
 
 fn pairs(py: Python<'_>, v: Vec<[f64; 2]>) -> Bound<'_, PyArray2<f64>> {
     let n = v.len();
@@ -97,26 +101,20 @@ impl ExactRun {
         memory_budget: Option<BudgetArg>,
         sensitivity: bool,
     ) -> PyResult<Self> {
-        let axis = axis(b, alpha, beta, d)?;
-        let options = Options::new(t_end, settle_tol, max_events).map_err(to_py)?;
-        let budget = budget(memory_budget)?;
-        if sensitivity {
-            sensitivity::check_memory(max_events, &budget).map_err(to_py)?;
-        } else {
-            memory::check_events(max_events, &budget).map_err(to_py)?;
-        }
-        let e0 = tracking::error_state(Vector2::new(x1, x2), xd0, vd0).map_err(to_py)?;
-        let mut sim = Simulation::new(axis, e0, options).map_err(to_py)?;
-        if !quick(py, || sim.advance(FIRST_SLICE))? {
-            guard(py, |cancel| sim.run(cancel))?.or_raise()?;
-        }
-        if !sim.is_finished() {
-            return Err(PyRuntimeError::new_err(
-                "internal error: the run stopped unfinished without an interruption",
-            ));
-        }
-        let start = [x1, x2, xd0, vd0];
-        Self::with_sensitivities(py, sim.finish(), start, options, sensitivity)
+        let start = Start {
+            params: [b, alpha, beta, d],
+            x: [x1, x2],
+            reference: [xd0, vd0],
+        };
+        Self::run(
+            py,
+            start,
+            t_end,
+            settle_tol,
+            max_events,
+            memory_budget,
+            sensitivity,
+        )
     }
 
     /// A run rebuilt from its parts (the pickle path): the axis `params = (b, alpha, beta,
@@ -393,7 +391,56 @@ impl ExactRun {
     }
 }
 
+/// What a run starts from: the axis `(b, alpha, beta, d)`, the absolute state `(x1, x2)` and
+/// the reference's position and velocity at t = 0.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Start {
+    pub(crate) params: [f64; 4],
+    pub(crate) x: [f64; 2],
+    pub(crate) reference: [f64; 2],
+}
+
 impl ExactRun {
+    /// The run of [`ExactRun::simulate`]: the axis and stopping rules checked by the core,
+    /// the worst-case memory (`max_events`) against the budget, then a short first slice
+    /// with the GIL held, the rest of the first [`FIRST_SLICE`] events inline with it
+    /// released, and anything longer under the guard.
+    pub(crate) fn run(
+        py: Python<'_>,
+        start: Start,
+        t_end: Option<f64>,
+        settle_tol: Option<f64>,
+        max_events: u64,
+        memory_budget: Option<BudgetArg>,
+        sensitivity: bool,
+    ) -> PyResult<Self> {
+        let [b, alpha, beta, d] = start.params;
+        let [x1, x2] = start.x;
+        let [xd0, vd0] = start.reference;
+        let axis = axis(b, alpha, beta, d)?;
+        let options = Options::new(t_end, settle_tol, max_events).map_err(to_py)?;
+        let budget = budget(memory_budget)?;
+        if sensitivity {
+            sensitivity::check_memory(max_events, &budget).map_err(to_py)?;
+        } else {
+            memory::check_events(max_events, &budget).map_err(to_py)?;
+        }
+        let e0 = tracking::error_state(Vector2::new(x1, x2), xd0, vd0).map_err(to_py)?;
+        let mut sim = Simulation::new(axis, e0, options).map_err(to_py)?;
+        if !held(|| sim.advance(HELD_SLICE))?
+            && !quick(py, || sim.advance(FIRST_SLICE - HELD_SLICE))?
+        {
+            guard(py, |cancel| sim.run(cancel))?.or_raise()?;
+        }
+        if !sim.is_finished() {
+            return Err(PyRuntimeError::new_err(
+                "internal error: the run stopped unfinished without an interruption",
+            ));
+        }
+        let start = [x1, x2, xd0, vd0];
+        Self::with_sensitivities(py, sim.finish(), start, options, sensitivity)
+    }
+
     /// The run, with its sensitivities when asked for: computed inline for a short run,
     /// under the guard for a long one (Ctrl-C raises `KeyboardInterrupt`).
     fn with_sensitivities(
@@ -454,7 +501,7 @@ pub fn sensitivity_names() -> (
     )
 }
 
-fn slice<'a>(name: &str, a: &'a PyReadonlyArray1<'_, f64>) -> PyResult<&'a [f64]> {
+pub(crate) fn slice<'a>(name: &str, a: &'a PyReadonlyArray1<'_, f64>) -> PyResult<&'a [f64]> {
     a.as_slice()
         .map_err(|_| input_error(name, "must be contiguous"))
 }

@@ -151,6 +151,17 @@ where
     caught(joined).map_err(PyRuntimeError::new_err)
 }
 
+/// Runs a very short, bounded slice of work (a few microseconds) with the GIL held, turning a
+/// panic into the guard's `RuntimeError`: cheaper than [`quick`] for work shorter than
+/// releasing and taking back the GIL.
+///
+/// # Errors
+/// `RuntimeError` if the work panicked.
+pub fn held<T>(work: impl FnOnce() -> T) -> PyResult<T> {
+    let joined = std::panic::catch_unwind(std::panic::AssertUnwindSafe(work));
+    caught(joined).map_err(PyRuntimeError::new_err)
+}
+
 /// The worker's value, or the text of the `RuntimeError` that replaces its panic.
 fn caught<T>(joined: std::thread::Result<T>) -> Result<T, String> {
     joined.map_err(|payload| {

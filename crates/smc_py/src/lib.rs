@@ -8,6 +8,8 @@ mod errors;
 mod exact;
 mod guard;
 mod outcomes;
+mod simulate;
+mod timing;
 
 pub(crate) use errors::{input_error, to_py};
 
@@ -541,6 +543,12 @@ mod _core {
         check_events, check_memory, check_threads, classify, classify_analytic, memory_budget,
         names, physical_memory, run_batch, run_status_names, time_to_speed,
     };
+
+    #[pymodule_export]
+    use super::simulate::simulate;
+
+    #[pymodule_export]
+    use super::timing::{time_classify, time_run_batch, time_simulate};
 
     #[pymodule_init]
     fn init(m: &pyo3::Bound<'_, pyo3::types::PyModule>) -> pyo3::PyResult<()> {
