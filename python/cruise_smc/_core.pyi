@@ -6,6 +6,10 @@ from typing import Any, final
 import numpy as np
 import numpy.typing as npt
 
+from cruise_smc.axis import Axis
+from cruise_smc.reference import Reference
+from cruise_smc.trajectory import Trajectory
+
 __all__ = [
     "ARRAY_BYTES",
     "DEFAULT_MAX_EVENTS",
@@ -44,6 +48,9 @@ __all__ = [
     "RobotRun",
     "TorsionalModel",
     "TwoLinkArmModel",
+    "_time_classify",
+    "_time_run_batch",
+    "_time_simulate",
     "axis_from_physical",
     "basin_codes",
     "basin_names",
@@ -55,6 +62,7 @@ __all__ = [
     "boundary_points",
     "check_axis",
     "check_events",
+    "check_finite",
     "check_memory",
     "check_threads",
     "classify",
@@ -83,6 +91,7 @@ __all__ = [
     "run_batch",
     "run_status_names",
     "sensitivity_names",
+    "simulate",
     "time_to_speed",
 ]
 
@@ -285,7 +294,7 @@ def classify_analytic(
     inputs: _Inputs, flag_invalid: bool, threads: int | None
 ) -> npt.NDArray[np.uint8]: ...
 def classify(
-    inputs: tuple[tuple[npt.NDArray[np.float64], list[int]], ...],
+    inputs: tuple[float | tuple[npt.NDArray[np.float64], list[int]], ...],
     shape: list[int],
     flag_invalid: bool,
     threads: int | None,
@@ -301,6 +310,34 @@ def check_memory(
     memory_budget: int | str | None = None,
 ) -> int: ...
 def check_events(max_events: int, memory_budget: int | str | None = None) -> int: ...
+def check_finite(inputs: _Inputs) -> None: ...
+def simulate(
+    axis: Axis,
+    x0: Any,
+    t_end: float | None = None,
+    *,
+    target: float | Reference = 0.0,
+    settle_tol: float | None = None,
+    max_events: int = 1000000,
+    memory_budget: int | str | None = None,
+    sensitivity: bool = False,
+) -> Trajectory: ...
+
+# The Rust comparators of benches/bench_binding.py: seconds per call of the smc_core call.
+def _time_simulate(
+    params: _Params, x0: tuple[float, float], t_end: float, max_events: int, number: int
+) -> float: ...
+def _time_run_batch(
+    x1: _FloatArray,
+    x2: _FloatArray,
+    params: _Params,
+    t_end: float,
+    threads: int | None,
+    number: int,
+) -> float: ...
+def _time_classify(
+    x1: _FloatArray, x2: _FloatArray, params: _Params, threads: int | None, number: int
+) -> float: ...
 def basin_codes() -> tuple[int, int, int, int]: ...
 def basin_names() -> list[str]: ...
 

@@ -219,10 +219,12 @@ def _broadcast_shape(arrays: dict[str, npt.NDArray[Any]]) -> tuple[int, ...]:
     return tuple(shape)
 
 
-def _input_arrays(values: dict[str, Any]) -> dict[str, npt.NDArray[Any]]:
-    """The inputs as numpy arrays of real numbers, in the core's order."""
+def _input_arrays(
+    values: dict[str, Any], names: tuple[str, ...] = INPUT_NAMES
+) -> dict[str, npt.NDArray[Any]]:
+    """The inputs ``names`` as numpy arrays of real numbers, in the core's order."""
     arrays = {}
-    for name in INPUT_NAMES:
+    for name in names:
         try:
             a = np.asarray(values[name])
         except ValueError as exc:  # ragged nested sequences
@@ -232,15 +234,6 @@ def _input_arrays(values: dict[str, Any]) -> dict[str, npt.NDArray[Any]]:
             raise TypeError(f"{name} must be an array of real numbers, got dtype {a.dtype}")
         arrays[name] = a
     return arrays
-
-
-def _check_finite(name: str, a: npt.NDArray[np.float64], shape: tuple[int, ...]) -> None:
-    """``a`` (broadcast to ``shape``) finite, else a ValueError at the first flat index."""
-    ok = np.isfinite(a)
-    if not np.all(ok):
-        bad = int(np.flatnonzero(~np.broadcast_to(ok, shape))[0])
-        error = InvalidParameterError if name in ("b", "alpha", "beta", "d") else InvalidInputError
-        raise error(name, f"must be finite: non-finite value at flat index {bad}")
 
 
 def prepare_inputs(
@@ -257,7 +250,8 @@ def prepare_inputs(
     float64 input is passed as a view (no copy); anything else is materialised. Before
     anything is materialised, the inputs to materialise and ``out_bytes`` of outputs per
     sample are checked against the memory budget (:mod:`cruise_smc.memory`; the refusal
-    names ``size_arg``, the argument that sets the size).
+    names ``size_arg``, the argument that sets the size). Then the core refuses non-finite
+    values (``BatchInputs::check_finite``), naming the input and the first flat index.
     """
     arrays = _input_arrays(values)
     shape = _broadcast_shape(arrays)
@@ -270,18 +264,20 @@ def prepare_inputs(
     shown = " x ".join(map(str, shape)) or "1"
     memory.check(size_arg, f"{what} of shape {shown}", n, out_bytes + copied, memory_budget)
     flat = []
-    for name, a in arrays.items():
+    for a in arrays.values():
         if a.size == 1:
             flat.append(np.asarray(a, dtype=np.float64).reshape(1))
         elif a.shape == shape and a.dtype == np.float64 and a.flags.c_contiguous:
             flat.append(a.reshape(-1))
         else:
             flat.append(np.ascontiguousarray(np.broadcast_to(a, shape), dtype=np.float64).ravel())
-        _check_finite(name, flat[-1], (flat[-1].size,))
+    _core.check_finite(tuple(flat))
     return shape, flat
 
 
-StridedInput = tuple[FloatArray, list[int]]
+#: One input of :func:`strided_inputs`: a Python float (the same for every sample), or its
+#: own values with one element stride per dimension of the shape.
+StridedInput = float | tuple[FloatArray, list[int]]
 
 
 def strided_inputs(
@@ -292,20 +288,28 @@ def strided_inputs(
     size_arg: str = "x1, x2",
     what: str = "a classification",
 ) -> tuple[tuple[int, ...], list[StridedInput]]:
-    """Broadcast the inputs without making per-sample arrays: the shape and, per input, its
-    own values (contiguous float64, a copy only if the input is not one already) with one
-    element stride per dimension of the shape (0 where it is broadcast), for the core's
-    strided readers. Only ``out_bytes`` per sample are checked against the memory budget."""
-    arrays = _input_arrays(values)
+    """Broadcast the inputs without making per-sample arrays: the shape and, per input in the
+    core's order, a Python float as it is (a 0-d input) or its own values (contiguous
+    float64, a copy only if the input is not one already) with one element stride per
+    dimension of the shape (0 where it is broadcast, numpy's rule), for the core's strided
+    readers. Only ``out_bytes`` per sample are checked against the memory budget; the core's
+    reader refuses non-finite values (``smc_core::strided``), naming the input and the first
+    flat index that reads one."""
+    arrays = _input_arrays(values, tuple(n for n in INPUT_NAMES if type(values[n]) is not float))
     shape = _broadcast_shape(arrays)
     shown = " x ".join(map(str, shape)) or "1"
     memory.check(size_arg, f"{what} of shape {shown}", math.prod(shape), out_bytes, memory_budget)
-    out = []
-    for name, a in arrays.items():
+    out: list[StridedInput] = []
+    ndim = len(shape)
+    for name in INPUT_NAMES:
+        a = arrays.get(name)
+        if a is None:
+            out.append(values[name])
+            continue
         base = np.asarray(a, dtype=np.float64, order="C")  # keeps 0-d inputs 0-d
-        _check_finite(name, base, shape)
-        view = np.broadcast_to(base, shape)
-        out.append((base.reshape(-1), [s // base.itemsize for s in view.strides]))
+        lead = [0] * (ndim - base.ndim)
+        steps = [s // 8 if n != 1 else 0 for s, n in zip(base.strides, base.shape, strict=True)]
+        out.append((base.reshape(-1), lead + steps))
     return shape, out
 
 

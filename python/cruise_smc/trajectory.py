@@ -516,83 +516,26 @@ class Trajectory:
 _ZERO = _readonly(np.zeros(1))
 
 
-def simulate(
-    axis: Axis,
-    x0: Any,
-    t_end: float | None = None,
-    *,
-    target: float | Reference = 0.0,
-    settle_tol: float | None = None,
-    max_events: int = DEFAULT_MAX_EVENTS,
-    memory_budget: int | str | None = None,
-    sensitivity: bool = False,
-) -> Trajectory:
-    """Simulate one axis exactly, event by event (no step size, no tolerance).
+if TYPE_CHECKING:
 
-    Parameters
-    ----------
-    axis : Axis
-        Plant and controller parameters.
-    x0 : array_like, shape (2,)
-        Initial absolute state (position, velocity) at t = 0.
-    t_end : float or None
-        Horizon, s (>= 0). ``None`` requires ``settle_tol``.
-    target : float or Reference, default 0.0
-        Regulator target ``xd`` (position units) or a :class:`Reference` to track.
-    settle_tol : float or None
-        Certified settling tolerance on ``|x1 - xd|`` (> 0): stop at the exact first instant
-        with ``V_d <= (alpha - |d|) * settle_tol``, after which ``|x1 - xd| <= settle_tol``
-        forever (status ``"settled"``).
-    max_events : int, default 1_000_000
-        Bound on the events after the start (the terminal one excluded). A run that needs
-        more events before its horizon or settling instant stops with status
-        ``"max_events"`` at its last event and keeps what it computed; a run that ends within
-        the bound ends normally. Its worst case with the arrays made of it on access,
-        ``(max_events + 2) * (EVENT_BYTES + ARRAY_BYTES)`` bytes (32 + 142 per event), must fit
-        in the memory budget.
-    memory_budget : int, str or None
-        Bytes (or a size such as ``"512M"``, ``"25%"``) this run may hold at most; default
-        the environment variable ``CRUISE_SMC_MEMORY_BUDGET``, else 50% of the physical
-        memory (:mod:`cruise_smc.memory`).
-    sensitivity : bool, default False
-        Also compute the exact derivatives of every event with respect to
-        ``(x1(0), x2(0), b, alpha, beta, d)`` (:attr:`Trajectory.sensitivity`,
-        :attr:`Trajectory.sensitivity_flags`, ``Trajectory.sample(times, sensitivity=True)``).
-        The core then holds :data:`SENSITIVITY_BYTES` (152) more bytes per event, and the
-        memory check of ``max_events`` counts them.
+    def simulate(
+        axis: Axis,
+        x0: Any,
+        t_end: float | None = None,
+        *,
+        target: float | Reference = 0.0,
+        settle_tol: float | None = None,
+        max_events: int = DEFAULT_MAX_EVENTS,
+        memory_budget: int | str | None = None,
+        sensitivity: bool = False,
+    ) -> Trajectory:
+        """The type checker's view of the core's ``simulate`` below."""
 
-    Returns
-    -------
-    Trajectory
-        Events from ``start`` to one terminal event ``end`` (at ``t_end``), ``settled`` or
-        ``max_events``.
-
-    Raises
-    ------
-    TypeError
-        ``axis`` is not an :class:`Axis`, ``target`` neither a real nor a :class:`Reference`,
-        or an argument is not a number.
-    ValueError
-        ``x0`` not of shape (2,) or not finite, ``t_end`` negative or not finite,
-        ``settle_tol`` not positive, both ``t_end`` and ``settle_tol`` missing,
-        ``max_events`` negative or too large for the memory budget (the message gives the
-        bytes needed and the budget); the message names the argument.
-    KeyboardInterrupt
-        Ctrl-C during a long run (served every few thousand events, well within 0.5 s); no
-        partial run is returned.
-    RuntimeError
-        An internal error of the core (a panic), never a crash.
-
-    Examples
-    --------
-    >>> import cruise_smc as cs
-    >>> tr = cs.simulate(cs.Axis.from_physical(0.0206, 0.05, 0.1, 1.0), (0.5, 1.5), 5.0)
-    >>> tr.kind[:3].tolist()
-    ['start', 'slide_start', 'slide_end']
-    """
-    return _core.simulate(
-        axis, x0, t_end, target, settle_tol, max_events, memory_budget, sensitivity
-    )
+else:
+    #: Simulate one axis exactly (the documentation is the function's own): one call into the
+    #: core, which converts the arguments (through :func:`_arguments` for any it does not
+    #: take as they are), runs, and makes the :class:`Trajectory`.
+    simulate = _core.simulate
 
 
 def _arguments(

@@ -238,6 +238,17 @@ pub fn run_with_tails(
     Ok(Some(fold.finish()))
 }
 
+/// The error of a non-finite input value at flat sample index `index`, naming the input
+/// (`InvalidParameter` for `b`, `alpha`, `beta`, `d`; `InvalidInput` for the others).
+pub fn non_finite(name: &'static str, index: usize) -> CoreError {
+    let rule = format!("must be finite: non-finite value at flat index {index}");
+    if matches!(name, "b" | "alpha" | "beta" | "d") {
+        CoreError::InvalidParameter { name, rule }
+    } else {
+        CoreError::input(name, rule)
+    }
+}
+
 /// One input column: a scalar shared by all samples or one value per sample.
 #[derive(Debug, Clone, Copy)]
 pub enum Column<'a> {
@@ -296,12 +307,9 @@ impl BatchInputs<'_> {
         Ok(self.rows()?.unwrap_or(1))
     }
 
-    /// The common length of the per-sample columns, `None` if every column is a scalar.
-    ///
-    /// # Errors
-    /// Per-sample columns of different lengths.
-    pub fn rows(&self) -> Result<Option<usize>, CoreError> {
-        let cols = [
+    /// The columns by name, in the order `x1, x2, b, alpha, beta, d, target`.
+    fn named(&self) -> [(&'static str, Column<'_>); 7] {
+        [
             ("x1", self.x1),
             ("x2", self.x2),
             ("b", self.b),
@@ -309,7 +317,33 @@ impl BatchInputs<'_> {
             ("beta", self.beta),
             ("d", self.d),
             ("target", self.target),
-        ];
+        ]
+    }
+
+    /// Checks that every value of every column is finite (a scalar counts as sample 0).
+    ///
+    /// # Errors
+    /// The first column (in the order of [`BatchInputs`]) with a non-finite value, at its
+    /// first one ([`non_finite`]).
+    pub fn check_finite(&self) -> Result<(), CoreError> {
+        for (name, c) in self.named() {
+            let bad = match c {
+                Column::Scalar(v) => (!v.is_finite()).then_some(0),
+                Column::Values(v) => v.iter().position(|x| !x.is_finite()),
+            };
+            if let Some(i) = bad {
+                return Err(non_finite(name, i));
+            }
+        }
+        Ok(())
+    }
+
+    /// The common length of the per-sample columns, `None` if every column is a scalar.
+    ///
+    /// # Errors
+    /// Per-sample columns of different lengths.
+    pub fn rows(&self) -> Result<Option<usize>, CoreError> {
+        let cols = self.named();
         let mut n: Option<(&str, usize)> = None;
         for (name, c) in cols {
             if let Some(len) = c.len() {

@@ -74,12 +74,48 @@ impl StridedInputs<'_> {
         self.shape.contains(&0)
     }
 
-    /// Checks that every input has one stride per dimension and that its largest offset lies
-    /// inside its values.
+    /// Checks that every input has one stride per dimension, that its largest offset lies
+    /// inside its values, and that every value a sample reads is finite.
     ///
     /// # Errors
-    /// A stride list of the wrong length or an input too short for its strides, by name.
+    /// A stride list of the wrong length or an input too short for its strides, by name; then
+    /// the first input (in the order `x1, x2, b, alpha, beta, d, target`) with a non-finite
+    /// value, at the first flat sample index that reads one: `InvalidParameter` for the four
+    /// parameters, `InvalidInput` for the others.
     pub fn validate(&self) -> Result<(), CoreError> {
+        self.validate_strides()?;
+        for (k, (name, col)) in NAMES.iter().zip(&self.columns).enumerate() {
+            if col.values.iter().all(|v| v.is_finite()) {
+                continue;
+            }
+            if let Some(bad) = self.first_non_finite(k) {
+                return Err(crate::batch::non_finite(name, bad));
+            }
+        }
+        Ok(())
+    }
+
+    /// The first flat sample index whose value of input `k` is not finite.
+    fn first_non_finite(&self, k: usize) -> Option<usize> {
+        let col = &self.columns[k];
+        let mut idx = vec![0usize; self.shape.len()];
+        for flat in 0..self.len().ok()? {
+            let at: usize = col.strides.iter().zip(&idx).map(|(&s, &i)| s * i).sum();
+            if !col.values[at].is_finite() {
+                return Some(flat);
+            }
+            for (i, &n) in idx.iter_mut().zip(&self.shape).rev() {
+                *i += 1;
+                if *i < n {
+                    break;
+                }
+                *i = 0;
+            }
+        }
+        None
+    }
+
+    fn validate_strides(&self) -> Result<(), CoreError> {
         if self.is_empty() {
             return Ok(());
         }

@@ -306,6 +306,15 @@ fn batch_inputs<'a>(arrays: &'a InputArrays<'_>) -> PyResult<BatchInputs<'a>> {
     })
 }
 
+/// Refuses inputs `(x1, x2, b, alpha, beta, d, target)` (each of length 1 or the batch size)
+/// with a non-finite value (`smc_core::batch::BatchInputs::check_finite`), naming the input
+/// and the first flat index.
+#[pyfunction]
+#[allow(clippy::needless_pass_by_value)]
+fn check_finite(inputs: InputArrays<'_>) -> PyResult<()> {
+    batch_inputs(&inputs)?.check_finite().map_err(to_py)
+}
+
 /// Runs samples `start .. start + count` of the inputs `(x1, x2, b, alpha, beta, d, target)`
 /// (each of length 1 or the batch size) in parallel under the guard, with the outcome
 /// gradients and flags of `smc_core::sensitivity::run_with_gradients` when `gradients`.
@@ -370,9 +379,18 @@ fn classify_analytic<'py>(
     Ok(labels.0.into_pyarray(py))
 }
 
-/// One input of [`classify`]: its contiguous values and one element stride per dimension
-/// of the broadcast shape (0 where it is broadcast).
-type StridedArg<'py> = (PyReadonlyArray1<'py, f64>, Vec<usize>);
+/// Samples of a classification run inline, without the guard's hand-off to a pool thread: each
+/// sample needs at most 3 events after its start (SPEC §4), so these take about a millisecond
+/// on one thread at most, well below the delay Ctrl-C is served within.
+const QUICK_CLASSIFY: usize = 16_384;
+
+/// One input of [`classify`]: a float shared by every sample, or its contiguous values and
+/// one element stride per dimension of the broadcast shape (0 where it is broadcast).
+#[derive(FromPyObject)]
+enum StridedArg<'py> {
+    Scalar(f64),
+    Values(PyReadonlyArray1<'py, f64>, Vec<usize>),
+}
 
 /// Basin codes by exact simulation (`smc_core::batch::classify`) of the inputs `(x1, x2, b,
 /// alpha, beta, d, target)` over the broadcast `shape`, each given by its own values and
@@ -388,12 +406,21 @@ fn classify<'py>(
     threads: Option<usize>,
 ) -> PyResult<Bound<'py, PyArray1<u8>>> {
     let names = ["x1", "x2", "b", "alpha", "beta", "d", "target"];
+    let scalars = inputs.each_ref().map(|a| match a {
+        StridedArg::Scalar(v) => [*v],
+        StridedArg::Values(..) => [f64::NAN],
+    });
     let mut columns = Vec::with_capacity(7);
-    for ((values, strides), name) in inputs.iter().zip(names) {
-        let v = values
-            .as_slice()
-            .map_err(|_| input_error(name, "must be contiguous"))?;
-        columns.push(strided::Strided::new(v, strides.clone()));
+    for ((arg, scalar), name) in inputs.iter().zip(&scalars).zip(names) {
+        columns.push(match arg {
+            StridedArg::Scalar(_) => strided::Strided::scalar(scalar, shape.len()),
+            StridedArg::Values(values, strides) => {
+                let v = values
+                    .as_slice()
+                    .map_err(|_| input_error(name, "must be contiguous"))?;
+                strided::Strided::new(v, strides.clone())
+            }
+        });
     }
     let columns: [strided::Strided<'_>; 7] = columns.try_into().map_err(|_| {
         input_error(
@@ -405,13 +432,17 @@ fn classify<'py>(
     let n = inp.len().map_err(to_py)?;
     let on_invalid = on_invalid(flag_invalid);
     let mut labels = vec![smc_core::basin::UNDECIDED; n];
-    guard(py, |cancel| {
+    let work = |labels: &mut [u8], cancel: &smc_core::cancel::Cancel| {
         batch::with_threads(threads, || {
-            strided::classify_into(&inp, 0, &mut labels, on_invalid, cancel)
+            strided::classify_into(&inp, 0, labels, on_invalid, cancel)
         })
         .and_then(|r| r)
-    })?
-    .or_raise()?
+    };
+    if n <= QUICK_CLASSIFY {
+        guard::quick(py, || work(&mut labels, &smc_core::cancel::NEVER))?
+    } else {
+        guard(py, |cancel| work(&mut labels, cancel))?.or_raise()?
+    }
     .map_err(to_py)?;
     Ok(labels.into_pyarray(py))
 }
@@ -540,8 +571,8 @@ mod _core {
     use super::{
         axis_from_physical, basin_codes, basin_names, basin_parameter_margins, basin_probabilities,
         basin_row_lengths, basin_state_margin, basin_thresholds, boundary_points, check_axis,
-        check_events, check_memory, check_threads, classify, classify_analytic, memory_budget,
-        names, physical_memory, run_batch, run_status_names, time_to_speed,
+        check_events, check_finite, check_memory, check_threads, classify, classify_analytic,
+        memory_budget, names, physical_memory, run_batch, run_status_names, time_to_speed,
     };
 
     #[pymodule_export]

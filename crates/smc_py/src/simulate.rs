@@ -22,6 +22,9 @@ struct Package {
     trajectory: Py<PyType>,
     arguments: Py<PyAny>,
     new: Py<PyAny>,
+    /// The defaults of `target` and `max_events`.
+    zero: Py<PyAny>,
+    max_events: Py<PyAny>,
 }
 
 static PACKAGE: PyOnceLock<Package> = PyOnceLock::new();
@@ -38,9 +41,18 @@ fn package(py: Python<'_>) -> PyResult<&Package> {
                 .getattr("object")?
                 .getattr("__new__")?
                 .unbind(),
+            zero: PyFloat::new(py, 0.0).into_any().unbind(),
+            max_events: smc_core::DEFAULT_MAX_EVENTS
+                .into_pyobject(py)?
+                .into_any()
+                .unbind(),
         })
     })
 }
+
+/// `t_end, target, settle_tol, max_events, memory_budget, sensitivity`, as given or their
+/// defaults.
+type Rest<'a, 'py> = [&'a Bound<'py, PyAny>; 6];
 
 /// The converted arguments of a run, and the target the trajectory keeps.
 struct Arguments<'py> {
@@ -59,7 +71,9 @@ fn finite(v: &Bound<'_, PyAny>) -> Option<f64> {
     x.is_finite().then_some(x)
 }
 
-/// `None`, or a float object holding a finite value.
+/// `None` (`Some(None)`), or a float object holding a finite value; `None` (the outer) for
+/// anything else.
+#[allow(clippy::option_option)]
 fn optional(v: &Bound<'_, PyAny>) -> Option<Option<f64>> {
     if v.is_none() {
         Some(None)
@@ -69,19 +83,21 @@ fn optional(v: &Bound<'_, PyAny>) -> Option<Option<f64>> {
 }
 
 /// The arguments, when each is of a type converted here as it is (`None` otherwise).
-#[allow(clippy::too_many_arguments)]
 fn direct<'py>(
     pkg: &Package,
     axis: &Bound<'py, PyAny>,
     x0: &Bound<'py, PyAny>,
-    t_end: &Bound<'py, PyAny>,
-    target: &Bound<'py, PyAny>,
-    settle_tol: &Bound<'py, PyAny>,
-    max_events: &Bound<'py, PyAny>,
-    memory_budget: &Bound<'py, PyAny>,
-    sensitivity: &Bound<'py, PyAny>,
+    rest: Rest<'_, 'py>,
 ) -> PyResult<Option<Arguments<'py>>> {
     let py = axis.py();
+    let [
+        t_end,
+        target,
+        settle_tol,
+        max_events,
+        memory_budget,
+        sensitivity,
+    ] = rest;
     if !axis.get_type().is(pkg.axis.bind(py)) || !memory_budget.is_none() {
         return Ok(None);
     }
@@ -103,9 +119,11 @@ fn direct<'py>(
     let Ok(x0) = x0.cast_exact::<PyTuple>() else {
         return Ok(None);
     };
-    let [Some(x1), Some(x2)] = (x0.len() == 2)
-        .then(|| [0, 1].map(|i| x0.get_borrowed_item(i).ok().and_then(|v| finite(&v))))
-        .unwrap_or([None, None])
+    if x0.len() != 2 {
+        return Ok(None);
+    }
+    let [Some(x1), Some(x2)] =
+        [0, 1].map(|i| x0.get_borrowed_item(i).ok().and_then(|v| finite(&v)))
     else {
         return Ok(None);
     };
@@ -127,19 +145,21 @@ fn direct<'py>(
 }
 
 /// The arguments through the package's checks (`cruise_smc.trajectory._arguments`).
-#[allow(clippy::too_many_arguments)]
 fn checked<'py>(
     pkg: &Package,
     axis: &Bound<'py, PyAny>,
     x0: &Bound<'py, PyAny>,
-    t_end: &Bound<'py, PyAny>,
-    target: &Bound<'py, PyAny>,
-    settle_tol: &Bound<'py, PyAny>,
-    max_events: &Bound<'py, PyAny>,
-    memory_budget: &Bound<'py, PyAny>,
-    sensitivity: &Bound<'py, PyAny>,
+    rest: Rest<'_, 'py>,
 ) -> PyResult<Arguments<'py>> {
     let py = axis.py();
+    let [
+        t_end,
+        target,
+        settle_tol,
+        max_events,
+        memory_budget,
+        sensitivity,
+    ] = rest;
     let args = (
         axis,
         x0,
@@ -178,47 +198,141 @@ fn checked<'py>(
     })
 }
 
-/// `cruise_smc.simulate(axis, x0, t_end, target=..., settle_tol=..., max_events=...,
-/// memory_budget=..., sensitivity=...)`, its arguments in that order: the run of
-/// [`ExactRun::run`] in a new `cruise_smc.Trajectory` (made as `object.__new__` makes it, its
-/// attributes `axis`, `target`, `_run` and `_outcome` set in its `__dict__`).
+/// An argument as the caller gave it (`None` included), or `Missing` when omitted: the
+/// package's defaults apply to omitted arguments only (an explicit `target=None` is refused as
+/// any other non-number is).
+pub(crate) enum Given<'py> {
+    Missing,
+    Value(Bound<'py, PyAny>),
+}
+
+impl<'a, 'py> FromPyObject<'a, 'py> for Given<'py> {
+    type Error = std::convert::Infallible;
+
+    fn extract(obj: Borrowed<'a, 'py, PyAny>) -> Result<Self, Self::Error> {
+        Ok(Given::Value(obj.to_owned()))
+    }
+}
+
+impl<'py> Given<'py> {
+    /// The object given, or `default()` for an omitted argument.
+    fn or(
+        self,
+        default: impl FnOnce() -> PyResult<Bound<'py, PyAny>>,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        match self {
+            Given::Missing => default(),
+            Given::Value(v) => Ok(v),
+        }
+    }
+}
+
+/// Simulate one axis exactly, event by event (no step size, no tolerance).
+///
+/// Parameters
+/// ----------
+/// axis : Axis
+///     Plant and controller parameters.
+/// x0 : array_like, shape (2,)
+///     Initial absolute state (position, velocity) at t = 0.
+/// t_end : float or None
+///     Horizon, s (>= 0). ``None`` requires ``settle_tol``.
+/// target : float or Reference, default 0.0
+///     Regulator target ``xd`` (position units) or a :class:`Reference` to track.
+/// settle_tol : float or None
+///     Certified settling tolerance on ``|x1 - xd|`` (> 0): stop at the exact first instant
+///     with ``V_d <= (alpha - |d|) * settle_tol``, after which ``|x1 - xd| <= settle_tol``
+///     forever (status ``"settled"``).
+/// max_events : int, default 1_000_000
+///     Bound on the events after the start (the terminal one excluded). A run that needs
+///     more events before its horizon or settling instant stops with status
+///     ``"max_events"`` at its last event and keeps what it computed; a run that ends within
+///     the bound ends normally. Its worst case with the arrays made of it on access,
+///     ``(max_events + 2) * (EVENT_BYTES + ARRAY_BYTES)`` bytes (32 + 142 per event), must fit
+///     in the memory budget.
+/// memory_budget : int, str or None
+///     Bytes (or a size such as ``"512M"``, ``"25%"``) this run may hold at most; default
+///     the environment variable ``CRUISE_SMC_MEMORY_BUDGET``, else 50% of the physical
+///     memory (:mod:`cruise_smc.memory`).
+/// sensitivity : bool, default False
+///     Also compute the exact derivatives of every event with respect to
+///     ``(x1(0), x2(0), b, alpha, beta, d)`` (:attr:`Trajectory.sensitivity`,
+///     :attr:`Trajectory.sensitivity_flags`, ``Trajectory.sample(times, sensitivity=True)``).
+///     The core then holds :data:`SENSITIVITY_BYTES` (152) more bytes per event, and the
+///     memory check of ``max_events`` counts them.
+///
+/// Returns
+/// -------
+/// Trajectory
+///     Events from ``start`` to one terminal event ``end`` (at ``t_end``), ``settled`` or
+///     ``max_events``.
+///
+/// Raises
+/// ------
+/// TypeError
+///     ``axis`` is not an :class:`Axis`, ``target`` neither a real nor a :class:`Reference`,
+///     or an argument is not a number.
+/// ValueError
+///     ``x0`` not of shape (2,) or not finite, ``t_end`` negative or not finite,
+///     ``settle_tol`` not positive, both ``t_end`` and ``settle_tol`` missing,
+///     ``max_events`` negative or too large for the memory budget (the message gives the
+///     bytes needed and the budget); the message names the argument.
+/// KeyboardInterrupt
+///     Ctrl-C during a long run (served every few thousand events, well within 0.5 s); no
+///     partial run is returned.
+/// RuntimeError
+///     An internal error of the core (a panic), never a crash.
+///
+/// Examples
+/// --------
+/// >>> import cruise_smc as cs
+/// >>> tr = cs.simulate(cs.Axis.from_physical(0.0206, 0.05, 0.1, 1.0), (0.5, 1.5), 5.0)
+/// >>> tr.kind[:3].tolist()
+/// ['start', 'slide_start', 'slide_end']
+///
+/// (`cruise_smc._core.simulate`: the run of `ExactRun::run` in a new `cruise_smc.Trajectory`,
+/// made as `object.__new__` makes it, with its attributes set in its `__dict__`.)
 #[pyfunction]
-#[allow(clippy::too_many_arguments)]
+#[pyo3(
+    signature = (axis, x0, t_end=Given::Missing, *, target=Given::Missing, settle_tol=Given::Missing, max_events=Given::Missing, memory_budget=Given::Missing, sensitivity=Given::Missing),
+    text_signature = "(axis, x0, t_end=None, *, target=0.0, settle_tol=None, max_events=1000000, memory_budget=None, sensitivity=False)"
+)]
+#[allow(
+    clippy::too_many_arguments,
+    clippy::doc_markdown,
+    clippy::doc_link_with_quotes,
+    clippy::needless_pass_by_value
+)]
 pub(crate) fn simulate<'py>(
     axis: &Bound<'py, PyAny>,
     x0: &Bound<'py, PyAny>,
-    t_end: &Bound<'py, PyAny>,
-    target: &Bound<'py, PyAny>,
-    settle_tol: &Bound<'py, PyAny>,
-    max_events: &Bound<'py, PyAny>,
-    memory_budget: &Bound<'py, PyAny>,
-    sensitivity: &Bound<'py, PyAny>,
+    t_end: Given<'py>,
+    target: Given<'py>,
+    settle_tol: Given<'py>,
+    max_events: Given<'py>,
+    memory_budget: Given<'py>,
+    sensitivity: Given<'py>,
 ) -> PyResult<Bound<'py, PyAny>> {
     let py = axis.py();
     let pkg = package(py)?;
-    let a = match direct(
-        pkg,
-        axis,
-        x0,
-        t_end,
-        target,
-        settle_tol,
-        max_events,
-        memory_budget,
-        sensitivity,
-    )? {
+    let none = || Ok(py.None().into_bound(py));
+    let t_end = t_end.or(none)?;
+    let settle_tol = settle_tol.or(none)?;
+    let memory_budget = memory_budget.or(none)?;
+    let target = target.or(|| Ok(pkg.zero.bind(py).clone()))?;
+    let max_events = max_events.or(|| Ok(pkg.max_events.bind(py).clone()))?;
+    let sensitivity = sensitivity.or(|| Ok(PyBool::new(py, false).to_owned().into_any()))?;
+    let args = [
+        &t_end,
+        &target,
+        &settle_tol,
+        &max_events,
+        &memory_budget,
+        &sensitivity,
+    ];
+    let a = match direct(pkg, axis, x0, args)? {
         Some(a) => a,
-        None => checked(
-            pkg,
-            axis,
-            x0,
-            t_end,
-            target,
-            settle_tol,
-            max_events,
-            memory_budget,
-            sensitivity,
-        )?,
+        None => checked(pkg, axis, x0, args)?,
     };
     let run = ExactRun::run(
         py,

@@ -101,7 +101,7 @@ pub fn check_memory(
     let n = sample_count(t_end, config.period, config.max_samples)?;
     budget.check(
         "t_end, period",
-        &format!(
+        format_args!(
             "a digital run of {n} samples (t_end / period = {t_end} / {})",
             config.period
         ),
