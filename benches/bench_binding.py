@@ -18,22 +18,30 @@ sides run in the same build, process and moment:
   starts against ``_time_classify`` (the labels and ``smc_core::strided::classify_into``),
   each on one thread and on the default pool (target: within 1.5x).
 
-With ``--breakdown`` it also times the steps of each Python call (the wrapper, the binding's
-conversion, the input preparation of ``batch.py``) on their own.
+With ``--breakdown`` it also times the steps of each Python call (the binding without the
+``Trajectory`` and the argument conversion, the input preparation of ``batch.py``) on their
+own. ``--comparators PATH`` takes the comparators from the ``_core`` extension at ``PATH``
+(loaded on its own): that times another version of the package, e.g. one from before the
+comparators existed (``PYTHONPATH=../old/python``), against this build's Rust calls.
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import os
 import timeit
 from collections.abc import Callable
+from functools import partial
 from typing import Any
 
 import numpy as np
 
 import cruise_smc as cs
 from cruise_smc import _core, batch
+
+#: The module the Rust comparators come from (``--comparators`` replaces it).
+rust_calls: Any = _core
 
 X0 = (0.5, 1.5)
 T_END = 5.0
@@ -71,7 +79,7 @@ def entries(axis: cs.Axis) -> list[tuple[str, str, str, dict[str, Any], Any, int
             "_time_simulate: smc_core::Trajectory::simulate (criterion 76_events_collected)",
             "cs.simulate(axis, x0, t_end)",
             names,
-            lambda n: _core._time_simulate(params, X0, T_END, cs.DEFAULT_MAX_EVENTS, n),
+            lambda n: rust_calls._time_simulate(params, X0, T_END, cs.DEFAULT_MAX_EVENTS, n),
             500,
             1.2,
         ),
@@ -80,7 +88,7 @@ def entries(axis: cs.Axis) -> list[tuple[str, str, str, dict[str, Any], Any, int
             "_time_simulate: smc_core::Trajectory::simulate, max_events = 1",
             "cs.simulate(axis, x0, t_end, max_events=1)",
             names,
-            lambda n: _core._time_simulate(params, X0, T_END, 1, n),
+            lambda n: rust_calls._time_simulate(params, X0, T_END, 1, n),
             2_000,
             np.nan,
         ),
@@ -93,7 +101,7 @@ def entries(axis: cs.Axis) -> list[tuple[str, str, str, dict[str, Any], Any, int
                 "_time_run_batch: BatchOutputs::new + smc_core::batch::run_into",
                 "cs.run_batch(x1, x2, axis, t_end=t_end, threads=threads)",
                 names_t,
-                lambda n, t=threads: _core._time_run_batch(x1, x2, params, T_END, t, n),
+                lambda n, t=threads: rust_calls._time_run_batch(x1, x2, params, T_END, t, n),
                 3,
                 1.5,
             )
@@ -104,7 +112,7 @@ def entries(axis: cs.Axis) -> list[tuple[str, str, str, dict[str, Any], Any, int
                 "_time_classify: labels + smc_core::strided::classify_into",
                 "cs.classify(axis, x1, x2, threads=threads)",
                 names_t,
-                lambda n, t=threads: _core._time_classify(x1, x2, params, t, n),
+                lambda n, t=threads: rust_calls._time_classify(x1, x2, params, t, n),
                 20,
                 1.5,
             )
@@ -170,6 +178,18 @@ def breakdown(axis: cs.Axis, rounds: int) -> list[tuple[str, float]]:
     ]
 
 
+def load_comparators(path: str) -> None:
+    """Take the ``_time_*`` comparators from the extension at ``path`` (as a module of its
+    own, so that the package under test keeps its own ``_core``)."""
+    global rust_calls
+    spec = importlib.util.spec_from_file_location("_core", path)
+    if spec is None or spec.loader is None:
+        raise SystemExit(f"--comparators: cannot load {path}")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    rust_calls = module
+
+
 def show(seconds: float) -> str:
     return f"{seconds * 1e6:.3f} us" if seconds < 1e-4 else f"{seconds * 1e6:.1f} us"
 
@@ -179,16 +199,17 @@ def main() -> None:
     ap.add_argument("--rounds", type=int, default=200, help="alternating rounds per entry")
     ap.add_argument("--markdown", action="store_true", help="print Markdown tables")
     ap.add_argument("--breakdown", action="store_true", help="also time the steps of each call")
+    ap.add_argument("--comparators", help="the _core extension to take the comparators from")
     args = ap.parse_args()
+    if args.comparators:
+        load_comparators(args.comparators)
     axis = cs.Axis.from_physical(0.0206, 0.05, 0.1, 1.0)
     assert len(cs.simulate(axis, X0, T_END)) == 76
     load = os.getloadavg()
     rows = []
     for name, comparator, stmt, names, rust, number, target in entries(axis):
         py, rs = compare(
-            args.rounds,
-            lambda s=stmt, g=names, n=number: best_python(s, g, n),
-            lambda r=rust, n=number: r(n),
+            args.rounds, partial(best_python, stmt, names, number), partial(rust, number)
         )
         ratio = py / rs
         if np.isnan(target):
