@@ -123,12 +123,10 @@ class Trajectory:
         exist, with the reason in ``sensitivity_flags`` (:class:`SensitivityFlag`).
     """
 
-    # Plain attributes in the instance's ``__dict__`` (the core's ``simulate`` fills it).
+    # Plain attributes in the instance's ``__dict__``: ``_run`` always (the core's ``simulate``
+    # sets it), ``axis`` and ``target`` once set or read (see below).
     __slots__ = ("__dict__",)
-    axis: Axis
-    target: float | Reference
     _run: _core.ExactRun
-    _outcome: _core.Outcome | None
 
     def __init__(self, axis: Axis, target: float | Reference, run: _core.ExactRun) -> None:
         """Wraps a run of the core (use :func:`simulate` to make one)."""
@@ -147,7 +145,23 @@ class Trajectory:
         set_(self, "axis", axis)
         set_(self, "target", target)
         set_(self, "_run", run)
-        set_(self, "_outcome", None)
+
+    # A trajectory of the core's ``simulate`` with a float target has only ``_run`` at first:
+    # the run holds the axis and the target, read once (then they are attributes like the
+    # others). A cached_property is not a data descriptor: an attribute set wins.
+    @functools.cached_property
+    def axis(self) -> Axis:
+        """The simulated axis."""
+        axis = self._run.axis
+        assert axis is not None  # set here when the run does not hold it
+        return axis
+
+    @functools.cached_property
+    def target(self) -> float | Reference:
+        """The regulator target ``xd`` (position units) or the tracked reference."""
+        target = self._run.target
+        assert target is not None  # set here when the run does not hold it
+        return target
 
     def __setattr__(self, name: str, value: Any) -> None:
         raise AttributeError(f"Trajectory is read-only: cannot set {name!r}")
@@ -375,11 +389,7 @@ class Trajectory:
 
     # -- outcomes (computed once by the core: smc_core::outcome) ----------------------------
     def _outcomes(self) -> _core.Outcome:
-        o = self._outcome
-        if o is None:
-            o = self._run.outcome()
-            object.__setattr__(self, "_outcome", o)
-        return o
+        return self._run.outcome()
 
     @property
     def n_switches(self) -> int:

@@ -46,6 +46,10 @@ pub struct ExactRun {
     /// sensitivities of a start already settled depend on the tolerance).
     options: Options,
     sens: Option<Sensitivities>,
+    /// The `cruise_smc.Axis` and the float target of the trajectory made around the run by
+    /// `cs.simulate` (`None` for a run made otherwise: its trajectory holds them).
+    owner: Option<(Py<PyAny>, Py<PyAny>)>,
+    outcome: PyOnceLock<Py<Outcome>>,
     sens_flags: PyOnceLock<Py<PyArray1<u8>>>,
     t: PyOnceLock<Py<PyArray1<f64>>>,
     e: PyOnceLock<Py<PyArray2<f64>>>,
@@ -65,6 +69,8 @@ impl ExactRun {
             start,
             options,
             sens,
+            owner: None,
+            outcome: PyOnceLock::new(),
             sens_flags: PyOnceLock::new(),
             t: PyOnceLock::new(),
             e: PyOnceLock::new(),
@@ -268,9 +274,25 @@ impl ExactRun {
                 .map_or(0, |s| std::mem::size_of_val(s.events()))
     }
 
-    /// The run's [`Outcome`] (`smc_core::outcome`), made on each call.
-    fn outcome(&self) -> Outcome {
-        Outcome::from(self.run.outcome())
+    /// The run's [`Outcome`] (`smc_core::outcome`), made on first access.
+    fn outcome<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, Outcome>> {
+        self.outcome
+            .get_or_try_init(py, || Py::new(py, Outcome::from(self.run.outcome())))
+            .map(|o| o.bind(py).clone())
+    }
+
+    /// The `cruise_smc.Axis` of the trajectory `cs.simulate` made around the run (None for
+    /// a run made otherwise).
+    #[getter]
+    fn axis(&self, py: Python<'_>) -> Option<Py<PyAny>> {
+        self.owner.as_ref().map(|(a, _)| a.clone_ref(py))
+    }
+
+    /// The float target of the trajectory `cs.simulate` made around the run (None for a run
+    /// made otherwise).
+    #[getter]
+    fn target(&self, py: Python<'_>) -> Option<Py<PyAny>> {
+        self.owner.as_ref().map(|(_, t)| t.clone_ref(py))
     }
 
     /// Absolute states at `times` (m, 2), with the reference position `xd` and velocity `vd`
@@ -401,6 +423,12 @@ pub(crate) struct Start {
 }
 
 impl ExactRun {
+    /// The run, holding the axis and the float target of the trajectory made around it.
+    pub(crate) fn owned_by(mut self, axis: Py<PyAny>, target: Py<PyAny>) -> Self {
+        self.owner = Some((axis, target));
+        self
+    }
+
     /// The run of [`ExactRun::simulate`]: the axis and stopping rules checked by the core,
     /// the worst-case memory (`max_events`) against the budget, then a short first slice
     /// with the GIL held, the rest of the first [`FIRST_SLICE`] events inline with it

@@ -291,7 +291,8 @@ impl<'py> Given<'py> {
 /// ['start', 'slide_start', 'slide_end']
 ///
 /// (`cruise_smc._core.simulate`: the run of `ExactRun::run` in a new `cruise_smc.Trajectory`,
-/// made as `object.__new__` makes it, with its attributes set in its `__dict__`.)
+/// made as `object.__new__` makes it, with its `_run` set in its `__dict__`; the run holds
+/// the axis and a float target, which the trajectory reads from it on first access.)
 #[pyfunction]
 #[pyo3(
     signature = (axis, x0, t_end=Given::Missing, *, target=Given::Missing, settle_tol=Given::Missing, max_events=Given::Missing, memory_budget=Given::Missing, sensitivity=Given::Missing),
@@ -345,9 +346,15 @@ pub(crate) fn simulate<'py>(
     )?;
     let tr = pkg.new.bind(py).call1((pkg.trajectory.bind(py),))?;
     let attrs = tr.getattr(intern!(py, "__dict__"))?.cast_into::<PyDict>()?;
-    attrs.set_item(intern!(py, "axis"), axis)?;
-    attrs.set_item(intern!(py, "target"), a.target)?;
-    attrs.set_item(intern!(py, "_run"), Bound::new(py, run)?)?;
-    attrs.set_item(intern!(py, "_outcome"), py.None())?;
+    if a.target.is_exact_instance_of::<PyFloat>() {
+        // The run holds them (no reference cycle through a float): the trajectory reads them
+        // from it on first access.
+        let run = run.owned_by(axis.clone().unbind(), a.target.unbind());
+        attrs.set_item(intern!(py, "_run"), Bound::new(py, run)?)?;
+    } else {
+        attrs.set_item(intern!(py, "axis"), axis)?;
+        attrs.set_item(intern!(py, "target"), a.target)?;
+        attrs.set_item(intern!(py, "_run"), Bound::new(py, run)?)?;
+    }
     Ok(tr)
 }
