@@ -233,6 +233,10 @@ def test_reference_errors() -> None:
         ({"target": "home"}, TypeError, "target must be a real number"),
         ({"target": math.nan}, cs.InvalidInputError, "target: must be finite"),
         ({"axis": (2.0, 5.0, 1.0)}, TypeError, "axis must be a cruise_smc.Axis"),
+        ({"target": None}, TypeError, "target must be a real number"),
+        ({"sensitivity": 1}, TypeError, "sensitivity must be a bool"),
+        ({"max_events": 2**64}, cs.InvalidInputError, "max_events: must be <= 2**64 - 1"),
+        ({"memory_budget": 0}, cs.InvalidInputError, "memory_budget: must be at least 1 byte"),
     ],
 )
 def test_simulate_errors_name_the_argument(
@@ -242,6 +246,26 @@ def test_simulate_errors_name_the_argument(
     args.update(kwargs)
     with refused(exc, what):
         cs.simulate(**args)  # type: ignore[arg-type]
+
+
+def test_simulate_converts_any_argument_type_to_the_same_run() -> None:
+    axis = cs.Axis(2.0, 5.0, 1.0)
+    plain = cs.simulate(axis, (1.0, 0.0), 1.0)
+    assert plain.axis is axis and plain.target == 0.0 and type(plain.target) is float
+    # numpy scalars and arrays, a list, ints: the package's checks convert them.
+    other = cs.simulate(
+        axis,
+        np.array([1, 0]),
+        np.float64(1.0),
+        target=np.float64(0.0),
+        max_events=np.int64(1_000_000),
+        memory_budget=10**12,
+    )
+    assert other.axis is axis and other.target == 0.0
+    assert plain.t.tobytes() == other.t.tobytes() and plain.e.tobytes() == other.e.tobytes()
+    assert repr(plain.summary()) == repr(other.summary())  # NaN outcomes compare as text
+    loaded = pickle.loads(pickle.dumps(plain))
+    assert loaded.axis == axis and loaded.target == 0.0 and len(loaded) == len(plain)
 
 
 def test_max_events_keeps_what_it_computed(torsional: cs.Axis) -> None:

@@ -125,3 +125,17 @@ def test_area_fractions_reject_an_empty_box(torsional: cs.Axis) -> None:
         cs.area_fractions(torsional, (1.0, -1.0), (-1.0, 1.0))
     with raises_named(cs.InvalidInputError, "x1_range, x2_range", "finite"):
         cs.area_fractions(torsional, (0.0, 1.0), (0.0, float("inf")))
+
+
+def test_classify_names_the_first_non_finite_input_at_its_flat_index() -> None:
+    axis = cs.Axis(2.0, 5.0, 1.0)
+    x1 = np.linspace(-1.0, 1.0, 5)[None, :]
+    x2 = np.linspace(-1.0, 1.0, 3)[:, None]
+    with raises_named(cs.InvalidInputError, "x1", "non-finite value at flat index 2"):
+        cs.classify(axis, np.where(np.arange(5) == 2, np.nan, x1), x2)
+    with raises_named(cs.InvalidInputError, "x2", "non-finite value at flat index 10"):
+        cs.classify(axis, x1, np.where(np.arange(3)[:, None] == 2, np.inf, x2))
+    with raises_named(cs.InvalidParameterError, "b", "non-finite value at flat index 0"):
+        cs.classify((float("nan"), 5.0, 1.0), x1, x2)
+    with raises_named(cs.InvalidInputError, "target", "non-finite value at flat index 5"):
+        cs.classify(axis, x1, x2, target=np.array([[0.0], [np.nan], [0.0]]))

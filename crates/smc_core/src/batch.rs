@@ -835,6 +835,49 @@ mod tests {
     use super::*;
 
     #[test]
+    fn check_finite_names_the_first_column_and_sample() {
+        let x1 = [0.0, 1.0, f64::NAN];
+        let x2 = [0.0, f64::INFINITY, 0.0];
+        let inputs = BatchInputs {
+            x1: Column::Values(&[0.0, 1.0, 2.0]),
+            x2: Column::Values(&x2),
+            b: Column::Scalar(2.0),
+            alpha: Column::Scalar(5.0),
+            beta: Column::Scalar(1.0),
+            d: Column::Scalar(0.0),
+            target: Column::Scalar(0.0),
+        };
+        let e = inputs.check_finite().unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "invalid input x2: must be finite: non-finite value at flat index 1"
+        );
+        let e = BatchInputs {
+            x1: Column::Values(&x1),
+            ..inputs
+        }
+        .check_finite()
+        .unwrap_err();
+        assert!(matches!(e, CoreError::InvalidInput { name: "x1", .. }));
+        let e = BatchInputs {
+            x2: Column::Scalar(0.0),
+            d: Column::Scalar(f64::NAN),
+            ..inputs
+        }
+        .check_finite()
+        .unwrap_err();
+        assert!(matches!(e, CoreError::InvalidParameter { name: "d", .. }));
+        assert!(
+            BatchInputs {
+                x2: Column::Scalar(0.0),
+                ..inputs
+            }
+            .check_finite()
+            .is_ok()
+        );
+    }
+
+    #[test]
     fn outcome_of_the_torsional_example() {
         let axis = Axis::from_physical(0.0206, 0.05, 0.1, 1.0, 0.0).unwrap();
         let opts = RunOptions::new(Some(5.0), None, false, 1_000_000).unwrap();

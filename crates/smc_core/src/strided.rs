@@ -368,4 +368,58 @@ mod tests {
         assert_eq!(out[1], UNDECIDED);
         assert_ne!(out[0], UNDECIDED);
     }
+
+    /// A 3 x 4 grid of `x1` (a row) and `x2` (a column) with the scalar `b`.
+    fn grid<'a>(
+        x1: &'a [f64],
+        x2: &'a [f64],
+        b: &'a [f64],
+        rest: &'a [f64; 4],
+    ) -> StridedInputs<'a> {
+        StridedInputs {
+            shape: vec![3, 4],
+            columns: [
+                Strided::new(x1, vec![0, 1]),
+                Strided::new(x2, vec![1, 0]),
+                Strided::scalar(b, 2),
+                Strided::scalar(&rest[0..1], 2),
+                Strided::scalar(&rest[1..2], 2),
+                Strided::scalar(&rest[2..3], 2),
+                Strided::scalar(&rest[3..4], 2),
+            ],
+        }
+    }
+
+    #[test]
+    fn a_non_finite_value_is_refused_at_the_first_flat_sample_reading_it() {
+        let rest = [5.0, 1.0, 0.0, 0.0]; // alpha, beta, d, target
+        let (x1, x2, b) = ([0.0, 0.5, 1.0, 1.5], [0.0, 0.5, 1.0], [2.0]);
+        let rule = |e: CoreError| match e {
+            CoreError::InvalidInput { name, rule } | CoreError::InvalidParameter { name, rule } => {
+                format!("{name}: {rule}")
+            }
+            other => panic!("{other}"),
+        };
+        assert!(grid(&x1, &x2, &b, &rest).validate().is_ok());
+        let bad_x1 = [0.0, 0.5, f64::NAN, 1.5];
+        let e = grid(&bad_x1, &x2, &b, &rest).validate().unwrap_err();
+        assert_eq!(
+            rule(e),
+            "x1: must be finite: non-finite value at flat index 2"
+        );
+        // Row 1 of x2 is first read by sample (1, 0), flat index 4.
+        let bad_x2 = [0.0, f64::INFINITY, 1.0];
+        let e = grid(&x1, &bad_x2, &b, &rest).validate().unwrap_err();
+        assert_eq!(
+            rule(e),
+            "x2: must be finite: non-finite value at flat index 4"
+        );
+        // The inputs are checked in order: x2 before b.
+        let e = grid(&x1, &bad_x2, &[f64::NAN], &rest)
+            .validate()
+            .unwrap_err();
+        assert!(matches!(e, CoreError::InvalidInput { name: "x2", .. }));
+        let e = grid(&x1, &x2, &[f64::NAN], &rest).validate().unwrap_err();
+        assert!(matches!(e, CoreError::InvalidParameter { name: "b", .. }));
+    }
 }
