@@ -1,16 +1,19 @@
 """Peak memory and throughput of a statistics-only exact sweep (``rows=False``) on the example
 notebook's spec (``examples/robustness_sweep.ipynb``).
 
-    python benches/bench_sweepstats.py N [--method random|sobol] [--journal DIR]
+    python benches/bench_sweepstats.py N [--method random|sobol] [--journal DIR] [--serial]
 
 prints one JSON line: n, method, seconds, samples per second, peak RSS (MB, ``ru_maxrss`` of
-this process), and the GAMMA_R fraction. Run each size in its own process (peak RSS is per
+this process), and the GAMMA_R fraction. ``--serial`` runs each chunk's engine and reduction
+one after the other (no pipeline: the reduction of a chunk no longer overlaps the next chunk's
+engine), for a side-by-side of the two. Run each size in its own process (peak RSS is per
 process).
 """
 
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import resource
 import time
@@ -18,6 +21,7 @@ import time
 from notebook_sweep import notebook_spec
 
 import cruise_smc as cs
+from cruise_smc import sweepstats
 from cruise_smc.montecarlo import monte_carlo
 
 
@@ -27,7 +31,12 @@ def main() -> None:
     p.add_argument("--method", default="random", choices=("random", "sobol"))
     p.add_argument("--journal", default=None)
     p.add_argument("--threads", type=int, default=None)
+    p.add_argument("--serial", action="store_true")
     a = p.parse_args()
+    if a.serial:  # a plain chunk function: the driver runs its two stages one after the other
+        sweepstats.stats_chunks = lambda task, draw, spec: functools.partial(  # type: ignore[assignment]
+            sweepstats.stats_task, task, spec
+        )
     spec = notebook_spec()
     n = int(a.n)
     t0 = time.perf_counter()
@@ -57,6 +66,7 @@ def main() -> None:
                 "peak_rss_mb": round(rss, 1),
                 "gamma_r": st.basin_fractions()[cs.Basin.GAMMA_R].estimate,
                 "stopped_by": st.stopped_by,
+                "pipeline": not a.serial,
             }
         )
     )

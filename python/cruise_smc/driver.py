@@ -21,6 +21,10 @@ both engines:
   the next wave starts only after its look, so no chunk beyond the stopping look runs and
   the result holds exactly chunks ``0..K-1`` (a resumed sweep's chunks beyond it are left
   out of the result, and kept on disk by a durable store);
+- a chunk function in stages (:class:`Staged`: draw the inputs, run the engine, reduce its
+  rows) is run here as a pipeline: a helper thread reduces a chunk and draws the next one's
+  inputs while the engine works (the engine releases the GIL), so both cores stay busy; the
+  store still receives the chunks in order, on the calling thread;
 - Ctrl-C: a chunk cut short by it returns the rows that ran and the loop stops; a Ctrl-C
   between two chunks stops it too (on Dask the outstanding futures are cancelled). What ran
   stays in the store, the rest is "not run": nothing is reported as done that did not run.
@@ -36,12 +40,35 @@ import dataclasses
 import signal
 import threading
 from collections.abc import Callable, Iterator
+from concurrent.futures import Future, ThreadPoolExecutor
 from typing import Any, Protocol
 
 from .errors import InvalidInputError
 
+#: The chunks a local pipeline (:class:`Staged`) holds at once at most: one whose inputs are
+#: drawn ahead, one in the engine, one being reduced.
+IN_FLIGHT = 3
 #: A chunk function: ``task(sampler, options, start, stop)`` -> the chunk's columns.
 Task = Callable[[Any, Any, int, int], dict[str, Any]]
+
+
+@dataclasses.dataclass(frozen=True)
+class Staged:
+    """A chunk function in three stages: ``prepare(sampler, start, stop)`` draws the chunk's
+    inputs, ``engine(sampler, options, start, stop, inputs)`` runs its samples (it raises
+    ``KeyboardInterrupt`` rather than return a chunk Ctrl-C cut short), ``reduce(part,
+    start, stop)`` turns its columns into what the store keeps. Called, it runs the three
+    (so it is a :data:`Task`, e.g. on a Dask worker); :func:`run`'s local loop pipelines
+    them (see the module documentation). The stages are pure functions of their arguments,
+    so the pipeline changes no result."""
+
+    prepare: Callable[[Any, int, int], Any]
+    engine: Callable[[Any, Any, int, int, Any], dict[str, Any]]
+    reduce: Callable[[dict[str, Any], int, int], dict[str, Any]]
+
+    def __call__(self, sampler: Any, options: Any, start: int, stop: int) -> dict[str, Any]:
+        inputs = self.prepare(sampler, start, stop)
+        return self.reduce(self.engine(sampler, options, start, stop, inputs), start, stop)
 
 
 class ChunkStore(Protocol):
@@ -174,11 +201,11 @@ def run(
     try:
         for wave in _waves(todo, chunks, pending):
             if client is None:
-                for s, e in wave:
-                    if not keep(s, e, task(sampler, options, s, e)):
-                        return None  # Ctrl-C inside the chunk: it returned what ran
-                    if pending and (k := stop_at()) is not None:
-                        return finish(k)
+                if not _local_wave(task, sampler, options, wave, store, keep):
+                    return None  # Ctrl-C inside a chunk: it returned what ran
+                # A look is complete only once its wave is (waves end at the looks).
+                if pending and (k := stop_at()) is not None:
+                    return finish(k)
                 continue
             from .distributed import map_chunks
 
@@ -195,6 +222,51 @@ def run(
         if bar is not None:
             bar.close()
     return None
+
+
+def _local_wave(
+    task: Task,
+    sampler: Any,
+    options: Any,
+    wave: list[tuple[int, int]],
+    store: ChunkStore,
+    keep: Callable[[int, int, dict[str, Any]], bool],
+) -> bool:
+    """Run the chunks of ``wave`` here, in order, each handed to ``keep``; whether each ran
+    whole (``False``: one came back cut short by Ctrl-C, and the loop stopped there).
+
+    A :class:`Staged` task is pipelined: while the engine runs chunk ``i`` (on the calling
+    thread, which serves Ctrl-C), one helper thread reduces chunk ``i - 1`` and draws the
+    inputs of chunk ``i + 1``, so at most three chunks are in flight. No chunk of the wave
+    starts once one is cut short; on a Ctrl-C the chunk being reduced (it ran whole) is kept
+    before the interrupt goes on, and the inputs drawn ahead are dropped."""
+    if not isinstance(task, Staged):  # all() stops at the first chunk cut short
+        return all(keep(s, e, task(sampler, options, s, e)) for s, e in wave)
+    ahead: tuple[int, int, Future[dict[str, Any]]] | None = None
+    pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="cruise-smc-stages")
+    try:
+        drawn: Future[Any] | None = pool.submit(task.prepare, sampler, *wave[0])
+        for i, (s, e) in enumerate(wave):
+            assert drawn is not None
+            inputs = drawn.result()
+            drawn = pool.submit(task.prepare, sampler, *wave[i + 1]) if i + 1 < len(wave) else None
+            part = task.engine(sampler, options, s, e, inputs)
+            if ahead is not None:
+                whole = keep(ahead[0], ahead[1], ahead[2].result())
+                ahead = None
+                if not whole:
+                    return False
+            ahead = (s, e, pool.submit(task.reduce, part, s, e))
+        assert ahead is not None  # a wave is never empty
+        whole, ahead = keep(ahead[0], ahead[1], ahead[2].result()), None
+        return whole
+    except KeyboardInterrupt:
+        if ahead is not None and store.done(ahead[0], ahead[1]) < ahead[1] - ahead[0]:
+            with contextlib.suppress(KeyboardInterrupt):  # a second Ctrl-C: let it go
+                keep(ahead[0], ahead[1], ahead[2].result())
+        raise
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
 
 
 def _waves(

@@ -382,11 +382,19 @@ class SweepOptions:
     sensitivity: bool = False
 
 
-def run_chunk(sampler: Sampler, options: SweepOptions, start: int, stop: int) -> dict[str, Any]:
+def run_chunk(
+    sampler: Sampler,
+    options: SweepOptions,
+    start: int,
+    stop: int,
+    inputs: dict[str, FloatArray] | None = None,
+) -> dict[str, Any]:
     """Samples ``start..stop`` of a sweep: their uncertain inputs and outcomes (a plain dict of
     arrays, so that it pickles cheaply to and from Dask workers). Invalid parameter rows are
-    flagged (status ``INVALID``), never raised."""
-    inputs = sampler.draw(start, stop)
+    flagged (status ``INVALID``), never raised. ``inputs``: the chunk's
+    ``sampler.draw(start, stop)`` if already drawn."""
+    if inputs is None:
+        inputs = sampler.draw(start, stop)
     res = run_batch(
         inputs["x1"],
         inputs["x2"],

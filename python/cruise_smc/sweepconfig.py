@@ -81,7 +81,7 @@ from . import digital as dg
 from ._validate import show
 from .basin import UNDECIDED, Basin
 from .batch import RunStatus
-from .digital.sweep import _draw, _sampler, _sweep_options
+from .digital.sweep import _sampler, _sweep_options, draw
 from .montecarlo import Choice, Normal, SweepResult, Uniform, relative
 
 if TYPE_CHECKING:
@@ -831,7 +831,7 @@ def read_partial(path: Path, cfg: SweepConfig, n: int) -> SweepResult | dg.Digit
     if idx.size and sampler.uncertain:
         # The first completed sample's chunk, drawn again: another seed or spec differs.
         first = int(idx.min())
-        again = _draw(sampler, first, first + 1) if digital else sampler.draw(first, first + 1)
+        again = draw(sampler, first, first + 1) if digital else sampler.draw(first, first + 1)
         for k in sampler.uncertain:
             if again[k][0] != inputs[k][first]:
                 raise ValueError(

@@ -70,6 +70,7 @@ __all__ = [
     "outcome_names",
     "reduce_chunk",
     "run",
+    "stats_chunks",
     "stats_spec",
     "stats_task",
 ]
@@ -400,10 +401,44 @@ def stats_task(
     start: int,
     stop: int,
 ) -> dict[str, Any]:
-    """Run the engine's chunk function ``task`` and reduce its rows to statistics where it ran
-    (on a Dask worker: only the statistics travel). Used as ``functools.partial(stats_task,
-    task, spec)``, a chunk function of :func:`cruise_smc.driver.run`."""
-    return {"stats": reduce_chunk(spec, task(sampler, options, start, stop), start, stop)}
+    """Run the engine's chunk function ``task`` and reduce its rows to statistics (``None``
+    if Ctrl-C cut the chunk short): :func:`stats_chunks` in one call."""
+    return _reduce_stage(spec, task(sampler, options, start, stop), start, stop)
+
+
+def _engine_stage(
+    task: Callable[..., dict[str, Any]],
+    engine: str,
+    sampler: Any,
+    options: Any,
+    start: int,
+    stop: int,
+    inputs: Any,
+) -> dict[str, Any]:
+    part = task(sampler, options, start, stop, inputs)
+    if bool(np.any(np.asarray(_VIEWS[engine](part)[0]) == _NOT_RUN)):
+        raise KeyboardInterrupt  # Ctrl-C cut the chunk short: a sweep keeps no part of it
+    return part
+
+
+def _reduce_stage(spec: StatsSpec, part: dict[str, Any], start: int, stop: int) -> dict[str, Any]:
+    return {"stats": reduce_chunk(spec, part, start, stop)}
+
+
+def stats_chunks(
+    task: Callable[..., dict[str, Any]], draw: Callable[[Any, int, int], Any], spec: StatsSpec
+) -> driver.Staged:
+    """The chunk function of a statistics-only sweep: the inputs drawn by ``draw(sampler,
+    start, stop)``, run by the engine's chunk function ``task(sampler, options, start, stop,
+    inputs)``, its rows reduced to statistics where it ran (on a Dask worker: only the
+    statistics travel). :func:`cruise_smc.driver.run` pipelines the three stages when it
+    runs the chunks here. A chunk that Ctrl-C cut short raises ``KeyboardInterrupt`` (a
+    statistics-only sweep keeps no part of a chunk)."""
+    return driver.Staged(
+        draw,
+        functools.partial(_engine_stage, task, spec.engine),
+        functools.partial(_reduce_stage, spec),
+    )
 
 
 def _add_counts(a: dict[str, int], b: dict[str, int]) -> dict[str, int]:
@@ -812,8 +847,9 @@ class SweepStats:
 
 def check_memory(sampler: Any, chunk: int, chunk_bytes: int, memory_budget: Any) -> None:
     """Refuse a statistics-only sweep above the memory budget: ``method="lhs"`` holds its
-    whole design (``8 k`` bytes per sample, named by ``n``), every method one chunk's
-    temporaries (``chunk_bytes`` per sample, named by ``chunk_size``)."""
+    whole design (``8 k`` bytes per sample, named by ``n``), every method the temporaries
+    (``chunk_bytes`` per sample, named by ``chunk_size``) of the
+    :data:`cruise_smc.driver.IN_FLIGHT` chunks in flight."""
     from . import memory
 
     n, k = sampler.n, len(sampler.uncertain)
@@ -825,7 +861,13 @@ def check_memory(sampler: Any, chunk: int, chunk_bytes: int, memory_budget: Any)
             8 * k,
             memory_budget,
         )
-    memory.check("chunk_size", f"a chunk of {chunk} samples", chunk, chunk_bytes, memory_budget)
+    memory.check(
+        "chunk_size",
+        f"the {driver.IN_FLIGHT} chunks of {chunk} samples in flight",
+        chunk,
+        driver.IN_FLIGHT * chunk_bytes,
+        memory_budget,
+    )
 
 
 def exact(
@@ -866,6 +908,7 @@ def exact(
     label = "monte carlo" if progress else None
     return run(
         run_chunk,
+        Sampler.draw,
         spec,
         sampler,
         options,
@@ -878,7 +921,8 @@ def exact(
 
 
 def run(
-    task: driver.Task,
+    task: Callable[..., dict[str, Any]],
+    draw: Callable[[Any, int, int], Any],
     spec: StatsSpec,
     sampler: Any,
     options: Any,
@@ -889,8 +933,9 @@ def run(
     progress: str | None = None,
     targets: tuple[Any, ...] = (),
 ) -> SweepStats:
-    """Run a statistics-only sweep of the engine's chunk function ``task`` (checks done by
-    the engine's ``monte_carlo``): each chunk reduced where it ran, merged in chunk order,
+    """Run a statistics-only sweep of the engine's chunk function ``task`` of the inputs
+    ``draw`` gives (:func:`stats_chunks`; checks done by the engine's ``monte_carlo``): each
+    chunk reduced where it ran, merged in chunk order,
     journaled to ``journal`` if given (continued from it if it exists). With precision
     ``targets`` (:func:`cruise_smc.precision.parse_targets`, an exact sweep's), the sweep
     stops at the first scheduled look whose statistics meet them all and holds exactly the
@@ -917,7 +962,7 @@ def run(
     )
 
     stopped_at = driver.run(
-        functools.partial(stats_task, task, spec),
+        stats_chunks(task, draw, spec),
         sampler,
         options,
         store,

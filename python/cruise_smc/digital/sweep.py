@@ -108,7 +108,11 @@ def _run_batch(
 
 
 def run_chunk(
-    sampler: Sampler, options: DigitalSweepOptions, start: int, stop: int
+    sampler: Sampler,
+    options: DigitalSweepOptions,
+    start: int,
+    stop: int,
+    inputs: dict[str, FloatArray] | None = None,
 ) -> dict[str, Any]:
     """Samples ``start..stop`` of a digital sweep: drawn inputs, metrics and status (a plain
     dict of arrays, picklable for Dask). Invalid rows are flagged, never raised; drawn
@@ -123,8 +127,11 @@ def run_chunk(
         name of :data:`METRIC_NAMES`, and ``status`` (uint8: 0 ran, 4 invalid row: bad drawn
         inputs, or a drawn period longer than the metrics window ``window * t_end``; 255
         :data:`NOT_RUN`).
+
+    ``inputs``: the chunk's :func:`draw` if already drawn.
     """
-    inputs = _draw(sampler, start, stop)
+    if inputs is None:
+        inputs = draw(sampler, start, stop)
     m = stop - start
     metrics = np.full(m * len(METRIC_NAMES), np.nan)
     status = np.full(m, NOT_RUN, dtype=np.uint8)
@@ -144,7 +151,7 @@ def run_chunk(
     return out
 
 
-def _draw(sampler: Sampler, start: int, stop: int) -> dict[str, FloatArray]:
+def draw(sampler: Sampler, start: int, stop: int) -> dict[str, FloatArray]:
     """The input columns of samples ``start..stop``: drawn, ``counts_per_rev`` rounded, and
     the noise seeds (a function of ``(seed, i)``)."""
     inputs = sampler.draw(start, stop)
@@ -708,6 +715,7 @@ def _stats(
         raise TypeError(f"progress must be a bool, got {type(progress).__name__}")
     return sweepstats.run(
         run_chunk,
+        draw,
         spec,
         sampler,
         options,
