@@ -14,6 +14,7 @@ import functools
 import math
 import os
 import time
+import textwrap
 import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -456,7 +457,8 @@ class RobustnessMap:
         fig = None
         if ax is None:
             fig, ax = plt.subplots(figsize=(7, 4))
-        what = f"fraction {self.metric} (-)"
+        # Long metric descriptions (a conditional sweep's) wrap rather than run off the axes.
+        what = textwrap.fill(f"fraction {self.metric} (-)", 44)
         if self.y is None or self.y_edges is None:
             mid = 0.5 * (self.x_edges[1:] + self.x_edges[:-1])
             ax.plot(mid, self.fraction, "o-", label="fraction per bin")
@@ -464,14 +466,16 @@ class RobustnessMap:
             ax.set_xlabel(input_label(self.x))
             ax.set_ylabel(what)
             ax.set_ylim(-0.02, 1.02)
-            ax.set_title(f"fraction {self.metric} per bin of {self.x}")
+            ax.set_title(textwrap.fill(f"fraction {self.metric} per bin of {self.x}", 48))
             legend_outside(ax)
         else:
             im = ax.pcolormesh(self.x_edges, self.y_edges, self.fraction, vmin=0, vmax=1)
             ax.figure.colorbar(im, ax=ax, label=what)
             ax.set_xlabel(input_label(self.x))
             ax.set_ylabel(input_label(self.y))
-            ax.set_title(f"fraction {self.metric} per bin of ({self.x}, {self.y})")
+            ax.set_title(
+                textwrap.fill(f"fraction {self.metric} per bin of ({self.x}, {self.y})", 48)
+            )
         if fig is not None:  # a figure of its own: make room for the legend
             fig.tight_layout()
         return ax

@@ -210,7 +210,15 @@ def test_robustness_map_averages_f_per_bin() -> None:
     assert "P(T | parameters)" in ax.get_ylabel() and "b" in ax.get_xlabel()
     two = r.robustness_map("b", "alpha", bins=3)
     assert two.fraction.shape == (3, 3) and two.n.sum() == 4000
-    two.plot()
+    ax2 = two.plot()
+    # The long description wraps instead of running off the figure.
+    for text in (
+        ax.get_title(),
+        ax2.get_title(),
+        ax.get_ylabel(),
+        ax2.figure.axes[-1].get_ylabel(),
+    ):
+        assert text and max(len(line) for line in text.splitlines()) <= 48, text
     with raises_named(InvalidInputError, "x"):
         r.robustness_map("x1")
     with raises_named(InvalidInputError, "basin"):
