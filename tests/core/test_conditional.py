@@ -306,6 +306,35 @@ def test_ctrl_c_keeps_what_ran(rows: bool) -> None:
     assert r["completed"] in (None, r["done"])
 
 
+KILLED = """
+import sys
+sys.path.insert(0, {root!r})
+from cruise_smc.montecarlo import monte_carlo
+from tests.core.test_conditional import NOTEBOOK
+started()
+monte_carlo(NOTEBOOK, {n}, seed=3, threads=1, chunk_size={chunk}, progress=False,
+            estimator="conditional", rows=False, journal={journal!r})
+returned()
+"""
+
+
+@pytest.mark.slow
+def test_sigkill_then_the_same_call_ends_bit_identical(tmp_path: Path) -> None:
+    """A statistics-only conditional sweep killed by SIGKILL keeps its journaled chunks; the
+    same call continues from them and ends as the uninterrupted sweep does, bit for bit."""
+    root = str(Path(__file__).resolve().parents[2])
+    folder, n, chunk = tmp_path / "j", 2**21, 2**13
+    code = KILLED.format(root=root, n=n, chunk=chunk, journal=str(folder))
+    out = interrupt(code, delay=1.5, sig=signal.SIGKILL, cwd=Path(root))
+    assert out.returncode == -signal.SIGKILL
+    kept = sorted(folder.glob("chunk-*.json"))
+    assert 0 < len(kept) < n // chunk, len(kept)
+    kw: dict[str, Any] = {"seed": 3, "chunk_size": chunk, "rows": False, **COND}
+    again = monte_carlo(NOTEBOOK, n, journal=folder, **kw)
+    fresh = monte_carlo(NOTEBOOK, n, **kw)
+    assert again.stats == fresh.stats and again.stopped_by == "n"
+
+
 @pytest.mark.slow
 def test_on_dask_the_same_estimate() -> None:
     distributed = pytest.importorskip("distributed")
