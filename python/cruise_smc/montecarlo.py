@@ -14,7 +14,6 @@ import functools
 import math
 import os
 import time
-import textwrap
 import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -450,35 +449,10 @@ class RobustnessMap:
     def plot(self, ax: Axes | None = None) -> Axes:
         """Draw the map (a line with its interval band in 1-D, an image in 2-D), the inputs
         labelled with their axis units, the legend outside the data; returns the Axes."""
-        import matplotlib.pyplot as plt
+        from ._figures import plot_map
 
-        from ._figures import input_label, legend_outside
-
-        fig = None
-        if ax is None:
-            fig, ax = plt.subplots(figsize=(7, 4))
-        # Long metric descriptions (a conditional sweep's) wrap rather than run off the axes.
-        what = textwrap.fill(f"fraction {self.metric} (-)", 44)
-        if self.y is None or self.y_edges is None:
-            mid = 0.5 * (self.x_edges[1:] + self.x_edges[:-1])
-            ax.plot(mid, self.fraction, "o-", label="fraction per bin")
-            ax.fill_between(mid, self.low, self.high, alpha=0.3, label="confidence interval")
-            ax.set_xlabel(input_label(self.x))
-            ax.set_ylabel(what)
-            ax.set_ylim(-0.02, 1.02)
-            ax.set_title(textwrap.fill(f"fraction {self.metric} per bin of {self.x}", 48))
-            legend_outside(ax)
-        else:
-            im = ax.pcolormesh(self.x_edges, self.y_edges, self.fraction, vmin=0, vmax=1)
-            ax.figure.colorbar(im, ax=ax, label=what)
-            ax.set_xlabel(input_label(self.x))
-            ax.set_ylabel(input_label(self.y))
-            ax.set_title(
-                textwrap.fill(f"fraction {self.metric} per bin of ({self.x}, {self.y})", 48)
-            )
-        if fig is not None:  # a figure of its own: make room for the legend
-            fig.tight_layout()
-        return ax
+        out: Axes = plot_map(self, ax)
+        return out
 
 
 #: The rules of a valid sample of an exact sweep, in the order the core checks them

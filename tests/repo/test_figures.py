@@ -244,7 +244,15 @@ def _make_basin(_: Any) -> list[Figure]:
 def _make_robustness(sweep: Any) -> list[Figure]:
     one = sweep.robustness_map("b", metric="settle", within=5.0, bins=8).plot().figure
     two = sweep.robustness_map("b", "alpha", metric="settle", bins=8).plot().figure
-    return [one, two]
+    # A conditional sweep's maps: long metric descriptions in the title and colour bar.
+    spec = {"x1": Uniform(-3, 3), "x2": Uniform(-2, 2), "b": Uniform(1.7, 3.2), "alpha": 5.0}
+    spec["beta"] = 1.0
+    cond = monte_carlo(spec, 2000, seed=1, estimator="conditional", progress=False)
+    three = cond.robustness_map("b", bins=6, basin="T").plot().figure
+    spec["alpha"] = Uniform(3.4, 6.3)
+    cond = monte_carlo(spec, 2000, seed=1, estimator="conditional", progress=False)
+    four = cond.robustness_map("b", "alpha", bins=5).plot().figure
+    return [one, two, three, four]
 
 
 def _make_cli(_: Any, tmp: Path, capture: list[Figure]) -> list[Figure]:
@@ -271,6 +279,7 @@ def _make_tune(_: Any) -> list[Figure]:
 MAKERS: dict[str, Callable[..., list[Figure]]] = {
     "cruise_smc.basin.BasinMap.plot": _make_basin,
     "cruise_smc.montecarlo.RobustnessMap.plot": _make_robustness,
+    "cruise_smc._figures.plot_map": _make_robustness,  # what RobustnessMap.plot calls
     "cruise_smc.cli.simulate._plot_trajectory": _make_cli,
     "cruise_smc.digital.plots.plot_regulation": lambda _: [dg.plot_regulation(dg.example10())],
     "cruise_smc.digital.plots.plot_tracking": lambda _: [dg.plot_tracking(dg.example11())],
