@@ -1,5 +1,6 @@
-"""The files of a dataset folder (:mod:`cruise_smc.dataset`): the chunk files, written by
-the process that ran the chunk, and the manifest with its log, written by the driver."""
+"""The files of a dataset (:mod:`cruise_smc.dataset`): the chunk files, written by the
+process that ran the chunk, and the manifest with its chunk records, written by the driver,
+in a local folder or at a URL (:mod:`cruise_smc._dataset_store` writes and reads them)."""
 
 from __future__ import annotations
 
@@ -9,28 +10,22 @@ import json
 import os
 import re
 from collections.abc import Callable
-from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import numpy.typing as npt
 
-from ._atomic import atomic_write, fsync_dir
-from .errors import InvalidInputError
+from ._dataset_store import MANIFEST, FsspecStore, LocalStore, Store, locate
+from .errors import InvalidInputError, InvalidParameterError
 
 if TYPE_CHECKING:
     import pyarrow as pa
 
-#: The manifest's file name in a dataset folder.
-MANIFEST = "_manifest.json"
-#: The log of chunk records appended since the manifest was last rewritten.
-LOG = "_manifest.log"
 #: Records the log holds at least before it is folded into the manifest.
 FOLD_RECORDS = 64
 #: The manifest's format tag.
 FORMAT = "cruise_smc dataset 1"
 _NOT_RUN = 255
-_STRAY = re.compile(r"^\.(part-\d+|_manifest)\.\d+-[0-9a-f]+\.writing\.(parquet|json)$")
 
 
 def chunk_file(start: int) -> str:
@@ -83,17 +78,9 @@ def chunk_table(part: dict[str, Any], start: int) -> pa.Table:
     return pa.table(cols)
 
 
-def _sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
-
-
 def write_chunk(
     task: Callable[[Any, Any, int, int], dict[str, Any]],
-    root: str,
+    store: Store,
     sampler: Any,
     options: Any,
     start: int,
@@ -101,16 +88,15 @@ def write_chunk(
     *,
     targets: tuple[Any, ...] = (),
 ) -> dict[str, Any]:
-    """Run the chunk ``task(sampler, options, start, stop)`` and write its rows to
-    ``root/part-START.parquet`` atomically; return only its record (``file``, ``start``,
-    ``stop``, ``rows_completed``, ``bytes``, ``sha256``, and with precision ``targets`` their
-    ``counts``, :func:`cruise_smc.precision.target_counts`). A chunk cut short by a Ctrl-C is
-    not written (``file`` is ``None``): a dataset holds whole chunks only, and a chunk file,
-    once recorded, is never written again. A module-level function, so that
-    ``functools.partial(write_chunk, task, root)`` is a chunk function that runs on a Dask
-    worker and sends back a few bytes."""
-    import pyarrow.parquet as pq
-
+    """Run the chunk ``task(sampler, options, start, stop)`` and write its rows to the file
+    ``part-START.parquet`` of the dataset ``store`` (atomically in a local folder); return
+    only its record (``file``, ``start``, ``stop``, ``rows_completed``, ``bytes``, ``sha256``,
+    and with precision ``targets`` their ``counts``,
+    :func:`cruise_smc.precision.target_counts`). A chunk cut short by a Ctrl-C is not written
+    (``file`` is ``None``): a dataset holds whole chunks only, and a chunk file, once
+    recorded, is never written again. A module-level function, so that
+    ``functools.partial(write_chunk, task, store)`` is a chunk function that runs on a Dask
+    worker (the store pickled as its URL and storage options) and sends back a few bytes."""
     from .precision import target_counts
 
     part = task(sampler, options, start, stop)
@@ -125,9 +111,9 @@ def write_chunk(
     }
     if table.num_rows < stop - start:
         return record
-    path = Path(root) / chunk_file(start)
-    atomic_write(path, lambda tmp: pq.write_table(table, tmp))
-    record.update(file=path.name, bytes=path.stat().st_size, sha256=_sha256(path))
+    name = chunk_file(start)
+    size, digest = store.write_parquet(name, table)
+    record.update(file=name, bytes=size, sha256=digest)
     if targets:
         record["counts"] = target_counts(part, targets)
     return record
@@ -182,86 +168,96 @@ _IDENTITY = (
 )
 
 
-def read_manifest(root: Path) -> dict[str, Any]:
-    """The manifest of the dataset ``root``: ``_manifest.json`` with the records of its log
-    ``_manifest.log`` applied in order (a last line torn by a kill is ignored)."""
+def _as_store(path: str | os.PathLike[str] | Store, storage_options: Any = None) -> Store:
+    if isinstance(path, (LocalStore, FsspecStore)):
+        return path
+    return locate(path, storage_options)
+
+
+def read_manifest(
+    path: str | os.PathLike[str] | Store, storage_options: Any = None
+) -> dict[str, Any]:
+    """The manifest of the dataset ``path`` (a folder, a URL with its ``storage_options``, or
+    a store of :mod:`cruise_smc._dataset_store`): ``_manifest.json`` with the chunk records
+    written since applied in chunk order (the log ``_manifest.log`` of a local folder, whose
+    last line torn by a kill is ignored; the objects under ``_manifest/`` at a URL).
+
+    Raises
+    ------
+    InvalidInputError
+        (named ``dataset``) no readable manifest, or a record that is not one.
+    """
+    store = _as_store(path, storage_options)
+    where = store.where(MANIFEST)
     try:
-        data = json.loads((root / MANIFEST).read_text())
-    except (OSError, ValueError) as exc:
-        raise InvalidInputError("dataset", f"{root / MANIFEST} cannot be read ({exc})") from None
-    if not isinstance(data, dict) or data.get("format") != FORMAT:
-        raise InvalidInputError("dataset", f"{root / MANIFEST} is not a {FORMAT!r} manifest")
-    try:
-        lines = (root / LOG).read_text().splitlines()
+        data = json.loads(store.read_text(MANIFEST))
     except FileNotFoundError:
-        lines = []
-    except OSError as exc:
-        raise InvalidInputError("dataset", f"{root / LOG} cannot be read ({exc})") from None
-    for i, line in enumerate(lines):
-        try:
-            op = json.loads(line)
-        except ValueError:
-            if i == len(lines) - 1:
-                break  # the last append, cut short by a kill: that chunk is not durable
-            raise InvalidInputError(
-                "dataset", f"{root / LOG} line {i + 1} is not a record: the dataset is damaged"
-            ) from None
+        raise InvalidInputError("dataset", f"{where} cannot be read (no such file)") from None
+    except Exception as exc:  # OSError, bad JSON, or a remote backend's own error
+        msg = " ".join(str(exc).split())
+        raise InvalidInputError("dataset", f"{where} cannot be read ({msg})") from None
+    if not isinstance(data, dict) or data.get("format") != FORMAT:
+        raise InvalidInputError("dataset", f"{where} is not a {FORMAT!r} manifest")
+    for i, op in enumerate(store.records()):
         if not isinstance(op, dict) or not isinstance(op.get("put"), dict):
             raise InvalidInputError(
-                "dataset",
-                f"{root / LOG} line {i + 1} is not a chunk record: the dataset is damaged",
+                "dataset", f"{where}: chunk record {i + 1} is not one: the dataset is damaged"
             )
         data["chunks"][str(op["put"]["start"])] = op["put"]
     return data
 
 
-def verify(root: Path, manifest: dict[str, Any]) -> None:
-    """Every file the manifest lists exists with its size and digest."""
+def verify(path: str | os.PathLike[str] | Store, manifest: dict[str, Any]) -> None:
+    """Every file the manifest lists exists with its size and digest.
+
+    Raises
+    ------
+    InvalidInputError
+        (named ``dataset``) a listed file missing, or with another size or digest.
+    """
+    store = _as_store(path)
     for entry in manifest["chunks"].values():
-        path = root / entry["file"]
-        if not path.is_file():
+        problem = store.check(entry["file"], int(entry["bytes"]), entry["sha256"])
+        if problem == "missing":
             raise InvalidInputError(
                 "dataset",
-                f"{path}, listed in {root / MANIFEST}, is missing: the dataset is damaged "
-                "(remove the folder to start the sweep over)",
+                f"{store.where(entry['file'])}, listed in {store.where(MANIFEST)}, is missing: "
+                "the dataset is damaged (remove the folder to start the sweep over)",
             )
-        if path.stat().st_size != entry["bytes"] or _sha256(path) != entry["sha256"]:
+        if problem is not None:
             raise InvalidInputError(
                 "dataset",
-                f"{path} does not have the size and SHA-256 digest {root / MANIFEST} lists for "
-                "it: the dataset is damaged (remove the folder to start the sweep over)",
+                f"{store.where(entry['file'])} does not have the size and SHA-256 digest "
+                f"{store.where(MANIFEST)} lists for it: the dataset is damaged (remove the "
+                "folder to start the sweep over)",
             )
 
 
 class ChunkFiles:
     """The store of a sweep streamed to a dataset (a :class:`~cruise_smc.driver.ChunkStore`):
     the manifest's chunk map. Each chunk's record (its file was written by
-    :func:`write_chunk`) is appended to the log ``_manifest.log`` and fsynced before the
-    chunk counts as done; the log is folded into ``_manifest.json`` (rewritten atomically,
-    then the log removed) once it holds as many records as the manifest, so the bytes written
-    for the manifest grow linearly with the chunks, not quadratically. Replaying a log over
-    the manifest it was folded into gives that manifest again (a record sets one
-    chunk), so a kill at any point leaves a readable dataset."""
+    :func:`write_chunk`) is made durable before the chunk counts as done: appended to the
+    log ``_manifest.log`` and fsynced in a local folder, written as its own object under
+    ``_manifest/`` at a URL. The records are folded into ``_manifest.json`` (rewritten, then
+    the log or the record objects removed) once there are as many as the manifest holds, so
+    the bytes written for the manifest grow linearly with the chunks, not quadratically.
+    Replaying records over the manifest they were folded into gives that manifest again (a
+    record sets one chunk), so a kill at any point leaves a readable dataset that lost at
+    most the chunks in flight."""
 
-    def __init__(self, root: Path, manifest: dict[str, Any]) -> None:
-        self.root = root
+    def __init__(self, store: Store, manifest: dict[str, Any]) -> None:
+        self.store = store
+        self.root = store.root
         self.manifest = manifest
-        self.logged = 0  # records in the log since it was last folded
+        self.logged = 0  # records written since the manifest was last written
 
     def done(self, start: int, stop: int) -> int:
         entry = self.manifest["chunks"].get(str(start))
         return int(entry["rows_completed"]) if entry and entry["stop"] == stop else 0
 
     def _log(self, op: dict[str, Any]) -> None:
-        """Append the record ``op`` to the log, durably (a log just created has its folder
-        entry fsynced too); fold the log if it is long."""
-        new = not (self.root / LOG).exists()
-        with open(self.root / LOG, "a", encoding="utf-8") as f:
-            f.write(json.dumps(op, separators=(",", ":")) + "\n")
-            f.flush()
-            os.fsync(f.fileno())
-        if new:
-            fsync_dir(self.root)
+        """Write the record ``op`` durably; fold the records if there are many."""
+        self.store.write_record(int(op["put"]["start"]), json.dumps(op, separators=(",", ":")))
         self.logged += 1
         if self.logged > max(FOLD_RECORDS, len(self.manifest["chunks"])):
             self.write()
@@ -274,8 +270,8 @@ class ChunkFiles:
 
     def discard(self, start: int, stop: int) -> None:
         """Keep the chunk at ``start`` (beyond the look a sweep with precision targets stopped
-        at, made by an earlier call) in the manifest and on disk: the stop recorded in the
-        manifest (``"until"``) leaves it out of the result, and a later call without
+        at, made by an earlier call) in the manifest and in the store: the stop recorded in
+        the manifest (``"until"``) leaves it out of the result, and a later call without
         targets uses it."""
 
     def counts(self, chunks: list[tuple[int, int]], targets: tuple[Any, ...]) -> dict[str, Any]:
@@ -292,7 +288,8 @@ class ChunkFiles:
             if not all(t.key in have for t in targets):
                 import pyarrow.parquet as pq
 
-                table = pq.read_table(self.root / entry["file"]).drop_columns([SAMPLE_COLUMN])
+                with self.store.open(entry["file"]) as f:
+                    table = pq.read_table(f).drop_columns([SAMPLE_COLUMN])
                 cols = {
                     c: table.column(c).to_numpy(zero_copy_only=False) for c in table.column_names
                 }
@@ -301,81 +298,52 @@ class ChunkFiles:
         return total
 
     def write(self) -> None:
-        """Rewrite the manifest (atomically) with every record, then remove the log."""
-        text = json.dumps(self.manifest, separators=(",", ":"))
-        atomic_write(self.root / MANIFEST, lambda tmp: tmp.write_text(text))
-        # Folded: the log goes (were its removal lost to a crash, replaying it over this
-        # manifest gives this manifest again).
-        (self.root / LOG).unlink(missing_ok=True)
+        """Rewrite the manifest with every record (atomically in a local folder), then remove
+        the records it folds in."""
+        self.store.write_manifest(json.dumps(self.manifest, separators=(",", ":")))
         self.logged = 0
 
 
-def local_path(path: str | os.PathLike[str]) -> Path:
-    """The folder of ``path``: a filesystem path, or a ``file://`` URL (a local path, as
-    ``fsspec`` and ``pyarrow`` spell one), made absolute.
-
-    Raises
-    ------
-    InvalidInputError
-        Another URL: a dataset is written with POSIX renames and fsyncs, which object stores
-        (``s3://``, ``gs://``, ...) do not have.
-    """
-    from urllib.parse import unquote, urlsplit
-
-    text = os.fspath(path)
-    if "://" in text:
-        url = urlsplit(text)
-        if url.scheme != "file" or url.netloc not in ("", "localhost"):
-            raise InvalidInputError(
-                "dataset",
-                f"{text!r}: a dataset is a folder of a filesystem every worker shares (a path "
-                "or a file:// URL); object stores such as s3:// are not supported",
-            )
-        text = unquote(url.path)
-    return Path(text).absolute()
-
-
 def open_store(
-    path: str | os.PathLike[str], engine: str, sampler: Any, options: Any, chunk_size: int
+    path: str | os.PathLike[str],
+    engine: str,
+    sampler: Any,
+    options: Any,
+    chunk_size: int,
+    storage_options: Any = None,
 ) -> ChunkFiles:
-    """The dataset folder ``path`` for this sweep, before any work: created (with its
-    manifest) if it does not exist or is empty; a dataset of the same sweep is checked
+    """The dataset ``path`` (a folder, or a URL opened with fsspec and ``storage_options``,
+    :func:`cruise_smc._dataset_store.locate`) for this sweep, before any work: created (with
+    its manifest) if it does not exist or is empty; a dataset of the same sweep is checked
     (every listed file present with its digest) and continued; anything else is refused.
     Temporary files left by a killed writer are removed.
 
     Raises
     ------
     InvalidInputError
-        (a ``ValueError``, named ``dataset``) a URL other than ``file://``, a path that is
-        a file, a folder that cannot be created or written, a non-empty folder without a
-        manifest, a dataset of another sweep (the difference named: engine, ``n``, seed,
-        method, chunk size, inputs or options), a listed file missing or changed.
+        (a ``ValueError``, named ``dataset``) an unknown protocol or one whose package is
+        missing, an unreachable endpoint, a path that is a file, a folder that cannot be
+        created or written, a non-empty folder without a manifest, a dataset of another sweep
+        (the difference named: engine, ``n``, seed, method, chunk size, inputs or options),
+        a listed file missing or changed.
+    InvalidParameterError
+        (named ``storage_options``) options that are not a dict, or given for a local path.
     """
-    root = local_path(path)
-    if root.exists() and not root.is_dir():
-        raise InvalidInputError("dataset", f"{root} is a file, not a folder")
-    try:
-        root.mkdir(parents=True, exist_ok=True)
-        probe = root / f".probe.{os.getpid()}"
-        probe.write_bytes(b"")
-        probe.unlink()
-    except OSError as exc:
-        raise InvalidInputError("dataset", f"{root} cannot be written ({exc})") from None
-    for stray in root.iterdir():
-        if _STRAY.match(stray.name):
-            stray.unlink(missing_ok=True)
+    store = locate(path, storage_options)
+    names = store.prepare()
+    root = store.root
     mine = describe(engine, sampler, options, chunk_size)
-    if not (root / MANIFEST).exists():
-        if any(root.iterdir()):
+    if MANIFEST not in names:
+        if names:
             raise InvalidInputError(
                 "dataset",
                 f"{root} is not empty and has no {MANIFEST}: not a dataset; use a new or "
                 "empty folder",
             )
-        store = ChunkFiles(root, {"format": FORMAT, **mine, "chunks": {}})
-        store.write()
-        return store
-    manifest = read_manifest(root)
+        files = ChunkFiles(store, {"format": FORMAT, **mine, "chunks": {}})
+        files.write()
+        return files
+    manifest = read_manifest(store)
     for key, what in _IDENTITY:
         if manifest.get(key) != mine[key]:
             raise InvalidInputError(
@@ -384,10 +352,10 @@ def open_store(
                 f"{mine[key]!r} in this sweep; use another folder, or the same arguments to "
                 "continue it",
             )
-    verify(root, manifest)
-    store = ChunkFiles(root, manifest)
-    store.write()  # the log folded in: a continued sweep starts with an empty one
-    return store
+    verify(store, manifest)
+    files = ChunkFiles(store, manifest)
+    files.write()  # the records folded in: a continued sweep starts with none
+    return files
 
 
 def dataset_bytes(n: int, k: int, chunk: int, outcome_bytes: int, method: str) -> int:
@@ -397,11 +365,11 @@ def dataset_bytes(n: int, k: int, chunk: int, outcome_bytes: int, method: str) -
     return 3 * chunk * (8 * k + outcome_bytes + 8) + (n * 8 * k if method == "lhs" else 0)
 
 
-def durable_rows(path: str | os.PathLike[str]) -> int | None:
-    """The samples recorded in the manifest of the dataset folder ``path`` (``None``: no
-    readable manifest there)."""
+def durable_rows(path: str | os.PathLike[str], storage_options: Any = None) -> int | None:
+    """The samples recorded in the manifest of the dataset ``path`` (``None``: no readable
+    manifest there, or a URL that cannot be opened)."""
     try:
-        manifest = read_manifest(local_path(path))
-    except InvalidInputError:
+        manifest = read_manifest(path, storage_options)
+    except (InvalidInputError, InvalidParameterError):
         return None
     return sum(int(e["rows_completed"]) for e in manifest["chunks"].values())

@@ -35,7 +35,7 @@ from __future__ import annotations
 
 import math
 import os
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, TypeVar
 
@@ -44,21 +44,19 @@ import numpy.typing as npt
 
 from . import memory
 from ._dataset_files import (
-    LOG,
-    MANIFEST,
     ChunkFiles,
     chunk_file,
     dataset_bytes,
     durable_rows,
-    local_path,
     open_store,
     read_manifest,
     verify,
     write_chunk,
 )
+from ._dataset_store import LOG, MANIFEST, RECORDS, Store, locate
 from ._proportion import INTERVALS, Proportion, wilson_interval
 from ._validate import count, real, show
-from .errors import InvalidInputError
+from .errors import InvalidInputError, InvalidParameterError
 from .memory import MemoryBudget
 
 if TYPE_CHECKING:
@@ -69,9 +67,11 @@ if TYPE_CHECKING:
 __all__ = [
     "LOG",
     "MANIFEST",
+    "RECORDS",
     "ChunkFiles",
     "DatasetSweep",
     "DigitalDatasetSweep",
+    "check_storage",
     "chunk_file",
     "dataset_bytes",
     "durable_rows",
@@ -91,24 +91,27 @@ _INVALID = 4
 
 
 def read_dataset(
-    path: str | os.PathLike[str], memory_budget: MemoryBudget = None
+    path: str | os.PathLike[str],
+    memory_budget: MemoryBudget = None,
+    storage_options: Mapping[str, Any] | None = None,
 ) -> DatasetSweep | DigitalDatasetSweep:
-    """The sweep result of the dataset folder ``path`` (complete or not), from its manifest,
-    after checking every file it lists (exists, size, SHA-256 digest); ``memory_budget``
-    bounds the tables it returns (:meth:`DatasetSweep.to_pandas`, :meth:`DatasetSweep.times`;
-    default as :func:`cruise_smc.memory.check`).
+    """The sweep result of the dataset ``path`` (a folder, or a URL opened with fsspec and
+    ``storage_options``; complete or not), from its manifest, after checking every file it
+    lists (exists, size, SHA-256 digest); ``memory_budget`` bounds the tables it returns
+    (:meth:`DatasetSweep.to_pandas`, :meth:`DatasetSweep.times`; default as
+    :func:`cruise_smc.memory.check`).
 
     Raises
     ------
     InvalidInputError
-        (a ``ValueError``, named ``dataset``) no readable manifest, a listed file missing or
-        changed.
+        (a ``ValueError``, named ``dataset``) an unknown protocol or one whose package is
+        missing, no readable manifest, a listed file missing or changed.
     """
-    root = local_path(path)
-    manifest = read_manifest(root)
-    verify(root, manifest)
+    store = locate(path, storage_options)
+    manifest = read_manifest(store)
+    verify(store, manifest)
     kind = DatasetSweep if manifest["engine"] == "exact" else DigitalDatasetSweep
-    return kind(root, manifest, memory_budget)
+    return kind(store, manifest, memory_budget)
 
 
 # --- results --------------------------------------------------------------------------------
@@ -129,12 +132,14 @@ class _NoArrays:
 
 
 class _Dataset:
-    """What the results of both engines share: the folder, its manifest, the scan."""
+    """What the results of both engines share: the store, its manifest, the scan."""
 
     def __init__(
-        self, root: Path, manifest: dict[str, Any], memory_budget: MemoryBudget = None
+        self, store: Store, manifest: dict[str, Any], memory_budget: MemoryBudget = None
     ) -> None:
-        self.root = root
+        self.store = store
+        #: The dataset: its folder (a ``Path``), or its URL (a ``str``).
+        self.root = store.root
         self.manifest = manifest
         self.memory_budget = memory_budget
 
@@ -202,17 +207,20 @@ class _Dataset:
         """The names of the uncertain inputs (the input columns)."""
         return tuple(self.manifest["uncertain"])
 
-    @property
-    def files(self) -> list[Path]:
-        """The chunk files of the dataset, in sample order."""
+    def _names(self) -> list[str]:
         entries = sorted(self._entries(), key=lambda e: int(e["start"]))
-        return [self.root / e["file"] for e in entries]
+        return [e["file"] for e in entries]
+
+    @property
+    def files(self) -> list[Path] | list[str]:
+        """The chunk files of the dataset, in sample order: paths in a local folder, URLs
+        (``str``) at a URL."""
+        return [self.store.file(name) for name in self._names()]  # type: ignore[return-value]
 
     def dataset(self) -> pads.Dataset:
-        """The manifest's files as one ``pyarrow.dataset.Dataset`` (rows in sample order)."""
-        import pyarrow.dataset as pads
-
-        return pads.dataset([str(f) for f in self.files], format="parquet")
+        """The manifest's files as one ``pyarrow.dataset.Dataset`` (rows in sample order; at a
+        URL, read through its fsspec filesystem)."""
+        return self.store.dataset(self._names())
 
     def _batches(self, columns: list[str]) -> Iterator[dict[str, np.ndarray]]:
         """The columns of every row, a batch at a time, as numpy arrays (one file open at a
@@ -220,15 +228,15 @@ class _Dataset:
         import pyarrow.parquet as pq
 
         columns = list(dict.fromkeys(columns))
-        for path in self.files:
-            with pq.ParquetFile(path) as f:
+        for name in self._names():
+            with self.store.open(name) as raw, pq.ParquetFile(raw) as f:
                 for batch in f.iter_batches(batch_size=BATCH_ROWS, columns=columns):
                     yield {c: batch.column(c).to_numpy(zero_copy_only=False) for c in columns}
 
     def _row_bytes(self) -> int:
         import pyarrow as pa
 
-        if not self.files:
+        if not self._entries():
             return 1
         schema = self.dataset().schema
         total = 0
@@ -634,6 +642,27 @@ def check_mode(resume: Any, sensitivity: bool = False) -> None:
         )
 
 
+def check_storage(dataset: Any, storage_options: Any) -> None:
+    """Refuse, before any work, ``storage_options`` without a ``dataset`` URL, and a
+    ``dataset`` URL whose protocol fsspec does not know or whose package is missing
+    (:func:`cruise_smc._dataset_store.locate`; the store itself is reached when it is opened).
+
+    Raises
+    ------
+    InvalidParameterError
+        ``storage_options`` without ``dataset``, not a mapping, or for a local folder.
+    InvalidInputError
+        (named ``dataset``) an unknown protocol, or one whose package is not installed.
+    """
+    if dataset is None:
+        if storage_options is not None:
+            raise InvalidParameterError(
+                "storage_options", "are the options of a dataset= URL: give dataset= too"
+            )
+        return
+    locate(dataset, storage_options)
+
+
 def run_sweep(
     kind: type[R],
     task: Callable[[Any, Any, int, int], dict[str, Any]],
@@ -648,9 +677,11 @@ def run_sweep(
     resume: Any = None,
     sensitivity: bool = False,
     targets: tuple[Any, ...] = (),
+    storage_options: Mapping[str, Any] | None = None,
 ) -> R:
-    """Run the sweep of ``task`` (an engine's chunk function) into the dataset folder
-    ``path`` (:func:`open_store`: created, or continued when it holds the same sweep): each
+    """Run the sweep of ``task`` (an engine's chunk function) into the dataset ``path`` (a
+    folder, or a URL opened with fsspec and ``storage_options``; :func:`open_store`:
+    created, or continued when it holds the same sweep): each
     chunk not yet in the manifest runs here or on the Dask ``client``, where it runs its
     chunk file is written, and the manifest records it. Returns the dataset's result, a
     ``kind`` (:class:`DatasetSweep` or :class:`DigitalDatasetSweep`, the engine's), also
@@ -679,10 +710,10 @@ def run_sweep(
 
     check_mode(resume, sensitivity)
     engine = "exact" if kind is DatasetSweep else "digital"
-    store = open_store(path, engine, sampler, options, chunk_size)
+    store = open_store(path, engine, sampler, options, chunk_size, storage_options)
     if store.manifest.pop("until", None) is not None:  # continued: not stopped (yet)
         store.write()
-    write = functools.partial(write_chunk, task, str(store.root), targets=targets)
+    write = functools.partial(write_chunk, task, store.store, targets=targets)
     chunks = driver.plan(sampler.n, chunk_size)
     looks = precision.Looks(
         targets,
@@ -713,7 +744,7 @@ def run_sweep(
             store.manifest.pop("until", None)
         store.write()
     except OSError as exc:
-        done = kind(store.root, store.manifest)
+        done = kind(store.store, store.manifest)
         raise OSError(
             exc.errno,
             f"writing the dataset {store.root} failed ({exc}); the {done.n_completed} of "
@@ -721,4 +752,4 @@ def run_sweep(
             "durable there, the chunks in flight were lost; run the same sweep again to "
             "continue",
         ) from exc
-    return kind(store.root, store.manifest, memory_budget)
+    return kind(store.store, store.manifest, memory_budget)

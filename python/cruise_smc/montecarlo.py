@@ -40,7 +40,7 @@ from .batch import (
     output_bytes,
     run_batch,
 )
-from .dataset import DatasetSweep, dataset_bytes, run_sweep
+from .dataset import DatasetSweep, check_storage, dataset_bytes, run_sweep
 from .errors import InvalidInputError
 from .memory import MemoryBudget
 from .trajectory import DEFAULT_MAX_EVENTS
@@ -786,6 +786,7 @@ def monte_carlo(
     relative_accuracy: float = 0.01,
     estimator: str = "plain",
     dataset: None = None,
+    storage_options: None = None,
 ) -> Any: ...
 
 
@@ -815,6 +816,7 @@ def monte_carlo(
     relative_accuracy: float = 0.01,
     estimator: str = "plain",
     dataset: str | os.PathLike[str],
+    storage_options: Mapping[str, Any] | None = None,
 ) -> DatasetSweep: ...
 
 
@@ -843,6 +845,7 @@ def monte_carlo(
     relative_accuracy: float = 0.01,
     estimator: str = "plain",
     dataset: str | os.PathLike[str] | None = None,
+    storage_options: Mapping[str, Any] | None = None,
 ) -> Any:
     """Run a Monte Carlo sweep of ``n`` samples drawn from ``spec``.
 
@@ -896,11 +899,17 @@ def monte_carlo(
         ``"conditional"``: the exact basin probabilities averaged (:mod:`cruise_smc.conditional`).
     dataset : str or path, optional
         Stream the rows to this folder (a path or a ``file://`` URL; on Dask, one every worker
-        shares) instead of holding them: one Parquet file per chunk, written (atomically) where the
-        chunk ran, and a manifest (:mod:`cruise_smc.dataset`); the sweep then holds one chunk at a
-        time, whatever ``n``. Calling again with the same arguments continues an interrupted sweep
-        from its durable chunks (bit-identical to an uninterrupted one); a folder of another sweep
-        is refused, the difference named. Not with ``resume`` or ``sensitivity``.
+        shares) or fsspec URL (``s3://bucket/sweep``, ``gs://...``, ``memory://...``; the
+        protocol's package installed) instead of holding them: one Parquet file per chunk, written
+        where the chunk ran (atomically in a local folder), and a manifest
+        (:mod:`cruise_smc.dataset`); the sweep then holds one chunk at a time, whatever ``n``.
+        Calling again with the same arguments continues an interrupted sweep from its durable
+        chunks (bit-identical to an uninterrupted one); a folder of another sweep is refused, the
+        difference named. Not with ``resume`` or ``sensitivity``.
+    storage_options : mapping, optional
+        With a ``dataset`` URL: the keyword arguments of its fsspec filesystem (for ``s3://``,
+        e.g. ``{"key": ..., "secret": ..., "client_kwargs": {"endpoint_url": ...}}``), passed
+        to every Dask worker with the chunks it writes.
 
     Returns
     -------
@@ -920,6 +929,7 @@ def monte_carlo(
     OSError
         A ``dataset`` that cannot be written (a full disk): the message says what is durable.
     """
+    check_storage(dataset, storage_options)
     if estimator != "plain":  # only the parameters drawn, f(theta) averaged
         from . import conditional
 
@@ -958,7 +968,12 @@ def monte_carlo(
     if dataset is not None:
         args = (run_chunk, sampler, options, dataset, chunk_size, client, label, memory_budget)
         return run_sweep(
-            DatasetSweep, *args, resume=resume, sensitivity=sensitivity, targets=targets
+            DatasetSweep,
+            *args,
+            resume=resume,
+            sensitivity=sensitivity,
+            targets=targets,
+            storage_options=storage_options,
         )
     return _in_memory(sampler, options, resume, chunk_size, client, label, targets)
 

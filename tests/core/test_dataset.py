@@ -394,8 +394,8 @@ def test_damaged_and_unusable_folders_are_refused_before_any_work(
         (tmp_path / "file", "is a file"),
         (tmp_path / "file" / "sub", "cannot be written"),
         (tmp_path / "full", "not empty and has no _manifest.json"),
-        ("s3://bucket/sweep", "object stores such as s3:// are not supported"),
-        ("file://host/sweep", "a path or a file:// URL"),
+        ("nosuch://bucket/sweep", "fsspec knows no protocol 'nosuch'"),
+        ("file://host/sweep", "not one on the host 'host'"),
     ]:
         with pytest.raises(InvalidInputError, match=rule):
             monte_carlo(SPEC, 3000, chunk_size=1000, dataset=bad, **KW)

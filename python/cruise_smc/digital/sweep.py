@@ -20,7 +20,7 @@ from .._validate import count, optional_real, real, real_array, show
 from .._validate import threads as _threads
 from ..axis import Axis
 from ..batch import RunStatus
-from ..dataset import DigitalDatasetSweep, dataset_bytes, run_sweep
+from ..dataset import DigitalDatasetSweep, check_storage, dataset_bytes, run_sweep
 from ..errors import InvalidInputError, InvalidParameterError, InvalidRowsWarning
 from ..memory import MemoryBudget
 from ..montecarlo import DEFAULT_CHUNK, Choice, Sampler, mass_at
@@ -482,6 +482,7 @@ def monte_carlo(
     journal: Any = None,
     relative_accuracy: float = 0.01,
     dataset: None = None,
+    storage_options: None = None,
 ) -> Any: ...
 
 
@@ -512,6 +513,7 @@ def monte_carlo(
     journal: Any = None,
     relative_accuracy: float = 0.01,
     dataset: str | os.PathLike[str],
+    storage_options: Mapping[str, Any] | None = None,
 ) -> DigitalDatasetSweep: ...
 
 
@@ -541,6 +543,7 @@ def monte_carlo(
     journal: Any = None,
     relative_accuracy: float = 0.01,
     dataset: str | os.PathLike[str] | None = None,
+    storage_options: Mapping[str, Any] | None = None,
 ) -> Any:
     """A Monte Carlo sweep of the digital loop with parameters and defects as uncertain
     inputs, through the same :class:`~cruise_smc.montecarlo.Sampler` (seeded blocks, Sobol,
@@ -605,8 +608,12 @@ def monte_carlo(
         Show a progress bar over runs (``tqdm.auto``: a terminal or a notebook), as
         :func:`cruise_smc.montecarlo.monte_carlo` does.
     dataset : str or path, optional
-        Stream the rows to this folder, as :func:`cruise_smc.montecarlo.monte_carlo` does: the
-        result is then a :class:`~cruise_smc.dataset.DigitalDatasetSweep`. Not with ``resume``.
+        Stream the rows to this folder or fsspec URL, as :func:`cruise_smc.montecarlo.monte_carlo`
+        does: the result is then a :class:`~cruise_smc.dataset.DigitalDatasetSweep`. Not with
+        ``resume``.
+    storage_options : mapping, optional
+        With a ``dataset`` URL: the keyword arguments of its fsspec filesystem (as
+        :func:`cruise_smc.montecarlo.monte_carlo` takes them).
     rows, within, maps, journal, relative_accuracy
         ``rows=False``: statistics only (:class:`~cruise_smc.sweepstats.SweepStats`).
 
@@ -630,6 +637,7 @@ def monte_carlo(
         A spec value that is neither a number nor a distribution, a distribution other than a
         ``Choice`` for ``delay`` or ``observer``, ``threads`` not an integer.
     """
+    check_storage(dataset, storage_options)
     sampler = _sampler(spec, n, seed, method)
     options = _sweep_options(
         t_end, gain, u_max, max_samples, load_fraction, measure, window, band, threads
@@ -650,7 +658,7 @@ def monte_carlo(
     if dataset is not None:
         label = "digital sweep" if progress else None
         args = (run_chunk, sampler, options, dataset, chunk_size, client, label, memory_budget)
-        return run_sweep(DigitalDatasetSweep, *args, resume=resume)
+        return run_sweep(DigitalDatasetSweep, *args, resume=resume, storage_options=storage_options)
     started, store = time.perf_counter(), _Rows(sampler, resume)
     label = "digital sweep" if progress else None
     driver.run(
