@@ -16,7 +16,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ._dataset_store import MANIFEST, FsspecStore, LocalStore, Store, locate
-from .errors import InvalidInputError, InvalidParameterError
+from .errors import InvalidInputError
 
 if TYPE_CHECKING:
     import pyarrow as pa
@@ -367,9 +367,19 @@ def dataset_bytes(n: int, k: int, chunk: int, outcome_bytes: int, method: str) -
 
 def durable_rows(path: str | os.PathLike[str], storage_options: Any = None) -> int | None:
     """The samples recorded in the manifest of the dataset ``path`` (``None``: no readable
-    manifest there, or a URL that cannot be opened)."""
+    manifest there).
+
+    Raises
+    ------
+    InvalidInputError
+        (named ``dataset``) a URL whose store cannot be reached (one line), or that cannot be
+        opened (:func:`cruise_smc._dataset_store.locate`).
+    """
+    store = locate(path, storage_options)
+    if not store.has(MANIFEST):
+        return None
     try:
-        manifest = read_manifest(path, storage_options)
-    except (InvalidInputError, InvalidParameterError):
+        manifest = read_manifest(store)
+    except InvalidInputError:
         return None
     return sum(int(e["rows_completed"]) for e in manifest["chunks"].values())

@@ -240,7 +240,17 @@ class FsspecStore:
         return [n for n in names if not _PROBE.match(n)]
 
     def has(self, name: str) -> bool:
-        return bool(self.fs.exists(self._p(name)))
+        """Whether the file ``name`` exists.
+
+        Raises
+        ------
+        InvalidInputError
+            The store cannot be reached (an unreachable endpoint, refused credentials).
+        """
+        try:
+            return bool(self.fs.exists(self._p(name)))
+        except Exception as exc:  # every backend raises its own errors
+            raise self._fail("cannot be reached", exc) from None
 
     def read_text(self, name: str) -> str:
         data: bytes = self.fs.cat_file(self._p(name))

@@ -24,6 +24,9 @@ A config names the samples, the uncertain inputs and the stopping rules::
     chunk_size = 65536
     threads = 2
 
+    [storage_options]       # optional, with --dataset URL: its fsspec filesystem's options
+    client_kwargs = {endpoint_url = "http://localhost:9000"}
+
 A digital sweep (:func:`cruise_smc.digital.monte_carlo`: the sampled-data loop with its
 defects, one row of chattering metrics per run) sets ``engine = "digital"``::
 
@@ -303,6 +306,7 @@ class _SweepFile(_Table):
     method: Literal["random", "sobol", "lhs"] = "random"
     output: str | None = None
     estimator: Literal["plain", "conditional"] = "plain"
+    storage_options: dict[str, Any] | None = None
 
 
 class ExactConfig(_SweepFile):
@@ -340,6 +344,8 @@ class SweepConfig:
     #: ``"conditional"``: the basin probabilities averaged over parameter draws
     #: (:mod:`cruise_smc.conditional`, exact engine only).
     estimator: str = "plain"
+    #: ``[storage_options]``: the fsspec filesystem options of a ``--dataset`` URL.
+    storage_options: dict[str, Any] | None = None
 
 
 def _read(path: Path) -> dict[str, Any]:
@@ -597,6 +603,7 @@ def load_config(path: Path) -> SweepConfig:
         output=None if cfg.output is None else Path(cfg.output),
         engine=cfg.engine,
         estimator=cfg.estimator,
+        storage_options=cfg.storage_options,
     )
 
 

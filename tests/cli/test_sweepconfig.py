@@ -183,7 +183,7 @@ def test_the_models_have_the_engines_names() -> None:
             ("n = 10", "n = 10\nouput = 'x.csv'"),
             [
                 "ouput: unknown key for the exact engine; known: engine, n, seed, method, output, "
-                "estimator, inputs, run"
+                "estimator, storage_options, inputs, run"
             ],
         ),
         (("n = 10\n", ""), ["n: required"]),

@@ -52,11 +52,18 @@ def add_parser(sub: argparse._SubParsersAction[Parser]) -> None:
     )
     p.add_argument(
         "--dataset",
-        type=Path,
         metavar="DIR",
-        help="instead of --out: write one Parquet file per chunk to the folder DIR as the "
-        "chunks finish, with its manifest (durable: a killed sweep loses only the chunks in "
-        "flight); the same command again continues it",
+        help="instead of --out: write one Parquet file per chunk to the folder DIR (or the "
+        "fsspec URL DIR, e.g. s3://bucket/sweep) as the chunks finish, with its manifest "
+        "(durable: a killed sweep loses only the chunks in flight); the same command again "
+        "continues it",
+    )
+    p.add_argument(
+        "--storage-options",
+        metavar="JSON",
+        help="with a --dataset URL: the options of its fsspec filesystem as a JSON object, "
+        'e.g. \'{"client_kwargs": {"endpoint_url": "http://localhost:9000"}}\' (merged over '
+        "the config's [storage_options] table)",
     )
     p.add_argument("--n", type=int, help="number of samples (overrides the config's n)")
     p.add_argument(
@@ -73,7 +80,6 @@ def add_parser(sub: argparse._SubParsersAction[Parser]) -> None:
     )
     p.add_argument(
         "--resume",
-        type=Path,
         metavar="FILE",
         help="finish the interrupted sweep saved in FILE (NAME.partial.SUFFIX, written on "
         "Ctrl-C): only the chunks not completed run; same config and --n (or continue the "
@@ -111,6 +117,8 @@ def _sweep(ns: argparse.Namespace) -> int:
         if getattr(ns, option):
             raise UsageError(f"--{option} needs --stats-only")
     folder = dataset_folder(ns)
+    if ns.storage_options is not None and (folder is None or not is_url(folder)):
+        raise UsageError("--storage-options are the options of a --dataset URL: give one")
     if folder is not None:
         return dataset_sweep(cfg, folder, ns, until)
     out = ns.out if ns.out is not None else cfg.output
@@ -129,8 +137,8 @@ def _sweep(ns: argparse.Namespace) -> int:
     )
     resume = None
     if ns.resume is not None:
-        check_resume_file(ns.resume, partial_path(Path(out)))
-        resume = read_partial(ns.resume, cfg, n)
+        check_resume_file(Path(ns.resume), partial_path(Path(out)))
+        resume = read_partial(Path(ns.resume), cfg, n)
         print(f"{PROG} sweep: resuming {ns.resume}: {resume.n_completed}/{n} samples done")
     if cfg.engine == "digital":
         return _digital_sweep(cfg, n, Path(out), ns, resume)
@@ -404,9 +412,20 @@ def sweep_bytes_per_sample(cfg: SweepConfig) -> int:
 # --- a sweep to a dataset (--dataset DIR) ---------------------------------------------------
 
 
-def dataset_folder(ns: argparse.Namespace) -> Path | None:
-    """The dataset folder of a ``sweep`` command line: ``--dataset DIR``, or ``--resume DIR``
-    naming a dataset folder (one with a manifest); ``None`` for a sweep to a file.
+def is_url(place: str | Path) -> bool:
+    """Whether a ``--dataset`` (or ``--resume``) names a URL other than ``file://``."""
+    text = str(place)
+    return "://" in text and not text.startswith("file://")
+
+
+def _place(text: str) -> str | Path:
+    return text if is_url(text) else Path(text)
+
+
+def dataset_folder(ns: argparse.Namespace) -> str | Path | None:
+    """The dataset of a ``sweep`` command line: ``--dataset DIR``, or ``--resume DIR`` naming
+    a dataset folder (one with a manifest) or a URL; ``None`` for a sweep to a file. A URL
+    stays a ``str`` (a ``Path`` would fold its ``//``).
 
     Raises
     ------
@@ -416,23 +435,53 @@ def dataset_folder(ns: argparse.Namespace) -> Path | None:
     from ..dataset import MANIFEST
 
     if ns.dataset is None:
-        if ns.resume is not None and (ns.resume / MANIFEST).is_file():
-            return Path(ns.resume)
+        if ns.resume is not None and (is_url(ns.resume) or (Path(ns.resume) / MANIFEST).is_file()):
+            return _place(ns.resume)
         return None
     if ns.out is not None:
         raise UsageError("--dataset DIR replaces --out FILE: give one of them")
-    if ns.resume is not None and Path(ns.resume).absolute() != Path(ns.dataset).absolute():
+    if ns.resume is not None and _same(ns.resume) != _same(ns.dataset):
         raise UsageError(
             f"--resume {ns.resume} is not --dataset {ns.dataset}: a dataset continues from its "
             "own folder (run the same command again, or give --resume the same folder)"
         )
-    return Path(ns.dataset)
+    return _place(ns.dataset)
 
 
-def continue_command(ns: argparse.Namespace, folder: Path, n: int) -> str:
+def _same(text: str) -> str | Path:
+    place = _place(text)
+    return place.rstrip("/") if isinstance(place, str) else place.absolute()
+
+
+def storage_options(ns: argparse.Namespace, cfg: SweepConfig) -> dict[str, Any] | None:
+    """The fsspec options of a ``--dataset`` URL: the config's ``[storage_options]`` with
+    ``--storage-options JSON`` merged over it (``None``: neither given).
+
+    Raises
+    ------
+    UsageError
+        ``--storage-options`` that is not a JSON object.
+    """
+    import json
+
+    options = dict(cfg.storage_options or {})
+    if ns.storage_options is not None:
+        try:
+            given = json.loads(ns.storage_options)
+        except ValueError as exc:
+            raise UsageError(f"--storage-options: not JSON ({exc})") from None
+        if not isinstance(given, dict):
+            raise UsageError("--storage-options: must be a JSON object ({...})")
+        options.update(given)
+    return options or None
+
+
+def continue_command(ns: argparse.Namespace, folder: str | Path, n: int) -> str:
     """The command that continues the sweep into ``folder``: the one that ran (every option
     that changes the sweep), quoted for a POSIX shell so that it works when copied."""
     words = [PROG, "sweep", str(ns.config), "--dataset", str(folder)]
+    if ns.storage_options is not None:
+        words += ["--storage-options", ns.storage_options]
     if ns.n is not None:
         words += ["--n", str(n)]
     if ns.dask is not None:
@@ -555,11 +604,12 @@ def stats_command(ns: argparse.Namespace) -> str:
 
 
 def dataset_sweep(
-    cfg: SweepConfig, folder: Path, ns: argparse.Namespace, until: dict[str, float] | None
+    cfg: SweepConfig, folder: str | Path, ns: argparse.Namespace, until: dict[str, float] | None
 ) -> int:
-    """``sweep CONFIG --dataset DIR``: run the sweep ``cfg`` into ``folder``
-    (:mod:`cruise_smc.dataset`: one Parquet file per chunk and a manifest, durable as each
-    chunk finishes; continued if it holds the same sweep), print its
+    """``sweep CONFIG --dataset DIR``: run the sweep ``cfg`` into ``folder`` (a path, or a URL
+    with the storage options of :func:`storage_options`; :mod:`cruise_smc.dataset`: one
+    Parquet file per chunk and a manifest, durable as each chunk finishes; continued if it
+    holds the same sweep), print its
     fractions and quantiles (scanned from the files); an interrupted sweep says how many
     samples are durable and the command that continues it, and returns 130."""
     from .. import digital as dg
@@ -567,8 +617,16 @@ def dataset_sweep(
     from ..montecarlo import monte_carlo
 
     n = cfg.n if ns.n is None else ns.n
-    before = durable_rows(folder)  # read before the sweep checks the folder is this sweep's
+    options = None
+    if is_url(folder):
+        from ..dataset import check_storage
+
+        options = storage_options(ns, cfg)
+        check_storage(folder, options)  # an unknown protocol: refused before anything is read
+    # Read before the sweep checks the folder is this sweep's.
+    before = durable_rows(folder, options)
     common: dict[str, Any] = {
+        "storage_options": options,
         "seed": cfg.seed,
         "method": cfg.method,
         "progress": not ns.no_progress,
