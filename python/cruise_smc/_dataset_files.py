@@ -305,7 +305,7 @@ class ChunkFiles:
 
 
 def open_store(
-    path: str | os.PathLike[str],
+    path: str | os.PathLike[str] | Store,
     engine: str,
     sampler: Any,
     options: Any,
@@ -329,7 +329,7 @@ def open_store(
     InvalidParameterError
         (named ``storage_options``) options that are not a dict, or given for a local path.
     """
-    store = locate(path, storage_options)
+    store = _as_store(path, storage_options)
     names = store.prepare()
     root = store.root
     mine = describe(engine, sampler, options, chunk_size)
@@ -375,7 +375,7 @@ def durable_rows(path: str | os.PathLike[str], storage_options: Any = None) -> i
         (named ``dataset``) a URL whose store cannot be reached (one line), or that cannot be
         opened (:func:`cruise_smc._dataset_store.locate`).
     """
-    store = locate(path, storage_options)
+    store = _as_store(path, storage_options)
     if not store.has(MANIFEST):
         return None
     try:

@@ -642,10 +642,11 @@ def check_mode(resume: Any, sensitivity: bool = False) -> None:
         )
 
 
-def check_storage(dataset: Any, storage_options: Any) -> None:
-    """Refuse, before any work, ``storage_options`` without a ``dataset`` URL, and a
-    ``dataset`` URL whose protocol fsspec does not know or whose package is missing
-    (:func:`cruise_smc._dataset_store.locate`; the store itself is reached when it is opened).
+def check_storage(dataset: Any, storage_options: Any) -> Store | None:
+    """The store of ``dataset`` with its ``storage_options``
+    (:func:`cruise_smc._dataset_store.locate`; ``None`` without a dataset), nothing read or
+    written yet: refuses, before any work, ``storage_options`` without a ``dataset`` URL, and a
+    URL whose protocol fsspec does not know or whose package is missing.
 
     Raises
     ------
@@ -659,8 +660,8 @@ def check_storage(dataset: Any, storage_options: Any) -> None:
             raise InvalidParameterError(
                 "storage_options", "are the options of a dataset= URL: give dataset= too"
             )
-        return
-    locate(dataset, storage_options)
+        return None
+    return locate(dataset, storage_options)
 
 
 def run_sweep(
@@ -668,7 +669,7 @@ def run_sweep(
     task: Callable[[Any, Any, int, int], dict[str, Any]],
     sampler: Any,
     options: Any,
-    path: str | os.PathLike[str],
+    path: str | os.PathLike[str] | Store,
     chunk_size: int,
     client: Any = None,
     progress: str | None = None,
@@ -680,8 +681,9 @@ def run_sweep(
     storage_options: Mapping[str, Any] | None = None,
 ) -> R:
     """Run the sweep of ``task`` (an engine's chunk function) into the dataset ``path`` (a
-    folder, or a URL opened with fsspec and ``storage_options``; :func:`open_store`:
-    created, or continued when it holds the same sweep): each
+    folder, a URL opened with fsspec and ``storage_options``, or the store of either,
+    :func:`check_storage`; :func:`open_store`: created, or continued when it holds the same
+    sweep): each
     chunk not yet in the manifest runs here or on the Dask ``client``, where it runs its
     chunk file is written, and the manifest records it. Returns the dataset's result, a
     ``kind`` (:class:`DatasetSweep` or :class:`DigitalDatasetSweep`, the engine's), also

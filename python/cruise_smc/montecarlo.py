@@ -898,18 +898,14 @@ def monte_carlo(
     estimator : {"plain", "conditional"}
         ``"conditional"``: the exact basin probabilities averaged (:mod:`cruise_smc.conditional`).
     dataset : str or path, optional
-        Stream the rows to this folder (a path or a ``file://`` URL; on Dask, one every worker
-        shares) or fsspec URL (``s3://bucket/sweep``, ``gs://...``, ``memory://...``; the
-        protocol's package installed) instead of holding them: one Parquet file per chunk, written
-        where the chunk ran (atomically in a local folder), and a manifest
-        (:mod:`cruise_smc.dataset`); the sweep then holds one chunk at a time, whatever ``n``.
-        Calling again with the same arguments continues an interrupted sweep from its durable
-        chunks (bit-identical to an uninterrupted one); a folder of another sweep is refused, the
-        difference named. Not with ``resume`` or ``sensitivity``.
+        Stream the rows to this folder (a path; on Dask, one every worker shares) or fsspec URL
+        (``s3://bucket/sweep``) instead of holding them: one Parquet file per chunk, written where
+        the chunk ran, and a manifest (:mod:`cruise_smc.dataset`); the sweep then holds one chunk
+        at a time, whatever ``n``. Calling again with the same arguments continues an interrupted
+        sweep from its durable chunks (bit-identical to an uninterrupted one); a folder of another
+        sweep is refused, the difference named. Not with ``resume`` or ``sensitivity``.
     storage_options : mapping, optional
-        With a ``dataset`` URL: the keyword arguments of its fsspec filesystem (for ``s3://``,
-        e.g. ``{"key": ..., "secret": ..., "client_kwargs": {"endpoint_url": ...}}``), passed
-        to every Dask worker with the chunks it writes.
+        The fsspec filesystem options of a ``dataset`` URL (also sent to the Dask workers).
 
     Returns
     -------
@@ -929,7 +925,7 @@ def monte_carlo(
     OSError
         A ``dataset`` that cannot be written (a full disk): the message says what is durable.
     """
-    check_storage(dataset, storage_options)
+    place = check_storage(dataset, storage_options)  # a URL's store, with its options
     if estimator != "plain":  # only the parameters drawn, f(theta) averaged
         from . import conditional
 
@@ -965,15 +961,10 @@ def monte_carlo(
 
         check_address(client) if isinstance(client, str) else connect(client)
     label = "monte carlo" if progress else None
-    if dataset is not None:
-        args = (run_chunk, sampler, options, dataset, chunk_size, client, label, memory_budget)
+    if place is not None:
+        args = (run_chunk, sampler, options, place, chunk_size, client, label, memory_budget)
         return run_sweep(
-            DatasetSweep,
-            *args,
-            resume=resume,
-            sensitivity=sensitivity,
-            targets=targets,
-            storage_options=storage_options,
+            DatasetSweep, *args, resume=resume, sensitivity=sensitivity, targets=targets
         )
     return _in_memory(sampler, options, resume, chunk_size, client, label, targets)
 

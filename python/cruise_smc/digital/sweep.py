@@ -607,13 +607,10 @@ def monte_carlo(
     progress : bool
         Show a progress bar over runs (``tqdm.auto``: a terminal or a notebook), as
         :func:`cruise_smc.montecarlo.monte_carlo` does.
-    dataset : str or path, optional
-        Stream the rows to this folder or fsspec URL, as :func:`cruise_smc.montecarlo.monte_carlo`
-        does: the result is then a :class:`~cruise_smc.dataset.DigitalDatasetSweep`. Not with
-        ``resume``.
-    storage_options : mapping, optional
-        With a ``dataset`` URL: the keyword arguments of its fsspec filesystem (as
-        :func:`cruise_smc.montecarlo.monte_carlo` takes them).
+    dataset, storage_options : str or path, mapping, optional
+        Stream the rows to this folder or fsspec URL (with its filesystem's options), as
+        :func:`cruise_smc.montecarlo.monte_carlo` does: the result is then a
+        :class:`~cruise_smc.dataset.DigitalDatasetSweep`. Not with ``resume``.
     rows, within, maps, journal, relative_accuracy
         ``rows=False``: statistics only (:class:`~cruise_smc.sweepstats.SweepStats`).
 
@@ -637,7 +634,7 @@ def monte_carlo(
         A spec value that is neither a number nor a distribution, a distribution other than a
         ``Choice`` for ``delay`` or ``observer``, ``threads`` not an integer.
     """
-    check_storage(dataset, storage_options)
+    place = check_storage(dataset, storage_options)  # a URL's store, with its options
     sampler = _sampler(spec, n, seed, method)
     options = _sweep_options(
         t_end, gain, u_max, max_samples, load_fraction, measure, window, band, threads
@@ -655,12 +652,11 @@ def monte_carlo(
     _check_shared(sampler, options)
     if type(progress) is not bool:
         raise TypeError(f"progress must be a bool, got {type(progress).__name__}")
-    if dataset is not None:
-        label = "digital sweep" if progress else None
-        args = (run_chunk, sampler, options, dataset, chunk_size, client, label, memory_budget)
-        return run_sweep(DigitalDatasetSweep, *args, resume=resume, storage_options=storage_options)
-    started, store = time.perf_counter(), _Rows(sampler, resume)
     label = "digital sweep" if progress else None
+    if place is not None:
+        args = (run_chunk, sampler, options, place, chunk_size, client, label, memory_budget)
+        return run_sweep(DigitalDatasetSweep, *args, resume=resume)
+    started, store = time.perf_counter(), _Rows(sampler, resume)
     driver.run(
         run_chunk,
         sampler,
