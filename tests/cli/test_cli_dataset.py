@@ -10,6 +10,7 @@ import signal
 import subprocess
 import sys
 import time
+import uuid
 from pathlib import Path
 from typing import Any
 
@@ -201,3 +202,37 @@ def test_dataset_and_out_together_is_a_usage_error(
     assert main(argv) == 2
     assert "a dataset continues from its own folder" in one_error_line(capsys.readouterr().err)
     assert not (tmp_path / "d").exists()
+
+
+def test_a_dataset_url_and_its_storage_options_on_the_command_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    cfg = tmp_path / "a.toml"
+    cfg.write_text(DIGITAL_CONFIG)
+    url = f"memory://cruise-smc-cli-tests/{uuid.uuid4().hex}"  # a Path would fold its "//"
+    assert main(["sweep", str(cfg), "--dataset", url, "--no-progress"]) == 0
+    assert f"dataset written to {url} (5 chunk files" in capsys.readouterr().out
+    assert len(cds.read_dataset(url).files) == 5
+    for argv, code, words in [
+        (["--dataset", "nosuch://b/d"], 1, "dataset: 'nosuch://b/d': fsspec knows no protocol"),
+        (["--dataset", url, "--storage-options", "[1]"], 2, "must be a JSON object"),
+        (["--dataset", url, "--storage-options", "{"], 2, "--storage-options: not JSON"),
+        (["--dataset", str(tmp_path / "d"), "--storage-options", "{}"], 2, "a --dataset URL"),
+    ]:
+        assert main(["sweep", str(cfg), "--no-progress", *argv]) == code, argv
+        assert words in one_error_line(capsys.readouterr().err), argv
+    assert not (tmp_path / "d").exists()
+
+
+def test_the_continue_command_keeps_the_url_and_its_storage_options() -> None:
+    from cruise_smc.cli import build_parser
+    from cruise_smc.cli.sweep import continue_command, dataset_folder
+
+    options = '{"client_kwargs": {"endpoint_url": "http://127.0.0.1:9000"}}'
+    argv = ["sweep", "c.toml", "--dataset", "s3://b/d/", "--storage-options", options]
+    ns = build_parser().parse_args(argv)
+    folder = dataset_folder(ns)
+    assert folder == "s3://b/d/"
+    assert shlex.split(continue_command(ns, folder, 10))[1:] == argv
+    ns = build_parser().parse_args(["sweep", "c.toml", "--resume", "s3://b/d"])
+    assert dataset_folder(ns) == "s3://b/d"
