@@ -1,7 +1,10 @@
-"""Sweeps streamed to a dataset: one Parquet file per chunk and a manifest, on disk as they
+"""Sweeps streamed to a dataset: one Parquet file per chunk and a manifest, durable as they
 finish (``monte_carlo(..., dataset=PATH)`` of the exact and the digital engines).
 
-A dataset is a folder:
+A dataset is a local folder (a path or a ``file://`` URL) or any URL whose filesystem fsspec
+supports (``s3://bucket/sweep``, ``gs://``, ``az://``, ``memory://``, ...; the protocol's
+package, such as ``s3fs``, installed; its options passed as ``storage_options=``, which the
+Dask workers get with their chunks). It holds:
 
 - ``part-START.parquet``, one per finished chunk (``START``: the chunk's first sample index,
   12 digits, so the files sort in sample order; a chunk cut short by a Ctrl-C is not
@@ -9,26 +12,30 @@ A dataset is a folder:
   labels and dtypes of a partial outcome file of :func:`cruise_smc.sweepconfig.write_outcomes`
   (``sample_index`` first, then the uncertain inputs and the outcomes, ``basin_label`` and
   ``status_label`` categorical next to their codes). The process that ran the chunk writes
-  it (:func:`write_chunk`; on Dask the worker, so the folder must be one all workers
-  share), atomically: a temporary name in the same folder, fsync, rename, fsync of the
-  folder (:func:`cruise_smc._atomic.atomic_write`).
+  it (:func:`write_chunk`; on Dask the worker, so the folder or URL must be one all workers
+  reach). In a local folder it is written atomically: a temporary name in the same folder,
+  fsync, rename, fsync of the folder (:func:`cruise_smc._atomic.atomic_write`); at a URL it
+  is written with one ``pipe_file`` (one PUT on an object store), and no atomicity is
+  claimed.
 - ``_manifest.json``: the sweep (engine, spec, seed, method, ``n``, chunk size, options) and
-  the chunk -> file map, with each file's rows and SHA-256 digest, and ``_manifest.log``: the
-  records of the chunks finished since the manifest was last rewritten, one JSON line each,
-  appended and fsynced by the driver as each chunk finishes (the log is folded into the
-  manifest, rewritten atomically, once it is as long as the manifest: the manifest's bytes
-  written grow linearly with the chunks). The two together are the commit point: a chunk
-  file without a record is not part of the dataset (a resumed sweep writes it again,
-  identically); a last log line torn by a kill is ignored. The leading ``_`` keeps Parquet
-  readers from taking them for data. (:mod:`cruise_smc._dataset_files` writes and reads
-  them.)
+  the chunk -> file map, with each file's rows and SHA-256 digest, and the records of the
+  chunks finished since it was last rewritten, written by the driver as each chunk finishes:
+  in a local folder appended to ``_manifest.log`` and fsynced, one JSON line each; at a URL
+  (object stores cannot append) one small object each, ``_manifest/START.json``. The records
+  are folded into the manifest (rewritten, atomically in a local folder) once there are as
+  many as it holds: the manifest's bytes written grow linearly with the chunks. A record is
+  the commit point: a chunk file without one is not part of the dataset (a resumed sweep
+  writes it again, identically); a record whose file is missing or has another digest is
+  refused; a last log line torn by a kill is ignored. The leading ``_`` keeps Parquet readers
+  from taking them for data. (:mod:`cruise_smc._dataset_files` and
+  :mod:`cruise_smc._dataset_store` write and read them.)
 
-The folder reads as one table with ``pyarrow.dataset.dataset(DIR)`` or
+The dataset reads as one table with ``pyarrow.dataset.dataset(DIR)`` or
 ``dask.dataframe.read_parquet(DIR)`` or ``polars.scan_parquet(DIR + "/*.parquet")`` (all
-three tested), or any other Parquet reader. The
-result, :class:`DatasetSweep` (exact engine) or :class:`DigitalDatasetSweep`, answers
-from the files of the manifest by scanning them in batches: memory bounded by a batch, never
-an array of length ``n``. Atomicity is claimed for POSIX paths.
+three tested, also at an ``s3://`` URL with the reader's own storage options), or any other
+Parquet reader. The result, :class:`DatasetSweep` (exact engine) or
+:class:`DigitalDatasetSweep`, answers from the files of the manifest by scanning them in
+batches: memory bounded by a batch, never an array of length ``n``.
 """
 
 from __future__ import annotations
