@@ -21,6 +21,7 @@ writes a chunk file on a Dask worker carries it.
 
 from __future__ import annotations
 
+import errno
 import hashlib
 import json
 import os
@@ -208,6 +209,18 @@ class FsspecStore:
             "dataset", f"{self.url} {what} ({type(exc).__name__}: {_one_line(str(exc))})"
         )
 
+    def _put(self, path: str, data: bytes) -> None:
+        """``pipe_file(path, data)``, a backend's own error (a lost connection) raised as an
+        ``OSError`` naming the file, as a local write would raise it."""
+        try:
+            self.fs.pipe_file(path, data)
+        except OSError:
+            raise
+        except Exception as exc:  # every backend raises its own errors
+            raise OSError(
+                errno.EIO, f"{path} cannot be written ({type(exc).__name__}: {_one_line(str(exc))})"
+            ) from exc
+
     def _names(self, path: str) -> list[str]:
         self.fs.invalidate_cache(path)
         try:
@@ -259,14 +272,14 @@ class FsspecStore:
     def write_manifest(self, text: str) -> None:
         """Write the manifest, then remove the record objects it folds in (a record left by a
         crash in between sets its chunk to what the manifest already says)."""
-        self.fs.pipe_file(self._p(MANIFEST), text.encode("utf-8"))
+        self._put(self._p(MANIFEST), text.encode("utf-8"))
         folded = [f"{self.path}/{RECORDS}/{n}" for n in self._names(self._p(RECORDS))]
         if folded:
             self.fs.rm(folded)
 
     def write_record(self, start: int, text: str) -> None:
         """Write the chunk record ``text`` as its own object (durable once written)."""
-        self.fs.pipe_file(f"{self.path}/{RECORDS}/{record_name(start)}", text.encode("utf-8"))
+        self._put(f"{self.path}/{RECORDS}/{record_name(start)}", text.encode("utf-8"))
 
     def records(self) -> list[Any]:
         """The record objects under ``_manifest/``, in chunk order; one that is not JSON
@@ -289,7 +302,7 @@ class FsspecStore:
         sink = pa.BufferOutputStream()
         pq.write_table(table, sink)
         data = sink.getvalue().to_pybytes()
-        self.fs.pipe_file(self._p(name), data)
+        self._put(self._p(name), data)
         return len(data), hashlib.sha256(data).hexdigest()
 
     def check(self, name: str, size: int, digest: str) -> str | None:

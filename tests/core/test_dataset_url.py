@@ -168,6 +168,33 @@ def test_the_record_is_the_commit_point(
         cds.read_dataset(url)
 
 
+def test_a_store_lost_mid_sweep_says_what_is_durable_and_the_same_call_finishes(
+    monkeypatch: pytest.MonkeyPatch, local: cds.DatasetSweep
+) -> None:
+    url = memory_url()
+    fs = type(fsspec.filesystem("memory"))
+    real = fs.pipe_file
+    parts: list[str] = []
+
+    class LostError(Exception):  # a backend's own error, not an OSError
+        pass
+
+    def lost(self: Any, path: str, value: bytes, *args: Any, **kw: Any) -> None:
+        if path.endswith(".parquet"):
+            parts.append(path)
+            if len(parts) == 3:
+                raise LostError("the endpoint went away")
+        real(self, path, value, *args, **kw)
+
+    monkeypatch.setattr(fs, "pipe_file", lost)
+    with pytest.raises(OSError, match=f"the {2 * CHUNK} of {N} samples of its 2 finished") as e:
+        monte_carlo(SPEC, N, chunk_size=CHUNK, dataset=url, **{**KW, "threads": 1})
+    assert "LostError: the endpoint went away" in str(e.value) and "in flight were lost" in str(e.value)
+    monkeypatch.undo()
+    assert cds.durable_rows(url) == 2 * CHUNK
+    assert files_of(monte_carlo(SPEC, N, chunk_size=CHUNK, dataset=url, **KW)) == files_of(local)
+
+
 def test_precision_targets_stop_a_memory_dataset_as_a_local_one(tmp_path: Path) -> None:
     args: dict[str, Any] = {**KW, "chunk_size": 500, "until": {"GAMMA_R": 0.02}}
     here = monte_carlo(SPEC, 40_000, dataset=tmp_path / "d", **args)
