@@ -189,7 +189,8 @@ def test_a_store_lost_mid_sweep_says_what_is_durable_and_the_same_call_finishes(
     monkeypatch.setattr(fs, "pipe_file", lost)
     with pytest.raises(OSError, match=f"the {2 * CHUNK} of {N} samples of its 2 finished") as e:
         monte_carlo(SPEC, N, chunk_size=CHUNK, dataset=url, **{**KW, "threads": 1})
-    assert "LostError: the endpoint went away" in str(e.value) and "in flight were lost" in str(e.value)
+    assert "LostError: the endpoint went away" in str(e.value)
+    assert "in flight were lost" in str(e.value)
     monkeypatch.undo()
     assert cds.durable_rows(url) == 2 * CHUNK
     assert files_of(monte_carlo(SPEC, N, chunk_size=CHUNK, dataset=url, **KW)) == files_of(local)
