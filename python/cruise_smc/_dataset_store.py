@@ -21,6 +21,7 @@ writes a chunk file on a Dask worker carries it.
 
 from __future__ import annotations
 
+import contextlib
 import errno
 import hashlib
 import json
@@ -170,8 +171,9 @@ class LocalStore:
         return None
 
     def open(self, name: str) -> Any:
-        """The file ``name``, open for reading in binary."""
-        return open(self.folder / name, "rb")
+        """A context giving what a Parquet reader opens the file ``name`` from: here its
+        path (``str``), so that pyarrow reads it natively."""
+        return contextlib.nullcontext(str(self.folder / name))
 
     def dataset(self, names: list[str]) -> pads.Dataset:
         import pyarrow.dataset as pads
@@ -319,6 +321,7 @@ class FsspecStore:
         return None if h.hexdigest() == digest else "changed"
 
     def open(self, name: str) -> Any:
+        """The file ``name``, open for reading in binary (a context)."""
         return self.fs.open(self._p(name), "rb")
 
     def dataset(self, names: list[str]) -> pads.Dataset:
