@@ -218,6 +218,7 @@ def test_a_dataset_url_and_its_storage_options_on_the_command_line(
         (["--dataset", url, "--storage-options", "[1]"], 2, "must be a JSON object"),
         (["--dataset", url, "--storage-options", "{"], 2, "--storage-options: not JSON"),
         (["--dataset", str(tmp_path / "d"), "--storage-options", "{}"], 2, "a --dataset URL"),
+        (["--stats-only", "--storage-options", "{}"], 2, "a --dataset URL"),
     ]:
         assert main(["sweep", str(cfg), "--no-progress", *argv]) == code, argv
         assert words in one_error_line(capsys.readouterr().err), argv

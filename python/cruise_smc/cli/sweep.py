@@ -107,6 +107,8 @@ def _sweep(ns: argparse.Namespace) -> int:
 
     cfg = load_config(ns.config)
     until = parse_until(ns, cfg)
+    if ns.storage_options is not None and not is_url(ns.dataset or ns.resume or ""):
+        raise UsageError("--storage-options are the options of a --dataset URL: give one")
     if cfg.estimator == "conditional":
         return conditional_sweep(ns, cfg, until)
     if ns.stats_only:
@@ -117,8 +119,6 @@ def _sweep(ns: argparse.Namespace) -> int:
         if getattr(ns, option):
             raise UsageError(f"--{option} needs --stats-only")
     folder = dataset_folder(ns)
-    if ns.storage_options is not None and (folder is None or not is_url(folder)):
-        raise UsageError("--storage-options are the options of a --dataset URL: give one")
     if folder is not None:
         return dataset_sweep(cfg, folder, ns, until)
     out = ns.out if ns.out is not None else cfg.output
