@@ -40,7 +40,7 @@ from .batch import (
     output_bytes,
     run_batch,
 )
-from .dataset import DatasetSweep, dataset_bytes, run_sweep
+from .dataset import DatasetSweep, check_storage, dataset_bytes, run_sweep
 from .errors import InvalidInputError
 from .memory import MemoryBudget
 from .trajectory import DEFAULT_MAX_EVENTS
@@ -772,6 +772,7 @@ def monte_carlo(
     relative_accuracy: float = 0.01,
     estimator: str = "plain",
     dataset: None = None,
+    storage_options: None = None,
 ) -> Any: ...
 
 
@@ -801,6 +802,7 @@ def monte_carlo(
     relative_accuracy: float = 0.01,
     estimator: str = "plain",
     dataset: str | os.PathLike[str],
+    storage_options: Mapping[str, Any] | None = None,
 ) -> DatasetSweep: ...
 
 
@@ -829,6 +831,7 @@ def monte_carlo(
     relative_accuracy: float = 0.01,
     estimator: str = "plain",
     dataset: str | os.PathLike[str] | None = None,
+    storage_options: Mapping[str, Any] | None = None,
 ) -> Any:
     """Run a Monte Carlo sweep of ``n`` samples drawn from ``spec``.
 
@@ -881,12 +884,14 @@ def monte_carlo(
     estimator : {"plain", "conditional"}
         ``"conditional"``: the exact basin probabilities averaged (:mod:`cruise_smc.conditional`).
     dataset : str or path, optional
-        Stream the rows to this folder (a path or a ``file://`` URL; on Dask, one every worker
-        shares) instead of holding them: one Parquet file per chunk, written (atomically) where the
-        chunk ran, and a manifest (:mod:`cruise_smc.dataset`); the sweep then holds one chunk at a
-        time, whatever ``n``. Calling again with the same arguments continues an interrupted sweep
-        from its durable chunks (bit-identical to an uninterrupted one); a folder of another sweep
-        is refused, the difference named. Not with ``resume`` or ``sensitivity``.
+        Stream the rows to this folder (a path; on Dask, one every worker shares) or fsspec URL
+        (``s3://bucket/sweep``) instead of holding them: one Parquet file per chunk, written where
+        the chunk ran, and a manifest (:mod:`cruise_smc.dataset`); the sweep then holds one chunk
+        at a time, whatever ``n``. Calling again with the same arguments continues an interrupted
+        sweep from its durable chunks (bit-identical to an uninterrupted one); a folder of another
+        sweep is refused, the difference named. Not with ``resume`` or ``sensitivity``.
+    storage_options : mapping, optional
+        The fsspec filesystem options of a ``dataset`` URL (also sent to the Dask workers).
 
     Returns
     -------
@@ -906,6 +911,7 @@ def monte_carlo(
     OSError
         A ``dataset`` that cannot be written (a full disk): the message says what is durable.
     """
+    place = check_storage(dataset, storage_options)  # a URL's store, with its options
     if estimator != "plain":  # only the parameters drawn, f(theta) averaged
         from . import conditional
 
@@ -941,8 +947,8 @@ def monte_carlo(
 
         check_address(client) if isinstance(client, str) else connect(client)
     label = "monte carlo" if progress else None
-    if dataset is not None:
-        args = (run_chunk, sampler, options, dataset, chunk_size, client, label, memory_budget)
+    if place is not None:
+        args = (run_chunk, sampler, options, place, chunk_size, client, label, memory_budget)
         return run_sweep(
             DatasetSweep, *args, resume=resume, sensitivity=sensitivity, targets=targets
         )

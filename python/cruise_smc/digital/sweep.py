@@ -20,7 +20,7 @@ from .._validate import count, optional_real, real, real_array, show
 from .._validate import threads as _threads
 from ..axis import Axis
 from ..batch import RunStatus
-from ..dataset import DigitalDatasetSweep, dataset_bytes, run_sweep
+from ..dataset import DigitalDatasetSweep, check_storage, dataset_bytes, run_sweep
 from ..errors import InvalidInputError, InvalidParameterError, InvalidRowsWarning
 from ..memory import MemoryBudget
 from ..montecarlo import DEFAULT_CHUNK, Choice, Sampler, mass_at
@@ -489,6 +489,7 @@ def monte_carlo(
     journal: Any = None,
     relative_accuracy: float = 0.01,
     dataset: None = None,
+    storage_options: None = None,
 ) -> Any: ...
 
 
@@ -519,6 +520,7 @@ def monte_carlo(
     journal: Any = None,
     relative_accuracy: float = 0.01,
     dataset: str | os.PathLike[str],
+    storage_options: Mapping[str, Any] | None = None,
 ) -> DigitalDatasetSweep: ...
 
 
@@ -548,6 +550,7 @@ def monte_carlo(
     journal: Any = None,
     relative_accuracy: float = 0.01,
     dataset: str | os.PathLike[str] | None = None,
+    storage_options: Mapping[str, Any] | None = None,
 ) -> Any:
     """A Monte Carlo sweep of the digital loop with parameters and defects as uncertain
     inputs, through the same :class:`~cruise_smc.montecarlo.Sampler` (seeded blocks, Sobol,
@@ -611,9 +614,10 @@ def monte_carlo(
     progress : bool
         Show a progress bar over runs (``tqdm.auto``: a terminal or a notebook), as
         :func:`cruise_smc.montecarlo.monte_carlo` does.
-    dataset : str or path, optional
-        Stream the rows to this folder, as :func:`cruise_smc.montecarlo.monte_carlo` does: the
-        result is then a :class:`~cruise_smc.dataset.DigitalDatasetSweep`. Not with ``resume``.
+    dataset, storage_options : str or path, mapping, optional
+        Stream the rows to this folder or fsspec URL (with its filesystem's options), as
+        :func:`cruise_smc.montecarlo.monte_carlo` does: the result is then a
+        :class:`~cruise_smc.dataset.DigitalDatasetSweep`. Not with ``resume``.
     rows, within, maps, journal, relative_accuracy
         ``rows=False``: statistics only (:class:`~cruise_smc.sweepstats.SweepStats`).
 
@@ -637,6 +641,7 @@ def monte_carlo(
         A spec value that is neither a number nor a distribution, a distribution other than a
         ``Choice`` for ``delay`` or ``observer``, ``threads`` not an integer.
     """
+    place = check_storage(dataset, storage_options)  # a URL's store, with its options
     sampler = _sampler(spec, n, seed, method)
     options = _sweep_options(
         t_end, gain, u_max, max_samples, load_fraction, measure, window, band, threads
@@ -654,12 +659,11 @@ def monte_carlo(
     _check_shared(sampler, options)
     if type(progress) is not bool:
         raise TypeError(f"progress must be a bool, got {type(progress).__name__}")
-    if dataset is not None:
-        label = "digital sweep" if progress else None
-        args = (run_chunk, sampler, options, dataset, chunk_size, client, label, memory_budget)
+    label = "digital sweep" if progress else None
+    if place is not None:
+        args = (run_chunk, sampler, options, place, chunk_size, client, label, memory_budget)
         return run_sweep(DigitalDatasetSweep, *args, resume=resume)
     started, store = time.perf_counter(), _Rows(sampler, resume)
-    label = "digital sweep" if progress else None
     driver.run(
         run_chunk,
         sampler,
