@@ -1,7 +1,10 @@
-"""Sweeps streamed to a dataset: one Parquet file per chunk and a manifest, on disk as they
+"""Sweeps streamed to a dataset: one Parquet file per chunk and a manifest, durable as they
 finish (``monte_carlo(..., dataset=PATH)`` of the exact and the digital engines).
 
-A dataset is a folder:
+A dataset is a local folder (a path or a ``file://`` URL) or any URL whose filesystem fsspec
+supports (``s3://bucket/sweep``, ``gs://``, ``az://``, ``memory://``, ...; the protocol's
+package, such as ``s3fs``, installed; its options passed as ``storage_options=``, which the
+Dask workers get with their chunks). It holds:
 
 - ``part-START.parquet``, one per finished chunk (``START``: the chunk's first sample index,
   12 digits, so the files sort in sample order; a chunk cut short by a Ctrl-C is not
@@ -9,33 +12,37 @@ A dataset is a folder:
   labels and dtypes of a partial outcome file of :func:`cruise_smc.sweepconfig.write_outcomes`
   (``sample_index`` first, then the uncertain inputs and the outcomes, ``basin_label`` and
   ``status_label`` categorical next to their codes). The process that ran the chunk writes
-  it (:func:`write_chunk`; on Dask the worker, so the folder must be one all workers
-  share), atomically: a temporary name in the same folder, fsync, rename, fsync of the
-  folder (:func:`cruise_smc._atomic.atomic_write`).
+  it (:func:`write_chunk`; on Dask the worker, so the folder or URL must be one all workers
+  reach). In a local folder it is written atomically: a temporary name in the same folder,
+  fsync, rename, fsync of the folder (:func:`cruise_smc._atomic.atomic_write`); at a URL it
+  is written with one ``pipe_file`` (one PUT on an object store), and no atomicity is
+  claimed.
 - ``_manifest.json``: the sweep (engine, spec, seed, method, ``n``, chunk size, options) and
-  the chunk -> file map, with each file's rows and SHA-256 digest, and ``_manifest.log``: the
-  records of the chunks finished since the manifest was last rewritten, one JSON line each,
-  appended and fsynced by the driver as each chunk finishes (the log is folded into the
-  manifest, rewritten atomically, once it is as long as the manifest: the manifest's bytes
-  written grow linearly with the chunks). The two together are the commit point: a chunk
-  file without a record is not part of the dataset (a resumed sweep writes it again,
-  identically); a last log line torn by a kill is ignored. The leading ``_`` keeps Parquet
-  readers from taking them for data. (:mod:`cruise_smc._dataset_files` writes and reads
-  them.)
+  the chunk -> file map, with each file's rows and SHA-256 digest, and the records of the
+  chunks finished since it was last rewritten, written by the driver as each chunk finishes:
+  in a local folder appended to ``_manifest.log`` and fsynced, one JSON line each; at a URL
+  (object stores cannot append) one small object each, ``_manifest/START.json``. The records
+  are folded into the manifest (rewritten, atomically in a local folder) once there are as
+  many as it holds: the manifest's bytes written grow linearly with the chunks. A record is
+  the commit point: a chunk file without one is not part of the dataset (a resumed sweep
+  writes it again, identically); a record whose file is missing or has another digest is
+  refused; a last log line torn by a kill is ignored. The leading ``_`` keeps Parquet readers
+  from taking them for data. (:mod:`cruise_smc._dataset_files` and
+  :mod:`cruise_smc._dataset_store` write and read them.)
 
-The folder reads as one table with ``pyarrow.dataset.dataset(DIR)`` or
+The dataset reads as one table with ``pyarrow.dataset.dataset(DIR)`` or
 ``dask.dataframe.read_parquet(DIR)`` or ``polars.scan_parquet(DIR + "/*.parquet")`` (all
-three tested), or any other Parquet reader. The
-result, :class:`DatasetSweep` (exact engine) or :class:`DigitalDatasetSweep`, answers
-from the files of the manifest by scanning them in batches: memory bounded by a batch, never
-an array of length ``n``. Atomicity is claimed for POSIX paths.
+three tested, also at an ``s3://`` URL with the reader's own storage options), or any other
+Parquet reader. The result, :class:`DatasetSweep` (exact engine) or
+:class:`DigitalDatasetSweep`, answers from the files of the manifest by scanning them in
+batches: memory bounded by a batch, never an array of length ``n``.
 """
 
 from __future__ import annotations
 
 import math
 import os
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, TypeVar
 
@@ -44,21 +51,19 @@ import numpy.typing as npt
 
 from . import memory
 from ._dataset_files import (
-    LOG,
-    MANIFEST,
     ChunkFiles,
     chunk_file,
     dataset_bytes,
     durable_rows,
-    local_path,
     open_store,
     read_manifest,
     verify,
     write_chunk,
 )
+from ._dataset_store import LOG, MANIFEST, RECORDS, Store, locate
 from ._proportion import INTERVALS, Proportion, wilson_interval
 from ._validate import count, real, show
-from .errors import InvalidInputError
+from .errors import InvalidInputError, InvalidParameterError
 from .memory import MemoryBudget
 
 if TYPE_CHECKING:
@@ -69,9 +74,11 @@ if TYPE_CHECKING:
 __all__ = [
     "LOG",
     "MANIFEST",
+    "RECORDS",
     "ChunkFiles",
     "DatasetSweep",
     "DigitalDatasetSweep",
+    "check_storage",
     "chunk_file",
     "dataset_bytes",
     "durable_rows",
@@ -91,24 +98,27 @@ _INVALID = 4
 
 
 def read_dataset(
-    path: str | os.PathLike[str], memory_budget: MemoryBudget = None
+    path: str | os.PathLike[str],
+    memory_budget: MemoryBudget = None,
+    storage_options: Mapping[str, Any] | None = None,
 ) -> DatasetSweep | DigitalDatasetSweep:
-    """The sweep result of the dataset folder ``path`` (complete or not), from its manifest,
-    after checking every file it lists (exists, size, SHA-256 digest); ``memory_budget``
-    bounds the tables it returns (:meth:`DatasetSweep.to_pandas`, :meth:`DatasetSweep.times`;
-    default as :func:`cruise_smc.memory.check`).
+    """The sweep result of the dataset ``path`` (a folder, or a URL opened with fsspec and
+    ``storage_options``; complete or not), from its manifest, after checking every file it
+    lists (exists, size, SHA-256 digest); ``memory_budget`` bounds the tables it returns
+    (:meth:`DatasetSweep.to_pandas`, :meth:`DatasetSweep.times`; default as
+    :func:`cruise_smc.memory.check`).
 
     Raises
     ------
     InvalidInputError
-        (a ``ValueError``, named ``dataset``) no readable manifest, a listed file missing or
-        changed.
+        (a ``ValueError``, named ``dataset``) an unknown protocol or one whose package is
+        missing, no readable manifest, a listed file missing or changed.
     """
-    root = local_path(path)
-    manifest = read_manifest(root)
-    verify(root, manifest)
+    store = locate(path, storage_options)
+    manifest = read_manifest(store)
+    verify(store, manifest)
     kind = DatasetSweep if manifest["engine"] == "exact" else DigitalDatasetSweep
-    return kind(root, manifest, memory_budget)
+    return kind(store, manifest, memory_budget)
 
 
 # --- results --------------------------------------------------------------------------------
@@ -129,12 +139,14 @@ class _NoArrays:
 
 
 class _Dataset:
-    """What the results of both engines share: the folder, its manifest, the scan."""
+    """What the results of both engines share: the store, its manifest, the scan."""
 
     def __init__(
-        self, root: Path, manifest: dict[str, Any], memory_budget: MemoryBudget = None
+        self, store: Store, manifest: dict[str, Any], memory_budget: MemoryBudget = None
     ) -> None:
-        self.root = root
+        self.store = store
+        #: The dataset: its folder (a ``Path``), or its URL (a ``str``).
+        self.root = store.root
         self.manifest = manifest
         self.memory_budget = memory_budget
 
@@ -202,17 +214,20 @@ class _Dataset:
         """The names of the uncertain inputs (the input columns)."""
         return tuple(self.manifest["uncertain"])
 
-    @property
-    def files(self) -> list[Path]:
-        """The chunk files of the dataset, in sample order."""
+    def _names(self) -> list[str]:
         entries = sorted(self._entries(), key=lambda e: int(e["start"]))
-        return [self.root / e["file"] for e in entries]
+        return [e["file"] for e in entries]
+
+    @property
+    def files(self) -> list[Path] | list[str]:
+        """The chunk files of the dataset, in sample order: paths in a local folder, URLs
+        (``str``) at a URL."""
+        return [self.store.file(name) for name in self._names()]  # type: ignore[return-value]
 
     def dataset(self) -> pads.Dataset:
-        """The manifest's files as one ``pyarrow.dataset.Dataset`` (rows in sample order)."""
-        import pyarrow.dataset as pads
-
-        return pads.dataset([str(f) for f in self.files], format="parquet")
+        """The manifest's files as one ``pyarrow.dataset.Dataset`` (rows in sample order; at a
+        URL, read through its fsspec filesystem)."""
+        return self.store.dataset(self._names())
 
     def _batches(self, columns: list[str]) -> Iterator[dict[str, np.ndarray]]:
         """The columns of every row, a batch at a time, as numpy arrays (one file open at a
@@ -220,15 +235,15 @@ class _Dataset:
         import pyarrow.parquet as pq
 
         columns = list(dict.fromkeys(columns))
-        for path in self.files:
-            with pq.ParquetFile(path) as f:
+        for name in self._names():
+            with self.store.open(name) as raw, pq.ParquetFile(raw) as f:
                 for batch in f.iter_batches(batch_size=BATCH_ROWS, columns=columns):
                     yield {c: batch.column(c).to_numpy(zero_copy_only=False) for c in columns}
 
     def _row_bytes(self) -> int:
         import pyarrow as pa
 
-        if not self.files:
+        if not self._entries():
             return 1
         schema = self.dataset().schema
         total = 0
@@ -634,12 +649,34 @@ def check_mode(resume: Any, sensitivity: bool = False) -> None:
         )
 
 
+def check_storage(dataset: Any, storage_options: Any) -> Store | None:
+    """The store of ``dataset`` with its ``storage_options``
+    (:func:`cruise_smc._dataset_store.locate`; ``None`` without a dataset), nothing read or
+    written yet: refuses, before any work, ``storage_options`` without a ``dataset`` URL, and a
+    URL whose protocol fsspec does not know or whose package is missing.
+
+    Raises
+    ------
+    InvalidParameterError
+        ``storage_options`` without ``dataset``, not a mapping, or for a local folder.
+    InvalidInputError
+        (named ``dataset``) an unknown protocol, or one whose package is not installed.
+    """
+    if dataset is None:
+        if storage_options is not None:
+            raise InvalidParameterError(
+                "storage_options", "are the options of a dataset= URL: give dataset= too"
+            )
+        return None
+    return locate(dataset, storage_options)
+
+
 def run_sweep(
     kind: type[R],
     task: Callable[[Any, Any, int, int], dict[str, Any]],
     sampler: Any,
     options: Any,
-    path: str | os.PathLike[str],
+    path: str | os.PathLike[str] | Store,
     chunk_size: int,
     client: Any = None,
     progress: str | None = None,
@@ -648,9 +685,12 @@ def run_sweep(
     resume: Any = None,
     sensitivity: bool = False,
     targets: tuple[Any, ...] = (),
+    storage_options: Mapping[str, Any] | None = None,
 ) -> R:
-    """Run the sweep of ``task`` (an engine's chunk function) into the dataset folder
-    ``path`` (:func:`open_store`: created, or continued when it holds the same sweep): each
+    """Run the sweep of ``task`` (an engine's chunk function) into the dataset ``path`` (a
+    folder, a URL opened with fsspec and ``storage_options``, or the store of either,
+    :func:`check_storage`; :func:`open_store`: created, or continued when it holds the same
+    sweep): each
     chunk not yet in the manifest runs here or on the Dask ``client``, where it runs its
     chunk file is written, and the manifest records it. Returns the dataset's result, a
     ``kind`` (:class:`DatasetSweep` or :class:`DigitalDatasetSweep`, the engine's), also
@@ -679,10 +719,10 @@ def run_sweep(
 
     check_mode(resume, sensitivity)
     engine = "exact" if kind is DatasetSweep else "digital"
-    store = open_store(path, engine, sampler, options, chunk_size)
+    store = open_store(path, engine, sampler, options, chunk_size, storage_options)
     if store.manifest.pop("until", None) is not None:  # continued: not stopped (yet)
         store.write()
-    write = functools.partial(write_chunk, task, str(store.root), targets=targets)
+    write = functools.partial(write_chunk, task, store.store, targets=targets)
     chunks = driver.plan(sampler.n, chunk_size)
     looks = precision.Looks(
         targets,
@@ -713,7 +753,7 @@ def run_sweep(
             store.manifest.pop("until", None)
         store.write()
     except OSError as exc:
-        done = kind(store.root, store.manifest)
+        done = kind(store.store, store.manifest)
         raise OSError(
             exc.errno,
             f"writing the dataset {store.root} failed ({exc}); the {done.n_completed} of "
@@ -721,4 +761,4 @@ def run_sweep(
             "durable there, the chunks in flight were lost; run the same sweep again to "
             "continue",
         ) from exc
-    return kind(store.root, store.manifest, memory_budget)
+    return kind(store.store, store.manifest, memory_budget)

@@ -40,7 +40,7 @@ from .batch import (
     output_bytes,
     run_batch,
 )
-from .dataset import DatasetSweep, dataset_bytes, run_sweep
+from .dataset import DatasetSweep, check_storage, dataset_bytes, run_sweep
 from .errors import InvalidInputError
 from .memory import MemoryBudget
 from .trajectory import DEFAULT_MAX_EVENTS
@@ -382,11 +382,19 @@ class SweepOptions:
     sensitivity: bool = False
 
 
-def run_chunk(sampler: Sampler, options: SweepOptions, start: int, stop: int) -> dict[str, Any]:
+def run_chunk(
+    sampler: Sampler,
+    options: SweepOptions,
+    start: int,
+    stop: int,
+    inputs: dict[str, FloatArray] | None = None,
+) -> dict[str, Any]:
     """Samples ``start..stop`` of a sweep: their uncertain inputs and outcomes (a plain dict of
     arrays, so that it pickles cheaply to and from Dask workers). Invalid parameter rows are
-    flagged (status ``INVALID``), never raised."""
-    inputs = sampler.draw(start, stop)
+    flagged (status ``INVALID``), never raised. ``inputs``: the chunk's
+    ``sampler.draw(start, stop)`` if already drawn."""
+    if inputs is None:
+        inputs = sampler.draw(start, stop)
     res = run_batch(
         inputs["x1"],
         inputs["x2"],
@@ -441,32 +449,10 @@ class RobustnessMap:
     def plot(self, ax: Axes | None = None) -> Axes:
         """Draw the map (a line with its interval band in 1-D, an image in 2-D), the inputs
         labelled with their axis units, the legend outside the data; returns the Axes."""
-        import matplotlib.pyplot as plt
+        from ._figures import plot_map
 
-        from ._figures import input_label, legend_outside
-
-        fig = None
-        if ax is None:
-            fig, ax = plt.subplots(figsize=(7, 4))
-        what = f"fraction {self.metric} (-)"
-        if self.y is None or self.y_edges is None:
-            mid = 0.5 * (self.x_edges[1:] + self.x_edges[:-1])
-            ax.plot(mid, self.fraction, "o-", label="fraction per bin")
-            ax.fill_between(mid, self.low, self.high, alpha=0.3, label="confidence interval")
-            ax.set_xlabel(input_label(self.x))
-            ax.set_ylabel(what)
-            ax.set_ylim(-0.02, 1.02)
-            ax.set_title(f"fraction {self.metric} per bin of {self.x}")
-            legend_outside(ax)
-        else:
-            im = ax.pcolormesh(self.x_edges, self.y_edges, self.fraction, vmin=0, vmax=1)
-            ax.figure.colorbar(im, ax=ax, label=what)
-            ax.set_xlabel(input_label(self.x))
-            ax.set_ylabel(input_label(self.y))
-            ax.set_title(f"fraction {self.metric} per bin of ({self.x}, {self.y})")
-        if fig is not None:  # a figure of its own: make room for the legend
-            fig.tight_layout()
-        return ax
+        out: Axes = plot_map(self, ax)
+        return out
 
 
 #: The rules of a valid sample of an exact sweep, in the order the core checks them
@@ -786,6 +772,7 @@ def monte_carlo(
     relative_accuracy: float = 0.01,
     estimator: str = "plain",
     dataset: None = None,
+    storage_options: None = None,
 ) -> Any: ...
 
 
@@ -815,6 +802,7 @@ def monte_carlo(
     relative_accuracy: float = 0.01,
     estimator: str = "plain",
     dataset: str | os.PathLike[str],
+    storage_options: Mapping[str, Any] | None = None,
 ) -> DatasetSweep: ...
 
 
@@ -843,6 +831,7 @@ def monte_carlo(
     relative_accuracy: float = 0.01,
     estimator: str = "plain",
     dataset: str | os.PathLike[str] | None = None,
+    storage_options: Mapping[str, Any] | None = None,
 ) -> Any:
     """Run a Monte Carlo sweep of ``n`` samples drawn from ``spec``.
 
@@ -895,12 +884,14 @@ def monte_carlo(
     estimator : {"plain", "conditional"}
         ``"conditional"``: the exact basin probabilities averaged (:mod:`cruise_smc.conditional`).
     dataset : str or path, optional
-        Stream the rows to this folder (a path or a ``file://`` URL; on Dask, one every worker
-        shares) instead of holding them: one Parquet file per chunk, written (atomically) where the
-        chunk ran, and a manifest (:mod:`cruise_smc.dataset`); the sweep then holds one chunk at a
-        time, whatever ``n``. Calling again with the same arguments continues an interrupted sweep
-        from its durable chunks (bit-identical to an uninterrupted one); a folder of another sweep
-        is refused, the difference named. Not with ``resume`` or ``sensitivity``.
+        Stream the rows to this folder (a path; on Dask, one every worker shares) or fsspec URL
+        (``s3://bucket/sweep``) instead of holding them: one Parquet file per chunk, written where
+        the chunk ran, and a manifest (:mod:`cruise_smc.dataset`); the sweep then holds one chunk
+        at a time, whatever ``n``. Calling again with the same arguments continues an interrupted
+        sweep from its durable chunks (bit-identical to an uninterrupted one); a folder of another
+        sweep is refused, the difference named. Not with ``resume`` or ``sensitivity``.
+    storage_options : mapping, optional
+        The fsspec filesystem options of a ``dataset`` URL (also sent to the Dask workers).
 
     Returns
     -------
@@ -920,6 +911,7 @@ def monte_carlo(
     OSError
         A ``dataset`` that cannot be written (a full disk): the message says what is durable.
     """
+    place = check_storage(dataset, storage_options)  # a URL's store, with its options
     if estimator != "plain":  # only the parameters drawn, f(theta) averaged
         from . import conditional
 
@@ -955,8 +947,8 @@ def monte_carlo(
 
         check_address(client) if isinstance(client, str) else connect(client)
     label = "monte carlo" if progress else None
-    if dataset is not None:
-        args = (run_chunk, sampler, options, dataset, chunk_size, client, label, memory_budget)
+    if place is not None:
+        args = (run_chunk, sampler, options, place, chunk_size, client, label, memory_budget)
         return run_sweep(
             DatasetSweep, *args, resume=resume, sensitivity=sensitivity, targets=targets
         )

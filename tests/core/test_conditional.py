@@ -210,7 +210,15 @@ def test_robustness_map_averages_f_per_bin() -> None:
     assert "P(T | parameters)" in ax.get_ylabel() and "b" in ax.get_xlabel()
     two = r.robustness_map("b", "alpha", bins=3)
     assert two.fraction.shape == (3, 3) and two.n.sum() == 4000
-    two.plot()
+    ax2 = two.plot()
+    # The long description wraps instead of running off the figure.
+    for text in (
+        ax.get_title(),
+        ax2.get_title(),
+        ax.get_ylabel(),
+        ax2.figure.axes[-1].get_ylabel(),
+    ):
+        assert text and max(len(line) for line in text.splitlines()) <= 48, text
     with raises_named(InvalidInputError, "x"):
         r.robustness_map("x1")
     with raises_named(InvalidInputError, "basin"):
@@ -296,6 +304,35 @@ def test_ctrl_c_keeps_what_ran(rows: bool) -> None:
     assert r["stopped_by"] == "interrupt" and 0 < r["done"] < r["n"], r
     assert r["draws"] == r["done"] and r["finite"]
     assert r["completed"] in (None, r["done"])
+
+
+KILLED = """
+import sys
+sys.path.insert(0, {root!r})
+from cruise_smc.montecarlo import monte_carlo
+from tests.core.test_conditional import NOTEBOOK
+started()
+monte_carlo(NOTEBOOK, {n}, seed=3, threads=1, chunk_size={chunk}, progress=False,
+            estimator="conditional", rows=False, journal={journal!r})
+returned()
+"""
+
+
+@pytest.mark.slow
+def test_sigkill_then_the_same_call_ends_bit_identical(tmp_path: Path) -> None:
+    """A statistics-only conditional sweep killed by SIGKILL keeps its journaled chunks; the
+    same call continues from them and ends as the uninterrupted sweep does, bit for bit."""
+    root = str(Path(__file__).resolve().parents[2])
+    folder, n, chunk = tmp_path / "j", 2**21, 2**13
+    code = KILLED.format(root=root, n=n, chunk=chunk, journal=str(folder))
+    out = interrupt(code, delay=1.5, sig=signal.SIGKILL, cwd=Path(root))
+    assert out.returncode == -signal.SIGKILL
+    kept = sorted(folder.glob("chunk-*.json"))
+    assert 0 < len(kept) < n // chunk, len(kept)
+    kw: dict[str, Any] = {"seed": 3, "chunk_size": chunk, "rows": False, **COND}
+    again = monte_carlo(NOTEBOOK, n, journal=folder, **kw)
+    fresh = monte_carlo(NOTEBOOK, n, **kw)
+    assert again.stats == fresh.stats and again.stopped_by == "n"
 
 
 @pytest.mark.slow
