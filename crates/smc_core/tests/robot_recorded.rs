@@ -245,7 +245,12 @@ fn compare(name: &str, got: &Value, want: &Value) -> f64 {
 
 #[test]
 fn runs_equal_the_recorded_ones_to_their_tolerance() {
-    let runs: Vec<(&str, Value)> = cases().into_iter().map(|(n, f)| (n, record(&f()))).collect();
+    // Through the text both ways: `serde_json` parses the shortest representation of a float
+    // to within an ulp of it, so equal floats compare equal only after the same round trip.
+    let runs: Vec<(&str, Value)> = cases()
+        .into_iter()
+        .map(|(n, f)| (n, serde_json::from_str(&record(&f()).to_string()).unwrap()))
+        .collect();
     if std::env::var_os("SMC_RECORD_ROBOT_RUNS").is_some() {
         let doc: serde_json::Map<String, Value> =
             runs.into_iter().map(|(n, v)| (n.to_owned(), v)).collect();
