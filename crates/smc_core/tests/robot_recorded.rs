@@ -115,11 +115,20 @@ fn cases() -> Vec<(&'static str, Box<dyn Fn() -> Run>)> {
     vec![
         ("example8_perfect", Box::new(ex8(example8_robot()))),
         ("example8_mismatched", Box::new(ex8(mismatched))),
-        ("arm_0.1_rtol_1e-10", Box::new(arm_case(0.1, 1e-10, 0.0, false))),
-        ("arm_0.1_rtol_1e-11", Box::new(arm_case(0.1, 1e-11, 0.0, false))),
+        (
+            "arm_0.1_rtol_1e-10",
+            Box::new(arm_case(0.1, 1e-10, 0.0, false)),
+        ),
+        (
+            "arm_0.1_rtol_1e-11",
+            Box::new(arm_case(0.1, 1e-11, 0.0, false)),
+        ),
         ("arm_0.6", Box::new(arm_case(0.6, 1e-10, 0.0, false))),
         ("arm_1.0", Box::new(arm_case(1.0, 1e-10, 0.0, false))),
-        ("arm_1.0_rest_rule", Box::new(arm_case(1.0, 1e-10, 1e-2, false))),
+        (
+            "arm_1.0_rest_rule",
+            Box::new(arm_case(1.0, 1e-10, 1e-2, false)),
+        ),
         ("arm_0.5_sine", Box::new(arm_case(0.5, 1e-10, 0.0, true))),
         ("torsional_step", Box::new(torsional_step)),
         ("chain_5", Box::new(chain_5)),
@@ -237,7 +246,11 @@ fn compare(name: &str, got: &Value, want: &Value) -> f64 {
     for (k, (a, b)) in gs.iter().zip(ws).enumerate() {
         assert_eq!(a["t"], b["t"], "{name}: sample {k} time");
         for key in ["q", "dq", "u"] {
-            worst = worst.max(deviation(&format!("{name} sample {k} {key}"), &a[key], &b[key]));
+            worst = worst.max(deviation(
+                &format!("{name} sample {k} {key}"),
+                &a[key],
+                &b[key],
+            ));
         }
     }
     worst

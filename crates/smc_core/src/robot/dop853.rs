@@ -417,10 +417,18 @@ impl Dense {
         }
     }
 
+    /// `F_0 ..= F_6` of component `i`, as an array (the loops over them are unrolled).
+    #[inline]
+    fn terms(&self, i: usize) -> &[f64; TERMS] {
+        self.coeffs[TERMS * i..TERMS * (i + 1)]
+            .first_chunk::<TERMS>()
+            .expect("TERMS coefficients per component")
+    }
+
     /// Component `i` of the interpolated state at `t`, without building the state.
     pub fn component(&self, i: usize, t: f64) -> f64 {
         let x = (t - self.t_old) / self.h;
-        let c = &self.coeffs[TERMS * i..TERMS * (i + 1)];
+        let c = self.terms(i);
         // The nested form from `F_6` inward (`0 + F_6` first, as the sum it is).
         let mut y = 0.0;
         for (j, cj) in c.iter().rev().enumerate() {
@@ -439,7 +447,7 @@ impl Dense {
     /// `((1 - x) p)' = -p + (1 - x) p'` in `x = (t - t_old)/h`, then `/h`).
     pub fn component_slope(&self, i: usize, t: f64) -> (f64, f64) {
         let x = (t - self.t_old) / self.h;
-        let c = &self.coeffs[TERMS * i..TERMS * (i + 1)];
+        let c = self.terms(i);
         let (mut y, mut dy) = (0.0, 0.0);
         for (j, cj) in c.iter().rev().enumerate() {
             y += *cj;
@@ -464,10 +472,7 @@ impl Dense {
     /// `y_i - y_old_i` too ([`Dense::bernstein`]: each degree elevation is a combination with
     /// weights in `[0, 1]` summing to at most 1).
     pub fn spread(&self, i: usize) -> f64 {
-        self.coeffs[TERMS * i..TERMS * (i + 1)]
-            .iter()
-            .map(|v| v.abs())
-            .sum()
+        self.terms(i).iter().map(|v| v.abs()).sum()
     }
 
     /// The Bernstein coefficients `b_0 ..= b_7` of component `i` on `x in [0, 1]`:
@@ -477,7 +482,7 @@ impl Dense {
     /// same value in every coefficient).
     pub fn bernstein(&self, i: usize) -> [f64; INTERPOLATOR_POWER + 1] {
         let mut b = [0.0; INTERPOLATOR_POWER + 1];
-        let c = &self.coeffs[TERMS * i..TERMS * (i + 1)];
+        let c = self.terms(i);
         // After `m` factors, `p` of degree `m` in `b[..=m]`.
         for (m, cm) in c.iter().rev().enumerate() {
             for v in &mut b[..=m] {

@@ -108,6 +108,11 @@ pub(super) fn locate(
             break;
         }
         let (k, b, c) = (p.k, p.b, p.c);
+        if found.is_some_and(|f| {
+            f.t < tb && beyond(b * (c + step.component(k, f.t)), b, c, step.dense(), k)
+        }) {
+            continue;
+        }
         let t = newton_bracketed(
             &|s: f64| {
                 let (y, dy) = step.component_slope(k, s);
@@ -155,6 +160,16 @@ fn clears(phi0: f64, b: f64, c: f64, dense: &Dense, k: usize) -> bool {
     let spread = b.abs() * dense.spread(k);
     let scale = b.abs() * (c.abs() + dense.start(k).abs()) + spread;
     phi0 - spread > 1e-12 * scale
+}
+
+/// `true` when the value `phi_t = b (c + y_k(t))` at a time `t` inside a bracket (which holds
+/// exactly one crossing of `phi`) is positive beyond the rounding of the dense output
+/// (`1e-12` of the scale of [`clears`]): the crossing, and every point of its refinement where
+/// `phi < 0`, lies past `t`, so the bracket cannot hold a crossing before an event found at
+/// `t` and is not refined.
+fn beyond(phi_t: f64, b: f64, c: f64, dense: &Dense, k: usize) -> bool {
+    let scale = b.abs() * (c.abs() + dense.start(k).abs() + dense.spread(k));
+    phi_t > 1e-12 * scale
 }
 
 /// The first crossing from `>= 0` to `< 0` of `phi` (an event function affine in one state
