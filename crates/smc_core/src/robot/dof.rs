@@ -1,12 +1,13 @@
-//! Loop bounds over the joints: a compile-time constant for the small robots, or a run-time
-//! count.
+//! Loop bounds over the joints (or the components of the integrated state): a compile-time
+//! constant for the small robots, or a run-time count.
 //!
 //! The closed-loop field is evaluated about fifteen times per integrator step, and for the
 //! robots of the examples (1 to 3 joints) its loops over `n` cost more in counting, bounds
 //! checks and branches than in arithmetic. A kernel written over [`Dof`] and called through
 //! `by_dof!` is compiled once per small `n` (loops unrolled, slice lengths known) and once for
 //! any `n`: the same floating-point operations in the same order, so every path gives the same
-//! bits.
+//! bits. The DOP853 steps ([`super::dop853`]) are dispatched the same way on the length of
+//! the state they integrate (`by_state_len!`).
 
 /// A number of joints `n`, known at compile time ([`Fixed`]) or at run time (`usize`).
 pub trait Dof: Copy {
@@ -60,6 +61,49 @@ macro_rules! by_dof {
     };
 }
 pub(crate) use by_dof;
+
+/// `by_state_len!(len, |d| body)`: `body` with `d` a [`Fixed`] for the lengths of the
+/// integrated state of `1..=4` joints (`2 n` without the quadratures, `3 n` with them:
+/// 2, 3, 4, 6, 8, 9, 12), else `d = len`.
+macro_rules! by_state_len {
+    ($len:expr, |$d:ident| $body:expr) => {
+        match $len {
+            2 => {
+                let $d = $crate::robot::dof::Fixed::<2>;
+                $body
+            }
+            3 => {
+                let $d = $crate::robot::dof::Fixed::<3>;
+                $body
+            }
+            4 => {
+                let $d = $crate::robot::dof::Fixed::<4>;
+                $body
+            }
+            6 => {
+                let $d = $crate::robot::dof::Fixed::<6>;
+                $body
+            }
+            8 => {
+                let $d = $crate::robot::dof::Fixed::<8>;
+                $body
+            }
+            9 => {
+                let $d = $crate::robot::dof::Fixed::<9>;
+                $body
+            }
+            12 => {
+                let $d = $crate::robot::dof::Fixed::<12>;
+                $body
+            }
+            n => {
+                let $d: usize = n;
+                $body
+            }
+        }
+    };
+}
+pub(crate) use by_state_len;
 
 #[cfg(test)]
 mod tests {

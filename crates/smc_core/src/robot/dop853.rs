@@ -11,6 +11,7 @@
 //! Dense output on `[t, t + h]`, `x = (s - t)/h`: `y(s) = y + F_0 x + F_1 x(1-x) + ...`
 //! evaluated by the nested Horner form of `SciPy`'s `Dop853DenseOutput`.
 
+use super::dof::{Dof, by_state_len};
 use super::dop853_coefficients::{A, B, C, D, E3_CORRECTION, E5, INTERPOLATOR_POWER, N_STAGES};
 use nalgebra::DVector;
 
@@ -73,14 +74,15 @@ fn weighted<const S: usize, const SKIP: bool>(w: &[f64; S], ks: &[&[f64]; S], i:
 /// for the first `live` components; the others are 0 (quadratures identically 0, see
 /// [`Workspace::set_quadratures`]).
 #[inline]
-fn combine<const S: usize>(
+fn combine<const S: usize, D: Dof>(
     out: &mut DVector<f64>,
     y: &DVector<f64>,
     h: f64,
     a: &[f64; S],
     k: &[DVector<f64>],
-    live: usize,
+    live: D,
 ) {
+    let live = live.get();
     let ks = stages::<S>(k, live);
     let (out, rest) = out.as_mut_slice().split_at_mut(live);
     rest.fill(0.0);
@@ -185,21 +187,37 @@ impl Workspace {
         h: f64,
         tol: (f64, f64),
     ) -> Result<f64, E> {
-        let (rtol, atol) = tol;
         let live = self.live(y.len());
+        by_state_len!(live, |d| self.step_with(d, f, t, y, f0, h, tol))
+    }
+
+    /// [`Workspace::step`] with the loops over the `live` components bounded by `live` (the
+    /// same operations for every [`Dof`]).
+    #[inline]
+    fn step_with<E, D: Dof>(
+        &mut self,
+        live: D,
+        f: &mut impl FnMut(f64, &DVector<f64>, &mut DVector<f64>) -> Result<(), E>,
+        t: f64,
+        y: &DVector<f64>,
+        f0: &DVector<f64>,
+        h: f64,
+        tol: (f64, f64),
+    ) -> Result<f64, E> {
+        let (rtol, atol) = tol;
         self.k[0].copy_from(f0);
         // The stages `K_s = f(t + c_s h, y + h sum_j A_sj K_j)`, `s = 1 ..= 11`.
         macro_rules! stage {
             ($($s:literal)*) => {$(
-                combine::<$s>(&mut self.ys, y, h, weights::<$s>(), &self.k, live);
+                combine::<$s, _>(&mut self.ys, y, h, weights::<$s>(), &self.k, live);
                 f(t + C[$s] * h, &self.ys, &mut self.k[$s])?;
             )*};
         }
         stage!(1 2 3 4 5 6 7 8 9 10 11);
-        combine::<N_STAGES>(&mut self.y_new, y, h, &B, &self.k, live);
+        combine::<N_STAGES, _>(&mut self.y_new, y, h, &B, &self.k, live);
         f(t + h, &self.y_new, &mut self.k[N_STAGES])?;
         // The error norm counts the first `live` components.
-        let n = live;
+        let n = live.get();
         let (ys, yn) = (&y.as_slice()[..n], &self.y_new.as_slice()[..n]);
         let scale = &mut self.scale.as_mut_slice()[..n];
         let rtol_q = self.quadrature_rtol.max(rtol);
@@ -278,10 +296,23 @@ impl Workspace {
         h: f64,
     ) -> Result<(), E> {
         let live = self.live(y_old.len());
+        by_state_len!(live, |d| self.dense_with(d, f, t_old, y_old, h))
+    }
+
+    /// [`Workspace::dense`] with the loops over the `live` components bounded by `live`.
+    #[inline]
+    fn dense_with<E, D: Dof>(
+        &mut self,
+        live: D,
+        f: &mut impl FnMut(f64, &DVector<f64>, &mut DVector<f64>) -> Result<(), E>,
+        t_old: f64,
+        y_old: &DVector<f64>,
+        h: f64,
+    ) -> Result<(), E> {
         // The extra stages `s = 13 ..= 15`.
         macro_rules! stage {
             ($($s:literal)*) => {$(
-                combine::<$s>(&mut self.ys, y_old, h, weights::<$s>(), &self.k, live);
+                combine::<$s, _>(&mut self.ys, y_old, h, weights::<$s>(), &self.k, live);
                 f(t_old + C[$s] * h, &self.ys, &mut self.k[$s])?;
             )*};
         }
@@ -290,7 +321,7 @@ impl Workspace {
         d.t_old = t_old;
         d.h = h;
         d.y_old.copy_from(y_old);
-        let n = live;
+        let n = live.get();
         let (f_old, f_new) = (
             &self.k[0].as_slice()[..n],
             &self.k[N_STAGES].as_slice()[..n],

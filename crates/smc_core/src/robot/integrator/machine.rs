@@ -53,6 +53,12 @@ pub(super) enum Which {
     Lower,
 }
 
+/// The events of a transition: the common single one, or several.
+enum Transition {
+    One((usize, Kind)),
+    Several(Vec<(usize, Kind)>),
+}
+
 /// Why the right-hand side could not be evaluated.
 pub(super) enum Stop {
     NonFinite,
@@ -618,16 +624,35 @@ impl<'l, 'a> Machine<'l, 'a> {
     }
 
     /// Applies the event `(i, w)` at `(t, y)`: imposes its constraint on `y`, updates the
-    /// discrete state and returns the events recorded, `(axis, kind)`, the event's own first
-    /// (a line reached or a slide exit can change other axes at the same instant,
-    /// [`super::filippov`]).
+    /// discrete state and writes the events recorded, `(axis, kind)`, into `out` (cleared
+    /// first), the event's own first (a line reached or a slide exit can change other axes at
+    /// the same instant, [`super::filippov`]). An axis crossing, the common event, allocates
+    /// nothing.
     pub(super) fn transition(
         &mut self,
         i: usize,
         w: Which,
         t: f64,
         y: &mut DVector<f64>,
-    ) -> Result<Vec<(usize, Kind)>, Stop> {
+        out: &mut Vec<(usize, Kind)>,
+    ) -> Result<(), Stop> {
+        out.clear();
+        let kinds = self.transition_kinds(i, w, t, y)?;
+        match kinds {
+            Transition::One(event) => out.push(event),
+            Transition::Several(events) => out.extend(events),
+        }
+        Ok(())
+    }
+
+    /// [`Machine::transition`]'s state change and events.
+    fn transition_kinds(
+        &mut self,
+        i: usize,
+        w: Which,
+        t: f64,
+        y: &mut DVector<f64>,
+    ) -> Result<Transition, Stop> {
         let n = self.n;
         let beta = self.lp.axes()[i].beta();
         let st = self.states[i];
@@ -649,7 +674,7 @@ impl<'l, 'a> Machine<'l, 'a> {
                     Kind::Axis
                 }
             }
-            (false, _) => return self.reach_line(i, t, y),
+            (false, _) => return self.reach_line(i, t, y).map(Transition::Several),
             (true, Which::Cross) => {
                 y[i] = 0.0;
                 self.states[i] = AxisState::free(-st.side, -st.side);
@@ -670,11 +695,11 @@ impl<'l, 'a> Machine<'l, 'a> {
                 self.rebuild();
                 let mut out = vec![(i, Kind::SlideExit)];
                 out.extend(self.redecide_sliding(t, y)?);
-                return Ok(out);
+                return Ok(Transition::Several(out));
             }
         };
         self.rebuild();
-        Ok(vec![(i, kind)])
+        Ok(Transition::One((i, kind)))
     }
 }
 
@@ -695,7 +720,10 @@ mod tests {
         for (fraction, want) in [(1e-9, Kind::RestStart), (0.0, Kind::Switch)] {
             let mut m = Machine::new(&lp, vec![AxisState::free(1.0, 1.0)], fraction);
             let mut y = DVector::from_row_slice(&[0.0, 0.0]);
-            let kind = m.transition(0, Which::Cross, 0.0, &mut y).ok().unwrap();
+            let mut kind = Vec::new();
+            m.transition(0, Which::Cross, 0.0, &mut y, &mut kind)
+                .ok()
+                .unwrap();
             assert_eq!(kind, vec![(0, want)], "rest_fraction {fraction}");
         }
     }

@@ -58,6 +58,10 @@ pub(super) struct Stepper<'o, 'l, 'a> {
     pub(super) ws: dop853::Workspace,
     /// The storage of the event search.
     pub(super) lw: LocateWork,
+    /// The state at an event being applied, and the events of its transition (storage
+    /// reused by every event).
+    y_event: DVector<f64>,
+    kinds: Vec<(usize, Kind)>,
 }
 
 /// The error of a field that is not finite at the initial state.
@@ -192,6 +196,8 @@ impl<'o, 'l, 'a> Stepper<'o, 'l, 'a> {
             history: History::new(n),
             ws: dop853::Workspace::new(3 * n),
             lw: LocateWork::new(n),
+            y_event: DVector::zeros(3 * n),
+            kinds: Vec::with_capacity(2 * n + 2),
         })
     }
 
@@ -293,12 +299,22 @@ impl<'o, 'l, 'a> Stepper<'o, 'l, 'a> {
     /// instant (status `unresolved` when no sliding set is consistent there).
     fn apply(&mut self, event: Found, step: &Accepted) -> Result<(), Halt> {
         let (axis, which) = self.m.functions[event.function];
-        let mut y = step.state(event.t);
+        // The located state into the spare storage, which becomes the state once the
+        // transition succeeded (the state of a failed one stays the step's start).
+        step.state_into(event.t, &mut self.y_event);
         let t = step.field_time(event.t);
-        let kinds = self.m.transition(axis, which, t, &mut y)?;
+        let mut kinds = std::mem::take(&mut self.kinds);
+        let applied = self
+            .m
+            .transition(axis, which, t, &mut self.y_event, &mut kinds);
+        if let Err(e) = applied {
+            self.kinds = kinds;
+            return Err(e.into());
+        }
         self.t = t;
-        self.y = y;
+        std::mem::swap(&mut self.y, &mut self.y_event);
         self.record(&kinds);
+        self.kinds = kinds;
         self.history.push(t, axis, which);
         if let Some(series) = self.history.detect(self.m.dof(), time_tolerance(t)) {
             let mut y = self.y.clone();
