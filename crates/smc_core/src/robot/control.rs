@@ -286,7 +286,8 @@ impl<'a> ClosedLoop<'a> {
             w.factored = false;
             w.factored_nominal = false;
             w.solved = false;
-            w.constant = false;
+            w.constant_plant = false;
+            w.constant_nominal = false;
             w.constant_friction = false;
             w.references_checked = false;
             w.published = None;
@@ -304,21 +305,27 @@ impl<'a> ClosedLoop<'a> {
         w: &mut FieldWork,
     ) -> Result<(), CoreError> {
         let n = self.dof();
-        self.plant.inertia_into(q, &mut w.m)?;
-        if !(w.factored && same_entries(&w.m, &w.m_prev)) {
-            w.factored = false;
-            w.solved = false;
-            check_inertia_into(&w.m, n, q, &mut w.l)?;
-            copy_matrix(&mut w.m_prev, &w.m);
-            w.diagonal = (0..n).all(|j| (j + 1..n).all(|i| w.l[(i, j)] == 0.0));
-            if w.diagonal {
-                for i in 0..n {
-                    w.inv_diagonal[i] = 1.0 / (w.l[(i, i)] * w.l[(i, i)]);
+        // Constant terms of a model (`Model::constant_terms`) are evaluated and checked at the
+        // first state of the run only, the plant's and the nominal model's separately.
+        let plant = !w.constant_plant;
+        let nominal = !same && !w.constant_nominal;
+        if plant {
+            self.plant.inertia_into(q, &mut w.m)?;
+            if !(w.factored && same_entries(&w.m, &w.m_prev)) {
+                w.factored = false;
+                w.solved = false;
+                check_inertia_into(&w.m, n, q, &mut w.l)?;
+                copy_matrix(&mut w.m_prev, &w.m);
+                w.diagonal = (0..n).all(|j| (j + 1..n).all(|i| w.l[(i, j)] == 0.0));
+                if w.diagonal {
+                    for i in 0..n {
+                        w.inv_diagonal[i] = 1.0 / (w.l[(i, i)] * w.l[(i, i)]);
+                    }
                 }
+                w.factored = true;
             }
-            w.factored = true;
         }
-        if !same {
+        if nominal {
             self.nominal.inertia_into(q, &mut w.mh)?;
             if !(w.factored_nominal && same_entries(&w.mh, &w.mh_prev)) {
                 w.factored_nominal = false;
@@ -329,18 +336,28 @@ impl<'a> ClosedLoop<'a> {
                 w.factored_nominal = true;
             }
         }
-        self.plant.coriolis_into(q, dq, &mut w.c)?;
-        check_matrix("coriolis", &w.c, n)?;
-        if !same {
+        if plant {
+            self.plant.coriolis_into(q, dq, &mut w.c)?;
+            check_matrix("coriolis", &w.c, n)?;
+            w.shape.m_diagonal = off_diagonal_zero(&w.m);
+            w.shape.c_zero = w.c.iter().all(|v| *v == 0.0);
+        }
+        if nominal {
             self.nominal.coriolis_into(q, dq, &mut w.ch)?;
             check_matrix("coriolis", &w.ch, n)?;
+            w.shape.mh_diagonal = off_diagonal_zero(&w.mh);
+            w.shape.ch_zero = w.ch.iter().all(|v| *v == 0.0);
         }
-        self.plant.gravity_into(q, &mut w.g)?;
-        check_vector("gravity", &w.g, n)?;
-        if !same {
+        if plant {
+            self.plant.gravity_into(q, &mut w.g)?;
+            check_vector("gravity", &w.g, n)?;
+        }
+        if nominal {
             self.nominal.gravity_into(q, &mut w.gh)?;
             check_vector("gravity", &w.gh, n)?;
         }
+        w.constant_plant = self.plant.constant_terms();
+        w.constant_nominal = !same && self.nominal.constant_terms();
         Ok(())
     }
 
@@ -359,11 +376,8 @@ impl<'a> ClosedLoop<'a> {
         // The nominal model is the plant (a perfect model): its outputs are the plant's,
         // already checked; the models are evaluated once.
         let same = self.nominal_is_plant;
-        // Constant `M`, `C`, `g` of both models (`Model::constant_terms`): evaluated and
-        // checked at the first state of the run only.
-        if !w.constant {
+        if !(w.constant_plant && (same || w.constant_nominal)) {
             self.state_terms(q, dq, same, w)?;
-            w.constant = self.plant.constant_terms() && (same || self.nominal.constant_terms());
         }
         if !w.constant_friction {
             self.plant.friction_into(dq, &mut w.f)?;
@@ -405,6 +419,15 @@ impl<'a> ClosedLoop<'a> {
         // The operations of the allocating form (`tau0 = M^ (ff - B q') + C^ q' + g^ + f^`,
         // `force = tau0 - C q' - g - f + d`, the products summed column by column), so that
         // the field is the same to the bit. Matrices are column-major: `(i, j)` at `i + j n`.
+        let shape = if same {
+            Shape {
+                mh_diagonal: w.shape.m_diagonal,
+                ch_zero: w.shape.c_zero,
+                ..w.shape
+            }
+        } else {
+            w.shape
+        };
         let FieldWork {
             m,
             mh,
@@ -433,6 +456,7 @@ impl<'a> ClosedLoop<'a> {
             f: f.as_slice(),
             d: self.disturbance.is_some().then_some(d.as_slice()),
             same,
+            shape,
         };
         by_dof!(n, |dim| forces(
             dim,
@@ -509,6 +533,30 @@ struct ForceTerms<'w> {
     f: &'w [f64],
     d: Option<&'w [f64]>,
     same: bool,
+    shape: Shape,
+}
+
+/// Zeros in the model terms of the last evaluation: an inertia matrix with a zero
+/// off-diagonal (`m_diagonal` the plant's, `mh_diagonal` the nominal model's) and a zero
+/// Coriolis matrix (`c_zero`, `ch_zero`). [`forces`] then skips the products by these zeros:
+/// the same bits, since each adds `+-0` (a finite state) to a sum started at `+0`, which is
+/// never `-0` (`x + (-x) = +0` in round-to-nearest) and so stays unchanged.
+#[derive(Debug, Clone, Copy, Default)]
+#[allow(clippy::struct_excessive_bools)]
+struct Shape {
+    m_diagonal: bool,
+    mh_diagonal: bool,
+    c_zero: bool,
+    ch_zero: bool,
+}
+
+/// Every entry off the diagonal of `m` is 0.
+fn off_diagonal_zero(m: &DMatrix<f64>) -> bool {
+    let n = m.nrows();
+    m.as_slice()
+        .iter()
+        .enumerate()
+        .all(|(k, v)| k % n == k / n || *v == 0.0)
 }
 
 /// The feedforward `ff = B xd' + xd''`, `v = ff - B q'` (into `v`), the nominal force
@@ -537,16 +585,25 @@ fn forces<D: Dof>(
     let (gh, fh, g, f) = (&k.gh[..n], &k.fh[..n], &k.g[..n], &k.f[..n]);
     let tau0s = &mut out.tau0.as_mut_slice()[..n];
     let a = &mut out.a.as_mut_slice()[..n];
+    let shape = k.shape;
     for i in 0..n {
         let (mut mv, mut chq, mut cq) = (0.0, 0.0, 0.0);
-        for j in 0..n {
-            mv += mh[i + j * n] * v[j];
-            chq += ch[i + j * n] * dq[j];
+        if shape.mh_diagonal {
+            mv += mh[i + i * n] * v[i];
+        } else {
+            for j in 0..n {
+                mv += mh[i + j * n] * v[j];
+            }
+        }
+        if !shape.ch_zero {
+            for j in 0..n {
+                chq += ch[i + j * n] * dq[j];
+            }
         }
         if k.same {
             // `C = C^`: the same sum.
             cq = chq;
-        } else {
+        } else if !shape.c_zero {
             for j in 0..n {
                 cq += c[i + j * n] * dq[j];
             }
@@ -605,8 +662,10 @@ pub struct FieldWork {
     diagonal: bool,
     /// `1/L_ii²` of a diagonal factor (its solve is a product).
     inv_diagonal: DVector<f64>,
-    /// `M`, `C`, `g` of both models are constant and evaluated (`Model::constant_terms`).
-    constant: bool,
+    /// `M`, `C`, `g` of the plant are constant and evaluated (`Model::constant_terms`).
+    constant_plant: bool,
+    /// `M^`, `C^`, `g^` of the nominal model (not the plant) are constant and evaluated.
+    constant_nominal: bool,
     /// The friction of both models is constant and evaluated (`Model::constant_friction`).
     constant_friction: bool,
     /// The references are constant and checked.
@@ -618,6 +677,8 @@ pub struct FieldWork {
     factored_nominal: bool,
     m_prev: DMatrix<f64>,
     mh_prev: DMatrix<f64>,
+    /// The zeros of the terms last evaluated.
+    shape: Shape,
     /// `tau_s` and `gm = M^-1 tau_s` are those of `m_prev`, `mh_prev`.
     solved: bool,
     tau_s: DMatrix<f64>,
@@ -648,7 +709,8 @@ impl FieldWork {
             factored: false,
             diagonal: false,
             inv_diagonal: vec(),
-            constant: false,
+            constant_plant: false,
+            constant_nominal: false,
             constant_friction: false,
             references_checked: false,
             published: None,
@@ -656,6 +718,7 @@ impl FieldWork {
             m_prev: mat(),
             mh_prev: mat(),
             solved: false,
+            shape: Shape::default(),
             tau_s: mat(),
             gm: mat(),
             eq: EquivalentWork::new(n),

@@ -51,18 +51,24 @@ const E3: [f64; N_STAGES + 1] = {
 };
 
 /// The first `S` stages, `K_0 ..= K_(S-1)`, as slices of their first `live` components.
+// Inlined into every stage (measured: otherwise a call per stage builds the array).
+#[allow(clippy::inline_always)]
+#[inline(always)]
 fn stages<const S: usize>(k: &[DVector<f64>], live: usize) -> [&[f64]; S] {
     std::array::from_fn(|j| &k[j].as_slice()[..live])
 }
 
-/// `sum_j w_j K_j[i]` over the `S` stages `ks`, accumulated in stage order from 0 (zero
-/// weights skipped when `SKIP`): with constant weights the sum is unrolled and its zero
-/// terms dropped at compile time.
-#[inline]
-fn weighted<const S: usize, const SKIP: bool>(w: &[f64; S], ks: &[&[f64]; S], i: usize) -> f64 {
+/// `sum_j w_j K_j[i]` over the `S` stages `ks`, accumulated in stage order from `+0`, zero
+/// weights skipped: the same bits as the full sum (`numpy`'s dot product) for finite stages,
+/// since a zero weight adds `+-0` and a sum started at `+0` is never `-0` (in
+/// round-to-nearest `x + (-x) = +0`), so adding `+-0` leaves it unchanged. With constant
+/// weights the sum is unrolled and its zero terms dropped at compile time.
+#[allow(clippy::inline_always)]
+#[inline(always)]
+fn weighted<const S: usize>(w: &[f64; S], ks: &[&[f64]; S], i: usize) -> f64 {
     let mut acc = 0.0;
     for j in 0..S {
-        if !SKIP || w[j] != 0.0 {
+        if w[j] != 0.0 {
             acc += w[j] * ks[j][i];
         }
     }
@@ -73,7 +79,8 @@ fn weighted<const S: usize, const SKIP: bool>(w: &[f64; S], ks: &[&[f64]; S], i:
 /// (`dy = sum_j a_j K_j` accumulated in stage order, zero weights skipped, then `y + h dy`),
 /// for the first `live` components; the others are 0 (quadratures identically 0, see
 /// [`Workspace::set_quadratures`]).
-#[inline]
+#[allow(clippy::inline_always)]
+#[inline(always)]
 fn combine<const S: usize, D: Dof>(
     out: &mut DVector<f64>,
     y: &DVector<f64>,
@@ -87,7 +94,7 @@ fn combine<const S: usize, D: Dof>(
     let (out, rest) = out.as_mut_slice().split_at_mut(live);
     rest.fill(0.0);
     for (i, (o, v)) in out.iter_mut().zip(&y.as_slice()[..live]).enumerate() {
-        *o = *v + weighted::<S, true>(a, &ks, i) * h;
+        *o = *v + weighted::<S>(a, &ks, i) * h;
     }
 }
 
@@ -194,6 +201,7 @@ impl Workspace {
     /// [`Workspace::step`] with the loops over the `live` components bounded by `live` (the
     /// same operations for every [`Dof`]).
     #[inline]
+    #[allow(clippy::too_many_arguments)]
     fn step_with<E, D: Dof>(
         &mut self,
         live: D,
@@ -229,8 +237,8 @@ impl Workspace {
                 atol + rtol * size
             };
         }
-        // `e5 = sum_s E5_s K_s`, `e3 = sum_s E3_s K_s` (every stage, in stage order, as
-        // `axpy`), divided by the scale.
+        // `e5 = sum_s E5_s K_s`, `e3 = sum_s E3_s K_s` (in stage order, zero weights skipped:
+        // [`weighted`]), divided by the scale.
         let ks = stages::<{ N_STAGES + 1 }>(&self.k, n);
         let (e5, e3) = (
             &mut self.e5.as_mut_slice()[..n],
@@ -242,8 +250,8 @@ impl Workspace {
             .zip(scale.iter())
             .enumerate()
         {
-            *a = weighted::<{ N_STAGES + 1 }, false>(&E5, &ks, i) / *sc;
-            *b = weighted::<{ N_STAGES + 1 }, false>(&E3, &ks, i) / *sc;
+            *a = weighted::<{ N_STAGES + 1 }>(&E5, &ks, i) / *sc;
+            *b = weighted::<{ N_STAGES + 1 }>(&E3, &ks, i) / *sc;
         }
         let (n5, n3) = (
             self.e5.rows(0, n).norm_squared(),
@@ -329,7 +337,7 @@ impl Workspace {
         let (yn, yo) = (&self.y_new.as_slice()[..n], &y_old.as_slice()[..n]);
         let (coeffs, rest) = d.coeffs.split_at_mut(TERMS * n);
         rest.fill(0.0);
-        // `F_(3+r) = h sum_j D_rj K_j` (every stage, in stage order, as `axpy`).
+        // `F_(3+r) = h sum_j D_rj K_j` (in stage order, zero weights skipped: [`weighted`]).
         let ks = stages::<{ C.len() }>(&self.k, n);
         for (i, c) in coeffs.chunks_exact_mut(TERMS).enumerate() {
             let dy = yn[i] - yo[i];
@@ -337,7 +345,7 @@ impl Workspace {
             c[1] = f_old[i] * h - dy;
             c[2] = dy * 2.0 - (f_new[i] + f_old[i]) * h;
             for (cr, dr) in c[3..].iter_mut().zip(&D) {
-                *cr = weighted::<{ C.len() }, false>(dr, &ks, i) * h;
+                *cr = weighted::<{ C.len() }>(dr, &ks, i) * h;
             }
         }
         Ok(())

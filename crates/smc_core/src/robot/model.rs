@@ -477,6 +477,11 @@ impl TwoLinkArm {
     pub fn epsilon(&self) -> f64 {
         self.epsilon
     }
+
+    /// `g0 = 0`: the arm in the horizontal plane.
+    fn weightless(&self) -> bool {
+        self.gq1 == 0.0 && self.gq12 == 0.0
+    }
 }
 
 impl Model for TwoLinkArm {
@@ -485,6 +490,15 @@ impl Model for TwoLinkArm {
     }
     fn builtin(&self) -> Option<Builtin> {
         Some(Builtin::TwoLinkArm(*self))
+    }
+    /// Decoupled (`eps = 0`) in the horizontal plane (`g0 = 0`): `M = diag(a, d)`, `C = 0`,
+    /// `g = 0` at every state.
+    fn constant_terms(&self) -> bool {
+        self.epsilon == 0.0 && self.weightless()
+    }
+    /// No friction: `f = 0`.
+    fn constant_friction(&self) -> bool {
+        true
     }
     fn inertia_into(&self, q: &DVector<f64>, out: &mut DMatrix<f64>) -> Result<(), CoreError> {
         let c2 = q[1].cos();
@@ -511,7 +525,12 @@ impl Model for TwoLinkArm {
         out[(1, 1)] = 0.0;
         Ok(())
     }
+    /// `g = 0` in the horizontal plane (`g0 = 0`, no cosine evaluated).
     fn gravity_into(&self, q: &DVector<f64>, out: &mut DVector<f64>) -> Result<(), CoreError> {
+        if self.weightless() {
+            sized(out, 2).fill(0.0);
+            return Ok(());
+        }
         let g12 = self.epsilon * self.gq12 * (q[0] + q[1]).cos();
         sized(out, 2).copy_from_slice(&[self.gq1 * q[0].cos() + g12, g12]);
         Ok(())

@@ -77,9 +77,8 @@ impl History {
             if len < 3 * p + 1 {
                 break;
             }
-            if (0..2 * p).any(|k| (at(k).1, at(k).2) != (at(k + p).1, at(k + p).2)) {
-                continue;
-            }
+            // The periods first (four entries; a regular oscillation fails here), then the
+            // pattern (2 p comparisons).
             let period = |m: usize| at(m * p).0 - at((m + 1) * p).0;
             let (p0, p1, p2) = (period(0), period(1), period(2));
             if !(p0 > 0.0 && p1 > p0 && p2 > p1) {
@@ -87,6 +86,9 @@ impl History {
             }
             let (ra, rb) = (p0 / p1, p1 / p2);
             if ra > RATIO_MAX || rb > RATIO_MAX || (ra - rb).abs() > RATIO_SPREAD {
+                continue;
+            }
+            if (0..2 * p).any(|k| (at(k).1, at(k).2) != (at(k + p).1, at(k + p).2)) {
                 continue;
             }
             let rho = ra.max(rb);
