@@ -67,8 +67,11 @@ impl Model for Chain {
     }
 }
 
+/// A recorded case: its name and the run it simulates.
+type Case = (&'static str, Box<dyn Fn() -> Run>);
+
 /// The recorded cases, by name: each simulates one run.
-fn cases() -> Vec<(&'static str, Box<dyn Fn() -> Run>)> {
+fn cases() -> Vec<Case> {
     let ex8 = |nominal: CartesianRobot| {
         move || {
             let truth = example8_robot();
