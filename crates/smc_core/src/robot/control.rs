@@ -552,11 +552,9 @@ struct Shape {
 
 /// Every entry off the diagonal of `m` is 0.
 fn off_diagonal_zero(m: &DMatrix<f64>) -> bool {
-    let n = m.nrows();
-    m.as_slice()
-        .iter()
-        .enumerate()
-        .all(|(k, v)| k % n == k / n || *v == 0.0)
+    // Column-major: `(i, j)` at `i + j n`.
+    let (n, e) = (m.nrows(), m.as_slice());
+    (0..m.ncols()).all(|j| (0..n).all(|i| i == j || e[i + j * n] == 0.0))
 }
 
 /// The feedforward `ff = B xd' + xd''`, `v = ff - B q'` (into `v`), the nominal force

@@ -3,6 +3,7 @@
 //! dialable coupling, and the torsional plant of Example 9; [`same_model`] says whether two
 //! models are the same (a nominal model that is the plant: a perfect model).
 
+use super::dof::{Dof, by_dof};
 use crate::error::CoreError;
 use nalgebra::{DMatrix, DVector};
 
@@ -247,16 +248,28 @@ pub fn check_inertia_into(
     factor: &mut DMatrix<f64>,
 ) -> Result<(), CoreError> {
     check_inertia_entries(m, n, q)?;
-    // Column-major `(n, n)` slices: `(i, j)` at `i + j n`.
     let l = shaped(factor, n).as_mut_slice();
-    let m = m.as_slice();
+    if by_dof!(n, |d| factor_into(d, m.as_slice(), l)) {
+        Ok(())
+    } else {
+        Err(not_positive_definite(q))
+    }
+}
+
+/// The Cholesky factor of the `(n, n)` matrix `m` into `l` (column-major slices: `(i, j)` at
+/// `i + j n`), the loops bounded by `dim` (the same operations for every [`Dof`]); `false`
+/// when a pivot is not positive (`m` not positive definite).
+#[inline]
+fn factor_into<D: Dof>(dim: D, m: &[f64], l: &mut [f64]) -> bool {
+    let n = dim.get();
+    let (m, l) = (&m[..n * n], &mut l[..n * n]);
     for j in 0..n {
         let mut d = m[j + j * n];
         for k in 0..j {
             d -= l[j + k * n] * l[j + k * n];
         }
         if d.is_nan() || d <= 0.0 {
-            return Err(not_positive_definite(q));
+            return false;
         }
         let d = d.sqrt();
         l[j + j * n] = d;
@@ -268,16 +281,32 @@ pub fn check_inertia_into(
             l[i + j * n] = v / d;
         }
     }
-    Ok(())
+    true
 }
 
 /// [`cholesky_solve`] of every column of `x` at once (each column the same operations, the
 /// columns interleaved so that their divisions overlap).
 pub fn cholesky_solve_columns(l: &DMatrix<f64>, x: &mut DMatrix<f64>) {
     let (n, m) = x.shape();
-    // Column-major slices: `L_ik` at `i + k r` (`r` rows), `x_ic` at `i + c n`.
     let r = l.nrows();
-    let (l, x) = (l.as_slice(), x.as_mut_slice());
+    if r == n {
+        by_dof!(n, |d| solve_columns_with(
+            d,
+            m,
+            d.get(),
+            l.as_slice(),
+            x.as_mut_slice()
+        ));
+    } else {
+        solve_columns_with(n, m, r, l.as_slice(), x.as_mut_slice());
+    }
+}
+
+/// [`cholesky_solve_columns`] of the `m` columns of `x` (`n` rows, `n` bounded by `dim`) with
+/// the factor `l` of `r` rows (column-major slices: `L_ik` at `i + k r`, `x_ic` at `i + c n`).
+#[inline]
+fn solve_columns_with<D: Dof>(dim: D, m: usize, r: usize, l: &[f64], x: &mut [f64]) {
+    let n = dim.get();
     for i in 0..n {
         let d = l[i + i * r];
         for c in 0..m {
