@@ -71,7 +71,8 @@ pub(super) fn locate(
     // The earliest crossing `(t, j)` of the affine functions (the lowest `j` among equal
     // times): first every function's first bracket, without refining it; then the brackets
     // in the order of their starts, each refined only while it starts before the earliest
-    // crossing known (a crossing lies past the start of its bracket).
+    // crossing known (a crossing lies past the start of its bracket) and its function is not
+    // clearly positive there ([`beyond`]: its crossing lies past it).
     let mut found: Option<Found> = None;
     let earlier = |t: f64, j: usize, f: Option<Found>| {
         f.is_none_or(|f| t < f.t || (t == f.t && j < f.function))
