@@ -450,7 +450,8 @@ impl Model for CartesianRobot {
 /// (`eps = 1`: the textbook arm; `eps = 0`: two decoupled joints with inertias `a`, `d`).
 /// `C` is the Christoffel form of the scaled `M`, so `M' - 2C` stays skew-symmetric for any
 /// `eps`. `g0 = 0` is the horizontal plane. `M` is positive definite iff
-/// `(a + 2 eps h cos q2) d > eps² (d + h cos q2)²`; this is checked at every evaluation.
+/// `(a + 2 eps h cos q2) d > eps² (d + h cos q2)²`; this is checked at every evaluation (once per
+/// run when the terms are constant, [`Model::constant_terms`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TwoLinkArm {
     a: f64,
