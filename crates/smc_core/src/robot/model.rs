@@ -643,6 +643,33 @@ impl Model for Torsional {
 mod tests {
     use super::*;
 
+    /// The arm's terms are declared constant only when they are: decoupled and weightless;
+    /// its outputs at two states then agree (up to the sign of a zero).
+    #[test]
+    fn arm_terms_are_constant_only_decoupled_in_the_plane() {
+        let arm = |g0: f64, eps: f64| {
+            TwoLinkArm::new([1.0, 0.8], 0.5, [0.25, 0.2], [0.02, 0.01], g0, eps).unwrap()
+        };
+        let flags: Vec<bool> = [(0.0, 0.0), (0.0, 0.1), (9.81, 0.0), (9.81, 1.0)]
+            .iter()
+            .map(|&(g0, eps)| arm(g0, eps).constant_terms())
+            .collect();
+        assert_eq!(flags, [true, false, false, false]);
+        assert!(arm(9.81, 1.0).constant_friction());
+        let flat = arm(0.0, 0.0);
+        let (qa, qb) = (
+            DVector::from_row_slice(&[0.3, 0.7]),
+            DVector::from_row_slice(&[-2.0, 2.9]),
+        );
+        let dq = DVector::from_row_slice(&[0.4, -1.1]);
+        assert_eq!(flat.inertia(&qa).unwrap(), flat.inertia(&qb).unwrap());
+        assert_eq!(flat.coriolis(&qa, &dq).unwrap().amax(), 0.0);
+        assert_eq!(flat.gravity(&qb).unwrap().amax(), 0.0);
+        // With gravity the cosines are evaluated.
+        let g = arm(9.81, 0.0).gravity(&qa).unwrap();
+        assert!((g[0] - 9.81 * (0.25 + 0.8 * 0.5) * 0.3f64.cos()).abs() < 1e-12);
+    }
+
     #[test]
     fn arm_inertia_is_spd_and_coriolis_is_christoffel() {
         let arm = TwoLinkArm::new([1.0, 0.8], 0.5, [0.25, 0.2], [0.02, 0.01], 9.81, 1.0).unwrap();
