@@ -11,6 +11,7 @@
 //! Dense output on `[t, t + h]`, `x = (s - t)/h`: `y(s) = y + F_0 x + F_1 x(1-x) + ...`
 //! evaluated by the nested Horner form of `SciPy`'s `Dop853DenseOutput`.
 
+use super::dof::{Dof, by_state_len};
 use super::dop853_coefficients::{A, B, C, D, E3_CORRECTION, E5, INTERPOLATOR_POWER, N_STAGES};
 use nalgebra::DVector;
 
@@ -50,18 +51,24 @@ const E3: [f64; N_STAGES + 1] = {
 };
 
 /// The first `S` stages, `K_0 ..= K_(S-1)`, as slices of their first `live` components.
+// Inlined into every stage (measured: otherwise a call per stage builds the array).
+#[allow(clippy::inline_always)]
+#[inline(always)]
 fn stages<const S: usize>(k: &[DVector<f64>], live: usize) -> [&[f64]; S] {
     std::array::from_fn(|j| &k[j].as_slice()[..live])
 }
 
-/// `sum_j w_j K_j[i]` over the `S` stages `ks`, accumulated in stage order from 0 (zero
-/// weights skipped when `SKIP`): with constant weights the sum is unrolled and its zero
-/// terms dropped at compile time.
-#[inline]
-fn weighted<const S: usize, const SKIP: bool>(w: &[f64; S], ks: &[&[f64]; S], i: usize) -> f64 {
+/// `sum_j w_j K_j[i]` over the `S` stages `ks`, accumulated in stage order from `+0`, zero
+/// weights skipped: the same bits as the full sum (`numpy`'s dot product) for finite stages,
+/// since a zero weight adds `+-0` and a sum started at `+0` is never `-0` (in
+/// round-to-nearest `x + (-x) = +0`), so adding `+-0` leaves it unchanged. With constant
+/// weights the sum is unrolled and its zero terms dropped at compile time.
+#[allow(clippy::inline_always)]
+#[inline(always)]
+fn weighted<const S: usize>(w: &[f64; S], ks: &[&[f64]; S], i: usize) -> f64 {
     let mut acc = 0.0;
     for j in 0..S {
-        if !SKIP || w[j] != 0.0 {
+        if w[j] != 0.0 {
             acc += w[j] * ks[j][i];
         }
     }
@@ -72,20 +79,22 @@ fn weighted<const S: usize, const SKIP: bool>(w: &[f64; S], ks: &[&[f64]; S], i:
 /// (`dy = sum_j a_j K_j` accumulated in stage order, zero weights skipped, then `y + h dy`),
 /// for the first `live` components; the others are 0 (quadratures identically 0, see
 /// [`Workspace::set_quadratures`]).
-#[inline]
-fn combine<const S: usize>(
+#[allow(clippy::inline_always)]
+#[inline(always)]
+fn combine<const S: usize, D: Dof>(
     out: &mut DVector<f64>,
     y: &DVector<f64>,
     h: f64,
     a: &[f64; S],
     k: &[DVector<f64>],
-    live: usize,
+    live: D,
 ) {
+    let live = live.get();
     let ks = stages::<S>(k, live);
     let (out, rest) = out.as_mut_slice().split_at_mut(live);
     rest.fill(0.0);
     for (i, (o, v)) in out.iter_mut().zip(&y.as_slice()[..live]).enumerate() {
-        *o = *v + weighted::<S, true>(a, &ks, i) * h;
+        *o = *v + weighted::<S>(a, &ks, i) * h;
     }
 }
 
@@ -185,21 +194,38 @@ impl Workspace {
         h: f64,
         tol: (f64, f64),
     ) -> Result<f64, E> {
-        let (rtol, atol) = tol;
         let live = self.live(y.len());
+        by_state_len!(live, |d| self.step_with(d, f, t, y, f0, h, tol))
+    }
+
+    /// [`Workspace::step`] with the loops over the `live` components bounded by `live` (the
+    /// same operations for every [`Dof`]).
+    #[inline]
+    #[allow(clippy::too_many_arguments)]
+    fn step_with<E, D: Dof>(
+        &mut self,
+        live: D,
+        f: &mut impl FnMut(f64, &DVector<f64>, &mut DVector<f64>) -> Result<(), E>,
+        t: f64,
+        y: &DVector<f64>,
+        f0: &DVector<f64>,
+        h: f64,
+        tol: (f64, f64),
+    ) -> Result<f64, E> {
+        let (rtol, atol) = tol;
         self.k[0].copy_from(f0);
         // The stages `K_s = f(t + c_s h, y + h sum_j A_sj K_j)`, `s = 1 ..= 11`.
         macro_rules! stage {
             ($($s:literal)*) => {$(
-                combine::<$s>(&mut self.ys, y, h, weights::<$s>(), &self.k, live);
+                combine::<$s, _>(&mut self.ys, y, h, weights::<$s>(), &self.k, live);
                 f(t + C[$s] * h, &self.ys, &mut self.k[$s])?;
             )*};
         }
         stage!(1 2 3 4 5 6 7 8 9 10 11);
-        combine::<N_STAGES>(&mut self.y_new, y, h, &B, &self.k, live);
+        combine::<N_STAGES, _>(&mut self.y_new, y, h, &B, &self.k, live);
         f(t + h, &self.y_new, &mut self.k[N_STAGES])?;
         // The error norm counts the first `live` components.
-        let n = live;
+        let n = live.get();
         let (ys, yn) = (&y.as_slice()[..n], &self.y_new.as_slice()[..n]);
         let scale = &mut self.scale.as_mut_slice()[..n];
         let rtol_q = self.quadrature_rtol.max(rtol);
@@ -211,8 +237,8 @@ impl Workspace {
                 atol + rtol * size
             };
         }
-        // `e5 = sum_s E5_s K_s`, `e3 = sum_s E3_s K_s` (every stage, in stage order, as
-        // `axpy`), divided by the scale.
+        // `e5 = sum_s E5_s K_s`, `e3 = sum_s E3_s K_s` (in stage order, zero weights skipped:
+        // [`weighted`]), divided by the scale.
         let ks = stages::<{ N_STAGES + 1 }>(&self.k, n);
         let (e5, e3) = (
             &mut self.e5.as_mut_slice()[..n],
@@ -224,8 +250,8 @@ impl Workspace {
             .zip(scale.iter())
             .enumerate()
         {
-            *a = weighted::<{ N_STAGES + 1 }, false>(&E5, &ks, i) / *sc;
-            *b = weighted::<{ N_STAGES + 1 }, false>(&E3, &ks, i) / *sc;
+            *a = weighted::<{ N_STAGES + 1 }>(&E5, &ks, i) / *sc;
+            *b = weighted::<{ N_STAGES + 1 }>(&E3, &ks, i) / *sc;
         }
         let (n5, n3) = (
             self.e5.rows(0, n).norm_squared(),
@@ -278,10 +304,23 @@ impl Workspace {
         h: f64,
     ) -> Result<(), E> {
         let live = self.live(y_old.len());
+        by_state_len!(live, |d| self.dense_with(d, f, t_old, y_old, h))
+    }
+
+    /// [`Workspace::dense`] with the loops over the `live` components bounded by `live`.
+    #[inline]
+    fn dense_with<E, D: Dof>(
+        &mut self,
+        live: D,
+        f: &mut impl FnMut(f64, &DVector<f64>, &mut DVector<f64>) -> Result<(), E>,
+        t_old: f64,
+        y_old: &DVector<f64>,
+        h: f64,
+    ) -> Result<(), E> {
         // The extra stages `s = 13 ..= 15`.
         macro_rules! stage {
             ($($s:literal)*) => {$(
-                combine::<$s>(&mut self.ys, y_old, h, weights::<$s>(), &self.k, live);
+                combine::<$s, _>(&mut self.ys, y_old, h, weights::<$s>(), &self.k, live);
                 f(t_old + C[$s] * h, &self.ys, &mut self.k[$s])?;
             )*};
         }
@@ -290,7 +329,7 @@ impl Workspace {
         d.t_old = t_old;
         d.h = h;
         d.y_old.copy_from(y_old);
-        let n = live;
+        let n = live.get();
         let (f_old, f_new) = (
             &self.k[0].as_slice()[..n],
             &self.k[N_STAGES].as_slice()[..n],
@@ -298,7 +337,7 @@ impl Workspace {
         let (yn, yo) = (&self.y_new.as_slice()[..n], &y_old.as_slice()[..n]);
         let (coeffs, rest) = d.coeffs.split_at_mut(TERMS * n);
         rest.fill(0.0);
-        // `F_(3+r) = h sum_j D_rj K_j` (every stage, in stage order, as `axpy`).
+        // `F_(3+r) = h sum_j D_rj K_j` (in stage order, zero weights skipped: [`weighted`]).
         let ks = stages::<{ C.len() }>(&self.k, n);
         for (i, c) in coeffs.chunks_exact_mut(TERMS).enumerate() {
             let dy = yn[i] - yo[i];
@@ -306,7 +345,7 @@ impl Workspace {
             c[1] = f_old[i] * h - dy;
             c[2] = dy * 2.0 - (f_new[i] + f_old[i]) * h;
             for (cr, dr) in c[3..].iter_mut().zip(&D) {
-                *cr = weighted::<{ C.len() }, false>(dr, &ks, i) * h;
+                *cr = weighted::<{ C.len() }>(dr, &ks, i) * h;
             }
         }
         Ok(())
@@ -417,10 +456,18 @@ impl Dense {
         }
     }
 
+    /// `F_0 ..= F_6` of component `i`, as an array (the loops over them are unrolled).
+    #[inline]
+    fn terms(&self, i: usize) -> &[f64; TERMS] {
+        self.coeffs[TERMS * i..TERMS * (i + 1)]
+            .first_chunk::<TERMS>()
+            .expect("TERMS coefficients per component")
+    }
+
     /// Component `i` of the interpolated state at `t`, without building the state.
     pub fn component(&self, i: usize, t: f64) -> f64 {
         let x = (t - self.t_old) / self.h;
-        let c = &self.coeffs[TERMS * i..TERMS * (i + 1)];
+        let c = self.terms(i);
         // The nested form from `F_6` inward (`0 + F_6` first, as the sum it is).
         let mut y = 0.0;
         for (j, cj) in c.iter().rev().enumerate() {
@@ -439,7 +486,7 @@ impl Dense {
     /// `((1 - x) p)' = -p + (1 - x) p'` in `x = (t - t_old)/h`, then `/h`).
     pub fn component_slope(&self, i: usize, t: f64) -> (f64, f64) {
         let x = (t - self.t_old) / self.h;
-        let c = &self.coeffs[TERMS * i..TERMS * (i + 1)];
+        let c = self.terms(i);
         let (mut y, mut dy) = (0.0, 0.0);
         for (j, cj) in c.iter().rev().enumerate() {
             y += *cj;
@@ -464,10 +511,7 @@ impl Dense {
     /// `y_i - y_old_i` too ([`Dense::bernstein`]: each degree elevation is a combination with
     /// weights in `[0, 1]` summing to at most 1).
     pub fn spread(&self, i: usize) -> f64 {
-        self.coeffs[TERMS * i..TERMS * (i + 1)]
-            .iter()
-            .map(|v| v.abs())
-            .sum()
+        self.terms(i).iter().map(|v| v.abs()).sum()
     }
 
     /// The Bernstein coefficients `b_0 ..= b_7` of component `i` on `x in [0, 1]`:
@@ -477,7 +521,7 @@ impl Dense {
     /// same value in every coefficient).
     pub fn bernstein(&self, i: usize) -> [f64; INTERPOLATOR_POWER + 1] {
         let mut b = [0.0; INTERPOLATOR_POWER + 1];
-        let c = &self.coeffs[TERMS * i..TERMS * (i + 1)];
+        let c = self.terms(i);
         // After `m` factors, `p` of degree `m` in `b[..=m]`.
         for (m, cm) in c.iter().rev().enumerate() {
             for v in &mut b[..=m] {

@@ -3,6 +3,7 @@
 //! dialable coupling, and the torsional plant of Example 9; [`same_model`] says whether two
 //! models are the same (a nominal model that is the plant: a perfect model).
 
+use super::dof::{Dof, by_dof};
 use crate::error::CoreError;
 use nalgebra::{DMatrix, DVector};
 
@@ -247,16 +248,28 @@ pub fn check_inertia_into(
     factor: &mut DMatrix<f64>,
 ) -> Result<(), CoreError> {
     check_inertia_entries(m, n, q)?;
-    // Column-major `(n, n)` slices: `(i, j)` at `i + j n`.
     let l = shaped(factor, n).as_mut_slice();
-    let m = m.as_slice();
+    if by_dof!(n, |d| factor_into(d, m.as_slice(), l)) {
+        Ok(())
+    } else {
+        Err(not_positive_definite(q))
+    }
+}
+
+/// The Cholesky factor of the `(n, n)` matrix `m` into `l` (column-major slices: `(i, j)` at
+/// `i + j n`), the loops bounded by `dim` (the same operations for every [`Dof`]); `false`
+/// when a pivot is not positive (`m` not positive definite).
+#[inline]
+fn factor_into<D: Dof>(dim: D, m: &[f64], l: &mut [f64]) -> bool {
+    let n = dim.get();
+    let (m, l) = (&m[..n * n], &mut l[..n * n]);
     for j in 0..n {
         let mut d = m[j + j * n];
         for k in 0..j {
             d -= l[j + k * n] * l[j + k * n];
         }
         if d.is_nan() || d <= 0.0 {
-            return Err(not_positive_definite(q));
+            return false;
         }
         let d = d.sqrt();
         l[j + j * n] = d;
@@ -268,16 +281,32 @@ pub fn check_inertia_into(
             l[i + j * n] = v / d;
         }
     }
-    Ok(())
+    true
 }
 
 /// [`cholesky_solve`] of every column of `x` at once (each column the same operations, the
 /// columns interleaved so that their divisions overlap).
 pub fn cholesky_solve_columns(l: &DMatrix<f64>, x: &mut DMatrix<f64>) {
     let (n, m) = x.shape();
-    // Column-major slices: `L_ik` at `i + k r` (`r` rows), `x_ic` at `i + c n`.
     let r = l.nrows();
-    let (l, x) = (l.as_slice(), x.as_mut_slice());
+    if r == n {
+        by_dof!(n, |d| solve_columns_with(
+            d,
+            m,
+            d.get(),
+            l.as_slice(),
+            x.as_mut_slice()
+        ));
+    } else {
+        solve_columns_with(n, m, r, l.as_slice(), x.as_mut_slice());
+    }
+}
+
+/// [`cholesky_solve_columns`] of the `m` columns of `x` (`n` rows, `n` bounded by `dim`) with
+/// the factor `l` of `r` rows (column-major slices: `L_ik` at `i + k r`, `x_ic` at `i + c n`).
+#[inline]
+fn solve_columns_with<D: Dof>(dim: D, m: usize, r: usize, l: &[f64], x: &mut [f64]) {
+    let n = dim.get();
     for i in 0..n {
         let d = l[i + i * r];
         for c in 0..m {
@@ -421,7 +450,8 @@ impl Model for CartesianRobot {
 /// (`eps = 1`: the textbook arm; `eps = 0`: two decoupled joints with inertias `a`, `d`).
 /// `C` is the Christoffel form of the scaled `M`, so `M' - 2C` stays skew-symmetric for any
 /// `eps`. `g0 = 0` is the horizontal plane. `M` is positive definite iff
-/// `(a + 2 eps h cos q2) d > eps² (d + h cos q2)²`; this is checked at every evaluation.
+/// `(a + 2 eps h cos q2) d > eps² (d + h cos q2)²`; this is checked at every evaluation (once per
+/// run when the terms are constant, [`Model::constant_terms`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TwoLinkArm {
     a: f64,
@@ -477,6 +507,11 @@ impl TwoLinkArm {
     pub fn epsilon(&self) -> f64 {
         self.epsilon
     }
+
+    /// `g0 = 0`: the arm in the horizontal plane.
+    fn weightless(&self) -> bool {
+        self.gq1 == 0.0 && self.gq12 == 0.0
+    }
 }
 
 impl Model for TwoLinkArm {
@@ -485,6 +520,15 @@ impl Model for TwoLinkArm {
     }
     fn builtin(&self) -> Option<Builtin> {
         Some(Builtin::TwoLinkArm(*self))
+    }
+    /// Decoupled (`eps = 0`) in the horizontal plane (`g0 = 0`): `M = diag(a, d)`, `C = 0`,
+    /// `g = 0` at every state.
+    fn constant_terms(&self) -> bool {
+        self.epsilon == 0.0 && self.weightless()
+    }
+    /// No friction: `f = 0`.
+    fn constant_friction(&self) -> bool {
+        true
     }
     fn inertia_into(&self, q: &DVector<f64>, out: &mut DMatrix<f64>) -> Result<(), CoreError> {
         let c2 = q[1].cos();
@@ -511,7 +555,12 @@ impl Model for TwoLinkArm {
         out[(1, 1)] = 0.0;
         Ok(())
     }
+    /// `g = 0` in the horizontal plane (`g0 = 0`, no cosine evaluated).
     fn gravity_into(&self, q: &DVector<f64>, out: &mut DVector<f64>) -> Result<(), CoreError> {
+        if self.weightless() {
+            sized(out, 2).fill(0.0);
+            return Ok(());
+        }
         let g12 = self.epsilon * self.gq12 * (q[0] + q[1]).cos();
         sized(out, 2).copy_from_slice(&[self.gq1 * q[0].cos() + g12, g12]);
         Ok(())
@@ -593,6 +642,33 @@ impl Model for Torsional {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The arm's terms are declared constant only when they are: decoupled and weightless;
+    /// its outputs at two states then agree (up to the sign of a zero).
+    #[test]
+    fn arm_terms_are_constant_only_decoupled_in_the_plane() {
+        let arm = |g0: f64, eps: f64| {
+            TwoLinkArm::new([1.0, 0.8], 0.5, [0.25, 0.2], [0.02, 0.01], g0, eps).unwrap()
+        };
+        let flags: Vec<bool> = [(0.0, 0.0), (0.0, 0.1), (9.81, 0.0), (9.81, 1.0)]
+            .iter()
+            .map(|&(g0, eps)| arm(g0, eps).constant_terms())
+            .collect();
+        assert_eq!(flags, [true, false, false, false]);
+        assert!(arm(9.81, 1.0).constant_friction());
+        let flat = arm(0.0, 0.0);
+        let (qa, qb) = (
+            DVector::from_row_slice(&[0.3, 0.7]),
+            DVector::from_row_slice(&[-2.0, 2.9]),
+        );
+        let dq = DVector::from_row_slice(&[0.4, -1.1]);
+        assert_eq!(flat.inertia(&qa).unwrap(), flat.inertia(&qb).unwrap());
+        assert_eq!(flat.coriolis(&qa, &dq).unwrap().amax(), 0.0);
+        assert_eq!(flat.gravity(&qb).unwrap().amax(), 0.0);
+        // With gravity the cosines are evaluated.
+        let g = arm(9.81, 0.0).gravity(&qa).unwrap();
+        assert!((g[0] - 9.81 * (0.25 + 0.8 * 0.5) * 0.3f64.cos()).abs() < 1e-12);
+    }
 
     #[test]
     fn arm_inertia_is_spd_and_coriolis_is_christoffel() {
