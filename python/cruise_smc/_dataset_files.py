@@ -255,17 +255,16 @@ class ChunkFiles:
         entry = self.manifest["chunks"].get(str(start))
         return int(entry["rows_completed"]) if entry and entry["stop"] == stop else 0
 
-    def _log(self, op: dict[str, Any]) -> None:
-        """Write the record ``op`` durably; fold the records if there are many."""
-        self.store.write_record(int(op["put"]["start"]), json.dumps(op, separators=(",", ":")))
-        self.logged += 1
-        if self.logged > max(FOLD_RECORDS, len(self.manifest["chunks"])):
-            self.write()
-
     def put(self, start: int, stop: int, part: dict[str, Any]) -> bool:
+        """Record the chunk's file durably, then count it (a record that cannot be written
+        leaves the chunk out of what is said to be durable); fold the records if many."""
         if part["file"] is not None:
+            op = {"put": part}
+            self.store.write_record(int(part["start"]), json.dumps(op, separators=(",", ":")))
             self.manifest["chunks"][str(start)] = part
-            self._log({"put": part})
+            self.logged += 1
+            if self.logged > max(FOLD_RECORDS, len(self.manifest["chunks"])):
+                self.write()
         return bool(part["rows_completed"] == stop - start)
 
     def discard(self, start: int, stop: int) -> None:

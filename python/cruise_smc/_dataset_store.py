@@ -23,11 +23,12 @@ from __future__ import annotations
 
 import contextlib
 import errno
+import functools
 import hashlib
 import json
 import os
 import re
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -212,10 +213,15 @@ class FsspecStore:
         )
 
     def _put(self, path: str, data: bytes) -> None:
-        """``pipe_file(path, data)``, a backend's own error (a lost connection) raised as an
-        ``OSError`` naming the file, as a local write would raise it."""
+        """``pipe_file(path, data)`` (:meth:`_written`)."""
+        self._written(path, lambda: self.fs.pipe_file(path, data))
+
+    @staticmethod
+    def _written(path: str, op: Callable[[], Any]) -> Any:
+        """``op()``, a write to ``path``, with a backend's own error (a lost connection)
+        raised as an ``OSError`` naming the file, as a local write would raise it."""
         try:
-            self.fs.pipe_file(path, data)
+            return op()
         except OSError:
             raise
         except Exception as exc:  # every backend raises its own errors
@@ -223,10 +229,20 @@ class FsspecStore:
                 errno.EIO, f"{path} cannot be written ({type(exc).__name__}: {_one_line(str(exc))})"
             ) from exc
 
+    def _read(self, path: str, op: Callable[[], Any]) -> Any:
+        """``op()``, a read of ``path``; a missing file is ``FileNotFoundError``, any other
+        error (a backend's own, a lost connection) the one-line error naming ``dataset``."""
+        try:
+            return op()
+        except FileNotFoundError:
+            raise
+        except Exception as exc:
+            raise self._fail(f"cannot be read at {path}", exc) from None
+
     def _names(self, path: str) -> list[str]:
         self.fs.invalidate_cache(path)
         try:
-            entries = self.fs.ls(path, detail=False)
+            entries = self._read(path, lambda: self.fs.ls(path, detail=False))
         except FileNotFoundError:
             return []
         return [str(e).rstrip("/").rsplit("/", 1)[-1] for e in entries]
@@ -274,10 +290,17 @@ class FsspecStore:
     def write_manifest(self, text: str) -> None:
         """Write the manifest, then remove the record objects it folds in (a record left by a
         crash in between sets its chunk to what the manifest already says)."""
-        self._put(self._p(MANIFEST), text.encode("utf-8"))
-        folded = [f"{self.path}/{RECORDS}/{n}" for n in self._names(self._p(RECORDS))]
+        # Written whole under another name, then moved over the manifest: a backend that
+        # writes a file in place (sftp, smb, ...) never leaves a manifest cut short.
+        final, tmp = self._p(MANIFEST), self._p(MANIFEST + ".tmp")
+        self._put(tmp, text.encode("utf-8"))
+        self._written(final, lambda: self.fs.mv(tmp, final))
+        try:
+            folded = [f"{self.path}/{RECORDS}/{n}" for n in self._names(self._p(RECORDS))]
+        except InvalidInputError as exc:
+            raise OSError(errno.EIO, exc.rule) from exc
         if folded:
-            self.fs.rm(folded)
+            self._written(folded[0], lambda: self.fs.rm(folded))
 
     def write_record(self, start: int, text: str) -> None:
         """Write the chunk record ``text`` as its own object (durable once written)."""
@@ -290,7 +313,8 @@ class FsspecStore:
         out = []
         for name in sorted(self._names(self._p(RECORDS))):
             try:
-                out.append(json.loads(self.fs.cat_file(f"{self.path}/{RECORDS}/{name}")))
+                path = f"{self.path}/{RECORDS}/{name}"
+                out.append(json.loads(self._read(path, functools.partial(self.fs.cat_file, path))))
             except ValueError:
                 continue
         return out
@@ -308,17 +332,26 @@ class FsspecStore:
         return len(data), hashlib.sha256(data).hexdigest()
 
     def check(self, name: str, size: int, digest: str) -> str | None:
+        path = self._p(name)
         try:
-            info = self.fs.info(self._p(name))
+            info = self._read(path, lambda: self.fs.info(path))
         except FileNotFoundError:
             return "missing"
         if int(info.get("size", -1)) != size:
             return "changed"
-        h = hashlib.sha256()
-        with self.fs.open(self._p(name), "rb") as f:
-            for block in iter(lambda: f.read(1 << 22), b""):
-                h.update(block)
-        return None if h.hexdigest() == digest else "changed"
+
+        def sha256() -> str:
+            h = hashlib.sha256()
+            with self.fs.open(path, "rb") as f:
+                for block in iter(lambda: f.read(1 << 22), b""):
+                    h.update(block)
+            return h.hexdigest()
+
+        try:
+            seen = self._read(path, sha256)
+        except FileNotFoundError:
+            return "missing"
+        return None if seen == digest else "changed"
 
     def open(self, name: str) -> Any:
         """The file ``name``, open for reading in binary (a context)."""

@@ -115,16 +115,20 @@ class StatsStore:
                 ) from None
 
     def _keep(self, start: int, stop: int, stats: dict[str, Any]) -> None:
-        self.finished[start] = stop
-        self.waiting[self._index[start]] = stats
+        # The chunk counts as done only once its statistics are held: a Ctrl-C in between
+        # leaves it "not done" (kept again, never merged twice: merging moves past it).
+        self.waiting.setdefault(self._index[start], stats)
         self._merge()
+        self.finished[start] = stop
 
     def _merge(self) -> None:
         from .sweepstats import merge
 
         while self.next in self.waiting and (self.horizon is None or self.next < self.horizon):
-            self.merged = merge(self.merged, self.waiting.pop(self.next))
-            self.next += 1
+            merged = merge(self.merged, self.waiting[self.next])
+            # One step (no signal lands between two plain stores), then the bookkeeping.
+            self.merged, self.next = merged, self.next + 1
+            del self.waiting[self.next - 1]
 
     def merged_to(self, k: int) -> dict[str, Any] | None:
         """The statistics of exactly the first ``k`` chunks (all done, ``k`` at least the

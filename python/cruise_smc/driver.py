@@ -238,12 +238,20 @@ def _local_wave(
     A :class:`Staged` task is pipelined: while the engine runs chunk ``i`` (on the calling
     thread, which serves Ctrl-C), one helper thread reduces chunk ``i - 1`` and draws the
     inputs of chunk ``i + 1``, so at most three chunks are in flight. No chunk of the wave
-    starts once one is cut short; on a Ctrl-C the chunk being reduced (it ran whole) is kept
-    before the interrupt goes on, and the inputs drawn ahead are dropped."""
+    starts once one is cut short. When the loop stops early (Ctrl-C, or an error), every
+    chunk whose engine finished and whose reduction succeeds is kept first, in order, before
+    the interrupt or the error goes on; the inputs drawn ahead are dropped."""
     if not isinstance(task, Staged):  # all() stops at the first chunk cut short
         return all(keep(s, e, task(sampler, options, s, e)) for s, e in wave)
-    ahead: tuple[int, int, Future[dict[str, Any]]] | None = None
+    reducing: list[tuple[int, int, Future[dict[str, Any]]]] = []  # in chunk order
     pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="cruise-smc-stages")
+
+    def keep_first() -> bool:
+        s, e, fut = reducing[0]
+        whole = keep(s, e, fut.result())
+        reducing.pop(0)
+        return whole
+
     try:
         drawn: Future[Any] | None = pool.submit(task.prepare, sampler, *wave[0])
         for i, (s, e) in enumerate(wave):
@@ -251,19 +259,22 @@ def _local_wave(
             inputs = drawn.result()
             drawn = pool.submit(task.prepare, sampler, *wave[i + 1]) if i + 1 < len(wave) else None
             part = task.engine(sampler, options, s, e, inputs)
-            if ahead is not None:
-                whole = keep(ahead[0], ahead[1], ahead[2].result())
-                ahead = None
-                if not whole:
+            reducing.append((s, e, pool.submit(task.reduce, part, s, e)))
+            while len(reducing) > 1:  # the previous chunk, reduced meanwhile
+                if not keep_first():
                     return False
-            ahead = (s, e, pool.submit(task.reduce, part, s, e))
-        assert ahead is not None  # a wave is never empty
-        whole, ahead = keep(ahead[0], ahead[1], ahead[2].result()), None
-        return whole
-    except KeyboardInterrupt:
-        if ahead is not None and store.done(ahead[0], ahead[1]) < ahead[1] - ahead[0]:
-            with contextlib.suppress(KeyboardInterrupt):  # a second Ctrl-C: let it go
-                keep(ahead[0], ahead[1], ahead[2].result())
+        return keep_first()
+    except BaseException:
+        # Keep what ran whole (its reduction succeeded) before the interrupt or error goes on.
+        # What goes wrong meanwhile (a second Ctrl-C, the store's own error) stops the salvage;
+        # the first interrupt or error is the one raised.
+        with contextlib.suppress(Exception, KeyboardInterrupt):
+            for s, e, fut in list(reducing):
+                if store.done(s, e) == e - s:
+                    continue  # kept just before the interrupt
+                if fut.exception() is not None:
+                    break
+                keep(s, e, fut.result())
         raise
     finally:
         pool.shutdown(wait=True, cancel_futures=True)

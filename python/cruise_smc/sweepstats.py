@@ -845,11 +845,14 @@ class SweepStats:
         )
 
 
-def check_memory(sampler: Any, chunk: int, chunk_bytes: int, memory_budget: Any) -> None:
-    """Refuse a statistics-only sweep above the memory budget: ``method="lhs"`` holds its
+def check_memory(
+    sampler: Any, chunk: int, chunk_bytes: int, memory_budget: Any, in_flight: int = 1
+) -> None:
+    """Refuse a sweep that holds no rows above the memory budget: ``method="lhs"`` holds its
     whole design (``8 k`` bytes per sample, named by ``n``), every method the temporaries
-    (``chunk_bytes`` per sample, named by ``chunk_size``) of the
-    :data:`cruise_smc.driver.IN_FLIGHT` chunks in flight."""
+    (``chunk_bytes`` per sample, named by ``chunk_size``) of the ``in_flight`` chunks it
+    holds at once (:data:`cruise_smc.driver.IN_FLIGHT` for the local pipeline of a
+    statistics-only sweep, one on Dask and for the conditional estimator)."""
     from . import memory
 
     n, k = sampler.n, len(sampler.uncertain)
@@ -861,13 +864,10 @@ def check_memory(sampler: Any, chunk: int, chunk_bytes: int, memory_budget: Any)
             8 * k,
             memory_budget,
         )
-    memory.check(
-        "chunk_size",
-        f"the {driver.IN_FLIGHT} chunks of {chunk} samples in flight",
-        chunk,
-        driver.IN_FLIGHT * chunk_bytes,
-        memory_budget,
-    )
+    what = f"a chunk of {chunk} samples"
+    if in_flight > 1:
+        what = f"the {in_flight} chunks of {chunk} samples in flight"
+    memory.check("chunk_size", what, chunk, in_flight * chunk_bytes, memory_budget)
 
 
 def exact(
@@ -899,7 +899,8 @@ def exact(
     within = with_targets(ask.within, targets)
     spec = stats_spec("exact", sampler, within, ask.maps, ask.accuracy)
     k, chunk = len(sampler.uncertain), min(chunk_size, sampler.n)
-    check_memory(sampler, chunk, 16 * k + output_bytes(), memory_budget)
+    in_flight = driver.IN_FLIGHT if client is None else 1
+    check_memory(sampler, chunk, 16 * k + output_bytes(), memory_budget, in_flight)
     run_chunk(Sampler(dict(sampler.spec), seed=sampler.seed, n=1, method="random"), options, 0, 1)
     if client is not None:
         from .distributed import check_address, connect

@@ -237,3 +237,22 @@ def test_the_continue_command_keeps_the_url_and_its_storage_options() -> None:
     assert shlex.split(continue_command(ns, folder, 10))[1:] == argv
     ns = build_parser().parse_args(["sweep", "c.toml", "--resume", "s3://b/d"])
     assert dataset_folder(ns) == "s3://b/d"
+
+
+def test_a_file_url_names_its_local_folder(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    cfg = tmp_path / "a.toml"
+    cfg.write_text(DIGITAL_CONFIG)
+    monkeypatch.chdir(tmp_path)
+    folder = tmp_path / "by url"
+    url = folder.as_uri()  # file:///.../by%20url
+    assert main(["sweep", str(cfg), "--dataset", url, "--no-progress"]) == 0
+    assert len(digests(folder)) == 5 and not (tmp_path / "file:").exists()
+    capsys.readouterr()
+    # --resume with the same URL continues the same folder (nothing left to run).
+    assert main(["sweep", str(cfg), "--resume", url, "--no-progress"]) == 0
+    assert len(digests(folder)) == 5 and not (tmp_path / "file:").exists()
+    bad = ["sweep", str(cfg), "--dataset", "file://elsewhere/d", "--no-progress"]
+    assert main(bad) == 1
+    assert "a file:// URL names a local folder" in one_error_line(capsys.readouterr().err)

@@ -174,3 +174,39 @@ def test_an_error_in_a_reduction_reaches_the_caller() -> None:
             driver.plan(50, 10),
         )
     assert store.order == driver.plan(50, 10)[:2]
+
+
+def test_an_error_in_a_later_stage_keeps_the_chunks_that_ran_whole() -> None:
+    """Drawing chunk 40's inputs fails (while chunk 30 is in the engine): chunks 0..30 ran
+    whole and are kept, chunk 30 (still being reduced at the error) too."""
+
+    def draw(sampler: Any, start: int, stop: int) -> int:
+        if start == 40:
+            raise OSError("cannot draw chunk 40")
+        return start
+
+    store = Store()
+    task = driver.Staged(draw, lambda *a: {"i": a[4]}, lambda p, s, e: p)
+    with pytest.raises(OSError, match="chunk 40"):
+        driver.run(task, None, None, store, driver.plan(60, 10))
+    assert store.order == driver.plan(60, 10)[:4]
+
+
+def test_ctrl_c_while_waiting_for_a_reduction_keeps_both_chunks() -> None:
+    """A Ctrl-C that lands while the calling thread waits for chunk i-1's reduction: chunk i
+    (its engine done, its reduction queued) is kept too, after i-1."""
+    store = Store()
+    calls = {"n": 0}
+    real = store.put
+
+    def put(start: int, stop: int, part: dict[str, Any]) -> bool:
+        calls["n"] += 1
+        if calls["n"] == 2:  # the second chunk handed over: as if Ctrl-C hit just before
+            raise KeyboardInterrupt
+        return real(start, stop, part)
+
+    store.put = put  # type: ignore[method-assign]
+    task = driver.Staged(lambda *a: None, lambda *a: {"s": a[2]}, lambda p, s, e: p)
+    assert driver.run(task, None, None, store, driver.plan(60, 10)) is None
+    # Chunk 10's put was interrupted; the salvage keeps it and chunk 20 (its engine had run).
+    assert store.order == [(0, 10), (10, 20), (20, 30)]

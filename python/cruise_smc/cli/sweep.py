@@ -419,6 +419,14 @@ def is_url(place: str | Path) -> bool:
 
 
 def _place(text: str) -> str | Path:
+    """A ``--dataset``/``--resume`` text: a URL stays a ``str``, a ``file://`` URL is its
+    local folder, anything else a path."""
+    if text.startswith("file://"):
+        from .._dataset_store import LocalStore, locate
+
+        store = locate(text)  # refuses a file:// URL with a host, naming dataset
+        assert isinstance(store, LocalStore)
+        return store.folder
     return text if is_url(text) else Path(text)
 
 
@@ -435,8 +443,9 @@ def dataset_folder(ns: argparse.Namespace) -> str | Path | None:
     from ..dataset import MANIFEST
 
     if ns.dataset is None:
-        if ns.resume is not None and (is_url(ns.resume) or (Path(ns.resume) / MANIFEST).is_file()):
-            return _place(ns.resume)
+        place = None if ns.resume is None else _place(ns.resume)
+        if isinstance(place, str) or (place is not None and (place / MANIFEST).is_file()):
+            return place
         return None
     if ns.out is not None:
         raise UsageError("--dataset DIR replaces --out FILE: give one of them")

@@ -87,8 +87,10 @@ def _run_batch(
 ) -> list[tuple[int, int]]:
     """The core's batch on the input columns (named as :data:`INPUT_NAMES`), with the shared
     settings of ``options``, under the guard: returns the ranges ``(lo, hi)`` of the rows that
-    ran (all of them unless Ctrl-C stopped the call; the other rows are untouched)."""
-    ran, _ = _core.digital_run_batch(
+    ran (all of them unless Ctrl-C stopped the call; the other rows are untouched). A Ctrl-C
+    that reached the call as its last rows finished raises ``KeyboardInterrupt``: the chunk
+    looks whole, but the sweep must stop (the chunk is dropped; a resume runs it again)."""
+    ran, interrupted = _core.digital_run_batch(
         cols,
         0,
         metrics,
@@ -104,6 +106,8 @@ def _run_batch(
         flag_invalid=True,
         threads=options.threads,
     )
+    if interrupted and sum(hi - lo for lo, hi in ran) == status.size:
+        raise KeyboardInterrupt
     return ran
 
 
@@ -713,7 +717,8 @@ def _stats(
     )
     # One chunk's uniforms, draws, seeds, metrics, status and the copies it returns.
     chunk_bytes = 8 * 3 * k + 8 + 2 * metric_bytes + 1
-    sweepstats.check_memory(sampler, chunk, chunk_bytes, memory_budget)
+    in_flight = driver.IN_FLIGHT if client is None else 1
+    sweepstats.check_memory(sampler, chunk, chunk_bytes, memory_budget, in_flight)
     _check_shared(sampler, options)
     if type(progress) is not bool:
         raise TypeError(f"progress must be a bool, got {type(progress).__name__}")
