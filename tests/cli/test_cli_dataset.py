@@ -256,3 +256,14 @@ def test_a_file_url_names_its_local_folder(
     bad = ["sweep", str(cfg), "--dataset", "file://elsewhere/d", "--no-progress"]
     assert main(bad) == 1
     assert "a file:// URL names a local folder" in one_error_line(capsys.readouterr().err)
+
+
+def test_the_continue_command_leaves_secret_storage_options_out() -> None:
+    from cruise_smc.cli import build_parser
+    from cruise_smc.cli.sweep import continue_command
+
+    options = '{"key": "AKIA1", "secret": "s3cr3t", "client_kwargs": {"endpoint_url": "http://h"}}'
+    argv = ["sweep", "c.toml", "--dataset", "s3://b/d", "--storage-options", options]
+    shown = continue_command(build_parser().parse_args(argv), "s3://b/d", 10)
+    assert "AKIA1" not in shown and "s3cr3t" not in shown and "http://h" in shown
+    assert shown.count("<secret>") == 2

@@ -485,12 +485,44 @@ def storage_options(ns: argparse.Namespace, cfg: SweepConfig) -> dict[str, Any] 
     return options or None
 
 
+#: Parts of a ``--storage-options`` key whose value a printed command leaves out.
+SECRET_KEYS = ("secret", "key", "token", "password", "credential", "sas", "signature")
+
+
+def _redacted(text: str) -> str:
+    """The ``--storage-options`` JSON ``text`` with the values of secret-looking keys (at any
+    depth) replaced by ``"<secret>"``; as given when nothing is secret (or it is not JSON)."""
+    import json
+
+    hidden = [False]
+
+    def walk(v: Any) -> Any:
+        if isinstance(v, dict):
+            out = {}
+            for k, x in v.items():
+                if isinstance(x, str) and any(w in str(k).lower() for w in SECRET_KEYS):
+                    hidden[0] = True
+                    out[k] = "<secret>"
+                else:
+                    out[k] = walk(x)
+            return out
+        return [walk(x) for x in v] if isinstance(v, list) else v
+
+    try:
+        shown = walk(json.loads(text))
+    except ValueError:
+        return text
+    return json.dumps(shown) if hidden[0] else text
+
+
 def continue_command(ns: argparse.Namespace, folder: str | Path, n: int) -> str:
     """The command that continues the sweep into ``folder``: the one that ran (every option
-    that changes the sweep), quoted for a POSIX shell so that it works when copied."""
+    that changes the sweep), quoted for a POSIX shell so that it works when copied. The
+    values of secret-looking ``--storage-options`` keys (:data:`SECRET_KEYS`) are not
+    printed: they show as ``"<secret>"``, to be given again."""
     words = [PROG, "sweep", str(ns.config), "--dataset", str(folder)]
     if ns.storage_options is not None:
-        words += ["--storage-options", ns.storage_options]
+        words += ["--storage-options", _redacted(ns.storage_options)]
     if ns.n is not None:
         words += ["--n", str(n)]
     if ns.dask is not None:
@@ -656,10 +688,11 @@ def dataset_sweep(
     if before:
         print(f"  continued: {before} of these samples were already durable in {folder}")
     if sweep.interrupted:
+        again = continue_command(ns, folder, n)
+        hidden = " (give each <secret> storage option again)" if "<secret>" in again else ""
         print(
             f"{PROG} sweep: interrupted; {done} of {n} samples are durable in {folder} "
-            f"({chunk_files}; the chunks in flight were lost). Continue with: "
-            f"{continue_command(ns, folder, n)}",
+            f"({chunk_files}; the chunks in flight were lost). Continue with: {again}{hidden}",
             file=sys.stderr,
         )
         return 130
