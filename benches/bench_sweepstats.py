@@ -2,12 +2,15 @@
 notebook's spec (``examples/robustness_sweep.ipynb``).
 
     python benches/bench_sweepstats.py N [--method random|sobol] [--journal DIR] [--serial]
+    python benches/bench_sweepstats.py N --rows
 
 prints one JSON line: n, method, seconds, samples per second, peak RSS (MB, ``ru_maxrss`` of
 this process), and the GAMMA_R fraction. ``--serial`` runs each chunk's engine and reduction
 one after the other (no pipeline: the reduction of a chunk no longer overlaps the next chunk's
-engine), for a side-by-side of the two. Run each size in its own process (peak RSS is per
-process).
+engine), for a side-by-side of the two. ``--rows`` runs the same sweep keeping its rows in
+memory (``rows=True``, the sweep a statistics-only one replaces), for the ratio of the two in
+one sitting (the machine's speed drifts between sittings). Run each size in its own process
+(peak RSS is per process).
 """
 
 from __future__ import annotations
@@ -32,6 +35,7 @@ def main() -> None:
     p.add_argument("--journal", default=None)
     p.add_argument("--threads", type=int, default=None)
     p.add_argument("--serial", action="store_true")
+    p.add_argument("--rows", action="store_true")
     a = p.parse_args()
     if a.serial:  # a plain chunk function: the driver runs its two stages one after the other
         sweepstats.stats_chunks = lambda task, draw, spec: functools.partial(  # type: ignore[assignment]
@@ -48,11 +52,17 @@ def main() -> None:
         settle_tol=1e-2,
         t_end=10.0,
         progress=False,
-        rows=False,
-        within={"settle": [5.0]},
-        maps=[("b", "alpha", "settle", 5.0, 12)],
-        journal=a.journal,
         threads=a.threads,
+        **(
+            {}
+            if a.rows
+            else {
+                "rows": False,
+                "within": {"settle": [5.0]},
+                "maps": [("b", "alpha", "settle", 5.0, 12)],
+                "journal": a.journal,
+            }
+        ),
     )
     dt = time.perf_counter() - t0
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
@@ -66,7 +76,8 @@ def main() -> None:
                 "peak_rss_mb": round(rss, 1),
                 "gamma_r": st.basin_fractions()[cs.Basin.GAMMA_R].estimate,
                 "stopped_by": st.stopped_by,
-                "pipeline": not a.serial,
+                "pipeline": not a.serial and not a.rows,
+                "rows": a.rows,
             }
         )
     )
