@@ -1,7 +1,9 @@
 //! What the general integrator evaluates once per run: the constant terms of a model
 //! (`Model::constant_terms`, `Model::constant_friction`) and constant references
-//! (`Reference::constant`). Declaring them changes how often they are evaluated, never the
-//! run, and their checks still apply at the first evaluation.
+//! (`Reference::constant`). Declaring them changes how often they are evaluated, and their
+//! checks still apply at the first evaluation. Declared alone they leave the run unchanged to
+//! the bit; declared together (every term constant) the field is the closed form
+//! `a = a0 + A1 q'` (`ClosedLoop::velocity_affine`), the same run to rounding.
 
 use nalgebra::{DMatrix, DVector};
 use smc_core::cancel::NEVER;
@@ -124,8 +126,38 @@ fn fingerprint(run: &Run) -> Vec<u64> {
     out
 }
 
-/// Constant terms and references are evaluated once per run, and the run is the same to
-/// the bit as with every term and reference evaluated at every field evaluation.
+/// The largest difference between two runs with the same events (kinds, axes, modes):
+/// of event times, states and samples.
+fn deviation(a: &Run, b: &Run) -> f64 {
+    assert_eq!(a.events.len(), b.events.len(), "number of events");
+    assert_eq!(a.samples.len(), b.samples.len(), "number of samples");
+    let mut worst = 0.0_f64;
+    let mut diff = |x: &[f64], y: &[f64]| {
+        for (u, v) in x.iter().zip(y) {
+            worst = worst.max((u - v).abs());
+        }
+    };
+    for (e, f) in a.events.iter().zip(&b.events) {
+        assert_eq!((e.axis, e.kind, &e.modes), (f.axis, f.kind, &f.modes));
+        diff(&[e.t], &[f.t]);
+        diff(e.q.as_slice(), f.q.as_slice());
+        diff(e.dq.as_slice(), f.dq.as_slice());
+    }
+    for (s, r) in a.samples.iter().zip(&b.samples) {
+        for (x, y) in [(&s.q, &r.q), (&s.dq, &r.dq), (&s.u, &r.u)] {
+            diff(x.as_slice(), y.as_slice());
+        }
+        // The forces relative to their size (`M B q'` carries the velocity's rounding).
+        let scale = r.tau.amax().max(1.0);
+        diff(&[(&s.tau - &r.tau).amax() / scale], &[0.0]);
+    }
+    worst
+}
+
+/// Constant terms and references are evaluated once per run, and the run is the one with
+/// every term and reference evaluated at every field evaluation: the same events, times,
+/// states and commands within 1e-10 and forces within 1e-10 of their size (the closed form of
+/// the field rounds differently).
 #[test]
 fn constant_terms_and_references_are_evaluated_once_with_the_same_run() {
     let every = Counted::new(false);
@@ -133,8 +165,9 @@ fn constant_terms_and_references_are_evaluated_once_with_the_same_run() {
     let base = run(&every, false).unwrap();
     let fast = run(&once, true).unwrap();
     assert!(base.events.len() > 20, "{} events", base.events.len());
-    assert_eq!(fingerprint(&base), fingerprint(&fast));
-    assert_eq!(base.steps, fast.steps);
+    let worst = deviation(&base, &fast);
+    assert!(worst < 1e-10, "deviation {worst:e}");
+    assert_ne!(fingerprint(&base), fingerprint(&fast), "the closed form is used");
     assert_eq!(once.inertia_calls.load(Ordering::Relaxed), 1);
     assert_eq!(once.friction_calls.load(Ordering::Relaxed), 1);
     // Without the declaration: once per field evaluation (15 per step at least).

@@ -491,6 +491,63 @@ impl<'a> ClosedLoop<'a> {
         Ok(())
     }
 
+    /// The field of a closed loop whose terms are all constant, with the terms that `w` holds
+    /// after an evaluation at the run's first state (checked there): `None` unless both models
+    /// have constant terms and friction ([`Model::constant_terms`],
+    /// [`Model::constant_friction`]), every reference is constant and there is no
+    /// disturbance. Then `force = M^ (ff - B q') + C^ q' + g^ + f^ - C q' - g - f` is affine
+    /// in `q'` with constant coefficients ([`VelocityAffine`]):
+    ///
+    /// `a = M^-1 force = a0 + A1 q'`, `a0 = M^-1 (M^ ff + g^ + f^ - g - f)`,
+    /// `A1 = M^-1 (C^ - C - M^ B)`; `tau0 = t0 + T1 q'`, `t0 = M^ ff + g^ + f^`,
+    /// `T1 = C^ - M^ B`.
+    ///
+    /// With a perfect model (the nominal model is the plant) `M^-1 M^ = I` and the gravity and
+    /// friction terms cancel: `a0 = ff`, `A1 = -B` exactly, the `n` independent axes
+    /// `q_i'' = -b_i q_i' + u_i` of SPEC §1.
+    pub(super) fn velocity_affine(&self, w: &FieldWork, ff: &[f64]) -> Option<VelocityAffine> {
+        let n = self.dof();
+        let same = self.nominal_is_plant;
+        let constant = w.key == Some(std::ptr::from_ref(self).addr())
+            && w.factored
+            && w.constant_plant
+            && (same || w.constant_nominal)
+            && w.constant_friction
+            && self.constant_references
+            && self.disturbance.is_none();
+        if !constant {
+            return None;
+        }
+        let (mh, ch, gh, fh) = if same {
+            (&w.m, &w.c, &w.g, &w.f)
+        } else {
+            (&w.mh, &w.ch, &w.gh, &w.fh)
+        };
+        let b: Vec<f64> = self.axes.iter().map(Axis::b).collect();
+        // `T1 = C^ - M^ B` and `t0 = M^ ff + g^ + f^` (column-major: `(i, j)` at `i + j n`).
+        let t1: Vec<f64> = (0..n * n)
+            .map(|k| ch.as_slice()[k] - mh.as_slice()[k] * b[k / n])
+            .collect();
+        let t0: Vec<f64> = (0..n)
+            .map(|i| (0..n).map(|j| mh[(i, j)] * ff[j]).sum::<f64>() + gh[i] + fh[i])
+            .collect();
+        let (a0, a1) = if same {
+            let a1 = (0..n * n)
+                .map(|k| if k % (n + 1) == 0 { -b[k / n] } else { 0.0 })
+                .collect();
+            (ff[..n].to_vec(), a1)
+        } else {
+            let mut a0: Vec<f64> = (0..n).map(|i| t0[i] - w.g[i] - w.f[i]).collect();
+            cholesky_solve(&w.l, &mut a0);
+            let mut a1: Vec<f64> = (0..n * n).map(|k| t1[k] - w.c.as_slice()[k]).collect();
+            for col in a1.chunks_exact_mut(n) {
+                cholesky_solve(&w.l, col);
+            }
+            (a0, a1)
+        };
+        Some(VelocityAffine { a0, a1, t0, t1 })
+    }
+
     /// `a = M^-1 force` (`force` in `out.a`), `tau_s = M^ diag(-alpha)` and
     /// `G = M^-1 tau_s`, solved together (after `M` or `M^` changed).
     fn solve_columns(&self, same: bool, w: &mut FieldWork, out: &mut Affine) {
@@ -519,6 +576,17 @@ impl<'a> ClosedLoop<'a> {
         w.gm.as_mut_slice().copy_from_slice(&x[n..n * (n + 1)]);
         w.solved = true;
     }
+}
+
+/// The closed loop of constant terms as a function of the velocity alone
+/// ([`ClosedLoop::velocity_affine`]): `a = a0 + A1 q'`, `tau0 = t0 + T1 q'` (`(n, n)` matrices
+/// column-major, `(i, j)` at `i + j n`).
+#[derive(Debug, Clone)]
+pub(super) struct VelocityAffine {
+    pub(super) a0: Vec<f64>,
+    pub(super) a1: Vec<f64>,
+    pub(super) t0: Vec<f64>,
+    pub(super) t1: Vec<f64>,
 }
 
 /// The model terms of [`forces`], column-major (`(i, j)` at `i + j n`): the nominal model's

@@ -50,51 +50,55 @@ const E3: [f64; N_STAGES + 1] = {
     e
 };
 
-/// The first `S` stages, `K_0 ..= K_(S-1)`, as slices of their first `live` components.
-// Inlined into every stage (measured: otherwise a call per stage builds the array).
-#[allow(clippy::inline_always)]
-#[inline(always)]
-fn stages<const S: usize>(k: &[DVector<f64>], live: usize) -> [&[f64]; S] {
-    std::array::from_fn(|j| &k[j].as_slice()[..live])
-}
-
-/// `sum_j w_j K_j[i]` over the `S` stages `ks`, accumulated in stage order from `+0`, zero
-/// weights skipped: the same bits as the full sum (`numpy`'s dot product) for finite stages,
-/// since a zero weight adds `+-0` and a sum started at `+0` is never `-0` (in
-/// round-to-nearest `x + (-x) = +0`), so adding `+-0` leaves it unchanged. With constant
-/// weights the sum is unrolled and its zero terms dropped at compile time.
-#[allow(clippy::inline_always)]
-#[inline(always)]
-fn weighted<const S: usize>(w: &[f64; S], ks: &[&[f64]; S], i: usize) -> f64 {
-    let mut acc = 0.0;
-    for j in 0..S {
-        if w[j] != 0.0 {
-            acc += w[j] * ks[j][i];
-        }
-    }
-    acc
-}
-
-/// `out = y + h sum_j a_j K_j` over the first `S` stages, component by component
-/// (`dy = sum_j a_j K_j` accumulated in stage order, zero weights skipped, then `y + h dy`),
-/// for the first `live` components; the others are 0 (quadratures identically 0, see
-/// [`Workspace::set_quadratures`]).
+/// `out[i] = y[i] + h sum_j a_j K_j[i]` over the first `S` stages (stage `j` at
+/// `k[j stride ..]`) for the first `live` components, the others 0 (quadratures identically 0,
+/// see [`Workspace::set_quadratures`]). For each component the sum is accumulated in stage order
+/// from `+0` with zero weights skipped, then `y + h sum`: the same bits as the full sum
+/// (`numpy`'s dot product) for finite stages, since a zero weight adds `+-0` and a sum started
+/// at `+0` is never `-0` (in round-to-nearest `x + (-x) = +0`), so adding `+-0` leaves it
+/// unchanged. The loops run over the stages, then over the components (contiguous, so the
+/// products of several components are computed together); with constant weights the zero
+/// terms are dropped at compile time.
 #[allow(clippy::inline_always)]
 #[inline(always)]
 fn combine<const S: usize, D: Dof>(
-    out: &mut DVector<f64>,
-    y: &DVector<f64>,
+    out: &mut [f64],
+    y: &[f64],
     h: f64,
     a: &[f64; S],
-    k: &[DVector<f64>],
+    k: &[f64],
+    stride: usize,
     live: D,
 ) {
     let live = live.get();
-    let ks = stages::<S>(k, live);
-    let (out, rest) = out.as_mut_slice().split_at_mut(live);
+    let (out, rest) = out.split_at_mut(live);
     rest.fill(0.0);
-    for (i, (o, v)) in out.iter_mut().zip(&y.as_slice()[..live]).enumerate() {
-        *o = *v + weighted::<S>(a, &ks, i) * h;
+    accumulate::<S>(out, a, k, stride, live);
+    for (o, v) in out.iter_mut().zip(&y[..live]) {
+        *o = *v + *o * h;
+    }
+}
+
+/// `out[i] = sum_j w_j K_j[i]` over the first `S` stages (stage `j` at `k[j stride ..]`),
+/// accumulated in stage order from `+0`, zero weights skipped (the bits of [`combine`]'s sum).
+#[allow(clippy::inline_always)]
+#[inline(always)]
+fn accumulate<const S: usize>(
+    out: &mut [f64],
+    w: &[f64; S],
+    k: &[f64],
+    stride: usize,
+    live: usize,
+) {
+    let out = &mut out[..live];
+    out.fill(0.0);
+    for (j, wj) in w.iter().enumerate() {
+        if *wj != 0.0 {
+            let kj = &k[j * stride..j * stride + live];
+            for (o, v) in out.iter_mut().zip(kj) {
+                *o += *wj * *v;
+            }
+        }
     }
 }
 
@@ -106,11 +110,14 @@ fn weights<const S: usize>() -> &'static [f64; S] {
 
 /// The storage of a run's DOP853 steps, allocated once for `n` states and reused by every
 /// attempt and dense output: the 16 stages `K_0 ..= K_15` (`K_12 = f(t + h, y_new)`, FSAL;
-/// `K_13 ..= K_15` the extra stages of the dense output), the trial state of a stage, the
-/// solution `y_new`, the error vectors and the dense output.
+/// `K_13 ..= K_15` the extra stages of the dense output) in one buffer, stage `j` at
+/// `k[j n .. (j + 1) n]`, the trial state of a stage, the solution `y_new`, the error vectors
+/// and the dense output.
 #[derive(Debug, Clone)]
 pub struct Workspace {
-    k: Vec<DVector<f64>>,
+    k: Vec<f64>,
+    /// Components of a state (the stride of `k`).
+    n: usize,
     ys: DVector<f64>,
     y_new: DVector<f64>,
     e5: DVector<f64>,
@@ -127,6 +134,11 @@ pub struct Workspace {
     quadrature_rtol: f64,
 }
 
+/// A right-hand side `f(t, y, out)` of the integrated states (slices of the state's length).
+pub trait Field<E>: FnMut(f64, &[f64], &mut [f64]) -> Result<(), E> {}
+
+impl<E, F: FnMut(f64, &[f64], &mut [f64]) -> Result<(), E>> Field<E> for F {}
+
 impl Workspace {
     /// Storage for states of `n` components.
     pub fn new(n: usize) -> Self {
@@ -142,7 +154,8 @@ impl Workspace {
     fn sized(n: usize, stages: usize, terms: usize) -> Self {
         let z = || DVector::zeros(n);
         Self {
-            k: (0..stages).map(|_| z()).collect(),
+            k: vec![0.0; stages * n],
+            n,
             ys: z(),
             y_new: z(),
             e5: z(),
@@ -174,9 +187,14 @@ impl Workspace {
         self.quadrature_rtol = rtol_q;
     }
 
+    /// Stage `K_j`.
+    fn stage(&self, j: usize) -> &[f64] {
+        &self.k[j * self.n..(j + 1) * self.n]
+    }
+
     /// The field at the start of the last step (`K_0`).
-    pub fn f_old(&self) -> &DVector<f64> {
-        &self.k[0]
+    pub fn f_old(&self) -> &[f64] {
+        self.stage(0)
     }
 
     /// One DOP853 step of size `h` from `(t, y)` with `f0 = f(t, y)` and tolerances
@@ -187,15 +205,15 @@ impl Workspace {
     /// Whatever the right-hand side returns.
     pub fn step<E>(
         &mut self,
-        f: &mut impl FnMut(f64, &DVector<f64>, &mut DVector<f64>) -> Result<(), E>,
+        f: &mut impl Field<E>,
         t: f64,
         y: &DVector<f64>,
-        f0: &DVector<f64>,
+        f0: &[f64],
         h: f64,
         tol: (f64, f64),
     ) -> Result<f64, E> {
         let live = self.live(y.len());
-        by_state_len!(live, |d| self.step_with(d, f, t, y, f0, h, tol))
+        by_state_len!(live, |d| self.step_with(d, f, t, y.as_slice(), f0, h, tol))
     }
 
     /// [`Workspace::step`] with the loops over the `live` components bounded by `live` (the
@@ -205,28 +223,31 @@ impl Workspace {
     fn step_with<E, D: Dof>(
         &mut self,
         live: D,
-        f: &mut impl FnMut(f64, &DVector<f64>, &mut DVector<f64>) -> Result<(), E>,
+        f: &mut impl Field<E>,
         t: f64,
-        y: &DVector<f64>,
-        f0: &DVector<f64>,
+        y: &[f64],
+        f0: &[f64],
         h: f64,
         tol: (f64, f64),
     ) -> Result<f64, E> {
         let (rtol, atol) = tol;
-        self.k[0].copy_from(f0);
+        let stride = self.n;
+        self.k[..stride].copy_from_slice(f0);
         // The stages `K_s = f(t + c_s h, y + h sum_j A_sj K_j)`, `s = 1 ..= 11`.
         macro_rules! stage {
             ($($s:literal)*) => {$(
-                combine::<$s, _>(&mut self.ys, y, h, weights::<$s>(), &self.k, live);
-                f(t + C[$s] * h, &self.ys, &mut self.k[$s])?;
+                let (done, next) = self.k.split_at_mut($s * stride);
+                combine::<$s, _>(self.ys.as_mut_slice(), y, h, weights::<$s>(), done, stride, live);
+                f(t + C[$s] * h, self.ys.as_slice(), &mut next[..stride])?;
             )*};
         }
         stage!(1 2 3 4 5 6 7 8 9 10 11);
-        combine::<N_STAGES, _>(&mut self.y_new, y, h, &B, &self.k, live);
-        f(t + h, &self.y_new, &mut self.k[N_STAGES])?;
+        let (done, next) = self.k.split_at_mut(N_STAGES * stride);
+        combine::<N_STAGES, _>(self.y_new.as_mut_slice(), y, h, &B, done, stride, live);
+        f(t + h, self.y_new.as_slice(), &mut next[..stride])?;
         // The error norm counts the first `live` components.
         let n = live.get();
-        let (ys, yn) = (&y.as_slice()[..n], &self.y_new.as_slice()[..n]);
+        let (ys, yn) = (&y[..n], &self.y_new.as_slice()[..n]);
         let scale = &mut self.scale.as_mut_slice()[..n];
         let rtol_q = self.quadrature_rtol.max(rtol);
         for (i, sc) in scale.iter_mut().enumerate() {
@@ -238,20 +259,16 @@ impl Workspace {
             };
         }
         // `e5 = sum_s E5_s K_s`, `e3 = sum_s E3_s K_s` (in stage order, zero weights skipped:
-        // [`weighted`]), divided by the scale.
-        let ks = stages::<{ N_STAGES + 1 }>(&self.k, n);
+        // [`accumulate`]), divided by the scale.
         let (e5, e3) = (
             &mut self.e5.as_mut_slice()[..n],
             &mut self.e3.as_mut_slice()[..n],
         );
-        for (i, ((a, b), sc)) in e5
-            .iter_mut()
-            .zip(e3.iter_mut())
-            .zip(scale.iter())
-            .enumerate()
-        {
-            *a = weighted::<{ N_STAGES + 1 }>(&E5, &ks, i) / *sc;
-            *b = weighted::<{ N_STAGES + 1 }>(&E3, &ks, i) / *sc;
+        accumulate::<{ N_STAGES + 1 }>(e5, &E5, &self.k, stride, n);
+        accumulate::<{ N_STAGES + 1 }>(e3, &E3, &self.k, stride, n);
+        for ((a, b), sc) in e5.iter_mut().zip(e3.iter_mut()).zip(scale.iter()) {
+            *a /= *sc;
+            *b /= *sc;
         }
         let (n5, n3) = (
             self.e5.rows(0, n).norm_squared(),
@@ -280,8 +297,8 @@ impl Workspace {
     }
 
     /// The field at the end of the last step (`K_12`, FSAL).
-    pub fn f_new(&self) -> &DVector<f64> {
-        &self.k[N_STAGES]
+    pub fn f_new(&self) -> &[f64] {
+        self.stage(N_STAGES)
     }
 
     /// The dense output of the last step (valid after [`Workspace::dense`]).
@@ -298,7 +315,7 @@ impl Workspace {
     /// Whatever the right-hand side returns.
     pub fn dense<E>(
         &mut self,
-        f: &mut impl FnMut(f64, &DVector<f64>, &mut DVector<f64>) -> Result<(), E>,
+        f: &mut impl Field<E>,
         t_old: f64,
         y_old: &DVector<f64>,
         h: f64,
@@ -312,16 +329,18 @@ impl Workspace {
     fn dense_with<E, D: Dof>(
         &mut self,
         live: D,
-        f: &mut impl FnMut(f64, &DVector<f64>, &mut DVector<f64>) -> Result<(), E>,
+        f: &mut impl Field<E>,
         t_old: f64,
         y_old: &DVector<f64>,
         h: f64,
     ) -> Result<(), E> {
+        let stride = self.n;
         // The extra stages `s = 13 ..= 15`.
         macro_rules! stage {
             ($($s:literal)*) => {$(
-                combine::<$s, _>(&mut self.ys, y_old, h, weights::<$s>(), &self.k, live);
-                f(t_old + C[$s] * h, &self.ys, &mut self.k[$s])?;
+                let (done, next) = self.k.split_at_mut($s * stride);
+                combine::<$s, _>(self.ys.as_mut_slice(), y_old.as_slice(), h, weights::<$s>(), done, stride, live);
+                f(t_old + C[$s] * h, self.ys.as_slice(), &mut next[..stride])?;
             )*};
         }
         stage!(13 14 15);
@@ -330,22 +349,24 @@ impl Workspace {
         d.h = h;
         d.y_old.copy_from(y_old);
         let n = live.get();
-        let (f_old, f_new) = (
-            &self.k[0].as_slice()[..n],
-            &self.k[N_STAGES].as_slice()[..n],
-        );
+        let k = &self.k;
+        let (f_old, f_new) = (&k[..n], &k[N_STAGES * stride..N_STAGES * stride + n]);
         let (yn, yo) = (&self.y_new.as_slice()[..n], &y_old.as_slice()[..n]);
         let (coeffs, rest) = d.coeffs.split_at_mut(TERMS * n);
         rest.fill(0.0);
-        // `F_(3+r) = h sum_j D_rj K_j` (in stage order, zero weights skipped: [`weighted`]).
-        let ks = stages::<{ C.len() }>(&self.k, n);
         for (i, c) in coeffs.chunks_exact_mut(TERMS).enumerate() {
             let dy = yn[i] - yo[i];
             c[0] = dy;
             c[1] = f_old[i] * h - dy;
             c[2] = dy * 2.0 - (f_new[i] + f_old[i]) * h;
-            for (cr, dr) in c[3..].iter_mut().zip(&D) {
-                *cr = weighted::<{ C.len() }>(dr, &ks, i) * h;
+        }
+        // `F_(3+r) = h sum_j D_rj K_j` (in stage order, zero weights skipped: [`accumulate`]),
+        // each row through the storage of `e5`.
+        let sum = &mut self.e5.as_mut_slice()[..n];
+        for (r, dr) in D.iter().enumerate() {
+            accumulate::<{ C.len() }>(sum, dr, k, stride, n);
+            for (c, v) in coeffs.chunks_exact_mut(TERMS).zip(sum.iter()) {
+                c[3 + r] = *v * h;
             }
         }
         Ok(())
@@ -373,7 +394,7 @@ pub fn factor(error: f64, rejected_before: bool) -> f64 {
 /// Only the first `dim` components count (the others are quadratures, see
 /// [`Workspace::set_quadratures`]).
 pub fn initial_step<E>(
-    f: &mut impl FnMut(f64, &DVector<f64>, &mut DVector<f64>) -> Result<(), E>,
+    f: &mut impl Field<E>,
     t: f64,
     y: &DVector<f64>,
     f0: &DVector<f64>,
@@ -398,7 +419,7 @@ pub fn initial_step<E>(
     .min(span);
     let y1 = y + f0 * h0;
     let mut f1 = DVector::zeros(y.len());
-    f(t + h0, &y1, &mut f1)?;
+    f(t + h0, y1.as_slice(), f1.as_mut_slice())?;
     let d2 = rms(&head(&(f1 - f0)).component_div(&scale)) / h0;
     let h1 = if d1 <= 1e-15 && d2 <= 1e-15 {
         (h0 * 1e-3).max(1e-6)
@@ -566,16 +587,18 @@ mod tests {
     /// `(cos t, -sin t)` after one long step and at interior points.
     #[test]
     fn step_and_dense_output_are_high_order() {
-        let mut f = |_t: f64, y: &DVector<f64>, out: &mut DVector<f64>| -> Result<(), Infallible> {
+        let mut f = |_t: f64, y: &[f64], out: &mut [f64]| -> Result<(), Infallible> {
             out.copy_from_slice(&[y[1], -y[0]]);
             Ok(())
         };
         let y0 = DVector::from_row_slice(&[1.0, 0.0]);
         let mut f0 = DVector::zeros(2);
-        f(0.0, &y0, &mut f0).unwrap();
+        f(0.0, y0.as_slice(), f0.as_mut_slice()).unwrap();
         let mut ws = Workspace::new(2);
         for h in [0.4, 0.2] {
-            let error = ws.step(&mut f, 0.0, &y0, &f0, h, (1e-10, 1e-12)).unwrap();
+            let error = ws
+                .step(&mut f, 0.0, &y0, f0.as_slice(), h, (1e-10, 1e-12))
+                .unwrap();
             assert!(error.is_finite());
             let err = (ws.y_new()[0] - h.cos()).abs();
             // Order 8: the local error is ~ h^9 / 9!.

@@ -556,18 +556,16 @@ mod tests {
                 })
                 .sum::<f64>()
         };
-        let mut f = |t: f64,
-                     _y: &DVector<f64>,
-                     out: &mut DVector<f64>|
-         -> Result<(), std::convert::Infallible> {
+        let mut f = |t: f64, _y: &[f64], out: &mut [f64]| -> Result<(), std::convert::Infallible> {
             out[0] = dp(t);
             Ok(())
         };
         let y0 = DVector::from_element(1, p(0.0));
         let mut f0 = DVector::zeros(1);
-        f(0.0, &y0, &mut f0).unwrap();
+        f(0.0, y0.as_slice(), f0.as_mut_slice()).unwrap();
         let mut ws = Workspace::new(1);
-        ws.step(&mut f, 0.0, &y0, &f0, 1.0, (1e-10, 1e-12)).unwrap();
+        ws.step(&mut f, 0.0, &y0, f0.as_slice(), 1.0, (1e-10, 1e-12))
+            .unwrap();
         ws.dense(&mut f, 0.0, &y0, 1.0).unwrap();
         let dense = ws.interpolant();
         for k in 0..=64 {
@@ -673,20 +671,18 @@ mod tests {
     #[test]
     fn the_excursion_bound_rejects_only_what_the_bernstein_rule_rejects() {
         use super::super::super::dop853::Workspace;
-        let mut f = |_t: f64,
-                     y: &DVector<f64>,
-                     out: &mut DVector<f64>|
-         -> Result<(), std::convert::Infallible> {
+        let mut f = |_t: f64, y: &[f64], out: &mut [f64]| -> Result<(), std::convert::Infallible> {
             out.copy_from_slice(&[y[1], -y[0]]);
             Ok(())
         };
         let y0 = DVector::from_row_slice(&[0.3, -0.8]);
         let mut f0 = DVector::zeros(2);
-        f(0.0, &y0, &mut f0).unwrap();
+        f(0.0, y0.as_slice(), f0.as_mut_slice()).unwrap();
         let (mut cleared, mut kept) = (0, 0);
         for h in [0.01, 0.3, 1.0] {
             let mut ws = Workspace::new(2);
-            ws.step(&mut f, 0.0, &y0, &f0, h, (1e-10, 1e-12)).unwrap();
+            ws.step(&mut f, 0.0, &y0, f0.as_slice(), h, (1e-10, 1e-12))
+                .unwrap();
             ws.dense(&mut f, 0.0, &y0, h).unwrap();
             let dense = ws.interpolant();
             for k in 0..2 {
@@ -827,7 +823,7 @@ mod tests {
             }
             st.t = step.t1;
             st.y = step.end_state().clone();
-            st.f0 = step.end_field().clone();
+            st.f0.copy_from_slice(step.end_field());
             st.ws = step.recycle();
         };
         let exact = Trajectory::simulate(
@@ -889,7 +885,7 @@ mod tests {
             }
             st.t = step.t1;
             st.y.copy_from(step.end_state());
-            st.f0.copy_from(step.end_field());
+            st.f0.copy_from_slice(step.end_field());
             st.ws = step.recycle();
         };
         assert_eq!(

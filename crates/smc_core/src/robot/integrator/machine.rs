@@ -3,7 +3,7 @@
 //! of that state, the event functions whose sign changes end it, and the transition each
 //! event makes (module docs of [`super`]).
 
-use super::super::control::{Affine, ClosedLoop, FieldWork, all_finite};
+use super::super::control::{Affine, ClosedLoop, FieldWork, VelocityAffine, all_finite};
 use super::super::dof::{Dof, by_dof};
 use super::filippov::{Candidate, Outcome, decide};
 use super::{Kind, Sample};
@@ -108,6 +108,11 @@ pub(super) struct Machine<'l, 'a> {
     rest_fraction: f64,
     /// The field's storage (the field is evaluated through `&self`).
     scratch: RefCell<Scratch>,
+    /// The field of a closed loop of constant terms ([`Machine::fix_constant_field`]).
+    velocity: Option<VelocityAffine>,
+    /// Per axis: its relay value `s_i` (free axes; 0 on a sliding one) and whether it slides.
+    relay_values: Vec<f64>,
+    slides: Vec<bool>,
 }
 
 impl<'l, 'a> Machine<'l, 'a> {
@@ -122,9 +127,21 @@ impl<'l, 'a> Machine<'l, 'a> {
             functions: Vec::with_capacity(4 * n),
             rest_fraction,
             scratch: RefCell::new(Scratch::new(n)),
+            velocity: None,
+            relay_values: vec![0.0; n],
+            slides: vec![false; n],
         };
         m.rebuild();
         m
+    }
+
+    /// After a first evaluation of the field (its models checked there): a closed loop of
+    /// constant terms evaluates its field from then on as `a = a0 + A1 q'`,
+    /// `tau0 = t0 + T1 q'` ([`ClosedLoop::velocity_affine`]), its `G`, `tau_s`, references
+    /// and feedforward those of the first evaluation.
+    pub(super) fn fix_constant_field(&mut self) {
+        let sc = self.scratch.get_mut();
+        self.velocity = self.lp.velocity_affine(&sc.work, sc.af.ff.as_slice());
     }
 
     /// Number of axes.
@@ -146,6 +163,15 @@ impl<'l, 'a> Machine<'l, 'a> {
     }
 
     fn rebuild(&mut self) {
+        for ((v, sl), st) in self
+            .relay_values
+            .iter_mut()
+            .zip(self.slides.iter_mut())
+            .zip(&self.states)
+        {
+            *v = st.s;
+            *sl = st.sliding();
+        }
         self.sliding.clear();
         let states = &self.states;
         self.sliding
@@ -169,23 +195,19 @@ impl<'l, 'a> Machine<'l, 'a> {
 
     /// Relay values (free ones held, sliding ones equivalent) and the affine field into the
     /// scratch storage (no allocation with the built-in models).
-    fn relays_in(&self, t: f64, y: &DVector<f64>, sc: &mut Scratch) -> Result<(), Stop> {
+    fn relays_in(&self, t: f64, y: &[f64], sc: &mut Scratch) -> Result<(), Stop> {
         by_dof!(self.n, |dim| self.relays_with(dim, t, y, sc))
     }
 
     /// [`Machine::relays_in`] with the loops over the joints bounded by `dim` (the same
     /// operations for every [`Dof`]).
-    #[inline]
-    fn relays_with<D: Dof>(
-        &self,
-        dim: D,
-        t: f64,
-        y: &DVector<f64>,
-        sc: &mut Scratch,
-    ) -> Result<(), Stop> {
+    // Inlined into the field (measured: a call per evaluation otherwise).
+    #[allow(clippy::inline_always)]
+    #[inline(always)]
+    fn relays_with<D: Dof>(&self, dim: D, t: f64, y: &[f64], sc: &mut Scratch) -> Result<(), Stop> {
         let n = dim.get();
-        let ys = &y.as_slice()[..2 * n];
-        if !all_finite(y.as_slice()) {
+        let ys = &y[..2 * n];
+        if !all_finite(y) {
             return Err(Stop::NonFinite);
         }
         let Scratch {
@@ -201,19 +223,37 @@ impl<'l, 'a> Machine<'l, 'a> {
             self.lp.reference_into(t, &mut af.xd);
             *constant_references = self.lp.constant_references();
         }
-        {
-            let (e1, e2) = (&ys[..n], &ys[n..2 * n]);
-            let (x0, x1) = (&af.xd[0].as_slice()[..n], &af.xd[1].as_slice()[..n]);
-            let (qs, dqs) = (&mut q.as_mut_slice()[..n], &mut dq.as_mut_slice()[..n]);
+        if let Some(c) = &self.velocity {
+            // `a = a0 + A1 q'`, `tau0 = t0 + T1 q'` (column-major, `(i, j)` at `i + j n`).
+            let e2 = &ys[n..2 * n];
+            let x1 = &af.xd[1].as_slice()[..n];
+            let dqs = &mut dq.as_mut_slice()[..n];
             for i in 0..n {
-                qs[i] = e1[i] + x0[i];
                 dqs[i] = e2[i] + x1[i];
             }
+            // (`tau0` only when it is read: [`Machine::relays`].)
+            let (a0, a1) = (&c.a0[..n], &c.a1[..n * n]);
+            let a = &mut af.a.as_mut_slice()[..n];
+            for i in 0..n {
+                let mut av = a0[i];
+                for j in 0..n {
+                    av += a1[i + j * n] * dqs[j];
+                }
+                a[i] = av;
+            }
+        } else {
+            {
+                let (e1, e2) = (&ys[..n], &ys[n..2 * n]);
+                let (x0, x1) = (&af.xd[0].as_slice()[..n], &af.xd[1].as_slice()[..n]);
+                let (qs, dqs) = (&mut q.as_mut_slice()[..n], &mut dq.as_mut_slice()[..n]);
+                for i in 0..n {
+                    qs[i] = e1[i] + x0[i];
+                    dqs[i] = e2[i] + x1[i];
+                }
+            }
+            self.lp.affine_at_reference(t, q, dq, work, af)?;
         }
-        self.lp.affine_at_reference(t, q, dq, work, af)?;
-        for (v, st) in s.as_mut_slice()[..n].iter_mut().zip(&self.states[..n]) {
-            *v = st.s;
-        }
+        s.as_mut_slice()[..n].copy_from_slice(&self.relay_values[..n]);
         if !self.sliding.is_empty() {
             af.equivalent_into(s, &self.sliding, work.equivalent())?;
         }
@@ -223,18 +263,25 @@ impl<'l, 'a> Machine<'l, 'a> {
     /// Relay values (free ones held, sliding ones equivalent) and the affine field.
     fn relays(&self, t: f64, y: &DVector<f64>) -> Result<(Affine, DVector<f64>), Stop> {
         let mut sc = self.scratch.borrow_mut();
-        self.relays_in(t, y, &mut sc)?;
+        self.relays_in(t, y.as_slice(), &mut sc)?;
+        if let Some(c) = &self.velocity {
+            // `tau0 = t0 + T1 q'` (column-major, `(i, j)` at `i + j n`).
+            let n = self.n;
+            let Scratch { dq, af, .. } = &mut *sc;
+            for i in 0..n {
+                let mut v = c.t0[i];
+                for j in 0..n {
+                    v += c.t1[i + j * n] * dq[j];
+                }
+                af.tau0[i] = v;
+            }
+        }
         Ok((sc.af.clone(), sc.s.clone()))
     }
 
     /// The field `y' = (e2, e2')` at `(t, y)` into `out` (no allocation with the built-in
     /// models).
-    pub(super) fn rhs_into(
-        &self,
-        t: f64,
-        y: &DVector<f64>,
-        out: &mut DVector<f64>,
-    ) -> Result<(), Stop> {
+    pub(super) fn rhs_into(&self, t: f64, y: &[f64], out: &mut [f64]) -> Result<(), Stop> {
         let mut guard = self.scratch.borrow_mut();
         let sc = &mut *guard;
         by_dof!(self.n, |dim| self.rhs_with(dim, t, y, out, sc))
@@ -246,8 +293,8 @@ impl<'l, 'a> Machine<'l, 'a> {
         &self,
         dim: D,
         t: f64,
-        y: &DVector<f64>,
-        out: &mut DVector<f64>,
+        y: &[f64],
+        out: &mut [f64],
         sc: &mut Scratch,
     ) -> Result<(), Stop> {
         self.relays_with(dim, t, y, sc)?;
@@ -259,10 +306,10 @@ impl<'l, 'a> Machine<'l, 'a> {
             &sc.af.xd[2].as_slice()[..n],
             &sc.s.as_slice()[..n],
         );
-        let e2 = &y.as_slice()[n..2 * n];
-        let (de1, rest) = out.as_mut_slice()[..3 * n].split_at_mut(n);
+        let e2 = &y[n..2 * n];
+        let (de1, rest) = out[..3 * n].split_at_mut(n);
         let (de2, dz) = rest.split_at_mut(n);
-        let states = &self.states[..n];
+        let slides = &self.slides[..n];
         for i in 0..n {
             let mut gs = 0.0;
             for j in 0..n {
@@ -275,14 +322,14 @@ impl<'l, 'a> Machine<'l, 'a> {
             de1[i] = e2[i];
             de2[i] = dde;
             // The quadrature of the equivalent control (0 on a free axis).
-            dz[i] = if states[i].sliding() { s[i] } else { 0.0 };
+            dz[i] = if slides[i] { s[i] } else { 0.0 };
         }
         Ok(())
     }
 
     pub(super) fn rhs(&self, t: f64, y: &DVector<f64>) -> Result<DVector<f64>, Stop> {
         let mut out = DVector::zeros(3 * self.n);
-        self.rhs_into(t, y, &mut out)?;
+        self.rhs_into(t, y.as_slice(), out.as_mut_slice())?;
         Ok(out)
     }
 
@@ -311,7 +358,7 @@ impl<'l, 'a> Machine<'l, 'a> {
         let mut guard = self.scratch.borrow_mut();
         let sc = &mut *guard;
         if needs_field && !self.sliding.is_empty() {
-            self.relays_in(t, y, sc)?;
+            self.relays_in(t, y.as_slice(), sc)?;
         }
         let axes = self.lp.axes();
         for (o, &j) in out.iter_mut().zip(which) {

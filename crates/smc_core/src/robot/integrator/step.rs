@@ -89,12 +89,12 @@ impl Accepted {
     }
 
     /// The field at `(t0, y0)` (the first stage).
-    pub(super) fn start_field(&self) -> &DVector<f64> {
+    pub(super) fn start_field(&self) -> &[f64] {
         self.ws.f_old()
     }
 
     /// The field at `(t1, y1)` (the last stage, FSAL).
-    pub(super) fn end_field(&self) -> &DVector<f64> {
+    pub(super) fn end_field(&self) -> &[f64] {
         self.ws.f_new()
     }
 
@@ -141,7 +141,7 @@ impl Stepper<'_, '_, '_> {
                 &mut |tt, yy, out| m.rhs_into(left_limit(tt, stop_at, left), yy, out),
                 self.t,
                 &self.y,
-                &self.f0,
+                self.f0.as_slice(),
                 h_try,
                 (self.options.rtol, self.options.atol),
             ) {

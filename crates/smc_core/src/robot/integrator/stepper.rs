@@ -138,7 +138,7 @@ impl<'o, 'l, 'a> Stepper<'o, 'l, 'a> {
                 initial_state(e, lp.axes()[i].beta())
             })
             .collect();
-        let m = Machine::new(lp, states, options.rest_fraction);
+        let mut m = Machine::new(lp, states, options.rest_fraction);
         // The state integrated is the error `(e1, e2) = (q - xd, q' - xd')`: the tolerances
         // then scale with the error, which is what the events depend on (near the target the
         // oscillation has amplitudes far below rtol |q|).
@@ -169,6 +169,7 @@ impl<'o, 'l, 'a> Stepper<'o, 'l, 'a> {
             .collect();
         breakpoints.sort_by(f64::total_cmp);
         let f0 = m.rhs(0.0, &y).map_err(at_start)?;
+        m.fix_constant_field();
         let h = dop853::initial_step(
             &mut |tt, yy, out| m.rhs_into(tt, yy, out),
             0.0,
@@ -276,7 +277,8 @@ impl<'o, 'l, 'a> Stepper<'o, 'l, 'a> {
             self.next_bp += 1;
         }
         if snapped {
-            self.m.rhs_into(self.t, &self.y, &mut self.f0)?;
+            self.m
+                .rhs_into(self.t, self.y.as_slice(), self.f0.as_mut_slice())?;
         }
         Ok(())
     }
@@ -327,7 +329,8 @@ impl<'o, 'l, 'a> Stepper<'o, 'l, 'a> {
                 None => return Err(Halt::Status(Kind::Unresolved)),
             }
         }
-        self.m.rhs_into(self.t, &self.y, &mut self.f0)?;
+        self.m
+            .rhs_into(self.t, self.y.as_slice(), self.f0.as_mut_slice())?;
         Ok(())
     }
 
@@ -369,9 +372,10 @@ impl<'o, 'l, 'a> Stepper<'o, 'l, 'a> {
             .get(self.next_bp)
             .is_some_and(|b| *b <= self.t)
         {
-            self.m.rhs_into(self.t, &self.y, &mut self.f0)?;
+            self.m
+                .rhs_into(self.t, self.y.as_slice(), self.f0.as_mut_slice())?;
         } else {
-            self.f0.copy_from(step.end_field());
+            self.f0.copy_from_slice(step.end_field());
         }
         Ok(())
     }
