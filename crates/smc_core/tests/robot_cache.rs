@@ -167,7 +167,11 @@ fn constant_terms_and_references_are_evaluated_once_with_the_same_run() {
     assert!(base.events.len() > 20, "{} events", base.events.len());
     let worst = deviation(&base, &fast);
     assert!(worst < 1e-10, "deviation {worst:e}");
-    assert_ne!(fingerprint(&base), fingerprint(&fast), "the closed form is used");
+    assert_ne!(
+        fingerprint(&base),
+        fingerprint(&fast),
+        "the closed form is used"
+    );
     assert_eq!(once.inertia_calls.load(Ordering::Relaxed), 1);
     assert_eq!(once.friction_calls.load(Ordering::Relaxed), 1);
     // Without the declaration: once per field evaluation (15 per step at least).

@@ -62,48 +62,76 @@ macro_rules! by_dof {
 }
 pub(crate) use by_dof;
 
-/// `by_state_len!(len, |d| body)`: `body` with `d` a [`Fixed`] for the lengths of the
-/// integrated state of `1..=4` joints (`2 n` without the quadratures, `3 n` with them:
-/// 2, 3, 4, 6, 8, 9, 12), else `d = len`.
-macro_rules! by_state_len {
-    ($len:expr, |$d:ident| $body:expr) => {
-        match $len {
-            2 => {
-                let $d = $crate::robot::dof::Fixed::<2>;
+/// `by_state_shape!(stride, len, |s, d| body)`: `body` with `s` and `d` [`Fixed`] for the
+/// states of `1..=4` joints (`stride = 3 n` components stored, `len = 2 n` integrated without
+/// the quadratures or `3 n` with them), else `s = stride`, `d = len`.
+macro_rules! by_state_shape {
+    ($stride:expr, $len:expr, |$s:ident, $d:ident| $body:expr) => {
+        match ($stride, $len) {
+            (3, 2) => {
+                let ($s, $d) = (
+                    $crate::robot::dof::Fixed::<3>,
+                    $crate::robot::dof::Fixed::<2>,
+                );
                 $body
             }
-            3 => {
-                let $d = $crate::robot::dof::Fixed::<3>;
+            (3, 3) => {
+                let ($s, $d) = (
+                    $crate::robot::dof::Fixed::<3>,
+                    $crate::robot::dof::Fixed::<3>,
+                );
                 $body
             }
-            4 => {
-                let $d = $crate::robot::dof::Fixed::<4>;
+            (6, 4) => {
+                let ($s, $d) = (
+                    $crate::robot::dof::Fixed::<6>,
+                    $crate::robot::dof::Fixed::<4>,
+                );
                 $body
             }
-            6 => {
-                let $d = $crate::robot::dof::Fixed::<6>;
+            (6, 6) => {
+                let ($s, $d) = (
+                    $crate::robot::dof::Fixed::<6>,
+                    $crate::robot::dof::Fixed::<6>,
+                );
                 $body
             }
-            8 => {
-                let $d = $crate::robot::dof::Fixed::<8>;
+            (9, 6) => {
+                let ($s, $d) = (
+                    $crate::robot::dof::Fixed::<9>,
+                    $crate::robot::dof::Fixed::<6>,
+                );
                 $body
             }
-            9 => {
-                let $d = $crate::robot::dof::Fixed::<9>;
+            (9, 9) => {
+                let ($s, $d) = (
+                    $crate::robot::dof::Fixed::<9>,
+                    $crate::robot::dof::Fixed::<9>,
+                );
                 $body
             }
-            12 => {
-                let $d = $crate::robot::dof::Fixed::<12>;
+            (12, 8) => {
+                let ($s, $d) = (
+                    $crate::robot::dof::Fixed::<12>,
+                    $crate::robot::dof::Fixed::<8>,
+                );
                 $body
             }
-            n => {
-                let $d: usize = n;
+            (12, 12) => {
+                let ($s, $d) = (
+                    $crate::robot::dof::Fixed::<12>,
+                    $crate::robot::dof::Fixed::<12>,
+                );
+                $body
+            }
+            (stride, len) => {
+                let ($s, $d): (usize, usize) = (stride, len);
                 $body
             }
         }
     };
 }
-pub(crate) use by_state_len;
+pub(crate) use by_state_shape;
 
 #[cfg(test)]
 mod tests {

@@ -11,7 +11,7 @@
 //! Dense output on `[t, t + h]`, `x = (s - t)/h`: `y(s) = y + F_0 x + F_1 x(1-x) + ...`
 //! evaluated by the nested Horner form of `SciPy`'s `Dop853DenseOutput`.
 
-use super::dof::{Dof, by_state_len};
+use super::dof::{Dof, by_state_shape};
 use super::dop853_coefficients::{A, B, C, D, E3_CORRECTION, E5, INTERPOLATOR_POWER, N_STAGES};
 use nalgebra::DVector;
 
@@ -51,8 +51,9 @@ const E3: [f64; N_STAGES + 1] = {
 };
 
 /// `out[i] = y[i] + h sum_j a_j K_j[i]` over the first `S` stages (stage `j` at
-/// `k[j stride ..]`) for the first `live` components, the others 0 (quadratures identically 0,
-/// see [`Workspace::set_quadratures`]). For each component the sum is accumulated in stage order
+/// `k[j stride ..]`) for the first `live` components (the others, quadratures identically 0
+/// when `live` excludes them, see [`Workspace::set_quadratures`], are set to 0 once per step:
+/// [`Workspace::clear_dead`]). For each component the sum is accumulated in stage order
 /// from `+0` with zero weights skipped, then `y + h sum`: the same bits as the full sum
 /// (`numpy`'s dot product) for finite stages, since a zero weight adds `+-0` and a sum started
 /// at `+0` is never `-0` (in round-to-nearest `x + (-x) = +0`), so adding `+-0` leaves it
@@ -71,8 +72,7 @@ fn combine<const S: usize, D: Dof>(
     live: D,
 ) {
     let live = live.get();
-    let (out, rest) = out.split_at_mut(live);
-    rest.fill(0.0);
+    let out = &mut out[..live];
     accumulate::<S>(out, a, k, stride, live);
     for (o, v) in out.iter_mut().zip(&y[..live]) {
         *o = *v + *o * h;
@@ -90,16 +90,24 @@ fn accumulate<const S: usize>(
     stride: usize,
     live: usize,
 ) {
+    const { assert!(S <= 16, "DOP853 has 16 stages") };
     let out = &mut out[..live];
     out.fill(0.0);
-    for (j, wj) in w.iter().enumerate() {
-        if *wj != 0.0 {
-            let kj = &k[j * stride..j * stride + live];
-            for (o, v) in out.iter_mut().zip(kj) {
-                *o += *wj * *v;
+    // Unrolled over the stages, so that the weights (constants) and their zero tests are
+    // folded at compile time.
+    macro_rules! terms {
+        ($($j:literal)*) => {$(
+            if let Some(&wj) = w.get($j)
+                && wj != 0.0
+            {
+                let kj = &k[$j * stride..$j * stride + live];
+                for (o, v) in out.iter_mut().zip(kj) {
+                    *o += wj * *v;
+                }
             }
-        }
+        )*};
     }
+    terms!(0 1 2 3 4 5 6 7 8 9 10 11 12 13 14 15);
 }
 
 /// The weights `A_s0 ..= A_s(S-1)` of stage `s = S`.
@@ -187,6 +195,13 @@ impl Workspace {
         self.quadrature_rtol = rtol_q;
     }
 
+    /// The components from `live` on of the trial state and the solution set to 0 (the
+    /// quadratures when they are not integrated).
+    fn clear_dead(&mut self, live: usize) {
+        self.ys.as_mut_slice()[live..].fill(0.0);
+        self.y_new.as_mut_slice()[live..].fill(0.0);
+    }
+
     /// Stage `K_j`.
     fn stage(&self, j: usize) -> &[f64] {
         &self.k[j * self.n..(j + 1) * self.n]
@@ -213,15 +228,26 @@ impl Workspace {
         tol: (f64, f64),
     ) -> Result<f64, E> {
         let live = self.live(y.len());
-        by_state_len!(live, |d| self.step_with(d, f, t, y.as_slice(), f0, h, tol))
+        by_state_shape!(self.n, live, |st, d| self.step_with(
+            st,
+            d,
+            f,
+            t,
+            y.as_slice(),
+            f0,
+            h,
+            tol
+        ))
     }
 
-    /// [`Workspace::step`] with the loops over the `live` components bounded by `live` (the
+    /// [`Workspace::step`] with the loops over the `live` components and the stages (`stride`
+    /// apart) bounded by `live` and `stride` (the
     /// same operations for every [`Dof`]).
     #[inline]
     #[allow(clippy::too_many_arguments)]
-    fn step_with<E, D: Dof>(
+    fn step_with<E, S: Dof, D: Dof>(
         &mut self,
+        stride: S,
         live: D,
         f: &mut impl Field<E>,
         t: f64,
@@ -231,7 +257,8 @@ impl Workspace {
         tol: (f64, f64),
     ) -> Result<f64, E> {
         let (rtol, atol) = tol;
-        let stride = self.n;
+        let stride = stride.get();
+        self.clear_dead(live.get());
         self.k[..stride].copy_from_slice(f0);
         // The stages `K_s = f(t + c_s h, y + h sum_j A_sj K_j)`, `s = 1 ..= 11`.
         macro_rules! stage {
@@ -321,20 +348,22 @@ impl Workspace {
         h: f64,
     ) -> Result<(), E> {
         let live = self.live(y_old.len());
-        by_state_len!(live, |d| self.dense_with(d, f, t_old, y_old, h))
+        by_state_shape!(self.n, live, |st, d| self
+            .dense_with(st, d, f, t_old, y_old, h))
     }
 
-    /// [`Workspace::dense`] with the loops over the `live` components bounded by `live`.
+    /// [`Workspace::dense`] with the loops bounded by `stride` and `live` (as [`Workspace::step`]).
     #[inline]
-    fn dense_with<E, D: Dof>(
+    fn dense_with<E, S: Dof, D: Dof>(
         &mut self,
+        stride: S,
         live: D,
         f: &mut impl Field<E>,
         t_old: f64,
         y_old: &DVector<f64>,
         h: f64,
     ) -> Result<(), E> {
-        let stride = self.n;
+        let stride = stride.get();
         // The extra stages `s = 13 ..= 15`.
         macro_rules! stage {
             ($($s:literal)*) => {$(

@@ -113,6 +113,9 @@ pub(super) struct Machine<'l, 'a> {
     /// Per axis: its relay value `s_i` (free axes; 0 on a sliding one) and whether it slides.
     relay_values: Vec<f64>,
     slides: Vec<bool>,
+    /// With the field in closed form and every axis free: `k = a0 + A1 xd' + G s - xd''`, so
+    /// that `e2' = k + A1 e2` ([`Machine::free_rhs`]).
+    free_offset: Option<Vec<f64>>,
 }
 
 impl<'l, 'a> Machine<'l, 'a> {
@@ -130,6 +133,7 @@ impl<'l, 'a> Machine<'l, 'a> {
             velocity: None,
             relay_values: vec![0.0; n],
             slides: vec![false; n],
+            free_offset: None,
         };
         m.rebuild();
         m
@@ -142,6 +146,27 @@ impl<'l, 'a> Machine<'l, 'a> {
     pub(super) fn fix_constant_field(&mut self) {
         let sc = self.scratch.get_mut();
         self.velocity = self.lp.velocity_affine(&sc.work, sc.af.ff.as_slice());
+        self.update_offset();
+    }
+
+    /// [`Machine::free_offset`] for the current discrete state (its storage reused).
+    fn update_offset(&mut self) {
+        let Some(c) = self.velocity.as_ref().filter(|_| self.sliding.is_empty()) else {
+            self.free_offset = None;
+            return;
+        };
+        let n = self.n;
+        let af = &self.scratch.get_mut().af;
+        let mut k = self.free_offset.take().unwrap_or_default();
+        k.clear();
+        k.extend((0..n).map(|i| {
+            let mut v = c.a0[i];
+            for j in 0..n {
+                v += c.a1[i + j * n] * af.xd[1][j] + af.g[(i, j)] * self.relay_values[j];
+            }
+            v - af.xd[2][i]
+        }));
+        self.free_offset = Some(k);
     }
 
     /// Number of axes.
@@ -191,6 +216,7 @@ impl<'l, 'a> Machine<'l, 'a> {
                 self.functions.push((i, Which::Lower));
             }
         }
+        self.update_offset();
     }
 
     /// Relay values (free ones held, sliding ones equivalent) and the affine field into the
@@ -282,6 +308,9 @@ impl<'l, 'a> Machine<'l, 'a> {
     /// The field `y' = (e2, e2')` at `(t, y)` into `out` (no allocation with the built-in
     /// models).
     pub(super) fn rhs_into(&self, t: f64, y: &[f64], out: &mut [f64]) -> Result<(), Stop> {
+        if let (Some(k), Some(c)) = (&self.free_offset, &self.velocity) {
+            return by_dof!(self.n, |dim| free_rhs(dim, k, &c.a1, y, out));
+        }
         let mut guard = self.scratch.borrow_mut();
         let sc = &mut *guard;
         by_dof!(self.n, |dim| self.rhs_with(dim, t, y, out, sc))
@@ -748,6 +777,33 @@ impl<'l, 'a> Machine<'l, 'a> {
         self.rebuild();
         Ok(Transition::One((i, kind)))
     }
+}
+
+/// The field with every axis free and the closed loop in closed form
+/// ([`Machine::free_offset`]): `e1' = e2`, `e2' = k + A1 e2` (`A1` column-major, `(i, j)` at
+/// `i + j n`), the quadratures' `z' = 0`.
+#[inline]
+fn free_rhs<D: Dof>(dim: D, k: &[f64], a1: &[f64], y: &[f64], out: &mut [f64]) -> Result<(), Stop> {
+    let n = dim.get();
+    if !all_finite(y) {
+        return Err(Stop::NonFinite);
+    }
+    let (k, a1, e2) = (&k[..n], &a1[..n * n], &y[n..2 * n]);
+    let (de1, rest) = out[..3 * n].split_at_mut(n);
+    let (de2, dz) = rest.split_at_mut(n);
+    for i in 0..n {
+        let mut v = k[i];
+        for j in 0..n {
+            v += a1[i + j * n] * e2[j];
+        }
+        if !v.is_finite() {
+            return Err(Stop::NonFinite);
+        }
+        de1[i] = e2[i];
+        de2[i] = v;
+        dz[i] = 0.0;
+    }
+    Ok(())
 }
 
 #[cfg(test)]
