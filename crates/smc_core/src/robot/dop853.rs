@@ -79,6 +79,10 @@ fn combine<const S: usize, D: Dof>(
     }
 }
 
+/// The most components whose sums [`accumulate`] keeps in a local array: the state of four
+/// joints with its quadratures.
+const LOCAL: usize = 12;
+
 /// `out[i] = sum_j w_j K_j[i]` over the first `S` stages (stage `j` at `k[j stride ..]`),
 /// accumulated in stage order from `+0`, zero weights skipped (the bits of [`combine`]'s sum).
 #[allow(clippy::inline_always)]
@@ -91,23 +95,31 @@ fn accumulate<const S: usize>(
     live: usize,
 ) {
     const { assert!(S <= 16, "DOP853 has 16 stages") };
-    let out = &mut out[..live];
-    out.fill(0.0);
     // Unrolled over the stages, so that the weights (constants) and their zero tests are
-    // folded at compile time.
+    // folded at compile time; the sums of up to [`LOCAL`] components in a local array (kept
+    // in registers), the others in `out`.
     macro_rules! terms {
-        ($($j:literal)*) => {$(
+        ($acc:ident; $($j:literal)*) => {$(
             if let Some(&wj) = w.get($j)
                 && wj != 0.0
             {
                 let kj = &k[$j * stride..$j * stride + live];
-                for (o, v) in out.iter_mut().zip(kj) {
+                for (o, v) in $acc.iter_mut().zip(kj) {
                     *o += wj * *v;
                 }
             }
         )*};
     }
-    terms!(0 1 2 3 4 5 6 7 8 9 10 11 12 13 14 15);
+    if live <= LOCAL {
+        let mut sum = [0.0f64; LOCAL];
+        let acc = &mut sum[..live];
+        terms!(acc; 0 1 2 3 4 5 6 7 8 9 10 11 12 13 14 15);
+        out[..live].copy_from_slice(acc);
+    } else {
+        let acc = &mut out[..live];
+        acc.fill(0.0);
+        terms!(acc; 0 1 2 3 4 5 6 7 8 9 10 11 12 13 14 15);
+    }
 }
 
 /// The weights `A_s0 ..= A_s(S-1)` of stage `s = S`.
@@ -572,24 +584,29 @@ impl Dense {
     pub fn bernstein(&self, i: usize) -> [f64; INTERPOLATOR_POWER + 1] {
         let mut b = [0.0; INTERPOLATOR_POWER + 1];
         let c = self.terms(i);
-        // After `m` factors, `p` of degree `m` in `b[..=m]`.
-        for (m, cm) in c.iter().rev().enumerate() {
-            for v in &mut b[..=m] {
-                *v += *cm;
-            }
-            let w = &ELEVATION[m];
-            if m % 2 == 0 {
-                for k in (1..=m + 1).rev() {
-                    b[k] = b[k - 1] * w[k];
+        // After `m` factors, `p` of degree `m` in `b[..=m]` (unrolled over `m`, so that every
+        // loop has constant bounds and the factors are constants).
+        macro_rules! elevate {
+            ($($m:literal)*) => {$(
+                for v in &mut b[..=$m] {
+                    *v += c[TERMS - 1 - $m];
                 }
-                b[0] = 0.0;
-            } else {
-                b[m + 1] = 0.0;
-                for (k, v) in b[..=m].iter_mut().enumerate() {
-                    *v *= w[m + 1 - k];
+                let w = &ELEVATION[$m];
+                if $m % 2 == 0 {
+                    for k in (1..=$m + 1).rev() {
+                        b[k] = b[k - 1] * w[k];
+                    }
+                    b[0] = 0.0;
+                } else {
+                    b[$m + 1] = 0.0;
+                    for (k, v) in b[..=$m].iter_mut().enumerate() {
+                        *v *= w[$m + 1 - k];
+                    }
                 }
-            }
+            )*};
         }
+        const { assert!(TERMS == 7, "the dense output has degree 7") };
+        elevate!(0 1 2 3 4 5 6);
         for v in &mut b {
             *v += self.y_old[i];
         }

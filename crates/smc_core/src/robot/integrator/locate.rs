@@ -69,10 +69,12 @@ pub(super) fn locate(
     lw: &mut LocateWork,
 ) -> Result<Option<Found>, Stop> {
     // The earliest crossing `(t, j)` of the affine functions (the lowest `j` among equal
-    // times): first every function's first bracket, without refining it; then the brackets
-    // in the order of their starts, each refined only while it starts before the earliest
-    // crossing known (a crossing lies past the start of its bracket) and its function is not
-    // clearly positive there ([`beyond`]: its crossing lies past it).
+    // times): first every function's first bracket, without refining it, with a time its
+    // crossing cannot precede ([`hull_bound`]); then the brackets in the order of these
+    // times, each refined only while that time is not past the earliest crossing known, it
+    // starts before it, and its function is not clearly positive there ([`beyond`]: its
+    // crossing lies past it). The brackets skipped cannot hold an earlier crossing, so the
+    // event is the one of refining them all.
     let mut found: Option<Found> = None;
     let earlier = |t: f64, j: usize, f: Option<Found>| {
         f.is_none_or(|f| t < f.t || (t == f.t && j < f.function))
@@ -97,16 +99,28 @@ pub(super) fn locate(
         };
         match first {
             Some(First::At(t)) if earlier(t, j, found) => found = Some(Found { t, function: j }),
-            Some(First::Between(ends)) => lw.brackets.push(Pending { ends, j, k, b, c }),
+            Some(First::Between(Bracket { ends, earliest })) => lw.brackets.push(Pending {
+                ends,
+                earliest,
+                j,
+                k,
+                b,
+                c,
+            }),
             _ => {}
         }
     }
+    // In the order of their earliest times, each refined while that is not past the event
+    // known.
     lw.brackets
-        .sort_unstable_by(|p, q| p.ends.0.total_cmp(&q.ends.0).then(p.j.cmp(&q.j)));
+        .sort_unstable_by(|p, q| p.earliest.total_cmp(&q.earliest).then(p.j.cmp(&q.j)));
     for p in &lw.brackets {
         let (ta, fa, tb, fb) = p.ends;
-        if found.is_some_and(|f| ta >= f.t) {
+        if found.is_some_and(|f| p.earliest > f.t) {
             break;
+        }
+        if found.is_some_and(|f| ta >= f.t) {
+            continue;
         }
         let (k, b, c) = (p.k, p.b, p.c);
         if found.is_some_and(|f| {
@@ -138,13 +152,23 @@ pub(super) fn locate(
 /// or `(ta, phi(ta), tb, phi(tb))` with `phi(ta) >= 0 > phi(tb)`.
 enum First {
     At(f64),
-    Between((f64, f64, f64, f64)),
+    Between(Bracket),
+}
+
+/// A bracket `(ta, phi(ta), tb, phi(tb))` of one crossing, and a time at or before it,
+/// `earliest >= ta` ([`hull_bound`]).
+#[derive(Debug, Clone, Copy)]
+struct Bracket {
+    ends: (f64, f64, f64, f64),
+    earliest: f64,
 }
 
 /// A bracket of an affine event function `j`, `b (c + y_k)`, to refine.
 #[derive(Debug, Clone, Copy)]
 struct Pending {
     ends: (f64, f64, f64, f64),
+    /// A time at or before the crossing ([`hull_bound`]).
+    earliest: f64,
     j: usize,
     k: usize,
     b: f64,
@@ -188,7 +212,10 @@ fn first_crossing(
 ) -> Option<f64> {
     match first_bracket(&|s: f64| phi_slope(s).0, span, g, limit)? {
         First::At(t) => Some(t),
-        First::Between((ta, fa, tb, fb)) => Some(newton_bracketed(phi_slope, ta, fa, tb, fb)),
+        First::Between(Bracket {
+            ends: (ta, fa, tb, fb),
+            ..
+        }) => Some(newton_bracketed(phi_slope, ta, fa, tb, fb)),
     }
 }
 
@@ -205,7 +232,7 @@ fn first_bracket(
     let (t0, h, t1) = span;
     let time = |x: f64| if x >= 1.0 { t1 } else { t0 + x * h };
     let mut result = None;
-    isolate(g, 0.0, 1.0, 0, &mut |xa, xb| {
+    isolate(g, 0.0, 1.0, 0, &mut |xa, xb, local| {
         let (ta, tb) = (time(xa), time(xb));
         if ta >= limit {
             return true;
@@ -220,10 +247,38 @@ fn first_bracket(
             // A dip at the rounding level of the coefficients: not a crossing of `phi`.
             return false;
         }
-        result = Some(First::Between((ta, fa, tb, fb)));
+        let earliest = time(xa + (xb - xa) * hull_bound(local)).max(ta);
+        result = Some(First::Between(Bracket {
+            ends: (ta, fa, tb, fb),
+            earliest,
+        }));
         true
     });
     result
+}
+
+/// A lower bound `x_lo` in `[0, 1]` of the roots on `[0, 1]` of the polynomial with Bernstein
+/// coefficients `g` (`g_0 >= 0`), by Bezier clipping: the polynomial lies in the convex hull
+/// of its control points `(k/7, g_k)`, so above the line from `(0, g_0)` with the lowest slope
+/// to a control point, `min_k 7 (g_k - g_0)/k`, which crosses 0 at `x_lo`. The line's start is
+/// first lowered by `1e-12` of the coefficients' largest size (far above their rounding, as
+/// in [`clears`]), so that the bound holds for the polynomial they round; 0 when that leaves
+/// it at or below 0.
+fn hull_bound(g: &Bernstein) -> f64 {
+    let size = g.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let g0 = g[0] - 1e-12 * size;
+    if g0 <= 0.0 {
+        return 0.0;
+    }
+    let mut steepest = 0.0f64;
+    for (k, gk) in g.iter().enumerate().skip(1) {
+        steepest = steepest.max((g[0] - gk) * 7.0 / k as f64);
+    }
+    if steepest <= 0.0 {
+        1.0
+    } else {
+        (g0 / steepest).min(1.0)
+    }
 }
 
 /// Visits, left to right, sub-intervals `[xa, xb]` of `[xa, xb]` on each of which the
@@ -236,7 +291,7 @@ fn isolate(
     xa: f64,
     xb: f64,
     depth: u32,
-    bracket: &mut impl FnMut(f64, f64) -> bool,
+    bracket: &mut impl FnMut(f64, f64, &Bernstein) -> bool,
 ) -> bool {
     let nonnegative = g.iter().all(|v| *v >= 0.0);
     // Below zero from the start and never above it: no crossing from a value `>= 0`.
@@ -246,7 +301,7 @@ fn isolate(
     }
     let down = g[0] >= 0.0 && g[7] < 0.0;
     if depth >= MAX_DEPTH || sign_changes(&g) == 1 {
-        return down && bracket(xa, xb);
+        return down && bracket(xa, xb, &g);
     }
     let (left, right) = split(&g);
     let xm = 0.5 * (xa + xb);
@@ -376,7 +431,7 @@ fn first_bound_crossing(
     let (t0, h, t1) = span;
     let time = |x: f64| if x >= 1.0 { t1 } else { t0 + x * h };
     let mut result: Result<Option<f64>, Stop> = Ok(None);
-    isolate(g, 0.0, 1.0, 0, &mut |xa, xb| {
+    isolate(g, 0.0, 1.0, 0, &mut |xa, xb, _| {
         let (ta, tb) = (time(xa), time(xb));
         if ta >= limit {
             return true;
@@ -760,6 +815,50 @@ mod tests {
         g
     }
 
+    /// The hull bound never passes the root: `-(x - r)` times a factor positive on `[0, 1]`
+    /// (roots outside it), the root `r` anywhere in `[0, 1]` (at the ends too); and it is 0
+    /// where the polynomial starts on 0, 1 where it never goes down.
+    #[test]
+    fn hull_bound_is_at_or_before_the_root() {
+        let mut tested = 0;
+        for r in (0..=64).map(|k| f64::from(k) / 64.0) {
+            for others in [
+                vec![],
+                vec![-0.5],
+                vec![1.5, 2.0],
+                vec![-3.0, 1.01, 4.0],
+                vec![-0.01, -0.02, 1.02, 1.03, 5.0, -7.0],
+            ] {
+                let mut roots = vec![r];
+                roots.extend(&others);
+                let g = bernstein_of_roots(&roots);
+                // Oriented to go from >= 0 to < 0 through `r`.
+                let sign = if bernstein_value(&g, 0.0) > bernstein_value(&g, 1.0) {
+                    1.0
+                } else {
+                    -1.0
+                };
+                let g = g.map(|v| sign * v);
+                let lo = hull_bound(&g);
+                assert!(
+                    (0.0..=r).contains(&lo),
+                    "r {r} others {others:?}: bound {lo}"
+                );
+                tested += 1;
+            }
+        }
+        assert!(tested > 300);
+        assert_eq!(
+            hull_bound(&[0.0, -1.0, -1.0, -1.0, -1.0, -1.0, -1.0, -1.0]),
+            0.0
+        );
+        assert_eq!(hull_bound(&[1.0; 8]), 1.0);
+        // A line from 1 to -1 crosses at 1/2; the bound is just below.
+        let line: Bernstein = std::array::from_fn(|k| 1.0 - 2.0 * k as f64 / 7.0);
+        let lo = hull_bound(&line);
+        assert!(lo < 0.5 && lo > 0.5 - 1e-11, "{lo}");
+    }
+
     fn binom(n: usize, k: usize) -> f64 {
         (0..k).fold(1.0, |acc, i| acc * (n - i) as f64 / (i + 1) as f64)
     }
@@ -793,7 +892,7 @@ mod tests {
             ),
         ] {
             let mut brackets = Vec::new();
-            isolate(bernstein_of_roots(&roots), 0.0, 1.0, 0, &mut |xa, xb| {
+            isolate(bernstein_of_roots(&roots), 0.0, 1.0, 0, &mut |xa, xb, _| {
                 brackets.push((xa, xb));
                 false
             });
