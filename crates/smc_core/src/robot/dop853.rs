@@ -513,8 +513,9 @@ impl Dense {
     /// [`Dense::eval`] into `y` (same operations, component by component).
     pub fn eval_into(&self, t: f64, y: &mut DVector<f64>) {
         let n = self.y_old.len();
+        let x = (t - self.t_old) / self.h;
         for (i, v) in y.as_mut_slice()[..n].iter_mut().enumerate() {
-            *v = self.component(i, t);
+            *v = self.component_at(i, x);
         }
     }
 
@@ -528,7 +529,12 @@ impl Dense {
 
     /// Component `i` of the interpolated state at `t`, without building the state.
     pub fn component(&self, i: usize, t: f64) -> f64 {
-        let x = (t - self.t_old) / self.h;
+        self.component_at(i, (t - self.t_old) / self.h)
+    }
+
+    /// [`Dense::component`] at `x = (t - t_old)/h`.
+    #[inline]
+    fn component_at(&self, i: usize, x: f64) -> f64 {
         let c = self.terms(i);
         // The nested form from `F_6` inward (`0 + F_6` first, as the sum it is).
         let mut y = 0.0;

@@ -293,10 +293,15 @@ fn isolate(
     depth: u32,
     bracket: &mut impl FnMut(f64, f64, &Bernstein) -> bool,
 ) -> bool {
-    let nonnegative = g.iter().all(|v| *v >= 0.0);
+    // One pass: some coefficient not `>= 0`, some not `<= 0` (NaN counts as both).
+    let (mut negative, mut positive) = (false, false);
+    for v in &g {
+        negative |= v.partial_cmp(&0.0).is_none_or(std::cmp::Ordering::is_lt);
+        positive |= v.partial_cmp(&0.0).is_none_or(std::cmp::Ordering::is_gt);
+    }
     // Below zero from the start and never above it: no crossing from a value `>= 0`.
-    let stays_negative = g[0] < 0.0 && g.iter().all(|v| *v <= 0.0);
-    if nonnegative || stays_negative {
+    let stays_negative = g[0] < 0.0 && !positive;
+    if !negative || stays_negative {
         return false;
     }
     let down = g[0] >= 0.0 && g[7] < 0.0;

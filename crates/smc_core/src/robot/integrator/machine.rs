@@ -113,9 +113,10 @@ pub(super) struct Machine<'l, 'a> {
     /// Per axis: its relay value `s_i` (free axes; 0 on a sliding one) and whether it slides.
     relay_values: Vec<f64>,
     slides: Vec<bool>,
-    /// With the field in closed form and every axis free: `k = a0 + A1 xd' + G s - xd''`, so
-    /// that `e2' = k + A1 e2` ([`Machine::free_rhs`]).
+    /// With the field in closed form and every axis free: `k = a0 + A1 xd' - xd'' + G s`, so
+    /// that `e2' = k + A1 e2` ([`free_rhs`]); `offset_base` is its part without `G s`.
     free_offset: Option<Vec<f64>>,
+    offset_base: Option<Vec<f64>>,
 }
 
 impl<'l, 'a> Machine<'l, 'a> {
@@ -134,6 +135,7 @@ impl<'l, 'a> Machine<'l, 'a> {
             relay_values: vec![0.0; n],
             slides: vec![false; n],
             free_offset: None,
+            offset_base: None,
         };
         m.rebuild();
         m
@@ -146,25 +148,41 @@ impl<'l, 'a> Machine<'l, 'a> {
     pub(super) fn fix_constant_field(&mut self) {
         let sc = self.scratch.get_mut();
         self.velocity = self.lp.velocity_affine(&sc.work, sc.af.ff.as_slice());
+        let n = self.n;
+        self.offset_base = self.velocity.as_ref().map(|c| {
+            let xd = &sc.af.xd;
+            (0..n)
+                .map(|i| {
+                    let mut v = c.a0[i];
+                    for (j, x1) in xd[1].iter().enumerate().take(n) {
+                        v += c.a1[i + j * n] * x1;
+                    }
+                    v - xd[2][i]
+                })
+                .collect()
+        });
         self.update_offset();
     }
 
-    /// [`Machine::free_offset`] for the current discrete state (its storage reused).
+    /// [`Machine::free_offset`] for the current discrete state (its storage reused):
+    /// `k = base + G s` with `base = a0 + A1 xd' - xd''` ([`Machine::fix_constant_field`]).
     fn update_offset(&mut self) {
-        let Some(c) = self.velocity.as_ref().filter(|_| self.sliding.is_empty()) else {
+        let (Some(base), true) = (&self.offset_base, self.sliding.is_empty()) else {
             self.free_offset = None;
             return;
         };
         let n = self.n;
-        let af = &self.scratch.get_mut().af;
+        // `G` column-major, `(i, j)` at `i + j n`.
+        let g = &self.scratch.get_mut().af.g.as_slice()[..n * n];
+        let s = &self.relay_values[..n];
         let mut k = self.free_offset.take().unwrap_or_default();
         k.clear();
         k.extend((0..n).map(|i| {
-            let mut v = c.a0[i];
+            let mut v = base[i];
             for j in 0..n {
-                v += c.a1[i + j * n] * af.xd[1][j] + af.g[(i, j)] * self.relay_values[j];
+                v += g[i + j * n] * s[j];
             }
-            v - af.xd[2][i]
+            v
         }));
         self.free_offset = Some(k);
     }
