@@ -268,6 +268,20 @@ def test_simulate_converts_any_argument_type_to_the_same_run() -> None:
     assert loaded.axis == axis and loaded.target == 0.0 and len(loaded) == len(plain)
 
 
+def test_simulate_runs_the_parameters_the_axis_holds_now() -> None:
+    # The core's axis is kept for the parameters last simulated; parameters swapped under an
+    # Axis (past its frozen fields) are converted and checked again, never taken for them.
+    axis = cs.Axis(2.0, 5.0, 1.0)
+    first = cs.simulate(axis, (1.0, 0.0), 1.0)
+    object.__setattr__(axis, "_params", (2.0, 8.0, 1.0, 0.0))
+    faster = cs.simulate(axis, (1.0, 0.0), 1.0)
+    assert faster.t.tobytes() == cs.simulate(cs.Axis(2.0, 8.0, 1.0), (1.0, 0.0), 1.0).t.tobytes()
+    assert faster.t.tobytes() != first.t.tobytes()
+    object.__setattr__(axis, "_params", (2.0, 1.0, 1.0, 0.0))
+    with raises_named(cs.InvalidParameterError, "alpha", "alpha"):
+        cs.simulate(axis, (1.0, 0.0), 1.0)
+
+
 def test_max_events_keeps_what_it_computed(torsional: cs.Axis) -> None:
     full = cs.simulate(torsional, (0.5, 1.5), 5.0)
     cut = cs.simulate(torsional, (0.5, 1.5), 5.0, max_events=10)

@@ -108,7 +108,7 @@ impl ExactRun {
         sensitivity: bool,
     ) -> PyResult<Self> {
         let start = Start {
-            params: [b, alpha, beta, d],
+            axis: axis(b, alpha, beta, d)?,
             x: [x1, x2],
             reference: [xd0, vd0],
         };
@@ -120,6 +120,7 @@ impl ExactRun {
             max_events,
             memory_budget,
             sensitivity,
+            None,
         )
     }
 
@@ -413,26 +414,22 @@ impl ExactRun {
     }
 }
 
-/// What a run starts from: the axis `(b, alpha, beta, d)`, the absolute state `(x1, x2)` and
+/// What a run starts from: the axis (checked by the core), the absolute state `(x1, x2)` and
 /// the reference's position and velocity at t = 0.
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct Start {
-    pub(crate) params: [f64; 4],
+    pub(crate) axis: smc_core::Axis,
     pub(crate) x: [f64; 2],
     pub(crate) reference: [f64; 2],
 }
 
 impl ExactRun {
-    /// The run, holding the axis and the float target of the trajectory made around it.
-    pub(crate) fn owned_by(mut self, axis: Py<PyAny>, target: Py<PyAny>) -> Self {
-        self.owner = Some((axis, target));
-        self
-    }
-
-    /// The run of [`ExactRun::simulate`]: the axis and stopping rules checked by the core,
-    /// the worst-case memory (`max_events`) against the budget, then a short first slice
-    /// with the GIL held, the rest of the first [`FIRST_SLICE`] events inline with it
-    /// released, and anything longer under the guard.
+    /// The run of [`ExactRun::simulate`]: the stopping rules checked by the core, the
+    /// worst-case memory (`max_events`) against the budget, then a short first slice with the
+    /// GIL held, the rest of the first [`FIRST_SLICE`] events inline with it released, and
+    /// anything longer under the guard. `owner`: the `cruise_smc.Axis` and the float target
+    /// of the trajectory made around the run, which the run holds for it.
+    #[allow(clippy::too_many_arguments)]
     pub(crate) fn run(
         py: Python<'_>,
         start: Start,
@@ -441,11 +438,11 @@ impl ExactRun {
         max_events: u64,
         memory_budget: Option<BudgetArg>,
         sensitivity: bool,
+        owner: Option<(Py<PyAny>, Py<PyAny>)>,
     ) -> PyResult<Self> {
-        let [b, alpha, beta, d] = start.params;
+        let axis = start.axis;
         let [x1, x2] = start.x;
         let [xd0, vd0] = start.reference;
-        let axis = axis(b, alpha, beta, d)?;
         let options = Options::new(t_end, settle_tol, max_events).map_err(to_py)?;
         let budget = budget(memory_budget)?;
         if sensitivity {
@@ -466,7 +463,9 @@ impl ExactRun {
             ));
         }
         let start = [x1, x2, xd0, vd0];
-        Self::with_sensitivities(py, sim.finish(), start, options, sensitivity)
+        let mut run = Self::with_sensitivities(py, sim.finish(), start, options, sensitivity)?;
+        run.owner = owner;
+        Ok(run)
     }
 
     /// The run, with its sensitivities when asked for: computed inline for a short run,

@@ -9,12 +9,14 @@
 //! converted values. The rules themselves stay where they were: types and shapes in the
 //! package, numeric rules in the core.
 
-use crate::BudgetArg;
 use crate::exact::{ExactRun, Start};
+use crate::{BudgetArg, axis};
 use pyo3::intern;
 use pyo3::prelude::*;
 use pyo3::sync::PyOnceLock;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyTuple, PyType};
+use smc_core::Axis;
+use std::sync::Mutex;
 
 /// What the package gives this module, looked up once (`cruise_smc.trajectory`).
 struct Package {
@@ -82,12 +84,40 @@ fn optional(v: &Bound<'_, PyAny>) -> Option<Option<f64>> {
     }
 }
 
-/// The arguments, when each is of a type converted here as it is (`None` otherwise).
+/// The `_params` of the last `Axis` simulated and the core's axis made of them: a tuple of
+/// floats never changes, so the same tuple object gives the same axis (an `Axis` given new
+/// parameters holds a new tuple, which is converted and checked again).
+static LAST_AXIS: Mutex<Option<(Py<PyAny>, Axis)>> = Mutex::new(None);
+
+/// The core's axis of an `Axis`'s `_params` (four floats `(b, alpha, beta, d)`), checked by
+/// the core ([`axis`]) unless these very parameters were the last ones checked.
+fn core_axis(params: &Bound<'_, PyAny>) -> PyResult<Axis> {
+    if let Ok(last) = LAST_AXIS.try_lock()
+        && let Some((p, a)) = last.as_ref()
+        && params.is(p)
+    {
+        return Ok(*a);
+    }
+    let (b, alpha, beta, d) = params.extract()?;
+    let a = axis(b, alpha, beta, d)?;
+    if params.is_exact_instance_of::<PyTuple>() {
+        // The replaced tuple is released after the lock.
+        let replaced = LAST_AXIS
+            .try_lock()
+            .ok()
+            .map(|mut last| last.replace((params.clone().unbind(), a)));
+        drop(replaced);
+    }
+    Ok(a)
+}
+
+/// The arguments, when each is of a type converted here as it is (`None` otherwise); an
+/// omitted one is its default.
 fn direct<'py>(
     pkg: &Package,
     axis: &Bound<'py, PyAny>,
     x0: &Bound<'py, PyAny>,
-    rest: Rest<'_, 'py>,
+    given: [&Given<'py>; 6],
 ) -> PyResult<Option<Arguments<'py>>> {
     let py = axis.py();
     let [
@@ -97,23 +127,23 @@ fn direct<'py>(
         max_events,
         memory_budget,
         sensitivity,
-    ] = rest;
-    if !axis.get_type().is(pkg.axis.bind(py)) || !memory_budget.is_none() {
+    ] = given;
+    if !axis.get_type().is(pkg.axis.bind(py))
+        || memory_budget.map(true, |v| Some(v.is_none())) != Some(true)
+    {
         return Ok(None);
     }
-    let Ok(sensitivity) = sensitivity.cast_exact::<PyBool>() else {
-        return Ok(None);
-    };
-    let (Some(xd0), Some(t_end), Some(settle_tol)) =
-        (finite(target), optional(t_end), optional(settle_tol))
-    else {
-        return Ok(None);
-    };
-    let Some(max_events) = max_events
-        .cast_exact::<PyInt>()
-        .ok()
-        .and_then(|n| n.extract::<u64>().ok())
-    else {
+    let (Some(sensitivity), Some(xd0), Some(t_end), Some(settle_tol), Some(max_events)) = (
+        sensitivity.map(false, |v| {
+            v.cast_exact::<PyBool>().ok().map(|b| b.is_true())
+        }),
+        target.map(0.0, finite),
+        t_end.map(None, optional),
+        settle_tol.map(None, optional),
+        max_events.map(smc_core::DEFAULT_MAX_EVENTS, |v| {
+            v.cast_exact::<PyInt>().ok()?.extract::<u64>().ok()
+        }),
+    ) else {
         return Ok(None);
     };
     let Ok(x0) = x0.cast_exact::<PyTuple>() else {
@@ -128,10 +158,14 @@ fn direct<'py>(
         return Ok(None);
     };
     // An `Axis` holds its checked parameters as `_params`, a tuple of four floats.
-    let (b, alpha, beta, d) = axis.getattr(intern!(py, "_params"))?.extract()?;
+    let axis = core_axis(&axis.getattr(intern!(py, "_params"))?)?;
+    let target = match target {
+        Given::Missing => pkg.zero.bind(py).clone(),
+        Given::Value(v) => v.clone(),
+    };
     Ok(Some(Arguments {
         start: Start {
-            params: [b, alpha, beta, d],
+            axis,
             x: [x1, x2],
             reference: [xd0, 0.0],
         },
@@ -139,8 +173,8 @@ fn direct<'py>(
         settle_tol,
         max_events,
         memory_budget: None,
-        sensitivity: sensitivity.is_true(),
-        target: target.clone(),
+        sensitivity,
+        target,
     }))
 }
 
@@ -185,7 +219,7 @@ fn checked<'py>(
     let (b, alpha, beta, d) = params;
     Ok(Arguments {
         start: Start {
-            params: [b, alpha, beta, d],
+            axis: crate::axis(b, alpha, beta, d)?,
             x: [x.0, x.1],
             reference: [reference.0, reference.1],
         },
@@ -215,6 +249,18 @@ impl<'a, 'py> FromPyObject<'a, 'py> for Given<'py> {
 }
 
 impl<'py> Given<'py> {
+    /// `default` for an omitted argument, else what `convert` makes of the object given.
+    fn map<T>(
+        &self,
+        default: T,
+        convert: impl FnOnce(&Bound<'py, PyAny>) -> Option<T>,
+    ) -> Option<T> {
+        match self {
+            Given::Missing => Some(default),
+            Given::Value(v) => convert(v),
+        }
+    }
+
     /// The object given, or `default()` for an omitted argument.
     fn or(
         self,
@@ -316,14 +362,7 @@ pub(crate) fn simulate<'py>(
 ) -> PyResult<Bound<'py, PyAny>> {
     let py = axis.py();
     let pkg = package(py)?;
-    let none = || Ok(py.None().into_bound(py));
-    let t_end = t_end.or(none)?;
-    let settle_tol = settle_tol.or(none)?;
-    let memory_budget = memory_budget.or(none)?;
-    let target = target.or(|| Ok(pkg.zero.bind(py).clone()))?;
-    let max_events = max_events.or(|| Ok(pkg.max_events.bind(py).clone()))?;
-    let sensitivity = sensitivity.or(|| Ok(PyBool::new(py, false).to_owned().into_any()))?;
-    let args = [
+    let given = [
         &t_end,
         &target,
         &settle_tol,
@@ -331,10 +370,30 @@ pub(crate) fn simulate<'py>(
         &memory_budget,
         &sensitivity,
     ];
-    let a = match direct(pkg, axis, x0, args)? {
-        Some(a) => a,
-        None => checked(pkg, axis, x0, args)?,
+    let a = if let Some(a) = direct(pkg, axis, x0, given)? {
+        a
+    } else {
+        let none = || Ok(py.None().into_bound(py));
+        let t_end = t_end.or(none)?;
+        let settle_tol = settle_tol.or(none)?;
+        let memory_budget = memory_budget.or(none)?;
+        let target = target.or(|| Ok(pkg.zero.bind(py).clone()))?;
+        let max_events = max_events.or(|| Ok(pkg.max_events.bind(py).clone()))?;
+        let sensitivity = sensitivity.or(|| Ok(PyBool::new(py, false).to_owned().into_any()))?;
+        let args = [
+            &t_end,
+            &target,
+            &settle_tol,
+            &max_events,
+            &memory_budget,
+            &sensitivity,
+        ];
+        checked(pkg, axis, x0, args)?
     };
+    // With a float target the run holds the axis and the target (no reference cycle through
+    // a float): the trajectory reads them from it on first access.
+    let float_target = a.target.is_exact_instance_of::<PyFloat>();
+    let owner = float_target.then(|| (axis.clone().unbind(), a.target.clone().unbind()));
     let run = ExactRun::run(
         py,
         a.start,
@@ -343,18 +402,14 @@ pub(crate) fn simulate<'py>(
         a.max_events,
         a.memory_budget,
         a.sensitivity,
+        owner,
     )?;
     let tr = pkg.new.bind(py).call1((pkg.trajectory.bind(py),))?;
     let attrs = tr.getattr(intern!(py, "__dict__"))?.cast_into::<PyDict>()?;
-    if a.target.is_exact_instance_of::<PyFloat>() {
-        // The run holds them (no reference cycle through a float): the trajectory reads them
-        // from it on first access.
-        let run = run.owned_by(axis.clone().unbind(), a.target.unbind());
-        attrs.set_item(intern!(py, "_run"), Bound::new(py, run)?)?;
-    } else {
+    if !float_target {
         attrs.set_item(intern!(py, "axis"), axis)?;
         attrs.set_item(intern!(py, "target"), a.target)?;
-        attrs.set_item(intern!(py, "_run"), Bound::new(py, run)?)?;
     }
+    attrs.set_item(intern!(py, "_run"), Bound::new(py, run)?)?;
     Ok(tr)
 }
