@@ -85,8 +85,8 @@ fn optional(v: &Bound<'_, PyAny>) -> Option<Option<f64>> {
 }
 
 /// The `_params` of the last `Axis` simulated and the core's axis made of them: a tuple of
-/// floats never changes, so the same tuple object gives the same axis (an `Axis` given new
-/// parameters holds a new tuple, which is converted and checked again).
+/// floats never changes, so the same tuple object gives the same axis (an `Axis` given other
+/// parameters holds another tuple, which is converted and checked again).
 static LAST_AXIS: Mutex<Option<(Py<PyAny>, Axis)>> = Mutex::new(None);
 
 /// The core's axis of an `Axis`'s `_params` (four floats `(b, alpha, beta, d)`), checked by
@@ -100,7 +100,10 @@ fn core_axis(params: &Bound<'_, PyAny>) -> PyResult<Axis> {
     }
     let (b, alpha, beta, d) = params.extract()?;
     let a = axis(b, alpha, beta, d)?;
-    if params.is_exact_instance_of::<PyTuple>() {
+    // Kept only for a tuple of floats (what an `Axis` holds), whose values are fixed.
+    if let Ok(t) = params.cast_exact::<PyTuple>()
+        && t.iter().all(|v| v.is_exact_instance_of::<PyFloat>())
+    {
         // The replaced tuple is released after the lock.
         let replaced = LAST_AXIS
             .try_lock()
@@ -128,14 +131,16 @@ fn direct<'py>(
         memory_budget,
         sensitivity,
     ] = given;
-    if !axis.get_type().is(pkg.axis.bind(py))
-        || memory_budget.map(true, |v| Some(v.is_none())) != Some(true)
-    {
+    let no_budget = match memory_budget {
+        Given::Missing => true,
+        Given::Value(v) => v.is_none(),
+    };
+    if !axis.get_type().is(pkg.axis.bind(py)) || !no_budget {
         return Ok(None);
     }
     let (Some(sensitivity), Some(xd0), Some(t_end), Some(settle_tol), Some(max_events)) = (
         sensitivity.map(false, |v| {
-            v.cast_exact::<PyBool>().ok().map(|b| b.is_true())
+            v.cast_exact::<PyBool>().ok().map(PyBoolMethods::is_true)
         }),
         target.map(0.0, finite),
         t_end.map(None, optional),
