@@ -63,13 +63,14 @@ impl ExactRun {
         start: [f64; 4],
         options: Options,
         sens: Option<Sensitivities>,
+        owner: Option<(Py<PyAny>, Py<PyAny>)>,
     ) -> Self {
         Self {
             run,
             start,
             options,
             sens,
-            owner: None,
+            owner,
             outcome: PyOnceLock::new(),
             sens_flags: PyOnceLock::new(),
             t: PyOnceLock::new(),
@@ -181,7 +182,7 @@ impl ExactRun {
             py.detach(|| Trajectory::replay(axis, e0, options, events))
                 .map_err(to_py)?
         };
-        Self::with_sensitivities(py, run, [x1, x2, xd0, vd0], options, sensitivity)
+        Self::with_sensitivities(py, run, [x1, x2, xd0, vd0], options, sensitivity, None)
     }
 
     /// `(ExactRun, constructor arguments)`: the axis, the start, the options, the events,
@@ -463,23 +464,23 @@ impl ExactRun {
             ));
         }
         let start = [x1, x2, xd0, vd0];
-        let mut run = Self::with_sensitivities(py, sim.finish(), start, options, sensitivity)?;
-        run.owner = owner;
-        Ok(run)
+        Self::with_sensitivities(py, sim.finish(), start, options, sensitivity, owner)
     }
 
     /// The run, with its sensitivities when asked for: computed inline for a short run,
-    /// under the guard for a long one (Ctrl-C raises `KeyboardInterrupt`).
+    /// under the guard for a long one (Ctrl-C raises `KeyboardInterrupt`); `owner` as for
+    /// [`ExactRun::run`].
     fn with_sensitivities(
         py: Python<'_>,
         run: Trajectory,
         start: [f64; 4],
         options: Options,
         sensitivity: bool,
+        owner: Option<(Py<PyAny>, Py<PyAny>)>,
     ) -> PyResult<Self> {
         let settle_tol = options.settle_tol();
         if !sensitivity {
-            return Ok(Self::new(run, start, options, None));
+            return Ok(Self::new(run, start, options, None, owner));
         }
         let sens = if run.events().len() <= FIRST_SLICE {
             quick(py, || {
@@ -497,7 +498,7 @@ impl ExactRun {
                     )
                 })?
         };
-        Ok(Self::new(run, start, options, Some(sens)))
+        Ok(Self::new(run, start, options, Some(sens), owner))
     }
 
     fn sens(&self) -> PyResult<&Sensitivities> {

@@ -21,9 +21,11 @@ use std::sync::Mutex;
 /// What the package gives this module, looked up once (`cruise_smc.trajectory`).
 struct Package {
     axis: Py<PyType>,
-    trajectory: Py<PyType>,
     arguments: Py<PyAny>,
+    /// `object.__new__` and its arguments `(Trajectory,)`: a trajectory made without its
+    /// `__init__`.
     new: Py<PyAny>,
+    new_args: Py<PyTuple>,
     /// The defaults of `target` and `max_events`.
     zero: Py<PyAny>,
     max_events: Py<PyAny>,
@@ -36,8 +38,8 @@ fn package(py: Python<'_>) -> PyResult<&Package> {
         let m = py.import("cruise_smc.trajectory")?;
         Ok(Package {
             axis: m.getattr("Axis")?.cast_into::<PyType>()?.unbind(),
-            trajectory: m.getattr("Trajectory")?.cast_into::<PyType>()?.unbind(),
             arguments: m.getattr("_arguments")?.unbind(),
+            new_args: PyTuple::new(py, [m.getattr("Trajectory")?.cast_into::<PyType>()?])?.unbind(),
             new: py
                 .import("builtins")?
                 .getattr("object")?
@@ -409,7 +411,7 @@ pub(crate) fn simulate<'py>(
         a.sensitivity,
         owner,
     )?;
-    let tr = pkg.new.bind(py).call1((pkg.trajectory.bind(py),))?;
+    let tr = pkg.new.bind(py).call1(pkg.new_args.bind(py))?;
     let attrs = tr.getattr(intern!(py, "__dict__"))?.cast_into::<PyDict>()?;
     if !float_target {
         attrs.set_item(intern!(py, "axis"), axis)?;
