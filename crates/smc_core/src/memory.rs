@@ -229,8 +229,13 @@ impl Budget {
         if let Some(b) = per_call {
             return Ok(b);
         }
-        let env = std::env::var(ENV).ok();
-        Self::from_env_value(env.as_deref(), physical_memory())
+        // Read on every call (a changed environment takes effect); a value that is not UTF-8
+        // counts as unset.
+        let env = std::env::var_os(ENV);
+        Self::from_env_value(
+            env.as_deref().and_then(std::ffi::OsStr::to_str),
+            physical_memory(),
+        )
     }
 
     /// Checks that `count` items of `bytes_per_item` bytes each (`what`: e.g. "a 6000 x 6000
