@@ -63,13 +63,14 @@ impl ExactRun {
         start: [f64; 4],
         options: Options,
         sens: Option<Sensitivities>,
+        owner: Option<(Py<PyAny>, Py<PyAny>)>,
     ) -> Self {
         Self {
             run,
             start,
             options,
             sens,
-            owner: None,
+            owner,
             outcome: PyOnceLock::new(),
             sens_flags: PyOnceLock::new(),
             t: PyOnceLock::new(),
@@ -108,7 +109,7 @@ impl ExactRun {
         sensitivity: bool,
     ) -> PyResult<Self> {
         let start = Start {
-            params: [b, alpha, beta, d],
+            axis: axis(b, alpha, beta, d)?,
             x: [x1, x2],
             reference: [xd0, vd0],
         };
@@ -120,6 +121,7 @@ impl ExactRun {
             max_events,
             memory_budget,
             sensitivity,
+            None,
         )
     }
 
@@ -180,7 +182,7 @@ impl ExactRun {
             py.detach(|| Trajectory::replay(axis, e0, options, events))
                 .map_err(to_py)?
         };
-        Self::with_sensitivities(py, run, [x1, x2, xd0, vd0], options, sensitivity)
+        Self::with_sensitivities(py, run, [x1, x2, xd0, vd0], options, sensitivity, None)
     }
 
     /// `(ExactRun, constructor arguments)`: the axis, the start, the options, the events,
@@ -413,26 +415,22 @@ impl ExactRun {
     }
 }
 
-/// What a run starts from: the axis `(b, alpha, beta, d)`, the absolute state `(x1, x2)` and
+/// What a run starts from: the axis (checked by the core), the absolute state `(x1, x2)` and
 /// the reference's position and velocity at t = 0.
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct Start {
-    pub(crate) params: [f64; 4],
+    pub(crate) axis: smc_core::Axis,
     pub(crate) x: [f64; 2],
     pub(crate) reference: [f64; 2],
 }
 
 impl ExactRun {
-    /// The run, holding the axis and the float target of the trajectory made around it.
-    pub(crate) fn owned_by(mut self, axis: Py<PyAny>, target: Py<PyAny>) -> Self {
-        self.owner = Some((axis, target));
-        self
-    }
-
-    /// The run of [`ExactRun::simulate`]: the axis and stopping rules checked by the core,
-    /// the worst-case memory (`max_events`) against the budget, then a short first slice
-    /// with the GIL held, the rest of the first [`FIRST_SLICE`] events inline with it
-    /// released, and anything longer under the guard.
+    /// The run of [`ExactRun::simulate`]: the stopping rules checked by the core, the
+    /// worst-case memory (`max_events`) against the budget, then a short first slice with the
+    /// GIL held, the rest of the first [`FIRST_SLICE`] events inline with it released, and
+    /// anything longer under the guard. `owner`: the `cruise_smc.Axis` and the float target
+    /// of the trajectory made around the run, which the run holds for it.
+    #[allow(clippy::too_many_arguments)]
     pub(crate) fn run(
         py: Python<'_>,
         start: Start,
@@ -441,11 +439,11 @@ impl ExactRun {
         max_events: u64,
         memory_budget: Option<BudgetArg>,
         sensitivity: bool,
+        owner: Option<(Py<PyAny>, Py<PyAny>)>,
     ) -> PyResult<Self> {
-        let [b, alpha, beta, d] = start.params;
+        let axis = start.axis;
         let [x1, x2] = start.x;
         let [xd0, vd0] = start.reference;
-        let axis = axis(b, alpha, beta, d)?;
         let options = Options::new(t_end, settle_tol, max_events).map_err(to_py)?;
         let budget = budget(memory_budget)?;
         if sensitivity {
@@ -466,21 +464,23 @@ impl ExactRun {
             ));
         }
         let start = [x1, x2, xd0, vd0];
-        Self::with_sensitivities(py, sim.finish(), start, options, sensitivity)
+        Self::with_sensitivities(py, sim.finish(), start, options, sensitivity, owner)
     }
 
     /// The run, with its sensitivities when asked for: computed inline for a short run,
-    /// under the guard for a long one (Ctrl-C raises `KeyboardInterrupt`).
+    /// under the guard for a long one (Ctrl-C raises `KeyboardInterrupt`); `owner` as for
+    /// [`ExactRun::run`].
     fn with_sensitivities(
         py: Python<'_>,
         run: Trajectory,
         start: [f64; 4],
         options: Options,
         sensitivity: bool,
+        owner: Option<(Py<PyAny>, Py<PyAny>)>,
     ) -> PyResult<Self> {
         let settle_tol = options.settle_tol();
         if !sensitivity {
-            return Ok(Self::new(run, start, options, None));
+            return Ok(Self::new(run, start, options, None, owner));
         }
         let sens = if run.events().len() <= FIRST_SLICE {
             quick(py, || {
@@ -498,7 +498,7 @@ impl ExactRun {
                     )
                 })?
         };
-        Ok(Self::new(run, start, options, Some(sens)))
+        Ok(Self::new(run, start, options, Some(sens), owner))
     }
 
     fn sens(&self) -> PyResult<&Sensitivities> {
