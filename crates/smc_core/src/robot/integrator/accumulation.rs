@@ -18,7 +18,6 @@
 //! within any event budget, so the exact engine's runs are unaffected.
 
 use super::machine::Which;
-use std::collections::VecDeque;
 
 /// Largest period ratio of a geometric accumulation.
 pub(super) const RATIO_MAX: f64 = 0.95;
@@ -41,10 +40,11 @@ pub(super) struct Series {
     pub(super) limits: Vec<(usize, bool)>,
 }
 
-/// The recent events, newest last.
+/// The recent events, newest last (at most `cap`, in one slice: [`History::detect`] reads it
+/// at every event).
 #[derive(Debug, Clone, Default)]
 pub(super) struct History {
-    log: VecDeque<(f64, usize, Which)>,
+    log: Vec<(f64, usize, Which)>,
     cap: usize,
 }
 
@@ -52,16 +52,16 @@ impl History {
     /// A log long enough for three periods of up to `4n` events.
     pub(super) fn new(n: usize) -> Self {
         Self {
-            log: VecDeque::new(),
+            log: Vec::with_capacity(12 * n + 1),
             cap: 12 * n + 1,
         }
     }
 
     pub(super) fn push(&mut self, t: f64, axis: usize, which: Which) {
         if self.log.len() == self.cap {
-            self.log.pop_front();
+            self.log.remove(0);
         }
-        self.log.push_back((t, axis, which));
+        self.log.push((t, axis, which));
     }
 
     pub(super) fn clear(&mut self) {
@@ -71,8 +71,8 @@ impl History {
     /// The geometric series ending at the newest event, if any, and whether its remaining time
     /// is within `tol_t` (module docs); the shortest period that fits is taken.
     pub(super) fn detect(&self, n: usize, tol_t: f64) -> Option<Series> {
-        let len = self.log.len();
-        let at = |k: usize| self.log[len - 1 - k];
+        let (log, len) = (self.log.as_slice(), self.log.len());
+        let at = |k: usize| log[len - 1 - k];
         for p in 1..=(4 * n) {
             if len < 3 * p + 1 {
                 break;

@@ -251,7 +251,7 @@ impl<'l, 'a> Machine<'l, 'a> {
     fn relays_with<D: Dof>(&self, dim: D, t: f64, y: &[f64], sc: &mut Scratch) -> Result<(), Stop> {
         let n = dim.get();
         let ys = &y[..2 * n];
-        if !all_finite(y) {
+        if !all_finite(&y[..3 * n]) {
             return Err(Stop::NonFinite);
         }
         let Scratch {
@@ -803,7 +803,8 @@ impl<'l, 'a> Machine<'l, 'a> {
 #[inline]
 fn free_rhs<D: Dof>(dim: D, k: &[f64], a1: &[f64], y: &[f64], out: &mut [f64]) -> Result<(), Stop> {
     let n = dim.get();
-    if !all_finite(y) {
+    // The state and the quadratures (`3 n`, so that the length is known with `dim`).
+    if !all_finite(&y[..3 * n]) {
         return Err(Stop::NonFinite);
     }
     let (k, a1, e2) = (&k[..n], &a1[..n * n], &y[n..2 * n]);
