@@ -85,7 +85,9 @@ pub(super) fn locate(
             continue;
         };
         let phi = |s: f64| b * (c + step.component(k, s));
-        let phi0 = phi(step.t0);
+        // At the step's start the dense output is its start value (up to the sign of a zero,
+        // which no test below sees).
+        let phi0 = b * (c + step.dense().start(k));
         let first = if phi0 < 0.0 {
             Some(First::At(step.t0))
         } else if clears(phi0, b, c, step.dense(), k) {
@@ -514,8 +516,10 @@ fn newton_bracketed(
         if c > a && c < b { c } else { 0.5 * (a + b) }
     };
     let mut x = secant(a, fa, b, fb);
+    // The tolerance of the current bracket (computed once per change of it).
+    let mut tol_ab = tol(a, b);
     for k in 0..200 {
-        if b - a <= tol(a, b) {
+        if b - a <= tol_ab {
             break;
         }
         let (f, d) = phi_slope(x);
@@ -526,13 +530,14 @@ fn newton_bracketed(
             b = x;
             fb = f;
         }
+        tol_ab = tol(a, b);
         let step = -f / d;
         let newton = x + step;
         x = if k >= 32 {
             0.5 * (a + b)
-        } else if step.abs() <= tol(a, b) {
+        } else if step.abs() <= tol_ab {
             // Converged from one side (or onto a zero): close the bracket past the estimate.
-            let half = 0.5 * tol(a, b);
+            let half = 0.5 * tol_ab;
             let past = if f >= 0.0 {
                 newton + half
             } else {

@@ -194,10 +194,18 @@ impl<'l, 'a> Machine<'l, 'a> {
 
     /// Absolute `(q, q')` of the error state `y = (e1, e2)` at `t`.
     pub(super) fn absolute(&self, t: f64, y: &DVector<f64>) -> (DVector<f64>, DVector<f64>) {
-        // The references into the field's storage (every field evaluation writes its own).
+        // The references into the field's storage (every field evaluation writes its own;
+        // constant ones are there once written).
         let mut sc = self.scratch.borrow_mut();
-        let xd = &mut sc.af.xd;
-        self.lp.reference_into(t, xd);
+        let Scratch {
+            af,
+            constant_references,
+            ..
+        } = &mut *sc;
+        let xd = &mut af.xd;
+        if !*constant_references {
+            self.lp.reference_into(t, xd);
+        }
         let n = self.n;
         (
             DVector::from_fn(n, |i, _| y[i] + xd[0][i]),
