@@ -1,6 +1,6 @@
 //! One run of Example 8 (perfect nominal, rtol 1e-10, atol 1e-20 as `robot_options`) up to
-//! `t_end` (default 10 s), printing
-//! `steps <k> events <m>`, for allocation counts and profilers:
+//! `t_end` (default 10 s), repeated `repeats` times (a second argument, default 1), printing
+//! `steps <k> events <m>`, for allocation counts, profilers and whole-process timings:
 //! `cargo build --release -p smc_benches --bin robot_run`, then
 //! `valgrind target/release/robot_run 0.3` and `... 0.8` (both inside the interval
 //! (0.1823, 0.8076) s without events, where axis z slides): the same heap total, more steps.
@@ -18,6 +18,13 @@ fn main() {
         .expect("valid closed loop");
     let opts =
         RobotOptions::new(t_end, 1e-10, 1e-20, 100_000, 2_000_000, vec![]).expect("valid options");
-    let run = simulate(&lp, &rest(3), &rest(3), &opts, &NEVER).expect("robot run");
+    // An optional second argument repeats the run (for timing the whole process).
+    let repeats = std::env::args()
+        .nth(2)
+        .map_or(1, |s| s.parse::<u32>().expect("repeats"));
+    let mut run = simulate(&lp, &rest(3), &rest(3), &opts, &NEVER).expect("robot run");
+    for _ in 1..repeats {
+        run = simulate(&lp, &rest(3), &rest(3), &opts, &NEVER).expect("robot run");
+    }
     println!("steps {} events {}", run.steps, run.events.len());
 }
