@@ -40,38 +40,48 @@ pub(super) struct Series {
     pub(super) limits: Vec<(usize, bool)>,
 }
 
-/// The recent events, newest last (at most `cap`, in one slice: [`History::detect`] reads it
-/// at every event).
+/// The recent events, newest last: at most `cap`, in a ring whose entries are written twice,
+/// at `i` and `i + cap`, so that the last `len` are always one slice
+/// (`buf[start..start + len]`, [`History::detect`] reads it at every event).
 #[derive(Debug, Clone, Default)]
 pub(super) struct History {
-    log: Vec<(f64, usize, Which)>,
+    buf: Vec<(f64, usize, Which)>,
+    start: usize,
+    len: usize,
     cap: usize,
 }
 
 impl History {
     /// A log long enough for three periods of up to `4n` events.
     pub(super) fn new(n: usize) -> Self {
+        let cap = 12 * n + 1;
         Self {
-            log: Vec::with_capacity(12 * n + 1),
-            cap: 12 * n + 1,
+            buf: vec![(0.0, 0, Which::Cross); 2 * cap],
+            start: 0,
+            len: 0,
+            cap,
         }
     }
 
     pub(super) fn push(&mut self, t: f64, axis: usize, which: Which) {
-        if self.log.len() == self.cap {
-            self.log.remove(0);
+        let at = (self.start + self.len) % self.cap;
+        if self.len < self.cap {
+            self.len += 1;
+        } else {
+            self.start = (self.start + 1) % self.cap;
         }
-        self.log.push((t, axis, which));
+        self.buf[at] = (t, axis, which);
+        self.buf[at + self.cap] = (t, axis, which);
     }
 
     pub(super) fn clear(&mut self) {
-        self.log.clear();
+        self.len = 0;
     }
 
     /// The geometric series ending at the newest event, if any, and whether its remaining time
     /// is within `tol_t` (module docs); the shortest period that fits is taken.
     pub(super) fn detect(&self, n: usize, tol_t: f64) -> Option<Series> {
-        let (log, len) = (self.log.as_slice(), self.log.len());
+        let (log, len) = (&self.buf[self.start..self.start + self.len], self.len);
         let at = |k: usize| log[len - 1 - k];
         for p in 1..=(4 * n) {
             if len < 3 * p + 1 {

@@ -16,12 +16,17 @@
 //! of the quadrature `z_i' = s_i` integrated with the state (error-controlled, `locate`) and
 //! checked on the equivalent control itself; the first crossing is refined on the dense
 //! output to a bracket of a few ulps in time (Newton's iteration with the interpolant's
-//! derivative for the affine functions, the Illinois method for the bounds). The field is evaluated
+//! derivative for the affine functions, the Illinois method for the bounds), the brackets in
+//! the order of a lower bound of their crossing (Bezier clipping), so that those that cannot
+//! hold the first crossing are not refined. The field is evaluated
 //! without allocating (the models write into storage allocated once per run,
 //! [`super::control::FieldWork`]), and an inertia matrix equal to the last one keeps its
 //! checks, its Cholesky factor and `G`; constant model terms and constant references
 //! ([`super::Model::constant_terms`], [`super::Model::constant_friction`],
-//! [`crate::Reference::constant`]) are evaluated and checked once per run. Event functions
+//! [`crate::Reference::constant`]) are evaluated and checked once per run; when every term is
+//! constant (both models, the references, no disturbance) the field is affine in the velocity
+//! with constant coefficients, `a = a0 + A1 q'` (`ClosedLoop::velocity_affine`), and
+//! with every axis free it is `e2' = k + A1 e2`, `k` fixed at each event. Event functions
 //! that stay positive on a step by the bound on their component's excursion
 //! ([`super::dop853::Dense::spread`]) skip the isolation (`locate`). The integration
 //! then restarts from the located state with the constraint of the event imposed exactly
