@@ -70,11 +70,11 @@ pub(super) fn locate(
 ) -> Result<Option<Found>, Stop> {
     // The earliest crossing `(t, j)` of the affine functions (the lowest `j` among equal
     // times): first every function's first bracket, without refining it, with a time its
-    // crossing cannot precede ([`hull_bound`]); then the brackets in the order of these
-    // times, each refined only while that time is not past the earliest crossing known, it
-    // starts before it, and its function is not clearly positive there ([`beyond`]: its
-    // crossing lies past it). The brackets skipped cannot hold an earlier crossing, so the
-    // event is the one of refining them all.
+    // crossing cannot precede ([`hull_bound`]) and an estimate of it; then the brackets in
+    // the order of the estimates, each refined only when that time is not past the earliest
+    // crossing known, it starts before it, and its function is not clearly positive there
+    // ([`beyond`]: its crossing lies past it). The brackets skipped cannot hold an earlier
+    // crossing, so the event is the one of refining them all, whatever the order.
     let mut found: Option<Found> = None;
     let earlier = |t: f64, j: usize, f: Option<Found>| {
         f.is_none_or(|f| t < f.t || (t == f.t && j < f.function))
@@ -101,9 +101,14 @@ pub(super) fn locate(
         };
         match first {
             Some(First::At(t)) if earlier(t, j, found) => found = Some(Found { t, function: j }),
-            Some(First::Between(Bracket { ends, earliest })) => lw.brackets.push(Pending {
+            Some(First::Between(Bracket {
                 ends,
                 earliest,
+                estimate,
+            })) => lw.brackets.push(Pending {
+                ends,
+                earliest,
+                estimate,
                 j,
                 k,
                 b,
@@ -112,16 +117,13 @@ pub(super) fn locate(
             _ => {}
         }
     }
-    // In the order of their earliest times, each refined while that is not past the event
-    // known.
+    // In the order of their estimated crossings (the first is then usually the event, and
+    // the others are skipped by the tests below).
     lw.brackets
-        .sort_unstable_by(|p, q| p.earliest.total_cmp(&q.earliest).then(p.j.cmp(&q.j)));
+        .sort_unstable_by(|p, q| p.estimate.total_cmp(&q.estimate).then(p.j.cmp(&q.j)));
     for p in &lw.brackets {
         let (ta, fa, tb, fb) = p.ends;
-        if found.is_some_and(|f| p.earliest > f.t) {
-            break;
-        }
-        if found.is_some_and(|f| ta >= f.t) {
+        if found.is_some_and(|f| p.earliest > f.t || ta >= f.t) {
             continue;
         }
         let (k, b, c) = (p.k, p.b, p.c);
@@ -157,20 +159,23 @@ enum First {
     Between(Bracket),
 }
 
-/// A bracket `(ta, phi(ta), tb, phi(tb))` of one crossing, and a time at or before it,
-/// `earliest >= ta` ([`hull_bound`]).
+/// A bracket `(ta, phi(ta), tb, phi(tb))` of one crossing, a time at or before it,
+/// `earliest >= ta` ([`hull_bound`]), and an estimate of it ([`polygon_crossing`]).
 #[derive(Debug, Clone, Copy)]
 struct Bracket {
     ends: (f64, f64, f64, f64),
     earliest: f64,
+    estimate: f64,
 }
 
 /// A bracket of an affine event function `j`, `b (c + y_k)`, to refine.
 #[derive(Debug, Clone, Copy)]
 struct Pending {
     ends: (f64, f64, f64, f64),
-    /// A time at or before the crossing ([`hull_bound`]).
+    /// A time at or before the crossing ([`hull_bound`]) and an estimate of it
+    /// ([`polygon_crossing`]).
     earliest: f64,
+    estimate: f64,
     j: usize,
     k: usize,
     b: f64,
@@ -250,13 +255,29 @@ fn first_bracket(
             return false;
         }
         let earliest = time(xa + (xb - xa) * hull_bound(local)).max(ta);
+        let estimate = time(xa + (xb - xa) * polygon_crossing(local));
         result = Some(First::Between(Bracket {
             ends: (ta, fa, tb, fb),
             earliest,
+            estimate,
         }));
         true
     });
     result
+}
+
+/// Where the control polygon `(k/7, g_k)` of the Bernstein coefficients `g` (`g_0 >= 0`)
+/// first goes below 0, in `[0, 1]`: an estimate of the polynomial's first crossing (1 when it
+/// does not).
+fn polygon_crossing(g: &Bernstein) -> f64 {
+    for k in 1..8 {
+        if g[k] < 0.0 {
+            let (a, b) = (g[k - 1], g[k]);
+            let frac = if a > 0.0 { a / (a - b) } else { 0.0 };
+            return ((k - 1) as f64 + frac) / 7.0;
+        }
+    }
+    1.0
 }
 
 /// A lower bound `x_lo` in `[0, 1]` of the roots on `[0, 1]` of the polynomial with Bernstein

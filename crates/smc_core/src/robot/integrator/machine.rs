@@ -849,7 +849,8 @@ mod tests {
         let lp = ClosedLoop::new(&plant, &plant, vec![axis], refs, None).unwrap();
         for (fraction, want) in [(1e-9, Kind::RestStart), (0.0, Kind::Switch)] {
             let mut m = Machine::new(&lp, vec![AxisState::free(1.0, 1.0)], fraction);
-            let mut y = DVector::from_row_slice(&[0.0, 0.0]);
+            // `(e1, e2, z)`: the state with its quadrature.
+            let mut y = DVector::from_row_slice(&[0.0, 0.0, 0.0]);
             let mut kind = Vec::new();
             m.transition(0, Which::Cross, 0.0, &mut y, &mut kind)
                 .ok()
