@@ -304,7 +304,21 @@ impl<'a> ClosedLoop<'a> {
         same: bool,
         w: &mut FieldWork,
     ) -> Result<(), CoreError> {
-        let n = self.dof();
+        by_dof!(self.dof(), |dim| self.state_terms_with(dim, q, dq, same, w))
+    }
+
+    /// [`ClosedLoop::state_terms`] with the loops over the joints bounded by `dim` (the same
+    /// operations for every [`Dof`]).
+    #[inline]
+    fn state_terms_with<D: Dof>(
+        &self,
+        dim: D,
+        q: &DVector<f64>,
+        dq: &DVector<f64>,
+        same: bool,
+        w: &mut FieldWork,
+    ) -> Result<(), CoreError> {
+        let n = dim.get();
         // Constant terms of a model (`Model::constant_terms`) are evaluated and checked at the
         // first state of the run only, the plant's and the nominal model's separately.
         let plant = !w.constant_plant;
@@ -316,7 +330,8 @@ impl<'a> ClosedLoop<'a> {
                 w.solved = false;
                 check_inertia_into(&w.m, n, q, &mut w.l)?;
                 copy_matrix(&mut w.m_prev, &w.m);
-                w.diagonal = (0..n).all(|j| (j + 1..n).all(|i| w.l[(i, j)] == 0.0));
+                // Column-major: `L_ij` at `i + j n`.
+                w.diagonal = off_diagonal_zero_n(&w.l.as_slice()[..n * n], n, true);
                 if w.diagonal {
                     for i in 0..n {
                         w.inv_diagonal[i] = 1.0 / (w.l[(i, i)] * w.l[(i, i)]);
@@ -339,14 +354,14 @@ impl<'a> ClosedLoop<'a> {
         if plant {
             self.plant.coriolis_into(q, dq, &mut w.c)?;
             check_matrix("coriolis", &w.c, n)?;
-            w.shape.m_diagonal = off_diagonal_zero(&w.m);
-            w.shape.c_zero = w.c.iter().all(|v| *v == 0.0);
+            w.shape.m_diagonal = off_diagonal_zero_n(&w.m.as_slice()[..n * n], n, false);
+            w.shape.c_zero = w.c.as_slice()[..n * n].iter().all(|v| *v == 0.0);
         }
         if nominal {
             self.nominal.coriolis_into(q, dq, &mut w.ch)?;
             check_matrix("coriolis", &w.ch, n)?;
-            w.shape.mh_diagonal = off_diagonal_zero(&w.mh);
-            w.shape.ch_zero = w.ch.iter().all(|v| *v == 0.0);
+            w.shape.mh_diagonal = off_diagonal_zero_n(&w.mh.as_slice()[..n * n], n, false);
+            w.shape.ch_zero = w.ch.as_slice()[..n * n].iter().all(|v| *v == 0.0);
         }
         if plant {
             self.plant.gravity_into(q, &mut w.g)?;
@@ -551,17 +566,27 @@ impl<'a> ClosedLoop<'a> {
     /// `a = M^-1 force` (`force` in `out.a`), `tau_s = M^ diag(-alpha)` and
     /// `G = M^-1 tau_s`, solved together (after `M` or `M^` changed).
     fn solve_columns(&self, same: bool, w: &mut FieldWork, out: &mut Affine) {
-        let n = self.dof();
+        by_dof!(self.dof(), |dim| self.solve_columns_with(dim, same, w, out));
+    }
+
+    /// [`ClosedLoop::solve_columns`] with the loops over the joints bounded by `dim`.
+    #[inline]
+    fn solve_columns_with<D: Dof>(&self, dim: D, same: bool, w: &mut FieldWork, out: &mut Affine) {
+        let n = dim.get();
         // Column-major slices: `(i, j)` at `i + j n`; `x = [force | tau_s]`, (n, n + 1).
         let mh = if same {
             w.m.as_slice()
         } else {
             w.mh.as_slice()
         };
-        let (x, tau_s) = (w.x.as_mut_slice(), w.tau_s.as_mut_slice());
+        let mh = &mh[..n * n];
+        let (x, tau_s) = (
+            &mut w.x.as_mut_slice()[..n * (n + 1)],
+            &mut w.tau_s.as_mut_slice()[..n * n],
+        );
         let a = &mut out.a.as_mut_slice()[..n];
         x[..n].copy_from_slice(a);
-        for (j, axis) in self.axes.iter().enumerate() {
+        for (j, axis) in self.axes[..n].iter().enumerate() {
             let alpha = -axis.alpha();
             for i in 0..n {
                 let v = mh[i + j * n] * alpha;
@@ -618,11 +643,19 @@ struct Shape {
     ch_zero: bool,
 }
 
-/// Every entry off the diagonal of `m` is 0.
-fn off_diagonal_zero(m: &DMatrix<f64>) -> bool {
-    // Column-major: `(i, j)` at `i + j n`.
-    let (n, e) = (m.nrows(), m.as_slice());
-    (0..m.ncols()).all(|j| (0..n).all(|i| i == j || e[i + j * n] == 0.0))
+/// Every entry off the diagonal of the `(n, n)` matrix `e` (column-major: `(i, j)` at
+/// `i + j n`) is 0; with `lower` only those below it are read (a triangular factor).
+#[inline]
+fn off_diagonal_zero_n(e: &[f64], n: usize, lower: bool) -> bool {
+    let e = &e[..n * n];
+    for j in 0..n {
+        for i in 0..n {
+            if i != j && (i > j || !lower) && e[i + j * n] != 0.0 {
+                return false;
+            }
+        }
+    }
+    true
 }
 
 /// The feedforward `ff = B xd' + xd''`, `v = ff - B q'` (into `v`), the nominal force

@@ -199,8 +199,17 @@ fn check_inertia_entries(m: &DMatrix<f64>, n: usize, q: &DVector<f64>) -> Result
             format!("M(q) must be {n}x{n}, got {:?} {}", m.shape(), at()),
         ));
     }
+    by_dof!(n, |d| check_entries_with(d, m.as_slice(), q))
+}
+
+/// The finite and symmetric checks of [`check_inertia_entries`] of the `(n, n)` entries `e`
+/// (shape checked), the loops bounded by `dim`.
+#[inline]
+fn check_entries_with<D: Dof>(dim: D, e: &[f64], q: &DVector<f64>) -> Result<(), CoreError> {
+    let at = || format!("at q = {:?}", q.as_slice());
+    let n = dim.get();
     // Column-major: `M_ij` at `i + j n`.
-    let e = m.as_slice();
+    let e = &e[..n * n];
     if e.iter().any(|v| !v.is_finite()) {
         return Err(CoreError::input(
             "inertia",
