@@ -839,6 +839,34 @@ mod tests {
     use crate::Axis;
     use crate::robot::Torsional;
 
+    /// The closed-form field of free axes: `e2' = k + A1 e2`, `e1' = e2`, `z' = 0`; a state or
+    /// a result that is not finite is `NonFinite`, for a run-time and a compile-time `n`.
+    #[test]
+    fn free_rhs_is_the_affine_field_and_refuses_non_finite_values() {
+        // Two axes: `k = (1, -2)`, `A1 = [[-3, 0.5], [0, -4]]` (column-major).
+        let (k, a1) = ([1.0, -2.0], [-3.0, 0.0, 0.5, -4.0]);
+        let y = [0.1, 0.2, 2.0, -1.0, 7.0, 8.0];
+        for run_time in [false, true] {
+            let field = |y: &[f64], out: &mut [f64]| {
+                if run_time {
+                    free_rhs(2usize, &k, &a1, y, out)
+                } else {
+                    free_rhs(crate::robot::dof::Fixed::<2>, &k, &a1, y, out)
+                }
+            };
+            let mut out = [9.0; 6];
+            assert!(field(&y, &mut out).is_ok());
+            assert_eq!(out, [2.0, -1.0, 1.0 - 6.0 - 0.5, -2.0 + 4.0, 0.0, 0.0]);
+            let mut nan = y;
+            nan[4] = f64::NAN;
+            assert!(matches!(field(&nan, &mut out), Err(Stop::NonFinite)));
+            // Finite state, overflowing field.
+            let mut huge = y;
+            huge[2] = f64::MAX;
+            assert!(matches!(field(&huge, &mut out), Err(Stop::NonFinite)));
+        }
+    }
+
     /// An axis crossing at `e2 = 0` exactly (where the joint equivalent control at the origin
     /// is 0): `rest_start` with a positive `rest_fraction`, a plain `switch` with 0.
     #[test]
