@@ -48,7 +48,7 @@ fn robot_example8(c: &mut Criterion) {
         eprintln!(
             "robot_example8/{name}: {n} axis events, {} steps, q(10) = {:?} (targets {:?})",
             run.steps,
-            run.events.last().expect("terminal event").q.as_slice(),
+            run.events.last().expect("terminal event").q,
             EXAMPLE8_TARGETS
         );
         g.throughput(Throughput::Elements(n as u64));

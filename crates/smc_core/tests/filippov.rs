@@ -87,8 +87,8 @@ fn two_lines_that_slide_only_jointly_are_entered_together() {
             (None, Kind::End)
         ]
     );
-    let entry = &r.events[1];
-    assert_eq!(entry.t, r.events[2].t);
+    let entry = r.events.get(1).unwrap();
+    assert_eq!(entry.t, r.events.get(2).unwrap().t);
     assert!((entry.t - t_a).abs() < 1e-10, "{} vs {t_a}", entry.t);
     assert_eq!(entry.modes, vec![Mode::SlideMinus, Mode::SlideMinus]);
     for i in 0..2 {
@@ -105,7 +105,11 @@ fn two_lines_that_slide_only_jointly_are_entered_together() {
     let axis = Axis::new(B, ALPHA, BETA, 0.0).unwrap();
     let refs: Vec<AxisReference> = vec![Box::new(0.0), Box::new(0.0)];
     let lp = ClosedLoop::new(&plant, &nominal, vec![axis, axis], refs, None).unwrap();
-    let af = lp.affine(entry.t, &entry.q, &entry.dq).unwrap();
+    let (q, dq) = (
+        DVector::from_column_slice(entry.q),
+        DVector::from_column_slice(entry.dq),
+    );
+    let af = lp.affine(entry.t, &q, &dq).unwrap();
     for i in 0..2 {
         let mut s = DVector::from_element(2, 1.0);
         af.equivalent(&mut s, &[i]).unwrap();
@@ -155,5 +159,8 @@ fn a_joint_event_stays_within_max_events() {
     let r = run_with(0.8, 1.2, vec![], 1);
     let kinds: Vec<Kind> = r.events.iter().map(|e| e.kind).collect();
     assert_eq!(kinds, vec![Kind::Start, Kind::SlideStart, Kind::MaxEvents]);
-    assert_eq!(r.events[2].modes, vec![Mode::SlideMinus, Mode::SlideMinus]);
+    assert_eq!(
+        r.events.get(2).unwrap().modes,
+        [Mode::SlideMinus, Mode::SlideMinus]
+    );
 }

@@ -589,8 +589,8 @@ fn a_cancelled_token_stops_the_run_with_the_events_so_far() {
     assert!(last.q.iter().chain(last.dq.iter()).all(|v| v.is_finite()));
     let k = run.events.len() - 1;
     assert!(k >= 2, "{k} events before the interrupt");
-    assert_eq!(run.events[..k], full.events[..k]);
-    assert!(full.events[k].t >= last.t);
+    assert!(run.events.iter().take(k).eq(full.events.iter().take(k)));
+    assert!(full.events.get(k).unwrap().t >= last.t);
     // The samples up to the stop are those of the full run.
     assert!(
         !run.samples.is_empty() && run.samples.len() < full.samples.len(),
@@ -807,7 +807,7 @@ fn leaving_rest_follows_the_net_force() {
         assert_eq!(run.status(), Kind::End);
         let kinds: Vec<Kind> = run.events.iter().map(|e| e.kind).collect();
         assert_eq!(kinds, [Kind::Start, Kind::SlideExit, Kind::End], "{sign}");
-        let exit = &run.events[1];
+        let exit = run.events.get(1).unwrap();
         assert_eq!(exit.dq[0], 0.0);
         assert_eq!(
             exit.modes[0],

@@ -115,7 +115,7 @@ fn run(model: &Counted, declared_references: bool) -> Result<Run, CoreError> {
 /// Every event and sample of a run, bit for bit.
 fn fingerprint(run: &Run) -> Vec<u64> {
     let mut out = Vec::new();
-    for e in &run.events {
+    for e in run.events.iter() {
         out.push(e.t.to_bits());
         out.extend(e.q.iter().chain(e.dq.iter()).map(|v| v.to_bits()));
     }
@@ -137,11 +137,11 @@ fn deviation(a: &Run, b: &Run) -> f64 {
             worst = worst.max((u - v).abs());
         }
     };
-    for (e, f) in a.events.iter().zip(&b.events) {
+    for (e, f) in a.events.iter().zip(b.events.iter()) {
         assert_eq!((e.axis, e.kind, &e.modes), (f.axis, f.kind, &f.modes));
         diff(&[e.t], &[f.t]);
-        diff(e.q.as_slice(), f.q.as_slice());
-        diff(e.dq.as_slice(), f.dq.as_slice());
+        diff(e.q, f.q);
+        diff(e.dq, f.dq);
     }
     for (s, r) in a.samples.iter().zip(&b.samples) {
         for (x, y) in [(&s.q, &r.q), (&s.dq, &r.dq), (&s.u, &r.u)] {

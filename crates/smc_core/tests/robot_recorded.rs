@@ -195,7 +195,7 @@ fn record(run: &Run) -> Value {
     json!({
         "steps": run.steps,
         "events": events,
-        "last": {"q": last.q.as_slice(), "dq": last.dq.as_slice()},
+        "last": {"q": last.q, "dq": last.dq},
         "samples": samples,
     })
 }

@@ -66,8 +66,8 @@ pub mod run;
 pub use control::{Affine, AxisReference, ClosedLoop, EquivalentWork, FieldWork};
 pub use disturbance::{Disturbance, PerAxis, Profile};
 pub use integrator::{
-    DEFAULT_REST_FRACTION, Event as RobotEvent, Kind, Options as RobotOptions, Run, Sample,
-    simulate,
+    DEFAULT_REST_FRACTION, Event as RobotEvent, Events as RobotEvents, Kind,
+    Options as RobotOptions, Run, Sample, simulate,
 };
 pub use mismatch::{
     CARTESIAN_AXIS_NAMES, EXAMPLE8_ALPHA, EXAMPLE8_B, EXAMPLE8_BETA, EXAMPLE8_MASSES,

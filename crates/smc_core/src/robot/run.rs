@@ -5,7 +5,7 @@
 //! from the same inputs, bit for bit. A run's worst-case memory is known before it starts
 //! ([`check_memory`]).
 
-use super::integrator::{Event, Kind, Run, Sample};
+use super::integrator::{Event, Events, Kind, Run, Sample};
 use crate::error::CoreError;
 use crate::memory::{Budget, human};
 use crate::mode::Mode;
@@ -15,13 +15,16 @@ use std::mem::size_of;
 const F64: u64 = size_of::<f64>() as u64;
 const MODE: u64 = size_of::<Mode>() as u64;
 
-/// Bytes one event of an `n`-DOF run takes at most: the stored [`Event`] counted twice (the
-/// list of events grows by doubling), its `n` positions, `n` velocities and `n` modes, and its
+/// Bytes one event of an `n`-DOF run takes at most: its row of the stored [`Events`] (time,
+/// axis, kind, `n` positions, `n` velocities and `n` modes) counted three times (the columns
+/// grow by doubling, and while one grows its old and new storage exist together), and its
 /// row of the [`Columns`] the run is handed out as (time, axis, kind, positions, velocities,
 /// modes), which exist together while the run is converted.
 pub fn event_bytes(n: usize) -> u64 {
     let n = n as u64;
-    let stored = 2 * size_of::<Event>() as u64 + n * (2 * F64 + MODE);
+    let stored_row =
+        F64 + size_of::<Option<usize>>() as u64 + size_of::<Kind>() as u64 + n * (2 * F64 + MODE);
+    let stored = 3 * stored_row;
     let row = F64 + size_of::<i64>() as u64 + 1 + n * (2 * F64 + 1);
     stored + row
 }
@@ -483,7 +486,7 @@ fn exact<T>(len: usize, items: impl Iterator<Item = T>) -> Vec<T> {
 impl Run {
     /// Number of degrees of freedom.
     pub fn dof(&self) -> usize {
-        self.events[0].q.len()
+        self.events.dof()
     }
 
     /// The run as columns (inverse of [`Run::from_columns`]).
@@ -496,9 +499,9 @@ impl Run {
             cols: n,
             data: exact(s.len() * n, s.iter().flat_map(|x| f(x).iter().copied())),
         };
-        let etable = |f: &dyn Fn(&Event) -> &DVector<f64>| Table {
+        let etable = |values: &[f64]| Table {
             cols: n,
-            data: exact(e.len() * n, e.iter().flat_map(|x| f(x).iter().copied())),
+            data: values.to_vec(),
         };
         Columns {
             sample_t: s.iter().map(|x| x.t).collect(),
@@ -514,20 +517,18 @@ impl Run {
                     s.iter().flat_map(|x| x.modes.iter().map(|&m| m as u8)),
                 ),
             },
-            event_t: e.iter().map(|x| x.t).collect(),
+            event_t: e.times().to_vec(),
             event_axis: e
+                .axes()
                 .iter()
-                .map(|x| x.axis.map_or(-1, |a| i64::try_from(a).unwrap_or(i64::MAX)))
+                .map(|x| x.map_or(-1, |a| i64::try_from(a).unwrap_or(i64::MAX)))
                 .collect(),
-            event_kind: e.iter().map(|x| x.kind as u8).collect(),
-            event_q: etable(&|x| &x.q),
-            event_dq: etable(&|x| &x.dq),
+            event_kind: e.kinds().iter().map(|&x| x as u8).collect(),
+            event_q: etable(e.positions()),
+            event_dq: etable(e.velocities()),
             event_mode: Table {
                 cols: n,
-                data: exact(
-                    e.len() * n,
-                    e.iter().flat_map(|x| x.modes.iter().map(|&m| m as u8)),
-                ),
+                data: e.modes().iter().map(|&m| m as u8).collect(),
             },
             steps: self.steps,
         }
@@ -544,7 +545,8 @@ impl Run {
         c.validate()?;
         let k = c.event_t.len();
         let m = c.sample_t.len();
-        let mut events = Vec::with_capacity(k);
+        let n = c.event_q.cols;
+        let mut events = Events::with_capacity(n, k);
         for i in 0..k {
             let kind = Kind::from_code(c.event_kind[i]).expect("validated kind code");
             let axis = if i == 0 || i == k - 1 {
@@ -556,9 +558,9 @@ impl Run {
                 t: c.event_t[i],
                 axis,
                 kind,
-                q: DVector::from_row_slice(row(&c.event_q, i)),
-                dq: DVector::from_row_slice(row(&c.event_dq, i)),
-                modes: modes("event_mode", row(&c.event_mode, i))?,
+                q: row(&c.event_q, i),
+                dq: row(&c.event_dq, i),
+                modes: &modes("event_mode", row(&c.event_mode, i))?,
             });
         }
         let mut samples = Vec::with_capacity(m);

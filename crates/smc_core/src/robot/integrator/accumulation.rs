@@ -87,8 +87,14 @@ impl History {
             if len < 3 * p + 1 {
                 break;
             }
-            // The periods first (four entries; a regular oscillation fails here), then the
+            // Every test below only skips `p`, so their order does not change the result:
+            // the newest event's signature first (two entries; most `p` fail here), then the
+            // periods (four entries; a regular oscillation fails here), then the whole
             // pattern (2 p comparisons).
+            let signature = |k: usize| (at(k).1, at(k).2);
+            if signature(0) != signature(p) {
+                continue;
+            }
             let period = |m: usize| at(m * p).0 - at((m + 1) * p).0;
             let (p0, p1, p2) = (period(0), period(1), period(2));
             if !(p0 > 0.0 && p1 > p0 && p2 > p1) {
@@ -98,7 +104,7 @@ impl History {
             if ra > RATIO_MAX || rb > RATIO_MAX || (ra - rb).abs() > RATIO_SPREAD {
                 continue;
             }
-            if (0..2 * p).any(|k| (at(k).1, at(k).2) != (at(k + p).1, at(k + p).2)) {
+            if (1..2 * p).any(|k| signature(k) != signature(k + p)) {
                 continue;
             }
             let rho = ra.max(rb);

@@ -117,6 +117,9 @@ pub(super) struct Machine<'l, 'a> {
     /// that `e2' = k + A1 e2` ([`free_rhs`]); `offset_base` is its part without `G s`.
     free_offset: Option<Vec<f64>>,
     offset_base: Option<Vec<f64>>,
+    /// `A1` of [`Machine::velocity`] is diagonal (decoupled axes): [`free_rhs`] skips the
+    /// products by its zeros.
+    diagonal: bool,
 }
 
 impl<'l, 'a> Machine<'l, 'a> {
@@ -136,6 +139,7 @@ impl<'l, 'a> Machine<'l, 'a> {
             slides: vec![false; n],
             free_offset: None,
             offset_base: None,
+            diagonal: false,
         };
         m.rebuild();
         m
@@ -149,6 +153,10 @@ impl<'l, 'a> Machine<'l, 'a> {
         let sc = self.scratch.get_mut();
         self.velocity = self.lp.velocity_affine(&sc.work, sc.af.ff.as_slice());
         let n = self.n;
+        self.diagonal = self
+            .velocity
+            .as_ref()
+            .is_some_and(|c| (0..n).all(|j| (0..n).all(|i| i == j || c.a1[i + j * n] == 0.0)));
         self.offset_base = self.velocity.as_ref().map(|c| {
             let xd = &sc.af.xd;
             (0..n)
@@ -194,6 +202,14 @@ impl<'l, 'a> Machine<'l, 'a> {
 
     /// Absolute `(q, q')` of the error state `y = (e1, e2)` at `t`.
     pub(super) fn absolute(&self, t: f64, y: &DVector<f64>) -> (DVector<f64>, DVector<f64>) {
+        let n = self.n;
+        let (mut q, mut dq) = (DVector::zeros(n), DVector::zeros(n));
+        self.absolute_into(t, y, q.as_mut_slice(), dq.as_mut_slice());
+        (q, dq)
+    }
+
+    /// [`Machine::absolute`] into `q`, `dq` (`n` values each).
+    pub(super) fn absolute_into(&self, t: f64, y: &DVector<f64>, q: &mut [f64], dq: &mut [f64]) {
         // The references into the field's storage (every field evaluation writes its own;
         // constant ones are there once written).
         let mut sc = self.scratch.borrow_mut();
@@ -207,10 +223,10 @@ impl<'l, 'a> Machine<'l, 'a> {
             self.lp.reference_into(t, xd);
         }
         let n = self.n;
-        (
-            DVector::from_fn(n, |i, _| y[i] + xd[0][i]),
-            DVector::from_fn(n, |i, _| y[n + i] + xd[1][i]),
-        )
+        for i in 0..n {
+            q[i] = y[i] + xd[0][i];
+            dq[i] = y[n + i] + xd[1][i];
+        }
     }
 
     fn rebuild(&mut self) {
@@ -335,7 +351,8 @@ impl<'l, 'a> Machine<'l, 'a> {
     /// models).
     pub(super) fn rhs_into(&self, t: f64, y: &[f64], out: &mut [f64]) -> Result<(), Stop> {
         if let (Some(k), Some(c)) = (&self.free_offset, &self.velocity) {
-            return by_dof!(self.n, |dim| free_rhs(dim, k, &c.a1, y, out));
+            let diagonal = self.diagonal;
+            return by_dof!(self.n, |dim| free_rhs(dim, k, &c.a1, diagonal, y, out));
         }
         let mut guard = self.scratch.borrow_mut();
         let sc = &mut *guard;
@@ -487,6 +504,12 @@ impl<'l, 'a> Machine<'l, 'a> {
 
     pub(super) fn modes(&self) -> Vec<Mode> {
         self.states.iter().map(|s| s.mode).collect()
+    }
+
+    /// [`Machine::modes`] into `out` (cleared first).
+    pub(super) fn modes_into(&self, out: &mut Vec<Mode>) {
+        out.clear();
+        out.extend(self.states.iter().map(|s| s.mode));
     }
 
     /// Puts axis `i` at rest at `e_i = 0` if the joint equivalent control there lies in
@@ -807,22 +830,38 @@ impl<'l, 'a> Machine<'l, 'a> {
 
 /// The field with every axis free and the closed loop in closed form
 /// ([`Machine::free_offset`]): `e1' = e2`, `e2' = k + A1 e2` (`A1` column-major, `(i, j)` at
-/// `i + j n`), the quadratures' `z' = 0`.
+/// `i + j n`; with `diagonal`, its off-diagonal entries are zeros and are skipped), the
+/// quadratures' `z' = 0`.
+///
+/// The quadratures are 0 on every step of free axes and are not read. A state that is not
+/// finite is `NonFinite`: `e1` is checked, and `e2` through `e2'`, since every `e2_j` enters
+/// `e2_j'` (`0 x inf` and `0 x NaN` are NaN).
 #[inline]
-fn free_rhs<D: Dof>(dim: D, k: &[f64], a1: &[f64], y: &[f64], out: &mut [f64]) -> Result<(), Stop> {
+fn free_rhs<D: Dof>(
+    dim: D,
+    k: &[f64],
+    a1: &[f64],
+    diagonal: bool,
+    y: &[f64],
+    out: &mut [f64],
+) -> Result<(), Stop> {
     let n = dim.get();
-    // The state and the quadratures (`3 n`, so that the length is known with `dim`).
-    if !all_finite(&y[..3 * n]) {
+    if !all_finite(&y[..n]) {
         return Err(Stop::NonFinite);
     }
     let (k, a1, e2) = (&k[..n], &a1[..n * n], &y[n..2 * n]);
     let (de1, rest) = out[..3 * n].split_at_mut(n);
     let (de2, dz) = rest.split_at_mut(n);
     for i in 0..n {
-        let mut v = k[i];
-        for j in 0..n {
-            v += a1[i + j * n] * e2[j];
-        }
+        let v = if diagonal {
+            k[i] + a1[i + i * n] * e2[i]
+        } else {
+            let mut v = k[i];
+            for j in 0..n {
+                v += a1[i + j * n] * e2[j];
+            }
+            v
+        };
         if !v.is_finite() {
             return Err(Stop::NonFinite);
         }
@@ -839,31 +878,58 @@ mod tests {
     use crate::Axis;
     use crate::robot::Torsional;
 
-    /// The closed-form field of free axes: `e2' = k + A1 e2`, `e1' = e2`, `z' = 0`; a state or
-    /// a result that is not finite is `NonFinite`, for a run-time and a compile-time `n`.
+    /// The closed-form field of free axes: `e2' = k + A1 e2`, `e1' = e2`, `z' = 0`, the same
+    /// with `A1` diagonal and its zeros skipped; a state (`e1` or `e2`) or a result that is
+    /// not finite is `NonFinite`, for a run-time and a compile-time `n`.
     #[test]
     fn free_rhs_is_the_affine_field_and_refuses_non_finite_values() {
-        // Two axes: `k = (1, -2)`, `A1 = [[-3, 0.5], [0, -4]]` (column-major).
-        let (k, a1) = ([1.0, -2.0], [-3.0, 0.0, 0.5, -4.0]);
-        let y = [0.1, 0.2, 2.0, -1.0, 7.0, 8.0];
-        for run_time in [false, true] {
-            let field = |y: &[f64], out: &mut [f64]| {
-                if run_time {
-                    free_rhs(2usize, &k, &a1, y, out)
-                } else {
-                    free_rhs(crate::robot::dof::Fixed::<2>, &k, &a1, y, out)
+        // Two axes: `k = (1, -2)`, `A1 = [[-3, 0.5], [0, -4]]` (column-major), and its
+        // diagonal.
+        let k = [1.0, -2.0];
+        let y = [0.1, 0.2, 2.0, -1.0, 0.0, 0.0];
+        let cases = [
+            (
+                [-3.0, 0.0, 0.5, -4.0],
+                false,
+                [2.0, -1.0, 1.0 - 6.0 - 0.5, -2.0 + 4.0],
+            ),
+            (
+                [-3.0, 0.0, 0.0, -4.0],
+                true,
+                [2.0, -1.0, 1.0 - 6.0, -2.0 + 4.0],
+            ),
+        ];
+        for (a1, diagonal, want) in cases {
+            for run_time in [false, true] {
+                let field = |y: &[f64], out: &mut [f64]| {
+                    if run_time {
+                        free_rhs(2usize, &k, &a1, diagonal, y, out)
+                    } else {
+                        free_rhs(crate::robot::dof::Fixed::<2>, &k, &a1, diagonal, y, out)
+                    }
+                };
+                let mut out = [9.0; 6];
+                assert!(field(&y, &mut out).is_ok());
+                assert_eq!(out[..4], want);
+                assert_eq!(out[4..], [0.0, 0.0]);
+                for (at, bad) in [
+                    (0, f64::NAN),
+                    (1, f64::INFINITY),
+                    (2, f64::NAN),
+                    (3, f64::NEG_INFINITY),
+                ] {
+                    let mut y_bad = y;
+                    y_bad[at] = bad;
+                    assert!(
+                        matches!(field(&y_bad, &mut out), Err(Stop::NonFinite)),
+                        "{bad} at {at}, diagonal {diagonal}"
+                    );
                 }
-            };
-            let mut out = [9.0; 6];
-            assert!(field(&y, &mut out).is_ok());
-            assert_eq!(out, [2.0, -1.0, 1.0 - 6.0 - 0.5, -2.0 + 4.0, 0.0, 0.0]);
-            let mut nan = y;
-            nan[4] = f64::NAN;
-            assert!(matches!(field(&nan, &mut out), Err(Stop::NonFinite)));
-            // Finite state, overflowing field.
-            let mut huge = y;
-            huge[2] = f64::MAX;
-            assert!(matches!(field(&huge, &mut out), Err(Stop::NonFinite)));
+                // Finite state, overflowing field.
+                let mut huge = y;
+                huge[2] = f64::MAX;
+                assert!(matches!(field(&huge, &mut out), Err(Stop::NonFinite)));
+            }
         }
     }
 

@@ -72,6 +72,7 @@
 //! set).
 
 mod accumulation;
+mod events;
 mod filippov;
 mod locate;
 mod machine;
@@ -82,6 +83,7 @@ use super::control::ClosedLoop;
 use crate::cancel::Cancel;
 use crate::error::{CoreError, finite_input};
 use crate::mode::Mode;
+pub use events::{Event, Events};
 use nalgebra::DVector;
 use stepper::Stepper;
 
@@ -297,24 +299,6 @@ impl Options {
     }
 }
 
-/// One event: time, axis (none for `start` and terminal events), kind, full state, every
-/// axis's mode after the event.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Event {
-    /// Time, s.
-    pub t: f64,
-    /// The axis the event belongs to.
-    pub axis: Option<usize>,
-    /// What happened.
-    pub kind: Kind,
-    /// Positions `q`, (n,).
-    pub q: DVector<f64>,
-    /// Velocities `q'`, (n,).
-    pub dq: DVector<f64>,
-    /// Mode of every axis after the event.
-    pub modes: Vec<Mode>,
-}
-
 /// The closed loop at a sample time (dense output).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Sample {
@@ -338,7 +322,7 @@ pub struct Sample {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Run {
     /// Events, `start` first, one terminal event last.
-    pub events: Vec<Event>,
+    pub events: Events,
     /// Samples at the requested times up to the final time.
     pub samples: Vec<Sample>,
     /// Accepted plus rejected steps.
@@ -348,7 +332,7 @@ pub struct Run {
 impl Run {
     /// The terminal event's kind.
     pub fn status(&self) -> Kind {
-        self.events[self.events.len() - 1].kind
+        self.events.kinds()[self.events.len() - 1]
     }
 }
 

@@ -11,6 +11,7 @@
 //! (so that the stepper can be changed while the step is read) and hands it back
 //! ([`Accepted::recycle`]).
 
+use super::super::control::all_finite;
 use super::super::dop853::{self, Dense, Workspace};
 use super::Kind;
 use super::machine::Stop;
@@ -145,7 +146,7 @@ impl Stepper<'_, '_, '_> {
                 h_try,
                 (self.options.rtol, self.options.atol),
             ) {
-                Ok(error) if error.is_finite() && self.ws.y_new().iter().all(|v| v.is_finite()) => {
+                Ok(error) if error.is_finite() && all_finite(self.ws.y_new().as_slice()) => {
                     let fct = dop853::factor(error, rejected);
                     self.h = h_try * fct;
                     if error < 1.0 {

@@ -9,11 +9,15 @@ use super::accumulation::{History, time_tolerance};
 use super::locate::{Found, LocateWork, locate};
 use super::machine::{AxisState, Machine, Stop};
 use super::step::{Accepted, ulp};
-use super::{Event, Kind, Options, Run, Sample};
+use super::{Event, Events, Kind, Options, Run, Sample};
 use crate::cancel::Cancel;
 use crate::error::CoreError;
 use crate::mode::Mode;
 use nalgebra::DVector;
+
+/// Events the columns of a run have room for from the start, at most `max_events + 2` (they
+/// grow by doubling from there, within the bound of [`crate::robot::check_memory`]).
+const EVENTS_RESERVED: usize = 64;
 
 /// Why a run stops: a terminal status (the run is returned with it) or an error.
 pub(super) enum Halt {
@@ -44,7 +48,10 @@ pub(super) struct Stepper<'o, 'l, 'a> {
     /// Jumps of the disturbance in `(0, t_end)`, sorted; `next_bp` is the first not reached.
     pub(super) breakpoints: Vec<f64>,
     pub(super) next_bp: usize,
-    events: Vec<Event>,
+    events: Events,
+    /// The absolute state and the modes of the event being recorded (storage reused by
+    /// every event).
+    row: (Vec<f64>, Vec<f64>, Vec<Mode>),
     samples: Vec<Sample>,
     /// Index of the first sample time not yet sampled.
     next_sample: usize,
@@ -147,14 +154,19 @@ impl<'o, 'l, 'a> Stepper<'o, 'l, 'a> {
         let mut y = DVector::zeros(3 * n);
         y.rows_mut(0, n).copy_from(&(q0 - &xd[0]));
         y.rows_mut(n, n).copy_from(&(dq0 - &xd[1]));
-        let events = vec![Event {
+        let reserved = usize::try_from(options.max_events.saturating_add(2))
+            .map_or(EVENTS_RESERVED, |k| k.min(EVENTS_RESERVED));
+        let mut events = Events::with_capacity(n, reserved);
+        let mut modes = Vec::with_capacity(n);
+        m.modes_into(&mut modes);
+        events.push(Event {
             t: 0.0,
             axis: None,
             kind: Kind::Start,
-            q: q0.clone(),
-            dq: dq0.clone(),
-            modes: m.modes(),
-        }];
+            q: q0.as_slice(),
+            dq: dq0.as_slice(),
+            modes: &modes,
+        });
         let mut samples = Vec::with_capacity(options.samples.len());
         let mut next_sample = 0usize;
         while next_sample < options.samples.len() && options.samples[next_sample] <= 0.0 {
@@ -190,6 +202,7 @@ impl<'o, 'l, 'a> Stepper<'o, 'l, 'a> {
             breakpoints,
             next_bp: 0,
             events,
+            row: (vec![0.0; n], vec![0.0; n], modes),
             samples,
             next_sample,
             recorded: 0,
@@ -338,28 +351,32 @@ impl<'o, 'l, 'a> Stepper<'o, 'l, 'a> {
     /// (the run then stops with that status before its next step, so a run never stores more
     /// events than [`crate::robot::check_memory`] counts).
     fn record(&mut self, kinds: &[(usize, Kind)]) {
-        let (q, dq) = self.m.absolute(self.t, &self.y);
         let room = self.options.max_events.saturating_sub(self.recorded);
         let room = usize::try_from(room).unwrap_or(usize::MAX);
         let count = kinds.len().min(room);
-        // The last event takes the state itself, the others copies.
-        let mut state = Some((q, dq));
-        for (idx, &(axis, kind)) in kinds.iter().take(count).enumerate() {
-            let (q, dq) = if idx + 1 == count {
-                state.take().unwrap_or_default()
-            } else {
-                state.clone().unwrap_or_default()
-            };
+        if count == 0 {
+            return;
+        }
+        self.fill_row(self.t);
+        let (q, dq, modes) = &self.row;
+        for &(axis, kind) in &kinds[..count] {
             self.events.push(Event {
                 t: self.t,
                 axis: Some(axis),
                 kind,
                 q,
                 dq,
-                modes: self.m.modes(),
+                modes,
             });
-            self.recorded += 1;
         }
+        self.recorded += count as u64;
+    }
+
+    /// The absolute state at `t` and the modes into [`Stepper::row`].
+    fn fill_row(&mut self, t: f64) {
+        let (q, dq, modes) = &mut self.row;
+        self.m.absolute_into(t, &self.y, q, dq);
+        self.m.modes_into(modes);
     }
 
     /// Moves to the end of a step without event (the field there is its last stage, or the
@@ -401,14 +418,15 @@ impl<'o, 'l, 'a> Stepper<'o, 'l, 'a> {
         } else {
             self.t
         };
-        let (q, dq) = self.m.absolute(t_last, &self.y);
+        self.fill_row(t_last);
+        let (q, dq, modes) = &self.row;
         self.events.push(Event {
             t: t_last,
             axis: None,
             kind: status,
             q,
             dq,
-            modes: self.m.modes(),
+            modes,
         });
         Ok(Run {
             events: self.events,
