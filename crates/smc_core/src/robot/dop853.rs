@@ -165,11 +165,6 @@ impl Workspace {
         Self::sized(n, C.len(), INTERPOLATOR_POWER)
     }
 
-    /// A workspace with no storage (allocates nothing), to stand in for one that is lent.
-    pub fn empty() -> Self {
-        Self::sized(0, 0, 0)
-    }
-
     /// `stages` stage vectors and `terms` dense-output coefficients of `n` components.
     fn sized(n: usize, stages: usize, terms: usize) -> Self {
         let z = || DVector::zeros(n);

@@ -87,6 +87,15 @@ impl History {
             if len < 3 * p + 1 {
                 break;
             }
+            // No period from `p` on fits: `tau = P0 rho / (1 - rho) >= P0 rho >= P0^2 / P1`
+            // (`rho >= P0 / P1`) and `P1 <= t`, the newest time, so once `P0^2 > 2 tol_t t`
+            // every fit has
+            // `tau > tol_t` (by a factor of 2, far above the rounding of `tau`), and `P0`
+            // only grows with `p`, so the result is `None` as it would be at the first fit.
+            let p0 = at(0).0 - at(p).0;
+            if p0 * p0 > 2.0 * tol_t * at(0).0 {
+                return None;
+            }
             // Every test below only skips `p`, so their order does not change the result:
             // the newest event's signature first (two entries; most `p` fail here), then the
             // periods (four entries; a regular oscillation fails here), then the whole
@@ -96,7 +105,7 @@ impl History {
                 continue;
             }
             let period = |m: usize| at(m * p).0 - at((m + 1) * p).0;
-            let (p0, p1, p2) = (period(0), period(1), period(2));
+            let (p1, p2) = (period(1), period(2));
             if !(p0 > 0.0 && p1 > p0 && p2 > p1) {
                 continue;
             }
@@ -167,6 +176,78 @@ mod tests {
         // Too early: the same series cut after six periods (remaining time 3e-8 s).
         let early = log(&t[..13], &sigs);
         assert_eq!(early.detect(2, 1e-9), None);
+    }
+
+    /// The detection without its early exits (every `p` tested in full, in the order of the
+    /// module docs): [`History::detect`] must give the same result.
+    fn detect_in_full(h: &History, n: usize, tol_t: f64) -> Option<Series> {
+        let log = &h.buf[h.start..h.start + h.len];
+        let len = log.len();
+        let at = |k: usize| log[len - 1 - k];
+        for p in 1..=(4 * n) {
+            if len < 3 * p + 1 {
+                break;
+            }
+            let period = |m: usize| at(m * p).0 - at((m + 1) * p).0;
+            let (p0, p1, p2) = (period(0), period(1), period(2));
+            if !(p0 > 0.0 && p1 > p0 && p2 > p1) {
+                continue;
+            }
+            let (ra, rb) = (p0 / p1, p1 / p2);
+            if ra > RATIO_MAX || rb > RATIO_MAX || (ra - rb).abs() > RATIO_SPREAD {
+                continue;
+            }
+            if (0..2 * p).any(|k| (at(k).1, at(k).2) != (at(k + p).1, at(k + p).2)) {
+                continue;
+            }
+            let rho = ra.max(rb);
+            let tau = p0 * rho / (1.0 - rho);
+            if tau > tol_t {
+                return None;
+            }
+            let mut limits: Vec<(usize, bool)> = Vec::new();
+            for k in 0..p {
+                let (_, axis, which) = at(k);
+                let origin = which == Which::Cross;
+                match limits.iter_mut().find(|l| l.0 == axis) {
+                    Some(l) => l.1 |= origin,
+                    None => limits.push((axis, origin)),
+                }
+            }
+            limits.sort_unstable();
+            return Some(Series { tau, limits });
+        }
+        None
+    }
+
+    proptest::proptest! {
+        /// Logs of shrinking and regular intervals, repeating and broken patterns, over a ring
+        /// shorter than the log: after every event the detection equals the one in full.
+        #[test]
+        fn the_early_exits_keep_the_result(
+            n in 1usize..3,
+            start in proptest::prop_oneof![proptest::strategy::Just(0.0), 0.0f64..20.0],
+            first in 1e-12f64..1e-2,
+            ratio in 0.2f64..1.05,
+            pattern in 1usize..5,
+            gaps in proptest::collection::vec((0.9f64..1.1, 0usize..12), 1..80),
+            // The tolerance on the scale of the intervals (from a series of a few periods
+            // from `t = 0` the early exit's bound is nearly tight), or the run's.
+            tol in proptest::option::of(-6.0f64..1.0),
+        ) {
+            let tol_t = tol.map_or(time_tolerance(start), |e| first * 10f64.powf(e));
+            let sigs = [(0, Which::Cross), (1, Which::Sigma), (0, Which::Sigma), (1, Which::Cross)];
+            let mut h = History::new(n);
+            let (mut t, mut dt) = (start, first);
+            for (k, &(jitter, broken)) in gaps.iter().enumerate() {
+                // Every twelfth event on average breaks the pattern.
+                let (a, w) = sigs[if broken == 0 { (k + 1) % 4 } else { k % pattern }];
+                h.push(t, a.min(n - 1), w);
+                proptest::prop_assert_eq!(h.detect(n, tol_t), detect_in_full(&h, n, tol_t));
+                t += dt * jitter;
+                dt *= ratio;
+            }
+        }
     }
 
     /// Intervals decaying like `1/k` (a decoupled oscillation) are never a geometric series.

@@ -64,9 +64,11 @@ impl Events {
         self.t.push(e.t);
         self.axis.push(e.axis);
         self.kind.push(e.kind);
-        self.q.extend_from_slice(e.q);
-        self.dq.extend_from_slice(e.dq);
-        self.modes.extend_from_slice(e.modes);
+        // (`extend` over the values: a loop of `n` copies, where `extend_from_slice` calls
+        // `memcpy` for a few bytes.)
+        self.q.extend(e.q.iter().copied());
+        self.dq.extend(e.dq.iter().copied());
+        self.modes.extend(e.modes.iter().copied());
     }
 
     /// Number of degrees of freedom.

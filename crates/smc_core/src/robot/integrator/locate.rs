@@ -119,8 +119,21 @@ pub(super) fn locate(
     }
     // In the order of their estimated crossings (the first is then usually the event, and
     // the others are skipped by the tests below).
-    lw.brackets
-        .sort_unstable_by(|p, q| p.estimate.total_cmp(&q.estimate).then(p.j.cmp(&q.j)));
+    // (At most `4 n` brackets, usually two or three: an insertion sort.)
+    let b = &mut lw.brackets;
+    for i in 1..b.len() {
+        let mut k = i;
+        while k > 0
+            && b[k]
+                .estimate
+                .total_cmp(&b[k - 1].estimate)
+                .then(b[k].j.cmp(&b[k - 1].j))
+                .is_lt()
+        {
+            b.swap(k, k - 1);
+            k -= 1;
+        }
+    }
     for p in &lw.brackets {
         let (ta, fa, tb, fb) = p.ends;
         if found.is_some_and(|f| p.earliest > f.t || ta >= f.t) {
@@ -288,14 +301,16 @@ fn polygon_crossing(g: &Bernstein) -> f64 {
 /// in [`clears`]), so that the bound holds for the polynomial they round; 0 when that leaves
 /// it at or below 0.
 fn hull_bound(g: &Bernstein) -> f64 {
+    // `7/k` (the slopes' scale, multiplied: the bound's margin is far above their rounding).
+    const SCALE: [f64; 8] = [0.0, 7.0, 3.5, 7.0 / 3.0, 1.75, 1.4, 7.0 / 6.0, 1.0];
     let size = g.iter().fold(0.0f64, |m, v| m.max(v.abs()));
     let g0 = g[0] - 1e-12 * size;
     if g0 <= 0.0 {
         return 0.0;
     }
     let mut steepest = 0.0f64;
-    for (k, gk) in g.iter().enumerate().skip(1) {
-        steepest = steepest.max((g[0] - gk) * 7.0 / k as f64);
+    for k in 1..8 {
+        steepest = steepest.max((g[0] - g[k]) * SCALE[k]);
     }
     if steepest <= 0.0 {
         1.0
@@ -946,15 +961,15 @@ mod tests {
         let o = Options::new(5.0, 1e-12, 1e-20, 100, 10_000, vec![]).unwrap();
         let (q0, dq0) = (DVector::from_element(1, 0.5), DVector::from_element(1, 1.5));
         let mut st = Stepper::new(&lp, &q0, &dq0, &o).unwrap();
+        let mut ws = crate::robot::dop853::Workspace::new(3);
         let (step, found) = loop {
-            let step = st.step(5.0).ok().unwrap();
+            let step = st.step(&mut ws, 5.0).ok().unwrap();
             if let Some(f) = locate(&st.m, &step, &mut st.lw).ok().unwrap() {
                 break (step, f);
             }
             st.t = step.t1;
             st.y = step.end_state().clone();
             st.f0.copy_from_slice(step.end_field());
-            st.ws = step.recycle();
         };
         let exact = Trajectory::simulate(
             axis,
@@ -1008,15 +1023,15 @@ mod tests {
         );
         let mut st = Stepper::new(&lp, &q0, &dq0, &o).unwrap();
         assert_eq!(st.m.modes(), vec![crate::Mode::SlidePlus]);
+        let mut ws = crate::robot::dop853::Workspace::new(3);
         let (step, found) = loop {
-            let step = st.step(1.9).ok().unwrap();
+            let step = st.step(&mut ws, 1.9).ok().unwrap();
             if let Some(f) = locate(&st.m, &step, &mut st.lw).ok().unwrap() {
                 break (step, f);
             }
             st.t = step.t1;
             st.y.copy_from(step.end_state());
             st.f0.copy_from_slice(step.end_field());
-            st.ws = step.recycle();
         };
         assert_eq!(
             st.m.functions[found.function],

@@ -223,9 +223,11 @@ impl<'l, 'a> Machine<'l, 'a> {
             self.lp.reference_into(t, xd);
         }
         let n = self.n;
-        for i in 0..n {
-            q[i] = y[i] + xd[0][i];
-            dq[i] = y[n + i] + xd[1][i];
+        let (e1, e2) = (&y.as_slice()[..n], &y.as_slice()[n..2 * n]);
+        let (x0, x1) = (&xd[0].as_slice()[..n], &xd[1].as_slice()[..n]);
+        for (i, (q, dq)) in q[..n].iter_mut().zip(&mut dq[..n]).enumerate() {
+            *q = e1[i] + x0[i];
+            *dq = e2[i] + x1[i];
         }
     }
 
@@ -349,11 +351,21 @@ impl<'l, 'a> Machine<'l, 'a> {
 
     /// The field `y' = (e2, e2')` at `(t, y)` into `out` (no allocation with the built-in
     /// models).
+    ///
+    /// Inlined into the stages (the closed form of free axes is a few products); the general
+    /// field is a call.
+    #[inline]
     pub(super) fn rhs_into(&self, t: f64, y: &[f64], out: &mut [f64]) -> Result<(), Stop> {
         if let (Some(k), Some(c)) = (&self.free_offset, &self.velocity) {
             let diagonal = self.diagonal;
             return by_dof!(self.n, |dim| free_rhs(dim, k, &c.a1, diagonal, y, out));
         }
+        self.general_rhs_into(t, y, out)
+    }
+
+    /// [`Machine::rhs_into`] through the models.
+    #[inline(never)]
+    fn general_rhs_into(&self, t: f64, y: &[f64], out: &mut [f64]) -> Result<(), Stop> {
         let mut guard = self.scratch.borrow_mut();
         let sc = &mut *guard;
         by_dof!(self.n, |dim| self.rhs_with(dim, t, y, out, sc))

@@ -7,9 +7,8 @@
 //! past it). A step never straddles the next breakpoint `stop_at` (a jump of the
 //! disturbance) or `t_end`: it is clipped to end there exactly, and when it ends on a jump its
 //! field is evaluated at the left limit ([`left_limit`]). The stages, the solution and the
-//! dense output live in the run's [`Workspace`], allocated once: an accepted step carries it
-//! (so that the stepper can be changed while the step is read) and hands it back
-//! ([`Accepted::recycle`]).
+//! dense output live in the run's [`Workspace`], allocated once and kept beside the stepper: an
+//! accepted step borrows it (so that the stepper can be changed while the step is read).
 
 use super::super::control::all_finite;
 use super::super::dop853::{self, Dense, Workspace};
@@ -19,7 +18,7 @@ use super::stepper::{Halt, Stepper};
 use nalgebra::DVector;
 
 /// An accepted step `[t0, t1]`: its end state and last stage, and its dense output.
-pub(super) struct Accepted {
+pub(super) struct Accepted<'w> {
     /// Start of the step.
     pub(super) t0: f64,
     /// Step size used.
@@ -31,10 +30,10 @@ pub(super) struct Accepted {
     /// The step ends on a jump of the disturbance: its field uses the left limit.
     ends_on_jump: bool,
     /// The stages, solution and dense output of the step.
-    ws: Workspace,
+    ws: &'w Workspace,
 }
 
-impl Accepted {
+impl Accepted<'_> {
     /// The time at which the field is evaluated for a time `s` of this step
     /// ([`left_limit`]).
     pub(super) fn field_time(&self, s: f64) -> f64 {
@@ -98,11 +97,6 @@ impl Accepted {
     pub(super) fn end_field(&self) -> &[f64] {
         self.ws.f_new()
     }
-
-    /// The workspace back, for the next step.
-    pub(super) fn recycle(self) -> Workspace {
-        self.ws
-    }
 }
 
 /// Why the last attempt of a step failed.
@@ -123,7 +117,11 @@ impl Stepper<'_, '_, '_> {
     /// [`Halt::Status`] `max_steps`, `non_finite` or `step_size_underflow` when no step is
     /// accepted (the step size fell below 10 ulps of `t`, or the step budget ran out), and
     /// the model's error when the last failed attempt was one.
-    pub(super) fn step(&mut self, stop_at: f64) -> Result<Accepted, Halt> {
+    pub(super) fn step<'w>(
+        &mut self,
+        ws: &'w mut Workspace,
+        stop_at: f64,
+    ) -> Result<Accepted<'w>, Halt> {
         let span = stop_at - self.t;
         let on_breakpoint = self.next_bp < self.breakpoints.len();
         let mut rejected = false;
@@ -138,7 +136,7 @@ impl Stepper<'_, '_, '_> {
             // A step ending on a jump of the disturbance sees its left limit at the end.
             let left = clipped && on_breakpoint;
             let m = &self.m;
-            match self.ws.step(
+            match ws.step(
                 &mut |tt, yy, out| m.rhs_into(left_limit(tt, stop_at, left), yy, out),
                 self.t,
                 &self.y,
@@ -146,7 +144,7 @@ impl Stepper<'_, '_, '_> {
                 h_try,
                 (self.options.rtol, self.options.atol),
             ) {
-                Ok(error) if error.is_finite() && all_finite(self.ws.y_new().as_slice()) => {
+                Ok(error) if error.is_finite() && all_finite(ws.y_new().as_slice()) => {
                     let fct = dop853::factor(error, rejected);
                     self.h = h_try * fct;
                     if error < 1.0 {
@@ -172,7 +170,7 @@ impl Stepper<'_, '_, '_> {
         let t1 = if clipped { stop_at } else { self.t + h_used };
         let ends_on_jump = clipped && on_breakpoint;
         let m = &self.m;
-        self.ws.dense(
+        ws.dense(
             &mut |tt, yy, out| m.rhs_into(left_limit(tt, stop_at, ends_on_jump), yy, out),
             self.t,
             &self.y,
@@ -184,7 +182,7 @@ impl Stepper<'_, '_, '_> {
             t1,
             stop_at,
             ends_on_jump,
-            ws: std::mem::replace(&mut self.ws, Workspace::empty()),
+            ws,
         })
     }
 

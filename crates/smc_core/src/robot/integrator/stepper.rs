@@ -61,8 +61,6 @@ pub(super) struct Stepper<'o, 'l, 'a> {
     pub(super) steps: u64,
     /// The recent events, for the detection of accumulations.
     history: History,
-    /// The DOP853 storage reused by every step (lent to the step being read).
-    pub(super) ws: dop853::Workspace,
     /// The storage of the event search.
     pub(super) lw: LocateWork,
     /// The state at an event being applied, and the events of its transition (storage
@@ -208,7 +206,6 @@ impl<'o, 'l, 'a> Stepper<'o, 'l, 'a> {
             recorded: 0,
             steps: 0,
             history: History::new(n),
-            ws: dop853::Workspace::new(3 * n),
             lw: LocateWork::new(n),
             y_event: DVector::zeros(3 * n),
             kinds: Vec::with_capacity(2 * n + 2),
@@ -220,8 +217,10 @@ impl<'o, 'l, 'a> Stepper<'o, 'l, 'a> {
     /// # Errors
     /// A model error at an accepted state, or one that no smaller step got past.
     pub(super) fn run(mut self, cancel: &Cancel) -> Result<Run, CoreError> {
+        // The DOP853 storage reused by every step (lent to the step being read).
+        let mut ws = dop853::Workspace::new(3 * self.m.dof());
         let status = loop {
-            match self.advance(cancel) {
+            match self.advance(cancel, &mut ws) {
                 Ok(()) => {}
                 Err(Halt::Status(k)) => break k,
                 Err(Halt::Error(e)) => return Err(e),
@@ -232,7 +231,7 @@ impl<'o, 'l, 'a> Stepper<'o, 'l, 'a> {
 
     /// One pass: the budgets, a breakpoint reached, one accepted step, its first event, the
     /// samples up to it, and the event or the step's end.
-    fn advance(&mut self, cancel: &Cancel) -> Result<(), Halt> {
+    fn advance(&mut self, cancel: &Cancel, ws: &mut dop853::Workspace) -> Result<(), Halt> {
         self.check_budgets(cancel)?;
         self.snap_to_breakpoint()?;
         let stop_at = self
@@ -242,20 +241,18 @@ impl<'o, 'l, 'a> Stepper<'o, 'l, 'a> {
             .unwrap_or(self.options.t_end);
         let n = self.m.dof();
         self.y.rows_mut(2 * n, n).fill(0.0);
-        self.ws.set_quadratures(
+        ws.set_quadratures(
             2 * n,
             self.m.sliding_count(),
             super::locate::BOUND_TOLERANCE,
         );
-        let step = self.step(stop_at)?;
+        let step = self.step(ws, stop_at)?;
         let found = locate(&self.m, &step, &mut self.lw)?;
         self.sample_until(found.map_or(step.t1, |f| f.t), &step)?;
-        let done = match found {
+        match found {
             Some(event) => self.apply(event, &step),
             None => self.accept(&step),
-        };
-        self.ws = step.recycle();
-        done
+        }
     }
 
     /// The terminal statuses checked before every step: `end`, `max_events`, `max_steps`,
