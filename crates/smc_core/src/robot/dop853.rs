@@ -181,6 +181,7 @@ impl Workspace {
                 h: 0.0,
                 y_old: z(),
                 coeffs: vec![0.0; terms * n],
+                live: n,
             },
             quadrature: n,
             norm_dim: n,
@@ -385,6 +386,7 @@ impl Workspace {
         d.h = h;
         d.y_old.copy_from(y_old);
         let n = live.get();
+        d.live = n;
         let k = &self.k;
         let (f_old, f_new) = (&k[..n], &k[N_STAGES * stride..N_STAGES * stride + n]);
         let (yn, yo) = (&self.y_new.as_slice()[..n], &y_old.as_slice()[..n]);
@@ -476,6 +478,9 @@ pub struct Dense {
     y_old: DVector<f64>,
     /// `F_0 ..= F_6` of component `i` at `coeffs[7 i .. 7 i + 7]`.
     coeffs: Vec<f64>,
+    /// The components integrated (the others, quadratures not integrated on the step, have
+    /// zero coefficients: they stay at their start value).
+    live: usize,
 }
 
 /// Number of coefficients `F_r` of the dense output per component.
@@ -509,8 +514,13 @@ impl Dense {
     pub fn eval_into(&self, t: f64, y: &mut DVector<f64>) {
         let n = self.y_old.len();
         let x = (t - self.t_old) / self.h;
-        for (i, v) in y.as_mut_slice()[..n].iter_mut().enumerate() {
+        let (live, dead) = y.as_mut_slice()[..n].split_at_mut(self.live.min(n));
+        for (i, v) in live.iter_mut().enumerate() {
             *v = self.component_at(i, x);
+        }
+        // What the nested form gives with zero coefficients (`0 + y_old`).
+        for (v, y0) in dead.iter_mut().zip(&self.y_old.as_slice()[self.live.min(n)..]) {
+            *v = 0.0 + *y0;
         }
     }
 

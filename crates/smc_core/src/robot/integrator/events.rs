@@ -64,11 +64,12 @@ impl Events {
         self.t.push(e.t);
         self.axis.push(e.axis);
         self.kind.push(e.kind);
-        // (`extend` over the values: a loop of `n` copies, where `extend_from_slice` calls
-        // `memcpy` for a few bytes.)
-        self.q.extend(e.q.iter().copied());
-        self.dq.extend(e.dq.iter().copied());
-        self.modes.extend(e.modes.iter().copied());
+        // (Value by value: `extend_from_slice` calls `memcpy` for a few bytes.)
+        for i in 0..n {
+            self.q.push(e.q[i]);
+            self.dq.push(e.dq[i]);
+            self.modes.push(e.modes[i]);
+        }
     }
 
     /// Number of degrees of freedom.

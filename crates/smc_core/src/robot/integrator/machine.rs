@@ -118,8 +118,9 @@ pub(super) struct Machine<'l, 'a> {
     free_offset: Option<Vec<f64>>,
     offset_base: Option<Vec<f64>>,
     /// `A1` of [`Machine::velocity`] is diagonal (decoupled axes): [`free_rhs`] skips the
-    /// products by its zeros.
+    /// products by its zeros; and `G`: [`Machine::update_offset`] skips them.
     diagonal: bool,
+    g_diagonal: bool,
 }
 
 impl<'l, 'a> Machine<'l, 'a> {
@@ -140,6 +141,7 @@ impl<'l, 'a> Machine<'l, 'a> {
             free_offset: None,
             offset_base: None,
             diagonal: false,
+            g_diagonal: false,
         };
         m.rebuild();
         m
@@ -153,10 +155,9 @@ impl<'l, 'a> Machine<'l, 'a> {
         let sc = self.scratch.get_mut();
         self.velocity = self.lp.velocity_affine(&sc.work, sc.af.ff.as_slice());
         let n = self.n;
-        self.diagonal = self
-            .velocity
-            .as_ref()
-            .is_some_and(|c| (0..n).all(|j| (0..n).all(|i| i == j || c.a1[i + j * n] == 0.0)));
+        let is_diagonal = |m: &[f64]| (0..n).all(|j| (0..n).all(|i| i == j || m[i + j * n] == 0.0));
+        self.diagonal = self.velocity.as_ref().is_some_and(|c| is_diagonal(&c.a1));
+        self.g_diagonal = self.velocity.is_some() && is_diagonal(sc.af.g.as_slice());
         self.offset_base = self.velocity.as_ref().map(|c| {
             let xd = &sc.af.xd;
             (0..n)
@@ -183,9 +184,13 @@ impl<'l, 'a> Machine<'l, 'a> {
         // `G` column-major, `(i, j)` at `i + j n`.
         let g = &self.scratch.get_mut().af.g.as_slice()[..n * n];
         let s = &self.relay_values[..n];
+        let diagonal = self.g_diagonal;
         let mut k = self.free_offset.take().unwrap_or_default();
         k.clear();
         k.extend((0..n).map(|i| {
+            if diagonal {
+                return base[i] + g[i + i * n] * s[i];
+            }
             let mut v = base[i];
             for j in 0..n {
                 v += g[i + j * n] * s[j];
@@ -246,20 +251,7 @@ impl<'l, 'a> Machine<'l, 'a> {
         self.sliding
             .extend((0..self.n).filter(|&i| states[i].sliding()));
         self.functions.clear();
-        for (i, st) in self.states.iter().enumerate() {
-            match st.mode {
-                Mode::Rest => {}
-                Mode::SlidePlus | Mode::SlideMinus => self.functions.push((i, Which::Cross)),
-                _ => {
-                    self.functions.push((i, Which::Cross));
-                    self.functions.push((i, Which::Sigma));
-                }
-            }
-            if st.sliding() {
-                self.functions.push((i, Which::Upper));
-                self.functions.push((i, Which::Lower));
-            }
-        }
+        self.functions.extend(watched(&self.states));
         self.update_offset();
     }
 
@@ -803,12 +795,22 @@ impl<'l, 'a> Machine<'l, 'a> {
                     && self.try_rest(i, t, y)?
                 {
                     Kind::RestStart
-                } else if e2.abs() <= beta {
-                    self.states[i] = AxisState::free(side, side);
-                    Kind::Switch
                 } else {
-                    self.states[i] = AxisState::free(st.s, side);
-                    Kind::Axis
+                    // A free axis stays free: its event functions are the same, only its relay
+                    // value (and the offset of the closed form) change.
+                    let (s, kind) = if e2.abs() <= beta {
+                        (side, Kind::Switch)
+                    } else {
+                        (st.s, Kind::Axis)
+                    };
+                    self.states[i] = AxisState::free(s, side);
+                    self.relay_values[i] = s;
+                    self.update_offset();
+                    debug_assert!(
+                        self.functions.iter().copied().eq(watched(&self.states)),
+                        "the event functions of a free axis after its crossing"
+                    );
+                    return Ok(Transition::One((i, kind)));
                 }
             }
             (false, _) => return self.reach_line(i, t, y).map(Transition::Several),
@@ -838,6 +840,20 @@ impl<'l, 'a> Machine<'l, 'a> {
         self.rebuild();
         Ok(Transition::One((i, kind)))
     }
+}
+
+/// The event functions watched in the discrete states `states`, axis by axis (module docs):
+/// a free axis its crossing and its line, a sliding one its crossing and both bounds, an axis
+/// at rest its bounds.
+fn watched(states: &[AxisState]) -> impl Iterator<Item = (usize, Which)> + '_ {
+    states.iter().enumerate().flat_map(|(i, st)| {
+        let w: &[Which] = match st.mode {
+            Mode::Rest => &[Which::Upper, Which::Lower],
+            Mode::SlidePlus | Mode::SlideMinus => &[Which::Cross, Which::Upper, Which::Lower],
+            _ => &[Which::Cross, Which::Sigma],
+        };
+        w.iter().map(move |&w| (i, w))
+    })
 }
 
 /// The field with every axis free and the closed loop in closed form
