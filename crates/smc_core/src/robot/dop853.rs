@@ -519,7 +519,10 @@ impl Dense {
             *v = self.component_at(i, x);
         }
         // What the nested form gives with zero coefficients (`0 + y_old`).
-        for (v, y0) in dead.iter_mut().zip(&self.y_old.as_slice()[self.live.min(n)..]) {
+        for (v, y0) in dead
+            .iter_mut()
+            .zip(&self.y_old.as_slice()[self.live.min(n)..])
+        {
             *v = 0.0 + *y0;
         }
     }

@@ -348,11 +348,25 @@ impl<'l, 'a> Machine<'l, 'a> {
     /// field is a call.
     #[inline]
     pub(super) fn rhs_into(&self, t: f64, y: &[f64], out: &mut [f64]) -> Result<(), Stop> {
-        if let (Some(k), Some(c)) = (&self.free_offset, &self.velocity) {
-            let diagonal = self.diagonal;
-            return by_dof!(self.n, |dim| free_rhs(dim, k, &c.a1, diagonal, y, out));
+        if let Some(f) = self.free_field() {
+            return f.eval(y, out);
         }
         self.general_rhs_into(t, y, out)
+    }
+
+    /// The field in closed form with every axis free ([`free_rhs`]), when it applies: the
+    /// field of the current discrete state until its next event, independent of time (a
+    /// step takes it once instead of dispatching at every stage).
+    pub(super) fn free_field(&self) -> Option<FreeField<'_>> {
+        match (&self.free_offset, &self.velocity) {
+            (Some(k), Some(c)) => Some(FreeField {
+                k,
+                a1: &c.a1,
+                diagonal: self.diagonal,
+                n: self.n,
+            }),
+            _ => None,
+        }
     }
 
     /// [`Machine::rhs_into`] through the models.
@@ -854,6 +868,30 @@ fn watched(states: &[AxisState]) -> impl Iterator<Item = (usize, Which)> + '_ {
         };
         w.iter().map(move |&w| (i, w))
     })
+}
+
+/// [`free_rhs`] with its terms, for the current discrete state ([`Machine::free_field`]).
+#[derive(Debug, Clone, Copy)]
+pub(super) struct FreeField<'m> {
+    k: &'m [f64],
+    a1: &'m [f64],
+    diagonal: bool,
+    n: usize,
+}
+
+impl FreeField<'_> {
+    /// The field at `y` into `out` ([`free_rhs`]).
+    #[inline]
+    pub(super) fn eval(&self, y: &[f64], out: &mut [f64]) -> Result<(), Stop> {
+        by_dof!(self.n, |dim| free_rhs(
+            dim,
+            self.k,
+            self.a1,
+            self.diagonal,
+            y,
+            out
+        ))
+    }
 }
 
 /// The field with every axis free and the closed loop in closed form

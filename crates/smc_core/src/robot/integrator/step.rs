@@ -136,14 +136,25 @@ impl Stepper<'_, '_, '_> {
             // A step ending on a jump of the disturbance sees its left limit at the end.
             let left = clipped && on_breakpoint;
             let m = &self.m;
-            match ws.step(
-                &mut |tt, yy, out| m.rhs_into(left_limit(tt, stop_at, left), yy, out),
+            let (t, y, f0, tol) = (
                 self.t,
                 &self.y,
                 self.f0.as_slice(),
-                h_try,
                 (self.options.rtol, self.options.atol),
-            ) {
+            );
+            // The closed form of free axes taken once for the step (no time, no jump).
+            let attempt = match m.free_field() {
+                Some(f) => ws.step(&mut |_, yy, out| f.eval(yy, out), t, y, f0, h_try, tol),
+                None => ws.step(
+                    &mut |tt, yy, out| m.rhs_into(left_limit(tt, stop_at, left), yy, out),
+                    t,
+                    y,
+                    f0,
+                    h_try,
+                    tol,
+                ),
+            };
+            match attempt {
                 Ok(error) if error.is_finite() && all_finite(ws.y_new().as_slice()) => {
                     let fct = dop853::factor(error, rejected);
                     self.h = h_try * fct;
@@ -170,12 +181,15 @@ impl Stepper<'_, '_, '_> {
         let t1 = if clipped { stop_at } else { self.t + h_used };
         let ends_on_jump = clipped && on_breakpoint;
         let m = &self.m;
-        ws.dense(
-            &mut |tt, yy, out| m.rhs_into(left_limit(tt, stop_at, ends_on_jump), yy, out),
-            self.t,
-            &self.y,
-            h_used,
-        )?;
+        match m.free_field() {
+            Some(f) => ws.dense(&mut |_, yy, out| f.eval(yy, out), self.t, &self.y, h_used),
+            None => ws.dense(
+                &mut |tt, yy, out| m.rhs_into(left_limit(tt, stop_at, ends_on_jump), yy, out),
+                self.t,
+                &self.y,
+                h_used,
+            ),
+        }?;
         Ok(Accepted {
             t0: self.t,
             h: h_used,
