@@ -22,17 +22,22 @@ fn quantile(v: &mut [f64], p: f64) -> f64 {
     v[i]
 }
 
-fn arg(i: usize, default: usize) -> usize {
+/// Argument `i` (`name`), `default` when absent; a value that is not a positive integer
+/// stops the program with a message naming it (exit status 2).
+fn arg(i: usize, name: &str, default: usize) -> usize {
     std::env::args().nth(i).map_or(default, |s| {
         s.parse::<usize>()
             .ok()
             .filter(|&k| k > 0)
-            .expect("a positive integer")
+            .unwrap_or_else(|| {
+                eprintln!("robot_ratio: {name} must be a positive integer, got {s:?}");
+                std::process::exit(2)
+            })
     })
 }
 
 fn main() {
-    let (rounds, per) = (arg(1, 200), arg(2, 20));
+    let (rounds, per) = (arg(1, "rounds", 200), arg(2, "exact_per_round", 20));
     let truth = cartesian();
     let axes = example8_axes();
     let lp = ClosedLoop::new(&truth, &truth, axes.clone(), example8_references(), None)
