@@ -344,8 +344,8 @@ impl<'l, 'a> Machine<'l, 'a> {
     /// The field `y' = (e2, e2')` at `(t, y)` into `out` (no allocation with the built-in
     /// models).
     ///
-    /// Inlined into the stages (the closed form of free axes is a few products); the general
-    /// field is a call.
+    /// The closed form of free axes when it applies ([`Machine::free_field`]), otherwise the
+    /// field through the models (a call).
     #[inline]
     pub(super) fn rhs_into(&self, t: f64, y: &[f64], out: &mut [f64]) -> Result<(), Stop> {
         if let Some(f) = self.free_field() {
